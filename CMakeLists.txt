@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.18)
+project(flexarm LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(FLEXARM_PYTHON "Build the Python extension module" ON)
+option(FLEXARM_BENCH "Build the C++ benchmark executable" OFF)
+option(FLEXARM_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
+
+# Eigen 3.4: from the cmeel-eigen wheel (site-packages/cmeel.prefix) when present, else the system.
+find_package(Python COMPONENTS Interpreter Development.Module QUIET)
+if(Python_EXECUTABLE)
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" -c
+            "import sysconfig, os; p = os.path.join(sysconfig.get_paths()['purelib'], 'cmeel.prefix'); print(p if os.path.isdir(p) else '', end='')"
+    OUTPUT_VARIABLE FLEXARM_CMEEL_PREFIX)
+  if(FLEXARM_CMEEL_PREFIX)
+    list(APPEND CMAKE_PREFIX_PATH "${FLEXARM_CMEEL_PREFIX}")
+  endif()
+endif()
+find_package(Eigen3 CONFIG REQUIRED)
+if(Eigen3_VERSION VERSION_LESS 3.4)
+  message(FATAL_ERROR "flexarm needs Eigen >= 3.4, found ${Eigen3_VERSION}")
+endif()
+message(STATUS "flexarm: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
+
+# The core: a static library with no Python in it. Flags are usage requirements, so every target
+# that links it compiles the same way.
+add_library(flexarm_core STATIC
+  cpp/src/config.cpp
+  cpp/src/model.cpp
+  cpp/src/controller.cpp
+  cpp/src/system.cpp
+  cpp/src/integrator.cpp
+  cpp/src/simulator.cpp)
+target_include_directories(flexarm_core PUBLIC cpp/include)
+target_link_libraries(flexarm_core PUBLIC Eigen3::Eigen)
+target_compile_features(flexarm_core PUBLIC cxx_std_17)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(flexarm_core PRIVATE -Wall -Wextra)
+  target_compile_options(flexarm_core PUBLIC -fno-fast-math)
+  if(FLEXARM_NATIVE)
+    target_compile_options(flexarm_core PUBLIC -march=native)
+  endif()
+endif()
+
+if(FLEXARM_PYTHON)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core cpp/bindings/module.cpp)
+  target_link_libraries(_core PRIVATE flexarm_core)
+  install(TARGETS _core DESTINATION flexarm)
+endif()
+
+if(FLEXARM_BENCH)
+  add_executable(flexarm_bench bench/bench.cpp)
+  target_link_libraries(flexarm_bench PRIVATE flexarm_core)
+endif()

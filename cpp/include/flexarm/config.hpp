@@ -1,0 +1,103 @@
+// Configuration of one flexarm simulation (MODEL.md §1). All quantities SI.
+//
+// The field list of each section is given once, by its visit() member, which the validation, the
+// Python binding and the benchmark's command line all use. Defaults are the paper's nominal case,
+// eq. (80)-(85).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace flexarm {
+
+/// Physical parameters of the two flexible links, joints, tips and payload (eq. 80; Tables 1-2).
+struct PlantParams {
+  double L1 = 0.6, L2 = 0.8;      ///< link lengths (m)
+  double EI1 = 3.5, EI2 = 4.0;    ///< flexural rigidities (N m^2)
+  double rho1 = 0.2, rho2 = 0.2;  ///< linear densities (kg/m)
+  double Jm1 = 0.2, Jm2 = 0.2;    ///< motor (hub) inertias (kg m^2)
+  double Jt1 = 0.6, Jt2 = 2.0;    ///< tip rotary inertias (kg m^2); Jt2 includes the payload
+  double m1 = 0.55;               ///< motor-1 mass (kg); does not enter the model
+  double m2 = 0.65;               ///< joint-2 mass, true value (kg); uncertain to the controller
+  double mt = 2.0;                ///< payload mass, true value (kg); uncertain to the controller
+  std::string tip_moment = "free";  ///< "free" (u''(L) = 0) or "rotary" (tip inertias Jt1, Jt2)
+
+  template <class V> void visit(V&& v) {
+    v("L1", L1); v("L2", L2); v("EI1", EI1); v("EI2", EI2); v("rho1", rho1); v("rho2", rho2);
+    v("Jm1", Jm1); v("Jm2", Jm2); v("Jt1", Jt1); v("Jt2", Jt2); v("m1", m1); v("m2", m2); v("mt", mt);
+    v("tip_moment", tip_moment);
+  }
+};
+
+/// Desired joint angles (rad); theta2d is relative to link 1.
+struct TargetParams {
+  double theta1d = 0.5, theta2d = 1.0;
+  template <class V> void visit(V&& v) { v("theta1d", theta1d); v("theta2d", theta2d); }
+};
+
+/// Controller choice, gains (31)-(34) and RBF network (35)-(41), (83)-(85).
+struct ControllerParams {
+  std::string kind = "rbf";  ///< "rbf", "boundary", "pd" or "none"
+  double k1 = 600, k2 = 350, k3 = 600, k4 = 520, k5 = 10, k6 = 8;
+  double alpha = 7.3, beta = 0.21;  ///< adaptation constants of (41)
+  std::vector<double> sigma = std::vector<double>(6, 2000.0);  ///< Gaussian width per neuron (84)
+  std::vector<std::vector<double>> centers = {{1, 1, 0, 0, 1, 1}, {2, 1, 0, 0, 1, 2}, {1, 1, 0, 0, 3, 2},
+                                              {3, 1, 1, 2, 0, 1}, {2, 1, 2, 2, 1, 0}, {1, 1, 0, 0, 2, 1}};
+  std::vector<double> W0 = std::vector<double>(6, 0.05);  ///< initial weights (83)
+  double m2_hat = 0.58, mt_hat = 2.5;  ///< fixed estimates of the pure boundary controller
+  double m2_min = 0.58, mt_max = 2.5;  ///< estimate bounds of the gain condition (72)
+
+  template <class V> void visit(V&& v) {
+    v("kind", kind); v("k1", k1); v("k2", k2); v("k3", k3); v("k4", k4); v("k5", k5); v("k6", k6);
+    v("alpha", alpha); v("beta", beta); v("sigma", sigma); v("centers", centers); v("W0", W0);
+    v("m2_hat", m2_hat); v("mt_hat", mt_hat); v("m2_min", m2_min); v("mt_max", mt_max);
+  }
+};
+
+/// Finite-difference grid: N_i = floor(L_i/dx + 1/2) cells per link, h_i = L_i / N_i.
+struct GridParams {
+  double dx = 0.06;  ///< target grid spacing (m)
+  template <class V> void visit(V&& v) { v("dx", dx); }
+};
+
+/// Time integration and recording.
+struct TimeParams {
+  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default) or "explicit"
+  double dt = 5e-4;            ///< time step (s)
+  double duration = 15.0;      ///< simulated time of run() (s)
+  double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
+  double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
+  template <class V> void visit(V&& v) {
+    v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
+    v("newton_tol", newton_tol);
+  }
+};
+
+/// The whole configuration: five sections.
+struct Config {
+  PlantParams plant;
+  TargetParams target;
+  ControllerParams controller;
+  GridParams grid;
+  TimeParams time;
+
+  template <class V> void visit(V&& v) {
+    v("plant", plant); v("target", target); v("controller", controller); v("grid", grid); v("time", time);
+  }
+
+  /// Throws ConfigError naming the field, the allowed range and the value when anything is invalid.
+  void validate() const;
+
+  int N1() const;            ///< cells of link 1
+  int N2() const;            ///< cells of link 2
+  int K() const { return static_cast<int>(controller.W0.size()); }  ///< RBF neurons
+  long record_stride() const;  ///< record_every / dt (steps between records)
+
+  static Config paper();       ///< nominal case, eq. (80)-(85)
+  static Config comparison();  ///< comparison with pure boundary control, Tables 1-2
+};
+
+/// Cells for a link of length L at target spacing dx: floor(L/dx + 1/2).
+int cells_for(double L, double dx);
+
+}  // namespace flexarm

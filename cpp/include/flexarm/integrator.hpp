@@ -1,0 +1,81 @@
+// Time integration, MODEL.md §6.
+//
+//   Explicit     the paper's central difference in time = symplectic Euler; stable below a limit.
+//   Trapezoidal  implicit trapezoidal rule (Newmark average acceleration), simplified Newton with a
+//                finite-difference Jacobian that uses the sparsity of F (pentadiagonal beams plus a few
+//                dense rows and columns) through column colouring, and a sparse LU kept across steps.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <Eigen/SparseLU>
+
+#include "flexarm/system.hpp"
+
+namespace flexarm {
+
+/// Counters of the implicit solver.
+struct NewtonStats {
+  long iterations = 0;        ///< Newton iterations, all steps
+  long jacobian_updates = 0;  ///< Jacobian evaluations and factorisations
+  long max_iterations = 0;    ///< most iterations in one step
+  long retries = 0;           ///< steps restarted with a fresh Jacobian
+};
+
+/// One-step method on the state vector y (advanced in place).
+class Integrator {
+ public:
+  virtual ~Integrator() = default;
+  /// Advance y by dt. Throws NumericalInstability (component "newton") if the implicit solve fails;
+  /// y is then left unchanged. t and step are only used in error messages.
+  virtual void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) = 0;
+  virtual const NewtonStats& stats() const { return stats_; }
+
+ protected:
+  NewtonStats stats_;
+};
+
+/// Symplectic Euler: v+ = v + dt a(q, v), q+ = q + dt v+, first-order states by forward Euler (MODEL §6).
+class ExplicitIntegrator final : public Integrator {
+ public:
+  explicit ExplicitIntegrator(const System& sys);
+  void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+
+ private:
+  Eigen::VectorXd f_;
+};
+
+/// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (MODEL §6).
+class TrapezoidalIntegrator final : public Integrator {
+ public:
+  TrapezoidalIntegrator(System& sys, double tol);
+  void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+  int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
+  long nonzeros() const { return A_.nonZeros(); }
+
+ private:
+  bool newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters);
+  void refresh(System& sys, const Eigen::VectorXd& y, double dt);
+
+  double tol_;
+  std::vector<std::vector<int>> rows_of_col_;  // sparsity pattern of dF/dy (plus the diagonal)
+  std::vector<std::vector<int>> colors_;       // structurally orthogonal column groups
+  Eigen::SparseMatrix<double> A_;              // I - dt/2 J
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;
+  bool factored_ = false, stale_ = false;
+  double factored_dt_ = 0.0;
+  Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
+  bool fn_valid_ = false;
+};
+
+/// Dense forward-difference Jacobian dF/dy at y, step sqrt(eps) max(1, |y_i|) (tests, stability limit).
+Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y);
+
+/// Largest dt for which the explicit scheme's one-step amplification matrix, linearised at y, has
+/// spectral radius <= 1 + 1e-6 (bracketing, then bisection to relative width 1e-6).
+double explicit_stability_limit(System& sys, const Eigen::VectorXd& y);
+
+}  // namespace flexarm

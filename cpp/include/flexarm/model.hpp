@@ -1,0 +1,102 @@
+// The plant: two Euler-Bernoulli links on a uniform finite-difference grid, their joints and tips
+// (MODEL.md §2, §3, §5). A Model is immutable once built from a Config.
+//
+// State layout (one contiguous vector, never reallocated):
+//   q   = [theta1, theta2, u1[1..N1], u2[1..N2], (psi1, psi2 if rotary)]          npos entries
+//   v   = rates of q                                                                npos entries
+//   [I1, I2]  integral states, I1 = int u2'''(0) dt, I2 = int f2 dt                 (18), (19)
+//   W   = controller state (RBF weights for "rbf"), K entries
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "flexarm/config.hpp"
+
+namespace flexarm {
+
+/// Offsets of the named segments of the state vector.
+struct Layout {
+  int N1 = 0, N2 = 0;    ///< cells per link
+  bool rotary = false;   ///< tip_moment == "rotary": tip slopes psi1, psi2 are states
+  int nc = 0;            ///< controller state size
+  int npos = 0;          ///< number of generalised coordinates q
+  int n = 0;             ///< total state size
+  int theta = 0;         ///< theta1, theta2
+  int u1 = 2;            ///< u1 at nodes 1..N1
+  int u2 = 0;            ///< u2 at nodes 1..N2
+  int psi = -1;          ///< psi1, psi2 (rotary tips only), else -1
+  int rate = 0;          ///< start of the rates (= npos)
+  int integ = 0;         ///< I1, I2
+  int ctrl = 0;          ///< controller state
+
+  Layout() = default;
+  Layout(int N1, int N2, bool rotary, int nc);
+  /// Name of state component i, e.g. "theta1", "u2[13]", "du1[4]", "I2", "W[0]".
+  std::string component_name(int i) const;
+};
+
+/// Boundary measurements of the state (the signals the paper's law reads; "measured or calculated by
+/// the backward difference"), the kinematic quantities (5), (6) and the true uncertain function (17).
+struct Signals {
+  double theta1 = 0, theta2 = 0, dtheta1 = 0, dtheta2 = 0;
+  double e1 = 0, e2 = 0;                 ///< tracking errors theta_i - theta_id
+  double u1E = 0, u2E = 0;               ///< tip deflections u1(L1), u2(L2)
+  double z1E_dot = 0, z2E_dot = 0;       ///< absolute tip velocities (5), (6)
+  double u1pp0 = 0, u1ppL = 0, u1pppL = 0;           ///< u1''(0), u1''(L1), u1'''(L1)
+  double u2pp0 = 0, u2ppL = 0, u2pppL = 0, u2ppp0 = 0;  ///< u2''(0), u2''(L2), u2'''(L2), u2'''(0)
+  double I1 = 0, I2 = 0;                 ///< integral states
+  double b1 = 0, b2 = 0;                 ///< (18), (19): cos(theta2) I1, cos(theta2) I2
+  double a = 0, a_dot = 0;               ///< TRUE a(t) (17) and its rate: an oracle input
+};
+
+/// Joint torques and tip forces, plus the controller's estimate of a(t) (for recording).
+struct Inputs {
+  double tau1 = 0, tau2 = 0, f1 = 0, f2 = 0;
+  double a_hat = 0;
+};
+
+/// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (MODEL §2, §8):
+/// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
+double coupling_force(const PlantParams& p, const Signals& s, double f2);
+
+/// Immutable plant model on its grid.
+class Model {
+ public:
+  /// Validates cfg (throws ConfigError); nc is the size of the controller's state.
+  Model(const Config& cfg, int nc);
+
+  const Config& config() const { return cfg_; }
+  const Layout& layout() const { return lay_; }
+  double h1() const { return h1_; }
+  double h2() const { return h2_; }
+  const Eigen::VectorXd& x1() const { return x1_; }  ///< node positions of link 1 (N1+1)
+  const Eigen::VectorXd& x2() const { return x2_; }  ///< node positions of link 2 (N2+1)
+
+  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y. O(1).
+  void signals(const double* y, Signals& s) const;
+
+  /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
+  /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
+  void accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
+                     double* kappa) const;
+
+  /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (MODEL §7).
+  double lyapunov(const double* y, const Signals& s, double* kappa) const;
+
+  /// Curvatures kappa_j, j = 0..N, of link (1 or 2) into out (N+1 entries).
+  void curvature(const double* y, int link, double* out) const;
+
+  /// Deflections of link (1 or 2) at all nodes 0..N into out (node 0 is clamped: 0).
+  void deflection(const double* y, int link, double* out) const;
+
+ private:
+  Config cfg_;
+  Layout lay_;
+  double h1_, h2_;
+  Eigen::VectorXd x1_, x2_;
+};
+
+}  // namespace flexarm

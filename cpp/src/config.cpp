@@ -1,0 +1,113 @@
+// Validation of the configuration (the benchmark runs without Python, so the core checks again).
+#include "flexarm/config.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "flexarm/errors.hpp"
+
+namespace flexarm {
+namespace {
+
+std::string fmt(double x) {
+  std::ostringstream s;
+  s.precision(12);
+  s << x;
+  return s.str();
+}
+
+[[noreturn]] void fail(const std::string& field, const std::string& range, const std::string& given) {
+  throw ConfigError(field + " = " + given + " is out of range: expected " + range);
+}
+
+void finite(const std::string& f, double x) {
+  if (!std::isfinite(x)) fail(f, "a finite number", fmt(x));
+}
+void positive(const std::string& f, double x) {
+  finite(f, x);
+  if (!(x > 0)) fail(f, "> 0", fmt(x));
+}
+void one_of(const std::string& f, const std::string& x, std::initializer_list<const char*> allowed) {
+  std::string list;
+  for (const char* a : allowed) {
+    if (x == a) return;
+    list += (list.empty() ? "" : ", ") + std::string("'") + a + "'";
+  }
+  throw ConfigError(f + " = '" + x + "' is not valid: expected one of " + list);
+}
+
+}  // namespace
+
+int cells_for(double L, double dx) { return static_cast<int>(std::floor(L / dx + 0.5)); }
+int Config::N1() const { return cells_for(plant.L1, grid.dx); }
+int Config::N2() const { return cells_for(plant.L2, grid.dx); }
+long Config::record_stride() const { return std::lround(time.record_every / time.dt); }
+
+void Config::validate() const {
+  const PlantParams& p = plant;
+  for (auto [name, value] : {std::pair{"plant.L1", p.L1}, {"plant.L2", p.L2}, {"plant.EI1", p.EI1},
+                             {"plant.EI2", p.EI2}, {"plant.rho1", p.rho1}, {"plant.rho2", p.rho2},
+                             {"plant.Jm1", p.Jm1}, {"plant.Jm2", p.Jm2}, {"plant.Jt1", p.Jt1},
+                             {"plant.Jt2", p.Jt2}, {"plant.m1", p.m1}, {"plant.m2", p.m2}, {"plant.mt", p.mt}})
+    positive(name, value);
+  one_of("plant.tip_moment", p.tip_moment, {"free", "rotary"});
+  finite("target.theta1d", target.theta1d);
+  finite("target.theta2d", target.theta2d);
+
+  const ControllerParams& c = controller;
+  one_of("controller.kind", c.kind, {"rbf", "boundary", "pd", "none"});
+  for (auto [name, value] : {std::pair{"controller.k1", c.k1}, {"controller.k2", c.k2}, {"controller.k3", c.k3},
+                             {"controller.k4", c.k4}, {"controller.k5", c.k5}, {"controller.k6", c.k6},
+                             {"controller.m2_hat", c.m2_hat}, {"controller.mt_hat", c.mt_hat},
+                             {"controller.m2_min", c.m2_min}, {"controller.mt_max", c.mt_max}})
+    positive(name, value);
+  finite("controller.alpha", c.alpha);
+  if (c.alpha < 0) fail("controller.alpha", ">= 0", fmt(c.alpha));
+  finite("controller.beta", c.beta);
+  if (!(c.beta > 0 && c.beta < 1)) fail("controller.beta", "0 < beta < 1", fmt(c.beta));
+  const size_t K = c.W0.size();
+  if (K < 1) fail("controller.W0", "at least one neuron", "[]");
+  if (c.sigma.size() != K)
+    fail("controller.sigma", std::to_string(K) + " widths (one per neuron, as W0)", std::to_string(c.sigma.size()) + " values");
+  if (c.centers.size() != K)
+    fail("controller.centers", std::to_string(K) + " rows (one per neuron, as W0)", std::to_string(c.centers.size()) + " rows");
+  for (size_t j = 0; j < K; ++j) {
+    const std::string idx = "[" + std::to_string(j) + "]";
+    positive("controller.sigma" + idx, c.sigma[j]);
+    finite("controller.W0" + idx, c.W0[j]);
+    if (c.centers[j].size() != 6)
+      fail("controller.centers" + idx, "6 entries (e1, e2, de1, de2, u1(L1), u2(L2))", std::to_string(c.centers[j].size()) + " entries");
+    for (size_t i = 0; i < 6; ++i) finite("controller.centers" + idx + "[" + std::to_string(i) + "]", c.centers[j][i]);
+  }
+
+  positive("grid.dx", grid.dx);
+  for (auto [name, L] : {std::pair{"grid.dx (link 1)", p.L1}, {"grid.dx (link 2)", p.L2}}) {
+    const int N = cells_for(L, grid.dx);
+    if (N < 4 || N > 5000)
+      fail(name, "4 to 5000 cells per link, i.e. dx in [" + fmt(L / 5000.5) + ", " + fmt(L / 4.5) + "] m", fmt(grid.dx) + " (" + std::to_string(N) + " cells)");
+  }
+
+  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit"});
+  positive("time.dt", time.dt);
+  if (time.dt > 0.1) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
+  finite("time.duration", time.duration);
+  if (time.duration < time.dt * (1 - 1e-9)) fail("time.duration", ">= dt = " + fmt(time.dt) + " s", fmt(time.duration));
+  positive("time.record_every", time.record_every);
+  const double ratio = time.record_every / time.dt;
+  if (ratio < 1 - 1e-9 || std::abs(ratio - std::round(ratio)) > 1e-9 * ratio)
+    fail("time.record_every", "a positive integer multiple of dt = " + fmt(time.dt) + " s", fmt(time.record_every));
+  finite("time.newton_tol", time.newton_tol);
+  if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
+}
+
+Config Config::paper() { return Config{}; }
+
+Config Config::comparison() {
+  Config c;
+  c.plant.L1 = 0.6; c.plant.L2 = 0.6; c.plant.EI1 = 2; c.plant.EI2 = 4; c.plant.rho1 = 0.2; c.plant.rho2 = 0.2;
+  c.plant.Jm1 = 0.05; c.plant.Jm2 = 0.06; c.plant.Jt1 = 0.1; c.plant.Jt2 = 2; c.plant.m1 = 0.6;
+  c.plant.m2 = 0.7; c.plant.mt = 2;
+  return c;
+}
+
+}  // namespace flexarm

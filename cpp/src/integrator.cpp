@@ -1,0 +1,215 @@
+#include "flexarm/integrator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include <Eigen/Eigenvalues>
+
+#include "flexarm/errors.hpp"
+
+namespace flexarm {
+
+// ------------------------------------------------------------------------------------------ explicit
+ExplicitIntegrator::ExplicitIntegrator(const System& sys) : f_(sys.size()) {}
+
+void ExplicitIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double, long) {
+  const Layout& L = sys.layout();
+  sys.rhs(y.data(), f_.data());
+  for (int i = 0; i < L.npos; ++i) y[L.rate + i] += dt * f_[L.rate + i];  // rates first
+  for (int i = 0; i < L.npos; ++i) y[i] += dt * y[L.rate + i];            // positions with the new rates
+  for (int i = L.integ; i < L.n; ++i) y[i] += dt * f_[i];                // I, controller state
+}
+
+// ------------------------------------------------------------------------------------------ helpers
+namespace {
+
+double fd_step(double yi) { return std::sqrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(yi)); }
+
+double max_abs(const Eigen::VectorXd& v) { return v.size() ? v.lpNorm<Eigen::Infinity>() : 0.0; }
+
+// Deterministic pseudo-random numbers in [-1, 1) (splitmix64), for the sparsity probe.
+struct Probe {
+  uint64_t s;
+  double next() {
+    uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    z ^= z >> 31;
+    return (z >> 11) * (2.0 / 9007199254740992.0) - 1.0;
+  }
+};
+
+}  // namespace
+
+Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y) {
+  const int n = sys.size();
+  Eigen::MatrixXd J(n, n);
+  Eigen::VectorXd f0(n), f1(n), yp = y;
+  sys.rhs(y.data(), f0.data());
+  for (int i = 0; i < n; ++i) {
+    const double d = fd_step(y[i]);
+    yp[i] = y[i] + d;
+    sys.rhs(yp.data(), f1.data());
+    J.col(i) = (f1 - f0) / d;
+    yp[i] = y[i];
+  }
+  return J;
+}
+
+// --------------------------------------------------------------------------------------- trapezoidal
+TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol) : tol_(tol) {
+  const int n = sys.size();
+  const Layout& L = sys.layout();
+  // Sparsity of dF/dy, probed once at two pseudo-random states: row r depends on column i when F_r
+  // changes at all under a finite perturbation of y_i.
+  rows_of_col_.assign(n, {});
+  std::vector<std::vector<char>> dep(n, std::vector<char>(n, 0));
+  Probe rng{0x5eedULL};
+  Eigen::VectorXd y(n), yp(n), f0(n), f1(n);
+  for (int trial = 0; trial < 2; ++trial) {
+    for (int i = 0; i < n; ++i) {
+      const bool angle = i < 2 || (i >= L.rate && i < L.rate + 2);
+      const bool beam = (i >= 2 && i < L.npos) || (i >= L.rate + 2 && i < L.integ);
+      y[i] = angle ? rng.next() : beam ? 0.01 * rng.next() : 0.1 * rng.next();
+    }
+    sys.rhs(y.data(), f0.data());
+    for (int i = 0; i < n; ++i) {
+      yp = y;
+      yp[i] += 0.05 + 0.1 * std::abs(rng.next());
+      sys.rhs(yp.data(), f1.data());
+      for (int r = 0; r < n; ++r)
+        if (f1[r] != f0[r] || r == i) dep[i][r] = 1;
+    }
+  }
+  std::vector<Eigen::Triplet<double>> trip;
+  for (int i = 0; i < n; ++i)
+    for (int r = 0; r < n; ++r)
+      if (dep[i][r]) {
+        rows_of_col_[i].push_back(r);
+        trip.emplace_back(r, i, r == i ? 1.0 : 0.0);
+      }
+  // Greedy colouring: columns of one colour share no row, so one RHS evaluation gives them all.
+  std::vector<std::vector<char>> used;  // used[c][r]: row r already touched by colour c
+  for (int i = 0; i < n; ++i) {
+    int c = 0;
+    for (; c < static_cast<int>(colors_.size()); ++c) {
+      bool clash = false;
+      for (int r : rows_of_col_[i])
+        if (used[c][r]) { clash = true; break; }
+      if (!clash) break;
+    }
+    if (c == static_cast<int>(colors_.size())) {
+      colors_.emplace_back();
+      used.emplace_back(n, 0);
+    }
+    colors_[c].push_back(i);
+    for (int r : rows_of_col_[i]) used[c][r] = 1;
+  }
+  A_.resize(n, n);
+  A_.setFromTriplets(trip.begin(), trip.end());
+  A_.makeCompressed();
+  lu_.analyzePattern(A_);
+  for (auto* v : {&fn_, &yn_cache_, &ycur_, &fcur_, &g_, &delta_, &ypert_, &fpert_}) v->setZero(n);
+}
+
+void TrapezoidalIntegrator::refresh(System& sys, const Eigen::VectorXd& y, double dt) {
+  sys.rhs(y.data(), fcur_.data());
+  double* val = A_.valuePtr();
+  const int* outer = A_.outerIndexPtr();
+  for (const auto& group : colors_) {
+    ypert_ = y;
+    for (int i : group) ypert_[i] += fd_step(y[i]);
+    sys.rhs(ypert_.data(), fpert_.data());
+    for (int i : group) {
+      const double d = ypert_[i] - y[i];
+      const auto& rows = rows_of_col_[i];
+      for (size_t k = 0; k < rows.size(); ++k) {
+        const int r = rows[k];
+        val[outer[i] + k] = (r == i ? 1.0 : 0.0) - 0.5 * dt * (fpert_[r] - fcur_[r]) / d;
+      }
+    }
+  }
+  lu_.factorize(A_);
+  factored_ = lu_.info() == Eigen::Success;
+  factored_dt_ = dt;
+  stale_ = false;
+  ++stats_.jacobian_updates;
+}
+
+bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters) {
+  ycur_ = y0 + dt * fn_;  // predictor
+  double prev = std::numeric_limits<double>::infinity();
+  for (int k = 1; k <= 10; ++k) {
+    sys.rhs(ycur_.data(), fcur_.data());
+    g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
+    delta_ = lu_.solve(g_);
+    ycur_ -= delta_;
+    ++iters;
+    const double dnorm = max_abs(delta_);
+    if (!std::isfinite(dnorm)) return false;
+    if (dnorm <= tol_ * (1.0 + max_abs(ycur_))) return true;
+    if (k >= 2 && dnorm > 0.9 * prev) return false;
+    prev = dnorm;
+  }
+  return false;
+}
+
+void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) {
+  if (!fn_valid_ || yn_cache_.size() != y.size() || yn_cache_ != y) sys.rhs(y.data(), fn_.data());
+  bool fresh = false;
+  if (!factored_ || stale_ || factored_dt_ != dt) {
+    refresh(sys, y, dt);
+    fresh = true;
+  }
+  long iters = 0;
+  bool ok = factored_ && newton(sys, y, dt, iters);
+  if (!ok && !fresh) {
+    ++stats_.retries;
+    refresh(sys, y, dt);
+    ok = factored_ && newton(sys, y, dt, iters);
+  }
+  stats_.iterations += iters;
+  stats_.max_iterations = std::max(stats_.max_iterations, iters);
+  if (!ok)
+    throw NumericalInstability("Newton iteration of the trapezoidal rule did not converge at t = " +
+                                   std::to_string(t) + " s (step " + std::to_string(step) +
+                                   "); reduce time.dt or check the gains",
+                               t, step, "newton", std::numeric_limits<double>::quiet_NaN());
+  if (iters > 4) stale_ = true;
+  y = ycur_;
+  sys.rhs(y.data(), fn_.data());  // F at the new state: the next step's F_n
+  yn_cache_ = y;
+  fn_valid_ = true;
+}
+
+// ------------------------------------------------------------------------------ explicit stability
+double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
+  const Layout& L = sys.layout();
+  const int n = L.n, np = L.npos;
+  const Eigen::MatrixXd J = fd_jacobian(sys, y);
+  // rows: [q | v | z]; a_* = acceleration rows (np..2np), c_* = first-order rows (2np..n)
+  auto radius = [&](double dt) {
+    Eigen::MatrixXd M = Eigen::MatrixXd::Identity(n, n);
+    M.middleRows(np, np) += dt * J.middleRows(np, np);  // v+ = v + dt (a_q q + a_v v + a_z z)
+    M.topRows(np) += dt * M.middleRows(np, np);           // q+ = q + dt v+
+    if (n > 2 * np) M.bottomRows(n - 2 * np) += dt * J.bottomRows(n - 2 * np);  // z+ = z + dt c
+    Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
+    return es.eigenvalues().cwiseAbs().maxCoeff();
+  };
+  const double tol = 1e-6;
+  double lo = 0.0, hi = 1e-7;
+  while (radius(hi) <= 1.0 + tol) {
+    lo = hi;
+    hi *= 2.0;
+    if (hi > 10.0) return std::numeric_limits<double>::infinity();
+  }
+  while (hi - lo > 1e-6 * hi) {
+    const double mid = 0.5 * (lo + hi);
+    (radius(mid) <= 1.0 + tol ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+}  // namespace flexarm

@@ -1,0 +1,190 @@
+// Plant model on the finite-difference grid: MODEL.md §2, §3, §5.
+#include "flexarm/model.hpp"
+
+#include <cmath>
+
+#include "flexarm/errors.hpp"
+
+namespace flexarm {
+
+Layout::Layout(int N1_, int N2_, bool rotary_, int nc_) : N1(N1_), N2(N2_), rotary(rotary_), nc(nc_) {
+  theta = 0;
+  u1 = 2;
+  u2 = 2 + N1;
+  psi = rotary ? 2 + N1 + N2 : -1;
+  npos = 2 + N1 + N2 + (rotary ? 2 : 0);
+  rate = npos;
+  integ = 2 * npos;
+  ctrl = 2 * npos + 2;
+  n = ctrl + nc;
+}
+
+std::string Layout::component_name(int i) const {
+  if (i < 0 || i >= n) return "?";
+  if (i >= ctrl) return "W[" + std::to_string(i - ctrl) + "]";
+  if (i >= integ) return i == integ ? "I1" : "I2";
+  const bool is_rate = i >= rate;
+  const int q = is_rate ? i - rate : i;
+  const std::string d = is_rate ? "d" : "";
+  if (q < 2) return d + (q == 0 ? "theta1" : "theta2");
+  if (q < u2) return d + "u1[" + std::to_string(q - u1 + 1) + "]";
+  if (q < u2 + N2) return d + "u2[" + std::to_string(q - u2 + 1) + "]";
+  return d + (q == psi ? "psi1" : "psi2");
+}
+
+namespace {
+
+// Deflection of a link at node j = -1 .. N+1 with the clamp ghost u_{-1} = u_1 and the tip ghost
+// (free: u_{N+1} = 2u_N - u_{N-1}; rotary: u_{N+1} = u_{N-1} + 2 h psi), MODEL §5.
+struct LinkView {
+  const double* u;  // u[j-1] = node j, j = 1..N
+  int N;
+  double h;
+  bool rotary;
+  double psi;
+  double node(int j) const {
+    if (j == 0) return 0.0;
+    if (j == -1) return u[0];
+    if (j <= N) return u[j - 1];
+    const double um = node(N - 1);
+    return rotary ? um + 2.0 * h * psi : 2.0 * u[N - 1] - um;
+  }
+  double kappa(int j) const { return (node(j + 1) - 2.0 * node(j) + node(j - 1)) / (h * h); }
+};
+
+LinkView link_view(const Layout& L, const double* y, int link, double h) {
+  const bool rot = L.rotary;
+  if (link == 1) return {y + L.u1, L.N1, h, rot, rot ? y[L.psi] : 0.0};
+  return {y + L.u2, L.N2, h, rot, rot ? y[L.psi + 1] : 0.0};
+}
+
+}  // namespace
+
+Model::Model(const Config& cfg, int nc) : cfg_(cfg) {
+  cfg_.validate();
+  const int N1 = cfg_.N1(), N2 = cfg_.N2();
+  lay_ = Layout(N1, N2, cfg_.plant.tip_moment == "rotary", nc);
+  h1_ = cfg_.plant.L1 / N1;
+  h2_ = cfg_.plant.L2 / N2;
+  x1_.resize(N1 + 1);
+  x2_.resize(N2 + 1);
+  for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
+  for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
+}
+
+void Model::curvature(const double* y, int link, double* out) const {
+  const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
+  for (int j = 0; j <= v.N; ++j) out[j] = v.kappa(j);
+}
+
+void Model::deflection(const double* y, int link, double* out) const {
+  const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
+  for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
+}
+
+void Model::signals(const double* y, Signals& s) const {
+  const PlantParams& p = cfg_.plant;
+  const LinkView l1 = link_view(lay_, y, 1, h1_);
+  const LinkView l2 = link_view(lay_, y, 2, h2_);
+  const double* v = y + lay_.rate;
+  s.theta1 = y[0];
+  s.theta2 = y[1];
+  s.dtheta1 = v[0];
+  s.dtheta2 = v[1];
+  s.e1 = s.theta1 - cfg_.target.theta1d;
+  s.e2 = s.theta2 - cfg_.target.theta2d;
+  s.u1E = l1.node(l1.N);
+  s.u2E = l2.node(l2.N);
+  const double v1E = v[lay_.u1 + lay_.N1 - 1];
+  const double v2E = v[lay_.u2 + lay_.N2 - 1];
+  const double c2 = std::cos(s.theta2), s2 = std::sin(s.theta2);
+  s.z1E_dot = p.L1 * s.dtheta1 + v1E;                                     // (5)
+  s.z2E_dot = p.L2 * (s.dtheta1 + s.dtheta2) + v2E + s.z1E_dot * c2;     // (6), (26)
+  // boundary signals on the grid (MODEL §5)
+  const double k1N = l1.kappa(l1.N), k2N = l2.kappa(l2.N);
+  s.u1pp0 = l1.kappa(0);
+  s.u1ppL = k1N;
+  s.u1pppL = (k1N - l1.kappa(l1.N - 1)) / h1_;
+  s.u2pp0 = l2.kappa(0);
+  s.u2ppL = k2N;
+  s.u2pppL = (k2N - l2.kappa(l2.N - 1)) / h2_;
+  s.u2ppp0 = (l2.kappa(1) - l2.kappa(0)) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
+  s.I1 = y[lay_.integ];
+  s.I2 = y[lay_.integ + 1];
+  s.b1 = c2 * s.I1;  // (18)
+  s.b2 = c2 * s.I2;  // (19)
+  s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + p.mt * s2 * s2;                // (17), true masses
+  s.a_dot = (p.rho2 * p.L2 + p.mt) * std::sin(2.0 * s.theta2) * s.dtheta2;
+}
+
+double coupling_force(const PlantParams& p, const Signals& s, double f2) {
+  const double EI2 = p.EI2;
+  return std::cos(s.theta2) * (EI2 * s.u2ppp0 + f2) - std::sin(s.theta2) * s.dtheta2 * (EI2 * s.I1 + s.I2);
+}
+
+void Model::accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
+                          double* kappa) const {
+  const PlantParams& p = cfg_.plant;
+  const int N1 = lay_.N1, N2 = lay_.N2;
+  const double C = coupling_force(p, s, in.f2);
+  // joints (9), (10)
+  const double ddth1 = (p.EI1 * s.u1pp0 + in.tau1) / p.Jm1;
+  const double ddth2 = (p.Jm2 * p.EI1 * s.u1ppL + p.Jt1 * p.EI2 * s.u2ppL - p.Jt1 * p.L1 * in.f1 +
+                        (p.Jt1 + p.Jm2) * in.tau2) / (p.Jt1 * p.Jm2);
+  acc[0] = ddth1;
+  acc[1] = ddth2;
+  // tip of link 1, shear condition (12) on the half cell
+  const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - s.a_dot * s.z1E_dot) / (s.a + 0.5 * p.rho1 * h1_);
+  // link 1 interior (7): rho1 (x theta1'' + u1'') = -EI1 u1''''
+  double* k1 = kappa;
+  curvature(y, 1, k1);
+  double* a1 = acc + lay_.u1;
+  const double c1 = p.EI1 / (p.rho1 * h1_ * h1_);
+  for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1_[j] * ddth1;
+  a1[N1 - 1] = z1E_ddot - p.L1 * ddth1;
+  // link 2 interior (8): rho2 (x (theta1'' + theta2'') + u2'' + G3) = -EI2 u2''''
+  const double c2 = std::cos(s.theta2), s2 = std::sin(s.theta2);
+  const double G3 = z1E_ddot * c2 - s.z1E_dot * s.dtheta2 * s2;  // transverse acceleration of joint 2
+  const double ddth12 = ddth1 + ddth2;
+  double* k2 = kappa + N1 + 1;
+  curvature(y, 2, k2);
+  double* a2 = acc + lay_.u2;
+  const double cc2 = p.EI2 / (p.rho2 * h2_ * h2_);
+  for (int j = 1; j < N2; ++j) a2[j - 1] = -cc2 * (k2[j + 1] - 2.0 * k2[j] + k2[j - 1]) - x2_[j] * ddth12 - G3;
+  // tip of link 2, shear condition (15) on the half cell
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2) / (p.mt + 0.5 * p.rho2 * h2_);
+  a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
+  if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
+    acc[lay_.psi] = -p.EI1 * k1[N1] / p.Jt1 - ddth1;
+    acc[lay_.psi + 1] = -p.EI2 * k2[N2] / p.Jt2 - ddth12;
+  }
+  dI[0] = s.u2ppp0;  // (18)
+  dI[1] = in.f2;     // (19)
+}
+
+double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
+  const PlantParams& p = cfg_.plant;
+  const int N1 = lay_.N1, N2 = lay_.N2;
+  const double* v = y + lay_.rate;
+  const double c2 = std::cos(s.theta2);
+  double* k1 = kappa;
+  double* k2 = kappa + N1 + 1;
+  curvature(y, 1, k1);
+  curvature(y, 2, k2);
+  auto trap = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
+  double V1 = 0.0;
+  for (int j = 0; j <= N1; ++j) {
+    const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
+    V1 += trap(j, N1, h1_) * (0.5 * p.rho1 * zd * zd + 0.5 * p.EI1 * k1[j] * k1[j]);
+  }
+  for (int j = 0; j <= N2; ++j) {
+    const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * c2;
+    V1 += trap(j, N2, h2_) * (0.5 * p.rho2 * zd * zd + 0.5 * p.EI2 * k2[j] * k2[j]);
+  }
+  const double V2 = 0.5 * p.Jm1 * s.dtheta1 * s.dtheta1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.dtheta2 * s.dtheta2 +
+                    0.5 * p.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
+  const ControllerParams& c = cfg_.controller;
+  return V1 + V2 + 0.5 * c.k1 * s.e1 * s.e1 + 0.5 * c.k3 * s.e2 * s.e2;  // (65)-(68) without network terms
+}
+
+}  // namespace flexarm

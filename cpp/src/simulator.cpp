@@ -1,0 +1,136 @@
+#include "flexarm/simulator.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "flexarm/errors.hpp"
+
+namespace flexarm {
+
+Recording::Field& Recording::field(const std::string& name) {
+  for (auto& f : fields)
+    if (f.name == name) return f;
+  throw std::out_of_range("no recorded field " + name);
+}
+
+Simulator::Simulator(const Config& cfg, bool check_stability)
+    : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
+  if (cfg.time.integrator == "explicit") {
+    if (check_stability) {
+      const double lim = stability_limit();
+      if (dt_ > lim) {
+        std::ostringstream m;
+        m.precision(4);
+        m << "time.dt = " << dt_ << " s is above the explicit scheme's stability limit " << lim
+          << " s for this grid and these gains: use time.dt <= " << lim
+          << " s, or time.integrator = 'trapezoidal' (no step-size limit)";
+        throw ConfigError(m.str());
+      }
+    }
+    integ_ = std::make_unique<ExplicitIntegrator>(sys_);
+  } else {
+    integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol);
+  }
+  u_buf_.resize(std::max(layout().N1, layout().N2) + 1);
+}
+
+double Simulator::stability_limit() {
+  if (limit_ < 0) limit_ = explicit_stability_limit(sys_, sys_.initial_state());
+  return limit_;
+}
+
+long Simulator::steps_for(double duration) const {
+  if (!(duration >= 0) || !std::isfinite(duration))
+    throw ConfigError("duration = " + std::to_string(duration) + " is out of range: expected a finite number >= 0 s");
+  return static_cast<long>(std::ceil(duration / dt_ - 1e-9));
+}
+
+long Simulator::records_for(long n) const {
+  return (steps_ + n) / stride_ - steps_ / stride_ + (steps_ == 0 ? 1 : 0);
+}
+
+Recording Simulator::make_recording(long rows) const {
+  const Layout& L = layout();
+  Recording r;
+  r.capacity = rows;
+  for (auto [name, width] : {std::pair<const char*, int>{"t", 1}, {"theta", 2}, {"dtheta", 2}, {"u1", L.N1 + 1},
+                             {"u2", L.N2 + 1}, {"tip", 2}, {"tip_velocity", 2}, {"tau", 2}, {"f", 2}, {"a", 1},
+                             {"a_hat", 1}, {"W", L.nc}, {"b", 2}, {"V", 1}}) {
+    r.fields.push_back({name, width, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
+  }
+  return r;
+}
+
+void Simulator::record(Recording& out) {
+  if (out.rows >= out.capacity) throw std::length_error("recording is full");
+  const Layout& L = layout();
+  Signals s;
+  const Inputs in = sys_.inputs(y_.data(), s);
+  const long r = out.rows;
+  auto put = [&](size_t k, std::initializer_list<double> vals) {
+    auto& f = out.fields[k];
+    int i = 0;
+    for (double v : vals) f.data[r * f.width + i++] = v;
+  };
+  put(0, {time()});
+  put(1, {s.theta1, s.theta2});
+  put(2, {s.dtheta1, s.dtheta2});
+  sys_.model().deflection(y_.data(), 1, out.fields[3].data.data() + r * (L.N1 + 1));
+  sys_.model().deflection(y_.data(), 2, out.fields[4].data.data() + r * (L.N2 + 1));
+  put(5, {s.u1E, s.u2E});
+  put(6, {s.z1E_dot, s.z2E_dot});
+  put(7, {in.tau1, in.tau2});
+  put(8, {in.f1, in.f2});
+  put(9, {s.a});
+  put(10, {in.a_hat});
+  for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y_[L.ctrl + j];
+  put(12, {s.b1, s.b2});
+  put(13, {sys_.lyapunov(y_.data())});
+  ++out.rows;
+}
+
+void Simulator::check_state() {
+  for (int i = 0; i < y_.size(); ++i) {
+    const double v = y_[i];
+    if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {
+      std::ostringstream m;
+      m << "state " << (std::isfinite(v) ? "exploded" : "became non-finite") << " at t = " << time()
+        << " s (step " << steps_ << "): component " << layout().component_name(i) << " = " << v;
+      if (std::isfinite(v)) m << " (|value| > " << kBlowUpLimit << ")";
+      throw NumericalInstability(m.str(), time(), steps_, layout().component_name(i), v);
+    }
+  }
+}
+
+void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
+  using clock = std::chrono::steady_clock;
+  auto last_poll = clock::now();
+  const bool poll = hooks.interrupted || hooks.progress;
+  for (long k = 0; k < n; ++k) {
+    integ_->step(sys_, y_, dt_, time(), steps_);
+    ++steps_;
+    check_state();
+    if (rec && steps_ % stride_ == 0) record(*rec);
+    if (poll && (k & 63) == 63) {
+      const auto now = clock::now();
+      if (std::chrono::duration<double>(now - last_poll).count() >= hooks.poll_seconds) {
+        last_poll = now;
+        if (hooks.progress) hooks.progress(double(k + 1) / double(n));
+        if (hooks.interrupted && hooks.interrupted()) throw Interrupted();
+      }
+    }
+  }
+  if (hooks.progress) hooks.progress(1.0);
+}
+
+void Simulator::step(long n, const RunHooks& hooks) { advance(n, hooks, nullptr); }
+
+void Simulator::run(double duration, Recording& out, const RunHooks& hooks) {
+  const long n = steps_for(duration);
+  if (out.capacity - out.rows < records_for(n)) throw std::length_error("recording too small for this run");
+  if (steps_ == 0) record(out);
+  advance(n, hooks, &out);
+}
+
+}  // namespace flexarm

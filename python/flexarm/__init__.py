@@ -1,0 +1,23 @@
+"""flexarm: PDE-model simulator of a two-link flexible manipulator under adaptive boundary control.
+
+Implements He, Zhang & Jiang (2020), "Adaptive Boundary Control of Flexible Manipulators with Parameter
+Uncertainty Based on RBF Neural Network": two Euler-Bernoulli links with ODE boundary conditions, the
+boundary control law (31)-(34) and the RBF network (35)-(41), on a finite-difference grid.
+
+    >>> import flexarm
+    >>> res = flexarm.Simulator(flexarm.paper_config()).run()
+    >>> res.theta[-1]            # -> close to [0.5, 1.0] rad
+
+The compiled core is ``flexarm.Simulator``; ``flexarm.reference.Simulator`` is an independent NumPy
+implementation of the same equations with the same interface.
+"""
+from .config import (Config, ConfigError, GainConditionWarning,
+                     check_gain_condition, comparison_config, describe, paper_config)
+from .errors import NumericalInstabilityError
+from .results import Results
+from .simulator import Simulator
+
+__version__ = "0.1.0"
+
+__all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
+           "check_gain_condition", "comparison_config", "describe", "paper_config", "__version__"]

@@ -1,0 +1,1110 @@
+"""Pure-NumPy reference implementation of the flexarm model (the NumPy twin).
+
+This module is the oracle against which the compiled core is checked to round-off.  It implements the
+discrete equations of the model contract literally, stage by stage, under the same names as the core:
+
+1. model: parameters and grid built once from a :class:`flexarm.config.Config`;
+2. state layout: named segments of the one state vector;
+3. grid / curvature helpers: curvature κ_j, moments M_j, the fourth-difference stencil S_j and the
+   boundary signals u''(0), u''(L), u'''(L), u2'''(0) the controllers read;
+4. kinematics: ż1E (5), ż2E (6), a (17), ȧ, C(t) = EI2 ḃ1 + ḃ2 (18)-(19);
+5. controllers: ``"rbf"`` (31)-(34) with the network (35)-(41), ``"boundary"``, ``"pd"``, ``"none"``;
+6. plant accelerations (7)-(10), (12), (15) with half-cell tips, and the right-hand side ẏ = F(y);
+7. the Lyapunov function (65)-(68) without its network terms;
+8. integrators: explicit (symplectic Euler) and implicit trapezoidal with a simplified Newton;
+9. the explicit stability limit, blow-up detection, recording and the :class:`Simulator`.
+
+:func:`closed_loop_accelerations` evaluates the paper's closed loop (44)-(50) directly, so that a test can
+show that plant + controller equals the closed loop.
+
+It imports only NumPy, the standard library and the pure-Python ``flexarm.config`` / ``flexarm.results``
+modules, never the compiled module.  Everything is in SI units.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, List, NamedTuple, Optional
+
+import numpy as np
+
+__all__ = [
+    "NumericalInstabilityError",
+    "Model",
+    "build_model",
+    "state_layout",
+    "component_names",
+    "initial_state",
+    "curvature",
+    "moments",
+    "stencil",
+    "beam_signals",
+    "z1E_dot",
+    "z2E_dot",
+    "effective_mass",
+    "effective_mass_rate",
+    "coupling_C",
+    "kinematics",
+    "rbf_phi",
+    "rbf_input",
+    "boundary_law",
+    "controller_inputs",
+    "plant_accelerations",
+    "rhs",
+    "inputs",
+    "lyapunov",
+    "finite_difference_jacobian",
+    "amplification_matrix",
+    "spectral_radius",
+    "explicit_stability_limit",
+    "ExplicitIntegrator",
+    "TrapezoidalIntegrator",
+    "closed_loop_accelerations",
+    "Simulator",
+]
+
+#: sqrt(machine epsilon), the relative step of the finite-difference Jacobian.
+SQRT_EPS = math.sqrt(np.finfo(float).eps)
+#: A state component above this magnitude counts as a blow-up.
+BLOWUP_LIMIT = 1e6
+#: Spectral-radius tolerance of the explicit stability test: rho(M(dt)) <= 1 + STABILITY_TOL.
+STABILITY_TOL = 1e-6
+#: First trial step of the stability bracketing (s) and relative width of the bisection.
+STABILITY_DT0 = 1e-7
+STABILITY_RTOL = 1e-6
+#: Simplified Newton of the trapezoidal rule: iteration cap, contraction bound, staleness threshold.
+NEWTON_MAX_ITERATIONS = 10
+NEWTON_CONTRACTION = 0.9
+NEWTON_STALE_AFTER = 4
+
+CONTROLLER_KINDS = ("rbf", "boundary", "pd", "none")
+INTEGRATORS = ("trapezoidal", "explicit")
+TIP_MOMENTS = ("free", "rotary")
+
+
+class NumericalInstabilityError(RuntimeError):
+    """A run produced a non-finite or exploding state, or the implicit solver failed to converge.
+
+    Attributes: ``time`` (s), ``step`` (step count), ``component`` (state component name such as
+    ``"u2[13]"``, or ``"newton"``), ``value`` (its value, possibly nan/inf; for ``"newton"`` the last
+    Newton correction norm) and ``partial_results`` (what ``run`` recorded up to the failure, or None).
+    """
+
+    def __init__(self, message: str, time: float = float("nan"), step: int = -1,
+                 component: str = "", value: float = float("nan"),
+                 partial_results: Optional[Any] = None) -> None:
+        super().__init__(message)
+        self.time = time
+        self.step = step
+        self.component = component
+        self.value = value
+        self.partial_results = partial_results
+
+
+# =====================================================================================================
+# 1. Model: parameters and grid (MODEL.md §1, §5)
+# =====================================================================================================
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Immutable parameters, grid and state layout of one configuration."""
+
+    # plant (MODEL §1)
+    L1: float
+    L2: float
+    EI1: float
+    EI2: float
+    rho1: float
+    rho2: float
+    Jm1: float
+    Jm2: float
+    Jt1: float
+    Jt2: float
+    m2: float
+    mt: float
+    rotary: bool
+    # target
+    theta1d: float
+    theta2d: float
+    # controller
+    kind: str
+    k1: float
+    k2: float
+    k3: float
+    k4: float
+    k5: float
+    k6: float
+    alpha: float
+    beta: float
+    sigma: np.ndarray      # (K,)
+    centers: np.ndarray    # (K, 6), centers[j] = c_j
+    W0: np.ndarray         # (K,)
+    m2_hat: float
+    mt_hat: float
+    K: int                 # neurons (0 unless kind == "rbf")
+    # grid (MODEL §5)
+    N1: int
+    N2: int
+    h1: float
+    h2: float
+    x1: np.ndarray         # node positions j h1, j = 0..N1
+    x2: np.ndarray         # node positions j h2, j = 0..N2
+    # layout
+    npos: int
+    n_state: int
+
+
+def _derived(cfg: Any, name: str) -> Any:
+    """A derived grid quantity (N1, N2, h1, h2) from the config, wherever the config exposes it."""
+    if hasattr(cfg, name):
+        return getattr(cfg, name)
+    return getattr(cfg.grid, name)
+
+
+def build_model(cfg: Any) -> Model:
+    """Build the immutable :class:`Model` of a configuration (validated for what the twin relies on)."""
+    p, c = cfg.plant, cfg.controller
+    if c.kind not in CONTROLLER_KINDS:
+        raise ValueError(f"controller.kind: expected one of {CONTROLLER_KINDS}, got {c.kind!r}")
+    if p.tip_moment not in TIP_MOMENTS:
+        raise ValueError(f"plant.tip_moment: expected one of {TIP_MOMENTS}, got {p.tip_moment!r}")
+    N1, N2 = int(_derived(cfg, "N1")), int(_derived(cfg, "N2"))
+    h1, h2 = float(_derived(cfg, "h1")), float(_derived(cfg, "h2"))
+    if N1 < 1 or N2 < 1:
+        raise ValueError(f"grid.dx: expected at least one cell per link, got N1 = {N1}, N2 = {N2}")
+    rotary = p.tip_moment == "rotary"
+    sigma = np.asarray(c.sigma, dtype=float).reshape(-1)
+    centers = np.asarray(c.centers, dtype=float)
+    W0 = np.asarray(c.W0, dtype=float).reshape(-1)
+    n_neurons = W0.size
+    if centers.shape != (n_neurons, 6) or sigma.shape != (n_neurons,):
+        raise ValueError(f"controller: expected centers of shape ({n_neurons}, 6) and sigma of shape "
+                         f"({n_neurons},), got {centers.shape} and {sigma.shape}")
+    K = n_neurons if c.kind == "rbf" else 0
+    npos = 2 + N1 + N2 + (2 if rotary else 0)
+    n_state = 2 * npos + 2 + K
+    return Model(
+        L1=float(p.L1), L2=float(p.L2), EI1=float(p.EI1), EI2=float(p.EI2),
+        rho1=float(p.rho1), rho2=float(p.rho2), Jm1=float(p.Jm1), Jm2=float(p.Jm2),
+        Jt1=float(p.Jt1), Jt2=float(p.Jt2), m2=float(p.m2), mt=float(p.mt), rotary=rotary,
+        theta1d=float(cfg.target.theta1d), theta2d=float(cfg.target.theta2d),
+        kind=c.kind, k1=float(c.k1), k2=float(c.k2), k3=float(c.k3), k4=float(c.k4),
+        k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
+        sigma=sigma, centers=centers, W0=W0, m2_hat=float(c.m2_hat), mt_hat=float(c.mt_hat), K=K,
+        N1=N1, N2=N2, h1=h1, h2=h2, x1=h1 * np.arange(N1 + 1), x2=h2 * np.arange(N2 + 1),
+        npos=npos, n_state=n_state)
+
+
+# =====================================================================================================
+# 2. State layout (SPEC "State layout")
+# =====================================================================================================
+def state_layout(model: Model) -> Dict[str, slice]:
+    """Named segments of the state vector.
+
+    y = [θ1, θ2, u1[1..N1], u2[1..N2], (ψ1, ψ2), θ̇1, θ̇2, v1[1..N1], v2[1..N2], (ψ̇1, ψ̇2), I1, I2, W].
+    ``positions`` and ``rates`` span the first and second halves of the mechanical state; segments that
+    a configuration does not have (ψ for free tips, W without the network) are empty slices.
+    """
+    N1, N2, npos = model.N1, model.N2, model.npos
+    r = 2 if model.rotary else 0
+    zs = 2 * npos
+    return {
+        "positions": slice(0, npos),
+        "rates": slice(npos, 2 * npos),
+        "theta": slice(0, 2),
+        "u1": slice(2, 2 + N1),
+        "u2": slice(2 + N1, 2 + N1 + N2),
+        "psi": slice(2 + N1 + N2, 2 + N1 + N2 + r),
+        "dtheta": slice(npos, npos + 2),
+        "v1": slice(npos + 2, npos + 2 + N1),
+        "v2": slice(npos + 2 + N1, npos + 2 + N1 + N2),
+        "dpsi": slice(npos + 2 + N1 + N2, npos + 2 + N1 + N2 + r),
+        "I": slice(zs, zs + 2),
+        "W": slice(zs + 2, zs + 2 + model.K),
+    }
+
+
+def component_names(model: Model) -> List[str]:
+    """Name of every state component, as used in error messages (``u2[13]``, ``W[0]``, ...)."""
+    names = ["theta1", "theta2"]
+    names += [f"u1[{j}]" for j in range(1, model.N1 + 1)]
+    names += [f"u2[{j}]" for j in range(1, model.N2 + 1)]
+    if model.rotary:
+        names += ["psi1", "psi2"]
+    names += ["dtheta1", "dtheta2"]
+    names += [f"du1[{j}]" for j in range(1, model.N1 + 1)]
+    names += [f"du2[{j}]" for j in range(1, model.N2 + 1)]
+    if model.rotary:
+        names += ["dpsi1", "dpsi2"]
+    names += ["I1", "I2"]
+    names += [f"W[{j}]" for j in range(model.K)]
+    return names
+
+
+def initial_state(model: Model) -> np.ndarray:
+    """The initial state of MODEL §1: everything zero except W = W0."""
+    y = np.zeros(model.n_state)
+    if model.K:
+        y[state_layout(model)["W"]] = model.W0
+    return y
+
+
+class State(NamedTuple):
+    """Views and scalars of one state vector (scalars as Python floats)."""
+
+    theta1: float
+    theta2: float
+    u1: np.ndarray     # u1[1..N1]
+    u2: np.ndarray     # u2[1..N2]
+    psi1: float        # tip slopes (rotary tips only, else 0)
+    psi2: float
+    dtheta1: float
+    dtheta2: float
+    v1: np.ndarray     # du1/dt [1..N1]
+    v2: np.ndarray
+    dpsi1: float
+    dpsi2: float
+    I1: float          # ∫ u2'''(0) dt
+    I2: float          # ∫ f2 dt
+    W: np.ndarray      # RBF weights (K,), empty unless "rbf"
+
+
+def unpack_state(model: Model, y: np.ndarray) -> State:
+    """Split a state vector into its named parts (arrays are views of ``y``)."""
+    N1, N2, npos = model.N1, model.N2, model.npos
+    b = npos
+    if model.rotary:
+        psi1, psi2 = float(y[2 + N1 + N2]), float(y[3 + N1 + N2])
+        dpsi1, dpsi2 = float(y[b + 2 + N1 + N2]), float(y[b + 3 + N1 + N2])
+    else:
+        psi1 = psi2 = dpsi1 = dpsi2 = 0.0
+    zs = 2 * npos
+    return State(
+        theta1=float(y[0]), theta2=float(y[1]),
+        u1=y[2:2 + N1], u2=y[2 + N1:2 + N1 + N2], psi1=psi1, psi2=psi2,
+        dtheta1=float(y[b]), dtheta2=float(y[b + 1]),
+        v1=y[b + 2:b + 2 + N1], v2=y[b + 2 + N1:b + 2 + N1 + N2], dpsi1=dpsi1, dpsi2=dpsi2,
+        I1=float(y[zs]), I2=float(y[zs + 1]), W=y[zs + 2:zs + 2 + model.K])
+
+
+# =====================================================================================================
+# 3. Grid / curvature helpers (MODEL §5)
+# =====================================================================================================
+def curvature(u: np.ndarray, h: float, psi: Optional[float] = None) -> np.ndarray:
+    """Curvature κ_j = (u_{j+1} - 2u_j + u_{j-1}) / h², j = 0..N, of one link.
+
+    ``u`` holds u_1..u_N (u_0 = 0 is clamped).  Ghosts: clamp u_{-1} = u_1 (so κ_0 = 2u_1/h²); free tip
+    (``psi`` None) u_{N+1} = 2u_N - u_{N-1}, i.e. κ_N = 0 exactly; rotary tip u_{N+1} = u_{N-1} + 2h ψ.
+    """
+    N = u.shape[0]
+    ext = np.empty(N + 3)              # ext[j + 1] = u_j, j = -1..N+1
+    ext[0] = u[0]
+    ext[1] = 0.0
+    ext[2:N + 2] = u
+    u_Nm1 = ext[N]
+    ext[N + 2] = 2.0 * u[N - 1] - u_Nm1 if psi is None else u_Nm1 + 2.0 * h * psi
+    kappa = (ext[2:] - 2.0 * ext[1:-1] + ext[:-2]) / (h * h)
+    if psi is None:
+        kappa[N] = 0.0                 # free tip: zero moment
+    return kappa
+
+
+def moments(kappa: np.ndarray, EI: float) -> np.ndarray:
+    """Bending moments M_j = EI κ_j, j = 0..N."""
+    return EI * kappa
+
+
+def stencil(M: np.ndarray, h: float) -> np.ndarray:
+    """S_j = (M_{j+1} - 2M_j + M_{j-1}) / h² for the interior nodes j = 1..N-1 (≈ EI u'''')."""
+    return (M[2:] - 2.0 * M[1:-1] + M[:-2]) / (h * h)
+
+
+class BeamSignals(NamedTuple):
+    """Discrete curvature, moments, stencils and the boundary signals of both links."""
+
+    kappa1: np.ndarray   # (N1+1,)
+    kappa2: np.ndarray   # (N2+1,)
+    M1: np.ndarray
+    M2: np.ndarray
+    S1: np.ndarray       # (N1-1,)
+    S2: np.ndarray       # (N2-1,)
+    u1pp_0: float        # u1''(0)   = κ1_0
+    u1pp_L: float        # u1''(L1)  = κ1_N
+    u1ppp_L: float       # u1'''(L1) = (κ1_N - κ1_{N-1}) / h1
+    u2pp_0: float        # u2''(0)   = κ2_0
+    u2pp_L: float        # u2''(L2)  = κ2_N
+    u2ppp_L: float       # u2'''(L2) = (κ2_N - κ2_{N-1}) / h2
+    u2ppp_0: float       # u2'''(0)  = (κ2_1 - κ2_0) / h2
+
+
+def beam_signals(model: Model, st: State) -> BeamSignals:
+    """Curvatures, moments, stencils and boundary signals of both links (MODEL §5)."""
+    psi1 = st.psi1 if model.rotary else None
+    psi2 = st.psi2 if model.rotary else None
+    kappa1 = curvature(st.u1, model.h1, psi1)
+    kappa2 = curvature(st.u2, model.h2, psi2)
+    M1 = moments(kappa1, model.EI1)
+    M2 = moments(kappa2, model.EI2)
+    N1, N2 = model.N1, model.N2
+    return BeamSignals(
+        kappa1=kappa1, kappa2=kappa2, M1=M1, M2=M2,
+        S1=stencil(M1, model.h1), S2=stencil(M2, model.h2),
+        u1pp_0=float(kappa1[0]), u1pp_L=float(kappa1[N1]),
+        u1ppp_L=float((kappa1[N1] - kappa1[N1 - 1]) / model.h1),
+        u2pp_0=float(kappa2[0]), u2pp_L=float(kappa2[N2]),
+        u2ppp_L=float((kappa2[N2] - kappa2[N2 - 1]) / model.h2),
+        u2ppp_0=float((kappa2[1] - kappa2[0]) / model.h2))
+
+
+# =====================================================================================================
+# 4. Kinematics (MODEL §2)
+# =====================================================================================================
+def z1E_dot(model: Model, st: State) -> float:
+    """Absolute transverse tip velocity of link 1, ż1E = L1 θ̇1 + u̇1(L1)  (5)."""
+    return model.L1 * st.dtheta1 + float(st.v1[-1])
+
+
+def z2E_dot(model: Model, st: State, z1E_dot_value: float) -> float:
+    """Absolute tip velocity of link 2, ż2E = L2 (θ̇1 + θ̇2) + u̇2(L2) + ż1E cos θ2  (6), (26)."""
+    return (model.L2 * (st.dtheta1 + st.dtheta2) + float(st.v2[-1])
+            + z1E_dot_value * math.cos(st.theta2))
+
+
+def effective_mass(model: Model, theta2: float) -> float:
+    """a = rho2 L2 sin²θ2 + m2 + mt sin²θ2 with the TRUE m2, mt  (17)."""
+    s = math.sin(theta2)
+    return model.rho2 * model.L2 * s * s + model.m2 + model.mt * s * s
+
+
+def effective_mass_rate(model: Model, theta2: float, dtheta2: float) -> float:
+    """ȧ = (rho2 L2 + mt) sin 2θ2 θ̇2 (time derivative of (17))."""
+    return (model.rho2 * model.L2 + model.mt) * math.sin(2.0 * theta2) * dtheta2
+
+
+def coupling_C(model: Model, st: State, sig: BeamSignals, f2: float) -> float:
+    """C(t) = EI2 ḃ1 + ḃ2 = cos θ2 (EI2 u2'''(0) + f2) - sin θ2 θ̇2 (EI2 I1 + I2)  from (18)-(19)."""
+    return (math.cos(st.theta2) * (model.EI2 * sig.u2ppp_0 + f2)
+            - math.sin(st.theta2) * st.dtheta2 * (model.EI2 * st.I1 + st.I2))
+
+
+class Kinematics(NamedTuple):
+    z1E_dot: float
+    z2E_dot: float
+    a: float
+    a_dot: float
+
+
+def kinematics(model: Model, st: State) -> Kinematics:
+    """Tip velocities (5)-(6), a (17) and ȧ at one state."""
+    z1 = z1E_dot(model, st)
+    return Kinematics(z1E_dot=z1, z2E_dot=z2E_dot(model, st, z1),
+                      a=effective_mass(model, st.theta2),
+                      a_dot=effective_mass_rate(model, st.theta2, st.dtheta2))
+
+
+# =====================================================================================================
+# 5. Controllers (MODEL §4): algebraic in the state; f2, then f1, then τ1, τ2
+# =====================================================================================================
+class Inputs(NamedTuple):
+    tau1: float
+    tau2: float
+    f1: float
+    f2: float
+    a_hat: float
+    dW: np.ndarray     # Ẇ (K,), empty unless "rbf"
+
+
+_NO_WEIGHTS = np.zeros(0)
+_NO_WEIGHTS.setflags(write=False)
+
+
+def rbf_phi(p: np.ndarray, centers: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Gaussian activations Φ_j = exp(-|p - c_j|² / (2 σ_j²)), j = 0..K-1  (35)-(37)."""
+    d = p - centers
+    return np.exp(-np.einsum("ij,ij->i", d, d) / (2.0 * sigma * sigma))
+
+
+def rbf_input(model: Model, st: State) -> np.ndarray:
+    """Network input p = [e1, e2, ė1, ė2, u1(L1), u2(L2)]  (40)."""
+    return np.array([st.theta1 - model.theta1d, st.theta2 - model.theta2d, st.dtheta1, st.dtheta2,
+                     float(st.u1[-1]), float(st.u2[-1])])
+
+
+def boundary_law(model: Model, st: State, sig: BeamSignals, kin: Kinematics, a_hat: float):
+    """The boundary law (31)-(34) with the estimate â; returns (τ1, τ2, f1, f2)."""
+    m = model
+    e1, e2 = st.theta1 - m.theta1d, st.theta2 - m.theta2d
+    c2 = math.cos(st.theta2)
+    f2 = -m.k6 * kin.z2E_dot - m.EI2 / m.L2 * sig.u2pp_L                                   # (34)
+    C = coupling_C(m, st, sig, f2)
+    f1 = (-m.k5 * a_hat * kin.z1E_dot + C - m.EI1 / m.L1 * sig.u1pp_L                     # (33)
+          + m.EI2 / m.L2 * sig.u2pp_L * c2 - m.EI2 * sig.u2ppp_0 * c2)
+    tau1 = -m.k1 * e1 - m.k2 * st.dtheta1 + m.EI2 * sig.u2pp_0                             # (31)
+    J = m.Jt1 + m.Jm2
+    tau2 = (-m.k3 * e2 - m.k4 * st.dtheta2 - m.Jm2 * m.EI1 / J * sig.u1pp_L               # (32)
+            - m.Jt1 * m.EI2 / J * sig.u2pp_L + m.Jt1 * m.L1 / J * f1 + m.EI2 * sig.u2pp_0)
+    return tau1, tau2, f1, f2
+
+
+def controller_rbf(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """Boundary law with â = Wᵀ Φ (37) and the adaptation Ẇ = (α (a - â) + β k5 ż1E²) Φ (41)."""
+    phi = rbf_phi(rbf_input(model, st), model.centers, model.sigma)
+    a_hat = float(st.W @ phi)                                                              # (37)
+    tau1, tau2, f1, f2 = boundary_law(model, st, sig, kin, a_hat)
+    dW = (model.alpha * (kin.a - a_hat) + model.beta * model.k5 * kin.z1E_dot ** 2) * phi  # (41)
+    return Inputs(tau1, tau2, f1, f2, a_hat, dW)
+
+
+def controller_boundary(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """Pure boundary control: fixed â = rho2 L2 sin²θ2 + m2_hat + mt_hat sin²θ2, no adaptation."""
+    s = math.sin(st.theta2)
+    a_hat = model.rho2 * model.L2 * s * s + model.m2_hat + model.mt_hat * s * s
+    tau1, tau2, f1, f2 = boundary_law(model, st, sig, kin, a_hat)
+    return Inputs(tau1, tau2, f1, f2, a_hat, _NO_WEIGHTS)
+
+
+def controller_pd(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """Joint PD only: τ1 = -k1 e1 - k2 ė1, τ2 = -k3 e2 - k4 ė2, f1 = f2 = 0 (â reported as 0)."""
+    tau1 = -model.k1 * (st.theta1 - model.theta1d) - model.k2 * st.dtheta1
+    tau2 = -model.k3 * (st.theta2 - model.theta2d) - model.k4 * st.dtheta2
+    return Inputs(tau1, tau2, 0.0, 0.0, 0.0, _NO_WEIGHTS)
+
+
+def controller_none(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """No control: all inputs zero (â reported as 0)."""
+    return Inputs(0.0, 0.0, 0.0, 0.0, 0.0, _NO_WEIGHTS)
+
+
+CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]] = {
+    "rbf": controller_rbf,
+    "boundary": controller_boundary,
+    "pd": controller_pd,
+    "none": controller_none,
+}
+
+
+def controller_inputs(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """The inputs (τ1, τ2, f1, f2), â and Ẇ of the configured controller."""
+    return CONTROLLERS[model.kind](model, st, sig, kin)
+
+
+# =====================================================================================================
+# 6. Plant accelerations and right-hand side (MODEL §3, §5)
+# =====================================================================================================
+def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinematics, inp: Inputs):
+    """Open-loop accelerations for given inputs; returns (acc (npos,), İ1, İ2).
+
+    acc is laid out like the positions: [θ̈1, θ̈2, ü1[1..N1], ü2[1..N2], (ψ̈1, ψ̈2)].
+    """
+    m = model
+    N1, N2 = m.N1, m.N2
+    acc = np.empty(m.npos)
+    c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
+    # joints (9), (10)
+    dd1 = (m.EI1 * sig.u1pp_0 + inp.tau1) / m.Jm1                                            # (9)
+    dd2 = ((m.Jm2 * m.EI1 * sig.u1pp_L + m.Jt1 * m.EI2 * sig.u2pp_L - m.Jt1 * m.L1 * inp.f1   # (10)
+            + (m.Jt1 + m.Jm2) * inp.tau2) / (m.Jt1 * m.Jm2))
+    acc[0] = dd1
+    acc[1] = dd2
+    # link-1 tip, shear balance on the half cell (12)
+    C = coupling_C(m, st, sig, inp.f2)
+    z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - kin.a_dot * kin.z1E_dot)                  # (12)
+                / (kin.a + m.rho1 * m.h1 / 2.0))
+    # link 1 (7): interior nodes, then the tip
+    acc[2:1 + N1] = -sig.S1 / m.rho1 - m.x1[1:N1] * dd1                                      # (7)
+    acc[1 + N1] = z1E_ddot - m.L1 * dd1
+    # link 2 (8): transverse acceleration of its root, interior nodes, tip (15)
+    G3 = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2
+    dd12 = dd1 + dd2
+    acc[2 + N1:1 + N1 + N2] = -sig.S2 / m.rho2 - m.x2[1:N2] * dd12 - G3                       # (8)
+    z2E_ddot = (m.EI2 * sig.u2ppp_L + inp.f2) / (m.mt + m.rho2 * m.h2 / 2.0)                  # (15)
+    acc[1 + N1 + N2] = z2E_ddot - m.L2 * dd12 - G3
+    # rotary tips (MODEL §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
+    if m.rotary:
+        acc[2 + N1 + N2] = -float(sig.M1[N1]) / m.Jt1 - dd1
+        acc[3 + N1 + N2] = -float(sig.M2[N2]) / m.Jt2 - dd12
+    return acc, sig.u2ppp_0, inp.f2
+
+
+def evaluate(model: Model, y: np.ndarray):
+    """All intermediate stages at a state: (State, BeamSignals, Kinematics, Inputs)."""
+    st = unpack_state(model, y)
+    sig = beam_signals(model, st)
+    kin = kinematics(model, st)
+    inp = controller_inputs(model, st, sig, kin)
+    return st, sig, kin, inp
+
+
+def rhs(model: Model, y: np.ndarray) -> np.ndarray:
+    """ẏ = F(y) = [rates, accelerations, İ1 = u2'''(0), İ2 = f2, Ẇ] (a new array)."""
+    st, sig, kin, inp = evaluate(model, y)
+    acc, dI1, dI2 = plant_accelerations(model, st, sig, kin, inp)
+    npos = model.npos
+    ydot = np.empty(model.n_state)
+    ydot[:npos] = y[npos:2 * npos]
+    ydot[npos:2 * npos] = acc
+    ydot[2 * npos] = dI1
+    ydot[2 * npos + 1] = dI2
+    if model.K:
+        ydot[2 * npos + 2:] = inp.dW
+    return ydot
+
+
+def inputs(model: Model, y: np.ndarray) -> Dict[str, float]:
+    """Controller inputs and signals at a state: tau1, tau2, f1, f2, a, a_hat, z1E_dot, z2E_dot."""
+    _, _, kin, inp = evaluate(model, y)
+    return dict(tau1=inp.tau1, tau2=inp.tau2, f1=inp.f1, f2=inp.f2, a=kin.a, a_hat=inp.a_hat,
+                z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot)
+
+
+# =====================================================================================================
+# 7. Lyapunov function (65)-(68) without its network terms (MODEL §7)
+# =====================================================================================================
+def _trapezoid_weights(N: int, h: float) -> np.ndarray:
+    w = np.full(N + 1, h)
+    w[0] = w[N] = h / 2.0
+    return w
+
+
+def lyapunov(model: Model, y: np.ndarray) -> float:
+    """V = V1 + V2 + ½ k1 e1² + ½ k3 e2² on the grid (trapezoid rule over nodes 0..N)."""
+    m = model
+    st = unpack_state(m, y)
+    sig = beam_signals(m, st)
+    kin = kinematics(m, st)
+    w1, w2 = _trapezoid_weights(m.N1, m.h1), _trapezoid_weights(m.N2, m.h2)
+    zd1 = m.x1 * st.dtheta1                                                 # ż1(x_j), v1_0 = 0
+    zd1[1:] += st.v1
+    zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * math.cos(st.theta2)
+    zd2[1:] += st.v2
+    V1 = (0.5 * m.rho1 * float(w1 @ (zd1 * zd1)) + 0.5 * m.EI1 * float(w1 @ (sig.kappa1 ** 2))  # (66)
+          + 0.5 * m.rho2 * float(w2 @ (zd2 * zd2)) + 0.5 * m.EI2 * float(w2 @ (sig.kappa2 ** 2)))
+    V2 = (0.5 * m.Jm1 * st.dtheta1 ** 2                                                       # (67)
+          + m.Jm2 * m.Jt1 / (2.0 * (m.Jm2 + m.Jt1)) * st.dtheta2 ** 2
+          + 0.5 * m.mt * kin.z2E_dot ** 2 + 0.5 * kin.a * kin.z1E_dot ** 2)
+    e1, e2 = st.theta1 - m.theta1d, st.theta2 - m.theta2d
+    return V1 + V2 + 0.5 * m.k1 * e1 * e1 + 0.5 * m.k3 * e2 * e2                               # (68)
+
+
+# =====================================================================================================
+# 8. Jacobian and integrators (MODEL §6)
+# =====================================================================================================
+def finite_difference_jacobian(F: Callable[[np.ndarray], np.ndarray], y: np.ndarray,
+                               F0: Optional[np.ndarray] = None) -> np.ndarray:
+    """Dense forward-difference Jacobian; column i uses the step d_i = sqrt(eps) max(1, |y_i|)."""
+    y = np.asarray(y, dtype=float)
+    f0 = F(y) if F0 is None else F0
+    n = y.size
+    J = np.empty((f0.size, n))
+    yp = y.copy()
+    for i in range(n):
+        d = SQRT_EPS * max(1.0, abs(float(y[i])))
+        yp[i] = y[i] + d
+        J[:, i] = (F(yp) - f0) / d
+        yp[i] = y[i]
+    return J
+
+
+class ExplicitIntegrator:
+    """Symplectic Euler: rates with the accelerations at y_n, then positions with the new rates;
+    the first-order states (I, W) by forward Euler with their rates at y_n."""
+
+    name = "explicit"
+
+    def __init__(self, model: Model, dt: float) -> None:
+        self.model = model
+        self.dt = dt
+        self.newton_iterations = 0
+        self.jacobian_updates = 0
+        self.max_newton_iterations = 0
+
+    def invalidate(self) -> None:
+        """The state was changed from outside (nothing is cached)."""
+
+    def step(self, y: np.ndarray, time: float, step: int) -> None:
+        """Advance ``y`` (in place) by one step."""
+        npos, dt = self.model.npos, self.dt
+        F = rhs(self.model, y)
+        y[npos:2 * npos] += dt * F[npos:2 * npos]      # rates_{n+1} = rates_n + dt acc(y_n)
+        y[:npos] += dt * y[npos:2 * npos]              # positions_{n+1} = positions_n + dt rates_{n+1}
+        y[2 * npos:] += dt * F[2 * npos:]              # I, W: forward Euler
+
+
+class TrapezoidalIntegrator:
+    """Implicit trapezoidal rule y_{n+1} = y_n + dt/2 (F(y_n) + F(y_{n+1})) solved by a simplified Newton.
+
+    The iteration matrix A = I - dt/2 J (J a finite-difference Jacobian) is factorised (here: inverted)
+    once and kept across steps; it is refreshed at y_n when the Newton iteration fails with a Jacobian
+    that was not evaluated at y_n in this step, and at the start of the next step after a convergence
+    that took more than 4 iterations.  F(y_{n+1}) is cached as the next step's F_n.
+    """
+
+    name = "trapezoidal"
+
+    def __init__(self, model: Model, dt: float, tol: float) -> None:
+        self.model = model
+        self.dt = dt
+        self.tol = tol
+        self.newton_iterations = 0
+        self.jacobian_updates = 0
+        self.max_newton_iterations = 0
+        self._A_inv: Optional[np.ndarray] = None
+        self._stale = True                 # the first step evaluates J at y_0
+        self._F_n: Optional[np.ndarray] = None
+        self._y_of_F_n: Optional[np.ndarray] = None
+
+    def invalidate(self) -> None:
+        """The state was changed from outside: drop the cached F_n and refresh J at the next step."""
+        self._F_n = None
+        self._y_of_F_n = None
+        self._stale = True
+
+    def _F(self, y: np.ndarray) -> np.ndarray:
+        return rhs(self.model, y)
+
+    def _update_jacobian(self, y_n: np.ndarray, F_n: np.ndarray) -> None:
+        J = finite_difference_jacobian(self._F, y_n, F_n)
+        A = np.eye(y_n.size) - 0.5 * self.dt * J
+        self._A_inv = np.linalg.inv(A)
+        self._stale = False
+        self.jacobian_updates += 1
+
+    def step(self, y: np.ndarray, time: float, step: int) -> None:
+        """Advance ``y`` (in place) by one step; raises NumericalInstabilityError if Newton fails."""
+        dt, tol = self.dt, self.tol
+        y_n = y.copy()
+        if self._F_n is None or not np.array_equal(self._y_of_F_n, y_n):
+            self._F_n = self._F(y_n)       # the state was written from outside since the last step
+        F_n = self._F_n
+        fresh = False                      # J evaluated at y_n in this step?
+        if self._stale or self._A_inv is None:
+            self._update_jacobian(y_n, F_n)
+            fresh = True
+        iterations = 0
+        while True:
+            yk = y_n + dt * F_n            # predictor
+            converged = False
+            previous = math.inf
+            k = 0
+            norm = math.inf
+            for k in range(1, NEWTON_MAX_ITERATIONS + 1):
+                G = yk - y_n - 0.5 * dt * (F_n + self._F(yk))
+                delta = -(self._A_inv @ G)
+                yk += delta
+                iterations += 1
+                norm = float(np.max(np.abs(delta)))
+                if norm <= tol * (1.0 + float(np.max(np.abs(yk)))):
+                    converged = True
+                    break
+                if not math.isfinite(norm) or (k >= 2 and norm > NEWTON_CONTRACTION * previous):
+                    break
+                previous = norm
+            if converged:
+                break
+            if not fresh:
+                self._update_jacobian(y_n, F_n)
+                fresh = True
+                continue
+            self.newton_iterations += iterations
+            self.max_newton_iterations = max(self.max_newton_iterations, iterations)
+            t_fail = time + dt
+            raise NumericalInstabilityError(
+                f"Newton iteration did not converge at t = {t_fail:.6g} s (step {step + 1}): "
+                f"last correction |delta| = {norm:.3g} after {k} iterations with a fresh Jacobian; "
+                f"hint: reduce time.dt", time=t_fail, step=step + 1, component="newton", value=norm)
+        self.newton_iterations += iterations
+        self.max_newton_iterations = max(self.max_newton_iterations, iterations)
+        if k > NEWTON_STALE_AFTER:
+            self._stale = True
+        y[:] = yk
+        self._F_n = self._F(y)             # F_{n+1}, the next step's F_n
+        self._y_of_F_n = y.copy()
+
+
+# =====================================================================================================
+# 9. Explicit stability limit (SPEC "Explicit stability limit")
+# =====================================================================================================
+def amplification_matrix(model: Model, J0: np.ndarray, dt: float) -> np.ndarray:
+    """One-step amplification matrix M(dt) of the explicit scheme linearised with J0 = dF/dy.
+
+    With q = positions, v = rates, z = (I, W) and the blocks a_q a_v a_z (acceleration rows) and
+    c_q c_v c_z (z rows):
+        M = [[I + dt² a_q, dt I + dt² a_v, dt² a_z],
+             [dt a_q,      I + dt a_v,     dt a_z ],
+             [dt c_q,      dt c_v,         I + dt c_z]]
+    """
+    npos, n = model.npos, model.n_state
+    q, v, z = slice(0, npos), slice(npos, 2 * npos), slice(2 * npos, n)
+    a_q, a_v, a_z = J0[v, q], J0[v, v], J0[v, z]
+    c_q, c_v, c_z = J0[z, q], J0[z, v], J0[z, z]
+    Ip, Iz = np.eye(npos), np.eye(n - 2 * npos)
+    M = np.empty((n, n))
+    M[q, q] = Ip + dt * dt * a_q
+    M[q, v] = dt * Ip + dt * dt * a_v
+    M[q, z] = dt * dt * a_z
+    M[v, q] = dt * a_q
+    M[v, v] = Ip + dt * a_v
+    M[v, z] = dt * a_z
+    M[z, q] = dt * c_q
+    M[z, v] = dt * c_v
+    M[z, z] = Iz + dt * c_z
+    return M
+
+
+def spectral_radius(model: Model, J0: np.ndarray, dt: float) -> float:
+    """rho(M(dt)) by numpy.linalg.eigvals."""
+    return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(model, J0, dt)))))
+
+
+def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
+    """Largest dt with rho(M(dt)) <= 1 + 1e-6: bracket by doubling from 1e-7 s, then bisect to a
+    relative width of 1e-6.  Returns 0.0 if already 1e-7 s is unstable (an unstable linearisation)."""
+    def stable(dt: float) -> bool:
+        return spectral_radius(model, J0, dt) <= 1.0 + STABILITY_TOL
+
+    lo, hi = 0.0, STABILITY_DT0
+    while stable(hi):
+        lo, hi = hi, 2.0 * hi
+        if hi > 1e6:                   # stable for every step size tried
+            return math.inf
+    if lo == 0.0:
+        return 0.0
+    while hi - lo > STABILITY_RTOL * lo:
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+# =====================================================================================================
+# Closed loop (44)-(50), written directly from the paper's equations
+# =====================================================================================================
+def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
+    """Accelerations of the paper's closed loop (44)-(50) evaluated directly at a state.
+
+    Uses the discrete signals of MODEL §5 and the half-cell tips (a + rho1 h1/2 in place of a in (46)
+    and (50), mt + rho2 h2/2 in (47)); does not call the controller or plant functions.  Returns the
+    layout of the velocity part of ``rhs``: [θ̈1, θ̈2, ü1[1..N1], ü2[1..N2], (ψ̈1, ψ̈2)].
+    Only for the controllers that give this closed loop, ``"rbf"`` and ``"boundary"``.
+    """
+    m = build_model(cfg)
+    if m.kind not in ("rbf", "boundary"):
+        raise ValueError(f"controller.kind: the closed loop (44)-(50) needs 'rbf' or 'boundary', "
+                         f"got {m.kind!r}")
+    y = np.asarray(y, dtype=float)
+    st = unpack_state(m, y)
+    sig = beam_signals(m, st)
+    N1, N2 = m.N1, m.N2
+    e1, e2 = st.theta1 - m.theta1d, st.theta2 - m.theta2d
+    de1, de2 = st.dtheta1, st.dtheta2
+    s2, c2 = math.sin(st.theta2), math.cos(st.theta2)
+    z1 = m.L1 * de1 + float(st.v1[-1])                                              # (5)
+    z2 = m.L2 * (de1 + de2) + float(st.v2[-1]) + z1 * c2                            # (6), (26)
+    a = m.rho2 * m.L2 * s2 ** 2 + m.m2 + m.mt * s2 ** 2                              # (17)
+    a_dot = (m.rho2 * m.L2 + m.mt) * math.sin(2.0 * st.theta2) * de2
+    if m.kind == "rbf":
+        p = np.array([e1, e2, de1, de2, float(st.u1[-1]), float(st.u2[-1])])          # (40)
+        phi = np.exp(-np.sum((p - m.centers) ** 2, axis=1) / (2.0 * m.sigma ** 2))
+        a_hat = float(np.dot(st.W, phi))                                             # (37)
+    else:
+        a_hat = m.rho2 * m.L2 * s2 ** 2 + m.m2_hat + m.mt_hat * s2 ** 2
+    a_tilde = a - a_hat                                                              # (38)
+
+    th1_dd = (m.EI1 * sig.u1pp_0 + m.EI2 * sig.u2pp_0 - m.k1 * e1 - m.k2 * de1) / m.Jm1      # (44)
+    th2_dd = (m.Jt1 + m.Jm2) / (m.Jm2 * m.Jt1) * (m.EI2 * sig.u2pp_0 - m.k3 * e2 - m.k4 * de2)  # (45)
+    r = (m.EI1 * sig.u1ppp_L - m.k5 * a * z1 - m.EI1 / m.L1 * sig.u1pp_L                       # (48)
+         + m.EI2 / m.L2 * sig.u2pp_L * c2 - m.EI2 * sig.u2ppp_0 * c2 + m.k5 * a_tilde * z1)
+    z1_dd = (r - a_dot * z1) / (a + m.rho1 * m.h1 / 2.0)                                       # (46)
+    z2_dd = ((-m.k6 * z2 - m.EI2 / m.L2 * sig.u2pp_L + m.EI2 * sig.u2ppp_L)                    # (47)
+             / (m.mt + m.rho2 * m.h2 / 2.0))
+
+    acc = np.empty(m.npos)
+    acc[0] = th1_dd
+    acc[1] = th2_dd
+    x1, x2 = m.x1[1:N1], m.x2[1:N2]
+    acc[2:1 + N1] = -sig.S1 / m.rho1 - x1 * th1_dd                                             # (49)
+    acc[1 + N1] = z1_dd - m.L1 * th1_dd
+    acc[2 + N1:1 + N1 + N2] = (-sig.S2 / m.rho2 - x2 * th1_dd - th2_dd * x2                    # (50)
+                               - z1_dd * c2 + z1 * s2 * de2)
+    acc[1 + N1 + N2] = z2_dd - m.L2 * (th1_dd + th2_dd) - z1_dd * c2 + z1 * s2 * de2
+    if m.rotary:
+        acc[2 + N1 + N2] = -m.EI1 * float(sig.kappa1[N1]) / m.Jt1 - th1_dd
+        acc[3 + N1 + N2] = -m.EI2 * float(sig.kappa2[N2]) / m.Jt2 - th1_dd - th2_dd
+    return acc
+
+
+# =====================================================================================================
+# Recording (SPEC "Results")
+# =====================================================================================================
+class _Recorder:
+    """Preallocated record rows of one run."""
+
+    def __init__(self, model: Model, rows: int) -> None:
+        K = model.K
+        self.model = model
+        self.n = 0
+        self.t = np.zeros(rows)
+        self.theta = np.zeros((rows, 2))
+        self.dtheta = np.zeros((rows, 2))
+        self.u1 = np.zeros((rows, model.N1 + 1))
+        self.u2 = np.zeros((rows, model.N2 + 1))
+        self.tip = np.zeros((rows, 2))
+        self.tip_velocity = np.zeros((rows, 2))
+        self.tau = np.zeros((rows, 2))
+        self.f = np.zeros((rows, 2))
+        self.a = np.zeros(rows)
+        self.a_hat = np.zeros(rows)
+        self.W = np.zeros((rows, K))
+        self.b = np.zeros((rows, 2))
+        self.V = np.zeros(rows)
+
+    def record(self, y: np.ndarray, time: float) -> None:
+        m, i = self.model, self.n
+        st, _, kin, inp = evaluate(m, y)
+        self.t[i] = time
+        self.theta[i] = (st.theta1, st.theta2)
+        self.dtheta[i] = (st.dtheta1, st.dtheta2)
+        self.u1[i, 1:] = st.u1
+        self.u2[i, 1:] = st.u2
+        self.tip[i] = (st.u1[-1], st.u2[-1])
+        self.tip_velocity[i] = (kin.z1E_dot, kin.z2E_dot)
+        self.tau[i] = (inp.tau1, inp.tau2)
+        self.f[i] = (inp.f1, inp.f2)
+        self.a[i] = kin.a
+        self.a_hat[i] = inp.a_hat
+        self.W[i] = st.W
+        c2 = math.cos(st.theta2)
+        self.b[i] = (c2 * st.I1, c2 * st.I2)                       # (18), (19)
+        self.V[i] = lyapunov(m, y)
+        self.n = i + 1
+
+    def results(self, config: Any, diagnostics: Dict[str, Any]):
+        from flexarm.results import Results
+
+        n = self.n
+        return Results(
+            t=self.t[:n], theta=self.theta[:n], dtheta=self.dtheta[:n],
+            x1=self.model.x1.copy(), x2=self.model.x2.copy(), u1=self.u1[:n], u2=self.u2[:n],
+            tip=self.tip[:n], tip_velocity=self.tip_velocity[:n], tau=self.tau[:n], f=self.f[:n],
+            a=self.a[:n], a_hat=self.a_hat[:n], W=self.W[:n], b=self.b[:n], V=self.V[:n],
+            config=config, diagnostics=diagnostics)
+
+
+# =====================================================================================================
+# Simulator (SPEC "Simulator interface")
+# =====================================================================================================
+class Simulator:
+    """NumPy twin of the compiled simulator: same interface, same discrete equations.
+
+    ``Simulator(config, check_stability=True)``; with the explicit integrator a ``time.dt`` above the
+    stability limit of the linearisation at the initial state raises ``ValueError`` unless
+    ``check_stability=False``.
+    """
+
+    def __init__(self, config: Any, check_stability: bool = True) -> None:
+        self._config = config
+        self._model = build_model(config)
+        self._layout = state_layout(self._model)
+        self._names = component_names(self._model)
+        tcfg = config.time
+        if tcfg.integrator not in INTEGRATORS:
+            raise ValueError(f"time.integrator: expected one of {INTEGRATORS}, got {tcfg.integrator!r}")
+        self._dt = float(tcfg.dt)
+        if not (self._dt > 0.0 and math.isfinite(self._dt)):
+            raise ValueError(f"time.dt: expected a positive finite step (s), got {tcfg.dt!r}")
+        stride = getattr(config, "record_stride", None)
+        if stride is None:
+            stride = round(float(tcfg.record_every) / self._dt)
+        self._stride = max(1, int(stride))
+        self._y0 = initial_state(self._model)
+        self._y = self._y0.copy()
+        self._time = 0.0
+        self._steps = 0
+        self._t_ref, self._steps_ref = 0.0, 0      # time = t_ref + (steps - steps_ref) dt
+        self._limit: Optional[float] = None
+        if tcfg.integrator == "explicit":
+            self._integrator: Any = ExplicitIntegrator(self._model, self._dt)
+            if check_stability:
+                limit = self.stability_limit()
+                if self._dt > limit:
+                    raise ValueError(
+                        f"time.dt = {self._dt:g} s exceeds the stability limit {limit:.6g} s of the "
+                        f"explicit scheme (linearisation at the initial state); hint: use "
+                        f"time.dt <= {limit:.6g} s or time.integrator = 'trapezoidal'")
+        else:
+            self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def config(self) -> Any:
+        return self._config
+
+    @property
+    def model(self) -> Model:
+        return self._model
+
+    @property
+    def n_state(self) -> int:
+        return self._model.n_state
+
+    @property
+    def layout(self) -> Dict[str, slice]:
+        return dict(self._layout)
+
+    @property
+    def component_names(self) -> List[str]:
+        return list(self._names)
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def state(self) -> np.ndarray:
+        """The whole state vector (a view: writing to it changes the simulation)."""
+        return self._y
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self._y[self._layout["theta"]]
+
+    @property
+    def dtheta(self) -> np.ndarray:
+        return self._y[self._layout["dtheta"]]
+
+    @property
+    def u1(self) -> np.ndarray:
+        return self._y[self._layout["u1"]]
+
+    @property
+    def u2(self) -> np.ndarray:
+        return self._y[self._layout["u2"]]
+
+    @property
+    def v1(self) -> np.ndarray:
+        return self._y[self._layout["v1"]]
+
+    @property
+    def v2(self) -> np.ndarray:
+        return self._y[self._layout["v2"]]
+
+    @property
+    def I(self) -> np.ndarray:  # noqa: E743 - the paper's symbol
+        return self._y[self._layout["I"]]
+
+    @property
+    def W(self) -> np.ndarray:
+        return self._y[self._layout["W"]]
+
+    # ------------------------------------------------------------------ state and evaluation
+    def _check_vector(self, y: Any, what: str) -> np.ndarray:
+        y = np.asarray(y, dtype=float)
+        if y.shape != (self.n_state,):
+            raise ValueError(f"{what}: expected a state vector of shape ({self.n_state},), got {y.shape}")
+        return y
+
+    def set_state(self, y: Any, time: Optional[float] = None) -> None:
+        """Overwrite the state (copied into the simulator's buffer) and optionally the time."""
+        self._y[:] = self._check_vector(y, "set_state")
+        if time is not None:
+            self._time = float(time)
+        self._t_ref, self._steps_ref = self._time, self._steps
+        self._integrator.invalidate()
+
+    def rhs(self, y: Any) -> np.ndarray:
+        """ẏ = F(y) (a new array)."""
+        return rhs(self._model, self._check_vector(y, "rhs"))
+
+    def inputs(self, y: Any) -> Dict[str, float]:
+        """dict(tau1, tau2, f1, f2, a, a_hat, z1E_dot, z2E_dot) at a state."""
+        return inputs(self._model, self._check_vector(y, "inputs"))
+
+    def lyapunov(self, y: Any) -> float:
+        """The Lyapunov function V (J) at a state."""
+        return lyapunov(self._model, self._check_vector(y, "lyapunov"))
+
+    def jacobian(self, y: Any) -> np.ndarray:
+        """Dense finite-difference Jacobian dF/dy at a state."""
+        y = self._check_vector(y, "jacobian")
+        return finite_difference_jacobian(lambda v: rhs(self._model, v), y)
+
+    def stability_limit(self) -> float:
+        """Largest stable dt (s) of the explicit scheme, linearised at the initial state (cached)."""
+        if self._limit is None:
+            J0 = finite_difference_jacobian(lambda v: rhs(self._model, v), self._y0)
+            self._limit = explicit_stability_limit(self._model, J0)
+        return self._limit
+
+    # ------------------------------------------------------------------ time stepping
+    def _check_blowup(self) -> None:
+        y = self._y
+        if np.max(np.abs(y)) <= BLOWUP_LIMIT:      # False also for nan
+            return
+        bad = ~(np.abs(y) <= BLOWUP_LIMIT)
+        i = int(np.argmax(bad))
+        value = float(y[i])
+        what = "became non-finite" if not math.isfinite(value) else f"exceeded {BLOWUP_LIMIT:g} in magnitude"
+        raise NumericalInstabilityError(
+            f"state {what} at t = {self._time:.6g} s (step {self._steps}): "
+            f"component {self._names[i]} = {value:g}",
+            time=self._time, step=self._steps, component=self._names[i], value=value)
+
+    def _advance(self) -> None:
+        self._integrator.step(self._y, self._time, self._steps)
+        self._steps += 1
+        self._time = self._t_ref + (self._steps - self._steps_ref) * self._dt
+        self._check_blowup()
+
+    def step(self, n: int = 1) -> None:
+        """Advance n steps (no recording)."""
+        for _ in range(int(n)):
+            self._advance()
+
+    def _diagnostics(self, wall_time: float) -> Dict[str, Any]:
+        integ = self._integrator
+        return dict(integrator=integ.name, dt=self._dt, steps=self._steps,
+                    stability_limit=self.stability_limit(),
+                    newton_iterations=integ.newton_iterations,
+                    jacobian_updates=integ.jacobian_updates,
+                    max_newton_iterations=integ.max_newton_iterations,
+                    wall_time=wall_time, backend="numpy")
+
+    def run(self, duration: Optional[float] = None):
+        """Run to ``config.time.duration`` (or ``duration`` more seconds) and return the Results.
+
+        A row is recorded at the start when steps == 0 and after each step that makes steps a multiple
+        of the record stride.  Newton statistics are totals since construction.
+        """
+        if duration is None:
+            n_steps = max(0, int(round((float(self._config.time.duration) - self._time) / self._dt)))
+        else:
+            if not duration >= 0.0:
+                raise ValueError(f"run: expected a non-negative duration (s), got {duration!r}")
+            n_steps = int(round(float(duration) / self._dt))
+        s0, stride = self._steps, self._stride
+        rows = (1 if s0 == 0 else 0) + (s0 + n_steps) // stride - s0 // stride
+        rec = _Recorder(self._model, rows)
+        start = _time.perf_counter()
+        if s0 == 0:
+            rec.record(self._y, self._time)
+        try:
+            for _ in range(n_steps):
+                self._advance()
+                if self._steps % stride == 0:
+                    rec.record(self._y, self._time)
+        except NumericalInstabilityError as err:
+            err.partial_results = rec.results(self._config,
+                                              self._diagnostics(_time.perf_counter() - start))
+            raise
+        wall = _time.perf_counter() - start
+        return rec.results(self._config, self._diagnostics(wall))
+
+    def __repr__(self) -> str:
+        return (f"Simulator(backend='numpy', integrator={self._integrator.name!r}, "
+                f"n_state={self.n_state}, t={self._time:g} s, steps={self._steps})")

@@ -1,0 +1,127 @@
+"""Recorded time series of one simulation, shared by the C++ core and the NumPy twin.
+
+A :class:`Results` holds one row per record (every ``time.record_every`` seconds) and the run
+diagnostics.  It saves to and loads from a single ``.npz`` file that any NumPy-aware tool opens; the
+configuration is embedded as TOML text (``config_toml``) and the diagnostics as JSON text
+(``diagnostics_json``), so a saved file is self-describing and can be re-run.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from typing import Any, Dict
+
+import numpy as np
+
+#: Names and meaning of the recorded arrays (shape in terms of n rows, N1/N2 cells, K neurons).
+FIELDS: Dict[str, str] = {
+    "t": "time (s), shape (n,)",
+    "theta": "joint angles θ1, θ2 (rad), θ2 relative to link 1, shape (n, 2)",
+    "dtheta": "joint rates θ̇1, θ̇2 (rad/s), shape (n, 2)",
+    "x1": "node positions of link 1 (m), shape (N1+1,)",
+    "x2": "node positions of link 2 (m), shape (N2+1,)",
+    "u1": "deflection u1(x, t) of link 1 on all nodes (m), shape (n, N1+1)",
+    "u2": "deflection u2(x, t) of link 2 on all nodes (m), shape (n, N2+1)",
+    "tip": "tip deflections u1(L1), u2(L2) (m), shape (n, 2)",
+    "tip_velocity": "absolute tip velocities ż1E, ż2E (m/s), eq. (5)-(6), shape (n, 2)",
+    "tau": "joint torques τ1, τ2 (N m), eq. (31)-(32), shape (n, 2)",
+    "f": "tip forces f1, f2 (N), eq. (33)-(34), shape (n, 2)",
+    "a": "true uncertain function a(t) (kg), eq. (17), shape (n,)",
+    "a_hat": "controller's estimate â(t) (kg), eq. (37), shape (n,)",
+    "W": "RBF weights (kg), eq. (41), shape (n, K)",
+    "b": "b1, b2 of eq. (18)-(19), shape (n, 2)",
+    "V": "Lyapunov function (65)-(68) without its network terms (J), shape (n,)",
+}
+
+
+@dataclass
+class Results:
+    """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
+
+    ``diagnostics`` holds: integrator, dt, steps, stability_limit (explicit scheme, s),
+    newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x1: np.ndarray
+    x2: np.ndarray
+    u1: np.ndarray
+    u2: np.ndarray
+    tip: np.ndarray
+    tip_velocity: np.ndarray
+    tau: np.ndarray
+    f: np.ndarray
+    a: np.ndarray
+    a_hat: np.ndarray
+    W: np.ndarray
+    b: np.ndarray
+    V: np.ndarray
+    config: Any = None
+    diagnostics: Dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def __repr__(self) -> str:
+        span = f"t = {self.t[0]:g} … {self.t[-1]:g} s" if len(self) else "empty"
+        return (f"Results({len(self)} records, {span}, "
+                f"backend={self.diagnostics.get('backend')!r}, "
+                f"integrator={self.diagnostics.get('integrator')!r})")
+
+    def arrays(self) -> Dict[str, np.ndarray]:
+        """The recorded arrays by name (no copies)."""
+        return {name: getattr(self, name) for name in FIELDS}
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: "str | os.PathLike[str]") -> str:
+        """Write a ``.npz`` file atomically (temporary file, then rename); returns the path written.
+
+        The file holds every array of :data:`FIELDS`, ``config_toml`` (the configuration as TOML text)
+        and ``diagnostics_json``.  ``numpy.load(path)`` opens it without flexarm.
+        """
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        payload = dict(self.arrays())
+        payload["config_toml"] = np.array(self.config.to_toml() if self.config is not None else "")
+        payload["diagnostics_json"] = np.array(json.dumps(self.diagnostics, default=_jsonable))
+        directory = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".flexarm-", suffix=".npz.part", dir=directory)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez_compressed(handle, **payload)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: "str | os.PathLike[str]") -> "Results":
+        """Read a file written by :meth:`save`."""
+        from .config import Config
+
+        with np.load(os.fspath(path), allow_pickle=False) as data:
+            missing = [name for name in FIELDS if name not in data.files]
+            if missing:
+                raise ValueError(f"{os.fspath(path)} is not a flexarm results file: missing {missing}")
+            arrays = {name: np.array(data[name]) for name in FIELDS}
+            toml_text = str(data["config_toml"]) if "config_toml" in data.files else ""
+            diag = json.loads(str(data["diagnostics_json"])) if "diagnostics_json" in data.files else {}
+        config = Config.from_toml(toml_text) if toml_text else None
+        return cls(**arrays, config=config, diagnostics=diag)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot serialise {type(value).__name__}")

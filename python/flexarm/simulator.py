@@ -1,0 +1,156 @@
+"""`Simulator`: the compiled core behind a Python interface shared with the NumPy twin.
+
+The loop runs in C++ with the GIL released; Ctrl-C interrupts a run within about 50 ms and leaves the
+simulator usable at the last completed step.  State accessors are numpy *views* into the core's
+memory: they stay valid as long as they live (they keep the simulator alive) and writing to them
+changes the simulation.
+"""
+from __future__ import annotations
+
+from typing import Callable, Dict, Optional
+
+import numpy as np
+
+from . import _core
+from .config import Config, check_gain_condition, paper_config
+from .errors import NumericalInstabilityError
+from .results import Results
+
+__all__ = ["Simulator"]
+
+
+class Simulator:
+    """Simulate one configuration with the C++ core.
+
+    Parameters
+    ----------
+    config : Config, optional
+        The configuration (default: :func:`flexarm.paper_config`, the paper's nominal case).
+    check_stability : bool
+        With ``time.integrator = "explicit"``, refuse a ``time.dt`` above the scheme's stability limit
+        (a ``ValueError`` that states the limit).  Set to False only to study the blow-up itself.
+
+    Raises
+    ------
+    ValueError
+        Invalid configuration (``flexarm.ConfigError``) or explicit ``dt`` above the stability limit.
+    """
+
+    backend = "cpp"
+
+    def __init__(self, config: Optional[Config] = None, check_stability: bool = True) -> None:
+        self.config = paper_config() if config is None else config
+        if not isinstance(self.config, Config):
+            raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
+        check_gain_condition(self.config, stacklevel=3)
+        self._core = _core.Simulator(self.config.to_dict(), bool(check_stability))
+        self.layout: Dict[str, slice] = dict(self._core.layout)
+        self._stability_limit: Optional[float] = None
+        if self.config.time.integrator == "explicit" and check_stability:
+            self._stability_limit = self._core.stability_limit()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n_state(self) -> int:
+        """Number of entries of the state vector."""
+        return self._core.n_state
+
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+        return self._core.time
+
+    @property
+    def steps(self) -> int:
+        """Steps taken so far."""
+        return self._core.steps
+
+    @property
+    def state(self) -> np.ndarray:
+        """The whole state vector (a view; see the module docstring for the layout)."""
+        return self._core.state
+
+    def _view(self, name: str) -> np.ndarray:
+        return self._core.state[self.layout[name]]
+
+    theta = property(lambda self: self._view("theta"), doc="θ1, θ2 (rad), view")
+    dtheta = property(lambda self: self._view("dtheta"), doc="θ̇1, θ̇2 (rad/s), view")
+    u1 = property(lambda self: self._view("u1"), doc="u1 at nodes 1..N1 (m), view")
+    u2 = property(lambda self: self._view("u2"), doc="u2 at nodes 1..N2 (m), view")
+    v1 = property(lambda self: self._view("v1"), doc="u̇1 at nodes 1..N1 (m/s), view")
+    v2 = property(lambda self: self._view("v2"), doc="u̇2 at nodes 1..N2 (m/s), view")
+    I = property(lambda self: self._view("I"), doc="integral states I1, I2 of (18)-(19), view")
+    W = property(lambda self: self._view("W"), doc="RBF weights (kg), view (empty unless kind='rbf')")
+
+    def set_state(self, y: np.ndarray, time: Optional[float] = None) -> None:
+        """Overwrite the state (and optionally the time)."""
+        y = np.asarray(y, dtype=float)
+        if y.shape != (self.n_state,):
+            raise ValueError(f"expected a state vector of {self.n_state} entries, got shape {y.shape}")
+        self._core.state[:] = y
+        if time is not None:
+            self._core.time = float(time)
+
+    # ------------------------------------------------------------------ evaluation
+    def rhs(self, y: np.ndarray) -> np.ndarray:
+        """y' = F(y) of the closed loop (new array)."""
+        return self._core.rhs(y)
+
+    def inputs(self, y: np.ndarray) -> dict:
+        """Inputs (tau1, tau2, f1, f2), a, a_hat, tip velocities and boundary signals at state y."""
+        return self._core.inputs(y)
+
+    def lyapunov(self, y: np.ndarray) -> float:
+        """The Lyapunov function V (MODEL.md §7) at state y."""
+        return self._core.lyapunov(y)
+
+    def jacobian(self, y: np.ndarray) -> np.ndarray:
+        """Dense forward-difference Jacobian dF/dy at y."""
+        return self._core.jacobian(y)
+
+    def stability_limit(self) -> float:
+        """The explicit scheme's stability limit (s), linearised at the configured initial state."""
+        if self._stability_limit is None:
+            self._stability_limit = self._core.stability_limit()
+        return self._stability_limit
+
+    def newton_stats(self) -> dict:
+        """Newton iterations, Jacobian updates and the most iterations in one step (trapezoidal)."""
+        return self._core.newton_stats()
+
+    # ------------------------------------------------------------------ time stepping
+    def step(self, n: int = 1) -> None:
+        """Advance n steps (GIL released; Ctrl-C interrupts)."""
+        self._core.step(int(n))
+
+    def run(self, duration: Optional[float] = None,
+            progress: Optional[Callable[[float], None]] = None) -> Results:
+        """Run to ``time.duration`` (or for ``duration`` more seconds) and return the records.
+
+        ``progress``, if given, is called with the fraction done about 20 times a second.
+        A failure raises :class:`flexarm.NumericalInstabilityError`, whose ``partial_results`` holds
+        what was recorded up to it.
+        """
+        try:
+            arrays = self._core.run(duration, progress)
+        except NumericalInstabilityError as err:
+            if isinstance(err.partial_results, dict):
+                err.partial_results = self._results(err.partial_results, wall_time=float("nan"))
+            raise
+        wall = arrays.pop("wall_time")
+        return self._results(arrays, wall_time=wall)
+
+    def _results(self, arrays: dict, wall_time: float) -> Results:
+        arrays = dict(arrays)
+        arrays.pop("wall_time", None)
+        limit = self._stability_limit
+        diag = {"integrator": self.config.time.integrator, "dt": self.config.time.dt, "steps": self.steps,
+                "stability_limit": limit, "wall_time": wall_time, "backend": self.backend,
+                "tip_moment": self.config.plant.tip_moment, "controller": self.config.controller.kind}
+        diag.update(self.newton_stats())
+        return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
+                       diagnostics=diag, **arrays)
+
+    def __repr__(self) -> str:
+        return (f"flexarm.Simulator(t = {self.time:g} s, steps = {self.steps}, n_state = {self.n_state}, "
+                f"controller = {self.config.controller.kind!r}, integrator = {self.config.time.integrator!r})")

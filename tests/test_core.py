@@ -1,0 +1,169 @@
+"""The compiled core through its binding: contract, errors, stability limit, recording."""
+import _thread
+import gc
+import threading
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm import _core
+from flexarm.config import paper_config, comparison_config
+
+
+def test_core_field_list_matches_python_schema():
+    """One field list: the C++ config and the Python schema name the same fields with the same defaults."""
+    core = _core.default_config()
+    py = paper_config().to_dict()
+    assert core.keys() == py.keys()
+    for section in py:
+        assert core[section].keys() == py[section].keys(), section
+        for key, value in py[section].items():
+            if isinstance(value, str):
+                assert core[section][key] == value, (section, key)
+            else:
+                np.testing.assert_array_equal(np.asarray(core[section][key], float), np.asarray(value, float))
+    assert _core.comparison_config() == _core.validate_config(comparison_config().to_dict())
+
+
+def test_core_validates_on_its_own():
+    with pytest.raises(ValueError, match=r"plant\.L1 = -1"):
+        _core.Simulator({"plant": {"L1": -1.0}})
+    with pytest.raises(ValueError, match=r"unknown configuration key 'plant\.EI3'"):
+        _core.Simulator({"plant": {"EI3": 1.0}})
+    with pytest.raises(ValueError, match=r"time\.record_every"):
+        _core.Simulator({"time": {"record_every": 7.5e-4}})
+    with pytest.raises(ValueError, match=r"controller\.centers"):
+        _core.Simulator({"controller": {"centers": [[1.0, 2.0]] * 6}})
+
+
+def test_state_views_share_memory_and_keep_owner_alive():
+    sim = flexarm.Simulator(paper_config())
+    state = sim.state
+    assert np.shares_memory(state, sim.theta) and np.shares_memory(state, sim.u2) and np.shares_memory(state, sim.W)
+    np.testing.assert_array_equal(sim.W, paper_config().controller.W0)
+    sim.theta[1] = 0.25
+    assert state[1] == 0.25
+    assert sim.inputs(sim.state)["a"] == pytest.approx(0.2 * 0.8 * np.sin(0.25) ** 2 + 0.65 + 2 * np.sin(0.25) ** 2)
+    orphan = flexarm.Simulator(paper_config()).state
+    gc.collect()
+    assert orphan.shape == (58,) and orphan[-1] == 0.05  # owner kept alive by the view
+    sim.step(3)
+    assert state[0] != 0.0  # the same memory is advanced in place
+
+
+def test_layout_and_sizes():
+    sim = flexarm.Simulator(paper_config())
+    assert sim.n_state == 2 * (2 + 10 + 13) + 2 + 6
+    rot = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "controller.kind": "pd"}))
+    assert rot.n_state == 2 * (2 + 10 + 13 + 2) + 2
+    assert rot.W.size == 0 and "psi" in rot.layout
+
+
+@pytest.mark.parametrize("factory, expected", [(paper_config, 4.29e-4), (comparison_config, 1.44e-4)])
+def test_explicit_stability_limits_of_both_paper_cases(factory, expected):
+    """MODEL.md §6: nominal ≈ 4.29e-4 s (beam-limited), comparison ≈ 1.44e-4 s (k4-limited)."""
+    limit = flexarm.Simulator(factory()).stability_limit()
+    assert limit == pytest.approx(expected, rel=5e-3)
+
+
+def test_comparison_limit_is_the_joint2_rate():
+    cfg = comparison_config()
+    p, c = cfg.plant, cfg.controller
+    rate = c.k4 * (p.Jt1 + p.Jm2) / (p.Jt1 * p.Jm2)
+    assert flexarm.Simulator(cfg).stability_limit() == pytest.approx(2.0 / rate, rel=2e-3)
+
+
+def test_explicit_limit_scales_with_h_squared():
+    coarse = flexarm.Simulator(paper_config().replace(**{"grid.dx": 0.08, "plant.L2": 0.8})).stability_limit()
+    fine = flexarm.Simulator(paper_config().replace(**{"grid.dx": 0.04})).stability_limit()
+    cfg_c, cfg_f = paper_config().replace(**{"grid.dx": 0.08}), paper_config().replace(**{"grid.dx": 0.04})
+    hc, hf = min(cfg_c.h1, cfg_c.h2), min(cfg_f.h1, cfg_f.h2)
+    assert fine / coarse == pytest.approx((hf / hc) ** 2, rel=0.1)
+
+
+def test_paper_dt_refused_by_explicit_scheme_with_the_limit_in_the_message():
+    cfg = paper_config().replace(**{"time.integrator": "explicit"})  # dt = 5e-4, the paper's
+    with pytest.raises(ValueError, match=r"time\.dt = 0\.0005 s is above the explicit scheme's stability limit 0\.000429"):
+        flexarm.Simulator(cfg)
+
+
+def test_explicit_just_below_the_limit_runs_and_just_above_blows_up():
+    limit = flexarm.Simulator(paper_config()).stability_limit()
+    below = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 0.98 * limit,
+                                      "time.duration": 400 * limit, "time.record_every": 0.98 * limit})
+    res = flexarm.Simulator(below).run()
+    assert np.all(np.isfinite(res.u2)) and np.abs(res.tip).max() < 0.5
+    above = below.replace(**{"time.dt": 1.05 * limit, "time.record_every": 1.05 * limit})
+    sim = flexarm.Simulator(above, check_stability=False)
+    with pytest.raises(flexarm.NumericalInstabilityError) as info:
+        sim.run(2.0)
+    err = info.value
+    assert 0 < err.time < 2.0 and err.step > 0
+    assert err.component.startswith(("u", "du", "theta", "dtheta")), err.component
+    assert "at t = " in str(err) and err.component in str(err)
+    partial = err.partial_results
+    assert isinstance(partial, flexarm.Results) and 0 < len(partial) <= err.step + 1
+    assert np.all(np.isfinite(partial.theta))
+
+
+def test_run_records_on_the_stride_and_continues():
+    cfg = paper_config().replace(**{"time.duration": 0.1, "time.record_every": 0.01})
+    sim = flexarm.Simulator(cfg)
+    first = sim.run()
+    np.testing.assert_allclose(first.t, np.arange(11) * 0.01, atol=1e-12)
+    second = sim.run(0.05)
+    np.testing.assert_allclose(second.t, 0.1 + np.arange(1, 6) * 0.01, atol=1e-12)
+    assert sim.steps == 300 and sim.time == pytest.approx(0.15)
+    assert first.u1.shape == (11, 11) and first.u2.shape == (11, 14) and first.W.shape == (11, 6)
+    np.testing.assert_array_equal(first.u1[:, 0], 0.0)
+    np.testing.assert_array_equal(first.tip[:, 1], first.u2[:, -1])
+    assert first.V[0] == pytest.approx(0.5 * 600 * 0.5 ** 2 + 0.5 * 600 * 1.0 ** 2)  # 375 J
+
+
+def test_gil_is_released_during_run():
+    sim = flexarm.Simulator(paper_config().replace(**{"time.duration": 10.0}))
+    done = threading.Event()
+    counter = 0
+
+    def work():
+        sim.run()
+        done.set()
+
+    thread = threading.Thread(target=work)
+    thread.start()
+    while not done.is_set():
+        counter += 1
+    thread.join()
+    assert counter > 10000, counter  # the main thread kept running Python while the core ran
+
+
+def test_ctrl_c_interrupts_a_long_run_and_leaves_the_simulator_usable():
+    sim = flexarm.Simulator(paper_config().replace(**{"time.duration": 600.0}))
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        sim.run()
+    timer.join()
+    assert 0 < sim.time < 600.0
+    steps = sim.steps
+    sim.step(10)
+    assert sim.steps == steps + 10 and np.all(np.isfinite(sim.state))
+
+
+def test_progress_callback_and_its_errors():
+    seen = []
+    flexarm.Simulator(paper_config().replace(**{"time.duration": 2.0})).run(progress=seen.append)
+    assert seen and seen[-1] == 1.0 and all(0 <= f <= 1 for f in seen)
+
+    def bad(_):
+        raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        flexarm.Simulator(paper_config().replace(**{"time.duration": 30.0})).run(progress=bad)
+
+
+def test_state_size_checked():
+    sim = flexarm.Simulator(paper_config())
+    with pytest.raises(ValueError, match="58 entries"):
+        sim.rhs(np.zeros(5))

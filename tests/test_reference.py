@@ -1,0 +1,288 @@
+"""Tests of the NumPy twin (flexarm.reference): the discrete model, its integrators and interface."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexarm.config import comparison_config, paper_config
+from flexarm import reference as ref
+
+NOMINAL_LIMIT = 4.29e-4      # s, MODEL §6
+COMPARISON_LIMIT = 1.44e-4   # s
+
+
+def random_state(model: ref.Model, rng: np.random.Generator) -> np.ndarray:
+    """A generic state of realistic magnitude (angles ~1 rad, deflections ~1 cm, rates ~1)."""
+    lay = ref.state_layout(model)
+    y = rng.normal(size=model.n_state)
+    y[lay["u1"]] *= 0.01
+    y[lay["u2"]] *= 0.01
+    y[lay["psi"]] *= 0.05
+    y[lay["I"]] *= 0.1
+    if model.K:
+        y[lay["W"]] = 0.5 + 0.2 * rng.normal(size=model.K)
+    return y
+
+
+def acceleration_part(model: ref.Model, ydot: np.ndarray) -> np.ndarray:
+    return ydot[model.npos:2 * model.npos]
+
+
+# --------------------------------------------------------------------------------- closed loop
+@pytest.mark.parametrize("tip_moment", ["free", "rotary"])
+@pytest.mark.parametrize("kind", ["rbf", "boundary"])
+def test_plant_plus_controller_is_the_closed_loop(kind, tip_moment):
+    """Substituting (31)-(34) into (9), (10), (12), (15), (7), (8) gives (44)-(50)."""
+    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip_moment})
+    model = ref.build_model(cfg)
+    rng = np.random.default_rng(20200)
+    for _ in range(20):
+        y = random_state(model, rng)
+        acc = acceleration_part(model, ref.rhs(model, y))
+        closed = ref.closed_loop_accelerations(cfg, y)
+        scale = np.max(np.abs(acc))
+        np.testing.assert_allclose(closed, acc, rtol=1e-9, atol=1e-9 * scale)
+
+
+def test_closed_loop_needs_a_boundary_controller():
+    with pytest.raises(ValueError, match="controller.kind"):
+        ref.closed_loop_accelerations(paper_config().replace(**{"controller.kind": "pd"}),
+                                      np.zeros(ref.build_model(paper_config()).n_state))
+
+
+# --------------------------------------------------------------------------------- initial state
+def test_rhs_at_the_initial_state_gives_the_analytic_accelerations():
+    cfg = paper_config()
+    sim = ref.Simulator(cfg)
+    m = sim.model
+    y0 = sim.state.copy()
+    assert np.all(y0[sim.layout["W"]] == np.asarray(cfg.controller.W0))
+    ydot = sim.rhs(y0)
+    lay = sim.layout
+    dd1 = m.k1 * m.theta1d / m.Jm1
+    dd2 = (m.Jt1 + m.Jm2) / (m.Jt1 * m.Jm2) * m.k3 * m.theta2d
+    assert dd1 == pytest.approx(1500.0, rel=1e-14)
+    assert dd2 == pytest.approx(4000.0, rel=1e-14)
+    acc = ydot[lay["rates"]]
+    np.testing.assert_allclose(acc[:2], [dd1, dd2], rtol=1e-14)
+    # no curvature, no tip velocity: the beams only follow the rigid-body motion
+    np.testing.assert_allclose(ydot[lay["v1"]], -m.x1[1:] * dd1, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(ydot[lay["v2"]], -m.x2[1:] * (dd1 + dd2), rtol=1e-13, atol=1e-12)
+    assert np.all(ydot[lay["positions"]] == 0.0)
+    assert np.all(ydot[lay["I"]] == 0.0)
+    # (41): Ẇ = α (a - â) Φ with a = m2 at θ2 = 0
+    phi = ref.rbf_phi(np.array([-m.theta1d, -m.theta2d, 0, 0, 0, 0]), m.centers, m.sigma)
+    a_hat = float(m.W0 @ phi)
+    np.testing.assert_allclose(ydot[lay["W"]], m.alpha * (m.m2 - a_hat) * phi, rtol=1e-14)
+    inp = sim.inputs(y0)
+    assert inp["tau1"] == pytest.approx(300.0) and inp["tau2"] == pytest.approx(600.0)
+    assert inp["a"] == m.m2 and inp["a_hat"] == pytest.approx(a_hat, rel=1e-15)
+    assert sim.lyapunov(y0) == pytest.approx(375.0, rel=1e-14)    # ½ k1 θ1d² + ½ k3 θ2d²
+
+
+def test_rbf_phi_is_the_gaussian_of_each_centre():
+    centers = np.array([[0.0] * 6, [1.0, 0, 0, 0, 0, 2.0]])
+    sigma = np.array([1.0, 2.0])
+    p = np.array([1.0, 0, 0, 0, 0, 0])
+    expected = [math.exp(-1.0 / 2.0), math.exp(-(0.0 + 4.0) / 8.0)]
+    np.testing.assert_allclose(ref.rbf_phi(p, centers, sigma), expected, rtol=1e-15)
+
+
+# --------------------------------------------------------------------------------- the discrete beam
+def _decoupled_config(dx=0.06):
+    """No control, (almost) immovable joints, (almost) massless joint 2 and payload."""
+    return paper_config().replace(**{"controller.kind": "none", "plant.Jm1": 1e9, "plant.Jm2": 1e9,
+                                     "plant.m2": 1e-12, "plant.mt": 1e-12, "grid.dx": dx})
+
+
+def _link_stiffness(sim, link):
+    """-d(ü_link)/d(u_link) at rest; link 2 at θ2 = π/2, where cos θ2 = 0 decouples its root from
+    the link-1 tip (at θ2 = 0 the root shear of link 2 drives the link-1 tip, which carries link 2)."""
+    m = sim.model
+    y = np.zeros(sim.n_state)
+    y[1] = 0.0 if link == 1 else math.pi / 2
+    J = sim.jacobian(y)
+    K = -J[sim.layout[f"v{link}"], sim.layout[f"u{link}"]]
+    N, h, rho = (m.N1, m.h1, m.rho1) if link == 1 else (m.N2, m.h2, m.rho2)
+    tip_mass = m.m2 if link == 1 else m.mt
+    mass = np.full(N, rho * h)
+    mass[-1] = rho * h / 2 + tip_mass          # the half cell at the tip
+    return K, mass
+
+
+@pytest.mark.parametrize("link", [1, 2])
+def test_free_beam_stiffness_is_symmetric_with_the_lumped_mass(link):
+    sim = ref.Simulator(_decoupled_config())
+    K, mass = _link_stiffness(sim, link)
+    S = mass[:, None] * K
+    assert np.max(np.abs(S - S.T)) <= 1e-12 * np.max(np.abs(S))
+    assert np.all(np.linalg.eigvalsh(0.5 * (S + S.T)) > 0.0)
+
+
+@pytest.mark.parametrize("link", [1, 2])
+def test_clamped_free_frequency_converges_at_second_order(link):
+    beta1_L = 1.8751040687119611
+    errors = []
+    for dx in (0.06, 0.03, 0.015):
+        sim = ref.Simulator(_decoupled_config(dx))
+        m = sim.model
+        K, _ = _link_stiffness(sim, link)
+        omega = math.sqrt(float(np.min(np.linalg.eigvals(K).real)))
+        L, EI, rho = (m.L1, m.EI1, m.rho1) if link == 1 else (m.L2, m.EI2, m.rho2)
+        errors.append(abs(omega / ((beta1_L / L) ** 2 * math.sqrt(EI / rho)) - 1.0))
+    assert errors[0] < 1e-2
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
+    assert all(1.8 < p < 2.2 for p in orders), orders
+
+
+# --------------------------------------------------------------------------------- Lyapunov
+@pytest.mark.parametrize("kind", ["rbf", "boundary"])
+def test_discrete_dissipation_identity(kind):
+    """dV/dt along F is (70) without its network terms, plus the power of the link-2 root half cell
+    that V counts (weight h2/2, velocity ż1E cos θ2) and the plant's link-1 tip does not carry."""
+    cfg = paper_config().replace(**{"controller.kind": kind})
+    m = ref.build_model(cfg)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        y = random_state(m, rng)
+        F = ref.rhs(m, y)
+        eps = 1e-6
+        dV = (ref.lyapunov(m, y + eps * F) - ref.lyapunov(m, y - eps * F)) / (2 * eps)
+        st, sig, kin, inp = ref.evaluate(m, y)
+        rate70 = (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2
+                  - (m.k5 * inp.a_hat + 0.5 * kin.a_dot) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
+        acc = acceleration_part(m, F)
+        z1E_ddot = acc[1 + m.N1] + m.L1 * acc[0]
+        c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
+        root = kin.z1E_dot * c2                                     # ż2(0)
+        root_rate = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2   # d/dt ż2(0)
+        half_cell = m.rho2 * m.h2 / 2 * root * root_rate
+        assert dV == pytest.approx(rate70 + half_cell, rel=1e-8, abs=1e-8 * abs(rate70))
+
+
+def test_trapezoidal_run_keeps_V_non_increasing():
+    cfg = paper_config().replace(**{"time.duration": 0.5, "time.record_every": 5e-4})
+    res = ref.Simulator(cfg).run()
+    assert len(res) == 1001
+    V = res.V
+    assert V[0] == pytest.approx(375.0)
+    rise = float(np.max(np.diff(V)))
+    assert rise <= 1e-6 * V[0], f"V rose by {rise:.3g} J in one step"
+    assert V[-1] < 0.5 * V[0]
+    d = res.diagnostics
+    assert d["jacobian_updates"] >= 1
+    assert 1 <= d["max_newton_iterations"] <= ref.NEWTON_MAX_ITERATIONS
+    assert d["newton_iterations"] >= d["steps"] == 1000
+
+
+# --------------------------------------------------------------------------------- stability
+@pytest.mark.parametrize("make, expected", [(paper_config, NOMINAL_LIMIT),
+                                            (comparison_config, COMPARISON_LIMIT)])
+def test_explicit_stability_limit(make, expected):
+    sim = ref.Simulator(make())
+    limit = sim.stability_limit()
+    assert limit == pytest.approx(expected, rel=0.01)
+    assert sim.stability_limit() is limit or sim.stability_limit() == limit   # cached
+    J0 = sim.jacobian(ref.initial_state(sim.model))
+    assert ref.spectral_radius(sim.model, J0, limit) <= 1 + ref.STABILITY_TOL
+    assert ref.spectral_radius(sim.model, J0, limit * (1 + 1e-5)) > 1 + ref.STABILITY_TOL
+
+
+def test_explicit_scheme_refuses_the_papers_dt():
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 5e-4})
+    with pytest.raises(ValueError, match=r"time\.dt") as info:
+        ref.Simulator(cfg)
+    message = str(info.value)
+    assert "0.0005" in message
+    assert "0.000429" in message
+
+
+def test_explicit_blow_up_is_detected():
+    limit = ref.Simulator(paper_config()).stability_limit()
+    dt = 1.5 * limit
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": dt,
+                                    "time.record_every": 10 * dt, "time.duration": 2.0})
+    sim = ref.Simulator(cfg, check_stability=False)
+    with pytest.raises(ref.NumericalInstabilityError) as info:
+        sim.run()
+    err = info.value
+    assert isinstance(err, RuntimeError)
+    assert err.component in ref.component_names(sim.model)
+    assert not (abs(err.value) <= ref.BLOWUP_LIMIT)
+    assert 0 < err.step == sim.steps
+    assert err.time == pytest.approx(err.step * dt, rel=1e-12)
+    assert err.time < 0.5
+    assert f"step {err.step}" in str(err) and err.component in str(err)
+    assert err.partial_results is not None and len(err.partial_results) >= 1
+
+
+def test_explicit_run_below_the_limit_tracks_the_target():
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 4e-4,
+                                    "time.record_every": 4e-3, "time.duration": 0.4})
+    res = ref.Simulator(cfg).run()
+    assert np.all(np.isfinite(res.V)) and res.V[-1] < res.V[0]
+    assert res.diagnostics["integrator"] == "explicit"
+    assert res.diagnostics["newton_iterations"] == 0
+
+
+# --------------------------------------------------------------------------------- interface
+def test_state_views_layout_and_set_state():
+    sim = ref.Simulator(paper_config())
+    m = sim.model
+    assert sim.n_state == 2 * m.npos + 2 + m.K == 58
+    names = ref.component_names(m)
+    assert len(names) == sim.n_state and names[-1] == "W[5]" and "du2[13]" in names
+    covered = np.zeros(sim.n_state, dtype=int)
+    for key in ("theta", "u1", "u2", "psi", "dtheta", "v1", "v2", "dpsi", "I", "W"):
+        covered[sim.layout[key]] += 1
+    assert np.all(covered == 1)
+    sim.theta[:] = [0.1, 0.2]
+    assert np.all(sim.state[:2] == [0.1, 0.2])
+    sim.state[sim.layout["v2"]] = 3.0
+    assert np.all(sim.v2 == 3.0)
+    y = np.arange(sim.n_state, dtype=float)
+    sim.set_state(y, time=1.25)
+    assert sim.time == 1.25 and np.all(sim.state == y) and sim.state is not y
+    assert sim.rhs(y) is not sim.state
+    with pytest.raises(ValueError, match="shape"):
+        sim.set_state(np.zeros(3))
+    assert sim.W.shape == (6,) and sim.I.shape == (2,) and sim.u2.shape == (13,)
+    assert ref.Simulator(paper_config().replace(**{"controller.kind": "pd"})).W.shape == (0,)
+
+
+def test_recording_and_results():
+    cfg = paper_config().replace(**{"time.duration": 0.05})
+    sim = ref.Simulator(cfg)
+    res = sim.run()
+    assert len(res) == 11 and sim.steps == 100
+    np.testing.assert_allclose(res.t, np.arange(11) * 5e-3, rtol=0, atol=1e-15)
+    assert res.u1.shape == (11, 11) and res.u2.shape == (11, 14) and res.W.shape == (11, 6)
+    assert np.all(res.u1[:, 0] == 0) and np.all(res.tip[:, 1] == res.u2[:, -1])
+    np.testing.assert_allclose(res.x2, np.arange(14) * cfg.h2)
+    assert res.tau[0, 0] == pytest.approx(300.0) and res.V[0] == pytest.approx(375.0)
+    d = res.diagnostics
+    assert d["backend"] == "numpy" and d["integrator"] == "trapezoidal" and d["steps"] == 100
+    assert d["wall_time"] > 0 and d["dt"] == 5e-4
+    assert set(d) >= {"stability_limit", "newton_iterations", "jacobian_updates",
+                      "max_newton_iterations"}
+    # a further run continues without repeating the last row
+    more = sim.run(0.01)
+    np.testing.assert_allclose(more.t, [0.055, 0.06], rtol=1e-12)
+    assert sim.steps == 120
+
+
+def test_writing_the_state_invalidates_the_cached_rhs():
+    """The trapezoidal step must use F at the state actually stored, even after outside writes."""
+    cfg = paper_config().replace(**{"time.duration": 0.01})
+    a, b = ref.Simulator(cfg), ref.Simulator(cfg)
+    a.step(3)
+    b.step(3)
+    a.state[0] += 1e-3
+    y = b.state.copy()
+    y[0] += 1e-3
+    b.set_state(y)
+    a.step(2)
+    b.step(2)
+    np.testing.assert_allclose(a.state, b.state, rtol=1e-9, atol=1e-9)

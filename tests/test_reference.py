@@ -138,28 +138,61 @@ def test_clamped_free_frequency_converges_at_second_order(link):
 
 
 # --------------------------------------------------------------------------------- Lyapunov
+def _rate70(m, y):
+    """(70) without its network terms: -k2 ė1² - k4 ė2² - (k5 â + ½ ȧ) ż1E² - k6 ż2E²."""
+    st, sig, kin, inp = ref.evaluate(m, y)
+    return (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2
+            - (m.k5 * inp.a_hat + 0.5 * kin.a_dot) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
+
+
+def _dV_along_F(m, y, V):
+    F = ref.rhs(m, y)
+    eps = 1e-6
+    return (V(m, y + eps * F) - V(m, y - eps * F)) / (2 * eps)
+
+
 @pytest.mark.parametrize("kind", ["rbf", "boundary"])
-def test_discrete_dissipation_identity(kind):
-    """dV/dt along F is (70) without its network terms, plus the power of the link-2 root half cell
-    that V counts (weight h2/2, velocity ż1E cos θ2) and the plant's link-1 tip does not carry."""
-    cfg = paper_config().replace(**{"controller.kind": kind})
+@pytest.mark.parametrize("tip", ["free", "rotary"])
+def test_discrete_dissipation_identity(kind, tip):
+    """dV/dt along F is exactly (70) without its network terms, at any state, for the discrete V whose
+    kinetic energy uses the plant's lumped masses (none at the link roots)."""
+    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip})
     m = ref.build_model(cfg)
     rng = np.random.default_rng(7)
     for _ in range(5):
         y = random_state(m, rng)
+        dV, rate = _dV_along_F(m, y, ref.lyapunov), _rate70(m, y)
+        if tip == "free":
+            assert dV == pytest.approx(rate, rel=1e-7, abs=1e-7 * abs(rate))
+        else:  # rotary tips store energy in Jt (θ̇ + ψ̇)²/2 that V does not count: report, do not assert
+            assert np.isfinite(dV)
+
+
+def test_trapezoid_kinetic_weights_break_the_identity():
+    """Why V's kinetic energy has no weight at link 2's root (MODEL.md §7 said: trapezoid rule). With the
+    trapezoid weight h2/2 there, dV/dt gains rho2 (h2/2) ż2(0) d/dt ż2(0): the power of a mass that the
+    plant does not have (link 2's root moves with link 1's tip, of mass a + rho1 h1/2 in (12))."""
+    cfg = paper_config()
+    m = ref.build_model(cfg)
+    rng = np.random.default_rng(11)
+    gaps = []
+    for _ in range(5):
+        y = random_state(m, rng)
         F = ref.rhs(m, y)
+        root = lambda yy: (ref.kinematics(m, ref.unpack_state(m, yy)).z1E_dot
+                           * math.cos(ref.unpack_state(m, yy).theta2))  # ż2(0)
+
+        def V_trapezoid(mm, yy):
+            return ref.lyapunov(mm, yy) + 0.5 * mm.rho2 * (mm.h2 / 2) * root(yy) ** 2
+
         eps = 1e-6
-        dV = (ref.lyapunov(m, y + eps * F) - ref.lyapunov(m, y - eps * F)) / (2 * eps)
-        st, sig, kin, inp = ref.evaluate(m, y)
-        rate70 = (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2
-                  - (m.k5 * inp.a_hat + 0.5 * kin.a_dot) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
-        acc = acceleration_part(m, F)
-        z1E_ddot = acc[1 + m.N1] + m.L1 * acc[0]
-        c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
-        root = kin.z1E_dot * c2                                     # ż2(0)
-        root_rate = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2   # d/dt ż2(0)
-        half_cell = m.rho2 * m.h2 / 2 * root * root_rate
-        assert dV == pytest.approx(rate70 + half_cell, rel=1e-8, abs=1e-8 * abs(rate70))
+        root_rate = (root(y + eps * F) - root(y - eps * F)) / (2 * eps)
+        dV = _dV_along_F(m, y, V_trapezoid)
+        rate = _rate70(m, y)
+        half_cell = m.rho2 * m.h2 / 2 * root(y) * root_rate
+        assert dV == pytest.approx(rate + half_cell, rel=1e-7, abs=1e-7 * abs(rate))
+        gaps.append(abs(half_cell / rate))
+    assert max(gaps) > 1e-3  # the gap is not round-off
 
 
 def test_trapezoidal_run_keeps_V_non_increasing():

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <optional>
 
+#include "flexarm/controller.hpp"
 #include "flexarm/errors.hpp"
 #include "flexarm/integrator.hpp"
 #include "flexarm/simulator.hpp"
@@ -140,6 +141,15 @@ PYBIND11_MODULE(_core, m) {
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
   m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
+  m.def("rbf_basis", [](const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma,
+                        const std::vector<double>& p) {
+          const RbfNetwork net(centers, sigma);
+          if (static_cast<int>(p.size()) != net.inputs())
+            throw py::value_error("expected an input of " + std::to_string(net.inputs()) + " entries");
+          std::vector<double> phi(net.neurons());
+          net.basis(p.data(), phi.data());
+          return phi;
+        }, py::arg("centers"), py::arg("sigma"), py::arg("p"), "Gaussian basis Phi(p) of (35)-(36).");
   m.def("validate_config", [](const py::dict& d) { return config_to_dict(config_from_dict(d)); },
         "Validate a nested config dict in the core; returns the full dict (defaults filled in).");
 

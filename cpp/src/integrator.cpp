@@ -198,16 +198,21 @@ double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
     Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
     return es.eigenvalues().cwiseAbs().maxCoeff();
   };
-  const double tol = 1e-6;
+  // The scheme must not amplify faster than the linearisation itself grows (g = 0 for every controlled
+  // case; g > 0 e.g. for rotary tips under "pd", whose linearisation is unstable).
+  Eigen::EigenSolver<Eigen::MatrixXd> ej(J, false);
+  const double growth = std::max(0.0, ej.eigenvalues().real().maxCoeff());
+  auto stable = [&](double dt) { return radius(dt) <= (1.0 + 1e-6) * std::exp(growth * dt); };
   double lo = 0.0, hi = 1e-7;
-  while (radius(hi) <= 1.0 + tol) {
+  while (stable(hi)) {
     lo = hi;
     hi *= 2.0;
-    if (hi > 10.0) return std::numeric_limits<double>::infinity();
+    if (hi > 1e6) return std::numeric_limits<double>::infinity();
   }
-  while (hi - lo > 1e-6 * hi) {
+  if (lo == 0.0) return 0.0;
+  while (hi - lo > 1e-6 * lo) {
     const double mid = 0.5 * (lo + hi);
-    (radius(mid) <= 1.0 + tol ? lo : hi) = mid;
+    (stable(mid) ? lo : hi) = mid;
   }
   return lo;
 }

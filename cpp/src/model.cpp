@@ -171,15 +171,20 @@ double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
   double* k2 = kappa + N1 + 1;
   curvature(y, 1, k1);
   curvature(y, 2, k2);
-  auto trap = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
+  // Strain energy: trapezoid rule over nodes 0..N (the discrete stiffness is its gradient). Kinetic
+  // energy: the plant's lumped masses, rho h inside, rho h/2 at the tip and none at the root, which is
+  // not a degree of freedom (link 2's root moves with link 1's tip, whose mass in (12) is a + rho1 h1/2).
+  // With these weights dV/dt is exactly the discrete form of (70).
+  auto strain = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
+  auto mass = [](int j, int N, double h) { return j == 0 ? 0.0 : (j == N ? 0.5 * h : h); };
   double V1 = 0.0;
   for (int j = 0; j <= N1; ++j) {
     const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
-    V1 += trap(j, N1, h1_) * (0.5 * p.rho1 * zd * zd + 0.5 * p.EI1 * k1[j] * k1[j]);
+    V1 += mass(j, N1, h1_) * 0.5 * p.rho1 * zd * zd + strain(j, N1, h1_) * 0.5 * p.EI1 * k1[j] * k1[j];
   }
   for (int j = 0; j <= N2; ++j) {
     const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * c2;
-    V1 += trap(j, N2, h2_) * (0.5 * p.rho2 * zd * zd + 0.5 * p.EI2 * k2[j] * k2[j]);
+    V1 += mass(j, N2, h2_) * 0.5 * p.rho2 * zd * zd + strain(j, N2, h2_) * 0.5 * p.EI2 * k2[j] * k2[j];
   }
   const double V2 = 0.5 * p.Jm1 * s.dtheta1 * s.dtheta1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.dtheta2 * s.dtheta2 +
                     0.5 * p.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;

@@ -15,7 +15,16 @@ from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
 from .errors import NumericalInstabilityError
 from .results import Results
-from .simulator import Simulator
+
+
+def __getattr__(name):
+    # The compiled core loads on first use, so that `flexarm.reference` (the NumPy twin) and the
+    # configuration tools work without it.
+    if name == "Simulator":
+        from .simulator import Simulator
+
+        return Simulator
+    raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
 
 __version__ = "0.1.0"
 

@@ -17,7 +17,7 @@ discrete equations of the model contract literally, stage by stage, under the sa
 :func:`closed_loop_accelerations` evaluates the paper's closed loop (44)-(50) directly, so that a test can
 show that plant + controller equals the closed loop.
 
-It imports only NumPy, the standard library and the pure-Python ``flexarm.config`` / ``flexarm.results``
+It imports only NumPy, the standard library and the pure-Python ``flexarm.config`` / ``flexarm.results`` / ``flexarm.errors``
 modules, never the compiled module.  Everything is in SI units.
 """
 from __future__ import annotations
@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
+
+from flexarm.errors import NumericalInstabilityError
 
 __all__ = [
     "NumericalInstabilityError",
@@ -81,25 +83,6 @@ NEWTON_STALE_AFTER = 4
 CONTROLLER_KINDS = ("rbf", "boundary", "pd", "none")
 INTEGRATORS = ("trapezoidal", "explicit")
 TIP_MOMENTS = ("free", "rotary")
-
-
-class NumericalInstabilityError(RuntimeError):
-    """A run produced a non-finite or exploding state, or the implicit solver failed to converge.
-
-    Attributes: ``time`` (s), ``step`` (step count), ``component`` (state component name such as
-    ``"u2[13]"``, or ``"newton"``), ``value`` (its value, possibly nan/inf; for ``"newton"`` the last
-    Newton correction norm) and ``partial_results`` (what ``run`` recorded up to the failure, or None).
-    """
-
-    def __init__(self, message: str, time: float = float("nan"), step: int = -1,
-                 component: str = "", value: float = float("nan"),
-                 partial_results: Optional[Any] = None) -> None:
-        super().__init__(message)
-        self.time = time
-        self.step = step
-        self.component = component
-        self.value = value
-        self.partial_results = partial_results
 
 
 # =====================================================================================================
@@ -566,19 +549,33 @@ def _trapezoid_weights(N: int, h: float) -> np.ndarray:
     return w
 
 
+def _lumped_mass_weights(N: int, h: float) -> np.ndarray:
+    """Kinetic-energy weights = the plant's lumped masses / rho: h inside, h/2 at the tip, 0 at the root.
+
+    The root node of each link is not a degree of freedom: link 2's root moves with link 1's tip, whose
+    mass in (12) is a + rho1 h1/2 and does not contain rho2 h2/2. Weighting it (the trapezoid rule)
+    adds rho2 (h2/2) ż2(0) d/dt ż2(0) to dV/dt; with these weights dV/dt is exactly the discrete (70).
+    """
+    w = np.full(N + 1, h)
+    w[0] = 0.0
+    w[N] = h / 2.0
+    return w
+
+
 def lyapunov(model: Model, y: np.ndarray) -> float:
     """V = V1 + V2 + ½ k1 e1² + ½ k3 e2² on the grid (trapezoid rule over nodes 0..N)."""
     m = model
     st = unpack_state(m, y)
     sig = beam_signals(m, st)
     kin = kinematics(m, st)
-    w1, w2 = _trapezoid_weights(m.N1, m.h1), _trapezoid_weights(m.N2, m.h2)
+    w1, w2 = _trapezoid_weights(m.N1, m.h1), _trapezoid_weights(m.N2, m.h2)     # strain energy
+    k1, k2 = _lumped_mass_weights(m.N1, m.h1), _lumped_mass_weights(m.N2, m.h2)  # kinetic energy
     zd1 = m.x1 * st.dtheta1                                                 # ż1(x_j), v1_0 = 0
     zd1[1:] += st.v1
     zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * math.cos(st.theta2)
     zd2[1:] += st.v2
-    V1 = (0.5 * m.rho1 * float(w1 @ (zd1 * zd1)) + 0.5 * m.EI1 * float(w1 @ (sig.kappa1 ** 2))  # (66)
-          + 0.5 * m.rho2 * float(w2 @ (zd2 * zd2)) + 0.5 * m.EI2 * float(w2 @ (sig.kappa2 ** 2)))
+    V1 = (0.5 * m.rho1 * float(k1 @ (zd1 * zd1)) + 0.5 * m.EI1 * float(w1 @ (sig.kappa1 ** 2))  # (66)
+          + 0.5 * m.rho2 * float(k2 @ (zd2 * zd2)) + 0.5 * m.EI2 * float(w2 @ (sig.kappa2 ** 2)))
     V2 = (0.5 * m.Jm1 * st.dtheta1 ** 2                                                       # (67)
           + m.Jm2 * m.Jt1 / (2.0 * (m.Jm2 + m.Jt1)) * st.dtheta2 ** 2
           + 0.5 * m.mt * kin.z2E_dot ** 2 + 0.5 * kin.a * kin.z1E_dot ** 2)
@@ -692,8 +689,8 @@ class TrapezoidalIntegrator:
                 delta = -(self._A_inv @ G)
                 yk += delta
                 iterations += 1
-                norm = float(np.max(np.abs(delta)))
-                if norm <= tol * (1.0 + float(np.max(np.abs(yk)))):
+                norm = float(np.abs(delta).max())
+                if norm <= tol * (1.0 + float(np.abs(yk).max())):
                     converged = True
                     break
                 if not math.isfinite(norm) or (k >= 2 and norm > NEWTON_CONTRACTION * previous):
@@ -757,10 +754,14 @@ def spectral_radius(model: Model, J0: np.ndarray, dt: float) -> float:
 
 
 def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
-    """Largest dt with rho(M(dt)) <= 1 + 1e-6: bracket by doubling from 1e-7 s, then bisect to a
-    relative width of 1e-6.  Returns 0.0 if already 1e-7 s is unstable (an unstable linearisation)."""
+    """Largest dt with rho(M(dt)) <= (1 + 1e-6) exp(g dt): bracket by doubling from 1e-7 s, then bisect
+    to a relative width of 1e-6.  g = max(0, max Re eig(J0)) is the linearisation's own growth rate
+    (zero for the controlled cases; positive, e.g., for rotary tips under "pd"), so the test asks that
+    the scheme not amplify faster than the dynamics do.  Returns 0.0 if already 1e-7 s fails."""
+    growth = max(0.0, float(np.max(np.linalg.eigvals(J0).real)))   # an unstable linearisation may grow
+
     def stable(dt: float) -> bool:
-        return spectral_radius(model, J0, dt) <= 1.0 + STABILITY_TOL
+        return spectral_radius(model, J0, dt) <= (1.0 + STABILITY_TOL) * math.exp(growth * dt)
 
     lo, hi = 0.0, STABILITY_DT0
     while stable(hi):
@@ -829,7 +830,7 @@ def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
     acc[2 + N1:1 + N1 + N2] = (-sig.S2 / m.rho2 - x2 * th1_dd - th2_dd * x2                    # (50)
                                - z1_dd * c2 + z1 * s2 * de2)
     acc[1 + N1 + N2] = z2_dd - m.L2 * (th1_dd + th2_dd) - z1_dd * c2 + z1 * s2 * de2
-    if m.rotary:
+    if m.rotary:   # not part of (44)-(50): the rotary tips of MODEL §3 with (44), (45)
         acc[2 + N1 + N2] = -m.EI1 * float(sig.kappa1[N1]) / m.Jt1 - th1_dd
         acc[3 + N1 + N2] = -m.EI2 * float(sig.kappa2[N2]) / m.Jt2 - th1_dd - th2_dd
     return acc
@@ -1044,7 +1045,7 @@ class Simulator:
     # ------------------------------------------------------------------ time stepping
     def _check_blowup(self) -> None:
         y = self._y
-        if np.max(np.abs(y)) <= BLOWUP_LIMIT:      # False also for nan
+        if np.abs(y).max() <= BLOWUP_LIMIT:        # False also for nan
             return
         bad = ~(np.abs(y) <= BLOWUP_LIMIT)
         i = int(np.argmax(bad))

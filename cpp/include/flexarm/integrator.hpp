@@ -74,8 +74,10 @@ class TrapezoidalIntegrator final : public Integrator {
 /// Dense forward-difference Jacobian dF/dy at y, step sqrt(eps) max(1, |y_i|) (tests, stability limit).
 Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y);
 
-/// Largest dt for which the explicit scheme's one-step amplification matrix, linearised at y, has
-/// spectral radius <= 1 + 1e-6 (bracketing, then bisection to relative width 1e-6).
+/// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at y, has
+/// spectral radius <= (1 + 1e-6) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
+/// growth; 0 for the controlled cases). Bracketing from 1e-7 s by doubling, then bisection to relative
+/// width 1e-6; 0 if 1e-7 s already fails, infinity if stable beyond 1e6 s.
 double explicit_stability_limit(System& sys, const Eigen::VectorXd& y);
 
 }  // namespace flexarm

@@ -13,12 +13,13 @@ option(FLEXARM_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
 # Eigen 3.4: from the cmeel-eigen wheel (site-packages/cmeel.prefix) when present, else the system.
 find_package(Python COMPONENTS Interpreter Development.Module QUIET)
 if(Python_EXECUTABLE)
+  # every cmeel.prefix on the interpreter's path (pip's isolated build environment included)
   execute_process(
     COMMAND "${Python_EXECUTABLE}" -c
-            "import sysconfig, os; p = os.path.join(sysconfig.get_paths()['purelib'], 'cmeel.prefix'); print(p if os.path.isdir(p) else '', end='')"
-    OUTPUT_VARIABLE FLEXARM_CMEEL_PREFIX)
+            "import os, sys; print(';'.join(p for p in (os.path.join(d, 'cmeel.prefix') for d in sys.path if d) if os.path.isdir(p)), end='')"
+    OUTPUT_VARIABLE FLEXARM_CMEEL_PREFIX ERROR_QUIET)
   if(FLEXARM_CMEEL_PREFIX)
-    list(APPEND CMAKE_PREFIX_PATH "${FLEXARM_CMEEL_PREFIX}")
+    list(APPEND CMAKE_PREFIX_PATH ${FLEXARM_CMEEL_PREFIX})
   endif()
 endif()
 find_package(Eigen3 CONFIG REQUIRED)

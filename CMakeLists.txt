@@ -35,6 +35,7 @@ add_library(flexarm_core STATIC
   cpp/src/model.cpp
   cpp/src/controller.cpp
   cpp/src/system.cpp
+  cpp/src/bordered.cpp
   cpp/src/integrator.cpp
   cpp/src/simulator.cpp)
 target_include_directories(flexarm_core PUBLIC cpp/include)

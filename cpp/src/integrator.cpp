@@ -110,7 +110,11 @@ TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol) : tol_(tol
   A_.resize(n, n);
   A_.setFromTriplets(trip.begin(), trip.end());
   A_.makeCompressed();
-  lu_.analyzePattern(A_);
+  // band candidates: the beam nodes interleaved, (u_j, v_j), link by link
+  std::vector<int> order;
+  for (int j = 0; j < L.N1; ++j) { order.push_back(L.u1 + j); order.push_back(L.rate + L.u1 + j); }
+  for (int j = 0; j < L.N2; ++j) { order.push_back(L.u2 + j); order.push_back(L.rate + L.u2 + j); }
+  blu_.analyze(n, rows_of_col_, order, 5);
   for (auto* v : {&fn_, &yn_cache_, &ycur_, &fcur_, &g_, &delta_, &ypert_, &fpert_}) v->setZero(n);
 }
 
@@ -131,27 +135,54 @@ void TrapezoidalIntegrator::refresh(System& sys, const Eigen::VectorXd& y, doubl
       }
     }
   }
-  lu_.factorize(A_);
-  factored_ = lu_.info() == Eigen::Success;
+  structured_ = blu_.factorize(A_);
+  if (structured_) {
+    factored_ = true;
+  } else {  // a numerically awkward matrix: general sparse LU
+    if (!lu_analyzed_) { lu_.analyzePattern(A_); lu_analyzed_ = true; }
+    lu_.factorize(A_);
+    factored_ = lu_.info() == Eigen::Success;
+  }
   factored_dt_ = dt;
   stale_ = false;
   ++stats_.jacobian_updates;
 }
 
+void TrapezoidalIntegrator::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+  if (structured_) blu_.solve(b.data(), x.data());
+  else x = lu_.solve(b);
+}
+
 bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters) {
-  ycur_ = y0 + dt * fn_;  // predictor
-  double prev = std::numeric_limits<double>::infinity();
+  // Simplified Newton on G(y) = y - y0 - dt/2 (F(y0) + F(y)) = 0 with the frozen matrix A = I - dt/2 J.
+  // Stopping test on the estimated remaining error eta |dy| (eta = theta / (1 - theta), theta the
+  // observed contraction; the first iteration uses the previous step's eta, relaxed as eta^0.8):
+  // converged when eta max|dy| <= tol (1 + max|y|).
+  // Predictor: one linearly implicit Euler step, y0 + dt A^-1 F(y0) = the first simplified-Newton
+  // iterate from y0 (whose residual -dt F(y0) is known, so it costs a solve and no evaluation of F).
+  g_ = dt * fn_;
+  solve(g_, delta_);
+  ycur_ = y0 + delta_;
+  double eta = std::pow(std::max(eta_, std::numeric_limits<double>::epsilon()), 0.8);
+  double prev = 0.0;
   for (int k = 1; k <= 10; ++k) {
     sys.rhs(ycur_.data(), fcur_.data());
     g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
-    delta_ = lu_.solve(g_);
+    solve(g_, delta_);
     ycur_ -= delta_;
     ++iters;
-    const double dnorm = max_abs(delta_);
-    if (!std::isfinite(dnorm)) return false;
-    if (dnorm <= tol_ * (1.0 + max_abs(ycur_))) return true;
-    if (k >= 2 && dnorm > 0.9 * prev) return false;
-    prev = dnorm;
+    const double dn = max_abs(delta_) / (tol_ * (1.0 + max_abs(ycur_)));
+    if (!std::isfinite(dn)) return false;
+    if (k >= 2) {
+      const double theta = dn / prev;
+      if (theta >= 0.9) return false;
+      eta = theta / (1.0 - theta);
+    }
+    if (eta * dn <= 1.0) {
+      eta_ = eta;
+      return true;
+    }
+    prev = dn;
   }
   return false;
 }
@@ -163,12 +194,15 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
     refresh(sys, y, dt);
     fresh = true;
   }
-  long iters = 0;
-  bool ok = factored_ && newton(sys, y, dt, iters);
+  long iters = 0, last = 0;
+  bool ok = factored_ && newton(sys, y, dt, last);
+  iters += last;
   if (!ok && !fresh) {
     ++stats_.retries;
     refresh(sys, y, dt);
-    ok = factored_ && newton(sys, y, dt, iters);
+    last = 0;
+    ok = factored_ && newton(sys, y, dt, last);
+    iters += last;
   }
   stats_.iterations += iters;
   stats_.max_iterations = std::max(stats_.max_iterations, iters);
@@ -177,7 +211,7 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
                                    std::to_string(t) + " s (step " + std::to_string(step) +
                                    "); reduce time.dt or check the gains",
                                t, step, "newton", std::numeric_limits<double>::quiet_NaN());
-  if (iters > 4) stale_ = true;
+  if (last > 2) stale_ = true;  // slow contraction: refresh J at the next step
   y = ycur_;
   sys.rhs(y.data(), fn_.data());  // F at the new state: the next step's F_n
   yn_cache_ = y;
@@ -203,13 +237,27 @@ double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
   Eigen::EigenSolver<Eigen::MatrixXd> ej(J, false);
   const double growth = std::max(0.0, ej.eigenvalues().real().maxCoeff());
   auto stable = [&](double dt) { return radius(dt) <= (1.0 + 1e-6) * std::exp(growth * dt); };
-  double lo = 0.0, hi = 1e-7;
-  while (stable(hi)) {
-    lo = hi;
-    hi *= 2.0;
-    if (hi > 1e6) return std::numeric_limits<double>::infinity();
+  // bracket around 2 / max|eig(J)| (the limit of an undamped oscillator), then bisect
+  const double fastest = ej.eigenvalues().cwiseAbs().maxCoeff();
+  double guess = fastest > 0 ? 2.0 / fastest : 1.0;
+  double lo, hi;
+  if (stable(guess)) {
+    lo = guess;
+    hi = 2.0 * guess;
+    while (stable(hi)) {
+      lo = hi;
+      hi *= 2.0;
+      if (hi > 1e6) return std::numeric_limits<double>::infinity();
+    }
+  } else {
+    hi = guess;
+    lo = 0.5 * guess;
+    while (!stable(lo)) {
+      hi = lo;
+      lo *= 0.5;
+      if (lo < 1e-12) return 0.0;
+    }
   }
-  if (lo == 0.0) return 0.0;
   while (hi - lo > 1e-6 * lo) {
     const double mid = 0.5 * (lo + hi);
     (stable(mid) ? lo : hi) = mid;

@@ -67,18 +67,18 @@ __all__ = [
 ]
 
 #: sqrt(machine epsilon), the relative step of the finite-difference Jacobian.
-SQRT_EPS = math.sqrt(np.finfo(float).eps)
+EPS = float(np.finfo(float).eps)
+SQRT_EPS = math.sqrt(EPS)
 #: A state component above this magnitude counts as a blow-up.
 BLOWUP_LIMIT = 1e6
 #: Spectral-radius tolerance of the explicit stability test: rho(M(dt)) <= 1 + STABILITY_TOL.
 STABILITY_TOL = 1e-6
-#: First trial step of the stability bracketing (s) and relative width of the bisection.
-STABILITY_DT0 = 1e-7
+#: Relative width of the bisection of the explicit stability limit.
 STABILITY_RTOL = 1e-6
 #: Simplified Newton of the trapezoidal rule: iteration cap, contraction bound, staleness threshold.
 NEWTON_MAX_ITERATIONS = 10
 NEWTON_CONTRACTION = 0.9
-NEWTON_STALE_AFTER = 4
+NEWTON_STALE_AFTER = 2
 
 CONTROLLER_KINDS = ("rbf", "boundary", "pd", "none")
 INTEGRATORS = ("trapezoidal", "explicit")
@@ -633,7 +633,11 @@ class TrapezoidalIntegrator:
     The iteration matrix A = I - dt/2 J (J a finite-difference Jacobian) is factorised (here: inverted)
     once and kept across steps; it is refreshed at y_n when the Newton iteration fails with a Jacobian
     that was not evaluated at y_n in this step, and at the start of the next step after a convergence
-    that took more than 4 iterations.  F(y_{n+1}) is cached as the next step's F_n.
+    that took more than 2 iterations.  The predictor is one linearly implicit Euler step,
+    y_n + A^-1 dt F_n.  The iteration stops when the estimated remaining error eta |delta|, with
+    eta = theta/(1 - theta) from the observed contraction theta (the previous step's eta^0.8 on the
+    first iteration), is below tol (1 + |y|); it fails when theta >= 0.9.  F(y_{n+1}) is cached as the
+    next step's F_n.
     """
 
     name = "trapezoidal"
@@ -649,6 +653,7 @@ class TrapezoidalIntegrator:
         self._stale = True                 # the first step evaluates J at y_0
         self._F_n: Optional[np.ndarray] = None
         self._y_of_F_n: Optional[np.ndarray] = None
+        self._eta = 1.0                    # Newton contraction estimate theta/(1-theta), across steps
 
     def invalidate(self) -> None:
         """The state was changed from outside: drop the cached F_n and refresh J at the next step."""
@@ -679,7 +684,10 @@ class TrapezoidalIntegrator:
             fresh = True
         iterations = 0
         while True:
-            yk = y_n + dt * F_n            # predictor
+            # predictor: one linearly implicit Euler step = the first simplified-Newton iterate from
+            # y_n, whose residual -dt F_n is known (a solve, no evaluation of F)
+            yk = y_n + self._A_inv @ (dt * F_n)
+            eta = max(self._eta, EPS) ** 0.8   # contraction estimate carried over from the last step
             converged = False
             previous = math.inf
             k = 0
@@ -690,12 +698,19 @@ class TrapezoidalIntegrator:
                 yk += delta
                 iterations += 1
                 norm = float(np.abs(delta).max())
-                if norm <= tol * (1.0 + float(np.abs(yk).max())):
+                scaled = norm / (tol * (1.0 + float(np.abs(yk).max())))
+                if not math.isfinite(scaled):
+                    break
+                if k >= 2:
+                    theta = scaled / previous
+                    if theta >= NEWTON_CONTRACTION:
+                        break
+                    eta = theta / (1.0 - theta)
+                if eta * scaled <= 1.0:     # estimated remaining error eta |delta| <= tol (1 + |y|)
                     converged = True
+                    self._eta = eta
                     break
-                if not math.isfinite(norm) or (k >= 2 and norm > NEWTON_CONTRACTION * previous):
-                    break
-                previous = norm
+                previous = scaled
             if converged:
                 break
             if not fresh:
@@ -754,22 +769,31 @@ def spectral_radius(model: Model, J0: np.ndarray, dt: float) -> float:
 
 
 def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
-    """Largest dt with rho(M(dt)) <= (1 + 1e-6) exp(g dt): bracket by doubling from 1e-7 s, then bisect
-    to a relative width of 1e-6.  g = max(0, max Re eig(J0)) is the linearisation's own growth rate
+    """Largest dt with rho(M(dt)) <= (1 + 1e-6) exp(g dt): bracket by doubling or halving from
+    2 / max|eig(J0)|, then bisect to a relative width of 1e-6.  g = max(0, max Re eig(J0)) is the linearisation's own growth rate
     (zero for the controlled cases; positive, e.g., for rotary tips under "pd"), so the test asks that
-    the scheme not amplify faster than the dynamics do.  Returns 0.0 if already 1e-7 s fails."""
+    the scheme not amplify faster than the dynamics do.  Returns 0.0 below 1e-12 s and inf beyond 1e6 s."""
     growth = max(0.0, float(np.max(np.linalg.eigvals(J0).real)))   # an unstable linearisation may grow
 
     def stable(dt: float) -> bool:
         return spectral_radius(model, J0, dt) <= (1.0 + STABILITY_TOL) * math.exp(growth * dt)
 
-    lo, hi = 0.0, STABILITY_DT0
-    while stable(hi):
-        lo, hi = hi, 2.0 * hi
-        if hi > 1e6:                   # stable for every step size tried
-            return math.inf
-    if lo == 0.0:
-        return 0.0
+    # bracket around 2 / max|eig(J0)| (the limit of an undamped oscillator), then bisect
+    eig = np.linalg.eigvals(J0)
+    fastest = float(np.max(np.abs(eig)))
+    guess = 2.0 / fastest if fastest > 0 else 1.0
+    if stable(guess):
+        lo, hi = guess, 2.0 * guess
+        while stable(hi):
+            lo, hi = hi, 2.0 * hi
+            if hi > 1e6:               # stable for every step size tried
+                return math.inf
+    else:
+        lo, hi = 0.5 * guess, guess
+        while not stable(lo):
+            lo, hi = 0.5 * lo, lo
+            if lo < 1e-12:
+                return 0.0
     while hi - lo > STABILITY_RTOL * lo:
         mid = 0.5 * (lo + hi)
         if stable(mid):

@@ -13,6 +13,7 @@
 #include <Eigen/SparseCore>
 #include <Eigen/SparseLU>
 
+#include "flexarm/bordered.hpp"
 #include "flexarm/system.hpp"
 
 namespace flexarm {
@@ -55,20 +56,25 @@ class TrapezoidalIntegrator final : public Integrator {
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
   int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
   long nonzeros() const { return A_.nonZeros(); }
+  const BorderedBandedLU& solver() const { return blu_; }
 
  private:
   bool newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters);
   void refresh(System& sys, const Eigen::VectorXd& y, double dt);
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);  // x = A^-1 b
 
   double tol_;
   std::vector<std::vector<int>> rows_of_col_;  // sparsity pattern of dF/dy (plus the diagonal)
   std::vector<std::vector<int>> colors_;       // structurally orthogonal column groups
   Eigen::SparseMatrix<double> A_;              // I - dt/2 J
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;
+  BorderedBandedLU blu_;                       // the structured solver (default)
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;  // fallback when the band has a tiny pivot
+  bool lu_analyzed_ = false, structured_ = false;
   bool factored_ = false, stale_ = false;
   double factored_dt_ = 0.0;
   Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
   bool fn_valid_ = false;
+  double eta_ = 1.0;  // Newton's estimated contraction factor eta = theta/(1-theta), carried across steps
 };
 
 /// Dense forward-difference Jacobian dF/dy at y, step sqrt(eps) max(1, |y_i|) (tests, stability limit).
@@ -76,8 +82,8 @@ Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y);
 
 /// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at y, has
 /// spectral radius <= (1 + 1e-6) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
-/// growth; 0 for the controlled cases). Bracketing from 1e-7 s by doubling, then bisection to relative
-/// width 1e-6; 0 if 1e-7 s already fails, infinity if stable beyond 1e6 s.
+/// growth; 0 for the controlled cases). Bracketing by doubling or halving from 2 / max|eig(dF/dy)|,
+/// then bisection to relative width 1e-6; 0 below 1e-12 s, infinity if stable beyond 1e6 s.
 double explicit_stability_limit(System& sys, const Eigen::VectorXd& y);
 
 }  // namespace flexarm

@@ -1,0 +1,60 @@
+// Sparse direct solver for the Newton matrix A = I - dt/2 J of the trapezoidal rule.
+//
+// A is banded once the beam nodes are interleaved, (u_j, v_j) node by node, except for a few rows and
+// columns (joints, integral and controller states, and the handful of nodes whose values enter the
+// boundary signals): those form a border. With B the banded block, C and R the border columns and rows
+// and D the corner,
+//     [B C] [x1]   [b1]        S = D - R B^-1 C   (k x k, k = border size, independent of the grid)
+//     [R D] [x2] = [b2],       x2 = S^-1 (b2 - R B^-1 b1),   x1 = B^-1 b1 - (B^-1 C) x2.
+// factorize() is O(m bw^2 + m bw k + k^3) and solve() is O(m bw + m k + k^2) with m band unknowns:
+// linear in the number of nodes. solve() allocates nothing.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <Eigen/SparseCore>
+
+namespace flexarm {
+
+class BorderedBandedLU {
+ public:
+  /// Chooses the band and the border from the sparsity pattern (rows_of_col[c] = rows of column c) and
+  /// the candidate band order (state indices, in the order they should appear in the band). A
+  /// candidate whose row or column reaches farther than max_bw along the band goes to the border, as
+  /// does every index not in band_order.
+  void analyze(int n, const std::vector<std::vector<int>>& rows_of_col, const std::vector<int>& band_order,
+               int max_bw);
+
+  /// Factorises A (same pattern as analyzed, compressed column storage). Returns false if a pivot of
+  /// the band (no pivoting) or the Schur complement is numerically singular; the caller then falls back
+  /// to a general sparse LU.
+  bool factorize(const Eigen::SparseMatrix<double>& A);
+
+  /// x = A^-1 b (x and b of size n, distinct).
+  void solve(const double* b, double* x) const;
+
+  int band_size() const { return m_; }
+  int border_size() const { return k_; }
+  int bandwidth() const { return bw_; }
+
+ private:
+  double& band(int i, int j) { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
+  double band(int i, int j) const { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
+  void band_solve() const;  // in place on work_, B = LU from factorize
+
+  int n_ = 0, m_ = 0, k_ = 0, bw_ = 0;
+  std::vector<int> band_idx_, border_idx_;  // position -> state index
+  std::vector<int> pos_, bpos_;             // state index -> band / border position, or -1
+  std::vector<double> band_;                // m x (2 bw + 1), LU factors in place
+  std::vector<double> lower_, upper_;       // L rows (bw each), U rows (1/diag, then bw entries)
+  Eigen::MatrixXd C_, R_, D_, Z_;           // border columns, rows, corner; Z = B^-1 C
+  Eigen::PartialPivLU<Eigen::MatrixXd> S_;  // Schur complement S = D - R Z
+  Eigen::MatrixXd Sinv_;                    // S^-1
+  struct Entry { int row, col; double value; };
+  std::vector<Entry> r_entries_;            // nonzeros of R
+  mutable Eigen::VectorXd work_, r2_, x2_;  // work_: band unknowns with bw zeros on each side
+};
+
+}  // namespace flexarm

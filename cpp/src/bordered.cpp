@@ -1,0 +1,175 @@
+#include "flexarm/bordered.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace flexarm {
+
+void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_of_col,
+                               const std::vector<int>& band_order, int max_bw) {
+  n_ = n;
+  std::vector<int> pos(n, -1);
+  for (size_t p = 0; p < band_order.size(); ++p) pos[band_order[p]] = static_cast<int>(p);
+  // Entries that reach farther than max_bw along the band ("far" pairs). Greedily move the candidate
+  // with the most far entries to the border until none is left: the dense rows and columns go, the
+  // local beam stencil stays.
+  std::vector<std::vector<int>> far(n);
+  for (int c = 0; c < n; ++c)
+    for (int r : rows_of_col[c])
+      if (pos[r] >= 0 && pos[c] >= 0 && std::abs(pos[r] - pos[c]) > max_bw) {
+        far[r].push_back(c);
+        far[c].push_back(r);
+      }
+  std::vector<int> count(n, 0);
+  std::vector<char> removed(n, 0);
+  for (int i = 0; i < n; ++i) count[i] = static_cast<int>(far[i].size());
+  while (true) {
+    int worst = -1;
+    for (int i : band_order)
+      if (!removed[i] && count[i] > 0 && (worst < 0 || count[i] > count[worst])) worst = i;
+    if (worst < 0) break;
+    removed[worst] = 1;
+    for (int j : far[worst])
+      if (!removed[j]) --count[j];
+  }
+  band_idx_.clear();
+  border_idx_.clear();
+  std::vector<char> in_band(n, 0);
+  for (int i : band_order)
+    if (!removed[i]) {
+      band_idx_.push_back(i);
+      in_band[i] = 1;
+    }
+  for (int i = 0; i < n; ++i)
+    if (!in_band[i]) border_idx_.push_back(i);
+  m_ = static_cast<int>(band_idx_.size());
+  k_ = static_cast<int>(border_idx_.size());
+  pos_.assign(n, -1);
+  bpos_.assign(n, -1);
+  for (int p = 0; p < m_; ++p) pos_[band_idx_[p]] = p;
+  for (int p = 0; p < k_; ++p) bpos_[border_idx_[p]] = p;
+  bw_ = 0;
+  for (int c = 0; c < n; ++c)
+    for (int r : rows_of_col[c])
+      if (pos_[r] >= 0 && pos_[c] >= 0) bw_ = std::max(bw_, std::abs(pos_[r] - pos_[c]));
+  band_.assign(static_cast<size_t>(m_) * (2 * bw_ + 1), 0.0);
+  lower_.assign(static_cast<size_t>(m_) * bw_, 0.0);
+  upper_.assign(static_cast<size_t>(m_) * (bw_ + 1), 0.0);
+  C_.setZero(m_, k_);
+  R_.setZero(k_, m_);
+  D_.setZero(k_, k_);
+  Z_.setZero(m_, k_);
+  Sinv_.setZero(k_, k_);
+  work_.setZero(m_ + 2 * bw_);
+  r2_.setZero(k_);
+  x2_.setZero(k_);
+}
+
+bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
+  std::fill(band_.begin(), band_.end(), 0.0);
+  C_.setZero();
+  R_.setZero();
+  D_.setZero();
+  for (int c = 0; c < A.outerSize(); ++c)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(A, c); it; ++it) {
+      const int r = static_cast<int>(it.row());
+      const double v = it.value();
+      if (pos_[r] >= 0 && pos_[c] >= 0) band(pos_[r], pos_[c]) = v;
+      else if (pos_[r] >= 0) C_(pos_[r], bpos_[c]) = v;
+      else if (pos_[c] >= 0) R_(bpos_[r], pos_[c]) = v;
+      else D_(bpos_[r], bpos_[c]) = v;
+    }
+  // band LU without pivoting (the beam blocks are I - dt/2 [[0, I], [-K, 0]]: pivots 1 and 1 + dt^2/4 k)
+  double scale = 0.0;
+  for (double v : band_) scale = std::max(scale, std::abs(v));
+  for (int k = 0; k < m_; ++k) {
+    const double piv = band(k, k);
+    if (!(std::abs(piv) > 1e-12 * scale)) return false;
+    const int last = std::min(m_ - 1, k + bw_);
+    for (int i = k + 1; i <= last; ++i) {
+      double& lik = band(i, k);
+      if (lik == 0.0) continue;
+      lik /= piv;
+      for (int j = k + 1; j <= last; ++j) band(i, j) -= lik * band(k, j);
+    }
+  }
+  // factors in fixed-width rows (zero padded) for a branch-free solve
+  for (int i = 0; i < m_; ++i) {
+    for (int t = 0; t < bw_; ++t) {
+      const int j = i - bw_ + t;
+      lower_[static_cast<size_t>(i) * bw_ + t] = j >= 0 ? band(i, j) : 0.0;
+    }
+    upper_[static_cast<size_t>(i) * (bw_ + 1)] = 1.0 / band(i, i);
+    for (int t = 1; t <= bw_; ++t) {
+      const int j = i + t;
+      upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? band(i, j) : 0.0;
+    }
+  }
+  for (int j = 0; j < k_; ++j) {
+    work_.segment(bw_, m_) = C_.col(j);
+    band_solve();
+    Z_.col(j) = work_.segment(bw_, m_);
+  }
+  if (k_ > 0) {
+    const Eigen::MatrixXd S = D_ - R_ * Z_;
+    S_.compute(S);
+    if (!(S_.rcond() > 1e-14)) return false;
+    Sinv_ = S_.inverse();  // k x k: the border solve becomes a matrix-vector product
+  }
+  // R is sparse (the border rows read few band unknowns): keep its nonzeros only
+  r_entries_.clear();
+  for (int i = 0; i < k_; ++i)
+    for (int j = 0; j < m_; ++j)
+      if (R_(i, j) != 0.0) r_entries_.push_back({i, j, R_(i, j)});
+  return true;
+}
+
+namespace {
+
+// L y = b (unit lower), then U x = y, on x[0..m) with zeros at x[-w..0); W > 0 fixes the width at
+// compile time (the common case), W = 0 reads it at run time.
+template <int W>
+void band_lu_solve(const double* lower, const double* upper, double* x, int m, int w_rt) {
+  const int w = W > 0 ? W : w_rt;
+  for (int i = 0; i < m; ++i) {
+    const double* l = lower + static_cast<size_t>(i) * w;
+    const double* xp = x + i - w;
+    double s = x[i];
+    for (int t = 0; t < w; ++t) s -= l[t] * xp[t];
+    x[i] = s;
+  }
+  for (int i = m - 1; i >= 0; --i) {
+    const double* u = upper + static_cast<size_t>(i) * (w + 1);
+    double s = x[i];
+    for (int t = 1; t <= w; ++t) s -= u[t] * x[i + t];
+    x[i] = s * u[0];
+  }
+}
+
+}  // namespace
+
+void BorderedBandedLU::band_solve() const {
+  // work_ holds the right-hand side at [bw, bw + m), zeros around it
+  double* x = work_.data() + bw_;
+  switch (bw_) {
+    case 5: band_lu_solve<5>(lower_.data(), upper_.data(), x, m_, bw_); break;
+    case 3: band_lu_solve<3>(lower_.data(), upper_.data(), x, m_, bw_); break;
+    default: band_lu_solve<0>(lower_.data(), upper_.data(), x, m_, bw_); break;
+  }
+}
+
+void BorderedBandedLU::solve(const double* b, double* x) const {
+  double* y1 = work_.data() + bw_;
+  for (int p = 0; p < m_; ++p) y1[p] = b[band_idx_[p]];
+  band_solve();
+  if (k_ > 0) {
+    for (int p = 0; p < k_; ++p) r2_[p] = b[border_idx_[p]];
+    for (const auto& e : r_entries_) r2_[e.row] -= e.value * y1[e.col];
+    x2_.noalias() = Sinv_ * r2_;
+    work_.segment(bw_, m_).noalias() -= Z_ * x2_;
+    for (int p = 0; p < k_; ++p) x[border_idx_[p]] = x2_[p];
+  }
+  for (int p = 0; p < m_; ++p) x[band_idx_[p]] = y1[p];
+}
+
+}  // namespace flexarm

@@ -1,11 +1,15 @@
-"""Command line: ``flexarm nominal`` runs the paper's nominal case, prints its summary and writes figures.
+"""The ``flexarm`` command (also ``python -m flexarm``).
 
-    flexarm nominal [--out DIR] [--integrator trapezoidal|explicit] [--no-plots] [--quiet]
+    flexarm reproduce [--out DIR] [--quiet]          the paper's Section 5: runs, figures, claims table
     flexarm run CONFIG.toml [--out DIR] [--plots] [--quiet]
-    flexarm config [--paper | --comparison]
-    flexarm check CONFIG.toml
+    flexarm config [--paper | --comparison]          a complete, commented TOML configuration
+    flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72)
+    flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
+    flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--quiet]
 
-Errors print one line and exit with status 2; ``python -m flexarm`` works too.
+Progress goes to stderr, results to stdout.  Every error prints one line ``flexarm: error: ...`` on
+stderr: exit status 2 for bad input (usage, file, configuration value or key), 1 when a run or an
+encoder fails.  Set ``FLEXARM_DEBUG=1`` to get the traceback of an unexpected error instead.
 """
 from __future__ import annotations
 
@@ -14,43 +18,126 @@ import json
 import os
 import sys
 import time
-from typing import List, Optional
+import warnings
+from typing import Callable, List, Optional
 
 __all__ = ["main"]
 
+#: Exit status for bad input (usage, files, configuration) and for failed runs.
+EXIT_USAGE = 2
+EXIT_FAILURE = 1
+
+
+class InputError(Exception):
+    """Bad input named in one line (a missing file, an unreadable results file, ...)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# progress and messages
+
 
 class _Progress:
-    """A one-line progress bar on stderr (silent when quiet or not a terminal and CI-free)."""
+    """A one-line progress bar on stderr; drawn only on a terminal and when not quiet."""
 
     def __init__(self, label: str, quiet: bool) -> None:
         self.label = label
-        self.quiet = quiet
+        self.enabled = not quiet and sys.stderr.isatty()
         self.start = time.perf_counter()
         self.last = -1
 
     def __call__(self, fraction: float) -> None:
-        if self.quiet:
+        if not self.enabled:
             return
-        pct = int(fraction * 100)
+        pct = max(0, min(100, int(fraction * 100)))
         if pct == self.last:
             return
         self.last = pct
         bar = "#" * (pct // 4)
-        sys.stderr.write(f"\r{self.label:<28} [{bar:<25}] {pct:3d}%  {time.perf_counter() - self.start:5.1f} s")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
+        sys.stderr.write(f"\r{self.label[:40]:<40} [{bar:<25}] {pct:3d}%  "
+                         f"{time.perf_counter() - self.start:5.1f} s")
+        if pct >= 100:
+            sys.stderr.write("\r" + " " * 80 + "\r")
         sys.stderr.flush()
 
 
-def _simulate(cfg, label: str, quiet: bool):
+def _log(quiet: bool) -> Callable[[str], None]:
+    def log(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+    return log
+
+
+def _one_line(text: str) -> str:
+    lines = [part.strip() for part in str(text).splitlines() if part.strip()]
+    return "; ".join(lines) if lines else "(no message)"
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"flexarm: warning: {_one_line(message)}", file=sys.stderr)
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs
+
+
+def _load_config(path: str):
+    from .config import Config
+
+    if not os.path.exists(path):
+        raise InputError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise InputError(f"{path} is a directory, expected a TOML configuration file")
+    try:
+        return Config.load(path)
+    except UnicodeDecodeError:
+        raise InputError(f"{path} is not a text (UTF-8) file, expected a TOML configuration") from None
+    except OSError as err:
+        raise InputError(f"cannot read {path}: {err.strerror or err}") from None
+
+
+def _load_results(path: str):
+    import zipfile
+
+    from .results import Results
+
+    if not os.path.exists(path):
+        raise InputError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise InputError(f"{path} is a directory, expected a results file (.npz)")
+    if not zipfile.is_zipfile(path):
+        raise InputError(f"{path} is not a results file: expected a .npz written by `flexarm run` "
+                         "or `flexarm reproduce`")
+    try:
+        return Results.load(path)
+    except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile) as err:
+        # a config error inside an otherwise valid file keeps its own message
+        from .config import ConfigError
+
+        if isinstance(err, ConfigError):
+            raise InputError(f"{path}: the embedded configuration is invalid: {err}") from None
+        raise InputError(f"{path} is not a flexarm results file (.npz written by `flexarm run`): "
+                         f"{_one_line(err)}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# commands
+
+
+def _simulate(cfg, label: str, quiet: bool, source: str = ""):
     from .simulator import Simulator
 
-    sim = Simulator(cfg)
-    return sim.run(progress=_Progress(label, quiet))
+    try:
+        sim = Simulator(cfg)
+    except ValueError as err:  # e.g. an explicit time.dt above the stability limit
+        raise InputError(f"{source}: {err}" if source else str(err)) from None
+    res = sim.run(progress=_Progress(label, quiet))
+    if res.diagnostics.get("stability_limit") is None and cfg.n_state <= 400:
+        res.diagnostics["stability_limit"] = sim.stability_limit()  # cheap on such grids
+    return res
 
 
 def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[str]:
-    from .summary import summarize
+    from .summary import jsonable, summarize
 
     os.makedirs(out, exist_ok=True)
     written = [res.save(os.path.join(out, f"{stem}.npz"))]
@@ -59,24 +146,37 @@ def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[s
     written.append(cfg_path)
     summary_path = os.path.join(out, f"{stem}_summary.json")
     with open(summary_path, "w", encoding="utf-8") as fh:
-        json.dump(summarize(res), fh, indent=2, default=float)
+        json.dump(jsonable(summarize(res)), fh, indent=2, ensure_ascii=False, allow_nan=False)
+        fh.write("\n")
     written.append(summary_path)
     if plots:
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from .plot import paper_figures, save_figures
 
-        from .plot import paper_figures
-
-        for name, fig in paper_figures(res).items():
-            path = os.path.join(out, f"{stem}_{name}.png")
-            fig.savefig(path, dpi=130)
-            plt.close(fig)
-            written.append(path)
+        written += save_figures(paper_figures(res), out, prefix=f"{stem}_")
     if not quiet:
-        print(f"wrote {len(written)} files to {out}/")
+        print(f"wrote {len(written)} files to {out}{os.sep}", file=sys.stderr)
     return written
+
+
+def _cmd_reproduce(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .reproduce import reproduce
+
+    log = _log(args.quiet)
+    log(f"reproducing Section 5 of He, Zhang & Jiang (2020) into {args.out}{os.sep}")
+    report = reproduce(args.out, log=log, bar=lambda label: _Progress(label, args.quiet))
+    print("Claims of Section 5 (details and criteria in summary.md):")
+    for row in report["claims"]:
+        print(f"  {row['id']:>3}  {row['verdict']:<15} {row['claim']}")
+        print(f"       {'':<15} flexarm: {row['flexarm']}")
+    print(f"wrote {len(report['files'])} files to {args.out}{os.sep} in {report['wall_time']:.1f} s "
+          f"(summary.md, summary.json, figures{os.sep}, runs{os.sep})")
+    return 0
 
 
 def _cmd_nominal(args) -> int:
@@ -95,11 +195,12 @@ def _cmd_nominal(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .config import Config
     from .summary import format_summary, summarize
 
-    cfg = Config.load(args.config)
-    res = _simulate(cfg, os.path.basename(args.config), args.quiet)
+    cfg = _load_config(args.config)
+    res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config)
+    print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
+          f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
     print(format_summary(summarize(res)))
     stem = os.path.splitext(os.path.basename(args.config))[0]
     _write_outputs(res, args.out, stem, args.plots, args.quiet)
@@ -115,58 +216,178 @@ def _cmd_config(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from .config import Config, describe
+    from .config import GainConditionWarning, describe
     from .simulator import Simulator
 
-    cfg = Config.load(args.config)
+    cfg = _load_config(args.config)
+    print(f"{args.config}: valid")
     print(describe(cfg))
     explicit = cfg.replace(**{"time.integrator": "explicit"})
-    limit = Simulator(explicit, check_stability=False).stability_limit()
-    verdict = "ok" if cfg.time.dt <= limit else "too large for the explicit scheme"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GainConditionWarning)  # describe() reports it already
+        limit = Simulator(explicit, check_stability=False).stability_limit()
+    if cfg.time.integrator == "explicit":
+        verdict = "ok" if cfg.time.dt <= limit else "TOO LARGE: `flexarm run` will refuse it"
+    else:
+        verdict = "ok" if cfg.time.dt <= limit else "above it, fine for the trapezoidal rule"
     print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
     return 0
 
 
+def _cmd_animate(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .animate import animate
+
+    res = _load_results(args.results)
+    out = args.out or os.path.splitext(args.results)[0] + ".gif"
+    bar = _Progress(f"animating {os.path.basename(out)}", args.quiet)
+    t0 = time.perf_counter()
+    path = animate(res, out, exaggerate=args.exaggerate, fps=args.fps, duration=args.duration,
+                   progress=lambda i, n: bar(i / n))
+    if not args.quiet:
+        print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s",
+              file=sys.stderr)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (x > 0 and x < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return x
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="flexarm", description="Two-link flexible manipulator under adaptive "
-                                "boundary control (He, Zhang & Jiang 2020), simulated by finite differences.")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    p = _Parser(prog="flexarm", description="Two-link flexible manipulator under adaptive boundary "
+                "control (He, Zhang & Jiang 2020), simulated by finite differences.",
+                epilog="Run `flexarm COMMAND --help` for the options of a command.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"flexarm {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    n = sub.add_parser("nominal", help="run the paper's nominal case (eq. 80-85), print its summary, write figures")
-    n.add_argument("--out", default="flexarm-output", help="output directory (default: %(default)s)")
-    n.add_argument("--integrator", choices=("trapezoidal", "explicit"), default="trapezoidal",
-                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit)")
-    n.add_argument("--no-plots", action="store_true", help="skip the figures")
-    n.add_argument("--quiet", action="store_true", help="no progress bar")
-    n.set_defaults(func=_cmd_nominal)
-    r = sub.add_parser("run", help="run one simulation from a TOML config")
-    r.add_argument("config", help="TOML file (start from `flexarm config`)")
-    r.add_argument("--out", default="flexarm-output", help="output directory (default: %(default)s)")
-    r.add_argument("--plots", action="store_true", help="also write the standard figures")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    rp = sub.add_parser("reproduce", help="reproduce the paper's Section 5: runs, figures, claims table",
+                        description="Run the nominal case (eq. 80-85, rbf) and the comparison case "
+                        "(Tables 1-2, rbf and pure boundary control), plus checks of the stated dt "
+                        "and dx; write Figs. 3-9, summary.md and summary.json (with the claims "
+                        "table) and the TOML configuration and results of every run.")
+    rp.add_argument("--out", default="flexarm-output", metavar="DIR",
+                    help="output directory (default: %(default)s)")
+    rp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    rp.set_defaults(func=_cmd_reproduce)
+
+    r = sub.add_parser("run", help="run one simulation from a TOML config",
+                       description="Run one simulation from a TOML configuration; print its summary; "
+                       "write <stem>.npz, <stem>.toml, <stem>_summary.json (and figures with --plots).")
+    r.add_argument("config", metavar="CONFIG.toml", help="configuration file (start from `flexarm config`)")
+    r.add_argument("--out", default="flexarm-output", metavar="DIR",
+                   help="output directory (default: %(default)s)")
+    r.add_argument("--plots", action="store_true", help="also write the figures (Figs. 3-8, dashboard)")
+    r.add_argument("--quiet", action="store_true", help="no progress on stderr")
     r.set_defaults(func=_cmd_run)
-    c = sub.add_parser("config", help="print a complete, commented TOML config")
+
+    c = sub.add_parser("config", help="print a complete, commented TOML config",
+                       description="Print a complete, commented TOML configuration on stdout: "
+                       "`flexarm config > my.toml`, edit, `flexarm run my.toml`.")
     g = c.add_mutually_exclusive_group()
     g.add_argument("--paper", action="store_true", help="the nominal case, eq. (80)-(85) (default)")
     g.add_argument("--comparison", action="store_true", help="the comparison case, Tables 1-2")
     c.set_defaults(func=_cmd_config)
-    k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition")
-    k.add_argument("config", help="TOML file")
+
+    k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition",
+                       description="Validate a TOML configuration and print the derived grid, the "
+                       "state size, the explicit scheme's stability limit and the gain condition (72).")
+    k.add_argument("config", metavar="CONFIG.toml", help="configuration file")
     k.set_defaults(func=_cmd_check)
+
+    a = sub.add_parser("animate", help="animate the deformed arm of a results file (GIF or MP4)",
+                       description="Draw the deformed arm in the plane (joint 1 at the origin, both "
+                       "links with their deflections, the payload) for every frame of a results "
+                       "file and write a GIF (always available) or an MP4 (needs ffmpeg).")
+    a.add_argument("results", metavar="RESULTS.npz", help="results file written by `flexarm run` or "
+                   "`flexarm reproduce` (runs/*.npz)")
+    a.add_argument("--out", default=None, metavar="FILE.gif|FILE.mp4",
+                   help="output file (default: RESULTS with the extension .gif)")
+    a.add_argument("--exaggerate", type=_positive, default=1.0, metavar="X",
+                   help="multiply the deflections by X (default: 1, true scale)")
+    a.add_argument("--fps", type=_positive, default=25.0, help="frames per second (default: %(default)g)")
+    a.add_argument("--duration", type=_positive, default=None, metavar="SECONDS",
+                   help="animate the first SECONDS of the run, in real time (default: all of it)")
+    a.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    a.set_defaults(func=_cmd_animate)
+
+    n = sub.add_parser("nominal", help="run only the nominal case (eq. 80-85); print its summary, write figures",
+                       description="The quick path: run the paper's nominal case, print its summary "
+                       "and write nominal.npz, nominal.toml, nominal_summary.json and its figures.")
+    n.add_argument("--out", default="flexarm-output", metavar="DIR",
+                   help="output directory (default: %(default)s)")
+    n.add_argument("--integrator", choices=("trapezoidal", "explicit"), default="trapezoidal",
+                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit)")
+    n.add_argument("--no-plots", action="store_true", help="skip the figures")
+    n.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    n.set_defaults(func=_cmd_nominal)
     return p
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    """Entry point of the ``flexarm`` command."""
+    """Entry point of the ``flexarm`` command; returns the exit status."""
     args = _parser().parse_args(argv)
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("flexarm: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError, RuntimeError) as err:
-        print(f"flexarm: error: {err}", file=sys.stderr)
-        return 2
+    except BrokenPipeError:  # stdout closed early (`flexarm config | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILURE
+    except Exception as err:  # every error ends in one line, unless debugging
+        if os.environ.get("FLEXARM_DEBUG"):
+            raise
+        return _report(err)
+    finally:
+        warnings.showwarning = old_show
+
+
+def _report(err: Exception) -> int:
+    from .config import ConfigError
+    from .errors import NumericalInstabilityError
+
+    if isinstance(err, (InputError, ConfigError)):
+        status, text = EXIT_USAGE, str(err)
+    elif isinstance(err, NumericalInstabilityError):
+        status, text = EXIT_FAILURE, f"the simulation failed: {err}"
+    elif isinstance(err, ValueError):  # e.g. an explicit dt above the stability limit
+        status, text = EXIT_USAGE, str(err)
+    elif isinstance(err, OSError):
+        name = getattr(err, "filename", None)
+        status, text = EXIT_FAILURE, (f"{name}: {err.strerror or err}" if name else str(err))
+    elif isinstance(err, RuntimeError):
+        status, text = EXIT_FAILURE, str(err)
+    else:
+        status, text = EXIT_FAILURE, (f"unexpected {type(err).__name__}: {err} "
+                                      "(set FLEXARM_DEBUG=1 to see the traceback)")
+    print(f"flexarm: error: {_one_line(text)}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,19 +1,37 @@
 """Figures of a run: pure functions from :class:`~flexarm.results.Results` to matplotlib figures.
 
 No simulation happens here.  Each function returns a :class:`matplotlib.figure.Figure`; the caller
-saves or shows it.  The t = 0 step of the paper's set-point (hundreds of N m for a few ms) would
-flatten every input plot, so the input figures have a second panel that starts after it.
+saves or shows it (:func:`save_figures` writes several PNGs and closes them).
+
+* :func:`joint_angles` (the paper's Fig. 3), :func:`uncertain_function` (Fig. 4),
+  :func:`deflection_surface` (Figs. 5, 6), :func:`joint_torques` (Fig. 7), :func:`tip_forces` (Fig. 8);
+* :func:`comparison` (Fig. 9 (a)-(d): the ``rbf`` run against the pure-boundary run) and
+  :func:`tip_deflection_comparison` (both runs' tip deflections on one plot, linear and log);
+* :func:`dashboard` -- angles, a/â, tip deflections and the Lyapunov function on one page;
+* :func:`paper_figures`, :func:`comparison_figures` -- the above by file stem.
+
+The set-point step at t = 0 gives τ1(0) = k1 θ1d and τ2(0) = k3 θ2d (hundreds of N m) for about a
+millisecond and would flatten every input plot, so the input figures have a zoom panel on the first
+milliseconds and a main panel that starts after them.  A record interval of 5 ms cannot resolve that
+step: pass ``zoom=`` a run of the same configuration over the first few milliseconds recorded at every
+step to draw the zoom panel from it.
 """
 from __future__ import annotations
 
-from typing import Dict
+import math
+import os
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .results import Results
 
 __all__ = ["joint_angles", "uncertain_function", "deflection_surface", "joint_torques", "tip_forces",
-           "dashboard", "paper_figures"]
+           "comparison", "tip_deflection_comparison", "dashboard", "paper_figures",
+           "comparison_figures", "save_figures", "active_time"]
+
+_BAND = 0.02  # the 2 % band of the settling and tracking times (as in flexarm.summary)
+_COLORS = ("C0", "C1")
 
 
 def _plt():
@@ -22,130 +40,372 @@ def _plt():
     return plt
 
 
-def _angles(ax, res: Results) -> None:
-    cfg = res.config
-    for i, (lab, col) in enumerate((("θ1", "C0"), ("θ2", "C1"))):
-        ax.plot(res.t, res.theta[:, i], color=col, label=lab)
-        ax.axhline((cfg.target.theta1d, cfg.target.theta2d)[i], color=col, ls="--", lw=0.8,
-                   label=f"{lab}d = {(cfg.target.theta1d, cfg.target.theta2d)[i]:g} rad")
+def _label(res: Results) -> str:
+    kind = res.config.controller.kind if res.config is not None else "?"
+    return {"rbf": "RBF", "boundary": "pure boundary", "pd": "PD", "none": "no control"}.get(kind, kind)
+
+
+def _nice_ceil(x: float) -> float:
+    """The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten that is >= x."""
+    if x <= 0:
+        return 0.0
+    p = 10.0 ** math.floor(math.log10(x))
+    for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10):
+        if m * p >= x * (1 - 1e-12):
+            return m * p
+    return 10 * p  # pragma: no cover
+
+
+def active_time(res: Results, fraction: float = 0.01) -> float:
+    """A round time that covers the motion: past it, both links' deflections stay below ``fraction``
+    of their peak.  Never beyond the end of the run."""
+    t = res.t
+    amp = np.maximum(np.max(np.abs(res.u1), axis=1) / max(np.max(np.abs(res.u1)), 1e-300),
+                     np.max(np.abs(res.u2), axis=1) / max(np.max(np.abs(res.u2)), 1e-300))
+    above = np.flatnonzero(amp > fraction)
+    if above.size == 0 or above[-1] + 1 >= len(t):
+        return float(t[-1])
+    return float(min(t[-1], _nice_ceil(1.25 * t[above[-1]])))
+
+
+# ------------------------------------------------------------------------------------- angles, a
+
+def _angles(ax, runs: Sequence[Results], styles=("-", "--")) -> None:
+    cfg = runs[0].config
+    targets = (cfg.target.theta1d, cfg.target.theta2d)
+    for i, (lab, col) in enumerate(zip(("θ1", "θ2"), _COLORS)):
+        for res, ls in zip(runs, styles):
+            name = lab if len(runs) == 1 else f"{lab}, {_label(res)}"
+            ax.plot(res.t, res.theta[:, i], color=col, ls=ls, lw=1.6, label=name)
+        ax.axhline(targets[i], color=col, ls=":", lw=1.0, label=f"{lab}d = {targets[i]:g} rad")
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("joint angle (rad)")
-    ax.legend(loc="lower right")
+    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
+    ax.legend(loc="lower right", fontsize="small")
     ax.grid(alpha=0.3)
 
 
 def joint_angles(res: Results):
-    """Joint angles θ1, θ2 with their targets (the paper's Fig. 3)."""
+    """Joint angles θ1, θ2 with their targets θ1d, θ2d (the paper's Fig. 3)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    _angles(ax, res)
-    ax.set_title("Joint angles")
+    _angles(ax, [res])
+    ts = [_settling(res, i) for i in range(2)]
+    for i, t_s in enumerate(ts):
+        if math.isfinite(t_s):
+            ax.axvline(t_s, color=_COLORS[i], lw=0.8, alpha=0.6)
+    ax.set_title("Joint angles (2 % settling: θ1 " + _fmt_s(ts[0]) + ", θ2 " + _fmt_s(ts[1]) + ")")
     return fig
 
 
-def _a(ax, res: Results) -> None:
-    ax.plot(res.t, res.a, color="k", label="a(t), true (17)")
-    ax.plot(res.t, res.a_hat, color="C3", ls="--", label="â(t), estimate")
+def _settling(res: Results, i: int) -> float:
+    from .summary import settling_time
+
+    target = (res.config.target.theta1d, res.config.target.theta2d)[i]
+    return settling_time(res.t, res.theta[:, i], target, _BAND)
+
+
+def _tracking(res: Results) -> float:
+    from .summary import stays_within_after
+
+    return stays_within_after(res.t, np.abs(res.a - res.a_hat) <= _BAND * np.abs(res.a))
+
+
+def _fmt_s(t: float) -> str:
+    return f"{t:.2f} s" if math.isfinite(t) else "never"
+
+
+def _a(ax, runs: Sequence[Results], styles=("--", "-.")) -> None:
+    ax.plot(runs[0].t, runs[0].a, color="k", lw=2.0, label="a(t), true value (17)")
+    for res, ls, col in zip(runs, styles, ("C3", "C2")):
+        ax.plot(res.t, res.a_hat, color=col, ls=ls, lw=1.6, label=f"â(t), {_label(res)}")
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("a (kg)")
-    ax.legend(loc="lower right")
+    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
+    ax.legend(loc="lower right", fontsize="small")
     ax.grid(alpha=0.3)
 
 
+def _a_error(ax, runs: Sequence[Results], styles=("-", "-")) -> None:
+    for res, ls, col in zip(runs, styles, ("C3", "C2")):
+        rel = np.abs(res.a - res.a_hat) / np.abs(res.a) * 100.0
+        t_tr = _tracking(res)
+        ax.semilogy(res.t, np.maximum(rel, 1e-6), color=col, ls=ls, lw=1.4,
+                    label=f"{_label(res)}: within 2 % from {_fmt_s(t_tr)}")
+        if math.isfinite(t_tr):
+            ax.axvline(t_tr, color=col, lw=0.8, alpha=0.7)
+    ax.axhline(_BAND * 100, color="k", ls=":", lw=1.0, label="2 % band")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("|a − â| / a (%)")
+    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
+    ax.set_ylim(1e-3, 200)
+    ax.legend(loc="upper right", fontsize="small")
+    ax.grid(alpha=0.3, which="both")
+
+
 def uncertain_function(res: Results):
-    """The uncertain function a(t) and its estimate â(t) (the paper's Fig. 4)."""
+    """The uncertain function a(t) (17) and its estimate â(t) (the paper's Fig. 4), with the
+    relative error on a log scale and the 2 % band below."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
-    _a(ax, res)
-    ax.set_title(f"Uncertain function ({res.config.controller.kind} controller)")
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7, 5.5), layout="constrained", sharex=True,
+                                   gridspec_kw={"height_ratios": [2, 1]})
+    _a(ax0, [res])
+    ax0.set_xlabel("")
+    ax0.set_title(f"Uncertain function a(t) and its estimate, {_label(res)} controller")
+    _a_error(ax1, [res])
     return fig
 
 
-def deflection_surface(res: Results, link: int = 1, max_lines: int = 120):
-    """Deflection u_link(x, t) as a surface over (x, t) (the paper's Fig. 5 and 6)."""
-    plt = _plt()
+# ------------------------------------------------------------------------------------- deflections
+
+def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoom: float = 0.95) -> None:
     x = res.x1 if link == 1 else res.x2
     u = res.u1 if link == 1 else res.u2
-    stride = max(1, len(res) // max_lines)
-    T, X = np.meshgrid(res.t[::stride], x, indexing="ij")
-    fig = plt.figure(figsize=(7, 5), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    ax.plot_surface(X, T, u[::stride], cmap="viridis", linewidth=0, antialiased=True, rcount=200, ccount=60)
-    ax.set_xlabel(f"x{link} (m)")
-    ax.set_ylabel("time t (s)")
-    ax.set_zlabel(f"u{link}(x{link}, t) (m)")
-    ax.set_title(f"Deflection of link {link}")
-    ax.view_init(elev=25, azim=-60)
-    return fig
+    keep = res.t <= t_max + 1e-12
+    t, u = res.t[keep], u[keep]
+    stride = max(1, int(math.ceil(len(t) / max_rows)))
+    t, u = t[::stride], u[::stride]
+    T, X = np.meshgrid(t, x, indexing="ij")
+    ax.plot_surface(T, X, u, cmap="viridis", linewidth=0, antialiased=False,
+                    rcount=u.shape[0], ccount=u.shape[1], shade=False)
+    ax.plot(t, np.full_like(t, x[-1]), u[:, -1], color="k", lw=0.9)  # the tip trace u(L, t)
+    ax.set_xlabel("time t (s)", labelpad=8)
+    ax.set_ylabel(f"x{link} (m)", labelpad=8)
+    ax.set_zlabel(f"u{link}(x{link}, t) (m)", labelpad=10)
+    ax.set_xlim(t[0], t_max)
+    ax.set_ylim(x[0], x[-1])
+    ax.view_init(elev=24, azim=-125)
+    try:
+        ax.set_box_aspect((2.0, 1.25, 1.0), zoom=zoom)
+    except TypeError:  # pragma: no cover - matplotlib < 3.6 has no zoom
+        ax.set_box_aspect((2.0, 1.25, 1.0))
 
 
-def _inputs(res: Results, arr: np.ndarray, names, unit: str, title: str, skip: float = 0.01):
+def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None):
+    """Deflection u_link(x, t) as a surface over (t, x) (the paper's Figs. 5 and 6).
+
+    ``t_max`` (s) limits the time axis; by default :func:`active_time`, after which the deflection
+    stays below 1 % of its peak (the title states the bound over the rest of the run).
+    """
+    if link not in (1, 2):
+        raise ValueError(f"link must be 1 or 2, got {link!r}")
     plt = _plt()
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained",
-                                   gridspec_kw={"width_ratios": [1, 2]})
-    early = res.t <= max(0.05, 5 * skip)
-    late = res.t >= skip
-    for i, n in enumerate(names):
-        ax0.plot(res.t[early] * 1e3, arr[early, i], label=n, color=f"C{i}")
-        ax1.plot(res.t[late], arr[late, i], label=n, color=f"C{i}")
-    ax0.set_xlabel("time t (ms)")
-    ax0.set_title("first 50 ms (t = 0 step)")
-    ax1.set_xlabel("time t (s)")
-    ax1.set_title(f"after {skip * 1e3:g} ms")
-    for ax in (ax0, ax1):
-        ax.set_ylabel(unit)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right")
-    fig.suptitle(title)
+    t_max = active_time(res) if t_max is None else float(t_max)
+    fig = plt.figure(figsize=(8, 5.5))
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d")
+    _surface(ax, res, link, t_max)
+    fig.suptitle(f"Deflection of link {link}, u{link}(x{link}, t), {_label(res)} controller"
+                 f"{_rest(res, link, t_max)}")
     return fig
 
 
-def joint_torques(res: Results):
-    """Joint torques τ1, τ2 (the paper's Fig. 7), with a zoom on the t = 0 step."""
-    return _inputs(res, res.tau, ("τ1", "τ2"), "torque (N m)", "Joint torques (31)-(32)")
+def _rest(res: Results, link: int, t_max: float) -> str:
+    u = res.u1 if link == 1 else res.u2
+    later = res.t > t_max + 1e-12
+    if not later.any():
+        return ""
+    return f"\nfirst {t_max:g} s shown; afterwards |u{link}| ≤ {_fmt_len(float(np.max(np.abs(u[later]))))}"
 
 
-def tip_forces(res: Results):
-    """Tip forces f1, f2 (the paper's Fig. 8), with a zoom on the t = 0 step."""
-    return _inputs(res, res.f, ("f1", "f2"), "force (N)", "Tip forces (33)-(34)")
+def _fmt_len(m: float) -> str:
+    """A length with a unit that keeps 1-3 digits before the point (``0.52 mm`` -> ``520 µm``)."""
+    for scale, unit in ((1.0, "m"), (1e-2, "cm"), (1e-3, "mm"), (1e-6, "µm"), (1e-9, "nm")):
+        if m >= scale:
+            return f"{m / scale:.3g} {unit}"
+    return f"{m:.2g} m"
 
+
+# ------------------------------------------------------------------------------------- inputs
+
+def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: str,
+            zoom: Optional[Results], skip: float = 0.01):
+    plt = _plt()
+    arr = getattr(res, name)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained",
+                                   gridspec_kw={"width_ratios": [1, 2.2]})
+    src = zoom if zoom is not None else res
+    z_arr = getattr(src, name)
+    z_end = min(float(src.t[-1]), 0.02)
+    early = src.t <= z_end + 1e-12
+    step = float(np.median(np.diff(src.t))) if len(src) > 1 else 0.0
+    late = res.t >= res.t[0] + skip
+    for i, lab in enumerate(labels):
+        ax0.plot(src.t[early] * 1e3, z_arr[early, i], color=_COLORS[i], marker="o", ms=2.5, lw=1.2,
+                 label=f"{lab}(0) = {z_arr[0, i] + 0.0:.4g} {unit}")
+        ax1.plot(res.t[late], arr[late, i], color=_COLORS[i], lw=1.0,
+                 label=f"{lab}, max |{lab}| = {np.max(np.abs(arr[late, i])):.3g} {unit}")
+    ax0.set_xlabel("time t (ms)")
+    ax0.set_title(f"first {z_end * 1e3:g} ms, a point every {step * 1e3:g} ms",
+                  fontsize="medium")
+    ax1.set_xlabel("time t (s)")
+    ax1.set_xlim(res.t[0], res.t[-1])
+    ax1.set_title(f"after the first {skip * 1e3:g} ms", fontsize="medium")
+    for ax in (ax0, ax1):
+        ax.set_ylabel(f"{quantity} ({unit})")
+        ax.grid(alpha=0.3)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.legend(loc="best", fontsize="small")
+    fig.suptitle(f"{title}, {_label(res)} controller")
+    return fig
+
+
+def joint_torques(res: Results, zoom: Optional[Results] = None):
+    """Joint torques τ1, τ2 (31)-(32) (the paper's Fig. 7), with a zoom on the t = 0 step.
+
+    ``zoom``: optional Results of the same configuration recorded densely over the first ms."""
+    return _inputs(res, "tau", ("τ1", "τ2"), "torque", "N m", "Joint torques (31)-(32)", zoom)
+
+
+def tip_forces(res: Results, zoom: Optional[Results] = None):
+    """Tip forces f1, f2 (33)-(34) (the paper's Fig. 8), with a zoom on the first milliseconds."""
+    return _inputs(res, "f", ("f1", "f2"), "force", "N", "Tip forces (33)-(34)", zoom)
+
+
+# ------------------------------------------------------------------------------------- comparison
+
+def _check_pair(rbf: Results, boundary: Results) -> None:
+    if rbf.config is None or boundary.config is None:
+        raise ValueError("both results need their configuration")
+    if rbf.config.plant != boundary.config.plant or rbf.config.target != boundary.config.target:
+        raise ValueError("the two runs to compare must share the plant and the target")
+
+
+def comparison(rbf: Results, boundary: Results, t_max: Optional[float] = None):
+    """The paper's Fig. 9: (a) joint angles and (b) a(t) with both estimates, for the ``rbf`` and
+    the pure-boundary run; (c), (d) the deflection surfaces u1, u2 of the ``rbf`` run."""
+    _check_pair(rbf, boundary)
+    plt = _plt()
+    fig = plt.figure(figsize=(13, 10), layout="constrained")
+    grid = fig.add_gridspec(2, 2, height_ratios=(1.0, 1.25))
+    axa = fig.add_subplot(grid[0, 0])
+    _angles(axa, [rbf, boundary])
+    axa.set_title("(a) joint angles: solid RBF, dashed pure boundary")
+    axb = fig.add_subplot(grid[0, 1])
+    _a(axb, [rbf, boundary])
+    axb.set_title("(b) uncertain function a(t) and the two estimates\n"
+                  f"|a − â| ≤ 2 % a from: RBF {_fmt_s(_tracking(rbf))}, "
+                  f"pure boundary {_fmt_s(_tracking(boundary))}", fontsize="medium")
+    t_max = active_time(rbf) if t_max is None else float(t_max)
+    for k, (link, tag) in enumerate(((1, "c"), (2, "d"))):
+        ax = fig.add_subplot(grid[1, k], projection="3d")
+        _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
+        ax.set_title(f"({tag}) deflection u{link}(x{link}, t), RBF{_rest(rbf, link, t_max)}",
+                     fontsize="medium")
+    fig.suptitle(f"Comparison with pure boundary control (Tables 1-2: L1 = {rbf.config.plant.L1:g} m, "
+                 f"L2 = {rbf.config.plant.L2:g} m, m2 = {rbf.config.plant.m2:g} kg, "
+                 f"mt = {rbf.config.plant.mt:g} kg)")
+    return fig
+
+
+def tip_deflection_comparison(rbf: Results, boundary: Results):
+    """Tip deflections u1(L1, t), u2(L2, t) of both runs: linear (top) and |u| on a log scale
+    (bottom), which shows the residual vibration that the linear scale hides."""
+    _check_pair(rbf, boundary)
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), layout="constrained")
+    t_max = active_time(rbf)
+    for j in range(2):
+        for res, ls, col in ((rbf, "-", "C3"), (boundary, "--", "C2")):
+            u = res.tip[:, j]
+            axes[0, j].plot(res.t, u * 100, ls=ls, color=col, lw=1.3, label=_label(res))
+            axes[1, j].semilogy(res.t, np.maximum(_running_max(np.abs(u), 0.1, res.t), 1e-12),
+                                ls=ls, color=col, lw=1.2,
+                                label=f"{_label(res)}: max over the last 1 s "
+                                      f"{_fmt_len(float(np.max(np.abs(u[res.t >= res.t[-1] - 1.0]))))}")
+        axes[0, j].set_xlim(0, t_max)
+        axes[0, j].set_ylabel(f"u{j + 1}(L{j + 1}, t) (cm)")
+        axes[0, j].set_title(f"tip of link {j + 1}, first {t_max:g} s")
+        axes[1, j].set_xlim(rbf.t[0], rbf.t[-1])
+        axes[1, j].set_ylabel(f"|u{j + 1}(L{j + 1}, t)| (m)")
+        axes[1, j].set_xlabel("time t (s)")
+        axes[1, j].set_title(f"tip of link {j + 1}, whole run, log scale (max over 0.1 s windows)")
+        axes[1, j].set_ylim(1e-8, 1.0)
+        for ax in axes[:, j]:
+            ax.grid(alpha=0.3, which="both")
+        axes[0, j].legend(loc="lower right", fontsize="small")
+        axes[1, j].legend(loc="upper right", fontsize="small")
+    for ax in axes[0]:
+        ax.set_xlabel("time t (s)")
+    fig.suptitle("Tip deflections: RBF (solid) vs pure boundary control (dashed)")
+    return fig
+
+
+def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
+    """Max of ``y`` over consecutive windows of ``window`` seconds, held over each window."""
+    if len(t) < 2:
+        return np.asarray(y, dtype=float)
+    n = max(1, int(round(window / float(np.median(np.diff(t))))))
+    starts = np.arange(0, len(y), n)
+    if len(starts) > 1 and len(y) - starts[-1] < n / 2:  # fold a short last window into the one before
+        starts = starts[:-1]
+    blocks = np.maximum.reduceat(np.asarray(y, dtype=float), starts)
+    return np.repeat(blocks, np.diff(np.append(starts, len(y))))
+
+
+# ------------------------------------------------------------------------------------- dashboard
 
 def dashboard(res: Results):
     """One figure with angles, a/â, tip deflections and the Lyapunov function."""
     plt = _plt()
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), layout="constrained")
-    _angles(axes[0, 0], res)
+    _angles(axes[0, 0], [res])
     axes[0, 0].set_title("Joint angles")
-    _a(axes[0, 1], res)
+    _a(axes[0, 1], [res])
     axes[0, 1].set_title("Uncertain function")
     ax = axes[1, 0]
-    ax.plot(res.t, res.tip[:, 0] * 1e3, label="u1(L1)")
-    ax.plot(res.t, res.tip[:, 1] * 1e3, label="u2(L2)")
+    ax.plot(res.t, res.tip[:, 0] * 100, label="u1(L1)")
+    ax.plot(res.t, res.tip[:, 1] * 100, label="u2(L2)")
+    ax.set_xlim(0, active_time(res))
     ax.set_xlabel("time t (s)")
-    ax.set_ylabel("tip deflection (mm)")
+    ax.set_ylabel("tip deflection (cm)")
     ax.set_title("Tip deflections")
-    ax.legend(loc="upper right")
+    ax.legend(loc="lower right")
     ax.grid(alpha=0.3)
     ax = axes[1, 1]
     ax.semilogy(res.t, np.maximum(res.V, 1e-300))
+    ax.set_xlim(res.t[0], res.t[-1])
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("V (J)")
     ax.set_title("Lyapunov function (65)-(68), without network terms")
     ax.grid(alpha=0.3, which="both")
     cfg = res.config
-    fig.suptitle(f"flexarm: {cfg.controller.kind} controller, {res.diagnostics.get('integrator')} integrator, "
-                 f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
+    fig.suptitle(f"flexarm: {cfg.controller.kind} controller, {res.diagnostics.get('integrator', cfg.time.integrator)} "
+                 f"integrator, dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
     return fig
 
 
-def paper_figures(res: Results) -> Dict[str, object]:
-    """The analogues of the paper's Figures 3-8, by file stem."""
+# ------------------------------------------------------------------------------------- sets
+
+def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, object]:
+    """The analogues of the paper's Figures 3-8 plus the dashboard, by file stem."""
     return {
         "fig3_joint_angles": joint_angles(res),
         "fig4_uncertain_function": uncertain_function(res),
         "fig5_deflection_link1": deflection_surface(res, 1),
         "fig6_deflection_link2": deflection_surface(res, 2),
-        "fig7_joint_torques": joint_torques(res),
-        "fig8_tip_forces": tip_forces(res),
+        "fig7_joint_torques": joint_torques(res, zoom),
+        "fig8_tip_forces": tip_forces(res, zoom),
         "dashboard": dashboard(res),
     }
+
+
+def comparison_figures(rbf: Results, boundary: Results) -> Dict[str, object]:
+    """The paper's Fig. 9 and the tip-deflection comparison, by file stem."""
+    return {
+        "fig9_comparison": comparison(rbf, boundary),
+        "fig9_tip_deflections": tip_deflection_comparison(rbf, boundary),
+    }
+
+
+def save_figures(figures: Dict[str, object], directory: str, prefix: str = "",
+                 dpi: int = 110) -> List[str]:
+    """Save each figure as ``directory/<prefix><stem>.png``, close it, and return the paths."""
+    plt = _plt()
+    os.makedirs(directory, exist_ok=True)
+    paths = []
+    for stem, fig in figures.items():
+        path = os.path.join(directory, f"{prefix}{stem}.png")
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
+    return paths

@@ -1,0 +1,229 @@
+"""The ``flexarm`` command through a subprocess: help, success paths, one-line errors, exit codes."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from flexarm import Results
+from flexarm.config import Config, comparison_config, paper_config
+from flexarm.summary import jsonable, summarize
+
+PNG = b"\x89PNG\r\n\x1a\n"
+COMMANDS = ("reproduce", "run", "config", "check", "animate", "nominal")
+
+
+def flexarm(*args, cwd=None, timeout=120):
+    """Run ``python -m flexarm ARGS`` headless; return the CompletedProcess (text mode)."""
+    env = dict(os.environ, MPLBACKEND="Agg", SKBUILD_EDITABLE_VERBOSE="0")
+    env.pop("FLEXARM_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "flexarm", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def assert_one_line_error(proc, *needles, status=2):
+    """Non-zero exit, no traceback, exactly one stderr line ``flexarm...: error: ...`` naming the problem."""
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("flexarm") and "error:" in lines[0], lines[0]
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]
+
+
+def write(path, text):
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """`flexarm run` of a 0.3 s nominal run with --plots; returns (directory, process)."""
+    d = tmp_path_factory.mktemp("run")
+    cfg = paper_config().replace(**{"time.duration": 0.3})
+    cfg.save(d / "short.toml")
+    proc = flexarm("run", d / "short.toml", "--out", d / "out", "--plots", "--quiet")
+    return d, proc
+
+
+# ------------------------------------------------------------------------------------- help, usage
+
+@pytest.mark.parametrize("command", ("",) + COMMANDS)
+def test_help_everywhere(command):
+    proc = flexarm(*([command] if command else []), "--help")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: flexarm")
+    assert proc.stderr == ""
+
+
+def test_top_level_lists_every_command_and_version():
+    proc = flexarm("--help")
+    for command in COMMANDS:
+        assert command in proc.stdout
+    version = flexarm("--version")
+    assert version.returncode == 0 and version.stdout.startswith("flexarm ")
+
+
+@pytest.mark.parametrize("args, needle", [
+    ((), "required: COMMAND"),
+    (("bogus",), "invalid choice"),
+    (("run",), "CONFIG.toml"),
+    (("check",), "CONFIG.toml"),
+    (("animate",), "RESULTS.npz"),
+    (("config", "--paper", "--comparison"), "not allowed"),
+    (("reproduce", "--frobnicate"), "unrecognized arguments"),
+    (("animate", "x.npz", "--fps", "-3"), "--fps"),
+    (("animate", "x.npz", "--exaggerate", "lots"), "--exaggerate"),
+])
+def test_usage_errors_are_one_line(args, needle):
+    line = assert_one_line_error(flexarm(*args), needle)
+    assert "--help" in line
+
+
+def test_reproduce_help_states_the_default_directory():
+    assert "flexarm-output" in flexarm("reproduce", "--help").stdout
+
+
+# ------------------------------------------------------------------------------------- config, check
+
+@pytest.mark.parametrize("flag, expected", [((), paper_config()), (("--paper",), paper_config()),
+                                            (("--comparison",), comparison_config())])
+def test_config_prints_complete_toml(flag, expected):
+    proc = flexarm("config", *flag)
+    assert proc.returncode == 0 and proc.stderr == ""
+    assert Config.from_toml(proc.stdout) == expected
+    assert "# " in proc.stdout and "[controller]" in proc.stdout
+
+
+def test_check_reports_grid_limit_and_gain_condition(tmp_path):
+    path = write(tmp_path / "my.toml", flexarm("config").stdout)
+    proc = flexarm("check", path)
+    assert proc.returncode == 0, proc.stderr
+    assert "valid" in proc.stdout
+    assert "N1 = 10" in proc.stdout and "N2 = 13" in proc.stdout
+    assert "explicit stability limit: 0.0004293 s" in proc.stdout
+    assert "gain condition (72)" in proc.stdout and "satisfied" in proc.stdout
+    explicit = write(tmp_path / "ex.toml", '[time]\nintegrator = "explicit"\n')
+    assert "TOO LARGE" in flexarm("check", explicit).stdout
+
+
+BAD_FILES = {
+    "bad_value.toml": ("[plant]\nL1 = -1.0\n", ("bad_value.toml", "plant.L1", "L1 > 0")),
+    "unknown_key.toml": ("[plant]\nEI3 = 1.0\n", ("unknown_key.toml", "plant.EI3", "plant.EI2")),
+    "unknown_section.toml": ("[plants]\nL1 = 1.0\n", ("unknown_section.toml", "plants")),
+    "wrong_type.toml": ('[time]\ndt = "fast"\n', ("time.dt", "wrong type")),
+    "bad_choice.toml": ('[controller]\nkind = "RBF"\n', ("controller.kind", "'rbf'")),
+    "syntax.toml": ("[plant\nL1 = 1\n", ("syntax.toml", "invalid TOML")),
+}
+
+
+@pytest.mark.parametrize("command, name", [("check", name) for name in sorted(BAD_FILES)]
+                         + [("run", "bad_value.toml"), ("run", "unknown_key.toml"), ("run", "syntax.toml")])
+def test_bad_config_files_give_one_line(tmp_path, command, name):
+    text, needles = BAD_FILES[name]
+    path = write(tmp_path / name, text)
+    assert_one_line_error(flexarm(command, path, "--out", tmp_path) if command == "run"
+                          else flexarm(command, path), *needles)
+    assert not (tmp_path / (name[:-5] + ".npz")).exists()
+
+
+def test_unreadable_inputs_give_one_line(tmp_path):
+    assert_one_line_error(flexarm("check", tmp_path / "missing.toml"), "no such file", "missing.toml")
+    assert_one_line_error(flexarm("check", tmp_path), "is a directory")
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(bytes(range(256)))
+    assert_one_line_error(flexarm("run", binary), "binary.toml", "UTF-8")
+
+
+# ------------------------------------------------------------------------------------- run
+
+def test_run_writes_results_summary_and_figures(short_run):
+    d, proc = short_run
+    assert proc.returncode == 0, proc.stderr
+    assert "2 % settling time" in proc.stdout and "explicit scheme" in proc.stdout
+    assert "Traceback" not in proc.stderr
+    out = d / "out"
+    res = Results.load(out / "short.npz")
+    assert res.config == Config.load(d / "short.toml") == Config.load(out / "short.toml")
+    summary = json.loads((out / "short_summary.json").read_text(encoding="utf-8"))
+    assert summary == jsonable(summarize(res))
+    assert summary["stability_limit"] == pytest.approx(4.293e-4, rel=1e-3)
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert pngs == sorted(f"short_{s}.png" for s in (
+        "fig3_joint_angles", "fig4_uncertain_function", "fig5_deflection_link1",
+        "fig6_deflection_link2", "fig7_joint_torques", "fig8_tip_forces", "dashboard"))
+    for name in pngs:
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG) and len(data) > 5000, name
+
+
+def test_run_refuses_an_unstable_explicit_step(tmp_path):
+    path = write(tmp_path / "ex.toml", '[time]\nintegrator = "explicit"\nduration = 0.1\n')
+    assert_one_line_error(flexarm("run", path, "--out", tmp_path, "--quiet"), "ex.toml", "stability limit",
+                          "0.0004293")
+
+
+def test_run_reports_a_gain_warning_in_one_line(tmp_path):
+    path = write(tmp_path / "k5.toml", "[controller]\nk5 = 1.0\n[time]\nduration = 0.05\n")
+    proc = flexarm("run", path, "--out", tmp_path, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexarm: warning: controller.k5 = 1.0"), proc.stderr
+
+
+def test_run_reports_a_failed_simulation_in_one_line(tmp_path):
+    # gains far too stiff for the step: the trapezoidal rule's Newton iteration cannot converge
+    path = write(tmp_path / "wild.toml", "[controller]\nk1 = 1e7\nk3 = 1e7\n[time]\ndt = 0.05\n"
+                 "record_every = 0.05\nduration = 2.0\n")
+    assert_one_line_error(flexarm("run", path, "--out", tmp_path, "--quiet"), "the simulation failed",
+                          status=1)
+    assert not (tmp_path / "wild.npz").exists()
+
+
+def test_nominal_quick_path(tmp_path):
+    proc = flexarm("nominal", "--no-plots", "--quiet", "--out", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "Paper nominal case" in proc.stdout and "θ1: 2.655 s" in proc.stdout
+    assert (tmp_path / "nominal.npz").exists() and not list(tmp_path.glob("*.png"))
+
+
+# ------------------------------------------------------------------------------------- animate
+
+def test_animate_gif(short_run, tmp_path):
+    from PIL import Image
+
+    d, _ = short_run
+    out = tmp_path / "arm.gif"
+    proc = flexarm("animate", d / "out" / "short.npz", "--out", out, "--fps", 10, "--duration", 0.25,
+                   "--exaggerate", 3)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote" in proc.stderr
+    with Image.open(out) as img:
+        assert img.format == "GIF" and img.n_frames == 3
+    default = flexarm("animate", d / "out" / "short.npz", "--duration", 0.1, "--quiet")
+    assert default.returncode == 0 and (d / "out" / "short.gif").stat().st_size > 1000
+
+
+def test_animate_mp4_or_a_clear_error(short_run, tmp_path):
+    d, _ = short_run
+    out = tmp_path / "arm.mp4"
+    proc = flexarm("animate", d / "out" / "short.npz", "--out", out, "--duration", 0.2, "--quiet")
+    if shutil.which("ffmpeg"):
+        assert proc.returncode == 0, proc.stderr
+        assert out.stat().st_size > 1000
+    else:
+        assert_one_line_error(proc, "ffmpeg", "GIF", status=1)
+        assert not out.exists()
+
+
+def test_animate_input_errors(short_run, tmp_path):
+    d, _ = short_run
+    npz = d / "out" / "short.npz"
+    assert_one_line_error(flexarm("animate", tmp_path / "none.npz"), "no such file")
+    assert_one_line_error(flexarm("animate", d / "short.toml"), "short.toml", "not a results file")
+    assert_one_line_error(flexarm("animate", npz, "--out", tmp_path / "arm.avi"), "arm.avi", ".gif")
+    assert_one_line_error(flexarm("animate", npz, "--fps", 500), "fps")

@@ -1,0 +1,140 @@
+"""flexarm.plot and flexarm.animate: every figure renders headless; the arm geometry is right."""
+import io
+import math
+import os
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+
+import flexarm  # noqa: E402
+from flexarm import plot  # noqa: E402
+from flexarm.animate import animate, arm_shape, frame_indices  # noqa: E402
+from flexarm.config import comparison_config, paper_config  # noqa: E402
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """Short runs: nominal (1.5 s), its densely recorded start, and the comparison pair (1.5 s)."""
+    short = {"time.duration": 1.5}
+    nominal = flexarm.Simulator(paper_config().replace(**short)).run()
+    start = flexarm.Simulator(paper_config().replace(**{"time.duration": 0.02,
+                                                        "time.record_every": 5e-4})).run()
+    rbf = flexarm.Simulator(comparison_config().replace(**short)).run()
+    boundary = flexarm.Simulator(comparison_config().replace(**short, **{"controller.kind": "boundary"})).run()
+    return {"nominal": nominal, "start": start, "rbf": rbf, "boundary": boundary}
+
+
+def png_bytes(fig):
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=60)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def test_every_figure_renders_headless_without_simulating(runs, tmp_path, monkeypatch):
+    """paper_figures + comparison_figures render to non-empty PNGs; no simulation runs meanwhile."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a plotting function ran a simulation")
+
+    monkeypatch.setattr(flexarm.simulator.Simulator, "run", refuse)
+    monkeypatch.setattr(flexarm.simulator.Simulator, "__init__", refuse)
+    figs = plot.paper_figures(runs["nominal"], zoom=runs["start"])
+    assert list(figs) == ["fig3_joint_angles", "fig4_uncertain_function", "fig5_deflection_link1",
+                          "fig6_deflection_link2", "fig7_joint_torques", "fig8_tip_forces", "dashboard"]
+    figs.update(plot.comparison_figures(runs["rbf"], runs["boundary"]))
+    assert list(figs)[-2:] == ["fig9_comparison", "fig9_tip_deflections"]
+    paths = plot.save_figures(figs, str(tmp_path / "figs"), prefix="x_", dpi=50)
+    assert [os.path.basename(p) for p in paths] == [f"x_{stem}.png" for stem in figs]
+    for p in paths:
+        with open(p, "rb") as fh:
+            data = fh.read()
+        assert data.startswith(PNG) and len(data) > 5000, p
+
+
+@pytest.mark.parametrize("name", ["joint_torques", "tip_forces", "deflection_surface"])
+def test_figure_variants_render(runs, name):
+    """The variants paper_figures does not use: inputs without a zoom run, an explicit t_max."""
+    from matplotlib.figure import Figure
+
+    r = runs["nominal"]
+    fig = {"joint_torques": lambda: plot.joint_torques(r),
+           "tip_forces": lambda: plot.tip_forces(r),
+           "deflection_surface": lambda: plot.deflection_surface(r, 2, t_max=1.0)}[name]()
+    assert isinstance(fig, Figure)
+    data = png_bytes(fig)
+    assert data.startswith(PNG) and len(data) > 5000
+
+
+def test_plot_argument_errors(runs):
+    with pytest.raises(ValueError, match="link must be 1 or 2"):
+        plot.deflection_surface(runs["nominal"], 3)
+    with pytest.raises(ValueError, match="share the plant"):
+        plot.comparison(runs["nominal"], runs["boundary"])
+
+
+def test_active_time_covers_the_motion(runs):
+    r = runs["nominal"]
+    t_act = plot.active_time(r)
+    assert 0 < t_act <= r.t[-1]
+    assert plot._nice_ceil(3.2) == 4 and plot._nice_ceil(0.7) == pytest.approx(0.8)
+
+
+# ------------------------------------------------------------------------------------- animation
+
+def test_arm_shape_rigid_and_deformed():
+    x1, x2 = np.linspace(0, 0.6, 11), np.linspace(0, 0.8, 14)
+    zero1, zero2 = np.zeros_like(x1), np.zeros_like(x2)
+    p1, p2 = arm_shape(0.5, 1.0, x1, zero1, x2, zero2)
+    assert p1[0] == pytest.approx([0, 0])
+    assert p1[-1] == pytest.approx([0.6 * math.cos(0.5), 0.6 * math.sin(0.5)])
+    assert p2[0] == pytest.approx(p1[-1])
+    assert p2[-1] - p2[0] == pytest.approx([0.8 * math.cos(1.5), 0.8 * math.sin(1.5)])
+    # deflections are transverse to each link and scale with the exaggeration factor
+    u1, u2 = 0.01 * (x1 / 0.6) ** 2, -0.02 * (x2 / 0.8) ** 2
+    d1, d2 = arm_shape(0.5, 1.0, x1, u1, x2, u2, exaggerate=5.0)
+    n1 = np.array([-math.sin(0.5), math.cos(0.5)])
+    assert d1 - p1 == pytest.approx(5.0 * u1[:, None] * n1)
+    assert d2[0] == pytest.approx(d1[-1])  # link 2 starts at link 1's deformed tip
+    n12 = np.array([-math.sin(1.5), math.cos(1.5)])
+    assert (d2 - d2[0]) - (p2 - p2[0]) == pytest.approx(5.0 * u2[:, None] * n12)
+    # vectorised over frames
+    q1, q2 = arm_shape(np.array([0.0, 0.5]), np.array([0.0, 1.0]), x1, np.vstack([zero1, u1]),
+                       x2, np.vstack([zero2, u2]))
+    assert q1.shape == (2, 11, 2) and q2.shape == (2, 14, 2)
+    assert q2[1] == pytest.approx(arm_shape(0.5, 1.0, x1, u1, x2, u2)[1])
+
+
+def test_frame_indices_are_real_time():
+    t = np.arange(0, 1.0001, 0.005)
+    idx = frame_indices(t, fps=10)
+    assert len(idx) == 11 and t[idx] == pytest.approx(np.arange(11) / 10)
+    assert len(frame_indices(t, fps=25, duration=0.2)) == 6
+    assert len(frame_indices(t, fps=25, duration=99)) == 26
+
+
+def test_animate_writes_a_gif(runs, tmp_path):
+    from PIL import Image
+
+    out = animate(runs["nominal"], str(tmp_path / "a.gif"), fps=10, duration=0.3, exaggerate=2)
+    with Image.open(out) as img:
+        assert img.format == "GIF" and img.n_frames == 4 and img.size[0] > 300
+    calls = []
+    animate(runs["nominal"], str(tmp_path / "b.gif"), fps=5, duration=0.4,
+            progress=lambda i, n: calls.append((i, n)))
+    assert calls[-1] == (3, 3)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"out": "a.avi"}, "ending in"), ({"fps": 0}, "fps"),
+                                           ({"exaggerate": -1}, "exaggerate"),
+                                           ({"duration": float("nan")}, "duration")])
+def test_animate_argument_errors(runs, tmp_path, kwargs, match):
+    kwargs = {"out": str(tmp_path / "a.gif"), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        animate(runs["nominal"], **kwargs)

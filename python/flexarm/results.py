@@ -40,7 +40,8 @@ FIELDS: Dict[str, str] = {
 class Results:
     """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
 
-    ``diagnostics`` holds: integrator, dt, steps, stability_limit (explicit scheme, s),
+    ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
+    it was computed: always for explicit runs, otherwise after ``Simulator.stability_limit()``; else None),
     newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend.
     """
 
@@ -96,6 +97,9 @@ class Results:
                 np.savez_compressed(handle, **payload)
                 handle.flush()
                 os.fsync(handle.fileno())
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
             os.replace(tmp, path)
         except BaseException:
             if os.path.exists(tmp):

@@ -161,15 +161,12 @@ def test_vector_fields_name_the_bad_entry(field, index, value):
     entries[index] = value
     message = expect_config_error(f"{dotted}[{index}]", paper_config().replace, **{dotted: entries})
     assert c.element.describe(f"{name}[j]") in message and shown(value) in message, message
-    if not isinstance(value, bool):      # the core takes a bool entry as a number: see the xfail below
-        expect_core_error({section: {name: entries}}, dotted)
+    expect_core_error({section: {name: entries}}, dotted)
 
 
-@pytest.mark.xfail(strict=True, reason="the C++ core accepts True/False as entries of sigma, W0 and "
-                   "centers (it rejects a bool scalar); remove this marker once it rejects them")
 @pytest.mark.parametrize("name", ["sigma", "W0"])
 def test_core_rejects_bool_entries_of_vectors(name):
-    """Known difference: Python refuses True as a number (it is a bool), the core does not."""
+    """Python and the core both refuse True as a number (it is a bool)."""
     entries = list(getattr(paper_config().controller, name))
     entries[0] = True
     expect_core_error({"controller": {name: entries}}, f"controller.{name}")
@@ -252,7 +249,7 @@ def test_time_fields_duration_and_record_interval(log_dt, n_record, n_duration, 
     """duration >= dt; record_every = n dt (relative tolerance 1e-9) for n >= 1, <= duration.
 
     record_every = (n + frac) dt: frac = 0 is a multiple, 0.5 or ±1e-6 (>= 2.5e-9 relative) is not.
-    The C++ core agrees, except that it does not check record_every <= duration (xfail below).
+    The C++ core agrees.
     """
     dt = 10.0 ** log_dt
     record_every = (n_record + frac) * dt
@@ -270,16 +267,15 @@ def test_time_fields_duration_and_record_interval(log_dt, n_record, n_duration, 
     elif record_every > duration:
         message = expect_config_error("time.record_every", TimeConfig, **fields)
         assert "record_every <= duration" in message
+        expect_core_error(d, "time.record_every")
     else:
         t = TimeConfig(**fields)
         assert t.record_stride == n_record
         assert _core.validate_config(d)["time"]["dt"] == dt
 
 
-@pytest.mark.xfail(strict=True, reason="the C++ core accepts time.record_every > time.duration, which "
-                   "the Python configuration rejects; remove this marker once both agree")
 def test_core_rejects_a_record_interval_longer_than_the_run():
-    """Known difference: Python refuses record_every > duration, the core does not."""
+    """Python and the core both refuse record_every > duration."""
     expect_core_error({"time": {"dt": 1e-3, "record_every": 0.5, "duration": 0.2}},
                       "time.record_every")
 
@@ -434,9 +430,10 @@ def test_unstable_runs_end_with_a_numerical_instability_error(name):
     assert partial.t[-1] <= err.time + 1e-15
 
 
-def test_an_injected_non_finite_state_is_caught_at_the_next_step():
-    """A NaN written into the state is reported by the first step, with a beam component named."""
-    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 4e-4,
+@pytest.mark.parametrize("integrator", ["explicit", "trapezoidal"])
+def test_an_injected_non_finite_state_is_caught_before_stepping(integrator):
+    """A NaN written into the state is reported as itself (not as a solver failure) before any step."""
+    cfg = paper_config().replace(**{"time.integrator": integrator, "time.dt": 4e-4,
                                     "time.record_every": 4e-3})
     sim = flexarm.Simulator(cfg)
     y = sim.state.copy()
@@ -444,8 +441,11 @@ def test_an_injected_non_finite_state_is_caught_at_the_next_step():
     sim.set_state(y)
     with pytest.raises(flexarm.NumericalInstabilityError) as info:
         sim.step(5)
-    assert info.value.step == 1 and info.value.component.startswith(("u", "du"))
+    assert info.value.step == 0 and info.value.component == "u2[5]"
     assert math.isnan(info.value.value)
+    with pytest.raises(flexarm.NumericalInstabilityError) as info:
+        sim.run(0.01)
+    assert info.value.component == "u2[5]" and len(info.value.partial_results) == 0
 
 
 # =====================================================================================================

@@ -17,6 +17,18 @@ using namespace flexarm;
 namespace {
 
 // ---------------------------------------------------------------- configuration from a nested dict
+double number(const std::string& full, const py::handle& v) {
+  if (py::isinstance<py::bool_>(v) || !(py::isinstance<py::float_>(v) || py::isinstance<py::int_>(v)))
+    throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a number");
+  return v.cast<double>();
+}
+
+py::list sequence(const std::string& full, const py::handle& v) {
+  if (!py::isinstance<py::list>(v) && !py::isinstance<py::tuple>(v))
+    throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a list");
+  return py::reinterpret_borrow<py::sequence>(v).cast<py::list>();
+}
+
 struct FromDict {
   py::dict d;
   std::string section;
@@ -27,15 +39,20 @@ struct FromDict {
     const py::handle v = d[name];
     const std::string full = section + "." + name;
     if constexpr (std::is_same_v<T, double>) {
-      if (py::isinstance<py::bool_>(v) || !(py::isinstance<py::float_>(v) || py::isinstance<py::int_>(v)))
-        throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a number");
-      field = v.cast<double>();
-    } else {
-      try {
-        field = v.cast<T>();
-      } catch (const py::cast_error&) {
-        throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type");
+      field = number(full, v);
+    } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+      field.clear();
+      for (const auto& e : sequence(full, v)) field.push_back(number(full, e));
+    } else if constexpr (std::is_same_v<T, std::vector<std::vector<double>>>) {
+      field.clear();
+      for (const auto& row : sequence(full, v)) {
+        field.emplace_back();
+        for (const auto& e : sequence(full, row)) field.back().push_back(number(full, e));
       }
+    } else {
+      if (!py::isinstance<py::str>(v))
+        throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a string");
+      field = v.cast<std::string>();
     }
   }
 };
@@ -46,6 +63,9 @@ Config config_from_dict(const py::dict& d) {
   cfg.visit([&](const char* name, auto& sec) {
     if (!d.contains(name)) return;
     sections.emplace_back(name);
+    if (!py::isinstance<py::dict>(d[name]))
+      throw ConfigError(std::string(name) + " = " + std::string(py::repr(d[name])) +
+                        " has the wrong type: expected a table (dict) of fields");
     FromDict v{d[name].cast<py::dict>(), name, {}};
     sec.visit(v);
     for (auto item : v.d) {
@@ -194,7 +214,8 @@ PYBIND11_MODULE(_core, m) {
              }
            }, py::arg("n") = 1)
       .def("run", [](Simulator& s, std::optional<double> duration, py::object progress) {
-             const double d = duration ? *duration : s.config().time.duration;
+             // default: run to the configured duration (what is left of it)
+             const double d = duration ? *duration : std::max(0.0, s.config().time.duration - s.time());
              const long n = s.steps_for(d);
              Recording rec = s.make_recording(s.records_for(n));
              const RunHooks hooks = python_hooks(progress);
@@ -212,7 +233,8 @@ PYBIND11_MODULE(_core, m) {
              out["wall_time"] = wall;
              return out;
            }, py::arg("duration") = py::none(), py::arg("progress") = py::none(),
-           "Run `duration` s (default: config time.duration) with the GIL released; returns the recorded arrays.")
+           "Run `duration` more seconds (default: up to the configured time.duration) with the GIL released;\n"
+           "returns the recorded arrays.")
       .def("rhs", [](Simulator& s, const Array& y) {
         const double* p = checked_state(s, y);
         std::vector<double> out(s.layout().n);

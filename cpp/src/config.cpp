@@ -24,8 +24,7 @@ void finite(const std::string& f, double x) {
   if (!std::isfinite(x)) fail(f, "a finite number", fmt(x));
 }
 void positive(const std::string& f, double x) {
-  finite(f, x);
-  if (!(x > 0)) fail(f, "> 0", fmt(x));
+  if (!std::isfinite(x) || !(x > 0)) fail(f, "a finite number > 0", fmt(x));
 }
 void one_of(const std::string& f, const std::string& x, std::initializer_list<const char*> allowed) {
   std::string list;
@@ -61,9 +60,7 @@ void Config::validate() const {
                              {"controller.m2_hat", c.m2_hat}, {"controller.mt_hat", c.mt_hat},
                              {"controller.m2_min", c.m2_min}, {"controller.mt_max", c.mt_max}})
     positive(name, value);
-  finite("controller.alpha", c.alpha);
-  if (c.alpha < 0) fail("controller.alpha", ">= 0", fmt(c.alpha));
-  finite("controller.beta", c.beta);
+  if (!std::isfinite(c.alpha) || c.alpha < 0) fail("controller.alpha", "a finite number >= 0", fmt(c.alpha));
   if (!(c.beta > 0 && c.beta < 1)) fail("controller.beta", "0 < beta < 1", fmt(c.beta));
   const size_t K = c.W0.size();
   if (K < 1) fail("controller.W0", "at least one neuron", "[]");
@@ -88,14 +85,15 @@ void Config::validate() const {
   }
 
   one_of("time.integrator", time.integrator, {"trapezoidal", "explicit"});
-  positive("time.dt", time.dt);
-  if (time.dt > 0.1) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
+  if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
   finite("time.duration", time.duration);
   if (time.duration < time.dt * (1 - 1e-9)) fail("time.duration", ">= dt = " + fmt(time.dt) + " s", fmt(time.duration));
   positive("time.record_every", time.record_every);
   const double ratio = time.record_every / time.dt;
   if (ratio < 1 - 1e-9 || std::abs(ratio - std::round(ratio)) > 1e-9 * ratio)
     fail("time.record_every", "a positive integer multiple of dt = " + fmt(time.dt) + " s", fmt(time.record_every));
+  if (time.record_every > time.duration * (1 + 1e-9))
+    fail("time.record_every", "<= duration = " + fmt(time.duration) + " s", fmt(time.record_every));
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
 }

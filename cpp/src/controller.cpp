@@ -35,7 +35,7 @@ void RbfNetwork::basis(const double* p, double* phi) const {
 Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) {
   const PlantParams& p = cfg.plant;
   const ControllerParams& g = cfg.controller;
-  const double c2 = std::cos(m.theta2);
+  const double c2 = m.cos2;
   Inputs in;
   in.a_hat = a_hat;
   in.f2 = -g.k6 * m.z2E_dot - p.EI2 / p.L2 * m.u2ppL;  // (34)
@@ -85,7 +85,7 @@ class FixedEstimateController final : public Controller {
   Inputs compute(const Signals& m, const double*, double*) const override {
     const PlantParams& p = cfg_.plant;
     const ControllerParams& g = cfg_.controller;
-    const double s2 = std::sin(m.theta2);
+    const double s2 = m.sin2;
     const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;  // (17) with estimates
     return boundary_law(cfg_, m, a_hat);
   }

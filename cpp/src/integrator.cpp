@@ -171,7 +171,8 @@ bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, doubl
     solve(g_, delta_);
     ycur_ -= delta_;
     ++iters;
-    const double dn = max_abs(delta_) / (tol_ * (1.0 + max_abs(ycur_)));
+    last_correction_ = max_abs(delta_);
+    const double dn = last_correction_ / (tol_ * (1.0 + max_abs(ycur_)));
     if (!std::isfinite(dn)) return false;
     if (k >= 2) {
       const double theta = dn / prev;
@@ -207,10 +208,11 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
   stats_.iterations += iters;
   stats_.max_iterations = std::max(stats_.max_iterations, iters);
   if (!ok)
-    throw NumericalInstability("Newton iteration of the trapezoidal rule did not converge at t = " +
+    throw NumericalInstability("Newton iteration of the trapezoidal rule did not converge in the step from t = " +
                                    std::to_string(t) + " s (step " + std::to_string(step) +
+                                   ") even with a fresh Jacobian (last correction " + std::to_string(last_correction_) +
                                    "); reduce time.dt or check the gains",
-                               t, step, "newton", std::numeric_limits<double>::quiet_NaN());
+                               t, step, "newton", last_correction_);
   if (last > 2) stale_ = true;  // slow contraction: refresh J at the next step
   y = ycur_;
   sys.rhs(y.data(), fn_.data());  // F at the new state: the next step's F_n
@@ -236,7 +238,7 @@ double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
   // case; g > 0 e.g. for rotary tips under "pd", whose linearisation is unstable).
   Eigen::EigenSolver<Eigen::MatrixXd> ej(J, false);
   const double growth = std::max(0.0, ej.eigenvalues().real().maxCoeff());
-  auto stable = [&](double dt) { return radius(dt) <= (1.0 + 1e-6) * std::exp(growth * dt); };
+  auto stable = [&](double dt) { return std::log(radius(dt)) <= std::log1p(1e-6) + growth * dt; };
   // bracket around 2 / max|eig(J)| (the limit of an undamped oscillator), then bisect
   const double fastest = ej.eigenvalues().cwiseAbs().maxCoeff();
   double guess = fastest > 0 ? 2.0 / fastest : 1.0;

@@ -74,7 +74,13 @@ Model::Model(const Config& cfg, int nc) : cfg_(cfg) {
 
 void Model::curvature(const double* y, int link, double* out) const {
   const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
-  for (int j = 0; j <= v.N; ++j) out[j] = v.kappa(j);
+  const double* u = v.u;  // u[j - 1] = node j
+  const int N = v.N;
+  const double c = 1.0 / (v.h * v.h);
+  out[0] = 2.0 * u[0] * c;                  // clamp ghost u_{-1} = u_1, u_0 = 0
+  out[1] = (u[1] - 2.0 * u[0]) * c;
+  for (int j = 2; j < N; ++j) out[j] = (u[j] - 2.0 * u[j - 1] + u[j - 2]) * c;
+  out[N] = v.kappa(N);                      // tip ghost
 }
 
 void Model::deflection(const double* y, int link, double* out) const {
@@ -98,6 +104,8 @@ void Model::signals(const double* y, Signals& s) const {
   const double v1E = v[lay_.u1 + lay_.N1 - 1];
   const double v2E = v[lay_.u2 + lay_.N2 - 1];
   const double c2 = std::cos(s.theta2), s2 = std::sin(s.theta2);
+  s.cos2 = c2;
+  s.sin2 = s2;
   s.z1E_dot = p.L1 * s.dtheta1 + v1E;                                     // (5)
   s.z2E_dot = p.L2 * (s.dtheta1 + s.dtheta2) + v2E + s.z1E_dot * c2;     // (6), (26)
   // boundary signals on the grid (MODEL §5)
@@ -114,12 +122,12 @@ void Model::signals(const double* y, Signals& s) const {
   s.b1 = c2 * s.I1;  // (18)
   s.b2 = c2 * s.I2;  // (19)
   s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + p.mt * s2 * s2;                // (17), true masses
-  s.a_dot = (p.rho2 * p.L2 + p.mt) * std::sin(2.0 * s.theta2) * s.dtheta2;
+  s.a_dot = (p.rho2 * p.L2 + p.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
 }
 
 double coupling_force(const PlantParams& p, const Signals& s, double f2) {
   const double EI2 = p.EI2;
-  return std::cos(s.theta2) * (EI2 * s.u2ppp0 + f2) - std::sin(s.theta2) * s.dtheta2 * (EI2 * s.I1 + s.I2);
+  return s.cos2 * (EI2 * s.u2ppp0 + f2) - s.sin2 * s.dtheta2 * (EI2 * s.I1 + s.I2);
 }
 
 void Model::accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
@@ -143,7 +151,7 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1_[j] * ddth1;
   a1[N1 - 1] = z1E_ddot - p.L1 * ddth1;
   // link 2 interior (8): rho2 (x (theta1'' + theta2'') + u2'' + G3) = -EI2 u2''''
-  const double c2 = std::cos(s.theta2), s2 = std::sin(s.theta2);
+  const double c2 = s.cos2, s2 = s.sin2;
   const double G3 = z1E_ddot * c2 - s.z1E_dot * s.dtheta2 * s2;  // transverse acceleration of joint 2
   const double ddth12 = ddth1 + ddth2;
   double* k2 = kappa + N1 + 1;
@@ -166,7 +174,7 @@ double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
   const PlantParams& p = cfg_.plant;
   const int N1 = lay_.N1, N2 = lay_.N2;
   const double* v = y + lay_.rate;
-  const double c2 = std::cos(s.theta2);
+  const double c2 = s.cos2;
   double* k1 = kappa;
   double* k2 = kappa + N1 + 1;
   curvature(y, 1, k1);

@@ -107,6 +107,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   using clock = std::chrono::steady_clock;
   auto last_poll = clock::now();
   const bool poll = hooks.interrupted || hooks.progress;
+  if (n > 0) check_state();  // a state written from outside is reported as itself, not as a solver failure
   for (long k = 0; k < n; ++k) {
     integ_->step(sys_, y_, dt_, time(), steps_);
     ++steps_;
@@ -129,6 +130,7 @@ void Simulator::step(long n, const RunHooks& hooks) { advance(n, hooks, nullptr)
 void Simulator::run(double duration, Recording& out, const RunHooks& hooks) {
   const long n = steps_for(duration);
   if (out.capacity - out.rows < records_for(n)) throw std::length_error("recording too small for this run");
+  check_state();
   if (steps_ == 0) record(out);
   advance(n, hooks, &out);
 }

@@ -719,11 +719,10 @@ class TrapezoidalIntegrator:
                 continue
             self.newton_iterations += iterations
             self.max_newton_iterations = max(self.max_newton_iterations, iterations)
-            t_fail = time + dt
             raise NumericalInstabilityError(
-                f"Newton iteration did not converge at t = {t_fail:.6g} s (step {step + 1}): "
+                f"Newton iteration did not converge in the step from t = {time:.6g} s (step {step}): "
                 f"last correction |delta| = {norm:.3g} after {k} iterations with a fresh Jacobian; "
-                f"hint: reduce time.dt", time=t_fail, step=step + 1, component="newton", value=norm)
+                f"hint: reduce time.dt", time=time, step=step, component="newton", value=norm)
         self.newton_iterations += iterations
         self.max_newton_iterations = max(self.max_newton_iterations, iterations)
         if k > NEWTON_STALE_AFTER:
@@ -776,7 +775,7 @@ def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
     growth = max(0.0, float(np.max(np.linalg.eigvals(J0).real)))   # an unstable linearisation may grow
 
     def stable(dt: float) -> bool:
-        return spectral_radius(model, J0, dt) <= (1.0 + STABILITY_TOL) * math.exp(growth * dt)
+        return math.log(spectral_radius(model, J0, dt)) <= math.log1p(STABILITY_TOL) + growth * dt
 
     # bracket around 2 / max|eig(J0)| (the limit of an undamped oscillator), then bisect
     eig = np.linalg.eigvals(J0)
@@ -1088,13 +1087,15 @@ class Simulator:
 
     def step(self, n: int = 1) -> None:
         """Advance n steps (no recording)."""
+        if int(n) > 0:
+            self._check_blowup()
         for _ in range(int(n)):
             self._advance()
 
     def _diagnostics(self, wall_time: float) -> Dict[str, Any]:
         integ = self._integrator
         return dict(integrator=integ.name, dt=self._dt, steps=self._steps,
-                    stability_limit=self.stability_limit(),
+                    stability_limit=self._limit,       # computed for explicit runs (or on request)
                     newton_iterations=integ.newton_iterations,
                     jacobian_updates=integ.jacobian_updates,
                     max_newton_iterations=integ.max_newton_iterations,
@@ -1106,16 +1107,16 @@ class Simulator:
         A row is recorded at the start when steps == 0 and after each step that makes steps a multiple
         of the record stride.  Newton statistics are totals since construction.
         """
-        if duration is None:
-            n_steps = max(0, int(round((float(self._config.time.duration) - self._time) / self._dt)))
-        else:
-            if not duration >= 0.0:
-                raise ValueError(f"run: expected a non-negative duration (s), got {duration!r}")
-            n_steps = int(round(float(duration) / self._dt))
+        if duration is None:               # up to the configured duration
+            duration = max(0.0, float(self._config.time.duration) - self._time)
+        if not (duration >= 0.0 and math.isfinite(duration)):
+            raise ValueError(f"duration = {duration!r} is out of range: expected a finite number >= 0 s")
+        n_steps = int(math.ceil(float(duration) / self._dt - 1e-9))   # as the core: ceil(d/dt - 1e-9)
         s0, stride = self._steps, self._stride
         rows = (1 if s0 == 0 else 0) + (s0 + n_steps) // stride - s0 // stride
         rec = _Recorder(self._model, rows)
         start = _time.perf_counter()
+        self._check_blowup()               # a state written from outside is reported as itself
         if s0 == 0:
             rec.record(self._y, self._time)
         try:

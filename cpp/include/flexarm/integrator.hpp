@@ -30,8 +30,9 @@ struct NewtonStats {
 class Integrator {
  public:
   virtual ~Integrator() = default;
-  /// Advance y by dt. Throws NumericalInstability (component "newton") if the implicit solve fails;
-  /// y is then left unchanged. t and step are only used in error messages.
+  /// Advance y by dt. Throws NumericalInstability (component "newton", time t and step count `step`
+  /// of the step's start, value = the last Newton correction) if the implicit solve fails; y is then
+  /// left unchanged. t and step are only used in error messages.
   virtual void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) = 0;
   virtual const NewtonStats& stats() const { return stats_; }
 
@@ -74,6 +75,7 @@ class TrapezoidalIntegrator final : public Integrator {
   double factored_dt_ = 0.0;
   Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
   bool fn_valid_ = false;
+  double last_correction_ = 0.0;  // max|dy| of the last Newton iteration
   double eta_ = 1.0;  // Newton's estimated contraction factor eta = theta/(1-theta), carried across steps
 };
 

@@ -42,6 +42,7 @@ struct Layout {
 /// the backward difference"), the kinematic quantities (5), (6) and the true uncertain function (17).
 struct Signals {
   double theta1 = 0, theta2 = 0, dtheta1 = 0, dtheta2 = 0;
+  double cos2 = 1, sin2 = 0;             ///< cos(theta2), sin(theta2)
   double e1 = 0, e2 = 0;                 ///< tracking errors theta_i - theta_id
   double u1E = 0, u2E = 0;               ///< tip deflections u1(L1), u2(L2)
   double z1E_dot = 0, z2E_dot = 0;       ///< absolute tip velocities (5), (6)

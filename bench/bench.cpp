@@ -13,6 +13,20 @@
 #include "flexarm/errors.hpp"
 #include "flexarm/simulator.hpp"
 
+// Count heap allocations (malloc and calloc, which Eigen and operator new end up in) so that the
+// benchmark can show that a step allocates nothing.
+extern "C" void* __libc_malloc(size_t);
+extern "C" void* __libc_calloc(size_t, size_t);
+static volatile long g_allocations = 0;
+extern "C" void* malloc(size_t n) {
+  ++g_allocations;
+  return __libc_malloc(n);
+}
+extern "C" void* calloc(size_t n, size_t m) {
+  ++g_allocations;
+  return __libc_calloc(n, m);
+}
+
 namespace {
 
 void usage() {
@@ -22,13 +36,16 @@ void usage() {
       "  option               default        meaning\n"
       "  --case NAME          nominal        nominal (eq. 80-85) or comparison (Tables 1-2)\n"
       "  --integrator NAME    both           trapezoidal, explicit or both\n"
+      "  --solver NAME        both           trapezoidal's linear solver: bordered, sparselu or both\n"
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
       "  --repeats N          5              repeats (median and spread reported)\n"
       "  --json               off            print JSON lines instead of a table\n"
       "  --help                              this text\n"
       "\n"
-      "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s.");
+      "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s.\n"
+      "Columns: ns per step (median over repeats), spread (max - min), ns per node-step, heap\n"
+      "allocations per step during the timed steps, Newton iterations per step.");
 }
 
 std::vector<double> parse_list(const char* s) {
@@ -47,7 +64,7 @@ std::vector<double> parse_list(const char* s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string which = "nominal", integrators = "both";
+  std::string which = "nominal", integrators = "both", solvers = "both";
   std::vector<double> dxs = {0.06, 0.03, 0.015, 0.006};
   double duration = 1.0;
   int repeats = 5;
@@ -57,18 +74,25 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--help") == 0) { usage(); return 0; }
     else if (arg("--case")) which = argv[++i];
     else if (arg("--integrator")) integrators = argv[++i];
+    else if (arg("--solver")) solvers = argv[++i];
     else if (arg("--dx")) dxs = parse_list(argv[++i]);
     else if (arg("--duration")) duration = std::atof(argv[++i]);
     else if (arg("--repeats")) repeats = std::max(1, std::atoi(argv[++i]));
     else if (std::strcmp(argv[i], "--json") == 0) json = true;
     else { std::fprintf(stderr, "unknown option %s (see --help)\n", argv[i]); return 2; }
   }
-  std::vector<std::string> ints;
-  if (integrators == "both") ints = {"trapezoidal", "explicit"}; else ints = {integrators};
-  if (!json) std::printf("%-11s %-12s %7s %6s %10s %12s %12s %14s\n", "case", "integrator", "dx", "nodes", "dt",
-                         "ns/step", "spread", "ns/node-step");
+  std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
+  for (const std::string integ : {"trapezoidal", "explicit"}) {
+    if (integrators != "both" && integrators != integ) continue;
+    if (integ == "explicit") { runs.emplace_back(integ, "-"); continue; }
+    for (const std::string sol : {"bordered", "sparselu"})
+      if (solvers == "both" || solvers == sol) runs.emplace_back(integ, sol);
+  }
+  if (!json)
+    std::printf("%-11s %-12s %-9s %7s %6s %10s %11s %9s %13s %8s %8s\n", "case", "integrator", "solver", "dx",
+                "nodes", "dt", "ns/step", "spread", "ns/node-step", "allocs", "newton");
   try {
-    for (const std::string& integ : ints) {
+    for (const auto& [integ, sol] : runs) {
       for (double dx : dxs) {
         flexarm::Config cfg = which == "comparison" ? flexarm::Config::comparison() : flexarm::Config::paper();
         cfg.grid.dx = dx;
@@ -78,26 +102,33 @@ int main(int argc, char** argv) {
           cfg.time.dt = 0.9 * probe.stability_limit();
         }
         cfg.time.record_every = cfg.time.dt;
+        const auto solver = sol == "sparselu" ? flexarm::NewtonSolver::SparseLU : flexarm::NewtonSolver::Bordered;
         const int nodes = cfg.N1() + cfg.N2();
         std::vector<double> ns;
+        double allocs = 0, newton = 0;
         for (int r = 0; r < repeats; ++r) {
-          flexarm::Simulator sim(cfg, false);
+          flexarm::Simulator sim(cfg, false, solver);
           const long n = sim.steps_for(duration);
           sim.step(1);  // set-up (sparsity probe, first Jacobian) outside the timing
+          const long it0 = sim.newton_stats().iterations, a0 = g_allocations;
           const auto t0 = std::chrono::steady_clock::now();
           sim.step(n);
           const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          allocs = double(g_allocations - a0) / n;
+          newton = double(sim.newton_stats().iterations - it0) / n;
           ns.push_back(1e9 * s / n);
         }
         std::sort(ns.begin(), ns.end());
         const double med = ns[ns.size() / 2], spread = ns.back() - ns.front();
         if (json)
-          std::printf("{\"case\": \"%s\", \"integrator\": \"%s\", \"dx\": %g, \"nodes\": %d, \"dt\": %g, "
-                      "\"ns_per_step\": %.1f, \"spread\": %.1f, \"ns_per_node_step\": %.2f}\n",
-                      which.c_str(), integ.c_str(), dx, nodes, cfg.time.dt, med, spread, med / nodes);
+          std::printf("{\"case\": \"%s\", \"integrator\": \"%s\", \"solver\": \"%s\", \"dx\": %g, \"nodes\": %d, "
+                      "\"dt\": %g, \"ns_per_step\": %.1f, \"spread\": %.1f, \"ns_per_node_step\": %.2f, "
+                      "\"allocations_per_step\": %.4f, \"newton_per_step\": %.3f}\n",
+                      which.c_str(), integ.c_str(), sol.c_str(), dx, nodes, cfg.time.dt, med, spread, med / nodes,
+                      allocs, newton);
         else
-          std::printf("%-11s %-12s %7g %6d %10.3g %12.1f %12.1f %14.2f\n", which.c_str(), integ.c_str(), dx, nodes,
-                      cfg.time.dt, med, spread, med / nodes);
+          std::printf("%-11s %-12s %-9s %7g %6d %10.3g %11.1f %9.1f %13.2f %8.3f %8.2f\n", which.c_str(), integ.c_str(),
+                      sol.c_str(), dx, nodes, cfg.time.dt, med, spread, med / nodes, allocs, newton);
       }
     }
   } catch (const std::exception& e) {

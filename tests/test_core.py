@@ -82,6 +82,14 @@ def test_explicit_limit_scales_with_h_squared():
     assert fine / coarse == pytest.approx((hf / hc) ** 2, rel=0.1)
 
 
+def test_explicit_limit_on_a_fine_grid_is_not_fooled_by_round_off():
+    """On fine grids M(dt) is far from normal and its many unit-modulus eigenvalues carry round-off;
+    the limit must still follow the h^2 law of the beam (4.29e-4 s at h2 = 0.0615 m)."""
+    cfg = paper_config().replace(**{"grid.dx": 0.012})
+    limit = flexarm.Simulator(cfg).stability_limit()
+    assert limit == pytest.approx(4.293e-4 * (cfg.h2 / paper_config().h2) ** 2, rel=0.05)
+
+
 def test_paper_dt_refused_by_explicit_scheme_with_the_limit_in_the_message():
     cfg = paper_config().replace(**{"time.integrator": "explicit"})  # dt = 5e-4, the paper's
     with pytest.raises(ValueError, match=r"time\.dt = 0\.0005 s is above the explicit scheme's stability limit 0\.000429"):

@@ -60,6 +60,9 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   D_.setZero(k_, k_);
   Z_.setZero(m_, k_);
   Sinv_.setZero(k_, k_);
+  Smat_.setZero(k_, k_);
+  S_ = Eigen::PartialPivLU<Eigen::MatrixXd>(k_);
+  r_entries_.reserve(static_cast<size_t>(k_) * m_);
   work_.setZero(m_ + 2 * bw_);
   r2_.setZero(k_);
   x2_.setZero(k_);
@@ -111,10 +114,17 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
     Z_.col(j) = work_.segment(bw_, m_);
   }
   if (k_ > 0) {
-    const Eigen::MatrixXd S = D_ - R_ * Z_;
-    S_.compute(S);
-    if (!(S_.rcond() > 1e-14)) return false;
-    Sinv_ = S_.inverse();  // k x k: the border solve becomes a matrix-vector product
+    Smat_ = D_;
+    Smat_.noalias() -= R_ * Z_;
+    S_.compute(Smat_);
+    const auto diag = S_.matrixLU().diagonal().cwiseAbs();
+    if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
+    // S^-1 in place (P, then the two triangular factors): the border solve becomes a product
+    Sinv_.setZero();
+    const auto& perm = S_.permutationP().indices();
+    for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = 1.0;  // P (without Eigen's in-place permutation mask)
+    S_.matrixLU().triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
+    S_.matrixLU().triangularView<Eigen::Upper>().solveInPlace(Sinv_);
   }
   // R is sparse (the border rows read few band unknowns): keep its nonzeros only
   r_entries_.clear();

@@ -59,7 +59,8 @@ Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y) {
 }
 
 // --------------------------------------------------------------------------------------- trapezoidal
-TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol) : tol_(tol) {
+TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver)
+    : tol_(tol), solver_(solver) {
   const int n = sys.size();
   const Layout& L = sys.layout();
   // Sparsity of dF/dy, probed once at two pseudo-random states: row r depends on column i when F_r
@@ -135,7 +136,7 @@ void TrapezoidalIntegrator::refresh(System& sys, const Eigen::VectorXd& y, doubl
       }
     }
   }
-  structured_ = blu_.factorize(A_);
+  structured_ = solver_ == NewtonSolver::Bordered && blu_.factorize(A_);
   if (structured_) {
     factored_ = true;
   } else {  // a numerically awkward matrix: general sparse LU
@@ -238,7 +239,11 @@ double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
   // case; g > 0 e.g. for rotary tips under "pd", whose linearisation is unstable).
   Eigen::EigenSolver<Eigen::MatrixXd> ej(J, false);
   const double growth = std::max(0.0, ej.eigenvalues().real().maxCoeff());
-  auto stable = [&](double dt) { return std::log(radius(dt)) <= std::log1p(1e-6) + growth * dt; };
+  // Tolerance on the spectral radius: well above the eigenvalue round-off of the many undamped modes
+  // on the unit circle (M is far from normal on fine grids), and harmless for the limit itself, since
+  // past it the radius grows like 1 + 2 sqrt(relative excess of dt).
+  const double kTol = 1e-4;
+  auto stable = [&](double dt) { return std::log(radius(dt)) <= std::log1p(kTol) + growth * dt; };
   // bracket around 2 / max|eig(J)| (the limit of an undamped oscillator), then bisect
   const double fastest = ej.eigenvalues().cwiseAbs().maxCoeff();
   double guess = fastest > 0 ? 2.0 / fastest : 1.0;

@@ -14,7 +14,7 @@ Recording::Field& Recording::field(const std::string& name) {
   throw std::out_of_range("no recorded field " + name);
 }
 
-Simulator::Simulator(const Config& cfg, bool check_stability)
+Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solver)
     : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
   if (cfg.time.integrator == "explicit") {
     if (check_stability) {
@@ -30,7 +30,7 @@ Simulator::Simulator(const Config& cfg, bool check_stability)
     }
     integ_ = std::make_unique<ExplicitIntegrator>(sys_);
   } else {
-    integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol);
+    integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
   }
   u_buf_.resize(std::max(layout().N1, layout().N2) + 1);
 }

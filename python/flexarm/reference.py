@@ -72,7 +72,7 @@ SQRT_EPS = math.sqrt(EPS)
 #: A state component above this magnitude counts as a blow-up.
 BLOWUP_LIMIT = 1e6
 #: Spectral-radius tolerance of the explicit stability test: rho(M(dt)) <= 1 + STABILITY_TOL.
-STABILITY_TOL = 1e-6
+STABILITY_TOL = 1e-4
 #: Relative width of the bisection of the explicit stability limit.
 STABILITY_RTOL = 1e-6
 #: Simplified Newton of the trapezoidal rule: iteration cap, contraction bound, staleness threshold.
@@ -768,7 +768,7 @@ def spectral_radius(model: Model, J0: np.ndarray, dt: float) -> float:
 
 
 def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
-    """Largest dt with rho(M(dt)) <= (1 + 1e-6) exp(g dt): bracket by doubling or halving from
+    """Largest dt with rho(M(dt)) <= (1 + 1e-4) exp(g dt): bracket by doubling or halving from
     2 / max|eig(J0)|, then bisect to a relative width of 1e-6.  g = max(0, max Re eig(J0)) is the linearisation's own growth rate
     (zero for the controlled cases; positive, e.g., for rotary tips under "pd"), so the test asks that
     the scheme not amplify faster than the dynamics do.  Returns 0.0 below 1e-12 s and inf beyond 1e6 s."""

@@ -7,7 +7,7 @@
 //     [B C] [x1]   [b1]        S = D - R B^-1 C   (k x k, k = border size, independent of the grid)
 //     [R D] [x2] = [b2],       x2 = S^-1 (b2 - R B^-1 b1),   x1 = B^-1 b1 - (B^-1 C) x2.
 // factorize() is O(m bw^2 + m bw k + k^3) and solve() is O(m bw + m k + k^2) with m band unknowns:
-// linear in the number of nodes. solve() allocates nothing.
+// linear in the number of nodes. Neither allocates once analyze() has run.
 #pragma once
 
 #include <vector>
@@ -51,7 +51,7 @@ class BorderedBandedLU {
   std::vector<double> lower_, upper_;       // L rows (bw each), U rows (1/diag, then bw entries)
   Eigen::MatrixXd C_, R_, D_, Z_;           // border columns, rows, corner; Z = B^-1 C
   Eigen::PartialPivLU<Eigen::MatrixXd> S_;  // Schur complement S = D - R Z
-  Eigen::MatrixXd Sinv_;                    // S^-1
+  Eigen::MatrixXd Smat_, Sinv_;             // S and S^-1
   struct Entry { int row, col; double value; };
   std::vector<Entry> r_entries_;            // nonzeros of R
   mutable Eigen::VectorXd work_, r2_, x2_;  // work_: band unknowns with bw zeros on each side

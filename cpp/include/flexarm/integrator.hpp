@@ -50,10 +50,16 @@ class ExplicitIntegrator final : public Integrator {
   Eigen::VectorXd f_;
 };
 
+/// Linear solver of the trapezoidal rule's Newton matrix.
+enum class NewtonSolver {
+  Bordered,  ///< banded beams + dense border (default; linear in the nodes, allocation-free)
+  SparseLU,  ///< Eigen's general sparse LU on the same matrix (the reference kernel of the benchmark)
+};
+
 /// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (MODEL §6).
 class TrapezoidalIntegrator final : public Integrator {
  public:
-  TrapezoidalIntegrator(System& sys, double tol);
+  TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered);
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
   int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
   long nonzeros() const { return A_.nonZeros(); }
@@ -71,6 +77,7 @@ class TrapezoidalIntegrator final : public Integrator {
   BorderedBandedLU blu_;                       // the structured solver (default)
   Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;  // fallback when the band has a tiny pivot
   bool lu_analyzed_ = false, structured_ = false;
+  NewtonSolver solver_ = NewtonSolver::Bordered;
   bool factored_ = false, stale_ = false;
   double factored_dt_ = 0.0;
   Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
@@ -83,7 +90,7 @@ class TrapezoidalIntegrator final : public Integrator {
 Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y);
 
 /// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at y, has
-/// spectral radius <= (1 + 1e-6) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
+/// spectral radius <= (1 + 1e-4) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
 /// growth; 0 for the controlled cases). Bracketing by doubling or halving from 2 / max|eig(dF/dy)|,
 /// then bisection to relative width 1e-6; 0 below 1e-12 s, infinity if stable beyond 1e6 s.
 double explicit_stability_limit(System& sys, const Eigen::VectorXd& y);

@@ -43,7 +43,8 @@ class Simulator {
  public:
   /// Builds the model, the controller and the integrator of cfg (validated; throws ConfigError). With
   /// the explicit integrator and check_stability, a dt above the stability limit is refused.
-  explicit Simulator(const Config& cfg, bool check_stability = true);
+  explicit Simulator(const Config& cfg, bool check_stability = true,
+                     NewtonSolver solver = NewtonSolver::Bordered);
 
   const Config& config() const { return sys_.model().config(); }
   const Layout& layout() const { return sys_.layout(); }

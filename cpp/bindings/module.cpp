@@ -154,12 +154,81 @@ py::dict inputs_dict(const Signals& s, const Inputs& in) {
   return d;
 }
 
+// A controller written in Python (flexarm.controllers.Controller). It is called from the C++ loop and
+// takes the GIL for every call: correct, and slower than the built-in laws.
+//   adapter.state_size (int), adapter.initial_state() -> sequence, and
+//   adapter._compute_raw(m, x) -> (tau1, tau2, f1, f2, a_hat, dx or None), where m and x are numpy arrays
+//   refilled in place before each call (m in the order of MEASUREMENTS below).
+constexpr const char* kMeasurements[] = {"theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "u1E", "u2E",
+                                         "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL",
+                                         "u2pppL", "u2ppp0", "I1", "I2", "b1", "b2", "a", "a_dot"};
+constexpr int kNumMeasurements = sizeof(kMeasurements) / sizeof(kMeasurements[0]);
+
+class PyController final : public Controller {
+ public:
+  explicit PyController(py::object adapter) : adapter_(std::move(adapter)) {
+    nc_ = adapter_.attr("state_size").cast<int>();
+    if (nc_ < 0) throw py::value_error("controller.state_size must be >= 0");
+    m_ = py::array_t<double>(kNumMeasurements);
+    x_ = py::array_t<double>(nc_);
+    compute_ = adapter_.attr("_compute_raw");
+  }
+  ~PyController() override {
+    py::gil_scoped_acquire gil;  // the Python objects die with the GIL held
+    compute_ = py::object();
+    m_ = py::array_t<double>();
+    x_ = py::array_t<double>();
+    adapter_ = py::object();
+  }
+  std::string name() const override { return "python"; }
+  int state_size() const override { return nc_; }
+  void initial_state(double* xc) const override {
+    py::gil_scoped_acquire gil;
+    const auto x0 = adapter_.attr("initial_state")().cast<std::vector<double>>();
+    if (static_cast<int>(x0.size()) != nc_)
+      throw py::value_error("controller.initial_state() returned " + std::to_string(x0.size()) +
+                            " values, expected state_size = " + std::to_string(nc_));
+    std::copy(x0.begin(), x0.end(), xc);
+  }
+  Inputs compute(const Signals& s, const double* xc, double* dxc) const override {
+    py::gil_scoped_acquire gil;
+    double* m = m_.mutable_data();
+    const double vals[kNumMeasurements] = {s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.e1, s.e2, s.u1E, s.u2E,
+                                           s.z1E_dot, s.z2E_dot, s.u1pp0, s.u1ppL, s.u1pppL, s.u2pp0, s.u2ppL,
+                                           s.u2pppL, s.u2ppp0, s.I1, s.I2, s.b1, s.b2, s.a, s.a_dot};
+    std::copy(vals, vals + kNumMeasurements, m);
+    std::copy(xc, xc + nc_, x_.mutable_data());
+    const py::tuple out = compute_(m_, x_);
+    if (out.size() != 6) throw py::value_error("controller._compute_raw must return 6 values");
+    Inputs in;
+    in.tau1 = out[0].cast<double>();
+    in.tau2 = out[1].cast<double>();
+    in.f1 = out[2].cast<double>();
+    in.f2 = out[3].cast<double>();
+    in.a_hat = out[4].cast<double>();
+    if (nc_ > 0) {
+      const auto dx = out[5].cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
+      if (dx.size() != nc_)
+        throw py::value_error("controller state rate has " + std::to_string(dx.size()) + " entries, expected " +
+                              std::to_string(nc_));
+      std::copy(dx.data(), dx.data() + nc_, dxc);
+    }
+    return in;
+  }
+
+ private:
+  py::object adapter_, compute_;
+  mutable py::array_t<double> m_, x_;
+  int nc_ = 0;
+};
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "flexarm compiled core: finite-difference model, controllers and integrators (no Python inside)";
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
+  m.attr("MEASUREMENTS") = py::cast(std::vector<std::string>(kMeasurements, kMeasurements + kNumMeasurements));
   m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
   m.def("rbf_basis", [](const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma,
                         const std::vector<double>& p) {
@@ -174,10 +243,17 @@ PYBIND11_MODULE(_core, m) {
         "Validate a nested config dict in the core; returns the full dict (defaults filled in).");
 
   py::class_<Simulator>(m, "Simulator", "C++ simulator of one configuration (see flexarm.Simulator).")
-      .def(py::init([](const py::dict& cfg, bool check_stability) {
-             return std::make_unique<Simulator>(config_from_dict(cfg), check_stability);
+      .def(py::init([](const py::dict& cfg, bool check_stability, const std::string& solver, py::object controller) {
+             NewtonSolver ns = NewtonSolver::Bordered;
+             if (solver == "sparselu") ns = NewtonSolver::SparseLU;
+             else if (solver != "bordered")
+               throw py::value_error("solver = '" + solver + "' is not valid: expected 'bordered' or 'sparselu'");
+             const Config c = config_from_dict(cfg);
+             if (controller.is_none()) return std::make_unique<Simulator>(c, check_stability, ns);
+             return std::make_unique<Simulator>(c, std::make_unique<PyController>(controller), check_stability, ns);
            }),
-           py::arg("config"), py::arg("check_stability") = true)
+           py::arg("config"), py::arg("check_stability") = true, py::arg("solver") = "bordered",
+           py::arg("controller") = py::none())
       .def_property_readonly("config", [](const Simulator& s) { return config_to_dict(s.config()); })
       .def_property("time", &Simulator::time, &Simulator::set_time, "simulated time (s)")
       .def_property_readonly("steps", &Simulator::steps)

@@ -16,6 +16,17 @@ Recording::Field& Recording::field(const std::string& name) {
 
 Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solver)
     : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
+  setup(check_stability, solver);
+}
+
+Simulator::Simulator(const Config& cfg, std::unique_ptr<Controller> controller, bool check_stability,
+                     NewtonSolver solver)
+    : sys_(cfg, std::move(controller)), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
+  setup(check_stability, solver);
+}
+
+void Simulator::setup(bool check_stability, NewtonSolver solver) {
+  const Config& cfg = config();
   if (cfg.time.integrator == "explicit") {
     if (check_stability) {
       const double lim = stability_limit();
@@ -32,7 +43,6 @@ Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solve
   } else {
     integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
   }
-  u_buf_.resize(std::max(layout().N1, layout().N2) + 1);
 }
 
 double Simulator::stability_limit() {

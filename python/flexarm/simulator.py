@@ -29,6 +29,12 @@ class Simulator:
     check_stability : bool
         With ``time.integrator = "explicit"``, refuse a ``time.dt`` above the scheme's stability limit
         (a ``ValueError`` that states the limit).  Set to False only to study the blow-up itself.
+    controller : flexarm.controllers.Controller, optional
+        A controller written in Python, used instead of ``config.controller.kind`` (the gains in
+        ``config.controller`` stay available to it).  It is called from the C++ loop with the GIL.
+    solver : {"bordered", "sparselu"}
+        Linear solver of the trapezoidal rule's Newton iteration: the structured default, or Eigen's
+        general sparse LU (kept as the reference kernel for benchmarks).
 
     Raises
     ------
@@ -38,12 +44,21 @@ class Simulator:
 
     backend = "cpp"
 
-    def __init__(self, config: Optional[Config] = None, check_stability: bool = True) -> None:
+    def __init__(self, config: Optional[Config] = None, check_stability: bool = True,
+                 controller=None, solver: str = "bordered") -> None:
         self.config = paper_config() if config is None else config
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
-        check_gain_condition(self.config, stacklevel=3)
-        self._core = _core.Simulator(self.config.to_dict(), bool(check_stability))
+        if controller is not None:
+            from .controllers import Controller
+
+            if not isinstance(controller, Controller):
+                raise TypeError("controller must be a flexarm.controllers.Controller, "
+                                f"got {type(controller).__name__}")
+        else:
+            check_gain_condition(self.config, stacklevel=3)
+        self.controller = controller
+        self._core = _core.Simulator(self.config.to_dict(), bool(check_stability), solver, controller)
         self.layout: Dict[str, slice] = dict(self._core.layout)
         self._stability_limit: Optional[float] = None
         if self.config.time.integrator == "explicit" and check_stability:
@@ -146,7 +161,9 @@ class Simulator:
         limit = self._stability_limit
         diag = {"integrator": self.config.time.integrator, "dt": self.config.time.dt, "steps": self.steps,
                 "stability_limit": limit, "wall_time": wall_time, "backend": self.backend,
-                "tip_moment": self.config.plant.tip_moment, "controller": self.config.controller.kind}
+                "tip_moment": self.config.plant.tip_moment,
+                "controller": self.config.controller.kind if self.controller is None
+                else type(self.controller).__name__}
         diag.update(self.newton_stats())
         return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
                        diagnostics=diag, **arrays)

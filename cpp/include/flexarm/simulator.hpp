@@ -45,6 +45,9 @@ class Simulator {
   /// the explicit integrator and check_stability, a dt above the stability limit is refused.
   explicit Simulator(const Config& cfg, bool check_stability = true,
                      NewtonSolver solver = NewtonSolver::Bordered);
+  /// As above, driven by the given controller instead of the one cfg.controller.kind names.
+  Simulator(const Config& cfg, std::unique_ptr<Controller> controller, bool check_stability = true,
+            NewtonSolver solver = NewtonSolver::Bordered);
 
   const Config& config() const { return sys_.model().config(); }
   const Layout& layout() const { return sys_.layout(); }
@@ -80,6 +83,7 @@ class Simulator {
 
  private:
   void check_state();
+  void setup(bool check_stability, NewtonSolver solver);
   void advance(long n, const RunHooks& hooks, Recording* rec);
 
   System sys_;
@@ -90,7 +94,6 @@ class Simulator {
   double t0_ = 0.0;
   long steps_ = 0;
   double limit_ = -1.0;
-  Eigen::VectorXd u_buf_;
 };
 
 }  // namespace flexarm

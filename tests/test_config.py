@@ -78,6 +78,8 @@ def test_field_types_are_normalised():
             value = getattr(section, f.name)
             if isinstance(value, tuple):
                 assert all(isinstance(v, (float, tuple)) for v in value)
+            elif f.name == "seed":
+                assert type(value) is int
             else:
                 assert type(value) in (float, str), (name, f.name)
     assert all(type(v) is float for row in cfg.controller.centers for v in row)
@@ -168,7 +170,7 @@ def test_grid_properties_need_lengths():
 def test_dict_round_trip():
     for cfg in (paper_config(), comparison_config()):
         d = cfg.to_dict()
-        assert set(d) == {"plant", "target", "controller", "grid", "time"}
+        assert set(d) == {"plant", "target", "controller", "grid", "time", "control"}
         assert isinstance(d["controller"]["sigma"], list)
         assert isinstance(d["controller"]["centers"][0], list)
         assert Config.from_dict(d) == cfg

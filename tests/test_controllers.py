@@ -63,7 +63,7 @@ class JointPD(Controller):
 
     def compute(self, m, x):
         g = self.g
-        return (-g.k1 * m.e1 - g.k2 * m.dtheta1, -g.k3 * m.e2 - g.k4 * m.dtheta2, 0.0, 0.0), 0.0, None
+        return (-g.k1 * m.e1 - g.k2 * m.de1, -g.k3 * m.e2 - g.k4 * m.de2, 0.0, 0.0), 0.0, None
 
 
 def test_stateless_python_controller_equals_builtin_pd(rng):
@@ -94,7 +94,7 @@ def _measure(sim, y, name):
     th, dth = y[lay["theta"]], y[lay["dtheta"]]
     cfg = sim.config
     direct = {"theta1": th[0], "theta2": th[1], "dtheta1": dth[0], "dtheta2": dth[1],
-              "e1": th[0] - cfg.target.theta1d, "e2": th[1] - cfg.target.theta2d,
+              "e1": th[0] - cfg.target.theta1d, "e2": th[1] - cfg.target.theta2d, "de1": dth[0], "de2": dth[1],
               "u1E": y[lay["u1"]][-1], "u2E": y[lay["u2"]][-1], "I1": y[lay["I"]][0], "I2": y[lay["I"]][1]}
     return direct[name] if name in direct else d[name]
 

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 
 import flexarm
 from flexarm import _core, reference
-from flexarm.config import (CONTROLLER_KINDS, INTEGRATORS, MAX_CELLS, MIN_CELLS, SECTIONS, TIP_MOMENTS,
+from flexarm.config import (CONTROLLER_KINDS, INTEGRATORS, MAX_CELLS, MIN_CELLS, PROFILES, SECTIONS, TIP_MOMENTS,
                             Choice, Config, ConfigError, GainConditionWarning, Real, RealVector,
                             TimeConfig, paper_config)
 
@@ -34,8 +34,10 @@ from flexarm.config import (CONTROLLER_KINDS, INTEGRATORS, MAX_CELLS, MIN_CELLS,
 PROPERTY = settings(max_examples=60, deadline=None, database=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 
+#: The fields with independent constraints. The sampled-data section "control" has cross-field rules
+#: (noise and backward differences need a control period; limits may be +inf): tests/test_sampled.py.
 FIELDS = [(section, f.name, f.metadata["constraint"])
-          for section, cls in SECTIONS.items() for f in dataclasses.fields(cls)]
+          for section, cls in SECTIONS.items() if section != "control" for f in dataclasses.fields(cls)]
 REAL_FIELDS = [(s, n, c) for s, n, c in FIELDS if isinstance(c, Real)]
 VECTOR_FIELDS = [(s, n, c) for s, n, c in FIELDS if isinstance(c, RealVector)]
 CHOICE_FIELDS = [(s, n, c) for s, n, c in FIELDS if isinstance(c, Choice)]
@@ -216,8 +218,8 @@ def test_choice_fields_accept_only_their_options(field, value):
 
 
 def test_choice_options_are_the_documented_ones():
-    """The choice fields are exactly those of MODEL §3, §4 and §6."""
-    assert {c.options for _, _, c in CHOICE_FIELDS} == {CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS}
+    """The choice fields are exactly those of MODEL §3, §4 and §6, plus the reference profile."""
+    assert {c.options for _, _, c in CHOICE_FIELDS} == {CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS, PROFILES}
 
 
 @PROPERTY

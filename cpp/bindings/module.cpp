@@ -40,6 +40,10 @@ struct FromDict {
     const std::string full = section + "." + name;
     if constexpr (std::is_same_v<T, double>) {
       field = number(full, v);
+    } else if constexpr (std::is_same_v<T, long>) {
+      if (py::isinstance<py::bool_>(v) || !py::isinstance<py::int_>(v))
+        throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected an integer");
+      field = v.cast<long>();
     } else if constexpr (std::is_same_v<T, std::vector<double>>) {
       field.clear();
       for (const auto& e : sequence(full, v)) field.push_back(number(full, e));
@@ -159,7 +163,7 @@ py::dict inputs_dict(const Signals& s, const Inputs& in) {
 //   adapter.state_size (int), adapter.initial_state() -> sequence, and
 //   adapter._compute_raw(m, x) -> (tau1, tau2, f1, f2, a_hat, dx or None), where m and x are numpy arrays
 //   refilled in place before each call (m in the order of MEASUREMENTS below).
-constexpr const char* kMeasurements[] = {"theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "u1E", "u2E",
+constexpr const char* kMeasurements[] = {"theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
                                          "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL",
                                          "u2pppL", "u2ppp0", "I1", "I2", "b1", "b2", "a", "a_dot"};
 constexpr int kNumMeasurements = sizeof(kMeasurements) / sizeof(kMeasurements[0]);
@@ -193,7 +197,7 @@ class PyController final : public Controller {
   Inputs compute(const Signals& s, const double* xc, double* dxc) const override {
     py::gil_scoped_acquire gil;
     double* m = m_.mutable_data();
-    const double vals[kNumMeasurements] = {s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.e1, s.e2, s.u1E, s.u2E,
+    const double vals[kNumMeasurements] = {s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.e1, s.e2, s.de1, s.de2, s.u1E, s.u2E,
                                            s.z1E_dot, s.z2E_dot, s.u1pp0, s.u1ppL, s.u1pppL, s.u2pp0, s.u2ppL,
                                            s.u2pppL, s.u2ppp0, s.I1, s.I2, s.b1, s.b2, s.a, s.a_dot};
     std::copy(vals, vals + kNumMeasurements, m);
@@ -311,25 +315,27 @@ PYBIND11_MODULE(_core, m) {
            }, py::arg("duration") = py::none(), py::arg("progress") = py::none(),
            "Run `duration` more seconds (default: up to the configured time.duration) with the GIL released;\n"
            "returns the recorded arrays.")
-      .def("rhs", [](Simulator& s, const Array& y) {
+      .def("rhs", [](Simulator& s, const Array& y, std::optional<double> t) {
         const double* p = checked_state(s, y);
         std::vector<double> out(s.layout().n);
-        s.system().rhs(p, out.data());
+        s.system().rhs(t ? *t : s.time(), p, out.data());
         return adopt(std::move(out), {s.layout().n});
-      })
-      .def("inputs", [](Simulator& s, const Array& y) {
+      }, py::arg("y"), py::arg("t") = py::none())
+      .def("inputs", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        const Inputs in = s.system().inputs(checked_state(s, y), sig);
+        const Inputs in = s.system().inputs(t ? *t : s.time(), checked_state(s, y), sig);
         return inputs_dict(sig, in);
-      })
-      .def("lyapunov", [](Simulator& s, const Array& y) { return s.system().lyapunov(checked_state(s, y)); })
-      .def("jacobian", [](Simulator& s, const Array& y) {
+      }, py::arg("y"), py::arg("t") = py::none())
+      .def("lyapunov", [](Simulator& s, const Array& y, std::optional<double> t) {
+        return s.system().lyapunov(t ? *t : s.time(), checked_state(s, y));
+      }, py::arg("y"), py::arg("t") = py::none())
+      .def("jacobian", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
-        const Eigen::MatrixXd J = fd_jacobian(s.system(), v);
+        const Eigen::MatrixXd J = fd_jacobian(s.system(), t ? *t : s.time(), v);
         std::vector<double> out(J.size());
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});
-      })
+      }, py::arg("y"), py::arg("t") = py::none())
       .def("stability_limit", &Simulator::stability_limit,
            "Explicit scheme's stability limit (s), linearised at the configured initial state.")
       .def("newton_stats", [](const Simulator& s) {

@@ -41,6 +41,7 @@ int cells_for(double L, double dx) { return static_cast<int>(std::floor(L / dx +
 int Config::N1() const { return cells_for(plant.L1, grid.dx); }
 int Config::N2() const { return cells_for(plant.L2, grid.dx); }
 long Config::record_stride() const { return std::lround(time.record_every / time.dt); }
+long Config::control_stride() const { return std::lround(control.period / time.dt); }
 
 void Config::validate() const {
   const PlantParams& p = plant;
@@ -52,6 +53,8 @@ void Config::validate() const {
   one_of("plant.tip_moment", p.tip_moment, {"free", "rotary"});
   finite("target.theta1d", target.theta1d);
   finite("target.theta2d", target.theta2d);
+  one_of("target.profile", target.profile, {"step", "quintic"});
+  positive("target.ramp_time", target.ramp_time);
 
   const ControllerParams& c = controller;
   one_of("controller.kind", c.kind, {"rbf", "boundary", "pd", "none"});
@@ -96,6 +99,33 @@ void Config::validate() const {
     fail("time.record_every", "<= duration = " + fmt(time.duration) + " s", fmt(time.record_every));
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
+
+  const ControlParams& k = control;
+  if (!std::isfinite(k.period) || k.period < 0)
+    fail("control.period", "0 (continuous) or a positive multiple of dt", fmt(k.period));
+  if (k.period > 0) {
+    const double r = k.period / time.dt;
+    if (r < 1 - 1e-9 || std::abs(r - std::round(r)) > 1e-9 * r)
+      fail("control.period", "0 (continuous) or a positive integer multiple of dt = " + fmt(time.dt) + " s", fmt(k.period));
+  }
+  one_of("control.velocity", k.velocity, {"exact", "backward"});
+  for (auto [name, value] : {std::pair{"control.noise_angle", k.noise_angle}, {"control.noise_rate", k.noise_rate},
+                             {"control.noise_deflection", k.noise_deflection}, {"control.noise_velocity", k.noise_velocity},
+                             {"control.noise_curvature", k.noise_curvature}, {"control.noise_shear", k.noise_shear}}) {
+    if (!std::isfinite(value) || value < 0) fail(name, "a finite number >= 0 (standard deviation)", fmt(value));
+    if (value > 0 && k.period == 0) fail(name, "0 unless control.period > 0 (noise is sampled)", fmt(value));
+  }
+  if (k.velocity == "backward" && k.period == 0)
+    throw ConfigError("control.velocity = 'backward' needs a control period: set control.period > 0");
+  if (k.seed < 0) fail("control.seed", ">= 0", std::to_string(k.seed));
+  if (std::isnan(k.tau_max) || !(k.tau_max > 0)) fail("control.tau_max", "> 0 (inf: no limit)", fmt(k.tau_max));
+  if (std::isnan(k.f_max) || !(k.f_max > 0)) fail("control.f_max", "> 0 (inf: no limit)", fmt(k.f_max));
+  // the limits act on the held inputs of a sampled controller (a clip inside the implicit
+  // integrator's residual would make it non-smooth)
+  if (k.period == 0 && std::isfinite(k.tau_max))
+    fail("control.tau_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.tau_max));
+  if (k.period == 0 && std::isfinite(k.f_max))
+    fail("control.f_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.f_max));
 }
 
 Config Config::paper() { return Config{}; }

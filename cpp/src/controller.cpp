@@ -42,9 +42,9 @@ Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) {
   const double C = coupling_force(p, m, in.f2);      // EI2 b1' + b2', MODEL §8
   in.f1 = -g.k5 * a_hat * m.z1E_dot + C - p.EI1 / p.L1 * m.u1ppL + p.EI2 / p.L2 * m.u2ppL * c2 -
           p.EI2 * m.u2ppp0 * c2;  // (33)
-  in.tau1 = -g.k1 * m.e1 - g.k2 * m.dtheta1 + p.EI2 * m.u2pp0;  // (31)
+  in.tau1 = -g.k1 * m.e1 - g.k2 * m.de1 + p.EI2 * m.u2pp0;  // (31)
   const double J = p.Jt1 + p.Jm2;
-  in.tau2 = -g.k3 * m.e2 - g.k4 * m.dtheta2 - p.Jm2 * p.EI1 / J * m.u1ppL - p.Jt1 * p.EI2 / J * m.u2ppL +
+  in.tau2 = -g.k3 * m.e2 - g.k4 * m.de2 - p.Jm2 * p.EI1 / J * m.u1ppL - p.Jt1 * p.EI2 / J * m.u2ppL +
             p.Jt1 * p.L1 / J * in.f1 + p.EI2 * m.u2pp0;  // (32)
   return in;
 }
@@ -63,7 +63,7 @@ class RbfController final : public Controller {
   }
   Inputs compute(const Signals& m, const double* W, double* dW) const override {
     const ControllerParams& g = cfg_.controller;
-    const double p[6] = {m.e1, m.e2, m.dtheta1, m.dtheta2, m.u1E, m.u2E};  // network input, (40)
+    const double p[6] = {m.e1, m.e2, m.de1, m.de2, m.u1E, m.u2E};  // network input, (40)
     net_.basis(p, phi_.data());
     double a_hat = 0.0;
     for (int j = 0; j < net_.neurons(); ++j) a_hat += W[j] * phi_[j];  // (37)
@@ -101,8 +101,8 @@ class PdController final : public Controller {
   Inputs compute(const Signals& m, const double*, double*) const override {
     const ControllerParams& g = cfg_.controller;
     Inputs in;
-    in.tau1 = -g.k1 * m.e1 - g.k2 * m.dtheta1;
-    in.tau2 = -g.k3 * m.e2 - g.k4 * m.dtheta2;
+    in.tau1 = -g.k1 * m.e1 - g.k2 * m.de1;
+    in.tau2 = -g.k3 * m.e2 - g.k4 * m.de2;
     return in;
   }
 

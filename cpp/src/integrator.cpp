@@ -14,9 +14,9 @@ namespace flexarm {
 // ------------------------------------------------------------------------------------------ explicit
 ExplicitIntegrator::ExplicitIntegrator(const System& sys) : f_(sys.size()) {}
 
-void ExplicitIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double, long) {
+void ExplicitIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long) {
   const Layout& L = sys.layout();
-  sys.rhs(y.data(), f_.data());
+  sys.rhs(t, y.data(), f_.data());
   for (int i = 0; i < L.npos; ++i) y[L.rate + i] += dt * f_[L.rate + i];  // rates first
   for (int i = 0; i < L.npos; ++i) y[i] += dt * y[L.rate + i];            // positions with the new rates
   for (int i = L.integ; i < L.n; ++i) y[i] += dt * f_[i];                // I, controller state
@@ -43,15 +43,15 @@ struct Probe {
 
 }  // namespace
 
-Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y) {
+Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y) {
   const int n = sys.size();
   Eigen::MatrixXd J(n, n);
   Eigen::VectorXd f0(n), f1(n), yp = y;
-  sys.rhs(y.data(), f0.data());
+  sys.rhs(t, y.data(), f0.data());
   for (int i = 0; i < n; ++i) {
     const double d = fd_step(y[i]);
     yp[i] = y[i] + d;
-    sys.rhs(yp.data(), f1.data());
+    sys.rhs(t, yp.data(), f1.data());
     J.col(i) = (f1 - f0) / d;
     yp[i] = y[i];
   }
@@ -75,11 +75,11 @@ TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolv
       const bool beam = (i >= 2 && i < L.npos) || (i >= L.rate + 2 && i < L.integ);
       y[i] = angle ? rng.next() : beam ? 0.01 * rng.next() : 0.1 * rng.next();
     }
-    sys.rhs(y.data(), f0.data());
+    sys.rhs(0.0, y.data(), f0.data());
     for (int i = 0; i < n; ++i) {
       yp = y;
       yp[i] += 0.05 + 0.1 * std::abs(rng.next());
-      sys.rhs(yp.data(), f1.data());
+      sys.rhs(0.0, yp.data(), f1.data());
       for (int r = 0; r < n; ++r)
         if (f1[r] != f0[r] || r == i) dep[i][r] = 1;
     }
@@ -119,14 +119,14 @@ TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolv
   for (auto* v : {&fn_, &yn_cache_, &ycur_, &fcur_, &g_, &delta_, &ypert_, &fpert_}) v->setZero(n);
 }
 
-void TrapezoidalIntegrator::refresh(System& sys, const Eigen::VectorXd& y, double dt) {
-  sys.rhs(y.data(), fcur_.data());
+void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd& y, double dt) {
+  sys.rhs(t, y.data(), fcur_.data());
   double* val = A_.valuePtr();
   const int* outer = A_.outerIndexPtr();
   for (const auto& group : colors_) {
     ypert_ = y;
     for (int i : group) ypert_[i] += fd_step(y[i]);
-    sys.rhs(ypert_.data(), fpert_.data());
+    sys.rhs(t, ypert_.data(), fpert_.data());
     for (int i : group) {
       const double d = ypert_[i] - y[i];
       const auto& rows = rows_of_col_[i];
@@ -154,7 +154,7 @@ void TrapezoidalIntegrator::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) 
   else x = lu_.solve(b);
 }
 
-bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters) {
+bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd& y0, double dt, long& iters) {
   // Simplified Newton on G(y) = y - y0 - dt/2 (F(y0) + F(y)) = 0 with the frozen matrix A = I - dt/2 J.
   // Stopping test on the estimated remaining error eta |dy| (eta = theta / (1 - theta), theta the
   // observed contraction; the first iteration uses the previous step's eta, relaxed as eta^0.8):
@@ -167,7 +167,7 @@ bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, doubl
   double eta = std::pow(std::max(eta_, std::numeric_limits<double>::epsilon()), 0.8);
   double prev = 0.0;
   for (int k = 1; k <= 10; ++k) {
-    sys.rhs(ycur_.data(), fcur_.data());
+    sys.rhs(t1, ycur_.data(), fcur_.data());
     g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
     solve(g_, delta_);
     ycur_ -= delta_;
@@ -190,20 +190,22 @@ bool TrapezoidalIntegrator::newton(System& sys, const Eigen::VectorXd& y0, doubl
 }
 
 void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) {
-  if (!fn_valid_ || yn_cache_.size() != y.size() || yn_cache_ != y) sys.rhs(y.data(), fn_.data());
+  const bool same = fn_valid_ && gen_cache_ == sys.generation() && std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t)) &&
+                    yn_cache_.size() == y.size() && yn_cache_ == y;
+  if (!same) sys.rhs(t, y.data(), fn_.data());
   bool fresh = false;
   if (!factored_ || stale_ || factored_dt_ != dt) {
-    refresh(sys, y, dt);
+    refresh(sys, t, y, dt);
     fresh = true;
   }
   long iters = 0, last = 0;
-  bool ok = factored_ && newton(sys, y, dt, last);
+  bool ok = factored_ && newton(sys, t + dt, y, dt, last);
   iters += last;
   if (!ok && !fresh) {
     ++stats_.retries;
-    refresh(sys, y, dt);
+    refresh(sys, t, y, dt);
     last = 0;
-    ok = factored_ && newton(sys, y, dt, last);
+    ok = factored_ && newton(sys, t + dt, y, dt, last);
     iters += last;
   }
   stats_.iterations += iters;
@@ -216,8 +218,10 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
                                t, step, "newton", last_correction_);
   if (last > 2) stale_ = true;  // slow contraction: refresh J at the next step
   y = ycur_;
-  sys.rhs(y.data(), fn_.data());  // F at the new state: the next step's F_n
+  sys.rhs(t + dt, y.data(), fn_.data());  // F at the new state: the next step's F_n
   yn_cache_ = y;
+  tn_cache_ = t + dt;
+  gen_cache_ = sys.generation();
   fn_valid_ = true;
 }
 
@@ -225,7 +229,7 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
 double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
   const Layout& L = sys.layout();
   const int n = L.n, np = L.npos;
-  const Eigen::MatrixXd J = fd_jacobian(sys, y);
+  const Eigen::MatrixXd J = fd_jacobian(sys, 0.0, y);
   // rows: [q | v | z]; a_* = acceleration rows (np..2np), c_* = first-order rows (2np..n)
   auto radius = [&](double dt) {
     Eigen::MatrixXd M = Eigen::MatrixXd::Identity(n, n);

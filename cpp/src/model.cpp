@@ -1,6 +1,7 @@
 // Plant model on the finite-difference grid: MODEL.md §2, §3, §5.
 #include "flexarm/model.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "flexarm/errors.hpp"
@@ -88,7 +89,23 @@ void Model::deflection(const double* y, int link, double* out) const {
   for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
 }
 
-void Model::signals(const double* y, Signals& s) const {
+void Model::reference(double t, double th_d[2], double dth_d[2]) const {
+  const TargetParams& g = cfg_.target;
+  th_d[0] = g.theta1d;
+  th_d[1] = g.theta2d;
+  dth_d[0] = dth_d[1] = 0.0;
+  if (g.profile != "quintic") return;  // the paper's step (30)
+  // from the initial angles (0) to the targets: s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T
+  const double T = g.ramp_time, tau = std::min(std::max(t / T, 0.0), 1.0);
+  const double s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
+  const double ds = tau * tau * (30.0 + tau * (-60.0 + 30.0 * tau)) / T;
+  for (int i = 0; i < 2; ++i) {
+    dth_d[i] = th_d[i] * ds;
+    th_d[i] *= s;
+  }
+}
+
+void Model::signals(double t, const double* y, Signals& s) const {
   const PlantParams& p = cfg_.plant;
   const LinkView l1 = link_view(lay_, y, 1, h1_);
   const LinkView l2 = link_view(lay_, y, 2, h2_);
@@ -97,8 +114,12 @@ void Model::signals(const double* y, Signals& s) const {
   s.theta2 = y[1];
   s.dtheta1 = v[0];
   s.dtheta2 = v[1];
-  s.e1 = s.theta1 - cfg_.target.theta1d;
-  s.e2 = s.theta2 - cfg_.target.theta2d;
+  double th_d[2], dth_d[2];
+  reference(t, th_d, dth_d);
+  s.e1 = s.theta1 - th_d[0];
+  s.e2 = s.theta2 - th_d[1];
+  s.de1 = s.dtheta1 - dth_d[0];
+  s.de2 = s.dtheta2 - dth_d[1];
   s.u1E = l1.node(l1.N);
   s.u2E = l2.node(l2.N);
   const double v1E = v[lay_.u1 + lay_.N1 - 1];
@@ -194,7 +215,7 @@ double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
     const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * c2;
     V1 += mass(j, N2, h2_) * 0.5 * p.rho2 * zd * zd + strain(j, N2, h2_) * 0.5 * p.EI2 * k2[j] * k2[j];
   }
-  const double V2 = 0.5 * p.Jm1 * s.dtheta1 * s.dtheta1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.dtheta2 * s.dtheta2 +
+  const double V2 = 0.5 * p.Jm1 * s.de1 * s.de1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.de2 * s.de2 +
                     0.5 * p.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
   const ControllerParams& c = cfg_.controller;
   return V1 + V2 + 0.5 * c.k1 * s.e1 * s.e1 + 0.5 * c.k3 * s.e2 * s.e2;  // (65)-(68) without network terms

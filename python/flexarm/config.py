@@ -61,11 +61,15 @@ __all__ = [
     "ControllerConfig",
     "GridConfig",
     "TimeConfig",
+    "ControlConfig",
     "Config",
     "SECTIONS",
     "TIP_MOMENTS",
     "CONTROLLER_KINDS",
     "INTEGRATORS",
+    "PROFILES",
+    "VELOCITIES",
+    "inf",
     "MIN_CELLS",
     "MAX_CELLS",
     "RECORD_TOLERANCE",
@@ -82,6 +86,11 @@ TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 CONTROLLER_KINDS: Tuple[str, ...] = ("rbf", "boundary", "pd", "none")
 #: Allowed values of ``time.integrator`` (MODEL §6).
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit")
+#: +inf, the default actuator limit ("no limit"); a module name so that ``eval(repr(cfg))`` works.
+inf = math.inf
+#: Reference profiles and velocity estimates of sampled-data control.
+PROFILES: Tuple[str, ...] = ("step", "quintic")
+VELOCITIES: Tuple[str, ...] = ("exact", "backward")
 #: Fewest and most cells allowed on either link.
 MIN_CELLS = 4
 MAX_CELLS = 5000
@@ -185,6 +194,7 @@ class Real(Constraint):
     hi: Optional[float] = None
     lo_strict: bool = True
     hi_strict: bool = False
+    allow_inf: bool = False  # +inf accepted (e.g. "no limit")
 
     def describe(self, name: str) -> str:
         """E.g. ``"L1 > 0"``, ``"alpha >= 0"``, ``"0 < dt <= 0.1"``, ``"theta1d finite"``."""
@@ -217,11 +227,33 @@ class Real(Constraint):
         except (TypeError, ValueError, OverflowError):
             raise ConfigError(_message(path, value, "is not a usable real number",
                                        expected, doc), path) from None
+        if self.allow_inf and x == math.inf:
+            return x
         if not math.isfinite(x):
             raise ConfigError(_message(path, value, "is not finite", expected, doc), path)
         if not self.contains(x):
             raise ConfigError(_message(path, value, "is out of range", expected, doc), path)
         return x
+
+
+@dataclass(frozen=True)
+class Integer(Constraint):
+    """An integer (not a bool), optionally bounded below."""
+
+    lo: Optional[int] = None
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"seed >= 0 (integer)"``."""
+        return f"{name} >= {self.lo} (integer)" if self.lo is not None else f"{name} an integer"
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> int:
+        """Return ``int(value)`` or raise :class:`ConfigError`."""
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        if self.lo is not None and value < self.lo:
+            raise ConfigError(_message(path, value, "is out of range", self.describe(name), doc), path)
+        return int(value)
 
 
 @dataclass(frozen=True)
@@ -449,6 +481,11 @@ class TargetConfig(_Section):
                             _FINITE)
     theta2d: float = _param(1.0, "rad", "θ₂d",
                             "desired angle of joint 2 relative to link 1, (30), (80)", _FINITE)
+    profile: str = _param("step", "–", "–",
+                          "reference: 'step' (the paper's set-point, (30)) or 'quintic' (from the "
+                          "initial angles to the targets over ramp_time, no t = 0 torque step)",
+                          Choice(PROFILES))
+    ramp_time: float = _param(1.0, "s", "T_r", "duration of the quintic reference", _POSITIVE)
 
 
 _NOMINAL_CENTERS: Tuple[Tuple[float, ...], ...] = (
@@ -629,6 +666,59 @@ class TimeConfig(_Section):
         return int(round(self.record_every / self.dt))
 
 
+@dataclass(frozen=True)
+class ControlConfig(_Section):
+    """Sampled-data control: control period with a zero-order hold, measurement noise, velocity
+    estimates ("measured or calculated by the backward difference", Section 3.1) and actuator
+    saturation.  The defaults (period 0, no noise, exact rates, no limits) are the paper's
+    continuous-time law.  Noise, backward differences and actuator limits act on the sampled
+    measurements and inputs, so they need a control period.
+    """
+
+    _section = "control"
+
+    period: float = _param(0.0, "s", "T_c", "control period (zero-order hold); 0 = continuous-time "
+                           "control; otherwise a positive integer multiple of time.dt", _NONNEGATIVE)
+    velocity: str = _param("exact", "–", "–", "rates the controller reads: 'exact', or 'backward' "
+                           "differences of the sampled angles and tip deflections", Choice(VELOCITIES))
+    noise_angle: float = _param(0.0, "rad", "σ_θ", "std of the noise on θ1, θ2", _NONNEGATIVE)
+    noise_rate: float = _param(0.0, "rad/s", "σ_θ̇", "std of the noise on θ̇1, θ̇2", _NONNEGATIVE)
+    noise_deflection: float = _param(0.0, "m", "σ_u", "std of the noise on u1(L1), u2(L2)", _NONNEGATIVE)
+    noise_velocity: float = _param(0.0, "m/s", "σ_ż", "std of the noise on ż1E, ż2E", _NONNEGATIVE)
+    noise_curvature: float = _param(0.0, "1/m", "σ_u''", "std of the noise on u''(0), u''(L)",
+                                    _NONNEGATIVE)
+    noise_shear: float = _param(0.0, "1/m²", "σ_u'''", "std of the noise on u'''(L), u2'''(0)",
+                                _NONNEGATIVE)
+    seed: int = _param(0, "–", "–", "seed of the measurement noise", Integer(lo=0))
+    tau_max: float = _param(math.inf, "N m", "τ_max", "joint torque limit |τ_i| <= tau_max (inf: none)",
+                            Real(lo=0.0, allow_inf=True))
+    f_max: float = _param(math.inf, "N", "f_max", "tip force limit |f_i| <= f_max (inf: none)",
+                          Real(lo=0.0, allow_inf=True))
+
+    def _check(self) -> None:
+        """Noise and backward differences are sampled: they need period > 0."""
+        if self.period == 0:
+            for name in ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity",
+                         "noise_curvature", "noise_shear"):
+                if getattr(self, name) > 0:
+                    raise ConfigError(_message(f"control.{name}", getattr(self, name), "is out of range",
+                                               "0 unless control.period > 0 (noise is sampled)",
+                                               "measurement noise"), f"control.{name}")
+            for name in ("tau_max", "f_max"):
+                if getattr(self, name) != math.inf:
+                    raise ConfigError(_message(f"control.{name}", getattr(self, name), "is out of range",
+                                               "inf unless control.period > 0 (saturation acts on the "
+                                               "sampled inputs)", "actuator limit"), f"control.{name}")
+            if self.velocity == "backward":
+                raise ConfigError("control.velocity = 'backward' needs a control period: "
+                                  "set control.period > 0", "control.velocity")
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the controller runs at a control period (zero-order hold)."""
+        return self.period > 0
+
+
 #: The sections of a :class:`Config`, by attribute name, in order.
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "plant": PlantConfig,
@@ -636,6 +726,7 @@ SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "controller": ControllerConfig,
     "grid": GridConfig,
     "time": TimeConfig,
+    "control": ControlConfig,
 })
 
 
@@ -664,7 +755,8 @@ class Config:
 
     Sections: ``plant``, ``target``, ``controller``, ``grid``, ``time``; each may also be given as
     a mapping of field values (missing fields take the defaults).  Derived, read-only: ``N1``,
-    ``N2``, ``h1``, ``h2`` (also on ``cfg.grid``), ``K``, ``record_stride``, ``n_state``.
+    ``N2``, ``h1``, ``h2`` (also on ``cfg.grid``), ``K``, ``record_stride``, ``control_stride``,
+    ``n_state``.
     """
 
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -672,6 +764,7 @@ class Config:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     grid: GridConfig = field(default_factory=GridConfig)
     time: TimeConfig = field(default_factory=TimeConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
 
     def __post_init__(self) -> None:
         """Check the section types, then the cells per link; bind the lengths to a grid copy."""
@@ -683,6 +776,13 @@ class Config:
                 raise ConfigError(f"{name} = {_show(value)} has the wrong type "
                                   f"({type(value).__name__}): expected a {cls.__name__} or a "
                                   f"mapping of its fields", name)
+        if self.control.period > 0:
+            n = round(self.control.period / self.time.dt)
+            if n < 1 or abs(self.control.period - n * self.time.dt) > RECORD_TOLERANCE * self.control.period:
+                raise ConfigError(_message(
+                    "control.period", self.control.period,
+                    f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
+                    "0 (continuous) or n dt for an integer n >= 1", "control period"), "control.period")
         dx = self.grid.dx
         lengths = (self.plant.L1, self.plant.L2)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)
@@ -733,6 +833,11 @@ class Config:
         """Steps between records, round(record_every / dt)."""
         return self.time.record_stride
 
+
+    @property
+    def control_stride(self) -> int:
+        """Steps per control period (0 for continuous-time control)."""
+        return int(round(self.control.period / self.time.dt))
     @property
     def n_positions(self) -> int:
         """Position entries of the state: 2 + N1 + N2 (+ 2 tip slopes for rotary tips)."""

@@ -8,7 +8,7 @@ recording are the same as for the built-in laws, so a Python controller is compa
 with everything else held equal.
 
 This path takes the GIL at every call (several per time step with the implicit integrator), so it is
-slower than the built-in controllers; see :func:`python_overhead` to measure by how much.
+slower than the built-in controllers (docs/controllers.md gives measured costs).
 
 ``compute`` must be a pure function of its arguments: the implicit integrator calls it at trial
 states, and its finite-difference Jacobian at perturbed ones.
@@ -26,7 +26,7 @@ __all__ = ["MEASUREMENTS", "Measurements", "Controller", "boundary_law", "Python
 
 #: The measurement vector, in the core's order. ``a`` and ``a_dot`` are the TRUE a(t) of (17) and its
 #: rate: an oracle, which the paper's adaptation law (41) uses; a realistic controller must not.
-MEASUREMENTS: Tuple[str, ...] = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "u1E", "u2E",
+MEASUREMENTS: Tuple[str, ...] = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
                                  "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL",
                                  "u2pppL", "u2ppp0", "I1", "I2", "b1", "b2", "a", "a_dot")
 ORACLE = ("a", "a_dot")
@@ -36,7 +36,8 @@ _INDEX = {name: i for i, name in enumerate(MEASUREMENTS)}
 class Measurements:
     """Read-only named view of the measurement vector (``m.theta1``, ``m.u2ppp0``, ``m.values``).
 
-    theta1, theta2 (rad), dtheta1, dtheta2 (rad/s), e1, e2 = θ - θd (rad), u1E, u2E tip deflections (m),
+    theta1, theta2 (rad), dtheta1, dtheta2 (rad/s), e1, e2 = θ - θd(t) (rad), de1, de2 = θ̇ - θ̇d(t)
+    (rad/s), u1E, u2E tip deflections (m),
     z1E_dot, z2E_dot absolute tip velocities (5)-(6) (m/s), u1pp0, u1ppL, u2pp0, u2ppL curvatures at the
     roots and tips (1/m), u1pppL, u2pppL, u2ppp0 third derivatives (1/m²), I1, I2 the integral states,
     b1, b2 of (18)-(19), and the oracle a, a_dot (true a(t) of (17), kg, kg/s).
@@ -93,9 +94,9 @@ def boundary_law(cfg: Config, m: Measurements, a_hat: float) -> Tuple[float, flo
     C = c2 * (p.EI2 * m.u2ppp0 + f2) - s2 * m.dtheta2 * (p.EI2 * m.I1 + m.I2)         # EI2 b1' + b2'
     f1 = (-g.k5 * a_hat * m.z1E_dot + C - p.EI1 / p.L1 * m.u1ppL
           + p.EI2 / p.L2 * m.u2ppL * c2 - p.EI2 * m.u2ppp0 * c2)                      # (33)
-    tau1 = -g.k1 * m.e1 - g.k2 * m.dtheta1 + p.EI2 * m.u2pp0                          # (31)
+    tau1 = -g.k1 * m.e1 - g.k2 * m.de1 + p.EI2 * m.u2pp0                              # (31)
     J = p.Jt1 + p.Jm2
-    tau2 = (-g.k3 * m.e2 - g.k4 * m.dtheta2 - p.Jm2 * p.EI1 / J * m.u1ppL
+    tau2 = (-g.k3 * m.e2 - g.k4 * m.de2 - p.Jm2 * p.EI1 / J * m.u1ppL
             - p.Jt1 * p.EI2 / J * m.u2ppL + p.Jt1 * p.L1 / J * f1 + p.EI2 * m.u2pp0)  # (32)
     return tau1, tau2, f1, f2
 
@@ -122,7 +123,7 @@ class PythonRBFController(Controller):
 
     def compute(self, m: Measurements, W: np.ndarray):
         g = self.cfg.controller
-        p = np.array([m.e1, m.e2, m.dtheta1, m.dtheta2, m.u1E, m.u2E])                # input (40)
+        p = np.array([m.e1, m.e2, m.de1, m.de2, m.u1E, m.u2E])                        # input (40)
         phi = np.exp(-np.sum((p - self.centers) ** 2, axis=1) * self.inv_two_sigma2)  # (35)-(36)
         a_hat = float(W @ phi)                                                       # (37)
         dW = (g.alpha * (m.a - a_hat) + g.beta * g.k5 * m.z1E_dot ** 2) * phi        # (41)

@@ -928,6 +928,12 @@ class Simulator:
     """
 
     def __init__(self, config: Any, check_stability: bool = True) -> None:
+        ctl = getattr(config, "control", None)
+        if (ctl is not None and (ctl.period > 0 or ctl.tau_max != math.inf or ctl.f_max != math.inf)) or \
+                getattr(config.target, "profile", "step") != "step":
+            raise ValueError("the NumPy reference implements the paper's continuous-time law with a "
+                             "step reference only: control.period = 0, no saturation limits, "
+                             "target.profile = 'step' (use flexarm.Simulator for sampled-data control)")
         self._config = config
         self._model = build_model(config)
         self._layout = state_layout(self._model)
@@ -1041,19 +1047,19 @@ class Simulator:
         self._t_ref, self._steps_ref = self._time, self._steps
         self._integrator.invalidate()
 
-    def rhs(self, y: Any) -> np.ndarray:
+    def rhs(self, y: Any, t: Optional[float] = None) -> np.ndarray:
         """ẏ = F(y) (a new array)."""
         return rhs(self._model, self._check_vector(y, "rhs"))
 
-    def inputs(self, y: Any) -> Dict[str, float]:
+    def inputs(self, y: Any, t: Optional[float] = None) -> Dict[str, float]:
         """dict(tau1, tau2, f1, f2, a, a_hat, z1E_dot, z2E_dot) at a state."""
         return inputs(self._model, self._check_vector(y, "inputs"))
 
-    def lyapunov(self, y: Any) -> float:
+    def lyapunov(self, y: Any, t: Optional[float] = None) -> float:
         """The Lyapunov function V (J) at a state."""
         return lyapunov(self._model, self._check_vector(y, "lyapunov"))
 
-    def jacobian(self, y: Any) -> np.ndarray:
+    def jacobian(self, y: Any, t: Optional[float] = None) -> np.ndarray:
         """Dense finite-difference Jacobian dF/dy at a state."""
         y = self._check_vector(y, "jacobian")
         return finite_difference_jacobian(lambda v: rhs(self._model, v), y)

@@ -107,21 +107,21 @@ class Simulator:
             self._core.time = float(time)
 
     # ------------------------------------------------------------------ evaluation
-    def rhs(self, y: np.ndarray) -> np.ndarray:
-        """y' = F(y) of the closed loop (new array)."""
-        return self._core.rhs(y)
+    def rhs(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:
+        """y' = F(t, y) of the closed loop (new array); t defaults to the current time."""
+        return self._core.rhs(y, t)
 
-    def inputs(self, y: np.ndarray) -> dict:
+    def inputs(self, y: np.ndarray, t: Optional[float] = None) -> dict:
         """Inputs (tau1, tau2, f1, f2), a, a_hat, tip velocities and boundary signals at state y."""
-        return self._core.inputs(y)
+        return self._core.inputs(y, t)
 
-    def lyapunov(self, y: np.ndarray) -> float:
+    def lyapunov(self, y: np.ndarray, t: Optional[float] = None) -> float:
         """The Lyapunov function V (MODEL.md §7) at state y."""
-        return self._core.lyapunov(y)
+        return self._core.lyapunov(y, t)
 
-    def jacobian(self, y: np.ndarray) -> np.ndarray:
+    def jacobian(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:
         """Dense forward-difference Jacobian dF/dy at y."""
-        return self._core.jacobian(y)
+        return self._core.jacobian(y, t)
 
     def stability_limit(self) -> float:
         """The explicit scheme's stability limit (s), linearised at the configured initial state."""

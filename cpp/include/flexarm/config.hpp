@@ -5,6 +5,7 @@
 // eq. (80)-(85).
 #pragma once
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -29,10 +30,39 @@ struct PlantParams {
   }
 };
 
-/// Desired joint angles (rad); theta2d is relative to link 1.
+/// Desired joint angles (rad); theta2d is relative to link 1. profile "step" is the paper's set-point
+/// (30); "quintic" moves the reference from the initial angles to the targets over ramp_time with a
+/// quintic polynomial (zero rate and acceleration at both ends), which removes the t = 0 torque step.
 struct TargetParams {
   double theta1d = 0.5, theta2d = 1.0;
-  template <class V> void visit(V&& v) { v("theta1d", theta1d); v("theta2d", theta2d); }
+  std::string profile = "step";
+  double ramp_time = 1.0;  ///< duration of the quintic (s)
+  template <class V> void visit(V&& v) {
+    v("theta1d", theta1d); v("theta2d", theta2d); v("profile", profile); v("ramp_time", ramp_time);
+  }
+};
+
+/// Sampled-data control: a control period with a zero-order hold, measurement noise, velocity
+/// estimates and actuator saturation. period = 0 is continuous-time control (the paper's).
+struct ControlParams {
+  double period = 0.0;             ///< control period (s): 0 or a positive integer multiple of dt
+  std::string velocity = "exact";  ///< "exact" rates, or "backward" differences of sampled angles and deflections
+  double noise_angle = 0.0;        ///< std of the noise on theta1, theta2 (rad)
+  double noise_rate = 0.0;         ///< std on dtheta1, dtheta2 (rad/s)
+  double noise_deflection = 0.0;   ///< std on u1(L1), u2(L2) (m)
+  double noise_velocity = 0.0;     ///< std on the tip velocities (m/s)
+  double noise_curvature = 0.0;    ///< std on the curvatures at roots and tips (1/m)
+  double noise_shear = 0.0;        ///< std on the third derivatives at the tips and u2 root (1/m^2)
+  long seed = 0;                   ///< seed of the measurement noise
+  double tau_max = std::numeric_limits<double>::infinity();  ///< |tau_i| limit (N m)
+  double f_max = std::numeric_limits<double>::infinity();    ///< |f_i| limit (N)
+  template <class V> void visit(V&& v) {
+    v("period", period); v("velocity", velocity); v("noise_angle", noise_angle); v("noise_rate", noise_rate);
+    v("noise_deflection", noise_deflection); v("noise_velocity", noise_velocity);
+    v("noise_curvature", noise_curvature); v("noise_shear", noise_shear); v("seed", seed);
+    v("tau_max", tau_max); v("f_max", f_max);
+  }
+  bool sampled() const { return period > 0; }
 };
 
 /// Controller choice, gains (31)-(34) and RBF network (35)-(41), (83)-(85).
@@ -80,9 +110,11 @@ struct Config {
   ControllerParams controller;
   GridParams grid;
   TimeParams time;
+  ControlParams control;
 
   template <class V> void visit(V&& v) {
     v("plant", plant); v("target", target); v("controller", controller); v("grid", grid); v("time", time);
+    v("control", control);
   }
 
   /// Throws ConfigError naming the field, the allowed range and the value when anything is invalid.
@@ -92,6 +124,7 @@ struct Config {
   int N2() const;            ///< cells of link 2
   int K() const { return static_cast<int>(controller.W0.size()); }  ///< RBF neurons
   long record_stride() const;  ///< record_every / dt (steps between records)
+  long control_stride() const;  ///< control period / dt (0 for continuous control)
 
   static Config paper();       ///< nominal case, eq. (80)-(85)
   static Config comparison();  ///< comparison with pure boundary control, Tables 1-2

@@ -66,8 +66,8 @@ class TrapezoidalIntegrator final : public Integrator {
   const BorderedBandedLU& solver() const { return blu_; }
 
  private:
-  bool newton(System& sys, const Eigen::VectorXd& y0, double dt, long& iters);
-  void refresh(System& sys, const Eigen::VectorXd& y, double dt);
+  bool newton(System& sys, double t1, const Eigen::VectorXd& y0, double dt, long& iters);
+  void refresh(System& sys, double t, const Eigen::VectorXd& y, double dt);
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);  // x = A^-1 b
 
   double tol_;
@@ -82,14 +82,16 @@ class TrapezoidalIntegrator final : public Integrator {
   double factored_dt_ = 0.0;
   Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
   bool fn_valid_ = false;
+  double tn_cache_ = 0.0;
+  long gen_cache_ = -1;
   double last_correction_ = 0.0;  // max|dy| of the last Newton iteration
   double eta_ = 1.0;  // Newton's estimated contraction factor eta = theta/(1-theta), carried across steps
 };
 
-/// Dense forward-difference Jacobian dF/dy at y, step sqrt(eps) max(1, |y_i|) (tests, stability limit).
-Eigen::MatrixXd fd_jacobian(System& sys, const Eigen::VectorXd& y);
+/// Dense forward-difference Jacobian dF/dy at (t, y), step sqrt(eps) max(1, |y_i|) (tests, stability limit).
+Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y);
 
-/// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at y, has
+/// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at (0, y), has
 /// spectral radius <= (1 + 1e-4) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
 /// growth; 0 for the controlled cases). Bracketing by doubling or halving from 2 / max|eig(dF/dy)|,
 /// then bisection to relative width 1e-6; 0 below 1e-12 s, infinity if stable beyond 1e6 s.

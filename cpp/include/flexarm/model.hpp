@@ -43,7 +43,8 @@ struct Layout {
 struct Signals {
   double theta1 = 0, theta2 = 0, dtheta1 = 0, dtheta2 = 0;
   double cos2 = 1, sin2 = 0;             ///< cos(theta2), sin(theta2)
-  double e1 = 0, e2 = 0;                 ///< tracking errors theta_i - theta_id
+  double e1 = 0, e2 = 0;                 ///< tracking errors theta_i - theta_id(t)
+  double de1 = 0, de2 = 0;               ///< their rates dtheta_i - dtheta_id(t)
   double u1E = 0, u2E = 0;               ///< tip deflections u1(L1), u2(L2)
   double z1E_dot = 0, z2E_dot = 0;       ///< absolute tip velocities (5), (6)
   double u1pp0 = 0, u1ppL = 0, u1pppL = 0;           ///< u1''(0), u1''(L1), u1'''(L1)
@@ -76,8 +77,11 @@ class Model {
   const Eigen::VectorXd& x1() const { return x1_; }  ///< node positions of link 1 (N1+1)
   const Eigen::VectorXd& x2() const { return x2_; }  ///< node positions of link 2 (N2+1)
 
-  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y. O(1).
-  void signals(const double* y, Signals& s) const;
+  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y at time t. O(1).
+  void signals(double t, const double* y, Signals& s) const;
+
+  /// The reference angles and rates at time t: the set-point (30), or the quintic of target.profile.
+  void reference(double t, double th_d[2], double dth_d[2]) const;
 
   /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
   /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
@@ -85,7 +89,7 @@ class Model {
                      double* kappa) const;
 
   /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (MODEL §7).
-  double lyapunov(const double* y, const Signals& s, double* kappa) const;
+  double lyapunov(const double* y, const Signals& s, double* kappa) const;  // s at the same state
 
   /// Curvatures kappa_j, j = 0..N, of link (1 or 2) into out (N+1 entries).
   void curvature(const double* y, int link, double* out) const;

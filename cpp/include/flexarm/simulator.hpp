@@ -3,6 +3,7 @@
 
 #include <functional>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,10 @@ class Simulator {
  private:
   void check_state();
   void setup(bool check_stability, NewtonSolver solver);
+  /// Sampled-data control: at a sample instant, measure (noise, velocity estimates), compute the
+  /// inputs, saturate and hold them, and advance the controller state by forward Euler over the period.
+  void sample();
+  Signals measure(const Signals& s);
   void advance(long n, const RunHooks& hooks, Recording* rec);
 
   System sys_;
@@ -94,6 +99,12 @@ class Simulator {
   double t0_ = 0.0;
   long steps_ = 0;
   double limit_ = -1.0;
+  long cstride_ = 0;        // steps per control period (0: continuous control)
+  long last_sample_ = -1;   // step of the last sample
+  std::mt19937_64 rng_;
+  bool have_prev_ = false;  // previous sample, for backward differences
+  double prev_th_[2] = {0, 0}, prev_z1_ = 0, prev_w2_ = 0;
+  std::vector<double> dxc_;
 };
 
 }  // namespace flexarm

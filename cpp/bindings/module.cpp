@@ -155,6 +155,9 @@ py::dict inputs_dict(const Signals& s, const Inputs& in) {
   d["a"] = s.a; d["a_dot"] = s.a_dot; d["z1E_dot"] = s.z1E_dot; d["z2E_dot"] = s.z2E_dot;
   d["u1pp0"] = s.u1pp0; d["u1ppL"] = s.u1ppL; d["u1pppL"] = s.u1pppL; d["u2pp0"] = s.u2pp0;
   d["u2ppL"] = s.u2ppL; d["u2pppL"] = s.u2pppL; d["u2ppp0"] = s.u2ppp0; d["b1"] = s.b1; d["b2"] = s.b2;
+  d["theta1"] = s.theta1; d["theta2"] = s.theta2; d["dtheta1"] = s.dtheta1; d["dtheta2"] = s.dtheta2;
+  d["e1"] = s.e1; d["e2"] = s.e2; d["de1"] = s.de1; d["de2"] = s.de2; d["u1E"] = s.u1E; d["u2E"] = s.u2E;
+  d["I1"] = s.I1; d["I2"] = s.I2;
   return d;
 }
 

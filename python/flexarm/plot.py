@@ -41,7 +41,7 @@ def _plt():
 
 
 def _label(res: Results) -> str:
-    kind = res.config.controller.kind if res.config is not None else "?"
+    kind = res.diagnostics.get("controller") or (res.config.controller.kind if res.config is not None else "?")
     return {"rbf": "RBF", "boundary": "pure boundary", "pd": "PD", "none": "no control"}.get(kind, kind)
 
 

@@ -1,0 +1,246 @@
+"""The Gymnasium environment flexarm.envs.FlexArmEnv."""
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import flexarm  # noqa: E402
+from flexarm.config import paper_config  # noqa: E402
+from flexarm.controllers import MEASUREMENTS, PythonRBFController  # noqa: E402
+from flexarm.envs import ENV_ID, FlexArmEnv, measurement_vector  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+
+def run_episode(env, actions, seed):
+    obs, _ = env.reset(seed=seed)
+    observations, rewards = [obs], []
+    for a in actions:
+        obs, reward, terminated, truncated, _ = env.step(a)
+        observations.append(obs)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return np.array(observations), np.array(rewards)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"residual": True, "init_angle_noise": 0.05, "observe_oracle": True}],
+                         ids=["direct", "residual"])
+def test_check_env_passes(kwargs):
+    env = gymnasium.make(ENV_ID, episode_length=0.05, **kwargs)
+    with warnings.catch_warnings():
+        # The measurements (angles, rates, curvatures, ...) have no physical bounds, so the observation
+        # Box is unbounded on purpose; check_env warns about exactly that, and only that is tolerated.
+        warnings.filterwarnings("ignore", category=UserWarning,
+                                message=r".*A Box observation space (minimum|maximum) value is -?infinity")
+        check_env(env.unwrapped)
+    env.close()
+
+
+def test_spaces_and_observation_names():
+    env = FlexArmEnv()
+    assert env.observation_space.dtype == np.float64 and env.action_space.dtype == np.float64
+    assert env.observation_names == tuple(n for n in MEASUREMENTS if n not in ("a", "a_dot"))
+    assert env.observation_space.shape == (len(MEASUREMENTS) - 2,)
+    oracle = FlexArmEnv(observe_oracle=True)
+    assert oracle.observation_names == MEASUREMENTS
+    obs, info = oracle.reset(seed=0)
+    assert obs[MEASUREMENTS.index("a")] == pytest.approx(paper_config().plant.m2)  # a(0) = m2 at θ2 = 0
+    np.testing.assert_array_equal(obs[MEASUREMENTS.index("e1")], -paper_config().target.theta1d)
+    assert info["time"] == 0.0 and info["steps"] == 0
+
+
+def test_deterministic_under_a_seed():
+    actions = np.random.default_rng(7).uniform(-1, 1, (20, 4))
+    kw = dict(episode_length=0.1, init_angle_noise=0.05)
+    o1, r1 = run_episode(FlexArmEnv(**kw), actions, seed=123)
+    o2, r2 = run_episode(FlexArmEnv(**kw), actions, seed=123)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+    assert len(r1) == 20
+    o3, _ = run_episode(FlexArmEnv(**kw), actions[:1], seed=124)
+    assert not np.array_equal(o1[0], o3[0])                    # another seed, another start
+    # and the same env reset with the same seed repeats itself
+    env = FlexArmEnv(**kw)
+    o4, r4 = run_episode(env, actions, seed=123)
+    o5, r5 = run_episode(env, actions, seed=123)
+    np.testing.assert_array_equal(o4, o5)
+    np.testing.assert_array_equal(r4, r5)
+    np.testing.assert_array_equal(o1, o4)
+
+
+def test_initial_angle_perturbation_is_bounded_and_off_by_default():
+    theta = [MEASUREMENTS.index("theta1"), MEASUREMENTS.index("theta2")]
+    obs, _ = FlexArmEnv().reset(seed=3)
+    np.testing.assert_array_equal(obs[theta], 0.0)
+    env = FlexArmEnv(init_angle_noise=0.1)
+    starts = np.array([env.reset(seed=s)[0][theta] for s in range(20)])
+    assert np.all(np.abs(starts) <= 0.1) and np.std(starts) > 0.01
+
+
+def test_the_hold_holds():
+    env = FlexArmEnv(control_period=0.005, episode_length=0.1)
+    env.reset(seed=0)
+    held = env.controller
+    original = held.compute
+    applied = []
+
+    def recording(m, x):
+        out = original(m, x)
+        applied.append(out[0])
+        return out
+
+    held.compute = recording                                   # every call the core makes
+    for k, action in enumerate(([0.2, -0.4, 0.6, -0.8], [-1.0, 1.0, 0.0, 0.5]), 1):
+        applied.clear()
+        _, _, _, _, info = env.step(np.array(action))
+        expected = np.array(action) * [50.0, 50.0, 20.0, 20.0]
+        assert len(applied) >= env.substeps                    # called at least once per plant step
+        np.testing.assert_array_equal(np.array(applied), np.tile(expected, (len(applied), 1)))
+        np.testing.assert_array_equal(info["inputs"], expected)
+        assert info["steps"] == k * env.substeps and info["time"] == pytest.approx(k * 0.005, rel=1e-12)
+    assert env.simulator.steps == 2 * env.substeps == 20
+
+
+def test_action_scaling_and_clipping():
+    env = FlexArmEnv(tau_max=10.0, f_max=4.0, w_e=0.0, w_v=0.0, w_u=1.0, control_period=0.001)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.array([2.0, -3.0, 0.5, -0.25]))
+    np.testing.assert_array_equal(info["action"], [1.0, -1.0, 0.5, -0.25])
+    np.testing.assert_array_equal(info["inputs"], [10.0, -10.0, 2.0, -1.0])
+    assert reward == pytest.approx(-(1 + 1 + 0.25 + 0.0625) * 0.001, rel=1e-15)
+    assert env.action_space.contains(info["action"])
+    with pytest.raises(ValueError, match="expected an action of shape \\(4,\\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="must be finite"):
+        env.step(np.array([0.0, np.nan, 0.0, 0.0]))
+
+
+def test_reward_is_the_documented_cost():
+    env = FlexArmEnv(control_period=0.002, w_e=2.0, w_v=30.0, w_u=0.5)
+    env.reset(seed=0)
+    obs, reward, _, _, info = env.step(np.array([0.1, 0.2, -0.3, 0.4]))
+    m = dict(zip(env.observation_names, obs))
+    cost = 2.0 * (m["e1"] ** 2 + m["e2"] ** 2) + 30.0 * (m["u1E"] ** 2 + m["u2E"] ** 2) + 0.5 * 0.3
+    assert reward == pytest.approx(-cost * 0.002, rel=1e-14)
+    assert sum(info["cost"].values()) == pytest.approx(cost, rel=1e-14)
+
+
+def test_residual_with_zero_action_is_the_paper_law():
+    cfg = paper_config().replace(**{"time.duration": 0.5, "time.record_every": 0.005})
+    ref = flexarm.Simulator(cfg).run()
+    env = FlexArmEnv(cfg, residual=True, control_period=0.005, episode_length=0.5, observe_oracle=True)
+    obs, _ = env.reset(seed=0)
+    theta = [MEASUREMENTS.index("theta1"), MEASUREMENTS.index("theta2")]
+    got, times, truncated = [obs[theta]], [0.0], False
+    while not truncated:
+        obs, _, terminated, truncated, info = env.step(np.zeros(4))
+        assert not terminated
+        got.append(obs[theta])
+        times.append(info["time"])
+    np.testing.assert_allclose(times, ref.t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(got), ref.theta, rtol=0, atol=1e-10)
+    assert np.ptp(ref.theta[:, 1]) > 0.1                        # the arm really moved
+    # the observation is the measurement vector the controller sees
+    np.testing.assert_array_equal(obs, measurement_vector(env.simulator))
+    # a base controller given explicitly behaves like residual=True
+    other = FlexArmEnv(cfg, residual=PythonRBFController(cfg), control_period=0.005, episode_length=0.05)
+    first = FlexArmEnv(cfg, residual=True, control_period=0.005, episode_length=0.05)
+    np.testing.assert_array_equal(run_episode(other, np.zeros((10, 4)), 0)[0],
+                                  run_episode(first, np.zeros((10, 4)), 0)[0])
+
+
+def test_residual_is_added_to_the_law():
+    cfg = paper_config()
+    env = FlexArmEnv(cfg, residual=True, control_period=0.001)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.5, 0.0, 0.0, -0.5]))
+    sim = env.simulator
+    env.controller.residual = (0.0, 0.0, 0.0, 0.0)
+    base = sim.inputs(sim.state)
+    np.testing.assert_allclose(info["inputs"], [base["tau1"] + 25.0, base["tau2"], base["f1"], base["f2"] - 10.0],
+                               rtol=1e-14, atol=1e-12)
+
+
+@pytest.mark.parametrize("integrator, dt, message", [("trapezoidal", 5e-4, "did not converge"),
+                                                     ("explicit", 2.5e-4, "state exploded")])
+def test_terminates_on_blow_up(integrator, dt, message):
+    cfg = paper_config().replace(**{"time.integrator": integrator, "time.dt": dt})
+    env = FlexArmEnv(cfg, tau_max=1e12, f_max=1e12, instability_penalty=500.0)
+    obs0, _ = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.ones(4))
+    assert terminated and not truncated
+    assert reward == -500.0
+    assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs, obs0)                    # the last completed step's observation
+    assert message in info["error"] and info["time"] < env.control_period
+    with pytest.raises(RuntimeError, match="episode has ended.*reset"):
+        env.step(np.zeros(4))
+    env.reset(seed=0)                                         # usable again
+    env.step(np.zeros(4))
+
+
+def test_truncates_at_the_episode_length():
+    env = FlexArmEnv(control_period=0.01, episode_length=0.035)   # rounded up to 4 periods
+    env.reset()
+    flags = [env.step(np.zeros(4))[3] for _ in range(4)]
+    assert flags == [False, False, False, True] and env.max_steps == 4
+    with pytest.raises(RuntimeError, match="truncated"):
+        env.step(np.zeros(4))
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"control_period": 0.0012}, ValueError, r"control_period = 0.0012 s is not a multiple of time.dt = 0.0005 s"),
+    ({"control_period": 0.0002}, ValueError, r"not a multiple of time.dt.*e.g. 0.0005 s"),
+    ({"control_period": 0.0}, ValueError, r"control_period = 0.0 is out of range: expected a finite control_period > 0"),
+    ({"control_period": float("inf")}, ValueError, r"control_period = inf is out of range"),
+    ({"control_period": "1ms"}, TypeError, r"control_period must be a real number, got str"),
+    ({"episode_length": 0.001}, ValueError, r"episode_length = 0.001 s is out of range: expected "
+                                            r"episode_length >= control_period = 0.005 s"),
+    ({"tau_max": -1.0}, ValueError, r"tau_max = -1.0 is out of range"),
+    ({"f_max": 0}, ValueError, r"f_max = 0 is out of range"),
+    ({"w_v": float("nan")}, ValueError, r"w_v = nan is out of range: expected a finite w_v >= 0"),
+    ({"init_angle_noise": -0.1}, ValueError, r"init_angle_noise = -0.1 is out of range"),
+    ({"residual": "yes"}, TypeError, r"residual must be a bool or a flexarm.controllers.Controller, got str"),
+    ({"observe_oracle": 1}, TypeError, r"observe_oracle must be a bool"),
+    ({"render_mode": "human"}, ValueError, r"render_mode = 'human' is not supported"),
+    ({"config": {"time": {}}}, TypeError, r"config must be a flexarm.Config, got dict"),
+])
+def test_bad_arguments_give_clear_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        FlexArmEnv(**kwargs)
+
+
+def test_bad_calls_give_clear_errors():
+    env = FlexArmEnv()
+    with pytest.raises(RuntimeError, match="call reset\\(\\) before step\\(\\)"):
+        env.step(np.zeros(4))
+    with pytest.raises(ValueError, match="takes no options, got \\['theta'\\]"):
+        env.reset(options={"theta": 0.1})
+    explicit = paper_config().replace(**{"time.integrator": "explicit"})   # dt above the stability limit
+    with pytest.raises(ValueError, match="stability limit"):
+        FlexArmEnv(explicit)
+
+
+def test_gymnasium_make_works():
+    env = gymnasium.make(ENV_ID, control_period=0.01, episode_length=0.03)
+    assert env.spec.id == ENV_ID and isinstance(env.unwrapped, FlexArmEnv)
+    obs, _ = env.reset(seed=1)
+    assert obs.shape == env.observation_space.shape
+    done, steps = False, 0
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        done, steps = terminated or truncated, steps + 1
+    assert steps == 3 and truncated and np.isfinite(reward)
+    env.close()
+
+
+def test_import_flexarm_does_not_import_gymnasium():
+    code = ("import sys, flexarm, flexarm.controllers, flexarm.plot, flexarm.summary; "
+            "flexarm.Simulator; assert 'gymnasium' not in sys.modules, 'gymnasium imported'; "
+            "import flexarm.envs; assert 'gymnasium' in sys.modules; "
+            "import gymnasium; gymnasium.make('flexarm/TwoLinkFlexible-v0').reset(seed=0)")
+    subprocess.run([sys.executable, "-W", "error", "-c", code], check=True, capture_output=True)

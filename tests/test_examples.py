@@ -1,0 +1,112 @@
+"""The example scripts in examples/ run and write their outputs."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import flexarm
+
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
+
+def run(script, *args, cwd, check=True):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-W", "error", os.path.join(EXAMPLES, script), *args],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{script} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def test_my_controller_runs_and_writes_its_outputs(tmp_path):
+    proc = run("my_controller.py", "--duration", "0.3", "--out", "out", cwd=tmp_path)
+    assert "2 % settling time" in proc.stdout
+    res = flexarm.Results.load(str(tmp_path / "out" / "my_controller.npz"))
+    assert res.t[-1] == pytest.approx(0.3) and res.diagnostics["controller"] == "GradientBoundaryController"
+    assert np.all(np.isfinite(res.theta)) and res.theta[-1, 1] > 0.05      # the arm moves to its target
+    assert (tmp_path / "out" / "my_controller_joint_angles.png").stat().st_size > 10_000
+
+
+def test_my_controller_is_importable_and_does_not_use_the_oracle():
+    sys.path.insert(0, EXAMPLES)
+    dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, True   # no __pycache__ in examples/
+    try:
+        import my_controller
+    finally:
+        sys.path.remove(EXAMPLES)
+        sys.dont_write_bytecode = dont_write
+    cfg = flexarm.paper_config()
+    ctrl = my_controller.GradientBoundaryController(cfg)
+    assert not ctrl.uses_oracle and ctrl.state_size == 2
+    from flexarm.controllers import MEASUREMENTS, Measurements
+
+    values = np.linspace(0.1, 1.0, len(MEASUREMENTS))
+    m, x = Measurements(values.copy()), np.array([0.6, 2.4])
+    spoiled = values.copy()
+    spoiled[[MEASUREMENTS.index("a"), MEASUREMENTS.index("a_dot")]] = [1e3, -1e3]
+    out, out_spoiled = ctrl.compute(m, x), ctrl.compute(Measurements(spoiled), x)
+    assert out[0] == out_spoiled[0] and out[1] == out_spoiled[1]             # a(t) is never read
+    np.testing.assert_array_equal(out[2], out_spoiled[2])
+
+
+def test_compare_controllers_writes_figure_and_table(tmp_path):
+    proc = run("compare_controllers.py", "--case", "nominal", "--duration", "0.3", "--out", "cmp", cwd=tmp_path)
+    out = tmp_path / "cmp"
+    for name in ("comparison.png", "tip_deflections.png", "summary.md", "summary.json", "config.toml",
+                 "runs/paper.npz", "runs/GradientBoundaryController.npz"):
+        assert (out / name).is_file(), name
+    table = (out / "summary.md").read_text(encoding="utf-8")
+    assert "| metric | paper's law (rbf) | GradientBoundaryController |" in table
+    assert "2 % settling time θ1" in table and "peak \\|u2(L2)\\|" in table
+    assert "| metric |" in proc.stdout
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["uses_oracle"] is False and set(summary) >= {"paper", "GradientBoundaryController"}
+    cfg = flexarm.Config.load(str(out / "config.toml"))
+    assert cfg.time.duration == pytest.approx(0.3) and cfg.controller.kind == "rbf"
+
+
+def test_compare_controllers_takes_a_controller_from_a_file(tmp_path):
+    (tmp_path / "laws.py").write_text(
+        "from flexarm.controllers import Controller\n"
+        "class JointPD(Controller):\n"
+        "    def __init__(self, cfg):\n"
+        "        self.g = cfg.controller\n"
+        "    def compute(self, m, x):\n"
+        "        g = self.g\n"
+        "        return (-g.k1 * m.e1 - g.k2 * m.dtheta1, -g.k3 * m.e2 - g.k4 * m.dtheta2, 0.0, 0.0), 0.0, None\n",
+        encoding="utf-8")
+    run("compare_controllers.py", "--controller", "laws.py:JointPD", "--duration", "0.1", "--out", "pd",
+        cwd=tmp_path)
+    assert "| metric | paper's law (rbf) | JointPD |" in (tmp_path / "pd" / "summary.md").read_text(encoding="utf-8")
+    bad = run("compare_controllers.py", "--controller", "laws.py:Missing", cwd=tmp_path, check=False)
+    assert bad.returncode == 2 and "defines no 'Missing'" in bad.stderr
+
+
+def test_python_path_cost_prints_its_table(tmp_path):
+    proc = run("python_path_cost.py", "--duration", "0.02", "--repeat", "1", cwd=tmp_path)
+    assert "| trapezoidal | 0.0005 |" in proc.stdout and "| explicit | 0.00025 |" in proc.stdout
+    assert "load average" in proc.stdout
+
+
+def _guide_snippets():
+    path = os.path.join(os.path.dirname(EXAMPLES), "docs", "controllers.md")
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
+
+
+def test_the_guide_snippets_run():
+    snippets = _guide_snippets()
+    assert len(snippets) == 2
+    scope = {}
+    exec(compile(snippets[0], "controllers.md[interface]", "exec"), scope)
+    cfg = flexarm.paper_config().replace(**{"time.duration": 0.05})
+    res = flexarm.Simulator(cfg, controller=scope["MyLaw"](cfg)).run()
+    assert res.diagnostics["controller"] == "MyLaw" and np.all(res.a_hat == 2.0)
+    pytest.importorskip("gymnasium")
+    scope = {}
+    exec(compile(snippets[1], "controllers.md[gym]", "exec"), scope)
+    assert scope["info"]["time"] == pytest.approx(5.0) and scope["truncated"]

@@ -17,3 +17,14 @@ def _strict_numpy():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20201116)
+
+
+@pytest.fixture
+def sigint_handled():
+    """Python's own SIGINT handler for the duration of a test: a process started with SIGINT ignored
+    (a background job, some CI runners) would otherwise never see a simulated Ctrl-C."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)

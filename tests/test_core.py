@@ -146,7 +146,7 @@ def test_gil_is_released_during_run():
     assert counter > 10000, counter  # the main thread kept running Python while the core ran
 
 
-def test_ctrl_c_interrupts_a_long_run_and_leaves_the_simulator_usable():
+def test_ctrl_c_interrupts_a_long_run_and_leaves_the_simulator_usable(sigint_handled):
     sim = flexarm.Simulator(paper_config().replace(**{"time.duration": 600.0}))
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()

@@ -9,12 +9,16 @@ boundary control law (31)-(34) and the RBF network (35)-(41), on a finite-differ
     >>> res.theta[-1]            # -> close to [0.5, 1.0] rad
 
 The compiled core is ``flexarm.Simulator``; ``flexarm.reference.Simulator`` is an independent NumPy
-implementation of the same equations with the same interface.
+implementation of the same equations with the same interface.  ``flexarm.run_batch`` runs many
+configurations on all cores (threads, the GIL released); ``flexarm.sweep`` runs parameter grids and
+Monte Carlo samples, locally or on a Dask cluster.
 """
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
+from .batch import run_batch
 from .errors import NumericalInstabilityError
 from .results import Results
+from .sweep import SweepTable, sweep
 
 
 def __getattr__(name):
@@ -29,4 +33,5 @@ def __getattr__(name):
 __version__ = "0.1.0"
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
-           "check_gain_condition", "comparison_config", "describe", "paper_config", "__version__"]
+           "SweepTable", "check_gain_condition", "comparison_config", "describe", "paper_config", "run_batch",
+           "sweep", "__version__"]

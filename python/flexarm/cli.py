@@ -6,6 +6,7 @@
     flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72)
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
     flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--quiet]
+    flexarm sweep SPEC.toml [--out table.csv] [--scheduler ADDRESS] [--workers N] [--quiet]
 
 Progress goes to stderr, results to stdout.  Every error prints one line ``flexarm: error: ...`` on
 stderr: exit status 2 for bad input (usage, file, configuration value or key), 1 when a run or an
@@ -252,6 +253,68 @@ def _cmd_animate(args) -> int:
     return 0
 
 
+def _load_spec(path: str):
+    from .sweep import load_spec
+
+    if not os.path.exists(path):
+        raise InputError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise InputError(f"{path} is a directory, expected a sweep specification (TOML)")
+    try:
+        return load_spec(path)
+    except UnicodeDecodeError:
+        raise InputError(f"{path} is not a text (UTF-8) file, expected a sweep specification") from None
+    except OSError as err:
+        raise InputError(f"cannot read {path}: {err.strerror or err}") from None
+
+
+def _dask_client(address: str):
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed: pip install \"dask[distributed]\" "
+                         "(or flexarm[dask])") from None
+    try:
+        return Client(address, timeout="10s")
+    except ValueError as err:  # a malformed address
+        raise InputError(f"--scheduler {address}: {_one_line(err)}") from None
+    except (OSError, TimeoutError) as err:
+        raise RuntimeError(f"cannot connect to the Dask scheduler at {address}: {_one_line(err)}") from None
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import sweep
+
+    kwargs = _load_spec(args.spec)
+    stem = os.path.splitext(os.path.basename(args.spec))[0]
+    out = args.out or os.path.join("flexarm-output", f"{stem}.csv")
+    client = _dask_client(args.scheduler) if args.scheduler else None
+    bar = _Progress(os.path.basename(args.spec), args.quiet)
+    try:
+        table = sweep(**kwargs, client=client, workers=args.workers, progress=bar)
+    except ValueError as err:  # a bad grid or sample, or a configuration the simulator refuses
+        from .config import ConfigError
+
+        raise (ConfigError if isinstance(err, ConfigError) else InputError)(f"{args.spec}: {err}") from None
+    finally:
+        if client is not None:
+            client.close()
+    bar(1.0)
+    meta = table.meta
+    where = (f"Dask scheduler {args.scheduler}, chunks of {meta['chunk_size']} runs"
+             if client is not None else f"{meta['workers']} threads")
+    what = (f"grid over {', '.join(meta['parameters'])}" if meta["kind"] == "grid"
+            else f"Monte Carlo samples of {', '.join(meta['parameters'])} (seed {meta['seed']})")
+    unstable = int(table["unstable"].sum())
+    path = table.to_csv(out)
+    print(f"{args.spec}: {what}")
+    print(f"{len(table)} runs ({unstable} unstable) in {meta['wall_time']:.1f} s on {where}")
+    print(table.format_metrics())
+    if not args.quiet:
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
 # ---------------------------------------------------------------------------------------------
 # parser
 
@@ -270,6 +333,16 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not (x > 0 and x < float("inf")):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return x
+
+
+def _count(text: str) -> int:
+    try:
+        x = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if x < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
     return x
 
 
@@ -343,6 +416,24 @@ def _parser() -> argparse.ArgumentParser:
     n.add_argument("--no-plots", action="store_true", help="skip the figures")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
     n.set_defaults(func=_cmd_nominal)
+
+    w = sub.add_parser("sweep", help="run a parameter grid or Monte Carlo samples; write a CSV table",
+                       description="Run every configuration of a sweep specification (a parameter grid "
+                       "or Monte Carlo samples over dotted config fields) and write one row of summary "
+                       "metrics per run as CSV. SPEC.toml: top-level keys base (\"paper\", "
+                       "\"comparison\" or a configuration file), metrics, n, seed, chunk_size; tables "
+                       "[config] (changes to the base), and [grid] (name = [values]) or [samples] "
+                       "(name = [\"uniform\", lo, hi] | [\"normal\", mu, sd] | [n values]). See "
+                       "flexarm.sweep.load_spec for the full format.")
+    w.add_argument("spec", metavar="SPEC.toml", help="sweep specification")
+    w.add_argument("--out", default=None, metavar="TABLE.csv",
+                   help="output table (default: flexarm-output/<SPEC stem>.csv)")
+    w.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786); needs dask.distributed")
+    w.add_argument("--workers", type=_count, default=None, metavar="N",
+                   help="threads: on this machine (default: all cores), or per Dask task (default: 1)")
+    w.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    w.set_defaults(func=_cmd_sweep)
     return p
 
 

@@ -1,0 +1,338 @@
+#!/usr/bin/env python3
+"""Side-by-side timings of one flexarm run, plus the throughput of run_batch and a sweep's memory.
+
+    python bench/compare.py                  # 15 s nominal case: C++ core, NumPy twin, scipy Radau/BDF
+    python bench/compare.py --quick          # a 1.5 s smoke run of everything (about a minute)
+    python bench/compare.py --only batch memory --json
+
+Sections (``--only`` picks some):
+
+solvers
+    The nominal case (eq. 80-85) over ``--duration`` seconds, recorded every 10 ms, with
+    (a) the C++ core (``flexarm.Simulator``), trapezoidal at dt = 5e-4 s and explicit at
+    dt = 4e-4 s (below its stability limit 4.29e-4 s); (b) the NumPy twin
+    (``flexarm.reference.Simulator``) with the same integrators and steps; (c)
+    ``scipy.integrate.solve_ivp`` (Radau, BDF) on the twin's right-hand side
+    ``flexarm.reference.rhs``, with scipy's own finite-difference Jacobian, at matched accuracy:
+    for atol = rtol and for atol = rtol/100, the loosest rtol of a half-decade ladder
+    (1e-2, 3e-3, 1e-3, ...) whose error is at most the C++ trapezoidal run's; the faster of the
+    two counts.  "Error" is the largest absolute difference, over every record, of θ1, θ2
+    (rad) and the tip deflections u1(L1), u2(L2) (m) from a reference solution of the same
+    semi-discrete ODE: the C++ trapezoidal rule at dt/32 (its own error is estimated from the run
+    at dt/16 as |y(dt/16) - y(dt/32)| / 3 and printed).  C++ times are the best of
+    ``--repeat`` runs of ``run()`` (construction, and so the explicit stability limit, excluded);
+    the NumPy twin's ``run()`` and scipy's ``solve_ivp`` are timed once.
+batch
+    ``flexarm.run_batch`` of 16 nominal runs of 3 s (``--quick``: 8 of 1.5 s) with 1 and 2
+    workers, best of 3; prints the speed-up and the process CPU time per wall second (2.0 when
+    both threads really run side by side; lower when other work shares the cores).
+memory
+    Peak RSS (``resource.getrusage``, in a fresh process) of a summary-only ``flexarm.sweep`` of
+    ``--memory-runs`` Monte Carlo runs of ``--memory-duration`` s (default 10 000 runs of 0.2 s;
+    ``--quick``: 500), against the RSS after one warm-up run; and the size of one 15 s Results,
+    which bounds what each worker holds in flight.
+
+The load average is printed before and after, since the timings depend on what else runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+import flexarm
+from flexarm import paper_config, reference
+
+#: atol = factor * rtol for solve_ivp: each factor has its own ladder, the fastest matched run counts.
+ATOL_FACTORS = (1.0, 1e-2)
+#: Tolerance ladder of solve_ivp, loosest first (half decades).
+TOLERANCES = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
+#: Refinement of the reference run (C++ trapezoidal at dt / REFERENCE_FACTOR).
+REFERENCE_FACTOR = 32
+RECORD_EVERY = 0.01
+DT_TRAPEZOIDAL = 5e-4
+DT_EXPLICIT = 4e-4
+
+
+def nominal(duration: float, **changes: Any) -> flexarm.Config:
+    return paper_config().replace(**{"time.duration": duration, "time.record_every": RECORD_EVERY,
+                                     **changes})
+
+
+def load() -> List[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def machine() -> Dict[str, Any]:
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), "")
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    import scipy
+
+    return {"cpus": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "flexarm": flexarm.__version__,
+            "platform": platform.platform()}
+
+
+# ---------------------------------------------------------------------------------------------
+# solvers
+
+
+def error(theta: np.ndarray, tip: np.ndarray, ref: flexarm.Results) -> float:
+    """Largest |Δθ| (rad) or |Δ tip deflection| (m) against the reference, over every record."""
+    return float(max(np.max(np.abs(theta - ref.theta)), np.max(np.abs(tip - ref.tip))))
+
+
+def solve_ivp_run(cfg: flexarm.Config, method: str, tol: float, atol: float, times: np.ndarray):
+    from scipy.integrate import solve_ivp
+
+    model = reference.build_model(cfg)
+    y0 = reference.initial_state(model)
+    lay = reference.state_layout(model)
+    t0 = time.perf_counter()
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging attempt is reported below
+            sol = solve_ivp(lambda _t, y: reference.rhs(model, y), (0.0, cfg.time.duration), y0,
+                            method=method, t_eval=times, rtol=tol, atol=atol)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+        raise RuntimeError(f"diverged ({type(err).__name__}: {err})") from None
+    wall = time.perf_counter() - t0
+    if sol.status != 0:
+        raise RuntimeError(sol.message)
+    theta = sol.y[lay["theta"]].T
+    tip = np.stack([sol.y[lay["u1"]][-1], sol.y[lay["u2"]][-1]], axis=1)
+    return wall, theta, tip, int(sol.nfev), int(sol.njev)
+
+
+def solvers(duration: float, repeat: int, methods: List[str], log) -> Dict[str, Any]:
+    out: Dict[str, Any] = {"duration": duration, "record_every": RECORD_EVERY}
+    trap_cfg = nominal(duration)
+    expl_cfg = nominal(duration, **{"time.integrator": "explicit", "time.dt": DT_EXPLICIT})
+
+    log(f"reference: C++ trapezoidal at dt/{REFERENCE_FACTOR} and dt/{REFERENCE_FACTOR // 2}")
+    ref = flexarm.Simulator(trap_cfg.replace(**{"time.dt": DT_TRAPEZOIDAL / REFERENCE_FACTOR})).run()
+    half = flexarm.Simulator(trap_cfg.replace(**{"time.dt": DT_TRAPEZOIDAL / (REFERENCE_FACTOR // 2)})).run()
+    out["reference"] = {"solver": f"C++ trapezoidal, dt = {DT_TRAPEZOIDAL / REFERENCE_FACTOR:.4g} s",
+                        "estimated_error": error(half.theta, half.tip, ref) / 3.0}
+
+    rows: Dict[str, Dict[str, Any]] = {}
+    for name, cfg in (("cpp_trapezoidal", trap_cfg), ("cpp_explicit", expl_cfg)):
+        flexarm.Simulator(cfg).run()  # warm-up
+        walls = []
+        for _ in range(repeat):  # run() only: the explicit limit is computed at construction
+            sim = flexarm.Simulator(cfg)
+            t0 = time.perf_counter()
+            res = sim.run()
+            walls.append(time.perf_counter() - t0)
+        wall = min(walls)
+        rows[name] = {"wall_time": wall, "error": error(res.theta, res.tip, ref), "dt": cfg.time.dt,
+                      "steps": res.diagnostics["steps"]}
+        log(f"{name:<18} {wall:9.4f} s   error {rows[name]['error']:.3g}")
+        rows[name]["_res"] = res
+    for name, cfg, twin_of in (("numpy_trapezoidal", trap_cfg, "cpp_trapezoidal"),
+                               ("numpy_explicit", expl_cfg, "cpp_explicit")):
+        log(f"{name}: one run ...")
+        sim = reference.Simulator(cfg)
+        t0 = time.perf_counter()
+        res = sim.run()
+        wall = time.perf_counter() - t0
+        cpp = rows[twin_of]["_res"]
+        rows[name] = {"wall_time": wall, "error": error(res.theta, res.tip, ref), "dt": cfg.time.dt,
+                      "parity_vs_cpp": error(res.theta, res.tip, cpp),
+                      "ratio_vs_cpp": wall / rows[twin_of]["wall_time"]}
+        log(f"{name:<18} {wall:9.2f} s   error {rows[name]['error']:.3g}   "
+            f"{rows[name]['ratio_vs_cpp']:.0f}x the C++ run (same integrator)")
+    target = rows["cpp_trapezoidal"]["error"]
+    out["target_error"] = target
+    for method in methods:
+        tried, candidates = [], []
+        for factor in ATOL_FACTORS:
+            for tol in TOLERANCES:
+                try:
+                    wall, theta, tip, nfev, njev = solve_ivp_run(trap_cfg, method, tol, factor * tol, ref.t)
+                except RuntimeError as failure:
+                    tried.append({"rtol": tol, "atol": factor * tol, "failed": str(failure)})
+                    log(f"scipy {method:<6} rtol {tol:<7g} atol {factor * tol:<7g} failed: {failure}")
+                    continue
+                err = error(theta, tip, ref)
+                tried.append({"rtol": tol, "atol": factor * tol, "wall_time": wall, "error": err,
+                              "nfev": nfev, "njev": njev})
+                log(f"scipy {method:<6} rtol {tol:<7g} atol {factor * tol:<7g} {wall:9.2f} s   "
+                    f"error {err:.3g}   nfev {nfev}")
+                if err <= target:
+                    candidates.append(tried[-1])
+                    break
+        finished = [r for r in tried if "error" in r]
+        if not finished:
+            rows[f"scipy_{method}"] = {"tried": tried, "matched": False, "failed": True}
+            continue
+        matched = min(candidates, key=lambda r: r["wall_time"]) if candidates else \
+            min(finished, key=lambda r: r["error"])
+        row = dict(matched, tried=tried, matched=bool(candidates),
+                   ratio_vs_cpp=matched["wall_time"] / rows["cpp_trapezoidal"]["wall_time"])
+        rows[f"scipy_{method}"] = row
+    for row in rows.values():
+        row.pop("_res", None)
+    out["runs"] = rows
+    return out
+
+
+def print_solvers(s: Dict[str, Any]) -> None:
+    runs, cpp = s["runs"], s["runs"]["cpp_trapezoidal"]["wall_time"]
+    print(f"\nNominal case, {s['duration']:g} s simulated, recorded every {s['record_every'] * 1e3:g} ms")
+    print(f"reference: {s['reference']['solver']} (estimated error {s['reference']['estimated_error']:.2g})")
+    print("error = max over records of |Δθ1|, |Δθ2| (rad), |Δu1(L1)|, |Δu2(L2)| (m)\n")
+    print(f"{'solver':<34} {'wall time':>11} {'error':>10} {'x C++ trap.':>12}  notes")
+    for name, row in runs.items():
+        if row.get("failed"):
+            print(f"scipy {name[6:]:<28} every attempt failed")
+            continue
+        label = {"cpp_trapezoidal": f"C++ trapezoidal dt={row.get('dt', 0):g}",
+                 "cpp_explicit": f"C++ explicit dt={row.get('dt', 0):g}",
+                 "numpy_trapezoidal": f"NumPy twin trapezoidal dt={row.get('dt', 0):g}",
+                 "numpy_explicit": f"NumPy twin explicit dt={row.get('dt', 0):g}"}.get(
+            name, f"scipy {name[6:]} rtol={row.get('rtol', 0):g} atol={row.get('atol', 0):g}")
+        note = ""
+        if name.startswith("numpy"):
+            note = f"{row['ratio_vs_cpp']:.0f}x its C++ twin; parity {row['parity_vs_cpp']:.1g}"
+        elif name.startswith("scipy"):
+            note = (f"nfev {row['nfev']}" + ("" if row["matched"] else "; target NOT reached"))
+        print(f"{label:<34} {row['wall_time']:10.4g}s {row['error']:10.3g} {row['wall_time'] / cpp:12.4g}  {note}")
+    print(f"\nsolve_ivp attempts (target: error <= {s['target_error']:.3g}, the C++ trapezoidal run's)")
+    for name, row in runs.items():
+        for t in row.get("tried", ()):
+            result = (f"failed: {t['failed']}" if "failed" in t else
+                      f"{t['wall_time']:9.2f} s  error {t['error']:.3g}  nfev {t['nfev']}")
+            print(f"  {name[6:]:<6} rtol {t['rtol']:<7g} atol {t['atol']:<7g} {result}")
+
+
+# ---------------------------------------------------------------------------------------------
+# batch throughput
+
+
+def batch(runs: int, duration: float, log) -> Dict[str, Any]:
+    cfgs = [paper_config().replace(**{"time.duration": duration, "plant.mt": 1.5 + i / runs})
+            for i in range(runs)]
+    flexarm.run_batch(cfgs[:2], workers=2)  # warm-up
+    out: Dict[str, Any] = {"runs": runs, "duration": duration, "load_before": load()}
+    for workers in (1, 2):
+        best = (math.inf, 0.0)
+        for _ in range(3):
+            r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+            flexarm.run_batch(cfgs, workers=workers, record="summary")
+            wall, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
+            cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+            best = min(best, (wall, cpu))
+        out[f"wall_time_{workers}"], out[f"cpu_time_{workers}"] = best
+        log(f"run_batch {runs} x {duration:g} s, {workers} worker(s): {best[0]:.3f} s "
+            f"(CPU {best[1]:.3f} s)")
+    out["speedup"] = out["wall_time_1"] / out["wall_time_2"]
+    out["load_after"] = load()
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# memory
+
+
+def memory_child(runs: int, duration: float) -> Dict[str, Any]:
+    cfg = paper_config().replace(**{"time.duration": duration, "time.record_every": 0.05})
+    flexarm.Simulator(cfg).run()
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    t0 = time.perf_counter()
+    table = flexarm.sweep(cfg, samples={"plant.mt": ("uniform", 1.5, 2.5), "plant.m2": ("uniform", 0.6, 0.7)},
+                          n=runs, seed=1)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    full = flexarm.Simulator(paper_config()).run()
+    nbytes = sum(a.nbytes for a in full.arrays().values())
+    return {"runs": runs, "duration": duration, "wall_time": wall, "rss_after_warmup_mb": rss0,
+            "peak_rss_mb": peak, "unstable": int(table["unstable"].sum()), "columns": len(table.columns),
+            "results_15s_mb": nbytes / 2 ** 20, "workers": table.meta["workers"]}
+
+
+def memory(runs: int, duration: float, log) -> Dict[str, Any]:
+    log(f"memory: a {runs}-run summary-only sweep of {duration:g} s runs in a fresh process ...")
+    proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--memory-child", str(runs), str(duration)],
+                          capture_output=True, text=True, check=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds of the solver comparison "
+                   "(default 15; 1.5 with --quick)")
+    p.add_argument("--quick", action="store_true", help="short runs everywhere: a smoke run")
+    p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
+    p.add_argument("--only", nargs="+", choices=("solvers", "batch", "memory"), default=None)
+    p.add_argument("--methods", default="Radau,BDF", help="solve_ivp methods (default %(default)s)")
+    p.add_argument("--repeat", type=int, default=5, help="repeats of each C++ timing (best of)")
+    p.add_argument("--memory-runs", type=int, default=None, help="runs of the memory sweep (default 10000)")
+    p.add_argument("--memory-duration", type=float, default=0.2,
+                   help="simulated seconds of each run of the memory sweep (default %(default)s)")
+    p.add_argument("--report", metavar="FILE.json", default=None,
+                   help="print the text report of an earlier --json output instead of running")
+    p.add_argument("--memory-child", nargs=2, help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.memory_child:
+        print(json.dumps(memory_child(int(args.memory_child[0]), float(args.memory_child[1]))))
+        return 0
+    if args.report:
+        with open(args.report, encoding="utf-8") as fh:
+            print_report(json.load(fh))
+        return 0
+    duration = args.duration if args.duration is not None else (1.5 if args.quick else 15.0)
+    sections = args.only or ["solvers", "batch", "memory"]
+    log = (lambda line: print(line, file=sys.stderr, flush=True))
+    report: Dict[str, Any] = {"machine": machine(), "load_before": load(),
+                              "command": " ".join([os.path.basename(sys.executable)] + sys.argv)}
+    if "solvers" in sections:
+        report["solvers"] = solvers(duration, args.repeat, [m for m in args.methods.split(",") if m], log)
+    if "batch" in sections:
+        report["batch"] = batch(8 if args.quick else 16, 1.5 if args.quick else 3.0, log)
+    if "memory" in sections:
+        report["memory"] = memory(args.memory_runs or (500 if args.quick else 10000), args.memory_duration, log)
+    report["load_after"] = load()
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print_report(report)
+    return 0
+
+
+def print_report(report: Dict[str, Any]) -> None:
+    m = report["machine"]
+    print(f"machine: {m['cpus']} CPUs, {m['cpu']}; Python {m['python']}, NumPy {m['numpy']}, SciPy {m['scipy']}")
+    print(f"load average before {report['load_before']}, after {report['load_after']}")
+    if "solvers" in report:
+        print_solvers(report["solvers"])
+    if "batch" in report:
+        b = report["batch"]
+        print(f"\nrun_batch, {b['runs']} nominal runs of {b['duration']:g} s: 1 worker {b['wall_time_1']:.3f} s, "
+              f"2 workers {b['wall_time_2']:.3f} s, speed-up {b['speedup']:.2f}x; process CPU time / wall time "
+              f"with 2 workers {b['cpu_time_2'] / b['wall_time_2']:.2f} (load {b['load_before']})")
+    if "memory" in report:
+        r = report["memory"]
+        print(f"\nsweep of {r['runs']} runs ({r['duration']:g} s each, summaries only, {r['workers']} workers): "
+              f"{r['wall_time']:.1f} s; peak RSS {r['peak_rss_mb']:.0f} MB (after one warm-up run "
+              f"{r['rss_after_warmup_mb']:.0f} MB); one 15 s Results holds {r['results_15s_mb']:.2f} MB")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,325 @@
+"""`run_batch`: many configurations at once, one :class:`flexarm.Simulator` per thread.
+
+The C++ loop of :meth:`flexarm.Simulator.run` releases the GIL, so plain threads run simulations in
+parallel on every core of the machine, without the start-up and pickling cost of processes::
+
+    cfgs = [flexarm.paper_config().replace(**{"plant.mt": mt}) for mt in (1.5, 2.0, 2.5)]
+    results = flexarm.run_batch(cfgs)                        # [Results, Results, Results]
+    rows = flexarm.run_batch(cfgs, record="summary")         # [dict, dict, dict], arrays dropped
+
+Contract
+--------
+* Results come back in the order of ``configs`` and are exactly those of sequential runs
+  (``Simulator(cfg).run()`` for each ``cfg``; only ``diagnostics["wall_time"]`` differs).
+* Invalid input raises before any run starts: ``configs`` that are not :class:`flexarm.Config`
+  (``TypeError``), ``workers`` < 1, an unknown ``record`` mode, and configurations the simulator
+  refuses at construction -- an explicit ``time.dt`` above the scheme's stability limit
+  (``ValueError`` naming the run, as ``Simulator(cfg)`` would raise it).
+* A run that fails while running (:class:`flexarm.NumericalInstabilityError`: a blow-up, a Newton
+  failure) does not stop the batch.  With ``record="summary"`` its entry is
+  ``{"unstable": True, "error": ..., "failure_time": ..., "failure_step": ...,
+  "failure_component": ...}`` (no metrics); every successful summary carries ``"unstable": False``.
+  With ``record="full"`` its entry is the partial :class:`~flexarm.results.Results` recorded up to
+  the failure, with the same keys in its ``diagnostics``.
+* Any other exception in a run (or Ctrl-C) stops the batch: the runs in progress are interrupted
+  within about 50 ms, the others are not started, and the exception is raised in the caller.
+* Warnings of :class:`flexarm.Simulator` (the gain condition (72)) are issued from the worker
+  threads under the caller's warning filters.
+
+The explicit scheme's stability limit (about 30 ms of linear algebra for the nominal grid, run with
+the GIL held) is computed once per distinct plant/target/controller/grid before the runs start and
+reused by every run that shares them.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Union
+
+from .config import Config
+from .errors import NumericalInstabilityError
+
+__all__ = ["run_batch", "RECORD_MODES"]
+
+#: Allowed values of ``record``: whole Results, or only their :func:`flexarm.summary.summarize` dict.
+RECORD_MODES = ("full", "summary")
+
+#: Seconds between redraws of the progress bar.
+_REDRAW = 0.1
+
+Progress = Union[bool, Callable[[float], None], None]
+
+
+class _Cancelled(Exception):
+    """Raised inside a run's progress hook to stop it when the batch is abandoned."""
+
+
+# ---------------------------------------------------------------------------------------------
+# argument checks
+
+
+def check_workers(workers: Any) -> int:
+    """``workers`` as a positive int (``None``: ``os.cpu_count()``); ``ValueError``/``TypeError``."""
+    if workers is None:
+        return max(1, os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int):
+        raise TypeError(f"workers = {workers!r} has the wrong type ({type(workers).__name__}): "
+                        "expected an int >= 1, or None for os.cpu_count()")
+    if workers < 1:
+        raise ValueError(f"workers = {workers} is out of range: expected workers >= 1 "
+                         "(None for os.cpu_count())")
+    return workers
+
+
+def check_configs(configs: Any) -> List[Config]:
+    """``configs`` as a list of :class:`Config`, or a ``TypeError`` naming the first bad entry."""
+    if isinstance(configs, Config):
+        raise TypeError("configs is a single flexarm.Config: expected a sequence of them "
+                        "(hint: run_batch([cfg]))")
+    if isinstance(configs, (str, bytes, dict)) or not isinstance(configs, Iterable):
+        raise TypeError(f"configs has the wrong type ({type(configs).__name__}): expected a "
+                        "sequence of flexarm.Config")
+    items = list(configs)
+    for i, cfg in enumerate(items):
+        if not isinstance(cfg, Config):
+            hint = " (hint: flexarm.Config.from_dict(d))" if isinstance(cfg, dict) else ""
+            raise TypeError(f"configs[{i}] has the wrong type ({type(cfg).__name__}): expected a "
+                            f"flexarm.Config{hint}")
+    return items
+
+
+def _check_record(record: Any) -> str:
+    if record not in RECORD_MODES:
+        raise ValueError(f"record = {record!r} is not a valid choice: expected one of "
+                         + ", ".join(repr(m) for m in RECORD_MODES))
+    return record
+
+
+def stability_limits(configs: Sequence[Config],
+                     label: Callable[[int], str] = lambda i: f"configs[{i}]") -> List[Optional[float]]:
+    """The explicit scheme's stability limit of every explicit run (None for trapezoidal runs).
+
+    Computed once per distinct (plant, target, controller, grid); the limit does not depend on the
+    time section.  A run whose ``time.dt`` is above its limit raises the simulator's own
+    ``ValueError``, prefixed with ``label(i)``.
+    """
+    from . import _core
+
+    cache: Dict[Any, float] = {}
+    limits: List[Optional[float]] = []
+    for i, cfg in enumerate(configs):
+        if cfg.time.integrator != "explicit":
+            limits.append(None)
+            continue
+        key = (cfg.plant, cfg.target, cfg.controller, cfg.grid)
+        if key not in cache:
+            # the core directly: no gain-condition warning here, the run itself issues it
+            cache[key] = _core.Simulator(cfg.to_dict(), False).stability_limit()
+        limit = cache[key]
+        if cfg.time.dt > limit:
+            try:
+                _core.Simulator(cfg.to_dict(), True)  # the core's own message
+            except ValueError as err:
+                raise ValueError(f"{label(i)}: {err}") from None
+            raise ValueError(f"{label(i)}: time.dt = {cfg.time.dt:g} s is above the explicit "
+                             f"scheme's stability limit {limit:.4g} s")  # pragma: no cover
+        limits.append(limit)
+    return limits
+
+
+# ---------------------------------------------------------------------------------------------
+# one run
+
+
+def _simulator(cfg: Config, limit: Optional[float]):
+    from .simulator import Simulator
+
+    if limit is None:
+        return Simulator(cfg)
+    # explicit run already checked against its limit: reuse it rather than recompute it, and record
+    # it in the diagnostics as Simulator(cfg) would
+    sim = Simulator(cfg, check_stability=False)
+    sim._stability_limit = limit
+    return sim
+
+
+def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
+    """The summary entry of a run that failed with ``err``."""
+    return {"unstable": True, "error": str(err), "failure_time": float(err.time),
+            "failure_step": int(err.step), "failure_component": str(err.component)}
+
+
+def _run_one(cfg: Config, limit: Optional[float], record: str,
+             hook: Callable[[float], None]) -> Any:
+    from .summary import summarize
+
+    sim = _simulator(cfg, limit)
+    try:
+        res = sim.run(progress=hook)
+    except NumericalInstabilityError as err:
+        info = failure_summary(err)
+        if record == "summary":
+            return info
+        partial = err.partial_results
+        if partial is None:  # pragma: no cover - run() always attaches what it recorded
+            raise
+        partial.diagnostics.update(info)
+        return partial
+    if record == "full":
+        return res
+    out = summarize(res)
+    out["unstable"] = False
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# progress bar
+
+
+class ProgressBar:
+    """A one-line bar of finished runs on a stream (stderr by default), at most 10 redraws a second."""
+
+    def __init__(self, total: int, label: str = "runs", stream: Any = None) -> None:
+        self.total = total
+        self.label = label
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.last_draw = -1.0
+        self.closed = False
+
+    def __call__(self, fraction: float) -> None:
+        if self.closed:
+            return
+        now = time.perf_counter()
+        if fraction < 1.0 and now - self.last_draw < _REDRAW:
+            return
+        self.last_draw = now
+        stream = self.stream if self.stream is not None else sys.stderr
+        done = fraction * self.total
+        pct = max(0, min(100, int(fraction * 100)))
+        stream.write(f"\r{self.label[:30]:<30} [{'#' * (pct // 4):<25}] {pct:3d}%  "
+                     f"{done:.0f}/{self.total} runs  {now - self.start:6.1f} s")
+        if fraction >= 1.0:
+            self.close()
+        stream.flush()
+
+    def close(self) -> None:
+        """End the bar's line (once), e.g. when the batch stops early."""
+        if self.last_draw >= 0 and not self.closed:
+            stream = self.stream if self.stream is not None else sys.stderr
+            stream.write("\n")
+            stream.flush()
+        self.closed = True
+
+
+def make_progress(progress: Progress, total: int, label: str = "runs") -> Optional[Callable[[float], None]]:
+    """``True``: a :class:`ProgressBar` on stderr; a callable: itself; ``False``/``None``: nothing."""
+    if progress is True:
+        return ProgressBar(total, label)
+    if progress is False or progress is None:
+        return None
+    if callable(progress):
+        return progress
+    raise TypeError(f"progress = {progress!r} has the wrong type ({type(progress).__name__}): "
+                    "expected True, False or a callable taking the fraction done")
+
+
+# ---------------------------------------------------------------------------------------------
+# the pool
+
+
+def execute(configs: Sequence[Config], limits: Sequence[Optional[float]], workers: int, record: str,
+            progress: Optional[Callable[[float], None]] = None,
+            reduce: Optional[Callable[[Any], Any]] = None) -> List[Any]:
+    """Run checked ``configs`` (with their :func:`stability_limits`) on ``workers`` threads.
+
+    ``reduce``, if given, is applied to each entry in its worker thread (e.g. to keep a few metrics
+    of a summary).  ``progress`` is called with the fraction done (finished runs plus the fractions
+    of the runs in progress), serialised, never decreasing.  Entries come back in input order.
+    """
+    n = len(configs)
+    out: List[Any] = [None] * n
+    if n == 0:
+        return out
+    cancel = threading.Event()
+    lock = threading.Lock()
+    running: Dict[int, float] = {}
+    state = {"done": 0, "shown": -1.0}
+
+    def report() -> None:  # with the lock held
+        if progress is None:
+            return
+        fraction = min(1.0, (state["done"] + sum(running.values())) / n)
+        if fraction > state["shown"]:
+            state["shown"] = fraction
+            progress(fraction)
+
+    def task(i: int) -> None:
+        if cancel.is_set():
+            return
+
+        def hook(fraction: float) -> None:
+            if cancel.is_set():
+                raise _Cancelled()
+            with lock:
+                running[i] = min(1.0, max(running.get(i, 0.0), float(fraction)))
+                report()
+
+        entry = _run_one(configs[i], limits[i], record, hook)
+        out[i] = reduce(entry) if reduce is not None else entry
+        with lock:
+            running.pop(i, None)
+            state["done"] += 1
+            report()
+
+    pool = ThreadPoolExecutor(max_workers=min(workers, n), thread_name_prefix="flexarm-batch")
+    futures = [pool.submit(task, i) for i in range(n)]
+    try:
+        pending = set(futures)
+        while pending:
+            # a timeout, so that Ctrl-C reaches the main thread while the workers run
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_EXCEPTION)
+            for future in finished:
+                if future.exception() is not None:
+                    raise future.exception()  # type: ignore[misc]
+    except BaseException:
+        cancel.set()
+        for future in futures:
+            future.cancel()
+        close = getattr(progress, "close", None)
+        if callable(close):
+            close()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+    return out
+
+
+def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: str = "full",
+              progress: Progress = False) -> List[Any]:
+    """Run every configuration of ``configs`` concurrently; return their entries in input order.
+
+    Parameters
+    ----------
+    configs : sequence of flexarm.Config
+    workers : int, optional
+        Threads (each with its own Simulator); default ``os.cpu_count()``, never more than runs.
+    record : {"full", "summary"}
+        ``"full"``: a :class:`~flexarm.results.Results` per run.  ``"summary"``: the
+        :func:`~flexarm.summary.summarize` dict of each run, computed in the worker, whose arrays
+        are then dropped (memory stays bounded by ``workers`` runs), with ``"unstable": False``.
+    progress : bool or callable
+        ``True`` draws a bar on stderr; a callable is called with the fraction done.
+
+    A run that fails while running is flagged, not raised (see the module docstring); invalid
+    arguments and configurations the simulator refuses raise before any run starts.
+    """
+    items = check_configs(configs)
+    n_workers = check_workers(workers)
+    mode = _check_record(record)
+    hook = make_progress(progress, len(items))
+    limits = stability_limits(items)
+    return execute(items, limits, n_workers, mode, hook)

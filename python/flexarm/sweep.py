@@ -1,0 +1,735 @@
+"""`sweep`: parameter grids and Monte Carlo samples over any configuration fields.
+
+A sweep varies scalar fields of a base configuration, named by their dotted names
+(``"plant.mt"``, ``"controller.k5"``, ``"time.integrator"``), runs every resulting configuration and
+returns a :class:`SweepTable` of summary metrics, one row per run::
+
+    import flexarm
+    base = flexarm.paper_config().replace(**{"time.duration": 5.0})
+    table = flexarm.sweep(base, grid={"plant.mt": [1.5, 2.0, 2.5], "controller.k5": [5, 10, 20]})
+    table = flexarm.sweep(base, samples={"plant.mt": ("uniform", 1.5, 2.5),
+                                         "plant.m2": ("normal", 0.65, 0.03)}, n=200, seed=1)
+    table["settling_time_theta2"], table.columns, table.to_csv("mt.csv")
+
+* ``grid``: dotted name -> list of values; the runs are the Cartesian product, in the order given
+  with the last name varying fastest.
+* ``samples``: dotted name -> ``("uniform", lo, hi)``, ``("normal", mu, sd)`` or an explicit list of
+  ``n`` values; ``n`` runs, drawn with ``numpy.random.default_rng(seed)`` name by name in the order
+  given (the same seed gives the same table).  ``seed=None`` draws a seed, kept in
+  ``table.meta["seed"]``.
+
+The table's columns are ``run``, the varied fields, ``unstable``, the metrics (default
+:data:`DEFAULT_METRICS`; any key of :func:`flexarm.summary.summarize`), ``failure_time`` and
+``error``.  A run that fails while running (:class:`flexarm.NumericalInstabilityError`) has
+``unstable = True``, NaN metrics, the simulated time of the failure and its message; every other
+problem is raised before any run starts: an unknown field (:class:`flexarm.ConfigError`, with the
+closest valid name), an empty grid, a value the field does not accept, a combination of values that
+makes an invalid configuration, an explicit ``time.dt`` above the stability limit.
+
+With ``client=None`` the runs use :func:`flexarm.run_batch` on this machine (``workers`` threads).
+With a ``dask.distributed.Client`` they are split into chunks of ``chunk_size`` runs, each chunk a
+Dask task that runs :func:`flexarm.run_batch` on its worker (``workers`` threads per task, default 1:
+Dask's own threads run tasks side by side) and returns only the metric rows.  The configurations
+are built the same way in both cases, so the tables are identical.  Dask is optional
+(``pip install "dask[distributed]"``); it is imported only when a client is given.
+
+:func:`load_spec` reads the TOML specification of ``flexarm sweep SPEC.toml`` (format in its
+docstring).  Note: ``flexarm.sweep`` is the function; import the module's other names with
+``from flexarm.sweep import SweepTable, load_spec``.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import difflib
+import io
+import itertools
+import math
+import numbers
+import os
+import time
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from .config import (SECTIONS, Choice, Config, ConfigError, Real, comparison_config, field_info,
+                     paper_config)
+
+__all__ = ["sweep", "SweepTable", "SpecError", "load_spec", "DEFAULT_METRICS", "DISTRIBUTIONS",
+           "known_metrics"]
+
+#: Metrics of a table when none are asked for: settling times, final errors, peak and residual tip
+#: deflections, the time after which â tracks a (see :func:`flexarm.summary.summarize`).
+DEFAULT_METRICS: Tuple[str, ...] = (
+    "settling_time_theta1", "settling_time_theta2",
+    "final_error_theta1", "final_error_theta2",
+    "peak_tip_deflection_1", "peak_tip_deflection_2",
+    "residual_tip_deflection_1", "residual_tip_deflection_2",
+    "a_hat_tracking_time",
+)
+#: Distributions of a Monte Carlo sample: ("uniform", lo, hi), ("normal", mu, sd).
+DISTRIBUTIONS: Tuple[str, ...] = ("uniform", "normal")
+#: Columns every table has besides the run index, the varied fields and the metrics.
+STATUS_COLUMNS: Tuple[str, ...] = ("unstable", "failure_time", "error")
+#: Top-level keys of a specification file.
+SPEC_KEYS: Tuple[str, ...] = ("base", "n", "seed", "metrics", "chunk_size", "config", "grid",
+                              "samples")
+#: Most runs of a Dask chunk chosen automatically.
+MAX_AUTO_CHUNK = 64
+
+
+class SpecError(ConfigError):
+    """An invalid sweep specification (grid, samples, metrics, spec file); a :class:`ConfigError`."""
+
+
+# ---------------------------------------------------------------------------------------------
+# the table
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _column(values: Sequence[Any]) -> np.ndarray:
+    """A typed column: bool, int64, float64 (None -> NaN) or str (None -> "")."""
+    vals = list(values)
+    if vals and all(isinstance(v, (bool, np.bool_)) for v in vals):
+        return np.array(vals, dtype=bool)
+    if vals and all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+                    for v in vals):
+        return np.array(vals, dtype=np.int64)
+    if all(v is None or _is_number(v) for v in vals):  # also: no values, or all missing
+        return np.array([math.nan if v is None else float(v) for v in vals], dtype=float)
+    return np.array(["" if v is None else str(v) for v in vals], dtype=object)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "True" if v else "False"
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # shortest round-trip form; nan, inf
+    return str(v)
+
+
+def _parse_column(cells: List[str]) -> np.ndarray:
+    """The inverse of :func:`_cell` for a whole column (int, float, bool, else str)."""
+    if not cells:
+        return np.array([], dtype=float)
+    for kind in (int, float):
+        try:
+            return np.array([kind(c) for c in cells], dtype=np.int64 if kind is int else float)
+        except ValueError:
+            pass
+    if all(c in ("True", "False") for c in cells):
+        return np.array([c == "True" for c in cells], dtype=bool)
+    return np.array(cells, dtype=object)
+
+
+class SweepTable:
+    """Column-oriented table of a sweep: one row per run, one typed numpy column per name.
+
+    ``table.columns`` (names, in order), ``table["plant.mt"]`` (a column), ``table[3]`` (a row as a
+    dict), ``len(table)``, iteration over rows, :meth:`to_dict`, :meth:`to_csv`,
+    :meth:`from_csv`.  ``meta`` holds how it was made (kind, parameters, metrics, seed, ...);
+    it is not written to CSV.  Tables compare equal when their columns do (NaN equal to NaN).
+    """
+
+    def __init__(self, columns: Mapping[str, Sequence[Any]],
+                 meta: Optional[Mapping[str, Any]] = None) -> None:
+        self._data: Dict[str, np.ndarray] = {}
+        n = None
+        for name, values in columns.items():
+            col = values if isinstance(values, np.ndarray) else _column(values)
+            if n is not None and len(col) != n:
+                raise ValueError(f"column {name!r} has {len(col)} entries, expected {n}")
+            n = len(col)
+            self._data[str(name)] = col
+        self._n = n or 0
+        self.meta: Dict[str, Any] = dict(meta or {})
+
+    @property
+    def columns(self) -> List[str]:
+        """Column names, in order."""
+        return list(self._data)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, key: Union[str, int]) -> Any:
+        if isinstance(key, str):
+            if key not in self._data:
+                close = difflib.get_close_matches(key, self._data, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise KeyError(f"no column {key!r}{hint}")
+            return self._data[key]
+        if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+            i = int(key)
+            if not -self._n <= i < self._n:
+                raise IndexError(f"row {i} is out of range for a table of {self._n} rows")
+            return {name: col[i].item() if hasattr(col[i], "item") else col[i]
+                    for name, col in self._data.items()}
+        raise TypeError(f"expected a column name (str) or a row index (int), got "
+                        f"{type(key).__name__}")
+
+    def __iter__(self):
+        return (self[i] for i in range(self._n))
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._data
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SweepTable):
+            return NotImplemented
+        if self.columns != other.columns or len(self) != len(other):
+            return False
+        for name, a in self._data.items():
+            b = other._data[name]
+            if a.dtype.kind != b.dtype.kind:
+                return False
+            if a.dtype.kind == "f":
+                if not np.array_equal(a, b, equal_nan=True):
+                    return False
+            elif not np.array_equal(a, b):
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        names = ", ".join(self.columns[:6]) + (", ..." if len(self.columns) > 6 else "")
+        return f"SweepTable({self._n} runs x {len(self.columns)} columns: {names})"
+
+    def to_dict(self) -> Dict[str, List[Any]]:
+        """Columns as plain lists (Python scalars)."""
+        return {name: col.tolist() for name, col in self._data.items()}
+
+    def to_csv(self, path: Union[str, "os.PathLike[str]", None] = None) -> str:
+        """Write CSV (a header row, then one row per run; floats in round-trip form) to ``path``.
+
+        Returns the path, or the CSV text when ``path`` is None.  ``from_csv`` (or any CSV reader)
+        reads it back; ``nan`` marks a metric that never happened within the run.
+        """
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(self.columns)
+        cols = list(self._data.values())
+        for i in range(self._n):
+            writer.writerow([_cell(c[i]) for c in cols])
+        text = buf.getvalue()
+        if path is None:
+            return text
+        path = os.fspath(path)
+        directory = os.path.dirname(os.path.abspath(path))
+        os.makedirs(directory, exist_ok=True)
+        with open(path, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        return path
+
+    @classmethod
+    def from_csv(cls, path: Union[str, "os.PathLike[str]"]) -> "SweepTable":
+        """Read a table written by :meth:`to_csv` (column types inferred: int, float, bool, str)."""
+        with open(os.fspath(path), "r", encoding="utf-8", newline="") as fh:
+            rows = list(csv.reader(fh))
+        if not rows:
+            raise ValueError(f"{os.fspath(path)} is empty: expected a header row")
+        header, body = rows[0], rows[1:]
+        for k, row in enumerate(body, start=2):
+            if len(row) != len(header):
+                raise ValueError(f"{os.fspath(path)}, line {k}: {len(row)} cells, expected "
+                                 f"{len(header)}")
+        return cls({name: _parse_column([row[j] for row in body])
+                    for j, name in enumerate(header)})
+
+    def format_metrics(self) -> str:
+        """min / median / max of every numeric metric column over the stable runs, as text."""
+        skip = {"run", *self.meta.get("parameters", ()), *STATUS_COLUMNS}
+        stable = ~self._data["unstable"] if "unstable" in self._data else np.ones(self._n, bool)
+        lines = [f"{'metric':<30} {'min':>12} {'median':>12} {'max':>12}"]
+        for name, col in self._data.items():
+            if name in skip or col.dtype.kind not in "fi":
+                continue
+            vals = col[stable].astype(float)
+            vals = vals[np.isfinite(vals)]
+            if vals.size == 0:
+                lines.append(f"{name:<30} {'never':>12} {'':>12} {'':>12}")
+                continue
+            lines.append(f"{name:<30} {np.min(vals):12.5g} {np.median(vals):12.5g} "
+                         f"{np.max(vals):12.5g}")
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# the specification
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
+    """Nested tables to dotted names: {"plant": {"mt": v}} -> {"plant.mt": v}."""
+    out: Dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _field(name: str, where: str) -> Tuple[Any, Any, str]:
+    """(constraint, default, doc) of a scalar field, or a :class:`SpecError` naming it."""
+    try:
+        field_info(name)
+    except ConfigError as err:
+        raise SpecError(f"{where}: {err}", err.field) from None
+    section, _, key = name.partition(".")
+    f = {f.name: f for f in dataclasses.fields(SECTIONS[section])}[key]
+    constraint = f.metadata["constraint"]
+    if not isinstance(constraint, (Real, Choice)):
+        raise SpecError(f"{where}: {name} is a list-valued field ({constraint.describe(key)}): a "
+                        "sweep varies scalar fields (numbers or strings) only", name)
+    return constraint, f.default, f.metadata["doc"]
+
+
+def _validate(name: str, value: Any, where: str) -> Any:
+    """``value`` normalised by the field's own constraint, or a :class:`SpecError`."""
+    constraint, _, doc = _field(name, where)
+    key = name.partition(".")[2]
+    try:
+        return constraint.validate(name, key, value, doc)
+    except ConfigError as err:
+        raise SpecError(f"{where}: {err}", name) from None
+
+
+def _value_list(name: str, values: Any, where: str) -> List[Any]:
+    if isinstance(values, (str, bytes, Mapping)) or not isinstance(values, Iterable):
+        raise SpecError(f"{where}: {name} = {values!r} is not a list: expected a non-empty list of "
+                        "values", name)
+    if isinstance(values, np.ndarray) and values.ndim != 1:
+        raise SpecError(f"{where}: {name} has shape {values.shape}: expected a 1-D list of values",
+                        name)
+    items = list(values)
+    if not items:
+        raise SpecError(f"{where}: {name} is an empty list: expected at least one value", name)
+    return items
+
+
+def _parameters(spec: Any, what: str) -> Dict[str, Any]:
+    if not isinstance(spec, Mapping):
+        raise SpecError(f"{what} = {spec!r} has the wrong type ({type(spec).__name__}): expected a "
+                        "mapping of dotted field names (e.g. 'plant.mt') to values")
+    flat = _flatten(spec)
+    if not flat:
+        raise SpecError(f"the {what} is empty: expected at least one dotted field name "
+                        "(e.g. 'plant.mt') with its values")
+    for name in flat:
+        _field(name, what)
+    return flat
+
+
+def _grid_rows(grid: Mapping[str, Any]) -> Tuple[List[str], List[Tuple[Any, ...]]]:
+    flat = _parameters(grid, "grid")
+    names, axes = list(flat), []
+    for name, values in flat.items():
+        items = _value_list(name, values, "grid")
+        axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}")
+                     for j, v in enumerate(items)])
+    return names, list(itertools.product(*axes))
+
+
+def _distribution(name: str, spec: Any) -> Optional[Tuple[str, float, float]]:
+    """(kind, p1, p2) if ``spec`` names a distribution, None for an explicit list of values."""
+    if not isinstance(spec, (list, tuple)) or not spec or not isinstance(spec[0], str):
+        return None
+    constraint, _, _ = _field(name, "samples")
+    kind = spec[0]
+    if isinstance(constraint, Choice):
+        if kind in DISTRIBUTIONS:
+            raise SpecError(f"samples: {name} takes strings ({constraint.describe(name)}): a "
+                            f"{kind!r} distribution needs a numeric field; give an explicit list of "
+                            "n values", name)
+        return None
+    if kind not in DISTRIBUTIONS:
+        close = difflib.get_close_matches(kind.lower(), DISTRIBUTIONS, n=1, cutoff=0.5)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise SpecError(f"samples: {name} = {list(spec)!r}: unknown distribution {kind!r}{hint}; "
+                        "expected ('uniform', lo, hi), ('normal', mu, sd) or a list of n values",
+                        name)
+    shape = "('uniform', lo, hi)" if kind == "uniform" else "('normal', mu, sd)"
+    if len(spec) != 3 or not all(_is_number(v) and math.isfinite(float(v)) for v in spec[1:]):
+        raise SpecError(f"samples: {name} = {list(spec)!r}: expected {shape} with two finite "
+                        "numbers", name)
+    p1, p2 = float(spec[1]), float(spec[2])
+    if kind == "uniform" and not p1 < p2:
+        raise SpecError(f"samples: {name} = {list(spec)!r}: expected ('uniform', lo, hi) with "
+                        "lo < hi", name)
+    if kind == "normal" and not p2 > 0:
+        raise SpecError(f"samples: {name} = {list(spec)!r}: expected ('normal', mu, sd) with "
+                        "sd > 0", name)
+    return kind, p1, p2
+
+
+def _check_count(value: Any, what: str, allow_none: bool = True) -> Optional[int]:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise SpecError(f"{what} = {value!r} has the wrong type ({type(value).__name__}): expected "
+                        f"an int >= 1")
+    if value < 1:
+        raise SpecError(f"{what} = {value} is out of range: expected {what} >= 1")
+    return int(value)
+
+
+def _sample_rows(samples: Mapping[str, Any], n: Optional[int],
+                 seed: Optional[int]) -> Tuple[List[str], List[Tuple[Any, ...]], int]:
+    flat = _parameters(samples, "samples")
+    n = _check_count(n, "n")
+    if seed is not None and (isinstance(seed, (bool, np.bool_)) or
+                             not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise SpecError(f"seed = {seed!r} is not a valid seed: expected an int >= 0, or None")
+    kinds = {name: _distribution(name, spec) for name, spec in flat.items()}
+    lists = {name: _value_list(name, spec, "samples")
+             for name, spec in flat.items() if kinds[name] is None}
+    lengths = {len(v) for v in lists.values()}
+    if n is None:
+        if not lists:
+            raise SpecError("samples: n is missing: expected the number of runs n >= 1 "
+                            "(e.g. sweep(..., samples=..., n=100))")
+        if len(lengths) != 1:
+            raise SpecError("samples: the explicit lists have different lengths "
+                            f"({', '.join(f'{k}: {len(v)}' for k, v in lists.items())}): expected n "
+                            "values in each")
+        n = lengths.pop()
+    for name, values in lists.items():
+        if len(values) != n:
+            raise SpecError(f"samples: {name} lists {len(values)} values: expected n = {n} "
+                            "(one per run)", name)
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy)
+    rng = np.random.default_rng(int(seed))
+    columns = []
+    for name in flat:
+        kind = kinds[name]
+        if kind is None:
+            raw: Iterable[Any] = lists[name]
+            where = "samples: value {j} of {n} for {name}"
+        elif kind[0] == "uniform":
+            raw = rng.uniform(kind[1], kind[2], n).tolist()
+            where = "samples: draw {j} of {n} for {name}"
+        else:
+            raw = rng.normal(kind[1], kind[2], n).tolist()
+            where = "samples: draw {j} of {n} for {name} (hint: a narrower or 'uniform' distribution)"
+        columns.append([_validate(name, v, where.format(j=j + 1, n=n, name=name))
+                        for j, v in enumerate(raw)])
+    return list(flat), list(zip(*columns)), int(seed)
+
+
+def known_metrics() -> List[str]:
+    """Every key :func:`flexarm.summary.summarize` can return (metrics and run diagnostics)."""
+    from .results import Results
+    from .summary import DIAGNOSTIC_KEYS, summarize
+
+    cfg = paper_config()
+    z = np.zeros
+    res = Results(t=np.array([0.0, 1.0]), theta=z((2, 2)), dtheta=z((2, 2)), x1=z(cfg.N1 + 1),
+                  x2=z(cfg.N2 + 1), u1=z((2, cfg.N1 + 1)), u2=z((2, cfg.N2 + 1)), tip=z((2, 2)),
+                  tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2),
+                  a_hat=np.ones(2), W=z((2, cfg.K)), b=z((2, 2)), V=z(2), config=cfg)
+    names = list(summarize(res))
+    return names + [k for k in DIAGNOSTIC_KEYS if k not in names]
+
+
+def _metrics(metrics: Optional[Sequence[str]]) -> List[str]:
+    if metrics is None:
+        return list(DEFAULT_METRICS)
+    if isinstance(metrics, str) or not isinstance(metrics, Iterable):
+        raise SpecError(f"metrics = {metrics!r} has the wrong type ({type(metrics).__name__}): "
+                        "expected a list of metric names, e.g. ['settling_time_theta1']")
+    known = known_metrics()
+    out: List[str] = []
+    for m in metrics:
+        if m in STATUS_COLUMNS:
+            continue  # always there
+        if not isinstance(m, str) or m not in known:
+            close = difflib.get_close_matches(str(m), known, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else \
+                f"; known metrics are {', '.join(known)}"
+            raise SpecError(f"metrics: unknown metric {m!r}{hint}")
+        if m not in out:
+            out.append(m)
+    if not out:
+        raise SpecError("metrics is empty: expected at least one metric name, e.g. "
+                        "'settling_time_theta1'")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# running
+
+
+def _build(base: Config, names: Sequence[str], row: Sequence[Any]) -> Config:
+    return base.replace(**dict(zip(names, row)))
+
+
+def _describe_row(names: Sequence[str], row: Sequence[Any]) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in zip(names, row))
+
+
+class _Reducer:
+    """Keeps the metrics (and the status columns) of a summary entry, as a tuple."""
+
+    def __init__(self, metrics: Sequence[str]) -> None:
+        self.metrics = tuple(metrics)
+
+    def __call__(self, entry: Mapping[str, Any]) -> Tuple[Any, ...]:
+        if entry.get("unstable"):
+            return ((None,) * len(self.metrics)
+                    + (True, float(entry["failure_time"]), str(entry["error"])))
+        return tuple(entry.get(m) for m in self.metrics) + (False, math.nan, "")
+
+
+def run_chunk(base: Mapping[str, Any], names: Sequence[str], rows: Sequence[Sequence[Any]],
+              limits: Sequence[Optional[float]], metrics: Sequence[str],
+              workers: int = 1) -> List[Tuple[Any, ...]]:
+    """One Dask task: build the chunk's configurations from ``base`` (a dict), run them with
+    :func:`flexarm.run_batch`'s pool and return a tuple of metric values and status per run."""
+    from .batch import execute
+
+    cfg = Config.from_dict(base)
+    configs = [_build(cfg, names, row) for row in rows]
+    return execute(configs, limits, workers, "summary", None, reduce=_Reducer(metrics))
+
+
+def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
+    if chunk_size is not None:
+        return _check_count(chunk_size, "chunk_size", allow_none=False)  # type: ignore[return-value]
+    return max(1, min(MAX_AUTO_CHUNK, math.ceil(n / (4 * max(1, threads)))))
+
+
+def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any, ...]],
+              limits: List[Optional[float]], metrics: List[str], threads: int,
+              chunk_size: Optional[int], hook: Any) -> Tuple[List[Any], int]:
+    try:
+        import dask.distributed as dd
+    except ImportError as err:  # pragma: no cover - depends on the environment
+        raise ImportError("sweep(client=...) needs dask.distributed: pip install "
+                          "\"dask[distributed]\" (or flexarm[dask])") from err
+    if not isinstance(client, dd.Client):
+        raise TypeError(f"client has the wrong type ({type(client).__name__}): expected a "
+                        "dask.distributed.Client, or None to run on this machine")
+    cluster_threads = sum(client.nthreads().values()) or 1
+    size = _chunk_size(chunk_size, len(rows), cluster_threads)
+    base_dict = base.to_dict()
+    out: List[Any] = [None] * len(rows)
+    futures, starts = [], {}
+    for start in range(0, len(rows), size):
+        future = client.submit(run_chunk, base_dict, names, rows[start:start + size],
+                               limits[start:start + size], metrics, threads, pure=False)
+        futures.append(future)
+        starts[future.key] = start
+    done = 0
+    try:
+        for future in dd.as_completed(futures):
+            part = future.result()
+            start = starts[future.key]
+            out[start:start + len(part)] = part
+            done += len(part)
+            if hook is not None:
+                hook(done / len(rows))
+    except BaseException:
+        client.cancel(futures)
+        close = getattr(hook, "close", None)
+        if callable(close):
+            close()
+        raise
+    return out, size
+
+
+def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]] = None,
+          samples: Optional[Mapping[str, Any]] = None, metrics: Optional[Sequence[str]] = None,
+          client: Any = None, workers: Optional[int] = None, seed: Optional[int] = None,
+          chunk_size: Optional[int] = None, n: Optional[int] = None,
+          progress: Any = False) -> SweepTable:
+    """Run a parameter grid or Monte Carlo samples over ``base_config``; a :class:`SweepTable`.
+
+    Parameters
+    ----------
+    base_config : Config, optional
+        What every run starts from (default :func:`flexarm.paper_config`).
+    grid : mapping, optional
+        Dotted field name -> list of values; the runs are their Cartesian product.
+    samples : mapping, optional
+        Dotted field name -> ``("uniform", lo, hi)``, ``("normal", mu, sd)`` or a list of ``n``
+        values; give exactly one of ``grid`` and ``samples``.
+    n, seed : int, optional
+        Number of Monte Carlo runs (default: the length of the explicit lists) and the seed of
+        ``numpy.random.default_rng`` (default: drawn, then kept in ``table.meta["seed"]``).
+    metrics : list of str, optional
+        Keys of :func:`flexarm.summary.summarize` (default :data:`DEFAULT_METRICS`).
+    client : dask.distributed.Client, optional
+        Run chunks of ``chunk_size`` runs as Dask tasks on that cluster; None: on this machine.
+    workers : int, optional
+        Threads: for the local run (default ``os.cpu_count()``), or per Dask task (default 1).
+    chunk_size : int, optional
+        Runs per Dask task (default: about 4 tasks per cluster thread, at most 64 runs).
+    progress : bool or callable
+        ``True`` draws a bar on stderr; a callable is called with the fraction done.
+
+    Raises :class:`SpecError` (a :class:`flexarm.ConfigError`) for a bad specification and
+    ``ValueError`` for a configuration the simulator refuses, before any run starts.
+    """
+    from .batch import check_workers, execute, make_progress, stability_limits
+
+    base = paper_config() if base_config is None else base_config
+    if not isinstance(base, Config):
+        raise TypeError(f"base_config has the wrong type ({type(base).__name__}): expected a "
+                        "flexarm.Config")
+    if (grid is None) == (samples is None):
+        raise SpecError("expected exactly one of grid (a parameter grid) and samples (Monte Carlo "
+                        "samples), got " + ("both" if grid is not None else "neither"))
+    if grid is not None:
+        if n is not None or seed is not None:
+            raise SpecError("n and seed are for Monte Carlo samples, not for a grid (the grid's "
+                            "runs are every combination of its values)")
+        names, rows = _grid_rows(grid)
+        kind, used_seed = "grid", None
+    else:
+        names, rows, used_seed = _sample_rows(samples, n, seed)  # type: ignore[arg-type]
+        kind = "samples"
+    metric_names = _metrics(metrics)
+    threads = check_workers(workers) if (workers is not None or client is None) else 1
+    if chunk_size is not None:
+        _check_count(chunk_size, "chunk_size", allow_none=False)
+    hook = make_progress(progress, len(rows), f"sweep ({kind})")
+
+    # every configuration is built (and so validated) before any run starts
+    configs = []
+    for i, row in enumerate(rows):
+        try:
+            configs.append(_build(base, names, row))
+        except ConfigError as err:
+            raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
+    limits = stability_limits(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+
+    start = time.perf_counter()
+    meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
+                            "seed": used_seed, "n": len(rows)}
+    if client is None:
+        entries = execute(configs, limits, threads, "summary", hook,
+                          reduce=_Reducer(metric_names))
+        meta.update(backend="local", workers=threads)
+    else:
+        del configs  # the tasks rebuild them from the base and the rows
+        entries, size = _run_dask(client, base, names, rows, limits, metric_names, threads,
+                                  chunk_size, hook)
+        meta.update(backend="dask", workers=threads, chunk_size=size)
+    meta["wall_time"] = time.perf_counter() - start
+
+    columns: Dict[str, Any] = {"run": list(range(len(rows)))}
+    for k, name in enumerate(names):
+        columns[name] = [row[k] for row in rows]
+    m = len(metric_names)
+    columns["unstable"] = [e[m] for e in entries]
+    for k, name in enumerate(metric_names):
+        columns[name] = [e[k] for e in entries]
+    columns["failure_time"] = [e[m + 1] for e in entries]
+    columns["error"] = [e[m + 2] for e in entries]
+    return SweepTable(columns, meta)
+
+
+# ---------------------------------------------------------------------------------------------
+# the specification file
+
+
+def load_spec(path: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
+    """Read a sweep specification (TOML); returns the keyword arguments of :func:`sweep`.
+
+    Format (top-level keys first, then the tables; every key but one of [grid]/[samples] optional)::
+
+        base = "paper"        # "paper" (default), "comparison", or a configuration file (TOML,
+                              # as written by `flexarm config`), relative to this file
+        metrics = ["settling_time_theta1", "peak_tip_deflection_2"]  # default: DEFAULT_METRICS
+        n = 200               # [samples] only: number of runs (default: length of the lists)
+        seed = 1              # [samples] only: random seed (default: drawn, then reported)
+        chunk_size = 16       # runs per Dask task (with --scheduler)
+
+        [config]              # changes to the base for every run, as in a configuration file
+        "time.duration" = 5.0 #   (dotted names, or sub-tables such as [config.time])
+
+        [grid]                # EITHER every combination of these values ...
+        "plant.mt" = [1.5, 2.0, 2.5]
+        "controller.k5" = [5.0, 10.0, 20.0]
+
+        [samples]             # ... OR n random draws (name by name, in this order)
+        "plant.mt" = ["uniform", 1.5, 2.5]
+        "plant.m2" = ["normal", 0.65, 0.03]
+        "controller.kind" = ["rbf", "boundary", ...]   # or an explicit list of n values
+
+    Names may be quoted dotted keys (``"plant.mt"``), bare dotted keys (``plant.mt``) or
+    sub-tables (``[grid.plant]``).  Errors raise :class:`SpecError` prefixed with the file name.
+    """
+    from .config import _toml_reader  # the same TOML reader as configuration files
+
+    path = os.fspath(path)
+    with open(path, "r", encoding="utf-8") as fh:
+        text = fh.read()
+    if _toml_reader is None:  # pragma: no cover - depends on the interpreter
+        raise ModuleNotFoundError("reading TOML needs Python >= 3.11 (tomllib) or 'tomli'")
+    try:
+        data = _toml_reader.loads(text)
+    except _toml_reader.TOMLDecodeError as err:
+        raise SpecError(f"{path}: invalid TOML: {err}") from None
+    try:
+        return _spec_kwargs(data, os.path.dirname(os.path.abspath(path)))
+    except ConfigError as err:
+        raise SpecError(f"{path}: {err}", err.field) from None
+
+
+def _spec_kwargs(data: Mapping[str, Any], directory: str) -> Dict[str, Any]:
+    for key in data:
+        if key not in SPEC_KEYS:
+            close = difflib.get_close_matches(key, SPEC_KEYS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else \
+                "; valid keys are " + ", ".join(SPEC_KEYS)
+            raise SpecError(f"unknown key {key!r}{hint}")
+    base_name = data.get("base", "paper")
+    if base_name == "paper":
+        base = paper_config()
+    elif base_name == "comparison":
+        base = comparison_config()
+    elif isinstance(base_name, str):
+        base_path = os.path.join(directory, base_name)
+        if not os.path.isfile(base_path):
+            raise SpecError(f"base = {base_name!r}: no such configuration file ({base_path}); "
+                            "expected 'paper', 'comparison' or a TOML configuration file")
+        base = Config.load(base_path)
+    else:
+        raise SpecError(f"base = {base_name!r} has the wrong type ({type(base_name).__name__}): "
+                        "expected 'paper', 'comparison' or a file name")
+    changes = data.get("config", {})
+    if not isinstance(changes, Mapping):
+        raise SpecError(f"config = {changes!r}: expected a table of changes to the base "
+                        "([config] with dotted names or sub-tables)")
+    if changes:
+        flat = _flatten(changes)
+        try:
+            base = base.replace(**flat)
+        except ConfigError as err:
+            raise SpecError(f"[config]: {err}", err.field) from None
+    kwargs: Dict[str, Any] = {"base_config": base}
+    for key in ("grid", "samples"):
+        if key in data:
+            if not isinstance(data[key], Mapping):
+                raise SpecError(f"{key} = {data[key]!r}: expected a table [{key}] of dotted field "
+                                "names and their values")
+            kwargs[key] = data[key]
+    if "grid" not in kwargs and "samples" not in kwargs:
+        raise SpecError("expected a [grid] table (parameter grid) or a [samples] table (Monte "
+                        "Carlo samples), found neither")
+    metrics = data.get("metrics")
+    if metrics is not None:
+        if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
+            raise SpecError(f"metrics = {metrics!r}: expected a list of metric names (strings)")
+        kwargs["metrics"] = metrics
+    for key in ("n", "seed", "chunk_size"):
+        if key in data:
+            kwargs[key] = data[key]
+    return kwargs

@@ -1,0 +1,271 @@
+"""`flexarm.sweep`: grids, Monte Carlo samples, local vs Dask, CSV, bad specs, `flexarm sweep`."""
+import itertools
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm import ConfigError
+from flexarm.config import paper_config
+from flexarm.summary import summarize
+from flexarm.sweep import DEFAULT_METRICS, SpecError, SweepTable, known_metrics, load_spec
+
+#: Short runs: 1 s of simulated time, a record every 50 ms.
+BASE = paper_config().replace(**{"time.duration": 1.0, "time.record_every": 0.05})
+GRID = {"plant.mt": [1.5, 2.5], "controller.kind": ["rbf", "boundary"], "controller.k5": [5, 10]}
+#: A grid with one run that fails while running (Newton of the trapezoidal rule at dt = 0.05 s).
+UNSTABLE_GRID = {"controller.k1": [600.0, 1e7], "time.dt": [0.05]}
+SAMPLES = {"plant.mt": ("uniform", 1.5, 2.5), "plant.m2": ("normal", 0.65, 0.02),
+           "target.theta2d": [0.8, 1.0, 1.2, 1.0, 0.9]}
+
+
+# ------------------------------------------------------------------------------------- grid
+
+def test_grid_is_the_cartesian_product_with_the_summaries_of_single_runs():
+    table = flexarm.sweep(BASE, grid=GRID, workers=2)
+    names = list(GRID)
+    assert table.columns == (["run"] + names + ["unstable"] + list(DEFAULT_METRICS)
+                             + ["failure_time", "error"])
+    assert len(table) == 8 and table["run"].tolist() == list(range(8))
+    combos = list(itertools.product(*GRID.values()))
+    assert [tuple(table[i][k] for k in names) for i in range(8)] == combos
+    assert table["plant.mt"].dtype == float and table["controller.k5"].dtype == float
+    assert table["controller.kind"].tolist() == [c[1] for c in combos]
+    assert not table["unstable"].any() and set(table["error"]) == {""}
+    for i in (0, 5):
+        cfg = BASE.replace(**dict(zip(names, combos[i])))
+        expected = summarize(flexarm.Simulator(cfg).run())
+        for metric in DEFAULT_METRICS:
+            np.testing.assert_array_equal(table[metric][i], expected[metric], err_msg=metric)
+    assert table.meta["kind"] == "grid" and table.meta["parameters"] == names
+
+
+def test_unstable_runs_are_flagged_in_the_table():
+    table = flexarm.sweep(BASE, grid=UNSTABLE_GRID, metrics=["peak_tip_deflection_2", "steps"])
+    assert table.columns == ["run", "controller.k1", "time.dt", "unstable", "peak_tip_deflection_2", "steps",
+                             "failure_time", "error"]
+    assert table["unstable"].tolist() == [False, True]
+    assert np.isnan(table["peak_tip_deflection_2"][1]) and np.isfinite(table["peak_tip_deflection_2"][0])
+    assert table["steps"][0] == 20 and np.isnan(table["steps"][1])
+    assert np.isnan(table["failure_time"][0]) and table["failure_time"][1] >= 0.0
+    assert table["error"][0] == "" and "Newton" in table["error"][1]
+
+
+# ------------------------------------------------------------------------------------- Monte Carlo
+
+def test_monte_carlo_is_reproducible_from_its_seed():
+    a = flexarm.sweep(BASE, samples=SAMPLES, seed=7, workers=2)
+    b = flexarm.sweep(BASE, samples=SAMPLES, seed=7, workers=1)
+    assert a == b and a.meta["seed"] == 7 and len(a) == 5  # n from the explicit list
+    assert a["target.theta2d"].tolist() == SAMPLES["target.theta2d"]
+    assert np.all((a["plant.mt"] >= 1.5) & (a["plant.mt"] < 2.5))
+    rng = np.random.default_rng(7)  # drawn name by name, in the order given
+    np.testing.assert_array_equal(a["plant.mt"], rng.uniform(1.5, 2.5, 5))
+    np.testing.assert_array_equal(a["plant.m2"], rng.normal(0.65, 0.02, 5))
+    other = flexarm.sweep(BASE, samples=SAMPLES, seed=8, metrics=["final_a"])
+    assert not np.array_equal(other["plant.mt"], a["plant.mt"])
+    drawn = flexarm.sweep(BASE, samples={"plant.mt": ("uniform", 1.5, 2.5)}, n=3, metrics=["final_a"])
+    again = flexarm.sweep(BASE, samples={"plant.mt": ("uniform", 1.5, 2.5)}, n=3, metrics=["final_a"],
+                          seed=drawn.meta["seed"])
+    assert isinstance(drawn.meta["seed"], int) and drawn == again
+
+
+# ------------------------------------------------------------------------------------- Dask
+
+@pytest.fixture(scope="module")
+def dask_client():
+    """A two-worker cluster inside this process, on loopback TCP, closed after the module."""
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            yield client
+
+
+def test_dask_gives_the_same_table_as_the_local_run(dask_client):
+    grid = dict(GRID, **{"time.dt": [5e-4, 0.05]}, **{"controller.k1": [600.0, 1e7]})
+    local = flexarm.sweep(BASE, grid=grid)
+    remote = flexarm.sweep(BASE, grid=grid, client=dask_client, chunk_size=5)
+    assert remote == local and local["unstable"].sum() > 0
+    assert remote.meta["backend"] == "dask" and remote.meta["chunk_size"] == 5
+    samples_local = flexarm.sweep(BASE, samples=SAMPLES, seed=3)
+    samples_remote = flexarm.sweep(BASE, samples=SAMPLES, seed=3, client=dask_client, workers=2)
+    assert samples_local == samples_remote
+
+
+def test_dask_progress_and_errors(dask_client):
+    seen = []
+    flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]}, client=dask_client, chunk_size=1,
+                  progress=seen.append, metrics=["final_a"])
+    assert sorted(seen) == seen and seen[-1] == 1.0 and len(seen) == 3
+    with pytest.raises(TypeError, match="expected a dask.distributed.Client"):
+        flexarm.sweep(BASE, grid={"plant.mt": [2.0]}, client=object())
+    with pytest.raises(SpecError, match="unknown key 'plant.mtt'"):  # before anything is submitted
+        flexarm.sweep(BASE, grid={"plant.mtt": [2.0]}, client=dask_client)
+
+
+# ------------------------------------------------------------------------------------- CSV
+
+def test_csv_round_trip(tmp_path):
+    table = flexarm.sweep(BASE, grid=dict(UNSTABLE_GRID, **{"controller.kind": ["rbf", "pd"]}),
+                          metrics=["settling_time_theta1", "final_a_hat", "steps", "backend"])
+    path = table.to_csv(tmp_path / "sub" / "t.csv")
+    back = SweepTable.from_csv(path)
+    assert back == table and back.columns == table.columns
+    assert back["unstable"].dtype == bool and back["run"].dtype == np.int64
+    assert table["unstable"].tolist() == [False, False, True, False]  # pd survives k1 = 1e7
+    assert back["backend"].tolist() == ["cpp", "cpp", "", "cpp"]
+    assert np.isnan(back["settling_time_theta1"]).all()  # 1 s runs never settle: NaN survives
+    assert (tmp_path / "sub" / "t.csv").read_text(encoding="utf-8") == table.to_csv()
+    assert table.to_dict()["controller.k1"] == [600.0, 600.0, 1e7, 1e7]
+    assert "Newton" in list(table)[2]["error"]
+    with pytest.raises(KeyError, match="did you mean 'unstable'"):
+        table["unstabel"]
+
+
+# ------------------------------------------------------------------------------------- bad specs
+
+@pytest.mark.parametrize("kwargs, needles", [
+    ({"grid": {"plant.mtt": [1.0]}}, ("grid: unknown key 'plant.mtt'", "did you mean 'plant.mt'")),
+    ({"grid": {"mt": [1.0]}}, ("unknown section 'mt'", "'plant.mt'")),
+    ({"samples": {"controller.k55": ("uniform", 1, 2)}, "n": 2}, ("samples: unknown key 'controller.k55'",)),
+    ({"grid": {}}, ("the grid is empty",)),
+    ({"grid": {"plant.mt": []}}, ("grid: plant.mt is an empty list",)),
+    ({"grid": {"plant.mt": 2.0}}, ("plant.mt = 2.0 is not a list",)),
+    ({"grid": {"plant.mt": [1.0, "heavy"]}}, ("value 2 of 2 for plant.mt", "plant.mt = 'heavy' has the wrong type")),
+    ({"grid": {"plant.mt": [1.0, None]}}, ("plant.mt = None has the wrong type",)),
+    ({"grid": {"plant.mt": [True]}}, ("wrong type (bool)",)),
+    ({"grid": {"plant.mt": [-1.0]}}, ("plant.mt = -1.0 is out of range: expected mt > 0",)),
+    ({"grid": {"controller.kind": ["rbf", "RBF"]}}, ("controller.kind = 'RBF' is not a valid choice",)),
+    ({"grid": {"controller.W0": [[1.0] * 6]}}, ("controller.W0 is a list-valued field",)),
+    ({"grid": {"grid.dx": [0.06, 0.5]}}, ("run 1 (grid.dx = 0.5)", "too coarse")),
+    ({}, ("exactly one of grid", "got neither")),
+    ({"grid": {"plant.mt": [1.0]}, "samples": {"plant.mt": [1.0]}}, ("got both",)),
+    ({"grid": {"plant.mt": [1.0]}, "seed": 1}, ("n and seed are for Monte Carlo samples",)),
+    ({"samples": {"plant.mt": ("uniform", 1.0, 2.0)}}, ("n is missing",)),
+    ({"samples": {"plant.mt": ("unifrom", 1.0, 2.0)}, "n": 2}, ("unknown distribution 'unifrom'", "'uniform'")),
+    ({"samples": {"plant.mt": ("uniform", 2.0, 1.0)}, "n": 2}, ("lo < hi",)),
+    ({"samples": {"plant.mt": ("normal", 2.0, 0.0)}, "n": 2}, ("sd > 0",)),
+    ({"samples": {"plant.mt": ("uniform", "a", 1.0)}, "n": 2}, ("two finite numbers",)),
+    ({"samples": {"plant.mt": ("normal", 0.1, 1.0)}, "n": 20, "seed": 1}, ("for plant.mt", "is out of range")),
+    ({"samples": {"controller.kind": ("uniform", 1, 2)}, "n": 2}, ("takes strings", "explicit list")),
+    ({"samples": {"plant.mt": [1.0, 2.0], "plant.m2": [0.6]}}, ("different lengths",)),
+    ({"samples": {"plant.mt": [1.0, 2.0]}, "n": 3}, ("lists 2 values: expected n = 3",)),
+    ({"samples": {"plant.mt": [1.0]}, "n": 0}, ("n = 0 is out of range",)),
+    ({"samples": {"plant.mt": [1.0]}, "seed": -1}, ("seed = -1 is not a valid seed",)),
+    ({"grid": {"plant.mt": [1.0]}, "metrics": ["settling_time"]}, ("unknown metric 'settling_time'", "did you mean")),
+    ({"grid": {"plant.mt": [1.0]}, "metrics": []}, ("metrics is empty",)),
+    ({"grid": {"plant.mt": [1.0]}, "chunk_size": 0}, ("chunk_size = 0 is out of range",)),
+])
+def test_bad_specs_raise_clear_errors(kwargs, needles):
+    with pytest.raises(SpecError) as info:
+        flexarm.sweep(BASE, **kwargs)
+    assert isinstance(info.value, ConfigError)
+    for needle in needles:
+        assert needle in str(info.value), (needle, str(info.value))
+
+
+def test_other_errors_raise_before_any_run():
+    seen = []
+    explicit = BASE.replace(**{"time.integrator": "explicit", "time.dt": 4e-4, "time.record_every": 0.04})
+    with pytest.raises(ValueError, match=r"run 1 \(time\.dt = 0\.0005\): .*stability limit 0\.0004293 s"):
+        flexarm.sweep(explicit, grid={"time.dt": [4e-4, 5e-4]}, progress=seen.append)
+    assert seen == []
+    with pytest.raises(TypeError, match="base_config has the wrong type"):
+        flexarm.sweep({"plant": {}}, grid={"plant.mt": [1.0]})
+    with pytest.raises(ValueError, match="workers = 0"):
+        flexarm.sweep(BASE, grid={"plant.mt": [1.0]}, workers=0)
+
+
+def test_known_metrics_are_the_summary_keys():
+    keys = set(summarize(flexarm.Simulator(BASE).run()))
+    assert keys <= set(known_metrics()) and set(DEFAULT_METRICS) <= keys
+
+
+# ------------------------------------------------------------------------------------- spec file, CLI
+
+SPEC = """\
+base = "paper"
+metrics = ["settling_time_theta1", "peak_tip_deflection_2", "a_hat_tracking_time"]
+
+[config]
+time.duration = 1.0
+"time.record_every" = 0.05
+
+[grid]
+"plant.mt" = [1.5, 2.5]
+controller.k5 = [5.0, 10.0]
+"""
+
+
+def flexarm_cli(*args, cwd=None):
+    env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0")
+    env.pop("FLEXARM_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "flexarm", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def assert_one_line_error(proc, *needles, status=2):
+    assert proc.returncode == status, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexarm") and "error:" in lines[0], proc.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def test_load_spec_forms(tmp_path):
+    (tmp_path / "base.toml").write_text("[plant]\nmt = 3.0\n", encoding="utf-8")
+    (tmp_path / "s.toml").write_text('base = "base.toml"\nn = 4\nseed = 2\n[config.time]\nduration = 0.5\n'
+                                     '[samples.plant]\nm2 = ["uniform", 0.6, 0.7]\n', encoding="utf-8")
+    kwargs = load_spec(tmp_path / "s.toml")
+    assert kwargs["base_config"] == paper_config().replace(**{"plant.mt": 3.0, "time.duration": 0.5})
+    assert kwargs["samples"] == {"plant": {"m2": ["uniform", 0.6, 0.7]}}
+    assert (kwargs["n"], kwargs["seed"]) == (4, 2)
+    assert "metrics" not in kwargs and "grid" not in kwargs
+
+
+def test_cli_sweep_writes_the_same_table_as_the_api(tmp_path, dask_client):
+    spec = tmp_path / "mt.toml"
+    spec.write_text(SPEC, encoding="utf-8")
+    expected = flexarm.sweep(**load_spec(spec))
+    proc = flexarm_cli("sweep", spec, "--out", tmp_path / "mt.csv", "--workers", 2)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "grid over plant.mt, controller.k5" in proc.stdout
+    assert "4 runs (0 unstable)" in proc.stdout and "peak_tip_deflection_2" in proc.stdout
+    assert SweepTable.from_csv(tmp_path / "mt.csv") == expected
+    address = dask_client.scheduler.address
+    proc = flexarm_cli("sweep", spec, "--scheduler", address, "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == "" and f"Dask scheduler {address}" in proc.stdout
+    assert SweepTable.from_csv(tmp_path / "flexarm-output" / "mt.csv") == expected
+
+
+@pytest.mark.parametrize("text, needles", [
+    ('[grid]\n"plant.mtt" = [1.0]\n', ("bad.toml: grid: unknown key 'plant.mtt'", "did you mean 'plant.mt'")),
+    ("[grid]\n", ("bad.toml: the grid is empty",)),
+    ('[grid]\n"plant.mt" = [1.0, "heavy"]\n', ("bad.toml", "plant.mt = 'heavy' has the wrong type")),
+    ('seeds = 1\n[samples]\n"plant.mt" = [1.0]\n', ("bad.toml: unknown key 'seeds'", "did you mean 'seed'")),
+    ('[samples]\n"plant.mt" = [1.0]\n[grid]\n"plant.mt" = [1.0]\n', ("bad.toml", "got both")),
+    ('[config]\ntime.integrator = "explicit"\n[grid]\n"time.dt" = [5e-4]\n', ("bad.toml: run 0", "stability limit")),
+    ('base = "missing.toml"\n[grid]\n"plant.mt" = [1.0]\n', ("bad.toml: base = 'missing.toml'",)),
+    ('[grid\n', ("bad.toml: invalid TOML",)),
+])
+def test_cli_sweep_bad_specs_give_one_line(tmp_path, text, needles):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text, encoding="utf-8")
+    assert_one_line_error(flexarm_cli("sweep", spec, "--out", tmp_path / "t.csv"), *needles)
+    assert not (tmp_path / "t.csv").exists()
+
+
+def test_cli_sweep_input_errors(tmp_path):
+    assert_one_line_error(flexarm_cli("sweep", tmp_path / "none.toml"), "no such file", "none.toml")
+    spec = tmp_path / "ok.toml"
+    spec.write_text(SPEC, encoding="utf-8")
+    assert_one_line_error(flexarm_cli("sweep", spec, "--workers", "0"), "--workers", "--help")
+    assert_one_line_error(flexarm_cli("sweep", spec, "--scheduler", "bogus://x"), "--scheduler bogus://x",
+                          "unknown address scheme")
+    assert flexarm_cli("sweep", "--help").stdout.startswith("usage: flexarm sweep")

@@ -179,7 +179,7 @@ def build_model(cfg: Any) -> Model:
 
 
 # =====================================================================================================
-# 2. State layout (SPEC "State layout")
+# 2. State layout (the same as the core's, cpp/include/flexarm/model.hpp)
 # =====================================================================================================
 def state_layout(model: Model) -> Dict[str, slice]:
     """Named segments of the state vector.
@@ -733,7 +733,7 @@ class TrapezoidalIntegrator:
 
 
 # =====================================================================================================
-# 9. Explicit stability limit (SPEC "Explicit stability limit")
+# 9. Explicit stability limit (MODEL §6)
 # =====================================================================================================
 def amplification_matrix(model: Model, J0: np.ndarray, dt: float) -> np.ndarray:
     """One-step amplification matrix M(dt) of the explicit scheme linearised with J0 = dF/dy.
@@ -860,7 +860,7 @@ def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
 
 
 # =====================================================================================================
-# Recording (SPEC "Results")
+# Recording (MODEL §7; flexarm.results)
 # =====================================================================================================
 class _Recorder:
     """Preallocated record rows of one run."""
@@ -917,7 +917,7 @@ class _Recorder:
 
 
 # =====================================================================================================
-# Simulator (SPEC "Simulator interface")
+# Simulator (the interface of flexarm.Simulator)
 # =====================================================================================================
 class Simulator:
     """NumPy twin of the compiled simulator: same interface, same discrete equations.

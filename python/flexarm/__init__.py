@@ -30,6 +30,7 @@ def __getattr__(name):
         return Simulator
     raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
 
+
 __version__ = "0.1.0"
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",

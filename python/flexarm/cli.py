@@ -81,19 +81,24 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 # inputs
 
 
-def _load_config(path: str):
-    from .config import Config
-
+def _read_toml_file(path: str, what: str, loader):
+    """``loader(path)`` with one-line errors for a missing file, a folder, binary or unreadable data."""
     if not os.path.exists(path):
         raise InputError(f"no such file: {path}")
     if os.path.isdir(path):
-        raise InputError(f"{path} is a directory, expected a TOML configuration file")
+        raise InputError(f"{path} is a directory, expected a {what}")
     try:
-        return Config.load(path)
+        return loader(path)
     except UnicodeDecodeError:
-        raise InputError(f"{path} is not a text (UTF-8) file, expected a TOML configuration") from None
+        raise InputError(f"{path} is not a text (UTF-8) file, expected a {what}") from None
     except OSError as err:
         raise InputError(f"cannot read {path}: {err.strerror or err}") from None
+
+
+def _load_config(path: str):
+    from .config import Config
+
+    return _read_toml_file(path, "TOML configuration file", Config.load)
 
 
 def _load_results(path: str):
@@ -256,16 +261,7 @@ def _cmd_animate(args) -> int:
 def _load_spec(path: str):
     from .sweep import load_spec
 
-    if not os.path.exists(path):
-        raise InputError(f"no such file: {path}")
-    if os.path.isdir(path):
-        raise InputError(f"{path} is a directory, expected a sweep specification (TOML)")
-    try:
-        return load_spec(path)
-    except UnicodeDecodeError:
-        raise InputError(f"{path} is not a text (UTF-8) file, expected a sweep specification") from None
-    except OSError as err:
-        raise InputError(f"cannot read {path}: {err.strerror or err}") from None
+    return _read_toml_file(path, "sweep specification (TOML)", load_spec)
 
 
 def _dask_client(address: str):

@@ -65,6 +65,7 @@ Model::Model(const Config& cfg, int nc) : cfg_(cfg) {
   cfg_.validate();
   const int N1 = cfg_.N1(), N2 = cfg_.N2();
   lay_ = Layout(N1, N2, cfg_.plant.tip_moment == "rotary", nc);
+  quintic_ = cfg_.target.profile == "quintic";
   h1_ = cfg_.plant.L1 / N1;
   h2_ = cfg_.plant.L2 / N2;
   x1_.resize(N1 + 1);
@@ -94,7 +95,7 @@ void Model::reference(double t, double th_d[2], double dth_d[2]) const {
   th_d[0] = g.theta1d;
   th_d[1] = g.theta2d;
   dth_d[0] = dth_d[1] = 0.0;
-  if (g.profile != "quintic") return;  // the paper's step (30)
+  if (!quintic_) return;  // the paper's step (30)
   // from the initial angles (0) to the targets: s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T
   const double T = g.ramp_time, tau = std::min(std::max(t / T, 0.0), 1.0);
   const double s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));

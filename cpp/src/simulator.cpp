@@ -8,12 +8,6 @@
 
 namespace flexarm {
 
-Recording::Field& Recording::field(const std::string& name) {
-  for (auto& f : fields)
-    if (f.name == name) return f;
-  throw std::out_of_range("no recorded field " + name);
-}
-
 Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solver)
     : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
   setup(check_stability, solver);

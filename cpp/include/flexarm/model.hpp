@@ -101,6 +101,7 @@ class Model {
   Config cfg_;
   Layout lay_;
   double h1_, h2_;
+  bool quintic_ = false;  // target.profile == "quintic" (read on every right-hand side)
   Eigen::VectorXd x1_, x2_;
 };
 

@@ -27,7 +27,6 @@ struct Recording {
   long rows = 0;      ///< rows written
   long capacity = 0;  ///< rows allocated
   std::vector<Field> fields;
-  Field& field(const std::string& name);
 };
 
 /// Hooks called from the run loop between steps, at most every poll_seconds of wall time.

@@ -46,7 +46,8 @@ def test_equals_sequential_runs_in_input_order(sequential):
     assert len(batch) == len(sequential)
     for seq, par in zip(sequential, batch):
         assert_same_results(seq, par)
-    assert batch[2].diagnostics["stability_limit"] == pytest.approx(4.293e-4, rel=1e-3)
+    assert batch[2].diagnostics["integrator"] == "explicit"  # its dt was checked, its limit not computed
+    assert batch[2].diagnostics["stability_limit"] is None
     # and with more workers than runs, or a single one
     for seq, par in zip(sequential[:2], run_batch(configs()[:2], workers=8)):
         assert_same_results(seq, par)

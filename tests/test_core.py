@@ -9,6 +9,7 @@ import pytest
 import flexarm
 from flexarm import _core
 from flexarm.config import paper_config, comparison_config
+from flexarm.controllers import Controller
 
 
 def test_core_field_list_matches_python_schema():
@@ -88,6 +89,25 @@ def test_explicit_limit_on_a_fine_grid_is_not_fooled_by_round_off():
     cfg = paper_config().replace(**{"grid.dx": 0.012})
     limit = flexarm.Simulator(cfg).stability_limit()
     assert limit == pytest.approx(4.293e-4 * (cfg.h2 / paper_config().h2) ** 2, rel=0.05)
+
+
+def _rotary_pd():  # an unstable linearisation (growth rate 2.44 1/s): the growth-relative test
+    return paper_config().replace(**{"plant.tip_moment": "rotary", "controller.kind": "pd"})
+
+
+@pytest.mark.parametrize("factory", [paper_config, comparison_config, _rotary_pd])
+def test_the_step_check_at_construction_agrees_with_the_limit(factory):
+    """Construction tests time.dt itself (one eigenvalue problem); the bisected limit separates the
+    steps it accepts from those it refuses, and is computed only to word the refusal."""
+    cfg = factory()
+    limit = flexarm.Simulator(cfg).stability_limit()
+
+    def explicit(dt):
+        return cfg.replace(**{"time.integrator": "explicit", "time.dt": dt, "time.record_every": dt})
+
+    assert flexarm.Simulator(explicit(0.999 * limit)).stability_limit() == pytest.approx(limit, rel=1e-12)
+    with pytest.raises(ValueError, match=rf"above the explicit scheme's stability limit {limit:.4g} s"):
+        flexarm.Simulator(explicit(1.001 * limit))
 
 
 def test_paper_dt_refused_by_explicit_scheme_with_the_limit_in_the_message():
@@ -175,3 +195,30 @@ def test_state_size_checked():
     sim = flexarm.Simulator(paper_config())
     with pytest.raises(ValueError, match="58 entries"):
         sim.rhs(np.zeros(5))
+
+
+class _Held(Controller):
+    """Constant inputs and no controller state: the border has no zero columns at its end."""
+
+    def compute(self, m, x):
+        return (5.0, -3.0, 1.0, -2.0), 0.0, None
+
+
+@pytest.mark.parametrize("overrides, controller", [
+    ({}, None),                                                       # rbf: 8 controller states
+    ({"controller.kind": "boundary"}, None),
+    ({"plant.tip_moment": "rotary", "controller.kind": "pd"}, None),
+    ({"controller.kind": "none", "grid.dx": 0.03}, None),
+    ({}, _Held()),
+])
+def test_structured_solver_matches_the_general_sparse_lu(overrides, controller):
+    """The bordered banded LU (band, border, Schur complement, zero border columns skipped) solves the
+    same Newton systems as Eigen's SparseLU: whole runs agree to round-off."""
+    cfg = paper_config().replace(**{"time.duration": 0.3, "time.record_every": 0.01, **overrides})
+    a = flexarm.Simulator(cfg, controller=controller, solver="bordered").run()
+    b = flexarm.Simulator(cfg, controller=controller, solver="sparselu").run()
+    for name in ("theta", "tip", "u2", "tau", "f"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.all(np.isfinite(x))
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * (1 + np.abs(y).max()), err_msg=name)
+    assert a.diagnostics["newton_iterations"] == pytest.approx(b.diagnostics["newton_iterations"], rel=0.02)

@@ -223,6 +223,15 @@ def test_explicit_stability_limit(make, expected):
     assert ref.spectral_radius(sim.model, J0, limit * (1 + 1e-5)) > 1 + ref.STABILITY_TOL
 
 
+@pytest.mark.parametrize("make", [paper_config, comparison_config])
+def test_explicit_step_test_agrees_with_the_limit(make):
+    sim = ref.Simulator(make())
+    limit = sim.stability_limit()
+    J0 = sim.jacobian(ref.initial_state(sim.model))
+    assert ref.explicit_stable(sim.model, J0, 0.999 * limit)
+    assert not ref.explicit_stable(sim.model, J0, 1.001 * limit)
+
+
 def test_explicit_scheme_refuses_the_papers_dt():
     cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 5e-4})
     with pytest.raises(ValueError, match=r"time\.dt") as info:

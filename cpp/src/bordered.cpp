@@ -66,6 +66,9 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   work_.setZero(m_ + 2 * bw_);
   r2_.setZero(k_);
   x2_.setZero(k_);
+  xz_.setZero(k_);
+  zcols_.assign(k_, 0);
+  kz_ = 0;
 }
 
 bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
@@ -108,14 +111,20 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
       upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? band(i, j) : 0.0;
     }
   }
+  // Z = B^-1 C, kept for the border columns C reaches (the others, e.g. controller states that only
+  // the border rows read, give zero columns of Z and are skipped in solve())
+  int kz = 0;
   for (int j = 0; j < k_; ++j) {
+    if (C_.col(j).isZero(0.0)) continue;
     work_.segment(bw_, m_) = C_.col(j);
     band_solve();
-    Z_.col(j) = work_.segment(bw_, m_);
+    Z_.col(kz) = work_.segment(bw_, m_);
+    zcols_[kz++] = j;
   }
+  kz_ = kz;
   if (k_ > 0) {
     Smat_ = D_;
-    Smat_.noalias() -= R_ * Z_;
+    for (int q = 0; q < kz_; ++q) Smat_.col(zcols_[q]).noalias() -= R_ * Z_.col(q);
     S_.compute(Smat_);
     const auto diag = S_.matrixLU().diagonal().cwiseAbs();
     if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
@@ -176,7 +185,8 @@ void BorderedBandedLU::solve(const double* b, double* x) const {
     for (int p = 0; p < k_; ++p) r2_[p] = b[border_idx_[p]];
     for (const auto& e : r_entries_) r2_[e.row] -= e.value * y1[e.col];
     x2_.noalias() = Sinv_ * r2_;
-    work_.segment(bw_, m_).noalias() -= Z_ * x2_;
+    for (int q = 0; q < kz_; ++q) xz_[q] = x2_[zcols_[q]];
+    work_.segment(bw_, m_).noalias() -= Z_.leftCols(kz_) * xz_.head(kz_);
     for (int p = 0; p < k_; ++p) x[border_idx_[p]] = x2_[p];
   }
   for (int p = 0; p < m_; ++p) x[band_idx_[p]] = y1[p];

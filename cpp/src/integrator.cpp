@@ -226,31 +226,45 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
 }
 
 // ------------------------------------------------------------------------------ explicit stability
-double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
-  const Layout& L = sys.layout();
-  const int n = L.n, np = L.npos;
-  const Eigen::MatrixXd J = fd_jacobian(sys, 0.0, y);
-  // rows: [q | v | z]; a_* = acceleration rows (np..2np), c_* = first-order rows (2np..n)
-  auto radius = [&](double dt) {
-    Eigen::MatrixXd M = Eigen::MatrixXd::Identity(n, n);
-    M.middleRows(np, np) += dt * J.middleRows(np, np);  // v+ = v + dt (a_q q + a_v v + a_z z)
-    M.topRows(np) += dt * M.middleRows(np, np);           // q+ = q + dt v+
-    if (n > 2 * np) M.bottomRows(n - 2 * np) += dt * J.bottomRows(n - 2 * np);  // z+ = z + dt c
-    Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
-    return es.eigenvalues().cwiseAbs().maxCoeff();
-  };
-  // The scheme must not amplify faster than the linearisation itself grows (g = 0 for every controlled
-  // case; g > 0 e.g. for rotary tips under "pd", whose linearisation is unstable).
-  Eigen::EigenSolver<Eigen::MatrixXd> ej(J, false);
-  const double growth = std::max(0.0, ej.eigenvalues().real().maxCoeff());
-  // Tolerance on the spectral radius: well above the eigenvalue round-off of the many undamped modes
-  // on the unit circle (M is far from normal on fine grids), and harmless for the limit itself, since
-  // past it the radius grows like 1 + 2 sqrt(relative excess of dt).
-  const double kTol = 1e-4;
-  auto stable = [&](double dt) { return std::log(radius(dt)) <= std::log1p(kTol) + growth * dt; };
+namespace {
+// Tolerance on the spectral radius: well above the eigenvalue round-off of the many undamped modes on
+// the unit circle (M is far from normal on fine grids), and harmless for the limit itself, since past
+// it the radius grows like 1 + 2 sqrt(relative excess of dt).
+constexpr double kStabilityTol = 1e-4;
+}  // namespace
+
+ExplicitStability::ExplicitStability(System& sys, const Eigen::VectorXd& y)
+    : np_(sys.layout().npos), J_(fd_jacobian(sys, 0.0, y)) {}
+
+double ExplicitStability::radius(double dt) const {
+  const int n = static_cast<int>(J_.rows()), np = np_;
+  // rows: [q | v | z]; the rate rows np..2np hold the accelerations, the rows 2np..n the first-order states
+  Eigen::MatrixXd M = Eigen::MatrixXd::Identity(n, n);
+  M.middleRows(np, np) += dt * J_.middleRows(np, np);  // v+ = v + dt (a_q q + a_v v + a_z z)
+  M.topRows(np) += dt * M.middleRows(np, np);           // q+ = q + dt v+
+  if (n > 2 * np) M.bottomRows(n - 2 * np) += dt * J_.bottomRows(n - 2 * np);  // z+ = z + dt c
+  Eigen::EigenSolver<Eigen::MatrixXd> es(M, false);
+  return es.eigenvalues().cwiseAbs().maxCoeff();
+}
+
+void ExplicitStability::spectrum() {
+  if (growth_ >= 0) return;
+  Eigen::EigenSolver<Eigen::MatrixXd> ej(J_, false);
+  growth_ = std::max(0.0, ej.eigenvalues().real().maxCoeff());
+  fastest_ = ej.eigenvalues().cwiseAbs().maxCoeff();
+}
+
+bool ExplicitStability::stable(double dt) {
+  const double r = std::log(radius(dt));
+  if (r <= std::log1p(kStabilityTol)) return true;  // enough whatever the growth g >= 0: one eigensolve
+  spectrum();
+  return r <= std::log1p(kStabilityTol) + growth_ * dt;
+}
+
+double ExplicitStability::limit() {
+  spectrum();
   // bracket around 2 / max|eig(J)| (the limit of an undamped oscillator), then bisect
-  const double fastest = ej.eigenvalues().cwiseAbs().maxCoeff();
-  double guess = fastest > 0 ? 2.0 / fastest : 1.0;
+  double guess = fastest_ > 0 ? 2.0 / fastest_ : 1.0;
   double lo, hi;
   if (stable(guess)) {
     lo = guess;
@@ -275,5 +289,7 @@ double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) {
   }
   return lo;
 }
+
+double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) { return ExplicitStability(sys, y).limit(); }
 
 }  // namespace flexarm

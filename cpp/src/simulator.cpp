@@ -26,13 +26,20 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   dxc_.assign(layout().nc, 0.0);
   if (cfg.time.integrator == "explicit") {
     if (check_stability) {
-      const double lim = stability_limit();
-      if (dt_ > lim) {
+      // the step itself is tested (one eigensolve); the limit is computed only for the message
+      ExplicitStability st(sys_, sys_.initial_state());
+      if (!st.stable(dt_)) {
+        const double lim = limit_ = st.limit();
         std::ostringstream m;
         m.precision(4);
-        m << "time.dt = " << dt_ << " s is above the explicit scheme's stability limit " << lim
-          << " s for this grid and these gains: use time.dt <= " << lim
-          << " s, or time.integrator = 'trapezoidal' (no step-size limit)";
+        if (dt_ > lim)
+          m << "time.dt = " << dt_ << " s is above the explicit scheme's stability limit " << lim
+            << " s for this grid and these gains: use time.dt <= " << lim
+            << " s, or time.integrator = 'trapezoidal' (no step-size limit)";
+        else  // an unstable step below the bracketed limit: the stable set is not an interval here
+          m << "time.dt = " << dt_ << " s is unstable for the explicit scheme (spectral radius "
+            << st.radius(dt_) << " of its one-step amplification matrix), although dt = " << lim
+            << " s is stable: use another time.dt, or time.integrator = 'trapezoidal'";
         throw ConfigError(m.str());
       }
     }

@@ -26,9 +26,9 @@ Contract
 * Warnings of :class:`flexarm.Simulator` (the gain condition (72)) are issued from the worker
   threads under the caller's warning filters.
 
-The explicit scheme's stability limit (about 30 ms of linear algebra for the nominal grid, run with
-the GIL held) is computed once per distinct plant/target/controller/grid before the runs start and
-reused by every run that shares them.
+The explicit scheme's time step is checked before the runs start (one eigenvalue problem of the
+one-step amplification matrix, about 2 ms for the nominal grid, with the GIL held), once per distinct
+plant/target/controller/grid/dt; the limit itself is computed only to word the error.
 """
 from __future__ import annotations
 
@@ -98,52 +98,43 @@ def _check_record(record: Any) -> str:
     return record
 
 
-def stability_limits(configs: Sequence[Config],
-                     label: Callable[[int], str] = lambda i: f"configs[{i}]") -> List[Optional[float]]:
-    """The explicit scheme's stability limit of every explicit run (None for trapezoidal runs).
+def check_steps(configs: Sequence[Config],
+                label: Callable[[int], str] = lambda i: f"configs[{i}]") -> List[bool]:
+    """Check the time step of every explicit run against the scheme's stability (True: checked).
 
-    Computed once per distinct (plant, target, controller, grid); the limit does not depend on the
-    time section.  A run whose ``time.dt`` is above its limit raises the simulator's own
-    ``ValueError``, prefixed with ``label(i)``.
+    The test is the simulator's own (the spectral radius of the one-step amplification matrix at
+    ``time.dt``), done once per distinct (plant, target, controller, grid, dt).  A run whose step is
+    unstable raises the simulator's ``ValueError``, which states the limit, prefixed with ``label(i)``.
+    Trapezoidal runs have no step-size limit (False: nothing to check).
     """
     from . import _core
 
-    cache: Dict[Any, float] = {}
-    limits: List[Optional[float]] = []
+    seen = set()
+    checked: List[bool] = []
     for i, cfg in enumerate(configs):
         if cfg.time.integrator != "explicit":
-            limits.append(None)
+            checked.append(False)
             continue
-        key = (cfg.plant, cfg.target, cfg.controller, cfg.grid)
-        if key not in cache:
-            # the core directly: no gain-condition warning here, the run itself issues it
-            cache[key] = _core.Simulator(cfg.to_dict(), False).stability_limit()
-        limit = cache[key]
-        if cfg.time.dt > limit:
-            try:
-                _core.Simulator(cfg.to_dict(), True)  # the core's own message
+        key = (cfg.plant, cfg.target, cfg.controller, cfg.grid, cfg.time.dt)
+        if key not in seen:
+            try:  # the core directly: no gain-condition warning here, the run itself issues it
+                _core.Simulator(cfg.to_dict(), True)
             except ValueError as err:
                 raise ValueError(f"{label(i)}: {err}") from None
-            raise ValueError(f"{label(i)}: time.dt = {cfg.time.dt:g} s is above the explicit "
-                             f"scheme's stability limit {limit:.4g} s")  # pragma: no cover
-        limits.append(limit)
-    return limits
+            seen.add(key)
+        checked.append(True)
+    return checked
 
 
 # ---------------------------------------------------------------------------------------------
 # one run
 
 
-def _simulator(cfg: Config, limit: Optional[float]):
+def _simulator(cfg: Config, checked: bool):
     from .simulator import Simulator
 
-    if limit is None:
-        return Simulator(cfg)
-    # explicit run already checked against its limit: reuse it rather than recompute it, and record
-    # it in the diagnostics as Simulator(cfg) would
-    sim = Simulator(cfg, check_stability=False)
-    sim._stability_limit = limit
-    return sim
+    # an explicit run already checked by check_steps is not checked again
+    return Simulator(cfg, check_stability=not checked)
 
 
 def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
@@ -152,11 +143,11 @@ def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
             "failure_step": int(err.step), "failure_component": str(err.component)}
 
 
-def _run_one(cfg: Config, limit: Optional[float], record: str,
+def _run_one(cfg: Config, checked: bool, record: str,
              hook: Callable[[float], None]) -> Any:
     from .summary import summarize
 
-    sim = _simulator(cfg, limit)
+    sim = _simulator(cfg, checked)
     try:
         res = sim.run(progress=hook)
     except NumericalInstabilityError as err:
@@ -231,10 +222,10 @@ def make_progress(progress: Progress, total: int, label: str = "runs") -> Option
 # the pool
 
 
-def execute(configs: Sequence[Config], limits: Sequence[Optional[float]], workers: int, record: str,
+def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, record: str,
             progress: Optional[Callable[[float], None]] = None,
             reduce: Optional[Callable[[Any], Any]] = None) -> List[Any]:
-    """Run checked ``configs`` (with their :func:`stability_limits`) on ``workers`` threads.
+    """Run validated ``configs`` (``checked``: from :func:`check_steps`) on ``workers`` threads.
 
     ``reduce``, if given, is applied to each entry in its worker thread (e.g. to keep a few metrics
     of a summary).  ``progress`` is called with the fraction done (finished runs plus the fractions
@@ -268,7 +259,7 @@ def execute(configs: Sequence[Config], limits: Sequence[Optional[float]], worker
                 running[i] = min(1.0, max(running.get(i, 0.0), float(fraction)))
                 report()
 
-        entry = _run_one(configs[i], limits[i], record, hook)
+        entry = _run_one(configs[i], checked[i], record, hook)
         out[i] = reduce(entry) if reduce is not None else entry
         with lock:
             running.pop(i, None)
@@ -321,5 +312,5 @@ def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: 
     n_workers = check_workers(workers)
     mode = _check_record(record)
     hook = make_progress(progress, len(items))
-    limits = stability_limits(items)
-    return execute(items, limits, n_workers, mode, hook)
+    checked = check_steps(items)
+    return execute(items, checked, n_workers, mode, hook)

@@ -60,6 +60,7 @@ __all__ = [
     "amplification_matrix",
     "spectral_radius",
     "explicit_stability_limit",
+    "explicit_stable",
     "ExplicitIntegrator",
     "TrapezoidalIntegrator",
     "closed_loop_accelerations",
@@ -767,6 +768,17 @@ def spectral_radius(model: Model, J0: np.ndarray, dt: float) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(model, J0, dt)))))
 
 
+def explicit_stable(model: Model, J0: np.ndarray, dt: float) -> bool:
+    """Is dt stable for the explicit scheme: rho(M(dt)) <= (1 + 1e-4) exp(g dt), with g as in
+    :func:`explicit_stability_limit`?  One eigenvalue problem when rho <= 1 + 1e-4 (enough whatever
+    g >= 0), one more for g otherwise."""
+    r = math.log(spectral_radius(model, J0, dt))
+    if r <= math.log1p(STABILITY_TOL):
+        return True
+    growth = max(0.0, float(np.max(np.linalg.eigvals(J0).real)))
+    return r <= math.log1p(STABILITY_TOL) + growth * dt
+
+
 def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
     """Largest dt with rho(M(dt)) <= (1 + 1e-4) exp(g dt): bracket by doubling or halving from
     2 / max|eig(J0)|, then bisect to a relative width of 1e-6.  g = max(0, max Re eig(J0)) is the linearisation's own growth rate
@@ -954,15 +966,21 @@ class Simulator:
         self._steps = 0
         self._t_ref, self._steps_ref = 0.0, 0      # time = t_ref + (steps - steps_ref) dt
         self._limit: Optional[float] = None
+        self._J0: Optional[np.ndarray] = None
         if tcfg.integrator == "explicit":
             self._integrator: Any = ExplicitIntegrator(self._model, self._dt)
-            if check_stability:
+            # the step itself is tested (one eigenvalue problem); the limit only words the error
+            if check_stability and not explicit_stable(self._model, self._initial_jacobian(), self._dt):
                 limit = self.stability_limit()
                 if self._dt > limit:
                     raise ValueError(
                         f"time.dt = {self._dt:g} s exceeds the stability limit {limit:.6g} s of the "
                         f"explicit scheme (linearisation at the initial state); hint: use "
                         f"time.dt <= {limit:.6g} s or time.integrator = 'trapezoidal'")
+                raise ValueError(
+                    f"time.dt = {self._dt:g} s is unstable for the explicit scheme although "
+                    f"dt = {limit:.6g} s is stable (linearisation at the initial state); hint: use "
+                    f"another time.dt or time.integrator = 'trapezoidal'")
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 
@@ -1067,9 +1085,13 @@ class Simulator:
     def stability_limit(self) -> float:
         """Largest stable dt (s) of the explicit scheme, linearised at the initial state (cached)."""
         if self._limit is None:
-            J0 = finite_difference_jacobian(lambda v: rhs(self._model, v), self._y0)
-            self._limit = explicit_stability_limit(self._model, J0)
+            self._limit = explicit_stability_limit(self._model, self._initial_jacobian())
         return self._limit
+
+    def _initial_jacobian(self) -> np.ndarray:
+        if self._J0 is None:
+            self._J0 = finite_difference_jacobian(lambda v: rhs(self._model, v), self._y0)
+        return self._J0
 
     # ------------------------------------------------------------------ time stepping
     def _check_blowup(self) -> None:
@@ -1101,7 +1123,7 @@ class Simulator:
     def _diagnostics(self, wall_time: float) -> Dict[str, Any]:
         integ = self._integrator
         return dict(integrator=integ.name, dt=self._dt, steps=self._steps,
-                    stability_limit=self._limit,       # computed for explicit runs (or on request)
+                    stability_limit=self._limit,       # computed on request (or for a refusal)
                     newton_iterations=integ.newton_iterations,
                     jacobian_updates=integ.jacobian_updates,
                     max_newton_iterations=integ.max_newton_iterations,

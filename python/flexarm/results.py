@@ -41,7 +41,7 @@ class Results:
     """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
 
     ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
-    it was computed: always for explicit runs, otherwise after ``Simulator.stability_limit()``; else None),
+    it was computed by ``Simulator.stability_limit()`` before the run ended; else None),
     newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend.
     """
 

@@ -60,9 +60,7 @@ class Simulator:
         self.controller = controller
         self._core = _core.Simulator(self.config.to_dict(), bool(check_stability), solver, controller)
         self.layout: Dict[str, slice] = dict(self._core.layout)
-        self._stability_limit: Optional[float] = None
-        if self.config.time.integrator == "explicit" and check_stability:
-            self._stability_limit = self._core.stability_limit()
+        self._stability_limit: Optional[float] = None  # computed on request (stability_limit())
 
     # ------------------------------------------------------------------ state
     @property
@@ -124,7 +122,11 @@ class Simulator:
         return self._core.jacobian(y, t)
 
     def stability_limit(self) -> float:
-        """The explicit scheme's stability limit (s), linearised at the configured initial state."""
+        """The explicit scheme's stability limit (s), linearised at the configured initial state.
+
+        About 20 dense eigenvalue problems (25 ms on the nominal grid), computed on the first call.
+        Constructing an explicit simulator needs only one: it tests ``time.dt`` itself.
+        """
         if self._stability_limit is None:
             self._stability_limit = self._core.stability_limit()
         return self._stability_limit

@@ -487,7 +487,7 @@ class _Reducer:
 
 
 def run_chunk(base: Mapping[str, Any], names: Sequence[str], rows: Sequence[Sequence[Any]],
-              limits: Sequence[Optional[float]], metrics: Sequence[str],
+              checked: Sequence[bool], metrics: Sequence[str],
               workers: int = 1) -> List[Tuple[Any, ...]]:
     """One Dask task: build the chunk's configurations from ``base`` (a dict), run them with
     :func:`flexarm.run_batch`'s pool and return a tuple of metric values and status per run."""
@@ -495,7 +495,7 @@ def run_chunk(base: Mapping[str, Any], names: Sequence[str], rows: Sequence[Sequ
 
     cfg = Config.from_dict(base)
     configs = [_build(cfg, names, row) for row in rows]
-    return execute(configs, limits, workers, "summary", None, reduce=_Reducer(metrics))
+    return execute(configs, checked, workers, "summary", None, reduce=_Reducer(metrics))
 
 
 def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
@@ -505,7 +505,7 @@ def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
 
 
 def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any, ...]],
-              limits: List[Optional[float]], metrics: List[str], threads: int,
+              checked: List[bool], metrics: List[str], threads: int,
               chunk_size: Optional[int], hook: Any) -> Tuple[List[Any], int]:
     try:
         import dask.distributed as dd
@@ -522,7 +522,7 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
     futures, starts = [], {}
     for start in range(0, len(rows), size):
         future = client.submit(run_chunk, base_dict, names, rows[start:start + size],
-                               limits[start:start + size], metrics, threads, pure=False)
+                               checked[start:start + size], metrics, threads, pure=False)
         futures.append(future)
         starts[future.key] = start
     done = 0
@@ -576,7 +576,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     Raises :class:`SpecError` (a :class:`flexarm.ConfigError`) for a bad specification and
     ``ValueError`` for a configuration the simulator refuses, before any run starts.
     """
-    from .batch import check_workers, execute, make_progress, stability_limits
+    from .batch import check_steps, check_workers, execute, make_progress
 
     base = paper_config() if base_config is None else base_config
     if not isinstance(base, Config):
@@ -607,18 +607,18 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
             configs.append(_build(base, names, row))
         except ConfigError as err:
             raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
-    limits = stability_limits(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+    checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
 
     start = time.perf_counter()
     meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
                             "seed": used_seed, "n": len(rows)}
     if client is None:
-        entries = execute(configs, limits, threads, "summary", hook,
+        entries = execute(configs, checked, threads, "summary", hook,
                           reduce=_Reducer(metric_names))
         meta.update(backend="local", workers=threads)
     else:
         del configs  # the tasks rebuild them from the base and the rows
-        entries, size = _run_dask(client, base, names, rows, limits, metric_names, threads,
+        entries, size = _run_dask(client, base, names, rows, checked, metric_names, threads,
                                   chunk_size, hook)
         meta.update(backend="dask", workers=threads, chunk_size=size)
     meta["wall_time"] = time.perf_counter() - start

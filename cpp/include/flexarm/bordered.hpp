@@ -49,12 +49,15 @@ class BorderedBandedLU {
   std::vector<int> pos_, bpos_;             // state index -> band / border position, or -1
   std::vector<double> band_;                // m x (2 bw + 1), LU factors in place
   std::vector<double> lower_, upper_;       // L rows (bw each), U rows (1/diag, then bw entries)
-  Eigen::MatrixXd C_, R_, D_, Z_;           // border columns, rows, corner; Z = B^-1 C
+  Eigen::MatrixXd C_, R_, D_, Z_;           // border columns, rows, corner; Z = B^-1 C (its first kz_
+                                            // columns: those of the nonzero columns zcols_ of C)
+  std::vector<int> zcols_;
+  int kz_ = 0;
   Eigen::PartialPivLU<Eigen::MatrixXd> S_;  // Schur complement S = D - R Z
   Eigen::MatrixXd Smat_, Sinv_;             // S and S^-1
   struct Entry { int row, col; double value; };
   std::vector<Entry> r_entries_;            // nonzeros of R
-  mutable Eigen::VectorXd work_, r2_, x2_;  // work_: band unknowns with bw zeros on each side
+  mutable Eigen::VectorXd work_, r2_, x2_, xz_;  // work_: band unknowns with bw zeros on each side
 };
 
 }  // namespace flexarm

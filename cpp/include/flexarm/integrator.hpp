@@ -91,10 +91,27 @@ class TrapezoidalIntegrator final : public Integrator {
 /// Dense forward-difference Jacobian dF/dy at (t, y), step sqrt(eps) max(1, |y_i|) (tests, stability limit).
 Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y);
 
-/// Largest dt for which the explicit scheme's one-step amplification matrix M(dt), linearised at (0, y), has
-/// spectral radius <= (1 + 1e-4) exp(g dt), g = max(0, max Re eig(dF/dy)) (the linearisation's own
-/// growth; 0 for the controlled cases). Bracketing by doubling or halving from 2 / max|eig(dF/dy)|,
-/// then bisection to relative width 1e-6; 0 below 1e-12 s, infinity if stable beyond 1e6 s.
+/// Linear stability of the explicit scheme at a state y: the one-step amplification matrix M(dt) of the
+/// linearisation J = dF/dy at (0, y). A step dt is stable when rho(M(dt)) <= (1 + 1e-4) exp(g dt),
+/// g = max(0, max Re eig J) (the linearisation's own growth; 0 for the controlled cases).
+class ExplicitStability {
+ public:
+  ExplicitStability(System& sys, const Eigen::VectorXd& y);  ///< one finite-difference Jacobian
+  double radius(double dt) const;                            ///< rho(M(dt)): one dense eigensolve
+  /// Is dt stable? One eigensolve when rho(M(dt)) <= 1 + 1e-4, else one more for g.
+  bool stable(double dt);
+  /// The largest stable dt: bracketing by doubling or halving from 2 / max|eig J|, then bisection to
+  /// relative width 1e-6 (about 20 eigensolves); 0 below 1e-12 s, infinity if stable beyond 1e6 s.
+  double limit();
+
+ private:
+  void spectrum();  // growth_ and fastest_ from eig J, once
+  int np_;
+  Eigen::MatrixXd J_;
+  double growth_ = -1.0, fastest_ = 0.0;
+};
+
+/// ExplicitStability(sys, y).limit().
 double explicit_stability_limit(System& sys, const Eigen::VectorXd& y);
 
 }  // namespace flexarm

@@ -55,6 +55,7 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   band_.assign(static_cast<size_t>(m_) * (2 * bw_ + 1), 0.0);
   lower_.assign(static_cast<size_t>(m_) * bw_, 0.0);
   upper_.assign(static_cast<size_t>(m_) * (bw_ + 1), 0.0);
+  lower_empty_.assign(m_, 0);
   C_.setZero(m_, k_);
   R_.setZero(k_, m_);
   D_.setZero(k_, k_);
@@ -101,14 +102,19 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
   }
   // factors in fixed-width rows (zero padded) for a branch-free solve
   for (int i = 0; i < m_; ++i) {
+    bool empty = true;
     for (int t = 0; t < bw_; ++t) {
       const int j = i - bw_ + t;
-      lower_[static_cast<size_t>(i) * bw_ + t] = j >= 0 ? band(i, j) : 0.0;
+      const double v = j >= 0 ? band(i, j) : 0.0;
+      lower_[static_cast<size_t>(i) * bw_ + t] = v;
+      empty = empty && v == 0.0;
     }
-    upper_[static_cast<size_t>(i) * (bw_ + 1)] = 1.0 / band(i, i);
+    lower_empty_[i] = empty;
+    const double inv = 1.0 / band(i, i);
+    upper_[static_cast<size_t>(i) * (bw_ + 1)] = inv;
     for (int t = 1; t <= bw_; ++t) {
       const int j = i + t;
-      upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? band(i, j) : 0.0;
+      upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? band(i, j) * inv : 0.0;
     }
   }
   // Z = B^-1 C, kept for the border columns C reaches (the others, e.g. controller states that only
@@ -147,21 +153,43 @@ namespace {
 
 // L y = b (unit lower), then U x = y, on x[0..m) with zeros at x[-w..0); W > 0 fixes the width at
 // compile time (the common case), W = 0 reads it at run time.
+//
+// Substitution is a chain: row i needs x[i-1] (x[i+1] going back). The time per row is the latency of
+// that chain, not the count of multiply-adds, so each row sums its older terms first, as a tree, and
+// subtracts the two newest last: about one multiply and one subtraction of latency per row instead of
+// w. Rows whose L part is empty (the rows u_j' = v_j of the beam, whose pivot is 1) are skipped, which
+// cuts the forward chain in two. U is stored scaled by the inverse pivot, u[0] = 1 / U_ii.
 template <int W>
-void band_lu_solve(const double* lower, const double* upper, double* x, int m, int w_rt) {
+void band_lu_solve(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int w_rt) {
   const int w = W > 0 ? W : w_rt;
   for (int i = 0; i < m; ++i) {
+    if (lower_empty[i]) continue;
     const double* l = lower + static_cast<size_t>(i) * w;
     const double* xp = x + i - w;
-    double s = x[i];
-    for (int t = 0; t < w; ++t) s -= l[t] * xp[t];
+    double far = 0.0;
+    if (W == 5) {
+      far = (l[0] * xp[0] + l[1] * xp[1]) + l[2] * xp[2];
+    } else {
+      for (int t = 0; t + 2 < w; ++t) far += l[t] * xp[t];
+    }
+    double s = x[i] - far;
+    if (w >= 2) s -= l[w - 2] * xp[w - 2];
+    if (w >= 1) s -= l[w - 1] * xp[w - 1];
     x[i] = s;
   }
   for (int i = m - 1; i >= 0; --i) {
     const double* u = upper + static_cast<size_t>(i) * (w + 1);
-    double s = x[i];
-    for (int t = 1; t <= w; ++t) s -= u[t] * x[i + t];
-    x[i] = s * u[0];
+    const double* xn = x + i;
+    double far = 0.0;
+    if (W == 5) {
+      far = (u[5] * xn[5] + u[4] * xn[4]) + u[3] * xn[3];
+    } else {
+      for (int t = w; t >= 3; --t) far += u[t] * xn[t];
+    }
+    double s = x[i] * u[0] - far;
+    if (w >= 2) s -= u[2] * xn[2];
+    if (w >= 1) s -= u[1] * xn[1];
+    x[i] = s;
   }
 }
 
@@ -171,9 +199,8 @@ void BorderedBandedLU::band_solve() const {
   // work_ holds the right-hand side at [bw, bw + m), zeros around it
   double* x = work_.data() + bw_;
   switch (bw_) {
-    case 5: band_lu_solve<5>(lower_.data(), upper_.data(), x, m_, bw_); break;
-    case 3: band_lu_solve<3>(lower_.data(), upper_.data(), x, m_, bw_); break;
-    default: band_lu_solve<0>(lower_.data(), upper_.data(), x, m_, bw_); break;
+    case 5: band_lu_solve<5>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
+    default: band_lu_solve<0>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
   }
 }
 

@@ -170,10 +170,18 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
     sys.rhs(t1, ycur_.data(), fcur_.data());
     g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
     solve(g_, delta_);
-    ycur_ -= delta_;
     ++iters;
-    last_correction_ = max_abs(delta_);
-    const double dn = last_correction_ / (tol_ * (1.0 + max_abs(ycur_)));
+    // y -= delta, with max|delta| and max|y| in the same pass
+    double* yc = ycur_.data();
+    const double* d = delta_.data();
+    double dmax = 0.0, ymax = 0.0;
+    for (Eigen::Index i = 0; i < ycur_.size(); ++i) {
+      yc[i] -= d[i];
+      dmax = std::max(dmax, std::abs(d[i]));
+      ymax = std::max(ymax, std::abs(yc[i]));
+    }
+    last_correction_ = dmax;
+    const double dn = last_correction_ / (tol_ * (1.0 + ymax));
     if (!std::isfinite(dn)) return false;
     if (k >= 2) {
       const double theta = dn / prev;

@@ -163,6 +163,8 @@ void Simulator::sample() {
 }
 
 void Simulator::check_state() {
+  // fast path, vectorised: a NaN propagates to the maximum and fails the comparison, as inf does
+  if (y_.size() == 0 || y_.cwiseAbs().maxCoeff<Eigen::PropagateNaN>() <= kBlowUpLimit) return;
   for (int i = 0; i < y_.size(); ++i) {
     const double v = y_[i];
     if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {

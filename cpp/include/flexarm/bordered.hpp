@@ -48,7 +48,8 @@ class BorderedBandedLU {
   std::vector<int> band_idx_, border_idx_;  // position -> state index
   std::vector<int> pos_, bpos_;             // state index -> band / border position, or -1
   std::vector<double> band_;                // m x (2 bw + 1), LU factors in place
-  std::vector<double> lower_, upper_;       // L rows (bw each), U rows (1/diag, then bw entries)
+  std::vector<double> lower_, upper_;       // L rows (bw each), U rows (1/diag, then bw entries / diag)
+  std::vector<char> lower_empty_;           // L row i has no nonzero
   Eigen::MatrixXd C_, R_, D_, Z_;           // border columns, rows, corner; Z = B^-1 C (its first kz_
                                             // columns: those of the nonzero columns zcols_ of C)
   std::vector<int> zcols_;

@@ -36,7 +36,7 @@ void usage() {
       "  option               default        meaning\n"
       "  --case NAME          nominal        nominal (eq. 80-85) or comparison (Tables 1-2)\n"
       "  --integrator NAME    both           trapezoidal, explicit or both\n"
-      "  --solver NAME        both           trapezoidal's linear solver: bordered, sparselu or both\n"
+      "  --solver NAME        all            trapezoidal's linear solver: bordered, sparselu, dense or all\n"
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
       "  --repeats N          5              repeats (median and spread reported)\n"
@@ -64,7 +64,7 @@ std::vector<double> parse_list(const char* s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string which = "nominal", integrators = "both", solvers = "both";
+  std::string which = "nominal", integrators = "both", solvers = "all";
   std::vector<double> dxs = {0.06, 0.03, 0.015, 0.006};
   double duration = 1.0;
   int repeats = 5;
@@ -85,8 +85,8 @@ int main(int argc, char** argv) {
   for (const std::string integ : {"trapezoidal", "explicit"}) {
     if (integrators != "both" && integrators != integ) continue;
     if (integ == "explicit") { runs.emplace_back(integ, "-"); continue; }
-    for (const std::string sol : {"bordered", "sparselu"})
-      if (solvers == "both" || solvers == sol) runs.emplace_back(integ, sol);
+    for (const std::string sol : {"bordered", "sparselu", "dense"})
+      if (solvers == "all" || solvers == sol) runs.emplace_back(integ, sol);
   }
   if (!json)
     std::printf("%-11s %-12s %-9s %7s %6s %10s %11s %9s %13s %8s %8s\n", "case", "integrator", "solver", "dx",
@@ -102,7 +102,9 @@ int main(int argc, char** argv) {
           cfg.time.dt = 0.9 * probe.stability_limit();
         }
         cfg.time.record_every = cfg.time.dt;
-        const auto solver = sol == "sparselu" ? flexarm::NewtonSolver::SparseLU : flexarm::NewtonSolver::Bordered;
+        const auto solver = sol == "sparselu" ? flexarm::NewtonSolver::SparseLU
+                            : sol == "dense"  ? flexarm::NewtonSolver::Dense
+                                              : flexarm::NewtonSolver::Bordered;
         const int nodes = cfg.N1() + cfg.N2();
         std::vector<double> ns;
         double allocs = 0, newton = 0;

@@ -213,12 +213,18 @@ class _Held(Controller):
 ])
 def test_structured_solver_matches_the_general_sparse_lu(overrides, controller):
     """The bordered banded LU (band, border, Schur complement, zero border columns skipped) solves the
-    same Newton systems as Eigen's SparseLU: whole runs agree to round-off."""
+    same Newton systems as Eigen's SparseLU and a dense LU: whole runs agree to round-off."""
     cfg = paper_config().replace(**{"time.duration": 0.3, "time.record_every": 0.01, **overrides})
     a = flexarm.Simulator(cfg, controller=controller, solver="bordered").run()
-    b = flexarm.Simulator(cfg, controller=controller, solver="sparselu").run()
-    for name in ("theta", "tip", "u2", "tau", "f"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert np.all(np.isfinite(x))
-        np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * (1 + np.abs(y).max()), err_msg=name)
-    assert a.diagnostics["newton_iterations"] == pytest.approx(b.diagnostics["newton_iterations"], rel=0.02)
+    for other in ("sparselu", "dense"):
+        b = flexarm.Simulator(cfg, controller=controller, solver=other).run()
+        for name in ("theta", "tip", "u2", "tau", "f"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.all(np.isfinite(x))
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * (1 + np.abs(y).max()), err_msg=f"{other}: {name}")
+        assert a.diagnostics["newton_iterations"] == pytest.approx(b.diagnostics["newton_iterations"], rel=0.02)
+
+
+def test_unknown_solver_is_refused_with_the_choices():
+    with pytest.raises(ValueError, match=r"solver = 'lapack' is not valid: expected 'bordered', 'sparselu' or 'dense'"):
+        flexarm.Simulator(paper_config(), solver="lapack")

@@ -253,8 +253,10 @@ PYBIND11_MODULE(_core, m) {
       .def(py::init([](const py::dict& cfg, bool check_stability, const std::string& solver, py::object controller) {
              NewtonSolver ns = NewtonSolver::Bordered;
              if (solver == "sparselu") ns = NewtonSolver::SparseLU;
+             else if (solver == "dense") ns = NewtonSolver::Dense;
              else if (solver != "bordered")
-               throw py::value_error("solver = '" + solver + "' is not valid: expected 'bordered' or 'sparselu'");
+               throw py::value_error("solver = '" + solver +
+                                     "' is not valid: expected 'bordered', 'sparselu' or 'dense'");
              const Config c = config_from_dict(cfg);
              if (controller.is_none()) return std::make_unique<Simulator>(c, check_stability, ns);
              return std::make_unique<Simulator>(c, std::make_unique<PyController>(controller), check_stability, ns);

@@ -117,6 +117,10 @@ TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolv
   for (int j = 0; j < L.N2; ++j) { order.push_back(L.u2 + j); order.push_back(L.rate + L.u2 + j); }
   blu_.analyze(n, rows_of_col_, order, 5);
   for (auto* v : {&fn_, &yn_cache_, &ycur_, &fcur_, &g_, &delta_, &ypert_, &fpert_}) v->setZero(n);
+  if (solver_ == NewtonSolver::Dense) {
+    dense_.setZero(n, n);
+    dlu_ = Eigen::PartialPivLU<Eigen::MatrixXd>(n);
+  }
 }
 
 void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd& y, double dt) {
@@ -137,7 +141,13 @@ void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd
     }
   }
   structured_ = solver_ == NewtonSolver::Bordered && blu_.factorize(A_);
-  if (structured_) {
+  if (solver_ == NewtonSolver::Dense) {
+    dense_.setZero();
+    for (int c = 0; c < A_.outerSize(); ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(A_, c); it; ++it) dense_(it.row(), c) = it.value();
+    dlu_.compute(dense_);
+    factored_ = true;
+  } else if (structured_) {
     factored_ = true;
   } else {  // a numerically awkward matrix: general sparse LU
     if (!lu_analyzed_) { lu_.analyzePattern(A_); lu_analyzed_ = true; }
@@ -151,6 +161,7 @@ void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd
 
 void TrapezoidalIntegrator::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
   if (structured_) blu_.solve(b.data(), x.data());
+  else if (solver_ == NewtonSolver::Dense) x.noalias() = dlu_.solve(b);
   else x = lu_.solve(b);
 }
 

@@ -32,9 +32,10 @@ class Simulator:
     controller : flexarm.controllers.Controller, optional
         A controller written in Python, used instead of ``config.controller.kind`` (the gains in
         ``config.controller`` stay available to it).  It is called from the C++ loop with the GIL.
-    solver : {"bordered", "sparselu"}
-        Linear solver of the trapezoidal rule's Newton iteration: the structured default, or Eigen's
-        general sparse LU (kept as the reference kernel for benchmarks).
+    solver : {"bordered", "sparselu", "dense"}
+        Linear solver of the trapezoidal rule's Newton iteration: the structured default, Eigen's
+        general sparse LU, or a dense LU of the whole matrix (the last two are kept as reference
+        kernels for benchmarks; the dense one costs O(n^3) per Jacobian and O(n^2) per solve).
 
     Raises
     ------

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <Eigen/SparseLU>
+#include <Eigen/LU>
 
 #include "flexarm/bordered.hpp"
 #include "flexarm/system.hpp"
@@ -54,6 +55,7 @@ class ExplicitIntegrator final : public Integrator {
 enum class NewtonSolver {
   Bordered,  ///< banded beams + dense border (default; linear in the nodes, allocation-free)
   SparseLU,  ///< Eigen's general sparse LU on the same matrix (the reference kernel of the benchmark)
+  Dense,     ///< dense partial-pivoting LU of the whole matrix (what the structure avoids; benchmark only)
 };
 
 /// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (MODEL §6).
@@ -76,6 +78,8 @@ class TrapezoidalIntegrator final : public Integrator {
   Eigen::SparseMatrix<double> A_;              // I - dt/2 J
   BorderedBandedLU blu_;                       // the structured solver (default)
   Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;  // fallback when the band has a tiny pivot
+  Eigen::MatrixXd dense_;                      // NewtonSolver::Dense: A as a dense matrix, and its LU
+  Eigen::PartialPivLU<Eigen::MatrixXd> dlu_;
   bool lu_analyzed_ = false, structured_ = false;
   NewtonSolver solver_ = NewtonSolver::Bordered;
   bool factored_ = false, stale_ = false;

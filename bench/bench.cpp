@@ -41,6 +41,8 @@ void usage() {
       "  --duration S         1.0            simulated seconds per repeat\n"
       "  --repeats N          5              repeats (median and spread reported)\n"
       "  --json               off            print JSON lines instead of a table\n"
+      "  --kernels            off            time the kernels instead: one right-hand side, one Newton\n"
+      "                                      solve with each solver (ns per call, median of repeats)\n"
       "  --help                              this text\n"
       "\n"
       "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s.\n"
@@ -61,6 +63,64 @@ std::vector<double> parse_list(const char* s) {
   return out;
 }
 
+// ns per call of f, median over repeats of batches of calls lasting about 20 ms each
+template <class F>
+double ns_per_call(F&& f, int repeats) {
+  long calls = 1;
+  for (;;) {  // calibrate the batch
+    const auto t0 = std::chrono::steady_clock::now();
+    for (long c = 0; c < calls; ++c) f();
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > 0.02) break;
+    calls *= 2;
+  }
+  std::vector<double> ns;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (long c = 0; c < calls; ++c) f();
+    ns.push_back(1e9 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / calls);
+  }
+  std::sort(ns.begin(), ns.end());
+  return ns[ns.size() / 2];
+}
+
+int time_kernels(const std::string& which, const std::vector<double>& dxs, int repeats, bool json) {
+  if (!json)
+    std::printf("%-11s %7s %6s %6s %12s %14s %14s %14s\n", "case", "dx", "nodes", "state", "rhs ns", "bordered ns",
+                "sparselu ns", "dense ns");
+  for (double dx : dxs) {
+    flexarm::Config cfg = which == "comparison" ? flexarm::Config::comparison() : flexarm::Config::paper();
+    cfg.grid.dx = dx;
+    cfg.time.integrator = "trapezoidal";
+    cfg.time.record_every = cfg.time.dt;
+    flexarm::Simulator sim(cfg, false);
+    sim.step(100);  // a state off the initial one
+    flexarm::System& sys = sim.system();
+    const Eigen::VectorXd y = sim.state();
+    const int n = static_cast<int>(y.size());
+    Eigen::VectorXd f(n), x(n), b = Eigen::VectorXd::LinSpaced(n, -1.0, 1.0);
+    const double t = sim.time();
+    const double rhs = ns_per_call([&] { sys.rhs(t, y.data(), f.data()); }, repeats);
+    double solve[3];
+    const flexarm::NewtonSolver kinds[3] = {flexarm::NewtonSolver::Bordered, flexarm::NewtonSolver::SparseLU,
+                                            flexarm::NewtonSolver::Dense};
+    for (int k = 0; k < 3; ++k) {
+      flexarm::TrapezoidalIntegrator integ(sys, cfg.time.newton_tol, kinds[k]);
+      Eigen::VectorXd yy = y;
+      integ.step(sys, yy, cfg.time.dt, t, 0);  // factorises A at y
+      solve[k] = ns_per_call([&] { integ.solve(b, x); }, repeats);
+    }
+    const int nodes = cfg.N1() + cfg.N2();
+    if (json)
+      std::printf("{\"case\": \"%s\", \"dx\": %g, \"nodes\": %d, \"state\": %d, \"rhs_ns\": %.1f, "
+                  "\"bordered_ns\": %.1f, \"sparselu_ns\": %.1f, \"dense_ns\": %.1f}\n",
+                  which.c_str(), dx, nodes, n, rhs, solve[0], solve[1], solve[2]);
+    else
+      std::printf("%-11s %7g %6d %6d %12.1f %14.1f %14.1f %14.1f\n", which.c_str(), dx, nodes, n, rhs, solve[0],
+                  solve[1], solve[2]);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -68,7 +128,7 @@ int main(int argc, char** argv) {
   std::vector<double> dxs = {0.06, 0.03, 0.015, 0.006};
   double duration = 1.0;
   int repeats = 5;
-  bool json = false;
+  bool json = false, kernels = false;
   for (int i = 1; i < argc; ++i) {
     auto arg = [&](const char* name) { return std::strcmp(argv[i], name) == 0 && i + 1 < argc; };
     if (std::strcmp(argv[i], "--help") == 0) { usage(); return 0; }
@@ -79,8 +139,10 @@ int main(int argc, char** argv) {
     else if (arg("--duration")) duration = std::atof(argv[++i]);
     else if (arg("--repeats")) repeats = std::max(1, std::atoi(argv[++i]));
     else if (std::strcmp(argv[i], "--json") == 0) json = true;
+    else if (std::strcmp(argv[i], "--kernels") == 0) kernels = true;
     else { std::fprintf(stderr, "unknown option %s (see --help)\n", argv[i]); return 2; }
   }
+  if (kernels) return time_kernels(which, dxs, repeats, json);
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
   for (const std::string integ : {"trapezoidal", "explicit"}) {
     if (integrators != "both" && integrators != integ) continue;

@@ -22,6 +22,11 @@ solvers
     at dt/16 as |y(dt/16) - y(dt/32)| / 3 and printed).  C++ times are the best of
     ``--repeat`` runs of ``run()`` (construction, and so the explicit stability limit, excluded);
     the NumPy twin's ``run()`` and scipy's ``solve_ivp`` are timed once.
+kernels
+    The NumPy twin's costs per call on the nominal grid (58 states), to set beside
+    ``flexarm_bench --kernels`` (the C++ core's): one right-hand side ``flexarm.reference.rhs``, one
+    Newton solve (the product with the inverse of I - dt/2 J that the twin keeps), and the rest of
+    one Newton iteration (residual, update, norms), median of ``--repeat`` batches.
 batch
     ``flexarm.run_batch`` of 16 nominal runs of 3 s (``--quick``: 8 of 1.5 s) with 1 and 2
     workers, best of 3; prints the speed-up and the process CPU time per wall second (2.0 when
@@ -219,6 +224,55 @@ def print_solvers(s: Dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# the twin's kernels
+
+
+def kernels(repeat: int, log) -> Dict[str, Any]:
+    cfg = nominal(0.05)
+    sim = reference.Simulator(cfg)
+    sim.run()  # factorises I - dt/2 J
+    model, y, dt = sim.model, sim.state.copy(), cfg.time.dt
+    integ = reference.TrapezoidalIntegrator(model, dt, cfg.time.newton_tol)
+    yy = y.copy()
+    integ.step(yy, sim.time, 0)
+    A_inv = integ._A_inv  # the twin's factorisation (its inverse)
+    F_n, F = reference.rhs(model, y), reference.rhs(model, yy)
+    tol = cfg.time.newton_tol
+
+    def iteration_rest() -> float:  # one Newton iteration of the twin without its F and its solve
+        G = yy - y - 0.5 * dt * (F_n + F)
+        delta = -G
+        yk = yy + delta
+        norm = float(np.abs(delta).max())
+        return norm / (tol * (1.0 + float(np.abs(yk).max())))
+
+    def per_call(f) -> float:
+        calls = 1
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                f()
+            if time.perf_counter() - t0 > 0.05:
+                break
+            calls *= 2
+        samples = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                f()
+            samples.append((time.perf_counter() - t0) / calls * 1e9)
+        return float(np.median(samples))
+
+    out = {"state": int(y.size),
+           "rhs_ns": per_call(lambda: reference.rhs(model, y)),
+           "solve_ns": per_call(lambda: A_inv @ F),
+           "iteration_rest_ns": per_call(iteration_rest)}
+    log(f"NumPy twin, {out['state']} states: rhs {out['rhs_ns'] / 1e3:.1f} us, solve {out['solve_ns'] / 1e3:.2f} us, "
+        f"rest of a Newton iteration {out['iteration_rest_ns'] / 1e3:.1f} us")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
 # batch throughput
 
 
@@ -280,7 +334,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                    "(default 15; 1.5 with --quick)")
     p.add_argument("--quick", action="store_true", help="short runs everywhere: a smoke run")
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
-    p.add_argument("--only", nargs="+", choices=("solvers", "batch", "memory"), default=None)
+    p.add_argument("--only", nargs="+", choices=("solvers", "kernels", "batch", "memory"), default=None)
     p.add_argument("--methods", default="Radau,BDF", help="solve_ivp methods (default %(default)s)")
     p.add_argument("--repeat", type=int, default=5, help="repeats of each C++ timing (best of)")
     p.add_argument("--memory-runs", type=int, default=None, help="runs of the memory sweep (default 10000)")
@@ -298,12 +352,14 @@ def main(argv: Optional[List[str]] = None) -> int:
             print_report(json.load(fh))
         return 0
     duration = args.duration if args.duration is not None else (1.5 if args.quick else 15.0)
-    sections = args.only or ["solvers", "batch", "memory"]
+    sections = args.only or ["solvers", "kernels", "batch", "memory"]
     log = (lambda line: print(line, file=sys.stderr, flush=True))
     report: Dict[str, Any] = {"machine": machine(), "load_before": load(),
                               "command": " ".join([os.path.basename(sys.executable)] + sys.argv)}
     if "solvers" in sections:
         report["solvers"] = solvers(duration, args.repeat, [m for m in args.methods.split(",") if m], log)
+    if "kernels" in sections:
+        report["kernels"] = kernels(args.repeat, log)
     if "batch" in sections:
         report["batch"] = batch(8 if args.quick else 16, 1.5 if args.quick else 3.0, log)
     if "memory" in sections:
@@ -322,6 +378,11 @@ def print_report(report: Dict[str, Any]) -> None:
     print(f"load average before {report['load_before']}, after {report['load_after']}")
     if "solvers" in report:
         print_solvers(report["solvers"])
+    if "kernels" in report:
+        k = report["kernels"]
+        print(f"\nNumPy twin per call ({k['state']} states): right-hand side {k['rhs_ns'] / 1e3:.1f} us, "
+              f"Newton solve {k['solve_ns'] / 1e3:.2f} us, rest of a Newton iteration "
+              f"{k['iteration_rest_ns'] / 1e3:.1f} us (the C++ core's: flexarm_bench --kernels)")
     if "batch" in report:
         b = report["batch"]
         print(f"\nrun_batch, {b['runs']} nominal runs of {b['duration']:g} s: 1 worker {b['wall_time_1']:.3f} s, "

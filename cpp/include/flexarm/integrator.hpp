@@ -66,11 +66,12 @@ class TrapezoidalIntegrator final : public Integrator {
   int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
   long nonzeros() const { return A_.nonZeros(); }
   const BorderedBandedLU& solver() const { return blu_; }
+  /// x = A^-1 b with the current factorisation of A = I - dt/2 J (after a step; for benchmarks).
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);
 
  private:
   bool newton(System& sys, double t1, const Eigen::VectorXd& y0, double dt, long& iters);
   void refresh(System& sys, double t, const Eigen::VectorXd& y, double dt);
-  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);  // x = A^-1 b
 
   double tol_;
   std::vector<std::vector<int>> rows_of_col_;  // sparsity pattern of dF/dy (plus the diagonal)

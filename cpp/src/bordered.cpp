@@ -167,11 +167,7 @@ void band_lu_solve(const double* lower, const char* lower_empty, const double* u
     const double* l = lower + static_cast<size_t>(i) * w;
     const double* xp = x + i - w;
     double far = 0.0;
-    if (W == 5) {
-      far = (l[0] * xp[0] + l[1] * xp[1]) + l[2] * xp[2];
-    } else {
-      for (int t = 0; t + 2 < w; ++t) far += l[t] * xp[t];
-    }
+    for (int t = 0; t + 2 < w; ++t) far += l[t] * xp[t];
     double s = x[i] - far;
     if (w >= 2) s -= l[w - 2] * xp[w - 2];
     if (w >= 1) s -= l[w - 1] * xp[w - 1];
@@ -181,15 +177,34 @@ void band_lu_solve(const double* lower, const char* lower_empty, const double* u
     const double* u = upper + static_cast<size_t>(i) * (w + 1);
     const double* xn = x + i;
     double far = 0.0;
-    if (W == 5) {
-      far = (u[5] * xn[5] + u[4] * xn[4]) + u[3] * xn[3];
-    } else {
-      for (int t = w; t >= 3; --t) far += u[t] * xn[t];
-    }
+    for (int t = w; t >= 3; --t) far += u[t] * xn[t];
     double s = x[i] * u[0] - far;
     if (w >= 2) s -= u[2] * xn[2];
     if (w >= 1) s -= u[1] * xn[1];
     x[i] = s;
+  }
+}
+
+// The common width 5 (the interleaved beam stencil), with the five newest values kept in registers:
+// reading back a value just stored would add a store-to-load forwarding delay to every row's chain.
+template <>
+void band_lu_solve<5>(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int) {
+  double p1 = 0.0, p2 = 0.0, p3 = 0.0, p4 = 0.0, p5 = 0.0;  // x[i-1] ... x[i-5] (zeros before the start)
+  for (int i = 0; i < m; ++i) {
+    double s = x[i];
+    if (!lower_empty[i]) {
+      const double* l = lower + static_cast<size_t>(i) * 5;
+      s = ((s - ((l[0] * p5 + l[1] * p4) + l[2] * p3)) - l[3] * p2) - l[4] * p1;
+      x[i] = s;
+    }
+    p5 = p4; p4 = p3; p3 = p2; p2 = p1; p1 = s;
+  }
+  double n1 = 0.0, n2 = 0.0, n3 = 0.0, n4 = 0.0, n5 = 0.0;  // x[i+1] ... x[i+5] (zeros past the end)
+  for (int i = m - 1; i >= 0; --i) {
+    const double* u = upper + static_cast<size_t>(i) * 6;
+    const double s = ((x[i] * u[0] - ((u[5] * n5 + u[4] * n4) + u[3] * n3)) - u[2] * n2) - u[1] * n1;
+    x[i] = s;
+    n5 = n4; n4 = n3; n3 = n2; n2 = n1; n1 = s;
   }
 }
 

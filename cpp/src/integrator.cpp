@@ -27,8 +27,6 @@ namespace {
 
 double fd_step(double yi) { return std::sqrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(yi)); }
 
-double max_abs(const Eigen::VectorXd& v) { return v.size() ? v.lpNorm<Eigen::Infinity>() : 0.0; }
-
 // Deterministic pseudo-random numbers in [-1, 1) (splitmix64), for the sparsity probe.
 struct Probe {
   uint64_t s;

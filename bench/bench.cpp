@@ -142,6 +142,24 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[i], "--kernels") == 0) kernels = true;
     else { std::fprintf(stderr, "unknown option %s (see --help)\n", argv[i]); return 2; }
   }
+  auto one_of = [](const char* option, const std::string& value, std::initializer_list<const char*> allowed) {
+    std::string list;
+    for (const char* a : allowed) {
+      if (value == a) return true;
+      list += list.empty() ? std::string(a) : std::string(", ") + a;
+    }
+    std::fprintf(stderr, "flexarm_bench: %s %s is not valid: expected one of %s\n", option, value.c_str(), list.c_str());
+    return false;
+  };
+  if (!one_of("--case", which, {"nominal", "comparison"}) ||
+      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "both"}) ||
+      !one_of("--solver", solvers, {"bordered", "sparselu", "dense", "all"}))
+    return 2;
+  for (double dx : dxs)
+    if (!(dx > 0.0)) {
+      std::fprintf(stderr, "flexarm_bench: --dx %g is not valid: expected grid spacings > 0 m\n", dx);
+      return 2;
+    }
   if (kernels) return time_kernels(which, dxs, repeats, json);
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
   for (const std::string integ : {"trapezoidal", "explicit"}) {

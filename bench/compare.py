@@ -20,7 +20,7 @@ solvers
     (rad) and the tip deflections u1(L1), u2(L2) (m) from a reference solution of the same
     semi-discrete ODE: the C++ trapezoidal rule at dt/32 (its own error is estimated from the run
     at dt/16 as |y(dt/16) - y(dt/32)| / 3 and printed).  C++ times are the best of
-    ``--repeat`` runs of ``run()`` (construction, and so the explicit stability limit, excluded);
+    ``--repeat`` runs of ``run()`` (construction excluded, here and for the twin);
     the NumPy twin's ``run()`` and scipy's ``solve_ivp`` are timed once.
 kernels
     The NumPy twin's costs per call on the nominal grid (58 states), to set beside
@@ -136,7 +136,7 @@ def solvers(duration: float, repeat: int, methods: List[str], log) -> Dict[str, 
     for name, cfg in (("cpp_trapezoidal", trap_cfg), ("cpp_explicit", expl_cfg)):
         flexarm.Simulator(cfg).run()  # warm-up
         walls = []
-        for _ in range(repeat):  # run() only: the explicit limit is computed at construction
+        for _ in range(repeat):  # run() only, as for the twin below
             sim = flexarm.Simulator(cfg)
             t0 = time.perf_counter()
             res = sim.run()

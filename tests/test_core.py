@@ -228,3 +228,21 @@ def test_structured_solver_matches_the_general_sparse_lu(overrides, controller):
 def test_unknown_solver_is_refused_with_the_choices():
     with pytest.raises(ValueError, match=r"solver = 'lapack' is not valid: expected 'bordered', 'sparselu' or 'dense'"):
         flexarm.Simulator(paper_config(), solver="lapack")
+
+
+class _NanAfter(Controller):
+    """Held inputs that turn NaN once theta1 passes a threshold (a controller bug)."""
+
+    def compute(self, m, x):
+        bad = m.theta1 > 1e-5
+        return ((float("nan") if bad else 5.0), -3.0, 1.0, -2.0), 0.0, None
+
+
+def test_a_nan_from_the_controller_is_a_newton_failure_at_the_step_start():
+    """std::max drops a NaN: the Newton update must still see a non-finite correction and report it,
+    at the step's start, after the fresh-Jacobian retry, as the NumPy twin's max would."""
+    sim = flexarm.Simulator(paper_config(), controller=_NanAfter())
+    with pytest.raises(flexarm.NumericalInstabilityError, match="Newton iteration") as info:
+        sim.run(0.05)
+    assert info.value.component == "newton"
+    assert info.value.step >= 1 and info.value.time == pytest.approx(info.value.step * 5e-4)

@@ -107,6 +107,23 @@ def test_dask_progress_and_errors(dask_client):
         flexarm.sweep(BASE, grid={"plant.mtt": [2.0]}, client=dask_client)
 
 
+def test_stability_limit_metric_locally_and_on_dask(dask_client):
+    """The explicit limit is not a by-product of the step check: the sweep computes it when the
+    metric is asked for (once per grid), locally and for the Dask tasks alike."""
+    explicit = BASE.replace(**{"time.integrator": "explicit", "time.dt": 1.5e-4, "time.duration": 0.03,
+                               "time.record_every": 0.003})
+    grid = {"grid.dx": [0.06, 0.04]}
+    expected = [flexarm.Simulator(explicit.replace(**{"grid.dx": dx})).stability_limit() for dx in grid["grid.dx"]]
+    assert expected[0] == pytest.approx(4.293e-4, rel=1e-3)
+    local = flexarm.sweep(explicit, grid=grid, metrics=["stability_limit"])
+    remote = flexarm.sweep(explicit, grid=grid, metrics=["stability_limit"], client=dask_client, chunk_size=1)
+    assert local["stability_limit"].tolist() == expected
+    assert local == remote
+    trapezoidal = flexarm.sweep(BASE.replace(**{"time.duration": 0.03, "time.record_every": 0.003}),
+                                grid=grid, metrics=["stability_limit"])
+    assert np.isnan(trapezoidal["stability_limit"]).all()  # no limit computed for trapezoidal runs
+
+
 # ------------------------------------------------------------------------------------- CSV
 
 def test_csv_round_trip(tmp_path):

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 
 #include <Eigen/Eigenvalues>
 
@@ -158,6 +159,7 @@ void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd
 }
 
 void TrapezoidalIntegrator::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
+  if (!factored_) throw std::logic_error("TrapezoidalIntegrator::solve before a factorisation (take a step first)");
   if (structured_) blu_.solve(b.data(), x.data());
   else if (solver_ == NewtonSolver::Dense) x.noalias() = dlu_.solve(b);
   else x = lu_.solve(b);
@@ -180,16 +182,18 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
     g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
     solve(g_, delta_);
     ++iters;
-    // y -= delta, with max|delta| and max|y| in the same pass
+    // y -= delta, with max|delta| and max|y| in the same pass; std::max drops a NaN, so a non-finite
+    // correction is caught by a sum of d * 0 (NaN for a NaN or an infinite entry)
     double* yc = ycur_.data();
     const double* d = delta_.data();
-    double dmax = 0.0, ymax = 0.0;
+    double dmax = 0.0, ymax = 0.0, probe = 0.0;
     for (Eigen::Index i = 0; i < ycur_.size(); ++i) {
       yc[i] -= d[i];
       dmax = std::max(dmax, std::abs(d[i]));
       ymax = std::max(ymax, std::abs(yc[i]));
+      probe += d[i] * 0.0;
     }
-    last_correction_ = dmax;
+    last_correction_ = probe == 0.0 ? dmax : std::numeric_limits<double>::quiet_NaN();
     const double dn = last_correction_ / (tol_ * (1.0 + ymax));
     if (!std::isfinite(dn)) return false;
     if (k >= 2) {

@@ -13,7 +13,7 @@ Contract
   (``Simulator(cfg).run()`` for each ``cfg``; only ``diagnostics["wall_time"]`` differs).
 * Invalid input raises before any run starts: ``configs`` that are not :class:`flexarm.Config`
   (``TypeError``), ``workers`` < 1, an unknown ``record`` mode, and configurations the simulator
-  refuses at construction -- an explicit ``time.dt`` above the scheme's stability limit
+  refuses at construction -- an unstable explicit ``time.dt`` (its message states the limit)
   (``ValueError`` naming the run, as ``Simulator(cfg)`` would raise it).
 * A run that fails while running (:class:`flexarm.NumericalInstabilityError`: a blow-up, a Newton
   failure) does not stop the batch.  With ``record="summary"`` its entry is
@@ -126,15 +126,38 @@ def check_steps(configs: Sequence[Config],
     return checked
 
 
+def explicit_limits(configs: Sequence[Config]) -> List[Optional[float]]:
+    """The explicit scheme's stability limit of every explicit run (None for trapezoidal runs), for
+    the ``stability_limit`` metric of a sweep: computed once per distinct (plant, target,
+    controller, grid), about 20 dense eigenvalue problems each (25 ms on the nominal grid)."""
+    from . import _core
+
+    cache: Dict[Any, float] = {}
+    limits: List[Optional[float]] = []
+    for cfg in configs:
+        if cfg.time.integrator != "explicit":
+            limits.append(None)
+            continue
+        key = (cfg.plant, cfg.target, cfg.controller, cfg.grid)
+        if key not in cache:
+            cache[key] = _core.Simulator(cfg.to_dict(), False).stability_limit()
+        limits.append(cache[key])
+    return limits
+
+
 # ---------------------------------------------------------------------------------------------
 # one run
 
 
-def _simulator(cfg: Config, checked: bool):
+def _simulator(cfg: Config, checked: bool, limit: Optional[float] = None):
     from .simulator import Simulator
 
-    # an explicit run already checked by check_steps is not checked again
-    return Simulator(cfg, check_stability=not checked)
+    # an explicit run already checked by check_steps is not checked again; a limit computed by
+    # explicit_limits goes into the diagnostics as Simulator.stability_limit() would put it
+    sim = Simulator(cfg, check_stability=not checked)
+    if limit is not None:
+        sim._stability_limit = limit
+    return sim
 
 
 def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
@@ -143,11 +166,11 @@ def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
             "failure_step": int(err.step), "failure_component": str(err.component)}
 
 
-def _run_one(cfg: Config, checked: bool, record: str,
+def _run_one(cfg: Config, checked: bool, limit: Optional[float], record: str,
              hook: Callable[[float], None]) -> Any:
     from .summary import summarize
 
-    sim = _simulator(cfg, checked)
+    sim = _simulator(cfg, checked, limit)
     try:
         res = sim.run(progress=hook)
     except NumericalInstabilityError as err:
@@ -224,8 +247,11 @@ def make_progress(progress: Progress, total: int, label: str = "runs") -> Option
 
 def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, record: str,
             progress: Optional[Callable[[float], None]] = None,
-            reduce: Optional[Callable[[Any], Any]] = None) -> List[Any]:
+            reduce: Optional[Callable[[Any], Any]] = None,
+            limits: Optional[Sequence[Optional[float]]] = None) -> List[Any]:
     """Run validated ``configs`` (``checked``: from :func:`check_steps`) on ``workers`` threads.
+
+    ``limits`` (from :func:`explicit_limits`), if given, are recorded in each run's diagnostics.
 
     ``reduce``, if given, is applied to each entry in its worker thread (e.g. to keep a few metrics
     of a summary).  ``progress`` is called with the fraction done (finished runs plus the fractions
@@ -259,7 +285,7 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
                 running[i] = min(1.0, max(running.get(i, 0.0), float(fraction)))
                 report()
 
-        entry = _run_one(configs[i], checked[i], record, hook)
+        entry = _run_one(configs[i], checked[i], None if limits is None else limits[i], record, hook)
         out[i] = reduce(entry) if reduce is not None else entry
         with lock:
             running.pop(i, None)

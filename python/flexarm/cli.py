@@ -134,11 +134,13 @@ def _simulate(cfg, label: str, quiet: bool, source: str = ""):
 
     try:
         sim = Simulator(cfg)
-    except ValueError as err:  # e.g. an explicit time.dt above the stability limit
+    except ValueError as err:  # e.g. an unstable explicit time.dt
         raise InputError(f"{source}: {err}" if source else str(err)) from None
     res = sim.run(progress=_Progress(label, quiet))
+    # the limit for the summary: about 20 dense eigenvalue problems, cheap up to a few hundred states
+    # (0.02 s at 58) and seconds beyond (dx = 0.006: 478 states); `flexarm check` reports it anyway
     if res.diagnostics.get("stability_limit") is None and cfg.n_state <= 400:
-        res.diagnostics["stability_limit"] = sim.stability_limit()  # cheap on such grids
+        res.diagnostics["stability_limit"] = sim.stability_limit()
     return res
 
 
@@ -232,10 +234,15 @@ def _cmd_check(args) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GainConditionWarning)  # describe() reports it already
         limit = Simulator(explicit, check_stability=False).stability_limit()
+        try:  # the very test `flexarm run` applies to an explicit time.dt
+            Simulator(explicit)
+            stable = True
+        except ValueError:
+            stable = False
     if cfg.time.integrator == "explicit":
-        verdict = "ok" if cfg.time.dt <= limit else "TOO LARGE: `flexarm run` will refuse it"
+        verdict = "ok" if stable else "TOO LARGE: `flexarm run` will refuse it"
     else:
-        verdict = "ok" if cfg.time.dt <= limit else "above it, fine for the trapezoidal rule"
+        verdict = "ok" if stable else "above it, fine for the trapezoidal rule"
     print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
     return 0
 

@@ -934,9 +934,9 @@ class _Recorder:
 class Simulator:
     """NumPy twin of the compiled simulator: same interface, same discrete equations.
 
-    ``Simulator(config, check_stability=True)``; with the explicit integrator a ``time.dt`` above the
-    stability limit of the linearisation at the initial state raises ``ValueError`` unless
-    ``check_stability=False``.
+    ``Simulator(config, check_stability=True)``; with the explicit integrator an unstable ``time.dt``
+    (:func:`explicit_stable` at the linearisation at the initial state) raises ``ValueError``, which
+    states the stability limit, unless ``check_stability=False``.
     """
 
     def __init__(self, config: Any, check_stability: bool = True) -> None:
@@ -977,10 +977,12 @@ class Simulator:
                         f"time.dt = {self._dt:g} s exceeds the stability limit {limit:.6g} s of the "
                         f"explicit scheme (linearisation at the initial state); hint: use "
                         f"time.dt <= {limit:.6g} s or time.integrator = 'trapezoidal'")
+                radius = spectral_radius(self._model, self._initial_jacobian(), self._dt)
                 raise ValueError(
-                    f"time.dt = {self._dt:g} s is unstable for the explicit scheme although "
-                    f"dt = {limit:.6g} s is stable (linearisation at the initial state); hint: use "
-                    f"another time.dt or time.integrator = 'trapezoidal'")
+                    f"time.dt = {self._dt:g} s is unstable for the explicit scheme (spectral radius "
+                    f"{radius:.6g} of its one-step amplification matrix) although dt = {limit:.6g} s "
+                    f"is stable (linearisation at the initial state); hint: use another time.dt or "
+                    f"time.integrator = 'trapezoidal'")
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 

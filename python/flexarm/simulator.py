@@ -27,8 +27,9 @@ class Simulator:
     config : Config, optional
         The configuration (default: :func:`flexarm.paper_config`, the paper's nominal case).
     check_stability : bool
-        With ``time.integrator = "explicit"``, refuse a ``time.dt`` above the scheme's stability limit
-        (a ``ValueError`` that states the limit).  Set to False only to study the blow-up itself.
+        With ``time.integrator = "explicit"``, refuse an unstable ``time.dt`` (one eigenvalue problem
+        of the scheme's one-step amplification matrix; the ``ValueError`` states the stability
+        limit).  Set to False only to study the blow-up itself.
     controller : flexarm.controllers.Controller, optional
         A controller written in Python, used instead of ``config.controller.kind`` (the gains in
         ``config.controller`` stay available to it).  It is called from the C++ loop with the GIL.
@@ -40,7 +41,7 @@ class Simulator:
     Raises
     ------
     ValueError
-        Invalid configuration (``flexarm.ConfigError``) or explicit ``dt`` above the stability limit.
+        Invalid configuration (``flexarm.ConfigError``) or an unstable explicit ``dt``.
     """
 
     backend = "cpp"

@@ -24,7 +24,7 @@ The table's columns are ``run``, the varied fields, ``unstable``, the metrics (d
 ``unstable = True``, NaN metrics, the simulated time of the failure and its message; every other
 problem is raised before any run starts: an unknown field (:class:`flexarm.ConfigError`, with the
 closest valid name), an empty grid, a value the field does not accept, a combination of values that
-makes an invalid configuration, an explicit ``time.dt`` above the stability limit.
+makes an invalid configuration, an unstable explicit ``time.dt`` (the message states the limit).
 
 With ``client=None`` the runs use :func:`flexarm.run_batch` on this machine (``workers`` threads).
 With a ``dask.distributed.Client`` they are split into chunks of ``chunk_size`` runs, each chunk a
@@ -488,14 +488,14 @@ class _Reducer:
 
 def run_chunk(base: Mapping[str, Any], names: Sequence[str], rows: Sequence[Sequence[Any]],
               checked: Sequence[bool], metrics: Sequence[str],
-              workers: int = 1) -> List[Tuple[Any, ...]]:
+              workers: int = 1, limits: Optional[Sequence[Optional[float]]] = None) -> List[Tuple[Any, ...]]:
     """One Dask task: build the chunk's configurations from ``base`` (a dict), run them with
     :func:`flexarm.run_batch`'s pool and return a tuple of metric values and status per run."""
     from .batch import execute
 
     cfg = Config.from_dict(base)
     configs = [_build(cfg, names, row) for row in rows]
-    return execute(configs, checked, workers, "summary", None, reduce=_Reducer(metrics))
+    return execute(configs, checked, workers, "summary", None, reduce=_Reducer(metrics), limits=limits)
 
 
 def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
@@ -506,7 +506,8 @@ def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
 
 def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any, ...]],
               checked: List[bool], metrics: List[str], threads: int,
-              chunk_size: Optional[int], hook: Any) -> Tuple[List[Any], int]:
+              chunk_size: Optional[int], hook: Any,
+              limits: Optional[List[Optional[float]]] = None) -> Tuple[List[Any], int]:
     try:
         import dask.distributed as dd
     except ImportError as err:  # pragma: no cover - depends on the environment
@@ -522,7 +523,8 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
     futures, starts = [], {}
     for start in range(0, len(rows), size):
         future = client.submit(run_chunk, base_dict, names, rows[start:start + size],
-                               checked[start:start + size], metrics, threads, pure=False)
+                               checked[start:start + size], metrics, threads,
+                               None if limits is None else limits[start:start + size], pure=False)
         futures.append(future)
         starts[future.key] = start
     done = 0
@@ -576,7 +578,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     Raises :class:`SpecError` (a :class:`flexarm.ConfigError`) for a bad specification and
     ``ValueError`` for a configuration the simulator refuses, before any run starts.
     """
-    from .batch import check_steps, check_workers, execute, make_progress
+    from .batch import check_steps, check_workers, execute, explicit_limits, make_progress
 
     base = paper_config() if base_config is None else base_config
     if not isinstance(base, Config):
@@ -608,18 +610,20 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         except ConfigError as err:
             raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
     checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+    # the explicit limit only when asked for (not a by-product of the step check any more)
+    limits = explicit_limits(configs) if "stability_limit" in metric_names else None
 
     start = time.perf_counter()
     meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
                             "seed": used_seed, "n": len(rows)}
     if client is None:
         entries = execute(configs, checked, threads, "summary", hook,
-                          reduce=_Reducer(metric_names))
+                          reduce=_Reducer(metric_names), limits=limits)
         meta.update(backend="local", workers=threads)
     else:
         del configs  # the tasks rebuild them from the base and the rows
         entries, size = _run_dask(client, base, names, rows, checked, metric_names, threads,
-                                  chunk_size, hook)
+                                  chunk_size, hook, limits)
         meta.update(backend="dask", workers=threads, chunk_size=size)
     meta["wall_time"] = time.perf_counter() - start
 

@@ -42,7 +42,8 @@ constexpr double kBlowUpLimit = 1e6;
 class Simulator {
  public:
   /// Builds the model, the controller and the integrator of cfg (validated; throws ConfigError). With
-  /// the explicit integrator and check_stability, a dt above the stability limit is refused.
+  /// the explicit integrator and check_stability, an unstable dt is refused (the stability limit in the
+  /// message).
   explicit Simulator(const Config& cfg, bool check_stability = true,
                      NewtonSolver solver = NewtonSolver::Bordered);
   /// As above, driven by the given controller instead of the one cfg.controller.kind names.

@@ -182,18 +182,20 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
     g_ = ycur_ - y0 - 0.5 * dt * (fn_ + fcur_);
     solve(g_, delta_);
     ++iters;
-    // y -= delta, with max|delta| and max|y| in the same pass; std::max drops a NaN, so a non-finite
-    // correction is caught by a sum of d * 0 (NaN for a NaN or an infinite entry)
+    // y -= delta, with max|delta| and max|y| in the same pass; std::max drops a NaN, so non-finite
+    // entries are flagged on their own (an integer OR: no floating-point chain)
     double* yc = ycur_.data();
     const double* d = delta_.data();
-    double dmax = 0.0, ymax = 0.0, probe = 0.0;
+    double dmax = 0.0, ymax = 0.0;
+    int nonfinite = 0;
     for (Eigen::Index i = 0; i < ycur_.size(); ++i) {
       yc[i] -= d[i];
-      dmax = std::max(dmax, std::abs(d[i]));
+      const double ad = std::abs(d[i]);
+      nonfinite |= !(ad <= std::numeric_limits<double>::max());
+      dmax = std::max(dmax, ad);
       ymax = std::max(ymax, std::abs(yc[i]));
-      probe += d[i] * 0.0;
     }
-    last_correction_ = probe == 0.0 ? dmax : std::numeric_limits<double>::quiet_NaN();
+    last_correction_ = nonfinite ? std::numeric_limits<double>::quiet_NaN() : dmax;
     const double dn = last_correction_ / (tol_ * (1.0 + ymax));
     if (!std::isfinite(dn)) return false;
     if (k >= 2) {

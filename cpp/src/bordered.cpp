@@ -100,7 +100,7 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
       for (int j = k + 1; j <= last; ++j) band(i, j) -= lik * band(k, j);
     }
   }
-  // factors in fixed-width rows (zero padded) for a branch-free solve
+  // factors in fixed-width rows (zero padded), U divided by its pivots, rows with an empty L flagged
   for (int i = 0; i < m_; ++i) {
     bool empty = true;
     for (int t = 0; t < bw_; ++t) {
@@ -151,8 +151,8 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
 
 namespace {
 
-// L y = b (unit lower), then U x = y, on x[0..m) with zeros at x[-w..0); W > 0 fixes the width at
-// compile time (the common case), W = 0 reads it at run time.
+// L y = b (unit lower), then U x = y, on x[0..m) with zeros at x[-w..0); W = 0 reads the width at run
+// time, W = 5 (the beam's interleaved stencil, the common case) is specialised below.
 //
 // Substitution is a chain: row i needs x[i-1] (x[i+1] going back). The time per row is the latency of
 // that chain, not the count of multiply-adds, so each row sums its older terms first, as a tree, and

@@ -34,6 +34,7 @@ add_library(flexarm_core STATIC
   cpp/src/config.cpp
   cpp/src/model.cpp
   cpp/src/controller.cpp
+  cpp/src/control_stage.cpp
   cpp/src/system.cpp
   cpp/src/bordered.cpp
   cpp/src/integrator.cpp

@@ -230,18 +230,33 @@ def test_unknown_solver_is_refused_with_the_choices():
         flexarm.Simulator(paper_config(), solver="lapack")
 
 
-class _NanAfter(Controller):
-    """Held inputs that turn NaN once theta1 passes a threshold (a controller bug)."""
+class _BadAfter(Controller):
+    """Held inputs that turn bad once theta1 passes a threshold (a controller bug)."""
+
+    def __init__(self, bad_value):
+        self.bad_value = bad_value
 
     def compute(self, m, x):
         bad = m.theta1 > 1e-5
-        return ((float("nan") if bad else 5.0), -3.0, 1.0, -2.0), 0.0, None
+        return ((self.bad_value if bad else 5.0), -3.0, 1.0, -2.0), 0.0, None
 
 
-def test_a_nan_from_the_controller_is_a_newton_failure_at_the_step_start():
-    """std::max drops a NaN: the Newton update must still see a non-finite correction and report it,
-    at the step's start, after the fresh-Jacobian retry, as the NumPy twin's max would."""
-    sim = flexarm.Simulator(paper_config(), controller=_NanAfter())
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_a_non_finite_controller_output_is_named_at_the_step_start(bad):
+    """A law returning NaN or inf is its own failure, not the solver's: the error names the output."""
+    sim = flexarm.Simulator(paper_config(), controller=_BadAfter(bad))
+    with pytest.raises(flexarm.NumericalInstabilityError, match=r"returned tau1 = (nan|inf|-inf)") as info:
+        sim.run(0.05)
+    assert info.value.component == "controller.tau1"
+    assert info.value.step >= 1 and info.value.time == pytest.approx(info.value.step * 5e-4)
+    assert info.value.partial_results is not None and info.value.partial_results.t[-1] <= info.value.time
+
+
+def test_an_overflowing_right_hand_side_is_a_newton_failure_at_the_step_start():
+    """std::max drops a NaN: a finite torque so large that the accelerations overflow makes the Newton
+    corrections non-finite; the iteration must see that and report it at the step's start, after the
+    fresh-Jacobian retry, as the NumPy twin's max would."""
+    sim = flexarm.Simulator(paper_config(), controller=_BadAfter(1e308))
     with pytest.raises(flexarm.NumericalInstabilityError, match="Newton iteration") as info:
         sim.run(0.05)
     assert info.value.component == "newton"

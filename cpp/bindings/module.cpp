@@ -4,8 +4,11 @@
 #include <pybind11/stl.h>
 
 #include <chrono>
+#include <cstdint>
 #include <optional>
+#include <thread>
 
+#include "flexarm/control_stage.hpp"
 #include "flexarm/controller.hpp"
 #include "flexarm/errors.hpp"
 #include "flexarm/integrator.hpp"
@@ -107,7 +110,7 @@ py::array_t<double> adopt(std::vector<double>&& v, std::vector<py::ssize_t> shap
 py::dict recording_to_dict(Recording&& rec) {
   py::dict out;
   for (auto& f : rec.fields) {
-    const bool scalar = f.name == "t" || f.name == "a" || f.name == "a_hat" || f.name == "V";
+    const bool scalar = f.scalar;
     f.data.resize(static_cast<size_t>(rec.rows) * f.width);
     if (scalar)
       out[f.name.c_str()] = adopt(std::move(f.data), {rec.rows});
@@ -126,20 +129,6 @@ py::dict recording_to_dict(Recording&& rec) {
   throw py::error_already_set();
 }
 
-RunHooks python_hooks(const py::object& progress) {
-  RunHooks hooks;
-  hooks.interrupted = [] {
-    py::gil_scoped_acquire gil;
-    return PyErr_CheckSignals() != 0;  // Ctrl-C: KeyboardInterrupt is now pending
-  };
-  if (!progress.is_none())
-    hooks.progress = [progress](double fraction) {
-      py::gil_scoped_acquire gil;
-      progress(fraction);
-    };
-  return hooks;
-}
-
 const double* checked_state(const Simulator& sim, const py::array_t<double, py::array::c_style | py::array::forcecast>& y) {
   if (y.ndim() != 1 || y.shape(0) != sim.layout().n)
     throw py::value_error("expected a state vector of " + std::to_string(sim.layout().n) + " entries, got shape " +
@@ -152,61 +141,138 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 py::dict inputs_dict(const Signals& s, const Inputs& in) {
   py::dict d;
   d["tau1"] = in.tau1; d["tau2"] = in.tau2; d["f1"] = in.f1; d["f2"] = in.f2; d["a_hat"] = in.a_hat;
-  d["a"] = s.a; d["a_dot"] = s.a_dot; d["z1E_dot"] = s.z1E_dot; d["z2E_dot"] = s.z2E_dot;
-  d["u1pp0"] = s.u1pp0; d["u1ppL"] = s.u1ppL; d["u1pppL"] = s.u1pppL; d["u2pp0"] = s.u2pp0;
-  d["u2ppL"] = s.u2ppL; d["u2pppL"] = s.u2pppL; d["u2ppp0"] = s.u2ppp0; d["b1"] = s.b1; d["b2"] = s.b2;
-  d["theta1"] = s.theta1; d["theta2"] = s.theta2; d["dtheta1"] = s.dtheta1; d["dtheta2"] = s.dtheta2;
-  d["e1"] = s.e1; d["e2"] = s.e2; d["de1"] = s.de1; d["de2"] = s.de2; d["u1E"] = s.u1E; d["u2E"] = s.u2E;
-  d["I1"] = s.I1; d["I2"] = s.I2;
+  for (int i = 0; i < kNumMeasurements; ++i) d[kMeasurements[i].name] = s.*(kMeasurements[i].member);
   return d;
 }
+
+// ------------------------------------------------------------------------------------------- the GIL
+// At interpreter exit, a thread that tries to take the GIL is ended by pthread_exit, whose forced
+// unwinding through py::gil_scoped_release's destructor (which takes the GIL again) aborts the process.
+// These guards park such a thread instead (the process is exiting; it never runs Python again).
+bool finalizing() {
+#if PY_VERSION_HEX >= 0x030D0000
+  return Py_IsFinalizing() != 0;
+#else
+  return _Py_IsFinalizing() != 0;
+#endif
+}
+
+[[noreturn]] void park_forever() {
+  for (;;) std::this_thread::sleep_for(std::chrono::hours(1));
+}
+
+/// Releases the GIL for its scope, like py::gil_scoped_release, but never takes it back from a
+/// finalizing interpreter.
+class ReleaseGil {
+ public:
+  ReleaseGil() : state_(PyEval_SaveThread()) {}
+  ~ReleaseGil() {
+    if (finalizing()) park_forever();
+    PyEval_RestoreThread(state_);
+  }
+  ReleaseGil(const ReleaseGil&) = delete;
+  ReleaseGil& operator=(const ReleaseGil&) = delete;
+
+ private:
+  PyThreadState* state_;
+};
+
+struct NotFinalizing {
+  NotFinalizing() {
+    if (finalizing()) park_forever();
+  }
+};
+/// Takes the GIL for its scope (from a thread that released it), unless the interpreter is finalizing.
+struct AcquireGil : NotFinalizing {
+  py::gil_scoped_acquire gil;
+};
+
+RunHooks python_hooks(const py::object& progress) {
+  RunHooks hooks;
+  hooks.interrupted = [] {
+    AcquireGil gil;
+    return PyErr_CheckSignals() != 0;  // Ctrl-C: KeyboardInterrupt is now pending
+  };
+  if (!progress.is_none())
+    hooks.progress = [progress](double fraction) {
+      AcquireGil gil;
+      progress(fraction);
+    };
+  return hooks;
+}
+
+// ------------------------------------------------------------------------------- laws from Python
+/// A controller that holds Python objects: the garbage collector sees them through the Simulator
+/// (tp_traverse), so that a law holding its own Simulator is collected.
+struct PyOwned {
+  virtual ~PyOwned() = default;
+  virtual int traverse(visitproc visit, void* arg) const = 0;
+  virtual void clear() = 0;
+};
 
 // A controller written in Python (flexarm.controllers.Controller). It is called from the C++ loop and
 // takes the GIL for every call: correct, and slower than the built-in laws.
 //   adapter.state_size (int), adapter.initial_state() -> sequence, and
-//   adapter._compute_raw(m, x) -> (tau1, tau2, f1, f2, a_hat, dx or None), where m and x are numpy arrays
-//   refilled in place before each call (m in the order of MEASUREMENTS below).
-constexpr const char* kMeasurements[] = {"theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
-                                         "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL",
-                                         "u2pppL", "u2ppp0", "I1", "I2", "b1", "b2", "a", "a_dot"};
-constexpr int kNumMeasurements = sizeof(kMeasurements) / sizeof(kMeasurements[0]);
-
-class PyController final : public Controller {
+//   adapter._compute_raw(m, x) -> (tau1, tau2, f1, f2, a_hat, dx or None), where m and x are read-only
+//   numpy arrays refilled before each call (m in the order of kMeasurements).
+class PyController final : public Controller, public PyOwned {
  public:
   explicit PyController(py::object adapter) : adapter_(std::move(adapter)) {
-    nc_ = adapter_.attr("state_size").cast<int>();
-    if (nc_ < 0) throw py::value_error("controller.state_size must be >= 0");
+    const py::object size = adapter_.attr("state_size");
+    if (py::isinstance<py::bool_>(size) || !py::isinstance<py::int_>(size))
+      throw py::type_error("controller.state_size = " + std::string(py::repr(size)) +
+                           " has the wrong type: expected an int >= 0");
+    const long long n = size.cast<long long>();
+    if (n < 0 || n > 1000000)
+      throw py::value_error("controller.state_size = " + std::to_string(n) + " is out of range: expected 0 to 1000000");
+    nc_ = static_cast<int>(n);
+    name_ = py::str(py::type::of(adapter_).attr("__name__")).cast<std::string>();
     m_ = py::array_t<double>(kNumMeasurements);
     x_ = py::array_t<double>(nc_);
+    // the law gets read-only arrays: a kept reference cannot be written into the simulator's buffers
+    m_.attr("flags").attr("writeable") = false;
+    x_.attr("flags").attr("writeable") = false;
     compute_ = adapter_.attr("_compute_raw");
   }
   ~PyController() override {
-    py::gil_scoped_acquire gil;  // the Python objects die with the GIL held
+    AcquireGil gil;  // the Python objects die with the GIL held
+    clear();
+  }
+  int traverse(visitproc visit, void* arg) const override {
+    Py_VISIT(adapter_.ptr());
+    Py_VISIT(compute_.ptr());
+    return 0;
+  }
+  void clear() override {
     compute_ = py::object();
+    adapter_ = py::object();
     m_ = py::array_t<double>();
     x_ = py::array_t<double>();
-    adapter_ = py::object();
   }
-  std::string name() const override { return "python"; }
+  std::string name() const override { return name_; }
   int state_size() const override { return nc_; }
+  bool thread_safe() const override { return false; }
   void initial_state(double* xc) const override {
-    py::gil_scoped_acquire gil;
-    const auto x0 = adapter_.attr("initial_state")().cast<std::vector<double>>();
-    if (static_cast<int>(x0.size()) != nc_)
-      throw py::value_error("controller.initial_state() returned " + std::to_string(x0.size()) +
+    AcquireGil gil;
+    const py::object x0obj = adapter_.attr("initial_state")();
+    const auto x0 = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x0obj);
+    if (!x0 || x0.ndim() != 1)
+      throw py::value_error("controller.initial_state() returned " + std::string(py::repr(x0obj)) +
+                            ": expected a 1-d sequence of state_size = " + std::to_string(nc_) + " numbers");
+    if (x0.shape(0) != nc_)
+      throw py::value_error("controller.initial_state() returned " + std::to_string(x0.shape(0)) +
                             " values, expected state_size = " + std::to_string(nc_));
-    std::copy(x0.begin(), x0.end(), xc);
+    std::copy(x0.data(), x0.data() + nc_, xc);
   }
   Inputs compute(const Signals& s, const double* xc, double* dxc) const override {
-    py::gil_scoped_acquire gil;
-    double* m = m_.mutable_data();
-    const double vals[kNumMeasurements] = {s.theta1, s.theta2, s.dtheta1, s.dtheta2, s.e1, s.e2, s.de1, s.de2, s.u1E, s.u2E,
-                                           s.z1E_dot, s.z2E_dot, s.u1pp0, s.u1ppL, s.u1pppL, s.u2pp0, s.u2ppL,
-                                           s.u2pppL, s.u2ppp0, s.I1, s.I2, s.b1, s.b2, s.a, s.a_dot};
-    std::copy(vals, vals + kNumMeasurements, m);
-    std::copy(xc, xc + nc_, x_.mutable_data());
-    const py::tuple out = compute_(m_, x_);
-    if (out.size() != 6) throw py::value_error("controller._compute_raw must return 6 values");
+    AcquireGil gil;
+    if (!compute_) throw std::runtime_error("the Python controller was cleared by the garbage collector");
+    measurement_vector(s, static_cast<double*>(m_.request().ptr));
+    std::copy(xc, xc + nc_, static_cast<double*>(x_.request().ptr));
+    const py::object res = compute_(m_, x_);
+    if (!py::isinstance<py::tuple>(res) || py::len(res) != 6)
+      throw py::value_error("controller._compute_raw must return 6 values");
+    const py::tuple out = res;
     Inputs in;
     in.tau1 = out[0].cast<double>();
     in.tau2 = out[1].cast<double>();
@@ -214,9 +280,12 @@ class PyController final : public Controller {
     in.f2 = out[3].cast<double>();
     in.a_hat = out[4].cast<double>();
     if (nc_ > 0) {
-      const auto dx = out[5].cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
-      if (dx.size() != nc_)
-        throw py::value_error("controller state rate has " + std::to_string(dx.size()) + " entries, expected " +
+      const auto dx = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(out[5]);
+      if (!dx || dx.ndim() != 1)
+        throw py::value_error("controller state rate dx = " + std::string(py::repr(out[5])) + " is not valid: expected " +
+                              "a 1-d array of state_size = " + std::to_string(nc_) + " numbers");
+      if (dx.shape(0) != nc_)
+        throw py::value_error("controller state rate has " + std::to_string(dx.shape(0)) + " entries, expected " +
                               std::to_string(nc_));
       std::copy(dx.data(), dx.data() + nc_, dxc);
     }
@@ -226,8 +295,74 @@ class PyController final : public Controller {
  private:
   py::object adapter_, compute_;
   mutable py::array_t<double> m_, x_;
+  std::string name_;
   int nc_ = 0;
 };
+
+// A compiled law (flexarm.controllers.CompiledController): a C function pointer called without the
+// GIL; the Python object that owns the machine code is kept alive (and seen by the collector).
+class PyCompiledLaw final : public CompiledLaw, public PyOwned {
+ public:
+  PyCompiledLaw(py::object owner, std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> p)
+      : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p)), owner_(std::move(owner)) {}
+  ~PyCompiledLaw() override {
+    AcquireGil gil;
+    owner_ = py::object();
+  }
+  int traverse(visitproc visit, void* arg) const override {
+    Py_VISIT(owner_.ptr());
+    return 0;
+  }
+  void clear() override { owner_ = py::object(); }
+
+ private:
+  py::object owner_;
+};
+
+std::vector<double> double_vector(const py::handle& v, const char* what) {
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(v);
+  if (!a || a.ndim() != 1) throw py::value_error(std::string(what) + " must be a 1-d sequence of numbers");
+  return std::vector<double>(a.data(), a.data() + a.shape(0));
+}
+
+std::unique_ptr<Controller> controller_from_python(const py::object& c) {
+  // a compiled law exposes _compiled_law() -> (address, name, x0, params); anything else is a Python law
+  if (py::hasattr(c, "_compiled_law")) {
+    const py::tuple spec = c.attr("_compiled_law")();
+    const auto address = spec[0].cast<std::uintptr_t>();
+    auto fn = reinterpret_cast<CompiledLawFn>(address);
+    return std::make_unique<PyCompiledLaw>(c, spec[1].cast<std::string>(), fn, double_vector(spec[2], "initial_state"),
+                                           double_vector(spec[3], "params"));
+  }
+  return std::make_unique<PyController>(c);
+}
+
+int simulator_traverse(PyObject* self, visitproc visit, void* arg) {
+#if PY_VERSION_HEX >= 0x03090000
+  Py_VISIT(Py_TYPE(self));
+#endif
+  if (!py::detail::is_holder_constructed(self)) return 0;
+  const auto& sim = py::cast<const Simulator&>(py::handle(self));
+  if (const auto* owned = dynamic_cast<const PyOwned*>(&sim.system().controller())) return owned->traverse(visit, arg);
+  return 0;
+}
+
+int simulator_clear(PyObject* self) {
+  if (!py::detail::is_holder_constructed(self)) return 0;
+  auto& sim = py::cast<Simulator&>(py::handle(self));
+  if (auto* owned = dynamic_cast<PyOwned*>(const_cast<Controller*>(&sim.system().controller()))) owned->clear();
+  return 0;
+}
+
+Inputs inputs_from(const py::handle& u) {
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(u);
+  if (!a || a.ndim() != 1 || a.shape(0) != 4)
+    throw py::value_error("inputs = " + std::string(py::repr(u)) +
+                          " is not valid: expected 4 numbers (tau1, tau2 in N m, f1, f2 in N)");
+  Inputs in;
+  in.tau1 = a.data()[0]; in.tau2 = a.data()[1]; in.f1 = a.data()[2]; in.f2 = a.data()[3];
+  return in;
+}
 
 }  // namespace
 
@@ -235,7 +370,31 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "flexarm compiled core: finite-difference model, controllers and integrators (no Python inside)";
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
-  m.attr("MEASUREMENTS") = py::cast(std::vector<std::string>(kMeasurements, kMeasurements + kNumMeasurements));
+  // the schema, owned by the core: measurements, record fields, laws
+  {
+    py::list names, info;
+    for (int i = 0; i < kNumMeasurements; ++i) {
+      const MeasurementInfo& mi = kMeasurements[i];
+      names.append(mi.name);
+      info.append(py::make_tuple(mi.name, mi.unit, mi.description, mi.oracle));
+    }
+    m.attr("MEASUREMENTS") = py::tuple(names);
+    m.attr("MEASUREMENT_INFO") = py::tuple(info);
+    py::list fields;
+    for (int i = 0; i < kNumRecordFields; ++i) {
+      const RecordFieldInfo& f = kRecordFields[i];
+      fields.append(py::make_tuple(f.name, f.width, f.scalar, f.unit, f.description));
+    }
+    m.attr("RECORD_FIELDS") = py::tuple(fields);
+    py::list laws;
+    for (const LawInfo& law : law_registry())
+      laws.append(py::make_tuple(law.name, law.description, law.reads_oracle));
+    m.attr("CONTROLLERS") = py::tuple(laws);
+  }
+  m.def("controller_state_size", [](const py::dict& d) {
+          const Config c = config_from_dict(d);
+          return find_law(c.controller.kind)->state_size(c);
+        }, "State size of the built-in law that a configuration names.");
   m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
   m.def("rbf_basis", [](const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma,
                         const std::vector<double>& p) {
@@ -249,7 +408,13 @@ PYBIND11_MODULE(_core, m) {
   m.def("validate_config", [](const py::dict& d) { return config_to_dict(config_from_dict(d)); },
         "Validate a nested config dict in the core; returns the full dict (defaults filled in).");
 
-  py::class_<Simulator>(m, "Simulator", "C++ simulator of one configuration (see flexarm.Simulator).")
+  py::class_<Simulator>(m, "Simulator", py::custom_type_setup([](PyHeapTypeObject* heap_type) {
+                          auto* type = &heap_type->ht_type;
+                          type->tp_flags |= Py_TPFLAGS_HAVE_GC;
+                          type->tp_traverse = simulator_traverse;
+                          type->tp_clear = simulator_clear;
+                        }),
+                        "C++ simulator of one configuration (see flexarm.Simulator).")
       .def(py::init([](const py::dict& cfg, bool check_stability, const std::string& solver, py::object controller) {
              NewtonSolver ns = NewtonSolver::Bordered;
              if (solver == "sparselu") ns = NewtonSolver::SparseLU;
@@ -259,16 +424,23 @@ PYBIND11_MODULE(_core, m) {
                                      "' is not valid: expected 'bordered', 'sparselu' or 'dense'");
              const Config c = config_from_dict(cfg);
              if (controller.is_none()) return std::make_unique<Simulator>(c, check_stability, ns);
-             return std::make_unique<Simulator>(c, std::make_unique<PyController>(controller), check_stability, ns);
+             return std::make_unique<Simulator>(c, controller_from_python(controller), check_stability, ns);
            }),
            py::arg("config"), py::arg("check_stability") = true, py::arg("solver") = "bordered",
            py::arg("controller") = py::none())
       .def_property_readonly("config", [](const Simulator& s) { return config_to_dict(s.config()); })
-      .def_property("time", &Simulator::time, &Simulator::set_time, "simulated time (s)")
+      .def_property("time", &Simulator::time, [](Simulator& s, double t) {
+             if (!std::isfinite(t)) throw py::value_error("time = " + std::to_string(t) + " is out of range: expected a finite number (s)");
+             s.set_time(t);
+           }, "simulated time (s)")
       .def_property_readonly("steps", &Simulator::steps)
       .def_property_readonly("n_state", [](const Simulator& s) { return s.layout().n; })
       .def_property_readonly("N1", [](const Simulator& s) { return s.layout().N1; })
       .def_property_readonly("N2", [](const Simulator& s) { return s.layout().N2; })
+      .def_property_readonly("controller_name", [](const Simulator& s) { return s.system().controller().name(); })
+      .def_property_readonly("thread_safe", [](const Simulator& s) { return s.system().controller().thread_safe(); },
+                             "whether the law runs without the GIL (built-in and compiled laws)")
+      .def_property_readonly("busy", &Simulator::busy)
       .def_property_readonly("layout", [](const Simulator& s) {
         const Layout& L = s.layout();
         py::dict d;
@@ -286,11 +458,30 @@ PYBIND11_MODULE(_core, m) {
                                    s.state().data(), self);
       }, "the state vector: a view into the simulator's memory (writes change the simulation)")
       .def("component_name", [](const Simulator& s, int i) { return s.layout().component_name(i); })
+      .def("hold", [](Simulator& s, const py::object& u, const std::string& mode) {
+             if (u.is_none()) {
+               s.hold(External::None, Inputs{});
+               return;
+             }
+             External e;
+             if (mode == "replace") e = External::Replace;
+             else if (mode == "add") e = External::Add;
+             else throw py::value_error("mode = '" + mode + "' is not valid: expected 'replace' or 'add'");
+             s.hold(e, inputs_from(u));
+           }, py::arg("inputs"), py::arg("mode") = "replace",
+           "Hold inputs (tau1, tau2, f1, f2) from now on (None releases them): 'replace' the law's, or 'add' to them.")
+      .def_property_readonly("held", [](const Simulator& s) -> py::object {
+        const ControlStage& st = s.system().stage();
+        if (st.external_mode() == External::None) return py::none();
+        const Inputs& u = st.external();
+        return py::make_tuple(py::make_tuple(u.tau1, u.tau2, u.f1, u.f2),
+                              st.external_mode() == External::Replace ? "replace" : "add");
+      })
       .def("step", [](Simulator& s, long n) {
              if (n < 0) throw py::value_error("n = " + std::to_string(n) + " is out of range: expected n >= 0");
              const RunHooks hooks = python_hooks(py::none());
              try {
-               py::gil_scoped_release release;
+               ReleaseGil release;
                s.step(n, hooks);
              } catch (const Interrupted&) {
                throw py::error_already_set();
@@ -299,6 +490,7 @@ PYBIND11_MODULE(_core, m) {
              }
            }, py::arg("n") = 1)
       .def("run", [](Simulator& s, std::optional<double> duration, py::object progress) {
+             if (s.busy()) throw SimulatorBusy();
              // default: run to the configured duration (what is left of it)
              const double d = duration ? *duration : std::max(0.0, s.config().time.duration - s.time());
              const long n = s.steps_for(d);
@@ -306,7 +498,7 @@ PYBIND11_MODULE(_core, m) {
              const RunHooks hooks = python_hooks(progress);
              const auto t0 = std::chrono::steady_clock::now();
              try {
-               py::gil_scoped_release release;
+               ReleaseGil release;
                s.run(d, rec, hooks);
              } catch (const Interrupted&) {
                throw py::error_already_set();
@@ -323,20 +515,27 @@ PYBIND11_MODULE(_core, m) {
       .def("rhs", [](Simulator& s, const Array& y, std::optional<double> t) {
         const double* p = checked_state(s, y);
         std::vector<double> out(s.layout().n);
-        s.system().rhs(t ? *t : s.time(), p, out.data());
+        s.rhs(t ? *t : s.time(), p, out.data());
         return adopt(std::move(out), {s.layout().n});
       }, py::arg("y"), py::arg("t") = py::none())
       .def("inputs", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        const Inputs in = s.system().inputs(t ? *t : s.time(), checked_state(s, y), sig);
+        const Inputs in = s.inputs(t ? *t : s.time(), checked_state(s, y), sig);
         return inputs_dict(sig, in);
       }, py::arg("y"), py::arg("t") = py::none())
+      .def("measurements", [](Simulator& s, const Array& y, std::optional<double> t) {
+        Signals sig;
+        s.inputs(t ? *t : s.time(), checked_state(s, y), sig);
+        std::vector<double> out(kNumMeasurements);
+        measurement_vector(sig, out.data());
+        return adopt(std::move(out), {kNumMeasurements});
+      }, py::arg("y"), py::arg("t") = py::none(), "The measurement vector (order of MEASUREMENTS) at state y.")
       .def("lyapunov", [](Simulator& s, const Array& y, std::optional<double> t) {
-        return s.system().lyapunov(t ? *t : s.time(), checked_state(s, y));
+        return s.lyapunov(t ? *t : s.time(), checked_state(s, y));
       }, py::arg("y"), py::arg("t") = py::none())
       .def("jacobian", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
-        const Eigen::MatrixXd J = fd_jacobian(s.system(), t ? *t : s.time(), v);
+        const Eigen::MatrixXd J = s.jacobian(t ? *t : s.time(), v);
         std::vector<double> out(J.size());
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "flexarm/controller.hpp"
 #include "flexarm/errors.hpp"
 
 namespace flexarm {
@@ -57,7 +58,8 @@ void Config::validate() const {
   positive("target.ramp_time", target.ramp_time);
 
   const ControllerParams& c = controller;
-  one_of("controller.kind", c.kind, {"rbf", "boundary", "pd", "none"});
+  if (!find_law(c.kind))  // the registry of controller.cpp owns the list
+    throw ConfigError("controller.kind = '" + c.kind + "' is not valid: expected one of " + law_names_quoted());
   for (auto [name, value] : {std::pair{"controller.k1", c.k1}, {"controller.k2", c.k2}, {"controller.k3", c.k3},
                              {"controller.k4", c.k4}, {"controller.k5", c.k5}, {"controller.k6", c.k6},
                              {"controller.m2_hat", c.m2_hat}, {"controller.mt_hat", c.mt_hat},

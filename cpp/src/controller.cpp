@@ -1,7 +1,9 @@
 // Controllers: MODEL.md §4.
 #include "flexarm/controller.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "flexarm/errors.hpp"
 
@@ -118,13 +120,95 @@ class NoController final : public Controller {
 
 }  // namespace
 
+// ------------------------------------------------------------------------------------------ registry
+const std::vector<LawInfo>& law_registry() {
+  static const std::vector<LawInfo> laws = {
+      {"rbf", "boundary law (31)-(34) with the RBF estimate (35)-(41), which reads the true a(t)", true,
+       [](const Config& c) { return static_cast<int>(c.controller.W0.size()); },
+       [](const Config& c) { return std::unique_ptr<Controller>(new RbfController(c)); }},
+      {"boundary", "boundary law (31)-(34) with the fixed estimate of (17) from m2_hat, mt_hat", false,
+       [](const Config&) { return 0; },
+       [](const Config& c) { return std::unique_ptr<Controller>(new FixedEstimateController(c)); }},
+      {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0", false, [](const Config&) { return 0; },
+       [](const Config& c) { return std::unique_ptr<Controller>(new PdController(c)); }},
+      {"none", "all inputs zero (open loop; with Simulator.hold, inputs given from outside)", false,
+       [](const Config&) { return 0; }, [](const Config&) { return std::unique_ptr<Controller>(new NoController()); }},
+  };
+  return laws;
+}
+
+const LawInfo* find_law(const std::string& name) {
+  for (const LawInfo& law : law_registry())
+    if (law.name == name) return &law;
+  return nullptr;
+}
+
+std::string law_names_quoted() {
+  std::string list;
+  for (const LawInfo& law : law_registry()) list += (list.empty() ? "'" : ", '") + law.name + "'";
+  return list;
+}
+
 std::unique_ptr<Controller> make_controller(const Config& cfg) {
   const std::string& kind = cfg.controller.kind;
-  if (kind == "rbf") return std::make_unique<RbfController>(cfg);
-  if (kind == "boundary") return std::make_unique<FixedEstimateController>(cfg);
-  if (kind == "pd") return std::make_unique<PdController>(cfg);
-  if (kind == "none") return std::make_unique<NoController>();
-  throw ConfigError("controller.kind = '" + kind + "' is not valid: expected one of 'rbf', 'boundary', 'pd', 'none'");
+  if (const LawInfo* law = find_law(kind)) return law->make(cfg);
+  throw ConfigError("controller.kind = '" + kind + "' is not valid: expected one of " + law_names_quoted());
+}
+
+// ------------------------------------------------------------------------------------ measurements
+const MeasurementInfo kMeasurements[] = {
+    {"theta1", &Signals::theta1, "rad", "joint angle 1", false},
+    {"theta2", &Signals::theta2, "rad", "joint angle 2, relative to link 1", false},
+    {"dtheta1", &Signals::dtheta1, "rad/s", "joint rate 1", false},
+    {"dtheta2", &Signals::dtheta2, "rad/s", "joint rate 2", false},
+    {"e1", &Signals::e1, "rad", "tracking error theta1 - theta1d(t), (30)", false},
+    {"e2", &Signals::e2, "rad", "tracking error theta2 - theta2d(t), (30)", false},
+    {"de1", &Signals::de1, "rad/s", "its rate dtheta1 - dtheta1d(t)", false},
+    {"de2", &Signals::de2, "rad/s", "its rate dtheta2 - dtheta2d(t)", false},
+    {"u1E", &Signals::u1E, "m", "tip deflection u1(L1)", false},
+    {"u2E", &Signals::u2E, "m", "tip deflection u2(L2)", false},
+    {"z1E_dot", &Signals::z1E_dot, "m/s", "absolute tip velocity of link 1, (5)", false},
+    {"z2E_dot", &Signals::z2E_dot, "m/s", "absolute tip velocity of link 2, (6)", false},
+    {"u1pp0", &Signals::u1pp0, "1/m", "curvature u1''(0)", false},
+    {"u1ppL", &Signals::u1ppL, "1/m", "curvature u1''(L1)", false},
+    {"u1pppL", &Signals::u1pppL, "1/m^2", "third derivative u1'''(L1)", false},
+    {"u2pp0", &Signals::u2pp0, "1/m", "curvature u2''(0)", false},
+    {"u2ppL", &Signals::u2ppL, "1/m", "curvature u2''(L2)", false},
+    {"u2pppL", &Signals::u2pppL, "1/m^2", "third derivative u2'''(L2)", false},
+    {"u2ppp0", &Signals::u2ppp0, "1/m^2", "third derivative u2'''(0)", false},
+    {"I1", &Signals::I1, "s/m^2", "integral state I1 = int u2'''(0) dt, (18)", false},
+    {"I2", &Signals::I2, "N s", "integral state I2 = int f2 dt, (19)", false},
+    {"b1", &Signals::b1, "s/m^2", "b1 = cos(theta2) I1, (18)", false},
+    {"b2", &Signals::b2, "N s", "b2 = cos(theta2) I2, (19)", false},
+    {"a", &Signals::a, "kg", "ORACLE: the true a(t) of (17)", true},
+    {"a_dot", &Signals::a_dot, "kg/s", "ORACLE: the rate of the true a(t)", true},
+};
+const int kNumMeasurements = static_cast<int>(sizeof(kMeasurements) / sizeof(kMeasurements[0]));
+
+void measurement_vector(const Signals& s, double* out) {
+  for (int i = 0; i < kNumMeasurements; ++i) out[i] = s.*(kMeasurements[i].member);
+}
+
+// ----------------------------------------------------------------------------------- compiled laws
+CompiledLaw::CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params)
+    : name_(std::move(name)), fn_(fn), x0_(std::move(x0)), params_(std::move(params)), m_(kNumMeasurements) {
+  if (!fn_) throw std::invalid_argument("CompiledLaw: null function pointer");
+}
+
+void CompiledLaw::initial_state(double* xc) const { std::copy(x0_.begin(), x0_.end(), xc); }
+
+Inputs CompiledLaw::compute(const Signals& s, const double* xc, double* dxc) const {
+  measurement_vector(s, m_.data());
+  double u[5] = {0, 0, 0, 0, 0};
+  const bool empty = x0_.empty();
+  const int rc = fn_(m_.data(), empty ? &dummy_ : xc, params_.empty() ? &dummy_ : params_.data(), u,
+                     empty ? &dummy_ : dxc);
+  if (rc != 0)
+    throw ControllerOutputError("the compiled law '" + name_ + "' returned the error code " + std::to_string(rc),
+                                "return", rc);
+  Inputs in;
+  in.tau1 = u[0]; in.tau2 = u[1]; in.f1 = u[2]; in.f2 = u[3]; in.a_hat = u[4];
+  return in;
 }
 
 }  // namespace flexarm

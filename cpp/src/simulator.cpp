@@ -2,11 +2,37 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <sstream>
 
 #include "flexarm/errors.hpp"
 
 namespace flexarm {
+
+// The record schema: one row per field, in recording order (record_row writes them in this order).
+const RecordFieldInfo kRecordFields[] = {
+    {"t", "1", true, "s", "time"},
+    {"theta", "2", false, "rad", "joint angles theta1, theta2 (theta2 relative to link 1)"},
+    {"dtheta", "2", false, "rad/s", "joint rates"},
+    {"u1", "N1+1", false, "m", "deflection u1(x, t) of link 1 on all nodes"},
+    {"u2", "N2+1", false, "m", "deflection u2(x, t) of link 2 on all nodes"},
+    {"tip", "2", false, "m", "tip deflections u1(L1), u2(L2)"},
+    {"tip_velocity", "2", false, "m/s", "absolute tip velocities z1E_dot, z2E_dot, (5)-(6)"},
+    {"tau", "2", false, "N m", "joint torques tau1, tau2 applied, (31)-(32)"},
+    {"f", "2", false, "N", "tip forces f1, f2 applied, (33)-(34)"},
+    {"a", "1", true, "kg", "true uncertain function a(t), (17)"},
+    {"a_hat", "1", true, "kg", "the controller's estimate of a(t), (37)"},
+    {"W", "nc", false, "-", "controller state (the RBF weights W, kg, for 'rbf'), (41)"},
+    {"b", "2", false, "-", "b1 (s/m^2), b2 (N s) of (18)-(19)"},
+    {"V", "1", true, "J", "Lyapunov function (65)-(68) without its network terms"},
+};
+const int kNumRecordFields = static_cast<int>(sizeof(kRecordFields) / sizeof(kRecordFields[0]));
+
+Simulator::Guard::Guard(const Simulator& s) : s_(s) {
+  bool expected = false;
+  if (!s_.busy_.compare_exchange_strong(expected, true)) throw SimulatorBusy();
+}
+Simulator::Guard::~Guard() { s_.busy_.store(false); }
 
 Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solver)
     : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
@@ -21,9 +47,6 @@ Simulator::Simulator(const Config& cfg, std::unique_ptr<Controller> controller, 
 
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
-  cstride_ = cfg.control_stride();
-  rng_.seed(static_cast<uint64_t>(cfg.control.seed));
-  dxc_.assign(layout().nc, 0.0);
   if (cfg.time.integrator == "explicit") {
     if (check_stability) {
       // the step itself is tested (one eigensolve); the limit is computed only for the message
@@ -45,13 +68,59 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     }
     integ_ = std::make_unique<ExplicitIntegrator>(sys_);
   } else {
-    integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
+    sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
+    try {
+      integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
+    } catch (...) {
+      sys_.stage().set_checks(true);
+      throw;
+    }
+    sys_.stage().set_checks(true);
   }
 }
 
+void Simulator::set_time(double t) {
+  Guard g(*this);
+  t0_ = t - steps_ * dt_;
+}
+
 double Simulator::stability_limit() {
+  Guard g(*this);
   if (limit_ < 0) limit_ = explicit_stability_limit(sys_, sys_.initial_state());
   return limit_;
+}
+
+void Simulator::hold(External mode, const Inputs& u) {
+  Guard g(*this);
+  const std::pair<const char*, double> vals[] = {{"tau1", u.tau1}, {"tau2", u.tau2}, {"f1", u.f1}, {"f2", u.f2}};
+  if (mode != External::None)
+    for (const auto& [name, v] : vals)
+      if (!std::isfinite(v)) {
+        std::ostringstream m;
+        m << "held input " << name << " = " << v << " is out of range: expected a finite number";
+        throw std::invalid_argument(m.str());
+      }
+  sys_.stage().set_external(mode, u);
+}
+
+void Simulator::rhs(double t, const double* y, double* ydot) {
+  Guard g(*this);
+  sys_.rhs(t, y, ydot);
+}
+
+Inputs Simulator::inputs(double t, const double* y, Signals& s) {
+  Guard g(*this);
+  return sys_.inputs(t, y, s);
+}
+
+double Simulator::lyapunov(double t, const double* y) {
+  Guard g(*this);
+  return sys_.lyapunov(t, y);
+}
+
+Eigen::MatrixXd Simulator::jacobian(double t, const Eigen::VectorXd& y) {
+  Guard g(*this);
+  return fd_jacobian(sys_, t, y);
 }
 
 long Simulator::steps_for(double duration) const {
@@ -68,15 +137,25 @@ Recording Simulator::make_recording(long rows) const {
   const Layout& L = layout();
   Recording r;
   r.capacity = rows;
-  for (auto [name, width] : {std::pair<const char*, int>{"t", 1}, {"theta", 2}, {"dtheta", 2}, {"u1", L.N1 + 1},
-                             {"u2", L.N2 + 1}, {"tip", 2}, {"tip_velocity", 2}, {"tau", 2}, {"f", 2}, {"a", 1},
-                             {"a_hat", 1}, {"W", L.nc}, {"b", 2}, {"V", 1}}) {
-    r.fields.push_back({name, width, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
+  for (int k = 0; k < kNumRecordFields; ++k) {
+    const RecordFieldInfo& f = kRecordFields[k];
+    const std::string w = f.width;
+    const int width = w == "N1+1" ? L.N1 + 1 : w == "N2+1" ? L.N2 + 1 : w == "nc" ? L.nc : std::stoi(w);
+    r.fields.push_back({f.name, width, f.scalar, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
   }
   return r;
 }
 
 void Simulator::record(Recording& out) {
+  Guard g(*this);
+  try {
+    record_row(out);
+  } catch (const ControllerOutputError& e) {
+    controller_failed(e);
+  }
+}
+
+void Simulator::record_row(Recording& out) {
   if (out.rows >= out.capacity) throw std::length_error("recording is full");
   const Layout& L = layout();
   Signals s;
@@ -104,64 +183,6 @@ void Simulator::record(Recording& out) {
   ++out.rows;
 }
 
-Signals Simulator::measure(const Signals& s) {
-  const ControlParams& c = config().control;
-  const PlantParams& p = config().plant;
-  std::normal_distribution<double> normal(0.0, 1.0);
-  auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(rng_) : v; };
-  Signals m = s;
-  m.theta1 = noisy(s.theta1, c.noise_angle);
-  m.theta2 = noisy(s.theta2, c.noise_angle);
-  m.u1E = noisy(s.u1E, c.noise_deflection);
-  m.u2E = noisy(s.u2E, c.noise_deflection);
-  m.u1pp0 = noisy(s.u1pp0, c.noise_curvature);
-  m.u1ppL = noisy(s.u1ppL, c.noise_curvature);
-  m.u2pp0 = noisy(s.u2pp0, c.noise_curvature);
-  m.u2ppL = noisy(s.u2ppL, c.noise_curvature);
-  m.u1pppL = noisy(s.u1pppL, c.noise_shear);
-  m.u2pppL = noisy(s.u2pppL, c.noise_shear);
-  m.u2ppp0 = noisy(s.u2ppp0, c.noise_shear);
-  m.cos2 = std::cos(m.theta2);
-  m.sin2 = std::sin(m.theta2);
-  if (c.velocity == "backward") {  // "measured or calculated by the backward difference"
-    const double T = c.period;
-    const double z1 = p.L1 * m.theta1 + m.u1E;               // z1(L1) of (5), up to its rigid offset
-    const double w2 = p.L2 * (m.theta1 + m.theta2) + m.u2E;  // the local part of z2(L2), (6)
-    if (!have_prev_) { prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2; have_prev_ = true; }
-    m.dtheta1 = (m.theta1 - prev_th_[0]) / T;
-    m.dtheta2 = (m.theta2 - prev_th_[1]) / T;
-    m.z1E_dot = (z1 - prev_z1_) / T;
-    m.z2E_dot = (w2 - prev_w2_) / T + m.z1E_dot * m.cos2;
-    prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2;
-  } else {
-    m.dtheta1 = noisy(s.dtheta1, c.noise_rate);
-    m.dtheta2 = noisy(s.dtheta2, c.noise_rate);
-    m.z1E_dot = noisy(s.z1E_dot, c.noise_velocity);
-    m.z2E_dot = noisy(s.z2E_dot, c.noise_velocity);
-  }
-  // errors against the reference at this instant
-  double th_d[2], dth_d[2];
-  sys_.model().reference(time(), th_d, dth_d);
-  m.e1 = m.theta1 - th_d[0];
-  m.e2 = m.theta2 - th_d[1];
-  m.de1 = m.dtheta1 - dth_d[0];
-  m.de2 = m.dtheta2 - dth_d[1];
-  return m;  // b1, b2, I and the oracle a(t) stay exact
-}
-
-void Simulator::sample() {
-  if (cstride_ <= 0 || steps_ % cstride_ != 0 || last_sample_ == steps_) return;
-  const Layout& L = layout();
-  Signals s;
-  sys_.model().signals(time(), y_.data(), s);
-  const Signals m = measure(s);
-  const Inputs in = sys_.saturate(sys_.controller_mut().compute(m, y_.data() + L.ctrl, dxc_.data()));
-  const double T = config().control.period;
-  for (int j = 0; j < L.nc; ++j) y_[L.ctrl + j] += T * dxc_[j];  // the controller state, sampled
-  sys_.hold(in);
-  last_sample_ = steps_;
-}
-
 void Simulator::check_state() {
   // fast path, vectorised: a NaN propagates to the maximum and fails the comparison, as inf does
   if (y_.size() == 0 || y_.cwiseAbs().maxCoeff<Eigen::PropagateNaN>() <= kBlowUpLimit) return;
@@ -177,18 +198,27 @@ void Simulator::check_state() {
   }
 }
 
+void Simulator::controller_failed(const ControllerOutputError& e) {
+  std::ostringstream m;
+  m << e.what() << " at t = " << time() << " s (step " << steps_ << "): the law's output must be finite";
+  throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
+}
+
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   using clock = std::chrono::steady_clock;
   auto last_poll = clock::now();
   const bool poll = hooks.interrupted || hooks.progress;
   if (n > 0) check_state();  // a state written from outside is reported as itself, not as a solver failure
+  // Nothing cached from an earlier call is trusted: the state, the time, held inputs or a Python law's
+  // outputs may have changed in between (one right-hand side per call).
+  integ_->invalidate();
   for (long k = 0; k < n; ++k) {
-    sample();  // due at the first step of a call (e.g. after set_state), else done at the end of the last step
+    sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after set_state)
     integ_->step(sys_, y_, dt_, time(), steps_);
     ++steps_;
     check_state();
-    sample();  // at a sample instant, the new inputs are held (and recorded) from now on
-    if (rec && steps_ % stride_ == 0) record(*rec);
+    sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on
+    if (rec && steps_ % stride_ == 0) record_row(*rec);
     if (poll && (k & 63) == 63) {
       const auto now = clock::now();
       if (std::chrono::duration<double>(now - last_poll).count() >= hooks.poll_seconds) {
@@ -201,15 +231,27 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   if (hooks.progress) hooks.progress(1.0);
 }
 
-void Simulator::step(long n, const RunHooks& hooks) { advance(n, hooks, nullptr); }
+void Simulator::step(long n, const RunHooks& hooks) {
+  Guard g(*this);
+  try {
+    advance(n, hooks, nullptr);
+  } catch (const ControllerOutputError& e) {
+    controller_failed(e);
+  }
+}
 
 void Simulator::run(double duration, Recording& out, const RunHooks& hooks) {
+  Guard g(*this);
   const long n = steps_for(duration);
   if (out.capacity - out.rows < records_for(n)) throw std::length_error("recording too small for this run");
-  check_state();
-  sample();  // the inputs recorded at the start are the held ones
-  if (steps_ == 0) record(out);
-  advance(n, hooks, &out);
+  try {
+    check_state();
+    sys_.sample(time(), steps_, y_.data());  // the inputs recorded at the start are the held ones
+    if (steps_ == 0) record_row(out);
+    advance(n, hooks, &out);
+  } catch (const ControllerOutputError& e) {
+    controller_failed(e);
+  }
 }
 
 }  // namespace flexarm

@@ -26,6 +26,16 @@ class NumericalInstability : public std::runtime_error {
   double value;           ///< its value
 };
 
+/// A second call into a Simulator while another is under way (another thread, or a controller calling
+/// back into its own simulator). It reaches Python as RuntimeError.
+class SimulatorBusy : public std::runtime_error {
+ public:
+  SimulatorBusy()
+      : std::runtime_error(
+            "this Simulator is busy: another call (run, step, rhs, ...) is under way, from another thread or "
+            "from a controller calling back into its own simulator; use one Simulator per thread") {}
+};
+
 /// A run was interrupted by its interrupt hook (Ctrl-C in Python); the simulator stays usable.
 class Interrupted : public std::runtime_error {
  public:

@@ -36,6 +36,8 @@ class Integrator {
   /// left unchanged. t and step are only used in error messages.
   virtual void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) = 0;
   virtual const NewtonStats& stats() const { return stats_; }
+  /// Forget every value cached from earlier steps (F(y_n)): the next step evaluates afresh.
+  virtual void invalidate() {}
 
  protected:
   NewtonStats stats_;
@@ -63,6 +65,7 @@ class TrapezoidalIntegrator final : public Integrator {
  public:
   TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered);
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+  void invalidate() override { fn_valid_ = false; }
   int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
   long nonzeros() const { return A_.nonZeros(); }
   const BorderedBandedLU& solver() const { return blu_; }

@@ -1,9 +1,12 @@
 // Simulator: owns the state, the system and the integrator; steps, runs and records (MODEL.md §6-§7).
+//
+// One Simulator serves one thread at a time: every public call marks it busy, and a second call while
+// it is busy throws SimulatorBusy (no interleaving). Many Simulators run in parallel, one thread each.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <memory>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -15,13 +18,25 @@
 
 namespace flexarm {
 
+/// One recorded field: its name, its width (a fixed number, or one of the grid's sizes), unit and
+/// meaning. kRecordFields is the one owner of the record schema (Python reads it as RECORD_FIELDS).
+struct RecordFieldInfo {
+  const char* name;
+  const char* width;  ///< "1", "2", "N1+1", "N2+1" or "nc" (the controller state size)
+  bool scalar;        ///< one value per row (shape (rows,)) rather than (rows, width)
+  const char* unit;
+  const char* description;
+};
+extern const RecordFieldInfo kRecordFields[];
+extern const int kNumRecordFields;
+
 /// Recorded time series, one row per record, each field a preallocated row-major buffer
-/// (rows x width). Field widths: t 1, theta 2, dtheta 2, u1 N1+1, u2 N2+1, tip 2, tip_velocity 2,
-/// tau 2, f 2, a 1, a_hat 1, W K, b 2, V 1.
+/// (rows x width), in the order of kRecordFields.
 struct Recording {
   struct Field {
     std::string name;
     int width = 0;
+    bool scalar = false;
     std::vector<double> data;
   };
   long rows = 0;      ///< rows written
@@ -60,10 +75,14 @@ class Simulator {
   /// The state vector (contiguous, never reallocated; writing to it changes the simulation).
   Eigen::VectorXd& state() { return y_; }
   /// Sets the time without changing the step count.
-  void set_time(double t) { t0_ = t - steps_ * dt_; }
+  void set_time(double t);
 
   /// Advances n steps; checks the state after each (throws NumericalInstability).
   void step(long n = 1, const RunHooks& hooks = RunHooks{});
+
+  /// Inputs from outside, held (zero-order hold) until changed: Replace the law's inputs, or Add to
+  /// them; External::None releases them. Throws std::invalid_argument for a non-finite value.
+  void hold(External mode, const Inputs& u);
 
   /// Steps needed for `duration` seconds: ceil(duration/dt - 1e-9).
   long steps_for(double duration) const;
@@ -78,18 +97,36 @@ class Simulator {
   /// Records the current state as one row of out.
   void record(Recording& out);
 
+  /// F(t, y), the inputs, V and the dense Jacobian at a given state (for analysis; the simulator's
+  /// own state and time are untouched).
+  void rhs(double t, const double* y, double* ydot);
+  Inputs inputs(double t, const double* y, Signals& s);
+  double lyapunov(double t, const double* y);
+  Eigen::MatrixXd jacobian(double t, const Eigen::VectorXd& y);
+
   /// Explicit scheme's stability limit at the configured initial state (s); computed once.
   double stability_limit();
   const NewtonStats& newton_stats() const { return integ_->stats(); }
 
+  /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.
+  class Guard {
+   public:
+    explicit Guard(const Simulator& s);
+    ~Guard();
+    Guard(const Guard&) = delete;
+    Guard& operator=(const Guard&) = delete;
+
+   private:
+    const Simulator& s_;
+  };
+  bool busy() const { return busy_.load(); }
+
  private:
   void check_state();
   void setup(bool check_stability, NewtonSolver solver);
-  /// Sampled-data control: at a sample instant, measure (noise, velocity estimates), compute the
-  /// inputs, saturate and hold them, and advance the controller state by forward Euler over the period.
-  void sample();
-  Signals measure(const Signals& s);
+  void record_row(Recording& out);
   void advance(long n, const RunHooks& hooks, Recording* rec);
+  [[noreturn]] void controller_failed(const ControllerOutputError& e);
 
   System sys_;
   double dt_;
@@ -99,12 +136,7 @@ class Simulator {
   double t0_ = 0.0;
   long steps_ = 0;
   double limit_ = -1.0;
-  long cstride_ = 0;        // steps per control period (0: continuous control)
-  long last_sample_ = -1;   // step of the last sample
-  std::mt19937_64 rng_;
-  bool have_prev_ = false;  // previous sample, for backward differences
-  double prev_th_[2] = {0, 0}, prev_z1_ = 0, prev_w2_ = 0;
-  std::vector<double> dxc_;
+  mutable std::atomic<bool> busy_{false};
 };
 
 }  // namespace flexarm

@@ -1,4 +1,4 @@
-// The closed loop as a first-order system y' = F(y): plant (Model) + controller, MODEL.md §3-§4.
+// The closed loop as a first-order system y' = F(y): plant (Model) + control stage, MODEL.md §3-§4.
 #pragma once
 
 #include <memory>
@@ -6,13 +6,14 @@
 
 #include <Eigen/Core>
 
+#include "flexarm/control_stage.hpp"
 #include "flexarm/controller.hpp"
 #include "flexarm/model.hpp"
 
 namespace flexarm {
 
-/// Plant and controller joined into the right-hand side F. Holds scratch memory, so one System serves
-/// one thread; rhs() allocates nothing.
+/// Plant and control stage joined into the right-hand side F. Holds scratch memory, so one System
+/// serves one thread; rhs() allocates nothing.
 class System {
  public:
   /// Validates cfg and builds the model and the controller it names.
@@ -22,7 +23,9 @@ class System {
 
   const Model& model() const { return model_; }
   const Layout& layout() const { return model_.layout(); }
-  const Controller& controller() const { return *ctrl_; }
+  const Controller& controller() const { return stage_.law(); }
+  const ControlStage& stage() const { return stage_; }
+  ControlStage& stage() { return stage_; }
   int size() const { return model_.layout().n; }
 
   /// The configured initial state: everything zero except the controller state (W = W0).
@@ -31,35 +34,24 @@ class System {
   /// y' = F(t, y): rates, accelerations (7)-(16), I' (18)-(19), controller-state rates (41).
   void rhs(double t, const double* y, double* ydot);
 
-  /// Measurements and inputs at state y (the inputs are algebraic functions of the state, or the
-  /// held, saturated ones under sampled-data control).
+  /// Measurements and applied inputs at state y.
   Inputs inputs(double t, const double* y, Signals& s);
 
   /// Lyapunov function V of MODEL §7 at y.
   double lyapunov(double t, const double* y);
 
-  /// Sampled-data control: hold these inputs (zero-order hold) until release(); meanwhile the
-  /// controller is not called by rhs() and its state does not move.
-  void hold(const Inputs& in) { held_ = in; holding_ = true; ++generation_; }
-  void release() { holding_ = false; ++generation_; }
-  /// Changes whenever F changes other than through (t, y) (a new hold): invalidates cached F values.
-  long generation() const { return generation_; }
-  bool holding() const { return holding_; }
+  /// Sampled-data control at the current state (ControlStage::sample).
+  void sample(double t, long steps, double* y);
 
-  /// Clip the inputs to the actuator limits control.tau_max, control.f_max.
-  Inputs saturate(Inputs in) const;
-
-  /// The controller (to sample it).
-  Controller& controller_mut() { return *ctrl_; }
+  /// Changes whenever F changes other than through (t, y): invalidates cached F values.
+  long generation() const { return stage_.generation(); }
 
  private:
-  std::unique_ptr<Controller> ctrl_;
+  static ControlStage stage_for(const Config& cfg, std::unique_ptr<Controller> controller);
+  ControlStage stage_;
   Model model_;
   std::vector<double> kappa_;  // N1 + N2 + 2 curvatures
   std::vector<double> dxc_;    // controller-state rates when only inputs are wanted
-  Inputs held_;
-  bool holding_ = false;
-  long generation_ = 0;
 };
 
 }  // namespace flexarm

@@ -1,0 +1,90 @@
+// The control stage: everything between the plant's boundary signals and the inputs it receives.
+//
+//   law          a Controller (built-in from the registry, compiled, or Python)
+//   sampling     the [control] section: at each control period, measure (seeded noise, backward-
+//                difference velocities), compute, saturate and hold (zero-order hold); the law's state
+//                advances by forward Euler over the period. period = 0: continuous-time control.
+//   external     inputs given from outside (Simulator::hold): Replace the law's output (the law is
+//                not called and its state does not move), or Add to it (a residual).
+//
+// Every change of what the stage returns for a given (t, y) bumps generation(), which invalidates the
+// cached F(y_n) of the implicit integrator.
+#pragma once
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "flexarm/controller.hpp"
+#include "flexarm/model.hpp"
+
+namespace flexarm {
+
+/// How inputs given from outside combine with the law's.
+enum class External {
+  None,     ///< the law (or its held sample) alone
+  Replace,  ///< the given inputs; the law is not called and its state is frozen
+  Add,      ///< the law's inputs plus the given ones (a residual)
+};
+
+class ControlStage {
+ public:
+  ControlStage(const Config& cfg, std::unique_ptr<Controller> law);
+
+  const Controller& law() const { return *law_; }
+  int state_size() const { return nc_; }
+
+  /// The inputs applied at (t, y) with the plant's signals s there; writes the rates of the law's
+  /// state into dxc (nc entries; zero while the law is held). Throws ControllerOutputError when the law
+  /// returns a non-finite input, estimate or rate.
+  Inputs inputs(const Signals& s, const double* xc, double* dxc) const;
+
+  /// Sampled-data control at step count `steps` (time t): at a sample instant, and once per step
+  /// count, measure s (the plant's signals at the current state), compute, saturate and hold; the
+  /// law's state xc advances by forward Euler over the period. No-op for continuous control.
+  void sample(const Model& model, double t, long steps, const Signals& s, double* xc);
+
+  /// Inputs from outside (see External); bumps the generation.
+  void set_external(External mode, const Inputs& u);
+  External external_mode() const { return ext_mode_; }
+  const Inputs& external() const { return ext_; }
+
+  /// Check the law's outputs for finiteness (on by default; off while the integrator probes the
+  /// sparsity of F at arbitrary states).
+  void set_checks(bool on) { checks_ = on; }
+
+  /// Forget the previous sample (the next step samples again; backward differences restart).
+  void reset_sampling();
+
+  /// Changes whenever the inputs at a given (t, y) change other than through (t, y).
+  long generation() const { return generation_; }
+  bool sampled() const { return cstride_ > 0; }
+  /// Is a sample due at step count `steps`?
+  bool due(long steps) const { return cstride_ > 0 && steps % cstride_ == 0 && last_sample_ != steps; }
+
+ private:
+  Signals measure(const Model& model, double t, const Signals& s);
+  Inputs saturate(Inputs in) const;
+  Inputs checked(const Inputs& in, const double* dxc) const;
+
+  std::unique_ptr<Controller> law_;
+  ControlParams ctl_;
+  double L1_, L2_;
+  int nc_;
+  long cstride_;
+  // sampled-data control
+  bool holding_ = false;
+  Inputs held_;
+  long last_sample_ = -1;
+  std::mt19937_64 rng_;
+  bool have_prev_ = false;
+  double prev_th_[2] = {0, 0}, prev_z1_ = 0, prev_w2_ = 0;
+  std::vector<double> dxc_;
+  // inputs from outside
+  External ext_mode_ = External::None;
+  Inputs ext_;
+  long generation_ = 0;
+  bool checks_ = true;
+};
+
+}  // namespace flexarm

@@ -1,0 +1,136 @@
+// The control stage: law, sampled-data layer, inputs from outside (control_stage.hpp).
+#include "flexarm/control_stage.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace flexarm {
+
+ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
+    : law_(std::move(law)),
+      ctl_(cfg.control),
+      L1_(cfg.plant.L1),
+      L2_(cfg.plant.L2),
+      nc_(law_->state_size()),
+      cstride_(cfg.control_stride()),
+      rng_(static_cast<uint64_t>(cfg.control.seed)),
+      dxc_(nc_, 0.0) {}
+
+Inputs ControlStage::saturate(Inputs in) const {
+  auto clip = [](double v, double lim) { return std::max(-lim, std::min(lim, v)); };
+  in.tau1 = clip(in.tau1, ctl_.tau_max);
+  in.tau2 = clip(in.tau2, ctl_.tau_max);
+  in.f1 = clip(in.f1, ctl_.f_max);
+  in.f2 = clip(in.f2, ctl_.f_max);
+  return in;
+}
+
+Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
+  // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
+  const std::pair<const char*, double> out[] = {{"tau1", in.tau1}, {"tau2", in.tau2}, {"f1", in.f1},
+                                                {"f2", in.f2}, {"a_hat", in.a_hat}};
+  if (!checks_) return in;
+  bool ok = std::isfinite(in.tau1 + in.tau2 + in.f1 + in.f2 + in.a_hat);
+  for (int i = 0; i < nc_; ++i) ok = ok && std::isfinite(dxc[i]);
+  if (ok) return in;
+  for (const auto& [name, value] : out)
+    if (!std::isfinite(value)) {
+      std::ostringstream m;
+      m << "the controller '" << law_->name() << "' returned " << name << " = " << value;
+      throw ControllerOutputError(m.str(), name, value);
+    }
+  for (int i = 0; i < nc_; ++i)
+    if (!std::isfinite(dxc[i])) {
+      std::ostringstream m;
+      m << "the controller '" << law_->name() << "' returned the state rate dx[" << i << "] = " << dxc[i];
+      throw ControllerOutputError(m.str(), "dx[" + std::to_string(i) + "]", dxc[i]);
+    }
+  // finite one by one, but their sum overflowed: fine
+  return in;
+}
+
+Inputs ControlStage::inputs(const Signals& s, const double* xc, double* dxc) const {
+  if (ext_mode_ == External::Replace || holding_) {
+    for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;  // the law moves at the samples only (or not at all)
+    if (ext_mode_ == External::Replace) return sampled() ? saturate(ext_) : ext_;
+  }
+  Inputs in = holding_ ? held_ : checked(law_->compute(s, xc, dxc), dxc);
+  if (ext_mode_ == External::Add) {
+    in.tau1 += ext_.tau1;
+    in.tau2 += ext_.tau2;
+    in.f1 += ext_.f1;
+    in.f2 += ext_.f2;
+  }
+  return sampled() ? saturate(in) : in;  // limits are infinite under continuous control (config rule)
+}
+
+void ControlStage::set_external(External mode, const Inputs& u) {
+  ext_mode_ = mode;
+  ext_ = u;
+  ++generation_;
+}
+
+void ControlStage::reset_sampling() {
+  last_sample_ = -1;
+  have_prev_ = false;
+  ++generation_;
+}
+
+Signals ControlStage::measure(const Model& model, double t, const Signals& s) {
+  const ControlParams& c = ctl_;
+  std::normal_distribution<double> normal(0.0, 1.0);
+  auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(rng_) : v; };
+  Signals m = s;
+  m.theta1 = noisy(s.theta1, c.noise_angle);
+  m.theta2 = noisy(s.theta2, c.noise_angle);
+  m.u1E = noisy(s.u1E, c.noise_deflection);
+  m.u2E = noisy(s.u2E, c.noise_deflection);
+  m.u1pp0 = noisy(s.u1pp0, c.noise_curvature);
+  m.u1ppL = noisy(s.u1ppL, c.noise_curvature);
+  m.u2pp0 = noisy(s.u2pp0, c.noise_curvature);
+  m.u2ppL = noisy(s.u2ppL, c.noise_curvature);
+  m.u1pppL = noisy(s.u1pppL, c.noise_shear);
+  m.u2pppL = noisy(s.u2pppL, c.noise_shear);
+  m.u2ppp0 = noisy(s.u2ppp0, c.noise_shear);
+  m.cos2 = std::cos(m.theta2);
+  m.sin2 = std::sin(m.theta2);
+  if (c.velocity == "backward") {  // "measured or calculated by the backward difference"
+    const double T = c.period;
+    const double z1 = L1_ * m.theta1 + m.u1E;               // z1(L1) of (5), up to its rigid offset
+    const double w2 = L2_ * (m.theta1 + m.theta2) + m.u2E;  // the local part of z2(L2), (6)
+    if (!have_prev_) { prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2; have_prev_ = true; }
+    m.dtheta1 = (m.theta1 - prev_th_[0]) / T;
+    m.dtheta2 = (m.theta2 - prev_th_[1]) / T;
+    m.z1E_dot = (z1 - prev_z1_) / T;
+    m.z2E_dot = (w2 - prev_w2_) / T + m.z1E_dot * m.cos2;
+    prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2;
+  } else {
+    m.dtheta1 = noisy(s.dtheta1, c.noise_rate);
+    m.dtheta2 = noisy(s.dtheta2, c.noise_rate);
+    m.z1E_dot = noisy(s.z1E_dot, c.noise_velocity);
+    m.z2E_dot = noisy(s.z2E_dot, c.noise_velocity);
+  }
+  // errors against the reference at this instant
+  double th_d[2], dth_d[2];
+  model.reference(t, th_d, dth_d);
+  m.e1 = m.theta1 - th_d[0];
+  m.e2 = m.theta2 - th_d[1];
+  m.de1 = m.dtheta1 - dth_d[0];
+  m.de2 = m.dtheta2 - dth_d[1];
+  return m;  // b1, b2, I and the oracle a(t) stay exact
+}
+
+void ControlStage::sample(const Model& model, double t, long steps, const Signals& s, double* xc) {
+  if (cstride_ <= 0 || steps % cstride_ != 0 || last_sample_ == steps) return;
+  last_sample_ = steps;
+  if (ext_mode_ == External::Replace) return;  // the law is bypassed
+  const Signals m = measure(model, t, s);
+  held_ = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));
+  const double T = ctl_.period;
+  for (int j = 0; j < nc_; ++j) xc[j] += T * dxc_[j];  // the controller state, sampled
+  holding_ = true;
+  ++generation_;
+}
+
+}  // namespace flexarm

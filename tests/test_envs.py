@@ -84,25 +84,42 @@ def test_initial_angle_perturbation_is_bounded_and_off_by_default():
 def test_the_hold_holds():
     env = FlexArmEnv(control_period=0.005, episode_length=0.1)
     env.reset(seed=0)
-    held = env.controller
-    original = held.compute
-    applied = []
-
-    def recording(m, x):
-        out = original(m, x)
-        applied.append(out[0])
-        return out
-
-    held.compute = recording                                   # every call the core makes
+    sim = env.simulator
+    assert sim.config.controller.kind == "none"                # direct mode: the action is the input
     for k, action in enumerate(([0.2, -0.4, 0.6, -0.8], [-1.0, 1.0, 0.0, 0.5]), 1):
-        applied.clear()
         _, _, _, _, info = env.step(np.array(action))
         expected = np.array(action) * [50.0, 50.0, 20.0, 20.0]
-        assert len(applied) >= env.substeps                    # called at least once per plant step
-        np.testing.assert_array_equal(np.array(applied), np.tile(expected, (len(applied), 1)))
+        assert sim.held == (tuple(expected), "replace")
         np.testing.assert_array_equal(info["inputs"], expected)
         assert info["steps"] == k * env.substeps and info["time"] == pytest.approx(k * 0.005, rel=1e-12)
     assert env.simulator.steps == 2 * env.substeps == 20
+
+
+@pytest.mark.parametrize("residual", [False, True], ids=["direct", "residual"])
+def test_an_episode_is_its_held_inputs_run_through_the_core(residual):
+    """A piecewise-constant action sequence through the environment equals the same held inputs
+    applied to a Simulator directly, and every step after an action change equals a fresh solve."""
+    cfg = paper_config().replace(**{"time.newton_tol": 1e-14})
+    actions = np.random.default_rng(3).uniform(-1, 1, (8, 4))
+    env = FlexArmEnv(cfg, residual=residual, control_period=0.0025, episode_length=0.02, observe_oracle=True)
+    observations, _ = run_episode(env, actions, seed=0)
+    scale = np.array([50.0, 50.0, 20.0, 20.0])
+    mode = "add" if residual else "replace"
+    sim = flexarm.Simulator(cfg.replace(**{"controller.kind": "rbf" if residual else "none"}))
+    direct, worst = [sim.measurements()], 0.0
+    for a in actions:
+        y, t = sim.state.copy(), sim.time
+        sim.hold(a * scale, mode)
+        fresh = flexarm.Simulator(sim.config)
+        fresh.set_state(y, time=t)
+        fresh.hold(a * scale, mode)
+        fresh.step(1)
+        sim.step(1)
+        worst = max(worst, float(np.max(np.abs(sim.state - fresh.state)) / (1 + np.max(np.abs(y)))))
+        sim.step(env.substeps - 1)
+        direct.append(sim.measurements())
+    np.testing.assert_array_equal(observations, np.array(direct))
+    assert worst <= 1e-12
 
 
 def test_action_scaling_and_clipping():
@@ -149,8 +166,8 @@ def test_residual_with_zero_action_is_the_paper_law():
     # a base controller given explicitly behaves like residual=True
     other = FlexArmEnv(cfg, residual=PythonRBFController(cfg), control_period=0.005, episode_length=0.05)
     first = FlexArmEnv(cfg, residual=True, control_period=0.005, episode_length=0.05)
-    np.testing.assert_array_equal(run_episode(other, np.zeros((10, 4)), 0)[0],
-                                  run_episode(first, np.zeros((10, 4)), 0)[0])
+    np.testing.assert_allclose(run_episode(other, np.zeros((10, 4)), 0)[0],      # Python law vs built-in:
+                               run_episode(first, np.zeros((10, 4)), 0)[0], rtol=1e-12, atol=1e-12)  # round-off
 
 
 def test_residual_is_added_to_the_law():
@@ -159,7 +176,7 @@ def test_residual_is_added_to_the_law():
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([0.5, 0.0, 0.0, -0.5]))
     sim = env.simulator
-    env.controller.residual = (0.0, 0.0, 0.0, 0.0)
+    sim.release()
     base = sim.inputs(sim.state)
     np.testing.assert_allclose(info["inputs"], [base["tau1"] + 25.0, base["tau2"], base["f1"], base["f2"] - 10.0],
                                rtol=1e-14, atol=1e-12)

@@ -157,6 +157,14 @@ bool finalizing() {
 #endif
 }
 
+unsigned long main_thread_ident = 0;  // set at import: finalization runs on the main thread
+
+/// A thread other than the main one, without the GIL, in a finalizing interpreter: it must not run
+/// Python again (taking the GIL would end it by pthread_exit).
+bool must_not_take_gil() {
+  return finalizing() && PyThread_get_thread_ident() != main_thread_ident && !PyGILState_Check();
+}
+
 [[noreturn]] void park_forever() {
   for (;;) std::this_thread::sleep_for(std::chrono::hours(1));
 }
@@ -167,7 +175,7 @@ class ReleaseGil {
  public:
   ReleaseGil() : state_(PyEval_SaveThread()) {}
   ~ReleaseGil() {
-    if (finalizing()) park_forever();
+    if (finalizing() && PyThread_get_thread_ident() != main_thread_ident) park_forever();
     PyEval_RestoreThread(state_);
   }
   ReleaseGil(const ReleaseGil&) = delete;
@@ -179,7 +187,7 @@ class ReleaseGil {
 
 struct NotFinalizing {
   NotFinalizing() {
-    if (finalizing()) park_forever();
+    if (must_not_take_gil()) park_forever();
   }
 };
 /// Takes the GIL for its scope (from a thread that released it), unless the interpreter is finalizing.
@@ -369,6 +377,7 @@ Inputs inputs_from(const py::handle& u) {
 PYBIND11_MODULE(_core, m) {
   m.doc() = "flexarm compiled core: finite-difference model, controllers and integrators (no Python inside)";
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
+  main_thread_ident = py::module_::import("threading").attr("main_thread")().attr("ident").cast<unsigned long>();
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
   // the schema, owned by the core: measurements, record fields, laws
   {

@@ -204,7 +204,10 @@ Inputs CompiledLaw::compute(const Signals& s, const double* xc, double* dxc) con
   const int rc = fn_(m_.data(), empty ? &dummy_ : xc, params_.empty() ? &dummy_ : params_.data(), u,
                      empty ? &dummy_ : dxc);
   if (rc != 0)
-    throw ControllerOutputError("the compiled law '" + name_ + "' returned the error code " + std::to_string(rc),
+    throw ControllerOutputError("the compiled law '" + name_ + "' failed with code " + std::to_string(rc) +
+                                    (rc == 1 ? " (an exception inside the law: run it in Python, "
+                                               "CompiledController.compute, to see it)"
+                                             : ""),
                                 "return", rc);
   Inputs in;
   in.tau1 = u[0]; in.tau2 = u[1]; in.f1 = u[2]; in.f2 = u[3]; in.a_hat = u[4];

@@ -13,9 +13,10 @@ Importing this module registers the environment, so that::
 is an optional dependency (``pip install "flexarm[gym]"``): ``import flexarm`` does not import this
 module, and this module is the only one in flexarm that imports gymnasium.
 
-The plant, the grid and the integrator are those of ``flexarm.Simulator``; the agent acts through a
-Python controller (:class:`HeldInputs` or :class:`ResidualInputs`) whose inputs are held constant over
-each control period (zero-order hold), while the plant integrates at ``time.dt`` in between.
+The plant, the grid and the integrator are those of ``flexarm.Simulator``; the agent's inputs are
+held constant over each control period (zero-order hold, :meth:`flexarm.Simulator.hold`), while the
+plant integrates at ``time.dt`` in between.  An episode is therefore exactly the same sequence of
+held inputs run through the core directly (a test checks this).
 
 Observation
     The measurement vector of :data:`flexarm.controllers.MEASUREMENTS` at the end of the control
@@ -26,11 +27,12 @@ Observation
     Units: rad, rad/s, m, m/s, 1/m, 1/m², as documented in :class:`flexarm.controllers.Measurements`.
 Action
     Four numbers in [-1, 1] (a float64 Box; values outside are clipped), scaled to the inputs
-    (τ1, τ2, f1, f2) = action · (tau_max, tau_max, f_max, f_max), in N m and N.  With
-    ``residual=True`` the scaled action is added to the paper's law (31)-(41) (the RBF controller,
-    :class:`flexarm.controllers.PythonRBFController`), which keeps running continuously at every plant
-    step; only the residual is held.  ``residual`` may also be any
-    :class:`flexarm.controllers.Controller` to use as the base law instead of the paper's.
+    (τ1, τ2, f1, f2) = action · (tau_max, tau_max, f_max, f_max), in N m and N, which replace the
+    law (the plant runs open loop between actions; ``controller.kind`` is set to ``"none"``).  With
+    ``residual=True`` the scaled action is added to the paper's law (31)-(41) (the built-in ``"rbf"``
+    controller with the gains of ``config.controller``), which keeps running continuously at every
+    plant step; only the residual is held.  ``residual`` may also be any
+    :class:`flexarm.controllers.Controller` (Python or compiled) to use as the base law instead.
 Reward
     ``-(w_e (e1² + e2²) + w_v (u1E² + u2E²) + w_u ‖action‖²) · control_period`` at the end of each
     control period, with e = θ - θd (rad), u_iE the tip deflections (m) and the clipped, dimensionless
@@ -71,11 +73,11 @@ except ModuleNotFoundError as err:  # pragma: no cover - depends on the installa
                               name=err.name) from err
 
 from .config import Config, paper_config
-from .controllers import MEASUREMENTS, ORACLE, Controller, Measurements, PythonRBFController
+from .controllers import MEASUREMENTS, ORACLE, Controller
 from .errors import NumericalInstabilityError
 from .simulator import Simulator
 
-__all__ = ["ENV_ID", "FlexArmEnv", "HeldInputs", "ResidualInputs", "measurement_vector"]
+__all__ = ["ENV_ID", "FlexArmEnv", "measurement_vector"]
 
 #: The id under which :class:`FlexArmEnv` is registered with Gymnasium.
 ENV_ID = "flexarm/TwoLinkFlexible-v0"
@@ -83,48 +85,12 @@ ENV_ID = "flexarm/TwoLinkFlexible-v0"
 #: Relative tolerance with which ``control_period`` must be a multiple of ``time.dt``.
 PERIOD_TOLERANCE = 1e-9
 
-#: Measurements read directly from the state vector; the rest come from ``Simulator.inputs``.
-_FROM_STATE = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "u1E", "u2E", "I1", "I2")
-
-
-class HeldInputs(Controller):
-    """The inputs (τ1, τ2, f1, f2) held constant (zero-order hold); no state, no estimate of a(t)."""
-
-    def __init__(self) -> None:
-        self.inputs: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-
-    def compute(self, m: Measurements, x: np.ndarray):
-        return self.inputs, 0.0, None
-
-
-class ResidualInputs(Controller):
-    """A base controller's inputs plus a held residual (τ1, τ2, f1, f2).
-
-    The base law is evaluated at every call (continuously, at every plant step); its state, its rate
-    and its estimate â are passed through unchanged.
-    """
-
-    def __init__(self, base: Controller) -> None:
-        self.base = base
-        self.state_size = base.state_size
-        self.uses_oracle = base.uses_oracle
-        self.residual: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-
-    def initial_state(self):
-        return self.base.initial_state()
-
-    def compute(self, m: Measurements, x: np.ndarray):
-        u, a_hat, dx = self.base.compute(m, x)
-        r = self.residual
-        return (u[0] + r[0], u[1] + r[1], u[2] + r[2], u[3] + r[3]), a_hat, dx
 
 
 def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.ndarray:
     """The measurement vector of :data:`~flexarm.controllers.MEASUREMENTS` at state y (default: the
     simulator's current state), as a new float64 array."""
-    y = np.array(sim.state if y is None else y, dtype=float)
-    signals = sim.inputs(y)  # every measurement, at the simulator's current time
-    return np.array([signals[name] for name in MEASUREMENTS], dtype=np.float64)
+    return np.asarray(sim.measurements(None if y is None else np.asarray(y, dtype=float)), dtype=np.float64)
 
 
 def _positive(name: str, value: Any, hint: str = "") -> float:
@@ -158,7 +124,7 @@ class FlexArmEnv(gymnasium.Env):
         base law in residual mode.
     residual : bool or flexarm.controllers.Controller
         False (default): the action is the inputs.  True: the action is a residual added to the
-        paper's law (PythonRBFController).  A Controller: the residual is added to that law.
+        paper's law (the built-in "rbf").  A Controller: the residual is added to that law.
     control_period : float
         Seconds between actions (zero-order hold), a positive integer multiple of ``time.dt``
         (default 0.005 s, 10 plant steps at the paper's dt = 5e-4 s).
@@ -221,14 +187,21 @@ class FlexArmEnv(gymnasium.Env):
             raise TypeError(f"observe_oracle must be a bool, got {type(observe_oracle).__name__}")
         self.observe_oracle = bool(observe_oracle)
 
+        # direct mode: the held action replaces the law (open loop between actions); residual mode: it
+        # is added to the base law (the built-in "rbf" for residual=True, else the given controller)
+        self.controller: Optional[Controller] = None
         if isinstance(residual, Controller):
-            self.controller: Controller = ResidualInputs(residual)
+            self.controller = residual
+            self._hold_mode = "add"
         elif isinstance(residual, (bool, np.bool_)):
-            self.controller = ResidualInputs(PythonRBFController(self.config)) if residual else HeldInputs()
+            kind = "rbf" if residual else "none"
+            if self.config.controller.kind != kind:
+                self.config = self.config.replace(**{"controller.kind": kind})
+            self._hold_mode = "add" if residual else "replace"
         else:
             raise TypeError("residual must be a bool or a flexarm.controllers.Controller, "
                             f"got {type(residual).__name__}")
-        self.residual = isinstance(self.controller, ResidualInputs)
+        self.residual = self._hold_mode == "add"
 
         #: Names of the observation entries, in order.
         self.observation_names: Tuple[str, ...] = tuple(
@@ -254,15 +227,9 @@ class FlexArmEnv(gymnasium.Env):
         return self._sim
 
     def _new_simulator(self) -> Simulator:
-        self._hold((0.0, 0.0, 0.0, 0.0))
-        return Simulator(self.config, controller=self.controller)
-
-    def _hold(self, inputs: Sequence[float]) -> None:
-        held = tuple(float(v) for v in inputs)
-        if isinstance(self.controller, ResidualInputs):
-            self.controller.residual = held
-        else:
-            self.controller.inputs = held  # type: ignore[attr-defined]
+        sim = Simulator(self.config, controller=self.controller)
+        sim.hold((0.0, 0.0, 0.0, 0.0), self._hold_mode)
+        return sim
 
     def _info(self, action: np.ndarray, cost: Dict[str, float]) -> Dict[str, Any]:
         sim = self.simulator
@@ -290,7 +257,6 @@ class FlexArmEnv(gymnasium.Env):
         if not self._fresh:
             self._sim = self._new_simulator()
         self._fresh = False
-        self._hold((0.0, 0.0, 0.0, 0.0))
         sim = self.simulator
         if self.init_angle_noise > 0.0:
             y = sim.state.copy()
@@ -316,8 +282,8 @@ class FlexArmEnv(gymnasium.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"the action must be finite, got {a.tolist()}")
         a = np.clip(a, -1.0, 1.0)
-        self._hold(a * self._scale)
         sim = self.simulator
+        sim.hold(a * self._scale, self._hold_mode)
         try:
             sim.step(self.substeps)
         except NumericalInstabilityError as err:

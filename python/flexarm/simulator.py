@@ -1,13 +1,15 @@
 """`Simulator`: the compiled core behind a Python interface shared with the NumPy twin.
 
 The loop runs in C++ with the GIL released; Ctrl-C interrupts a run within about 50 ms and leaves the
-simulator usable at the last completed step.  State accessors are numpy *views* into the core's
+simulator usable at the last completed step.  One Simulator serves one thread at a time: a call made
+while another is under way (from another thread, or from a controller into its own simulator)
+raises ``RuntimeError`` saying it is busy.  Run many Simulators in parallel, one thread each.  State accessors are numpy *views* into the core's
 memory: they stay valid as long as they live (they keep the simulator alive) and writing to them
 changes the simulation.
 """
 from __future__ import annotations
 
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -31,8 +33,10 @@ class Simulator:
         of the scheme's one-step amplification matrix; the ``ValueError`` states the stability
         limit).  Set to False only to study the blow-up itself.
     controller : flexarm.controllers.Controller, optional
-        A controller written in Python, used instead of ``config.controller.kind`` (the gains in
-        ``config.controller`` stay available to it).  It is called from the C++ loop with the GIL.
+        A law of your own, used instead of ``config.controller.kind`` (the gains in
+        ``config.controller`` stay available to it): a Python :class:`~flexarm.controllers.Controller`
+        (called from the C++ loop with the GIL), or a
+        :class:`~flexarm.controllers.CompiledController` (called without it).
     solver : {"bordered", "sparselu", "dense"}
         Linear solver of the trapezoidal rule's Newton iteration: the structured default, Eigen's
         general sparse LU, or a dense LU of the whole matrix (the last two are kept as reference
@@ -133,6 +137,45 @@ class Simulator:
             self._stability_limit = self._core.stability_limit()
         return self._stability_limit
 
+    # ------------------------------------------------------------------ inputs from outside
+    def hold(self, inputs: Optional[Sequence[float]], mode: str = "replace") -> None:
+        """Hold the inputs (τ1, τ2 in N m, f1, f2 in N) from now on (zero-order hold), until changed.
+
+        ``mode="replace"``: they replace the controller's inputs (the law is not called and its state
+        does not move; with ``controller.kind = "none"`` this is open-loop control from outside).
+        ``mode="add"``: they are added to the law's inputs (a residual).  ``hold(None)`` releases
+        them.  The next step sees the change (nothing cached from earlier steps is reused).  Under
+        sampled-data control the actuator limits ``control.tau_max``, ``control.f_max`` apply to the sum.
+        """
+        if inputs is None:
+            self._core.hold(None, mode)
+            return
+        try:
+            u = np.asarray(inputs, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"inputs = {inputs!r} is not valid: expected 4 numbers "
+                             "(tau1, tau2 in N m, f1, f2 in N)") from None
+        self._core.hold(u, mode)
+
+    def release(self) -> None:
+        """Stop holding inputs from outside (same as ``hold(None)``)."""
+        self._core.hold(None)
+
+    @property
+    def held(self) -> Optional[Tuple[Tuple[float, float, float, float], str]]:
+        """The inputs held from outside and their mode, or None."""
+        return self._core.held
+
+    @property
+    def thread_safe(self) -> bool:
+        """Whether the law runs without the GIL (built-in and compiled laws; not Python ones)."""
+        return self._core.thread_safe
+
+    def measurements(self, y: Optional[np.ndarray] = None, t: Optional[float] = None) -> np.ndarray:
+        """The measurement vector (order of :data:`flexarm.MEASUREMENTS`) at state y (default: the
+        current state) and time t (default: the current time), as a new array."""
+        return self._core.measurements(self._core.state if y is None else y, t)
+
     def newton_stats(self) -> dict:
         """Newton iterations, Jacobian updates and the most iterations in one step (trapezoidal)."""
         return self._core.newton_stats()
@@ -167,10 +210,16 @@ class Simulator:
                 "stability_limit": limit, "wall_time": wall_time, "backend": self.backend,
                 "tip_moment": self.config.plant.tip_moment,
                 "controller": self.config.controller.kind if self.controller is None
-                else type(self.controller).__name__}
+                else getattr(self.controller, "name", None) or type(self.controller).__name__,
+                "controller_uses_oracle": self._uses_oracle()}
         diag.update(self.newton_stats())
         return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
                        diagnostics=diag, **arrays)
+
+    def _uses_oracle(self) -> bool:
+        if self.controller is not None:
+            return bool(getattr(self.controller, "uses_oracle", False))
+        return {name: oracle for name, _, oracle in _core.CONTROLLERS}[self.config.controller.kind]
 
     def __repr__(self) -> str:
         return (f"flexarm.Simulator(t = {self.time:g} s, steps = {self.steps}, n_state = {self.n_state}, "

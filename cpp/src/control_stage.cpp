@@ -55,7 +55,19 @@ Inputs ControlStage::inputs(const Signals& s, const double* xc, double* dxc) con
     for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;  // the law moves at the samples only (or not at all)
     if (ext_mode_ == External::Replace) return sampled() ? saturate(ext_) : ext_;
   }
-  Inputs in = holding_ ? held_ : checked(law_->compute(s, xc, dxc), dxc);
+  Inputs in;
+  if (holding_) {
+    in = held_;
+  } else if (checks_) {
+    in = checked(law_->compute(s, xc, dxc), dxc);
+  } else {  // probing the sparsity of F at arbitrary states: a law that fails there contributes nothing
+    try {
+      in = law_->compute(s, xc, dxc);
+    } catch (const ControllerOutputError&) {
+      in = Inputs{};
+      for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;
+    }
+  }
   if (ext_mode_ == External::Add) {
     in.tau1 += ext_.tau1;
     in.tau2 += ext_.tau2;

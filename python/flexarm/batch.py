@@ -149,12 +149,50 @@ def explicit_limits(configs: Sequence[Config]) -> List[Optional[float]]:
 # one run
 
 
-def _simulator(cfg: Config, checked: bool, limit: Optional[float] = None):
+def check_controllers(configs: Sequence[Config], controller: Any) -> Optional[List[Any]]:
+    """One controller per configuration from ``controller`` (None, a Controller used for every run, or
+    a callable ``cfg -> Controller``); a TypeError naming the run when a factory returns anything else."""
+    if controller is None:
+        return None
+    from .controllers import Controller
+
+    if isinstance(controller, Controller):
+        return [controller] * len(configs)
+    if not callable(controller):
+        raise TypeError(f"controller = {controller!r} has the wrong type ({type(controller).__name__}): expected "
+                        "a flexarm.controllers.Controller or a callable cfg -> Controller")
+    out = []
+    for i, cfg in enumerate(configs):
+        c = controller(cfg)
+        if not isinstance(c, Controller):
+            raise TypeError(f"run {i}: controller(cfg) returned {type(c).__name__}, expected a "
+                            "flexarm.controllers.Controller (or CompiledController)")
+        out.append(c)
+    return out
+
+
+def check_steps_with(configs: Sequence[Config], controllers: Sequence[Any]) -> List[bool]:
+    """check_steps for runs driven by their own controllers: each explicit run is built once here (its
+    stability test uses its own closed loop), so that a refusal raises before any run starts."""
+    from .simulator import Simulator
+
+    checked = []
+    for i, (cfg, ctrl) in enumerate(zip(configs, controllers)):
+        if cfg.time.integrator == "explicit":
+            try:
+                Simulator(cfg, controller=ctrl)
+            except ValueError as err:
+                raise ValueError(f"run {i}: {err}") from None
+        checked.append(True)
+    return checked
+
+
+def _simulator(cfg: Config, checked: bool, limit: Optional[float] = None, controller: Any = None):
     from .simulator import Simulator
 
     # an explicit run already checked by check_steps is not checked again; a limit computed by
     # explicit_limits goes into the diagnostics as Simulator.stability_limit() would put it
-    sim = Simulator(cfg, check_stability=not checked)
+    sim = Simulator(cfg, check_stability=not checked, controller=controller)
     if limit is not None:
         sim._stability_limit = limit
     return sim
@@ -167,10 +205,10 @@ def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
 
 
 def _run_one(cfg: Config, checked: bool, limit: Optional[float], record: str,
-             hook: Callable[[float], None]) -> Any:
+             hook: Callable[[float], None], controller: Any = None) -> Any:
     from .summary import summarize
 
-    sim = _simulator(cfg, checked, limit)
+    sim = _simulator(cfg, checked, limit, controller)
     try:
         res = sim.run(progress=hook)
     except NumericalInstabilityError as err:
@@ -248,7 +286,8 @@ def make_progress(progress: Progress, total: int, label: str = "runs") -> Option
 def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, record: str,
             progress: Optional[Callable[[float], None]] = None,
             reduce: Optional[Callable[[Any], Any]] = None,
-            limits: Optional[Sequence[Optional[float]]] = None) -> List[Any]:
+            limits: Optional[Sequence[Optional[float]]] = None,
+            controllers: Optional[Sequence[Any]] = None) -> List[Any]:
     """Run validated ``configs`` (``checked``: from :func:`check_steps`) on ``workers`` threads.
 
     ``limits`` (from :func:`explicit_limits`), if given, are recorded in each run's diagnostics.
@@ -285,7 +324,8 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
                 running[i] = min(1.0, max(running.get(i, 0.0), float(fraction)))
                 report()
 
-        entry = _run_one(configs[i], checked[i], None if limits is None else limits[i], record, hook)
+        entry = _run_one(configs[i], checked[i], None if limits is None else limits[i], record, hook,
+                         None if controllers is None else controllers[i])
         out[i] = reduce(entry) if reduce is not None else entry
         with lock:
             running.pop(i, None)
@@ -316,7 +356,7 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
 
 
 def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: str = "full",
-              progress: Progress = False) -> List[Any]:
+              progress: Progress = False, controller: Any = None) -> List[Any]:
     """Run every configuration of ``configs`` concurrently; return their entries in input order.
 
     Parameters
@@ -330,6 +370,11 @@ def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: 
         are then dropped (memory stays bounded by ``workers`` runs), with ``"unstable": False``.
     progress : bool or callable
         ``True`` draws a bar on stderr; a callable is called with the fraction done.
+    controller : Controller or callable, optional
+        A law of your own for every run: a :class:`~flexarm.controllers.Controller` (shared by all
+        runs, so it must be pure), or a callable ``cfg -> Controller`` called once per run before any
+        run starts.  Compiled laws (:class:`~flexarm.controllers.CompiledController`) run in parallel
+        like the built-in ones; Python laws hold the GIL, so their runs take turns.
 
     A run that fails while running is flagged, not raised (see the module docstring); invalid
     arguments and configurations the simulator refuses raise before any run starts.
@@ -337,6 +382,7 @@ def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: 
     items = check_configs(configs)
     n_workers = check_workers(workers)
     mode = _check_record(record)
+    controllers = check_controllers(items, controller)
     hook = make_progress(progress, len(items))
-    checked = check_steps(items)
-    return execute(items, checked, n_workers, mode, hook)
+    checked = check_steps(items) if controllers is None else check_steps_with(items, controllers)
+    return execute(items, checked, n_workers, mode, hook, controllers=controllers)

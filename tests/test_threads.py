@@ -55,12 +55,14 @@ def test_two_threads_on_one_simulator_get_a_clear_error_or_the_serial_result(law
             if kind == "busy":
                 busy += 1
                 assert BUSY in value and "one Simulator per thread" in value
-            else:
-                # complete and equal to a serial run (when both ran, they ran one after the other)
-                assert value.t[-1] >= cfg.time.duration - 1e-12 or value.t[0] > 0
+        # when both ran, they ran one after the other: the first is the whole serial run, the second
+        # runs the rest of the configured duration (nothing)
         oks = [value for kind, value in pair if kind == "ok"]
-        first = min(oks, key=lambda r: r.t[0])
-        np.testing.assert_array_equal(first.theta, serial.theta)
+        first = [r for r in oks if r.t.size and r.t[0] == 0.0]
+        assert len(first) == 1 and all(r.t.size == 0 for r in oks if r is not first[0])
+        np.testing.assert_array_equal(first[0].t, serial.t)
+        np.testing.assert_array_equal(first[0].theta, serial.theta)
+        np.testing.assert_array_equal(first[0].W, serial.W)
     assert busy >= 1                                               # the guard really was hit
 
 
@@ -71,12 +73,11 @@ def test_step_and_rhs_from_another_thread_while_running_are_refused():
     result = {}
 
     def runner():
-        started.set()
-        result["res"] = sim.run(progress=lambda f: None)
+        result["res"] = sim.run(progress=lambda f: started.set())   # called from inside the run
 
     t = threading.Thread(target=runner)
     t.start()
-    started.wait()
+    assert started.wait(30)
     errors = []
     while t.is_alive() and len(errors) < 3:
         for call in (lambda: sim.step(1), lambda: sim.rhs(sim.state), lambda: sim.hold((0, 0, 0, 0))):

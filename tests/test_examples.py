@@ -1,4 +1,5 @@
 """The example scripts in examples/ run and write their outputs."""
+import importlib.util
 import json
 import os
 import subprocess
@@ -85,10 +86,24 @@ def test_compare_controllers_takes_a_controller_from_a_file(tmp_path):
     assert bad.returncode == 2 and "defines no 'Missing'" in bad.stderr
 
 
-def test_python_path_cost_prints_its_table(tmp_path):
-    proc = run("python_path_cost.py", "--duration", "0.02", "--repeat", "1", cwd=tmp_path)
-    assert "| trapezoidal | 0.0005 |" in proc.stdout and "| explicit | 0.00025 |" in proc.stdout
+def test_the_controller_benchmark_prints_its_table(tmp_path):
+    pytest.importorskip("numba")
+    bench = os.path.join(os.path.dirname(EXAMPLES), "bench", "controllers.py")
+    proc = subprocess.run([sys.executable, "-W", "error", bench, "--duration", "0.02", "--repeat", "1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split("|") for line in proc.stdout.splitlines() if line.startswith("| trapezoidal")
+            or line.startswith("| explicit")]
+    assert [r[1].strip() for r in rows] == ["trapezoidal", "explicit"]
+    assert all(float(r[4]) > 0 and float(r[5]) > float(r[4]) for r in rows)   # Python costs more than C++
     assert "load average" in proc.stdout
+
+
+def test_compiled_rbf_example_runs(tmp_path):
+    pytest.importorskip("numba")
+    proc = run("compiled_rbf.py", "--duration", "0.5", cwd=tmp_path)
+    diff = float(proc.stdout.split("largest difference from the built-in 'rbf' ")[1].split(";")[0])
+    assert diff <= 1e-10
 
 
 def _guide_snippets():
@@ -98,15 +113,21 @@ def _guide_snippets():
     return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
 
 
-def test_the_guide_snippets_run():
+def test_the_guide_snippets_run(capsys):
     snippets = _guide_snippets()
-    assert len(snippets) == 2
+    assert len(snippets) == 4
     scope = {}
-    exec(compile(snippets[0], "controllers.md[interface]", "exec"), scope)
-    cfg = flexarm.paper_config().replace(**{"time.duration": 0.05})
-    res = flexarm.Simulator(cfg, controller=scope["MyLaw"](cfg)).run()
-    assert res.diagnostics["controller"] == "MyLaw" and np.all(res.a_hat == 2.0)
-    pytest.importorskip("gymnasium")
+    exec(compile(snippets[0], "controllers.md[python law]", "exec"), scope)
+    assert scope["res"].diagnostics["controller"] == "MyLaw" and np.all(scope["res"].a_hat == 2.0)
     scope = {}
-    exec(compile(snippets[1], "controllers.md[gym]", "exec"), scope)
-    assert scope["info"]["time"] == pytest.approx(5.0) and scope["truncated"]
+    exec(compile(snippets[2], "controllers.md[hold]", "exec"), scope)
+    assert scope["sim"].time == pytest.approx(0.05) and scope["sim"].theta[0] > 0   # pushed forward
+    if importlib.util.find_spec("numba") is not None:
+        scope = {}
+        exec(compile(snippets[1], "controllers.md[compiled law]", "exec"), scope)
+        pd = flexarm.Simulator(flexarm.paper_config().replace(**{"time.duration": 1.0, "controller.kind": "pd"})).run()
+        np.testing.assert_allclose(scope["res"].theta, pd.theta, rtol=0, atol=1e-12)   # the built-in "pd"
+    if importlib.util.find_spec("gymnasium") is not None:
+        scope = {}
+        exec(compile(snippets[3], "controllers.md[gym]", "exec"), scope)
+        assert scope["info"]["time"] == pytest.approx(5.0) and scope["truncated"]

@@ -70,7 +70,7 @@ def test_rhs_at_the_initial_state_gives_the_analytic_accelerations():
     # no curvature, no tip velocity: the beams only follow the rigid-body motion
     np.testing.assert_allclose(ydot[lay["v1"]], -m.x1[1:] * dd1, rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(ydot[lay["v2"]], -m.x2[1:] * (dd1 + dd2), rtol=1e-13, atol=1e-12)
-    assert np.all(ydot[lay["positions"]] == 0.0)
+    assert np.all(ydot[lay["q"]] == 0.0)
     assert np.all(ydot[lay["I"]] == 0.0)
     # (41): Ẇ = α (a - â) Φ with a = m2 at θ2 = 0
     phi = ref.rbf_phi(np.array([-m.theta1d, -m.theta2d, 0, 0, 0, 0]), m.centers, m.sigma)

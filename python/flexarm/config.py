@@ -45,6 +45,8 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
+from .reference import CONTROLLERS as _TWIN_LAWS
+
 try:  # Python >= 3.11
     import tomllib as _toml_reader
 except ModuleNotFoundError:  # pragma: no cover - depends on the interpreter
@@ -82,8 +84,10 @@ __all__ = [
 
 #: Allowed values of ``plant.tip_moment`` (MODEL §3).
 TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
-#: Allowed values of ``controller.kind`` (MODEL §4).
-CONTROLLER_KINDS: Tuple[str, ...] = ("rbf", "boundary", "pd", "none")
+#: Allowed values of ``controller.kind`` (MODEL §4): the built-in laws.  The core's registry
+#: (``flexarm._core.CONTROLLERS``, cpp/src/controller.cpp) owns the list; every law has a NumPy twin,
+#: so the twin's table gives it here without the compiled module, and the tests check the two agree.
+CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
 #: Allowed values of ``time.integrator`` (MODEL §6).
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit")
 #: +inf, the default actuator limit ("no limit"); a module name so that ``eval(repr(cfg))`` works.
@@ -513,7 +517,7 @@ class ControllerConfig(_Section):
 
     kind: str = _param("rbf", "–", "–",
                        "control law: 'rbf' (31)-(34) with (37), (41); 'boundary' fixed estimate; "
-                       "'pd' joint PD; 'none'", Choice(CONTROLLER_KINDS))
+                       "'pd' joint PD; 'none' (docs/controllers.md)", Choice(CONTROLLER_KINDS))
     k1: float = _param(600.0, "N m/rad", "k₁", "joint-1 position gain, (31)", _POSITIVE)
     k2: float = _param(350.0, "N m s/rad", "k₂", "joint-1 rate gain, (31)", _POSITIVE)
     k3: float = _param(600.0, "N m/rad", "k₃", "joint-2 position gain, (32)", _POSITIVE)
@@ -845,7 +849,9 @@ class Config:
 
     @property
     def n_state(self) -> int:
-        """Length of the state vector: 2 n_positions + 2 integrals (+ K weights for 'rbf')."""
+        """Length of the state vector with the built-in law ``controller.kind``: 2 n_positions + 2
+        integrals (+ K weights for 'rbf').  With a controller of your own the law's state size
+        replaces K: ``Simulator.n_state`` is the simulator's own count."""
         return 2 * self.n_positions + 2 + (self.K if self.controller.kind == "rbf" else 0)
 
     def gain_condition(self) -> Tuple[float, float, bool]:

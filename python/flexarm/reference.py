@@ -81,7 +81,6 @@ NEWTON_MAX_ITERATIONS = 10
 NEWTON_CONTRACTION = 0.9
 NEWTON_STALE_AFTER = 2
 
-CONTROLLER_KINDS = ("rbf", "boundary", "pd", "none")
 INTEGRATORS = ("trapezoidal", "explicit")
 TIP_MOMENTS = ("free", "rotary")
 
@@ -186,14 +185,14 @@ def state_layout(model: Model) -> Dict[str, slice]:
     """Named segments of the state vector.
 
     y = [θ1, θ2, u1[1..N1], u2[1..N2], (ψ1, ψ2), θ̇1, θ̇2, v1[1..N1], v2[1..N2], (ψ̇1, ψ̇2), I1, I2, W].
-    ``positions`` and ``rates`` span the first and second halves of the mechanical state; segments that
+    ``q`` and ``rates`` span the first and second halves of the mechanical state; segments that
     a configuration does not have (ψ for free tips, W without the network) are empty slices.
     """
     N1, N2, npos = model.N1, model.N2, model.npos
     r = 2 if model.rotary else 0
     zs = 2 * npos
     return {
-        "positions": slice(0, npos),
+        "q": slice(0, npos),
         "rates": slice(npos, 2 * npos),
         "theta": slice(0, 2),
         "u1": slice(2, 2 + N1),
@@ -467,6 +466,10 @@ CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]
 }
 
 
+#: The built-in laws, in the core's registry order (tests check it against flexarm._core.CONTROLLERS).
+CONTROLLER_KINDS = tuple(CONTROLLERS)
+
+
 def controller_inputs(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
     """The inputs (τ1, τ2, f1, f2), â and Ẇ of the configured controller."""
     return CONTROLLERS[model.kind](model, st, sig, kin)
@@ -539,6 +542,28 @@ def inputs(model: Model, y: np.ndarray) -> Dict[str, float]:
     _, _, kin, inp = evaluate(model, y)
     return dict(tau1=inp.tau1, tau2=inp.tau2, f1=inp.f1, f2=inp.f2, a=kin.a, a_hat=inp.a_hat,
                 z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot)
+
+
+#: The measurement vector a law from outside the core reads, in the core's order (tests check the
+#: two agree: flexarm._core.MEASUREMENTS).
+MEASUREMENTS = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
+                "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL", "u2pppL", "u2ppp0",
+                "I1", "I2", "b1", "b2", "a", "a_dot")
+
+
+def measurements(model: Model, y: np.ndarray) -> np.ndarray:
+    """The measurement vector of :data:`MEASUREMENTS` at a state (step reference: ė = θ̇)."""
+    st = unpack_state(model, y)
+    sig = beam_signals(model, st)
+    kin = kinematics(model, st)
+    c2 = math.cos(st.theta2)
+    values = dict(theta1=st.theta1, theta2=st.theta2, dtheta1=st.dtheta1, dtheta2=st.dtheta2,
+                  e1=st.theta1 - model.theta1d, e2=st.theta2 - model.theta2d, de1=st.dtheta1, de2=st.dtheta2,
+                  u1E=float(st.u1[-1]), u2E=float(st.u2[-1]), z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot,
+                  u1pp0=sig.u1pp_0, u1ppL=sig.u1pp_L, u1pppL=sig.u1ppp_L, u2pp0=sig.u2pp_0,
+                  u2ppL=sig.u2pp_L, u2pppL=sig.u2ppp_L, u2ppp0=sig.u2ppp_0, I1=st.I1, I2=st.I2,
+                  b1=c2 * st.I1, b2=c2 * st.I2, a=kin.a, a_dot=kin.a_dot)
+    return np.array([values[name] for name in MEASUREMENTS])
 
 
 # =====================================================================================================
@@ -1074,6 +1099,10 @@ class Simulator:
     def inputs(self, y: Any, t: Optional[float] = None) -> Dict[str, float]:
         """dict(tau1, tau2, f1, f2, a, a_hat, z1E_dot, z2E_dot) at a state."""
         return inputs(self._model, self._check_vector(y, "inputs"))
+
+    def measurements(self, y: Any = None, t: Optional[float] = None) -> np.ndarray:
+        """The measurement vector (order of :data:`MEASUREMENTS`) at a state (default: the current one)."""
+        return measurements(self._model, self._y if y is None else self._check_vector(y, "y"))
 
     def lyapunov(self, y: Any, t: Optional[float] = None) -> float:
         """The Lyapunov function V (J) at a state."""

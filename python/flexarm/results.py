@@ -11,7 +11,7 @@ import json
 import os
 import tempfile
 from dataclasses import dataclass, field
-from typing import Any, Dict
+from typing import Any, ClassVar, Dict
 
 import numpy as np
 
@@ -40,10 +40,17 @@ FIELDS: Dict[str, str] = {
 class Results:
     """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
 
+    The recorded fields, their order and units are the core's (``flexarm._core.RECORD_FIELDS``;
+    :data:`FIELDS` is checked against it by the tests).
+
     ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
     it was computed by ``Simulator.stability_limit()`` before the run ended; else None),
-    newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend.
+    newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend, controller
+    (the law's name) and, from the compiled core, controller_uses_oracle (whether the law reads a(t)).
     """
+
+    #: The recorded arrays and their meaning (the module's :data:`FIELDS`).
+    FIELDS: ClassVar[Dict[str, str]] = FIELDS
 
     t: np.ndarray
     theta: np.ndarray

@@ -1,0 +1,95 @@
+"""One schema, owned by the core: measurements, record fields, laws and the state layout.
+
+Python, the NumPy twin and the docs read or are checked against what the compiled module exports.
+"""
+import os
+import re
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm import _core, reference
+from flexarm.config import CONTROLLER_KINDS, paper_config
+from flexarm.controllers import MEASUREMENTS, MEASUREMENT_UNITS, ORACLE
+from flexarm.results import FIELDS
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LAWS = [name for name, _, _ in _core.CONTROLLERS]
+
+
+def test_measurements_are_the_cores_in_python_and_in_the_twin():
+    assert MEASUREMENTS == tuple(_core.MEASUREMENTS) == reference.MEASUREMENTS
+    assert ORACLE == ("a", "a_dot") and set(MEASUREMENT_UNITS) == set(MEASUREMENTS)
+
+
+@pytest.mark.parametrize("kind", LAWS)
+@pytest.mark.parametrize("tip", ["free", "rotary"])
+def test_the_measurement_vector_agrees_with_the_twin_on_random_states(kind, tip, rng):
+    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip})
+    cpp, ref = flexarm.Simulator(cfg), reference.Simulator(cfg)
+    for _ in range(5):
+        y = cpp.state.copy()
+        y[: cpp.layout["I"].stop] = rng.normal(0, 1e-2, cpp.layout["I"].stop)
+        y[cpp.layout["theta"]] = rng.uniform(-1.5, 1.5, 2)
+        y[cpp.layout["dtheta"]] = rng.uniform(-1, 1, 2)
+        a, b = cpp.measurements(y), ref.measurements(y)
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.max(np.abs(b)))
+        # and each entry is what Simulator.inputs reports under its name
+        named = cpp.inputs(y)
+        np.testing.assert_array_equal(a, [named[n] for n in MEASUREMENTS])
+
+
+def test_the_record_schema_is_the_cores():
+    core = [(name, width, scalar) for name, width, scalar, _, _ in _core.RECORD_FIELDS]
+    assert [name for name in FIELDS if name not in ("x1", "x2")] == [name for name, _, _ in core]
+    assert flexarm.Results.FIELDS is FIELDS
+    cfg = paper_config().replace(**{"time.duration": 0.02})
+    for res in (flexarm.Simulator(cfg).run(), reference.Simulator(cfg).run()):
+        n = res.t.shape[0]
+        sizes = {"1": None, "2": 2, "N1+1": cfg.N1 + 1, "N2+1": cfg.N2 + 1, "nc": cfg.K}
+        for name, width, scalar in core:
+            expected = (n,) if scalar else (n, sizes[width])
+            assert getattr(res, name).shape == expected, name
+        # the documented unit of each field appears in its description
+        for name, _, _, unit, _ in _core.RECORD_FIELDS:
+            if unit not in ("-",):
+                assert f"({unit}" in FIELDS[name] or f"{unit})" in FIELDS[name], (name, unit, FIELDS[name])
+
+
+def test_the_law_registry_is_the_one_list():
+    assert tuple(LAWS) == CONTROLLER_KINDS == tuple(reference.CONTROLLERS)
+    for name, description, oracle in _core.CONTROLLERS:
+        assert description and oracle == (name == "rbf")
+    with pytest.raises(ValueError, match=r"controller.kind = 'lqr' is not valid: expected one of "
+                                         r"'rbf', 'boundary', 'pd', 'none'"):
+        _core.validate_config({"controller": {"kind": "lqr"}})
+
+
+@pytest.mark.parametrize("kind", LAWS)
+@pytest.mark.parametrize("tip", ["free", "rotary"])
+def test_state_size_and_layout_agree_for_every_law(kind, tip):
+    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip})
+    cpp, ref = flexarm.Simulator(cfg), reference.Simulator(cfg)
+    assert cfg.n_state == cpp.n_state == ref.n_state
+    assert _core.controller_state_size(cfg.to_dict()) == cpp.layout["W"].stop - cpp.layout["W"].start
+    assert {k: (v.start, v.stop) for k, v in cpp.layout.items()} == \
+           {k: (v.start, v.stop) for k, v in ref.layout.items() if k in cpp.layout}
+    assert [cpp._core.component_name(i) for i in range(cpp.n_state)] == ref.component_names
+
+
+def test_the_controller_guide_lists_every_measurement_and_law():
+    with open(os.path.join(ROOT, "docs", "controllers.md"), encoding="utf-8") as f:
+        text = f.read()
+    lines = text.splitlines()
+    start = lines.index("| name | quantity | unit |") + 2
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append(line)
+    table = [re.match(r"^\| `([a-zA-Z0-9_]+)` \| .* \| (.*) \|$", row).groups() for row in rows]
+    assert [name for name, _ in table] == list(MEASUREMENTS)
+    assert all(MEASUREMENT_UNITS[name] in unit for name, unit in table)
+    for name in LAWS:
+        assert f"`{name}`" in text

@@ -499,16 +499,14 @@ PYBIND11_MODULE(_core, m) {
              }
            }, py::arg("n") = 1)
       .def("run", [](Simulator& s, std::optional<double> duration, py::object progress) {
-             if (s.busy()) throw SimulatorBusy();
-             // default: run to the configured duration (what is left of it)
-             const double d = duration ? *duration : std::max(0.0, s.config().time.duration - s.time());
-             const long n = s.steps_for(d);
-             Recording rec = s.make_recording(s.records_for(n));
+             if (duration) s.steps_for(*duration);  // a bad duration is refused before anything else
+             Recording rec;
              const RunHooks hooks = python_hooks(progress);
              const auto t0 = std::chrono::steady_clock::now();
              try {
                ReleaseGil release;
-               s.run(d, rec, hooks);
+               // default: run to the configured duration (what is left of it when the run starts)
+               s.run_into(duration, rec, hooks);
              } catch (const Interrupted&) {
                throw py::error_already_set();
              } catch (const NumericalInstability& e) {
@@ -524,27 +522,27 @@ PYBIND11_MODULE(_core, m) {
       .def("rhs", [](Simulator& s, const Array& y, std::optional<double> t) {
         const double* p = checked_state(s, y);
         std::vector<double> out(s.layout().n);
-        s.rhs(t ? *t : s.time(), p, out.data());
+        s.rhs(t, p, out.data());
         return adopt(std::move(out), {s.layout().n});
       }, py::arg("y"), py::arg("t") = py::none())
       .def("inputs", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        const Inputs in = s.inputs(t ? *t : s.time(), checked_state(s, y), sig);
+        const Inputs in = s.inputs(t, checked_state(s, y), sig);
         return inputs_dict(sig, in);
       }, py::arg("y"), py::arg("t") = py::none())
       .def("measurements", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        s.inputs(t ? *t : s.time(), checked_state(s, y), sig);
+        s.inputs(t, checked_state(s, y), sig);
         std::vector<double> out(kNumMeasurements);
         measurement_vector(sig, out.data());
         return adopt(std::move(out), {kNumMeasurements});
       }, py::arg("y"), py::arg("t") = py::none(), "The measurement vector (order of MEASUREMENTS) at state y.")
       .def("lyapunov", [](Simulator& s, const Array& y, std::optional<double> t) {
-        return s.lyapunov(t ? *t : s.time(), checked_state(s, y));
+        return s.lyapunov(t, checked_state(s, y));
       }, py::arg("y"), py::arg("t") = py::none())
       .def("jacobian", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
-        const Eigen::MatrixXd J = s.jacobian(t ? *t : s.time(), v);
+        const Eigen::MatrixXd J = s.jacobian(t, v);
         std::vector<double> out(J.size());
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});

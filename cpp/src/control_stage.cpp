@@ -7,8 +7,26 @@
 
 namespace flexarm {
 
+Reference::Reference(const TargetParams& target) : g_(target), quintic_(target.profile == "quintic") {}
+
+void Reference::at(double t, double th_d[2], double dth_d[2]) const {
+  th_d[0] = g_.theta1d;
+  th_d[1] = g_.theta2d;
+  dth_d[0] = dth_d[1] = 0.0;
+  if (!quintic_) return;  // the paper's step (30)
+  // from the initial angles (0) to the targets: s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T
+  const double T = g_.ramp_time, tau = std::min(std::max(t / T, 0.0), 1.0);
+  const double s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
+  const double ds = tau * tau * (30.0 + tau * (-60.0 + 30.0 * tau)) / T;
+  for (int i = 0; i < 2; ++i) {
+    dth_d[i] = th_d[i] * ds;
+    th_d[i] *= s;
+  }
+}
+
 ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
     : law_(std::move(law)),
+      ref_(cfg.target),
       ctl_(cfg.control),
       L1_(cfg.plant.L1),
       L2_(cfg.plant.L2),
@@ -50,7 +68,17 @@ Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
   return in;
 }
 
-Inputs ControlStage::inputs(const Signals& s, const double* xc, double* dxc) const {
+void ControlStage::track(double t, Signals& s) const {
+  double th_d[2], dth_d[2];
+  ref_.at(t, th_d, dth_d);
+  s.e1 = s.theta1 - th_d[0];
+  s.e2 = s.theta2 - th_d[1];
+  s.de1 = s.dtheta1 - dth_d[0];
+  s.de2 = s.dtheta2 - dth_d[1];
+}
+
+Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc) const {
+  track(t, s);
   if (ext_mode_ == External::Replace || holding_) {
     for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;  // the law moves at the samples only (or not at all)
     if (ext_mode_ == External::Replace) return sampled() ? saturate(ext_) : ext_;
@@ -89,7 +117,7 @@ void ControlStage::reset_sampling() {
   ++generation_;
 }
 
-Signals ControlStage::measure(const Model& model, double t, const Signals& s) {
+Signals ControlStage::measure(double t, const Signals& s) {
   const ControlParams& c = ctl_;
   std::normal_distribution<double> normal(0.0, 1.0);
   auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(rng_) : v; };
@@ -123,21 +151,15 @@ Signals ControlStage::measure(const Model& model, double t, const Signals& s) {
     m.z1E_dot = noisy(s.z1E_dot, c.noise_velocity);
     m.z2E_dot = noisy(s.z2E_dot, c.noise_velocity);
   }
-  // errors against the reference at this instant
-  double th_d[2], dth_d[2];
-  model.reference(t, th_d, dth_d);
-  m.e1 = m.theta1 - th_d[0];
-  m.e2 = m.theta2 - th_d[1];
-  m.de1 = m.dtheta1 - dth_d[0];
-  m.de2 = m.dtheta2 - dth_d[1];
+  track(t, m);  // errors against the reference at this instant, from the measured angles
   return m;  // b1, b2, I and the oracle a(t) stay exact
 }
 
-void ControlStage::sample(const Model& model, double t, long steps, const Signals& s, double* xc) {
+void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
   if (cstride_ <= 0 || steps % cstride_ != 0 || last_sample_ == steps) return;
   last_sample_ = steps;
   if (ext_mode_ == External::Replace) return;  // the law is bypassed
-  const Signals m = measure(model, t, s);
+  const Signals m = measure(t, s);
   held_ = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));
   const double T = ctl_.period;
   for (int j = 0; j < nc_; ++j) xc[j] += T * dxc_[j];  // the controller state, sampled

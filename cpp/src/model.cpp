@@ -61,13 +61,12 @@ LinkView link_view(const Layout& L, const double* y, int link, double h) {
 
 }  // namespace
 
-Model::Model(const Config& cfg, int nc) : cfg_(cfg) {
-  cfg_.validate();
-  const int N1 = cfg_.N1(), N2 = cfg_.N2();
-  lay_ = Layout(N1, N2, cfg_.plant.tip_moment == "rotary", nc);
-  quintic_ = cfg_.target.profile == "quintic";
-  h1_ = cfg_.plant.L1 / N1;
-  h2_ = cfg_.plant.L2 / N2;
+Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
+  cfg.validate();
+  const int N1 = cfg.N1(), N2 = cfg.N2();
+  lay_ = Layout(N1, N2, p_.tip_moment == "rotary", nc);
+  h1_ = p_.L1 / N1;
+  h2_ = p_.L2 / N2;
   x1_.resize(N1 + 1);
   x2_.resize(N2 + 1);
   for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
@@ -90,24 +89,8 @@ void Model::deflection(const double* y, int link, double* out) const {
   for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
 }
 
-void Model::reference(double t, double th_d[2], double dth_d[2]) const {
-  const TargetParams& g = cfg_.target;
-  th_d[0] = g.theta1d;
-  th_d[1] = g.theta2d;
-  dth_d[0] = dth_d[1] = 0.0;
-  if (!quintic_) return;  // the paper's step (30)
-  // from the initial angles (0) to the targets: s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T
-  const double T = g.ramp_time, tau = std::min(std::max(t / T, 0.0), 1.0);
-  const double s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
-  const double ds = tau * tau * (30.0 + tau * (-60.0 + 30.0 * tau)) / T;
-  for (int i = 0; i < 2; ++i) {
-    dth_d[i] = th_d[i] * ds;
-    th_d[i] *= s;
-  }
-}
-
-void Model::signals(double t, const double* y, Signals& s) const {
-  const PlantParams& p = cfg_.plant;
+void Model::signals(const double* y, Signals& s) const {
+  const PlantParams& p = p_;
   const LinkView l1 = link_view(lay_, y, 1, h1_);
   const LinkView l2 = link_view(lay_, y, 2, h2_);
   const double* v = y + lay_.rate;
@@ -115,12 +98,6 @@ void Model::signals(double t, const double* y, Signals& s) const {
   s.theta2 = y[1];
   s.dtheta1 = v[0];
   s.dtheta2 = v[1];
-  double th_d[2], dth_d[2];
-  reference(t, th_d, dth_d);
-  s.e1 = s.theta1 - th_d[0];
-  s.e2 = s.theta2 - th_d[1];
-  s.de1 = s.dtheta1 - dth_d[0];
-  s.de2 = s.dtheta2 - dth_d[1];
   s.u1E = l1.node(l1.N);
   s.u2E = l2.node(l2.N);
   const double v1E = v[lay_.u1 + lay_.N1 - 1];
@@ -154,7 +131,7 @@ double coupling_force(const PlantParams& p, const Signals& s, double f2) {
 
 void Model::accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
                           double* kappa) const {
-  const PlantParams& p = cfg_.plant;
+  const PlantParams& p = p_;
   const int N1 = lay_.N1, N2 = lay_.N2;
   const double C = coupling_force(p, s, in.f2);
   // joints (9), (10)
@@ -192,8 +169,8 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   dI[1] = in.f2;     // (19)
 }
 
-double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
-  const PlantParams& p = cfg_.plant;
+double Model::lyapunov(const double* y, const Signals& s, double gain1, double gain3, double* kappa) const {
+  const PlantParams& p = p_;
   const int N1 = lay_.N1, N2 = lay_.N2;
   const double* v = y + lay_.rate;
   const double c2 = s.cos2;
@@ -218,8 +195,7 @@ double Model::lyapunov(const double* y, const Signals& s, double* kappa) const {
   }
   const double V2 = 0.5 * p.Jm1 * s.de1 * s.de1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.de2 * s.de2 +
                     0.5 * p.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
-  const ControllerParams& c = cfg_.controller;
-  return V1 + V2 + 0.5 * c.k1 * s.e1 * s.e1 + 0.5 * c.k3 * s.e2 * s.e2;  // (65)-(68) without network terms
+  return V1 + V2 + 0.5 * gain1 * s.e1 * s.e1 + 0.5 * gain3 * s.e2 * s.e2;  // (65)-(68) without network terms
 }
 
 }  // namespace flexarm

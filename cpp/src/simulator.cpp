@@ -103,24 +103,24 @@ void Simulator::hold(External mode, const Inputs& u) {
   sys_.stage().set_external(mode, u);
 }
 
-void Simulator::rhs(double t, const double* y, double* ydot) {
+void Simulator::rhs(std::optional<double> t, const double* y, double* ydot) {
   Guard g(*this);
-  sys_.rhs(t, y, ydot);
+  sys_.rhs(t.value_or(time()), y, ydot);
 }
 
-Inputs Simulator::inputs(double t, const double* y, Signals& s) {
+Inputs Simulator::inputs(std::optional<double> t, const double* y, Signals& s) {
   Guard g(*this);
-  return sys_.inputs(t, y, s);
+  return sys_.inputs(t.value_or(time()), y, s);
 }
 
-double Simulator::lyapunov(double t, const double* y) {
+double Simulator::lyapunov(std::optional<double> t, const double* y) {
   Guard g(*this);
-  return sys_.lyapunov(t, y);
+  return sys_.lyapunov(t.value_or(time()), y);
 }
 
-Eigen::MatrixXd Simulator::jacobian(double t, const Eigen::VectorXd& y) {
+Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
   Guard g(*this);
-  return fd_jacobian(sys_, t, y);
+  return fd_jacobian(sys_, t.value_or(time()), y);
 }
 
 long Simulator::steps_for(double duration) const {
@@ -244,6 +244,17 @@ void Simulator::run(double duration, Recording& out, const RunHooks& hooks) {
   Guard g(*this);
   const long n = steps_for(duration);
   if (out.capacity - out.rows < records_for(n)) throw std::length_error("recording too small for this run");
+  run_locked(n, out, hooks);
+}
+
+void Simulator::run_into(std::optional<double> duration, Recording& out, const RunHooks& hooks) {
+  Guard g(*this);
+  const long n = steps_for(duration ? *duration : std::max(0.0, config().time.duration - time()));
+  out = make_recording(records_for(n));
+  run_locked(n, out, hooks);
+}
+
+void Simulator::run_locked(long n, Recording& out, const RunHooks& hooks) {
   try {
     check_state();
     sys_.sample(time(), steps_, y_.data());  // the inputs recorded at the start are the held ones

@@ -14,7 +14,7 @@ const Config& validated(const Config& cfg) {
 System::System(const Config& cfg) : System(cfg, make_controller(validated(cfg))) {}
 
 System::System(const Config& cfg, std::unique_ptr<Controller> controller)
-    : stage_(validated(cfg), std::move(controller)), model_(cfg, stage_.state_size()) {
+    : cfg_(validated(cfg)), stage_(cfg_, std::move(controller)), model_(cfg_, stage_.state_size()) {
   const Layout& L = model_.layout();
   kappa_.assign(L.N1 + L.N2 + 2, 0.0);
   dxc_.assign(L.nc, 0.0);
@@ -29,28 +29,29 @@ Eigen::VectorXd System::initial_state() const {
 void System::rhs(double t, const double* y, double* ydot) {
   const Layout& L = layout();
   Signals s;
-  model_.signals(t, y, s);
-  const Inputs in = stage_.inputs(s, y + L.ctrl, ydot + L.ctrl);
+  model_.signals(y, s);
+  const Inputs in = stage_.inputs(t, s, y + L.ctrl, ydot + L.ctrl);
   for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
   model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
 }
 
 Inputs System::inputs(double t, const double* y, Signals& s) {
-  model_.signals(t, y, s);
-  return stage_.inputs(s, y + layout().ctrl, dxc_.data());
+  model_.signals(y, s);
+  return stage_.inputs(t, s, y + layout().ctrl, dxc_.data());
 }
 
 double System::lyapunov(double t, const double* y) {
   Signals s;
-  model_.signals(t, y, s);
-  return model_.lyapunov(y, s, kappa_.data());
+  model_.signals(y, s);
+  stage_.track(t, s);
+  return model_.lyapunov(y, s, cfg_.controller.k1, cfg_.controller.k3, kappa_.data());
 }
 
 void System::sample(double t, long steps, double* y) {
   if (!stage_.due(steps)) return;
   Signals s;
-  model_.signals(t, y, s);
-  stage_.sample(model_, t, steps, s, y + layout().ctrl);
+  model_.signals(y, s);
+  stage_.sample(t, steps, s, y + layout().ctrl);
 }
 
 }  // namespace flexarm

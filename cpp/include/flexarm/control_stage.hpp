@@ -1,5 +1,7 @@
 // The control stage: everything between the plant's boundary signals and the inputs it receives.
 //
+//   reference    the target angles theta_d(t) (the [target] section): the tracking errors e, de the
+//                law reads are formed here, not in the plant
 //   law          a Controller (built-in from the registry, compiled, or Python)
 //   sampling     the [control] section: at each control period, measure (seeded noise, backward-
 //                difference velocities), compute, saturate and hold (zero-order hold); the law's state
@@ -27,22 +29,37 @@ enum class External {
   Add,      ///< the law's inputs plus the given ones (a residual)
 };
 
+/// The desired joint angles and rates at time t: the set-point (30), or the quintic of target.profile.
+class Reference {
+ public:
+  explicit Reference(const TargetParams& target);
+  void at(double t, double th_d[2], double dth_d[2]) const;
+
+ private:
+  TargetParams g_;
+  bool quintic_;
+};
+
 class ControlStage {
  public:
   ControlStage(const Config& cfg, std::unique_ptr<Controller> law);
 
+  const Reference& reference() const { return ref_; }
+  /// Fills the tracking errors e = theta - theta_d(t), de = dtheta - dtheta_d(t) of s.
+  void track(double t, Signals& s) const;
+
   const Controller& law() const { return *law_; }
   int state_size() const { return nc_; }
 
-  /// The inputs applied at (t, y) with the plant's signals s there; writes the rates of the law's
-  /// state into dxc (nc entries; zero while the law is held). Throws ControllerOutputError when the law
-  /// returns a non-finite input, estimate or rate.
-  Inputs inputs(const Signals& s, const double* xc, double* dxc) const;
+  /// The inputs applied at time t with the plant's signals s (whose tracking errors it fills) and the
+  /// law's state xc; writes the rates of the law's state into dxc (nc entries; zero while the law is
+  /// held). Throws ControllerOutputError when the law returns a non-finite input, estimate or rate.
+  Inputs inputs(double t, Signals& s, const double* xc, double* dxc) const;
 
   /// Sampled-data control at step count `steps` (time t): at a sample instant, and once per step
   /// count, measure s (the plant's signals at the current state), compute, saturate and hold; the
   /// law's state xc advances by forward Euler over the period. No-op for continuous control.
-  void sample(const Model& model, double t, long steps, const Signals& s, double* xc);
+  void sample(double t, long steps, const Signals& s, double* xc);
 
   /// Inputs from outside (see External); bumps the generation.
   void set_external(External mode, const Inputs& u);
@@ -63,11 +80,12 @@ class ControlStage {
   bool due(long steps) const { return cstride_ > 0 && steps % cstride_ == 0 && last_sample_ != steps; }
 
  private:
-  Signals measure(const Model& model, double t, const Signals& s);
+  Signals measure(double t, const Signals& s);
   Inputs saturate(Inputs in) const;
   Inputs checked(const Inputs& in, const double* dxc) const;
 
   std::unique_ptr<Controller> law_;
+  Reference ref_;
   ControlParams ctl_;
   double L1_, L2_;
   int nc_;

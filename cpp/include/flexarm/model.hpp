@@ -1,5 +1,6 @@
 // The plant: two Euler-Bernoulli links on a uniform finite-difference grid, their joints and tips
-// (MODEL.md §2, §3, §5). A Model is immutable once built from a Config.
+// (MODEL.md §2, §3, §5). A Model is immutable once built, and knows the plant and its grid only: the
+// target, the gains and the law belong to the control stage (control_stage.hpp).
 //
 // State layout (one contiguous vector, never reallocated):
 //   q   = [theta1, theta2, u1[1..N1], u2[1..N2], (psi1, psi2 if rotary)]          npos entries
@@ -67,29 +68,28 @@ double coupling_force(const PlantParams& p, const Signals& s, double f2);
 /// Immutable plant model on its grid.
 class Model {
  public:
-  /// Validates cfg (throws ConfigError); nc is the size of the controller's state.
+  /// Validates cfg (throws ConfigError) and keeps its plant and grid; nc is the size of the
+  /// controller's state.
   Model(const Config& cfg, int nc);
 
-  const Config& config() const { return cfg_; }
+  const PlantParams& plant() const { return p_; }
   const Layout& layout() const { return lay_; }
   double h1() const { return h1_; }
   double h2() const { return h2_; }
   const Eigen::VectorXd& x1() const { return x1_; }  ///< node positions of link 1 (N1+1)
   const Eigen::VectorXd& x2() const { return x2_; }  ///< node positions of link 2 (N2+1)
 
-  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y at time t. O(1).
-  void signals(double t, const double* y, Signals& s) const;
-
-  /// The reference angles and rates at time t: the set-point (30), or the quintic of target.profile.
-  void reference(double t, double th_d[2], double dth_d[2]) const;
+  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y (the tracking errors are left 0). O(1).
+  void signals(const double* y, Signals& s) const;
 
   /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
   /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
   void accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
                      double* kappa) const;
 
-  /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (MODEL §7).
-  double lyapunov(const double* y, const Signals& s, double* kappa) const;  // s at the same state
+  /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (MODEL §7), for
+  /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.
+  double lyapunov(const double* y, const Signals& s, double k1, double k3, double* kappa) const;
 
   /// Curvatures kappa_j, j = 0..N, of link (1 or 2) into out (N+1 entries).
   void curvature(const double* y, int link, double* out) const;
@@ -98,10 +98,9 @@ class Model {
   void deflection(const double* y, int link, double* out) const;
 
  private:
-  Config cfg_;
+  PlantParams p_;
   Layout lay_;
   double h1_, h2_;
-  bool quintic_ = false;  // target.profile == "quintic" (read on every right-hand side)
   Eigen::VectorXd x1_, x2_;
 };
 

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -65,7 +66,7 @@ class Simulator {
   Simulator(const Config& cfg, std::unique_ptr<Controller> controller, bool check_stability = true,
             NewtonSolver solver = NewtonSolver::Bordered);
 
-  const Config& config() const { return sys_.model().config(); }
+  const Config& config() const { return sys_.config(); }
   const Layout& layout() const { return sys_.layout(); }
   System& system() { return sys_; }
   const System& system() const { return sys_; }
@@ -94,15 +95,20 @@ class Simulator {
   /// Runs `duration` seconds, appending records to out (allocated by make_recording). On failure or
   /// interruption, out keeps what was recorded so far.
   void run(double duration, Recording& out, const RunHooks& hooks = RunHooks{});
+  /// Runs `duration` seconds, or without one the rest of time.duration, into a recording it allocates
+  /// in out, all while the simulator is marked busy (so the default duration is read from the time at
+  /// which the run starts). On failure or interruption, out keeps what was recorded so far.
+  void run_into(std::optional<double> duration, Recording& out, const RunHooks& hooks = RunHooks{});
   /// Records the current state as one row of out.
   void record(Recording& out);
 
   /// F(t, y), the inputs, V and the dense Jacobian at a given state (for analysis; the simulator's
   /// own state and time are untouched).
-  void rhs(double t, const double* y, double* ydot);
-  Inputs inputs(double t, const double* y, Signals& s);
-  double lyapunov(double t, const double* y);
-  Eigen::MatrixXd jacobian(double t, const Eigen::VectorXd& y);
+  /// Without t, at the simulator's current time (read while it is marked busy).
+  void rhs(std::optional<double> t, const double* y, double* ydot);
+  Inputs inputs(std::optional<double> t, const double* y, Signals& s);
+  double lyapunov(std::optional<double> t, const double* y);
+  Eigen::MatrixXd jacobian(std::optional<double> t, const Eigen::VectorXd& y);
 
   /// Explicit scheme's stability limit at the configured initial state (s); computed once.
   double stability_limit();
@@ -125,6 +131,7 @@ class Simulator {
   void check_state();
   void setup(bool check_stability, NewtonSolver solver);
   void record_row(Recording& out);
+  void run_locked(long n, Recording& out, const RunHooks& hooks);
   void advance(long n, const RunHooks& hooks, Recording* rec);
   [[noreturn]] void controller_failed(const ControllerOutputError& e);
 

@@ -21,6 +21,7 @@ class System {
   /// Uses the given controller (its state_size() sets the controller segment of the state).
   System(const Config& cfg, std::unique_ptr<Controller> controller);
 
+  const Config& config() const { return cfg_; }
   const Model& model() const { return model_; }
   const Layout& layout() const { return model_.layout(); }
   const Controller& controller() const { return stage_.law(); }
@@ -47,7 +48,7 @@ class System {
   long generation() const { return stage_.generation(); }
 
  private:
-  static ControlStage stage_for(const Config& cfg, std::unique_ptr<Controller> controller);
+  Config cfg_;
   ControlStage stage_;
   Model model_;
   std::vector<double> kappa_;  // N1 + N2 + 2 curvatures

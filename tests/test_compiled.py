@@ -156,3 +156,15 @@ def test_measurement_order_is_the_cores():
     from flexarm import _core
 
     assert MEASUREMENTS == tuple(_core.MEASUREMENTS) and MEASUREMENTS.index("a") == len(MEASUREMENTS) - 2
+
+
+def test_a_sweep_runs_a_compiled_law_in_threads(compiled_rbf):
+    base = paper_config().replace(**{"time.duration": 0.5})
+    table = flexarm.sweep(base, grid={"plant.mt": [1.5, 2.5]}, metrics=["settling_time_theta1", "final_a_hat"],
+                          workers=2, controller=compiled_rbf.make_controller)
+    same = flexarm.sweep(base, grid={"plant.mt": [1.5, 2.5]}, metrics=["settling_time_theta1", "final_a_hat"],
+                         workers=2)
+    np.testing.assert_array_equal(table["final_a_hat"], same["final_a_hat"])
+    assert not np.any(table["unstable"])
+    with pytest.raises(TypeError, match="cannot be combined with client="):
+        flexarm.sweep(base, grid={"plant.mt": [1.5]}, client=object(), controller=compiled_rbf.make_controller)

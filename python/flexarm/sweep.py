@@ -549,7 +549,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
           samples: Optional[Mapping[str, Any]] = None, metrics: Optional[Sequence[str]] = None,
           client: Any = None, workers: Optional[int] = None, seed: Optional[int] = None,
           chunk_size: Optional[int] = None, n: Optional[int] = None,
-          progress: Any = False) -> SweepTable:
+          progress: Any = False, controller: Any = None) -> SweepTable:
     """Run a parameter grid or Monte Carlo samples over ``base_config``; a :class:`SweepTable`.
 
     Parameters
@@ -574,11 +574,18 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         Runs per Dask task (default: about 4 tasks per cluster thread, at most 64 runs).
     progress : bool or callable
         ``True`` draws a bar on stderr; a callable is called with the fraction done.
+    controller : Controller or callable, optional
+        A law of your own for every run, as for :func:`flexarm.run_batch`: one
+        :class:`~flexarm.controllers.Controller` shared by all runs, or a callable
+        ``cfg -> Controller`` called once per run before any run starts.  Compiled laws
+        (:class:`~flexarm.controllers.CompiledController`) run in parallel threads.  Local runs only
+        (not with ``client``).
 
     Raises :class:`SpecError` (a :class:`flexarm.ConfigError`) for a bad specification and
     ``ValueError`` for a configuration the simulator refuses, before any run starts.
     """
-    from .batch import check_steps, check_workers, execute, explicit_limits, make_progress
+    from .batch import (check_controllers, check_steps, check_steps_with, check_workers, execute,
+                        explicit_limits, make_progress)
 
     base = paper_config() if base_config is None else base_config
     if not isinstance(base, Config):
@@ -609,7 +616,14 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
             configs.append(_build(base, names, row))
         except ConfigError as err:
             raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
-    checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+    if controller is not None and client is not None:
+        raise TypeError("controller= runs the sweep on this machine's threads; it cannot be combined "
+                        "with client= (a Dask cluster)")
+    controllers = check_controllers(configs, controller)
+    if controllers is None:
+        checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+    else:
+        checked = check_steps_with(configs, controllers)
     # the explicit limit only when asked for (not a by-product of the step check any more)
     limits = explicit_limits(configs) if "stability_limit" in metric_names else None
 
@@ -618,7 +632,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                             "seed": used_seed, "n": len(rows)}
     if client is None:
         entries = execute(configs, checked, threads, "summary", hook,
-                          reduce=_Reducer(metric_names), limits=limits)
+                          reduce=_Reducer(metric_names), limits=limits, controllers=controllers)
         meta.update(backend="local", workers=threads)
     else:
         del configs  # the tasks rebuild them from the base and the rows

@@ -237,6 +237,8 @@ def test_bad_calls_give_clear_errors():
         env.step(np.zeros(4))
     with pytest.raises(ValueError, match="takes no options, got \\['theta'\\]"):
         env.reset(options={"theta": 0.1})
+    with pytest.raises(TypeError, match=r"options = 'str' has the wrong type \(str\): expected None or a mapping"):
+        env.reset(options="str")
     explicit = paper_config().replace(**{"time.integrator": "explicit"})   # dt above the stability limit
     with pytest.raises(ValueError, match="stability limit"):
         FlexArmEnv(explicit)

@@ -591,3 +591,86 @@ def test_a_fine_grid_run_completes_with_bounded_memory():
     assert control["rows"] == 30001
     assert control["rss_growth_mb"] == pytest.approx(control["results_mb"], abs=2.0), control
     assert control["rss_growth_mb"] > 10.0, control
+
+
+# ------------------------------------------------------------------ defects closed with the control stage
+def test_a_seed_beyond_int64_is_refused_with_its_range():
+    with pytest.raises(flexarm.ConfigError, match=r"control.seed = 9223372036854775808 is out of range.*"
+                                                  r"0 <= seed <= 9223372036854775807"):
+        paper_config().replace(**{"control.seed": 2 ** 63})
+    assert paper_config().replace(**{"control.seed": 2 ** 63 - 1}).control.seed == 2 ** 63 - 1
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_set_state_with_a_non_finite_time_is_refused_and_changes_nothing(bad):
+    sim = flexarm.Simulator(paper_config())
+    y = sim.state.copy()
+    y[0] = 0.3
+    with pytest.raises(ValueError, match=r"time = (nan|inf) is out of range: expected a finite number"):
+        sim.set_state(y, time=bad)
+    assert sim.time == 0.0 and sim.state[0] == 0.0
+
+
+def test_summarize_of_no_records_says_so():
+    from flexarm.summary import summarize
+
+    sim = flexarm.Simulator(paper_config())
+    sim.step(1)
+    empty = sim.run(0.0)
+    assert len(empty) == 0
+    with pytest.raises(ValueError, match="hold no records"):
+        summarize(empty)
+
+
+def test_a_python_law_gets_read_only_arrays():
+    from flexarm.controllers import Controller
+
+    kept = []
+
+    class Keeper(Controller):
+        state_size = 1
+
+        def compute(self, m, x):
+            kept.append((m.values, x))
+            return (0.0, 0.0, 0.0, 0.0), 0.0, np.zeros(1)
+
+    sim = flexarm.Simulator(paper_config().replace(**{"controller.kind": "none"}), controller=Keeper())
+    sim.step(1)
+    values, x = kept[-1]
+    with pytest.raises(ValueError, match="read-only"):
+        values[0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        x[0] = 1.0
+
+
+@pytest.mark.parametrize("size, error, match", [
+    ("2", TypeError, r"controller.state_size = '2' has the wrong type: expected an int >= 0"),
+    (2.0, TypeError, r"controller.state_size = 2.0 has the wrong type"),
+    (True, TypeError, r"controller.state_size = True has the wrong type"),
+    (-1, ValueError, r"controller.state_size = -1 is out of range: expected 0 to 1000000"),
+    (2 ** 40, ValueError, r"controller.state_size = 1099511627776 is out of range"),
+])
+def test_bad_python_state_sizes_are_refused(size, error, match):
+    from flexarm.controllers import Controller
+
+    class Sized(Controller):
+        state_size = size
+
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    with pytest.raises(error, match=match):
+        flexarm.Simulator(paper_config(), controller=Sized())
+
+
+def test_a_rate_of_the_wrong_shape_is_refused():
+    from flexarm.controllers import Controller
+
+    class Column(Controller):
+        state_size = 2
+
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0, 0.0), 0.0, np.zeros((2, 1))
+
+    with pytest.raises(ValueError, match=r"(?s)controller state rate dx = .* is not valid: expected a 1-d array"):
+        flexarm.Simulator(paper_config(), controller=Column())

@@ -245,9 +245,12 @@ class Integer(Constraint):
     """An integer (not a bool), optionally bounded below."""
 
     lo: Optional[int] = None
+    hi: Optional[int] = None
 
     def describe(self, name: str) -> str:
         """E.g. ``"seed >= 0 (integer)"``."""
+        if self.lo is not None and self.hi is not None:
+            return f"{self.lo} <= {name} <= {self.hi} (integer)"
         return f"{name} >= {self.lo} (integer)" if self.lo is not None else f"{name} an integer"
 
     def validate(self, path: str, name: str, value: Any, doc: str) -> int:
@@ -255,7 +258,7 @@ class Integer(Constraint):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
                                        self.describe(name), doc), path)
-        if self.lo is not None and value < self.lo:
+        if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
             raise ConfigError(_message(path, value, "is out of range", self.describe(name), doc), path)
         return int(value)
 
@@ -693,7 +696,7 @@ class ControlConfig(_Section):
                                     _NONNEGATIVE)
     noise_shear: float = _param(0.0, "1/m²", "σ_u'''", "std of the noise on u'''(L), u2'''(0)",
                                 _NONNEGATIVE)
-    seed: int = _param(0, "–", "–", "seed of the measurement noise", Integer(lo=0))
+    seed: int = _param(0, "–", "–", "seed of the measurement noise", Integer(lo=0, hi=2 ** 63 - 1))
     tau_max: float = _param(math.inf, "N m", "τ_max", "joint torque limit |τ_i| <= tau_max (inf: none)",
                             Real(lo=0.0, allow_inf=True))
     f_max: float = _param(math.inf, "N", "f_max", "tip force limit |f_i| <= f_max (inf: none)",

@@ -60,7 +60,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Dict, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -251,6 +251,9 @@ class FlexArmEnv(gymnasium.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         """Start an episode at the initial state (perturbed when ``init_angle_noise > 0``)."""
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
+                            "expected None or a mapping (FlexArmEnv.reset takes no options)")
         if options:
             raise ValueError(f"FlexArmEnv.reset takes no options, got {sorted(options)}; "
                              "configure the environment through its constructor")

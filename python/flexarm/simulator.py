@@ -106,6 +106,11 @@ class Simulator:
         y = np.asarray(y, dtype=float)
         if y.shape != (self.n_state,):
             raise ValueError(f"expected a state vector of {self.n_state} entries, got shape {y.shape}")
+        if time is not None and not np.isfinite(float(time)):
+            raise ValueError(f"time = {time!r} is out of range: expected a finite number (s)")
+        if self._core.busy:
+            raise RuntimeError("this Simulator is busy: another call (run, step, ...) is under way; "
+                               "use one Simulator per thread")
         self._core.state[:] = y
         if time is not None:
             self._core.time = float(time)

@@ -62,6 +62,9 @@ def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float 
     if cfg is None:
         raise ValueError("these results carry no configuration (config_toml); cannot summarize them")
     t = res.t
+    if t.shape[0] == 0:
+        raise ValueError("these results hold no records (a run of 0 steps after t = 0 records nothing): "
+                         "nothing to summarize")
     out: Dict[str, Any] = {}
     targets = (cfg.target.theta1d, cfg.target.theta2d)
     for i, name in enumerate(("theta1", "theta2")):

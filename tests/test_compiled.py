@@ -1,7 +1,9 @@
 """Compiled laws: a numba function of plain arrays, called by the core through a C pointer."""
+import math
 import os
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ numba = pytest.importorskip("numba")
 
 import flexarm  # noqa: E402
 from flexarm.config import paper_config  # noqa: E402
-from flexarm.controllers import MEASUREMENTS, CompiledController, Measurements  # noqa: E402
+from flexarm.controllers import MEASUREMENTS, CompiledController, Measurements, PythonRBFController  # noqa: E402
 
 EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
 
@@ -111,9 +113,9 @@ def test_a_failing_compiled_law_is_named(law, state_size, component, match):
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
-    ({"law": 3}, TypeError, r"law must be a function law\(m, x, p, u, dx\), got int"),
+    ({"law": 3}, TypeError, r"law must be a Python function law\(m, x, p, u, dx\) \(or a numba.njit one\), got int"),
     ({"state_size": "2"}, TypeError, r"state_size = '2' has the wrong type: expected an int >= 0"),
-    ({"state_size": 2 ** 40}, ValueError, r"state_size = 1099511627776 is out of range: expected 0 to 1000000"),
+    ({"state_size": 2 ** 40}, ValueError, r"state_size = 1099511627776 is out of range: expected 0 to 1000"),
     ({"state_size": 2, "initial_state": [1.0]}, ValueError, r"initial_state has 1 entries, expected state_size = 2"),
     ({"params": [[1.0, 2.0]]}, ValueError, r"params has shape \(1, 2\): expected a 1-d sequence"),
     ({"params": [1.0, float("nan")]}, ValueError, r"params = \[1.0, nan\] is out of range: expected finite numbers"),
@@ -133,23 +135,45 @@ def test_a_law_numba_cannot_compile_is_refused_at_construction():
         flexarm.Simulator(paper_config(), controller=CompiledController(uses_a_dict))
 
 
-def test_compiled_laws_run_in_parallel_threads_without_the_gil(compiled_rbf):
-    """While one thread runs a compiled law, Python keeps running in another: the core holds no GIL.
-    (A Python law would hold it at every call.)"""
-    cfg = paper_config().replace(**{"time.duration": 15.0})
-    sim = flexarm.Simulator(cfg, controller=compiled_rbf.make_controller(cfg))
-    ticks, done = [0], threading.Event()
-    thread = threading.Thread(target=lambda: (sim.run(), done.set()))
+def _steps_while_this_thread_holds_the_gil(sim, n):
+    """Start ``sim.step(n)`` in a thread, then hold the GIL in this one (a huge switch interval and a
+    busy loop) for 0.3 s; return how many steps the other thread made meanwhile."""
+    switch = sys.getswitchinterval()
+    thread = threading.Thread(target=sim.step, args=(n,))
     thread.start()
-    while not done.is_set():
-        ticks[0] += 1                                    # Python bytecode, concurrently with the run
+    while sim.steps == 0:                                   # the run has started (it took the GIL once)
+        pass
+    sys.setswitchinterval(100.0)
+    try:
+        before, t0 = sim.steps, time.perf_counter()
+        while time.perf_counter() - t0 < 0.3:
+            pass                                            # Python bytecode: the GIL stays here
+        during = sim.steps - before
+    finally:
+        sys.setswitchinterval(switch)
     thread.join()
-    assert ticks[0] > 1000
-    # run_batch runs them too, and gives what sequential runs give
-    cfgs = [cfg.replace(**{"plant.mt": mt, "time.duration": 1.0}) for mt in (1.5, 2.0, 2.5)]
+    return during
+
+
+def test_compiled_laws_run_while_another_thread_holds_the_gil(compiled_rbf):
+    cfg = paper_config().replace(**{"time.duration": 15.0})
+    compiled = flexarm.Simulator(cfg, controller=compiled_rbf.make_controller(cfg))
+    assert _steps_while_this_thread_holds_the_gil(compiled, 25_000) > 1000
+    # (a Python law takes the GIL at every call; how often it gets it from a busy thread is up to the
+    # interpreter, so only its flag is checked)
+    assert compiled.thread_safe and not flexarm.Simulator(cfg, controller=PythonRBFController(cfg)).thread_safe
+
+
+def test_run_batch_runs_compiled_laws_as_sequential_runs_would(compiled_rbf):
+    cfg = paper_config().replace(**{"time.duration": 1.0})
+    cfgs = [cfg.replace(**{"plant.mt": mt}) for mt in (1.5, 2.0, 2.5)]
     batch = flexarm.run_batch(cfgs, workers=2, controller=compiled_rbf.make_controller)
     for c, res in zip(cfgs, batch):
         np.testing.assert_array_equal(res.theta, flexarm.Simulator(c).run().theta)
+    with pytest.raises(RuntimeError, match=r"run 0: the controller factory 'boom' raised KeyError"):
+        def boom(cfg):
+            raise KeyError("factory boom")
+        flexarm.run_batch(cfgs, controller=boom)
 
 
 def test_measurement_order_is_the_cores():
@@ -168,3 +192,82 @@ def test_a_sweep_runs_a_compiled_law_in_threads(compiled_rbf):
     assert not np.any(table["unstable"])
     with pytest.raises(TypeError, match="cannot be combined with client="):
         flexarm.sweep(base, grid={"plant.mt": [1.5]}, client=object(), controller=compiled_rbf.make_controller)
+
+
+def _writes_out_of_bounds(m, x, p, u, dx):
+    for i in range(5, 200):
+        u[i] = 1.0
+
+
+def _writes_its_arguments(m, x, p, u, dx):
+    x[0] = 5.0
+    p[0] = -1.0
+    m[0] = 7.0
+    u[0] = 1.0
+    dx[0] = 0.0
+
+
+def _returns_a_value(m, x, p, u, dx):
+    return u
+
+
+def _four_arguments(m, x, p, u):
+    u[0] = 1.0
+
+
+def test_an_index_out_of_bounds_is_an_error_not_a_crash():
+    cfg = paper_config().replace(**{"controller.kind": "none", "time.duration": 0.05})
+    sim = flexarm.Simulator(cfg, controller=CompiledController(_writes_out_of_bounds))
+    with pytest.raises(flexarm.NumericalInstabilityError, match=r"failed with code 1 \(an exception inside the law, "
+                                                                r"e.g. an index out of bounds") as info:
+        sim.run()
+    assert info.value.component == "controller.return"
+    with pytest.raises(IndexError):                            # and Python shows which one
+        CompiledController(_writes_out_of_bounds).compute(Measurements(np.zeros(len(MEASUREMENTS))), np.zeros(0))
+
+
+def test_a_law_cannot_write_the_state_or_its_parameters():
+    cfg = paper_config().replace(**{"controller.kind": "none", "time.integrator": "explicit", "time.dt": 1e-4,
+                                    "time.duration": 0.01, "time.record_every": 1e-4})
+    law = CompiledController(_writes_its_arguments, state_size=1, initial_state=[0.25], params=[3.0])
+    res = flexarm.Simulator(cfg, controller=law).run()
+    np.testing.assert_array_equal(res.W, 0.25)                # x was a copy; dx = 0 keeps it
+    np.testing.assert_array_equal(law.params, [3.0])
+    assert res.theta[-1, 0] > 0                                # tau1 = 1 acted
+
+
+@pytest.mark.parametrize("law, match", [
+    (_returns_a_value, r"could not be compiled by numba: a law is a function law\(m, x, p, u, dx\) .* returns nothing"),
+    (_four_arguments, r"law _four_arguments\(m, x, p, u\) has the wrong signature: expected five positional"),
+    (math.sin, r"law must be a Python function"),
+    (CompiledController, r"law must be a Python function"),
+])
+def test_laws_of_the_wrong_form_are_refused_clearly(law, match):
+    with pytest.raises(TypeError, match=match):
+        c = CompiledController(law)
+        flexarm.Simulator(paper_config(), controller=c)
+
+
+def test_compiled_controllers_are_read_only_and_validate_their_flags():
+    c = CompiledController(_constant, params=[1.0, 2.0])
+    with pytest.raises(AttributeError):
+        c.params = np.ones(8)
+    with pytest.raises(AttributeError):
+        c.state_size = 3
+    with pytest.raises(ValueError, match="read-only"):
+        c.params[0] = 5.0
+    with pytest.raises(TypeError, match=r"uses_oracle = 'no' has the wrong type"):
+        CompiledController(_constant, uses_oracle="no")
+    with pytest.raises(TypeError, match=r"name = 5 has the wrong type"):
+        CompiledController(_constant, name=5)
+
+
+def test_a_division_by_zero_is_inf_as_in_numpy_and_is_reported_as_the_output():
+    def divides(m, x, p, u, dx):
+        u[0] = 1.0 / (m[0] - m[0])
+
+    sim = flexarm.Simulator(paper_config().replace(**{"controller.kind": "none", "time.duration": 0.01}),
+                            controller=CompiledController(divides))
+    with pytest.raises(flexarm.NumericalInstabilityError, match=r"returned tau1 = (inf|nan)") as info:
+        sim.run()
+    assert info.value.component == "controller.tau1"

@@ -263,3 +263,50 @@ def test_import_flexarm_does_not_import_gymnasium():
             "import flexarm.envs; assert 'gymnasium' in sys.modules; "
             "import gymnasium; gymnasium.make('flexarm/TwoLinkFlexible-v0').reset(seed=0)")
     subprocess.run([sys.executable, "-W", "error", "-c", code], check=True, capture_output=True)
+
+
+def test_actions_must_be_numbers_and_a_raising_base_law_ends_the_episode():
+    env = FlexArmEnv(episode_length=0.05)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action = \['0.5', '0.5', '0.5', '0.5'\] is not valid: expected 4 real"):
+        env.step(["0.5"] * 4)
+    from flexarm.controllers import Controller
+
+    class Raises(Controller):
+        armed = False
+
+        def compute(self, m, x):
+            if self.armed:
+                raise ZeroDivisionError("base law bug")
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    law = Raises()
+    env = FlexArmEnv(residual=law, episode_length=0.05)
+    env.reset(seed=0)
+    law.armed = True
+    with pytest.raises(ZeroDivisionError, match="base law bug"):
+        env.step(np.zeros(4))
+    with pytest.raises(RuntimeError, match=r"the episode has ended \(ended by ZeroDivisionError: base law bug\)"):
+        env.step(np.zeros(4))
+    law.armed = False
+    env.reset(seed=0)
+    env.step(np.zeros(4))
+
+
+def test_the_explicit_integrator_terminates_on_a_nan_law_instead_of_raising():
+    from flexarm.controllers import Controller
+
+    class NanLater(Controller):
+        def compute(self, m, x):
+            return (float("nan") if m.theta1 > 1e-3 else 0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 2.5e-4})
+    env = FlexArmEnv(cfg, residual=NanLater(), episode_length=1.0)
+    env.reset(seed=0)
+    terminated = False
+    for _ in range(200):
+        _, reward, terminated, _, info = env.step(np.ones(4))
+        if terminated:
+            break
+    assert terminated and "returned tau1 = nan" in info["error"]
+    assert np.all(np.isnan(info["inputs"]))                    # the law gives no inputs there

@@ -139,3 +139,137 @@ def test_held_inputs_are_saturated_under_sampled_control():
     sim.step(4)
     got = sim.inputs(sim.state)
     assert (got["tau1"], got["tau2"], got["f1"], got["f2"]) == (5.0, -5.0, 1.0, -1.0)
+
+
+# ------------------------------------------------------------------ sampled-data control and held inputs
+def _sampled(**extra):
+    changes = {"time.duration": 0.1, "control.period": 1e-3, "control.tau_max": 50.0, "control.f_max": 5.0}
+    changes.update(extra)
+    return paper_config().replace(**changes)
+
+
+def test_limits_act_on_held_samples_only():
+    """Before the first sample the law is evaluated as it is (the paper's 300 N m step at t = 0), and
+    the sparsity probe sees the law unlimited; from the first sample on, the held inputs are limited."""
+    sim = flexarm.Simulator(_sampled())
+    assert sim.inputs(sim.state)["tau1"] == pytest.approx(300.0)
+    sim.step(1)
+    assert sim.inputs(sim.state)["tau1"] == 50.0
+    free = flexarm.Simulator(_sampled(**{"control.tau_max": float("inf"), "control.f_max": float("inf")}))
+    assert sim._core.newton_stats() is not None and free.n_state == sim.n_state
+
+
+def test_a_released_law_is_sampled_at_once_and_its_state_moves_at_samples_only():
+    cfg = _sampled(**{"control.period": 1.5e-3, "control.tau_max": float("inf"), "control.f_max": float("inf")})
+    sim = flexarm.Simulator(cfg)                               # 3 steps per period
+    sim.hold((1.0, 0.0, 0.0, 0.0))
+    sim.step(4)                                                # ends between two sample instants
+    W = sim.W.copy()
+    sim.release()
+    law = flexarm.Simulator(cfg)                               # the law itself at this state
+    law.set_state(sim.state, time=sim.time)
+    expected = law.inputs(law.state)
+    sim.step(1)                                                # the law is sampled at the step's start
+    W1 = sim.W.copy()
+    assert not np.array_equal(W1, W)                           # its state moved, at the sample
+    sim_in = sim.inputs(sim.state)                             # held until the next instant
+    assert (sim_in["tau1"], sim_in["f2"]) == (expected["tau1"], expected["f2"])
+    np.testing.assert_array_equal(sim.W, W1)
+
+
+class _FailsOnce(Controller):
+    def __init__(self):
+        self.calls, self.fail_at = 0, 3
+
+    def compute(self, m, x):
+        self.calls += 1
+        if self.calls == self.fail_at:
+            raise ZeroDivisionError("once")
+        return (m.theta1, 0.0, 0.0, 0.0), 0.0, None
+
+
+def test_a_failed_sample_is_taken_again():
+    cfg = _sampled(**{"controller.kind": "none", "control.tau_max": float("inf"),
+                      "control.f_max": float("inf")})
+    law = _FailsOnce()
+    sim = flexarm.Simulator(cfg, controller=law)
+    law.calls = 0
+    sim.hold((0.5, 0.0, 0.0, 0.0), "add")
+    with pytest.raises(ZeroDivisionError):
+        sim.step(10)
+    before = law.calls
+    steps = sim.steps
+    sim.step(1)                                                # the same instant, sampled again
+    assert law.calls == before + 1 and sim.steps == steps + 1
+
+
+def test_a_python_law_that_raises_keeps_what_was_recorded():
+    class Boom(Controller):
+        def compute(self, m, x):
+            if m.theta1 > 1e-4:
+                raise ZeroDivisionError("the law's own bug")
+            return (20.0, 0.0, 0.0, 0.0), 0.0, None
+
+    cfg = paper_config().replace(**{"controller.kind": "none", "time.record_every": 5e-4})
+    sim = flexarm.Simulator(cfg, controller=Boom())
+    with pytest.raises(ZeroDivisionError, match="the law's own bug") as info:
+        sim.run(0.2)
+    partial = info.value.partial_results
+    assert isinstance(partial, flexarm.Results) and len(partial) >= 2
+    assert partial.t[-1] <= sim.time and np.all(np.diff(partial.t) > 0)
+
+
+def test_a_progress_that_is_not_callable_is_refused_before_running():
+    sim = flexarm.Simulator(paper_config())
+    with pytest.raises(TypeError, match=r"progress = 5 has the wrong type \(int\)"):
+        sim.run(0.1, progress=5)
+    assert sim.steps == 0
+
+
+def test_measurements_do_not_call_the_law():
+    class Raises(Controller):
+        armed = False
+
+        def compute(self, m, x):
+            if self.armed:
+                raise AssertionError("called")
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    law = Raises()
+    sim = flexarm.Simulator(paper_config().replace(**{"controller.kind": "none"}), controller=law)
+    law.armed = True
+    m = sim.measurements()
+    assert m.shape == (25,) and m[4] == -0.5                    # e1 = 0 - 0.5
+
+
+@pytest.mark.parametrize("call", ["rhs", "inputs", "lyapunov", "measurements"])
+def test_a_non_finite_time_is_refused(call):
+    sim = flexarm.Simulator(paper_config())
+    with pytest.raises(ValueError, match=r"t = nan is out of range: expected a finite time"):
+        getattr(sim, call)(sim.state, float("nan"))
+    with pytest.raises(TypeError, match=r"t = '1' has the wrong type"):
+        getattr(sim, call)(sim.state, "1")
+
+
+def test_hold_checks_its_mode_and_the_kind_of_its_inputs():
+    sim = flexarm.Simulator(_config("trapezoidal", "none"))
+    with pytest.raises(ValueError, match=r"mode = 'bogus' is not valid"):
+        sim.hold(None, "bogus")
+    with pytest.raises(ValueError, match=r"mode = None is not valid"):
+        sim.hold((0, 0, 0, 0), None)
+    with pytest.raises(ValueError, match=r"inputs = \['1', '2', '3', '4'\] is not valid"):
+        sim.hold(["1", "2", "3", "4"])
+
+
+def test_a_law_defined_only_where_the_arm_goes_builds_with_the_implicit_integrator():
+    """The sparsity probe calls the law at arbitrary states; a law that raises outside its region is
+    taken as depending on everything there, and the run, which stays inside, is correct."""
+    class Guarded(Controller):
+        def compute(self, m, x):
+            if not -0.2 <= m.theta1 <= 0.8:
+                raise ValueError("outside the law's domain")
+            return (-600.0 * m.e1 - 350.0 * m.de1, -600.0 * m.e2 - 520.0 * m.de2, 0.0, 0.0), 0.0, None
+
+    cfg = paper_config().replace(**{"controller.kind": "pd", "time.duration": 0.5})
+    res = flexarm.Simulator(cfg, controller=Guarded()).run()
+    np.testing.assert_allclose(res.theta, flexarm.Simulator(cfg).run().theta, rtol=0, atol=1e-9)

@@ -647,7 +647,7 @@ def test_a_python_law_gets_read_only_arrays():
     ("2", TypeError, r"controller.state_size = '2' has the wrong type: expected an int >= 0"),
     (2.0, TypeError, r"controller.state_size = 2.0 has the wrong type"),
     (True, TypeError, r"controller.state_size = True has the wrong type"),
-    (-1, ValueError, r"controller.state_size = -1 is out of range: expected 0 to 1000000"),
+    (-1, ValueError, r"controller.state_size = -1 is out of range: expected 0 to 1000"),
     (2 ** 40, ValueError, r"controller.state_size = 1099511627776 is out of range"),
 ])
 def test_bad_python_state_sizes_are_refused(size, error, match):
@@ -672,5 +672,6 @@ def test_a_rate_of_the_wrong_shape_is_refused():
         def compute(self, m, x):
             return (0.0, 0.0, 0.0, 0.0), 0.0, np.zeros((2, 1))
 
+    sim = flexarm.Simulator(paper_config(), controller=Column())
     with pytest.raises(ValueError, match=r"(?s)controller state rate dx = .* is not valid: expected a 1-d array"):
-        flexarm.Simulator(paper_config(), controller=Column())
+        sim.step(1)

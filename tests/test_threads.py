@@ -66,8 +66,8 @@ def test_two_threads_on_one_simulator_get_a_clear_error_or_the_serial_result(law
     assert busy >= 1                                               # the guard really was hit
 
 
-def test_step_and_rhs_from_another_thread_while_running_are_refused():
-    cfg = paper_config().replace(**{"time.duration": 15.0})
+def test_every_call_from_another_thread_while_running_is_refused():
+    cfg = paper_config().replace(**{"time.duration": 60.0, "time.record_every": 0.1})
     sim = flexarm.Simulator(cfg)
     started = threading.Event()
     result = {}
@@ -75,19 +75,23 @@ def test_step_and_rhs_from_another_thread_while_running_are_refused():
     def runner():
         result["res"] = sim.run(progress=lambda f: started.set())   # called from inside the run
 
+    calls = {"step": lambda: sim.step(1), "rhs": lambda: sim.rhs(sim.state), "inputs": lambda: sim.inputs(sim.state),
+             "measurements": lambda: sim.measurements(), "hold": lambda: sim.hold((0, 0, 0, 0)),
+             "set_state": lambda: sim.set_state(np.zeros(sim.n_state), time=1.0), "run": lambda: sim.run(0.1)}
+    refused = {name: 0 for name in calls}
     t = threading.Thread(target=runner)
     t.start()
     assert started.wait(30)
-    errors = []
-    while t.is_alive() and len(errors) < 3:
-        for call in (lambda: sim.step(1), lambda: sim.rhs(sim.state), lambda: sim.hold((0, 0, 0, 0))):
+    while t.is_alive() and min(refused.values()) == 0:
+        for name, call in calls.items():
             try:
                 call()
             except RuntimeError as err:
-                errors.append(str(err))
+                assert BUSY in str(err)
+                refused[name] += 1
     t.join()
-    assert errors and all(BUSY in e for e in errors)
-    assert result["res"].t[-1] == pytest.approx(15.0)              # the run itself was not disturbed
+    assert all(n >= 1 for n in refused.values()), refused
+    assert result["res"].t[-1] == pytest.approx(60.0)          # the run itself was not disturbed
     np.testing.assert_array_equal(result["res"].theta, flexarm.Simulator(cfg).run().theta)
 
 

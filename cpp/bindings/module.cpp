@@ -138,6 +138,12 @@ const double* checked_state(const Simulator& sim, const py::array_t<double, py::
 
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
+std::optional<double> checked_time(std::optional<double> t) {
+  if (t && !std::isfinite(*t))
+    throw py::value_error("t = " + std::to_string(*t) + " is out of range: expected a finite time (s), or None");
+  return t;
+}
+
 py::dict inputs_dict(const Signals& s, const Inputs& in) {
   py::dict d;
   d["tau1"] = in.tau1; d["tau2"] = in.tau2; d["f1"] = in.f1; d["f2"] = in.f2; d["a_hat"] = in.a_hat;
@@ -161,8 +167,16 @@ unsigned long main_thread_ident = 0;  // set at import: finalization runs on the
 
 /// A thread other than the main one, without the GIL, in a finalizing interpreter: it must not run
 /// Python again (taking the GIL would end it by pthread_exit).
+bool holds_gil() {  // whether this thread has an attached thread state (holds the GIL)
+#if PY_VERSION_HEX >= 0x030D0000
+  return PyThreadState_GetUnchecked() != nullptr;
+#else
+  return _PyThreadState_UncheckedGet() != nullptr;
+#endif
+}
+
 bool must_not_take_gil() {
-  return finalizing() && PyThread_get_thread_ident() != main_thread_ident && !PyGILState_Check();
+  return finalizing() && PyThread_get_thread_ident() != main_thread_ident && !holds_gil();
 }
 
 [[noreturn]] void park_forever() {
@@ -195,6 +209,17 @@ struct AcquireGil : NotFinalizing {
   py::gil_scoped_acquire gil;
 };
 
+/// A Python exception that ended a run keeps what was recorded (partial_results, converted to Results
+/// by flexarm.Simulator) and the simulator's time at that moment.
+void keep_partial(py::error_already_set& e, py::dict partial, const Simulator& s) {
+  try {
+    py::object exc = e.value();
+    exc.attr("partial_results") = std::move(partial);
+    exc.attr("partial_results_time") = s.time();
+  } catch (py::error_already_set&) {  // an exception type without attributes: nothing to keep
+  }
+}
+
 RunHooks python_hooks(const py::object& progress) {
   RunHooks hooks;
   hooks.interrupted = [] {
@@ -210,6 +235,8 @@ RunHooks python_hooks(const py::object& progress) {
 }
 
 // ------------------------------------------------------------------------------- laws from Python
+constexpr int kMaxLawState = 1000;  // the largest state of a law from outside (flexarm.controllers)
+
 /// A controller that holds Python objects: the garbage collector sees them through the Simulator
 /// (tp_traverse), so that a law holding its own Simulator is collected.
 struct PyOwned {
@@ -227,12 +254,17 @@ class PyController final : public Controller, public PyOwned {
  public:
   explicit PyController(py::object adapter) : adapter_(std::move(adapter)) {
     const py::object size = adapter_.attr("state_size");
-    if (py::isinstance<py::bool_>(size) || !py::isinstance<py::int_>(size))
+    PyObject* index = py::isinstance<py::bool_>(size) ? nullptr : PyNumber_Index(size.ptr());  // int, numpy ints
+    if (!index) {
+      PyErr_Clear();
       throw py::type_error("controller.state_size = " + std::string(py::repr(size)) +
                            " has the wrong type: expected an int >= 0");
-    const long long n = size.cast<long long>();
-    if (n < 0 || n > 1000000)
-      throw py::value_error("controller.state_size = " + std::to_string(n) + " is out of range: expected 0 to 1000000");
+    }
+    const py::int_ value = py::reinterpret_steal<py::int_>(index);
+    const long long n = value > py::int_(kMaxLawState) ? kMaxLawState + 1LL : value.cast<long long>();
+    if (n < 0 || n > kMaxLawState)
+      throw py::value_error("controller.state_size = " + std::to_string(n) + " is out of range: expected 0 to " +
+                            std::to_string(kMaxLawState));
     nc_ = static_cast<int>(n);
     name_ = py::str(py::type::of(adapter_).attr("__name__")).cast<std::string>();
     m_ = py::array_t<double>(kNumMeasurements);
@@ -251,11 +283,11 @@ class PyController final : public Controller, public PyOwned {
     Py_VISIT(compute_.ptr());
     return 0;
   }
-  void clear() override {
-    compute_ = py::object();
-    adapter_ = py::object();
-    m_ = py::array_t<double>();
-    x_ = py::array_t<double>();
+  void clear() override {  // with the GIL held; allocates nothing
+    compute_.release().dec_ref();
+    adapter_.release().dec_ref();
+    m_.release().dec_ref();
+    x_.release().dec_ref();
   }
   std::string name() const override { return name_; }
   int state_size() const override { return nc_; }
@@ -274,7 +306,7 @@ class PyController final : public Controller, public PyOwned {
   }
   Inputs compute(const Signals& s, const double* xc, double* dxc) const override {
     AcquireGil gil;
-    if (!compute_) throw std::runtime_error("the Python controller was cleared by the garbage collector");
+    if (!compute_ || !m_ || !x_) throw std::runtime_error("the Python controller was cleared by the garbage collector");
     measurement_vector(s, static_cast<double*>(m_.request().ptr));
     std::copy(xc, xc + nc_, static_cast<double*>(x_.request().ptr));
     const py::object res = compute_(m_, x_);
@@ -315,13 +347,17 @@ class PyCompiledLaw final : public CompiledLaw, public PyOwned {
       : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p)), owner_(std::move(owner)) {}
   ~PyCompiledLaw() override {
     AcquireGil gil;
-    owner_ = py::object();
+    clear();
   }
   int traverse(visitproc visit, void* arg) const override {
     Py_VISIT(owner_.ptr());
     return 0;
   }
-  void clear() override { owner_ = py::object(); }
+  void clear() override { owner_.release().dec_ref(); }
+  Inputs compute(const Signals& m, const double* xc, double* dxc) const override {
+    if (!owner_) throw std::runtime_error("the compiled controller was cleared by the garbage collector");
+    return CompiledLaw::compute(m, xc, dxc);
+  }
 
  private:
   py::object owner_;
@@ -334,8 +370,10 @@ std::vector<double> double_vector(const py::handle& v, const char* what) {
 }
 
 std::unique_ptr<Controller> controller_from_python(const py::object& c) {
-  // a compiled law exposes _compiled_law() -> (address, name, x0, params); anything else is a Python law
-  if (py::hasattr(c, "_compiled_law")) {
+  // a flexarm.controllers.CompiledController gives _compiled_law() -> (address, name, x0, params);
+  // anything else is a Python law (an address is trusted from that class only)
+  const py::object compiled = py::module_::import("flexarm.controllers").attr("CompiledController");
+  if (py::isinstance(c, compiled)) {
     const py::tuple spec = c.attr("_compiled_law")();
     const auto address = spec[0].cast<std::uintptr_t>();
     auto fn = reinterpret_cast<CompiledLawFn>(address);
@@ -466,6 +504,9 @@ PYBIND11_MODULE(_core, m) {
         return py::array_t<double>({static_cast<py::ssize_t>(s.state().size())}, {static_cast<py::ssize_t>(sizeof(double))},
                                    s.state().data(), self);
       }, "the state vector: a view into the simulator's memory (writes change the simulation)")
+      .def("set_state", [](Simulator& s, const Array& y, std::optional<double> t) {
+             s.set_state(checked_state(s, y), checked_time(t));
+           }, py::arg("y"), py::arg("time") = py::none(), "Overwrite the state (and the time), unless busy.")
       .def("component_name", [](const Simulator& s, int i) { return s.layout().component_name(i); })
       .def("hold", [](Simulator& s, const py::object& u, const std::string& mode) {
              if (u.is_none()) {
@@ -508,7 +549,12 @@ PYBIND11_MODULE(_core, m) {
                // default: run to the configured duration (what is left of it when the run starts)
                s.run_into(duration, rec, hooks);
              } catch (const Interrupted&) {
-               throw py::error_already_set();
+               py::error_already_set e;  // the pending KeyboardInterrupt
+               keep_partial(e, recording_to_dict(std::move(rec)), s);
+               throw e;
+             } catch (py::error_already_set& e) {  // raised by a Python law or the progress callback
+               keep_partial(e, recording_to_dict(std::move(rec)), s);
+               throw;
              } catch (const NumericalInstability& e) {
                raise_instability(e, recording_to_dict(std::move(rec)));
              }
@@ -522,27 +568,27 @@ PYBIND11_MODULE(_core, m) {
       .def("rhs", [](Simulator& s, const Array& y, std::optional<double> t) {
         const double* p = checked_state(s, y);
         std::vector<double> out(s.layout().n);
-        s.rhs(t, p, out.data());
+        s.rhs(checked_time(t), p, out.data());
         return adopt(std::move(out), {s.layout().n});
       }, py::arg("y"), py::arg("t") = py::none())
       .def("inputs", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        const Inputs in = s.inputs(t, checked_state(s, y), sig);
+        const Inputs in = s.inputs(checked_time(t), checked_state(s, y), sig);
         return inputs_dict(sig, in);
       }, py::arg("y"), py::arg("t") = py::none())
       .def("measurements", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
-        s.inputs(t, checked_state(s, y), sig);
+        s.measure(checked_time(t), checked_state(s, y), sig);
         std::vector<double> out(kNumMeasurements);
         measurement_vector(sig, out.data());
         return adopt(std::move(out), {kNumMeasurements});
       }, py::arg("y"), py::arg("t") = py::none(), "The measurement vector (order of MEASUREMENTS) at state y.")
       .def("lyapunov", [](Simulator& s, const Array& y, std::optional<double> t) {
-        return s.lyapunov(t, checked_state(s, y));
+        return s.lyapunov(checked_time(t), checked_state(s, y));
       }, py::arg("y"), py::arg("t") = py::none())
       .def("jacobian", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
-        const Eigen::MatrixXd J = s.jacobian(t, v);
+        const Eigen::MatrixXd J = s.jacobian(checked_time(t), v);
         std::vector<double> out(J.size());
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <stdexcept>
 #include <sstream>
 
 namespace flexarm {
@@ -88,12 +90,15 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
     in = held_;
   } else if (checks_) {
     in = checked(law_->compute(s, xc, dxc), dxc);
-  } else {  // probing the sparsity of F at arbitrary states: a law that fails there contributes nothing
+  } else {
+    // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
+    // meant for) depends, conservatively, on everything: NaN differs from every value
     try {
       in = law_->compute(s, xc, dxc);
-    } catch (const ControllerOutputError&) {
-      in = Inputs{};
-      for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;
+    } catch (const std::exception&) {
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      in.tau1 = in.tau2 = in.f1 = in.f2 = in.a_hat = nan;
+      for (int i = 0; i < nc_; ++i) dxc[i] = nan;
     }
   }
   if (ext_mode_ == External::Add) {
@@ -102,10 +107,15 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
     in.f1 += ext_.f1;
     in.f2 += ext_.f2;
   }
-  return sampled() ? saturate(in) : in;  // limits are infinite under continuous control (config rule)
+  // the actuator limits act on what is held (a sample, inputs from outside); a law evaluated between
+  // samples (before the first one) is not limited, and under continuous control the limits are
+  // infinite anyway (configuration rule)
+  return (sampled() && (holding_ || ext_mode_ != External::None)) ? saturate(in) : in;
 }
 
 void ControlStage::set_external(External mode, const Inputs& u) {
+  // under sampled control, a law that was replaced wakes up at once: it is sampled at the next step
+  if (sampled() && ext_mode_ == External::Replace && mode != External::Replace) force_ = true;
   ext_mode_ = mode;
   ext_ = u;
   ++generation_;
@@ -113,11 +123,11 @@ void ControlStage::set_external(External mode, const Inputs& u) {
 
 void ControlStage::reset_sampling() {
   last_sample_ = -1;
-  have_prev_ = false;
+  hist_ = History{};
   ++generation_;
 }
 
-Signals ControlStage::measure(double t, const Signals& s) {
+Signals ControlStage::measure(double t, const Signals& s, double T, History& next) {
   const ControlParams& c = ctl_;
   std::normal_distribution<double> normal(0.0, 1.0);
   auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(rng_) : v; };
@@ -135,16 +145,16 @@ Signals ControlStage::measure(double t, const Signals& s) {
   m.u2ppp0 = noisy(s.u2ppp0, c.noise_shear);
   m.cos2 = std::cos(m.theta2);
   m.sin2 = std::sin(m.theta2);
+  next = hist_;
   if (c.velocity == "backward") {  // "measured or calculated by the backward difference"
-    const double T = c.period;
     const double z1 = L1_ * m.theta1 + m.u1E;               // z1(L1) of (5), up to its rigid offset
     const double w2 = L2_ * (m.theta1 + m.theta2) + m.u2E;  // the local part of z2(L2), (6)
-    if (!have_prev_) { prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2; have_prev_ = true; }
-    m.dtheta1 = (m.theta1 - prev_th_[0]) / T;
-    m.dtheta2 = (m.theta2 - prev_th_[1]) / T;
-    m.z1E_dot = (z1 - prev_z1_) / T;
-    m.z2E_dot = (w2 - prev_w2_) / T + m.z1E_dot * m.cos2;
-    prev_th_[0] = m.theta1; prev_th_[1] = m.theta2; prev_z1_ = z1; prev_w2_ = w2;
+    if (!next.valid) next = {true, {m.theta1, m.theta2}, z1, w2};
+    m.dtheta1 = (m.theta1 - next.th[0]) / T;
+    m.dtheta2 = (m.theta2 - next.th[1]) / T;
+    m.z1E_dot = (z1 - next.z1) / T;
+    m.z2E_dot = (w2 - next.w2) / T + m.z1E_dot * m.cos2;
+    next = {true, {m.theta1, m.theta2}, z1, w2};
   } else {
     m.dtheta1 = noisy(s.dtheta1, c.noise_rate);
     m.dtheta2 = noisy(s.dtheta2, c.noise_rate);
@@ -152,17 +162,31 @@ Signals ControlStage::measure(double t, const Signals& s) {
     m.z2E_dot = noisy(s.z2E_dot, c.noise_velocity);
   }
   track(t, m);  // errors against the reference at this instant, from the measured angles
-  return m;  // b1, b2, I and the oracle a(t) stay exact
+  return m;     // b1, b2, I and the oracle a(t) stay exact
 }
 
 void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
-  if (cstride_ <= 0 || steps % cstride_ != 0 || last_sample_ == steps) return;
+  if (!due(steps)) return;
+  const bool forced = force_;
+  // the time since the last measurement (the period, but for a sample forced between the instants) and
+  // the time to the next instant, over which the law's state advances
+  const long phase = steps % cstride_;
+  const double since = forced && last_sample_ >= 0 ? ctl_.period * double(steps - last_sample_) / double(cstride_)
+                                                   : ctl_.period;
+  const double until = phase == 0 ? ctl_.period : ctl_.period * double(cstride_ - phase) / double(cstride_);
+  History next;
+  const Signals m = measure(t, s, since > 0 ? since : ctl_.period, next);
+  if (ext_mode_ == External::Replace) {  // the law is bypassed; its measurements go on
+    hist_ = next;
+    last_sample_ = steps;
+    return;
+  }
+  const Inputs in = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));  // may throw
+  hist_ = next;  // committed only once the law has answered: a failed sample is taken again
   last_sample_ = steps;
-  if (ext_mode_ == External::Replace) return;  // the law is bypassed
-  const Signals m = measure(t, s);
-  held_ = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));
-  const double T = ctl_.period;
-  for (int j = 0; j < nc_; ++j) xc[j] += T * dxc_[j];  // the controller state, sampled
+  force_ = false;
+  held_ = in;
+  for (int j = 0; j < nc_; ++j) xc[j] += until * dxc_[j];  // the controller state, sampled
   holding_ = true;
   ++generation_;
 }

@@ -191,7 +191,13 @@ void measurement_vector(const Signals& s, double* out) {
 
 // ----------------------------------------------------------------------------------- compiled laws
 CompiledLaw::CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params)
-    : name_(std::move(name)), fn_(fn), x0_(std::move(x0)), params_(std::move(params)), m_(kNumMeasurements) {
+    : name_(std::move(name)),
+      fn_(fn),
+      x0_(std::move(x0)),
+      params_(std::move(params)),
+      m_(kNumMeasurements),
+      x_(x0_.size()),
+      p_(params_.size()) {
   if (!fn_) throw std::invalid_argument("CompiledLaw: null function pointer");
 }
 
@@ -199,14 +205,16 @@ void CompiledLaw::initial_state(double* xc) const { std::copy(x0_.begin(), x0_.e
 
 Inputs CompiledLaw::compute(const Signals& s, const double* xc, double* dxc) const {
   measurement_vector(s, m_.data());
+  std::copy(xc, xc + x_.size(), x_.begin());
+  std::copy(params_.begin(), params_.end(), p_.begin());
   double u[5] = {0, 0, 0, 0, 0};
   const bool empty = x0_.empty();
-  const int rc = fn_(m_.data(), empty ? &dummy_ : xc, params_.empty() ? &dummy_ : params_.data(), u,
+  const int rc = fn_(m_.data(), empty ? &dummy_ : x_.data(), p_.empty() ? &dummy_ : p_.data(), u,
                      empty ? &dummy_ : dxc);
   if (rc != 0)
     throw ControllerOutputError("the compiled law '" + name_ + "' failed with code " + std::to_string(rc) +
-                                    (rc == 1 ? " (an exception inside the law: run it in Python, "
-                                               "CompiledController.compute, to see it)"
+                                    (rc == 1 ? " (an exception inside the law, e.g. an index out of bounds: "
+                                               "run it in Python, CompiledController.compute, to see it)"
                                              : ""),
                                 "return", rc);
   Inputs in;

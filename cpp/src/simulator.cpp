@@ -118,6 +118,18 @@ double Simulator::lyapunov(std::optional<double> t, const double* y) {
   return sys_.lyapunov(t.value_or(time()), y);
 }
 
+void Simulator::measure(std::optional<double> t, const double* y, Signals& s) {
+  Guard g(*this);
+  sys_.model().signals(y, s);
+  sys_.stage().track(t.value_or(time()), s);
+}
+
+void Simulator::set_state(const double* y, std::optional<double> t) {
+  Guard g(*this);
+  std::copy(y, y + y_.size(), y_.data());
+  if (t) t0_ = *t - steps_ * dt_;
+}
+
 Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
   Guard g(*this);
   return fd_jacobian(sys_, t.value_or(time()), y);
@@ -200,7 +212,8 @@ void Simulator::check_state() {
 
 void Simulator::controller_failed(const ControllerOutputError& e) {
   std::ostringstream m;
-  m << e.what() << " at t = " << time() << " s (step " << steps_ << "): the law's output must be finite";
+  m << e.what() << " at t = " << time() << " s (step " << steps_ << ")";
+  if (e.output != "return") m << ": the law's outputs must be finite";
   throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
 }
 

@@ -163,7 +163,11 @@ def check_controllers(configs: Sequence[Config], controller: Any) -> Optional[Li
                         "a flexarm.controllers.Controller or a callable cfg -> Controller")
     out = []
     for i, cfg in enumerate(configs):
-        c = controller(cfg)
+        try:
+            c = controller(cfg)
+        except Exception as err:
+            raise RuntimeError(f"run {i}: the controller factory {getattr(controller, '__name__', controller)!r} "
+                               f"raised {type(err).__name__}: {err}") from err
         if not isinstance(c, Controller):
             raise TypeError(f"run {i}: controller(cfg) returned {type(c).__name__}, expected a "
                             "flexarm.controllers.Controller (or CompiledController)")

@@ -26,8 +26,10 @@ docs/controllers.md is the guide, with the measured cost of each path.
 """
 from __future__ import annotations
 
+import inspect
 import math
 import threading
+import weakref
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -36,7 +38,7 @@ from . import _core
 from .config import Config
 
 __all__ = ["MEASUREMENTS", "MEASUREMENT_UNITS", "ORACLE", "Measurements", "Controller", "CompiledController",
-           "boundary_law", "PythonRBFController", "INPUTS"]
+           "boundary_law", "PythonRBFController", "INPUTS", "MAX_STATE"]
 
 #: The measurement vector, in the core's order (owned by the core: ``flexarm._core.MEASUREMENTS``).
 #: ``a`` and ``a_dot`` are the TRUE a(t) of (17) and its rate: an oracle, which the paper's adaptation
@@ -49,6 +51,12 @@ ORACLE: Tuple[str, ...] = tuple(name for name, _, _, oracle in _core.MEASUREMENT
 #: What a law returns, in order: torques (N m), tip forces (N), the estimate of a(t) to record (kg).
 INPUTS: Tuple[str, ...] = ("tau1", "tau2", "f1", "f2", "a_hat")
 _INDEX = {name: i for i, name in enumerate(MEASUREMENTS)}
+
+
+def _real(v: Any) -> float:
+    if isinstance(v, (str, bytes, complex, np.complexfloating)) or v is None:
+        raise TypeError
+    return float(v)
 
 
 class Measurements:
@@ -103,12 +111,22 @@ class Controller:
 
     def _compute_raw(self, m: np.ndarray, x: np.ndarray):
         # called by the core with arrays refilled in place: adapt to the public signature
-        (tau1, tau2, f1, f2), a_hat, dx = self.compute(Measurements(m), x)
-        return (float(tau1), float(tau2), float(f1), float(f2), float(a_hat), dx)
+        out = self.compute(Measurements(m), x)
+        try:
+            (tau1, tau2, f1, f2), a_hat, dx = out
+            return (_real(tau1), _real(tau2), _real(f1), _real(f2), _real(a_hat), dx)
+        except (TypeError, ValueError):
+            raise TypeError(f"{type(self).__name__}.compute returned {out!r}: expected "
+                            "((tau1, tau2, f1, f2), a_hat, dx) with real numbers, and dx an array of "
+                            f"state_size = {self.state_size} numbers or None") from None
 
 
 # --------------------------------------------------------------------------------- compiled laws
-_CFUNC_CACHE: Dict[Tuple[Any, int, int], Any] = {}
+#: The largest state of a law of your own (the core's limit).
+MAX_STATE = 1000
+
+# machine code per law function (weakly keyed: a law that is gone frees its code) and sizes
+_CFUNC_CACHE: "weakref.WeakKeyDictionary[Any, Dict[Tuple[int, int], Any]]" = weakref.WeakKeyDictionary()
 _CFUNC_LOCK = threading.Lock()
 
 
@@ -117,23 +135,38 @@ def _numba():
         import numba
     except ModuleNotFoundError as err:
         raise ModuleNotFoundError(f"CompiledController needs numba ({err}); install it with "
-                                  "pip install \"flexarm[numba]\" (or pip install numba)", name=err.name) from err
+                                  "pip install numba (or the project's \"numba\" extra)", name=err.name) from err
     return numba
 
 
-def _compile(law: Callable, nx: int, npar: int):
-    """The numba cfunc calling ``law`` with arrays over the core's pointers (cached per law and sizes)."""
+def _numba_message(err: BaseException) -> str:
+    lines = [line.rstrip() for line in str(err).splitlines() if line.strip()]
+    keep = [line for line in lines if not line.startswith(("During:", "File ", "Failed in nopython"))]
+    return "\n    ".join((keep or lines)[:8])
+
+
+def _compile(py_func: Callable, nx: int, npar: int):
+    """The numba cfunc calling ``py_func`` on arrays over the core's pointers (cached)."""
     numba = _numba()
     from numba import types
 
-    key = (law, nx, npar)
     with _CFUNC_LOCK:
-        if key in _CFUNC_CACHE:
-            return _CFUNC_CACHE[key]
-        inner = law if hasattr(law, "py_func") else numba.njit(law)
+        per_law = _CFUNC_CACHE.setdefault(py_func, {})
+        if (nx, npar) in per_law:
+            return per_law[(nx, npar)]
+        name = getattr(py_func, "__name__", repr(py_func))
+        arr = types.float64[::1]
+        try:
+            # bounds checked (an index out of range is an error, not a write into the simulator's
+            # memory), float errors as in NumPy (x / 0 = inf, which the core reports), returns nothing
+            inner = numba.njit(types.void(arr, arr, arr, arr, arr), boundscheck=True,
+                               error_model="numpy")(py_func)
+        except Exception as err:
+            raise TypeError(f"the law {name!r} could not be compiled by numba: a law is a function "
+                            f"law(m, x, p, u, dx) of five float64 arrays that writes u and dx and "
+                            f"returns nothing.  numba says:\n    {_numba_message(err)}") from None
         nm = len(MEASUREMENTS)
         ptr = types.CPointer(types.float64)
-        sig = types.intc(ptr, ptr, ptr, ptr, ptr)
         carray = numba.carray
 
         def wrapper(m_ptr, x_ptr, p_ptr, u_ptr, dx_ptr):  # pragma: no cover - compiled by numba
@@ -148,14 +181,8 @@ def _compile(law: Callable, nx: int, npar: int):
                 return 1
             return 0
 
-        try:
-            cf = numba.cfunc(sig, nopython=True)(wrapper)
-        except Exception as err:
-            name = getattr(law, "__name__", repr(law))
-            raise TypeError(f"the law {name!r} could not be compiled by numba (it must be a numba-compilable "
-                            f"function law(m, x, p, u, dx) of float64 arrays): {type(err).__name__}: "
-                            f"{str(err).strip().splitlines()[0] if str(err).strip() else ''}") from err
-        _CFUNC_CACHE[key] = cf
+        cf = numba.cfunc(types.intc(ptr, ptr, ptr, ptr, ptr), nopython=True)(wrapper)
+        per_law[(nx, npar)] = cf
         return cf
 
 
@@ -179,67 +206,96 @@ class CompiledController(Controller):
 
     Parameters
     ----------
-    law : callable
-        ``law(m, x, p, u, dx) -> None``, numba-compilable (plain or ``numba.njit``-decorated), on
-        float64 arrays: ``m`` the measurements (order of :data:`MEASUREMENTS`), ``x`` the law's state
-        (``state_size`` entries), ``p`` the parameters given here; it writes the inputs into
-        ``u[0:5]`` = (τ1, τ2, f1, f2, â) and the state rate into ``dx``.  It must not keep or write
-        ``m``, ``x`` or ``p``.  An exception inside it cannot pass through C: the run fails with
-        component ``controller.return``; call :meth:`compute` (which runs the law in Python) to see it.
+    law : function
+        ``law(m, x, p, u, dx) -> None``, a plain Python function (or a ``numba.njit`` one) that numba
+        can compile, on C-contiguous float64 arrays: ``m`` the measurements (order of
+        :data:`MEASUREMENTS`), ``x`` the law's state (``state_size`` entries), ``p`` the parameters
+        given here; it writes the inputs into ``u[0:5]`` = (τ1, τ2, f1, f2, â) and the state rate
+        into ``dx``, and returns nothing.  ``m``, ``x`` and ``p`` are copies: writing into them
+        changes nothing.  Indices are bounds-checked and float errors follow NumPy (x / 0 = inf).
+        An exception inside it cannot pass through C: the run fails with component
+        ``controller.return``; call :meth:`compute` (which runs the law in Python) to see it.
+        Global variables the law reads are frozen when it is first compiled: pass what varies in
+        ``params``.
     state_size : int
-        Size of the law's own state (default 0).
+        Size of the law's own state, 0 to :data:`MAX_STATE` (default 0).
     initial_state : sequence of float, optional
         Its value at t = 0 (default zeros).
     params : sequence of float
-        Parameters handed to the law as ``p`` (gains, centres, ...); they are copied, so one compiled
-        law serves any number of parameter sets without compiling again.
+        Parameters handed to the law as ``p`` (gains, centres, ...), copied: one compiled law serves
+        any number of parameter sets without compiling again.
     uses_oracle : bool
         Whether the law reads ``a`` or ``a_dot`` (recorded, so that comparisons can say so).
     name : str, optional
         Name in diagnostics (default: the law's ``__name__``).
 
-    The first Simulator built with a given law compiles it (about 0.5 s); later ones, with any
-    parameters, reuse the machine code.
+    The first Simulator built with a given law and sizes compiles it (about 0.5 s); later ones reuse
+    the machine code, as long as the law function lives (define it once, at module level).  A law
+    that never returns cannot be interrupted (Ctrl-C is checked between steps).  The attributes are
+    read-only: build another CompiledController to change them.
     """
+
+    __slots__ = ("_law", "_py_func", "_state_size", "_x0", "_params", "_uses_oracle", "_name", "_cfunc")
 
     def __init__(self, law: Callable, *, state_size: int = 0, initial_state: Optional[Sequence[float]] = None,
                  params: Sequence[float] = (), uses_oracle: bool = False, name: Optional[str] = None) -> None:
-        if not callable(law):
-            raise TypeError(f"law must be a function law(m, x, p, u, dx), got {type(law).__name__}")
-        if isinstance(state_size, bool) or not isinstance(state_size, (int, np.integer)):
+        py_func = getattr(law, "py_func", law)
+        if not inspect.isfunction(py_func):
+            raise TypeError(f"law must be a Python function law(m, x, p, u, dx) (or a numba.njit one), "
+                            f"got {type(law).__name__}")
+        try:
+            inspect.signature(py_func).bind(1, 2, 3, 4, 5)
+            positional = [q for q in inspect.signature(py_func).parameters.values()
+                          if q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)]
+            if len(positional) != 5:
+                raise TypeError
+        except TypeError:
+            raise TypeError(f"law {py_func.__name__}{inspect.signature(py_func)} has the wrong signature: "
+                            "expected five positional arguments law(m, x, p, u, dx)") from None
+        if isinstance(state_size, (bool, np.bool_)) or not isinstance(state_size, (int, np.integer)):
             raise TypeError(f"state_size = {state_size!r} has the wrong type: expected an int >= 0")
-        if not 0 <= int(state_size) <= 1_000_000:
-            raise ValueError(f"state_size = {state_size} is out of range: expected 0 to 1000000")
-        self.law = law
-        self.state_size = int(state_size)
-        self.x0 = _vector("initial_state", np.zeros(self.state_size) if initial_state is None else initial_state,
-                          self.state_size)
-        self.params = _vector("params", params)
-        self.uses_oracle = bool(uses_oracle)
-        self.name = name or getattr(law, "__name__", type(self).__name__)
+        if not 0 <= int(state_size) <= MAX_STATE:
+            raise ValueError(f"state_size = {state_size} is out of range: expected 0 to {MAX_STATE}")
+        if not isinstance(uses_oracle, (bool, np.bool_)):
+            raise TypeError(f"uses_oracle = {uses_oracle!r} has the wrong type: expected True or False")
+        if name is not None and not isinstance(name, str):
+            raise TypeError(f"name = {name!r} has the wrong type: expected a str or None")
+        self._law = law
+        self._py_func = py_func
+        self._state_size = int(state_size)
+        self._x0 = _vector("initial_state", np.zeros(self._state_size) if initial_state is None else initial_state,
+                           self._state_size)
+        self._params = _vector("params", params)
+        self._uses_oracle = bool(uses_oracle)
+        self._name = name or py_func.__name__
         self._cfunc = None
 
+    law = property(lambda self: self._law, doc="the law function")
+    state_size = property(lambda self: self._state_size, doc="size of the law's state")  # type: ignore[assignment]
+    params = property(lambda self: self._params, doc="the parameters (read-only array)")
+    uses_oracle = property(lambda self: self._uses_oracle, doc="whether the law reads a(t)")  # type: ignore[assignment]
+    name = property(lambda self: self._name, doc="name in diagnostics")
+
     def initial_state(self):
-        return self.x0.tolist()
+        return self._x0.tolist()
 
     def compute(self, m: Measurements, x: np.ndarray):
-        """Runs the law (in Python, through numba's dispatcher if it is jitted): for checks and debugging."""
+        """Runs the law in Python (its plain function, with NumPy): for checks and debugging."""
         u = np.zeros(5)
-        dx = np.zeros(self.state_size)
-        values = m.values if isinstance(m, Measurements) else np.asarray(m, dtype=float)
-        fn = getattr(self.law, "py_func", self.law)
-        fn(np.asarray(values, dtype=float), np.asarray(x, dtype=float), self.params, u, dx)
-        return (u[0], u[1], u[2], u[3]), u[4], (dx if self.state_size else None)
+        dx = np.zeros(self._state_size)
+        values = m.values if isinstance(m, Measurements) else m
+        self._py_func(np.array(values, dtype=float), np.array(x, dtype=float), self._params.copy(), u, dx)
+        return (u[0], u[1], u[2], u[3]), u[4], (dx if self._state_size else None)
 
     def _compiled_law(self):
         # read by the core: (address of the C function, name, x0, params)
         if self._cfunc is None:
-            self._cfunc = _compile(self.law, self.state_size, len(self.params))
-        return (self._cfunc.address, self.name, self.x0, self.params)
+            self._cfunc = _compile(self._py_func, self._state_size, len(self._params))
+        return (self._cfunc.address, self._name, self._x0, self._params)
 
     def __repr__(self) -> str:
-        return (f"CompiledController({self.name!r}, state_size = {self.state_size}, "
-                f"{len(self.params)} params, uses_oracle = {self.uses_oracle})")
+        return (f"CompiledController({self._name!r}, state_size = {self._state_size}, "
+                f"{len(self._params)} params, uses_oracle = {self._uses_oracle})")
 
 
 def boundary_law(cfg: Config, m: Measurements, a_hat: float) -> Tuple[float, float, float, float]:

@@ -233,11 +233,13 @@ class FlexArmEnv(gymnasium.Env):
 
     def _info(self, action: np.ndarray, cost: Dict[str, float]) -> Dict[str, Any]:
         sim = self.simulator
+        inputs = np.full(4, np.nan)  # after a failure the state, or the law there, may be non-finite
         if np.all(np.isfinite(sim.state)):
-            signals = sim.inputs(sim.state)
-            inputs = np.array([signals[k] for k in ("tau1", "tau2", "f1", "f2")], dtype=np.float64)
-        else:  # after a failure the state may be non-finite
-            inputs = np.full(4, np.nan)
+            try:
+                signals = sim.inputs(sim.state)
+                inputs = np.array([signals[k] for k in ("tau1", "tau2", "f1", "f2")], dtype=np.float64)
+            except (RuntimeError, ValueError, ArithmeticError):
+                pass
         return {"time": float(sim.time), "steps": int(sim.steps), "inputs": inputs,
                 "action": action.copy(), "cost": cost}
 
@@ -278,7 +280,11 @@ class FlexArmEnv(gymnasium.Env):
             raise RuntimeError("call reset() before step()")
         if self._done is not None:
             raise RuntimeError(f"the episode has ended ({self._done}); call reset() to start a new one")
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "iuf":
+            raise ValueError(f"action = {action!r} is not valid: expected 4 real numbers "
+                             "(tau1, tau2, f1, f2 in [-1, 1])")
+        a = a.astype(np.float64)
         if a.shape != (4,):
             raise ValueError(f"expected an action of shape (4,) (tau1, tau2, f1, f2 in [-1, 1]), "
                              f"got shape {a.shape}")
@@ -294,6 +300,9 @@ class FlexArmEnv(gymnasium.Env):
             info = self._info(a, {})
             info["error"] = str(err)
             return self._obs.copy(), -self.instability_penalty, True, False, info
+        except BaseException as err:  # e.g. a base law of your own that raised: the episode ends with it
+            self._done = f"ended by {type(err).__name__}: {err}"
+            raise
         self._steps += 1
         m = measurement_vector(sim)
         self._obs = m[self._observed]

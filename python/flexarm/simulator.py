@@ -9,7 +9,9 @@ changes the simulation.
 """
 from __future__ import annotations
 
-from typing import Callable, Dict, Optional, Sequence, Tuple
+import numbers
+import operator
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -19,6 +21,59 @@ from .errors import NumericalInstabilityError
 from .results import Results
 
 __all__ = ["Simulator"]
+
+#: The largest state of a law of your own (flexarm.controllers), as the core allows.
+MAX_LAW_STATE = 1000
+
+
+def _note(err: BaseException, text: str) -> None:
+    """Attach a note to an exception (shown under its message by Python >= 3.11)."""
+    if hasattr(err, "add_note"):
+        err.add_note(text)
+
+
+def _raised_by_law(err: BaseException) -> bool:
+    tb = err.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_name in ("compute", "_compute_raw", "initial_state"):
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _check_controller(controller: Any) -> None:
+    from .controllers import Controller
+
+    if not isinstance(controller, Controller):
+        raise TypeError("controller must be a flexarm.controllers.Controller, "
+                        f"got {type(controller).__name__}")
+    size = getattr(controller, "state_size", 0)
+    try:
+        n = operator.index(size)
+    except TypeError:
+        raise TypeError(f"controller.state_size = {size!r} has the wrong type: expected an int >= 0") from None
+    if isinstance(size, (bool, np.bool_)):
+        raise TypeError(f"controller.state_size = {size!r} has the wrong type: expected an int >= 0")
+    if not 0 <= n <= MAX_LAW_STATE:
+        raise ValueError(f"controller.state_size = {n} is out of range: expected 0 to {MAX_LAW_STATE}")
+    oracle = getattr(controller, "uses_oracle", False)
+    if not isinstance(oracle, (bool, np.bool_)):
+        raise TypeError(f"controller.uses_oracle = {oracle!r} has the wrong type: expected True or False")
+
+
+def _state_vector(y: Any, n: int) -> np.ndarray:
+    a = np.asarray(y)
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"y is not valid: expected a state vector of {n} real numbers, got dtype {a.dtype}")
+    return a
+
+
+def _time(t: Any) -> Optional[float]:
+    if t is None:
+        return None
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+        raise TypeError(f"t = {t!r} has the wrong type: expected a number (s) or None")
+    return float(t)
 
 
 class Simulator:
@@ -56,15 +111,19 @@ class Simulator:
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
         if controller is not None:
-            from .controllers import Controller
-
-            if not isinstance(controller, Controller):
-                raise TypeError("controller must be a flexarm.controllers.Controller, "
-                                f"got {type(controller).__name__}")
+            _check_controller(controller)
         else:
             check_gain_condition(self.config, stacklevel=3)
         self.controller = controller
-        self._core = _core.Simulator(self.config.to_dict(), bool(check_stability), solver, controller)
+        try:
+            self._core = _core.Simulator(self.config.to_dict(), bool(check_stability), solver, controller)
+        except Exception as err:
+            if controller is not None and _raised_by_law(err):
+                _note(err, "flexarm: raised by the controller while the simulator was built: the implicit "
+                           "integrator calls the law at arbitrary states to find the sparsity of F (and the "
+                           "explicit stability test at the initial state), so a law must return finite values "
+                           "without raising everywhere; or use time.integrator = 'explicit'")
+            raise
         self.layout: Dict[str, slice] = dict(self._core.layout)
         self._stability_limit: Optional[float] = None  # computed on request (stability_limit())
 
@@ -108,29 +167,24 @@ class Simulator:
             raise ValueError(f"expected a state vector of {self.n_state} entries, got shape {y.shape}")
         if time is not None and not np.isfinite(float(time)):
             raise ValueError(f"time = {time!r} is out of range: expected a finite number (s)")
-        if self._core.busy:
-            raise RuntimeError("this Simulator is busy: another call (run, step, ...) is under way; "
-                               "use one Simulator per thread")
-        self._core.state[:] = y
-        if time is not None:
-            self._core.time = float(time)
+        self._core.set_state(y, None if time is None else float(time))  # refused while busy
 
     # ------------------------------------------------------------------ evaluation
     def rhs(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:
         """y' = F(t, y) of the closed loop (new array); t defaults to the current time."""
-        return self._core.rhs(y, t)
+        return self._core.rhs(_state_vector(y, self.n_state), _time(t))
 
     def inputs(self, y: np.ndarray, t: Optional[float] = None) -> dict:
         """Inputs (tau1, tau2, f1, f2), a, a_hat, tip velocities and boundary signals at state y."""
-        return self._core.inputs(y, t)
+        return self._core.inputs(_state_vector(y, self.n_state), _time(t))
 
     def lyapunov(self, y: np.ndarray, t: Optional[float] = None) -> float:
         """The Lyapunov function V (MODEL.md §7) at state y."""
-        return self._core.lyapunov(y, t)
+        return self._core.lyapunov(_state_vector(y, self.n_state), _time(t))
 
     def jacobian(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:
         """Dense forward-difference Jacobian dF/dy at y."""
-        return self._core.jacobian(y, t)
+        return self._core.jacobian(_state_vector(y, self.n_state), _time(t))
 
     def stability_limit(self) -> float:
         """The explicit scheme's stability limit (s), linearised at the configured initial state.
@@ -152,15 +206,16 @@ class Simulator:
         them.  The next step sees the change (nothing cached from earlier steps is reused).  Under
         sampled-data control the actuator limits ``control.tau_max``, ``control.f_max`` apply to the sum.
         """
+        if not isinstance(mode, str) or mode not in ("replace", "add"):
+            raise ValueError(f"mode = {mode!r} is not valid: expected 'replace' or 'add'")
         if inputs is None:
             self._core.hold(None, mode)
             return
-        try:
-            u = np.asarray(inputs, dtype=float)
-        except (TypeError, ValueError):
+        u = np.asarray(inputs)
+        if u.dtype.kind not in "iuf":
             raise ValueError(f"inputs = {inputs!r} is not valid: expected 4 numbers "
-                             "(tau1, tau2 in N m, f1, f2 in N)") from None
-        self._core.hold(u, mode)
+                             "(tau1, tau2 in N m, f1, f2 in N)")
+        self._core.hold(u.astype(float), mode)
 
     def release(self) -> None:
         """Stop holding inputs from outside (same as ``hold(None)``)."""
@@ -179,7 +234,7 @@ class Simulator:
     def measurements(self, y: Optional[np.ndarray] = None, t: Optional[float] = None) -> np.ndarray:
         """The measurement vector (order of :data:`flexarm.MEASUREMENTS`) at state y (default: the
         current state) and time t (default: the current time), as a new array."""
-        return self._core.measurements(self._core.state if y is None else y, t)
+        return self._core.measurements(self._core.state if y is None else _state_vector(y, self.n_state), _time(t))
 
     def newton_stats(self) -> dict:
         """Newton iterations, Jacobian updates and the most iterations in one step (trapezoidal)."""
@@ -198,11 +253,21 @@ class Simulator:
         A failure raises :class:`flexarm.NumericalInstabilityError`, whose ``partial_results`` holds
         what was recorded up to it.
         """
+        if progress is not None and not callable(progress):
+            raise TypeError(f"progress = {progress!r} has the wrong type ({type(progress).__name__}): "
+                            "expected None or a callable taking the fraction done")
         try:
             arrays = self._core.run(duration, progress)
         except NumericalInstabilityError as err:
             if isinstance(err.partial_results, dict):
                 err.partial_results = self._results(err.partial_results, wall_time=float("nan"))
+            raise
+        except BaseException as err:  # Ctrl-C, or an exception of a Python law or of progress
+            partial = getattr(err, "partial_results", None)
+            if isinstance(partial, dict):
+                err.partial_results = self._results(partial, wall_time=float("nan"))
+                _note(err, f"flexarm: the run stopped at t = {self.time:g} s (step {self.steps}); what it "
+                           f"recorded is in this exception's partial_results ({len(err.partial_results)} records)")
             raise
         wall = arrays.pop("wall_time")
         return self._results(arrays, wall_time=wall)

@@ -76,11 +76,22 @@ class ControlStage {
   /// Changes whenever the inputs at a given (t, y) change other than through (t, y).
   long generation() const { return generation_; }
   bool sampled() const { return cstride_ > 0; }
-  /// Is a sample due at step count `steps`?
-  bool due(long steps) const { return cstride_ > 0 && steps % cstride_ == 0 && last_sample_ != steps; }
+  /// Is a sample due at step count `steps`? (At each control instant, once; or at once after a law
+  /// that was replaced by inputs from outside is released.)
+  bool due(long steps) const {
+    return cstride_ > 0 && last_sample_ != steps && (force_ || steps % cstride_ == 0);
+  }
 
  private:
-  Signals measure(double t, const Signals& s);
+  /// The previous sample's angles and tip positions, for backward differences.
+  struct History {
+    bool valid = false;
+    double th[2] = {0, 0};
+    double z1 = 0, w2 = 0;
+  };
+  /// The measured signals at time t (noise, velocities from differences over T); the new history goes
+  /// into next, committed by the caller once the law has answered.
+  Signals measure(double t, const Signals& s, double T, History& next);
   Inputs saturate(Inputs in) const;
   Inputs checked(const Inputs& in, const double* dxc) const;
 
@@ -95,8 +106,8 @@ class ControlStage {
   Inputs held_;
   long last_sample_ = -1;
   std::mt19937_64 rng_;
-  bool have_prev_ = false;
-  double prev_th_[2] = {0, 0}, prev_z1_ = 0, prev_w2_ = 0;
+  History hist_;
+  bool force_ = false;  // sample at the next step (a replaced law was released)
   std::vector<double> dxc_;
   // inputs from outside
   External ext_mode_ = External::None;

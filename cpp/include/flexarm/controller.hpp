@@ -118,8 +118,10 @@ class CompiledLaw : public Controller {
   std::string name_;
   CompiledLawFn fn_;
   std::vector<double> x0_, params_;
-  mutable std::vector<double> m_;  // scratch: one controller per simulator
-  mutable double dummy_ = 0.0;     // a valid pointer for an empty state
+  // scratch, one controller per simulator: the law gets copies, so that a law writing into its
+  // arguments can change neither the integrator's state nor its own parameters
+  mutable std::vector<double> m_, x_, p_;
+  mutable double dummy_ = 0.0;  // a valid pointer for an empty state
 };
 
 /// A controller output (or state rate) that is not finite: reported with the output's name.

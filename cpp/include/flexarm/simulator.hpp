@@ -109,6 +109,10 @@ class Simulator {
   Inputs inputs(std::optional<double> t, const double* y, Signals& s);
   double lyapunov(std::optional<double> t, const double* y);
   Eigen::MatrixXd jacobian(std::optional<double> t, const Eigen::VectorXd& y);
+  /// The plant's signals with the tracking errors at y (what a law reads), without calling the law.
+  void measure(std::optional<double> t, const double* y, Signals& s);
+  /// Overwrites the state (n entries) and, if given, the time, while marked busy.
+  void set_state(const double* y, std::optional<double> t);
 
   /// Explicit scheme's stability limit at the configured initial state (s); computed once.
   double stability_limit();

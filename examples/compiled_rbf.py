@@ -4,7 +4,7 @@ flexarm compiles ``rbf_law`` to a C callback (a numba ``cfunc``) that the core c
 at about the cost of the built-in ``"rbf"`` controller, so that ``run_batch`` and sweeps run it in
 parallel threads.  ``make_controller(cfg)`` returns what ``flexarm.Simulator(cfg, controller=...)``
 accepts.  It reproduces the built-in law over a whole 15 s run (the test suite checks 1e-10).
-Run it (needs ``pip install "flexarm[numba]"``)::
+Run it (needs ``pip install numba``, or the project's ``numba`` extra)::
 
     python examples/compiled_rbf.py --duration 15
 

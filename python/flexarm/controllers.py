@@ -14,7 +14,7 @@ Two ways to write one:
 * :class:`CompiledController`: a numba-compilable function of plain arrays,
   ``law(m, x, p, u, dx)``, which flexarm compiles to a C callback (a numba ``cfunc``).  The core calls
   it without the GIL, at about the cost of a built-in law, and ``run_batch`` and sweeps run it in
-  parallel threads.  Needs ``pip install "flexarm[numba]"``.
+  parallel threads.  Needs ``pip install numba``, or the project's ``numba`` extra.
 
 A law must be a pure function of its arguments: the implicit rule calls it at Newton iterates that
 are then discarded, and its finite-difference Jacobian at perturbed states; anything that must

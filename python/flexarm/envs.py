@@ -10,7 +10,7 @@ Importing this module registers the environment, so that::
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 ``gymnasium.make("flexarm.envs:flexarm/TwoLinkFlexible-v0")`` imports this module itself.  Gymnasium
-is an optional dependency (``pip install "flexarm[gym]"``): ``import flexarm`` does not import this
+is an optional dependency (``pip install gymnasium``, or the project's ``gym`` extra): ``import flexarm`` does not import this
 module, and this module is the only one in flexarm that imports gymnasium.
 
 The plant, the grid and the integrator are those of ``flexarm.Simulator``; the agent's inputs are
@@ -69,7 +69,7 @@ try:
     from gymnasium import spaces
 except ModuleNotFoundError as err:  # pragma: no cover - depends on the installation
     raise ModuleNotFoundError(f"flexarm.envs needs gymnasium ({err}); install it with "
-                              "pip install \"flexarm[gym]\" (or pip install \"gymnasium>=1.0\")",
+                              "pip install \"gymnasium>=1.0\" (or the project's gym extra)",
                               name=err.name) from err
 
 from .config import Config, paper_config

@@ -63,7 +63,7 @@ def test_layout_and_sizes():
 
 @pytest.mark.parametrize("factory, expected", [(paper_config, 4.29e-4), (comparison_config, 1.44e-4)])
 def test_explicit_stability_limits_of_both_paper_cases(factory, expected):
-    """MODEL.md §6: nominal ≈ 4.29e-4 s (beam-limited), comparison ≈ 1.44e-4 s (k4-limited)."""
+    """docs/model.md §6: nominal ≈ 4.29e-4 s (beam-limited), comparison ≈ 1.44e-4 s (k4-limited)."""
     limit = flexarm.Simulator(factory()).stability_limit()
     assert limit == pytest.approx(expected, rel=5e-3)
 

@@ -64,7 +64,7 @@ def test_frequency_arguments_are_checked():
 @pytest.mark.parametrize("tip_moment", ["free", "rotary"])
 @pytest.mark.parametrize("link", [1, 2])
 def test_assembled_stiffness_is_the_twins_beam_force(link, tip_moment):
-    """K q equals the beam forces of the NumPy twin's curvature/moment/stencil functions (MODEL §5).
+    """K q equals the beam forces of the NumPy twin's curvature/moment/stencil functions (docs/model.md §5).
 
     M ü = -K q with (K q)_j = h S_j inside, -(M_N - M_{N-1})/h at the tip, M_N for ψ: K is the
     Hessian of U = ½ EI Σ w_j κ_j² (trapezoid weights), symmetric and positive definite.
@@ -292,7 +292,7 @@ def test_V_never_increases_and_its_rate_is_70_with_free_tips():
 
 
 def test_rotary_tips_break_the_rate_identity_and_V_rises():
-    """Rotary tips (MODEL §3): observed behaviour, recorded, not the paper's claim.
+    """Rotary tips (docs/model.md §3): observed behaviour, recorded, not the paper's claim.
 
     3 s recorded every step: dV/dt - (70) after 0.1 s is 0.75 % of max |rate| at dt = 5e-4 and at
     2.5e-4 alike: a property of the model, not an integration error (the law (31)-(34) no longer

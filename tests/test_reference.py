@@ -9,7 +9,7 @@ import pytest
 from flexarm.config import comparison_config, paper_config
 from flexarm import reference as ref
 
-NOMINAL_LIMIT = 4.29e-4      # s, MODEL §6
+NOMINAL_LIMIT = 4.29e-4      # s, docs/model.md §6
 COMPARISON_LIMIT = 1.44e-4   # s
 
 
@@ -169,7 +169,7 @@ def test_discrete_dissipation_identity(kind, tip):
 
 
 def test_trapezoid_kinetic_weights_break_the_identity():
-    """Why V's kinetic energy has no weight at link 2's root (MODEL.md §7 said: trapezoid rule). With the
+    """Why V's kinetic energy has no weight at link 2's root (docs/model.md §7 said: trapezoid rule). With the
     trapezoid weight h2/2 there, dV/dt gains rho2 (h2/2) ż2(0) d/dt ż2(0): the power of a mass that the
     plant does not have (link 2's root moves with link 1's tip, of mass a + rho1 h1/2 in (12))."""
     cfg = paper_config()

@@ -218,7 +218,7 @@ def test_choice_fields_accept_only_their_options(field, value):
 
 
 def test_choice_options_are_the_documented_ones():
-    """The choice fields are exactly those of MODEL §3, §4 and §6, plus the reference profile."""
+    """The choice fields are exactly those of docs/model.md §3, §4 and §6, plus the reference profile."""
     assert {c.options for _, _, c in CHOICE_FIELDS} == {CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS, PROFILES}
 
 
@@ -377,7 +377,7 @@ def test_good_configs_round_trip_and_the_core_accepts_them(changes):
 # =====================================================================================================
 # runtime faults
 # =====================================================================================================
-NOMINAL_LIMIT = 4.2930e-4     # s (MODEL §6), checked in tests/test_core.py and tests/test_physics.py
+NOMINAL_LIMIT = 4.2930e-4     # s (docs/model.md §6), checked in tests/test_core.py and tests/test_physics.py
 COMPARISON_LIMIT = 1.4422e-4
 
 FAULTS = {
@@ -577,7 +577,7 @@ def test_a_fine_grid_run_completes_with_bounded_memory():
     """dx = 0.006 (N1 = 100, N2 = 133, 478 states), trapezoidal, dt = 5e-4, 1 s, recorded every 10 ms.
 
     Measured: 0.2-0.4 s wall for 2000 steps, peak resident growth 0.22 MB = the records (0.20 MB): the
-    Newton matrix is banded/sparse (MODEL §6) and allocated before the run.  θ(1 s) agrees with
+    Newton matrix is banded/sparse (docs/model.md §6) and allocated before the run.  θ(1 s) agrees with
     dx = 0.015 to 4e-7 rad.  The meter itself is checked on a run that must use memory: 15 s recorded
     at every step holds 30001 rows (11.2 MB), and the measured growth is that, 11.3 MB.
     """

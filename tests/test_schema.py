@@ -93,3 +93,17 @@ def test_the_controller_guide_lists_every_measurement_and_law():
     assert all(MEASUREMENT_UNITS[name] in unit for name, unit in table)
     for name in LAWS:
         assert f"`{name}`" in text
+
+
+def test_every_citation_of_the_model_document_names_one_of_its_sections():
+    with open(os.path.join(ROOT, "docs", "model.md"), encoding="utf-8") as f:
+        sections = set(re.findall(r"^## (\d+)\. ", f.read(), flags=re.M))
+    cited = set()
+    for folder in ("cpp", "python", "tests"):
+        for dirpath, _, files in os.walk(os.path.join(ROOT, folder)):
+            for name in files:
+                if name.endswith((".py", ".cpp", ".hpp")):
+                    with open(os.path.join(dirpath, name), encoding="utf-8") as f:
+                        for group in re.findall(r"docs/model\.md ((?:§\d+(?:[-–, ]+)?)+)", f.read()):
+                            cited.update(re.findall(r"§(\d+)", group))
+    assert cited and cited <= sections, sorted(cited - sections)

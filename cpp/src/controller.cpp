@@ -1,4 +1,4 @@
-// Controllers: MODEL.md §4.
+// Controllers: docs/model.md §4.
 #include "flexarm/controller.hpp"
 
 #include <algorithm>
@@ -41,7 +41,7 @@ Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) {
   Inputs in;
   in.a_hat = a_hat;
   in.f2 = -g.k6 * m.z2E_dot - p.EI2 / p.L2 * m.u2ppL;  // (34)
-  const double C = coupling_force(p, m, in.f2);      // EI2 b1' + b2', MODEL §8
+  const double C = coupling_force(p, m, in.f2);      // EI2 b1' + b2', docs/model.md §8
   in.f1 = -g.k5 * a_hat * m.z1E_dot + C - p.EI1 / p.L1 * m.u1ppL + p.EI2 / p.L2 * m.u2ppL * c2 -
           p.EI2 * m.u2ppp0 * c2;  // (33)
   in.tau1 = -g.k1 * m.e1 - g.k2 * m.de1 + p.EI2 * m.u2pp0;  // (31)

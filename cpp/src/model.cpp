@@ -1,4 +1,4 @@
-// Plant model on the finite-difference grid: MODEL.md §2, §3, §5.
+// Plant model on the finite-difference grid: docs/model.md §2, §3, §5.
 #include "flexarm/model.hpp"
 
 #include <algorithm>
@@ -36,7 +36,7 @@ std::string Layout::component_name(int i) const {
 namespace {
 
 // Deflection of a link at node j = -1 .. N+1 with the clamp ghost u_{-1} = u_1 and the tip ghost
-// (free: u_{N+1} = 2u_N - u_{N-1}; rotary: u_{N+1} = u_{N-1} + 2 h psi), MODEL §5.
+// (free: u_{N+1} = 2u_N - u_{N-1}; rotary: u_{N+1} = u_{N-1} + 2 h psi), docs/model.md §5.
 struct LinkView {
   const double* u;  // u[j-1] = node j, j = 1..N
   int N;
@@ -107,7 +107,7 @@ void Model::signals(const double* y, Signals& s) const {
   s.sin2 = s2;
   s.z1E_dot = p.L1 * s.dtheta1 + v1E;                                     // (5)
   s.z2E_dot = p.L2 * (s.dtheta1 + s.dtheta2) + v2E + s.z1E_dot * c2;     // (6), (26)
-  // boundary signals on the grid (MODEL §5)
+  // boundary signals on the grid (docs/model.md §5)
   const double k1N = l1.kappa(l1.N), k2N = l2.kappa(l2.N);
   s.u1pp0 = l1.kappa(0);
   s.u1ppL = k1N;

@@ -3,9 +3,9 @@
 Everything here is downstream of the simulator: it builds configurations, runs them (with the compiled
 core :class:`flexarm.Simulator` by default, or any class with the same interface, e.g. the NumPy twin
 :class:`flexarm.reference.Simulator`) and measures what the runs produce.  Equation numbers are the
-paper's; "MODEL §n" refers to the model contract.
+paper's; "docs/model.md §n" refers to the model contract.
 
-* :func:`beam_matrices`, :func:`natural_frequencies` -- one link of the discrete model (MODEL §5) with
+* :func:`beam_matrices`, :func:`natural_frequencies` -- one link of the discrete model (docs/model.md §5) with
   its joints locked and no control: lumped diagonal mass and the symmetric stiffness of the curvature
   stencil, solved as a generalised symmetric eigenproblem;
 * :func:`clamped_free_frequencies`, :func:`frequency_determinant` -- the analytic frequencies of a
@@ -64,13 +64,13 @@ def _default_simulator() -> type:
 
 
 # =====================================================================================================
-# 1. Natural frequencies of one link (MODEL §5)
+# 1. Natural frequencies of one link (docs/model.md §5)
 # =====================================================================================================
 def _link_parameters(config: Config, link: int) -> Tuple[int, float, float, float, float, float]:
     """(N, h, EI, rho, tip mass, tip rotary inertia or 0) of link 1 or 2 of a configuration.
 
     Link 1 carries m2: at θ2 = 0 the effective mass (17) at its tip is a = m2.  Link 2 carries mt.
-    The rotary inertia (Jt1 or Jt2) counts only with ``tip_moment = "rotary"`` (MODEL §3).
+    The rotary inertia (Jt1 or Jt2) counts only with ``tip_moment = "rotary"`` (docs/model.md §3).
     """
     if link not in (1, 2):
         raise ValueError(f"link = {link!r}: expected 1 or 2")
@@ -82,7 +82,7 @@ def _link_parameters(config: Config, link: int) -> Tuple[int, float, float, floa
 
 
 def _curvature_operator(N: int, h: float, rotary: bool) -> np.ndarray:
-    """Matrix D with κ = D q, κ_j = (u_{j+1} - 2u_j + u_{j-1}) / h² for j = 0..N (MODEL §5).
+    """Matrix D with κ = D q, κ_j = (u_{j+1} - 2u_j + u_{j-1}) / h² for j = 0..N (docs/model.md §5).
 
     q = [u_1 .. u_N] (and ψ for a rotary tip); u_0 = 0; clamp ghost u_{-1} = u_1; free tip
     u_{N+1} = 2u_N - u_{N-1} and κ_N = 0 exactly; rotary tip u_{N+1} = u_{N-1} + 2h ψ.
@@ -122,7 +122,7 @@ def beam_matrices(config: Config, link: int) -> Tuple[np.ndarray, np.ndarray]:
     Degrees of freedom q = [u_1 .. u_N] and, for ``tip_moment = "rotary"``, the tip slope ψ.
 
     Assembled directly (not by finite differences of the simulator): K = EI Dᵀ diag(w) D, where D is
-    the curvature operator of MODEL §5 (clamp and tip ghosts, :func:`_curvature_operator`) and w the
+    the curvature operator of docs/model.md §5 (clamp and tip ghosts, :func:`_curvature_operator`) and w the
     trapezoid weights (h/2 at j = 0 and j = N, h inside).  The discrete strain energy
     U = ½ EI Σ_j w_j κ_j² is exactly the potential of the plant's beam equations: ∂U/∂u_j = h S_j for
     the interior nodes (7), (8), ∂U/∂u_N = -(M_N - M_{N-1})/h for the half-cell tip (12), (15) and
@@ -304,7 +304,7 @@ def _signal(res: Results, name: str) -> np.ndarray:
     return table[name](res)
 
 
-#: The key outputs of a run (MODEL §7 / the paper's Figures 3-8) used by the convergence studies.
+#: The key outputs of a run (docs/model.md §7 / the paper's Figures 3-8) used by the convergence studies.
 KEY_OUTPUTS: Tuple[str, ...] = (
     "peak_tip_deflection_1", "peak_tip_deflection_2",
     "settling_time_theta1", "settling_time_theta2",
@@ -446,7 +446,7 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
     Each dt (and the reference, at ``reference_dt``, default min(dts)/32, with
     ``reference_integrator``) runs the configuration for ``horizon`` seconds, recorded every
     ``record_every`` seconds; the error of a signal is the largest difference to the reference over the
-    records.  Over a short horizon the flexible modes excited by the t = 0 step (MODEL §7 note) have
+    records.  Over a short horizon the flexible modes excited by the t = 0 step (docs/model.md §7 note) have
     not yet accumulated the phase errors that blur whole-run outputs, so the integrators' own orders
     show: ``values`` hold the signals at the last record, ``errors`` the errors.
     """
@@ -479,7 +479,7 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
 
 
 # =====================================================================================================
-# 3. Lyapunov function along a run (MODEL §7, (65)-(70))
+# 3. Lyapunov function along a run (docs/model.md §7, (65)-(70))
 # =====================================================================================================
 @dataclass(frozen=True)
 class LyapunovRate:
@@ -506,7 +506,7 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
 
     dV/dt = -k2 ė1² - k4 ė2² - (k5 â + ½ ȧ) ż1E² - k6 ż2E²,  ȧ = (rho2 L2 + mt) sin 2θ2 θ̇2  (70), (17)
     with ė_i = θ̇_i, ż1E, ż2E the recorded tip velocities and â the recorded estimate; mt is the TRUE
-    payload mass (a is the true effective mass).  For free tips the discrete V of MODEL §7 satisfies this
+    payload mass (a is the true effective mass).  For free tips the discrete V of docs/model.md §7 satisfies this
     identity exactly along the exact discrete flow; what is left along a run is the integrator's error.
     """
     cfg = res.config
@@ -526,7 +526,7 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
 
 
 # =====================================================================================================
-# 4. The explicit scheme's stability limit, observed (MODEL §6)
+# 4. The explicit scheme's stability limit, observed (docs/model.md §6)
 # =====================================================================================================
 def blows_up(config: Config, dt: float, horizon: float = 0.1, simulator: Optional[type] = None) -> bool:
     """Whether the explicit scheme at step ``dt`` blows up within ``horizon`` seconds.
@@ -611,7 +611,7 @@ def solve_ivp_reference(config: Config, horizon: float, times: Optional[np.ndarr
         return reference.rhs(model, y)
 
     def jac(_t: float, y: np.ndarray) -> np.ndarray:
-        """The twin's forward-difference Jacobian dF/dy (MODEL §6)."""
+        """The twin's forward-difference Jacobian dF/dy (docs/model.md §6)."""
         return reference.finite_difference_jacobian(lambda v: reference.rhs(model, v), y)
 
     with np.errstate(under="ignore"):   # Radau's minimum step, nextafter(0) - 0, underflows by design

@@ -82,13 +82,13 @@ __all__ = [
     "field_info",
 ]
 
-#: Allowed values of ``plant.tip_moment`` (MODEL §3).
+#: Allowed values of ``plant.tip_moment`` (docs/model.md §3).
 TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
-#: Allowed values of ``controller.kind`` (MODEL §4): the built-in laws.  The core's registry
+#: Allowed values of ``controller.kind`` (docs/model.md §4): the built-in laws.  The core's registry
 #: (``flexarm._core.CONTROLLERS``, cpp/src/controller.cpp) owns the list; every law has a NumPy twin,
 #: so the twin's table gives it here without the compiled module, and the tests check the two agree.
 CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
-#: Allowed values of ``time.integrator`` (MODEL §6).
+#: Allowed values of ``time.integrator`` (docs/model.md §6).
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit")
 #: +inf, the default actuator limit ("no limit"); a module name so that ``eval(repr(cfg))`` works.
 inf = math.inf
@@ -628,7 +628,7 @@ class GridConfig(_Section):
 
 @dataclass(frozen=True)
 class TimeConfig(_Section):
-    """Time integration: scheme, step, duration, recording interval, Newton tolerance (MODEL §6).
+    """Time integration: scheme, step, duration, recording interval, Newton tolerance (docs/model.md §6).
 
     ``record_every`` must be a positive integer multiple of ``dt`` (relative tolerance
     :data:`RECORD_TOLERANCE`) and at most ``duration``; ``duration`` must be at least ``dt``.

@@ -86,13 +86,13 @@ TIP_MOMENTS = ("free", "rotary")
 
 
 # =====================================================================================================
-# 1. Model: parameters and grid (MODEL.md §1, §5)
+# 1. Model: parameters and grid (docs/model.md §1, §5)
 # =====================================================================================================
 @dataclass(frozen=True, eq=False)
 class Model:
     """Immutable parameters, grid and state layout of one configuration."""
 
-    # plant (MODEL §1)
+    # plant (docs/model.md §1)
     L1: float
     L2: float
     EI1: float
@@ -125,7 +125,7 @@ class Model:
     m2_hat: float
     mt_hat: float
     K: int                 # neurons (0 unless kind == "rbf")
-    # grid (MODEL §5)
+    # grid (docs/model.md §5)
     N1: int
     N2: int
     h1: float
@@ -225,7 +225,7 @@ def component_names(model: Model) -> List[str]:
 
 
 def initial_state(model: Model) -> np.ndarray:
-    """The initial state of MODEL §1: everything zero except W = W0."""
+    """The initial state of docs/model.md §1: everything zero except W = W0."""
     y = np.zeros(model.n_state)
     if model.K:
         y[state_layout(model)["W"]] = model.W0
@@ -271,7 +271,7 @@ def unpack_state(model: Model, y: np.ndarray) -> State:
 
 
 # =====================================================================================================
-# 3. Grid / curvature helpers (MODEL §5)
+# 3. Grid / curvature helpers (docs/model.md §5)
 # =====================================================================================================
 def curvature(u: np.ndarray, h: float, psi: Optional[float] = None) -> np.ndarray:
     """Curvature κ_j = (u_{j+1} - 2u_j + u_{j-1}) / h², j = 0..N, of one link.
@@ -321,7 +321,7 @@ class BeamSignals(NamedTuple):
 
 
 def beam_signals(model: Model, st: State) -> BeamSignals:
-    """Curvatures, moments, stencils and boundary signals of both links (MODEL §5)."""
+    """Curvatures, moments, stencils and boundary signals of both links (docs/model.md §5)."""
     psi1 = st.psi1 if model.rotary else None
     psi2 = st.psi2 if model.rotary else None
     kappa1 = curvature(st.u1, model.h1, psi1)
@@ -340,7 +340,7 @@ def beam_signals(model: Model, st: State) -> BeamSignals:
 
 
 # =====================================================================================================
-# 4. Kinematics (MODEL §2)
+# 4. Kinematics (docs/model.md §2)
 # =====================================================================================================
 def z1E_dot(model: Model, st: State) -> float:
     """Absolute transverse tip velocity of link 1, ż1E = L1 θ̇1 + u̇1(L1)  (5)."""
@@ -386,7 +386,7 @@ def kinematics(model: Model, st: State) -> Kinematics:
 
 
 # =====================================================================================================
-# 5. Controllers (MODEL §4): algebraic in the state; f2, then f1, then τ1, τ2
+# 5. Controllers (docs/model.md §4): algebraic in the state; f2, then f1, then τ1, τ2
 # =====================================================================================================
 class Inputs(NamedTuple):
     tau1: float
@@ -476,7 +476,7 @@ def controller_inputs(model: Model, st: State, sig: BeamSignals, kin: Kinematics
 
 
 # =====================================================================================================
-# 6. Plant accelerations and right-hand side (MODEL §3, §5)
+# 6. Plant accelerations and right-hand side (docs/model.md §3, §5)
 # =====================================================================================================
 def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinematics, inp: Inputs):
     """Open-loop accelerations for given inputs; returns (acc (npos,), İ1, İ2).
@@ -506,7 +506,7 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     acc[2 + N1:1 + N1 + N2] = -sig.S2 / m.rho2 - m.x2[1:N2] * dd12 - G3                       # (8)
     z2E_ddot = (m.EI2 * sig.u2ppp_L + inp.f2) / (m.mt + m.rho2 * m.h2 / 2.0)                  # (15)
     acc[1 + N1 + N2] = z2E_ddot - m.L2 * dd12 - G3
-    # rotary tips (MODEL §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
+    # rotary tips (docs/model.md §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
     if m.rotary:
         acc[2 + N1 + N2] = -float(sig.M1[N1]) / m.Jt1 - dd1
         acc[3 + N1 + N2] = -float(sig.M2[N2]) / m.Jt2 - dd12
@@ -567,7 +567,7 @@ def measurements(model: Model, y: np.ndarray) -> np.ndarray:
 
 
 # =====================================================================================================
-# 7. Lyapunov function (65)-(68) without its network terms (MODEL §7)
+# 7. Lyapunov function (65)-(68) without its network terms (docs/model.md §7)
 # =====================================================================================================
 def _trapezoid_weights(N: int, h: float) -> np.ndarray:
     w = np.full(N + 1, h)
@@ -610,7 +610,7 @@ def lyapunov(model: Model, y: np.ndarray) -> float:
 
 
 # =====================================================================================================
-# 8. Jacobian and integrators (MODEL §6)
+# 8. Jacobian and integrators (docs/model.md §6)
 # =====================================================================================================
 def finite_difference_jacobian(F: Callable[[np.ndarray], np.ndarray], y: np.ndarray,
                                F0: Optional[np.ndarray] = None) -> np.ndarray:
@@ -759,7 +759,7 @@ class TrapezoidalIntegrator:
 
 
 # =====================================================================================================
-# 9. Explicit stability limit (MODEL §6)
+# 9. Explicit stability limit (docs/model.md §6)
 # =====================================================================================================
 def amplification_matrix(model: Model, J0: np.ndarray, dt: float) -> np.ndarray:
     """One-step amplification matrix M(dt) of the explicit scheme linearised with J0 = dF/dy.
@@ -845,7 +845,7 @@ def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
 def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
     """Accelerations of the paper's closed loop (44)-(50) evaluated directly at a state.
 
-    Uses the discrete signals of MODEL §5 and the half-cell tips (a + rho1 h1/2 in place of a in (46)
+    Uses the discrete signals of docs/model.md §5 and the half-cell tips (a + rho1 h1/2 in place of a in (46)
     and (50), mt + rho2 h2/2 in (47)); does not call the controller or plant functions.  Returns the
     layout of the velocity part of ``rhs``: [θ̈1, θ̈2, ü1[1..N1], ü2[1..N2], (ψ̈1, ψ̈2)].
     Only for the controllers that give this closed loop, ``"rbf"`` and ``"boundary"``.
@@ -890,14 +890,14 @@ def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
     acc[2 + N1:1 + N1 + N2] = (-sig.S2 / m.rho2 - x2 * th1_dd - th2_dd * x2                    # (50)
                                - z1_dd * c2 + z1 * s2 * de2)
     acc[1 + N1 + N2] = z2_dd - m.L2 * (th1_dd + th2_dd) - z1_dd * c2 + z1 * s2 * de2
-    if m.rotary:   # not part of (44)-(50): the rotary tips of MODEL §3 with (44), (45)
+    if m.rotary:   # not part of (44)-(50): the rotary tips of docs/model.md §3 with (44), (45)
         acc[2 + N1 + N2] = -m.EI1 * float(sig.kappa1[N1]) / m.Jt1 - th1_dd
         acc[3 + N1 + N2] = -m.EI2 * float(sig.kappa2[N2]) / m.Jt2 - th1_dd - th2_dd
     return acc
 
 
 # =====================================================================================================
-# Recording (MODEL §7; flexarm.results)
+# Recording (docs/model.md §7; flexarm.results)
 # =====================================================================================================
 class _Recorder:
     """Preallocated record rows of one run."""

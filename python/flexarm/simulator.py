@@ -179,7 +179,7 @@ class Simulator:
         return self._core.inputs(_state_vector(y, self.n_state), _time(t))
 
     def lyapunov(self, y: np.ndarray, t: Optional[float] = None) -> float:
-        """The Lyapunov function V (MODEL.md §7) at state y."""
+        """The Lyapunov function V (docs/model.md §7) at state y."""
         return self._core.lyapunov(_state_vector(y, self.n_state), _time(t))
 
     def jacobian(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:

@@ -1,4 +1,4 @@
-// Configuration of one flexarm simulation (MODEL.md §1). All quantities SI.
+// Configuration of one flexarm simulation (docs/model.md §1). All quantities SI.
 //
 // The field list of each section is given once, by its visit() member, which the validation, the
 // Python binding and the benchmark's command line all use. Defaults are the paper's nominal case,

@@ -1,4 +1,4 @@
-// Time integration, MODEL.md §6.
+// Time integration, docs/model.md §6.
 //
 //   Explicit     the paper's central difference in time = symplectic Euler; stable below a limit.
 //   Trapezoidal  implicit trapezoidal rule (Newmark average acceleration), simplified Newton with a
@@ -43,7 +43,7 @@ class Integrator {
   NewtonStats stats_;
 };
 
-/// Symplectic Euler: v+ = v + dt a(q, v), q+ = q + dt v+, first-order states by forward Euler (MODEL §6).
+/// Symplectic Euler: v+ = v + dt a(q, v), q+ = q + dt v+, first-order states by forward Euler (docs/model.md §6).
 class ExplicitIntegrator final : public Integrator {
  public:
   explicit ExplicitIntegrator(const System& sys);
@@ -60,7 +60,7 @@ enum class NewtonSolver {
   Dense,     ///< dense partial-pivoting LU of the whole matrix (what the structure avoids; benchmark only)
 };
 
-/// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (MODEL §6).
+/// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (docs/model.md §6).
 class TrapezoidalIntegrator final : public Integrator {
  public:
   TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered);

@@ -1,5 +1,5 @@
 // The plant: two Euler-Bernoulli links on a uniform finite-difference grid, their joints and tips
-// (MODEL.md §2, §3, §5). A Model is immutable once built, and knows the plant and its grid only: the
+// (docs/model.md §2, §3, §5). A Model is immutable once built, and knows the plant and its grid only: the
 // target, the gains and the law belong to the control stage (control_stage.hpp).
 //
 // State layout (one contiguous vector, never reallocated):
@@ -61,7 +61,7 @@ struct Inputs {
   double a_hat = 0;
 };
 
-/// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (MODEL §2, §8):
+/// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):
 /// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
 double coupling_force(const PlantParams& p, const Signals& s, double f2);
 
@@ -87,7 +87,7 @@ class Model {
   void accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
                      double* kappa) const;
 
-  /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (MODEL §7), for
+  /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (docs/model.md §7), for
   /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.
   double lyapunov(const double* y, const Signals& s, double k1, double k3, double* kappa) const;
 

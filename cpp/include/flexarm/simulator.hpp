@@ -1,4 +1,4 @@
-// Simulator: owns the state, the system and the integrator; steps, runs and records (MODEL.md §6-§7).
+// Simulator: owns the state, the system and the integrator; steps, runs and records (docs/model.md §6-§7).
 //
 // One Simulator serves one thread at a time: every public call marks it busy, and a second call while
 // it is busy throws SimulatorBusy (no interleaving). Many Simulators run in parallel, one thread each.

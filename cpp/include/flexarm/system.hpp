@@ -1,4 +1,4 @@
-// The closed loop as a first-order system y' = F(y): plant (Model) + control stage, MODEL.md §3-§4.
+// The closed loop as a first-order system y' = F(y): plant (Model) + control stage, docs/model.md §3-§4.
 #pragma once
 
 #include <memory>
@@ -38,7 +38,7 @@ class System {
   /// Measurements and applied inputs at state y.
   Inputs inputs(double t, const double* y, Signals& s);
 
-  /// Lyapunov function V of MODEL §7 at y.
+  /// Lyapunov function V of docs/model.md §7 at y.
   double lyapunov(double t, const double* y);
 
   /// Sampled-data control at the current state (ControlStage::sample).

@@ -173,11 +173,13 @@ def test_grid_convergence_of_the_key_outputs():
     """Nominal run (trapezoidal, dt = 5e-4, 15 s, records every 1 ms) on dx = 0.06, 0.03, 0.015.
 
     Measured                 dx = 0.06       0.03         0.015        order
-    peak |u1(L1)| (m)        0.2047819       0.2044544    0.2043620    1.83
-    peak |u2(L2)| (m)        0.3740716       0.3737782    0.3737204    2.35
-    settling θ1 (s)          2.650038        2.648554     2.648165     1.93
-    settling θ2 (s)          3.451222        3.451304     3.451131     (not monotone)
+    peak |u1(L1)| (m)        0.2048346       0.2044799    0.2043750    1.76
+    peak |u2(L2)| (m)        0.3740167       0.3737518    0.3737070    2.56
+    settling θ1 (s)          2.650022        2.648548     2.648161     1.93
+    settling θ2 (s)          3.451220        3.451304     3.451131     (not monotone)
     â(15 s) (kg)             2.1794386       2.1794380    2.1794396    (not monotone)
+    (With link 2's root half cell missing from link 1's tip, docs/model.md §5, the peaks were
+    0.2047819, 0.2044544, 0.2043620 and 0.3740716, 0.3737782, 0.3737204 m.)
     The peaks and θ1's settling time converge at about second order.  θ2's settling time moves by
     < 2e-4 s (6e-5 relative) and does not converge monotonically; â at the end is a(θ2(15 s)), which
     tends to the grid-independent a(θ2d) = 2.17944 kg, so its grid dependence (1e-6) is noise.
@@ -190,9 +192,9 @@ def test_grid_convergence_of_the_key_outputs():
         assert lo < p[name][0] < hi, (name, p[name])
         d = np.abs(np.diff(v[name]))
         assert d[1] < d[0] / 3, (name, v[name])
-    np.testing.assert_allclose(v["peak_tip_deflection_1"], [0.2047819, 0.2044544, 0.2043620], atol=2e-6)
-    np.testing.assert_allclose(v["peak_tip_deflection_2"], [0.3740716, 0.3737782, 0.3737204], atol=2e-6)
-    np.testing.assert_allclose(v["settling_time_theta1"], [2.650038, 2.648554, 2.648165], atol=2e-5)
+    np.testing.assert_allclose(v["peak_tip_deflection_1"], [0.2048346, 0.2044799, 0.2043750], atol=2e-6)
+    np.testing.assert_allclose(v["peak_tip_deflection_2"], [0.3740167, 0.3737518, 0.3737070], atol=2e-6)
+    np.testing.assert_allclose(v["settling_time_theta1"], [2.650022, 2.648548, 2.648161], atol=2e-5)
     assert np.ptp(v["settling_time_theta2"]) < 3e-4
     np.testing.assert_allclose(v["settling_time_theta2"], 3.4512, atol=2e-4)
     s2 = math.sin(1.0) ** 2
@@ -230,7 +232,8 @@ def test_time_convergence_of_whole_runs():
         assert d[2] < d[0], (name, tv[name])
         extrapolated = 2 * ev[name][-1] - ev[name][-2]          # first order: Richardson
         raw = abs(ev[name][-1] - tv[name][-1])
-        assert abs(extrapolated - tv[name][-1]) < 0.5 * raw, (name, extrapolated, tv[name])
+        if raw > 1e-8 * abs(tv[name][-1]):                      # (â(15 s) differs by 1e-9 kg: noise)
+            assert abs(extrapolated - tv[name][-1]) < 0.5 * raw, (name, extrapolated, tv[name])
     nominal, finest = tv["peak_tip_deflection_1"][1], tv["peak_tip_deflection_1"][-1]
     assert abs(nominal - finest) < 1e-5 * finest
     assert abs(tv["settling_time_theta1"][1] - tv["settling_time_theta1"][-1]) < 1e-4
@@ -368,3 +371,37 @@ def test_trapezoidal_run_converges_to_the_radau_solution_of_the_twin():
         coarse, fine = (float(np.max(np.abs(d[lay[group]]))) for d in diffs)
         assert fine < bound, (group, fine)
         assert 1.9 < math.log2(coarse / fine) < 2.1, (group, coarse, fine)
+
+
+# ------------------------------------------------------------------------- the assembled arm's modes
+def _locked_arm_frequencies(dx, theta2, count=4):
+    """The lowest ``count`` natural frequencies (rad/s) of the whole arm, joints locked (huge hub and
+    joint-2 inertias), no control, linearised at rest with link 2 at ``theta2``: both links and the
+    tip masses coupled through link 1's tip (docs/model.md §5)."""
+    cfg = comparison_config().replace(**{"controller.kind": "none", "grid.dx": dx,
+                                         "plant.Jm1": 1e12, "plant.Jm2": 1e12, "plant.Jt1": 1e12})
+    sim = flexarm.Simulator(cfg)
+    y = np.zeros(sim.n_state)
+    y[1] = theta2
+    eig = np.linalg.eigvals(sim.jacobian(y))
+    return np.sort(np.abs(eig.imag[eig.imag > 1.0]))[:count]
+
+
+@pytest.mark.parametrize("theta2", [0.0, 1.0])
+def test_the_assembled_arms_lowest_modes_converge_at_second_order(theta2):
+    """Links of equal length (0.6 m, the comparison case) so that dx halves both cells exactly; the
+    reference is the Richardson extrapolation of the two finest grids. Without link 2's root half cell
+    at link 1's tip, mode 2 at theta2 = 0 converged at order -1.0 and 0.7 (docs/model.md §5)."""
+    dxs = [0.06, 0.03, 0.015, 0.0075, 0.00375]
+    f = np.array([_locked_arm_frequencies(dx, theta2) for dx in dxs])
+    extrapolated = (4.0 * f[-1] - f[-2]) / 3.0
+    errors = np.abs(f[:-2] - extrapolated)
+    orders = np.log2(errors[:-1] / errors[1:])
+    assert np.all(orders >= 1.8) and np.all(orders <= 2.2), orders
+    # the twin's linearisation is the same
+    ref_sim = reference.Simulator(comparison_config().replace(**{
+        "controller.kind": "none", "plant.Jm1": 1e12, "plant.Jm2": 1e12, "plant.Jt1": 1e12}))
+    y = np.zeros(ref_sim.n_state)
+    y[1] = theta2
+    eig = np.linalg.eigvals(reference.finite_difference_jacobian(lambda v: ref_sim.rhs(v), y))
+    np.testing.assert_allclose(np.sort(np.abs(eig.imag[eig.imag > 1.0]))[:4], f[0], rtol=1e-6)

@@ -97,16 +97,19 @@ def _decoupled_config(dx=0.06):
                                      "plant.m2": 1e-12, "plant.mt": 1e-12, "grid.dx": dx})
 
 
-def _link_stiffness(sim, link):
-    """-d(ü_link)/d(u_link) at rest; link 2 at θ2 = π/2, where cos θ2 = 0 decouples its root from
-    the link-1 tip (at θ2 = 0 the root shear of link 2 drives the link-1 tip, which carries link 2)."""
+def _link_stiffness(sim, link, theta2=None):
+    """-d(ü_link)/d(u_link) at rest, and the lumped masses; link 2 at θ2 = π/2 (by default for link 2),
+    where cos θ2 = 0 decouples its root from the link-1 tip (at θ2 = 0 the root shear of link 2 drives
+    the link-1 tip, which carries link 2's root half cell, docs/model.md §5, and at π/2 it carries the
+    axial mass rho2 L2 of link 2 instead, a of (17))."""
     m = sim.model
     y = np.zeros(sim.n_state)
-    y[1] = 0.0 if link == 1 else math.pi / 2
+    y[1] = (0.0 if link == 1 else math.pi / 2) if theta2 is None else theta2
     J = sim.jacobian(y)
     K = -J[sim.layout[f"v{link}"], sim.layout[f"u{link}"]]
     N, h, rho = (m.N1, m.h1, m.rho1) if link == 1 else (m.N2, m.h2, m.rho2)
-    tip_mass = m.m2 if link == 1 else m.mt
+    c, s = math.cos(y[1]), math.sin(y[1])
+    tip_mass = (m.rho2 * m.L2 * s * s + m.m2 + m.mt * s * s + m.rho2 * m.h2 / 2 * c * c) if link == 1 else m.mt
     mass = np.full(N, rho * h)
     mass[-1] = rho * h / 2 + tip_mass          # the half cell at the tip
     return K, mass
@@ -123,26 +126,32 @@ def test_free_beam_stiffness_is_symmetric_with_the_lumped_mass(link):
 
 @pytest.mark.parametrize("link", [1, 2])
 def test_clamped_free_frequency_converges_at_second_order(link):
-    beta1_L = 1.8751040687119611
+    """Each link, alone (θ2 = π/2 decouples them), against the analytic clamped beam with its tip mass:
+    none for link 2 (mt ≈ 0), the axial mass rho2 L2 of link 2 for link 1 (a of (17) at θ2 = π/2)."""
+    from flexarm.analysis import clamped_free_frequencies
+
     errors = []
     for dx in (0.06, 0.03, 0.015):
         sim = ref.Simulator(_decoupled_config(dx))
         m = sim.model
-        K, _ = _link_stiffness(sim, link)
+        K, _ = _link_stiffness(sim, link, theta2=math.pi / 2)
         omega = math.sqrt(float(np.min(np.linalg.eigvals(K).real)))
         L, EI, rho = (m.L1, m.EI1, m.rho1) if link == 1 else (m.L2, m.EI2, m.rho2)
-        errors.append(abs(omega / ((beta1_L / L) ** 2 * math.sqrt(EI / rho)) - 1.0))
+        tip = m.rho2 * m.L2 + m.m2 + m.mt if link == 1 else m.mt
+        errors.append(abs(omega / float(clamped_free_frequencies(EI, rho, L, count=1, tip_mass=tip)[0]) - 1.0))
     assert errors[0] < 1e-2
     orders = [math.log2(errors[i] / errors[i + 1]) for i in range(2)]
     assert all(1.8 < p < 2.2 for p in orders), orders
 
 
 # --------------------------------------------------------------------------------- Lyapunov
-def _rate70(m, y):
-    """(70) without its network terms: -k2 ė1² - k4 ė2² - (k5 â + ½ ȧ) ż1E² - k6 ż2E²."""
+def _rate70(m, y, half_cell=True):
+    """(70) without its network terms: -k2 ė1² - k4 ė2² - (k5 â + ½ (ȧ + μ̇)) ż1E² - k6 ż2E², with μ the
+    mass of link 2's root half cell that link 1's tip carries (docs/model.md §5, §7)."""
     st, sig, kin, inp = ref.evaluate(m, y)
+    mu_dot = ref.root_half_cell(m, st)[1] if half_cell else 0.0
     return (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2
-            - (m.k5 * inp.a_hat + 0.5 * kin.a_dot) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
+            - (m.k5 * inp.a_hat + 0.5 * (kin.a_dot + mu_dot)) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
 
 
 def _dV_along_F(m, y, V):
@@ -168,10 +177,10 @@ def test_discrete_dissipation_identity(kind, tip):
             assert np.isfinite(dV)
 
 
-def test_trapezoid_kinetic_weights_break_the_identity():
-    """Why V's kinetic energy has no weight at link 2's root (docs/model.md §7 said: trapezoid rule). With the
-    trapezoid weight h2/2 there, dV/dt gains rho2 (h2/2) ż2(0) d/dt ż2(0): the power of a mass that the
-    plant does not have (link 2's root moves with link 1's tip, of mass a + rho1 h1/2 in (12))."""
+def test_without_the_root_half_cell_the_identity_breaks():
+    """Why link 2's root half cell is in V (trapezoid weight h2/2) and in the tip equation of link 1:
+    dropping it from V leaves dV/dt short of (70) by the power of that cell, rho2 (h2/2) ż2(0) d/dt ż2(0),
+    which is not round-off."""
     cfg = paper_config()
     m = ref.build_model(cfg)
     rng = np.random.default_rng(11)
@@ -182,15 +191,15 @@ def test_trapezoid_kinetic_weights_break_the_identity():
         root = lambda yy: (ref.kinematics(m, ref.unpack_state(m, yy)).z1E_dot
                            * math.cos(ref.unpack_state(m, yy).theta2))  # ż2(0)
 
-        def V_trapezoid(mm, yy):
-            return ref.lyapunov(mm, yy) + 0.5 * mm.rho2 * (mm.h2 / 2) * root(yy) ** 2
+        def V_without(mm, yy):
+            return ref.lyapunov(mm, yy) - 0.5 * mm.rho2 * (mm.h2 / 2) * root(yy) ** 2
 
         eps = 1e-6
         root_rate = (root(y + eps * F) - root(y - eps * F)) / (2 * eps)
-        dV = _dV_along_F(m, y, V_trapezoid)
+        dV = _dV_along_F(m, y, V_without)
         rate = _rate70(m, y)
         half_cell = m.rho2 * m.h2 / 2 * root(y) * root_rate
-        assert dV == pytest.approx(rate + half_cell, rel=1e-7, abs=1e-7 * abs(rate))
+        assert dV == pytest.approx(rate - half_cell, rel=1e-7, abs=1e-7 * abs(rate))
         gaps.append(abs(half_cell / rate))
     assert max(gaps) > 1e-3  # the gap is not round-off
 

@@ -140,8 +140,13 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
                         (p.Jt1 + p.Jm2) * in.tau2) / (p.Jt1 * p.Jm2);
   acc[0] = ddth1;
   acc[1] = ddth2;
-  // tip of link 1, shear condition (12) on the half cell
-  const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - s.a_dot * s.z1E_dot) / (s.a + 0.5 * p.rho1 * h1_);
+  // tip of link 1, shear condition (12) on its half cell, which also carries link 2's root half cell:
+  // that mass rho2 h2/2 moves across link 2 at z1E_dot cos(theta2), so link 1's tip feels mu z1E_ddot +
+  // mu_dot z1E_dot with mu = rho2 h2/2 cos^2(theta2) (docs/model.md §5)
+  const double mu = 0.5 * p.rho2 * h2_ * s.cos2 * s.cos2;
+  const double mu_dot = -p.rho2 * h2_ * s.cos2 * s.sin2 * s.dtheta2;
+  const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot) /
+                          (s.a + 0.5 * p.rho1 * h1_ + mu);
   // link 1 interior (7): rho1 (x theta1'' + u1'') = -EI1 u1''''
   double* k1 = kappa;
   curvature(y, 1, k1);
@@ -178,12 +183,11 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
   double* k2 = kappa + N1 + 1;
   curvature(y, 1, k1);
   curvature(y, 2, k2);
-  // Strain energy: trapezoid rule over nodes 0..N (the discrete stiffness is its gradient). Kinetic
-  // energy: the plant's lumped masses, rho h inside, rho h/2 at the tip and none at the root, which is
-  // not a degree of freedom (link 2's root moves with link 1's tip, whose mass in (12) is a + rho1 h1/2).
-  // With these weights dV/dt is exactly the discrete form of (70).
+  // Strain and kinetic energy: trapezoid rule over nodes 0..N, i.e. the plant's lumped masses (rho h
+  // inside, rho h/2 at both ends: link 2's root half cell rides on link 1's tip, docs/model.md §5). With
+  // these weights dV/dt is exactly the discrete form of (70), with a_dot + mu_dot for a_dot (§7).
   auto strain = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
-  auto mass = [](int j, int N, double h) { return j == 0 ? 0.0 : (j == N ? 0.5 * h : h); };
+  auto mass = strain;
   double V1 = 0.0;
   for (int j = 0; j <= N1; ++j) {
     const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);

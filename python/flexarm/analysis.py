@@ -504,18 +504,22 @@ class LyapunovRate:
 def lyapunov_rate(res: Results) -> LyapunovRate:
     """Compare the recorded V with (70) without network terms, from the recorded arrays alone.
 
-    dV/dt = -k2 ė1² - k4 ė2² - (k5 â + ½ ȧ) ż1E² - k6 ż2E²,  ȧ = (rho2 L2 + mt) sin 2θ2 θ̇2  (70), (17)
+    dV/dt = -k2 ė1² - k4 ė2² - (k5 â + ½ (ȧ + μ̇)) ż1E² - k6 ż2E²,  ȧ = (rho2 L2 + mt) sin 2θ2 θ̇2  (70), (17)
     with ė_i = θ̇_i, ż1E, ż2E the recorded tip velocities and â the recorded estimate; mt is the TRUE
-    payload mass (a is the true effective mass).  For free tips the discrete V of docs/model.md §7 satisfies this
-    identity exactly along the exact discrete flow; what is left along a run is the integrator's error.
+    payload mass (a is the true effective mass); μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2 is the rate of the
+    mass of link 2's root half cell that link 1's tip carries (docs/model.md §5; it vanishes with h2).
+    For free tips the discrete V of docs/model.md §7 satisfies this identity exactly along the exact
+    discrete flow; what is left along a run is the integrator's error.
     """
     cfg = res.config
     c, p = cfg.controller, cfg.plant
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
     a_dot = (p.rho2 * p.L2 + p.mt) * np.sin(2.0 * res.theta[:, 1]) * de2                # (17)
+    h2 = float(res.x2[1] - res.x2[0])
+    mu_dot = -p.rho2 * h2 * np.cos(res.theta[:, 1]) * np.sin(res.theta[:, 1]) * de2      # root half cell
     rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
-            - (c.k5 * res.a_hat + 0.5 * a_dot) * z1 ** 2 - c.k6 * z2 ** 2)
+            - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2)
     dt = np.diff(res.t)
     dV = np.diff(res.V)
     mean_rate = 0.5 * (rate[1:] + rate[:-1])

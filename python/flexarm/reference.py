@@ -495,8 +495,10 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     acc[1] = dd2
     # link-1 tip, shear balance on the half cell (12)
     C = coupling_C(m, st, sig, inp.f2)
-    z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - kin.a_dot * kin.z1E_dot)                  # (12)
-                / (kin.a + m.rho1 * m.h1 / 2.0))
+    # link 2's root half cell rides on link 1's tip: mass mu = rho2 h2/2 cos²θ2 (docs/model.md §5)
+    mu, mu_dot = root_half_cell(m, st)
+    z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - (kin.a_dot + mu_dot) * kin.z1E_dot)       # (12)
+                / (kin.a + m.rho1 * m.h1 / 2.0 + mu))
     # link 1 (7): interior nodes, then the tip
     acc[2:1 + N1] = -sig.S1 / m.rho1 - m.x1[1:N1] * dd1                                      # (7)
     acc[1 + N1] = z1E_ddot - m.L1 * dd1
@@ -576,16 +578,23 @@ def _trapezoid_weights(N: int, h: float) -> np.ndarray:
 
 
 def _lumped_mass_weights(N: int, h: float) -> np.ndarray:
-    """Kinetic-energy weights = the plant's lumped masses / rho: h inside, h/2 at the tip, 0 at the root.
+    """Kinetic-energy weights = the plant's lumped masses / rho: h inside, h/2 at both ends.
 
-    The root node of each link is not a degree of freedom: link 2's root moves with link 1's tip, whose
-    mass in (12) is a + rho1 h1/2 and does not contain rho2 h2/2. Weighting it (the trapezoid rule)
-    adds rho2 (h2/2) ż2(0) d/dt ż2(0) to dV/dt; with these weights dV/dt is exactly the discrete (70).
+    Link 2's root half cell rides on link 1's tip (its mass is in the tip equation (12), see
+    :func:`root_half_cell`); link 1's root does not move.  With these weights dV/dt is exactly the
+    discrete (70), with ȧ + μ̇ in place of ȧ.
     """
     w = np.full(N + 1, h)
-    w[0] = 0.0
+    w[0] = h / 2.0
     w[N] = h / 2.0
     return w
+
+
+def root_half_cell(model: Model, st: State):
+    """μ = rho2 h2/2 cos²θ2 and μ̇: the part of link 2's root half cell that link 1's tip carries across
+    its own direction (the cell moves across link 2 at ż1E cos θ2; docs/model.md §5)."""
+    c, s = math.cos(st.theta2), math.sin(st.theta2)
+    return 0.5 * model.rho2 * model.h2 * c * c, -model.rho2 * model.h2 * c * s * st.dtheta2
 
 
 def lyapunov(model: Model, y: np.ndarray) -> float:
@@ -845,8 +854,9 @@ def explicit_stability_limit(model: Model, J0: np.ndarray) -> float:
 def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
     """Accelerations of the paper's closed loop (44)-(50) evaluated directly at a state.
 
-    Uses the discrete signals of docs/model.md §5 and the half-cell tips (a + rho1 h1/2 in place of a in (46)
-    and (50), mt + rho2 h2/2 in (47)); does not call the controller or plant functions.  Returns the
+    Uses the discrete signals of docs/model.md §5 and the half-cell tips (a + rho1 h1/2 + μ in place of a,
+    ȧ + μ̇ in place of ȧ in (46) and (50), with μ link 2's root half cell, and mt + rho2 h2/2 in (47));
+    does not call the controller or plant functions.  Returns the
     layout of the velocity part of ``rhs``: [θ̈1, θ̈2, ü1[1..N1], ü2[1..N2], (ψ̈1, ψ̈2)].
     Only for the controllers that give this closed loop, ``"rbf"`` and ``"boundary"``.
     """
@@ -877,7 +887,9 @@ def closed_loop_accelerations(cfg: Any, y: np.ndarray) -> np.ndarray:
     th2_dd = (m.Jt1 + m.Jm2) / (m.Jm2 * m.Jt1) * (m.EI2 * sig.u2pp_0 - m.k3 * e2 - m.k4 * de2)  # (45)
     r = (m.EI1 * sig.u1ppp_L - m.k5 * a * z1 - m.EI1 / m.L1 * sig.u1pp_L                       # (48)
          + m.EI2 / m.L2 * sig.u2pp_L * c2 - m.EI2 * sig.u2ppp_0 * c2 + m.k5 * a_tilde * z1)
-    z1_dd = (r - a_dot * z1) / (a + m.rho1 * m.h1 / 2.0)                                       # (46)
+    mu = 0.5 * m.rho2 * m.h2 * c2 * c2                       # link 2's root half cell, docs/model.md §5
+    mu_dot = -m.rho2 * m.h2 * c2 * s2 * de2
+    z1_dd = (r - (a_dot + mu_dot) * z1) / (a + m.rho1 * m.h1 / 2.0 + mu)                     # (46)
     z2_dd = ((-m.k6 * z2 - m.EI2 / m.L2 * sig.u2pp_L + m.EI2 * sig.u2ppp_L)                    # (47)
              / (m.mt + m.rho2 * m.h2 / 2.0))
 

@@ -22,6 +22,9 @@ CASES = {
     "boundary-free": paper_config().replace(**{"controller.kind": "boundary"}),
     "boundary-comparison": comparison_config().replace(**{"controller.kind": "boundary"}),
     "rbf-comparison-rotary": comparison_config().replace(**{"plant.tip_moment": "rotary"}),
+    "adaptive": paper_config().replace(**{"controller.kind": "adaptive"}),
+    "adaptive-payload-comparison-rotary": comparison_config().replace(**{
+        "controller.kind": "adaptive", "controller.adapt": "payload", "plant.tip_moment": "rotary"}),
     "pd": paper_config().replace(**{"controller.kind": "pd"}),
     "none-rotary": paper_config().replace(**{"controller.kind": "none", "plant.tip_moment": "rotary"}),
     "fine-grid": paper_config().replace(**{"grid.dx": 0.02}),

@@ -337,3 +337,58 @@ def test_writing_the_state_invalidates_the_cached_rhs():
     a.step(2)
     b.step(2)
     np.testing.assert_allclose(a.state, b.state, rtol=1e-9, atol=1e-9)
+
+
+# --------------------------------------------------------------------------------- the adaptive law
+def _extended_rate(m, y):
+    """-k2 ė1² - k4 ė2² - (k5 ā + ½ (ȧ + μ̇)) ż1E² - k6 ż2E²: (70) with ā in place of â, ā the TRUE a (or,
+    when only the payload is adapted, a with the fixed m̂2 for m2), which is what
+    V + (m2 - m̂2)²/(2γ) + (mt - m̂t)²/(2γ) must obey along the adaptive law (docs/model.md §4)."""
+    st, sig, kin, inp = ref.evaluate(m, y)
+    mu_dot = ref.root_half_cell(m, st)[1]
+    a_bar = kin.a if m.adapt_both else kin.a - (m.m2 - m.m2_hat)
+    return (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2
+            - (m.k5 * a_bar + 0.5 * (kin.a_dot + mu_dot)) * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
+
+
+@pytest.mark.parametrize("adapt", ["both", "payload"])
+def test_the_adaptive_law_makes_the_extended_lyapunov_function_obey_the_true_mass_rate(adapt):
+    cfg = paper_config().replace(**{"controller.kind": "adaptive", "controller.adapt": adapt,
+                                    "controller.gamma": 0.5, "controller.m2_max": 5.0,
+                                    "controller.mt_max": 5.0})
+    m = ref.build_model(cfg)
+    rng = np.random.default_rng(5)
+
+    def extended(mm, yy):
+        st = ref.unpack_state(mm, yy)
+        m2_hat, mt_hat = (st.W[0], st.W[1]) if mm.adapt_both else (mm.m2_hat, st.W[0])
+        return (ref.lyapunov(mm, yy) + (mm.m2 - m2_hat) ** 2 / (2 * mm.gamma)
+                + (mm.mt - mt_hat) ** 2 / (2 * mm.gamma))
+
+    for _ in range(5):
+        y = random_state(m, rng)
+        y[ref.state_layout(m)["W"]] = rng.uniform(0.3, 3.0, m.K)       # well inside the bounds
+        dV, rate = _dV_along_F(m, y, extended), _extended_rate(m, y)
+        assert dV == pytest.approx(rate, rel=1e-7, abs=1e-7 * abs(rate))
+
+
+def test_the_adaptive_law_never_reads_the_oracle():
+    cfg = paper_config().replace(**{"controller.kind": "adaptive"})
+    m = ref.build_model(cfg)
+    y = random_state(m, np.random.default_rng(2))
+    st, sig, kin, _ = ref.evaluate(m, y)
+    spoiled = kin._replace(a=1e3, a_dot=-1e3)
+    a, b = ref.controller_adaptive(m, st, sig, kin), ref.controller_adaptive(m, st, sig, spoiled)
+    assert a[:5] == b[:5] and np.array_equal(a.dW, b.dW)
+
+
+@pytest.mark.parametrize("case", [paper_config, comparison_config])
+def test_the_adaptive_estimates_only_rise_and_stay_below_their_bounds(case):
+    """The gradient d m̂/dt = γ k5 ż1E² ∂â/∂m̂ is never negative: the estimates ratchet up from their
+    initial values and stop at the smooth projection below the bounds, wherever the true masses are."""
+    cfg = case().replace(**{"controller.kind": "adaptive", "controller.mt_hat": 1.0, "controller.gamma": 2.0})
+    res = ref.Simulator(cfg.replace(**{"time.duration": 3.0})).run()
+    m2_hat, mt_hat = res.W[:, 0], res.W[:, 1]
+    assert np.all(np.diff(m2_hat) >= 0) and np.all(np.diff(mt_hat) >= 0)
+    assert m2_hat[-1] > m2_hat[0] and mt_hat[-1] > mt_hat[0]
+    assert np.all(m2_hat <= cfg.controller.m2_max) and np.all(mt_hat <= cfg.controller.mt_max)

@@ -66,6 +66,9 @@ void Config::validate() const {
                              {"controller.m2_min", c.m2_min}, {"controller.mt_max", c.mt_max}})
     positive(name, value);
   if (!std::isfinite(c.alpha) || c.alpha < 0) fail("controller.alpha", "a finite number >= 0", fmt(c.alpha));
+  if (!std::isfinite(c.gamma) || c.gamma < 0) fail("controller.gamma", "a finite number >= 0", fmt(c.gamma));
+  positive("controller.m2_max", c.m2_max);
+  one_of("controller.adapt", c.adapt, {"both", "payload"});
   if (!(c.beta > 0 && c.beta < 1)) fail("controller.beta", "0 < beta < 1", fmt(c.beta));
   const size_t K = c.W0.size();
   if (K < 1) fail("controller.W0", "at least one neuron", "[]");

@@ -96,6 +96,53 @@ class FixedEstimateController final : public Controller {
   Config cfg_;
 };
 
+// The boundary law with the structure of (17) and adapted masses, oracle-free (docs/model.md §4):
+//   a_hat = rho2 L2 s^2 + m2_hat + mt_hat s^2,  s = sin(theta2),
+//   d m2_hat/dt = gamma k5 z1E_dot^2 g(m2_hat; m2_max),  d mt_hat/dt = gamma k5 z1E_dot^2 s^2 g(mt_hat; mt_max),
+// the gradient that cancels the a - a_hat terms of dV/dt for V + (m2 - m2_hat)^2/(2 gamma) +
+// (mt - mt_hat)^2/(2 gamma); g is a smooth (C1) projection onto the upper bound over its last 2 %.
+// adapt = "payload" adapts mt_hat only (m2_hat stays at controller.m2_hat).
+double upper_projection(double m, double bound) {
+  const double width = 0.02 * bound;
+  const double s = std::min(1.0, std::max(0.0, (bound - m) / width));
+  return s * s * (3.0 - 2.0 * s);
+}
+
+class AdaptiveController final : public Controller {
+ public:
+  explicit AdaptiveController(const Config& cfg) : cfg_(cfg), both_(cfg.controller.adapt == "both") {}
+  std::string name() const override { return "adaptive"; }
+  int state_size() const override { return both_ ? 2 : 1; }
+  void initial_state(double* xc) const override {
+    const ControllerParams& g = cfg_.controller;
+    if (both_) {
+      xc[0] = g.m2_hat;
+      xc[1] = g.mt_hat;
+    } else {
+      xc[0] = g.mt_hat;
+    }
+  }
+  Inputs compute(const Signals& m, const double* x, double* dx) const override {
+    const PlantParams& p = cfg_.plant;
+    const ControllerParams& g = cfg_.controller;
+    const double s2 = m.sin2 * m.sin2;
+    const double m2_hat = both_ ? x[0] : g.m2_hat, mt_hat = both_ ? x[1] : x[0];
+    const double a_hat = p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2;
+    const double drive = g.gamma * g.k5 * m.z1E_dot * m.z1E_dot;
+    if (both_) {
+      dx[0] = drive * upper_projection(m2_hat, g.m2_max);
+      dx[1] = drive * s2 * upper_projection(mt_hat, g.mt_max);
+    } else {
+      dx[0] = drive * s2 * upper_projection(mt_hat, g.mt_max);
+    }
+    return boundary_law(cfg_, m, a_hat);
+  }
+
+ private:
+  Config cfg_;
+  bool both_;
+};
+
 class PdController final : public Controller {
  public:
   explicit PdController(const Config& cfg) : cfg_(cfg) {}
@@ -129,6 +176,9 @@ const std::vector<LawInfo>& law_registry() {
       {"boundary", "boundary law (31)-(34) with the fixed estimate of (17) from m2_hat, mt_hat", false,
        [](const Config&) { return 0; },
        [](const Config& c) { return std::unique_ptr<Controller>(new FixedEstimateController(c)); }},
+      {"adaptive", "boundary law (31)-(34) with m2_hat, mt_hat adapted by the Lyapunov gradient, oracle-free",
+       false, [](const Config& c) { return c.controller.adapt == "both" ? 2 : 1; },
+       [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveController(c)); }},
       {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0", false, [](const Config&) { return 0; },
        [](const Config& c) { return std::unique_ptr<Controller>(new PdController(c)); }},
       {"none", "all inputs zero (open loop; with Simulator.hold, inputs given from outside)", false,

@@ -511,7 +511,9 @@ class ControllerConfig(_Section):
 
     ``kind`` selects the law: ``"rbf"`` (the paper: boundary law with the RBF estimate â = Wᵀ Φ
     adapted by (41)), ``"boundary"`` (the same law with the fixed estimate from ``m2_hat``,
-    ``mt_hat``), ``"pd"`` (joint PD torques only) or ``"none"``.  ``sigma``, ``centers`` and
+    ``mt_hat``), ``"adaptive"`` (the same law with m̂2, m̂t adapted without the oracle, from
+    ``m2_hat``, ``mt_hat``, with gain ``gamma`` and bounds ``m2_max``, ``mt_max``), ``"pd"``
+    (joint PD torques only) or ``"none"``.  ``sigma``, ``centers`` and
     ``W0`` describe the same K >= 1 neurons; ``centers[j]`` is c_j, with one entry per component
     of p = [e1, e2, ė1, ė2, u1(L1), u2(L2)] of (40).
     """
@@ -520,7 +522,8 @@ class ControllerConfig(_Section):
 
     kind: str = _param("rbf", "–", "–",
                        "control law: 'rbf' (31)-(34) with (37), (41); 'boundary' fixed estimate; "
-                       "'pd' joint PD; 'none' (docs/controllers.md)", Choice(CONTROLLER_KINDS))
+                       "'adaptive' adapted masses, no oracle; 'pd' joint PD; 'none' "
+                       "(docs/controllers.md)", Choice(CONTROLLER_KINDS))
     k1: float = _param(600.0, "N m/rad", "k₁", "joint-1 position gain, (31)", _POSITIVE)
     k2: float = _param(350.0, "N m s/rad", "k₂", "joint-1 rate gain, (31)", _POSITIVE)
     k3: float = _param(600.0, "N m/rad", "k₃", "joint-2 position gain, (32)", _POSITIVE)
@@ -550,8 +553,17 @@ class ControllerConfig(_Section):
                            "lower bound of the joint-2 mass in the gain condition (72), (82)",
                            _POSITIVE)
     mt_max: float = _param(2.5, "kg", "m̄ₜ",
-                           "upper bound of the payload mass in the gain condition (72), (82)",
+                           "upper bound of the payload mass in the gain condition (72), (82); "
+                           "the upper bound of the adapted m̂t for kind 'adaptive'",
                            _POSITIVE)
+    gamma: float = _param(0.21, "kg s²/m²", "γ",
+                          "adaptation gain of kind 'adaptive': d m̂/dt = γ k5 ż1E² ∂â/∂m̂ "
+                          "(docs/model.md §4)", _NONNEGATIVE)
+    m2_max: float = _param(1.0, "kg", "m̄₂",
+                           "upper bound of the adapted m̂2 for kind 'adaptive'", _POSITIVE)
+    adapt: str = _param("both", "–", "–",
+                        "what kind 'adaptive' adapts: 'both' (m̂2, m̂t, from m2_hat, mt_hat) or "
+                        "'payload' (m̂t only)", Choice(("both", "payload")))
 
     def _check(self) -> None:
         """``sigma``, ``centers`` and ``W0`` must describe the same number of neurons."""
@@ -853,9 +865,12 @@ class Config:
     @property
     def n_state(self) -> int:
         """Length of the state vector with the built-in law ``controller.kind``: 2 n_positions + 2
-        integrals (+ K weights for 'rbf').  With a controller of your own the law's state size
-        replaces K: ``Simulator.n_state`` is the simulator's own count."""
-        return 2 * self.n_positions + 2 + (self.K if self.controller.kind == "rbf" else 0)
+        integrals + the law's state (K weights for 'rbf', the adapted masses for 'adaptive').  With a
+        controller of your own its state size counts instead: ``Simulator.n_state`` is the
+        simulator's own count."""
+        from .reference import build_model  # the laws' state sizes (checked against the core)
+
+        return 2 * self.n_positions + 2 + build_model(self).K
 
     def gain_condition(self) -> Tuple[float, float, bool]:
         """The gain condition (72) as ``(k5, bound, k5 > bound)``.

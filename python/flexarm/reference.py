@@ -124,7 +124,12 @@ class Model:
     W0: np.ndarray         # (K,)
     m2_hat: float
     mt_hat: float
-    K: int                 # neurons (0 unless kind == "rbf")
+    gamma: float           # adaptation gain of "adaptive"
+    m2_max: float          # upper bounds of the adapted masses of "adaptive"
+    mt_max: float
+    adapt_both: bool       # "adaptive" adapts (m2_hat, mt_hat), else mt_hat only
+    x0: np.ndarray         # the law's initial state (W0 for "rbf")
+    K: int                 # size of the law's state: neurons for "rbf", adapted masses for "adaptive"
     # grid (docs/model.md §5)
     N1: int
     N2: int
@@ -163,7 +168,14 @@ def build_model(cfg: Any) -> Model:
     if centers.shape != (n_neurons, 6) or sigma.shape != (n_neurons,):
         raise ValueError(f"controller: expected centers of shape ({n_neurons}, 6) and sigma of shape "
                          f"({n_neurons},), got {centers.shape} and {sigma.shape}")
-    K = n_neurons if c.kind == "rbf" else 0
+    adapt_both = getattr(c, "adapt", "both") == "both"
+    if c.kind == "rbf":
+        x0 = W0
+    elif c.kind == "adaptive":
+        x0 = np.array([c.m2_hat, c.mt_hat] if adapt_both else [c.mt_hat], dtype=float)
+    else:
+        x0 = np.zeros(0)
+    K = x0.size
     npos = 2 + N1 + N2 + (2 if rotary else 0)
     n_state = 2 * npos + 2 + K
     return Model(
@@ -173,7 +185,9 @@ def build_model(cfg: Any) -> Model:
         theta1d=float(cfg.target.theta1d), theta2d=float(cfg.target.theta2d),
         kind=c.kind, k1=float(c.k1), k2=float(c.k2), k3=float(c.k3), k4=float(c.k4),
         k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
-        sigma=sigma, centers=centers, W0=W0, m2_hat=float(c.m2_hat), mt_hat=float(c.mt_hat), K=K,
+        sigma=sigma, centers=centers, W0=W0, m2_hat=float(c.m2_hat), mt_hat=float(c.mt_hat),
+        gamma=float(getattr(c, "gamma", 0.0)), m2_max=float(getattr(c, "m2_max", 1.0)),
+        mt_max=float(c.mt_max), adapt_both=adapt_both, x0=x0, K=K,
         N1=N1, N2=N2, h1=h1, h2=h2, x1=h1 * np.arange(N1 + 1), x2=h2 * np.arange(N2 + 1),
         npos=npos, n_state=n_state)
 
@@ -225,10 +239,10 @@ def component_names(model: Model) -> List[str]:
 
 
 def initial_state(model: Model) -> np.ndarray:
-    """The initial state of docs/model.md §1: everything zero except W = W0."""
+    """The initial state of docs/model.md §1: everything zero except the law's state (W = W0)."""
     y = np.zeros(model.n_state)
     if model.K:
-        y[state_layout(model)["W"]] = model.W0
+        y[state_layout(model)["W"]] = model.x0
     return y
 
 
@@ -446,6 +460,27 @@ def controller_boundary(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     return Inputs(tau1, tau2, f1, f2, a_hat, _NO_WEIGHTS)
 
 
+def _upper_projection(m: float, bound: float) -> float:
+    """Smooth (C¹) factor 1 → 0 over the last 2 % below ``bound``: the projection of "adaptive"."""
+    s = min(1.0, max(0.0, (bound - m) / (0.02 * bound)))
+    return s * s * (3.0 - 2.0 * s)
+
+
+def controller_adaptive(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """Boundary law with â = rho2 L2 sin²θ2 + m̂2 + m̂t sin²θ2 and the oracle-free gradient
+    d m̂2/dt = γ k5 ż1E² g(m̂2), d m̂t/dt = γ k5 ż1E² sin²θ2 g(m̂t), g the upper projection
+    (docs/model.md §4); with adapt = "payload" only m̂t moves."""
+    m = model
+    s2 = math.sin(st.theta2) ** 2
+    m2_hat, mt_hat = (float(st.W[0]), float(st.W[1])) if m.adapt_both else (m.m2_hat, float(st.W[0]))
+    a_hat = m.rho2 * m.L2 * s2 + m2_hat + mt_hat * s2
+    tau1, tau2, f1, f2 = boundary_law(model, st, sig, kin, a_hat)
+    drive = m.gamma * m.k5 * kin.z1E_dot ** 2
+    rate_t = drive * s2 * _upper_projection(mt_hat, m.mt_max)
+    dW = np.array([drive * _upper_projection(m2_hat, m.m2_max), rate_t] if m.adapt_both else [rate_t])
+    return Inputs(tau1, tau2, f1, f2, a_hat, dW)
+
+
 def controller_pd(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
     """Joint PD only: τ1 = -k1 e1 - k2 ė1, τ2 = -k3 e2 - k4 ė2, f1 = f2 = 0 (â reported as 0)."""
     tau1 = -model.k1 * (st.theta1 - model.theta1d) - model.k2 * st.dtheta1
@@ -461,6 +496,7 @@ def controller_none(model: Model, st: State, sig: BeamSignals, kin: Kinematics) 
 CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]] = {
     "rbf": controller_rbf,
     "boundary": controller_boundary,
+    "adaptive": controller_adaptive,
     "pd": controller_pd,
     "none": controller_none,
 }

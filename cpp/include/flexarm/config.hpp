@@ -67,7 +67,7 @@ struct ControlParams {
 
 /// Controller choice, gains (31)-(34) and RBF network (35)-(41), (83)-(85).
 struct ControllerParams {
-  std::string kind = "rbf";  ///< "rbf", "boundary", "pd" or "none"
+  std::string kind = "rbf";  ///< a law of the registry: "rbf", "boundary", "adaptive", "pd" or "none"
   double k1 = 600, k2 = 350, k3 = 600, k4 = 520, k5 = 10, k6 = 8;
   double alpha = 7.3, beta = 0.21;  ///< adaptation constants of (41)
   std::vector<double> sigma = std::vector<double>(6, 2000.0);  ///< Gaussian width per neuron (84)
@@ -76,11 +76,15 @@ struct ControllerParams {
   std::vector<double> W0 = std::vector<double>(6, 0.05);  ///< initial weights (83)
   double m2_hat = 0.58, mt_hat = 2.5;  ///< fixed estimates of the pure boundary controller
   double m2_min = 0.58, mt_max = 2.5;  ///< estimate bounds of the gain condition (72)
+  double gamma = 0.21;                 ///< adaptation gain of "adaptive" (kg s^2/m^2)
+  double m2_max = 1.0;                 ///< upper bound of the adapted m2_hat of "adaptive" (kg)
+  std::string adapt = "both";          ///< "adaptive" adapts "both" (m2_hat, mt_hat) or the "payload" only
 
   template <class V> void visit(V&& v) {
     v("kind", kind); v("k1", k1); v("k2", k2); v("k3", k3); v("k4", k4); v("k5", k5); v("k6", k6);
     v("alpha", alpha); v("beta", beta); v("sigma", sigma); v("centers", centers); v("W0", W0);
     v("m2_hat", m2_hat); v("mt_hat", mt_hat); v("m2_min", m2_min); v("mt_max", mt_max);
+    v("gamma", gamma); v("m2_max", m2_max); v("adapt", adapt);
   }
 };
 

@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 import weakref
 
 import numpy as np
@@ -160,3 +161,17 @@ def test_interpreter_exit_during_a_run_in_a_daemon_thread_is_clean(python, progr
         proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
         assert proc.returncode == 0, proc.stderr
         assert "exiting" in proc.stdout and "terminate" not in proc.stderr
+
+
+def test_interpreter_exit_during_a_batch_in_a_daemon_thread_does_not_wait_for_it():
+    code = """
+import threading, time, flexarm
+cfg = flexarm.paper_config().replace(**{"time.duration": 3e4, "time.record_every": 1.0})
+threading.Thread(target=lambda: flexarm.run_batch([cfg, cfg], workers=2), daemon=True).start()
+time.sleep(0.5)
+print("exiting")
+"""
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "exiting" in proc.stdout, proc.stderr
+    assert "terminate" not in proc.stderr and time.perf_counter() - t0 < 20   # the runs take minutes

@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import os
 import sys
+import queue
 import threading
 import time
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Union
 
 from .config import Config
@@ -336,26 +336,50 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
             state["done"] += 1
             report()
 
-    pool = ThreadPoolExecutor(max_workers=min(workers, n), thread_name_prefix="flexarm-batch")
-    futures = [pool.submit(task, i) for i in range(n)]
-    try:
-        pending = set(futures)
-        while pending:
-            # a timeout, so that Ctrl-C reaches the main thread while the workers run
-            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_EXCEPTION)
-            for future in finished:
-                if future.exception() is not None:
-                    raise future.exception()  # type: ignore[misc]
-    except BaseException:
-        cancel.set()
-        for future in futures:
-            future.cancel()
+    indices: "queue.SimpleQueue[int]" = queue.SimpleQueue()
+    for i in range(n):
+        indices.put(i)
+    failures: List[BaseException] = []
+
+    def worker() -> None:
+        while not cancel.is_set():
+            try:
+                i = indices.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                task(i)
+            except _Cancelled:
+                return
+            except BaseException as err:  # the batch stops; the caller raises the first failure
+                with lock:
+                    failures.append(err)
+                cancel.set()
+                return
+
+    def close_progress() -> None:
         close = getattr(progress, "close", None)
         if callable(close):
             close()
+
+    # daemon threads: a batch that runs in a daemon thread does not hold up the interpreter's exit
+    threads = [threading.Thread(target=worker, name=f"flexarm-batch-{k}", daemon=True)
+               for k in range(min(workers, n))]
+    for t in threads:
+        t.start()
+    try:
+        for t in threads:
+            while t.is_alive():
+                t.join(0.2)  # a timeout, so that Ctrl-C reaches the main thread while the workers run
+    except BaseException:
+        cancel.set()
+        for t in threads:
+            t.join()          # the runs in progress stop within about 50 ms (their hook raises)
+        close_progress()
         raise
-    finally:
-        pool.shutdown(wait=True)
+    if failures:
+        close_progress()
+        raise failures[0]
     return out
 
 

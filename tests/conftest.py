@@ -28,3 +28,24 @@ def sigint_handled():
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, old)
+
+
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
+
+@pytest.fixture(scope="session")
+def import_example():
+    """import_example("name") imports examples/name.py (without writing a __pycache__ there)."""
+    import importlib
+    import sys
+
+    def load(name):
+        sys.path.insert(0, EXAMPLES)
+        dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, True
+        try:
+            return importlib.import_module(name)
+        finally:
+            sys.path.remove(EXAMPLES)
+            sys.dont_write_bytecode = dont_write
+
+    return load

@@ -18,15 +18,8 @@ EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 
 
 @pytest.fixture(scope="module")
-def compiled_rbf():
-    sys.path.insert(0, EXAMPLES)
-    dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, True   # no __pycache__ in examples/
-    try:
-        import compiled_rbf
-    finally:
-        sys.path.remove(EXAMPLES)
-        sys.dont_write_bytecode = dont_write
-    return compiled_rbf
+def compiled_rbf(import_example):
+    return import_example("compiled_rbf")
 
 
 @pytest.mark.parametrize("integrator, dt", [("trapezoidal", 5e-4), ("explicit", 4e-4)])

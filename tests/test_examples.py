@@ -31,14 +31,8 @@ def test_my_controller_runs_and_writes_its_outputs(tmp_path):
     assert (tmp_path / "out" / "my_controller_joint_angles.png").stat().st_size > 10_000
 
 
-def test_my_controller_is_importable_and_does_not_use_the_oracle():
-    sys.path.insert(0, EXAMPLES)
-    dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, True   # no __pycache__ in examples/
-    try:
-        import my_controller
-    finally:
-        sys.path.remove(EXAMPLES)
-        sys.dont_write_bytecode = dont_write
+def test_my_controller_is_importable_and_does_not_use_the_oracle(import_example):
+    my_controller = import_example("my_controller")
     cfg = flexarm.paper_config()
     ctrl = my_controller.GradientBoundaryController(cfg)
     assert not ctrl.uses_oracle and ctrl.state_size == 2

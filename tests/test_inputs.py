@@ -273,3 +273,63 @@ def test_a_law_defined_only_where_the_arm_goes_builds_with_the_implicit_integrat
     cfg = paper_config().replace(**{"controller.kind": "pd", "time.duration": 0.5})
     res = flexarm.Simulator(cfg, controller=Guarded()).run()
     np.testing.assert_allclose(res.theta, flexarm.Simulator(cfg).run().theta, rtol=0, atol=1e-9)
+
+
+def test_a_law_released_exactly_at_an_instant_is_sampled_there():
+    """Released at a sample instant, the law reads that instant's measurement at once (neither the
+    stale pre-hold sample nor the continuous, unlimited law)."""
+    cfg = _sampled()                                           # 2 steps per period, tau_max = 50
+    sim = flexarm.Simulator(cfg)
+    sim.hold((1.0, 0.0, 0.0, 0.0))
+    sim.step(4)                                                # at an instant (measured while replaced)
+    y4, t4 = sim.state.copy(), sim.time
+    sim.release()
+    sim.step(1)                                                # to step 5: between two instants
+    law = flexarm.Simulator(cfg)                               # the law itself, unlimited, at step 4
+    expected = law.inputs(y4, t4)
+    got = sim.inputs(sim.state)
+    for name, limit in (("tau1", 50.0), ("tau2", 50.0), ("f1", 5.0), ("f2", 5.0)):
+        assert got[name] == max(-limit, min(limit, expected[name])), name
+
+
+def test_holding_again_stops_the_forced_sample_and_the_noise_sequence_is_the_one_of_a_fresh_run():
+    cfg = _sampled(**{"control.noise_angle": 1e-3, "control.seed": 3})
+    a, b = flexarm.Simulator(cfg), flexarm.Simulator(cfg)
+    for sim, rehold in ((a, True), (b, False)):
+        sim.hold((1.0, 0.0, 0.0, 0.0))
+        sim.step(3)
+        if rehold:
+            sim.release()
+            sim.hold((1.0, 0.0, 0.0, 0.0))                     # replaced again before any step
+        sim.step(20)
+    np.testing.assert_array_equal(a.state, b.state)
+
+
+def test_a_compiled_law_that_leaves_its_rate_alone_has_a_zero_rate():
+    pytest.importorskip("numba")
+    from flexarm.controllers import CompiledController
+
+    def no_rate(m, x, p, u, dx):
+        u[0] = 1.0
+
+    cfg = _config("explicit", "none")
+    limits = {flexarm.Simulator(cfg, controller=CompiledController(no_rate, state_size=2)).stability_limit()
+              for _ in range(3)}
+    assert len(limits) == 1
+    sim = flexarm.Simulator(cfg, controller=CompiledController(no_rate, state_size=2))
+    np.testing.assert_array_equal(sim.rhs(sim.state)[sim.layout["W"]], 0.0)
+
+
+def test_set_state_restarts_the_backward_differences():
+    cfg = _sampled(**{"control.velocity": "backward", "control.tau_max": float("inf"),
+                      "control.f_max": float("inf"), "controller.kind": "pd"})
+    sim = flexarm.Simulator(cfg)
+    sim.step(10)
+    y = sim.state.copy()
+    y[0] += 0.1                                                # a jump of 0.1 rad, not a velocity
+    sim.set_state(y)
+    sim.step(2)                                                # the next instant
+    got = sim.inputs(sim.state)["tau1"]
+    # with a restarted difference the rate is 0 at that sample: tau1 = -k1 e1 - k2 * 0
+    e1 = sim.state[0] - cfg.target.theta1d
+    assert abs(got - (-cfg.controller.k1 * e1)) < 0.2 * abs(cfg.controller.k2 * 0.1 / 1e-3)

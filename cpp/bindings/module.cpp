@@ -167,16 +167,12 @@ unsigned long main_thread_ident = 0;  // set at import: finalization runs on the
 
 /// A thread other than the main one, without the GIL, in a finalizing interpreter: it must not run
 /// Python again (taking the GIL would end it by pthread_exit).
-bool holds_gil() {  // whether this thread has an attached thread state (holds the GIL)
-#if PY_VERSION_HEX >= 0x030D0000
-  return PyThreadState_GetUnchecked() != nullptr;
-#else
-  return _PyThreadState_UncheckedGet() != nullptr;
-#endif
-}
+// How many ReleaseGil scopes of this thread are open and not re-entered by an AcquireGil: > 0 means
+// this thread gave the GIL up and does not hold it.
+thread_local int gil_released = 0;
 
 bool must_not_take_gil() {
-  return finalizing() && PyThread_get_thread_ident() != main_thread_ident && !holds_gil();
+  return gil_released > 0 && finalizing() && PyThread_get_thread_ident() != main_thread_ident;
 }
 
 [[noreturn]] void park_forever() {
@@ -187,10 +183,11 @@ bool must_not_take_gil() {
 /// finalizing interpreter.
 class ReleaseGil {
  public:
-  ReleaseGil() : state_(PyEval_SaveThread()) {}
+  ReleaseGil() : state_(PyEval_SaveThread()) { ++gil_released; }
   ~ReleaseGil() {
     if (finalizing() && PyThread_get_thread_ident() != main_thread_ident) park_forever();
     PyEval_RestoreThread(state_);
+    --gil_released;
   }
   ReleaseGil(const ReleaseGil&) = delete;
   ReleaseGil& operator=(const ReleaseGil&) = delete;
@@ -207,6 +204,11 @@ struct NotFinalizing {
 /// Takes the GIL for its scope (from a thread that released it), unless the interpreter is finalizing.
 struct AcquireGil : NotFinalizing {
   py::gil_scoped_acquire gil;
+  struct Held {
+    bool released = gil_released > 0;
+    Held() { if (released) --gil_released; }
+    ~Held() { if (released) ++gil_released; }
+  } held;
 };
 
 /// A Python exception that ended a run keeps what was recorded (partial_results, converted to Results

@@ -115,14 +115,15 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
 
 void ControlStage::set_external(External mode, const Inputs& u) {
   // under sampled control, a law that was replaced wakes up at once: it is sampled at the next step
-  if (sampled() && ext_mode_ == External::Replace && mode != External::Replace) force_ = true;
+  if (mode == External::Replace) force_ = false;
+  else if (sampled() && ext_mode_ == External::Replace) force_ = true;
   ext_mode_ = mode;
   ext_ = u;
   ++generation_;
 }
 
 void ControlStage::reset_sampling() {
-  last_sample_ = -1;
+  last_sample_ = last_measure_ = -1;
   hist_ = History{};
   ++generation_;
 }
@@ -165,30 +166,39 @@ Signals ControlStage::measure(double t, const Signals& s, double T, History& nex
   return m;     // b1, b2, I and the oracle a(t) stay exact
 }
 
+double ControlStage::since_last_measure(long steps) const {
+  // the period, exactly, between regular instants; the actual time otherwise (a forced sample, or the
+  // first instant after one)
+  if (last_measure_ < 0 || steps - last_measure_ == cstride_) return ctl_.period;
+  return ctl_.period * double(steps - last_measure_) / double(cstride_);
+}
+
 void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
   if (!due(steps)) return;
-  const bool forced = force_;
-  // the time since the last measurement (the period, but for a sample forced between the instants) and
-  // the time to the next instant, over which the law's state advances
   const long phase = steps % cstride_;
-  const double since = forced && last_sample_ >= 0 ? ctl_.period * double(steps - last_sample_) / double(cstride_)
-                                                   : ctl_.period;
-  const double until = phase == 0 ? ctl_.period : ctl_.period * double(cstride_ - phase) / double(cstride_);
-  History next;
-  const Signals m = measure(t, s, since > 0 ? since : ctl_.period, next);
-  if (ext_mode_ == External::Replace) {  // the law is bypassed; its measurements go on
+  if (ext_mode_ == External::Replace) {  // the law is bypassed; its measurements go on at the instants
+    if (phase != 0 || last_measure_ == steps) return;
+    History next;
+    last_m_ = measure(t, s, since_last_measure(steps), next);
     hist_ = next;
-    last_sample_ = steps;
+    last_measure_ = steps;
     return;
   }
+  // the law reads this step's measurement if one was taken already (a law released at an instant)
+  History next = hist_;
+  const Signals m = last_measure_ == steps ? last_m_ : measure(t, s, since_last_measure(steps), next);
   const Inputs in = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));  // may throw
   hist_ = next;  // committed only once the law has answered: a failed sample is taken again
-  last_sample_ = steps;
+  last_measure_ = last_sample_ = steps;
   force_ = false;
   held_ = in;
-  for (int j = 0; j < nc_; ++j) xc[j] += until * dxc_[j];  // the controller state, sampled
+  // the controller state advances by forward Euler to the next instant
+  const double until = phase == 0 ? ctl_.period : ctl_.period * double(cstride_ - phase) / double(cstride_);
+  for (int j = 0; j < nc_; ++j) xc[j] += until * dxc_[j];
   holding_ = true;
   ++generation_;
 }
+
+void ControlStage::restart_differences() { hist_ = History{}; }
 
 }  // namespace flexarm

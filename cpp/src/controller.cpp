@@ -259,6 +259,7 @@ Inputs CompiledLaw::compute(const Signals& s, const double* xc, double* dxc) con
   std::copy(params_.begin(), params_.end(), p_.begin());
   double u[5] = {0, 0, 0, 0, 0};
   const bool empty = x0_.empty();
+  std::fill(dxc, dxc + x_.size(), 0.0);  // entries the law leaves alone are zero, as in Python
   const int rc = fn_(m_.data(), empty ? &dummy_ : x_.data(), p_.empty() ? &dummy_ : p_.data(), u,
                      empty ? &dummy_ : dxc);
   if (rc != 0)

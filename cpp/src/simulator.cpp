@@ -127,6 +127,7 @@ void Simulator::measure(std::optional<double> t, const double* y, Signals& s) {
 void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
   std::copy(y, y + y_.size(), y_.data());
+  sys_.stage().restart_differences();  // a jump is not a velocity
   if (t) t0_ = *t - steps_ * dt_;
 }
 
@@ -226,7 +227,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   // outputs may have changed in between (one right-hand side per call).
   integ_->invalidate();
   for (long k = 0; k < n; ++k) {
-    sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after set_state)
+    sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after a release)
     integ_->step(sys_, y_, dt_, time(), steps_);
     ++steps_;
     check_state();

@@ -69,7 +69,9 @@ def _default_simulator() -> type:
 def _link_parameters(config: Config, link: int) -> Tuple[int, float, float, float, float, float]:
     """(N, h, EI, rho, tip mass, tip rotary inertia or 0) of link 1 or 2 of a configuration.
 
-    Link 1 carries m2: at θ2 = 0 the effective mass (17) at its tip is a = m2.  Link 2 carries mt.
+    These are isolated links.  Link 1 carries m2: at θ2 = 0 the effective mass (17) at its tip is
+    a = m2 (in the whole arm its tip also carries link 2's root half cell, rho2 h2/2 at θ2 = 0, which
+    vanishes with h2: docs/model.md §5).  Link 2 carries mt.
     The rotary inertia (Jt1 or Jt2) counts only with ``tip_moment = "rotary"`` (docs/model.md §3).
     """
     if link not in (1, 2):

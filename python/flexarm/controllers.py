@@ -29,7 +29,6 @@ from __future__ import annotations
 import inspect
 import math
 import threading
-import weakref
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -125,8 +124,8 @@ class Controller:
 #: The largest state of a law of your own (the core's limit).
 MAX_STATE = 1000
 
-# machine code per law function (weakly keyed: a law that is gone frees its code) and sizes
-_CFUNC_CACHE: "weakref.WeakKeyDictionary[Any, Dict[Tuple[int, int], Any]]" = weakref.WeakKeyDictionary()
+# machine code per law function and sizes, kept for the life of the process (numba holds on to it)
+_CFUNC_CACHE: Dict[Any, Dict[Tuple[int, int], Any]] = {}
 _CFUNC_LOCK = threading.Lock()
 
 
@@ -156,32 +155,37 @@ def _compile(py_func: Callable, nx: int, npar: int):
             return per_law[(nx, npar)]
         name = getattr(py_func, "__name__", repr(py_func))
         arr = types.float64[::1]
+        saved = numba.config.BOUNDSCHECK
+        numba.config.BOUNDSCHECK = 1  # also for the njit helpers compiled with the law
         try:
-            # bounds checked (an index out of range is an error, not a write into the simulator's
-            # memory), float errors as in NumPy (x / 0 = inf, which the core reports), returns nothing
-            inner = numba.njit(types.void(arr, arr, arr, arr, arr), boundscheck=True,
-                               error_model="numpy")(py_func)
-        except Exception as err:
-            raise TypeError(f"the law {name!r} could not be compiled by numba: a law is a function "
-                            f"law(m, x, p, u, dx) of five float64 arrays that writes u and dx and "
-                            f"returns nothing.  numba says:\n    {_numba_message(err)}") from None
-        nm = len(MEASUREMENTS)
-        ptr = types.CPointer(types.float64)
-        carray = numba.carray
-
-        def wrapper(m_ptr, x_ptr, p_ptr, u_ptr, dx_ptr):  # pragma: no cover - compiled by numba
-            m = carray(m_ptr, (nm,))
-            x = carray(x_ptr, (nx,))
-            p = carray(p_ptr, (npar,))
-            u = carray(u_ptr, (5,))
-            dx = carray(dx_ptr, (nx,))
             try:
-                inner(m, x, p, u, dx)
-            except Exception:  # numba cannot pass an exception through C: report a code
-                return 1
-            return 0
+                # bounds checked (an index out of range is an error, not a write into the simulator's
+                # memory), float errors as in NumPy (x / 0 = inf, which the core reports), returns nothing
+                inner = numba.njit(types.void(arr, arr, arr, arr, arr), boundscheck=True,
+                                   error_model="numpy")(py_func)
+            except Exception as err:
+                raise TypeError(f"the law {name!r} could not be compiled by numba: a law is a function "
+                                f"law(m, x, p, u, dx) of five float64 arrays that writes u and dx and "
+                                f"returns nothing.  numba says:\n    {_numba_message(err)}") from None
+            nm = len(MEASUREMENTS)
+            ptr = types.CPointer(types.float64)
+            carray = numba.carray
 
-        cf = numba.cfunc(types.intc(ptr, ptr, ptr, ptr, ptr), nopython=True)(wrapper)
+            def wrapper(m_ptr, x_ptr, p_ptr, u_ptr, dx_ptr):  # pragma: no cover - compiled by numba
+                m = carray(m_ptr, (nm,))
+                x = carray(x_ptr, (nx,))
+                p = carray(p_ptr, (npar,))
+                u = carray(u_ptr, (5,))
+                dx = carray(dx_ptr, (nx,))
+                try:
+                    inner(m, x, p, u, dx)
+                except Exception:  # numba cannot pass an exception through C: report a code
+                    return 1
+                return 0
+
+            cf = numba.cfunc(types.intc(ptr, ptr, ptr, ptr, ptr), nopython=True)(wrapper)
+        finally:
+            numba.config.BOUNDSCHECK = saved
         per_law[(nx, npar)] = cf
         return cf
 
@@ -216,7 +220,9 @@ class CompiledController(Controller):
         An exception inside it cannot pass through C: the run fails with component
         ``controller.return``; call :meth:`compute` (which runs the law in Python) to see it.
         Global variables the law reads are frozen when it is first compiled: pass what varies in
-        ``params``.
+        ``params``.  Helpers it calls are bounds-checked when compiled with it; a helper compiled
+        before (by calling it elsewhere) keeps its own flags.  Integer division by zero gives 0
+        (NumPy's error model), where the Python form raises.
     state_size : int
         Size of the law's own state, 0 to :data:`MAX_STATE` (default 0).
     initial_state : sequence of float, optional
@@ -230,7 +236,8 @@ class CompiledController(Controller):
         Name in diagnostics (default: the law's ``__name__``).
 
     The first Simulator built with a given law and sizes compiles it (about 0.5 s); later ones reuse
-    the machine code, as long as the law function lives (define it once, at module level).  A law
+    the machine code, which is kept for the life of the process (define a law once, at module level,
+    not in a function called per run).  A law
     that never returns cannot be interrupted (Ctrl-C is checked between steps).  The attributes are
     read-only: build another CompiledController to change them.
     """

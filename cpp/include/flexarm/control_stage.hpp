@@ -72,6 +72,8 @@ class ControlStage {
 
   /// Forget the previous sample (the next step samples again; backward differences restart).
   void reset_sampling();
+  /// Backward differences restart at the next sample (the state was written from outside).
+  void restart_differences();
 
   /// Changes whenever the inputs at a given (t, y) change other than through (t, y).
   long generation() const { return generation_; }
@@ -107,7 +109,10 @@ class ControlStage {
   long last_sample_ = -1;
   std::mt19937_64 rng_;
   History hist_;
-  bool force_ = false;  // sample at the next step (a replaced law was released)
+  long last_measure_ = -1;  // step of the last measurement (samples, and instants while replaced)
+  Signals last_m_;          // what it measured
+  bool force_ = false;      // sample at the next step (a replaced law was released)
+  double since_last_measure(long steps) const;
   std::vector<double> dxc_;
   // inputs from outside
   External ext_mode_ = External::None;

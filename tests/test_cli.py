@@ -227,3 +227,14 @@ def test_animate_input_errors(short_run, tmp_path):
     assert_one_line_error(flexarm("animate", d / "short.toml"), "short.toml", "not a results file")
     assert_one_line_error(flexarm("animate", npz, "--out", tmp_path / "arm.avi"), "arm.avi", ".gif")
     assert_one_line_error(flexarm("animate", npz, "--fps", 500), "fps")
+
+
+def test_check_prints_the_modes_and_warns_of_an_unstable_loop(tmp_path):
+    path = tmp_path / "pd.toml"
+    path.write_text('[controller]\nkind = "pd"\n')
+    out = flexarm("check", path).stdout
+    assert "modes of the closed loop at rest at the target" in out and "mode 1:" in out
+    assert "warning: the linearised closed loop is unstable at the target: the mode at 107.1" in out
+    paper = tmp_path / "paper.toml"
+    paper.write_text("")
+    assert "warning" not in flexarm("check", paper).stdout

@@ -405,3 +405,40 @@ def test_the_assembled_arms_lowest_modes_converge_at_second_order(theta2):
     y[1] = theta2
     eig = np.linalg.eigvals(reference.finite_difference_jacobian(lambda v: ref_sim.rhs(v), y))
     np.testing.assert_allclose(np.sort(np.abs(eig.imag[eig.imag > 1.0]))[:4], f[0], rtol=1e-6)
+
+
+def test_modes_find_the_weak_instability_of_pd_at_the_target():
+    """Joint PD alone on the nominal plant: the third mode (107 rad/s) of the linearised loop at the
+    target grows, slowly (Re λ ≈ +2.4e-4 1/s); the paper's law damps it (ζ ≈ 6e-4)."""
+    pd = analysis.modes(paper_config().replace(**{"controller.kind": "pd"}))
+    k = int(np.argmax(pd.growth))
+    assert pd.unstable and 1e-4 < pd.growth[k] < 5e-4 and 100 < pd.omega[k] < 115
+    rbf = analysis.modes(paper_config())
+    assert not rbf.unstable and np.all(rbf.zeta > -1e-8)
+    j = int(np.argmin(np.abs(rbf.omega - pd.omega[k])))
+    assert rbf.zeta[j] > 1e-4                                   # the same mode, damped
+    assert rbf.u1.shape[1] == paper_config().N1 + 1 and np.all(rbf.u1[:, 0] == 0.0)
+
+
+def test_modes_of_the_locked_arm_are_undamped_and_match_a_free_vibration():
+    """No control, joints locked: the modes are undamped, and a free vibration from a deflected link
+    1 rings at the lowest one (the peak of the tip deflection's spectrum)."""
+    cfg = comparison_config().replace(**{"controller.kind": "none", "plant.Jm1": 1e12, "plant.Jm2": 1e12,
+                                         "plant.Jt1": 1e12, "target.theta1d": 0.0, "target.theta2d": 0.0})
+    m = analysis.modes(cfg)
+    assert np.all(np.abs(m.zeta[:6]) < 1e-6)
+    np.testing.assert_allclose(m.omega[:4], _locked_arm_frequencies(0.06, 0.0), rtol=1e-9)
+    run = cfg.replace(**{"time.duration": 60.0, "time.record_every": 0.01})
+    sim = flexarm.Simulator(run)
+    y = sim.state.copy()
+    x = np.asarray(sim._core.x1)[1:] / cfg.plant.L1
+    y[sim.layout["u1"]] = 1e-3 * x ** 2 * (3 - x)             # a static tip-load shape
+    sim.set_state(y)
+    res = sim.run()
+    tip = res.tip[:, 0] - np.mean(res.tip[:, 0])
+    spectrum = np.abs(np.fft.rfft(tip * np.hanning(tip.size)))
+    freqs = np.fft.rfftfreq(tip.size, d=0.01) * 2 * np.pi
+    i = int(np.argmax(spectrum[1:])) + 1
+    a, b, c = np.log(spectrum[i - 1:i + 2])
+    peak = freqs[i] + 0.5 * (a - c) / (a - 2 * b + c) * (freqs[1] - freqs[0])   # parabolic interpolation
+    assert peak == pytest.approx(m.omega[0], rel=5e-3)

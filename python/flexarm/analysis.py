@@ -5,8 +5,8 @@ core :class:`flexarm.Simulator` by default, or any class with the same interface
 :class:`flexarm.reference.Simulator`) and measures what the runs produce.  Equation numbers are the
 paper's; "docs/model.md §n" refers to the model contract.
 
-* :func:`beam_matrices`, :func:`natural_frequencies` -- one link of the discrete model (docs/model.md §5) with
-  its joints locked and no control: lumped diagonal mass and the symmetric stiffness of the curvature
+* :func:`beam_matrices`, :func:`natural_frequencies` -- one isolated link of the discrete model
+  (docs/model.md §5) with its joints locked and no control (not the modes of the arm: see :func:`modes`): lumped diagonal mass and the symmetric stiffness of the curvature
   stencil, solved as a generalised symmetric eigenproblem;
 * :func:`clamped_free_frequencies`, :func:`frequency_determinant` -- the analytic frequencies of a
   clamped Euler-Bernoulli beam with a tip mass and a tip rotary inertia;
@@ -15,7 +15,9 @@ paper's; "docs/model.md §n" refers to the model contract.
 * :func:`lyapunov_rate` -- V along a run against the rate (70) without its network terms;
 * :func:`blows_up`, :func:`stability_threshold` -- where explicit runs actually blow up;
 * :func:`solve_ivp_reference` -- the NumPy twin's right-hand side integrated by
-  :func:`scipy.integrate.solve_ivp`, an oracle independent of both time integrators.
+  :func:`scipy.integrate.solve_ivp`, an oracle independent of both time integrators;
+* :func:`modes`, :class:`Modes` -- the whole arm's modes: eigenvalues of the linearised closed loop
+  at a state, with frequencies, damping ratios and shapes.
 
 SciPy is needed only by :func:`natural_frequencies` (``scipy.linalg.eigh``),
 :func:`clamped_free_frequencies` (``scipy.optimize.brentq``) and :func:`solve_ivp_reference`; it is
@@ -53,6 +55,8 @@ __all__ = [
     "blows_up",
     "stability_threshold",
     "solve_ivp_reference",
+    "Modes",
+    "modes",
 ]
 
 
@@ -627,3 +631,82 @@ def solve_ivp_reference(config: Config, horizon: float, times: Optional[np.ndarr
         raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
     sol.layout = reference.state_layout(model)
     return sol
+
+
+# =====================================================================================================
+# 6. The arm's modes: the linearised closed loop (docs/model.md §4, §5)
+# =====================================================================================================
+@dataclass
+class Modes:
+    """Eigen-analysis of the closed loop linearised at a state, one oscillatory mode per conjugate pair.
+
+    ``eigenvalues`` (1/s): every eigenvalue of dF/dy, sorted by |Im| then Re; ``omega`` (rad/s),
+    ``hz``, ``zeta`` (damping ratio -Re λ/|λ|) and ``growth`` (Re λ, 1/s) of the oscillatory modes
+    (Im λ > 0), lowest frequency first; ``u1``, ``u2``: their deflection shapes on the nodes
+    (|complex amplitude|, each mode scaled to a largest deflection of 1, node 0 included).
+    ``least_damped``: the index of the oscillatory mode of smallest ζ; ``unstable``: whether any
+    eigenvalue has Re λ > ``tolerance`` (1/s).
+    """
+
+    eigenvalues: np.ndarray
+    omega: np.ndarray
+    hz: np.ndarray
+    zeta: np.ndarray
+    growth: np.ndarray
+    u1: np.ndarray
+    u2: np.ndarray
+    least_damped: int
+    unstable: bool
+    tolerance: float
+    state: np.ndarray = field(repr=False)
+
+    def table(self, count: int = 4) -> str:
+        """The lowest ``count`` modes and the least damped one, one line each."""
+        rows = [f"  mode {k + 1}: {self.omega[k]:.6g} rad/s ({self.hz[k]:.5g} Hz), ζ = {self.zeta[k]:.3g}"
+                for k in range(min(count, self.omega.size))]
+        k = self.least_damped
+        if self.omega.size:
+            rows.append(f"  least damped: mode {k + 1}, {self.omega[k]:.6g} rad/s, ζ = {self.zeta[k]:.3g}, "
+                        f"Re λ = {self.growth[k]:.3g} 1/s")
+        return "\n".join(rows)
+
+
+def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float] = None,
+          tolerance: float = 1e-8, simulator: Optional[type] = None) -> Modes:
+    """The modes of the closed loop of ``config``, linearised at ``state`` (default: at rest at the
+    target angles, the law's state at its initial value) and time ``t`` (default: when the
+    reference has arrived, 0 for the step, ``target.ramp_time`` for the quintic).
+
+    The Jacobian is the core's finite-difference dF/dy (forward differences, step sqrt(eps) max(1,
+    |y_i|)), so eigenvalues carry a relative error of about 1e-8; ``tolerance`` (1/s) is the growth
+    rate above which a mode counts as unstable.  Under sampled-data control (control.period > 0)
+    this is the continuous-time law's loop, not the sampled one's.
+    """
+    sim_cls = simulator if simulator is not None else _default_simulator()
+    sim = sim_cls(config)
+    y = np.array(sim.state, dtype=float) if state is None else np.array(state, dtype=float)
+    if state is None:
+        y[sim.layout["theta"]] = (config.target.theta1d, config.target.theta2d)
+    if t is None:
+        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+    J = np.asarray(sim.jacobian(y, t))
+    lam, vec = np.linalg.eig(J)
+    order = np.lexsort((lam.real, np.abs(lam.imag)))
+    lam, vec = lam[order], vec[:, order]
+    osc = lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam))))
+    lo, vo = lam[osc], vec[:, osc]
+    omega = np.abs(lo.imag)
+    zeta = -lo.real / np.abs(lo)
+
+    # deflection shapes, node 0 (clamped) included, one scale for both links: a mode's shape is its
+    # deflection on the whole arm
+    a1 = np.abs(vo[sim.layout["u1"], :]).T
+    a2 = np.abs(vo[sim.layout["u2"], :]).T
+    peak = np.maximum(np.max(a1, axis=1), np.max(a2, axis=1))[:, None]
+    peak = np.where(peak > 0, peak, 1.0)
+    zero = np.zeros((a1.shape[0], 1))
+    u1, u2 = np.hstack([zero, a1]) / peak, np.hstack([zero, a2]) / peak
+    least = int(np.argmin(zeta)) if zeta.size else -1
+    return Modes(eigenvalues=lam, omega=omega, hz=omega / (2 * math.pi), zeta=zeta, growth=lo.real,
+                 u1=u1, u2=u2, least_damped=least, unstable=bool(np.max(lam.real) > tolerance),
+                 tolerance=tolerance, state=y)

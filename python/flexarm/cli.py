@@ -3,7 +3,7 @@
     flexarm reproduce [--out DIR] [--quiet]          the paper's Section 5: runs, figures, claims table
     flexarm run CONFIG.toml [--out DIR] [--plots] [--quiet]
     flexarm config [--paper | --comparison]          a complete, commented TOML configuration
-    flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72)
+    flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72), modes
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
     flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--quiet]
     flexarm sweep SPEC.toml [--out table.csv] [--scheduler ADDRESS] [--workers N] [--quiet]
@@ -223,6 +223,10 @@ def _cmd_config(args) -> int:
     return 0
 
 
+#: Largest state for which `flexarm check` computes the modes (a dense eigenproblem, O(n³)).
+MODES_MAX_STATE = 2000
+
+
 def _cmd_check(args) -> int:
     from .config import GainConditionWarning, describe
     from .simulator import Simulator
@@ -244,6 +248,25 @@ def _cmd_check(args) -> int:
     else:
         verdict = "ok" if stable else "above it, fine for the trapezoidal rule"
     print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
+    import numpy as np
+
+    from .analysis import modes
+
+    if cfg.n_state > MODES_MAX_STATE:
+        print(f"modes: not computed ({cfg.n_state} states; the dense eigen-analysis is done up to "
+              f"{MODES_MAX_STATE}: flexarm.analysis.modes computes them on request)")
+        return 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GainConditionWarning)
+        found = modes(cfg)
+    print("modes of the closed loop at rest at the target (linearised):")
+    print(found.table())
+    if found.unstable:
+        k = int(np.argmax(found.growth)) if found.growth.size else -1
+        where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "
+                 f"Re λ = {found.growth[k]:.3g} 1/s" if k >= 0 and found.growth[k] > found.tolerance
+                 else f"an eigenvalue has Re λ = {float(np.max(found.eigenvalues.real)):.3g} 1/s")
+        print(f"warning: the linearised closed loop is unstable at the target: {where}")
     return 0
 
 
@@ -387,7 +410,7 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--comparison", action="store_true", help="the comparison case, Tables 1-2")
     c.set_defaults(func=_cmd_config)
 
-    k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition",
+    k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition, the modes",
                        description="Validate a TOML configuration and print the derived grid, the "
                        "state size, the explicit scheme's stability limit and the gain condition (72).")
     k.add_argument("config", metavar="CONFIG.toml", help="configuration file")

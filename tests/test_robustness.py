@@ -677,3 +677,37 @@ def test_a_rate_of_the_wrong_shape_is_refused():
     sim = flexarm.Simulator(paper_config(), controller=Column())
     with pytest.raises(ValueError, match=r"(?s)controller state rate dx = .* is not valid: expected a 1-d array"):
         sim.step(1)
+
+
+# ------------------------------------------------------------------ step counts, record memory, overflow
+@pytest.mark.parametrize("changes, field, match", [
+    ({"time.dt": 1e-300}, "time.duration", r"time.duration = 15.0 is out of range \(1.5e\+301 steps\): expected "
+                                           r"at most 1e\+11 steps of time.dt = 1e-300 s"),
+    ({"time.duration": 1e20}, "time.duration", r"\(2e\+23 steps\): expected at most 1e\+11 steps"),
+    ({"time.record_every": 5e-4, "time.duration": 1e5}, "time.memory_limit",
+     r"the records of this run would take 78.4 GB \(2e\+08 records of 392 bytes\), above time.memory_limit = 4 GB"),
+    ({"plant.L1": 1e308}, "grid.dx", r"grid.dx = 0.06 is too fine: link 1 \(L1 = 1e\+308 m\)"),
+    ({"time.record_every": 1e308}, "time.record_every", r"time.record_every = 1e\+308 is out of range"),
+    ({"control.period": 1e308}, "control.period", r"control.period = 1e\+308 is out of range"),
+])
+def test_runs_too_long_or_too_large_are_refused_at_validation(changes, field, match):
+    with pytest.raises(flexarm.ConfigError, match=match) as info:
+        paper_config().replace(**changes)
+    assert info.value.field == field
+    core = {}
+    for dotted, value in changes.items():
+        section, name = dotted.split(".")
+        core.setdefault(section, {})[name] = value
+    with pytest.raises(ValueError):                            # the core refuses them too
+        _core.validate_config(core)
+
+
+def test_the_memory_limit_can_be_raised_and_run_checks_its_own_duration():
+    cfg = paper_config().replace(**{"time.record_every": 5e-4, "time.duration": 1e5, "time.memory_limit": 1e11})
+    assert cfg.time.memory_limit == 1e11
+    sim = flexarm.Simulator(paper_config())
+    with pytest.raises(ValueError, match=r"duration = 1e\+18 s is out of range: expected at most 1e\+11 steps"):
+        sim.run(1e18)
+    with pytest.raises(ValueError, match=r"the records of this run would take 784 GB"):
+        sim.run(1e7)
+    assert sim.steps == 0                                      # nothing ran, nothing was allocated

@@ -38,7 +38,12 @@ void one_of(const std::string& f, const std::string& x, std::initializer_list<co
 
 }  // namespace
 
-int cells_for(double L, double dx) { return static_cast<int>(std::floor(L / dx + 0.5)); }
+int cells_for(double L, double dx) {
+  const double n = std::floor(L / dx + 0.5);
+  return n < 1e9 ? static_cast<int>(n) : 1000000000;  // (validation refuses anything above 5000)
+}
+
+double record_row_bytes(int N1, int N2, int nc) { return 8.0 * (20.0 + N1 + N2 + nc); }
 int Config::N1() const { return cells_for(plant.L1, grid.dx); }
 int Config::N2() const { return cells_for(plant.L2, grid.dx); }
 long Config::record_stride() const { return std::lround(time.record_every / time.dt); }
@@ -98,10 +103,26 @@ void Config::validate() const {
   if (time.duration < time.dt * (1 - 1e-9)) fail("time.duration", ">= dt = " + fmt(time.dt) + " s", fmt(time.duration));
   positive("time.record_every", time.record_every);
   const double ratio = time.record_every / time.dt;
-  if (ratio < 1 - 1e-9 || std::abs(ratio - std::round(ratio)) > 1e-9 * ratio)
+  if (!(ratio <= kMaxSteps) || ratio < 1 - 1e-9 || std::abs(ratio - std::round(ratio)) > 1e-9 * ratio)
     fail("time.record_every", "a positive integer multiple of dt = " + fmt(time.dt) + " s", fmt(time.record_every));
   if (time.record_every > time.duration * (1 + 1e-9))
     fail("time.record_every", "<= duration = " + fmt(time.duration) + " s", fmt(time.record_every));
+  const double steps = time.duration / time.dt;
+  if (!(steps <= kMaxSteps))
+    fail("time.duration", "at most " + fmt(kMaxSteps) + " steps of time.dt = " + fmt(time.dt) + " s, i.e. duration <= " +
+         fmt(kMaxSteps * time.dt) + " s", fmt(time.duration) + " (" + fmt(steps) + " steps)");
+  positive("time.memory_limit", time.memory_limit);
+  {
+    const LawInfo* law = find_law(controller.kind);
+    const double rows = std::floor(time.duration / time.record_every + 1e-9) + 1.0;
+    const double bytes = rows * record_row_bytes(N1(), N2(), law ? law->state_size(*this) : 0);
+    if (bytes > time.memory_limit)
+      throw ConfigError("the records of this run would take " + fmt(bytes / 1e9) + " GB (" + fmt(rows) +
+                        " records of " + fmt(record_row_bytes(N1(), N2(), law ? law->state_size(*this) : 0)) +
+                        " bytes), above time.memory_limit = " + fmt(time.memory_limit / 1e9) +
+                        " GB: raise time.record_every, shorten time.duration or coarsen grid.dx, or raise "
+                        "time.memory_limit");
+  }
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
 
@@ -110,7 +131,7 @@ void Config::validate() const {
     fail("control.period", "0 (continuous) or a positive multiple of dt", fmt(k.period));
   if (k.period > 0) {
     const double r = k.period / time.dt;
-    if (r < 1 - 1e-9 || std::abs(r - std::round(r)) > 1e-9 * r)
+    if (!(r <= kMaxSteps) || r < 1 - 1e-9 || std::abs(r - std::round(r)) > 1e-9 * r)
       fail("control.period", "0 (continuous) or a positive integer multiple of dt = " + fmt(time.dt) + " s", fmt(k.period));
   }
   one_of("control.velocity", k.velocity, {"exact", "backward"});

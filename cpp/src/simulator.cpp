@@ -139,7 +139,14 @@ Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::Vector
 long Simulator::steps_for(double duration) const {
   if (!(duration >= 0) || !std::isfinite(duration))
     throw ConfigError("duration = " + std::to_string(duration) + " is out of range: expected a finite number >= 0 s");
-  return static_cast<long>(std::ceil(duration / dt_ - 1e-9));
+  const double n = std::ceil(duration / dt_ - 1e-9);
+  if (!(n <= kMaxSteps)) {
+    std::ostringstream m;
+    m << "duration = " << duration << " s is out of range: expected at most " << kMaxSteps << " steps of dt = " << dt_
+      << " s, i.e. duration <= " << kMaxSteps * dt_ << " s";
+    throw ConfigError(m.str());
+  }
+  return static_cast<long>(n);
 }
 
 long Simulator::records_for(long n) const {
@@ -264,7 +271,16 @@ void Simulator::run(double duration, Recording& out, const RunHooks& hooks) {
 void Simulator::run_into(std::optional<double> duration, Recording& out, const RunHooks& hooks) {
   Guard g(*this);
   const long n = steps_for(duration ? *duration : std::max(0.0, config().time.duration - time()));
-  out = make_recording(records_for(n));
+  const long rows = records_for(n);
+  const double bytes = double(rows) * record_row_bytes(layout().N1, layout().N2, layout().nc);
+  if (bytes > config().time.memory_limit) {
+    std::ostringstream m;
+    m << "the records of this run would take " << bytes / 1e9 << " GB (" << rows << " records), above "
+      << "time.memory_limit = " << config().time.memory_limit / 1e9 << " GB: run a shorter duration, or raise "
+      << "time.record_every or time.memory_limit";
+    throw ConfigError(m.str());
+  }
+  out = make_recording(rows);
   run_locked(n, out, hooks);
 }
 

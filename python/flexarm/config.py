@@ -96,6 +96,16 @@ inf = math.inf
 PROFILES: Tuple[str, ...] = ("step", "quintic")
 VELOCITIES: Tuple[str, ...] = ("exact", "backward")
 #: Fewest and most cells allowed on either link.
+#: Most steps one run may take (duration / dt), as in the core.
+MAX_STEPS = 1e11
+
+
+def record_row_bytes(N1: int, N2: int, nc: int) -> float:
+    """Bytes of one record row (every field of flexarm._core.RECORD_FIELDS) for the grid and a law
+    state of ``nc`` entries."""
+    return 8.0 * (20 + N1 + N2 + nc)
+
+
 MIN_CELLS = 4
 MAX_CELLS = 5000
 #: Relative tolerance with which ``time.record_every`` must be an integer multiple of ``time.dt``.
@@ -601,7 +611,8 @@ class GridConfig(_Section):
 
     def cells(self, length: float) -> int:
         """Number of cells on a link of the given length: floor(length/dx + 0.5)."""
-        return int(math.floor(length / self.dx + 0.5))
+        n = length / self.dx + 0.5
+        return int(math.floor(n)) if n < 1e9 else 10 ** 9   # (validation refuses anything above MAX_CELLS)
 
     def spacing(self, length: float) -> float:
         """Cell width on a link of the given length: length / cells(length)."""
@@ -659,13 +670,27 @@ class TimeConfig(_Section):
     newton_tol: float = _param(1e-10, "–", "tol",
                                "Newton tolerance, max|Δy| <= tol (1 + max|y|) (trapezoidal)",
                                Real(lo=0.0, hi=1e-3))
+    memory_limit: float = _param(4e9, "bytes", "–",
+                                 "most memory the records of one run may take (checked before the run)",
+                                 _POSITIVE)
 
     def _check(self) -> None:
-        """``duration >= dt``; ``record_every`` a multiple of ``dt`` and at most ``duration``."""
+        """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at
+        most ``duration``."""
         if self.duration < self.dt:
             raise ConfigError(_message("time.duration", self.duration, "is out of range",
                                        f"duration >= dt = {_fmt(self.dt)} s", "simulated time"),
                               "time.duration")
+        steps = self.duration / self.dt
+        if not steps <= MAX_STEPS:
+            raise ConfigError(_message("time.duration", self.duration, f"is out of range ({_fmt(steps)} steps)",
+                                       f"at most {_fmt(MAX_STEPS)} steps of time.dt = {_fmt(self.dt)} s, i.e. "
+                                       f"duration <= {_fmt(MAX_STEPS * self.dt)} s", "simulated time"),
+                              "time.duration")
+        if not math.isfinite(self.record_every / self.dt):
+            raise ConfigError(_message("time.record_every", self.record_every, "is out of range",
+                                       f"record_every <= duration = {_fmt(self.duration)} s",
+                                       "recording interval"), "time.record_every")
         n = round(self.record_every / self.dt)
         if n < 1 or abs(self.record_every - n * self.dt) > RECORD_TOLERANCE * self.record_every:
             raise ConfigError(_message(
@@ -796,7 +821,12 @@ class Config:
                                   f"({type(value).__name__}): expected a {cls.__name__} or a "
                                   f"mapping of its fields", name)
         if self.control.period > 0:
-            n = round(self.control.period / self.time.dt)
+            ratio = self.control.period / self.time.dt
+            if not ratio <= MAX_STEPS:
+                raise ConfigError(_message("control.period", self.control.period, "is out of range",
+                                           f"0 (continuous) or n time.dt with n <= {_fmt(MAX_STEPS)}",
+                                           "control period"), "control.period")
+            n = round(ratio)
             if n < 1 or abs(self.control.period - n * self.time.dt) > RECORD_TOLERANCE * self.control.period:
                 raise ConfigError(_message(
                     "control.period", self.control.period,
@@ -820,6 +850,15 @@ class Config:
         grid = copy.copy(self.grid)
         object.__setattr__(grid, "_link_lengths", lengths)
         object.__setattr__(self, "grid", grid)
+        # the records of a run must fit the memory limit: refused now, not by a failed allocation later
+        rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
+        row = record_row_bytes(self.N1, self.N2, self.n_state - 2 * self.n_positions - 2)
+        if rows * row > self.time.memory_limit:
+            raise ConfigError(
+                f"the records of this run would take {_fmt(rows * row / 1e9)} GB ({_fmt(rows)} records of "
+                f"{_fmt(row)} bytes), above time.memory_limit = {_fmt(self.time.memory_limit / 1e9)} GB: raise "
+                "time.record_every, shorten time.duration or coarsen grid.dx, or raise time.memory_limit",
+                "time.memory_limit")
 
     # ----------------------------------------------------------------- derived quantities
     @property

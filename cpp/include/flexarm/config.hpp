@@ -101,9 +101,10 @@ struct TimeParams {
   double duration = 15.0;      ///< simulated time of run() (s)
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
+  double memory_limit = 4e9;   ///< most bytes the records of one run may take
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
-    v("newton_tol", newton_tol);
+    v("newton_tol", newton_tol); v("memory_limit", memory_limit);
   }
 };
 
@@ -136,5 +137,10 @@ struct Config {
 
 /// Cells for a link of length L at target spacing dx: floor(L/dx + 1/2).
 int cells_for(double L, double dx);
+
+/// Most steps one run may take (duration / dt).
+constexpr double kMaxSteps = 1e11;
+/// Bytes of one record row for grid cells N1, N2 and a law state of nc entries.
+double record_row_bytes(int N1, int N2, int nc);
 
 }  // namespace flexarm

@@ -238,3 +238,16 @@ def test_check_prints_the_modes_and_warns_of_an_unstable_loop(tmp_path):
     paper = tmp_path / "paper.toml"
     paper.write_text("")
     assert "warning" not in flexarm("check", paper).stdout
+
+
+def test_a_device_or_a_huge_file_is_not_read_as_a_configuration(tmp_path):
+    assert_one_line_error(flexarm("run", "/dev/zero"), "/dev/zero is not a regular file")
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * 10_000_001)
+    assert_one_line_error(flexarm("check", big), "has 10000001 bytes: not a TOML configuration file")
+
+
+def test_check_prints_the_record_memory(tmp_path):
+    path = tmp_path / "paper.toml"
+    path.write_text("")
+    assert "records: 3001 rows of 392 bytes = 1.17639 MB (time.memory_limit = 4 GB)" in flexarm("check", path).stdout

@@ -81,12 +81,21 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 # inputs
 
 
+#: Largest TOML input (a configuration or a sweep specification) the command line reads.
+MAX_TOML_BYTES = 10_000_000
+
+
 def _read_toml_file(path: str, what: str, loader):
     """``loader(path)`` with one-line errors for a missing file, a folder, binary or unreadable data."""
     if not os.path.exists(path):
         raise InputError(f"no such file: {path}")
     if os.path.isdir(path):
         raise InputError(f"{path} is a directory, expected a {what}")
+    if not os.path.isfile(path):  # a device or a pipe (/dev/zero would be read forever)
+        raise InputError(f"{path} is not a regular file, expected a {what}")
+    if os.path.getsize(path) > MAX_TOML_BYTES:
+        raise InputError(f"{path} has {os.path.getsize(path)} bytes: not a {what} "
+                         f"(at most {MAX_TOML_BYTES} bytes)")
     try:
         return loader(path)
     except UnicodeDecodeError:

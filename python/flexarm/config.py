@@ -1096,6 +1096,8 @@ def describe(cfg: Config) -> str:
                 f"{bound:.4g}: {verdict}")
     else:
         gain = f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})"
+    rows = math.floor(t.duration / t.record_every + 1e-9) + 1
+    row = record_row_bytes(cfg.N1, cfg.N2, cfg.n_state - 2 * cfg.n_positions - 2)
     return "\n".join([
         f"controller {c.kind!r}, tip moment {p.tip_moment!r}, integrator {t.integrator!r}",
         f"grid: N1 = {cfg.N1}, h1 = {_fmt(cfg.h1)} m; N2 = {cfg.N2}, h2 = {_fmt(cfg.h2)} m "
@@ -1103,6 +1105,8 @@ def describe(cfg: Config) -> str:
         f"state: {cfg.n_state} entries ({', '.join(parts)})",
         f"time: dt = {_fmt(t.dt)} s, duration = {_fmt(t.duration)} s, record every "
         f"{cfg.record_stride} steps ({_fmt(t.record_every)} s)",
+        f"records: {_fmt(rows)} rows of {_fmt(row)} bytes = {_fmt(rows * row / 1e6)} MB "
+        f"(time.memory_limit = {_fmt(t.memory_limit / 1e9)} GB)",
         gain,
     ])
 

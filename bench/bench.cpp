@@ -91,7 +91,7 @@ int time_kernels(const std::string& which, const std::vector<double>& dxs, int r
     flexarm::Config cfg = which == "comparison" ? flexarm::Config::comparison() : flexarm::Config::paper();
     cfg.grid.dx = dx;
     cfg.time.integrator = "trapezoidal";
-    cfg.time.record_every = cfg.time.dt;
+    cfg.time.record_every = cfg.time.duration = cfg.time.dt;  // nothing is recorded
     flexarm::Simulator sim(cfg, false);
     sim.step(100);  // a state off the initial one
     flexarm::System& sys = sim.system();
@@ -181,7 +181,7 @@ int main(int argc, char** argv) {
           flexarm::Simulator probe(cfg, false);
           cfg.time.dt = 0.9 * probe.stability_limit();
         }
-        cfg.time.record_every = cfg.time.dt;
+        cfg.time.record_every = cfg.time.duration = cfg.time.dt;  // nothing is recorded: step() only
         const auto solver = sol == "sparselu" ? flexarm::NewtonSolver::SparseLU
                             : sol == "dense"  ? flexarm::NewtonSolver::Dense
                                               : flexarm::NewtonSolver::Bordered;

@@ -107,3 +107,12 @@ def test_every_citation_of_the_model_document_names_one_of_its_sections():
                         for group in re.findall(r"docs/model\.md ((?:§\d+(?:[-–, ]+)?)+)", f.read()):
                             cited.update(re.findall(r"§(\d+)", group))
     assert cited and cited <= sections, sorted(cited - sections)
+
+
+@pytest.mark.parametrize("N1, N2, nc", [(10, 13, 6), (4, 5000, 0), (40, 53, 2)])
+def test_the_record_row_size_is_the_cores(N1, N2, nc):
+    from flexarm.config import record_row_bytes
+
+    assert record_row_bytes(N1, N2, nc) == _core.record_row_bytes(N1, N2, nc)
+    widths = {"1": 1, "2": 2, "N1+1": N1 + 1, "N2+1": N2 + 1, "nc": nc}
+    assert _core.record_row_bytes(N1, N2, nc) == 8 * sum(widths[w] for _, w, _, _, _ in _core.RECORD_FIELDS)

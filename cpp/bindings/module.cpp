@@ -265,7 +265,7 @@ class PyController final : public Controller, public PyOwned {
     const py::int_ value = py::reinterpret_steal<py::int_>(index);
     const long long n = value > py::int_(kMaxLawState) ? kMaxLawState + 1LL : value.cast<long long>();
     if (n < 0 || n > kMaxLawState)
-      throw py::value_error("controller.state_size = " + std::to_string(n) + " is out of range: expected 0 to " +
+      throw py::value_error("controller.state_size = " + std::string(py::str(value)) + " is out of range: expected 0 to " +
                             std::to_string(kMaxLawState));
     nc_ = static_cast<int>(n);
     name_ = py::str(py::type::of(adapter_).attr("__name__")).cast<std::string>();
@@ -440,9 +440,12 @@ PYBIND11_MODULE(_core, m) {
       laws.append(py::make_tuple(law.name, law.description, law.reads_oracle));
     m.attr("CONTROLLERS") = py::tuple(laws);
   }
+  m.attr("MAX_LAW_STATE") = kMaxLawState;
+  m.def("record_row_bytes", &record_row_bytes, py::arg("N1"), py::arg("N2"), py::arg("nc"),
+        "Bytes of one record row for the grid and a law state of nc entries.");
   m.def("controller_state_size", [](const py::dict& d) {
           const Config c = config_from_dict(d);
-          return find_law(c.controller.kind)->state_size(c);
+          return law_state_size(c);
         }, "State size of the built-in law that a configuration names.");
   m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
   m.def("rbf_basis", [](const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma,

@@ -42,8 +42,6 @@ int cells_for(double L, double dx) {
   const double n = std::floor(L / dx + 0.5);
   return n < 1e9 ? static_cast<int>(n) : 1000000000;  // (validation refuses anything above 5000)
 }
-
-double record_row_bytes(int N1, int N2, int nc) { return 8.0 * (20.0 + N1 + N2 + nc); }
 int Config::N1() const { return cells_for(plant.L1, grid.dx); }
 int Config::N2() const { return cells_for(plant.L2, grid.dx); }
 long Config::record_stride() const { return std::lround(time.record_every / time.dt); }
@@ -113,13 +111,11 @@ void Config::validate() const {
          fmt(kMaxSteps * time.dt) + " s", fmt(time.duration) + " (" + fmt(steps) + " steps)");
   positive("time.memory_limit", time.memory_limit);
   {
-    const LawInfo* law = find_law(controller.kind);
     const double rows = std::floor(time.duration / time.record_every + 1e-9) + 1.0;
-    const double bytes = rows * record_row_bytes(N1(), N2(), law ? law->state_size(*this) : 0);
-    if (bytes > time.memory_limit)
-      throw ConfigError("the records of this run would take " + fmt(bytes / 1e9) + " GB (" + fmt(rows) +
-                        " records of " + fmt(record_row_bytes(N1(), N2(), law ? law->state_size(*this) : 0)) +
-                        " bytes), above time.memory_limit = " + fmt(time.memory_limit / 1e9) +
+    const double row = record_row_bytes(N1(), N2(), law_state_size(*this));
+    if (rows * row > time.memory_limit)
+      throw ConfigError("the records of this run would take " + fmt(rows * row / 1e9) + " GB (" + fmt(rows) +
+                        " records of " + fmt(row) + " bytes), above time.memory_limit = " + fmt(time.memory_limit / 1e9) +
                         " GB: raise time.record_every, shorten time.duration or coarsen grid.dx, or raise "
                         "time.memory_limit");
   }

@@ -48,12 +48,11 @@ Inputs ControlStage::saturate(Inputs in) const {
 
 Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
   // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
-  const std::pair<const char*, double> out[] = {{"tau1", in.tau1}, {"tau2", in.tau2}, {"f1", in.f1},
-                                                {"f2", in.f2}, {"a_hat", in.a_hat}};
-  if (!checks_) return in;
   bool ok = std::isfinite(in.tau1 + in.tau2 + in.f1 + in.f2 + in.a_hat);
   for (int i = 0; i < nc_; ++i) ok = ok && std::isfinite(dxc[i]);
   if (ok) return in;
+  const std::pair<const char*, double> out[] = {{"tau1", in.tau1}, {"tau2", in.tau2}, {"f1", in.f1},
+                                                {"f2", in.f2}, {"a_hat", in.a_hat}};
   for (const auto& [name, value] : out)
     if (!std::isfinite(value)) {
       std::ostringstream m;
@@ -119,12 +118,6 @@ void ControlStage::set_external(External mode, const Inputs& u) {
   else if (sampled() && ext_mode_ == External::Replace) force_ = true;
   ext_mode_ = mode;
   ext_ = u;
-  ++generation_;
-}
-
-void ControlStage::reset_sampling() {
-  last_sample_ = last_measure_ = -1;
-  hist_ = History{};
   ++generation_;
 }
 

@@ -171,18 +171,15 @@ class NoController final : public Controller {
 const std::vector<LawInfo>& law_registry() {
   static const std::vector<LawInfo> laws = {
       {"rbf", "boundary law (31)-(34) with the RBF estimate (35)-(41), which reads the true a(t)", true,
-       [](const Config& c) { return static_cast<int>(c.controller.W0.size()); },
        [](const Config& c) { return std::unique_ptr<Controller>(new RbfController(c)); }},
       {"boundary", "boundary law (31)-(34) with the fixed estimate of (17) from m2_hat, mt_hat", false,
-       [](const Config&) { return 0; },
        [](const Config& c) { return std::unique_ptr<Controller>(new FixedEstimateController(c)); }},
       {"adaptive", "boundary law (31)-(34) with m2_hat, mt_hat adapted by the Lyapunov gradient, oracle-free",
-       false, [](const Config& c) { return c.controller.adapt == "both" ? 2 : 1; },
-       [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveController(c)); }},
-      {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0", false, [](const Config&) { return 0; },
+       false, [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveController(c)); }},
+      {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0", false,
        [](const Config& c) { return std::unique_ptr<Controller>(new PdController(c)); }},
       {"none", "all inputs zero (open loop; with Simulator.hold, inputs given from outside)", false,
-       [](const Config&) { return 0; }, [](const Config&) { return std::unique_ptr<Controller>(new NoController()); }},
+       [](const Config&) { return std::unique_ptr<Controller>(new NoController()); }},
   };
   return laws;
 }
@@ -204,6 +201,8 @@ std::unique_ptr<Controller> make_controller(const Config& cfg) {
   if (const LawInfo* law = find_law(kind)) return law->make(cfg);
   throw ConfigError("controller.kind = '" + kind + "' is not valid: expected one of " + law_names_quoted());
 }
+
+int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(); }
 
 // ------------------------------------------------------------------------------------ measurements
 const MeasurementInfo kMeasurements[] = {

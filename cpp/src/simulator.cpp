@@ -2,7 +2,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <sstream>
 
 #include "flexarm/errors.hpp"
@@ -153,14 +152,26 @@ long Simulator::records_for(long n) const {
   return (steps_ + n) / stride_ - steps_ / stride_ + (steps_ == 0 ? 1 : 0);
 }
 
+namespace {
+int field_width(const RecordFieldInfo& f, int N1, int N2, int nc) {
+  const std::string w = f.width;
+  return w == "N1+1" ? N1 + 1 : w == "N2+1" ? N2 + 1 : w == "nc" ? nc : std::stoi(w);
+}
+}  // namespace
+
+double record_row_bytes(int N1, int N2, int nc) {
+  double width = 0.0;
+  for (int k = 0; k < kNumRecordFields; ++k) width += field_width(kRecordFields[k], N1, N2, nc);
+  return 8.0 * width;
+}
+
 Recording Simulator::make_recording(long rows) const {
   const Layout& L = layout();
   Recording r;
   r.capacity = rows;
   for (int k = 0; k < kNumRecordFields; ++k) {
     const RecordFieldInfo& f = kRecordFields[k];
-    const std::string w = f.width;
-    const int width = w == "N1+1" ? L.N1 + 1 : w == "N2+1" ? L.N2 + 1 : w == "nc" ? L.nc : std::stoi(w);
+    const int width = field_width(f, L.N1, L.N2, L.nc);
     r.fields.push_back({f.name, width, f.scalar, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
   }
   return r;

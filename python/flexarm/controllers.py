@@ -122,7 +122,7 @@ class Controller:
 
 # --------------------------------------------------------------------------------- compiled laws
 #: The largest state of a law of your own (the core's limit).
-MAX_STATE = 1000
+MAX_STATE: int = int(_core.MAX_LAW_STATE)
 
 # machine code per law function and sizes, kept for the life of the process (numba holds on to it)
 _CFUNC_CACHE: Dict[Any, Dict[Tuple[int, int], Any]] = {}

@@ -10,7 +10,6 @@ changes the simulation.
 from __future__ import annotations
 
 import numbers
-import operator
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -21,10 +20,6 @@ from .errors import NumericalInstabilityError
 from .results import Results
 
 __all__ = ["Simulator"]
-
-#: The largest state of a law of your own (flexarm.controllers), as the core allows.
-MAX_LAW_STATE = 1000
-
 
 def _note(err: BaseException, text: str) -> None:
     """Attach a note to an exception (shown under its message by Python >= 3.11)."""
@@ -47,15 +42,7 @@ def _check_controller(controller: Any) -> None:
     if not isinstance(controller, Controller):
         raise TypeError("controller must be a flexarm.controllers.Controller, "
                         f"got {type(controller).__name__}")
-    size = getattr(controller, "state_size", 0)
-    try:
-        n = operator.index(size)
-    except TypeError:
-        raise TypeError(f"controller.state_size = {size!r} has the wrong type: expected an int >= 0") from None
-    if isinstance(size, (bool, np.bool_)):
-        raise TypeError(f"controller.state_size = {size!r} has the wrong type: expected an int >= 0")
-    if not 0 <= n <= MAX_LAW_STATE:
-        raise ValueError(f"controller.state_size = {n} is out of range: expected 0 to {MAX_LAW_STATE}")
+    # (state_size and initial_state are checked by the core, which reads them)
     oracle = getattr(controller, "uses_oracle", False)
     if not isinstance(oracle, (bool, np.bool_)):
         raise TypeError(f"controller.uses_oracle = {oracle!r} has the wrong type: expected True or False")

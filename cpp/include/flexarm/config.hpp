@@ -140,7 +140,8 @@ int cells_for(double L, double dx);
 
 /// Most steps one run may take (duration / dt).
 constexpr double kMaxSteps = 1e11;
-/// Bytes of one record row for grid cells N1, N2 and a law state of nc entries.
+/// Bytes of one record row (every field of the record schema, simulator.cpp) for grid cells N1, N2 and
+/// a law state of nc entries.
 double record_row_bytes(int N1, int N2, int nc);
 
 }  // namespace flexarm

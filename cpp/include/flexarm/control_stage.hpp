@@ -44,7 +44,6 @@ class ControlStage {
  public:
   ControlStage(const Config& cfg, std::unique_ptr<Controller> law);
 
-  const Reference& reference() const { return ref_; }
   /// Fills the tracking errors e = theta - theta_d(t), de = dtheta - dtheta_d(t) of s.
   void track(double t, Signals& s) const;
 
@@ -70,8 +69,6 @@ class ControlStage {
   /// sparsity of F at arbitrary states).
   void set_checks(bool on) { checks_ = on; }
 
-  /// Forget the previous sample (the next step samples again; backward differences restart).
-  void reset_sampling();
   /// Backward differences restart at the next sample (the state was written from outside).
   void restart_differences();
 

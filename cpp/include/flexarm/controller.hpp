@@ -81,7 +81,6 @@ struct LawInfo {
   std::string name;
   std::string description;
   bool reads_oracle = false;                                ///< reads the true a(t) (an oracle input)
-  std::function<int(const Config&)> state_size;             ///< size of the law's own state
   std::function<std::unique_ptr<Controller>(const Config&)> make;
 };
 /// Every built-in law, in the order they are documented.
@@ -94,6 +93,8 @@ Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat);
 
 /// The controller named by cfg.controller.kind (a ConfigError listing the registry if unknown).
 std::unique_ptr<Controller> make_controller(const Config& cfg);
+/// The size of that controller's state (its state_size()).
+int law_state_size(const Config& cfg);
 /// The registry's names, quoted and comma-separated (for messages).
 std::string law_names_quoted();
 

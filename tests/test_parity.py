@@ -25,6 +25,9 @@ CASES = {
     "adaptive": paper_config().replace(**{"controller.kind": "adaptive"}),
     "adaptive-payload-comparison-rotary": comparison_config().replace(**{
         "controller.kind": "adaptive", "controller.adapt": "payload", "plant.tip_moment": "rotary"}),
+    "identifier": paper_config().replace(**{"controller.kind": "identifier"}),
+    "identifier-comparison-rotary": comparison_config().replace(**{
+        "controller.kind": "identifier", "controller.id_forget": 0.5, "plant.tip_moment": "rotary"}),
     "pd": paper_config().replace(**{"controller.kind": "pd"}),
     "none-rotary": paper_config().replace(**{"controller.kind": "none", "plant.tip_moment": "rotary"}),
     "fine-grid": paper_config().replace(**{"grid.dx": 0.02}),

@@ -346,6 +346,9 @@ def good_config(draw):
     changes["controller.centers"] = draw(st.lists(st.lists(_finite(min_value=-5, max_value=5),
                                                            min_size=6, max_size=6),
                                                   min_size=K, max_size=K))
+    m2_min = changes.get("controller.m2_min", 0.58)
+    if changes["controller.kind"] == "identifier" and not changes.get("controller.m2_max", 1.0) > m2_min:
+        changes["controller.m2_max"] = 2.0 * m2_min            # the identifier's range of m̂2 is not empty
     L = min(changes.get("plant.L1", 0.6), changes.get("plant.L2", 0.8))
     changes["grid.dx"] = draw(_finite(min_value=L / 12, max_value=L / 4))
     dt = draw(st.sampled_from([1e-5, 1e-4, 5e-4]))

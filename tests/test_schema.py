@@ -62,7 +62,7 @@ def test_the_law_registry_is_the_one_list():
     for name, description, oracle in _core.CONTROLLERS:
         assert description and oracle == (name == "rbf")
     with pytest.raises(ValueError, match=r"controller.kind = 'lqr' is not valid: expected one of "
-                                         r"'rbf', 'boundary', 'adaptive', 'pd', 'none'"):
+                                         r"'rbf', 'boundary', 'adaptive', 'identifier', 'pd', 'none'"):
         _core.validate_config({"controller": {"kind": "lqr"}})
 
 

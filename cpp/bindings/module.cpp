@@ -275,7 +275,9 @@ class PyController final : public Controller, public PyOwned {
     m_.attr("flags").attr("writeable") = false;
     x_.attr("flags").attr("writeable") = false;
     compute_ = adapter_.attr("_compute_raw");
+    reads_oracle_ = py::bool_(adapter_.attr("uses_oracle"));
   }
+  bool reads_oracle() const override { return reads_oracle_; }
   ~PyController() override {
     AcquireGil gil;  // the Python objects die with the GIL held
     clear();
@@ -339,14 +341,16 @@ class PyController final : public Controller, public PyOwned {
   mutable py::array_t<double> m_, x_;
   std::string name_;
   int nc_ = 0;
+  bool reads_oracle_ = false;
 };
 
 // A compiled law (flexarm.controllers.CompiledController): a C function pointer called without the
 // GIL; the Python object that owns the machine code is kept alive (and seen by the collector).
 class PyCompiledLaw final : public CompiledLaw, public PyOwned {
  public:
-  PyCompiledLaw(py::object owner, std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> p)
-      : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p)), owner_(std::move(owner)) {}
+  PyCompiledLaw(py::object owner, std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> p,
+                bool reads_oracle)
+      : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p), reads_oracle), owner_(std::move(owner)) {}
   ~PyCompiledLaw() override {
     AcquireGil gil;
     clear();
@@ -380,7 +384,7 @@ std::unique_ptr<Controller> controller_from_python(const py::object& c) {
     const auto address = spec[0].cast<std::uintptr_t>();
     auto fn = reinterpret_cast<CompiledLawFn>(address);
     return std::make_unique<PyCompiledLaw>(c, spec[1].cast<std::string>(), fn, double_vector(spec[2], "initial_state"),
-                                           double_vector(spec[3], "params"));
+                                           double_vector(spec[3], "params"), py::bool_(c.attr("uses_oracle")));
   }
   return std::make_unique<PyController>(c);
 }
@@ -437,7 +441,7 @@ PYBIND11_MODULE(_core, m) {
     m.attr("RECORD_FIELDS") = py::tuple(fields);
     py::list laws;
     for (const LawInfo& law : law_registry())
-      laws.append(py::make_tuple(law.name, law.description, law.reads_oracle));
+      laws.append(py::make_tuple(law.name, law.description, law_reads_oracle(law.name)));
     m.attr("CONTROLLERS") = py::tuple(laws);
   }
   m.attr("MAX_LAW_STATE") = kMaxLawState;

@@ -72,6 +72,13 @@ void Config::validate() const {
   if (!std::isfinite(c.gamma) || c.gamma < 0) fail("controller.gamma", "a finite number >= 0", fmt(c.gamma));
   positive("controller.m2_max", c.m2_max);
   one_of("controller.adapt", c.adapt, {"both", "payload"});
+  positive("controller.id_lambda", c.id_lambda);
+  positive("controller.id_p0", c.id_p0);
+  positive("controller.id_rate", c.id_rate);
+  if (!std::isfinite(c.id_forget) || c.id_forget < 0) fail("controller.id_forget", "a finite number >= 0", fmt(c.id_forget));
+  if (c.kind == "identifier" && !(c.m2_max > c.m2_min))
+    fail("controller.m2_max", "greater than controller.m2_min = " + fmt(c.m2_min) + " (the identifier's range of m2_hat)",
+         fmt(c.m2_max));
   if (!(c.beta > 0 && c.beta < 1)) fail("controller.beta", "0 < beta < 1", fmt(c.beta));
   const size_t K = c.W0.size();
   if (K < 1) fail("controller.W0", "at least one neuron", "[]");

@@ -37,6 +37,11 @@ ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
       rng_(static_cast<uint64_t>(cfg.control.seed)),
       dxc_(nc_, 0.0) {}
 
+Signals ControlStage::withheld(Signals s) {
+  s.a = s.a_dot = std::numeric_limits<double>::quiet_NaN();  // not for a law that does not read them
+  return s;
+}
+
 Inputs ControlStage::saturate(Inputs in) const {
   auto clip = [](double v, double lim) { return std::max(-lim, std::min(lim, v)); };
   in.tau1 = clip(in.tau1, ctl_.tau_max);
@@ -88,12 +93,12 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
   if (holding_) {
     in = held_;
   } else if (checks_) {
-    in = checked(law_->compute(s, xc, dxc), dxc);
+    in = checked(law_->compute(law_->reads_oracle() ? s : withheld(s), xc, dxc), dxc);
   } else {
     // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
     // meant for) depends, conservatively, on everything: NaN differs from every value
     try {
-      in = law_->compute(s, xc, dxc);
+      in = law_->compute(law_->reads_oracle() ? s : withheld(s), xc, dxc);
     } catch (const std::exception&) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
       in.tau1 = in.tau2 = in.f1 = in.f2 = in.a_hat = nan;
@@ -179,7 +184,8 @@ void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
   }
   // the law reads this step's measurement if one was taken already (a law released at an instant)
   History next = hist_;
-  const Signals m = last_measure_ == steps ? last_m_ : measure(t, s, since_last_measure(steps), next);
+  Signals m = last_measure_ == steps ? last_m_ : measure(t, s, since_last_measure(steps), next);
+  if (!law_->reads_oracle()) m = withheld(m);
   const Inputs in = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));  // may throw
   hist_ = next;  // committed only once the law has answered: a failed sample is taken again
   last_measure_ = last_sample_ = steps;

@@ -58,6 +58,7 @@ class RbfController final : public Controller {
   explicit RbfController(const Config& cfg)
       : cfg_(cfg), net_(cfg.controller.centers, cfg.controller.sigma), phi_(net_.neurons()) {}
   std::string name() const override { return "rbf"; }
+  bool reads_oracle() const override { return true; }  // (41) reads the true a(t)
   int state_size() const override { return net_.neurons(); }
   void initial_state(double* xc) const override {
     const auto& W0 = cfg_.controller.W0;
@@ -143,6 +144,76 @@ class AdaptiveController final : public Controller {
   bool both_;
 };
 
+// The boundary law with a_hat from an online least-squares identification of (m2, mt), oracle-free
+// (docs/model.md §4). The tip-1 balance of the plant, (12) on its half cell,
+//   d/dt[(a + M + mu) z1E_dot] = F,   F = EI1 u1'''(L1) + f1 - C,   a = rho2 L2 s^2 + m2 + mt s^2,
+// with M = rho1 h1/2 and mu = rho2 h2/2 cos^2(theta2) the known masses of the tip cells, is linear in
+// theta = (m2, mt): y = (phi.theta + a0) z1E_dot, phi = (1, s^2), a0 = rho2 L2 s^2 + M + mu.
+// Filtered by lambda/(s + lambda) it needs no acceleration: with q = phi z1E_dot, r = a0 z1E_dot,
+//   q_f' = lambda (q - q_f),  r_f' = lambda (r - r_f),  G' = F - lambda G,
+// the regression psi.theta = z with psi = q - q_f, z = G - (r - r_f) holds exactly from a start at rest
+// (all filter states zero). Least squares with covariance P, normalised so that no rate exceeds lambda:
+//   theta_hat' = P psi eps / n^2,  P' = kappa (p0 I - P) - P psi psi^T P / n^2,
+//   eps = z - psi.theta_hat,  n^2 = 1 + psi^T P psi / lambda.
+// State (9): q_f (2), r_f, G, theta_hat (2), P / p0 (entries 00, 01, 11; it starts at the identity). The estimates enter a_hat through a C1
+// clamp to [m2_min, m2_max] and [0, mt_max], so a_hat stays positive whatever the transient.
+double smooth_clamp(double x, double lo, double hi) {
+  const double w = 0.02 * (hi - lo);
+  if (x <= lo - w) return lo;
+  if (x < lo + w) return lo + (x - lo + w) * (x - lo + w) / (4.0 * w);
+  if (x <= hi - w) return x;
+  if (x < hi + w) return hi - (hi + w - x) * (hi + w - x) / (4.0 * w);
+  return hi;
+}
+
+class IdentifierController final : public Controller {
+ public:
+  explicit IdentifierController(const Config& cfg)
+      : cfg_(cfg), M1_(0.5 * cfg.plant.rho1 * cfg.plant.L1 / cfg.N1()), h2_(cfg.plant.L2 / cfg.N2()) {}
+  std::string name() const override { return "identifier"; }
+  int state_size() const override { return 9; }
+  void initial_state(double* x) const override {
+    const ControllerParams& g = cfg_.controller;
+    for (int i = 0; i < 4; ++i) x[i] = 0.0;  // filters: a start at rest
+    x[4] = g.m2_hat;
+    x[5] = g.mt_hat;
+    x[6] = 1.0;  // P / p0
+    x[7] = 0.0;
+    x[8] = 1.0;
+  }
+  Inputs compute(const Signals& m, const double* x, double* dx) const override {
+    const PlantParams& p = cfg_.plant;
+    const ControllerParams& g = cfg_.controller;
+    const double s2 = m.sin2 * m.sin2, v = m.z1E_dot, lam = g.id_lambda;
+    const double m2_hat = smooth_clamp(x[4], g.m2_min, g.m2_max);
+    const double mt_hat = smooth_clamp(x[5], 0.0, g.mt_max);
+    const Inputs in = boundary_law(cfg_, m, p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2);
+    const double F = p.EI1 * m.u1pppL + in.f1 - coupling_force(p, m, in.f2);
+    const double a0 = p.rho2 * p.L2 * s2 + M1_ + 0.5 * p.rho2 * h2_ * m.cos2 * m.cos2;
+    const double psi0 = v - x[0], psi1 = s2 * v - x[1];
+    const double z = x[3] - (a0 * v - x[2]);
+    const double p0 = g.id_p0, P00 = p0 * x[6], P01 = p0 * x[7], P11 = p0 * x[8];
+    const double Pp0 = P00 * psi0 + P01 * psi1, Pp1 = P01 * psi0 + P11 * psi1;  // P psi
+    const double inv_n2 = 1.0 / (1.0 + (psi0 * Pp0 + psi1 * Pp1) / g.id_rate);
+    const double eps = z - psi0 * x[4] - psi1 * x[5];
+    dx[0] = lam * (v - x[0]);
+    dx[1] = lam * (s2 * v - x[1]);
+    dx[2] = lam * (a0 * v - x[2]);
+    dx[3] = F - lam * x[3];
+    dx[4] = Pp0 * eps * inv_n2;
+    dx[5] = Pp1 * eps * inv_n2;
+    const double k = g.id_forget;
+    dx[6] = k * (1.0 - x[6]) - Pp0 * Pp0 * inv_n2 / p0;
+    dx[7] = -k * x[7] - Pp0 * Pp1 * inv_n2 / p0;
+    dx[8] = k * (1.0 - x[8]) - Pp1 * Pp1 * inv_n2 / p0;
+    return in;
+  }
+
+ private:
+  Config cfg_;
+  double M1_, h2_;  // link 1's tip half cell, link 2's cell width
+};
+
 class PdController final : public Controller {
  public:
   explicit PdController(const Config& cfg) : cfg_(cfg) {}
@@ -170,15 +241,17 @@ class NoController final : public Controller {
 // ------------------------------------------------------------------------------------------ registry
 const std::vector<LawInfo>& law_registry() {
   static const std::vector<LawInfo> laws = {
-      {"rbf", "boundary law (31)-(34) with the RBF estimate (35)-(41), which reads the true a(t)", true,
+      {"rbf", "boundary law (31)-(34) with the RBF estimate (35)-(41), which reads the true a(t)",
        [](const Config& c) { return std::unique_ptr<Controller>(new RbfController(c)); }},
-      {"boundary", "boundary law (31)-(34) with the fixed estimate of (17) from m2_hat, mt_hat", false,
+      {"boundary", "boundary law (31)-(34) with the fixed estimate of (17) from m2_hat, mt_hat",
        [](const Config& c) { return std::unique_ptr<Controller>(new FixedEstimateController(c)); }},
       {"adaptive", "boundary law (31)-(34) with m2_hat, mt_hat adapted by the Lyapunov gradient, oracle-free",
-       false, [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveController(c)); }},
-      {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0", false,
+       [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveController(c)); }},
+      {"identifier", "boundary law (31)-(34) with m2_hat, mt_hat from least squares on the tip-1 balance, oracle-free",
+       [](const Config& c) { return std::unique_ptr<Controller>(new IdentifierController(c)); }},
+      {"pd", "joint PD only: tau_i = -k e_i - k de_i, f1 = f2 = 0",
        [](const Config& c) { return std::unique_ptr<Controller>(new PdController(c)); }},
-      {"none", "all inputs zero (open loop; with Simulator.hold, inputs given from outside)", false,
+      {"none", "all inputs zero (open loop; with Simulator.hold, inputs given from outside)",
        [](const Config&) { return std::unique_ptr<Controller>(new NoController()); }},
   };
   return laws;
@@ -203,6 +276,12 @@ std::unique_ptr<Controller> make_controller(const Config& cfg) {
 }
 
 int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(); }
+
+bool law_reads_oracle(const std::string& name) {
+  Config cfg = Config::paper();
+  cfg.controller.kind = name;
+  return make_controller(cfg)->reads_oracle();
+}
 
 // ------------------------------------------------------------------------------------ measurements
 const MeasurementInfo kMeasurements[] = {
@@ -239,11 +318,13 @@ void measurement_vector(const Signals& s, double* out) {
 }
 
 // ----------------------------------------------------------------------------------- compiled laws
-CompiledLaw::CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params)
+CompiledLaw::CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params,
+                         bool reads_oracle)
     : name_(std::move(name)),
       fn_(fn),
       x0_(std::move(x0)),
       params_(std::move(params)),
+      reads_oracle_(reads_oracle),
       m_(kNumMeasurements),
       x_(x0_.size()),
       p_(params_.size()) {

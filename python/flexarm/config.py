@@ -522,7 +522,9 @@ class ControllerConfig(_Section):
     ``kind`` selects the law: ``"rbf"`` (the paper: boundary law with the RBF estimate â = Wᵀ Φ
     adapted by (41)), ``"boundary"`` (the same law with the fixed estimate from ``m2_hat``,
     ``mt_hat``), ``"adaptive"`` (the same law with m̂2, m̂t adapted without the oracle, from
-    ``m2_hat``, ``mt_hat``, with gain ``gamma`` and bounds ``m2_max``, ``mt_max``), ``"pd"``
+    ``m2_hat``, ``mt_hat``, with gain ``gamma`` and bounds ``m2_max``, ``mt_max``),
+    ``"identifier"`` (the same law with m̂2, m̂t from least squares on the tip-1 balance, no
+    oracle: ``id_lambda``, ``id_p0``, ``id_forget``), ``"pd"``
     (joint PD torques only) or ``"none"``.  ``sigma``, ``centers`` and
     ``W0`` describe the same K >= 1 neurons; ``centers[j]`` is c_j, with one entry per component
     of p = [e1, e2, ė1, ė2, u1(L1), u2(L2)] of (40).
@@ -532,7 +534,8 @@ class ControllerConfig(_Section):
 
     kind: str = _param("rbf", "–", "–",
                        "control law: 'rbf' (31)-(34) with (37), (41); 'boundary' fixed estimate; "
-                       "'adaptive' adapted masses, no oracle; 'pd' joint PD; 'none' "
+                       "'adaptive' adapted masses, no oracle; 'identifier' least-squares "
+                       "masses, no oracle; 'pd' joint PD; 'none' "
                        "(docs/controllers.md)", Choice(CONTROLLER_KINDS))
     k1: float = _param(600.0, "N m/rad", "k₁", "joint-1 position gain, (31)", _POSITIVE)
     k2: float = _param(350.0, "N m s/rad", "k₂", "joint-1 rate gain, (31)", _POSITIVE)
@@ -574,9 +577,27 @@ class ControllerConfig(_Section):
     adapt: str = _param("both", "–", "–",
                         "what kind 'adaptive' adapts: 'both' (m̂2, m̂t, from m2_hat, mt_hat) or "
                         "'payload' (m̂t only)", Choice(("both", "payload")))
+    id_lambda: float = _param(0.2, "1/s", "λ",
+                              "filter bandwidth of kind 'identifier'; no estimate moves faster "
+                              "(docs/model.md §4)", _POSITIVE)
+    id_p0: float = _param(1e5, "s/m²", "p₀",
+                          "initial covariance of kind 'identifier': the inverse of its "
+                          "regularisation (larger: faster, noisier)", _POSITIVE)
+    id_forget: float = _param(0.0, "1/s", "κ",
+                              "covariance resetting rate of kind 'identifier' (0: plain least "
+                              "squares; > 0 tracks a changing payload)", _NONNEGATIVE)
+    id_rate: float = _param(200.0, "1/s", "ν",
+                            "normalisation of kind 'identifier': n² = 1 + ψᵀPψ/ν, so that no "
+                            "estimate moves faster than ν", _POSITIVE)
 
     def _check(self) -> None:
-        """``sigma``, ``centers`` and ``W0`` must describe the same number of neurons."""
+        """``sigma``, ``centers`` and ``W0`` must describe the same number of neurons; the
+        identifier's range [m2_min, m2_max] must not be empty."""
+        if self.kind == "identifier" and not self.m2_max > self.m2_min:
+            raise ConfigError(
+                f"controller.m2_max = {self.m2_max!r} is out of range: expected greater than "
+                f"controller.m2_min = {self.m2_min!r} (the identifier's range of m̂2)",
+                "controller.m2_max")
         ns, nc, nw = len(self.sigma), len(self.centers), len(self.W0)
         if ns == nc == nw:
             return

@@ -128,8 +128,13 @@ class Model:
     m2_max: float          # upper bounds of the adapted masses of "adaptive"
     mt_max: float
     adapt_both: bool       # "adaptive" adapts (m2_hat, mt_hat), else mt_hat only
+    m2_min: float          # lower bound of m2 ((72); the identifier's range of m2_hat)
+    id_lambda: float       # "identifier": filter bandwidth (1/s)
+    id_p0: float           # "identifier": initial covariance (s/m²)
+    id_forget: float       # "identifier": covariance resetting rate (1/s)
+    id_rate: float         # "identifier": normalisation rate ν (1/s)
     x0: np.ndarray         # the law's initial state (W0 for "rbf")
-    K: int                 # size of the law's state: neurons for "rbf", adapted masses for "adaptive"
+    K: int                 # size of the law's state: neurons ("rbf"), masses ("adaptive"), 9 ("identifier")
     # grid (docs/model.md §5)
     N1: int
     N2: int
@@ -173,6 +178,8 @@ def build_model(cfg: Any) -> Model:
         x0 = W0
     elif c.kind == "adaptive":
         x0 = np.array([c.m2_hat, c.mt_hat] if adapt_both else [c.mt_hat], dtype=float)
+    elif c.kind == "identifier":
+        x0 = np.array([0.0, 0.0, 0.0, 0.0, c.m2_hat, c.mt_hat, 1.0, 0.0, 1.0], dtype=float)
     else:
         x0 = np.zeros(0)
     K = x0.size
@@ -187,7 +194,10 @@ def build_model(cfg: Any) -> Model:
         k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
         sigma=sigma, centers=centers, W0=W0, m2_hat=float(c.m2_hat), mt_hat=float(c.mt_hat),
         gamma=float(getattr(c, "gamma", 0.0)), m2_max=float(getattr(c, "m2_max", 1.0)),
-        mt_max=float(c.mt_max), adapt_both=adapt_both, x0=x0, K=K,
+        mt_max=float(c.mt_max), adapt_both=adapt_both, m2_min=float(c.m2_min),
+        id_lambda=float(getattr(c, "id_lambda", 0.2)), id_p0=float(getattr(c, "id_p0", 1e5)),
+        id_forget=float(getattr(c, "id_forget", 0.0)), id_rate=float(getattr(c, "id_rate", 200.0)),
+        x0=x0, K=K,
         N1=N1, N2=N2, h1=h1, h2=h2, x1=h1 * np.arange(N1 + 1), x2=h2 * np.arange(N2 + 1),
         npos=npos, n_state=n_state)
 
@@ -481,6 +491,46 @@ def controller_adaptive(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     return Inputs(tau1, tau2, f1, f2, a_hat, dW)
 
 
+def _smooth_clamp(x: float, lo: float, hi: float) -> float:
+    """C¹ clamp of x to [lo, hi], quadratic over ±2 % of the range at each end: the identifier's."""
+    w = 0.02 * (hi - lo)
+    if x <= lo - w:
+        return lo
+    if x < lo + w:
+        return lo + (x - lo + w) ** 2 / (4.0 * w)
+    if x <= hi - w:
+        return x
+    if x < hi + w:
+        return hi - (hi + w - x) ** 2 / (4.0 * w)
+    return hi
+
+
+def controller_identifier(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """Boundary law with â = rho2 L2 sin²θ2 + m̂2 + m̂t sin²θ2, (m̂2, m̂t) identified by normalised
+    least squares on the filtered tip-1 balance d/dt[(a + M + μ) ż1E] = EI1 u1'''(L1) + f1 - C
+    (docs/model.md §4).  State: q_f (2), r_f, G, θ̂ (2), P/p0 (00, 01, 11)."""
+    m, x = model, st.W
+    c2 = math.cos(st.theta2)
+    s2 = math.sin(st.theta2) ** 2
+    v, lam = kin.z1E_dot, m.id_lambda
+    m2_hat = _smooth_clamp(float(x[4]), m.m2_min, m.m2_max)
+    mt_hat = _smooth_clamp(float(x[5]), 0.0, m.mt_max)
+    a_hat = m.rho2 * m.L2 * s2 + m2_hat + mt_hat * s2
+    tau1, tau2, f1, f2 = boundary_law(model, st, sig, kin, a_hat)
+    F = m.EI1 * sig.u1ppp_L + f1 - coupling_C(m, st, sig, f2)
+    a0 = m.rho2 * m.L2 * s2 + m.rho1 * m.h1 / 2.0 + 0.5 * m.rho2 * m.h2 * c2 * c2
+    psi = np.array([v - x[0], s2 * v - x[1]])
+    z = x[3] - (a0 * v - x[2])
+    P = m.id_p0 * np.array([[x[6], x[7]], [x[7], x[8]]])          # the state holds P / p0
+    Ppsi = P @ psi
+    inv_n2 = 1.0 / (1.0 + float(psi @ Ppsi) / m.id_rate)
+    eps = z - float(psi @ x[4:6])
+    dP = m.id_forget * (np.eye(2) - P / m.id_p0) - np.outer(Ppsi, Ppsi) * inv_n2 / m.id_p0
+    dx = np.array([lam * (v - x[0]), lam * (s2 * v - x[1]), lam * (a0 * v - x[2]), F - lam * x[3],
+                   Ppsi[0] * eps * inv_n2, Ppsi[1] * eps * inv_n2, dP[0, 0], dP[0, 1], dP[1, 1]])
+    return Inputs(tau1, tau2, f1, f2, a_hat, dx)
+
+
 def controller_pd(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
     """Joint PD only: τ1 = -k1 e1 - k2 ė1, τ2 = -k3 e2 - k4 ė2, f1 = f2 = 0 (â reported as 0)."""
     tau1 = -model.k1 * (st.theta1 - model.theta1d) - model.k2 * st.dtheta1
@@ -497,6 +547,7 @@ CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]
     "rbf": controller_rbf,
     "boundary": controller_boundary,
     "adaptive": controller_adaptive,
+    "identifier": controller_identifier,
     "pd": controller_pd,
     "none": controller_none,
 }

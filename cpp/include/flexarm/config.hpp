@@ -67,7 +67,7 @@ struct ControlParams {
 
 /// Controller choice, gains (31)-(34) and RBF network (35)-(41), (83)-(85).
 struct ControllerParams {
-  std::string kind = "rbf";  ///< a law of the registry: "rbf", "boundary", "adaptive", "pd" or "none"
+  std::string kind = "rbf";  ///< a law of the registry: "rbf", "boundary", "adaptive", "identifier", "pd" or "none"
   double k1 = 600, k2 = 350, k3 = 600, k4 = 520, k5 = 10, k6 = 8;
   double alpha = 7.3, beta = 0.21;  ///< adaptation constants of (41)
   std::vector<double> sigma = std::vector<double>(6, 2000.0);  ///< Gaussian width per neuron (84)
@@ -79,12 +79,17 @@ struct ControllerParams {
   double gamma = 0.21;                 ///< adaptation gain of "adaptive" (kg s^2/m^2)
   double m2_max = 1.0;                 ///< upper bound of the adapted m2_hat of "adaptive" (kg)
   std::string adapt = "both";          ///< "adaptive" adapts "both" (m2_hat, mt_hat) or the "payload" only
+  double id_lambda = 0.2;              ///< filter bandwidth of "identifier" (1/s)
+  double id_p0 = 1e5;                   ///< initial covariance of "identifier" (s/m^2): the regularisation
+  double id_forget = 0.0;              ///< covariance resetting rate of "identifier" (1/s)
+  double id_rate = 200.0;              ///< normalisation of "identifier": no estimate moves faster (1/s)
 
   template <class V> void visit(V&& v) {
     v("kind", kind); v("k1", k1); v("k2", k2); v("k3", k3); v("k4", k4); v("k5", k5); v("k6", k6);
     v("alpha", alpha); v("beta", beta); v("sigma", sigma); v("centers", centers); v("W0", W0);
     v("m2_hat", m2_hat); v("mt_hat", mt_hat); v("m2_min", m2_min); v("mt_max", mt_max);
     v("gamma", gamma); v("m2_max", m2_max); v("adapt", adapt);
+    v("id_lambda", id_lambda); v("id_p0", id_p0); v("id_forget", id_forget); v("id_rate", id_rate);
   }
 };
 

@@ -2,7 +2,8 @@
 //
 //   reference    the target angles theta_d(t) (the [target] section): the tracking errors e, de the
 //                law reads are formed here, not in the plant
-//   law          a Controller (built-in from the registry, compiled, or Python)
+//   law          a Controller (built-in from the registry, compiled, or Python); a law that does not
+//                declare reads_oracle() gets NaN in the oracle channels a, a_dot
 //   sampling     the [control] section: at each control period, measure (seeded noise, backward-
 //                difference velocities), compute, saturate and hold (zero-order hold); the law's state
 //                advances by forward Euler over the period. period = 0: continuous-time control.
@@ -92,6 +93,8 @@ class ControlStage {
   /// into next, committed by the caller once the law has answered.
   Signals measure(double t, const Signals& s, double T, History& next);
   Inputs saturate(Inputs in) const;
+  /// s with the oracle channels a, a_dot set to NaN: what a law that does not read them gets.
+  static Signals withheld(Signals s);
   Inputs checked(const Inputs& in, const double* dxc) const;
 
   std::unique_ptr<Controller> law_;

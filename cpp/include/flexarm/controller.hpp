@@ -57,6 +57,9 @@ class Controller {
   virtual Inputs compute(const Signals& m, const double* xc, double* dxc) const = 0;
   /// Whether compute() may run without the Python GIL and in parallel with other simulators.
   virtual bool thread_safe() const { return true; }
+  /// Whether the law reads the oracle measurements a, a_dot (the true a(t)). A law that does not is
+  /// handed NaN in both, so that a law which claims not to read them cannot (the control stage).
+  virtual bool reads_oracle() const { return false; }
 };
 
 // ------------------------------------------------------------------------------------ measurements
@@ -80,10 +83,10 @@ void measurement_vector(const Signals& s, double* out);
 struct LawInfo {
   std::string name;
   std::string description;
-  bool reads_oracle = false;                                ///< reads the true a(t) (an oracle input)
   std::function<std::unique_ptr<Controller>(const Config&)> make;
 };
-/// Every built-in law, in the order they are documented.
+/// Every built-in law, in the order they are documented. Whether a law reads the oracle is the law's
+/// own reads_oracle(); law_reads_oracle() asks an instance.
 const std::vector<LawInfo>& law_registry();
 /// The registry entry of `name`, or nullptr.
 const LawInfo* find_law(const std::string& name);
@@ -95,6 +98,8 @@ Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat);
 std::unique_ptr<Controller> make_controller(const Config& cfg);
 /// The size of that controller's state (its state_size()).
 int law_state_size(const Config& cfg);
+/// Whether the built-in law `name` reads the oracle (its reads_oracle(), on the nominal configuration).
+bool law_reads_oracle(const std::string& name);
 /// The registry's names, quoted and comma-separated (for messages).
 std::string law_names_quoted();
 
@@ -109,7 +114,9 @@ using CompiledLawFn = int (*)(const double* m, const double* x, const double* p,
 /// builds from a numba cfunc. The pointer must stay valid while the controller lives.
 class CompiledLaw : public Controller {
  public:
-  CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params);
+  CompiledLaw(std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> params,
+              bool reads_oracle = false);
+  bool reads_oracle() const override { return reads_oracle_; }
   std::string name() const override { return name_; }
   int state_size() const override { return static_cast<int>(x0_.size()); }
   void initial_state(double* xc) const override;
@@ -119,6 +126,7 @@ class CompiledLaw : public Controller {
   std::string name_;
   CompiledLawFn fn_;
   std::vector<double> x0_, params_;
+  bool reads_oracle_;
   // scratch, one controller per simulator: the law gets copies, so that a law writing into its
   // arguments can change neither the integrator's state nor its own parameters
   mutable std::vector<double> m_, x_, p_;

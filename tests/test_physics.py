@@ -442,3 +442,50 @@ def test_modes_of_the_locked_arm_are_undamped_and_match_a_free_vibration():
     a, b, c = np.log(spectrum[i - 1:i + 2])
     peak = freqs[i] + 0.5 * (a - c) / (a - 2 * b + c) * (freqs[1] - freqs[0])   # parabolic interpolation
     assert peak == pytest.approx(m.omega[0], rel=5e-3)
+
+
+# --------------------------------------------------------------------------------- energy balance
+def _energy_run(kind, dt, integrator="trapezoidal", duration=1.0):
+    """A run from a deflected, moving state (not an equilibrium), every step recorded."""
+    cfg = paper_config().replace(**{"controller.kind": kind, "time.dt": dt, "time.record_every": dt,
+                                    "time.duration": duration, "time.integrator": integrator})
+    sim = flexarm.Simulator(cfg, check_stability=False)
+    y, lay = sim.state.copy(), sim.layout
+    n1, n2 = lay["u1"].stop - lay["u1"].start, lay["u2"].stop - lay["u2"].start
+    y[lay["u1"]] = 0.02 * np.linspace(0, 1, n1 + 1)[1:] ** 2
+    y[lay["u2"]] = -0.03 * np.linspace(0, 1, n2 + 1)[1:] ** 2
+    y[lay["theta"]], y[lay["dtheta"]] = [0.2, 0.7], [0.5, -0.8]
+    sim.set_state(y)
+    return analysis.energy(sim.run())
+
+
+@pytest.mark.parametrize("kind,integrator,dts,order", [
+    ("none", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2),
+    ("rbf", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2),
+    ("none", "explicit", (1e-4, 5e-5), 1),
+])
+def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, order):
+    """E - E0 - ∫ (power + leak) dt falls at the scheme's order: the closed forms of the input power
+    and of the model's three non-conservative terms (docs/model.md §7) are the whole of dE/dt. Without
+    inputs the energy is not conserved: it moves by a large fraction of E0, all of it the leak."""
+    balances = []
+    for dt in dts:
+        eb = _energy_run(kind, dt, integrator)
+        balances.append(float(np.max(np.abs(eb.balance))))
+    orders = np.log2(np.array(balances[:-1]) / np.array(balances[1:]))
+    assert np.all(orders > order - 0.15), (balances, orders)
+    if kind == "none":
+        assert np.all(eb.power == 0.0)
+        assert np.ptp(eb.E) > 0.3 * eb.E[0]                       # not conserved ...
+        assert balances[-1] < 1e-3 * np.ptp(eb.E)                # ... and the leak accounts for it
+        for term in (eb.root_moment, eb.projected_momentum, eb.mass_rate):
+            assert np.max(np.abs(term)) > 0                       # all three act
+
+
+def test_energy_refuses_what_it_does_not_cover():
+    res = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "time.duration": 0.01})).run()
+    with pytest.raises(ValueError, match=r"plant.tip_moment = 'rotary' is not supported by energy\(\)"):
+        analysis.energy(res)
+    res = flexarm.Simulator(paper_config().replace(**{"target.profile": "quintic", "time.duration": 0.01})).run()
+    with pytest.raises(ValueError, match=r"target.profile = 'quintic' is not supported"):
+        analysis.energy(res)

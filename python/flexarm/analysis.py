@@ -13,6 +13,8 @@ paper's; "docs/model.md §n" refers to the model contract.
 * :func:`key_outputs`, :func:`grid_convergence`, :func:`time_convergence`,
   :func:`trajectory_convergence`, :class:`Convergence` -- refinement studies with measured orders;
 * :func:`lyapunov_rate` -- V along a run against the rate (70) without its network terms;
+* :func:`energy`, :class:`EnergyBalance` -- the arm's energy, the input power and the model's three
+  non-conservative terms along a run;
 * :func:`blows_up`, :func:`stability_threshold` -- where explicit runs actually blow up;
 * :func:`solve_ivp_reference` -- the NumPy twin's right-hand side integrated by
   :func:`scipy.integrate.solve_ivp`, an oracle independent of both time integrators;
@@ -52,6 +54,8 @@ __all__ = [
     "trajectory_convergence",
     "LyapunovRate",
     "lyapunov_rate",
+    "EnergyBalance",
+    "energy",
     "blows_up",
     "stability_threshold",
     "solve_ivp_reference",
@@ -533,6 +537,86 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
                         dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
                         max_increase=float(np.max(dV)) if dV.size else 0.0)
+
+
+@dataclass(frozen=True)
+class EnergyBalance:
+    """The arm's energy along a run and where it goes (docs/model.md §7).
+
+    ``E`` is V with its tracking terms removed: the kinetic and strain energy of the discrete arm as
+    the paper's Lyapunov analysis counts it (lumped masses, the tip masses a and mt, the joint
+    inertias Jm1 and Jm2 Jt1/(Jm2 + Jt1)).  Its rate is ``power + leak`` exactly along the exact flow:
+
+    * ``power`` = τ1 θ̇1 + τ2 θ̇2 + f1 (ż1E - Jt1 L1/(Jt1 + Jm2) θ̇2) + f2 (ż2E - cos θ2 ż1E), the
+      work rate of the applied inputs;
+    * ``leak`` = ``root_moment`` + ``projected_momentum`` + ``mass_rate``, the three terms by which
+      the model's equations are not conservative (each is what the boundary law (31)-(34) cancels):
+
+      - ``root_moment`` = -(θ̇1 + θ̇2) EI2 u2''(0): the joint equations (9)-(10) leave out the moment
+        link 2's root exerts on joint 2;
+      - ``projected_momentum`` = ż1E sin θ2 θ̇2 (EI2 I1 + I2): the change of link 2's momentum,
+        projected on link 1's tip, with θ2 (the b1, b2 terms of (18)-(19));
+      - ``mass_rate`` = -½ (ȧ + μ̇) ż1E²: a(t) changes with θ2 (∂a/∂θ2), and with it the kinetic
+        energy of link 1's tip (μ̇ is the grid's root half cell of link 2, docs/model.md §5).
+
+    ``balance`` = E - E(0) - ∫ (power + leak) dt (trapezoid rule over the records): the integrator's
+    error plus the quadrature's, O(Δt²) with the trapezoidal rule when every step is recorded.
+    """
+
+    t: np.ndarray
+    E: np.ndarray
+    power: np.ndarray
+    root_moment: np.ndarray
+    projected_momentum: np.ndarray
+    mass_rate: np.ndarray
+    leak: np.ndarray
+    balance: np.ndarray
+
+
+def _cumulative_trapezoid(t: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return np.concatenate(([0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))))
+
+
+def energy(res: Results) -> EnergyBalance:
+    """The energy balance of a run, from its recorded arrays (see :class:`EnergyBalance`).
+
+    Valid for the paper's free tips (``plant.tip_moment = "free"``) and the step reference
+    (``target.profile = "step"``, so that V's rates are the joint rates); refused otherwise, and
+    where |cos θ2| < 1e-9 at a record (the integral states I = b / cos θ2 are not recoverable there).
+    """
+    cfg = res.config
+    if cfg is None:
+        raise ValueError("results.config is None: energy() needs the run's configuration")
+    p, c = cfg.plant, cfg.controller
+    if p.tip_moment != "free":
+        raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
+                         "(the rotary tip inertias are not in V)")
+    if cfg.target.profile != "step":
+        raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
+                         "'step' (V's rates are then the joint rates)")
+    th2 = res.theta[:, 1]
+    cos2, sin2 = np.cos(th2), np.sin(th2)
+    if np.any(np.abs(cos2) < 1e-9):
+        raise ValueError("energy(): |cos θ2| < 1e-9 at a record, where I1, I2 cannot be recovered from b")
+    dth1, dth2 = res.dtheta[:, 0], res.dtheta[:, 1]
+    z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
+    h2 = float(res.x2[1] - res.x2[0])
+    e1, e2 = res.theta[:, 0] - cfg.target.theta1d, th2 - cfg.target.theta2d
+    E = res.V - 0.5 * c.k1 * e1 ** 2 - 0.5 * c.k3 * e2 ** 2
+    J = p.Jt1 + p.Jm2
+    power = (res.tau[:, 0] * dth1 + res.tau[:, 1] * dth2 + res.f[:, 0] * (z1 - p.Jt1 * p.L1 / J * dth2)
+             + res.f[:, 1] * (z2 - cos2 * z1))
+    u2pp0 = 2.0 * res.u2[:, 1] / h2 ** 2                  # κ0 with the clamp's ghost u_{-1} = u_1
+    I1, I2 = res.b[:, 0] / cos2, res.b[:, 1] / cos2       # (18)-(19)
+    root = -(dth1 + dth2) * p.EI2 * u2pp0
+    projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
+    a_dot = (p.rho2 * p.L2 + p.mt) * 2.0 * sin2 * cos2 * dth2                          # (17)
+    mu_dot = -p.rho2 * h2 * cos2 * sin2 * dth2                                         # root half cell
+    mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
+    leak = root + projected + mass
+    balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak)
+    return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
+                         mass_rate=mass, leak=leak, balance=balance)
 
 
 # =====================================================================================================

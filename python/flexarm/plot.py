@@ -42,7 +42,18 @@ def _plt():
 
 def _label(res: Results) -> str:
     kind = res.diagnostics.get("controller") or (res.config.controller.kind if res.config is not None else "?")
-    return {"rbf": "RBF", "boundary": "pure boundary", "pd": "PD", "none": "no control"}.get(kind, kind)
+    return {"rbf": "RBF", "boundary": "pure boundary (fixed â)", "adaptive": "adaptive boundary",
+            "identifier": "identifier (no oracle)", "pd": "PD", "none": "no control"}.get(kind, kind)
+
+
+def _short_label(res: Results) -> str:
+    kind = res.diagnostics.get("controller") or (res.config.controller.kind if res.config is not None else "?")
+    return {"rbf": "RBF", "boundary": "fixed"}.get(kind, _label(res).split(" (")[0])
+
+
+#: Line styles and colours of the runs of a comparison, in order (rbf first).
+_RUN_STYLES = ("-", "--", "-.", (0, (1, 1.5)))
+_RUN_COLORS = ("C3", "C2", "C0", "C1")
 
 
 def _nice_ceil(x: float) -> float:
@@ -70,12 +81,13 @@ def active_time(res: Results, fraction: float = 0.01) -> float:
 
 # ------------------------------------------------------------------------------------- angles, a
 
-def _angles(ax, runs: Sequence[Results], styles=("-", "--")) -> None:
+def _angles(ax, runs: Sequence[Results], styles=_RUN_STYLES) -> None:
     cfg = runs[0].config
     targets = (cfg.target.theta1d, cfg.target.theta2d)
     for i, (lab, col) in enumerate(zip(("θ1", "θ2"), _COLORS)):
         for res, ls in zip(runs, styles):
-            name = lab if len(runs) == 1 else f"{lab}, {_label(res)}"
+            name = lab if len(runs) == 1 else f"{lab}, {_label(res)}" if len(runs) == 2 else \
+                (_label(res) if i == 0 else None)
             ax.plot(res.t, res.theta[:, i], color=col, ls=ls, lw=1.6, label=name)
         ax.axhline(targets[i], color=col, ls=":", lw=1.0, label=f"{lab}d = {targets[i]:g} rad")
     ax.set_xlabel("time t (s)")
@@ -115,9 +127,9 @@ def _fmt_s(t: float) -> str:
     return f"{t:.2f} s" if math.isfinite(t) else "never"
 
 
-def _a(ax, runs: Sequence[Results], styles=("--", "-.")) -> None:
+def _a(ax, runs: Sequence[Results], styles=("--", "-.", (0, (5, 1.5)), (0, (1, 1.5)))) -> None:
     ax.plot(runs[0].t, runs[0].a, color="k", lw=2.0, label="a(t), true value (17)")
-    for res, ls, col in zip(runs, styles, ("C3", "C2")):
+    for res, ls, col in zip(runs, styles, _RUN_COLORS):
         ax.plot(res.t, res.a_hat, color=col, ls=ls, lw=1.6, label=f"â(t), {_label(res)}")
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("a (kg)")
@@ -126,8 +138,8 @@ def _a(ax, runs: Sequence[Results], styles=("--", "-.")) -> None:
     ax.grid(alpha=0.3)
 
 
-def _a_error(ax, runs: Sequence[Results], styles=("-", "-")) -> None:
-    for res, ls, col in zip(runs, styles, ("C3", "C2")):
+def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
+    for res, ls, col in zip(runs, styles, _RUN_COLORS):
         rel = np.abs(res.a - res.a_hat) / np.abs(res.a) * 100.0
         t_tr = _tracking(res)
         ax.semilogy(res.t, np.maximum(rel, 1e-6), color=col, ls=ls, lw=1.4,
@@ -263,49 +275,56 @@ def tip_forces(res: Results, zoom: Optional[Results] = None):
 
 # ------------------------------------------------------------------------------------- comparison
 
-def _check_pair(rbf: Results, boundary: Results) -> None:
-    if rbf.config is None or boundary.config is None:
-        raise ValueError("both results need their configuration")
-    if rbf.config.plant != boundary.config.plant or rbf.config.target != boundary.config.target:
-        raise ValueError("the two runs to compare must share the plant and the target")
+def _check_pair(rbf: Results, *others: Results) -> None:
+    if len(others) + 1 > len(_RUN_STYLES):
+        raise ValueError(f"{len(others) + 1} runs to compare: at most {len(_RUN_STYLES)}")
+    if rbf.config is None or any(o.config is None for o in others):
+        raise ValueError("every result needs its configuration")
+    for o in others:
+        if rbf.config.plant != o.config.plant or rbf.config.target != o.config.target:
+            raise ValueError("the runs to compare must share the plant and the target")
 
 
-def comparison(rbf: Results, boundary: Results, t_max: Optional[float] = None):
-    """The paper's Fig. 9: (a) joint angles and (b) a(t) with both estimates, for the ``rbf`` and
-    the pure-boundary run; (c), (d) the deflection surfaces u1, u2 of the ``rbf`` run."""
-    _check_pair(rbf, boundary)
+def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optional[float] = None):
+    """The paper's Fig. 9: (a) joint angles and (b) a(t) with every run's estimate, for the ``rbf``
+    run, the pure-boundary run and up to two more (``reproduce`` adds the oracle-free ``adaptive``
+    and ``identifier`` laws); (c), (d) the deflection surfaces u1, u2 of the ``rbf`` run."""
+    runs = [rbf, boundary, *others]
+    _check_pair(*runs)
     plt = _plt()
     fig = plt.figure(figsize=(13, 10), layout="constrained")
     grid = fig.add_gridspec(2, 2, height_ratios=(1.0, 1.25))
     axa = fig.add_subplot(grid[0, 0])
-    _angles(axa, [rbf, boundary])
-    axa.set_title("(a) joint angles: solid RBF, dashed pure boundary")
+    _angles(axa, runs)
+    axa.set_title("(a) joint angles θ1 (blue), θ2 (orange); line style: the law", fontsize="medium")
     axb = fig.add_subplot(grid[0, 1])
-    _a(axb, [rbf, boundary])
-    axb.set_title("(b) uncertain function a(t) and the two estimates\n"
-                  f"|a − â| ≤ 2 % a from: RBF {_fmt_s(_tracking(rbf))}, "
-                  f"pure boundary {_fmt_s(_tracking(boundary))}", fontsize="medium")
+    _a(axb, runs)
+    axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(
+        f"{_short_label(r)} {_fmt_s(_tracking(r))}" for r in runs), fontsize="medium")
     t_max = active_time(rbf) if t_max is None else float(t_max)
     for k, (link, tag) in enumerate(((1, "c"), (2, "d"))):
         ax = fig.add_subplot(grid[1, k], projection="3d")
         _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
         ax.set_title(f"({tag}) deflection u{link}(x{link}, t), RBF{_rest(rbf, link, t_max)}",
                      fontsize="medium")
-    fig.suptitle(f"Comparison with pure boundary control (Tables 1-2: L1 = {rbf.config.plant.L1:g} m, "
+    fig.suptitle(("Comparison with pure boundary control" if not others else
+                  "The paper's law against fixed, adaptive and identified estimates") +
+                 f" (Tables 1-2: L1 = {rbf.config.plant.L1:g} m, "
                  f"L2 = {rbf.config.plant.L2:g} m, m2 = {rbf.config.plant.m2:g} kg, "
                  f"mt = {rbf.config.plant.mt:g} kg)")
     return fig
 
 
-def tip_deflection_comparison(rbf: Results, boundary: Results):
-    """Tip deflections u1(L1, t), u2(L2, t) of both runs: linear (top) and |u| on a log scale
+def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results):
+    """Tip deflections u1(L1, t), u2(L2, t) of every run: linear (top) and |u| on a log scale
     (bottom), which shows the residual vibration that the linear scale hides."""
-    _check_pair(rbf, boundary)
+    runs = [rbf, boundary, *others]
+    _check_pair(*runs)
     plt = _plt()
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), layout="constrained")
     t_max = active_time(rbf)
     for j in range(2):
-        for res, ls, col in ((rbf, "-", "C3"), (boundary, "--", "C2")):
+        for res, ls, col in zip(runs, _RUN_STYLES, _RUN_COLORS):
             u = res.tip[:, j]
             axes[0, j].plot(res.t, u * 100, ls=ls, color=col, lw=1.3, label=_label(res))
             axes[1, j].semilogy(res.t, np.maximum(_running_max(np.abs(u), 0.1, res.t), 1e-12),
@@ -326,7 +345,7 @@ def tip_deflection_comparison(rbf: Results, boundary: Results):
         axes[1, j].legend(loc="upper right", fontsize="small")
     for ax in axes[0]:
         ax.set_xlabel("time t (s)")
-    fig.suptitle("Tip deflections: RBF (solid) vs pure boundary control (dashed)")
+    fig.suptitle("Tip deflections: " + " vs ".join(_label(r) for r in runs))
     return fig
 
 
@@ -389,11 +408,11 @@ def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, obj
     }
 
 
-def comparison_figures(rbf: Results, boundary: Results) -> Dict[str, object]:
+def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dict[str, object]:
     """The paper's Fig. 9 and the tip-deflection comparison, by file stem."""
     return {
-        "fig9_comparison": comparison(rbf, boundary),
-        "fig9_tip_deflections": tip_deflection_comparison(rbf, boundary),
+        "fig9_comparison": comparison(rbf, boundary, *others),
+        "fig9_tip_deflections": tip_deflection_comparison(rbf, boundary, *others),
     }
 
 

@@ -4,8 +4,12 @@
 
 * ``nominal`` -- the nominal case, eq. (80)-(85), with the ``rbf`` controller (Figs. 3-8);
 * ``nominal_start`` -- the same over its first 20 ms, recorded at every step (zoom of Figs. 7-8);
-* ``comparison_rbf`` and ``comparison_boundary`` -- the case of Tables 1-2 with the ``rbf`` and the
-  pure boundary (``boundary``) controller (Fig. 9);
+* ``comparison_rbf``, ``comparison_boundary``, ``comparison_adaptive``, ``comparison_identifier`` --
+  the case of Tables 1-2 with the ``rbf`` law, the fixed estimate (``boundary``), the adaptive
+  baseline standing in for the paper's Ref. [6] (``adaptive``) and the oracle-free identifier
+  (Fig. 9 draws all four);
+* ``nominal_identifier``, ``nominal_alpha0``, ``comparison_alpha0`` -- the identifier in the nominal
+  case, and ``rbf`` without the oracle term of (41), for rows N2 and N4;
 * ``nominal_explicit`` and ``nominal_fine_grid`` -- checks of the stated Δt and Δx: the paper's
   explicit scheme at Δt = 2.5e-4 s (below its stability limit) and the grid refined to Δx = 0.03 m;
 * ``nominal_explicit_paper_dt`` and ``comparison_explicit_paper_dt`` -- the explicit scheme at the
@@ -38,8 +42,8 @@ from .config import Config, comparison_config, paper_config
 from .results import Results
 from .summary import jsonable, stays_within_after, summarize
 
-__all__ = ["RUNS", "FAILING_RUNS", "CRITERIA", "VERDICTS", "RunSpec", "run_specs", "tracking_time",
-           "claims", "format_claims", "format_summary_md", "reproduce"]
+__all__ = ["RUNS", "FAILING_RUNS", "CRITERIA", "VERDICTS", "CLAIMS", "ClaimCheck", "RunSpec", "run_specs",
+           "tracking_time", "claims", "format_claims", "format_summary_md", "reproduce"]
 
 PAPER = ("He, Zhang & Jiang (2020), Adaptive Boundary Control of Flexible Manipulators with Parameter "
          "Uncertainty Based on RBF Neural Network, Shock and Vibration, Section 5")
@@ -60,6 +64,9 @@ CRITERIA = {
               "not longer on the other",
     "grid": "a step is adequate when halving it (or the integrator) changes the peak tip "
             "deflections by < 1 % and the settling times by < 1 %",
+    "baseline": "the paper's baseline, the 'pure boundary control' of its Ref. [6], is an adaptive "
+                "boundary law whose update the paper does not give; flexarm's stand-in is 'adaptive' "
+                "(the boundary law with the masses adapted by the Lyapunov gradient, oracle-free)",
 }
 
 #: Explicit-scheme check at half the paper's step (below the nominal limit 4.29e-4 s).
@@ -91,8 +98,19 @@ def run_specs() -> List[RunSpec]:
                 nominal.replace(**{"time.duration": START_DURATION,
                                    "time.record_every": nominal.time.dt})),
         RunSpec("comparison_rbf", "comparison case, Tables 1-2, rbf controller (Fig. 9)", comparison),
-        RunSpec("comparison_boundary", "comparison case, Tables 1-2, pure boundary control (Fig. 9)",
-                comparison.replace(**{"controller.kind": "boundary"})),
+        RunSpec("comparison_boundary", "comparison case, Tables 1-2, pure boundary control with the fixed "
+                "estimate (Fig. 9)", comparison.replace(**{"controller.kind": "boundary"})),
+        RunSpec("comparison_adaptive", "comparison case, Tables 1-2, adaptive boundary control, the "
+                "baseline of Ref. [6] (Fig. 9)", comparison.replace(**{"controller.kind": "adaptive"})),
+        RunSpec("comparison_identifier", "comparison case, Tables 1-2, boundary control with the "
+                "oracle-free least-squares identifier (Fig. 9)",
+                comparison.replace(**{"controller.kind": "identifier"})),
+        RunSpec("nominal_identifier", "nominal case, boundary control with the oracle-free identifier",
+                nominal.replace(**{"controller.kind": "identifier"})),
+        RunSpec("nominal_alpha0", "nominal case, rbf without the oracle term of (41) (alpha = 0)",
+                nominal.replace(**{"controller.alpha": 0.0})),
+        RunSpec("comparison_alpha0", "comparison case, rbf without the oracle term of (41) (alpha = 0)",
+                comparison.replace(**{"controller.alpha": 0.0})),
         RunSpec("nominal_explicit", f"nominal case, the paper's explicit scheme at dt = {EXPLICIT_DT:g} s "
                 "(below its stability limit)",
                 nominal.replace(**{"time.integrator": "explicit", "time.dt": EXPLICIT_DT})),
@@ -161,20 +179,35 @@ def _claim(number: str, claim: str, where: str, paper: str, flexarm: str, verdic
             "verdict": verdict, "why": why}
 
 
-def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]]) -> List[Dict[str, str]]:
-    """The claims table of Section 5, each claim beside what flexarm measures.
+@dataclass(frozen=True)
+class _Runs:
+    """What every claim reads: the completed runs, their summaries and the failed runs' records."""
 
-    ``runs`` maps the names of :data:`RUNS` to their Results; ``failures`` maps the names of
-    :data:`FAILING_RUNS` to the record :func:`reproduce` keeps of them (``failed``, ``time``, ``step``,
-    ``component``, ``message``).  Returns one dict per claim: id, claim, where, paper, flexarm,
-    verdict (one of :data:`VERDICTS`) and why (one sentence).
-    """
-    nom, cr, cb = runs["nominal"], runs["comparison_rbf"], runs["comparison_boundary"]
-    s = {name: summarize(res) for name, res in runs.items()}
-    sn, scr, scb = s["nominal"], s["comparison_rbf"], s["comparison_boundary"]
+    runs: Mapping[str, Results]
+    failures: Mapping[str, Mapping[str, Any]]
+    s: Mapping[str, Dict[str, Any]]
+
+    def unpack(self):
+        r, s = self.runs, self.s
+        return (r["nominal"], r["comparison_rbf"], r["comparison_boundary"], s, s["nominal"],
+                s["comparison_rbf"], s["comparison_boundary"])
+
+
+@dataclass(frozen=True)
+class ClaimCheck:
+    """One check of the claims table: the ids of the rows it writes, the criteria it applies (keys of
+    :data:`CRITERIA`) and the function that measures and judges."""
+
+    ids: tuple
+    criteria: tuple
+    check: Callable[[_Runs], List[Dict[str, str]]]
+
+
+def _tracking_in_about_1s(c: _Runs) -> List[Dict[str, str]]:
+    """claim 1: the RBF estimate tracks a(t) in about 1 s (nominal, Fig. 4)."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
-
-    # 1. â tracks a in about 1 s (nominal case, Fig. 4)
     tr = sn["a_hat_tracking_time"]
     ok = _within_factor(tr, 1.0)
     out.append(_claim(
@@ -184,8 +217,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         f"the estimate settles into the 2 % band at {_s(tr)} and stays there, consistent with "
         "'about 1 s'" if ok else
         f"the estimate settles into the 2 % band at {_s(tr)}, not within a factor 2 of 1 s"))
+    return out
 
-    # 2. joint errors converge to zero
+
+def _joint_errors_converge(c: _Runs) -> List[Dict[str, str]]:
+    """claim 2: the joint errors converge to zero (Figs. 3, 9(a))."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     e_end = max(abs(x[f"final_error_theta{i}"]) for x in (sn, scr) for i in (1, 2))
     settle = [x[f"settling_time_theta{i}"] for x in (sn, scr) for i in (1, 2)]
     ok = all(math.isfinite(v) for v in settle) and e_end < 1e-3
@@ -197,8 +236,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "reproduced" if ok else "not reproduced",
         f"both joints settle well within the run and the errors at 15 s are below "
         f"{_g(10 ** math.ceil(math.log10(max(e_end, 1e-300))), 1, 'rad')}" if ok else "a joint error does not settle or stays above 1e-3 rad"))
+    return out
 
-    # 3. vibration is suppressed
+
+def _vibration_suppressed(c: _Runs) -> List[Dict[str, str]]:
+    """claim 3: the vibration of both links is suppressed (Figs. 5, 6, 9(c)-(d))."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     rows = []
     ok = True
     decades = float("inf")
@@ -218,8 +263,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "peaks; what remains is a micrometre ripple of the almost undamped high modes excited by the "
         "t = 0 step" if ok else
         "a residual tip deflection exceeds 1 % of its peak"))
+    return out
 
-    # 4. the RBF estimate coincides with a from 3.2 s to 15 s (comparison case)
+
+def _rbf_coincides_from_3_2s(c: _Runs) -> List[Dict[str, str]]:
+    """claims 4a, 4b: the RBF estimate coincides with a(t) from 3.2 s (comparison, Fig. 9(b))."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     err = _max_rel_error(cr, 3.2, float(cr.t[-1]))
     ok = err <= 0.02
     out.append(_claim(
@@ -240,49 +291,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "the onset agrees within a factor 2" if ok else
         "flexarm's estimate coincides several times earlier whatever the band, so the paper's later "
         "onset does not follow from the published parameters, which flexarm uses as printed"))
+    return out
 
-    # 5. pure boundary control needs about 6 s
-    tb = scb["a_hat_tracking_time"]
-    late_err = _max_rel_error(cb, 6.0, float(cb.t[-1]))
-    ok = _within_factor(tb, 6.0)
-    out.append(_claim(
-        "5", "with pure boundary control the estimate needs about 6 s", "§5, Fig. 9(b), comparison case",
-        "about 6 s",
-        f"{_s(tb)}: after 6 s â stays {_g(late_err * 100, 3, '%')} away from a "
-        f"(at 15 s â = {cb.a_hat[-1]:.3f} kg, a = {cb.a[-1]:.3f} kg)",
-        "reproduced" if ok else "not reproduced",
-        "the pure-boundary estimate settles within a factor 2 of 6 s" if ok else
-        "pure boundary control has no adaptation: its â is the fixed formula (17) with the bounds "
-        f"m2 = {cb.config.controller.m2_hat:g} kg, mt = {cb.config.controller.mt_hat:g} kg instead of the "
-        f"true {cb.config.plant.m2:g} kg, {cb.config.plant.mt:g} kg, so it cannot converge to a (it only "
-        "crosses a once); the paper does not say what its pure-boundary estimate is"))
 
-    # 6. RBF converges faster than pure boundary control, in less than 5 s
-    ok_a = math.isfinite(tr) and tr < 5.0 and (not math.isfinite(tb) or tr < tb)
-    out.append(_claim(
-        "6a", "with the RBF the estimate reaches its real value faster, in less than 5 s",
-        "§5, Fig. 9(b), comparison case", "< 5 s, faster than pure boundary",
-        f"RBF {_s(tr)}, pure boundary {_s(tb)}",
-        "reproduced" if ok_a else "not reproduced",
-        "the adaptive estimate enters the 2 % band well before 5 s and the fixed one never does" if ok_a
-        else "the RBF estimate is not inside the band before 5 s or not before the fixed one"))
-    t_r = [scr[f"settling_time_theta{i}"] for i in (1, 2)]
-    t_b = [scb[f"settling_time_theta{i}"] for i in (1, 2)]
-    under5 = all(math.isfinite(v) and v < 5.0 for v in t_r)
-    gains = [(b - r) / b if math.isfinite(b) and b > 0 else float("nan") for r, b in zip(t_r, t_b)]
-    faster = (any(g >= 0.05 for g in gains if math.isfinite(g))
-              and all(g >= 0 for g in gains if math.isfinite(g)))
-    out.append(_claim(
-        "6b", "... read as: the joint angles converge faster, in less than 5 s", "§5, Fig. 9(a), comparison case",
-        "< 5 s, faster than pure boundary",
-        f"2 % settling θ1/θ2: RBF {_s(t_r[0])}/{_s(t_r[1])}, pure boundary {_s(t_b[0])}/{_s(t_b[1])}",
-        "reproduced" if under5 and faster else "not reproduced",
-        "both settle in less than 5 s and the RBF is faster" if under5 and faster else
-        ("both controllers settle in less than 5 s, but the RBF is not meaningfully faster: the joint "
-         "loops are set by k1-k4, which the two controllers share" if under5 else
-         "the RBF run does not settle within 5 s")))
-
-    # 7. the gain condition (82)
+def _gain_condition(c: _Runs) -> List[Dict[str, str]]:
+    """claim 7: the gain condition (82)."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     k5, bound, sat = nom.config.gain_condition()
     _, bound_c, sat_c = cr.config.gain_condition()
     ok = sat and sat_c and abs(bound - 2.29) < 0.005
@@ -292,8 +308,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "reproduced" if ok else "not reproduced",
         "the bound evaluates to the printed value and k5 = 10 satisfies it in both cases" if ok else
         "the bound differs from the printed value or is violated"))
+    return out
 
-    # 8. Δt = 5e-4 s with forward differences in time
+
+def _paper_time_step(c: _Runs) -> List[Dict[str, str]]:
+    """claim 8: Δt = 5e-4 s with forward differences in time."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     lim_n = nom.diagnostics.get("stability_limit")
     lim_c = cr.diagnostics.get("stability_limit")
     fails = {k: v for k, v in failures.items()}
@@ -324,8 +346,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "the stated scheme is unstable at the stated step on the stated grid, so flexarm's figures use "
         "the implicit trapezoidal rule at Δt = 5e-4 s, which the explicit scheme at a stable step "
         "confirms" if blew else "the explicit scheme runs at the stated step"))
+    return out
 
-    # 9. Δx = 0.06 m
+
+def _paper_grid(c: _Runs) -> List[Dict[str, str]]:
+    """claim 9: Δx = 0.06 m."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     sf = s.get("nominal_fine_grid")
     if sf is not None:
         fine = runs["nominal_fine_grid"].config
@@ -342,8 +370,14 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         ok, text, why = False, "fine-grid run missing", "no refinement check available"
     out.append(_claim("9", "Δx = 0.06 m", "§5, text", "Δx = 0.06 m", text,
                       "reproduced" if ok else "not reproduced", why))
+    return out
 
-    # 10, 11: statements the text alone does not let us check
+
+def _untestable_statements(c: _Runs) -> List[Dict[str, str]]:
+    """claims 10, 11: statements the text alone does not let flexarm check."""
+    nom, cr, cb, s, sn, scr, scb = c.unpack()
+    runs, failures = c.runs, c.failures
+    out: List[Dict[str, str]] = []
     out.append(_claim(
         "10", "the peak deflections of 'our method' are slightly larger", "§5, Figs. 5-6",
         "'slightly larger' (than what is not said)",
@@ -360,6 +394,197 @@ def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]
         "only the axis tick labels survive in the paper's text, not the curves; flexarm's peaks "
         f"are {scr['peak_tip_deflection_1'] / 0.8 * 100:.0f} % (u1) and "
         f"{scr['peak_tip_deflection_2'] / 0.15 * 100:.0f} % (u2) of the printed negative axis ranges"))
+    return out
+
+
+def _baseline_needs_6s(c: _Runs) -> List[Dict[str, str]]:
+    """claim 5: the pure boundary control of Ref. [6] needs about 6 s (comparison, Fig. 9(b)).
+
+    Ref. [6]'s law is not given in the paper; the faithful stand-in is ``adaptive`` (the boundary
+    law with masses adapted by the Lyapunov gradient), beside the fixed estimate ``boundary``."""
+    cb, ca, ci = c.runs["comparison_boundary"], c.runs["comparison_adaptive"], c.runs["comparison_identifier"]
+    ta, tb, ti = (c.s[n]["a_hat_tracking_time"] for n in
+                  ("comparison_adaptive", "comparison_boundary", "comparison_identifier"))
+    off_a = (ca.a_hat[-1] - ca.a[-1]) / ca.a[-1]
+    off_b = (cb.a_hat[-1] - cb.a[-1]) / cb.a[-1]
+    return [_claim(
+        "5", "with pure boundary control (Ref. [6]) the estimate needs about 6 s",
+        "§5, Fig. 9(b), comparison case", "about 6 s",
+        f"adaptive boundary law (Lyapunov gradient, no oracle): {_s(ta)}, â at 15 s "
+        f"{_g(off_a * 100, 2, '%')} from a (m̂2 {ca.config.controller.m2_hat:g} → {ca.W[-1, 0]:.3f} kg, "
+        f"true {ca.config.plant.m2:g} kg); fixed estimate: {_s(tb)}, {_g(off_b * 100, 2, '%')} at 15 s; "
+        f"least-squares identifier (no oracle): {_s(ti)}",
+        "reproduced" if _within_factor(ta, 6.0) else "not testable",
+        "the adaptive baseline settles within a factor 2 of 6 s" if _within_factor(ta, 6.0) else
+        "the paper does not give Ref. [6]'s law; a Lyapunov-consistent adaptive boundary law cannot "
+        "reach a in 6 s or ever, because its drive k5 ż1E² is never negative and carries no sign of the "
+        "error (its masses only rise, then freeze), and a fixed estimate cannot converge by "
+        "construction; an oracle-free identifier converges far sooner, so 6 s is no property of "
+        "boundary control")]
+
+
+def _rbf_faster(c: _Runs) -> List[Dict[str, str]]:
+    """claims 6a, 6b: with the RBF the estimate and the angles converge faster than with the
+    baseline, in less than 5 s (comparison, Fig. 9(a)-(b)); the baseline is ``adaptive``."""
+    scr, sca = c.s["comparison_rbf"], c.s["comparison_adaptive"]
+    tr, ta = scr["a_hat_tracking_time"], sca["a_hat_tracking_time"]
+    ti = c.s["comparison_identifier"]["a_hat_tracking_time"]
+    ta0 = c.s["comparison_alpha0"]["a_hat_tracking_time"]
+    ok_a = math.isfinite(tr) and tr < 5.0 and (not math.isfinite(ta) or tr < ta)
+    out = [_claim(
+        "6a", "with the RBF the estimate reaches its real value faster, in less than 5 s",
+        "§5, Fig. 9(b), comparison case", "< 5 s, faster than pure boundary",
+        f"RBF {_s(tr)}; adaptive boundary baseline {_s(ta)}; the RBF without the oracle (α = 0) "
+        f"{_s(ta0)}; oracle-free identifier {_s(ti)}",
+        "reproduced" if ok_a else "not reproduced",
+        ("the RBF enters the 2 % band well before 5 s and the baseline never does, but only because "
+         "(41) reads the true a(t): without it the RBF never does either (row N2), and an oracle-free "
+         "identifier is faster still") if ok_a else
+        "the RBF estimate is not inside the band before 5 s or not before the baseline's")]
+    t_r = [scr[f"settling_time_theta{i}"] for i in (1, 2)]
+    t_b = [sca[f"settling_time_theta{i}"] for i in (1, 2)]
+    under5 = all(math.isfinite(v) and v < 5.0 for v in t_r)
+    gains = [(b - r) / b if math.isfinite(b) and b > 0 else float("nan") for r, b in zip(t_r, t_b)]
+    faster = (any(g >= 0.05 for g in gains if math.isfinite(g))
+              and all(g >= 0 for g in gains if math.isfinite(g)))
+    out.append(_claim(
+        "6b", "... read as: the joint angles converge faster, in less than 5 s", "§5, Fig. 9(a), comparison case",
+        "< 5 s, faster than pure boundary",
+        f"2 % settling θ1/θ2: RBF {_s(t_r[0])}/{_s(t_r[1])}, adaptive boundary baseline "
+        f"{_s(t_b[0])}/{_s(t_b[1])}",
+        "reproduced" if under5 and faster else "not reproduced",
+        "both settle in less than 5 s and the RBF is faster" if under5 and faster else
+        ("both laws settle in less than 5 s, but the RBF is not meaningfully faster: the joint loops "
+         "are set by k1-k4, which the laws share" if under5 else "the RBF run does not settle within 5 s")))
+    return out
+
+
+def _network_is_a_scalar_filter(c: _Runs) -> List[Dict[str, str]]:
+    """row N1: with σ = 2000 the six Gaussians are equal: the network is one state, a first-order
+    filter of the true a(t)."""
+    nom = c.runs["nominal"]
+    cfg, g = nom.config, nom.config.controller
+    p = np.column_stack([nom.theta[:, 0] - cfg.target.theta1d, nom.theta[:, 1] - cfg.target.theta2d,
+                         nom.dtheta, nom.tip])                                           # (40)
+    centers, sigma = np.asarray(g.centers), np.asarray(g.sigma)
+    phi = np.exp(-((p[:, None, :] - centers[None]) ** 2).sum(-1) / (2.0 * sigma ** 2))  # (35)-(36)
+    spread = float(np.max(np.ptp(nom.W, axis=1)))
+    K = (phi ** 2).sum(axis=1)
+    # the one-state law x' = K (α (a - x) + β k5 ż1E²), trapezoid rule over the records
+    z2 = nom.tip_velocity[:, 0] ** 2
+    x = np.empty_like(nom.a)
+    x[0] = nom.a_hat[0]
+    for n in range(len(nom.t) - 1):
+        h = nom.t[n + 1] - nom.t[n]
+        f0 = K[n] * (g.alpha * nom.a[n] + g.beta * g.k5 * z2[n])
+        f1 = K[n + 1] * (g.alpha * nom.a[n + 1] + g.beta * g.k5 * z2[n + 1])
+        x[n + 1] = (x[n] * (1 - 0.5 * h * K[n] * g.alpha) + 0.5 * h * (f0 + f1)) / (1 + 0.5 * h * K[n + 1] * g.alpha)
+    dev = float(np.max(np.abs(x - nom.a_hat)))
+    tau = 1.0 / (float(np.mean(K)) * g.alpha) if g.alpha > 0 else float("inf")
+    scalar = float(phi.max() - phi.min()) < 1e-3 and spread < 1e-3
+    return [_claim(
+        "N1", "the RBF network approximates the uncertain function a(t)", "§4, (35)-(41)",
+        "â = Wᵀ Φ learns a(t)",
+        f"nominal run: every Φ_j in [{phi.min():.7f}, {phi.max():.7f}], the {len(g.W0)} weights within "
+        f"{spread:.2g} kg of each other; the one-state law â' = ΣΦ_j² (α (a − â) + β k5 ż1E²), a "
+        f"{tau * 1e3:.0f} ms filter of the true a, integrated over the records, reproduces â to {dev:.2g} kg",
+        "not reproduced" if scalar else "reproduced",
+        ("with σ = 2000 the Gaussians are constant over the whole run, so the network is one scalar state: "
+         "its 'tracking' is a first-order filter of the true a(t), which (41) reads; it approximates "
+         "no function") if scalar else "the basis functions differ over the run: the network is not a scalar filter")]
+
+
+def _oracle_dependence(c: _Runs) -> List[Dict[str, str]]:
+    """row N2: without the oracle term α (a - â) of (41) the RBF estimate does not converge."""
+    rows = []
+    far = True
+    for case in ("nominal", "comparison"):
+        r = c.runs[f"{case}_alpha0"]
+        off = abs(r.a_hat[-1] - r.a[-1]) / r.a[-1]
+        far = far and off > 0.02
+        rows.append(f"{case}: â at 15 s {off * 100:.0f} % from a ({_s(c.s[f'{case}_alpha0']['a_hat_tracking_time'])} in the 2 % band)")
+    return [_claim(
+        "N2", "the adaptation law (41) makes â converge to a(t)", "§4, (41), Theorem",
+        "â → a, using 'the real value of a(t)'",
+        "the RBF law with α = 0 (the term that reads a removed): " + "; ".join(rows),
+        "not reproduced" if far else "reproduced",
+        "the convergence rests entirely on reading the true a(t), which is not measurable on a real "
+        "arm (it holds the unknown m2 and mt); the β k5 ż1E² term alone only raises â" if far else
+        "the estimate converges without the oracle term too")]
+
+
+def _gain_condition_rate(c: _Runs) -> List[Dict[str, str]]:
+    """row N3: the gain condition (72) assumes |θ̇2| <= 1 rad/s."""
+    nom = c.runs["nominal"]
+    p, g = nom.config.plant, nom.config.controller
+    w = float(np.max(np.abs(nom.dtheta[:, 1])))
+    bound = (p.rho2 * p.L2 + g.mt_max) * max(w, 1.0) / (2.0 * g.m2_min)
+    ok = g.k5 > bound
+    return [_claim(
+        "N3", "k5 > (ρ2 L2 + m̄t)/(2 m̲2) guarantees k5 a + ½ ȧ > 0", "§4, (72)",
+        "(72), with |sin 2θ2 θ̇2| ≤ 1 taken for granted",
+        f"the nominal run reaches max |θ̇2| = {w:.3f} rad/s, so the bound is "
+        f"(ρ2 L2 + m̄t) max|θ̇2|/(2 m̲2) = {bound:.2f}; k5 = {g.k5:g}",
+        "reproduced" if ok else "not reproduced",
+        "the proof silently assumes |θ̇2| ≤ 1 rad/s, which the nominal run exceeds; k5 = 10 satisfies "
+        "the corrected bound too" if ok else "k5 does not satisfy the bound with the measured |θ̇2|")]
+
+
+def _oracle_free_estimation(c: _Runs) -> List[Dict[str, str]]:
+    """row N4: what an oracle-free law achieves (the paper's motivation: m2, mt are unknown)."""
+    parts, ok = [], True
+    for case in ("nominal", "comparison"):
+        ti = c.s[f"{case}_identifier"]["a_hat_tracking_time"]
+        ri = c.runs[f"{case}_identifier"]
+        ok = ok and math.isfinite(ti) and ti < 5.0
+        parts.append(f"{case}: identifier in the 2 % band from {_s(ti)}, â at 15 s within "
+                     f"{abs(ri.a_hat[-1] - ri.a[-1]) / ri.a[-1]:.1e} of a")
+    ca = c.runs["comparison_adaptive"]
+    parts.append(f"adaptive boundary law: never ({(ca.a_hat[-1] - ca.a[-1]) / ca.a[-1] * 100:+.0f} % at 15 s)")
+    return [_claim(
+        "N4", "the uncertain a(t) can be estimated online from the boundary signals",
+        "§1, §4 (the motivation: m2, mt unknown)", "an estimate of a(t) without knowing m2, mt",
+        "; ".join(parts),
+        "reproduced" if ok else "not reproduced",
+        "a least-squares identifier on the tip-1 balance (docs/model.md §4), which never receives "
+        "a(t), identifies m2 and mt well within 5 s; the paper's own law does not (N2)" if ok else
+        "the oracle-free identifier does not enter the 2 % band within 5 s")]
+
+
+#: Every check of the claims table, in the table's order.
+CLAIMS: List[ClaimCheck] = [
+    ClaimCheck(("1",), ("about", "band"), _tracking_in_about_1s),
+    ClaimCheck(("2",), ("converge",), _joint_errors_converge),
+    ClaimCheck(("3",), ("suppressed",), _vibration_suppressed),
+    ClaimCheck(("4a", "4b"), ("band", "about"), _rbf_coincides_from_3_2s),
+    ClaimCheck(("5",), ("about", "band", "baseline"), _baseline_needs_6s),
+    ClaimCheck(("6a", "6b"), ("band", "faster", "baseline"), _rbf_faster),
+    ClaimCheck(("7",), (), _gain_condition),
+    ClaimCheck(("8",), ("grid",), _paper_time_step),
+    ClaimCheck(("9",), ("grid",), _paper_grid),
+    ClaimCheck(("10", "11"), (), _untestable_statements),
+    ClaimCheck(("N1",), (), _network_is_a_scalar_filter),
+    ClaimCheck(("N2",), ("band",), _oracle_dependence),
+    ClaimCheck(("N3",), (), _gain_condition_rate),
+    ClaimCheck(("N4",), ("band",), _oracle_free_estimation),
+]
+
+
+def claims(runs: Mapping[str, Results], failures: Mapping[str, Mapping[str, Any]]) -> List[Dict[str, str]]:
+    """The claims table of Section 5, each claim beside what flexarm measures.
+
+    ``runs`` maps the names of :data:`RUNS` to their Results; ``failures`` maps the names of
+    :data:`FAILING_RUNS` to the record :func:`reproduce` keeps of them (``failed``, ``time``, ``step``,
+    ``component``, ``message``).  Returns one dict per row: id, claim, where, paper, flexarm,
+    verdict (one of :data:`VERDICTS`) and why (one sentence).  Each row comes from one check of
+    :data:`CLAIMS`; rows N1-N4 are findings about the paper's method beyond its Section 5.
+    """
+    ctx = _Runs(runs=runs, failures=failures, s={name: summarize(res) for name, res in runs.items()})
+    out: List[Dict[str, str]] = []
+    for check in CLAIMS:
+        rows = check.check(ctx)
+        assert tuple(r["id"] for r in rows) == check.ids, (check.ids, [r["id"] for r in rows])
+        out += rows
     return out
 
 
@@ -529,7 +754,8 @@ def reproduce(out: str = "flexarm-output",
         from . import plot
 
         figs = plot.paper_figures(results["nominal"], zoom=results["nominal_start"])
-        figs.update(plot.comparison_figures(results["comparison_rbf"], results["comparison_boundary"]))
+        figs.update(plot.comparison_figures(results["comparison_rbf"], results["comparison_boundary"],
+                                            results["comparison_adaptive"], results["comparison_identifier"]))
         paths = plot.save_figures(figs, fig_dir)
         files += [os.path.relpath(p, out) for p in paths]
         log(f"figures: {len(paths)} PNG files in {time.perf_counter() - t0:.1f} s")

@@ -152,3 +152,12 @@ def test_every_oracle_free_built_in_law_runs_with_the_oracle_withheld(kind):
     assert dict((n, o) for n, _, o in _core.CONTROLLERS)[kind] is False
     res = flexarm.Simulator(paper_config().replace(**{"controller.kind": kind, "time.duration": 0.2})).run()
     assert np.all(np.isfinite(res.a_hat)) and np.all(np.isfinite(res.f))
+
+
+def test_check_reports_the_gain_condition_and_the_law_state_for_the_identifier():
+    """The identifier uses the boundary law (31)-(34), so (72) applies; its 9 states are counted."""
+    text = flexarm.describe(identifier("nominal"))
+    assert "gain condition (72): k5 = 10 > " in text and "9 law states" in text
+    cfg = identifier("nominal", **{"controller.k5": 1.0})
+    with pytest.warns(flexarm.GainConditionWarning):
+        flexarm.check_gain_condition(cfg)

@@ -88,6 +88,8 @@ TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 #: (``flexarm._core.CONTROLLERS``, cpp/src/controller.cpp) owns the list; every law has a NumPy twin,
 #: so the twin's table gives it here without the compiled module, and the tests check the two agree.
 CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
+#: The built-in laws that use the boundary law (31)-(34), to which the gain condition (72) applies.
+BOUNDARY_LAWS: Tuple[str, ...] = ("rbf", "boundary", "adaptive", "identifier")
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit")
 #: +inf, the default actuator limit ("no limit"); a module name so that ``eval(repr(cfg))`` works.
@@ -1094,7 +1096,7 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
     ``"boundary"``); for ``"pd"`` and ``"none"`` nothing is ever issued.
     """
     k5, bound, satisfied = cfg.gain_condition()
-    if not satisfied and cfg.controller.kind in ("rbf", "boundary"):
+    if not satisfied and cfg.controller.kind in BOUNDARY_LAWS:
         warnings.warn(GainConditionWarning(
             f"controller.k5 = {_show(k5)} does not satisfy the gain condition (72): expected "
             f"k5 > (rho2 L2 + mt_max)/(2 m2_min) = {bound:.4g}; the stability proof does not "
@@ -1108,10 +1110,13 @@ def describe(cfg: Config) -> str:
     p, c, t = cfg.plant, cfg.controller, cfg.time
     parts = [f"2 + N1 + N2{' + 2' if p.tip_moment == 'rotary' else ''} = {cfg.n_positions} "
              f"positions", f"{cfg.n_positions} rates", "2 integrals"]
+    n_law = cfg.n_state - 2 * cfg.n_positions - 2
     if c.kind == "rbf":
         parts.append(f"{cfg.K} RBF weights")
+    elif n_law:
+        parts.append(f"{n_law} law state{'s' if n_law > 1 else ''}")
     k5, bound, ok = cfg.gain_condition()
-    if c.kind in ("rbf", "boundary"):
+    if c.kind in BOUNDARY_LAWS:
         verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
         gain = (f"gain condition (72): k5 = {_fmt(k5)} > (rho2 L2 + mt_max)/(2 m2_min) = "
                 f"{bound:.4g}: {verdict}")

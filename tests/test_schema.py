@@ -116,3 +116,21 @@ def test_the_record_row_size_is_the_cores(N1, N2, nc):
     assert record_row_bytes(N1, N2, nc) == _core.record_row_bytes(N1, N2, nc)
     widths = {"1": 1, "2": 2, "N1+1": N1 + 1, "N2+1": N2 + 1, "nc": nc}
     assert _core.record_row_bytes(N1, N2, nc) == 8 * sum(widths[w] for _, w, _, _, _ in _core.RECORD_FIELDS)
+
+
+def test_submodules_are_attributes_and_load_lazily():
+    """After `import flexarm`, every documented submodule is an attribute (loaded on first access):
+    `import flexarm` itself loads neither matplotlib nor gymnasium."""
+    import subprocess
+    import sys
+    code = ("import sys, flexarm\n"
+            "assert 'matplotlib' not in sys.modules and 'gymnasium' not in sys.modules\n"
+            "for name in ('reference', 'analysis', 'plot', 'summary', 'controllers', 'animate', 'envs', "
+            "'reproduce'):\n"
+            "    assert getattr(flexarm, name).__name__ == 'flexarm.' + name, name\n"
+            "assert flexarm.reference.Simulator and flexarm.plot.comparison and flexarm.analysis.energy\n"
+            "assert 'analysis' in dir(flexarm)\n"
+            "try:\n    flexarm.no_such_thing\nexcept AttributeError as e:\n    assert 'no_such_thing' in str(e)\n"
+            "else:\n    raise SystemExit('no AttributeError')\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr

@@ -21,14 +21,27 @@ from .results import Results
 from .sweep import SweepTable, sweep
 
 
+#: Submodules that load on first attribute access (``flexarm.analysis.modes`` after ``import flexarm``).
+_LAZY_SUBMODULES = ("analysis", "animate", "cli", "controllers", "envs", "plot", "reference", "reproduce",
+                    "summary", "simulator")
+
+
 def __getattr__(name):
     # The compiled core loads on first use, so that `flexarm.reference` (the NumPy twin) and the
-    # configuration tools work without it.
+    # configuration tools work without it; so do the submodules (matplotlib, gymnasium, the core).
     if name == "Simulator":
         from .simulator import Simulator
 
         return Simulator
+    if name in _LAZY_SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES})
 
 
 __version__ = "0.1.0"

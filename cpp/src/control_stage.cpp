@@ -28,6 +28,7 @@ void Reference::at(double t, double th_d[2], double dth_d[2]) const {
 
 ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
     : law_(std::move(law)),
+      withhold_(!law_->reads_oracle()),
       ref_(cfg.target),
       ctl_(cfg.control),
       L1_(cfg.plant.L1),
@@ -93,12 +94,12 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
   if (holding_) {
     in = held_;
   } else if (checks_) {
-    in = checked(law_->compute(law_->reads_oracle() ? s : withheld(s), xc, dxc), dxc);
+    in = checked(law_->compute(withhold_ ? withheld(s) : s, xc, dxc), dxc);
   } else {
     // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
     // meant for) depends, conservatively, on everything: NaN differs from every value
     try {
-      in = law_->compute(law_->reads_oracle() ? s : withheld(s), xc, dxc);
+      in = law_->compute(withhold_ ? withheld(s) : s, xc, dxc);
     } catch (const std::exception&) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
       in.tau1 = in.tau2 = in.f1 = in.f2 = in.a_hat = nan;
@@ -185,7 +186,7 @@ void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
   // the law reads this step's measurement if one was taken already (a law released at an instant)
   History next = hist_;
   Signals m = last_measure_ == steps ? last_m_ : measure(t, s, since_last_measure(steps), next);
-  if (!law_->reads_oracle()) m = withheld(m);
+  if (withhold_) m = withheld(m);
   const Inputs in = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));  // may throw
   hist_ = next;  // committed only once the law has answered: a failed sample is taken again
   last_measure_ = last_sample_ = steps;

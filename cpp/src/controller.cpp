@@ -152,11 +152,13 @@ class AdaptiveController final : public Controller {
 // Filtered by lambda/(s + lambda) it needs no acceleration: with q = phi z1E_dot, r = a0 z1E_dot,
 //   q_f' = lambda (q - q_f),  r_f' = lambda (r - r_f),  G' = F - lambda G,
 // the regression psi.theta = z with psi = q - q_f, z = G - (r - r_f) holds exactly from a start at rest
-// (all filter states zero). Least squares with covariance P, normalised so that no rate exceeds lambda:
+// (all filter states zero). Least squares with covariance P, normalised so that no estimate moves
+// faster than nu (id_rate), with covariance resetting at rate kappa (id_forget):
 //   theta_hat' = P psi eps / n^2,  P' = kappa (p0 I - P) - P psi psi^T P / n^2,
-//   eps = z - psi.theta_hat,  n^2 = 1 + psi^T P psi / lambda.
-// State (9): q_f (2), r_f, G, theta_hat (2), P / p0 (entries 00, 01, 11; it starts at the identity). The estimates enter a_hat through a C1
-// clamp to [m2_min, m2_max] and [0, mt_max], so a_hat stays positive whatever the transient.
+//   eps = z - psi.theta_hat,  n^2 = 1 + psi^T P psi / nu.
+// State (9): q_f (2), r_f, G, theta_hat (2), P / p0 (entries 00, 01, 11; it starts at the identity).
+// The estimates enter a_hat through a C1 clamp to [m2_min, m2_max] and [0, mt_max], so a_hat stays
+// positive whatever the transient.
 double smooth_clamp(double x, double lo, double hi) {
   const double w = 0.02 * (hi - lo);
   if (x <= lo - w) return lo;

@@ -511,6 +511,17 @@ class LyapunovRate:
     max_increase: float
 
 
+def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
+    """ȧ of (17) with the TRUE masses, and μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2, the rate of the mass of link
+    2's root half cell that link 1's tip carries (docs/model.md §5), at the records."""
+    p = res.config.plant
+    th2, dth2 = res.theta[:, 1], res.dtheta[:, 1]
+    h2 = float(res.x2[1] - res.x2[0])
+    a_dot = (p.rho2 * p.L2 + p.mt) * np.sin(2.0 * th2) * dth2
+    mu_dot = -p.rho2 * h2 * np.cos(th2) * np.sin(th2) * dth2
+    return a_dot, mu_dot
+
+
 def lyapunov_rate(res: Results) -> LyapunovRate:
     """Compare the recorded V with (70) without network terms, from the recorded arrays alone.
 
@@ -521,13 +532,10 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     For free tips the discrete V of docs/model.md §7 satisfies this identity exactly along the exact
     discrete flow; what is left along a run is the integrator's error.
     """
-    cfg = res.config
-    c, p = cfg.controller, cfg.plant
+    c = res.config.controller
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
-    a_dot = (p.rho2 * p.L2 + p.mt) * np.sin(2.0 * res.theta[:, 1]) * de2                # (17)
-    h2 = float(res.x2[1] - res.x2[0])
-    mu_dot = -p.rho2 * h2 * np.cos(res.theta[:, 1]) * np.sin(res.theta[:, 1]) * de2      # root half cell
+    a_dot, mu_dot = _mass_rates(res)
     rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
             - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2)
     dt = np.diff(res.t)
@@ -606,12 +614,13 @@ def energy(res: Results) -> EnergyBalance:
     J = p.Jt1 + p.Jm2
     power = (res.tau[:, 0] * dth1 + res.tau[:, 1] * dth2 + res.f[:, 0] * (z1 - p.Jt1 * p.L1 / J * dth2)
              + res.f[:, 1] * (z2 - cos2 * z1))
-    u2pp0 = 2.0 * res.u2[:, 1] / h2 ** 2                  # κ0 with the clamp's ghost u_{-1} = u_1
+    from .reference import curvature
+
+    u2pp0 = np.array([curvature(u[1:], h2)[0] for u in res.u2])   # κ2_0, the twin's stencil
     I1, I2 = res.b[:, 0] / cos2, res.b[:, 1] / cos2       # (18)-(19)
     root = -(dth1 + dth2) * p.EI2 * u2pp0
     projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
-    a_dot = (p.rho2 * p.L2 + p.mt) * 2.0 * sin2 * cos2 * dth2                          # (17)
-    mu_dot = -p.rho2 * h2 * cos2 * sin2 * dth2                                         # root half cell
+    a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
     leak = root + projected + mass
     balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak)

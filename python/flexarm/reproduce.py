@@ -39,6 +39,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional
 import numpy as np
 
 from .config import Config, comparison_config, paper_config
+from .reference import rbf_phi
 from .results import Results
 from .summary import jsonable, stays_within_after, summarize
 
@@ -467,7 +468,7 @@ def _network_is_a_scalar_filter(c: _Runs) -> List[Dict[str, str]]:
     p = np.column_stack([nom.theta[:, 0] - cfg.target.theta1d, nom.theta[:, 1] - cfg.target.theta2d,
                          nom.dtheta, nom.tip])                                           # (40)
     centers, sigma = np.asarray(g.centers), np.asarray(g.sigma)
-    phi = np.exp(-((p[:, None, :] - centers[None]) ** 2).sum(-1) / (2.0 * sigma ** 2))  # (35)-(36)
+    phi = np.array([rbf_phi(pk, centers, sigma) for pk in p])                          # (35)-(36)
     spread = float(np.max(np.ptp(nom.W, axis=1)))
     K = (phi ** 2).sum(axis=1)
     # the one-state law x' = K (α (a - x) + β k5 ż1E²), trapezoid rule over the records

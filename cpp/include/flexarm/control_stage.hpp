@@ -98,6 +98,7 @@ class ControlStage {
   Inputs checked(const Inputs& in, const double* dxc) const;
 
   std::unique_ptr<Controller> law_;
+  bool withhold_;  // the law does not read the oracle: it gets NaN in a, a_dot
   Reference ref_;
   ControlParams ctl_;
   double L1_, L2_;

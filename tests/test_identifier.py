@@ -110,12 +110,17 @@ def test_bad_identifier_settings_are_refused_with_their_range():
     with pytest.raises(flexarm.ConfigError, match=r"controller.m2_max = 0.5 is out of range: expected "
                                                   r"greater than controller.m2_min = 0.58"):
         identifier("nominal", **{"controller.m2_max": 0.5})
-    for name, bad in (("id_lambda", 0.0), ("id_p0", -1.0), ("id_rate", math.inf), ("id_forget", -0.1)):
+    for name, bad in (("id_lambda", 0.0), ("id_p0", -1.0), ("id_p0", 1e308), ("id_rate", math.inf),
+                      ("id_forget", -0.1)):
         with pytest.raises(flexarm.ConfigError, match=rf"controller.{name} = "):
             identifier("nominal", **{f"controller.{name}": bad})
     from flexarm import _core
     with pytest.raises(ValueError, match=r"controller.m2_max = 0.5 is out of range"):
         _core.validate_config({"controller": {"kind": "identifier", "m2_max": 0.5}})
+    with pytest.raises(ValueError, match=r"controller.id_p0 = 1e\+308? is out of range: expected 0 < id_p0 <= 1e\+?12"):
+        _core.validate_config({"controller": {"id_p0": 1e308}})
+    res = flexarm.Simulator(identifier("nominal", **{"controller.id_p0": 1e12, "time.duration": 0.5})).run()
+    assert np.all(np.isfinite(res.W)) and np.all(np.isfinite(res.a_hat))        # the largest p0 runs
 
 
 # ------------------------------------------------------------------------- the oracle is withheld

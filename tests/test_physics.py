@@ -483,6 +483,8 @@ def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, o
 
 
 def test_energy_refuses_what_it_does_not_cover():
+    with pytest.raises(TypeError, match=r"energy\(\) takes a flexarm.Results, got str"):
+        analysis.energy("results.npz")
     res = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "time.duration": 0.01})).run()
     with pytest.raises(ValueError, match=r"plant.tip_moment = 'rotary' is not supported by energy\(\)"):
         analysis.energy(res)

@@ -73,7 +73,7 @@ void Config::validate() const {
   positive("controller.m2_max", c.m2_max);
   one_of("controller.adapt", c.adapt, {"both", "payload"});
   positive("controller.id_lambda", c.id_lambda);
-  positive("controller.id_p0", c.id_p0);
+  if (!(c.id_p0 > 0 && c.id_p0 <= 1e12)) fail("controller.id_p0", "0 < id_p0 <= 1e12", fmt(c.id_p0));
   positive("controller.id_rate", c.id_rate);
   if (!std::isfinite(c.id_forget) || c.id_forget < 0) fail("controller.id_forget", "a finite number >= 0", fmt(c.id_forget));
   if (c.kind == "identifier" && !(c.m2_max > c.m2_min))

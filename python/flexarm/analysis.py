@@ -592,6 +592,8 @@ def energy(res: Results) -> EnergyBalance:
     (``target.profile = "step"``, so that V's rates are the joint rates); refused otherwise, and
     where |cos θ2| < 1e-9 at a record (the integral states I = b / cos θ2 are not recoverable there).
     """
+    if not isinstance(res, Results):
+        raise TypeError(f"energy() takes a flexarm.Results, got {type(res).__name__}")
     cfg = res.config
     if cfg is None:
         raise ValueError("results.config is None: energy() needs the run's configuration")

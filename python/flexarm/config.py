@@ -584,7 +584,8 @@ class ControllerConfig(_Section):
                               "(docs/model.md §4)", _POSITIVE)
     id_p0: float = _param(1e5, "s/m²", "p₀",
                           "initial covariance of kind 'identifier': the inverse of its "
-                          "regularisation (larger: faster, noisier)", _POSITIVE)
+                          "regularisation (larger: faster, noisier); at most 1e12, where its "
+                          "rates stay far from overflow", Real(lo=0.0, hi=1e12))
     id_forget: float = _param(0.0, "1/s", "κ",
                               "covariance resetting rate of kind 'identifier' (0: plain least "
                               "squares; > 0 tracks a changing payload)", _NONNEGATIVE)

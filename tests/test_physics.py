@@ -444,6 +444,75 @@ def test_modes_of_the_locked_arm_are_undamped_and_match_a_free_vibration():
     assert peak == pytest.approx(m.omega[0], rel=5e-3)
 
 
+def _rigid_joint_poles(cfg, law):
+    """The joint poles of the rigid-limit closed loop, derived by hand (docs/model.md §5, "The rigid
+    limit"): the link PDEs integrated from the free tips give the root moments and shears in terms of
+    the joint accelerations; (9), (10) and the law, linearised at rest at the target, are then
+    M θ̈ + D θ̇ + K e = 0. ``law``: "pd" or "boundary" (its fixed estimate)."""
+    p, g = cfg.plant, cfg.controller
+    c, s2 = math.cos(cfg.target.theta2d), math.sin(cfg.target.theta2d) ** 2
+    a = p.rho2 * p.L2 * s2 + p.m2 + p.mt * s2
+    a_hat = p.rho2 * p.L2 * s2 + g.m2_hat + g.mt_hat * s2
+    L1, L2, r1, r2 = p.L1, p.L2, p.rho1, p.rho2
+    boundary = law == "boundary"
+
+    def residual(acc, vel, err):
+        z1_dot = L1 * vel[0]
+        z2_dot = L2 * (vel[0] + vel[1]) + L1 * c * vel[0]
+        z2_ddot = L2 * (acc[0] + acc[1]) + L1 * c * acc[0]          # A2(L2)
+        f2 = -g.k6 * z2_dot if boundary else 0.0                      # (34), free tips
+        S2 = p.mt * z2_ddot - f2                                      # EI2 u2'''(L2), (15)
+        shear2 = S2 + r2 * (L2 ** 2 / 2 * (acc[0] + acc[1]) + L1 * c * L2 * acc[0])           # EI2 u2'''(0)
+        moment2 = -L2 * S2 - r2 * (L2 ** 3 / 3 * (acc[0] + acc[1]) + L1 * c * L2 ** 2 / 2 * acc[0])  # EI2 u2''(0)
+        C = c * (shear2 + f2)                                         # I1 = I2 = 0 at rest
+        f1 = -g.k5 * a_hat * z1_dot + C - c * shear2 if boundary else 0.0   # (33)
+        S1 = a * L1 * acc[0] - f1 + C                                 # EI1 u1'''(L1), (12)
+        moment1 = -L1 * S1 - r1 * L1 ** 3 / 3 * acc[0]                # EI1 u1''(0)
+        tau1 = -g.k1 * err[0] - g.k2 * vel[0] + (moment2 if boundary else 0.0)               # (31)
+        tau2 = -g.k3 * err[1] - g.k4 * vel[1]
+        if boundary:
+            tau2 += p.Jt1 * L1 / (p.Jt1 + p.Jm2) * f1 + moment2                            # (32)
+        return np.array([p.Jm1 * acc[0] - moment1 - tau1,                                    # (9)
+                         p.Jt1 * p.Jm2 * acc[1] + p.Jt1 * L1 * f1 - (p.Jt1 + p.Jm2) * tau2])  # (10)
+
+    zero, unit = np.zeros(2), np.eye(2)
+    M, D, K = (np.column_stack([residual(*(unit[k] if i == j else zero for j in range(3)))
+                                for k in range(2)]) for i in range(3))
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(M, K), -np.linalg.solve(M, D)]])
+    return np.sort_complex(np.linalg.eigvals(A))
+
+
+def _joint_pole_errors(law, EI, dx):
+    cfg = paper_config().replace(**{"controller.kind": law, "plant.EI1": EI, "plant.EI2": EI, "grid.dx": dx})
+    rigid = _rigid_joint_poles(cfg, law)
+    lam = analysis.modes(cfg).eigenvalues
+    nearest = np.array([lam[np.argmin(np.abs(lam - r))] for r in rigid])
+    return np.abs(nearest - rigid) / np.abs(rigid)
+
+
+@pytest.mark.parametrize("law", ["pd", "boundary"])
+def test_joint_poles_converge_to_the_rigid_closed_loop(law):
+    """Stiff links (EI = 1e6 ... 1e8, nominal otherwise): the closed loop's four joint poles converge
+    to those of the rigid arm derived by hand. Measured (relative errors, poles sorted by real part,
+    dx = 0.06): pd (-3466, -196.5, -1.729, -1.154 1/s) 7e-14, 1.3e-2, 3.5e-7, 1.6e-12 at EI = 1e6 and
+    1.3e-3 for the second at 1e7; boundary (-1209, -84.4, -1.653, -1.146) 0.14, 2.5e-3, 6.8e-7, 2.3e-7
+    at 1e6 and 1.2e-2, 2.1e-4 at 1e7. The fast poles' error falls as 1/EI (ratios 10.5 ... 12.3 per
+    decade), the slow poles' with the
+    grid as h² (3.5e-7 -> 8.2e-8 at dx = 0.03). A wrong sign or a missing reaction in (9), (10) or
+    the laws moves a pole by O(1)."""
+    e6, e7, e8 = (_joint_pole_errors(law, EI, 0.06) for EI in (1e6, 1e7, 1e8))
+    fast = slice(0, 2)
+    ratio = e6[fast] / e7[fast]
+    assert np.all(e8 < 2e-3), e8
+    if law == "pd":
+        assert max(e6[0], e6[3]) < 1e-10, e6                     # joint 2 decouples, exactly
+        ratio = ratio[1:]
+    order = np.log10(ratio)                                      # per decade of EI
+    assert np.all((order > 0.9) & (order < 1.2)), ratio          # error ∝ 1/EI
+    fine = _joint_pole_errors(law, 1e8, 0.03)
+    assert 3.0 < e8[2] / fine[2] < 5.0, (e8[2], fine[2])          # the slow pole's grid error, O(h²)
+
+
 # --------------------------------------------------------------------------------- energy balance
 def _energy_run(kind, dt, integrator="trapezoidal", duration=1.0):
     """A run from a deflected, moving state (not an equilibrium), every step recorded."""

@@ -125,3 +125,33 @@ def test_the_guide_snippets_run(capsys):
         scope = {}
         exec(compile(snippets[3], "controllers.md[gym]", "exec"), scope)
         assert scope["info"]["time"] == pytest.approx(5.0) and scope["truncated"]
+
+
+@pytest.mark.parametrize("spec, runs, kind", [("sweep_grid.toml", 9, "grid"), ("sweep_montecarlo.toml", 40, "samples")])
+def test_the_sweep_specifications_run_as_documented(tmp_path, spec, runs, kind):
+    """`flexarm sweep examples/<spec>` from the repository root, as the files' headers say: every run
+    gives a result, the table and its sidecar land in flexarm-output/<stem>/."""
+    from flexarm.sweeps import SweepTable
+
+    stem = spec[:-5]
+    proc = subprocess.run([sys.executable, "-m", "flexarm", "sweep", os.path.join(EXAMPLES, spec), "--quiet"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert f"{runs} runs ({runs} ok)" in proc.stdout
+    table = SweepTable.from_csv(tmp_path / "flexarm-output" / stem / f"{stem}.csv")
+    assert len(table) == runs and set(table["status"]) == {"ok"} and table.meta["kind"] == kind
+    if kind == "samples":
+        assert table.meta["seed"] == 1
+        # the identifier's estimate follows each draw's true a(t) within 1 %
+        assert np.all(np.abs(table["final_a_hat"] / table["final_a"] - 1) < 0.01)
+
+
+def test_the_sweeps_guide_snippet_runs(tmp_path, monkeypatch, capsys):
+    path = os.path.join(os.path.dirname(EXAMPLES), "docs", "sweeps.md")
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    snippets = [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
+    assert len(snippets) == 1
+    monkeypatch.chdir(tmp_path)
+    exec(compile(snippets[0], "sweeps.md", "exec"), {})
+    assert capsys.readouterr().out.strip() == "3 0 True"

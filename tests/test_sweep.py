@@ -3,6 +3,7 @@ import itertools
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ import flexarm
 from flexarm import ConfigError
 from flexarm.config import paper_config
 from flexarm.summary import summarize
-from flexarm.sweep import DEFAULT_METRICS, SpecError, SweepTable, known_metrics, load_spec
+from flexarm.sweeps import DEFAULT_METRICS, SpecError, SweepError, SweepTable, known_metrics, load_spec
 
 #: Short runs: 1 s of simulated time, a record every 50 ms.
 BASE = paper_config().replace(**{"time.duration": 1.0, "time.record_every": 0.05})
@@ -27,14 +28,14 @@ SAMPLES = {"plant.mt": ("uniform", 1.5, 2.5), "plant.m2": ("normal", 0.65, 0.02)
 def test_grid_is_the_cartesian_product_with_the_summaries_of_single_runs():
     table = flexarm.sweep(BASE, grid=GRID, workers=2)
     names = list(GRID)
-    assert table.columns == (["run"] + names + ["unstable"] + list(DEFAULT_METRICS)
+    assert table.columns == (["run"] + names + ["status", "unstable"] + list(DEFAULT_METRICS)
                              + ["failure_time", "error"])
     assert len(table) == 8 and table["run"].tolist() == list(range(8))
     combos = list(itertools.product(*GRID.values()))
     assert [tuple(table[i][k] for k in names) for i in range(8)] == combos
     assert table["plant.mt"].dtype == float and table["controller.k5"].dtype == float
     assert table["controller.kind"].tolist() == [c[1] for c in combos]
-    assert not table["unstable"].any() and set(table["error"]) == {""}
+    assert not table["unstable"].any() and set(table["error"]) == {""} and set(table["status"]) == {"ok"}
     for i in (0, 5):
         cfg = BASE.replace(**dict(zip(names, combos[i])))
         expected = summarize(flexarm.Simulator(cfg).run())
@@ -45,9 +46,9 @@ def test_grid_is_the_cartesian_product_with_the_summaries_of_single_runs():
 
 def test_unstable_runs_are_flagged_in_the_table():
     table = flexarm.sweep(BASE, grid=UNSTABLE_GRID, metrics=["peak_tip_deflection_2", "steps"])
-    assert table.columns == ["run", "controller.k1", "time.dt", "unstable", "peak_tip_deflection_2", "steps",
-                             "failure_time", "error"]
-    assert table["unstable"].tolist() == [False, True]
+    assert table.columns == ["run", "controller.k1", "time.dt", "status", "unstable", "peak_tip_deflection_2",
+                             "steps", "failure_time", "error"]
+    assert table["unstable"].tolist() == [False, True] and table["status"].tolist() == ["ok", "unstable"]
     assert np.isnan(table["peak_tip_deflection_2"][1]) and np.isfinite(table["peak_tip_deflection_2"][0])
     assert table["steps"][0] == 20 and np.isnan(table["steps"][1])
     assert np.isnan(table["failure_time"][0]) and table["failure_time"][1] >= 0.0
@@ -178,8 +179,9 @@ def test_csv_round_trip(tmp_path):
     ({"grid": {"plant.mt": [1.0]}, "chunk_size": 0}, ("chunk_size = 0 is out of range",)),
 ])
 def test_bad_specs_raise_clear_errors(kwargs, needles):
+    """With strict=True every bad value raises before any run (without, see the per-point tests)."""
     with pytest.raises(SpecError) as info:
-        flexarm.sweep(BASE, **kwargs)
+        flexarm.sweep(BASE, **kwargs, strict=True)
     assert isinstance(info.value, ConfigError)
     for needle in needles:
         assert needle in str(info.value), (needle, str(info.value))
@@ -189,7 +191,7 @@ def test_other_errors_raise_before_any_run():
     seen = []
     explicit = BASE.replace(**{"time.integrator": "explicit", "time.dt": 4e-4, "time.record_every": 0.04})
     with pytest.raises(ValueError, match=r"run 1 \(time\.dt = 0\.0005\): .*stability limit 0\.0004293 s"):
-        flexarm.sweep(explicit, grid={"time.dt": [4e-4, 5e-4]}, progress=seen.append)
+        flexarm.sweep(explicit, grid={"time.dt": [4e-4, 5e-4]}, progress=seen.append, strict=True)
     assert seen == []
     with pytest.raises(TypeError, match="base_config has the wrong type"):
         flexarm.sweep({"plant": {}}, grid={"plant.mt": [1.0]})
@@ -249,33 +251,41 @@ def test_cli_sweep_writes_the_same_table_as_the_api(tmp_path, dask_client):
     spec = tmp_path / "mt.toml"
     spec.write_text(SPEC, encoding="utf-8")
     expected = flexarm.sweep(**load_spec(spec))
-    proc = flexarm_cli("sweep", spec, "--out", tmp_path / "mt.csv", "--workers", 2)
+    proc = flexarm_cli("sweep", spec, "--out", tmp_path / "mt", "--workers", 2)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr and "grid over plant.mt, controller.k5" in proc.stdout
-    assert "4 runs (0 unstable)" in proc.stdout and "peak_tip_deflection_2" in proc.stdout
-    assert SweepTable.from_csv(tmp_path / "mt.csv") == expected
+    assert "4 runs (4 ok)" in proc.stdout and "peak_tip_deflection_2" in proc.stdout
+    back = SweepTable.from_csv(tmp_path / "mt" / "mt.csv")
+    assert back == expected and back.meta["spec"] == {"grid": {"plant.mt": [1.5, 2.5], "controller.k5": [5.0, 10.0]}}
+    assert back.meta["flexarm"] == flexarm.__version__ and back.meta["status"] == {"ok": 4}
+    assert flexarm.Config.from_toml(back.meta["base"]) == load_spec(spec)["base_config"]
     address = dask_client.scheduler.address
     proc = flexarm_cli("sweep", spec, "--scheduler", address, "--quiet", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == "" and f"Dask scheduler {address}" in proc.stdout
-    assert SweepTable.from_csv(tmp_path / "flexarm-output" / "mt.csv") == expected
+    assert SweepTable.from_csv(tmp_path / "flexarm-output" / "mt" / "mt.csv") == expected
 
 
 @pytest.mark.parametrize("text, needles", [
     ('[grid]\n"plant.mtt" = [1.0]\n', ("bad.toml: grid: unknown key 'plant.mtt'", "did you mean 'plant.mt'")),
     ("[grid]\n", ("bad.toml: the grid is empty",)),
-    ('[grid]\n"plant.mt" = [1.0, "heavy"]\n', ("bad.toml", "plant.mt = 'heavy' has the wrong type")),
+    ('[grid]\n"plant.mt" = ["heavy"]\n', ("bad.toml: none of the 1 runs gave a result", "run 0 (invalid)",
+                                          "plant.mt = 'heavy' has the wrong type")),
     ('seeds = 1\n[samples]\n"plant.mt" = [1.0]\n', ("bad.toml: unknown key 'seeds'", "did you mean 'seed'")),
     ('[samples]\n"plant.mt" = [1.0]\n[grid]\n"plant.mt" = [1.0]\n', ("bad.toml", "got both")),
-    ('[config]\ntime.integrator = "explicit"\n[grid]\n"time.dt" = [5e-4]\n', ("bad.toml: run 0", "stability limit")),
+    ('[config]\ntime.integrator = "explicit"\n[grid]\n"time.dt" = [5e-4]\n', ("bad.toml: none of the 1 runs",
+                                                                             "run 0 (refused)", "stability limit")),
     ('base = "missing.toml"\n[grid]\n"plant.mt" = [1.0]\n', ("bad.toml: base = 'missing.toml'",)),
     ('[grid\n', ("bad.toml: invalid TOML",)),
 ])
 def test_cli_sweep_bad_specs_give_one_line(tmp_path, text, needles):
     spec = tmp_path / "bad.toml"
     spec.write_text(text, encoding="utf-8")
-    assert_one_line_error(flexarm_cli("sweep", spec, "--out", tmp_path / "t.csv"), *needles)
-    assert not (tmp_path / "t.csv").exists()
+    assert_one_line_error(flexarm_cli("sweep", spec, "--out", tmp_path / "t", "--quiet"), *needles)
+    if "none of the" in needles[0]:  # the rows that say why are kept
+        assert SweepTable.from_csv(tmp_path / "t" / "bad.csv")["status"][0] in ("invalid", "refused")
+    else:                            # a bad specification: nothing was made
+        assert not (tmp_path / "t").exists()
 
 
 def test_cli_sweep_input_errors(tmp_path):
@@ -286,3 +296,204 @@ def test_cli_sweep_input_errors(tmp_path):
     assert_one_line_error(flexarm_cli("sweep", spec, "--scheduler", "bogus://x"), "--scheduler bogus://x",
                           "unknown address scheme")
     assert flexarm_cli("sweep", "--help").stdout.startswith("usage: flexarm sweep")
+
+
+# ------------------------------------------------------------------------------------- points that fail
+
+#: One point of each kind: an invalid value, an invalid combination (link 1 too short for its grid),
+#: a run the simulator refuses (an explicit step above the stability limit), a run that blows up.
+BAD_POINTS = {"plant.mt": [2.0, -1.0, 2.0, 2.0, 2.0], "grid.dx": [0.06, 0.06, 0.5, 0.06, 0.06],
+              "time.integrator": ["trapezoidal", "trapezoidal", "trapezoidal", "explicit", "trapezoidal"],
+              "time.dt": [5e-4, 5e-4, 5e-4, 1e-3, 0.05], "controller.k1": [600.0, 600.0, 600.0, 600.0, 1e7]}
+
+
+class _Raises(flexarm.controllers.Controller):
+    """A law that raises after a while in the run with a heavy payload."""
+
+    def __init__(self, heavy):
+        self.heavy, self.calls = heavy, 0
+
+    def compute(self, m, x):
+        self.calls += 1
+        if self.heavy and self.calls > 100:
+            raise ZeroDivisionError("the law divided by zero")
+        return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+
+def test_every_point_that_fails_is_a_row_and_the_others_are_kept():
+    table = flexarm.sweep(BASE, samples=BAD_POINTS, metrics=["peak_tip_deflection_2"])
+    assert table["status"].tolist() == ["ok", "invalid", "invalid", "refused", "unstable"]
+    err = table["error"].tolist()
+    assert err[0] == "" and "plant.mt = -1.0 is out of range: expected mt > 0" in err[1]
+    assert "ConfigError" in err[2] and "grid.dx" in err[2]
+    assert err[3].startswith("ValueError") and "stability limit" in err[3]
+    assert "Newton" in err[4] and table["unstable"].tolist() == [False] * 4 + [True]
+    peak = table["peak_tip_deflection_2"]
+    assert np.isfinite(peak[0]) and np.isnan(peak[1:]).all()
+    # the good run is what it would be alone
+    alone = summarize(flexarm.Simulator(BASE).run())["peak_tip_deflection_2"]
+    assert peak[0] == alone
+    assert table.meta["status"] == {"ok": 1, "invalid": 2, "refused": 1, "unstable": 1}
+    # a law that raises in one run: that run fails, the other is kept
+    laws = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.5]}, metrics=["final_error_theta1"],
+                         controller=lambda cfg: _Raises(cfg.plant.mt > 2))
+    assert laws["status"].tolist() == ["ok", "failed"]
+    assert laws["error"][1] == "ZeroDivisionError: the law divided by zero"
+
+
+def test_strict_raises_before_the_runs_or_with_the_whole_table():
+    seen = []
+    with pytest.raises(SpecError, match=r"draw|value 2 of 5 for plant.mt"):
+        flexarm.sweep(BASE, samples=BAD_POINTS, strict=True, progress=seen.append)
+    assert seen == []
+    with pytest.raises(SweepError, match=r"1 of 2 runs gave no result \(1 unstable\); first: run 1") as info:
+        flexarm.sweep(BASE, grid=UNSTABLE_GRID, strict=True)
+    assert info.value.table["status"].tolist() == ["ok", "unstable"]
+    with pytest.raises(TypeError, match="strict"):
+        flexarm.sweep(BASE, grid=UNSTABLE_GRID, strict="yes")
+
+
+def test_points_that_fail_are_the_same_rows_on_dask(dask_client):
+    """On Dask, one point per task: the same rows as locally."""
+    local = flexarm.sweep(BASE, samples=BAD_POINTS, metrics=["peak_tip_deflection_2"])
+    remote = flexarm.sweep(BASE, samples=BAD_POINTS, metrics=["peak_tip_deflection_2"], client=dask_client,
+                           chunk_size=1)
+    assert remote == local
+
+
+# ------------------------------------------------------------------------------------- resumable sweeps
+
+RESUME_GRID = {"plant.mt": [1.5, 2.0, 2.5], "controller.k5": [5.0, 10.0], "time.dt": [5e-4, 0.05]}
+
+
+def test_a_store_resumes_what_is_missing_and_gives_the_same_table(tmp_path):
+    whole = flexarm.sweep(BASE, grid=RESUME_GRID)
+    store = tmp_path / "s"
+    first = flexarm.sweep(BASE, grid=RESUME_GRID, store=store)
+    assert first == whole and first.meta["resumed"] == 0 and first.meta["computed"] == 12
+    rows = (store / "rows.csv").read_text(encoding="utf-8").splitlines(keepends=True)
+    assert len(rows) == 13
+    # as a kill leaves it: 5 runs written, the sixth cut in the middle of its line
+    (store / "rows.csv").write_text("".join(rows[:6]) + rows[6][:17], encoding="utf-8")
+    again = flexarm.sweep(BASE, grid=RESUME_GRID, store=store)
+    assert again == whole and again.meta["resumed"] == 5 and again.meta["computed"] == 7
+    done = flexarm.sweep(BASE, grid=RESUME_GRID, store=store)
+    assert done == whole and done.meta["computed"] == 0
+    # another sweep in the same store is refused, naming it
+    with pytest.raises(SpecError, match="holds another sweep"):
+        flexarm.sweep(BASE, grid=dict(RESUME_GRID, **{"plant.mt": [1.5, 2.0]}), store=store)
+    with pytest.raises(SpecError, match="holds another sweep"):
+        flexarm.sweep(BASE, grid=RESUME_GRID, store=store, metrics=["final_a"])
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SpecError, match="is a file"):
+        flexarm.sweep(BASE, grid=RESUME_GRID, store=tmp_path / "file")
+
+
+def test_a_resumed_monte_carlo_keeps_its_drawn_seed(tmp_path):
+    samples = {"plant.mt": ("uniform", 1.5, 2.5)}
+    first = flexarm.sweep(BASE, samples=samples, n=4, metrics=["final_a"], store=tmp_path / "mc")
+    again = flexarm.sweep(BASE, samples=samples, n=4, metrics=["final_a"], store=tmp_path / "mc")
+    assert again == first and again.meta["seed"] == first.meta["seed"] and again.meta["computed"] == 0
+
+
+def test_a_lost_dask_chunk_fails_its_rows_only(dask_client, monkeypatch):
+    """A task that raises (as when its worker died too often): its runs are "failed" rows, naming
+    the error; the other chunks' rows are kept."""
+    from flexarm import sweeps
+
+    real = sweeps.run_chunk
+
+    def flaky(base, names, rows, *args, **kwargs):
+        if any(row[0] == 2.0 for row in rows):
+            raise OSError("worker lost")
+        return real(base, names, rows, *args, **kwargs)
+
+    monkeypatch.setattr(sweeps, "run_chunk", flaky)
+    table = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]}, metrics=["final_a"], client=dask_client,
+                          chunk_size=1)
+    assert table["status"].tolist() == ["ok", "failed", "ok"]
+    assert table["error"][1] == "OSError: worker lost" and np.isfinite(table["final_a"][[0, 2]]).all()
+
+
+# the sweep of 1,000 points with three bad ones: one invalid value, one unstable run, one whose inputs
+# overflow (k1 = 1e300: the law returns an infinite torque)
+_THOUSAND = """
+import numpy as np
+from flexarm.config import paper_config
+base = paper_config().replace(**{"time.duration": 0.1, "time.record_every": 0.05})
+rng = np.random.default_rng(0)
+mt = rng.uniform(1.5, 2.5, 1000).tolist()
+k1, dt = [600.0] * 1000, [5e-4] * 1000
+mt[100] = -1.0
+k1[500], dt[500] = 1e7, 0.05
+k1[900] = 1e300
+kwargs = dict(base_config=base, samples={"plant.mt": mt, "controller.k1": k1, "time.dt": dt},
+              metrics=["final_a", "peak_tip_deflection_2"])
+"""
+
+
+def _thousand():
+    namespace = {}
+    exec(_THOUSAND, namespace)
+    return namespace["kwargs"]
+
+
+def test_a_thousand_points_with_three_bad_ones_locally_on_dask_and_after_a_kill(tmp_path):
+    import signal
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    kwargs = _thousand()
+    local = flexarm.sweep(**kwargs)
+    status = local["status"]
+    assert (status == "ok").sum() == 997 and np.isfinite(local["final_a"][status == "ok"]).all()
+    assert [status[i] for i in (100, 500, 900)] == ["invalid", "unstable", "unstable"]
+    assert "out of range" in local["error"][100] and "Newton" in local["error"][500]
+    assert "tau2 = -inf" in local["error"][900] or "tau1 = -inf" in local["error"][900]
+    with warnings.catch_warnings():  # a second scheduler in this process: its HTTP port moves (a warning)
+        warnings.simplefilter("ignore")
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        assert flexarm.sweep(**kwargs, client=client) == local
+    # SIGKILL of the driver about halfway, then the same sweep again
+    store = tmp_path / "thousand"
+    script = _THOUSAND + "import sys, flexarm\nflexarm.sweep(**kwargs, workers=1, store=sys.argv[1])\n"
+    proc = subprocess.Popen([sys.executable, "-c", script, str(store)])
+    rows = store / "rows.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if rows.exists() and rows.stat().st_size > 0 and rows.read_text(encoding="utf-8").count("\n") > 500:
+            break
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    kept = rows.read_text(encoding="utf-8").count("\n") - 1
+    assert 400 < kept < 1000, kept
+    resumed = flexarm.sweep(**kwargs, store=store)
+    assert resumed.meta["resumed"] == kept and resumed.meta["computed"] == 1000 - kept
+    assert resumed == local
+
+
+def test_cli_sweep_resumes_keeps_failed_rows_and_is_strict_only_when_asked(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('[config]\ntime.duration = 0.2\n"time.record_every" = 0.05\n'
+                    '[grid]\n"controller.k1" = [600.0, 1e7]\n"time.dt" = [0.05]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    proc = flexarm_cli("sweep", spec, "--out", out, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "2 runs (1 ok, 1 unstable)" in proc.stdout
+    table = SweepTable.from_csv(out / "bad.csv")
+    assert table["status"].tolist() == ["ok", "unstable"] and table.meta["status"] == {"ok": 1, "unstable": 1}
+    assert (out / "bad.meta.json").exists() and (out / "manifest.json").exists()
+    proc = flexarm_cli("sweep", spec, "--out", out, "--quiet")          # again: nothing to compute
+    assert proc.returncode == 0 and "2 found in" in proc.stdout and "0 computed" in proc.stdout
+    proc = flexarm_cli("sweep", spec, "--out", out, "--quiet", "--strict")
+    assert_one_line_error(proc, "1 of 2 runs gave no result", "run 1", "--strict", "bad.csv", status=1)
+    assert SweepTable.from_csv(out / "bad.csv") == table
+    # another spec into the same directory: refused until --restart
+    spec.write_text(spec.read_text(encoding="utf-8").replace("600.0, 1e7", "600.0"), encoding="utf-8")
+    assert_one_line_error(flexarm_cli("sweep", spec, "--out", out), "holds another sweep", "another directory")
+    proc = flexarm_cli("sweep", spec, "--out", out, "--quiet", "--restart")
+    assert proc.returncode == 0 and "1 run (1 ok)" in proc.stdout
+    assert_one_line_error(flexarm_cli("sweep", spec, "--out", tmp_path / "t.csv"), "--out", "expected a directory")

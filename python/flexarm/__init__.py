@@ -18,7 +18,7 @@ from .config import (Config, ConfigError, GainConditionWarning,
 from .batch import run_batch
 from .errors import NumericalInstabilityError
 from .results import Results
-from .sweep import SweepTable, sweep
+from .sweeps import SweepTable, sweep
 
 
 #: Submodules that load on first attribute access (``flexarm.analysis.modes`` after ``import flexarm``).

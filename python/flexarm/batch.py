@@ -98,21 +98,24 @@ def _check_record(record: Any) -> str:
     return record
 
 
-def check_steps(configs: Sequence[Config],
-                label: Callable[[int], str] = lambda i: f"configs[{i}]") -> List[bool]:
+def check_steps(configs: Sequence[Optional[Config]],
+                label: Callable[[int], str] = lambda i: f"configs[{i}]",
+                on_refusal: Optional[Callable[[int, Exception], None]] = None) -> List[bool]:
     """Check the time step of every explicit run against the scheme's stability (True: checked).
 
     The test is the simulator's own (the spectral radius of the one-step amplification matrix at
     ``time.dt``), done once per distinct (plant, target, controller, grid, dt).  A run whose step is
     unstable raises the simulator's ``ValueError``, which states the limit, prefixed with ``label(i)``.
-    Trapezoidal runs have no step-size limit (False: nothing to check).
+    Trapezoidal runs have no step-size limit (False: nothing to check).  With ``on_refusal``, a
+    refusal calls ``on_refusal(i, err)`` instead of raising; ``None`` entries are skipped.
     """
     from . import _core
 
     seen = set()
     checked: List[bool] = []
+    refused: Dict[Any, Exception] = {}
     for i, cfg in enumerate(configs):
-        if cfg.time.integrator != "explicit":
+        if cfg is None or cfg.time.integrator != "explicit":
             checked.append(False)
             continue
         key = (cfg.plant, cfg.target, cfg.controller, cfg.grid, cfg.time.dt)
@@ -120,8 +123,12 @@ def check_steps(configs: Sequence[Config],
             try:  # the core directly: no gain-condition warning here, the run itself issues it
                 _core.Simulator(cfg.to_dict(), True)
             except ValueError as err:
-                raise ValueError(f"{label(i)}: {err}") from None
+                if on_refusal is None:
+                    raise ValueError(f"{label(i)}: {err}") from None
+                refused[key] = err
             seen.add(key)
+        if key in refused:
+            on_refusal(i, refused[key])  # type: ignore[misc]
         checked.append(True)
     return checked
 
@@ -175,18 +182,22 @@ def check_controllers(configs: Sequence[Config], controller: Any) -> Optional[Li
     return out
 
 
-def check_steps_with(configs: Sequence[Config], controllers: Sequence[Any]) -> List[bool]:
+def check_steps_with(configs: Sequence[Optional[Config]], controllers: Sequence[Any],
+                     on_refusal: Optional[Callable[[int, Exception], None]] = None) -> List[bool]:
     """check_steps for runs driven by their own controllers: each explicit run is built once here (its
-    stability test uses its own closed loop), so that a refusal raises before any run starts."""
+    stability test uses its own closed loop), so that a refusal raises before any run starts (or
+    calls ``on_refusal(i, err)``)."""
     from .simulator import Simulator
 
     checked = []
     for i, (cfg, ctrl) in enumerate(zip(configs, controllers)):
-        if cfg.time.integrator == "explicit":
+        if cfg is not None and cfg.time.integrator == "explicit":
             try:
                 Simulator(cfg, controller=ctrl)
             except ValueError as err:
-                raise ValueError(f"run {i}: {err}") from None
+                if on_refusal is None:
+                    raise ValueError(f"run {i}: {err}") from None
+                on_refusal(i, err)
         checked.append(True)
     return checked
 
@@ -208,11 +219,43 @@ def failure_summary(err: NumericalInstabilityError) -> Dict[str, Any]:
             "failure_step": int(err.step), "failure_component": str(err.component)}
 
 
+def one_line(text: Any) -> str:
+    """``text`` on one line (its non-empty lines joined by "; ")."""
+    lines = [part.strip() for part in str(text).splitlines() if part.strip()]
+    return "; ".join(lines) if lines else "(no message)"
+
+
+def error_entry(status: str, err: BaseException) -> Dict[str, Any]:
+    """The summary entry of a run that could not give a result: ``status`` "refused" (the simulator
+    would not build it) or "failed" (any other exception while it ran), with the exception's type
+    and message on one line."""
+    return {"status": status, "unstable": False, "error": f"{type(err).__name__}: {one_line(err)}",
+            "failure_time": float("nan")}
+
+
 def _run_one(cfg: Config, checked: bool, limit: Optional[float], record: str,
-             hook: Callable[[float], None], controller: Any = None) -> Any:
+             hook: Callable[[float], None], controller: Any = None, catch: bool = False) -> Any:
     from .summary import summarize
 
-    sim = _simulator(cfg, checked, limit, controller)
+    if not catch:
+        sim = _simulator(cfg, checked, limit, controller)
+    else:  # a sweep: whatever one run does, the others go on and the failure becomes its row
+        try:
+            sim = _simulator(cfg, checked, limit, controller)
+        except (ValueError, MemoryError, OverflowError) as err:
+            return error_entry("refused", err)
+        except Exception as err:
+            return error_entry("failed", err)
+        try:
+            return _run_one_with(sim, record, hook, summarize)
+        except _Cancelled:
+            raise
+        except Exception as err:
+            return error_entry("failed", err)
+    return _run_one_with(sim, record, hook, summarize)
+
+
+def _run_one_with(sim: Any, record: str, hook: Callable[[float], None], summarize: Callable) -> Any:
     try:
         res = sim.run(progress=hook)
     except NumericalInstabilityError as err:
@@ -291,7 +334,9 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
             progress: Optional[Callable[[float], None]] = None,
             reduce: Optional[Callable[[Any], Any]] = None,
             limits: Optional[Sequence[Optional[float]]] = None,
-            controllers: Optional[Sequence[Any]] = None) -> List[Any]:
+            controllers: Optional[Sequence[Any]] = None,
+            catch: bool = False,
+            on_entry: Optional[Callable[[int, Any], None]] = None) -> List[Any]:
     """Run validated ``configs`` (``checked``: from :func:`check_steps`) on ``workers`` threads.
 
     ``limits`` (from :func:`explicit_limits`), if given, are recorded in each run's diagnostics.
@@ -299,6 +344,10 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
     ``reduce``, if given, is applied to each entry in its worker thread (e.g. to keep a few metrics
     of a summary).  ``progress`` is called with the fraction done (finished runs plus the fractions
     of the runs in progress), serialised, never decreasing.  Entries come back in input order.
+
+    ``catch`` (summary mode, for sweeps): an exception of one run becomes its entry
+    (:func:`error_entry`) instead of stopping the batch; Ctrl-C still stops it.  ``on_entry(i,
+    entry)`` is called as each run finishes (serialised, in completion order), e.g. to store it.
     """
     n = len(configs)
     out: List[Any] = [None] * n
@@ -329,9 +378,11 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
                 report()
 
         entry = _run_one(configs[i], checked[i], None if limits is None else limits[i], record, hook,
-                         None if controllers is None else controllers[i])
+                         None if controllers is None else controllers[i], catch)
         out[i] = reduce(entry) if reduce is not None else entry
         with lock:
+            if on_entry is not None:
+                on_entry(i, out[i])
             running.pop(i, None)
             state["done"] += 1
             report()

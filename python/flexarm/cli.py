@@ -6,7 +6,7 @@
     flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72), modes
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
     flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--quiet]
-    flexarm sweep SPEC.toml [--out table.csv] [--scheduler ADDRESS] [--workers N] [--quiet]
+    flexarm sweep SPEC.toml [--out DIR] [--restart] [--strict] [--scheduler ADDRESS] [--workers N] [--quiet]
 
 Progress goes to stderr, results to stdout.  Every error prints one line ``flexarm: error: ...`` on
 stderr: exit status 2 for bad input (usage, file, configuration value or key), 1 when a run or an
@@ -298,7 +298,7 @@ def _cmd_animate(args) -> int:
 
 
 def _load_spec(path: str):
-    from .sweep import load_spec
+    from .sweeps import load_spec
 
     return _read_toml_file(path, "sweep specification (TOML)", load_spec)
 
@@ -318,16 +318,29 @@ def _dask_client(address: str):
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import sweep
+    import shutil
+
+    from .sweeps import SweepError, SweepStore, sweep
 
     kwargs = _load_spec(args.spec)
     stem = os.path.splitext(os.path.basename(args.spec))[0]
-    out = args.out or os.path.join("flexarm-output", f"{stem}.csv")
+    out = args.out or os.path.join("flexarm-output", stem)
+    if os.path.splitext(out)[1].lower() == ".csv" or (os.path.exists(out) and not os.path.isdir(out)):
+        raise InputError(f"--out {out}: expected a directory (it receives {stem}.csv, its "
+                         f"{stem}.meta.json and the store that lets a rerun resume)")
+    if args.restart:
+        for name in (SweepStore.MANIFEST, SweepStore.ROWS):
+            if os.path.isfile(os.path.join(out, name)):
+                os.remove(os.path.join(out, name))
     client = _dask_client(args.scheduler) if args.scheduler else None
     bar = _Progress(os.path.basename(args.spec), args.quiet)
+    failure = None
     try:
-        table = sweep(**kwargs, client=client, workers=args.workers, progress=bar)
-    except ValueError as err:  # a bad grid or sample, or a configuration the simulator refuses
+        table = sweep(**kwargs, client=client, workers=args.workers, progress=bar, store=out,
+                      strict=args.strict)
+    except SweepError as err:  # --strict: some runs are unstable or failed; the table is kept
+        table, failure = err.table, err
+    except ValueError as err:  # a bad grid or sample, or a store of another sweep
         from .config import ConfigError
 
         raise (ConfigError if isinstance(err, ConfigError) else InputError)(f"{args.spec}: {err}") from None
@@ -340,13 +353,25 @@ def _cmd_sweep(args) -> int:
              if client is not None else f"{meta['workers']} threads")
     what = (f"grid over {', '.join(meta['parameters'])}" if meta["kind"] == "grid"
             else f"Monte Carlo samples of {', '.join(meta['parameters'])} (seed {meta['seed']})")
-    unstable = int(table["unstable"].sum())
-    path = table.to_csv(out)
+    path = table.to_csv(os.path.join(out, f"{stem}.csv"))
+    counts = meta["status"]
+    status = ", ".join(f"{v} {k}" for k, v in counts.items())
     print(f"{args.spec}: {what}")
-    print(f"{len(table)} runs ({unstable} unstable) in {meta['wall_time']:.1f} s on {where}")
+    resumed = (f"; {meta['resumed']} found in {out}, {meta['computed']} computed"
+               if meta.get("resumed") else "")
+    runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
+    print(f"{runs} ({status}) in {meta['wall_time']:.1f} s on {where}{resumed}")
     print(table.format_metrics())
     if not args.quiet:
-        print(f"wrote {path}", file=sys.stderr)
+        print(f"wrote {path} and {os.path.basename(table.meta_path(path))}", file=sys.stderr)
+    if failure is not None:
+        raise RuntimeError(f"{args.spec}: {failure} (--strict; the table is in {path})")
+    statuses = table["status"].tolist()
+    if "ok" not in statuses:  # a sweep that computed nothing is not a success
+        i = 0
+        text = (f"{args.spec}: none of the {len(table)} runs gave a result; run {i} ({statuses[i]}): "
+                f"{table['error'][i]}")
+        raise (InputError if all(s in ("invalid", "refused") for s in statuses) else RuntimeError)(text)
     return 0
 
 
@@ -459,10 +484,18 @@ def _parser() -> argparse.ArgumentParser:
                        "\"comparison\" or a configuration file), metrics, n, seed, chunk_size; tables "
                        "[config] (changes to the base), and [grid] (name = [values]) or [samples] "
                        "(name = [\"uniform\", lo, hi] | [\"normal\", mu, sd] | [n values]). See "
-                       "flexarm.sweep.load_spec for the full format.")
+                       "flexarm.sweeps.load_spec for the full format.")
     w.add_argument("spec", metavar="SPEC.toml", help="sweep specification")
-    w.add_argument("--out", default=None, metavar="TABLE.csv",
-                   help="output table (default: flexarm-output/<SPEC stem>.csv)")
+    w.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default: flexarm-output/<SPEC stem>): the table <stem>.csv, "
+                   "its <stem>.meta.json, and the store (manifest.json, rows.csv) that receives each run "
+                   "as it finishes; rerunning the same command resumes, computing only the missing runs")
+    w.add_argument("--restart", action="store_true",
+                   help="discard the runs stored in DIR and start over")
+    w.add_argument("--strict", action="store_true",
+                   help="exit 1 if any run gave no result (status invalid, refused, unstable or failed); "
+                   "without it such runs are rows of the table, and the exit status is 0 unless no "
+                   "run gave a result")
     w.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786); needs dask.distributed")
     w.add_argument("--workers", type=_count, default=None, metavar="N",

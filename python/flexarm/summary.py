@@ -14,11 +14,13 @@ import numpy as np
 from .results import Results
 
 __all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "format_summary",
-           "jsonable", "DIAGNOSTIC_KEYS"]
+           "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS"]
 
 #: Run diagnostics copied into the summary when present.
 DIAGNOSTIC_KEYS = ("backend", "integrator", "dt", "steps", "wall_time", "stability_limit",
                    "newton_iterations", "jacobian_updates", "max_newton_iterations")
+#: Keys of a summary whose values are text (every other key is a number, NaN when it never happened).
+TEXT_KEYS = ("backend", "integrator")
 
 
 def stays_within_after(t: np.ndarray, ok: np.ndarray) -> float:

@@ -1,4 +1,4 @@
-"""`sweep`: parameter grids and Monte Carlo samples over any configuration fields.
+"""`flexarm.sweeps`: parameter grids and Monte Carlo samples over any configuration fields.
 
 A sweep varies scalar fields of a base configuration, named by their dotted names
 (``"plant.mt"``, ``"controller.k5"``, ``"time.integrator"``), runs every resulting configuration and
@@ -34,29 +34,32 @@ are built the same way in both cases, so the tables are identical.  Dask is opti
 (``pip install "dask[distributed]"``); it is imported only when a client is given.
 
 :func:`load_spec` reads the TOML specification of ``flexarm sweep SPEC.toml`` (format in its
-docstring).  Note: ``flexarm.sweep`` is the function; import the module's other names with
-``from flexarm.sweep import SweepTable, load_spec``.
+docstring).  This module is ``flexarm.sweeps``; ``flexarm.sweep`` is its function :func:`sweep`.
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
 import difflib
+import hashlib
 import io
 import itertools
+import json
 import math
 import numbers
 import os
+import threading
 import time
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .batch import one_line
 from .config import (SECTIONS, Choice, Config, ConfigError, Real, comparison_config, field_info,
                      paper_config)
 
-__all__ = ["sweep", "SweepTable", "SpecError", "load_spec", "DEFAULT_METRICS", "DISTRIBUTIONS",
-           "known_metrics"]
+__all__ = ["sweep", "SweepTable", "SweepStore", "SpecError", "SweepError", "load_spec", "DEFAULT_METRICS",
+           "DISTRIBUTIONS", "STATUSES", "known_metrics"]
 
 #: Metrics of a table when none are asked for: settling times, final errors, peak and residual tip
 #: deflections, the time after which â tracks a (see :func:`flexarm.summary.summarize`).
@@ -70,7 +73,9 @@ DEFAULT_METRICS: Tuple[str, ...] = (
 #: Distributions of a Monte Carlo sample: ("uniform", lo, hi), ("normal", mu, sd).
 DISTRIBUTIONS: Tuple[str, ...] = ("uniform", "normal")
 #: Columns every table has besides the run index, the varied fields and the metrics.
-STATUS_COLUMNS: Tuple[str, ...] = ("unstable", "failure_time", "error")
+STATUS_COLUMNS: Tuple[str, ...] = ("status", "unstable", "failure_time", "error")
+#: Values of the ``status`` column: a result, or why there is none (see :func:`sweep`).
+STATUSES: Tuple[str, ...] = ("ok", "invalid", "refused", "unstable", "failed")
 #: Top-level keys of a specification file.
 SPEC_KEYS: Tuple[str, ...] = ("base", "n", "seed", "metrics", "chunk_size", "config", "grid",
                               "samples")
@@ -130,8 +135,10 @@ class SweepTable:
 
     ``table.columns`` (names, in order), ``table["plant.mt"]`` (a column), ``table[3]`` (a row as a
     dict), ``len(table)``, iteration over rows, :meth:`to_dict`, :meth:`to_csv`,
-    :meth:`from_csv`.  ``meta`` holds how it was made (kind, parameters, metrics, seed, ...);
-    it is not written to CSV.  Tables compare equal when their columns do (NaN equal to NaN).
+    :meth:`from_csv`.  ``meta`` holds how it was made (kind, parameters, metrics, seed, the
+    specification, the base configuration as TOML, the flexarm version, the status counts, ...); :meth:`to_csv`
+    writes it beside the table as ``<name>.meta.json``.  Tables compare equal when their columns do
+    (NaN equal to NaN; ``meta`` is not compared).
     """
 
     def __init__(self, columns: Mapping[str, Sequence[Any]],
@@ -204,10 +211,12 @@ class SweepTable:
         return {name: col.tolist() for name, col in self._data.items()}
 
     def to_csv(self, path: Union[str, "os.PathLike[str]", None] = None) -> str:
-        """Write CSV (a header row, then one row per run; floats in round-trip form) to ``path``.
+        """Write CSV (a header row, then one row per run; floats in round-trip form) to ``path``,
+        and ``meta`` as JSON to the sidecar :meth:`meta_path` (``t.csv`` -> ``t.meta.json``).
 
         Returns the path, or the CSV text when ``path`` is None.  ``from_csv`` (or any CSV reader)
-        reads it back; ``nan`` marks a metric that never happened within the run.
+        reads it back; ``nan`` marks a metric that never happened within the run (or a run with
+        no result: see its ``status`` and ``error``).
         """
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
@@ -221,13 +230,21 @@ class SweepTable:
         path = os.fspath(path)
         directory = os.path.dirname(os.path.abspath(path))
         os.makedirs(directory, exist_ok=True)
-        with open(path, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
+        _write_atomic(path, text)
+        if self.meta:
+            _write_atomic(self.meta_path(path), json.dumps(_jsonable(self.meta), indent=1) + "\n")
         return path
+
+    @staticmethod
+    def meta_path(path: Union[str, "os.PathLike[str]"]) -> str:
+        """The sidecar of a table file: ``t.csv`` -> ``t.meta.json``."""
+        stem, ext = os.path.splitext(os.fspath(path))
+        return (stem if ext.lower() == ".csv" else os.fspath(path)) + ".meta.json"
 
     @classmethod
     def from_csv(cls, path: Union[str, "os.PathLike[str]"]) -> "SweepTable":
-        """Read a table written by :meth:`to_csv` (column types inferred: int, float, bool, str)."""
+        """Read a table written by :meth:`to_csv` (column types inferred: int, float, bool, str), with
+        its ``meta`` from the sidecar when there is one."""
         with open(os.fspath(path), "r", encoding="utf-8", newline="") as fh:
             rows = list(csv.reader(fh))
         if not rows:
@@ -237,13 +254,24 @@ class SweepTable:
             if len(row) != len(header):
                 raise ValueError(f"{os.fspath(path)}, line {k}: {len(row)} cells, expected "
                                  f"{len(header)}")
+        meta = None
+        side = cls.meta_path(path)
+        if os.path.isfile(side):
+            try:
+                with open(side, "r", encoding="utf-8") as fh:
+                    meta = json.load(fh)
+            except (OSError, ValueError):
+                meta = None  # the table itself is intact; a damaged sidecar is ignored
         return cls({name: _parse_column([row[j] for row in body])
-                    for j, name in enumerate(header)})
+                    for j, name in enumerate(header)}, meta if isinstance(meta, dict) else None)
 
     def format_metrics(self) -> str:
-        """min / median / max of every numeric metric column over the stable runs, as text."""
+        """min / median / max of every numeric metric column over the runs with a result, as text."""
         skip = {"run", *self.meta.get("parameters", ()), *STATUS_COLUMNS}
-        stable = ~self._data["unstable"] if "unstable" in self._data else np.ones(self._n, bool)
+        if "status" in self._data:
+            stable = self._data["status"] == "ok"
+        else:
+            stable = ~self._data["unstable"] if "unstable" in self._data else np.ones(self._n, bool)
         lines = [f"{'metric':<30} {'min':>12} {'median':>12} {'max':>12}"]
         for name, col in self._data.items():
             if name in skip or col.dtype.kind not in "fi":
@@ -289,14 +317,29 @@ def _field(name: str, where: str) -> Tuple[Any, Any, str]:
     return constraint, f.default, f.metadata["doc"]
 
 
-def _validate(name: str, value: Any, where: str) -> Any:
-    """``value`` normalised by the field's own constraint, or a :class:`SpecError`."""
+def _validate(name: str, value: Any, where: str, strict: bool = True) -> Tuple[Any, Optional[str]]:
+    """(``value`` normalised by the field's own constraint, None), or with ``strict`` a
+    :class:`SpecError`, else (``value`` as given, the reason it is not valid)."""
     constraint, _, doc = _field(name, where)
     key = name.partition(".")[2]
     try:
-        return constraint.validate(name, key, value, doc)
+        return constraint.validate(name, key, value, doc), None
     except ConfigError as err:
-        raise SpecError(f"{where}: {err}", name) from None
+        if strict:
+            raise SpecError(f"{where}: {err}", name) from None
+        return value, f"ConfigError: {one_line(err)}"
+
+
+def _rows_with_reasons(names: Sequence[str], rows: Iterable[Sequence[Tuple[Any, Optional[str]]]]
+                       ) -> Tuple[List[Tuple[Any, ...]], Dict[int, str]]:
+    """Rows of (value, reason) pairs -> rows of values, and the first reason of each invalid row."""
+    out, invalid = [], {}
+    for i, row in enumerate(rows):
+        out.append(tuple(v for v, _ in row))
+        reasons = [r for _, r in row if r is not None]
+        if reasons:
+            invalid[i] = reasons[0]
+    return out, invalid
 
 
 def _value_list(name: str, values: Any, where: str) -> List[Any]:
@@ -325,14 +368,16 @@ def _parameters(spec: Any, what: str) -> Dict[str, Any]:
     return flat
 
 
-def _grid_rows(grid: Mapping[str, Any]) -> Tuple[List[str], List[Tuple[Any, ...]]]:
+def _grid_rows(grid: Mapping[str, Any], strict: bool = True
+               ) -> Tuple[List[str], List[Tuple[Any, ...]], Dict[int, str]]:
     flat = _parameters(grid, "grid")
     names, axes = list(flat), []
     for name, values in flat.items():
         items = _value_list(name, values, "grid")
-        axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}")
+        axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}", strict)
                      for j, v in enumerate(items)])
-    return names, list(itertools.product(*axes))
+    rows, invalid = _rows_with_reasons(names, itertools.product(*axes))
+    return names, rows, invalid
 
 
 def _distribution(name: str, spec: Any) -> Optional[Tuple[str, float, float]]:
@@ -378,8 +423,8 @@ def _check_count(value: Any, what: str, allow_none: bool = True) -> Optional[int
     return int(value)
 
 
-def _sample_rows(samples: Mapping[str, Any], n: Optional[int],
-                 seed: Optional[int]) -> Tuple[List[str], List[Tuple[Any, ...]], int]:
+def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[int], strict: bool = True
+                 ) -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
     flat = _parameters(samples, "samples")
     n = _check_count(n, "n")
     if seed is not None and (isinstance(seed, (bool, np.bool_)) or
@@ -417,9 +462,10 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int],
         else:
             raw = rng.normal(kind[1], kind[2], n).tolist()
             where = "samples: draw {j} of {n} for {name} (hint: a narrower or 'uniform' distribution)"
-        columns.append([_validate(name, v, where.format(j=j + 1, n=n, name=name))
+        columns.append([_validate(name, v, where.format(j=j + 1, n=n, name=name), strict)
                         for j, v in enumerate(raw)])
-    return list(flat), list(zip(*columns)), int(seed)
+    rows, invalid = _rows_with_reasons(list(flat), zip(*columns))
+    return list(flat), rows, int(seed), invalid
 
 
 def known_metrics() -> List[str]:
@@ -474,28 +520,33 @@ def _describe_row(names: Sequence[str], row: Sequence[Any]) -> str:
 
 
 class _Reducer:
-    """Keeps the metrics (and the status columns) of a summary entry, as a tuple."""
+    """Keeps the metrics and the status columns of a summary entry, as one tuple: the metrics (in
+    order), then status, unstable, failure_time, error."""
 
     def __init__(self, metrics: Sequence[str]) -> None:
         self.metrics = tuple(metrics)
 
     def __call__(self, entry: Mapping[str, Any]) -> Tuple[Any, ...]:
-        if entry.get("unstable"):
+        status = entry.get("status") or ("unstable" if entry.get("unstable") else "ok")
+        if status != "ok":
             return ((None,) * len(self.metrics)
-                    + (True, float(entry["failure_time"]), str(entry["error"])))
-        return tuple(entry.get(m) for m in self.metrics) + (False, math.nan, "")
+                    + (status, status == "unstable", float(entry.get("failure_time", math.nan)),
+                       one_line(entry.get("error", ""))))
+        return tuple(entry.get(m) for m in self.metrics) + ("ok", False, math.nan, "")
 
 
 def run_chunk(base: Mapping[str, Any], names: Sequence[str], rows: Sequence[Sequence[Any]],
               checked: Sequence[bool], metrics: Sequence[str],
               workers: int = 1, limits: Optional[Sequence[Optional[float]]] = None) -> List[Tuple[Any, ...]]:
     """One Dask task: build the chunk's configurations from ``base`` (a dict), run them with
-    :func:`flexarm.run_batch`'s pool and return a tuple of metric values and status per run."""
+    :func:`flexarm.run_batch`'s pool and return a tuple of metric values and status per run (a run
+    that raises becomes a "failed" row; the other runs of the chunk go on)."""
     from .batch import execute
 
     cfg = Config.from_dict(base)
     configs = [_build(cfg, names, row) for row in rows]
-    return execute(configs, checked, workers, "summary", None, reduce=_Reducer(metrics), limits=limits)
+    return execute(configs, checked, workers, "summary", None, reduce=_Reducer(metrics), limits=limits,
+                   catch=True)
 
 
 def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
@@ -507,7 +558,8 @@ def _chunk_size(chunk_size: Optional[int], n: int, threads: int) -> int:
 def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any, ...]],
               checked: List[bool], metrics: List[str], threads: int,
               chunk_size: Optional[int], hook: Any,
-              limits: Optional[List[Optional[float]]] = None) -> Tuple[List[Any], int]:
+              limits: Optional[List[Optional[float]]] = None,
+              on_entry: Optional[Callable[[int, Any], None]] = None) -> Tuple[List[Any], int]:
     try:
         import dask.distributed as dd
     except ImportError as err:  # pragma: no cover - depends on the environment
@@ -518,8 +570,10 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
                         "dask.distributed.Client, or None to run on this machine")
     cluster_threads = sum(client.nthreads().values()) or 1
     size = _chunk_size(chunk_size, len(rows), cluster_threads)
-    base_dict = base.to_dict()
     out: List[Any] = [None] * len(rows)
+    if not rows:
+        return out, size
+    base_dict = base.to_dict()
     futures, starts = [], {}
     for start in range(0, len(rows), size):
         future = client.submit(run_chunk, base_dict, names, rows[start:start + size],
@@ -527,12 +581,22 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
                                None if limits is None else limits[start:start + size], pure=False)
         futures.append(future)
         starts[future.key] = start
+    reducer = _Reducer(metrics)
     done = 0
     try:
         for future in dd.as_completed(futures):
-            part = future.result()
             start = starts[future.key]
+            count = min(size, len(rows) - start)
+            try:
+                part = future.result()
+            except Exception as err:  # a lost chunk (e.g. its worker died too often): its rows fail
+                from .batch import error_entry
+
+                part = [reducer(error_entry("failed", err))] * count
             out[start:start + len(part)] = part
+            if on_entry is not None:
+                for k, entry in enumerate(part):
+                    on_entry(start + k, entry)
             done += len(part)
             if hook is not None:
                 hook(done / len(rows))
@@ -545,11 +609,169 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
     return out, size
 
 
+# ---------------------------------------------------------------------------------------------
+# the store of a resumable sweep
+
+
+def _jsonable(value: Any) -> Any:
+    """``value`` (a spec: mappings, sequences, numbers, strings) as plain JSON types."""
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else repr(float(value))
+    return value if value is None or isinstance(value, str) else repr(value)
+
+
+def _write_atomic(path: str, text: str) -> None:
+    tmp = f"{path}.part"
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class SweepStore:
+    """A directory that holds a sweep while it runs, so that a rerun computes only what is missing.
+
+    ``manifest.json``: what the sweep is (its hash, over the base configuration, the varied
+    names, every run's values and the metrics), the flexarm version, the seed, the varied names and
+    the metrics; ``rows.csv``: a header, then one line per finished run, appended (and flushed) as
+    each run finishes, in completion order.  A line cut short by a kill is dropped when the store is
+    opened again.  Opening a store that holds another sweep, or one made by another flexarm
+    version, raises :class:`SpecError`.
+    """
+
+    MANIFEST = "manifest.json"
+    ROWS = "rows.csv"
+    FORMAT = "flexarm-sweep-store"
+
+    def __init__(self, path: Union[str, "os.PathLike[str]"]) -> None:
+        self.path = os.fspath(path)
+        if os.path.exists(self.path) and not os.path.isdir(self.path):
+            raise SpecError(f"store = {self.path!r} is a file: expected a directory (it is created "
+                            "if missing)")
+        self._fh: Any = None
+        self._lock = threading.Lock()
+
+    @property
+    def manifest_path(self) -> str:
+        return os.path.join(self.path, self.MANIFEST)
+
+    @property
+    def rows_path(self) -> str:
+        return os.path.join(self.path, self.ROWS)
+
+    def manifest(self) -> Optional[Dict[str, Any]]:
+        """The stored manifest, or None for a new (or empty) directory."""
+        if not os.path.exists(self.manifest_path):
+            return None
+        try:
+            with open(self.manifest_path, "r", encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError) as err:
+            raise SpecError(f"store {self.path}: cannot read {self.MANIFEST} ({err}): not a sweep "
+                            "store, or a damaged one; use another directory") from None
+        if not isinstance(data, dict) or data.get("format") != self.FORMAT:
+            raise SpecError(f"store {self.path}: {self.MANIFEST} is not a flexarm sweep manifest; use "
+                            "another directory")
+        return data
+
+    def open(self, manifest: Mapping[str, Any], header: Sequence[str]) -> Dict[int, List[str]]:
+        """Start or resume: check (or write) the manifest; return the finished rows by run index."""
+        old = self.manifest()
+        if old is None:
+            if os.path.isdir(self.path) and os.path.exists(self.rows_path):
+                raise SpecError(f"store {self.path}: {self.ROWS} without {self.MANIFEST}; use another "
+                                "directory")
+            os.makedirs(self.path, exist_ok=True)
+            _write_atomic(self.rows_path, _csv_line(header))
+            _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1) + "\n")
+        else:
+            for key, what in (("flexarm", "flexarm version"), ("spec_hash", "sweep")):
+                if old.get(key) != manifest[key]:
+                    detail = (f"{old.get(key)} there, {manifest[key]} here" if key == "flexarm"
+                              else f"its {', '.join(old.get('parameters', []))} sweep of {old.get('n')} "
+                                   f"runs has hash {str(old.get(key))[:12]}, this one {manifest[key][:12]}")
+                    raise SpecError(f"store {self.path} holds another {what} ({detail}): resume with "
+                                    "the same specification, or use another directory")
+        return self._read(header)
+
+    def _read(self, header: Sequence[str]) -> Dict[int, List[str]]:
+        with open(self.rows_path, "r+", encoding="utf-8", newline="") as fh:
+            text = fh.read()
+            if text and not text.endswith("\n"):  # a line cut short by a kill: drop it
+                keep = text.rfind("\n") + 1
+                fh.seek(keep)
+                fh.truncate()
+                text = text[:keep]
+        lines = list(csv.reader(io.StringIO(text)))
+        if not lines or lines[0] != list(header):
+            raise SpecError(f"store {self.path}: {self.ROWS} has another header than this sweep's; use "
+                            "another directory")
+        done: Dict[int, List[str]] = {}
+        for k, cells in enumerate(lines[1:], start=2):
+            if len(cells) != len(header) or not cells[0].isdigit():
+                raise SpecError(f"store {self.path}: {self.ROWS}, line {k} is damaged "
+                                f"({len(cells)} cells, expected {len(header)}); use another directory")
+            done[int(cells[0])] = cells
+        return done
+
+    def append(self, cells: Sequence[str]) -> None:
+        """Append one finished run (one write, flushed: a kill loses at most this line)."""
+        with self._lock:
+            if self._fh is None:
+                self._fh = open(self.rows_path, "a", encoding="utf-8", newline="")
+            self._fh.write(_csv_line(cells))
+            self._fh.flush()
+
+    def close(self) -> None:
+        with self._lock:
+            if self._fh is not None:
+                self._fh.close()
+                self._fh = None
+
+
+def _csv_line(cells: Sequence[Any]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(list(cells))
+    return buf.getvalue()
+
+
+def _spec_hash(base: Config, names: Sequence[str], rows: Sequence[Sequence[Any]],
+               metrics: Sequence[str]) -> str:
+    text = json.dumps({"base": base.to_toml(), "names": list(names),
+                       "rows": [[_cell(v) for v in row] for row in rows], "metrics": list(metrics)},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+class SweepError(RuntimeError):
+    """``sweep(..., strict=True)``: some runs did not give a result.  ``table`` holds every row."""
+
+    def __init__(self, message: str, table: "SweepTable") -> None:
+        super().__init__(message)
+        self.table = table
+
+
+def _status_counts(status: Sequence[str]) -> Dict[str, int]:
+    return {s: int(sum(1 for v in status if v == s)) for s in STATUSES if any(v == s for v in status)}
+
+
 def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]] = None,
           samples: Optional[Mapping[str, Any]] = None, metrics: Optional[Sequence[str]] = None,
           client: Any = None, workers: Optional[int] = None, seed: Optional[int] = None,
           chunk_size: Optional[int] = None, n: Optional[int] = None,
-          progress: Any = False, controller: Any = None) -> SweepTable:
+          progress: Any = False, controller: Any = None, strict: bool = False,
+          store: Union[str, "os.PathLike[str]", None] = None) -> SweepTable:
     """Run a parameter grid or Monte Carlo samples over ``base_config``; a :class:`SweepTable`.
 
     Parameters
@@ -563,7 +785,8 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         values; give exactly one of ``grid`` and ``samples``.
     n, seed : int, optional
         Number of Monte Carlo runs (default: the length of the explicit lists) and the seed of
-        ``numpy.random.default_rng`` (default: drawn, then kept in ``table.meta["seed"]``).
+        ``numpy.random.default_rng`` (default: drawn, then kept in ``table.meta["seed"]``; with a
+        ``store`` that already holds this sweep, its seed).
     metrics : list of str, optional
         Keys of :func:`flexarm.summary.summarize` (default :data:`DEFAULT_METRICS`).
     client : dask.distributed.Client, optional
@@ -579,10 +802,24 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         :class:`~flexarm.controllers.Controller` shared by all runs, or a callable
         ``cfg -> Controller`` called once per run before any run starts.  Compiled laws
         (:class:`~flexarm.controllers.CompiledController`) run in parallel threads.  Local runs only
-        (not with ``client``).
+        (not with ``client``).  A store does not record which law ran.
+    strict : bool
+        False (default): every run that gives no result is a row (see ``status`` below) and the
+        others are kept.  True: a value or a combination that is not a valid configuration raises
+        :class:`SpecError`, and a run the simulator refuses raises ``ValueError``, before any run
+        starts; a run that is unstable or fails raises :class:`SweepError` after the others have
+        run (the whole table in ``err.table``).
+    store : path, optional
+        A directory (:class:`SweepStore`) that receives every run as it finishes; rerunning the same
+        sweep with the same store runs only the runs it does not hold yet and returns the whole
+        table (``table.meta["resumed"]`` counts the runs found there).
 
-    Raises :class:`SpecError` (a :class:`flexarm.ConfigError`) for a bad specification and
-    ``ValueError`` for a configuration the simulator refuses, before any run starts.
+    The column ``status`` of each row is ``"ok"``, ``"invalid"`` (its values make no valid
+    configuration; ``error`` says why), ``"refused"`` (the simulator refuses it, e.g. an explicit
+    ``time.dt`` above the stability limit), ``"unstable"`` (it blew up or Newton failed while
+    running; ``failure_time`` says when) or ``"failed"`` (any other exception while running).
+    A bad specification (an unknown field, an empty grid, a bad distribution, ...) raises
+    :class:`SpecError` before any run.
     """
     from .batch import (check_controllers, check_steps, check_steps_with, check_workers, execute,
                         explicit_limits, make_progress)
@@ -594,63 +831,152 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     if (grid is None) == (samples is None):
         raise SpecError("expected exactly one of grid (a parameter grid) and samples (Monte Carlo "
                         "samples), got " + ("both" if grid is not None else "neither"))
+    if not isinstance(strict, (bool, np.bool_)):
+        raise TypeError(f"strict = {strict!r} has the wrong type ({type(strict).__name__}): expected "
+                        "True or False")
+    the_store = SweepStore(store) if store is not None else None
     if grid is not None:
         if n is not None or seed is not None:
             raise SpecError("n and seed are for Monte Carlo samples, not for a grid (the grid's "
                             "runs are every combination of its values)")
-        names, rows = _grid_rows(grid)
+        names, rows, invalid = _grid_rows(grid, strict)
         kind, used_seed = "grid", None
     else:
-        names, rows, used_seed = _sample_rows(samples, n, seed)  # type: ignore[arg-type]
+        if seed is None and the_store is not None:  # resume a sweep whose seed was drawn
+            old = the_store.manifest()
+            if old is not None and old.get("kind") == "samples" and isinstance(old.get("seed"), int):
+                seed = old["seed"]
+        names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict)  # type: ignore[arg-type]
         kind = "samples"
     metric_names = _metrics(metrics)
     threads = check_workers(workers) if (workers is not None or client is None) else 1
     if chunk_size is not None:
         _check_count(chunk_size, "chunk_size", allow_none=False)
-    hook = make_progress(progress, len(rows), f"sweep ({kind})")
-
-    # every configuration is built (and so validated) before any run starts
-    configs = []
-    for i, row in enumerate(rows):
-        try:
-            configs.append(_build(base, names, row))
-        except ConfigError as err:
-            raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
     if controller is not None and client is not None:
         raise TypeError("controller= runs the sweep on this machine's threads; it cannot be combined "
                         "with client= (a Dask cluster)")
-    controllers = check_controllers(configs, controller)
+
+    # every configuration is built (and so validated) before any run starts; a point that fails
+    # becomes its row (status, error), unless strict
+    errors: Dict[int, Tuple[str, str]] = {i: ("invalid", msg) for i, msg in invalid.items()}
+    configs: List[Optional[Config]] = []
+    for i, row in enumerate(rows):
+        if i in errors:
+            configs.append(None)
+            continue
+        try:
+            configs.append(_build(base, names, row))
+        except ConfigError as err:
+            if strict:
+                raise SpecError(f"run {i} ({_describe_row(names, row)}): {err}", err.field) from None
+            errors[i] = ("invalid", f"ConfigError: {one_line(err)}")
+            configs.append(None)
+
+    def refuse(i: int, err: Exception) -> None:
+        errors[i] = ("refused", f"{type(err).__name__}: {one_line(err)}")
+
+    on_refusal = None if strict else refuse
+    valid = [c for c in configs if c is not None]
+    made = check_controllers(valid, controller)
+    controllers: Optional[List[Any]] = None
+    if made is not None:
+        it = iter(made)
+        controllers = [next(it) if c is not None else None for c in configs]
     if controllers is None:
-        checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})")
+        checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})",
+                              on_refusal=on_refusal)
     else:
-        checked = check_steps_with(configs, controllers)
+        checked = check_steps_with(configs, controllers, on_refusal=on_refusal)
+
+    from .summary import TEXT_KEYS
+
+    header = ["run", *names, *STATUS_COLUMNS[:2], *metric_names, *STATUS_COLUMNS[2:]]
+    m = len(metric_names)
+    missing = ["" if name in TEXT_KEYS else "nan" for name in metric_names]
+
+    def cells(i: int, entry: Sequence[Any]) -> List[str]:
+        """Run i's row as CSV cells: the one form of a row, in memory and in a store."""
+        return [str(i), *(_cell(v) for v in rows[i]), _cell(entry[m]), _cell(entry[m + 1]),
+                *(missing[k] if v is None else _cell(v) for k, v in enumerate(entry[:m])),
+                _cell(entry[m + 2]), _cell(entry[m + 3])]
+
+    meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
+                            "seed": used_seed, "n": len(rows), "flexarm": _version(),
+                            "spec": _jsonable({kind: _flatten(grid if grid is not None else samples)}),  # type: ignore[arg-type]
+                            "base": base.to_toml()}
+    done: Dict[int, List[str]] = {}
+    if the_store is not None:
+        manifest = {"format": SweepStore.FORMAT, "flexarm": meta["flexarm"],
+                    "spec_hash": _spec_hash(base, names, rows, metric_names), "kind": kind,
+                    "parameters": list(names), "metrics": metric_names, "seed": used_seed,
+                    "n": len(rows), "spec": meta["spec"], "base": meta["base"]}
+        done = the_store.open(manifest, header)
+        meta.update(store=the_store.path, resumed=len(done))
+
+    entries: List[Any] = [None] * len(rows)
+    reducer = _Reducer(metric_names)
+    for i, (status, message) in errors.items():
+        entries[i] = (None,) * m + (status, False, math.nan, message)
+        if the_store is not None and i not in done:
+            the_store.append(cells(i, entries[i]))
+    todo = [i for i in range(len(rows)) if i not in errors and i not in done]
     # the explicit limit only when asked for (not a by-product of the step check any more)
-    limits = explicit_limits(configs) if "stability_limit" in metric_names else None
+    limits = explicit_limits([configs[i] for i in todo]) if "stability_limit" in metric_names else None
+    hook = make_progress(progress, len(todo), f"sweep ({kind})")
+
+    def keep(k: int, entry: Any) -> None:
+        if the_store is not None:
+            the_store.append(cells(todo[k], entry))
 
     start = time.perf_counter()
-    meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
-                            "seed": used_seed, "n": len(rows)}
-    if client is None:
-        entries = execute(configs, checked, threads, "summary", hook,
-                          reduce=_Reducer(metric_names), limits=limits, controllers=controllers)
-        meta.update(backend="local", workers=threads)
-    else:
-        del configs  # the tasks rebuild them from the base and the rows
-        entries, size = _run_dask(client, base, names, rows, checked, metric_names, threads,
-                                  chunk_size, hook, limits)
-        meta.update(backend="dask", workers=threads, chunk_size=size)
+    try:
+        if client is None:
+            computed = execute([configs[i] for i in todo], [checked[i] for i in todo], threads, "summary",
+                               hook, reduce=reducer, limits=limits,
+                               controllers=None if controllers is None else [controllers[i] for i in todo],
+                               catch=True, on_entry=keep)
+            meta.update(backend="local", workers=threads)
+        else:
+            del configs  # the tasks rebuild them from the base and the rows
+            computed, size = _run_dask(client, base, names, [rows[i] for i in todo],
+                                       [checked[i] for i in todo], metric_names, threads, chunk_size, hook,
+                                       limits, on_entry=keep)
+            meta.update(backend="dask", workers=threads, chunk_size=size)
+    finally:
+        if the_store is not None:
+            the_store.close()
     meta["wall_time"] = time.perf_counter() - start
+    meta["computed"] = len(todo)
+    for k, i in enumerate(todo):
+        entries[i] = computed[k]
 
-    columns: Dict[str, Any] = {"run": list(range(len(rows)))}
-    for k, name in enumerate(names):
-        columns[name] = [row[k] for row in rows]
-    m = len(metric_names)
-    columns["unstable"] = [e[m] for e in entries]
-    for k, name in enumerate(metric_names):
-        columns[name] = [e[k] for e in entries]
-    columns["failure_time"] = [e[m + 1] for e in entries]
-    columns["error"] = [e[m + 2] for e in entries]
-    return SweepTable(columns, meta)
+    # the table is parsed from the rows' cells, in memory or from the store: the same table whether a
+    # sweep ran at once or was resumed
+    if the_store is not None:
+        stored = the_store._read(header)
+        lost = [i for i in range(len(rows)) if i not in stored]
+        if lost:  # pragma: no cover - every run was written above
+            raise RuntimeError(f"store {the_store.path}: runs {lost[:5]} are missing after the sweep")
+        body = [stored[i] for i in range(len(rows))]
+    else:
+        body = [cells(i, e) for i, e in enumerate(entries)]
+    table = SweepTable({name: _parse_column([r[j] for r in body]) for j, name in enumerate(header)}, meta)
+    table.meta["status"] = _status_counts(table["status"].tolist())
+    if strict:
+        bad = [i for i, s in enumerate(table["status"].tolist()) if s != "ok"]
+        if bad:
+            i = bad[0]
+            raise SweepError(f"{len(bad)} of {len(rows)} runs gave no result "
+                             f"({', '.join(f'{v} {k}' for k, v in table.meta['status'].items() if k != 'ok')}); "
+                             f"first: run {i} ({_describe_row(names, rows[i])}): {table['status'][i]}: "
+                             f"{table['error'][i]}", table)
+    return table
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
 
 
 # ---------------------------------------------------------------------------------------------

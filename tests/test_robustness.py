@@ -517,6 +517,92 @@ def test_a_failed_rename_leaves_no_temporary_file(small_results, tmp_path, monke
     assert written.endswith("run.npz") and os.listdir(tmp_path) == ["run.npz"]
 
 
+_KILLED_SAVE = textwrap.dedent("""
+    import os, signal, sys
+    import numpy as np
+    import flexarm
+    res = flexarm.Simulator(flexarm.paper_config().replace(**{"time.duration": 0.05})).run()
+    def killed(file, *args, **kwargs):
+        file.write(b"PK half an archive")
+        file.flush()
+        os.kill(os.getpid(), signal.SIGKILL)
+    np.savez_compressed = killed
+    res.save(sys.argv[1])
+""")
+
+
+def test_a_save_killed_with_sigkill_leaves_a_part_that_the_next_save_removes(small_results, tmp_path):
+    """kill -9 in the middle of a save: the target keeps its old content; the temporary part it left
+    is removed by the next save into that directory (its process is gone), while a part of a live
+    process (one being written) is kept."""
+    path = tmp_path / "run.npz"
+    small_results.save(path)
+    before = path.read_bytes()
+    seen = []
+    for _ in range(3):  # each killed save leaves its part and removes the one before
+        proc = subprocess.run([sys.executable, "-c", _KILLED_SAVE, str(path)], capture_output=True)
+        assert proc.returncode == -9
+        parts = sorted(p.name for p in tmp_path.iterdir() if p.name.endswith(".npz.part"))
+        assert len(parts) == 1 and parts[0] not in seen and path.read_bytes() == before
+        seen.append(parts[0])
+    live = tmp_path / parts[0].replace(parts[0].split("-")[2], str(os.getppid()), 1)
+    live.write_bytes(b"being written")
+    small_results.save(tmp_path / "other.npz")
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted(["run.npz", "other.npz", live.name]), left
+    np.testing.assert_array_equal(flexarm.Results.load(path).theta, small_results.theta)
+
+
+def _damaged(small_results, tmp_path, name, **changes):
+    small_results.save(tmp_path / "good.npz")
+    data = dict(np.load(tmp_path / "good.npz"))
+    data.update(changes)
+    np.savez(tmp_path / name, **data)
+    return tmp_path / name
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"theta": np.zeros((3, 7))}, r"theta has shape \(3, 7\), expected \(\d+, 2\) for \d+ records"),
+    ({"u1": np.zeros((2, 3))}, r"u1 has shape \(2, 3\), expected"),
+    ({"t": np.array(["a", "b"])}, r"t has dtype <U1, expected numbers"),
+    ({"diagnostics_json": np.array("[1,2]")}, r"diagnostics_json holds a list, expected a JSON object"),
+    ({"diagnostics_json": np.array("{nope")}, r"diagnostics_json is not valid JSON"),
+    ({"config_toml": np.array("[plant]\nmt = -1\n")}, r"config_toml: plant.mt = -1 is out of range"),
+    ({"W": np.array([object()] * 2, dtype=object)}, r"holds Python objects \(pickled data\)"),
+])
+def test_a_damaged_results_file_gives_one_clear_error(small_results, tmp_path, changes, match):
+    path = _damaged(small_results, tmp_path, "bad.npz", **changes)
+    with pytest.raises(ValueError, match=match) as info:
+        flexarm.Results.load(path)
+    assert "bad.npz" in str(info.value)
+
+
+def test_files_that_are_not_results_are_named_as_such(tmp_path):
+    np.save(tmp_path / "a.npy", np.zeros(3))
+    (tmp_path / "r.bin").write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=r"a.npy is not a flexarm results file: a single NumPy array \(.npy\)"):
+        flexarm.Results.load(tmp_path / "a.npy")
+    with pytest.raises(ValueError, match=r"r.bin is not a flexarm results file: not a .npz \(zip\) file"):
+        flexarm.Results.load(tmp_path / "r.bin")
+
+
+@pytest.mark.parametrize("text", ["a = " + "[" * 4000 + "]" * 4000 + "\n",
+                                  "[plant]\nmt = " + "{x = " * 3000 + "1" + "}" * 3000 + "\n",
+                                  "[" + ".".join(["a"] * 3000) + "]\nx = 1\n"],
+                         ids=["arrays", "inline-tables", "dotted-tables"])
+def test_deeply_nested_toml_is_refused_naming_the_file(tmp_path, text):
+    from flexarm.sweeps import load_spec
+
+    path = tmp_path / "deep.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"deep.toml: invalid TOML: arrays or tables nested"):
+        flexarm.Config.load(path)
+    with pytest.raises(ConfigError, match=r"deep.toml: invalid TOML: arrays or tables nested"):
+        load_spec(path)
+    proc = subprocess.run([sys.executable, "-m", "flexarm", "check", str(path)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "deep.toml" in proc.stderr
+
+
 # =====================================================================================================
 # long and large runs: bounded memory with decimated recording
 # =====================================================================================================

@@ -128,6 +128,8 @@ def _load_results(path: str):
         # a config error inside an otherwise valid file keeps its own message
         from .config import ConfigError
 
+        if str(err).startswith(path):  # Results.load names the file and the damage
+            raise InputError(_one_line(err)) from None
         if isinstance(err, ConfigError):
             raise InputError(f"{path}: the embedded configuration is invalid: {err}") from None
         raise InputError(f"{path} is not a flexarm results file (.npz written by `flexarm run`): "

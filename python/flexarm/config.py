@@ -120,6 +120,34 @@ RBF_INPUTS = 6
 # errors and warnings
 
 
+
+#: Deepest nesting of tables and arrays a TOML input of flexarm may have (a configuration needs 3).
+MAX_TOML_DEPTH = 32
+
+
+def parse_toml(text: str) -> Dict[str, Any]:
+    """TOML text as a dict, or a :class:`ConfigError`: invalid TOML, or nested more than
+    :data:`MAX_TOML_DEPTH` levels deep (which no configuration or sweep specification needs)."""
+    if _toml_reader is None:  # pragma: no cover - depends on the interpreter
+        raise ModuleNotFoundError("reading TOML needs Python >= 3.11 (tomllib) or the 'tomli' package")
+    try:
+        data = _toml_reader.loads(text)
+    except _toml_reader.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"invalid TOML: arrays or tables nested too deeply for the TOML reader (a "
+                          f"configuration needs 3 levels; at most {MAX_TOML_DEPTH} are read)") from None
+    stack = [(data, 1)]
+    while stack:  # iteratively: a deep input must not exhaust the recursion limit here either
+        value, depth = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            raise ConfigError(f"invalid TOML: arrays or tables nested more than {MAX_TOML_DEPTH} levels "
+                              "deep (a configuration needs 3)")
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))
+    return data
+
+
 class ConfigError(ValueError):
     """An invalid configuration value, section or key.
 
@@ -991,14 +1019,7 @@ class Config:
     @classmethod
     def from_toml(cls, text: str) -> "Config":
         """Parse TOML text (as written by :meth:`to_toml`, or any subset of it)."""
-        if _toml_reader is None:  # pragma: no cover - depends on the interpreter
-            raise ModuleNotFoundError("reading TOML needs Python >= 3.11 (tomllib) or the "
-                                      "'tomli' package")
-        try:
-            data = _toml_reader.loads(text)
-        except _toml_reader.TOMLDecodeError as exc:
-            raise ConfigError(f"invalid TOML: {exc}") from exc
-        return cls.from_dict(data)
+        return cls.from_dict(parse_toml(text))
 
     @classmethod
     def load(cls, path: Union[str, "os.PathLike[str]"]) -> "Config":

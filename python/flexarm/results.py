@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Dict
 
@@ -98,7 +100,8 @@ class Results:
         payload["config_toml"] = np.array(self.config.to_toml() if self.config is not None else "")
         payload["diagnostics_json"] = np.array(json.dumps(self.diagnostics, default=_jsonable))
         directory = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".flexarm-", suffix=".npz.part", dir=directory)
+        _remove_stale_parts(directory)
+        fd, tmp = tempfile.mkstemp(prefix=_part_prefix(), suffix=".npz.part", dir=directory)
         try:
             with os.fdopen(fd, "wb") as handle:
                 np.savez_compressed(handle, **payload)
@@ -116,18 +119,112 @@ class Results:
 
     @classmethod
     def load(cls, path: "str | os.PathLike[str]") -> "Results":
-        """Read a file written by :meth:`save`."""
-        from .config import Config
+        """Read a file written by :meth:`save`.
 
-        with np.load(os.fspath(path), allow_pickle=False) as data:
-            missing = [name for name in FIELDS if name not in data.files]
-            if missing:
-                raise ValueError(f"{os.fspath(path)} is not a flexarm results file: missing {missing}")
-            arrays = {name: np.array(data[name]) for name in FIELDS}
-            toml_text = str(data["config_toml"]) if "config_toml" in data.files else ""
-            diag = json.loads(str(data["diagnostics_json"])) if "diagnostics_json" in data.files else {}
-        config = Config.from_toml(toml_text) if toml_text else None
+        Raises ``ValueError`` naming the file and the damage: not a ``.npz`` (zip) file, a single
+        ``.npy`` array, a missing or non-numeric array, an array whose shape does not match the
+        others' (or the configuration's grid), diagnostics that are not a JSON object; a damaged
+        configuration raises :class:`flexarm.ConfigError`.
+        """
+        from .config import Config, ConfigError
+
+        name = os.fspath(path)
+        if not zipfile.is_zipfile(name):
+            with open(name, "rb") as fh:
+                head = fh.read(6)
+            kind = "a single NumPy array (.npy)" if head == b"\x93NUMPY" else "not a .npz (zip) file"
+            raise ValueError(f"{name} is not a flexarm results file: {kind}; expected a .npz written by "
+                             "Results.save or `flexarm run`")
+        try:
+            with np.load(name, allow_pickle=False) as data:
+                missing = [k for k in FIELDS if k not in data.files]
+                if missing:
+                    raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
+                arrays = {k: np.array(data[k]) for k in FIELDS}
+                toml_text = str(data["config_toml"]) if "config_toml" in data.files else ""
+                diag_text = str(data["diagnostics_json"]) if "diagnostics_json" in data.files else "{}"
+        except (zipfile.BadZipFile, EOFError, OSError) as err:
+            raise ValueError(f"{name} is a damaged .npz file ({type(err).__name__}: {err})") from None
+        except ValueError as err:
+            if "pickle" in str(err):  # an object array: not written by save(), never unpickled
+                raise ValueError(f"{name} is not a flexarm results file: it holds Python objects "
+                                 "(pickled data), which flexarm never writes nor loads") from None
+            raise
+        try:
+            diag = json.loads(diag_text)
+        except ValueError as err:
+            raise ValueError(f"{name}: diagnostics_json is not valid JSON ({err})") from None
+        if not isinstance(diag, dict):
+            raise ValueError(f"{name}: diagnostics_json holds a {type(diag).__name__}, expected a JSON "
+                             "object")
+        try:
+            config = Config.from_toml(toml_text) if toml_text else None
+        except ConfigError as err:
+            raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
+        _check_shapes(name, arrays, config)
         return cls(**arrays, config=config, diagnostics=diag)
+
+
+def _check_shapes(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None:
+    """Every array numeric and of the shape :data:`FIELDS` gives it, for one n, N1, N2 and K."""
+    for key, value in arrays.items():
+        if value.dtype.kind not in "fiu":
+            raise ValueError(f"{name}: {key} has dtype {value.dtype}, expected numbers")
+    n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
+    if n < 0:
+        raise ValueError(f"{name}: t has shape {arrays['t'].shape}, expected (n,)")
+    nodes1, nodes2 = arrays["x1"].shape[:1] or (0,), arrays["x2"].shape[:1] or (0,)
+    if config is not None:
+        nodes1, nodes2 = (config.N1 + 1,), (config.N2 + 1,)
+    K = arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1   # the law's network (0: none)
+    expected = {"t": (n,), "theta": (n, 2), "dtheta": (n, 2), "x1": nodes1, "x2": nodes2,
+                "u1": (n, *nodes1), "u2": (n, *nodes2), "tip": (n, 2), "tip_velocity": (n, 2),
+                "tau": (n, 2), "f": (n, 2), "a": (n,), "a_hat": (n,), "W": (n, K), "b": (n, 2), "V": (n,)}
+    assert set(expected) == set(FIELDS)
+    for key, shape in expected.items():
+        if arrays[key].shape != shape:
+            where = " (the configuration's grid)" if config is not None and key in ("x1", "x2", "u1", "u2") else ""
+            raise ValueError(f"{name}: {key} has shape {arrays[key].shape}, expected {shape} for {n} "
+                             f"records{where}")
+
+
+def _part_prefix() -> str:
+    """Temporary files of a save: ``.flexarm-<host>-<pid>-``, so that a later save can tell a part
+    left by a killed process (same host, no such process) from one being written."""
+    host = "".join(c for c in socket.gethostname() if c.isalnum())[:32] or "host"
+    return f".flexarm-{host}-{os.getpid()}-"
+
+
+def _remove_stale_parts(directory: str) -> None:
+    """Remove the ``.npz.part`` files that saves killed on this host left in ``directory``."""
+    host = _part_prefix().split("-")[1]
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return
+    for entry in names:
+        if not (entry.startswith(f".flexarm-{host}-") and entry.endswith(".npz.part")):
+            continue
+        try:
+            pid = int(entry.split("-")[2])
+        except (IndexError, ValueError):
+            continue
+        if pid == os.getpid() or _alive(pid):
+            continue
+        try:
+            os.unlink(os.path.join(directory, entry))
+        except OSError:
+            pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # someone else's process, or cannot tell: keep its file
+    return True
 
 
 def _jsonable(value: Any) -> Any:

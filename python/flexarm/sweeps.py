@@ -1010,17 +1010,15 @@ def load_spec(path: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     Names may be quoted dotted keys (``"plant.mt"``), bare dotted keys (``plant.mt``) or
     sub-tables (``[grid.plant]``).  Errors raise :class:`SpecError` prefixed with the file name.
     """
-    from .config import _toml_reader  # the same TOML reader as configuration files
+    from .config import parse_toml  # the same TOML reader as configuration files
 
     path = os.fspath(path)
     with open(path, "r", encoding="utf-8") as fh:
         text = fh.read()
-    if _toml_reader is None:  # pragma: no cover - depends on the interpreter
-        raise ModuleNotFoundError("reading TOML needs Python >= 3.11 (tomllib) or 'tomli'")
     try:
-        data = _toml_reader.loads(text)
-    except _toml_reader.TOMLDecodeError as err:
-        raise SpecError(f"{path}: invalid TOML: {err}") from None
+        data = parse_toml(text)
+    except ConfigError as err:
+        raise SpecError(f"{path}: {err}") from None
     try:
         return _spec_kwargs(data, os.path.dirname(os.path.abspath(path)))
     except ConfigError as err:

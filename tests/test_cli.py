@@ -126,7 +126,7 @@ BAD_FILES = {
 def test_bad_config_files_give_one_line(tmp_path, command, name):
     text, needles = BAD_FILES[name]
     path = write(tmp_path / name, text)
-    assert_one_line_error(flexarm(command, path, "--out", tmp_path) if command == "run"
+    assert_one_line_error(flexarm(command, path, "--out", tmp_path / "out") if command == "run"
                           else flexarm(command, path), *needles)
     assert not (tmp_path / (name[:-5] + ".npz")).exists()
 
@@ -163,13 +163,13 @@ def test_run_writes_results_summary_and_figures(short_run):
 
 def test_run_refuses_an_unstable_explicit_step(tmp_path):
     path = write(tmp_path / "ex.toml", '[time]\nintegrator = "explicit"\nduration = 0.1\n')
-    assert_one_line_error(flexarm("run", path, "--out", tmp_path, "--quiet"), "ex.toml", "stability limit",
+    assert_one_line_error(flexarm("run", path, "--out", tmp_path / "out", "--quiet"), "ex.toml", "stability limit",
                           "0.0004293")
 
 
 def test_run_reports_a_gain_warning_in_one_line(tmp_path):
     path = write(tmp_path / "k5.toml", "[controller]\nk5 = 1.0\n[time]\nduration = 0.05\n")
-    proc = flexarm("run", path, "--out", tmp_path, "--quiet")
+    proc = flexarm("run", path, "--out", tmp_path / "out", "--quiet")
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("flexarm: warning: controller.k5 = 1.0"), proc.stderr
@@ -179,9 +179,31 @@ def test_run_reports_a_failed_simulation_in_one_line(tmp_path):
     # gains far too stiff for the step: the trapezoidal rule's Newton iteration cannot converge
     path = write(tmp_path / "wild.toml", "[controller]\nk1 = 1e7\nk3 = 1e7\n[time]\ndt = 0.05\n"
                  "record_every = 0.05\nduration = 2.0\n")
-    assert_one_line_error(flexarm("run", path, "--out", tmp_path, "--quiet"), "the simulation failed",
-                          status=1)
-    assert not (tmp_path / "wild.npz").exists()
+    proc = flexarm("run", path, "--out", tmp_path / "out", "--quiet")
+    assert_one_line_error(proc, "the simulation failed", "saved, marked partial", "wild.partial.npz", status=1)
+    assert not (tmp_path / "out" / "wild.npz").exists()
+    partial = Results.load(tmp_path / "out" / "wild.partial.npz")       # what was recorded is kept
+    assert partial.diagnostics["partial"] is True and "Newton" in partial.diagnostics["error"]
+    assert len(partial) >= 1 and partial.t[-1] <= partial.diagnostics["failure_time"]
+    assert partial.config == Config.load(path)
+
+
+def test_outputs_are_not_overwritten_without_force(tmp_path):
+    path = write(tmp_path / "s.toml", "[time]\nduration = 0.05\n")
+    out = tmp_path / "out"
+    assert flexarm("run", path, "--out", out, "--quiet").returncode == 0
+    before = (out / "s.npz").read_bytes()
+    assert_one_line_error(flexarm("run", path, "--out", out, "--quiet"), "s.npz exists (and 2 more)", "--force")
+    assert (out / "s.npz").read_bytes() == before
+    assert flexarm("run", path, "--out", out, "--quiet", "--force").returncode == 0
+    assert_one_line_error(flexarm("run", path, "--out", tmp_path), "would write the run's configuration over",
+                          "s.toml")
+    assert flexarm("nominal", "--out", out, "--quiet", "--no-plots").returncode == 0
+    assert_one_line_error(flexarm("nominal", "--out", out, "--quiet", "--no-plots"), "nominal.npz exists", "--force")
+    (out / "summary.md").write_text("an earlier reproduction", encoding="utf-8")
+    assert_one_line_error(flexarm("reproduce", "--out", out, "--quiet"), "summary.md exists", "--force")
+    for command in ("run", "nominal", "reproduce"):
+        assert "--force" in flexarm(command, "--help").stdout
 
 
 def test_nominal_quick_path(tmp_path):

@@ -1,11 +1,11 @@
 """The ``flexarm`` command (also ``python -m flexarm``).
 
-    flexarm reproduce [--out DIR] [--quiet]          the paper's Section 5: runs, figures, claims table
-    flexarm run CONFIG.toml [--out DIR] [--plots] [--quiet]
+    flexarm reproduce [--out DIR] [--force] [--quiet]  the paper's Section 5: runs, figures, claims table
+    flexarm run CONFIG.toml [--out DIR] [--plots] [--force] [--quiet]
     flexarm config [--paper | --comparison]          a complete, commented TOML configuration
     flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72), modes
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
-    flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--quiet]
+    flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--force] [--quiet]
     flexarm sweep SPEC.toml [--out DIR] [--restart] [--strict] [--scheduler ADDRESS] [--workers N] [--quiet]
 
 Progress goes to stderr, results to stdout.  Every error prints one line ``flexarm: error: ...`` on
@@ -140,14 +140,48 @@ def _load_results(path: str):
 # commands
 
 
-def _simulate(cfg, label: str, quiet: bool, source: str = ""):
+def _refuse_overwrite(paths: List[str], force: bool) -> None:
+    """Before any run: refuse to replace existing outputs unless --force."""
+    if force:
+        return
+    existing = [p for p in paths if os.path.exists(p)]
+    if existing:
+        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+        raise InputError(f"{existing[0]} exists{more}: pass --force to overwrite, or --out another "
+                         "directory")
+
+
+def _outputs(out: str, stem: str, plots: bool) -> List[str]:
+    """What _write_outputs writes (the figures by their prefix)."""
+    paths = [os.path.join(out, f"{stem}{ext}") for ext in (".npz", ".toml", "_summary.json")]
+    if plots and os.path.isdir(out):
+        paths += [os.path.join(out, f) for f in sorted(os.listdir(out))
+                  if f.startswith(f"{stem}_") and f.endswith(".png")]
+    return paths
+
+
+def _simulate(cfg, label: str, quiet: bool, source: str = "", out: Optional[str] = None,
+              stem: str = "run"):
+    from .errors import NumericalInstabilityError
     from .simulator import Simulator
 
     try:
         sim = Simulator(cfg)
     except ValueError as err:  # e.g. an unstable explicit time.dt
         raise InputError(f"{source}: {err}" if source else str(err)) from None
-    res = sim.run(progress=_Progress(label, quiet))
+    try:
+        res = sim.run(progress=_Progress(label, quiet))
+    except NumericalInstabilityError as err:  # keep what was recorded, marked as partial
+        partial = err.partial_results
+        if out is None or partial is None or len(partial) == 0:
+            raise
+        partial.diagnostics.update(partial=True, error=str(err), failure_time=float(err.time),
+                                   failure_step=int(err.step), failure_component=str(err.component))
+        os.makedirs(out, exist_ok=True)
+        path = partial.save(os.path.join(out, f"{stem}.partial.npz"))
+        raise NumericalInstabilityError(
+            f"{err} (the {len(partial)} records up to t = {partial.t[-1]:.6g} s are saved, marked "
+            f"partial, in {path})", err.time, err.step, err.component, err.value, partial) from None
     # the limit for the summary: about 20 dense eigenvalue problems, cheap up to a few hundred states
     # (0.02 s at 58) and seconds beyond (dx = 0.006: 478 states); `flexarm check` reports it anyway
     if res.diagnostics.get("stability_limit") is None and cfg.n_state <= 400:
@@ -186,6 +220,8 @@ def _cmd_reproduce(args) -> int:
     matplotlib.use("Agg")
     from .reproduce import reproduce
 
+    _refuse_overwrite([os.path.join(args.out, name) for name in ("summary.md", "summary.json", "figures", "runs")],
+                      args.force)
     log = _log(args.quiet)
     log(f"reproducing Section 5 of He, Zhang & Jiang (2020) into {args.out}{os.sep}")
     report = reproduce(args.out, log=log, bar=lambda label: _Progress(label, args.quiet))
@@ -205,7 +241,8 @@ def _cmd_nominal(args) -> int:
     cfg = paper_config()
     if args.integrator == "explicit":
         cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
-    res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet)
+    _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
+    res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
     print("Paper nominal case, eq. (80)-(85): rbf controller, "
           f"{cfg.time.integrator} integrator, dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
     print(format_summary(summarize(res)))
@@ -217,11 +254,17 @@ def _cmd_run(args) -> int:
     from .summary import format_summary, summarize
 
     cfg = _load_config(args.config)
-    res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config)
+    stem = os.path.splitext(os.path.basename(args.config))[0]
+    written_config = os.path.join(args.out, f"{stem}.toml")
+    if os.path.exists(written_config) and os.path.samefile(written_config, args.config):
+        raise InputError(f"--out {args.out} would write the run's configuration over {args.config} itself: "
+                         "use --out another directory")
+    _refuse_overwrite(_outputs(args.out, stem, args.plots), args.force)
+    res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
+                    stem=stem)
     print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
           f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
     print(format_summary(summarize(res)))
-    stem = os.path.splitext(os.path.basename(args.config))[0]
     _write_outputs(res, args.out, stem, args.plots, args.quiet)
     return 0
 
@@ -426,6 +469,9 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default="flexarm-output", metavar="DIR",
                     help="output directory (default: %(default)s)")
     rp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    rp.add_argument("--force", action="store_true",
+                    help="overwrite the outputs of an earlier reproduction in DIR (without it, existing "
+                    "outputs are refused before any run)")
     rp.set_defaults(func=_cmd_reproduce)
 
     r = sub.add_parser("run", help="run one simulation from a TOML config",
@@ -436,6 +482,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="output directory (default: %(default)s)")
     r.add_argument("--plots", action="store_true", help="also write the figures (Figs. 3-8, dashboard)")
     r.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    r.add_argument("--force", action="store_true",
+                   help="overwrite existing <stem>.* outputs in DIR (without it, they are refused before the "
+                   "run); a run that fails saves what it recorded as <stem>.partial.npz")
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("config", help="print a complete, commented TOML config",
@@ -477,6 +526,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="time integrator (explicit uses dt = 4e-4 s, below its stability limit)")
     n.add_argument("--no-plots", action="store_true", help="skip the figures")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    n.add_argument("--force", action="store_true",
+                   help="overwrite existing nominal.* outputs in DIR (without it, they are refused)")
     n.set_defaults(func=_cmd_nominal)
 
     w = sub.add_parser("sweep", help="run a parameter grid or Monte Carlo samples; write a CSV table",

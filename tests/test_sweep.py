@@ -1,6 +1,7 @@
 """`flexarm.sweep`: grids, Monte Carlo samples, local vs Dask, CSV, bad specs, `flexarm sweep`."""
 import itertools
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -497,3 +498,115 @@ def test_cli_sweep_resumes_keeps_failed_rows_and_is_strict_only_when_asked(tmp_p
     proc = flexarm_cli("sweep", spec, "--out", out, "--quiet", "--restart")
     assert proc.returncode == 0 and "1 run (1 ok)" in proc.stdout
     assert_one_line_error(flexarm_cli("sweep", spec, "--out", tmp_path / "t.csv"), "--out", "expected a directory")
+
+
+# ------------------------------------------------------------------------------------- store edge cases
+
+def test_failed_rows_are_computed_again_on_resume(tmp_path):
+    """A law that raised once: its row is "failed" in the store, and the rerun computes it again
+    (a failure is what happened to a run, not a property of its point); unstable rows are kept."""
+    flaky = {"on": True}
+
+    def factory(cfg):
+        return _Raises(flaky["on"] and cfg.plant.mt > 2)
+
+    grid = {"plant.mt": [1.5, 2.5], "time.dt": [5e-4]}
+    first = flexarm.sweep(BASE, grid=grid, metrics=["final_a"], controller=factory, store=tmp_path / "s")
+    assert first["status"].tolist() == ["ok", "failed"]
+    flaky["on"] = False
+    again = flexarm.sweep(BASE, grid=grid, metrics=["final_a"], controller=factory, store=tmp_path / "s")
+    assert again["status"].tolist() == ["ok", "ok"] and again.meta["resumed"] == 1 and again.meta["computed"] == 1
+    assert again == flexarm.sweep(BASE, grid=grid, metrics=["final_a"], controller=factory)
+
+
+def test_a_factory_that_fails_fails_its_own_point(tmp_path):
+    def factory(cfg):
+        if cfg.plant.mt == 2.0:
+            raise ValueError("no law for 2 kg")
+        return "not a law" if cfg.plant.mt == 2.5 else _Raises(False)
+
+    table = flexarm.sweep(BASE, grid={"plant.mt": [-1.0, 1.5, 2.0, 2.5]}, metrics=["final_a"], controller=factory)
+    assert table["status"].tolist() == ["invalid", "ok", "failed", "failed"]
+    assert "run 2 (plant.mt = 2.0)" in table["error"][2] and "no law for 2 kg" in table["error"][2]
+    assert "run 3 (plant.mt = 2.5)" in table["error"][3] and "returned str" in table["error"][3]
+    with pytest.raises(RuntimeError, match=r"run 1 \(plant.mt = 2.0\)"):
+        flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, controller=factory, strict=True)
+
+
+def test_a_progress_callback_that_raises_stops_the_sweep_and_stores_no_false_failure(tmp_path):
+    def broken(fraction):
+        raise ValueError("progress bug")
+
+    with pytest.raises(ValueError, match="progress bug"):
+        flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]}, progress=broken, store=tmp_path / "s")
+    again = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]}, store=tmp_path / "s")
+    assert set(again["status"]) == {"ok"} and again == flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]})
+
+
+def test_a_store_in_use_is_refused_and_a_half_made_store_resumes(tmp_path):
+    import fcntl
+
+    store = tmp_path / "s"
+    store.mkdir()
+    with open(store / ".lock", "a+") as fh:     # another sweep holds the store
+        fh.write("pid 1 on elsewhere\n")
+        fh.flush()
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(SpecError, match=r"in use by another sweep \(pid 1 on elsewhere\)"):
+            flexarm.sweep(BASE, grid={"plant.mt": [1.5]}, store=store)
+    # a kill right after the manifest was written: no rows.csv yet
+    first = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, store=store)
+    (store / "rows.csv").unlink()
+    again = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, store=store)
+    assert again == first and again.meta["computed"] == 2
+    # a header-only rows.csv without a manifest (an older kill) is a new store
+    (store / "manifest.json").unlink()
+    (store / "rows.csv").write_text((store / "rows.csv").read_text().splitlines(keepends=True)[0])
+    assert flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, store=store) == first
+
+
+@pytest.mark.parametrize("line, match", [("9999", "run '9999' of 0 ... 1"), ("²", "run '²'")])
+def test_a_store_with_a_foreign_run_index_is_damaged(tmp_path, line, match):
+    store = tmp_path / "s"
+    flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
+    rows = (store / "rows.csv").read_text(encoding="utf-8").splitlines(keepends=True)
+    rows.append(line + rows[1][rows[1].index(","):])
+    (store / "rows.csv").write_text("".join(rows) + "\n", encoding="utf-8")   # and a blank line: harmless
+    with pytest.raises(SpecError, match=re.escape(match)):
+        flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
+
+
+def test_values_that_defeat_the_table_are_rows_or_clear_errors(tmp_path):
+    # integers beyond int64 are invalid rows, not a crash of the table
+    table = flexarm.sweep(BASE, grid={"plant.mt": [-10 ** 30, 2.0]}, metrics=["final_a"])
+    assert table["status"].tolist() == ["invalid", "ok"]
+    # a string "2.0" and the number 2.0 are different sweeps for a store
+    flexarm.sweep(BASE, grid={"plant.mt": ["2.0"]}, metrics=["final_a"], store=tmp_path / "h")
+    with pytest.raises(SpecError, match="holds another sweep"):
+        flexarm.sweep(BASE, grid={"plant.mt": [2.0]}, metrics=["final_a"], store=tmp_path / "h")
+    # a very long value round-trips through the store and the CSV
+    long = flexarm.sweep(BASE, grid={"controller.kind": ["r" * 200000, "rbf"]}, metrics=["final_a"],
+                         store=tmp_path / "big")
+    assert long["status"].tolist() == ["invalid", "ok"]
+    assert SweepTable.from_csv(long.to_csv(tmp_path / "big.csv")) == long
+    # an integer field is a sweep parameter (not for a distribution)
+    seeds = flexarm.sweep(BASE.replace(**{"control.period": 5e-4, "control.noise_angle": 1e-3}),
+                          grid={"control.seed": [0, 1]}, metrics=["final_error_theta1"])
+    assert seeds["control.seed"].dtype == np.int64 and seeds["final_error_theta1"][0] != seeds["final_error_theta1"][1]
+    with pytest.raises(SpecError, match="takes integers"):
+        flexarm.sweep(BASE, samples={"control.seed": ("uniform", 0, 5)}, n=2)
+    for spec in (("uniform", -1e308, 1e308), ("uniform", 1, 10 ** 400)):
+        with pytest.raises(SpecError, match="finite"):
+            flexarm.sweep(BASE, samples={"plant.mt": spec}, n=2)
+    with pytest.raises(SpecError, match="plant.mt is given twice"):
+        flexarm.sweep(BASE, grid={"plant.mt": [2.0], "plant": {"mt": [3.0]}})
+    with pytest.raises(SpecError, match="store = ''"):
+        flexarm.sweep(BASE, grid={"plant.mt": [2.0]}, store="")
+
+
+def test_a_table_without_meta_leaves_no_stale_sidecar(tmp_path):
+    table = flexarm.sweep(BASE, grid={"plant.mt": [2.0]}, metrics=["final_a"])
+    table.to_csv(tmp_path / "t.csv")
+    assert (tmp_path / "t.meta.json").exists()
+    SweepTable({"x": [1.0]}).to_csv(tmp_path / "t.csv")
+    assert not (tmp_path / "t.meta.json").exists() and SweepTable.from_csv(tmp_path / "t.csv").meta == {}

@@ -156,9 +156,11 @@ def explicit_limits(configs: Sequence[Config]) -> List[Optional[float]]:
 # one run
 
 
-def check_controllers(configs: Sequence[Config], controller: Any) -> Optional[List[Any]]:
+def check_controllers(configs: Sequence[Config], controller: Any,
+                      label: Callable[[int], str] = lambda i: f"run {i}") -> Optional[List[Any]]:
     """One controller per configuration from ``controller`` (None, a Controller used for every run, or
-    a callable ``cfg -> Controller``); a TypeError naming the run when a factory returns anything else."""
+    a callable ``cfg -> Controller``); a TypeError naming the run (``label(i)``) when a factory returns
+    anything else, a RuntimeError when it raises."""
     if controller is None:
         return None
     from .controllers import Controller
@@ -173,10 +175,10 @@ def check_controllers(configs: Sequence[Config], controller: Any) -> Optional[Li
         try:
             c = controller(cfg)
         except Exception as err:
-            raise RuntimeError(f"run {i}: the controller factory {getattr(controller, '__name__', controller)!r} "
+            raise RuntimeError(f"{label(i)}: the controller factory {getattr(controller, '__name__', controller)!r} "
                                f"raised {type(err).__name__}: {err}") from err
         if not isinstance(c, Controller):
-            raise TypeError(f"run {i}: controller(cfg) returned {type(c).__name__}, expected a "
+            raise TypeError(f"{label(i)}: controller(cfg) returned {type(c).__name__}, expected a "
                             "flexarm.controllers.Controller (or CompiledController)")
         out.append(c)
     return out
@@ -375,7 +377,12 @@ def execute(configs: Sequence[Config], checked: Sequence[bool], workers: int, re
                 raise _Cancelled()
             with lock:
                 running[i] = min(1.0, max(running.get(i, 0.0), float(fraction)))
-                report()
+                try:
+                    report()
+                except BaseException as err:  # the caller's progress callback: the batch stops with it,
+                    failures.append(err)      # and the runs it interrupts are not results
+                    cancel.set()
+                    raise _Cancelled() from None
 
         entry = _run_one(configs[i], checked[i], None if limits is None else limits[i], record, hook,
                          None if controllers is None else controllers[i], catch)

@@ -546,9 +546,10 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--restart", action="store_true",
                    help="discard the runs stored in DIR and start over")
     w.add_argument("--strict", action="store_true",
-                   help="exit 1 if any run gave no result (status invalid, refused, unstable or failed); "
-                   "without it such runs are rows of the table, and the exit status is 0 unless no "
-                   "run gave a result")
+                   help="refuse a point whose configuration is invalid or refused before any run (exit 2), "
+                   "and exit 1 after the runs if any is unstable or failed (the table is written); without "
+                   "it such points are rows of the table, and the exit status is 0 unless no run gave a "
+                   "result")
     w.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786); needs dask.distributed")
     w.add_argument("--workers", type=_count, default=None, metavar="N",

@@ -18,13 +18,14 @@ returns a :class:`SweepTable` of summary metrics, one row per run::
   given (the same seed gives the same table).  ``seed=None`` draws a seed, kept in
   ``table.meta["seed"]``.
 
-The table's columns are ``run``, the varied fields, ``unstable``, the metrics (default
+The table's columns are ``run``, the varied fields, ``status``, ``unstable``, the metrics (default
 :data:`DEFAULT_METRICS`; any key of :func:`flexarm.summary.summarize`), ``failure_time`` and
-``error``.  A run that fails while running (:class:`flexarm.NumericalInstabilityError`) has
-``unstable = True``, NaN metrics, the simulated time of the failure and its message; every other
-problem is raised before any run starts: an unknown field (:class:`flexarm.ConfigError`, with the
-closest valid name), an empty grid, a value the field does not accept, a combination of values that
-makes an invalid configuration, an unstable explicit ``time.dt`` (the message states the limit).
+``error``.  A point that gives no result is a row that says why (``status`` "invalid", "refused",
+"unstable" or "failed", NaN metrics, the message in ``error``; see :func:`sweep`), and the other
+rows are kept.  A bad specification raises before any run starts: an unknown field
+(:class:`SpecError`, a :class:`flexarm.ConfigError`, with the closest valid name), an empty grid,
+a bad distribution.  ``store=DIR`` keeps every finished run on disk, so that the same call after an
+interruption computes only what is missing (:class:`SweepStore`; docs/sweeps.md).
 
 With ``client=None`` the runs use :func:`flexarm.run_batch` on this machine (``workers`` threads).
 With a ``dask.distributed.Client`` they are split into chunks of ``chunk_size`` runs, each chunk a
@@ -48,6 +49,7 @@ import json
 import math
 import numbers
 import os
+import socket
 import threading
 import time
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
@@ -55,7 +57,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 import numpy as np
 
 from .batch import one_line
-from .config import (SECTIONS, Choice, Config, ConfigError, Real, comparison_config, field_info,
+from .config import (SECTIONS, Choice, Config, ConfigError, Integer, Real, comparison_config, field_info,
                      paper_config)
 
 __all__ = ["sweep", "SweepTable", "SweepStore", "SpecError", "SweepError", "load_spec", "DEFAULT_METRICS",
@@ -96,7 +98,8 @@ def _is_number(v: Any) -> bool:
 
 
 def _column(values: Sequence[Any]) -> np.ndarray:
-    """A typed column: bool, int64, float64 (None -> NaN) or str (None -> "")."""
+    """A typed column: bool, int64, float64 (None -> NaN) or str (None -> "") (used for
+    tables built from values; a sweep's own tables are parsed from their cells)."""
     vals = list(values)
     if vals and all(isinstance(v, (bool, np.bool_)) for v in vals):
         return np.array(vals, dtype=bool)
@@ -123,7 +126,7 @@ def _parse_column(cells: List[str]) -> np.ndarray:
     for kind in (int, float):
         try:
             return np.array([kind(c) for c in cells], dtype=np.int64 if kind is int else float)
-        except ValueError:
+        except (ValueError, OverflowError):  # e.g. an integer beyond int64: then a float, or text
             pass
     if all(c in ("True", "False") for c in cells):
         return np.array([c == "True" for c in cells], dtype=bool)
@@ -233,6 +236,8 @@ class SweepTable:
         _write_atomic(path, text)
         if self.meta:
             _write_atomic(self.meta_path(path), json.dumps(_jsonable(self.meta), indent=1) + "\n")
+        elif os.path.exists(self.meta_path(path)):  # not another table's sidecar beside this one
+            os.remove(self.meta_path(path))
         return path
 
     @staticmethod
@@ -245,7 +250,7 @@ class SweepTable:
     def from_csv(cls, path: Union[str, "os.PathLike[str]"]) -> "SweepTable":
         """Read a table written by :meth:`to_csv` (column types inferred: int, float, bool, str), with
         its ``meta`` from the sidecar when there is one."""
-        with open(os.fspath(path), "r", encoding="utf-8", newline="") as fh:
+        with open(os.fspath(path), "r", encoding="utf-8", newline="") as fh, _large_fields():
             rows = list(csv.reader(fh))
         if not rows:
             raise ValueError(f"{os.fspath(path)} is empty: expected a header row")
@@ -295,10 +300,11 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
     out: Dict[str, Any] = {}
     for key, value in table.items():
         name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
+        items = _flatten(value, name + ".") if isinstance(value, Mapping) else {name: value}
+        for k, v in items.items():
+            if k in out:
+                raise SpecError(f"{k} is given twice (as a dotted name and in a sub-table): give it once", k)
+            out[k] = v
     return out
 
 
@@ -311,7 +317,7 @@ def _field(name: str, where: str) -> Tuple[Any, Any, str]:
     section, _, key = name.partition(".")
     f = {f.name: f for f in dataclasses.fields(SECTIONS[section])}[key]
     constraint = f.metadata["constraint"]
-    if not isinstance(constraint, (Real, Choice)):
+    if not isinstance(constraint, (Real, Integer, Choice)):
         raise SpecError(f"{where}: {name} is a list-valued field ({constraint.describe(key)}): a "
                         "sweep varies scalar fields (numbers or strings) only", name)
     return constraint, f.default, f.metadata["doc"]
@@ -386,10 +392,11 @@ def _distribution(name: str, spec: Any) -> Optional[Tuple[str, float, float]]:
         return None
     constraint, _, _ = _field(name, "samples")
     kind = spec[0]
-    if isinstance(constraint, Choice):
+    if isinstance(constraint, (Choice, Integer)):
         if kind in DISTRIBUTIONS:
-            raise SpecError(f"samples: {name} takes strings ({constraint.describe(name)}): a "
-                            f"{kind!r} distribution needs a numeric field; give an explicit list of "
+            what = "strings" if isinstance(constraint, Choice) else "integers"
+            raise SpecError(f"samples: {name} takes {what} ({constraint.describe(name)}): a "
+                            f"{kind!r} distribution needs a real-valued field; give an explicit list of "
                             "n values", name)
         return None
     if kind not in DISTRIBUTIONS:
@@ -399,10 +406,22 @@ def _distribution(name: str, spec: Any) -> Optional[Tuple[str, float, float]]:
                         "expected ('uniform', lo, hi), ('normal', mu, sd) or a list of n values",
                         name)
     shape = "('uniform', lo, hi)" if kind == "uniform" else "('normal', mu, sd)"
-    if len(spec) != 3 or not all(_is_number(v) and math.isfinite(float(v)) for v in spec[1:]):
+    def finite(v: Any) -> bool:
+        try:
+            return _is_number(v) and math.isfinite(float(v))
+        except OverflowError:
+            return False
+
+    if len(spec) != 3 or not all(finite(v) for v in spec[1:]):
         raise SpecError(f"samples: {name} = {list(spec)!r}: expected {shape} with two finite "
-                        "numbers", name)
-    p1, p2 = float(spec[1]), float(spec[2])
+                        "numbers (finite as floats)", name)
+    try:
+        p1, p2 = float(spec[1]), float(spec[2])
+    except OverflowError:
+        p1 = p2 = math.inf
+    if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(p2 - p1)):
+        raise SpecError(f"samples: {name} = {list(spec)!r}: expected {shape} with two finite "
+                        "numbers whose difference is finite too", name)
     if kind == "uniform" and not p1 < p2:
         raise SpecError(f"samples: {name} = {list(spec)!r}: expected ('uniform', lo, hi) with "
                         "lo < hi", name)
@@ -631,7 +650,7 @@ def _jsonable(value: Any) -> Any:
 
 
 def _write_atomic(path: str, text: str) -> None:
-    tmp = f"{path}.part"
+    tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.part"
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
         fh.write(text)
         fh.flush()
@@ -645,21 +664,30 @@ class SweepStore:
     ``manifest.json``: what the sweep is (its hash, over the base configuration, the varied
     names, every run's values and the metrics), the flexarm version, the seed, the varied names and
     the metrics; ``rows.csv``: a header, then one line per finished run, appended (and flushed) as
-    each run finishes, in completion order.  A line cut short by a kill is dropped when the store is
-    opened again.  Opening a store that holds another sweep, or one made by another flexarm
-    version, raises :class:`SpecError`.
+    each run finishes, in completion order; a later line for a run supersedes an earlier one.  A
+    line cut short by a kill is dropped when the store is opened again, and rows whose status is
+    ``"failed"`` (an exception, a lost task) are computed again; invalid, refused and unstable rows
+    are results and are kept.  One sweep at a time uses a store (a lock file, ``.lock``).  Opening
+    a store that holds another sweep, or one made by another flexarm version, raises
+    :class:`SpecError`.
     """
 
     MANIFEST = "manifest.json"
     ROWS = "rows.csv"
+    LOCK = ".lock"
     FORMAT = "flexarm-sweep-store"
+    #: Statuses a rerun computes again: not a property of the point, but of what happened to its run.
+    RETRY = ("failed",)
 
     def __init__(self, path: Union[str, "os.PathLike[str]"]) -> None:
         self.path = os.fspath(path)
+        if not self.path:
+            raise SpecError("store = '' is not a directory name: expected a path (it is created if missing)")
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise SpecError(f"store = {self.path!r} is a file: expected a directory (it is created "
                             "if missing)")
         self._fh: Any = None
+        self._lock_fh: Any = None
         self._lock = threading.Lock()
 
     @property
@@ -685,45 +713,94 @@ class SweepStore:
                             "another directory")
         return data
 
-    def open(self, manifest: Mapping[str, Any], header: Sequence[str]) -> Dict[int, List[str]]:
-        """Start or resume: check (or write) the manifest; return the finished rows by run index."""
-        old = self.manifest()
-        if old is None:
-            if os.path.isdir(self.path) and os.path.exists(self.rows_path):
-                raise SpecError(f"store {self.path}: {self.ROWS} without {self.MANIFEST}; use another "
-                                "directory")
-            os.makedirs(self.path, exist_ok=True)
-            _write_atomic(self.rows_path, _csv_line(header))
-            _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1) + "\n")
-        else:
-            for key, what in (("flexarm", "flexarm version"), ("spec_hash", "sweep")):
-                if old.get(key) != manifest[key]:
-                    detail = (f"{old.get(key)} there, {manifest[key]} here" if key == "flexarm"
-                              else f"its {', '.join(old.get('parameters', []))} sweep of {old.get('n')} "
-                                   f"runs has hash {str(old.get(key))[:12]}, this one {manifest[key][:12]}")
-                    raise SpecError(f"store {self.path} holds another {what} ({detail}): resume with "
-                                    "the same specification, or use another directory")
-        return self._read(header)
+    def _take_lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return
+        fh = open(os.path.join(self.path, self.LOCK), "a+", encoding="utf-8")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            who = fh.read().strip() or "another process"
+            fh.close()
+            raise SpecError(f"store {self.path} is in use by another sweep ({who}): wait for it to "
+                            "finish, or use another directory") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+        fh.flush()
+        self._lock_fh = fh
 
-    def _read(self, header: Sequence[str]) -> Dict[int, List[str]]:
-        with open(self.rows_path, "r+", encoding="utf-8", newline="") as fh:
+    def open(self, manifest: Mapping[str, Any], header: Sequence[str]) -> Dict[int, List[str]]:
+        """Start or resume (holding the store's lock until :meth:`close`): check (or write) the
+        manifest; return the rows that need no new run, by run index."""
+        os.makedirs(self.path, exist_ok=True)
+        self._take_lock()
+        try:
+            old = self.manifest()
+            if old is None:
+                if self._has_rows():
+                    raise SpecError(f"store {self.path}: {self.ROWS} holds runs but there is no "
+                                    f"{self.MANIFEST}; use another directory")
+                # the manifest first: a kill before rows.csv exists leaves a store that resumes
+                _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1) + "\n")
+            else:
+                for key, what in (("flexarm", "flexarm version"), ("spec_hash", "sweep")):
+                    if old.get(key) != manifest[key]:
+                        detail = (f"{old.get(key)} there, {manifest[key]} here" if key == "flexarm"
+                                  else f"its {', '.join(map(str, old.get('parameters', [])))} sweep of "
+                                       f"{old.get('n')} runs has hash {str(old.get(key))[:12]}, this one "
+                                       f"{manifest[key][:12]}")
+                        raise SpecError(f"store {self.path} holds another {what} ({detail}): resume with "
+                                        "the same specification, or use another directory")
+            if not self._has_rows():
+                _write_atomic(self.rows_path, _csv_line(header))
+            rows = self._read(header, int(manifest["n"]))
+        except BaseException:
+            self.close()
+            raise
+        return {i: r for i, r in rows.items() if r[header.index("status")] not in self.RETRY}
+
+    def _has_rows(self) -> bool:
+        """Whether rows.csv exists with more than its header."""
+        try:
+            with open(self.rows_path, "r", encoding="utf-8", newline="") as fh:
+                fh.readline()
+                return bool(fh.readline().strip())
+        except FileNotFoundError:
+            return False
+
+    def _read(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
+        with open(self.rows_path, "r", encoding="utf-8", newline="") as fh:
             text = fh.read()
-            if text and not text.endswith("\n"):  # a line cut short by a kill: drop it
-                keep = text.rfind("\n") + 1
-                fh.seek(keep)
-                fh.truncate()
-                text = text[:keep]
-        lines = list(csv.reader(io.StringIO(text)))
+        if text and not text.endswith("\n"):  # a line cut short by a kill: drop it
+            keep = text.rfind("\n") + 1
+            with open(self.rows_path, "r+", encoding="utf-8", newline="") as fh:
+                fh.truncate(len(text[:keep].encode("utf-8")))
+            text = text[:keep]
+        with _large_fields():
+            lines = [cells for cells in csv.reader(io.StringIO(text)) if cells]
         if not lines or lines[0] != list(header):
             raise SpecError(f"store {self.path}: {self.ROWS} has another header than this sweep's; use "
                             "another directory")
         done: Dict[int, List[str]] = {}
         for k, cells in enumerate(lines[1:], start=2):
-            if len(cells) != len(header) or not cells[0].isdigit():
-                raise SpecError(f"store {self.path}: {self.ROWS}, line {k} is damaged "
-                                f"({len(cells)} cells, expected {len(header)}); use another directory")
-            done[int(cells[0])] = cells
+            try:
+                i = int(cells[0]) if cells[0].isascii() and cells[0].isdigit() else -1
+            except ValueError:
+                i = -1
+            if len(cells) != len(header) or not 0 <= i < n:
+                raise SpecError(f"store {self.path}: {self.ROWS}, line {k} is damaged ({len(cells)} cells, "
+                                f"expected {len(header)}, run {cells[0]!r} of 0 ... {n - 1}); use another "
+                                "directory")
+            done[i] = cells  # a later line supersedes an earlier one (a failed run computed again)
         return done
+
+    def rows(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
+        """Every stored row (the latest line of each run), by run index."""
+        return self._read(header, n)
 
     def append(self, cells: Sequence[str]) -> None:
         """Append one finished run (one write, flushed: a kill loses at most this line)."""
@@ -734,10 +811,26 @@ class SweepStore:
             self._fh.flush()
 
     def close(self) -> None:
+        """Close the rows file and release the lock."""
         with self._lock:
             if self._fh is not None:
                 self._fh.close()
                 self._fh = None
+            if self._lock_fh is not None:
+                self._lock_fh.close()  # closing the file releases the flock
+                self._lock_fh = None
+
+
+class _large_fields:
+    """csv fields of any length for this scope (a long error message or value must not make a table
+    that cannot be read back)."""
+
+    def __enter__(self) -> None:
+        self.old = csv.field_size_limit()
+        csv.field_size_limit(2 ** 31 - 1)
+
+    def __exit__(self, *exc: Any) -> None:
+        csv.field_size_limit(self.old)
 
 
 def _csv_line(cells: Sequence[Any]) -> str:
@@ -749,7 +842,8 @@ def _csv_line(cells: Sequence[Any]) -> str:
 def _spec_hash(base: Config, names: Sequence[str], rows: Sequence[Sequence[Any]],
                metrics: Sequence[str]) -> str:
     text = json.dumps({"base": base.to_toml(), "names": list(names),
-                       "rows": [[_cell(v) for v in row] for row in rows], "metrics": list(metrics)},
+                       "rows": [[type(v).__name__, _cell(v)] for row in rows for v in row],
+                       "metrics": list(metrics)},
                       sort_keys=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -876,12 +970,23 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         errors[i] = ("refused", f"{type(err).__name__}: {one_line(err)}")
 
     on_refusal = None if strict else refuse
-    valid = [c for c in configs if c is not None]
-    made = check_controllers(valid, controller)
     controllers: Optional[List[Any]] = None
-    if made is not None:
-        it = iter(made)
-        controllers = [next(it) if c is not None else None for c in configs]
+    if controller is not None:  # one law per point; a factory that fails fails its point only
+        check_controllers([], controller)  # the type of `controller` itself
+        controllers = []
+        for i, c in enumerate(configs):
+            if c is None:
+                controllers.append(None)
+                continue
+            try:
+                law = check_controllers([c], controller, label=lambda _: f"run {i} ({_describe_row(names, rows[i])})")
+                controllers.append(law[0])  # type: ignore[index]
+            except (TypeError, RuntimeError) as err:
+                if strict:
+                    raise
+                errors[i] = ("failed", f"{type(err).__name__}: {one_line(err)}")
+                configs[i] = None
+                controllers.append(None)
     if controllers is None:
         checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})",
                               on_refusal=on_refusal)
@@ -910,26 +1015,26 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                     "spec_hash": _spec_hash(base, names, rows, metric_names), "kind": kind,
                     "parameters": list(names), "metrics": metric_names, "seed": used_seed,
                     "n": len(rows), "spec": meta["spec"], "base": meta["base"]}
-        done = the_store.open(manifest, header)
+        done = the_store.open(manifest, header)  # holds the store's lock until closed below
         meta.update(store=the_store.path, resumed=len(done))
 
     entries: List[Any] = [None] * len(rows)
     reducer = _Reducer(metric_names)
-    for i, (status, message) in errors.items():
-        entries[i] = (None,) * m + (status, False, math.nan, message)
-        if the_store is not None and i not in done:
-            the_store.append(cells(i, entries[i]))
-    todo = [i for i in range(len(rows)) if i not in errors and i not in done]
-    # the explicit limit only when asked for (not a by-product of the step check any more)
-    limits = explicit_limits([configs[i] for i in todo]) if "stability_limit" in metric_names else None
-    hook = make_progress(progress, len(todo), f"sweep ({kind})")
-
-    def keep(k: int, entry: Any) -> None:
-        if the_store is not None:
-            the_store.append(cells(todo[k], entry))
-
     start = time.perf_counter()
     try:
+        for i, (status, message) in errors.items():
+            entries[i] = (None,) * m + (status, False, math.nan, message)
+            if the_store is not None and i not in done:
+                the_store.append(cells(i, entries[i]))
+        todo = [i for i in range(len(rows)) if i not in errors and i not in done]
+        # the explicit limit only when asked for (not a by-product of the step check any more)
+        limits = explicit_limits([configs[i] for i in todo]) if "stability_limit" in metric_names else None
+        hook = make_progress(progress, len(todo), f"sweep ({kind})")
+
+        def keep(k: int, entry: Any) -> None:
+            if the_store is not None:
+                the_store.append(cells(todo[k], entry))
+
         if client is None:
             computed = execute([configs[i] for i in todo], [checked[i] for i in todo], threads, "summary",
                                hook, reduce=reducer, limits=limits,
@@ -953,7 +1058,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     # the table is parsed from the rows' cells, in memory or from the store: the same table whether a
     # sweep ran at once or was resumed
     if the_store is not None:
-        stored = the_store._read(header)
+        stored = the_store.rows(header, len(rows))
         lost = [i for i in range(len(rows)) if i not in stored]
         if lost:  # pragma: no cover - every run was written above
             raise RuntimeError(f"store {the_store.path}: runs {lost[:5]} are missing after the sweep")

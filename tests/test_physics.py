@@ -343,6 +343,52 @@ def test_computed_stability_limit_is_where_runs_blow_up(name, factory, horizon):
     assert not analysis.blows_up(cfg, 0.99 * limit, 5 * horizon)
 
 
+@pytest.mark.parametrize("name, base, changes, border", [
+    ("nominal", paper_config, {}, False),
+    ("comparison, rotary tips", comparison_config, {"plant.tip_moment": "rotary"}, False),
+    ("stiff joint-2 damping", paper_config, {"controller.k4": 5e4}, True),
+    ("light rotary tip 1", paper_config, {"plant.Jt1": 1e-3, "plant.tip_moment": "rotary"}, True),
+])
+def test_the_structured_stability_analysis_agrees_with_the_dense_one(name, base, changes, border):
+    """Border block + stencil bound (docs/model.md §6) against the dense eigen-analysis of the whole
+    amplification matrix, dx = 0.012. Where the beam stencil limits the step, the structured limit
+    is the bound h²/2 sqrt(ρ/EI) of the link with the smaller one, below the dense limit by the
+    finite link's frequency deficit, about π²/(4 (N+1)²) (measured 5.4e-4 nominal, N2 = 67; 9.3e-4
+    comparison, N = 50). Where a mode of the joints or the tips limits it (a stiff joint-2 damping
+    loop, dt = 2/rate; a light rotary tip inertia), the border block finds it: measured +3e-13 and
+    +2e-5. At dx = 0.006 (478 states) it takes 0.07 s against 6.7 s (bench/RESULTS.md)."""
+    cfg = base().replace(**dict(changes, **{"grid.dx": 0.012, "time.integrator": "explicit"}))
+    from flexarm import _core
+
+    sim = _core.Simulator(cfg.to_dict(), False)
+    dense, structured = sim.stability_limit("dense"), sim.stability_limit("structured")
+    p = cfg.plant
+    stencil = min(0.5 * (p.L1 / cfg.N1) ** 2 * math.sqrt(p.rho1 / p.EI1),
+                  0.5 * (p.L2 / cfg.N2) ** 2 * math.sqrt(p.rho2 / p.EI2))
+    if border:
+        assert structured < 0.99 * stencil and abs(structured / dense - 1) < 1e-4, (structured, dense)
+    else:
+        N = cfg.N2 if stencil == 0.5 * (p.L2 / cfg.N2) ** 2 * math.sqrt(p.rho2 / p.EI2) else cfg.N1
+        deficit = math.pi ** 2 / (4 * (N + 1) ** 2)
+        assert structured == pytest.approx(stencil, rel=1e-12)
+        assert 0.5 * deficit < dense / structured - 1 < 1.5 * deficit, (dense / structured - 1, deficit)
+
+
+def test_fine_grids_use_the_structured_analysis_and_its_limit_is_where_runs_blow_up():
+    """dx = 0.006 (478 states, above the dense analysis' 400): the run at 0.99 of the limit stays
+    bounded, at 1.02 it blows up, and Simulator refuses the latter at set-up."""
+    cfg = paper_config().replace(**{"grid.dx": 0.006, "time.integrator": "explicit"})
+    assert cfg.n_state > 400
+    limit = flexarm.Simulator(cfg, check_stability=False).stability_limit()
+    assert limit == pytest.approx(0.5 * (0.8 / cfg.N2) ** 2 * math.sqrt(0.2 / 4.0), rel=1e-12)
+    assert not analysis.blows_up(cfg, 0.99 * limit, horizon=0.02)
+    assert analysis.blows_up(cfg, 1.02 * limit, horizon=0.004)
+    run = {"time.duration": 0.001}
+    with pytest.raises(ValueError, match="stability limit"):
+        flexarm.Simulator(cfg.replace(**dict(run, **{"time.dt": 1.02 * limit, "time.record_every": 1.02 * limit})))
+    flexarm.Simulator(cfg.replace(**dict(run, **{"time.dt": 0.99 * limit, "time.record_every": 0.99 * limit})))
+
+
 # =====================================================================================================
 # 5. An independent oracle: the NumPy twin's F under solve_ivp (Radau) against the C++ trapezoidal run
 # =====================================================================================================

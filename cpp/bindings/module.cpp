@@ -479,8 +479,11 @@ PYBIND11_MODULE(_core, m) {
                throw py::value_error("solver = '" + solver +
                                      "' is not valid: expected 'bordered', 'sparselu' or 'dense'");
              const Config c = config_from_dict(cfg);
-             if (controller.is_none()) return std::make_unique<Simulator>(c, check_stability, ns);
-             return std::make_unique<Simulator>(c, controller_from_python(controller), check_stability, ns);
+             std::unique_ptr<Controller> law;
+             if (!controller.is_none()) law = controller_from_python(controller);
+             ReleaseGil nogil;  // the set-up (sparsity probe, explicit stability test) runs without the GIL
+             if (!law) return std::make_unique<Simulator>(c, check_stability, ns);
+             return std::make_unique<Simulator>(c, std::move(law), check_stability, ns);
            }),
            py::arg("config"), py::arg("check_stability") = true, py::arg("solver") = "bordered",
            py::arg("controller") = py::none())
@@ -602,8 +605,18 @@ PYBIND11_MODULE(_core, m) {
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});
       }, py::arg("y"), py::arg("t") = py::none())
-      .def("stability_limit", &Simulator::stability_limit,
-           "Explicit scheme's stability limit (s), linearised at the configured initial state.")
+      .def("stability_limit", [](Simulator& s, const std::string& method) {
+             StabilityMethod m = StabilityMethod::Auto;
+             if (method == "dense") m = StabilityMethod::Dense;
+             else if (method == "structured") m = StabilityMethod::Structured;
+             else if (method != "auto")
+               throw py::value_error("method = '" + method + "' is not valid: expected 'auto', 'dense' or 'structured'");
+             ReleaseGil nogil;  // a law from Python takes the GIL for its own calls
+             return s.stability_limit(m);
+           }, py::arg("method") = "auto",
+           "Explicit scheme's stability limit (s), linearised at the configured initial state. method:\n"
+           "'auto' (dense up to 400 states, else the border block and the stencil bound), 'dense' or\n"
+           "'structured' (docs/model.md §6).")
       .def("newton_stats", [](const Simulator& s) {
         const NewtonStats& st = s.newton_stats();
         py::dict d;

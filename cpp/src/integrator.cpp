@@ -256,8 +256,57 @@ namespace {
 constexpr double kStabilityTol = 1e-4;
 }  // namespace
 
-ExplicitStability::ExplicitStability(System& sys, const Eigen::VectorXd& y)
-    : np_(sys.layout().npos), J_(fd_jacobian(sys, 0.0, y)) {}
+namespace {
+/// The state indices of the border block: [kept positions | their rates | every first-order state].
+std::vector<int> border_indices(const Layout& L, int& np_kept) {
+  std::vector<int> q = {L.theta, L.theta + 1};
+  auto ends = [&q](int start, int N) {
+    for (int j = 0; j < N; ++j)
+      if (j < kBorderNodes || j >= N - kBorderNodes) q.push_back(start + j);
+  };
+  ends(L.u1, L.N1);
+  ends(L.u2, L.N2);
+  if (L.psi >= 0) q.insert(q.end(), {L.psi, L.psi + 1});
+  np_kept = static_cast<int>(q.size());
+  std::vector<int> idx = q;
+  for (int i : q) idx.push_back(L.rate + i);
+  for (int i = L.integ; i < L.n; ++i) idx.push_back(i);
+  return idx;
+}
+
+/// Rows and columns `idx` of dF/dy at (0, y) (forward differences, one right-hand side per column).
+Eigen::MatrixXd fd_jacobian_block(System& sys, const Eigen::VectorXd& y, const std::vector<int>& idx) {
+  const int n = sys.size(), k = static_cast<int>(idx.size());
+  Eigen::MatrixXd J(k, k);
+  Eigen::VectorXd f0(n), f1(n), yp = y;
+  sys.rhs(0.0, y.data(), f0.data());
+  for (int c = 0; c < k; ++c) {
+    const int i = idx[c];
+    const double d = fd_step(y[i]);
+    yp[i] = y[i] + d;
+    sys.rhs(0.0, yp.data(), f1.data());
+    for (int r = 0; r < k; ++r) J(r, c) = (f1[idx[r]] - f0[idx[r]]) / d;
+    yp[i] = y[i];
+  }
+  return J;
+}
+}  // namespace
+
+ExplicitStability::ExplicitStability(System& sys, const Eigen::VectorXd& y, StabilityMethod method)
+    : np_(sys.layout().npos) {
+  const Layout& L = sys.layout();
+  const bool dense = method == StabilityMethod::Dense ||
+                     (method == StabilityMethod::Auto && L.n <= kDenseStabilityStates);
+  if (dense) {
+    J_ = fd_jacobian(sys, 0.0, y);
+    return;
+  }
+  const PlantParams& p = sys.config().plant;
+  const double h1 = sys.model().h1(), h2 = sys.model().h2();
+  interior_ = std::min(0.5 * h1 * h1 * std::sqrt(p.rho1 / p.EI1), 0.5 * h2 * h2 * std::sqrt(p.rho2 / p.EI2));
+  const std::vector<int> idx = border_indices(L, np_);
+  J_ = fd_jacobian_block(sys, y, idx);
+}
 
 double ExplicitStability::radius(double dt) const {
   const int n = static_cast<int>(J_.rows()), np = np_;
@@ -278,6 +327,7 @@ void ExplicitStability::spectrum() {
 }
 
 bool ExplicitStability::stable(double dt) {
+  if (interior_ > 0 && dt > interior_) return false;  // the stencil's highest mode (undamped)
   const double r = std::log(radius(dt));
   if (r <= std::log1p(kStabilityTol)) return true;  // enough whatever the growth g >= 0: one eigensolve
   spectrum();
@@ -288,6 +338,10 @@ double ExplicitStability::limit() {
   spectrum();
   // bracket around 2 / max|eig(J)| (the limit of an undamped oscillator), then bisect
   double guess = fastest_ > 0 ? 2.0 / fastest_ : 1.0;
+  if (interior_ > 0) {
+    if (stable(interior_)) return interior_;  // the border is stable up to the stencil's limit
+    guess = std::min(guess, interior_);
+  }
   double lo, hi;
   if (stable(guess)) {
     lo = guess;
@@ -313,6 +367,8 @@ double ExplicitStability::limit() {
   return lo;
 }
 
-double explicit_stability_limit(System& sys, const Eigen::VectorXd& y) { return ExplicitStability(sys, y).limit(); }
+double explicit_stability_limit(System& sys, const Eigen::VectorXd& y, StabilityMethod method) {
+  return ExplicitStability(sys, y, method).limit();
+}
 
 }  // namespace flexarm

@@ -89,6 +89,12 @@ double Simulator::stability_limit() {
   return limit_;
 }
 
+double Simulator::stability_limit(StabilityMethod method) {
+  if (method == StabilityMethod::Auto) return stability_limit();
+  Guard g(*this);
+  return explicit_stability_limit(sys_, sys_.initial_state(), method);
+}
+
 void Simulator::hold(External mode, const Inputs& u) {
   Guard g(*this);
   const std::pair<const char*, double> vals[] = {{"tau1", u.tau1}, {"tau2", u.tau2}, {"f1", u.f1}, {"f2", u.f2}};

@@ -116,6 +116,8 @@ class Simulator {
 
   /// Explicit scheme's stability limit at the configured initial state (s); computed once.
   double stability_limit();
+  /// The limit by a given method (Dense or Structured: not cached; Auto: stability_limit()).
+  double stability_limit(StabilityMethod method);
   const NewtonStats& newton_stats() const { return integ_->stats(); }
 
   /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.

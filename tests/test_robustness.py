@@ -774,7 +774,8 @@ def test_a_rate_of_the_wrong_shape_is_refused():
                                            r"at most 1e\+11 steps of time.dt = 1e-300 s"),
     ({"time.duration": 1e20}, "time.duration", r"\(2e\+23 steps\): expected at most 1e\+11 steps"),
     ({"time.record_every": 5e-4, "time.duration": 1e5}, "time.memory_limit",
-     r"the records of this run would take 78.4 GB \(2e\+08 records of 392 bytes\), above time.memory_limit = 4 GB"),
+     r"this run would take 78.4001 GB: records 78.4 GB \(2e\+08 records of 392 bytes\) and workspace "
+     r"4.9764e-05 GB \(58 states, trapezoidal\), above time.memory_limit = 4 GB"),
     ({"plant.L1": 1e308}, "grid.dx", r"grid.dx = 0.06 is too fine: link 1 \(L1 = 1e\+308 m\)"),
     ({"time.record_every": 1e308}, "time.record_every", r"time.record_every = 1e\+308 is out of range"),
     ({"control.period": 1e308}, "control.period", r"control.period = 1e\+308 is out of range"),
@@ -789,6 +790,17 @@ def test_runs_too_long_or_too_large_are_refused_at_validation(changes, field, ma
         core.setdefault(section, {})[name] = value
     with pytest.raises(ValueError):                            # the core refuses them too
         _core.validate_config(core)
+
+
+def test_the_workspace_of_a_fine_grid_counts_against_the_memory_limit():
+    """The trapezoidal rule's set-up probes the sparsity of dF/dy in an n x n byte table: at dx = 3e-4
+    (9 346 states) about 95 MB, which a 50 MB limit refuses; the explicit scheme needs 8 MB."""
+    fine = {"grid.dx": 3e-4, "time.duration": 5e-3, "time.record_every": 5e-3, "time.memory_limit": 5e7}
+    with pytest.raises(flexarm.ConfigError, match=r"workspace 0.0948245 GB \(9346 states, trapezoidal\)"):
+        paper_config().replace(**fine)
+    explicit = paper_config().replace(**dict(fine, **{"time.integrator": "explicit", "time.dt": 1e-7,
+                                                       "time.record_every": 5e-3}))
+    assert "workspace about 7.9768 MB" in flexarm.describe(explicit)
 
 
 def test_the_memory_limit_can_be_raised_and_run_checks_its_own_duration():

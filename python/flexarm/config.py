@@ -108,6 +108,16 @@ def record_row_bytes(N1: int, N2: int, nc: int) -> float:
     return 8.0 * (20 + N1 + N2 + nc)
 
 
+def workspace_bytes(n_state: int, integrator: str) -> float:
+    """Estimated peak bytes of a simulator's own memory besides its records: the trapezoidal rule's
+    sparsity probe (one byte per entry of dF/dy, n², at set-up) and its banded Newton matrix and
+    vectors (about 800 bytes per state); the explicit scheme's vectors and its border block.
+    Measured peak RSS above the interpreter: 27, 97 and 321 MB at 4 678, 9 346 and 17 512 states
+    (trapezoidal), 4 MB at 17 512 (explicit)."""
+    n = float(n_state)
+    return (n * n if integrator == "trapezoidal" else 5e5) + 800.0 * n
+
+
 MIN_CELLS = 4
 MAX_CELLS = 5000
 #: Relative tolerance with which ``time.record_every`` must be an integer multiple of ``time.dt``.
@@ -905,11 +915,14 @@ class Config:
         # the records of a run must fit the memory limit: refused now, not by a failed allocation later
         rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
         row = record_row_bytes(self.N1, self.N2, self.n_state - 2 * self.n_positions - 2)
-        if rows * row > self.time.memory_limit:
+        work = workspace_bytes(self.n_state, self.time.integrator)
+        if rows * row + work > self.time.memory_limit:
             raise ConfigError(
-                f"the records of this run would take {_fmt(rows * row / 1e9)} GB ({_fmt(rows)} records of "
-                f"{_fmt(row)} bytes), above time.memory_limit = {_fmt(self.time.memory_limit / 1e9)} GB: raise "
-                "time.record_every, shorten time.duration or coarsen grid.dx, or raise time.memory_limit",
+                f"this run would take {_fmt((rows * row + work) / 1e9)} GB: records "
+                f"{_fmt(rows * row / 1e9)} GB ({_fmt(rows)} records of {_fmt(row)} bytes) and workspace "
+                f"{_fmt(work / 1e9)} GB ({self.n_state} states, {self.time.integrator}), above "
+                f"time.memory_limit = {_fmt(self.time.memory_limit / 1e9)} GB: raise time.record_every, "
+                "shorten time.duration or coarsen grid.dx, or raise time.memory_limit",
                 "time.memory_limit")
 
     # ----------------------------------------------------------------- derived quantities
@@ -1153,8 +1166,9 @@ def describe(cfg: Config) -> str:
         f"state: {cfg.n_state} entries ({', '.join(parts)})",
         f"time: dt = {_fmt(t.dt)} s, duration = {_fmt(t.duration)} s, record every "
         f"{cfg.record_stride} steps ({_fmt(t.record_every)} s)",
-        f"records: {_fmt(rows)} rows of {_fmt(row)} bytes = {_fmt(rows * row / 1e6)} MB "
-        f"(time.memory_limit = {_fmt(t.memory_limit / 1e9)} GB)",
+        f"records: {_fmt(rows)} rows of {_fmt(row)} bytes = {_fmt(rows * row / 1e6)} MB; workspace about "
+        f"{_fmt(workspace_bytes(cfg.n_state, t.integrator) / 1e6)} MB (time.memory_limit = "
+        f"{_fmt(t.memory_limit / 1e9)} GB)",
         gain,
     ])
 

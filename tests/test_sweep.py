@@ -178,6 +178,8 @@ def test_csv_round_trip(tmp_path):
     ({"grid": {"plant.mt": [1.0]}, "metrics": ["settling_time"]}, ("unknown metric 'settling_time'", "did you mean")),
     ({"grid": {"plant.mt": [1.0]}, "metrics": []}, ("metrics is empty",)),
     ({"grid": {"plant.mt": [1.0]}, "chunk_size": 0}, ("chunk_size = 0 is out of range",)),
+    ({"samples": {"plant.mt": ("uniform", 1.0, 2.0)}, "n": 10 ** 8}, ("n = 100000000 is out of range", "n <= 1000000")),
+    ({"grid": {"plant.mt": list(range(1, 1001)), "plant.m2": [0.5] * 1001}}, ("the grid has 1001000 runs (1000 x 1001)",)),
 ])
 def test_bad_specs_raise_clear_errors(kwargs, needles):
     """With strict=True every bad value raises before any run (without, see the per-point tests)."""

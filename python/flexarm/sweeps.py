@@ -83,6 +83,9 @@ SPEC_KEYS: Tuple[str, ...] = ("base", "n", "seed", "metrics", "chunk_size", "con
                               "samples")
 #: Most runs of a Dask chunk chosen automatically.
 MAX_AUTO_CHUNK = 64
+#: Most runs of one sweep (every configuration is built and validated before the runs start, about
+#: 3.4 KB each): a larger study is several sweeps.
+MAX_RUNS = 1_000_000
 
 
 class SpecError(ConfigError):
@@ -378,8 +381,12 @@ def _grid_rows(grid: Mapping[str, Any], strict: bool = True
                ) -> Tuple[List[str], List[Tuple[Any, ...]], Dict[int, str]]:
     flat = _parameters(grid, "grid")
     names, axes = list(flat), []
-    for name, values in flat.items():
-        items = _value_list(name, values, "grid")
+    lists = {name: _value_list(name, values, "grid") for name, values in flat.items()}
+    total = math.prod(len(v) for v in lists.values())
+    if total > MAX_RUNS:
+        raise SpecError(f"the grid has {total} runs ({' x '.join(str(len(v)) for v in lists.values())}): "
+                        f"expected at most {MAX_RUNS} runs per sweep; split it into several sweeps")
+    for name, items in lists.items():
         axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}", strict)
                      for j, v in enumerate(items)])
     rows, invalid = _rows_with_reasons(names, itertools.product(*axes))
@@ -446,6 +453,9 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
                  ) -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
     flat = _parameters(samples, "samples")
     n = _check_count(n, "n")
+    if n is not None and n > MAX_RUNS:
+        raise SpecError(f"n = {n} is out of range: expected n <= {MAX_RUNS} runs per sweep; split it into "
+                        "several sweeps (each with its own seed)")
     if seed is not None and (isinstance(seed, (bool, np.bool_)) or
                              not isinstance(seed, (int, np.integer)) or seed < 0):
         raise SpecError(f"seed = {seed!r} is not a valid seed: expected an int >= 0, or None")
@@ -466,6 +476,9 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
         if len(values) != n:
             raise SpecError(f"samples: {name} lists {len(values)} values: expected n = {n} "
                             "(one per run)", name)
+    if n > MAX_RUNS:
+        raise SpecError(f"samples: {n} runs: expected at most {MAX_RUNS} runs per sweep; split it into several "
+                        "sweeps")
     if seed is None:
         seed = int(np.random.SeedSequence().entropy)
     rng = np.random.default_rng(int(seed))

@@ -13,29 +13,46 @@ import socket
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict
+from typing import Any, ClassVar, Dict, Tuple
 
 import numpy as np
 
-#: Names and meaning of the recorded arrays (shape in terms of n rows, N1/N2 cells, K neurons).
-FIELDS: Dict[str, str] = {
-    "t": "time (s), shape (n,)",
-    "theta": "joint angles θ1, θ2 (rad), θ2 relative to link 1, shape (n, 2)",
-    "dtheta": "joint rates θ̇1, θ̇2 (rad/s), shape (n, 2)",
-    "x1": "node positions of link 1 (m), shape (N1+1,)",
-    "x2": "node positions of link 2 (m), shape (N2+1,)",
-    "u1": "deflection u1(x, t) of link 1 on all nodes (m), shape (n, N1+1)",
-    "u2": "deflection u2(x, t) of link 2 on all nodes (m), shape (n, N2+1)",
-    "tip": "tip deflections u1(L1), u2(L2) (m), shape (n, 2)",
-    "tip_velocity": "absolute tip velocities ż1E, ż2E (m/s), eq. (5)-(6), shape (n, 2)",
-    "tau": "joint torques τ1, τ2 (N m), eq. (31)-(32), shape (n, 2)",
-    "f": "tip forces f1, f2 (N), eq. (33)-(34), shape (n, 2)",
-    "a": "true uncertain function a(t) (kg), eq. (17), shape (n,)",
-    "a_hat": "controller's estimate â(t) (kg), eq. (37), shape (n,)",
-    "W": "RBF weights (kg), eq. (41), shape (n, K)",
-    "b": "b1, b2 of eq. (18)-(19), shape (n, 2)",
-    "V": "Lyapunov function (65)-(68) without its network terms (J), shape (n,)",
+#: The recorded arrays: dimensions (``t`` records, ``x1``/``x2`` nodes, ``joint``, ``link``,
+#: ``b_entry`` (b1, b2), ``state`` (the law's state: the RBF weights for ``rbf``)), unit, symbol and meaning.
+#: The one schema of a record on the Python side (the core's is ``flexarm._core.RECORD_FIELDS``; the
+#: tests check the two against each other); :data:`FIELDS`, :meth:`Results.to_xarray` and
+#: :meth:`Results.to_dataframe` are generated from it.
+SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
+    "t": (("t",), "s", "t", "time"),
+    "theta": (("t", "joint"), "rad", "θ", "joint angles θ1, θ2, θ2 relative to link 1"),
+    "dtheta": (("t", "joint"), "rad/s", "θ̇", "joint rates θ̇1, θ̇2"),
+    "x1": (("x1",), "m", "x", "node positions of link 1"),
+    "x2": (("x2",), "m", "x", "node positions of link 2"),
+    "u1": (("t", "x1"), "m", "u1", "deflection u1(x, t) of link 1 on all nodes"),
+    "u2": (("t", "x2"), "m", "u2", "deflection u2(x, t) of link 2 on all nodes"),
+    "tip": (("t", "link"), "m", "u(L)", "tip deflections u1(L1), u2(L2)"),
+    "tip_velocity": (("t", "link"), "m/s", "żE", "absolute tip velocities ż1E, ż2E, eq. (5)-(6)"),
+    "tau": (("t", "joint"), "N m", "τ", "joint torques τ1, τ2 applied, eq. (31)-(32)"),
+    "f": (("t", "link"), "N", "f", "tip forces f1, f2 applied, eq. (33)-(34)"),
+    "a": (("t",), "kg", "a", "true uncertain function a(t), eq. (17)"),
+    "a_hat": (("t",), "kg", "â", "controller's estimate â(t), eq. (37)"),
+    "W": (("t", "state"), "-", "W", "controller state (the RBF weights, kg, for 'rbf'), eq. (41)"),
+    "b": (("t", "b_entry"), "-", "b", "b1 (s/m²), b2 (N s) of eq. (18)-(19)"),
+    "V": (("t",), "J", "V", "Lyapunov function (65)-(68) without its network terms"),
 }
+
+#: Shape of each dimension, in words, for :data:`FIELDS`.
+_DIM_WORDS = {"t": "n", "x1": "N1+1", "x2": "N2+1", "joint": "2", "link": "2", "b_entry": "2", "state": "K"}
+
+#: Names and meaning of the recorded arrays, with unit and shape (generated from :data:`SCHEMA`).
+FIELDS: Dict[str, str] = {
+    name: f"{doc} ({unit}), shape ({', '.join(_DIM_WORDS[d] for d in dims)}{',' if len(dims) == 1 else ''})"
+    if unit != "-" else f"{doc}, shape ({', '.join(_DIM_WORDS[d] for d in dims)}{',' if len(dims) == 1 else ''})"
+    for name, (dims, unit, _, doc) in SCHEMA.items()
+}
+
+#: Labels of the per-joint, per-link and b components (DataFrame columns, Dataset coordinates).
+_COMPONENTS = {"joint": ("1", "2"), "link": ("1", "2"), "b_entry": ("1", "2")}
 
 
 @dataclass
@@ -86,6 +103,93 @@ class Results:
         """The recorded arrays by name (no copies)."""
         return {name: getattr(self, name) for name in FIELDS}
 
+    # ------------------------------------------------------------------ labelled data
+    def to_xarray(self) -> Any:
+        """The run as an ``xarray.Dataset`` (needs xarray: ``pip install xarray``).
+
+        One variable per recorded array of :data:`SCHEMA`, on the dimensions ``t`` (s), ``x1`` and
+        ``x2`` (the node positions, m), ``joint`` and ``link`` (1, 2), ``b_entry`` (b1, b2) and ``state``
+        (the law's state: the RBF weights for ``rbf``); each variable's attrs hold its ``units``,
+        ``symbol`` and ``long_name``.  The Dataset's attrs hold the configuration (``config_toml``),
+        the diagnostics (``diagnostics_json``) and the flexarm version.
+        """
+        try:
+            import xarray as xr
+        except ImportError as err:  # pragma: no cover - depends on the environment
+            raise ImportError("Results.to_xarray needs xarray: pip install xarray (netCDF files also "
+                              "need netCDF4 or scipy)") from err
+        from . import __version__
+
+        coords: Dict[str, Any] = {
+            "t": ("t", self.t, {"units": "s", "long_name": "time"}),
+            "x1": ("x1", self.x1, {"units": "m", "long_name": "node positions of link 1"}),
+            "x2": ("x2", self.x2, {"units": "m", "long_name": "node positions of link 2"}),
+            "joint": ("joint", [1, 2], {"long_name": "joint (1: the hub, 2: the elbow)"}),
+            "link": ("link", [1, 2], {"long_name": "link"}),
+            "b_entry": ("b_entry", ["b1", "b2"], {"long_name": "b1 (s/m²), b2 (N s) of eq. (18)-(19)"}),
+        }
+        data = {}
+        for name, (dims, unit, symbol, doc) in SCHEMA.items():
+            if name in coords:
+                continue
+            attrs = {"symbol": symbol, "long_name": doc}
+            if unit != "-":
+                attrs["units"] = unit
+            data[name] = (dims, getattr(self, name), attrs)
+        attrs = {"title": "flexarm run", "flexarm_version": __version__,
+                 "config_toml": self.config.to_toml() if self.config is not None else "",
+                 "diagnostics_json": json.dumps(self.diagnostics, default=_jsonable)}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def to_netcdf(self, path: "str | os.PathLike[str]") -> str:
+        """Write :meth:`to_xarray` as a netCDF file (needs xarray and netCDF4 or scipy); returns the
+        path.  :meth:`from_netcdf` (or :meth:`load` of a ``.nc`` path) reads it back."""
+        path = os.fspath(path)
+        if not path.endswith(".nc"):
+            path += ".nc"
+        self.to_xarray().to_netcdf(path)
+        return path
+
+    @classmethod
+    def from_netcdf(cls, path: "str | os.PathLike[str]") -> "Results":
+        """Read a file written by :meth:`to_netcdf`."""
+        import xarray as xr
+
+        from .config import Config
+
+        name = os.fspath(path)
+        with xr.open_dataset(name) as ds:
+            missing = [k for k in FIELDS if k not in ds.variables]
+            if missing:
+                raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
+            arrays = {k: np.array(ds[k].values, dtype=float) for k in FIELDS}
+            toml_text = str(ds.attrs.get("config_toml", ""))
+            diag = json.loads(str(ds.attrs.get("diagnostics_json", "{}")))
+        config = Config.from_toml(toml_text) if toml_text else None
+        _check_shapes(name, arrays, config)
+        return cls(**arrays, config=config, diagnostics=diag)
+
+    def to_dataframe(self) -> Any:
+        """The scalar and per-joint (per-link) series as a ``pandas.DataFrame`` indexed by ``t`` (s):
+        columns ``theta1``, ``theta2``, ``dtheta1``, ... ``f2``, ``a``, ``a_hat``, ``b1``, ``b2``, ``V``;
+        ``df.attrs["units"]`` maps each column to its unit.  The deflection fields (u1, u2) and the
+        law's state stay in :meth:`to_xarray`."""
+        import pandas as pd
+
+        columns: Dict[str, np.ndarray] = {}
+        units: Dict[str, str] = {}
+        for name, (dims, unit, _, _) in SCHEMA.items():
+            if dims == ("t",) and name != "t":
+                columns[name], units[name] = getattr(self, name), unit
+            elif len(dims) == 2 and dims[1] in _COMPONENTS:
+                for k, label in enumerate(_COMPONENTS[dims[1]]):
+                    col = f"{name}{label}"
+                    columns[col] = getattr(self, name)[:, k]
+                    units[col] = unit if unit != "-" else ("s/m²" if label == "1" else "N s")
+        df = pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
+        df.attrs["units"] = dict(units, t="s")
+        return df
+
     # ------------------------------------------------------------------ persistence
     def save(self, path: "str | os.PathLike[str]") -> str:
         """Write a ``.npz`` file atomically (temporary file, then rename); returns the path written.
@@ -119,7 +223,7 @@ class Results:
 
     @classmethod
     def load(cls, path: "str | os.PathLike[str]") -> "Results":
-        """Read a file written by :meth:`save`.
+        """Read a file written by :meth:`save` (or, for a ``.nc`` path, by :meth:`to_netcdf`).
 
         Raises ``ValueError`` naming the file and the damage: not a ``.npz`` (zip) file, a single
         ``.npy`` array, a missing or non-numeric array, an array whose shape does not match the
@@ -129,6 +233,8 @@ class Results:
         from .config import Config, ConfigError
 
         name = os.fspath(path)
+        if name.endswith(".nc"):
+            return cls.from_netcdf(name)
         if not zipfile.is_zipfile(name):
             with open(name, "rb") as fh:
                 head = fh.read(6)

@@ -14,13 +14,37 @@ import numpy as np
 from .results import Results
 
 __all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "format_summary",
-           "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS"]
+           "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS", "unit"]
 
 #: Run diagnostics copied into the summary when present.
 DIAGNOSTIC_KEYS = ("backend", "integrator", "dt", "steps", "wall_time", "stability_limit",
                    "newton_iterations", "jacobian_updates", "max_newton_iterations")
 #: Keys of a summary whose values are text (every other key is a number, NaN when it never happened).
 TEXT_KEYS = ("backend", "integrator")
+
+
+def unit(key: str) -> str:
+    """The unit of a summary key (``"s"``, ``"rad"``, ``"m"``, ``"N m"``, ``"N"``, ``"kg"``, ``"J"``;
+    ``"1"`` for counts, ``""`` for text)."""
+    if key in TEXT_KEYS:
+        return ""
+    if key in ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations"):
+        return "1"
+    if "time" in key or key in ("dt", "stability_limit"):
+        return "s"
+    if key.startswith("final_error_theta"):
+        return "rad"
+    if "tip_deflection" in key:
+        return "m"
+    if key.startswith("peak_tau"):
+        return "N m"
+    if key.startswith("peak_f"):
+        return "N"
+    if key in ("final_a", "final_a_hat"):
+        return "kg"
+    if key.startswith("V_"):
+        return "J"
+    raise KeyError(f"no unit known for summary key {key!r}")
 
 
 def stays_within_after(t: np.ndarray, ok: np.ndarray) -> float:
@@ -134,7 +158,10 @@ def format_summary(s: Dict[str, Any]) -> str:
         f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_f1_after_0.01s'], 'N')}, {_f(s['peak_f2_after_0.01s'], 'N')})",
         f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final a = {_f(s['final_a'], 'kg')}, â = {_f(s['final_a_hat'], 'kg')}",
-        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} (largest increase between records {_f(s['V_max_increase'], 'J', 2)})",
+        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
+        + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
+           if s["V_max_increase"] < 0 else
+           f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"),
     ]
     if s.get("stability_limit") is not None:
         lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")

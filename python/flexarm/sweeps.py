@@ -216,6 +216,39 @@ class SweepTable:
         """Columns as plain lists (Python scalars)."""
         return {name: col.tolist() for name, col in self._data.items()}
 
+    def units(self) -> Dict[str, str]:
+        """The unit of each column that has one: the varied fields' (from the configuration schema)
+        and the metrics' (:func:`flexarm.summary.unit`); "1" for counts, "" for text and status."""
+        from .summary import unit
+
+        out: Dict[str, str] = {}
+        for name in self._data:
+            if name == "run" or name in STATUS_COLUMNS[:2] or name == "error":
+                out[name] = ""
+            elif name == "failure_time":
+                out[name] = "s"
+            elif "." in name:
+                try:
+                    out[name] = str(field_info(name)["unit"])
+                except ConfigError:
+                    out[name] = ""
+            else:
+                try:
+                    out[name] = unit(name)
+                except KeyError:
+                    out[name] = ""
+        return out
+
+    def to_pandas(self) -> Any:
+        """The table as a ``pandas.DataFrame`` (one row per run, the typed columns), with
+        ``df.attrs["units"]`` (:meth:`units`) and ``df.attrs["meta"]`` (how the table was made)."""
+        import pandas as pd
+
+        df = pd.DataFrame({name: col for name, col in self._data.items()})
+        df.attrs["units"] = self.units()
+        df.attrs["meta"] = dict(self.meta)
+        return df
+
     def to_csv(self, path: Union[str, "os.PathLike[str]", None] = None) -> str:
         """Write CSV (a header row, then one row per run; floats in round-trip form) to ``path``,
         and ``meta`` as JSON to the sidecar :meth:`meta_path` (``t.csv`` -> ``t.meta.json``).

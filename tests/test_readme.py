@@ -1,0 +1,41 @@
+"""The README's Python snippets run verbatim (in a scratch directory), and its printed summary is
+what `flexarm nominal` prints."""
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _blocks(kind):
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    return [b.split("\n", 1)[1] for b in text.split("```")[1::2] if b.startswith(kind + "\n")]
+
+
+@pytest.mark.parametrize("index", range(len(_blocks("python"))))
+def test_each_python_snippet_of_the_readme_runs(index, tmp_path):
+    pytest.importorskip("xarray")
+    code = _blocks("python")[index]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def test_the_readme_summary_is_the_printed_one(tmp_path):
+    """The block after "For the nominal case the printed summary reads" is `flexarm nominal`'s output."""
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as fh:
+        text = fh.read()
+    shown = text.split("For the nominal case the printed summary reads:", 1)[1].split("```")[1]
+    shown = shown.split("\n", 1)[1].strip()
+    proc = subprocess.run([sys.executable, "-m", "flexarm", "nominal", "--no-plots", "--quiet", "--out", "out"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    printed = proc.stdout.strip().splitlines()
+    for line in shown.splitlines():
+        if line.strip().startswith("wall time") or "wall" in line:
+            continue
+        assert line.rstrip() in [p.rstrip() for p in printed], line

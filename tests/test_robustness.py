@@ -21,8 +21,10 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
-from hypothesis import strategies as st
+pytest.importorskip("hypothesis")  # in the test extra; the battery needs it
+
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
 import flexarm
 from flexarm import _core, reference

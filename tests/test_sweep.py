@@ -296,8 +296,13 @@ def test_cli_sweep_input_errors(tmp_path):
     spec = tmp_path / "ok.toml"
     spec.write_text(SPEC, encoding="utf-8")
     assert_one_line_error(flexarm_cli("sweep", spec, "--workers", "0"), "--workers", "--help")
-    assert_one_line_error(flexarm_cli("sweep", spec, "--scheduler", "bogus://x"), "--scheduler bogus://x",
-                          "unknown address scheme")
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is not None:
+        assert_one_line_error(flexarm_cli("sweep", spec, "--scheduler", "bogus://x"), "--scheduler bogus://x",
+                              "unknown address scheme")
+    else:  # without dask the option says what it needs
+        assert_one_line_error(flexarm_cli("sweep", spec, "--scheduler", "bogus://x"), "--scheduler needs dask")
     assert flexarm_cli("sweep", "--help").stdout.startswith("usage: flexarm sweep")
 
 

@@ -353,7 +353,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 0
     duration = args.duration if args.duration is not None else (1.5 if args.quick else 15.0)
     sections = args.only or ["solvers", "kernels", "batch", "memory"]
-    log = (lambda line: print(line, file=sys.stderr, flush=True))
+    def log(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
     report: Dict[str, Any] = {"machine": machine(), "load_before": load(),
                               "command": " ".join([os.path.basename(sys.executable)] + sys.argv)}
     if "solvers" in sections:

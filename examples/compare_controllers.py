@@ -33,7 +33,6 @@ from typing import Dict, List, Tuple
 
 import flexarm
 from flexarm.controllers import Controller
-from flexarm.results import Results
 from flexarm.summary import jsonable, summarize
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -77,7 +76,11 @@ def load_controller(spec: str):
         sys.modules[module_name] = module
         loader_spec.loader.exec_module(module)
     else:
-        module = importlib.import_module(target)
+        try:
+            module = importlib.import_module(target)
+        except ImportError as err:
+            raise ValueError(f"--controller {spec!r}: cannot import module {target!r} ({err}); give "
+                             "pkg.module:Class on the Python path, or path/to/file.py:Class") from None
     try:
         cls = getattr(module, name)
     except AttributeError:

@@ -155,3 +155,9 @@ def test_the_sweeps_guide_snippet_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(snippets[0], "sweeps.md", "exec"), {})
     assert capsys.readouterr().out.strip() == "3 0 True"
+
+
+def test_compare_controllers_names_a_module_it_cannot_import(tmp_path):
+    bad = run("compare_controllers.py", "--controller", "nosuchpkg.mod:Cls", cwd=tmp_path, check=False)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "cannot import module 'nosuchpkg.mod'" in bad.stderr

@@ -39,3 +39,16 @@ def test_the_readme_summary_is_the_printed_one(tmp_path):
         if line.strip().startswith("wall time") or "wall" in line:
             continue
         assert line.rstrip() in [p.rstrip() for p in printed], line
+
+
+def test_the_code_passes_ruff():
+    """The lint configuration of pyproject.toml ([tool.ruff]) holds for the package, the examples, the
+    tests and the benchmarks."""
+    import shutil
+
+    ruff = shutil.which("ruff") or os.path.join(os.path.dirname(sys.executable), "ruff")
+    if not os.path.exists(ruff):
+        pytest.skip("ruff is not installed (it is in the test extra)")
+    proc = subprocess.run([ruff, "check", "python", "examples", "tests", "bench"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -363,7 +363,6 @@ def _dask_client(address: str):
 
 
 def _cmd_sweep(args) -> int:
-    import shutil
 
     from .sweeps import SweepError, SweepStore, sweep
 

@@ -207,7 +207,6 @@ class ClaimCheck:
 def _tracking_in_about_1s(c: _Runs) -> List[Dict[str, str]]:
     """claim 1: the RBF estimate tracks a(t) in about 1 s (nominal, Fig. 4)."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     tr = sn["a_hat_tracking_time"]
     ok = _within_factor(tr, 1.0)
@@ -224,7 +223,6 @@ def _tracking_in_about_1s(c: _Runs) -> List[Dict[str, str]]:
 def _joint_errors_converge(c: _Runs) -> List[Dict[str, str]]:
     """claim 2: the joint errors converge to zero (Figs. 3, 9(a))."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     e_end = max(abs(x[f"final_error_theta{i}"]) for x in (sn, scr) for i in (1, 2))
     settle = [x[f"settling_time_theta{i}"] for x in (sn, scr) for i in (1, 2)]
@@ -243,7 +241,6 @@ def _joint_errors_converge(c: _Runs) -> List[Dict[str, str]]:
 def _vibration_suppressed(c: _Runs) -> List[Dict[str, str]]:
     """claim 3: the vibration of both links is suppressed (Figs. 5, 6, 9(c)-(d))."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     rows = []
     ok = True
@@ -270,7 +267,6 @@ def _vibration_suppressed(c: _Runs) -> List[Dict[str, str]]:
 def _rbf_coincides_from_3_2s(c: _Runs) -> List[Dict[str, str]]:
     """claims 4a, 4b: the RBF estimate coincides with a(t) from 3.2 s (comparison, Fig. 9(b))."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     err = _max_rel_error(cr, 3.2, float(cr.t[-1]))
     ok = err <= 0.02
@@ -298,7 +294,6 @@ def _rbf_coincides_from_3_2s(c: _Runs) -> List[Dict[str, str]]:
 def _gain_condition(c: _Runs) -> List[Dict[str, str]]:
     """claim 7: the gain condition (82)."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     k5, bound, sat = nom.config.gain_condition()
     _, bound_c, sat_c = cr.config.gain_condition()
@@ -353,7 +348,7 @@ def _paper_time_step(c: _Runs) -> List[Dict[str, str]]:
 def _paper_grid(c: _Runs) -> List[Dict[str, str]]:
     """claim 9: Δx = 0.06 m."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
+    runs = c.runs
     out: List[Dict[str, str]] = []
     sf = s.get("nominal_fine_grid")
     if sf is not None:
@@ -377,7 +372,6 @@ def _paper_grid(c: _Runs) -> List[Dict[str, str]]:
 def _untestable_statements(c: _Runs) -> List[Dict[str, str]]:
     """claims 10, 11: statements the text alone does not let flexarm check."""
     nom, cr, cb, s, sn, scr, scb = c.unpack()
-    runs, failures = c.runs, c.failures
     out: List[Dict[str, str]] = []
     out.append(_claim(
         "10", "the peak deflections of 'our method' are slightly larger", "§5, Figs. 5-6",
@@ -403,7 +397,7 @@ def _baseline_needs_6s(c: _Runs) -> List[Dict[str, str]]:
 
     Ref. [6]'s law is not given in the paper; the faithful stand-in is ``adaptive`` (the boundary
     law with masses adapted by the Lyapunov gradient), beside the fixed estimate ``boundary``."""
-    cb, ca, ci = c.runs["comparison_boundary"], c.runs["comparison_adaptive"], c.runs["comparison_identifier"]
+    cb, ca = c.runs["comparison_boundary"], c.runs["comparison_adaptive"]
     ta, tb, ti = (c.s[n]["a_hat_tracking_time"] for n in
                   ("comparison_adaptive", "comparison_boundary", "comparison_identifier"))
     off_a = (ca.a_hat[-1] - ca.a[-1]) / ca.a[-1]

@@ -144,7 +144,7 @@ class Simulator:
     u2 = property(lambda self: self._view("u2"), doc="u2 at nodes 1..N2 (m), view")
     v1 = property(lambda self: self._view("v1"), doc="u̇1 at nodes 1..N1 (m/s), view")
     v2 = property(lambda self: self._view("v2"), doc="u̇2 at nodes 1..N2 (m/s), view")
-    I = property(lambda self: self._view("I"), doc="integral states I1, I2 of (18)-(19), view")
+    I = property(lambda self: self._view("I"), doc="integral states I1, I2 of (18)-(19), view")  # noqa: E741 (the paper's name)
     W = property(lambda self: self._view("W"), doc="RBF weights (kg), view (empty unless kind='rbf')")
 
     def set_state(self, y: np.ndarray, time: Optional[float] = None) -> None:

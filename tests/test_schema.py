@@ -134,3 +134,25 @@ def test_submodules_are_attributes_and_load_lazily():
             "else:\n    raise SystemExit('no AttributeError')\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_a_source_tree_without_the_built_core_says_how_to_build_it(tmp_path):
+    """A copy of python/flexarm without the compiled extension: the configuration tools and the twin
+    import; flexarm.Simulator raises an ImportError that says how to build the core."""
+    import shutil
+    import subprocess
+    import sys
+    import sysconfig
+
+    src = os.path.dirname(flexarm.__file__)
+    shutil.copytree(src, tmp_path / "flexarm", ignore=shutil.ignore_patterns("_core*", "__pycache__"))
+    code = ("import flexarm\n"
+            "from flexarm import reference\n"
+            "cfg = flexarm.paper_config()\n"
+            "try:\n    flexarm.Simulator\nexcept ImportError as e:\n    print('HINT', e)\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), sysconfig.get_paths()["purelib"],
+                                                       sysconfig.get_paths()["platlib"]]))
+    proc = subprocess.run([sys.executable, "-S", "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "HINT flexarm's compiled core (flexarm._core) is not built" in proc.stdout
+    assert "pip install ." in proc.stdout and "-e \".[dev]\"" in proc.stdout

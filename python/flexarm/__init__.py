@@ -37,6 +37,20 @@ def __getattr__(name):
         import importlib
 
         return importlib.import_module(f".{name}", __name__)
+    if name == "_core":  # `from . import _core` asks for the attribute before importing the submodule
+        import importlib
+        import os
+
+        try:
+            return importlib.import_module("._core", __name__)
+        except ModuleNotFoundError as err:
+            if err.name != "flexarm._core":
+                raise
+        raise ImportError(
+            f"flexarm's compiled core (flexarm._core) is not built in {os.path.dirname(__file__)}: install the "
+            "package (pip install .), or build it in place for development (README, Development: pip install "
+            "--no-build-isolation -e \".[dev]\"); the configuration tools and flexarm.reference work without it",
+            name="flexarm._core")
     raise AttributeError(f"module 'flexarm' has no attribute {name!r}")
 
 

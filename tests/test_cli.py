@@ -274,3 +274,51 @@ def test_check_prints_the_record_memory(tmp_path):
     path.write_text("")
     assert ("records: 3001 rows of 392 bytes = 1.17639 MB; workspace about 0.049764 MB (time.memory_limit = 4 GB)"
             in flexarm("check", path).stdout)
+
+
+# ------------------------------------------------------------------------------------- machine-readable output
+
+def test_json_output_of_check_run_and_sweep(tmp_path):
+    path = write(tmp_path / "j.toml", "[time]\nduration = 0.3\n")
+    check = json.loads(flexarm("check", path, "--json").stdout)
+    assert check["valid"] and check["n_state"] == 58 and check["grid"]["N2"] == 13
+    assert check["explicit_stability_limit"] == pytest.approx(4.293e-4, rel=1e-3) and not check["dt_stable_explicit"]
+    assert check["gain_condition"]["satisfied"] and len(check["modes"]["lowest"]) == 4
+    assert check["records"]["rows"] == 61 and check["workspace_bytes"] > 0
+    proc = flexarm("run", path, "--json", "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    run = json.loads(proc.stdout)
+    assert run["summary"] == jsonable(summarize(Results.load(tmp_path / "out" / "j.npz")))
+    assert sorted(os.path.basename(f) for f in run["files"]) == ["j.npz", "j.toml", "j_summary.json"]
+    spec = write(tmp_path / "s.toml", '[config]\n"time.duration" = 0.2\n[grid]\n"plant.mt" = [1.5, -1.0]\n')
+    proc = flexarm("sweep", spec, "--json", "--quiet", "--out", tmp_path / "sw")
+    assert proc.returncode == 0, proc.stderr
+    sweep = json.loads(proc.stdout)
+    assert sweep["meta"]["status"] == {"ok": 1, "invalid": 1} and sweep["table"].endswith("s.csv")
+    assert sweep["metrics"]["peak_tip_deflection_2"]["count"] == 1
+
+
+def test_the_json_schema_covers_every_field_with_its_default_and_range():
+    from flexarm.config import SECTIONS, json_schema
+
+    proc = flexarm("config", "--schema")
+    schema = json.loads(proc.stdout)
+    assert schema == json.loads(json.dumps(json_schema()))
+    defaults = Config().to_dict()
+    assert set(schema["properties"]) == set(SECTIONS) == set(defaults)
+    for section, fields in defaults.items():
+        props = schema["properties"][section]["properties"]
+        assert set(props) == set(fields), section
+        for name, value in fields.items():
+            prop = props[name]
+            kind = {"number": (int, float), "integer": (int,), "string": (str,), "array": (list, tuple)}[prop["type"]]
+            assert isinstance(value, kind), (section, name)
+            if "default" in prop:
+                plain = json.loads(json.dumps(value))               # tuples as lists
+                assert prop["default"] == plain, (section, name)
+            if "exclusiveMinimum" in prop:
+                assert value > prop["exclusiveMinimum"]
+            if "enum" in prop:
+                assert value in prop["enum"]
+    mt = schema["properties"]["plant"]["properties"]["mt"]
+    assert mt["exclusiveMinimum"] == 0 and mt["x-unit"] == "kg" and "payload" in mt["description"]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -262,6 +263,13 @@ def _cmd_run(args) -> int:
     _refuse_overwrite(_outputs(args.out, stem, args.plots), args.force)
     res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
                     stem=stem)
+    if args.json:
+        from .summary import jsonable
+
+        written = _write_outputs(res, args.out, stem, args.plots, True)
+        print(json.dumps(jsonable({"config": args.config, "summary": summarize(res), "files": written}),
+                         indent=2, ensure_ascii=False, allow_nan=False))
+        return 0
     print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
           f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
     print(format_summary(summarize(res)))
@@ -272,6 +280,11 @@ def _cmd_run(args) -> int:
 def _cmd_config(args) -> int:
     from .config import comparison_config, paper_config
 
+    if args.schema:
+        from .config import json_schema
+
+        print(json.dumps(json_schema(), indent=2, ensure_ascii=False))
+        return 0
     cfg = comparison_config() if args.comparison else paper_config()
     sys.stdout.write(cfg.to_toml())
     return 0
@@ -282,12 +295,10 @@ MODES_MAX_STATE = 2000
 
 
 def _cmd_check(args) -> int:
-    from .config import GainConditionWarning, describe
+    from .config import BOUNDARY_LAWS, GainConditionWarning, describe, record_row_bytes, workspace_bytes
     from .simulator import Simulator
 
     cfg = _load_config(args.config)
-    print(f"{args.config}: valid")
-    print(describe(cfg))
     explicit = cfg.replace(**{"time.integrator": "explicit"})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GainConditionWarning)  # describe() reports it already
@@ -297,22 +308,58 @@ def _cmd_check(args) -> int:
             stable = True
         except ValueError:
             stable = False
+    found = None
+    if cfg.n_state <= MODES_MAX_STATE:
+        from .analysis import modes
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GainConditionWarning)
+            found = modes(cfg)
+    if args.json:
+        import numpy as np
+
+        from .summary import jsonable
+
+        k5, bound, satisfied = cfg.gain_condition()
+        rows = math.floor(cfg.time.duration / cfg.time.record_every + 1e-9) + 1
+        report = {
+            "config": args.config, "valid": True, "controller": cfg.controller.kind,
+            "integrator": cfg.time.integrator,
+            "grid": {"N1": cfg.N1, "N2": cfg.N2, "h1": cfg.h1, "h2": cfg.h2, "dx": cfg.grid.dx},
+            "n_state": cfg.n_state,
+            "records": {"rows": rows, "bytes": rows * record_row_bytes(cfg.N1, cfg.N2, cfg.n_state - 2 * cfg.n_positions - 2)},
+            "workspace_bytes": workspace_bytes(cfg.n_state, cfg.time.integrator),
+            "explicit_stability_limit": limit, "dt": cfg.time.dt, "dt_stable_explicit": stable,
+            "gain_condition": ({"k5": k5, "bound": bound, "satisfied": satisfied}
+                               if cfg.controller.kind in BOUNDARY_LAWS else None),
+            "modes": None,
+        }
+        if found is not None:
+            k = int(np.argmax(found.growth)) if found.growth.size else -1
+            report["modes"] = {
+                "lowest": [{"omega": float(found.omega[i]), "hz": float(found.hz[i]), "zeta": float(found.zeta[i]),
+                            "growth": float(found.growth[i])} for i in range(min(4, found.omega.size))],
+                "least_damped": (None if found.least_damped < 0 else
+                                 {"mode": found.least_damped + 1, "omega": float(found.omega[found.least_damped]),
+                                  "zeta": float(found.zeta[found.least_damped])}),
+                "unstable": found.unstable,
+                "fastest_growth": None if k < 0 else {"omega": float(found.omega[k]), "growth": float(found.growth[k])},
+            }
+        print(json.dumps(jsonable(report), indent=2, ensure_ascii=False, allow_nan=False))
+        return 0
+    print(f"{args.config}: valid")
+    print(describe(cfg))
     if cfg.time.integrator == "explicit":
         verdict = "ok" if stable else "TOO LARGE: `flexarm run` will refuse it"
     else:
         verdict = "ok" if stable else "above it, fine for the trapezoidal rule"
     print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
-    import numpy as np
-
-    from .analysis import modes
-
-    if cfg.n_state > MODES_MAX_STATE:
+    if found is None:
         print(f"modes: not computed ({cfg.n_state} states; the dense eigen-analysis is done up to "
               f"{MODES_MAX_STATE}: flexarm.analysis.modes computes them on request)")
         return 0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", GainConditionWarning)
-        found = modes(cfg)
+    import numpy as np
+
     print("modes of the closed loop at rest at the target (linearised):")
     print(found.table())
     if found.unstable:
@@ -400,12 +447,21 @@ def _cmd_sweep(args) -> int:
     path = table.to_csv(os.path.join(out, f"{stem}.csv"))
     counts = meta["status"]
     status = ", ".join(f"{v} {k}" for k, v in counts.items())
-    print(f"{args.spec}: {what}")
+    if args.json:
+        from .summary import jsonable
+
+        keep = {k: v for k, v in meta.items() if k not in ("base",)}
+        print(json.dumps(jsonable({"spec": args.spec, "table": path, "meta": keep,
+                                   "metrics": table.metric_statistics()}),
+                         indent=2, ensure_ascii=False, allow_nan=False))
+    else:
+        print(f"{args.spec}: {what}")
     resumed = (f"; {meta['resumed']} found in {out}, {meta['computed']} computed"
                if meta.get("resumed") else "")
     runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
-    print(f"{runs} ({status}) in {meta['wall_time']:.1f} s on {where}{resumed}")
-    print(table.format_metrics())
+    if not args.json:
+        print(f"{runs} ({status}) in {meta['wall_time']:.1f} s on {where}{resumed}")
+        print(table.format_metrics())
     if not args.quiet:
         print(f"wrote {path} and {os.path.basename(table.meta_path(path))}", file=sys.stderr)
     if failure is not None:
@@ -481,6 +537,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="output directory (default: %(default)s)")
     r.add_argument("--plots", action="store_true", help="also write the figures (Figs. 3-8, dashboard)")
     r.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    r.add_argument("--json", action="store_true",
+                   help="print the summary (and the files written) as JSON on stdout instead of the text")
     r.add_argument("--force", action="store_true",
                    help="overwrite existing <stem>.* outputs in DIR (without it, they are refused before the "
                    "run); a run that fails saves what it recorded as <stem>.partial.npz")
@@ -492,12 +550,15 @@ def _parser() -> argparse.ArgumentParser:
     g = c.add_mutually_exclusive_group()
     g.add_argument("--paper", action="store_true", help="the nominal case, eq. (80)-(85) (default)")
     g.add_argument("--comparison", action="store_true", help="the comparison case, Tables 1-2")
+    g.add_argument("--schema", action="store_true",
+                   help="print a JSON Schema of the configuration instead (types, ranges, defaults, units)")
     c.set_defaults(func=_cmd_config)
 
     k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition, the modes",
                        description="Validate a TOML configuration and print the derived grid, the "
                        "state size, the explicit scheme's stability limit and the gain condition (72).")
     k.add_argument("config", metavar="CONFIG.toml", help="configuration file")
+    k.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     k.set_defaults(func=_cmd_check)
 
     a = sub.add_parser("animate", help="animate the deformed arm of a results file (GIF or MP4)",
@@ -554,6 +615,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=_count, default=None, metavar="N",
                    help="threads: on this machine (default: all cores), or per Dask task (default: 1)")
     w.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    w.add_argument("--json", action="store_true",
+                   help="print how the sweep went (meta, status counts, the table's path, min/median/max of "
+                   "each metric) as JSON on stdout instead of the text")
     w.set_defaults(func=_cmd_sweep)
     return p
 

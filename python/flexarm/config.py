@@ -235,6 +235,10 @@ class Constraint:
         """Return ``value`` normalised, or raise :class:`ConfigError` naming ``path``."""
         raise NotImplementedError
 
+    def json_schema(self) -> Dict[str, Any]:
+        """The allowed values as a JSON Schema fragment."""
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class Real(Constraint):
@@ -261,6 +265,16 @@ class Real(Constraint):
         if self.hi is not None:
             return f"{name} {hi_op} {_fmt(self.hi)}"
         return f"{name} finite"
+
+    def json_schema(self) -> Dict[str, Any]:
+        out: Dict[str, Any] = {"type": "number"}
+        if self.lo is not None:
+            out["exclusiveMinimum" if self.lo_strict else "minimum"] = self.lo
+        if self.hi is not None:
+            out["exclusiveMaximum" if self.hi_strict else "maximum"] = self.hi
+        if self.allow_inf:
+            out["x-allows-infinity"] = True  # TOML inf; JSON has no infinity
+        return out
 
     def contains(self, x: float) -> bool:
         """Whether the finite float ``x`` lies in the allowed range."""
@@ -303,6 +317,14 @@ class Integer(Constraint):
             return f"{self.lo} <= {name} <= {self.hi} (integer)"
         return f"{name} >= {self.lo} (integer)" if self.lo is not None else f"{name} an integer"
 
+    def json_schema(self) -> Dict[str, Any]:
+        out: Dict[str, Any] = {"type": "integer"}
+        if self.lo is not None:
+            out["minimum"] = self.lo
+        if self.hi is not None:
+            out["maximum"] = self.hi
+        return out
+
     def validate(self, path: str, name: str, value: Any, doc: str) -> int:
         """Return ``int(value)`` or raise :class:`ConfigError`."""
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
@@ -322,6 +344,9 @@ class Choice(Constraint):
     def describe(self, name: str) -> str:
         """E.g. ``"one of 'free', 'rotary'"``."""
         return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "string", "enum": list(self.options)}
 
     def validate(self, path: str, name: str, value: Any, doc: str) -> str:
         """Return ``value`` (a ``str``) or raise :class:`ConfigError` with the closest option."""
@@ -347,6 +372,9 @@ class RealVector(Constraint):
         """E.g. ``"a list of K >= 1 numbers with sigma[j] > 0"``."""
         return f"a list of K >= 1 numbers with {self.element.describe(name + '[j]')}"
 
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "array", "minItems": 1, "items": self.element.json_schema()}
+
     def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[float, ...]:
         """Return a tuple of floats or raise :class:`ConfigError` naming the bad entry."""
         items = _as_list(value)
@@ -369,6 +397,11 @@ class RealMatrix(Constraint):
     def describe(self, name: str) -> str:
         """E.g. ``"a list of K >= 1 rows of exactly 6 finite numbers"``."""
         return f"a list of K >= 1 rows of exactly {self.columns} finite numbers"
+
+    def json_schema(self) -> Dict[str, Any]:
+        row = {"type": "array", "minItems": self.columns, "maxItems": self.columns,
+               "items": self.element.json_schema()}
+        return {"type": "array", "minItems": 1, "items": row}
 
     def validate(self, path: str, name: str, value: Any,
                  doc: str) -> Tuple[Tuple[float, ...], ...]:
@@ -1138,6 +1171,35 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
             f"cover this configuration (the condition is sufficient, not necessary)"),
             stacklevel=stacklevel)
     return k5, bound, satisfied
+
+
+def json_schema() -> Dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of a configuration, generated from the field list: every
+    section and field with its type, range, default, unit (``x-unit``), the paper's symbol
+    (``x-symbol``) and its description.  The rules between fields (``time.dt <= time.duration``,
+    ``record_every`` a multiple of ``dt``, the grid's cell counts, the memory limit) are checked by
+    :class:`Config` and ``flexarm check``, not by the schema."""
+    sections: Dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        props = {}
+        for f in dataclasses.fields(cls):
+            meta = f.metadata
+            prop = dict(meta["constraint"].json_schema())
+            unit = meta["unit"]
+            prop["description"] = meta["doc"] + (f" [{unit}]" if unit not in ("", "-", "–") else "")
+            default = _plain(f.default)
+            if not (isinstance(default, float) and math.isinf(default)):
+                prop["default"] = default
+            prop["x-unit"] = unit
+            prop["x-symbol"] = meta["symbol"]
+            props[f.name] = prop
+        sections[name] = {"type": "object", "description": (cls.__doc__ or "").strip().splitlines()[0],
+                          "properties": props, "additionalProperties": False}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": "https://flexarm/config.schema.json", "title": "flexarm configuration",
+            "description": "A flexarm configuration (TOML): every field optional, SI units; the rules between "
+                           "fields are checked by flexarm itself.",
+            "type": "object", "properties": sections, "additionalProperties": False}
 
 
 def describe(cfg: Config) -> str:

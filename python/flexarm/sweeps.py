@@ -306,24 +306,33 @@ class SweepTable:
         return cls({name: _parse_column([row[j] for row in body])
                     for j, name in enumerate(header)}, meta if isinstance(meta, dict) else None)
 
-    def format_metrics(self) -> str:
-        """min / median / max of every numeric metric column over the runs with a result, as text."""
+    def metric_statistics(self) -> Dict[str, Dict[str, float]]:
+        """min, median and max of every numeric metric column over the runs with a result (status
+        "ok"), and how many of them have a finite value (``count``; 0: it never happened)."""
         skip = {"run", *self.meta.get("parameters", ()), *STATUS_COLUMNS}
         if "status" in self._data:
             stable = self._data["status"] == "ok"
         else:
             stable = ~self._data["unstable"] if "unstable" in self._data else np.ones(self._n, bool)
-        lines = [f"{'metric':<30} {'min':>12} {'median':>12} {'max':>12}"]
+        out: Dict[str, Dict[str, float]] = {}
         for name, col in self._data.items():
-            if name in skip or col.dtype.kind not in "fi":
+            if name in skip or "." in name or col.dtype.kind not in "fi":
                 continue
             vals = col[stable].astype(float)
             vals = vals[np.isfinite(vals)]
-            if vals.size == 0:
+            out[name] = ({"min": float(np.min(vals)), "median": float(np.median(vals)),
+                          "max": float(np.max(vals)), "count": int(vals.size)} if vals.size else
+                         {"min": math.nan, "median": math.nan, "max": math.nan, "count": 0})
+        return out
+
+    def format_metrics(self) -> str:
+        """min / median / max of every numeric metric column over the runs with a result, as text."""
+        lines = [f"{'metric':<30} {'min':>12} {'median':>12} {'max':>12}"]
+        for name, st in self.metric_statistics().items():
+            if st["count"] == 0:
                 lines.append(f"{name:<30} {'never':>12} {'':>12} {'':>12}")
                 continue
-            lines.append(f"{name:<30} {np.min(vals):12.5g} {np.median(vals):12.5g} "
-                         f"{np.max(vals):12.5g}")
+            lines.append(f"{name:<30} {st['min']:12.5g} {st['median']:12.5g} {st['max']:12.5g}")
         return "\n".join(lines)
 
 

@@ -312,9 +312,9 @@ def _cmd_check(args) -> int:
     if cfg.n_state <= MODES_MAX_STATE:
         from .analysis import modes
 
-        with warnings.catch_warnings():
+        with warnings.catch_warnings():  # the modes do not depend on the integrator (nor on its dt test)
             warnings.simplefilter("ignore", GainConditionWarning)
-            found = modes(cfg)
+            found = modes(cfg.replace(**{"time.integrator": "trapezoidal"}))
     if args.json:
         import numpy as np
 

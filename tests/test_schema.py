@@ -156,3 +156,38 @@ def test_a_source_tree_without_the_built_core_says_how_to_build_it(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "HINT flexarm's compiled core (flexarm._core) is not built" in proc.stdout
     assert "pip install ." in proc.stdout and "-e \".[dev]\"" in proc.stdout
+
+
+def test_the_type_stub_of_the_core_names_what_the_core_exports():
+    """python/flexarm/_core.pyi (for type checkers) against the compiled module: the same public
+    module-level names, and the same methods and properties of Simulator."""
+    import ast
+
+    path = os.path.join(os.path.dirname(flexarm.__file__), "_core.pyi")
+    with open(path, encoding="utf-8") as fh:
+        tree = ast.parse(fh.read())
+    top, methods = set(), set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            top.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            top.add(node.target.id)
+        if isinstance(node, ast.ClassDef) and node.name == "Simulator":
+            methods = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
+    public = {name for name in dir(_core) if not name.startswith("_")}
+    assert top - {"__all__"} == public
+    exported = {name for name in dir(_core.Simulator) if not name.startswith("_")} | {"__init__"}
+    assert methods == exported
+    assert os.path.exists(os.path.join(os.path.dirname(flexarm.__file__), "py.typed"))
+
+
+def test_the_version_has_one_source():
+    """__version__ is the installed distribution's, i.e. pyproject.toml's; CITATION.cff cites it."""
+    tomllib = pytest.importorskip("tomllib")
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as fh:
+        version = tomllib.load(fh)["project"]["version"]
+    assert flexarm.__version__ == version
+    with open(os.path.join(root, "CITATION.cff"), encoding="utf-8") as fh:
+        assert f'version: "{version}"' in fh.read()

@@ -58,7 +58,17 @@ def __dir__():
     return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES})
 
 
-__version__ = "0.1.0"
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml is its one source)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("flexarm")
+    except PackageNotFoundError:  # a source tree that is not installed
+        return "0+unknown"
+
+
+__version__ = _version()
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
            "SweepTable", "check_gain_condition", "comparison_config", "describe", "paper_config", "run_batch",

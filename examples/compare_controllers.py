@@ -72,6 +72,8 @@ def load_controller(spec: str):
             raise ValueError(f"--controller {spec!r}: no file {target!r}")
         module_name = "_user_controller_" + re.sub(r"\W", "_", os.path.splitext(os.path.basename(target))[0])
         loader_spec = importlib.util.spec_from_file_location(module_name, target)
+        if loader_spec is None or loader_spec.loader is None:
+            raise ValueError(f"--controller {spec!r}: {target!r} is not a Python file")
         module = importlib.util.module_from_spec(loader_spec)
         sys.modules[module_name] = module
         loader_spec.loader.exec_module(module)

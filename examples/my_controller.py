@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 
@@ -44,7 +45,7 @@ class GradientBoundaryController(Controller):
     state_size = 2
     uses_oracle = False
 
-    def __init__(self, cfg: flexarm.Config, gamma: float = None, leakage: float = 1.0) -> None:
+    def __init__(self, cfg: flexarm.Config, gamma: Optional[float] = None, leakage: float = 1.0) -> None:
         self.cfg = cfg
         self.gamma = cfg.controller.beta if gamma is None else float(gamma)
         self.leakage = float(leakage)

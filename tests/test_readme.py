@@ -52,3 +52,11 @@ def test_the_code_passes_ruff():
     proc = subprocess.run([ruff, "check", "python", "examples", "tests", "bench"], cwd=ROOT, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_package_and_the_examples_pass_mypy(tmp_path):
+    """[tool.mypy] of pyproject.toml: python/flexarm (with the core's stub) and examples/."""
+    pytest.importorskip("mypy")
+    proc = subprocess.run([sys.executable, "-m", "mypy", "--cache-dir", str(tmp_path / "cache")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Dict, Iterable, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -242,7 +242,7 @@ def clamped_free_frequencies(EI: float, rho: float, L: float, count: int = 3, ti
 # =====================================================================================================
 # 2. Convergence studies
 # =====================================================================================================
-def observed_orders(values: Sequence[float], ratio: Union[float, Sequence[float]] = 2.0) -> np.ndarray:
+def observed_orders(values: Union[Sequence[float], np.ndarray], ratio: Union[float, Sequence[float]] = 2.0) -> np.ndarray:
     """Orders from successive differences of values under refinement by ``ratio`` (no exact value needed).
 
     p_i = log(|v_i - v_{i+1}| / |v_{i+1} - v_{i+2}|) / log(r_i), one per triple of consecutive values;
@@ -257,7 +257,7 @@ def observed_orders(values: Sequence[float], ratio: Union[float, Sequence[float]
     return np.where(np.isfinite(p), p, np.nan)
 
 
-def error_orders(errors: Sequence[float], steps: Sequence[float]) -> np.ndarray:
+def error_orders(errors: Union[Sequence[float], np.ndarray], steps: Sequence[float]) -> np.ndarray:
     """Orders from errors against a reference: p_i = log(e_i / e_{i+1}) / log(s_i / s_{i+1})."""
     e = np.asarray(errors, dtype=float)
     s = np.asarray(steps, dtype=float)
@@ -344,8 +344,8 @@ def key_outputs(res: Results, outputs: Iterable[str] = KEY_OUTPUTS, band: float 
         elif name == "a_hat_final":
             out[name] = float(res.a_hat[-1])
         elif "@" in name:
-            signal, _, when = name.partition("@")
-            out[name] = float(np.interp(float(when), res.t, _signal(res, signal)))
+            signal, _, at = name.partition("@")
+            out[name] = float(np.interp(float(at), res.t, _signal(res, signal)))
         else:
             raise ValueError(f"unknown output {name!r}: expected one of {', '.join(KEY_OUTPUTS)}, "
                              f"peak_tip_time_1/2 or '<signal>@<time>'")
@@ -471,8 +471,8 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
         return _run(base.replace(**changes), simulator)
 
     ref = run(ref_dt, reference_integrator)
-    errors = {s: [] for s in signals}
-    values = {s: [] for s in signals}
+    errors: Dict[str, List[float]] = {s: [] for s in signals}
+    values: Dict[str, List[float]] = {s: [] for s in signals}
     for dt in dts:
         res = run(dt, integrator)
         if res.t.shape != ref.t.shape:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Callable, Iterator, Optional, Tuple
+from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
 import numpy as np
 
@@ -156,7 +156,7 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int) -> Iterator[np.nd
             ax.plot(target[:, 0], target[:, 1], color="0.6", ls="--", lw=1.2,
                     label=f"target θ1d = {th1d:g}, θ2d = {th2d:g} rad")
         ax.plot([0], [0], marker="s", ms=12, color="0.25", zorder=5)
-        moving = dict(
+        moving: Dict[str, Any] = dict(
             path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path")[0],
             link1=ax.plot([], [], color="C0", lw=3.5, solid_capstyle="round", label="link 1")[0],
             link2=ax.plot([], [], color="C1", lw=3.5, solid_capstyle="round", label="link 2")[0],
@@ -223,6 +223,7 @@ def _write_mp4(out: str, frames: Iterator[np.ndarray], n: int, fps: float, ffmpe
            "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
            "-c:v", "libx264", "-pix_fmt", "yuv420p", "-movflags", "+faststart", out]
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdin is not None and proc.stderr is not None
     try:
         for i, rgb in enumerate(_chain(first, frames)):
             proc.stdin.write(np.ascontiguousarray(rgb).tobytes())

@@ -69,7 +69,7 @@ def _log(quiet: bool) -> Callable[[str], None]:
     return log
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     lines = [part.strip() for part in str(text).splitlines() if part.strip()]
     return "; ".join(lines) if lines else "(no message)"
 

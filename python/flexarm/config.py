@@ -147,7 +147,7 @@ def parse_toml(text: str) -> Dict[str, Any]:
     except RecursionError:
         raise ConfigError(f"invalid TOML: arrays or tables nested too deeply for the TOML reader (a "
                           f"configuration needs 3 levels; at most {MAX_TOML_DEPTH} are read)") from None
-    stack = [(data, 1)]
+    stack: List[Tuple[Any, int]] = [(data, 1)]
     while stack:  # iteratively: a deep input must not exhaust the recursion limit here either
         value, depth = stack.pop()
         if depth > MAX_TOML_DEPTH:
@@ -330,7 +330,7 @@ class Integer(Constraint):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
                                        self.describe(name), doc), path)
-        if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
+        if (self.lo is not None and int(value) < self.lo) or (self.hi is not None and int(value) > self.hi):
             raise ConfigError(_message(path, value, "is out of range", self.describe(name), doc), path)
         return int(value)
 
@@ -481,7 +481,7 @@ class _Section:
         """A :class:`ConfigError` for an unknown key of this section, with the closest valid key."""
         path = f"{cls._section}.{key}"
         for name, section_cls in SECTIONS.items():
-            if name != cls._section and key in section_cls.field_names():
+            if name != cls._section and key in section_cls.field_names():  # type: ignore[attr-defined]
                 return ConfigError(f"unknown key {path!r}; did you mean '{name}.{key}'?", path)
         close = _suggest(key, cls.field_names())
         if close is not None:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import inspect
 import math
 import threading
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -245,7 +245,7 @@ class CompiledController(Controller):
     __slots__ = ("_law", "_py_func", "_state_size", "_x0", "_params", "_uses_oracle", "_name", "_cfunc")
 
     def __init__(self, law: Callable, *, state_size: int = 0, initial_state: Optional[Sequence[float]] = None,
-                 params: Sequence[float] = (), uses_oracle: bool = False, name: Optional[str] = None) -> None:
+                 params: Union[Sequence[float], np.ndarray] = (), uses_oracle: bool = False, name: Optional[str] = None) -> None:
         py_func = getattr(law, "py_func", law)
         if not inspect.isfunction(py_func):
             raise TypeError(f"law must be a Python function law(m, x, p, u, dx) (or a numba.njit one), "

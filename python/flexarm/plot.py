@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -416,7 +416,7 @@ def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dic
     }
 
 
-def save_figures(figures: Dict[str, object], directory: str, prefix: str = "",
+def save_figures(figures: Dict[str, Any], directory: str, prefix: str = "",
                  dpi: int = 110) -> List[str]:
     """Save each figure as ``directory/<prefix><stem>.png``, close it, and return the paths."""
     plt = _plt()

@@ -797,7 +797,7 @@ class TrapezoidalIntegrator:
         """Advance ``y`` (in place) by one step; raises NumericalInstabilityError if Newton fails."""
         dt, tol = self.dt, self.tol
         y_n = y.copy()
-        if self._F_n is None or not np.array_equal(self._y_of_F_n, y_n):
+        if self._F_n is None or self._y_of_F_n is None or not np.array_equal(self._y_of_F_n, y_n):
             self._F_n = self._F(y_n)       # the state was written from outside since the last step
         F_n = self._F_n
         fresh = False                      # J evaluated at y_n in this step?
@@ -808,6 +808,7 @@ class TrapezoidalIntegrator:
         while True:
             # predictor: one linearly implicit Euler step = the first simplified-Newton iterate from
             # y_n, whose residual -dt F_n is known (a solve, no evaluation of F)
+            assert self._A_inv is not None
             yk = y_n + self._A_inv @ (dt * F_n)
             eta = max(self._eta, EPS) ** 0.8   # contraction estimate carried over from the last step
             converged = False

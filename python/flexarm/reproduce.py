@@ -319,7 +319,7 @@ def _paper_time_step(c: _Runs) -> List[Dict[str, str]]:
     ex = runs.get("nominal_explicit")
     se = s.get("nominal_explicit")
     diffs = ""
-    if se is not None:
+    if se is not None and ex is not None:
         dp = max(_rel_change(se[f"peak_tip_deflection_{i}"], sn[f"peak_tip_deflection_{i}"]) for i in (1, 2))
         ds = max(abs(se[f"settling_time_theta{i}"] - sn[f"settling_time_theta{i}"]) for i in (1, 2))
         diffs = (f"; explicit at Δt = {_sci(ex.config.time.dt)} vs trapezoidal at 5e-4 s: peak tip "

@@ -208,7 +208,7 @@ class Results:
         fd, tmp = tempfile.mkstemp(prefix=_part_prefix(), suffix=".npz.part", dir=directory)
         try:
             with os.fdopen(fd, "wb") as handle:
-                np.savez_compressed(handle, **payload)
+                np.savez_compressed(handle, **payload)  # type: ignore[arg-type]
                 handle.flush()
                 os.fsync(handle.fileno())
             umask = os.umask(0)

@@ -252,9 +252,10 @@ class Simulator:
         except BaseException as err:  # Ctrl-C, or an exception of a Python law or of progress
             partial = getattr(err, "partial_results", None)
             if isinstance(partial, dict):
-                err.partial_results = self._results(partial, wall_time=float("nan"))
+                kept = self._results(partial, wall_time=float("nan"))
+                setattr(err, "partial_results", kept)
                 _note(err, f"flexarm: the run stopped at t = {self.time:g} s (step {self.steps}); what it "
-                           f"recorded is in this exception's partial_results ({len(err.partial_results)} records)")
+                           f"recorded is in this exception's partial_results ({len(kept)} records)")
             raise
         wall = arrays.pop("wall_time")
         return self._results(arrays, wall_time=wall)

@@ -147,7 +147,7 @@ class SweepTable:
     (NaN equal to NaN; ``meta`` is not compared).
     """
 
-    def __init__(self, columns: Mapping[str, Sequence[Any]],
+    def __init__(self, columns: Mapping[str, Union[Sequence[Any], np.ndarray]],
                  meta: Optional[Mapping[str, Any]] = None) -> None:
         self._data: Dict[str, np.ndarray] = {}
         n = None
@@ -522,7 +522,7 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
         raise SpecError(f"samples: {n} runs: expected at most {MAX_RUNS} runs per sweep; split it into several "
                         "sweeps")
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy)
+        seed = int(np.random.SeedSequence().entropy)  # type: ignore[arg-type]
     rng = np.random.default_rng(int(seed))
     columns = []
     for name in flat:
@@ -1083,7 +1083,8 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                 the_store.append(cells(i, entries[i]))
         todo = [i for i in range(len(rows)) if i not in errors and i not in done]
         # the explicit limit only when asked for (not a by-product of the step check any more)
-        limits = explicit_limits([configs[i] for i in todo]) if "stability_limit" in metric_names else None
+        valid_todo: List[Config] = [configs[i] for i in todo]  # type: ignore[misc]  # (not None: todo)
+        limits = explicit_limits(valid_todo) if "stability_limit" in metric_names else None
         hook = make_progress(progress, len(todo), f"sweep ({kind})")
 
         def keep(k: int, entry: Any) -> None:
@@ -1091,7 +1092,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                 the_store.append(cells(todo[k], entry))
 
         if client is None:
-            computed = execute([configs[i] for i in todo], [checked[i] for i in todo], threads, "summary",
+            computed = execute(valid_todo, [checked[i] for i in todo], threads, "summary",
                                hook, reduce=reducer, limits=limits,
                                controllers=None if controllers is None else [controllers[i] for i in todo],
                                catch=True, on_entry=keep)

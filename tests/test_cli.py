@@ -5,6 +5,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from flexarm import Results
@@ -322,3 +323,30 @@ def test_the_json_schema_covers_every_field_with_its_default_and_range():
                 assert value in prop["enum"]
     mt = schema["properties"]["plant"]["properties"]["mt"]
     assert mt["exclusiveMinimum"] == 0 and mt["x-unit"] == "kg" and "payload" in mt["description"]
+
+
+def test_plot_draws_fig9_from_results_files_and_the_zoom_is_dense(tmp_path):
+    from flexarm.cli import _zoom_run
+
+    a = write(tmp_path / "a.toml", "[time]\nduration = 1.0\n")
+    b = write(tmp_path / "b.toml", '[time]\nduration = 1.0\n[controller]\nkind = "boundary"\n')
+    for path in (a, b):
+        assert flexarm("run", path, "--quiet", "--out", tmp_path / "o").returncode == 0
+    proc = flexarm("plot", "comparison", tmp_path / "o" / "a.npz", tmp_path / "o" / "b.npz", "--out", tmp_path / "f")
+    assert proc.returncode == 0, proc.stderr
+    for name in ("fig9_comparison.png", "fig9_tip_deflections.png"):
+        data = (tmp_path / "f" / name).read_bytes()
+        assert data.startswith(PNG) and len(data) > 20000
+    assert_one_line_error(flexarm("plot", "comparison", tmp_path / "o" / "a.npz", "--out", tmp_path / "f"),
+                          "takes 2 to 4 results files")
+    assert_one_line_error(flexarm("plot", "comparison", tmp_path / "o" / "a.npz", tmp_path / "o" / "b.npz",
+                                  "--out", tmp_path / "f"), "fig9_comparison.png exists", "--force")
+    other = write(tmp_path / "c.toml", "[time]\nduration = 1.0\n[plant]\nmt = 1.0\n")
+    assert flexarm("run", other, "--quiet", "--out", tmp_path / "o").returncode == 0
+    assert_one_line_error(flexarm("plot", "comparison", tmp_path / "o" / "a.npz", tmp_path / "o" / "c.npz",
+                                  "--out", tmp_path / "g"), "cannot compare", "share the plant")
+    # the zoom panels of Figs. 7-8 come from the first 20 ms recorded at every step
+    res = Results.load(tmp_path / "o" / "a.npz")
+    zoom = _zoom_run(res)
+    assert zoom.t[1] - zoom.t[0] == pytest.approx(res.config.time.dt) and zoom.t[-1] == pytest.approx(0.02)
+    np.testing.assert_allclose(zoom.tau[::10][:5], res.tau[:5], rtol=1e-12, atol=1e-12)   # the same run

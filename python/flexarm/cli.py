@@ -4,6 +4,7 @@
     flexarm run CONFIG.toml [--out DIR] [--plots] [--force] [--quiet]
     flexarm config [--paper | --comparison]          a complete, commented TOML configuration
     flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72), modes
+    flexarm plot {paper,comparison} RESULTS.npz ... [--out DIR] [--force]
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
     flexarm nominal [--out DIR] [--integrator ...] [--no-plots] [--force] [--quiet]
     flexarm sweep SPEC.toml [--out DIR] [--restart] [--strict] [--scheduler ADDRESS] [--workers N] [--quiet]
@@ -190,6 +191,24 @@ def _simulate(cfg, label: str, quiet: bool, source: str = "", out: Optional[str]
     return res
 
 
+#: Simulated time of the dense run behind the zoom panels of Figs. 7-8 (the t = 0 step of the inputs).
+ZOOM_DURATION = 0.02
+
+
+def _zoom_run(res):
+    """The first ZOOM_DURATION s of the same configuration recorded at every step, for the zoom panels
+    of Figs. 7-8 (None when the run's own records are that dense, or the run is a sampled one: the zoom
+    would not show its held inputs any better)."""
+    from .simulator import Simulator
+
+    cfg = res.config
+    if cfg is None or cfg.time.record_every <= cfg.time.dt * (1 + 1e-9):
+        return None
+    duration = min(ZOOM_DURATION, cfg.time.duration)
+    dense = cfg.replace(**{"time.duration": duration, "time.record_every": cfg.time.dt})
+    return Simulator(dense, check_stability=False).run()
+
+
 def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[str]:
     from .summary import jsonable, summarize
 
@@ -209,7 +228,7 @@ def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[s
         matplotlib.use("Agg")
         from .plot import paper_figures, save_figures
 
-        written += save_figures(paper_figures(res), out, prefix=f"{stem}_")
+        written += save_figures(paper_figures(res, _zoom_run(res)), out, prefix=f"{stem}_")
     if not quiet:
         print(f"wrote {len(written)} files to {out}{os.sep}", file=sys.stderr)
     return written
@@ -368,6 +387,45 @@ def _cmd_check(args) -> int:
                  f"Re λ = {found.growth[k]:.3g} 1/s" if k >= 0 and found.growth[k] > found.tolerance
                  else f"an eigenvalue has Re λ = {float(np.max(found.eigenvalues.real)):.3g} 1/s")
         print(f"warning: the linearised closed loop is unstable at the target: {where}")
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plot import comparison_figures, paper_figures, save_figures
+
+    runs = [_load_results(p) for p in args.results]
+    for path, res in zip(args.results, runs):
+        if res.config is None:
+            raise InputError(f"{path} carries no configuration: flexarm plot needs results written by "
+                             "flexarm (Results.save, `flexarm run`)")
+    if args.kind == "paper":
+        if len(runs) != 1:
+            raise InputError(f"flexarm plot paper takes one results file, got {len(runs)}")
+        stem = os.path.splitext(os.path.basename(args.results[0]))[0]
+        figures, prefix = paper_figures(runs[0], _zoom_run(runs[0])), f"{stem}_"
+    else:
+        if not 2 <= len(runs) <= 4:
+            raise InputError(f"flexarm plot comparison takes 2 to 4 results files (the first is the reference, "
+                             f"e.g. rbf), got {len(runs)}")
+        try:
+            figures = comparison_figures(*runs)
+        except ValueError as err:  # runs of different cases or grids
+            raise InputError(f"cannot compare these runs: {err}") from None
+        prefix = ""
+    targets = [os.path.join(args.out, f"{prefix}{name}.png") for name in figures]
+    try:
+        _refuse_overwrite(targets, args.force)
+    except InputError:
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
+        raise
+    written = save_figures(figures, args.out, prefix=prefix)
+    for path in written:
+        print(path)
     return 0
 
 
@@ -560,6 +618,18 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("config", metavar="CONFIG.toml", help="configuration file")
     k.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     k.set_defaults(func=_cmd_check)
+
+    pl = sub.add_parser("plot", help="draw the paper's figures from results files (Figs. 3-8, or Fig. 9 of 2-4 runs)",
+                        description="Draw figures from results files written by `flexarm run` or `flexarm "
+                        "reproduce`: `paper` draws Figs. 3-8 and the dashboard of one run (the zoom of Figs. "
+                        "7-8 from a dense rerun of its first 20 ms); `comparison` draws Fig. 9 and the tip "
+                        "deflections of 2 to 4 runs of one case (the first is the reference, e.g. the rbf "
+                        "law).")
+    pl.add_argument("kind", choices=("paper", "comparison"), help="which figures")
+    pl.add_argument("results", metavar="RESULTS.npz", nargs="+", help="results files")
+    pl.add_argument("--out", default="flexarm-output", metavar="DIR", help="output directory (default: %(default)s)")
+    pl.add_argument("--force", action="store_true", help="overwrite existing figures")
+    pl.set_defaults(func=_cmd_plot)
 
     a = sub.add_parser("animate", help="animate the deformed arm of a results file (GIF or MP4)",
                        description="Draw the deformed arm in the plane (joint 1 at the origin, both "

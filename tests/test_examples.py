@@ -161,3 +161,22 @@ def test_compare_controllers_names_a_module_it_cannot_import(tmp_path):
     bad = run("compare_controllers.py", "--controller", "nosuchpkg.mod:Cls", cwd=tmp_path, check=False)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "cannot import module 'nosuchpkg.mod'" in bad.stderr
+
+
+def test_the_quickstart_notebook_runs_and_is_stored_without_outputs(tmp_path, monkeypatch):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    path = os.path.join(EXAMPLES, "quickstart.ipynb")
+    nb = nbformat.read(path, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert code and all(not c.outputs and c.execution_count is None for c in code)   # stripped
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    import warnings
+
+    with warnings.catch_warnings():  # the Jupyter stack's own deprecation notices are not ours
+        warnings.simplefilter("ignore", DeprecationWarning)
+        nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    text = "".join(o.get("text", "") for c in code for o in c.outputs if o.output_type == "stream")
+    assert "final angles (rad): [0.5" in text and "return over 0.5 s" in text
+    assert not [o for c in code for o in c.outputs if o.output_type == "error"]

@@ -31,6 +31,10 @@ CASES = {
     "pd": paper_config().replace(**{"controller.kind": "pd"}),
     "none-rotary": paper_config().replace(**{"controller.kind": "none", "plant.tip_moment": "rotary"}),
     "fine-grid": paper_config().replace(**{"grid.dx": 0.02}),
+    # structural damping (docs/model.md §3): Kelvin-Voigt and viscous, on both links and tip conditions
+    "damped": paper_config().replace(**{"plant.kv1": 2e-3, "plant.kv2": 1e-3, "plant.cv1": 0.3, "plant.cv2": 0.5}),
+    "damped-identifier-rotary": comparison_config().replace(**{
+        "controller.kind": "identifier", "plant.tip_moment": "rotary", "plant.kv1": 1e-3, "plant.cv2": 0.4}),
 }
 
 

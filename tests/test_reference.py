@@ -177,6 +177,25 @@ def test_discrete_dissipation_identity(kind, tip):
             assert np.isfinite(dV)
 
 
+@pytest.mark.parametrize("kind", ["rbf", "boundary"])
+@pytest.mark.parametrize("damping", [{"plant.kv1": 2e-3, "plant.kv2": 1e-3},
+                                     {"plant.cv1": 0.3, "plant.cv2": 0.5},
+                                     {"plant.kv1": 1e-3, "plant.kv2": 3e-3, "plant.cv1": 0.2, "plant.cv2": 0.1}],
+                         ids=["kelvin-voigt", "viscous", "both"])
+def test_with_structural_damping_the_identity_loses_exactly_the_dissipation(kind, damping):
+    """dV/dt = (70) - D at any state, D = reference.dissipation (Kelvin-Voigt on the strain weights,
+    drag on the lumped masses); without D the identity misses by D (docs/model.md §7)."""
+    cfg = paper_config().replace(**dict(damping, **{"controller.kind": kind}))
+    m = ref.build_model(cfg)
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        y = random_state(m, rng)
+        dV, rate, D = _dV_along_F(m, y, ref.lyapunov), _rate70(m, y), ref.dissipation(m, y)
+        assert D > 0
+        assert dV == pytest.approx(rate - D, rel=1e-7, abs=1e-7 * (abs(rate) + D))
+        assert abs(dV - rate) > 1e-3 * D
+
+
 def test_without_the_root_half_cell_the_identity_breaks():
     """Why link 2's root half cell is in V (trapezoid weight h2/2) and in the tip equation of link 1:
     dropping it from V leaves dV/dt short of (70) by the power of that cell, rho2 (h2/2) ż2(0) d/dt ż2(0),

@@ -55,6 +55,9 @@ void Config::validate() const {
                              {"plant.Jt2", p.Jt2}, {"plant.m1", p.m1}, {"plant.m2", p.m2}, {"plant.mt", p.mt}})
     positive(name, value);
   one_of("plant.tip_moment", p.tip_moment, {"free", "rotary"});
+  for (auto [name, value] : {std::pair{"plant.kv1", p.kv1}, {"plant.kv2", p.kv2}, {"plant.cv1", p.cv1},
+                             {"plant.cv2", p.cv2}})
+    if (!std::isfinite(value) || value < 0) fail(name, "a finite number >= 0", fmt(value));
   finite("target.theta1d", target.theta1d);
   finite("target.theta2d", target.theta2d);
   one_of("target.profile", target.profile, {"step", "quintic"});

@@ -302,8 +302,14 @@ ExplicitStability::ExplicitStability(System& sys, const Eigen::VectorXd& y, Stab
     return;
   }
   const PlantParams& p = sys.config().plant;
-  const double h1 = sys.model().h1(), h2 = sys.model().h2();
-  interior_ = std::min(0.5 * h1 * h1 * std::sqrt(p.rho1 / p.EI1), 0.5 * h2 * h2 * std::sqrt(p.rho2 / p.EI2));
+  // the stencil's highest mode, omega = 4/h^2 sqrt(EI/rho), with its damping c = kv omega^2 + cv/rho:
+  // symplectic Euler on q'' = -omega^2 q - c q' is stable for dt^2 omega^2 + 2 dt c <= 4
+  auto stencil_limit = [](double h, double EI, double rho, double kv, double cv) {
+    const double w2 = 16.0 * EI / (rho * h * h * h * h), c = kv * w2 + cv / rho;
+    return (-c + std::sqrt(c * c + 4.0 * w2)) / w2;
+  };
+  interior_ = std::min(stencil_limit(sys.model().h1(), p.EI1, p.rho1, p.kv1, p.cv1),
+                       stencil_limit(sys.model().h2(), p.EI2, p.rho2, p.kv2, p.cv2));
   const std::vector<int> idx = border_indices(L, np_);
   J_ = fd_jacobian_block(sys, y, idx);
 }

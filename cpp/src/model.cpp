@@ -73,6 +73,15 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
 }
 
+void Model::moment_curvature(const double* y, int link, double* out) const {
+  curvature(y, link, out);
+  const double kv = link == 1 ? p_.kv1 : p_.kv2;
+  if (kv == 0.0) return;
+  // plus kv times the curvature of the rates, from the same stencil and ghosts (no scratch)
+  const LinkView r = link_view(lay_, y + lay_.rate, link, link == 1 ? h1_ : h2_);
+  for (int j = 0; j <= r.N; ++j) out[j] += kv * r.kappa(j);
+}
+
 void Model::curvature(const double* y, int link, double* out) const {
   const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
   const double* u = v.u;  // u[j - 1] = node j
@@ -107,15 +116,20 @@ void Model::signals(const double* y, Signals& s) const {
   s.sin2 = s2;
   s.z1E_dot = p.L1 * s.dtheta1 + v1E;                                     // (5)
   s.z2E_dot = p.L2 * (s.dtheta1 + s.dtheta2) + v2E + s.z1E_dot * c2;     // (6), (26)
-  // boundary signals on the grid (docs/model.md §5)
-  const double k1N = l1.kappa(l1.N), k2N = l2.kappa(l2.N);
-  s.u1pp0 = l1.kappa(0);
+  // boundary signals on the grid (docs/model.md §5): moments / EI, i.e. kappa + kv kappa_t with
+  // Kelvin-Voigt damping (the curvature of the rates from the same stencil)
+  const LinkView r1 = link_view(lay_, v, 1, h1_), r2 = link_view(lay_, v, 2, h2_);
+  const double kv1 = p.kv1, kv2 = p.kv2;
+  auto m1 = [&](int j) { return l1.kappa(j) + (kv1 != 0.0 ? kv1 * r1.kappa(j) : 0.0); };
+  auto m2 = [&](int j) { return l2.kappa(j) + (kv2 != 0.0 ? kv2 * r2.kappa(j) : 0.0); };
+  const double k1N = m1(l1.N), k2N = m2(l2.N);
+  s.u1pp0 = m1(0);
   s.u1ppL = k1N;
-  s.u1pppL = (k1N - l1.kappa(l1.N - 1)) / h1_;
-  s.u2pp0 = l2.kappa(0);
+  s.u1pppL = (k1N - m1(l1.N - 1)) / h1_;
+  s.u2pp0 = m2(0);
   s.u2ppL = k2N;
-  s.u2pppL = (k2N - l2.kappa(l2.N - 1)) / h2_;
-  s.u2ppp0 = (l2.kappa(1) - l2.kappa(0)) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
+  s.u2pppL = (k2N - m2(l2.N - 1)) / h2_;
+  s.u2ppp0 = (m2(1) - m2(0)) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
   s.I1 = y[lay_.integ];
   s.I2 = y[lay_.integ + 1];
   s.b1 = c2 * s.I1;  // (18)
@@ -145,26 +159,35 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   // mu_dot z1E_dot with mu = rho2 h2/2 cos^2(theta2) (docs/model.md §5)
   const double mu = 0.5 * p.rho2 * h2_ * s.cos2 * s.cos2;
   const double mu_dot = -p.rho2 * h2_ * s.cos2 * s.sin2 * s.dtheta2;
-  const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot) /
+  // viscous damping on the absolute transverse velocities (docs/model.md §3): the tip-1 half cells (link
+  // 1's and link 2's root cell, with the same projection as its mass) and the nodes below
+  const double drag1 = (0.5 * p.cv1 * h1_ + 0.5 * p.cv2 * h2_ * s.cos2 * s.cos2) * s.z1E_dot;
+  const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot - drag1) /
                           (s.a + 0.5 * p.rho1 * h1_ + mu);
+  const double* v = y + lay_.rate;
   // link 1 interior (7): rho1 (x theta1'' + u1'') = -EI1 u1''''
   double* k1 = kappa;
-  curvature(y, 1, k1);
+  moment_curvature(y, 1, k1);  // with Kelvin-Voigt damping, and the drag cv1 z1_t below
   double* a1 = acc + lay_.u1;
-  const double c1 = p.EI1 / (p.rho1 * h1_ * h1_);
+  const double c1 = p.EI1 / (p.rho1 * h1_ * h1_), g1 = p.cv1 / p.rho1;
   for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1_[j] * ddth1;
+  if (g1 != 0.0)
+    for (int j = 1; j < N1; ++j) a1[j - 1] -= g1 * (x1_[j] * s.dtheta1 + v[lay_.u1 + j - 1]);
   a1[N1 - 1] = z1E_ddot - p.L1 * ddth1;
   // link 2 interior (8): rho2 (x (theta1'' + theta2'') + u2'' + G3) = -EI2 u2''''
   const double c2 = s.cos2, s2 = s.sin2;
   const double G3 = z1E_ddot * c2 - s.z1E_dot * s.dtheta2 * s2;  // transverse acceleration of joint 2
   const double ddth12 = ddth1 + ddth2;
   double* k2 = kappa + N1 + 1;
-  curvature(y, 2, k2);
+  moment_curvature(y, 2, k2);
   double* a2 = acc + lay_.u2;
-  const double cc2 = p.EI2 / (p.rho2 * h2_ * h2_);
+  const double cc2 = p.EI2 / (p.rho2 * h2_ * h2_), g2 = p.cv2 / p.rho2;
   for (int j = 1; j < N2; ++j) a2[j - 1] = -cc2 * (k2[j + 1] - 2.0 * k2[j] + k2[j - 1]) - x2_[j] * ddth12 - G3;
-  // tip of link 2, shear condition (15) on the half cell
-  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2) / (p.mt + 0.5 * p.rho2 * h2_);
+  if (g2 != 0.0)
+    for (int j = 1; j < N2; ++j)
+      a2[j - 1] -= g2 * (x2_[j] * (s.dtheta1 + s.dtheta2) + v[lay_.u2 + j - 1] + s.z1E_dot * c2);
+  // tip of link 2, shear condition (15) on the half cell, with its drag
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot) / (p.mt + 0.5 * p.rho2 * h2_);
   a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
   if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
     acc[lay_.psi] = -p.EI1 * k1[N1] / p.Jt1 - ddth1;

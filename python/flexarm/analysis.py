@@ -522,6 +522,17 @@ def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
     return a_dot, mu_dot
 
 
+def _refuse_damping(cfg: Config, what: str) -> None:
+    """The balances from records need every velocity of the links for the damping's dissipation, which
+    a run does not record: refused, pointing at flexarm.reference.dissipation."""
+    p = cfg.plant
+    damped = [f"plant.{k} = {getattr(p, k):g}" for k in ("kv1", "kv2", "cv1", "cv2") if getattr(p, k, 0.0)]
+    if damped:
+        raise ValueError(f"{what} does not cover structural damping ({', '.join(damped)}): its dissipation "
+                         "needs the velocities of every node, which runs do not record; "
+                         "flexarm.reference.dissipation(model, y) gives it at a state (docs/model.md §7)")
+
+
 def lyapunov_rate(res: Results) -> LyapunovRate:
     """Compare the recorded V with (70) without network terms, from the recorded arrays alone.
 
@@ -533,6 +544,7 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     discrete flow; what is left along a run is the integrator's error.
     """
     c = res.config.controller
+    _refuse_damping(res.config, "lyapunov_rate()")
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
     a_dot, mu_dot = _mass_rates(res)
@@ -601,6 +613,7 @@ def energy(res: Results) -> EnergyBalance:
     if p.tip_moment != "free":
         raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
                          "(the rotary tip inertias are not in V)")
+    _refuse_damping(cfg, "energy()")
     if cfg.target.profile != "step":
         raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
                          "'step' (V's rates are then the joint rates)")

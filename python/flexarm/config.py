@@ -559,6 +559,14 @@ class PlantConfig(_Section):
     tip_moment: str = _param("free", "–", "–",
                              "tip moment condition: 'free' u''(L) = 0, or 'rotary' tip inertias "
                              "Jt1, Jt2 as in (16)", Choice(TIP_MOMENTS))
+    kv1: float = _param(0.0, "s", "c_kv1", "Kelvin-Voigt (strain-rate) damping of link 1: moment "
+                        "EI1 (u1'' + kv1 u̇1''); 0: the paper's undamped beam (docs/model.md §3)", _NONNEGATIVE)
+    kv2: float = _param(0.0, "s", "c_kv2", "Kelvin-Voigt (strain-rate) damping of link 2: moment "
+                        "EI2 (u2'' + kv2 u̇2'')", _NONNEGATIVE)
+    cv1: float = _param(0.0, "N s/m²", "c_v1", "viscous (air) damping of link 1: force cv1 ż1 per unit "
+                        "length on its absolute transverse velocity; 0: none", _NONNEGATIVE)
+    cv2: float = _param(0.0, "N s/m²", "c_v2", "viscous (air) damping of link 2: force cv2 ż2 per unit "
+                        "length on its absolute transverse velocity", _NONNEGATIVE)
 
 
 @dataclass(frozen=True)

@@ -106,6 +106,10 @@ class Model:
     m2: float
     mt: float
     rotary: bool
+    kv1: float             # Kelvin-Voigt damping (s): moment EI (κ + kv κ̇)
+    kv2: float
+    cv1: float             # viscous damping (N s/m²) on the absolute transverse velocity
+    cv2: float
     # target
     theta1d: float
     theta2d: float
@@ -189,6 +193,8 @@ def build_model(cfg: Any) -> Model:
         L1=float(p.L1), L2=float(p.L2), EI1=float(p.EI1), EI2=float(p.EI2),
         rho1=float(p.rho1), rho2=float(p.rho2), Jm1=float(p.Jm1), Jm2=float(p.Jm2),
         Jt1=float(p.Jt1), Jt2=float(p.Jt2), m2=float(p.m2), mt=float(p.mt), rotary=rotary,
+        kv1=float(getattr(p, "kv1", 0.0)), kv2=float(getattr(p, "kv2", 0.0)),
+        cv1=float(getattr(p, "cv1", 0.0)), cv2=float(getattr(p, "cv2", 0.0)),
         theta1d=float(cfg.target.theta1d), theta2d=float(cfg.target.theta2d),
         kind=c.kind, k1=float(c.k1), k2=float(c.k2), k3=float(c.k3), k4=float(c.k4),
         k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
@@ -327,7 +333,11 @@ def stencil(M: np.ndarray, h: float) -> np.ndarray:
 
 
 class BeamSignals(NamedTuple):
-    """Discrete curvature, moments, stencils and the boundary signals of both links."""
+    """Discrete curvature, moments, stencils and the boundary signals of both links.
+
+    ``kappa1``, ``kappa2`` are the moments over EI, κ + kv κ̇ (Kelvin-Voigt damping; the curvature when
+    kv = 0), which the boundary signals read; ``strain1``, ``strain2`` the curvatures κ (strain energy).
+    """
 
     kappa1: np.ndarray   # (N1+1,)
     kappa2: np.ndarray   # (N2+1,)
@@ -342,14 +352,21 @@ class BeamSignals(NamedTuple):
     u2pp_L: float        # u2''(L2)  = κ2_N
     u2ppp_L: float       # u2'''(L2) = (κ2_N - κ2_{N-1}) / h2
     u2ppp_0: float       # u2'''(0)  = (κ2_1 - κ2_0) / h2
+    strain1: np.ndarray  # κ1 (N1+1,)
+    strain2: np.ndarray  # κ2 (N2+1,)
 
 
 def beam_signals(model: Model, st: State) -> BeamSignals:
     """Curvatures, moments, stencils and boundary signals of both links (docs/model.md §5)."""
     psi1 = st.psi1 if model.rotary else None
     psi2 = st.psi2 if model.rotary else None
-    kappa1 = curvature(st.u1, model.h1, psi1)
-    kappa2 = curvature(st.u2, model.h2, psi2)
+    strain1 = curvature(st.u1, model.h1, psi1)
+    strain2 = curvature(st.u2, model.h2, psi2)
+    kappa1, kappa2 = strain1, strain2
+    if model.kv1:  # Kelvin-Voigt: the moment of the strain rate, the same stencil on the rates
+        kappa1 = strain1 + model.kv1 * curvature(st.v1, model.h1, st.dpsi1 if model.rotary else None)
+    if model.kv2:
+        kappa2 = strain2 + model.kv2 * curvature(st.v2, model.h2, st.dpsi2 if model.rotary else None)
     M1 = moments(kappa1, model.EI1)
     M2 = moments(kappa2, model.EI2)
     N1, N2 = model.N1, model.N2
@@ -360,7 +377,7 @@ def beam_signals(model: Model, st: State) -> BeamSignals:
         u1ppp_L=float((kappa1[N1] - kappa1[N1 - 1]) / model.h1),
         u2pp_0=float(kappa2[0]), u2pp_L=float(kappa2[N2]),
         u2ppp_L=float((kappa2[N2] - kappa2[N2 - 1]) / model.h2),
-        u2ppp_0=float((kappa2[1] - kappa2[0]) / model.h2))
+        u2ppp_0=float((kappa2[1] - kappa2[0]) / model.h2), strain1=strain1, strain2=strain2)
 
 
 # =====================================================================================================
@@ -584,16 +601,25 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     C = coupling_C(m, st, sig, inp.f2)
     # link 2's root half cell rides on link 1's tip: mass mu = rho2 h2/2 cos²θ2 (docs/model.md §5)
     mu, mu_dot = root_half_cell(m, st)
-    z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - (kin.a_dot + mu_dot) * kin.z1E_dot)       # (12)
+    # viscous damping on the absolute transverse velocities: link 1's tip half cell and link 2's root
+    # half cell (projected as its mass), the interior nodes, link 2's tip half cell (docs/model.md §3)
+    drag1 = (m.cv1 * m.h1 / 2.0 + m.cv2 * m.h2 / 2.0 * c2 * c2) * kin.z1E_dot
+    z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - (kin.a_dot + mu_dot) * kin.z1E_dot - drag1)  # (12)
                 / (kin.a + m.rho1 * m.h1 / 2.0 + mu))
     # link 1 (7): interior nodes, then the tip
     acc[2:1 + N1] = -sig.S1 / m.rho1 - m.x1[1:N1] * dd1                                      # (7)
+    if m.cv1:
+        acc[2:1 + N1] -= m.cv1 / m.rho1 * (m.x1[1:N1] * st.dtheta1 + st.v1[:N1 - 1])
     acc[1 + N1] = z1E_ddot - m.L1 * dd1
     # link 2 (8): transverse acceleration of its root, interior nodes, tip (15)
     G3 = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2
     dd12 = dd1 + dd2
     acc[2 + N1:1 + N1 + N2] = -sig.S2 / m.rho2 - m.x2[1:N2] * dd12 - G3                       # (8)
-    z2E_ddot = (m.EI2 * sig.u2ppp_L + inp.f2) / (m.mt + m.rho2 * m.h2 / 2.0)                  # (15)
+    if m.cv2:
+        acc[2 + N1:1 + N1 + N2] -= m.cv2 / m.rho2 * (m.x2[1:N2] * (st.dtheta1 + st.dtheta2) + st.v2[:N2 - 1]
+                                                     + kin.z1E_dot * c2)
+    z2E_ddot = ((m.EI2 * sig.u2ppp_L + inp.f2 - m.cv2 * m.h2 / 2.0 * kin.z2E_dot)            # (15)
+                / (m.mt + m.rho2 * m.h2 / 2.0))
     acc[1 + N1 + N2] = z2E_ddot - m.L2 * dd12 - G3
     # rotary tips (docs/model.md §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
     if m.rotary:
@@ -696,13 +722,37 @@ def lyapunov(model: Model, y: np.ndarray) -> float:
     zd1[1:] += st.v1
     zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * math.cos(st.theta2)
     zd2[1:] += st.v2
-    V1 = (0.5 * m.rho1 * float(k1 @ (zd1 * zd1)) + 0.5 * m.EI1 * float(w1 @ (sig.kappa1 ** 2))  # (66)
-          + 0.5 * m.rho2 * float(k2 @ (zd2 * zd2)) + 0.5 * m.EI2 * float(w2 @ (sig.kappa2 ** 2)))
+    V1 = (0.5 * m.rho1 * float(k1 @ (zd1 * zd1)) + 0.5 * m.EI1 * float(w1 @ (sig.strain1 ** 2))  # (66)
+          + 0.5 * m.rho2 * float(k2 @ (zd2 * zd2)) + 0.5 * m.EI2 * float(w2 @ (sig.strain2 ** 2)))
     V2 = (0.5 * m.Jm1 * st.dtheta1 ** 2                                                       # (67)
           + m.Jm2 * m.Jt1 / (2.0 * (m.Jm2 + m.Jt1)) * st.dtheta2 ** 2
           + 0.5 * m.mt * kin.z2E_dot ** 2 + 0.5 * kin.a * kin.z1E_dot ** 2)
     e1, e2 = st.theta1 - m.theta1d, st.theta2 - m.theta2d
     return V1 + V2 + 0.5 * m.k1 * e1 * e1 + 0.5 * m.k3 * e2 * e2                               # (68)
+
+
+def dissipation(model: Model, y: np.ndarray) -> float:
+    """The power the structural damping takes out of V at a state (W, >= 0; docs/model.md §7):
+    Kelvin-Voigt Σ_j w_j EI kv κ̇_j² on the strain weights (the trapezoid rule, as in V), and the drag
+    Σ_j cv w_j ż_j² on the lumped masses of V's kinetic energy (link 2's root node moving across link 2 at
+    ż1E cos θ2).  With free tips dV/dt = (70) without the network terms - dissipation, exactly."""
+    m = model
+    st = unpack_state(m, y)
+    kin = kinematics(m, st)
+    out = 0.0
+    for kv, EI, v, h, N, dpsi in ((m.kv1, m.EI1, st.v1, m.h1, m.N1, st.dpsi1), (m.kv2, m.EI2, st.v2, m.h2, m.N2, st.dpsi2)):
+        if kv:
+            rate = curvature(v, h, dpsi if m.rotary else None)
+            out += kv * EI * float(_trapezoid_weights(N, h) @ (rate * rate))
+    if m.cv1:
+        zd1 = m.x1 * st.dtheta1
+        zd1[1:] += st.v1
+        out += m.cv1 * float(_lumped_mass_weights(m.N1, m.h1) @ (zd1 * zd1))
+    if m.cv2:
+        zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * math.cos(st.theta2)
+        zd2[1:] += st.v2
+        out += m.cv2 * float(_lumped_mass_weights(m.N2, m.h2) @ (zd2 * zd2))
+    return out
 
 
 # =====================================================================================================

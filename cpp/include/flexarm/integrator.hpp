@@ -105,8 +105,9 @@ Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y);
 ///
 /// Up to kDenseStabilityStates states the whole J is analysed (dense eigensolves, O(n^3)). Beyond,
 /// the structure is used (docs/model.md §6): the interior of each link is the beam stencil, whose
-/// highest frequency is 4/h^2 sqrt(EI/rho), so its modes are stable for dt <= h^2/2 sqrt(rho/EI)
-/// (undamped: exactly 2/omega, from below as the grid is refined); the modes that the boundaries,
+/// highest frequency is omega = 4/h^2 sqrt(EI/rho), so its modes are stable for dt <= h^2/2 sqrt(rho/EI)
+/// (undamped: exactly 2/omega, from below as the grid is refined; with damping c = kv omega^2 + cv/rho,
+/// the root of dt^2 omega^2 + 2 dt c = 4); the modes that the boundaries,
 /// the joints, the tips and the law add live near the link ends, and are found in the dense problem
 /// of a border block (kBorderNodes nodes at each end of each link, the joints, the tips and every
 /// first-order state, with the rest of the arm held still). The limit is the smaller of the two.
@@ -125,7 +126,7 @@ class ExplicitStability {
   double limit();
   /// Whether the border block and the stencil bound are used (more than kDenseStabilityStates states).
   bool structured() const { return interior_ > 0; }
-  /// The stencil bound min_i h_i^2/2 sqrt(rho_i/EI_i) (structured analysis only; else 0).
+  /// The stencil bound (structured analysis only; else 0): min_i h_i^2/2 sqrt(rho_i/EI_i) undamped.
   double interior_limit() const { return interior_; }
 
  private:

@@ -93,6 +93,8 @@ class Model {
 
   /// Curvatures kappa_j, j = 0..N, of link (1 or 2) into out (N+1 entries).
   void curvature(const double* y, int link, double* out) const;
+  /// Moments / EI, kappa_j + kv kappa_t,j (Kelvin-Voigt damping; = curvature() when kv = 0), into out.
+  void moment_curvature(const double* y, int link, double* out) const;
 
   /// Deflections of link (1 or 2) at all nodes 0..N into out (node 0 is clamped: 0).
   void deflection(const double* y, int link, double* out) const;

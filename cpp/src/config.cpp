@@ -158,6 +158,20 @@ void Config::validate() const {
     fail("control.tau_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.tau_max));
   if (k.period == 0 && std::isfinite(k.f_max))
     fail("control.f_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.f_max));
+  // payload changes: on step boundaries (after time.dt is known valid)
+  const PlantParams& ps = plant;
+  for (size_t k = 0; k < ps.mt_schedule.size(); ++k) {
+    const std::string idx = "plant.mt_schedule[" + std::to_string(k) + "]";
+    const auto& row = ps.mt_schedule[k];
+    if (row.size() != 2) fail(idx, "a [t, mt] pair", std::to_string(row.size()) + " entries");
+    positive(idx + "[0]", row[0]);
+    positive(idx + "[1]", row[1]);
+    if (k > 0 && !(row[0] > ps.mt_schedule[k - 1][0]))
+      fail(idx + "[0]", "times strictly increasing, after " + fmt(ps.mt_schedule[k - 1][0]), fmt(row[0]));
+    const double n = std::round(row[0] / time.dt);
+    if (n < 1 || std::abs(row[0] - n * time.dt) > 1e-9 * row[0])
+      fail(idx + "[0]", "a multiple of time.dt = " + fmt(time.dt) + " s (a step boundary)", fmt(row[0]));
+  }
 }
 
 Config Config::paper() { return Config{}; }

@@ -61,7 +61,7 @@ LinkView link_view(const Layout& L, const double* y, int link, double h) {
 
 }  // namespace
 
-Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
+Model::Model(const Config& cfg, int nc) : p_(cfg.plant), payload_(cfg.plant.mt) {
   cfg.validate();
   const int N1 = cfg.N1(), N2 = cfg.N2();
   lay_ = Layout(N1, N2, p_.tip_moment == "rotary", nc);
@@ -71,6 +71,13 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
   x2_.resize(N2 + 1);
   for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
+}
+
+double Model::payload_at(double t) const {
+  double mt = p_.mt;
+  for (const auto& change : p_.mt_schedule)
+    if (t >= change[0] * (1.0 - 1e-12)) mt = change[1];  // on the step grid: a change at t applies from t on
+  return mt;
 }
 
 void Model::moment_curvature(const double* y, int link, double* out) const {
@@ -134,8 +141,11 @@ void Model::signals(const double* y, Signals& s) const {
   s.I2 = y[lay_.integ + 1];
   s.b1 = c2 * s.I1;  // (18)
   s.b2 = c2 * s.I2;  // (19)
-  s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + p.mt * s2 * s2;                // (17), true masses
-  s.a_dot = (p.rho2 * p.L2 + p.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
+  // (17) with the true masses; a payload change is exchanged at the tip's own velocity (no impulse), so
+  // a jumps and a_dot is the rate at fixed mass (docs/model.md §3)
+  s.mt = payload_;
+  s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + s.mt * s2 * s2;
+  s.a_dot = (p.rho2 * p.L2 + s.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
 }
 
 double coupling_force(const PlantParams& p, const Signals& s, double f2) {
@@ -187,7 +197,7 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
     for (int j = 1; j < N2; ++j)
       a2[j - 1] -= g2 * (x2_[j] * (s.dtheta1 + s.dtheta2) + v[lay_.u2 + j - 1] + s.z1E_dot * c2);
   // tip of link 2, shear condition (15) on the half cell, with its drag
-  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot) / (p.mt + 0.5 * p.rho2 * h2_);
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot) / (s.mt + 0.5 * p.rho2 * h2_);
   a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
   if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
     acc[lay_.psi] = -p.EI1 * k1[N1] / p.Jt1 - ddth1;
@@ -221,7 +231,7 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
     V1 += mass(j, N2, h2_) * 0.5 * p.rho2 * zd * zd + strain(j, N2, h2_) * 0.5 * p.EI2 * k2[j] * k2[j];
   }
   const double V2 = 0.5 * p.Jm1 * s.de1 * s.de1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.de2 * s.de2 +
-                    0.5 * p.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
+                    0.5 * s.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
   return V1 + V2 + 0.5 * gain1 * s.e1 * s.e1 + 0.5 * gain3 * s.e2 * s.e2;  // (65)-(68) without network terms
 }
 

@@ -48,10 +48,22 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   if (cfg.time.integrator == "explicit") {
     if (check_stability) {
-      // the step itself is tested (one eigensolve); the limit is computed only for the message
-      ExplicitStability st(sys_, sys_.initial_state());
-      if (!st.stable(dt_)) {
-        const double lim = limit_ = st.limit();
+      // the step itself is tested (one eigensolve per payload the run carries); the limit is computed
+      // only for the message
+      bool stable = true;
+      double lim = std::numeric_limits<double>::infinity();
+      for (double mt : sys_.payloads()) {
+        sys_.hold_payload(mt);
+        ExplicitStability st(sys_, sys_.initial_state());
+        if (!st.stable(dt_)) {
+          stable = false;
+          lim = std::min(lim, st.limit());
+        }
+        sys_.end_step();
+      }
+      if (!stable) {
+        limit_ = lim;
+        ExplicitStability st(sys_, sys_.initial_state());
         std::ostringstream m;
         m.precision(4);
         if (dt_ > lim)
@@ -85,14 +97,29 @@ void Simulator::set_time(double t) {
 
 double Simulator::stability_limit() {
   Guard g(*this);
-  if (limit_ < 0) limit_ = explicit_stability_limit(sys_, sys_.initial_state());
+  if (limit_ < 0) limit_ = limit_over_payloads(StabilityMethod::Auto);
   return limit_;
 }
 
 double Simulator::stability_limit(StabilityMethod method) {
   if (method == StabilityMethod::Auto) return stability_limit();
   Guard g(*this);
-  return explicit_stability_limit(sys_, sys_.initial_state(), method);
+  return limit_over_payloads(method);
+}
+
+double Simulator::limit_over_payloads(StabilityMethod method) {
+  double lim = std::numeric_limits<double>::infinity();
+  for (double mt : sys_.payloads()) {  // the smallest over every payload the run carries
+    sys_.hold_payload(mt);
+    try {
+      lim = std::min(lim, explicit_stability_limit(sys_, sys_.initial_state(), method));
+    } catch (...) {
+      sys_.end_step();
+      throw;
+    }
+    sys_.end_step();
+  }
+  return lim;
 }
 
 void Simulator::hold(External mode, const Inputs& u) {
@@ -125,7 +152,7 @@ double Simulator::lyapunov(std::optional<double> t, const double* y) {
 
 void Simulator::measure(std::optional<double> t, const double* y, Signals& s) {
   Guard g(*this);
-  sys_.model().signals(y, s);
+  sys_.signals(t.value_or(time()), y, s);
   sys_.stage().track(t.value_or(time()), s);
 }
 
@@ -252,7 +279,14 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   integ_->invalidate();
   for (long k = 0; k < n; ++k) {
     sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after a release)
-    integ_->step(sys_, y_, dt_, time(), steps_);
+    {
+      struct StepScope {  // the payload of this step's interval (plant.mt_schedule), even if it throws
+        System& s;
+        ~StepScope() { s.end_step(); }
+      } scope{sys_};
+      sys_.begin_step(time(), dt_);
+      integ_->step(sys_, y_, dt_, time(), steps_);
+    }
     ++steps_;
     check_state();
     sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on

@@ -26,7 +26,30 @@ Eigen::VectorXd System::initial_state() const {
   return y;
 }
 
+void System::use_payload(double mt) {
+  if (mt != model_.payload()) {
+    model_.set_payload(mt);
+    ++payload_generation_;  // cached F values were for the other payload
+  }
+}
+
+void System::payload_for(double t) {
+  if (!in_step_ && !cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t));
+}
+
+std::vector<double> System::payloads() const {
+  std::vector<double> out = {cfg_.plant.mt};
+  for (const auto& change : cfg_.plant.mt_schedule) out.push_back(change[1]);
+  return out;
+}
+
+void System::begin_step(double t, double dt) {
+  if (!cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t + 0.5 * dt));
+  in_step_ = true;
+}
+
 void System::rhs(double t, const double* y, double* ydot) {
+  payload_for(t);
   const Layout& L = layout();
   Signals s;
   model_.signals(y, s);
@@ -35,12 +58,19 @@ void System::rhs(double t, const double* y, double* ydot) {
   model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
 }
 
+void System::signals(double t, const double* y, Signals& s) {
+  payload_for(t);
+  model_.signals(y, s);
+}
+
 Inputs System::inputs(double t, const double* y, Signals& s) {
+  payload_for(t);
   model_.signals(y, s);
   return stage_.inputs(t, s, y + layout().ctrl, dxc_.data());
 }
 
 double System::lyapunov(double t, const double* y) {
+  payload_for(t);
   Signals s;
   model_.signals(y, s);
   stage_.track(t, s);
@@ -49,6 +79,7 @@ double System::lyapunov(double t, const double* y) {
 
 void System::sample(double t, long steps, double* y) {
   if (!stage_.due(steps)) return;
+  payload_for(t);
   Signals s;
   model_.signals(y, s);
   stage_.sample(t, steps, s, y + layout().ctrl);

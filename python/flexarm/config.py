@@ -388,6 +388,42 @@ class RealVector(Constraint):
 
 
 @dataclass(frozen=True)
+class Schedule(Constraint):
+    """A list (possibly empty) of ``[t, value]`` pairs: finite times t > 0, strictly increasing, and
+    values satisfying ``value``; stored as a tuple of pairs."""
+
+    value: Real = Real(lo=0.0)
+
+    def describe(self, name: str) -> str:
+        return (f"a list of [t, value] pairs with 0 < t strictly increasing and "
+                f"{self.value.describe('value')} (empty: no change)")
+
+    def json_schema(self) -> Dict[str, Any]:
+        pair = {"type": "array", "minItems": 2, "maxItems": 2,
+                "prefixItems": [{"type": "number", "exclusiveMinimum": 0}, self.value.json_schema()]}
+        return {"type": "array", "items": pair}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[Tuple[float, float], ...]:
+        rows = _as_list(value)
+        if rows is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        out: List[Tuple[float, float]] = []
+        for k, row in enumerate(rows):
+            pair = _as_list(row)
+            if pair is None or len(pair) != 2:
+                raise ConfigError(_message(f"{path}[{k}]", row, "is not a [t, value] pair",
+                                           self.describe(name), doc), path)
+            t = Real(lo=0.0).validate(f"{path}[{k}][0]", "t", pair[0], doc)
+            v = self.value.validate(f"{path}[{k}][1]", "value", pair[1], doc)
+            if out and not t > out[-1][0]:
+                raise ConfigError(_message(f"{path}[{k}][0]", pair[0], "is out of order",
+                                           f"times strictly increasing, after t = {_fmt(out[-1][0])} s", doc), path)
+            out.append((t, v))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
 class RealMatrix(Constraint):
     """A non-empty sequence of rows, each a sequence of exactly ``columns`` finite reals."""
 
@@ -567,6 +603,10 @@ class PlantConfig(_Section):
                         "length on its absolute transverse velocity; 0: none", _NONNEGATIVE)
     cv2: float = _param(0.0, "N s/m²", "c_v2", "viscous (air) damping of link 2: force cv2 ż2 per unit "
                         "length on its absolute transverse velocity", _NONNEGATIVE)
+    mt_schedule: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, kg", "mₜ(t)", "payload changes, [[t, mt], ...]: from time t (a multiple of time.dt) the "
+        "payload is mt; plant.mt is the payload at t = 0; the tip velocity stays continuous "
+        "(docs/model.md §3)", Schedule(Real(lo=0.0)))
 
 
 @dataclass(frozen=True)
@@ -935,6 +975,13 @@ class Config:
                     "control.period", self.control.period,
                     f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
                     "0 (continuous) or n dt for an integer n >= 1", "control period"), "control.period")
+        for k, (t, _) in enumerate(self.plant.mt_schedule):  # each change on a step boundary
+            n = round(t / self.time.dt)
+            if n < 1 or abs(t - n * self.time.dt) > RECORD_TOLERANCE * t:
+                raise ConfigError(_message(
+                    f"plant.mt_schedule[{k}][0]", t, f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
+                    f"change times t = n dt for an integer n >= 1, e.g. {_fmt(max(n, 1) * self.time.dt)} s",
+                    "payload change time"), "plant.mt_schedule")
         dx = self.grid.dx
         lengths = (self.plant.L1, self.plant.L2)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)

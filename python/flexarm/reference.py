@@ -22,10 +22,11 @@ modules, never the compiled module.  Everything is in SI units.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, List, NamedTuple, Optional
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -110,6 +111,7 @@ class Model:
     kv2: float
     cv1: float             # viscous damping (N s/m²) on the absolute transverse velocity
     cv2: float
+    mt_schedule: Tuple[Tuple[float, float], ...]   # payload changes (t, mt); mt is the payload at t = 0
     # target
     theta1d: float
     theta2d: float
@@ -195,6 +197,7 @@ def build_model(cfg: Any) -> Model:
         Jt1=float(p.Jt1), Jt2=float(p.Jt2), m2=float(p.m2), mt=float(p.mt), rotary=rotary,
         kv1=float(getattr(p, "kv1", 0.0)), kv2=float(getattr(p, "kv2", 0.0)),
         cv1=float(getattr(p, "cv1", 0.0)), cv2=float(getattr(p, "cv2", 0.0)),
+        mt_schedule=tuple((float(t), float(v)) for t, v in getattr(p, "mt_schedule", ())),
         theta1d=float(cfg.target.theta1d), theta2d=float(cfg.target.theta2d),
         kind=c.kind, k1=float(c.k1), k2=float(c.k2), k3=float(c.k3), k4=float(c.k4),
         k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
@@ -211,6 +214,20 @@ def build_model(cfg: Any) -> Model:
 # =====================================================================================================
 # 2. State layout (the same as the core's, cpp/include/flexarm/model.hpp)
 # =====================================================================================================
+def payload_at(model: Model, t: float) -> float:
+    """The payload at time t: plant.mt, then each change of plant.mt_schedule from its time on."""
+    mt = model.mt
+    for when, value in model.mt_schedule:
+        if t >= when * (1.0 - 1e-12):
+            mt = value
+    return mt
+
+
+def with_payload(model: Model, mt: float) -> Model:
+    """The same model carrying the payload mt (the schedule's masses enter a(t), ȧ, (15) and V)."""
+    return model if mt == model.mt else dataclasses.replace(model, mt=mt)
+
+
 def state_layout(model: Model) -> Dict[str, slice]:
     """Named segments of the state vector.
 
@@ -1123,6 +1140,7 @@ class Simulator:
                              "target.profile = 'step' (use flexarm.Simulator for sampled-data control)")
         self._config = config
         self._model = build_model(config)
+        self._payload_models: Dict[float, Model] = {self._model.mt: self._model}
         self._layout = state_layout(self._model)
         self._names = component_names(self._model)
         tcfg = config.time
@@ -1145,7 +1163,8 @@ class Simulator:
         if tcfg.integrator == "explicit":
             self._integrator: Any = ExplicitIntegrator(self._model, self._dt)
             # the step itself is tested (one eigenvalue problem); the limit only words the error
-            if check_stability and not explicit_stable(self._model, self._initial_jacobian(), self._dt):
+            if check_stability and not all(explicit_stable(m, self._jacobian_of(m), self._dt)
+                                           for m in self._payload_variants()):
                 limit = self.stability_limit()
                 if self._dt > limit:
                     raise ValueError(
@@ -1264,10 +1283,21 @@ class Simulator:
         return finite_difference_jacobian(lambda v: rhs(self._model, v), y)
 
     def stability_limit(self) -> float:
-        """Largest stable dt (s) of the explicit scheme, linearised at the initial state (cached)."""
+        """Largest stable dt (s) of the explicit scheme, linearised at the initial state (cached); the
+        smallest over every payload of plant.mt_schedule."""
         if self._limit is None:
-            self._limit = explicit_stability_limit(self._model, self._initial_jacobian())
+            self._limit = min(explicit_stability_limit(m, self._jacobian_of(m)) for m in self._payload_variants())
         return self._limit
+
+    def _payload_variants(self) -> List[Model]:
+        """The model with each payload the run carries (plant.mt first)."""
+        return [with_payload(self._model, mt)
+                for mt in (self._model.mt, *(v for _, v in self._model.mt_schedule))]
+
+    def _jacobian_of(self, model: Model) -> np.ndarray:
+        if model is self._model:
+            return self._initial_jacobian()
+        return finite_difference_jacobian(lambda v: rhs(model, v), self._y0)
 
     def _initial_jacobian(self) -> np.ndarray:
         if self._J0 is None:
@@ -1288,7 +1318,19 @@ class Simulator:
             f"component {self._names[i]} = {value:g}",
             time=self._time, step=self._steps, component=self._names[i], value=value)
 
+    def _model_at(self, t: float) -> Model:
+        """The model with the payload in effect at t (plant.mt_schedule), cached per mass."""
+        mt = payload_at(self._model, t)
+        if mt not in self._payload_models:
+            self._payload_models[mt] = with_payload(self._model, mt)
+        return self._payload_models[mt]
+
     def _advance(self) -> None:
+        if self._model.mt_schedule:  # the payload of this step's interval: changes fall on step boundaries
+            m = self._model_at(self._time + 0.5 * self._dt)
+            if m is not self._integrator.model:
+                self._integrator.model = m
+                self._integrator.invalidate()
         self._integrator.step(self._y, self._time, self._steps)
         self._steps += 1
         self._time = self._t_ref + (self._steps - self._steps_ref) * self._dt
@@ -1327,11 +1369,13 @@ class Simulator:
         start = _time.perf_counter()
         self._check_blowup()               # a state written from outside is reported as itself
         if s0 == 0:
+            rec.model = self._model_at(self._time)
             rec.record(self._y, self._time)
         try:
             for _ in range(n_steps):
                 self._advance()
                 if self._steps % stride == 0:
+                    rec.model = self._model_at(self._time)  # a record shows the payload from its time on
                     rec.record(self._y, self._time)
         except NumericalInstabilityError as err:
             err.partial_results = rec.results(self._config,

@@ -24,11 +24,14 @@ struct PlantParams {
   std::string tip_moment = "free";  ///< "free" (u''(L) = 0) or "rotary" (tip inertias Jt1, Jt2)
   double kv1 = 0.0, kv2 = 0.0;    ///< Kelvin-Voigt damping (s): moment EI (u'' + kv u_t'')
   double cv1 = 0.0, cv2 = 0.0;    ///< viscous damping (N s/m^2) on the absolute transverse velocity
+  /// payload changes {t, mt}: from time t (a multiple of dt, increasing) the payload is mt (kg)
+  std::vector<std::vector<double>> mt_schedule;
 
   template <class V> void visit(V&& v) {
     v("L1", L1); v("L2", L2); v("EI1", EI1); v("EI2", EI2); v("rho1", rho1); v("rho2", rho2);
     v("Jm1", Jm1); v("Jm2", Jm2); v("Jt1", Jt1); v("Jt2", Jt2); v("m1", m1); v("m2", m2); v("mt", mt);
     v("tip_moment", tip_moment); v("kv1", kv1); v("kv2", kv2); v("cv1", cv1); v("cv2", cv2);
+    v("mt_schedule", mt_schedule);
   }
 };
 

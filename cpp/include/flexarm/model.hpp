@@ -53,6 +53,7 @@ struct Signals {
   double I1 = 0, I2 = 0;                 ///< integral states
   double b1 = 0, b2 = 0;                 ///< (18), (19): cos(theta2) I1, cos(theta2) I2
   double a = 0, a_dot = 0;               ///< TRUE a(t) (17) and its rate: an oracle input
+  double mt = 0;                         ///< the payload in effect (plant.mt, or its schedule)
 };
 
 /// Joint torques and tip forces, plus the controller's estimate of a(t) (for recording).
@@ -73,6 +74,11 @@ class Model {
   Model(const Config& cfg, int nc);
 
   const PlantParams& plant() const { return p_; }
+  /// The payload of plant.mt_schedule at time t (right-continuous: a change at t applies from t on).
+  double payload_at(double t) const;
+  /// The payload the model uses (set by the System for each step or evaluation; plant.mt at first).
+  double payload() const { return payload_; }
+  void set_payload(double mt) { payload_ = mt; }
   const Layout& layout() const { return lay_; }
   double h1() const { return h1_; }
   double h2() const { return h2_; }
@@ -101,6 +107,7 @@ class Model {
 
  private:
   PlantParams p_;
+  double payload_;
   Layout lay_;
   double h1_, h2_;
   Eigen::VectorXd x1_, x2_;

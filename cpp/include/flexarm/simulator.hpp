@@ -118,6 +118,8 @@ class Simulator {
   double stability_limit();
   /// The limit by a given method (Dense or Structured: not cached; Auto: stability_limit()).
   double stability_limit(StabilityMethod method);
+  /// The limit, smallest over every payload of plant.mt_schedule.
+  double limit_over_payloads(StabilityMethod method);
   const NewtonStats& newton_stats() const { return integ_->stats(); }
 
   /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.

@@ -35,6 +35,9 @@ class System {
   /// y' = F(t, y): rates, accelerations (7)-(16), I' (18)-(19), controller-state rates (41).
   void rhs(double t, const double* y, double* ydot);
 
+  /// The plant's signals at (t, y) (the payload in effect at t), without calling the law.
+  void signals(double t, const double* y, Signals& s);
+
   /// Measurements and applied inputs at state y.
   Inputs inputs(double t, const double* y, Signals& s);
 
@@ -45,7 +48,19 @@ class System {
   void sample(double t, long steps, double* y);
 
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.
-  long generation() const { return stage_.generation(); }
+  long generation() const { return stage_.generation() + payload_generation_; }
+
+  /// The step from t to t + dt begins: F uses the payload of that interval (plant.mt_schedule puts
+  /// its changes on step boundaries) until end_step(); outside a step, F at t uses the payload at t.
+  void begin_step(double t, double dt);
+  void end_step() { in_step_ = false; }
+  /// F with the payload mt (one of plant.mt_schedule's) until end_step(): for analyses at fixed mass.
+  void hold_payload(double mt) {
+    use_payload(mt);
+    in_step_ = true;
+  }
+  /// Every payload the run will carry: plant.mt, then those of plant.mt_schedule.
+  std::vector<double> payloads() const;
 
  private:
   Config cfg_;
@@ -53,6 +68,10 @@ class System {
   Model model_;
   std::vector<double> kappa_;  // N1 + N2 + 2 curvatures
   std::vector<double> dxc_;    // controller-state rates when only inputs are wanted
+  bool in_step_ = false;
+  long payload_generation_ = 0;
+  void payload_for(double t);  // outside a step: the payload at t
+  void use_payload(double mt);
 };
 
 }  // namespace flexarm

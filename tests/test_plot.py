@@ -138,3 +138,15 @@ def test_animate_argument_errors(runs, tmp_path, kwargs, match):
     kwargs = {"out": str(tmp_path / "a.gif"), **kwargs}
     with pytest.raises(ValueError, match=match):
         animate(runs["nominal"], **kwargs)
+
+
+def test_the_fig4_error_panel_shows_the_whole_error():
+    """The relative error |a - â|/a falls to about 1e-5 % after 8 s: the panel's lower limit is below
+    the smallest error drawn (it was clipped at 1e-3 %)."""
+    res = flexarm.Simulator(paper_config()).run()
+    fig = plot.uncertain_function(res)
+    rel = np.abs(res.a - res.a_hat) / res.a * 100
+    assert fig.axes[1].get_ylim()[0] <= np.min(rel[rel > 0])
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)

@@ -139,10 +139,14 @@ def _a(ax, runs: Sequence[Results], styles=("--", "-.", (0, (5, 1.5)), (0, (1, 1
 
 
 def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
+    low = _BAND * 100
     for res, ls, col in zip(runs, styles, _RUN_COLORS):
         rel = np.abs(res.a - res.a_hat) / np.abs(res.a) * 100.0
+        positive = rel[rel > 0]
+        if positive.size:
+            low = min(low, float(np.min(positive)))
         t_tr = _tracking(res)
-        ax.semilogy(res.t, np.maximum(rel, 1e-6), color=col, ls=ls, lw=1.4,
+        ax.semilogy(res.t, np.maximum(rel, 1e-12), color=col, ls=ls, lw=1.4,
                     label=f"{_label(res)}: within 2 % from {_fmt_s(t_tr)}")
         if math.isfinite(t_tr):
             ax.axvline(t_tr, color=col, lw=0.8, alpha=0.7)
@@ -150,7 +154,7 @@ def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("|a − â| / a (%)")
     ax.set_xlim(runs[0].t[0], runs[0].t[-1])
-    ax.set_ylim(1e-3, 200)
+    ax.set_ylim(max(1e-10, 10.0 ** math.floor(math.log10(low))), 200)  # the whole error, not clipped
     ax.legend(loc="upper right", fontsize="small")
     ax.grid(alpha=0.3, which="both")
 

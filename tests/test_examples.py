@@ -180,3 +180,20 @@ def test_the_quickstart_notebook_runs_and_is_stored_without_outputs(tmp_path, mo
     text = "".join(o.get("text", "") for c in code for o in c.outputs if o.output_type == "stream")
     assert "final angles (rad): [0.5" in text and "return over 0.5 s" in text
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
+
+
+def test_the_robustness_study_runs_and_writes_its_table_and_figures(tmp_path):
+    """examples/robustness.py --quick: 5 laws x 3 damping levels through a pick-and-place, via
+    flexarm.sweep. The paper's law tracks a(t) after the changes; the fixed, adaptive and identifier
+    estimates do not (the arm is at rest when the payload changes)."""
+    from flexarm.sweeps import SweepTable
+
+    proc = run("robustness.py", "--quick", "--out", "rob", cwd=tmp_path)
+    assert "15 runs in" in proc.stdout
+    table = SweepTable.from_csv(tmp_path / "rob" / "robustness.csv")
+    assert len(table) == 15 and set(table["status"]) == {"ok"}
+    err = np.abs(table["final_a_hat"] - table["final_a"]) / table["final_a"]
+    kinds = table["controller.kind"]
+    assert np.all(err[kinds == "rbf"] < 1e-3) and np.all(err[kinds == "identifier"] > 0.05)
+    for name in ("robustness_vibration.png", "robustness_payload.png"):
+        assert (tmp_path / "rob" / name).read_bytes().startswith(b"\x89PNG")

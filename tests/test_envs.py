@@ -310,3 +310,23 @@ def test_the_explicit_integrator_terminates_on_a_nan_law_instead_of_raising():
             break
     assert terminated and "returned tau1 = nan" in info["error"]
     assert np.all(np.isnan(info["inputs"]))                    # the law gives no inputs there
+
+
+def test_rgb_array_frames_come_from_the_animation_drawer():
+    """render_mode="rgb_array": an RGB frame of the arm at the current state, drawn by flexarm animate's
+    drawer; it changes as the arm moves; "human" is refused with a hint."""
+    env = gymnasium.make(ENV_ID, render_mode="rgb_array", episode_length=0.1, residual=True)
+    assert env.spec.max_episode_steps == 1000
+    env.reset(seed=0)
+    first = env.render()
+    assert first.ndim == 3 and first.shape[2] == 3 and first.dtype == np.uint8
+    for _ in range(10):
+        env.step(np.zeros(4))
+    moved = env.render()
+    assert moved.shape == first.shape and np.any(moved != first)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # gymnasium's notes on unbounded Box spaces
+        check_env(FlexArmEnv(render_mode="rgb_array", episode_length=0.05), skip_render_check=False)
+    with pytest.raises(ValueError, match="render_mode = 'human' is not supported: expected None or 'rgb_array'"):
+        FlexArmEnv(render_mode="human")
+    assert FlexArmEnv().render() is None

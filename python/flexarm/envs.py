@@ -140,11 +140,13 @@ class FlexArmEnv(gymnasium.Env):
         Half-width (rad) of the uniform perturbation of the initial joint angles at reset (default 0).
     instability_penalty : float
         The reward is ``-instability_penalty`` on the step at which the simulation fails (default 1000).
-    render_mode : None
-        No rendering (``flexarm.animate`` draws recorded runs).
+    render_mode : None or "rgb_array"
+        ``"rgb_array"``: :meth:`render` returns the arm in the plane as an RGB array (h, w, 3), drawn
+        by the same code as ``flexarm animate`` (true scale); ``"human"`` (a window) is not offered.
+        None: no rendering.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, config: Optional[Config] = None, *, residual: Union[bool, Controller] = False,
                  control_period: float = 0.005, episode_length: float = 5.0,
@@ -156,10 +158,11 @@ class FlexArmEnv(gymnasium.Env):
         self.config = paper_config() if config is None else config
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r} is not supported: FlexArmEnv does not "
-                             "render (expected None); draw a recorded run with flexarm.animate")
-        self.render_mode = None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not supported: expected None or 'rgb_array' "
+                             "(frames of the arm as arrays; for a window, show them with matplotlib, or "
+                             "draw a recorded run with flexarm.animate)")
+        self.render_mode = render_mode
         dt = self.config.time.dt
         self.control_period = _positive("control_period", control_period,
                                         f", a multiple of time.dt = {dt:g} s")
@@ -313,6 +316,26 @@ class FlexArmEnv(gymnasium.Env):
             self._done = "truncated at episode_length"
         return self._obs.copy(), float(reward), False, truncated, self._info(a, cost)
 
+    def render(self) -> Optional[np.ndarray]:
+        """The arm at the current state as an RGB array (render_mode "rgb_array"), else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from .animate import _frames
+        from .results import Results
+
+        sim = self.simulator
+        lay, y = sim.layout, sim.state
+        u1 = np.concatenate([[0.0], y[lay["u1"]]])[None, :]
+        u2 = np.concatenate([[0.0], y[lay["u2"]]])[None, :]
+        z2 = np.zeros((1, 2))
+        snap = Results(t=np.array([sim.time]), theta=y[lay["theta"]][None, :].copy(),
+                       dtheta=y[lay["dtheta"]][None, :].copy(), x1=np.asarray(sim._core.x1, dtype=float),
+                       x2=np.asarray(sim._core.x2, dtype=float), u1=u1, u2=u2,
+                       tip=np.array([[u1[0, -1], u2[0, -1]]]), tip_velocity=z2, tau=z2, f=z2,
+                       a=np.zeros(1), a_hat=np.zeros(1), W=np.zeros((1, 0)), b=z2, V=np.zeros(1),
+                       config=self.config)
+        return next(_frames(snap, np.array([0]), 1.0, 80))
+
     def __repr__(self) -> str:
         mode = "residual" if self.residual else "direct"
         return (f"FlexArmEnv({mode}, control_period = {self.control_period:g} s "
@@ -321,4 +344,5 @@ class FlexArmEnv(gymnasium.Env):
 
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv")
+    # the default episode is 5 s of 5 ms actions: 1000 steps (the environment truncates by itself too)
+    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv", max_episode_steps=1000)

@@ -150,3 +150,14 @@ def test_the_fig4_error_panel_shows_the_whole_error():
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_deflection_surfaces_have_a_colorbar_in_metres():
+    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 2.0})).run()
+    fig = plot.deflection_surface(res, 2)
+    bars = [ax for ax in fig.axes if ax.name != "3d"]       # the colorbar's axes
+    assert len(bars) == 1 and bars[0].get_ylabel() == "u2 (m)"
+    assert " m" in fig._suptitle.get_text() and "mm" not in fig._suptitle.get_text()
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)

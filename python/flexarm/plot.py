@@ -174,7 +174,7 @@ def uncertain_function(res: Results):
 
 # ------------------------------------------------------------------------------------- deflections
 
-def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoom: float = 0.95) -> None:
+def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoom: float = 0.95):
     x = res.x1 if link == 1 else res.x2
     u = res.u1 if link == 1 else res.u2
     keep = res.t <= t_max + 1e-12
@@ -182,8 +182,8 @@ def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoo
     stride = max(1, int(math.ceil(len(t) / max_rows)))
     t, u = t[::stride], u[::stride]
     T, X = np.meshgrid(t, x, indexing="ij")
-    ax.plot_surface(T, X, u, cmap="viridis", linewidth=0, antialiased=False,
-                    rcount=u.shape[0], ccount=u.shape[1], shade=False)
+    surf = ax.plot_surface(T, X, u, cmap="viridis", linewidth=0, antialiased=False,
+                           rcount=u.shape[0], ccount=u.shape[1], shade=False)
     ax.plot(t, np.full_like(t, x[-1]), u[:, -1], color="k", lw=0.9)  # the tip trace u(L, t)
     ax.set_xlabel("time t (s)", labelpad=8)
     ax.set_ylabel(f"x{link} (m)", labelpad=8)
@@ -195,6 +195,7 @@ def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoo
         ax.set_box_aspect((2.0, 1.25, 1.0), zoom=zoom)
     except TypeError:  # pragma: no cover - matplotlib < 3.6 has no zoom
         ax.set_box_aspect((2.0, 1.25, 1.0))
+    return surf
 
 
 def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None):
@@ -207,9 +208,11 @@ def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = Non
         raise ValueError(f"link must be 1 or 2, got {link!r}")
     plt = _plt()
     t_max = active_time(res) if t_max is None else float(t_max)
-    fig = plt.figure(figsize=(8, 5.5))
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d")
-    _surface(ax, res, link, t_max)
+    fig = plt.figure(figsize=(8.6, 5.5))
+    ax = fig.add_axes((0.0, 0.0, 0.9, 0.9), projection="3d")
+    surf = _surface(ax, res, link, t_max)
+    cax = fig.add_axes((0.9, 0.18, 0.018, 0.55))
+    fig.colorbar(surf, cax=cax, label=f"u{link} (m)")
     fig.suptitle(f"Deflection of link {link}, u{link}(x{link}, t), {_label(res)} controller"
                  f"{_rest(res, link, t_max)}")
     return fig
@@ -224,11 +227,8 @@ def _rest(res: Results, link: int, t_max: float) -> str:
 
 
 def _fmt_len(m: float) -> str:
-    """A length with a unit that keeps 1-3 digits before the point (``0.52 mm`` -> ``520 µm``)."""
-    for scale, unit in ((1.0, "m"), (1e-2, "cm"), (1e-3, "mm"), (1e-6, "µm"), (1e-9, "nm")):
-        if m >= scale:
-            return f"{m / scale:.3g} {unit}"
-    return f"{m:.2g} m"
+    """A length in metres, the one deflection unit of every figure (``0.00159`` -> ``1.59e-03 m``)."""
+    return f"{m:.3g} m"
 
 
 # ------------------------------------------------------------------------------------- inputs

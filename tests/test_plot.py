@@ -153,7 +153,7 @@ def test_the_fig4_error_panel_shows_the_whole_error():
 
 
 def test_deflection_surfaces_have_a_colorbar_in_metres():
-    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 2.0})).run()
+    res = flexarm.Simulator(paper_config()).run()
     fig = plot.deflection_surface(res, 2)
     bars = [ax for ax in fig.axes if ax.name != "3d"]       # the colorbar's axes
     assert len(bars) == 1 and bars[0].get_ylabel() == "u2 (m)"

@@ -161,3 +161,19 @@ def test_deflection_surfaces_have_a_colorbar_in_metres():
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_fig9_has_a_difference_panel_of_each_law_against_rbf():
+    """The angle curves of the laws overlap: panel (a) has each law's θ minus the RBF run's below."""
+    cmp = comparison_config().replace(**{"time.duration": 2.0})
+    rbf, fixed = flexarm.run_batch([cmp, cmp.replace(**{"controller.kind": "boundary"})])
+    fig = plot.comparison(rbf, fixed)
+    diff = [ax for ax in fig.axes if ax.get_ylabel() == "Δθ (rad)"]
+    assert len(diff) == 1
+    lines = diff[0].get_lines()
+    y = np.concatenate([ln.get_ydata() for ln in lines if len(ln.get_ydata()) == len(rbf.t)])
+    expected = np.concatenate([fixed.theta[:, 0] - rbf.theta[:, 0], fixed.theta[:, 1] - rbf.theta[:, 1]])
+    np.testing.assert_allclose(np.sort(y), np.sort(expected), atol=1e-15)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)

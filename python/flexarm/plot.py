@@ -298,9 +298,22 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     plt = _plt()
     fig = plt.figure(figsize=(13, 10), layout="constrained")
     grid = fig.add_gridspec(2, 2, height_ratios=(1.0, 1.25))
-    axa = fig.add_subplot(grid[0, 0])
+    sub = grid[0, 0].subgridspec(2, 1, height_ratios=(2.0, 1.0), hspace=0.05)
+    axa = fig.add_subplot(sub[0])
     _angles(axa, runs)
     axa.set_title("(a) joint angles θ1 (blue), θ2 (orange); line style: the law", fontsize="medium")
+    axa.set_xlabel("")
+    # the curves overlap: each law's difference from the paper's law, below
+    axd = fig.add_subplot(sub[1], sharex=axa)
+    for res, ls in zip(runs[1:], _RUN_STYLES[1:]):
+        for i, col in enumerate(_COLORS):
+            diff = np.interp(rbf.t, res.t, res.theta[:, i]) - rbf.theta[:, i]
+            axd.plot(rbf.t, diff, color=col, ls=ls, lw=1.2, label=f"θ{i + 1}, {_short_label(res)} − RBF")
+    axd.axhline(0.0, color="k", lw=0.6)
+    axd.set_xlabel("time t (s)")
+    axd.set_ylabel("Δθ (rad)")
+    axd.grid(alpha=0.3)
+    axd.legend(fontsize="x-small", ncol=2, loc="upper right")
     axb = fig.add_subplot(grid[0, 1])
     _a(axb, runs)
     axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(

@@ -262,6 +262,9 @@ def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: st
         ax.axhline(0.0, color="k", lw=0.5)
         ax.legend(loc="best", fontsize="small")
     fig.suptitle(f"{title}, {_label(res)} controller")
+    fig.supxlabel("The ripple is the arm's lightly damped flexible modes, which the law's boundary terms "
+                  "read and feed back (flexarm check lists the modes and their damping).",
+                  fontsize="small", color="0.3")
     return fig
 
 

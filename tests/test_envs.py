@@ -330,3 +330,19 @@ def test_rgb_array_frames_come_from_the_animation_drawer():
     with pytest.raises(ValueError, match="render_mode = 'human' is not supported: expected None or 'rgb_array'"):
         FlexArmEnv(render_mode="human")
     assert FlexArmEnv().render() is None
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    """gymnasium.wrappers.RecordVideo over the rgb_array frames (needs moviepy)."""
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gymnasium.make(ENV_ID, render_mode="rgb_array", episode_length=0.05, residual=True),
+                      str(tmp_path / "videos"), episode_trigger=lambda k: True, disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(4))
+        done = terminated or truncated
+    env.close()
+    assert list((tmp_path / "videos").glob("*.mp4"))

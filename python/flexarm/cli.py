@@ -627,7 +627,8 @@ def _parser() -> argparse.ArgumentParser:
                         "law).")
     pl.add_argument("kind", choices=("paper", "comparison"), help="which figures")
     pl.add_argument("results", metavar="RESULTS.npz", nargs="+", help="results files")
-    pl.add_argument("--out", default="flexarm-output", metavar="DIR", help="output directory (default: %(default)s)")
+    pl.add_argument("--out", default=os.path.join("flexarm-output", "plots"), metavar="DIR",
+                    help="output directory (default: %(default)s)")
     pl.add_argument("--force", action="store_true", help="overwrite existing figures")
     pl.set_defaults(func=_cmd_plot)
 

@@ -220,10 +220,12 @@ def test_choice_fields_accept_only_their_options(field, value):
 
 
 def test_choice_options_are_the_documented_ones():
-    """The choice fields are exactly those of docs/model.md §3, §4 and §6, plus the reference profile and
-    what the adaptive law adapts."""
+    """The choice fields are exactly those of docs/model.md §3, §4 and §6, plus the reference profile,
+    what the adaptive law adapts and the disturbances' time courses."""
+    from flexarm.config import DISTURBANCE_KINDS
+
     assert {c.options for _, _, c in CHOICE_FIELDS} == {CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS, PROFILES,
-                                                         ("both", "payload")}
+                                                         ("both", "payload"), DISTURBANCE_KINDS}
 
 
 @PROPERTY

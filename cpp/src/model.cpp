@@ -153,11 +153,20 @@ double coupling_force(const PlantParams& p, const Signals& s, double f2) {
   return s.cos2 * (EI2 * s.u2ppp0 + f2) - s.sin2 * s.dtheta2 * (EI2 * s.I1 + s.I2);
 }
 
-void Model::accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
-                          double* kappa) const {
+void Model::accelerations(const double* y, const Signals& s, const Inputs& law, double* acc, double* dI,
+                          double* kappa, const Loads* loads) const {
   const PlantParams& p = p_;
   const int N1 = lay_.N1, N2 = lay_.N2;
-  const double C = coupling_force(p, s, in.f2);
+  const Loads none;
+  const Loads& d = loads ? *loads : none;
+  Inputs in = law;  // what acts: the law's inputs and the disturbances (which no law sees)
+  in.tau1 += d.tau1;
+  in.tau2 += d.tau2;
+  in.f1 += d.f1;
+  in.f2 += d.f2;
+  // link 2's momentum EI2 I1 + I2 + D2 changes at EI2 u2'''(0) + f2 + Q2, Q2 the load on its nodes 1..N
+  const double Q2 = d.q2 * (p.L2 - 0.5 * h2_);
+  const double C = coupling_force(p, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * d.D2;
   // joints (9), (10)
   const double ddth1 = (p.EI1 * s.u1pp0 + in.tau1) / p.Jm1;
   const double ddth2 = (p.Jm2 * p.EI1 * s.u1ppL + p.Jt1 * p.EI2 * s.u2ppL - p.Jt1 * p.L1 * in.f1 +
@@ -171,7 +180,8 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   const double mu_dot = -p.rho2 * h2_ * s.cos2 * s.sin2 * s.dtheta2;
   // viscous damping on the absolute transverse velocities (docs/model.md §3): the tip-1 half cells (link
   // 1's and link 2's root cell, with the same projection as its mass) and the nodes below
-  const double drag1 = (0.5 * p.cv1 * h1_ + 0.5 * p.cv2 * h2_ * s.cos2 * s.cos2) * s.z1E_dot;
+  const double drag1 = (0.5 * p.cv1 * h1_ + 0.5 * p.cv2 * h2_ * s.cos2 * s.cos2) * s.z1E_dot -
+                       0.5 * d.q1 * h1_ - 0.5 * d.q2 * h2_ * s.cos2;  // and the loads on the two half cells
   const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot - drag1) /
                           (s.a + 0.5 * p.rho1 * h1_ + mu);
   const double* v = y + lay_.rate;
@@ -183,6 +193,8 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1_[j] * ddth1;
   if (g1 != 0.0)
     for (int j = 1; j < N1; ++j) a1[j - 1] -= g1 * (x1_[j] * s.dtheta1 + v[lay_.u1 + j - 1]);
+  if (d.q1 != 0.0)
+    for (int j = 1; j < N1; ++j) a1[j - 1] += d.q1 / p.rho1;
   a1[N1 - 1] = z1E_ddot - p.L1 * ddth1;
   // link 2 interior (8): rho2 (x (theta1'' + theta2'') + u2'' + G3) = -EI2 u2''''
   const double c2 = s.cos2, s2 = s.sin2;
@@ -196,15 +208,18 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& in, d
   if (g2 != 0.0)
     for (int j = 1; j < N2; ++j)
       a2[j - 1] -= g2 * (x2_[j] * (s.dtheta1 + s.dtheta2) + v[lay_.u2 + j - 1] + s.z1E_dot * c2);
+  if (d.q2 != 0.0)
+    for (int j = 1; j < N2; ++j) a2[j - 1] += d.q2 / p.rho2;
   // tip of link 2, shear condition (15) on the half cell, with its drag
-  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot) / (s.mt + 0.5 * p.rho2 * h2_);
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot + 0.5 * d.q2 * h2_) /
+                          (s.mt + 0.5 * p.rho2 * h2_);
   a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
   if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
     acc[lay_.psi] = -p.EI1 * k1[N1] / p.Jt1 - ddth1;
     acc[lay_.psi + 1] = -p.EI2 * k2[N2] / p.Jt2 - ddth12;
   }
   dI[0] = s.u2ppp0;  // (18)
-  dI[1] = in.f2;     // (19)
+  dI[1] = law.f2;    // (19): the law's own force (a disturbance is in D2, which no law reads)
 }
 
 double Model::lyapunov(const double* y, const Signals& s, double gain1, double gain3, double* kappa) const {

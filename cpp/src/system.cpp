@@ -18,6 +18,7 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
   const Layout& L = model_.layout();
   kappa_.assign(L.N1 + L.N2 + 2, 0.0);
   dxc_.assign(L.nc, 0.0);
+  disturbed_ = cfg_.disturbance.any();
 }
 
 Eigen::VectorXd System::initial_state() const {
@@ -55,7 +56,20 @@ void System::rhs(double t, const double* y, double* ydot) {
   model_.signals(y, s);
   const Inputs in = stage_.inputs(t, s, y + L.ctrl, ydot + L.ctrl);
   for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
-  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
+  if (!disturbed_) {
+    model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
+    return;
+  }
+  const DisturbanceParams& d = cfg_.disturbance;
+  Loads loads;
+  loads.tau1 = d.tau1.value(t);
+  loads.tau2 = d.tau2.value(t);
+  loads.f1 = d.f1.value(t);
+  loads.f2 = d.f2.value(t);
+  loads.q1 = d.q1.value(t);
+  loads.q2 = d.q2.value(t);
+  loads.D2 = d.f2.integral(t) + d.q2.integral(t) * (cfg_.plant.L2 - 0.5 * model_.h2());
+  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data(), &loads);
 }
 
 void System::signals(double t, const double* y, Signals& s) {

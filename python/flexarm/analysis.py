@@ -531,6 +531,12 @@ def _refuse_damping(cfg: Config, what: str) -> None:
         raise ValueError(f"{what} does not cover structural damping ({', '.join(damped)}): its dissipation "
                          "needs the velocities of every node, which runs do not record; "
                          "flexarm.reference.dissipation(model, y) gives it at a state (docs/model.md §7)")
+    d = getattr(cfg, "disturbance", None)
+    active = [ch for ch in ("tau1", "tau2", "f1", "f2", "q1", "q2")
+              if d is not None and getattr(d, f"{ch}_kind") != "none" and getattr(d, f"{ch}_amplitude") != 0.0]
+    if active:
+        raise ValueError(f"{what} does not cover disturbances (on {', '.join(active)}): their power needs the "
+                         "velocities along the links, which runs do not record")
 
 
 def lyapunov_rate(res: Results) -> LyapunovRate:

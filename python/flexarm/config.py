@@ -64,6 +64,9 @@ __all__ = [
     "GridConfig",
     "TimeConfig",
     "ControlConfig",
+    "DisturbanceConfig",
+    "DISTURBANCE_KINDS",
+    "DISTURBANCE_CHANNELS",
     "Config",
     "SECTIONS",
     "TIP_MOMENTS",
@@ -907,6 +910,71 @@ class ControlConfig(_Section):
 
 
 #: The sections of a :class:`Config`, by attribute name, in order.
+DISTURBANCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sine")
+#: The channels a disturbance acts on: the joint torques, the tip forces, a load along each link.
+DISTURBANCE_CHANNELS: Tuple[str, ...] = ("tau1", "tau2", "f1", "f2", "q1", "q2")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig(_Section):
+    """Disturbances the plant receives and no law sees (not a measurement; docs/model.md §3): on each
+    joint torque (tau1, tau2), each tip force (f1, f2) and along each link (q1, q2, uniform, per unit
+    length).  Each channel ``c`` has ``c_kind``: "none" (default), "constant" (amplitude for all t),
+    "step" (amplitude from c_time on) or "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
+    from c_time on).
+    """
+
+    _section = "disturbance"
+
+    tau1_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 1: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    tau1_amplitude: float = _param(0.0, "N m", "d_τ₁", "amplitude of the disturbance on the joint torque 1", _FINITE)
+    tau1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the joint torque 1", _NONNEGATIVE)
+    tau1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 1", _FINITE)
+    tau1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the joint torque 1 acts",
+                        _NONNEGATIVE)
+
+    tau2_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 2: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    tau2_amplitude: float = _param(0.0, "N m", "d_τ₂", "amplitude of the disturbance on the joint torque 2", _FINITE)
+    tau2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the joint torque 2", _NONNEGATIVE)
+    tau2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 2", _FINITE)
+    tau2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the joint torque 2 acts",
+                        _NONNEGATIVE)
+
+    f1_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 1: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    f1_amplitude: float = _param(0.0, "N", "d_f₁", "amplitude of the disturbance on the tip force of link 1", _FINITE)
+    f1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the tip force of link 1", _NONNEGATIVE)
+    f1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 1", _FINITE)
+    f1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the tip force of link 1 acts",
+                        _NONNEGATIVE)
+
+    f2_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 2: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    f2_amplitude: float = _param(0.0, "N", "d_f₂", "amplitude of the disturbance on the tip force of link 2", _FINITE)
+    f2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the tip force of link 2", _NONNEGATIVE)
+    f2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 2", _FINITE)
+    f2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the tip force of link 2 acts",
+                        _NONNEGATIVE)
+
+    q1_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 1: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    q1_amplitude: float = _param(0.0, "N/m", "d_q₁", "amplitude of the disturbance on the uniform transverse load along link 1", _FINITE)
+    q1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the uniform transverse load along link 1", _NONNEGATIVE)
+    q1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 1", _FINITE)
+    q1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the uniform transverse load along link 1 acts",
+                        _NONNEGATIVE)
+
+    q2_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 2: 'none', "
+                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+    q2_amplitude: float = _param(0.0, "N/m", "d_q₂", "amplitude of the disturbance on the uniform transverse load along link 2", _FINITE)
+    q2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the uniform transverse load along link 2", _NONNEGATIVE)
+    q2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 2", _FINITE)
+    q2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the uniform transverse load along link 2 acts",
+                        _NONNEGATIVE)
+
+
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "plant": PlantConfig,
     "target": TargetConfig,
@@ -914,6 +982,7 @@ SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "grid": GridConfig,
     "time": TimeConfig,
     "control": ControlConfig,
+    "disturbance": DisturbanceConfig,
 })
 
 
@@ -952,6 +1021,7 @@ class Config:
     grid: GridConfig = field(default_factory=GridConfig)
     time: TimeConfig = field(default_factory=TimeConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
 
     def __post_init__(self) -> None:
         """Check the section types, then the cells per link; bind the lengths to a grid copy."""

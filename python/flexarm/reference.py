@@ -112,6 +112,8 @@ class Model:
     cv1: float             # viscous damping (N s/m²) on the absolute transverse velocity
     cv2: float
     mt_schedule: Tuple[Tuple[float, float], ...]   # payload changes (t, mt); mt is the payload at t = 0
+    # disturbances (docs/model.md §3): channel -> (kind, amplitude, frequency, phase, time)
+    disturbance: Dict[str, Tuple[str, float, float, float, float]]
     # target
     theta1d: float
     theta2d: float
@@ -160,6 +162,60 @@ def _derived(cfg: Any, name: str) -> Any:
     return getattr(cfg.grid, name)
 
 
+DISTURBANCE_CHANNELS = ("tau1", "tau2", "f1", "f2", "q1", "q2")
+
+
+def _disturbance_channels(cfg: Any) -> Dict[str, Tuple[str, float, float, float, float]]:
+    """The active disturbance channels of a configuration (kind, amplitude, frequency, phase, time)."""
+    d = getattr(cfg, "disturbance", None)
+    out = {}
+    for ch in DISTURBANCE_CHANNELS:
+        kind = getattr(d, f"{ch}_kind", "none") if d is not None else "none"
+        amp = float(getattr(d, f"{ch}_amplitude", 0.0)) if d is not None else 0.0
+        if kind != "none" and amp != 0.0:
+            out[ch] = (kind, amp, float(getattr(d, f"{ch}_frequency")), float(getattr(d, f"{ch}_phase")),
+                       float(getattr(d, f"{ch}_time")))
+    return out
+
+
+def disturbance_value(channel: Tuple[str, float, float, float, float], t: float) -> float:
+    """A channel's disturbance at t: constant, a step from its time, or a sine from its time."""
+    kind, amp, freq, phase, start = channel
+    if kind == "constant":
+        return amp
+    if t < start:
+        return 0.0
+    return amp if kind == "step" else amp * math.sin(2.0 * math.pi * freq * (t - start) + phase)
+
+
+def disturbance_integral(channel: Tuple[str, float, float, float, float], t: float) -> float:
+    """Its integral from 0 to t, in closed form."""
+    kind, amp, freq, phase, start = channel
+    if kind == "constant":
+        return amp * t
+    if t <= start:
+        return 0.0
+    if kind == "step":
+        return amp * (t - start)
+    w = 2.0 * math.pi * freq
+    if w == 0.0:
+        return amp * math.sin(phase) * (t - start)
+    return amp * (math.cos(phase) - math.cos(w * (t - start) + phase)) / w
+
+
+def loads(model: Model, t: float) -> Dict[str, float]:
+    """The disturbances at t, and D2, the impulse they have given link 2's nodes since t = 0."""
+    out = {ch: disturbance_value(model.disturbance[ch], t) if ch in model.disturbance else 0.0
+           for ch in DISTURBANCE_CHANNELS}
+    D2 = 0.0
+    if "f2" in model.disturbance:
+        D2 += disturbance_integral(model.disturbance["f2"], t)
+    if "q2" in model.disturbance:
+        D2 += disturbance_integral(model.disturbance["q2"], t) * (model.L2 - 0.5 * model.h2)
+    out["D2"] = D2
+    return out
+
+
 def build_model(cfg: Any) -> Model:
     """Build the immutable :class:`Model` of a configuration (validated for what the twin relies on)."""
     p, c = cfg.plant, cfg.controller
@@ -198,6 +254,7 @@ def build_model(cfg: Any) -> Model:
         kv1=float(getattr(p, "kv1", 0.0)), kv2=float(getattr(p, "kv2", 0.0)),
         cv1=float(getattr(p, "cv1", 0.0)), cv2=float(getattr(p, "cv2", 0.0)),
         mt_schedule=tuple((float(t), float(v)) for t, v in getattr(p, "mt_schedule", ())),
+        disturbance=_disturbance_channels(cfg),
         theta1d=float(cfg.target.theta1d), theta2d=float(cfg.target.theta2d),
         kind=c.kind, k1=float(c.k1), k2=float(c.k2), k3=float(c.k3), k4=float(c.k4),
         k5=float(c.k5), k6=float(c.k6), alpha=float(c.alpha), beta=float(c.beta),
@@ -599,8 +656,10 @@ def controller_inputs(model: Model, st: State, sig: BeamSignals, kin: Kinematics
 # =====================================================================================================
 # 6. Plant accelerations and right-hand side (docs/model.md §3, §5)
 # =====================================================================================================
-def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinematics, inp: Inputs):
-    """Open-loop accelerations for given inputs; returns (acc (npos,), İ1, İ2).
+def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinematics, inp: Inputs,
+                        load: Optional[Dict[str, float]] = None):
+    """Open-loop accelerations for given inputs (and disturbances ``load``, from :func:`loads`);
+    returns (acc (npos,), İ1, İ2).
 
     acc is laid out like the positions: [θ̈1, θ̈2, ü1[1..N1], ü2[1..N2], (ψ̈1, ψ̈2)].
     """
@@ -608,6 +667,12 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     N1, N2 = m.N1, m.N2
     acc = np.empty(m.npos)
     c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
+    law_f2 = inp.f2
+    q1 = q2 = D2 = 0.0
+    if load is not None:  # what acts is the law's inputs plus the disturbances, which no law sees
+        inp = inp._replace(tau1=inp.tau1 + load["tau1"], tau2=inp.tau2 + load["tau2"], f1=inp.f1 + load["f1"],
+                           f2=inp.f2 + load["f2"])
+        q1, q2, D2 = load["q1"], load["q2"], load["D2"]
     # joints (9), (10)
     dd1 = (m.EI1 * sig.u1pp_0 + inp.tau1) / m.Jm1                                            # (9)
     dd2 = ((m.Jm2 * m.EI1 * sig.u1pp_L + m.Jt1 * m.EI2 * sig.u2pp_L - m.Jt1 * m.L1 * inp.f1   # (10)
@@ -615,18 +680,21 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     acc[0] = dd1
     acc[1] = dd2
     # link-1 tip, shear balance on the half cell (12)
-    C = coupling_C(m, st, sig, inp.f2)
+    C = coupling_C(m, st, sig, inp.f2) + c2 * q2 * (m.L2 - m.h2 / 2.0) - s2 * st.dtheta2 * D2
     # link 2's root half cell rides on link 1's tip: mass mu = rho2 h2/2 cos²θ2 (docs/model.md §5)
     mu, mu_dot = root_half_cell(m, st)
     # viscous damping on the absolute transverse velocities: link 1's tip half cell and link 2's root
     # half cell (projected as its mass), the interior nodes, link 2's tip half cell (docs/model.md §3)
-    drag1 = (m.cv1 * m.h1 / 2.0 + m.cv2 * m.h2 / 2.0 * c2 * c2) * kin.z1E_dot
+    drag1 = ((m.cv1 * m.h1 / 2.0 + m.cv2 * m.h2 / 2.0 * c2 * c2) * kin.z1E_dot
+             - q1 * m.h1 / 2.0 - q2 * m.h2 / 2.0 * c2)            # and the loads on the two half cells
     z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - (kin.a_dot + mu_dot) * kin.z1E_dot - drag1)  # (12)
                 / (kin.a + m.rho1 * m.h1 / 2.0 + mu))
     # link 1 (7): interior nodes, then the tip
     acc[2:1 + N1] = -sig.S1 / m.rho1 - m.x1[1:N1] * dd1                                      # (7)
     if m.cv1:
         acc[2:1 + N1] -= m.cv1 / m.rho1 * (m.x1[1:N1] * st.dtheta1 + st.v1[:N1 - 1])
+    if q1:
+        acc[2:1 + N1] += q1 / m.rho1
     acc[1 + N1] = z1E_ddot - m.L1 * dd1
     # link 2 (8): transverse acceleration of its root, interior nodes, tip (15)
     G3 = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2
@@ -635,14 +703,16 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     if m.cv2:
         acc[2 + N1:1 + N1 + N2] -= m.cv2 / m.rho2 * (m.x2[1:N2] * (st.dtheta1 + st.dtheta2) + st.v2[:N2 - 1]
                                                      + kin.z1E_dot * c2)
-    z2E_ddot = ((m.EI2 * sig.u2ppp_L + inp.f2 - m.cv2 * m.h2 / 2.0 * kin.z2E_dot)            # (15)
+    if q2:
+        acc[2 + N1:1 + N1 + N2] += q2 / m.rho2
+    z2E_ddot = ((m.EI2 * sig.u2ppp_L + inp.f2 - m.cv2 * m.h2 / 2.0 * kin.z2E_dot + q2 * m.h2 / 2.0)   # (15)
                 / (m.mt + m.rho2 * m.h2 / 2.0))
     acc[1 + N1 + N2] = z2E_ddot - m.L2 * dd12 - G3
     # rotary tips (docs/model.md §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
     if m.rotary:
         acc[2 + N1 + N2] = -float(sig.M1[N1]) / m.Jt1 - dd1
         acc[3 + N1 + N2] = -float(sig.M2[N2]) / m.Jt2 - dd12
-    return acc, sig.u2ppp_0, inp.f2
+    return acc, sig.u2ppp_0, law_f2
 
 
 def evaluate(model: Model, y: np.ndarray):
@@ -654,10 +724,11 @@ def evaluate(model: Model, y: np.ndarray):
     return st, sig, kin, inp
 
 
-def rhs(model: Model, y: np.ndarray) -> np.ndarray:
-    """ẏ = F(y) = [rates, accelerations, İ1 = u2'''(0), İ2 = f2, Ẇ] (a new array)."""
+def rhs(model: Model, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+    """ẏ = F(t, y) = [rates, accelerations, İ1 = u2'''(0), İ2 = f2, Ẇ] (a new array); t matters only
+    for the disturbances."""
     st, sig, kin, inp = evaluate(model, y)
-    acc, dI1, dI2 = plant_accelerations(model, st, sig, kin, inp)
+    acc, dI1, dI2 = plant_accelerations(model, st, sig, kin, inp, loads(model, t) if model.disturbance else None)
     npos = model.npos
     ydot = np.empty(model.n_state)
     ydot[:npos] = y[npos:2 * npos]
@@ -810,7 +881,7 @@ class ExplicitIntegrator:
     def step(self, y: np.ndarray, time: float, step: int) -> None:
         """Advance ``y`` (in place) by one step."""
         npos, dt = self.model.npos, self.dt
-        F = rhs(self.model, y)
+        F = rhs(self.model, y, time)
         y[npos:2 * npos] += dt * F[npos:2 * npos]      # rates_{n+1} = rates_n + dt acc(y_n)
         y[:npos] += dt * y[npos:2 * npos]              # positions_{n+1} = positions_n + dt rates_{n+1}
         y[2 * npos:] += dt * F[2 * npos:]              # I, W: forward Euler
@@ -850,11 +921,11 @@ class TrapezoidalIntegrator:
         self._y_of_F_n = None
         self._stale = True
 
-    def _F(self, y: np.ndarray) -> np.ndarray:
-        return rhs(self.model, y)
+    def _F(self, y: np.ndarray, t: float) -> np.ndarray:
+        return rhs(self.model, y, t)
 
-    def _update_jacobian(self, y_n: np.ndarray, F_n: np.ndarray) -> None:
-        J = finite_difference_jacobian(self._F, y_n, F_n)
+    def _update_jacobian(self, y_n: np.ndarray, F_n: np.ndarray, t: float) -> None:
+        J = finite_difference_jacobian(lambda v: self._F(v, t), y_n, F_n)
         A = np.eye(y_n.size) - 0.5 * self.dt * J
         self._A_inv = np.linalg.inv(A)
         self._stale = False
@@ -865,11 +936,11 @@ class TrapezoidalIntegrator:
         dt, tol = self.dt, self.tol
         y_n = y.copy()
         if self._F_n is None or self._y_of_F_n is None or not np.array_equal(self._y_of_F_n, y_n):
-            self._F_n = self._F(y_n)       # the state was written from outside since the last step
+            self._F_n = self._F(y_n, time)  # the state was written from outside since the last step
         F_n = self._F_n
         fresh = False                      # J evaluated at y_n in this step?
         if self._stale or self._A_inv is None:
-            self._update_jacobian(y_n, F_n)
+            self._update_jacobian(y_n, F_n, time)
             fresh = True
         iterations = 0
         while True:
@@ -883,7 +954,7 @@ class TrapezoidalIntegrator:
             k = 0
             norm = math.inf
             for k in range(1, NEWTON_MAX_ITERATIONS + 1):
-                G = yk - y_n - 0.5 * dt * (F_n + self._F(yk))
+                G = yk - y_n - 0.5 * dt * (F_n + self._F(yk, time + dt))
                 delta = -(self._A_inv @ G)
                 yk += delta
                 iterations += 1
@@ -904,7 +975,7 @@ class TrapezoidalIntegrator:
             if converged:
                 break
             if not fresh:
-                self._update_jacobian(y_n, F_n)
+                self._update_jacobian(y_n, F_n, time)
                 fresh = True
                 continue
             self.newton_iterations += iterations
@@ -918,7 +989,7 @@ class TrapezoidalIntegrator:
         if k > NEWTON_STALE_AFTER:
             self._stale = True
         y[:] = yk
-        self._F_n = self._F(y)             # F_{n+1}, the next step's F_n
+        self._F_n = self._F(y, time + dt)  # F_{n+1}, the next step's F_n
         self._y_of_F_n = y.copy()
 
 
@@ -1262,8 +1333,8 @@ class Simulator:
         self._integrator.invalidate()
 
     def rhs(self, y: Any, t: Optional[float] = None) -> np.ndarray:
-        """ẏ = F(y) (a new array)."""
-        return rhs(self._model, self._check_vector(y, "rhs"))
+        """ẏ = F(t, y) (a new array; t, default the current time, matters for the disturbances)."""
+        return rhs(self._model, self._check_vector(y, "rhs"), self._time if t is None else float(t))
 
     def inputs(self, y: Any, t: Optional[float] = None) -> Dict[str, float]:
         """dict(tau1, tau2, f1, f2, a, a_hat, z1E_dot, z2E_dot) at a state."""
@@ -1280,7 +1351,8 @@ class Simulator:
     def jacobian(self, y: Any, t: Optional[float] = None) -> np.ndarray:
         """Dense finite-difference Jacobian dF/dy at a state."""
         y = self._check_vector(y, "jacobian")
-        return finite_difference_jacobian(lambda v: rhs(self._model, v), y)
+        when = self._time if t is None else float(t)
+        return finite_difference_jacobian(lambda v: rhs(self._model, v, when), y)
 
     def stability_limit(self) -> float:
         """Largest stable dt (s) of the explicit scheme, linearised at the initial state (cached); the

@@ -118,7 +118,36 @@ struct TimeParams {
   }
 };
 
-/// The whole configuration: five sections.
+/// Disturbances the plant receives and no law sees (docs/model.md §3): on each joint torque, each tip
+/// force and along each link (uniform, per unit length). kind "none", "constant", "step" (from time on)
+/// or "sine" (amplitude sin(2 pi frequency (t - time) + phase), from time on).
+struct DisturbanceChannel {
+  std::string kind = "none";
+  double amplitude = 0.0, frequency = 0.0, phase = 0.0, time = 0.0;
+  bool active() const { return kind != "none" && amplitude != 0.0; }
+  double value(double t) const;     ///< the disturbance at t
+  double integral(double t) const;  ///< its integral from 0 to t (closed form)
+};
+
+struct DisturbanceParams {
+  DisturbanceChannel tau1;
+  DisturbanceChannel tau2;
+  DisturbanceChannel f1;
+  DisturbanceChannel f2;
+  DisturbanceChannel q1;
+  DisturbanceChannel q2;
+  bool any() const { return tau1.active() || tau2.active() || f1.active() || f2.active() || q1.active() || q2.active(); }
+  template <class V> void visit(V&& v) {
+    v("tau1_kind", tau1.kind); v("tau1_amplitude", tau1.amplitude); v("tau1_frequency", tau1.frequency); v("tau1_phase", tau1.phase); v("tau1_time", tau1.time);
+    v("tau2_kind", tau2.kind); v("tau2_amplitude", tau2.amplitude); v("tau2_frequency", tau2.frequency); v("tau2_phase", tau2.phase); v("tau2_time", tau2.time);
+    v("f1_kind", f1.kind); v("f1_amplitude", f1.amplitude); v("f1_frequency", f1.frequency); v("f1_phase", f1.phase); v("f1_time", f1.time);
+    v("f2_kind", f2.kind); v("f2_amplitude", f2.amplitude); v("f2_frequency", f2.frequency); v("f2_phase", f2.phase); v("f2_time", f2.time);
+    v("q1_kind", q1.kind); v("q1_amplitude", q1.amplitude); v("q1_frequency", q1.frequency); v("q1_phase", q1.phase); v("q1_time", q1.time);
+    v("q2_kind", q2.kind); v("q2_amplitude", q2.amplitude); v("q2_frequency", q2.frequency); v("q2_phase", q2.phase); v("q2_time", q2.time);
+  }
+};
+
+/// The whole configuration: its sections.
 struct Config {
   PlantParams plant;
   TargetParams target;
@@ -126,10 +155,11 @@ struct Config {
   GridParams grid;
   TimeParams time;
   ControlParams control;
+  DisturbanceParams disturbance;
 
   template <class V> void visit(V&& v) {
     v("plant", plant); v("target", target); v("controller", controller); v("grid", grid); v("time", time);
-    v("control", control);
+    v("control", control); v("disturbance", disturbance);
   }
 
   /// Throws ConfigError naming the field, the allowed range and the value when anything is invalid.

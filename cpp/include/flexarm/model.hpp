@@ -62,6 +62,13 @@ struct Inputs {
   double a_hat = 0;
 };
 
+/// Disturbances acting on the plant at one time (docs/model.md §3): added to the joint torques and tip
+/// forces, uniform loads q along the links, and D2, the impulse they have given link 2 since t = 0 (its
+/// momentum is EI2 I1 + I2 + D2: the integral states I1, I2 hold what the law knows).
+struct Loads {
+  double tau1 = 0, tau2 = 0, f1 = 0, f2 = 0, q1 = 0, q2 = 0, D2 = 0;
+};
+
 /// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):
 /// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
 double coupling_force(const PlantParams& p, const Signals& s, double f2);
@@ -91,7 +98,7 @@ class Model {
   /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
   /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
   void accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
-                     double* kappa) const;
+                     double* kappa, const Loads* loads = nullptr) const;
 
   /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (docs/model.md §7), for
   /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.

@@ -69,6 +69,7 @@ class System {
   std::vector<double> kappa_;  // N1 + N2 + 2 curvatures
   std::vector<double> dxc_;    // controller-state rates when only inputs are wanted
   bool in_step_ = false;
+  bool disturbed_ = false;  // any [disturbance] channel active
   long payload_generation_ = 0;
   void payload_for(double t);  // outside a step: the payload at t
   void use_payload(double mt);

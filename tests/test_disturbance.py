@@ -1,0 +1,142 @@
+"""Disturbances ([disturbance], docs/model.md §3): on the joint torques, the tip forces and along the
+links; statics against the beam formulas with their order, resonance, core against twin, and no law
+sees them."""
+import math
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm import _core, analysis, reference
+from flexarm.config import comparison_config, paper_config
+
+ALL = {"disturbance.tau1_kind": "sine", "disturbance.tau1_amplitude": 0.5, "disturbance.tau1_frequency": 3.0,
+       "disturbance.tau1_phase": 0.3, "disturbance.tau2_kind": "step", "disturbance.tau2_amplitude": -0.4,
+       "disturbance.tau2_time": 0.2, "disturbance.f1_kind": "constant", "disturbance.f1_amplitude": 0.3,
+       "disturbance.f2_kind": "sine", "disturbance.f2_amplitude": 1.0, "disturbance.f2_frequency": 5.0,
+       "disturbance.f2_time": 0.1, "disturbance.q1_kind": "constant", "disturbance.q1_amplitude": 0.7,
+       "disturbance.q2_kind": "step", "disturbance.q2_amplitude": -1.2, "disturbance.q2_time": 0.05}
+
+
+def _locked(dx=0.06, **changes):
+    """Joints locked, no control, θ2 = 90°: each link a clamped-free beam (docs/model.md §3)."""
+    return comparison_config().replace(**dict({
+        "controller.kind": "none", "plant.Jm1": 1e12, "plant.Jm2": 1e12, "plant.Jt1": 1e12,
+        "target.theta1d": 0.0, "target.theta2d": math.pi / 2, "grid.dx": dx}, **changes))
+
+
+def _static_tips(cfg):
+    """The static tip deflections under the loads: the nodes' accelerations, linear in the deflections
+    with the joints locked, set to zero (one linear solve with the core's Jacobian)."""
+    sim = flexarm.Simulator(cfg)
+    lay = sim.layout
+    y = sim.state.copy()
+    y[lay["theta"]] = (0.0, math.pi / 2)
+    J, f = sim.jacobian(y, 1.0), sim.rhs(y, 1.0)
+    q = np.r_[np.arange(lay["u1"].start, lay["u1"].stop), np.arange(lay["u2"].start, lay["u2"].stop)]
+    rows = q + lay["dtheta"].start
+    u = np.linalg.solve(J[np.ix_(rows, q)], -f[rows])
+    n1 = lay["u1"].stop - lay["u1"].start
+    return u[n1 - 1], u[-1]
+
+
+@pytest.mark.parametrize("channel, link, formula", [
+    ("f1", 0, lambda p, F: F * p.L1 ** 3 / (3 * p.EI1)),
+    ("f2", 1, lambda p, F: F * p.L2 ** 3 / (3 * p.EI2)),
+    ("q1", 0, lambda p, q: q * p.L1 ** 4 / (8 * p.EI1)),
+    ("q2", 1, lambda p, q: q * p.L2 ** 4 / (8 * p.EI2)),
+])
+def test_static_deflections_are_the_beam_formulas_at_second_order(channel, link, formula):
+    """A constant tip force F: u(L) = F L³/(3EI); a uniform load q: u(L) = q L⁴/(8EI). Measured relative
+    errors 5e-3 (tip force) and 1e-2 (load) at dx = 0.06, falling at order 2.000; the other link
+    stays straight (at θ2 = 90° neither load reaches it)."""
+    amplitude = 0.1
+    exact = formula(comparison_config().plant, amplitude)
+    errors = []
+    for dx in (0.06, 0.03, 0.015):
+        tips = _static_tips(_locked(dx, **{f"disturbance.{channel}_kind": "constant",
+                                            f"disturbance.{channel}_amplitude": amplitude}))
+        errors.append(abs(tips[link] / exact - 1))
+        assert abs(tips[1 - link]) < 1e-12 * abs(exact)
+    assert errors[0] < 1.1e-2
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(orders - 2.0) < 0.01), orders
+
+
+def test_a_tip_force_at_a_mode_grows_linearly_and_damping_sets_the_envelope():
+    """A sine tip force on link 2 at its first mode (43.3 rad/s): without damping the response grows
+    linearly in time (measured 3.6e-4, 7.4e-4, 1.5e-3, 2.3e-3 m after 1, 2, 4, 6 s); with modal
+    damping ζ the envelope is (1 - exp(-ζωt))/(ζωt) of the undamped one (0.837 and 0.603 at 2 and 6 s),
+    i.e. it settles at 1/(2ζ) times the mode's static deflection."""
+    base = _locked(**{"plant.m2": 1e-6, "plant.mt": 1e-6})
+    m = analysis.modes(base)
+    k = next(i for i in range(m.omega.size) if np.max(m.u1[i]) < 1e-6)
+    omega = m.omega[k]
+
+    def envelope(kv):
+        cfg = base.replace(**{"disturbance.f2_kind": "sine", "disturbance.f2_amplitude": 1e-3,
+                              "disturbance.f2_frequency": omega / (2 * math.pi), "time.duration": 6.0,
+                              "time.record_every": 5e-4, "plant.kv2": kv})
+        sim = flexarm.Simulator(cfg)
+        y = sim.state.copy()
+        y[1] = math.pi / 2
+        sim.set_state(y)
+        res = sim.run()
+        return np.array([np.max(np.abs(res.tip[(res.t > T - 0.3) & (res.t <= T), 1])) for T in (2.0, 4.0, 6.0)]), cfg
+
+    undamped, _ = envelope(0.0)
+    assert undamped[1] / undamped[0] == pytest.approx(2.0, rel=0.03)
+    assert undamped[2] / undamped[0] == pytest.approx(3.0, rel=0.03)
+    damped, cfg = envelope(2e-4)
+    md = analysis.modes(cfg)
+    zeta = md.zeta[next(i for i in range(md.omega.size) if np.max(md.u1[i]) < 1e-6)]
+    x = zeta * omega * np.array([2.0, 4.0, 6.0])
+    np.testing.assert_allclose(damped / undamped, (1 - np.exp(-x)) / x, rtol=0.02)
+
+
+def test_core_and_twin_agree_on_every_channel():
+    for tip in ("free", "rotary"):
+        cfg = paper_config().replace(**dict(ALL, **{"plant.tip_moment": tip, "time.duration": 0.5}))
+        c, r = flexarm.Simulator(cfg), reference.Simulator(cfg)
+        y = c.state + np.random.default_rng(0).normal(0, 1e-2, c.n_state)
+        for t in (0.0, 0.13, 0.7):
+            np.testing.assert_allclose(c.rhs(y, t), r.rhs(y, t), rtol=0, atol=1e-14 * np.max(np.abs(r.rhs(y, t))))
+        for integrator, dt in (("trapezoidal", 5e-4), ("explicit", 2.5e-4)):
+            run = cfg.replace(**{"time.integrator": integrator, "time.dt": dt})
+            a, b = flexarm.Simulator(run).run(), reference.Simulator(run).run()
+            np.testing.assert_allclose(a.tip, b.tip, rtol=0, atol=1e-13)
+
+
+def test_no_law_sees_a_disturbance():
+    """The measurements at a state are the same with and without the disturbances, and I2 integrates
+    the law's own f2 (the disturbance's impulse on link 2 is carried apart, in the plant's C)."""
+    plain = flexarm.Simulator(paper_config())
+    disturbed = flexarm.Simulator(paper_config().replace(**ALL))
+    y = plain.state + np.random.default_rng(1).normal(0, 1e-2, plain.n_state)
+    np.testing.assert_array_equal(plain.measurements(y, 0.4), disturbed.measurements(y, 0.4))
+    assert plain.inputs(y, 0.4) == disturbed.inputs(y, 0.4)
+    I2 = plain.layout["I"].start + 1
+    assert plain.rhs(y, 0.4)[I2] == disturbed.rhs(y, 0.4)[I2] == plain.inputs(y, 0.4)["f2"]
+    assert not np.array_equal(plain.rhs(y, 0.4), disturbed.rhs(y, 0.4))
+
+
+def test_without_disturbances_the_model_is_unchanged_bit_for_bit():
+    base = paper_config()
+    zero = base.replace(**{"disturbance.f2_kind": "sine", "disturbance.f2_amplitude": 0.0})
+    a, b = flexarm.Simulator(base), flexarm.Simulator(zero)
+    y = a.state + np.random.default_rng(2).normal(0, 1e-2, a.n_state)
+    np.testing.assert_array_equal(a.rhs(y, 0.3), b.rhs(y, 0.3))
+
+
+@pytest.mark.parametrize("name, value, match", [
+    ("disturbance.f2_kind", "noise", r"disturbance.f2_kind = 'noise' is not a valid choice"),
+    ("disturbance.q1_amplitude", float("inf"), r"disturbance.q1_amplitude = inf is not finite"),
+    ("disturbance.tau1_frequency", -1.0, r"disturbance.tau1_frequency = -1.0 is out of range"),
+    ("disturbance.f1_time", -0.5, r"disturbance.f1_time = -0.5 is out of range"),
+])
+def test_bad_disturbances_are_refused_naming_the_field(name, value, match):
+    with pytest.raises(flexarm.ConfigError, match=match):
+        paper_config().replace(**{name: value})
+    section, key = name.split(".")
+    with pytest.raises(ValueError):
+        _core.validate_config({section: {key: value}})

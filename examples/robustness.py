@@ -1,18 +1,21 @@
-"""A robustness study: every built-in law against structural damping and a pick-and-place payload.
+"""A robustness study: every built-in law against a tip disturbance, structural damping and a
+pick-and-place payload.
 
-Each law (rbf, boundary, adaptive, identifier, pd) runs the paper's nominal case with Kelvin-Voigt
-damping kv on both links (0, 1e-4, 1e-3 s) while the payload changes from 2 kg to 1 kg at 5 s and to
-3 kg at 10 s (plant.mt_schedule).  The runs go through flexarm.sweep, so ``--scheduler`` runs them on a
+Each law (rbf, boundary, adaptive, identifier, pd) runs the paper's nominal case with a sinusoidal
+force on the tip of link 2 (3 Hz; 0, 0.25, 0.5, 1 N, which no law sees), with and without
+Kelvin-Voigt damping on both links (kv = 0 and 1e-3 s), while the payload changes from 2 kg to 1 kg
+at 5 s and to 3 kg at 10 s (plant.mt_schedule).  The runs go through flexarm.sweep, so ``--scheduler`` runs them on a
 Dask cluster unchanged.  Writes, into ``--out`` (default flexarm-output/robustness):
 
 * ``robustness.csv`` (+ ``robustness.meta.json``): one row per run, the settling times, the residual
   tip vibration, the peak inputs after the t = 0 step and the final estimate of a(t);
-* ``robustness_vibration.png``: residual tip vibration of link 2 against damping, one line per law;
+* ``robustness_vibration.png``: residual tip vibration of link 2 against the disturbance's amplitude,
+  one line per law (solid undamped, dashed damped);
 * ``robustness_payload.png``: a(t) and each law's estimate through the pick-and-place (undamped).
 
 Run::
 
-    python examples/robustness.py                 # 15 runs of 15 s on this machine's cores
+    python examples/robustness.py                 # 40 runs of 15 s on this machine's cores
     python examples/robustness.py --quick         # 6 s runs, changes at 2 s and 4 s
     python examples/robustness.py --scheduler tcp://HOST:8786
 """
@@ -29,7 +32,8 @@ import numpy as np
 import flexarm
 
 LAWS = ("rbf", "boundary", "adaptive", "identifier", "pd")
-DAMPING = (0.0, 1e-4, 1e-3)
+DAMPING = (0.0, 1e-3)
+AMPLITUDES = (0.0, 0.25, 0.5, 1.0)   # N, a 3 Hz sine on the tip force of link 2
 METRICS = ["settling_time_theta1", "settling_time_theta2", "residual_tip_deflection_1", "residual_tip_deflection_2",
            "peak_tau1_after_0.01s", "peak_tau2_after_0.01s", "peak_f1_after_0.01s", "peak_f2_after_0.01s",
            "final_a", "final_a_hat"]
@@ -38,14 +42,15 @@ METRICS = ["settling_time_theta1", "settling_time_theta2", "residual_tip_deflect
 def base_config(quick: bool) -> flexarm.Config:
     duration, changes = (6.0, [[2.0, 1.0], [4.0, 3.0]]) if quick else (15.0, [[5.0, 1.0], [10.0, 3.0]])
     return flexarm.paper_config().replace(**{"time.duration": duration, "time.record_every": 0.01,
-                                             "plant.mt_schedule": changes})
+                                             "plant.mt_schedule": changes, "disturbance.f2_kind": "sine",
+                                             "disturbance.f2_frequency": 3.0})
 
 
 def study(base: flexarm.Config, client=None, progress=False) -> "flexarm.SweepTable":
-    """The sweep: every law x every damping level (kv1 = kv2), as explicit sample lists."""
-    rows = list(itertools.product(LAWS, DAMPING))
-    samples = {"controller.kind": [law for law, _ in rows], "plant.kv1": [kv for _, kv in rows],
-               "plant.kv2": [kv for _, kv in rows]}
+    """The sweep: every law x damping level (kv1 = kv2) x disturbance amplitude, as explicit lists."""
+    rows = list(itertools.product(LAWS, DAMPING, AMPLITUDES))
+    samples = {"controller.kind": [law for law, _, _ in rows], "plant.kv1": [kv for _, kv, _ in rows],
+               "plant.kv2": [kv for _, kv, _ in rows], "disturbance.f2_amplitude": [a for _, _, a in rows]}
     return flexarm.sweep(base, samples=samples, metrics=METRICS, client=client, seed=0, progress=progress)
 
 
@@ -57,22 +62,23 @@ def figures(table, base: flexarm.Config, out: str) -> list:
 
     paths = []
     fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
-    kinds = table["controller.kind"]
-    for law in LAWS:
-        sel = kinds == law
-        kv = table["plant.kv1"][sel]
-        res = table["residual_tip_deflection_2"][sel]
-        ax.loglog(np.maximum(kv, 1e-5), res, "o-", label=law)
-    ax.set_xlabel("Kelvin-Voigt damping kv (s; 0 drawn at 1e-5)")
+    kinds, kv = table["controller.kind"], table["plant.kv1"]
+    for k, law in enumerate(LAWS):
+        for damping, ls in zip(DAMPING, ("-", "--")):
+            sel = (kinds == law) & (kv == damping)
+            amp = table["disturbance.f2_amplitude"][sel]
+            ax.semilogy(amp, table["residual_tip_deflection_2"][sel], marker="o", ls=ls, color=f"C{k}",
+                        label=law if damping == 0.0 else None)
+    ax.set_xlabel("amplitude of the 3 Hz tip force on link 2 (N)")
     ax.set_ylabel("residual |u2(L2)| over the last 1 s (m)")
-    ax.set_title("Residual tip vibration through a pick-and-place")
+    ax.set_title("Residual tip vibration (solid: undamped, dashed: kv = 1e-3 s)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize="small")
     paths.append(os.path.join(out, "robustness_vibration.png"))
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    runs = flexarm.run_batch([base.replace(**{"controller.kind": law}) for law in LAWS if law != "pd"])
+    runs = flexarm.run_batch([base.replace(**{"controller.kind": law}) for law in LAWS if law != "pd"])  # undisturbed
     fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
     ax.plot(runs[0].t, runs[0].a, "k", lw=2, label="a(t), true")
     for law, res in zip([law for law in LAWS if law != "pd"], runs):
@@ -111,10 +117,11 @@ def main(argv=None) -> int:
     path = table.to_csv(os.path.join(args.out, "robustness.csv"))
     err = np.abs(table["final_a_hat"] - table["final_a"]) / table["final_a"]
     print(f"{len(table)} runs in {wall:.1f} s ({table.meta['backend']}); wrote {path}")
-    print(f"{'law':<11} {'kv (s)':>8} {'settle θ2 (s)':>13} {'residual u2(L2) (m)':>20} {'â error at the end':>19}")
+    print(f"{'law':<11} {'kv (s)':>8} {'d_f2 (N)':>8} {'settle θ2 (s)':>13} {'residual u2(L2) (m)':>20} "
+          f"{'â error at the end':>19}")
     for i in range(len(table)):
-        print(f"{table['controller.kind'][i]:<11} {table['plant.kv1'][i]:8.0e} {table['settling_time_theta2'][i]:13.3f} "
-              f"{table['residual_tip_deflection_2'][i]:20.3e} {err[i]:19.2%}")
+        print(f"{table['controller.kind'][i]:<11} {table['plant.kv1'][i]:8.0e} {table['disturbance.f2_amplitude'][i]:8.2f} "
+              f"{table['settling_time_theta2'][i]:13.3f} {table['residual_tip_deflection_2'][i]:20.3e} {err[i]:19.2%}")
     for p in figures(table, base, args.out):
         print(f"wrote {p}")
     return 0

@@ -183,15 +183,19 @@ def test_the_quickstart_notebook_runs_and_is_stored_without_outputs(tmp_path, mo
 
 
 def test_the_robustness_study_runs_and_writes_its_table_and_figures(tmp_path):
-    """examples/robustness.py --quick: 5 laws x 3 damping levels through a pick-and-place, via
-    flexarm.sweep. The paper's law tracks a(t) after the changes; the fixed, adaptive and identifier
-    estimates do not (the arm is at rest when the payload changes)."""
+    """examples/robustness.py --quick: 5 laws x 2 damping levels x 4 tip-disturbance amplitudes through
+    a pick-and-place, via flexarm.sweep. The paper's law tracks a(t) after the changes; the identifier
+    does not (the arm is at rest when the payload changes); the residual vibration grows with the
+    disturbance's amplitude for every law."""
     from flexarm.sweeps import SweepTable
 
     proc = run("robustness.py", "--quick", "--out", "rob", cwd=tmp_path)
-    assert "15 runs in" in proc.stdout
+    assert "40 runs in" in proc.stdout
     table = SweepTable.from_csv(tmp_path / "rob" / "robustness.csv")
-    assert len(table) == 15 and set(table["status"]) == {"ok"}
+    assert len(table) == 40 and set(table["status"]) == {"ok"}
+    rbf = (table["controller.kind"] == "rbf") & (table["plant.kv1"] == 0.0)
+    residual = table["residual_tip_deflection_2"][rbf][np.argsort(table["disturbance.f2_amplitude"][rbf])]
+    assert np.all(np.diff(residual) > 0)
     err = np.abs(table["final_a_hat"] - table["final_a"]) / table["final_a"]
     kinds = table["controller.kind"]
     assert np.all(err[kinds == "rbf"] < 1e-3) and np.all(err[kinds == "identifier"] > 0.05)

@@ -177,48 +177,17 @@ void Config::validate() const {
   if (k.period == 0 && std::isfinite(k.f_max))
     fail("control.f_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.f_max));
   // disturbances: kinds and finite parameters
-  one_of("disturbance.tau1_kind", disturbance.tau1.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.tau1_amplitude", disturbance.tau1.amplitude);
-  finite("disturbance.tau1_phase", disturbance.tau1.phase);
-  if (!std::isfinite(disturbance.tau1.frequency) || disturbance.tau1.frequency < 0)
-    fail("disturbance.tau1_frequency", "a finite number >= 0", fmt(disturbance.tau1.frequency));
-  if (!std::isfinite(disturbance.tau1.time) || disturbance.tau1.time < 0)
-    fail("disturbance.tau1_time", "a finite number >= 0", fmt(disturbance.tau1.time));
-  one_of("disturbance.tau2_kind", disturbance.tau2.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.tau2_amplitude", disturbance.tau2.amplitude);
-  finite("disturbance.tau2_phase", disturbance.tau2.phase);
-  if (!std::isfinite(disturbance.tau2.frequency) || disturbance.tau2.frequency < 0)
-    fail("disturbance.tau2_frequency", "a finite number >= 0", fmt(disturbance.tau2.frequency));
-  if (!std::isfinite(disturbance.tau2.time) || disturbance.tau2.time < 0)
-    fail("disturbance.tau2_time", "a finite number >= 0", fmt(disturbance.tau2.time));
-  one_of("disturbance.f1_kind", disturbance.f1.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.f1_amplitude", disturbance.f1.amplitude);
-  finite("disturbance.f1_phase", disturbance.f1.phase);
-  if (!std::isfinite(disturbance.f1.frequency) || disturbance.f1.frequency < 0)
-    fail("disturbance.f1_frequency", "a finite number >= 0", fmt(disturbance.f1.frequency));
-  if (!std::isfinite(disturbance.f1.time) || disturbance.f1.time < 0)
-    fail("disturbance.f1_time", "a finite number >= 0", fmt(disturbance.f1.time));
-  one_of("disturbance.f2_kind", disturbance.f2.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.f2_amplitude", disturbance.f2.amplitude);
-  finite("disturbance.f2_phase", disturbance.f2.phase);
-  if (!std::isfinite(disturbance.f2.frequency) || disturbance.f2.frequency < 0)
-    fail("disturbance.f2_frequency", "a finite number >= 0", fmt(disturbance.f2.frequency));
-  if (!std::isfinite(disturbance.f2.time) || disturbance.f2.time < 0)
-    fail("disturbance.f2_time", "a finite number >= 0", fmt(disturbance.f2.time));
-  one_of("disturbance.q1_kind", disturbance.q1.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.q1_amplitude", disturbance.q1.amplitude);
-  finite("disturbance.q1_phase", disturbance.q1.phase);
-  if (!std::isfinite(disturbance.q1.frequency) || disturbance.q1.frequency < 0)
-    fail("disturbance.q1_frequency", "a finite number >= 0", fmt(disturbance.q1.frequency));
-  if (!std::isfinite(disturbance.q1.time) || disturbance.q1.time < 0)
-    fail("disturbance.q1_time", "a finite number >= 0", fmt(disturbance.q1.time));
-  one_of("disturbance.q2_kind", disturbance.q2.kind, {"none", "constant", "step", "sine"});
-  finite("disturbance.q2_amplitude", disturbance.q2.amplitude);
-  finite("disturbance.q2_phase", disturbance.q2.phase);
-  if (!std::isfinite(disturbance.q2.frequency) || disturbance.q2.frequency < 0)
-    fail("disturbance.q2_frequency", "a finite number >= 0", fmt(disturbance.q2.frequency));
-  if (!std::isfinite(disturbance.q2.time) || disturbance.q2.time < 0)
-    fail("disturbance.q2_time", "a finite number >= 0", fmt(disturbance.q2.time));
+  const DisturbanceParams& dist = disturbance;
+  const std::pair<const char*, const DisturbanceChannel*> channels[] = {
+      {"tau1", &dist.tau1}, {"tau2", &dist.tau2}, {"f1", &dist.f1}, {"f2", &dist.f2}, {"q1", &dist.q1}, {"q2", &dist.q2}};
+  for (const auto& [name, ch] : channels) {
+    const std::string f = std::string("disturbance.") + name;
+    one_of(f + "_kind", ch->kind, {"none", "constant", "step", "sine"});
+    finite(f + "_amplitude", ch->amplitude);
+    finite(f + "_phase", ch->phase);
+    if (!std::isfinite(ch->frequency) || ch->frequency < 0) fail(f + "_frequency", "a finite number >= 0", fmt(ch->frequency));
+    if (!std::isfinite(ch->time) || ch->time < 0) fail(f + "_time", "a finite number >= 0", fmt(ch->time));
+  }
   // payload changes: on step boundaries (after time.dt is known valid)
   const PlantParams& ps = plant;
   for (size_t k = 0; k < ps.mt_schedule.size(); ++k) {

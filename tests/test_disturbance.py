@@ -140,3 +140,15 @@ def test_bad_disturbances_are_refused_naming_the_field(name, value, match):
     section, key = name.split(".")
     with pytest.raises(ValueError):
         _core.validate_config({section: {key: value}})
+
+
+def test_a_sine_faster_than_the_time_step_can_carry_is_refused():
+    """Above the step's Nyquist frequency 1/(2 dt) = 1000 Hz a sine is aliased (and 1e308 Hz gave NaN
+    loads, reported as the law's fault): refused at validation, in Python and in the core."""
+    changes = {"disturbance.q1_kind": "sine", "disturbance.q1_amplitude": 1.0, "disturbance.q1_frequency": 1e308}
+    with pytest.raises(flexarm.ConfigError, match=r"disturbance.q1_frequency = 1e\+308 is out of range: expected "
+                                                  r"q1_frequency <= 1/\(2 time.dt\) = 1000 Hz"):
+        paper_config().replace(**changes)
+    with pytest.raises(ValueError, match=r"disturbance.q1_frequency = 1e\+308 is out of range"):
+        _core.validate_config({"disturbance": {"q1_kind": "sine", "q1_amplitude": 1.0, "q1_frequency": 1e308}})
+    paper_config().replace(**dict(changes, **{"disturbance.q1_frequency": 1000.0}))   # at the limit: accepted

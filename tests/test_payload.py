@@ -98,3 +98,13 @@ def test_a_schedule_round_trips_through_toml():
     cfg = paper_config().replace(**{"plant.mt_schedule": SCHEDULE})
     assert flexarm.Config.from_toml(cfg.to_toml()) == cfg
     assert cfg.plant.mt_schedule == ((5.0, 1.0), (10.0, 3.0))
+
+
+def test_a_change_time_beyond_any_run_is_refused_with_its_range():
+    """t = 1e308 s overflowed the step count (a bare OverflowError): refused naming the entry."""
+    with pytest.raises(flexarm.ConfigError, match=r"plant.mt_schedule\[0\]\[0\] = 1e\+308 is out of range"):
+        paper_config().replace(**{"plant.mt_schedule": [[1e308, 1.0]]})
+    from flexarm import _core
+
+    with pytest.raises(ValueError, match=r"plant.mt_schedule\[0\]\[0\] = 1e\+308 is out of range"):
+        _core.validate_config({"plant": {"mt_schedule": [[1e308, 1.0]]}})

@@ -38,24 +38,6 @@ void one_of(const std::string& f, const std::string& x, std::initializer_list<co
 
 }  // namespace
 
-double DisturbanceChannel::value(double t) const {
-  if (kind == "none") return 0.0;
-  if (kind == "constant") return amplitude;
-  if (t < time) return 0.0;
-  if (kind == "step") return amplitude;
-  return amplitude * std::sin(2.0 * M_PI * frequency * (t - time) + phase);
-}
-
-double DisturbanceChannel::integral(double t) const {
-  if (kind == "none") return 0.0;
-  if (kind == "constant") return amplitude * t;
-  if (t <= time) return 0.0;
-  if (kind == "step") return amplitude * (t - time);
-  const double w = 2.0 * M_PI * frequency;
-  if (w == 0.0) return amplitude * std::sin(phase) * (t - time);
-  return amplitude * (std::cos(phase) - std::cos(w * (t - time) + phase)) / w;
-}
-
 int cells_for(double L, double dx) {
   const double n = std::floor(L / dx + 0.5);
   return n < 1e9 ? static_cast<int>(n) : 1000000000;  // (validation refuses anything above 5000)
@@ -187,6 +169,9 @@ void Config::validate() const {
     finite(f + "_phase", ch->phase);
     if (!std::isfinite(ch->frequency) || ch->frequency < 0) fail(f + "_frequency", "a finite number >= 0", fmt(ch->frequency));
     if (!std::isfinite(ch->time) || ch->time < 0) fail(f + "_time", "a finite number >= 0", fmt(ch->time));
+    if (ch->kind == "sine" && ch->active() && !(ch->frequency <= 0.5 / time.dt))
+      fail(f + "_frequency", "<= 1/(2 time.dt) = " + fmt(0.5 / time.dt) + " Hz (the time step's Nyquist frequency)",
+           fmt(ch->frequency));
   }
   // payload changes: on step boundaries (after time.dt is known valid)
   const PlantParams& ps = plant;
@@ -198,6 +183,8 @@ void Config::validate() const {
     positive(idx + "[1]", row[1]);
     if (k > 0 && !(row[0] > ps.mt_schedule[k - 1][0]))
       fail(idx + "[0]", "times strictly increasing, after " + fmt(ps.mt_schedule[k - 1][0]), fmt(row[0]));
+    if (!(row[0] / time.dt <= kMaxSteps))
+      fail(idx + "[0]", "t = n time.dt with n <= " + fmt(kMaxSteps), fmt(row[0]));
     const double n = std::round(row[0] / time.dt);
     if (n < 1 || std::abs(row[0] - n * time.dt) > 1e-9 * row[0])
       fail(idx + "[0]", "a multiple of time.dt = " + fmt(time.dt) + " s (a step boundary)", fmt(row[0]));

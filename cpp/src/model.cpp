@@ -73,6 +73,33 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant), payload_(cfg.plant.mt) 
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
 }
 
+DisturbanceCourse::DisturbanceCourse(const DisturbanceChannel& c)
+    : kind_(!c.active() ? Kind::None : c.kind == "constant" ? Kind::Constant : c.kind == "step" ? Kind::Step : Kind::Sine),
+      amplitude_(c.amplitude), w_(2.0 * M_PI * c.frequency), phase_(c.phase), start_(c.time) {}
+
+double DisturbanceCourse::value(double t) const {
+  switch (kind_) {
+    case Kind::None: return 0.0;
+    case Kind::Constant: return amplitude_;
+    case Kind::Step: return t < start_ ? 0.0 : amplitude_;
+    case Kind::Sine: return t < start_ ? 0.0 : amplitude_ * std::sin(w_ * (t - start_) + phase_);
+  }
+  return 0.0;
+}
+
+double DisturbanceCourse::integral(double t) const {
+  switch (kind_) {
+    case Kind::None: return 0.0;
+    case Kind::Constant: return amplitude_ * t;
+    case Kind::Step: return t <= start_ ? 0.0 : amplitude_ * (t - start_);
+    case Kind::Sine:
+      if (t <= start_) return 0.0;
+      if (w_ == 0.0) return amplitude_ * std::sin(phase_) * (t - start_);
+      return amplitude_ * (std::cos(phase_) - std::cos(w_ * (t - start_) + phase_)) / w_;
+  }
+  return 0.0;
+}
+
 double Model::payload_at(double t) const {
   double mt = p_.mt;
   for (const auto& change : p_.mt_schedule)
@@ -165,8 +192,10 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   in.f1 += d.f1;
   in.f2 += d.f2;
   // link 2's momentum EI2 I1 + I2 + D2 changes at EI2 u2'''(0) + f2 + Q2, Q2 the load on its nodes 1..N
-  const double Q2 = d.q2 * (p.L2 - 0.5 * h2_);
-  const double C = coupling_force(p, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * d.D2;
+  // (its root half cell rides on link 1's tip, below)
+  const double loaded = p.L2 - 0.5 * h2_;
+  const double Q2 = d.q2 * loaded, D2 = d.f2_integral + d.q2_integral * loaded;
+  const double C = coupling_force(p, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * D2;
   // joints (9), (10)
   const double ddth1 = (p.EI1 * s.u1pp0 + in.tau1) / p.Jm1;
   const double ddth2 = (p.Jm2 * p.EI1 * s.u1ppL + p.Jt1 * p.EI2 * s.u2ppL - p.Jt1 * p.L1 * in.f1 +

@@ -51,19 +51,18 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
       // the step itself is tested (one eigensolve per payload the run carries); the limit is computed
       // only for the message
       bool stable = true;
-      double lim = std::numeric_limits<double>::infinity();
+      double lim = std::numeric_limits<double>::infinity(), radius = 0.0;
       for (double mt : sys_.payloads()) {
-        sys_.hold_payload(mt);
+        System::PayloadScope held(sys_, mt);
         ExplicitStability st(sys_, sys_.initial_state());
         if (!st.stable(dt_)) {
           stable = false;
           lim = std::min(lim, st.limit());
+          radius = std::max(radius, st.radius(dt_));
         }
-        sys_.end_step();
       }
       if (!stable) {
         limit_ = lim;
-        ExplicitStability st(sys_, sys_.initial_state());
         std::ostringstream m;
         m.precision(4);
         if (dt_ > lim)
@@ -72,7 +71,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
             << " s, or time.integrator = 'trapezoidal' (no step-size limit)";
         else  // an unstable step below the bracketed limit: the stable set is not an interval here
           m << "time.dt = " << dt_ << " s is unstable for the explicit scheme (spectral radius "
-            << st.radius(dt_) << " of its one-step amplification matrix), although dt = " << lim
+            << radius << " of its one-step amplification matrix), although dt = " << lim
             << " s is stable: use another time.dt, or time.integrator = 'trapezoidal'";
         throw ConfigError(m.str());
       }
@@ -110,14 +109,8 @@ double Simulator::stability_limit(StabilityMethod method) {
 double Simulator::limit_over_payloads(StabilityMethod method) {
   double lim = std::numeric_limits<double>::infinity();
   for (double mt : sys_.payloads()) {  // the smallest over every payload the run carries
-    sys_.hold_payload(mt);
-    try {
-      lim = std::min(lim, explicit_stability_limit(sys_, sys_.initial_state(), method));
-    } catch (...) {
-      sys_.end_step();
-      throw;
-    }
-    sys_.end_step();
+    System::PayloadScope held(sys_, mt);
+    lim = std::min(lim, explicit_stability_limit(sys_, sys_.initial_state(), method));
   }
   return lim;
 }
@@ -280,11 +273,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   for (long k = 0; k < n; ++k) {
     sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after a release)
     {
-      struct StepScope {  // the payload of this step's interval (plant.mt_schedule), even if it throws
-        System& s;
-        ~StepScope() { s.end_step(); }
-      } scope{sys_};
-      sys_.begin_step(time(), dt_);
+      System::PayloadScope step(sys_, time(), dt_);  // this step's interval's payload (plant.mt_schedule)
       integ_->step(sys_, y_, dt_, time(), steps_);
     }
     ++steps_;

@@ -19,6 +19,8 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
   kappa_.assign(L.N1 + L.N2 + 2, 0.0);
   dxc_.assign(L.nc, 0.0);
   disturbed_ = cfg_.disturbance.any();
+  const DisturbanceParams& d = cfg_.disturbance;
+  for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2}) courses_.emplace_back(*c);
 }
 
 Eigen::VectorXd System::initial_state() const {
@@ -44,9 +46,14 @@ std::vector<double> System::payloads() const {
   return out;
 }
 
-void System::begin_step(double t, double dt) {
-  if (!cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t + 0.5 * dt));
-  in_step_ = true;
+System::PayloadScope::PayloadScope(System& sys, double t, double dt) : sys_(sys) {
+  if (!sys.cfg_.plant.mt_schedule.empty()) sys.use_payload(sys.model_.payload_at(t + 0.5 * dt));
+  sys.in_step_ = true;
+}
+
+System::PayloadScope::PayloadScope(System& sys, double mt) : sys_(sys) {
+  sys.use_payload(mt);
+  sys.in_step_ = true;
 }
 
 void System::rhs(double t, const double* y, double* ydot) {
@@ -60,15 +67,15 @@ void System::rhs(double t, const double* y, double* ydot) {
     model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
     return;
   }
-  const DisturbanceParams& d = cfg_.disturbance;
   Loads loads;
-  loads.tau1 = d.tau1.value(t);
-  loads.tau2 = d.tau2.value(t);
-  loads.f1 = d.f1.value(t);
-  loads.f2 = d.f2.value(t);
-  loads.q1 = d.q1.value(t);
-  loads.q2 = d.q2.value(t);
-  loads.D2 = d.f2.integral(t) + d.q2.integral(t) * (cfg_.plant.L2 - 0.5 * model_.h2());
+  loads.tau1 = courses_[0].value(t);
+  loads.tau2 = courses_[1].value(t);
+  loads.f1 = courses_[2].value(t);
+  loads.f2 = courses_[3].value(t);
+  loads.q1 = courses_[4].value(t);
+  loads.q2 = courses_[5].value(t);
+  loads.f2_integral = courses_[3].integral(t);
+  loads.q2_integral = courses_[5].integral(t);
   model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data(), &loads);
 }
 

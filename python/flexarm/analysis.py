@@ -522,18 +522,16 @@ def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
     return a_dot, mu_dot
 
 
-def _refuse_damping(cfg: Config, what: str) -> None:
-    """The balances from records need every velocity of the links for the damping's dissipation, which
-    a run does not record: refused, pointing at flexarm.reference.dissipation."""
+def _refuse_unrecorded_terms(cfg: Config, what: str) -> None:
+    """The balances from records cannot hold the damping's dissipation or the disturbances' power: both
+    need the velocity of every node, which a run does not record. Refused, saying so."""
     p = cfg.plant
     damped = [f"plant.{k} = {getattr(p, k):g}" for k in ("kv1", "kv2", "cv1", "cv2") if getattr(p, k, 0.0)]
     if damped:
         raise ValueError(f"{what} does not cover structural damping ({', '.join(damped)}): its dissipation "
                          "needs the velocities of every node, which runs do not record; "
                          "flexarm.reference.dissipation(model, y) gives it at a state (docs/model.md §7)")
-    d = getattr(cfg, "disturbance", None)
-    active = [ch for ch in ("tau1", "tau2", "f1", "f2", "q1", "q2")
-              if d is not None and getattr(d, f"{ch}_kind") != "none" and getattr(d, f"{ch}_amplitude") != 0.0]
+    active = cfg.disturbance.active()
     if active:
         raise ValueError(f"{what} does not cover disturbances (on {', '.join(active)}): their power needs the "
                          "velocities along the links, which runs do not record")
@@ -550,7 +548,7 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     discrete flow; what is left along a run is the integrator's error.
     """
     c = res.config.controller
-    _refuse_damping(res.config, "lyapunov_rate()")
+    _refuse_unrecorded_terms(res.config, "lyapunov_rate()")
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
     a_dot, mu_dot = _mass_rates(res)
@@ -619,7 +617,7 @@ def energy(res: Results) -> EnergyBalance:
     if p.tip_moment != "free":
         raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
                          "(the rotary tip inertias are not in V)")
-    _refuse_damping(cfg, "energy()")
+    _refuse_unrecorded_terms(cfg, "energy()")
     if cfg.target.profile != "step":
         raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
                          "'step' (V's rates are then the joint rates)")

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
 import warnings
 from typing import Callable, List, Optional
+
+from .batch import one_line as _one_line  # the one form of a message on one line
 
 __all__ = ["main"]
 
@@ -68,11 +69,6 @@ def _log(quiet: bool) -> Callable[[str], None]:
         if not quiet:
             print(line, file=sys.stderr, flush=True)
     return log
-
-
-def _one_line(text: object) -> str:
-    lines = [part.strip() for part in str(text).splitlines() if part.strip()]
-    return "; ".join(lines) if lines else "(no message)"
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -314,7 +310,7 @@ MODES_MAX_STATE = 2000
 
 
 def _cmd_check(args) -> int:
-    from .config import BOUNDARY_LAWS, GainConditionWarning, describe, record_row_bytes, workspace_bytes
+    from .config import BOUNDARY_LAWS, GainConditionWarning, describe
     from .simulator import Simulator
 
     cfg = _load_config(args.config)
@@ -340,14 +336,14 @@ def _cmd_check(args) -> int:
         from .summary import jsonable
 
         k5, bound, satisfied = cfg.gain_condition()
-        rows = math.floor(cfg.time.duration / cfg.time.record_every + 1e-9) + 1
+        rows, row_bytes, work = cfg.memory_estimate()
         report = {
             "config": args.config, "valid": True, "controller": cfg.controller.kind,
             "integrator": cfg.time.integrator,
             "grid": {"N1": cfg.N1, "N2": cfg.N2, "h1": cfg.h1, "h2": cfg.h2, "dx": cfg.grid.dx},
             "n_state": cfg.n_state,
-            "records": {"rows": rows, "bytes": rows * record_row_bytes(cfg.N1, cfg.N2, cfg.n_state - 2 * cfg.n_positions - 2)},
-            "workspace_bytes": workspace_bytes(cfg.n_state, cfg.time.integrator),
+            "records": {"rows": rows, "bytes": rows * row_bytes},
+            "workspace_bytes": work,
             "explicit_stability_limit": limit, "dt": cfg.time.dt, "dt_stable_explicit": stable,
             "gain_condition": ({"k5": k5, "bound": bound, "satisfied": satisfied}
                                if cfg.controller.kind in BOUNDARY_LAWS else None),

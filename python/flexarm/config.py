@@ -926,6 +926,11 @@ class DisturbanceConfig(_Section):
 
     _section = "disturbance"
 
+    def active(self) -> Tuple[str, ...]:
+        """The channels that act: a kind other than "none" and a nonzero amplitude."""
+        return tuple(ch for ch in DISTURBANCE_CHANNELS
+                     if getattr(self, f"{ch}_kind") != "none" and getattr(self, f"{ch}_amplitude") != 0.0)
+
     tau1_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 1: 'none', "
                         "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
     tau1_amplitude: float = _param(0.0, "N m", "d_τ₁", "amplitude of the disturbance on the joint torque 1", _FINITE)
@@ -1046,12 +1051,26 @@ class Config:
                     f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
                     "0 (continuous) or n dt for an integer n >= 1", "control period"), "control.period")
         for k, (t, _) in enumerate(self.plant.mt_schedule):  # each change on a step boundary
-            n = round(t / self.time.dt)
+            ratio = t / self.time.dt
+            if not ratio <= MAX_STEPS:
+                raise ConfigError(_message(
+                    f"plant.mt_schedule[{k}][0]", t, "is out of range",
+                    f"change times t = n time.dt with n <= {_fmt(MAX_STEPS)}", "payload change time"),
+                    "plant.mt_schedule")
+            n = round(ratio)
             if n < 1 or abs(t - n * self.time.dt) > RECORD_TOLERANCE * t:
                 raise ConfigError(_message(
                     f"plant.mt_schedule[{k}][0]", t, f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
                     f"change times t = n dt for an integer n >= 1, e.g. {_fmt(max(n, 1) * self.time.dt)} s",
                     "payload change time"), "plant.mt_schedule")
+        nyquist = 0.5 / self.time.dt
+        for ch in self.disturbance.active():  # a sine the time step can represent
+            f = getattr(self.disturbance, f"{ch}_frequency")
+            if getattr(self.disturbance, f"{ch}_kind") == "sine" and not f <= nyquist:
+                raise ConfigError(_message(
+                    f"disturbance.{ch}_frequency", f, "is out of range",
+                    f"{ch}_frequency <= 1/(2 time.dt) = {_fmt(nyquist)} Hz (the time step's Nyquist frequency)",
+                    "frequency of a 'sine' disturbance"), f"disturbance.{ch}_frequency")
         dx = self.grid.dx
         lengths = (self.plant.L1, self.plant.L2)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)
@@ -1071,9 +1090,7 @@ class Config:
         object.__setattr__(grid, "_link_lengths", lengths)
         object.__setattr__(self, "grid", grid)
         # the records of a run must fit the memory limit: refused now, not by a failed allocation later
-        rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
-        row = record_row_bytes(self.N1, self.N2, self.n_state - 2 * self.n_positions - 2)
-        work = workspace_bytes(self.n_state, self.time.integrator)
+        rows, row, work = self.memory_estimate()
         if rows * row + work > self.time.memory_limit:
             raise ConfigError(
                 f"this run would take {_fmt((rows * row + work) / 1e9)} GB: records "
@@ -1119,6 +1136,12 @@ class Config:
     def control_stride(self) -> int:
         """Steps per control period (0 for continuous-time control)."""
         return int(round(self.control.period / self.time.dt))
+    def memory_estimate(self) -> Tuple[int, float, float]:
+        """(records of a run, bytes per record, workspace bytes): what time.memory_limit bounds."""
+        n = self.n_state
+        rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
+        return rows, record_row_bytes(self.N1, self.N2, n - 2 * self.n_positions - 2), workspace_bytes(n, self.time.integrator)
+
     @property
     def n_positions(self) -> int:
         """Position entries of the state: 2 + N1 + N2 (+ 2 tip slopes for rotary tips)."""
@@ -1344,8 +1367,7 @@ def describe(cfg: Config) -> str:
                 f"{bound:.4g}: {verdict}")
     else:
         gain = f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})"
-    rows = math.floor(t.duration / t.record_every + 1e-9) + 1
-    row = record_row_bytes(cfg.N1, cfg.N2, cfg.n_state - 2 * cfg.n_positions - 2)
+    rows, row, work = cfg.memory_estimate()
     return "\n".join([
         f"controller {c.kind!r}, tip moment {p.tip_moment!r}, integrator {t.integrator!r}",
         f"grid: N1 = {cfg.N1}, h1 = {_fmt(cfg.h1)} m; N2 = {cfg.N2}, h2 = {_fmt(cfg.h2)} m "
@@ -1354,7 +1376,7 @@ def describe(cfg: Config) -> str:
         f"time: dt = {_fmt(t.dt)} s, duration = {_fmt(t.duration)} s, record every "
         f"{cfg.record_stride} steps ({_fmt(t.record_every)} s)",
         f"records: {_fmt(rows)} rows of {_fmt(row)} bytes = {_fmt(rows * row / 1e6)} MB; workspace about "
-        f"{_fmt(workspace_bytes(cfg.n_state, t.integrator) / 1e6)} MB (time.memory_limit = "
+        f"{_fmt(work / 1e6)} MB (time.memory_limit = "
         f"{_fmt(t.memory_limit / 1e9)} GB)",
         gain,
     ])

@@ -168,14 +168,11 @@ DISTURBANCE_CHANNELS = ("tau1", "tau2", "f1", "f2", "q1", "q2")
 def _disturbance_channels(cfg: Any) -> Dict[str, Tuple[str, float, float, float, float]]:
     """The active disturbance channels of a configuration (kind, amplitude, frequency, phase, time)."""
     d = getattr(cfg, "disturbance", None)
-    out = {}
-    for ch in DISTURBANCE_CHANNELS:
-        kind = getattr(d, f"{ch}_kind", "none") if d is not None else "none"
-        amp = float(getattr(d, f"{ch}_amplitude", 0.0)) if d is not None else 0.0
-        if kind != "none" and amp != 0.0:
-            out[ch] = (kind, amp, float(getattr(d, f"{ch}_frequency")), float(getattr(d, f"{ch}_phase")),
-                       float(getattr(d, f"{ch}_time")))
-    return out
+    if d is None:
+        return {}
+    return {ch: (getattr(d, f"{ch}_kind"), float(getattr(d, f"{ch}_amplitude")), float(getattr(d, f"{ch}_frequency")),
+                 float(getattr(d, f"{ch}_phase")), float(getattr(d, f"{ch}_time")))
+            for ch in d.active()}
 
 
 def disturbance_value(channel: Tuple[str, float, float, float, float], t: float) -> float:
@@ -204,15 +201,12 @@ def disturbance_integral(channel: Tuple[str, float, float, float, float], t: flo
 
 
 def loads(model: Model, t: float) -> Dict[str, float]:
-    """The disturbances at t, and D2, the impulse they have given link 2's nodes since t = 0."""
+    """The disturbances at t, and the integrals of f2 and q2 since t = 0 (from which the plant forms
+    D2, the impulse given to link 2's nodes)."""
     out = {ch: disturbance_value(model.disturbance[ch], t) if ch in model.disturbance else 0.0
            for ch in DISTURBANCE_CHANNELS}
-    D2 = 0.0
-    if "f2" in model.disturbance:
-        D2 += disturbance_integral(model.disturbance["f2"], t)
-    if "q2" in model.disturbance:
-        D2 += disturbance_integral(model.disturbance["q2"], t) * (model.L2 - 0.5 * model.h2)
-    out["D2"] = D2
+    for ch in ("f2", "q2"):
+        out[f"{ch}_integral"] = disturbance_integral(model.disturbance[ch], t) if ch in model.disturbance else 0.0
     return out
 
 
@@ -669,10 +663,12 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
     law_f2 = inp.f2
     q1 = q2 = D2 = 0.0
+    loaded = m.L2 - m.h2 / 2.0     # link 2's nodes 1..N (its root half cell rides on link 1's tip)
     if load is not None:  # what acts is the law's inputs plus the disturbances, which no law sees
         inp = inp._replace(tau1=inp.tau1 + load["tau1"], tau2=inp.tau2 + load["tau2"], f1=inp.f1 + load["f1"],
                            f2=inp.f2 + load["f2"])
-        q1, q2, D2 = load["q1"], load["q2"], load["D2"]
+        q1, q2 = load["q1"], load["q2"]
+        D2 = load["f2_integral"] + load["q2_integral"] * loaded   # link 2's momentum: EI2 I1 + I2 + D2
     # joints (9), (10)
     dd1 = (m.EI1 * sig.u1pp_0 + inp.tau1) / m.Jm1                                            # (9)
     dd2 = ((m.Jm2 * m.EI1 * sig.u1pp_L + m.Jt1 * m.EI2 * sig.u2pp_L - m.Jt1 * m.L1 * inp.f1   # (10)
@@ -680,7 +676,7 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     acc[0] = dd1
     acc[1] = dd2
     # link-1 tip, shear balance on the half cell (12)
-    C = coupling_C(m, st, sig, inp.f2) + c2 * q2 * (m.L2 - m.h2 / 2.0) - s2 * st.dtheta2 * D2
+    C = coupling_C(m, st, sig, inp.f2) + c2 * q2 * loaded - s2 * st.dtheta2 * D2
     # link 2's root half cell rides on link 1's tip: mass mu = rho2 h2/2 cos²θ2 (docs/model.md §5)
     mu, mu_dot = root_half_cell(m, st)
     # viscous damping on the absolute transverse velocities: link 1's tip half cell and link 2's root

@@ -45,9 +45,12 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
 _DIM_WORDS = {"t": "n", "x1": "N1+1", "x2": "N2+1", "joint": "2", "link": "2", "b_entry": "2", "state": "K"}
 
 #: Names and meaning of the recorded arrays, with unit and shape (generated from :data:`SCHEMA`).
+def _shape_words(dims: Tuple[str, ...]) -> str:
+    return "(" + ", ".join(_DIM_WORDS[d] for d in dims) + ("," if len(dims) == 1 else "") + ")"
+
+
 FIELDS: Dict[str, str] = {
-    name: f"{doc} ({unit}), shape ({', '.join(_DIM_WORDS[d] for d in dims)}{',' if len(dims) == 1 else ''})"
-    if unit != "-" else f"{doc}, shape ({', '.join(_DIM_WORDS[d] for d in dims)}{',' if len(dims) == 1 else ''})"
+    name: (f"{doc} ({unit})" if unit != "-" else doc) + f", shape {_shape_words(dims)}"
     for name, (dims, unit, _, doc) in SCHEMA.items()
 }
 
@@ -279,15 +282,14 @@ def _check_shapes(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
     if n < 0:
         raise ValueError(f"{name}: t has shape {arrays['t'].shape}, expected (n,)")
-    nodes1, nodes2 = arrays["x1"].shape[:1] or (0,), arrays["x2"].shape[:1] or (0,)
+    size = {"t": n, "joint": 2, "link": 2, "b_entry": 2,
+            "x1": arrays["x1"].shape[0] if arrays["x1"].ndim == 1 else -1,
+            "x2": arrays["x2"].shape[0] if arrays["x2"].ndim == 1 else -1,
+            "state": arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1}   # the law's state (0: none)
     if config is not None:
-        nodes1, nodes2 = (config.N1 + 1,), (config.N2 + 1,)
-    K = arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1   # the law's network (0: none)
-    expected = {"t": (n,), "theta": (n, 2), "dtheta": (n, 2), "x1": nodes1, "x2": nodes2,
-                "u1": (n, *nodes1), "u2": (n, *nodes2), "tip": (n, 2), "tip_velocity": (n, 2),
-                "tau": (n, 2), "f": (n, 2), "a": (n,), "a_hat": (n,), "W": (n, K), "b": (n, 2), "V": (n,)}
-    assert set(expected) == set(FIELDS)
-    for key, shape in expected.items():
+        size.update(x1=config.N1 + 1, x2=config.N2 + 1)
+    for key, (dims, _, _, _) in SCHEMA.items():
+        shape = tuple(size[d] for d in dims)
         if arrays[key].shape != shape:
             where = " (the configuration's grid)" if config is not None and key in ("x1", "x2", "u1", "u2") else ""
             raise ValueError(f"{name}: {key} has shape {arrays[key].shape}, expected {shape} for {n} "

@@ -7,7 +7,7 @@ into plain JSON (NaN, "never happened within the run", becomes ``null``).
 from __future__ import annotations
 
 import math
-from typing import Any, Dict
+from typing import Any, Dict, Mapping
 
 import numpy as np
 
@@ -124,12 +124,15 @@ def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float 
 
 
 def jsonable(value: Any) -> Any:
-    """``value`` with NaN and infinities replaced by ``None`` and numpy scalars by Python numbers."""
-    if isinstance(value, dict):
+    """``value`` with NaN and infinities replaced by ``None``, numpy scalars and arrays by Python numbers
+    and lists, mappings and sequences by dicts and lists (anything else unchanged)."""
+    if isinstance(value, Mapping):
         return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None

@@ -57,6 +57,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 import numpy as np
 
 from .batch import one_line
+from .summary import jsonable
 from .config import (SECTIONS, Choice, Config, ConfigError, Integer, Real, comparison_config, field_info,
                      paper_config)
 
@@ -271,7 +272,7 @@ class SweepTable:
         os.makedirs(directory, exist_ok=True)
         _write_atomic(path, text)
         if self.meta:
-            _write_atomic(self.meta_path(path), json.dumps(_jsonable(self.meta), indent=1) + "\n")
+            _write_atomic(self.meta_path(path), json.dumps(jsonable(self.meta), indent=1, default=repr) + "\n")
         elif os.path.exists(self.meta_path(path)):  # not another table's sidecar beside this one
             os.remove(self.meta_path(path))
         return path
@@ -687,23 +688,6 @@ def _run_dask(client: Any, base: Config, names: List[str], rows: List[Tuple[Any,
 # the store of a resumable sweep
 
 
-def _jsonable(value: Any) -> Any:
-    """``value`` (a spec: mappings, sequences, numbers, strings) as plain JSON types."""
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else repr(float(value))
-    return value if value is None or isinstance(value, str) else repr(value)
-
-
 def _write_atomic(path: str, text: str) -> None:
     tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.part"
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
@@ -800,7 +784,7 @@ class SweepStore:
                     raise SpecError(f"store {self.path}: {self.ROWS} holds runs but there is no "
                                     f"{self.MANIFEST}; use another directory")
                 # the manifest first: a kill before rows.csv exists leaves a store that resumes
-                _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1) + "\n")
+                _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1, default=repr) + "\n")
             else:
                 for key, what in (("flexarm", "flexarm version"), ("spec_hash", "sweep")):
                     if old.get(key) != manifest[key]:
@@ -812,7 +796,7 @@ class SweepStore:
                                         "the same specification, or use another directory")
             if not self._has_rows():
                 _write_atomic(self.rows_path, _csv_line(header))
-            rows = self._read(header, int(manifest["n"]))
+            rows = self.rows(header, int(manifest["n"]))
         except BaseException:
             self.close()
             raise
@@ -827,7 +811,8 @@ class SweepStore:
         except FileNotFoundError:
             return False
 
-    def _read(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
+    def rows(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
+        """Every stored row (the latest line of each run), by run index."""
         with open(self.rows_path, "r", encoding="utf-8", newline="") as fh:
             text = fh.read()
         if text and not text.endswith("\n"):  # a line cut short by a kill: drop it
@@ -852,10 +837,6 @@ class SweepStore:
                                 "directory")
             done[i] = cells  # a later line supersedes an earlier one (a failed run computed again)
         return done
-
-    def rows(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
-        """Every stored row (the latest line of each run), by run index."""
-        return self._read(header, n)
 
     def append(self, cells: Sequence[str]) -> None:
         """Append one finished run (one write, flushed: a kill loses at most this line)."""
@@ -1062,7 +1043,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
 
     meta: Dict[str, Any] = {"kind": kind, "parameters": list(names), "metrics": metric_names,
                             "seed": used_seed, "n": len(rows), "flexarm": _version(),
-                            "spec": _jsonable({kind: _flatten(grid if grid is not None else samples)}),  # type: ignore[arg-type]
+                            "spec": jsonable({kind: _flatten(grid if grid is not None else samples)}),  # type: ignore[arg-type]
                             "base": base.to_toml()}
     done: Dict[int, List[str]] = {}
     if the_store is not None:

@@ -125,8 +125,6 @@ struct DisturbanceChannel {
   std::string kind = "none";
   double amplitude = 0.0, frequency = 0.0, phase = 0.0, time = 0.0;
   bool active() const { return kind != "none" && amplitude != 0.0; }
-  double value(double t) const;     ///< the disturbance at t
-  double integral(double t) const;  ///< its integral from 0 to t (closed form)
 };
 
 struct DisturbanceParams {

@@ -63,10 +63,24 @@ struct Inputs {
 };
 
 /// Disturbances acting on the plant at one time (docs/model.md §3): added to the joint torques and tip
-/// forces, uniform loads q along the links, and D2, the impulse they have given link 2 since t = 0 (its
-/// momentum is EI2 I1 + I2 + D2: the integral states I1, I2 hold what the law knows).
+/// forces, uniform loads q along the links, and the integrals of f2 and q2 since t = 0, from which the
+/// model forms D2, the impulse given to link 2 (its momentum is EI2 I1 + I2 + D2: the integral states
+/// I1, I2 hold what the law knows).
 struct Loads {
-  double tau1 = 0, tau2 = 0, f1 = 0, f2 = 0, q1 = 0, q2 = 0, D2 = 0;
+  double tau1 = 0, tau2 = 0, f1 = 0, f2 = 0, q1 = 0, q2 = 0;
+  double f2_integral = 0, q2_integral = 0;
+};
+
+/// One channel's time course, parsed once from its configuration (no string work when evaluated).
+class DisturbanceCourse {
+ public:
+  explicit DisturbanceCourse(const DisturbanceChannel& c);
+  double value(double t) const;     ///< the disturbance at t
+  double integral(double t) const;  ///< its integral from 0 to t (closed form)
+
+ private:
+  enum class Kind { None, Constant, Step, Sine } kind_;
+  double amplitude_, w_, phase_, start_;
 };
 
 /// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):

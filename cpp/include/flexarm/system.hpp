@@ -50,17 +50,23 @@ class System {
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.
   long generation() const { return stage_.generation() + payload_generation_; }
 
-  /// The step from t to t + dt begins: F uses the payload of that interval (plant.mt_schedule puts
-  /// its changes on step boundaries) until end_step(); outside a step, F at t uses the payload at t.
-  void begin_step(double t, double dt);
-  void end_step() { in_step_ = false; }
-  /// F with the payload mt (one of plant.mt_schedule's) until end_step(): for analyses at fixed mass.
-  void hold_payload(double mt) {
-    use_payload(mt);
-    in_step_ = true;
-  }
   /// Every payload the run will carry: plant.mt, then those of plant.mt_schedule.
   std::vector<double> payloads() const;
+
+  /// While it lives, F uses one payload: that of the step from t to t + dt (plant.mt_schedule puts its
+  /// changes on step boundaries), or a given one (analyses at fixed mass). Outside such a scope F at t
+  /// uses the payload at t.
+  class PayloadScope {
+   public:
+    PayloadScope(System& sys, double t, double dt);  ///< the step's payload
+    PayloadScope(System& sys, double mt);            ///< this payload
+    ~PayloadScope() { sys_.in_step_ = false; }
+    PayloadScope(const PayloadScope&) = delete;
+    PayloadScope& operator=(const PayloadScope&) = delete;
+
+   private:
+    System& sys_;
+  };
 
  private:
   Config cfg_;
@@ -68,8 +74,9 @@ class System {
   Model model_;
   std::vector<double> kappa_;  // N1 + N2 + 2 curvatures
   std::vector<double> dxc_;    // controller-state rates when only inputs are wanted
-  bool in_step_ = false;
+  bool in_step_ = false;   // a PayloadScope is open
   bool disturbed_ = false;  // any [disturbance] channel active
+  std::vector<DisturbanceCourse> courses_;  // tau1, tau2, f1, f2, q1, q2
   long payload_generation_ = 0;
   void payload_for(double t);  // outside a step: the payload at t
   void use_payload(double mt);

@@ -37,7 +37,13 @@ add_library(flexarm_core STATIC
   cpp/src/control_stage.cpp
   cpp/src/system.cpp
   cpp/src/bordered.cpp
-  cpp/src/integrator.cpp
+  cpp/src/jacobian.cpp
+  cpp/src/linear_solver.cpp
+  cpp/src/iteration_matrix.cpp
+  cpp/src/explicit.cpp
+  cpp/src/trapezoidal.cpp
+  cpp/src/adaptive.cpp
+  cpp/src/stability.cpp
   cpp/src/simulator.cpp)
 target_include_directories(flexarm_core PUBLIC cpp/include)
 target_link_libraries(flexarm_core PUBLIC Eigen3::Eigen)

@@ -622,8 +622,24 @@ PYBIND11_MODULE(_core, m) {
         py::dict d;
         d["newton_iterations"] = st.iterations; d["jacobian_updates"] = st.jacobian_updates;
         d["max_newton_iterations"] = st.max_iterations; d["newton_retries"] = st.retries;
+        d["factorizations"] = st.factorizations;
+        d["accepted_steps"] = st.accepted; d["rejected_steps"] = st.rejected;
         return d;
-      })
+      }, "Counters of the integrator: Newton iterations, Jacobian updates and factorisations, the most\n"
+         "iterations in one step (adaptive: one stage), restarts with a fresh Jacobian, accepted and\n"
+         "rejected steps (fixed-step schemes: every step is accepted).")
+      .def("step_history", [](const Simulator& s) {
+        const AdaptiveIntegrator* a = s.adaptive();
+        const size_t m = a ? a->step_ends().size() : 0;
+        py::array_t<double> out({static_cast<py::ssize_t>(m), static_cast<py::ssize_t>(2)});
+        auto v = out.mutable_unchecked<2>();
+        for (size_t i = 0; i < m; ++i) {
+          v(i, 0) = a->step_ends()[i];
+          v(i, 1) = a->step_sizes()[i];
+        }
+        return out;
+      }, "Accepted steps of the adaptive integrator, shape (steps, 2): the end time of each step (s) and\n"
+         "its size (s); empty for the fixed-step schemes.")
       .def_property_readonly("x1", [](const Simulator& s) { const auto& x = s.system().model().x1(); return std::vector<double>(x.data(), x.data() + x.size()); })
       .def_property_readonly("x2", [](const Simulator& s) { const auto& x = s.system().model().x2(); return std::vector<double>(x.data(), x.data() + x.size()); });
 }

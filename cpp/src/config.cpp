@@ -105,7 +105,7 @@ void Config::validate() const {
       fail(name, "4 to 5000 cells per link, i.e. dx in [" + fmt(L / 5000.5) + ", " + fmt(L / 4.5) + "] m", fmt(grid.dx) + " (" + std::to_string(N) + " cells)");
   }
 
-  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit"});
+  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive"});
   if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
   finite("time.duration", time.duration);
   if (time.duration < time.dt * (1 - 1e-9)) fail("time.duration", ">= dt = " + fmt(time.dt) + " s", fmt(time.duration));
@@ -131,6 +131,9 @@ void Config::validate() const {
   }
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
+  if (!(time.rtol >= 1e-12 && time.rtol <= 0.1)) fail("time.rtol", "1e-12 <= rtol <= 0.1", fmt(time.rtol));
+  if (!(time.atol > 0 && time.atol <= 1.0)) fail("time.atol", "0 < atol <= 1", fmt(time.atol));
+  if (!(time.max_step > 0)) fail("time.max_step", "a positive step (s), or inf for none", fmt(time.max_step));
 
   const ControlParams& k = control;
   if (!std::isfinite(k.period) || k.period < 0)

@@ -1,5 +1,6 @@
 #include "flexarm/simulator.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -77,6 +78,27 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
       }
     }
     integ_ = std::make_unique<ExplicitIntegrator>(sys_);
+  } else if (cfg.time.integrator == "adaptive") {
+    AdaptiveSettings a;
+    a.rtol = cfg.time.rtol;
+    a.atol = cfg.time.atol;
+    a.first_step = cfg.time.dt;
+    a.max_step = cfg.time.max_step;
+    sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
+    try {
+      auto integ = std::make_unique<AdaptiveIntegrator>(sys_, a, solver);
+      adaptive_ = integ.get();
+      integ_ = std::move(integ);
+    } catch (...) {
+      sys_.stage().set_checks(true);
+      throw;
+    }
+    sys_.stage().set_checks(true);
+    ybuf_.setZero(y_.size());
+    const DisturbanceParams& d = cfg.disturbance;
+    for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2})
+      if (c->active() && (c->kind == "step" || c->kind == "sine") && c->time > 0) onsets_.push_back(c->time);
+    std::sort(onsets_.begin(), onsets_.end());
   } else {
     sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
     try {
@@ -212,45 +234,45 @@ void Simulator::record(Recording& out) {
   }
 }
 
-void Simulator::record_row(Recording& out) {
+void Simulator::record_row(Recording& out, double t, const double* y) {
   if (out.rows >= out.capacity) throw std::length_error("recording is full");
   const Layout& L = layout();
   Signals s;
-  const Inputs in = sys_.inputs(time(), y_.data(), s);
+  const Inputs in = sys_.inputs(t, y, s);
   const long r = out.rows;
   auto put = [&](size_t k, std::initializer_list<double> vals) {
     auto& f = out.fields[k];
     int i = 0;
     for (double v : vals) f.data[r * f.width + i++] = v;
   };
-  put(0, {time()});
+  put(0, {t});
   put(1, {s.theta1, s.theta2});
   put(2, {s.dtheta1, s.dtheta2});
-  sys_.model().deflection(y_.data(), 1, out.fields[3].data.data() + r * (L.N1 + 1));
-  sys_.model().deflection(y_.data(), 2, out.fields[4].data.data() + r * (L.N2 + 1));
+  sys_.model().deflection(y, 1, out.fields[3].data.data() + r * (L.N1 + 1));
+  sys_.model().deflection(y, 2, out.fields[4].data.data() + r * (L.N2 + 1));
   put(5, {s.u1E, s.u2E});
   put(6, {s.z1E_dot, s.z2E_dot});
   put(7, {in.tau1, in.tau2});
   put(8, {in.f1, in.f2});
   put(9, {s.a});
   put(10, {in.a_hat});
-  for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y_[L.ctrl + j];
+  for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y[L.ctrl + j];
   put(12, {s.b1, s.b2});
-  put(13, {sys_.lyapunov(time(), y_.data())});
+  put(13, {sys_.lyapunov(t, y)});
   ++out.rows;
 }
 
-void Simulator::check_state() {
+void Simulator::check_state_at(double t, long step) {
   // fast path, vectorised: a NaN propagates to the maximum and fails the comparison, as inf does
   if (y_.size() == 0 || y_.cwiseAbs().maxCoeff<Eigen::PropagateNaN>() <= kBlowUpLimit) return;
   for (int i = 0; i < y_.size(); ++i) {
     const double v = y_[i];
     if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {
       std::ostringstream m;
-      m << "state " << (std::isfinite(v) ? "exploded" : "became non-finite") << " at t = " << time()
-        << " s (step " << steps_ << "): component " << layout().component_name(i) << " = " << v;
+      m << "state " << (std::isfinite(v) ? "exploded" : "became non-finite") << " at t = " << t
+        << " s (step " << step << "): component " << layout().component_name(i) << " = " << v;
       if (std::isfinite(v)) m << " (|value| > " << kBlowUpLimit << ")";
-      throw NumericalInstability(m.str(), time(), steps_, layout().component_name(i), v);
+      throw NumericalInstability(m.str(), t, step, layout().component_name(i), v);
     }
   }
 }
@@ -263,6 +285,10 @@ void Simulator::controller_failed(const ControllerOutputError& e) {
 }
 
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
+  if (adaptive_) {
+    advance_adaptive(n, hooks, rec);
+    return;
+  }
   using clock = std::chrono::steady_clock;
   auto last_poll = clock::now();
   const bool poll = hooks.interrupted || hooks.progress;
@@ -288,6 +314,105 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
         if (hooks.interrupted && hooks.interrupted()) throw Interrupted();
       }
     }
+  }
+  if (hooks.progress) hooks.progress(1.0);
+}
+
+namespace {
+/// What the adaptive integrator reports after each accepted step: the state's check, the records at
+/// the grid times the step passed (dense output), progress and Ctrl-C.
+struct AdaptiveObserver final : StepObserver {
+  using clock = std::chrono::steady_clock;
+  std::function<void(double, long)> check;               // blow-up test of the state at (t, step)
+  std::function<void(double, const double*)> record;     // one record row at (t, y)
+  const AdaptiveIntegrator& integ;
+  const RunHooks& hooks;
+  double* ybuf;
+  double t0, dt, t_begin, t_finish;
+  long stride, passed, seg_end = 0;
+  bool want_records;
+  bool poll;
+  clock::time_point last_poll = clock::now();
+  AdaptiveObserver(const AdaptiveIntegrator& i, const RunHooks& h, double* buf)
+      : integ(i), hooks(h), ybuf(buf) {}
+  bool accepted(double, double t1) override {
+    // the grid times passed, short of the segment's end (recorded after its sample)
+    const long k1 = std::min(seg_end - 1, static_cast<long>(std::floor((t1 - t0) / dt + 1e-9)));
+    check(t1, std::max(passed, k1));
+    if (want_records)
+      for (long k = (passed / stride + 1) * stride; k <= k1; k += stride) {
+        integ.interpolate(t0 + k * dt, ybuf);
+        record(t0 + k * dt, ybuf);
+      }
+    passed = std::max(passed, k1);
+    if (!poll) return true;
+    const auto now = clock::now();
+    if (std::chrono::duration<double>(now - last_poll).count() < hooks.poll_seconds) return true;
+    last_poll = now;
+    if (hooks.progress) hooks.progress(std::min(1.0, (t1 - t_begin) / (t_finish - t_begin)));
+    return !(hooks.interrupted && hooks.interrupted());
+  }
+};
+}  // namespace
+
+void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) {
+  AdaptiveIntegrator& integ = *adaptive_;
+  if (n > 0) check_state();
+  const long end = steps_ + n;
+  AdaptiveObserver obs(integ, hooks, ybuf_.data());
+  obs.check = [this](double t, long step) { check_state_at(t, step); };
+  obs.record = [this, rec](double t, const double* y) { record_row(*rec, t, y); };
+  obs.t0 = t0_;
+  obs.dt = dt_;
+  obs.t_begin = time();
+  obs.t_finish = t0_ + end * dt_;
+  obs.stride = stride_;
+  obs.want_records = rec != nullptr;
+  obs.poll = hooks.interrupted || hooks.progress;
+  const long cstride = sys_.stage().sampled() ? config().control_stride() : 0;
+  // After a failure or an interruption the state is that of the last accepted step: the time follows
+  // it (the grid shifts by the fraction of a step), and the records made so far are kept.
+  auto settle = [&] {
+    steps_ = obs.passed;
+    t0_ = integ.time() - steps_ * dt_;
+  };
+  integ_->invalidate();
+  try {
+    while (steps_ < end) {
+      sys_.sample(time(), steps_, y_.data());
+      // the segment: to the next sample instant, payload change or the end of the call
+      long stop = end;
+      if (cstride > 0) stop = std::min(stop, (steps_ / cstride + 1) * cstride);
+      for (const auto& change : config().plant.mt_schedule) {
+        const long k = static_cast<long>(std::ceil((change[0] - t0_) / dt_ - 1e-9));
+        if (k > steps_ && k < stop) stop = k;
+      }
+      obs.passed = steps_;
+      obs.seg_end = stop;
+      System::PayloadScope scope(sys_, time(), dt_);  // one payload over the segment
+      double ta = time();
+      const double tb = t0_ + stop * dt_;
+      bool done = true;
+      for (double to : onsets_)  // a disturbance onset inside: steps stop there too
+        if (done && to > ta + 1e-12 && to < tb - 1e-12) {
+          done = integ.advance(sys_, y_, ta, to, steps_, &obs);
+          ta = to;
+        }
+      if (done) done = integ.advance(sys_, y_, ta, tb, steps_, &obs);
+      if (!done) {
+        settle();
+        throw Interrupted();
+      }
+      steps_ = stop;
+      check_state();
+      sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held from now on
+      if (rec && steps_ % stride_ == 0) record_row(*rec);
+    }
+  } catch (const Interrupted&) {
+    throw;
+  } catch (...) {
+    settle();
+    throw;
   }
   if (hooks.progress) hooks.progress(1.0);
 }

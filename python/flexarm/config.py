@@ -94,7 +94,7 @@ CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
 #: The built-in laws that use the boundary law (31)-(34), to which the gain condition (72) applies.
 BOUNDARY_LAWS: Tuple[str, ...] = ("rbf", "boundary", "adaptive", "identifier")
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
-INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit")
+INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive")
 #: +inf, the default actuator limit ("no limit"); a module name so that ``eval(repr(cfg))`` works.
 inf = math.inf
 #: Reference profiles and velocity estimates of sampled-data control.
@@ -118,7 +118,7 @@ def workspace_bytes(n_state: int, integrator: str) -> float:
     Measured peak RSS above the interpreter: 27, 97 and 321 MB at 4 678, 9 346 and 17 512 states
     (trapezoidal), 4 MB at 17 512 (explicit)."""
     n = float(n_state)
-    return (n * n if integrator == "trapezoidal" else 5e5) + 800.0 * n
+    return (n * n if integrator in ("trapezoidal", "adaptive") else 5e5) + 800.0 * n
 
 
 MIN_CELLS = 4
@@ -806,9 +806,11 @@ class TimeConfig(_Section):
     _section = "time"
 
     integrator: str = _param("trapezoidal", "–", "–",
-                             "time integrator: 'trapezoidal' (implicit, A-stable) or 'explicit' "
-                             "(symplectic Euler, step limited by stability)", Choice(INTEGRATORS))
-    dt: float = _param(5e-4, "s", "Δt", "time step", Real(lo=0.0, hi=0.1))
+                             "time integrator: 'trapezoidal' (implicit, A-stable), 'explicit' "
+                             "(symplectic Euler, step limited by stability) or 'adaptive' (TR-BDF2, "
+                             "L-stable, error-controlled steps)", Choice(INTEGRATORS))
+    dt: float = _param(5e-4, "s", "Δt", "time step (adaptive: the first step, and the grid on which "
+                       "records, control periods and payload changes lie)", Real(lo=0.0, hi=0.1))
     duration: float = _param(15.0, "s", "T", "simulated time, at least dt", _POSITIVE)
     record_every: float = _param(5e-3, "s", "Δtᵣ",
                                  "recording interval, a positive integer multiple of dt",
@@ -819,6 +821,12 @@ class TimeConfig(_Section):
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)
+    rtol: float = _param(1e-6, "–", "rtol", "relative error per step (adaptive)", Real(lo=1e-12, hi=0.1,
+                                                                                       lo_strict=False))
+    atol: float = _param(1e-8, "state units", "atol", "absolute error per step (adaptive)",
+                         Real(lo=0.0, hi=1.0))
+    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive; inf: none)",
+                             Real(lo=0.0, allow_inf=True))
 
     def _check(self) -> None:
         """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at

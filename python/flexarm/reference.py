@@ -82,7 +82,7 @@ NEWTON_MAX_ITERATIONS = 10
 NEWTON_CONTRACTION = 0.9
 NEWTON_STALE_AFTER = 2
 
-INTEGRATORS = ("trapezoidal", "explicit")
+INTEGRATORS = ("trapezoidal", "explicit", "adaptive")
 TIP_MOMENTS = ("free", "rotary")
 
 
@@ -989,6 +989,220 @@ class TrapezoidalIntegrator:
         self._y_of_F_n = y.copy()
 
 
+class AdaptiveIntegrator:
+    """TR-BDF2 with error control, the twin of the core's AdaptiveIntegrator (docs/model.md §6).
+
+    As a stiffly accurate ESDIRK with d = 1 - √2/2 and w = √2/4: c = (0, 2d, 1),
+    A = [[0, 0, 0], [d, d, 0], [w, w, d]], b = (w, w, d); the third-order bhat = ((1 - w)/3,
+    (3w + 1)/3, d/3) gives the error estimate h Σ (b - bhat)_i k_i, filtered through (I - d h J)^-1
+    and measured in the weighted RMS norm with weights 1/(atol + rtol max(|y_n|, |y_n+1|)); a step is
+    accepted when it is at most 1.  Each implicit stage is solved by a simplified Newton iteration
+    with A = I - d h J, converged when the estimated remaining error eta |dz| (eta = theta/(1 - theta))
+    is below kappa = max(10 eps/rtol, min(0.03, sqrt(rtol))) in the norm with the step's starting
+    weights.  J is kept across steps and refreshed (at the step's start, with F evaluated afresh) when
+    an iteration contracts slowly (theta > 0.5 or more than 3 iterations) or fails with an older J;
+    a failure with a fresh J quarters the step.  The next step size is PI-controlled,
+    h (0.9 err^(-0.7/3) err_prev^(0.4/3)) within [0.2, 5], never growing after a rejection, kept
+    when the factor lies in [1, 1.2] (so A need not be factorised again).  Dense output is the cubic
+    Hermite interpolant of the step's end values and slopes.
+    """
+
+    name = "adaptive"
+    D = 1.0 - math.sqrt(2.0) / 2.0
+    W = math.sqrt(2.0) / 4.0
+    B = (W, W, D)
+    B_HAT = ((1.0 - W) / 3.0, (3.0 * W + 1.0) / 3.0, D / 3.0)
+    ORDER = 3.0
+
+    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float) -> None:
+        self.model = model
+        self.dt = dt
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.max_step = float(max_step) if max_step > 0 else math.inf
+        self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
+        self.h = float(dt)                 # the proposed next step
+        self.err_prev = 1e-4
+        self.eta = 1.0
+        self.rejected_last = False
+        self.fresh_j = False
+        self.stale_j = True
+        self.t = 0.0
+        self.t_prev = 0.0
+        self._J: Optional[np.ndarray] = None
+        self._A_inv: Optional[np.ndarray] = None
+        self._c: Optional[float] = None
+        self._ends: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = None
+        self.step_ends: List[float] = []
+        self.step_sizes: List[float] = []
+        self.newton_iterations = 0
+        self.jacobian_updates = 0
+        self.factorizations = 0
+        self.max_newton_iterations = 0
+        self.retries = 0
+        self.accepted = 0
+        self.rejected = 0
+
+    def invalidate(self) -> None:
+        """Nothing cached: every advance evaluates F at its start."""
+
+    def _F(self, y: np.ndarray, t: float) -> np.ndarray:
+        return rhs(self.model, y, t)
+
+    def _refresh_jacobian(self, y: np.ndarray, t: float) -> None:
+        f = self._F(y, t)
+        self._J = finite_difference_jacobian(lambda v: self._F(v, t), y, f)
+        self._A_inv = None
+        self.jacobian_updates += 1
+        self.fresh_j, self.stale_j = True, False
+        self.eta = 1.0
+
+    def _factor(self, h: float) -> None:
+        c = self.D * h
+        if self._A_inv is not None and self._c == c:
+            return
+        assert self._J is not None
+        self.factorizations += 1
+        self.eta = 1.0
+        self._A_inv = np.linalg.inv(np.eye(self._J.shape[0]) - c * self._J)
+        self._c = c
+
+    def _wrms(self, v: np.ndarray, w: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((v * w) ** 2)))
+
+    def _stage(self, t: float, h: float, base: np.ndarray, z: np.ndarray, w: np.ndarray) -> bool:
+        eta = max(self.eta, EPS) ** 0.8
+        prev = 0.0
+        dh = self.D * h
+        assert self._A_inv is not None
+        for k in range(1, NEWTON_MAX_ITERATIONS + 1):
+            g = z - base - dh * self._F(z, t)
+            delta = self._A_inv @ g
+            z -= delta
+            self.newton_iterations += 1
+            dn = self._wrms(delta, w) / self.kappa
+            if not math.isfinite(dn):
+                return False
+            if k >= 2:
+                theta = dn / prev
+                if theta >= NEWTON_CONTRACTION:
+                    return False
+                if theta > 0.5:
+                    self.stale_j = True
+                eta = theta / (1.0 - theta)
+            if eta * dn <= 1.0:
+                self.eta = eta
+                self.max_newton_iterations = max(self.max_newton_iterations, k)
+                if k > 3:
+                    self.stale_j = True
+                return True
+            prev = dn
+        return False
+
+    def _attempt(self, y: np.ndarray, t: float, h: float, k1: np.ndarray):
+        """One step from (t, y): (status, err, y_new, k3) with status 'accepted', 'rejected' or 'newton'."""
+        self._factor(h)
+        w = 1.0 / (self.atol + self.rtol * np.abs(y))
+        dh = self.D * h
+        base = y + dh * k1
+        z = base + dh * k1
+        if not self._stage(t + 2.0 * dh, h, base, z, w):
+            return "newton", math.nan, None, None
+        k2 = (z - base) / dh
+        base = y + (self.W * h) * (k1 + k2)
+        z = base + dh * k2
+        if not self._stage(t + h, h, base, z, w):
+            return "newton", math.nan, None, None
+        k3 = (z - base) / dh
+        e = [b - bh for b, bh in zip(self.B, self.B_HAT)]
+        est = h * (e[0] * k1 + e[1] * k2 + e[2] * k3)
+        assert self._A_inv is not None
+        filt = self._A_inv @ est
+        w = 1.0 / (self.atol + self.rtol * np.maximum(np.abs(y), np.abs(z)))
+        err = self._wrms(filt, w)
+        return ("accepted" if err <= 1.0 else "rejected"), err, z, k3
+
+    def advance(self, y: np.ndarray, t: float, t_end: float,
+                on_step: Optional[Callable[[float, float], bool]] = None) -> bool:
+        """Advance y (in place) from t to exactly t_end; ``on_step(t0, t1)`` after each accepted step
+        (returning False stops).  Raises NumericalInstabilityError when the step size underflows."""
+        self.t = t
+        if not t_end > t:
+            return True
+        k1 = self._F(y, t)
+        if self._J is None or self.stale_j:
+            self._refresh_jacobian(y, t)
+        else:
+            self.fresh_j = False
+        while self.t < t_end:
+            if self.stale_j:
+                self._refresh_jacobian(y, self.t)
+            remaining = t_end - self.t
+            h = min(self.h, self.max_step)
+            last = False
+            if h >= remaining * (1.0 - 1e-12):
+                h, last = remaining, True
+            elif h > 0.5 * remaining:
+                h = 0.5 * remaining
+            shortened = h < min(self.h, self.max_step)
+            status, err, y_new, k3 = self._attempt(y, self.t, h, k1)
+            if status != "accepted":
+                self.rejected += 1
+                if status == "newton" and not self.fresh_j:
+                    self.retries += 1
+                    self._refresh_jacobian(y, self.t)
+                    continue
+                fac = 0.25 if status == "newton" or not math.isfinite(err) else \
+                    max(0.2, 0.9 * err ** (-1.0 / self.ORDER))
+                self.h = h * min(fac, 0.9)
+                self.rejected_last = True
+                if self.h < max(1e-12, 64.0 * EPS * abs(self.t)):
+                    why = ("the Newton iteration does not converge" if status == "newton"
+                           else f"the error test cannot be met (error norm {err:g})")
+                    raise NumericalInstabilityError(
+                        f"the adaptive step size fell to {self.h:g} s at t = {self.t:.6g} s: {why}; "
+                        f"check the gains, or loosen time.rtol / time.atol",
+                        time=self.t, step=-1, component="step_size", value=self.h)
+                continue
+            assert y_new is not None and k3 is not None
+            self.accepted += 1
+            self._ends = (y.copy(), k1, y_new.copy(), k3)
+            y[:] = y_new
+            k1 = k3
+            self.t_prev = self.t
+            self.t = t_end if last else self.t + h
+            self.step_ends.append(self.t)
+            self.step_sizes.append(h)
+            e = max(err, 1e-10)
+            fac = 0.9 * e ** (-0.7 / self.ORDER) * self.err_prev ** (0.4 / self.ORDER)
+            fac = min(5.0, max(0.2, fac))
+            if self.rejected_last:
+                fac = min(fac, 1.0)
+            hn = h * fac
+            if h <= hn <= 1.2 * h:
+                hn = h
+            self.h = max(hn, self.h) if shortened else hn
+            self.err_prev = max(err, 1e-4)
+            self.rejected_last = False
+            self.fresh_j = False
+            if on_step is not None and on_step(self.t_prev, self.t) is False:
+                return False
+        return True
+
+    def interpolate(self, tq: float) -> np.ndarray:
+        """The dense output at tq in the last accepted step (cubic Hermite)."""
+        assert self._ends is not None
+        y0, f0, y1, f1 = self._ends
+        h = self.t - self.t_prev
+        s = (tq - self.t_prev) / h if h > 0 else 1.0
+        h00, h10 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2
+        h01, h11 = s * s * (3 - 2 * s), s * s * (s - 1)
+        return h00 * y0 + h10 * h * f0 + h01 * y1 + h11 * h * f1
+
+    def step(self, y: np.ndarray, time: float, step: int) -> None:
+        """One grid interval [time, time + dt] by as many accepted steps as the error control needs."""
+        self.advance(y, time, time + self.dt)
+
+
 # =====================================================================================================
 # 9. Explicit stability limit (docs/model.md §6)
 # =====================================================================================================
@@ -1227,6 +1441,7 @@ class Simulator:
         self._t_ref, self._steps_ref = 0.0, 0      # time = t_ref + (steps - steps_ref) dt
         self._limit: Optional[float] = None
         self._J0: Optional[np.ndarray] = None
+        self._onsets: List[float] = []
         if tcfg.integrator == "explicit":
             self._integrator: Any = ExplicitIntegrator(self._model, self._dt)
             # the step itself is tested (one eigenvalue problem); the limit only words the error
@@ -1244,6 +1459,13 @@ class Simulator:
                     f"{radius:.6g} of its one-step amplification matrix) although dt = {limit:.6g} s "
                     f"is stable (linearisation at the initial state); hint: use another time.dt or "
                     f"time.integrator = 'trapezoidal'")
+        elif tcfg.integrator == "adaptive":
+            self._integrator = AdaptiveIntegrator(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
+                                                  float(tcfg.max_step))
+            dist = getattr(config, "disturbance", None)
+            self._onsets = sorted(float(getattr(dist, f"{c}_time")) for c in ("tau1", "tau2", "f1", "f2", "q1", "q2")
+                                  if dist is not None and getattr(dist, f"{c}_kind") in ("step", "sine")
+                                  and getattr(dist, f"{c}_amplitude") != 0.0 and getattr(dist, f"{c}_time") > 0.0)
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 
@@ -1374,6 +1596,9 @@ class Simulator:
 
     # ------------------------------------------------------------------ time stepping
     def _check_blowup(self) -> None:
+        self._check_blowup_at(self._time, self._steps)
+
+    def _check_blowup_at(self, time: float, step: int) -> None:
         y = self._y
         if np.abs(y).max() <= BLOWUP_LIMIT:        # False also for nan
             return
@@ -1382,9 +1607,9 @@ class Simulator:
         value = float(y[i])
         what = "became non-finite" if not math.isfinite(value) else f"exceeded {BLOWUP_LIMIT:g} in magnitude"
         raise NumericalInstabilityError(
-            f"state {what} at t = {self._time:.6g} s (step {self._steps}): "
+            f"state {what} at t = {time:.6g} s (step {step}): "
             f"component {self._names[i]} = {value:g}",
-            time=self._time, step=self._steps, component=self._names[i], value=value)
+            time=time, step=step, component=self._names[i], value=value)
 
     def _model_at(self, t: float) -> Model:
         """The model with the payload in effect at t (plant.mt_schedule), cached per mass."""
@@ -1408,8 +1633,61 @@ class Simulator:
         """Advance n steps (no recording)."""
         if int(n) > 0:
             self._check_blowup()
+        if isinstance(self._integrator, AdaptiveIntegrator):
+            self._adaptive_span(int(n), None)
+            return
         for _ in range(int(n)):
             self._advance()
+
+    def _adaptive_span(self, n_steps: int, rec: Optional["_Recorder"]) -> None:
+        """Advance n_steps grid steps adaptively (as the core's Simulator::advance_adaptive): segments
+        end at payload changes and the end of the call, and steps also stop at disturbance onsets; the
+        records at the grid times a step passes come from the dense output."""
+        integ = self._integrator
+        dt, stride = self._dt, self._stride
+        origin = self._t_ref - self._steps_ref * dt          # time = origin + steps dt
+        end = self._steps + n_steps
+        passed = self._steps
+        try:
+            while self._steps < end:
+                stop = end
+                for tc, _ in self._model.mt_schedule:
+                    k = int(math.ceil((tc - origin) / dt - 1e-9))
+                    if self._steps < k < stop:
+                        stop = k
+                model = self._model_at(self._time + 0.5 * dt)
+                integ.model = model
+                passed = self._steps
+                ta, tb = self._time, origin + stop * dt
+
+                def on_step(t0: float, t1: float) -> bool:
+                    nonlocal passed
+                    k1 = min(stop - 1, int(math.floor((t1 - origin) / dt + 1e-9)))
+                    self._check_blowup_at(t1, max(passed, k1))
+                    if rec is not None:
+                        for k in range((passed // stride + 1) * stride, k1 + 1, stride):
+                            rec.model = model
+                            rec.record(integ.interpolate(origin + k * dt), origin + k * dt)
+                    passed = max(passed, k1)
+                    return True
+
+                for to in self._onsets:
+                    if ta + 1e-12 < to < tb - 1e-12:
+                        integ.advance(self._y, ta, to, on_step)
+                        ta = to
+                integ.advance(self._y, ta, tb, on_step)
+                self._steps = stop
+                self._time = origin + stop * dt
+                self._check_blowup()
+                if rec is not None and self._steps % stride == 0:
+                    rec.model = self._model_at(self._time)
+                    rec.record(self._y, self._time)
+        except NumericalInstabilityError:
+            # the state is the last accepted step's: the time follows it
+            self._steps = passed
+            self._time = integ.t
+            self._t_ref, self._steps_ref = self._time, self._steps
+            raise
 
     def _diagnostics(self, wall_time: float) -> Dict[str, Any]:
         integ = self._integrator
@@ -1418,6 +1696,8 @@ class Simulator:
                     newton_iterations=integ.newton_iterations,
                     jacobian_updates=integ.jacobian_updates,
                     max_newton_iterations=integ.max_newton_iterations,
+                    accepted_steps=getattr(integ, "accepted", self._steps),
+                    rejected_steps=getattr(integ, "rejected", 0),
                     wall_time=wall_time, backend="numpy")
 
     def run(self, duration: Optional[float] = None):
@@ -1440,7 +1720,9 @@ class Simulator:
             rec.model = self._model_at(self._time)
             rec.record(self._y, self._time)
         try:
-            for _ in range(n_steps):
+            if isinstance(self._integrator, AdaptiveIntegrator):
+                self._adaptive_span(n_steps, rec)
+            for _ in range(0 if isinstance(self._integrator, AdaptiveIntegrator) else n_steps):
                 self._advance()
                 if self._steps % stride == 0:
                     rec.model = self._model_at(self._time)  # a record shows the payload from its time on

@@ -9,6 +9,7 @@ changes the simulation.
 """
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
@@ -224,8 +225,15 @@ class Simulator:
         return self._core.measurements(self._core.state if y is None else _state_vector(y, self.n_state), _time(t))
 
     def newton_stats(self) -> dict:
-        """Newton iterations, Jacobian updates and the most iterations in one step (trapezoidal)."""
+        """Counters of the integrator: Newton iterations, Jacobian updates and factorisations, the most
+        iterations in one step (adaptive: in one stage), restarts with a fresh Jacobian, accepted and
+        rejected steps (the fixed-step schemes accept every step)."""
         return self._core.newton_stats()
+
+    def step_history(self) -> np.ndarray:
+        """The adaptive integrator's accepted steps since construction, shape (steps, 2): each step's
+        end time and size (s). Empty, shape (0, 2), for the fixed-step schemes."""
+        return np.asarray(self._core.step_history())
 
     # ------------------------------------------------------------------ time stepping
     def step(self, n: int = 1) -> None:
@@ -271,6 +279,11 @@ class Simulator:
                 else getattr(self.controller, "name", None) or type(self.controller).__name__,
                 "controller_uses_oracle": self._uses_oracle()}
         diag.update(self.newton_stats())
+        if self.config.time.integrator == "adaptive":
+            history = self.step_history()
+            diag.update(rtol=self.config.time.rtol, atol=self.config.time.atol,
+                        step_history=history, smallest_step=float(history[:, 1].min(initial=math.inf)),
+                        largest_step=float(history[:, 1].max(initial=0.0)))
         return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
                        diagnostics=diag, **arrays)
 

@@ -106,8 +106,11 @@ struct GridParams {
 
 /// Time integration and recording.
 struct TimeParams {
-  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default) or "explicit"
-  double dt = 5e-4;            ///< time step (s)
+  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit" or "adaptive"
+  double dt = 5e-4;            ///< time step (s); adaptive: the first step, and the grid of records and control
+  double rtol = 1e-6;          ///< adaptive: relative error per step
+  double atol = 1e-8;          ///< adaptive: absolute error per step (state units)
+  double max_step = std::numeric_limits<double>::infinity();  ///< adaptive: largest step (s)
   double duration = 15.0;      ///< simulated time of run() (s)
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
@@ -115,6 +118,7 @@ struct TimeParams {
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
     v("newton_tol", newton_tol); v("memory_limit", memory_limit);
+    v("rtol", rtol); v("atol", atol); v("max_step", max_step);
   }
 };
 

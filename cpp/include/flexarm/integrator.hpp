@@ -1,30 +1,35 @@
-// Time integration, docs/model.md §6.
+// Time integration, docs/model.md §6: one file per scheme.
 //
-//   Explicit     the paper's central difference in time = symplectic Euler; stable below a limit.
-//   Trapezoidal  implicit trapezoidal rule (Newmark average acceleration), simplified Newton with a
-//                finite-difference Jacobian that uses the sparsity of F (pentadiagonal beams plus a few
-//                dense rows and columns) through column colouring, and a sparse LU kept across steps.
+//   Explicit     the paper's central difference in time = symplectic Euler; stable below a limit
+//                (explicit.cpp; its limit in stability.hpp)
+//   Trapezoidal  implicit trapezoidal rule (Newmark average acceleration), simplified Newton on the
+//                IterationMatrix I - dt/2 J (trapezoidal.cpp)
+//   Adaptive     TR-BDF2, an L-stable ESDIRK pair of orders 2(3) with an error estimate, PI step-size
+//                control, dense output and Jacobian reuse across steps (adaptive.cpp)
 #pragma once
 
 #include <memory>
 #include <vector>
 
 #include <Eigen/Core>
-#include <Eigen/SparseCore>
-#include <Eigen/SparseLU>
-#include <Eigen/LU>
 
-#include "flexarm/bordered.hpp"
+#include "flexarm/iteration_matrix.hpp"
+#include "flexarm/jacobian.hpp"
+#include "flexarm/linear_solver.hpp"
+#include "flexarm/stability.hpp"
 #include "flexarm/system.hpp"
 
 namespace flexarm {
 
-/// Counters of the implicit solver.
+/// Counters of the implicit solvers (and of the adaptive step-size control).
 struct NewtonStats {
-  long iterations = 0;        ///< Newton iterations, all steps
-  long jacobian_updates = 0;  ///< Jacobian evaluations and factorisations
-  long max_iterations = 0;    ///< most iterations in one step
+  long iterations = 0;        ///< Newton iterations, all steps (and stages)
+  long jacobian_updates = 0;  ///< Jacobian evaluations
+  long factorizations = 0;    ///< factorisations of the iteration matrix
+  long max_iterations = 0;    ///< most iterations in one step (adaptive: in one stage)
   long retries = 0;           ///< steps restarted with a fresh Jacobian
+  long accepted = 0;          ///< steps taken (adaptive: accepted steps)
+  long rejected = 0;          ///< adaptive: steps rejected by the error test or a failed Newton iteration
 };
 
 /// One-step method on the state vector y (advanced in place).
@@ -53,22 +58,14 @@ class ExplicitIntegrator final : public Integrator {
   Eigen::VectorXd f_;
 };
 
-/// Linear solver of the trapezoidal rule's Newton matrix.
-enum class NewtonSolver {
-  Bordered,  ///< banded beams + dense border (default; linear in the nodes, allocation-free)
-  SparseLU,  ///< Eigen's general sparse LU on the same matrix (the reference kernel of the benchmark)
-  Dense,     ///< dense partial-pivoting LU of the whole matrix (what the structure avoids; benchmark only)
-};
-
 /// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (docs/model.md §6).
 class TrapezoidalIntegrator final : public Integrator {
  public:
   TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered);
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
   void invalidate() override { fn_valid_ = false; }
-  int colors() const { return static_cast<int>(colors_.size()); }  ///< RHS evaluations per Jacobian
-  long nonzeros() const { return A_.nonZeros(); }
-  const BorderedBandedLU& solver() const { return blu_; }
+  int colors() const { return matrix_.colors(); }  ///< RHS evaluations per Jacobian
+  long nonzeros() const { return matrix_.nonzeros(); }
   /// x = A^-1 b with the current factorisation of A = I - dt/2 J (after a step; for benchmarks).
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);
 
@@ -77,18 +74,10 @@ class TrapezoidalIntegrator final : public Integrator {
   void refresh(System& sys, double t, const Eigen::VectorXd& y, double dt);
 
   double tol_;
-  std::vector<std::vector<int>> rows_of_col_;  // sparsity pattern of dF/dy (plus the diagonal)
-  std::vector<std::vector<int>> colors_;       // structurally orthogonal column groups
-  Eigen::SparseMatrix<double> A_;              // I - dt/2 J
-  BorderedBandedLU blu_;                       // the structured solver (default)
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;  // fallback when the band has a tiny pivot
-  Eigen::MatrixXd dense_;                      // NewtonSolver::Dense: A as a dense matrix, and its LU
-  Eigen::PartialPivLU<Eigen::MatrixXd> dlu_;
-  bool lu_analyzed_ = false, structured_ = false;
-  NewtonSolver solver_ = NewtonSolver::Bordered;
-  bool factored_ = false, stale_ = false;
+  IterationMatrix matrix_;
+  bool stale_ = false;
   double factored_dt_ = 0.0;
-  Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_, ypert_, fpert_;
+  Eigen::VectorXd fn_, yn_cache_, ycur_, fcur_, g_, delta_;
   bool fn_valid_ = false;
   double tn_cache_ = 0.0;
   long gen_cache_ = -1;
@@ -96,54 +85,76 @@ class TrapezoidalIntegrator final : public Integrator {
   double eta_ = 1.0;  // Newton's estimated contraction factor eta = theta/(1-theta), carried across steps
 };
 
-/// Dense forward-difference Jacobian dF/dy at (t, y), step sqrt(eps) max(1, |y_i|) (tests, stability limit).
-Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y);
-
-/// Linear stability of the explicit scheme at a state y: the one-step amplification matrix M(dt) of the
-/// linearisation J = dF/dy at (0, y). A step dt is stable when rho(M(dt)) <= (1 + 1e-4) exp(g dt),
-/// g = max(0, max Re eig J) (the linearisation's own growth; 0 for the controlled cases).
-///
-/// Up to kDenseStabilityStates states the whole J is analysed (dense eigensolves, O(n^3)). Beyond,
-/// the structure is used (docs/model.md §6): the interior of each link is the beam stencil, whose
-/// highest frequency is omega = 4/h^2 sqrt(EI/rho), so its modes are stable for dt <= h^2/2 sqrt(rho/EI)
-/// (undamped: exactly 2/omega, from below as the grid is refined; with damping c = kv omega^2 + cv/rho,
-/// the root of dt^2 omega^2 + 2 dt c = 4); the modes that the boundaries,
-/// the joints, the tips and the law add live near the link ends, and are found in the dense problem
-/// of a border block (kBorderNodes nodes at each end of each link, the joints, the tips and every
-/// first-order state, with the rest of the arm held still). The limit is the smaller of the two.
-/// How ExplicitStability analyses the scheme: by the state size (Auto), or forced.
-enum class StabilityMethod { Auto, Dense, Structured };
-
-class ExplicitStability {
+/// Called by AdaptiveIntegrator::advance after each accepted step.
+class StepObserver {
  public:
-  /// One finite-difference Jacobian (or its border block).
-  ExplicitStability(System& sys, const Eigen::VectorXd& y, StabilityMethod method = StabilityMethod::Auto);
-  double radius(double dt) const;                            ///< rho(M(dt)) of J or of the border block
-  /// Is dt stable? One eigensolve when rho(M(dt)) <= 1 + 1e-4, else one more for g.
-  bool stable(double dt);
-  /// The largest stable dt: bracketing by doubling or halving from 2 / max|eig J|, then bisection to
-  /// relative width 1e-6 (about 20 eigensolves); 0 below 1e-12 s, infinity if stable beyond 1e6 s.
-  double limit();
-  /// Whether the border block and the stencil bound are used (more than kDenseStabilityStates states).
-  bool structured() const { return interior_ > 0; }
-  /// The stencil bound (structured analysis only; else 0): min_i h_i^2/2 sqrt(rho_i/EI_i) undamped.
-  double interior_limit() const { return interior_; }
-
- private:
-  void spectrum();  // growth_ and fastest_ from eig J, once
-  int np_;
-  Eigen::MatrixXd J_;
-  double growth_ = -1.0, fastest_ = 0.0;
-  double interior_ = 0.0;
+  virtual ~StepObserver() = default;
+  /// The step from t0 to t1 was accepted (AdaptiveIntegrator::interpolate serves [t0, t1] now);
+  /// return false to stop the integration there.
+  virtual bool accepted(double t0, double t1) = 0;
 };
 
-/// Largest state for which the explicit stability analysis is dense (above: border block + stencil).
-constexpr int kDenseStabilityStates = 400;
-/// Nodes kept at each end of each link in the border block of the structured analysis.
-constexpr int kBorderNodes = 24;
+/// Settings of the adaptive integrator (the [time] section).
+struct AdaptiveSettings {
+  double rtol = 1e-6, atol = 1e-8;  ///< error per step <= atol + rtol |y_i| (weighted RMS norm)
+  double first_step = 5e-4;         ///< the first step tried (time.dt)
+  double max_step = 0.0;            ///< largest step (time.max_step; 0: none)
+};
 
-/// ExplicitStability(sys, y, method).limit().
-double explicit_stability_limit(System& sys, const Eigen::VectorXd& y,
-                                StabilityMethod method = StabilityMethod::Auto);
+/// TR-BDF2 (docs/model.md §6): a trapezoidal stage to t + (2 - sqrt 2) h, then a BDF2 stage to t + h,
+/// written as a stiffly accurate ESDIRK whose implicit stages both factor I - d h J, d = 1 - sqrt(2)/2.
+/// The embedded third-order solution gives the local error estimate, filtered through
+/// (I - d h J)^-1 (stiff components do not inflate it). Steps are controlled by a PI controller
+/// and rejected when the weighted RMS error exceeds 1; J is kept across steps and refreshed when a
+/// Newton iteration converges slowly or fails. Dense output: the cubic Hermite interpolant of the
+/// step's end values and slopes. Allocation-free per step (the step history grows by amortised
+/// doubling beyond its first 4096 entries).
+class AdaptiveIntegrator final : public Integrator {
+ public:
+  AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver = NewtonSolver::Bordered);
+  /// One interval [t, t + dt] by as many accepted steps as the error control needs.
+  void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+  /// Nothing to forget: every advance() evaluates F at its start (inputs may change between calls);
+  /// the step-size proposal and J are kept.
+  void invalidate() override {}
+  /// Advances y from t to exactly t_end with adaptive steps, calling obs->accepted after each (if
+  /// obs). Returns false if the observer stopped it (then y and time() are at the last accepted step).
+  /// Throws NumericalInstability when the step size falls below the smallest allowed (y and time()
+  /// then hold the last accepted step); `step` is only used in messages.
+  bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs);
+  /// The dense output at tq in the last accepted step [t0, t1] (n values into out).
+  void interpolate(double tq, double* out) const;
+  double time() const { return t_; }            ///< the time of the last accepted step's end
+  double proposed_step() const { return h_; }   ///< the next step size the controller proposes
+  /// Accepted steps: their end times and sizes (all of them since construction).
+  const std::vector<double>& step_ends() const { return hist_t_; }
+  const std::vector<double>& step_sizes() const { return hist_h_; }
+
+  /// d = 1 - sqrt(2)/2: every implicit stage solves with I - d h J; the trapezoidal stage ends at 2 d h.
+  static constexpr double kDiag = 0.29289321881345248;
+
+ private:
+  enum class Attempt { Accepted, Rejected, NewtonFailed };
+  Attempt attempt(System& sys, const Eigen::VectorXd& y, double t, double h, double& err);
+  bool stage(System& sys, double t, double h, const Eigen::VectorXd& base, Eigen::VectorXd& z);
+  bool ensure_factored(double h);
+  void refresh_jacobian(System& sys, double t, const Eigen::VectorXd& y);
+  double wrms(const Eigen::VectorXd& v) const;
+
+  AdaptiveSettings set_;
+  IterationMatrix matrix_;
+  double kappa_;      // Newton tolerance in the weighted norm
+  double h_;          // the proposed next step
+  double err_prev_ = 1e-4;
+  double eta_ = 1.0;      // Newton's contraction estimate theta/(1 - theta), carried across stages
+  bool rejected_last_ = false;
+  bool fresh_j_ = false;  // J was evaluated at the current step's start
+  bool stale_j_ = true;   // refresh J at the next step
+  double t_ = 0.0, t_prev_ = 0.0;
+  // k1_, k2_, k3_: F at the stages; y0_, f0_ and y1_, f1_: the last accepted step's ends (dense output)
+  Eigen::VectorXd k1_, k2_, k3_, base_, z_, fz_, g_, delta_, est_, filt_, w_, ynew_;
+  Eigen::VectorXd y0_, f0_, y1_, f1_;
+  std::vector<double> hist_t_, hist_h_;
+};
 
 }  // namespace flexarm

@@ -121,6 +121,8 @@ class Simulator {
   /// The limit, smallest over every payload of plant.mt_schedule.
   double limit_over_payloads(StabilityMethod method);
   const NewtonStats& newton_stats() const { return integ_->stats(); }
+  /// The adaptive integrator (time.integrator = "adaptive"), else nullptr: its step history.
+  const AdaptiveIntegrator* adaptive() const { return adaptive_; }
 
   /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.
   class Guard {
@@ -136,11 +138,14 @@ class Simulator {
   bool busy() const { return busy_.load(); }
 
  private:
-  void check_state();
+  void check_state() { check_state_at(time(), steps_); }
+  void check_state_at(double t, long step);
   void setup(bool check_stability, NewtonSolver solver);
-  void record_row(Recording& out);
+  void record_row(Recording& out) { record_row(out, time(), y_.data()); }
+  void record_row(Recording& out, double t, const double* y);
   void run_locked(long n, Recording& out, const RunHooks& hooks);
   void advance(long n, const RunHooks& hooks, Recording* rec);
+  void advance_adaptive(long n, const RunHooks& hooks, Recording* rec);
   [[noreturn]] void controller_failed(const ControllerOutputError& e);
 
   System sys_;
@@ -148,6 +153,9 @@ class Simulator {
   long stride_;
   Eigen::VectorXd y_;
   std::unique_ptr<Integrator> integ_;
+  AdaptiveIntegrator* adaptive_ = nullptr;  // integ_, when it is the adaptive one
+  std::vector<double> onsets_;              // disturbance onsets: the adaptive steps stop there
+  Eigen::VectorXd ybuf_;                    // a dense-output state (adaptive records)
   double t0_ = 0.0;
   long steps_ = 0;
   double limit_ = -1.0;

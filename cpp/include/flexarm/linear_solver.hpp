@@ -1,0 +1,35 @@
+// Linear solvers of the Newton matrices A = I - c J of the implicit integrators, behind one interface.
+//
+//   Bordered  banded beams + dense border (default; linear in the nodes, allocation-free), falling back
+//             to a general sparse LU when the band meets a tiny pivot
+//   SparseLU  Eigen's general sparse LU on the same matrix (the reference kernel of the benchmark)
+//   Dense     dense partial-pivoting LU of the whole matrix (what the structure avoids; benchmark only)
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "flexarm/model.hpp"
+
+namespace flexarm {
+
+/// Which linear solver factorises the Newton matrix.
+enum class NewtonSolver { Bordered, SparseLU, Dense };
+
+class LinearSolver {
+ public:
+  virtual ~LinearSolver() = default;
+  /// Factorises A (the structure given at construction); false if it is numerically singular.
+  virtual bool factorize(const Eigen::SparseMatrix<double>& A) = 0;
+  /// x = A^-1 b with the last successful factorisation (b and x of size n, distinct).
+  virtual void solve(const double* b, double* x) = 0;
+};
+
+/// The solver `kind` for matrices with the sparsity rows_of_col (rows of each column) on layout L.
+std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Layout& L,
+                                                 const std::vector<std::vector<int>>& rows_of_col);
+
+}  // namespace flexarm

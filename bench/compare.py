@@ -7,6 +7,14 @@
 
 Sections (``--only`` picks some):
 
+precision
+    Time to solution at matched accuracy (a work-precision diagram, drawn to ``--plot``): for the
+    nominal case and for the same case with a quintic reference (no torque step at t = 0), the
+    wall time and the error (as in ``solvers``, against the trapezoidal rule at dt/32) of the
+    trapezoidal rule at dt = 2e-3 ... 1.25e-4 s, the explicit scheme at 4e-4 ... 1e-4 s, the adaptive
+    integrator at rtol = atol = 1e-3 ... 1e-6 and scipy's Radau and BDF on the twin's right-hand side
+    at rtol = 1e-3 ... 1e-6 (atol = rtol/100); then each method's wall time at the error of today's
+    default (trapezoidal, dt = 5e-4 s), interpolated along its curve.
 solvers
     The nominal case (eq. 80-85) over ``--duration`` seconds, recorded every 10 ms, with
     (a) the C++ core (``flexarm.Simulator``), trapezoidal at dt = 5e-4 s and explicit at
@@ -224,6 +232,157 @@ def print_solvers(s: Dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# work-precision: time to solution at matched accuracy
+
+#: The fixed-step ladders and the adaptive tolerances of the work-precision diagram.
+WP_TRAPEZOIDAL = (2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
+WP_EXPLICIT = (4e-4, 2e-4, 1e-4)
+WP_ADAPTIVE = {"step": (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6),   # rtol; atol = rtol
+               "quintic": (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)}
+WP_SCIPY = (1e-3, 1e-4, 1e-5, 1e-6)                         # rtol; atol = rtol / 100
+WP_CASES = {"step": {}, "quintic": {"target.profile": "quintic"}}
+
+
+def _at_error(points: List[Dict[str, Any]], target: float) -> Optional[float]:
+    """Wall time at error `target` on a method's curve, by log-log interpolation between the two
+    runs that bracket it (None if the curve does not reach it)."""
+    pts = sorted((p["error"], p["wall_time"]) for p in points if "error" in p and p["error"] > 0)
+    for (e0, w0), (e1, w1) in zip(pts, pts[1:]):
+        if e0 <= target <= e1:
+            s = 0.0 if e1 == e0 else math.log(target / e0) / math.log(e1 / e0)
+            return math.exp(math.log(w0) + s * (math.log(w1) - math.log(w0)))
+    if pts and pts[0][0] <= target:   # every run is more accurate: the cheapest one's time bounds it
+        return min(w for e, w in pts if e <= target)
+    return None
+
+
+def precision(duration: float, repeat: int, methods: List[str], log) -> Dict[str, Any]:
+    out: Dict[str, Any] = {"duration": duration, "record_every": RECORD_EVERY, "cases": {}}
+    for case, changes in WP_CASES.items():
+        base = nominal(duration, **changes)
+        log(f"work-precision, {case}: reference (C++ trapezoidal at dt/{REFERENCE_FACTOR})")
+        ref = flexarm.Simulator(base.replace(**{"time.dt": DT_TRAPEZOIDAL / REFERENCE_FACTOR})).run()
+        half = flexarm.Simulator(base.replace(**{"time.dt": DT_TRAPEZOIDAL / (REFERENCE_FACTOR // 2)})).run()
+        curves: Dict[str, List[Dict[str, Any]]] = {"trapezoidal": [], "explicit": [], "adaptive": []}
+
+        def timed(cfg: flexarm.Config) -> Dict[str, Any]:
+            walls, res, sim = [], None, None
+            for _ in range(repeat):
+                sim = flexarm.Simulator(cfg)
+                t0 = time.perf_counter()
+                res = sim.run()
+                walls.append(time.perf_counter() - t0)
+            assert res is not None and sim is not None
+            st = sim.newton_stats()
+            return {"wall_time": min(walls), "error": error(res.theta, res.tip, ref),
+                    "accepted_steps": st["accepted_steps"], "rejected_steps": st["rejected_steps"],
+                    "rhs_per_step": None}
+
+        for dt in WP_TRAPEZOIDAL:
+            row = timed(base.replace(**{"time.dt": dt}))
+            curves["trapezoidal"].append(dict(row, dt=dt))
+            log(f"  trapezoidal dt {dt:<8g} {row['wall_time']:8.4f} s  error {row['error']:.3g}")
+        for dt in WP_EXPLICIT:
+            row = timed(base.replace(**{"time.integrator": "explicit", "time.dt": dt}))
+            curves["explicit"].append(dict(row, dt=dt))
+            log(f"  explicit    dt {dt:<8g} {row['wall_time']:8.4f} s  error {row['error']:.3g}")
+        for tol in WP_ADAPTIVE[case]:
+            cfg = base.replace(**{"time.integrator": "adaptive", "time.rtol": tol, "time.atol": tol})
+            row = timed(cfg)
+            sim = flexarm.Simulator(cfg)
+            sim.run()
+            h = sim.step_history()[:, 1]
+            late = sim.step_history()[:, 0] > 0.5 * duration
+            row.update(rtol=tol, atol=tol, median_step=float(np.median(h)),
+                       median_step_second_half=float(np.median(h[late])) if late.any() else None)
+            curves["adaptive"].append(row)
+            log(f"  adaptive  rtol {tol:<8g} {row['wall_time']:8.4f} s  error {row['error']:.3g}  "
+                f"steps {row['accepted_steps']} (+{row['rejected_steps']} rejected), median step "
+                f"{row['median_step']:.3g} s")
+        # the twin's right-hand side has the set-point reference only (reference.Simulator refuses others)
+        for method in (methods if not changes else []):
+            pts = []
+            for tol in WP_SCIPY:
+                try:
+                    wall, theta, tip, nfev, njev = solve_ivp_run(base, method, tol, tol / 100, ref.t)
+                except RuntimeError as failure:
+                    pts.append({"rtol": tol, "atol": tol / 100, "failed": str(failure)})
+                    log(f"  scipy {method} rtol {tol:g} failed: {failure}")
+                    continue
+                pts.append({"rtol": tol, "atol": tol / 100, "wall_time": wall,
+                            "error": error(theta, tip, ref), "nfev": nfev})
+                log(f"  scipy {method:<6} rtol {tol:<8g} {wall:8.2f} s  error {pts[-1]['error']:.3g}  nfev {nfev}")
+            curves[f"scipy_{method}"] = pts
+        default = next(p for p in curves["trapezoidal"] if p["dt"] == DT_TRAPEZOIDAL)
+        target = default["error"]
+        matched = {name: _at_error(pts, target) for name, pts in curves.items()}
+        out["cases"][case] = {
+            "reference_error": error(half.theta, half.tip, ref) / 3.0,
+            "target_error": target, "target_wall_time": default["wall_time"],
+            "curves": curves, "wall_time_at_target": matched,
+        }
+    return out
+
+
+def print_precision(p: Dict[str, Any]) -> None:
+    for case, c in p["cases"].items():
+        print(f"\nWork-precision, {case} reference, {p['duration']:g} s (error = max |Δθ| rad, |Δ tip| m; "
+              f"reference's own error {c['reference_error']:.2g})")
+        print(f"{'method':<13} {'setting':>14} {'wall s':>9} {'error':>10} {'steps':>8} {'rejected':>8}")
+        for name, pts in c["curves"].items():
+            for q in pts:
+                setting = f"dt={q['dt']:g}" if "dt" in q else f"rtol={q.get('rtol', 0):g}"
+                if "failed" in q:
+                    print(f"{name:<13} {setting:>14}  failed: {q['failed']}")
+                    continue
+                print(f"{name:<13} {setting:>14} {q['wall_time']:9.4f} {q['error']:10.3g} "
+                      f"{q.get('accepted_steps', q.get('nfev', '')):>8} {q.get('rejected_steps', ''):>8}")
+        t = c["target_wall_time"]
+        print(f"at the error of trapezoidal dt = {DT_TRAPEZOIDAL:g} ({c['target_error']:.3g}, {t:.4f} s):")
+        for name, w in c["wall_time_at_target"].items():
+            print(f"  {name:<13} " + ("does not reach it" if w is None else
+                                      f"{w:9.4f} s  ({t / w:.2f}x the trapezoidal run's speed)"))
+
+
+def plot_precision(p: Dict[str, Any], path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    styles = {"trapezoidal": ("C0", "o", "trapezoidal (dt 2e-3 … 1.25e-4 s)"),
+              "explicit": ("C1", "s", "explicit (dt 4e-4 … 1e-4 s)"),
+              "adaptive": ("C3", "D", "adaptive TR-BDF2 (rtol = atol)"),
+              "scipy_Radau": ("C2", "^", "scipy Radau on the twin (rtol 1e-3 … 1e-6)"),
+              "scipy_BDF": ("C4", "v", "scipy BDF on the twin (rtol 1e-3 … 1e-6)")}
+    cases = p["cases"]
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 4.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    titles = {"step": "the paper's set-point step at t = 0\n(excites the undamped high beam modes)",
+              "quintic": "a quintic reference (no torque step; scipy: the twin\nhas the set-point only)"}
+    for ax, (case, c) in zip(axes, cases.items()):
+        for name, pts in c["curves"].items():
+            ok = [q for q in pts if "error" in q]
+            if not ok:
+                continue
+            colour, marker, label = styles.get(name, ("k", "x", name))
+            ax.loglog([q["error"] for q in ok], [q["wall_time"] for q in ok], marker=marker, color=colour,
+                      label=label, lw=1.4, ms=5)
+        ax.axvline(c["target_error"], color="0.5", ls=":", lw=1)
+        ax.plot([c["target_error"]], [c["target_wall_time"]], "o", mfc="none", mec="k", ms=11,
+                label=f"today's default: trapezoidal dt = {DT_TRAPEZOIDAL:g} s")
+        ax.set_title(titles.get(case, case), fontsize=10)
+        ax.set_xlabel("max error over the run in θ (rad) and tip deflection (m)")
+        ax.grid(True, which="both", alpha=0.25)
+    axes[0].set_ylabel(f"wall time of a {p['duration']:g} s run (s)")
+    axes[-1].legend(fontsize=8, loc="upper right")
+    fig.suptitle("Work-precision: wall time against accuracy, nominal case (bench/compare.py --only precision)",
+                 fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
 # the twin's kernels
 
 
@@ -334,7 +493,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                    "(default 15; 1.5 with --quick)")
     p.add_argument("--quick", action="store_true", help="short runs everywhere: a smoke run")
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
-    p.add_argument("--only", nargs="+", choices=("solvers", "kernels", "batch", "memory"), default=None)
+    p.add_argument("--only", nargs="+", choices=("solvers", "precision", "kernels", "batch", "memory"),
+                   default=None)
+    p.add_argument("--plot", metavar="FILE.png", default="docs/work_precision.png",
+                   help="where the precision section draws its diagram (default %(default)s)")
     p.add_argument("--methods", default="Radau,BDF", help="solve_ivp methods (default %(default)s)")
     p.add_argument("--repeat", type=int, default=5, help="repeats of each C++ timing (best of)")
     p.add_argument("--memory-runs", type=int, default=None, help="runs of the memory sweep (default 10000)")
@@ -352,7 +514,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             print_report(json.load(fh))
         return 0
     duration = args.duration if args.duration is not None else (1.5 if args.quick else 15.0)
-    sections = args.only or ["solvers", "kernels", "batch", "memory"]
+    sections = args.only or ["solvers", "precision", "kernels", "batch", "memory"]
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
@@ -360,6 +522,10 @@ def main(argv: Optional[List[str]] = None) -> int:
                               "command": " ".join([os.path.basename(sys.executable)] + sys.argv)}
     if "solvers" in sections:
         report["solvers"] = solvers(duration, args.repeat, [m for m in args.methods.split(",") if m], log)
+    if "precision" in sections:
+        report["precision"] = precision(duration, args.repeat, [m for m in args.methods.split(",") if m], log)
+        plot_precision(report["precision"], args.plot)
+        log(f"work-precision diagram: {args.plot}")
     if "kernels" in sections:
         report["kernels"] = kernels(args.repeat, log)
     if "batch" in sections:
@@ -380,6 +546,8 @@ def print_report(report: Dict[str, Any]) -> None:
     print(f"load average before {report['load_before']}, after {report['load_after']}")
     if "solvers" in report:
         print_solvers(report["solvers"])
+    if "precision" in report:
+        print_precision(report["precision"])
     if "kernels" in report:
         k = report["kernels"]
         print(f"\nNumPy twin per call ({k['state']} states): right-hand side {k['rhs_ns'] / 1e3:.1f} us, "

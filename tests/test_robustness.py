@@ -135,13 +135,15 @@ def boundary_values(c: Real):
 def test_every_real_field_rejects_every_kind_of_bad_value(section, name, c):
     """The exhaustive companion of the property above: every scalar field, every kind of fault."""
     dotted = f"{section}.{name}"
-    cases = [(v, "is not finite") for v in (math.nan, math.inf, -math.inf)]
+    cases = [(v, "is not finite") for v in (math.nan, math.inf, -math.inf) if not (c.allow_inf and v == math.inf)]
     cases += [(v, "has the wrong type") for v in ("1.0", None, True, [1.0])]
     cases += [(v, "is out of range") for v in boundary_values(c)]
     for value, words in cases:
         message = expect_config_error(dotted, paper_config().replace, **{dotted: value})
         assert words in message and c.describe(name) in message and shown(value) in message, message
         expect_core_error({section: {name: value}}, dotted)
+    if c.allow_inf:                                    # "no limit"
+        assert getattr(getattr(paper_config().replace(**{dotted: math.inf}), section), name) == math.inf
     if c.lo is not None and not c.lo_strict:           # the closed bound itself is allowed
         assert getattr(getattr(paper_config().replace(**{dotted: c.lo}), section), name) == c.lo
 

@@ -23,6 +23,9 @@ constexpr double kE3 = kD - kD / 3.0;
 constexpr int kMaxNewton = 10;
 constexpr double kSafety = 0.9, kMinFactor = 0.2, kMaxFactor = 5.0;
 constexpr double kOrder = 3.0;  // the estimate is O(h^3)
+// a proposed step within [0.8, 1.2] h keeps h: the iteration matrix need not be factorised again
+// (a factorisation costs about as much as three steps at dx = 0.06)
+constexpr double kKeepLow = 0.8, kKeepHigh = 1.2;
 constexpr size_t kHistoryReserve = 4096;
 constexpr double kEps = std::numeric_limits<double>::epsilon();
 }  // namespace
@@ -188,7 +191,7 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
     fac = std::min(kMaxFactor, std::max(kMinFactor, fac));
     if (rejected_last_) fac = std::min(fac, 1.0);
     double hn = h * fac;
-    if (hn >= h && hn <= 1.2 * h) hn = h;  // keep the factorisation
+    if (hn >= kKeepLow * h && hn <= kKeepHigh * h) hn = h;  // keep the factorisation
     h_ = shortened ? std::max(hn, h_) : hn;
     err_prev_ = std::max(err, 1e-4);
     rejected_last_ = false;

@@ -1003,7 +1003,7 @@ class AdaptiveIntegrator:
     an iteration contracts slowly (theta > 0.5 or more than 3 iterations) or fails with an older J;
     a failure with a fresh J quarters the step.  The next step size is PI-controlled,
     h (0.9 err^(-0.7/3) err_prev^(0.4/3)) within [0.2, 5], never growing after a rejection, kept
-    when the factor lies in [1, 1.2] (so A need not be factorised again).  Dense output is the cubic
+    when the factor lies in [0.8, 1.2] (so A need not be factorised again).  Dense output is the cubic
     Hermite interpolant of the step's end values and slopes.
     """
 
@@ -1178,7 +1178,7 @@ class AdaptiveIntegrator:
             if self.rejected_last:
                 fac = min(fac, 1.0)
             hn = h * fac
-            if h <= hn <= 1.2 * h:
+            if 0.8 * h <= hn <= 1.2 * h:
                 hn = h
             self.h = max(hn, self.h) if shortened else hn
             self.err_prev = max(err, 1e-4)

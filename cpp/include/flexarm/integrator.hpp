@@ -105,7 +105,8 @@ struct AdaptiveSettings {
 /// written as a stiffly accurate ESDIRK whose implicit stages both factor I - d h J, d = 1 - sqrt(2)/2.
 /// The embedded third-order solution gives the local error estimate, filtered through
 /// (I - d h J)^-1 (stiff components do not inflate it). Steps are controlled by a PI controller
-/// and rejected when the weighted RMS error exceeds 1; J is kept across steps and refreshed when a
+/// (a proposal within [0.8, 1.2] h keeps h, and with it the factorisation) and rejected when the
+/// weighted RMS error exceeds 1; J is kept across steps and refreshed when a
 /// Newton iteration converges slowly or fails. Dense output: the cubic Hermite interpolant of the
 /// step's end values and slopes. Allocation-free per step (the step history grows by amortised
 /// doubling beyond its first 4096 entries).

@@ -35,7 +35,8 @@ void usage() {
       "\n"
       "  option               default        meaning\n"
       "  --case NAME          nominal        nominal (eq. 80-85) or comparison (Tables 1-2)\n"
-      "  --integrator NAME    both           trapezoidal, explicit or both\n"
+      "  --integrator NAME    both           trapezoidal, explicit, adaptive, both (the two fixed-step\n"
+      "                                      schemes) or all\n"
       "  --solver NAME        all            trapezoidal's linear solver: bordered, sparselu, dense or all\n"
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
@@ -45,7 +46,8 @@ void usage() {
       "                                      solve with each solver (ns per call, median of repeats)\n"
       "  --help                              this text\n"
       "\n"
-      "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s.\n"
+      "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s; the\n"
+      "adaptive integrator at its default tolerances, a 'step' being one interval of dt = 5e-4 s.\n"
       "Columns: ns per step (median over repeats), spread (max - min), ns per node-step, heap\n"
       "allocations per step during the timed steps, Newton iterations per step.");
 }
@@ -152,7 +154,7 @@ int main(int argc, char** argv) {
     return false;
   };
   if (!one_of("--case", which, {"nominal", "comparison"}) ||
-      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "both"}) ||
+      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "both", "all"}) ||
       !one_of("--solver", solvers, {"bordered", "sparselu", "dense", "all"}))
     return 2;
   for (double dx : dxs)
@@ -162,9 +164,11 @@ int main(int argc, char** argv) {
     }
   if (kernels) return time_kernels(which, dxs, repeats, json);
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
-  for (const std::string integ : {"trapezoidal", "explicit"}) {
-    if (integrators != "both" && integrators != integ) continue;
+  for (const std::string integ : {"trapezoidal", "explicit", "adaptive"}) {
+    const bool wanted = integrators == integ || integrators == "all" || (integrators == "both" && integ != "adaptive");
+    if (!wanted) continue;
     if (integ == "explicit") { runs.emplace_back(integ, "-"); continue; }
+    if (integ == "adaptive") { runs.emplace_back(integ, "bordered"); continue; }
     for (const std::string sol : {"bordered", "sparselu", "dense"})
       if (solvers == "all" || solvers == sol) runs.emplace_back(integ, sol);
   }

@@ -13,7 +13,7 @@ precision
     wall time and the error (as in ``solvers``, against the trapezoidal rule at dt/32) of the
     trapezoidal rule at dt = 2e-3 ... 1.25e-4 s, the explicit scheme at 4e-4 ... 1e-4 s, the adaptive
     integrator at rtol = atol = 1e-3 ... 1e-6 and scipy's Radau and BDF on the twin's right-hand side
-    at rtol = 1e-3 ... 1e-6 (atol = rtol/100); then each method's wall time at the error of today's
+    at rtol = 1e-2 ... 1e-3 (atol = rtol/100); then each method's wall time at the error of today's
     default (trapezoidal, dt = 5e-4 s), interpolated along its curve.
 solvers
     The nominal case (eq. 80-85) over ``--duration`` seconds, recorded every 10 ms, with
@@ -239,7 +239,7 @@ WP_TRAPEZOIDAL = (2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
 WP_EXPLICIT = (4e-4, 2e-4, 1e-4)
 WP_ADAPTIVE = {"step": (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6),   # rtol; atol = rtol
                "quintic": (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)}
-WP_SCIPY = (1e-3, 1e-4, 1e-5, 1e-6)                         # rtol; atol = rtol / 100
+WP_SCIPY = (1e-2, 3e-3, 1e-3)                               # rtol; atol = rtol / 100
 WP_CASES = {"step": {}, "quintic": {"target.profile": "quintic"}}
 
 
@@ -352,10 +352,10 @@ def plot_precision(p: Dict[str, Any], path: str) -> None:
     styles = {"trapezoidal": ("C0", "o", "trapezoidal (dt 2e-3 … 1.25e-4 s)"),
               "explicit": ("C1", "s", "explicit (dt 4e-4 … 1e-4 s)"),
               "adaptive": ("C3", "D", "adaptive TR-BDF2 (rtol = atol)"),
-              "scipy_Radau": ("C2", "^", "scipy Radau on the twin (rtol 1e-3 … 1e-6)"),
-              "scipy_BDF": ("C4", "v", "scipy BDF on the twin (rtol 1e-3 … 1e-6)")}
+              "scipy_Radau": ("C2", "^", "scipy Radau on the twin (rtol 1e-2 … 1e-3)"),
+              "scipy_BDF": ("C4", "v", "scipy BDF on the twin (rtol 1e-2 … 1e-3)")}
     cases = p["cases"]
-    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 4.8), sharey=True)
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 5.4), sharey=True)
     axes = np.atleast_1d(axes)
     titles = {"step": "the paper's set-point step at t = 0\n(excites the undamped high beam modes)",
               "quintic": "a quintic reference (no torque step; scipy: the twin\nhas the set-point only)"}
@@ -374,10 +374,17 @@ def plot_precision(p: Dict[str, Any], path: str) -> None:
         ax.set_xlabel("max error over the run in θ (rad) and tip deflection (m)")
         ax.grid(True, which="both", alpha=0.25)
     axes[0].set_ylabel(f"wall time of a {p['duration']:g} s run (s)")
-    axes[-1].legend(fontsize=8, loc="upper right")
+    handles: Dict[str, Any] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=3, fontsize=8,
+               frameon=False)
+    axes[0].text(0.02, 0.03, "the highest beam modes: ζ ≈ 2e-8 (flexarm check),\nso any error control "
+                 "must follow them for 15 s", transform=axes[0].transAxes, fontsize=8, color="0.3")
     fig.suptitle("Work-precision: wall time against accuracy, nominal case (bench/compare.py --only precision)",
                  fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -504,6 +511,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                    help="simulated seconds of each run of the memory sweep (default %(default)s)")
     p.add_argument("--report", metavar="FILE.json", default=None,
                    help="print the text report of an earlier --json output instead of running")
+    p.add_argument("--replot", action="store_true",
+                   help="with --report: draw the work-precision diagram of the earlier output to --plot")
     p.add_argument("--memory-child", nargs=2, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.memory_child:
@@ -511,7 +520,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 0
     if args.report:
         with open(args.report, encoding="utf-8") as fh:
-            print_report(json.load(fh))
+            earlier = json.load(fh)
+        print_report(earlier)
+        if "precision" in earlier and args.replot:
+            plot_precision(earlier["precision"], args.plot)
         return 0
     duration = args.duration if args.duration is not None else (1.5 if args.quick else 15.0)
     sections = args.only or ["solvers", "precision", "kernels", "batch", "memory"]

@@ -228,3 +228,21 @@ def test_the_diagnostics_hold_the_step_history():
     assert h[:, 1].sum() == pytest.approx(0.2, abs=1e-12)
     assert d["smallest_step"] == h[:, 1].min() and d["largest_step"] == h[:, 1].max()
     assert flexarm.Simulator(paper_config()).step_history().shape == (0, 2)
+
+
+def test_a_long_history_is_thinned_to_bounded_memory_and_still_covers_the_run():
+    cfg = adaptive(paper_config(), **{"time.rtol": 1e-6, "time.atol": 1e-8, "time.duration": 0.5})
+    sim = flexarm.Simulator(cfg)
+    sim.run()
+    n, stride, h = sim.newton_stats()["accepted_steps"], sim.history_stride(), sim.step_history()
+    assert n > 16384 and stride >= 2 and stride & (stride - 1) == 0   # thinned, by powers of two
+    assert len(h) == n // stride and len(h) <= 16384
+    assert np.all(np.diff(h[:, 0]) > 0) and h[-1, 0] > 0.5 - stride * h[:, 1].max()
+    # the kept steps are those numbered stride, 2 stride, ...: their ends agree with a full history's
+    # times of the same steps, which a run that stops early (before any thinning) also records (up to
+    # its last few steps, which it shortens to land on its end)
+    short = flexarm.Simulator(cfg)
+    short.step(50)
+    full = short.step_history()
+    k = len(full) // stride - 3
+    assert np.array_equal(full[stride - 1::stride][:k], h[:k])

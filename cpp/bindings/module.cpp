@@ -630,7 +630,7 @@ PYBIND11_MODULE(_core, m) {
          "rejected steps (fixed-step schemes: every step is accepted).")
       .def("step_history", [](const Simulator& s) {
         const AdaptiveIntegrator* a = s.adaptive();
-        const size_t m = a ? a->step_ends().size() : 0;
+        const size_t m = a ? static_cast<size_t>(a->history_size()) : 0;
         py::array_t<double> out({static_cast<py::ssize_t>(m), static_cast<py::ssize_t>(2)});
         auto v = out.mutable_unchecked<2>();
         for (size_t i = 0; i < m; ++i) {
@@ -638,8 +638,11 @@ PYBIND11_MODULE(_core, m) {
           v(i, 1) = a->step_sizes()[i];
         }
         return out;
-      }, "Accepted steps of the adaptive integrator, shape (steps, 2): the end time of each step (s) and\n"
-         "its size (s); empty for the fixed-step schemes.")
+      }, "Accepted steps of the adaptive integrator, shape (entries, 2): the end time of each step (s) and\n"
+         "its size (s), every history_stride()-th step (1 until 16384 entries fill the history, then\n"
+         "doubling); empty for the fixed-step schemes.")
+      .def("history_stride", [](const Simulator& s) { return s.adaptive() ? s.adaptive()->history_stride() : 1L; },
+           "Every how many accepted steps step_history() keeps one.")
       .def_property_readonly("x1", [](const Simulator& s) { const auto& x = s.system().model().x1(); return std::vector<double>(x.data(), x.data() + x.size()); })
       .def_property_readonly("x2", [](const Simulator& s) { const auto& x = s.system().model().x2(); return std::vector<double>(x.data(), x.data() + x.size()); });
 }

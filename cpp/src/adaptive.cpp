@@ -26,7 +26,6 @@ constexpr double kOrder = 3.0;  // the estimate is O(h^3)
 // a proposed step within [0.8, 1.2] h keeps h: the iteration matrix need not be factorised again
 // (a factorisation costs about as much as three steps at dx = 0.06)
 constexpr double kKeepLow = 0.8, kKeepHigh = 1.2;
-constexpr size_t kHistoryReserve = 4096;
 constexpr double kEps = std::numeric_limits<double>::epsilon();
 }  // namespace
 
@@ -36,8 +35,8 @@ AdaptiveIntegrator::AdaptiveIntegrator(System& sys, const AdaptiveSettings& sett
   h_ = set_.first_step;
   for (auto* v : {&k1_, &k2_, &k3_, &base_, &z_, &fz_, &g_, &delta_, &est_, &filt_, &w_, &ynew_, &y0_, &f0_, &y1_, &f1_})
     v->setZero(sys.size());
-  hist_t_.reserve(kHistoryReserve);
-  hist_h_.reserve(kHistoryReserve);
+  hist_t_.assign(kHistory, 0.0);
+  hist_h_.assign(kHistory, 0.0);
 }
 
 double AdaptiveIntegrator::wrms(const Eigen::VectorXd& v) const {
@@ -182,10 +181,7 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
     k1_ = k3_;  // first same as last: F at the new state is the last stage's slope
     t_prev_ = t_;
     t_ = last ? t_end : t_ + h;
-    if (hist_t_.size() < (size_t{1} << 24)) {
-      hist_t_.push_back(t_);
-      hist_h_.push_back(h);
-    }
+    remember(t_, h);
     const double e = std::max(err, 1e-10);
     double fac = kSafety * std::pow(e, -0.7 / kOrder) * std::pow(err_prev_, 0.4 / kOrder);
     fac = std::min(kMaxFactor, std::max(kMinFactor, fac));
@@ -199,6 +195,25 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
     if (obs && !obs->accepted(t_prev_, t_)) return false;
   }
   return true;
+}
+
+void AdaptiveIntegrator::remember(double t, double h) {
+  if (++hist_skipped_ < hist_stride_) return;
+  hist_skipped_ = 0;
+  if (hist_n_ == kHistory) {  // full: keep every other entry (those at multiples of twice the stride)
+    for (long i = 1, j = 0; i < kHistory; i += 2, ++j) {
+      hist_t_[j] = hist_t_[i];
+      hist_h_[j] = hist_h_[i];
+    }
+    hist_n_ = kHistory / 2;
+    hist_stride_ *= 2;
+    hist_skipped_ = hist_stride_ / 2;  // this step is the next multiple of the old stride
+    if (hist_skipped_ < hist_stride_) return;
+    hist_skipped_ = 0;
+  }
+  hist_t_[hist_n_] = t;
+  hist_h_[hist_n_] = h;
+  ++hist_n_;
 }
 
 void AdaptiveIntegrator::interpolate(double tq, double* out) const {

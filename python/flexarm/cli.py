@@ -257,6 +257,8 @@ def _cmd_nominal(args) -> int:
     cfg = paper_config()
     if args.integrator == "explicit":
         cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
+    elif args.integrator == "adaptive":
+        cfg = cfg.replace(**{"time.integrator": "adaptive"})
     _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
     res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
     print("Paper nominal case, eq. (80)-(85): rbf controller, "
@@ -307,6 +309,32 @@ def _cmd_config(args) -> int:
 
 #: Largest state for which `flexarm check` computes the modes (a dense eigenproblem, O(n³)).
 MODES_MAX_STATE = 2000
+#: Share of time.duration that `flexarm check` integrates to estimate an adaptive run's steps.
+PILOT_SHARE = 0.1
+
+
+def _expected_steps(cfg) -> dict:
+    """The steps a run of cfg takes: duration/dt for the fixed-step schemes; for the adaptive one,
+    counted over a pilot run of the first PILOT_SHARE of the duration and extrapolated."""
+    import math
+    import time as _time
+
+    from .simulator import Simulator
+
+    grid = int(math.ceil(cfg.time.duration / cfg.time.dt - 1e-9))
+    if cfg.time.integrator != "adaptive":
+        return {"kind": "fixed", "steps": grid}
+    n = max(1, int(math.ceil(PILOT_SHARE * grid)))
+    sim = Simulator(cfg)
+    t0 = _time.perf_counter()
+    sim.step(n)
+    wall = _time.perf_counter() - t0
+    st = sim.newton_stats()
+    share = n / grid
+    return {"kind": "adaptive", "pilot_time": sim.time, "pilot_wall_time": wall,
+            "pilot_accepted": st["accepted_steps"], "pilot_rejected": st["rejected_steps"],
+            "steps": int(round(st["accepted_steps"] / share)),
+            "wall_time_estimate": wall / share}
 
 
 def _cmd_check(args) -> int:
@@ -345,6 +373,7 @@ def _cmd_check(args) -> int:
             "records": {"rows": rows, "bytes": rows * row_bytes},
             "workspace_bytes": work,
             "explicit_stability_limit": limit, "dt": cfg.time.dt, "dt_stable_explicit": stable,
+            "expected_steps": _expected_steps(cfg),
             "gain_condition": ({"k5": k5, "bound": bound, "satisfied": satisfied}
                                if cfg.controller.kind in BOUNDARY_LAWS else None),
             "modes": None,
@@ -367,8 +396,16 @@ def _cmd_check(args) -> int:
     if cfg.time.integrator == "explicit":
         verdict = "ok" if stable else "TOO LARGE: `flexarm run` will refuse it"
     else:
-        verdict = "ok" if stable else "above it, fine for the trapezoidal rule"
+        verdict = "ok" if stable else f"above it, fine for the {cfg.time.integrator} integrator"
     print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
+    steps = _expected_steps(cfg)
+    if steps["kind"] == "fixed":
+        print(f"steps: {steps['steps']} of dt = {cfg.time.dt:g} s")
+    else:
+        print(f"steps: {steps['pilot_accepted']} accepted (+{steps['pilot_rejected']} rejected) over the first "
+              f"{steps['pilot_time']:g} s (a pilot run, {steps['pilot_wall_time']:.3g} s of wall time); about "
+              f"{steps['steps']} for the {cfg.time.duration:g} s run and {steps['wall_time_estimate']:.3g} s "
+              f"(extrapolated: the start, with its transient, is usually the busiest part)")
     if found is None:
         print(f"modes: not computed ({cfg.n_state} states; the dense eigen-analysis is done up to "
               f"{MODES_MAX_STATE}: flexarm.analysis.modes computes them on request)")
@@ -649,8 +686,9 @@ def _parser() -> argparse.ArgumentParser:
                        "and write nominal.npz, nominal.toml, nominal_summary.json and its figures.")
     n.add_argument("--out", default="flexarm-output", metavar="DIR",
                    help="output directory (default: %(default)s)")
-    n.add_argument("--integrator", choices=("trapezoidal", "explicit"), default="trapezoidal",
-                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit)")
+    n.add_argument("--integrator", choices=("trapezoidal", "explicit", "adaptive"), default="trapezoidal",
+                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit; adaptive "
+                        "the default time.rtol and time.atol)")
     n.add_argument("--no-plots", action="store_true", help="skip the figures")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
     n.add_argument("--force", action="store_true",

@@ -821,9 +821,9 @@ class TimeConfig(_Section):
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)
-    rtol: float = _param(1e-6, "–", "rtol", "relative error per step (adaptive)", Real(lo=1e-12, hi=0.1,
+    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive)", Real(lo=1e-12, hi=0.1,
                                                                                        lo_strict=False))
-    atol: float = _param(1e-8, "state units", "atol", "absolute error per step (adaptive)",
+    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive)",
                          Real(lo=0.0, hi=1.0))
     max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive; inf: none)",
                              Real(lo=0.0, allow_inf=True))

@@ -231,9 +231,16 @@ class Simulator:
         return self._core.newton_stats()
 
     def step_history(self) -> np.ndarray:
-        """The adaptive integrator's accepted steps since construction, shape (steps, 2): each step's
-        end time and size (s). Empty, shape (0, 2), for the fixed-step schemes."""
+        """The adaptive integrator's accepted steps since construction, shape (entries, 2): each step's
+        end time and size (s), for every :meth:`history_stride`-th step (every step until 16 384
+        entries fill the history; then every other entry is dropped and the stride doubles, so that
+        the history covers the whole run in bounded memory). Empty, shape (0, 2), for the fixed-step
+        schemes."""
         return np.asarray(self._core.step_history())
+
+    def history_stride(self) -> int:
+        """Every how many accepted steps :meth:`step_history` keeps one (1 for short runs)."""
+        return int(self._core.history_stride())
 
     # ------------------------------------------------------------------ time stepping
     def step(self, n: int = 1) -> None:
@@ -282,7 +289,8 @@ class Simulator:
         if self.config.time.integrator == "adaptive":
             history = self.step_history()
             diag.update(rtol=self.config.time.rtol, atol=self.config.time.atol,
-                        step_history=history, smallest_step=float(history[:, 1].min(initial=math.inf)),
+                        step_history=history, step_history_stride=self.history_stride(),
+                        smallest_step=float(history[:, 1].min(initial=math.inf)),
                         largest_step=float(history[:, 1].max(initial=0.0)))
         return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
                        diagnostics=diag, **arrays)

@@ -108,8 +108,8 @@ struct GridParams {
 struct TimeParams {
   std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit" or "adaptive"
   double dt = 5e-4;            ///< time step (s); adaptive: the first step, and the grid of records and control
-  double rtol = 1e-6;          ///< adaptive: relative error per step
-  double atol = 1e-8;          ///< adaptive: absolute error per step (state units)
+  double rtol = 1e-5;          ///< adaptive: relative error per step
+  double atol = 1e-6;          ///< adaptive: absolute error per step (state units)
   double max_step = std::numeric_limits<double>::infinity();  ///< adaptive: largest step (s)
   double duration = 15.0;      ///< simulated time of run() (s)
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt

@@ -96,7 +96,7 @@ class StepObserver {
 
 /// Settings of the adaptive integrator (the [time] section).
 struct AdaptiveSettings {
-  double rtol = 1e-6, atol = 1e-8;  ///< error per step <= atol + rtol |y_i| (weighted RMS norm)
+  double rtol = 1e-5, atol = 1e-6;  ///< error per step <= atol + rtol |y_i| (weighted RMS norm)
   double first_step = 5e-4;         ///< the first step tried (time.dt)
   double max_step = 0.0;            ///< largest step (time.max_step; 0: none)
 };
@@ -108,8 +108,7 @@ struct AdaptiveSettings {
 /// (a proposal within [0.8, 1.2] h keeps h, and with it the factorisation) and rejected when the
 /// weighted RMS error exceeds 1; J is kept across steps and refreshed when a
 /// Newton iteration converges slowly or fails. Dense output: the cubic Hermite interpolant of the
-/// step's end values and slopes. Allocation-free per step (the step history grows by amortised
-/// doubling beyond its first 4096 entries).
+/// step's end values and slopes. Allocation-free per step.
 class AdaptiveIntegrator final : public Integrator {
  public:
   AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver = NewtonSolver::Bordered);
@@ -127,9 +126,15 @@ class AdaptiveIntegrator final : public Integrator {
   void interpolate(double tq, double* out) const;
   double time() const { return t_; }            ///< the time of the last accepted step's end
   double proposed_step() const { return h_; }   ///< the next step size the controller proposes
-  /// Accepted steps: their end times and sizes (all of them since construction).
-  const std::vector<double>& step_ends() const { return hist_t_; }
-  const std::vector<double>& step_sizes() const { return hist_h_; }
+  /// Accepted steps since construction: the end times and sizes of every history_stride()-th one, in
+  /// order (history_size() of them). The history has a fixed room of kHistory entries: when it is
+  /// full, every other entry is dropped and the stride doubles, so it covers the whole run in
+  /// bounded memory and never allocates.
+  const double* step_ends() const { return hist_t_.data(); }
+  const double* step_sizes() const { return hist_h_.data(); }
+  long history_size() const { return hist_n_; }
+  long history_stride() const { return hist_stride_; }
+  static constexpr long kHistory = 16384;
 
   /// d = 1 - sqrt(2)/2: every implicit stage solves with I - d h J; the trapezoidal stage ends at 2 d h.
   static constexpr double kDiag = 0.29289321881345248;
@@ -155,7 +160,9 @@ class AdaptiveIntegrator final : public Integrator {
   // k1_, k2_, k3_: F at the stages; y0_, f0_ and y1_, f1_: the last accepted step's ends (dense output)
   Eigen::VectorXd k1_, k2_, k3_, base_, z_, fz_, g_, delta_, est_, filt_, w_, ynew_;
   Eigen::VectorXd y0_, f0_, y1_, f1_;
-  std::vector<double> hist_t_, hist_h_;
+  std::vector<double> hist_t_, hist_h_;  // kHistory entries each, hist_n_ of them used
+  long hist_n_ = 0, hist_stride_ = 1, hist_skipped_ = 0;
+  void remember(double t, double h);
 };
 
 }  // namespace flexarm

@@ -129,6 +129,7 @@ def main(argv=None) -> int:
     parser.add_argument("--config", help="a TOML configuration instead of --case")
     parser.add_argument("--duration", type=float, help="simulated seconds (default: the configuration's)")
     parser.add_argument("--out", default="compare-output", help="output directory (default compare-output)")
+    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier comparison in --out")
     args = parser.parse_args(argv)
 
     try:
@@ -146,6 +147,13 @@ def main(argv=None) -> int:
                              "time.record_every": min(cfg.time.record_every, args.duration)})
     cfg = cfg.replace(**{"controller.kind": "rbf"})
     name = cls.__name__
+    outputs = [os.path.join(args.out, f) for f in ("config.toml", "comparison.png", "tip_deflections.png",
+                                                   "summary.md", "summary.json",
+                                                   os.path.join("runs", "paper.npz"), os.path.join("runs", f"{name}.npz"))]
+    existing = [p for p in outputs if os.path.exists(p)]
+    if existing and not args.force:
+        parser.error(f"{existing[0]} exists (and {len(existing) - 1} more of this comparison's files): "
+                     "pass --force to overwrite them, or choose another --out")
 
     print(f"paper's law (rbf) on {args.config or args.case}, {cfg.time.duration:g} s ...", flush=True)
     start = time.perf_counter()

@@ -61,6 +61,14 @@ def test_compare_controllers_writes_figure_and_table(tmp_path):
     assert summary["uses_oracle"] is False and set(summary) >= {"paper", "GradientBoundaryController"}
     cfg = flexarm.Config.load(str(out / "config.toml"))
     assert cfg.time.duration == pytest.approx(0.3) and cfg.controller.kind == "rbf"
+    # a second comparison into the same directory is refused (nothing is overwritten) unless --force
+    before = (out / "summary.json").stat().st_mtime_ns
+    again = run("compare_controllers.py", "--case", "nominal", "--duration", "0.2", "--out", "cmp", cwd=tmp_path,
+                check=False)
+    assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
+    assert (out / "summary.json").stat().st_mtime_ns == before
+    run("compare_controllers.py", "--case", "nominal", "--duration", "0.2", "--out", "cmp", "--force", cwd=tmp_path)
+    assert flexarm.Config.load(str(out / "config.toml")).time.duration == pytest.approx(0.2)
 
 
 def test_compare_controllers_takes_a_controller_from_a_file(tmp_path):

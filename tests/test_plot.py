@@ -177,3 +177,54 @@ def test_fig9_has_a_difference_panel_of_each_law_against_rbf():
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_figures_compose_into_a_figure_of_the_callers(runs):
+    """ax= and fig= draw into the caller's figure (sub-figures and axes) and return what they drew."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import Collection
+    from matplotlib.lines import Line2D
+
+    res = runs["nominal"]
+    fig = plt.figure(figsize=(14, 10), layout="constrained")
+    top, bottom = fig.subfigures(2, 1)
+    left, right = top.subfigures(1, 2)
+    ax = left.add_subplot()
+    ax.plot([0, 1], [0, 1], label="mine")                       # the caller's own line stays
+    drawn = plot.joint_angles(res, ax=ax)
+    assert drawn and all(a in ax.get_children() for a in drawn)
+    lines = [a for a in drawn if isinstance(a, Line2D)]
+    assert len(lines) == 4                                      # θ1, θ2 and their two targets
+    assert np.array_equal(lines[0].get_ydata(), res.theta[:, 0])
+    assert "mine" not in [a.get_label() for a in drawn]
+    drawn = plot.uncertain_function(res, fig=right)
+    assert len(right.axes) == 2 and any(np.array_equal(a.get_ydata(), res.a_hat) for a in drawn
+                                        if isinstance(a, Line2D))
+    surf_ax = bottom.add_subplot(1, 2, 1, projection="3d")
+    drawn = plot.deflection_surface(res, 2, t_max=1.0, ax=surf_ax)
+    assert any(isinstance(a, Collection) for a in drawn)
+    with pytest.raises(ValueError, match="3D axes"):
+        plot.deflection_surface(res, 1, ax=bottom.add_subplot(1, 2, 2))
+    for make in (lambda f: plot.joint_torques(res, fig=f), lambda f: plot.dashboard(res, fig=f),
+                 lambda f: plot.comparison(runs["rbf"], runs["boundary"], fig=f),
+                 lambda f: plot.tip_deflection_comparison(runs["rbf"], runs["boundary"], fig=f)):
+        other = plt.figure()
+        drawn = make(other)
+        assert drawn and isinstance(drawn, list) and other.axes
+        plt.close(other)
+    assert png_bytes(fig).startswith(PNG)
+
+
+def test_fig9_draws_each_law_with_one_line_style_in_every_panel(runs):
+    fig = plot.comparison(runs["rbf"], runs["boundary"])
+    axa, axd, axb = fig.axes[:3]
+    styles = {}
+    for ax in (axa, axb):
+        for line in ax.get_lines():
+            label = line.get_label()
+            for law in ("RBF", "pure boundary"):
+                if law in label and "d =" not in label:
+                    styles.setdefault(law, set()).add(line.get_linestyle())
+    assert styles["RBF"] == {"-"} and styles["pure boundary"] == {"--"}
+    import matplotlib.pyplot as plt
+    plt.close(fig)

@@ -33,22 +33,19 @@ plant/target/controller/grid/dt; the limit itself is computed only to word the e
 from __future__ import annotations
 
 import os
-import sys
 import queue
 import threading
-import time
 from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Union
 
 from .config import Config
 from .errors import NumericalInstabilityError
+from .progress import Bar
 
 __all__ = ["run_batch", "RECORD_MODES"]
 
 #: Allowed values of ``record``: whole Results, or only their :func:`flexarm.summary.summarize` dict.
 RECORD_MODES = ("full", "summary")
 
-#: Seconds between redraws of the progress bar.
-_REDRAW = 0.1
 
 Progress = Union[bool, Callable[[float], None], None]
 
@@ -280,40 +277,12 @@ def _run_one_with(sim: Any, record: str, hook: Callable[[float], None], summariz
 # progress bar
 
 
-class ProgressBar:
-    """A one-line bar of finished runs on a stream (stderr by default), at most 10 redraws a second."""
+class ProgressBar(Bar):
+    """A bar of finished runs on a stream (stderr by default): ``tqdm.auto``, one line, at most 10
+    redraws a second."""
 
     def __init__(self, total: int, label: str = "runs", stream: Any = None) -> None:
-        self.total = total
-        self.label = label
-        self.stream = stream
-        self.start = time.perf_counter()
-        self.last_draw = -1.0
-        self.closed = False
-
-    def __call__(self, fraction: float) -> None:
-        if self.closed:
-            return
-        now = time.perf_counter()
-        if fraction < 1.0 and now - self.last_draw < _REDRAW:
-            return
-        self.last_draw = now
-        stream = self.stream if self.stream is not None else sys.stderr
-        done = fraction * self.total
-        pct = max(0, min(100, int(fraction * 100)))
-        stream.write(f"\r{self.label[:30]:<30} [{'#' * (pct // 4):<25}] {pct:3d}%  "
-                     f"{done:.0f}/{self.total} runs  {now - self.start:6.1f} s")
-        if fraction >= 1.0:
-            self.close()
-        stream.flush()
-
-    def close(self) -> None:
-        """End the bar's line (once), e.g. when the batch stops early."""
-        if self.last_draw >= 0 and not self.closed:
-            stream = self.stream if self.stream is not None else sys.stderr
-            stream.write("\n")
-            stream.flush()
-        self.closed = True
+        super().__init__(label, total=total, unit="runs", stream=stream, enabled=True)
 
 
 def make_progress(progress: Progress, total: int, label: str = "runs") -> Optional[Callable[[float], None]]:

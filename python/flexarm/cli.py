@@ -40,28 +40,12 @@ class InputError(Exception):
 # progress and messages
 
 
-class _Progress:
-    """A one-line progress bar on stderr; drawn only on a terminal and when not quiet."""
+def _Progress(label: str, quiet: bool) -> Callable[[float], None]:
+    """A one-line progress bar on stderr (tqdm), drawn only on a terminal and when not quiet, and
+    erased when done."""
+    from .progress import Bar
 
-    def __init__(self, label: str, quiet: bool) -> None:
-        self.label = label
-        self.enabled = not quiet and sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.last = -1
-
-    def __call__(self, fraction: float) -> None:
-        if not self.enabled:
-            return
-        pct = max(0, min(100, int(fraction * 100)))
-        if pct == self.last:
-            return
-        self.last = pct
-        bar = "#" * (pct // 4)
-        sys.stderr.write(f"\r{self.label[:40]:<40} [{bar:<25}] {pct:3d}%  "
-                         f"{time.perf_counter() - self.start:5.1f} s")
-        if pct >= 100:
-            sys.stderr.write("\r" + " " * 80 + "\r")
-        sys.stderr.flush()
+    return Bar(label, enabled=False if quiet else None, leave=False)
 
 
 def _log(quiet: bool) -> Callable[[str], None]:

@@ -1,7 +1,10 @@
 """Figures of a run: pure functions from :class:`~flexarm.results.Results` to matplotlib figures.
 
-No simulation happens here.  Each function returns a :class:`matplotlib.figure.Figure`; the caller
-saves or shows it (:func:`save_figures` writes several PNGs and closes them).
+No simulation happens here.  Each function draws a figure of its own and returns it (a
+:class:`matplotlib.figure.Figure`, which the caller saves or shows; :func:`save_figures` writes several
+PNGs and closes them), or, given ``ax=`` (the single-panel figures) or ``fig=`` (the multi-panel ones: a
+Figure or a SubFigure from ``Figure.subfigures``), draws there and returns the list of artists it drew
+(lines, surfaces, colorbars, legends), so that panels compose into one figure of the caller's.
 
 * :func:`joint_angles` (the paper's Fig. 3), :func:`uncertain_function` (Fig. 4),
   :func:`deflection_surface` (Figs. 5, 6), :func:`joint_torques` (Fig. 7), :func:`tip_forces` (Fig. 8);
@@ -38,6 +41,26 @@ def _plt():
     import matplotlib.pyplot as plt  # imported on first use: the package itself does not need matplotlib
 
     return plt
+
+
+def _artists(ax, before=frozenset()) -> List[Any]:
+    """The lines, collections and legends of ax that are not in ``before`` (ids)."""
+    from matplotlib.collections import Collection
+    from matplotlib.legend import Legend
+    from matplotlib.lines import Line2D
+
+    return [a for a in ax.get_children() if id(a) not in before and isinstance(a, (Line2D, Collection, Legend))]
+
+
+def _ids(ax) -> frozenset:
+    return frozenset(id(a) for a in ax.get_children())
+
+
+def _own_figure(fig, **kw):
+    """(figure to draw on, whether it is ours): a new constrained-layout figure, or the caller's."""
+    if fig is not None:
+        return fig, False
+    return _plt().figure(layout="constrained", **kw), True
 
 
 def _label(res: Results) -> str:
@@ -97,17 +120,21 @@ def _angles(ax, runs: Sequence[Results], styles=_RUN_STYLES) -> None:
     ax.grid(alpha=0.3)
 
 
-def joint_angles(res: Results):
-    """Joint angles θ1, θ2 with their targets θ1d, θ2d (the paper's Fig. 3)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+def joint_angles(res: Results, ax: Any = None):
+    """Joint angles θ1, θ2 with their targets θ1d, θ2d (the paper's Fig. 3).
+
+    With ``ax``, drawn there and the artists returned; else a new figure, returned."""
+    own = ax is None
+    if own:
+        fig, ax = _plt().subplots(figsize=(7, 4), layout="constrained")
+    before = _ids(ax)
     _angles(ax, [res])
     ts = [_settling(res, i) for i in range(2)]
     for i, t_s in enumerate(ts):
         if math.isfinite(t_s):
             ax.axvline(t_s, color=_COLORS[i], lw=0.8, alpha=0.6)
     ax.set_title("Joint angles (2 % settling: θ1 " + _fmt_s(ts[0]) + ", θ2 " + _fmt_s(ts[1]) + ")")
-    return fig
+    return fig if own else _artists(ax, before)
 
 
 def _settling(res: Results, i: int) -> float:
@@ -159,17 +186,18 @@ def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
     ax.grid(alpha=0.3, which="both")
 
 
-def uncertain_function(res: Results):
+def uncertain_function(res: Results, fig: Any = None):
     """The uncertain function a(t) (17) and its estimate â(t) (the paper's Fig. 4), with the
-    relative error on a log scale and the 2 % band below."""
-    plt = _plt()
-    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7, 5.5), layout="constrained", sharex=True,
-                                   gridspec_kw={"height_ratios": [2, 1]})
+    relative error on a log scale and the 2 % band below.
+
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned; else a new figure."""
+    fig, own = _own_figure(fig, figsize=(7, 5.5))
+    ax0, ax1 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     _a(ax0, [res])
     ax0.set_xlabel("")
     ax0.set_title(f"Uncertain function a(t) and its estimate, {_label(res)} controller")
     _a_error(ax1, [res])
-    return fig
+    return fig if own else _artists(ax0) + _artists(ax1)
 
 
 # ------------------------------------------------------------------------------------- deflections
@@ -198,24 +226,33 @@ def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoo
     return surf
 
 
-def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None):
+def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None, ax: Any = None):
     """Deflection u_link(x, t) as a surface over (t, x) (the paper's Figs. 5 and 6).
 
     ``t_max`` (s) limits the time axis; by default :func:`active_time`, after which the deflection
-    stays below 1 % of its peak (the title states the bound over the rest of the run).
+    stays below 1 % of its peak (the title states the bound over the rest of the run). With ``ax`` (a
+    3D axes, ``projection="3d"``), drawn there with its colorbar beside it and the artists returned.
     """
     if link not in (1, 2):
         raise ValueError(f"link must be 1 or 2, got {link!r}")
-    plt = _plt()
+    if ax is not None and getattr(ax, "name", "") != "3d":
+        raise ValueError(f"ax must be a 3D axes (projection='3d'), got a {getattr(ax, 'name', type(ax).__name__)!r} "
+                         "axes")
     t_max = active_time(res) if t_max is None else float(t_max)
-    fig = plt.figure(figsize=(8.6, 5.5))
-    ax = fig.add_axes((0.0, 0.0, 0.9, 0.9), projection="3d")
+    title = f"Deflection of link {link}, u{link}(x{link}, t), {_label(res)} controller{_rest(res, link, t_max)}"
+    if ax is None:
+        fig = _plt().figure(figsize=(8.6, 5.5))
+        ax = fig.add_axes((0.0, 0.0, 0.9, 0.9), projection="3d")
+        surf = _surface(ax, res, link, t_max)
+        cax = fig.add_axes((0.9, 0.18, 0.018, 0.55))
+        fig.colorbar(surf, cax=cax, label=f"u{link} (m)")
+        fig.suptitle(title)
+        return fig
+    before = _ids(ax)
     surf = _surface(ax, res, link, t_max)
-    cax = fig.add_axes((0.9, 0.18, 0.018, 0.55))
-    fig.colorbar(surf, cax=cax, label=f"u{link} (m)")
-    fig.suptitle(f"Deflection of link {link}, u{link}(x{link}, t), {_label(res)} controller"
-                 f"{_rest(res, link, t_max)}")
-    return fig
+    bar = ax.figure.colorbar(surf, ax=ax, shrink=0.6, pad=0.1, label=f"u{link} (m)")
+    ax.set_title(title, fontsize="medium")
+    return _artists(ax, before) + [bar]
 
 
 def _rest(res: Results, link: int, t_max: float) -> str:
@@ -234,11 +271,10 @@ def _fmt_len(m: float) -> str:
 # ------------------------------------------------------------------------------------- inputs
 
 def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: str,
-            zoom: Optional[Results], skip: float = 0.01):
-    plt = _plt()
+            zoom: Optional[Results], skip: float = 0.01, fig: Any = None):
     arr = getattr(res, name)
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained",
-                                   gridspec_kw={"width_ratios": [1, 2.2]})
+    fig, own = _own_figure(fig, figsize=(11, 4))
+    ax0, ax1 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 2.2]})
     src = zoom if zoom is not None else res
     z_arr = getattr(src, name)
     z_end = min(float(src.t[-1]), 0.02)
@@ -265,19 +301,22 @@ def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: st
     fig.supxlabel("The ripple is the arm's lightly damped flexible modes, which the law's boundary terms "
                   "read and feed back (flexarm check lists the modes and their damping).",
                   fontsize="small", color="0.3")
-    return fig
+    return fig if own else _artists(ax0) + _artists(ax1)
 
 
-def joint_torques(res: Results, zoom: Optional[Results] = None):
+def joint_torques(res: Results, zoom: Optional[Results] = None, fig: Any = None):
     """Joint torques τ1, τ2 (31)-(32) (the paper's Fig. 7), with a zoom on the t = 0 step.
 
-    ``zoom``: optional Results of the same configuration recorded densely over the first ms."""
-    return _inputs(res, "tau", ("τ1", "τ2"), "torque", "N m", "Joint torques (31)-(32)", zoom)
+    ``zoom``: optional Results of the same configuration recorded densely over the first ms.
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned."""
+    return _inputs(res, "tau", ("τ1", "τ2"), "torque", "N m", "Joint torques (31)-(32)", zoom, fig=fig)
 
 
-def tip_forces(res: Results, zoom: Optional[Results] = None):
-    """Tip forces f1, f2 (33)-(34) (the paper's Fig. 8), with a zoom on the first milliseconds."""
-    return _inputs(res, "f", ("f1", "f2"), "force", "N", "Tip forces (33)-(34)", zoom)
+def tip_forces(res: Results, zoom: Optional[Results] = None, fig: Any = None):
+    """Tip forces f1, f2 (33)-(34) (the paper's Fig. 8), with a zoom on the first milliseconds.
+
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned."""
+    return _inputs(res, "f", ("f1", "f2"), "force", "N", "Tip forces (33)-(34)", zoom, fig=fig)
 
 
 # ------------------------------------------------------------------------------------- comparison
@@ -292,15 +331,19 @@ def _check_pair(rbf: Results, *others: Results) -> None:
             raise ValueError("the runs to compare must share the plant and the target")
 
 
-def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optional[float] = None):
+def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optional[float] = None,
+               fig: Any = None):
     """The paper's Fig. 9: (a) joint angles and (b) a(t) with every run's estimate, for the ``rbf``
     run, the pure-boundary run and up to two more (``reproduce`` adds the oracle-free ``adaptive``
-    and ``identifier`` laws); (c), (d) the deflection surfaces u1, u2 of the ``rbf`` run."""
+    and ``identifier`` laws); (c), (d) the deflection surfaces u1, u2 of the ``rbf`` run. One line
+    style per law in every panel (and one colour per law where the panel has one curve per law).
+
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned."""
     runs = [rbf, boundary, *others]
     _check_pair(*runs)
-    plt = _plt()
-    fig = plt.figure(figsize=(13, 10), layout="constrained")
+    fig, own = _own_figure(fig, figsize=(13, 10))
     grid = fig.add_gridspec(2, 2, height_ratios=(1.0, 1.25))
+    drawn: List[Any] = []
     sub = grid[0, 0].subgridspec(2, 1, height_ratios=(2.0, 1.0), hspace=0.05)
     axa = fig.add_subplot(sub[0])
     _angles(axa, runs)
@@ -318,13 +361,15 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     axd.grid(alpha=0.3)
     axd.legend(fontsize="x-small", ncol=2, loc="upper right")
     axb = fig.add_subplot(grid[0, 1])
-    _a(axb, runs)
+    _a(axb, runs, styles=_RUN_STYLES)
     axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(
         f"{_short_label(r)} {_fmt_s(_tracking(r))}" for r in runs), fontsize="medium")
     t_max = active_time(rbf) if t_max is None else float(t_max)
     for k, (link, tag) in enumerate(((1, "c"), (2, "d"))):
         ax = fig.add_subplot(grid[1, k], projection="3d")
-        _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
+        surf = _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
+        drawn.append(fig.colorbar(surf, ax=ax, shrink=0.55, pad=0.08, label=f"u{link} (m)"))
+        drawn += _artists(ax)
         ax.set_title(f"({tag}) deflection u{link}(x{link}, t), RBF{_rest(rbf, link, t_max)}",
                      fontsize="medium")
     fig.suptitle(("Comparison with pure boundary control" if not others else
@@ -332,27 +377,29 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
                  f" (Tables 1-2: L1 = {rbf.config.plant.L1:g} m, "
                  f"L2 = {rbf.config.plant.L2:g} m, m2 = {rbf.config.plant.m2:g} kg, "
                  f"mt = {rbf.config.plant.mt:g} kg)")
-    return fig
+    return fig if own else _artists(axa) + _artists(axd) + _artists(axb) + drawn
 
 
-def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results):
+def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results, fig: Any = None):
     """Tip deflections u1(L1, t), u2(L2, t) of every run: linear (top) and |u| on a log scale
-    (bottom), which shows the residual vibration that the linear scale hides."""
+    (bottom), which shows the residual vibration that the linear scale hides.
+
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned."""
     runs = [rbf, boundary, *others]
     _check_pair(*runs)
-    plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), layout="constrained")
+    fig, own = _own_figure(fig, figsize=(12, 6.5))
+    axes = fig.subplots(2, 2)
     t_max = active_time(rbf)
     for j in range(2):
         for res, ls, col in zip(runs, _RUN_STYLES, _RUN_COLORS):
             u = res.tip[:, j]
-            axes[0, j].plot(res.t, u * 100, ls=ls, color=col, lw=1.3, label=_label(res))
+            axes[0, j].plot(res.t, u, ls=ls, color=col, lw=1.3, label=_label(res))
             axes[1, j].semilogy(res.t, np.maximum(_running_max(np.abs(u), 0.1, res.t), 1e-12),
                                 ls=ls, color=col, lw=1.2,
                                 label=f"{_label(res)}: max over the last 1 s "
                                       f"{_fmt_len(float(np.max(np.abs(u[res.t >= res.t[-1] - 1.0]))))}")
         axes[0, j].set_xlim(0, t_max)
-        axes[0, j].set_ylabel(f"u{j + 1}(L{j + 1}, t) (cm)")
+        axes[0, j].set_ylabel(f"u{j + 1}(L{j + 1}, t) (m)")
         axes[0, j].set_title(f"tip of link {j + 1}, first {t_max:g} s")
         axes[1, j].set_xlim(rbf.t[0], rbf.t[-1])
         axes[1, j].set_ylabel(f"|u{j + 1}(L{j + 1}, t)| (m)")
@@ -366,7 +413,7 @@ def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results)
     for ax in axes[0]:
         ax.set_xlabel("time t (s)")
     fig.suptitle("Tip deflections: " + " vs ".join(_label(r) for r in runs))
-    return fig
+    return fig if own else [a for ax in axes.flat for a in _artists(ax)]
 
 
 def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
@@ -383,20 +430,22 @@ def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------- dashboard
 
-def dashboard(res: Results):
-    """One figure with angles, a/â, tip deflections and the Lyapunov function."""
-    plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7), layout="constrained")
+def dashboard(res: Results, fig: Any = None):
+    """One figure with angles, a/â, tip deflections and the Lyapunov function.
+
+    With ``fig`` (a Figure or SubFigure), drawn there and the artists returned."""
+    fig, own = _own_figure(fig, figsize=(12, 7))
+    axes = fig.subplots(2, 2)
     _angles(axes[0, 0], [res])
     axes[0, 0].set_title("Joint angles")
     _a(axes[0, 1], [res])
     axes[0, 1].set_title("Uncertain function")
     ax = axes[1, 0]
-    ax.plot(res.t, res.tip[:, 0] * 100, label="u1(L1)")
-    ax.plot(res.t, res.tip[:, 1] * 100, label="u2(L2)")
+    ax.plot(res.t, res.tip[:, 0], label="u1(L1)")
+    ax.plot(res.t, res.tip[:, 1], label="u2(L2)")
     ax.set_xlim(0, active_time(res))
     ax.set_xlabel("time t (s)")
-    ax.set_ylabel("tip deflection (cm)")
+    ax.set_ylabel("tip deflection (m)")
     ax.set_title("Tip deflections")
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)
@@ -410,7 +459,7 @@ def dashboard(res: Results):
     cfg = res.config
     fig.suptitle(f"flexarm: {cfg.controller.kind} controller, {res.diagnostics.get('integrator', cfg.time.integrator)} "
                  f"integrator, dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
-    return fig
+    return fig if own else [a for ax in axes.flat for a in _artists(ax)]
 
 
 # ------------------------------------------------------------------------------------- sets

@@ -707,12 +707,14 @@ def reproduce(out: str = "flexarm-output",
     """Run every case of :func:`run_specs`, write the files listed in the module docstring into
     ``out`` and return the content of summary.json.
 
-    ``log(line)`` receives one line per step; ``bar(label)`` returns a progress callback for a run.
+    ``log(line)`` receives one line per step (default: the ``flexarm`` logger, at level INFO);
+    ``bar(label)`` returns a progress callback for a run.
     """
     from . import __version__
+    from .progress import logger
 
     start = time.perf_counter()
-    log = log or (lambda line: None)
+    log = log or logger.info
     runs_dir = os.path.join(out, "runs")
     fig_dir = os.path.join(out, "figures")
     os.makedirs(runs_dir, exist_ok=True)

@@ -127,9 +127,39 @@ def test_damping_fields_are_validated():
             _core.validate_config({"plant": {name.split(".")[1]: -1.0}})
 
 
-def test_the_balances_from_records_refuse_damping_and_say_where_it_is_computed():
-    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 0.05, "plant.cv1": 0.2})).run()
+def test_the_balances_from_records_account_for_the_recorded_dissipation(tmp_path):
+    """A damped run records D (W), the twin's dissipation at each record; the energy balance from the
+    records closes at second order with it and misses by ∫ D dt without it; a file written before D
+    was recorded (NaN) is refused for a damped run."""
+    from flexarm import reference
+
+    balances, misses = [], []
+    for dt in (1e-3, 5e-4):
+        cfg = paper_config().replace(**{"controller.kind": "none", "time.duration": 0.5, "time.dt": dt,
+                                        "time.record_every": dt, "plant.kv1": 2e-3, "plant.cv2": 0.4})
+        sim = flexarm.Simulator(cfg, check_stability=False)
+        y, lay = sim.state.copy(), sim.layout
+        y[lay["u1"]] = 0.02 * np.linspace(0, 1, lay["u1"].stop - lay["u1"].start + 1)[1:] ** 2
+        y[lay["dtheta"]] = [0.5, -0.8]
+        sim.set_state(y)
+        res = sim.run()
+        model = reference.build_model(cfg)
+        assert res.dissipation[0] == pytest.approx(reference.dissipation(model, y), rel=1e-12)
+        assert np.all(res.dissipation >= 0) and res.dissipation.max() > 0
+        assert np.all(res.disturbance_power == 0)
+        eb = analysis.energy(res)
+        balances.append(np.max(np.abs(eb.balance)))
+        lost = np.concatenate(([0.0], np.cumsum(0.5 * (res.dissipation[1:] + res.dissipation[:-1]) * np.diff(res.t))))
+        misses.append(np.max(np.abs(eb.balance - lost)))       # the balance if D were left out
+    assert 1.8 < np.log2(balances[0] / balances[1]) < 2.3, balances
+    assert balances[1] < 0.05 * misses[1], (balances, misses)  # the dissipation is what closes it
+    res.save(tmp_path / "r.npz")
+    with np.load(tmp_path / "r.npz") as data:
+        kept = {k: data[k] for k in data.files if k != "dissipation"}
+    np.savez(tmp_path / "old.npz", **kept)
+    old = flexarm.Results.load(tmp_path / "old.npz")
+    assert np.isnan(old.dissipation).all()
     for fn in (analysis.energy, analysis.lyapunov_rate):
-        with pytest.raises(ValueError, match=r"does not cover structural damping \(plant.cv1 = 0.2\).*"
-                                             r"reference.dissipation"):
-            fn(res)
+        with pytest.raises(ValueError, match=r"structural damping \(plant.kv1 = 0.002, plant.cv2 = 0.4\) but its "
+                                             r"records hold no dissipation"):
+            fn(old)

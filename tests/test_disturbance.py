@@ -105,6 +105,36 @@ def test_core_and_twin_agree_on_every_channel():
             run = cfg.replace(**{"time.integrator": integrator, "time.dt": dt})
             a, b = flexarm.Simulator(run).run(), reference.Simulator(run).run()
             np.testing.assert_allclose(a.tip, b.tip, rtol=0, atol=1e-13)
+            # the recorded disturbance power, the core's against the twin's (docs/model.md §7)
+            assert np.abs(a.disturbance_power).max() > 0
+            np.testing.assert_allclose(a.disturbance_power, b.disturbance_power, rtol=0,
+                                       atol=1e-11 * np.abs(b.disturbance_power).max())
+
+
+def test_the_energy_balance_from_records_closes_with_the_disturbance_power():
+    """Every channel at once, with damping, the arm moving without a law: E - E0 - ∫(power + leak -
+    D + P_d) dt falls at second order in dt; without P_d it misses by its integral."""
+    balances, without = [], []
+    for dt in (1e-3, 5e-4):
+        cfg = paper_config().replace(**dict(ALL, **{"controller.kind": "none", "time.duration": 0.6, "time.dt": dt,
+                                                    "time.record_every": dt, "plant.kv1": 1e-3, "plant.cv2": 0.2}))
+        res = flexarm.Simulator(cfg).run()
+        eb = analysis.energy(res)
+        assert np.array_equal(eb.disturbance, res.disturbance_power) and np.abs(eb.disturbance).max() > 0.01
+        balances.append(np.max(np.abs(eb.balance)))
+        gained = eb.balance + np.concatenate(([0.0], np.cumsum(0.5 * (res.disturbance_power[1:] +
+                                                                      res.disturbance_power[:-1]) * np.diff(res.t))))
+        without.append(np.max(np.abs(gained)))
+    assert 1.8 < np.log2(balances[0] / balances[1]) < 2.3, balances
+    assert balances[1] < 1e-2 * without[1], (balances, without)
+    # the V identity (70) - D + P_d from the records, under the boundary law, likewise
+    cfg = paper_config().replace(**dict(ALL, **{"controller.kind": "boundary", "time.duration": 0.6, "time.dt": 5e-4,
+                                                "time.record_every": 5e-4, "plant.kv1": 1e-3, "plant.cv2": 0.2}))
+    res = flexarm.Simulator(cfg).run()
+    rate = analysis.lyapunov_rate(res)
+    late = rate.t_mid > 0.1                                    # after the stiff layer of the step at t = 0
+    P = 0.5 * (res.disturbance_power[1:] + res.disturbance_power[:-1])
+    assert np.max(np.abs(rate.residual[late])) < 1e-2 * np.max(np.abs(P[late]))
 
 
 def test_no_law_sees_a_disturbance():

@@ -196,6 +196,29 @@ def test_with_structural_damping_the_identity_loses_exactly_the_dissipation(kind
         assert abs(dV - rate) > 1e-3 * D
 
 
+@pytest.mark.parametrize("channel", ["tau1", "tau2", "f1", "f2", "q1", "q2"])
+def test_with_disturbances_the_identity_gains_exactly_their_power(channel):
+    """dV/dt = (70) - D + P_d at any state and time, P_d = reference.disturbance_power: each load times
+    the velocity it works on, less what C carries of link 2's loads to link 1's tip (docs/model.md §7);
+    without P_d the identity misses by P_d. A sine with damping, at two times (D2 ≠ 0 at the second)."""
+    cfg = paper_config().replace(**{"controller.kind": "boundary", "plant.kv2": 1e-3, "plant.cv1": 0.2,
+                                    f"disturbance.{channel}_kind": "sine", f"disturbance.{channel}_amplitude": 0.8,
+                                    f"disturbance.{channel}_frequency": 3.0, f"disturbance.{channel}_phase": 0.4,
+                                    f"disturbance.{channel}_time": 0.05})
+    m = ref.build_model(cfg)
+    rng = np.random.default_rng(13)
+    for t in (0.2, 0.9):
+        y = random_state(m, rng)
+        F = ref.rhs(m, y, t)
+        eps = 1e-6
+        dV = (ref.lyapunov(m, y + eps * F) - ref.lyapunov(m, y - eps * F)) / (2 * eps)
+        rate, D, P = _rate70(m, y), ref.dissipation(m, y), ref.disturbance_power(m, y, t)
+        assert abs(P) > 1e-3 and D > 0
+        assert dV == pytest.approx(rate - D + P, rel=1e-7, abs=1e-7 * (abs(rate) + D + abs(P)))
+        assert abs(dV - (rate - D)) > 1e-3 * abs(P)
+    assert ref.disturbance_power(m, y, 0.01) == 0.0            # before the onset
+
+
 def test_without_the_root_half_cell_the_identity_breaks():
     """Why link 2's root half cell is in V (trapezoid weight h2/2) and in the tip equation of link 1:
     dropping it from V leaves dV/dt short of (70) by the power of that cell, rho2 (h2/2) ż2(0) d/dt ż2(0),

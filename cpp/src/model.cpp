@@ -279,4 +279,65 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
   return V1 + V2 + 0.5 * gain1 * s.e1 * s.e1 + 0.5 * gain3 * s.e2 * s.e2;  // (65)-(68) without network terms
 }
 
+double Model::dissipation(const double* y, const Signals& s) const {
+  const PlantParams& p = p_;
+  const double* v = y + lay_.rate;
+  auto end_half = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
+  double out = 0.0;
+  for (int link = 1; link <= 2; ++link) {
+    const double kv = link == 1 ? p.kv1 : p.kv2;
+    if (kv == 0.0) continue;
+    const double h = link == 1 ? h1_ : h2_, EI = link == 1 ? p.EI1 : p.EI2;
+    const LinkView r = link_view(lay_, y + lay_.rate, link, h);  // the rates, with their ghosts
+    double sum = 0.0;
+    for (int j = 0; j <= r.N; ++j) {
+      const double k = r.kappa(j);
+      sum += end_half(j, r.N, h) * k * k;
+    }
+    out += kv * EI * sum;
+  }
+  if (p.cv1 != 0.0) {
+    double sum = 0.0;
+    for (int j = 0; j <= lay_.N1; ++j) {
+      const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
+      sum += end_half(j, lay_.N1, h1_) * zd * zd;
+    }
+    out += p.cv1 * sum;
+  }
+  if (p.cv2 != 0.0) {
+    double sum = 0.0;
+    for (int j = 0; j <= lay_.N2; ++j) {
+      const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2;
+      sum += end_half(j, lay_.N2, h2_) * zd * zd;
+    }
+    out += p.cv2 * sum;
+  }
+  return out;
+}
+
+double Model::disturbance_power(const double* y, const Signals& s, const Loads& d) const {
+  const PlantParams& p = p_;
+  const double* v = y + lay_.rate;
+  auto end_half = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
+  double P = d.tau1 * s.dtheta1 + d.tau2 * s.dtheta2 +
+             d.f1 * (s.z1E_dot - p.Jt1 * p.L1 / (p.Jt1 + p.Jm2) * s.dtheta2) + d.f2 * s.z2E_dot;
+  if (d.q1 != 0.0) {
+    double sum = 0.0;
+    for (int j = 0; j <= lay_.N1; ++j) sum += end_half(j, lay_.N1, h1_) * (x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]));
+    P += d.q1 * sum;
+  }
+  if (d.q2 != 0.0) {
+    double sum = 0.0;
+    for (int j = 0; j <= lay_.N2; ++j)
+      sum += end_half(j, lay_.N2, h2_) *
+             (x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2);
+    P += d.q2 * sum;
+  }
+  // what the coupling force C carries of link 2's loads to link 1's tip (as in accelerations())
+  const double loaded = p.L2 - 0.5 * h2_;
+  const double Q2 = d.q2 * loaded, D2 = d.f2_integral + d.q2_integral * loaded;
+  P -= s.z1E_dot * (s.cos2 * (d.f2 + Q2) - s.sin2 * s.dtheta2 * D2);
+  return P;
+}
+
 }  // namespace flexarm

@@ -25,6 +25,8 @@ const RecordFieldInfo kRecordFields[] = {
     {"W", "nc", false, "-", "controller state (the RBF weights W, kg, for 'rbf'), (41)"},
     {"b", "2", false, "-", "b1 (s/m^2), b2 (N s) of (18)-(19)"},
     {"V", "1", true, "J", "Lyapunov function (65)-(68) without its network terms"},
+    {"dissipation", "1", true, "W", "power the structural damping takes out of V (docs/model.md §7)"},
+    {"disturbance_power", "1", true, "W", "power the disturbances put into V (docs/model.md §7)"},
 };
 const int kNumRecordFields = static_cast<int>(sizeof(kRecordFields) / sizeof(kRecordFields[0]));
 
@@ -259,6 +261,8 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
   for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y[L.ctrl + j];
   put(12, {s.b1, s.b2});
   put(13, {sys_.lyapunov(t, y)});
+  put(14, {sys_.dissipation(t, y)});
+  put(15, {sys_.disturbance_power(t, y)});
   ++out.rows;
 }
 

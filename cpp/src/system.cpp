@@ -67,6 +67,11 @@ void System::rhs(double t, const double* y, double* ydot) {
     model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
     return;
   }
+  const Loads loads = loads_at(t);
+  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data(), &loads);
+}
+
+Loads System::loads_at(double t) const {
   Loads loads;
   loads.tau1 = courses_[0].value(t);
   loads.tau2 = courses_[1].value(t);
@@ -76,7 +81,22 @@ void System::rhs(double t, const double* y, double* ydot) {
   loads.q2 = courses_[5].value(t);
   loads.f2_integral = courses_[3].integral(t);
   loads.q2_integral = courses_[5].integral(t);
-  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data(), &loads);
+  return loads;
+}
+
+double System::dissipation(double t, const double* y) {
+  payload_for(t);
+  Signals s;
+  model_.signals(y, s);
+  return model_.dissipation(y, s);
+}
+
+double System::disturbance_power(double t, const double* y) {
+  if (!disturbed_) return 0.0;
+  payload_for(t);
+  Signals s;
+  model_.signals(y, s);
+  return model_.disturbance_power(y, s, loads_at(t));
 }
 
 void System::signals(double t, const double* y, Signals& s) {

@@ -522,19 +522,22 @@ def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
     return a_dot, mu_dot
 
 
-def _refuse_unrecorded_terms(cfg: Config, what: str) -> None:
-    """The balances from records cannot hold the damping's dissipation or the disturbances' power: both
-    need the velocity of every node, which a run does not record. Refused, saying so."""
+def _recorded_powers(res: Results, what: str) -> Tuple[np.ndarray, np.ndarray]:
+    """The recorded dissipation D and disturbance power P_d (W), zeros where the run has neither.
+    Refused for a damped or disturbed run from a file written before they were recorded (NaN)."""
+    cfg = res.config
     p = cfg.plant
     damped = [f"plant.{k} = {getattr(p, k):g}" for k in ("kv1", "kv2", "cv1", "cv2") if getattr(p, k, 0.0)]
-    if damped:
-        raise ValueError(f"{what} does not cover structural damping ({', '.join(damped)}): its dissipation "
-                         "needs the velocities of every node, which runs do not record; "
-                         "flexarm.reference.dissipation(model, y) gives it at a state (docs/model.md §7)")
-    active = cfg.disturbance.active()
-    if active:
-        raise ValueError(f"{what} does not cover disturbances (on {', '.join(active)}): their power needs the "
-                         "velocities along the links, which runs do not record")
+    active = list(cfg.disturbance.active())
+    D = np.asarray(res.dissipation, dtype=float)
+    P = np.asarray(res.disturbance_power, dtype=float)
+    if damped and not np.all(np.isfinite(D)):
+        raise ValueError(f"{what}: this run has structural damping ({', '.join(damped)}) but its records hold "
+                         "no dissipation (a file written before it was recorded): run it again")
+    if active and not np.all(np.isfinite(P)):
+        raise ValueError(f"{what}: this run has disturbances (on {', '.join(active)}) but its records hold no "
+                         "disturbance power (a file written before it was recorded): run it again")
+    return (D if damped else np.zeros_like(res.t)), (P if active else np.zeros_like(res.t))
 
 
 def lyapunov_rate(res: Results) -> LyapunovRate:
@@ -544,16 +547,17 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     with ė_i = θ̇_i, ż1E, ż2E the recorded tip velocities and â the recorded estimate; mt is the TRUE
     payload mass (a is the true effective mass); μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2 is the rate of the
     mass of link 2's root half cell that link 1's tip carries (docs/model.md §5; it vanishes with h2).
-    For free tips the discrete V of docs/model.md §7 satisfies this identity exactly along the exact
-    discrete flow; what is left along a run is the integrator's error.
+    With structural damping and disturbances the rate also has - D + P_d, the recorded ``dissipation``
+    and ``disturbance_power``. For free tips the discrete V of docs/model.md §7 satisfies this identity
+    exactly along the exact discrete flow; what is left along a run is the integrator's error.
     """
     c = res.config.controller
-    _refuse_unrecorded_terms(res.config, "lyapunov_rate()")
+    D, P = _recorded_powers(res, "lyapunov_rate()")
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
     a_dot, mu_dot = _mass_rates(res)
     rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
-            - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2)
+            - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2) - D + P
     dt = np.diff(res.t)
     dV = np.diff(res.V)
     mean_rate = 0.5 * (rate[1:] + rate[:-1])
@@ -581,10 +585,14 @@ class EnergyBalance:
       - ``projected_momentum`` = ż1E sin θ2 θ̇2 (EI2 I1 + I2): the change of link 2's momentum,
         projected on link 1's tip, with θ2 (the b1, b2 terms of (18)-(19));
       - ``mass_rate`` = -½ (ȧ + μ̇) ż1E²: a(t) changes with θ2 (∂a/∂θ2), and with it the kinetic
-        energy of link 1's tip (μ̇ is the grid's root half cell of link 2, docs/model.md §5).
+        energy of link 1's tip (μ̇ is the grid's root half cell of link 2, docs/model.md §5);
 
-    ``balance`` = E - E(0) - ∫ (power + leak) dt (trapezoid rule over the records): the integrator's
-    error plus the quadrature's, O(Δt²) with the trapezoidal rule when every step is recorded.
+    * ``dissipation`` (recorded, W): what the structural damping takes out (0 without damping);
+    * ``disturbance`` (recorded ``disturbance_power``, W): what the disturbances put in (0 without).
+
+    ``balance`` = E - E(0) - ∫ (power + leak - dissipation + disturbance) dt (trapezoid rule over the
+    records): the integrator's error plus the quadrature's, O(Δt²) with the trapezoidal rule when
+    every step is recorded.
     """
 
     t: np.ndarray
@@ -595,6 +603,8 @@ class EnergyBalance:
     mass_rate: np.ndarray
     leak: np.ndarray
     balance: np.ndarray
+    dissipation: np.ndarray
+    disturbance: np.ndarray
 
 
 def _cumulative_trapezoid(t: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -617,7 +627,7 @@ def energy(res: Results) -> EnergyBalance:
     if p.tip_moment != "free":
         raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
                          "(the rotary tip inertias are not in V)")
-    _refuse_unrecorded_terms(cfg, "energy()")
+    D, P = _recorded_powers(res, "energy()")
     if cfg.target.profile != "step":
         raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
                          "'step' (V's rates are then the joint rates)")
@@ -642,9 +652,9 @@ def energy(res: Results) -> EnergyBalance:
     a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
     leak = root + projected + mass
-    balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak)
+    balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak - D + P)
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
-                         mass_rate=mass, leak=leak, balance=balance)
+                         mass_rate=mass, leak=leak, balance=balance, dissipation=D, disturbance=P)
 
 
 # =====================================================================================================

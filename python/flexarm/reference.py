@@ -839,6 +839,37 @@ def dissipation(model: Model, y: np.ndarray) -> float:
     return out
 
 
+def disturbance_power(model: Model, y: np.ndarray, t: float = 0.0) -> float:
+    """The power the disturbances put into V at (t, y) (W; docs/model.md §7): each load times the
+    velocity it works on in V's kinetic energy,
+
+        d_τ1 θ̇1 + d_τ2 θ̇2 + d_f1 (ż1E - Jt1 L1/(Jt1 + Jm2) θ̇2) + d_f2 ż2E + q1 Σ m_j ż1(x_j) + q2 Σ m_j ż2(x_j)
+
+    (m_j the lumped masses over rho), less what the coupling force C carries of link 2's loads to link
+    1's tip, ż1E (cos θ2 (d_f2 + Q2) - sin θ2 θ̇2 D2), Q2 = q2 (L2 - h2/2), D2 its impulse since t = 0.
+    With free tips dV/dt = (70) without the network terms - dissipation + this, exactly."""
+    m = model
+    if not m.disturbance:
+        return 0.0
+    d = loads(m, t)
+    st = unpack_state(m, y)
+    kin = kinematics(m, st)
+    c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
+    P = (d["tau1"] * st.dtheta1 + d["tau2"] * st.dtheta2
+         + d["f1"] * (kin.z1E_dot - m.Jt1 * m.L1 / (m.Jt1 + m.Jm2) * st.dtheta2) + d["f2"] * kin.z2E_dot)
+    if d["q1"]:
+        zd1 = m.x1 * st.dtheta1
+        zd1[1:] += st.v1
+        P += d["q1"] * float(_lumped_mass_weights(m.N1, m.h1) @ zd1)
+    if d["q2"]:
+        zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * c2
+        zd2[1:] += st.v2
+        P += d["q2"] * float(_lumped_mass_weights(m.N2, m.h2) @ zd2)
+    loaded = m.L2 - m.h2 / 2.0
+    D2 = d["f2_integral"] + d["q2_integral"] * loaded
+    return P - kin.z1E_dot * (c2 * (d["f2"] + d["q2"] * loaded) - s2 * st.dtheta2 * D2)
+
+
 # =====================================================================================================
 # 8. Jacobian and integrators (docs/model.md §6)
 # =====================================================================================================
@@ -1368,6 +1399,8 @@ class _Recorder:
         self.W = np.zeros((rows, K))
         self.b = np.zeros((rows, 2))
         self.V = np.zeros(rows)
+        self.dissipation = np.zeros(rows)
+        self.disturbance_power = np.zeros(rows)
 
     def record(self, y: np.ndarray, time: float) -> None:
         m, i = self.model, self.n
@@ -1387,6 +1420,8 @@ class _Recorder:
         c2 = math.cos(st.theta2)
         self.b[i] = (c2 * st.I1, c2 * st.I2)                       # (18), (19)
         self.V[i] = lyapunov(m, y)
+        self.dissipation[i] = dissipation(m, y)
+        self.disturbance_power[i] = disturbance_power(m, y, time)
         self.n = i + 1
 
     def results(self, config: Any, diagnostics: Dict[str, Any]):
@@ -1398,6 +1433,7 @@ class _Recorder:
             x1=self.model.x1.copy(), x2=self.model.x2.copy(), u1=self.u1[:n], u2=self.u2[:n],
             tip=self.tip[:n], tip_velocity=self.tip_velocity[:n], tau=self.tau[:n], f=self.f[:n],
             a=self.a[:n], a_hat=self.a_hat[:n], W=self.W[:n], b=self.b[:n], V=self.V[:n],
+            dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n],
             config=config, diagnostics=diagnostics)
 
 

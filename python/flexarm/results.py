@@ -13,7 +13,7 @@ import socket
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Tuple
+from typing import Any, ClassVar, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -39,7 +39,12 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
     "W": (("t", "state"), "-", "W", "controller state (the RBF weights, kg, for 'rbf'), eq. (41)"),
     "b": (("t", "b_entry"), "-", "b", "b1 (s/m²), b2 (N s) of eq. (18)-(19)"),
     "V": (("t",), "J", "V", "Lyapunov function (65)-(68) without its network terms"),
+    "dissipation": (("t",), "W", "D", "power the structural damping takes out of V (docs/model.md §7)"),
+    "disturbance_power": (("t",), "W", "P_d", "power the disturbances put into V (docs/model.md §7)"),
 }
+
+#: Fields that files written before they were recorded lack: loaded as NaN (not known), not refused.
+ADDED_LATER = ("dissipation", "disturbance_power")
 
 #: Shape of each dimension, in words, for :data:`FIELDS`.
 _DIM_WORDS = {"t": "n", "x1": "N1+1", "x2": "N2+1", "joint": "2", "link": "2", "b_entry": "2", "state": "K"}
@@ -90,8 +95,16 @@ class Results:
     W: np.ndarray
     b: np.ndarray
     V: np.ndarray
+    #: W; NaN where not known (files written before they were recorded)
+    dissipation: Optional[np.ndarray] = None
+    disturbance_power: Optional[np.ndarray] = None
     config: Any = None
     diagnostics: Dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ADDED_LATER:
+            if getattr(self, name) is None:
+                setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -246,10 +259,12 @@ class Results:
                              "Results.save or `flexarm run`")
         try:
             with np.load(name, allow_pickle=False) as data:
-                missing = [k for k in FIELDS if k not in data.files]
+                missing = [k for k in FIELDS if k not in data.files and k not in ADDED_LATER]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
-                arrays = {k: np.array(data[k]) for k in FIELDS}
+                arrays = {k: np.array(data[k]) for k in FIELDS if k in data.files}
+                for k in ADDED_LATER:  # an older file: these were not recorded
+                    arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
                 toml_text = str(data["config_toml"]) if "config_toml" in data.files else ""
                 diag_text = str(data["diagnostics_json"]) if "diagnostics_json" in data.files else "{}"
         except (zipfile.BadZipFile, EOFError, OSError) as err:

@@ -118,6 +118,15 @@ class Model {
   /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.
   double lyapunov(const double* y, const Signals& s, double k1, double k3, double* kappa) const;
 
+  /// The power the structural damping takes out of V at y (W, >= 0; docs/model.md §7): Kelvin-Voigt
+  /// sum_j w_j EI kv (d/dt kappa_j)^2 on V's strain weights, and the drag sum_j cv m_j zdot_j^2 on its
+  /// lumped masses (link 2's nodes moving across link 2, its root at z1E_dot cos theta2). O(N).
+  double dissipation(const double* y, const Signals& s) const;
+  /// The power the disturbances d put into V at y (W; docs/model.md §7): each load times the velocity
+  /// it works on, and the share of link 2's loads that the coupling force C carries to link 1's tip,
+  /// -z1E_dot (cos theta2 (d_f2 + Q2) - sin theta2 theta2_dot D2). O(N).
+  double disturbance_power(const double* y, const Signals& s, const Loads& d) const;
+
   /// Curvatures kappa_j, j = 0..N, of link (1 or 2) into out (N+1 entries).
   void curvature(const double* y, int link, double* out) const;
   /// Moments / EI, kappa_j + kv kappa_t,j (Kelvin-Voigt damping; = curvature() when kv = 0), into out.

@@ -43,6 +43,10 @@ class System {
 
   /// Lyapunov function V of docs/model.md §7 at y.
   double lyapunov(double t, const double* y);
+  /// The power the structural damping takes out of V at (t, y) (W; Model::dissipation).
+  double dissipation(double t, const double* y);
+  /// The power the disturbances put into V at (t, y) (W; Model::disturbance_power); 0 without any.
+  double disturbance_power(double t, const double* y);
 
   /// Sampled-data control at the current state (ControlStage::sample).
   void sample(double t, long steps, double* y);
@@ -79,6 +83,7 @@ class System {
   std::vector<DisturbanceCourse> courses_;  // tau1, tau2, f1, f2, q1, q2
   long payload_generation_ = 0;
   void payload_for(double t);  // outside a step: the payload at t
+  Loads loads_at(double t) const;  // the disturbances acting at t
   void use_payload(double mt);
 };
 

@@ -78,7 +78,7 @@ def test_field_types_are_normalised():
             value = getattr(section, f.name)
             if isinstance(value, tuple):
                 assert all(isinstance(v, (float, tuple)) for v in value)
-            elif f.name == "seed":
+            elif f.name == "seed" or f.name.endswith("_seed"):
                 assert type(value) is int
             else:
                 assert type(value) in (float, str), (name, f.name)

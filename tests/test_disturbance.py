@@ -159,7 +159,7 @@ def test_without_disturbances_the_model_is_unchanged_bit_for_bit():
 
 
 @pytest.mark.parametrize("name, value, match", [
-    ("disturbance.f2_kind", "noise", r"disturbance.f2_kind = 'noise' is not a valid choice"),
+    ("disturbance.f2_kind", "white", r"disturbance.f2_kind = 'white' is not a valid choice"),
     ("disturbance.q1_amplitude", float("inf"), r"disturbance.q1_amplitude = inf is not finite"),
     ("disturbance.tau1_frequency", -1.0, r"disturbance.tau1_frequency = -1.0 is out of range"),
     ("disturbance.f1_time", -0.5, r"disturbance.f1_time = -0.5 is out of range"),
@@ -182,3 +182,95 @@ def test_a_sine_faster_than_the_time_step_can_carry_is_refused():
     with pytest.raises(ValueError, match=r"disturbance.q1_frequency = 1e\+308 is out of range"):
         _core.validate_config({"disturbance": {"q1_kind": "sine", "q1_amplitude": 1.0, "q1_frequency": 1e308}})
     paper_config().replace(**dict(changes, **{"disturbance.q1_frequency": 1000.0}))   # at the limit: accepted
+
+
+# ------------------------------------------------------------------------------- noise and series
+NOISE = {"disturbance.f2_kind": "noise", "disturbance.f2_amplitude": 0.4, "disturbance.f2_frequency": 25.0,
+         "disturbance.f2_seed": 11, "disturbance.f2_time": 0.05}
+SERIES = {"disturbance.q2_kind": "series", "disturbance.q2_amplitude": 2.0,
+          "disturbance.q2_series": [[0.02, 0.0], [0.1, 1.0], [0.25, -0.5], [0.4, 0.3]]}
+
+
+def _course(**changes):
+    cfg = paper_config().replace(**changes)
+    (course,) = reference.build_model(cfg).disturbance.values()
+    return course
+
+
+def test_noise_is_band_limited_of_the_given_deviation_and_reproducible():
+    """A random-phase multisine: over its common period 32/B its RMS is the amplitude exactly, its
+    spectrum is the 32 lines at B k/32 and nothing above B; the same seed gives the same course, another
+    seed another; the integral is its antiderivative."""
+    course = _course(**NOISE)
+    T = 32 / 25.0                                              # the common period 32/B
+    t = 0.05 + np.arange(4096) * (T / 4096)
+    v = np.array([course.value(x) for x in t])
+    assert np.sqrt(np.mean(v ** 2)) == pytest.approx(0.4, rel=1e-12)
+    spectrum = np.abs(np.fft.rfft(v)) / len(v)
+    lines = np.flatnonzero(spectrum > 1e-9 * spectrum.max())
+    assert np.array_equal(lines, np.arange(1, 33))               # bins k = 1..32: frequencies B k/32
+    assert course.value(0.049) == 0.0 and course.integral(0.05) == 0.0
+    again, other = _course(**NOISE), _course(**dict(NOISE, **{"disturbance.f2_seed": 12}))
+    assert again.value(0.3) == course.value(0.3) and other.value(0.3) != course.value(0.3)
+    h = 1e-6
+    for x in (0.1, 0.37, 0.9):
+        assert (course.integral(x + h) - course.integral(x - h)) / (2 * h) == pytest.approx(course.value(x), abs=1e-7)
+
+
+def test_a_series_is_interpolated_linearly_and_zero_outside_its_span():
+    course = _course(**SERIES)
+    assert course.value(0.01) == 0.0 and course.value(0.41) == 0.0
+    assert course.value(0.1) == pytest.approx(2.0) and course.value(0.175) == pytest.approx(2.0 * 0.25)
+    # the integral: the trapezoids of the series, times the amplitude
+    assert course.integral(0.4) == pytest.approx(2.0 * (0.5 * 0.08 + 0.25 * 0.15 + 0.5 * (-0.5 + 0.3) * 0.15))
+    assert course.integral(1.0) == course.integral(0.4)
+
+
+def test_core_and_twin_agree_on_noise_and_series():
+    cfg = paper_config().replace(**dict(NOISE, **SERIES, **{"time.duration": 0.45}))
+    c, r = flexarm.Simulator(cfg), reference.Simulator(cfg)
+    y = c.state + np.random.default_rng(1).normal(0, 1e-2, c.n_state)
+    for t in (0.0, 0.03, 0.07, 0.13, 0.3, 0.42):
+        np.testing.assert_allclose(c.rhs(y, t), r.rhs(y, t), rtol=0, atol=1e-13 * np.max(np.abs(r.rhs(y, t))))
+    a, b = c.run(), r.run()
+    np.testing.assert_allclose(a.tip, b.tip, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a.disturbance_power, b.disturbance_power, rtol=0,
+                               atol=1e-11 * np.abs(b.disturbance_power).max())
+    sim = flexarm.Simulator(cfg.replace(**{"time.integrator": "adaptive", "time.rtol": 1e-4, "time.atol": 1e-5}))
+    sim.run()
+    ends = sim.step_history()[:, 0]
+    for stop in (0.05, 0.02, 0.4):                             # the noise's start, the series' span
+        assert np.min(np.abs(ends - stop)) < 1e-12, stop
+
+
+def test_a_constant_series_gives_the_static_deflection_of_a_constant_load():
+    const = _static_tips(_locked(**{"disturbance.f2_kind": "constant", "disturbance.f2_amplitude": 1.5}))
+    series = _static_tips(_locked(**{"disturbance.f2_kind": "series", "disturbance.f2_amplitude": 1.0,
+                                     "disturbance.f2_series": [[0.0, 1.5], [2.0, 1.5]]}))
+    assert series == pytest.approx(const, rel=1e-12)
+
+
+def test_a_channel_may_be_a_sub_table_and_bad_noise_or_series_are_refused():
+    text = ('[disturbance.f2]\nkind = "noise"\namplitude = 0.4\nfrequency = 25.0\nseed = 11\ntime = 0.05\n'
+            '[disturbance.q2]\nkind = "series"\namplitude = 2.0\nseries = [[0.02, 0.0], [0.1, 1.0], [0.25, -0.5], [0.4, 0.3]]\n')
+    assert flexarm.Config.from_toml(text) == paper_config().replace(**NOISE, **SERIES)
+    assert flexarm.Config.from_toml(paper_config().replace(**NOISE).to_toml()) == paper_config().replace(**NOISE)
+    bad = [('[disturbance.f2]\nkinds = "sine"\n', r"unknown key 'disturbance.f2.kinds'; did you mean 'kind'"),
+           ('[disturbance]\nf2_kind = "step"\n[disturbance.f2]\nkind = "sine"\n', "given twice"),
+           ('[disturbance.f2]\nkind = "series"\namplitude = 1.0\nseries = [[0.1, 1.0]]\n', r"f2_series .* is too short"),
+           ('[disturbance.f2]\nkind = "series"\nseries = [[0.1, 1.0], [0.2, 0.0]]\n', r"f2_amplitude = 0.0 .*nonzero"),
+           ('[disturbance.f2]\nkind = "step"\namplitude = 1.0\nseries = [[0.1, 1.0], [0.2, 0.0]]\n', "is not used"),
+           ('[disturbance.f2]\nkind = "noise"\namplitude = 1.0\n', r"f2_frequency = 0.0 .* > 0 Hz"),
+           ('[disturbance.f2]\nkind = "noise"\namplitude = -1.0\nfrequency = 5.0\n', r"f2_amplitude = -1.0 .* >= 0"),
+           ('[disturbance.f2]\nkind = "noise"\namplitude = 1.0\nfrequency = 5000.0\n', "Nyquist"),
+           ('[disturbance.q1]\nkind = "series"\namplitude = 1.0\nseries = [[0.3, 1.0], [0.2, 0.0]]\n', "out of order")]
+    for text, match in bad:
+        with pytest.raises(flexarm.ConfigError, match=match):
+            flexarm.Config.from_toml(text)
+    # the core refuses the same, naming the field
+    for changes, field in [({"f2_kind": "series", "f2_amplitude": 1.0, "f2_series": [[0.1, 1.0]]}, "disturbance.f2_series"),
+                           ({"f2_kind": "noise", "f2_amplitude": 1.0}, "disturbance.f2_frequency"),
+                           ({"f2_kind": "step", "f2_amplitude": 1.0, "f2_series": [[0.1, 1.0], [0.2, 0.0]]},
+                            "disturbance.f2_series")]:
+        with pytest.raises(ValueError, match=field):
+            _core.validate_config({"disturbance": changes})

@@ -344,7 +344,9 @@ def good_config(draw):
             value = draw(_finite(min_value=0.3, max_value=2.0))
         changes[f"{section}.{name}"] = value
     for section, name, c in CHOICE_FIELDS:
-        changes[f"{section}.{name}"] = draw(st.sampled_from(c.options))
+        # "series" needs its points and "noise" its bandwidth (cross-field rules, tests/test_disturbance.py)
+        options = [o for o in c.options if section != "disturbance" or o not in ("series", "noise")]
+        changes[f"{section}.{name}"] = draw(st.sampled_from(options))
     K = draw(st.integers(1, 4))
     changes["controller.sigma"] = draw(st.lists(_finite(min_value=1e-3, max_value=1e4), min_size=K,
                                                 max_size=K))

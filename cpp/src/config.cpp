@@ -167,14 +167,35 @@ void Config::validate() const {
       {"tau1", &dist.tau1}, {"tau2", &dist.tau2}, {"f1", &dist.f1}, {"f2", &dist.f2}, {"q1", &dist.q1}, {"q2", &dist.q2}};
   for (const auto& [name, ch] : channels) {
     const std::string f = std::string("disturbance.") + name;
-    one_of(f + "_kind", ch->kind, {"none", "constant", "step", "sine"});
+    one_of(f + "_kind", ch->kind, {"none", "constant", "step", "sine", "noise", "series"});
     finite(f + "_amplitude", ch->amplitude);
     finite(f + "_phase", ch->phase);
     if (!std::isfinite(ch->frequency) || ch->frequency < 0) fail(f + "_frequency", "a finite number >= 0", fmt(ch->frequency));
     if (!std::isfinite(ch->time) || ch->time < 0) fail(f + "_time", "a finite number >= 0", fmt(ch->time));
-    if (ch->kind == "sine" && ch->active() && !(ch->frequency <= 0.5 / time.dt))
+    if ((ch->kind == "sine" || ch->kind == "noise") && ch->active() && !(ch->frequency <= 0.5 / time.dt))
       fail(f + "_frequency", "<= 1/(2 time.dt) = " + fmt(0.5 / time.dt) + " Hz (the time step's Nyquist frequency)",
            fmt(ch->frequency));
+    if (ch->kind == "noise" && ch->active() && !(ch->frequency > 0))
+      fail(f + "_frequency", "> 0 Hz: the bandwidth of a 'noise' disturbance", fmt(ch->frequency));
+    if (ch->kind == "noise" && ch->amplitude < 0)
+      fail(f + "_amplitude", ">= 0: the standard deviation of a 'noise' disturbance", fmt(ch->amplitude));
+    if (ch->seed < 0) fail(f + "_seed", "an integer >= 0", std::to_string(ch->seed));
+    for (size_t k = 0; k < ch->series.size(); ++k) {
+      const std::string idx = f + "_series[" + std::to_string(k) + "]";
+      const auto& row = ch->series[k];
+      if (row.size() != 2) fail(idx, "a [t, value] pair", std::to_string(row.size()) + " entries");
+      if (!std::isfinite(row[0]) || row[0] < 0) fail(idx + "[0]", "a finite time >= 0 s", fmt(row[0]));
+      finite(idx + "[1]", row[1]);
+      if (k > 0 && !(row[0] > ch->series[k - 1][0]))
+        fail(idx + "[0]", "times strictly increasing, after " + fmt(ch->series[k - 1][0]), fmt(row[0]));
+    }
+    if (ch->kind == "series" && ch->series.size() < 2)
+      fail(f + "_series", "at least 2 [t, value] pairs for kind 'series'", std::to_string(ch->series.size()) + " pairs");
+    if (ch->kind == "series" && ch->amplitude == 0.0)
+      fail(f + "_amplitude", "nonzero for kind 'series' (it scales the series: 1 takes it as given)", fmt(ch->amplitude));
+    if (ch->kind != "series" && !ch->series.empty())
+      fail(f + "_series", "empty unless " + std::string(name) + "_kind = 'series' (it is '" + ch->kind + "')",
+           std::to_string(ch->series.size()) + " pairs");
   }
   // payload changes: on step boundaries (after time.dt is known valid)
   const PlantParams& ps = plant;

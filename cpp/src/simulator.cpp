@@ -99,7 +99,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     ybuf_.setZero(y_.size());
     const DisturbanceParams& d = cfg.disturbance;
     for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2})
-      if (c->active() && (c->kind == "step" || c->kind == "sine") && c->time > 0) onsets_.push_back(c->time);
+      for (double t : DisturbanceCourse(*c).breaks()) onsets_.push_back(t);
     std::sort(onsets_.begin(), onsets_.end());
   } else {
     sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states

@@ -43,7 +43,7 @@ import os
 import types
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, ClassVar, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 from .reference import CONTROLLERS as _TWIN_LAWS
 
@@ -396,14 +396,16 @@ class Schedule(Constraint):
     values satisfying ``value``; stored as a tuple of pairs."""
 
     value: Real = Real(lo=0.0)
+    t_from_zero: bool = False  # t >= 0 allowed (a time series), else t > 0 (changes after the start)
 
     def describe(self, name: str) -> str:
-        return (f"a list of [t, value] pairs with 0 < t strictly increasing and "
-                f"{self.value.describe('value')} (empty: no change)")
+        return (f"a list of [t, value] pairs with {'0 <=' if self.t_from_zero else '0 <'} t strictly increasing and "
+                f"{self.value.describe('value')} (empty: {'none' if self.t_from_zero else 'no change'})")
 
     def json_schema(self) -> Dict[str, Any]:
         pair = {"type": "array", "minItems": 2, "maxItems": 2,
-                "prefixItems": [{"type": "number", "exclusiveMinimum": 0}, self.value.json_schema()]}
+                "prefixItems": [{"type": "number", "minimum" if self.t_from_zero else "exclusiveMinimum": 0},
+                                self.value.json_schema()]}
         return {"type": "array", "items": pair}
 
     def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[Tuple[float, float], ...]:
@@ -417,7 +419,7 @@ class Schedule(Constraint):
             if pair is None or len(pair) != 2:
                 raise ConfigError(_message(f"{path}[{k}]", row, "is not a [t, value] pair",
                                            self.describe(name), doc), path)
-            t = Real(lo=0.0).validate(f"{path}[{k}][0]", "t", pair[0], doc)
+            t = Real(lo=0.0, lo_strict=not self.t_from_zero).validate(f"{path}[{k}][0]", "t", pair[0], doc)
             v = self.value.validate(f"{path}[{k}][1]", "value", pair[1], doc)
             if out and not t > out[-1][0]:
                 raise ConfigError(_message(f"{path}[{k}][0]", pair[0], "is out of order",
@@ -918,7 +920,9 @@ class ControlConfig(_Section):
 
 
 #: The sections of a :class:`Config`, by attribute name, in order.
-DISTURBANCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sine")
+DISTURBANCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sine", "noise", "series")
+#: Components of a "noise" disturbance (the core's kNoiseComponents).
+NOISE_COMPONENTS = 32
 #: The channels a disturbance acts on: the joint torques, the tip forces, a load along each link.
 DISTURBANCE_CHANNELS: Tuple[str, ...] = ("tau1", "tau2", "f1", "f2", "q1", "q2")
 
@@ -928,11 +932,43 @@ class DisturbanceConfig(_Section):
     """Disturbances the plant receives and no law sees (not a measurement; docs/model.md §3): on each
     joint torque (tau1, tau2), each tip force (f1, f2) and along each link (q1, q2, uniform, per unit
     length).  Each channel ``c`` has ``c_kind``: "none" (default), "constant" (amplitude for all t),
-    "step" (amplitude from c_time on) or "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
-    from c_time on).
+    "step" (amplitude from c_time on), "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
+    from c_time on), "noise" (band-limited noise of standard deviation c_amplitude and bandwidth
+    c_frequency from c_time on: a random-phase multisine of 32 components at c_frequency k/32, phases
+    drawn from c_seed) or "series" (c_amplitude times the linear interpolation of the [t, value] pairs
+    c_series, zero outside their span; 1 takes the series as given).
+
+    In TOML a channel may also be written as a sub-table, ``[disturbance.f2]`` with ``kind = "sine"``,
+    ``amplitude = 0.5``, ...: the same fields without the channel's prefix.
     """
 
     _section = "disturbance"
+
+    #: The fields of one channel, as written in a ``[disturbance.<channel>]`` sub-table.
+    CHANNEL_FIELDS: ClassVar[Tuple[str, ...]] = ("kind", "amplitude", "frequency", "phase", "time", "seed", "series")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Any:
+        """As :meth:`_Section.from_dict`; a channel may also be a sub-table of its fields without the
+        prefix (``{"f2": {"kind": "sine", ...}}`` for ``f2_kind = "sine"``, ...)."""
+        if not isinstance(d, Mapping) or not any(isinstance(d.get(ch), Mapping) for ch in DISTURBANCE_CHANNELS):
+            return super().from_dict(d)
+        flat: Dict[str, Any] = {k: v for k, v in d.items() if not (k in DISTURBANCE_CHANNELS and isinstance(v, Mapping))}
+        for ch in DISTURBANCE_CHANNELS:
+            table = d.get(ch)
+            if not isinstance(table, Mapping):
+                continue
+            for key, value in table.items():
+                if key not in cls.CHANNEL_FIELDS:
+                    close = _suggest(str(key), cls.CHANNEL_FIELDS)
+                    hint = f"did you mean '{close}'?" if close else "valid keys are " + ", ".join(cls.CHANNEL_FIELDS)
+                    raise ConfigError(f"unknown key 'disturbance.{ch}.{key}'; {hint}", f"disturbance.{ch}.{key}")
+                name = f"{ch}_{key}"
+                if name in flat:
+                    raise ConfigError(f"disturbance.{name} is given twice: as {name} and in [disturbance.{ch}] "
+                                      f"as {key}; keep one", f"disturbance.{name}")
+                flat[name] = value
+        return super().from_dict(flat)
 
     def active(self) -> Tuple[str, ...]:
         """The channels that act: a kind other than "none" and a nonzero amplitude."""
@@ -940,52 +976,82 @@ class DisturbanceConfig(_Section):
                      if getattr(self, f"{ch}_kind") != "none" and getattr(self, f"{ch}_amplitude") != 0.0)
 
     tau1_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 1: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     tau1_amplitude: float = _param(0.0, "N m", "d_τ₁", "amplitude of the disturbance on the joint torque 1", _FINITE)
-    tau1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the joint torque 1", _NONNEGATIVE)
+    tau1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the joint torque 1", _NONNEGATIVE)
     tau1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 1", _FINITE)
-    tau1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the joint torque 1 acts",
+    tau1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the joint torque 1 acts",
                         _NONNEGATIVE)
+    tau1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the joint torque 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    tau1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N m", "–", "[t, value] pairs of a 'series' disturbance on the joint torque 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
     tau2_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 2: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     tau2_amplitude: float = _param(0.0, "N m", "d_τ₂", "amplitude of the disturbance on the joint torque 2", _FINITE)
-    tau2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the joint torque 2", _NONNEGATIVE)
+    tau2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the joint torque 2", _NONNEGATIVE)
     tau2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 2", _FINITE)
-    tau2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the joint torque 2 acts",
+    tau2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the joint torque 2 acts",
                         _NONNEGATIVE)
+    tau2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the joint torque 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    tau2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N m", "–", "[t, value] pairs of a 'series' disturbance on the joint torque 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
     f1_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 1: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     f1_amplitude: float = _param(0.0, "N", "d_f₁", "amplitude of the disturbance on the tip force of link 1", _FINITE)
-    f1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the tip force of link 1", _NONNEGATIVE)
+    f1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the tip force of link 1", _NONNEGATIVE)
     f1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 1", _FINITE)
-    f1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the tip force of link 1 acts",
+    f1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the tip force of link 1 acts",
                         _NONNEGATIVE)
+    f1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the tip force of link 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    f1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N", "–", "[t, value] pairs of a 'series' disturbance on the tip force of link 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
     f2_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 2: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     f2_amplitude: float = _param(0.0, "N", "d_f₂", "amplitude of the disturbance on the tip force of link 2", _FINITE)
-    f2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the tip force of link 2", _NONNEGATIVE)
+    f2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the tip force of link 2", _NONNEGATIVE)
     f2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 2", _FINITE)
-    f2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the tip force of link 2 acts",
+    f2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the tip force of link 2 acts",
                         _NONNEGATIVE)
+    f2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the tip force of link 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    f2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N", "–", "[t, value] pairs of a 'series' disturbance on the tip force of link 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
     q1_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 1: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     q1_amplitude: float = _param(0.0, "N/m", "d_q₁", "amplitude of the disturbance on the uniform transverse load along link 1", _FINITE)
-    q1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the uniform transverse load along link 1", _NONNEGATIVE)
+    q1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the uniform transverse load along link 1", _NONNEGATIVE)
     q1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 1", _FINITE)
-    q1_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the uniform transverse load along link 1 acts",
+    q1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the uniform transverse load along link 1 acts",
                         _NONNEGATIVE)
+    q1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the uniform transverse load along link 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    q1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
     q2_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 2: 'none', "
-                        "'constant', 'step' or 'sine'", Choice(DISTURBANCE_KINDS))
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
     q2_amplitude: float = _param(0.0, "N/m", "d_q₂", "amplitude of the disturbance on the uniform transverse load along link 2", _FINITE)
-    q2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' disturbance on the uniform transverse load along link 2", _NONNEGATIVE)
+    q2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the uniform transverse load along link 2", _NONNEGATIVE)
     q2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 2", _FINITE)
-    q2_time: float = _param(0.0, "s", "–", "time from which a 'step' or 'sine' disturbance on the uniform transverse load along link 2 acts",
+    q2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the uniform transverse load along link 2 acts",
                         _NONNEGATIVE)
+    q2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the uniform transverse load along link 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    q2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
 
 
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
@@ -1072,13 +1138,36 @@ class Config:
                     f"change times t = n dt for an integer n >= 1, e.g. {_fmt(max(n, 1) * self.time.dt)} s",
                     "payload change time"), "plant.mt_schedule")
         nyquist = 0.5 / self.time.dt
-        for ch in self.disturbance.active():  # a sine the time step can represent
-            f = getattr(self.disturbance, f"{ch}_frequency")
-            if getattr(self.disturbance, f"{ch}_kind") == "sine" and not f <= nyquist:
+        dist = self.disturbance
+        for ch in DISTURBANCE_CHANNELS:
+            kind, amp = getattr(dist, f"{ch}_kind"), getattr(dist, f"{ch}_amplitude")
+            f, series = getattr(dist, f"{ch}_frequency"), getattr(dist, f"{ch}_series")
+            active = kind != "none" and amp != 0.0
+            if kind in ("sine", "noise") and active and not f <= nyquist:  # what the time step can represent
                 raise ConfigError(_message(
                     f"disturbance.{ch}_frequency", f, "is out of range",
                     f"{ch}_frequency <= 1/(2 time.dt) = {_fmt(nyquist)} Hz (the time step's Nyquist frequency)",
-                    "frequency of a 'sine' disturbance"), f"disturbance.{ch}_frequency")
+                    f"frequency of a '{kind}' disturbance"), f"disturbance.{ch}_frequency")
+            if kind == "noise" and active and not f > 0:
+                raise ConfigError(_message(f"disturbance.{ch}_frequency", f, "is out of range",
+                                           f"{ch}_frequency > 0 Hz", "the bandwidth of a 'noise' disturbance"),
+                                  f"disturbance.{ch}_frequency")
+            if kind == "noise" and amp < 0:
+                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
+                                           f"{ch}_amplitude >= 0", "the standard deviation of a 'noise' disturbance"),
+                                  f"disturbance.{ch}_amplitude")
+            if kind == "series" and len(series) < 2:
+                raise ConfigError(_message(f"disturbance.{ch}_series", list(series), "is too short",
+                                           "at least 2 [t, value] pairs for kind 'series'", "a time series"),
+                                  f"disturbance.{ch}_series")
+            if kind == "series" and amp == 0.0:
+                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
+                                           "nonzero for kind 'series' (it scales the series: 1 takes it as given)",
+                                           "scale of the series"), f"disturbance.{ch}_amplitude")
+            if kind != "series" and series:
+                raise ConfigError(_message(f"disturbance.{ch}_series", [list(r) for r in series], "is not used",
+                                           f"empty unless {ch}_kind = 'series' (it is {kind!r})", "a time series"),
+                                  f"disturbance.{ch}_series")
         dx = self.grid.dx
         lengths = (self.plant.L1, self.plant.L2)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)

@@ -112,8 +112,8 @@ class Model:
     cv1: float             # viscous damping (N s/m²) on the absolute transverse velocity
     cv2: float
     mt_schedule: Tuple[Tuple[float, float], ...]   # payload changes (t, mt); mt is the payload at t = 0
-    # disturbances (docs/model.md §3): channel -> (kind, amplitude, frequency, phase, time)
-    disturbance: Dict[str, Tuple[str, float, float, float, float]]
+    # disturbances (docs/model.md §3): channel -> its time course
+    disturbance: Dict[str, "Course"]
     # target
     theta1d: float
     theta2d: float
@@ -165,39 +165,104 @@ def _derived(cfg: Any, name: str) -> Any:
 DISTURBANCE_CHANNELS = ("tau1", "tau2", "f1", "f2", "q1", "q2")
 
 
-def _disturbance_channels(cfg: Any) -> Dict[str, Tuple[str, float, float, float, float]]:
-    """The active disturbance channels of a configuration (kind, amplitude, frequency, phase, time)."""
+#: Components of a "noise" disturbance (as the core's kNoiseComponents).
+NOISE_COMPONENTS = 32
+
+
+def _splitmix(state: int) -> Tuple[int, int]:
+    """splitmix64: (new state, next number), as the core draws the noise phases."""
+    mask = (1 << 64) - 1
+    state = (state + 0x9E3779B97F4A7C15) & mask
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+    return state, z ^ (z >> 31)
+
+
+@dataclass(frozen=True)
+class Course:
+    """One disturbance channel's time course (docs/model.md §3): its value at t and its integral from 0."""
+
+    kind: str
+    amplitude: float
+    frequency: float
+    phase: float
+    start: float
+    seed: int = 0
+    series: Tuple[Tuple[float, float], ...] = ()
+
+    def _noise(self) -> Tuple[np.ndarray, np.ndarray]:
+        w = 2.0 * math.pi * self.frequency * np.arange(1, NOISE_COMPONENTS + 1) / NOISE_COMPONENTS
+        state, phases = self.seed, []
+        for _ in range(NOISE_COMPONENTS):
+            state, z = _splitmix(state)
+            phases.append(2.0 * math.pi * ((z >> 11) * (1.0 / 9007199254740992.0)))
+        return w, np.array(phases)
+
+    def value(self, t: float) -> float:
+        kind, amp = self.kind, self.amplitude
+        if kind == "constant":
+            return amp
+        if kind == "series":
+            ts = [p[0] for p in self.series]
+            if t < ts[0] or t > ts[-1]:
+                return 0.0
+            return amp * float(np.interp(t, ts, [p[1] for p in self.series]))
+        if t < self.start:
+            return 0.0
+        if kind == "step":
+            return amp
+        if kind == "noise":
+            w, ph = self._noise()
+            return amp * math.sqrt(2.0 / NOISE_COMPONENTS) * float(np.sum(np.sin(w * (t - self.start) + ph)))
+        return amp * math.sin(2.0 * math.pi * self.frequency * (t - self.start) + self.phase)
+
+    def integral(self, t: float) -> float:
+        kind, amp = self.kind, self.amplitude
+        if kind == "constant":
+            return amp * t
+        if kind == "series":
+            ts, vs = np.array([p[0] for p in self.series]), np.array([p[1] for p in self.series])
+            if t <= ts[0]:
+                return 0.0
+            upto = min(t, float(ts[-1]))
+            keep = ts < upto
+            knots = np.append(ts[keep], upto)
+            vals = np.interp(knots, ts, vs)
+            return amp * float(np.sum(0.5 * (vals[1:] + vals[:-1]) * np.diff(knots)))
+        if t <= self.start:
+            return 0.0
+        if kind == "step":
+            return amp * (t - self.start)
+        if kind == "noise":
+            wk, ph = self._noise()
+            return amp * math.sqrt(2.0 / NOISE_COMPONENTS) * float(np.sum((np.cos(ph) - np.cos(wk * (t - self.start) + ph)) / wk))
+        w = 2.0 * math.pi * self.frequency
+        if w == 0.0:
+            return amp * math.sin(self.phase) * (t - self.start)
+        return amp * (math.cos(self.phase) - math.cos(w * (t - self.start) + self.phase)) / w
+
+
+def _disturbance_channels(cfg: Any) -> Dict[str, Course]:
+    """The active disturbance channels of a configuration."""
     d = getattr(cfg, "disturbance", None)
     if d is None:
         return {}
-    return {ch: (getattr(d, f"{ch}_kind"), float(getattr(d, f"{ch}_amplitude")), float(getattr(d, f"{ch}_frequency")),
-                 float(getattr(d, f"{ch}_phase")), float(getattr(d, f"{ch}_time")))
+    return {ch: Course(getattr(d, f"{ch}_kind"), float(getattr(d, f"{ch}_amplitude")),
+                       float(getattr(d, f"{ch}_frequency")), float(getattr(d, f"{ch}_phase")),
+                       float(getattr(d, f"{ch}_time")), int(getattr(d, f"{ch}_seed", 0)),
+                       tuple((float(r[0]), float(r[1])) for r in getattr(d, f"{ch}_series", ())))
             for ch in d.active()}
 
 
-def disturbance_value(channel: Tuple[str, float, float, float, float], t: float) -> float:
-    """A channel's disturbance at t: constant, a step from its time, or a sine from its time."""
-    kind, amp, freq, phase, start = channel
-    if kind == "constant":
-        return amp
-    if t < start:
-        return 0.0
-    return amp if kind == "step" else amp * math.sin(2.0 * math.pi * freq * (t - start) + phase)
+def disturbance_value(channel: Course, t: float) -> float:
+    """A channel's disturbance at t (:meth:`Course.value`)."""
+    return channel.value(t)
 
 
-def disturbance_integral(channel: Tuple[str, float, float, float, float], t: float) -> float:
-    """Its integral from 0 to t, in closed form."""
-    kind, amp, freq, phase, start = channel
-    if kind == "constant":
-        return amp * t
-    if t <= start:
-        return 0.0
-    if kind == "step":
-        return amp * (t - start)
-    w = 2.0 * math.pi * freq
-    if w == 0.0:
-        return amp * math.sin(phase) * (t - start)
-    return amp * (math.cos(phase) - math.cos(w * (t - start) + phase)) / w
+def disturbance_integral(channel: Course, t: float) -> float:
+    """Its integral from 0 to t, in closed form (:meth:`Course.integral`)."""
+    return channel.integral(t)
 
 
 def loads(model: Model, t: float) -> Dict[str, float]:
@@ -1498,10 +1563,9 @@ class Simulator:
         elif tcfg.integrator == "adaptive":
             self._integrator = AdaptiveIntegrator(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
                                                   float(tcfg.max_step))
-            dist = getattr(config, "disturbance", None)
-            self._onsets = sorted(float(getattr(dist, f"{c}_time")) for c in ("tau1", "tau2", "f1", "f2", "q1", "q2")
-                                  if dist is not None and getattr(dist, f"{c}_kind") in ("step", "sine")
-                                  and getattr(dist, f"{c}_amplitude") != 0.0 and getattr(dist, f"{c}_time") > 0.0)
+            self._onsets = sorted(t for c in self._model.disturbance.values() for t in
+                                  ((c.series[0][0], c.series[-1][0]) if c.kind == "series" else
+                                   (c.start,) if c.kind in ("step", "sine", "noise") else ()) if t > 0.0)
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 

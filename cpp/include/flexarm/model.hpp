@@ -77,10 +77,15 @@ class DisturbanceCourse {
   explicit DisturbanceCourse(const DisturbanceChannel& c);
   double value(double t) const;     ///< the disturbance at t
   double integral(double t) const;  ///< its integral from 0 to t (closed form)
+  /// The times at which the course is not smooth (a start, a series' first and last point) after 0.
+  std::vector<double> breaks() const;
 
  private:
-  enum class Kind { None, Constant, Step, Sine } kind_;
+  enum class Kind { None, Constant, Step, Sine, Noise, Series } kind_;
   double amplitude_, w_, phase_, start_;
+  std::vector<double> nw_, nphase_;            // noise: angular frequencies and phases, each amplitude
+  double namp_ = 0.0;                          //   amplitude sqrt(2/K) (std = amplitude)
+  std::vector<double> st_, sv_, scum_;         // series: times, values, integral up to each time
 };
 
 /// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):

@@ -274,3 +274,60 @@ def test_a_channel_may_be_a_sub_table_and_bad_noise_or_series_are_refused():
                             "disturbance.f2_series")]:
         with pytest.raises(ValueError, match=field):
             _core.validate_config({"disturbance": changes})
+
+
+# ------------------------------------------------------------------------------- shaped loads
+@pytest.mark.parametrize("channel, link, shape, formula", [
+    ("q1", 0, [[0.0, 0.0], [1.0, 1.0]], lambda p, q: 11 * q * p.L1 ** 4 / (120 * p.EI1)),   # rising to the tip
+    ("q2", 1, [[0.0, 0.0], [1.0, 1.0]], lambda p, q: 11 * q * p.L2 ** 4 / (120 * p.EI2)),
+    ("q2", 1, [[0.0, 1.0], [1.0, 0.0]], lambda p, q: q * p.L2 ** 4 / (30 * p.EI2)),          # falling to the tip
+])
+def test_shaped_loads_give_the_beam_formulas_at_second_order(channel, link, shape, formula):
+    """A linearly varying load on a clamped-free beam: q0 x/L gives u(L) = 11 q0 L⁴/(120 EI), q0 (1 - x/L)
+    gives q0 L⁴/(30 EI); the shape's nodal loads converge at second order (measured 2.00 for the rising
+    loads, 4.00 for the falling one), as the uniform load does."""
+    amplitude = 0.1
+    exact = formula(comparison_config().plant, amplitude)
+    errors = []
+    for dx in (0.06, 0.03, 0.015):
+        tips = _static_tips(_locked(dx, **{f"disturbance.{channel}_kind": "constant",
+                                            f"disturbance.{channel}_amplitude": amplitude,
+                                            f"disturbance.{channel}_shape": shape}))
+        errors.append(abs(tips[link] / exact - 1))
+    assert errors[0] < 3e-2, errors
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.95), orders      # (the falling load on link 2 converges at order 4)
+
+
+def test_shaped_loads_agree_in_core_and_twin_and_keep_the_V_identity():
+    cfg = paper_config().replace(**{"controller.kind": "boundary", "time.duration": 0.3,
+                                    "disturbance.q2_kind": "sine", "disturbance.q2_amplitude": 0.5,
+                                    "disturbance.q2_frequency": 3.0, "disturbance.q2_shape": [[0, 0], [0.5, 1], [1, 0.2]],
+                                    "disturbance.q1_kind": "constant", "disturbance.q1_amplitude": 0.3,
+                                    "disturbance.q1_shape": [[0.2, 1], [1, 0]]})
+    c, r = flexarm.Simulator(cfg), reference.Simulator(cfg)
+    y = c.state + np.random.default_rng(4).normal(0, 1e-2, c.n_state)
+    for t in (0.0, 0.13):
+        np.testing.assert_allclose(c.rhs(y, t), r.rhs(y, t), rtol=0, atol=1e-14 * np.max(np.abs(r.rhs(y, t))))
+    a, b = c.run(), r.run()
+    np.testing.assert_allclose(a.tip, b.tip, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a.disturbance_power, b.disturbance_power, rtol=0,
+                               atol=1e-12 * np.abs(b.disturbance_power).max())
+    m = reference.build_model(cfg)
+    for t in (0.05, 0.2):                                       # dV/dt = (70) + P_d, the shapes in P_d
+        F = reference.rhs(m, y, t)
+        dV = (reference.lyapunov(m, y + 1e-6 * F) - reference.lyapunov(m, y - 1e-6 * F)) / 2e-6
+        st, sig, kin, inp = reference.evaluate(m, y)
+        mu_dot = reference.root_half_cell(m, st)[1]
+        rate = (-m.k2 * st.dtheta1 ** 2 - m.k4 * st.dtheta2 ** 2 - (m.k5 * inp.a_hat + 0.5 * (kin.a_dot + mu_dot))
+                * kin.z1E_dot ** 2 - m.k6 * kin.z2E_dot ** 2)
+        P = reference.disturbance_power(m, y, t)
+        # the central difference's round-off: eps_machine V / 1e-6, with V ≈ 375 J of tracking energy here
+        tol = 1e-9 * reference.lyapunov(m, y) + 1e-7 * (abs(rate) + abs(P))
+        assert abs(P) > 1e-4 and dV == pytest.approx(rate + P, abs=tol)
+        assert abs(dV - rate) > 100 * tol                       # P_d is what closes it
+    for shape, match in [([[0.0, 1.0], [1.5, 0.0]], r"q1_shape\[1\]\[0\] = 1.5 is out of range"),
+                         ([[0.5, 1.0]], "q1_shape .* is too short"),
+                         ([[0.5, 1.0], [0.2, 0.0]], "out of order")]:
+        with pytest.raises(flexarm.ConfigError, match=match):
+            paper_config().replace(**{"disturbance.q1_shape": shape})

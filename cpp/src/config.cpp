@@ -193,6 +193,17 @@ void Config::validate() const {
       fail(f + "_series", "at least 2 [t, value] pairs for kind 'series'", std::to_string(ch->series.size()) + " pairs");
     if (ch->kind == "series" && ch->amplitude == 0.0)
       fail(f + "_amplitude", "nonzero for kind 'series' (it scales the series: 1 takes it as given)", fmt(ch->amplitude));
+    for (size_t k = 0; k < ch->shape.size(); ++k) {
+      const std::string idx = f + "_shape[" + std::to_string(k) + "]";
+      const auto& row = ch->shape[k];
+      if (row.size() != 2) fail(idx, "an [x/L, factor] pair", std::to_string(row.size()) + " entries");
+      if (!(row[0] >= 0 && row[0] <= 1)) fail(idx + "[0]", "a position x/L in [0, 1]", fmt(row[0]));
+      finite(idx + "[1]", row[1]);
+      if (k > 0 && !(row[0] > ch->shape[k - 1][0]))
+        fail(idx + "[0]", "positions strictly increasing, after " + fmt(ch->shape[k - 1][0]), fmt(row[0]));
+    }
+    if (ch->shape.size() == 1)
+      fail(f + "_shape", "empty (uniform) or at least 2 [x/L, factor] pairs", "1 pair");
     if (ch->kind != "series" && !ch->series.empty())
       fail(f + "_series", "empty unless " + std::string(name) + "_kind = 'series' (it is '" + ch->kind + "')",
            std::to_string(ch->series.size()) + " pairs");

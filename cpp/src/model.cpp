@@ -72,6 +72,25 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant), payload_(cfg.plant.mt) 
   x2_.resize(N2 + 1);
   for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
+  // the loads' shapes at the nodes: linear between the [x/L, factor] pairs, the end factors beyond
+  auto shape_at = [](const std::vector<std::vector<double>>& sh, double xi) {
+    if (sh.empty()) return 1.0;
+    if (xi <= sh.front()[0]) return sh.front()[1];
+    if (xi >= sh.back()[0]) return sh.back()[1];
+    size_t i = 1;
+    while (sh[i][0] < xi) ++i;
+    const double s = (xi - sh[i - 1][0]) / (sh[i][0] - sh[i - 1][0]);
+    return sh[i - 1][1] + s * (sh[i][1] - sh[i - 1][1]);
+  };
+  shape1_.resize(N1 + 1);
+  shape2_.resize(N2 + 1);
+  for (int j = 0; j <= N1; ++j) shape1_[j] = shape_at(cfg.disturbance.q1.shape, static_cast<double>(j) / N1);
+  for (int j = 0; j <= N2; ++j) shape2_[j] = shape_at(cfg.disturbance.q2.shape, static_cast<double>(j) / N2);
+  loaded2_ = p_.L2 - 0.5 * h2_;  // uniform: link 2's nodes 1..N carry L2 - h2/2
+  if (!cfg.disturbance.q2.shape.empty()) {
+    loaded2_ = 0.0;
+    for (int j = 1; j <= N2; ++j) loaded2_ += (j == N2 ? 0.5 * h2_ : h2_) * shape2_[j];
+  }
 }
 
 namespace {
@@ -260,8 +279,7 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   in.f2 += d.f2;
   // link 2's momentum EI2 I1 + I2 + D2 changes at EI2 u2'''(0) + f2 + Q2, Q2 the load on its nodes 1..N
   // (its root half cell rides on link 1's tip, below)
-  const double loaded = p.L2 - 0.5 * h2_;
-  const double Q2 = d.q2 * loaded, D2 = d.f2_integral + d.q2_integral * loaded;
+  const double Q2 = d.q2 * loaded2_, D2 = d.f2_integral + d.q2_integral * loaded2_;
   const double C = coupling_force(p, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * D2;
   // joints (9), (10)
   const double ddth1 = (p.EI1 * s.u1pp0 + in.tau1) / p.Jm1;
@@ -277,7 +295,7 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   // viscous damping on the absolute transverse velocities (docs/model.md §3): the tip-1 half cells (link
   // 1's and link 2's root cell, with the same projection as its mass) and the nodes below
   const double drag1 = (0.5 * p.cv1 * h1_ + 0.5 * p.cv2 * h2_ * s.cos2 * s.cos2) * s.z1E_dot -
-                       0.5 * d.q1 * h1_ - 0.5 * d.q2 * h2_ * s.cos2;  // and the loads on the two half cells
+                       0.5 * d.q1 * h1_ * shape1_[N1] - 0.5 * d.q2 * h2_ * shape2_[0] * s.cos2;  // and the loads on the two half cells
   const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot - drag1) /
                           (s.a + 0.5 * p.rho1 * h1_ + mu);
   const double* v = y + lay_.rate;
@@ -290,7 +308,7 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   if (g1 != 0.0)
     for (int j = 1; j < N1; ++j) a1[j - 1] -= g1 * (x1_[j] * s.dtheta1 + v[lay_.u1 + j - 1]);
   if (d.q1 != 0.0)
-    for (int j = 1; j < N1; ++j) a1[j - 1] += d.q1 / p.rho1;
+    for (int j = 1; j < N1; ++j) a1[j - 1] += d.q1 * shape1_[j] / p.rho1;
   a1[N1 - 1] = z1E_ddot - p.L1 * ddth1;
   // link 2 interior (8): rho2 (x (theta1'' + theta2'') + u2'' + G3) = -EI2 u2''''
   const double c2 = s.cos2, s2 = s.sin2;
@@ -305,9 +323,9 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
     for (int j = 1; j < N2; ++j)
       a2[j - 1] -= g2 * (x2_[j] * (s.dtheta1 + s.dtheta2) + v[lay_.u2 + j - 1] + s.z1E_dot * c2);
   if (d.q2 != 0.0)
-    for (int j = 1; j < N2; ++j) a2[j - 1] += d.q2 / p.rho2;
+    for (int j = 1; j < N2; ++j) a2[j - 1] += d.q2 * shape2_[j] / p.rho2;
   // tip of link 2, shear condition (15) on the half cell, with its drag
-  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot + 0.5 * d.q2 * h2_) /
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot + 0.5 * d.q2 * h2_ * shape2_[N2]) /
                           (s.mt + 0.5 * p.rho2 * h2_);
   a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
   if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
@@ -390,19 +408,19 @@ double Model::disturbance_power(const double* y, const Signals& s, const Loads& 
              d.f1 * (s.z1E_dot - p.Jt1 * p.L1 / (p.Jt1 + p.Jm2) * s.dtheta2) + d.f2 * s.z2E_dot;
   if (d.q1 != 0.0) {
     double sum = 0.0;
-    for (int j = 0; j <= lay_.N1; ++j) sum += end_half(j, lay_.N1, h1_) * (x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]));
+    for (int j = 0; j <= lay_.N1; ++j)
+      sum += end_half(j, lay_.N1, h1_) * shape1_[j] * (x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]));
     P += d.q1 * sum;
   }
   if (d.q2 != 0.0) {
     double sum = 0.0;
     for (int j = 0; j <= lay_.N2; ++j)
-      sum += end_half(j, lay_.N2, h2_) *
+      sum += end_half(j, lay_.N2, h2_) * shape2_[j] *
              (x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2);
     P += d.q2 * sum;
   }
   // what the coupling force C carries of link 2's loads to link 1's tip (as in accelerations())
-  const double loaded = p.L2 - 0.5 * h2_;
-  const double Q2 = d.q2 * loaded, D2 = d.f2_integral + d.q2_integral * loaded;
+  const double Q2 = d.q2 * loaded2_, D2 = d.f2_integral + d.q2_integral * loaded2_;
   P -= s.z1E_dot * (s.cos2 * (d.f2 + Q2) - s.sin2 * s.dtheta2 * D2);
   return P;
 }

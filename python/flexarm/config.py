@@ -938,6 +938,10 @@ class DisturbanceConfig(_Section):
     drawn from c_seed) or "series" (c_amplitude times the linear interpolation of the [t, value] pairs
     c_series, zero outside their span; 1 takes the series as given).
 
+    The loads along the links may be shaped: ``q1_shape`` and ``q2_shape`` are [x/L, factor] pairs
+    (linear in between, the end factors held beyond; empty: uniform), the load at x being the channel's
+    value times the shape at x/L.
+
     In TOML a channel may also be written as a sub-table, ``[disturbance.f2]`` with ``kind = "sine"``,
     ``amplitude = 0.5``, ...: the same fields without the channel's prefix.
     """
@@ -945,7 +949,8 @@ class DisturbanceConfig(_Section):
     _section = "disturbance"
 
     #: The fields of one channel, as written in a ``[disturbance.<channel>]`` sub-table.
-    CHANNEL_FIELDS: ClassVar[Tuple[str, ...]] = ("kind", "amplitude", "frequency", "phase", "time", "seed", "series")
+    CHANNEL_FIELDS: ClassVar[Tuple[str, ...]] = ("kind", "amplitude", "frequency", "phase", "time", "seed", "series",
+                                                 "shape")
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Any:
@@ -1039,6 +1044,9 @@ class DisturbanceConfig(_Section):
     q1_series: Tuple[Tuple[float, float], ...] = _param(
         (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 1 (linear in between, zero outside)",
         Schedule(Real(), t_from_zero=True))
+    q1_shape: Tuple[Tuple[float, float], ...] = _param(
+        (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 1 (linear in between, the end "
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True))
 
     q2_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 2: 'none', "
                         "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
@@ -1052,6 +1060,9 @@ class DisturbanceConfig(_Section):
     q2_series: Tuple[Tuple[float, float], ...] = _param(
         (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 2 (linear in between, zero outside)",
         Schedule(Real(), t_from_zero=True))
+    q2_shape: Tuple[Tuple[float, float], ...] = _param(
+        (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 2 (linear in between, the end "
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True))
 
 
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
@@ -1164,6 +1175,15 @@ class Config:
                 raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
                                            "nonzero for kind 'series' (it scales the series: 1 takes it as given)",
                                            "scale of the series"), f"disturbance.{ch}_amplitude")
+            shape = getattr(dist, f"{ch}_shape", ())
+            if shape and (len(shape) < 2 or shape[-1][0] > 1.0):
+                k = len(shape) - 1
+                raise ConfigError(_message(f"disturbance.{ch}_shape[{k}][0]" if len(shape) >= 2 else f"disturbance.{ch}_shape",
+                                           shape[-1][0] if len(shape) >= 2 else [list(r) for r in shape],
+                                           "is out of range" if len(shape) >= 2 else "is too short",
+                                           "positions x/L in [0, 1]" if len(shape) >= 2 else
+                                           "empty (uniform) or at least 2 [x/L, factor] pairs", "the load's shape"),
+                                  f"disturbance.{ch}_shape")
             if kind != "series" and series:
                 raise ConfigError(_message(f"disturbance.{ch}_series", [list(r) for r in series], "is not used",
                                            f"empty unless {ch}_kind = 'series' (it is {kind!r})", "a time series"),

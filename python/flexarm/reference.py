@@ -150,6 +150,9 @@ class Model:
     h2: float
     x1: np.ndarray         # node positions j h1, j = 0..N1
     x2: np.ndarray         # node positions j h2, j = 0..N2
+    shape1: np.ndarray     # the load q1's shape factor at each node (1: uniform)
+    shape2: np.ndarray     # the load q2's
+    loaded2: float         # Σ over link 2's nodes 1..N of cell × shape: Q2 = q2 loaded2 (L2 - h2/2 if uniform)
     # layout
     npos: int
     n_state: int
@@ -304,6 +307,18 @@ def build_model(cfg: Any) -> Model:
     else:
         x0 = np.zeros(0)
     K = x0.size
+    d = getattr(cfg, "disturbance", None)
+
+    def shape(name: str, N: int) -> np.ndarray:   # linear between the [x/L, factor] pairs, ends held
+        pairs = getattr(d, name, ()) if d is not None else ()
+        if not pairs:
+            return np.ones(N + 1)
+        return np.interp(np.arange(N + 1) / N, [q[0] for q in pairs], [q[1] for q in pairs])
+
+    shape1, shape2 = shape("q1_shape", N1), shape("q2_shape", N2)
+    loaded2 = float(p.L2) - h2 / 2.0
+    if d is not None and getattr(d, "q2_shape", ()):
+        loaded2 = float(sum((h2 / 2.0 if j == N2 else h2) * shape2[j] for j in range(1, N2 + 1)))
     npos = 2 + N1 + N2 + (2 if rotary else 0)
     n_state = 2 * npos + 2 + K
     return Model(
@@ -324,6 +339,7 @@ def build_model(cfg: Any) -> Model:
         id_forget=float(getattr(c, "id_forget", 0.0)), id_rate=float(getattr(c, "id_rate", 200.0)),
         x0=x0, K=K,
         N1=N1, N2=N2, h1=h1, h2=h2, x1=h1 * np.arange(N1 + 1), x2=h2 * np.arange(N2 + 1),
+        shape1=shape1, shape2=shape2, loaded2=loaded2,
         npos=npos, n_state=n_state)
 
 
@@ -728,7 +744,7 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     c2, s2 = math.cos(st.theta2), math.sin(st.theta2)
     law_f2 = inp.f2
     q1 = q2 = D2 = 0.0
-    loaded = m.L2 - m.h2 / 2.0     # link 2's nodes 1..N (its root half cell rides on link 1's tip)
+    loaded = m.loaded2             # link 2's nodes 1..N (its root half cell rides on link 1's tip)
     if load is not None:  # what acts is the law's inputs plus the disturbances, which no law sees
         inp = inp._replace(tau1=inp.tau1 + load["tau1"], tau2=inp.tau2 + load["tau2"], f1=inp.f1 + load["f1"],
                            f2=inp.f2 + load["f2"])
@@ -747,7 +763,7 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     # viscous damping on the absolute transverse velocities: link 1's tip half cell and link 2's root
     # half cell (projected as its mass), the interior nodes, link 2's tip half cell (docs/model.md §3)
     drag1 = ((m.cv1 * m.h1 / 2.0 + m.cv2 * m.h2 / 2.0 * c2 * c2) * kin.z1E_dot
-             - q1 * m.h1 / 2.0 - q2 * m.h2 / 2.0 * c2)            # and the loads on the two half cells
+             - q1 * m.h1 / 2.0 * m.shape1[N1] - q2 * m.h2 / 2.0 * m.shape2[0] * c2)   # and the loads on the two half cells
     z1E_ddot = ((m.EI1 * sig.u1ppp_L + inp.f1 - C - (kin.a_dot + mu_dot) * kin.z1E_dot - drag1)  # (12)
                 / (kin.a + m.rho1 * m.h1 / 2.0 + mu))
     # link 1 (7): interior nodes, then the tip
@@ -755,7 +771,7 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
     if m.cv1:
         acc[2:1 + N1] -= m.cv1 / m.rho1 * (m.x1[1:N1] * st.dtheta1 + st.v1[:N1 - 1])
     if q1:
-        acc[2:1 + N1] += q1 / m.rho1
+        acc[2:1 + N1] += q1 * m.shape1[1:N1] / m.rho1
     acc[1 + N1] = z1E_ddot - m.L1 * dd1
     # link 2 (8): transverse acceleration of its root, interior nodes, tip (15)
     G3 = z1E_ddot * c2 - kin.z1E_dot * st.dtheta2 * s2
@@ -765,8 +781,8 @@ def plant_accelerations(model: Model, st: State, sig: BeamSignals, kin: Kinemati
         acc[2 + N1:1 + N1 + N2] -= m.cv2 / m.rho2 * (m.x2[1:N2] * (st.dtheta1 + st.dtheta2) + st.v2[:N2 - 1]
                                                      + kin.z1E_dot * c2)
     if q2:
-        acc[2 + N1:1 + N1 + N2] += q2 / m.rho2
-    z2E_ddot = ((m.EI2 * sig.u2ppp_L + inp.f2 - m.cv2 * m.h2 / 2.0 * kin.z2E_dot + q2 * m.h2 / 2.0)   # (15)
+        acc[2 + N1:1 + N1 + N2] += q2 * m.shape2[1:N2] / m.rho2
+    z2E_ddot = ((m.EI2 * sig.u2ppp_L + inp.f2 - m.cv2 * m.h2 / 2.0 * kin.z2E_dot + q2 * m.h2 / 2.0 * m.shape2[N2])   # (15)
                 / (m.mt + m.rho2 * m.h2 / 2.0))
     acc[1 + N1 + N2] = z2E_ddot - m.L2 * dd12 - G3
     # rotary tips (docs/model.md §3): Jt1 (θ̈1 + ψ̈1) = -M1_N, Jt2 (θ̈1 + θ̈2 + ψ̈2) = -M2_N
@@ -925,12 +941,12 @@ def disturbance_power(model: Model, y: np.ndarray, t: float = 0.0) -> float:
     if d["q1"]:
         zd1 = m.x1 * st.dtheta1
         zd1[1:] += st.v1
-        P += d["q1"] * float(_lumped_mass_weights(m.N1, m.h1) @ zd1)
+        P += d["q1"] * float((_lumped_mass_weights(m.N1, m.h1) * m.shape1) @ zd1)
     if d["q2"]:
         zd2 = m.x2 * (st.dtheta1 + st.dtheta2) + kin.z1E_dot * c2
         zd2[1:] += st.v2
-        P += d["q2"] * float(_lumped_mass_weights(m.N2, m.h2) @ zd2)
-    loaded = m.L2 - m.h2 / 2.0
+        P += d["q2"] * float((_lumped_mass_weights(m.N2, m.h2) * m.shape2) @ zd2)
+    loaded = m.loaded2
     D2 = d["f2_integral"] + d["q2_integral"] * loaded
     return P - kin.z1E_dot * (c2 * (d["f2"] + d["q2"] * loaded) - s2 * st.dtheta2 * D2)
 

@@ -133,6 +133,9 @@ struct DisturbanceChannel {
   double amplitude = 0.0, frequency = 0.0, phase = 0.0, time = 0.0;
   long seed = 0;
   std::vector<std::vector<double>> series;
+  /// loads along a link (q1, q2) only: [x/L, factor] pairs, the load's shape along the link (linear in
+  /// between, the end factors held beyond); empty: uniform
+  std::vector<std::vector<double>> shape;
   bool active() const { return kind != "none" && amplitude != 0.0; }
 };
 
@@ -152,8 +155,8 @@ struct DisturbanceParams {
     v("tau2_kind", tau2.kind); v("tau2_amplitude", tau2.amplitude); v("tau2_frequency", tau2.frequency); v("tau2_phase", tau2.phase); v("tau2_time", tau2.time); v("tau2_seed", tau2.seed); v("tau2_series", tau2.series);
     v("f1_kind", f1.kind); v("f1_amplitude", f1.amplitude); v("f1_frequency", f1.frequency); v("f1_phase", f1.phase); v("f1_time", f1.time); v("f1_seed", f1.seed); v("f1_series", f1.series);
     v("f2_kind", f2.kind); v("f2_amplitude", f2.amplitude); v("f2_frequency", f2.frequency); v("f2_phase", f2.phase); v("f2_time", f2.time); v("f2_seed", f2.seed); v("f2_series", f2.series);
-    v("q1_kind", q1.kind); v("q1_amplitude", q1.amplitude); v("q1_frequency", q1.frequency); v("q1_phase", q1.phase); v("q1_time", q1.time); v("q1_seed", q1.seed); v("q1_series", q1.series);
-    v("q2_kind", q2.kind); v("q2_amplitude", q2.amplitude); v("q2_frequency", q2.frequency); v("q2_phase", q2.phase); v("q2_time", q2.time); v("q2_seed", q2.seed); v("q2_series", q2.series);
+    v("q1_kind", q1.kind); v("q1_amplitude", q1.amplitude); v("q1_frequency", q1.frequency); v("q1_phase", q1.phase); v("q1_time", q1.time); v("q1_seed", q1.seed); v("q1_series", q1.series); v("q1_shape", q1.shape);
+    v("q2_kind", q2.kind); v("q2_amplitude", q2.amplitude); v("q2_frequency", q2.frequency); v("q2_phase", q2.phase); v("q2_time", q2.time); v("q2_seed", q2.seed); v("q2_series", q2.series); v("q2_shape", q2.shape);
   }
 };
 

@@ -146,6 +146,8 @@ class Model {
   Layout lay_;
   double h1_, h2_;
   Eigen::VectorXd x1_, x2_;
+  Eigen::VectorXd shape1_, shape2_;  // the loads' shape factors at the nodes (1: uniform)
+  double loaded2_ = 0.0;             // sum over link 2's nodes 1..N of (cell) x shape: Q2 = q2 loaded2_
 };
 
 }  // namespace flexarm

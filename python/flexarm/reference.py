@@ -317,7 +317,8 @@ def build_model(cfg: Any) -> Model:
 
     shape1, shape2 = shape("q1_shape", N1), shape("q2_shape", N2)
     loaded2 = float(p.L2) - h2 / 2.0
-    if d is not None and getattr(d, "q2_shape", ()):
+    q2_shape: Tuple[Any, ...] = tuple(getattr(d, "q2_shape", ())) if d is not None else ()
+    if q2_shape:
         loaded2 = float(sum((h2 / 2.0 if j == N2 else h2) * shape2[j] for j in range(1, N2 + 1)))
     npos = 2 + N1 + N2 + (2 if rotary else 0)
     n_state = 2 * npos + 2 + K

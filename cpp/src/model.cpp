@@ -62,7 +62,7 @@ LinkView link_view(const Layout& L, const double* y, int link, double h) {
 
 }  // namespace
 
-Model::Model(const Config& cfg, int nc) : p_(cfg.plant), payload_(cfg.plant.mt) {
+Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
   cfg.validate();
   const int N1 = cfg.N1(), N2 = cfg.N2();
   lay_ = Layout(N1, N2, p_.tip_moment == "rotary", nc);
@@ -218,7 +218,7 @@ void Model::deflection(const double* y, int link, double* out) const {
   for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
 }
 
-void Model::signals(const double* y, Signals& s) const {
+void Model::signals(const double* y, double mt, Signals& s) const {
   const PlantParams& p = p_;
   const LinkView l1 = link_view(lay_, y, 1, h1_);
   const LinkView l2 = link_view(lay_, y, 2, h2_);
@@ -256,7 +256,7 @@ void Model::signals(const double* y, Signals& s) const {
   s.b2 = c2 * s.I2;  // (19)
   // (17) with the true masses; a payload change is exchanged at the tip's own velocity (no impulse), so
   // a jumps and a_dot is the rate at fixed mass (docs/model.md §3)
-  s.mt = payload_;
+  s.mt = mt;
   s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + s.mt * s2 * s2;
   s.a_dot = (p.rho2 * p.L2 + s.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
 }

@@ -16,8 +16,9 @@ System::System(const Config& cfg) : System(cfg, make_controller(validated(cfg)))
 System::System(const Config& cfg, std::unique_ptr<Controller> controller)
     : cfg_(validated(cfg)), stage_(cfg_, std::move(controller)), model_(cfg_, stage_.state_size()) {
   const Layout& L = model_.layout();
-  kappa_.assign(L.N1 + L.N2 + 2, 0.0);
-  dxc_.assign(L.nc, 0.0);
+  data_.payload = cfg_.plant.mt;
+  data_.kappa.assign(L.N1 + L.N2 + 2, 0.0);
+  data_.dxc.assign(L.nc, 0.0);
   disturbed_ = cfg_.disturbance.any();
   const DisturbanceParams& d = cfg_.disturbance;
   for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2}) courses_.emplace_back(*c);
@@ -30,14 +31,14 @@ Eigen::VectorXd System::initial_state() const {
 }
 
 void System::use_payload(double mt) {
-  if (mt != model_.payload()) {
-    model_.set_payload(mt);
-    ++payload_generation_;  // cached F values were for the other payload
+  if (mt != data_.payload) {
+    data_.payload = mt;
+    ++data_.payload_generation;  // cached F values were for the other payload
   }
 }
 
 void System::payload_for(double t) {
-  if (!in_step_ && !cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t));
+  if (!data_.in_step && !cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t));
 }
 
 std::vector<double> System::payloads() const {
@@ -48,27 +49,27 @@ std::vector<double> System::payloads() const {
 
 System::PayloadScope::PayloadScope(System& sys, double t, double dt) : sys_(sys) {
   if (!sys.cfg_.plant.mt_schedule.empty()) sys.use_payload(sys.model_.payload_at(t + 0.5 * dt));
-  sys.in_step_ = true;
+  sys.data_.in_step = true;
 }
 
 System::PayloadScope::PayloadScope(System& sys, double mt) : sys_(sys) {
   sys.use_payload(mt);
-  sys.in_step_ = true;
+  sys.data_.in_step = true;
 }
 
 void System::rhs(double t, const double* y, double* ydot) {
   payload_for(t);
   const Layout& L = layout();
   Signals s;
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
   const Inputs in = stage_.inputs(t, s, y + L.ctrl, ydot + L.ctrl);
   for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
   if (!disturbed_) {
-    model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data());
+    model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data());
     return;
   }
   const Loads loads = loads_at(t);
-  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, kappa_.data(), &loads);
+  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data(), &loads);
 }
 
 Loads System::loads_at(double t) const {
@@ -87,7 +88,7 @@ Loads System::loads_at(double t) const {
 double System::dissipation(double t, const double* y) {
   payload_for(t);
   Signals s;
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
   return model_.dissipation(y, s);
 }
 
@@ -95,34 +96,34 @@ double System::disturbance_power(double t, const double* y) {
   if (!disturbed_) return 0.0;
   payload_for(t);
   Signals s;
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
   return model_.disturbance_power(y, s, loads_at(t));
 }
 
 void System::signals(double t, const double* y, Signals& s) {
   payload_for(t);
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
 }
 
 Inputs System::inputs(double t, const double* y, Signals& s) {
   payload_for(t);
-  model_.signals(y, s);
-  return stage_.inputs(t, s, y + layout().ctrl, dxc_.data());
+  model_.signals(y, data_.payload, s);
+  return stage_.inputs(t, s, y + layout().ctrl, data_.dxc.data());
 }
 
 double System::lyapunov(double t, const double* y) {
   payload_for(t);
   Signals s;
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
   stage_.track(t, s);
-  return model_.lyapunov(y, s, cfg_.controller.k1, cfg_.controller.k3, kappa_.data());
+  return model_.lyapunov(y, s, cfg_.controller.k1, cfg_.controller.k3, data_.kappa.data());
 }
 
 void System::sample(double t, long steps, double* y) {
   if (!stage_.due(steps)) return;
   payload_for(t);
   Signals s;
-  model_.signals(y, s);
+  model_.signals(y, data_.payload, s);
   stage_.sample(t, steps, s, y + layout().ctrl);
 }
 

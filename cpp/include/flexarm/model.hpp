@@ -92,7 +92,8 @@ class DisturbanceCourse {
 /// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
 double coupling_force(const PlantParams& p, const Signals& s, double f2);
 
-/// Immutable plant model on its grid.
+/// The plant on its grid and nothing else: immutable after construction (what changes along a run,
+/// the payload in effect and the scratch memory, is the System's Data).
 class Model {
  public:
   /// Validates cfg (throws ConfigError) and keeps its plant and grid; nc is the size of the
@@ -102,17 +103,15 @@ class Model {
   const PlantParams& plant() const { return p_; }
   /// The payload of plant.mt_schedule at time t (right-continuous: a change at t applies from t on).
   double payload_at(double t) const;
-  /// The payload the model uses (set by the System for each step or evaluation; plant.mt at first).
-  double payload() const { return payload_; }
-  void set_payload(double mt) { payload_ = mt; }
   const Layout& layout() const { return lay_; }
   double h1() const { return h1_; }
   double h2() const { return h2_; }
   const Eigen::VectorXd& x1() const { return x1_; }  ///< node positions of link 1 (N1+1)
   const Eigen::VectorXd& x2() const { return x2_; }  ///< node positions of link 2 (N2+1)
 
-  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y (the tracking errors are left 0). O(1).
-  void signals(const double* y, Signals& s) const;
+  /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y with the payload mt in effect (the
+  /// tracking errors are left 0). O(1).
+  void signals(const double* y, double mt, Signals& s) const;
 
   /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
   /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
@@ -142,7 +141,6 @@ class Model {
 
  private:
   PlantParams p_;
-  double payload_;
   Layout lay_;
   double h1_, h2_;
   Eigen::VectorXd x1_, x2_;

@@ -12,8 +12,20 @@
 
 namespace flexarm {
 
-/// Plant and control stage joined into the right-hand side F. Holds scratch memory, so one System
-/// serves one thread; rhs() allocates nothing.
+/// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
+/// effect, whether a step holds it, its generation, and all scratch memory of the right-hand side. The
+/// Model beside it does not change; the control stage keeps the law's own (sampled, held, external)
+/// inputs.
+struct Data {
+  double payload = 0.0;         ///< the payload in effect (plant.mt, then plant.mt_schedule's)
+  bool in_step = false;         ///< a PayloadScope holds the payload for a step
+  long payload_generation = 0;  ///< bumped at every payload change (cached F values are stale)
+  std::vector<double> kappa;    ///< N1 + N2 + 2 curvatures
+  std::vector<double> dxc;      ///< controller-state rates when only the inputs are wanted
+};
+
+/// Plant and control stage joined into the right-hand side F. Holds its Data (scratch memory), so one
+/// System serves one thread; rhs() allocates nothing.
 class System {
  public:
   /// Validates cfg and builds the model and the controller it names.
@@ -52,7 +64,9 @@ class System {
   void sample(double t, long steps, double* y);
 
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.
-  long generation() const { return stage_.generation() + payload_generation_; }
+  long generation() const { return stage_.generation() + data_.payload_generation; }
+  /// What changes along a run besides the state (the payload in effect, scratch memory).
+  const Data& data() const { return data_; }
 
   /// Every payload the run will carry: plant.mt, then those of plant.mt_schedule.
   std::vector<double> payloads() const;
@@ -64,7 +78,7 @@ class System {
    public:
     PayloadScope(System& sys, double t, double dt);  ///< the step's payload
     PayloadScope(System& sys, double mt);            ///< this payload
-    ~PayloadScope() { sys_.in_step_ = false; }
+    ~PayloadScope() { sys_.data_.in_step = false; }
     PayloadScope(const PayloadScope&) = delete;
     PayloadScope& operator=(const PayloadScope&) = delete;
 
@@ -76,12 +90,9 @@ class System {
   Config cfg_;
   ControlStage stage_;
   Model model_;
-  std::vector<double> kappa_;  // N1 + N2 + 2 curvatures
-  std::vector<double> dxc_;    // controller-state rates when only inputs are wanted
-  bool in_step_ = false;   // a PayloadScope is open
+  Data data_;
   bool disturbed_ = false;  // any [disturbance] channel active
   std::vector<DisturbanceCourse> courses_;  // tau1, tau2, f1, f2, q1, q2
-  long payload_generation_ = 0;
   void payload_for(double t);  // outside a step: the payload at t
   Loads loads_at(double t) const;  // the disturbances acting at t
   void use_payload(double mt);

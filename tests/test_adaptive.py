@@ -246,3 +246,55 @@ def test_a_long_history_is_thinned_to_bounded_memory_and_still_covers_the_run():
     full = short.step_history()
     k = len(full) // stride - 3
     assert np.array_equal(full[stride - 1::stride][:k], h[:k])
+
+
+def test_the_record_at_a_payload_change_shows_the_new_payload():
+    cfg = adaptive(paper_config(), **{"time.duration": 0.25, "plant.mt_schedule": [[0.2, 1.0]]})
+    a = flexarm.Simulator(cfg).run()
+    b = flexarm.Simulator(cfg.replace(**{"time.integrator": "trapezoidal"})).run()
+    k = int(np.flatnonzero(np.isclose(a.t, 0.2))[0])
+    assert a.a[k] == pytest.approx(b.a[k], rel=1e-5) and a.a[k - 1] - a.a[k] > 0.03   # the 1 kg payload
+
+
+def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted():
+    cfg = adaptive(paper_config(), **{"time.duration": 0.3, "time.rtol": 1e-7, "time.atol": 1e-8})
+    whole = flexarm.Simulator(cfg).run()
+    sim = flexarm.Simulator(cfg)
+
+    def stop(fraction):
+        if fraction > 0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt) as info:
+        sim.run(progress=stop)
+    part = info.value.partial_results
+    assert sim.time == pytest.approx(sim.steps * cfg.time.dt, abs=1e-15) and 0 < sim.time < 0.3
+    rest = sim.run()
+    t = np.concatenate([part.t, rest.t])
+    assert np.array_equal(t, whole.t) and sim.time == pytest.approx(0.3, abs=1e-15)
+    theta = np.concatenate([part.theta, rest.theta])
+    assert np.abs(theta - whole.theta).max() < 1e-6          # the same trajectory, to the tolerance
+
+
+def test_a_max_step_too_small_for_the_run_is_refused_and_check_survives_an_unstable_pilot(tmp_path):
+    with pytest.raises(ConfigError, match=r"time.max_step = 1e-09 is out of range: expected max_step >= duration"):
+        adaptive(paper_config(), **{"time.duration": 1e3, "time.max_step": 1e-9})
+    with pytest.raises(ValueError, match="time.max_step"):
+        flexarm._core.validate_config({"time": {"integrator": "adaptive", "duration": 1e3, "max_step": 1e-9}})
+    import subprocess
+    import sys
+    path = tmp_path / "unstable.toml"
+    path.write_text('[time]\nintegrator = "adaptive"\nduration = 1.0\n[control]\nperiod = 0.01\n')
+    proc = subprocess.run([sys.executable, "-m", "flexarm", "check", str(path)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "steps: not estimated: the pilot run" in proc.stdout and "exploded" in proc.stdout
+
+
+def test_the_smallest_and_largest_steps_are_those_of_every_step():
+    base = adaptive(paper_config(), **{"time.max_step": 2e-5})
+    short = flexarm.Simulator(base.replace(**{"time.duration": 0.3})).run().diagnostics
+    long = flexarm.Simulator(base.replace(**{"time.duration": 0.7})).run().diagnostics
+    assert long["step_history_stride"] > 1 and short["step_history_stride"] == 1
+    assert long["smallest_step"] <= short["smallest_step"] == pytest.approx(np.min(np.asarray(short["step_history"])[:, 1]))
+    assert long["largest_step"] == pytest.approx(2e-5)

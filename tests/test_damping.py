@@ -163,3 +163,10 @@ def test_the_balances_from_records_account_for_the_recorded_dissipation(tmp_path
         with pytest.raises(ValueError, match=r"structural damping \(plant.kv1 = 0.002, plant.cv2 = 0.4\) but its "
                                              r"records hold no dissipation"):
             fn(old)
+
+
+def test_energy_refuses_kelvin_voigt_damping_on_link_2_and_lyapunov_rate_covers_it():
+    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 0.05, "plant.kv2": 1e-3})).run()
+    with pytest.raises(ValueError, match=r"plant.kv2 = 0.001 is not supported by energy\(\)"):
+        analysis.energy(res)
+    assert np.isfinite(analysis.lyapunov_rate(res).mismatch).all()

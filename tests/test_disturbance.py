@@ -331,3 +331,12 @@ def test_shaped_loads_agree_in_core_and_twin_and_keep_the_V_identity():
                          ([[0.5, 1.0], [0.2, 0.0]], "out of order")]:
         with pytest.raises(flexarm.ConfigError, match=match):
             paper_config().replace(**{"disturbance.q1_shape": shape})
+
+
+def test_shape_messages_speak_of_positions_along_the_link():
+    for shape, match in [([[0.5, 1.0], [0.2, 1.0]], r"q1_shape\[1\]\[0\] = 0.2 is out of order: expected positions "
+                                                   r"strictly increasing, after x/L = 0.5"),
+                         ([[-0.5, 1.0], [0.2, 1.0]], r"q1_shape\[0\]\[0\] = -0.5 is out of range: expected 0 <= x/L <= 1"),
+                         ([[1.5, 1.0], [2.0, 1.0]], r"q1_shape\[0\]\[0\] = 1.5 is out of range")]:
+        with pytest.raises(flexarm.ConfigError, match=match):
+            paper_config().replace(**{"disturbance.q1_shape": shape})

@@ -108,3 +108,14 @@ def test_a_change_time_beyond_any_run_is_refused_with_its_range():
 
     with pytest.raises(ValueError, match=r"plant.mt_schedule\[0\]\[0\] = 1e\+308 is out of range"):
         _core.validate_config({"plant": {"mt_schedule": [[1e308, 1.0]]}})
+
+
+def test_the_balances_from_records_follow_the_payload_schedule():
+    """lyapunov_rate and energy read the payload in effect at each record (ȧ uses mt(t))."""
+    from flexarm import analysis
+
+    cfg = paper_config().replace(**{"time.duration": 0.5, "time.dt": 1e-4, "time.record_every": 1e-4})
+    plain = analysis.lyapunov_rate(flexarm.Simulator(cfg).run())
+    changed = analysis.lyapunov_rate(flexarm.Simulator(cfg.replace(**{"plant.mt_schedule": [[0.2, 1.0]]})).run())
+    late = [np.abs(r.residual[r.t_mid > 0.25]).max() for r in (plain, changed)]
+    assert late[1] < 10 * late[0], late

@@ -228,3 +228,24 @@ def test_fig9_draws_each_law_with_one_line_style_in_every_panel(runs):
     assert styles["RBF"] == {"-"} and styles["pure boundary"] == {"--"}
     import matplotlib.pyplot as plt
     plt.close(fig)
+
+
+def test_wrong_axes_and_times_are_refused_naming_the_parameter(runs):
+    import matplotlib.pyplot as plt
+
+    res = runs["nominal"]
+    fig, ax = plt.subplots()
+    with pytest.raises(TypeError, match=r"ax = .* has the wrong type \(Figure\): expected a matplotlib Axes"):
+        plot.joint_angles(res, ax=fig)
+    for fn in (plot.uncertain_function, plot.joint_torques, plot.dashboard):
+        with pytest.raises(TypeError, match=r"fig = .* has the wrong type .*: expected a matplotlib Figure or SubFigure"):
+            fn(res, fig=ax)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match=r"t_max = .* is out of range: expected a finite time > 0 s"):
+            plot.deflection_surface(res, 1, t_max=bad)
+    plt.close(fig)
+    swapped = plot.comparison(runs["boundary"], runs["rbf"])          # labelled by the runs' own laws
+    titles = " ".join(a.get_title() for a in swapped.axes)
+    assert "fixed" in titles.split("(c)")[1] and "RBF − RBF" not in " ".join(
+        line.get_label() for a in swapped.axes for line in a.get_lines())
+    plt.close(swapped)

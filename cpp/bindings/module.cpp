@@ -624,6 +624,10 @@ PYBIND11_MODULE(_core, m) {
         d["max_newton_iterations"] = st.max_iterations; d["newton_retries"] = st.retries;
         d["factorizations"] = st.factorizations;
         d["accepted_steps"] = st.accepted; d["rejected_steps"] = st.rejected;
+        if (const AdaptiveIntegrator* a = s.adaptive()) {
+          d["smallest_step"] = a->smallest_step();
+          d["largest_step"] = a->largest_step();
+        }
         return d;
       }, "Counters of the integrator: Newton iterations, Jacobian updates and factorisations, the most\n"
          "iterations in one step (adaptive: one stage), restarts with a fresh Jacobian, accepted and\n"

@@ -198,6 +198,8 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
 }
 
 void AdaptiveIntegrator::remember(double t, double h) {
+  min_h_ = std::min(min_h_, h);
+  max_h_ = std::max(max_h_, h);
   if (++hist_skipped_ < hist_stride_) return;
   hist_skipped_ = 0;
   if (hist_n_ == kHistory) {  // full: keep every other entry (those at multiples of twice the stride)

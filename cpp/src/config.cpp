@@ -134,6 +134,9 @@ void Config::validate() const {
   if (!(time.rtol >= 1e-12 && time.rtol <= 0.1)) fail("time.rtol", "1e-12 <= rtol <= 0.1", fmt(time.rtol));
   if (!(time.atol > 0 && time.atol <= 1.0)) fail("time.atol", "0 < atol <= 1", fmt(time.atol));
   if (!(time.max_step > 0)) fail("time.max_step", "a positive step (s), or inf for none", fmt(time.max_step));
+  if (time.integrator == "adaptive" && !(time.duration / time.max_step <= kMaxSteps))
+    fail("time.max_step", ">= duration / " + fmt(kMaxSteps) + " = " + fmt(time.duration / kMaxSteps) +
+         " s (at most " + fmt(kMaxSteps) + " steps per run)", fmt(time.max_step));
 
   const ControlParams& k = control;
   if (!std::isfinite(k.period) || k.period < 0)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
 #include <cmath>
 #include <sstream>
 
@@ -353,9 +354,15 @@ struct AdaptiveObserver final : StepObserver {
     const auto now = clock::now();
     if (std::chrono::duration<double>(now - last_poll).count() < hooks.poll_seconds) return true;
     last_poll = now;
-    if (hooks.progress) hooks.progress(std::min(1.0, (t1 - t_begin) / (t_finish - t_begin)));
-    return !(hooks.interrupted && hooks.interrupted());
+    try {  // a hook that throws (a Python callback) stops the run like Ctrl-C: on the grid, then rethrown
+      if (hooks.progress) hooks.progress(std::min(1.0, (t1 - t_begin) / (t_finish - t_begin)));
+      return !(hooks.interrupted && hooks.interrupted());
+    } catch (...) {
+      pending = std::current_exception();
+      return false;
+    }
   }
+  std::exception_ptr pending;  // what a hook threw
 };
 }  // namespace
 
@@ -393,18 +400,30 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
       }
       obs.passed = steps_;
       obs.seg_end = stop;
-      System::PayloadScope scope(sys_, time(), dt_);  // one payload over the segment
-      double ta = time();
-      const double tb = t0_ + stop * dt_;
       bool done = true;
-      for (double to : onsets_)  // a disturbance onset inside: steps stop there too
-        if (done && to > ta + 1e-12 && to < tb - 1e-12) {
-          done = integ.advance(sys_, y_, ta, to, steps_, &obs);
-          ta = to;
+      {
+        System::PayloadScope scope(sys_, time(), dt_);  // one payload over the segment (not its end's record)
+        double ta = time();
+        const double tb = t0_ + stop * dt_;
+        for (double to : onsets_)  // a disturbance onset inside: steps stop there too
+          if (done && to > ta + 1e-12 && to < tb - 1e-12) {
+            done = integ.advance(sys_, y_, ta, to, steps_, &obs);
+            ta = to;
+          }
+        if (done) done = integ.advance(sys_, y_, ta, tb, steps_, &obs);
+        if (!done) {
+          // interrupted: land on the next grid point first, so that the time stays on the grid and a
+          // resumed run records where an uninterrupted one would
+          const long k = std::min(stop, obs.passed + 1);
+          integ.advance(sys_, y_, integ.time(), t0_ + k * dt_, steps_, nullptr);
+          steps_ = k;
         }
-      if (done) done = integ.advance(sys_, y_, ta, tb, steps_, &obs);
+      }
       if (!done) {
-        settle();
+        check_state();
+        sys_.sample(time(), steps_, y_.data());
+        if (rec && steps_ % stride_ == 0 && rec->rows < rec->capacity) record_row(*rec);
+        if (obs.pending) std::rethrow_exception(obs.pending);
         throw Interrupted();
       }
       steps_ = stop;
@@ -415,7 +434,7 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
   } catch (const Interrupted&) {
     throw;
   } catch (...) {
-    settle();
+    if (!obs.pending) settle();  // a failure: the time follows the last accepted step (a hook's: on the grid)
     throw;
   }
   if (hooks.progress) hooks.progress(1.0);

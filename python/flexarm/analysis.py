@@ -517,7 +517,10 @@ def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
     p = res.config.plant
     th2, dth2 = res.theta[:, 1], res.dtheta[:, 1]
     h2 = float(res.x2[1] - res.x2[0])
-    a_dot = (p.rho2 * p.L2 + p.mt) * np.sin(2.0 * th2) * dth2
+    mt = np.full(res.t.shape, float(p.mt))      # the payload in effect at each record (plant.mt_schedule)
+    for t_change, m in p.mt_schedule:
+        mt[res.t >= t_change * (1.0 - 1e-12)] = m
+    a_dot = (p.rho2 * p.L2 + mt) * np.sin(2.0 * th2) * dth2
     mu_dot = -p.rho2 * h2 * np.cos(th2) * np.sin(th2) * dth2
     return a_dot, mu_dot
 
@@ -628,6 +631,10 @@ def energy(res: Results) -> EnergyBalance:
         raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
                          "(the rotary tip inertias are not in V)")
     D, P = _recorded_powers(res, "energy()")
+    if p.kv2:
+        raise ValueError(f"plant.kv2 = {p.kv2:g} is not supported by energy(): the Kelvin-Voigt part of link 2's root "
+                         "moment, which the root_moment term needs, reads link 2's node velocities, which runs do not "
+                         "record (lyapunov_rate() covers kv2)")
     if cfg.target.profile != "step":
         raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
                          "'step' (V's rates are then the joint rates)")

@@ -293,8 +293,10 @@ def _cmd_config(args) -> int:
 
 #: Largest state for which `flexarm check` computes the modes (a dense eigenproblem, O(n³)).
 MODES_MAX_STATE = 2000
-#: Share of time.duration that `flexarm check` integrates to estimate an adaptive run's steps.
+#: Share of time.duration that `flexarm check` integrates to estimate an adaptive run's steps, and
+#: the most wall time it spends on it (s).
 PILOT_SHARE = 0.1
+PILOT_SECONDS = 5.0
 
 
 def _expected_steps(cfg) -> dict:
@@ -308,17 +310,36 @@ def _expected_steps(cfg) -> dict:
     grid = int(math.ceil(cfg.time.duration / cfg.time.dt - 1e-9))
     if cfg.time.integrator != "adaptive":
         return {"kind": "fixed", "steps": grid}
-    n = max(1, int(math.ceil(PILOT_SHARE * grid)))
-    sim = Simulator(cfg)
+    from .errors import NumericalInstabilityError
+
+    class _Budget(Exception):
+        pass
+
     t0 = _time.perf_counter()
-    sim.step(n)
+
+    def budget(_fraction: float) -> None:          # the pilot takes at most PILOT_SECONDS of wall time
+        if _time.perf_counter() - t0 > PILOT_SECONDS:
+            raise _Budget
+
+    sim = Simulator(cfg)
+    failure = None
+    try:
+        sim.run(PILOT_SHARE * cfg.time.duration, progress=budget)
+    except _Budget:
+        pass
+    except NumericalInstabilityError as err:
+        failure = _one_line(err)
     wall = _time.perf_counter() - t0
     st = sim.newton_stats()
-    share = n / grid
+    share = sim.time / cfg.time.duration
+    if failure is not None or share <= 0:
+        return {"kind": "adaptive", "steps": None, "pilot_time": sim.time, "pilot_wall_time": wall,
+                "pilot_accepted": st["accepted_steps"], "pilot_rejected": st["rejected_steps"],
+                "wall_time_estimate": None, "failure": failure or "no step completed"}
     return {"kind": "adaptive", "pilot_time": sim.time, "pilot_wall_time": wall,
             "pilot_accepted": st["accepted_steps"], "pilot_rejected": st["rejected_steps"],
-            "steps": int(round(st["accepted_steps"] / share)),
-            "wall_time_estimate": wall / share}
+            "steps": int(round(st["accepted_steps"] / share)), "wall_time_estimate": wall / share,
+            "failure": None}
 
 
 def _cmd_check(args) -> int:
@@ -385,6 +406,9 @@ def _cmd_check(args) -> int:
     steps = _expected_steps(cfg)
     if steps["kind"] == "fixed":
         print(f"steps: {steps['steps']} of dt = {cfg.time.dt:g} s")
+    elif steps["failure"] is not None:
+        print(f"steps: not estimated: the pilot run over the first {PILOT_SHARE * cfg.time.duration:g} s failed "
+              f"({steps['failure']})")
     else:
         print(f"steps: {steps['pilot_accepted']} accepted (+{steps['pilot_rejected']} rejected) over the first "
               f"{steps['pilot_time']:g} s (a pilot run, {steps['pilot_wall_time']:.3g} s of wall time); about "

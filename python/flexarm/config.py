@@ -397,8 +397,12 @@ class Schedule(Constraint):
 
     value: Real = Real(lo=0.0)
     t_from_zero: bool = False  # t >= 0 allowed (a time series), else t > 0 (changes after the start)
+    position: bool = False     # pairs [x/L, factor] along a link, x/L in [0, 1]
 
     def describe(self, name: str) -> str:
+        if self.position:
+            return ("a list of [x/L, factor] pairs with 0 <= x/L <= 1 strictly increasing and "
+                    f"{self.value.describe('factor')} (empty: uniform)")
         return (f"a list of [t, value] pairs with {'0 <=' if self.t_from_zero else '0 <'} t strictly increasing and "
                 f"{self.value.describe('value')} (empty: {'none' if self.t_from_zero else 'no change'})")
 
@@ -419,11 +423,16 @@ class Schedule(Constraint):
             if pair is None or len(pair) != 2:
                 raise ConfigError(_message(f"{path}[{k}]", row, "is not a [t, value] pair",
                                            self.describe(name), doc), path)
-            t = Real(lo=0.0, lo_strict=not self.t_from_zero).validate(f"{path}[{k}][0]", "t", pair[0], doc)
-            v = self.value.validate(f"{path}[{k}][1]", "value", pair[1], doc)
+            if self.position:
+                t = Real(lo=0.0, hi=1.0, lo_strict=False).validate(f"{path}[{k}][0]", "x/L", pair[0], doc)
+            else:
+                t = Real(lo=0.0, lo_strict=not self.t_from_zero).validate(f"{path}[{k}][0]", "t", pair[0], doc)
+            v = self.value.validate(f"{path}[{k}][1]", "factor" if self.position else "value", pair[1], doc)
             if out and not t > out[-1][0]:
+                after = f"x/L = {_fmt(out[-1][0])}" if self.position else f"t = {_fmt(out[-1][0])} s"
+                what = "positions" if self.position else "times"
                 raise ConfigError(_message(f"{path}[{k}][0]", pair[0], "is out of order",
-                                           f"times strictly increasing, after t = {_fmt(out[-1][0])} s", doc), path)
+                                           f"{what} strictly increasing, after {after}", doc), path)
             out.append((t, v))
         return tuple(out)
 
@@ -843,6 +852,10 @@ class TimeConfig(_Section):
                                        f"at most {_fmt(MAX_STEPS)} steps of time.dt = {_fmt(self.dt)} s, i.e. "
                                        f"duration <= {_fmt(MAX_STEPS * self.dt)} s", "simulated time"),
                               "time.duration")
+        if self.integrator == "adaptive" and not self.duration / self.max_step <= MAX_STEPS:
+            raise ConfigError(_message("time.max_step", self.max_step, "is out of range",
+                                       f"max_step >= duration / {_fmt(MAX_STEPS)} = {_fmt(self.duration / MAX_STEPS)} s "
+                                       f"(at most {_fmt(MAX_STEPS)} steps per run)", "largest step"), "time.max_step")
         if not math.isfinite(self.record_every / self.dt):
             raise ConfigError(_message("time.record_every", self.record_every, "is out of range",
                                        f"record_every <= duration = {_fmt(self.duration)} s",
@@ -1046,7 +1059,7 @@ class DisturbanceConfig(_Section):
         Schedule(Real(), t_from_zero=True))
     q1_shape: Tuple[Tuple[float, float], ...] = _param(
         (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 1 (linear in between, the end "
-        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True))
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))
 
     q2_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 2: 'none', "
                         "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
@@ -1062,7 +1075,7 @@ class DisturbanceConfig(_Section):
         Schedule(Real(), t_from_zero=True))
     q2_shape: Tuple[Tuple[float, float], ...] = _param(
         (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 2 (linear in between, the end "
-        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True))
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))
 
 
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
@@ -1176,12 +1189,8 @@ class Config:
                                            "nonzero for kind 'series' (it scales the series: 1 takes it as given)",
                                            "scale of the series"), f"disturbance.{ch}_amplitude")
             shape = getattr(dist, f"{ch}_shape", ())
-            if shape and (len(shape) < 2 or shape[-1][0] > 1.0):
-                k = len(shape) - 1
-                raise ConfigError(_message(f"disturbance.{ch}_shape[{k}][0]" if len(shape) >= 2 else f"disturbance.{ch}_shape",
-                                           shape[-1][0] if len(shape) >= 2 else [list(r) for r in shape],
-                                           "is out of range" if len(shape) >= 2 else "is too short",
-                                           "positions x/L in [0, 1]" if len(shape) >= 2 else
+            if len(shape) == 1:
+                raise ConfigError(_message(f"disturbance.{ch}_shape", [list(r) for r in shape], "is too short",
                                            "empty (uniform) or at least 2 [x/L, factor] pairs", "the load's shape"),
                                   f"disturbance.{ch}_shape")
             if kind != "series" and series:

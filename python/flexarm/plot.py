@@ -59,8 +59,31 @@ def _ids(ax) -> frozenset:
 def _own_figure(fig, **kw):
     """(figure to draw on, whether it is ours): a new constrained-layout figure, or the caller's."""
     if fig is not None:
+        from matplotlib.figure import FigureBase
+
+        if not isinstance(fig, FigureBase):
+            raise TypeError(f"fig = {fig!r} has the wrong type ({type(fig).__name__}): expected a matplotlib "
+                            "Figure or SubFigure (for one axes, the single-panel figures take ax=)")
         return fig, False
     return _plt().figure(layout="constrained", **kw), True
+
+
+def _check_ax(ax) -> None:
+    from matplotlib.axes import Axes
+
+    if not isinstance(ax, Axes):
+        raise TypeError(f"ax = {ax!r} has the wrong type ({type(ax).__name__}): expected a matplotlib Axes "
+                        "(the multi-panel figures take fig=, a Figure or SubFigure)")
+
+
+def _t_max(res: Results, t_max: Optional[float]) -> float:
+    if t_max is None:
+        return active_time(res)
+    value = float(t_max)
+    if not (math.isfinite(value) and value > res.t[0]):
+        raise ValueError(f"t_max = {t_max!r} is out of range: expected a finite time > {res.t[0]:g} s "
+                         "(the run's start), or None for the active time")
+    return value
 
 
 def _label(res: Results) -> str:
@@ -127,6 +150,7 @@ def joint_angles(res: Results, ax: Any = None):
     own = ax is None
     if own:
         fig, ax = _plt().subplots(figsize=(7, 4), layout="constrained")
+    _check_ax(ax)
     before = _ids(ax)
     _angles(ax, [res])
     ts = [_settling(res, i) for i in range(2)]
@@ -235,10 +259,11 @@ def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = Non
     """
     if link not in (1, 2):
         raise ValueError(f"link must be 1 or 2, got {link!r}")
-    if ax is not None and getattr(ax, "name", "") != "3d":
-        raise ValueError(f"ax must be a 3D axes (projection='3d'), got a {getattr(ax, 'name', type(ax).__name__)!r} "
-                         "axes")
-    t_max = active_time(res) if t_max is None else float(t_max)
+    if ax is not None:
+        _check_ax(ax)
+        if getattr(ax, "name", "") != "3d":
+            raise ValueError(f"ax must be a 3D axes (projection='3d'), got a {ax.name!r} axes")
+    t_max = _t_max(res, t_max)
     title = f"Deflection of link {link}, u{link}(x{link}, t), {_label(res)} controller{_rest(res, link, t_max)}"
     if ax is None:
         fig = _plt().figure(figsize=(8.6, 5.5))
@@ -354,7 +379,7 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     for res, ls in zip(runs[1:], _RUN_STYLES[1:]):
         for i, col in enumerate(_COLORS):
             diff = np.interp(rbf.t, res.t, res.theta[:, i]) - rbf.theta[:, i]
-            axd.plot(rbf.t, diff, color=col, ls=ls, lw=1.2, label=f"θ{i + 1}, {_short_label(res)} − RBF")
+            axd.plot(rbf.t, diff, color=col, ls=ls, lw=1.2, label=f"θ{i + 1}, {_short_label(res)} − {_short_label(rbf)}")
     axd.axhline(0.0, color="k", lw=0.6)
     axd.set_xlabel("time t (s)")
     axd.set_ylabel("Δθ (rad)")
@@ -364,13 +389,13 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     _a(axb, runs, styles=_RUN_STYLES)
     axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(
         f"{_short_label(r)} {_fmt_s(_tracking(r))}" for r in runs), fontsize="medium")
-    t_max = active_time(rbf) if t_max is None else float(t_max)
+    t_max = _t_max(rbf, t_max)
     for k, (link, tag) in enumerate(((1, "c"), (2, "d"))):
         ax = fig.add_subplot(grid[1, k], projection="3d")
         surf = _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
         drawn.append(fig.colorbar(surf, ax=ax, shrink=0.55, pad=0.08, label=f"u{link} (m)"))
         drawn += _artists(ax)
-        ax.set_title(f"({tag}) deflection u{link}(x{link}, t), RBF{_rest(rbf, link, t_max)}",
+        ax.set_title(f"({tag}) deflection u{link}(x{link}, t), {_short_label(rbf)}{_rest(rbf, link, t_max)}",
                      fontsize="medium")
     fig.suptitle(("Comparison with pure boundary control" if not others else
                   "The paper's law against fixed, adaptive and identified estimates") +

@@ -9,7 +9,6 @@ changes the simulation.
 """
 from __future__ import annotations
 
-import math
 import numbers
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
@@ -289,9 +288,7 @@ class Simulator:
         if self.config.time.integrator == "adaptive":
             history = self.step_history()
             diag.update(rtol=self.config.time.rtol, atol=self.config.time.atol,
-                        step_history=history, step_history_stride=self.history_stride(),
-                        smallest_step=float(history[:, 1].min(initial=math.inf)),
-                        largest_step=float(history[:, 1].max(initial=0.0)))
+                        step_history=history, step_history_stride=self.history_stride())
         return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
                        diagnostics=diag, **arrays)
 

@@ -18,7 +18,8 @@ __all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "
 
 #: Run diagnostics copied into the summary when present.
 DIAGNOSTIC_KEYS = ("backend", "integrator", "dt", "steps", "wall_time", "stability_limit",
-                   "newton_iterations", "jacobian_updates", "max_newton_iterations")
+                   "newton_iterations", "jacobian_updates", "max_newton_iterations",
+                   "accepted_steps", "rejected_steps")
 #: Keys of a summary whose values are text (every other key is a number, NaN when it never happened).
 TEXT_KEYS = ("backend", "integrator")
 
@@ -28,7 +29,8 @@ def unit(key: str) -> str:
     ``"1"`` for counts, ``""`` for text)."""
     if key in TEXT_KEYS:
         return ""
-    if key in ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations"):
+    if key in ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations", "accepted_steps",
+               "rejected_steps"):
         return "1"
     if "time" in key or key in ("dt", "stability_limit"):
         return "s"
@@ -169,6 +171,9 @@ def format_summary(s: Dict[str, Any]) -> str:
     if s.get("stability_limit") is not None:
         lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
     if "wall_time" in s:
+        steps = (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
+                 f"{s.get('steps')} intervals of dt" if s.get("integrator") == "adaptive" and "accepted_steps" in s
+                 else f"{s.get('steps')} steps")
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
-                     f"{s.get('steps')} steps in {_f(s['wall_time'], 's', 3)}")
+                     f"{steps} in {_f(s['wall_time'], 's', 3)}")
     return "\n".join(lines)

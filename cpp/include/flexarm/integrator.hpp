@@ -8,6 +8,7 @@
 //                control, dense output and Jacobian reuse across steps (adaptive.cpp)
 #pragma once
 
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -133,6 +134,9 @@ class AdaptiveIntegrator final : public Integrator {
   const double* step_ends() const { return hist_t_.data(); }
   const double* step_sizes() const { return hist_h_.data(); }
   long history_size() const { return hist_n_; }
+  /// The smallest and largest accepted step since construction (every step, not only the history's).
+  double smallest_step() const { return min_h_; }
+  double largest_step() const { return max_h_; }
   long history_stride() const { return hist_stride_; }
   static constexpr long kHistory = 16384;
 
@@ -162,6 +166,7 @@ class AdaptiveIntegrator final : public Integrator {
   Eigen::VectorXd y0_, f0_, y1_, f1_;
   std::vector<double> hist_t_, hist_h_;  // kHistory entries each, hist_n_ of them used
   long hist_n_ = 0, hist_stride_ = 1, hist_skipped_ = 0;
+  double min_h_ = std::numeric_limits<double>::infinity(), max_h_ = 0.0;
   void remember(double t, double h);
 };
 

@@ -387,13 +387,15 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     axd.legend(fontsize="x-small", ncol=2, loc="upper right")
     axb = fig.add_subplot(grid[0, 1])
     _a(axb, runs, styles=_RUN_STYLES)
-    axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(
-        f"{_short_label(r)} {_fmt_s(_tracking(r))}" for r in runs), fontsize="medium")
+    tracking = [f"{_short_label(r)} {_fmt_s(_tracking(r))}" for r in runs]
+    half = (len(tracking) + 1) // 2
+    axb.set_title("(b) uncertain function a(t) and the estimates\n|a − â| ≤ 2 % a from: " + ", ".join(tracking[:half])
+                  + ("\n" + ", ".join(tracking[half:]) if len(tracking) > 2 else
+                     (", " + ", ".join(tracking[half:]) if tracking[half:] else "")), fontsize="medium")
     t_max = _t_max(rbf, t_max)
     for k, (link, tag) in enumerate(((1, "c"), (2, "d"))):
         ax = fig.add_subplot(grid[1, k], projection="3d")
-        surf = _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)
-        drawn.append(fig.colorbar(surf, ax=ax, shrink=0.55, pad=0.08, label=f"u{link} (m)"))
+        _surface(ax, rbf, link, t_max, max_rows=150, zoom=1.0)   # (the z axis gives u in m: no colorbar, no room)
         drawn += _artists(ax)
         ax.set_title(f"({tag}) deflection u{link}(x{link}, t), {_short_label(rbf)}{_rest(rbf, link, t_max)}",
                      fontsize="medium")

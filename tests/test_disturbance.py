@@ -340,3 +340,14 @@ def test_shape_messages_speak_of_positions_along_the_link():
                          ([[1.5, 1.0], [2.0, 1.0]], r"q1_shape\[0\]\[0\] = 1.5 is out of range")]:
         with pytest.raises(flexarm.ConfigError, match=match):
             paper_config().replace(**{"disturbance.q1_shape": shape})
+
+
+def test_the_sub_table_form_works_in_replace_and_unknown_channels_get_a_suggestion():
+    nested = paper_config().replace(disturbance={"f2": {"kind": "sine", "amplitude": 1.0, "frequency": 3.0}})
+    flat = paper_config().replace(**{"disturbance.f2_kind": "sine", "disturbance.f2_amplitude": 1.0,
+                                     "disturbance.f2_frequency": 3.0})
+    assert nested == flat
+    with pytest.raises(flexarm.ConfigError, match=r"unknown channel 'disturbance.f3'; .*f2"):
+        flexarm.Config.from_toml('[disturbance.f3]\nkind = "sine"\n')
+    with pytest.raises(flexarm.ConfigError, match="unknown channel 'disturbance.f3'"):
+        paper_config().replace(disturbance={"f3": {"kind": "sine"}})

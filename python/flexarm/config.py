@@ -969,8 +969,23 @@ class DisturbanceConfig(_Section):
     def from_dict(cls, d: Mapping[str, Any]) -> Any:
         """As :meth:`_Section.from_dict`; a channel may also be a sub-table of its fields without the
         prefix (``{"f2": {"kind": "sine", ...}}`` for ``f2_kind = "sine"``, ...)."""
-        if not isinstance(d, Mapping) or not any(isinstance(d.get(ch), Mapping) for ch in DISTURBANCE_CHANNELS):
-            return super().from_dict(d)
+        return super().from_dict(cls.flatten(d))
+
+    @classmethod
+    def flatten(cls, d: Any) -> Any:
+        """The mapping with each channel sub-table (``{"f2": {"kind": ...}}``) as flat fields
+        (``{"f2_kind": ...}``); anything else as it is. A table under a name that is not a channel is
+        refused with the closest channel."""
+        if not isinstance(d, Mapping):
+            return d
+        for key, value in d.items():
+            if isinstance(value, Mapping) and key not in DISTURBANCE_CHANNELS:
+                close = _suggest(str(key), DISTURBANCE_CHANNELS)
+                hint = f"did you mean [disturbance.{close}]?" if close else \
+                    "the channels are " + ", ".join(DISTURBANCE_CHANNELS)
+                raise ConfigError(f"unknown channel 'disturbance.{key}'; {hint}", f"disturbance.{key}")
+        if not any(isinstance(d.get(ch), Mapping) for ch in DISTURBANCE_CHANNELS):
+            return d
         flat: Dict[str, Any] = {k: v for k, v in d.items() if not (k in DISTURBANCE_CHANNELS and isinstance(v, Mapping))}
         for ch in DISTURBANCE_CHANNELS:
             table = d.get(ch)
@@ -986,7 +1001,7 @@ class DisturbanceConfig(_Section):
                     raise ConfigError(f"disturbance.{name} is given twice: as {name} and in [disturbance.{ch}] "
                                       f"as {key}; keep one", f"disturbance.{name}")
                 flat[name] = value
-        return super().from_dict(flat)
+        return flat
 
     def active(self) -> Tuple[str, ...]:
         """The channels that act: a kind other than "none" and a nonzero amplitude."""
@@ -1383,6 +1398,9 @@ class Config:
         for name, cls in SECTIONS.items():
             base = whole.get(name, getattr(self, name))
             updates = dict(dotted[name])
+            flatten = getattr(cls, "flatten", None)    # sub-tables (the disturbance channels)
+            if isinstance(base, Mapping) and flatten is not None:
+                base = flatten(base)
             if isinstance(base, Mapping):
                 for key in base:
                     if key not in cls.field_names():  # type: ignore[attr-defined]

@@ -2,6 +2,7 @@
 #include "flexarm/config.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "flexarm/controller.hpp"
@@ -168,6 +169,22 @@ void Config::validate() const {
   const DisturbanceParams& dist = disturbance;
   const std::pair<const char*, const DisturbanceChannel*> channels[] = {
       {"tau1", &dist.tau1}, {"tau2", &dist.tau2}, {"f1", &dist.f1}, {"f2", &dist.f2}, {"q1", &dist.q1}, {"q2", &dist.q2}};
+  // a list of [a, b] pairs: a finite in [lo, hi] and strictly increasing, b finite
+  auto pairs = [&](const std::string& field, const std::vector<std::vector<double>>& rows, double lo, double hi,
+                   const char* pair, const char* first, const char* firsts) {
+    for (size_t k = 0; k < rows.size(); ++k) {
+      const std::string idx = field + "[" + std::to_string(k) + "]";
+      const auto& row = rows[k];
+      if (row.size() != 2) fail(idx, std::string("a ") + pair + " pair", std::to_string(row.size()) + " entries");
+      if (!(row[0] >= lo && row[0] <= hi))
+        fail(idx + "[0]", std::string("a finite ") + first +
+             (hi < std::numeric_limits<double>::max() ? " in [" + fmt(lo) + ", " + fmt(hi) + "]" : " >= " + fmt(lo)),
+             fmt(row[0]));
+      finite(idx + "[1]", row[1]);
+      if (k > 0 && !(row[0] > rows[k - 1][0]))
+        fail(idx + "[0]", std::string(firsts) + " strictly increasing, after " + fmt(rows[k - 1][0]), fmt(row[0]));
+    }
+  };
   for (const auto& [name, ch] : channels) {
     const std::string f = std::string("disturbance.") + name;
     one_of(f + "_kind", ch->kind, {"none", "constant", "step", "sine", "noise", "series"});
@@ -183,28 +200,12 @@ void Config::validate() const {
     if (ch->kind == "noise" && ch->amplitude < 0)
       fail(f + "_amplitude", ">= 0: the standard deviation of a 'noise' disturbance", fmt(ch->amplitude));
     if (ch->seed < 0) fail(f + "_seed", "an integer >= 0", std::to_string(ch->seed));
-    for (size_t k = 0; k < ch->series.size(); ++k) {
-      const std::string idx = f + "_series[" + std::to_string(k) + "]";
-      const auto& row = ch->series[k];
-      if (row.size() != 2) fail(idx, "a [t, value] pair", std::to_string(row.size()) + " entries");
-      if (!std::isfinite(row[0]) || row[0] < 0) fail(idx + "[0]", "a finite time >= 0 s", fmt(row[0]));
-      finite(idx + "[1]", row[1]);
-      if (k > 0 && !(row[0] > ch->series[k - 1][0]))
-        fail(idx + "[0]", "times strictly increasing, after " + fmt(ch->series[k - 1][0]), fmt(row[0]));
-    }
+    pairs(f + "_series", ch->series, 0.0, std::numeric_limits<double>::max(), "[t, value]", "time", "times");
     if (ch->kind == "series" && ch->series.size() < 2)
       fail(f + "_series", "at least 2 [t, value] pairs for kind 'series'", std::to_string(ch->series.size()) + " pairs");
     if (ch->kind == "series" && ch->amplitude == 0.0)
       fail(f + "_amplitude", "nonzero for kind 'series' (it scales the series: 1 takes it as given)", fmt(ch->amplitude));
-    for (size_t k = 0; k < ch->shape.size(); ++k) {
-      const std::string idx = f + "_shape[" + std::to_string(k) + "]";
-      const auto& row = ch->shape[k];
-      if (row.size() != 2) fail(idx, "an [x/L, factor] pair", std::to_string(row.size()) + " entries");
-      if (!(row[0] >= 0 && row[0] <= 1)) fail(idx + "[0]", "a position x/L in [0, 1]", fmt(row[0]));
-      finite(idx + "[1]", row[1]);
-      if (k > 0 && !(row[0] > ch->shape[k - 1][0]))
-        fail(idx + "[0]", "positions strictly increasing, after " + fmt(ch->shape[k - 1][0]), fmt(row[0]));
-    }
+    pairs(f + "_shape", ch->shape, 0.0, 1.0, "[x/L, factor]", "position x/L", "positions");
     if (ch->shape.size() == 1)
       fail(f + "_shape", "empty (uniform) or at least 2 [x/L, factor] pairs", "1 pair");
     if (ch->kind != "series" && !ch->series.empty())

@@ -98,10 +98,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     }
     sys_.stage().set_checks(true);
     ybuf_.setZero(y_.size());
-    const DisturbanceParams& d = cfg.disturbance;
-    for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2})
-      for (double t : DisturbanceCourse(*c).breaks()) onsets_.push_back(t);
-    std::sort(onsets_.begin(), onsets_.end());
+    onsets_ = sys_.disturbance_breaks();
   } else {
     sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
     try {

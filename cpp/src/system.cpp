@@ -20,6 +20,8 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
   data_.kappa.assign(L.N1 + L.N2 + 2, 0.0);
   data_.dxc.assign(L.nc, 0.0);
   disturbed_ = cfg_.disturbance.any();
+  const PlantParams& p = cfg_.plant;
+  damped_ = p.kv1 != 0.0 || p.kv2 != 0.0 || p.cv1 != 0.0 || p.cv2 != 0.0;
   const DisturbanceParams& d = cfg_.disturbance;
   for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2}) courses_.emplace_back(*c);
 }
@@ -85,7 +87,16 @@ Loads System::loads_at(double t) const {
   return loads;
 }
 
+std::vector<double> System::disturbance_breaks() const {
+  std::vector<double> out;
+  for (const DisturbanceCourse& c : courses_)
+    for (double t : c.breaks()) out.push_back(t);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 double System::dissipation(double t, const double* y) {
+  if (!damped_) return 0.0;
   payload_for(t);
   Signals s;
   model_.signals(y, data_.payload, s);

@@ -194,23 +194,41 @@ class Course:
     seed: int = 0
     series: Tuple[Tuple[float, float], ...] = ()
 
-    def _noise(self) -> Tuple[np.ndarray, np.ndarray]:
+    def __post_init__(self) -> None:
+        # computed once (frozen: set through object.__setattr__): the noise's frequencies and phases,
+        # the series' knots and values
         w = 2.0 * math.pi * self.frequency * np.arange(1, NOISE_COMPONENTS + 1) / NOISE_COMPONENTS
         state, phases = self.seed, []
-        for _ in range(NOISE_COMPONENTS):
+        for _ in range(NOISE_COMPONENTS if self.kind == "noise" else 0):
             state, z = _splitmix(state)
             phases.append(2.0 * math.pi * ((z >> 11) * (1.0 / 9007199254740992.0)))
-        return w, np.array(phases)
+        object.__setattr__(self, "_w", w)
+        object.__setattr__(self, "_phases", np.array(phases))
+        object.__setattr__(self, "_ts", np.array([q[0] for q in self.series], dtype=float))
+        object.__setattr__(self, "_vs", np.array([q[1] for q in self.series], dtype=float))
+
+    def _noise(self) -> Tuple[np.ndarray, np.ndarray]:
+        return self._w, self._phases  # type: ignore[attr-defined]
+
+    def breaks(self) -> Tuple[float, ...]:
+        """The times after 0 at which the course is not smooth (as the core's)."""
+        if self.kind == "series":
+            times: Tuple[float, ...] = (self.series[0][0], self.series[-1][0])
+        elif self.kind in ("step", "sine", "noise"):
+            times = (self.start,)
+        else:
+            times = ()
+        return tuple(t for t in times if t > 0.0)
 
     def value(self, t: float) -> float:
         kind, amp = self.kind, self.amplitude
         if kind == "constant":
             return amp
         if kind == "series":
-            ts = [p[0] for p in self.series]
+            ts = self._ts  # type: ignore[attr-defined]
             if t < ts[0] or t > ts[-1]:
                 return 0.0
-            return amp * float(np.interp(t, ts, [p[1] for p in self.series]))
+            return amp * float(np.interp(t, ts, self._vs))  # type: ignore[attr-defined]
         if t < self.start:
             return 0.0
         if kind == "step":
@@ -225,7 +243,7 @@ class Course:
         if kind == "constant":
             return amp * t
         if kind == "series":
-            ts, vs = np.array([p[0] for p in self.series]), np.array([p[1] for p in self.series])
+            ts, vs = self._ts, self._vs  # type: ignore[attr-defined]
             if t <= ts[0]:
                 return 0.0
             upto = min(t, float(ts[-1]))
@@ -258,23 +276,13 @@ def _disturbance_channels(cfg: Any) -> Dict[str, Course]:
             for ch in d.active()}
 
 
-def disturbance_value(channel: Course, t: float) -> float:
-    """A channel's disturbance at t (:meth:`Course.value`)."""
-    return channel.value(t)
-
-
-def disturbance_integral(channel: Course, t: float) -> float:
-    """Its integral from 0 to t, in closed form (:meth:`Course.integral`)."""
-    return channel.integral(t)
-
-
 def loads(model: Model, t: float) -> Dict[str, float]:
     """The disturbances at t, and the integrals of f2 and q2 since t = 0 (from which the plant forms
     D2, the impulse given to link 2's nodes)."""
-    out = {ch: disturbance_value(model.disturbance[ch], t) if ch in model.disturbance else 0.0
+    out = {ch: model.disturbance[ch].value(t) if ch in model.disturbance else 0.0
            for ch in DISTURBANCE_CHANNELS}
     for ch in ("f2", "q2"):
-        out[f"{ch}_integral"] = disturbance_integral(model.disturbance[ch], t) if ch in model.disturbance else 0.0
+        out[f"{ch}_integral"] = model.disturbance[ch].integral(t) if ch in model.disturbance else 0.0
     return out
 
 
@@ -1580,9 +1588,7 @@ class Simulator:
         elif tcfg.integrator == "adaptive":
             self._integrator = AdaptiveIntegrator(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
                                                   float(tcfg.max_step))
-            self._onsets = sorted(t for c in self._model.disturbance.values() for t in
-                                  ((c.series[0][0], c.series[-1][0]) if c.kind == "series" else
-                                   (c.start,) if c.kind in ("step", "sine", "noise") else ()) if t > 0.0)
+            self._onsets = sorted(t for c in self._model.disturbance.values() for t in c.breaks())
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 

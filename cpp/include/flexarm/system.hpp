@@ -59,6 +59,8 @@ class System {
   double dissipation(double t, const double* y);
   /// The power the disturbances put into V at (t, y) (W; Model::disturbance_power); 0 without any.
   double disturbance_power(double t, const double* y);
+  /// The times after 0 at which a disturbance is not smooth (its onsets, a series' ends), sorted.
+  std::vector<double> disturbance_breaks() const;
 
   /// Sampled-data control at the current state (ControlStage::sample).
   void sample(double t, long steps, double* y);
@@ -92,6 +94,7 @@ class System {
   Model model_;
   Data data_;
   bool disturbed_ = false;  // any [disturbance] channel active
+  bool damped_ = false;     // any structural damping
   std::vector<DisturbanceCourse> courses_;  // tau1, tau2, f1, f2, q1, q2
   void payload_for(double t);  // outside a step: the payload at t
   Loads loads_at(double t) const;  // the disturbances acting at t

@@ -533,11 +533,11 @@ PYBIND11_MODULE(_core, m) {
            }, py::arg("inputs"), py::arg("mode") = "replace",
            "Hold inputs (tau1, tau2, f1, f2) from now on (None releases them): 'replace' the law's, or 'add' to them.")
       .def_property_readonly("held", [](const Simulator& s) -> py::object {
-        const ControlStage& st = s.system().stage();
-        if (st.external_mode() == External::None) return py::none();
-        const Inputs& u = st.external();
+        const ControlData& d = s.system().data().control;
+        if (d.external == External::None) return py::none();
+        const Inputs& u = d.ext;
         return py::make_tuple(py::make_tuple(u.tau1, u.tau2, u.f1, u.f2),
-                              st.external_mode() == External::Replace ? "replace" : "add");
+                              d.external == External::Replace ? "replace" : "add");
       })
       .def("step", [](Simulator& s, long n) {
              if (n < 0) throw py::value_error("n = " + std::to_string(n) + " is out of range: expected n >= 0");

@@ -34,9 +34,14 @@ ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
       L1_(cfg.plant.L1),
       L2_(cfg.plant.L2),
       nc_(law_->state_size()),
-      cstride_(cfg.control_stride()),
-      rng_(static_cast<uint64_t>(cfg.control.seed)),
-      dxc_(nc_, 0.0) {}
+      cstride_(cfg.control_stride()) {}
+
+ControlData ControlStage::make_data() const {
+  ControlData d;
+  d.rng.seed(static_cast<uint64_t>(ctl_.seed));
+  d.dxc.assign(nc_, 0.0);
+  return d;
+}
 
 Signals ControlStage::withheld(Signals s) {
   s.a = s.a_dot = std::numeric_limits<double>::quiet_NaN();  // not for a law that does not read them
@@ -84,16 +89,16 @@ void ControlStage::track(double t, Signals& s) const {
   s.de2 = s.dtheta2 - dth_d[1];
 }
 
-Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc) const {
+Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const double* xc, double* dxc) const {
   track(t, s);
-  if (ext_mode_ == External::Replace || holding_) {
+  if (d.external == External::Replace || d.holding) {
     for (int i = 0; i < nc_; ++i) dxc[i] = 0.0;  // the law moves at the samples only (or not at all)
-    if (ext_mode_ == External::Replace) return sampled() ? saturate(ext_) : ext_;
+    if (d.external == External::Replace) return sampled() ? saturate(d.ext) : d.ext;
   }
   Inputs in;
-  if (holding_) {
-    in = held_;
-  } else if (checks_) {
+  if (d.holding) {
+    in = d.held;
+  } else if (d.checks) {
     in = checked(law_->compute(withhold_ ? withheld(s) : s, xc, dxc), dxc);
   } else {
     // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
@@ -106,31 +111,31 @@ Inputs ControlStage::inputs(double t, Signals& s, const double* xc, double* dxc)
       for (int i = 0; i < nc_; ++i) dxc[i] = nan;
     }
   }
-  if (ext_mode_ == External::Add) {
-    in.tau1 += ext_.tau1;
-    in.tau2 += ext_.tau2;
-    in.f1 += ext_.f1;
-    in.f2 += ext_.f2;
+  if (d.external == External::Add) {
+    in.tau1 += d.ext.tau1;
+    in.tau2 += d.ext.tau2;
+    in.f1 += d.ext.f1;
+    in.f2 += d.ext.f2;
   }
   // the actuator limits act on what is held (a sample, inputs from outside); a law evaluated between
   // samples (before the first one) is not limited, and under continuous control the limits are
   // infinite anyway (configuration rule)
-  return (sampled() && (holding_ || ext_mode_ != External::None)) ? saturate(in) : in;
+  return (sampled() && (d.holding || d.external != External::None)) ? saturate(in) : in;
 }
 
-void ControlStage::set_external(External mode, const Inputs& u) {
+void ControlStage::set_external(ControlData& d, External mode, const Inputs& u) const {
   // under sampled control, a law that was replaced wakes up at once: it is sampled at the next step
-  if (mode == External::Replace) force_ = false;
-  else if (sampled() && ext_mode_ == External::Replace) force_ = true;
-  ext_mode_ = mode;
-  ext_ = u;
-  ++generation_;
+  if (mode == External::Replace) d.force = false;
+  else if (sampled() && d.external == External::Replace) d.force = true;
+  d.external = mode;
+  d.ext = u;
+  ++d.generation;
 }
 
-Signals ControlStage::measure(double t, const Signals& s, double T, History& next) {
+Signals ControlStage::measure(ControlData& d, double t, const Signals& s, double T, SampleHistory& next) const {
   const ControlParams& c = ctl_;
   std::normal_distribution<double> normal(0.0, 1.0);
-  auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(rng_) : v; };
+  auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(d.rng) : v; };
   Signals m = s;
   m.theta1 = noisy(s.theta1, c.noise_angle);
   m.theta2 = noisy(s.theta2, c.noise_angle);
@@ -145,7 +150,7 @@ Signals ControlStage::measure(double t, const Signals& s, double T, History& nex
   m.u2ppp0 = noisy(s.u2ppp0, c.noise_shear);
   m.cos2 = std::cos(m.theta2);
   m.sin2 = std::sin(m.theta2);
-  next = hist_;
+  next = d.history;
   if (c.velocity == "backward") {  // "measured or calculated by the backward difference"
     const double z1 = L1_ * m.theta1 + m.u1E;               // z1(L1) of (5), up to its rigid offset
     const double w2 = L2_ * (m.theta1 + m.theta2) + m.u2E;  // the local part of z2(L2), (6)
@@ -165,40 +170,38 @@ Signals ControlStage::measure(double t, const Signals& s, double T, History& nex
   return m;     // b1, b2, I and the oracle a(t) stay exact
 }
 
-double ControlStage::since_last_measure(long steps) const {
+double ControlStage::since_last_measure(const ControlData& d, long steps) const {
   // the period, exactly, between regular instants; the actual time otherwise (a forced sample, or the
   // first instant after one)
-  if (last_measure_ < 0 || steps - last_measure_ == cstride_) return ctl_.period;
-  return ctl_.period * double(steps - last_measure_) / double(cstride_);
+  if (d.last_measure < 0 || steps - d.last_measure == cstride_) return ctl_.period;
+  return ctl_.period * double(steps - d.last_measure) / double(cstride_);
 }
 
-void ControlStage::sample(double t, long steps, const Signals& s, double* xc) {
-  if (!due(steps)) return;
+void ControlStage::sample(ControlData& d, double t, long steps, const Signals& s, double* xc) const {
+  if (!due(d, steps)) return;
   const long phase = steps % cstride_;
-  if (ext_mode_ == External::Replace) {  // the law is bypassed; its measurements go on at the instants
-    if (phase != 0 || last_measure_ == steps) return;
-    History next;
-    last_m_ = measure(t, s, since_last_measure(steps), next);
-    hist_ = next;
-    last_measure_ = steps;
+  if (d.external == External::Replace) {  // the law is bypassed; its measurements go on at the instants
+    if (phase != 0 || d.last_measure == steps) return;
+    SampleHistory next;
+    d.measured = measure(d, t, s, since_last_measure(d, steps), next);
+    d.history = next;
+    d.last_measure = steps;
     return;
   }
   // the law reads this step's measurement if one was taken already (a law released at an instant)
-  History next = hist_;
-  Signals m = last_measure_ == steps ? last_m_ : measure(t, s, since_last_measure(steps), next);
+  SampleHistory next = d.history;
+  Signals m = d.last_measure == steps ? d.measured : measure(d, t, s, since_last_measure(d, steps), next);
   if (withhold_) m = withheld(m);
-  const Inputs in = saturate(checked(law_->compute(m, xc, dxc_.data()), dxc_.data()));  // may throw
-  hist_ = next;  // committed only once the law has answered: a failed sample is taken again
-  last_measure_ = last_sample_ = steps;
-  force_ = false;
-  held_ = in;
+  const Inputs in = saturate(checked(law_->compute(m, xc, d.dxc.data()), d.dxc.data()));  // may throw
+  d.history = next;  // committed only once the law has answered: a failed sample is taken again
+  d.last_measure = d.last_sample = steps;
+  d.force = false;
+  d.held = in;
   // the controller state advances by forward Euler to the next instant
   const double until = phase == 0 ? ctl_.period : ctl_.period * double(cstride_ - phase) / double(cstride_);
-  for (int j = 0; j < nc_; ++j) xc[j] += until * dxc_[j];
-  holding_ = true;
-  ++generation_;
+  for (int j = 0; j < nc_; ++j) xc[j] += until * d.dxc[j];
+  d.holding = true;
+  ++d.generation;
 }
-
-void ControlStage::restart_differences() { hist_ = History{}; }
 
 }  // namespace flexarm

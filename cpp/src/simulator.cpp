@@ -87,27 +87,27 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     a.atol = cfg.time.atol;
     a.first_step = cfg.time.dt;
     a.max_step = cfg.time.max_step;
-    sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
+    sys_.set_checks(false);  // the sparsity probe visits arbitrary states
     try {
       auto integ = std::make_unique<AdaptiveIntegrator>(sys_, a, solver);
       adaptive_ = integ.get();
       integ_ = std::move(integ);
     } catch (...) {
-      sys_.stage().set_checks(true);
+      sys_.set_checks(true);
       throw;
     }
-    sys_.stage().set_checks(true);
+    sys_.set_checks(true);
     ybuf_.setZero(y_.size());
     onsets_ = sys_.disturbance_breaks();
   } else {
-    sys_.stage().set_checks(false);  // the sparsity probe visits arbitrary states
+    sys_.set_checks(false);  // the sparsity probe visits arbitrary states
     try {
       integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
     } catch (...) {
-      sys_.stage().set_checks(true);
+      sys_.set_checks(true);
       throw;
     }
-    sys_.stage().set_checks(true);
+    sys_.set_checks(true);
   }
 }
 
@@ -147,7 +147,7 @@ void Simulator::hold(External mode, const Inputs& u) {
         m << "held input " << name << " = " << v << " is out of range: expected a finite number";
         throw std::invalid_argument(m.str());
       }
-  sys_.stage().set_external(mode, u);
+  sys_.set_external(mode, u);
 }
 
 void Simulator::rhs(std::optional<double> t, const double* y, double* ydot) {
@@ -174,7 +174,7 @@ void Simulator::measure(std::optional<double> t, const double* y, Signals& s) {
 void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
   std::copy(y, y + y_.size(), y_.data());
-  sys_.stage().restart_differences();  // a jump is not a velocity
+  sys_.restart_differences();  // a jump is not a velocity
   if (t) t0_ = *t - steps_ * dt_;
 }
 

@@ -19,6 +19,7 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
   data_.payload = cfg_.plant.mt;
   data_.kappa.assign(L.N1 + L.N2 + 2, 0.0);
   data_.dxc.assign(L.nc, 0.0);
+  data_.control = stage_.make_data();
   disturbed_ = cfg_.disturbance.any();
   const PlantParams& p = cfg_.plant;
   damped_ = p.kv1 != 0.0 || p.kv2 != 0.0 || p.cv1 != 0.0 || p.cv2 != 0.0;
@@ -64,7 +65,7 @@ void System::rhs(double t, const double* y, double* ydot) {
   const Layout& L = layout();
   Signals s;
   model_.signals(y, data_.payload, s);
-  const Inputs in = stage_.inputs(t, s, y + L.ctrl, ydot + L.ctrl);
+  const Inputs in = stage_.inputs(data_.control, t, s, y + L.ctrl, ydot + L.ctrl);
   for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
   if (!disturbed_) {
     model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data());
@@ -119,7 +120,7 @@ void System::signals(double t, const double* y, Signals& s) {
 Inputs System::inputs(double t, const double* y, Signals& s) {
   payload_for(t);
   model_.signals(y, data_.payload, s);
-  return stage_.inputs(t, s, y + layout().ctrl, data_.dxc.data());
+  return stage_.inputs(data_.control, t, s, y + layout().ctrl, data_.dxc.data());
 }
 
 double System::lyapunov(double t, const double* y) {
@@ -131,11 +132,11 @@ double System::lyapunov(double t, const double* y) {
 }
 
 void System::sample(double t, long steps, double* y) {
-  if (!stage_.due(steps)) return;
+  if (!stage_.due(data_.control, steps)) return;
   payload_for(t);
   Signals s;
   model_.signals(y, data_.payload, s);
-  stage_.sample(t, steps, s, y + layout().ctrl);
+  stage_.sample(data_.control, t, steps, s, y + layout().ctrl);
 }
 
 }  // namespace flexarm

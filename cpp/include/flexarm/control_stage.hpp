@@ -10,8 +10,10 @@
 //   external     inputs given from outside (Simulator::hold): Replace the law's output (the law is
 //                not called and its state does not move), or Add to it (a residual).
 //
-// Every change of what the stage returns for a given (t, y) bumps generation(), which invalidates the
-// cached F(y_n) of the implicit integrator.
+// The stage does not change along a run: what does (the measurements, the held sample, the inputs
+// from outside) is its ControlData, a part of the System's Data. Every change of what the stage
+// returns for a given (t, y) bumps ControlData::generation, which invalidates the cached F(y_n) of the
+// implicit integrators.
 #pragma once
 
 #include <memory>
@@ -41,9 +43,39 @@ class Reference {
   bool quintic_;
 };
 
+/// The previous sample's angles and tip positions, for backward differences.
+struct SampleHistory {
+  bool valid = false;
+  double th[2] = {0, 0};
+  double z1 = 0, w2 = 0;
+};
+
+/// What the control stage changes along a run (a part of Data): the measurements, the held sample,
+/// the inputs from outside and the generation. The ControlStage itself does not change.
+struct ControlData {
+  // sampled-data control
+  bool holding = false;      ///< a sample is held (from the first sample on)
+  Inputs held;               ///< the held sample, saturated
+  long last_sample = -1;     ///< step count of the last sample
+  long last_measure = -1;    ///< step count of the last measurement (samples, and instants while replaced)
+  Signals measured;          ///< what the last measurement read
+  SampleHistory history;     ///< for backward differences
+  bool force = false;        ///< sample at the next step (a replaced law was released)
+  std::mt19937_64 rng;       ///< measurement noise, seeded by control.seed
+  std::vector<double> dxc;   ///< the law's state rates at the last sample
+  // inputs from outside
+  External external = External::None;
+  Inputs ext;
+  long generation = 0;  ///< changes whenever the inputs at a given (t, y) change other than through (t, y)
+  bool checks = true;   ///< check the law's outputs for finiteness (off while the sparsity is probed)
+};
+
 class ControlStage {
  public:
   ControlStage(const Config& cfg, std::unique_ptr<Controller> law);
+
+  /// The stage's data at the start of a run: nothing held, nothing from outside, noise seeded.
+  ControlData make_data() const;
 
   /// Fills the tracking errors e = theta - theta_d(t), de = dtheta - dtheta_d(t) of s.
   void track(double t, Signals& s) const;
@@ -54,48 +86,36 @@ class ControlStage {
   /// The inputs applied at time t with the plant's signals s (whose tracking errors it fills) and the
   /// law's state xc; writes the rates of the law's state into dxc (nc entries; zero while the law is
   /// held). Throws ControllerOutputError when the law returns a non-finite input, estimate or rate.
-  Inputs inputs(double t, Signals& s, const double* xc, double* dxc) const;
+  Inputs inputs(const ControlData& d, double t, Signals& s, const double* xc, double* dxc) const;
 
   /// Sampled-data control at step count `steps` (time t): at a sample instant, and once per step
   /// count, measure s (the plant's signals at the current state), compute, saturate and hold; the
   /// law's state xc advances by forward Euler over the period. No-op for continuous control.
-  void sample(double t, long steps, const Signals& s, double* xc);
+  void sample(ControlData& d, double t, long steps, const Signals& s, double* xc) const;
 
   /// Inputs from outside (see External); bumps the generation.
-  void set_external(External mode, const Inputs& u);
-  External external_mode() const { return ext_mode_; }
-  const Inputs& external() const { return ext_; }
-
-  /// Check the law's outputs for finiteness (on by default; off while the integrator probes the
-  /// sparsity of F at arbitrary states).
-  void set_checks(bool on) { checks_ = on; }
+  void set_external(ControlData& d, External mode, const Inputs& u) const;
 
   /// Backward differences restart at the next sample (the state was written from outside).
-  void restart_differences();
+  static void restart_differences(ControlData& d) { d.history = SampleHistory{}; }
 
-  /// Changes whenever the inputs at a given (t, y) change other than through (t, y).
-  long generation() const { return generation_; }
   bool sampled() const { return cstride_ > 0; }
   /// Is a sample due at step count `steps`? (At each control instant, once; or at once after a law
   /// that was replaced by inputs from outside is released.)
-  bool due(long steps) const {
-    return cstride_ > 0 && last_sample_ != steps && (force_ || steps % cstride_ == 0);
+  bool due(const ControlData& d, long steps) const {
+    return cstride_ > 0 && d.last_sample != steps && (d.force || steps % cstride_ == 0);
   }
 
  private:
-  /// The previous sample's angles and tip positions, for backward differences.
-  struct History {
-    bool valid = false;
-    double th[2] = {0, 0};
-    double z1 = 0, w2 = 0;
-  };
-  /// The measured signals at time t (noise, velocities from differences over T); the new history goes
-  /// into next, committed by the caller once the law has answered.
-  Signals measure(double t, const Signals& s, double T, History& next);
+  /// The measured signals at time t (noise from d's generator, velocities from differences over T);
+  /// the new history goes into next, committed by the caller once the law has answered.
+  Signals measure(ControlData& d, double t, const Signals& s, double T, SampleHistory& next) const;
   Inputs saturate(Inputs in) const;
   /// s with the oracle channels a, a_dot set to NaN: what a law that does not read them gets.
   static Signals withheld(Signals s);
   Inputs checked(const Inputs& in, const double* dxc) const;
+  /// The time since the last measurement: the period between regular instants.
+  double since_last_measure(const ControlData& d, long steps) const;
 
   std::unique_ptr<Controller> law_;
   bool withhold_;  // the law does not read the oracle: it gets NaN in a, a_dot
@@ -104,22 +124,6 @@ class ControlStage {
   double L1_, L2_;
   int nc_;
   long cstride_;
-  // sampled-data control
-  bool holding_ = false;
-  Inputs held_;
-  long last_sample_ = -1;
-  std::mt19937_64 rng_;
-  History hist_;
-  long last_measure_ = -1;  // step of the last measurement (samples, and instants while replaced)
-  Signals last_m_;          // what it measured
-  bool force_ = false;      // sample at the next step (a replaced law was released)
-  double since_last_measure(long steps) const;
-  std::vector<double> dxc_;
-  // inputs from outside
-  External ext_mode_ = External::None;
-  Inputs ext_;
-  long generation_ = 0;
-  bool checks_ = true;
 };
 
 }  // namespace flexarm

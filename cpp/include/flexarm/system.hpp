@@ -13,15 +13,16 @@
 namespace flexarm {
 
 /// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
-/// effect, whether a step holds it, its generation, and all scratch memory of the right-hand side. The
-/// Model beside it does not change; the control stage keeps the law's own (sampled, held, external)
-/// inputs.
+/// effect, whether a step holds it, its generation, the control stage's data (measurements, the held
+/// sample, inputs from outside) and all scratch memory of the right-hand side. The Model and the
+/// ControlStage beside it do not change.
 struct Data {
   double payload = 0.0;         ///< the payload in effect (plant.mt, then plant.mt_schedule's)
   bool in_step = false;         ///< a PayloadScope holds the payload for a step
   long payload_generation = 0;  ///< bumped at every payload change (cached F values are stale)
   std::vector<double> kappa;    ///< N1 + N2 + 2 curvatures
   std::vector<double> dxc;      ///< controller-state rates when only the inputs are wanted
+  ControlData control;          ///< the control stage's measurements, held sample and outside inputs
 };
 
 /// Plant and control stage joined into the right-hand side F. Holds its Data (scratch memory), so one
@@ -38,7 +39,6 @@ class System {
   const Layout& layout() const { return model_.layout(); }
   const Controller& controller() const { return stage_.law(); }
   const ControlStage& stage() const { return stage_; }
-  ControlStage& stage() { return stage_; }
   int size() const { return model_.layout().n; }
 
   /// The configured initial state: everything zero except the controller state (W = W0).
@@ -64,10 +64,21 @@ class System {
 
   /// Sampled-data control at the current state (ControlStage::sample).
   void sample(double t, long steps, double* y);
+  /// Is a sample due at step count `steps`?
+  bool sample_due(long steps) const { return stage_.due(data_.control, steps); }
+
+  /// Inputs from outside (Simulator::hold); bumps the generation.
+  void set_external(External mode, const Inputs& u) { stage_.set_external(data_.control, mode, u); }
+  /// Check the law's outputs for finiteness (on by default; off while an integrator probes the
+  /// sparsity of F at arbitrary states).
+  void set_checks(bool on) { data_.control.checks = on; }
+  /// Backward differences restart at the next sample (the state was written from outside).
+  void restart_differences() { ControlStage::restart_differences(data_.control); }
 
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.
-  long generation() const { return stage_.generation() + data_.payload_generation; }
-  /// What changes along a run besides the state (the payload in effect, scratch memory).
+  long generation() const { return data_.control.generation + data_.payload_generation; }
+  /// What changes along a run besides the state (the payload in effect, the control stage's data,
+  /// scratch memory).
   const Data& data() const { return data_; }
 
   /// Every payload the run will carry: plant.mt, then those of plant.mt_schedule.

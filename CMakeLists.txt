@@ -64,6 +64,6 @@ if(FLEXARM_PYTHON)
 endif()
 
 if(FLEXARM_BENCH)
-  add_executable(flexarm_bench bench/bench.cpp)
+  add_executable(flexarm_bench bench/bench.cpp bench/kernel.cpp)
   target_link_libraries(flexarm_bench PRIVATE flexarm_core)
 endif()

@@ -4,6 +4,8 @@
 //   cmake --build build-bench -j2 && build-bench/flexarm_bench --help
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <optional>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -12,6 +14,7 @@
 
 #include "flexarm/errors.hpp"
 #include "flexarm/simulator.hpp"
+#include "kernel.hpp"
 
 // Count heap allocations (malloc and calloc, which Eigen and operator new end up in) so that the
 // benchmark can show that a step allocates nothing.
@@ -44,6 +47,11 @@ void usage() {
       "  --json               off            print JSON lines instead of a table\n"
       "  --kernels            off            time the kernels instead: one right-hand side, one Newton\n"
       "                                      solve with each solver (ns per call, median of repeats)\n"
+      "  --reference-kernel   off            the explicit path against the reference kernel (kernel.hpp):\n"
+      "                                      the nominal run of --duration (default here 15 s) at dt =\n"
+      "                                      4e-4 s (or 0.9 x the limit of a finer grid), records every\n"
+      "                                      10 steps, at each --dx (default 0.06);\n"
+      "                                      prints wall times, their ratio and the records' difference\n"
       "  --help                              this text\n"
       "\n"
       "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s; the\n"
@@ -123,25 +131,94 @@ int time_kernels(const std::string& which, const std::vector<double>& dxs, int r
   return 0;
 }
 
+// The core's explicit run (Simulator::run_into, every record field every 10 steps; and without
+// records) against the reference kernel (t, theta, tips every 10 steps), on the nominal case.
+int time_reference_kernel(const std::vector<double>& dxs, double duration, int repeats, bool json) {
+  if (!json)
+    std::printf("%7s %6s %10s %8s %12s %12s %12s %10s %10s %12s %12s\n", "dx", "nodes", "dt", "steps", "core ms",
+                "core-norec ms", "kernel ms", "ratio", "ns/step", "kernel ns", "max diff");
+  for (double dx : dxs) {
+    flexarm::Config cfg = flexarm::Config::paper();
+    cfg.grid.dx = dx;
+    cfg.time.integrator = "explicit";
+    {
+      flexarm::Config probe_cfg = cfg;
+      probe_cfg.time.dt = 1e-6;
+      flexarm::Simulator probe(probe_cfg, false);
+      const double limit = probe.stability_limit();
+      cfg.time.dt = 4e-4 <= limit ? 4e-4 : 0.9 * limit;  // finer grids: 0.9 x their limit
+    }
+    cfg.time.record_every = 10 * cfg.time.dt;
+    cfg.time.duration = duration;
+    flexarm::Config bare = cfg;
+    bare.time.record_every = bare.time.duration = cfg.time.dt * std::ceil(duration / cfg.time.dt - 1e-9);
+    const long stride = 10;
+    std::vector<double> core_ms, bare_ms, kernel_ms;
+    double diff = 0.0;
+    long steps = 0;
+    for (int r = 0; r < repeats; ++r) {  // interleaved, so that a change of the machine's state hits all three
+      flexarm::Simulator sim(cfg, true);
+      flexarm::Recording rec;
+      auto t0 = std::chrono::steady_clock::now();
+      sim.run_into(std::nullopt, rec);
+      core_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      steps = sim.steps();
+      flexarm::Simulator plain(bare, true);
+      t0 = std::chrono::steady_clock::now();
+      plain.step(steps);
+      bare_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      t0 = std::chrono::steady_clock::now();
+      const flexarm_bench::KernelRecords k = flexarm_bench::run_reference_kernel(cfg, steps, stride);
+      kernel_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      // the records agree: theta (rad) and the tips (m), row by row
+      const auto& th = rec.fields[1].data;
+      const auto& tip = rec.fields[5].data;
+      if (static_cast<long>(k.t.size()) != rec.rows) {
+        std::fprintf(stderr, "flexarm_bench: the kernel made %zu records, the core %ld\n", k.t.size(), rec.rows);
+        return 1;
+      }
+      for (long i = 0; i < rec.rows; ++i)
+        diff = std::max({diff, std::abs(th[2 * i] - k.theta1[i]), std::abs(th[2 * i + 1] - k.theta2[i]),
+                         std::abs(tip[2 * i] - k.u1E[i]), std::abs(tip[2 * i + 1] - k.u2E[i])});
+    }
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    const double c = median(core_ms), b = median(bare_ms), kk = median(kernel_ms);
+    const int nodes = cfg.N1() + cfg.N2();
+    if (json)
+      std::printf("{\"dx\": %g, \"nodes\": %d, \"dt\": %g, \"steps\": %ld, \"core_ms\": %.3f, \"core_norecord_ms\": %.3f, "
+                  "\"kernel_ms\": %.3f, \"ratio\": %.3f, \"ns_per_step\": %.1f, \"kernel_ns_per_step\": %.1f, "
+                  "\"max_diff\": %.3g}\n",
+                  dx, nodes, cfg.time.dt, steps, c, b, kk, c / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
+    else
+      std::printf("%7g %6d %10.3g %8ld %12.3f %12.3f %12.3f %10.2f %10.1f %12.1f %12.3g\n", dx, nodes, cfg.time.dt, steps, c, b, kk,
+                  c / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string which = "nominal", integrators = "both", solvers = "all";
   std::vector<double> dxs = {0.06, 0.03, 0.015, 0.006};
-  double duration = 1.0;
+  double duration = 1.0;  // or 15 s with --reference-kernel
   int repeats = 5;
-  bool json = false, kernels = false;
+  bool json = false, kernels = false, reference = false, dx_given = false, duration_given = false;
   for (int i = 1; i < argc; ++i) {
     auto arg = [&](const char* name) { return std::strcmp(argv[i], name) == 0 && i + 1 < argc; };
     if (std::strcmp(argv[i], "--help") == 0) { usage(); return 0; }
     else if (arg("--case")) which = argv[++i];
     else if (arg("--integrator")) integrators = argv[++i];
     else if (arg("--solver")) solvers = argv[++i];
-    else if (arg("--dx")) dxs = parse_list(argv[++i]);
-    else if (arg("--duration")) duration = std::atof(argv[++i]);
+    else if (arg("--dx")) dxs = parse_list(argv[++i]), dx_given = true;
+    else if (arg("--duration")) duration = std::atof(argv[++i]), duration_given = true;
     else if (arg("--repeats")) repeats = std::max(1, std::atoi(argv[++i]));
     else if (std::strcmp(argv[i], "--json") == 0) json = true;
     else if (std::strcmp(argv[i], "--kernels") == 0) kernels = true;
+    else if (std::strcmp(argv[i], "--reference-kernel") == 0) reference = true;
     else { std::fprintf(stderr, "unknown option %s (see --help)\n", argv[i]); return 2; }
   }
   auto one_of = [](const char* option, const std::string& value, std::initializer_list<const char*> allowed) {
@@ -162,7 +239,20 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "flexarm_bench: --dx %g is not valid: expected grid spacings > 0 m\n", dx);
       return 2;
     }
+  if (!(duration > 0.0)) {
+    std::fprintf(stderr, "flexarm_bench: --duration %g is not valid: expected seconds > 0\n", duration);
+    return 2;
+  }
   if (kernels) return time_kernels(which, dxs, repeats, json);
+  if (reference) {
+    try {
+      return time_reference_kernel(dx_given ? dxs : std::vector<double>{0.06}, duration_given ? duration : 15.0,
+                                   repeats, json);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "flexarm_bench: %s\n", e.what());
+      return 1;
+    }
+  }
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
   for (const std::string integ : {"trapezoidal", "explicit", "adaptive"}) {
     const bool wanted = integrators == integ || integrators == "all" || (integrators == "both" && integ != "adaptive");

@@ -3,6 +3,7 @@ counts heap allocations (malloc and calloc, which Eigen and operator new end up 
 of each integrator after the first (the set-up: sparsity probe, first Jacobian) and reports them per
 step. Built once per session (about a minute on 2 cores)."""
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -52,3 +53,26 @@ def test_the_count_sees_an_allocation(bench):
     assert proc.returncode == 0, proc.stderr
     (row,) = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     assert row["allocations_per_step"] > 1.0
+
+
+def test_the_reference_kernel_is_the_core_explicit_path(bench):
+    """bench/kernel.cpp, the flat reference kernel the explicit path is timed against, computes the same
+    closed loop: its records of theta and the tips equal the core's (Simulator.run of the nominal case at
+    dt = 4e-4 s, every 10 steps) to round-off over 2 s, on two grids (they agree to the last bit: the
+    kernel writes the core's arithmetic out in the same order). A kernel that drifted from the model
+    would make the speed ratio meaningless."""
+    proc = subprocess.run([bench, "--reference-kernel", "--json", "--duration", "2", "--repeats", "1",
+                           "--dx", "0.06,0.03"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert [r["dx"] for r in rows] == [0.06, 0.03]
+    assert rows[0]["dt"] == 4e-4  # the finer grid runs at 0.9 x its stability limit
+    for r in rows:
+        assert r["steps"] == math.ceil(2.0 / r["dt"] - 1e-9)
+        assert r["max_diff"] <= 1e-12, r  # rad and m; the deflections are about 1e-3 m
+
+
+def test_the_benchmark_refuses_a_bad_duration(bench):
+    proc = subprocess.run([bench, "--reference-kernel", "--duration", "-1"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and "--duration -1 is not valid" in proc.stderr

@@ -59,9 +59,10 @@ Inputs ControlStage::saturate(Inputs in) const {
 
 Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
   // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
-  bool ok = std::isfinite(in.tau1 + in.tau2 + in.f1 + in.f2 + in.a_hat);
-  for (int i = 0; i < nc_; ++i) ok = ok && std::isfinite(dxc[i]);
-  if (ok) return in;
+  // fast path: a NaN or inf anywhere makes the sum non-finite (and so may an overflow, checked below)
+  double sum = in.tau1 + in.tau2 + in.f1 + in.f2 + in.a_hat;
+  for (int i = 0; i < nc_; ++i) sum += dxc[i];
+  if (std::isfinite(sum)) return in;
   const std::pair<const char*, double> out[] = {{"tau1", in.tau1}, {"tau2", in.tau2}, {"f1", in.f1},
                                                 {"f2", in.f2}, {"a_hat", in.a_hat}};
   for (const auto& [name, value] : out)
@@ -99,12 +100,12 @@ Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const do
   if (d.holding) {
     in = d.held;
   } else if (d.checks) {
-    in = checked(law_->compute(withhold_ ? withheld(s) : s, xc, dxc), dxc);
+    in = checked(withhold_ ? law_->compute(withheld(s), xc, dxc) : law_->compute(s, xc, dxc), dxc);
   } else {
     // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
     // meant for) depends, conservatively, on everything: NaN differs from every value
     try {
-      in = law_->compute(withhold_ ? withheld(s) : s, xc, dxc);
+      in = withhold_ ? law_->compute(withheld(s), xc, dxc) : law_->compute(s, xc, dxc);
     } catch (const std::exception&) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
       in.tau1 = in.tau2 = in.f1 = in.f2 = in.a_hat = nan;

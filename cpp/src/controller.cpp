@@ -13,50 +13,79 @@ RbfNetwork::RbfNetwork(const std::vector<std::vector<double>>& centers, const st
   const int K = static_cast<int>(centers.size());
   const int d = K ? static_cast<int>(centers[0].size()) : 0;
   if (K == 0 || static_cast<int>(sigma.size()) != K) throw ConfigError("RbfNetwork: expected one width per center");
-  centers_.resize(K, d);
+  K_ = K;
+  d_ = d;
+  centers_.resize(static_cast<size_t>(K) * d);
   inv_two_sigma2_.resize(K);
   for (int j = 0; j < K; ++j) {
     if (static_cast<int>(centers[j].size()) != d) throw ConfigError("RbfNetwork: all centers need the same dimension");
-    for (int i = 0; i < d; ++i) centers_(j, i) = centers[j][i];
+    for (int i = 0; i < d; ++i) centers_[static_cast<size_t>(j) * d + i] = centers[j][i];
     inv_two_sigma2_[j] = 1.0 / (2.0 * sigma[j] * sigma[j]);
   }
 }
 
+namespace {
+// |p - c|^2 over d inputs; D > 0 fixes d at compile time (the law's 6 inputs, (40))
+template <int D>
+inline double squared_distance(const double* __restrict p, const double* __restrict c, int d) {
+  double r2 = 0.0;
+  for (int i = 0; i < (D > 0 ? D : d); ++i) {
+    const double diff = p[i] - c[i];
+    r2 += diff * diff;
+  }
+  return r2;
+}
+}  // namespace
+
 void RbfNetwork::basis(const double* p, double* phi) const {
-  const int K = neurons(), d = inputs();
+  const int K = K_, d = d_;
+  const double* c = centers_.data();
   for (int j = 0; j < K; ++j) {
-    double r2 = 0.0;
-    for (int i = 0; i < d; ++i) {
-      const double diff = p[i] - centers_(j, i);
-      r2 += diff * diff;
-    }
+    const double r2 = d == 6 ? squared_distance<6>(p, c + j * 6, 6) : squared_distance<0>(p, c + j * d, d);
     phi[j] = std::exp(-r2 * inv_two_sigma2_[j]);  // Gaussian of (35)-(36)
   }
 }
 
-Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) {
+BoundaryLaw::BoundaryLaw(const Config& cfg) {
   const PlantParams& p = cfg.plant;
   const ControllerParams& g = cfg.controller;
+  EI1_ = p.EI1;
+  EI2_ = p.EI2;
+  neg_k1_ = -g.k1;
+  k2_ = g.k2;
+  neg_k3_ = -g.k3;
+  k4_ = g.k4;
+  neg_k5_ = -g.k5;
+  neg_k6_ = -g.k6;
+  EI1_L1_ = p.EI1 / p.L1;
+  EI2_L2_ = p.EI2 / p.L2;
+  const double J = p.Jt1 + p.Jm2;
+  Jm2EI1_J_ = p.Jm2 * p.EI1 / J;
+  Jt1EI2_J_ = p.Jt1 * p.EI2 / J;
+  Jt1L1_J_ = p.Jt1 * p.L1 / J;
+}
+
+Inputs BoundaryLaw::operator()(const Signals& m, double a_hat) const {
   const double c2 = m.cos2;
   Inputs in;
   in.a_hat = a_hat;
-  in.f2 = -g.k6 * m.z2E_dot - p.EI2 / p.L2 * m.u2ppL;  // (34)
-  const double C = coupling_force(p, m, in.f2);      // EI2 b1' + b2', docs/model.md §8
-  in.f1 = -g.k5 * a_hat * m.z1E_dot + C - p.EI1 / p.L1 * m.u1ppL + p.EI2 / p.L2 * m.u2ppL * c2 -
-          p.EI2 * m.u2ppp0 * c2;  // (33)
-  in.tau1 = -g.k1 * m.e1 - g.k2 * m.de1 + p.EI2 * m.u2pp0;  // (31)
-  const double J = p.Jt1 + p.Jm2;
-  in.tau2 = -g.k3 * m.e2 - g.k4 * m.de2 - p.Jm2 * p.EI1 / J * m.u1ppL - p.Jt1 * p.EI2 / J * m.u2ppL +
-            p.Jt1 * p.L1 / J * in.f1 + p.EI2 * m.u2pp0;  // (32)
+  in.f2 = neg_k6_ * m.z2E_dot - EI2_L2_ * m.u2ppL;  // (34)
+  const double C = coupling_force(EI2_, m, in.f2);  // EI2 b1' + b2', docs/model.md §8
+  in.f1 = neg_k5_ * a_hat * m.z1E_dot + C - EI1_L1_ * m.u1ppL + EI2_L2_ * m.u2ppL * c2 - EI2_ * m.u2ppp0 * c2;  // (33)
+  in.tau1 = neg_k1_ * m.e1 - k2_ * m.de1 + EI2_ * m.u2pp0;  // (31)
+  in.tau2 = neg_k3_ * m.e2 - k4_ * m.de2 - Jm2EI1_J_ * m.u1ppL - Jt1EI2_J_ * m.u2ppL + Jt1L1_J_ * in.f1 +
+            EI2_ * m.u2pp0;  // (32)
   return in;
 }
+
+Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) { return BoundaryLaw(cfg)(m, a_hat); }
 
 namespace {
 
 class RbfController final : public Controller {
  public:
   explicit RbfController(const Config& cfg)
-      : cfg_(cfg), net_(cfg.controller.centers, cfg.controller.sigma), phi_(net_.neurons()) {}
+      : cfg_(cfg), law_(cfg), net_(cfg.controller.centers, cfg.controller.sigma), phi_(net_.neurons()) {}
   std::string name() const override { return "rbf"; }
   bool reads_oracle() const override { return true; }  // (41) reads the true a(t)
   int state_size() const override { return net_.neurons(); }
@@ -67,34 +96,38 @@ class RbfController final : public Controller {
   Inputs compute(const Signals& m, const double* W, double* dW) const override {
     const ControllerParams& g = cfg_.controller;
     const double p[6] = {m.e1, m.e2, m.de1, m.de2, m.u1E, m.u2E};  // network input, (40)
-    net_.basis(p, phi_.data());
+    double* phi = phi_.data();
+    const int K = net_.neurons();
+    net_.basis(p, phi);
     double a_hat = 0.0;
-    for (int j = 0; j < net_.neurons(); ++j) a_hat += W[j] * phi_[j];  // (37)
+    for (int j = 0; j < K; ++j) a_hat += W[j] * phi[j];  // (37)
     const double rate = g.alpha * (m.a - a_hat) + g.beta * g.k5 * m.z1E_dot * m.z1E_dot;  // (41), a_tilde = a - a_hat
-    for (int j = 0; j < net_.neurons(); ++j) dW[j] = rate * phi_[j];
-    return boundary_law(cfg_, m, a_hat);
+    for (int j = 0; j < K; ++j) dW[j] = rate * phi[j];
+    return law_(m, a_hat);
   }
 
  private:
   Config cfg_;
+  BoundaryLaw law_;
   RbfNetwork net_;
   mutable std::vector<double> phi_;  // scratch: one controller per simulator
 };
 
 class FixedEstimateController final : public Controller {
  public:
-  explicit FixedEstimateController(const Config& cfg) : cfg_(cfg) {}
+  explicit FixedEstimateController(const Config& cfg) : cfg_(cfg), law_(cfg) {}
   std::string name() const override { return "boundary"; }
   Inputs compute(const Signals& m, const double*, double*) const override {
     const PlantParams& p = cfg_.plant;
     const ControllerParams& g = cfg_.controller;
     const double s2 = m.sin2;
     const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;  // (17) with estimates
-    return boundary_law(cfg_, m, a_hat);
+    return law_(m, a_hat);
   }
 
  private:
   Config cfg_;
+  BoundaryLaw law_;
 };
 
 // The boundary law with the structure of (17) and adapted masses, oracle-free (docs/model.md §4):
@@ -111,7 +144,7 @@ double upper_projection(double m, double bound) {
 
 class AdaptiveController final : public Controller {
  public:
-  explicit AdaptiveController(const Config& cfg) : cfg_(cfg), both_(cfg.controller.adapt == "both") {}
+  explicit AdaptiveController(const Config& cfg) : cfg_(cfg), law_(cfg), both_(cfg.controller.adapt == "both") {}
   std::string name() const override { return "adaptive"; }
   int state_size() const override { return both_ ? 2 : 1; }
   void initial_state(double* xc) const override {
@@ -136,11 +169,12 @@ class AdaptiveController final : public Controller {
     } else {
       dx[0] = drive * s2 * upper_projection(mt_hat, g.mt_max);
     }
-    return boundary_law(cfg_, m, a_hat);
+    return law_(m, a_hat);
   }
 
  private:
   Config cfg_;
+  BoundaryLaw law_;
   bool both_;
 };
 
@@ -171,7 +205,7 @@ double smooth_clamp(double x, double lo, double hi) {
 class IdentifierController final : public Controller {
  public:
   explicit IdentifierController(const Config& cfg)
-      : cfg_(cfg), M1_(0.5 * cfg.plant.rho1 * cfg.plant.L1 / cfg.N1()), h2_(cfg.plant.L2 / cfg.N2()) {}
+      : cfg_(cfg), law_(cfg), M1_(0.5 * cfg.plant.rho1 * cfg.plant.L1 / cfg.N1()), h2_(cfg.plant.L2 / cfg.N2()) {}
   std::string name() const override { return "identifier"; }
   int state_size() const override { return 9; }
   void initial_state(double* x) const override {
@@ -189,8 +223,8 @@ class IdentifierController final : public Controller {
     const double s2 = m.sin2 * m.sin2, v = m.z1E_dot, lam = g.id_lambda;
     const double m2_hat = smooth_clamp(x[4], g.m2_min, g.m2_max);
     const double mt_hat = smooth_clamp(x[5], 0.0, g.mt_max);
-    const Inputs in = boundary_law(cfg_, m, p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2);
-    const double F = p.EI1 * m.u1pppL + in.f1 - coupling_force(p, m, in.f2);
+    const Inputs in = law_(m, p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2);
+    const double F = p.EI1 * m.u1pppL + in.f1 - coupling_force(p.EI2, m, in.f2);
     const double a0 = p.rho2 * p.L2 * s2 + M1_ + 0.5 * p.rho2 * h2_ * m.cos2 * m.cos2;
     const double psi0 = v - x[0], psi1 = s2 * v - x[1];
     const double z = x[3] - (a0 * v - x[2]);
@@ -213,6 +247,7 @@ class IdentifierController final : public Controller {
 
  private:
   Config cfg_;
+  BoundaryLaw law_;
   double M1_, h2_;  // link 1's tip half cell, link 2's cell width
 };
 

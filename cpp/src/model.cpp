@@ -86,6 +86,22 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
   shape2_.resize(N2 + 1);
   for (int j = 0; j <= N1; ++j) shape1_[j] = shape_at(cfg.disturbance.q1.shape, static_cast<double>(j) / N1);
   for (int j = 0; j <= N2; ++j) shape2_[j] = shape_at(cfg.disturbance.q2.shape, static_cast<double>(j) / N2);
+  const PlantParams& p = p_;
+  k_.c1 = p.EI1 / (p.rho1 * h1_ * h1_);
+  k_.g1 = p.cv1 / p.rho1;
+  k_.c2 = p.EI2 / (p.rho2 * h2_ * h2_);
+  k_.g2 = p.cv2 / p.rho2;
+  k_.Jm2EI1 = p.Jm2 * p.EI1;
+  k_.Jt1EI2 = p.Jt1 * p.EI2;
+  k_.Jt1L1 = p.Jt1 * p.L1;
+  k_.J = p.Jt1 + p.Jm2;
+  k_.Jt1Jm2 = p.Jt1 * p.Jm2;
+  k_.half_rho1h1 = 0.5 * p.rho1 * h1_;
+  k_.half_rho2h2 = 0.5 * p.rho2 * h2_;
+  k_.neg_rho2h2 = -p.rho2 * h2_;
+  k_.half_cv1h1 = 0.5 * p.cv1 * h1_;
+  k_.half_cv2h2 = 0.5 * p.cv2 * h2_;
+  k_.rho2L2 = p.rho2 * p.L2;
   loaded2_ = p_.L2 - 0.5 * h2_;  // uniform: link 2's nodes 1..N carry L2 - h2/2
   if (!cfg.disturbance.q2.shape.empty()) {
     loaded2_ = 0.0;
@@ -204,13 +220,16 @@ void Model::moment_curvature(const double* y, int link, double* out) const {
 
 void Model::curvature(const double* y, int link, double* out) const {
   const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
-  const double* u = v.u;  // u[j - 1] = node j
+  const double* __restrict u = v.u;  // u[j - 1] = node j
+  double* __restrict k = out;
   const int N = v.N;
-  const double c = 1.0 / (v.h * v.h);
-  out[0] = 2.0 * u[0] * c;                  // clamp ghost u_{-1} = u_1, u_0 = 0
-  out[1] = (u[1] - 2.0 * u[0]) * c;
-  for (int j = 2; j < N; ++j) out[j] = (u[j] - 2.0 * u[j - 1] + u[j - 2]) * c;
-  out[N] = v.kappa(N);                      // tip ghost
+  const double h2 = v.h * v.h;  // divided by, as LinkView::kappa() and the twin do
+  k[0] = (u[0] + u[0]) / h2;    // clamp ghost u_{-1} = u_1, u_0 = 0
+  k[1] = (u[1] - 2.0 * u[0]) / h2;
+  for (int j = 2; j < N; ++j) k[j] = (u[j] - 2.0 * u[j - 1] + u[j - 2]) / h2;
+  // tip ghost (LinkView::node(N + 1))
+  const double ghost = v.rotary ? u[N - 2] + 2.0 * v.h * v.psi : 2.0 * u[N - 1] - u[N - 2];
+  k[N] = (ghost - 2.0 * u[N - 1] + u[N - 2]) / h2;
 }
 
 void Model::deflection(const double* y, int link, double* out) const {
@@ -218,38 +237,36 @@ void Model::deflection(const double* y, int link, double* out) const {
   for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
 }
 
-void Model::signals(const double* y, double mt, Signals& s) const {
+void Model::signals(const double* y, double mt, Signals& s, double* kappa) const {
   const PlantParams& p = p_;
-  const LinkView l1 = link_view(lay_, y, 1, h1_);
-  const LinkView l2 = link_view(lay_, y, 2, h2_);
+  const int N1 = lay_.N1, N2 = lay_.N2;
   const double* v = y + lay_.rate;
   s.theta1 = y[0];
   s.theta2 = y[1];
   s.dtheta1 = v[0];
   s.dtheta2 = v[1];
-  s.u1E = l1.node(l1.N);
-  s.u2E = l2.node(l2.N);
-  const double v1E = v[lay_.u1 + lay_.N1 - 1];
-  const double v2E = v[lay_.u2 + lay_.N2 - 1];
+  s.u1E = y[lay_.u1 + N1 - 1];
+  s.u2E = y[lay_.u2 + N2 - 1];
+  const double v1E = v[lay_.u1 + N1 - 1];
+  const double v2E = v[lay_.u2 + N2 - 1];
   const double c2 = std::cos(s.theta2), s2 = std::sin(s.theta2);
   s.cos2 = c2;
   s.sin2 = s2;
   s.z1E_dot = p.L1 * s.dtheta1 + v1E;                                     // (5)
   s.z2E_dot = p.L2 * (s.dtheta1 + s.dtheta2) + v2E + s.z1E_dot * c2;     // (6), (26)
   // boundary signals on the grid (docs/model.md §5): moments / EI, i.e. kappa + kv kappa_t with
-  // Kelvin-Voigt damping (the curvature of the rates from the same stencil)
-  const LinkView r1 = link_view(lay_, v, 1, h1_), r2 = link_view(lay_, v, 2, h2_);
-  const double kv1 = p.kv1, kv2 = p.kv2;
-  auto m1 = [&](int j) { return l1.kappa(j) + (kv1 != 0.0 ? kv1 * r1.kappa(j) : 0.0); };
-  auto m2 = [&](int j) { return l2.kappa(j) + (kv2 != 0.0 ? kv2 * r2.kappa(j) : 0.0); };
-  const double k1N = m1(l1.N), k2N = m2(l2.N);
-  s.u1pp0 = m1(0);
-  s.u1ppL = k1N;
-  s.u1pppL = (k1N - m1(l1.N - 1)) / h1_;
-  s.u2pp0 = m2(0);
-  s.u2ppL = k2N;
-  s.u2pppL = (k2N - m2(l2.N - 1)) / h2_;
-  s.u2ppp0 = (m2(1) - m2(0)) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
+  // Kelvin-Voigt damping, at the roots and tips
+  double* k1 = kappa;
+  double* k2 = kappa + N1 + 1;
+  moment_curvature(y, 1, k1);
+  moment_curvature(y, 2, k2);
+  s.u1pp0 = k1[0];
+  s.u1ppL = k1[N1];
+  s.u1pppL = (k1[N1] - k1[N1 - 1]) / h1_;
+  s.u2pp0 = k2[0];
+  s.u2ppL = k2[N2];
+  s.u2pppL = (k2[N2] - k2[N2 - 1]) / h2_;
+  s.u2ppp0 = (k2[1] - k2[0]) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
   s.I1 = y[lay_.integ];
   s.I2 = y[lay_.integ + 1];
   s.b1 = c2 * s.I1;  // (18)
@@ -257,17 +274,12 @@ void Model::signals(const double* y, double mt, Signals& s) const {
   // (17) with the true masses; a payload change is exchanged at the tip's own velocity (no impulse), so
   // a jumps and a_dot is the rate at fixed mass (docs/model.md §3)
   s.mt = mt;
-  s.a = p.rho2 * p.L2 * s2 * s2 + p.m2 + s.mt * s2 * s2;
-  s.a_dot = (p.rho2 * p.L2 + s.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
-}
-
-double coupling_force(const PlantParams& p, const Signals& s, double f2) {
-  const double EI2 = p.EI2;
-  return s.cos2 * (EI2 * s.u2ppp0 + f2) - s.sin2 * s.dtheta2 * (EI2 * s.I1 + s.I2);
+  s.a = k_.rho2L2 * s2 * s2 + p.m2 + s.mt * s2 * s2;
+  s.a_dot = (k_.rho2L2 + s.mt) * 2.0 * s2 * c2 * s.dtheta2;  // d/dt of (17): sin(2 theta2) = 2 s c
 }
 
 void Model::accelerations(const double* y, const Signals& s, const Inputs& law, double* acc, double* dI,
-                          double* kappa, const Loads* loads) const {
+                          const double* kappa, const Loads* loads) const {
   const PlantParams& p = p_;
   const int N1 = lay_.N1, N2 = lay_.N2;
   const Loads none;
@@ -280,31 +292,31 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   // link 2's momentum EI2 I1 + I2 + D2 changes at EI2 u2'''(0) + f2 + Q2, Q2 the load on its nodes 1..N
   // (its root half cell rides on link 1's tip, below)
   const double Q2 = d.q2 * loaded2_, D2 = d.f2_integral + d.q2_integral * loaded2_;
-  const double C = coupling_force(p, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * D2;
+  const double C = coupling_force(p.EI2, s, in.f2) + s.cos2 * Q2 - s.sin2 * s.dtheta2 * D2;
   // joints (9), (10)
+  const Coefficients& k = k_;
   const double ddth1 = (p.EI1 * s.u1pp0 + in.tau1) / p.Jm1;
-  const double ddth2 = (p.Jm2 * p.EI1 * s.u1ppL + p.Jt1 * p.EI2 * s.u2ppL - p.Jt1 * p.L1 * in.f1 +
-                        (p.Jt1 + p.Jm2) * in.tau2) / (p.Jt1 * p.Jm2);
+  const double ddth2 = (k.Jm2EI1 * s.u1ppL + k.Jt1EI2 * s.u2ppL - k.Jt1L1 * in.f1 + k.J * in.tau2) / k.Jt1Jm2;
   acc[0] = ddth1;
   acc[1] = ddth2;
   // tip of link 1, shear condition (12) on its half cell, which also carries link 2's root half cell:
   // that mass rho2 h2/2 moves across link 2 at z1E_dot cos(theta2), so link 1's tip feels mu z1E_ddot +
   // mu_dot z1E_dot with mu = rho2 h2/2 cos^2(theta2) (docs/model.md §5)
-  const double mu = 0.5 * p.rho2 * h2_ * s.cos2 * s.cos2;
-  const double mu_dot = -p.rho2 * h2_ * s.cos2 * s.sin2 * s.dtheta2;
+  const double mu = k.half_rho2h2 * s.cos2 * s.cos2;
+  const double mu_dot = k.neg_rho2h2 * s.cos2 * s.sin2 * s.dtheta2;
   // viscous damping on the absolute transverse velocities (docs/model.md §3): the tip-1 half cells (link
   // 1's and link 2's root cell, with the same projection as its mass) and the nodes below
-  const double drag1 = (0.5 * p.cv1 * h1_ + 0.5 * p.cv2 * h2_ * s.cos2 * s.cos2) * s.z1E_dot -
+  const double drag1 = (k.half_cv1h1 + k.half_cv2h2 * s.cos2 * s.cos2) * s.z1E_dot -
                        0.5 * d.q1 * h1_ * shape1_[N1] - 0.5 * d.q2 * h2_ * shape2_[0] * s.cos2;  // and the loads on the two half cells
   const double z1E_ddot = (p.EI1 * s.u1pppL + in.f1 - C - (s.a_dot + mu_dot) * s.z1E_dot - drag1) /
-                          (s.a + 0.5 * p.rho1 * h1_ + mu);
+                          (s.a + k.half_rho1h1 + mu);
   const double* v = y + lay_.rate;
   // link 1 interior (7): rho1 (x theta1'' + u1'') = -EI1 u1''''
-  double* k1 = kappa;
-  moment_curvature(y, 1, k1);  // with Kelvin-Voigt damping, and the drag cv1 z1_t below
-  double* a1 = acc + lay_.u1;
-  const double c1 = p.EI1 / (p.rho1 * h1_ * h1_), g1 = p.cv1 / p.rho1;
-  for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1_[j] * ddth1;
+  const double* __restrict k1 = kappa;  // moments / EI, with Kelvin-Voigt damping (the drag cv1 z1_t is below)
+  double* __restrict a1 = acc + lay_.u1;
+  const double* __restrict x1 = x1_.data();
+  const double c1 = k.c1, g1 = k.g1;
+  for (int j = 1; j < N1; ++j) a1[j - 1] = -c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1[j] * ddth1;
   if (g1 != 0.0)
     for (int j = 1; j < N1; ++j) a1[j - 1] -= g1 * (x1_[j] * s.dtheta1 + v[lay_.u1 + j - 1]);
   if (d.q1 != 0.0)
@@ -314,19 +326,19 @@ void Model::accelerations(const double* y, const Signals& s, const Inputs& law, 
   const double c2 = s.cos2, s2 = s.sin2;
   const double G3 = z1E_ddot * c2 - s.z1E_dot * s.dtheta2 * s2;  // transverse acceleration of joint 2
   const double ddth12 = ddth1 + ddth2;
-  double* k2 = kappa + N1 + 1;
-  moment_curvature(y, 2, k2);
-  double* a2 = acc + lay_.u2;
-  const double cc2 = p.EI2 / (p.rho2 * h2_ * h2_), g2 = p.cv2 / p.rho2;
-  for (int j = 1; j < N2; ++j) a2[j - 1] = -cc2 * (k2[j + 1] - 2.0 * k2[j] + k2[j - 1]) - x2_[j] * ddth12 - G3;
+  const double* __restrict k2 = kappa + N1 + 1;
+  double* __restrict a2 = acc + lay_.u2;
+  const double* __restrict x2 = x2_.data();
+  const double cc2 = k.c2, g2 = k.g2;
+  for (int j = 1; j < N2; ++j) a2[j - 1] = -cc2 * (k2[j + 1] - 2.0 * k2[j] + k2[j - 1]) - x2[j] * ddth12 - G3;
   if (g2 != 0.0)
     for (int j = 1; j < N2; ++j)
       a2[j - 1] -= g2 * (x2_[j] * (s.dtheta1 + s.dtheta2) + v[lay_.u2 + j - 1] + s.z1E_dot * c2);
   if (d.q2 != 0.0)
     for (int j = 1; j < N2; ++j) a2[j - 1] += d.q2 * shape2_[j] / p.rho2;
   // tip of link 2, shear condition (15) on the half cell, with its drag
-  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - 0.5 * p.cv2 * h2_ * s.z2E_dot + 0.5 * d.q2 * h2_ * shape2_[N2]) /
-                          (s.mt + 0.5 * p.rho2 * h2_);
+  const double z2E_ddot = (p.EI2 * s.u2pppL + in.f2 - k.half_cv2h2 * s.z2E_dot + 0.5 * d.q2 * h2_ * shape2_[N2]) /
+                          (s.mt + k.half_rho2h2);
   a2[N2 - 1] = z2E_ddot - p.L2 * ddth12 - G3;
   if (lay_.rotary) {  // (16) without u1'(L1), and its analogue at the tip of link 1
     acc[lay_.psi] = -p.EI1 * k1[N1] / p.Jt1 - ddth1;

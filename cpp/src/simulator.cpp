@@ -4,6 +4,8 @@
 #include <chrono>
 #include <exception>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <sstream>
 
 #include "flexarm/errors.hpp"
@@ -238,7 +240,13 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
   if (out.rows >= out.capacity) throw std::length_error("recording is full");
   const Layout& L = layout();
   Signals s;
-  const Inputs in = sys_.inputs(t, y, s);
+  Inputs in;
+  if (y == y_.data() && integ_->evaluate(sys_, y_, t)) {  // F at the current state: the next step uses it too
+    s = sys_.data().signals;
+    in = sys_.data().inputs;
+  } else {
+    in = sys_.inputs(t, y, s);
+  }
   const long r = out.rows;
   auto put = [&](size_t k, std::initializer_list<double> vals) {
     auto& f = out.fields[k];
@@ -258,15 +266,27 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
   put(10, {in.a_hat});
   for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y[L.ctrl + j];
   put(12, {s.b1, s.b2});
-  put(13, {sys_.lyapunov(t, y)});
-  put(14, {sys_.dissipation(t, y)});
-  put(15, {sys_.disturbance_power(t, y)});
+  put(13, {sys_.lyapunov(y, s)});  // s: the signals of the inputs above, with their tracking errors
+  put(14, {sys_.dissipation(y, s)});
+  put(15, {sys_.disturbance_power(t, y, s)});
   ++out.rows;
 }
 
 void Simulator::check_state_at(double t, long step) {
-  // fast path, vectorised: a NaN propagates to the maximum and fails the comparison, as inf does
-  if (y_.size() == 0 || y_.cwiseAbs().maxCoeff<Eigen::PropagateNaN>() <= kBlowUpLimit) return;
+  // fast path, vectorised: for doubles >= 0 the order of the bit patterns is that of the values, with
+  // inf and NaN above every finite one, so |y_i| <= limit for all i iff no (limit - |y_i|) on the bits
+  // goes negative (both are below 2^63)
+  static_assert(sizeof(double) == sizeof(uint64_t), "IEEE doubles");
+  uint64_t limit_bits, negative = 0;
+  const double limit = kBlowUpLimit;
+  std::memcpy(&limit_bits, &limit, sizeof limit);
+  const double* p = y_.data();
+  for (Eigen::Index i = 0; i < y_.size(); ++i) {
+    uint64_t bits;
+    std::memcpy(&bits, p + i, sizeof bits);
+    negative |= limit_bits - (bits & 0x7FFFFFFFFFFFFFFFULL);
+  }
+  if ((negative >> 63) == 0) return;
   for (int i = 0; i < y_.size(); ++i) {
     const double v = y_[i];
     if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {
@@ -305,7 +325,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
       integ_->step(sys_, y_, dt_, time(), steps_);
     }
     ++steps_;
-    check_state();
+    if (!integ_->state_checked()) check_state();  // (the explicit step checks as it writes)
     sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on
     if (rec && steps_ % stride_ == 0) record_row(*rec);
     if (poll && (k & 63) == 63) {

@@ -63,9 +63,9 @@ System::PayloadScope::PayloadScope(System& sys, double mt) : sys_(sys) {
 void System::rhs(double t, const double* y, double* ydot) {
   payload_for(t);
   const Layout& L = layout();
-  Signals s;
-  model_.signals(y, data_.payload, s);
-  const Inputs in = stage_.inputs(data_.control, t, s, y + L.ctrl, ydot + L.ctrl);
+  Signals& s = data_.signals;
+  model_.signals(y, data_.payload, s, data_.kappa.data());
+  const Inputs& in = data_.inputs = stage_.inputs(data_.control, t, s, y + L.ctrl, ydot + L.ctrl);
   for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
   if (!disturbed_) {
     model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data());
@@ -100,34 +100,46 @@ double System::dissipation(double t, const double* y) {
   if (!damped_) return 0.0;
   payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
   return model_.dissipation(y, s);
+}
+
+double System::dissipation(const double* y, const Signals& s) const {
+  return damped_ ? model_.dissipation(y, s) : 0.0;
 }
 
 double System::disturbance_power(double t, const double* y) {
   if (!disturbed_) return 0.0;
   payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
   return model_.disturbance_power(y, s, loads_at(t));
+}
+
+double System::disturbance_power(double t, const double* y, const Signals& s) const {
+  return disturbed_ ? model_.disturbance_power(y, s, loads_at(t)) : 0.0;
 }
 
 void System::signals(double t, const double* y, Signals& s) {
   payload_for(t);
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
 }
 
 Inputs System::inputs(double t, const double* y, Signals& s) {
   payload_for(t);
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
   return stage_.inputs(data_.control, t, s, y + layout().ctrl, data_.dxc.data());
 }
 
 double System::lyapunov(double t, const double* y) {
   payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
   stage_.track(t, s);
+  return lyapunov(y, s);
+}
+
+double System::lyapunov(const double* y, const Signals& s) {
   return model_.lyapunov(y, s, cfg_.controller.k1, cfg_.controller.k3, data_.kappa.data());
 }
 
@@ -135,7 +147,7 @@ void System::sample(double t, long steps, double* y) {
   if (!stage_.due(data_.control, steps)) return;
   payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s);
+  model_.signals(y, data_.payload, s, data_.kappa.data());
   stage_.sample(data_.control, t, steps, s, y + layout().ctrl);
 }
 

@@ -32,14 +32,15 @@ class RbfNetwork {
  public:
   /// centers: K rows of d entries (row j = c_j); sigma: K widths.
   RbfNetwork(const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma);
-  int neurons() const { return static_cast<int>(centers_.rows()); }
-  int inputs() const { return static_cast<int>(centers_.cols()); }
+  int neurons() const { return K_; }
+  int inputs() const { return d_; }
   /// Phi(p) into phi (K entries); p has d entries.
   void basis(const double* p, double* phi) const;
 
  private:
-  Eigen::MatrixXd centers_;       // K x d
-  Eigen::VectorXd inv_two_sigma2_;  // 1 / (2 sigma_j^2)
+  int K_ = 0, d_ = 0;
+  std::vector<double> centers_;         // K x d, row j = c_j
+  std::vector<double> inv_two_sigma2_;  // 1 / (2 sigma_j^2)
 };
 
 /// Controller interface. compute() must be a pure function of its arguments (it is called many times
@@ -91,7 +92,19 @@ const std::vector<LawInfo>& law_registry();
 /// The registry entry of `name`, or nullptr.
 const LawInfo* find_law(const std::string& name);
 
-/// The boundary control law (31)-(34) for a given estimate a_hat of a(t) (f2, then f1, then tau1, tau2).
+/// The boundary control law (31)-(34) for a given estimate a_hat of a(t) (f2, then f1, then tau1, tau2),
+/// its constant coefficients formed once.
+class BoundaryLaw {
+ public:
+  explicit BoundaryLaw(const Config& cfg);
+  Inputs operator()(const Signals& m, double a_hat) const;
+
+ private:
+  double EI1_, EI2_, neg_k1_, k2_, neg_k3_, k4_, neg_k5_, neg_k6_;
+  double EI1_L1_, EI2_L2_;          // EI1 / L1, EI2 / L2
+  double Jm2EI1_J_, Jt1EI2_J_, Jt1L1_J_;  // with J = Jt1 + Jm2
+};
+/// The same, for one call (forms the coefficients every time).
 Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat);
 
 /// The controller named by cfg.controller.kind (a ConfigError listing the registry if unknown).

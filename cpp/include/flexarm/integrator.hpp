@@ -44,19 +44,34 @@ class Integrator {
   virtual const NewtonStats& stats() const { return stats_; }
   /// Forget every value cached from earlier steps (F(y_n)): the next step evaluates afresh.
   virtual void invalidate() {}
+  /// Evaluate F at (t, y) for a record (the System's Data then holds its signals and inputs); the
+  /// next step may use it if nothing changed in between. False: the integrator keeps no such value.
+  virtual bool evaluate(System&, const Eigen::VectorXd&, double) { return false; }
+  /// Did the last step find every entry of the new state finite and within the blow-up limit? (False:
+  /// not known, the caller checks.)
+  virtual bool state_checked() const { return false; }
 
  protected:
   NewtonStats stats_;
 };
 
 /// Symplectic Euler: v+ = v + dt a(q, v), q+ = q + dt v+, first-order states by forward Euler (docs/model.md §6).
+/// The step checks the new state against the blow-up limit as it writes it, and a record's evaluation
+/// of F at the step's start (evaluate()) serves as its own.
 class ExplicitIntegrator final : public Integrator {
  public:
   explicit ExplicitIntegrator(const System& sys);
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+  void invalidate() override { valid_ = false; }
+  bool evaluate(System& sys, const Eigen::VectorXd& y, double t) override;
+  bool state_checked() const override { return fine_; }
 
  private:
   Eigen::VectorXd f_;
+  bool valid_ = false;  // f_ = F(t_, y) of evaluate(), for the step from (t_, y) at generation gen_
+  double t_ = 0.0;
+  long gen_ = -1;
+  bool fine_ = false;
 };
 
 /// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (docs/model.md §6).

@@ -90,7 +90,9 @@ class DisturbanceCourse {
 
 /// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):
 /// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
-double coupling_force(const PlantParams& p, const Signals& s, double f2);
+inline double coupling_force(double EI2, const Signals& s, double f2) {
+  return s.cos2 * (EI2 * s.u2ppp0 + f2) - s.sin2 * s.dtheta2 * (EI2 * s.I1 + s.I2);
+}
 
 /// The plant on its grid and nothing else: immutable after construction (what changes along a run,
 /// the payload in effect and the scratch memory, is the System's Data).
@@ -110,13 +112,15 @@ class Model {
   const Eigen::VectorXd& x2() const { return x2_; }  ///< node positions of link 2 (N2+1)
 
   /// Boundary signals, kinematics (5)-(6) and a(t) (17) of state y with the payload mt in effect (the
-  /// tracking errors are left 0). O(1).
-  void signals(const double* y, double mt, Signals& s) const;
+  /// tracking errors are left 0). Writes the moments / EI of both links into kappa (N1 + 1 entries of
+  /// link 1, then N2 + 1 of link 2: moment_curvature()), from which the boundary signals are read. O(N).
+  void signals(const double* y, double mt, Signals& s, double* kappa) const;
 
   /// Accelerations of q from (7)-(10), (12), (15) (and the rotary tips (16)) on the grid; writes npos
-  /// entries into acc and the rates of I1, I2 into dI. kappa is scratch of N1 + N2 + 2 doubles. O(N).
+  /// entries into acc and the rates of I1, I2 into dI. s and kappa are what signals() gave for the same
+  /// y. O(N).
   void accelerations(const double* y, const Signals& s, const Inputs& in, double* acc, double* dI,
-                     double* kappa, const Loads* loads = nullptr) const;
+                     const double* kappa, const Loads* loads = nullptr) const;
 
   /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (docs/model.md §7), for
   /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.
@@ -146,6 +150,13 @@ class Model {
   Eigen::VectorXd x1_, x2_;
   Eigen::VectorXd shape1_, shape2_;  // the loads' shape factors at the nodes (1: uniform)
   double loaded2_ = 0.0;             // sum over link 2's nodes 1..N of (cell) x shape: Q2 = q2 loaded2_
+  // constant coefficients of accelerations() and signals(), formed once (the same products, in the
+  // same order, as written out there)
+  struct Coefficients {
+    double c1, g1, c2, g2;                    // EI/(rho h^2) and cv/rho of the interiors
+    double Jm2EI1, Jt1EI2, Jt1L1, J, Jt1Jm2;  // of (10): Jm2 EI1, Jt1 EI2, Jt1 L1, Jt1 + Jm2, Jt1 Jm2
+    double half_rho1h1, half_rho2h2, neg_rho2h2, half_cv1h1, half_cv2h2, rho2L2;
+  } k_;
 };
 
 }  // namespace flexarm

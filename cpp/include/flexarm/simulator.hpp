@@ -52,9 +52,6 @@ struct RunHooks {
   double poll_seconds = 0.05;
 };
 
-/// Limit on |y_i| beyond which a state counts as exploding.
-constexpr double kBlowUpLimit = 1e6;
-
 class Simulator {
  public:
   /// Builds the model, the controller and the integrator of cfg (validated; throws ConfigError). With

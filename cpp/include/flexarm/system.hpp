@@ -12,6 +12,9 @@
 
 namespace flexarm {
 
+/// Limit on |y_i| beyond which a state counts as exploding.
+constexpr double kBlowUpLimit = 1e6;
+
 /// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
 /// effect, whether a step holds it, its generation, the control stage's data (measurements, the held
 /// sample, inputs from outside) and all scratch memory of the right-hand side. The Model and the
@@ -23,6 +26,8 @@ struct Data {
   std::vector<double> kappa;    ///< N1 + N2 + 2 curvatures
   std::vector<double> dxc;      ///< controller-state rates when only the inputs are wanted
   ControlData control;          ///< the control stage's measurements, held sample and outside inputs
+  Signals signals;              ///< what the last evaluation of F read (rhs(): its signals, with tracking errors)
+  Inputs inputs;                ///< and the inputs it applied (the law's, held or from outside; no disturbance)
 };
 
 /// Plant and control stage joined into the right-hand side F. Holds its Data (scratch memory), so one
@@ -44,7 +49,8 @@ class System {
   /// The configured initial state: everything zero except the controller state (W = W0).
   Eigen::VectorXd initial_state() const;
 
-  /// y' = F(t, y): rates, accelerations (7)-(16), I' (18)-(19), controller-state rates (41).
+  /// y' = F(t, y): rates, accelerations (7)-(16), I' (18)-(19), controller-state rates (41). The
+  /// signals and inputs it used stay in data().signals and data().inputs.
   void rhs(double t, const double* y, double* ydot);
 
   /// The plant's signals at (t, y) (the payload in effect at t), without calling the law.
@@ -59,6 +65,11 @@ class System {
   double dissipation(double t, const double* y);
   /// The power the disturbances put into V at (t, y) (W; Model::disturbance_power); 0 without any.
   double disturbance_power(double t, const double* y);
+  /// The same three from the signals s that inputs() (or signals() and the stage's track()) gave at
+  /// (t, y): one evaluation of the signals for a whole record.
+  double lyapunov(const double* y, const Signals& s);
+  double dissipation(const double* y, const Signals& s) const;
+  double disturbance_power(double t, const double* y, const Signals& s) const;
   /// The times after 0 at which a disturbance is not smooth (its onsets, a series' ends), sorted.
   std::vector<double> disturbance_breaks() const;
 

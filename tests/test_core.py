@@ -110,6 +110,31 @@ def test_the_step_check_at_construction_agrees_with_the_limit(factory):
         flexarm.Simulator(explicit(1.001 * limit))
 
 
+def test_the_step_test_is_done_once_per_configuration():
+    """A configuration found stable is not tested again: its key is every field but the time section's
+    other than dt and the integrator. A new dt, a new gain or a law given from outside are tested."""
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 3.9e-4, "time.record_every": 3.9e-3,
+                                    "controller.k6": 8.123})  # a configuration no other test builds
+
+    def hits():
+        return _core.step_test_cache()["hits"]
+
+    before = hits()
+    flexarm.Simulator(cfg)
+    assert hits() == before  # tested
+    flexarm.Simulator(cfg.replace(**{"time.duration": 2.0, "time.record_every": 7.8e-3}))
+    assert hits() == before + 1  # the run's length and records do not matter
+    flexarm.Simulator(cfg.replace(**{"controller.k6": 8.124}))
+    assert hits() == before + 1  # a new gain is tested
+    with pytest.raises(ValueError, match="above the explicit scheme's stability limit"):
+        flexarm.Simulator(cfg.replace(**{"time.dt": 4.4e-4, "time.record_every": 4.4e-3}))  # a new dt too
+    with pytest.raises(ValueError, match="above the explicit scheme's stability limit"):
+        flexarm.Simulator(cfg.replace(**{"time.dt": 4.4e-4, "time.record_every": 4.4e-3}))  # refusals are not kept
+    assert hits() == before + 1
+    flexarm.Simulator(cfg, controller=flexarm.controllers.PythonRBFController(cfg))
+    assert hits() == before + 1  # a law from outside is not in the key: always tested
+
+
 def test_paper_dt_refused_by_explicit_scheme_with_the_limit_in_the_message():
     cfg = paper_config().replace(**{"time.integrator": "explicit"})  # dt = 5e-4, the paper's
     with pytest.raises(ValueError, match=r"time\.dt = 0\.0005 s is above the explicit scheme's stability limit 0\.000429"):

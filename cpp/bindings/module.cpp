@@ -445,6 +445,16 @@ PYBIND11_MODULE(_core, m) {
     m.attr("CONTROLLERS") = py::tuple(laws);
   }
   m.attr("MAX_LAW_STATE") = kMaxLawState;
+  m.def("step_test_cache", [] {
+          const auto [hits, entries] = step_test_cache_info();
+          py::dict d;
+          d["hits"] = hits;
+          d["entries"] = entries;
+          return d;
+        },
+        "The explicit step test's cache: constructions that reused a verdict 'stable' (hits) and the\n"
+        "configurations held (entries). The key is every field but the time section's other than dt and\n"
+        "the integrator; simulators of a law given from outside always test.");
   m.def("record_row_bytes", &record_row_bytes, py::arg("N1"), py::arg("N2"), py::arg("nc"),
         "Bytes of one record row for the grid and a law state of nc entries.");
   m.def("controller_state_size", [](const py::dict& d) {

@@ -233,8 +233,10 @@ void Model::curvature(const double* y, int link, double* out) const {
 }
 
 void Model::deflection(const double* y, int link, double* out) const {
-  const LinkView v = link_view(lay_, y, link, link == 1 ? h1_ : h2_);
-  for (int j = 0; j <= v.N; ++j) out[j] = v.node(j);
+  const int N = link == 1 ? lay_.N1 : lay_.N2;
+  const double* u = y + (link == 1 ? lay_.u1 : lay_.u2);
+  out[0] = 0.0;  // the clamp
+  std::copy(u, u + N, out + 1);
 }
 
 void Model::signals(const double* y, double mt, Signals& s, double* kappa) const {
@@ -355,8 +357,10 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
   const double c2 = s.cos2;
   double* k1 = kappa;
   double* k2 = kappa + N1 + 1;
-  curvature(y, 1, k1);
-  curvature(y, 2, k2);
+  // signals() left the moments / EI there: the curvatures themselves unless Kelvin-Voigt damping adds
+  // the rates' curvature
+  if (p.kv1 != 0.0) curvature(y, 1, k1);
+  if (p.kv2 != 0.0) curvature(y, 2, k2);
   // Strain and kinetic energy: trapezoid rule over nodes 0..N, i.e. the plant's lumped masses (rho h
   // inside, rho h/2 at both ends: link 2's root half cell rides on link 1's tip, docs/model.md §5). With
   // these weights dV/dt is exactly the discrete form of (70), with a_dot + mu_dot for a_dot (§7).

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <mutex>
+#include <set>
 #include <sstream>
 
 #include "flexarm/errors.hpp"
@@ -40,7 +42,7 @@ Simulator::Guard::Guard(const Simulator& s) : s_(s) {
 Simulator::Guard::~Guard() { s_.busy_.store(false); }
 
 Simulator::Simulator(const Config& cfg, bool check_stability, NewtonSolver solver)
-    : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()) {
+    : sys_(cfg), dt_(cfg.time.dt), stride_(cfg.record_stride()), y_(sys_.initial_state()), builtin_law_(true) {
   setup(check_stability, solver);
 }
 
@@ -50,9 +52,82 @@ Simulator::Simulator(const Config& cfg, std::unique_ptr<Controller> controller, 
   setup(check_stability, solver);
 }
 
+namespace {
+// The explicit step test's verdicts "stable", by configuration: the text of every field except those
+// that cannot change F near the initial state (the time section but dt and the integrator). Only
+// built-in laws: a law given from outside is not in the configuration. Bounded; shared by all threads.
+struct StepTestKey {
+  std::ostringstream out;
+  std::string section;
+  template <class S>
+  auto operator()(const char* name, S& s) -> decltype(s.visit(*this), void()) {
+    section = name;
+    s.visit(*this);
+  }
+  bool wanted(const char* name) const {
+    return section != "time" || std::string(name) == "dt" || std::string(name) == "integrator";
+  }
+  void operator()(const char* name, double& v) {
+    if (wanted(name)) out << section << '.' << name << '=' << std::hexfloat << v << ';';
+  }
+  void operator()(const char* name, long& v) {
+    if (wanted(name)) out << section << '.' << name << '=' << v << ';';
+  }
+  void operator()(const char* name, std::string& v) {
+    if (wanted(name)) out << section << '.' << name << "='" << v << "';";
+  }
+  void operator()(const char* name, std::vector<double>& v) {
+    if (!wanted(name)) return;
+    out << section << '.' << name << "=[";
+    for (double x : v) out << std::hexfloat << x << ',';
+    out << "];";
+  }
+  void operator()(const char* name, std::vector<std::vector<double>>& v) {
+    if (!wanted(name)) return;
+    out << section << '.' << name << "=[";
+    for (const auto& row : v) {
+      out << '[';
+      for (double x : row) out << std::hexfloat << x << ',';
+      out << ']';
+    }
+    out << "];";
+  }
+};
+
+struct StepTestCache {
+  std::mutex mutex;
+  std::set<std::string> stable;
+  long hits = 0;
+};
+StepTestCache& step_test_cache() {
+  static StepTestCache cache;
+  return cache;
+}
+constexpr size_t kStepTestCacheSize = 1024;
+}  // namespace
+
+std::pair<long, long> step_test_cache_info() {
+  StepTestCache& c = step_test_cache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  return {c.hits, static_cast<long>(c.stable.size())};
+}
+
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   if (cfg.time.integrator == "explicit") {
+    std::string key;
+    if (check_stability && builtin_law_) {
+      StepTestKey k;
+      Config copy = cfg;
+      copy.visit(k);
+      key = k.out.str();
+      StepTestCache& c = step_test_cache();
+      std::lock_guard<std::mutex> lock(c.mutex);
+      if (c.stable.count(key)) {
+        ++c.hits;
+        check_stability = false;  // tested before, and stable
+      }
+    }
     if (check_stability) {
       // the step itself is tested (one eigensolve per payload the run carries); the limit is computed
       // only for the message
@@ -80,6 +155,12 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
             << radius << " of its one-step amplification matrix), although dt = " << lim
             << " s is stable: use another time.dt, or time.integrator = 'trapezoidal'";
         throw ConfigError(m.str());
+      }
+      if (!key.empty()) {
+        StepTestCache& c = step_test_cache();
+        std::lock_guard<std::mutex> lock(c.mutex);
+        if (c.stable.size() >= kStepTestCacheSize) c.stable.clear();
+        c.stable.insert(key);
       }
     }
     integ_ = std::make_unique<ExplicitIntegrator>(sys_);

@@ -122,6 +122,12 @@ def rbf_basis(centers: collections.abc.Sequence[collections.abc.Sequence[typing.
     """
     Gaussian basis Phi(p) of (35)-(36).
     """
+def step_test_cache() -> dict[str, int]:
+    """
+    The explicit step test's cache: constructions that reused a verdict 'stable' (hits) and the
+    configurations held (entries). The key is every field but the time section's other than dt and
+    the integrator; simulators of a law given from outside always test.
+    """
 def record_row_bytes(N1: typing.SupportsInt | typing.SupportsIndex, N2: typing.SupportsInt | typing.SupportsIndex, nc: typing.SupportsInt | typing.SupportsIndex) -> float:
     """
     Bytes of one record row for the grid and a law state of nc entries.

@@ -123,7 +123,8 @@ class Model {
                      const double* kappa, const Loads* loads = nullptr) const;
 
   /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (docs/model.md §7), for
-  /// the joint gains k1, k3 of the law; s at the same state, with its tracking errors.
+  /// the joint gains k1, k3 of the law; s and kappa as signals() left them at the same state, s with its
+  /// tracking errors (kappa is overwritten with the curvatures under Kelvin-Voigt damping).
   double lyapunov(const double* y, const Signals& s, double k1, double k3, double* kappa) const;
 
   /// The power the structural damping takes out of V at y (W, >= 0; docs/model.md §7): Kelvin-Voigt

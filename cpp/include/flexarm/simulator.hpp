@@ -52,6 +52,11 @@ struct RunHooks {
   double poll_seconds = 0.05;
 };
 
+/// The explicit step test's cache (Simulator construction): (configurations found stable and reused,
+/// configurations held). A configuration is every field but the time section's other than dt and the
+/// integrator; only simulators of a built-in law use it.
+std::pair<long, long> step_test_cache_info();
+
 class Simulator {
  public:
   /// Builds the model, the controller and the integrator of cfg (validated; throws ConfigError). With
@@ -156,6 +161,7 @@ class Simulator {
   double t0_ = 0.0;
   long steps_ = 0;
   double limit_ = -1.0;
+  bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
   mutable std::atomic<bool> busy_{false};
 };
 

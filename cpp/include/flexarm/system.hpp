@@ -66,7 +66,8 @@ class System {
   /// The power the disturbances put into V at (t, y) (W; Model::disturbance_power); 0 without any.
   double disturbance_power(double t, const double* y);
   /// The same three from the signals s that inputs() (or signals() and the stage's track()) gave at
-  /// (t, y): one evaluation of the signals for a whole record.
+  /// (t, y), just before (the Data's scratch curvatures are still theirs): one evaluation of the
+  /// signals for a whole record.
   double lyapunov(const double* y, const Signals& s);
   double dissipation(const double* y, const Signals& s) const;
   double disturbance_power(double t, const double* y, const Signals& s) const;

@@ -58,9 +58,10 @@ def test_the_count_sees_an_allocation(bench):
 def test_the_reference_kernel_is_the_core_explicit_path(bench):
     """bench/kernel.cpp, the flat reference kernel the explicit path is timed against, computes the same
     closed loop: its records of theta and the tips equal the core's (Simulator.run of the nominal case at
-    dt = 4e-4 s, every 10 steps) to round-off over 2 s, on two grids (they agree to the last bit: the
-    kernel writes the core's arithmetic out in the same order). A kernel that drifted from the model
-    would make the speed ratio meaningless."""
+    dt = 4e-4 s, every 10 steps) to round-off over 2 s, on two grids (in the portable build they agree to
+    the last bit, the kernel writing the core's arithmetic out in the same order; -march=native lets
+    the compiler contract multiply-adds differently in the two, about 1e-15). A kernel that drifted
+    from the model would make the speed ratio meaningless."""
     proc = subprocess.run([bench, "--reference-kernel", "--json", "--duration", "2", "--repeats", "1",
                            "--dx", "0.06,0.03"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr

@@ -2,6 +2,7 @@
 import _thread
 import gc
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -202,6 +203,33 @@ def test_ctrl_c_interrupts_a_long_run_and_leaves_the_simulator_usable(sigint_han
     steps = sim.steps
     sim.step(10)
     assert sim.steps == steps + 10 and np.all(np.isfinite(sim.state))
+
+
+def test_a_progress_callback_that_writes_the_state_is_seen_by_the_next_step():
+    """The hooks run Python between steps; what they write is the state the next step starts from, even
+    on a record step (whose evaluation of F the explicit step otherwise reuses): the run equals the
+    same kicks replayed between step() calls."""
+    dt, n = 2e-4, 150_000
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": dt, "time.record_every": 64 * dt,
+                                    "time.duration": n * dt})
+    sim = flexarm.Simulator(cfg)
+    rate = sim.layout["dtheta"].start + 1
+    kicks = []
+
+    def progress(fraction):
+        if 0 < fraction < 1 and len(kicks) < 5:
+            kicks.append(round(fraction * n))  # the steps done: polls fall on every 64th step
+            sim.state[rate] += 0.05
+            time.sleep(0.06)  # past poll_seconds: the next poll kicks again
+
+    sim.run(progress=progress)
+    assert len(kicks) == 5 and all(k % 64 == 0 for k in kicks)
+    replay = flexarm.Simulator(cfg)
+    for k in kicks:
+        replay.step(k - replay.steps)
+        replay.state[rate] += 0.05
+    replay.step(n - replay.steps)
+    np.testing.assert_allclose(sim.state, replay.state, rtol=1e-12, atol=1e-14)
 
 
 def test_progress_callback_and_its_errors():

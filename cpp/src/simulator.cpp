@@ -415,6 +415,9 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
         last_poll = now;
         if (hooks.progress) hooks.progress(double(k + 1) / double(n));
         if (hooks.interrupted && hooks.interrupted()) throw Interrupted();
+        // the hooks run Python (a progress callback, signal handlers), which may write the state or
+        // change what a Python law returns: F evaluated for the record above is not trusted
+        integ_->invalidate();
       }
     }
   }

@@ -66,7 +66,7 @@ void System::rhs(double t, const double* y, double* ydot) {
   Signals& s = data_.signals;
   model_.signals(y, data_.payload, s, data_.kappa.data());
   const Inputs& in = data_.inputs = stage_.inputs(data_.control, t, s, y + L.ctrl, ydot + L.ctrl);
-  for (int i = 0; i < L.npos; ++i) ydot[i] = y[L.rate + i];
+  std::copy(y + L.rate, y + L.rate + L.npos, ydot);  // q' = v
   if (!disturbed_) {
     model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data());
     return;

@@ -209,7 +209,7 @@ def test_a_progress_callback_that_writes_the_state_is_seen_by_the_next_step():
     """The hooks run Python between steps; what they write is the state the next step starts from, even
     on a record step (whose evaluation of F the explicit step otherwise reuses): the run equals the
     same kicks replayed between step() calls."""
-    dt, n = 2e-4, 150_000
+    dt, n = 2e-4, 1_000_000  # the first poll comes after 0.05 s of wall time: < 50 ns per step is out of reach
     cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": dt, "time.record_every": 64 * dt,
                                     "time.duration": n * dt})
     sim = flexarm.Simulator(cfg)

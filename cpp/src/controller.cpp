@@ -78,7 +78,6 @@ Inputs BoundaryLaw::operator()(const Signals& m, double a_hat) const {
   return in;
 }
 
-Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat) { return BoundaryLaw(cfg)(m, a_hat); }
 
 namespace {
 

@@ -48,11 +48,18 @@ struct LinkView {
     if (j == 0) return 0.0;
     if (j == -1) return u[0];
     if (j <= N) return u[j - 1];
-    const double um = node(N - 1);
+    return tip_ghost();
+  }
+  double tip_ghost() const {  // node N + 1 (N >= 2)
+    const double um = u[N - 2];
     return rotary ? um + 2.0 * h * psi : 2.0 * u[N - 1] - um;
   }
   double kappa(int j) const { return (node(j + 1) - 2.0 * node(j) + node(j - 1)) / (h * h); }
 };
+
+// The trapezoid rule's weight of node j of 0..N: V's strain weights and the lumped masses over rho (rho h
+// inside, rho h/2 at both ends: link 2's root half cell rides on link 1's tip, docs/model.md §5).
+inline double trapezoid_weight(int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; }
 
 LinkView link_view(const Layout& L, const double* y, int link, double h) {
   const bool rot = L.rotary;
@@ -105,7 +112,7 @@ Model::Model(const Config& cfg, int nc) : p_(cfg.plant) {
   loaded2_ = p_.L2 - 0.5 * h2_;  // uniform: link 2's nodes 1..N carry L2 - h2/2
   if (!cfg.disturbance.q2.shape.empty()) {
     loaded2_ = 0.0;
-    for (int j = 1; j <= N2; ++j) loaded2_ += (j == N2 ? 0.5 * h2_ : h2_) * shape2_[j];
+    for (int j = 1; j <= N2; ++j) loaded2_ += trapezoid_weight(j, N2, h2_) * shape2_[j];
   }
 }
 
@@ -227,9 +234,7 @@ void Model::curvature(const double* y, int link, double* out) const {
   k[0] = (u[0] + u[0]) / h2;    // clamp ghost u_{-1} = u_1, u_0 = 0
   k[1] = (u[1] - 2.0 * u[0]) / h2;
   for (int j = 2; j < N; ++j) k[j] = (u[j] - 2.0 * u[j - 1] + u[j - 2]) / h2;
-  // tip ghost (LinkView::node(N + 1))
-  const double ghost = v.rotary ? u[N - 2] + 2.0 * v.h * v.psi : 2.0 * u[N - 1] - u[N - 2];
-  k[N] = (ghost - 2.0 * u[N - 1] + u[N - 2]) / h2;
+  k[N] = (v.tip_ghost() - 2.0 * u[N - 1] + u[N - 2]) / h2;
 }
 
 void Model::deflection(const double* y, int link, double* out) const {
@@ -354,26 +359,22 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
   const PlantParams& p = p_;
   const int N1 = lay_.N1, N2 = lay_.N2;
   const double* v = y + lay_.rate;
-  const double c2 = s.cos2;
   double* k1 = kappa;
   double* k2 = kappa + N1 + 1;
   // signals() left the moments / EI there: the curvatures themselves unless Kelvin-Voigt damping adds
   // the rates' curvature
   if (p.kv1 != 0.0) curvature(y, 1, k1);
   if (p.kv2 != 0.0) curvature(y, 2, k2);
-  // Strain and kinetic energy: trapezoid rule over nodes 0..N, i.e. the plant's lumped masses (rho h
-  // inside, rho h/2 at both ends: link 2's root half cell rides on link 1's tip, docs/model.md §5). With
+  // Strain and kinetic energy: trapezoid rule over nodes 0..N, i.e. the plant's lumped masses. With
   // these weights dV/dt is exactly the discrete form of (70), with a_dot + mu_dot for a_dot (§7).
-  auto strain = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
-  auto mass = strain;
   double V1 = 0.0;
   for (int j = 0; j <= N1; ++j) {
-    const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
-    V1 += mass(j, N1, h1_) * 0.5 * p.rho1 * zd * zd + strain(j, N1, h1_) * 0.5 * p.EI1 * k1[j] * k1[j];
+    const double zd = zdot1(v, s, j), w = trapezoid_weight(j, N1, h1_);
+    V1 += w * 0.5 * p.rho1 * zd * zd + w * 0.5 * p.EI1 * k1[j] * k1[j];
   }
   for (int j = 0; j <= N2; ++j) {
-    const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * c2;
-    V1 += mass(j, N2, h2_) * 0.5 * p.rho2 * zd * zd + strain(j, N2, h2_) * 0.5 * p.EI2 * k2[j] * k2[j];
+    const double zd = zdot2(v, s, j), w = trapezoid_weight(j, N2, h2_);
+    V1 += w * 0.5 * p.rho2 * zd * zd + w * 0.5 * p.EI2 * k2[j] * k2[j];
   }
   const double V2 = 0.5 * p.Jm1 * s.de1 * s.de1 + p.Jm2 * p.Jt1 / (2.0 * (p.Jm2 + p.Jt1)) * s.de2 * s.de2 +
                     0.5 * s.mt * s.z2E_dot * s.z2E_dot + 0.5 * s.a * s.z1E_dot * s.z1E_dot;
@@ -383,7 +384,6 @@ double Model::lyapunov(const double* y, const Signals& s, double gain1, double g
 double Model::dissipation(const double* y, const Signals& s) const {
   const PlantParams& p = p_;
   const double* v = y + lay_.rate;
-  auto end_half = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
   double out = 0.0;
   for (int link = 1; link <= 2; ++link) {
     const double kv = link == 1 ? p.kv1 : p.kv2;
@@ -393,23 +393,23 @@ double Model::dissipation(const double* y, const Signals& s) const {
     double sum = 0.0;
     for (int j = 0; j <= r.N; ++j) {
       const double k = r.kappa(j);
-      sum += end_half(j, r.N, h) * k * k;
+      sum += trapezoid_weight(j, r.N, h) * k * k;
     }
     out += kv * EI * sum;
   }
   if (p.cv1 != 0.0) {
     double sum = 0.0;
     for (int j = 0; j <= lay_.N1; ++j) {
-      const double zd = x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
-      sum += end_half(j, lay_.N1, h1_) * zd * zd;
+      const double zd = zdot1(v, s, j);
+      sum += trapezoid_weight(j, lay_.N1, h1_) * zd * zd;
     }
     out += p.cv1 * sum;
   }
   if (p.cv2 != 0.0) {
     double sum = 0.0;
     for (int j = 0; j <= lay_.N2; ++j) {
-      const double zd = x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2;
-      sum += end_half(j, lay_.N2, h2_) * zd * zd;
+      const double zd = zdot2(v, s, j);
+      sum += trapezoid_weight(j, lay_.N2, h2_) * zd * zd;
     }
     out += p.cv2 * sum;
   }
@@ -419,20 +419,16 @@ double Model::dissipation(const double* y, const Signals& s) const {
 double Model::disturbance_power(const double* y, const Signals& s, const Loads& d) const {
   const PlantParams& p = p_;
   const double* v = y + lay_.rate;
-  auto end_half = [](int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; };
   double P = d.tau1 * s.dtheta1 + d.tau2 * s.dtheta2 +
              d.f1 * (s.z1E_dot - p.Jt1 * p.L1 / (p.Jt1 + p.Jm2) * s.dtheta2) + d.f2 * s.z2E_dot;
   if (d.q1 != 0.0) {
     double sum = 0.0;
-    for (int j = 0; j <= lay_.N1; ++j)
-      sum += end_half(j, lay_.N1, h1_) * shape1_[j] * (x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]));
+    for (int j = 0; j <= lay_.N1; ++j) sum += trapezoid_weight(j, lay_.N1, h1_) * shape1_[j] * zdot1(v, s, j);
     P += d.q1 * sum;
   }
   if (d.q2 != 0.0) {
     double sum = 0.0;
-    for (int j = 0; j <= lay_.N2; ++j)
-      sum += end_half(j, lay_.N2, h2_) * shape2_[j] *
-             (x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2);
+    for (int j = 0; j <= lay_.N2; ++j) sum += trapezoid_weight(j, lay_.N2, h2_) * shape2_[j] * zdot2(v, s, j);
     P += d.q2 * sum;
   }
   // what the coupling force C carries of link 2's loads to link 1's tip (as in accelerations())

@@ -4,8 +4,6 @@
 #include <chrono>
 #include <exception>
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -354,20 +352,11 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
 }
 
 void Simulator::check_state_at(double t, long step) {
-  // fast path, vectorised: for doubles >= 0 the order of the bit patterns is that of the values, with
-  // inf and NaN above every finite one, so |y_i| <= limit for all i iff no (limit - |y_i|) on the bits
-  // goes negative (both are below 2^63)
-  static_assert(sizeof(double) == sizeof(uint64_t), "IEEE doubles");
-  uint64_t limit_bits, negative = 0;
-  const double limit = kBlowUpLimit;
-  std::memcpy(&limit_bits, &limit, sizeof limit);
+  // fast path, one vectorised pass; the entry at fault is looked for only when there is one
+  uint64_t over = 0;
   const double* p = y_.data();
-  for (Eigen::Index i = 0; i < y_.size(); ++i) {
-    uint64_t bits;
-    std::memcpy(&bits, p + i, sizeof bits);
-    negative |= limit_bits - (bits & 0x7FFFFFFFFFFFFFFFULL);
-  }
-  if ((negative >> 63) == 0) return;
+  for (Eigen::Index i = 0; i < y_.size(); ++i) over |= over_blow_up_limit(p[i]);
+  if (!blown_up(over)) return;
   for (int i = 0; i < y_.size(); ++i) {
     const double v = y_[i];
     if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {

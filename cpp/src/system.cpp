@@ -98,9 +98,8 @@ std::vector<double> System::disturbance_breaks() const {
 
 double System::dissipation(double t, const double* y) {
   if (!damped_) return 0.0;
-  payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  signals(t, y, s);
   return model_.dissipation(y, s);
 }
 
@@ -110,9 +109,8 @@ double System::dissipation(const double* y, const Signals& s) const {
 
 double System::disturbance_power(double t, const double* y) {
   if (!disturbed_) return 0.0;
-  payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  signals(t, y, s);
   return model_.disturbance_power(y, s, loads_at(t));
 }
 
@@ -126,15 +124,13 @@ void System::signals(double t, const double* y, Signals& s) {
 }
 
 Inputs System::inputs(double t, const double* y, Signals& s) {
-  payload_for(t);
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  signals(t, y, s);
   return stage_.inputs(data_.control, t, s, y + layout().ctrl, data_.dxc.data());
 }
 
 double System::lyapunov(double t, const double* y) {
-  payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  signals(t, y, s);
   stage_.track(t, s);
   return lyapunov(y, s);
 }
@@ -145,9 +141,8 @@ double System::lyapunov(const double* y, const Signals& s) {
 
 void System::sample(double t, long steps, double* y) {
   if (!stage_.due(data_.control, steps)) return;
-  payload_for(t);
   Signals s;
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  signals(t, y, s);
   stage_.sample(data_.control, t, steps, s, y + layout().ctrl);
 }
 

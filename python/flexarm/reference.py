@@ -327,7 +327,7 @@ def build_model(cfg: Any) -> Model:
     loaded2 = float(p.L2) - h2 / 2.0
     q2_shape: Tuple[Any, ...] = tuple(getattr(d, "q2_shape", ())) if d is not None else ()
     if q2_shape:
-        loaded2 = float(sum((h2 / 2.0 if j == N2 else h2) * shape2[j] for j in range(1, N2 + 1)))
+        loaded2 = float((_lumped_mass_weights(N2, h2) * shape2)[1:].sum())  # nodes 1..N
     npos = 2 + N1 + N2 + (2 if rotary else 0)
     n_state = 2 * npos + 2 + K
     return Model(

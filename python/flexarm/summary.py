@@ -22,6 +22,9 @@ DIAGNOSTIC_KEYS = ("backend", "integrator", "dt", "steps", "wall_time", "stabili
                    "accepted_steps", "rejected_steps")
 #: Keys of a summary whose values are text (every other key is a number, NaN when it never happened).
 TEXT_KEYS = ("backend", "integrator")
+#: Keys of a summary whose values are counts (unit "1").
+COUNT_KEYS = ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations", "accepted_steps",
+              "rejected_steps")
 
 
 def unit(key: str) -> str:
@@ -29,8 +32,7 @@ def unit(key: str) -> str:
     ``"1"`` for counts, ``""`` for text)."""
     if key in TEXT_KEYS:
         return ""
-    if key in ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations", "accepted_steps",
-               "rejected_steps"):
+    if key in COUNT_KEYS:
         return "1"
     if "time" in key or key in ("dt", "stability_limit"):
         return "s"

@@ -104,8 +104,6 @@ class BoundaryLaw {
   double EI1_L1_, EI2_L2_;          // EI1 / L1, EI2 / L2
   double Jm2EI1_J_, Jt1EI2_J_, Jt1L1_J_;  // with J = Jt1 + Jm2
 };
-/// The same, for one call (forms the coefficients every time).
-Inputs boundary_law(const Config& cfg, const Signals& m, double a_hat);
 
 /// The controller named by cfg.controller.kind (a ConfigError listing the registry if unknown).
 std::unique_ptr<Controller> make_controller(const Config& cfg);

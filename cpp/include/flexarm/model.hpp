@@ -151,6 +151,14 @@ class Model {
   Eigen::VectorXd x1_, x2_;
   Eigen::VectorXd shape1_, shape2_;  // the loads' shape factors at the nodes (1: uniform)
   double loaded2_ = 0.0;             // sum over link 2's nodes 1..N of (cell) x shape: Q2 = q2 loaded2_
+  /// The absolute transverse velocity of node j (0..N) of link 1 and of link 2 (its root moving at
+  /// z1E_dot cos theta2), from the rates v = y + rate and the signals s of the same state.
+  double zdot1(const double* v, const Signals& s, int j) const {
+    return x1_[j] * s.dtheta1 + (j == 0 ? 0.0 : v[lay_.u1 + j - 1]);
+  }
+  double zdot2(const double* v, const Signals& s, int j) const {
+    return x2_[j] * (s.dtheta1 + s.dtheta2) + (j == 0 ? 0.0 : v[lay_.u2 + j - 1]) + s.z1E_dot * s.cos2;
+  }
   // constant coefficients of accelerations() and signals(), formed once (the same products, in the
   // same order, as written out there)
   struct Coefficients {

@@ -1,6 +1,8 @@
 // The closed loop as a first-order system y' = F(y): plant (Model) + control stage, docs/model.md §3-§4.
 #pragma once
 
+#include <cstdint>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -14,6 +16,20 @@ namespace flexarm {
 
 /// Limit on |y_i| beyond which a state counts as exploding.
 constexpr double kBlowUpLimit = 1e6;
+
+/// The blow-up test in one vectorisable pass: OR over_blow_up_limit(y_i) together, then test with
+/// blown_up(). For doubles >= 0 the order of the bit patterns is that of the values, with inf and NaN
+/// above every finite one, so |x| <= limit iff (limit's bits - |x|'s bits) is not negative (both are
+/// below 2^63): the sign bit of the OR says whether any entry is NaN, infinite or beyond the limit.
+inline uint64_t over_blow_up_limit(double x) {
+  static_assert(sizeof(double) == sizeof(uint64_t), "IEEE doubles");
+  uint64_t bits, limit_bits;
+  const double limit = kBlowUpLimit;
+  std::memcpy(&bits, &x, sizeof bits);
+  std::memcpy(&limit_bits, &limit, sizeof limit_bits);
+  return limit_bits - (bits & 0x7FFFFFFFFFFFFFFFULL);
+}
+inline bool blown_up(uint64_t ored) { return (ored >> 63) != 0; }
 
 /// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
 /// effect, whether a step holds it, its generation, the control stage's data (measurements, the held
@@ -76,8 +92,6 @@ class System {
 
   /// Sampled-data control at the current state (ControlStage::sample).
   void sample(double t, long steps, double* y);
-  /// Is a sample due at step count `steps`?
-  bool sample_due(long steps) const { return stage_.due(data_.control, steps); }
 
   /// Inputs from outside (Simulator::hold); bumps the generation.
   void set_external(External mode, const Inputs& u) { stage_.set_external(data_.control, mode, u); }

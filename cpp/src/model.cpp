@@ -397,21 +397,17 @@ double Model::dissipation(const double* y, const Signals& s) const {
     }
     out += kv * EI * sum;
   }
-  if (p.cv1 != 0.0) {
+  for (int link = 1; link <= 2; ++link) {  // the drag on the absolute transverse velocities
+    const double cv = link == 1 ? p.cv1 : p.cv2;
+    if (cv == 0.0) continue;
+    const int N = link == 1 ? lay_.N1 : lay_.N2;
+    const double h = link == 1 ? h1_ : h2_;
     double sum = 0.0;
-    for (int j = 0; j <= lay_.N1; ++j) {
-      const double zd = zdot1(v, s, j);
-      sum += trapezoid_weight(j, lay_.N1, h1_) * zd * zd;
+    for (int j = 0; j <= N; ++j) {
+      const double zd = link == 1 ? zdot1(v, s, j) : zdot2(v, s, j);
+      sum += trapezoid_weight(j, N, h) * zd * zd;
     }
-    out += p.cv1 * sum;
-  }
-  if (p.cv2 != 0.0) {
-    double sum = 0.0;
-    for (int j = 0; j <= lay_.N2; ++j) {
-      const double zd = zdot2(v, s, j);
-      sum += trapezoid_weight(j, lay_.N2, h2_) * zd * zd;
-    }
-    out += p.cv2 * sum;
+    out += cv * sum;
   }
   return out;
 }

@@ -257,7 +257,8 @@ def test_the_record_at_a_payload_change_shows_the_new_payload():
 
 
 def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted():
-    cfg = adaptive(paper_config(), **{"time.duration": 0.3, "time.rtol": 1e-7, "time.atol": 1e-8})
+    # long enough that the first progress poll (after 0.05 s of wall time) comes well before the end
+    cfg = adaptive(paper_config(), **{"time.duration": 2.0, "time.rtol": 1e-7, "time.atol": 1e-8})
     whole = flexarm.Simulator(cfg).run()
     sim = flexarm.Simulator(cfg)
 
@@ -268,10 +269,10 @@ def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted():
     with pytest.raises(KeyboardInterrupt) as info:
         sim.run(progress=stop)
     part = info.value.partial_results
-    assert sim.time == pytest.approx(sim.steps * cfg.time.dt, abs=1e-15) and 0 < sim.time < 0.3
+    assert sim.time == pytest.approx(sim.steps * cfg.time.dt, abs=1e-15) and 0 < sim.time < 2.0
     rest = sim.run()
     t = np.concatenate([part.t, rest.t])
-    assert np.array_equal(t, whole.t) and sim.time == pytest.approx(0.3, abs=1e-15)
+    assert np.array_equal(t, whole.t) and sim.time == pytest.approx(2.0, abs=1e-15)
     theta = np.concatenate([part.theta, rest.theta])
     assert np.abs(theta - whole.theta).max() < 1e-6          # the same trajectory, to the tolerance
 

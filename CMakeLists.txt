@@ -31,19 +31,30 @@ message(STATUS "flexarm: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 # The core: a static library with no Python in it. Flags are usage requirements, so every target
 # that links it compiles the same way.
 add_library(flexarm_core STATIC
-  cpp/src/config.cpp
-  cpp/src/model.cpp
-  cpp/src/controller.cpp
-  cpp/src/control_stage.cpp
+  # core: configuration, errors, the plant interface, disturbance courses
+  cpp/src/core/config.cpp
+  cpp/src/core/plant.cpp
+  cpp/src/core/disturbance.cpp
+  # control: the law interface, compiled laws, the RBF network, the control stage
+  cpp/src/control/controller.cpp
+  cpp/src/control/rbf.cpp
+  cpp/src/control/control_stage.cpp
+  # plants: the registry and one folder per plant (its model and its laws)
+  cpp/src/plants/registry.cpp
+  cpp/src/plants/two_link/plant.cpp
+  cpp/src/plants/two_link/laws.cpp
+  # the closed loop y' = F(t, y)
   cpp/src/system.cpp
-  cpp/src/bordered.cpp
-  cpp/src/jacobian.cpp
-  cpp/src/linear_solver.cpp
-  cpp/src/iteration_matrix.cpp
-  cpp/src/explicit.cpp
-  cpp/src/trapezoidal.cpp
-  cpp/src/adaptive.cpp
-  cpp/src/stability.cpp
+  # integrators: the schemes, the Jacobian probe, the iteration matrix, the linear solvers, stability
+  cpp/src/integrators/bordered.cpp
+  cpp/src/integrators/jacobian.cpp
+  cpp/src/integrators/linear_solver.cpp
+  cpp/src/integrators/iteration_matrix.cpp
+  cpp/src/integrators/explicit.cpp
+  cpp/src/integrators/trapezoidal.cpp
+  cpp/src/integrators/adaptive.cpp
+  cpp/src/integrators/stability.cpp
+  # the simulator: state, steps, runs, records
   cpp/src/simulator.cpp)
 target_include_directories(flexarm_core PUBLIC cpp/include)
 target_link_libraries(flexarm_core PUBLIC Eigen3::Eigen)

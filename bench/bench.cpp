@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "flexarm/errors.hpp"
+#include "flexarm/core/errors.hpp"
 #include "flexarm/simulator.hpp"
 #include "kernel.hpp"
 

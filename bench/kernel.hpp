@@ -7,7 +7,7 @@
 
 #include <vector>
 
-#include "flexarm/config.hpp"
+#include "flexarm/core/config.hpp"
 
 namespace flexarm_bench {
 

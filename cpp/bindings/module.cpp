@@ -8,10 +8,12 @@
 #include <optional>
 #include <thread>
 
-#include "flexarm/control_stage.hpp"
-#include "flexarm/controller.hpp"
-#include "flexarm/errors.hpp"
-#include "flexarm/integrator.hpp"
+#include "flexarm/control/control_stage.hpp"
+#include "flexarm/control/controller.hpp"
+#include "flexarm/core/errors.hpp"
+#include "flexarm/integrators/integrator.hpp"
+#include "flexarm/control/rbf.hpp"
+#include "flexarm/plants/registry.hpp"
 #include "flexarm/simulator.hpp"
 
 namespace py = pybind11;
@@ -144,10 +146,35 @@ std::optional<double> checked_time(std::optional<double> t) {
   return t;
 }
 
-py::dict inputs_dict(const Signals& s, const Inputs& in) {
+py::dict inputs_dict(const PlantSchema& sch, const Signals& s, const Inputs& in) {
   py::dict d;
-  d["tau1"] = in.tau1; d["tau2"] = in.tau2; d["f1"] = in.f1; d["f2"] = in.f2; d["a_hat"] = in.a_hat;
-  for (int i = 0; i < kNumMeasurements; ++i) d[kMeasurements[i].name] = s.*(kMeasurements[i].member);
+  for (size_t i = 0; i < sch.inputs.size(); ++i) d[sch.inputs[i].name] = in[static_cast<int>(i)];
+  d[sch.estimate] = in.estimate;
+  for (size_t i = 0; i < sch.signals.size(); ++i) d[sch.signals[i].name] = s[static_cast<int>(i)];
+  return d;
+}
+
+/// A plant's schema as Python data: measurements (name, unit, description, oracle), inputs (name,
+/// unit, description, limit), disturbance channels, record fields, the estimate's name and its laws.
+py::dict schema_dict(const PlantInfo& p) {
+  const PlantSchema& sch = p.schema();
+  py::list signals, inputs, channels, records, laws;
+  for (const SignalInfo& i : sch.signals) signals.append(py::make_tuple(i.name, i.unit, i.description, i.oracle));
+  for (const InputInfo& i : sch.inputs)
+    inputs.append(py::make_tuple(i.name, i.unit, i.description, i.limit == Limit::Torque ? "tau_max" : "f_max"));
+  for (const ChannelInfo& c : sch.channels) channels.append(py::make_tuple(c.name, c.unit, c.integral));
+  for (const RecordFieldInfo& f : sch.records) records.append(py::make_tuple(f.name, f.width, f.scalar, f.unit, f.description));
+  for (const LawInfo& law : law_registry())
+    if (law.supports(p.name)) laws.append(py::make_tuple(law.name, law.description, law_reads_oracle(law.name, p.name)));
+  py::dict d;
+  d["name"] = p.name;
+  d["description"] = p.description;
+  d["measurements"] = py::tuple(signals);
+  d["inputs"] = py::tuple(inputs);
+  d["channels"] = py::tuple(channels);
+  d["records"] = py::tuple(records);
+  d["estimate"] = sch.estimate;
+  d["controllers"] = py::tuple(laws);
   return d;
 }
 
@@ -250,11 +277,13 @@ struct PyOwned {
 // A controller written in Python (flexarm.controllers.Controller). It is called from the C++ loop and
 // takes the GIL for every call: correct, and slower than the built-in laws.
 //   adapter.state_size (int), adapter.initial_state() -> sequence, and
-//   adapter._compute_raw(m, x) -> (tau1, tau2, f1, f2, a_hat, dx or None), where m and x are read-only
-//   numpy arrays refilled before each call (m in the order of kMeasurements).
+//   adapter._compute_raw(m, x) -> (the plant's inputs..., the estimate, dx or None), where m and x are
+//   read-only numpy arrays refilled before each call (m: the plant's published measurements, in the
+//   order of its schema; the two-link arm's: tau1, tau2, f1, f2, a_hat, dx).
 class PyController final : public Controller, public PyOwned {
  public:
-  explicit PyController(py::object adapter) : adapter_(std::move(adapter)) {
+  PyController(py::object adapter, int measurements, int inputs)
+      : adapter_(std::move(adapter)), nm_(measurements), ni_(inputs) {
     const py::object size = adapter_.attr("state_size");
     PyObject* index = py::isinstance<py::bool_>(size) ? nullptr : PyNumber_Index(size.ptr());  // int, numpy ints
     if (!index) {
@@ -269,7 +298,7 @@ class PyController final : public Controller, public PyOwned {
                             std::to_string(kMaxLawState));
     nc_ = static_cast<int>(n);
     name_ = py::str(py::type::of(adapter_).attr("__name__")).cast<std::string>();
-    m_ = py::array_t<double>(kNumMeasurements);
+    m_ = py::array_t<double>(nm_);
     x_ = py::array_t<double>(nc_);
     // the law gets read-only arrays: a kept reference cannot be written into the simulator's buffers
     m_.attr("flags").attr("writeable") = false;
@@ -311,22 +340,19 @@ class PyController final : public Controller, public PyOwned {
   Inputs compute(const Signals& s, const double* xc, double* dxc) const override {
     AcquireGil gil;
     if (!compute_ || !m_ || !x_) throw std::runtime_error("the Python controller was cleared by the garbage collector");
-    measurement_vector(s, static_cast<double*>(m_.request().ptr));
+    std::copy(s.v, s.v + nm_, static_cast<double*>(m_.request().ptr));
     std::copy(xc, xc + nc_, static_cast<double*>(x_.request().ptr));
     const py::object res = compute_(m_, x_);
-    if (!py::isinstance<py::tuple>(res) || py::len(res) != 6)
-      throw py::value_error("controller._compute_raw must return 6 values");
+    if (!py::isinstance<py::tuple>(res) || static_cast<int>(py::len(res)) != ni_ + 2)
+      throw py::value_error("controller._compute_raw must return " + std::to_string(ni_ + 2) + " values");
     const py::tuple out = res;
     Inputs in;
-    in.tau1 = out[0].cast<double>();
-    in.tau2 = out[1].cast<double>();
-    in.f1 = out[2].cast<double>();
-    in.f2 = out[3].cast<double>();
-    in.a_hat = out[4].cast<double>();
+    for (int i = 0; i < ni_; ++i) in[i] = out[i].cast<double>();
+    in.estimate = out[ni_].cast<double>();
     if (nc_ > 0) {
-      const auto dx = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(out[5]);
+      const auto dx = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(out[ni_ + 1]);
       if (!dx || dx.ndim() != 1)
-        throw py::value_error("controller state rate dx = " + std::string(py::repr(out[5])) + " is not valid: expected " +
+        throw py::value_error("controller state rate dx = " + std::string(py::repr(out[ni_ + 1])) + " is not valid: expected " +
                               "a 1-d array of state_size = " + std::to_string(nc_) + " numbers");
       if (dx.shape(0) != nc_)
         throw py::value_error("controller state rate has " + std::to_string(dx.shape(0)) + " entries, expected " +
@@ -340,6 +366,7 @@ class PyController final : public Controller, public PyOwned {
   py::object adapter_, compute_;
   mutable py::array_t<double> m_, x_;
   std::string name_;
+  int nm_, ni_;
   int nc_ = 0;
   bool reads_oracle_ = false;
 };
@@ -349,8 +376,9 @@ class PyController final : public Controller, public PyOwned {
 class PyCompiledLaw final : public CompiledLaw, public PyOwned {
  public:
   PyCompiledLaw(py::object owner, std::string name, CompiledLawFn fn, std::vector<double> x0, std::vector<double> p,
-                bool reads_oracle)
-      : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p), reads_oracle), owner_(std::move(owner)) {}
+                int measurements, int inputs, bool reads_oracle)
+      : CompiledLaw(std::move(name), fn, std::move(x0), std::move(p), measurements, inputs, reads_oracle),
+        owner_(std::move(owner)) {}
   ~PyCompiledLaw() override {
     AcquireGil gil;
     clear();
@@ -375,7 +403,8 @@ std::vector<double> double_vector(const py::handle& v, const char* what) {
   return std::vector<double>(a.data(), a.data() + a.shape(0));
 }
 
-std::unique_ptr<Controller> controller_from_python(const py::object& c) {
+std::unique_ptr<Controller> controller_from_python(const py::object& c, const PlantSchema& plant) {
+  const int nm = static_cast<int>(plant.signals.size()), ni = static_cast<int>(plant.inputs.size());
   // a flexarm.controllers.CompiledController gives _compiled_law() -> (address, name, x0, params);
   // anything else is a Python law (an address is trusted from that class only)
   const py::object compiled = py::module_::import("flexarm.controllers").attr("CompiledController");
@@ -384,9 +413,9 @@ std::unique_ptr<Controller> controller_from_python(const py::object& c) {
     const auto address = spec[0].cast<std::uintptr_t>();
     auto fn = reinterpret_cast<CompiledLawFn>(address);
     return std::make_unique<PyCompiledLaw>(c, spec[1].cast<std::string>(), fn, double_vector(spec[2], "initial_state"),
-                                           double_vector(spec[3], "params"), py::bool_(c.attr("uses_oracle")));
+                                           double_vector(spec[3], "params"), nm, ni, py::bool_(c.attr("uses_oracle")));
   }
-  return std::make_unique<PyController>(c);
+  return std::make_unique<PyController>(c, nm, ni);
 }
 
 int simulator_traverse(PyObject* self, visitproc visit, void* arg) {
@@ -406,14 +435,35 @@ int simulator_clear(PyObject* self) {
   return 0;
 }
 
-Inputs inputs_from(const py::handle& u) {
+Inputs inputs_from(const py::handle& u, const PlantSchema& plant) {
   const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(u);
-  if (!a || a.ndim() != 1 || a.shape(0) != 4)
-    throw py::value_error("inputs = " + std::string(py::repr(u)) +
-                          " is not valid: expected 4 numbers (tau1, tau2 in N m, f1, f2 in N)");
+  const int ni = static_cast<int>(plant.inputs.size());
+  if (!a || a.ndim() != 1 || a.shape(0) != ni) {
+    std::string names;
+    for (size_t i = 0; i < plant.inputs.size(); ++i) {  // "tau1, tau2 in N m, f1, f2 in N"
+      const InputInfo& in = plant.inputs[i];
+      names += (names.empty() ? "" : ", ") + std::string(in.name);
+      if (i + 1 == plant.inputs.size() || std::string(plant.inputs[i + 1].unit) != in.unit) names += std::string(" in ") + in.unit;
+    }
+    throw py::value_error("inputs = " + std::string(py::repr(u)) + " is not valid: expected " + std::to_string(ni) +
+                          " numbers (" + names + ")");
+  }
   Inputs in;
-  in.tau1 = a.data()[0]; in.tau2 = a.data()[1]; in.f1 = a.data()[2]; in.f2 = a.data()[3];
+  for (int i = 0; i < ni; ++i) in[i] = a.data()[i];
   return in;
+}
+
+/// The size of a named block of the simulator's state (a grid's cells), or an AttributeError.
+int block_size(const Simulator& s, const char* name) {
+  for (const StateBlock& b : s.plant().blocks())
+    if (b.name == name) return b.size;
+  throw py::attribute_error(std::string("the plant '") + s.plant().kind() + "' has no state block '" + name + "'");
+}
+
+std::vector<double> grid_of(const Simulator& s, const char* name) {
+  for (auto& [n, x] : s.plant().grids())
+    if (n == name) return x;
+  throw py::attribute_error(std::string("the plant '") + s.plant().kind() + "' has no grid '" + name + "'");
 }
 
 }  // namespace
@@ -423,26 +473,19 @@ PYBIND11_MODULE(_core, m) {
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
   main_thread_ident = py::module_::import("threading").attr("main_thread")().attr("ident").cast<unsigned long>();
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
-  // the schema, owned by the core: measurements, record fields, laws
+  // the schema, owned by the core's plants: measurements, inputs, record fields, laws (the module's
+  // MEASUREMENTS, RECORD_FIELDS and CONTROLLERS are the default plant's, the paper's two-link arm)
   {
-    py::list names, info;
-    for (int i = 0; i < kNumMeasurements; ++i) {
-      const MeasurementInfo& mi = kMeasurements[i];
-      names.append(mi.name);
-      info.append(py::make_tuple(mi.name, mi.unit, mi.description, mi.oracle));
-    }
+    py::dict plants;
+    for (const PlantInfo& p : plant_registry()) plants[p.name.c_str()] = schema_dict(p);
+    m.attr("PLANTS") = plants;
+    const py::dict first = plants[plant_registry().front().name.c_str()];
+    py::list names;
+    for (const auto& mi : first["measurements"].cast<py::tuple>()) names.append(mi.cast<py::tuple>()[0]);
     m.attr("MEASUREMENTS") = py::tuple(names);
-    m.attr("MEASUREMENT_INFO") = py::tuple(info);
-    py::list fields;
-    for (int i = 0; i < kNumRecordFields; ++i) {
-      const RecordFieldInfo& f = kRecordFields[i];
-      fields.append(py::make_tuple(f.name, f.width, f.scalar, f.unit, f.description));
-    }
-    m.attr("RECORD_FIELDS") = py::tuple(fields);
-    py::list laws;
-    for (const LawInfo& law : law_registry())
-      laws.append(py::make_tuple(law.name, law.description, law_reads_oracle(law.name)));
-    m.attr("CONTROLLERS") = py::tuple(laws);
+    m.attr("MEASUREMENT_INFO") = first["measurements"];
+    m.attr("RECORD_FIELDS") = first["records"];
+    m.attr("CONTROLLERS") = first["controllers"];
   }
   m.attr("MAX_LAW_STATE") = kMaxLawState;
   m.def("step_test_cache", [] {
@@ -455,13 +498,18 @@ PYBIND11_MODULE(_core, m) {
         "The explicit step test's cache: constructions that reused a verdict 'stable' (hits) and the\n"
         "configurations held (entries). The key is every field but the time section's other than dt and\n"
         "the integrator; simulators of a law given from outside always test.");
-  m.def("record_row_bytes", &record_row_bytes, py::arg("N1"), py::arg("N2"), py::arg("nc"),
-        "Bytes of one record row for the grid and a law state of nc entries.");
+  m.def("record_row_bytes", [](const py::dict& d) { return record_row_bytes(config_from_dict(d)); },
+        py::arg("config"), "Bytes of one record row of a configuration's plant, grid and built-in law.");
   m.def("controller_state_size", [](const py::dict& d) {
           const Config c = config_from_dict(d);
           return law_state_size(c);
         }, "State size of the built-in law that a configuration names.");
   m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
+  m.def("plant_schema", [](const std::string& kind) {
+          const PlantInfo* p = find_plant(kind);
+          if (!p) throw py::value_error("plant.kind = '" + kind + "' is not valid: expected one of " + plant_names_quoted());
+          return schema_dict(*p);
+        }, py::arg("kind"), "A plant's schema: measurements, inputs, disturbance channels, record fields, laws.");
   m.def("rbf_basis", [](const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma,
                         const std::vector<double>& p) {
           const RbfNetwork net(centers, sigma);
@@ -490,7 +538,7 @@ PYBIND11_MODULE(_core, m) {
                                      "' is not valid: expected 'bordered', 'sparselu' or 'dense'");
              const Config c = config_from_dict(cfg);
              std::unique_ptr<Controller> law;
-             if (!controller.is_none()) law = controller_from_python(controller);
+             if (!controller.is_none()) law = controller_from_python(controller, plant_of(c).schema());
              ReleaseGil nogil;  // the set-up (sparsity probe, explicit stability test) runs without the GIL
              if (!law) return std::make_unique<Simulator>(c, check_stability, ns);
              return std::make_unique<Simulator>(c, std::move(law), check_stability, ns);
@@ -504,21 +552,16 @@ PYBIND11_MODULE(_core, m) {
            }, "simulated time (s)")
       .def_property_readonly("steps", &Simulator::steps)
       .def_property_readonly("n_state", [](const Simulator& s) { return s.layout().n; })
-      .def_property_readonly("N1", [](const Simulator& s) { return s.layout().N1; })
-      .def_property_readonly("N2", [](const Simulator& s) { return s.layout().N2; })
+      .def_property_readonly("plant_kind", [](const Simulator& s) { return std::string(s.plant().kind()); })
+      .def_property_readonly("N1", [](const Simulator& s) { return block_size(s, "u1"); })
+      .def_property_readonly("N2", [](const Simulator& s) { return block_size(s, "u2"); })
       .def_property_readonly("controller_name", [](const Simulator& s) { return s.system().controller().name(); })
       .def_property_readonly("thread_safe", [](const Simulator& s) { return s.system().controller().thread_safe(); },
                              "whether the law runs without the GIL (built-in and compiled laws)")
       .def_property_readonly("busy", &Simulator::busy)
       .def_property_readonly("layout", [](const Simulator& s) {
-        const Layout& L = s.layout();
         py::dict d;
-        auto seg = [&](const char* name, int start, int len) { d[name] = py::slice(start, start + len, 1); };
-        seg("theta", L.theta, 2); seg("u1", L.u1, L.N1); seg("u2", L.u2, L.N2);
-        if (L.rotary) { seg("psi", L.psi, 2); seg("dpsi", L.rate + L.psi, 2); }
-        seg("q", 0, L.npos); seg("rates", L.rate, L.npos);
-        seg("dtheta", L.rate + L.theta, 2); seg("v1", L.rate + L.u1, L.N1); seg("v2", L.rate + L.u2, L.N2);
-        seg("I", L.integ, 2); seg("W", L.ctrl, L.nc);
+        for (const StateBlock& b : s.plant().blocks()) d[b.name.c_str()] = py::slice(b.start, b.start + b.size, 1);
         return d;
       })
       .def_property_readonly("state", [](py::object self) {
@@ -529,7 +572,7 @@ PYBIND11_MODULE(_core, m) {
       .def("set_state", [](Simulator& s, const Array& y, std::optional<double> t) {
              s.set_state(checked_state(s, y), checked_time(t));
            }, py::arg("y"), py::arg("time") = py::none(), "Overwrite the state (and the time), unless busy.")
-      .def("component_name", [](const Simulator& s, int i) { return s.layout().component_name(i); })
+      .def("component_name", [](const Simulator& s, int i) { return s.plant().component_name(i); })
       .def("hold", [](Simulator& s, const py::object& u, const std::string& mode) {
              if (u.is_none()) {
                s.hold(External::None, Inputs{});
@@ -539,15 +582,15 @@ PYBIND11_MODULE(_core, m) {
              if (mode == "replace") e = External::Replace;
              else if (mode == "add") e = External::Add;
              else throw py::value_error("mode = '" + mode + "' is not valid: expected 'replace' or 'add'");
-             s.hold(e, inputs_from(u));
+             s.hold(e, inputs_from(u, s.plant().schema()));
            }, py::arg("inputs"), py::arg("mode") = "replace",
            "Hold inputs (tau1, tau2, f1, f2) from now on (None releases them): 'replace' the law's, or 'add' to them.")
       .def_property_readonly("held", [](const Simulator& s) -> py::object {
         const ControlData& d = s.system().data().control;
         if (d.external == External::None) return py::none();
-        const Inputs& u = d.ext;
-        return py::make_tuple(py::make_tuple(u.tau1, u.tau2, u.f1, u.f2),
-                              d.external == External::Replace ? "replace" : "add");
+        py::list u;
+        for (size_t i = 0; i < s.plant().schema().inputs.size(); ++i) u.append(d.ext[static_cast<int>(i)]);
+        return py::make_tuple(py::tuple(u), d.external == External::Replace ? "replace" : "add");
       })
       .def("step", [](Simulator& s, long n) {
              if (n < 0) throw py::value_error("n = " + std::to_string(n) + " is out of range: expected n >= 0");
@@ -596,14 +639,14 @@ PYBIND11_MODULE(_core, m) {
       .def("inputs", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
         const Inputs in = s.inputs(checked_time(t), checked_state(s, y), sig);
-        return inputs_dict(sig, in);
+        return inputs_dict(s.plant().schema(), sig, in);
       }, py::arg("y"), py::arg("t") = py::none())
       .def("measurements", [](Simulator& s, const Array& y, std::optional<double> t) {
         Signals sig;
         s.measure(checked_time(t), checked_state(s, y), sig);
-        std::vector<double> out(kNumMeasurements);
-        measurement_vector(sig, out.data());
-        return adopt(std::move(out), {kNumMeasurements});
+        const int nm = static_cast<int>(s.plant().schema().signals.size());
+        std::vector<double> out(sig.v, sig.v + nm);
+        return adopt(std::move(out), {nm});
       }, py::arg("y"), py::arg("t") = py::none(), "The measurement vector (order of MEASUREMENTS) at state y.")
       .def("lyapunov", [](Simulator& s, const Array& y, std::optional<double> t) {
         return s.lyapunov(checked_time(t), checked_state(s, y));
@@ -657,6 +700,6 @@ PYBIND11_MODULE(_core, m) {
          "doubling); empty for the fixed-step schemes.")
       .def("history_stride", [](const Simulator& s) { return s.adaptive() ? s.adaptive()->history_stride() : 1L; },
            "Every how many accepted steps step_history() keeps one.")
-      .def_property_readonly("x1", [](const Simulator& s) { const auto& x = s.system().model().x1(); return std::vector<double>(x.data(), x.data() + x.size()); })
-      .def_property_readonly("x2", [](const Simulator& s) { const auto& x = s.system().model().x2(); return std::vector<double>(x.data(), x.data() + x.size()); });
+      .def_property_readonly("x1", [](const Simulator& s) { return grid_of(s, "x1"); })
+      .def_property_readonly("x2", [](const Simulator& s) { return grid_of(s, "x2"); });
 }

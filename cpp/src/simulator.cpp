@@ -8,30 +8,9 @@
 #include <set>
 #include <sstream>
 
-#include "flexarm/errors.hpp"
+#include "flexarm/core/errors.hpp"
 
 namespace flexarm {
-
-// The record schema: one row per field, in recording order (record_row writes them in this order).
-const RecordFieldInfo kRecordFields[] = {
-    {"t", "1", true, "s", "time"},
-    {"theta", "2", false, "rad", "joint angles theta1, theta2 (theta2 relative to link 1)"},
-    {"dtheta", "2", false, "rad/s", "joint rates"},
-    {"u1", "N1+1", false, "m", "deflection u1(x, t) of link 1 on all nodes"},
-    {"u2", "N2+1", false, "m", "deflection u2(x, t) of link 2 on all nodes"},
-    {"tip", "2", false, "m", "tip deflections u1(L1), u2(L2)"},
-    {"tip_velocity", "2", false, "m/s", "absolute tip velocities z1E_dot, z2E_dot, (5)-(6)"},
-    {"tau", "2", false, "N m", "joint torques tau1, tau2 applied, (31)-(32)"},
-    {"f", "2", false, "N", "tip forces f1, f2 applied, (33)-(34)"},
-    {"a", "1", true, "kg", "true uncertain function a(t), (17)"},
-    {"a_hat", "1", true, "kg", "the controller's estimate of a(t), (37)"},
-    {"W", "nc", false, "-", "controller state (the RBF weights W, kg, for 'rbf'), (41)"},
-    {"b", "2", false, "-", "b1 (s/m^2), b2 (N s) of (18)-(19)"},
-    {"V", "1", true, "J", "Lyapunov function (65)-(68) without its network terms"},
-    {"dissipation", "1", true, "W", "power the structural damping takes out of V (docs/model.md §7)"},
-    {"disturbance_power", "1", true, "W", "power the disturbances put into V (docs/model.md §7)"},
-};
-const int kNumRecordFields = static_cast<int>(sizeof(kRecordFields) / sizeof(kRecordFields[0]));
 
 Simulator::Guard::Guard(const Simulator& s) : s_(s) {
   bool expected = false;
@@ -112,6 +91,7 @@ std::pair<long, long> step_test_cache_info() {
 
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
+  rows_.assign(plant().schema().records.size(), nullptr);
   if (cfg.time.integrator == "explicit") {
     std::string key;
     if (check_stability && builtin_law_) {
@@ -220,12 +200,12 @@ double Simulator::limit_over_payloads(StabilityMethod method) {
 
 void Simulator::hold(External mode, const Inputs& u) {
   Guard g(*this);
-  const std::pair<const char*, double> vals[] = {{"tau1", u.tau1}, {"tau2", u.tau2}, {"f1", u.f1}, {"f2", u.f2}};
+  const std::vector<InputInfo>& names = plant().schema().inputs;
   if (mode != External::None)
-    for (const auto& [name, v] : vals)
-      if (!std::isfinite(v)) {
+    for (size_t i = 0; i < names.size(); ++i)
+      if (!std::isfinite(u[static_cast<int>(i)])) {
         std::ostringstream m;
-        m << "held input " << name << " = " << v << " is out of range: expected a finite number";
+        m << "held input " << names[i].name << " = " << u[static_cast<int>(i)] << " is out of range: expected a finite number";
         throw std::invalid_argument(m.str());
       }
   sys_.set_external(mode, u);
@@ -281,26 +261,13 @@ long Simulator::records_for(long n) const {
   return (steps_ + n) / stride_ - steps_ / stride_ + (steps_ == 0 ? 1 : 0);
 }
 
-namespace {
-int field_width(const RecordFieldInfo& f, int N1, int N2, int nc) {
-  const std::string w = f.width;
-  return w == "N1+1" ? N1 + 1 : w == "N2+1" ? N2 + 1 : w == "nc" ? nc : std::stoi(w);
-}
-}  // namespace
-
-double record_row_bytes(int N1, int N2, int nc) {
-  double width = 0.0;
-  for (int k = 0; k < kNumRecordFields; ++k) width += field_width(kRecordFields[k], N1, N2, nc);
-  return 8.0 * width;
-}
-
 Recording Simulator::make_recording(long rows) const {
-  const Layout& L = layout();
+  const std::vector<RecordFieldInfo>& schema = plant().schema().records;
   Recording r;
   r.capacity = rows;
-  for (int k = 0; k < kNumRecordFields; ++k) {
-    const RecordFieldInfo& f = kRecordFields[k];
-    const int width = field_width(f, L.N1, L.N2, L.nc);
+  for (int k = 0; k < static_cast<int>(schema.size()); ++k) {
+    const RecordFieldInfo& f = schema[k];
+    const int width = plant().record_width(k);
     r.fields.push_back({f.name, width, f.scalar, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
   }
   return r;
@@ -327,27 +294,22 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
     in = sys_.inputs(t, y, s);
   }
   const long r = out.rows;
-  auto put = [&](size_t k, std::initializer_list<double> vals) {
-    auto& f = out.fields[k];
-    int i = 0;
-    for (double v : vals) f.data[r * f.width + i++] = v;
-  };
-  put(0, {t});
-  put(1, {s.theta1, s.theta2});
-  put(2, {s.dtheta1, s.dtheta2});
-  sys_.model().deflection(y, 1, out.fields[3].data.data() + r * (L.N1 + 1));
-  sys_.model().deflection(y, 2, out.fields[4].data.data() + r * (L.N2 + 1));
-  put(5, {s.u1E, s.u2E});
-  put(6, {s.z1E_dot, s.z2E_dot});
-  put(7, {in.tau1, in.tau2});
-  put(8, {in.f1, in.f2});
-  put(9, {s.a});
-  put(10, {in.a_hat});
-  for (int j = 0; j < L.nc; ++j) out.fields[11].data[r * L.nc + j] = y[L.ctrl + j];
-  put(12, {s.b1, s.b2});
-  put(13, {sys_.lyapunov(y, s)});  // s: the signals of the inputs above, with their tracking errors
-  put(14, {sys_.dissipation(y, s)});
-  put(15, {sys_.disturbance_power(t, y, s)});
+  const std::vector<RecordFieldInfo>& schema = plant().schema().records;
+  for (size_t k = 0; k < schema.size(); ++k) rows_[k] = out.fields[k].data.data() + r * out.fields[k].width;
+  plant().record(y, s, in, rows_.data());
+  for (size_t k = 0; k < schema.size(); ++k) {
+    double* row = rows_[k];
+    switch (schema[k].source) {
+      case RecordSource::Plant: break;
+      case RecordSource::Time: row[0] = t; break;
+      case RecordSource::Estimate: row[0] = in.estimate; break;
+      case RecordSource::LawState: std::copy(y + L.ctrl, y + L.ctrl + L.nc, row); break;
+      // s: the signals of the inputs above, with their tracking errors
+      case RecordSource::Lyapunov: row[0] = sys_.lyapunov(y, s); break;
+      case RecordSource::Dissipation: row[0] = sys_.dissipation(y, s); break;
+      case RecordSource::DisturbancePower: row[0] = sys_.disturbance_power(t, y, s); break;
+    }
+  }
   ++out.rows;
 }
 
@@ -362,9 +324,9 @@ void Simulator::check_state_at(double t, long step) {
     if (!std::isfinite(v) || std::abs(v) > kBlowUpLimit) {
       std::ostringstream m;
       m << "state " << (std::isfinite(v) ? "exploded" : "became non-finite") << " at t = " << t
-        << " s (step " << step << "): component " << layout().component_name(i) << " = " << v;
+        << " s (step " << step << "): component " << plant().component_name(i) << " = " << v;
       if (std::isfinite(v)) m << " (|value| > " << kBlowUpLimit << ")";
-      throw NumericalInstability(m.str(), t, step, layout().component_name(i), v);
+      throw NumericalInstability(m.str(), t, step, plant().component_name(i), v);
     }
   }
 }
@@ -550,7 +512,9 @@ void Simulator::run_into(std::optional<double> duration, Recording& out, const R
   Guard g(*this);
   const long n = steps_for(duration ? *duration : std::max(0.0, config().time.duration - time()));
   const long rows = records_for(n);
-  const double bytes = double(rows) * record_row_bytes(layout().N1, layout().N2, layout().nc);
+  double width = 0.0;
+  for (size_t k = 0; k < plant().schema().records.size(); ++k) width += plant().record_width(static_cast<int>(k));
+  const double bytes = double(rows) * 8.0 * width;
   if (bytes > config().time.memory_limit) {
     std::ostringstream m;
     m << "the records of this run would take " << bytes / 1e9 << " GB (" << rows << " records), above "

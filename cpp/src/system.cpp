@@ -1,6 +1,9 @@
+// The closed loop y' = F(t, y) on the plant interface (system.hpp).
 #include "flexarm/system.hpp"
 
 #include <algorithm>
+
+#include "flexarm/plants/registry.hpp"
 
 namespace flexarm {
 
@@ -14,17 +17,22 @@ const Config& validated(const Config& cfg) {
 System::System(const Config& cfg) : System(cfg, make_controller(validated(cfg))) {}
 
 System::System(const Config& cfg, std::unique_ptr<Controller> controller)
-    : cfg_(validated(cfg)), stage_(cfg_, std::move(controller)), model_(cfg_, stage_.state_size()) {
-  const Layout& L = model_.layout();
-  data_.payload = cfg_.plant.mt;
-  data_.kappa.assign(L.N1 + L.N2 + 2, 0.0);
+    : cfg_(validated(cfg)),
+      plant_(make_plant(cfg_, controller->state_size())),
+      stage_(cfg_, *plant_, std::move(controller)) {
+  const Layout& L = plant_->layout();
+  data_.payload = plant_->payload_at(0.0);
+  data_.scratch.assign(plant_->scratch_size(), 0.0);
   data_.dxc.assign(L.nc, 0.0);
   data_.control = stage_.make_data();
-  disturbed_ = cfg_.disturbance.any();
-  const PlantParams& p = cfg_.plant;
-  damped_ = p.kv1 != 0.0 || p.kv2 != 0.0 || p.cv1 != 0.0 || p.cv2 != 0.0;
-  const DisturbanceParams& d = cfg_.disturbance;
-  for (const DisturbanceChannel* c : {&d.tau1, &d.tau2, &d.f1, &d.f2, &d.q1, &d.q2}) courses_.emplace_back(*c);
+  damped_ = plant_->damped();
+  const std::vector<ChannelInfo>& channels = plant_->schema().channels;
+  const std::vector<DisturbanceChannel> courses = plant_->disturbance_channels();
+  for (size_t k = 0; k < courses.size(); ++k) {
+    courses_.emplace_back(courses[k]);
+    integral_.push_back(channels[k].integral);
+    disturbed_ = disturbed_ || courses[k].active();
+  }
 }
 
 Eigen::VectorXd System::initial_state() const {
@@ -41,17 +49,11 @@ void System::use_payload(double mt) {
 }
 
 void System::payload_for(double t) {
-  if (!data_.in_step && !cfg_.plant.mt_schedule.empty()) use_payload(model_.payload_at(t));
-}
-
-std::vector<double> System::payloads() const {
-  std::vector<double> out = {cfg_.plant.mt};
-  for (const auto& change : cfg_.plant.mt_schedule) out.push_back(change[1]);
-  return out;
+  if (!data_.in_step && plant_->scheduled()) use_payload(plant_->payload_at(t));
 }
 
 System::PayloadScope::PayloadScope(System& sys, double t, double dt) : sys_(sys) {
-  if (!sys.cfg_.plant.mt_schedule.empty()) sys.use_payload(sys.model_.payload_at(t + 0.5 * dt));
+  if (sys.plant_->scheduled()) sys.use_payload(sys.plant_->payload_at(t + 0.5 * dt));
   sys.data_.in_step = true;
 }
 
@@ -64,27 +66,24 @@ void System::rhs(double t, const double* y, double* ydot) {
   payload_for(t);
   const Layout& L = layout();
   Signals& s = data_.signals;
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  double* scratch = data_.scratch.data();
+  plant_->signals(y, data_.payload, s, scratch);
   const Inputs& in = data_.inputs = stage_.inputs(data_.control, t, s, y + L.ctrl, ydot + L.ctrl);
   std::copy(y + L.rate, y + L.rate + L.npos, ydot);  // q' = v
   if (!disturbed_) {
-    model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data());
+    plant_->accelerations(y, s, in, nullptr, ydot + L.rate, ydot + L.integ, scratch);
     return;
   }
   const Loads loads = loads_at(t);
-  model_.accelerations(y, s, in, ydot + L.rate, ydot + L.integ, data_.kappa.data(), &loads);
+  plant_->accelerations(y, s, in, &loads, ydot + L.rate, ydot + L.integ, scratch);
 }
 
 Loads System::loads_at(double t) const {
   Loads loads;
-  loads.tau1 = courses_[0].value(t);
-  loads.tau2 = courses_[1].value(t);
-  loads.f1 = courses_[2].value(t);
-  loads.f2 = courses_[3].value(t);
-  loads.q1 = courses_[4].value(t);
-  loads.q2 = courses_[5].value(t);
-  loads.f2_integral = courses_[3].integral(t);
-  loads.q2_integral = courses_[5].integral(t);
+  for (size_t k = 0; k < courses_.size(); ++k) {
+    loads.value[k] = courses_[k].value(t);
+    if (integral_[k]) loads.integral[k] = courses_[k].integral(t);
+  }
   return loads;
 }
 
@@ -100,27 +99,27 @@ double System::dissipation(double t, const double* y) {
   if (!damped_) return 0.0;
   Signals s;
   signals(t, y, s);
-  return model_.dissipation(y, s);
+  return plant_->dissipation(y, s);
 }
 
 double System::dissipation(const double* y, const Signals& s) const {
-  return damped_ ? model_.dissipation(y, s) : 0.0;
+  return damped_ ? plant_->dissipation(y, s) : 0.0;
 }
 
 double System::disturbance_power(double t, const double* y) {
   if (!disturbed_) return 0.0;
   Signals s;
   signals(t, y, s);
-  return model_.disturbance_power(y, s, loads_at(t));
+  return plant_->disturbance_power(y, s, loads_at(t));
 }
 
 double System::disturbance_power(double t, const double* y, const Signals& s) const {
-  return disturbed_ ? model_.disturbance_power(y, s, loads_at(t)) : 0.0;
+  return disturbed_ ? plant_->disturbance_power(y, s, loads_at(t)) : 0.0;
 }
 
 void System::signals(double t, const double* y, Signals& s) {
   payload_for(t);
-  model_.signals(y, data_.payload, s, data_.kappa.data());
+  plant_->signals(y, data_.payload, s, data_.scratch.data());
 }
 
 Inputs System::inputs(double t, const double* y, Signals& s) {
@@ -135,9 +134,7 @@ double System::lyapunov(double t, const double* y) {
   return lyapunov(y, s);
 }
 
-double System::lyapunov(const double* y, const Signals& s) {
-  return model_.lyapunov(y, s, cfg_.controller.k1, cfg_.controller.k3, data_.kappa.data());
-}
+double System::lyapunov(const double* y, const Signals& s) { return plant_->lyapunov(y, s, data_.scratch.data()); }
 
 void System::sample(double t, long steps, double* y) {
   if (!stage_.due(data_.control, steps)) return;

@@ -13,26 +13,15 @@
 
 #include <Eigen/Core>
 
-#include "flexarm/config.hpp"
-#include "flexarm/integrator.hpp"
+#include "flexarm/core/config.hpp"
+#include "flexarm/integrators/integrator.hpp"
 #include "flexarm/system.hpp"
 
 namespace flexarm {
 
-/// One recorded field: its name, its width (a fixed number, or one of the grid's sizes), unit and
-/// meaning. kRecordFields is the one owner of the record schema (Python reads it as RECORD_FIELDS).
-struct RecordFieldInfo {
-  const char* name;
-  const char* width;  ///< "1", "2", "N1+1", "N2+1" or "nc" (the controller state size)
-  bool scalar;        ///< one value per row (shape (rows,)) rather than (rows, width)
-  const char* unit;
-  const char* description;
-};
-extern const RecordFieldInfo kRecordFields[];
-extern const int kNumRecordFields;
-
 /// Recorded time series, one row per record, each field a preallocated row-major buffer
-/// (rows x width), in the order of kRecordFields.
+/// (rows x width), in the order of the plant's record schema (PlantSchema::records, the one owner of
+/// it; Python reads it as RECORD_FIELDS).
 struct Recording {
   struct Field {
     std::string name;
@@ -70,6 +59,7 @@ class Simulator {
 
   const Config& config() const { return sys_.config(); }
   const Layout& layout() const { return sys_.layout(); }
+  const Plant& plant() const { return sys_.plant(); }
   System& system() { return sys_; }
   const System& system() const { return sys_; }
   double time() const { return t0_ + steps_ * dt_; }
@@ -162,6 +152,7 @@ class Simulator {
   long steps_ = 0;
   double limit_ = -1.0;
   bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
+  std::vector<double*> rows_;  // record_row: each field's row
   mutable std::atomic<bool> busy_{false};
 };
 

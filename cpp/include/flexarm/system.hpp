@@ -1,4 +1,5 @@
-// The closed loop as a first-order system y' = F(y): plant (Model) + control stage, docs/model.md §3-§4.
+// The closed loop as a first-order system y' = F(y): a plant (core/plant.hpp, built by the registry) and
+// the control stage, docs/model.md §3-§4. Names no plant.
 #pragma once
 
 #include <cstdint>
@@ -8,9 +9,10 @@
 
 #include <Eigen/Core>
 
-#include "flexarm/control_stage.hpp"
-#include "flexarm/controller.hpp"
-#include "flexarm/model.hpp"
+#include "flexarm/control/control_stage.hpp"
+#include "flexarm/control/controller.hpp"
+#include "flexarm/core/disturbance.hpp"
+#include "flexarm/core/plant.hpp"
 
 namespace flexarm {
 
@@ -33,13 +35,13 @@ inline bool blown_up(uint64_t ored) { return (ored >> 63) != 0; }
 
 /// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
 /// effect, whether a step holds it, its generation, the control stage's data (measurements, the held
-/// sample, inputs from outside) and all scratch memory of the right-hand side. The Model and the
+/// sample, inputs from outside) and all scratch memory of the right-hand side. The Plant and the
 /// ControlStage beside it do not change.
 struct Data {
   double payload = 0.0;         ///< the payload in effect (plant.mt, then plant.mt_schedule's)
   bool in_step = false;         ///< a PayloadScope holds the payload for a step
   long payload_generation = 0;  ///< bumped at every payload change (cached F values are stale)
-  std::vector<double> kappa;    ///< N1 + N2 + 2 curvatures
+  std::vector<double> scratch;  ///< the plant's scratch memory (Plant::scratch_size())
   std::vector<double> dxc;      ///< controller-state rates when only the inputs are wanted
   ControlData control;          ///< the control stage's measurements, held sample and outside inputs
   Signals signals;              ///< what the last evaluation of F read (rhs(): its signals, with tracking errors)
@@ -50,22 +52,22 @@ struct Data {
 /// System serves one thread; rhs() allocates nothing.
 class System {
  public:
-  /// Validates cfg and builds the model and the controller it names.
+  /// Validates cfg and builds the plant and the controller it names (plants/registry.hpp).
   explicit System(const Config& cfg);
   /// Uses the given controller (its state_size() sets the controller segment of the state).
   System(const Config& cfg, std::unique_ptr<Controller> controller);
 
   const Config& config() const { return cfg_; }
-  const Model& model() const { return model_; }
-  const Layout& layout() const { return model_.layout(); }
+  const Plant& plant() const { return *plant_; }
+  const Layout& layout() const { return plant_->layout(); }
   const Controller& controller() const { return stage_.law(); }
   const ControlStage& stage() const { return stage_; }
-  int size() const { return model_.layout().n; }
+  int size() const { return plant_->layout().n; }
 
   /// The configured initial state: everything zero except the controller state (W = W0).
   Eigen::VectorXd initial_state() const;
 
-  /// y' = F(t, y): rates, accelerations (7)-(16), I' (18)-(19), controller-state rates (41). The
+  /// y' = F(t, y): rates, the plant's accelerations and first-order rates, the law's state rates. The
   /// signals and inputs it used stay in data().signals and data().inputs.
   void rhs(double t, const double* y, double* ydot);
 
@@ -75,14 +77,14 @@ class System {
   /// Measurements and applied inputs at state y.
   Inputs inputs(double t, const double* y, Signals& s);
 
-  /// Lyapunov function V of docs/model.md §7 at y.
+  /// The plant's Lyapunov function V at y (docs/model.md §7).
   double lyapunov(double t, const double* y);
-  /// The power the structural damping takes out of V at (t, y) (W; Model::dissipation).
+  /// The power the structural damping takes out of V at (t, y) (W; Plant::dissipation).
   double dissipation(double t, const double* y);
-  /// The power the disturbances put into V at (t, y) (W; Model::disturbance_power); 0 without any.
+  /// The power the disturbances put into V at (t, y) (W; Plant::disturbance_power); 0 without any.
   double disturbance_power(double t, const double* y);
   /// The same three from the signals s that inputs() (or signals() and the stage's track()) gave at
-  /// (t, y), just before (the Data's scratch curvatures are still theirs): one evaluation of the
+  /// (t, y), just before (the Data's scratch memory is still theirs): one evaluation of the
   /// signals for a whole record.
   double lyapunov(const double* y, const Signals& s);
   double dissipation(const double* y, const Signals& s) const;
@@ -107,8 +109,8 @@ class System {
   /// scratch memory).
   const Data& data() const { return data_; }
 
-  /// Every payload the run will carry: plant.mt, then those of plant.mt_schedule.
-  std::vector<double> payloads() const;
+  /// Every payload the run will carry: the initial one, then those of its schedule.
+  std::vector<double> payloads() const { return plant_->payloads(); }
 
   /// While it lives, F uses one payload: that of the step from t to t + dt (plant.mt_schedule puts its
   /// changes on step boundaries), or a given one (analyses at fixed mass). Outside such a scope F at t
@@ -127,12 +129,13 @@ class System {
 
  private:
   Config cfg_;
+  std::unique_ptr<Plant> plant_;
   ControlStage stage_;
-  Model model_;
   Data data_;
   bool disturbed_ = false;  // any [disturbance] channel active
   bool damped_ = false;     // any structural damping
-  std::vector<DisturbanceCourse> courses_;  // tau1, tau2, f1, f2, q1, q2
+  std::vector<DisturbanceCourse> courses_;  // the plant's channels, in its order
+  std::vector<char> integral_;              // whether the plant reads each channel's integral
   void payload_for(double t);  // outside a step: the payload at t
   Loads loads_at(double t) const;  // the disturbances acting at t
   void use_payload(double mt);

@@ -1,12 +1,11 @@
 // Validation of the configuration (the benchmark runs without Python, so the core checks again).
-#include "flexarm/config.hpp"
+#include "flexarm/core/config.hpp"
 
 #include <cmath>
 #include <limits>
 #include <sstream>
 
-#include "flexarm/controller.hpp"
-#include "flexarm/errors.hpp"
+#include "flexarm/core/errors.hpp"
 
 namespace flexarm {
 namespace {
@@ -49,6 +48,7 @@ long Config::record_stride() const { return std::lround(time.record_every / time
 long Config::control_stride() const { return std::lround(control.period / time.dt); }
 
 void Config::validate() const {
+  check_plant_kind(*this);  // the registry owns the plants' list
   const PlantParams& p = plant;
   for (auto [name, value] : {std::pair{"plant.L1", p.L1}, {"plant.L2", p.L2}, {"plant.EI1", p.EI1},
                              {"plant.EI2", p.EI2}, {"plant.rho1", p.rho1}, {"plant.rho2", p.rho2},
@@ -65,8 +65,7 @@ void Config::validate() const {
   positive("target.ramp_time", target.ramp_time);
 
   const ControllerParams& c = controller;
-  if (!find_law(c.kind))  // the registry of controller.cpp owns the list
-    throw ConfigError("controller.kind = '" + c.kind + "' is not valid: expected one of " + law_names_quoted());
+  check_law(*this);  // and the laws' (which plants each supports)
   for (auto [name, value] : {std::pair{"controller.k1", c.k1}, {"controller.k2", c.k2}, {"controller.k3", c.k3},
                              {"controller.k4", c.k4}, {"controller.k5", c.k5}, {"controller.k6", c.k6},
                              {"controller.m2_hat", c.m2_hat}, {"controller.mt_hat", c.mt_hat},
@@ -123,7 +122,7 @@ void Config::validate() const {
   positive("time.memory_limit", time.memory_limit);
   {
     const double rows = std::floor(time.duration / time.record_every + 1e-9) + 1.0;
-    const double row = record_row_bytes(N1(), N2(), law_state_size(*this));
+    const double row = record_row_bytes(*this);
     if (rows * row > time.memory_limit)
       throw ConfigError("the records of this run would take " + fmt(rows * row / 1e9) + " GB (" + fmt(rows) +
                         " records of " + fmt(row) + " bytes), above time.memory_limit = " + fmt(time.memory_limit / 1e9) +

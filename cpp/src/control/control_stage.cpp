@@ -1,5 +1,5 @@
 // The control stage: law, sampled-data layer, inputs from outside (control_stage.hpp).
-#include "flexarm/control_stage.hpp"
+#include "flexarm/control/control_stage.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,32 +9,53 @@
 
 namespace flexarm {
 
-Reference::Reference(const TargetParams& target) : g_(target), quintic_(target.profile == "quintic") {}
+Reference::Reference(const TargetParams& target, const std::vector<double>& targets)
+    : n_(static_cast<int>(targets.size())), ramp_time_(target.ramp_time), quintic_(target.profile == "quintic") {
+  if (n_ > kMaxJoints) throw std::invalid_argument("Reference: more joints than kMaxJoints");
+  std::copy(targets.begin(), targets.end(), targets_);
+}
 
-void Reference::at(double t, double th_d[2], double dth_d[2]) const {
-  th_d[0] = g_.theta1d;
-  th_d[1] = g_.theta2d;
-  dth_d[0] = dth_d[1] = 0.0;
+void Reference::at(double t, double* th_d, double* dth_d) const {
+  for (int i = 0; i < n_; ++i) {
+    th_d[i] = targets_[i];
+    dth_d[i] = 0.0;
+  }
   if (!quintic_) return;  // the paper's step (30)
   // from the initial angles (0) to the targets: s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T
-  const double T = g_.ramp_time, tau = std::min(std::max(t / T, 0.0), 1.0);
+  const double T = ramp_time_, tau = std::min(std::max(t / T, 0.0), 1.0);
   const double s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
   const double ds = tau * tau * (30.0 + tau * (-60.0 + 30.0 * tau)) / T;
-  for (int i = 0; i < 2; ++i) {
+  for (int i = 0; i < n_; ++i) {
     dth_d[i] = th_d[i] * ds;
     th_d[i] *= s;
   }
 }
 
-ControlStage::ControlStage(const Config& cfg, std::unique_ptr<Controller> law)
-    : law_(std::move(law)),
+ControlStage::ControlStage(const Config& cfg, const Plant& plant, std::unique_ptr<Controller> law)
+    : plant_(plant),
+      law_(std::move(law)),
       withhold_(!law_->reads_oracle()),
-      ref_(cfg.target),
+      ref_(cfg.target, plant.targets()),
       ctl_(cfg.control),
-      L1_(cfg.plant.L1),
-      L2_(cfg.plant.L2),
       nc_(law_->state_size()),
-      cstride_(cfg.control_stride()) {}
+      cstride_(cfg.control_stride()) {
+  const std::vector<Joint> joints = plant.joints();
+  if (joints.size() > static_cast<size_t>(kMaxJoints) || joints.size() != static_cast<size_t>(ref_.joints()))
+    throw std::invalid_argument("ControlStage: a target for each joint, at most kMaxJoints");
+  nj_ = static_cast<int>(joints.size());
+  std::copy(joints.begin(), joints.end(), joints_);
+  const PlantSchema& sch = plant.schema();
+  for (int i = 0; i < static_cast<int>(sch.signals.size()); ++i)
+    if (sch.signals[i].oracle) oracle_.push_back(i);
+  ni_ = static_cast<int>(sch.inputs.size());
+  for (int i = 0; i < ni_; ++i) {
+    limit_[i] = sch.inputs[i].limit == Limit::Torque ? ctl_.tau_max : ctl_.f_max;
+    input_names_.emplace_back(sch.inputs[i].name);
+  }
+  estimate_name_ = sch.estimate;
+  positions_ = plant.measured_positions();
+  rates_ = plant.measured_rates();
+}
 
 ControlData ControlStage::make_data() const {
   ControlData d;
@@ -43,34 +64,34 @@ ControlData ControlStage::make_data() const {
   return d;
 }
 
-Signals ControlStage::withheld(Signals s) {
-  s.a = s.a_dot = std::numeric_limits<double>::quiet_NaN();  // not for a law that does not read them
+Signals ControlStage::withheld(Signals s) const {
+  for (int i : oracle_) s[i] = std::numeric_limits<double>::quiet_NaN();  // not for a law that does not read them
   return s;
 }
 
 Inputs ControlStage::saturate(Inputs in) const {
   auto clip = [](double v, double lim) { return std::max(-lim, std::min(lim, v)); };
-  in.tau1 = clip(in.tau1, ctl_.tau_max);
-  in.tau2 = clip(in.tau2, ctl_.tau_max);
-  in.f1 = clip(in.f1, ctl_.f_max);
-  in.f2 = clip(in.f2, ctl_.f_max);
+  for (int i = 0; i < ni_; ++i) in[i] = clip(in[i], limit_[i]);
   return in;
 }
 
 Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
   // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
   // fast path: a NaN or inf anywhere makes the sum non-finite (and so may an overflow, checked below)
-  double sum = in.tau1 + in.tau2 + in.f1 + in.f2 + in.a_hat;
+  double sum = 0.0;
+  for (int i = 0; i < ni_; ++i) sum += in[i];
+  sum += in.estimate;
   for (int i = 0; i < nc_; ++i) sum += dxc[i];
   if (std::isfinite(sum)) return in;
-  const std::pair<const char*, double> out[] = {{"tau1", in.tau1}, {"tau2", in.tau2}, {"f1", in.f1},
-                                                {"f2", in.f2}, {"a_hat", in.a_hat}};
-  for (const auto& [name, value] : out)
+  for (int i = 0; i <= ni_; ++i) {
+    const double value = i < ni_ ? in[i] : in.estimate;
+    const std::string& name = i < ni_ ? input_names_[i] : estimate_name_;
     if (!std::isfinite(value)) {
       std::ostringstream m;
       m << "the controller '" << law_->name() << "' returned " << name << " = " << value;
       throw ControllerOutputError(m.str(), name, value);
     }
+  }
   for (int i = 0; i < nc_; ++i)
     if (!std::isfinite(dxc[i])) {
       std::ostringstream m;
@@ -82,12 +103,13 @@ Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
 }
 
 void ControlStage::track(double t, Signals& s) const {
-  double th_d[2], dth_d[2];
+  double th_d[kMaxJoints], dth_d[kMaxJoints];
   ref_.at(t, th_d, dth_d);
-  s.e1 = s.theta1 - th_d[0];
-  s.e2 = s.theta2 - th_d[1];
-  s.de1 = s.dtheta1 - dth_d[0];
-  s.de2 = s.dtheta2 - dth_d[1];
+  for (int i = 0; i < nj_; ++i) {
+    const Joint& j = joints_[i];
+    s[j.error] = s[j.angle] - th_d[i];
+    s[j.rate_error] = s[j.rate] - dth_d[i];
+  }
 }
 
 Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const double* xc, double* dxc) const {
@@ -108,16 +130,13 @@ Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const do
       in = withhold_ ? law_->compute(withheld(s), xc, dxc) : law_->compute(s, xc, dxc);
     } catch (const std::exception&) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
-      in.tau1 = in.tau2 = in.f1 = in.f2 = in.a_hat = nan;
+      for (int i = 0; i < ni_; ++i) in[i] = nan;
+      in.estimate = nan;
       for (int i = 0; i < nc_; ++i) dxc[i] = nan;
     }
   }
-  if (d.external == External::Add) {
-    in.tau1 += d.ext.tau1;
-    in.tau2 += d.ext.tau2;
-    in.f1 += d.ext.f1;
-    in.f2 += d.ext.f2;
-  }
+  if (d.external == External::Add)
+    for (int i = 0; i < ni_; ++i) in[i] += d.ext[i];
   // the actuator limits act on what is held (a sample, inputs from outside); a law evaluated between
   // samples (before the first one) is not limited, and under continuous control the limits are
   // infinite anyway (configuration rule)
@@ -137,38 +156,33 @@ Signals ControlStage::measure(ControlData& d, double t, const Signals& s, double
   const ControlParams& c = ctl_;
   std::normal_distribution<double> normal(0.0, 1.0);
   auto noisy = [&](double v, double sd) { return sd > 0 ? v + sd * normal(d.rng) : v; };
+  auto sd = [&c](Noise group) {
+    switch (group) {
+      case Noise::Angle: return c.noise_angle;
+      case Noise::Rate: return c.noise_rate;
+      case Noise::Deflection: return c.noise_deflection;
+      case Noise::Velocity: return c.noise_velocity;
+      case Noise::Curvature: return c.noise_curvature;
+      case Noise::Shear: return c.noise_shear;
+    }
+    return 0.0;
+  };
   Signals m = s;
-  m.theta1 = noisy(s.theta1, c.noise_angle);
-  m.theta2 = noisy(s.theta2, c.noise_angle);
-  m.u1E = noisy(s.u1E, c.noise_deflection);
-  m.u2E = noisy(s.u2E, c.noise_deflection);
-  m.u1pp0 = noisy(s.u1pp0, c.noise_curvature);
-  m.u1ppL = noisy(s.u1ppL, c.noise_curvature);
-  m.u2pp0 = noisy(s.u2pp0, c.noise_curvature);
-  m.u2ppL = noisy(s.u2ppL, c.noise_curvature);
-  m.u1pppL = noisy(s.u1pppL, c.noise_shear);
-  m.u2pppL = noisy(s.u2pppL, c.noise_shear);
-  m.u2ppp0 = noisy(s.u2ppp0, c.noise_shear);
-  m.cos2 = std::cos(m.theta2);
-  m.sin2 = std::sin(m.theta2);
+  for (const Measured& x : positions_) m[x.signal] = noisy(s[x.signal], sd(x.noise));
+  plant_.derive(m);
   next = d.history;
   if (c.velocity == "backward") {  // "measured or calculated by the backward difference"
-    const double z1 = L1_ * m.theta1 + m.u1E;               // z1(L1) of (5), up to its rigid offset
-    const double w2 = L2_ * (m.theta1 + m.theta2) + m.u2E;  // the local part of z2(L2), (6)
-    if (!next.valid) next = {true, {m.theta1, m.theta2}, z1, w2};
-    m.dtheta1 = (m.theta1 - next.th[0]) / T;
-    m.dtheta2 = (m.theta2 - next.th[1]) / T;
-    m.z1E_dot = (z1 - next.z1) / T;
-    m.z2E_dot = (w2 - next.w2) / T + m.z1E_dot * m.cos2;
-    next = {true, {m.theta1, m.theta2}, z1, w2};
+    SampleHistory now;
+    now.valid = true;
+    plant_.difference_positions(m, now.z);
+    if (!next.valid) next = now;
+    plant_.rates_from_differences(m, now.z, next.z, T);
+    next = now;
   } else {
-    m.dtheta1 = noisy(s.dtheta1, c.noise_rate);
-    m.dtheta2 = noisy(s.dtheta2, c.noise_rate);
-    m.z1E_dot = noisy(s.z1E_dot, c.noise_velocity);
-    m.z2E_dot = noisy(s.z2E_dot, c.noise_velocity);
+    for (const Measured& x : rates_) m[x.signal] = noisy(s[x.signal], sd(x.noise));
   }
   track(t, m);  // errors against the reference at this instant, from the measured angles
-  return m;     // b1, b2, I and the oracle a(t) stay exact
+  return m;     // the integral states and the oracle signals stay exact
 }
 
 double ControlStage::since_last_measure(const ControlData& d, long steps) const {

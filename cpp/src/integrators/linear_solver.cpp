@@ -1,9 +1,9 @@
-#include "flexarm/linear_solver.hpp"
+#include "flexarm/integrators/linear_solver.hpp"
 
 #include <Eigen/LU>
 #include <Eigen/SparseLU>
 
-#include "flexarm/bordered.hpp"
+#include "flexarm/integrators/bordered.hpp"
 
 namespace flexarm {
 
@@ -31,12 +31,9 @@ class SparseLUSolver final : public LinearSolver {
 
 class BorderedSolver final : public LinearSolver {
  public:
-  BorderedSolver(const Layout& L, const std::vector<std::vector<int>>& rows_of_col) {
-    // band candidates: the beam nodes interleaved, (u_j, v_j), link by link
-    std::vector<int> order;
-    for (int j = 0; j < L.N1; ++j) { order.push_back(L.u1 + j); order.push_back(L.rate + L.u1 + j); }
-    for (int j = 0; j < L.N2; ++j) { order.push_back(L.u2 + j); order.push_back(L.rate + L.u2 + j); }
-    blu_.analyze(L.n, rows_of_col, order, 5);
+  BorderedSolver(const Plant& plant, const std::vector<std::vector<int>>& rows_of_col) {
+    // band candidates: the plant's (for beams, the nodes interleaved with their rates)
+    blu_.analyze(plant.layout().n, rows_of_col, plant.band_order(), plant.band_width());
   }
   bool factorize(const Eigen::SparseMatrix<double>& A) override {
     structured_ = blu_.factorize(A);
@@ -75,14 +72,14 @@ class DenseSolver final : public LinearSolver {
 
 }  // namespace
 
-std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Layout& L,
+std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Plant& plant,
                                                  const std::vector<std::vector<int>>& rows_of_col) {
   switch (kind) {
     case NewtonSolver::SparseLU: return std::make_unique<SparseLUSolver>();
-    case NewtonSolver::Dense: return std::make_unique<DenseSolver>(L.n);
+    case NewtonSolver::Dense: return std::make_unique<DenseSolver>(plant.layout().n);
     case NewtonSolver::Bordered: break;
   }
-  return std::make_unique<BorderedSolver>(L, rows_of_col);
+  return std::make_unique<BorderedSolver>(plant, rows_of_col);
 }
 
 }  // namespace flexarm

@@ -1,4 +1,4 @@
-#include "flexarm/integrator.hpp"
+#include "flexarm/integrators/integrator.hpp"
 
 namespace flexarm {
 

@@ -11,8 +11,10 @@
 
 namespace flexarm {
 
-/// Physical parameters of the two flexible links, joints, tips and payload (eq. 80; Tables 1-2).
+/// Physical parameters of the two flexible links, joints, tips and payload (eq. 80; Tables 1-2); kind
+/// selects the plant.
 struct PlantParams {
+  std::string kind = "two_link";  ///< the plant (plants/registry.hpp): "two_link", the paper's arm
   double L1 = 0.6, L2 = 0.8;      ///< link lengths (m)
   double EI1 = 3.5, EI2 = 4.0;    ///< flexural rigidities (N m^2)
   double rho1 = 0.2, rho2 = 0.2;  ///< linear densities (kg/m)
@@ -28,7 +30,7 @@ struct PlantParams {
   std::vector<std::vector<double>> mt_schedule;
 
   template <class V> void visit(V&& v) {
-    v("L1", L1); v("L2", L2); v("EI1", EI1); v("EI2", EI2); v("rho1", rho1); v("rho2", rho2);
+    v("kind", kind); v("L1", L1); v("L2", L2); v("EI1", EI1); v("EI2", EI2); v("rho1", rho1); v("rho2", rho2);
     v("Jm1", Jm1); v("Jm2", Jm2); v("Jt1", Jt1); v("Jt2", Jt2); v("m1", m1); v("m2", m2); v("mt", mt);
     v("tip_moment", tip_moment); v("kv1", kv1); v("kv2", kv2); v("cv1", cv1); v("cv2", cv2);
     v("mt_schedule", mt_schedule);
@@ -193,8 +195,13 @@ int cells_for(double L, double dx);
 
 /// Most steps one run may take (duration / dt).
 constexpr double kMaxSteps = 1e11;
-/// Bytes of one record row (every field of the record schema, simulator.cpp) for grid cells N1, N2 and
-/// a law state of nc entries.
-double record_row_bytes(int N1, int N2, int nc);
+// Validation needs the registry of plants and laws, one layer up: these three are declared here and
+// defined with the registry (plants/registry.cpp).
+/// Throws ConfigError unless plant.kind names a plant of the registry.
+void check_plant_kind(const Config& cfg);
+/// Throws ConfigError unless controller.kind names a built-in law that supports the plant.
+void check_law(const Config& cfg);
+/// Bytes of one record row (every field of the plant's record schema) for cfg's grid and built-in law.
+double record_row_bytes(const Config& cfg);
 
 }  // namespace flexarm

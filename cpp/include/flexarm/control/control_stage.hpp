@@ -1,11 +1,12 @@
 // The control stage: everything between the plant's boundary signals and the inputs it receives.
 //
-//   reference    the target angles theta_d(t) (the [target] section): the tracking errors e, de the
-//                law reads are formed here, not in the plant
+//   reference    the target angles theta_d(t) of the plant's joints (the [target] section): the
+//                tracking errors e, de the law reads are formed here, not in the plant
 //   law          a Controller (built-in from the registry, compiled, or Python); a law that does not
-//                declare reads_oracle() gets NaN in the oracle channels a, a_dot
-//   sampling     the [control] section: at each control period, measure (seeded noise, backward-
-//                difference velocities), compute, saturate and hold (zero-order hold); the law's state
+//                declare reads_oracle() gets NaN in the plant's oracle signals (the arm's a, a_dot)
+//   sampling     the [control] section: at each control period, measure (seeded noise by the plant's
+//                noise groups, backward-difference velocities of the plant's positions), compute,
+//                saturate (by each input's limit) and hold (zero-order hold); the law's state
 //                advances by forward Euler over the period. period = 0: continuous-time control.
 //   external     inputs given from outside (Simulator::hold): Replace the law's output (the law is
 //                not called and its state does not move), or Add to it (a residual).
@@ -20,8 +21,8 @@
 #include <random>
 #include <vector>
 
-#include "flexarm/controller.hpp"
-#include "flexarm/model.hpp"
+#include "flexarm/control/controller.hpp"
+#include "flexarm/core/plant.hpp"
 
 namespace flexarm {
 
@@ -32,22 +33,27 @@ enum class External {
   Add,      ///< the law's inputs plus the given ones (a residual)
 };
 
-/// The desired joint angles and rates at time t: the set-point (30), or the quintic of target.profile.
+constexpr int kMaxJoints = 4;  ///< room for the joints a plant's reference tracks
+
+/// The desired joint angles and rates at time t: the set-point (30), or the quintic of target.profile,
+/// for each of the plant's joints (its targets()).
 class Reference {
  public:
-  explicit Reference(const TargetParams& target);
-  void at(double t, double th_d[2], double dth_d[2]) const;
+  Reference(const TargetParams& target, const std::vector<double>& targets);
+  void at(double t, double* th_d, double* dth_d) const;
+  int joints() const { return n_; }
 
  private:
-  TargetParams g_;
+  double targets_[kMaxJoints] = {};
+  int n_;
+  double ramp_time_;
   bool quintic_;
 };
 
-/// The previous sample's angles and tip positions, for backward differences.
+/// The previous sample's positions (the plant's difference_positions()), for backward differences.
 struct SampleHistory {
   bool valid = false;
-  double th[2] = {0, 0};
-  double z1 = 0, w2 = 0;
+  double z[kMaxDifferences] = {};
 };
 
 /// What the control stage changes along a run (a part of Data): the measurements, the held sample,
@@ -72,12 +78,13 @@ struct ControlData {
 
 class ControlStage {
  public:
-  ControlStage(const Config& cfg, std::unique_ptr<Controller> law);
+  /// The stage of cfg's [target] and [control] sections for the plant (which must outlive it) and the law.
+  ControlStage(const Config& cfg, const Plant& plant, std::unique_ptr<Controller> law);
 
   /// The stage's data at the start of a run: nothing held, nothing from outside, noise seeded.
   ControlData make_data() const;
 
-  /// Fills the tracking errors e = theta - theta_d(t), de = dtheta - dtheta_d(t) of s.
+  /// Fills the tracking errors e = theta - theta_d(t), de = dtheta - dtheta_d(t) of the plant's joints in s.
   void track(double t, Signals& s) const;
 
   const Controller& law() const { return *law_; }
@@ -111,19 +118,29 @@ class ControlStage {
   /// the new history goes into next, committed by the caller once the law has answered.
   Signals measure(ControlData& d, double t, const Signals& s, double T, SampleHistory& next) const;
   Inputs saturate(Inputs in) const;
-  /// s with the oracle channels a, a_dot set to NaN: what a law that does not read them gets.
-  static Signals withheld(Signals s);
+  /// s with the plant's oracle signals (the two-link arm's a, a_dot) set to NaN: what a law that does
+  /// not read them gets.
+  Signals withheld(Signals s) const;
   Inputs checked(const Inputs& in, const double* dxc) const;
   /// The time since the last measurement: the period between regular instants.
   double since_last_measure(const ControlData& d, long steps) const;
 
+  const Plant& plant_;
   std::unique_ptr<Controller> law_;
-  bool withhold_;  // the law does not read the oracle: it gets NaN in a, a_dot
+  bool withhold_;  // the law does not read the oracle: it gets NaN in the oracle signals
   Reference ref_;
   ControlParams ctl_;
-  double L1_, L2_;
   int nc_;
   long cstride_;
+  // the plant's named data, copied once (no lookups while running)
+  Joint joints_[kMaxJoints];
+  int nj_;
+  std::vector<int> oracle_;                        // the oracle signals
+  int ni_;                                         // inputs
+  double limit_[kMaxInputs];                       // each input's actuator limit
+  std::vector<std::string> input_names_;
+  std::string estimate_name_;
+  std::vector<Measured> positions_, rates_;        // sampled measurements, in the order of the noise
 };
 
 }  // namespace flexarm

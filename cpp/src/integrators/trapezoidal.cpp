@@ -3,8 +3,8 @@
 #include <limits>
 #include <string>
 
-#include "flexarm/errors.hpp"
-#include "flexarm/integrator.hpp"
+#include "flexarm/core/errors.hpp"
+#include "flexarm/integrators/integrator.hpp"
 
 namespace flexarm {
 

@@ -8,8 +8,8 @@
 #include <limits>
 #include <sstream>
 
-#include "flexarm/errors.hpp"
-#include "flexarm/integrator.hpp"
+#include "flexarm/core/errors.hpp"
+#include "flexarm/integrators/integrator.hpp"
 
 namespace flexarm {
 

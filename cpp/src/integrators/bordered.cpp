@@ -1,4 +1,4 @@
-#include "flexarm/bordered.hpp"
+#include "flexarm/integrators/bordered.hpp"
 
 #include <algorithm>
 #include <cmath>

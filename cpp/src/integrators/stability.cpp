@@ -1,4 +1,4 @@
-#include "flexarm/stability.hpp"
+#include "flexarm/integrators/stability.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include <Eigen/Eigenvalues>
 
-#include "flexarm/jacobian.hpp"
+#include "flexarm/integrators/jacobian.hpp"
 
 namespace flexarm {
 
@@ -20,15 +20,9 @@ constexpr double kStabilityTol = 1e-4;
 
 namespace {
 /// The state indices of the border block: [kept positions | their rates | every first-order state].
-std::vector<int> border_indices(const Layout& L, int& np_kept) {
-  std::vector<int> q = {L.theta, L.theta + 1};
-  auto ends = [&q](int start, int N) {
-    for (int j = 0; j < N; ++j)
-      if (j < kBorderNodes || j >= N - kBorderNodes) q.push_back(start + j);
-  };
-  ends(L.u1, L.N1);
-  ends(L.u2, L.N2);
-  if (L.psi >= 0) q.insert(q.end(), {L.psi, L.psi + 1});
+std::vector<int> border_indices(const Plant& plant, int& np_kept) {
+  const Layout& L = plant.layout();
+  const std::vector<int> q = plant.border_positions(kBorderNodes);
   np_kept = static_cast<int>(q.size());
   std::vector<int> idx = q;
   for (int i : q) idx.push_back(L.rate + i);
@@ -63,16 +57,8 @@ ExplicitStability::ExplicitStability(System& sys, const Eigen::VectorXd& y, Stab
     J_ = fd_jacobian(sys, 0.0, y);
     return;
   }
-  const PlantParams& p = sys.config().plant;
-  // the stencil's highest mode, omega = 4/h^2 sqrt(EI/rho), with its damping c = kv omega^2 + cv/rho:
-  // symplectic Euler on q'' = -omega^2 q - c q' is stable for dt^2 omega^2 + 2 dt c <= 4
-  auto stencil_limit = [](double h, double EI, double rho, double kv, double cv) {
-    const double w2 = 16.0 * EI / (rho * h * h * h * h), c = kv * w2 + cv / rho;
-    return (-c + std::sqrt(c * c + 4.0 * w2)) / w2;
-  };
-  interior_ = std::min(stencil_limit(sys.model().h1(), p.EI1, p.rho1, p.kv1, p.cv1),
-                       stencil_limit(sys.model().h2(), p.EI2, p.rho2, p.kv2, p.cv2));
-  const std::vector<int> idx = border_indices(L, np_);
+  interior_ = sys.plant().stencil_limit();
+  const std::vector<int> idx = border_indices(sys.plant(), np_);
   J_ = fd_jacobian_block(sys, y, idx);
 }
 

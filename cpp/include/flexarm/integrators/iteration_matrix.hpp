@@ -9,8 +9,8 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
-#include "flexarm/jacobian.hpp"
-#include "flexarm/linear_solver.hpp"
+#include "flexarm/integrators/jacobian.hpp"
+#include "flexarm/integrators/linear_solver.hpp"
 #include "flexarm/system.hpp"
 
 namespace flexarm {

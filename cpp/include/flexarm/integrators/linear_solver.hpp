@@ -12,7 +12,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
-#include "flexarm/model.hpp"
+#include "flexarm/core/plant.hpp"
 
 namespace flexarm {
 
@@ -29,7 +29,7 @@ class LinearSolver {
 };
 
 /// The solver `kind` for matrices with the sparsity rows_of_col (rows of each column) on layout L.
-std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Layout& L,
+std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Plant& plant,
                                                  const std::vector<std::vector<int>>& rows_of_col);
 
 }  // namespace flexarm

@@ -14,10 +14,10 @@
 
 #include <Eigen/Core>
 
-#include "flexarm/iteration_matrix.hpp"
-#include "flexarm/jacobian.hpp"
-#include "flexarm/linear_solver.hpp"
-#include "flexarm/stability.hpp"
+#include "flexarm/integrators/iteration_matrix.hpp"
+#include "flexarm/integrators/jacobian.hpp"
+#include "flexarm/integrators/linear_solver.hpp"
+#include "flexarm/integrators/stability.hpp"
 #include "flexarm/system.hpp"
 
 namespace flexarm {

@@ -1,4 +1,4 @@
-#include "flexarm/iteration_matrix.hpp"
+#include "flexarm/integrators/iteration_matrix.hpp"
 
 #include <stdexcept>
 
@@ -7,7 +7,7 @@ namespace flexarm {
 IterationMatrix::IterationMatrix(System& sys, NewtonSolver solver) : pattern_(JacobianPattern::probe(sys)) {
   J_ = pattern_.identity_matrix();
   A_ = J_;
-  solver_ = make_linear_solver(solver, sys.layout(), pattern_.rows_of_col);
+  solver_ = make_linear_solver(solver, sys.plant(), pattern_.rows_of_col);
   ypert_.setZero(sys.size());
   fpert_.setZero(sys.size());
 }

@@ -1,4 +1,4 @@
-#include "flexarm/jacobian.hpp"
+#include "flexarm/integrators/jacobian.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -40,7 +40,6 @@ Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y) {
 
 JacobianPattern JacobianPattern::probe(System& sys) {
   const int n = sys.size();
-  const Layout& L = sys.layout();
   JacobianPattern p;
   p.rows_of_col.assign(n, {});
   std::vector<std::vector<char>> dep(n, std::vector<char>(n, 0));
@@ -48,9 +47,7 @@ JacobianPattern JacobianPattern::probe(System& sys) {
   Eigen::VectorXd y(n), yp(n), f0(n), f1(n);
   for (int trial = 0; trial < 2; ++trial) {
     for (int i = 0; i < n; ++i) {
-      const bool angle = i < 2 || (i >= L.rate && i < L.rate + 2);
-      const bool beam = (i >= 2 && i < L.npos) || (i >= L.rate + 2 && i < L.integ);
-      y[i] = angle ? rng.next() : beam ? 0.01 * rng.next() : 0.1 * rng.next();
+      y[i] = sys.plant().probe_scale(i) * rng.next();
     }
     sys.rhs(0.0, y.data(), f0.data());
     for (int i = 0; i < n; ++i) {

@@ -1,0 +1,25 @@
+// The Gaussian radial-basis network of the paper, eq. (35)-(37), for any law and any plant.
+#pragma once
+
+#include <vector>
+
+namespace flexarm {
+
+/// Gaussian radial-basis network, eq. (35)-(37): Phi_j(p) = exp(-|p - c_j|^2 / (2 sigma_j^2)), a_hat = W.Phi.
+/// Any number of neurons K and any input dimension d.
+class RbfNetwork {
+ public:
+  /// centers: K rows of d entries (row j = c_j); sigma: K widths.
+  RbfNetwork(const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma);
+  int neurons() const { return K_; }
+  int inputs() const { return d_; }
+  /// Phi(p) into phi (K entries); p has d entries.
+  void basis(const double* p, double* phi) const;
+
+ private:
+  int K_ = 0, d_ = 0;
+  std::vector<double> centers_;         // K x d, row j = c_j
+  std::vector<double> inv_two_sigma2_;  // 1 / (2 sigma_j^2)
+};
+
+}  // namespace flexarm

@@ -91,7 +91,10 @@ std::pair<long, long> step_test_cache_info() {
 
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
-  rows_.assign(plant().schema().records.size(), nullptr);
+  const std::vector<RecordFieldInfo>& records = plant().schema().records;
+  rows_.assign(records.size(), nullptr);
+  for (int k = 0; k < static_cast<int>(records.size()); ++k)
+    if (records[k].source != RecordSource::Plant) shared_fields_.emplace_back(k, records[k].source);
   if (cfg.time.integrator == "explicit") {
     std::string key;
     if (check_stability && builtin_law_) {
@@ -285,21 +288,24 @@ void Simulator::record(Recording& out) {
 void Simulator::record_row(Recording& out, double t, const double* y) {
   if (out.rows >= out.capacity) throw std::length_error("recording is full");
   const Layout& L = layout();
-  Signals s;
-  Inputs in;
+  Signals fresh;
+  Inputs fresh_in;
+  const Signals* sp = &fresh;
+  const Inputs* ip = &fresh_in;
   if (y == y_.data() && integ_->evaluate(sys_, y_, t)) {  // F at the current state: the next step uses it too
-    s = sys_.data().signals;
-    in = sys_.data().inputs;
+    sp = &sys_.data().signals;
+    ip = &sys_.data().inputs;
   } else {
-    in = sys_.inputs(t, y, s);
+    fresh_in = sys_.inputs(t, y, fresh);
   }
+  const Signals& s = *sp;
+  const Inputs& in = *ip;
   const long r = out.rows;
-  const std::vector<RecordFieldInfo>& schema = plant().schema().records;
-  for (size_t k = 0; k < schema.size(); ++k) rows_[k] = out.fields[k].data.data() + r * out.fields[k].width;
+  for (size_t k = 0; k < rows_.size(); ++k) rows_[k] = out.fields[k].data.data() + r * out.fields[k].width;
   plant().record(y, s, in, rows_.data());
-  for (size_t k = 0; k < schema.size(); ++k) {
+  for (const auto& [k, source] : shared_fields_) {
     double* row = rows_[k];
-    switch (schema[k].source) {
+    switch (source) {
       case RecordSource::Plant: break;
       case RecordSource::Time: row[0] = t; break;
       case RecordSource::Estimate: row[0] = in.estimate; break;

@@ -153,6 +153,7 @@ class Simulator {
   double limit_ = -1.0;
   bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
   std::vector<double*> rows_;  // record_row: each field's row
+  std::vector<std::pair<int, RecordSource>> shared_fields_;  // the record fields not of the plant
   mutable std::atomic<bool> busy_{false};
 };
 

@@ -78,9 +78,8 @@ Inputs ControlStage::saturate(Inputs in) const {
 Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
   // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
   // fast path: a NaN or inf anywhere makes the sum non-finite (and so may an overflow, checked below)
-  double sum = 0.0;
-  for (int i = 0; i < ni_; ++i) sum += in[i];
-  sum += in.estimate;
+  double sum = in.estimate;  // the entries past the plant's inputs are zero (or at worst send us below)
+  for (int i = 0; i < kMaxInputs; ++i) sum += in[i];
   for (int i = 0; i < nc_; ++i) sum += dxc[i];
   if (std::isfinite(sum)) return in;
   for (int i = 0; i <= ni_; ++i) {
@@ -103,6 +102,14 @@ Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
 }
 
 void ControlStage::track(double t, Signals& s) const {
+  if (ref_.constant()) {  // the set-point: de = dtheta - 0 = dtheta
+    for (int i = 0; i < nj_; ++i) {
+      const Joint& j = joints_[i];
+      s[j.error] = s[j.angle] - ref_.target(i);
+      s[j.rate_error] = s[j.rate];
+    }
+    return;
+  }
   double th_d[kMaxJoints], dth_d[kMaxJoints];
   ref_.at(t, th_d, dth_d);
   for (int i = 0; i < nj_; ++i) {

@@ -42,6 +42,9 @@ class Reference {
   Reference(const TargetParams& target, const std::vector<double>& targets);
   void at(double t, double* th_d, double* dth_d) const;
   int joints() const { return n_; }
+  /// The set-point (30): constant targets at zero rate, the same at every t.
+  bool constant() const { return !quintic_; }
+  double target(int i) const { return targets_[i]; }
 
  private:
   double targets_[kMaxJoints] = {};

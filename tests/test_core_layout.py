@@ -1,0 +1,85 @@
+"""The C++ core's layout is its architecture: folders by layer, includes only downward, and no file
+outside a plant's own folder (and the registry's one line per plant) names a plant.
+
+The layer order is written once, here; docs/architecture.md describes it.
+"""
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+INCLUDE = ROOT / "cpp" / "include" / "flexarm"
+SOURCES = ROOT / "cpp" / "src"
+BINDINGS = ROOT / "cpp" / "bindings"
+
+#: lowest first: a file may include its own layer or lower ones
+LAYERS = ["core", "control", "plants", "system", "integrators", "simulator", "bindings"]
+INCLUDE_RE = re.compile(r'^\s*#\s*include\s+"flexarm/([^"]+)"', re.M)
+
+
+def layer_of(relative: str) -> str:
+    """The layer of a path below cpp/include/flexarm or cpp/src ('plants/two_link/plant.hpp' -> 'plants')."""
+    first = relative.split("/")[0]
+    if first in ("core", "control", "plants", "integrators"):
+        return first
+    stem = Path(relative).stem
+    if stem in ("system", "simulator"):
+        return stem
+    raise AssertionError(f"{relative}: not in a layer folder (one of {LAYERS})")
+
+
+def files(include=INCLUDE, sources=SOURCES, bindings=BINDINGS):
+    for base in (include, sources):
+        for path in sorted(base.rglob("*.[hc]pp")):
+            yield base, path
+    for path in sorted(bindings.glob("*.cpp")):
+        yield None, path
+
+
+def upward_includes(include=INCLUDE, sources=SOURCES, bindings=BINDINGS):
+    """(file, its layer, the included header, its layer) for every include of a higher layer."""
+    found, checked = [], 0
+    for base, path in files(include, sources, bindings):
+        layer = "bindings" if base is None else layer_of(path.relative_to(base).as_posix())
+        for target in INCLUDE_RE.findall(path.read_text()):
+            low = layer_of(target)
+            checked += 1
+            if LAYERS.index(low) > LAYERS.index(layer):
+                found.append((path.name, layer, target, low))
+    return found, checked
+
+
+def test_every_core_file_is_in_a_layer_and_includes_only_its_own_or_lower_layers():
+    found, checked = upward_includes()
+    assert found == [] and checked > 40
+
+
+def test_the_layer_check_finds_an_upward_include(tmp_path):
+    (tmp_path / "inc" / "core").mkdir(parents=True)
+    (tmp_path / "src" / "control").mkdir(parents=True)
+    (tmp_path / "bind").mkdir()
+    (tmp_path / "inc" / "core" / "config.hpp").write_text('#include "flexarm/simulator.hpp"\n')
+    (tmp_path / "src" / "control" / "law.cpp").write_text('#include "flexarm/core/config.hpp"\n')
+    found, checked = upward_includes(tmp_path / "inc", tmp_path / "src", tmp_path / "bind")
+    assert found == [("config.hpp", "core", "simulator.hpp", "simulator")] and checked == 2
+
+
+def test_only_a_plants_own_files_and_the_registry_name_the_plant():
+    plants = sorted(p.name for p in (INCLUDE / "plants").iterdir() if p.is_dir())
+    assert "two_link" in plants
+    for base, path in files():
+        rel = path.relative_to(ROOT).as_posix()
+        text = re.sub(r"//[^\n]*|/\*.*?\*/", "", path.read_text(), flags=re.S)  # code, not comments
+        for plant in plants:
+            own = f"/plants/{plant}/" in rel or rel.endswith("plants/registry.cpp")
+            if own:
+                continue
+            assert f'"flexarm/plants/{plant}/' not in text, f"{rel} includes the plant {plant!r}'s own headers"
+            assert not re.search(rf"\b{plant}::", text), f"{rel} names the plant {plant!r}'s namespace"
+
+
+def test_the_registry_has_one_entry_per_plant_folder():
+    text = (SOURCES / "plants" / "registry.cpp").read_text()
+    for folder in (INCLUDE / "plants").iterdir():
+        if folder.is_dir():
+            assert f'{{"{folder.name}",' in text, f"plants/{folder.name} has no registry entry"
+            assert (SOURCES / "plants" / folder.name).is_dir()

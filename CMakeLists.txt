@@ -30,6 +30,8 @@ message(STATUS "flexarm: Eigen ${Eigen3_VERSION} from ${Eigen3_DIR}")
 
 # The core: a static library with no Python in it. Flags are usage requirements, so every target
 # that links it compiles the same way.
+# Every plant's folder (cpp/src/plants/<kind>/): a new plant is its files and one registry line.
+file(GLOB FLEXARM_PLANT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/plants/*/*.cpp)
 add_library(flexarm_core STATIC
   # core: configuration, errors, the plant interface, disturbance courses
   cpp/src/core/config.cpp
@@ -39,10 +41,9 @@ add_library(flexarm_core STATIC
   cpp/src/control/controller.cpp
   cpp/src/control/rbf.cpp
   cpp/src/control/control_stage.cpp
-  # plants: the registry and one folder per plant (its model and its laws)
+  # plants: the registry (one line per plant) and one folder per plant, its model and its laws
   cpp/src/plants/registry.cpp
-  cpp/src/plants/two_link/plant.cpp
-  cpp/src/plants/two_link/laws.cpp
+  ${FLEXARM_PLANT_SOURCES}
   # the closed loop y' = F(t, y)
   cpp/src/system.cpp
   # integrators: the schemes, the Jacobian probe, the iteration matrix, the linear solvers, stability

@@ -15,10 +15,11 @@ Monte Carlo samples, locally or on a Dask cluster.
 """
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
-from .batch import run_batch
+from .batch import run_batch  # flexarm.studies.batch (flexarm.batch, flexarm.sweeps: attributes, as before the move)
+from ._version import __version__
 from .errors import NumericalInstabilityError
 from .results import Results
-from .sweeps import SweepTable, sweep
+from .sweeps import SweepTable, sweep  # flexarm.studies.sweeps
 
 
 #: Submodules that load on first attribute access (``flexarm.analysis.modes`` after ``import flexarm``).
@@ -58,17 +59,6 @@ def __dir__():
     return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES})
 
 
-def _version() -> str:
-    """The installed distribution's version (pyproject.toml is its one source)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("flexarm")
-    except PackageNotFoundError:  # a source tree that is not installed
-        return "0+unknown"
-
-
-__version__ = _version()
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
            "SweepTable", "check_gain_condition", "comparison_config", "describe", "paper_config", "run_batch",

@@ -1,4 +1,5 @@
-"""Exception types shared by the compiled core and the NumPy twin."""
+"""Exception and warning types: a run that fails (shared by the compiled core and the NumPy twin), a bad
+configuration, the gain condition (72)."""
 from __future__ import annotations
 
 from typing import Any, Optional
@@ -30,3 +31,26 @@ class NumericalInstabilityError(RuntimeError):
         self.component = component
         self.value = value
         self.partial_results = partial_results
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value, section or key.
+
+    The message names the dotted field (``"controller.beta"``), the allowed range and the value
+    given.  ``field`` holds that dotted name (or ``None`` when the error concerns the whole file).
+    """
+
+    def __init__(self, message: str, field: Optional[str] = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+class GainConditionWarning(UserWarning):
+    """The gain condition (72), k5 > (rho2 L2 + mt_max) / (2 m2_min), does not hold.
+
+    The condition is sufficient for the paper's stability proof, not necessary, so a violation is
+    reported as a warning (see :func:`check_gain_condition`), never as an error.
+    """
+
+
+# ---------------------------------------------------------------------------------------------

@@ -134,7 +134,7 @@ class Results:
         except ImportError as err:  # pragma: no cover - depends on the environment
             raise ImportError("Results.to_xarray needs xarray: pip install xarray (netCDF files also "
                               "need netCDF4 or scipy)") from err
-        from . import __version__
+        from ._version import __version__
 
         coords: Dict[str, Any] = {
             "t": ("t", self.t, {"units": "s", "long_name": "time"}),

@@ -37,7 +37,7 @@ def _raised_by_law(err: BaseException) -> bool:
 
 
 def _check_controller(controller: Any) -> None:
-    from .controllers import Controller
+    from .control.controllers import Controller
 
     if not isinstance(controller, Controller):
         raise TypeError("controller must be a flexarm.controllers.Controller, "

@@ -23,7 +23,7 @@ import time
 import warnings
 from typing import Callable, List, Optional
 
-from .batch import one_line as _one_line  # the one form of a message on one line
+from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 
 __all__ = ["main"]
 
@@ -43,7 +43,7 @@ class InputError(Exception):
 def _Progress(label: str, quiet: bool) -> Callable[[float], None]:
     """A one-line progress bar on stderr (tqdm), drawn only on a terminal and when not quiet, and
     erased when done."""
-    from .progress import Bar
+    from ..progress import Bar
 
     return Bar(label, enabled=False if quiet else None, leave=False)
 
@@ -87,7 +87,7 @@ def _read_toml_file(path: str, what: str, loader):
 
 
 def _load_config(path: str):
-    from .config import Config
+    from ..config import Config
 
     return _read_toml_file(path, "TOML configuration file", Config.load)
 
@@ -95,7 +95,7 @@ def _load_config(path: str):
 def _load_results(path: str):
     import zipfile
 
-    from .results import Results
+    from ..results import Results
 
     if not os.path.exists(path):
         raise InputError(f"no such file: {path}")
@@ -108,7 +108,7 @@ def _load_results(path: str):
         return Results.load(path)
     except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile) as err:
         # a config error inside an otherwise valid file keeps its own message
-        from .config import ConfigError
+        from ..config import ConfigError
 
         if str(err).startswith(path):  # Results.load names the file and the damage
             raise InputError(_one_line(err)) from None
@@ -144,8 +144,8 @@ def _outputs(out: str, stem: str, plots: bool) -> List[str]:
 
 def _simulate(cfg, label: str, quiet: bool, source: str = "", out: Optional[str] = None,
               stem: str = "run"):
-    from .errors import NumericalInstabilityError
-    from .simulator import Simulator
+    from ..errors import NumericalInstabilityError
+    from ..simulator import Simulator
 
     try:
         sim = Simulator(cfg)
@@ -179,7 +179,7 @@ def _zoom_run(res):
     """The first ZOOM_DURATION s of the same configuration recorded at every step, for the zoom panels
     of Figs. 7-8 (None when the run's own records are that dense, or the run is a sampled one: the zoom
     would not show its held inputs any better)."""
-    from .simulator import Simulator
+    from ..simulator import Simulator
 
     cfg = res.config
     if cfg is None or cfg.time.record_every <= cfg.time.dt * (1 + 1e-9):
@@ -190,7 +190,7 @@ def _zoom_run(res):
 
 
 def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[str]:
-    from .summary import jsonable, summarize
+    from ..analysis.summary import jsonable, summarize
 
     os.makedirs(out, exist_ok=True)
     written = [res.save(os.path.join(out, f"{stem}.npz"))]
@@ -206,7 +206,7 @@ def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[s
         import matplotlib
 
         matplotlib.use("Agg")
-        from .plot import paper_figures, save_figures
+        from ..viz.plot import paper_figures, save_figures
 
         written += save_figures(paper_figures(res, _zoom_run(res)), out, prefix=f"{stem}_")
     if not quiet:
@@ -218,7 +218,7 @@ def _cmd_reproduce(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .reproduce import reproduce
+    from ..studies.reproduce import reproduce
 
     _refuse_overwrite([os.path.join(args.out, name) for name in ("summary.md", "summary.json", "figures", "runs")],
                       args.force)
@@ -235,8 +235,8 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_nominal(args) -> int:
-    from .config import paper_config
-    from .summary import format_summary, summarize
+    from ..config import paper_config
+    from ..analysis.summary import format_summary, summarize
 
     cfg = paper_config()
     if args.integrator == "explicit":
@@ -253,7 +253,7 @@ def _cmd_nominal(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .summary import format_summary, summarize
+    from ..analysis.summary import format_summary, summarize
 
     cfg = _load_config(args.config)
     stem = os.path.splitext(os.path.basename(args.config))[0]
@@ -265,7 +265,7 @@ def _cmd_run(args) -> int:
     res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
                     stem=stem)
     if args.json:
-        from .summary import jsonable
+        from ..analysis.summary import jsonable
 
         written = _write_outputs(res, args.out, stem, args.plots, True)
         print(json.dumps(jsonable({"config": args.config, "summary": summarize(res), "files": written}),
@@ -279,10 +279,10 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_config(args) -> int:
-    from .config import comparison_config, paper_config
+    from ..config import comparison_config, paper_config
 
     if args.schema:
-        from .config import json_schema
+        from ..config import json_schema
 
         print(json.dumps(json_schema(), indent=2, ensure_ascii=False))
         return 0
@@ -305,12 +305,12 @@ def _expected_steps(cfg) -> dict:
     import math
     import time as _time
 
-    from .simulator import Simulator
+    from ..simulator import Simulator
 
     grid = int(math.ceil(cfg.time.duration / cfg.time.dt - 1e-9))
     if cfg.time.integrator != "adaptive":
         return {"kind": "fixed", "steps": grid}
-    from .errors import NumericalInstabilityError
+    from ..errors import NumericalInstabilityError
 
     class _Budget(Exception):
         pass
@@ -343,8 +343,8 @@ def _expected_steps(cfg) -> dict:
 
 
 def _cmd_check(args) -> int:
-    from .config import BOUNDARY_LAWS, GainConditionWarning, describe
-    from .simulator import Simulator
+    from ..config import BOUNDARY_LAWS, GainConditionWarning, describe
+    from ..simulator import Simulator
 
     cfg = _load_config(args.config)
     explicit = cfg.replace(**{"time.integrator": "explicit"})
@@ -358,7 +358,7 @@ def _cmd_check(args) -> int:
             stable = False
     found = None
     if cfg.n_state <= MODES_MAX_STATE:
-        from .analysis import modes
+        from ..analysis import modes
 
         with warnings.catch_warnings():  # the modes do not depend on the integrator (nor on its dt test)
             warnings.simplefilter("ignore", GainConditionWarning)
@@ -366,7 +366,7 @@ def _cmd_check(args) -> int:
     if args.json:
         import numpy as np
 
-        from .summary import jsonable
+        from ..analysis.summary import jsonable
 
         k5, bound, satisfied = cfg.gain_condition()
         rows, row_bytes, work = cfg.memory_estimate()
@@ -435,7 +435,7 @@ def _cmd_plot(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plot import comparison_figures, paper_figures, save_figures
+    from ..viz.plot import comparison_figures, paper_figures, save_figures
 
     runs = [_load_results(p) for p in args.results]
     for path, res in zip(args.results, runs):
@@ -474,7 +474,7 @@ def _cmd_animate(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .animate import animate
+    from ..viz.animation import animate
 
     res = _load_results(args.results)
     out = args.out or os.path.splitext(args.results)[0] + ".gif"
@@ -489,7 +489,7 @@ def _cmd_animate(args) -> int:
 
 
 def _load_spec(path: str):
-    from .sweeps import load_spec
+    from ..studies.sweeps import load_spec
 
     return _read_toml_file(path, "sweep specification (TOML)", load_spec)
 
@@ -510,7 +510,7 @@ def _dask_client(address: str):
 
 def _cmd_sweep(args) -> int:
 
-    from .sweeps import SweepError, SweepStore, sweep
+    from ..studies.sweeps import SweepError, SweepStore, sweep
 
     kwargs = _load_spec(args.spec)
     stem = os.path.splitext(os.path.basename(args.spec))[0]
@@ -531,7 +531,7 @@ def _cmd_sweep(args) -> int:
     except SweepError as err:  # --strict: some runs are unstable or failed; the table is kept
         table, failure = err.table, err
     except ValueError as err:  # a bad grid or sample, or a store of another sweep
-        from .config import ConfigError
+        from ..config import ConfigError
 
         raise (ConfigError if isinstance(err, ConfigError) else InputError)(f"{args.spec}: {err}") from None
     finally:
@@ -547,7 +547,7 @@ def _cmd_sweep(args) -> int:
     counts = meta["status"]
     status = ", ".join(f"{v} {k}" for k, v in counts.items())
     if args.json:
-        from .summary import jsonable
+        from ..analysis.summary import jsonable
 
         keep = {k: v for k, v in meta.items() if k not in ("base",)}
         print(json.dumps(jsonable({"spec": args.spec, "table": path, "meta": keep,
@@ -609,7 +609,7 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="flexarm", description="Two-link flexible manipulator under adaptive boundary "
                 "control (He, Zhang & Jiang 2020), simulated by finite differences.",
                 epilog="Run `flexarm COMMAND --help` for the options of a command.")
-    from . import __version__
+    from .._version import __version__
 
     p.add_argument("--version", action="version", version=f"flexarm {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -758,8 +758,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 
 def _report(err: Exception) -> int:
-    from .config import ConfigError
-    from .errors import NumericalInstabilityError
+    from ..config import ConfigError
+    from ..errors import NumericalInstabilityError
 
     if isinstance(err, (InputError, ConfigError)):
         status, text = EXIT_USAGE, str(err)

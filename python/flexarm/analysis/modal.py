@@ -1,0 +1,269 @@
+"""Natural frequencies and modes (docs/model.md §4, §5).
+
+* :func:`beam_matrices`, :func:`natural_frequencies` -- one isolated link of the discrete model with its
+  joints locked and no control (not the modes of the arm: see :func:`modes`): lumped diagonal mass and the
+  symmetric stiffness of the curvature stencil, solved as a generalised symmetric eigenproblem
+  (``scipy.linalg.eigh``, imported when called);
+* :func:`clamped_free_frequencies`, :func:`frequency_determinant` -- the analytic frequencies of a clamped
+  Euler-Bernoulli beam with a tip mass and a tip rotary inertia (``scipy.optimize.brentq``);
+* :func:`modes`, :class:`Modes` -- the whole arm's modes: eigenvalues of the linearised closed loop at a
+  state, with frequencies, damping ratios and shapes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+
+from ..config import Config
+from .convergence import _default_simulator
+
+
+# =====================================================================================================
+# 1. Natural frequencies of one link (docs/model.md §5)
+# =====================================================================================================
+def _link_parameters(config: Config, link: int) -> Tuple[int, float, float, float, float, float]:
+    """(N, h, EI, rho, tip mass, tip rotary inertia or 0) of link 1 or 2 of a configuration.
+
+    These are isolated links.  Link 1 carries m2: at θ2 = 0 the effective mass (17) at its tip is
+    a = m2 (in the whole arm its tip also carries link 2's root half cell, rho2 h2/2 at θ2 = 0, which
+    vanishes with h2: docs/model.md §5).  Link 2 carries mt.
+    The rotary inertia (Jt1 or Jt2) counts only with ``tip_moment = "rotary"`` (docs/model.md §3).
+    """
+    if link not in (1, 2):
+        raise ValueError(f"link = {link!r}: expected 1 or 2")
+    p = config.plant
+    rotary = p.tip_moment == "rotary"
+    if link == 1:
+        return config.N1, config.h1, p.EI1, p.rho1, p.m2, (p.Jt1 if rotary else 0.0)
+    return config.N2, config.h2, p.EI2, p.rho2, p.mt, (p.Jt2 if rotary else 0.0)
+
+
+def _curvature_operator(N: int, h: float, rotary: bool) -> np.ndarray:
+    """Matrix D with κ = D q, κ_j = (u_{j+1} - 2u_j + u_{j-1}) / h² for j = 0..N (docs/model.md §5).
+
+    q = [u_1 .. u_N] (and ψ for a rotary tip); u_0 = 0; clamp ghost u_{-1} = u_1; free tip
+    u_{N+1} = 2u_N - u_{N-1} and κ_N = 0 exactly; rotary tip u_{N+1} = u_{N-1} + 2h ψ.
+    """
+    n = N + (1 if rotary else 0)
+    D = np.zeros((N + 1, n))
+
+    def add(row: int, node: int, coef: float) -> None:
+        """Add coef * u_node to κ_row, resolving u_0 = 0 and the ghosts u_{-1}, u_{N+1}."""
+        if node == -1:                    # clamp ghost
+            node = 1
+        if node == 0:                     # clamped root, u_0 = 0
+            return
+        if node == N + 1:                 # tip ghost
+            if rotary:
+                add(row, N - 1, coef)
+                D[row, N] += coef * 2.0 * h
+            else:
+                add(row, N, 2.0 * coef)
+                add(row, N - 1, -coef)
+            return
+        D[row, node - 1] += coef
+
+    inv_h2 = 1.0 / (h * h)
+    for j in range(N + 1):
+        add(j, j + 1, inv_h2)
+        add(j, j, -2.0 * inv_h2)
+        add(j, j - 1, inv_h2)
+    if not rotary:
+        D[N, :] = 0.0                     # κ_N = 0 (the free ghost gives it up to round-off)
+    return D
+
+
+def beam_matrices(config: Config, link: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Stiffness K (symmetric, n x n) and diagonal mass (n,) of one link with its joints locked.
+
+    Degrees of freedom q = [u_1 .. u_N] and, for ``tip_moment = "rotary"``, the tip slope ψ.
+
+    Assembled directly (not by finite differences of the simulator): K = EI Dᵀ diag(w) D, where D is
+    the curvature operator of docs/model.md §5 (clamp and tip ghosts, :func:`_curvature_operator`) and w the
+    trapezoid weights (h/2 at j = 0 and j = N, h inside).  The discrete strain energy
+    U = ½ EI Σ_j w_j κ_j² is exactly the potential of the plant's beam equations: ∂U/∂u_j = h S_j for
+    the interior nodes (7), (8), ∂U/∂u_N = -(M_N - M_{N-1})/h for the half-cell tip (12), (15) and
+    ∂U/∂ψ = M_N for the rotary tip, Jt ψ̈ = -M_N.  The masses are the plant's: rho h inside,
+    rho h/2 + tip mass at the tip (a = m2 at θ2 = 0 for link 1, mt for link 2), Jt for ψ.
+    """
+    N, h, EI, rho, tip_mass, tip_inertia = _link_parameters(config, link)
+    rotary = config.plant.tip_moment == "rotary"
+    D = _curvature_operator(N, h, rotary)
+    w = np.full(N + 1, h)
+    w[0] = w[N] = 0.5 * h
+    K = EI * (D.T @ (w[:, None] * D))
+    K = 0.5 * (K + K.T)
+    mass = np.full(D.shape[1], rho * h)
+    mass[N - 1] = 0.5 * rho * h + tip_mass
+    if rotary:
+        mass[N] = tip_inertia
+    return K, mass
+
+
+def natural_frequencies(config: Config, link: int, count: int = 3) -> np.ndarray:
+    """The ``count`` lowest natural frequencies (rad/s) of one discrete link, joints locked, no control.
+
+    Solves K φ = ω² M φ (generalised symmetric eigenproblem, ``scipy.linalg.eigh``) for the matrices of
+    :func:`beam_matrices` on the configuration's grid: link 1 with tip mass m2 (a at θ2 = 0), link 2
+    with tip mass mt, plus Jt1 / Jt2 with ``tip_moment = "rotary"``.  Converges to
+    :func:`clamped_free_frequencies` at second order in h.
+    """
+    from scipy.linalg import eigh
+
+    K, mass = beam_matrices(config, link)
+    if not 1 <= int(count) <= mass.size:
+        raise ValueError(f"count = {count!r}: expected 1 <= count <= {mass.size} (degrees of freedom "
+                         f"of link {link})")
+    count = int(count)
+    omega2 = eigh(K, np.diag(mass), eigvals_only=True, subset_by_index=(0, count - 1))
+    return np.sqrt(np.clip(omega2, 0.0, None))
+
+
+def frequency_determinant(lam: float, mu: float = 0.0, j: float = 0.0) -> float:
+    """Frequency determinant of a clamped beam with tip mass and tip rotary inertia, scaled by cosh²λ.
+
+    With w(x) = A (cosh βx - cos βx) + B (sinh βx - sin βx) (clamped: w(0) = w'(0) = 0), ω² = EI β⁴/ρ,
+    λ = βL, μ = m/(ρL) and j = J/(ρL³), the tip conditions
+        moment  EI w''(L) = J ω² w'(L)        (rotary inertia: J ψ̈ = -EI w''(L))
+        shear   EI w'''(L) = -m ω² w(L)       (tip mass:      m ẅ(L) = EI w'''(L))
+    give det [[(ch + c) - jλ³ (sh + s), (sh + s) - jλ³ (ch - c)],
+              [(sh - s) + μλ (ch - c),  (ch + c) + μλ (sh - s)]] = 0
+    with c, s = cos λ, sin λ and ch, sh = cosh λ, sinh λ.  For μ = j = 0 it is 2 (1 + cos λ cosh λ).
+    Every entry is divided by ch so that the value stays O(λ⁴) for large λ (same roots).
+    """
+    c, s = math.cos(lam), math.sin(lam)
+    ch = math.cosh(lam)
+    C, S, T = c / ch, s / ch, math.tanh(lam)
+    jl3, ml = j * lam ** 3, mu * lam
+    a11 = (1.0 + C) - jl3 * (T + S)
+    a12 = (T + S) - jl3 * (1.0 - C)
+    a21 = (T - S) + ml * (1.0 - C)
+    a22 = (1.0 + C) + ml * (T - S)
+    return a11 * a22 - a12 * a21
+
+
+def clamped_free_frequencies(EI: float, rho: float, L: float, count: int = 3, tip_mass: float = 0.0,
+                             tip_inertia: float = 0.0) -> np.ndarray:
+    """The ``count`` lowest natural frequencies (rad/s) of a clamped Euler-Bernoulli beam, analytically.
+
+    The roots λ_k = β_k L of :func:`frequency_determinant` are bracketed by sign changes on a fine grid
+    (log-spaced below λ = 1, steps of π/400 above) and refined by ``scipy.optimize.brentq``;
+    ω_k = (λ_k / L)² sqrt(EI/rho).  Without tip loads λ = 1.8751, 4.6941, 7.8548, ...
+    """
+    from scipy.optimize import brentq
+
+    for name, value in (("EI", EI), ("rho", rho), ("L", L)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} = {value!r}: expected a finite positive number")
+    for name, value in (("tip_mass", tip_mass), ("tip_inertia", tip_inertia)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name} = {value!r}: expected a finite number >= 0")
+    count = int(count)
+    if count < 1:
+        raise ValueError(f"count = {count!r}: expected at least 1")
+    mu, j = tip_mass / (rho * L), tip_inertia / (rho * L ** 3)
+    f = lambda lam: frequency_determinant(lam, mu, j)  # noqa: E731
+    roots: list = []
+    low = np.geomspace(1e-4, 1.0, 400)
+    upper = 1.0
+    grid = low
+    while len(roots) < count:
+        if upper > 1e4:          # pragma: no cover - cosh overflows near λ = 710 long before
+            raise RuntimeError(f"found only {len(roots)} of {count} roots below λ = {upper:g}")
+        values = np.array([f(x) for x in grid])
+        for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
+            if fa == 0.0:
+                roots.append(float(a))
+            elif fa * fb < 0.0:
+                roots.append(float(brentq(f, a, b, xtol=1e-14, rtol=4 * np.finfo(float).eps)))
+            if len(roots) == count:
+                break
+        if len(roots) < count:   # the roots are about π apart: extend the scan
+            new_upper = upper + math.pi * (count - len(roots) + 1)
+            grid = np.linspace(upper, new_upper, int(400 * (new_upper - upper) / math.pi) + 1)
+            upper = new_upper
+    lam = np.array(roots[:count])
+    return (lam / L) ** 2 * math.sqrt(EI / rho)
+
+
+
+# =====================================================================================================
+# 6. The arm's modes: the linearised closed loop (docs/model.md §4, §5)
+# =====================================================================================================
+@dataclass
+class Modes:
+    """Eigen-analysis of the closed loop linearised at a state, one oscillatory mode per conjugate pair.
+
+    ``eigenvalues`` (1/s): every eigenvalue of dF/dy, sorted by |Im| then Re; ``omega`` (rad/s),
+    ``hz``, ``zeta`` (damping ratio -Re λ/|λ|) and ``growth`` (Re λ, 1/s) of the oscillatory modes
+    (Im λ > 0), lowest frequency first; ``u1``, ``u2``: their deflection shapes on the nodes
+    (|complex amplitude|, each mode scaled to a largest deflection of 1, node 0 included).
+    ``least_damped``: the index of the oscillatory mode of smallest ζ; ``unstable``: whether any
+    eigenvalue has Re λ > ``tolerance`` (1/s).
+    """
+
+    eigenvalues: np.ndarray
+    omega: np.ndarray
+    hz: np.ndarray
+    zeta: np.ndarray
+    growth: np.ndarray
+    u1: np.ndarray
+    u2: np.ndarray
+    least_damped: int
+    unstable: bool
+    tolerance: float
+    state: np.ndarray = field(repr=False)
+
+    def table(self, count: int = 4) -> str:
+        """The lowest ``count`` modes and the least damped one, one line each."""
+        rows = [f"  mode {k + 1}: {self.omega[k]:.6g} rad/s ({self.hz[k]:.5g} Hz), ζ = {self.zeta[k]:.3g}"
+                for k in range(min(count, self.omega.size))]
+        k = self.least_damped
+        if self.omega.size:
+            rows.append(f"  least damped: mode {k + 1}, {self.omega[k]:.6g} rad/s, ζ = {self.zeta[k]:.3g}, "
+                        f"Re λ = {self.growth[k]:.3g} 1/s")
+        return "\n".join(rows)
+
+
+def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float] = None,
+          tolerance: float = 1e-8, simulator: Optional[type] = None) -> Modes:
+    """The modes of the closed loop of ``config``, linearised at ``state`` (default: at rest at the
+    target angles, the law's state at its initial value) and time ``t`` (default: when the
+    reference has arrived, 0 for the step, ``target.ramp_time`` for the quintic).
+
+    The Jacobian is the core's finite-difference dF/dy (forward differences, step sqrt(eps) max(1,
+    |y_i|)), so eigenvalues carry a relative error of about 1e-8; ``tolerance`` (1/s) is the growth
+    rate above which a mode counts as unstable.  Under sampled-data control (control.period > 0)
+    this is the continuous-time law's loop, not the sampled one's.
+    """
+    sim_cls = simulator if simulator is not None else _default_simulator()
+    sim = sim_cls(config)
+    y = np.array(sim.state, dtype=float) if state is None else np.array(state, dtype=float)
+    if state is None:
+        y[sim.layout["theta"]] = (config.target.theta1d, config.target.theta2d)
+    if t is None:
+        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+    J = np.asarray(sim.jacobian(y, t))
+    lam, vec = np.linalg.eig(J)
+    order = np.lexsort((lam.real, np.abs(lam.imag)))
+    lam, vec = lam[order], vec[:, order]
+    osc = lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam))))
+    lo, vo = lam[osc], vec[:, osc]
+    omega = np.abs(lo.imag)
+    zeta = -lo.real / np.abs(lo)
+
+    # deflection shapes, node 0 (clamped) included, one scale for both links: a mode's shape is its
+    # deflection on the whole arm
+    a1 = np.abs(vo[sim.layout["u1"], :]).T
+    a2 = np.abs(vo[sim.layout["u2"], :]).T
+    peak = np.maximum(np.max(a1, axis=1), np.max(a2, axis=1))[:, None]
+    peak = np.where(peak > 0, peak, 1.0)
+    zero = np.zeros((a1.shape[0], 1))
+    u1, u2 = np.hstack([zero, a1]) / peak, np.hstack([zero, a2]) / peak
+    least = int(np.argmin(zeta)) if zeta.size else -1
+    return Modes(eigenvalues=lam, omega=omega, hz=omega / (2 * math.pi), zeta=zeta, growth=lo.real,
+                 u1=u1, u2=u2, least_damped=least, unstable=bool(np.max(lam.real) > tolerance),
+                 tolerance=tolerance, state=y)

@@ -1,0 +1,181 @@
+"""Summary metrics of a run, computed from its :class:`~flexarm.results.Results` alone.
+
+Every number here is a pure function of the saved arrays and diagnostics, so a summary can be
+recomputed from a results file: ``summarize(Results.load(path))``.  :func:`jsonable` turns a summary
+into plain JSON (NaN, "never happened within the run", becomes ``null``).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, Mapping
+
+import numpy as np
+
+from ..results import Results
+
+__all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "format_summary",
+           "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS", "unit"]
+
+#: Run diagnostics copied into the summary when present.
+DIAGNOSTIC_KEYS = ("backend", "integrator", "dt", "steps", "wall_time", "stability_limit",
+                   "newton_iterations", "jacobian_updates", "max_newton_iterations",
+                   "accepted_steps", "rejected_steps")
+#: Keys of a summary whose values are text (every other key is a number, NaN when it never happened).
+TEXT_KEYS = ("backend", "integrator")
+#: Keys of a summary whose values are counts (unit "1").
+COUNT_KEYS = ("steps", "newton_iterations", "jacobian_updates", "max_newton_iterations", "accepted_steps",
+              "rejected_steps")
+
+
+def unit(key: str) -> str:
+    """The unit of a summary key (``"s"``, ``"rad"``, ``"m"``, ``"N m"``, ``"N"``, ``"kg"``, ``"J"``;
+    ``"1"`` for counts, ``""`` for text)."""
+    if key in TEXT_KEYS:
+        return ""
+    if key in COUNT_KEYS:
+        return "1"
+    if "time" in key or key in ("dt", "stability_limit"):
+        return "s"
+    if key.startswith("final_error_theta"):
+        return "rad"
+    if "tip_deflection" in key:
+        return "m"
+    if key.startswith("peak_tau"):
+        return "N m"
+    if key.startswith("peak_f"):
+        return "N"
+    if key in ("final_a", "final_a_hat"):
+        return "kg"
+    if key.startswith("V_"):
+        return "J"
+    raise KeyError(f"no unit known for summary key {key!r}")
+
+
+def stays_within_after(t: np.ndarray, ok: np.ndarray) -> float:
+    """Earliest time after which ``ok`` holds for every later sample (NaN if it fails at the end)."""
+    ok = np.asarray(ok, dtype=bool)
+    if ok.size == 0 or not ok[-1]:
+        return float("nan")
+    bad = np.flatnonzero(~ok)
+    return float(t[0] if bad.size == 0 else t[bad[-1] + 1])
+
+
+def first_within(t: np.ndarray, ok: np.ndarray) -> float:
+    """Earliest time at which ``ok`` holds (NaN if never)."""
+    ok = np.asarray(ok, dtype=bool)
+    hits = np.flatnonzero(ok)
+    return float(t[hits[0]]) if hits.size else float("nan")
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float = 0.02) -> float:
+    """Time after which |y - target| stays within ``band`` * |target| (the 2 % settling time)."""
+    return stays_within_after(t, np.abs(np.asarray(y) - target) <= band * abs(target))
+
+
+def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float = 1.0) -> Dict[str, Any]:
+    """Headline numbers of a run, as a flat dict.
+
+    * ``settling_time_theta1/2`` -- 2 % (``band``) settling time of θ1, θ2 (s);
+      ``final_error_theta1/2`` -- e_i = θ_i - θ_id at the last record (rad);
+    * ``peak_tip_deflection_1/2`` and ``peak_tip_deflection_time_1/2`` -- max |u_i(L_i)| (m) and when (s);
+    * ``final_tip_deflection_1/2`` -- u_i(L_i) at the last record (m);
+      ``residual_tip_deflection_1/2`` -- max |u_i(L_i)| over the last ``tail`` seconds (m);
+    * ``peak_tau1/2``, ``peak_f1/2`` -- max |τ_i| (N m), |f_i| (N) over the run, and the same after the
+      first ``skip`` seconds (keys ``peak_tau1_after_0.01s`` ...), past the t = 0 step;
+    * ``a_hat_tracking_time`` -- time after which |a - â| stays below ``band`` * a (s, NaN if never),
+      ``a_hat_first_within_time`` -- first time it is below, ``final_a``, ``final_a_hat`` (kg);
+    * ``V_initial``, ``V_final``, ``V_max_increase`` -- Lyapunov function (J);
+    * the run diagnostics of :data:`DIAGNOSTIC_KEYS` present in ``res.diagnostics``
+      (``stability_limit`` is the explicit scheme's limit, s).
+    """
+    cfg = res.config
+    if cfg is None:
+        raise ValueError("these results carry no configuration (config_toml); cannot summarize them")
+    t = res.t
+    if t.shape[0] == 0:
+        raise ValueError("these results hold no records (a run of 0 steps after t = 0 records nothing): "
+                         "nothing to summarize")
+    out: Dict[str, Any] = {}
+    targets = (cfg.target.theta1d, cfg.target.theta2d)
+    for i, name in enumerate(("theta1", "theta2")):
+        out[f"settling_time_{name}"] = settling_time(t, res.theta[:, i], targets[i], band)
+        out[f"final_error_{name}"] = float(res.theta[-1, i] - targets[i])
+    late = t >= t[0] + skip
+    last = t >= t[-1] - tail
+    for i, link in enumerate(("1", "2")):
+        k = int(np.argmax(np.abs(res.tip[:, i])))
+        out[f"peak_tip_deflection_{link}"] = float(abs(res.tip[k, i]))
+        out[f"peak_tip_deflection_time_{link}"] = float(t[k])
+        out[f"final_tip_deflection_{link}"] = float(res.tip[-1, i])
+        out[f"residual_tip_deflection_{link}"] = float(np.max(np.abs(res.tip[last, i])))
+    for name, arr in (("tau", res.tau), ("f", res.f)):
+        for i, lab in enumerate(("1", "2")):
+            out[f"peak_{name}{lab}"] = float(np.max(np.abs(arr[:, i])))
+            out[f"peak_{name}{lab}_after_{skip:g}s"] = (float(np.max(np.abs(arr[late, i])))
+                                                        if late.any() else float("nan"))
+    ok = np.abs(res.a - res.a_hat) <= band * np.abs(res.a)
+    out["a_hat_tracking_time"] = stays_within_after(t, ok)
+    out["a_hat_first_within_time"] = first_within(t, ok)
+    out["final_a"] = float(res.a[-1])
+    out["final_a_hat"] = float(res.a_hat[-1])
+    out["V_initial"] = float(res.V[0])
+    out["V_final"] = float(res.V[-1])
+    out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
+    for key in DIAGNOSTIC_KEYS:
+        if key in res.diagnostics:
+            out[key] = res.diagnostics[key]
+    return out
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with NaN and infinities replaced by ``None``, numpy scalars and arrays by Python numbers
+    and lists, mappings and sequences by dicts and lists (anything else unchanged)."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _f(x: Any, unit: str = "", digits: int = 4) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, float) and np.isnan(x):
+        return "never (within the run)"
+    return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def format_summary(s: Dict[str, Any]) -> str:
+    """Human-readable multi-line text of :func:`summarize`'s dict."""
+    lines = [
+        f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",
+        f"final joint error      e1: {_f(s['final_error_theta1'], 'rad', 3)}    e2: {_f(s['final_error_theta2'], 'rad', 3)}",
+        f"peak tip deflection    u1(L1): {_f(s['peak_tip_deflection_1'], 'm')} at {_f(s['peak_tip_deflection_time_1'], 's')}"
+        f"    u2(L2): {_f(s['peak_tip_deflection_2'], 'm')} at {_f(s['peak_tip_deflection_time_2'], 's')}",
+        f"residual tip deflect.  u1(L1): {_f(s['final_tip_deflection_1'], 'm', 3)}    u2(L2): {_f(s['final_tip_deflection_2'], 'm', 3)}"
+        f"    (max over the last 1 s: {_f(s['residual_tip_deflection_1'], 'm', 3)}, {_f(s['residual_tip_deflection_2'], 'm', 3)})",
+        f"peak torques           τ1: {_f(s['peak_tau1'], 'N m')}    τ2: {_f(s['peak_tau2'], 'N m')}"
+        f"    (after 10 ms: {_f(s['peak_tau1_after_0.01s'], 'N m')}, {_f(s['peak_tau2_after_0.01s'], 'N m')})",
+        f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
+        f"    (after 10 ms: {_f(s['peak_f1_after_0.01s'], 'N')}, {_f(s['peak_f2_after_0.01s'], 'N')})",
+        f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final a = {_f(s['final_a'], 'kg')}, â = {_f(s['final_a_hat'], 'kg')}",
+        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
+        + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
+           if s["V_max_increase"] < 0 else
+           f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"),
+    ]
+    if s.get("stability_limit") is not None:
+        lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
+    if "wall_time" in s:
+        steps = (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
+                 f"{s.get('steps')} intervals of dt" if s.get("integrator") == "adaptive" and "accepted_steps" in s
+                 else f"{s.get('steps')} steps")
+        lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
+                     f"{steps} in {_f(s['wall_time'], 's', 3)}")
+    return "\n".join(lines)

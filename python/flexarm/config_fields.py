@@ -1,0 +1,457 @@
+"""The field machinery of every configuration section: constraints, the section base class, TOML.
+
+Every field of a section carries metadata (``unit``, ``symbol`` -- the paper's symbol --, ``doc`` and
+``constraint``, written with :func:`_param`) and is validated when the section is constructed: integers
+are converted to floats, lists to tuples, and booleans, strings-for-numbers, NaN and infinities are
+rejected with a :class:`ConfigError` that names the dotted field, the allowed range and the value given.
+The constraint types (:class:`Real`, :class:`Integer`, :class:`Choice`, :class:`RealVector`,
+:class:`Schedule`, :class:`RealMatrix`) and :class:`_Section` (validation, dict conversion, replace) are
+shared by the common sections (:mod:`flexarm.config_sections`) and each plant's own
+(``flexarm/plants/<kind>/config.py``); :mod:`flexarm.config` assembles them into a :class:`Config`.
+Only the standard library (``tomllib``, or ``tomli`` on Python < 3.11, for reading TOML).
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import numbers
+import types
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple
+
+from .errors import ConfigError, GainConditionWarning  # noqa: F401
+
+try:  # Python >= 3.11
+    import tomllib as _toml_reader
+except ModuleNotFoundError:  # pragma: no cover - depends on the interpreter
+    try:
+        import tomli as _toml_reader  # type: ignore[no-redef]
+    except ModuleNotFoundError:
+        _toml_reader = None  # type: ignore[assignment]
+
+
+
+#: Deepest nesting of tables and arrays a TOML input of flexarm may have (a configuration needs 3).
+MAX_TOML_DEPTH = 32
+
+
+def parse_toml(text: str) -> Dict[str, Any]:
+    """TOML text as a dict, or a :class:`ConfigError`: invalid TOML, or nested more than
+    :data:`MAX_TOML_DEPTH` levels deep (which no configuration or sweep specification needs)."""
+    if _toml_reader is None:  # pragma: no cover - depends on the interpreter
+        raise ModuleNotFoundError("reading TOML needs Python >= 3.11 (tomllib) or the 'tomli' package")
+    try:
+        data = _toml_reader.loads(text)
+    except _toml_reader.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"invalid TOML: arrays or tables nested too deeply for the TOML reader (a "
+                          f"configuration needs 3 levels; at most {MAX_TOML_DEPTH} are read)") from None
+    stack: List[Tuple[Any, int]] = [(data, 1)]
+    while stack:  # iteratively: a deep input must not exhaust the recursion limit here either
+        value, depth = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            raise ConfigError(f"invalid TOML: arrays or tables nested more than {MAX_TOML_DEPTH} levels "
+                              "deep (a configuration needs 3)")
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))
+    return data
+
+
+
+
+
+def _fmt(x: float) -> str:
+    """Format a bound for a message, short but exact enough (``0.1``, ``1e-10``, ``2.2931``)."""
+    return f"{x:.6g}"
+
+
+def _show(value: Any) -> str:
+    """Show a value as given, for a message (floats by their shortest round-trip repr)."""
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, int)):
+        try:
+            return repr(float(value))
+        except (TypeError, ValueError):  # pragma: no cover - exotic numeric types
+            pass
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _message(path: str, value: Any, problem: str, expected: str, doc: str) -> str:
+    """Build the standard message ``<path> = <value> <problem>: expected <expected> (<doc>)``."""
+    tail = f" ({doc})" if doc else ""
+    return f"{path} = {_show(value)} {problem}: expected {expected}{tail}"
+
+
+def _as_list(value: Any) -> Optional[List[Any]]:
+    """A list from a list, a tuple or an array-like with ``tolist``; ``None`` for anything else."""
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    if isinstance(value, (str, bytes, Mapping)):
+        return None
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist) and getattr(value, "ndim", 0) >= 1:
+        result = tolist()
+        return list(result) if isinstance(result, (list, tuple)) else None
+    return None
+
+
+class Constraint:
+    """A rule a field's value must satisfy.
+
+    ``describe(name)`` gives the allowed values in words (``"0 < beta < 1"``);
+    ``validate(path, name, value, doc)`` returns the normalised value (floats, tuples) or raises
+    :class:`ConfigError`.
+    """
+
+    def describe(self, name: str) -> str:
+        """The allowed values of field ``name``, in words."""
+        raise NotImplementedError
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Any:
+        """Return ``value`` normalised, or raise :class:`ConfigError` naming ``path``."""
+        raise NotImplementedError
+
+    def json_schema(self) -> Dict[str, Any]:
+        """The allowed values as a JSON Schema fragment."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Real(Constraint):
+    """A finite real number, optionally bounded below (``lo``) and/or above (``hi``).
+
+    ``lo_strict``/``hi_strict`` select ``<`` (strict) or ``<=``.  Integers are accepted and
+    converted to float; ``bool``, strings, NaN and infinities are rejected.
+    """
+
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    lo_strict: bool = True
+    hi_strict: bool = False
+    allow_inf: bool = False  # +inf accepted (e.g. "no limit")
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"L1 > 0"``, ``"alpha >= 0"``, ``"0 < dt <= 0.1"``, ``"theta1d finite"``."""
+        lo_op = "<" if self.lo_strict else "<="
+        hi_op = "<" if self.hi_strict else "<="
+        if self.lo is not None and self.hi is not None:
+            return f"{_fmt(self.lo)} {lo_op} {name} {hi_op} {_fmt(self.hi)}"
+        if self.lo is not None:
+            return f"{name} {'>' if self.lo_strict else '>='} {_fmt(self.lo)}"
+        if self.hi is not None:
+            return f"{name} {hi_op} {_fmt(self.hi)}"
+        return f"{name} finite"
+
+    def json_schema(self) -> Dict[str, Any]:
+        out: Dict[str, Any] = {"type": "number"}
+        if self.lo is not None:
+            out["exclusiveMinimum" if self.lo_strict else "minimum"] = self.lo
+        if self.hi is not None:
+            out["exclusiveMaximum" if self.hi_strict else "maximum"] = self.hi
+        if self.allow_inf:
+            out["x-allows-infinity"] = True  # TOML inf; JSON has no infinity
+        return out
+
+    def contains(self, x: float) -> bool:
+        """Whether the finite float ``x`` lies in the allowed range."""
+        if self.lo is not None and (x <= self.lo if self.lo_strict else x < self.lo):
+            return False
+        if self.hi is not None and (x >= self.hi if self.hi_strict else x > self.hi):
+            return False
+        return True
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> float:
+        """Return ``float(value)`` or raise :class:`ConfigError`."""
+        expected = self.describe(name)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       f"a real number, {expected}", doc), path)
+        try:
+            x = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise ConfigError(_message(path, value, "is not a usable real number",
+                                       expected, doc), path) from None
+        if self.allow_inf and x == math.inf:
+            return x
+        if not math.isfinite(x):
+            raise ConfigError(_message(path, value, "is not finite", expected, doc), path)
+        if not self.contains(x):
+            raise ConfigError(_message(path, value, "is out of range", expected, doc), path)
+        return x
+
+
+@dataclass(frozen=True)
+class Integer(Constraint):
+    """An integer (not a bool), optionally bounded below."""
+
+    lo: Optional[int] = None
+    hi: Optional[int] = None
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"seed >= 0 (integer)"``."""
+        if self.lo is not None and self.hi is not None:
+            return f"{self.lo} <= {name} <= {self.hi} (integer)"
+        return f"{name} >= {self.lo} (integer)" if self.lo is not None else f"{name} an integer"
+
+    def json_schema(self) -> Dict[str, Any]:
+        out: Dict[str, Any] = {"type": "integer"}
+        if self.lo is not None:
+            out["minimum"] = self.lo
+        if self.hi is not None:
+            out["maximum"] = self.hi
+        return out
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> int:
+        """Return ``int(value)`` or raise :class:`ConfigError`."""
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        if (self.lo is not None and int(value) < self.lo) or (self.hi is not None and int(value) > self.hi):
+            raise ConfigError(_message(path, value, "is out of range", self.describe(name), doc), path)
+        return int(value)
+
+
+@dataclass(frozen=True)
+class Choice(Constraint):
+    """One of a fixed set of strings."""
+
+    options: Tuple[str, ...]
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"one of 'free', 'rotary'"``."""
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "string", "enum": list(self.options)}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> str:
+        """Return ``value`` (a ``str``) or raise :class:`ConfigError` with the closest option."""
+        expected = self.describe(name)
+        if not isinstance(value, str):
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       expected, doc), path)
+        if value not in self.options:
+            close = difflib.get_close_matches(value.lower(), self.options, n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(_message(path, value, "is not a valid choice", expected, doc) + hint,
+                              path)
+        return str(value)
+
+
+@dataclass(frozen=True)
+class RealVector(Constraint):
+    """A non-empty sequence of real numbers, each satisfying ``element``; stored as a tuple."""
+
+    element: Real = Real()
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"a list of K >= 1 numbers with sigma[j] > 0"``."""
+        return f"a list of K >= 1 numbers with {self.element.describe(name + '[j]')}"
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "array", "minItems": 1, "items": self.element.json_schema()}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[float, ...]:
+        """Return a tuple of floats or raise :class:`ConfigError` naming the bad entry."""
+        items = _as_list(value)
+        if items is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        if not items:
+            raise ConfigError(_message(path, value, "is empty", self.describe(name), doc), path)
+        return tuple(self.element.validate(f"{path}[{j}]", f"{name}[j]", v, doc)
+                     for j, v in enumerate(items))
+
+
+@dataclass(frozen=True)
+class Schedule(Constraint):
+    """A list (possibly empty) of ``[t, value]`` pairs: finite times t > 0, strictly increasing, and
+    values satisfying ``value``; stored as a tuple of pairs."""
+
+    value: Real = Real(lo=0.0)
+    t_from_zero: bool = False  # t >= 0 allowed (a time series), else t > 0 (changes after the start)
+    position: bool = False     # pairs [x/L, factor] along a link, x/L in [0, 1]
+
+    def describe(self, name: str) -> str:
+        if self.position:
+            return ("a list of [x/L, factor] pairs with 0 <= x/L <= 1 strictly increasing and "
+                    f"{self.value.describe('factor')} (empty: uniform)")
+        return (f"a list of [t, value] pairs with {'0 <=' if self.t_from_zero else '0 <'} t strictly increasing and "
+                f"{self.value.describe('value')} (empty: {'none' if self.t_from_zero else 'no change'})")
+
+    def json_schema(self) -> Dict[str, Any]:
+        pair = {"type": "array", "minItems": 2, "maxItems": 2,
+                "prefixItems": [{"type": "number", "minimum" if self.t_from_zero else "exclusiveMinimum": 0},
+                                self.value.json_schema()]}
+        return {"type": "array", "items": pair}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[Tuple[float, float], ...]:
+        rows = _as_list(value)
+        if rows is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        out: List[Tuple[float, float]] = []
+        for k, row in enumerate(rows):
+            pair = _as_list(row)
+            if pair is None or len(pair) != 2:
+                raise ConfigError(_message(f"{path}[{k}]", row, "is not a [t, value] pair",
+                                           self.describe(name), doc), path)
+            if self.position:
+                t = Real(lo=0.0, hi=1.0, lo_strict=False).validate(f"{path}[{k}][0]", "x/L", pair[0], doc)
+            else:
+                t = Real(lo=0.0, lo_strict=not self.t_from_zero).validate(f"{path}[{k}][0]", "t", pair[0], doc)
+            v = self.value.validate(f"{path}[{k}][1]", "factor" if self.position else "value", pair[1], doc)
+            if out and not t > out[-1][0]:
+                after = f"x/L = {_fmt(out[-1][0])}" if self.position else f"t = {_fmt(out[-1][0])} s"
+                what = "positions" if self.position else "times"
+                raise ConfigError(_message(f"{path}[{k}][0]", pair[0], "is out of order",
+                                           f"{what} strictly increasing, after {after}", doc), path)
+            out.append((t, v))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class RealMatrix(Constraint):
+    """A non-empty sequence of rows, each a sequence of exactly ``columns`` finite reals."""
+
+    columns: int
+    element: Real = Real()
+
+    def describe(self, name: str) -> str:
+        """E.g. ``"a list of K >= 1 rows of exactly 6 finite numbers"``."""
+        return f"a list of K >= 1 rows of exactly {self.columns} finite numbers"
+
+    def json_schema(self) -> Dict[str, Any]:
+        row = {"type": "array", "minItems": self.columns, "maxItems": self.columns,
+               "items": self.element.json_schema()}
+        return {"type": "array", "minItems": 1, "items": row}
+
+    def validate(self, path: str, name: str, value: Any,
+                 doc: str) -> Tuple[Tuple[float, ...], ...]:
+        """Return a tuple of tuples of floats or raise :class:`ConfigError` naming the bad entry."""
+        rows = _as_list(value)
+        if rows is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        if not rows:
+            raise ConfigError(_message(path, value, "is empty", self.describe(name), doc), path)
+        result = []
+        for j, row in enumerate(rows):
+            row_path = f"{path}[{j}]"
+            entries = _as_list(row)
+            if entries is None:
+                raise ConfigError(_message(row_path, row,
+                                           f"has the wrong type ({type(row).__name__})",
+                                           f"a list of exactly {self.columns} finite numbers",
+                                           doc), row_path)
+            if len(entries) != self.columns:
+                raise ConfigError(_message(row_path, row, f"has {len(entries)} entries",
+                                           f"exactly {self.columns} entries", doc), row_path)
+            result.append(tuple(self.element.validate(f"{row_path}[{k}]", f"{name}[j][k]", v, doc)
+                                for k, v in enumerate(entries)))
+        return tuple(result)
+
+
+_POSITIVE = Real(lo=0.0)
+_NONNEGATIVE = Real(lo=0.0, lo_strict=False)
+_FINITE = Real()
+
+
+def _param(default: Any, unit: str, symbol: str, doc: str, constraint: Constraint) -> Any:
+    """A dataclass field with its unit, the paper's symbol, a one-line doc and a constraint."""
+    metadata = types.MappingProxyType(
+        {"unit": unit, "symbol": symbol, "doc": doc, "constraint": constraint})
+    return field(default=default, metadata=metadata)
+
+
+# ---------------------------------------------------------------------------------------------
+# sections
+
+
+def _suggest(wanted: str, candidates: Iterable[str]) -> Optional[str]:
+    """The closest of ``candidates`` to ``wanted`` (difflib), or ``None``."""
+    close = difflib.get_close_matches(wanted, list(candidates), n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+#: The sections of a :class:`flexarm.config.Config` by name, filled by :mod:`flexarm.config` once they are
+#: all defined: the suggestion for an unknown key looks in every section ("did you mean 'plant.mt'?").
+_ALL_SECTIONS: Dict[str, type] = {}
+
+
+class _Section:
+    """Behaviour shared by the five section dataclasses (validation, dict conversion, replace).
+
+    Subclasses set the class attribute ``_section`` to their name in :class:`Config`.
+    """
+
+    _section = ""
+
+    def __post_init__(self) -> None:
+        """Validate and normalise every field against its constraint, then the cross-field rules."""
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            constraint: Constraint = f.metadata["constraint"]
+            value = constraint.validate(f"{self._section}.{f.name}", f.name,
+                                        getattr(self, f.name), f.metadata["doc"])
+            object.__setattr__(self, f.name, value)
+        self._check()
+
+    def _check(self) -> None:
+        """Cross-field checks of the section (none by default)."""
+
+    @classmethod
+    def field_names(cls) -> Tuple[str, ...]:
+        """The section's field names, in declaration order."""
+        return tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+
+    @classmethod
+    def _unknown_key(cls, key: str) -> ConfigError:
+        """A :class:`ConfigError` for an unknown key of this section, with the closest valid key."""
+        path = f"{cls._section}.{key}"
+        for name, section_cls in _ALL_SECTIONS.items():
+            if name != cls._section and key in section_cls.field_names():  # type: ignore[attr-defined]
+                return ConfigError(f"unknown key {path!r}; did you mean '{name}.{key}'?", path)
+        close = _suggest(key, cls.field_names())
+        if close is not None:
+            return ConfigError(f"unknown key {path!r}; did you mean '{cls._section}.{close}'?",
+                               path)
+        return ConfigError(f"unknown key {path!r}; valid keys of [{cls._section}] are "
+                           + ", ".join(cls.field_names()), path)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Any:
+        """Build the section from a mapping of field values; missing fields take their defaults."""
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"{cls._section} = {_show(d)} has the wrong type "
+                              f"({type(d).__name__}): expected a table (mapping) of fields "
+                              f"{', '.join(cls.field_names())}", cls._section)
+        names = cls.field_names()
+        for key in d:
+            if key not in names:
+                raise cls._unknown_key(str(key))
+        return cls(**dict(d))
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The fields as a plain dict; tuples become (nested) lists."""
+        return {f.name: _plain(getattr(self, f.name))
+                for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+    def replace(self, **changes: Any) -> Any:
+        """A new validated section with some fields changed (like :func:`dataclasses.replace`)."""
+        names = self.field_names()
+        for key in changes:
+            if key not in names:
+                raise self._unknown_key(key)
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def _plain(value: Any) -> Any:
+    """Tuples (nested) to lists, for dictionaries and TOML."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+

@@ -1,0 +1,395 @@
+"""The configuration sections every plant shares: target, grid, time, control and disturbance.
+
+* :class:`TargetConfig` -- the desired joint angles, (30) and (80), and the reference profile;
+* :class:`GridConfig` -- the finite-difference grid spacing;
+* :class:`TimeConfig` -- the time integrator, step, duration and recording interval;
+* :class:`ControlConfig` -- sampled-data control: period, measurement noise, velocity estimates, saturation;
+* :class:`DisturbanceConfig` -- the disturbances the plant receives and no law sees.
+
+The plant's own sections ([plant], [controller]) are in its folder, ``flexarm/plants/<kind>/config.py``;
+:class:`flexarm.config.Config` holds them all.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, Dict, Mapping, Tuple
+
+from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Integer, Real, Schedule, _fmt,
+                            _message, _param, _Section, _suggest)
+
+
+
+#: Allowed values of ``time.integrator`` (docs/model.md §6).
+INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive")
+#: Reference profiles and velocity estimates of sampled-data control.
+PROFILES: Tuple[str, ...] = ("step", "quintic")
+VELOCITIES: Tuple[str, ...] = ("exact", "backward")
+#: Most steps one run may take (duration / dt), as in the core.
+MAX_STEPS = 1e11
+#: Fewest and most cells allowed on either link.
+MIN_CELLS = 4
+MAX_CELLS = 5000
+#: Relative tolerance with which ``time.record_every`` must be an integer multiple of ``time.dt``.
+RECORD_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class TargetConfig(_Section):
+    """Desired joint angles of the regulation problem (30); defaults from (80)."""
+
+    _section = "target"
+
+    theta1d: float = _param(0.5, "rad", "θ₁d", "desired absolute angle of joint 1, (30), (80)",
+                            _FINITE)
+    theta2d: float = _param(1.0, "rad", "θ₂d",
+                            "desired angle of joint 2 relative to link 1, (30), (80)", _FINITE)
+    profile: str = _param("step", "–", "–",
+                          "reference: 'step' (the paper's set-point, (30)) or 'quintic' (from the "
+                          "initial angles to the targets over ramp_time, no t = 0 torque step)",
+                          Choice(PROFILES))
+    ramp_time: float = _param(1.0, "s", "T_r", "duration of the quintic reference", _POSITIVE)
+
+
+
+@dataclass(frozen=True)
+class GridConfig(_Section):
+    """Finite-difference grid: link i gets N_i = floor(L_i/dx + 0.5) cells of width h_i = L_i/N_i.
+
+    ``N1``, ``N2``, ``h1``, ``h2`` need the link lengths, so they are available on ``cfg.grid``
+    (and as ``cfg.N1`` ...) once the grid belongs to a :class:`Config`; a standalone grid answers
+    :meth:`cells` and :meth:`spacing` for a given length.
+    """
+
+    _section = "grid"
+
+    dx: float = _param(0.06, "m", "Δx",
+                       "target grid spacing; N_i = floor(L_i/dx + 0.5) cells per link",
+                       _POSITIVE)
+
+    def cells(self, length: float) -> int:
+        """Number of cells on a link of the given length: floor(length/dx + 0.5)."""
+        n = length / self.dx + 0.5
+        return int(math.floor(n)) if n < 1e9 else 10 ** 9   # (validation refuses anything above MAX_CELLS)
+
+    def spacing(self, length: float) -> float:
+        """Cell width on a link of the given length: length / cells(length)."""
+        return length / self.cells(length)
+
+    def _lengths(self) -> Tuple[float, float]:
+        """(L1, L2) of the owning Config; AttributeError for a standalone grid."""
+        try:
+            return self.__dict__["_link_lengths"]
+        except KeyError:
+            raise AttributeError(
+                "the derived grid (N1, N2, h1, h2) needs the link lengths: read it from a Config "
+                "(cfg.grid.N1 or cfg.N1), or use GridConfig.cells(L) / GridConfig.spacing(L)"
+            ) from None
+
+    @property
+    def N1(self) -> int:
+        """Cells on link 1 (needs the owning Config's L1)."""
+        return self.cells(self._lengths()[0])
+
+    @property
+    def N2(self) -> int:
+        """Cells on link 2 (needs the owning Config's L2)."""
+        return self.cells(self._lengths()[1])
+
+    @property
+    def h1(self) -> float:
+        """Cell width on link 1, L1/N1 (m)."""
+        return self.spacing(self._lengths()[0])
+
+    @property
+    def h2(self) -> float:
+        """Cell width on link 2, L2/N2 (m)."""
+        return self.spacing(self._lengths()[1])
+
+
+@dataclass(frozen=True)
+class TimeConfig(_Section):
+    """Time integration: scheme, step, duration, recording interval, Newton tolerance (docs/model.md §6).
+
+    ``record_every`` must be a positive integer multiple of ``dt`` (relative tolerance
+    :data:`RECORD_TOLERANCE`) and at most ``duration``; ``duration`` must be at least ``dt``.
+    """
+
+    _section = "time"
+
+    integrator: str = _param("trapezoidal", "–", "–",
+                             "time integrator: 'trapezoidal' (implicit, A-stable), 'explicit' "
+                             "(symplectic Euler, step limited by stability) or 'adaptive' (TR-BDF2, "
+                             "L-stable, error-controlled steps)", Choice(INTEGRATORS))
+    dt: float = _param(5e-4, "s", "Δt", "time step (adaptive: the first step, and the grid on which "
+                       "records, control periods and payload changes lie)", Real(lo=0.0, hi=0.1))
+    duration: float = _param(15.0, "s", "T", "simulated time, at least dt", _POSITIVE)
+    record_every: float = _param(5e-3, "s", "Δtᵣ",
+                                 "recording interval, a positive integer multiple of dt",
+                                 _POSITIVE)
+    newton_tol: float = _param(1e-10, "–", "tol",
+                               "Newton tolerance, max|Δy| <= tol (1 + max|y|) (trapezoidal)",
+                               Real(lo=0.0, hi=1e-3))
+    memory_limit: float = _param(4e9, "bytes", "–",
+                                 "most memory the records of one run may take (checked before the run)",
+                                 _POSITIVE)
+    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive)", Real(lo=1e-12, hi=0.1,
+                                                                                       lo_strict=False))
+    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive)",
+                         Real(lo=0.0, hi=1.0))
+    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive; inf: none)",
+                             Real(lo=0.0, allow_inf=True))
+
+    def _check(self) -> None:
+        """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at
+        most ``duration``."""
+        if self.duration < self.dt:
+            raise ConfigError(_message("time.duration", self.duration, "is out of range",
+                                       f"duration >= dt = {_fmt(self.dt)} s", "simulated time"),
+                              "time.duration")
+        steps = self.duration / self.dt
+        if not steps <= MAX_STEPS:
+            raise ConfigError(_message("time.duration", self.duration, f"is out of range ({_fmt(steps)} steps)",
+                                       f"at most {_fmt(MAX_STEPS)} steps of time.dt = {_fmt(self.dt)} s, i.e. "
+                                       f"duration <= {_fmt(MAX_STEPS * self.dt)} s", "simulated time"),
+                              "time.duration")
+        if self.integrator == "adaptive" and not self.duration / self.max_step <= MAX_STEPS:
+            raise ConfigError(_message("time.max_step", self.max_step, "is out of range",
+                                       f"max_step >= duration / {_fmt(MAX_STEPS)} = {_fmt(self.duration / MAX_STEPS)} s "
+                                       f"(at most {_fmt(MAX_STEPS)} steps per run)", "largest step"), "time.max_step")
+        if not math.isfinite(self.record_every / self.dt):
+            raise ConfigError(_message("time.record_every", self.record_every, "is out of range",
+                                       f"record_every <= duration = {_fmt(self.duration)} s",
+                                       "recording interval"), "time.record_every")
+        n = round(self.record_every / self.dt)
+        if n < 1 or abs(self.record_every - n * self.dt) > RECORD_TOLERANCE * self.record_every:
+            raise ConfigError(_message(
+                "time.record_every", self.record_every,
+                f"is not a multiple of time.dt = {_fmt(self.dt)} s",
+                f"record_every = n dt for an integer n >= 1 (relative tolerance "
+                f"{_fmt(RECORD_TOLERANCE)}), e.g. {_fmt(max(n, 1) * self.dt)} s",
+                "recording interval"), "time.record_every")
+        if self.record_every > self.duration:
+            raise ConfigError(_message("time.record_every", self.record_every, "is out of range",
+                                       f"record_every <= duration = {_fmt(self.duration)} s",
+                                       "recording interval"), "time.record_every")
+
+    @property
+    def record_stride(self) -> int:
+        """Steps between records, round(record_every / dt)."""
+        return int(round(self.record_every / self.dt))
+
+
+@dataclass(frozen=True)
+class ControlConfig(_Section):
+    """Sampled-data control: control period with a zero-order hold, measurement noise, velocity
+    estimates ("measured or calculated by the backward difference", Section 3.1) and actuator
+    saturation.  The defaults (period 0, no noise, exact rates, no limits) are the paper's
+    continuous-time law.  Noise, backward differences and actuator limits act on the sampled
+    measurements and inputs, so they need a control period.
+    """
+
+    _section = "control"
+
+    period: float = _param(0.0, "s", "T_c", "control period (zero-order hold); 0 = continuous-time "
+                           "control; otherwise a positive integer multiple of time.dt", _NONNEGATIVE)
+    velocity: str = _param("exact", "–", "–", "rates the controller reads: 'exact', or 'backward' "
+                           "differences of the sampled angles and tip deflections", Choice(VELOCITIES))
+    noise_angle: float = _param(0.0, "rad", "σ_θ", "std of the noise on θ1, θ2", _NONNEGATIVE)
+    noise_rate: float = _param(0.0, "rad/s", "σ_θ̇", "std of the noise on θ̇1, θ̇2", _NONNEGATIVE)
+    noise_deflection: float = _param(0.0, "m", "σ_u", "std of the noise on u1(L1), u2(L2)", _NONNEGATIVE)
+    noise_velocity: float = _param(0.0, "m/s", "σ_ż", "std of the noise on ż1E, ż2E", _NONNEGATIVE)
+    noise_curvature: float = _param(0.0, "1/m", "σ_u''", "std of the noise on u''(0), u''(L)",
+                                    _NONNEGATIVE)
+    noise_shear: float = _param(0.0, "1/m²", "σ_u'''", "std of the noise on u'''(L), u2'''(0)",
+                                _NONNEGATIVE)
+    seed: int = _param(0, "–", "–", "seed of the measurement noise", Integer(lo=0, hi=2 ** 63 - 1))
+    tau_max: float = _param(math.inf, "N m", "τ_max", "joint torque limit |τ_i| <= tau_max (inf: none)",
+                            Real(lo=0.0, allow_inf=True))
+    f_max: float = _param(math.inf, "N", "f_max", "tip force limit |f_i| <= f_max (inf: none)",
+                          Real(lo=0.0, allow_inf=True))
+
+    def _check(self) -> None:
+        """Noise and backward differences are sampled: they need period > 0."""
+        if self.period == 0:
+            for name in ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity",
+                         "noise_curvature", "noise_shear"):
+                if getattr(self, name) > 0:
+                    raise ConfigError(_message(f"control.{name}", getattr(self, name), "is out of range",
+                                               "0 unless control.period > 0 (noise is sampled)",
+                                               "measurement noise"), f"control.{name}")
+            for name in ("tau_max", "f_max"):
+                if getattr(self, name) != math.inf:
+                    raise ConfigError(_message(f"control.{name}", getattr(self, name), "is out of range",
+                                               "inf unless control.period > 0 (saturation acts on the "
+                                               "sampled inputs)", "actuator limit"), f"control.{name}")
+            if self.velocity == "backward":
+                raise ConfigError("control.velocity = 'backward' needs a control period: "
+                                  "set control.period > 0", "control.velocity")
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the controller runs at a control period (zero-order hold)."""
+        return self.period > 0
+
+
+
+DISTURBANCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sine", "noise", "series")
+#: Components of a "noise" disturbance (the core's kNoiseComponents).
+NOISE_COMPONENTS = 32
+#: The channels a disturbance acts on: the joint torques, the tip forces, a load along each link.
+DISTURBANCE_CHANNELS: Tuple[str, ...] = ("tau1", "tau2", "f1", "f2", "q1", "q2")
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig(_Section):
+    """Disturbances the plant receives and no law sees (not a measurement; docs/model.md §3): on each
+    joint torque (tau1, tau2), each tip force (f1, f2) and along each link (q1, q2, uniform, per unit
+    length).  Each channel ``c`` has ``c_kind``: "none" (default), "constant" (amplitude for all t),
+    "step" (amplitude from c_time on), "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
+    from c_time on), "noise" (band-limited noise of standard deviation c_amplitude and bandwidth
+    c_frequency from c_time on: a random-phase multisine of 32 components at c_frequency k/32, phases
+    drawn from c_seed) or "series" (c_amplitude times the linear interpolation of the [t, value] pairs
+    c_series, zero outside their span; 1 takes the series as given).
+
+    The loads along the links may be shaped: ``q1_shape`` and ``q2_shape`` are [x/L, factor] pairs
+    (linear in between, the end factors held beyond; empty: uniform), the load at x being the channel's
+    value times the shape at x/L.
+
+    In TOML a channel may also be written as a sub-table, ``[disturbance.f2]`` with ``kind = "sine"``,
+    ``amplitude = 0.5``, ...: the same fields without the channel's prefix.
+    """
+
+    _section = "disturbance"
+
+    #: The fields of one channel, as written in a ``[disturbance.<channel>]`` sub-table.
+    CHANNEL_FIELDS: ClassVar[Tuple[str, ...]] = ("kind", "amplitude", "frequency", "phase", "time", "seed", "series",
+                                                 "shape")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Any:
+        """As :meth:`_Section.from_dict`; a channel may also be a sub-table of its fields without the
+        prefix (``{"f2": {"kind": "sine", ...}}`` for ``f2_kind = "sine"``, ...)."""
+        return super().from_dict(cls.flatten(d))
+
+    @classmethod
+    def flatten(cls, d: Any) -> Any:
+        """The mapping with each channel sub-table (``{"f2": {"kind": ...}}``) as flat fields
+        (``{"f2_kind": ...}``); anything else as it is. A table under a name that is not a channel is
+        refused with the closest channel."""
+        if not isinstance(d, Mapping):
+            return d
+        for key, value in d.items():
+            if isinstance(value, Mapping) and key not in DISTURBANCE_CHANNELS:
+                close = _suggest(str(key), DISTURBANCE_CHANNELS)
+                hint = f"did you mean [disturbance.{close}]?" if close else \
+                    "the channels are " + ", ".join(DISTURBANCE_CHANNELS)
+                raise ConfigError(f"unknown channel 'disturbance.{key}'; {hint}", f"disturbance.{key}")
+        if not any(isinstance(d.get(ch), Mapping) for ch in DISTURBANCE_CHANNELS):
+            return d
+        flat: Dict[str, Any] = {k: v for k, v in d.items() if not (k in DISTURBANCE_CHANNELS and isinstance(v, Mapping))}
+        for ch in DISTURBANCE_CHANNELS:
+            table = d.get(ch)
+            if not isinstance(table, Mapping):
+                continue
+            for key, value in table.items():
+                if key not in cls.CHANNEL_FIELDS:
+                    close = _suggest(str(key), cls.CHANNEL_FIELDS)
+                    hint = f"did you mean '{close}'?" if close else "valid keys are " + ", ".join(cls.CHANNEL_FIELDS)
+                    raise ConfigError(f"unknown key 'disturbance.{ch}.{key}'; {hint}", f"disturbance.{ch}.{key}")
+                name = f"{ch}_{key}"
+                if name in flat:
+                    raise ConfigError(f"disturbance.{name} is given twice: as {name} and in [disturbance.{ch}] "
+                                      f"as {key}; keep one", f"disturbance.{name}")
+                flat[name] = value
+        return flat
+
+    def active(self) -> Tuple[str, ...]:
+        """The channels that act: a kind other than "none" and a nonzero amplitude."""
+        return tuple(ch for ch in DISTURBANCE_CHANNELS
+                     if getattr(self, f"{ch}_kind") != "none" and getattr(self, f"{ch}_amplitude") != 0.0)
+
+    tau1_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 1: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    tau1_amplitude: float = _param(0.0, "N m", "d_τ₁", "amplitude of the disturbance on the joint torque 1", _FINITE)
+    tau1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the joint torque 1", _NONNEGATIVE)
+    tau1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 1", _FINITE)
+    tau1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the joint torque 1 acts",
+                        _NONNEGATIVE)
+    tau1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the joint torque 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    tau1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N m", "–", "[t, value] pairs of a 'series' disturbance on the joint torque 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+
+    tau2_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 2: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    tau2_amplitude: float = _param(0.0, "N m", "d_τ₂", "amplitude of the disturbance on the joint torque 2", _FINITE)
+    tau2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the joint torque 2", _NONNEGATIVE)
+    tau2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the joint torque 2", _FINITE)
+    tau2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the joint torque 2 acts",
+                        _NONNEGATIVE)
+    tau2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the joint torque 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    tau2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N m", "–", "[t, value] pairs of a 'series' disturbance on the joint torque 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+
+    f1_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 1: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    f1_amplitude: float = _param(0.0, "N", "d_f₁", "amplitude of the disturbance on the tip force of link 1", _FINITE)
+    f1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the tip force of link 1", _NONNEGATIVE)
+    f1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 1", _FINITE)
+    f1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the tip force of link 1 acts",
+                        _NONNEGATIVE)
+    f1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the tip force of link 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    f1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N", "–", "[t, value] pairs of a 'series' disturbance on the tip force of link 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+
+    f2_kind: str = _param("none", "–", "–", "time course of the disturbance on the tip force of link 2: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    f2_amplitude: float = _param(0.0, "N", "d_f₂", "amplitude of the disturbance on the tip force of link 2", _FINITE)
+    f2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the tip force of link 2", _NONNEGATIVE)
+    f2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the tip force of link 2", _FINITE)
+    f2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the tip force of link 2 acts",
+                        _NONNEGATIVE)
+    f2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the tip force of link 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    f2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N", "–", "[t, value] pairs of a 'series' disturbance on the tip force of link 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+
+    q1_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 1: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    q1_amplitude: float = _param(0.0, "N/m", "d_q₁", "amplitude of the disturbance on the uniform transverse load along link 1", _FINITE)
+    q1_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the uniform transverse load along link 1", _NONNEGATIVE)
+    q1_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 1", _FINITE)
+    q1_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the uniform transverse load along link 1 acts",
+                        _NONNEGATIVE)
+    q1_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the uniform transverse load along link 1",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    q1_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 1 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+    q1_shape: Tuple[Tuple[float, float], ...] = _param(
+        (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 1 (linear in between, the end "
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))
+
+    q2_kind: str = _param("none", "–", "–", "time course of the disturbance on the uniform transverse load along link 2: 'none', "
+                        "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))
+    q2_amplitude: float = _param(0.0, "N/m", "d_q₂", "amplitude of the disturbance on the uniform transverse load along link 2", _FINITE)
+    q2_frequency: float = _param(0.0, "Hz", "–", "frequency of a 'sine' (bandwidth of a 'noise') disturbance on the uniform transverse load along link 2", _NONNEGATIVE)
+    q2_phase: float = _param(0.0, "rad", "–", "phase of a 'sine' disturbance on the uniform transverse load along link 2", _FINITE)
+    q2_time: float = _param(0.0, "s", "–", "time from which a 'step', 'sine' or 'noise' disturbance on the uniform transverse load along link 2 acts",
+                        _NONNEGATIVE)
+    q2_seed: int = _param(0, "–", "–", "seed of the phases of a 'noise' disturbance on the uniform transverse load along link 2",
+                        Integer(lo=0, hi=2 ** 63 - 1))
+    q2_series: Tuple[Tuple[float, float], ...] = _param(
+        (), "s, N/m", "–", "[t, value] pairs of a 'series' disturbance on the uniform transverse load along link 2 (linear in between, zero outside)",
+        Schedule(Real(), t_from_zero=True))
+    q2_shape: Tuple[Tuple[float, float], ...] = _param(
+        (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 2 (linear in between, the end "
+        "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))
+

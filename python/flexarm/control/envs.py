@@ -1,0 +1,348 @@
+"""A Gymnasium environment of the two-link flexible manipulator: :class:`FlexArmEnv`.
+
+Importing this module registers the environment, so that::
+
+    import gymnasium
+    import flexarm.envs                                    # registers "flexarm/TwoLinkFlexible-v0"
+
+    env = gymnasium.make("flexarm/TwoLinkFlexible-v0", control_period=0.005, episode_length=5.0)
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+``gymnasium.make("flexarm.envs:flexarm/TwoLinkFlexible-v0")`` imports this module itself.  Gymnasium
+is an optional dependency (``pip install gymnasium``, or the project's ``gym`` extra): ``import flexarm`` does not import this
+module, and this module is the only one in flexarm that imports gymnasium.
+
+The plant, the grid and the integrator are those of ``flexarm.Simulator``; the agent's inputs are
+held constant over each control period (zero-order hold, :meth:`flexarm.Simulator.hold`), while the
+plant integrates at ``time.dt`` in between.  An episode is therefore exactly the same sequence of
+held inputs run through the core directly (a test checks this).
+
+Observation
+    The measurement vector of :data:`flexarm.controllers.MEASUREMENTS` at the end of the control
+    period, as a float64 Box, unbounded (the measurements have no physical bounds; ``check_env``
+    remarks on that with a warning).  By default without the oracle entries ``a`` and
+    ``a_dot`` (the true a(t) of (17) and its rate, which no real sensor gives): 23 entries,
+    ``observe_oracle=True`` gives all 25.  :attr:`FlexArmEnv.observation_names` lists them in order.
+    Units: rad, rad/s, m, m/s, 1/m, 1/m², as documented in :class:`flexarm.controllers.Measurements`.
+Action
+    Four numbers in [-1, 1] (a float64 Box; values outside are clipped), scaled to the inputs
+    (τ1, τ2, f1, f2) = action · (tau_max, tau_max, f_max, f_max), in N m and N, which replace the
+    law (the plant runs open loop between actions; ``controller.kind`` is set to ``"none"``).  With
+    ``residual=True`` the scaled action is added to the paper's law (31)-(41) (the built-in ``"rbf"``
+    controller with the gains of ``config.controller``), which keeps running continuously at every
+    plant step; only the residual is held.  ``residual`` may also be any
+    :class:`flexarm.controllers.Controller` (Python or compiled) to use as the base law instead.
+Reward
+    ``-(w_e (e1² + e2²) + w_v (u1E² + u2E²) + w_u ‖action‖²) · control_period`` at the end of each
+    control period, with e = θ - θd (rad), u_iE the tip deflections (m) and the clipped, dimensionless
+    action; the return approximates the time integral of the cost, whatever the control period.
+    Defaults: ``w_e = 1`` (1/(rad² s)), ``w_v = 10`` (1/(m² s)), ``w_u = 0.01`` (1/s).
+Episode
+    ``episode_length`` seconds (rounded up to whole control periods): ``truncated`` is True at its
+    end.  ``terminated`` is True only when the simulation fails
+    (:class:`flexarm.NumericalInstabilityError`: a non-finite or exploding state, or a Newton step of
+    the trapezoidal rule that does not converge); that step's reward is ``-instability_penalty``
+    (default 1000) and its observation is the one of the last completed plant step.  Stepping an
+    ended episode raises ``RuntimeError``; call ``reset()``.
+Reset
+    ``reset(seed=...)`` builds a fresh simulator at the configuration's initial state (that of
+    ``flexarm.Simulator(config)`` at t = 0), so that equal seeds and equal actions give identical
+    episodes.  With ``init_angle_noise = δ > 0`` each initial joint angle is perturbed by a uniform
+    draw from [-δ, δ] rad taken from the seeded ``np_random``.
+Info
+    ``time`` (s), ``steps`` (plant steps so far), ``inputs`` (τ1, τ2, f1, f2 applied at the end of the
+    step: the held action in direct mode, base law + residual in residual mode), ``action`` (the
+    clipped action), ``cost`` (the three weighted terms of the reward, before the sign and the
+    control period) and, after a failure, ``error`` (the exception's message).
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ModuleNotFoundError as err:  # pragma: no cover - depends on the installation
+    raise ModuleNotFoundError(f"flexarm.envs needs gymnasium ({err}); install it with "
+                              "pip install \"gymnasium>=1.0\" (or the project's gym extra)",
+                              name=err.name) from err
+
+from ..config import Config, paper_config
+from .controllers import MEASUREMENTS, ORACLE, Controller
+from ..errors import NumericalInstabilityError
+from ..simulator import Simulator
+
+__all__ = ["ENV_ID", "FlexArmEnv", "measurement_vector"]
+
+#: The id under which :class:`FlexArmEnv` is registered with Gymnasium.
+ENV_ID = "flexarm/TwoLinkFlexible-v0"
+
+#: Relative tolerance with which ``control_period`` must be a multiple of ``time.dt``.
+PERIOD_TOLERANCE = 1e-9
+
+
+
+def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.ndarray:
+    """The measurement vector of :data:`~flexarm.controllers.MEASUREMENTS` at state y (default: the
+    simulator's current state), as a new float64 array."""
+    return np.asarray(sim.measurements(None if y is None else np.asarray(y, dtype=float)), dtype=np.float64)
+
+
+def _positive(name: str, value: Any, hint: str = "") -> float:
+    """``float(value)`` if it is a finite number > 0, else a ValueError naming the argument."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    x = float(value)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} = {value!r} is out of range: expected a finite {name} > 0{hint}")
+    return x
+
+
+def _nonnegative(name: str, value: Any) -> float:
+    """``float(value)`` if it is a finite number >= 0, else a ValueError naming the argument."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    x = float(value)
+    if not (math.isfinite(x) and x >= 0.0):
+        raise ValueError(f"{name} = {value!r} is out of range: expected a finite {name} >= 0")
+    return x
+
+
+class FlexArmEnv(gymnasium.Env):
+    """The two-link flexible manipulator as a Gymnasium environment (see the module docstring).
+
+    Parameters
+    ----------
+    config : flexarm.Config, optional
+        Plant, target, grid and integrator (default :func:`flexarm.paper_config`).  ``time.duration``
+        and ``time.record_every`` are not used; the gains in ``config.controller`` are those of the
+        base law in residual mode.
+    residual : bool or flexarm.controllers.Controller
+        False (default): the action is the inputs.  True: the action is a residual added to the
+        paper's law (the built-in "rbf").  A Controller: the residual is added to that law.
+    control_period : float
+        Seconds between actions (zero-order hold), a positive integer multiple of ``time.dt``
+        (default 0.005 s, 10 plant steps at the paper's dt = 5e-4 s).
+    episode_length : float
+        Seconds per episode, at least one control period (default 5 s).
+    tau_max, f_max : float
+        Input scale: an action of ±1 is ±tau_max N m on a joint, ±f_max N on a tip (defaults 50, 20).
+    w_e, w_v, w_u : float
+        Weights of the tracking, vibration and effort terms of the reward (defaults 1, 10, 0.01).
+    observe_oracle : bool
+        Include the true a(t) and ȧ(t) in the observation (default False).
+    init_angle_noise : float
+        Half-width (rad) of the uniform perturbation of the initial joint angles at reset (default 0).
+    instability_penalty : float
+        The reward is ``-instability_penalty`` on the step at which the simulation fails (default 1000).
+    render_mode : None or "rgb_array"
+        ``"rgb_array"``: :meth:`render` returns the arm in the plane as an RGB array (h, w, 3), drawn
+        by the same code as ``flexarm animate`` (true scale); ``"human"`` (a window) is not offered.
+        None: no rendering.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, config: Optional[Config] = None, *, residual: Union[bool, Controller] = False,
+                 control_period: float = 0.005, episode_length: float = 5.0,
+                 tau_max: float = 50.0, f_max: float = 20.0,
+                 w_e: float = 1.0, w_v: float = 10.0, w_u: float = 0.01,
+                 observe_oracle: bool = False, init_angle_noise: float = 0.0,
+                 instability_penalty: float = 1000.0, render_mode: Optional[str] = None) -> None:
+        super().__init__()
+        self.config = paper_config() if config is None else config
+        if not isinstance(self.config, Config):
+            raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not supported: expected None or 'rgb_array' "
+                             "(frames of the arm as arrays; for a window, show them with matplotlib, or "
+                             "draw a recorded run with flexarm.animate)")
+        self.render_mode = render_mode
+        dt = self.config.time.dt
+        self.control_period = _positive("control_period", control_period,
+                                        f", a multiple of time.dt = {dt:g} s")
+        n = round(self.control_period / dt)
+        if n < 1 or abs(self.control_period - n * dt) > PERIOD_TOLERANCE * self.control_period:
+            raise ValueError(f"control_period = {control_period!r} s is not a multiple of time.dt = {dt:g} s: "
+                             f"expected control_period = n dt for an integer n >= 1, e.g. {max(n, 1) * dt:g} s "
+                             "(or change time.dt in the configuration)")
+        #: Plant steps per control period.
+        self.substeps = int(n)
+        self.episode_length = _positive("episode_length", episode_length)
+        if self.episode_length < self.control_period * (1.0 - PERIOD_TOLERANCE):
+            raise ValueError(f"episode_length = {episode_length!r} s is out of range: expected "
+                             f"episode_length >= control_period = {self.control_period:g} s")
+        #: Control periods per episode (episode_length rounded up to whole periods).
+        self.max_steps = int(math.ceil(self.episode_length / self.control_period - PERIOD_TOLERANCE))
+        self.tau_max = _positive("tau_max", tau_max, " (N m)")
+        self.f_max = _positive("f_max", f_max, " (N)")
+        self._scale = np.array([self.tau_max, self.tau_max, self.f_max, self.f_max])
+        self.w_e, self.w_v, self.w_u = (_nonnegative("w_e", w_e), _nonnegative("w_v", w_v),
+                                        _nonnegative("w_u", w_u))
+        self.init_angle_noise = _nonnegative("init_angle_noise", init_angle_noise)
+        self.instability_penalty = _nonnegative("instability_penalty", instability_penalty)
+        if not isinstance(observe_oracle, (bool, np.bool_)):
+            raise TypeError(f"observe_oracle must be a bool, got {type(observe_oracle).__name__}")
+        self.observe_oracle = bool(observe_oracle)
+
+        # direct mode: the held action replaces the law (open loop between actions); residual mode: it
+        # is added to the base law (the built-in "rbf" for residual=True, else the given controller)
+        self.controller: Optional[Controller] = None
+        if isinstance(residual, Controller):
+            self.controller = residual
+            self._hold_mode = "add"
+        elif isinstance(residual, (bool, np.bool_)):
+            kind = "rbf" if residual else "none"
+            if self.config.controller.kind != kind:
+                self.config = self.config.replace(**{"controller.kind": kind})
+            self._hold_mode = "add" if residual else "replace"
+        else:
+            raise TypeError("residual must be a bool or a flexarm.controllers.Controller, "
+                            f"got {type(residual).__name__}")
+        self.residual = self._hold_mode == "add"
+
+        #: Names of the observation entries, in order.
+        self.observation_names: Tuple[str, ...] = tuple(
+            name for name in MEASUREMENTS if self.observe_oracle or name not in ORACLE)
+        self._observed = np.array([MEASUREMENTS.index(name) for name in self.observation_names])
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(self.observation_names),),
+                                            dtype=np.float64)
+        #: (τ1, τ2, f1, f2), each scaled to [-1, 1] by (tau_max, tau_max, f_max, f_max).
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float64)
+
+        self._sim: Optional[Simulator] = self._new_simulator()  # builds once now, to validate early
+        self._fresh = True
+        self._steps = 0
+        self._done: Optional[str] = None
+        self._obs: Optional[np.ndarray] = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def simulator(self) -> Simulator:
+        """The simulator of the current episode (its state is a live numpy view)."""
+        if self._sim is None:  # pragma: no cover - set in __init__
+            raise RuntimeError("no simulator; call reset()")
+        return self._sim
+
+    def _new_simulator(self) -> Simulator:
+        sim = Simulator(self.config, controller=self.controller)
+        sim.hold((0.0, 0.0, 0.0, 0.0), self._hold_mode)
+        return sim
+
+    def _info(self, action: np.ndarray, cost: Dict[str, float]) -> Dict[str, Any]:
+        sim = self.simulator
+        inputs = np.full(4, np.nan)  # after a failure the state, or the law there, may be non-finite
+        if np.all(np.isfinite(sim.state)):
+            try:
+                signals = sim.inputs(sim.state)
+                inputs = np.array([signals[k] for k in ("tau1", "tau2", "f1", "f2")], dtype=np.float64)
+            except (RuntimeError, ValueError, ArithmeticError):
+                pass
+        return {"time": float(sim.time), "steps": int(sim.steps), "inputs": inputs,
+                "action": action.copy(), "cost": cost}
+
+    def _cost(self, m: np.ndarray, action: np.ndarray) -> Dict[str, float]:
+        i = MEASUREMENTS.index
+        return {"tracking": self.w_e * float(m[i("e1")] ** 2 + m[i("e2")] ** 2),
+                "vibration": self.w_v * float(m[i("u1E")] ** 2 + m[i("u2E")] ** 2),
+                "effort": self.w_u * float(action @ action)}
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        """Start an episode at the initial state (perturbed when ``init_angle_noise > 0``)."""
+        super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
+                            "expected None or a mapping (FlexArmEnv.reset takes no options)")
+        if options:
+            raise ValueError(f"FlexArmEnv.reset takes no options, got {sorted(options)}; "
+                             "configure the environment through its constructor")
+        if not self._fresh:
+            self._sim = self._new_simulator()
+        self._fresh = False
+        sim = self.simulator
+        if self.init_angle_noise > 0.0:
+            y = sim.state.copy()
+            y[sim.layout["theta"]] += self.np_random.uniform(-self.init_angle_noise, self.init_angle_noise, 2)
+            sim.set_state(y)
+        self._steps = 0
+        self._done = None
+        m = measurement_vector(sim)
+        self._obs = m[self._observed]
+        zero = np.zeros(4)
+        return self._obs.copy(), self._info(zero, self._cost(m, zero))
+
+    def step(self, action):
+        """Hold the action for one control period; return (obs, reward, terminated, truncated, info)."""
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        if self._done is not None:
+            raise RuntimeError(f"the episode has ended ({self._done}); call reset() to start a new one")
+        a = np.asarray(action)
+        if a.dtype.kind not in "iuf":
+            raise ValueError(f"action = {action!r} is not valid: expected 4 real numbers "
+                             "(tau1, tau2, f1, f2 in [-1, 1])")
+        a = a.astype(np.float64)
+        if a.shape != (4,):
+            raise ValueError(f"expected an action of shape (4,) (tau1, tau2, f1, f2 in [-1, 1]), "
+                             f"got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"the action must be finite, got {a.tolist()}")
+        a = np.clip(a, -1.0, 1.0)
+        sim = self.simulator
+        sim.hold(a * self._scale, self._hold_mode)
+        try:
+            sim.step(self.substeps)
+        except NumericalInstabilityError as err:
+            self._done = "terminated: the simulation failed"
+            info = self._info(a, {})
+            info["error"] = str(err)
+            return self._obs.copy(), -self.instability_penalty, True, False, info
+        except BaseException as err:  # e.g. a base law of your own that raised: the episode ends with it
+            self._done = f"ended by {type(err).__name__}: {err}"
+            raise
+        self._steps += 1
+        m = measurement_vector(sim)
+        self._obs = m[self._observed]
+        cost = self._cost(m, a)
+        reward = -sum(cost.values()) * self.control_period
+        truncated = self._steps >= self.max_steps
+        if truncated:
+            self._done = "truncated at episode_length"
+        return self._obs.copy(), float(reward), False, truncated, self._info(a, cost)
+
+    def render(self) -> Optional[np.ndarray]:
+        """The arm at the current state as an RGB array (render_mode "rgb_array"), else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        from ..viz.animation import _frames
+        from ..results import Results
+
+        sim = self.simulator
+        lay, y = sim.layout, sim.state
+        u1 = np.concatenate([[0.0], y[lay["u1"]]])[None, :]
+        u2 = np.concatenate([[0.0], y[lay["u2"]]])[None, :]
+        z2 = np.zeros((1, 2))
+        snap = Results(t=np.array([sim.time]), theta=y[lay["theta"]][None, :].copy(),
+                       dtheta=y[lay["dtheta"]][None, :].copy(), x1=np.asarray(sim._core.x1, dtype=float),
+                       x2=np.asarray(sim._core.x2, dtype=float), u1=u1, u2=u2,
+                       tip=np.array([[u1[0, -1], u2[0, -1]]]), tip_velocity=z2, tau=z2, f=z2,
+                       a=np.zeros(1), a_hat=np.zeros(1), W=np.zeros((1, 0)), b=z2, V=np.zeros(1),
+                       config=self.config)
+        return next(_frames(snap, np.array([0]), 1.0, 80))
+
+    def __repr__(self) -> str:
+        mode = "residual" if self.residual else "direct"
+        return (f"FlexArmEnv({mode}, control_period = {self.control_period:g} s "
+                f"({self.substeps} x dt), episode_length = {self.episode_length:g} s, "
+                f"tau_max = {self.tau_max:g} N m, f_max = {self.f_max:g} N)")
+
+
+if ENV_ID not in gymnasium.registry:
+    # the default episode is 5 s of 5 ms actions: 1000 steps (the environment truncates by itself too)
+    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv", max_episode_steps=1000)

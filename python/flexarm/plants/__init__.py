@@ -1,0 +1,33 @@
+"""The plants flexarm simulates: a registry of plant descriptions (:class:`Plant`) by kind name.
+
+Each plant is a folder here holding its own configuration sections (``config.py``) and its NumPy twin
+(``model.py``, ``laws.py``, ``plant.py``, ``integrators.py``, ``simulator.py``, gathered by ``twin.py``),
+and one entry of :data:`PLANTS`.  Today there is one, ``"two_link"``: the paper's two-link flexible
+manipulator (:mod:`flexarm.plants.two_link`).  Code that needs a plant's sections or twin asks
+:func:`get_plant`.
+"""
+from __future__ import annotations
+
+import types
+from typing import Mapping
+
+from .base import Plant
+from .two_link import PLANT as _TWO_LINK
+
+#: The plants by kind name.
+PLANTS: Mapping[str, Plant] = types.MappingProxyType({
+    _TWO_LINK.kind: _TWO_LINK,
+})
+
+#: The plant of a configuration (the only one today: a configuration does not name its plant yet).
+DEFAULT_PLANT = "two_link"
+
+__all__ = ["DEFAULT_PLANT", "PLANTS", "Plant", "get_plant"]
+
+
+def get_plant(kind: str = DEFAULT_PLANT) -> Plant:
+    """The registered plant ``kind``; ``KeyError`` naming the plants there are."""
+    try:
+        return PLANTS[kind]
+    except KeyError:
+        raise KeyError(f"unknown plant {kind!r}: the plants are {', '.join(PLANTS)}") from None

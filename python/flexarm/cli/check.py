@@ -1,0 +1,147 @@
+"""``flexarm check CONFIG.toml``: validate; grid, explicit limit, gain condition (72), modes, expected steps."""
+from __future__ import annotations
+
+import json
+import warnings
+
+from ..studies.batch import one_line as _one_line  # the one form of a message on one line
+from .common import _load_config
+
+#: Largest state for which `flexarm check` computes the modes (a dense eigenproblem, O(n³)).
+MODES_MAX_STATE = 2000
+#: Share of time.duration that `flexarm check` integrates to estimate an adaptive run's steps, and
+#: the most wall time it spends on it (s).
+PILOT_SHARE = 0.1
+PILOT_SECONDS = 5.0
+
+
+def _expected_steps(cfg) -> dict:
+    """The steps a run of cfg takes: duration/dt for the fixed-step schemes; for the adaptive one,
+    counted over a pilot run of the first PILOT_SHARE of the duration and extrapolated."""
+    import math
+    import time as _time
+
+    from ..simulator import Simulator
+
+    grid = int(math.ceil(cfg.time.duration / cfg.time.dt - 1e-9))
+    if cfg.time.integrator != "adaptive":
+        return {"kind": "fixed", "steps": grid}
+    from ..errors import NumericalInstabilityError
+
+    class _Budget(Exception):
+        pass
+
+    t0 = _time.perf_counter()
+
+    def budget(_fraction: float) -> None:          # the pilot takes at most PILOT_SECONDS of wall time
+        if _time.perf_counter() - t0 > PILOT_SECONDS:
+            raise _Budget
+
+    sim = Simulator(cfg)
+    failure = None
+    try:
+        sim.run(PILOT_SHARE * cfg.time.duration, progress=budget)
+    except _Budget:
+        pass
+    except NumericalInstabilityError as err:
+        failure = _one_line(err)
+    wall = _time.perf_counter() - t0
+    st = sim.newton_stats()
+    share = sim.time / cfg.time.duration
+    if failure is not None or share <= 0:
+        return {"kind": "adaptive", "steps": None, "pilot_time": sim.time, "pilot_wall_time": wall,
+                "pilot_accepted": st["accepted_steps"], "pilot_rejected": st["rejected_steps"],
+                "wall_time_estimate": None, "failure": failure or "no step completed"}
+    return {"kind": "adaptive", "pilot_time": sim.time, "pilot_wall_time": wall,
+            "pilot_accepted": st["accepted_steps"], "pilot_rejected": st["rejected_steps"],
+            "steps": int(round(st["accepted_steps"] / share)), "wall_time_estimate": wall / share,
+            "failure": None}
+
+
+def _cmd_check(args) -> int:
+    from ..config import BOUNDARY_LAWS, GainConditionWarning, describe
+    from ..simulator import Simulator
+
+    cfg = _load_config(args.config)
+    explicit = cfg.replace(**{"time.integrator": "explicit"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GainConditionWarning)  # describe() reports it already
+        limit = Simulator(explicit, check_stability=False).stability_limit()
+        try:  # the very test `flexarm run` applies to an explicit time.dt
+            Simulator(explicit)
+            stable = True
+        except ValueError:
+            stable = False
+    found = None
+    if cfg.n_state <= MODES_MAX_STATE:
+        from ..analysis import modes
+
+        with warnings.catch_warnings():  # the modes do not depend on the integrator (nor on its dt test)
+            warnings.simplefilter("ignore", GainConditionWarning)
+            found = modes(cfg.replace(**{"time.integrator": "trapezoidal"}))
+    if args.json:
+        import numpy as np
+
+        from ..analysis.summary import jsonable
+
+        k5, bound, satisfied = cfg.gain_condition()
+        rows, row_bytes, work = cfg.memory_estimate()
+        report = {
+            "config": args.config, "valid": True, "controller": cfg.controller.kind,
+            "integrator": cfg.time.integrator,
+            "grid": {"N1": cfg.N1, "N2": cfg.N2, "h1": cfg.h1, "h2": cfg.h2, "dx": cfg.grid.dx},
+            "n_state": cfg.n_state,
+            "records": {"rows": rows, "bytes": rows * row_bytes},
+            "workspace_bytes": work,
+            "explicit_stability_limit": limit, "dt": cfg.time.dt, "dt_stable_explicit": stable,
+            "expected_steps": _expected_steps(cfg),
+            "gain_condition": ({"k5": k5, "bound": bound, "satisfied": satisfied}
+                               if cfg.controller.kind in BOUNDARY_LAWS else None),
+            "modes": None,
+        }
+        if found is not None:
+            k = int(np.argmax(found.growth)) if found.growth.size else -1
+            report["modes"] = {
+                "lowest": [{"omega": float(found.omega[i]), "hz": float(found.hz[i]), "zeta": float(found.zeta[i]),
+                            "growth": float(found.growth[i])} for i in range(min(4, found.omega.size))],
+                "least_damped": (None if found.least_damped < 0 else
+                                 {"mode": found.least_damped + 1, "omega": float(found.omega[found.least_damped]),
+                                  "zeta": float(found.zeta[found.least_damped])}),
+                "unstable": found.unstable,
+                "fastest_growth": None if k < 0 else {"omega": float(found.omega[k]), "growth": float(found.growth[k])},
+            }
+        print(json.dumps(jsonable(report), indent=2, ensure_ascii=False, allow_nan=False))
+        return 0
+    print(f"{args.config}: valid")
+    print(describe(cfg))
+    if cfg.time.integrator == "explicit":
+        verdict = "ok" if stable else "TOO LARGE: `flexarm run` will refuse it"
+    else:
+        verdict = "ok" if stable else f"above it, fine for the {cfg.time.integrator} integrator"
+    print(f"explicit stability limit: {limit:.4g} s (time.dt = {cfg.time.dt:g} s: {verdict})")
+    steps = _expected_steps(cfg)
+    if steps["kind"] == "fixed":
+        print(f"steps: {steps['steps']} of dt = {cfg.time.dt:g} s")
+    elif steps["failure"] is not None:
+        print(f"steps: not estimated: the pilot run over the first {PILOT_SHARE * cfg.time.duration:g} s failed "
+              f"({steps['failure']})")
+    else:
+        print(f"steps: {steps['pilot_accepted']} accepted (+{steps['pilot_rejected']} rejected) over the first "
+              f"{steps['pilot_time']:g} s (a pilot run, {steps['pilot_wall_time']:.3g} s of wall time); about "
+              f"{steps['steps']} for the {cfg.time.duration:g} s run and {steps['wall_time_estimate']:.3g} s "
+              f"(extrapolated: the start, with its transient, is usually the busiest part)")
+    if found is None:
+        print(f"modes: not computed ({cfg.n_state} states; the dense eigen-analysis is done up to "
+              f"{MODES_MAX_STATE}: flexarm.analysis.modes computes them on request)")
+        return 0
+    import numpy as np
+
+    print("modes of the closed loop at rest at the target (linearised):")
+    print(found.table())
+    if found.unstable:
+        k = int(np.argmax(found.growth)) if found.growth.size else -1
+        where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "
+                 f"Re λ = {found.growth[k]:.3g} 1/s" if k >= 0 and found.growth[k] > found.tolerance
+                 else f"an eigenvalue has Re λ = {float(np.max(found.eigenvalues.real)):.3g} 1/s")
+        print(f"warning: the linearised closed loop is unstable at the target: {where}")
+    return 0

@@ -1,0 +1,86 @@
+"""The commands that run: ``flexarm reproduce``, ``nominal``, ``run`` and ``config``."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from .common import InputError, _load_config, _log, _outputs, _Progress, _refuse_overwrite, _simulate, _write_outputs
+
+
+def _cmd_reproduce(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ..studies.reproduce import reproduce
+
+    _refuse_overwrite([os.path.join(args.out, name) for name in ("summary.md", "summary.json", "figures", "runs")],
+                      args.force)
+    log = _log(args.quiet)
+    log(f"reproducing Section 5 of He, Zhang & Jiang (2020) into {args.out}{os.sep}")
+    report = reproduce(args.out, log=log, bar=lambda label: _Progress(label, args.quiet))
+    print("Claims of Section 5 (details and criteria in summary.md):")
+    for row in report["claims"]:
+        print(f"  {row['id']:>3}  {row['verdict']:<15} {row['claim']}")
+        print(f"       {'':<15} flexarm: {row['flexarm']}")
+    print(f"wrote {len(report['files'])} files to {args.out}{os.sep} in {report['wall_time']:.1f} s "
+          f"(summary.md, summary.json, figures{os.sep}, runs{os.sep})")
+    return 0
+
+
+def _cmd_nominal(args) -> int:
+    from ..analysis.summary import format_summary, summarize
+    from ..config import paper_config
+
+    cfg = paper_config()
+    if args.integrator == "explicit":
+        cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
+    elif args.integrator == "adaptive":
+        cfg = cfg.replace(**{"time.integrator": "adaptive"})
+    _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
+    res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
+    print("Paper nominal case, eq. (80)-(85): rbf controller, "
+          f"{cfg.time.integrator} integrator, dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
+    print(format_summary(summarize(res)))
+    _write_outputs(res, args.out, "nominal", not args.no_plots, args.quiet)
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from ..analysis.summary import format_summary, summarize
+
+    cfg = _load_config(args.config)
+    stem = os.path.splitext(os.path.basename(args.config))[0]
+    written_config = os.path.join(args.out, f"{stem}.toml")
+    if os.path.exists(written_config) and os.path.samefile(written_config, args.config):
+        raise InputError(f"--out {args.out} would write the run's configuration over {args.config} itself: "
+                         "use --out another directory")
+    _refuse_overwrite(_outputs(args.out, stem, args.plots), args.force)
+    res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
+                    stem=stem)
+    if args.json:
+        from ..analysis.summary import jsonable
+
+        written = _write_outputs(res, args.out, stem, args.plots, True)
+        print(json.dumps(jsonable({"config": args.config, "summary": summarize(res), "files": written}),
+                         indent=2, ensure_ascii=False, allow_nan=False))
+        return 0
+    print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
+          f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
+    print(format_summary(summarize(res)))
+    _write_outputs(res, args.out, stem, args.plots, args.quiet)
+    return 0
+
+
+def _cmd_config(args) -> int:
+    from ..config import comparison_config, paper_config
+
+    if args.schema:
+        from ..config import json_schema
+
+        print(json.dumps(json_schema(), indent=2, ensure_ascii=False))
+        return 0
+    cfg = comparison_config() if args.comparison else paper_config()
+    sys.stdout.write(cfg.to_toml())
+    return 0
+

@@ -1,0 +1,238 @@
+"""The package's layout is its architecture: data flows one way through layers, with no import circles.
+
+Every module of python/flexarm is parsed with ``ast`` (nothing is imported) and its imports of other
+flexarm modules are collected: at module level (run on import) and inside functions (run when called).
+
+* no circle of imports, neither at module level nor counting the imports inside functions (an import
+  deferred into a function still ties the two modules together);
+* no module imports a higher layer of :data:`LAYERS`; inside a function only the few hooks of
+  :data:`UPWARD_HOOKS`, each with its reason;
+* no module longer than :data:`MAX_LINES` lines unless its docstring says why, on a line starting with
+  :data:`REASON_MARKER`.
+
+Not seen here, by design: an import's parent packages (``flexarm.x`` runs ``flexarm/__init__.py``
+first), the compiled core ``flexarm._core`` (below every layer) and imports by name through
+``importlib`` (the package's lazy attributes, the old paths' aliases, :attr:`flexarm.plants.Plant.twin`).
+"""
+from __future__ import annotations
+
+import ast
+import fnmatch
+import os
+from typing import Dict, List, Optional, Sequence, Set, Tuple
+
+import pytest
+
+PACKAGE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python", "flexarm")
+
+#: The layers, lowest first: a module may import its own layer and those below.  A module belongs to the
+#: layer of the most specific pattern it matches (an exact name before a pattern; more dots first).  The
+#: old flat paths (``flexarm.reference``, ``flexarm.plot``, ...) are aliases: the layer of their module.
+LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
+    ("foundation", ("flexarm._version", "flexarm.errors", "flexarm.progress")),
+    ("configuration fields and common sections", ("flexarm.config_fields", "flexarm.config_sections")),
+    ("plants: their sections, models, laws and integrators", ("flexarm.plants", "flexarm.plants.*")),
+    ("configuration", ("flexarm.config",)),
+    ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.controllers")),
+    ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.plants.*.simulator",
+                                "flexarm.plants.*.twin", "flexarm.reference")),
+    ("environments", ("flexarm.control.envs", "flexarm.envs")),
+    ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary")),
+    ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate")),
+    ("studies", ("flexarm.studies", "flexarm.studies.*", "flexarm.batch", "flexarm.sweeps", "flexarm.reproduce")),
+    ("command line", ("flexarm.cli", "flexarm.cli.*", "flexarm.__main__")),
+    ("the package's face", ("flexarm",)),
+)
+
+#: The imports of a higher layer allowed inside a function (never at module level), with the reason.
+UPWARD_HOOKS: Dict[Tuple[str, str], str] = {
+    ("flexarm.control.envs", "flexarm.viz.animation"):
+        "FlexArmEnv.render draws the arm with the figures' code (matplotlib), only when a frame is asked for",
+}
+
+MAX_LINES = 600
+#: How a module longer than MAX_LINES states why, at the start of a line of its docstring.
+REASON_MARKER = "Longer than 600 lines because"
+
+
+def modules(root: str = PACKAGE_DIR) -> Dict[str, str]:
+    """Dotted module name -> file, for every .py file of the package under ``root``."""
+    found = {}
+    base = os.path.dirname(root)
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames[:] = sorted(d for d in dirnames if d != "__pycache__")
+        for name in sorted(filenames):
+            if name.endswith(".py"):
+                path = os.path.join(dirpath, name)
+                parts = os.path.relpath(path, base)[:-3].split(os.sep)
+                if parts[-1] == "__init__":
+                    parts = parts[:-1]
+                found[".".join(parts)] = path
+    return found
+
+
+class _Imports(ast.NodeVisitor):
+    """(target module, line, in a function) of every import of a flexarm module in one module."""
+
+    def __init__(self, name: str, is_package: bool, known: Set[str]) -> None:
+        self.package = name if is_package else name.rpartition(".")[0]
+        self.known = known
+        self.depth = 0
+        self.found: List[Tuple[str, int, bool]] = []
+
+    def _add(self, target: str, node: ast.AST) -> None:
+        if target in self.known:
+            self.found.append((target, getattr(node, "lineno", 0), self.depth > 0))
+
+    def _function(self, node: ast.AST) -> None:
+        self.depth += 1
+        self.generic_visit(node)
+        self.depth -= 1
+
+    visit_FunctionDef = visit_AsyncFunctionDef = visit_Lambda = _function
+
+    def visit_Import(self, node: ast.Import) -> None:
+        for alias in node.names:
+            self._add(alias.name, node)
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+        if node.level:
+            base = self.package.split(".")
+            base = base[:len(base) - (node.level - 1)]
+            module = ".".join(base + ([node.module] if node.module else []))
+        else:
+            module = node.module or ""
+        for alias in node.names:
+            if alias.name == "_core":      # the compiled core: below every layer
+                continue
+            sub = f"{module}.{alias.name}"
+            self._add(sub if sub in self.known else module, node)
+
+
+def import_graph(root: str = PACKAGE_DIR) -> Dict[str, List[Tuple[str, int, bool]]]:
+    """Module -> [(imported flexarm module, line, inside a function)] for the package under ``root``."""
+    files = modules(root)
+    graph = {}
+    for name, path in files.items():
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), path)
+        visitor = _Imports(name, path.endswith("__init__.py"), set(files))
+        visitor.visit(tree)
+        graph[name] = [edge for edge in visitor.found if edge[0] != name]
+    return graph
+
+
+def find_cycle(edges: Dict[str, Set[str]]) -> Optional[List[str]]:
+    """A circle of imports as [a, b, ..., a], or None."""
+    state: Dict[str, int] = {}      # 1: on the current path, 2: done
+    path: List[str] = []
+
+    def visit(node: str) -> Optional[List[str]]:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(edges.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        path.pop()
+        state[node] = 2
+        return None
+
+    for start in sorted(edges):
+        if start not in state:
+            found = visit(start)
+            if found:
+                return found
+    return None
+
+
+def layer_of(name: str) -> int:
+    """The index in :data:`LAYERS` of a module (the most specific pattern it matches)."""
+    best: Optional[Tuple[Tuple[int, int], int]] = None
+    for index, (_, patterns) in enumerate(LAYERS):
+        for pattern in patterns:
+            if fnmatch.fnmatchcase(name, pattern):
+                rank = ("*" not in pattern, pattern.count("."))
+                if best is None or rank > best[0]:
+                    best = (rank, index)
+    if best is None:
+        raise AssertionError(f"{name} is in no layer of LAYERS: add it to the test's table")
+    return best[1]
+
+
+def _edges(graph: Dict[str, List[Tuple[str, int, bool]]], in_functions: bool) -> Dict[str, Set[str]]:
+    return {src: {dst for dst, _, lazy in targets if (in_functions or not lazy) and (src, dst) not in UPWARD_HOOKS}
+            for src, targets in graph.items()}
+
+
+def test_the_package_has_no_import_circle():
+    graph = import_graph()
+    cycle = find_cycle(_edges(graph, in_functions=False))
+    assert cycle is None, "a circle of module-level imports: " + " -> ".join(cycle or [])
+    cycle = find_cycle(_edges(graph, in_functions=True))
+    assert cycle is None, "a circle of imports (counting those inside functions): " + " -> ".join(cycle or [])
+
+
+def test_no_module_imports_a_higher_layer():
+    graph = import_graph()
+    wrong = []
+    for src, targets in sorted(graph.items()):
+        for dst, line, lazy in targets:
+            if layer_of(dst) > layer_of(src) and not (lazy and (src, dst) in UPWARD_HOOKS):
+                where = "inside a function" if lazy else "at module level"
+                wrong.append(f"{src} (line {line}, {where}) imports {dst}: layer '{LAYERS[layer_of(dst)][0]}' is "
+                             f"above '{LAYERS[layer_of(src)][0]}'")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_upward_hooks_exist_and_are_commented():
+    """Every allowed hook is still an import inside a function (not a stale entry)."""
+    graph = import_graph()
+    for (src, dst), reason in UPWARD_HOOKS.items():
+        assert reason and any(d == dst and lazy for d, _, lazy in graph[src]), (src, dst)
+
+
+def test_every_module_is_in_a_layer():
+    for name in modules():
+        layer_of(name)
+
+
+def _docstring(path: str) -> str:
+    with open(path, encoding="utf-8") as fh:
+        return ast.get_docstring(ast.parse(fh.read(), path), clean=False) or ""
+
+
+def test_long_modules_say_why():
+    long = []
+    for name, path in sorted(modules().items()):
+        with open(path, encoding="utf-8") as fh:
+            lines = sum(1 for _ in fh)
+        if lines > MAX_LINES and not any(line.strip().startswith(REASON_MARKER)
+                                         for line in _docstring(path).splitlines()):
+            long.append(f"{name}: {lines} lines, and no line of its docstring starts with {REASON_MARKER!r}")
+    assert not long, "\n".join(long)
+
+
+@pytest.mark.parametrize("old, new", [
+    ("reference", "plants.two_link.twin"), ("controllers", "control.controllers"), ("envs", "control.envs"),
+    ("plot", "viz.plot"), ("animate", "viz.animation"), ("batch", "studies.batch"),
+    ("reproduce", "studies.reproduce"), ("sweeps", "studies.sweeps"), ("summary", "analysis.summary"),
+])
+def test_an_old_path_is_the_moved_module_itself(old, new):
+    """The old flat path and the new one are one module object, under its old public name."""
+    import importlib
+    import pickle
+
+    if old == "envs":
+        pytest.importorskip("gymnasium")
+    moved = importlib.import_module(f"flexarm.{new}")
+    alias = importlib.import_module(f"flexarm.{old}")
+    assert alias is moved and alias.__name__ == f"flexarm.{old}"
+    public = [n for n in getattr(moved, "__all__", ()) if callable(getattr(moved, n)) and hasattr(getattr(moved, n), "__qualname__")]
+    for name in public[:3]:
+        obj = getattr(alias, name)
+        if isinstance(obj, type) or callable(obj):
+            assert pickle.loads(pickle.dumps(obj)) is obj

@@ -9,6 +9,10 @@ A :class:`Config` is an immutable (frozen) dataclass made of five sections,
 * :class:`GridConfig` -- the finite-difference grid spacing;
 * :class:`TimeConfig` -- the time integrator, step, duration and recording interval.
 
+(and :class:`ControlConfig`, :class:`DisturbanceConfig`).  The plant's own sections, [plant] and [controller],
+are defined in its folder (``flexarm/plants/two_link/config.py``), the others in
+:mod:`flexarm.config_sections`, the field machinery in :mod:`flexarm.config_fields`; all are re-exported here.
+
 Every field carries metadata (``unit``, ``symbol`` -- the paper's symbol --, ``doc`` and
 ``constraint``) and is validated when the section is constructed: integers are converted to
 floats, lists to tuples, and booleans, strings-for-numbers, NaN and infinities are rejected with a

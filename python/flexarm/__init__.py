@@ -59,7 +59,6 @@ def __dir__():
     return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES})
 
 
-
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
            "SweepTable", "check_gain_condition", "comparison_config", "describe", "paper_config", "run_batch",
            "sweep", "__version__"]

@@ -109,7 +109,6 @@ def workspace_bytes(n_state: int, integrator: str) -> float:
     return (n * n if integrator in ("trapezoidal", "adaptive") else 5e5) + 800.0 * n
 
 
-
 #: The sections of a :class:`Config`, by attribute name, in order.
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "plant": PlantConfig,

@@ -31,7 +31,6 @@ except ModuleNotFoundError:  # pragma: no cover - depends on the interpreter
         _toml_reader = None  # type: ignore[assignment]
 
 
-
 #: Deepest nesting of tables and arrays a TOML input of flexarm may have (a configuration needs 3).
 MAX_TOML_DEPTH = 32
 
@@ -57,9 +56,6 @@ def parse_toml(text: str) -> Dict[str, Any]:
         children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
         stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))
     return data
-
-
-
 
 
 def _fmt(x: float) -> str:

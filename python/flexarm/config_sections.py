@@ -19,7 +19,6 @@ from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigErro
                             _message, _param, _Section, _suggest)
 
 
-
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive")
 #: Reference profiles and velocity estimates of sampled-data control.
@@ -49,7 +48,6 @@ class TargetConfig(_Section):
                           "initial angles to the targets over ramp_time, no t = 0 torque step)",
                           Choice(PROFILES))
     ramp_time: float = _param(1.0, "s", "T_r", "duration of the quintic reference", _POSITIVE)
-
 
 
 @dataclass(frozen=True)
@@ -231,7 +229,6 @@ class ControlConfig(_Section):
     def sampled(self) -> bool:
         """Whether the controller runs at a control period (zero-order hold)."""
         return self.period > 0
-
 
 
 DISTURBANCE_KINDS: Tuple[str, ...] = ("none", "constant", "step", "sine", "noise", "series")

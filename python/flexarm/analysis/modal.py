@@ -189,7 +189,6 @@ def clamped_free_frequencies(EI: float, rho: float, L: float, count: int = 3, ti
     return (lam / L) ** 2 * math.sqrt(EI / rho)
 
 
-
 # =====================================================================================================
 # 6. The arm's modes: the linearised closed loop (docs/model.md §4, §5)
 # =====================================================================================================

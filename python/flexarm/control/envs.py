@@ -86,7 +86,6 @@ ENV_ID = "flexarm/TwoLinkFlexible-v0"
 PERIOD_TOLERANCE = 1e-9
 
 
-
 def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.ndarray:
     """The measurement vector of :data:`~flexarm.controllers.MEASUREMENTS` at state y (default: the
     simulator's current state), as a new float64 array."""

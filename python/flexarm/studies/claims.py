@@ -16,7 +16,6 @@ from .paper_runs import VERDICTS
 from ..analysis.summary import stays_within_after, summarize
 
 
-
 # ---------------------------------------------------------------------------------------------
 # metrics used by the claims
 

@@ -25,8 +25,6 @@ from ..config import (Config, ConfigError, field_info)
 # the table
 
 
-
-
 def _column(values: Sequence[Any]) -> np.ndarray:
     """A typed column: bool, int64, float64 (None -> NaN) or str (None -> "") (used for
     tables built from values; a sweep's own tables are parsed from their cells)."""

@@ -35,8 +35,6 @@ INTEGRATORS = ("trapezoidal", "explicit", "adaptive")
 TIP_MOMENTS = ("free", "rotary")
 
 
-
-
 # =====================================================================================================
 # 1. Model: parameters and grid (docs/model.md §1, §5)
 # =====================================================================================================
@@ -235,7 +233,6 @@ def loads(model: Model, t: float) -> Dict[str, float]:
     for ch in ("f2", "q2"):
         out[f"{ch}_integral"] = model.disturbance[ch].integral(t) if ch in model.disturbance else 0.0
     return out
-
 
 
 # =====================================================================================================
@@ -480,7 +477,6 @@ class Inputs(NamedTuple):
     f2: float
     a_hat: float
     dW: np.ndarray     # Ẇ (K,), empty unless "rbf"
-
 
 
 def _trapezoid_weights(N: int, h: float) -> np.ndarray:

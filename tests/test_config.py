@@ -209,8 +209,9 @@ def test_toml_has_a_comment_per_field():
     lines = text.splitlines()
     for name, cls in SECTIONS.items():
         assert f"[{name}]" in lines
+        start = lines.index(f"[{name}]")  # field names repeat across sections (kind): look in this one
         for f in dataclasses.fields(cls):
-            idx = next(i for i, line in enumerate(lines) if line.startswith(f"{f.name} = "))
+            idx = next(i for i, line in enumerate(lines) if i > start and line.startswith(f"{f.name} = "))
             assert lines[idx - 1].startswith("# ")
             assert f.metadata["doc"] in lines[idx - 1]
     assert "# EI₁ [N m²]" in text

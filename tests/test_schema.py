@@ -109,13 +109,20 @@ def test_every_citation_of_the_model_document_names_one_of_its_sections():
     assert cited and cited <= sections, sorted(cited - sections)
 
 
-@pytest.mark.parametrize("N1, N2, nc", [(10, 13, 6), (4, 5000, 0), (40, 53, 2)])
-def test_the_record_row_size_is_the_cores(N1, N2, nc):
+@pytest.mark.parametrize("changes, sizes", [
+    ({}, (10, 13, 6)),
+    ({"plant.L1": 0.004, "plant.L2": 5.0, "grid.dx": 0.001, "controller.kind": "none"}, (4, 5000, 0)),
+    ({"grid.dx": 0.015, "controller.kind": "adaptive"}, (40, 53, 2)),
+])
+def test_the_record_row_size_is_the_cores(changes, sizes):
     from flexarm.config import record_row_bytes
 
-    assert record_row_bytes(N1, N2, nc) == _core.record_row_bytes(N1, N2, nc)
+    cfg = paper_config().replace(**changes)
+    N1, N2, nc = sizes
+    assert (cfg.N1, cfg.N2, _core.controller_state_size(cfg.to_dict())) == sizes
+    assert record_row_bytes(N1, N2, nc) == _core.record_row_bytes(cfg.to_dict())
     widths = {"1": 1, "2": 2, "N1+1": N1 + 1, "N2+1": N2 + 1, "nc": nc}
-    assert _core.record_row_bytes(N1, N2, nc) == 8 * sum(widths[w] for _, w, _, _, _ in _core.RECORD_FIELDS)
+    assert _core.record_row_bytes(cfg.to_dict()) == 8 * sum(widths[w] for _, w, _, _, _ in _core.RECORD_FIELDS)
 
 
 def test_submodules_are_attributes_and_load_lazily():

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'RECORD_FIELDS', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'rbf_basis', 'record_row_bytes', 'validate_config']
+__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'validate_config']
 class Simulator:
     """
     C++ simulator of one configuration (see flexarm.Simulator).
@@ -79,6 +79,9 @@ class Simulator:
     def layout(self) -> dict:
         ...
     @property
+    def plant_kind(self) -> str:
+        ...
+    @property
     def n_state(self) -> int:
         ...
     @property
@@ -128,9 +131,13 @@ def step_test_cache() -> dict[str, int]:
     configurations held (entries). The key is every field but the time section's other than dt and
     the integrator; simulators of a law given from outside always test.
     """
-def record_row_bytes(N1: typing.SupportsInt | typing.SupportsIndex, N2: typing.SupportsInt | typing.SupportsIndex, nc: typing.SupportsInt | typing.SupportsIndex) -> float:
+def record_row_bytes(config: dict) -> float:
     """
-    Bytes of one record row for the grid and a law state of nc entries.
+    Bytes of one record row of a configuration's plant, grid and built-in law.
+    """
+def plant_schema(kind: str) -> dict[str, typing.Any]:
+    """
+    A plant's schema: measurements, inputs, disturbance channels, record fields, laws.
     """
 def validate_config(arg0: dict) -> dict:
     """
@@ -141,4 +148,5 @@ CONTROLLERS: tuple[tuple[str, str, bool], ...]
 MAX_LAW_STATE: int
 MEASUREMENTS: tuple[str, ...]
 MEASUREMENT_INFO: tuple[tuple[str, str, str, bool], ...]
+PLANTS: dict[str, dict[str, typing.Any]]
 RECORD_FIELDS: tuple[tuple[str, str, bool, str, str], ...]

@@ -116,6 +116,12 @@ class Simulator:
 
     # ------------------------------------------------------------------ state
     @property
+    def plant_kind(self) -> str:
+        """The plant simulated (``plant.kind``; its measurements, inputs and records:
+        ``flexarm._core.PLANTS[sim.plant_kind]``)."""
+        return self._core.plant_kind
+
+    @property
     def n_state(self) -> int:
         """Number of entries of the state vector."""
         return self._core.n_state

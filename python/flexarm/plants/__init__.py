@@ -3,8 +3,10 @@
 Each plant is a folder here holding its own configuration sections (``config.py``) and its NumPy twin
 (``model.py``, ``laws.py``, ``plant.py``, ``integrators.py``, ``simulator.py``, gathered by ``twin.py``),
 and one entry of :data:`PLANTS`.  Today there is one, ``"two_link"``: the paper's two-link flexible
-manipulator (:mod:`flexarm.plants.two_link`).  Code that needs a plant's sections or twin asks
-:func:`get_plant`.
+manipulator (:mod:`flexarm.plants.two_link`), which ``plant.kind`` selects.  Code that needs a plant's
+sections or twin asks :func:`get_plant`; what the compiled core declares of each plant (measurements,
+inputs, disturbance channels, records, laws) is ``flexarm._core.PLANTS[kind]``, and the tests check that
+the two registries agree.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ PLANTS: Mapping[str, Plant] = types.MappingProxyType({
     _TWO_LINK.kind: _TWO_LINK,
 })
 
-#: The plant of a configuration (the only one today: a configuration does not name its plant yet).
+#: The plant of a configuration that names none (``plant.kind``'s default).
 DEFAULT_PLANT = "two_link"
 
 __all__ = ["DEFAULT_PLANT", "PLANTS", "Plant", "get_plant"]

@@ -16,6 +16,10 @@ from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigEr
                               Schedule, _Section, _param)
 from .laws import CONTROLLERS as _TWIN_LAWS
 
+#: Allowed values of ``plant.kind``: the plants whose [plant] section this is (the core's registry,
+#: ``flexarm._core.PLANTS``, owns the list of every plant; a test checks that it agrees with
+#: :data:`flexarm.plants.PLANTS`).
+PLANT_KINDS: Tuple[str, ...] = ("two_link",)
 #: Allowed values of ``plant.tip_moment`` (docs/model.md §3).
 TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 #: Allowed values of ``controller.kind`` (docs/model.md §4): the built-in laws.  The core's registry
@@ -39,6 +43,7 @@ class PlantConfig(_Section):
 
     _section = "plant"
 
+    kind: str = _param("two_link", "–", "–", "the plant: 'two_link', the paper's two-link arm", Choice(PLANT_KINDS))
     L1: float = _param(0.6, "m", "L₁", "length of link 1, (80)", _POSITIVE)
     L2: float = _param(0.8, "m", "L₂", "length of link 2, (80)", _POSITIVE)
     EI1: float = _param(3.5, "N m²", "EI₁", "flexural rigidity of link 1, (7), (80)", _POSITIVE)

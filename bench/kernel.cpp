@@ -1,4 +1,4 @@
-// The reference kernel of kernel.hpp. The arithmetic follows cpp/src/model.cpp, controller.cpp and
+// The reference kernel of kernel.hpp. The arithmetic follows cpp/src/plants/two_link/plant.cpp, laws.cpp and
 // explicit.cpp term by term, so that the two agree to round-off; what it leaves out is generality:
 // ghosts by case, the other laws and tip conditions, damping, loads, the payload schedule, sampling,
 // the blow-up check and the other record fields.

@@ -23,7 +23,7 @@ PLANT_KINDS: Tuple[str, ...] = ("two_link",)
 #: Allowed values of ``plant.tip_moment`` (docs/model.md §3).
 TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 #: Allowed values of ``controller.kind`` (docs/model.md §4): the built-in laws.  The core's registry
-#: (``flexarm._core.CONTROLLERS``, cpp/src/controller.cpp) owns the list; every law has a NumPy twin,
+#: (``flexarm._core.CONTROLLERS``, cpp/src/plants/registry.cpp) owns the list; every law has a NumPy twin,
 #: so the twin's table gives it here without the compiled module, and the tests check the two agree.
 CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
 #: The built-in laws that use the boundary law (31)-(34), to which the gain condition (72) applies.

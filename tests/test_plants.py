@@ -77,3 +77,52 @@ def test_held_inputs_are_the_plants_inputs():
     sim.hold((1.0, 2.0, 3.0, 4.0))
     inputs = sim.inputs(sim.state)
     assert [inputs[k] for k in ("tau1", "tau2", "f1", "f2")] == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_a_python_law_declares_its_plants_and_what_it_reads():
+    from flexarm.controllers import Controller, PythonRBFController
+
+    class Elsewhere(Controller):
+        plants = ("single_link",)
+
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    with pytest.raises(ValueError, match=r"written for plant\.kind in \('single_link',\), not 'two_link'; that "
+                                         r"plant's measurements are theta1, theta2, dtheta1"):
+        flexarm.Simulator(paper_config(), controller=Elsewhere())
+
+    class Misread(Controller):
+        reads = ("theta1", "w_tip")
+
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    with pytest.raises(ValueError, match=r"reads 'w_tip', which plant\.kind = 'two_link' does not measure; its "
+                                         r"measurements are theta1, "):
+        flexarm.Simulator(paper_config(), controller=Misread())
+
+    class Undeclared(Controller):
+        reads = ("e1", "de1")
+
+        def compute(self, m, x):
+            return (-m.e1 - m.de1 - m.e2, 0.0, 0.0, 0.0), 0.0, None   # e2 is not declared
+
+    with pytest.raises(AttributeError, match=r"no measurement 'e2'; available \(to this law\): e1, de1"):
+        flexarm.Simulator(paper_config().replace(**{"time.duration": 0.01}), controller=Undeclared()).run()
+
+    cfg = paper_config().replace(**{"time.duration": 0.05})   # the paper's law, declared, is the built-in one
+    a = flexarm.Simulator(cfg, controller=PythonRBFController(cfg)).run()
+    b = flexarm.Simulator(cfg).run()
+    assert np.abs(a.theta - b.theta).max() < 1e-12 and np.abs(a.a_hat - b.a_hat).max() < 1e-12
+
+
+def test_a_law_returning_the_wrong_number_of_inputs_is_told_the_plants_inputs():
+    from flexarm.controllers import Controller
+
+    class Three(Controller):
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0), 0.0, None
+
+    with pytest.raises(TypeError, match=r"expected \(\(tau1, tau2, f1, f2\), a_hat, dx\)"):
+        flexarm.Simulator(paper_config().replace(**{"time.duration": 0.01}), controller=Three()).run()

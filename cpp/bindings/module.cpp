@@ -592,7 +592,11 @@ PYBIND11_MODULE(_core, m) {
         for (size_t i = 0; i < s.plant().schema().inputs.size(); ++i) u.append(d.ext[static_cast<int>(i)]);
         return py::make_tuple(py::tuple(u), d.external == External::Replace ? "replace" : "add");
       })
-      .def("step", [](Simulator& s, long n) {
+      // step and run hold a reference to the Python object for the whole call (an argument of type
+      // py::object), so that a simulator still running in a daemon thread is never freed under it
+      // when the interpreter clears that thread's frames at exit
+      .def("step", [](py::object self, long n) {
+             Simulator& s = self.cast<Simulator&>();
              if (n < 0) throw py::value_error("n = " + std::to_string(n) + " is out of range: expected n >= 0");
              const RunHooks hooks = python_hooks(py::none());
              try {
@@ -604,7 +608,8 @@ PYBIND11_MODULE(_core, m) {
                raise_instability(e, py::none());
              }
            }, py::arg("n") = 1)
-      .def("run", [](Simulator& s, std::optional<double> duration, py::object progress) {
+      .def("run", [](py::object self, std::optional<double> duration, py::object progress) {
+             Simulator& s = self.cast<Simulator&>();
              if (duration) s.steps_for(*duration);  // a bad duration is refused before anything else
              Recording rec;
              const RunHooks hooks = python_hooks(progress);

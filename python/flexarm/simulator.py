@@ -36,7 +36,7 @@ def _raised_by_law(err: BaseException) -> bool:
     return False
 
 
-def _check_controller(controller: Any) -> None:
+def _check_controller(controller: Any, plant: str) -> None:
     from .control.controllers import Controller
 
     if not isinstance(controller, Controller):
@@ -46,6 +46,7 @@ def _check_controller(controller: Any) -> None:
     oracle = getattr(controller, "uses_oracle", False)
     if not isinstance(oracle, (bool, np.bool_)):
         raise TypeError(f"controller.uses_oracle = {oracle!r} has the wrong type: expected True or False")
+    controller._bind_plant(plant)  # the plants it serves, the names it reads; its sizes
 
 
 def _state_vector(y: Any, n: int) -> np.ndarray:
@@ -98,7 +99,7 @@ class Simulator:
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
         if controller is not None:
-            _check_controller(controller)
+            _check_controller(controller, self.config.plant.kind)
         else:
             check_gain_condition(self.config, stacklevel=3)
         self.controller = controller

@@ -58,6 +58,12 @@ def _real(v: Any) -> float:
     return float(v)
 
 
+def _plant_schema(kind: str) -> Tuple[Tuple[str, ...], Tuple[str, ...], str]:
+    """(measurement names, input names, the estimate's name) of a plant of the core's registry."""
+    sch = _core.PLANTS[kind]
+    return (tuple(m[0] for m in sch["measurements"]), tuple(i[0] for i in sch["inputs"]), str(sch["estimate"]))
+
+
 class Measurements:
     """Read-only named view of the measurement vector (``m.theta1``, ``m.u2ppp0``, ``m.values``).
 
@@ -68,30 +74,37 @@ class Measurements:
     b1, b2 of (18)-(19), and the oracle a, a_dot (true a(t) of (17), kg, kg/s).
 
     ``values`` is a read-only array that the core refills before each call: copy it to keep it.
+    The names are those of the two-link arm by default; a law on another plant gets that plant's
+    (``index``: name -> position, from ``flexarm._core.PLANTS[kind]["measurements"]``).
     """
 
-    __slots__ = ("values",)
+    __slots__ = ("values", "_index")
 
-    def __init__(self, values: np.ndarray) -> None:
+    def __init__(self, values: np.ndarray, index: Optional[Dict[str, int]] = None) -> None:
         self.values = values
+        self._index = _INDEX if index is None else index
 
     def __getattr__(self, name: str) -> float:
         try:
-            return float(self.values[_INDEX[name]])
+            return float(self.values[self._index[name]])
         except KeyError:
-            raise AttributeError(f"no measurement {name!r}; available: {', '.join(MEASUREMENTS)}") from None
+            raise AttributeError(f"no measurement {name!r}; available (to this law): {', '.join(self._index)}") from None
 
     def __repr__(self) -> str:
-        return "Measurements(" + ", ".join(f"{n}={self.values[i]:.6g}" for i, n in enumerate(MEASUREMENTS)) + ")"
+        return "Measurements(" + ", ".join(f"{n}={self.values[i]:.6g}" for n, i in self._index.items()) + ")"
 
 
 class Controller:
     """Base class of a Python controller.
 
     Override :meth:`compute` (and, for a controller with a state, :attr:`state_size` and
-    :meth:`initial_state`).  ``compute(m, x)`` returns ``((tau1, tau2, f1, f2), a_hat, dx)``: joint
-    torques (N m), tip forces (N), the estimate of a(t) to record (kg; 0.0 if none) and the rate of the
+    :meth:`initial_state`).  ``compute(m, x)`` returns ``(inputs, estimate, dx)``: the plant's inputs
+    in the order of its schema (the two-link arm: ``(tau1, tau2, f1, f2)``, joint torques in N m and
+    tip forces in N), the estimate to record (the arm's a_hat, kg; 0.0 if none) and the rate of the
     controller state ``x`` (an array of ``state_size`` entries, or None when ``state_size == 0``).
+    Declare :attr:`plants` (the plant kinds it is written for) and :attr:`reads` (the measurements it
+    reads): a Simulator of another plant, or one that lacks a measurement, refuses the law and lists
+    the plant's measurements.
     ``m`` and ``x`` are read-only and refilled by the core before each call: copy them to keep them.
     """
 
@@ -99,6 +112,33 @@ class Controller:
     state_size: int = 0
     #: Whether the controller reads the oracle measurements ``a`` and ``a_dot``.
     uses_oracle: bool = False
+    #: The plants (``plant.kind``) the law is written for; None: any plant.
+    plants: Optional[Tuple[str, ...]] = None
+    #: The measurements the law reads, by name (checked against the plant's when a Simulator is
+    #: built); None: not declared.
+    reads: Optional[Tuple[str, ...]] = None
+    # the plant the instance serves: (kind, measurement index, input names), set by _bind_plant
+    _plant: Optional[Tuple[str, Dict[str, int], Tuple[str, ...]]] = None
+
+    def _bind_plant(self, kind: str) -> None:
+        """Checks that the law serves plant ``kind`` (its plants, the names it reads) and sizes its
+        measurements and inputs to the plant's (called by flexarm.Simulator)."""
+        names, inputs, estimate = _plant_schema(kind)
+        law = type(self).__name__
+        if self.plants is not None and kind not in tuple(self.plants):
+            raise ValueError(f"the controller {law} is written for plant.kind in {tuple(self.plants)}, not "
+                             f"{kind!r}; that plant's measurements are {', '.join(names)}")
+        unknown = [r for r in (self.reads or ()) if r not in names]
+        if unknown:
+            raise ValueError(f"the controller {law} reads {', '.join(map(repr, unknown))}, which plant.kind = "
+                             f"{kind!r} does not measure; its measurements are {', '.join(names)}")
+        bound = getattr(self, "_plant", None)
+        if bound is not None and bound[0] != kind:
+            raise ValueError(f"this {law} instance serves plant.kind = {bound[0]!r}; make another for {kind!r}")
+        if bound is None:
+            # a law that declares what it reads sees just that (an undeclared read is an AttributeError)
+            index = {n: i for i, n in enumerate(names) if self.reads is None or n in self.reads}
+            self._plant = (kind, index, inputs + (estimate,))
 
     def initial_state(self) -> Sequence[float]:
         """The controller state at t = 0 (``state_size`` values)."""
@@ -110,13 +150,18 @@ class Controller:
 
     def _compute_raw(self, m: np.ndarray, x: np.ndarray):
         # called by the core with arrays refilled in place: adapt to the public signature
-        out = self.compute(Measurements(m), x)
+        plant = self._plant
+        out = self.compute(Measurements(m, None if plant is None else plant[1]), x)
+        outputs = INPUTS if plant is None else plant[2]
         try:
-            (tau1, tau2, f1, f2), a_hat, dx = out
-            return (_real(tau1), _real(tau2), _real(f1), _real(f2), _real(a_hat), dx)
+            inputs, estimate, dx = out
+            values = tuple(map(_real, inputs))
+            if len(values) != len(outputs) - 1:
+                raise ValueError
+            return (*values, _real(estimate), dx)
         except (TypeError, ValueError):
             raise TypeError(f"{type(self).__name__}.compute returned {out!r}: expected "
-                            "((tau1, tau2, f1, f2), a_hat, dx) with real numbers, and dx an array of "
+                            f"(({', '.join(outputs[:-1])}), {outputs[-1]}, dx) with real numbers, and dx an array of "
                             f"state_size = {self.state_size} numbers or None") from None
 
 
@@ -125,7 +170,7 @@ class Controller:
 MAX_STATE: int = int(_core.MAX_LAW_STATE)
 
 # machine code per law function and sizes, kept for the life of the process (numba holds on to it)
-_CFUNC_CACHE: Dict[Any, Dict[Tuple[int, int], Any]] = {}
+_CFUNC_CACHE: Dict[Any, Dict[Tuple[int, int, int, int], Any]] = {}
 _CFUNC_LOCK = threading.Lock()
 
 
@@ -144,15 +189,16 @@ def _numba_message(err: BaseException) -> str:
     return "\n    ".join((keep or lines)[:8])
 
 
-def _compile(py_func: Callable, nx: int, npar: int):
-    """The numba cfunc calling ``py_func`` on arrays over the core's pointers (cached)."""
+def _compile(py_func: Callable, nx: int, npar: int, nm: int = len(MEASUREMENTS), nu: int = len(INPUTS)):
+    """The numba cfunc calling ``py_func`` on arrays over the core's pointers (cached): nx state
+    entries, npar parameters, nm measurements and nu outputs (the plant's inputs and the estimate)."""
     numba = _numba()
     from numba import types
 
     with _CFUNC_LOCK:
         per_law = _CFUNC_CACHE.setdefault(py_func, {})
-        if (nx, npar) in per_law:
-            return per_law[(nx, npar)]
+        if (nx, npar, nm, nu) in per_law:
+            return per_law[(nx, npar, nm, nu)]
         name = getattr(py_func, "__name__", repr(py_func))
         arr = types.float64[::1]
         saved = numba.config.BOUNDSCHECK
@@ -167,7 +213,6 @@ def _compile(py_func: Callable, nx: int, npar: int):
                 raise TypeError(f"the law {name!r} could not be compiled by numba: a law is a function "
                                 f"law(m, x, p, u, dx) of five float64 arrays that writes u and dx and "
                                 f"returns nothing.  numba says:\n    {_numba_message(err)}") from None
-            nm = len(MEASUREMENTS)
             ptr = types.CPointer(types.float64)
             carray = numba.carray
 
@@ -175,7 +220,7 @@ def _compile(py_func: Callable, nx: int, npar: int):
                 m = carray(m_ptr, (nm,))
                 x = carray(x_ptr, (nx,))
                 p = carray(p_ptr, (npar,))
-                u = carray(u_ptr, (5,))
+                u = carray(u_ptr, (nu,))
                 dx = carray(dx_ptr, (nx,))
                 try:
                     inner(m, x, p, u, dx)
@@ -186,7 +231,7 @@ def _compile(py_func: Callable, nx: int, npar: int):
             cf = numba.cfunc(types.intc(ptr, ptr, ptr, ptr, ptr), nopython=True)(wrapper)
         finally:
             numba.config.BOUNDSCHECK = saved
-        per_law[(nx, npar)] = cf
+        per_law[(nx, npar, nm, nu)] = cf
         return cf
 
 
@@ -213,9 +258,10 @@ class CompiledController(Controller):
     law : function
         ``law(m, x, p, u, dx) -> None``, a plain Python function (or a ``numba.njit`` one) that numba
         can compile, on C-contiguous float64 arrays: ``m`` the measurements (order of
-        :data:`MEASUREMENTS`), ``x`` the law's state (``state_size`` entries), ``p`` the parameters
-        given here; it writes the inputs into ``u[0:5]`` = (τ1, τ2, f1, f2, â) and the state rate
-        into ``dx``, and returns nothing.  ``m``, ``x`` and ``p`` are copies: writing into them
+        :data:`MEASUREMENTS`, or of the plant's ``flexarm._core.PLANTS[kind]["measurements"]``), ``x``
+        the law's state (``state_size`` entries), ``p`` the parameters given here; it writes the
+        plant's inputs and then the estimate into ``u`` (the two-link arm: ``u[0:5]`` = (τ1, τ2, f1,
+        f2, â)) and the state rate into ``dx``, and returns nothing.  ``m``, ``x`` and ``p`` are copies: writing into them
         changes nothing.  Indices are bounds-checked and float errors follow NumPy (x / 0 = inf).
         An exception inside it cannot pass through C: the run fails with component
         ``controller.return``; call :meth:`compute` (which runs the law in Python) to see it.
@@ -242,7 +288,7 @@ class CompiledController(Controller):
     read-only: build another CompiledController to change them.
     """
 
-    __slots__ = ("_law", "_py_func", "_state_size", "_x0", "_params", "_uses_oracle", "_name", "_cfunc")
+    __slots__ = ("_law", "_py_func", "_state_size", "_x0", "_params", "_uses_oracle", "_name")
 
     def __init__(self, law: Callable, *, state_size: int = 0, initial_state: Optional[Sequence[float]] = None,
                  params: Union[Sequence[float], np.ndarray] = (), uses_oracle: bool = False, name: Optional[str] = None) -> None:
@@ -275,7 +321,6 @@ class CompiledController(Controller):
         self._params = _vector("params", params)
         self._uses_oracle = bool(uses_oracle)
         self._name = name or py_func.__name__
-        self._cfunc = None
 
     law = property(lambda self: self._law, doc="the law function")
     state_size = property(lambda self: self._state_size, doc="size of the law's state")  # type: ignore[assignment]
@@ -286,19 +331,24 @@ class CompiledController(Controller):
     def initial_state(self):
         return self._x0.tolist()
 
+    def _outputs(self) -> int:
+        plant = getattr(self, "_plant", None)
+        return len(INPUTS if plant is None else plant[2])
+
     def compute(self, m: Measurements, x: np.ndarray):
         """Runs the law in Python (its plain function, with NumPy): for checks and debugging."""
-        u = np.zeros(5)
+        u = np.zeros(self._outputs())
         dx = np.zeros(self._state_size)
         values = m.values if isinstance(m, Measurements) else m
         self._py_func(np.array(values, dtype=float), np.array(x, dtype=float), self._params.copy(), u, dx)
-        return (u[0], u[1], u[2], u[3]), u[4], (dx if self._state_size else None)
+        return tuple(u[:-1]), u[-1], (dx if self._state_size else None)
 
     def _compiled_law(self):
-        # read by the core: (address of the C function, name, x0, params)
-        if self._cfunc is None:
-            self._cfunc = _compile(self._py_func, self._state_size, len(self._params))
-        return (self._cfunc.address, self._name, self._x0, self._params)
+        # read by the core: (address of the C function, name, x0, params), compiled for the plant's sizes
+        plant = getattr(self, "_plant", None)
+        nm = len(MEASUREMENTS) if plant is None else len(_plant_schema(plant[0])[0])
+        cf = _compile(self._py_func, self._state_size, len(self._params), nm, self._outputs())
+        return (cf.address, self._name, self._x0, self._params)
 
     def __repr__(self) -> str:
         return (f"CompiledController({self._name!r}, state_size = {self._state_size}, "
@@ -329,6 +379,9 @@ class PythonRBFController(Controller):
     """
 
     uses_oracle = True
+    plants = ("two_link",)
+    reads = ("theta2", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E", "z1E_dot", "z2E_dot", "u1ppL", "u2pp0",
+             "u2ppL", "u2ppp0", "I1", "I2", "a")
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg

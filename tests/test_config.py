@@ -461,3 +461,26 @@ def test_describe():
     assert "NOT satisfied" in low
     assert "not used" in describe(paper_config().replace(**{"controller.kind": "none"}))
     assert not math.isnan(paper_config().h2)
+
+
+def test_replace_takes_the_sub_table_forms_toml_takes_and_refuses_one_field_in_two_forms():
+    cfg = paper_config()
+    want = cfg.replace(**{"disturbance.f2_kind": "sine", "disturbance.f2_amplitude": 1.0, "disturbance.f2_frequency": 2.0})
+    for changes in ({"disturbance.f2.kind": "sine", "disturbance.f2.amplitude": 1.0, "disturbance.f2.frequency": 2.0},
+                    {"disturbance.f2": {"kind": "sine", "amplitude": 1.0, "frequency": 2.0}},
+                    {"disturbance": {"f2": {"kind": "sine", "amplitude": 1.0, "frequency": 2.0}}},
+                    {"disturbance.f2": {"kind": "sine"}, "disturbance.f2.amplitude": 1.0,
+                     "disturbance": {"f2_frequency": 2.0}}):
+        assert cfg.replace(**changes) == want, changes
+    assert Config.from_toml('[disturbance]\nf2.kind = "sine"\nf2.amplitude = 1.0\nf2.frequency = 2.0\n') == want
+    twice = [({"plant.L1": 0.7, "plant": {"L1": 0.9}}, r"plant\.L1 is given twice"),
+             ({"disturbance.f2_kind": "sine", "disturbance.f2.kind": "step"}, r"disturbance\.f2_kind is given twice"),
+             ({"disturbance.f2": {"kind": "sine"}, "disturbance": {"f2": {"kind": "step"}}},
+              r"disturbance\.f2_kind is given twice"),
+             ({"disturbance.f2.kind": "sine", "disturbance.f2": {"kind": "step"}}, r"disturbance\.f2\.kind is given twice")]
+    for changes, message in twice:
+        with pytest.raises(ConfigError, match=message):
+            cfg.replace(**changes)
+    with pytest.raises(ConfigError, match=r"unknown channel 'disturbance\.f9'"):
+        cfg.replace(**{"disturbance.f9.kind": "sine"})
+    assert cfg.replace(**{"plant.L1": 0.7, "plant": {"L2": 0.9}}).plant.L2 == 0.9   # two fields, two forms: fine

@@ -333,3 +333,21 @@ def test_set_state_restarts_the_backward_differences():
     # with a restarted difference the rate is 0 at that sample: tau1 = -k1 e1 - k2 * 0
     e1 = sim.state[0] - cfg.target.theta1d
     assert abs(got - (-cfg.controller.k1 * e1)) < 0.2 * abs(cfg.controller.k2 * 0.1 / 1e-3)
+
+
+@pytest.mark.parametrize("impl", ["core", "twin"])
+def test_a_time_the_clock_cannot_advance_from_is_refused(impl):
+    """set_state(time=...) beyond 1e11 dt: a step of dt would leave the clock where it is (1e15 + 5e-4 ==
+    1e15 in floating point); refused, and nothing changes."""
+    from flexarm import reference
+
+    cfg = paper_config().replace(**{"time.duration": 0.01})
+    sim = flexarm.Simulator(cfg) if impl == "core" else reference.Simulator(cfg)
+    y = sim.state.copy() + 1e-6
+    for t in (1e15, -1e15, 5.1e7):
+        with pytest.raises(ValueError, match=r"time = .* is out of range: expected \|time\| <= 1e11 time\.dt"):
+            sim.set_state(y, time=t)
+    assert sim.time == 0.0 and not np.array_equal(sim.state, y)   # nothing changed
+    sim.set_state(y, time=4.9e7)                                      # the longest run's clock is fine
+    sim.step(2)
+    assert sim.time == pytest.approx(4.9e7 + 2 * cfg.time.dt, rel=0, abs=1e-8)

@@ -175,9 +175,22 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   }
 }
 
+namespace {
+/// A time the clock t0 + steps dt can still advance from by dt in floating point (|t| <= kMaxSteps dt, as
+/// the longest run): beyond it a step would leave the clock where it is. Throws std::invalid_argument.
+double clock_time(double t, double dt) {
+  if (std::abs(t) <= kMaxSteps * dt) return t;
+  std::ostringstream m;
+  m.precision(12);
+  m << "time = " << t << " is out of range: expected |time| <= 1e11 time.dt = " << kMaxSteps * dt
+    << " s (beyond it a step of dt = " << dt << " s no longer advances the clock in floating point)";
+  throw std::invalid_argument(m.str());
+}
+}  // namespace
+
 void Simulator::set_time(double t) {
   Guard g(*this);
-  t0_ = t - steps_ * dt_;
+  t0_ = clock_time(t, dt_) - steps_ * dt_;
 }
 
 double Simulator::stability_limit() {
@@ -237,6 +250,7 @@ void Simulator::measure(std::optional<double> t, const double* y, Signals& s) {
 
 void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
+  if (t) clock_time(*t, dt_);  // refused before anything changes
   std::copy(y, y + y_.size(), y_.data());
   sys_.restart_differences();  // a jump is not a velocity
   if (t) t0_ = *t - steps_ * dt_;

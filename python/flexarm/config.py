@@ -405,8 +405,21 @@ class Config:
                 section, _, name = key.partition(".")
                 if section not in SECTIONS:
                     raise _unknown_section(key)
-                if name not in SECTIONS[section].field_names():  # type: ignore[attr-defined]
-                    raise SECTIONS[section]._unknown_key(name)  # type: ignore[attr-defined]
+                cls = SECTIONS[section]
+                sub, _, field = name.partition(".")
+                if getattr(cls, "flatten", None) is not None and (field or isinstance(value, Mapping)):
+                    # a sub-table as TOML writes it: "disturbance.f2.kind" = ..., or "disturbance.f2" = {...}
+                    table = dotted[section].setdefault(sub, {})
+                    if not isinstance(table, dict):
+                        raise ConfigError(f"{section}.{sub} is given twice: as a value and as a table; keep one",
+                                          f"{section}.{sub}")
+                    for k, v in ({field: value} if field else dict(value)).items():
+                        if k in table:
+                            raise ConfigError(f"{section}.{sub}.{k} is given twice; keep one", f"{section}.{sub}.{k}")
+                        table[k] = v
+                    continue
+                if name not in cls.field_names():  # type: ignore[attr-defined]
+                    raise cls._unknown_key(name)  # type: ignore[attr-defined]
                 dotted[section][name] = value
             elif key in SECTIONS:
                 whole[key] = value
@@ -417,12 +430,18 @@ class Config:
             base = whole.get(name, getattr(self, name))
             updates = dict(dotted[name])
             flatten = getattr(cls, "flatten", None)    # sub-tables (the disturbance channels)
+            if flatten is not None:
+                updates = flatten(updates)
             if isinstance(base, Mapping) and flatten is not None:
                 base = flatten(base)
             if isinstance(base, Mapping):
                 for key in base:
                     if key not in cls.field_names():  # type: ignore[attr-defined]
                         raise cls._unknown_key(str(key))  # type: ignore[attr-defined]
+                twice = sorted(set(base) & set(updates))
+                if twice:  # one field in two forms: never a silent choice
+                    raise ConfigError(f"{name}.{twice[0]} is given twice: as '{name}.{twice[0]}' and in {name}="
+                                      f"{{...}}; keep one", f"{name}.{twice[0]}")
                 updates = {**dict(base), **updates}
                 base = getattr(self, name)
             elif not isinstance(base, cls):

@@ -220,7 +220,12 @@ class Simulator:
 
     def set_state(self, y: Any, time: Optional[float] = None) -> None:
         """Overwrite the state (copied into the simulator's buffer) and optionally the time."""
-        self._y[:] = self._check_vector(y, "set_state")
+        y = self._check_vector(y, "set_state")
+        dt = self._config.time.dt
+        if time is not None and not abs(float(time)) <= 1e11 * dt:
+            raise ValueError(f"time = {float(time)!r} is out of range: expected |time| <= 1e11 time.dt = {1e11 * dt!r} s "
+                             f"(beyond it a step of dt = {dt!r} s no longer advances the clock in floating point)")
+        self._y[:] = y
         if time is not None:
             self._time = float(time)
         self._t_ref, self._steps_ref = self._time, self._steps

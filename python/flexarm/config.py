@@ -407,7 +407,8 @@ class Config:
                     raise _unknown_section(key)
                 cls = SECTIONS[section]
                 sub, _, field = name.partition(".")
-                if getattr(cls, "flatten", None) is not None and (field or isinstance(value, Mapping)):
+                if (getattr(cls, "flatten", None) is not None and name not in cls.field_names()  # type: ignore[attr-defined]
+                        and (field or isinstance(value, Mapping))):
                     # a sub-table as TOML writes it: "disturbance.f2.kind" = ..., or "disturbance.f2" = {...}
                     table = dotted[section].setdefault(sub, {})
                     if not isinstance(table, dict):

@@ -400,6 +400,7 @@ class Config:
         """
         whole: Dict[str, Any] = {}
         dotted: Dict[str, Dict[str, Any]] = {name: {} for name in SECTIONS}
+        tables: Dict[str, Dict[str, Dict[str, Any]]] = {name: {} for name in SECTIONS}  # sub-tables by dotted keys
         for key, value in changes.items():
             if "." in key:
                 section, _, name = key.partition(".")
@@ -410,10 +411,7 @@ class Config:
                 if (getattr(cls, "flatten", None) is not None and name not in cls.field_names()  # type: ignore[attr-defined]
                         and (field or isinstance(value, Mapping))):
                     # a sub-table as TOML writes it: "disturbance.f2.kind" = ..., or "disturbance.f2" = {...}
-                    table = dotted[section].setdefault(sub, {})
-                    if not isinstance(table, dict):
-                        raise ConfigError(f"{section}.{sub} is given twice: as a value and as a table; keep one",
-                                          f"{section}.{sub}")
+                    table = tables[section].setdefault(sub, {})
                     for k, v in ({field: value} if field else dict(value)).items():
                         if k in table:
                             raise ConfigError(f"{section}.{sub}.{k} is given twice; keep one", f"{section}.{sub}.{k}")
@@ -431,8 +429,8 @@ class Config:
             base = whole.get(name, getattr(self, name))
             updates = dict(dotted[name])
             flatten = getattr(cls, "flatten", None)    # sub-tables (the disturbance channels)
-            if flatten is not None:
-                updates = flatten(updates)
+            if tables[name]:
+                updates = flatten({**updates, **tables[name]})  # type: ignore[misc]
             if isinstance(base, Mapping) and flatten is not None:
                 base = flatten(base)
             if isinstance(base, Mapping):

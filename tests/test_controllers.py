@@ -124,3 +124,28 @@ def test_python_controller_errors_are_clear():
         flexarm.Simulator(cfg, controller=Broken("raise")).run()
     with pytest.raises(TypeError, match="flexarm.controllers.Controller"):
         flexarm.Simulator(cfg, controller=object())
+
+
+@pytest.mark.parametrize("where", ["input", "estimate", "rate"])
+def test_a_law_returning_float32_is_told_so_not_the_solver(where):
+    """float32 outputs round to 7 digits, which the Newton iteration's finite differences cannot use:
+    the law is named, not the solver."""
+    cfg = paper_config().replace(**{"time.duration": 0.05})
+
+    class F32(Controller):
+        state_size = 1 if where == "rate" else 0
+
+        def initial_state(self):
+            return [0.0] * self.state_size
+
+        def compute(self, m, x):
+            u = boundary_law(cfg, m, 2.0)
+            if where == "input":
+                u = tuple(np.array(u, dtype=np.float32))
+            est = np.float32(2.0) if where == "estimate" else 2.0
+            dx = np.zeros(1, dtype=np.float32) if where == "rate" else None
+            return u, est, dx
+
+    name = {"input": "tau1", "estimate": "a_hat", "rate": "dx"}[where]
+    with pytest.raises(TypeError, match=rf"F32\.compute returned {name} as float32: expected float64"):
+        flexarm.Simulator(cfg, controller=F32()).run()

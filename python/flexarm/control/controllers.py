@@ -58,6 +58,14 @@ def _real(v: Any) -> float:
     return float(v)
 
 
+def _low_precision(value: Any) -> Optional[str]:
+    """The dtype's name if value is a float (or an array of floats) of less than 64 bits, else None."""
+    dtype = getattr(value, "dtype", None)
+    if dtype is not None and dtype.kind == "f" and dtype.itemsize < 8:
+        return str(dtype)
+    return None
+
+
 def _plant_schema(kind: str) -> Tuple[Tuple[str, ...], Tuple[str, ...], str]:
     """(measurement names, input names, the estimate's name) of a plant of the core's registry."""
     sch = _core.PLANTS[kind]
@@ -153,6 +161,18 @@ class Controller:
         plant = self._plant
         out = self.compute(Measurements(m, None if plant is None else plant[1]), x)
         outputs = INPUTS if plant is None else plant[2]
+        try:
+            inputs, estimate, dx = out
+            items = [*zip(outputs, (*inputs, estimate)), ("dx", dx)]
+        except (TypeError, ValueError):
+            items = []
+        for name, value in items:  # rounded to 7 digits, the outputs would break the solver's differences
+            low = _low_precision(value)
+            if low:
+                raise TypeError(f"{type(self).__name__}.compute returned {name} as {low}: expected float64 (a "
+                                f"Python float or a float64 array); {low} rounds to "
+                                f"{np.finfo(low).precision} digits, too coarse for the implicit integrator's "
+                                "finite-difference Jacobian")
         try:
             inputs, estimate, dx = out
             values = tuple(map(_real, inputs))

@@ -350,3 +350,29 @@ def test_plot_draws_fig9_from_results_files_and_the_zoom_is_dense(tmp_path):
     zoom = _zoom_run(res)
     assert zoom.t[1] - zoom.t[0] == pytest.approx(res.config.time.dt) and zoom.t[-1] == pytest.approx(0.02)
     np.testing.assert_allclose(zoom.tau[::10][:5], res.tau[:5], rtol=1e-12, atol=1e-12)   # the same run
+
+
+def test_out_is_checked_before_the_run_and_a_closed_stdout_is_handled(tmp_path):
+    cfg = write(tmp_path / "short.toml", "[time]\nduration = 0.02\nrecord_every = 0.01\n")
+    blocker = write(tmp_path / "a_file", "")
+    for out, needle in ((blocker / "sub", "is not a directory"), (tmp_path / "dangling", "dangling link")):
+        if needle == "dangling link":
+            os.symlink(tmp_path / "nowhere", out)
+        proc = flexarm("run", cfg, "--out", out)
+        assert_one_line_error(proc, f"--out {out}", needle)
+        assert "run " not in proc.stderr and proc.stdout == ""          # refused before the run
+    # stdout closed: a run still writes its files; a command whose result is stdout says so
+    import shlex
+
+    env = dict(os.environ, MPLBACKEND="Agg", SKBUILD_EDITABLE_VERBOSE="0")
+    env.pop("FLEXARM_DEBUG", None)
+
+    def closed(*args):  # as a shell runs `flexarm ... >&-`
+        line = " ".join(shlex.quote(str(a)) for a in (sys.executable, "-m", "flexarm", *args)) + " >&-"
+        return subprocess.run(line, shell=True, env=env, stderr=subprocess.PIPE, text=True, timeout=120)
+
+    ran = closed("run", cfg, "--out", tmp_path / "o", "--quiet")
+    assert ran.returncode == 0, ran.stderr
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["short.npz", "short.toml", "short_summary.json"]
+    for args, what in ((["config"], "flexarm config writes"), (["check", cfg, "--json"], "check --json writes")):
+        assert_one_line_error(closed(*args), "stdout is closed", what)

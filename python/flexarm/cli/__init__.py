@@ -200,6 +200,14 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of the ``flexarm`` command; returns the exit status."""
     args = _parser().parse_args(argv)
+    if sys.stdout is None:  # started with stdout closed (`flexarm run ... >&-`): files are still written
+        if args.command == "config" or getattr(args, "json", False):
+            what = "config" if args.command == "config" else f"{args.command} --json"
+            print(f"flexarm: error: stdout is closed, and flexarm {what} writes its result there: redirect it to "
+                  f"a file (flexarm {what} ... > {'my.toml' if args.command == 'config' else 'report.json'})",
+                  file=sys.stderr)
+            return EXIT_USAGE
+        sys.stdout = open(os.devnull, "w")
     old_show = warnings.showwarning
     warnings.showwarning = _show_warning
     try:

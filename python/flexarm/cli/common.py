@@ -114,6 +114,22 @@ def _refuse_overwrite(paths: List[str], force: bool) -> None:
                          "directory")
 
 
+def _check_out(out: str) -> None:
+    """Before any run: --out is a directory that exists or can be made, and is writable."""
+    probe = os.path.abspath(out)
+    while not os.path.exists(probe):  # the first part of the path that exists must be a writable directory
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    if os.path.lexists(out) and not os.path.exists(out):
+        raise InputError(f"--out {out} is a dangling link: expected a directory")
+    if not os.path.isdir(probe):
+        raise InputError(f"--out {out} is not valid: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"--out {out} is not writable ({probe}): choose another directory")
+
+
 def _outputs(out: str, stem: str, plots: bool) -> List[str]:
     """What _write_outputs writes (the figures by their prefix)."""
     paths = [os.path.join(out, f"{stem}{ext}") for ext in (".npz", ".toml", "_summary.json")]

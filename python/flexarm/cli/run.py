@@ -5,7 +5,8 @@ import json
 import os
 import sys
 
-from .common import InputError, _load_config, _log, _outputs, _Progress, _refuse_overwrite, _simulate, _write_outputs
+from .common import (InputError, _check_out, _load_config, _log, _outputs, _Progress, _refuse_overwrite, _simulate,
+                     _write_outputs)
 
 
 def _cmd_reproduce(args) -> int:
@@ -14,6 +15,7 @@ def _cmd_reproduce(args) -> int:
     matplotlib.use("Agg")
     from ..studies.reproduce import reproduce
 
+    _check_out(args.out)
     _refuse_overwrite([os.path.join(args.out, name) for name in ("summary.md", "summary.json", "figures", "runs")],
                       args.force)
     log = _log(args.quiet)
@@ -37,6 +39,7 @@ def _cmd_nominal(args) -> int:
         cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
     elif args.integrator == "adaptive":
         cfg = cfg.replace(**{"time.integrator": "adaptive"})
+    _check_out(args.out)
     _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
     res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
     print("Paper nominal case, eq. (80)-(85): rbf controller, "
@@ -55,6 +58,7 @@ def _cmd_run(args) -> int:
     if os.path.exists(written_config) and os.path.samefile(written_config, args.config):
         raise InputError(f"--out {args.out} would write the run's configuration over {args.config} itself: "
                          "use --out another directory")
+    _check_out(args.out)
     _refuse_overwrite(_outputs(args.out, stem, args.plots), args.force)
     res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
                     stem=stem)

@@ -376,3 +376,59 @@ def test_out_is_checked_before_the_run_and_a_closed_stdout_is_handled(tmp_path):
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["short.npz", "short.toml", "short_summary.json"]
     for args, what in ((["config"], "flexarm config writes"), (["check", cfg, "--json"], "check --json writes")):
         assert_one_line_error(closed(*args), "stdout is closed", what)
+
+
+def test_an_interrupted_run_keeps_its_records(tmp_path, monkeypatch):
+    """Ctrl-C during `flexarm run` (a KeyboardInterrupt from the run's progress poll, as the signal
+    arrives) saves what was recorded as <stem>.partial.npz, marked partial, then exits as interrupted."""
+    import flexarm.cli.common as common
+    from flexarm.cli import main
+
+    def progress(label, quiet):
+        def poll(fraction):
+            if 0 < fraction < 1:
+                raise KeyboardInterrupt
+        return poll
+
+    monkeypatch.setattr(common, "_Progress", progress)
+    cfg = write(tmp_path / "long.toml", "[time]\nduration = 60.0\nrecord_every = 0.01\n")
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 130
+    from flexarm.results import Results
+
+    part = Results.load(tmp_path / "o" / "long.partial.npz")
+    assert 0 < part.t[-1] < 60.0 and len(part) == round(part.t[-1] / 0.01) + 1
+    assert part.diagnostics["partial"] is True and part.diagnostics["error"] == "interrupted"
+
+
+def test_a_long_computation_is_interruptible(monkeypatch):
+    """progress.interruptible: a KeyboardInterrupt (Ctrl-C's) reaches the caller while the computation
+    is still going on in its worker (it is not waited for)."""
+    import signal
+    import threading
+
+    from flexarm.progress import interruptible
+
+    release = threading.Event()
+    started = threading.Event()
+
+    def never_returns_by_itself():
+        started.set()
+        release.wait(30.0)          # stands for a long LAPACK call that holds no GIL
+        return "done"
+
+    def ctrl_c(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, ctrl_c)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.2)
+        with pytest.raises(KeyboardInterrupt):
+            interruptible(never_returns_by_itself)
+        assert started.is_set() and not release.is_set()   # interrupted before the work ended
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+        release.set()
+    assert interruptible(lambda a, b: a + b, 2, 3) == 5
+    with pytest.raises(ZeroDivisionError):
+        interruptible(lambda: 1 / 0)

@@ -56,3 +56,28 @@ class Bar:
         """End the bar (once), e.g. when the work stops early."""
         with self._lock:
             self._close()
+
+
+def interruptible(fn: Any, *args: Any, poll: float = 0.1) -> Any:
+    """``fn(*args)``, with Ctrl-C acted on within ``poll`` seconds even while ``fn`` is a long computation in
+    compiled code (a dense LAPACK eigenproblem, which releases the GIL but returns to Python only at its
+    end): it runs in a worker thread while the calling (main) thread waits in short joins, so the
+    KeyboardInterrupt reaches the caller at once; the worker is abandoned then (a daemon thread). Off the
+    main thread, which receives no signals, ``fn`` is simply called."""
+    if threading.current_thread() is not threading.main_thread():
+        return fn(*args)
+    result: dict = {}
+
+    def work() -> None:
+        try:
+            result["value"] = fn(*args)
+        except BaseException as err:  # handed to the caller
+            result["error"] = err
+
+    worker = threading.Thread(target=work, daemon=True, name="flexarm-interruptible")
+    worker.start()
+    while worker.is_alive():
+        worker.join(poll)
+    if "error" in result:
+        raise result["error"]
+    return result["value"]

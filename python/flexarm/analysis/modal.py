@@ -18,6 +18,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from ..config import Config
+from ..progress import interruptible
 from .convergence import _default_simulator
 
 
@@ -246,7 +247,7 @@ def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float]
     if t is None:
         t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
     J = np.asarray(sim.jacobian(y, t))
-    lam, vec = np.linalg.eig(J)
+    lam, vec = interruptible(np.linalg.eig, J)  # seconds on fine grids: Ctrl-C stays prompt
     order = np.lexsort((lam.real, np.abs(lam.imag)))
     lam, vec = lam[order], vec[:, order]
     osc = lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam))))

@@ -150,6 +150,15 @@ def _simulate(cfg, label: str, quiet: bool, source: str = "", out: Optional[str]
         raise InputError(f"{source}: {err}" if source else str(err)) from None
     try:
         res = sim.run(progress=_Progress(label, quiet))
+    except KeyboardInterrupt as err:  # Ctrl-C: keep what was recorded too, marked as partial
+        partial = getattr(err, "partial_results", None)
+        if out is not None and partial is not None and len(partial) > 0:
+            partial.diagnostics.update(partial=True, error="interrupted", failure_time=float(partial.t[-1]))
+            os.makedirs(out, exist_ok=True)
+            path = partial.save(os.path.join(out, f"{stem}.partial.npz"))
+            print(f"flexarm: the {len(partial)} records up to t = {partial.t[-1]:.6g} s are saved, marked partial, "
+                  f"in {path}", file=sys.stderr)
+        raise
     except NumericalInstabilityError as err:  # keep what was recorded, marked as partial
         partial = err.partial_results
         if out is None or partial is None or len(partial) == 0:

@@ -3,7 +3,10 @@
 A :class:`Results` holds one row per record (every ``time.record_every`` seconds) and the run
 diagnostics.  It saves to and loads from a single ``.npz`` file that any NumPy-aware tool opens; the
 configuration is embedded as TOML text (``config_toml``) and the diagnostics as JSON text
-(``diagnostics_json``), so a saved file is self-describing and can be re-run.
+(``diagnostics_json``), so a saved file is self-describing and can be re-run.  It also writes netCDF
+(CF conventions, :meth:`Results.to_netcdf`, read back by :meth:`Results.load`) and MATLAB ``.mat``
+files (:meth:`Results.to_mat`).  A loaded file is checked against :data:`SCHEMA` (dtypes, shapes,
+times) before a :class:`Results` is made of it.
 """
 from __future__ import annotations
 
@@ -12,8 +15,9 @@ import os
 import socket
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Optional, Tuple
+from typing import Any, Callable, ClassVar, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -61,6 +65,17 @@ FIELDS: Dict[str, str] = {
 
 #: Labels of the per-joint, per-link and b components (DataFrame columns, Dataset coordinates).
 _COMPONENTS = {"joint": ("1", "2"), "link": ("1", "2"), "b_entry": ("1", "2")}
+
+#: The CF conventions that :meth:`Results.to_netcdf` follows (global ``Conventions`` attribute).
+CF_CONVENTIONS = "CF-1.10"
+
+#: Fields whose entries differ in unit (schema unit ``-``): in netCDF a ``comment`` says which, in
+#: place of a single ``units`` attribute that would be wrong for some entry.
+_MIXED_UNITS = {"W": "the law's state: the RBF weights in kg for 'rbf'; other laws' states in their own units",
+                "b": "entries differ in unit: b1 in s/m², b2 in N s"}
+
+#: The text members of a ``.npz`` file (0-d string arrays).
+_TEXT_MEMBERS = ("config_toml", "diagnostics_json")
 
 
 @dataclass
@@ -126,8 +141,10 @@ class Results:
         One variable per recorded array of :data:`SCHEMA`, on the dimensions ``t`` (s), ``x1`` and
         ``x2`` (the node positions, m), ``joint`` and ``link`` (1, 2), ``b_entry`` (b1, b2) and ``state``
         (the law's state: the RBF weights for ``rbf``); each variable's attrs hold its ``units``,
-        ``symbol`` and ``long_name``.  The Dataset's attrs hold the configuration (``config_toml``),
-        the diagnostics (``diagnostics_json``) and the flexarm version.
+        ``symbol`` and ``long_name`` (``t`` also its CF ``standard_name``, ``time``; ``W`` and ``b``,
+        whose entries differ in unit, a ``comment`` in place of ``units``).  The Dataset's attrs hold
+        ``Conventions`` (:data:`CF_CONVENTIONS`), the configuration (``config_toml``), the diagnostics
+        (``diagnostics_json``) and the flexarm version.
         """
         try:
             import xarray as xr
@@ -137,7 +154,8 @@ class Results:
         from ._version import __version__
 
         coords: Dict[str, Any] = {
-            "t": ("t", self.t, {"units": "s", "long_name": "time"}),
+            "t": ("t", self.t, {"units": "s", "standard_name": "time", "long_name": "time since the start of the run",
+                                "axis": "T"}),
             "x1": ("x1", self.x1, {"units": "m", "long_name": "node positions of link 1"}),
             "x2": ("x2", self.x2, {"units": "m", "long_name": "node positions of link 2"}),
             "joint": ("joint", [1, 2], {"long_name": "joint (1: the hub, 2: the elbow)"}),
@@ -151,38 +169,75 @@ class Results:
             attrs = {"symbol": symbol, "long_name": doc}
             if unit != "-":
                 attrs["units"] = unit
+            else:
+                attrs["comment"] = _MIXED_UNITS[name]
             data[name] = (dims, getattr(self, name), attrs)
-        attrs = {"title": "flexarm run", "flexarm_version": __version__,
+        attrs = {"Conventions": CF_CONVENTIONS, "title": "flexarm run", "source": f"flexarm {__version__}",
+                 "flexarm_version": __version__,
                  "config_toml": self.config.to_toml() if self.config is not None else "",
                  "diagnostics_json": json.dumps(self.diagnostics, default=_jsonable)}
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def to_netcdf(self, path: "str | os.PathLike[str]") -> str:
         """Write :meth:`to_xarray` as a netCDF file (needs xarray and netCDF4 or scipy); returns the
-        path.  :meth:`from_netcdf` (or :meth:`load` of a ``.nc`` path) reads it back."""
+        path.  :meth:`from_netcdf` (or :meth:`load` of a ``.nc`` path) reads it back.
+
+        The file follows the CF conventions (``Conventions = "CF-1.10"``): the record dimension and its
+        coordinate are named ``time`` (``units = "s"``, ``standard_name = "time"``; :meth:`to_xarray`
+        calls it ``t``), the grid coordinates ``x1`` and ``x2`` have ``units = "m"``, and every
+        variable of :data:`SCHEMA` has a ``long_name`` and its ``units`` (``W`` and ``b``, whose
+        entries differ in unit, a ``comment`` saying which).  The times are seconds from the start of
+        the run, not dates: ``units`` names no reference epoch.
+        """
         path = os.fspath(path)
         if not path.endswith(".nc"):
             path += ".nc"
-        self.to_xarray().to_netcdf(path)
+        self.to_xarray().rename({"t": "time"}).to_netcdf(path)
         return path
 
     @classmethod
     def from_netcdf(cls, path: "str | os.PathLike[str]") -> "Results":
-        """Read a file written by :meth:`to_netcdf`."""
-        import xarray as xr
+        """Read a file written by :meth:`to_netcdf` (or an older flexarm netCDF file, whose record
+        dimension is ``t``), checked as :meth:`load` checks a ``.npz``.
 
-        from .config import Config
+        Variables packed by another tool (``scale_factor``/``add_offset``, CF section 8.1, e.g. when
+        xarray re-saves a file with an integer encoding) are unpacked in float64; values equal to
+        ``_FillValue`` or ``missing_value`` read as NaN.  A variable stored in another type than
+        float64 without packing (float32, integers) is refused, naming it, rather than widened.
+        """
+        try:
+            import xarray as xr
+        except ImportError as err:  # pragma: no cover - depends on the environment
+            raise ImportError("Results.from_netcdf needs xarray: pip install xarray netCDF4") from err
+
+        from .config import Config, ConfigError
 
         name = os.fspath(path)
-        with xr.open_dataset(name) as ds:
-            missing = [k for k in FIELDS if k not in ds.variables]
+        try:
+            ds = xr.open_dataset(name, decode_cf=False)
+        except (OSError, ValueError, RuntimeError) as err:
+            raise ValueError(f"{name} is not a readable netCDF file ({type(err).__name__}: {err})") from None
+        with ds:
+            tname = "time" if "time" in ds.variables else "t"
+            stored = {k: (tname if k == "t" else k) for k in FIELDS}
+            missing = [stored[k] for k in FIELDS if stored[k] not in ds.variables and k not in ADDED_LATER]
             if missing:
                 raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
-            arrays = {k: np.array(ds[k].values, dtype=float) for k in FIELDS}
-            toml_text = str(ds.attrs.get("config_toml", ""))
-            diag = json.loads(str(ds.attrs.get("diagnostics_json", "{}")))
-        config = Config.from_toml(toml_text) if toml_text else None
-        _check_shapes(name, arrays, config)
+            arrays = {k: _unpack(name, stored[k], ds[stored[k]].values, ds[stored[k]].attrs)
+                      for k in FIELDS if stored[k] in ds.variables}
+            toml_text = ds.attrs.get("config_toml", "")
+            diag_text = ds.attrs.get("diagnostics_json", "{}")
+        for key, text in (("config_toml", toml_text), ("diagnostics_json", diag_text)):
+            if not isinstance(text, str):
+                raise ValueError(f"{name}: the global attribute {key} is a {type(text).__name__}, expected text")
+        for k in ADDED_LATER:  # an older file: these were not recorded
+            arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
+        diag = _diagnostics(name, diag_text)
+        try:
+            config = Config.from_toml(toml_text) if toml_text else None
+        except ConfigError as err:
+            raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
+        _check_arrays(name, arrays, config)
         return cls(**arrays, config=config, diagnostics=diag)
 
     def to_dataframe(self) -> Any:
@@ -211,30 +266,52 @@ class Results:
         """Write a ``.npz`` file atomically (temporary file, then rename); returns the path written.
 
         The file holds every array of :data:`FIELDS`, ``config_toml`` (the configuration as TOML text)
-        and ``diagnostics_json``.  ``numpy.load(path)`` opens it without flexarm.
+        and ``diagnostics_json``.  ``numpy.load(path)`` opens it without flexarm.  A path ending in
+        ``.mat`` writes a MATLAB file instead (:meth:`to_mat`); any other path gets ``.npz`` appended
+        when it lacks it.
         """
         path = os.fspath(path)
+        if path.endswith(".mat"):
+            return self.to_mat(path)
         if not path.endswith(".npz"):
             path += ".npz"
         payload = dict(self.arrays())
         payload["config_toml"] = np.array(self.config.to_toml() if self.config is not None else "")
         payload["diagnostics_json"] = np.array(json.dumps(self.diagnostics, default=_jsonable))
-        directory = os.path.dirname(os.path.abspath(path))
-        _remove_stale_parts(directory)
-        fd, tmp = tempfile.mkstemp(prefix=_part_prefix(), suffix=".npz.part", dir=directory)
+        _write_atomically(path, ".npz", lambda handle: np.savez_compressed(handle, **payload))  # type: ignore[arg-type]
+        return path
+
+    def to_mat(self, path: "str | os.PathLike[str]") -> str:
+        """Write a MATLAB ``.mat`` file (version 5, through ``scipy.io.savemat``; needs scipy: ``pip
+        install scipy``) atomically, as :meth:`save` does; returns the path (``.mat`` appended when
+        missing).  ``Results.save("run.mat")`` does the same.
+
+        One MATLAB variable per array of :data:`FIELDS`, of the same name and float64 (the 1-d ones,
+        ``t``, ``a``, ``V``, ..., ``x1`` and ``x2``, as columns: n×1, so that row i of every array is
+        record i).  The configuration is stored twice: ``config``, a nested struct of its sections
+        (``config.controller.beta``; vectors and matrices as arrays, choices as text, an empty list as
+        ``[]``), for MATLAB, and ``config_toml``, its exact TOML text, for flexarm
+        (``flexarm.Config.from_toml``).  Also ``diagnostics_json`` (the diagnostics as JSON text,
+        ``jsondecode`` in MATLAB), ``units`` (a struct: the unit of each array, ``-`` where entries
+        differ in unit, see :data:`FIELDS`) and ``flexarm_version``.
+        """
         try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez_compressed(handle, **payload)  # type: ignore[arg-type]
-                handle.flush()
-                os.fsync(handle.fileno())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+            from scipy.io import savemat
+        except ImportError as err:
+            raise ImportError("Results.to_mat (a .mat file) needs scipy: pip install scipy") from err
+        from ._version import __version__
+
+        path = os.fspath(path)
+        if not path.endswith(".mat"):
+            path += ".mat"
+        payload: Dict[str, Any] = {k: np.asarray(v, dtype=np.float64) for k, v in self.arrays().items()}
+        payload["config"] = self.config.to_dict() if self.config is not None else {}
+        payload["config_toml"] = self.config.to_toml() if self.config is not None else ""
+        payload["diagnostics_json"] = json.dumps(self.diagnostics, default=_jsonable)
+        payload["units"] = {k: unit for k, (_, unit, _, _) in SCHEMA.items()}
+        payload["flexarm_version"] = __version__
+        _write_atomically(path, ".mat", lambda handle: savemat(handle, payload, oned_as="column",
+                                                               long_field_names=True))
         return path
 
     @classmethod
@@ -242,9 +319,10 @@ class Results:
         """Read a file written by :meth:`save` (or, for a ``.nc`` path, by :meth:`to_netcdf`).
 
         Raises ``ValueError`` naming the file and the damage: not a ``.npz`` (zip) file, a single
-        ``.npy`` array, a missing or non-numeric array, an array whose shape does not match the
-        others' (or the configuration's grid), diagnostics that are not a JSON object; a damaged
-        configuration raises :class:`flexarm.ConfigError`.
+        ``.npy`` array, a damaged member of the archive (named), a missing array, an array that is not
+        float64 or a text member that is not text, an array whose shape does not match the others' (or
+        the configuration's grid), times that are not finite and strictly increasing, diagnostics that
+        are not a JSON object; a damaged configuration raises :class:`flexarm.ConfigError`.
         """
         from .config import Config, ConfigError
 
@@ -257,43 +335,61 @@ class Results:
             kind = "a single NumPy array (.npy)" if head == b"\x93NUMPY" else "not a .npz (zip) file"
             raise ValueError(f"{name} is not a flexarm results file: {kind}; expected a .npz written by "
                              "Results.save or `flexarm run`")
+        member = ""
         try:
             with np.load(name, allow_pickle=False) as data:
                 missing = [k for k in FIELDS if k not in data.files and k not in ADDED_LATER]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
-                arrays = {k: np.array(data[k]) for k in FIELDS if k in data.files}
-                for k in ADDED_LATER:  # an older file: these were not recorded
-                    arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
-                toml_text = str(data["config_toml"]) if "config_toml" in data.files else ""
-                diag_text = str(data["diagnostics_json"]) if "diagnostics_json" in data.files else "{}"
-        except (zipfile.BadZipFile, EOFError, OSError) as err:
-            raise ValueError(f"{name} is a damaged .npz file ({type(err).__name__}: {err})") from None
-        except ValueError as err:
-            if "pickle" in str(err):  # an object array: not written by save(), never unpickled
+                arrays: Dict[str, np.ndarray] = {}
+                for member in [k for k in (*FIELDS, *_TEXT_MEMBERS) if k in data.files]:
+                    arrays[member] = np.array(data[member])
+                member = ""
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as err:
+            if isinstance(err, ValueError) and "pickle" in str(err):  # an object array: never unpickled
                 raise ValueError(f"{name} is not a flexarm results file: it holds Python objects "
                                  "(pickled data), which flexarm never writes nor loads") from None
-            raise
+            if isinstance(err, ValueError) and not member:
+                raise
+            where = f": its member {member}.npy is damaged" if member else " is a damaged .npz file"
+            kind = "zlib.error" if isinstance(err, zlib.error) else type(err).__name__
+            raise ValueError(f"{name}{where} ({kind}: {err})") from None
+        texts = {}
+        for key, default in zip(_TEXT_MEMBERS, ("", "{}")):
+            value = arrays.pop(key, np.array(default))
+            if value.dtype.kind != "U" or value.shape != ():
+                raise ValueError(f"{name}: {key} has dtype {value.dtype} and shape {value.shape}, expected "
+                                 "text (a 0-d str array)")
+            texts[key] = str(value)
+        for k in ADDED_LATER:  # an older file: these were not recorded
+            arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
+        diag = _diagnostics(name, texts["diagnostics_json"])
         try:
-            diag = json.loads(diag_text)
-        except ValueError as err:
-            raise ValueError(f"{name}: diagnostics_json is not valid JSON ({err})") from None
-        if not isinstance(diag, dict):
-            raise ValueError(f"{name}: diagnostics_json holds a {type(diag).__name__}, expected a JSON "
-                             "object")
-        try:
-            config = Config.from_toml(toml_text) if toml_text else None
+            config = Config.from_toml(texts["config_toml"]) if texts["config_toml"] else None
         except ConfigError as err:
             raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
-        _check_shapes(name, arrays, config)
+        _check_arrays(name, arrays, config)
         return cls(**arrays, config=config, diagnostics=diag)
 
 
-def _check_shapes(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None:
-    """Every array numeric and of the shape :data:`FIELDS` gives it, for one n, N1, N2 and K."""
+def _diagnostics(name: str, text: str) -> Dict[str, Any]:
+    try:
+        diag = json.loads(text)
+    except ValueError as err:
+        raise ValueError(f"{name}: diagnostics_json is not valid JSON ({err})") from None
+    if not isinstance(diag, dict):
+        raise ValueError(f"{name}: diagnostics_json holds a {type(diag).__name__}, expected a JSON object")
+    return diag
+
+
+def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None:
+    """Every array float64 and of the shape :data:`FIELDS` gives it, for one n, N1, N2 and K; the times,
+    node positions finite, the times strictly increasing.  Arrays of another byte order become native."""
     for key, value in arrays.items():
-        if value.dtype.kind not in "fiu":
-            raise ValueError(f"{name}: {key} has dtype {value.dtype}, expected numbers")
+        if value.dtype.kind != "f" or value.dtype.itemsize != 8:
+            raise ValueError(f"{name}: {key} has dtype {value.dtype}, expected numbers (float64)")
+        if not value.dtype.isnative:
+            arrays[key] = value.astype(np.float64)
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
     if n < 0:
         raise ValueError(f"{name}: t has shape {arrays['t'].shape}, expected (n,)")
@@ -309,6 +405,71 @@ def _check_shapes(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None
             where = " (the configuration's grid)" if config is not None and key in ("x1", "x2", "u1", "u2") else ""
             raise ValueError(f"{name}: {key} has shape {arrays[key].shape}, expected {shape} for {n} "
                              f"records{where}")
+    for key in ("t", "x1", "x2"):
+        bad = np.flatnonzero(~np.isfinite(arrays[key]))
+        if bad.size:
+            raise ValueError(f"{name}: {key}[{bad[0]}] = {float(arrays[key][bad[0]])}, expected finite values")
+    t = arrays["t"]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(f"{name}: t is not strictly increasing: t[{i}] = {float(t[i])!r} after t[{i - 1}] = "
+                         f"{float(t[i - 1])!r}, expected each record later than the one before")
+
+
+def _unpack(name: str, key: str, raw: np.ndarray, attrs: Dict[str, Any]) -> np.ndarray:
+    """A netCDF variable read raw (``decode_cf=False``) as its values: packed ones (``scale_factor``,
+    ``add_offset``, ``_Unsigned``) unpacked in float64, ``_FillValue``/``missing_value`` as NaN."""
+    packed = "scale_factor" in attrs or "add_offset" in attrs
+    raw = np.asarray(raw)
+    if packed and raw.dtype.kind not in "iuf":
+        raise ValueError(f"{name}: {key} has dtype {raw.dtype} with scale_factor/add_offset, expected "
+                         "packed numbers")
+    if str(attrs.get("_Unsigned", "")).lower() == "true" and raw.dtype.kind == "i":
+        raw = raw.view(raw.dtype.str.replace("i", "u"))
+    fills = [np.asarray(attrs[a]).ravel() for a in ("_FillValue", "missing_value") if a in attrs]
+    missing = np.zeros(raw.shape, dtype=bool)
+    if raw.dtype.kind in "iuf":
+        for fill in fills:
+            if fill.dtype.kind not in "iuf":
+                raise ValueError(f"{name}: {key} has a {fill.dtype} fill value {fill!r}, expected a number")
+            for value in fill:
+                if not np.isnan(value):
+                    missing |= raw == np.asarray(value).astype(raw.dtype)
+    if not packed and (raw.dtype.kind != "f" or not missing.any()):
+        return raw  # not float64: refused by _check_arrays, naming the dtype
+    values = raw.astype(np.float64) if packed else raw.copy()
+    for attr, op in (("scale_factor", np.multiply), ("add_offset", np.add)):
+        if attr in attrs:
+            factor = np.asarray(attrs[attr]).ravel()
+            if factor.size != 1 or factor.dtype.kind not in "iuf" or not np.isfinite(factor[0]):
+                raise ValueError(f"{name}: {key} has {attr} = {np.asarray(attrs[attr]).tolist()!r}, expected one "
+                                 "finite number")
+            op(values, np.float64(factor[0]), out=values)
+    values[missing] = np.nan
+    return values
+
+
+def _write_atomically(path: str, ext: str, write: Callable[[Any], Any]) -> None:
+    """``write(handle)`` into a temporary file beside ``path``, then rename it to ``path``: a failed or
+    killed write never leaves a half-written ``path`` (the part a killed one leaves is removed by the
+    next write into that directory)."""
+    directory = os.path.dirname(os.path.abspath(path))
+    _remove_stale_parts(directory)
+    fd, tmp = tempfile.mkstemp(prefix=_part_prefix(), suffix=f"{ext}.part", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def _part_prefix() -> str:
@@ -319,14 +480,14 @@ def _part_prefix() -> str:
 
 
 def _remove_stale_parts(directory: str) -> None:
-    """Remove the ``.npz.part`` files that saves killed on this host left in ``directory``."""
+    """Remove the ``.npz.part`` (``.mat.part``) files that saves killed on this host left in ``directory``."""
     host = _part_prefix().split("-")[1]
     try:
         names = os.listdir(directory)
     except OSError:
         return
     for entry in names:
-        if not (entry.startswith(f".flexarm-{host}-") and entry.endswith(".npz.part")):
+        if not (entry.startswith(f".flexarm-{host}-") and entry.endswith((".npz.part", ".mat.part"))):
             continue
         try:
             pid = int(entry.split("-")[2])

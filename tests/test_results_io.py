@@ -188,6 +188,27 @@ def test_values_at_the_fill_value_read_as_nan(res, nc, tmp_path):
     np.testing.assert_allclose(loaded.tau[ok], res.tau[ok], rtol=0, atol=0.005 + 1e-12)
 
 
+def test_unsigned_bytes_are_unpacked_as_unsigned(res, nc, tmp_path):
+    """netCDF-3 has no unsigned types: tools store them as signed bytes with _Unsigned = "true"."""
+    import netCDF4
+
+    scale, offset = 0.4 / 250, 0.25                               # packed values 0...~230: > 127
+    packed = np.round((res.a_hat - offset) / scale).astype(np.uint8)
+    assert packed.max() > 127
+    packed[6] = 255                                               # the fill value, -1 as a signed byte
+    with netCDF4.Dataset(nc, "a") as raw:
+        raw.renameVariable("a_hat", "a_hat_float")
+        var = raw.createVariable("a_hat", "i1", ("time",))
+        var.set_auto_maskandscale(False)
+        var.setncatts({"_Unsigned": "true", "scale_factor": scale, "add_offset": offset, "_FillValue": np.int8(-1)})
+        var[:] = packed.view(np.int8)
+    loaded = flexarm.Results.load(nc)
+    expected = packed.astype(np.float64) * scale + offset
+    expected[6] = np.nan
+    np.testing.assert_array_equal(loaded.a_hat, expected)
+    np.testing.assert_allclose(np.delete(loaded.a_hat, 6), np.delete(res.a_hat, 6), rtol=0, atol=scale / 2 * 1.0001)
+
+
 def test_a_missing_value_in_the_times_is_refused(res, nc, tmp_path):
     with xr.open_dataset(nc) as ds:
         ds = ds.load()

@@ -425,17 +425,19 @@ def _unpack(name: str, key: str, raw: np.ndarray, attrs: Dict[str, Any]) -> np.n
     if packed and raw.dtype.kind not in "iuf":
         raise ValueError(f"{name}: {key} has dtype {raw.dtype} with scale_factor/add_offset, expected "
                          "packed numbers")
-    if str(attrs.get("_Unsigned", "")).lower() == "true" and raw.dtype.kind == "i":
-        raw = raw.view(raw.dtype.str.replace("i", "u"))
     fills = [np.asarray(attrs[a]).ravel() for a in ("_FillValue", "missing_value") if a in attrs]
+    if str(attrs.get("_Unsigned", "")).lower() == "true" and raw.dtype.kind == "i":
+        unsigned = raw.dtype.str.replace("i", "u")
+        raw = raw.view(unsigned)
+        fills = [f.astype(raw.dtype.str.replace("u", "i")).view(unsigned) if f.dtype.kind == "i" else f for f in fills]
     missing = np.zeros(raw.shape, dtype=bool)
     if raw.dtype.kind in "iuf":
         for fill in fills:
             if fill.dtype.kind not in "iuf":
-                raise ValueError(f"{name}: {key} has a {fill.dtype} fill value {fill!r}, expected a number")
+                raise ValueError(f"{name}: {key} has the fill value {fill.tolist()!r}, expected a number")
             for value in fill:
                 if not np.isnan(value):
-                    missing |= raw == np.asarray(value).astype(raw.dtype)
+                    missing |= raw == value
     if not packed and (raw.dtype.kind != "f" or not missing.any()):
         return raw  # not float64: refused by _check_arrays, naming the dtype
     values = raw.astype(np.float64) if packed else raw.copy()

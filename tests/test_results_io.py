@@ -214,12 +214,12 @@ def test_a_missing_value_in_the_times_is_refused(res, nc, tmp_path):
         ds = ds.load()
     path = tmp_path / "holes.nc"
     ds.to_netcdf(path, encoding={"time": {"dtype": "int32", "scale_factor": 1e-4, "_FillValue": 200}})
-    with pytest.raises(ValueError, match=r"holes.nc: t\[4\] = nan, expected finite values"):
+    with pytest.raises(ValueError, match=r"holes.nc: time\[4\] = nan, expected finite values"):
         flexarm.Results.load(path)
 
 
 @pytest.mark.parametrize("var, dtype, field", [("u2", "float32", "u2"), ("a_hat", "float32", "a_hat"),
-                                               ("time", "int32", "t")])
+                                               ("time", "int32", "time")])
 def test_a_variable_of_another_type_is_refused_not_widened(nc, tmp_path, var, dtype, field):
     path = _resave(nc, tmp_path, {var: {"dtype": dtype}})
     with pytest.raises(ValueError, match=rf"resaved.nc: {field} has dtype {dtype}, expected numbers \(float64\)"):

@@ -237,7 +237,7 @@ class Results:
             config = Config.from_toml(toml_text) if toml_text else None
         except ConfigError as err:
             raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
-        _check_arrays(name, arrays, config)
+        _check_arrays(name, arrays, config, t_name=tname)
         return cls(**arrays, config=config, diagnostics=diag)
 
     def to_dataframe(self) -> Any:
@@ -382,17 +382,19 @@ def _diagnostics(name: str, text: str) -> Dict[str, Any]:
     return diag
 
 
-def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None:
+def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name: str = "t") -> None:
     """Every array float64 and of the shape :data:`FIELDS` gives it, for one n, N1, N2 and K; the times,
-    node positions finite, the times strictly increasing.  Arrays of another byte order become native."""
+    node positions finite, the times strictly increasing.  Arrays of another byte order become native.
+    ``t_name``: what the file calls ``t`` (``time`` in a netCDF file), for the messages."""
+    label = {"t": t_name}
     for key, value in arrays.items():
         if value.dtype.kind != "f" or value.dtype.itemsize != 8:
-            raise ValueError(f"{name}: {key} has dtype {value.dtype}, expected numbers (float64)")
+            raise ValueError(f"{name}: {label.get(key, key)} has dtype {value.dtype}, expected numbers (float64)")
         if not value.dtype.isnative:
             arrays[key] = value.astype(np.float64)
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
     if n < 0:
-        raise ValueError(f"{name}: t has shape {arrays['t'].shape}, expected (n,)")
+        raise ValueError(f"{name}: {t_name} has shape {arrays['t'].shape}, expected (n,)")
     size = {"t": n, "joint": 2, "link": 2, "b_entry": 2,
             "x1": arrays["x1"].shape[0] if arrays["x1"].ndim == 1 else -1,
             "x2": arrays["x2"].shape[0] if arrays["x2"].ndim == 1 else -1,
@@ -408,13 +410,14 @@ def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any) -> None
     for key in ("t", "x1", "x2"):
         bad = np.flatnonzero(~np.isfinite(arrays[key]))
         if bad.size:
-            raise ValueError(f"{name}: {key}[{bad[0]}] = {float(arrays[key][bad[0]])}, expected finite values")
+            raise ValueError(f"{name}: {label.get(key, key)}[{bad[0]}] = {float(arrays[key][bad[0]])}, expected "
+                             "finite values")
     t = arrays["t"]
     back = np.flatnonzero(np.diff(t) <= 0)
     if back.size:
         i = int(back[0]) + 1
-        raise ValueError(f"{name}: t is not strictly increasing: t[{i}] = {float(t[i])!r} after t[{i - 1}] = "
-                         f"{float(t[i - 1])!r}, expected each record later than the one before")
+        raise ValueError(f"{name}: {t_name} is not strictly increasing: {t_name}[{i}] = {float(t[i])!r} after "
+                         f"{t_name}[{i - 1}] = {float(t[i - 1])!r}, expected each record later than the one before")
 
 
 def _unpack(name: str, key: str, raw: np.ndarray, attrs: Dict[str, Any]) -> np.ndarray:

@@ -442,7 +442,7 @@ def _unpack(name: str, key: str, raw: np.ndarray, attrs: Dict[str, Any]) -> np.n
                 if not np.isnan(value):
                     missing |= raw == value
     if not packed and (raw.dtype.kind != "f" or not missing.any()):
-        return raw  # not float64: refused by _check_arrays, naming the dtype
+        return raw  # as stored (a type other than float64 is refused by _check_arrays, naming it)
     values = raw.astype(np.float64) if packed else raw.copy()
     for attr, op in (("scale_factor", np.multiply), ("add_offset", np.add)):
         if attr in attrs:

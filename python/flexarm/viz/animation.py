@@ -117,9 +117,12 @@ def _ffmpeg() -> Optional[str]:
     return shutil.which(name)
 
 
-def _frames(res: Results, idx: np.ndarray, s: float, dpi: int) -> Iterator[np.ndarray]:
+def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
+            extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None) -> Iterator[np.ndarray]:
     """RGB frames (h, w, 3) of the arm at records ``idx``: the static parts are drawn once and only
-    the moving artists are redrawn on top of them (blitting)."""
+    the moving artists are redrawn on top of them (blitting).  ``extent`` ((x0, y0), (x1, y1)), in m,
+    fixes the region shown (padded like the default), and with it the frame size; by default it is
+    the box around the drawn poses, the origin and the target."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -137,6 +140,8 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int) -> Iterator[np.nd
     pts = np.concatenate([p1.reshape(-1, 2), p2.reshape(-1, 2), np.zeros((1, 2))]
                          + ([target] if target is not None else []))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if extent is not None:
+        lo, hi = np.asarray(extent[0], dtype=float), np.asarray(extent[1], dtype=float)
     pad = 0.08 * float(max(hi - lo)) + 0.05
     lo, hi = lo - pad, hi + pad
     aspect = min(1.25, max(0.6, (hi[1] - lo[1]) / (hi[0] - lo[0])))

@@ -1,4 +1,5 @@
 """The Gymnasium environment flexarm.envs.FlexArmEnv."""
+import pickle
 import subprocess
 import sys
 import warnings
@@ -316,7 +317,7 @@ def test_rgb_array_frames_come_from_the_animation_drawer():
     """render_mode="rgb_array": an RGB frame of the arm at the current state, drawn by flexarm animate's
     drawer; it changes as the arm moves; "human" is refused with a hint."""
     env = gymnasium.make(ENV_ID, render_mode="rgb_array", episode_length=0.1, residual=True)
-    assert env.spec.max_episode_steps == 1000
+    assert env.spec.max_episode_steps == 20
     env.reset(seed=0)
     first = env.render()
     assert first.ndim == 3 and first.shape[2] == 3 and first.dtype == np.uint8
@@ -324,6 +325,16 @@ def test_rgb_array_frames_come_from_the_animation_drawer():
         env.step(np.zeros(4))
     moved = env.render()
     assert moved.shape == first.shape and np.any(moved != first)
+    # one frame size for a whole episode, however far the arm swings (the view is its whole reach)
+    swing = FlexArmEnv(render_mode="rgb_array", control_period=0.05, episode_length=0.5)
+    swing.reset(seed=0)
+    shapes = {swing.render().shape}
+    for _ in range(10):
+        swing.step(np.array([1.0, 1.0, 0.0, 0.0]))
+    shapes.add(swing.render().shape)
+    theta = [swing.observation_names.index("theta1"), swing.observation_names.index("theta2")]
+    assert np.all(np.abs(swing._obs[theta]) > 0.5)              # it did swing
+    assert shapes == {first.shape}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)   # gymnasium's notes on unbounded Box spaces
         check_env(FlexArmEnv(render_mode="rgb_array", episode_length=0.05), skip_render_check=False)
@@ -333,16 +344,139 @@ def test_rgb_array_frames_come_from_the_animation_drawer():
 
 
 def test_record_video_writes_an_episode(tmp_path):
-    """gymnasium.wrappers.RecordVideo over the rgb_array frames (needs moviepy)."""
+    """gymnasium.wrappers.RecordVideo over the rgb_array frames (moviepy is in the test extra): an
+    episode in which the arm swings far, so that frames sized by the pose would differ."""
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
-    env = RecordVideo(gymnasium.make(ENV_ID, render_mode="rgb_array", episode_length=0.05, residual=True),
+    env = RecordVideo(gymnasium.make(ENV_ID, render_mode="rgb_array", control_period=0.05, episode_length=0.5),
                       str(tmp_path / "videos"), episode_trigger=lambda k: True, disable_logger=True)
     env.reset(seed=0)
-    done = False
+    done, steps = False, 0
     while not done:
-        _, _, terminated, truncated, _ = env.step(np.zeros(4))
-        done = terminated or truncated
+        _, _, terminated, truncated, _ = env.step(np.array([1.0, 1.0, 0.0, 0.0]))
+        done, steps = terminated or truncated, steps + 1
     env.close()
-    assert list((tmp_path / "videos").glob("*.mp4"))
+    assert steps == 10 and truncated
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 0
+
+
+@pytest.mark.parametrize("make", [False, True], ids=["FlexArmEnv", "gymnasium.make"])
+def test_episode_length_sets_the_episode_however_the_env_is_made(make):
+    """episode_length = 10 s of 5 ms periods is 2000 steps, through gymnasium.make too (whose
+    registration once cut every episode at 1000 steps, 5 s)."""
+    def steps_to_truncation(env):
+        env.reset(seed=0)
+        for k in range(1, 5000):
+            _, _, terminated, truncated, _ = env.step(np.zeros(4))
+            assert not terminated
+            if truncated:
+                return k
+        raise AssertionError("never truncated")
+
+    kw = dict(control_period=0.005, episode_length=10.0)
+    env = gymnasium.make(ENV_ID, **kw) if make else FlexArmEnv(**kw)
+    assert steps_to_truncation(env) == 2000 == env.unwrapped.max_steps
+    if make:
+        assert env.spec.max_episode_steps == 2000
+        default = gymnasium.make(ENV_ID)                        # the defaults as before: 5 s, 1000 steps
+        assert steps_to_truncation(default) == 1000 and default.spec.max_episode_steps == 1000
+        shorter = gymnasium.make(ENV_ID, max_episode_steps=7, **kw)   # a TimeLimit asked for still cuts
+        assert steps_to_truncation(shorter) == 7 and shorter.spec.max_episode_steps == 7
+    else:
+        assert env.spec is None
+
+
+@pytest.mark.parametrize("make", [False, True], ids=["FlexArmEnv", "gymnasium.make"])
+def test_a_closed_env_says_so(make):
+    env = gymnasium.make(ENV_ID, episode_length=0.05) if make else FlexArmEnv(episode_length=0.05)
+    env.reset(seed=0)
+    env.step(np.zeros(4))
+    env.close()
+    env.close()                                               # closing again does nothing
+    with pytest.raises(RuntimeError, match=r"step\(\) on a closed environment: FlexArmEnv\(direct, .*\) "
+                                           r"was closed by close\(\); make a new one"):
+        env.step(np.zeros(4))
+    with pytest.raises(RuntimeError, match=r"reset\(\) on a closed environment: FlexArmEnv"):
+        env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"render\(\) on a closed environment"):
+        env.unwrapped.render()
+
+
+def _roundtrip(env):
+    return pickle.loads(pickle.dumps(env))
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"residual": True, "init_angle_noise": 0.05, "observe_oracle": True}],
+                         ids=["direct", "residual"])
+def test_a_pickled_env_goes_on_where_it_was(kwargs):
+    """Unpickled mid-episode, the environment takes the next steps the original takes, bit for bit
+    (the trapezoidal rule's reused Jacobian included: the episode is replayed), and its random
+    generator goes on the same way at the next reset."""
+    env = FlexArmEnv(episode_length=0.1, **kwargs)
+    env.reset(seed=5)
+    actions = np.random.default_rng(1).uniform(-1, 1, (12, 4))
+    for a in actions[:7]:
+        env.step(a)
+    copy = _roundtrip(env)
+    assert isinstance(copy, FlexArmEnv) and repr(copy) == repr(env)
+    np.testing.assert_array_equal(copy.simulator.state, env.simulator.state)
+    assert copy.simulator.time == env.simulator.time and copy.simulator.steps == env.simulator.steps
+    for a in actions[7:]:
+        o1, r1, term1, trunc1, i1 = env.step(a)
+        o2, r2, term2, trunc2, i2 = copy.step(a)
+        np.testing.assert_array_equal(o2, o1)
+        assert (r2, term2, trunc2, i2["time"], i2["steps"]) == (r1, term1, trunc1, i1["time"], i1["steps"])
+        np.testing.assert_array_equal(i2["inputs"], i1["inputs"])
+    np.testing.assert_array_equal(copy.reset()[0], env.reset()[0])   # the generator is pickled too
+    np.testing.assert_array_equal(_roundtrip(env).step(actions[0])[0], env.step(actions[0])[0])
+
+
+def test_pickles_of_fresh_ended_closed_and_made_envs():
+    fresh = _roundtrip(FlexArmEnv(control_period=0.01, episode_length=0.02))
+    with pytest.raises(RuntimeError, match="call reset\\(\\) before step\\(\\)"):
+        fresh.step(np.zeros(4))
+    np.testing.assert_array_equal(fresh.reset(seed=0)[0], FlexArmEnv().reset(seed=0)[0])
+    fresh.step(np.zeros(4))
+    assert fresh.step(np.zeros(4))[3]
+    with pytest.raises(RuntimeError, match="episode has ended \\(truncated"):
+        _roundtrip(fresh).step(np.zeros(4))
+    # a failed episode stays failed, at the last completed step's state
+    cfg = paper_config().replace(**{"time.integrator": "explicit", "time.dt": 2.5e-4})
+    failed = FlexArmEnv(cfg, tau_max=1e12, f_max=1e12)
+    obs0, _ = failed.reset(seed=0)
+    assert failed.step(np.ones(4))[2]
+    again = _roundtrip(failed)
+    with pytest.raises(RuntimeError, match="episode has ended \\(terminated"):
+        again.step(np.zeros(4))
+    np.testing.assert_array_equal(again.simulator.state, failed.simulator.state)
+    np.testing.assert_array_equal(again.reset(seed=0)[0], obs0)
+    # closed stays closed
+    closed = FlexArmEnv()
+    closed.close()
+    with pytest.raises(RuntimeError, match="closed environment"):
+        _roundtrip(closed).reset()
+    # through gymnasium.make's wrappers, the specification and a Python base law included
+    made = gymnasium.make(ENV_ID, episode_length=0.02, control_period=0.01, residual=PythonRBFController(paper_config()))
+    made.reset(seed=0)
+    made.step(np.zeros(4))
+    other = _roundtrip(made)
+    assert other.spec.id == ENV_ID and other.spec.kwargs.keys() == made.spec.kwargs.keys()
+    assert other.spec.max_episode_steps == 2 and other.unwrapped.spec.kwargs["residual"] is other.unwrapped.controller
+    np.testing.assert_array_equal(other.step(np.zeros(4))[0], made.step(np.zeros(4))[0])
+
+
+def _constant_law(m, x, p, u, dx):
+    u[0] = 0.0
+
+
+def test_a_compiled_base_law_refuses_to_pickle_clearly():
+    pytest.importorskip("numba")
+    from flexarm.controllers import CompiledController
+
+    env = FlexArmEnv(residual=CompiledController(_constant_law), episode_length=0.05)
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match=r"cannot pickle FlexArmEnv\(residual, .*\): its base law "
+                                        r"CompiledController\('_constant_law'.* does not pickle"):
+        pickle.dumps(env)

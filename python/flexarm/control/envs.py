@@ -44,7 +44,9 @@ Episode
     (:class:`flexarm.NumericalInstabilityError`: a non-finite or exploding state, or a Newton step of
     the trapezoidal rule that does not converge); that step's reward is ``-instability_penalty``
     (default 1000) and its observation is the one of the last completed plant step.  Stepping an
-    ended episode raises ``RuntimeError``; call ``reset()``.
+    ended episode raises ``RuntimeError``; call ``reset()``.  ``gymnasium.make`` honours
+    ``episode_length`` too: the environment is registered without a ``TimeLimit`` (it truncates by
+    itself), and ``env.spec.max_episode_steps`` is :attr:`FlexArmEnv.max_steps`, 1000 by default.
 Reset
     ``reset(seed=...)`` builds a fresh simulator at the configuration's initial state (that of
     ``flexarm.Simulator(config)`` at t = 0), so that equal seeds and equal actions give identical
@@ -55,18 +57,36 @@ Info
     step: the held action in direct mode, base law + residual in residual mode), ``action`` (the
     clipped action), ``cost`` (the three weighted terms of the reward, before the sign and the
     control period) and, after a failure, ``error`` (the exception's message).
+Rendering
+    ``render_mode="rgb_array"``: every frame shows the whole reach of the arm (a square of half-side
+    L1 + L2 around the base), so all frames have one size and ``gymnasium.wrappers.RecordVideo`` can
+    write them (it needs moviepy).
+Close
+    ``close()`` releases the simulator; ``step()``, ``reset()`` and ``render()`` raise ``RuntimeError``
+    after it, naming the environment.
+Pickling
+    An environment pickles (and copies with ``copy.deepcopy``) at the same state: the pickle holds its
+    constructor's arguments, its random generator, its ``spec`` and the episode so far (the initial
+    state and the actions), and unpickling rebuilds it and replays the episode, so that the next steps
+    are those the original would take, bit for bit (replaying costs what the episode so far cost).  A
+    base law of your own must pickle (a compiled one does not: the pickle refuses with a TypeError)
+    and keep its state in its state vector; if the replay does not reproduce the state (a law with a
+    state outside it) the state itself is set, and the next steps agree to round-off only.
 """
 from __future__ import annotations
 
+import copy
 import math
 import numbers
-from typing import Any, Dict, Mapping, Optional, Tuple, Union
+import pickle
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
 try:
     import gymnasium
     from gymnasium import spaces
+    from gymnasium.envs.registration import EnvSpec
 except ModuleNotFoundError as err:  # pragma: no cover - depends on the installation
     raise ModuleNotFoundError(f"flexarm.envs needs gymnasium ({err}); install it with "
                               "pip install \"gymnasium>=1.0\" (or the project's gym extra)",
@@ -154,6 +174,12 @@ class FlexArmEnv(gymnasium.Env):
                  observe_oracle: bool = False, init_angle_noise: float = 0.0,
                  instability_penalty: float = 1000.0, render_mode: Optional[str] = None) -> None:
         super().__init__()
+        # the constructor's arguments as given: a pickle rebuilds the environment from them
+        self._args: Dict[str, Any] = dict(
+            config=config, residual=residual, control_period=control_period, episode_length=episode_length,
+            tau_max=tau_max, f_max=f_max, w_e=w_e, w_v=w_v, w_u=w_u, observe_oracle=observe_oracle,
+            init_angle_noise=init_angle_noise, instability_penalty=instability_penalty, render_mode=render_mode)
+        self._closed = False
         self.config = paper_config() if config is None else config
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
@@ -219,14 +245,40 @@ class FlexArmEnv(gymnasium.Env):
         self._steps = 0
         self._done: Optional[str] = None
         self._obs: Optional[np.ndarray] = None
+        # the episode so far, replayed by a pickle: the perturbed initial state (None: unperturbed) and
+        # the clipped actions of its steps (the failing one included)
+        self._start: Optional[np.ndarray] = None
+        self._actions: List[np.ndarray] = []
 
     # ------------------------------------------------------------------ helpers
     @property
     def simulator(self) -> Simulator:
         """The simulator of the current episode (its state is a live numpy view)."""
+        self._check_open("simulator")
         if self._sim is None:  # pragma: no cover - set in __init__
             raise RuntimeError("no simulator; call reset()")
         return self._sim
+
+    @property
+    def spec(self) -> Optional[EnvSpec]:
+        """The specification ``gymnasium.make`` made the environment from, or None.  Its
+        ``max_episode_steps`` is :attr:`max_steps` (episode_length in control periods): the environment
+        truncates by itself, and is registered without a TimeLimit."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: Optional[EnvSpec]) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = copy.copy(value)
+            value.max_episode_steps = self.max_steps
+        self._spec = value
+
+    _spec: Optional[EnvSpec] = None
+
+    def _check_open(self, call: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"{call} on a closed environment: {self!r} was closed by close(); "
+                               "make a new one (FlexArmEnv(...) or gymnasium.make(...))")
 
     def _new_simulator(self) -> Simulator:
         sim = Simulator(self.config, controller=self.controller)
@@ -254,6 +306,7 @@ class FlexArmEnv(gymnasium.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         """Start an episode at the initial state (perturbed when ``init_angle_noise > 0``)."""
+        self._check_open("reset()")
         super().reset(seed=seed)
         if options is not None and not isinstance(options, Mapping):
             raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
@@ -269,6 +322,10 @@ class FlexArmEnv(gymnasium.Env):
             y = sim.state.copy()
             y[sim.layout["theta"]] += self.np_random.uniform(-self.init_angle_noise, self.init_angle_noise, 2)
             sim.set_state(y)
+            self._start = y
+        else:
+            self._start = None
+        self._actions = []
         self._steps = 0
         self._done = None
         m = measurement_vector(sim)
@@ -278,6 +335,7 @@ class FlexArmEnv(gymnasium.Env):
 
     def step(self, action):
         """Hold the action for one control period; return (obs, reward, terminated, truncated, info)."""
+        self._check_open("step()")
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         if self._done is not None:
@@ -294,6 +352,7 @@ class FlexArmEnv(gymnasium.Env):
             raise ValueError(f"the action must be finite, got {a.tolist()}")
         a = np.clip(a, -1.0, 1.0)
         sim = self.simulator
+        self._actions.append(a)
         sim.hold(a * self._scale, self._hold_mode)
         try:
             sim.step(self.substeps)
@@ -317,6 +376,7 @@ class FlexArmEnv(gymnasium.Env):
 
     def render(self) -> Optional[np.ndarray]:
         """The arm at the current state as an RGB array (render_mode "rgb_array"), else None."""
+        self._check_open("render()")
         if self.render_mode != "rgb_array":
             return None
         from ..viz.animation import _frames
@@ -333,7 +393,64 @@ class FlexArmEnv(gymnasium.Env):
                        tip=np.array([[u1[0, -1], u2[0, -1]]]), tip_velocity=z2, tau=z2, f=z2,
                        a=np.zeros(1), a_hat=np.zeros(1), W=np.zeros((1, 0)), b=z2, V=np.zeros(1),
                        config=self.config)
-        return next(_frames(snap, np.array([0]), 1.0, 80))
+        # the whole reach of the arm, whatever its pose: one view, and one frame size, for every frame
+        reach = float(snap.x1[-1] + snap.x2[-1])
+        return next(_frames(snap, np.array([0]), 1.0, 80, extent=((-reach, -reach), (reach, reach))))
+
+    def close(self) -> None:
+        """Release the simulator.  The environment cannot be used after it: step(), reset() and
+        render() raise RuntimeError.  Closing again does nothing."""
+        self._closed = True
+        self._sim = None
+        super().close()
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> Dict[str, Any]:
+        """What a pickle holds: the constructor's arguments, the random generator, the specification
+        and the episode so far (its initial state and actions), not the simulator."""
+        if self.controller is not None:
+            try:
+                pickle.dumps(self.controller)
+            except Exception as err:
+                raise TypeError(f"cannot pickle {self!r}: its base law {self.controller!r} does not pickle "
+                                f"({type(err).__name__}: {err}); a Python Controller whose attributes pickle "
+                                "does, or rebuild the environment from its arguments") from err
+        episode = None
+        if not self._closed and self._obs is not None:
+            sim = self.simulator
+            episode = {"start": self._start, "actions": list(self._actions), "steps": self._steps,
+                       "done": self._done, "obs": self._obs, "state": sim.state.copy(), "time": sim.time}
+        return {"args": self._args, "closed": self._closed, "spec": self._spec, "episode": episode,
+                "np_random": self._np_random, "np_random_seed": self._np_random_seed}
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        """Rebuild the environment from its arguments and replay the episode so far: the same state,
+        bit for bit, as when it was pickled (see the module docstring)."""
+        self.__init__(**state["args"])  # type: ignore[misc]
+        self._spec = state["spec"]
+        self._np_random, self._np_random_seed = state["np_random"], state["np_random_seed"]
+        if state["closed"]:
+            self.close()
+            return
+        episode = state["episode"]
+        if episode is None:
+            return
+        sim = self.simulator
+        self._fresh = False
+        if episode["start"] is not None:
+            sim.set_state(episode["start"])
+        try:
+            for a in episode["actions"]:
+                sim.hold(a * self._scale, self._hold_mode)
+                sim.step(self.substeps)
+        except Exception:  # the failing step of a failed episode: it fails again (or see below)
+            pass
+        if not (sim.time == episode["time"] and np.array_equal(sim.state, episode["state"], equal_nan=True)):
+            # a law whose outputs depend on more than its state vector: no replay reproduces it, the
+            # state itself is set (then the next steps agree to round-off, the solver being fresh)
+            sim.set_state(episode["state"], time=episode["time"])
+        self._start, self._actions = episode["start"], list(episode["actions"])
+        self._steps, self._done, self._obs = episode["steps"], episode["done"], episode["obs"]
 
     def __repr__(self) -> str:
         mode = "residual" if self.residual else "direct"
@@ -343,5 +460,6 @@ class FlexArmEnv(gymnasium.Env):
 
 
 if ENV_ID not in gymnasium.registry:
-    # the default episode is 5 s of 5 ms actions: 1000 steps (the environment truncates by itself too)
-    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv", max_episode_steps=1000)
+    # no TimeLimit: the environment truncates by itself at episode_length, whatever make() is given
+    # (the default episode is 5 s of 5 ms actions: 1000 steps, which env.spec.max_episode_steps reports)
+    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv")

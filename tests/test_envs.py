@@ -402,6 +402,11 @@ def test_a_closed_env_says_so(make):
         env.reset(seed=0)
     with pytest.raises(RuntimeError, match=r"render\(\) on a closed environment"):
         env.unwrapped.render()
+    with pytest.raises(RuntimeError, match=r"env.simulator on a closed environment"):
+        env.unwrapped.simulator
+    made = rf" \(made as {ENV_ID}\)" if make else ""                # and how it was made
+    with pytest.raises(RuntimeError, match=rf"f_max = 20 N\){made} was closed by close\(\)"):
+        env.step(np.zeros(4))
 
 
 def _roundtrip(env):

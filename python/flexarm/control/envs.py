@@ -254,7 +254,7 @@ class FlexArmEnv(gymnasium.Env):
     @property
     def simulator(self) -> Simulator:
         """The simulator of the current episode (its state is a live numpy view)."""
-        self._check_open("simulator")
+        self._check_open("env.simulator")
         if self._sim is None:  # pragma: no cover - set in __init__
             raise RuntimeError("no simulator; call reset()")
         return self._sim
@@ -277,7 +277,8 @@ class FlexArmEnv(gymnasium.Env):
 
     def _check_open(self, call: str) -> None:
         if self._closed:
-            raise RuntimeError(f"{call} on a closed environment: {self!r} was closed by close(); "
+            made = f" (made as {self._spec.id})" if self._spec is not None else ""
+            raise RuntimeError(f"{call} on a closed environment: {self!r}{made} was closed by close(); "
                                "make a new one (FlexArmEnv(...) or gymnasium.make(...))")
 
     def _new_simulator(self) -> Simulator:

@@ -476,12 +476,25 @@ def _constant_law(m, x, p, u, dx):
     u[0] = 0.0
 
 
-def test_a_compiled_base_law_refuses_to_pickle_clearly():
+def test_a_compiled_base_law_pickles_and_a_base_law_that_cannot_is_refused_clearly():
     pytest.importorskip("numba")
-    from flexarm.controllers import CompiledController
+    from flexarm.controllers import CompiledController, Controller
 
-    env = FlexArmEnv(residual=CompiledController(_constant_law), episode_length=0.05)
+    env = FlexArmEnv(residual=CompiledController(_constant_law, params=[1.0]), episode_length=0.05)
     env.reset(seed=0)
-    with pytest.raises(TypeError, match=r"cannot pickle FlexArmEnv\(residual, .*\): its base law "
-                                        r"CompiledController\('_constant_law'.* does not pickle"):
+    env.step(np.zeros(4))
+    copy = _roundtrip(env)   # the law's function by reference, its parameters; compiled again on use
+    np.testing.assert_array_equal(copy.step(np.full(4, 0.1))[0], env.step(np.full(4, 0.1))[0])
+
+    class Holder(Controller):
+        def __init__(self):
+            self.gain = lambda e: -e   # a lambda does not pickle
+
+        def compute(self, m, x):
+            return (self.gain(m.e1), 0.0, 0.0, 0.0), 0.0, None
+
+    env = FlexArmEnv(residual=Holder(), episode_length=0.05)
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match=r"cannot pickle FlexArmEnv\(residual, .*\): its base law .*Holder.* does not "
+                                        r"pickle"):
         pickle.dumps(env)

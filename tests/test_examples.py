@@ -117,10 +117,15 @@ def _guide_snippets():
 
 def test_the_guide_snippets_run(capsys):
     snippets = _guide_snippets()
-    assert len(snippets) == 4
+    assert len(snippets) == 5
     scope = {}
     exec(compile(snippets[0], "controllers.md[python law]", "exec"), scope)
     assert scope["res"].diagnostics["controller"] == "MyLaw" and np.all(scope["res"].a_hat == 2.0)
+    exec(compile(snippets[1], "controllers.md[plants and reads]", "exec"), scope)   # goes on from the first
+    assert scope["res"].diagnostics["controller"] == "MyPD" and scope["MyPD"].plants == ("two_link",)
+    pd = flexarm.Simulator(scope["cfg"].replace(**{"controller.kind": "pd"})).run()
+    np.testing.assert_allclose(scope["res"].theta, pd.theta, rtol=0, atol=1e-12)   # the built-in "pd" gains
+    snippets = snippets[:1] + snippets[2:]
     scope = {}
     exec(compile(snippets[2], "controllers.md[hold]", "exec"), scope)
     assert scope["sim"].time == pytest.approx(0.05) and scope["sim"].theta[0] > 0   # pushed forward

@@ -69,8 +69,8 @@ Pickling
     constructor's arguments, its random generator, its ``spec`` and the episode so far (the initial
     state and the actions), and unpickling rebuilds it and replays the episode, so that the next steps
     are those the original would take, bit for bit (replaying costs what the episode so far cost).  A
-    base law of your own must pickle (a compiled one does not: the pickle refuses with a TypeError)
-    and keep its state in its state vector; if the replay does not reproduce the state (a law with a
+    base law of your own must pickle (a compiled one does, its function by reference; one that does
+    not is refused with a TypeError) and keep its state in its state vector; if the replay does not reproduce the state (a law with a
     state outside it) the state itself is set, and the next steps agree to round-off only.
 """
 from __future__ import annotations

@@ -514,8 +514,17 @@ def test_failed_rows_are_computed_again_on_resume(tmp_path):
     (a failure is what happened to a run, not a property of its point); unstable rows are kept."""
     flaky = {"on": True}
 
+    class Flaky(_Raises):  # what makes it fail is private state, not a part of the law's identity
+        def __init__(self, heavy):
+            super().__init__(heavy)
+            self._flaky = flaky
+
+        def compute(self, m, x):
+            self.heavy = self.heavy and self._flaky["on"]
+            return super().compute(m, x)
+
     def factory(cfg):
-        return _Raises(flaky["on"] and cfg.plant.mt > 2)
+        return Flaky(cfg.plant.mt > 2)
 
     grid = {"plant.mt": [1.5, 2.5], "time.dt": [5e-4]}
     first = flexarm.sweep(BASE, grid=grid, metrics=["final_a"], controller=factory, store=tmp_path / "s")
@@ -572,15 +581,18 @@ def test_a_store_in_use_is_refused_and_a_half_made_store_resumes(tmp_path):
     assert flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, store=store) == first
 
 
-@pytest.mark.parametrize("line, match", [("9999", "run '9999' of 0 ... 1"), ("²", "run '²'")])
+@pytest.mark.parametrize("line, match", [("9999", "run '9999' is not a run of 0 ... 1"), ("²", "run '²'")])
 def test_a_store_with_a_foreign_run_index_is_damaged(tmp_path, line, match):
+    """A line with a run index outside the sweep is reported and dropped (the runs it might have been
+    are all there, intact); the table is the sweep's own."""
     store = tmp_path / "s"
-    flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
+    first = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
     rows = (store / "rows.csv").read_text(encoding="utf-8").splitlines(keepends=True)
     rows.append(line + rows[1][rows[1].index(","):])
     (store / "rows.csv").write_text("".join(rows) + "\n", encoding="utf-8")   # and a blank line: harmless
-    with pytest.raises(SpecError, match=re.escape(match)):
-        flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
+    with pytest.warns(flexarm.sweeps.SweepStoreWarning, match=re.escape(match)):
+        again = flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0]}, metrics=["final_a"], store=store)
+    assert again == first and again.meta["computed"] == 0 and again.meta["damaged"] == 1
 
 
 def test_values_that_defeat_the_table_are_rows_or_clear_errors(tmp_path):

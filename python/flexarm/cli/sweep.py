@@ -31,7 +31,7 @@ def _dask_client(address: str):
 
 def _cmd_sweep(args) -> int:
 
-    from ..studies.sweeps import SweepError, SweepStore, sweep
+    from ..studies.sweeps import SweepError, sweep
 
     kwargs = _load_spec(args.spec)
     stem = os.path.splitext(os.path.basename(args.spec))[0]
@@ -39,16 +39,13 @@ def _cmd_sweep(args) -> int:
     if os.path.splitext(out)[1].lower() == ".csv" or (os.path.exists(out) and not os.path.isdir(out)):
         raise InputError(f"--out {out}: expected a directory (it receives {stem}.csv, its "
                          f"{stem}.meta.json and the store that lets a rerun resume)")
-    if args.restart:
-        for name in (SweepStore.MANIFEST, SweepStore.ROWS):
-            if os.path.isfile(os.path.join(out, name)):
-                os.remove(os.path.join(out, name))
     client = _dask_client(args.scheduler) if args.scheduler else None
     bar = _Progress(os.path.basename(args.spec), args.quiet)
     failure = None
     try:
+        # --restart discards the store under its lock (a store a live sweep holds is refused, untouched)
         table = sweep(**kwargs, client=client, workers=args.workers, progress=bar, store=out,
-                      strict=args.strict)
+                      strict=args.strict, restart=bool(args.restart))
     except SweepError as err:  # --strict: some runs are unstable or failed; the table is kept
         table, failure = err.table, err
     except ValueError as err:  # a bad grid or sample, or a store of another sweep
@@ -64,7 +61,11 @@ def _cmd_sweep(args) -> int:
              if client is not None else f"{meta['workers']} threads")
     what = (f"grid over {', '.join(meta['parameters'])}" if meta["kind"] == "grid"
             else f"Monte Carlo samples of {', '.join(meta['parameters'])} (seed {meta['seed']})")
-    path = table.to_csv(os.path.join(out, f"{stem}.csv"))
+    try:
+        path = table.to_csv(os.path.join(out, f"{stem}.csv"))
+    except OSError as err:  # e.g. a finished store read from read-only media: the table cannot be written there
+        raise InputError(f"--out {out}: cannot write {stem}.csv there ({err.strerror or err}): use another "
+                         "--out, or copy the store to a writable directory") from None
     counts = meta["status"]
     status = ", ".join(f"{v} {k}" for k, v in counts.items())
     if args.json:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import errno
 import hashlib
 import io
 import json
@@ -13,12 +14,13 @@ import math
 import os
 import socket
 import threading
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+import warnings
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ..analysis.summary import jsonable
-from .sweep_spec import STATUS_COLUMNS, SpecError, _is_number
+from .sweep_spec import STATUS_COLUMNS, STATUSES, SpecError, _is_number
 from ..config import (Config, ConfigError, field_info)
 
 # ---------------------------------------------------------------------------------------------
@@ -265,27 +267,196 @@ class SweepTable:
 # the store of a resumable sweep
 
 
+class SweepStoreWarning(UserWarning):
+    """A sweep store held damaged rows: they were dropped and their runs are computed again."""
+
+
+#: Why a directory cannot be written (errno), for the messages of a read-only store.
+_READ_ONLY = (errno.EROFS, errno.EACCES, errno.EPERM)
+
+
+def _os_reason(err: OSError) -> str:
+    """What an OSError says, without its errno prefix and file name (the message names the file)."""
+    if isinstance(err, IsADirectoryError):
+        return "it is a directory, expected a file"
+    if isinstance(err, NotADirectoryError):
+        return "a part of the path is a file, expected a directory"
+    return err.strerror or type(err).__name__
+
+
 def _write_atomic(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it, renamed over ``path`` once it is
+    complete; a write that fails (a full disk, ...) removes the temporary file and leaves ``path`` as
+    it was."""
     tmp = f"{path}.{os.getpid()}.{threading.get_ident()}.part"
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.remove(tmp)
+        except OSError:
+            pass  # never made, or already renamed
+        raise
+
+
+def _stable(value: Any, depth: int = 0) -> str:
+    """``repr(value)`` in a form that is the same in every process (no memory addresses): the part of
+    a law's identity that its attributes give."""
+    from ..config import Config
+    from ..control.controllers import Controller
+
+    if depth > 8:
+        return "..."
+    if value is None or isinstance(value, (bool, str, bytes)):
+        return repr(value)
+    if isinstance(value, np.bool_):
+        return repr(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return repr(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, np.ndarray):
+        return f"array({_stable(value.tolist(), depth + 1)})"
+    if isinstance(value, Config):
+        return f"Config(sha256 {hashlib.sha256(value.to_toml().encode('utf-8')).hexdigest()[:12]})"
+    if isinstance(value, Controller):
+        return law_identity(value)
+    if isinstance(value, (list, tuple)):
+        inner = ", ".join(_stable(v, depth + 1) for v in value)
+        return f"[{inner}]" if isinstance(value, list) else f"({inner}{',' if len(value) == 1 else ''})"
+    if isinstance(value, (set, frozenset)):
+        return "{" + ", ".join(sorted(_stable(v, depth + 1) for v in value)) + "}"
+    if isinstance(value, Mapping):
+        items = sorted((_stable(k, depth + 1), _stable(v, depth + 1)) for k, v in value.items())
+        return "{" + ", ".join(f"{k}: {v}" for k, v in items) + "}"
+    if callable(value) and hasattr(value, "__qualname__"):  # a function, a class
+        return f"<{type(value).__name__} {value.__qualname__}>"
+    text = repr(value)
+    return f"<{type(value).__qualname__}>" if " at 0x" in text or text.startswith("<") else text
+
+
+def law_identity(law: Any) -> str:
+    """What a sweep's store records of a law of your own, e.g. ``"MyLaw(k=1.0)"``: its class's qualified
+    name and, in this order of preference, what its ``sweep_identity()`` returns, a compiled law's
+    function name, parameters, state size, initial state and ``uses_oracle``, its ``params`` attribute,
+    or its public instance attributes (not starting with ``_``), each in a stable form (docs/sweeps.md)."""
+    from ..control.controllers import CompiledController
+
+    name = type(law).__qualname__
+    hook = getattr(law, "sweep_identity", None)
+    if callable(hook):
+        return f"{name}({_stable(hook())})"
+    if isinstance(law, CompiledController):
+        fn = getattr(law.law, "py_func", law.law)
+        return (f"{name}({getattr(fn, '__qualname__', repr(fn))}, name={law.name!r}, "
+                f"params={_stable(law.params.tolist())}, state_size={law.state_size}, "
+                f"initial_state={_stable(law.initial_state())}, uses_oracle={law.uses_oracle})")
+    params = getattr(law, "params", None)
+    if params is not None and not callable(params):
+        return f"{name}(params={_stable(params)})"
+    attrs = vars(law) if hasattr(law, "__dict__") else {}
+    return f"{name}(" + ", ".join(f"{k}={_stable(v)}" for k, v in sorted(attrs.items())
+                                  if not k.startswith("_")) + ")"
+
+
+def laws_identity(identities: Sequence[Optional[str]]) -> Tuple[str, str]:
+    """(description, hash) of the laws of a sweep's runs (None: a run without one): the description
+    names the distinct laws (at most three), the hash covers every run's."""
+    distinct = list(dict.fromkeys(i for i in identities if i is not None))
+    text = "; ".join(distinct[:3]) + (f" and {len(distinct) - 3} other laws" if len(distinct) > 3 else "")
+    if len(distinct) > 1:
+        text = f"{len(distinct)} laws, one per run: {text}"
+    digest = hashlib.sha256(json.dumps(list(identities)).encode("utf-8")).hexdigest()
+    return text or "no law (no run has one)", digest
+
+
+def _short(text: Any, limit: int = 160) -> str:
+    text = str(text)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _toml_fields(text: Any) -> Dict[str, str]:
+    """The fields of a configuration's TOML (as :meth:`Config.to_toml` writes it), dotted name ->
+    value text: what two base configurations are compared by, to name the fields that differ."""
+    out: Dict[str, str] = {}
+    section = ""
+    for line in str(text or "").splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        if line.startswith("[") and line.endswith("]"):
+            section = line.strip("[]").strip() + "."
+            continue
+        key, eq, value = line.partition("=")
+        if eq:
+            out[section + key.strip()] = value.strip()
+    return out
+
+
+def _differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> List[str]:
+    """What differs between a stored manifest and this sweep's, each as a phrase naming it."""
+    out: List[str] = []
+    if old.get("kind") != new.get("kind"):
+        out.append(f"it holds a {old.get('kind')} sweep, this is a {new.get('kind')} sweep")
+    a, b = _toml_fields(old.get("base")), _toml_fields(new.get("base"))
+    fields = [k for k in dict.fromkeys([*a, *b]) if a.get(k) != b.get(k)]
+    if fields:
+        shown = "; ".join(f"{k} = {a.get(k, '(none)')} there, {b.get(k, '(none)')} here" for k in fields[:3])
+        more = f" and {len(fields) - 3} other fields" if len(fields) > 3 else ""
+        out.append(f"its base configuration differs ({shown}{more})")
+    elif old.get("base") != new.get("base"):
+        out.append("its base configuration differs")
+    if old.get("parameters") != new.get("parameters"):
+        out.append(f"it varies {', '.join(map(str, old.get('parameters') or []))}; this sweep varies "
+                   f"{', '.join(map(str, new.get('parameters') or []))}")
+    elif old.get("spec") != new.get("spec") and old.get("kind") == new.get("kind"):
+        kind = str(new.get("kind"))
+        was = dict((old.get("spec") or {}).get(kind) or {})
+        now = dict((new.get("spec") or {}).get(kind) or {})
+        for name in dict.fromkeys([*was, *now]):
+            if was.get(name) != now.get(name):
+                out.append(f"its {kind} has {name} = {_short(json.dumps(was.get(name)))}; this sweep's has "
+                           f"{_short(json.dumps(now.get(name)))}")
+    for key, what in (("seed", "seed"), ("n", "number of runs")):
+        if old.get(key) != new.get(key) and old.get("kind") == new.get("kind"):
+            out.append(f"its {what} is {old.get(key)}, this sweep's {new.get(key)}")
+    if old.get("metrics") != new.get("metrics"):
+        out.append(f"its metrics are {', '.join(map(str, old.get('metrics') or []))}; this sweep's are "
+                   f"{', '.join(map(str, new.get('metrics') or []))}")
+    if old.get("controller_hash") != new.get("controller_hash"):
+        builtin = "the built-in law (controller.kind)"
+        if "controller_hash" not in old:
+            out.append(f"it was made by a flexarm that did not record a law of your own; this sweep uses "
+                       f"{_short(new.get('controller') or builtin)}: start it over (--restart, or restart=True)")
+        else:
+            made, uses = str(old.get("controller") or builtin), str(new.get("controller") or builtin)
+            if made == uses:  # the same laws named, another one in some run
+                uses = f"{_short(uses)}, with another law in some runs"
+            out.append(f"it was made with controller {_short(made)}; this sweep uses {_short(uses)}")
+    return out
 
 
 class SweepStore:
     """A directory that holds a sweep while it runs, so that a rerun computes only what is missing.
 
     ``manifest.json``: what the sweep is (its hash, over the base configuration, the varied
-    names, every run's values and the metrics), the flexarm version, the seed, the varied names and
-    the metrics; ``rows.csv``: a header, then one line per finished run, appended (and flushed) as
-    each run finishes, in completion order; a later line for a run supersedes an earlier one.  A
-    line cut short by a kill is dropped when the store is opened again, and rows whose status is
+    names, every run's values, the metrics and a law of your own, see :func:`law_identity`), the
+    flexarm version, the seed, the varied names, the metrics and the law; ``rows.csv``: a header,
+    then one line per finished run, appended (and flushed) as each run finishes, in completion order;
+    a later line for a run supersedes an earlier one.  A line cut short by a kill is dropped when the
+    store is opened again; every other line is checked cell by cell against its column (the run
+    index, the run's own values, a status, a number, ...), and a damaged one is reported
+    (:class:`SweepStoreWarning`), dropped and its run computed again.  Rows whose status is
     ``"failed"`` (an exception, a lost task) are computed again; invalid, refused and unstable rows
-    are results and are kept.  One sweep at a time uses a store (a lock file, ``.lock``).  Opening
-    a store that holds another sweep, or one made by another flexarm version, raises
-    :class:`SpecError`.
+    are results and are kept.  One sweep at a time uses a store: it holds the lock file ``.lock``
+    from :meth:`open` until :meth:`close`, and every step that changes or discards the store
+    (:meth:`discard`, ``restart``) takes it first.  A finished store on read-only media can still be
+    read.  Opening a store that holds another sweep, or one made by another flexarm version, and
+    every problem of the directory itself raise :class:`SpecError` naming the path.
     """
 
     MANIFEST = "manifest.json"
@@ -299,12 +470,20 @@ class SweepStore:
         self.path = os.fspath(path)
         if not self.path:
             raise SpecError("store = '' is not a directory name: expected a path (it is created if missing)")
+        if os.path.islink(self.path) and not os.path.exists(self.path):
+            raise SpecError(f"store = {self.path!r} is a symbolic link to {os.readlink(self.path)!r}, which "
+                            "does not exist: expected a directory (it is created if missing)")
         if os.path.exists(self.path) and not os.path.isdir(self.path):
             raise SpecError(f"store = {self.path!r} is a file: expected a directory (it is created "
                             "if missing)")
         self._fh: Any = None
         self._lock_fh: Any = None
+        self._locked = False
         self._lock = threading.Lock()
+        #: Why the store cannot be written (a read-only directory), or None.
+        self.read_only: Optional[str] = None
+        #: The damaged lines found by the last :meth:`open` or :meth:`rows` (line number, why).
+        self.damaged: List[Tuple[int, str]] = []
 
     @property
     def manifest_path(self) -> str:
@@ -314,124 +493,326 @@ class SweepStore:
     def rows_path(self) -> str:
         return os.path.join(self.path, self.ROWS)
 
+    def _error(self, what: str, err: OSError, name: str = "") -> SpecError:
+        """The store's error for an OSError: the path, what was being done, what is wrong."""
+        where = os.path.join(self.path, name) if name else self.path
+        hint = ("make it writable, or use another directory" if err.errno in _READ_ONLY
+                else "free some space, or use another directory" if err.errno == errno.ENOSPC
+                else "use another directory")
+        return SpecError(f"store {self.path}: cannot {what} {where} ({_os_reason(err)}): {hint}")
+
     def manifest(self) -> Optional[Dict[str, Any]]:
         """The stored manifest, or None for a new (or empty) directory."""
-        if not os.path.exists(self.manifest_path):
+        if not os.path.lexists(self.manifest_path):
             return None
         try:
             with open(self.manifest_path, "r", encoding="utf-8") as fh:
                 data = json.load(fh)
         except (OSError, ValueError) as err:
-            raise SpecError(f"store {self.path}: cannot read {self.MANIFEST} ({err}): not a sweep "
+            why = _os_reason(err) if isinstance(err, OSError) else str(err)
+            raise SpecError(f"store {self.path}: cannot read {self.MANIFEST} ({why}): not a sweep "
                             "store, or a damaged one; use another directory") from None
         if not isinstance(data, dict) or data.get("format") != self.FORMAT:
             raise SpecError(f"store {self.path}: {self.MANIFEST} is not a flexarm sweep manifest; use "
                             "another directory")
         return data
 
+    def _make_directory(self) -> None:
+        try:
+            os.makedirs(self.path, exist_ok=True)
+        except OSError as err:
+            if not os.path.isdir(self.path):
+                raise self._error("create the directory", err) from None
+
     def _take_lock(self) -> None:
+        """Hold the store's lock (an exclusive flock of ``.lock``), or refuse: another sweep holds it.
+        In a directory that cannot be written, a shared lock of an existing lock file (a reader
+        waits for no one, but a sweep that writes is seen), or none: the store is read-only."""
+        if self._locked:
+            return
         try:
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX: no lock
+            self._locked = True
             return
-        fh = open(os.path.join(self.path, self.LOCK), "a+", encoding="utf-8")
+        lock_path = os.path.join(self.path, self.LOCK)
+        write = True
         try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            who = fh.read().strip() or "another process"
-            fh.close()
-            raise SpecError(f"store {self.path} is in use by another sweep ({who}): wait for it to "
-                            "finish, or use another directory") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
-        fh.flush()
+            fh = open(lock_path, "a+", encoding="utf-8")
+        except OSError as err:
+            if err.errno not in _READ_ONLY:
+                raise self._error("open the lock file", err, self.LOCK) from None
+            self.read_only = _os_reason(err)
+            write = False
+            try:
+                fh = open(lock_path, "r", encoding="utf-8")
+            except FileNotFoundError:
+                fh = None
+            except OSError as err2:
+                raise self._error("open the lock file", err2, self.LOCK) from None
+        if fh is not None:
+            try:
+                fcntl.flock(fh.fileno(), (fcntl.LOCK_EX if write else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                who = fh.read().strip() or "another process"
+                fh.close()
+                raise SpecError(f"store {self.path} is in use by another sweep ({who}): wait for it to "
+                                "finish, or use another directory") from None
+            if write:
+                fh.seek(0)
+                fh.truncate()
+                fh.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
+                fh.flush()
         self._lock_fh = fh
+        self._locked = True
 
-    def open(self, manifest: Mapping[str, Any], header: Sequence[str]) -> Dict[int, List[str]]:
-        """Start or resume (holding the store's lock until :meth:`close`): check (or write) the
-        manifest; return the rows that need no new run, by run index."""
-        os.makedirs(self.path, exist_ok=True)
+    def _check_writable(self, what: str) -> None:
+        if self.read_only is not None:
+            raise SpecError(f"store {self.path} is read-only ({self.read_only}): cannot {what}; make it "
+                            "writable, or copy it to another directory")
+
+    def discard(self) -> None:
+        """Remove the stored sweep (its manifest and rows), holding the store's lock: a store that a
+        live sweep holds is refused and left as it is.  A directory whose manifest is not a sweep's is
+        refused too (nothing is removed)."""
+        if not os.path.isdir(self.path):
+            return
+        held = self._locked
         self._take_lock()
         try:
+            self._discard_locked()
+        finally:
+            if not held:
+                self.close()
+
+    def _discard_locked(self) -> None:
+        if os.path.lexists(self.manifest_path):
+            self.manifest()  # refuses a directory that is not a sweep store
+        elif not os.path.lexists(self.rows_path):
+            return
+        self._check_writable("discard it")
+        for name in (self.MANIFEST, self.ROWS):
+            try:
+                os.remove(os.path.join(self.path, name))
+            except FileNotFoundError:
+                pass
+            except OSError as err:
+                raise self._error("remove", err, name) from None
+
+    def open(self, manifest: Mapping[str, Any], header: Sequence[str], kinds: Optional[Sequence[str]] = None,
+             values: Optional[Sequence[Sequence[str]]] = None, restart: bool = False) -> Dict[int, List[str]]:
+        """Start or resume (holding the store's lock until :meth:`close`): check (or write) the
+        manifest; return the rows that need no new run, by run index.  ``kinds`` and ``values``: what
+        each stored row is checked against (see :meth:`rows`); ``restart``: discard what the store
+        holds first (under the lock)."""
+        self._make_directory()
+        self._take_lock()
+        try:
+            if restart:
+                self._discard_locked()
             old = self.manifest()
             if old is None:
                 if self._has_rows():
                     raise SpecError(f"store {self.path}: {self.ROWS} holds runs but there is no "
                                     f"{self.MANIFEST}; use another directory")
+                self._check_writable("start a sweep in it")
                 # the manifest first: a kill before rows.csv exists leaves a store that resumes
-                _write_atomic(self.manifest_path, json.dumps(dict(manifest), indent=1, default=repr) + "\n")
+                self._write(self.MANIFEST, json.dumps(dict(manifest), indent=1, default=repr) + "\n")
             else:
-                for key, what in (("flexarm", "flexarm version"), ("spec_hash", "sweep")):
-                    if old.get(key) != manifest[key]:
-                        detail = (f"{old.get(key)} there, {manifest[key]} here" if key == "flexarm"
-                                  else f"its {', '.join(map(str, old.get('parameters', [])))} sweep of "
-                                       f"{old.get('n')} runs has hash {str(old.get(key))[:12]}, this one "
-                                       f"{manifest[key][:12]}")
-                        raise SpecError(f"store {self.path} holds another {what} ({detail}): resume with "
-                                        "the same specification, or use another directory")
+                if old.get("flexarm") != manifest["flexarm"]:
+                    raise SpecError(f"store {self.path} holds another flexarm version ({old.get('flexarm')} "
+                                    f"there, {manifest['flexarm']} here): resume with the same version, or "
+                                    "start over (--restart, or restart=True), or use another directory")
+                if old.get("spec_hash") != manifest["spec_hash"]:
+                    found = _differences(old, manifest) or [
+                        f"its {', '.join(map(str, old.get('parameters', [])))} sweep of {old.get('n')} runs has "
+                        f"hash {str(old.get('spec_hash'))[:12]}, this one {str(manifest['spec_hash'])[:12]}"]
+                    raise SpecError(f"store {self.path} holds another sweep ({'; '.join(found)}): resume with "
+                                    "the same specification, or start over (--restart, or restart=True), or use "
+                                    "another directory")
             if not self._has_rows():
-                _write_atomic(self.rows_path, _csv_line(header))
-            rows = self.rows(header, int(manifest["n"]))
+                if self.read_only is None:
+                    self._write(self.ROWS, _csv_line(header))
+                elif not os.path.exists(self.rows_path):
+                    return {}
+            rows = self.rows(header, int(manifest["n"]), kinds, values)
         except BaseException:
             self.close()
             raise
         return {i: r for i, r in rows.items() if r[header.index("status")] not in self.RETRY}
 
+    def _write(self, name: str, text: str) -> None:
+        try:
+            _write_atomic(os.path.join(self.path, name), text)
+        except OSError as err:
+            raise self._error("write", err, name) from None
+
     def _has_rows(self) -> bool:
         """Whether rows.csv exists with more than its header."""
         try:
-            with open(self.rows_path, "r", encoding="utf-8", newline="") as fh:
+            with open(self.rows_path, "rb") as fh:
                 fh.readline()
                 return bool(fh.readline().strip())
         except FileNotFoundError:
             return False
+        except OSError as err:
+            raise self._error("read", err, self.ROWS) from None
 
-    def rows(self, header: Sequence[str], n: int) -> Dict[int, List[str]]:
-        """Every stored row (the latest line of each run), by run index."""
-        with open(self.rows_path, "r", encoding="utf-8", newline="") as fh:
-            text = fh.read()
-        if text and not text.endswith("\n"):  # a line cut short by a kill: drop it
-            keep = text.rfind("\n") + 1
-            with open(self.rows_path, "r+", encoding="utf-8", newline="") as fh:
-                fh.truncate(len(text[:keep].encode("utf-8")))
-            text = text[:keep]
-        with _large_fields():
-            lines = [cells for cells in csv.reader(io.StringIO(text)) if cells]
-        if not lines or lines[0] != list(header):
+    def rows(self, header: Sequence[str], n: int, kinds: Optional[Sequence[str]] = None,
+             values: Optional[Sequence[Sequence[str]]] = None) -> Dict[int, List[str]]:
+        """Every stored row that is intact (the latest line of each run), by run index.
+
+        A line cut short by a kill (the last one, without its newline) is dropped.  Every other line
+        is checked: its number of cells, no NUL byte and valid UTF-8 in any cell, a run index of
+        0 ... n - 1, and with ``kinds`` (one per column: "run", "value", "status", "bool", "number",
+        "text") each cell against its column, the varied values against ``values[run]`` (the cells of
+        that run's values), ``unstable`` against ``status``.  A damaged line is dropped (its run is
+        computed again), reported as a :class:`SweepStoreWarning` and kept in :attr:`damaged`; when
+        the store is held and writable, the file is rewritten without it.
+        """
+        try:
+            with open(self.rows_path, "rb") as fh:
+                data = fh.read()
+        except OSError as err:
+            raise self._error("read", err, self.ROWS) from None
+        text = data.decode("utf-8", errors="surrogateescape")
+        cut = bool(text) and not text.endswith("\n")
+        if cut:  # a line cut short by a kill: drop it
+            text = text[:text.rfind("\n") + 1]
+        records = _records(text)
+        if not records or records[0][1] != list(header):
             raise SpecError(f"store {self.path}: {self.ROWS} has another header than this sweep's; use "
                             "another directory")
         done: Dict[int, List[str]] = {}
-        for k, cells in enumerate(lines[1:], start=2):
-            try:
-                i = int(cells[0]) if cells[0].isascii() and cells[0].isdigit() else -1
-            except ValueError:
-                i = -1
-            if len(cells) != len(header) or not 0 <= i < n:
-                raise SpecError(f"store {self.path}: {self.ROWS}, line {k} is damaged ({len(cells)} cells, "
-                                f"expected {len(header)}, run {cells[0]!r} of 0 ... {n - 1}); use another "
-                                "directory")
-            done[i] = cells  # a later line supersedes an earlier one (a failed run computed again)
+        kept: List[str] = [records[0][2]]
+        damaged: List[Tuple[int, str]] = []
+        todo = records[:0:-1]  # a stack: the records after the header, first on top
+        while todo:
+            line, cells, raw = todo.pop()
+            if not cells:
+                continue  # a blank line
+            why = _row_problem(cells, header, n, kinds, values)
+            if why is not None and raw.count("\n") > 1:  # e.g. an unbalanced quote swallowed the lines after it
+                parts = raw.splitlines(keepends=True)
+                with _large_fields():
+                    todo.extend((line + k, next(csv.reader([part]), []), part)
+                                for k, part in reversed(list(enumerate(parts))))
+                continue
+            if why is None:
+                i = int(cells[0])
+                done[i] = cells  # a later line supersedes an earlier one (a failed run computed again)
+                kept.append(raw)
+                continue
+            damaged.append((line, why))
+            j = _run_index(cells, n)
+            if j is not None:
+                done.pop(j, None)  # never an earlier line instead of a damaged later one: run it again
+        self.damaged = damaged
+        if (damaged or cut) and self._lock_fh is not None and self.read_only is None:
+            self._write(self.ROWS, "".join(kept))  # under the lock: the file holds intact lines only
+        if damaged:
+            shown = "; ".join(f"line {k}: {why}" for k, why in damaged[:3])
+            more = f"; and {len(damaged) - 3} more" if len(damaged) > 3 else ""
+            warnings.warn(SweepStoreWarning(
+                f"store {self.path}: {self.ROWS} holds {len(damaged)} damaged line"
+                f"{'s' if len(damaged) > 1 else ''} ({shown}{more}): "
+                f"{'dropped, ' if self.read_only is None else ''}their runs are computed again"), stacklevel=2)
         return done
 
     def append(self, cells: Sequence[str]) -> None:
         """Append one finished run (one write, flushed: a kill loses at most this line)."""
         with self._lock:
-            if self._fh is None:
-                self._fh = open(self.rows_path, "a", encoding="utf-8", newline="")
-            self._fh.write(_csv_line(cells))
-            self._fh.flush()
+            try:
+                if self._fh is None:
+                    self._fh = open(self.rows_path, "a", encoding="utf-8", newline="")
+                self._fh.write(_csv_line(cells))
+                self._fh.flush()
+            except OSError as err:
+                raise self._error(f"append run {cells[0]} to", err, self.ROWS) from None
 
     def close(self) -> None:
         """Close the rows file and release the lock."""
         with self._lock:
             if self._fh is not None:
-                self._fh.close()
+                try:
+                    self._fh.close()
+                except OSError:
+                    pass  # its lines were flushed one by one; what failed was reported then
                 self._fh = None
             if self._lock_fh is not None:
                 self._lock_fh.close()  # closing the file releases the flock
                 self._lock_fh = None
+            self._locked = False
+
+
+def _records(text: str) -> List[Tuple[int, List[str], str]]:
+    """The CSV records of ``text``: (first line number, cells, the record's text).  A record that the
+    reader cannot parse (e.g. an unbalanced quote) gives no cells; it spans its physical lines."""
+    lines = text.splitlines(keepends=True)
+    out: List[Tuple[int, List[str], str]] = []
+    reader = csv.reader(lines)
+    start = 0
+    with _large_fields():
+        while start < len(lines):
+            try:
+                cells = next(reader)
+            except StopIteration:
+                break
+            except csv.Error:
+                cells = ["\x00"]  # damaged: it fails every check
+            end = reader.line_num
+            out.append((start + 1, cells, "".join(lines[start:end])))
+            start = end
+    return out
+
+
+def _run_index(cells: Sequence[str], n: int) -> Optional[int]:
+    c = cells[0] if cells else ""
+    return int(c) if c.isascii() and c.isdigit() and int(c) < n else None
+
+
+def _is_float(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return cell.strip() == cell and cell != ""
+
+
+def _row_problem(cells: Sequence[str], header: Sequence[str], n: int, kinds: Optional[Sequence[str]],
+                 values: Optional[Sequence[Sequence[str]]]) -> Optional[str]:
+    """Why a stored row is damaged, or None when every cell is what its column holds."""
+    if len(cells) != len(header):
+        return f"{len(cells)} cells, expected {len(header)}"
+    for name, cell in zip(header, cells):
+        if "\x00" in cell:
+            return f"a NUL byte in {name}"
+        if any("\udc80" <= ch <= "\udcff" for ch in cell):
+            return f"bytes that are not UTF-8 in {name}"
+    i = _run_index(cells, n)
+    if i is None:
+        return f"run {_short(cells[0], 40)!r} is not a run of 0 ... {n - 1}"
+    if kinds is None:
+        return None
+    k_value = 0
+    for name, kind, cell in zip(header, kinds, cells):
+        if kind == "value":
+            expected = values[i][k_value] if values is not None else cell
+            k_value += 1
+            if cell != expected:
+                return f"{name} = {_short(cell, 40)!r}, expected run {i}'s {_short(expected, 40)!r}"
+        elif kind == "status" and cell not in STATUSES:
+            return f"status = {_short(cell, 40)!r}, expected one of {', '.join(STATUSES)}"
+        elif kind == "bool" and cell not in ("True", "False"):
+            return f"{name} = {_short(cell, 40)!r}, expected True or False"
+        elif kind == "number" and not _is_float(cell):
+            return f"{name} = {_short(cell, 40)!r}, expected a number (or nan)"
+    status = dict(zip(header, cells)).get("status")
+    unstable = dict(zip(header, cells)).get("unstable")
+    if status is not None and unstable is not None and (unstable == "True") != (status == "unstable"):
+        return f"unstable = {unstable} with status = {status}"
+    return None
 
 
 class _large_fields:
@@ -453,11 +834,14 @@ def _csv_line(cells: Sequence[Any]) -> str:
 
 
 def _spec_hash(base: Config, names: Sequence[str], rows: Sequence[Sequence[Any]],
-               metrics: Sequence[str]) -> str:
-    text = json.dumps({"base": base.to_toml(), "names": list(names),
-                       "rows": [[type(v).__name__, _cell(v)] for row in rows for v in row],
-                       "metrics": list(metrics)},
-                      sort_keys=True)
+               metrics: Sequence[str], controller_hash: Optional[str] = None) -> str:
+    """The identity of a sweep: its base, its varied names and every run's values, its metrics and,
+    for a law of your own, the hash of its runs' laws (:func:`laws_identity`; without one the hash
+    is what it was before laws were recorded, so those stores still resume)."""
+    what: Dict[str, Any] = {"base": base.to_toml(), "names": list(names),
+                            "rows": [[type(v).__name__, _cell(v)] for row in rows for v in row],
+                            "metrics": list(metrics)}
+    if controller_hash is not None:
+        what["controller"] = controller_hash
+    text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-

@@ -54,12 +54,12 @@ from .sweep_spec import (DEFAULT_METRICS, DISTRIBUTIONS, MAX_AUTO_CHUNK, MAX_RUN
                          STATUS_COLUMNS, STATUSES, SpecError, _check_count, _distribution, _field, _flatten,
                          _grid_rows, _is_number, _metrics, _parameters, _rows_with_reasons, _sample_rows,
                          _spec_kwargs, _validate, _value_list, known_metrics, load_spec)
-from .sweep_store import (SweepStore, SweepTable, _cell, _column, _csv_line, _large_fields,  # noqa: F401
-                          _parse_column, _spec_hash, _write_atomic)
+from .sweep_store import (SweepStore, SweepStoreWarning, SweepTable, _cell, _column, _csv_line,  # noqa: F401
+                          _large_fields, _parse_column, _spec_hash, _write_atomic, law_identity, laws_identity)
 from ..config import (Config, ConfigError, paper_config)
 
-__all__ = ["sweep", "SweepTable", "SweepStore", "SpecError", "SweepError", "load_spec", "DEFAULT_METRICS",
-           "DISTRIBUTIONS", "STATUSES", "known_metrics"]
+__all__ = ["sweep", "SweepTable", "SweepStore", "SweepStoreWarning", "SpecError", "SweepError", "load_spec",
+           "DEFAULT_METRICS", "DISTRIBUTIONS", "STATUSES", "known_metrics", "law_identity"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,7 +181,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
           client: Any = None, workers: Optional[int] = None, seed: Optional[int] = None,
           chunk_size: Optional[int] = None, n: Optional[int] = None,
           progress: Any = False, controller: Any = None, strict: bool = False,
-          store: Union[str, "os.PathLike[str]", None] = None) -> SweepTable:
+          store: Union[str, "os.PathLike[str]", None] = None, restart: bool = False) -> SweepTable:
     """Run a parameter grid or Monte Carlo samples over ``base_config``; a :class:`SweepTable`.
 
     Parameters
@@ -212,7 +212,8 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         :class:`~flexarm.controllers.Controller` shared by all runs, or a callable
         ``cfg -> Controller`` called once per run before any run starts.  Compiled laws
         (:class:`~flexarm.controllers.CompiledController`) run in parallel threads.  Local runs only
-        (not with ``client``).  A store does not record which law ran.
+        (not with ``client``).  A store records each run's law (:func:`law_identity`) and refuses
+        to resume with another.
     strict : bool
         False (default): every run that gives no result is a row (see ``status`` below) and the
         others are kept.  True: a value or a combination that is not a valid configuration raises
@@ -222,7 +223,11 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     store : path, optional
         A directory (:class:`SweepStore`) that receives every run as it finishes; rerunning the same
         sweep with the same store runs only the runs it does not hold yet and returns the whole
-        table (``table.meta["resumed"]`` counts the runs found there).
+        table (``table.meta["resumed"]`` counts the runs found there).  A store that holds another
+        sweep is refused, naming what differs.
+    restart : bool
+        With ``store``: discard what the store holds first (taking its lock: a store that a live
+        sweep holds is refused and left as it is).
 
     The column ``status`` of each row is ``"ok"``, ``"invalid"`` (its values make no valid
     configuration; ``error`` says why), ``"refused"`` (the simulator refuses it, e.g. an explicit
@@ -233,6 +238,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     """
     from .batch import (check_controllers, check_steps, check_steps_with, check_workers, execute,
                         explicit_limits, make_progress)
+    from ..analysis.summary import TEXT_KEYS
 
     base = paper_config() if base_config is None else base_config
     if not isinstance(base, Config):
@@ -244,6 +250,11 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     if not isinstance(strict, (bool, np.bool_)):
         raise TypeError(f"strict = {strict!r} has the wrong type ({type(strict).__name__}): expected "
                         "True or False")
+    if not isinstance(restart, (bool, np.bool_)):
+        raise TypeError(f"restart = {restart!r} has the wrong type ({type(restart).__name__}): expected "
+                        "True or False")
+    if restart and store is None:
+        raise TypeError("restart=True discards a store: give store=DIR too")
     the_store = SweepStore(store) if store is not None else None
     if grid is not None:
         if n is not None or seed is not None:
@@ -252,7 +263,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         names, rows, invalid = _grid_rows(grid, strict)
         kind, used_seed = "grid", None
     else:
-        if seed is None and the_store is not None:  # resume a sweep whose seed was drawn
+        if seed is None and the_store is not None and not restart:  # resume a sweep whose seed was drawn
             old = the_store.manifest()
             if old is not None and old.get("kind") == "samples" and isinstance(old.get("seed"), int):
                 seed = old["seed"]
@@ -309,8 +320,6 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     else:
         checked = check_steps_with(configs, controllers, on_refusal=on_refusal)
 
-    from ..analysis.summary import TEXT_KEYS
-
     header = ["run", *names, *STATUS_COLUMNS[:2], *metric_names, *STATUS_COLUMNS[2:]]
     m = len(metric_names)
     missing = ["" if name in TEXT_KEYS else "nan" for name in metric_names]
@@ -327,12 +336,30 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                             "base": base.to_toml()}
     done: Dict[int, List[str]] = {}
     if the_store is not None:
+        law_text: Optional[str] = None
+        law_hash: Optional[str] = None
+        if controllers is not None:  # a law of your own: what each run's is, in the sweep's identity
+            seen: Dict[int, str] = {}
+            law_text, law_hash = laws_identity([None if c is None else seen.setdefault(id(c), law_identity(c))
+                                           for c in controllers])
         manifest = {"format": SweepStore.FORMAT, "flexarm": meta["flexarm"],
-                    "spec_hash": _spec_hash(base, names, rows, metric_names), "kind": kind,
+                    "spec_hash": _spec_hash(base, names, rows, metric_names, law_hash), "kind": kind,
                     "parameters": list(names), "metrics": metric_names, "seed": used_seed,
-                    "n": len(rows), "spec": meta["spec"], "base": meta["base"]}
-        done = the_store.open(manifest, header)  # holds the store's lock until closed below
+                    "n": len(rows), "spec": meta["spec"], "base": meta["base"], "controller": law_text,
+                    "controller_hash": law_hash}
+        kinds = ["run", *["value"] * len(names), "status", "bool",
+                 *("text" if name in TEXT_KEYS else "number" for name in metric_names), "number", "text"]
+        # holds the store's lock until the table has been read back, below
+        values = [[_cell(v) for v in row] for row in rows]  # what each stored row's values must be
+        done = the_store.open(manifest, header, kinds, values, restart=bool(restart))
         meta.update(store=the_store.path, resumed=len(done))
+        if the_store.damaged:
+            meta["damaged"] = len(the_store.damaged)
+        if the_store.read_only is not None and len(done) < len(rows):
+            the_store.close()
+            raise SpecError(f"store {the_store.path} is read-only ({the_store.read_only}): it holds {len(done)} "
+                            f"of the {len(rows)} runs, and the other {len(rows) - len(done)} cannot be stored; "
+                            "make it writable, or copy it to another directory", None)
 
     entries: List[Any] = [None] * len(rows)
     reducer = _Reducer(metric_names)
@@ -364,24 +391,24 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                                        [checked[i] for i in todo], metric_names, threads, chunk_size, hook,
                                        limits, on_entry=keep)
             meta.update(backend="dask", workers=threads, chunk_size=size)
+        meta["wall_time"] = time.perf_counter() - start
+        meta["computed"] = len(todo)
+        for k, i in enumerate(todo):
+            entries[i] = computed[k]
+
+        # the table is parsed from the rows' cells, in memory or from the store: the same table whether a
+        # sweep ran at once or was resumed
+        if the_store is not None:
+            stored = the_store.rows(header, len(rows), kinds, values)
+            lost = [i for i in range(len(rows)) if i not in stored]
+            if lost:  # pragma: no cover - every run was written above
+                raise RuntimeError(f"store {the_store.path}: runs {lost[:5]} are missing after the sweep")
+            body = [stored[i] for i in range(len(rows))]
+        else:
+            body = [cells(i, e) for i, e in enumerate(entries)]
     finally:
         if the_store is not None:
             the_store.close()
-    meta["wall_time"] = time.perf_counter() - start
-    meta["computed"] = len(todo)
-    for k, i in enumerate(todo):
-        entries[i] = computed[k]
-
-    # the table is parsed from the rows' cells, in memory or from the store: the same table whether a
-    # sweep ran at once or was resumed
-    if the_store is not None:
-        stored = the_store.rows(header, len(rows))
-        lost = [i for i in range(len(rows)) if i not in stored]
-        if lost:  # pragma: no cover - every run was written above
-            raise RuntimeError(f"store {the_store.path}: runs {lost[:5]} are missing after the sweep")
-        body = [stored[i] for i in range(len(rows))]
-    else:
-        body = [cells(i, e) for i, e in enumerate(entries)]
     table = SweepTable({name: _parse_column([r[j] for r in body]) for j, name in enumerate(header)}, meta)
     table.meta["status"] = _status_counts(table["status"].tolist())
     if strict:

@@ -386,6 +386,12 @@ def _spec_kwargs(data: Mapping[str, Any], directory: str) -> Dict[str, Any]:
     if "grid" not in kwargs and "samples" not in kwargs:
         raise SpecError("expected a [grid] table (parameter grid) or a [samples] table (Monte "
                         "Carlo samples), found neither")
+    fixed = _flatten(changes) if changes else {}
+    for key in ("grid", "samples"):
+        for name in _flatten(kwargs[key]) if key in kwargs else ():
+            if name in fixed:  # the fixed value would be silently replaced by every run's
+                raise SpecError(f"[config] sets {name} = {fixed[name]!r} and [{key}] varies it: give it in one "
+                                "of them (the fixed value would apply to no run)", name)
     metrics = data.get("metrics")
     if metrics is not None:
         if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):

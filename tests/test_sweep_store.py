@@ -307,6 +307,8 @@ def _swallow(lines, header):          # an unbalanced quote: the reader would ta
     (_damage_cell("final_a", "abc"), "final_a = 'abc', expected a number"),
     (_damage_cell("final_a", ""), "final_a = '', expected a number"),
     (_damage_cell("steps", "1e"), "steps = '1e', expected a number"),
+    (_damage_cell("final_a", "1_000"), "final_a = '1_000', expected a number"),   # float() takes these
+    (_damage_cell("failure_time", " nan"), "failure_time = ' nan', expected a number"),
     (_damage_cell("plant.mt", "1.7"), "plant.mt = '1.7', expected run 0's '1.5'"),
     (_damage_cell("status", "okay"), "status = 'okay', expected one of ok, invalid"),
     (_damage_cell("unstable", "maybe"), "unstable = 'maybe', expected True or False"),

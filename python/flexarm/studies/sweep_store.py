@@ -1,6 +1,7 @@
 """What a sweep gives and keeps: :class:`SweepTable` (one row per run; CSV, pandas, xarray) and
 :class:`SweepStore`, the directory of a resumable sweep (``store=DIR``), whose identity is the hash of
-the base configuration's TOML, the varied names and values and the metrics (docs/sweeps.md).
+the base configuration's TOML, the varied names and values, the metrics and a law of your own
+(:func:`law_identity`); its lock, the checks of what it reads back, and its errors (docs/sweeps.md).
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import io
 import json
 import math
 import os
+import re
 import socket
 import threading
 import warnings
@@ -717,7 +719,8 @@ class SweepStore:
             warnings.warn(SweepStoreWarning(
                 f"store {self.path}: {self.ROWS} holds {len(damaged)} damaged line"
                 f"{'s' if len(damaged) > 1 else ''} ({shown}{more}): "
-                f"{'dropped, ' if self.read_only is None else ''}their runs are computed again"), stacklevel=2)
+                + (f"dropped, {'their runs are' if len(damaged) > 1 else 'its run is'} computed again"
+                   if self.read_only is None else "not used (the store is read-only)")), stacklevel=2)
         return done
 
     def append(self, cells: Sequence[str]) -> None:
@@ -772,12 +775,12 @@ def _run_index(cells: Sequence[str], n: int) -> Optional[int]:
     return int(c) if c.isascii() and c.isdigit() and int(c) < n else None
 
 
+#: A number as :func:`_cell` writes it: an int, a float's repr, inf or nan.
+_NUMBER = re.compile(r"-?(?:\d+(?:\.\d+)?(?:e[-+]\d+)?|inf|nan)")
+
+
 def _is_float(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return cell.strip() == cell and cell != ""
+    return _NUMBER.fullmatch(cell) is not None
 
 
 def _row_problem(cells: Sequence[str], header: Sequence[str], n: int, kinds: Optional[Sequence[str]],

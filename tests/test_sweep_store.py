@@ -390,6 +390,16 @@ def test_a_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch):
         assert run(store) == first
 
 
+def test_the_temporary_files_of_a_killed_write_are_removed_under_the_lock(tmp_path):
+    store = tmp_path / "s"
+    first = run(store)
+    for name in ("rows.csv.4242.1.part", "manifest.json.4242.1.part"):   # as a kill mid-write leaves them
+        (store / name).write_text("half")
+    (store / "notes.part").write_text("not the store's")
+    assert run(store) == first
+    assert sorted(os.listdir(store)) == [".lock", "manifest.json", "notes.part", "rows.csv"]
+
+
 def test_a_failed_append_is_the_stores_error(tmp_path, monkeypatch):
     store = tmp_path / "s"
     real = open

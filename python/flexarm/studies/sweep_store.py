@@ -611,6 +611,7 @@ class SweepStore:
         self._make_directory()
         self._take_lock()
         try:
+            self._remove_stale_parts()
             if restart:
                 self._discard_locked()
             old = self.manifest()
@@ -643,6 +644,22 @@ class SweepStore:
             self.close()
             raise
         return {i: r for i, r in rows.items() if r[header.index("status")] not in self.RETRY}
+
+    def _remove_stale_parts(self) -> None:
+        """Remove the temporary files of writes that a kill interrupted (only under the lock: no other
+        sweep writes this store)."""
+        if self.read_only is not None:
+            return
+        try:
+            names = os.listdir(self.path)
+        except OSError as err:
+            raise self._error("list", err) from None
+        for name in names:
+            if name.startswith((self.MANIFEST + ".", self.ROWS + ".")) and name.endswith(".part"):
+                try:
+                    os.remove(os.path.join(self.path, name))
+                except OSError:
+                    pass  # not ours to insist on: it is never read
 
     def _write(self, name: str, text: str) -> None:
         try:

@@ -92,6 +92,8 @@ def test_law_identity_forms():
     law = Zero(object())                                       # no address: the same in every process
     assert law_identity(law) == "Zero(k=<object>)"
     assert law_identity(Zero(len)) == "Zero(k=<builtin_function_or_method len>)"
+    law.k = law                                                # itself: a bounded form, no recursion
+    assert law_identity(law).startswith("Zero(k=Zero(k=Zero(k=") and "..." in law_identity(law)
     if pytest.importorskip("numba"):
         assert law_identity(_compiled([3.0])) == ("CompiledController(_compiled_law, name='_compiled_law', "
                                                   "params=[3.0], state_size=0, initial_state=[], uses_oracle=False)")

@@ -326,7 +326,7 @@ def _stable(value: Any, depth: int = 0) -> str:
     if isinstance(value, Config):
         return f"Config(sha256 {hashlib.sha256(value.to_toml().encode('utf-8')).hexdigest()[:12]})"
     if isinstance(value, Controller):
-        return law_identity(value)
+        return law_identity(value, depth + 1)
     if isinstance(value, (list, tuple)):
         inner = ", ".join(_stable(v, depth + 1) for v in value)
         return f"[{inner}]" if isinstance(value, list) else f"({inner}{',' if len(value) == 1 else ''})"
@@ -341,7 +341,7 @@ def _stable(value: Any, depth: int = 0) -> str:
     return f"<{type(value).__qualname__}>" if " at 0x" in text or text.startswith("<") else text
 
 
-def law_identity(law: Any) -> str:
+def law_identity(law: Any, _depth: int = 0) -> str:
     """What a sweep's store records of a law of your own, e.g. ``"MyLaw(k=1.0)"``: its class's qualified
     name and, in this order of preference, what its ``sweep_identity()`` returns, a compiled law's
     function name, parameters, state size, initial state and ``uses_oracle``, its ``params`` attribute,
@@ -351,7 +351,7 @@ def law_identity(law: Any) -> str:
     name = type(law).__qualname__
     hook = getattr(law, "sweep_identity", None)
     if callable(hook):
-        return f"{name}({_stable(hook())})"
+        return f"{name}({_stable(hook(), _depth)})"
     if isinstance(law, CompiledController):
         fn = getattr(law.law, "py_func", law.law)
         return (f"{name}({getattr(fn, '__qualname__', repr(fn))}, name={law.name!r}, "
@@ -359,9 +359,9 @@ def law_identity(law: Any) -> str:
                 f"initial_state={_stable(law.initial_state())}, uses_oracle={law.uses_oracle})")
     params = getattr(law, "params", None)
     if params is not None and not callable(params):
-        return f"{name}(params={_stable(params)})"
+        return f"{name}(params={_stable(params, _depth)})"
     attrs = vars(law) if hasattr(law, "__dict__") else {}
-    return f"{name}(" + ", ".join(f"{k}={_stable(v)}" for k, v in sorted(attrs.items())
+    return f"{name}(" + ", ".join(f"{k}={_stable(v, _depth + 1)}" for k, v in sorted(attrs.items())
                                   if not k.startswith("_")) + ")"
 
 

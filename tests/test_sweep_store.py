@@ -72,6 +72,18 @@ class WithHook(Zero):
         return {"version": self.version}
 
 
+class Slotted(Controller):
+    """A law with __slots__: its public slots are its identity."""
+
+    __slots__ = ("gain", "_seen")
+
+    def __init__(self, gain):
+        self.gain, self._seen = gain, 0
+
+    def compute(self, m, x):
+        return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+
 def _compiled(params):
     pytest.importorskip("numba")
     return flexarm.controllers.CompiledController(_compiled_law, params=params)
@@ -89,6 +101,7 @@ def test_law_identity_forms():
     assert law_identity(WithParams([1, 2.5], note="x")) == "WithParams(params=[1, 2.5])"
     assert law_identity(WithParams(np.array([1.0]))) == "WithParams(params=array([1.0]))"
     assert law_identity(WithHook(3)) == "WithHook({'version': 3})"
+    assert law_identity(Slotted(2)) == "Slotted(gain=2)"
     law = Zero(object())                                       # no address: the same in every process
     assert law_identity(law) == "Zero(k=<object>)"
     assert law_identity(Zero(len)) == "Zero(k=<builtin_function_or_method len>)"

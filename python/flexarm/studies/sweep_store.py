@@ -360,7 +360,12 @@ def law_identity(law: Any, _depth: int = 0) -> str:
     params = getattr(law, "params", None)
     if params is not None and not callable(params):
         return f"{name}(params={_stable(params, _depth)})"
-    attrs = vars(law) if hasattr(law, "__dict__") else {}
+    attrs = dict(vars(law)) if hasattr(law, "__dict__") else {}
+    for cls in type(law).__mro__:  # and those of a class with __slots__
+        slots = getattr(cls, "__slots__", ())
+        for slot in (slots,) if isinstance(slots, str) else slots:
+            if slot not in ("__dict__", "__weakref__") and hasattr(law, slot):
+                attrs.setdefault(slot, getattr(law, slot))
     return f"{name}(" + ", ".join(f"{k}={_stable(v, _depth + 1)}" for k, v in sorted(attrs.items())
                                   if not k.startswith("_")) + ")"
 

@@ -2,6 +2,10 @@
 :class:`SweepStore`, the directory of a resumable sweep (``store=DIR``), whose identity is the hash of
 the base configuration's TOML, the varied names and values, the metrics and a law of your own
 (:func:`law_identity`); its lock, the checks of what it reads back, and its errors (docs/sweeps.md).
+
+Longer than 600 lines because the table and the store share one cell format (what :func:`_cell` writes
+is what :func:`_row_problem` checks when a store is read back), and the store's rules (its identity, its
+lock, those checks, its errors) are one contract: a split would put a writer and its checker apart.
 """
 from __future__ import annotations
 

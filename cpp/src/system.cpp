@@ -2,6 +2,8 @@
 #include "flexarm/system.hpp"
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 #include "flexarm/plants/registry.hpp"
 
@@ -21,6 +23,11 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
       plant_(make_plant(cfg_, controller->state_size())),
       stage_(cfg_, *plant_, std::move(controller)) {
   const Layout& L = plant_->layout();
+  const PlantSchema& sch = plant_->schema();
+  if (static_cast<int>(sch.signals.size()) + sch.internal_signals > kMaxSignals ||
+      sch.inputs.size() > static_cast<size_t>(kMaxInputs) || sch.channels.size() > static_cast<size_t>(kMaxChannels))
+    throw std::logic_error(std::string("the plant '") + plant_->kind() +
+                           "' declares more signals, inputs or channels than core/plant.hpp makes room for");
   data_.payload = plant_->payload_at(0.0);
   data_.scratch.assign(plant_->scratch_size(), 0.0);
   data_.dxc.assign(L.nc, 0.0);

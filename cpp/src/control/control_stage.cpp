@@ -55,6 +55,9 @@ ControlStage::ControlStage(const Config& cfg, const Plant& plant, std::unique_pt
   estimate_name_ = sch.estimate;
   positions_ = plant.measured_positions();
   rates_ = plant.measured_rates();
+  double z[kMaxDifferences];
+  if (plant.difference_positions(Signals{}, z) > kMaxDifferences)
+    throw std::invalid_argument("ControlStage: more differentiated positions than kMaxDifferences");
 }
 
 ControlData ControlStage::make_data() const {

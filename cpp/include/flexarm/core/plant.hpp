@@ -116,8 +116,6 @@ struct PlantSchema {
   std::vector<RecordFieldInfo> records;   ///< in recording order
   int internal_signals = 0;               ///< Signals entries after the published ones
   const char* estimate = "estimate";      ///< the name of the law's estimate (Inputs::estimate)
-  /// The index of a published signal or -1.
-  int signal(const std::string& name) const;
 };
 
 /// Offsets of the generic parts of the state vector: [q | v | plant first-order | law state].
@@ -193,7 +191,8 @@ class Plant {
   virtual std::vector<Measured> measured_rates() const = 0;
   /// Recomputes the internal entries of measured signals m from the measured ones.
   virtual void derive(Signals& m) const = 0;
-  /// The positions whose backward differences give the measured rates (into z; returns how many).
+  /// The positions whose backward differences give the measured rates (into z, at most kMaxDifferences;
+  /// returns how many).
   virtual int difference_positions(const Signals& m, double* z) const = 0;
   /// The measured rates from the positions z now and zprev one interval T before.
   virtual void rates_from_differences(Signals& m, const double* z, const double* zprev, double T) const = 0;

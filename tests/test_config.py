@@ -484,3 +484,17 @@ def test_replace_takes_the_sub_table_forms_toml_takes_and_refuses_one_field_in_t
     with pytest.raises(ConfigError, match=r"unknown channel 'disturbance\.f9'"):
         cfg.replace(**{"disturbance.f9.kind": "sine"})
     assert cfg.replace(**{"plant.L1": 0.7, "plant": {"L2": 0.9}}).plant.L2 == 0.9   # two fields, two forms: fine
+
+
+def test_a_check_across_fields_names_the_change_that_broke_it():
+    """time.dt = 0.05 leaves record_every = 5e-3 off the new step grid: the message names the field
+    that is now wrong and the change that made it so (the user set dt, not record_every)."""
+    with pytest.raises(ConfigError, match=r"time\.record_every = 0\.005 is not a multiple of time\.dt = 0\.05 s.*"
+                                          r"\(after the change of time\.dt: change time\.record_every with it") as info:
+        paper_config().replace(**{"time.dt": 0.05})
+    assert info.value.field == "time.record_every"
+    with pytest.raises(ConfigError) as info:                  # the field set is the one at fault: no note
+        paper_config().replace(**{"time.record_every": 1e-4})
+    assert "after the change" not in str(info.value)
+    with pytest.raises(ConfigError, match=r"after the change of time\.duration"):
+        paper_config().replace(**{"time.duration": 1e-3})     # record_every > duration now

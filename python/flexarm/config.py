@@ -447,8 +447,28 @@ class Config:
                 raise ConfigError(f"{name} = {_show(base)} has the wrong type "
                                   f"({type(base).__name__}): expected a {cls.__name__} or a "
                                   f"mapping of its fields", name)
-            sections[name] = dataclasses.replace(base, **updates) if updates else base
-        return Config(**sections)
+            try:
+                sections[name] = dataclasses.replace(base, **updates) if updates else base
+            except ConfigError as err:
+                raise _blame(err, name, updates) from None
+        try:
+            return Config(**sections)
+        except ConfigError as err:  # a check across fields: name the change that broke it
+            changed = [f"{n}.{k}" for n, sec in sections.items() if sec is not getattr(self, n)
+                       for k in sec.field_names() if getattr(sec, k) != getattr(getattr(self, n), k)]
+            if err.field and changed and err.field.split("[")[0] not in changed:
+                raise ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} "
+                                  f"with it, or keep the old value)", err.field) from None
+            raise
+
+
+def _blame(err: ConfigError, section: str, updates: Mapping[str, Any]) -> ConfigError:
+    """err, raised in section after updates: as it is when it names a changed field, else with them."""
+    changed = [f"{section}.{k}" for k in updates]
+    if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
+        return err
+    return ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} with it, or keep "
+                       "the old value)", err.field)
 
 
 def _toml_value(value: Any) -> str:

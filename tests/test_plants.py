@@ -126,3 +126,13 @@ def test_a_law_returning_the_wrong_number_of_inputs_is_told_the_plants_inputs():
 
     with pytest.raises(TypeError, match=r"expected \(\(tau1, tau2, f1, f2\), a_hat, dx\)"):
         flexarm.Simulator(paper_config().replace(**{"time.duration": 0.01}), controller=Three()).run()
+
+
+@pytest.mark.parametrize("attr, value", [("plants", "two_link"), ("reads", "theta1"), ("plants", (1,)),
+                                         ("reads", 3.0)])
+def test_a_laws_declarations_of_the_wrong_type_are_refused(attr, value):
+    from flexarm.controllers import Controller
+
+    law = type("Odd", (Controller,), {attr: value, "compute": lambda self, m, x: ((0.0,) * 4, 0.0, None)})()
+    with pytest.raises(TypeError, match=rf"Odd\.{attr} = .* has the wrong type: expected a tuple of names"):
+        flexarm.Simulator(paper_config(), controller=law)

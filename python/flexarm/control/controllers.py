@@ -133,6 +133,12 @@ class Controller:
         measurements and inputs to the plant's (called by flexarm.Simulator)."""
         names, inputs, estimate = _plant_schema(kind)
         law = type(self).__name__
+        for attr in ("plants", "reads"):
+            value = getattr(self, attr)
+            if value is not None and (isinstance(value, str) or not isinstance(value, (tuple, list, frozenset, set))
+                                      or not all(isinstance(v, str) for v in value)):
+                raise TypeError(f"{law}.{attr} = {value!r} has the wrong type: expected a tuple of names (e.g. "
+                                f"{attr} = ({(kind if attr == 'plants' else names[0])!r},)) or None")
         if self.plants is not None and kind not in tuple(self.plants):
             raise ValueError(f"the controller {law} is written for plant.kind in {tuple(self.plants)}, not "
                              f"{kind!r}; that plant's measurements are {', '.join(names)}")

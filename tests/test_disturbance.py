@@ -351,3 +351,15 @@ def test_the_sub_table_form_works_in_replace_and_unknown_channels_get_a_suggesti
         flexarm.Config.from_toml('[disturbance.f3]\nkind = "sine"\n')
     with pytest.raises(flexarm.ConfigError, match="unknown channel 'disturbance.f3'"):
         paper_config().replace(disturbance={"f3": {"kind": "sine"}})
+
+
+def test_a_huge_disturbance_is_not_blamed_on_the_law():
+    """A tip force of 1e300 N throws the state far out in the first Newton iterate: the law's NaN is
+    reported with the diverged measurement it read, and the simulation, not the law, is named."""
+    cfg = paper_config().replace(**{"time.duration": 0.05, "disturbance.f2_kind": "constant",
+                                    "disturbance.f2_amplitude": 1e300})
+    with pytest.raises(flexarm.NumericalInstabilityError,
+                       match=r"it read measurements that had already diverged \(\w+ = .*e\+\d+, beyond 1e\+06\): the "
+                             r"simulation diverged before the law did") as info:
+        flexarm.Simulator(cfg).run()
+    assert "the law's outputs must be finite" not in str(info.value)

@@ -354,7 +354,8 @@ void Simulator::check_state_at(double t, long step) {
 void Simulator::controller_failed(const ControllerOutputError& e) {
   std::ostringstream m;
   m << e.what() << " at t = " << time() << " s (step " << steps_ << ")";
-  if (e.output != "return") m << ": the law's outputs must be finite";
+  if (!e.note.empty()) m << ": " << e.note;  // the measurements had diverged: not the law's failure
+  else if (e.output != "return") m << ": the law's outputs must be finite";
   throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
 }
 

@@ -16,9 +16,6 @@
 
 namespace flexarm {
 
-/// Limit on |y_i| beyond which a state counts as exploding.
-constexpr double kBlowUpLimit = 1e6;
-
 /// The blow-up test in one vectorisable pass: OR over_blow_up_limit(y_i) together, then test with
 /// blown_up(). For doubles >= 0 the order of the bit patterns is that of the values, with inf and NaN
 /// above every finite one, so |x| <= limit iff (limit's bits - |x|'s bits) is not negative (both are

@@ -52,6 +52,7 @@ ControlStage::ControlStage(const Config& cfg, const Plant& plant, std::unique_pt
     limit_[i] = sch.inputs[i].limit == Limit::Torque ? ctl_.tau_max : ctl_.f_max;
     input_names_.emplace_back(sch.inputs[i].name);
   }
+  for (const SignalInfo& si : sch.signals) signal_names_.emplace_back(si.name);
   estimate_name_ = sch.estimate;
   positions_ = plant.measured_positions();
   rates_ = plant.measured_rates();
@@ -78,27 +79,40 @@ Inputs ControlStage::saturate(Inputs in) const {
   return in;
 }
 
-Inputs ControlStage::checked(const Inputs& in, const double* dxc) const {
+Inputs ControlStage::checked(const Inputs& in, const double* dxc, const Signals& s) const {
   // NaN, inf (and overflow) from a law are its own failure, not the solver's: name the output
   // fast path: a NaN or inf anywhere makes the sum non-finite (and so may an overflow, checked below)
   double sum = in.estimate;  // the entries past the plant's inputs are zero (or at worst send us below)
   for (int i = 0; i < kMaxInputs; ++i) sum += in[i];
   for (int i = 0; i < nc_; ++i) sum += dxc[i];
   if (std::isfinite(sum)) return in;
+  // the law read measurements that had already diverged: the simulation, not the law, went wrong first
+  std::string diverged;
+  for (size_t i = 0; i < signal_names_.size() && diverged.empty(); ++i) {
+    const double v = s[static_cast<int>(i)];
+    if (std::find(oracle_.begin(), oracle_.end(), static_cast<int>(i)) == oracle_.end() &&
+        !(std::abs(v) <= kBlowUpLimit)) {
+      std::ostringstream m;
+      m << "it read measurements that had already diverged (" << signal_names_[i] << " = " << v << ", beyond "
+        << kBlowUpLimit << "): the simulation diverged before the law did (an input or disturbance too large, or "
+        << "time.dt too long)";
+      diverged = m.str();
+    }
+  }
   for (int i = 0; i <= ni_; ++i) {
     const double value = i < ni_ ? in[i] : in.estimate;
     const std::string& name = i < ni_ ? input_names_[i] : estimate_name_;
     if (!std::isfinite(value)) {
       std::ostringstream m;
       m << "the controller '" << law_->name() << "' returned " << name << " = " << value;
-      throw ControllerOutputError(m.str(), name, value);
+      throw ControllerOutputError(m.str(), name, value, diverged);
     }
   }
   for (int i = 0; i < nc_; ++i)
     if (!std::isfinite(dxc[i])) {
       std::ostringstream m;
       m << "the controller '" << law_->name() << "' returned the state rate dx[" << i << "] = " << dxc[i];
-      throw ControllerOutputError(m.str(), "dx[" + std::to_string(i) + "]", dxc[i]);
+      throw ControllerOutputError(m.str(), "dx[" + std::to_string(i) + "]", dxc[i], diverged);
     }
   // finite one by one, but their sum overflowed: fine
   return in;
@@ -132,7 +146,7 @@ Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const do
   if (d.holding) {
     in = d.held;
   } else if (d.checks) {
-    in = checked(withhold_ ? law_->compute(withheld(s), xc, dxc) : law_->compute(s, xc, dxc), dxc);
+    in = checked(withhold_ ? law_->compute(withheld(s), xc, dxc) : law_->compute(s, xc, dxc), dxc, s);
   } else {
     // probing the sparsity of F at arbitrary states: a law that fails there (outside the region it is
     // meant for) depends, conservatively, on everything: NaN differs from every value
@@ -217,7 +231,7 @@ void ControlStage::sample(ControlData& d, double t, long steps, const Signals& s
   SampleHistory next = d.history;
   Signals m = d.last_measure == steps ? d.measured : measure(d, t, s, since_last_measure(d, steps), next);
   if (withhold_) m = withheld(m);
-  const Inputs in = saturate(checked(law_->compute(m, xc, d.dxc.data()), d.dxc.data()));  // may throw
+  const Inputs in = saturate(checked(law_->compute(m, xc, d.dxc.data()), d.dxc.data(), m));  // may throw
   d.history = next;  // committed only once the law has answered: a failed sample is taken again
   d.last_measure = d.last_sample = steps;
   d.force = false;

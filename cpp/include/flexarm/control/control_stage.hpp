@@ -124,7 +124,9 @@ class ControlStage {
   /// s with the plant's oracle signals (the two-link arm's a, a_dot) set to NaN: what a law that does
   /// not read them gets.
   Signals withheld(Signals s) const;
-  Inputs checked(const Inputs& in, const double* dxc) const;
+  /// in, if every output is finite; else a ControllerOutputError naming the output (and the first
+  /// signal of s beyond the blow-up limit, when the simulation had diverged before the law).
+  Inputs checked(const Inputs& in, const double* dxc, const Signals& s) const;
   /// The time since the last measurement: the period between regular instants.
   double since_last_measure(const ControlData& d, long steps) const;
 
@@ -141,7 +143,7 @@ class ControlStage {
   std::vector<int> oracle_;                        // the oracle signals
   int ni_;                                         // inputs
   double limit_[kMaxInputs];                       // each input's actuator limit
-  std::vector<std::string> input_names_;
+  std::vector<std::string> input_names_, signal_names_;
   std::string estimate_name_;
   std::vector<Measured> positions_, rates_;        // sampled measurements, in the order of the noise
 };

@@ -92,10 +92,11 @@ class CompiledLaw : public Controller {
 /// A controller output (or state rate) that is not finite: reported with the output's name.
 class ControllerOutputError : public std::runtime_error {
  public:
-  ControllerOutputError(const std::string& what, std::string output, double value)
-      : std::runtime_error(what), output(std::move(output)), value(value) {}
+  ControllerOutputError(const std::string& what, std::string output, double value, std::string note = "")
+      : std::runtime_error(what), output(std::move(output)), value(value), note(std::move(note)) {}
   std::string output;  ///< an input's name, "a_hat" (the estimate) or "dx[i]"
   double value;
+  std::string note;    ///< why the law is not to blame, if it is not (it read diverged measurements)
 };
 
 }  // namespace flexarm

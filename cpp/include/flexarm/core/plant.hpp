@@ -30,6 +30,8 @@ constexpr int kMaxSignals = 40;      ///< room for a plant's signals (published 
 constexpr int kMaxInputs = 8;        ///< room for a plant's inputs
 constexpr int kMaxChannels = 8;      ///< room for a plant's disturbance channels
 constexpr int kMaxDifferences = 8;   ///< room for the positions a plant differentiates (backward differences)
+/// Limit on |y_i| beyond which a state counts as exploding (and a signal as diverged).
+constexpr double kBlowUpLimit = 1e6;
 
 /// A plant's boundary signals and measurements at one state: entry i is the plant's SignalInfo i (the
 /// published measurements first, then the plant's internal entries). A plain value type: copies are cheap.

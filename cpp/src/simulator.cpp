@@ -93,8 +93,10 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   const std::vector<RecordFieldInfo>& records = plant().schema().records;
   rows_.assign(records.size(), nullptr);
-  for (int k = 0; k < static_cast<int>(records.size()); ++k)
+  for (int k = 0; k < static_cast<int>(records.size()); ++k) {
     if (records[k].source != RecordSource::Plant) shared_fields_.emplace_back(k, records[k].source);
+    row_bytes_ += 8.0 * plant().record_width(k);
+  }
   if (cfg.time.integrator == "explicit") {
     std::string key;
     if (check_stability && builtin_law_) {
@@ -533,9 +535,7 @@ void Simulator::run_into(std::optional<double> duration, Recording& out, const R
   Guard g(*this);
   const long n = steps_for(duration ? *duration : std::max(0.0, config().time.duration - time()));
   const long rows = records_for(n);
-  double width = 0.0;
-  for (size_t k = 0; k < plant().schema().records.size(); ++k) width += plant().record_width(static_cast<int>(k));
-  const double bytes = double(rows) * 8.0 * width;
+  const double bytes = double(rows) * row_bytes_;
   if (bytes > config().time.memory_limit) {
     std::ostringstream m;
     m << "the records of this run would take " << bytes / 1e9 << " GB (" << rows << " records), above "

@@ -45,7 +45,7 @@ import os
 import types
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Dict, Mapping, Tuple, Union
+from typing import Any, Dict, List, Mapping, Tuple, Union
 
 from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, GainConditionWarning,  # noqa: F401
                             Integer, Real, RealMatrix, RealVector, Schedule, _ALL_SECTIONS, _Section, _as_list, _fmt,
@@ -450,21 +450,17 @@ class Config:
             try:
                 sections[name] = dataclasses.replace(base, **updates) if updates else base
             except ConfigError as err:
-                raise _blame(err, name, updates) from None
+                raise _blame(err, [f"{name}.{k}" for k in updates]) from None
         try:
             return Config(**sections)
         except ConfigError as err:  # a check across fields: name the change that broke it
-            changed = [f"{n}.{k}" for n, sec in sections.items() if sec is not getattr(self, n)
-                       for k in sec.field_names() if getattr(sec, k) != getattr(getattr(self, n), k)]
-            if err.field and changed and err.field.split("[")[0] not in changed:
-                raise ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} "
-                                  f"with it, or keep the old value)", err.field) from None
-            raise
+            raise _blame(err, [f"{n}.{k}" for n, sec in sections.items() if sec is not getattr(self, n)
+                               for k in sec.field_names() if getattr(sec, k) != getattr(getattr(self, n), k)]) from None
 
 
-def _blame(err: ConfigError, section: str, updates: Mapping[str, Any]) -> ConfigError:
-    """err, raised in section after updates: as it is when it names a changed field, else with them."""
-    changed = [f"{section}.{k}" for k in updates]
+def _blame(err: ConfigError, changed: List[str]) -> ConfigError:
+    """err, raised after the fields ``changed`` changed: as it is when it names one of them, else naming them
+    (the user set time.dt; record_every is what the check finds wrong)."""
     if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
         return err
     return ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} with it, or keep "

@@ -154,6 +154,7 @@ class Simulator {
   bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
   std::vector<double*> rows_;  // record_row: each field's row
   std::vector<std::pair<int, RecordSource>> shared_fields_;  // the record fields not of the plant
+  double row_bytes_ = 0.0;                                   // bytes of one record row
   mutable std::atomic<bool> busy_{false};
 };
 

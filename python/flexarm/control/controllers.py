@@ -169,26 +169,27 @@ class Controller:
         outputs = INPUTS if plant is None else plant[2]
         try:
             inputs, estimate, dx = out
-            items = [*zip(outputs, (*inputs, estimate)), ("dx", dx)]
-        except (TypeError, ValueError):
-            items = []
-        for name, value in items:  # rounded to 7 digits, the outputs would break the solver's differences
-            low = _low_precision(value)
-            if low:
-                raise TypeError(f"{type(self).__name__}.compute returned {name} as {low}: expected float64 (a "
-                                f"Python float or a float64 array); {low} rounds to "
-                                f"{np.finfo(low).precision} digits, too coarse for the implicit integrator's "
-                                "finite-difference Jacobian")
-        try:
-            inputs, estimate, dx = out
-            values = tuple(map(_real, inputs))
-            if len(values) != len(outputs) - 1:
+            given = (*inputs, estimate)
+            if len(given) != len(outputs):
                 raise ValueError
-            return (*values, _real(estimate), dx)
+            for name, value in zip((*outputs, "dx"), (*given, dx)):  # 7 digits would break the solver's differences
+                low = _low_precision(value)
+                if low:
+                    raise _LowPrecision(name, low)
+            return (*map(_real, given), dx)
+        except _LowPrecision as err:
+            raise TypeError(f"{type(self).__name__}.compute returned {err.args[0]} as {err.args[1]}: expected float64 "
+                            f"(a Python float or a float64 array); {err.args[1]} rounds to "
+                            f"{np.finfo(err.args[1]).precision} digits, too coarse for the implicit integrator's "
+                            "finite-difference Jacobian") from None
         except (TypeError, ValueError):
             raise TypeError(f"{type(self).__name__}.compute returned {out!r}: expected "
                             f"(({', '.join(outputs[:-1])}), {outputs[-1]}, dx) with real numbers, and dx an array of "
                             f"state_size = {self.state_size} numbers or None") from None
+
+
+class _LowPrecision(Exception):
+    """An output of a law in less than float64: (its name, its dtype)."""
 
 
 # --------------------------------------------------------------------------------- compiled laws

@@ -68,6 +68,12 @@ struct FromDict {
 
 Config config_from_dict(const py::dict& d) {
   Config cfg;
+  // the plant first: its kind decides which fields the plant's own sections have (Config::visit)
+  if (d.contains("plant") && py::isinstance<py::dict>(d["plant"])) {
+    const py::dict plant = d["plant"].cast<py::dict>();
+    if (plant.contains("kind")) FromDict{plant, "plant", {}}("kind", cfg.plant.kind);
+    if (const PlantInfo* p = find_plant(cfg.plant.kind)) cfg.controller.kind = p->default_law;
+  }
   std::vector<std::string> sections;
   cfg.visit([&](const char* name, auto& sec) {
     if (!d.contains(name)) return;
@@ -175,6 +181,11 @@ py::dict schema_dict(const PlantInfo& p) {
   d["records"] = py::tuple(records);
   d["estimate"] = sch.estimate;
   d["controllers"] = py::tuple(laws);
+  d["default_law"] = p.default_law;
+  Config defaults;
+  defaults.plant.kind = p.name;
+  defaults.controller.kind = p.default_law;
+  d["defaults"] = config_to_dict(defaults);
   return d;
 }
 

@@ -93,6 +93,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   const std::vector<RecordFieldInfo>& records = plant().schema().records;
   rows_.assign(records.size(), nullptr);
+  change_times_ = plant().change_times();
   for (int k = 0; k < static_cast<int>(records.size()); ++k) {
     if (records[k].source != RecordSource::Plant) shared_fields_.emplace_back(k, records[k].source);
     row_bytes_ += 8.0 * plant().record_width(k);
@@ -469,8 +470,8 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
       // the segment: to the next sample instant, payload change or the end of the call
       long stop = end;
       if (cstride > 0) stop = std::min(stop, (steps_ / cstride + 1) * cstride);
-      for (const auto& change : config().plant.mt_schedule) {
-        const long k = static_cast<long>(std::ceil((change[0] - t0_) / dt_ - 1e-9));
+      for (const double change : change_times_) {
+        const long k = static_cast<long>(std::ceil((change - t0_) / dt_ - 1e-9));
         if (k > steps_ && k < stop) stop = k;
       }
       obs.passed = steps_;

@@ -155,6 +155,7 @@ class Simulator {
   std::vector<double*> rows_;  // record_row: each field's row
   std::vector<std::pair<int, RecordSource>> shared_fields_;  // the record fields not of the plant
   double row_bytes_ = 0.0;                                   // bytes of one record row
+  std::vector<double> change_times_;                         // the payload's changes (plant.change_times())
   mutable std::atomic<bool> busy_{false};
 };
 

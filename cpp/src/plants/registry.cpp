@@ -5,6 +5,8 @@
 #include "flexarm/core/errors.hpp"
 #include "flexarm/plants/two_link/laws.hpp"
 #include "flexarm/plants/two_link/plant.hpp"
+#include "flexarm/plants/single_link/laws.hpp"
+#include "flexarm/plants/single_link/plant.hpp"
 
 namespace flexarm {
 
@@ -13,7 +15,11 @@ const std::vector<PlantInfo>& plant_registry() {
       {"two_link", "the paper's planar two-link arm: two Euler-Bernoulli links, joints, tips and payload",
        &two_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new two_link::Plant(c, nc)); }, &two_link::laws,
-       [](const Config& c, int nc) { return two_link::record_row_bytes(c.N1(), c.N2(), nc); }},
+       [](const Config& c, int nc) { return two_link::record_row_bytes(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf"},
+      {"single_link", "a single flexible link on a hub, with a tip payload: one Euler-Bernoulli link, hub torque and tip force",
+       &single_link::schema,
+       [](const Config& c, int nc) { return std::unique_ptr<Plant>(new single_link::Plant(c, nc)); }, &single_link::laws,
+       [](const Config& c, int nc) { return single_link::record_row_bytes(c, nc); }, &single_link::validate, "classical"},
   };
   return plants;
 }
@@ -84,7 +90,7 @@ bool law_reads_oracle(const std::string& name, const std::string& plant) {
 }
 
 // ------------------------------------------------------------------------ validation (config.hpp)
-void check_plant_kind(const Config& cfg) { plant_of(cfg); }
+void check_plant_kind(const Config& cfg) { plant_of(cfg).validate(cfg); }
 
 void check_law(const Config& cfg) {
   const std::string& kind = cfg.controller.kind;

@@ -5,8 +5,10 @@
 // eq. (80)-(85).
 #pragma once
 
+#include <initializer_list>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace flexarm {
@@ -35,6 +37,37 @@ struct PlantParams {
     v("tip_moment", tip_moment); v("kv1", kv1); v("kv2", kv2); v("cv1", cv1); v("cv2", cv2);
     v("mt_schedule", mt_schedule);
   }
+};
+
+/// The single flexible link with a tip payload, plant.kind = "single_link" (docs/plants.md): a hub of
+/// inertia Jh, one Euler-Bernoulli link, a tip payload of mass mt and rotary inertia Jt.
+struct SingleLinkParams {
+  double L = 0.8;     ///< link length (m)
+  double EI = 4.0;    ///< flexural rigidity (N m^2)
+  double rho = 0.2;   ///< linear density (kg/m)
+  double Jh = 0.2;    ///< hub inertia (kg m^2)
+  double mt = 0.5;    ///< payload mass, true value (kg); unknown to the adaptive law
+  double Jt = 0.0;    ///< payload rotary inertia (kg m^2); 0: a point mass, w''(L) = 0
+  double kv = 0.0;    ///< Kelvin-Voigt damping (s): moment EI (w'' + kv w_t'')
+  double cv = 0.0;    ///< viscous damping (N s/m^2) on the absolute transverse velocity
+  double theta_d = 1.0;  ///< target hub angle (rad), the [target] section's
+  /// payload changes {t, mt}: from time t (a multiple of dt, increasing) the payload is mt (kg)
+  std::vector<std::vector<double>> mt_schedule;
+};
+
+/// The single link's built-in laws (docs/plants.md): "classical" tau = -kp e - kd de, F = -ks ydot(L);
+/// "pd" the hub PD alone; "adaptive" tau as "classical", F = -ka m_hat ydot(L) with m_hat estimated
+/// from the tip balance (filter bandwidth lam, gain gamma, normalisation mu, bounds m_min, m_max).
+struct SingleLinkControllerParams {
+  double kp = 20.0;    ///< hub position gain (N m/rad)
+  double kd = 5.0;     ///< hub rate gain (N m s/rad)
+  double ks = 2.0;     ///< tip velocity gain of "classical" (N s/m)
+  double ka = 4.0;     ///< mass-normalised tip damping of "adaptive" (1/s)
+  double m_hat = 0.2;  ///< initial payload estimate of "adaptive" (kg)
+  double m_min = 0.05, m_max = 5.0;  ///< bounds of the estimate (kg)
+  double gamma = 5.0;  ///< adaptation rate (1/s)
+  double lam = 20.0;   ///< filter bandwidth of the tip balance (1/s)
+  double mu = 0.01;    ///< normalisation of the adaptation ((m/s^2)^2)
 };
 
 /// Desired joint angles (rad); theta2d is relative to link 1. profile "step" is the paper's set-point
@@ -163,6 +196,50 @@ struct DisturbanceParams {
 };
 
 /// The whole configuration: its sections.
+struct Config;
+
+/// The sections of the single link, as views on the Config's storage: its own parameters, and the
+/// fields it shares with every plant (plant.kind, controller.kind, the target's profile, the
+/// disturbance channels, which it stores in tau1, f1 and q1 of DisturbanceParams as tau, f and q).
+struct SingleLinkPlantView {
+  std::string& kind;
+  SingleLinkParams& p;
+  template <class V> void visit(V&& v) {
+    v("kind", kind); v("L", p.L); v("EI", p.EI); v("rho", p.rho); v("Jh", p.Jh); v("mt", p.mt); v("Jt", p.Jt);
+    v("kv", p.kv); v("cv", p.cv); v("mt_schedule", p.mt_schedule);
+  }
+};
+struct SingleLinkTargetView {
+  double& theta_d;
+  TargetParams& t;
+  template <class V> void visit(V&& v) { v("theta_d", theta_d); v("profile", t.profile); v("ramp_time", t.ramp_time); }
+};
+struct SingleLinkControllerView {
+  std::string& kind;
+  SingleLinkControllerParams& c;
+  template <class V> void visit(V&& v) {
+    v("kind", kind); v("kp", c.kp); v("kd", c.kd); v("ks", c.ks); v("ka", c.ka); v("m_hat", c.m_hat);
+    v("m_min", c.m_min); v("m_max", c.m_max); v("gamma", c.gamma); v("lam", c.lam); v("mu", c.mu);
+  }
+};
+/// The disturbance channels of a plant that names them `names` and stores them in `channels`.
+template <class V> void visit_channels(V&& v, std::initializer_list<std::pair<const char*, DisturbanceChannel*>> channels) {
+  for (const auto& [name, ch] : channels) {
+    const std::string n = name;
+    v((n + "_kind").c_str(), ch->kind); v((n + "_amplitude").c_str(), ch->amplitude);
+    v((n + "_frequency").c_str(), ch->frequency); v((n + "_phase").c_str(), ch->phase);
+    v((n + "_time").c_str(), ch->time); v((n + "_seed").c_str(), ch->seed); v((n + "_series").c_str(), ch->series);
+    if (n[0] == 'q') v((n + "_shape").c_str(), ch->shape);  // the loads along the link
+  }
+}
+struct SingleLinkDisturbanceView {
+  DisturbanceParams& d;
+  template <class V> void visit(V&& v) { visit_channels(v, {{"tau", &d.tau1}, {"f", &d.f1}, {"q", &d.q1}}); }
+};
+
+/// The whole configuration: its sections. Which fields the sections "plant", "target", "controller"
+/// and "disturbance" have depends on plant.kind (visit() gives the plant's own); grid, time and
+/// control are every plant's.
 struct Config {
   PlantParams plant;
   TargetParams target;
@@ -171,8 +248,19 @@ struct Config {
   TimeParams time;
   ControlParams control;
   DisturbanceParams disturbance;
+  SingleLinkParams single_link;                  ///< plant.kind = "single_link": its [plant] and theta_d
+  SingleLinkControllerParams single_link_controller;  ///< and its [controller]
 
   template <class V> void visit(V&& v) {
+    if (plant.kind == "single_link") {
+      SingleLinkPlantView p{plant.kind, single_link};
+      SingleLinkTargetView t{single_link.theta_d, target};
+      SingleLinkControllerView c{controller.kind, single_link_controller};
+      SingleLinkDisturbanceView d{disturbance};
+      v("plant", p); v("target", t); v("controller", c); v("grid", grid); v("time", time); v("control", control);
+      v("disturbance", d);
+      return;
+    }
     v("plant", plant); v("target", target); v("controller", controller); v("grid", grid); v("time", time);
     v("control", control); v("disturbance", disturbance);
   }
@@ -180,6 +268,8 @@ struct Config {
   /// Throws ConfigError naming the field, the allowed range and the value when anything is invalid.
   void validate() const;
 
+  /// The kind of the plant: a Config that names another plant is checked by that plant's rules.
+  const std::string& kind() const { return plant.kind; }
   int N1() const;            ///< cells of link 1
   int N2() const;            ///< cells of link 2
   int K() const { return static_cast<int>(controller.W0.size()); }  ///< RBF neurons
@@ -197,8 +287,28 @@ int cells_for(double L, double dx);
 constexpr double kMaxSteps = 1e11;
 // Validation needs the registry of plants and laws, one layer up: these three are declared here and
 // defined with the registry (plants/registry.cpp).
-/// Throws ConfigError unless plant.kind names a plant of the registry.
+/// Throws ConfigError unless plant.kind names a plant of the registry; then runs that plant's own checks
+/// of its sections (its registry entry's validate).
 void check_plant_kind(const Config& cfg);
+
+/// Checks every plant's validation uses (core/config.cpp): each throws ConfigError naming the field, the
+/// allowed range and the value.
+namespace check {
+[[noreturn]] void fail(const std::string& field, const std::string& range, const std::string& given);
+void finite(const std::string& field, double x);
+void positive(const std::string& field, double x);
+void nonnegative(const std::string& field, double x);
+void one_of(const std::string& field, const std::string& x, std::initializer_list<const char*> allowed);
+/// The cells of a link of length L at grid.dx: 4 to 5000 (field names the link in messages).
+void cells(const std::string& field, double L, double dx);
+/// A disturbance channel `name` (its fields disturbance.<name>_*) under the time step dt.
+void channel(const std::string& name, const DisturbanceChannel& ch, double dt);
+/// A payload schedule (field, e.g. "plant.mt_schedule") on the step grid of dt.
+void schedule(const std::string& field, const std::vector<std::vector<double>>& rows, double dt);
+/// The target's profile and ramp time.
+void target(const TargetParams& t);
+std::string fmt(double x);
+}  // namespace check
 /// Throws ConfigError unless controller.kind names a built-in law that supports the plant.
 void check_law(const Config& cfg);
 /// Bytes of one record row (every field of the plant's record schema) for cfg's grid and built-in law.

@@ -178,6 +178,8 @@ class Plant {
   virtual std::vector<double> payloads() const = 0;
   /// Whether the payload changes along a run.
   virtual bool scheduled() const = 0;
+  /// The times of the payload's changes (s), increasing.
+  virtual std::vector<double> change_times() const = 0;
 
   // --------------------------------------------------------------------------------- disturbances
   /// The configured course of each channel of the schema, in its order.

@@ -25,6 +25,10 @@ struct PlantInfo {
   std::function<std::vector<LawInfo>()> laws;
   /// Bytes of one record row on cfg's grid with a law state of nc entries (before any plant is built).
   std::function<double(const Config&, int nc)> row_bytes;
+  /// Checks the plant's own sections of cfg (ConfigError naming the field, the range and the value).
+  void (*validate)(const Config&);
+  /// The law a configuration of this plant uses when it names none (controller.kind's default).
+  const char* default_law;
 };
 
 /// Every plant, the paper's two-link arm first.

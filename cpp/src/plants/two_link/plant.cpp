@@ -446,6 +446,12 @@ std::vector<double> Plant::payloads() const {
   return out;
 }
 
+std::vector<double> Plant::change_times() const {
+  std::vector<double> out;
+  for (const auto& change : p_.mt_schedule) out.push_back(change[0]);
+  return out;
+}
+
 std::vector<DisturbanceChannel> Plant::disturbance_channels() const { return channels_; }
 
 // ------------------------------------------------------------------------------ the control stage

@@ -52,6 +52,8 @@ struct D {
 
 /// The schema of the plant (measurements, inputs, channels, records).
 const PlantSchema& schema();
+/// Checks the arm's own sections and its links' grid (ConfigError naming the field; config.cpp).
+void validate(const Config& cfg);
 
 /// C(t) = EI2 b1' + b2' = cos(theta2) (EI2 u2'''(0) + f2) - sin(theta2) dtheta2 (EI2 I1 + I2) (docs/model.md §2, §8):
 /// the rate of link 2's projected transverse momentum, read by the plant (12) and the law (33).
@@ -111,6 +113,7 @@ class Plant final : public flexarm::Plant {
   double payload_at(double t) const override;
   std::vector<double> payloads() const override;
   bool scheduled() const override { return !p_.mt_schedule.empty(); }
+  std::vector<double> change_times() const override;
   std::vector<DisturbanceChannel> disturbance_channels() const override;
 
   std::vector<Joint> joints() const override;

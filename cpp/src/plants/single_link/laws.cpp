@@ -1,0 +1,81 @@
+// The single link's built-in laws: docs/plants.md (plants/single_link/laws.hpp).
+#include "flexarm/plants/single_link/laws.hpp"
+
+#include <memory>
+
+#include "flexarm/plants/single_link/plant.hpp"
+
+namespace flexarm {
+namespace single_link {
+namespace {
+
+/// Hub PD with tip velocity feedback F = -ks y_t(L) (ks = 0: the hub PD alone).
+class ClassicalLaw final : public Controller {
+ public:
+  ClassicalLaw(const Config& cfg, bool tip) : g_(cfg.single_link_controller), tip_(tip) {}
+  std::string name() const override { return tip_ ? "classical" : "pd"; }
+  Inputs compute(const Signals& m, const double*, double*) const override {
+    Inputs in;
+    in[U::tau] = -g_.kp * m[S::e] - g_.kd * m[S::de];
+    in[U::f] = tip_ ? -g_.ks * m[S::yL_dot] : 0.0;
+    return in;
+  }
+
+ private:
+  SingleLinkControllerParams g_;
+  bool tip_;
+};
+
+/// The hub PD and the mass-normalised tip damping F = -ka m_hat y_t(L); m_hat from the tip balance
+/// M y_tt(L) = EI w'''(L) + F filtered by lam / (s + lam): with vf the filtered tip velocity and zf the
+/// filtered force, phi = lam (y_t(L) - vf) is the filtered acceleration and zf = M phi; the estimate
+/// follows m_hat' = -gamma phi (m_hat phi - zf) / (mu + phi^2), held in [m_min, m_max] by projection.
+/// State: [vf, zf, m_hat].
+class AdaptiveLaw final : public Controller {
+ public:
+  explicit AdaptiveLaw(const Config& cfg) : g_(cfg.single_link_controller), EI_(cfg.single_link.EI) {}
+  std::string name() const override { return "adaptive"; }
+  int state_size() const override { return 3; }
+  void initial_state(double* x) const override {
+    x[0] = 0.0;
+    x[1] = 0.0;
+    x[2] = g_.m_hat;
+  }
+  Inputs compute(const Signals& m, const double* x, double* dx) const override {
+    const double m_hat = x[2];
+    Inputs in;
+    in.estimate = m_hat;
+    in[U::tau] = -g_.kp * m[S::e] - g_.kd * m[S::de];
+    in[U::f] = -g_.ka * m_hat * m[S::yL_dot];
+    const double phi = g_.lam * (m[S::yL_dot] - x[0]);
+    dx[0] = phi;
+    dx[1] = g_.lam * (EI_ * m[S::wpppL] + in[U::f] - x[1]);
+    double rate = -g_.gamma * phi * (m_hat * phi - x[1]) / (g_.mu + phi * phi);
+    if ((m_hat <= g_.m_min && rate < 0.0) || (m_hat >= g_.m_max && rate > 0.0)) rate = 0.0;  // projection
+    dx[2] = rate;
+    return in;
+  }
+
+ private:
+  SingleLinkControllerParams g_;
+  double EI_;
+};
+
+}  // namespace
+
+std::vector<LawInfo> laws() {
+  auto only = [](const char* name, const char* description, auto make) {
+    return LawInfo{name, description, {"single_link"}, make};
+  };
+  return {
+      only("classical", "hub PD and tip velocity feedback: tau = -kp e - kd de, f = -ks y_t(L) (energy-based)",
+           [](const Config& c) { return std::unique_ptr<Controller>(new ClassicalLaw(c, true)); }),
+      only("pd", "hub PD only: tau = -kp e - kd de, f = 0",
+           [](const Config& c) { return std::unique_ptr<Controller>(new ClassicalLaw(c, false)); }),
+      only("adaptive", "hub PD and f = -ka m_hat y_t(L), m_hat estimated from the tip balance, oracle-free",
+           [](const Config& c) { return std::unique_ptr<Controller>(new AdaptiveLaw(c)); }),
+  };
+}
+
+}  // namespace single_link
+}  // namespace flexarm

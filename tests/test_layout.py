@@ -34,7 +34,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("plants: their sections, models, laws and integrators", ("flexarm.plants", "flexarm.plants.*")),
     ("configuration", ("flexarm.config",)),
     ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.controllers")),
-    ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.plants.*.simulator",
+    ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.envs", "flexarm.envs")),
     ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary")),

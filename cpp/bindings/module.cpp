@@ -716,6 +716,13 @@ PYBIND11_MODULE(_core, m) {
          "doubling); empty for the fixed-step schemes.")
       .def("history_stride", [](const Simulator& s) { return s.adaptive() ? s.adaptive()->history_stride() : 1L; },
            "Every how many accepted steps step_history() keeps one.")
+      .def("grid", [](const Simulator& s, const std::string& name) { return grid_of(s, name.c_str()); }, py::arg("name"),
+           "The node positions of the plant's grid `name` (m): 'x1', 'x2' (two_link), 'x' (single_link).")
+      .def_property_readonly("grid_names", [](const Simulator& s) {
+             py::list names;
+             for (auto& [n, x] : s.plant().grids()) names.append(n);
+             return names;
+           }, "The names of the plant's grids.")
       .def_property_readonly("x1", [](const Simulator& s) { return grid_of(s, "x1"); })
       .def_property_readonly("x2", [](const Simulator& s) { return grid_of(s, "x2"); });
 }

@@ -39,22 +39,26 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
 import os
 import types
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Mapping, Tuple, Union
+from typing import Any, Dict, Mapping, Tuple, Union
 
 from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, GainConditionWarning,  # noqa: F401
                             Integer, Real, RealMatrix, RealVector, Schedule, _ALL_SECTIONS, _Section, _as_list, _fmt,
+                            _toml_value, json_schema_of, _kind_of, _unknown_section, _blame, record_row_bytes, workspace_bytes,
                             _message, _param, _plain, _show, _suggest, parse_toml, _FINITE, _NONNEGATIVE, _POSITIVE)
 from .config_sections import (DISTURBANCE_CHANNELS, DISTURBANCE_KINDS, INTEGRATORS, MAX_CELLS,  # noqa: F401
                               MAX_STEPS, MIN_CELLS, NOISE_COMPONENTS, PROFILES, RECORD_TOLERANCE, VELOCITIES,
                               ControlConfig, DisturbanceConfig, GridConfig, TargetConfig, TimeConfig)
-from .plants import get_plant
-# Config's field types are the one plant's own sections (the registry's "two_link"): re-exported here
+from .config_fields import PLANT_KINDS  # noqa: F401
+from .plants import DEFAULT_PLANT, get_plant
+# Config's field types are the default plant's own sections (the registry's "two_link"); the single link's
+# are re-exported too (plant.kind = "single_link" selects them)
+from .plants.single_link.config import (SingleLinkControllerConfig, SingleLinkDisturbanceConfig,  # noqa: F401
+                                        SingleLinkPlantConfig, SingleLinkTargetConfig)
 from .plants.two_link.config import (BOUNDARY_LAWS, CONTROLLER_KINDS, RBF_INPUTS, TIP_MOMENTS,  # noqa: F401
                                      ControllerConfig, PlantConfig, _NOMINAL_CENTERS)
 
@@ -68,6 +72,12 @@ __all__ = [
     "TimeConfig",
     "ControlConfig",
     "DisturbanceConfig",
+    "SingleLinkPlantConfig",
+    "SingleLinkTargetConfig",
+    "SingleLinkControllerConfig",
+    "SingleLinkDisturbanceConfig",
+    "PLANT_KINDS",
+    "sections_of",
     "DISTURBANCE_KINDS",
     "DISTURBANCE_CHANNELS",
     "Config",
@@ -93,23 +103,8 @@ __all__ = [
 inf = math.inf
 
 
-def record_row_bytes(N1: int, N2: int, nc: int) -> float:
-    """Bytes of one record row (every field of flexarm._core.RECORD_FIELDS) for the grid and a law
-    state of ``nc`` entries."""
-    return 8.0 * (22 + N1 + N2 + nc)
-
-
-def workspace_bytes(n_state: int, integrator: str) -> float:
-    """Estimated peak bytes of a simulator's own memory besides its records: the trapezoidal rule's
-    sparsity probe (one byte per entry of dF/dy, n², at set-up) and its banded Newton matrix and
-    vectors (about 800 bytes per state); the explicit scheme's vectors and its border block.
-    Measured peak RSS above the interpreter: 27, 97 and 321 MB at 4 678, 9 346 and 17 512 states
-    (trapezoidal), 4 MB at 17 512 (explicit)."""
-    n = float(n_state)
-    return (n * n if integrator in ("trapezoidal", "adaptive") else 5e5) + 800.0 * n
-
-
-#: The sections of a :class:`Config`, by attribute name, in order.
+#: The sections of a :class:`Config` of the default plant (the two-link arm), by attribute name, in order
+#: (another plant's: :func:`sections_of`).
 SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "plant": PlantConfig,
     "target": TargetConfig,
@@ -122,23 +117,15 @@ SECTIONS: Mapping[str, type] = types.MappingProxyType({
 _ALL_SECTIONS.update(SECTIONS)
 
 
-# ---------------------------------------------------------------------------------------------
-# the whole configuration
-
-
-def _unknown_section(name: str) -> ConfigError:
-    """A :class:`ConfigError` for an unknown section (or dotted key), with the closest name."""
-    candidates = list(SECTIONS) + [f"{s}.{f}" for s, c in SECTIONS.items()
-                                   for f in c.field_names()]  # type: ignore[attr-defined]
-    close = _suggest(name, candidates)
-    if close is None:
-        for s, c in SECTIONS.items():
-            if name in c.field_names():  # type: ignore[attr-defined]
-                close = f"{s}.{name}"
-                break
-    hint = f"; did you mean {close!r}?" if close else \
-        "; valid sections are " + ", ".join(SECTIONS)
-    return ConfigError(f"unknown section {name!r}{hint}", name)
+def sections_of(kind: str = DEFAULT_PLANT) -> Mapping[str, type]:
+    """The sections of a configuration of plant ``kind``, in order: the common ones (grid, time, control)
+    and the plant's own (:attr:`flexarm.plants.Plant.sections`; the default plant's target and disturbance
+    where the plant has none of its own).  An unknown kind is a :class:`ConfigError` naming the plants."""
+    if kind not in PLANT_KINDS:
+        raise ConfigError(_message("plant.kind", kind, "is not a valid choice",
+                                   "one of " + ", ".join(repr(k) for k in PLANT_KINDS), "the plant"), "plant.kind")
+    own = get_plant(kind).sections
+    return types.MappingProxyType({name: own.get(name, cls) for name, cls in SECTIONS.items()})
 
 
 @dataclass(frozen=True)
@@ -160,11 +147,17 @@ class Config:
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
 
     def __post_init__(self) -> None:
-        """Check the section types, then the cells per link; bind the lengths to a grid copy."""
-        for name, cls in SECTIONS.items():
+        """Check the section types (those of the plant that plant.kind names), then the cells per link;
+        bind the lengths to a grid copy."""
+        kind = _kind_of(self.plant)
+        sections = sections_of(kind)
+        for name, cls in sections.items():
             value = getattr(self, name)
             if isinstance(value, Mapping):
                 object.__setattr__(self, name, cls.from_dict(value))  # type: ignore[attr-defined]
+            elif isinstance(value, _Section) and not isinstance(value, cls) and value == type(value)() and \
+                    type(value) is SECTIONS.get(name):
+                object.__setattr__(self, name, cls())  # the default plant's defaults: this plant's
             elif not isinstance(value, cls):
                 raise ConfigError(f"{name} = {_show(value)} has the wrong type "
                                   f"({type(value).__name__}): expected a {cls.__name__} or a "
@@ -181,6 +174,7 @@ class Config:
                     "control.period", self.control.period,
                     f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
                     "0 (continuous) or n dt for an integer n >= 1", "control period"), "control.period")
+        plant = get_plant(kind)
         for k, (t, _) in enumerate(self.plant.mt_schedule):  # each change on a step boundary
             ratio = t / self.time.dt
             if not ratio <= MAX_STEPS:
@@ -194,50 +188,20 @@ class Config:
                     f"plant.mt_schedule[{k}][0]", t, f"is not a multiple of time.dt = {_fmt(self.time.dt)} s",
                     f"change times t = n dt for an integer n >= 1, e.g. {_fmt(max(n, 1) * self.time.dt)} s",
                     "payload change time"), "plant.mt_schedule")
-        nyquist = 0.5 / self.time.dt
-        dist = self.disturbance
-        for ch in DISTURBANCE_CHANNELS:
-            kind, amp = getattr(dist, f"{ch}_kind"), getattr(dist, f"{ch}_amplitude")
-            f, series = getattr(dist, f"{ch}_frequency"), getattr(dist, f"{ch}_series")
-            active = kind != "none" and amp != 0.0
-            if kind in ("sine", "noise") and active and not f <= nyquist:  # what the time step can represent
-                raise ConfigError(_message(
-                    f"disturbance.{ch}_frequency", f, "is out of range",
-                    f"{ch}_frequency <= 1/(2 time.dt) = {_fmt(nyquist)} Hz (the time step's Nyquist frequency)",
-                    f"frequency of a '{kind}' disturbance"), f"disturbance.{ch}_frequency")
-            if kind == "noise" and active and not f > 0:
-                raise ConfigError(_message(f"disturbance.{ch}_frequency", f, "is out of range",
-                                           f"{ch}_frequency > 0 Hz", "the bandwidth of a 'noise' disturbance"),
-                                  f"disturbance.{ch}_frequency")
-            if kind == "noise" and amp < 0:
-                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
-                                           f"{ch}_amplitude >= 0", "the standard deviation of a 'noise' disturbance"),
-                                  f"disturbance.{ch}_amplitude")
-            if kind == "series" and len(series) < 2:
-                raise ConfigError(_message(f"disturbance.{ch}_series", list(series), "is too short",
-                                           "at least 2 [t, value] pairs for kind 'series'", "a time series"),
-                                  f"disturbance.{ch}_series")
-            if kind == "series" and amp == 0.0:
-                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
-                                           "nonzero for kind 'series' (it scales the series: 1 takes it as given)",
-                                           "scale of the series"), f"disturbance.{ch}_amplitude")
-            shape = getattr(dist, f"{ch}_shape", ())
-            if len(shape) == 1:
-                raise ConfigError(_message(f"disturbance.{ch}_shape", [list(r) for r in shape], "is too short",
-                                           "empty (uniform) or at least 2 [x/L, factor] pairs", "the load's shape"),
-                                  f"disturbance.{ch}_shape")
-            if kind != "series" and series:
-                raise ConfigError(_message(f"disturbance.{ch}_series", [list(r) for r in series], "is not used",
-                                           f"empty unless {ch}_kind = 'series' (it is {kind!r})", "a time series"),
-                                  f"disturbance.{ch}_series")
+        self.disturbance.check_time_step(self.time.dt)
         dx = self.grid.dx
-        lengths = (self.plant.L1, self.plant.L2)
+        lengths = plant.lengths(self)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)
         dx_min = max(lengths) / (MAX_CELLS + 0.5)
         for i, length in enumerate(lengths, start=1):
             n = self.grid.cells(length)
             if n < MIN_CELLS or n > MAX_CELLS:
                 problem = "is too coarse" if n < MIN_CELLS else "is too fine"
+                if len(lengths) == 1:
+                    raise ConfigError(
+                        f"grid.dx = {_show(dx)} {problem}: the link (L = {_fmt(length)} m) gets N = {n} cells; "
+                        f"expected {MIN_CELLS} <= N <= {MAX_CELLS}, i.e. {_fmt(dx_min)} < dx <= {_fmt(dx_max)} m "
+                        "(N = floor(L/dx + 0.5))", "grid.dx")
                 raise ConfigError(
                     f"grid.dx = {_show(dx)} {problem}: link {i} (L{i} = {_fmt(length)} m) gets "
                     f"N{i} = {n} cells; expected {MIN_CELLS} <= N_i <= {MAX_CELLS} cells on each "
@@ -261,28 +225,65 @@ class Config:
 
     # ----------------------------------------------------------------- derived quantities
     @property
+    def kind(self) -> str:
+        """The plant (``plant.kind``)."""
+        return str(self.plant.kind)
+
+    @property
+    def sections(self) -> Mapping[str, type]:
+        """This configuration's sections by name (its plant's: :func:`sections_of`)."""
+        return sections_of(self.kind)
+
+    def _links(self, what: str, two: bool) -> None:
+        if (self.kind == "two_link") != two:
+            other = "cfg.N, cfg.h" if two else "cfg.N1, cfg.N2, cfg.h1, cfg.h2"
+            raise AttributeError(f"{what} is not defined for plant.kind = {self.kind!r}: its grid is {other}")
+
+    @property
     def N1(self) -> int:
-        """Cells on link 1, floor(L1/dx + 0.5)."""
+        """Cells on link 1, floor(L1/dx + 0.5) (the two-link arm)."""
+        self._links("N1", True)
         return self.grid.cells(self.plant.L1)
 
     @property
     def N2(self) -> int:
-        """Cells on link 2, floor(L2/dx + 0.5)."""
+        """Cells on link 2, floor(L2/dx + 0.5) (the two-link arm)."""
+        self._links("N2", True)
         return self.grid.cells(self.plant.L2)
 
     @property
     def h1(self) -> float:
-        """Cell width on link 1, L1/N1 (m)."""
+        """Cell width on link 1, L1/N1 (m) (the two-link arm)."""
+        self._links("h1", True)
         return self.grid.spacing(self.plant.L1)
 
     @property
     def h2(self) -> float:
-        """Cell width on link 2, L2/N2 (m)."""
+        """Cell width on link 2, L2/N2 (m) (the two-link arm)."""
+        self._links("h2", True)
         return self.grid.spacing(self.plant.L2)
 
     @property
+    def N(self) -> int:
+        """Cells on the link, floor(L/dx + 0.5) (the single link)."""
+        self._links("N", False)
+        return self.grid.cells(self.plant.L)
+
+    @property
+    def h(self) -> float:
+        """Cell width on the link, L/N (m) (the single link)."""
+        self._links("h", False)
+        return self.grid.spacing(self.plant.L)
+
+    @property
+    def cells(self) -> Dict[str, int]:
+        """The cells of each link by name (``{"N1": 10, "N2": 13}``, or ``{"N": 13}``)."""
+        plant = get_plant(self.kind)
+        return {name: self.grid.cells(length) for name, length in zip(plant.cell_names, plant.lengths(self))}
+
+    @property
     def K(self) -> int:
-        """Number of RBF neurons (len of sigma, centers, W0)."""
+        """Number of RBF neurons (len of sigma, centers, W0; the two-link arm's 'rbf')."""
         return self.controller.K
 
     @property
@@ -290,31 +291,32 @@ class Config:
         """Steps between records, round(record_every / dt)."""
         return self.time.record_stride
 
-
     @property
     def control_stride(self) -> int:
         """Steps per control period (0 for continuous-time control)."""
         return int(round(self.control.period / self.time.dt))
+
     def memory_estimate(self) -> Tuple[int, float, float]:
         """(records of a run, bytes per record, workspace bytes): what time.memory_limit bounds."""
         n = self.n_state
         rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
-        return rows, record_row_bytes(self.N1, self.N2, n - 2 * self.n_positions - 2), workspace_bytes(n, self.time.integrator)
+        law = get_plant(self.kind).state_sizes(self)[2]
+        return rows, get_plant(self.kind).row_bytes(self, law), workspace_bytes(n, self.time.integrator)
 
     @property
     def n_positions(self) -> int:
-        """Position entries of the state: 2 + N1 + N2 (+ 2 tip slopes for rotary tips)."""
-        return 2 + self.N1 + self.N2 + (2 if self.plant.tip_moment == "rotary" else 0)
+        """Position entries of the state (two-link: 2 + N1 + N2, + 2 tip slopes for rotary tips; single
+        link: 1 + N, + 1 tip slope for Jt > 0)."""
+        return get_plant(self.kind).state_sizes(self)[0]
 
     @property
     def n_state(self) -> int:
-        """Length of the state vector with the built-in law ``controller.kind``: 2 n_positions + 2
-        integrals + the law's state (K weights for 'rbf', the adapted masses for 'adaptive').  With a
-        controller of your own its state size counts instead: ``Simulator.n_state`` is the
-        simulator's own count."""
-        build_model = get_plant().build_model  # the twin's law state sizes (checked against the core)
-
-        return 2 * self.n_positions + 2 + build_model(self).K
+        """Length of the state vector with the built-in law ``controller.kind``: 2 n_positions + the plant's
+        first-order states (the two-link arm's integrals I1, I2) + the law's state (K weights for 'rbf',
+        the adapted masses for 'adaptive').  With a controller of your own its state size counts instead:
+        ``Simulator.n_state`` is the simulator's own count."""
+        npos, nint, law = get_plant(self.kind).state_sizes(self)  # (checked against the core by the tests)
+        return 2 * npos + nint + law
 
     def gain_condition(self) -> Tuple[float, float, bool]:
         """The gain condition (72) as ``(k5, bound, k5 > bound)``.
@@ -323,14 +325,24 @@ class Config:
         bounds m2_min, mt_max.
         For the nominal case, bound = (0.2 * 0.8 + 2.5) / (2 * 0.58) = 2.29 (82).
         """
+        if self.kind != "two_link":
+            raise AttributeError(f"the gain condition (72) is the two-link arm's: plant.kind = {self.kind!r} has none")
         c = self.controller
         bound = (self.plant.rho2 * self.plant.L2 + c.mt_max) / (2.0 * c.m2_min)
         return c.k5, bound, c.k5 > bound
 
+    def _grid_words(self) -> str:
+        """The derived grid in words: ``N1 = 10, h1 = 0.06 m; N2 = 13, h2 = 0.0615385 m``."""
+        plant = get_plant(self.kind)
+        parts = []
+        for name, length in zip(plant.cell_names, plant.lengths(self)):
+            parts.append(f"{name} = {self.grid.cells(length)}, h{name[1:]} = {_fmt(self.grid.spacing(length))} m")
+        return "; ".join(parts)
+
     # ----------------------------------------------------------------- conversion
     def to_dict(self) -> Dict[str, Dict[str, Any]]:
         """Nested plain dict: sections -> fields, tuples as lists (a fresh copy)."""
-        return {name: getattr(self, name).to_dict() for name in SECTIONS}
+        return {name: getattr(self, name).to_dict() for name in self.sections}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "Config":
@@ -342,18 +354,23 @@ class Config:
             raise ConfigError(f"configuration = {_show(d)} has the wrong type "
                               f"({type(d).__name__}): expected a mapping of sections "
                               + ", ".join(SECTIONS))
+        known = sections_of(_kind_of(d.get("plant")))
         for key in d:
-            if key not in SECTIONS:
-                raise _unknown_section(str(key))
-        sections = {name: SECTIONS[name].from_dict(d[name])  # type: ignore[attr-defined]
-                    for name in SECTIONS if name in d}
+            if key not in known:
+                raise _unknown_section(str(key), known)
+        sections = {name: known[name].from_dict(d[name])  # type: ignore[attr-defined]
+                    for name in known if name in d}
         return cls(**sections)
 
     def to_toml(self) -> str:
         """TOML text with one comment line per field (symbol, unit, doc, allowed values)."""
-        lines = ["# flexarm configuration (SI units). Every field is optional: a missing field",
-                 "# takes the paper's nominal value, eq. (80)-(85).", ""]
-        for name in SECTIONS:
+        if self.kind == "two_link":
+            lines = ["# flexarm configuration (SI units). Every field is optional: a missing field",
+                     "# takes the paper's nominal value, eq. (80)-(85).", ""]
+        else:
+            lines = [f"# flexarm configuration of the plant {self.kind!r} (SI units; docs/plants.md). Every field is",
+                     "# optional: a missing field takes its default.", ""]
+        for name in self.sections:
             section = getattr(self, name)
             lines.append(f"[{name}]")
             for f in dataclasses.fields(section):
@@ -364,8 +381,7 @@ class Config:
                 lines.append(f"# {symbol}{unit}{md['doc']}; allowed: {allowed}")
                 lines.append(f"{f.name} = {_toml_value(getattr(section, f.name))}")
             if name == "grid":
-                lines.append(f"# derived: N1 = {self.N1}, h1 = {_fmt(self.h1)} m; "
-                             f"N2 = {self.N2}, h2 = {_fmt(self.h2)} m")
+                lines.append("# derived: " + self._grid_words())
             lines.append("")
         return "\n".join(lines)
 
@@ -398,15 +414,22 @@ class Config:
             cfg.replace(**{"plant.mt": 2.5, "controller.k5": 12})
             cfg.replace(time={"dt": 1e-4}, grid=GridConfig(dx=0.03))
         """
+        # the plant first: another plant.kind brings its own sections (at their defaults, with the changes)
+        kind = self.kind
+        if "plant.kind" in changes:
+            kind = _kind_of({"kind": changes["plant.kind"]})
+        elif "plant" in changes and (not isinstance(changes["plant"], Mapping) or "kind" in changes["plant"]):
+            kind = _kind_of(changes["plant"])
+        known = sections_of(kind)
         whole: Dict[str, Any] = {}
-        dotted: Dict[str, Dict[str, Any]] = {name: {} for name in SECTIONS}
-        tables: Dict[str, Dict[str, Dict[str, Any]]] = {name: {} for name in SECTIONS}  # sub-tables by dotted keys
+        dotted: Dict[str, Dict[str, Any]] = {name: {} for name in known}
+        tables: Dict[str, Dict[str, Dict[str, Any]]] = {name: {} for name in known}  # sub-tables by dotted keys
         for key, value in changes.items():
             if "." in key:
                 section, _, name = key.partition(".")
-                if section not in SECTIONS:
-                    raise _unknown_section(key)
-                cls = SECTIONS[section]
+                if section not in known:
+                    raise _unknown_section(key, known)
+                cls = known[section]
                 sub, _, field = name.partition(".")
                 if (getattr(cls, "flatten", None) is not None and name not in cls.field_names()  # type: ignore[attr-defined]
                         and (field or isinstance(value, Mapping))):
@@ -420,13 +443,16 @@ class Config:
                 if name not in cls.field_names():  # type: ignore[attr-defined]
                     raise cls._unknown_key(name)  # type: ignore[attr-defined]
                 dotted[section][name] = value
-            elif key in SECTIONS:
+            elif key in known:
                 whole[key] = value
             else:
-                raise _unknown_section(key)
+                raise _unknown_section(key, known)
         sections: Dict[str, Any] = {}
-        for name, cls in SECTIONS.items():
-            base = whole.get(name, getattr(self, name))
+        for name, cls in known.items():
+            mine = getattr(self, name)
+            if not isinstance(mine, cls):  # another plant's section: this plant's defaults
+                mine = cls()
+            base = whole.get(name, mine)
             updates = dict(dotted[name])
             flatten = getattr(cls, "flatten", None)    # sub-tables (the disturbance channels)
             if tables[name]:
@@ -442,7 +468,7 @@ class Config:
                     raise ConfigError(f"{name}.{twice[0]} is given twice: as '{name}.{twice[0]}' and in {name}="
                                       f"{{...}}; keep one", f"{name}.{twice[0]}")
                 updates = {**dict(base), **updates}
-                base = getattr(self, name)
+                base = mine
             elif not isinstance(base, cls):
                 raise ConfigError(f"{name} = {_show(base)} has the wrong type "
                                   f"({type(base).__name__}): expected a {cls.__name__} or a "
@@ -455,34 +481,8 @@ class Config:
             return Config(**sections)
         except ConfigError as err:  # a check across fields: name the change that broke it
             raise _blame(err, [f"{n}.{k}" for n, sec in sections.items() if sec is not getattr(self, n)
-                               for k in sec.field_names() if getattr(sec, k) != getattr(getattr(self, n), k)]) from None
-
-
-def _blame(err: ConfigError, changed: List[str]) -> ConfigError:
-    """err, raised after the fields ``changed`` changed: as it is when it names one of them, else naming them
-    (the user set time.dt; record_every is what the check finds wrong)."""
-    if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
-        return err
-    return ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} with it, or keep "
-                       "the old value)", err.field)
-
-
-def _toml_value(value: Any) -> str:
-    """TOML text of a field value (float, str, tuple of floats, tuple of tuples of floats)."""
-    if isinstance(value, bool):  # never a field value; guard anyway
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)  # shortest round-trip form, always with '.' or an exponent
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # a valid TOML basic string
-    if isinstance(value, tuple):
-        if value and all(isinstance(v, tuple) for v in value):
-            rows = ",\n".join("    " + _toml_value(v) for v in value)
-            return "[\n" + rows + ",\n]"
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")  # pragma: no cover
+                               for k in sec.field_names()
+                               if getattr(sec, k) != getattr(getattr(self, n), k, None)]) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -507,6 +507,8 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
     The condition (72) is only meaningful for the boundary laws (kinds ``"rbf"`` and
     ``"boundary"``); for ``"pd"`` and ``"none"`` nothing is ever issued.
     """
+    if cfg.kind != "two_link":  # the condition is the two-link arm's boundary laws'
+        return math.nan, math.nan, True
     k5, bound, satisfied = cfg.gain_condition()
     if not satisfied and cfg.controller.kind in BOUNDARY_LAWS:
         warnings.warn(GainConditionWarning(
@@ -517,73 +519,62 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
     return k5, bound, satisfied
 
 
-def json_schema() -> Dict[str, Any]:
-    """A JSON Schema (draft 2020-12) of a configuration, generated from the field list: every
-    section and field with its type, range, default, unit (``x-unit``), the paper's symbol
+def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of a configuration of plant ``kind``, generated from the field list:
+    every section and field with its type, range, default, unit (``x-unit``), the paper's symbol
     (``x-symbol``) and its description.  The rules between fields (``time.dt <= time.duration``,
     ``record_every`` a multiple of ``dt``, the grid's cell counts, the memory limit) are checked by
     :class:`Config` and ``flexarm check``, not by the schema."""
-    sections: Dict[str, Any] = {}
-    for name, cls in SECTIONS.items():
-        props = {}
-        for f in dataclasses.fields(cls):
-            meta = f.metadata
-            prop = dict(meta["constraint"].json_schema())
-            unit = meta["unit"]
-            prop["description"] = meta["doc"] + (f" [{unit}]" if unit not in ("", "-", "–") else "")
-            default = _plain(f.default)
-            if not (isinstance(default, float) and math.isinf(default)):
-                prop["default"] = default
-            prop["x-unit"] = unit
-            prop["x-symbol"] = meta["symbol"]
-            props[f.name] = prop
-        sections[name] = {"type": "object", "description": (cls.__doc__ or "").strip().splitlines()[0],
-                          "properties": props, "additionalProperties": False}
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
-            "$id": "https://flexarm/config.schema.json", "title": "flexarm configuration",
-            "description": "A flexarm configuration (TOML): every field optional, SI units; the rules between "
-                           "fields are checked by flexarm itself.",
-            "type": "object", "properties": sections, "additionalProperties": False}
+    return json_schema_of(sections_of(kind))
 
 
 def describe(cfg: Config) -> str:
-    """A short multi-line summary: law, derived grid, state size, time stepping, gain condition."""
+    """A short multi-line summary: plant, law, derived grid, state size, time stepping (and the two-link
+    arm's gain condition)."""
     p, c, t = cfg.plant, cfg.controller, cfg.time
-    parts = [f"2 + N1 + N2{' + 2' if p.tip_moment == 'rotary' else ''} = {cfg.n_positions} "
-             f"positions", f"{cfg.n_positions} rates", "2 integrals"]
-    n_law = cfg.n_state - 2 * cfg.n_positions - 2
+    rows, row, work = cfg.memory_estimate()
+    n_law = get_plant(cfg.kind).state_sizes(cfg)[2]
+    if cfg.kind == "two_link":
+        parts = [f"2 + N1 + N2{' + 2' if p.tip_moment == 'rotary' else ''} = {cfg.n_positions} "
+                 f"positions", f"{cfg.n_positions} rates", "2 integrals"]
+        first = f"controller {c.kind!r}, tip moment {p.tip_moment!r}, integrator {t.integrator!r}"
+    else:
+        parts = [f"1 + N{' + 1 tip slope' if p.Jt > 0 else ''} = {cfg.n_positions} positions",
+                 f"{cfg.n_positions} rates"]
+        first = f"plant {cfg.kind!r}, controller {c.kind!r}, integrator {t.integrator!r}"
     if c.kind == "rbf":
         parts.append(f"{cfg.K} RBF weights")
     elif n_law:
         parts.append(f"{n_law} law state{'s' if n_law > 1 else ''}")
-    k5, bound, ok = cfg.gain_condition()
-    if c.kind in BOUNDARY_LAWS:
-        verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
-        gain = (f"gain condition (72): k5 = {_fmt(k5)} > (rho2 L2 + mt_max)/(2 m2_min) = "
-                f"{bound:.4g}: {verdict}")
-    else:
-        gain = f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})"
-    rows, row, work = cfg.memory_estimate()
-    return "\n".join([
-        f"controller {c.kind!r}, tip moment {p.tip_moment!r}, integrator {t.integrator!r}",
-        f"grid: N1 = {cfg.N1}, h1 = {_fmt(cfg.h1)} m; N2 = {cfg.N2}, h2 = {_fmt(cfg.h2)} m "
-        f"(dx = {_fmt(cfg.grid.dx)} m)",
+    lines = [
+        first,
+        f"grid: {cfg._grid_words()} (dx = {_fmt(cfg.grid.dx)} m)",
         f"state: {cfg.n_state} entries ({', '.join(parts)})",
         f"time: dt = {_fmt(t.dt)} s, duration = {_fmt(t.duration)} s, record every "
         f"{cfg.record_stride} steps ({_fmt(t.record_every)} s)",
         f"records: {_fmt(rows)} rows of {_fmt(row)} bytes = {_fmt(rows * row / 1e6)} MB; workspace about "
         f"{_fmt(work / 1e6)} MB (time.memory_limit = "
         f"{_fmt(t.memory_limit / 1e9)} GB)",
-        gain,
-    ])
+    ]
+    if cfg.kind == "two_link":
+        k5, bound, ok = cfg.gain_condition()
+        if c.kind in BOUNDARY_LAWS:
+            verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
+            lines.append(f"gain condition (72): k5 = {_fmt(k5)} > (rho2 L2 + mt_max)/(2 m2_min) = "
+                         f"{bound:.4g}: {verdict}")
+        else:
+            lines.append(f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})")
+    return "\n".join(lines)
 
 
-def field_info(name: str) -> Dict[str, Any]:
-    """Metadata of a dotted field (``"plant.EI1"``): symbol, unit, doc, allowed values, default."""
+def field_info(name: str, kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
+    """Metadata of a dotted field (``"plant.EI1"``) of plant ``kind``'s configuration: symbol, unit, doc,
+    allowed values, default."""
     section, _, key = name.partition(".")
-    if section not in SECTIONS or not key:
-        raise _unknown_section(name)
-    cls = SECTIONS[section]
+    known = sections_of(kind)
+    if section not in known or not key:
+        raise _unknown_section(name, known)
+    cls = known[section]
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if key not in fields:
         raise cls._unknown_key(key)  # type: ignore[attr-defined]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 import numbers
 import types
@@ -376,6 +377,10 @@ def _suggest(wanted: str, candidates: Iterable[str]) -> Optional[str]:
 
 #: The sections of a :class:`flexarm.config.Config` by name, filled by :mod:`flexarm.config` once they are
 #: all defined: the suggestion for an unknown key looks in every section ("did you mean 'plant.mt'?").
+#: Allowed values of ``plant.kind``: the plants (the registry :data:`flexarm.plants.PLANTS` owns each plant's
+#: description; a test checks that this list, the registry and the core's ``flexarm._core.PLANTS`` agree).
+PLANT_KINDS: Tuple[str, ...] = ("two_link", "single_link")
+
 _ALL_SECTIONS: Dict[str, type] = {}
 
 
@@ -451,3 +456,103 @@ def _plain(value: Any) -> Any:
         return [_plain(v) for v in value]
     return value
 
+
+def _toml_value(value: Any) -> str:
+    """TOML text of a field value (float, str, tuple of floats, tuple of tuples of floats)."""
+    if isinstance(value, bool):  # never a field value; guard anyway
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)  # shortest round-trip form, always with '.' or an exponent
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a valid TOML basic string
+    if isinstance(value, tuple):
+        if value and all(isinstance(v, tuple) for v in value):
+            rows = ",\n".join("    " + _toml_value(v) for v in value)
+            return "[\n" + rows + ",\n]"
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")  # pragma: no cover
+
+
+def json_schema_of(sections_by_name: Mapping[str, type]) -> Dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of a configuration made of these sections (flexarm.config.json_schema)."""
+    sections: Dict[str, Any] = {}
+    for name, cls in sections_by_name.items():
+        props = {}
+        for f in dataclasses.fields(cls):
+            meta = f.metadata
+            prop = dict(meta["constraint"].json_schema())
+            unit = meta["unit"]
+            prop["description"] = meta["doc"] + (f" [{unit}]" if unit not in ("", "-", "–") else "")
+            default = _plain(f.default)
+            if not (isinstance(default, float) and math.isinf(default)):
+                prop["default"] = default
+            prop["x-unit"] = unit
+            prop["x-symbol"] = meta["symbol"]
+            props[f.name] = prop
+        sections[name] = {"type": "object", "description": (cls.__doc__ or "").strip().splitlines()[0],
+                          "properties": props, "additionalProperties": False}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": "https://flexarm/config.schema.json", "title": "flexarm configuration",
+            "description": "A flexarm configuration (TOML): every field optional, SI units; the rules between "
+                           "fields are checked by flexarm itself.",
+            "type": "object", "properties": sections, "additionalProperties": False}
+
+
+def record_row_bytes(N1: int, N2: int, nc: int) -> float:
+    """Bytes of one record row (every field of flexarm._core.RECORD_FIELDS) for the grid and a law
+    state of ``nc`` entries."""
+    return 8.0 * (22 + N1 + N2 + nc)
+
+
+def workspace_bytes(n_state: int, integrator: str) -> float:
+    """Estimated peak bytes of a simulator's own memory besides its records: the trapezoidal rule's
+    sparsity probe (one byte per entry of dF/dy, n², at set-up) and its banded Newton matrix and
+    vectors (about 800 bytes per state); the explicit scheme's vectors and its border block.
+    Measured peak RSS above the interpreter: 27, 97 and 321 MB at 4 678, 9 346 and 17 512 states
+    (trapezoidal), 4 MB at 17 512 (explicit)."""
+    n = float(n_state)
+    return (n * n if integrator in ("trapezoidal", "adaptive") else 5e5) + 800.0 * n
+
+
+def _unknown_section(name: str, sections: Mapping[str, type]) -> ConfigError:
+    """A :class:`ConfigError` for an unknown section (or dotted key), with the closest name."""
+    candidates = list(sections) + [f"{s}.{f}" for s, c in sections.items()
+                                   for f in c.field_names()]  # type: ignore[attr-defined]
+    close = _suggest(name, candidates)
+    if close is None:
+        for s, c in sections.items():
+            if name in c.field_names():  # type: ignore[attr-defined]
+                close = f"{s}.{name}"
+                break
+    hint = f"; did you mean {close!r}?" if close else \
+        "; valid sections are " + ", ".join(sections)
+    return ConfigError(f"unknown section {name!r}{hint}", name)
+
+
+def _blame(err: ConfigError, changed: List[str]) -> ConfigError:
+    """err, raised after the fields ``changed`` changed: as it is when it names one of them, else naming them
+    (the user set time.dt; record_every is what the check finds wrong)."""
+    if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
+        return err
+    return ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} with it, or keep "
+                       "the old value)", err.field)
+
+
+def _kind_of(plant: Any) -> str:
+    """The plant kind a [plant] section (an object, a mapping or None) names."""
+    if plant is None:
+        return PLANT_KINDS[0]
+    if isinstance(plant, Mapping):
+        kind = plant.get("kind", PLANT_KINDS[0])
+        if not isinstance(kind, str):
+            raise ConfigError(f"plant.kind = {_show(kind)} has the wrong type ({type(kind).__name__}): expected "
+                              "one of " + ", ".join(repr(k) for k in PLANT_KINDS), "plant.kind")
+        return kind
+    kind = getattr(plant, "kind", PLANT_KINDS[0])
+    return kind if isinstance(kind, str) else PLANT_KINDS[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# the whole configuration

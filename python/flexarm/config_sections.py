@@ -12,7 +12,7 @@ The plant's own sections ([plant], [controller]) are in its folder, ``flexarm/pl
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from typing import Any, ClassVar, Dict, Mapping, Tuple
 
 from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Integer, Real, Schedule, _fmt,
@@ -238,27 +238,13 @@ NOISE_COMPONENTS = 32
 DISTURBANCE_CHANNELS: Tuple[str, ...] = ("tau1", "tau2", "f1", "f2", "q1", "q2")
 
 
-@dataclass(frozen=True)
-class DisturbanceConfig(_Section):
-    """Disturbances the plant receives and no law sees (not a measurement; docs/model.md §3): on each
-    joint torque (tau1, tau2), each tip force (f1, f2) and along each link (q1, q2, uniform, per unit
-    length).  Each channel ``c`` has ``c_kind``: "none" (default), "constant" (amplitude for all t),
-    "step" (amplitude from c_time on), "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
-    from c_time on), "noise" (band-limited noise of standard deviation c_amplitude and bandwidth
-    c_frequency from c_time on: a random-phase multisine of 32 components at c_frequency k/32, phases
-    drawn from c_seed) or "series" (c_amplitude times the linear interpolation of the [t, value] pairs
-    c_series, zero outside their span; 1 takes the series as given).
-
-    The loads along the links may be shaped: ``q1_shape`` and ``q2_shape`` are [x/L, factor] pairs
-    (linear in between, the end factors held beyond; empty: uniform), the load at x being the channel's
-    value times the shape at x/L.
-
-    In TOML a channel may also be written as a sub-table, ``[disturbance.f2]`` with ``kind = "sine"``,
-    ``amplitude = 0.5``, ...: the same fields without the channel's prefix.
-    """
+class _DisturbanceSection(_Section):
+    """What every plant's [disturbance] section shares: its channels (:attr:`CHANNELS`), each with the fields
+    :attr:`CHANNEL_FIELDS` (``<channel>_kind``, ``<channel>_amplitude``, ...), writable as sub-tables."""
 
     _section = "disturbance"
-
+    #: The channels of the plant, in its order.
+    CHANNELS: ClassVar[Tuple[str, ...]] = ()
     #: The fields of one channel, as written in a ``[disturbance.<channel>]`` sub-table.
     CHANNEL_FIELDS: ClassVar[Tuple[str, ...]] = ("kind", "amplitude", "frequency", "phase", "time", "seed", "series",
                                                  "shape")
@@ -274,18 +260,19 @@ class DisturbanceConfig(_Section):
         """The mapping with each channel sub-table (``{"f2": {"kind": ...}}``) as flat fields
         (``{"f2_kind": ...}``); anything else as it is. A table under a name that is not a channel is
         refused with the closest channel."""
+        channels = cls.CHANNELS
         if not isinstance(d, Mapping):
             return d
         for key, value in d.items():
-            if isinstance(value, Mapping) and key not in DISTURBANCE_CHANNELS:
-                close = _suggest(str(key), DISTURBANCE_CHANNELS)
+            if isinstance(value, Mapping) and key not in channels:
+                close = _suggest(str(key), channels)
                 hint = f"did you mean [disturbance.{close}]?" if close else \
-                    "the channels are " + ", ".join(DISTURBANCE_CHANNELS)
+                    "the channels are " + ", ".join(channels)
                 raise ConfigError(f"unknown channel 'disturbance.{key}'; {hint}", f"disturbance.{key}")
-        if not any(isinstance(d.get(ch), Mapping) for ch in DISTURBANCE_CHANNELS):
+        if not any(isinstance(d.get(ch), Mapping) for ch in channels):
             return d
-        flat: Dict[str, Any] = {k: v for k, v in d.items() if not (k in DISTURBANCE_CHANNELS and isinstance(v, Mapping))}
-        for ch in DISTURBANCE_CHANNELS:
+        flat: Dict[str, Any] = {k: v for k, v in d.items() if not (k in channels and isinstance(v, Mapping))}
+        for ch in channels:
             table = d.get(ch)
             if not isinstance(table, Mapping):
                 continue
@@ -303,8 +290,101 @@ class DisturbanceConfig(_Section):
 
     def active(self) -> Tuple[str, ...]:
         """The channels that act: a kind other than "none" and a nonzero amplitude."""
-        return tuple(ch for ch in DISTURBANCE_CHANNELS
+        return tuple(ch for ch in self.CHANNELS
                      if getattr(self, f"{ch}_kind") != "none" and getattr(self, f"{ch}_amplitude") != 0.0)
+
+    def check_time_step(self, dt: float) -> None:
+        """The rules between the channels and the time step ``dt`` (Config checks them): a 'sine' or
+        'noise' frequency the step can represent, a 'noise' bandwidth, a 'series' of at least two pairs and a
+        nonzero scale, a shape of 0 or at least 2 pairs, no series unless the kind is 'series'."""
+        nyquist = 0.5 / dt
+        dist = self
+        for ch in dist.CHANNELS:
+            kind, amp = getattr(dist, f"{ch}_kind"), getattr(dist, f"{ch}_amplitude")
+            f, series = getattr(dist, f"{ch}_frequency"), getattr(dist, f"{ch}_series")
+            active = kind != "none" and amp != 0.0
+            if kind in ("sine", "noise") and active and not f <= nyquist:  # what the time step can represent
+                raise ConfigError(_message(
+                    f"disturbance.{ch}_frequency", f, "is out of range",
+                    f"{ch}_frequency <= 1/(2 time.dt) = {_fmt(nyquist)} Hz (the time step's Nyquist frequency)",
+                    f"frequency of a '{kind}' disturbance"), f"disturbance.{ch}_frequency")
+            if kind == "noise" and active and not f > 0:
+                raise ConfigError(_message(f"disturbance.{ch}_frequency", f, "is out of range",
+                                           f"{ch}_frequency > 0 Hz", "the bandwidth of a 'noise' disturbance"),
+                                  f"disturbance.{ch}_frequency")
+            if kind == "noise" and amp < 0:
+                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
+                                           f"{ch}_amplitude >= 0", "the standard deviation of a 'noise' disturbance"),
+                                  f"disturbance.{ch}_amplitude")
+            if kind == "series" and len(series) < 2:
+                raise ConfigError(_message(f"disturbance.{ch}_series", list(series), "is too short",
+                                           "at least 2 [t, value] pairs for kind 'series'", "a time series"),
+                                  f"disturbance.{ch}_series")
+            if kind == "series" and amp == 0.0:
+                raise ConfigError(_message(f"disturbance.{ch}_amplitude", amp, "is out of range",
+                                           "nonzero for kind 'series' (it scales the series: 1 takes it as given)",
+                                           "scale of the series"), f"disturbance.{ch}_amplitude")
+            shape = getattr(dist, f"{ch}_shape", ())
+            if len(shape) == 1:
+                raise ConfigError(_message(f"disturbance.{ch}_shape", [list(r) for r in shape], "is too short",
+                                           "empty (uniform) or at least 2 [x/L, factor] pairs", "the load's shape"),
+                                  f"disturbance.{ch}_shape")
+            if kind != "series" and series:
+                raise ConfigError(_message(f"disturbance.{ch}_series", [list(r) for r in series], "is not used",
+                                           f"empty unless {ch}_kind = 'series' (it is {kind!r})", "a time series"),
+                                  f"disturbance.{ch}_series")
+
+
+def disturbance_section(class_name: str, channels: Tuple[Tuple[str, str, str, str, bool], ...], doc: str) -> type:
+    """A plant's [disturbance] section class: for each channel ``(name, unit, symbol, words, shaped)`` the
+    fields ``<name>_kind``, ``_amplitude``, ``_frequency``, ``_phase``, ``_time``, ``_seed``, ``_series``
+    (and ``_shape`` for a load along a link), described with ``words`` ("the hub torque")."""
+    fields: list = []
+    for ch, unit, symbol, words, shaped in channels:
+        fields += [
+            (f"{ch}_kind", str, _param("none", "–", "–", f"time course of the disturbance on {words}: 'none', "
+                                       "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))),
+            (f"{ch}_amplitude", float, _param(0.0, unit, symbol, f"amplitude of the disturbance on {words}", _FINITE)),
+            (f"{ch}_frequency", float, _param(0.0, "Hz", "–", f"frequency of a 'sine' (bandwidth of a 'noise') "
+                                              f"disturbance on {words}", _NONNEGATIVE)),
+            (f"{ch}_phase", float, _param(0.0, "rad", "–", f"phase of a 'sine' disturbance on {words}", _FINITE)),
+            (f"{ch}_time", float, _param(0.0, "s", "–", f"time from which a 'step', 'sine' or 'noise' disturbance on "
+                                         f"{words} acts", _NONNEGATIVE)),
+            (f"{ch}_seed", int, _param(0, "–", "–", f"seed of the phases of a 'noise' disturbance on {words}",
+                                       Integer(lo=0, hi=2 ** 63 - 1))),
+            (f"{ch}_series", Tuple[Tuple[float, float], ...], _param(
+                (), f"s, {unit}", "–", f"[t, value] pairs of a 'series' disturbance on {words} (linear in between, "
+                "zero outside)", Schedule(Real(), t_from_zero=True))),
+        ]
+        if shaped:
+            fields.append((f"{ch}_shape", Tuple[Tuple[float, float], ...], _param(
+                (), "–", "–", "[x/L, factor] pairs: the shape of the load along the link (linear in between, the "
+                "end factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))))
+    cls = make_dataclass(class_name, fields, bases=(_DisturbanceSection,), frozen=True,
+                         namespace={"CHANNELS": tuple(c[0] for c in channels), "__doc__": doc})
+    return cls
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig(_DisturbanceSection):
+    """Disturbances the plant receives and no law sees (not a measurement; docs/model.md §3): on each
+    joint torque (tau1, tau2), each tip force (f1, f2) and along each link (q1, q2, uniform, per unit
+    length).  Each channel ``c`` has ``c_kind``: "none" (default), "constant" (amplitude for all t),
+    "step" (amplitude from c_time on), "sine" (amplitude sin(2π c_frequency (t - c_time) + c_phase)
+    from c_time on), "noise" (band-limited noise of standard deviation c_amplitude and bandwidth
+    c_frequency from c_time on: a random-phase multisine of 32 components at c_frequency k/32, phases
+    drawn from c_seed) or "series" (c_amplitude times the linear interpolation of the [t, value] pairs
+    c_series, zero outside their span; 1 takes the series as given).
+
+    The loads along the links may be shaped: ``q1_shape`` and ``q2_shape`` are [x/L, factor] pairs
+    (linear in between, the end factors held beyond; empty: uniform), the load at x being the channel's
+    value times the shape at x/L.
+
+    In TOML a channel may also be written as a sub-table, ``[disturbance.f2]`` with ``kind = "sine"``,
+    ``amplitude = 0.5``, ...: the same fields without the channel's prefix.
+    """
+
+    CHANNELS: ClassVar[Tuple[str, ...]] = DISTURBANCE_CHANNELS
 
     tau1_kind: str = _param("none", "–", "–", "time course of the disturbance on the joint torque 1: 'none', "
                         "'constant', 'step', 'sine', 'noise' or 'series'", Choice(DISTURBANCE_KINDS))

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import json
 import os
-import socket
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Dict, Optional, Tuple
+from typing import Any, ClassVar, Dict, Optional, Tuple
 
 import numpy as np
+
+from .results_io import _diagnostics, _jsonable, _unpack, _write_atomically  # noqa: F401
 
 #: The recorded arrays: dimensions (``t`` records, ``x1``/``x2`` nodes, ``joint``, ``link``,
 #: ``b_entry`` (b1, b2), ``state`` (the law's state: the RBF weights for ``rbf``)), unit, symbol and meaning.
@@ -78,48 +78,28 @@ _MIXED_UNITS = {"W": "the law's state: the RBF weights in kg for 'rbf'; other la
 _TEXT_MEMBERS = ("config_toml", "diagnostics_json")
 
 
-@dataclass
-class Results:
-    """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
+class _Records:
+    """What every plant's results share: persistence (npz, netCDF, MATLAB), labelled data and checks, all
+    generated from the class's :attr:`SCHEMA` (its record fields), :attr:`GRIDS` (its grid coordinates)
+    and :attr:`COMPONENTS` (the labels of its per-joint or per-link dimensions)."""
 
-    The recorded fields, their order and units are the core's (``flexarm._core.RECORD_FIELDS``;
-    :data:`FIELDS` is checked against it by the tests).
-
-    ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
-    it was computed by ``Simulator.stability_limit()`` before the run ended; else None),
-    newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend, controller
-    (the law's name) and, from the compiled core, controller_uses_oracle (whether the law reads a(t)).
-    """
-
-    #: The recorded arrays and their meaning (the module's :data:`FIELDS`).
-    FIELDS: ClassVar[Dict[str, str]] = FIELDS
-
+    SCHEMA: ClassVar[Dict[str, Tuple[Tuple[str, ...], str, str, str]]] = {}
+    GRIDS: ClassVar[Dict[str, str]] = {}            # grid coordinate -> its long name
+    COMPONENTS: ClassVar[Dict[str, Tuple[str, ...]]] = {}
+    COMPONENT_NAMES: ClassVar[Dict[str, str]] = {}  # component dimension -> its long name
+    MIXED_UNITS: ClassVar[Dict[str, str]] = {}
+    PLANT: ClassVar[str] = ""
     t: np.ndarray
-    theta: np.ndarray
-    dtheta: np.ndarray
-    x1: np.ndarray
-    x2: np.ndarray
-    u1: np.ndarray
-    u2: np.ndarray
-    tip: np.ndarray
-    tip_velocity: np.ndarray
-    tau: np.ndarray
-    f: np.ndarray
-    a: np.ndarray
-    a_hat: np.ndarray
-    W: np.ndarray
-    b: np.ndarray
-    V: np.ndarray
-    #: W; NaN where not known (files written before they were recorded)
-    dissipation: Optional[np.ndarray] = None
-    disturbance_power: Optional[np.ndarray] = None
-    config: Any = None
-    diagnostics: Dict[str, Any] = field(default_factory=dict)
+    config: Any
+    diagnostics: Dict[str, Any]
 
-    def __post_init__(self) -> None:
-        for name in ADDED_LATER:
-            if getattr(self, name) is None:
-                setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))
+    @staticmethod
+    def _sizes(config: Any) -> Dict[str, int]:  # pragma: no cover - each plant's class
+        raise NotImplementedError
+
+
+class _Methods(_Records):
+    """(The shared methods, defined once for every plant's results class.)"""
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -132,7 +112,7 @@ class Results:
 
     def arrays(self) -> Dict[str, np.ndarray]:
         """The recorded arrays by name (no copies)."""
-        return {name: getattr(self, name) for name in FIELDS}
+        return {name: getattr(self, name) for name in self.SCHEMA}
 
     # ------------------------------------------------------------------ labelled data
     def to_xarray(self) -> Any:
@@ -156,21 +136,21 @@ class Results:
         coords: Dict[str, Any] = {
             "t": ("t", self.t, {"units": "s", "standard_name": "time", "long_name": "time since the start of the run",
                                 "axis": "T"}),
-            "x1": ("x1", self.x1, {"units": "m", "long_name": "node positions of link 1"}),
-            "x2": ("x2", self.x2, {"units": "m", "long_name": "node positions of link 2"}),
-            "joint": ("joint", [1, 2], {"long_name": "joint (1: the hub, 2: the elbow)"}),
-            "link": ("link", [1, 2], {"long_name": "link"}),
-            "b_entry": ("b_entry", ["b1", "b2"], {"long_name": "b1 (s/m²), b2 (N s) of eq. (18)-(19)"}),
         }
+        for grid, long_name in self.GRIDS.items():
+            coords[grid] = (grid, getattr(self, grid), {"units": "m", "long_name": long_name})
+        for dim, labels in self.COMPONENTS.items():
+            values = [int(x) for x in labels] if dim in ("joint", "link") else [f"b{x}" for x in labels]
+            coords[dim] = (dim, values, {"long_name": self.COMPONENT_NAMES[dim]})
         data = {}
-        for name, (dims, unit, symbol, doc) in SCHEMA.items():
+        for name, (dims, unit, symbol, doc) in self.SCHEMA.items():
             if name in coords:
                 continue
             attrs = {"symbol": symbol, "long_name": doc}
             if unit != "-":
                 attrs["units"] = unit
             else:
-                attrs["comment"] = _MIXED_UNITS[name]
+                attrs["comment"] = self.MIXED_UNITS[name]
             data[name] = (dims, getattr(self, name), attrs)
         attrs = {"Conventions": CF_CONVENTIONS, "title": "flexarm run", "source": f"flexarm {__version__}",
                  "flexarm_version": __version__,
@@ -196,7 +176,7 @@ class Results:
         return path
 
     @classmethod
-    def from_netcdf(cls, path: "str | os.PathLike[str]") -> "Results":
+    def from_netcdf(cls, path: "str | os.PathLike[str]") -> Any:
         """Read a file written by :meth:`to_netcdf` (or an older flexarm netCDF file, whose record
         dimension is ``t``), checked as :meth:`load` checks a ``.npz``.
 
@@ -210,35 +190,31 @@ class Results:
         except ImportError as err:  # pragma: no cover - depends on the environment
             raise ImportError("Results.from_netcdf needs xarray: pip install xarray netCDF4") from err
 
-        from .config import Config, ConfigError
-
         name = os.fspath(path)
         try:
             ds = xr.open_dataset(name, decode_cf=False)
         except (OSError, ValueError, RuntimeError) as err:
             raise ValueError(f"{name} is not a readable netCDF file ({type(err).__name__}: {err})") from None
         with ds:
+            toml_text = ds.attrs.get("config_toml", "")
+            diag_text = ds.attrs.get("diagnostics_json", "{}")
+            for key, text in (("config_toml", toml_text), ("diagnostics_json", diag_text)):
+                if not isinstance(text, str):
+                    raise ValueError(f"{name}: the global attribute {key} is a {type(text).__name__}, expected text")
+            config = _config_of(name, toml_text)
+            kind = _results_class(config)
             tname = "time" if "time" in ds.variables else "t"
-            stored = {k: (tname if k == "t" else k) for k in FIELDS}
-            missing = [stored[k] for k in FIELDS if stored[k] not in ds.variables and k not in ADDED_LATER]
+            stored = {k: (tname if k == "t" else k) for k in kind.SCHEMA}
+            missing = [stored[k] for k in kind.SCHEMA if stored[k] not in ds.variables and k not in ADDED_LATER]
             if missing:
                 raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
             arrays = {k: _unpack(name, stored[k], ds[stored[k]].values, ds[stored[k]].attrs)
-                      for k in FIELDS if stored[k] in ds.variables}
-            toml_text = ds.attrs.get("config_toml", "")
-            diag_text = ds.attrs.get("diagnostics_json", "{}")
-        for key, text in (("config_toml", toml_text), ("diagnostics_json", diag_text)):
-            if not isinstance(text, str):
-                raise ValueError(f"{name}: the global attribute {key} is a {type(text).__name__}, expected text")
+                      for k in kind.SCHEMA if stored[k] in ds.variables}
         for k in ADDED_LATER:  # an older file: these were not recorded
             arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
         diag = _diagnostics(name, diag_text)
-        try:
-            config = Config.from_toml(toml_text) if toml_text else None
-        except ConfigError as err:
-            raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
-        _check_arrays(name, arrays, config, t_name=tname)
-        return cls(**arrays, config=config, diagnostics=diag)
+        _check_arrays(name, arrays, config, t_name=tname, kind=kind)
+        return kind(**arrays, config=config, diagnostics=diag)
 
     def to_dataframe(self) -> Any:
         """The scalar and per-joint (per-link) series as a ``pandas.DataFrame`` indexed by ``t`` (s):
@@ -249,11 +225,11 @@ class Results:
 
         columns: Dict[str, np.ndarray] = {}
         units: Dict[str, str] = {}
-        for name, (dims, unit, _, _) in SCHEMA.items():
+        for name, (dims, unit, _, _) in self.SCHEMA.items():
             if dims == ("t",) and name != "t":
                 columns[name], units[name] = getattr(self, name), unit
-            elif len(dims) == 2 and dims[1] in _COMPONENTS:
-                for k, label in enumerate(_COMPONENTS[dims[1]]):
+            elif len(dims) == 2 and dims[1] in self.COMPONENTS:
+                for k, label in enumerate(self.COMPONENTS[dims[1]]):
                     col = f"{name}{label}"
                     columns[col] = getattr(self, name)[:, k]
                     units[col] = unit if unit != "-" else ("s/m²" if label == "1" else "N s")
@@ -308,14 +284,14 @@ class Results:
         payload["config"] = self.config.to_dict() if self.config is not None else {}
         payload["config_toml"] = self.config.to_toml() if self.config is not None else ""
         payload["diagnostics_json"] = json.dumps(self.diagnostics, default=_jsonable)
-        payload["units"] = {k: unit for k, (_, unit, _, _) in SCHEMA.items()}
+        payload["units"] = {k: unit for k, (_, unit, _, _) in self.SCHEMA.items()}
         payload["flexarm_version"] = __version__
         _write_atomically(path, ".mat", lambda handle: savemat(handle, payload, oned_as="column",
                                                                long_field_names=True))
         return path
 
     @classmethod
-    def load(cls, path: "str | os.PathLike[str]") -> "Results":
+    def load(cls, path: "str | os.PathLike[str]") -> Any:
         """Read a file written by :meth:`save` (or, for a ``.nc`` path, by :meth:`to_netcdf`).
 
         Raises ``ValueError`` naming the file and the damage: not a ``.npz`` (zip) file, a single
@@ -324,8 +300,6 @@ class Results:
         the configuration's grid), times that are not finite and strictly increasing, diagnostics that
         are not a JSON object; a damaged configuration raises :class:`flexarm.ConfigError`.
         """
-        from .config import Config, ConfigError
-
         name = os.fspath(path)
         if name.endswith(".nc"):
             return cls.from_netcdf(name)
@@ -338,11 +312,17 @@ class Results:
         member = ""
         try:
             with np.load(name, allow_pickle=False) as data:
-                missing = [k for k in FIELDS if k not in data.files and k not in ADDED_LATER]
+                arrays: Dict[str, np.ndarray] = {}
+                for member in [k for k in _TEXT_MEMBERS if k in data.files]:
+                    arrays[member] = np.array(data[member])
+                member = ""
+                toml = arrays.get("config_toml", np.array(""))
+                config = _config_of(name, str(toml)) if toml.dtype.kind == "U" and toml.shape == () else None
+                kind = _results_class(config)
+                missing = [k for k in kind.SCHEMA if k not in data.files and k not in ADDED_LATER]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
-                arrays: Dict[str, np.ndarray] = {}
-                for member in [k for k in (*FIELDS, *_TEXT_MEMBERS) if k in data.files]:
+                for member in [k for k in kind.SCHEMA if k in data.files]:
                     arrays[member] = np.array(data[member])
                 member = ""
         except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as err:
@@ -364,28 +344,152 @@ class Results:
         for k in ADDED_LATER:  # an older file: these were not recorded
             arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
         diag = _diagnostics(name, texts["diagnostics_json"])
-        try:
-            config = Config.from_toml(texts["config_toml"]) if texts["config_toml"] else None
-        except ConfigError as err:
-            raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
-        _check_arrays(name, arrays, config)
-        return cls(**arrays, config=config, diagnostics=diag)
+        _check_arrays(name, arrays, config, kind=kind)
+        return kind(**arrays, config=config, diagnostics=diag)
 
 
-def _diagnostics(name: str, text: str) -> Dict[str, Any]:
+@dataclass
+class Results(_Methods):
+    """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
+
+    The recorded fields, their order and units are the core's (``flexarm._core.RECORD_FIELDS``;
+    :data:`FIELDS` is checked against it by the tests).
+
+    ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
+    it was computed by ``Simulator.stability_limit()`` before the run ended; else None),
+    newton_iterations, jacobian_updates, max_newton_iterations, wall_time (s), backend, controller
+    (the law's name) and, from the compiled core, controller_uses_oracle (whether the law reads a(t)).
+    """
+
+    #: The recorded arrays and their meaning (the module's :data:`FIELDS`).
+    FIELDS: ClassVar[Dict[str, str]] = FIELDS
+    SCHEMA: ClassVar[Dict[str, Tuple[Tuple[str, ...], str, str, str]]] = SCHEMA
+    GRIDS: ClassVar[Dict[str, str]] = {"x1": "node positions of link 1", "x2": "node positions of link 2"}
+    COMPONENTS: ClassVar[Dict[str, Tuple[str, ...]]] = _COMPONENTS
+    COMPONENT_NAMES: ClassVar[Dict[str, str]] = {"joint": "joint (1: the hub, 2: the elbow)", "link": "link",
+                                                 "b_entry": "b1 (s/m²), b2 (N s) of eq. (18)-(19)"}
+    MIXED_UNITS: ClassVar[Dict[str, str]] = _MIXED_UNITS
+    PLANT: ClassVar[str] = "two_link"
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x1: np.ndarray
+    x2: np.ndarray
+    u1: np.ndarray
+    u2: np.ndarray
+    tip: np.ndarray
+    tip_velocity: np.ndarray
+    tau: np.ndarray
+    f: np.ndarray
+    a: np.ndarray
+    a_hat: np.ndarray
+    W: np.ndarray
+    b: np.ndarray
+    V: np.ndarray
+    #: W; NaN where not known (files written before they were recorded)
+    dissipation: Optional[np.ndarray] = None
+    disturbance_power: Optional[np.ndarray] = None
+    config: Any = None
+    diagnostics: Dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ADDED_LATER:
+            if getattr(self, name) is None:
+                setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))
+
+    @staticmethod
+    def _sizes(config: Any) -> Dict[str, int]:
+        return {"x1": config.N1 + 1, "x2": config.N2 + 1}
+
+
+
+#: The single link's recorded arrays (plant.kind = "single_link"), as :data:`SCHEMA` for the two-link arm:
+#: the core's record fields of the plant (``flexarm._core.PLANTS["single_link"]["records"]``) and the grid ``x``.
+SINGLE_LINK_SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
+    "t": (("t",), "s", "t", "time"),
+    "theta": (("t",), "rad", "θ", "hub angle"),
+    "dtheta": (("t",), "rad/s", "θ̇", "hub rate"),
+    "x": (("x",), "m", "x", "node positions along the link"),
+    "w": (("t", "x"), "m", "w", "deflection w(x, t) on all nodes"),
+    "tip": (("t",), "m", "w(L)", "tip deflection w(L)"),
+    "tip_velocity": (("t",), "m/s", "ẏ(L)", "absolute tip velocity L θ̇ + ẇ(L)"),
+    "tau": (("t",), "N m", "τ", "hub torque applied"),
+    "f": (("t",), "N", "F", "tip force applied"),
+    "payload": (("t",), "kg", "m", "the payload mass in effect (plant.mt, or its schedule)"),
+    "E": (("t",), "J", "E", "energy of the hub, link and payload (docs/plants.md)"),
+    "m_hat": (("t",), "kg", "m̂", "the law's estimate of the payload (0 for laws without one)"),
+    "W": (("t", "state"), "-", "W", "the law's state"),
+    "V": (("t",), "J", "V", "Lyapunov function E + kp e²/2"),
+    "dissipation": (("t",), "W", "D", "power the structural damping takes out of E"),
+    "disturbance_power": (("t",), "W", "P_d", "power the disturbances put into E"),
+}
+
+
+@dataclass
+class SingleLinkResults(_Methods):
+    """Time series of one run of the single link (``plant.kind = "single_link"``; every array:
+    :data:`SINGLE_LINK_SCHEMA`) plus ``config`` and ``diagnostics``, with the same methods as :class:`Results`
+    (``save``, ``load``, ``to_xarray``, ``to_netcdf``, ``to_mat``, ``to_dataframe``)."""
+
+    FIELDS: ClassVar[Dict[str, str]] = {name: (f"{doc} ({unit})" if unit != "-" else doc)
+                                        for name, (_, unit, _, doc) in SINGLE_LINK_SCHEMA.items()}
+    SCHEMA: ClassVar[Dict[str, Tuple[Tuple[str, ...], str, str, str]]] = SINGLE_LINK_SCHEMA
+    GRIDS: ClassVar[Dict[str, str]] = {"x": "node positions along the link"}
+    COMPONENTS: ClassVar[Dict[str, Tuple[str, ...]]] = {}
+    COMPONENT_NAMES: ClassVar[Dict[str, str]] = {}
+    MIXED_UNITS: ClassVar[Dict[str, str]] = {"W": "the law's state: for 'adaptive' [vf (m/s), zf (N), m_hat (kg)]"}
+    PLANT: ClassVar[str] = "single_link"
+
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x: np.ndarray
+    w: np.ndarray
+    tip: np.ndarray
+    tip_velocity: np.ndarray
+    tau: np.ndarray
+    f: np.ndarray
+    payload: np.ndarray
+    E: np.ndarray
+    m_hat: np.ndarray
+    W: np.ndarray
+    V: np.ndarray
+    dissipation: np.ndarray
+    disturbance_power: np.ndarray
+    config: Any = None
+    diagnostics: Dict[str, Any] = field(default_factory=dict)
+
+    @staticmethod
+    def _sizes(config: Any) -> Dict[str, int]:
+        return {"x": config.N + 1}
+
+
+#: The results class of each plant.
+RESULTS_CLASSES: Dict[str, Any] = {"two_link": Results, "single_link": SingleLinkResults}
+
+
+def _config_of(name: str, text: str) -> Any:
+    """The configuration of a file's ``config_toml`` text (None for none), its errors naming the file."""
+    from .config import Config, ConfigError
+
     try:
-        diag = json.loads(text)
-    except ValueError as err:
-        raise ValueError(f"{name}: diagnostics_json is not valid JSON ({err})") from None
-    if not isinstance(diag, dict):
-        raise ValueError(f"{name}: diagnostics_json holds a {type(diag).__name__}, expected a JSON object")
-    return diag
+        return Config.from_toml(text) if text else None
+    except ConfigError as err:
+        raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
 
 
-def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name: str = "t") -> None:
-    """Every array float64 and of the shape :data:`FIELDS` gives it, for one n, N1, N2 and K; the times,
-    node positions finite, the times strictly increasing.  Arrays of another byte order become native.
-    ``t_name``: what the file calls ``t`` (``time`` in a netCDF file), for the messages."""
+def _results_class(config: Any) -> Any:
+    """The results class of a configuration's plant (the two-link arm's :class:`Results` for none)."""
+    kind = getattr(config, "kind", "two_link") if config is not None else "two_link"
+    return RESULTS_CLASSES.get(kind, Results)
+
+
+def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name: str = "t", kind: Any = None) -> None:
+    """Every array float64 and of the shape the plant's schema gives it, for one n, one size per grid and
+    K; the times, node positions finite, the times strictly increasing.  Arrays of another byte order
+    become native.  ``t_name``: what the file calls ``t`` (``time`` in a netCDF file), for the messages."""
+    kind = Results if kind is None else kind
     label = {"t": t_name}
     for key, value in arrays.items():
         if value.dtype.kind != "f" or value.dtype.itemsize != 8:
@@ -395,19 +499,19 @@ def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name:
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
     if n < 0:
         raise ValueError(f"{name}: {t_name} has shape {arrays['t'].shape}, expected (n,)")
-    size = {"t": n, "joint": 2, "link": 2, "b_entry": 2,
-            "x1": arrays["x1"].shape[0] if arrays["x1"].ndim == 1 else -1,
-            "x2": arrays["x2"].shape[0] if arrays["x2"].ndim == 1 else -1,
-            "state": arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1}   # the law's state (0: none)
+    size = {"t": n, "state": arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1}  # the law's state (0: none)
+    size.update({dim: len(labels) for dim, labels in kind.COMPONENTS.items()})
+    size.update({g: arrays[g].shape[0] if arrays[g].ndim == 1 else -1 for g in kind.GRIDS})
     if config is not None:
-        size.update(x1=config.N1 + 1, x2=config.N2 + 1)
-    for key, (dims, _, _, _) in SCHEMA.items():
+        size.update(kind._sizes(config))
+    fields_on_grid = [k for k, (dims, _, _, _) in kind.SCHEMA.items() if any(d in kind.GRIDS for d in dims)]
+    for key, (dims, _, _, _) in kind.SCHEMA.items():
         shape = tuple(size[d] for d in dims)
         if arrays[key].shape != shape:
-            where = " (the configuration's grid)" if config is not None and key in ("x1", "x2", "u1", "u2") else ""
+            where = " (the configuration's grid)" if config is not None and key in fields_on_grid else ""
             raise ValueError(f"{name}: {key} has shape {arrays[key].shape}, expected {shape} for {n} "
                              f"records{where}")
-    for key in ("t", "x1", "x2"):
+    for key in ("t", *kind.GRIDS):
         bad = np.flatnonzero(~np.isfinite(arrays[key]))
         if bad.size:
             raise ValueError(f"{name}: {label.get(key, key)}[{bad[0]}] = {float(arrays[key][bad[0]])}, expected "
@@ -418,107 +522,3 @@ def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name:
         i = int(back[0]) + 1
         raise ValueError(f"{name}: {t_name} is not strictly increasing: {t_name}[{i}] = {float(t[i])!r} after "
                          f"{t_name}[{i - 1}] = {float(t[i - 1])!r}, expected each record later than the one before")
-
-
-def _unpack(name: str, key: str, raw: np.ndarray, attrs: Dict[str, Any]) -> np.ndarray:
-    """A netCDF variable read raw (``decode_cf=False``) as its values: packed ones (``scale_factor``,
-    ``add_offset``, ``_Unsigned``) unpacked in float64, ``_FillValue``/``missing_value`` as NaN."""
-    packed = "scale_factor" in attrs or "add_offset" in attrs
-    raw = np.asarray(raw)
-    if packed and raw.dtype.kind not in "iuf":
-        raise ValueError(f"{name}: {key} has dtype {raw.dtype} with scale_factor/add_offset, expected "
-                         "packed numbers")
-    fills = [np.asarray(attrs[a]).ravel() for a in ("_FillValue", "missing_value") if a in attrs]
-    if str(attrs.get("_Unsigned", "")).lower() == "true" and raw.dtype.kind == "i":
-        unsigned = raw.dtype.str.replace("i", "u")
-        raw = raw.view(unsigned)
-        fills = [f.astype(raw.dtype.str.replace("u", "i")).view(unsigned) if f.dtype.kind == "i" else f for f in fills]
-    missing = np.zeros(raw.shape, dtype=bool)
-    if raw.dtype.kind in "iuf":
-        for fill in fills:
-            if fill.dtype.kind not in "iuf":
-                raise ValueError(f"{name}: {key} has the fill value {fill.tolist()!r}, expected a number")
-            for value in fill:
-                if not np.isnan(value):
-                    missing |= raw == value
-    if not packed and (raw.dtype.kind != "f" or not missing.any()):
-        return raw  # as stored (a type other than float64 is refused by _check_arrays, naming it)
-    values = raw.astype(np.float64) if packed else raw.copy()
-    for attr, op in (("scale_factor", np.multiply), ("add_offset", np.add)):
-        if attr in attrs:
-            factor = np.asarray(attrs[attr]).ravel()
-            if factor.size != 1 or factor.dtype.kind not in "iuf" or not np.isfinite(factor[0]):
-                raise ValueError(f"{name}: {key} has {attr} = {np.asarray(attrs[attr]).tolist()!r}, expected one "
-                                 "finite number")
-            op(values, np.float64(factor[0]), out=values)
-    values[missing] = np.nan
-    return values
-
-
-def _write_atomically(path: str, ext: str, write: Callable[[Any], Any]) -> None:
-    """``write(handle)`` into a temporary file beside ``path``, then rename it to ``path``: a failed or
-    killed write never leaves a half-written ``path`` (the part a killed one leaves is removed by the
-    next write into that directory)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    _remove_stale_parts(directory)
-    fd, tmp = tempfile.mkstemp(prefix=_part_prefix(), suffix=f"{ext}.part", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _part_prefix() -> str:
-    """Temporary files of a save: ``.flexarm-<host>-<pid>-``, so that a later save can tell a part
-    left by a killed process (same host, no such process) from one being written."""
-    host = "".join(c for c in socket.gethostname() if c.isalnum())[:32] or "host"
-    return f".flexarm-{host}-{os.getpid()}-"
-
-
-def _remove_stale_parts(directory: str) -> None:
-    """Remove the ``.npz.part`` (``.mat.part``) files that saves killed on this host left in ``directory``."""
-    host = _part_prefix().split("-")[1]
-    try:
-        names = os.listdir(directory)
-    except OSError:
-        return
-    for entry in names:
-        if not (entry.startswith(f".flexarm-{host}-") and entry.endswith((".npz.part", ".mat.part"))):
-            continue
-        try:
-            pid = int(entry.split("-")[2])
-        except (IndexError, ValueError):
-            continue
-        if pid == os.getpid() or _alive(pid):
-            continue
-        try:
-            os.unlink(os.path.join(directory, entry))
-        except OSError:
-            pass
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):
-        return True  # someone else's process, or cannot tell: keep its file
-    return True
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot serialise {type(value).__name__}")

@@ -17,7 +17,7 @@ import numpy as np
 from . import _core
 from .config import Config, check_gain_condition, paper_config
 from .errors import NumericalInstabilityError
-from .results import Results
+from .results import RESULTS_CLASSES
 
 __all__ = ["Simulator"]
 
@@ -152,7 +152,9 @@ class Simulator:
     v1 = property(lambda self: self._view("v1"), doc="u̇1 at nodes 1..N1 (m/s), view")
     v2 = property(lambda self: self._view("v2"), doc="u̇2 at nodes 1..N2 (m/s), view")
     I = property(lambda self: self._view("I"), doc="integral states I1, I2 of (18)-(19), view")  # noqa: E741 (the paper's name)
-    W = property(lambda self: self._view("W"), doc="RBF weights (kg), view (empty unless kind='rbf')")
+    W = property(lambda self: self._view("W"), doc="the law's state, view (two_link: the RBF weights (kg) for 'rbf')")
+    w = property(lambda self: self._view("w"), doc="w at nodes 1..N (m), view (single_link)")
+    v = property(lambda self: self._view("v"), doc="ẇ at nodes 1..N (m/s), view (single_link)")
 
     def set_state(self, y: np.ndarray, time: Optional[float] = None) -> None:
         """Overwrite the state (and optionally the time)."""
@@ -254,7 +256,7 @@ class Simulator:
         self._core.step(int(n))
 
     def run(self, duration: Optional[float] = None,
-            progress: Optional[Callable[[float], None]] = None) -> Results:
+            progress: Optional[Callable[[float], None]] = None) -> Any:
         """Run to ``time.duration`` (or for ``duration`` more seconds) and return the records.
 
         ``progress``, if given, is called with the fraction done about 20 times a second.
@@ -281,13 +283,13 @@ class Simulator:
         wall = arrays.pop("wall_time")
         return self._results(arrays, wall_time=wall)
 
-    def _results(self, arrays: dict, wall_time: float) -> Results:
+    def _results(self, arrays: dict, wall_time: float) -> Any:
         arrays = dict(arrays)
         arrays.pop("wall_time", None)
         limit = self._stability_limit
         diag = {"integrator": self.config.time.integrator, "dt": self.config.time.dt, "steps": self.steps,
                 "stability_limit": limit, "wall_time": wall_time, "backend": self.backend,
-                "tip_moment": self.config.plant.tip_moment,
+                "tip_moment": getattr(self.config.plant, "tip_moment", None),
                 "controller": self.config.controller.kind if self.controller is None
                 else getattr(self.controller, "name", None) or type(self.controller).__name__,
                 "controller_uses_oracle": self._uses_oracle()}
@@ -296,13 +298,15 @@ class Simulator:
             history = self.step_history()
             diag.update(rtol=self.config.time.rtol, atol=self.config.time.atol,
                         step_history=history, step_history_stride=self.history_stride())
-        return Results(x1=np.asarray(self._core.x1), x2=np.asarray(self._core.x2), config=self.config,
-                       diagnostics=diag, **arrays)
+        cls = RESULTS_CLASSES[self.plant_kind]
+        grids = {name: np.asarray(self._core.grid(name)) for name in self._core.grid_names}
+        return cls(config=self.config, diagnostics=diag, **grids, **arrays)
 
     def _uses_oracle(self) -> bool:
         if self.controller is not None:
             return bool(getattr(self.controller, "uses_oracle", False))
-        return {name: oracle for name, _, oracle in _core.CONTROLLERS}[self.config.controller.kind]
+        laws = _core.PLANTS[self.plant_kind]["controllers"]
+        return {name: oracle for name, _, oracle in laws}[self.config.controller.kind]
 
     def __repr__(self) -> str:
         return (f"flexarm.Simulator(t = {self.time:g} s, steps = {self.steps}, n_state = {self.n_state}, "

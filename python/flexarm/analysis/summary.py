@@ -44,9 +44,9 @@ def unit(key: str) -> str:
         return "N m"
     if key.startswith("peak_f"):
         return "N"
-    if key in ("final_a", "final_a_hat"):
+    if key in ("final_a", "final_a_hat", "final_payload", "final_m_hat"):
         return "kg"
-    if key.startswith("V_"):
+    if key.startswith("V_") or key.startswith("E_"):
         return "J"
     raise KeyError(f"no unit known for summary key {key!r}")
 
@@ -95,6 +95,8 @@ def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float 
     if t.shape[0] == 0:
         raise ValueError("these results hold no records (a run of 0 steps after t = 0 records nothing): "
                          "nothing to summarize")
+    if cfg.kind == "single_link":
+        return _summarize_single_link(res, band, skip, tail)
     out: Dict[str, Any] = {}
     targets = (cfg.target.theta1d, cfg.target.theta2d)
     for i, name in enumerate(("theta1", "theta2")):
@@ -127,6 +129,39 @@ def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float 
     return out
 
 
+def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> Dict[str, Any]:
+    """:func:`summarize` of the single link: the same metrics for its one hub angle, tip, torque and force
+    (keys without the link's number: ``settling_time_theta``, ``peak_tip_deflection``, ``peak_tau``, ...),
+    ``m_hat_tracking_time`` (|m̂ - m| below ``band`` m from then on), ``final_payload``, ``final_m_hat``,
+    the Lyapunov function ``V_*`` and the energy ``E_final``."""
+    t, cfg = res.t, res.config
+    out: Dict[str, Any] = {}
+    out["settling_time_theta"] = settling_time(t, res.theta, cfg.target.theta_d, band)
+    out["final_error_theta"] = float(res.theta[-1] - cfg.target.theta_d)
+    late = t >= t[0] + skip
+    last = t >= t[-1] - tail
+    k = int(np.argmax(np.abs(res.tip)))
+    out["peak_tip_deflection"] = float(abs(res.tip[k]))
+    out["peak_tip_deflection_time"] = float(t[k])
+    out["final_tip_deflection"] = float(res.tip[-1])
+    out["residual_tip_deflection"] = float(np.max(np.abs(res.tip[last])))
+    for name, arr in (("tau", res.tau), ("f", res.f)):
+        out[f"peak_{name}"] = float(np.max(np.abs(arr)))
+        out[f"peak_{name}_after_{skip:g}s"] = float(np.max(np.abs(arr[late]))) if late.any() else float("nan")
+    ok = np.abs(res.m_hat - res.payload) <= band * np.abs(res.payload)
+    out["m_hat_tracking_time"] = stays_within_after(t, ok) if cfg.controller.kind == "adaptive" else float("nan")
+    out["final_payload"] = float(res.payload[-1])
+    out["final_m_hat"] = float(res.m_hat[-1])
+    out["V_initial"] = float(res.V[0])
+    out["V_final"] = float(res.V[-1])
+    out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
+    out["E_final"] = float(res.E[-1])
+    for key in DIAGNOSTIC_KEYS:
+        if key in res.diagnostics:
+            out[key] = res.diagnostics[key]
+    return out
+
+
 def jsonable(value: Any) -> Any:
     """``value`` with NaN and infinities replaced by ``None``, numpy scalars and arrays by Python numbers
     and lists, mappings and sequences by dicts and lists (anything else unchanged)."""
@@ -153,6 +188,8 @@ def _f(x: Any, unit: str = "", digits: int = 4) -> str:
 
 def format_summary(s: Dict[str, Any]) -> str:
     """Human-readable multi-line text of :func:`summarize`'s dict."""
+    if "settling_time_theta" in s:
+        return _format_single_link(s)
     lines = [
         f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",
         f"final joint error      e1: {_f(s['final_error_theta1'], 'rad', 3)}    e2: {_f(s['final_error_theta2'], 'rad', 3)}",
@@ -178,4 +215,27 @@ def format_summary(s: Dict[str, Any]) -> str:
                  else f"{s.get('steps')} steps")
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
                      f"{steps} in {_f(s['wall_time'], 's', 3)}")
+    return "\n".join(lines)
+
+
+def _format_single_link(s: Dict[str, Any]) -> str:
+    lines = [
+        f"2 % settling time      θ: {_f(s['settling_time_theta'], 's')}    final error e: {_f(s['final_error_theta'], 'rad', 3)}",
+        f"peak tip deflection    w(L): {_f(s['peak_tip_deflection'], 'm')} at {_f(s['peak_tip_deflection_time'], 's')}",
+        f"residual tip deflect.  w(L): {_f(s['final_tip_deflection'], 'm', 3)}    (max over the last 1 s: "
+        f"{_f(s['residual_tip_deflection'], 'm', 3)})",
+        f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
+        f"    (after 10 ms: {_f(s['peak_tau_after_0.01s'], 'N m')}, {_f(s['peak_f_after_0.01s'], 'N')})",
+        f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
+        f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})",
+        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
+        + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
+           if s["V_max_increase"] < 0 else
+           f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"),
+    ]
+    if s.get("stability_limit") is not None:
+        lines.append(f"explicit step limit    {_f(s['stability_limit'], 's')}")
+    if "wall_time" in s:
+        lines.append(f"wall time              {_f(s['wall_time'], 's')} ({s.get('integrator', '?')}, "
+                     f"{s.get('steps', '?')} steps)")
     return "\n".join(lines)

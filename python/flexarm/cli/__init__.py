@@ -2,7 +2,7 @@
 
     flexarm reproduce [--out DIR] [--force] [--quiet]  the paper's Section 5: runs, figures, claims table
     flexarm run CONFIG.toml [--out DIR] [--plots] [--force] [--quiet]
-    flexarm config [--paper | --comparison]          a complete, commented TOML configuration
+    flexarm config [--paper | --comparison] [--plant KIND]  a complete, commented TOML configuration
     flexarm check CONFIG.toml                        validate; grid, explicit limit, gain condition (72), modes
     flexarm plot {paper,comparison} RESULTS.npz ... [--out DIR] [--force]
     flexarm animate RESULTS.npz [--out arm.gif|arm.mp4] [--exaggerate X] [--fps F] [--duration T]
@@ -113,6 +113,8 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--comparison", action="store_true", help="the comparison case, Tables 1-2")
     g.add_argument("--schema", action="store_true",
                    help="print a JSON Schema of the configuration instead (types, ranges, defaults, units)")
+    c.add_argument("--plant", default="two_link", metavar="KIND",
+                   help="the plant: two_link (the paper's arm, default) or single_link (docs/plants.md)")
     c.set_defaults(func=_cmd_config)
 
     k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition, the modes",

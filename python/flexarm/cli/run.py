@@ -77,12 +77,21 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_config(args) -> int:
-    from ..config import comparison_config, paper_config
+    from ..config import PLANT_KINDS, Config, comparison_config, paper_config
 
+    plant = getattr(args, "plant", "two_link")
+    if plant not in PLANT_KINDS:
+        raise InputError(f"--plant {plant!r} is not valid: expected one of {', '.join(PLANT_KINDS)}")
+    if plant != "two_link" and (args.paper or args.comparison):
+        raise InputError(f"--{'paper' if args.paper else 'comparison'} is a case of the two-link arm: not with "
+                         f"--plant {plant}")
     if args.schema:
         from ..config import json_schema
 
-        print(json.dumps(json_schema(), indent=2, ensure_ascii=False))
+        print(json.dumps(json_schema(plant), indent=2, ensure_ascii=False))
+        return 0
+    if plant != "two_link":
+        sys.stdout.write(Config(plant={"kind": plant}).to_toml())
         return 0
     cfg = comparison_config() if args.comparison else paper_config()
     sys.stdout.write(cfg.to_toml())

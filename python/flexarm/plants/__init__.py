@@ -2,8 +2,9 @@
 
 Each plant is a folder here holding its own configuration sections (``config.py``) and its NumPy twin
 (``model.py``, ``laws.py``, ``plant.py``, ``integrators.py``, ``simulator.py``, gathered by ``twin.py``),
-and one entry of :data:`PLANTS`.  Today there is one, ``"two_link"``: the paper's two-link flexible
-manipulator (:mod:`flexarm.plants.two_link`), which ``plant.kind`` selects.  Code that needs a plant's
+and one entry of :data:`PLANTS`: ``"two_link"``, the paper's two-link flexible manipulator
+(:mod:`flexarm.plants.two_link`, the default), and ``"single_link"``, one flexible link on a hub with a tip
+payload (:mod:`flexarm.plants.single_link`); ``plant.kind`` selects the plant.  Code that needs a plant's
 sections or twin asks :func:`get_plant`; what the compiled core declares of each plant (measurements,
 inputs, disturbance channels, records, laws) is ``flexarm._core.PLANTS[kind]``, and the tests check that
 the two registries agree.
@@ -14,11 +15,13 @@ import types
 from typing import Mapping
 
 from .base import Plant
+from .single_link import PLANT as _SINGLE_LINK
 from .two_link import PLANT as _TWO_LINK
 
 #: The plants by kind name.
 PLANTS: Mapping[str, Plant] = types.MappingProxyType({
     _TWO_LINK.kind: _TWO_LINK,
+    _SINGLE_LINK.kind: _SINGLE_LINK,
 })
 
 #: The plant of a configuration that names none (``plant.kind``'s default).

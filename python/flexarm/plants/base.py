@@ -11,8 +11,8 @@ from typing import Any, Callable, Mapping, Tuple
 class Plant:
     """A plant flexarm simulates: its kind name, its own configuration sections and its NumPy twin.
 
-    ``sections`` are the plant's own sections of a configuration by name (the others, target, grid,
-    time, control and disturbance, are common: :mod:`flexarm.config_sections`); ``laws`` are its built-in
+    ``sections`` are the plant's own sections of a configuration by name (the others are the common ones
+    of :mod:`flexarm.config_sections`); ``laws`` are its built-in
     control laws (``controller.kind``), from the twin's table; ``build_model`` is the twin's model of a
     configuration (its state sizes); ``twin_module`` names the whole NumPy twin, imported on first use
     of :attr:`twin` (its ``Simulator`` returns :class:`flexarm.results.Results`, a higher layer).
@@ -24,6 +24,16 @@ class Plant:
     laws: Tuple[str, ...]
     build_model: Callable[[Any], Any]
     twin_module: str
+    #: the lengths of its links (the grid's cells follow from them), of a configuration
+    lengths: Callable[[Any], Tuple[float, ...]]
+    #: (positions, the plant's first-order states, the built-in law's state) of a configuration
+    state_sizes: Callable[[Any], Tuple[int, int, int]]
+    #: bytes of one record row of a configuration with a law state of ``nc`` entries
+    row_bytes: Callable[[Any, int], float]
+    #: the law of a configuration that names none
+    default_law: str
+    #: the names of its links' cell counts in messages and summaries (("N1", "N2"), ("N",))
+    cell_names: Tuple[str, ...]
 
     @property
     def twin(self) -> ModuleType:

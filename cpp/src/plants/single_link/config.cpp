@@ -11,10 +11,10 @@ namespace single_link {
 void validate(const Config& cfg) {
   using namespace check;
   const SingleLinkParams& p = cfg.single_link;
-  for (auto [name, value] : {std::pair{"plant.L", p.L}, {"plant.EI", p.EI}, {"plant.rho", p.rho}, {"plant.Jh", p.Jh},
-                             {"plant.mt", p.mt}})
+  for (auto [name, value] : {std::pair{"plant.L", p.L}, {"plant.EI", p.EI}, {"plant.rho", p.rho}, {"plant.Jh", p.Jh}})
     positive(name, value);
-  for (auto [name, value] : {std::pair{"plant.Jt", p.Jt}, {"plant.kv", p.kv}, {"plant.cv", p.cv}}) nonnegative(name, value);
+  for (auto [name, value] : {std::pair{"plant.mt", p.mt}, {"plant.Jt", p.Jt}, {"plant.kv", p.kv}, {"plant.cv", p.cv}})
+    nonnegative(name, value);
   finite("target.theta_d", p.theta_d);
   target(cfg.target);
   const SingleLinkControllerParams& c = cfg.single_link_controller;

@@ -1,6 +1,7 @@
 // The single link's built-in laws: docs/plants.md (plants/single_link/laws.hpp).
 #include "flexarm/plants/single_link/laws.hpp"
 
+#include <algorithm>
 #include <memory>
 
 #include "flexarm/plants/single_link/plant.hpp"
@@ -8,6 +9,12 @@
 namespace flexarm {
 namespace single_link {
 namespace {
+
+/// 0 at s <= 0, 1 at s >= 1, the smoothstep s^2 (3 - 2 s) between.
+double fade(double s) {
+  s = std::min(1.0, std::max(0.0, s));
+  return s * s * (3.0 - 2.0 * s);
+}
 
 /// Hub PD with tip velocity feedback F = -ks y_t(L) (ks = 0: the hub PD alone).
 class ClassicalLaw final : public Controller {
@@ -29,7 +36,7 @@ class ClassicalLaw final : public Controller {
 /// The hub PD and the mass-normalised tip damping F = -ka m_hat y_t(L); m_hat from the tip balance
 /// M y_tt(L) = EI w'''(L) + F filtered by lam / (s + lam): with vf the filtered tip velocity and zf the
 /// filtered force, phi = lam (y_t(L) - vf) is the filtered acceleration and zf = M phi; the estimate
-/// follows m_hat' = -gamma phi (m_hat phi - zf) / (mu + phi^2), held in [m_min, m_max] by projection.
+/// follows m_hat' = -gamma phi (m_hat phi - zf) / (mu + phi^2), held in [m_min, m_max] by a smooth projection.
 /// State: [vf, zf, m_hat].
 class AdaptiveLaw final : public Controller {
  public:
@@ -50,9 +57,11 @@ class AdaptiveLaw final : public Controller {
     const double phi = g_.lam * (m[S::yL_dot] - x[0]);
     dx[0] = phi;
     dx[1] = g_.lam * (EI_ * m[S::wpppL] + in[U::f] - x[1]);
-    double rate = -g_.gamma * phi * (m_hat * phi - x[1]) / (g_.mu + phi * phi);
-    if ((m_hat <= g_.m_min && rate < 0.0) || (m_hat >= g_.m_max && rate > 0.0)) rate = 0.0;  // projection
-    dx[2] = rate;
+    const double rate = -g_.gamma * phi * (m_hat * phi - x[1]) / (g_.mu + phi * phi);
+    // a smooth (C1) projection: towards a bound the rate fades out over the last 2 % of the range, so
+    // that the estimate reaches a bound without crossing it and the implicit step stays smooth
+    const double width = 0.02 * (g_.m_max - g_.m_min);
+    dx[2] = rate * (rate < 0.0 ? fade((m_hat - g_.m_min) / width) : fade((g_.m_max - m_hat) / width));
     return in;
   }
 

@@ -13,12 +13,26 @@
 from __future__ import annotations
 
 import types
+from typing import Any, Tuple
 
 from ..base import Plant
 from .config import CONTROLLER_KINDS, ControllerConfig, PlantConfig
 from .plant import build_model
 
 #: The registry's entry for this plant.
+def _lengths(cfg: Any) -> Tuple[float, ...]:
+    return (cfg.plant.L1, cfg.plant.L2)
+
+
+def _state_sizes(cfg: Any) -> Tuple[int, int, int]:
+    n1, n2 = cfg.grid.cells(cfg.plant.L1), cfg.grid.cells(cfg.plant.L2)
+    return 2 + n1 + n2 + (2 if cfg.plant.tip_moment == "rotary" else 0), 2, build_model(cfg).K
+
+
+def _row_bytes(cfg: Any, nc: int) -> float:
+    return 8.0 * (22 + cfg.grid.cells(cfg.plant.L1) + cfg.grid.cells(cfg.plant.L2) + nc)
+
+
 PLANT = Plant(
     kind="two_link",
     summary="two-link flexible manipulator, eq. (7)-(17) of He, Zhang & Jiang (2020)",
@@ -26,6 +40,11 @@ PLANT = Plant(
     laws=CONTROLLER_KINDS,
     build_model=build_model,
     twin_module=f"{__name__}.twin",
+    lengths=_lengths,
+    state_sizes=_state_sizes,
+    row_bytes=_row_bytes,
+    default_law="rbf",
+    cell_names=("N1", "N2"),
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

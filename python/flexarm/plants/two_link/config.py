@@ -12,14 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Real, RealMatrix, RealVector,
+from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Real, RealMatrix, RealVector,
                               Schedule, _Section, _param)
 from .laws import CONTROLLERS as _TWIN_LAWS
 
-#: Allowed values of ``plant.kind``: the plants whose [plant] section this is (the core's registry,
-#: ``flexarm._core.PLANTS``, owns the list of every plant; a test checks that it agrees with
-#: :data:`flexarm.plants.PLANTS`).
-PLANT_KINDS: Tuple[str, ...] = ("two_link",)
 #: Allowed values of ``plant.tip_moment`` (docs/model.md §3).
 TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 #: Allowed values of ``controller.kind`` (docs/model.md §4): the built-in laws.  The core's registry
@@ -43,7 +39,8 @@ class PlantConfig(_Section):
 
     _section = "plant"
 
-    kind: str = _param("two_link", "–", "–", "the plant: 'two_link', the paper's two-link arm", Choice(PLANT_KINDS))
+    kind: str = _param("two_link", "–", "–", "the plant: 'two_link', the paper's two-link arm, or "
+                       "'single_link' (docs/plants.md)", Choice(PLANT_KINDS))
     L1: float = _param(0.6, "m", "L₁", "length of link 1, (80)", _POSITIVE)
     L2: float = _param(0.8, "m", "L₂", "length of link 2, (80)", _POSITIVE)
     EI1: float = _param(3.5, "N m²", "EI₁", "flexural rigidity of link 1, (7), (80)", _POSITIVE)
@@ -80,6 +77,13 @@ class PlantConfig(_Section):
         (), "s, kg", "mₜ(t)", "payload changes, [[t, mt], ...]: from time t (a multiple of time.dt) the "
         "payload is mt; plant.mt is the payload at t = 0; the tip velocity stays continuous "
         "(docs/model.md §3)", Schedule(Real(lo=0.0)))
+
+    def _check(self) -> None:
+        """The section is the two-link arm's: another plant's kind belongs to that plant's section."""
+        if self.kind != "two_link":
+            raise ConfigError(f"plant.kind = {self.kind!r} is not this section's plant: PlantConfig is plant.kind = "
+                              "'two_link'; give the plant as a mapping (Config(plant={'kind': ...})) or use "
+                              "flexarm.config.SingleLinkPlantConfig", "plant.kind")
 
 
 _NOMINAL_CENTERS: Tuple[Tuple[float, ...], ...] = (

@@ -21,6 +21,7 @@ import pytest
 
 import flexarm._core as core
 from flexarm import analysis
+from flexarm.errors import NumericalInstabilityError
 from flexarm.plants.single_link import analytic
 
 LOCKED = 1e9   # hub inertia (kg m^2) that locks the hub for the beam's modes
@@ -384,3 +385,29 @@ def test_adaptive_estimate_converges_to_the_discrete_tip_mass(Jt):
     assert abs(m_hat[-1] - p["mt"]) > 0.9 * p["rho"] * h / 2   # the discrete tip mass, not mt
     assert np.max(np.diff(r["V"])) <= 1e-12 * r["V"][0]
     assert r["theta"][-1] == pytest.approx(1.0, abs=1e-4)
+
+
+@pytest.mark.xfail(strict=True, raises=NumericalInstabilityError, reason="the adaptive law's projection onto [m_min, m_max] is discontinuous in the "
+                   "state: at the bound the trapezoidal step's equation has no solution and Newton fails")
+@pytest.mark.parametrize("case", ["payload above m_max", "tip-force disturbance"])
+def test_adaptive_estimate_held_at_its_bounds(case):
+    """The estimate held at a bound of [m_min, m_max] by the projection, the run going on.
+
+    A payload of 6 kg beyond m_max = 5 kg: m_hat reaches 4.996 kg at 0.42 s and the trapezoidal rule's
+    Newton iteration fails there ("did not converge ... even with a fresh Jacobian"); a constant tip
+    force of 0.2 N (unseen by the law, it drives m_hat down): m_hat reaches m_min = 0.05 kg at 1.3 s and
+    the step from t = 1.6035 s fails (with m_min = 1e-3 kg the step where m_hat reaches 1e-3 fails, at
+    dt = 5e-4 and at dt = 2e-5 alike). The same runs complete with time.integrator = "adaptive" or
+    "explicit" at a small dt. With m_hat(t_n) within dt |rate| / 2 of the bound, no m_hat(t_n+1)
+    satisfies the trapezoidal step: the rate is -3.9 kg/s above the bound and 0 at it. The two-link
+    arm's laws project with C1 functions (upper_projection, smooth_clamp in plants/two_link/laws.cpp).
+    """
+    if case == "payload above m_max":
+        d = config(plant__mt=6.0, controller__kind="adaptive", controller__m_max=5.0, time__duration=3.0)
+    else:
+        d = config(controller__kind="adaptive", disturbance__f_kind="constant", disturbance__f_amplitude=0.2,
+                   time__duration=3.0)
+    c = d["controller"]
+    r = simulator(d, check_stability=True).run(None, None)
+    assert np.all(r["m_hat"] >= c["m_min"] * (1 - 1e-3)) and np.all(r["m_hat"] <= c["m_max"] * (1 + 1e-3))
+    assert np.max(np.diff(r["V"])) <= 1e-12 * r["V"][0]

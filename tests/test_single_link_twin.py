@@ -5,10 +5,11 @@ Tolerances (relative to the largest entry of the quantity compared)
 -------------------------------------------------------------------
 * right-hand side, measurements, Lyapunov function at random states: 1e-12 (in practice the right-hand
   side and the measurements agree bit for bit, V to a few ulps: the sums run in another order);
-* whole 0.2 s runs, every record field: explicit 1e-12 (observed ~1e-14); trapezoidal with the core's
-  default time.newton_tol = 1e-10: 5e-9 (observed ~4e-10: the core stops its Newton iteration at that
-  tolerance, the twin solves each step to round-off); with time.newton_tol = 1e-14: 1e-11 (observed
-  ~2e-13);
+* whole 0.2 s runs, every record field: explicit 1e-13 (observed <= 6e-16: the same operations); trapezoidal
+  with the core's default time.newton_tol = 1e-10: 2e-8 (observed up to 5e-9, on the disturbance power of
+  the damped, disturbed adaptive case; angles and deflections to 3e-10 m or better: the core stops its
+  Newton iteration at that tolerance, the twin solves each step to round-off); with time.newton_tol =
+  1e-14: 1e-11 (observed <= 4e-13);
 * the energy record E (and V, the powers, the whole record row) of the core's own states against the
   twin's discrete energy: 1e-13;
 * the discrete power balance dE/dt = tau theta' + f ydot(L) - dissipation + disturbance power of the
@@ -129,9 +130,14 @@ def test_schema_and_layout(pair):
     assert tuple(s[0] for s in schema["measurements"]) == model_mod.Signals._fields[:9]
 
 
+TIMES = (0.0, 0.013, 0.05, 0.1234, 0.26, 0.5)
+
+
 def test_rhs_measurements_lyapunov_at_random_states(pair, rng):
     sim, m = pair
-    for t in (0.0, 0.013, 0.05, 0.1234, 0.26, 0.5):
+    if m.disturbed:  # not vacuous: the disturbance acts at some of the times
+        assert any(any(model_mod.loads(m, t)) for t in TIMES)
+    for t in TIMES:
         y = random_state(m, rng)
         err = rel_err(sim.rhs(y, t), twin.rhs(m, y, t))
         assert err <= 1e-12, f"rhs differs by {err:.2e} at t = {t}"
@@ -165,6 +171,9 @@ def test_build_model_takes_an_object_with_to_dict():
     assert m.rotary and m.N == 13 and m.n_state == 2 * 15 + 3
     with pytest.raises(ValueError, match="plant.kind"):
         twin.build_model({**cfg, "plant": {**cfg["plant"], "kind": "two_link"}})
+    sampled = twin.build_model(config(**{"control.period": 1e-3}))
+    with pytest.raises(ValueError, match="control.period"):
+        twin.run(sampled, 0.01)
 
 
 # ------------------------------------------------------------------------------------- whole runs
@@ -181,7 +190,7 @@ RUNS = {
 }
 
 
-@pytest.mark.parametrize("integrator,newton_tol,tol", [("explicit", 1e-10, 1e-12), ("trapezoidal", 1e-10, 5e-9),
+@pytest.mark.parametrize("integrator,newton_tol,tol", [("explicit", 1e-10, 1e-13), ("trapezoidal", 1e-10, 2e-8),
                                                        ("trapezoidal", 1e-14, 1e-11)],
                          ids=["explicit", "trapezoidal-default-tol", "trapezoidal-tol-1e-14"])
 @pytest.mark.parametrize("case", sorted(RUNS))

@@ -95,6 +95,8 @@ class Model:
     duration: float
     record_every: float
     newton_tol: float
+    # control
+    sampled: bool          # control.period > 0 (sampled-data control: not in the twin's runs)
 
     @property
     def damped(self) -> bool:
@@ -205,6 +207,7 @@ def build_model(cfg: Any) -> Model:
         rotary=rotary, npos=npos, nc=nc, n_state=2 * npos + nc,
         integrator=str(tm.get("integrator", "trapezoidal")), dt=float(tm["dt"]), duration=float(tm["duration"]),
         record_every=float(tm["record_every"]), newton_tol=float(tm.get("newton_tol", 1e-10)),
+        sampled=float(s.get("control", {}).get("period", 0.0)) > 0.0,
     )
 
 

@@ -255,10 +255,13 @@ def run(model: Model, duration: Optional[float] = None, integrator: Optional[str
     """A run from t = 0 of ``duration`` (default: time.duration) with the fixed-step ``integrator``
     ("trapezoidal" or "explicit"; default: time.integrator), from y0 (default: the initial state).
     Returns the records as the core's ``Simulator.run``: a dict of arrays (one row per record_every, the
-    first at t = 0), scalar fields of shape (rows,), w (rows, N + 1), W (rows, nc)."""
+    first at t = 0), scalar fields of shape (rows,), w (rows, N + 1), W (rows, nc).  Continuous control
+    only (control.period = 0): the sampled-data layer is not part of the twin."""
     kind = integrator or model.integrator
     if kind not in ("trapezoidal", "explicit"):
         raise ValueError(f"integrator: the twin steps 'trapezoidal' or 'explicit', got {kind!r}")
+    if model.sampled:
+        raise ValueError("control.period > 0: the twin's runs are under continuous control only")
     dt = model.dt
     duration = model.duration if duration is None else float(duration)
     n = int(math.ceil(duration / dt - 1e-9))

@@ -5,13 +5,13 @@ import pytest
 
 import flexarm
 from flexarm import _core
-from flexarm.config import Config, ConfigError, paper_config
+from flexarm.config import PLANT_KINDS, Config, ConfigError, paper_config
 from flexarm.controllers import MEASUREMENTS
 from flexarm.plants import PLANTS, get_plant
 
 
 def test_the_core_and_python_registries_name_the_same_plants_and_laws():
-    assert set(_core.PLANTS) == set(PLANTS) == {"two_link"}
+    assert set(_core.PLANTS) == set(PLANTS) == set(PLANT_KINDS) == {"two_link", "single_link"}
     for kind, plant in PLANTS.items():
         core = _core.plant_schema(kind)
         assert core == _core.PLANTS[kind] and core["name"] == kind == plant.kind

@@ -347,6 +347,8 @@ def good_config(draw):
     for section, name, c in CHOICE_FIELDS:
         # "series" needs its points and "noise" its bandwidth (cross-field rules, tests/test_disturbance.py)
         options = [o for o in c.options if section != "disturbance" or o not in ("series", "noise")]
+        if (section, name) == ("plant", "kind"):
+            options = ["two_link"]      # these are the two-link arm's fields (the single link's: test_config)
         changes[f"{section}.{name}"] = draw(st.sampled_from(options))
     K = draw(st.integers(1, 4))
     changes["controller.sigma"] = draw(st.lists(_finite(min_value=1e-3, max_value=1e4), min_size=K,

@@ -20,8 +20,7 @@ import numpy as np
 import pytest
 
 import flexarm._core as core
-from flexarm import analysis
-from flexarm.errors import NumericalInstabilityError
+from flexarm.plants import beam
 from flexarm.plants.single_link import analytic
 
 LOCKED = 1e9   # hub inertia (kg m^2) that locks the hub for the beam's modes
@@ -73,16 +72,13 @@ def angular_momentum(sim: Any, y: np.ndarray, p: dict, N: int, h: float) -> floa
 # =====================================================================================================
 def test_analytic_frequencies_classic_values():
     """The determinant's roots: the bare clamped-free beam's beta L = 1.8751041, 4.6940911, 7.8547574,
-    10.9955407; with tip loads the same frequencies as flexarm.analysis (an independent implementation
-    of the same equation in other variables); the pinned / sliding / clamped limits of heavy tips."""
+    10.9955407; the pinned / sliding limits of heavy tips (the tip loads' roots are checked against the
+    simulation's converging frequencies below)."""
     lam = np.sqrt(analytic.clamped_free_frequencies(1.0, 1.0, 1.0, count=4))
     np.testing.assert_allclose(lam, [1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349], rtol=1e-10)
     z = 1.3
-    assert analytic.frequency_determinant(z, 1.0, 1.0) == pytest.approx(
-        -2.0 * (1.0 + math.cos(z) * math.cosh(z)) / math.cosh(z) ** 2, rel=1e-13)
-    for mt, Jt in ((0.5, 0.0), (0.5, 0.01), (0.0, 0.02), (3.0, 0.3)):
-        np.testing.assert_allclose(analytic.clamped_free_frequencies(4.0, 0.2, 0.8, mt, Jt, count=4),
-                                   analysis.clamped_free_frequencies(4.0, 0.2, 0.8, 4, mt, Jt), rtol=1e-10)
+    assert beam.frequency_determinant(z) == pytest.approx(2.0 * (1.0 + math.cos(z) * math.cosh(z)) / math.cosh(z) ** 2,
+                                                          rel=1e-13)
     heavy = np.sqrt(analytic.clamped_free_frequencies(1.0, 1.0, 1.0, mt=1e8, count=3))[1:]
     np.testing.assert_allclose(heavy, [3.9266023, 7.0685835], rtol=1e-6)      # clamped-pinned
     sliding = np.sqrt(analytic.clamped_free_frequencies(1.0, 1.0, 1.0, Jt=1e8, count=3))[1:]
@@ -361,46 +357,36 @@ def test_explicit_stability_limit(Jt):
 # 7. The adaptive law's payload estimate
 # =====================================================================================================
 @pytest.mark.parametrize("Jt", JTS)
-def test_adaptive_estimate_converges_to_the_discrete_tip_mass(Jt):
+def test_adaptive_estimate_converges_to_the_payload(Jt):
     """Law "adaptive" (defaults: m_hat(0) = 0.2 kg, gamma = 5, lam = 20, ka = 4), move to theta_d = 1 rad,
-    dt = 5e-4, dx = 0.06 (N = 13): the estimate converges to the tip's lumped mass mt + rho h/2 =
-    0.50615 kg (not mt = 0.5 kg: the tip balance the law identifies holds the half cell's mass).
+    dt = 5e-4, dx = 0.06 (N = 13): the estimate converges to the payload mt = 0.5 kg itself: the law
+    takes the tip node's half cell of link, rho h/2 = 0.0062 kg, out of the balance it identifies.
 
-    Measured relative errors m_hat / (mt + rho h/2) - 1, Jt = 0: -6.0e-2 at 0.5 s (0.4760 kg), -4.9e-3
-    at 1 s, -2.6e-4 at 2 s, -2.3e-6 at 5 s, -9.1e-8 at 10 s; Jt = 0.01: -5.9e-2, -4.8e-3, -1.3e-4,
-    -1.7e-8, -3.0e-11. V = E + kp e^2/2 never rises (largest step -2.6e-9 J; Jt = 0.01: -2.9e-9 J).
+    Measured relative errors m_hat / mt - 1, Jt = 0: -5.9e-2 at 0.5 s, -4.9e-3 at 1 s, -2.5e-4 at 2 s,
+    -2.2e-6 at 5 s, -8.3e-8 at 10 s. V = E + kp e^2/2 never rises (largest step -2.6e-9 J).
     """
     d = config(plant__Jt=Jt, controller__kind="adaptive", grid__dx=0.06, target__theta_d=1.0, time__dt=5e-4,
                time__duration=10.0, time__record_every=5e-3)
     p = d["plant"]
-    N, h = grid(d)
-    lumped = p["mt"] + p["rho"] * h / 2
     r = simulator(d, check_stability=True).run(None, None)
     t, m_hat = r["t"], r["m_hat"]
     assert m_hat[0] == pytest.approx(0.2)
     at = lambda time: m_hat[np.searchsorted(t, time - 1e-9)]  # noqa: E731
-    assert abs(at(1.0) / lumped - 1.0) < 2e-2
-    assert abs(at(5.0) / lumped - 1.0) < 1e-5
-    assert abs(m_hat[-1] / lumped - 1.0) < 1e-6
-    assert abs(m_hat[-1] - p["mt"]) > 0.9 * p["rho"] * h / 2   # the discrete tip mass, not mt
+    assert abs(at(1.0) / p["mt"] - 1.0) < 2e-2
+    assert abs(at(5.0) / p["mt"] - 1.0) < 1e-5
+    assert abs(m_hat[-1] / p["mt"] - 1.0) < 1e-6
     assert np.max(np.diff(r["V"])) <= 1e-12 * r["V"][0]
     assert r["theta"][-1] == pytest.approx(1.0, abs=1e-4)
 
 
-@pytest.mark.xfail(strict=True, raises=NumericalInstabilityError, reason="the adaptive law's projection onto [m_min, m_max] is discontinuous in the "
-                   "state: at the bound the trapezoidal step's equation has no solution and Newton fails")
 @pytest.mark.parametrize("case", ["payload above m_max", "tip-force disturbance"])
 def test_adaptive_estimate_held_at_its_bounds(case):
-    """The estimate held at a bound of [m_min, m_max] by the projection, the run going on.
-
-    A payload of 6 kg beyond m_max = 5 kg: m_hat reaches 4.996 kg at 0.42 s and the trapezoidal rule's
-    Newton iteration fails there ("did not converge ... even with a fresh Jacobian"); a constant tip
-    force of 0.2 N (unseen by the law, it drives m_hat down): m_hat reaches m_min = 0.05 kg at 1.3 s and
-    the step from t = 1.6035 s fails (with m_min = 1e-3 kg the step where m_hat reaches 1e-3 fails, at
-    dt = 5e-4 and at dt = 2e-5 alike). The same runs complete with time.integrator = "adaptive" or
-    "explicit" at a small dt. With m_hat(t_n) within dt |rate| / 2 of the bound, no m_hat(t_n+1)
-    satisfies the trapezoidal step: the rate is -3.9 kg/s above the bound and 0 at it. The two-link
-    arm's laws project with C1 functions (upper_projection, smooth_clamp in plants/two_link/laws.cpp).
+    """The estimate held within [m_min, m_max] by the smooth projection, and the run going on with the
+    implicit rule: a payload of 6 kg beyond m_max = 5 kg (m_hat settles at 4.9996 kg); a constant tip
+    force of 0.2 N, which the law does not see and takes for inertia (m_hat first falls towards m_min =
+    0.05 kg, to 0.0546 kg, then rises to 0.561 kg by 3 s: a biased estimate).  V never rises in the first
+    case; in the second V - int P_d never rises (1.4e-7 J: the quadrature of P_d on the records).
+    (A projection that switches the rate off at the bound left the trapezoidal step without a solution.)
     """
     if case == "payload above m_max":
         d = config(plant__mt=6.0, controller__kind="adaptive", controller__m_max=5.0, time__duration=3.0)
@@ -409,5 +395,12 @@ def test_adaptive_estimate_held_at_its_bounds(case):
                    time__duration=3.0)
     c = d["controller"]
     r = simulator(d, check_stability=True).run(None, None)
-    assert np.all(r["m_hat"] >= c["m_min"] * (1 - 1e-3)) and np.all(r["m_hat"] <= c["m_max"] * (1 + 1e-3))
-    assert np.max(np.diff(r["V"])) <= 1e-12 * r["V"][0]
+    assert np.all(r["m_hat"] >= c["m_min"]) and np.all(r["m_hat"] <= c["m_max"])
+    t, V, P = r["t"], r["V"], r["disturbance_power"]
+    if case == "payload above m_max":
+        assert r["m_hat"][-1] > 0.999 * c["m_max"]
+        assert np.max(np.diff(V)) <= 1e-12 * V[0]
+    else:
+        assert r["m_hat"].min() < 2 * c["m_min"] and r["m_hat"][-1] > r["payload"][-1]
+        injected = np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * np.diff(t))])
+        assert np.max(np.diff(V - injected)) < 1e-6

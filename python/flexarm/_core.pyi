@@ -105,6 +105,15 @@ class Simulator:
     @time.setter
     def time(self, arg1: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
+    def grid(self, name: str) -> list[float]:
+        """
+        The node positions of the plant's grid `name` (m): 'x1', 'x2' (two_link), 'x' (single_link).
+        """
+    @property
+    def grid_names(self) -> list[str]:
+        """
+        The names of the plant's grids.
+        """
     @property
     def x1(self) -> list[float]:
         ...

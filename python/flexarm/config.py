@@ -44,7 +44,7 @@ import os
 import types
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Dict, Mapping, Tuple, Union
+from typing import Any, Dict, Mapping, Tuple, Union, cast
 
 from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, GainConditionWarning,  # noqa: F401
                             Integer, Real, RealMatrix, RealVector, Schedule, _ALL_SECTIONS, _Section, _as_list, _fmt,
@@ -267,13 +267,13 @@ class Config:
     def N(self) -> int:
         """Cells on the link, floor(L/dx + 0.5) (the single link)."""
         self._links("N", False)
-        return self.grid.cells(self.plant.L)
+        return self.grid.cells(cast(Any, self.plant).L)
 
     @property
     def h(self) -> float:
         """Cell width on the link, L/N (m) (the single link)."""
         self._links("h", False)
-        return self.grid.spacing(self.plant.L)
+        return self.grid.spacing(cast(Any, self.plant).L)
 
     @property
     def cells(self) -> Dict[str, int]:
@@ -531,7 +531,8 @@ def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
 def describe(cfg: Config) -> str:
     """A short multi-line summary: plant, law, derived grid, state size, time stepping (and the two-link
     arm's gain condition)."""
-    p, c, t = cfg.plant, cfg.controller, cfg.time
+    p: Any = cfg.plant
+    c, t = cfg.controller, cfg.time
     rows, row, work = cfg.memory_estimate()
     n_law = get_plant(cfg.kind).state_sizes(cfg)[2]
     if cfg.kind == "two_link":

@@ -64,7 +64,7 @@ FIELDS: Dict[str, str] = {
 }
 
 #: Labels of the per-joint, per-link and b components (DataFrame columns, Dataset coordinates).
-_COMPONENTS = {"joint": ("1", "2"), "link": ("1", "2"), "b_entry": ("1", "2")}
+_COMPONENTS: Dict[str, Tuple[str, ...]] = {"joint": ("1", "2"), "link": ("1", "2"), "b_entry": ("1", "2")}
 
 #: The CF conventions that :meth:`Results.to_netcdf` follows (global ``Conventions`` attribute).
 CF_CONVENTIONS = "CF-1.10"

@@ -91,7 +91,7 @@ def _cmd_config(args) -> int:
         print(json.dumps(json_schema(plant), indent=2, ensure_ascii=False))
         return 0
     if plant != "two_link":
-        sys.stdout.write(Config(plant={"kind": plant}).to_toml())
+        sys.stdout.write(Config.from_dict({"plant": {"kind": plant}}).to_toml())
         return 0
     cfg = comparison_config() if args.comparison else paper_config()
     sys.stdout.write(cfg.to_toml())

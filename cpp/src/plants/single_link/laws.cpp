@@ -34,13 +34,16 @@ class ClassicalLaw final : public Controller {
 };
 
 /// The hub PD and the mass-normalised tip damping F = -ka m_hat y_t(L); m_hat from the tip balance
-/// M y_tt(L) = EI w'''(L) + F filtered by lam / (s + lam): with vf the filtered tip velocity and zf the
-/// filtered force, phi = lam (y_t(L) - vf) is the filtered acceleration and zf = M phi; the estimate
-/// follows m_hat' = -gamma phi (m_hat phi - zf) / (mu + phi^2), held in [m_min, m_max] by a smooth projection.
-/// State: [vf, zf, m_hat].
+/// (mt + rho h/2) y_tt(L) = EI w'''(L) + F (the tip node carries the payload and half a cell of link, whose
+/// mass the law knows) filtered by lam / (s + lam): with vf the filtered tip velocity and zf the filtered
+/// force (the force that acts: within control.f_max), phi = lam (y_t(L) - vf) is the filtered acceleration
+/// and zf = (mt + rho h/2) phi; the estimate follows m_hat' = -gamma phi ((m_hat + rho h/2) phi - zf) /
+/// (mu + phi^2), held in [m_min, m_max] by a smooth projection. State: [vf, zf, m_hat].
 class AdaptiveLaw final : public Controller {
  public:
-  explicit AdaptiveLaw(const Config& cfg) : g_(cfg.single_link_controller), EI_(cfg.single_link.EI) {}
+  explicit AdaptiveLaw(const Config& cfg)
+      : g_(cfg.single_link_controller), EI_(cfg.single_link.EI),
+        half_cell_(0.5 * cfg.single_link.rho * cfg.single_link.L / cells(cfg)), f_max_(cfg.control.f_max) {}
   std::string name() const override { return "adaptive"; }
   int state_size() const override { return 3; }
   void initial_state(double* x) const override {
@@ -54,10 +57,11 @@ class AdaptiveLaw final : public Controller {
     in.estimate = m_hat;
     in[U::tau] = -g_.kp * m[S::e] - g_.kd * m[S::de];
     in[U::f] = -g_.ka * m_hat * m[S::yL_dot];
+    const double f_acting = std::min(f_max_, std::max(-f_max_, in[U::f]));  // the actuator's limit
     const double phi = g_.lam * (m[S::yL_dot] - x[0]);
     dx[0] = phi;
-    dx[1] = g_.lam * (EI_ * m[S::wpppL] + in[U::f] - x[1]);
-    const double rate = -g_.gamma * phi * (m_hat * phi - x[1]) / (g_.mu + phi * phi);
+    dx[1] = g_.lam * (EI_ * m[S::wpppL] + f_acting - x[1]);
+    const double rate = -g_.gamma * phi * ((m_hat + half_cell_) * phi - x[1]) / (g_.mu + phi * phi);
     // a smooth (C1) projection: towards a bound the rate fades out over the last 2 % of the range, so
     // that the estimate reaches a bound without crossing it and the implicit step stays smooth
     const double width = 0.02 * (g_.m_max - g_.m_min);
@@ -67,7 +71,7 @@ class AdaptiveLaw final : public Controller {
 
  private:
   SingleLinkControllerParams g_;
-  double EI_;
+  double EI_, half_cell_, f_max_;
 };
 
 }  // namespace

@@ -20,17 +20,17 @@ and the tip conditions at x = L,
     moment: EI W''  =  Jt omega^2 W'      ->  W''  - (Jt / rho) beta^4 W' = 0,
 
 are a 2x2 linear system in (A, B); its determinant vanishes at the natural frequencies
-omega_k = beta_k^2 sqrt(EI / rho). Without a payload the determinant is -2 (1 + cos bL cosh bL).
+omega_k = beta_k^2 sqrt(EI / rho). Without a payload the determinant is proportional to 1 + cos bL cosh bL.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.optimize import brentq
+
+from .. import beam
 
 __all__ = [
-    "frequency_determinant",
     "clamped_free_frequencies",
     "static_tip_deflection",
     "rigid_inertia",
@@ -52,76 +52,19 @@ def _nonnegative(name: str, value: float) -> float:
     return value
 
 
-def frequency_determinant(beta: float, L: float, rho: float, mt: float = 0.0, Jt: float = 0.0) -> float:
-    """The determinant of the tip conditions at wavenumber ``beta`` (1/m), scaled to stay finite.
-
-    Rows: the shear condition W''' + (mt/rho) beta^4 W divided by beta^3, the moment condition
-    W'' - (Jt/rho) beta^4 W' divided by beta^2; columns: the coefficients A, B of the mode shape
-    (module docstring). The determinant is divided by cosh(beta L)^2, which leaves its roots (the
-    natural wavenumbers) unchanged and its values of order one. Dimensionless.
-    """
-    b = float(beta)
-    z = b * L
-    mu = mt / rho * b          # (m/rho) beta^4 / beta^3
-    jb = Jt / rho * b ** 3     # (Jt/rho) beta^4 / beta
-    c, s = math.cos(z), math.sin(z)
-    # cosh and sinh over cosh: the hyperbolic parts scaled by 1/cosh(z), the trigonometric ones too
-    ch = math.cosh(z)
-    tanh = math.tanh(z)
-    cs, ss = c / ch, s / ch
-    # W and its derivatives at L (over beta^k), each over cosh(z):
-    #   C = cos - cosh, C' = -(sin + sinh), C'' = -(cos + cosh), C''' = sin - sinh
-    #   S = sin - sinh, S' = cos - cosh,    S'' = -(sin + sinh), S''' = -(cos + cosh)
-    C0, C1, C2, C3 = cs - 1.0, -(ss + tanh), -(cs + 1.0), ss - tanh
-    S0, S1, S2, S3 = ss - tanh, cs - 1.0, -(ss + tanh), -(cs + 1.0)
-    a11, a12 = C3 + mu * C0, S3 + mu * S0
-    a21, a22 = C2 - jb * C1, S2 - jb * S1
-    return a11 * a22 - a12 * a21
-
-
 def clamped_free_frequencies(EI: float, rho: float, L: float, mt: float = 0.0, Jt: float = 0.0,
                              count: int = 4) -> np.ndarray:
-    """The ``count`` lowest natural frequencies (rad/s) of the link with the hub locked.
-
-    The roots beta_k of :func:`frequency_determinant` are bracketed by its sign changes on a grid of
-    beta L (steps of pi/200, from 1e-3) and refined by ``scipy.optimize.brentq``; omega_k =
-    beta_k^2 sqrt(EI/rho). Bare link (mt = Jt = 0): beta L = 1.8751041, 4.6940911, 7.8547574, ...
-    ``mt`` (kg) and ``Jt`` (kg m^2): the tip payload's mass and rotary inertia.
-    """
-    EI, rho, L = _positive("EI", EI), _positive("rho", rho), _positive("L", L)
-    mt, Jt = _nonnegative("mt", mt), _nonnegative("Jt", Jt)
-    count = int(count)
-    if not 1 <= count <= 100:
-        raise ValueError(f"count = {count!r}: expected 1 to 100")
-
-    def f(z: float) -> float:
-        return frequency_determinant(z / L, L, rho, mt, Jt)
-
-    roots: list[float] = []
-    z0 = 1e-3
-    f0 = f(z0)
-    step = math.pi / 200.0
-    while len(roots) < count:
-        z1 = z0 + step
-        f1 = f(z1)
-        if f0 == 0.0:
-            roots.append(z0)
-        elif f0 * f1 < 0.0:
-            roots.append(float(brentq(f, z0, z1, xtol=1e-15, rtol=4 * np.finfo(float).eps)))
-        z0, f0 = z1, f1
-        if z0 > 700.0:  # pragma: no cover - cosh overflows beyond; 100 roots lie below 320
-            raise RuntimeError(f"found only {len(roots)} of {count} roots below beta L = 700")
-    lam = np.array(roots[:count])
-    return (lam / L) ** 2 * math.sqrt(EI / rho)
+    """The ``count`` lowest natural frequencies (rad/s) of the link with the hub locked: the clamped beam
+    with the tip payload's mass ``mt`` (kg) and rotary inertia ``Jt`` (kg m^2), the roots of the 2x2
+    determinant of the module docstring (:func:`flexarm.plants.beam.clamped_free_frequencies`).  Bare link
+    (mt = Jt = 0): beta L = 1.8751041, 4.6940911, 7.8547574, ..."""
+    _nonnegative("mt", mt), _nonnegative("Jt", Jt)
+    return beam.clamped_free_frequencies(EI, rho, L, count, tip_mass=mt, tip_inertia=Jt)
 
 
 def static_tip_deflection(F: float, L: float, EI: float) -> float:
-    """The tip deflection (m) of a clamped-free link under a static tip force F (N): F L^3 / (3 EI).
-
-    (The payload's rotary inertia plays no part in a static load: the tip moment is zero.)
-    """
-    L, EI = _positive("L", L), _positive("EI", EI)
-    return float(F) * L ** 3 / (3.0 * EI)
+    """The tip deflection (m) of the link with the hub locked under a static tip force F (N): F L^3 / (3 EI)."""
+    return beam.static_tip_deflection(F, L, EI)
 
 
 def rigid_inertia(Jh: float, rho: float, L: float, mt: float = 0.0, Jt: float = 0.0) -> float:

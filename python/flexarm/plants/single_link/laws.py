@@ -3,9 +3,10 @@
 * ``"classical"``: the hub PD and tip velocity feedback, tau = -kp e - kd de, f = -ks ydot(L);
 * ``"pd"``: the hub PD alone, f = 0;
 * ``"adaptive"``: the hub PD and the mass-normalised tip damping f = -ka m_hat ydot(L), m_hat estimated
-  from the tip balance M ydot'(L) = EI w'''(L) + f filtered by lam / (s + lam).  State [vf, zf, m_hat]:
-  vf the filtered tip velocity, phi = lam (ydot(L) - vf) the filtered acceleration, zf the filtered
-  force; m_hat' = -gamma phi (m_hat phi - zf) / (mu + phi^2), held in [m_min, m_max] by projection;
+  from the tip balance (mt + rho h/2) ydot'(L) = EI w'''(L) + f filtered by lam / (s + lam).  State
+  [vf, zf, m_hat]: vf the filtered tip velocity, phi = lam (ydot(L) - vf) the filtered acceleration, zf the
+  filtered force (within control.f_max); m_hat' = -gamma phi ((m_hat + rho h/2) phi - zf) / (mu + phi^2),
+  held in [m_min, m_max] by a smooth projection (the rate fades out over the last 2 % of the range);
 * ``"none"``: all inputs zero (the generic open loop).
 
 Laws read the signals only (none of the single link's is an oracle); they return the inputs, the
@@ -35,18 +36,25 @@ def _classical(model: Model, s: Signals, tip: bool) -> Inputs:
     return Inputs(tau, -model.ks * s.yL_dot if tip else 0.0, 0.0)
 
 
+def _fade(s: float) -> float:
+    """0 at s <= 0, 1 at s >= 1, the smoothstep s^2 (3 - 2 s) between (the core's fade)."""
+    s = min(1.0, max(0.0, s))
+    return s * s * (3.0 - 2.0 * s)
+
+
 def _adaptive(model: Model, s: Signals, x: np.ndarray) -> Tuple[Inputs, np.ndarray]:
     m_hat = float(x[2])
     tau = -model.kp * s.e - model.kd * s.de
     f = -model.ka * m_hat * s.yL_dot
+    f_acting = min(model.f_max, max(-model.f_max, f))  # the actuator's limit
+    half_cell = 0.5 * model.rho * model.L / model.N     # the link's half cell on the tip node, known to the law
     phi = model.lam * (s.yL_dot - float(x[0]))
     dx = np.empty(3)
     dx[0] = phi
-    dx[1] = model.lam * (model.EI * s.wpppL + f - float(x[1]))
-    rate = -model.gamma * phi * (m_hat * phi - float(x[1])) / (model.mu + phi * phi)
-    if (m_hat <= model.m_min and rate < 0.0) or (m_hat >= model.m_max and rate > 0.0):
-        rate = 0.0  # projection onto [m_min, m_max]
-    dx[2] = rate
+    dx[1] = model.lam * (model.EI * s.wpppL + f_acting - float(x[1]))
+    rate = -model.gamma * phi * ((m_hat + half_cell) * phi - float(x[1])) / (model.mu + phi * phi)
+    width = 0.02 * (model.m_max - model.m_min)   # the smooth projection onto [m_min, m_max]
+    dx[2] = rate * (_fade((m_hat - model.m_min) / width) if rate < 0.0 else _fade((model.m_max - m_hat) / width))
     return Inputs(tau, f, m_hat), dx
 
 

@@ -76,6 +76,7 @@ class Model:
     gamma: float
     lam: float
     mu: float
+    f_max: float           # the actuator's force limit (control.f_max; inf: none)
     # disturbances: the active channels' courses, by channel name
     disturbance: Dict[str, Course]
     # grid
@@ -201,7 +202,7 @@ def build_model(cfg: Any) -> Model:
         ramp_time=float(t.get("ramp_time", 1.0)),
         law=law, kp=float(c["kp"]), kd=float(c["kd"]), ks=float(c["ks"]), ka=float(c["ka"]),
         m_hat=float(c["m_hat"]), m_min=float(c["m_min"]), m_max=float(c["m_max"]), gamma=float(c["gamma"]),
-        lam=float(c["lam"]), mu=float(c["mu"]),
+        lam=float(c["lam"]), mu=float(c["mu"]), f_max=float(s.get("control", {}).get("f_max", float("inf"))),
         disturbance=_courses(d),
         N=N, h=h, x=np.arange(N + 1) * h, shape=_shape(d.get("q_shape", ()), N), weights=trapezoid_weights(N, h),
         rotary=rotary, npos=npos, nc=nc, n_state=2 * npos + nc,

@@ -28,8 +28,10 @@ JTS = (0.0, 0.01)  # the payload's rotary inertia (kg m^2): a point mass, and a 
 
 
 def config(**fields: Any) -> dict:
-    """A single-link configuration: ``section__field=value`` overrides on the core's defaults."""
-    d: dict = {"plant": {"kind": "single_link"}, "controller": {"kind": "none"}}
+    """A single-link configuration: ``section__field=value`` overrides on the core's defaults, from a
+    set-point of 1 rad (the step, under which V = E + kp e^2/2 is the classical law's Lyapunov function)."""
+    d: dict = {"plant": {"kind": "single_link"}, "controller": {"kind": "none"},
+               "target": {"theta_d": 1.0, "profile": "step"}}
     for key, value in fields.items():
         section, name = key.split("__")
         d.setdefault(section, {})[name] = value

@@ -72,7 +72,7 @@ Config config_from_dict(const py::dict& d) {
   if (d.contains("plant") && py::isinstance<py::dict>(d["plant"])) {
     const py::dict plant = d["plant"].cast<py::dict>();
     if (plant.contains("kind")) FromDict{plant, "plant", {}}("kind", cfg.plant.kind);
-    if (const PlantInfo* p = find_plant(cfg.plant.kind)) cfg.controller.kind = p->default_law;
+    apply_plant_defaults(cfg);
   }
   std::vector<std::string> sections;
   cfg.visit([&](const char* name, auto& sec) {
@@ -184,7 +184,7 @@ py::dict schema_dict(const PlantInfo& p) {
   d["default_law"] = p.default_law;
   Config defaults;
   defaults.plant.kind = p.name;
-  defaults.controller.kind = p.default_law;
+  p.defaults(defaults);
   d["defaults"] = config_to_dict(defaults);
   return d;
 }

@@ -15,13 +15,23 @@ const std::vector<PlantInfo>& plant_registry() {
       {"two_link", "the paper's planar two-link arm: two Euler-Bernoulli links, joints, tips and payload",
        &two_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new two_link::Plant(c, nc)); }, &two_link::laws,
-       [](const Config& c, int nc) { return two_link::record_row_bytes(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf"},
+       [](const Config& c, int nc) { return two_link::record_row_bytes(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf",
+       [](Config& c) { c.controller.kind = "rbf"; }},
       {"single_link", "a single flexible link on a hub, with a tip payload: one Euler-Bernoulli link, hub torque and tip force",
        &single_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new single_link::Plant(c, nc)); }, &single_link::laws,
-       [](const Config& c, int nc) { return single_link::record_row_bytes(c, nc); }, &single_link::validate, "classical"},
+       [](const Config& c, int nc) { return single_link::record_row_bytes(c, nc); }, &single_link::validate, "classical",
+       [](Config& c) {  // a smooth move: a step of the hub's target bends this light link by a third of its length
+         c.controller.kind = "classical";
+         c.target.profile = "quintic";
+         c.target.ramp_time = 1.5;
+       }},
   };
   return plants;
+}
+
+void apply_plant_defaults(Config& cfg) {
+  if (const PlantInfo* p = find_plant(cfg.plant.kind)) p->defaults(cfg);
 }
 
 const PlantInfo* find_plant(const std::string& name) {
@@ -85,6 +95,7 @@ int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(
 bool law_reads_oracle(const std::string& name, const std::string& plant) {
   Config cfg = Config::paper();
   cfg.plant.kind = plant;
+  apply_plant_defaults(cfg);
   cfg.controller.kind = name;
   return make_controller(cfg)->reads_oracle();
 }

@@ -91,7 +91,13 @@ def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float = 0.0
 
 
 def _signal(res: Results, name: str) -> np.ndarray:
-    """A recorded scalar signal by name: theta1, theta2, tip1, tip2, f1, f2, a, a_hat, V."""
+    """A recorded scalar signal by name: theta1, theta2, tip1, tip2, f1, f2, a, a_hat, V (the two-link
+    arm); theta, dtheta, tip, tip_velocity, tau, f, m_hat, E, V (the single link)."""
+    if getattr(res, "PLANT", "two_link") == "single_link":
+        names = ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "m_hat", "E", "V")
+        if name not in names:
+            raise ValueError(f"unknown signal {name!r} of the single link: expected one of {', '.join(names)}")
+        return np.asarray(getattr(res, name))
     table = {"theta1": lambda r: r.theta[:, 0], "theta2": lambda r: r.theta[:, 1],
              "dtheta1": lambda r: r.dtheta[:, 0], "dtheta2": lambda r: r.dtheta[:, 1],
              "tip1": lambda r: r.tip[:, 0], "tip2": lambda r: r.tip[:, 1],
@@ -108,17 +114,51 @@ KEY_OUTPUTS: Tuple[str, ...] = (
     "settling_time_theta1", "settling_time_theta2",
     "a_hat_final",
 )
+#: The single link's key outputs (docs/plants.md), its default in the convergence studies.
+SINGLE_LINK_KEY_OUTPUTS: Tuple[str, ...] = ("peak_tip_deflection", "settling_time_theta", "m_hat_final")
+#: The signals the trajectory studies compare by default, by plant.
+_TRAJECTORY_SIGNALS = {"two_link": ("theta1", "theta2", "tip1", "tip2"), "single_link": ("theta", "tip")}
 
 
-def key_outputs(res: Results, outputs: Iterable[str] = KEY_OUTPUTS, band: float = 0.02) -> Dict[str, float]:
+def _outputs_of(config: Config, outputs: Optional[Iterable[str]]) -> Tuple[str, ...]:
+    if outputs is not None:
+        return tuple(outputs)
+    return SINGLE_LINK_KEY_OUTPUTS if config.kind == "single_link" else KEY_OUTPUTS
+
+
+def _single_link_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, float]:
+    out: Dict[str, float] = {}
+    for name in outputs:
+        if name in ("peak_tip_deflection", "peak_tip_time"):
+            value, when = peak(res.t, res.tip)
+            out[name] = value if "deflection" in name else when
+        elif name == "settling_time_theta":
+            out[name] = settling_time(res.t, res.theta, res.config.target.theta_d, band)
+        elif name == "m_hat_final":
+            out[name] = float(res.m_hat[-1])
+        elif "@" in name:
+            signal, _, at = name.partition("@")
+            out[name] = float(np.interp(float(at), res.t, _signal(res, signal)))
+        else:
+            raise ValueError(f"unknown output {name!r} of the single link: expected one of "
+                             f"{', '.join(SINGLE_LINK_KEY_OUTPUTS)}, peak_tip_time or '<signal>@<time>'")
+    return out
+
+
+def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: float = 0.02) -> Dict[str, float]:
     """Scalar outputs of a run, by name.
 
     Names: ``peak_tip_deflection_1``/``_2`` (max |u_i(L_i)|, :func:`peak`), ``peak_tip_time_1``/``_2``,
     ``settling_time_theta1``/``_theta2`` (2 % band by default, :func:`settling_time`), ``a_hat_final``
     (â at the last record), and ``<signal>@<time>`` for any signal of :func:`_signal` linearly
-    interpolated at a time (e.g. ``"theta2@1.0"``).
+    interpolated at a time (e.g. ``"theta2@1.0"``); default :data:`KEY_OUTPUTS`.  The single link's:
+    ``peak_tip_deflection``, ``peak_tip_time``, ``settling_time_theta``, ``m_hat_final`` and
+    ``<signal>@<time>`` (default :data:`SINGLE_LINK_KEY_OUTPUTS`).
     """
     cfg = res.config
+    if getattr(res, "PLANT", "two_link") == "single_link":
+        return _single_link_outputs(res, SINGLE_LINK_KEY_OUTPUTS if outputs is None else outputs, band)
+    outputs = KEY_OUTPUTS if outputs is None else outputs
     targets = (cfg.target.theta1d, cfg.target.theta2d)
     out: Dict[str, float] = {}
     for name in outputs:
@@ -185,7 +225,7 @@ def _run(config: Config, simulator: Optional[type]) -> Results:
 
 
 def grid_convergence(config: Config, dxs: Sequence[float] = (0.06, 0.03, 0.015),
-                     outputs: Iterable[str] = KEY_OUTPUTS, record_every: Optional[float] = 1e-3,
+                     outputs: Optional[Iterable[str]] = None, record_every: Optional[float] = 1e-3,
                      simulator: Optional[type] = None) -> Convergence:
     """Key outputs of the configuration's run on each grid spacing ``dx`` (coarse to fine).
 
@@ -193,26 +233,28 @@ def grid_convergence(config: Config, dxs: Sequence[float] = (0.06, 0.03, 0.015),
     common, fine recording interval so that peaks and settling times are interpolated well (``None``
     keeps the configuration's).  Orders come from successive differences (:func:`observed_orders`) with
     the refinement ratio of h1 (``info["h1"]``, ``info["h2"]`` give both links' actual widths; for
-    L2 = 0.8 m, h2 is not exactly halved when dx is).
+    L2 = 0.8 m, h2 is not exactly halved when dx is; the single link: ``info["h"]``).
     """
-    outputs = tuple(outputs)
-    rows, h1, h2 = [], [], []
+    outputs = _outputs_of(config, outputs)
+    rows, widths = [], []
+    plant = get_plant(config.kind)
     for dx in dxs:
         changes: Dict[str, Any] = {"grid.dx": float(dx)}
         if record_every is not None:
             changes["time.record_every"] = float(record_every)
         cfg = config.replace(**changes)
-        h1.append(cfg.h1)
-        h2.append(cfg.h2)
+        widths.append(tuple(cfg.grid.spacing(length) for length in plant.lengths(cfg)))
         rows.append(key_outputs(_run(cfg, simulator), outputs))
     values = {n: np.array([r[n] for r in rows]) for n in outputs}
+    h1 = [w[0] for w in widths]
     ratios = tuple(a / b for a, b in zip(h1[:-1], h1[1:]))
+    names = ("h1", "h2") if len(widths[0]) == 2 else ("h",)
     return Convergence("grid.dx", tuple(float(d) for d in dxs), values, None, ratios,
-                       {"h1": tuple(h1), "h2": tuple(h2)})
+                       {name: tuple(w[i] for w in widths) for i, name in enumerate(names)})
 
 
 def time_convergence(config: Config, dts: Sequence[float], integrator: Optional[str] = None,
-                     outputs: Iterable[str] = KEY_OUTPUTS, record_every: Optional[float] = 2e-3,
+                     outputs: Optional[Iterable[str]] = None, record_every: Optional[float] = 2e-3,
                      simulator: Optional[type] = None) -> Convergence:
     """Key outputs of the configuration's whole run for each time step ``dt`` (coarse to fine).
 
@@ -220,7 +262,7 @@ def time_convergence(config: Config, dts: Sequence[float], integrator: Optional[
     (the configuration rejects it otherwise); ``None`` keeps the configuration's.  The explicit
     scheme refuses a dt above its stability limit.
     """
-    outputs = tuple(outputs)
+    outputs = _outputs_of(config, outputs)
     rows = []
     for dt in dts:
         changes: Dict[str, Any] = {"time.dt": float(dt)}
@@ -236,7 +278,7 @@ def time_convergence(config: Config, dts: Sequence[float], integrator: Optional[
 def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Optional[str] = None,
                            horizon: float = 0.05, reference_dt: Optional[float] = None,
                            reference_integrator: str = "trapezoidal",
-                           signals: Sequence[str] = ("theta1", "theta2", "tip1", "tip2"),
+                           signals: Optional[Sequence[str]] = None,
                            record_every: float = 1e-3,
                            simulator: Optional[type] = None) -> Convergence:
     """Errors of signals at fixed times over a short horizon against a run at a much smaller step.
@@ -248,6 +290,7 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
     not yet accumulated the phase errors that blur whole-run outputs, so the integrators' own orders
     show: ``values`` hold the signals at the last record, ``errors`` the errors.
     """
+    signals = tuple(_TRAJECTORY_SIGNALS[config.kind] if signals is None else signals)
     ref_dt = float(reference_dt) if reference_dt is not None else min(dts) / 32.0
     base = config.replace(**{"time.duration": float(horizon), "time.record_every": float(record_every)})
 
@@ -281,7 +324,8 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
 # =====================================================================================================
 def solve_ivp_reference(config: Config, horizon: float, times: Optional[np.ndarray] = None,
                         method: str = "Radau", rtol: float = 1e-10, atol: float = 1e-13) -> Any:
-    """Integrate ẏ = F(y) of the NumPy twin (:func:`flexarm.reference.rhs`) from the initial state.
+    """Integrate ẏ = F(y) of the plant's NumPy twin (:func:`flexarm.reference.rhs` for the two-link arm) from
+    the initial state.
 
     Uses :func:`scipy.integrate.solve_ivp` (default Radau, an implicit Runge-Kutta method of order 5,
     with the twin's finite-difference Jacobian) on [0, horizon], evaluated at ``times`` (default: every
@@ -290,19 +334,22 @@ def solve_ivp_reference(config: Config, horizon: float, times: Optional[np.ndarr
     """
     from scipy.integrate import solve_ivp
 
-    reference = get_plant().twin  # the plant's NumPy twin (imported on first use)
+    reference = get_plant(config.kind).twin  # the plant's NumPy twin (imported on first use)
 
     model = reference.build_model(config)
     y0 = reference.initial_state(model)
     if times is None:
         times = np.linspace(0.0, horizon, int(round(horizon / 1e-3)) + 1)
+    single = config.kind == "single_link"   # its twin's rhs and Jacobian take the time (its reference)
 
-    def fun(_t: float, y: np.ndarray) -> np.ndarray:
-        """ẏ = F(y) of the NumPy twin (autonomous)."""
-        return reference.rhs(model, y)
+    def fun(t: float, y: np.ndarray) -> np.ndarray:
+        """ẏ = F(t, y) of the NumPy twin."""
+        return reference.rhs(model, y, t) if single else reference.rhs(model, y)
 
-    def jac(_t: float, y: np.ndarray) -> np.ndarray:
+    def jac(t: float, y: np.ndarray) -> np.ndarray:
         """The twin's forward-difference Jacobian dF/dy (docs/model.md §6)."""
+        if single:
+            return reference.jacobian(model, y, t)
         return reference.finite_difference_jacobian(lambda v: reference.rhs(model, v), y)
 
     with np.errstate(under="ignore"):   # Radau's minimum step, nextafter(0) - 0, underflows by design

@@ -13,7 +13,7 @@ from typing import Tuple
 import numpy as np
 
 from ..plants import get_plant
-from ..results import Results
+from ..results import Results, SingleLinkResults
 
 
 # =====================================================================================================
@@ -82,6 +82,8 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
     and ``disturbance_power``. For free tips the discrete V of docs/model.md §7 satisfies this identity
     exactly along the exact discrete flow; what is left along a run is the integrator's error.
     """
+    if isinstance(res, SingleLinkResults):
+        return _single_link_lyapunov_rate(res)
     c = res.config.controller
     D, P = _recorded_powers(res, "lyapunov_rate()")
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
@@ -149,6 +151,8 @@ def energy(res: Results) -> EnergyBalance:
     (``target.profile = "step"``, so that V's rates are the joint rates); refused otherwise, and
     where |cos θ2| < 1e-9 at a record (the integral states I = b / cos θ2 are not recoverable there).
     """
+    if isinstance(res, SingleLinkResults):
+        return _single_link_energy(res)
     if not isinstance(res, Results):
         raise TypeError(f"energy() takes a flexarm.Results, got {type(res).__name__}")
     cfg = res.config
@@ -190,3 +194,45 @@ def energy(res: Results) -> EnergyBalance:
     balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak - D + P)
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
                          mass_rate=mass, leak=leak, balance=balance, dissipation=D, disturbance=P)
+
+
+# =====================================================================================================
+# The single link (docs/plants.md): its energy is recorded, its balance has no leak
+# =====================================================================================================
+def _single_link_powers(res: SingleLinkResults, what: str) -> Tuple[np.ndarray, np.ndarray]:
+    if res.config is None:
+        raise ValueError(f"results.config is None: {what} needs the run's configuration")
+    D = np.asarray(res.dissipation, dtype=float)
+    P = np.asarray(res.disturbance_power, dtype=float)
+    return D, P
+
+
+def _single_link_energy(res: SingleLinkResults) -> EnergyBalance:
+    """The single link's energy balance: E the recorded discrete energy, ``power`` = τ θ̇ + F ẏ(L) of the law's
+    inputs, no leak (the plant's equations conserve E: docs/plants.md), ``dissipation`` and ``disturbance``
+    recorded; ``balance`` = E - E(0) - ∫ (power - dissipation + disturbance) dt."""
+    D, P = _single_link_powers(res, "energy()")
+    power = res.tau * res.dtheta + res.f * res.tip_velocity
+    zero = np.zeros_like(res.t)
+    balance = res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D + P)
+    return EnergyBalance(t=res.t, E=res.E, power=power, root_moment=zero, projected_momentum=zero,
+                         mass_rate=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
+
+
+def _single_link_lyapunov_rate(res: SingleLinkResults) -> LyapunovRate:
+    """V = E + kp e²/2 of the single link against its rate (τ + kp e) θ̇ + F ẏ(L) - D + P_d, exact along
+    the exact flow for a set-point (ė = θ̇); under the classical law (τ + kp e) θ̇ + F ẏ(L) = -kd θ̇² - ks ẏ(L)²."""
+    cfg = res.config
+    D, P = _single_link_powers(res, "lyapunov_rate()")
+    if cfg.target.profile != "step":
+        raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by lyapunov_rate(): expected "
+                         "'step' (the rate of e is then the hub's rate)")
+    e = res.theta - cfg.target.theta_d
+    rate = (res.tau + cfg.controller.kp * e) * res.dtheta + res.f * res.tip_velocity - D + P
+    dt = np.diff(res.t)
+    dV = np.diff(res.V)
+    mean_rate = 0.5 * (rate[1:] + rate[:-1])
+    mismatch = res.V - res.V[0] - _cumulative_trapezoid(res.t, rate)
+    return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
+                        dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
+                        max_increase=float(np.max(dV)) if dV.size else 0.0)

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
 from ..config import Config
+from ..plants import get_plant
 from ..plants.beam import clamped_free_frequencies, frequency_determinant  # noqa: F401 (re-exported)
 from ..progress import interruptible
 from .convergence import _default_simulator
@@ -133,8 +134,10 @@ class Modes:
 
     ``eigenvalues`` (1/s): every eigenvalue of dF/dy, sorted by |Im| then Re; ``omega`` (rad/s),
     ``hz``, ``zeta`` (damping ratio -Re λ/|λ|) and ``growth`` (Re λ, 1/s) of the oscillatory modes
-    (Im λ > 0), lowest frequency first; ``u1``, ``u2``: their deflection shapes on the nodes
-    (|complex amplitude|, each mode scaled to a largest deflection of 1, node 0 included).
+    (Im λ > 0), lowest frequency first; ``shapes``: their deflection shapes on the nodes of each of the
+    plant's deflection fields, by name (``u1``, ``u2`` for the two-link arm, also as the attributes ``u1``,
+    ``u2``; ``w`` for the single link), |complex amplitude|, each mode scaled to a largest deflection of 1
+    over all fields, node 0 included.
     ``least_damped``: the index of the oscillatory mode of smallest ζ; ``unstable``: whether any
     eigenvalue has Re λ > ``tolerance`` (1/s).
     """
@@ -144,12 +147,13 @@ class Modes:
     hz: np.ndarray
     zeta: np.ndarray
     growth: np.ndarray
-    u1: np.ndarray
-    u2: np.ndarray
+    u1: Optional[np.ndarray]
+    u2: Optional[np.ndarray]
     least_damped: int
     unstable: bool
     tolerance: float
     state: np.ndarray = field(repr=False)
+    shapes: Dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def table(self, count: int = 4) -> str:
         """The lowest ``count`` modes and the least damped one, one line each."""
@@ -176,8 +180,9 @@ def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float]
     sim_cls = simulator if simulator is not None else _default_simulator()
     sim = sim_cls(config)
     y = np.array(sim.state, dtype=float) if state is None else np.array(state, dtype=float)
+    plant = get_plant(config.kind)
     if state is None:
-        y[sim.layout["theta"]] = (config.target.theta1d, config.target.theta2d)
+        y[sim.layout["theta"]] = plant.targets(config)
     if t is None:
         t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
     J = np.asarray(sim.jacobian(y, t))
@@ -189,15 +194,13 @@ def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float]
     omega = np.abs(lo.imag)
     zeta = -lo.real / np.abs(lo)
 
-    # deflection shapes, node 0 (clamped) included, one scale for both links: a mode's shape is its
+    # deflection shapes, node 0 (clamped) included, one scale for all links: a mode's shape is its
     # deflection on the whole arm
-    a1 = np.abs(vo[sim.layout["u1"], :]).T
-    a2 = np.abs(vo[sim.layout["u2"], :]).T
-    peak = np.maximum(np.max(a1, axis=1), np.max(a2, axis=1))[:, None]
+    amplitudes = {name: np.abs(vo[sim.layout[name], :]).T for name, _ in plant.fields}
+    peak = np.max([np.max(a, axis=1) for a in amplitudes.values()], axis=0)[:, None]
     peak = np.where(peak > 0, peak, 1.0)
-    zero = np.zeros((a1.shape[0], 1))
-    u1, u2 = np.hstack([zero, a1]) / peak, np.hstack([zero, a2]) / peak
+    shapes = {name: np.hstack([np.zeros((a.shape[0], 1)), a]) / peak for name, a in amplitudes.items()}
     least = int(np.argmin(zeta)) if zeta.size else -1
     return Modes(eigenvalues=lam, omega=omega, hz=omega / (2 * math.pi), zeta=zeta, growth=lo.real,
-                 u1=u1, u2=u2, least_damped=least, unstable=bool(np.max(lam.real) > tolerance),
-                 tolerance=tolerance, state=y)
+                 u1=shapes.get("u1"), u2=shapes.get("u2"), least_damped=least,
+                 unstable=bool(np.max(lam.real) > tolerance), tolerance=tolerance, state=y, shapes=shapes)

@@ -34,6 +34,10 @@ class Plant:
     default_law: str
     #: the names of its links' cell counts in messages and summaries (("N1", "N2"), ("N",))
     cell_names: Tuple[str, ...]
+    #: its deflection fields: (state block, grid) of each link (("u1", "x1"), ("u2", "x2")), or (("w", "x"),)
+    fields: Tuple[Tuple[str, str], ...]
+    #: the target angles of its joints (the state block "theta"), of a configuration
+    targets: Callable[[Any], Tuple[float, ...]]
 
     @property
     def twin(self) -> ModuleType:

@@ -50,7 +50,7 @@ struct SingleLinkParams {
   double Jt = 0.0;    ///< payload rotary inertia (kg m^2); 0: a point mass, w''(L) = 0
   double kv = 0.0;    ///< Kelvin-Voigt damping (s): moment EI (w'' + kv w_t'')
   double cv = 0.0;    ///< viscous damping (N s/m^2) on the absolute transverse velocity
-  double theta_d = 1.0;  ///< target hub angle (rad), the [target] section's
+  double theta_d = 0.5;  ///< target hub angle (rad), the [target] section's
   /// payload changes {t, mt}: from time t (a multiple of dt, increasing) the payload is mt (kg)
   std::vector<std::vector<double>> mt_schedule;
 };

@@ -29,8 +29,12 @@ struct PlantInfo {
   void (*validate)(const Config&);
   /// The law a configuration of this plant uses when it names none (controller.kind's default).
   const char* default_law;
+  /// The plant's defaults of the fields it shares with every plant (its law, its target's profile).
+  void (*defaults)(Config&);
 };
 
+/// cfg with the defaults of the plant that cfg.plant.kind names (nothing for an unknown kind).
+void apply_plant_defaults(Config& cfg);
 /// Every plant, the paper's two-link arm first.
 const std::vector<PlantInfo>& plant_registry();
 /// The registry entry of `name`, or nullptr.

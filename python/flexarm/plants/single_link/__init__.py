@@ -41,6 +41,8 @@ PLANT = Plant(
     row_bytes=record_row_bytes,
     default_law=DEFAULT_LAW,
     cell_names=("N",),
+    fields=(("w", "x"),),
+    targets=lambda cfg: (cfg.target.theta_d,),
 )
 
 __all__ = ["PLANT", "SingleLinkPlantConfig", "SingleLinkTargetConfig", "SingleLinkControllerConfig",

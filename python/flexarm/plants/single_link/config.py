@@ -58,14 +58,15 @@ class SingleLinkPlantConfig(_Section):
 
 @dataclass(frozen=True)
 class SingleLinkTargetConfig(_Section):
-    """The target hub angle and the reference profile."""
+    """The target hub angle and the reference profile (by default a quintic move of 0.5 rad in 1.5 s)."""
 
     _section = "target"
 
-    theta_d: float = _param(1.0, "rad", "θ_d", "target hub angle", _FINITE)
-    profile: str = _param("step", "–", "–", "reference: 'step' (a set-point) or 'quintic' (from 0 to theta_d over "
-                          "ramp_time, no t = 0 torque step)", Choice(PROFILES))
-    ramp_time: float = _param(1.0, "s", "T_r", "duration of the quintic reference", _POSITIVE)
+    theta_d: float = _param(0.5, "rad", "θ_d", "target hub angle", _FINITE)
+    profile: str = _param("quintic", "–", "–", "reference: 'quintic' (from 0 to theta_d over ramp_time, no t = 0 "
+                          "torque step; the default: a step bends this light link by a third of its length) or "
+                          "'step' (a set-point)", Choice(PROFILES))
+    ramp_time: float = _param(1.5, "s", "T_r", "duration of the quintic reference", _POSITIVE)
 
 
 @dataclass(frozen=True)

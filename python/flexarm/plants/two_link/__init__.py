@@ -45,6 +45,8 @@ PLANT = Plant(
     row_bytes=_row_bytes,
     default_law="rbf",
     cell_names=("N1", "N2"),
+    fields=(("u1", "x1"), ("u2", "x2")),
+    targets=lambda cfg: (cfg.target.theta1d, cfg.target.theta2d),
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

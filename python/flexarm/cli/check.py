@@ -84,19 +84,28 @@ def _cmd_check(args) -> int:
 
         from ..analysis.summary import jsonable
 
-        k5, bound, satisfied = cfg.gain_condition()
         rows, row_bytes, work = cfg.memory_estimate()
+        gain = None
+        if cfg.kind == "two_link" and cfg.controller.kind in BOUNDARY_LAWS:
+            k5, bound, satisfied = cfg.gain_condition()
+            gain = {"k5": k5, "bound": bound, "satisfied": satisfied}
+        from ..plants import get_plant
+
+        plant = get_plant(cfg.kind)
+        grid = {name: n for name, n in cfg.cells.items()}
+        grid.update({f"h{name[1:]}": cfg.grid.spacing(length) for name, length in zip(plant.cell_names,
+                                                                                      plant.lengths(cfg))})
+        grid["dx"] = cfg.grid.dx
         report = {
-            "config": args.config, "valid": True, "controller": cfg.controller.kind,
+            "config": args.config, "valid": True, "plant": cfg.kind, "controller": cfg.controller.kind,
             "integrator": cfg.time.integrator,
-            "grid": {"N1": cfg.N1, "N2": cfg.N2, "h1": cfg.h1, "h2": cfg.h2, "dx": cfg.grid.dx},
+            "grid": grid,
             "n_state": cfg.n_state,
             "records": {"rows": rows, "bytes": rows * row_bytes},
             "workspace_bytes": work,
             "explicit_stability_limit": limit, "dt": cfg.time.dt, "dt_stable_explicit": stable,
             "expected_steps": _expected_steps(cfg),
-            "gain_condition": ({"k5": k5, "bound": bound, "satisfied": satisfied}
-                               if cfg.controller.kind in BOUNDARY_LAWS else None),
+            "gain_condition": gain,
             "modes": None,
         }
         if found is not None:

@@ -43,7 +43,7 @@ def _cmd_nominal(args) -> int:
     _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
     res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
     print("Paper nominal case, eq. (80)-(85): rbf controller, "
-          f"{cfg.time.integrator} integrator, dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
+          f"{cfg.time.integrator} integrator, dt = {cfg.time.dt:g} s, {_cells(cfg)}")
     print(format_summary(summarize(res)))
     _write_outputs(res, args.out, "nominal", not args.no_plots, args.quiet)
     return 0
@@ -70,10 +70,16 @@ def _cmd_run(args) -> int:
                          indent=2, ensure_ascii=False, allow_nan=False))
         return 0
     print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
-          f"dt = {cfg.time.dt:g} s, N1 = {cfg.N1}, N2 = {cfg.N2}")
+          f"dt = {cfg.time.dt:g} s, {_cells(cfg)}")
     print(format_summary(summarize(res)))
     _write_outputs(res, args.out, stem, args.plots, args.quiet)
     return 0
+
+
+def _cells(cfg) -> str:
+    """The grid's cells in words: ``N1 = 10, N2 = 13`` (``plant 'single_link', N = 13``)."""
+    cells = ", ".join(f"{name} = {n}" for name, n in cfg.cells.items())
+    return cells if cfg.kind == "two_link" else f"plant {cfg.kind!r}, {cells}"
 
 
 def _cmd_config(args) -> int:

@@ -17,8 +17,8 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from .batch import one_line
-from ..config import (SECTIONS, Choice, Config, ConfigError, Integer, Real, comparison_config, field_info,
-                     paper_config)
+from ..config import (Choice, Config, ConfigError, Integer, Real, comparison_config, field_info, paper_config,
+                     sections_of)
 
 
 #: Metrics of a table when none are asked for: settling times, final errors, peak and residual tip
@@ -29,6 +29,11 @@ DEFAULT_METRICS: Tuple[str, ...] = (
     "peak_tip_deflection_1", "peak_tip_deflection_2",
     "residual_tip_deflection_1", "residual_tip_deflection_2",
     "a_hat_tracking_time",
+)
+#: The single link's metrics of a table when none are asked for.
+SINGLE_LINK_METRICS: Tuple[str, ...] = (
+    "settling_time_theta", "final_error_theta", "peak_tip_deflection", "residual_tip_deflection",
+    "m_hat_tracking_time",
 )
 #: Distributions of a Monte Carlo sample: ("uniform", lo, hi), ("normal", mu, sd).
 DISTRIBUTIONS: Tuple[str, ...] = ("uniform", "normal")
@@ -71,14 +76,15 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
     return out
 
 
-def _field(name: str, where: str) -> Tuple[Any, Any, str]:
-    """(constraint, default, doc) of a scalar field, or a :class:`SpecError` naming it."""
+def _field(name: str, where: str, kind: str = "two_link") -> Tuple[Any, Any, str]:
+    """(constraint, default, doc) of a scalar field of plant ``kind``'s configuration, or a
+    :class:`SpecError` naming it."""
     try:
-        field_info(name)
+        field_info(name, kind)
     except ConfigError as err:
         raise SpecError(f"{where}: {err}", err.field) from None
     section, _, key = name.partition(".")
-    f = {f.name: f for f in dataclasses.fields(SECTIONS[section])}[key]
+    f = {f.name: f for f in dataclasses.fields(sections_of(kind)[section])}[key]
     constraint = f.metadata["constraint"]
     if not isinstance(constraint, (Real, Integer, Choice)):
         raise SpecError(f"{where}: {name} is a list-valued field ({constraint.describe(key)}): a "
@@ -86,10 +92,11 @@ def _field(name: str, where: str) -> Tuple[Any, Any, str]:
     return constraint, f.default, f.metadata["doc"]
 
 
-def _validate(name: str, value: Any, where: str, strict: bool = True) -> Tuple[Any, Optional[str]]:
+def _validate(name: str, value: Any, where: str, strict: bool = True, kind: str = "two_link"
+              ) -> Tuple[Any, Optional[str]]:
     """(``value`` normalised by the field's own constraint, None), or with ``strict`` a
     :class:`SpecError`, else (``value`` as given, the reason it is not valid)."""
-    constraint, _, doc = _field(name, where)
+    constraint, _, doc = _field(name, where, kind)
     key = name.partition(".")[2]
     try:
         return constraint.validate(name, key, value, doc), None
@@ -124,7 +131,7 @@ def _value_list(name: str, values: Any, where: str) -> List[Any]:
     return items
 
 
-def _parameters(spec: Any, what: str) -> Dict[str, Any]:
+def _parameters(spec: Any, what: str, kind: str = "two_link") -> Dict[str, Any]:
     if not isinstance(spec, Mapping):
         raise SpecError(f"{what} = {spec!r} has the wrong type ({type(spec).__name__}): expected a "
                         "mapping of dotted field names (e.g. 'plant.mt') to values")
@@ -133,13 +140,13 @@ def _parameters(spec: Any, what: str) -> Dict[str, Any]:
         raise SpecError(f"the {what} is empty: expected at least one dotted field name "
                         "(e.g. 'plant.mt') with its values")
     for name in flat:
-        _field(name, what)
+        _field(name, what, kind)
     return flat
 
 
-def _grid_rows(grid: Mapping[str, Any], strict: bool = True
+def _grid_rows(grid: Mapping[str, Any], strict: bool = True, kind: str = "two_link"
                ) -> Tuple[List[str], List[Tuple[Any, ...]], Dict[int, str]]:
-    flat = _parameters(grid, "grid")
+    flat = _parameters(grid, "grid", kind)
     names, axes = list(flat), []
     lists = {name: _value_list(name, values, "grid") for name, values in flat.items()}
     total = math.prod(len(v) for v in lists.values())
@@ -147,17 +154,17 @@ def _grid_rows(grid: Mapping[str, Any], strict: bool = True
         raise SpecError(f"the grid has {total} runs ({' x '.join(str(len(v)) for v in lists.values())}): "
                         f"expected at most {MAX_RUNS} runs per sweep; split it into several sweeps")
     for name, items in lists.items():
-        axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}", strict)
+        axes.append([_validate(name, v, f"grid: value {j + 1} of {len(items)} for {name}", strict, kind)
                      for j, v in enumerate(items)])
     rows, invalid = _rows_with_reasons(names, itertools.product(*axes))
     return names, rows, invalid
 
 
-def _distribution(name: str, spec: Any) -> Optional[Tuple[str, float, float]]:
+def _distribution(name: str, spec: Any, kind_of_plant: str = "two_link") -> Optional[Tuple[str, float, float]]:
     """(kind, p1, p2) if ``spec`` names a distribution, None for an explicit list of values."""
     if not isinstance(spec, (list, tuple)) or not spec or not isinstance(spec[0], str):
         return None
-    constraint, _, _ = _field(name, "samples")
+    constraint, _, _ = _field(name, "samples", kind_of_plant)
     kind = spec[0]
     if isinstance(constraint, (Choice, Integer)):
         if kind in DISTRIBUTIONS:
@@ -209,9 +216,9 @@ def _check_count(value: Any, what: str, allow_none: bool = True) -> Optional[int
     return int(value)
 
 
-def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[int], strict: bool = True
-                 ) -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
-    flat = _parameters(samples, "samples")
+def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[int], strict: bool = True,
+                 plant: str = "two_link") -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
+    flat = _parameters(samples, "samples", plant)
     n = _check_count(n, "n")
     if n is not None and n > MAX_RUNS:
         raise SpecError(f"n = {n} is out of range: expected n <= {MAX_RUNS} runs per sweep; split it into "
@@ -219,7 +226,7 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
     if seed is not None and (isinstance(seed, (bool, np.bool_)) or
                              not isinstance(seed, (int, np.integer)) or seed < 0):
         raise SpecError(f"seed = {seed!r} is not a valid seed: expected an int >= 0, or None")
-    kinds = {name: _distribution(name, spec) for name, spec in flat.items()}
+    kinds = {name: _distribution(name, spec, plant) for name, spec in flat.items()}
     lists = {name: _value_list(name, spec, "samples")
              for name, spec in flat.items() if kinds[name] is None}
     lengths = {len(v) for v in lists.values()}
@@ -254,34 +261,42 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
         else:
             raw = rng.normal(kind[1], kind[2], n).tolist()
             where = "samples: draw {j} of {n} for {name} (hint: a narrower or 'uniform' distribution)"
-        columns.append([_validate(name, v, where.format(j=j + 1, n=n, name=name), strict)
+        columns.append([_validate(name, v, where.format(j=j + 1, n=n, name=name), strict, plant)
                         for j, v in enumerate(raw)])
     rows, invalid = _rows_with_reasons(list(flat), zip(*columns))
     return list(flat), rows, int(seed), invalid
 
 
-def known_metrics() -> List[str]:
-    """Every key :func:`flexarm.summary.summarize` can return (metrics and run diagnostics)."""
-    from ..results import Results
+def known_metrics(kind: str = "two_link") -> List[str]:
+    """Every key :func:`flexarm.summary.summarize` can return for plant ``kind`` (metrics and run
+    diagnostics)."""
+    from ..results import Results, SingleLinkResults
     from ..analysis.summary import DIAGNOSTIC_KEYS, summarize
 
-    cfg = paper_config()
     z = np.zeros
-    res = Results(t=np.array([0.0, 1.0]), theta=z((2, 2)), dtheta=z((2, 2)), x1=z(cfg.N1 + 1),
-                  x2=z(cfg.N2 + 1), u1=z((2, cfg.N1 + 1)), u2=z((2, cfg.N2 + 1)), tip=z((2, 2)),
-                  tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2),
-                  a_hat=np.ones(2), W=z((2, cfg.K)), b=z((2, 2)), V=z(2), config=cfg)
+    if kind == "single_link":
+        c = Config.from_dict({"plant": {"kind": kind}})
+        one = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
+                                 "dissipation", "disturbance_power")}
+        res: Any = SingleLinkResults(t=np.array([0.0, 1.0]), x=z(c.N + 1), w=z((2, c.N + 1)), W=z((2, 0)),
+                                     config=c, **one)
+    else:
+        cfg = paper_config()
+        res = Results(t=np.array([0.0, 1.0]), theta=z((2, 2)), dtheta=z((2, 2)), x1=z(cfg.N1 + 1),
+                      x2=z(cfg.N2 + 1), u1=z((2, cfg.N1 + 1)), u2=z((2, cfg.N2 + 1)), tip=z((2, 2)),
+                      tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2),
+                      a_hat=np.ones(2), W=z((2, cfg.K)), b=z((2, 2)), V=z(2), config=cfg)
     names = list(summarize(res))
     return names + [k for k in DIAGNOSTIC_KEYS if k not in names]
 
 
-def _metrics(metrics: Optional[Sequence[str]]) -> List[str]:
+def _metrics(metrics: Optional[Sequence[str]], kind: str = "two_link") -> List[str]:
     if metrics is None:
-        return list(DEFAULT_METRICS)
+        return list(DEFAULT_METRICS if kind == "two_link" else SINGLE_LINK_METRICS)
     if isinstance(metrics, str) or not isinstance(metrics, Iterable):
         raise SpecError(f"metrics = {metrics!r} has the wrong type ({type(metrics).__name__}): "
                         "expected a list of metric names, e.g. ['settling_time_theta1']")
-    known = known_metrics()
+    known = known_metrics(kind)
     out: List[str] = []
     for m in metrics:
         if m in STATUS_COLUMNS:

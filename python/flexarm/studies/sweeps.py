@@ -260,16 +260,16 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
         if n is not None or seed is not None:
             raise SpecError("n and seed are for Monte Carlo samples, not for a grid (the grid's "
                             "runs are every combination of its values)")
-        names, rows, invalid = _grid_rows(grid, strict)
+        names, rows, invalid = _grid_rows(grid, strict, base.kind)
         kind, used_seed = "grid", None
     else:
         if seed is None and the_store is not None and not restart:  # resume a sweep whose seed was drawn
             old = the_store.manifest()
             if old is not None and old.get("kind") == "samples" and isinstance(old.get("seed"), int):
                 seed = old["seed"]
-        names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict)  # type: ignore[arg-type]
+        names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict, base.kind)  # type: ignore[arg-type]
         kind = "samples"
-    metric_names = _metrics(metrics)
+    metric_names = _metrics(metrics, base.kind)
     threads = check_workers(workers) if (workers is not None or client is None) else 1
     if chunk_size is not None:
         _check_count(chunk_size, "chunk_size", allow_none=False)

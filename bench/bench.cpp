@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "flexarm/core/errors.hpp"
+#include "flexarm/plants/registry.hpp"
 #include "flexarm/simulator.hpp"
 #include "kernel.hpp"
 
@@ -37,7 +38,8 @@ void usage() {
       "flexarm_bench [options]: ns per step and per node-step of the flexarm core\n"
       "\n"
       "  option               default        meaning\n"
-      "  --case NAME          nominal        nominal (eq. 80-85) or comparison (Tables 1-2)\n"
+      "  --case NAME          nominal        nominal (eq. 80-85), comparison (Tables 1-2), or single_link\n"
+      "                                      (the single flexible link's defaults, docs/plants.md)\n"
       "  --integrator NAME    both           trapezoidal, explicit, adaptive, both (the two fixed-step\n"
       "                                      schemes) or all\n"
       "  --solver NAME        all            trapezoidal's linear solver: bordered, sparselu, dense or all\n"
@@ -58,6 +60,24 @@ void usage() {
       "adaptive integrator at its default tolerances, a 'step' being one interval of dt = 5e-4 s.\n"
       "Columns: ns per step (median over repeats), spread (max - min), ns per node-step, heap\n"
       "allocations per step during the timed steps, Newton iterations per step.");
+}
+
+// The configuration of a --case: the two-link arm's nominal or comparison case, or the single link's defaults.
+flexarm::Config make_case(const std::string& which) {
+  if (which == "comparison") return flexarm::Config::comparison();
+  flexarm::Config cfg = flexarm::Config::paper();
+  if (which == "single_link") {
+    cfg.plant.kind = "single_link";
+    flexarm::apply_plant_defaults(cfg);
+  }
+  return cfg;
+}
+
+// Beam nodes of a simulator's plant (its grids' cells).
+int nodes_of(const flexarm::Simulator& sim) {
+  int nodes = 0;
+  for (const auto& grid : sim.plant().grids()) nodes += static_cast<int>(grid.second.size()) - 1;
+  return nodes;
 }
 
 std::vector<double> parse_list(const char* s) {
@@ -98,7 +118,7 @@ int time_kernels(const std::string& which, const std::vector<double>& dxs, int r
     std::printf("%-11s %7s %6s %6s %12s %14s %14s %14s\n", "case", "dx", "nodes", "state", "rhs ns", "bordered ns",
                 "sparselu ns", "dense ns");
   for (double dx : dxs) {
-    flexarm::Config cfg = which == "comparison" ? flexarm::Config::comparison() : flexarm::Config::paper();
+    flexarm::Config cfg = make_case(which);
     cfg.grid.dx = dx;
     cfg.time.integrator = "trapezoidal";
     cfg.time.record_every = cfg.time.duration = cfg.time.dt;  // nothing is recorded
@@ -119,7 +139,7 @@ int time_kernels(const std::string& which, const std::vector<double>& dxs, int r
       integ.step(sys, yy, cfg.time.dt, t, 0);  // factorises A at y
       solve[k] = ns_per_call([&] { integ.solve(b, x); }, repeats);
     }
-    const int nodes = cfg.N1() + cfg.N2();
+    const int nodes = nodes_of(sim);
     if (json)
       std::printf("{\"case\": \"%s\", \"dx\": %g, \"nodes\": %d, \"state\": %d, \"rhs_ns\": %.1f, "
                   "\"bordered_ns\": %.1f, \"sparselu_ns\": %.1f, \"dense_ns\": %.1f}\n",
@@ -230,7 +250,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "flexarm_bench: %s %s is not valid: expected one of %s\n", option, value.c_str(), list.c_str());
     return false;
   };
-  if (!one_of("--case", which, {"nominal", "comparison"}) ||
+  if (!one_of("--case", which, {"nominal", "comparison", "single_link"}) ||
       !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "both", "all"}) ||
       !one_of("--solver", solvers, {"bordered", "sparselu", "dense", "all"}))
     return 2;
@@ -244,6 +264,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (kernels) return time_kernels(which, dxs, repeats, json);
+  if (reference && which != "nominal") {
+    std::fprintf(stderr, "flexarm_bench: --reference-kernel is the nominal case's (the kernel is the two-link arm's)\n");
+    return 2;
+  }
   if (reference) {
     try {
       return time_reference_kernel(dx_given ? dxs : std::vector<double>{0.06}, duration_given ? duration : 15.0,
@@ -268,7 +292,7 @@ int main(int argc, char** argv) {
   try {
     for (const auto& [integ, sol] : runs) {
       for (double dx : dxs) {
-        flexarm::Config cfg = which == "comparison" ? flexarm::Config::comparison() : flexarm::Config::paper();
+        flexarm::Config cfg = make_case(which);
         cfg.grid.dx = dx;
         cfg.time.integrator = integ;
         if (integ == "explicit") {
@@ -279,7 +303,7 @@ int main(int argc, char** argv) {
         const auto solver = sol == "sparselu" ? flexarm::NewtonSolver::SparseLU
                             : sol == "dense"  ? flexarm::NewtonSolver::Dense
                                               : flexarm::NewtonSolver::Bordered;
-        const int nodes = cfg.N1() + cfg.N2();
+        const int nodes = nodes_of(flexarm::Simulator(cfg, false, solver));
         std::vector<double> ns;
         double allocs = 0, newton = 0;
         for (int r = 0; r < repeats; ++r) {

@@ -276,7 +276,7 @@ def known_metrics(kind: str = "two_link") -> List[str]:
     z = np.zeros
     if kind == "single_link":
         c = Config.from_dict({"plant": {"kind": kind}})
-        one = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
+        one: Dict[str, Any] = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
                                  "dissipation", "disturbance_power")}
         res: Any = SingleLinkResults(t=np.array([0.0, 1.0]), x=z(c.N + 1), w=z((2, c.N + 1)), W=z((2, 0)),
                                      config=c, **one)

@@ -217,14 +217,14 @@ def test_the_robustness_study_runs_and_writes_its_table_and_figures(tmp_path):
 
 
 def test_the_single_link_study_compares_three_laws(tmp_path):
-    proc = run("single_link_study.py", "--duration", "2.0", "--out", "sl", cwd=tmp_path)
+    proc = run("single_link_study.py", "--duration", "4.0", "--out", "sl", cwd=tmp_path)
     out = tmp_path / "sl"
     assert (out / "single_link_study.png").stat().st_size > 20_000 and (out / "config.toml").is_file()
     table = (out / "summary.md").read_text(encoding="utf-8")
     assert "RMS w(L) after the move (mm)" in table and "| metric |" in proc.stdout
     runs = {law: flexarm.Results.load(str(out / "runs" / f"{law}.npz")) for law in ("classical", "pd", "adaptive")}
     assert {r.config.controller.kind for r in runs.values()} == {"classical", "pd", "adaptive"}
-    after = runs["pd"].t > 2.0 - 0.5
-    # the tip feedback takes the vibration out that the hub PD alone leaves (RMS over the last 0.5 s)
+    after = runs["pd"].t > 3.0
+    # the tip feedback takes the vibration out that the hub PD alone leaves (RMS over the last second)
     assert np.sqrt(np.mean(runs["classical"].tip[after] ** 2)) < 0.5 * np.sqrt(np.mean(runs["pd"].tip[after] ** 2))
     assert abs(runs["adaptive"].m_hat[-1] - 0.5) < 0.01

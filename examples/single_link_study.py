@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import os
-from typing import Dict
+from typing import Dict, List, Optional
 
 import numpy as np
 
 import flexarm
+from flexarm.results import SingleLinkResults
 
 LAWS = {"classical": "classical: τ = -kp e - kd ė, F = -ks ẏ(L)",
         "pd": "hub PD alone (F = 0)",
@@ -35,7 +36,7 @@ def base_config(duration: float) -> flexarm.Config:
     })
 
 
-def metrics(res) -> Dict[str, float]:
+def metrics(res: SingleLinkResults) -> Dict[str, float]:
     """Peak |w(L)|, RMS w(L) after the move (t > ramp time + 0.5 s), final hub error, final m̂ and payload."""
     cfg = res.config
     after = res.t > cfg.target.ramp_time + 0.5
@@ -48,7 +49,7 @@ def metrics(res) -> Dict[str, float]:
             "final payload (kg)": float(res.payload[-1])}
 
 
-def figure(runs: Dict[str, object], path: str) -> None:
+def figure(runs: Dict[str, SingleLinkResults], path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -83,7 +84,7 @@ def figure(runs: Dict[str, object], path: str) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[List[str]] = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds (default 10)")
     parser.add_argument("--out", default="single-link-output", help="output directory")
@@ -92,7 +93,7 @@ def main(argv=None) -> int:
         parser.error(f"--duration {args.duration} is not valid: expected seconds > 0")
     os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
     base = base_config(args.duration)
-    runs = {}
+    runs: Dict[str, SingleLinkResults] = {}
     for law in LAWS:
         res = flexarm.Simulator(base.replace(**{"controller.kind": law})).run()
         res.save(os.path.join(args.out, "runs", f"{law}.npz"))

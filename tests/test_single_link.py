@@ -216,3 +216,17 @@ def test_the_command_line_writes_runs_and_checks_a_single_link(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "flexarm", "config", "--plant", "three_link"], capture_output=True,
                          text=True)
     assert bad.returncode == 2 and "expected one of two_link, single_link" in bad.stderr
+
+
+def test_the_plants_page_snippets_run(capsys):
+    import os
+    import re
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "plants.md")
+    with open(path, encoding="utf-8") as fh:
+        snippets = re.findall(r"```python\n(.*?)```", fh.read(), flags=re.S)
+    assert snippets
+    for k, code in enumerate(snippets):
+        exec(compile(code, f"plants.md[{k}]", "exec"), {})
+    printed = capsys.readouterr().out.split()
+    assert abs(float(printed[0]) - 0.5) < 1e-3 and float(printed[1]) < 0.08   # at the target, the tip small

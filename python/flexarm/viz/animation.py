@@ -8,6 +8,10 @@ to it; the payload is a marker at the tip of link 2.  Deflections can be exagger
     from flexarm.animate import animate
     animate(Results.load("nominal.npz"), "arm.gif", exaggerate=1.0, fps=25, duration=5.0)
 
+A run of the single link (``plant.kind = "single_link"``) is drawn the same way: the hub at the origin, the
+link along θ with its deflection w(x) normal to it (:func:`link_shape`), the undeformed link at θ dotted,
+the target pose dashed and the payload at the tip.
+
 Frames are drawn with matplotlib's Agg canvas (the static parts once, the moving artists on top);
 GIFs are written with Pillow (a matplotlib dependency), MP4 by piping the frames to the ``ffmpeg``
 program, which must be on the PATH.  No simulation happens here.
@@ -22,7 +26,7 @@ import numpy as np
 
 from ..results import Results
 
-__all__ = ["arm_shape", "frame_indices", "animate", "FORMATS"]
+__all__ = ["arm_shape", "link_shape", "frame_indices", "animate", "FORMATS"]
 
 #: File extensions :func:`animate` can write, and the encoder used for each.
 FORMATS = {".gif": "pillow", ".mp4": "ffmpeg"}
@@ -48,6 +52,18 @@ def arm_shape(theta1, theta2, x1: np.ndarray, u1: np.ndarray, x2: np.ndarray, u2
     p2 = tip1 + np.stack([x2 * np.cos(th12) - u2 * np.sin(th12),
                           x2 * np.sin(th12) + u2 * np.cos(th12)], axis=-1)
     return p1, p2
+
+
+def link_shape(theta, x: np.ndarray, w: np.ndarray, exaggerate: float = 1.0) -> np.ndarray:
+    """Plane coordinates (m) of the nodes of the single link's deformed link, shape (..., N+1, 2).
+
+    ``theta`` is a scalar or an array of shape (n,); ``w`` the node deflections, (N+1,) or (n, N+1):
+    p[..., j] = x_j e(θ) + s w_j n(θ), with e(φ) = (cos φ, sin φ), n(φ) = (-sin φ, cos φ) and s the
+    exaggeration factor (the tip: (L cos θ - s w(L) sin θ, L sin θ + s w(L) cos θ))."""
+    th = np.asarray(theta, dtype=float)[..., None]
+    w = float(exaggerate) * np.asarray(w, dtype=float)
+    x = np.asarray(x, dtype=float)
+    return np.stack([x * np.cos(th) - w * np.sin(th), x * np.sin(th) + w * np.cos(th)], axis=-1)
 
 
 def frame_indices(t: np.ndarray, fps: float, duration: Optional[float] = None) -> np.ndarray:
@@ -123,6 +139,9 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
     the moving artists are redrawn on top of them (blitting).  ``extent`` ((x0, y0), (x1, y1)), in m,
     fixes the region shown (padded like the default), and with it the frame size; by default it is
     the box around the drawn poses, the origin and the target."""
+    if getattr(res, "PLANT", "two_link") == "single_link":
+        yield from _link_frames(res, idx, s, dpi, extent)
+        return
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -193,6 +212,90 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
             for name in ("path", "link1", "link2", "joint2", "payload", "stamp"):
                 ax.draw_artist(moving[name])
             yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def _link_scene(res: Any, idx: np.ndarray, s: float, dpi: int,
+                extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None):
+    """The single link's figure: (canvas, moving artists by name, draw(k) that sets the moving artists
+    to frame k, i.e. record ``idx[k]``, and returns the RGB frame).  ``extent`` as in :func:`_frames`."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    p = link_shape(res.theta[idx], res.x, res.w[idx], s)
+    L = float(res.x[-1])
+    chords = np.stack([np.zeros((len(idx), 2)), L * np.stack([np.cos(res.theta[idx]), np.sin(res.theta[idx])], -1)], 1)
+    cfg = res.config
+    target = None
+    if cfg is not None:
+        th_d = cfg.target.theta_d
+        target = np.array([[0.0, 0.0], [L * math.cos(th_d), L * math.sin(th_d)]])
+    pts = np.concatenate([p.reshape(-1, 2), chords.reshape(-1, 2), np.zeros((1, 2))]
+                         + ([target] if target is not None else []))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if extent is not None:
+        lo, hi = np.asarray(extent[0], dtype=float), np.asarray(extent[1], dtype=float)
+    pad = 0.08 * float(max(hi - lo)) + 0.05
+    lo, hi = lo - pad, hi + pad
+    aspect = min(1.25, max(0.6, (hi[1] - lo[1]) / (hi[0] - lo[0])))
+    with matplotlib.rc_context({"font.size": 11}):
+        fig = Figure(figsize=(6.4, 6.4 * aspect + 0.5), dpi=dpi)
+        canvas = FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
+        ax.set_aspect("equal")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_xlabel("X (m)")
+        ax.set_ylabel("Y (m)")
+        ax.grid(alpha=0.25)
+        if target is not None:
+            ax.plot(target[:, 0], target[:, 1], color="0.6", ls="--", lw=1.2, label=f"target θd = {th_d:g} rad")
+        from matplotlib.patches import Circle
+
+        r_hub = 0.06 * L                                 # the hub, with a spoke that shows its rotation
+        ax.add_patch(Circle((0.0, 0.0), r_hub, color="0.25", zorder=5))
+        moving: Dict[str, Any] = dict(
+            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path")[0],
+            chord=ax.plot([], [], color="0.35", ls=":", lw=1.2, label="undeformed link (θ)")[0],
+            link=ax.plot([], [], color="C0", lw=3.5, solid_capstyle="round", label="link")[0],
+            hub=ax.plot([], [], color="w", lw=2.0, solid_capstyle="round", zorder=6)[0],
+            payload=ax.plot([], [], marker="s", ms=13, color="C3", mec="k", ls="", zorder=6, label="payload")[0],
+            stamp=ax.text(0.03, 0.97, "", transform=ax.transAxes, va="top", ha="left", fontfamily="monospace",
+                          fontsize=11, bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9}),
+        )
+        kind = cfg.controller.kind if cfg is not None else "?"
+        scale = "true scale" if s == 1.0 else f"deflections × {s:g}"
+        ax.set_title(f"flexarm single link: {kind} law, {scale}")
+        fig.legend(loc="lower center", ncol=3, fontsize="small", frameon=False)
+        for artist in moving.values():
+            artist.set_animated(True)
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+
+    def draw(k: int) -> np.ndarray:
+        j = idx[k]
+        canvas.restore_region(background)
+        moving["link"].set_data(p[k, :, 0], p[k, :, 1])
+        moving["chord"].set_data(chords[k, :, 0], chords[k, :, 1])
+        moving["hub"].set_data([0.0, 0.8 * r_hub * math.cos(res.theta[j])], [0.0, 0.8 * r_hub * math.sin(res.theta[j])])
+        moving["payload"].set_data([p[k, -1, 0]], [p[k, -1, 1]])
+        moving["path"].set_data(p[: k + 1, -1, 0], p[: k + 1, -1, 1])
+        moving["stamp"].set_text(f"t = {res.t[j]:6.2f} s\nθ = {res.theta[j]:+7.3f} rad\n"
+                                 f"w(L) = {res.tip[j] * 100:+6.2f} cm")
+        for name in ("path", "chord", "link", "hub", "payload", "stamp"):
+            fig.axes[0].draw_artist(moving[name])
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    return canvas, moving, draw
+
+
+def _link_frames(res: Any, idx: np.ndarray, s: float, dpi: int,
+                 extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None) -> Iterator[np.ndarray]:
+    """RGB frames (h, w, 3) of the single link at records ``idx`` (as :func:`_frames`)."""
+    _, _, draw = _link_scene(res, idx, s, dpi, extent)
+    for k in range(len(idx)):
+        yield draw(k)
 
 
 def _write_gif(out: str, frames: Iterator[np.ndarray], n: int, fps: float,

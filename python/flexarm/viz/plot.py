@@ -13,6 +13,12 @@ Figure or a SubFigure from ``Figure.subfigures``), draws there and returns the l
 * :func:`dashboard` -- angles, a/â, tip deflections and the Lyapunov function on one page;
 * :func:`paper_figures`, :func:`comparison_figures` -- the above by file stem.
 
+Every one of them draws the single link too (``plant.kind = "single_link"``): given a
+:class:`~flexarm.results.SingleLinkResults` it hands over to :mod:`flexarm.viz.single_link`, whose
+:func:`hub_angle`, :func:`tip_deflection`, :func:`hub_inputs`, :func:`payload_estimate` and :func:`energy`
+are here as well (``joint_torques`` and ``tip_forces``, of the two-link arm's τ1, τ2 and f1, f2, refuse it:
+:func:`hub_inputs` draws the single link's τ and F).
+
 The set-point step at t = 0 gives τ1(0) = k1 θ1d and τ2(0) = k3 θ2d (hundreds of N m) for about a
 millisecond and would flatten every input plot, so the input figures have a zoom panel on the first
 milliseconds and a main panel that starts after them.  A record interval of 5 ms cannot resolve that
@@ -21,6 +27,7 @@ step to draw the zoom panel from it.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 from typing import Any, Dict, List, Optional, Sequence
@@ -28,13 +35,32 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..results import Results
+from . import single_link as _sl
+from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
 __all__ = ["joint_angles", "uncertain_function", "deflection_surface", "joint_torques", "tip_forces",
            "comparison", "tip_deflection_comparison", "dashboard", "paper_figures",
-           "comparison_figures", "save_figures", "active_time"]
+           "comparison_figures", "save_figures", "active_time",
+           "hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy"]
 
 _BAND = 0.02  # the 2 % band of the settling and tracking times (as in flexarm.summary)
 _COLORS = ("C0", "C1")
+
+
+def _either_plant(single: Optional[str] = None, refuse: Optional[str] = None):
+    """Hand the results of a single link (the first argument) to ``flexarm.viz.single_link.<single>``
+    (default: the same name), or refuse them naming the figure to use (``refuse``)."""
+    def wrap(fn):
+        @functools.wraps(fn)
+        def dispatch(res, *args, **kwargs):
+            if _sl.is_single_link(res):
+                if refuse:
+                    raise TypeError(f"{fn.__name__} draws the two-link arm's {refuse}; these results are of the "
+                                    "single link: flexarm.plot.hub_inputs draws its hub torque τ and tip force F")
+                return getattr(_sl, single or fn.__name__)(res, *args, **kwargs)
+            return fn(res, *args, **kwargs)
+        return dispatch
+    return wrap
 
 
 def _plt():
@@ -113,6 +139,7 @@ def _nice_ceil(x: float) -> float:
     return 10 * p  # pragma: no cover
 
 
+@_either_plant()
 def active_time(res: Results, fraction: float = 0.01) -> float:
     """A round time that covers the motion: past it, both links' deflections stay below ``fraction``
     of their peak.  Never beyond the end of the run."""
@@ -143,6 +170,7 @@ def _angles(ax, runs: Sequence[Results], styles=_RUN_STYLES) -> None:
     ax.grid(alpha=0.3)
 
 
+@_either_plant("hub_angle")
 def joint_angles(res: Results, ax: Any = None):
     """Joint angles θ1, θ2 with their targets θ1d, θ2d (the paper's Fig. 3).
 
@@ -210,6 +238,7 @@ def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
     ax.grid(alpha=0.3, which="both")
 
 
+@_either_plant("payload_estimate")
 def uncertain_function(res: Results, fig: Any = None):
     """The uncertain function a(t) (17) and its estimate â(t) (the paper's Fig. 4), with the
     relative error on a log scale and the 2 % band below.
@@ -250,6 +279,7 @@ def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoo
     return surf
 
 
+@_either_plant()
 def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None, ax: Any = None):
     """Deflection u_link(x, t) as a surface over (t, x) (the paper's Figs. 5 and 6).
 
@@ -329,6 +359,7 @@ def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: st
     return fig if own else _artists(ax0) + _artists(ax1)
 
 
+@_either_plant(refuse="joint torques τ1, τ2")
 def joint_torques(res: Results, zoom: Optional[Results] = None, fig: Any = None):
     """Joint torques τ1, τ2 (31)-(32) (the paper's Fig. 7), with a zoom on the t = 0 step.
 
@@ -337,6 +368,7 @@ def joint_torques(res: Results, zoom: Optional[Results] = None, fig: Any = None)
     return _inputs(res, "tau", ("τ1", "τ2"), "torque", "N m", "Joint torques (31)-(32)", zoom, fig=fig)
 
 
+@_either_plant(refuse="tip forces f1, f2")
 def tip_forces(res: Results, zoom: Optional[Results] = None, fig: Any = None):
     """Tip forces f1, f2 (33)-(34) (the paper's Fig. 8), with a zoom on the first milliseconds.
 
@@ -356,6 +388,7 @@ def _check_pair(rbf: Results, *others: Results) -> None:
             raise ValueError("the runs to compare must share the plant and the target")
 
 
+@_either_plant()
 def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optional[float] = None,
                fig: Any = None):
     """The paper's Fig. 9: (a) joint angles and (b) a(t) with every run's estimate, for the ``rbf``
@@ -407,6 +440,7 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     return fig if own else _artists(axa) + _artists(axd) + _artists(axb) + drawn
 
 
+@_either_plant()
 def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results, fig: Any = None):
     """Tip deflections u1(L1, t), u2(L2, t) of every run: linear (top) and |u| on a log scale
     (bottom), which shows the residual vibration that the linear scale hides.
@@ -457,6 +491,7 @@ def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------- dashboard
 
+@_either_plant()
 def dashboard(res: Results, fig: Any = None):
     """One figure with angles, a/â, tip deflections and the Lyapunov function.
 
@@ -491,8 +526,10 @@ def dashboard(res: Results, fig: Any = None):
 
 # ------------------------------------------------------------------------------------- sets
 
+@_either_plant("figures")
 def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, object]:
-    """The analogues of the paper's Figures 3-8 plus the dashboard, by file stem."""
+    """The analogues of the paper's Figures 3-8 plus the dashboard, by file stem (of a single link: its
+    figures, :func:`flexarm.viz.single_link.figures`)."""
     return {
         "fig3_joint_angles": joint_angles(res),
         "fig4_uncertain_function": uncertain_function(res),
@@ -504,6 +541,7 @@ def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, obj
     }
 
 
+@_either_plant()
 def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dict[str, object]:
     """The paper's Fig. 9 and the tip-deflection comparison, by file stem."""
     return {

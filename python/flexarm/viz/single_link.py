@@ -329,15 +329,20 @@ def payload_estimate(res, fig: Any = None):
 
 # ------------------------------------------------------------------------------------- energy
 
+def _positive(y: np.ndarray) -> np.ndarray:
+    """``y`` where it is positive, NaN elsewhere (not drawn on a log scale)."""
+    return np.where(y > 0, y, np.nan)
+
+
 def _lyapunov(ax, runs, labels) -> None:
     single = len(runs) == 1
     for res, lab, ls, col in zip(runs, labels, _RUN_STYLES, _RUN_COLORS):
-        ax.semilogy(res.t, np.maximum(res.V, 1e-300), color="C0" if single else col, ls=ls, lw=1.5,
+        ax.semilogy(res.t, _positive(res.V), color="C0" if single else col, ls=ls, lw=1.5,
                     label="V = E + ½ kp e²" if single else lab)
     if single:
         res = runs[0]
-        ax.semilogy(res.t, np.maximum(res.E, 1e-300), color="C1", ls="--", lw=1.3, label="E, the energy")
-        ax.semilogy(res.t, np.maximum(res.V - res.E, 1e-300), color="C2", ls=":", lw=1.3, label="½ kp e²")
+        ax.semilogy(res.t, _positive(res.E), color="C1", ls="--", lw=1.3, label="E, the energy")
+        ax.semilogy(res.t, _positive(res.V - res.E), color="C2", ls=":", lw=1.3, label="½ kp e²")
     ax.set_xlim(runs[0].t[0], runs[0].t[-1])
     top = max(float(np.max(r.V)) for r in runs)
     ax.set_ylim(max(1e-12, top * 1e-10), top * 3 if top > 0 else 1.0)

@@ -1,9 +1,10 @@
-"""A Gymnasium environment of the two-link flexible manipulator: :class:`FlexArmEnv`.
+"""Gymnasium environments of the flexible manipulators: :class:`FlexArmEnv` (the two-link arm, and any
+plant given by its configuration) and :class:`SingleLinkEnv` (the single flexible link).
 
-Importing this module registers the environment, so that::
+Importing this module registers the environments, so that::
 
     import gymnasium
-    import flexarm.envs                                    # registers "flexarm/TwoLinkFlexible-v0"
+    import flexarm.envs          # registers "flexarm/TwoLinkFlexible-v0" and "flexarm/SingleLinkFlexible-v0"
 
     env = gymnasium.make("flexarm/TwoLinkFlexible-v0", control_period=0.005, episode_length=5.0)
     obs, info = env.reset(seed=0)
@@ -17,6 +18,10 @@ The plant, the grid and the integrator are those of ``flexarm.Simulator``; the a
 held constant over each control period (zero-order hold, :meth:`flexarm.Simulator.hold`), while the
 plant integrates at ``time.dt`` in between.  An episode is therefore exactly the same sequence of
 held inputs run through the core directly (a test checks this).
+
+The environment is that of the configuration's plant (``config.plant.kind``); its measurements and
+inputs are the plant's (``flexarm._core.PLANTS[kind]``).  What follows is written for the two-link arm;
+the single flexible link (``plant.kind = "single_link"``, docs/plants.md) is described after it.
 
 Observation
     The measurement vector of :data:`flexarm.controllers.MEASUREMENTS` at the end of the control
@@ -72,6 +77,29 @@ Pickling
     base law of your own must pickle (a compiled one does, its function by reference; one that does
     not is refused with a TypeError) and keep its state in its state vector; if the replay does not reproduce the state (a law with a
     state outside it) the state itself is set, and the next steps agree to round-off only.
+
+The single flexible link, ``"flexarm/SingleLinkFlexible-v0"`` (:class:`SingleLinkEnv`, or
+:class:`FlexArmEnv` given a single-link configuration): the same keywords and the same conventions, with
+the plant's own measurements, inputs and law.
+
+Observation
+    Its 9 measurements (none is an oracle): theta, dtheta (rad, rad/s), e = θ - θd(t), de (rad, rad/s),
+    wL the tip deflection w(L) (m), yL_dot the absolute tip velocity (m/s), wpp0, wppL the curvatures
+    at the root and the tip (1/m), wpppL the tip shear over EI (1/m²).
+Action
+    Two numbers in [-1, 1], (τ, F) = action · (tau_max, f_max): the hub torque (N m) and the tip force
+    (N).  Defaults ``tau_max = 20`` N m (the classical law's first torque, kp θd, at the defaults) and
+    ``f_max = 5`` N (above its largest tip force, 3.7 N).  ``residual=True`` adds the action to the
+    classical law τ = -kp e - kd ė, F = -ks ẏ(L) (the plant's default law; ``law=`` picks another of
+    its laws, ``"pd"`` or ``"adaptive"``).
+Reward
+    ``-(w_e e² + w_v wL² + w_u ‖action‖²) · control_period``, with the same defaults.
+Reset, Episode, Info, Close, Pickling
+    As above; ``init_angle_noise`` perturbs the hub angle; ``info["inputs"]`` is (τ, F).
+Rendering
+    ``render_mode="rgb_array"``: the link drawn in the plane at true scale, from the hub, turned by θ
+    and deflected by w normal to it, with the payload at its tip and the target angle dashed; every
+    frame shows the square of half-side L around the hub (one frame size for an episode).
 """
 from __future__ import annotations
 
@@ -92,15 +120,19 @@ except ModuleNotFoundError as err:  # pragma: no cover - depends on the installa
                               "pip install \"gymnasium>=1.0\" (or the project's gym extra)",
                               name=err.name) from err
 
+from .. import _core
 from ..config import Config, paper_config
-from .controllers import MEASUREMENTS, ORACLE, Controller
+from .controllers import Controller
 from ..errors import NumericalInstabilityError
 from ..simulator import Simulator
 
-__all__ = ["ENV_ID", "FlexArmEnv", "measurement_vector"]
+__all__ = ["ENV_ID", "SINGLE_LINK_ENV_ID", "FlexArmEnv", "SingleLinkEnv", "measurement_vector"]
 
 #: The id under which :class:`FlexArmEnv` is registered with Gymnasium.
 ENV_ID = "flexarm/TwoLinkFlexible-v0"
+
+#: The id under which :class:`SingleLinkEnv` is registered with Gymnasium.
+SINGLE_LINK_ENV_ID = "flexarm/SingleLinkFlexible-v0"
 
 #: Relative tolerance with which ``control_period`` must be a multiple of ``time.dt``.
 PERIOD_TOLERANCE = 1e-9
@@ -110,6 +142,31 @@ def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.nda
     """The measurement vector of :data:`~flexarm.controllers.MEASUREMENTS` at state y (default: the
     simulator's current state), as a new float64 array."""
     return np.asarray(sim.measurements(None if y is None else np.asarray(y, dtype=float)), dtype=np.float64)
+
+
+def _single_link_config() -> Config:
+    return Config.from_dict({"plant": {"kind": "single_link"}})
+
+
+class _PlantEnv:
+    """What an environment needs of a plant beyond its schema (``flexarm._core.PLANTS[kind]``): the
+    measurements of the reward's tracking and vibration terms, the default input scales, the default
+    configuration and the Gymnasium id."""
+
+    __slots__ = ("env_id", "errors", "tips", "scales", "default_config")
+
+    def __init__(self, env_id: str, errors: Tuple[str, ...], tips: Tuple[str, ...],
+                 scales: Dict[str, float], default_config: Any) -> None:
+        self.env_id, self.errors, self.tips = env_id, errors, tips
+        self.scales, self.default_config = scales, default_config
+
+
+#: The plants an environment serves, by ``plant.kind``.
+PLANT_ENVS: Dict[str, _PlantEnv] = {
+    "two_link": _PlantEnv(ENV_ID, ("e1", "e2"), ("u1E", "u2E"), {"tau_max": 50.0, "f_max": 20.0}, paper_config),
+    "single_link": _PlantEnv(SINGLE_LINK_ENV_ID, ("e",), ("wL",), {"tau_max": 20.0, "f_max": 5.0},
+                             _single_link_config),
+}
 
 
 def _positive(name: str, value: Any, hint: str = "") -> float:
@@ -133,28 +190,36 @@ def _nonnegative(name: str, value: Any) -> float:
 
 
 class FlexArmEnv(gymnasium.Env):
-    """The two-link flexible manipulator as a Gymnasium environment (see the module docstring).
+    """The two-link flexible manipulator as a Gymnasium environment (see the module docstring); given
+    the configuration of another plant (``config.plant.kind``), that plant's environment.
 
     Parameters
     ----------
     config : flexarm.Config, optional
-        Plant, target, grid and integrator (default :func:`flexarm.paper_config`).  ``time.duration``
+        Plant, target, grid and integrator (default :func:`flexarm.paper_config`; that of
+        ``flexarm.Config(plant={"kind": "single_link"})`` for :class:`SingleLinkEnv`).  ``time.duration``
         and ``time.record_every`` are not used; the gains in ``config.controller`` are those of the
         base law in residual mode.
     residual : bool or flexarm.controllers.Controller
         False (default): the action is the inputs.  True: the action is a residual added to the
-        paper's law (the built-in "rbf").  A Controller: the residual is added to that law.
+        plant's law (the paper's, the built-in "rbf", on the two-link arm; "classical" on the single
+        link; or ``law``).  A Controller: the residual is added to that law.
+    law : str, optional
+        With ``residual=True``, the built-in law (a ``controller.kind`` of the plant other than
+        "none") the residual is added to; default the plant's default law.
     control_period : float
         Seconds between actions (zero-order hold), a positive integer multiple of ``time.dt``
         (default 0.005 s, 10 plant steps at the paper's dt = 5e-4 s).
     episode_length : float
         Seconds per episode, at least one control period (default 5 s).
-    tau_max, f_max : float
-        Input scale: an action of ±1 is ±tau_max N m on a joint, ±f_max N on a tip (defaults 50, 20).
+    tau_max, f_max : float, optional
+        Input scale: an action of ±1 is ±tau_max N m on a joint, ±f_max N on a tip (defaults 50, 20 on
+        the two-link arm, 20, 5 on the single link).
     w_e, w_v, w_u : float
         Weights of the tracking, vibration and effort terms of the reward (defaults 1, 10, 0.01).
     observe_oracle : bool
-        Include the true a(t) and ȧ(t) in the observation (default False).
+        Include the true a(t) and ȧ(t) in the observation (default False; the single link has no
+        oracle measurement).
     init_angle_noise : float
         Half-width (rad) of the uniform perturbation of the initial joint angles at reset (default 0).
     instability_penalty : float
@@ -167,22 +232,39 @@ class FlexArmEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
+    #: The plant of the default configuration.
+    default_plant = "two_link"
+    #: The plants the class serves (None: every plant of :data:`PLANT_ENVS`).
+    plants: Optional[Tuple[str, ...]] = None
+
     def __init__(self, config: Optional[Config] = None, *, residual: Union[bool, Controller] = False,
                  control_period: float = 0.005, episode_length: float = 5.0,
-                 tau_max: float = 50.0, f_max: float = 20.0,
+                 tau_max: Optional[float] = None, f_max: Optional[float] = None,
                  w_e: float = 1.0, w_v: float = 10.0, w_u: float = 0.01,
                  observe_oracle: bool = False, init_angle_noise: float = 0.0,
-                 instability_penalty: float = 1000.0, render_mode: Optional[str] = None) -> None:
+                 instability_penalty: float = 1000.0, render_mode: Optional[str] = None,
+                 law: Optional[str] = None) -> None:
         super().__init__()
         # the constructor's arguments as given: a pickle rebuilds the environment from them
         self._args: Dict[str, Any] = dict(
             config=config, residual=residual, control_period=control_period, episode_length=episode_length,
             tau_max=tau_max, f_max=f_max, w_e=w_e, w_v=w_v, w_u=w_u, observe_oracle=observe_oracle,
-            init_angle_noise=init_angle_noise, instability_penalty=instability_penalty, render_mode=render_mode)
+            init_angle_noise=init_angle_noise, instability_penalty=instability_penalty, render_mode=render_mode,
+            law=law)
         self._closed = False
-        self.config = paper_config() if config is None else config
+        self.config = PLANT_ENVS[self.default_plant].default_config() if config is None else config
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
+        #: The plant (``config.plant.kind``).
+        self.plant_kind: str = str(self.config.plant.kind)
+        served = tuple(PLANT_ENVS) if self.plants is None else tuple(self.plants)
+        if self.plant_kind not in served:
+            raise ValueError(f"config.plant.kind = {self.plant_kind!r} is not a plant {type(self).__name__} "
+                             f"serves: expected one of {', '.join(map(repr, served))}"
+                             + ("" if self.plant_kind not in PLANT_ENVS else
+                                f" (FlexArmEnv(config) serves {self.plant_kind!r})"))
+        self._plant = PLANT_ENVS[self.plant_kind]
+        schema = _core.PLANTS[self.plant_kind]
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not supported: expected None or 'rgb_array' "
                              "(frames of the arm as arrays; for a window, show them with matplotlib, or "
@@ -204,9 +286,13 @@ class FlexArmEnv(gymnasium.Env):
                              f"episode_length >= control_period = {self.control_period:g} s")
         #: Control periods per episode (episode_length rounded up to whole periods).
         self.max_steps = int(math.ceil(self.episode_length / self.control_period - PERIOD_TOLERANCE))
-        self.tau_max = _positive("tau_max", tau_max, " (N m)")
-        self.f_max = _positive("f_max", f_max, " (N)")
-        self._scale = np.array([self.tau_max, self.tau_max, self.f_max, self.f_max])
+        defaults = self._plant.scales
+        self.tau_max = _positive("tau_max", defaults["tau_max"] if tau_max is None else tau_max, " (N m)")
+        self.f_max = _positive("f_max", defaults["f_max"] if f_max is None else f_max, " (N)")
+        #: The plant's inputs, in the order of the action.
+        self.input_names: Tuple[str, ...] = tuple(str(entry[0]) for entry in schema["inputs"])
+        self._scale = np.array([{"tau_max": self.tau_max, "f_max": self.f_max}[entry[3]]
+                                for entry in schema["inputs"]])
         self.w_e, self.w_v, self.w_u = (_nonnegative("w_e", w_e), _nonnegative("w_v", w_v),
                                         _nonnegative("w_u", w_u))
         self.init_angle_noise = _nonnegative("init_angle_noise", init_angle_noise)
@@ -216,13 +302,24 @@ class FlexArmEnv(gymnasium.Env):
         self.observe_oracle = bool(observe_oracle)
 
         # direct mode: the held action replaces the law (open loop between actions); residual mode: it
-        # is added to the base law (the built-in "rbf" for residual=True, else the given controller)
+        # is added to the base law (the plant's built-in law for residual=True, else the given controller)
+        laws = tuple(str(entry[0]) for entry in schema["controllers"] if entry[0] != "none")
+        if law is not None:
+            if not isinstance(law, str):
+                raise TypeError(f"law must be None or a str (a controller.kind of plant {self.plant_kind!r}), "
+                                f"got {type(law).__name__}")
+            if law not in laws:
+                raise ValueError(f"law = {law!r} is not a law of plant {self.plant_kind!r}: expected one of "
+                                 f"{', '.join(map(repr, laws))}")
+            if residual is not True:
+                raise ValueError(f"law = {law!r} is the base law of residual=True; got residual = {residual!r} "
+                                 "(set residual=True, or leave law unset)")
         self.controller: Optional[Controller] = None
         if isinstance(residual, Controller):
             self.controller = residual
             self._hold_mode = "add"
         elif isinstance(residual, (bool, np.bool_)):
-            kind = "rbf" if residual else "none"
+            kind = (law or str(schema["default_law"])) if residual else "none"
             if self.config.controller.kind != kind:
                 self.config = self.config.replace(**{"controller.kind": kind})
             self._hold_mode = "add" if residual else "replace"
@@ -231,14 +328,20 @@ class FlexArmEnv(gymnasium.Env):
                             f"got {type(residual).__name__}")
         self.residual = self._hold_mode == "add"
 
+        measurements = tuple(str(entry[0]) for entry in schema["measurements"])
+        oracle = tuple(str(entry[0]) for entry in schema["measurements"] if entry[3])
+        self._measurements = measurements
         #: Names of the observation entries, in order.
         self.observation_names: Tuple[str, ...] = tuple(
-            name for name in MEASUREMENTS if self.observe_oracle or name not in ORACLE)
-        self._observed = np.array([MEASUREMENTS.index(name) for name in self.observation_names])
+            name for name in measurements if self.observe_oracle or name not in oracle)
+        self._observed = np.array([measurements.index(name) for name in self.observation_names])
+        self._errors = [measurements.index(name) for name in self._plant.errors]
+        self._tips = [measurements.index(name) for name in self._plant.tips]
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(self.observation_names),),
                                             dtype=np.float64)
-        #: (τ1, τ2, f1, f2), each scaled to [-1, 1] by (tau_max, tau_max, f_max, f_max).
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float64)
+        #: The inputs (τ1, τ2, f1, f2 on the two-link arm, τ, F on the single link), each scaled to
+        #: [-1, 1] by tau_max (torques) or f_max (forces).
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(len(self.input_names),), dtype=np.float64)
 
         self._sim: Optional[Simulator] = self._new_simulator()  # builds once now, to validate early
         self._fresh = True
@@ -279,29 +382,29 @@ class FlexArmEnv(gymnasium.Env):
         if self._closed:
             made = f" (made as {self._spec.id})" if self._spec is not None else ""
             raise RuntimeError(f"{call} on a closed environment: {self!r}{made} was closed by close(); "
-                               "make a new one (FlexArmEnv(...) or gymnasium.make(...))")
+                               f"make a new one ({type(self).__name__}(...) or gymnasium.make(...))")
 
     def _new_simulator(self) -> Simulator:
         sim = Simulator(self.config, controller=self.controller)
-        sim.hold((0.0, 0.0, 0.0, 0.0), self._hold_mode)
+        sim.hold(tuple(0.0 for _ in self.input_names), self._hold_mode)
         return sim
 
     def _info(self, action: np.ndarray, cost: Dict[str, float]) -> Dict[str, Any]:
         sim = self.simulator
-        inputs = np.full(4, np.nan)  # after a failure the state, or the law there, may be non-finite
+        inputs = np.full(len(self.input_names), np.nan)  # after a failure the state, or the law there, may be non-finite
         if np.all(np.isfinite(sim.state)):
             try:
                 signals = sim.inputs(sim.state)
-                inputs = np.array([signals[k] for k in ("tau1", "tau2", "f1", "f2")], dtype=np.float64)
+                inputs = np.array([signals[k] for k in self.input_names], dtype=np.float64)
             except (RuntimeError, ValueError, ArithmeticError):
                 pass
         return {"time": float(sim.time), "steps": int(sim.steps), "inputs": inputs,
                 "action": action.copy(), "cost": cost}
 
     def _cost(self, m: np.ndarray, action: np.ndarray) -> Dict[str, float]:
-        i = MEASUREMENTS.index
-        return {"tracking": self.w_e * float(m[i("e1")] ** 2 + m[i("e2")] ** 2),
-                "vibration": self.w_v * float(m[i("u1E")] ** 2 + m[i("u2E")] ** 2),
+        # sum() from 0 adds the squares in order: e1² + e2² on the two-link arm, bit for bit
+        return {"tracking": self.w_e * float(sum(m[j] ** 2 for j in self._errors)),
+                "vibration": self.w_v * float(sum(m[j] ** 2 for j in self._tips)),
                 "effort": self.w_u * float(action @ action)}
 
     # ------------------------------------------------------------------ gymnasium API
@@ -311,9 +414,9 @@ class FlexArmEnv(gymnasium.Env):
         super().reset(seed=seed)
         if options is not None and not isinstance(options, Mapping):
             raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
-                            "expected None or a mapping (FlexArmEnv.reset takes no options)")
+                            f"expected None or a mapping ({type(self).__name__}.reset takes no options)")
         if options:
-            raise ValueError(f"FlexArmEnv.reset takes no options, got {sorted(options)}; "
+            raise ValueError(f"{type(self).__name__}.reset takes no options, got {sorted(options)}; "
                              "configure the environment through its constructor")
         if not self._fresh:
             self._sim = self._new_simulator()
@@ -321,7 +424,8 @@ class FlexArmEnv(gymnasium.Env):
         sim = self.simulator
         if self.init_angle_noise > 0.0:
             y = sim.state.copy()
-            y[sim.layout["theta"]] += self.np_random.uniform(-self.init_angle_noise, self.init_angle_noise, 2)
+            angles = sim.layout["theta"]
+            y[angles] += self.np_random.uniform(-self.init_angle_noise, self.init_angle_noise, y[angles].size)
             sim.set_state(y)
             self._start = y
         else:
@@ -331,7 +435,7 @@ class FlexArmEnv(gymnasium.Env):
         self._done = None
         m = measurement_vector(sim)
         self._obs = m[self._observed]
-        zero = np.zeros(4)
+        zero = np.zeros(len(self.input_names))
         return self._obs.copy(), self._info(zero, self._cost(m, zero))
 
     def step(self, action):
@@ -342,12 +446,13 @@ class FlexArmEnv(gymnasium.Env):
         if self._done is not None:
             raise RuntimeError(f"the episode has ended ({self._done}); call reset() to start a new one")
         a = np.asarray(action)
+        n, names = len(self.input_names), ", ".join(self.input_names)
         if a.dtype.kind not in "iuf":
-            raise ValueError(f"action = {action!r} is not valid: expected 4 real numbers "
-                             "(tau1, tau2, f1, f2 in [-1, 1])")
+            raise ValueError(f"action = {action!r} is not valid: expected {n} real numbers "
+                             f"({names} in [-1, 1])")
         a = a.astype(np.float64)
-        if a.shape != (4,):
-            raise ValueError(f"expected an action of shape (4,) (tau1, tau2, f1, f2 in [-1, 1]), "
+        if a.shape != (n,):
+            raise ValueError(f"expected an action of shape ({n},) ({names} in [-1, 1]), "
                              f"got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"the action must be finite, got {a.tolist()}")
@@ -380,6 +485,8 @@ class FlexArmEnv(gymnasium.Env):
         self._check_open("render()")
         if self.render_mode != "rgb_array":
             return None
+        if self.plant_kind == "single_link":
+            return self._render_single_link()
         from ..viz.animation import _frames
         from ..results import Results
 
@@ -397,6 +504,48 @@ class FlexArmEnv(gymnasium.Env):
         # the whole reach of the arm, whatever its pose: one view, and one frame size, for every frame
         reach = float(snap.x1[-1] + snap.x2[-1])
         return next(_frames(snap, np.array([0]), 1.0, 80, extent=((-reach, -reach), (reach, reach))))
+
+    def _render_single_link(self) -> np.ndarray:
+        """The single link in the plane at true scale: from the hub, turned by θ, deflected by w normal
+        to it; the view is the square of half-side L around the hub, whatever the pose."""
+        import matplotlib
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        sim = self.simulator
+        lay, y = sim.layout, sim.state
+        theta = float(y[lay["theta"]][0])
+        x = np.asarray(sim._core.grid("x"), dtype=float)
+        w = np.concatenate([[0.0], y[lay["w"]]])
+        c, s = math.cos(theta), math.sin(theta)
+        px, py = x * c - w * s, x * s + w * c        # x along the link, w normal to it
+        L = float(x[-1])
+        cfg = self.config
+        theta_d = float(getattr(cfg.target, "theta_d"))
+        half = L + 0.08 * 2.0 * L + 0.05             # the padding of the two-link frames
+        with matplotlib.rc_context({"font.size": 11}):
+            fig = Figure(figsize=(6.4, 6.9), dpi=80)
+            canvas = FigureCanvasAgg(fig)
+            ax = fig.add_subplot()
+            fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
+            ax.set_aspect("equal")
+            ax.set_xlim(-half, half)
+            ax.set_ylim(-half, half)
+            ax.set_xlabel("X (m)")
+            ax.set_ylabel("Y (m)")
+            ax.grid(alpha=0.25)
+            ax.plot([0.0, L * math.cos(theta_d)], [0.0, L * math.sin(theta_d)], color="0.6", ls="--", lw=1.2,
+                    label=f"target θd = {theta_d:g} rad")
+            ax.plot(px, py, color="C0", lw=3.5, solid_capstyle="round", label="link")
+            ax.plot([0.0], [0.0], marker="o", ms=14, color="0.25", ls="", zorder=5, label="hub")
+            ax.plot([px[-1]], [py[-1]], marker="s", ms=13, color="C3", mec="k", ls="", zorder=6, label="payload")
+            ax.text(0.03, 0.97, f"t = {sim.time:6.2f} s\nθ = {theta:+7.3f} rad\nw(L) = {w[-1] * 100:+7.2f} cm",
+                    transform=ax.transAxes, va="top", ha="left", fontfamily="monospace", fontsize=11,
+                    bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
+            ax.set_title(f"flexarm single link: {cfg.controller.kind} controller, true scale")
+            fig.legend(loc="lower center", ncol=4, fontsize="small", frameon=False)
+            canvas.draw()
+            return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
         """Release the simulator.  The environment cannot be used after it: step(), reset() and
@@ -455,12 +604,26 @@ class FlexArmEnv(gymnasium.Env):
 
     def __repr__(self) -> str:
         mode = "residual" if self.residual else "direct"
-        return (f"FlexArmEnv({mode}, control_period = {self.control_period:g} s "
+        plant = "" if self.plant_kind == self.default_plant else f"{self.plant_kind}, "
+        return (f"{type(self).__name__}({plant}{mode}, control_period = {self.control_period:g} s "
                 f"({self.substeps} x dt), episode_length = {self.episode_length:g} s, "
                 f"tau_max = {self.tau_max:g} N m, f_max = {self.f_max:g} N)")
 
 
-if ENV_ID not in gymnasium.registry:
-    # no TimeLimit: the environment truncates by itself at episode_length, whatever make() is given
-    # (the default episode is 5 s of 5 ms actions: 1000 steps, which env.spec.max_episode_steps reports)
-    gymnasium.register(id=ENV_ID, entry_point="flexarm.envs:FlexArmEnv")
+class SingleLinkEnv(FlexArmEnv):
+    """The single flexible link (``plant.kind = "single_link"``, docs/plants.md) as a Gymnasium
+    environment, ``"flexarm/SingleLinkFlexible-v0"``: :class:`FlexArmEnv` on that plant (see the module
+    docstring).  The same keywords; ``config`` defaults to ``flexarm.Config(plant={"kind":
+    "single_link"})`` and must be a single-link configuration; the action is (τ, F) scaled by
+    (tau_max, f_max), defaults 20 N m and 5 N; ``residual=True`` adds it to the classical law."""
+
+    default_plant = "single_link"
+    plants = ("single_link",)
+
+
+# no TimeLimit: the environment truncates by itself at episode_length, whatever make() is given
+# (the default episode is 5 s of 5 ms actions: 1000 steps, which env.spec.max_episode_steps reports)
+for _id, _entry in ((ENV_ID, "flexarm.envs:FlexArmEnv"), (SINGLE_LINK_ENV_ID, "flexarm.envs:SingleLinkEnv")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=_entry)
+del _id, _entry

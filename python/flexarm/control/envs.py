@@ -100,6 +100,10 @@ Rendering
     ``render_mode="rgb_array"``: the link drawn in the plane at true scale, from the hub, turned by θ
     and deflected by w normal to it, with the payload at its tip and the target angle dashed; every
     frame shows the square of half-side L around the hub (one frame size for an episode).
+
+Longer than 600 lines because one class serves every plant: its contract (observation, action, reward,
+episode, pickling) is written once here for both plants, and the single link's frames are drawn here
+(the animation module draws the two-link arm only).
 """
 from __future__ import annotations
 

@@ -35,6 +35,7 @@ file(GLOB FLEXARM_PLANT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cp
 add_library(flexarm_core STATIC
   # core: configuration, errors, the plant interface, disturbance courses
   cpp/src/core/config.cpp
+  cpp/src/core/plant.cpp
   cpp/src/core/disturbance.cpp
   # control: the law interface, compiled laws, the RBF network, the control stage
   cpp/src/control/controller.cpp

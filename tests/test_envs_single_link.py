@@ -16,11 +16,11 @@ from flexarm.envs import ENV_ID, SINGLE_LINK_ENV_ID, FlexArmEnv, SingleLinkEnv, 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 NAMES = ("theta", "dtheta", "e", "de", "wL", "yL_dot", "wpp0", "wppL", "wpppL")
-SCALE = np.array([20.0, 5.0])          # the default (tau_max, f_max)
+SCALE = np.array([5.0, 2.0])           # the default (tau_max, f_max)
 
 
 def single_link(**sections):
-    return flexarm.Config(plant={"kind": "single_link", **sections.pop("plant", {})}, **sections)
+    return flexarm.Config.from_dict({"plant": {"kind": "single_link", **sections.pop("plant", {})}, **sections})
 
 
 def run_episode(env, actions, seed):
@@ -82,13 +82,15 @@ def test_spaces_names_and_the_initial_observation():
     assert env.plant_kind == "single_link"
     assert env.observation_names == NAMES == tuple(m[0] for m in _core.PLANTS["single_link"]["measurements"])
     assert env.input_names == ("tau", "f")
-    assert env.tau_max == 20.0 and env.f_max == 5.0
+    assert env.tau_max == 5.0 and env.f_max == 2.0
     assert SingleLinkEnv(observe_oracle=True).observation_names == NAMES   # the plant has no oracle entry
     obs, info = env.reset(seed=0)
     m = dict(zip(NAMES, obs))
-    assert m["theta"] == 0.0 and m["e"] == -1.0                # θ(0) = 0, θd = 1 rad
+    assert m["theta"] == 0.0 and m["e"] == 0.0                 # θ(0) = 0 = θd(0): the quintic move starts there
     np.testing.assert_array_equal(info["inputs"], [0.0, 0.0])
-    assert info["cost"] == {"tracking": 1.0, "vibration": 0.0, "effort": 0.0}
+    assert info["cost"] == {"tracking": 0.0, "vibration": 0.0, "effort": 0.0}
+    obs, info = SingleLinkEnv(single_link(target={"profile": "step", "theta_d": 1.0})).reset(seed=0)
+    assert dict(zip(NAMES, obs))["e"] == -1.0 and info["cost"]["tracking"] == 1.0   # a set-point of 1 rad
 
 
 def test_reset_with_a_seed_is_reproducible():
@@ -129,8 +131,8 @@ def test_the_classical_law_as_residual_tracks_theta_d_as_the_simulator_does():
     np.testing.assert_allclose(times, ref.t, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got[:, 0], ref.theta, rtol=0, atol=1e-10)
     np.testing.assert_allclose(got[:, 4], ref.tip, rtol=0, atol=1e-10)
-    assert abs(got[-1, 2]) < 1e-3 and abs(got[-1, 0] - 1.0) < 1e-3   # e -> 0: θ reaches θd = 1 rad
-    assert np.max(np.abs(got[:, 4])) > 0.05                         # and the link did bend on the way
+    assert abs(got[-1, 2]) < 1e-3 and abs(got[-1, 0] - 0.5) < 1e-3   # e -> 0: θ reaches θd = 0.5 rad
+    assert np.max(np.abs(got[:, 4])) > 0.02                         # and the link did bend on the way
     np.testing.assert_allclose(info["inputs"], [ref.tau[-1], ref.f[-1]], rtol=0, atol=1e-10)
 
 
@@ -149,7 +151,7 @@ def test_the_classical_law_as_the_agent_tracks_theta_d():
         rewards.append(reward)
     m = dict(zip(env.observation_names, obs))
     assert abs(m["e"]) < 5e-3 and abs(m["wL"]) < 1e-3 and abs(m["dtheta"]) < 1e-2
-    assert rewards[-1] > -1e-6 > rewards[0]                   # the cost falls as it settles
+    assert min(rewards) < -1e-5 and rewards[-1] > 1e-6 * min(rewards)   # the cost rises in the move, falls as it settles
 
 
 def test_a_python_classical_law_as_the_base_law_is_the_built_in_one():
@@ -236,7 +238,7 @@ def test_flexarmenv_given_a_single_link_config_is_the_single_link_env():
     np.testing.assert_array_equal(a[1], b[1])
     assert repr(FlexArmEnv(cfg)).startswith("FlexArmEnv(single_link, direct, ")
     assert repr(SingleLinkEnv()) == ("SingleLinkEnv(direct, control_period = 0.005 s (10 x dt), "
-                                     "episode_length = 5 s, tau_max = 20 N m, f_max = 5 N)")
+                                     "episode_length = 5 s, tau_max = 5 N m, f_max = 2 N)")
 
 
 def test_terminates_on_blow_up():

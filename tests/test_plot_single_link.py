@@ -105,11 +105,11 @@ def test_the_figures_draw_the_results_arrays(runs):
     assert has_line(fig, res.m_hat) and has_line(fig, res.payload)
     close(fig)
     fig = plot.energy(res)
-    assert has_line(fig, res.V) and has_line(fig, positive(res.E)) and has_line(fig, positive(res.V - res.E))
+    assert has_line(fig, positive(res.V)) and has_line(fig, positive(res.E)) and has_line(fig, positive(res.V - res.E))
     assert has_line(fig, res.tau * res.dtheta + res.f * res.tip_velocity)
     close(fig)
     fig = plot.dashboard(res)
-    assert has_line(fig, res.theta) and has_line(fig, res.m_hat) and has_line(fig, res.tip) and has_line(fig, res.V)
+    assert has_line(fig, res.theta) and has_line(fig, res.m_hat) and has_line(fig, res.tip) and has_line(fig, positive(res.V))
     close(fig)
     fig = plot.dashboard(runs["classical"])                     # without an estimate: the inputs
     assert has_line(fig, runs["classical"].tau) and has_line(fig, runs["classical"].f)
@@ -142,8 +142,9 @@ def test_comparison_draws_every_run_in_one_style_per_run(runs):
     a, b, c = runs["classical"], runs["pd"], runs["adaptive"]
     fig = plot.comparison(a, b, c)
     for res in (a, b, c):
-        for name in ("theta", "tip", "tau", "f", "V"):
+        for name in ("theta", "tip", "tau", "f"):
             assert has_line(fig, getattr(res, name)), name
+        assert has_line(fig, positive(res.V)), "V (on a log scale: its positive values)"
     styles = {}
     for ln in lines_of(fig):
         for law in ("classical boundary", "hub PD", "adaptive boundary"):

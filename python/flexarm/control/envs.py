@@ -88,8 +88,8 @@ Observation
     at the root and the tip (1/m), wpppL the tip shear over EI (1/m²).
 Action
     Two numbers in [-1, 1], (τ, F) = action · (tau_max, f_max): the hub torque (N m) and the tip force
-    (N).  Defaults ``tau_max = 20`` N m (the classical law's first torque, kp θd, at the defaults) and
-    ``f_max = 5`` N (above its largest tip force, 3.7 N).  ``residual=True`` adds the action to the
+    (N).  Defaults ``tau_max = 5`` N m (about four times the classical law's largest torque on the
+    default move, 1.2 N m) and ``f_max = 2`` N (about twice its largest tip force, 1.1 N).  ``residual=True`` adds the action to the
     classical law τ = -kp e - kd ė, F = -ks ẏ(L) (the plant's default law; ``law=`` picks another of
     its laws, ``"pd"`` or ``"adaptive"``).
 Reward
@@ -168,7 +168,7 @@ class _PlantEnv:
 #: The plants an environment serves, by ``plant.kind``.
 PLANT_ENVS: Dict[str, _PlantEnv] = {
     "two_link": _PlantEnv(ENV_ID, ("e1", "e2"), ("u1E", "u2E"), {"tau_max": 50.0, "f_max": 20.0}, paper_config),
-    "single_link": _PlantEnv(SINGLE_LINK_ENV_ID, ("e",), ("wL",), {"tau_max": 20.0, "f_max": 5.0},
+    "single_link": _PlantEnv(SINGLE_LINK_ENV_ID, ("e",), ("wL",), {"tau_max": 5.0, "f_max": 2.0},
                              _single_link_config),
 }
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..results import Results
 from . import single_link as _sl
+from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max  # noqa: F401
 from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
 __all__ = ["joint_angles", "uncertain_function", "deflection_surface", "joint_torques", "tip_forces",
@@ -63,43 +64,8 @@ def _either_plant(single: Optional[str] = None, refuse: Optional[str] = None):
     return wrap
 
 
-def _plt():
-    import matplotlib.pyplot as plt  # imported on first use: the package itself does not need matplotlib
-
-    return plt
-
-
-def _artists(ax, before=frozenset()) -> List[Any]:
-    """The lines, collections and legends of ax that are not in ``before`` (ids)."""
-    from matplotlib.collections import Collection
-    from matplotlib.legend import Legend
-    from matplotlib.lines import Line2D
-
-    return [a for a in ax.get_children() if id(a) not in before and isinstance(a, (Line2D, Collection, Legend))]
-
-
 def _ids(ax) -> frozenset:
     return frozenset(id(a) for a in ax.get_children())
-
-
-def _own_figure(fig, **kw):
-    """(figure to draw on, whether it is ours): a new constrained-layout figure, or the caller's."""
-    if fig is not None:
-        from matplotlib.figure import FigureBase
-
-        if not isinstance(fig, FigureBase):
-            raise TypeError(f"fig = {fig!r} has the wrong type ({type(fig).__name__}): expected a matplotlib "
-                            "Figure or SubFigure (for one axes, the single-panel figures take ax=)")
-        return fig, False
-    return _plt().figure(layout="constrained", **kw), True
-
-
-def _check_ax(ax) -> None:
-    from matplotlib.axes import Axes
-
-    if not isinstance(ax, Axes):
-        raise TypeError(f"ax = {ax!r} has the wrong type ({type(ax).__name__}): expected a matplotlib Axes "
-                        "(the multi-panel figures take fig=, a Figure or SubFigure)")
 
 
 def _t_max(res: Results, t_max: Optional[float]) -> float:
@@ -126,17 +92,6 @@ def _short_label(res: Results) -> str:
 #: Line styles and colours of the runs of a comparison, in order (rbf first).
 _RUN_STYLES = ("-", "--", "-.", (0, (1, 1.5)))
 _RUN_COLORS = ("C3", "C2", "C0", "C1")
-
-
-def _nice_ceil(x: float) -> float:
-    """The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten that is >= x."""
-    if x <= 0:
-        return 0.0
-    p = 10.0 ** math.floor(math.log10(x))
-    for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10):
-        if m * p >= x * (1 - 1e-12):
-            return m * p
-    return 10 * p  # pragma: no cover
 
 
 @_either_plant()
@@ -200,10 +155,6 @@ def _tracking(res: Results) -> float:
     from ..analysis.summary import stays_within_after
 
     return stays_within_after(res.t, np.abs(res.a - res.a_hat) <= _BAND * np.abs(res.a))
-
-
-def _fmt_s(t: float) -> str:
-    return f"{t:.2f} s" if math.isfinite(t) else "never"
 
 
 def _a(ax, runs: Sequence[Results], styles=("--", "-.", (0, (5, 1.5)), (0, (1, 1.5)))) -> None:
@@ -475,18 +426,6 @@ def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results,
         ax.set_xlabel("time t (s)")
     fig.suptitle("Tip deflections: " + " vs ".join(_label(r) for r in runs))
     return fig if own else [a for ax in axes.flat for a in _artists(ax)]
-
-
-def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
-    """Max of ``y`` over consecutive windows of ``window`` seconds, held over each window."""
-    if len(t) < 2:
-        return np.asarray(y, dtype=float)
-    n = max(1, int(round(window / float(np.median(np.diff(t))))))
-    starts = np.arange(0, len(y), n)
-    if len(starts) > 1 and len(y) - starts[-1] < n / 2:  # fold a short last window into the one before
-        starts = starts[:-1]
-    blocks = np.maximum.reduceat(np.asarray(y, dtype=float), starts)
-    return np.repeat(blocks, np.diff(np.append(starts, len(y))))
 
 
 # ------------------------------------------------------------------------------------- dashboard

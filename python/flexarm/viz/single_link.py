@@ -23,6 +23,8 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max
+
 __all__ = ["hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "deflection_surface",
            "dashboard", "comparison", "tip_deflection_comparison", "figures", "comparison_figures",
            "active_time", "reference", "is_single_link"]
@@ -48,63 +50,6 @@ def _require(res: Any, name: str, instead: str) -> None:
 
 
 # ------------------------------------------------------------------------------------- helpers
-# (the few of flexarm.viz.plot's that these figures share; copied, since plot imports this module)
-
-def _plt():
-    import matplotlib.pyplot as plt  # imported on first use
-
-    return plt
-
-
-def _artists(ax, before=frozenset()) -> List[Any]:
-    from matplotlib.collections import Collection
-    from matplotlib.legend import Legend
-    from matplotlib.lines import Line2D
-
-    return [a for a in ax.get_children() if id(a) not in before and isinstance(a, (Line2D, Collection, Legend))]
-
-
-def _own_figure(fig, **kw):
-    if fig is not None:
-        from matplotlib.figure import FigureBase
-
-        if not isinstance(fig, FigureBase):
-            raise TypeError(f"fig = {fig!r} has the wrong type ({type(fig).__name__}): expected a matplotlib "
-                            "Figure or SubFigure (for one axes, the single-panel figures take ax=)")
-        return fig, False
-    return _plt().figure(layout="constrained", **kw), True
-
-
-def _check_ax(ax) -> None:
-    from matplotlib.axes import Axes
-
-    if not isinstance(ax, Axes):
-        raise TypeError(f"ax = {ax!r} has the wrong type ({type(ax).__name__}): expected a matplotlib Axes "
-                        "(the multi-panel figures take fig=, a Figure or SubFigure)")
-
-
-def _nice_ceil(x: float) -> float:
-    if x <= 0:
-        return 0.0
-    p = 10.0 ** math.floor(math.log10(x))
-    return next(m * p for m in (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10) if m * p >= x * (1 - 1e-12))
-
-
-def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
-    """Max of ``y`` over consecutive windows of ``window`` seconds, held over each window."""
-    if len(t) < 2:
-        return np.asarray(y, dtype=float)
-    n = max(1, int(round(window / float(np.median(np.diff(t))))))
-    starts = np.arange(0, len(y), n)
-    if len(starts) > 1 and len(y) - starts[-1] < n / 2:
-        starts = starts[:-1]
-    blocks = np.maximum.reduceat(np.asarray(y, dtype=float), starts)
-    return np.repeat(blocks, np.diff(np.append(starts, len(y))))
-
-
-def _fmt_s(t: float) -> str:
-    return f"{t:.2f} s" if math.isfinite(t) else "never"
-
 
 def _kind(res) -> str:
     return res.diagnostics.get("controller") or res.config.controller.kind

@@ -134,6 +134,22 @@ struct Layout {
       : npos(npos), nint(nint), nc(nc), rate(npos), integ(2 * npos), ctrl(2 * npos + nint), n(2 * npos + nint + nc) {}
 };
 
+/// A payload and its changes {t, m} (from time t, a multiple of dt, the payload is m).
+struct PayloadSchedule {
+  double initial = 0.0;
+  std::vector<std::vector<double>> changes;
+  /// The payload at time t: right-continuous, a change at t applies from t on.
+  double at(double t) const;
+  /// Every payload: the initial one, then the changes'.
+  std::vector<double> payloads() const;
+  /// The times of the changes, increasing.
+  std::vector<double> times() const;
+};
+
+/// The factors at nodes 0..N of a load along a link of shape [x/L, factor] pairs (linear between them,
+/// the end factors held beyond; empty: 1, a uniform load).
+std::vector<double> load_shape(const std::vector<std::vector<double>>& shape, int N);
+
 class Plant {
  public:
   virtual ~Plant() = default;

@@ -82,23 +82,9 @@ Plant::Plant(const Config& cfg, int nc)
   channels_ = {cfg.disturbance.tau1, cfg.disturbance.f1, cfg.disturbance.q1};
   x_.resize(N_ + 1);
   for (int j = 0; j <= N_; ++j) x_[j] = j * h_;
-  const auto& sh = cfg.disturbance.q1.shape;  // the load's shape: linear between the [x/L, factor] pairs
-  shape_.resize(N_ + 1);
-  for (int j = 0; j <= N_; ++j) {
-    const double xi = static_cast<double>(j) / N_;
-    double f = 1.0;
-    if (!sh.empty()) {
-      if (xi <= sh.front()[0]) f = sh.front()[1];
-      else if (xi >= sh.back()[0]) f = sh.back()[1];
-      else {
-        size_t i = 1;
-        while (sh[i][0] < xi) ++i;
-        const double s = (xi - sh[i - 1][0]) / (sh[i][0] - sh[i - 1][0]);
-        f = sh[i - 1][1] + s * (sh[i][1] - sh[i - 1][1]);
-      }
-    }
-    shape_[j] = f;
-  }
+  const std::vector<double> shape = load_shape(cfg.disturbance.q1.shape, N_);  // the load's shape
+  shape_ = Eigen::Map<const Eigen::VectorXd>(shape.data(), N_ + 1);
+  payload_ = {p_.mt, p_.mt_schedule};
   c_ = p_.EI / (p_.rho * h_ * h_);
   g_ = p_.cv / p_.rho;
   half_rho_h_ = 0.5 * p_.rho * h_;
@@ -261,24 +247,9 @@ double Plant::disturbance_power(const double* y, const Signals& s, const Loads& 
   return P;
 }
 
-double Plant::payload_at(double t) const {
-  double mt = p_.mt;
-  for (const auto& change : p_.mt_schedule)
-    if (t >= change[0] * (1.0 - 1e-12)) mt = change[1];  // on the step grid: a change at t applies from t on
-  return mt;
-}
-
-std::vector<double> Plant::payloads() const {
-  std::vector<double> out = {p_.mt};
-  for (const auto& change : p_.mt_schedule) out.push_back(change[1]);
-  return out;
-}
-
-std::vector<double> Plant::change_times() const {
-  std::vector<double> out;
-  for (const auto& change : p_.mt_schedule) out.push_back(change[0]);
-  return out;
-}
+double Plant::payload_at(double t) const { return payload_.at(t); }
+std::vector<double> Plant::payloads() const { return payload_.payloads(); }
+std::vector<double> Plant::change_times() const { return payload_.times(); }
 
 std::vector<Measured> Plant::measured_positions() const {
   return {{S::theta, Noise::Angle},     {S::wL, Noise::Deflection}, {S::wpp0, Noise::Curvature},

@@ -180,19 +180,10 @@ Plant::Plant(const Config& cfg, int nc)
   for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
   // the loads' shapes at the nodes: linear between the [x/L, factor] pairs, the end factors beyond
-  auto shape_at = [](const std::vector<std::vector<double>>& sh, double xi) {
-    if (sh.empty()) return 1.0;
-    if (xi <= sh.front()[0]) return sh.front()[1];
-    if (xi >= sh.back()[0]) return sh.back()[1];
-    size_t i = 1;
-    while (sh[i][0] < xi) ++i;
-    const double s = (xi - sh[i - 1][0]) / (sh[i][0] - sh[i - 1][0]);
-    return sh[i - 1][1] + s * (sh[i][1] - sh[i - 1][1]);
-  };
-  shape1_.resize(N1 + 1);
-  shape2_.resize(N2 + 1);
-  for (int j = 0; j <= N1; ++j) shape1_[j] = shape_at(cfg.disturbance.q1.shape, static_cast<double>(j) / N1);
-  for (int j = 0; j <= N2; ++j) shape2_[j] = shape_at(cfg.disturbance.q2.shape, static_cast<double>(j) / N2);
+  const std::vector<double> sh1 = load_shape(cfg.disturbance.q1.shape, N1), sh2 = load_shape(cfg.disturbance.q2.shape, N2);
+  shape1_ = Eigen::Map<const Eigen::VectorXd>(sh1.data(), N1 + 1);
+  shape2_ = Eigen::Map<const Eigen::VectorXd>(sh2.data(), N2 + 1);
+  payload_ = {p_.mt, p_.mt_schedule};
   const PlantParams& p = p_;
   k_.c1 = p.EI1 / (p.rho1 * h1_ * h1_);
   k_.g1 = p.cv1 / p.rho1;
@@ -216,12 +207,7 @@ Plant::Plant(const Config& cfg, int nc)
   }
 }
 
-double Plant::payload_at(double t) const {
-  double mt = p_.mt;
-  for (const auto& change : p_.mt_schedule)
-    if (t >= change[0] * (1.0 - 1e-12)) mt = change[1];  // on the step grid: a change at t applies from t on
-  return mt;
-}
+double Plant::payload_at(double t) const { return payload_.at(t); }
 
 void Plant::moment_curvature(const double* y, int link, double* out) const {
   curvature(y, link, out);
@@ -440,17 +426,8 @@ double Plant::disturbance_power(const double* y, const Signals& s, const Loads& 
   return P;
 }
 
-std::vector<double> Plant::payloads() const {
-  std::vector<double> out = {p_.mt};
-  for (const auto& change : p_.mt_schedule) out.push_back(change[1]);
-  return out;
-}
-
-std::vector<double> Plant::change_times() const {
-  std::vector<double> out;
-  for (const auto& change : p_.mt_schedule) out.push_back(change[0]);
-  return out;
-}
+std::vector<double> Plant::payloads() const { return payload_.payloads(); }
+std::vector<double> Plant::change_times() const { return payload_.times(); }
 
 std::vector<DisturbanceChannel> Plant::disturbance_channels() const { return channels_; }
 

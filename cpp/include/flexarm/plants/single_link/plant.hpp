@@ -116,6 +116,7 @@ class Plant final : public flexarm::Plant {
   double kp_;         // the law's hub position gain, in V
   bool damped_;
   std::vector<DisturbanceChannel> channels_;
+  PayloadSchedule payload_;
   Eigen::VectorXd x_, shape_;
   double c_, g_, half_rho_h_, half_cv_h_;  // EI/(rho h^2), cv/rho, rho h/2, cv h/2
   /// Absolute transverse velocity of node j (0..N) from the rates v.

@@ -148,6 +148,7 @@ class Plant final : public flexarm::Plant {
   double k1_, k3_;  // the law's joint gains, in V
   bool damped_;
   std::vector<DisturbanceChannel> channels_;
+  PayloadSchedule payload_;
   Eigen::VectorXd x1_, x2_;
   Eigen::VectorXd shape1_, shape2_;  // the loads' shape factors at the nodes (1: uniform)
   double loaded2_ = 0.0;             // sum over link 2's nodes 1..N of (cell) x shape: Q2 = q2 loaded2_

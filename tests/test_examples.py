@@ -117,7 +117,7 @@ def _guide_snippets():
 
 def test_the_guide_snippets_run(capsys):
     snippets = _guide_snippets()
-    assert len(snippets) == 5
+    assert len(snippets) == 6
     scope = {}
     exec(compile(snippets[0], "controllers.md[python law]", "exec"), scope)
     assert scope["res"].diagnostics["controller"] == "MyLaw" and np.all(scope["res"].a_hat == 2.0)
@@ -138,6 +138,9 @@ def test_the_guide_snippets_run(capsys):
         scope = {}
         exec(compile(snippets[3], "controllers.md[gym]", "exec"), scope)
         assert scope["info"]["time"] == pytest.approx(5.0) and scope["truncated"]
+        scope = {}
+        exec(compile(snippets[4], "controllers.md[gym, single link]", "exec"), scope)
+        assert scope["info"]["time"] == pytest.approx(2.0) and scope["truncated"] and len(scope["info"]["inputs"]) == 2
 
 
 @pytest.mark.parametrize("spec, runs, kind", [("sweep_grid.toml", 9, "grid"), ("sweep_montecarlo.toml", 40, "samples")])

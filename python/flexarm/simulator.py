@@ -182,6 +182,29 @@ class Simulator:
         """Dense forward-difference Jacobian dF/dy at y."""
         return self._core.jacobian(_state_vector(y, self.n_state), _time(t))
 
+    def linearize(self, at: Optional[np.ndarray] = None, t: Optional[float] = None,
+                  u: Optional[Sequence[float]] = None, closed: bool = False, outputs: Any = None,
+                  disturbances: bool = True) -> Any:
+        """The linear model at an operating point (:class:`flexarm.analysis.LinearModel`, docs/linear.md):
+        open loop, or ``closed=True`` with this simulator's own law (a Python or compiled law too), its
+        states then among the model's.  ``at`` (default: at rest at the targets), ``t``, ``u``,
+        ``outputs``, ``disturbances`` as in :func:`flexarm.analysis.linearize`.  The simulator's state,
+        time and held inputs are left as they were."""
+        from .analysis.linear import _linearize
+
+        if not isinstance(closed, (bool, np.bool_)):
+            raise TypeError(f"closed = {closed!r} has the wrong type: expected True or False")
+        if closed and self.config.control.period > 0:
+            raise ValueError(f"closed = True needs a continuous-time law: control.period = "
+                             f"{self.config.control.period:g} s here (sampled); linearise the continuous loop "
+                             "with flexarm.analysis.linearize(config, law=...)")
+        name = None
+        if closed:
+            name = self.config.controller.kind if self.controller is None else getattr(
+                self.controller, "name", type(self.controller).__name__)
+        return _linearize(self, at, t, u, closed=bool(closed), outputs=outputs, disturbances=disturbances,
+                          law_name=name)
+
     def stability_limit(self) -> float:
         """The explicit scheme's stability limit (s), linearised at the configured initial state.
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 from .convergence import (KEY_OUTPUTS, Convergence, error_orders, grid_convergence, key_outputs, observed_orders,
                           peak, settling_time, solve_ivp_reference, time_convergence, trajectory_convergence)
 from .energy_balance import EnergyBalance, LyapunovRate, energy, lyapunov_rate
+from .linear import LinearModel, linearize
 from .modal import (Modes, beam_matrices, clamped_free_frequencies, frequency_determinant, modes,
                     natural_frequencies)
 from .stability import blows_up, stability_threshold
@@ -58,4 +59,6 @@ __all__ = [
     "solve_ivp_reference",
     "Modes",
     "modes",
+    "LinearModel",
+    "linearize",
 ]

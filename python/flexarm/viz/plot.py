@@ -18,6 +18,7 @@ Every one of them draws the single link too (``plant.kind = "single_link"``): gi
 :func:`hub_angle`, :func:`tip_deflection`, :func:`hub_inputs`, :func:`payload_estimate` and :func:`energy`
 are here as well (``joint_torques`` and ``tip_forces``, of the two-link arm's τ1, τ2 and f1, f2, refuse it:
 :func:`hub_inputs` draws the single link's τ and F).
+:func:`bode` (:mod:`flexarm.viz.linear`) draws a linear model's frequency response (docs/linear.md).
 
 The set-point step at t = 0 gives τ1(0) = k1 θ1d and τ2(0) = k3 θ2d (hundreds of N m) for about a
 millisecond and would flatten every input plot, so the input figures have a zoom panel on the first
@@ -37,12 +38,13 @@ import numpy as np
 from ..results import Results
 from . import single_link as _sl
 from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max  # noqa: F401
+from .linear import bode
 from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
 __all__ = ["joint_angles", "uncertain_function", "deflection_surface", "joint_torques", "tip_forces",
            "comparison", "tip_deflection_comparison", "dashboard", "paper_figures",
            "comparison_figures", "save_figures", "active_time",
-           "hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy"]
+           "hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "bode"]
 
 _BAND = 0.02  # the 2 % band of the settling and tracking times (as in flexarm.summary)
 _COLORS = ("C0", "C1")

@@ -1,0 +1,397 @@
+"""Linear models of a plant for control design: state space at an operating point, frequency responses,
+and python-control / SciPy objects (docs/linear.md).
+
+:func:`linearize` (or :meth:`flexarm.Simulator.linearize`) returns a :class:`LinearModel`
+``ẋ = A (x - x0) + B (u - u0)``, ``y = y0 + C (x - x0) + D (u - u0)``.  Open loop (the default): the
+plant's states, from its inputs (τ1, τ2, f1, f2 for the two-link arm; τ, f for the single link) and its
+disturbance channels (``d_tau1``, …, ``d_q2``: the configured shapes, unit amplitude) to its
+measurements (θ, e, the tip deflections and velocities, the boundary curvatures and shears, by the names
+the laws read) and any state components named in ``outputs``.  Closed (``law=`` a built-in law, or
+``Simulator.linearize(closed=True)`` with the simulator's own law, Python and compiled laws included):
+the law's states join the plant's and the inputs add to the law's, as the environment's residual mode
+adds them; the eigenvalues of that A are :func:`flexarm.analysis.modes`'.
+
+The Jacobians are Richardson-extrapolated central differences of the core's right-hand side and
+measurements (each column from four evaluations at ``x0 ± h e_i``, ``x0 ± h/2 e_i``, h = 2⁻¹⁰ max(1,
+|x0_i|): the truncation error is O(h⁴), about 1e-12 relative, and the model is exact to rounding in every
+direction in which the right-hand side is linear: the whole single link, the beams of the arm).  The
+columns of the disturbance channels are exact differences (the loads enter additively).
+``info["jacobian_error"]`` is the largest change of an entry between the extrapolated and the plain
+central difference, relative to the largest entry of A: an upper estimate of the error.
+
+``LinearModel.to_control()`` gives a ``control.StateSpace`` with the signal names (python-control, the
+optional ``control`` extra), ``.to_scipy()`` a ``scipy.signal.StateSpace``; ``.frequency_response(omega)``
+the complex response by output, input and frequency (a sparse LU of ``jωI - A`` per frequency: A is
+sparse, its band plus a border of joint and boundary rows; an ``xarray.DataArray`` with
+``xarray=True``); ``.select(inputs, outputs)`` a sub-model; ``.remove_states(names)`` the model
+without some states (e.g. the joints of a locked arm); ``.poles()`` the eigenvalues of A.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from .. import _core
+from ..config import Config
+
+__all__ = ["LinearModel", "linearize"]
+
+#: The relative step of the central differences (Richardson-extrapolated from h and h/2).
+STEP = 2.0 ** -10
+
+Names = Union[str, Sequence[str], None]
+
+
+def _names(value: Names) -> Optional[Tuple[str, ...]]:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return (value,)
+    return tuple(value)
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """``ẋ = A (x - x0) + B (u - u0)``, ``y = y0 + C (x - x0) + D (u - u0)`` about the operating point
+    (``x0``, ``u0``, time ``t0``), with the names and units of the states, inputs and outputs.
+
+    ``plant`` is the plant's kind, ``law`` the law the loop is closed with (None: open loop).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    t0: float
+    states: Tuple[str, ...]
+    inputs: Tuple[str, ...]
+    outputs: Tuple[str, ...]
+    input_units: Tuple[str, ...]
+    output_units: Tuple[str, ...]
+    plant: str
+    law: Optional[str] = None
+    info: Dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def __repr__(self) -> str:
+        loop = f"closed with {self.law!r}" if self.law else "open loop"
+        return (f"LinearModel({self.plant}, {loop}: {len(self.states)} states, inputs {', '.join(self.inputs)}; "
+                f"{len(self.outputs)} outputs)")
+
+    # ------------------------------------------------------------------------------ sub-models
+    @staticmethod
+    def _index(names: Names, have: Tuple[str, ...], what: str) -> np.ndarray:
+        wanted = _names(names)
+        if wanted is None:
+            return np.arange(len(have))
+        missing = [n for n in wanted if n not in have]
+        if missing:
+            raise ValueError(f"{what} {', '.join(map(repr, missing))} not in this model: expected some of "
+                             f"{', '.join(have)}")
+        return np.array([have.index(n) for n in wanted], dtype=int)
+
+    def select(self, inputs: Names = None, outputs: Names = None) -> "LinearModel":
+        """The model from the named ``inputs`` to the named ``outputs`` (default: all of each)."""
+        i = self._index(inputs, self.inputs, "input")
+        o = self._index(outputs, self.outputs, "output")
+        return LinearModel(A=self.A, B=self.B[:, i], C=self.C[o, :], D=self.D[np.ix_(o, i)], x0=self.x0,
+                           u0=self.u0[i], y0=self.y0[o], t0=self.t0, states=self.states,
+                           inputs=tuple(self.inputs[k] for k in i), outputs=tuple(self.outputs[k] for k in o),
+                           input_units=tuple(self.input_units[k] for k in i),
+                           output_units=tuple(self.output_units[k] for k in o), plant=self.plant, law=self.law,
+                           info=dict(self.info))
+
+    def remove_states(self, names: Names) -> "LinearModel":
+        """The model without the named states (their rows and columns removed: held at the operating
+        point).  E.g. the joint angles and rates of an arm whose joints are locked (a huge hub inertia:
+        ``plant.Jh``, ``plant.Jm1``, …), whose remaining modes are then the clamped links'."""
+        drop = self._index(names, self.states, "state")
+        keep = np.setdiff1d(np.arange(len(self.states)), drop)
+        return LinearModel(A=self.A[np.ix_(keep, keep)], B=self.B[keep, :], C=self.C[:, keep], D=self.D,
+                           x0=self.x0[keep], u0=self.u0, y0=self.y0, t0=self.t0,
+                           states=tuple(self.states[k] for k in keep), inputs=self.inputs, outputs=self.outputs,
+                           input_units=self.input_units, output_units=self.output_units, plant=self.plant,
+                           law=self.law, info=dict(self.info))
+
+    # ------------------------------------------------------------------------------ analysis
+    def poles(self) -> np.ndarray:
+        """The eigenvalues of A (1/s), sorted by |Im| then Re."""
+        lam = np.linalg.eigvals(self.A)
+        return lam[np.lexsort((lam.real, np.abs(lam.imag)))]
+
+    def frequency_response(self, omega: Any, inputs: Names = None, outputs: Names = None,
+                           xarray: bool = False) -> Any:
+        """H(jω) = C (jω I - A)⁻¹ B + D at the angular frequencies ``omega`` (rad/s): complex, shape
+        (outputs, inputs, frequencies); with ``xarray=True`` an ``xarray.DataArray`` on the dimensions
+        ``output``, ``input``, ``omega`` (rad/s) with the units of each channel in its attrs.
+
+        One sparse LU of jωI - A per frequency (``scipy.sparse.linalg.splu``): about 0.6 ms at 470
+        states (dx = 0.006).  At a pole of A (ω = 0 with a free joint) the response is infinite: a ``LinAlgError``.
+        """
+        from scipy import sparse
+        from scipy.sparse.linalg import splu
+
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)):
+            raise ValueError(f"omega = {omega!r} is not valid: expected finite angular frequencies (rad/s), "
+                             "a number or a 1-d array")
+        sub = self.select(inputs, outputs)
+        n = sub.A.shape[0]
+        # jωI - A in compressed columns with its diagonal stored: per frequency only the diagonal's values
+        # change (no sparse arithmetic), then one LU (COLAMD ordering)
+        M = sparse.csc_matrix(sparse.csc_matrix(-sub.A.astype(complex)) + sparse.identity(n, dtype=complex,
+                                                                                            format="csc"))
+        M.sort_indices()
+        diag = np.array([M.indptr[j] + int(np.searchsorted(M.indices[M.indptr[j]:M.indptr[j + 1]], j))
+                         for j in range(n)], dtype=np.int64)
+        base = M.data.copy()
+        base[diag] -= 1.0
+        B = sub.B.astype(complex)
+        H = np.empty((len(sub.outputs), len(sub.inputs), w.size), dtype=complex)
+        for k, wk in enumerate(w):
+            M.data[:] = base
+            M.data[diag] += 1j * wk
+            try:
+                X = splu(M, permc_spec="COLAMD").solve(B)
+            except RuntimeError as err:  # "Factor is exactly singular"
+                raise np.linalg.LinAlgError(f"jωI - A is singular at omega = {wk:g} rad/s (a pole of the "
+                                            "model on the imaginary axis, e.g. a free joint at ω = 0)") from err
+            H[:, :, k] = sub.C @ X + sub.D
+        if not xarray:
+            return H
+        try:
+            import xarray as xr
+        except ImportError as err:  # pragma: no cover - depends on the environment
+            raise ImportError("frequency_response(xarray=True) needs xarray: pip install xarray") from err
+        return xr.DataArray(H, dims=("output", "input", "omega"),
+                            coords={"output": list(sub.outputs), "input": list(sub.inputs), "omega": w},
+                            name="H", attrs={"long_name": "frequency response C (jω I - A)⁻¹ B + D",
+                                             "output_units": list(sub.output_units),
+                                             "input_units": list(sub.input_units), "omega_units": "rad/s",
+                                             "plant": self.plant, "law": self.law or "open loop"})
+
+    def dc_gain(self, inputs: Names = None, outputs: Names = None) -> np.ndarray:
+        """-C A⁻¹ B + D, shape (outputs, inputs) (a ``LinAlgError`` when A is singular, as with a free
+        joint's rigid-body mode: see :meth:`remove_states`)."""
+        sub = self.select(inputs, outputs)
+        return -sub.C @ np.linalg.solve(sub.A, sub.B) + sub.D
+
+    # ------------------------------------------------------------------------------ conversions
+    def to_scipy(self) -> Any:
+        """A ``scipy.signal.StateSpace`` (A, B, C, D; the names stay here)."""
+        from scipy import signal
+
+        return signal.StateSpace(self.A, self.B, self.C, self.D)
+
+    def to_control(self) -> Any:
+        """A ``control.StateSpace`` with the state, input and output names (needs python-control: ``pip
+        install control``, or flexarm's ``control`` extra)."""
+        try:
+            import control
+        except ImportError as err:
+            raise ImportError("LinearModel.to_control needs python-control: pip install control "
+                              "(or pip install flexarm[control])") from err
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.inputs),
+                          outputs=list(self.outputs), name=f"flexarm_{self.plant}")
+
+
+# ===================================================================================================
+def _central(f: Any, x0: np.ndarray, rows: int) -> Tuple[np.ndarray, float]:
+    """df/dx at x0 by Richardson-extrapolated central differences; (J, largest |J - J_central(h/2)|)."""
+    J = np.empty((rows, x0.size))
+    change = 0.0
+    for i in range(x0.size):
+        h = STEP * max(1.0, abs(float(x0[i])))
+        d = []
+        for s in (h, 0.5 * h):
+            xp, xm = x0.copy(), x0.copy()
+            xp[i] += s
+            xm[i] -= s
+            d.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
+        J[:, i] = (4.0 * d[1] - d[0]) / 3.0
+        if rows:
+            change = max(change, float(np.max(np.abs(J[:, i] - d[1]))))
+    return J, change
+
+
+def _disturbance_columns(config: Config, x0: np.ndarray, t: float, u0: np.ndarray) -> Tuple[list, list, list]:
+    """B columns of the disturbance channels: F with a unit constant load minus F without, open loop
+    with the inputs held at u0 (exact: the loads enter additively, and no law reads them, so the
+    columns are the same in a closed loop, with zeros in the law's rows)."""
+    from ..simulator import Simulator
+
+    channels = _core.PLANTS[config.kind]["channels"]
+    off = {f"disturbance.{c[0]}_kind": "none" for c in channels}
+    off.update({"controller.kind": "none", "control.period": 0.0})
+    x = x0.copy()
+
+    def rhs(cfg: Config) -> np.ndarray:
+        s = Simulator(cfg, check_stability=False)
+        s.hold(u0, "replace")
+        y = np.zeros(s.n_state)
+        y[:s.n_state] = x[:s.n_state]
+        f = np.zeros(x.size)
+        f[:s.n_state] = np.asarray(s.rhs(y, t), dtype=float)  # the plant's rows; the law's stay 0
+        return f
+
+    f0 = rhs(config.replace(**off))
+    cols, names, units = [], [], []
+    for name, unit, _ in channels:
+        cols.append(rhs(config.replace(**{**off, f"disturbance.{name}_kind": "constant",
+                                          f"disturbance.{name}_amplitude": 1.0})) - f0)
+        names.append(f"d_{name}")
+        units.append(unit)
+    return cols, names, units
+
+
+def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Optional[Sequence[float]],
+               closed: bool, outputs: Names, disturbances: bool, law_name: Optional[str]) -> LinearModel:
+    from ..plants import get_plant
+
+    config = sim.config
+    kind = config.plant.kind
+    schema = _core.PLANTS[kind]
+    n = sim.n_state if closed else sim.layout["W"].start  # the plant's states, then the law's
+    if at is None:
+        x0 = np.array(sim.state, dtype=float)  # the law's state as it is (a new simulator: its initial one)
+        x0[:sim.layout["W"].start] = 0.0
+        x0[sim.layout["theta"]] = get_plant(kind).targets(config)
+    else:
+        x0 = np.array(at, dtype=float)
+        if x0.ndim != 1 or x0.size not in (sim.n_state, sim.layout["W"].start):
+            raise ValueError(f"at has shape {x0.shape}: expected a state of {sim.n_state} entries "
+                             f"(Simulator.n_state) or the plant's {sim.layout['W'].start}")
+        if x0.size != sim.n_state:
+            x0 = np.concatenate([x0, np.array(sim.state, dtype=float)[sim.layout["W"]]])
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("at holds non-finite values: expected a finite state")
+    if t is None:
+        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"t = {t!r} is out of range: expected a finite time (s)")
+    inputs = tuple(i[0] for i in schema["inputs"])
+    units = tuple(i[1] for i in schema["inputs"])
+    u0 = np.zeros(len(inputs)) if u is None else np.array(u, dtype=float)
+    if u0.shape != (len(inputs),) or not np.all(np.isfinite(u0)):
+        raise ValueError(f"u = {u!r} is not valid: expected {len(inputs)} finite numbers "
+                         f"({', '.join(f'{a} ({b})' for a, b in zip(inputs, units))})")
+    mode = "add" if closed else "replace"
+    published = [m for m in schema["measurements"] if not m[3]]  # a real plant has no oracle
+    keep = np.array([k for k, m in enumerate(schema["measurements"]) if not m[3]], dtype=int)
+    states = tuple(sim._core.component_name(i) for i in range(sim.n_state))
+
+    # outputs: measurement names and state components
+    wanted = _names(outputs)
+    meas_names = tuple(m[0] for m in published)
+    if wanted is None:
+        wanted = meas_names
+    bad = [o for o in wanted if o not in meas_names and o not in states[:n]]
+    if bad:
+        raise ValueError(f"outputs {', '.join(map(repr, bad))} not known for plant.kind = {kind!r}: expected "
+                         f"measurements ({', '.join(meas_names)}) or state components ({states[0]}, …, "
+                         f"{states[n - 1]}: Simulator.layout)")
+
+    saved = sim.held
+    x_full = x0.copy()
+
+    def F(x: np.ndarray) -> np.ndarray:
+        x_full[:n] = x
+        return np.asarray(sim.rhs(x_full, t), dtype=float)[:n]
+
+    def G(uu: np.ndarray) -> np.ndarray:
+        sim.hold(uu, mode)
+        try:
+            return np.asarray(sim.rhs(x0, t), dtype=float)[:n]
+        finally:
+            sim.hold(u0, mode)
+
+    def Y(x: np.ndarray) -> np.ndarray:
+        x_full[:n] = x
+        return np.asarray(sim.measurements(x_full, t), dtype=float)[keep]
+
+    try:
+        sim.hold(u0, mode)
+        A, errA = _central(F, x0[:n].copy(), n)
+        B, _ = _central(G, u0, n)
+        Cm, _ = _central(Y, x0[:n].copy(), keep.size)
+        y_meas = Y(x0[:n].copy())
+        extra_cols, extra_names, extra_units = ([], [], [])
+        if disturbances:
+            extra_cols, extra_names, extra_units = _disturbance_columns(config, x0, t, u0)
+    finally:
+        if saved is None:
+            sim.release()
+        else:
+            sim.hold(saved[0], saved[1])
+    if extra_cols:
+        B = np.hstack([B, np.array(extra_cols).T[:n]])
+    in_names = inputs + tuple(extra_names)
+    in_units = units + tuple(extra_units)
+    u0_all = np.concatenate([u0, np.zeros(len(extra_names))])
+
+    out_units_of = {m[0]: m[1] for m in published}
+    C = np.zeros((len(wanted), n))
+    y0 = np.zeros(len(wanted))
+    out_units = []
+    for r, name in enumerate(wanted):
+        if name in meas_names:
+            k = meas_names.index(name)
+            C[r] = Cm[k]
+            y0[r] = y_meas[k]
+            out_units.append(out_units_of[name])
+        else:
+            k = states.index(name)
+            C[r, k] = 1.0
+            y0[r] = x0[k]
+            out_units.append(_state_unit(sim, k))
+    scale = float(np.max(np.abs(A))) if A.size else 1.0
+    return LinearModel(A=A, B=B, C=C, D=np.zeros((len(wanted), len(in_names))), x0=x0[:n].copy(), u0=u0_all,
+                       y0=y0, t0=t, states=states[:n], inputs=in_names, outputs=tuple(wanted),
+                       input_units=in_units, output_units=tuple(out_units), plant=kind,
+                       law=law_name if closed else None,
+                       info={"method": "Richardson-extrapolated central differences of the core's right-hand side",
+                             "step": STEP, "jacobian_error": errA / scale if scale > 0 else 0.0})
+
+
+def _state_unit(sim: Any, k: int) -> str:
+    for name, unit in (("theta", "rad"), ("dtheta", "rad/s"), ("u1", "m"), ("u2", "m"), ("w", "m"),
+                       ("v1", "m/s"), ("v2", "m/s"), ("v", "m/s")):
+        s = sim.layout.get(name)
+        if s is not None and s.start <= k < s.stop:
+            return unit
+    return "-"
+
+
+def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float] = None,
+              u: Optional[Sequence[float]] = None, law: Optional[str] = None, outputs: Names = None,
+              disturbances: bool = True) -> LinearModel:
+    """The linear model of ``config``'s plant at an operating point (see the module docstring).
+
+    ``at``: the state (the plant's, or the whole simulator state with the law's; default: at rest at
+    the targets, the law's state at its initial value); ``t``: the time (default: when the reference
+    has arrived, 0 for a step, ``target.ramp_time`` for the quintic); ``u``: the plant's inputs there
+    (default 0; added to the law's when closed); ``law``: a built-in law of the plant to close the loop
+    with (default None: open loop, ``controller.kind`` ignored); ``outputs``: measurement names and
+    state components (default: the measurements a real plant has, the arm's oracle ``a``, ``a_dot``
+    left out); ``disturbances``: add the disturbance channels as inputs ``d_<channel>`` (open loop and
+    built-in laws).  Sampled control (``control.period > 0``) is linearised as the continuous law.
+    """
+    from ..simulator import Simulator
+
+    if not isinstance(config, Config):
+        raise TypeError(f"config must be a flexarm.Config, got {type(config).__name__}")
+    schema = _core.PLANTS[config.kind]
+    laws = [name for name, _, _ in schema["controllers"]]
+    if law is not None and law not in laws:
+        raise ValueError(f"law = {law!r} is not valid for plant.kind = {config.kind!r}: expected None (open loop) "
+                         f"or one of {', '.join(map(repr, laws))}")
+    cfg = config.replace(**{"controller.kind": law or "none", "control.period": 0.0})
+    sim = Simulator(cfg, check_stability=False)
+    return _linearize(sim, at, t, u, closed=law is not None, outputs=outputs, disturbances=disturbances,
+                      law_name=law)

@@ -39,6 +39,7 @@ add_library(flexarm_core STATIC
   cpp/src/core/disturbance.cpp
   # control: the law interface, compiled laws, the RBF network, the control stage
   cpp/src/control/controller.cpp
+  cpp/src/control/linear_law.cpp
   cpp/src/control/rbf.cpp
   cpp/src/control/control_stage.cpp
   # plants: the registry (one line per plant) and one folder per plant, its model and its laws

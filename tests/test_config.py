@@ -170,7 +170,7 @@ def test_grid_properties_need_lengths():
 def test_dict_round_trip():
     for cfg in (paper_config(), comparison_config()):
         d = cfg.to_dict()
-        assert set(d) == {"plant", "target", "controller", "grid", "time", "control", "disturbance"}
+        assert set(d) == {"plant", "target", "controller", "grid", "time", "control", "disturbance", "linear"}
         assert isinstance(d["controller"]["sigma"], list)
         assert isinstance(d["controller"]["centers"][0], list)
         assert Config.from_dict(d) == cfg

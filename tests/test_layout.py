@@ -48,6 +48,8 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
 UPWARD_HOOKS: Dict[Tuple[str, str], str] = {
     ("flexarm.control.envs", "flexarm.viz.animation"):
         "FlexArmEnv.render draws the arm with the figures' code (matplotlib), only when a frame is asked for",
+    ("flexarm.simulator", "flexarm.analysis.linear"):
+        "Simulator.linearize is flexarm.analysis.linearize on this simulator (its own law and state), when called",
 }
 
 MAX_LINES = 600

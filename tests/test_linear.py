@@ -9,7 +9,6 @@ bad input.  Every number in a docstring was measured on this core.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -238,7 +237,7 @@ def test_names_units_and_conversions():
     assert not np.allclose(m.B[:, m.inputs.index("d_q2")], m.B[:, 3])
     s = linearize(single())
     assert s.inputs == ("tau", "f", "d_tau", "d_f", "d_q")
-    control = pytest.importorskip("control")
+    pytest.importorskip("control")
     sys = m.select(["tau1"], ["theta1", "u2E"]).to_control()
     assert sys.input_labels == ["tau1"] and sys.output_labels == ["theta1", "u2E"]
     assert sys.state_labels[:2] == ["theta1", "theta2"]

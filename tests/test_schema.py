@@ -16,6 +16,15 @@ from flexarm.results import FIELDS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAWS = [name for name, _, _ in _core.CONTROLLERS]
+#: What a law needs besides its kind: the linear law its matrices (two states, three measurements).
+LAW_FIELDS = {"linear": {"linear.measurements": ["e1", "u2E", "z2E_dot"], "linear.A": [[-5.0, 1.0], [0.0, -2.0]],
+                         "linear.B": [[1.0, 0.0, 0.5], [0.0, 2.0, 0.0]], "linear.C": [[-3.0, 0.0], [0.0, 1.0],
+                                                                                     [0.0, 0.0], [1.0, 1.0]],
+                         "linear.x0": [0.1, -0.2]}}
+
+
+def law_config(kind, **fields):
+    return paper_config().replace(**{"controller.kind": kind, **LAW_FIELDS.get(kind, {}), **fields})
 
 
 def test_measurements_are_the_cores_in_python_and_in_the_twin():
@@ -26,7 +35,7 @@ def test_measurements_are_the_cores_in_python_and_in_the_twin():
 @pytest.mark.parametrize("kind", LAWS)
 @pytest.mark.parametrize("tip", ["free", "rotary"])
 def test_the_measurement_vector_agrees_with_the_twin_on_random_states(kind, tip, rng):
-    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip})
+    cfg = law_config(kind, **{"plant.tip_moment": tip})
     cpp, ref = flexarm.Simulator(cfg), reference.Simulator(cfg)
     for _ in range(5):
         y = cpp.state.copy()
@@ -62,14 +71,14 @@ def test_the_law_registry_is_the_one_list():
     for name, description, oracle in _core.CONTROLLERS:
         assert description and oracle == (name == "rbf")
     with pytest.raises(ValueError, match=r"controller.kind = 'lqr' is not valid: expected one of "
-                                         r"'rbf', 'boundary', 'adaptive', 'identifier', 'pd', 'none'"):
+                                         r"'rbf', 'boundary', 'adaptive', 'identifier', 'pd', 'none', 'linear'"):
         _core.validate_config({"controller": {"kind": "lqr"}})
 
 
 @pytest.mark.parametrize("kind", LAWS)
 @pytest.mark.parametrize("tip", ["free", "rotary"])
 def test_state_size_and_layout_agree_for_every_law(kind, tip):
-    cfg = paper_config().replace(**{"controller.kind": kind, "plant.tip_moment": tip})
+    cfg = law_config(kind, **{"plant.tip_moment": tip})
     cpp, ref = flexarm.Simulator(cfg), reference.Simulator(cfg)
     assert cfg.n_state == cpp.n_state == ref.n_state
     assert _core.controller_state_size(cfg.to_dict()) == cpp.layout["W"].stop - cpp.layout["W"].start

@@ -70,7 +70,7 @@ def test_kind_selects_the_sections_and_toml_round_trips(tmp_path):
     ({"plant.L1": 0.5}, "plant.L1", "did you mean 'plant.L'"),
     ({"plant.EI": -1.0}, "plant.EI", "EI > 0"),
     ({"plant.mt": math.nan}, "plant.mt", "mt"),
-    ({"controller.kind": "rbf"}, "controller.kind", "'classical', 'pd', 'adaptive' or 'none'"),
+    ({"controller.kind": "rbf"}, "controller.kind", "'classical', 'pd', 'adaptive', 'none' or 'linear'"),
     ({"controller.m_hat": 9.0}, "controller.m_hat", "within [m_min, m_max]"),
     ({"controller.m_max": 0.01}, "controller.m_max", "greater than controller.m_min"),
     ({"grid.dx": 0.5}, "grid.dx", "N = 2 cells"),

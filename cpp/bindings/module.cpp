@@ -52,6 +52,13 @@ struct FromDict {
     } else if constexpr (std::is_same_v<T, std::vector<double>>) {
       field.clear();
       for (const auto& e : sequence(full, v)) field.push_back(number(full, e));
+    } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+      field.clear();
+      for (const auto& e : sequence(full, v)) {
+        if (!py::isinstance<py::str>(e))
+          throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a list of names");
+        field.push_back(e.cast<std::string>());
+      }
     } else if constexpr (std::is_same_v<T, std::vector<std::vector<double>>>) {
       field.clear();
       for (const auto& row : sequence(full, v)) {

@@ -52,7 +52,7 @@ from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, Gai
                             _message, _param, _plain, _show, _suggest, parse_toml, _FINITE, _NONNEGATIVE, _POSITIVE)
 from .config_sections import (DISTURBANCE_CHANNELS, DISTURBANCE_KINDS, INTEGRATORS, MAX_CELLS,  # noqa: F401
                               MAX_STEPS, MIN_CELLS, NOISE_COMPONENTS, PROFILES, RECORD_TOLERANCE, VELOCITIES,
-                              ControlConfig, DisturbanceConfig, GridConfig, TargetConfig, TimeConfig)
+                              ControlConfig, DisturbanceConfig, GridConfig, LinearConfig, TargetConfig, TimeConfig)
 from .config_fields import PLANT_KINDS  # noqa: F401
 from .plants import DEFAULT_PLANT, get_plant
 # Config's field types are the default plant's own sections (the registry's "two_link"); the single link's
@@ -72,6 +72,7 @@ __all__ = [
     "TimeConfig",
     "ControlConfig",
     "DisturbanceConfig",
+    "LinearConfig",
     "SingleLinkPlantConfig",
     "SingleLinkTargetConfig",
     "SingleLinkControllerConfig",
@@ -113,6 +114,7 @@ SECTIONS: Mapping[str, type] = types.MappingProxyType({
     "time": TimeConfig,
     "control": ControlConfig,
     "disturbance": DisturbanceConfig,
+    "linear": LinearConfig,
 })
 _ALL_SECTIONS.update(SECTIONS)
 
@@ -145,6 +147,7 @@ class Config:
     time: TimeConfig = field(default_factory=TimeConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    linear: LinearConfig = field(default_factory=LinearConfig)
 
     def __post_init__(self) -> None:
         """Check the section types (those of the plant that plant.kind names), then the cells per link;
@@ -189,6 +192,8 @@ class Config:
                     f"change times t = n dt for an integer n >= 1, e.g. {_fmt(max(n, 1) * self.time.dt)} s",
                     "payload change time"), "plant.mt_schedule")
         self.disturbance.check_time_step(self.time.dt)
+        if self.controller.kind == "linear":
+            self._check_linear()
         dx = self.grid.dx
         lengths = plant.lengths(self)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)
@@ -222,6 +227,16 @@ class Config:
                 f"time.memory_limit = {_fmt(self.time.memory_limit / 1e9)} GB: raise time.record_every, "
                 "shorten time.duration or coarsen grid.dx, or raise time.memory_limit",
                 "time.memory_limit")
+
+    def _check_linear(self) -> None:
+        """The [linear] section against the plant's signals, by the core, which owns those rules."""
+        from . import _core
+
+        try:
+            _core.validate_config({"plant": {"kind": self.kind}, "controller": {"kind": "linear"},
+                                   "linear": self.linear.to_dict()})
+        except ValueError as err:
+            raise ConfigError(str(err), str(err).split(" ", 1)[0].split("[", 1)[0]) from None
 
     # ----------------------------------------------------------------- derived quantities
     @property

@@ -5,10 +5,14 @@ Every field of a section carries metadata (``unit``, ``symbol`` -- the paper's s
 are converted to floats, lists to tuples, and booleans, strings-for-numbers, NaN and infinities are
 rejected with a :class:`ConfigError` that names the dotted field, the allowed range and the value given.
 The constraint types (:class:`Real`, :class:`Integer`, :class:`Choice`, :class:`RealVector`,
-:class:`Schedule`, :class:`RealMatrix`) and :class:`_Section` (validation, dict conversion, replace) are
+:class:`Schedule`, :class:`RealMatrix`, and the shape-free :class:`NameList`, :class:`Matrix`, :class:`Vector`
+whose shapes a plant checks) and :class:`_Section` (validation, dict conversion, replace) are
 shared by the common sections (:mod:`flexarm.config_sections`) and each plant's own
 (``flexarm/plants/<kind>/config.py``); :mod:`flexarm.config` assembles them into a :class:`Config`.
 Only the standard library (``tomllib``, or ``tomli`` on Python < 3.11, for reading TOML).
+
+Longer than 600 lines because every constraint type lives here with its messages and JSON Schema: one
+owner for how a field is checked and described, whichever section holds it.
 """
 from __future__ import annotations
 
@@ -351,6 +355,79 @@ class RealMatrix(Constraint):
             result.append(tuple(self.element.validate(f"{row_path}[{k}]", f"{name}[j][k]", v, doc)
                                 for k, v in enumerate(entries)))
         return tuple(result)
+
+
+@dataclass(frozen=True)
+class NameList(Constraint):
+    """A list (possibly empty) of distinct names; stored as a tuple of strings.  Which names are valid
+    is the plant's to say (checked with the whole configuration)."""
+
+    def describe(self, name: str) -> str:
+        return "a list of names (strings), each at most once"
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "array", "items": {"type": "string"}, "uniqueItems": True}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[str, ...]:
+        items = _as_list(value)
+        if items is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        for j, v in enumerate(items):
+            if not isinstance(v, str):
+                raise ConfigError(_message(f"{path}[{j}]", v, f"has the wrong type ({type(v).__name__})",
+                                           "a name (string)", doc), path)
+            if v in items[:j]:
+                raise ConfigError(_message(f"{path}[{j}]", v, "appears twice", "each name at most once", doc), path)
+        return tuple(items)
+
+
+@dataclass(frozen=True)
+class Matrix(Constraint):
+    """A list (possibly empty) of rows of finite reals, all rows of one length; stored as a tuple of
+    tuples.  Which shape fits is checked with the whole configuration."""
+
+    def describe(self, name: str) -> str:
+        return "a list of rows of finite numbers, all of one length ([]: none)"
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[Tuple[float, ...], ...]:
+        rows = _as_list(value)
+        if rows is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        out: List[Tuple[float, ...]] = []
+        for j, row in enumerate(rows):
+            entries = _as_list(row)
+            if entries is None:
+                raise ConfigError(_message(f"{path}[{j}]", row, f"has the wrong type ({type(row).__name__})",
+                                           "a row: a list of finite numbers", doc), path)
+            if out and len(entries) != len(out[0]):
+                raise ConfigError(_message(f"{path}[{j}]", row, f"has {len(entries)} entries",
+                                           f"{len(out[0])} entries, as row 0 has", doc), path)
+            out.append(tuple(_FINITE.validate(f"{path}[{j}][{k}]", f"{name}[j][k]", v, doc)
+                             for k, v in enumerate(entries)))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class Vector(Constraint):
+    """A list (possibly empty) of finite reals; stored as a tuple."""
+
+    def describe(self, name: str) -> str:
+        return "a list of finite numbers ([]: zeros)"
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "array", "items": {"type": "number"}}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[float, ...]:
+        items = _as_list(value)
+        if items is None:
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        return tuple(_FINITE.validate(f"{path}[{j}]", f"{name}[j]", v, doc) for j, v in enumerate(items))
 
 
 _POSITIVE = Real(lo=0.0)

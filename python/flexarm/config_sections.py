@@ -1,10 +1,11 @@
-"""The configuration sections every plant shares: target, grid, time, control and disturbance.
+"""The configuration sections every plant shares: target, grid, time, control, disturbance and linear.
 
 * :class:`TargetConfig` -- the desired joint angles, (30) and (80), and the reference profile;
 * :class:`GridConfig` -- the finite-difference grid spacing;
 * :class:`TimeConfig` -- the time integrator, step, duration and recording interval;
 * :class:`ControlConfig` -- sampled-data control: period, measurement noise, velocity estimates, saturation;
-* :class:`DisturbanceConfig` -- the disturbances the plant receives and no law sees.
+* :class:`DisturbanceConfig` -- the disturbances the plant receives and no law sees;
+* :class:`LinearConfig` -- the matrices of the built-in linear law (``controller.kind = "linear"``).
 
 The plant's own sections ([plant], [controller]) are in its folder, ``flexarm/plants/<kind>/config.py``;
 :class:`flexarm.config.Config` holds them all.
@@ -15,8 +16,8 @@ import math
 from dataclasses import dataclass, make_dataclass
 from typing import Any, ClassVar, Dict, Mapping, Tuple
 
-from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Integer, Real, Schedule, _fmt,
-                            _message, _param, _Section, _suggest)
+from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Integer, Matrix, NameList, Real,
+                            Schedule, Vector, _fmt, _message, _param, _Section, _suggest)
 
 
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
@@ -470,3 +471,36 @@ class DisturbanceConfig(_DisturbanceSection):
         (), "–", "–", "[x/L, factor] pairs: the shape of the load along link 2 (linear in between, the end "
         "factors held beyond; empty: uniform)", Schedule(Real(), t_from_zero=True, position=True))
 
+
+
+@dataclass(frozen=True)
+class LinearConfig(_Section):
+    """The matrices of the built-in linear law, ``controller.kind = "linear"``, of every plant
+    (docs/linear.md): a continuous linear controller on the named measurements m,
+
+        xc' = A xc + B (m - m_op),   u = u_op + C xc + D (m - m_op),   xc(0) = x0,
+
+    A nx × nx, B nx × nm, C nu × nx, D nu × nm, with nm the names in ``measurements`` (the plant's
+    published measurements, no oracle) and nu the plant's inputs in its order (τ1, τ2, f1, f2; τ, f).
+    An empty A is a static law u = u_op + D (m - m_op); an empty D, x0, m_op or u_op is zero.  The
+    shapes are checked against the plant when ``controller.kind = "linear"`` (the section is ignored
+    otherwise).  :func:`flexarm.control.linear_law` fills it from a python-control system, a
+    :class:`~flexarm.analysis.LinearModel` design or an ``.npz`` file.
+    """
+
+    _section = "linear"
+
+    measurements: Tuple[str, ...] = _param((), "–", "m", "the measurements the linear law reads (names of the "
+                                           "plant's measurements), the columns of B and D", NameList())
+    A: Tuple[Tuple[float, ...], ...] = _param((), "1/s", "A_c", "the law's state matrix, nx × nx ([]: a static law)",
+                                              Matrix())
+    B: Tuple[Tuple[float, ...], ...] = _param((), "–", "B_c", "input matrix of the law's state, nx × nm", Matrix())
+    C: Tuple[Tuple[float, ...], ...] = _param((), "–", "C_c", "output matrix, nu × nx (the plant's inputs by the "
+                                              "law's states)", Matrix())
+    D: Tuple[Tuple[float, ...], ...] = _param((), "–", "D_c", "feedthrough, nu × nm (the plant's inputs by the "
+                                              "measurements; []: zero)", Matrix())
+    x0: Tuple[float, ...] = _param((), "–", "x_c(0)", "the law's initial state, nx entries ([]: zeros)", Vector())
+    m_op: Tuple[float, ...] = _param((), "–", "m_op", "the measurements at the operating point, nm entries "
+                                     "(units of each measurement; []: zeros)", Vector())
+    u_op: Tuple[float, ...] = _param((), "–", "u_op", "the inputs at the operating point, nu entries (N m, N; "
+                                     "[]: zeros)", Vector())

@@ -2,6 +2,7 @@
 // validation that need it (core/config.hpp).
 #include "flexarm/plants/registry.hpp"
 
+#include "flexarm/control/linear_law.hpp"
 #include "flexarm/core/errors.hpp"
 #include "flexarm/plants/two_link/laws.hpp"
 #include "flexarm/plants/two_link/plant.hpp"
@@ -53,12 +54,89 @@ const PlantInfo& plant_of(const Config& cfg) {
 
 std::unique_ptr<Plant> make_plant(const Config& cfg, int nc) { return plant_of(cfg).make(cfg, nc); }
 
+namespace {
+/// The index in the plant's Signals of each name of linear.measurements (validated).
+std::vector<int> linear_signals(const Config& cfg) {
+  const PlantSchema& s = plant_of(cfg).schema();
+  std::vector<int> idx;
+  for (const std::string& name : cfg.linear.measurements)
+    for (int i = 0; i < static_cast<int>(s.signals.size()); ++i)
+      if (name == s.signals[i].name) idx.push_back(i);
+  return idx;
+}
+
+LawInfo linear_law() {
+  return {"linear", "a linear controller on named measurements: xc' = A xc + B (m - m_op), u = u_op + C xc + D (m - m_op) "
+          "(the [linear] section)", {}, [](const Config& c) {
+            return std::unique_ptr<Controller>(new LinearLaw(c.linear, linear_signals(c),
+                                                             static_cast<int>(plant_of(c).schema().inputs.size())));
+          }};
+}
+
+std::string shape(size_t rows, size_t cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
+
+/// A matrix field of [linear]: rows x cols of finite numbers, or empty when it may be (zero).
+void check_matrix(const std::string& field, const std::vector<std::vector<double>>& m, size_t rows, size_t cols,
+                  bool may_be_empty, const std::string& why) {
+  using check::fail;
+  if (m.empty() && (may_be_empty || rows == 0 || cols == 0)) return;
+  if (m.size() != rows)
+    fail(field, shape(rows, cols) + " (" + why + ")", std::to_string(m.size()) + " rows");
+  for (size_t i = 0; i < m.size(); ++i) {
+    if (m[i].size() != cols)
+      fail(field + "[" + std::to_string(i) + "]", std::to_string(cols) + " entries (" + why + ")",
+           std::to_string(m[i].size()) + " entries");
+    for (size_t j = 0; j < cols; ++j) check::finite(field + "[" + std::to_string(i) + "][" + std::to_string(j) + "]", m[i][j]);
+  }
+}
+void check_vector(const std::string& field, const std::vector<double>& v, size_t n, const std::string& why) {
+  if (v.empty()) return;
+  if (v.size() != n) check::fail(field, std::to_string(n) + " entries (" + why + ") or [] (zeros)", std::to_string(v.size()) + " entries");
+  for (size_t i = 0; i < n; ++i) check::finite(field + "[" + std::to_string(i) + "]", v[i]);
+}
+
+/// The [linear] section against the plant: names it publishes (no oracle), shapes that fit.
+void check_linear(const Config& cfg) {
+  const LinearParams& p = cfg.linear;
+  const PlantSchema& s = plant_of(cfg).schema();
+  std::string names;
+  for (const SignalInfo& i : s.signals)
+    if (!i.oracle) names += (names.empty() ? "" : ", ") + std::string(i.name);
+  if (p.measurements.empty())
+    check::fail("linear.measurements", "a list of 1 or more of the plant's measurements (" + names + ")", "[]");
+  for (size_t j = 0; j < p.measurements.size(); ++j) {
+    const std::string& m = p.measurements[j];
+    bool known = false;
+    for (const SignalInfo& i : s.signals) known = known || (m == i.name && !i.oracle);
+    if (!known)
+      check::fail("linear.measurements[" + std::to_string(j) + "]",
+                  "one of the measurements of plant.kind = '" + cfg.plant.kind + "' (" + names + ")", "'" + m + "'");
+    for (size_t k = 0; k < j; ++k)
+      if (p.measurements[k] == m)
+        check::fail("linear.measurements[" + std::to_string(j) + "]", "names that appear once", "'" + m + "' again");
+  }
+  const size_t nx = p.A.size(), nm = p.measurements.size(), nu = s.inputs.size();
+  std::string inputs;
+  for (const InputInfo& i : s.inputs) inputs += (inputs.empty() ? "" : ", ") + std::string(i.name);
+  if (nx > 0) check_matrix("linear.A", p.A, nx, nx, false, "square: nx = " + std::to_string(nx) + " states");
+  check_matrix("linear.B", p.B, nx, nm, false, "nx = " + std::to_string(nx) + " states by nm = " + std::to_string(nm) + " measurements");
+  check_matrix("linear.C", p.C, nu, nx, false, std::to_string(nu) + " inputs (" + inputs + ") by nx = " + std::to_string(nx) + " states");
+  check_matrix("linear.D", p.D, nu, nm, true, std::to_string(nu) + " inputs (" + inputs + ") by nm = " + std::to_string(nm) + " measurements");
+  check_vector("linear.x0", p.x0, nx, "the law's nx = " + std::to_string(nx) + " states");
+  check_vector("linear.m_op", p.m_op, nm, "one per measurement");
+  check_vector("linear.u_op", p.u_op, nu, "one per input: " + inputs);
+  if (nx == 0 && p.D.empty())
+    check::fail("linear.D", shape(nu, nm) + " (a static law needs D; a dynamic one A, B, C)", "[]");
+}
+}  // namespace
+
 const std::vector<LawInfo>& law_registry() {
   static const std::vector<LawInfo> laws = [] {
     std::vector<LawInfo> all;
     for (const PlantInfo& p : plant_registry())
       for (LawInfo& law : p.laws()) all.push_back(std::move(law));
     for (LawInfo& law : generic_laws()) all.push_back(std::move(law));
+    all.push_back(linear_law());
     return all;
   }();
   return laws;
@@ -93,6 +171,7 @@ std::unique_ptr<Controller> make_controller(const Config& cfg) {
 int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(); }
 
 bool law_reads_oracle(const std::string& name, const std::string& plant) {
+  if (name == "linear") return false;  // its measurements are validated: none is an oracle
   Config cfg = Config::paper();
   cfg.plant.kind = plant;
   apply_plant_defaults(cfg);
@@ -106,7 +185,10 @@ void check_plant_kind(const Config& cfg) { plant_of(cfg).validate(cfg); }
 void check_law(const Config& cfg) {
   const std::string& kind = cfg.controller.kind;
   const PlantInfo& plant = plant_of(cfg);
-  if (find_law(kind, plant.name)) return;
+  if (find_law(kind, plant.name)) {
+    if (kind == "linear") check_linear(cfg);
+    return;
+  }
   bool elsewhere = false;
   for (const LawInfo& law : law_registry()) elsewhere = elsewhere || law.name == kind;
   if (!elsewhere)

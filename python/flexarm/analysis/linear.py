@@ -34,7 +34,6 @@ from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .. import _core
 from ..config import Config
 
 __all__ = ["LinearModel", "linearize"]
@@ -223,16 +222,17 @@ def _disturbance_columns(config: Config, x0: np.ndarray, t: float, u0: np.ndarra
     """B columns of the disturbance channels: F with a unit constant load minus F without, open loop
     with the inputs held at u0 (exact: the loads enter additively, and no law reads them, so the
     columns are the same in a closed loop, with zeros in the law's rows)."""
+    from .. import _core
     from ..simulator import Simulator
 
     channels = _core.PLANTS[config.kind]["channels"]
-    off = {f"disturbance.{c[0]}_kind": "none" for c in channels}
+    off: Dict[str, Any] = {f"disturbance.{c[0]}_kind": "none" for c in channels}
     off.update({"controller.kind": "none", "control.period": 0.0})
     x = x0.copy()
 
     def rhs(cfg: Config) -> np.ndarray:
         s = Simulator(cfg, check_stability=False)
-        s.hold(u0, "replace")
+        s.hold(list(u0), "replace")
         y = np.zeros(s.n_state)
         y[:s.n_state] = x[:s.n_state]
         f = np.zeros(x.size)
@@ -251,6 +251,7 @@ def _disturbance_columns(config: Config, x0: np.ndarray, t: float, u0: np.ndarra
 
 def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Optional[Sequence[float]],
                closed: bool, outputs: Names, disturbances: bool, law_name: Optional[str]) -> LinearModel:
+    from .. import _core
     from ..plants import get_plant
 
     config = sim.config
@@ -321,7 +322,9 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
         B, _ = _central(G, u0, n)
         Cm, _ = _central(Y, x0[:n].copy(), keep.size)
         y_meas = Y(x0[:n].copy())
-        extra_cols, extra_names, extra_units = ([], [], [])
+        extra_cols: list = []
+        extra_names: list = []
+        extra_units: list = []
         if disturbances:
             extra_cols, extra_names, extra_units = _disturbance_columns(config, x0, t, u0)
     finally:
@@ -382,6 +385,7 @@ def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float
     left out); ``disturbances``: add the disturbance channels as inputs ``d_<channel>`` (open loop and
     built-in laws).  Sampled control (``control.period > 0``) is linearised as the continuous law.
     """
+    from .. import _core
     from ..simulator import Simulator
 
     if not isinstance(config, Config):

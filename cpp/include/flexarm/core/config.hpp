@@ -133,6 +133,21 @@ struct ControllerParams {
   }
 };
 
+/// The built-in linear law, controller.kind = "linear", of every plant (docs/linear.md): a linear
+/// controller on named measurements m (a subset of the plant's published ones, no oracle),
+///     xc' = A xc + B (m - m_op),   u = u_op + C xc + D (m - m_op),   xc(0) = x0,
+/// A nx x nx, B nx x nm, C nu x nx, D nu x nm (nu: the plant's inputs, in its order). Empty A: a static
+/// law u = u_op + D (m - m_op); an empty D, x0, m_op or u_op is zero.
+struct LinearParams {
+  std::vector<std::string> measurements;  ///< the names the law reads, in the order of B's and D's columns
+  std::vector<std::vector<double>> A, B, C, D;
+  std::vector<double> x0, m_op, u_op;
+  template <class V> void visit(V&& v) {
+    v("measurements", measurements); v("A", A); v("B", B); v("C", C); v("D", D); v("x0", x0); v("m_op", m_op);
+    v("u_op", u_op);
+  }
+};
+
 /// Finite-difference grid: N_i = floor(L_i/dx + 1/2) cells per link, h_i = L_i / N_i.
 struct GridParams {
   double dx = 0.06;  ///< target grid spacing (m)
@@ -248,6 +263,7 @@ struct Config {
   TimeParams time;
   ControlParams control;
   DisturbanceParams disturbance;
+  LinearParams linear;                           ///< the linear law's matrices (every plant)
   SingleLinkParams single_link;                  ///< plant.kind = "single_link": its [plant] and theta_d
   SingleLinkControllerParams single_link_controller;  ///< and its [controller]
 
@@ -258,11 +274,11 @@ struct Config {
       SingleLinkControllerView c{controller.kind, single_link_controller};
       SingleLinkDisturbanceView d{disturbance};
       v("plant", p); v("target", t); v("controller", c); v("grid", grid); v("time", time); v("control", control);
-      v("disturbance", d);
+      v("disturbance", d); v("linear", linear);
       return;
     }
     v("plant", plant); v("target", target); v("controller", controller); v("grid", grid); v("time", time);
-    v("control", control); v("disturbance", disturbance);
+    v("control", control); v("disturbance", disturbance); v("linear", linear);
   }
 
   /// Throws ConfigError naming the field, the allowed range and the value when anything is invalid.
@@ -309,7 +325,8 @@ void schedule(const std::string& field, const std::vector<std::vector<double>>& 
 void target(const TargetParams& t);
 std::string fmt(double x);
 }  // namespace check
-/// Throws ConfigError unless controller.kind names a built-in law that supports the plant.
+/// Throws ConfigError unless controller.kind names a built-in law that supports the plant (and, for
+/// "linear", unless the [linear] section fits the plant's measurements and inputs).
 void check_law(const Config& cfg);
 /// Bytes of one record row (every field of the plant's record schema) for cfg's grid and built-in law.
 double record_row_bytes(const Config& cfg);

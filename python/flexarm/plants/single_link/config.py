@@ -18,7 +18,7 @@ from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Cho
 from ...config_sections import PROFILES, disturbance_section
 
 #: The single link's built-in laws (``controller.kind``), in the core's order (a test checks the two agree).
-CONTROLLER_KINDS: Tuple[str, ...] = ("classical", "pd", "adaptive", "none")
+CONTROLLER_KINDS: Tuple[str, ...] = ("classical", "pd", "adaptive", "none", "linear")
 #: The law a single-link configuration uses when it names none.
 DEFAULT_LAW = "classical"
 
@@ -73,12 +73,13 @@ class SingleLinkTargetConfig(_Section):
 class SingleLinkControllerConfig(_Section):
     """The single link's built-in laws (docs/plants.md): ``classical`` τ = -kp e - kd ė, F = -ks ẏ(L) (the
     energy-based boundary law); ``pd`` the hub PD alone; ``adaptive`` the hub PD and F = -ka m̂ ẏ(L), m̂
-    estimated from the tip balance without reading the payload; ``none``."""
+    estimated from the tip balance without reading the payload; ``none``; ``linear`` (every plant's: the
+    matrices of the [linear] section, docs/linear.md)."""
 
     _section = "controller"
 
-    kind: str = _param(DEFAULT_LAW, "–", "–", "control law: 'classical', 'pd', 'adaptive' or 'none' "
-                       "(docs/plants.md)", Choice(CONTROLLER_KINDS))
+    kind: str = _param(DEFAULT_LAW, "–", "–", "control law: 'classical', 'pd', 'adaptive', 'none' or "
+                       "'linear' (the [linear] section; docs/plants.md, docs/linear.md)", Choice(CONTROLLER_KINDS))
     kp: float = _param(20.0, "N m/rad", "k_p", "hub position gain", _POSITIVE)
     kd: float = _param(5.0, "N m s/rad", "k_d", "hub rate gain", _POSITIVE)
     ks: float = _param(2.0, "N s/m", "k_s", "tip velocity gain of 'classical': F = -ks ẏ(L)", _NONNEGATIVE)

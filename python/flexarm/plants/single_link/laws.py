@@ -7,7 +7,8 @@
   [vf, zf, m_hat]: vf the filtered tip velocity, phi = lam (ydot(L) - vf) the filtered acceleration, zf the
   filtered force (within control.f_max); m_hat' = -gamma phi ((m_hat + rho h/2) phi - zf) / (mu + phi^2),
   held in [m_min, m_max] by a smooth projection (the rate fades out over the last 2 % of the range);
-* ``"none"``: all inputs zero (the generic open loop).
+* ``"none"``: all inputs zero (the generic open loop);
+* ``"linear"``: the [linear] section's linear law (every plant's: flexarm.plants.linear_law).
 
 Laws read the signals only (none of the single link's is an oracle); they return the inputs, the
 estimate (recorded as m_hat; 0 for laws without one) and the rates of their state.
@@ -69,4 +70,7 @@ def law_inputs(model: Model, s: Signals, x: np.ndarray) -> Tuple[Inputs, np.ndar
         return _adaptive(model, s, x)
     if model.law == "none":
         return Inputs(0.0, 0.0, 0.0), np.zeros(0)
+    if model.law == "linear":
+        u, dx = model.linear.evaluate(s.measurements(), x)
+        return Inputs(float(u[0]), float(u[1]), 0.0), dx
     raise ValueError(f"controller.kind: expected one of {LAWS}, got {model.law!r}")

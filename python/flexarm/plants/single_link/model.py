@@ -37,10 +37,12 @@ __all__ = ["BLOWUP_LIMIT", "CHANNELS", "Course", "LAWS", "Model", "NOISE_COMPONE
 
 #: The disturbance channels, in the core's order: hub torque (N m), tip force (N), load along the link (N/m).
 CHANNELS = ("tau", "f", "q")
-#: The single link's laws (cpp/src/plants/single_link/laws.cpp) and the generic "none".
-LAWS = ("classical", "pd", "adaptive", "none")
-#: Size of each law's state.
-LAW_STATE_SIZE = {"classical": 0, "pd": 0, "adaptive": 3, "none": 0}
+#: The single link's laws (cpp/src/plants/single_link/laws.cpp) and the generic "none" and "linear".
+LAWS = ("classical", "pd", "adaptive", "none", "linear")
+#: Size of each law's state ("linear": its A's, see build_model).
+LAW_STATE_SIZE = {"classical": 0, "pd": 0, "adaptive": 3, "none": 0, "linear": 0}
+#: The published measurements, in the core's order (Signals.measurements).
+MEASUREMENTS = ("theta", "dtheta", "e", "de", "wL", "yL_dot", "wpp0", "wppL", "wpppL")
 
 
 # =====================================================================================================
@@ -65,7 +67,7 @@ class Model:
     quintic: bool          # profile "quintic" (else the step set-point)
     ramp_time: float       # duration of the quintic (s)
     # law
-    law: str               # "classical", "pd", "adaptive" or "none"
+    law: str               # "classical", "pd", "adaptive", "none" or "linear"
     kp: float
     kd: float
     ks: float
@@ -98,6 +100,8 @@ class Model:
     newton_tol: float
     # control
     sampled: bool          # control.period > 0 (sampled-data control: not in the twin's runs)
+    # "linear": the law of the [linear] section (flexarm.plants.linear_law), else None
+    linear: Any = None
 
     @property
     def damped(self) -> bool:
@@ -194,6 +198,12 @@ def build_model(cfg: Any) -> Model:
     rotary = Jt > 0.0
     npos = 1 + N + (1 if rotary else 0)
     nc = LAW_STATE_SIZE[law]
+    linear = None
+    if law == "linear":
+        from ..linear_law import LinearLaw
+
+        linear = LinearLaw.from_section(s.get("linear", {}), MEASUREMENTS, 2)
+        nc = linear.state_size
     return Model(
         L=L, EI=float(p["EI"]), rho=float(p["rho"]), Jh=float(p["Jh"]), mt=float(p["mt"]), Jt=Jt,
         kv=float(p.get("kv", 0.0)), cv=float(p.get("cv", 0.0)),
@@ -208,7 +218,7 @@ def build_model(cfg: Any) -> Model:
         rotary=rotary, npos=npos, nc=nc, n_state=2 * npos + nc,
         integrator=str(tm.get("integrator", "trapezoidal")), dt=float(tm["dt"]), duration=float(tm["duration"]),
         record_every=float(tm["record_every"]), newton_tol=float(tm.get("newton_tol", 1e-10)),
-        sampled=float(s.get("control", {}).get("period", 0.0)) > 0.0,
+        sampled=float(s.get("control", {}).get("period", 0.0)) > 0.0, linear=linear,
     )
 
 
@@ -232,6 +242,8 @@ def initial_state(model: Model) -> np.ndarray:
     y = np.zeros(model.n_state)
     if model.law == "adaptive":
         y[2 * model.npos + 2] = model.m_hat
+    if model.law == "linear":
+        y[2 * model.npos:] = model.linear.x0
     return y
 
 

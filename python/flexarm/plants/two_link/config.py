@@ -116,8 +116,8 @@ class ControllerConfig(_Section):
     kind: str = _param("rbf", "–", "–",
                        "control law: 'rbf' (31)-(34) with (37), (41); 'boundary' fixed estimate; "
                        "'adaptive' adapted masses, no oracle; 'identifier' least-squares "
-                       "masses, no oracle; 'pd' joint PD; 'none' "
-                       "(docs/controllers.md)", Choice(CONTROLLER_KINDS))
+                       "masses, no oracle; 'pd' joint PD; 'none'; 'linear' the [linear] "
+                       "section's matrices (docs/controllers.md, docs/linear.md)", Choice(CONTROLLER_KINDS))
     k1: float = _param(600.0, "N m/rad", "k₁", "joint-1 position gain, (31)", _POSITIVE)
     k2: float = _param(350.0, "N m s/rad", "k₂", "joint-1 rate gain, (31)", _POSITIVE)
     k3: float = _param(600.0, "N m/rad", "k₃", "joint-2 position gain, (32)", _POSITIVE)

@@ -1,7 +1,7 @@
 """The NumPy twin of the two-link arm, part 2: the built-in control laws (docs/model.md §4).
 
 Algebraic in the state; f2, then f1, then τ1, τ2: ``"rbf"`` (31)-(34) with the network (35)-(41),
-``"boundary"``, ``"adaptive"``, ``"identifier"``, ``"pd"``, ``"none"``.  :data:`CONTROLLERS` is the
+``"boundary"``, ``"adaptive"``, ``"identifier"``, ``"pd"``, ``"none"``, ``"linear"``.  :data:`CONTROLLERS` is the
 table of the laws by ``controller.kind``, in the core's registry order.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Callable, Dict
 import numpy as np
 
 
-from .model import BeamSignals, Inputs, Kinematics, Model, State, coupling_C
+from .model import BeamSignals, Inputs, Kinematics, Model, State, coupling_C, measurement_values
 
 
 # =====================================================================================================
@@ -140,6 +140,12 @@ def controller_none(model: Model, st: State, sig: BeamSignals, kin: Kinematics) 
     return Inputs(0.0, 0.0, 0.0, 0.0, 0.0, _NO_WEIGHTS)
 
 
+def controller_linear(model: Model, st: State, sig: BeamSignals, kin: Kinematics) -> Inputs:
+    """The [linear] section's law on the measurement vector (flexarm.plants.linear_law; â reported as 0)."""
+    u, dx = model.linear.evaluate(measurement_values(model, st, sig, kin), st.W)
+    return Inputs(float(u[0]), float(u[1]), float(u[2]), float(u[3]), 0.0, dx)
+
+
 CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]] = {
     "rbf": controller_rbf,
     "boundary": controller_boundary,
@@ -147,6 +153,7 @@ CONTROLLERS: Dict[str, Callable[[Model, State, BeamSignals, Kinematics], Inputs]
     "identifier": controller_identifier,
     "pd": controller_pd,
     "none": controller_none,
+    "linear": controller_linear,
 }
 
 

@@ -105,6 +105,8 @@ class Model:
     # layout
     npos: int
     n_state: int
+    # "linear": the law of the [linear] section (flexarm.plants.linear_law), else None
+    linear: Any = None
 
 
 def _derived(cfg: Any, name: str) -> Any:
@@ -465,6 +467,25 @@ def kinematics(model: Model, st: State) -> Kinematics:
     return Kinematics(z1E_dot=z1, z2E_dot=z2E_dot(model, st, z1),
                       a=effective_mass(model, st.theta2),
                       a_dot=effective_mass_rate(model, st.theta2, st.dtheta2))
+
+
+#: The measurement vector a law from outside the core reads, in the core's order (tests check the
+#: two agree: flexarm._core.MEASUREMENTS).
+MEASUREMENTS = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
+                "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL", "u2pppL", "u2ppp0",
+                "I1", "I2", "b1", "b2", "a", "a_dot")
+
+
+def measurement_values(model: Model, st: State, sig: "BeamSignals", kin: Kinematics) -> np.ndarray:
+    """The measurement vector of :data:`MEASUREMENTS` from a state's signals (step reference: ė = θ̇)."""
+    c2 = math.cos(st.theta2)
+    values = dict(theta1=st.theta1, theta2=st.theta2, dtheta1=st.dtheta1, dtheta2=st.dtheta2,
+                  e1=st.theta1 - model.theta1d, e2=st.theta2 - model.theta2d, de1=st.dtheta1, de2=st.dtheta2,
+                  u1E=float(st.u1[-1]), u2E=float(st.u2[-1]), z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot,
+                  u1pp0=sig.u1pp_0, u1ppL=sig.u1pp_L, u1pppL=sig.u1ppp_L, u2pp0=sig.u2pp_0,
+                  u2ppL=sig.u2pp_L, u2pppL=sig.u2ppp_L, u2ppp0=sig.u2ppp_0, I1=st.I1, I2=st.I2,
+                  b1=c2 * st.I1, b2=c2 * st.I2, a=kin.a, a_dot=kin.a_dot)
+    return np.array([values[name] for name in MEASUREMENTS])
 
 
 # =====================================================================================================

@@ -14,10 +14,11 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 
 
+from ..linear_law import LinearLaw
 from .laws import CONTROLLER_KINDS, controller_inputs
 from .model import (TIP_MOMENTS, BeamSignals, Inputs, Kinematics, Model, State, _derived, _disturbance_channels,
-                    _lumped_mass_weights, _trapezoid_weights, beam_signals, coupling_C, curvature, kinematics, loads,
-                    unpack_state)
+                    MEASUREMENTS, _lumped_mass_weights, _trapezoid_weights, beam_signals, coupling_C, curvature,
+                    kinematics, loads, measurement_values, unpack_state)
 
 
 def build_model(cfg: Any) -> Model:
@@ -40,8 +41,15 @@ def build_model(cfg: Any) -> Model:
         raise ValueError(f"controller: expected centers of shape ({n_neurons}, 6) and sigma of shape "
                          f"({n_neurons},), got {centers.shape} and {sigma.shape}")
     adapt_both = getattr(c, "adapt", "both") == "both"
+    linear: Optional[LinearLaw] = None
+    if c.kind == "linear":
+        section: Any = getattr(cfg, "linear", None)
+        section = section.to_dict() if hasattr(section, "to_dict") else dict(section or {})
+        linear = LinearLaw.from_section(section, MEASUREMENTS, 4)
     if c.kind == "rbf":
         x0 = W0
+    elif linear is not None:
+        x0 = linear.x0
     elif c.kind == "adaptive":
         x0 = np.array([c.m2_hat, c.mt_hat] if adapt_both else [c.mt_hat], dtype=float)
     elif c.kind == "identifier":
@@ -80,7 +88,7 @@ def build_model(cfg: Any) -> Model:
         mt_max=float(c.mt_max), adapt_both=adapt_both, m2_min=float(c.m2_min),
         id_lambda=float(getattr(c, "id_lambda", 0.2)), id_p0=float(getattr(c, "id_p0", 1e5)),
         id_forget=float(getattr(c, "id_forget", 0.0)), id_rate=float(getattr(c, "id_rate", 200.0)),
-        x0=x0, K=K,
+        x0=x0, K=K, linear=linear,
         N1=N1, N2=N2, h1=h1, h2=h2, x1=h1 * np.arange(N1 + 1), x2=h2 * np.arange(N2 + 1),
         shape1=shape1, shape2=shape2, loaded2=loaded2,
         npos=npos, n_state=n_state)
@@ -182,26 +190,10 @@ def inputs(model: Model, y: np.ndarray) -> Dict[str, float]:
                 z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot)
 
 
-#: The measurement vector a law from outside the core reads, in the core's order (tests check the
-#: two agree: flexarm._core.MEASUREMENTS).
-MEASUREMENTS = ("theta1", "theta2", "dtheta1", "dtheta2", "e1", "e2", "de1", "de2", "u1E", "u2E",
-                "z1E_dot", "z2E_dot", "u1pp0", "u1ppL", "u1pppL", "u2pp0", "u2ppL", "u2pppL", "u2ppp0",
-                "I1", "I2", "b1", "b2", "a", "a_dot")
-
-
 def measurements(model: Model, y: np.ndarray) -> np.ndarray:
     """The measurement vector of :data:`MEASUREMENTS` at a state (step reference: ė = θ̇)."""
     st = unpack_state(model, y)
-    sig = beam_signals(model, st)
-    kin = kinematics(model, st)
-    c2 = math.cos(st.theta2)
-    values = dict(theta1=st.theta1, theta2=st.theta2, dtheta1=st.dtheta1, dtheta2=st.dtheta2,
-                  e1=st.theta1 - model.theta1d, e2=st.theta2 - model.theta2d, de1=st.dtheta1, de2=st.dtheta2,
-                  u1E=float(st.u1[-1]), u2E=float(st.u2[-1]), z1E_dot=kin.z1E_dot, z2E_dot=kin.z2E_dot,
-                  u1pp0=sig.u1pp_0, u1ppL=sig.u1pp_L, u1pppL=sig.u1ppp_L, u2pp0=sig.u2pp_0,
-                  u2ppL=sig.u2pp_L, u2pppL=sig.u2ppp_L, u2ppp0=sig.u2ppp_0, I1=st.I1, I2=st.I2,
-                  b1=c2 * st.I1, b2=c2 * st.I2, a=kin.a, a_dot=kin.a_dot)
-    return np.array([values[name] for name in MEASUREMENTS])
+    return measurement_values(model, st, beam_signals(model, st), kinematics(model, st))
 
 
 # =====================================================================================================

@@ -231,3 +231,18 @@ def test_the_single_link_study_compares_three_laws(tmp_path):
     # the tip feedback takes the vibration out that the hub PD alone leaves (RMS over the last second)
     assert np.sqrt(np.mean(runs["classical"].tip[after] ** 2)) < 0.5 * np.sqrt(np.mean(runs["pd"].tip[after] ** 2))
     assert abs(runs["adaptive"].m_hat[-1] - 0.5) < 0.01
+
+
+def test_linear_design_writes_its_figure_table_and_law(tmp_path):
+    pytest.importorskip("control")
+    proc = run("linear_design.py", "--duration", "1.0", "--out", "ld", cwd=tmp_path)
+    out = tmp_path / "ld"
+    assert "reduced model: 14 of 50 states" in proc.stdout and "| metric | LQG |" in proc.stdout
+    assert (out / "linear_design.png").stat().st_size > 30_000
+    cfg = flexarm.Config.load(str(out / "lqg.toml"))
+    assert cfg.controller.kind == "linear" and len(cfg.linear.A) == 14
+    from flexarm.control import linear_law
+
+    assert linear_law(str(out / "lqg_law.npz"))["linear.A"] == [list(r) for r in cfg.linear.A]
+    res = flexarm.Results.load(str(out / "runs" / "lqg.npz"))
+    assert res.W.shape[1] == 14 and res.t[-1] == pytest.approx(1.0)

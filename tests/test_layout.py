@@ -33,7 +33,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("configuration fields and common sections", ("flexarm.config_fields", "flexarm.config_sections")),
     ("plants: their sections, models, laws and integrators", ("flexarm.plants", "flexarm.plants.*")),
     ("configuration", ("flexarm.config",)),
-    ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.controllers")),
+    ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.control.linear", "flexarm.controllers")),
     ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.envs", "flexarm.envs")),

@@ -194,7 +194,7 @@ class LinearModel:
             import control
         except ImportError as err:
             raise ImportError("LinearModel.to_control needs python-control: pip install control "
-                              "(or pip install flexarm[control])") from err
+                              "(or pip install '.[control]' in the source tree)") from err
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.inputs),
                           outputs=list(self.outputs), name=f"flexarm_{self.plant}")
 

@@ -120,7 +120,7 @@ def figure(m: LinearModel, reduced: Tuple[np.ndarray, ...], runs: Dict[str, Any]
     for name, res in runs.items():
         c, ls = styles[name]
         axes[0].plot(res.t, res.theta[:, 0], color=c, ls=ls, label=f"{labels[name]}: θ1")
-        axes[0].plot(res.t, res.theta[:, 1], color=c, ls=ls, alpha=0.6, label=f"θ2")
+        axes[0].plot(res.t, res.theta[:, 1], color=c, ls=ls, alpha=0.6, label="θ2")
         axes[1].plot(res.t, 1e3 * res.tip[:, 1], color=c, ls=ls, lw=0.9, label=labels[name])
         axes[2].plot(res.t, res.f[:, 1], color=c, ls=ls, lw=0.9)
     axes[0].set(ylabel="joint angles (rad)", title="nonlinear runs: the arm from rest to its targets")

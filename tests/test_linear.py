@@ -282,7 +282,11 @@ def test_python_law_closed_loop():
     ({"u": [1.0, 2.0]}, r"u = \[1.0, 2.0\] is not valid: expected 4 finite numbers"),
     ({"u": [1.0, 2.0, np.nan, 0.0]}, "expected 4 finite numbers"),
     ({"at": np.zeros(3)}, r"at has shape \(3,\)"),
-    ({"t": float("inf")}, "t = inf is out of range"),
+    ({"t": float("inf")}, "t = inf is not valid"),
+    ({"t": "1"}, "t = .1. is not valid"),
+    ({"outputs": ["u2E", "u2E"]}, "given twice"),
+    ({"outputs": ["a"]}, "an oracle"),
+    ({"at": np.full(52, 1e300)}, "non-finite entries at this operating point"),
     ({"outputs": ["u3E"]}, r"outputs 'u3E' not known for plant.kind = 'two_link'"),
 ])
 def test_bad_input(kwargs, match):
@@ -325,3 +329,60 @@ def test_bode_figure():
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+def _toy(A):
+    n = len(A)
+    return LinearModel(A=np.array(A, dtype=float), B=np.eye(n)[:, :1], C=np.eye(n)[:1], D=np.zeros((1, 1)),
+                       x0=np.zeros(n), u0=np.zeros(1), y0=np.zeros(1), t0=0.0,
+                       states=tuple(f"x{i}" for i in range(n)), inputs=("u",), outputs=("y",), input_units=("-",),
+                       output_units=("-",), plant="two_link")
+
+
+@pytest.mark.parametrize("A", [[[1.0, 1.0], [3.0, -1.0]], [[1.0, 2.0], [0.0, -1.0]], [[0.0, 1.0], [-4.0, 1.0]]])
+def test_frequency_response_with_unit_or_zero_diagonal_entries(A):
+    """jωI - A keeps its diagonal whatever A's diagonal holds (an entry 1.0 made I - A drop it)."""
+    m = _toy(A)
+    w = np.array([0.5, 2.0, 3.0])
+    H = m.frequency_response(w)[0, 0]
+    ref = [np.linalg.solve(1j * wk * np.eye(2) - m.A, m.B)[0, 0] for wk in w]
+    assert np.allclose(H, ref, rtol=1e-12, atol=0)
+
+
+def test_the_model_is_a_value_and_bad_queries_are_refused():
+    m = linearize(paper(**{"grid.dx": 0.1}))
+    with pytest.raises(ValueError):
+        m.A[0, 0] = 1.0  # read-only
+    with pytest.raises(TypeError, match="give the states to remove"):
+        m.remove_states(None)
+    with pytest.raises(ValueError, match="no input given"):
+        m.select(inputs=[])
+    with pytest.raises(ValueError, match="given twice"):
+        m.select(outputs=["u2E", "u2E"])
+    with pytest.raises(TypeError, match="expected a name or a list of names"):
+        m.select(inputs=0)
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        m.select("tau1", "theta1").frequency_response(1e-300)  # the free joints' poles at 0
+    with pytest.raises(TypeError, match="disturbances = 'no'"):
+        linearize(paper(), disturbances="no")
+
+
+def test_at_may_be_the_configurations_own_simulator_state():
+    cfg = paper()
+    state = flexarm.Simulator(cfg).state  # with the rbf law's six weights
+    m = linearize(cfg, at=state)
+    assert np.array_equal(m.A, linearize(cfg, at=state[:52]).A) and np.array_equal(m.x0, state[:52])
+    with pytest.raises(ValueError, match=r"expected a state of 52 entries \(the plant's 52\)"):
+        linearize(cfg, at=np.zeros(57))
+
+
+def test_bode_refuses_what_it_cannot_draw():
+    from flexarm import plot
+
+    m = linearize(single())
+    with pytest.raises(ValueError, match="no input given"):
+        plot.bode(m, inputs=[])
+    with pytest.raises(TypeError, match="hz = 'no'"):
+        plot.bode(m, "tau", "wL", hz="no")
+    with pytest.raises(ValueError, match="increasing"):
+        plot.bode(m, "tau", "wL", omega=[10.0, 1.0])

@@ -198,13 +198,13 @@ def test_linear_law_from_python_control_names_and_npz(tmp_path):
     ({"linear.measurements": ["e1", "a"], "linear.D": [[0.0, 0.0]] * 4},
      r"linear.measurements\[1\] = 'a' is out of range: expected one of the measurements of plant.kind = 'two_link'"),
     ({"linear.measurements": ["e1", "e1"]}, r"linear.measurements\[1\] = 'e1' appears twice"),
-    ({"linear.measurements": ["e1"], "linear.D": [[1.0], [2.0]]}, r"linear.D = 2 rows is out of range: expected 4 x 1"),
+    ({"linear.measurements": ["e1"], "linear.D": [[1.0], [2.0]]}, r"linear.D has 2 rows: expected 4 x 1 \(4 inputs \(tau1, tau2, f1, f2\)"),
     ({"linear.measurements": ["e1"], "linear.D": [[1.0], [2.0, 3.0]]}, r"linear.D\[1\] = \[2.0, 3.0\] has 2 entries"),
     ({"linear.measurements": ["e1"], "linear.D": [[float("nan")]] * 4}, r"linear.D\[0\]\[0\]"),
     ({"linear.measurements": ["e1"], "linear.A": [[1.0, 0.0]], "linear.B": [[1.0]], "linear.C": [[1.0]] * 4},
      r"linear.A"),
-    ({"linear.measurements": ["e1"], "linear.A": [[-1.0]], "linear.C": [[1.0]] * 4}, r"linear.B = 0 rows"),
-    ({"linear.measurements": ["e1"], "linear.D": [[1.0]] * 4, "linear.u_op": [1.0]}, r"linear.u_op = 1 entries"),
+    ({"linear.measurements": ["e1"], "linear.A": [[-1.0]], "linear.C": [[1.0]] * 4}, r"linear.B has 0 rows: expected 1 x 1"),
+    ({"linear.measurements": ["e1"], "linear.D": [[1.0]] * 4, "linear.u_op": [1.0]}, r"linear.u_op has 1 entries: expected 4"),
     ({"linear.measurements": "e1"}, r"linear.measurements = 'e1' has the wrong type"),
 ])
 def test_bad_linear_sections_name_the_field(fields, match):
@@ -235,3 +235,48 @@ def test_linear_law_helper_errors():
         linear_law(K=[[1.0]], measurements=["e1"])
     with pytest.raises(TypeError, match="expected a python-control or scipy.signal StateSpace"):
         linear_law(3.0)
+
+
+def test_linear_law_never_reshapes_a_matrix_and_refuses_doubles(tmp_path):
+    with pytest.raises(ValueError, match=r"D has shape \(3, 2\): expected 2 x 3"):
+        linear_law(D=[[1, 2], [3, 4], [5, 6]], measurements=["e1", "e2", "de1"], inputs=["tau1", "tau2"])
+    with pytest.raises(ValueError, match="'tau1' given twice"):
+        linear_law(D=[[1.0], [2.0]], measurements=["e1"], inputs=["tau1", "tau1"])
+    assert linear_law(D=[[-1.0]], measurements="e1", inputs="tau1")["linear.measurements"] == ["e1"]
+    with pytest.raises(ValueError, match="A is given without B and C"):
+        linear_law(A=[[-1.0]], measurements=["e1"])
+    with pytest.raises(ValueError, match="neither A nor D given"):
+        linear_law(measurements=["e1"])
+    with pytest.raises(ValueError, match=r"D = \[\['a'\]\] is not valid: expected real numbers"):
+        linear_law(D=[["a"]], measurements=["e1"], inputs=["tau1"])
+    with pytest.raises(ValueError, match="u_op holds non-finite entries"):
+        linear_law(D=[[1.0]], measurements=["e1"], inputs=["tau1"], u_op=[float("nan")])
+    with pytest.raises(TypeError, match="at has the wrong type"):
+        linear_law(D=[[1.0]], measurements=["e1"], inputs=["tau1"], at=5)
+    with pytest.raises(ValueError, match="unknown entries 'E'"):
+        linear_law({"D": [[1.0]], "E": 1, "measurements": ["e1"], "inputs": ["tau1"]})
+    with pytest.raises(ValueError, match="A has 1001 states: expected at most 1000"):
+        linear_law(A=np.eye(1001), B=np.zeros((1001, 1)), C=np.zeros((4, 1001)), measurements=["e1"])
+    bad = tmp_path / "garbage.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="garbage.npz: not a linear law's .npz file"):
+        linear_law(str(bad))
+
+
+def test_save_linear_law_knows_the_plant_by_its_inputs(tmp_path):
+    law = linear_law(D=[[-20.0, -5.0], [0.0, 0.0]], measurements=["e", "de"], plant="single_link")
+    path = str(tmp_path / "sl.npz")
+    save_linear_law(path, law)  # two input rows: the single link's
+    assert linear_law(path) == law
+    cfg = paper(**{"plant.kind": "single_link", **linear_law(path)})
+    assert cfg.linear.D == ((-20.0, -5.0), (0.0, 0.0))
+    with pytest.raises(ValueError, match="the law has 2 input rows: plant.kind = 'two_link' has 4 inputs"):
+        save_linear_law(path, law, plant="two_link")
+    with pytest.raises(ValueError, match="law lacks linear.A"):
+        save_linear_law(path, {"linear.D": []})
+
+
+def test_a_linear_law_of_more_than_1000_states_is_refused():
+    n = 1001
+    with pytest.raises(ConfigError, match="linear.A has 1001 rows: expected at most 1000 states"):
+        paper(**{"controller.kind": "linear", "linear.measurements": ["e1"], "linear.A": np.eye(n).tolist()})

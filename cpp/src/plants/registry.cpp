@@ -73,25 +73,30 @@ LawInfo linear_law() {
           }};
 }
 
+/// The most states a linear law may have (as for a law from outside the core).
+constexpr size_t kMaxLinearStates = 1000;
+
 std::string shape(size_t rows, size_t cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
 
 /// A matrix field of [linear]: rows x cols of finite numbers, or empty when it may be (zero).
 void check_matrix(const std::string& field, const std::vector<std::vector<double>>& m, size_t rows, size_t cols,
                   bool may_be_empty, const std::string& why) {
-  using check::fail;
   if (m.empty() && (may_be_empty || rows == 0 || cols == 0)) return;
   if (m.size() != rows)
-    fail(field, shape(rows, cols) + " (" + why + ")", std::to_string(m.size()) + " rows");
+    throw ConfigError(field + " has " + std::to_string(m.size()) + " rows: expected " + shape(rows, cols) + " (" + why +
+                      ")");
   for (size_t i = 0; i < m.size(); ++i) {
     if (m[i].size() != cols)
-      fail(field + "[" + std::to_string(i) + "]", std::to_string(cols) + " entries (" + why + ")",
-           std::to_string(m[i].size()) + " entries");
+      throw ConfigError(field + "[" + std::to_string(i) + "] has " + std::to_string(m[i].size()) +
+                        " entries: expected " + std::to_string(cols) + " (" + why + ")");
     for (size_t j = 0; j < cols; ++j) check::finite(field + "[" + std::to_string(i) + "][" + std::to_string(j) + "]", m[i][j]);
   }
 }
 void check_vector(const std::string& field, const std::vector<double>& v, size_t n, const std::string& why) {
   if (v.empty()) return;
-  if (v.size() != n) check::fail(field, std::to_string(n) + " entries (" + why + ") or [] (zeros)", std::to_string(v.size()) + " entries");
+  if (v.size() != n)
+    throw ConfigError(field + " has " + std::to_string(v.size()) + " entries: expected " + std::to_string(n) + " (" +
+                      why + ") or [] (zeros)");
   for (size_t i = 0; i < n; ++i) check::finite(field + "[" + std::to_string(i) + "]", v[i]);
 }
 
@@ -116,6 +121,9 @@ void check_linear(const Config& cfg) {
         check::fail("linear.measurements[" + std::to_string(j) + "]", "names that appear once", "'" + m + "' again");
   }
   const size_t nx = p.A.size(), nm = p.measurements.size(), nu = s.inputs.size();
+  if (nx > kMaxLinearStates)
+    throw ConfigError("linear.A has " + std::to_string(nx) + " rows: expected at most " +
+                      std::to_string(kMaxLinearStates) + " states (reduce the controller first)");
   std::string inputs;
   for (const InputInfo& i : s.inputs) inputs += (inputs.empty() ? "" : ", ") + std::string(i.name);
   if (nx > 0) check_matrix("linear.A", p.A, nx, nx, false, "square: nx = " + std::to_string(nx) + " states");

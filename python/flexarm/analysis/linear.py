@@ -29,6 +29,7 @@ without some states (e.g. the joints of a locked arm); ``.poles()`` the eigenval
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
@@ -49,7 +50,23 @@ def _names(value: Names) -> Optional[Tuple[str, ...]]:
         return None
     if isinstance(value, str):
         return (value,)
-    return tuple(value)
+    try:
+        return tuple(value)
+    except TypeError:
+        raise TypeError(f"{value!r} has the wrong type ({type(value).__name__}): expected a name or a list of "
+                        "names") from None
+
+
+def _check_names(names: Tuple[str, ...], what: str) -> None:
+    """Names are strings, each at most once, at least one."""
+    if not names:
+        raise ValueError(f"no {what} given: expected at least one name")
+    for n in names:
+        if not isinstance(n, str):
+            raise TypeError(f"{what} {n!r} has the wrong type ({type(n).__name__}): expected a name (string)")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"{what} {', '.join(map(repr, twice))} given twice: expected each name once")
 
 
 @dataclass(frozen=True)
@@ -77,6 +94,12 @@ class LinearModel:
     law: Optional[str] = None
     info: Dict[str, Any] = field(default_factory=dict, repr=False)
 
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "C", "D", "x0", "u0", "y0"):  # read-only copies: the model is a value
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
     def __repr__(self) -> str:
         loop = f"closed with {self.law!r}" if self.law else "open loop"
         return (f"LinearModel({self.plant}, {loop}: {len(self.states)} states, inputs {', '.join(self.inputs)}; "
@@ -88,6 +111,7 @@ class LinearModel:
         wanted = _names(names)
         if wanted is None:
             return np.arange(len(have))
+        _check_names(wanted, what)
         missing = [n for n in wanted if n not in have]
         if missing:
             raise ValueError(f"{what} {', '.join(map(repr, missing))} not in this model: expected some of "
@@ -109,6 +133,8 @@ class LinearModel:
         """The model without the named states (their rows and columns removed: held at the operating
         point).  E.g. the joint angles and rates of an arm whose joints are locked (a huge hub inertia:
         ``plant.Jh``, ``plant.Jm1``, …), whose remaining modes are then the clamped links'."""
+        if names is None:
+            raise TypeError("remove_states(names): give the states to remove (names of LinearModel.states)")
         drop = self._index(names, self.states, "state")
         keep = np.setdiff1d(np.arange(len(self.states)), drop)
         return LinearModel(A=self.A[np.ix_(keep, keep)], B=self.B[keep, :], C=self.C[:, keep], D=self.D,
@@ -141,25 +167,28 @@ class LinearModel:
                              "a number or a 1-d array")
         sub = self.select(inputs, outputs)
         n = sub.A.shape[0]
-        # jωI - A in compressed columns with its diagonal stored: per frequency only the diagonal's values
-        # change (no sparse arithmetic), then one LU (COLAMD ordering)
-        M = sparse.csc_matrix(sparse.csc_matrix(-sub.A.astype(complex)) + sparse.identity(n, dtype=complex,
-                                                                                            format="csc"))
-        M.sort_indices()
-        diag = np.array([M.indptr[j] + int(np.searchsorted(M.indices[M.indptr[j]:M.indptr[j + 1]], j))
-                         for j in range(n)], dtype=np.int64)
-        base = M.data.copy()
-        base[diag] -= 1.0
+        # jωI - A in compressed columns on the pattern of A plus the diagonal (always stored, whatever the
+        # values): per frequency only the diagonal's values change, then one LU (COLAMD ordering)
+        pattern = sparse.csc_matrix((sub.A != 0) | np.eye(n, dtype=bool))
+        pattern.sort_indices()
+        cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
+        rows = pattern.indices
+        base = -sub.A[rows, cols].astype(complex)
+        diag = np.flatnonzero(rows == cols)
+        M = sparse.csc_matrix((base.copy(), rows, pattern.indptr), shape=(n, n))
         B = sub.B.astype(complex)
         H = np.empty((len(sub.outputs), len(sub.inputs), w.size), dtype=complex)
         for k, wk in enumerate(w):
             M.data[:] = base
             M.data[diag] += 1j * wk
             try:
-                X = splu(M, permc_spec="COLAMD").solve(B)
+                X = splu(M, permc_spec="COLAMD").solve(B) if n else np.zeros((0, B.shape[1]), dtype=complex)
             except RuntimeError as err:  # "Factor is exactly singular"
                 raise np.linalg.LinAlgError(f"jωI - A is singular at omega = {wk:g} rad/s (a pole of the "
                                             "model on the imaginary axis, e.g. a free joint at ω = 0)") from err
+            if not np.all(np.isfinite(X)):
+                raise np.linalg.LinAlgError(f"jωI - A is numerically singular at omega = {wk:g} rad/s (a pole of "
+                                            "the model at or near the imaginary axis, e.g. a free joint near ω = 0)")
             H[:, :, k] = sub.C @ X + sub.D
         if not xarray:
             return H
@@ -258,27 +287,33 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
     kind = config.plant.kind
     schema = _core.PLANTS[kind]
     n = sim.n_state if closed else sim.layout["W"].start  # the plant's states, then the law's
+    n_plant = sim.layout["W"].start
     if at is None:
         x0 = np.array(sim.state, dtype=float)  # the law's state as it is (a new simulator: its initial one)
-        x0[:sim.layout["W"].start] = 0.0
+        x0[:n_plant] = 0.0
         x0[sim.layout["theta"]] = get_plant(kind).targets(config)
     else:
-        x0 = np.array(at, dtype=float)
-        if x0.ndim != 1 or x0.size not in (sim.n_state, sim.layout["W"].start):
-            raise ValueError(f"at has shape {x0.shape}: expected a state of {sim.n_state} entries "
-                             f"(Simulator.n_state) or the plant's {sim.layout['W'].start}")
+        x0 = _real_array("at", at)
+        sizes = sorted({sim.n_state, n_plant})
+        if x0.ndim != 1 or x0.size not in sizes:
+            raise ValueError(f"at has shape {x0.shape}: expected a state of "
+                             f"{' or '.join(map(str, sizes))} entries (the plant's {n_plant}"
+                             + (f", or with the law's {sim.n_state - n_plant}" if sim.n_state != n_plant else "")
+                             + ")")
         if x0.size != sim.n_state:
             x0 = np.concatenate([x0, np.array(sim.state, dtype=float)[sim.layout["W"]]])
         if not np.all(np.isfinite(x0)):
             raise ValueError("at holds non-finite values: expected a finite state")
     if t is None:
         t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+    if isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
+        raise ValueError(f"t = {t!r} is not valid: expected a finite time (s)")
     t = float(t)
-    if not math.isfinite(t):
-        raise ValueError(f"t = {t!r} is out of range: expected a finite time (s)")
+    if not isinstance(disturbances, (bool, np.bool_)):
+        raise TypeError(f"disturbances = {disturbances!r} has the wrong type: expected True or False")
     inputs = tuple(i[0] for i in schema["inputs"])
     units = tuple(i[1] for i in schema["inputs"])
-    u0 = np.zeros(len(inputs)) if u is None else np.array(u, dtype=float)
+    u0 = np.zeros(len(inputs)) if u is None else _real_array("u", u)
     if u0.shape != (len(inputs),) or not np.all(np.isfinite(u0)):
         raise ValueError(f"u = {u!r} is not valid: expected {len(inputs)} finite numbers "
                          f"({', '.join(f'{a} ({b})' for a, b in zip(inputs, units))})")
@@ -292,6 +327,12 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
     meas_names = tuple(m[0] for m in published)
     if wanted is None:
         wanted = meas_names
+    _check_names(wanted, "outputs")
+    oracle = [o for o in wanted if o in [m[0] for m in schema["measurements"] if m[3]]]
+    if oracle:
+        raise ValueError(f"outputs {', '.join(map(repr, oracle))}: an oracle (the true uncertain function), not a "
+                         f"measurement a real plant has; expected measurements ({', '.join(meas_names)}) or state "
+                         "components")
     bad = [o for o in wanted if o not in meas_names and o not in states[:n]]
     if bad:
         raise ValueError(f"outputs {', '.join(map(repr, bad))} not known for plant.kind = {kind!r}: expected "
@@ -318,10 +359,15 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
 
     try:
         sim.hold(u0, mode)
-        A, errA = _central(F, x0[:n].copy(), n)
-        B, _ = _central(G, u0, n)
-        Cm, _ = _central(Y, x0[:n].copy(), keep.size)
-        y_meas = Y(x0[:n].copy())
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, by name
+            A, errA = _central(F, x0[:n].copy(), n)
+            B, _ = _central(G, u0, n)
+            Cm, _ = _central(Y, x0[:n].copy(), keep.size)
+            y_meas = Y(x0[:n].copy())
+        for name, M in (("A", A), ("B", B), ("C", Cm), ("y0", y_meas)):
+            if not np.all(np.isfinite(M)):
+                raise ValueError(f"{name} has non-finite entries at this operating point (at, t, u): the "
+                                 "right-hand side overflows there; expected an operating point of moderate size")
         extra_cols: list = []
         extra_names: list = []
         extra_units: list = []
@@ -362,6 +408,13 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
                              "step": STEP, "jacobian_error": errA / scale if scale > 0 else 0.0})
 
 
+def _real_array(name: str, value: Any) -> np.ndarray:
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"{name} = {value!r} is not valid: expected real numbers, got dtype {a.dtype}")
+    return np.array(a, dtype=float)
+
+
 def _state_unit(sim: Any, k: int) -> str:
     for name, unit in (("theta", "rad"), ("dtheta", "rad/s"), ("u1", "m"), ("u2", "m"), ("w", "m"),
                        ("v1", "m/s"), ("v2", "m/s"), ("v", "m/s")):
@@ -395,7 +448,15 @@ def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float
     if law is not None and law not in laws:
         raise ValueError(f"law = {law!r} is not valid for plant.kind = {config.kind!r}: expected None (open loop) "
                          f"or one of {', '.join(map(repr, laws))}")
-    cfg = config.replace(**{"controller.kind": law or "none", "control.period": 0.0})
+    try:
+        cfg = config.replace(**{"controller.kind": law or "none", "control.period": 0.0})
+    except ValueError as err:
+        raise type(err)(f"law = {law!r} cannot close this configuration's loop: {err}") from None
     sim = Simulator(cfg, check_stability=False)
+    if at is not None and law is None:  # a whole state of the configuration's own simulator: its plant part
+        a = np.asarray(at)
+        own = _core.controller_state_size(config.to_dict())
+        if a.ndim == 1 and own and a.size == sim.n_state + own:
+            at = a[:sim.n_state]
     return _linearize(sim, at, t, u, closed=law is not None, outputs=outputs, disturbances=disturbances,
                       law_name=law)

@@ -23,6 +23,9 @@ import numpy as np
 __all__ = ["linear_law", "save_linear_law"]
 
 _KEYS = ("A", "B", "C", "D", "x0", "m_op", "u_op")
+_NAME_KEYS = ("measurements", "inputs", "plant")
+#: The most states a linear law may have (as for a law of your own: flexarm.controllers.MAX_STATE).
+MAX_STATES = 1000
 
 
 def _labels(system: Any, which: str) -> Optional[List[str]]:
@@ -36,44 +39,76 @@ def _labels(system: Any, which: str) -> Optional[List[str]]:
     return names
 
 
-def _matrices(system: Any) -> Dict[str, np.ndarray]:
+def _load(path: Any) -> Dict[str, Any]:
+    name = os.fspath(path)
+    try:
+        with np.load(name, allow_pickle=False) as f:
+            if not hasattr(f, "files"):
+                raise ValueError("not an .npz archive")
+            return {k: np.asarray(f[k]) for k in f.files}
+    except (OSError, ValueError, EOFError, TypeError, AttributeError) as err:
+        raise ValueError(f"{name}: not a linear law's .npz file (save_linear_law writes one): {err}") from None
+
+
+def _matrices(system: Any) -> Dict[str, Any]:
     if isinstance(system, (str, os.PathLike)):
-        with np.load(os.fspath(system), allow_pickle=False) as f:
-            out: Dict[str, Any] = {k: np.asarray(f[k]) for k in f.files}
-        return out
-    if isinstance(system, dict):
-        return {k: v for k, v in system.items()}
-    for name in ("A", "B", "C", "D"):
-        if not hasattr(system, name):
-            raise TypeError(f"system has the wrong type ({type(system).__name__}): expected a python-control or "
-                            "scipy.signal StateSpace, a dict of matrices, or the path of an .npz file")
-    dt = getattr(system, "dt", None)
-    if dt not in (None, 0, False) and not (isinstance(dt, float) and dt == 0.0):
-        raise ValueError(f"system.dt = {dt!r}: a discrete-time controller cannot be the linear law, which is "
-                         "continuous; design it in continuous time (control.period > 0 samples the continuous law)")
-    return {k: np.asarray(getattr(system, k), dtype=float) for k in ("A", "B", "C", "D")}
+        mats = _load(system)
+    elif isinstance(system, dict):
+        mats = dict(system)
+    else:
+        for name in ("A", "B", "C", "D"):
+            if not hasattr(system, name):
+                raise TypeError(f"system has the wrong type ({type(system).__name__}): expected a python-control "
+                                "or scipy.signal StateSpace, a dict of matrices, or the path of an .npz file")
+        dt = getattr(system, "dt", None)
+        if dt not in (None, 0, False) and not (isinstance(dt, float) and dt == 0.0):
+            raise ValueError(f"system.dt = {dt!r}: a discrete-time controller cannot be the linear law, which is "
+                             "continuous; design it in continuous time (control.period > 0 samples the continuous "
+                             "law)")
+        return {k: getattr(system, k) for k in ("A", "B", "C", "D")}
+    unknown = [k for k in mats if k not in _KEYS + _NAME_KEYS]
+    if unknown:
+        raise ValueError(f"unknown entries {', '.join(map(repr, sorted(unknown)))} in the system: expected "
+                         f"{', '.join(_KEYS + _NAME_KEYS)}")
+    return mats
+
+
+def _name_list(what: str, value: Any) -> List[str]:
+    """A list of distinct names from a name, a sequence or a 1-d string array."""
+    if isinstance(value, str):
+        return [value]
+    a = np.asarray(value)
+    if a.ndim != 1 or (a.size and a.dtype.kind not in "US" and not all(isinstance(v, str) for v in a.tolist())):
+        raise ValueError(f"{what} = {value!r} is not valid: expected a list of names (strings)")
+    names = [str(v) for v in a.tolist()]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"{what}: {', '.join(map(repr, twice))} given twice: expected each name once")
+    return names
 
 
 def _shaped(mats: Dict[str, Any], key: str, rows: Optional[int], cols: Optional[int]) -> np.ndarray:
     """mats[key] as a float array of the expected shape (zeros if absent; cols None: a vector; rows None
-    for A: square), or a ValueError naming the matrix, the shape expected and the shape given."""
+    for A: square).  Only a vector or a number is reshaped, never a matrix of another shape."""
     if key not in mats or np.size(mats[key]) == 0:
         if rows is None:
             return np.zeros((0, 0))
         return np.zeros(rows) if cols is None else np.zeros((rows, cols))
-    a = np.asarray(mats[key], dtype=float)
+    raw = np.asarray(mats[key])
+    if raw.dtype.kind not in "iuf" or raw.dtype == bool:
+        raise ValueError(f"{key} = {mats[key]!r} is not valid: expected real numbers, got dtype {raw.dtype}")
+    a = raw.astype(float)
     if rows is None:  # A: square
-        a = np.atleast_2d(a)
-        ok = a.ndim == 2 and a.shape[0] == a.shape[1]
-        want = "square (nx x nx)"
+        ok, want = a.ndim == 2 and a.shape[0] == a.shape[1], "square (nx x nx)"
     elif cols is None:
-        a = a.reshape(-1) if a.size == rows else a
+        a = a.reshape(-1) if a.ndim <= 1 else a
         ok, want = a.shape == (rows,), f"{rows} entries"
     else:
-        a = a.reshape(rows, cols) if a.size == rows * cols and a.ndim <= 2 and rows * cols > 0 else a
+        if a.ndim <= 1 and a.size == rows * cols:  # a row or a column written flat
+            a = a.reshape(rows, cols)
         ok, want = a.shape == (rows, cols), f"{rows} x {cols}"
     if not ok:
-        raise ValueError(f"{key} has shape {a.shape}: expected {want}")
+        raise ValueError(f"{key} has shape {raw.shape}: expected {want}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{key} holds non-finite entries: expected finite numbers")
     return a
@@ -87,10 +122,11 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
 
     ``system``: a python-control or ``scipy.signal`` StateSpace (continuous), a dict of matrices, or the
     path of an ``.npz`` file (keys ``A``, ``B``, ``C``, ``D``, optionally ``x0``, ``m_op``, ``u_op``,
-    ``measurements``, ``inputs``); or None and the matrices as keywords (``D=`` alone: a static law).
-    ``measurements``, ``inputs``: the names of the system's inputs and outputs (default: its labels, or
-    the .npz file's); ``at``: a LinearModel whose operating point gives ``m_op`` and ``u_op``;
-    ``plant``: the plant kind (default: ``at``'s, else ``"two_link"``), whose inputs order the rows.
+    ``measurements``, ``inputs``, ``plant``); or None and the matrices as keywords (``D=`` alone: a static
+    law; ``A=`` needs ``B=`` and ``C=``).  ``measurements``, ``inputs``: the names of the system's inputs
+    and outputs (default: its labels, or the .npz file's; without names the outputs are the plant's
+    inputs in its order); ``at``: a LinearModel whose operating point gives ``m_op`` and ``u_op``;
+    ``plant``: the plant kind (default: ``at``'s, the file's, else ``"two_link"``).
     """
     from .. import _core
 
@@ -100,72 +136,97 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
         raise TypeError(f"linear_law() got unexpected keyword {', '.join(map(repr, unknown))}: expected "
                         f"{', '.join(_KEYS)}, measurements, inputs, at, plant")
     mats.update({k: v for k, v in matrices.items() if v is not None})
-    if measurements is None:
-        measurements = ([str(n) for n in mats.pop("measurements")] if "measurements" in mats
-                        else _labels(system, "input"))
-    else:
-        mats.pop("measurements", None)
-    if inputs is None:
-        inputs = [str(n) for n in mats.pop("inputs")] if "inputs" in mats else _labels(system, "output")
-    else:
-        mats.pop("inputs", None)
+    if at is not None and not all(hasattr(at, k) for k in ("plant", "outputs", "y0", "inputs", "u0")):
+        raise TypeError(f"at has the wrong type ({type(at).__name__}): expected a flexarm.analysis.LinearModel "
+                        "(its operating point)")
     stored = mats.pop("plant", None)
-    kind = plant or (at.plant if at is not None else (str(stored) if stored is not None else "two_link"))
+    kind = plant or (at.plant if at is not None else (str(np.asarray(stored)) if stored is not None else "two_link"))
     if kind not in _core.PLANTS:
         raise ValueError(f"plant = {kind!r} is not valid: expected one of {', '.join(map(repr, _core.PLANTS))}")
     plant_inputs = [i[0] for i in _core.PLANTS[kind]["inputs"]]
-    if measurements is None:
+    read = measurements if measurements is not None else mats.get("measurements", _labels(system, "input"))
+    drive = inputs if inputs is not None else mats.get("inputs", _labels(system, "output"))
+    mats.pop("measurements", None)
+    mats.pop("inputs", None)
+    if read is None:
         raise ValueError("the system's inputs have no names: give measurements=[...] (the plant's measurement "
                          "names the law reads, in the order of the system's inputs)")
-    measurements = list(measurements)
-    inputs = list(plant_inputs if inputs is None else inputs)
-    bad = [n for n in inputs if n not in plant_inputs]
+    names = _name_list("measurements", read)
+    outs = _name_list("inputs", drive) if drive is not None else list(plant_inputs)
+    bad = [n for n in outs if n not in plant_inputs]
     if bad:
         raise ValueError(f"inputs {', '.join(map(repr, bad))} are not inputs of plant.kind = {kind!r}: expected some "
                          f"of {', '.join(plant_inputs)}")
-    nm, nu = len(measurements), len(inputs)
+    nm, nu = len(names), len(outs)
     A = _shaped(mats, "A", None, None)
     nx = A.shape[0]
+    if nx > MAX_STATES:
+        raise ValueError(f"A has {nx} states: expected at most {MAX_STATES} (reduce the controller first, e.g. "
+                         "control.balred or a modal truncation)")
+    if nx and ("B" not in mats or "C" not in mats):
+        raise ValueError("A is given without " + " and ".join(k for k in ("B", "C") if k not in mats)
+                         + ": a dynamic law needs A, B and C")
+    if not nx and "D" not in mats:
+        raise ValueError("neither A nor D given: a static law needs D (inputs x measurements), a dynamic one A, B, C")
+    def fitted(key: str, rows: int, cols: int) -> np.ndarray:
+        try:
+            return _shaped(mats, key, rows, cols)
+        except ValueError as err:
+            if drive is None and rows == nu and "shape" in str(err):
+                raise ValueError(f"{err} (the system's outputs have no names, so they were taken as all the plant's "
+                                 f"inputs {', '.join(plant_inputs)}: give inputs=[...])") from None
+            raise
     B = _shaped(mats, "B", nx, nm)
-    C = _shaped(mats, "C", nu, nx)
-    D = _shaped(mats, "D", nu, nm)
-    rows = [plant_inputs.index(n) for n in inputs]
+    C = fitted("C", nu, nx)
+    D = fitted("D", nu, nm)
+    rows = [plant_inputs.index(n) for n in outs]
     C_full, D_full = np.zeros((len(plant_inputs), nx)), np.zeros((len(plant_inputs), nm))
     C_full[rows], D_full[rows] = C, D
     u_op = np.zeros(len(plant_inputs))
     m_op = np.zeros(nm)
     if at is not None:
-        missing = [n for n in measurements if n not in at.outputs]
+        missing = [n for n in names if n not in at.outputs]
         if missing:
-            raise ValueError(f"at has no output {', '.join(map(repr, missing))}: linearize with these outputs")
-        m_op = np.array([at.y0[at.outputs.index(n)] for n in measurements])
-        u_op = np.array([at.u0[at.inputs.index(n)] for n in plant_inputs])
+            raise ValueError(f"at has no output {', '.join(map(repr, missing))}: linearize with these outputs "
+                             "(outputs=[...]) to take the operating point from it")
+        m_op = np.array([at.y0[at.outputs.index(n)] for n in names])
+        u_op = np.array([at.u0[at.inputs.index(n)] if n in at.inputs else 0.0 for n in plant_inputs])
     if "m_op" in mats:
         m_op = _shaped(mats, "m_op", nm, None)
     if "u_op" in mats:
-        given = np.asarray(mats["u_op"], dtype=float).reshape(-1)
+        given = np.asarray(mats["u_op"])
         if given.size == len(plant_inputs):
-            u_op = given
-        elif given.size == nu:
-            u_op[rows] = given
+            u_op = _shaped(mats, "u_op", len(plant_inputs), None)
         else:
-            raise ValueError(f"u_op has {given.size} entries: expected {nu} (the system's outputs) or "
-                             f"{len(plant_inputs)} (the plant's inputs {', '.join(plant_inputs)})")
+            u_op[rows] = _shaped(mats, "u_op", nu, None)
     x0 = _shaped(mats, "x0", nx, None) if "x0" in mats else np.zeros(nx)
-    out: Dict[str, Any] = {"controller.kind": "linear", "linear.measurements": measurements,
-                           "linear.A": A.tolist(), "linear.B": B.tolist(), "linear.C": C_full.tolist(),
-                           "linear.D": D_full.tolist() if nm else [], "linear.x0": x0.tolist(),
-                           "linear.m_op": m_op.tolist(), "linear.u_op": u_op.tolist()}
-    if nx == 0:
-        out["linear.B"], out["linear.C"] = [], []
+    out: Dict[str, Any] = {"controller.kind": "linear", "linear.measurements": names,
+                           "linear.A": A.tolist(), "linear.B": B.tolist() if nx else [],
+                           "linear.C": C_full.tolist() if nx else [], "linear.D": D_full.tolist(),
+                           "linear.x0": x0.tolist(), "linear.m_op": m_op.tolist(), "linear.u_op": u_op.tolist()}
     return out
 
 
-def save_linear_law(path: str, law: Dict[str, Any], plant: str = "two_link") -> None:
-    """Write the changes :func:`linear_law` returned (for a configuration of plant ``plant``) as an
-    ``.npz`` file that ``linear_law(path)`` reads back."""
+def save_linear_law(path: str, law: Dict[str, Any], plant: Optional[str] = None) -> None:
+    """Write the changes :func:`linear_law` returned as an ``.npz`` file that ``linear_law(path)`` reads
+    back; ``plant``: the plant the law is for (default: the plant whose number of inputs the law's rows
+    have)."""
     from .. import _core
 
+    missing = [f"linear.{k}" for k in _KEYS + ("measurements",) if f"linear.{k}" not in law]
+    if missing:
+        raise ValueError(f"law lacks {', '.join(missing)}: expected what linear_law() returns")
+    rows = len(law["linear.u_op"])
+    fits = [k for k, v in _core.PLANTS.items() if len(v["inputs"]) == rows]
+    if plant is None:
+        if len(fits) != 1:
+            raise ValueError(f"the law has {rows} input rows, which fits plant kinds {fits or 'none'}: give plant=")
+        plant = fits[0]
+    if plant not in _core.PLANTS:
+        raise ValueError(f"plant = {plant!r} is not valid: expected one of {', '.join(map(repr, _core.PLANTS))}")
+    if plant not in fits:
+        raise ValueError(f"the law has {rows} input rows: plant.kind = {plant!r} has "
+                         f"{len(_core.PLANTS[plant]['inputs'])} inputs")
     arrays = {k: np.asarray(law[f"linear.{k}"], dtype=float) for k in _KEYS}
     np.savez(path, measurements=np.array(law["linear.measurements"], dtype=str),
              inputs=np.array([i[0] for i in _core.PLANTS[plant]["inputs"]], dtype=str), plant=np.array(plant),

@@ -18,8 +18,13 @@ def default_frequencies(model: Any, count: int = 1000, modes: int = 6) -> np.nda
     """``count`` log-spaced angular frequencies (rad/s) from a decade below the model's lowest
     oscillatory pole to twice its ``modes``-th, whole decades at both ends (0.1 to 1e3 rad/s if it has
     none)."""
+    if isinstance(count, bool) or not isinstance(count, int) or count < 2:
+        raise ValueError(f"count = {count!r} is not valid: expected an integer >= 2")
+    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
+        raise ValueError(f"modes = {modes!r} is not valid: expected an integer >= 1")
     lam = model.poles()
-    w = np.sort(np.abs(lam[lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam))))]))
+    top = float(np.max(np.abs(lam))) if lam.size else 0.0
+    w = np.sort(np.abs(lam[lam.imag > 1e-9 * max(1.0, top)]))
     if w.size == 0:
         lo, hi = 0.1, 1e3
     else:
@@ -47,11 +52,15 @@ def bode(model: Any, inputs: Names = None, outputs: Names = None, omega: Optiona
     if not isinstance(model, LinearModel):
         raise TypeError(f"model has the wrong type ({type(model).__name__}): expected a flexarm.analysis."
                         "LinearModel (flexarm.analysis.linearize(config) or Simulator.linearize())")
+    if not isinstance(hz, (bool, np.bool_)):
+        raise TypeError(f"hz = {hz!r} has the wrong type: expected True or False")
     sub = model.select(inputs, outputs)
+    if not sub.states:
+        raise ValueError("the model has no states: nothing to draw")
     w = default_frequencies(sub) if omega is None else np.atleast_1d(np.asarray(omega, dtype=float))
-    if w.ndim != 1 or w.size < 2 or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ValueError(f"omega = {omega!r} is not valid: expected at least two finite angular frequencies "
-                         "> 0 (rad/s)")
+    if w.ndim != 1 or w.size < 2 or not np.all(np.isfinite(w)) or np.any(w <= 0) or np.any(np.diff(w) <= 0):
+        raise ValueError(f"omega = {omega!r} is not valid: expected at least two finite, increasing angular "
+                         "frequencies > 0 (rad/s)")
     H = sub.frequency_response(w)
     f, own = _own_figure(fig, figsize=(7.5, 5.5))
     ax_m, ax_p = f.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (3, 2)})

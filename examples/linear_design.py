@@ -102,7 +102,8 @@ def figure(m: LinearModel, reduced: Tuple[np.ndarray, ...], runs: Dict[str, Any]
     from flexarm import plot
 
     fig = plt.figure(figsize=(12, 8), layout="constrained")
-    left, right = fig.subfigures(1, 2, width_ratios=(1, 1.15))
+    panels: Any = fig.subfigures(1, 2, width_ratios=(1, 1.15))
+    left, right = panels[0], panels[1]
     w = np.logspace(-1, 3.5, 600)
     plot.bode(m, "tau1", "u2E", omega=w, fig=left)
     Ar, Br, Cr = reduced

@@ -108,8 +108,21 @@ def test_check_reports_grid_limit_and_gain_condition(tmp_path):
     assert "N1 = 10" in proc.stdout and "N2 = 13" in proc.stdout
     assert "explicit stability limit: 0.0004293 s" in proc.stdout
     assert "gain condition (72)" in proc.stdout and "satisfied" in proc.stdout
+    # how time.dt resolves the lowest modes: steps per period and the trapezoidal frequency error
+    assert "accuracy of time.dt = 0.0005 s on these modes" in proc.stdout and "steps per period" in proc.stdout
+    assert "resolves mode" not in proc.stdout
     explicit = write(tmp_path / "ex.toml", '[time]\nintegrator = "explicit"\n')
-    assert "TOO LARGE" in flexarm("check", explicit).stdout
+    bad = flexarm("check", explicit)
+    assert "TOO LARGE" in bad.stdout and "INVALID for flexarm run" in bad.stdout
+    assert bad.returncode == 2 == flexarm("run", explicit, "--out", str(tmp_path / "o")).returncode
+    report = json.loads(flexarm("check", explicit, "--json").stdout)
+    assert report["valid"] is False and "stability limit" in report["problems"][0]
+    coarse = write(tmp_path / "coarse.toml", "[time]\ndt = 0.005\nrecord_every = 0.005\n")
+    warned = flexarm("check", coarse)
+    assert warned.returncode == 0 and "warning: time.dt resolves mode" in warned.stdout, warned.stdout
+    acc = json.loads(flexarm("check", coarse, "--json").stdout)["accuracy"]
+    w = acc[0]["omega"]
+    assert acc[0]["frequency_error"] == pytest.approx((w * 0.005) ** 2 / 12)
 
 
 BAD_FILES = {

@@ -249,3 +249,26 @@ def test_wrong_axes_and_times_are_refused_naming_the_parameter(runs):
     assert "fixed" in titles.split("(c)")[1] and "RBF − RBF" not in " ".join(
         line.get_label() for a in swapped.axes for line in a.get_lines())
     plt.close(swapped)
+
+
+@pytest.mark.parametrize("kind", ["two_link", "single_link"])
+def test_the_animation_says_when_its_payload_path_is_exaggerated(kind, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from flexarm.viz import animation
+
+    seen = []
+    original = Figure.legend
+
+    def legend(self, *args, **kwargs):
+        leg = original(self, *args, **kwargs)
+        seen.extend(t.get_text() for t in leg.get_texts())
+        return leg
+
+    monkeypatch.setattr(Figure, "legend", legend)
+    res = flexarm.Simulator(flexarm.paper_config().replace(**{"plant.kind": kind, "time.duration": 0.02})).run()
+    next(animation._frames(res, np.array([0, 1]), 5.0, 40))
+    assert "payload path (deflections × 5)" in seen
+    seen.clear()
+    next(animation._frames(res, np.array([0, 1]), 1.0, 40))
+    assert "payload path" in seen

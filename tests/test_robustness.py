@@ -823,3 +823,41 @@ def test_the_memory_limit_can_be_raised_and_run_checks_its_own_duration():
     with pytest.raises(ValueError, match=r"the records of this run would take 816 GB"):
         sim.run(1e7)
     assert sim.steps == 0                                      # nothing ran, nothing was allocated
+
+
+def _deep(depth: int):
+    x: object = 1.0
+    for _ in range(depth):
+        x = [x]
+    return x
+
+
+@pytest.mark.parametrize("call", ["replace", "from_dict", "replace-linear", "sweep"])
+def test_python_values_nested_thousands_deep_get_a_config_error(call):
+    """Not a RecursionError, wherever a value nested 3000 deep enters (showing it in the message or
+    writing the sweep's record of its grid)."""
+    from flexarm.sweeps import SpecError
+
+    x = _deep(3000)
+    with pytest.raises(ConfigError, match="nested") as err:
+        if call == "replace":
+            paper_config().replace(**{"controller.sigma": x})
+        elif call == "from_dict":
+            flexarm.Config.from_dict({"plant": {"mt": x}})
+        elif call == "replace-linear":
+            paper_config().replace(**{"linear.A": x})
+        else:
+            flexarm.sweep(paper_config(), grid={"plant.mt": [x]})
+    assert call != "sweep" or isinstance(err.value, SpecError)
+
+
+def test_a_file_that_sets_dt_alone_is_told_that_dt_is_what_it_set(tmp_path):
+    with pytest.raises(ConfigError, match=r"time.record_every = 0.005 is not a multiple of time.dt = 0.05 s.*"
+                                          r"this configuration sets time.dt; time.record_every keeps its default"):
+        flexarm.Config.from_toml("[time]\ndt = 0.05\n")
+    path = tmp_path / "dt.toml"
+    path.write_text("[time]\ndt = 0.05\n", encoding="utf-8")
+    for command in ("check", "run"):
+        proc = subprocess.run([sys.executable, "-m", "flexarm", command, str(path), *(["--out", str(tmp_path)]
+                               if command == "run" else [])], capture_output=True, text=True)
+        assert proc.returncode == 2 and "this configuration sets time.dt" in proc.stderr, proc.stderr

@@ -34,6 +34,9 @@ reproduces ``cfg`` given this module's names.  :meth:`Config.replace` takes dott
 
 Nothing here mutates an object the caller passed in.  The module uses only the standard library
 (``tomllib``, or ``tomli`` on Python < 3.11, for reading TOML).
+
+Longer than 600 lines because the whole configuration (its sections by plant, validation across them,
+dict, TOML and JSON Schema forms, replace with its sub-table forms) is one object with one owner.
 """
 from __future__ import annotations
 
@@ -373,9 +376,13 @@ class Config:
         for key in d:
             if key not in known:
                 raise _unknown_section(str(key), known)
-        sections = {name: known[name].from_dict(d[name])  # type: ignore[attr-defined]
-                    for name in known if name in d}
-        return cls(**sections)
+        given = [f"{name}.{k}" for name in known if isinstance(d.get(name), Mapping) for k in d[name]]
+        try:
+            sections = {name: known[name].from_dict(d[name])  # type: ignore[attr-defined]
+                        for name in known if name in d}
+            return cls(**sections)
+        except ConfigError as err:  # a check across fields: name the fields the mapping sets
+            raise _blame(err, given, given=True) from None
 
     def to_toml(self) -> str:
         """TOML text with one comment line per field (symbol, unit, doc, allowed values)."""

@@ -52,15 +52,22 @@ def parse_toml(text: str) -> Dict[str, Any]:
     except RecursionError:
         raise ConfigError(f"invalid TOML: arrays or tables nested too deeply for the TOML reader (a "
                           f"configuration needs 3 levels; at most {MAX_TOML_DEPTH} are read)") from None
+    check_depth(data, "invalid TOML")
+    return data
+
+
+def check_depth(data: Any, what: str) -> None:
+    """A ConfigError ``"<what>: ... nested more than MAX_TOML_DEPTH levels"`` for mappings and sequences
+    nested deeper than any configuration or sweep specification needs (walked iteratively: a deep input
+    must not exhaust the recursion limit here either)."""
     stack: List[Tuple[Any, int]] = [(data, 1)]
-    while stack:  # iteratively: a deep input must not exhaust the recursion limit here either
+    while stack:
         value, depth = stack.pop()
         if depth > MAX_TOML_DEPTH:
-            raise ConfigError(f"invalid TOML: arrays or tables nested more than {MAX_TOML_DEPTH} levels "
+            raise ConfigError(f"{what}: arrays or tables nested more than {MAX_TOML_DEPTH} levels "
                               "deep (a configuration needs 3)")
-        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
-        stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))
-    return data
+        children = value.values() if isinstance(value, Mapping) else value if isinstance(value, (list, tuple)) else ()
+        stack.extend((v, depth + 1) for v in children if isinstance(v, (Mapping, list, tuple)))
 
 
 def _fmt(x: float) -> str:
@@ -77,7 +84,10 @@ def _show(value: Any) -> str:
             return repr(float(value))
         except (TypeError, ValueError):  # pragma: no cover - exotic numeric types
             pass
-    text = repr(value)
+    try:
+        text = repr(value)
+    except RecursionError:  # a list nested thousands deep: say what it is, not what it holds
+        return f"<a {type(value).__name__} nested too deeply to show>"
     return text if len(text) <= 80 else text[:77] + "..."
 
 
@@ -608,11 +618,15 @@ def _unknown_section(name: str, sections: Mapping[str, type]) -> ConfigError:
     return ConfigError(f"unknown section {name!r}{hint}", name)
 
 
-def _blame(err: ConfigError, changed: List[str]) -> ConfigError:
-    """err, raised after the fields ``changed`` changed: as it is when it names one of them, else naming them
-    (the user set time.dt; record_every is what the check finds wrong)."""
+def _blame(err: ConfigError, changed: List[str], given: bool = False) -> ConfigError:
+    """err, raised after the fields ``changed`` changed (``given``: were set in a file or mapping): as it is
+    when it names one of them, else naming them (the user set time.dt; record_every is what the check
+    finds wrong)."""
     if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
         return err
+    if given:
+        return ConfigError(f"{err} (this configuration sets {', '.join(changed)}; {err.field} keeps its default: "
+                           f"set {err.field} to fit, or change what this configuration sets)", err.field)
     return ConfigError(f"{err} (after the change of {', '.join(changed)}: change {err.field} with it, or keep "
                        "the old value)", err.field)
 

@@ -15,7 +15,7 @@ import os
 import zipfile
 import zlib
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Optional, Tuple
+from typing import Any, ClassVar, Dict, Optional, Tuple, Union
 
 import numpy as np
 
@@ -467,6 +467,8 @@ class SingleLinkResults(_Methods):
 
 #: The results class of each plant.
 RESULTS_CLASSES: Dict[str, Any] = {"two_link": Results, "single_link": SingleLinkResults}
+#: What a run returns: the results of its plant (``Simulator.run``, the twin's, ``run_batch``'s entries).
+AnyResults = Union[Results, SingleLinkResults]
 
 
 def _config_of(name: str, text: str) -> Any:

@@ -17,7 +17,7 @@ import numpy as np
 from . import _core
 from .config import Config, check_gain_condition, paper_config
 from .errors import NumericalInstabilityError
-from .results import RESULTS_CLASSES
+from .results import RESULTS_CLASSES, AnyResults
 
 __all__ = ["Simulator"]
 
@@ -279,7 +279,7 @@ class Simulator:
         self._core.step(int(n))
 
     def run(self, duration: Optional[float] = None,
-            progress: Optional[Callable[[float], None]] = None) -> Any:
+            progress: Optional[Callable[[float], None]] = None) -> AnyResults:
         """Run to ``time.duration`` (or for ``duration`` more seconds) and return the records.
 
         ``progress``, if given, is called with the fraction done about 20 times a second.
@@ -306,7 +306,7 @@ class Simulator:
         wall = arrays.pop("wall_time")
         return self._results(arrays, wall_time=wall)
 
-    def _results(self, arrays: dict, wall_time: float) -> Any:
+    def _results(self, arrays: dict, wall_time: float) -> AnyResults:
         arrays = dict(arrays)
         arrays.pop("wall_time", None)
         limit = self._stability_limit
@@ -323,7 +323,8 @@ class Simulator:
                         step_history=history, step_history_stride=self.history_stride())
         cls = RESULTS_CLASSES[self.plant_kind]
         grids = {name: np.asarray(self._core.grid(name)) for name in self._core.grid_names}
-        return cls(config=self.config, diagnostics=diag, **grids, **arrays)
+        out: AnyResults = cls(config=self.config, diagnostics=diag, **grids, **arrays)
+        return out
 
     def _uses_oracle(self) -> bool:
         if self.controller is not None:

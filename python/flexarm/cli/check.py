@@ -1,4 +1,6 @@
-"""``flexarm check CONFIG.toml``: validate; grid, explicit limit, gain condition (72), modes, expected steps."""
+"""``flexarm check CONFIG.toml``: validate; grid, explicit limit, gain condition (72), modes, the accuracy of
+time.dt on them, expected steps.  A configuration `flexarm run` would refuse (an explicit time.dt above the
+stability limit) is reported invalid, exit status 2, as the run's refusal is."""
 from __future__ import annotations
 
 import json
@@ -58,6 +60,27 @@ def _expected_steps(cfg) -> dict:
             "failure": None}
 
 
+def _accuracy(cfg, found) -> list:
+    """How time.dt resolves the lowest modes: steps per period 2π/(ω dt) and the relative frequency error
+    of the fixed-step scheme on an undamped mode, (ω dt)²/12 for the trapezoidal rule and (ω dt)²/24
+    for the explicit (leapfrog) scheme; for the adaptive scheme the error is set by time.rtol, not dt."""
+    import math
+
+    if found is None or cfg.time.integrator == "adaptive":
+        return []
+    factor = 12.0 if cfg.time.integrator == "trapezoidal" else 24.0
+    out = []
+    for i in range(min(4, found.omega.size)):
+        wdt = float(found.omega[i]) * cfg.time.dt
+        out.append({"mode": i + 1, "omega": float(found.omega[i]), "steps_per_period": 2 * math.pi / wdt,
+                    "frequency_error": wdt * wdt / factor})
+    return out
+
+
+#: Frequency error of a resolved mode above which `flexarm check` warns (1 %).
+ACCURACY_WARNING = 0.01
+
+
 def _cmd_check(args) -> int:
     from ..config import BOUNDARY_LAWS, GainConditionWarning, describe
     from ..simulator import Simulator
@@ -96,8 +119,12 @@ def _cmd_check(args) -> int:
         grid.update({f"h{name[1:]}": cfg.grid.spacing(length) for name, length in zip(plant.cell_names,
                                                                                       plant.lengths(cfg))})
         grid["dx"] = cfg.grid.dx
+        problems = [] if stable or cfg.time.integrator != "explicit" else [
+            f"time.dt = {cfg.time.dt:g} s is above the explicit scheme's stability limit {limit:.4g} s: "
+            "flexarm run refuses it"]
         report = {
-            "config": args.config, "valid": True, "plant": cfg.kind, "controller": cfg.controller.kind,
+            "config": args.config, "valid": not problems, "problems": problems, "plant": cfg.kind,
+            "controller": cfg.controller.kind,
             "integrator": cfg.time.integrator,
             "grid": grid,
             "n_state": cfg.n_state,
@@ -107,6 +134,7 @@ def _cmd_check(args) -> int:
             "expected_steps": _expected_steps(cfg),
             "gain_condition": gain,
             "modes": None,
+            "accuracy": _accuracy(cfg, found),
         }
         if found is not None:
             k = int(np.argmax(found.growth)) if found.growth.size else -1
@@ -120,8 +148,9 @@ def _cmd_check(args) -> int:
                 "fastest_growth": None if k < 0 else {"omega": float(found.omega[k]), "growth": float(found.growth[k])},
             }
         print(json.dumps(jsonable(report), indent=2, ensure_ascii=False, allow_nan=False))
-        return 0
-    print(f"{args.config}: valid")
+        return 0 if not problems else 2
+    invalid = cfg.time.integrator == "explicit" and not stable
+    print(f"{args.config}: {'INVALID for flexarm run (below)' if invalid else 'valid'}")
     print(describe(cfg))
     if cfg.time.integrator == "explicit":
         verdict = "ok" if stable else "TOO LARGE: `flexarm run` will refuse it"
@@ -139,18 +168,34 @@ def _cmd_check(args) -> int:
               f"{steps['pilot_time']:g} s (a pilot run, {steps['pilot_wall_time']:.3g} s of wall time); about "
               f"{steps['steps']} for the {cfg.time.duration:g} s run and {steps['wall_time_estimate']:.3g} s "
               f"(extrapolated: the start, with its transient, is usually the busiest part)")
+    status = 2 if invalid else 0
     if found is None:
         print(f"modes: not computed ({cfg.n_state} states; the dense eigen-analysis is done up to "
               f"{MODES_MAX_STATE}: flexarm.analysis.modes computes them on request)")
-        return 0
+        return status
     import numpy as np
 
     print("modes of the closed loop at rest at the target (linearised):")
     print(found.table())
+    accuracy = _accuracy(cfg, found)
+    if accuracy:
+        scheme = "(ω dt)²/12, trapezoidal" if cfg.time.integrator == "trapezoidal" else "(ω dt)²/24, explicit"
+        print(f"accuracy of time.dt = {cfg.time.dt:g} s on these modes (relative frequency error {scheme}):")
+        for a in accuracy:
+            print(f"  mode {a['mode']}: {a['steps_per_period']:.4g} steps per period, frequency error "
+                  f"{a['frequency_error']:.2g}")
+        worst = max(accuracy, key=lambda a: a["frequency_error"])
+        if worst["frequency_error"] > ACCURACY_WARNING:
+            dt_ok = (ACCURACY_WARNING * (12.0 if cfg.time.integrator == "trapezoidal" else 24.0)) ** 0.5 / worst["omega"]
+            print(f"warning: time.dt resolves mode {worst['mode']} ({worst['omega']:.4g} rad/s) poorly: its frequency "
+                  f"error is about {100 * worst['frequency_error']:.2g} %; time.dt <= {dt_ok:.2g} s keeps it below "
+                  f"{100 * ACCURACY_WARNING:g} %")
+    elif cfg.time.integrator == "adaptive":
+        print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g} (adaptive steps)")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1
         where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "
                  f"Re λ = {found.growth[k]:.3g} 1/s" if k >= 0 and found.growth[k] > found.tolerance
                  else f"an eigenvalue has Re λ = {float(np.max(found.eigenvalues.real)):.3g} 1/s")
         print(f"warning: the linearised closed loop is unstable at the target: {where}")
-    return 0
+    return status

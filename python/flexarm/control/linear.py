@@ -227,7 +227,7 @@ def save_linear_law(path: str, law: Dict[str, Any], plant: Optional[str] = None)
     if plant not in fits:
         raise ValueError(f"the law has {rows} input rows: plant.kind = {plant!r} has "
                          f"{len(_core.PLANTS[plant]['inputs'])} inputs")
-    arrays = {k: np.asarray(law[f"linear.{k}"], dtype=float) for k in _KEYS}
-    np.savez(path, measurements=np.array(law["linear.measurements"], dtype=str),
-             inputs=np.array([i[0] for i in _core.PLANTS[plant]["inputs"]], dtype=str), plant=np.array(plant),
-             **arrays)
+    arrays: Dict[str, Any] = {k: np.asarray(law[f"linear.{k}"], dtype=float) for k in _KEYS}
+    arrays.update(measurements=np.array(law["linear.measurements"], dtype=str),
+                  inputs=np.array([i[0] for i in _core.PLANTS[plant]["inputs"]], dtype=str), plant=np.array(plant))
+    np.savez(path, **arrays)

@@ -132,7 +132,7 @@ def format_summary_md(report: Mapping[str, Any]) -> str:
 # the command
 
 
-def _run(spec: RunSpec, progress: Optional[Callable[[float], None]]) -> Results:
+def _run(spec: RunSpec, progress: Optional[Callable[[float], None]]) -> Any:
     from ..simulator import Simulator
 
     sim = Simulator(spec.config)

@@ -57,6 +57,7 @@ from .sweep_spec import (DEFAULT_METRICS, DISTRIBUTIONS, MAX_AUTO_CHUNK, MAX_RUN
 from .sweep_store import (SweepStore, SweepStoreWarning, SweepTable, _cell, _column, _csv_line,  # noqa: F401
                           _large_fields, _parse_column, _spec_hash, _write_atomic, law_identity, laws_identity)
 from ..config import (Config, ConfigError, paper_config)
+from ..config_fields import check_depth
 
 __all__ = ["sweep", "SweepTable", "SweepStore", "SweepStoreWarning", "SpecError", "SweepError", "load_spec",
            "DEFAULT_METRICS", "DISTRIBUTIONS", "STATUSES", "known_metrics", "law_identity"]
@@ -269,6 +270,10 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                 seed = old["seed"]
         names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict, base.kind)  # type: ignore[arg-type]
         kind = "samples"
+    try:
+        check_depth(grid if grid is not None else samples, "grid" if grid is not None else "samples")
+    except ConfigError as err:
+        raise SpecError(str(err)) from None
     metric_names = _metrics(metrics, base.kind)
     threads = check_workers(workers) if (workers is not None or client is None) else 1
     if chunk_size is not None:

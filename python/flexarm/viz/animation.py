@@ -181,7 +181,7 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
                     label=f"target θ1d = {th1d:g}, θ2d = {th2d:g} rad")
         ax.plot([0], [0], marker="s", ms=12, color="0.25", zorder=5)
         moving: Dict[str, Any] = dict(
-            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path")[0],
+            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path" if s == 1.0 else f"payload path (deflections × {s:g})")[0],
             link1=ax.plot([], [], color="C0", lw=3.5, solid_capstyle="round", label="link 1")[0],
             link2=ax.plot([], [], color="C1", lw=3.5, solid_capstyle="round", label="link 2")[0],
             joint2=ax.plot([], [], marker="o", ms=9, color="0.25", zorder=5)[0],
@@ -256,7 +256,7 @@ def _link_scene(res: Any, idx: np.ndarray, s: float, dpi: int,
         r_hub = 0.06 * L                                 # the hub, with a spoke that shows its rotation
         ax.add_patch(Circle((0.0, 0.0), r_hub, color="0.25", zorder=5))
         moving: Dict[str, Any] = dict(
-            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path")[0],
+            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path" if s == 1.0 else f"payload path (deflections × {s:g})")[0],
             chord=ax.plot([], [], color="0.35", ls=":", lw=1.2, label="undeformed link (θ)")[0],
             link=ax.plot([], [], color="C0", lw=3.5, solid_capstyle="round", label="link")[0],
             hub=ax.plot([], [], color="w", lw=2.0, solid_capstyle="round", zorder=6)[0],

@@ -498,3 +498,32 @@ def test_a_check_across_fields_names_the_change_that_broke_it():
     assert "after the change" not in str(info.value)
     with pytest.raises(ConfigError, match=r"after the change of time\.duration"):
         paper_config().replace(**{"time.duration": 1e-3})     # record_every > duration now
+
+
+def test_fields_the_chosen_kinds_ignore_are_reported(tmp_path):
+    import subprocess
+    import sys
+
+    from flexarm.config import ignored_fields
+
+    assert ignored_fields(paper_config()) == {}
+    cfg = paper_config().replace(**{"controller.kind": "pd", "controller.alpha": 0.5, "controller.k1": 500.0,
+                                    "disturbance.f2_kind": "step", "disturbance.f2_frequency": 3.0,
+                                    "disturbance.f2_time": 0.1, "disturbance.q1_shape": [[0.0, 1.0], [1.0, 2.0]],
+                                    "time.rtol": 1e-3, "target.ramp_time": 2.0, "linear.measurements": ["e1"],
+                                    "control.seed": 4})
+    found = ignored_fields(cfg)
+    assert set(found) == {"controller.alpha", "disturbance.f2_frequency", "disturbance.q1_shape", "time.rtol",
+                          "target.ramp_time", "linear.measurements", "control.seed"}
+    assert found["controller.alpha"] == "controller.kind = 'pd' does not read it"
+    assert found["disturbance.f2_frequency"] == "disturbance.f2_kind = 'step' does not read it"
+    sl = paper_config().replace(**{"plant.kind": "single_link", "controller.kind": "pd", "controller.ks": 3.0})
+    assert set(ignored_fields(sl)) == {"controller.ks"}
+    from flexarm.config import describe
+
+    assert "ignored: controller.alpha (controller.kind = 'pd' does not read it)" in describe(cfg)
+    path = tmp_path / "pd.toml"
+    path.write_text('[controller]\nkind = "pd"\nalpha = 0.5\n[time]\nduration = 0.01\n', encoding="utf-8")
+    run = subprocess.run([sys.executable, "-m", "flexarm", "run", str(path), "--out", str(tmp_path / "o"), "--quiet"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0 and "note: controller.alpha is ignored" in run.stderr, run.stderr

@@ -60,8 +60,10 @@ from .config_fields import PLANT_KINDS  # noqa: F401
 from .plants import DEFAULT_PLANT, get_plant
 # Config's field types are the default plant's own sections (the registry's "two_link"); the single link's
 # are re-exported too (plant.kind = "single_link" selects them)
+from .plants.single_link.config import LAW_FIELDS as _SINGLE_LINK_LAW_FIELDS
 from .plants.single_link.config import (SingleLinkControllerConfig, SingleLinkDisturbanceConfig,  # noqa: F401
                                         SingleLinkPlantConfig, SingleLinkTargetConfig)
+from .plants.two_link.config import LAW_FIELDS as _TWO_LINK_LAW_FIELDS
 from .plants.two_link.config import (BOUNDARY_LAWS, CONTROLLER_KINDS, RBF_INPUTS, TIP_MOMENTS,  # noqa: F401
                                      ControllerConfig, PlantConfig, _NOMINAL_CENTERS)
 
@@ -99,6 +101,7 @@ __all__ = [
     "comparison_config",
     "check_gain_condition",
     "describe",
+    "ignored_fields",
     "field_info",
 ]
 
@@ -550,6 +553,54 @@ def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
     return json_schema_of(sections_of(kind))
 
 
+#: The fields each disturbance kind reads (besides kind, and the shape of a load along a link).
+_DISTURBANCE_FIELDS = {"none": (), "constant": ("amplitude",), "step": ("amplitude", "time"),
+                       "sine": ("amplitude", "frequency", "phase", "time"),
+                       "noise": ("amplitude", "frequency", "time", "seed"), "series": ("amplitude", "series")}
+_LAW_FIELDS = {"two_link": _TWO_LINK_LAW_FIELDS, "single_link": _SINGLE_LINK_LAW_FIELDS}
+
+
+def ignored_fields(cfg: Config) -> Dict[str, str]:
+    """The fields set away from their defaults that this configuration's choices ignore, each with why:
+    a law's fields another law has, a disturbance kind's fields another kind has, the adaptive
+    integrator's tolerances under a fixed step, a quintic's ramp time under a step, the [linear] section
+    under another law, the noise seed without noise.  ``flexarm check`` and ``flexarm run`` report them."""
+    out: Dict[str, str] = {}
+
+    def off_default(section: Any, name: str) -> bool:
+        return getattr(section, name) != getattr(type(section)(), name)
+
+    law = cfg.controller.kind
+    used = _LAW_FIELDS[cfg.kind].get(law, ())
+    for name in cfg.controller.field_names():
+        if name != "kind" and name not in used and off_default(cfg.controller, name):
+            out[f"controller.{name}"] = f"controller.kind = {law!r} does not read it"
+    d = cfg.disturbance
+    for ch in type(d).CHANNELS:
+        kind = getattr(d, f"{ch}_kind")
+        for part in ("amplitude", "frequency", "phase", "time", "seed", "series", "shape"):
+            name = f"{ch}_{part}"
+            if not hasattr(d, name) or not off_default(d, name):
+                continue
+            if part == "shape" and kind != "none" or part in _DISTURBANCE_FIELDS[kind]:
+                continue
+            out[f"disturbance.{name}"] = f"disturbance.{ch}_kind = {kind!r} does not read it"
+    if cfg.time.integrator != "adaptive":
+        for name in ("rtol", "atol", "max_step"):
+            if off_default(cfg.time, name):
+                out[f"time.{name}"] = f"the adaptive integrator's; time.integrator = {cfg.time.integrator!r}"
+    if cfg.target.profile == "step" and off_default(cfg.target, "ramp_time"):
+        out["target.ramp_time"] = "the quintic reference's; target.profile = 'step'"
+    if law != "linear":
+        for name in cfg.linear.field_names():
+            if off_default(cfg.linear, name):
+                out[f"linear.{name}"] = f"the linear law's; controller.kind = {law!r}"
+    c = cfg.control
+    if off_default(c, "seed") and not any(getattr(c, n) > 0 for n in c.field_names() if n.startswith("noise_")):
+        out["control.seed"] = "the measurement noise's seed; no noise is configured"
+    return out
+
+
 def describe(cfg: Config) -> str:
     """A short multi-line summary: plant, law, derived grid, state size, time stepping (and the two-link
     arm's gain condition)."""
@@ -587,6 +638,7 @@ def describe(cfg: Config) -> str:
                          f"{bound:.4g}: {verdict}")
         else:
             lines.append(f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})")
+    lines += [f"ignored: {name} ({why})" for name, why in ignored_fields(cfg).items()]
     return "\n".join(lines)
 
 

@@ -82,7 +82,7 @@ ACCURACY_WARNING = 0.01
 
 
 def _cmd_check(args) -> int:
-    from ..config import BOUNDARY_LAWS, GainConditionWarning, describe
+    from ..config import BOUNDARY_LAWS, GainConditionWarning, describe, ignored_fields
     from ..simulator import Simulator
 
     cfg = _load_config(args.config)
@@ -135,6 +135,7 @@ def _cmd_check(args) -> int:
             "gain_condition": gain,
             "modes": None,
             "accuracy": _accuracy(cfg, found),
+            "ignored": ignored_fields(cfg),
         }
         if found is not None:
             k = int(np.argmax(found.growth)) if found.growth.size else -1

@@ -52,7 +52,11 @@ def _cmd_nominal(args) -> int:
 def _cmd_run(args) -> int:
     from ..analysis.summary import format_summary, summarize
 
+    from ..config import ignored_fields
+
     cfg = _load_config(args.config)
+    for name, why in ignored_fields(cfg).items():  # on stderr: the summary on stdout stays as it was
+        print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
     stem = os.path.splitext(os.path.basename(args.config))[0]
     written_config = os.path.join(args.out, f"{stem}.toml")
     if os.path.exists(written_config) and os.path.samefile(written_config, args.config):

@@ -11,7 +11,7 @@ The sections every plant shares (grid, time, control) are in :mod:`flexarm.confi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Tuple
+from typing import Any, Dict, Tuple
 
 from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Real, Schedule,
                               _Section, _param)
@@ -21,6 +21,10 @@ from ...config_sections import PROFILES, disturbance_section
 CONTROLLER_KINDS: Tuple[str, ...] = ("classical", "pd", "adaptive", "none", "linear")
 #: The law a single-link configuration uses when it names none.
 DEFAULT_LAW = "classical"
+#: The [controller] fields each law reads; the others are reported as ignored (flexarm.config.ignored_fields).
+LAW_FIELDS: Dict[str, Tuple[str, ...]] = {
+    "classical": ("kp", "kd", "ks"), "pd": ("kp", "kd"),
+    "adaptive": ("kp", "kd", "ka", "m_hat", "m_min", "m_max", "gamma", "lam", "mu"), "none": (), "linear": ()}
 
 
 @dataclass(frozen=True)

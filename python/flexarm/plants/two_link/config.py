@@ -10,7 +10,7 @@ The common sections and the :class:`flexarm.config.Config` that holds them all a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Dict, Tuple
 
 from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Real, RealMatrix, RealVector,
                               Schedule, _Section, _param)
@@ -24,6 +24,19 @@ TIP_MOMENTS: Tuple[str, ...] = ("free", "rotary")
 CONTROLLER_KINDS: Tuple[str, ...] = tuple(_TWIN_LAWS)
 #: The built-in laws that use the boundary law (31)-(34), to which the gain condition (72) applies.
 BOUNDARY_LAWS: Tuple[str, ...] = ("rbf", "boundary", "adaptive", "identifier")
+_GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
+#: The [controller] fields each built-in law reads (the boundary laws' m2_min, mt_max: the gain
+#: condition (72)); the others are reported as ignored (flexarm.config.ignored_fields).
+LAW_FIELDS: Dict[str, Tuple[str, ...]] = {
+    "rbf": _GAINS + ("alpha", "beta", "sigma", "centers", "W0", "m2_min", "mt_max"),
+    "boundary": _GAINS + ("m2_hat", "mt_hat", "m2_min", "mt_max"),
+    "adaptive": _GAINS + ("m2_hat", "mt_hat", "gamma", "m2_max", "mt_max", "adapt", "m2_min"),
+    "identifier": _GAINS + ("m2_hat", "mt_hat", "m2_min", "m2_max", "mt_max", "id_lambda", "id_p0", "id_forget",
+                            "id_rate"),
+    "pd": ("k1", "k2", "k3", "k4"),
+    "none": (),
+    "linear": (),
+}
 #: Number of entries of the RBF input p = [e1, e2, ė1, ė2, u1(L1), u2(L2)] of (40).
 RBF_INPUTS = 6
 

@@ -363,3 +363,35 @@ def test_a_huge_disturbance_is_not_blamed_on_the_law():
                              r"simulation diverged before the law did") as info:
         flexarm.Simulator(cfg).run()
     assert "the law's outputs must be finite" not in str(info.value)
+
+
+@pytest.mark.parametrize("kind", ["two_link", "single_link"])
+@pytest.mark.parametrize("integrator,dt", [("trapezoidal", 5e-4), ("explicit", 2e-5)])
+def test_an_onset_off_the_step_grid_acts_from_its_time(kind, integrator, dt):
+    """A 10 N m torque step at t = 0.0101 s or 0.0104 s (off the grid of dt = 5e-4 s): the step that holds
+    it is split there, the first part ending at the course's left limit, so the hub rate at 20 ms follows
+    the onset (before, both onsets gave one value, 7 % and 15 % off) and agrees with a reference at
+    dt = 1e-6 s (the onsets off its grid too, split the same way) to 1e-4."""
+    ch = "tau1" if kind == "two_link" else "tau"
+
+    def rate(step, onset, integ="trapezoidal"):
+        cfg = paper_config().replace(**{"plant.kind": kind, "controller.kind": "none", "time.integrator": integ,
+                                        "time.dt": step, "time.duration": 0.02, "time.record_every": 0.02,
+                                        f"disturbance.{ch}_kind": "step", f"disturbance.{ch}_amplitude": 10.0,
+                                        f"disturbance.{ch}_time": onset})
+        sim = flexarm.Simulator(cfg)
+        sim.run()
+        return float(sim.dtheta[0])
+
+    onsets = (0.01010025, 0.01040025)  # off the grid of dt and of the reference's 1e-6 s
+    early, late = (rate(dt, t, integrator) for t in onsets)
+    ref_early, ref_late = (rate(1e-6, t) for t in onsets)
+    assert abs(early - late) > 0.02 * abs(late)
+    assert abs(early - ref_early) < 1e-4 * abs(ref_early) and abs(late - ref_late) < 1e-4 * abs(ref_late)
+
+
+def test_the_twin_refuses_a_step_an_onset_falls_inside():
+    cfg = paper_config().replace(**{"controller.kind": "none", "time.duration": 0.02, "disturbance.tau1_kind": "step",
+                                    "disturbance.tau1_amplitude": 1.0, "disturbance.tau1_time": 0.0101})
+    with pytest.raises(ValueError, match=r"onset or payload change at t = 0.0101 s falls inside the step"):
+        reference.Simulator(cfg).run()

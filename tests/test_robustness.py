@@ -349,6 +349,8 @@ def good_config(draw):
         options = [o for o in c.options if section != "disturbance" or o not in ("series", "noise")]
         if (section, name) == ("plant", "kind"):
             options = ["two_link"]      # these are the two-link arm's fields (the single link's: test_config)
+        if (section, name) == ("controller", "kind"):
+            options = [o for o in options if o != "linear"]  # it needs its [linear] section: test_linear_law
         changes[f"{section}.{name}"] = draw(st.sampled_from(options))
     K = draw(st.integers(1, 4))
     changes["controller.sigma"] = draw(st.lists(_finite(min_value=1e-3, max_value=1e4), min_size=K,

@@ -97,6 +97,12 @@ std::pair<long, long> step_test_cache_info() {
 
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
+  if (cfg.time.integrator != "adaptive") {  // where a fixed step splits (the adaptive steps stop there)
+    breaks_ = sys_.disturbance_breaks();
+    const std::vector<double> changes = plant().change_times();
+    breaks_.insert(breaks_.end(), changes.begin(), changes.end());
+    std::sort(breaks_.begin(), breaks_.end());
+  }
   const std::vector<RecordFieldInfo>& records = plant().schema().records;
   rows_.assign(records.size(), nullptr);
   change_times_ = plant().change_times();
@@ -368,6 +374,33 @@ void Simulator::controller_failed(const ControllerOutputError& e) {
   throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
 }
 
+void Simulator::step_through_breaks() {
+  const double t = time();
+  const double margin = 1e-9 * dt_;  // a break this close to a grid time is on the grid
+  auto inside = std::upper_bound(breaks_.begin(), breaks_.end(), t + margin);
+  if (inside == breaks_.end() || *inside >= t + dt_ - margin) {
+    System::PayloadScope step(sys_, t, dt_);  // this step's interval's payload (plant.mt_schedule)
+    integ_->step(sys_, y_, dt_, t, steps_);
+    return;
+  }
+  // A disturbance onset or a payload change (off the step grid: a clock set between grid times, or an
+  // onset the grid does not hold) inside the step: the step is split there, its first part ending at
+  // the left limit (the course before it changes), so that the change acts from its time exactly.
+  double a = t;
+  for (; inside != breaks_.end() && *inside < t + dt_ - margin; ++inside) {
+    if (*inside <= a + margin) continue;
+    const double end = std::nextafter(*inside, a);
+    {
+      System::PayloadScope part(sys_, a, end - a);
+      integ_->step(sys_, y_, end - a, a, steps_);
+    }
+    integ_->invalidate();  // the right-hand side at the break is the new course's, not the left limit's
+    a = *inside;
+  }
+  System::PayloadScope part(sys_, a, t + dt_ - a);
+  integ_->step(sys_, y_, t + dt_ - a, a, steps_);
+}
+
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   if (adaptive_) {
     advance_adaptive(n, hooks, rec);
@@ -382,10 +415,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
   integ_->invalidate();
   for (long k = 0; k < n; ++k) {
     sys_.sample(time(), steps_, y_.data());  // due at the first step of a call (e.g. after a release)
-    {
-      System::PayloadScope step(sys_, time(), dt_);  // this step's interval's payload (plant.mt_schedule)
-      integ_->step(sys_, y_, dt_, time(), steps_);
-    }
+    step_through_breaks();
     ++steps_;
     if (!integ_->state_checked()) check_state();  // (the explicit step checks as it writes)
     sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on

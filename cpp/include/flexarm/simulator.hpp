@@ -138,6 +138,8 @@ class Simulator {
   void run_locked(long n, Recording& out, const RunHooks& hooks);
   void advance(long n, const RunHooks& hooks, Recording* rec);
   void advance_adaptive(long n, const RunHooks& hooks, Recording* rec);
+  /// One fixed step from time(), split at the breaks inside it (breaks_).
+  void step_through_breaks();
   [[noreturn]] void controller_failed(const ControllerOutputError& e);
 
   System sys_;
@@ -147,6 +149,7 @@ class Simulator {
   std::unique_ptr<Integrator> integ_;
   AdaptiveIntegrator* adaptive_ = nullptr;  // integ_, when it is the adaptive one
   std::vector<double> onsets_;              // disturbance onsets: the adaptive steps stop there
+  std::vector<double> breaks_;              // onsets and payload changes: a fixed step splits there
   Eigen::VectorXd ybuf_;                    // a dense-output state (adaptive records)
   double t0_ = 0.0;
   long steps_ = 0;

@@ -27,6 +27,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from ...errors import NumericalInstabilityError
+from ..two_link.model import refuse_break_inside
 from .laws import Inputs, law_inputs
 from .model import (BLOWUP_LIMIT, Model, Signals, build_model, curvature_rate, energy, initial_state, loads,
                     node_velocities, payload_at, signals, state_layout)
@@ -271,6 +272,7 @@ def run(model: Model, duration: Optional[float] = None, integrator: Optional[str
     rows = [record_row(model, y, 0.0)]
     for k in range(n):
         t = k * dt
+        refuse_break_inside(model, t, dt)
         if trap is not None:
             trap.step(y, t, k)
         else:

@@ -109,6 +109,25 @@ class Model:
     linear: Any = None
 
 
+def break_inside(model: Any, t: float, dt: float) -> Optional[float]:
+    """A disturbance onset or payload change strictly inside the step (t, t + dt), beyond 1e-9 dt of its
+    ends, or None.  The core splits such a step there (cpp/src/simulator.cpp: step_through_breaks); the
+    twin steps on its grid only and refuses it (its runs are the core's on-grid cases)."""
+    margin = 1e-9 * dt
+    times = [b for c in model.disturbance.values() for b in c.breaks()] + [w for w, _ in model.mt_schedule]
+    inside = [b for b in times if t + margin < b < t + dt - margin]
+    return min(inside) if inside else None
+
+
+def refuse_break_inside(model: Any, t: float, dt: float) -> None:
+    """ValueError naming the break when :func:`break_inside` finds one."""
+    b = break_inside(model, t, dt)
+    if b is not None:
+        raise ValueError(f"a disturbance onset or payload change at t = {b:.9g} s falls inside the step from "
+                         f"t = {t:.9g} s (dt = {dt:g} s): the NumPy twin steps on its grid only; flexarm.Simulator "
+                         "splits its step there")
+
+
 def _derived(cfg: Any, name: str) -> Any:
     """A derived grid quantity (N1, N2, h1, h2) from the config, wherever the config exposes it."""
     if hasattr(cfg, name):

@@ -13,8 +13,8 @@ from ...errors import NumericalInstabilityError
 
 from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator, explicit_stability_limit,
                           explicit_stable, finite_difference_jacobian, spectral_radius)
-from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, payload_at, state_layout,
-                    with_payload)
+from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, payload_at, refuse_break_inside,
+                    state_layout, with_payload)
 from .plant import build_model, disturbance_power, dissipation, evaluate, inputs, lyapunov, measurements, rhs
 
 
@@ -300,6 +300,7 @@ class Simulator:
         return self._payload_models[mt]
 
     def _advance(self) -> None:
+        refuse_break_inside(self._model, self._time, self._dt)
         if self._model.mt_schedule:  # the payload of this step's interval: changes fall on step boundaries
             m = self._model_at(self._time + 0.5 * self._dt)
             if m is not self._integrator.model:

@@ -119,3 +119,26 @@ def test_the_balances_from_records_follow_the_payload_schedule():
     changed = analysis.lyapunov_rate(flexarm.Simulator(cfg.replace(**{"plant.mt_schedule": [[0.2, 1.0]]})).run())
     late = [np.abs(r.residual[r.t_mid > 0.25]).max() for r in (plain, changed)]
     assert late[1] < 10 * late[0], late
+
+
+def test_a_clock_set_between_grid_times_splits_the_step_at_a_payload_change():
+    """With the clock a quarter step off the grid the change at 0.01 s falls inside a step: the core splits
+    the step there (the run at dt = 5e-4 s agrees with dt = 1e-5 s, both split, to 3e-5), the twin, which
+    steps on its grid only, refuses it."""
+    from flexarm import reference
+
+    def rates(dt):
+        cfg = paper_config().replace(**{"controller.kind": "pd", "time.dt": dt, "time.duration": 0.03,
+                                        "time.record_every": 0.03, "plant.mt_schedule": [[0.01, 0.5]]})
+        sim = flexarm.Simulator(cfg)
+        sim.set_state(sim.state, time=-1.25e-4)
+        sim.step(int(round(0.03 / dt)))
+        return np.array(sim.dtheta)
+
+    coarse, fine = rates(5e-4), rates(1e-5)
+    assert np.max(np.abs(coarse - fine)) < 3e-5 * np.max(np.abs(fine))
+    cfg = paper_config().replace(**{"controller.kind": "pd", "time.duration": 0.03, "plant.mt_schedule": [[0.01, 0.5]]})
+    twin = reference.Simulator(cfg)
+    twin.set_state(twin.state, time=-1.25e-4)
+    with pytest.raises(ValueError, match=r"payload change at t = 0.01 s falls inside the step"):
+        twin.step(60)

@@ -120,6 +120,8 @@ def test_check_reports_grid_limit_and_gain_condition(tmp_path):
     coarse = write(tmp_path / "coarse.toml", "[time]\ndt = 0.005\nrecord_every = 0.005\n")
     warned = flexarm("check", coarse)
     assert warned.returncode == 0 and "warning: time.dt resolves mode" in warned.stdout, warned.stdout
+    ran = flexarm("run", coarse, "--out", str(tmp_path / "coarse-run"), "--quiet")
+    assert ran.returncode == 0 and "warning: time.dt resolves mode" in ran.stderr, ran.stderr
     acc = json.loads(flexarm("check", coarse, "--json").stdout)["accuracy"]
     w = acc[0]["omega"]
     assert acc[0]["frequency_error"] == pytest.approx((w * 0.005) ** 2 / 12)

@@ -77,8 +77,25 @@ def _accuracy(cfg, found) -> list:
     return out
 
 
-#: Frequency error of a resolved mode above which `flexarm check` warns (1 %).
+#: Frequency error of a resolved mode above which `flexarm check` and `flexarm run` warn (1 %).
 ACCURACY_WARNING = 0.01
+#: Largest state for which `flexarm run` looks at the modes before the run (about 25 ms at 58 states).
+RUN_MODES_MAX_STATE = 400
+
+
+def accuracy_warning(cfg, found) -> str:
+    """The warning when time.dt resolves one of the lowest modes with a frequency error above
+    ACCURACY_WARNING, or ''."""
+    accuracy = _accuracy(cfg, found)
+    if not accuracy:
+        return ""
+    worst = max(accuracy, key=lambda a: a["frequency_error"])
+    if worst["frequency_error"] <= ACCURACY_WARNING:
+        return ""
+    dt_ok = (ACCURACY_WARNING * (12.0 if cfg.time.integrator == "trapezoidal" else 24.0)) ** 0.5 / worst["omega"]
+    return (f"time.dt resolves mode {worst['mode']} ({worst['omega']:.4g} rad/s) poorly: its frequency error is "
+            f"about {100 * worst['frequency_error']:.2g} %; time.dt <= {dt_ok:.2g} s keeps it below "
+            f"{100 * ACCURACY_WARNING:g} %")
 
 
 def _cmd_check(args) -> int:
@@ -185,12 +202,9 @@ def _cmd_check(args) -> int:
         for a in accuracy:
             print(f"  mode {a['mode']}: {a['steps_per_period']:.4g} steps per period, frequency error "
                   f"{a['frequency_error']:.2g}")
-        worst = max(accuracy, key=lambda a: a["frequency_error"])
-        if worst["frequency_error"] > ACCURACY_WARNING:
-            dt_ok = (ACCURACY_WARNING * (12.0 if cfg.time.integrator == "trapezoidal" else 24.0)) ** 0.5 / worst["omega"]
-            print(f"warning: time.dt resolves mode {worst['mode']} ({worst['omega']:.4g} rad/s) poorly: its frequency "
-                  f"error is about {100 * worst['frequency_error']:.2g} %; time.dt <= {dt_ok:.2g} s keeps it below "
-                  f"{100 * ACCURACY_WARNING:g} %")
+        warning = accuracy_warning(cfg, found)
+        if warning:
+            print(f"warning: {warning}")
     elif cfg.time.integrator == "adaptive":
         print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g} (adaptive steps)")
     if found.unstable:

@@ -53,10 +53,23 @@ def _cmd_run(args) -> int:
     from ..analysis.summary import format_summary, summarize
 
     from ..config import ignored_fields
+    from .check import RUN_MODES_MAX_STATE, accuracy_warning
 
     cfg = _load_config(args.config)
     for name, why in ignored_fields(cfg).items():  # on stderr: the summary on stdout stays as it was
         print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
+    if cfg.n_state <= RUN_MODES_MAX_STATE and cfg.time.integrator != "adaptive":
+        import warnings
+
+        from ..analysis import modes
+        from ..config import GainConditionWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GainConditionWarning)  # the summary reports (72)
+            found = modes(cfg.replace(**{"time.integrator": "trapezoidal"}))
+        warning = accuracy_warning(cfg, found)
+        if warning:
+            print(f"{args.config}: warning: {warning}", file=sys.stderr)
     stem = os.path.splitext(os.path.basename(args.config))[0]
     written_config = os.path.join(args.out, f"{stem}.toml")
     if os.path.exists(written_config) and os.path.samefile(written_config, args.config):

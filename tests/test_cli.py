@@ -28,7 +28,8 @@ def assert_one_line_error(proc, *needles, status=2):
     """Non-zero exit, no traceback, exactly one stderr line ``flexarm...: error: ...`` naming the problem."""
     assert proc.returncode == status, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    # (notes and warnings about the configuration may come first, each on its own line)
+    lines = [line for line in proc.stderr.strip().splitlines() if ": note: " not in line and ": warning: " not in line]
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("flexarm") and "error:" in lines[0], lines[0]
     for needle in needles:

@@ -167,7 +167,8 @@ class Course:
     def __post_init__(self) -> None:
         # computed once (frozen: set through object.__setattr__): the noise's frequencies and phases,
         # the series' knots and values
-        w = 2.0 * math.pi * self.frequency * np.arange(1, NOISE_COMPONENTS + 1) / NOISE_COMPONENTS
+        with np.errstate(under="ignore"):  # a denormal frequency's components are 0, as in the core
+            w = 2.0 * math.pi * self.frequency * np.arange(1, NOISE_COMPONENTS + 1) / NOISE_COMPONENTS
         state, phases = self.seed, []
         for _ in range(NOISE_COMPONENTS if self.kind == "noise" else 0):
             state, z = _splitmix(state)

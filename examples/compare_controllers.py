@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
-import importlib.util
 import json
 import math
 import os
@@ -32,7 +30,7 @@ import time
 from typing import Dict, List, Tuple
 
 import flexarm
-from flexarm.controllers import Controller
+from flexarm.controllers import load_law
 from flexarm.summary import jsonable, summarize
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -63,33 +61,8 @@ ROWS: Tuple[Tuple[str, str, str], ...] = (
 
 
 def load_controller(spec: str):
-    """The class named by ``FILE.py:ClassName`` or ``module:ClassName``."""
-    target, sep, name = spec.rpartition(":")
-    if not sep or not target or not name:
-        raise ValueError(f"--controller {spec!r}: expected FILE.py:ClassName or module:ClassName")
-    if target.endswith(".py"):
-        if not os.path.isfile(target):
-            raise ValueError(f"--controller {spec!r}: no file {target!r}")
-        module_name = "_user_controller_" + re.sub(r"\W", "_", os.path.splitext(os.path.basename(target))[0])
-        loader_spec = importlib.util.spec_from_file_location(module_name, target)
-        if loader_spec is None or loader_spec.loader is None:
-            raise ValueError(f"--controller {spec!r}: {target!r} is not a Python file")
-        module = importlib.util.module_from_spec(loader_spec)
-        sys.modules[module_name] = module
-        loader_spec.loader.exec_module(module)
-    else:
-        try:
-            module = importlib.import_module(target)
-        except ImportError as err:
-            raise ValueError(f"--controller {spec!r}: cannot import module {target!r} ({err}); give "
-                             "pkg.module:Class on the Python path, or path/to/file.py:Class") from None
-    try:
-        cls = getattr(module, name)
-    except AttributeError:
-        raise ValueError(f"--controller {spec!r}: {target!r} defines no {name!r}") from None
-    if not (isinstance(cls, type) and issubclass(cls, Controller)):
-        raise ValueError(f"--controller {spec!r}: {name} is not a flexarm.controllers.Controller subclass")
-    return cls
+    """The class named by ``FILE.py:ClassName`` or ``module:ClassName`` (flexarm.controllers.load_law)."""
+    return load_law(spec)
 
 
 def relabel(fig, mapping: Dict[str, str]) -> None:

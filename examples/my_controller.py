@@ -45,10 +45,11 @@ class GradientBoundaryController(Controller):
     state_size = 2
     uses_oracle = False
 
-    def __init__(self, cfg: flexarm.Config, gamma: Optional[float] = None, leakage: float = 1.0) -> None:
+    def __init__(self, cfg: flexarm.Config, gamma: Optional[float] = None, leakage: Optional[float] = None) -> None:
         self.cfg = cfg
-        self.gamma = cfg.controller.beta if gamma is None else float(gamma)
-        self.leakage = float(leakage)
+        params = cfg.controller.params  # [controller.params]: what a sweep or `flexarm run --controller` varies
+        self.gamma = float(gamma) if gamma is not None else float(params.get("gamma", cfg.controller.beta))
+        self.leakage = float(leakage) if leakage is not None else float(params.get("leakage", 1.0))
         self.x0 = np.array([cfg.controller.m2_hat, cfg.controller.mt_hat])
 
     def initial_state(self):

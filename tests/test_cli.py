@@ -328,7 +328,8 @@ def test_the_json_schema_covers_every_field_with_its_default_and_range():
         assert set(props) == set(fields), section
         for name, value in fields.items():
             prop = props[name]
-            kind = {"number": (int, float), "integer": (int,), "string": (str,), "array": (list, tuple)}[prop["type"]]
+            kind = {"number": (int, float), "integer": (int,), "string": (str,), "array": (list, tuple),
+                    "object": (dict,)}[prop["type"]]
             assert isinstance(value, kind), (section, name)
             if "default" in prop:
                 plain = json.loads(json.dumps(value))               # tuples as lists

@@ -8,6 +8,7 @@ import warnings
 import pytest
 
 from flexarm import config as config_module
+from flexarm.config import Params
 from flexarm.config import (
     Config,
     ConfigError,
@@ -80,6 +81,8 @@ def test_field_types_are_normalised():
                 assert all(isinstance(v, (float, tuple)) for v in value)
             elif f.name == "seed" or f.name.endswith("_seed"):
                 assert type(value) is int
+            elif f.name == "params":
+                assert isinstance(value, Params) and all(type(v) is float for v in value.values())
             else:
                 assert type(value) in (float, str), (name, f.name)
     assert all(type(v) is float for row in cfg.controller.centers for v in row)

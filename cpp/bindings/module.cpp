@@ -52,6 +52,16 @@ struct FromDict {
     } else if constexpr (std::is_same_v<T, std::vector<double>>) {
       field.clear();
       for (const auto& e : sequence(full, v)) field.push_back(number(full, e));
+    } else if constexpr (std::is_same_v<T, std::map<std::string, double>>) {
+      if (!py::isinstance<py::dict>(v))
+        throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected a table of named numbers");
+      field.clear();
+      for (auto item : v.cast<py::dict>()) {
+        if (!py::isinstance<py::str>(item.first))
+          throw ConfigError(full + " = " + std::string(py::repr(v)) + " has the wrong type: expected names (strings) as keys");
+        const std::string key = item.first.cast<std::string>();
+        field[key] = number(full + "." + key, item.second);
+      }
     } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
       field.clear();
       for (const auto& e : sequence(full, v)) {

@@ -53,6 +53,12 @@ struct StepTestKey {
   void operator()(const char* name, std::string& v) {
     if (wanted(name)) out << section << '.' << name << "='" << v << "';";
   }
+  void operator()(const char* name, std::map<std::string, double>& v) {
+    if (!wanted(name)) return;
+    out << section << '.' << name << "={";
+    for (const auto& [k, x] : v) out << k << '=' << std::hexfloat << x << ',';
+    out << "};";
+  }
   void operator()(const char* name, std::vector<std::string>& v) {
     if (!wanted(name)) return;
     out << section << '.' << name << "=[";

@@ -49,6 +49,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Tuple, Union, cast
 
+from .config_fields import Params, ParamTable, is_table_field  # noqa: F401  (Params: eval(repr(cfg)))
 from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, GainConditionWarning,  # noqa: F401
                             Integer, Real, RealMatrix, RealVector, Schedule, _ALL_SECTIONS, _Section, _as_list, _fmt,
                             _toml_value, json_schema_of, _kind_of, _unknown_section, _blame, record_row_bytes, workspace_bytes,
@@ -78,6 +79,7 @@ __all__ = [
     "ControlConfig",
     "DisturbanceConfig",
     "LinearConfig",
+    "Params",
     "SingleLinkPlantConfig",
     "SingleLinkTargetConfig",
     "SingleLinkControllerConfig",
@@ -465,6 +467,10 @@ class Config:
                             raise ConfigError(f"{section}.{sub}.{k} is given twice; keep one", f"{section}.{sub}.{k}")
                         table[k] = v
                     continue
+                if field and is_table_field(cls, sub):  # "controller.params.gain": one entry of the table
+                    merged = dotted[section].setdefault(sub, dict(getattr(getattr(self, section), sub, {}) or {}))
+                    merged[field] = value
+                    continue
                 if name not in cls.field_names():  # type: ignore[attr-defined]
                     raise cls._unknown_key(name)  # type: ignore[attr-defined]
                 dotted[section][name] = value
@@ -573,7 +579,7 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
     law = cfg.controller.kind
     used = _LAW_FIELDS[cfg.kind].get(law, ())
     for name in cfg.controller.field_names():
-        if name != "kind" and name not in used and off_default(cfg.controller, name):
+        if name not in ("kind", "params") and name not in used and off_default(cfg.controller, name):
             out[f"controller.{name}"] = f"controller.kind = {law!r} does not read it"
     d = cfg.disturbance
     for ch in type(d).CHANNELS:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import re
 import json
 import math
 import numbers
@@ -440,6 +441,77 @@ class Vector(Constraint):
         return tuple(_FINITE.validate(f"{path}[{j}]", f"{name}[j]", v, doc) for j, v in enumerate(items))
 
 
+class Params(Mapping):
+    """An immutable, hashable table of named numbers: a law of your own's parameters
+    (``cfg.controller.params["gain"]``), written ``[controller.params]`` in TOML."""
+
+    __slots__ = ("_items",)
+    _items: Dict[str, float]
+
+    def __init__(self, items: Any = ()) -> None:
+        object.__setattr__(self, "_items", dict(items))
+
+    def __getitem__(self, key: str) -> float:
+        return self._items[key]
+
+    def __iter__(self) -> Any:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self._items.items())))
+
+    def __eq__(self, other: Any) -> bool:
+        return isinstance(other, Mapping) and dict(self._items) == dict(other)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("Params is immutable: Config.replace(**{'controller.params.NAME': value}) changes one")
+
+    def __repr__(self) -> str:
+        return f"Params({self._items!r})"
+
+    def __reduce__(self) -> Any:  # pickle and copy: rebuilt from its items
+        return (Params, (dict(self._items),))
+
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+@dataclass(frozen=True)
+class ParamTable(Constraint):
+    """A table (possibly empty) of finite numbers by name (letters, digits and underscores, not starting
+    with a digit); stored as :class:`Params`."""
+
+    def describe(self, name: str) -> str:
+        return "a table of finite numbers by name ({}: none), names of letters, digits and _"
+
+    def json_schema(self) -> Dict[str, Any]:
+        return {"type": "object", "additionalProperties": {"type": "number"},
+                "propertyNames": {"pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Params:
+        if not isinstance(value, Mapping):
+            raise ConfigError(_message(path, value, f"has the wrong type ({type(value).__name__})",
+                                       self.describe(name), doc), path)
+        out: Dict[str, float] = {}
+        for key, v in value.items():
+            if not isinstance(key, str) or not _NAME.match(key):
+                raise ConfigError(_message(f"{path}", key, "is not a valid parameter name",
+                                           "a name of letters, digits and _, not starting with a digit", doc), path)
+            out[key] = _FINITE.validate(f"{path}.{key}", key, v, doc)
+        return Params(out)
+
+
+def is_table_field(cls: type, name: str) -> bool:
+    """Whether field ``name`` of section class ``cls`` is a :class:`ParamTable` (dotted sub-keys allowed)."""
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name == name:
+            return isinstance(f.metadata.get("constraint"), ParamTable)
+    return False
+
+
 _POSITIVE = Real(lo=0.0)
 _NONNEGATIVE = Real(lo=0.0, lo_strict=False)
 _FINITE = Real()
@@ -538,7 +610,9 @@ class _Section:
 
 
 def _plain(value: Any) -> Any:
-    """Tuples (nested) to lists, for dictionaries and TOML."""
+    """Tuples (nested) to lists, parameter tables to dicts, for dictionaries and TOML."""
+    if isinstance(value, Params):
+        return dict(value)
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     return value
@@ -554,6 +628,8 @@ def _toml_value(value: Any) -> str:
         return str(value)
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False)  # a valid TOML basic string
+    if isinstance(value, Params):  # an inline table; its names are bare keys
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     if isinstance(value, tuple):
         if value and all(isinstance(v, tuple) for v in value):
             rows = ",\n".join("    " + _toml_value(v) for v in value)
@@ -622,7 +698,8 @@ def _blame(err: ConfigError, changed: List[str], given: bool = False) -> ConfigE
     """err, raised after the fields ``changed`` changed (``given``: were set in a file or mapping): as it is
     when it names one of them, else naming them (the user set time.dt; record_every is what the check
     finds wrong)."""
-    if not err.field or not changed or err.field.split("[")[0] in changed:  # controller.sigma[5]: sigma's
+    named = err.field.split("[")[0] if err.field else ""  # controller.sigma[5]: sigma's
+    if not err.field or not changed or any(named == c or named.startswith(c + ".") for c in changed):
         return err
     if given:
         return ConfigError(f"{err} (this configuration sets {', '.join(changed)}; {err.field} keeps its default: "

@@ -132,6 +132,7 @@ void Config::validate() const {
   positive("grid.dx", grid.dx);
   one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive"});
   if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
+  for (const auto& [name, value] : controller.params) finite("controller.params." + name, value);
   check_plant_kind(*this);  // the registry owns the plants' list, and each plant checks its own sections
   check_law(*this);         // and the laws' (which plants each supports)
 

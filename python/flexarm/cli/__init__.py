@@ -97,6 +97,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="flexarm-output", metavar="DIR",
                    help="output directory (default: %(default)s)")
     r.add_argument("--plots", action="store_true", help="also write the figures (Figs. 3-8, dashboard)")
+    r.add_argument("--controller", default=None, metavar="FILE.py:Class",
+                   help="a law of your own (a flexarm.controllers.Controller subclass, built as Class(cfg): it reads "
+                   "its parameters from [controller.params]) instead of controller.kind")
     r.add_argument("--quiet", action="store_true", help="no progress on stderr")
     r.add_argument("--json", action="store_true",
                    help="print the summary (and the files written) as JSON on stdout instead of the text")
@@ -191,6 +194,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="run on this Dask scheduler (e.g. tcp://10.0.0.5:8786); needs dask.distributed")
     w.add_argument("--workers", type=_count, default=None, metavar="N",
                    help="threads: on this machine (default: all cores), or per Dask task (default: 1)")
+    w.add_argument("--controller", default=None, metavar="FILE.py:Class",
+                   help="a law of your own, built for each run as Class(cfg), so that a grid over "
+                   "controller.params.NAME varies its parameters (local runs only)")
     w.add_argument("--quiet", action="store_true", help="no progress on stderr")
     w.add_argument("--json", action="store_true",
                    help="print how the sweep went (meta, status counts, the table's path, min/median/max of "

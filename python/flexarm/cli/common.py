@@ -139,13 +139,29 @@ def _outputs(out: str, stem: str, plots: bool) -> List[str]:
     return paths
 
 
+def _law_factory(spec: str):
+    """``cfg -> Class(cfg)`` for the law ``FILE.py:Class`` (flexarm.controllers.load_law), or an InputError."""
+    from ..control.controllers import load_law
+
+    try:
+        cls = load_law(spec)
+    except ValueError as err:
+        raise InputError(f"--controller: {err}") from None
+
+    def factory(cfg):
+        return cls(cfg)
+
+    factory.__name__ = cls.__name__
+    return factory
+
+
 def _simulate(cfg, label: str, quiet: bool, source: str = "", out: Optional[str] = None,
-              stem: str = "run"):
+              stem: str = "run", controller: Optional[str] = None):
     from ..errors import NumericalInstabilityError
     from ..simulator import Simulator
 
     try:
-        sim = Simulator(cfg)
+        sim = Simulator(cfg, controller=None if controller is None else _law_factory(controller)(cfg))
     except ValueError as err:  # e.g. an unstable explicit time.dt
         raise InputError(f"{source}: {err}" if source else str(err)) from None
     try:

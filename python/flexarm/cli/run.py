@@ -78,7 +78,7 @@ def _cmd_run(args) -> int:
     _check_out(args.out)
     _refuse_overwrite(_outputs(args.out, stem, args.plots), args.force)
     res = _simulate(cfg, os.path.basename(args.config), args.quiet, source=args.config, out=args.out,
-                    stem=stem)
+                    stem=stem, controller=args.controller)
     if args.json:
         from ..analysis.summary import jsonable
 
@@ -86,7 +86,8 @@ def _cmd_run(args) -> int:
         print(json.dumps(jsonable({"config": args.config, "summary": summarize(res), "files": written}),
                          indent=2, ensure_ascii=False, allow_nan=False))
         return 0
-    print(f"{args.config}: {cfg.controller.kind} controller, {cfg.time.integrator} integrator, "
+    law = res.diagnostics.get("controller") or cfg.controller.kind
+    print(f"{args.config}: {law} controller, {cfg.time.integrator} integrator, "
           f"dt = {cfg.time.dt:g} s, {_cells(cfg)}")
     print(format_summary(summarize(res)))
     _write_outputs(res, args.out, stem, args.plots, args.quiet)

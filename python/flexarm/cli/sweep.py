@@ -6,7 +6,7 @@ import os
 import sys
 
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
-from .common import InputError, _Progress, _read_toml_file
+from .common import InputError, _law_factory, _Progress, _read_toml_file
 
 
 def _load_spec(path: str):
@@ -34,6 +34,11 @@ def _cmd_sweep(args) -> int:
     from ..studies.sweeps import SweepError, sweep
 
     kwargs = _load_spec(args.spec)
+    if args.controller is not None:
+        if args.scheduler:
+            raise InputError("--controller runs the sweep on this machine's threads: it cannot be combined with "
+                             "--scheduler")
+        kwargs["controller"] = _law_factory(args.controller)
     stem = os.path.splitext(os.path.basename(args.spec))[0]
     out = args.out or os.path.join("flexarm-output", stem)
     if os.path.splitext(out)[1].lower() == ".csv" or (os.path.exists(out) and not os.path.isdir(out)):

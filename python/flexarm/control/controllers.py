@@ -26,8 +26,13 @@ docs/controllers.md is the guide, with the measured cost of each path.
 """
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import inspect
 import math
+import os
+import re
+import sys
 import threading
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple, Union
 
@@ -36,7 +41,7 @@ import numpy as np
 from .. import _core
 from ..config import Config
 
-__all__ = ["MEASUREMENTS", "MEASUREMENT_UNITS", "ORACLE", "Measurements", "Controller", "CompiledController",
+__all__ = ["load_law", "MEASUREMENTS", "MEASUREMENT_UNITS", "ORACLE", "Measurements", "Controller", "CompiledController",
            "boundary_law", "PythonRBFController", "INPUTS", "MAX_STATE"]
 
 #: The measurement vector, in the core's order (owned by the core: ``flexarm._core.MEASUREMENTS``).
@@ -427,3 +432,35 @@ class PythonRBFController(Controller):
         a_hat = float(W @ phi)                                                       # (37)
         dW = (g.alpha * (m.a - a_hat) + g.beta * g.k5 * m.z1E_dot ** 2) * phi        # (41)
         return boundary_law(self.cfg, m, a_hat), a_hat, dW
+
+
+def load_law(spec: str) -> type:
+    """The law class named by ``FILE.py:ClassName`` or ``module:ClassName`` (a ``Controller`` subclass), as
+    ``flexarm run --controller`` and ``flexarm sweep --controller`` take it; they build one per run as
+    ``ClassName(cfg)``, so that the law reads its configuration (``cfg.controller.params``)."""
+    target, sep, name = spec.rpartition(":")
+    if not sep or not target or not name:
+        raise ValueError(f"law {spec!r}: expected FILE.py:ClassName or module:ClassName")
+    if target.endswith(".py"):
+        if not os.path.isfile(target):
+            raise ValueError(f"law {spec!r}: no file {target!r}")
+        module_name = "_user_controller_" + re.sub(r"\W", "_", os.path.splitext(os.path.basename(target))[0])
+        loader_spec = importlib.util.spec_from_file_location(module_name, target)
+        if loader_spec is None or loader_spec.loader is None:
+            raise ValueError(f"law {spec!r}: {target!r} is not a Python file")
+        module = importlib.util.module_from_spec(loader_spec)
+        sys.modules[module_name] = module
+        loader_spec.loader.exec_module(module)
+    else:
+        try:
+            module = importlib.import_module(target)
+        except ImportError as err:
+            raise ValueError(f"law {spec!r}: cannot import module {target!r} ({err}); give "
+                             "pkg.module:Class on the Python path, or path/to/file.py:Class") from None
+    try:
+        cls = getattr(module, name)
+    except AttributeError:
+        raise ValueError(f"law {spec!r}: {target!r} defines no {name!r}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ValueError(f"law {spec!r}: {name} is not a flexarm.controllers.Controller subclass")
+    return cls

@@ -12,13 +12,18 @@ import itertools
 import math
 import numbers
 import os
+import re
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from .batch import one_line
+from ..config_fields import is_table_field
 from ..config import (Choice, Config, ConfigError, Integer, Real, comparison_config, field_info, paper_config,
                      sections_of)
+
+#: The constraint of a parameter table's entry (controller.params.NAME): a finite real number.
+_FINITE_REAL = Real()
 
 
 #: Metrics of a table when none are asked for: settling times, final errors, peak and residual tip
@@ -78,7 +83,15 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
 
 def _field(name: str, where: str, kind: str = "two_link") -> Tuple[Any, Any, str]:
     """(constraint, default, doc) of a scalar field of plant ``kind``'s configuration, or a
-    :class:`SpecError` naming it."""
+    :class:`SpecError` naming it.  An entry of a parameter table, ``controller.params.NAME``, is a real
+    number (a law of your own's parameter)."""
+    section, _, rest = name.partition(".")
+    table, _, entry = rest.partition(".")
+    if entry and section in sections_of(kind) and is_table_field(sections_of(kind)[section], table):
+        if not re.match(r"[A-Za-z_][A-Za-z0-9_]*\Z", entry):
+            raise SpecError(f"{where}: {name}: {entry!r} is not a valid parameter name (letters, digits and _, not "
+                            "starting with a digit)", name)
+        return _FINITE_REAL, 0.0, f"the parameter {entry!r} of a law of your own"
     try:
         field_info(name, kind)
     except ConfigError as err:

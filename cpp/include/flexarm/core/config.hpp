@@ -7,6 +7,7 @@
 
 #include <initializer_list>
 #include <limits>
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -123,6 +124,9 @@ struct ControllerParams {
   double id_p0 = 1e5;                   ///< initial covariance of "identifier" (s/m^2): the regularisation
   double id_forget = 0.0;              ///< covariance resetting rate of "identifier" (1/s)
   double id_rate = 200.0;              ///< normalisation of "identifier": no estimate moves faster (1/s)
+  /// a law of your own's parameters by name ([controller.params]; no built-in law reads them, every plant
+  /// has them): what sweeps and the command line vary for a Python or compiled law
+  std::map<std::string, double> params;
 
   template <class V> void visit(V&& v) {
     v("kind", kind); v("k1", k1); v("k2", k2); v("k3", k3); v("k4", k4); v("k5", k5); v("k6", k6);
@@ -130,6 +134,7 @@ struct ControllerParams {
     v("m2_hat", m2_hat); v("mt_hat", mt_hat); v("m2_min", m2_min); v("mt_max", mt_max);
     v("gamma", gamma); v("m2_max", m2_max); v("adapt", adapt);
     v("id_lambda", id_lambda); v("id_p0", id_p0); v("id_forget", id_forget); v("id_rate", id_rate);
+    v("params", params);
   }
 };
 
@@ -232,9 +237,11 @@ struct SingleLinkTargetView {
 struct SingleLinkControllerView {
   std::string& kind;
   SingleLinkControllerParams& c;
+  std::map<std::string, double>& params;  ///< stored with the two-link arm's (ControllerParams::params)
   template <class V> void visit(V&& v) {
     v("kind", kind); v("kp", c.kp); v("kd", c.kd); v("ks", c.ks); v("ka", c.ka); v("m_hat", c.m_hat);
     v("m_min", c.m_min); v("m_max", c.m_max); v("gamma", c.gamma); v("lam", c.lam); v("mu", c.mu);
+    v("params", params);
   }
 };
 /// The disturbance channels of a plant that names them `names` and stores them in `channels`.
@@ -271,7 +278,7 @@ struct Config {
     if (plant.kind == "single_link") {
       SingleLinkPlantView p{plant.kind, single_link};
       SingleLinkTargetView t{single_link.theta_d, target};
-      SingleLinkControllerView c{controller.kind, single_link_controller};
+      SingleLinkControllerView c{controller.kind, single_link_controller, controller.params};
       SingleLinkDisturbanceView d{disturbance};
       v("plant", p); v("target", t); v("controller", c); v("grid", grid); v("time", time); v("control", control);
       v("disturbance", d); v("linear", linear);

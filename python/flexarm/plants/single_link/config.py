@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Real, Schedule,
-                              _Section, _param)
+from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Params, ParamTable,
+                              Real, Schedule, _Section, _param)
 from ...config_sections import PROFILES, disturbance_section
 
 #: The single link's built-in laws (``controller.kind``), in the core's order (a test checks the two agree).
@@ -97,6 +97,8 @@ class SingleLinkControllerConfig(_Section):
     lam: float = _param(20.0, "1/s", "λ", "bandwidth of the filters of the tip balance", _POSITIVE)
     mu: float = _param(0.01, "(m/s²)²", "μ", "normalisation of the adaptation: m̂' = -γ φ ε / (μ + φ²)",
                        _POSITIVE)
+    params: Params = _param(Params(), "–", "–", "a law of your own's parameters by name ([controller.params]: "
+                            "no built-in law reads them; sweeps and the command line vary them)", ParamTable())
 
     def _check(self) -> None:
         """The estimate's range is not empty and holds its initial value."""

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Real, RealMatrix, RealVector,
-                              Schedule, _Section, _param)
+from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Params, ParamTable,
+                              Real, RealMatrix, RealVector, Schedule, _Section, _param)
 from .laws import CONTROLLERS as _TWIN_LAWS
 
 #: Allowed values of ``plant.tip_moment`` (docs/model.md §3).
@@ -184,6 +184,8 @@ class ControllerConfig(_Section):
     id_rate: float = _param(200.0, "1/s", "ν",
                             "normalisation of kind 'identifier': n² = 1 + ψᵀPψ/ν, so that no "
                             "estimate moves faster than ν", _POSITIVE)
+    params: Params = _param(Params(), "–", "–", "a law of your own's parameters by name ([controller.params]: "
+                            "no built-in law reads them; sweeps and the command line vary them)", ParamTable())
 
     def _check(self) -> None:
         """``sigma``, ``centers`` and ``W0`` must describe the same number of neurons; the

@@ -21,7 +21,7 @@ def test_core_field_list_matches_python_schema():
     for section in py:
         assert core[section].keys() == py[section].keys(), section
         for key, value in py[section].items():
-            if isinstance(value, str):
+            if isinstance(value, (str, dict)) or (isinstance(value, list) and value and isinstance(value[0], str)):
                 assert core[section][key] == value, (section, key)
             else:
                 np.testing.assert_array_equal(np.asarray(core[section][key], float), np.asarray(value, float))

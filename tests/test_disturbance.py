@@ -125,7 +125,9 @@ def test_the_energy_balance_from_records_closes_with_the_disturbance_power():
         gained = eb.balance + np.concatenate(([0.0], np.cumsum(0.5 * (res.disturbance_power[1:] +
                                                                       res.disturbance_power[:-1]) * np.diff(res.t))))
         without.append(np.max(np.abs(gained)))
-    assert 1.8 < np.log2(balances[0] / balances[1]) < 2.3, balances
+    # measured 1.09e-6, 2.11e-7 (order 2.37; 2.2 from 5e-4 to 2.5e-4): the steps that end at a jump take
+    # its left limit, and so does the balance's quadrature (analysis.energy)
+    assert 1.8 < np.log2(balances[0] / balances[1]) < 2.6, balances
     assert balances[1] < 1e-2 * without[1], (balances, without)
     # the V identity (70) - D + P_d from the records, under the boundary law, likewise
     cfg = paper_config().replace(**dict(ALL, **{"controller.kind": "boundary", "time.duration": 0.6, "time.dt": 5e-4,
@@ -395,3 +397,26 @@ def test_the_twin_refuses_a_step_an_onset_falls_inside():
                                     "disturbance.tau1_amplitude": 1.0, "disturbance.tau1_time": 0.0101})
     with pytest.raises(ValueError, match=r"onset or payload change at t = 0.0101 s falls inside the step"):
         reference.Simulator(cfg).run()
+
+
+@pytest.mark.parametrize("kind", ["two_link", "single_link"])
+def test_a_jump_on_the_step_grid_is_taken_at_its_left_limit(kind):
+    """A 10 N m torque step at t = 0.0105 s, a multiple of dt: the trapezoidal step that ends there takes the
+    torque's left limit (before, its end took the new torque: half a step's impulse early, an error of
+    first order, 2.6 % in the hub rate 10 ms later at dt = 5e-4), so the rate at 20 ms is within 2e-6 of the
+    run at dt = 1e-6 s, and closer at dt/2."""
+    ch = "tau1" if kind == "two_link" else "tau"
+
+    def rate(step):
+        cfg = paper_config().replace(**{"plant.kind": kind, "controller.kind": "none", "time.dt": step,
+                                        "time.duration": 0.02, "time.record_every": 0.02,
+                                        f"disturbance.{ch}_kind": "step", f"disturbance.{ch}_amplitude": 10.0,
+                                        f"disturbance.{ch}_time": 0.0105})
+        sim = flexarm.Simulator(cfg)
+        sim.run()
+        return float(sim.dtheta[0])
+
+    ref = rate(1e-6)
+    errors = [abs(rate(dt) - ref) for dt in (5e-4, 2.5e-4)]
+    # measured: 8.3e-7 and 2.8e-7 relative (two-link), 2.5e-5 before, at both dt (the impulse's error)
+    assert errors[0] < 2e-6 * abs(ref) and errors[1] < 0.6 * errors[0], errors

@@ -105,6 +105,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   if (cfg.time.integrator != "adaptive") {  // where a fixed step splits (the adaptive steps stop there)
     breaks_ = sys_.disturbance_breaks();
+    jumps_ = breaks_;
     const std::vector<double> changes = plant().change_times();
     breaks_.insert(breaks_.end(), changes.begin(), changes.end());
     std::sort(breaks_.begin(), breaks_.end());
@@ -380,31 +381,39 @@ void Simulator::controller_failed(const ControllerOutputError& e) {
   throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
 }
 
+bool Simulator::at_jump(double t) const {
+  return std::any_of(jumps_.begin(), jumps_.end(), [&](double b) { return std::abs(b - t) <= 1e-9 * dt_; });
+}
+
 void Simulator::step_through_breaks() {
   const double t = time();
   const double margin = 1e-9 * dt_;  // a break this close to a grid time is on the grid
+  auto part = [&](double a, double b) {  // one step from a to b; at a jump, each side's course
+    const double h = (a == t && b == t + dt_) ? dt_ : b - a;  // a whole step is dt itself (not t + dt - t)
+    {
+      System::PayloadScope payload(sys_, a, h);  // its interval's payload (plant.mt_schedule)
+      System::JumpScope sides(sys_, a, b);
+      integ_->step(sys_, y_, h, a, steps_);
+    }
+    // F at b was the left limit of a jump there: the next step starts from the right limit
+    if (at_jump(b)) integ_->invalidate();
+  };
   auto inside = std::upper_bound(breaks_.begin(), breaks_.end(), t + margin);
-  if (inside == breaks_.end() || *inside >= t + dt_ - margin) {
+  if (jumps_.empty() && (inside == breaks_.end() || *inside >= t + dt_ - margin)) {
     System::PayloadScope step(sys_, t, dt_);  // this step's interval's payload (plant.mt_schedule)
     integ_->step(sys_, y_, dt_, t, steps_);
     return;
   }
-  // A disturbance onset or a payload change (off the step grid: a clock set between grid times, or an
-  // onset the grid does not hold) inside the step: the step is split there, its first part ending at
-  // the left limit (the course before it changes), so that the change acts from its time exactly.
+  // A disturbance onset or a payload change inside the step (off the step grid: a clock set between grid
+  // times, or an onset the grid does not hold): the step is split there, so that the change acts from
+  // its time exactly.
   double a = t;
   for (; inside != breaks_.end() && *inside < t + dt_ - margin; ++inside) {
     if (*inside <= a + margin) continue;
-    const double end = std::nextafter(*inside, a);
-    {
-      System::PayloadScope part(sys_, a, end - a);
-      integ_->step(sys_, y_, end - a, a, steps_);
-    }
-    integ_->invalidate();  // the right-hand side at the break is the new course's, not the left limit's
+    part(a, *inside);
     a = *inside;
   }
-  System::PayloadScope part(sys_, a, t + dt_ - a);
-  integ_->step(sys_, y_, t + dt_ - a, a, steps_);
+  part(a, t + dt_);
 }
 
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
@@ -426,6 +435,8 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
     if (!integ_->state_checked()) check_state();  // (the explicit step checks as it writes)
     sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on
     if (rec && steps_ % stride_ == 0) record_row(*rec);
+    // a record's F at a jump is not the next step's start (its right limit, under the step's JumpScope)
+    if (!jumps_.empty() && at_jump(time())) integ_->invalidate();
     if (poll && (k & 63) == 63) {
       const auto now = clock::now();
       if (std::chrono::duration<double>(now - last_poll).count() >= hooks.poll_seconds) {

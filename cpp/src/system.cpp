@@ -2,6 +2,8 @@
 #include "flexarm/system.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -35,8 +37,10 @@ System::System(const Config& cfg, std::unique_ptr<Controller> controller)
   damped_ = plant_->damped();
   const std::vector<ChannelInfo>& channels = plant_->schema().channels;
   const std::vector<DisturbanceChannel> courses = plant_->disturbance_channels();
+  margin_ = 1e-9 * cfg.time.dt;
   for (size_t k = 0; k < courses.size(); ++k) {
     courses_.emplace_back(courses[k]);
+    jumps_.push_back(courses_.back().breaks());
     integral_.push_back(channels[k].integral);
     disturbed_ = disturbed_ || courses[k].active();
   }
@@ -85,10 +89,23 @@ void System::rhs(double t, const double* y, double* ydot) {
   plant_->accelerations(y, s, in, &loads, ydot + L.rate, ydot + L.integ, scratch);
 }
 
+System::JumpScope::JumpScope(System& sys, double t0, double t1) : sys_(sys) {
+  sys.data_.jump_sides = true;
+  sys.data_.step_start = t0;
+  sys.data_.step_end = t1;
+}
+
 Loads System::loads_at(double t) const {
   Loads loads;
   for (size_t k = 0; k < courses_.size(); ++k) {
-    loads.value[k] = courses_[k].value(t);
+    double at = t;
+    if (data_.jump_sides)  // at a jump at the step's end: its left limit; at its start: its right limit
+      for (double b : jumps_[k])
+        if (std::abs(t - b) <= margin_) {
+          if (std::abs(t - data_.step_end) <= margin_) at = std::nextafter(b, -std::numeric_limits<double>::infinity());
+          else if (std::abs(t - data_.step_start) <= margin_) at = std::nextafter(b, std::numeric_limits<double>::infinity());
+        }
+    loads.value[k] = courses_[k].value(at);
     if (integral_[k]) loads.integral[k] = courses_[k].integral(t);
   }
   return loads;

@@ -140,6 +140,8 @@ class Simulator {
   void advance_adaptive(long n, const RunHooks& hooks, Recording* rec);
   /// One fixed step from time(), split at the breaks inside it (breaks_).
   void step_through_breaks();
+  /// Whether a disturbance jumps at t (within 1e-9 dt).
+  bool at_jump(double t) const;
   [[noreturn]] void controller_failed(const ControllerOutputError& e);
 
   System sys_;
@@ -150,6 +152,7 @@ class Simulator {
   AdaptiveIntegrator* adaptive_ = nullptr;  // integ_, when it is the adaptive one
   std::vector<double> onsets_;              // disturbance onsets: the adaptive steps stop there
   std::vector<double> breaks_;              // onsets and payload changes: a fixed step splits there
+  std::vector<double> jumps_;               // the disturbances' breaks alone: a step ending there ends at their left limit
   Eigen::VectorXd ybuf_;                    // a dense-output state (adaptive records)
   double t0_ = 0.0;
   long steps_ = 0;

@@ -37,6 +37,8 @@ inline bool blown_up(uint64_t ored) { return (ored >> 63) != 0; }
 struct Data {
   double payload = 0.0;         ///< the payload in effect (plant.mt, then plant.mt_schedule's)
   bool in_step = false;         ///< a PayloadScope holds the payload for a step
+  bool jump_sides = false;      ///< a JumpScope: a fixed step from step_start to step_end is under way
+  double step_start = 0.0, step_end = 0.0;
   long payload_generation = 0;  ///< bumped at every payload change (cached F values are stale)
   std::vector<double> scratch;  ///< the plant's scratch memory (Plant::scratch_size())
   std::vector<double> dxc;      ///< controller-state rates when only the inputs are wanted
@@ -124,6 +126,21 @@ class System {
     System& sys_;
   };
 
+  /// While it lives, a fixed step from t0 to t1 is under way: a disturbance that jumps at t1 acts there
+  /// with its left limit (the course before the jump) and one that jumps at t0 with its right limit
+  /// (within 1e-9 time.dt of the jump: a grid time that rounding puts a few ulps beside it is at it), so
+  /// that the trapezoidal step which ends at a jump integrates the course on each side of it exactly.
+  class JumpScope {
+   public:
+    JumpScope(System& sys, double t0, double t1);
+    ~JumpScope() { sys_.data_.jump_sides = false; }
+    JumpScope(const JumpScope&) = delete;
+    JumpScope& operator=(const JumpScope&) = delete;
+
+   private:
+    System& sys_;
+  };
+
  private:
   Config cfg_;
   std::unique_ptr<Plant> plant_;
@@ -133,6 +150,8 @@ class System {
   bool damped_ = false;     // any structural damping
   std::vector<DisturbanceCourse> courses_;  // the plant's channels, in its order
   std::vector<char> integral_;              // whether the plant reads each channel's integral
+  std::vector<std::vector<double>> jumps_;  // each course's breaks (where a JumpScope picks a side)
+  double margin_ = 0.0;                     // 1e-9 time.dt: a time this close to a jump is at it
   void payload_for(double t);  // outside a step: the payload at t
   Loads loads_at(double t) const;  // the disturbances acting at t
   void use_payload(double mt);

@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Any, Tuple
 
 import numpy as np
 
@@ -93,7 +93,7 @@ def lyapunov_rate(res: Results) -> LyapunovRate:
             - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2) - D + P
     dt = np.diff(res.t)
     dV = np.diff(res.V)
-    mean_rate = 0.5 * (rate[1:] + rate[:-1])
+    mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
     mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
                         dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
@@ -144,6 +144,42 @@ def _cumulative_trapezoid(t: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.concatenate(([0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))))
 
 
+def _jump_times(cfg: Any) -> np.ndarray:
+    """The times after 0 at which a configured disturbance jumps: a step's, a sine's or a noise's onset,
+    a series' first and last points (as the core's DisturbanceCourse::breaks)."""
+    d = cfg.disturbance
+    out = []
+    for ch in d.active():
+        kind = getattr(d, f"{ch}_kind")
+        if kind in ("step", "sine", "noise"):
+            out.append(float(getattr(d, f"{ch}_time")))
+        elif kind == "series":
+            series = getattr(d, f"{ch}_series")
+            out += [float(series[0][0]), float(series[-1][0])]
+    return np.array([t for t in out if t > 0.0])
+
+
+def _left_limits(res: Any, P: np.ndarray) -> np.ndarray:
+    """P with, at a record where a disturbance jumps, its left limit in place of the recorded (right)
+    value: the value the trapezoidal step that ends there uses (the core evaluates a step's end at the
+    left limit of a jump), extrapolated linearly from the two records before it.  The interval that ends
+    at the jump integrates P[start] and this left limit."""
+    out = np.array(P, dtype=float)
+    if res.config is None or len(res.t) < 3:
+        return out
+    t = np.asarray(res.t, dtype=float)
+    for tj in _jump_times(res.config):
+        j = int(np.searchsorted(t, tj - 1e-9 * res.config.time.dt))
+        if 2 <= j < t.size and abs(t[j] - tj) <= 1e-9 * max(1.0, tj):
+            out[j] = P[j - 1] + (P[j - 1] - P[j - 2]) * (t[j] - t[j - 1]) / (t[j - 1] - t[j - 2])
+    return out
+
+
+def _cumulative_with_jumps(t: np.ndarray, f: np.ndarray, f_end: np.ndarray) -> np.ndarray:
+    """The trapezoid rule over intervals that start at f and end at f_end (f's left limits at jumps)."""
+    return np.concatenate(([0.0], np.cumsum(0.5 * (f[:-1] + f_end[1:]) * np.diff(t))))
+
+
 def energy(res: Results) -> EnergyBalance:
     """The energy balance of a run, from its recorded arrays (see :class:`EnergyBalance`).
 
@@ -191,7 +227,8 @@ def energy(res: Results) -> EnergyBalance:
     a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
     leak = root + projected + mass
-    balance = E - E[0] - _cumulative_trapezoid(res.t, power + leak - D + P)
+    balance = (E - E[0] - _cumulative_trapezoid(res.t, power + leak - D)
+               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
                          mass_rate=mass, leak=leak, balance=balance, dissipation=D, disturbance=P)
 
@@ -214,7 +251,8 @@ def _single_link_energy(res: SingleLinkResults) -> EnergyBalance:
     D, P = _single_link_powers(res, "energy()")
     power = res.tau * res.dtheta + res.f * res.tip_velocity
     zero = np.zeros_like(res.t)
-    balance = res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D + P)
+    balance = (res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D)
+               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
     return EnergyBalance(t=res.t, E=res.E, power=power, root_moment=zero, projected_momentum=zero,
                          mass_rate=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
 
@@ -231,8 +269,8 @@ def _single_link_lyapunov_rate(res: SingleLinkResults) -> LyapunovRate:
     rate = (res.tau + cfg.controller.kp * e) * res.dtheta + res.f * res.tip_velocity - D + P
     dt = np.diff(res.t)
     dV = np.diff(res.V)
-    mean_rate = 0.5 * (rate[1:] + rate[:-1])
-    mismatch = res.V - res.V[0] - _cumulative_trapezoid(res.t, rate)
+    mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
+    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
                         dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
                         max_increase=float(np.max(dV)) if dV.size else 0.0)

@@ -27,7 +27,7 @@ from typing import Dict, Optional
 import numpy as np
 
 from ...errors import NumericalInstabilityError
-from ..two_link.model import refuse_break_inside
+from ..two_link.model import jump_at, jump_sides, refuse_break_inside
 from .laws import Inputs, law_inputs
 from .model import (BLOWUP_LIMIT, Model, Signals, build_model, curvature_rate, energy, initial_state, loads,
                     node_velocities, payload_at, signals, state_layout)
@@ -273,10 +273,13 @@ def run(model: Model, duration: Optional[float] = None, integrator: Optional[str
     for k in range(n):
         t = k * dt
         refuse_break_inside(model, t, dt)
-        if trap is not None:
-            trap.step(y, t, k)
-        else:
-            explicit_step(model, y, t, dt)
+        with jump_sides(t, t + dt, dt):  # at a jump: the left limit at the step's end, the right at its start
+            if trap is not None:
+                trap.step(y, t, k)
+            else:
+                explicit_step(model, y, t, dt)
+        if trap is not None and jump_at(model, t + dt, dt):
+            trap._cache = None  # F at the end was a jump's left limit: the next step starts from its right
         _check(model, y, (k + 1) * dt, k + 1)
         if (k + 1) % stride == 0:
             rows.append(record_row(model, y, (k + 1) * dt))

@@ -52,6 +52,9 @@ class ExplicitIntegrator:
     def invalidate(self) -> None:
         """The state was changed from outside (nothing is cached)."""
 
+    def invalidate_rhs(self) -> None:
+        """Nothing cached: nothing to drop."""
+
     def step(self, y: np.ndarray, time: float, step: int) -> None:
         """Advance ``y`` (in place) by one step."""
         npos, dt = self.model.npos, self.dt
@@ -94,6 +97,12 @@ class TrapezoidalIntegrator:
         self._F_n = None
         self._y_of_F_n = None
         self._stale = True
+
+    def invalidate_rhs(self) -> None:
+        """Drop the cached F_n only (the core's TrapezoidalIntegrator::invalidate): after a step that ended at
+        a disturbance's jump, whose end F was the left limit's."""
+        self._F_n = None
+        self._y_of_F_n = None
 
     def _F(self, y: np.ndarray, t: float) -> np.ndarray:
         return rhs(self.model, y, t)

@@ -152,6 +152,32 @@ def _splitmix(state: int) -> Tuple[int, int]:
     return state, z ^ (z >> 31)
 
 
+#: The fixed step under way (t0, t1, margin), set by :func:`jump_sides`: a course that jumps at t1 acts
+#: there with its left limit, at t0 with its right limit (as the core's System::JumpScope).  The twin is
+#: single-threaded: one step at a time.
+_STEP: Optional[Tuple[float, float, float]] = None
+
+
+class jump_sides:
+    """``with jump_sides(t0, t1, dt):`` the step from t0 to t1 (within 1e-9 dt of a jump: at it)."""
+
+    def __init__(self, t0: float, t1: float, dt: float) -> None:
+        self.step = (float(t0), float(t1), 1e-9 * float(dt))
+
+    def __enter__(self) -> None:
+        global _STEP
+        _STEP = self.step
+
+    def __exit__(self, *exc: Any) -> None:
+        global _STEP
+        _STEP = None
+
+
+def jump_at(model: Any, t: float, dt: float) -> bool:
+    """Whether a disturbance of the model jumps at t (within 1e-9 dt)."""
+    return any(abs(b - t) <= 1e-9 * dt for c in model.disturbance.values() for b in c.breaks())
+
+
 @dataclass(frozen=True)
 class Course:
     """One disturbance channel's time course (docs/model.md §3): its value at t and its integral from 0."""
@@ -192,6 +218,14 @@ class Course:
         return tuple(t for t in times if t > 0.0)
 
     def value(self, t: float) -> float:
+        if _STEP is not None:  # a fixed step under way: at a jump, the side of it the step's end or start takes
+            t0, t1, margin = _STEP
+            for b in self.breaks():
+                if abs(t - b) <= margin:
+                    if abs(t - t1) <= margin:
+                        t = math.nextafter(b, -math.inf)
+                    elif abs(t - t0) <= margin:
+                        t = math.nextafter(b, math.inf)
         kind, amp = self.kind, self.amplitude
         if kind == "constant":
             return amp

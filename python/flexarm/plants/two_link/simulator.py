@@ -13,8 +13,8 @@ from ...errors import NumericalInstabilityError
 
 from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator, explicit_stability_limit,
                           explicit_stable, finite_difference_jacobian, spectral_radius)
-from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, payload_at, refuse_break_inside,
-                    state_layout, with_payload)
+from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, jump_at, jump_sides, payload_at,
+                    refuse_break_inside, state_layout, with_payload)
 from .plant import build_model, disturbance_power, dissipation, evaluate, inputs, lyapunov, measurements, rhs
 
 
@@ -306,7 +306,10 @@ class Simulator:
             if m is not self._integrator.model:
                 self._integrator.model = m
                 self._integrator.invalidate()
-        self._integrator.step(self._y, self._time, self._steps)
+        with jump_sides(self._time, self._time + self._dt, self._dt):
+            self._integrator.step(self._y, self._time, self._steps)
+        if jump_at(self._model, self._time + self._dt, self._dt):
+            self._integrator.invalidate_rhs()  # F at the end was a jump's left limit: the next start is its right
         self._steps += 1
         self._time = self._t_ref + (self._steps - self._steps_ref) * self._dt
         self._check_blowup()

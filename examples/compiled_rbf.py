@@ -92,6 +92,7 @@ def main(argv=None) -> int:
     builtin = flexarm.Simulator(cfg).run()
     t1 = time.perf_counter()
     mine = flexarm.Simulator(cfg, controller=compiled).run()
+    assert isinstance(mine, flexarm.Results) and isinstance(builtin, flexarm.Results)  # the two-link arm's
     t2 = time.perf_counter()
     diff = max(float(np.max(np.abs(getattr(mine, k) - getattr(builtin, k)))) for k in ("theta", "tip", "a_hat", "W"))
     print(f"{args.duration:g} s, {args.integrator}: largest difference from the built-in 'rbf' {diff:.2e}; "

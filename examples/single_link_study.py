@@ -96,6 +96,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     runs: Dict[str, SingleLinkResults] = {}
     for law in LAWS:
         res = flexarm.Simulator(base.replace(**{"controller.kind": law})).run()
+        assert isinstance(res, SingleLinkResults)
         res.save(os.path.join(args.out, "runs", f"{law}.npz"))
         runs[law] = res
     table = {law: metrics(res) for law, res in runs.items()}

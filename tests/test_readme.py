@@ -60,3 +60,40 @@ def test_the_package_and_the_examples_pass_mypy(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mypy", "--cache-dir", str(tmp_path / "cache")], cwd=ROOT,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+
+
+USER_SCRIPT = '''"""A user's script, typed: what mypy --strict accepts."""
+import numpy as np
+
+import flexarm
+from flexarm.analysis import linearize
+from flexarm.controllers import Controller, Measurements
+from flexarm.results import AnyResults
+
+
+class MyPD(Controller):
+    def compute(self, m: Measurements, xc: np.ndarray) -> tuple[list[float], float, None]:
+        return [-50.0 * m.e1 - 10.0 * m.de1, -30.0 * m.e2 - 8.0 * m.de2, 0.0, 0.0], 0.0, None
+
+
+def run(cfg: flexarm.Config) -> AnyResults:
+    return flexarm.Simulator(cfg, controller=MyPD()).run()
+
+
+cfg = flexarm.paper_config().replace(**{"time.duration": 0.1, "controller.params.gain": 2.0})
+res = run(cfg)
+print(float(np.max(np.abs(res.tip))), cfg.controller.params["gain"])
+print(linearize(cfg).poles()[:3])
+'''
+
+
+def test_a_user_script_passes_mypy_strict(tmp_path):
+    """The public API is typed: a typical script (a law of its own, a run, a linear model) passes
+    ``mypy --strict`` against the installed package."""
+    pytest.importorskip("mypy")
+    script = tmp_path / "user.py"
+    script.write_text(USER_SCRIPT, encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--python-version", "3.11", "--cache-dir",
+                           str(tmp_path / "cache"), str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]

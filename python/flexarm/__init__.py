@@ -13,6 +13,8 @@ implementation of the same equations with the same interface.  ``flexarm.run_bat
 configurations on all cores (threads, the GIL released); ``flexarm.sweep`` runs parameter grids and
 Monte Carlo samples, locally or on a Dask cluster.
 """
+from typing import TYPE_CHECKING, Any
+
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
 from .batch import run_batch  # flexarm.studies.batch (flexarm.batch, flexarm.sweeps: attributes, as before the move)
@@ -21,13 +23,16 @@ from .errors import NumericalInstabilityError
 from .results import Results
 from .sweeps import SweepTable, sweep  # flexarm.studies.sweeps
 
+if TYPE_CHECKING:  # what type checkers see; at run time the core loads on first use (__getattr__)
+    from .simulator import Simulator
+
 
 #: Submodules that load on first attribute access (``flexarm.analysis.modes`` after ``import flexarm``).
 _LAZY_SUBMODULES = ("analysis", "animate", "cli", "controllers", "envs", "plot", "reference", "reproduce",
                     "summary", "simulator")
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     # The compiled core loads on first use, so that `flexarm.reference` (the NumPy twin) and the
     # configuration tools work without it; so do the submodules (matplotlib, gymnasium, the core).
     if name == "Simulator":

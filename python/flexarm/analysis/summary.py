@@ -11,7 +11,7 @@ from typing import Any, Dict, Mapping
 
 import numpy as np
 
-from ..results import Results
+from ..results import AnyResults, Results
 
 __all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "format_summary",
            "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS", "unit"]
@@ -72,7 +72,7 @@ def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float = 0.0
     return stays_within_after(t, np.abs(np.asarray(y) - target) <= band * abs(target))
 
 
-def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float = 1.0) -> Dict[str, Any]:
+def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: float = 1.0) -> Dict[str, Any]:
     """Headline numbers of a run, as a flat dict.
 
     * ``settling_time_theta1/2`` -- 2 % (``band``) settling time of θ1, θ2 (s);
@@ -95,7 +95,7 @@ def summarize(res: Results, band: float = 0.02, skip: float = 0.01, tail: float 
     if t.shape[0] == 0:
         raise ValueError("these results hold no records (a run of 0 steps after t = 0 records nothing): "
                          "nothing to summarize")
-    if cfg.kind == "single_link":
+    if not isinstance(res, Results):  # the single link's
         return _summarize_single_link(res, band, skip, tail)
     out: Dict[str, Any] = {}
     targets = (cfg.target.theta1d, cfg.target.theta2d)

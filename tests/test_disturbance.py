@@ -420,3 +420,41 @@ def test_a_jump_on_the_step_grid_is_taken_at_its_left_limit(kind):
     errors = [abs(rate(dt) - ref) for dt in (5e-4, 2.5e-4)]
     # measured: 8.3e-7 and 2.8e-7 relative (two-link), 2.5e-5 before, at both dt (the impulse's error)
     assert errors[0] < 2e-6 * abs(ref) and errors[1] < 0.6 * errors[0], errors
+
+
+def test_a_series_ends_right_continuous_and_the_balance_closes_there():
+    """A series of 10 N m from 0 to 0.05 s: its value at 0.05 s is 0 (right-continuous, as a step), the
+    step that ends there takes the left limit, and the energy balance from records closes across the
+    end (it jumped by 6e-3 J there)."""
+    cfg = paper_config().replace(**{"controller.kind": "none", "time.duration": 0.1, "time.record_every": 5e-4,
+                                    "disturbance.tau1_kind": "series", "disturbance.tau1_amplitude": 1.0,
+                                    "disturbance.tau1_series": [[0.0, 10.0], [0.05, 10.0]]})
+    res = flexarm.Simulator(cfg).run()
+    jump = np.max(np.abs(np.diff(analysis.energy(res).balance)))
+    assert jump < 1e-5, jump
+
+
+def test_a_failure_inside_a_split_step_leaves_the_state_at_its_start():
+    """An onset inside the first step splits it; a law that raises in the second part leaves the state and
+    the clock where the step began, as a failed whole step does."""
+    from flexarm.controllers import Controller
+
+    class Fails(Controller):
+        calls = 0
+
+        def compute(self, m, xc):
+            Fails.calls += 1
+            if Fails.calls > 1:
+                raise RuntimeError("the law fails")
+            return [0.0, 0.0], 0.0, None
+
+    cfg = paper_config().replace(**{"plant.kind": "single_link", "time.integrator": "explicit", "time.dt": 2e-5,
+                                    "time.record_every": 2e-5, "time.duration": 1e-4,
+                                    "disturbance.tau_kind": "step", "disturbance.tau_amplitude": 1.0,
+                                    "disturbance.tau_time": 1e-5})
+    sim = flexarm.Simulator(cfg, controller=Fails(), check_stability=False)
+    Fails.calls = 0
+    start = sim.state.copy()
+    with pytest.raises(RuntimeError, match="the law fails"):
+        sim.step(1)
+    assert sim.time == 0.0 and sim.steps == 0 and np.array_equal(sim.state, start)

@@ -88,3 +88,17 @@ def test_run_and_sweep_build_a_law_of_your_own_from_the_configuration(tmp_path):
                           "o2"], cwd=tmp_path, capture_output=True, text=True)
     assert bad.returncode == 2 and "--controller: law 'nofile.py:X': no file 'nofile.py'" in bad.stderr
     json.loads(run.stdout)
+
+
+def test_replace_merges_entries_into_the_table_it_keeps():
+    base = paper_config().replace(**{"controller.params": {"a": 1.0}})
+    given = {"x": 1.0}
+    with pytest.raises(ConfigError, match="controller.params is given twice"):
+        base.replace(**{"controller.params": given, "controller.params.b": 2.0})
+    with pytest.raises(ConfigError, match="controller.params is given twice"):
+        base.replace(**{"controller.params.b": 2.0, "controller.params": given})
+    assert given == {"x": 1.0}  # the caller's mapping is never changed
+    other = paper_config().replace(**{"controller.params": {"z": 5.0}})
+    merged = base.replace(controller=other.controller, **{"controller.params.b": 2.0})
+    assert merged.controller.params == {"z": 5.0, "b": 2.0}
+    assert base.replace(**{"controller.params": Params({"q": 1.0})}).controller.params == {"q": 1.0}

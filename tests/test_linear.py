@@ -386,3 +386,16 @@ def test_bode_refuses_what_it_cannot_draw():
         plot.bode(m, "tau", "wL", hz="no")
     with pytest.raises(ValueError, match="increasing"):
         plot.bode(m, "tau", "wL", omega=[10.0, 1.0])
+
+
+def test_simulator_linearize_leaves_a_sampled_simulator_alone():
+    """Under sampled control an open-loop model comes from a simulator of its own: the next steps are the
+    same as without the call."""
+    cfg = single(**{"control.period": 2e-3, "time.duration": 0.05})
+    a, b = flexarm.Simulator(cfg), flexarm.Simulator(cfg)
+    a.step(10)
+    b.step(10)
+    m = a.linearize(at=a.state)
+    a.step(50)
+    b.step(50)
+    assert np.array_equal(a.state, b.state) and len(m.states) == a.layout["W"].start

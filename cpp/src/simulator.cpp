@@ -407,13 +407,21 @@ void Simulator::step_through_breaks() {
   // A disturbance onset or a payload change inside the step (off the step grid: a clock set between grid
   // times, or an onset the grid does not hold): the step is split there, so that the change acts from
   // its time exactly.
-  double a = t;
-  for (; inside != breaks_.end() && *inside < t + dt_ - margin; ++inside) {
-    if (*inside <= a + margin) continue;
-    part(a, *inside);
-    a = *inside;
+  // a failure in a later part leaves the state at the step's start, as a failed whole step does
+  split_start_ = y_;
+  try {
+    double a = t;
+    for (; inside != breaks_.end() && *inside < t + dt_ - margin; ++inside) {
+      if (*inside <= a + margin) continue;
+      part(a, *inside);
+      a = *inside;
+    }
+    part(a, t + dt_);
+  } catch (...) {
+    y_ = split_start_;
+    integ_->invalidate();
+    throw;
   }
-  part(a, t + dt_);
 }
 
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {

@@ -381,7 +381,8 @@ class Config:
         for key in d:
             if key not in known:
                 raise _unknown_section(str(key), known)
-        given = [f"{name}.{k}" for name in known if isinstance(d.get(name), Mapping) for k in d[name]]
+        given = [f"{name}.{k}" for name in known if isinstance(d.get(name), Mapping)
+                 for k in getattr(known[name], "flatten", lambda x: x)(d[name])]
         try:
             sections = {name: known[name].from_dict(d[name])  # type: ignore[attr-defined]
                         for name in known if name in d}
@@ -451,6 +452,7 @@ class Config:
         whole: Dict[str, Any] = {}
         dotted: Dict[str, Dict[str, Any]] = {name: {} for name in known}
         tables: Dict[str, Dict[str, Dict[str, Any]]] = {name: {} for name in known}  # sub-tables by dotted keys
+        entries: Dict[str, Dict[str, Dict[str, Any]]] = {name: {} for name in known}  # "controller.params.NAME"
         for key, value in changes.items():
             if "." in key:
                 section, _, name = key.partition(".")
@@ -468,8 +470,7 @@ class Config:
                         table[k] = v
                     continue
                 if field and is_table_field(cls, sub):  # "controller.params.gain": one entry of the table
-                    merged = dotted[section].setdefault(sub, dict(getattr(getattr(self, section), sub, {}) or {}))
-                    merged[field] = value
+                    entries[section].setdefault(sub, {})[field] = value
                     continue
                 if name not in cls.field_names():  # type: ignore[attr-defined]
                     raise cls._unknown_key(name)  # type: ignore[attr-defined]
@@ -504,6 +505,12 @@ class Config:
                 raise ConfigError(f"{name} = {_show(base)} has the wrong type "
                                   f"({type(base).__name__}): expected a {cls.__name__} or a "
                                   f"mapping of its fields", name)
+            for tname, new in entries[name].items():  # entries of a table: into the table the section keeps
+                if tname in updates:
+                    raise ConfigError(f"{name}.{tname} is given twice: as a table and as '{name}.{tname}."
+                                      f"{next(iter(new))}'; keep one", f"{name}.{tname}")
+                current = getattr(base, tname)
+                updates[tname] = {**(dict(current) if isinstance(current, Mapping) else {}), **new}
             try:
                 sections[name] = dataclasses.replace(base, **updates) if updates else base
             except ConfigError as err:

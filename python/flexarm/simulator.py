@@ -202,6 +202,15 @@ class Simulator:
         if closed:
             name = self.config.controller.kind if self.controller is None else getattr(
                 self.controller, "name", type(self.controller).__name__)
+        elif self.config.control.period > 0:
+            # open loop under sampled control: holding inputs here would force this simulator's next sample,
+            # so the model comes from a simulator of its own (the law plays no part in an open loop)
+            from .analysis.linear import linearize
+
+            a = None if at is None else np.asarray(at)
+            if a is not None and a.ndim == 1 and a.size == self.n_state:
+                a = a[:self.layout["W"].start]
+            return linearize(self.config, at=a, t=t, u=u, outputs=outputs, disturbances=disturbances)
         return _linearize(self, at, t, u, closed=bool(closed), outputs=outputs, disturbances=disturbances,
                           law_name=name)
 

@@ -152,6 +152,7 @@ class Simulator {
   AdaptiveIntegrator* adaptive_ = nullptr;  // integ_, when it is the adaptive one
   std::vector<double> onsets_;              // disturbance onsets: the adaptive steps stop there
   std::vector<double> breaks_;              // onsets and payload changes: a fixed step splits there
+  Eigen::VectorXd split_start_;             // the state at a split step's start (restored if a part fails)
   std::vector<double> jumps_;               // the disturbances' breaks alone: a step ending there ends at their left limit
   Eigen::VectorXd ybuf_;                    // a dense-output state (adaptive records)
   double t0_ = 0.0;

@@ -56,7 +56,7 @@ double DisturbanceCourse::value(double t) const {
       return namp_ * v;
     }
     case Kind::Series: {
-      if (t < st_.front() || t > st_.back()) return 0.0;
+      if (t < st_.front() || t >= st_.back()) return 0.0;  // right-continuous at both ends, as a step
       const size_t i = std::min(st_.size() - 2, static_cast<size_t>(std::upper_bound(st_.begin(), st_.end(), t) - st_.begin()) - 1);
       const double s = (t - st_[i]) / (st_[i + 1] - st_[i]);
       return amplitude_ * (sv_[i] + s * (sv_[i + 1] - sv_[i]));

@@ -56,9 +56,11 @@ def _cmd_run(args) -> int:
     from .check import RUN_MODES_MAX_STATE, accuracy_warning
 
     cfg = _load_config(args.config)
+    own_law = args.controller is not None  # a law of your own: controller.kind's fields and modes do not apply
     for name, why in ignored_fields(cfg).items():  # on stderr: the summary on stdout stays as it was
-        print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
-    if cfg.n_state <= RUN_MODES_MAX_STATE and cfg.time.integrator != "adaptive":
+        if not (own_law and name.startswith("controller.")):
+            print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
+    if not own_law and cfg.n_state <= RUN_MODES_MAX_STATE and cfg.time.integrator != "adaptive":
         import warnings
 
         from ..analysis import modes

@@ -257,6 +257,10 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     if restart and store is None:
         raise TypeError("restart=True discards a store: give store=DIR too")
     the_store = SweepStore(store) if store is not None else None
+    try:
+        check_depth(grid if grid is not None else samples, "grid" if grid is not None else "samples")
+    except ConfigError as err:
+        raise SpecError(str(err)) from None
     if grid is not None:
         if n is not None or seed is not None:
             raise SpecError("n and seed are for Monte Carlo samples, not for a grid (the grid's "
@@ -270,10 +274,6 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                 seed = old["seed"]
         names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict, base.kind)  # type: ignore[arg-type]
         kind = "samples"
-    try:
-        check_depth(grid if grid is not None else samples, "grid" if grid is not None else "samples")
-    except ConfigError as err:
-        raise SpecError(str(err)) from None
     metric_names = _metrics(metrics, base.kind)
     threads = check_workers(workers) if (workers is not None or client is None) else 1
     if chunk_size is not None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any, Dict, List, NamedTuple, Optional, Tuple
 
@@ -152,25 +153,26 @@ def _splitmix(state: int) -> Tuple[int, int]:
     return state, z ^ (z >> 31)
 
 
-#: The fixed step under way (t0, t1, margin), set by :func:`jump_sides`: a course that jumps at t1 acts
-#: there with its left limit, at t0 with its right limit (as the core's System::JumpScope).  The twin is
-#: single-threaded: one step at a time.
-_STEP: Optional[Tuple[float, float, float]] = None
+#: The fixed step under way in this thread, ``_STEPS.step`` = (t0, t1, margin), set by :func:`jump_sides`:
+#: a course that jumps at t1 acts there with its left limit, at t0 with its right limit (as the core's
+#: System::JumpScope).  Thread-local: twins in different threads step independently.
+_STEPS = threading.local()
 
 
 class jump_sides:
-    """``with jump_sides(t0, t1, dt):`` the step from t0 to t1 (within 1e-9 dt of a jump: at it)."""
+    """``with jump_sides(t0, t1, dt):`` the step from t0 to t1 (within 1e-9 dt of a jump: at it); the step
+    of an enclosing scope, if any, is restored on exit."""
 
     def __init__(self, t0: float, t1: float, dt: float) -> None:
         self.step = (float(t0), float(t1), 1e-9 * float(dt))
+        self._outer: Optional[Tuple[float, float, float]] = None
 
     def __enter__(self) -> None:
-        global _STEP
-        _STEP = self.step
+        self._outer = getattr(_STEPS, "step", None)
+        _STEPS.step = self.step
 
     def __exit__(self, *exc: Any) -> None:
-        global _STEP
-        _STEP = None
+        _STEPS.step = self._outer
 
 
 def jump_at(model: Any, t: float, dt: float) -> bool:
@@ -218,8 +220,9 @@ class Course:
         return tuple(t for t in times if t > 0.0)
 
     def value(self, t: float) -> float:
-        if _STEP is not None:  # a fixed step under way: at a jump, the side of it the step's end or start takes
-            t0, t1, margin = _STEP
+        step = getattr(_STEPS, "step", None)
+        if step is not None:  # a fixed step under way: at a jump, the side of it the step's end or start takes
+            t0, t1, margin = step
             for b in self.breaks():
                 if abs(t - b) <= margin:
                     if abs(t - t1) <= margin:
@@ -231,7 +234,7 @@ class Course:
             return amp
         if kind == "series":
             ts = self._ts  # type: ignore[attr-defined]
-            if t < ts[0] or t > ts[-1]:
+            if t < ts[0] or t >= ts[-1]:  # right-continuous at both ends, as a step
                 return 0.0
             return amp * float(np.interp(t, ts, self._vs))  # type: ignore[attr-defined]
         if t < self.start:

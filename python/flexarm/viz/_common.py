@@ -41,6 +41,16 @@ def _check_ax(ax) -> None:
         raise TypeError(f"ax = {ax!r} has the wrong type ({type(ax).__name__}): expected a matplotlib Axes "
                         "(the multi-panel figures take fig=, a Figure or SubFigure)")
 
+def _t_max_of(res: Any, t_max: Any, active: Any) -> float:
+    """The end of a figure's time axis: ``t_max``, checked, or ``active(res)`` (the plant's active time)."""
+    if t_max is None:
+        return float(active(res))
+    value = float(t_max)
+    if not (math.isfinite(value) and value > res.t[0]):
+        raise ValueError(f"t_max = {t_max!r} is out of range: expected a finite time > {res.t[0]:g} s "
+                         "(the run's start), or None for the active time")
+    return value
+
 def _nice_ceil(x: float) -> float:
     """The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 times a power of ten that is >= x."""
     if x <= 0:

@@ -133,6 +133,31 @@ def _ffmpeg() -> Optional[str]:
     return shutil.which(name)
 
 
+def _frame_axes(pts: np.ndarray, extent: Any, dpi: int) -> Tuple[Any, Any, Any]:
+    """(figure, canvas, axes) of an animation frame, equal scales in metres: the box around ``pts`` (or
+    ``extent``, the same for every frame), padded; its aspect sets the frame's size."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if extent is not None:
+        lo, hi = np.asarray(extent[0], dtype=float), np.asarray(extent[1], dtype=float)
+    pad = 0.08 * float(max(hi - lo)) + 0.05
+    lo, hi = lo - pad, hi + pad
+    aspect = min(1.25, max(0.6, (hi[1] - lo[1]) / (hi[0] - lo[0])))
+    fig = Figure(figsize=(6.4, 6.4 * aspect + 0.5), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
+    ax.set_aspect("equal")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.grid(alpha=0.25)
+    return fig, canvas, ax
+
+
 def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
             extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None) -> Iterator[np.ndarray]:
     """RGB frames (h, w, 3) of the arm at records ``idx``: the static parts are drawn once and only
@@ -143,8 +168,6 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
         yield from _link_frames(res, idx, s, dpi, extent)
         return
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     p1, p2 = arm_shape(res.theta[idx, 0], res.theta[idx, 1], res.x1, res.u1[idx], res.x2,
                        res.u2[idx], s)
@@ -158,24 +181,9 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
                             L1 * math.sin(th1d) + L2 * math.sin(th1d + th2d)]])
     pts = np.concatenate([p1.reshape(-1, 2), p2.reshape(-1, 2), np.zeros((1, 2))]
                          + ([target] if target is not None else []))
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    if extent is not None:
-        lo, hi = np.asarray(extent[0], dtype=float), np.asarray(extent[1], dtype=float)
-    pad = 0.08 * float(max(hi - lo)) + 0.05
-    lo, hi = lo - pad, hi + pad
-    aspect = min(1.25, max(0.6, (hi[1] - lo[1]) / (hi[0] - lo[0])))
 
     with matplotlib.rc_context({"font.size": 11}):
-        fig = Figure(figsize=(6.4, 6.4 * aspect + 0.5), dpi=dpi)
-        canvas = FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
-        ax.set_aspect("equal")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel("X (m)")
-        ax.set_ylabel("Y (m)")
-        ax.grid(alpha=0.25)
+        fig, canvas, ax = _frame_axes(pts, extent, dpi)
         if target is not None:
             ax.plot(target[:, 0], target[:, 1], color="0.6", ls="--", lw=1.2,
                     label=f"target θ1d = {th1d:g}, θ2d = {th2d:g} rad")
@@ -219,8 +227,6 @@ def _link_scene(res: Any, idx: np.ndarray, s: float, dpi: int,
     """The single link's figure: (canvas, moving artists by name, draw(k) that sets the moving artists
     to frame k, i.e. record ``idx[k]``, and returns the RGB frame).  ``extent`` as in :func:`_frames`."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     p = link_shape(res.theta[idx], res.x, res.w[idx], s)
     L = float(res.x[-1])
@@ -232,23 +238,8 @@ def _link_scene(res: Any, idx: np.ndarray, s: float, dpi: int,
         target = np.array([[0.0, 0.0], [L * math.cos(th_d), L * math.sin(th_d)]])
     pts = np.concatenate([p.reshape(-1, 2), chords.reshape(-1, 2), np.zeros((1, 2))]
                          + ([target] if target is not None else []))
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    if extent is not None:
-        lo, hi = np.asarray(extent[0], dtype=float), np.asarray(extent[1], dtype=float)
-    pad = 0.08 * float(max(hi - lo)) + 0.05
-    lo, hi = lo - pad, hi + pad
-    aspect = min(1.25, max(0.6, (hi[1] - lo[1]) / (hi[0] - lo[0])))
     with matplotlib.rc_context({"font.size": 11}):
-        fig = Figure(figsize=(6.4, 6.4 * aspect + 0.5), dpi=dpi)
-        canvas = FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
-        ax.set_aspect("equal")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_xlabel("X (m)")
-        ax.set_ylabel("Y (m)")
-        ax.grid(alpha=0.25)
+        fig, canvas, ax = _frame_axes(pts, extent, dpi)
         if target is not None:
             ax.plot(target[:, 0], target[:, 1], color="0.6", ls="--", lw=1.2, label=f"target θd = {th_d:g} rad")
         from matplotlib.patches import Circle

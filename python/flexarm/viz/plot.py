@@ -37,7 +37,7 @@ import numpy as np
 
 from ..results import Results
 from . import single_link as _sl
-from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max  # noqa: F401
+from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of  # noqa: F401
 from .linear import bode
 from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
@@ -71,13 +71,7 @@ def _ids(ax) -> frozenset:
 
 
 def _t_max(res: Results, t_max: Optional[float]) -> float:
-    if t_max is None:
-        return active_time(res)
-    value = float(t_max)
-    if not (math.isfinite(value) and value > res.t[0]):
-        raise ValueError(f"t_max = {t_max!r} is out of range: expected a finite time > {res.t[0]:g} s "
-                         "(the run's start), or None for the active time")
-    return value
+    return _t_max_of(res, t_max, active_time)
 
 
 def _label(res: Results) -> str:

@@ -23,7 +23,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max
+from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of
 
 __all__ = ["hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "deflection_surface",
            "dashboard", "comparison", "tip_deflection_comparison", "figures", "comparison_figures",
@@ -75,13 +75,7 @@ def active_time(res, fraction: float = 0.01) -> float:
 
 
 def _t_max(res, t_max: Optional[float]) -> float:
-    if t_max is None:
-        return active_time(res)
-    value = float(t_max)
-    if not (math.isfinite(value) and value > res.t[0]):
-        raise ValueError(f"t_max = {t_max!r} is out of range: expected a finite time > {res.t[0]:g} s "
-                         "(the run's start), or None for the active time")
-    return value
+    return _t_max_of(res, t_max, active_time)
 
 
 def reference(res) -> np.ndarray:

@@ -70,7 +70,7 @@ LawInfo linear_law() {
           "(the [linear] section)", {}, [](const Config& c) {
             return std::unique_ptr<Controller>(new LinearLaw(c.linear, linear_signals(c),
                                                              static_cast<int>(plant_of(c).schema().inputs.size())));
-          }};
+          }, /*oracle_free=*/true};
 }
 
 /// The most states a linear law may have (as for a law from outside the core).
@@ -179,7 +179,7 @@ std::unique_ptr<Controller> make_controller(const Config& cfg) {
 int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(); }
 
 bool law_reads_oracle(const std::string& name, const std::string& plant) {
-  if (name == "linear") return false;  // its measurements are validated: none is an oracle
+  if (const LawInfo* law = find_law(name, plant); law && law->oracle_free) return false;  // nothing to build
   Config cfg = Config::paper();
   cfg.plant.kind = plant;
   apply_plant_defaults(cfg);

@@ -50,6 +50,8 @@ struct LawInfo {
   std::string description;
   std::vector<std::string> plants;  ///< the plant kinds it supports (empty: every plant)
   std::function<std::unique_ptr<Controller>(const Config&)> make;
+  /// Declared oracle-free (its reads are validated: the linear law), so not built to be asked
+  bool oracle_free = false;
   bool supports(const std::string& plant) const;
 };
 /// The laws every plant can use ("none").

@@ -57,9 +57,12 @@ add_library(flexarm_core STATIC
   cpp/src/integrators/adaptive.cpp
   cpp/src/integrators/stability.cpp
   # the simulator: state, steps, runs, records
-  cpp/src/simulator.cpp)
+  cpp/src/simulator.cpp
+  # batches: many closed loops stepped by one call over a pool of threads
+  cpp/src/batch/env_batch.cpp)
 target_include_directories(flexarm_core PUBLIC cpp/include)
-target_link_libraries(flexarm_core PUBLIC Eigen3::Eigen)
+find_package(Threads REQUIRED)
+target_link_libraries(flexarm_core PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_features(flexarm_core PUBLIC cxx_std_17)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(flexarm_core PRIVATE -Wall -Wextra)

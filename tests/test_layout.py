@@ -36,7 +36,8 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.control.linear", "flexarm.controllers")),
     ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
-    ("environments", ("flexarm.control.envs", "flexarm.envs")),
+    ("environments", ("flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.control.envs",
+                      "flexarm.envs")),
     ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary")),
     ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate")),
     ("studies", ("flexarm.studies", "flexarm.studies.*", "flexarm.batch", "flexarm.sweeps", "flexarm.reproduce")),
@@ -46,7 +47,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
 
 #: The imports of a higher layer allowed inside a function (never at module level), with the reason.
 UPWARD_HOOKS: Dict[Tuple[str, str], str] = {
-    ("flexarm.control.envs", "flexarm.viz.animation"):
+    ("flexarm.control.gym_env", "flexarm.viz.animation"):
         "FlexArmEnv.render draws the arm with the figures' code (matplotlib), only when a frame is asked for",
     ("flexarm.simulator", "flexarm.analysis.linear"):
         "Simulator.linearize is flexarm.analysis.linearize on this simulator (its own law and state), when called",

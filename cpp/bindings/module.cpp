@@ -8,6 +8,7 @@
 #include <optional>
 #include <thread>
 
+#include "flexarm/batch/env_batch.hpp"
 #include "flexarm/control/control_stage.hpp"
 #include "flexarm/control/controller.hpp"
 #include "flexarm/core/errors.hpp"
@@ -494,6 +495,58 @@ std::vector<double> grid_of(const Simulator& s, const char* name) {
   throw py::attribute_error(std::string("the plant '") + s.plant().kind() + "' has no grid '" + name + "'");
 }
 
+
+// ------------------------------------------------------------------------------ the batch of envs
+// The batch with the Python objects it points into: its members' simulators (kept alive while they are
+// members) and the caller-owned output arrays it writes (bound once, written by every call).
+struct PyEnvBatch {
+  EnvBatch batch;
+  std::vector<py::object> sims;
+  std::vector<py::array> arrays;  // obs, reward, terminated, truncated, inputs, action, cost, time, steps
+  EnvOutputs out;
+  PyEnvBatch(EnvSpec spec, int n, int threads) : batch(std::move(spec), n, threads), sims(static_cast<size_t>(n)) {}
+};
+
+std::vector<int> indices(const py::dict& d, const char* key) {
+  std::vector<int> v;
+  for (const auto& e : d[key].cast<py::sequence>()) v.push_back(e.cast<int>());
+  return v;
+}
+
+EnvSpec env_spec_from(const py::dict& d) {
+  EnvSpec s;
+  s.substeps = d["substeps"].cast<long>();
+  s.scale = d["scale"].cast<std::vector<double>>();
+  const std::string mode = d["mode"].cast<std::string>();
+  if (mode == "replace") s.mode = External::Replace;
+  else if (mode == "add") s.mode = External::Add;
+  else throw py::value_error("mode = '" + mode + "' is not valid: expected 'replace' or 'add'");
+  s.observed = indices(d, "observed");
+  s.errors = indices(d, "errors");
+  s.tips = indices(d, "tips");
+  s.w_e = d["w_e"].cast<double>();
+  s.w_v = d["w_v"].cast<double>();
+  s.w_u = d["w_u"].cast<double>();
+  s.control_period = d["control_period"].cast<double>();
+  s.penalty = d["penalty"].cast<double>();
+  s.max_steps = d["max_steps"].cast<long>();
+  return s;
+}
+
+/// An output array of the batch: C-contiguous, writeable, of the given dtype and shape.
+template <class T>
+T* output(const py::array& a, const char* name, std::vector<py::ssize_t> shape) {
+  if (!a.dtype().is(py::dtype::of<T>()))
+    throw py::type_error(std::string("output ") + name + " has dtype " + std::string(py::str(a.dtype())) + ", expected " +
+                         std::string(py::str(py::dtype::of<T>())));
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(std::string("output ") + name + " must be a writeable C-contiguous array");
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  for (size_t k = 0; ok && k < shape.size(); ++k) ok = a.shape(static_cast<py::ssize_t>(k)) == shape[k];
+  if (!ok) throw py::value_error(std::string("output ") + name + " has the wrong shape");
+  return static_cast<T*>(const_cast<void*>(a.data()));
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -742,4 +795,60 @@ PYBIND11_MODULE(_core, m) {
            }, "The names of the plant's grids.")
       .def_property_readonly("x1", [](const Simulator& s) { return grid_of(s, "x1"); })
       .def_property_readonly("x2", [](const Simulator& s) { return grid_of(s, "x2"); });
+
+  py::class_<PyEnvBatch>(m, "EnvBatch",
+                         "N closed loops stepped as environments by one call over a pool of threads (flexarm.envs).")
+      .def(py::init([](const py::dict& spec, int n, int threads) {
+             return std::make_unique<PyEnvBatch>(env_spec_from(spec), n, threads);
+           }),
+           py::arg("spec"), py::arg("n"), py::arg("threads") = 1)
+      .def_property_readonly("size", [](const PyEnvBatch& b) { return b.batch.size(); })
+      .def_property_readonly("threads", [](const PyEnvBatch& b) { return b.batch.threads(); })
+      .def("set_outputs", [](PyEnvBatch& b, py::array obs, py::array reward, py::array terminated, py::array truncated,
+                             py::array inputs, py::array action, py::array cost, py::array time, py::array steps) {
+             const py::ssize_t n = b.batch.size(), no = b.batch.n_obs(), ni = b.batch.n_inputs();
+             EnvOutputs o;
+             o.obs = output<double>(obs, "obs", {n, no});
+             o.reward = output<double>(reward, "reward", {n});
+             o.terminated = reinterpret_cast<std::uint8_t*>(output<bool>(terminated, "terminated", {n}));
+             o.truncated = reinterpret_cast<std::uint8_t*>(output<bool>(truncated, "truncated", {n}));
+             o.inputs = output<double>(inputs, "inputs", {n, ni});
+             o.action = output<double>(action, "action", {n, ni});
+             o.cost = output<double>(cost, "cost", {n, 3});
+             o.time = output<double>(time, "time", {n});
+             o.steps = output<std::int64_t>(steps, "steps", {n});
+             b.arrays = {obs, reward, terminated, truncated, inputs, action, cost, time, steps};
+             b.out = o;
+           },
+           py::arg("obs"), py::arg("reward"), py::arg("terminated"), py::arg("truncated"), py::arg("inputs"),
+           py::arg("action"), py::arg("cost"), py::arg("time"), py::arg("steps"),
+           "Bind the arrays every call writes, one row per member.")
+      .def("reset_member", [](PyEnvBatch& b, int i, py::object sim, long periods) {
+             if (b.arrays.empty()) throw py::value_error("set_outputs() first");
+             Simulator* s = sim.cast<Simulator*>();
+             b.batch.reset_member(i, s, b.out, periods);
+             b.sims[static_cast<size_t>(i)] = std::move(sim);
+           }, py::arg("i"), py::arg("simulator"), py::arg("periods") = 0,
+           "Start member i's episode on a core Simulator at its current state; writes row i of the outputs.")
+      .def("step", [](PyEnvBatch& b, const py::array_t<double, py::array::c_style>& actions, py::object skip) {
+             if (b.arrays.empty()) throw py::value_error("set_outputs() first");
+             const py::ssize_t n = b.batch.size(), ni = b.batch.n_inputs();
+             if (actions.ndim() != 2 || actions.shape(0) != n || actions.shape(1) != ni)
+               throw py::value_error("actions must have shape (" + std::to_string(n) + ", " + std::to_string(ni) + ")");
+             const std::uint8_t* mask = nullptr;
+             py::array_t<bool, py::array::c_style> m;
+             if (!skip.is_none()) {
+               m = skip.cast<py::array_t<bool, py::array::c_style>>();
+               if (m.ndim() != 1 || m.shape(0) != n) throw py::value_error("skip must have shape (" + std::to_string(n) + ",)");
+               mask = reinterpret_cast<const std::uint8_t*>(m.data());
+             }
+             ReleaseGil nogil;
+             return b.batch.step(actions.data(), mask, b.out);
+           }, py::arg("actions"), py::arg("skip") = py::none(),
+           "One control period for every member not skipped (GIL released); writes the bound outputs.\n"
+           "Returns -1, or (having stepped none) the first member whose action is not finite.")
+      .def("ended", [](const PyEnvBatch& b, int i) { return b.batch.ended(i); }, py::arg("i"))
+      .def("episode_steps", [](const PyEnvBatch& b, int i) { return b.batch.episode_steps(i); }, py::arg("i"))
+      .def("error", [](const PyEnvBatch& b, int i) { return b.batch.error(i); }, py::arg("i"),
+           "The failure of member i's last step ('' if none).");
 }

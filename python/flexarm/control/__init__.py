@@ -5,7 +5,7 @@
   written as one (:class:`PythonRBFController`); the built-in laws are the plant's (``controller.kind``);
 * :mod:`flexarm.control.linear` -- the built-in linear law's fields from a linear design
   (:func:`linear_law`: python-control, SciPy, matrices, ``.npz``; docs/linear.md);
-* :mod:`flexarm.control.envs` (``flexarm.envs``) -- the Gymnasium environment, imported on its own
+* :mod:`flexarm.control.envs` (``flexarm.envs``) -- the Gymnasium environments, single and vector, imported on its own
   (it needs gymnasium): ``import flexarm.envs`` registers ``"flexarm/TwoLinkFlexible-v0"``.
 
 Both need the compiled core.

@@ -848,6 +848,8 @@ PYBIND11_MODULE(_core, m) {
            "One control period for every member not skipped (GIL released); writes the bound outputs.\n"
            "Returns -1, or (having stepped none) the first member whose action is not finite.")
       .def("ended", [](const PyEnvBatch& b, int i) { return b.batch.ended(i); }, py::arg("i"))
+      .def("physics_seconds", [](const PyEnvBatch& b) { return b.batch.physics_seconds(); },
+           "Seconds spent in the members' plant steps since construction, summed over members.")
       .def("episode_steps", [](const PyEnvBatch& b, int i) { return b.batch.episode_steps(i); }, py::arg("i"))
       .def("error", [](const PyEnvBatch& b, int i) { return b.batch.error(i); }, py::arg("i"),
            "The failure of member i's last step ('' if none).");

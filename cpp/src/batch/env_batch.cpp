@@ -2,6 +2,7 @@
 #include "flexarm/batch/env_batch.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -20,7 +21,7 @@ WorkerPool::WorkerPool(int threads) {
 WorkerPool::~WorkerPool() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    stop_ = true;
+    stop_.store(true);
   }
   start_.notify_all();
   for (std::thread& w : workers_) w.join();
@@ -31,19 +32,35 @@ void WorkerPool::drain() {
     fn_(ctx_, i);
 }
 
+namespace {
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+constexpr auto kSpin = std::chrono::microseconds(100);  // how long an idle worker spins before it sleeps
+}  // namespace
+
 void WorkerPool::work() {
   long seen = 0;
   for (;;) {
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      start_.wait(lock, [&] { return stop_ || generation_ != seen; });
-      if (stop_) return;
-      seen = generation_;
+    // spin a little, then sleep until the next generation (or the end)
+    const auto until = std::chrono::steady_clock::now() + kSpin;
+    int k = 0;
+    while (generation_.load(std::memory_order_acquire) == seen && !stop_.load(std::memory_order_acquire)) {
+      cpu_relax();
+      if (++k % 256 == 0 && std::chrono::steady_clock::now() > until) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        start_.wait(lock, [&] { return stop_.load() || generation_.load() != seen; });
+        break;
+      }
     }
+    if (stop_.load()) return;
+    seen = generation_.load(std::memory_order_acquire);
     drain();
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (--running_ == 0) done_.notify_one();
+    if (running_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+      std::lock_guard<std::mutex> lock(mutex_);  // the caller may be about to wait: notify under the lock
+      done_.notify_one();
     }
   }
 }
@@ -59,13 +76,22 @@ void WorkerPool::run(long n, void (*fn)(void*, long), void* ctx) {
     fn_ = fn;
     ctx_ = ctx;
     next_.store(0, std::memory_order_relaxed);
-    running_ = static_cast<int>(workers_.size());
-    ++generation_;
+    running_.store(static_cast<int>(workers_.size()), std::memory_order_relaxed);
+    generation_.fetch_add(1, std::memory_order_release);
   }
   start_.notify_all();
   drain();  // the calling thread works too
-  std::unique_lock<std::mutex> lock(mutex_);
-  done_.wait(lock, [&] { return running_ == 0; });
+  // the workers finish their last tasks: spin briefly, then sleep
+  const auto until = std::chrono::steady_clock::now() + kSpin;
+  int k = 0;
+  while (running_.load(std::memory_order_acquire) != 0) {
+    cpu_relax();
+    if (++k % 256 == 0 && std::chrono::steady_clock::now() > until) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      done_.wait(lock, [&] { return running_.load() == 0; });
+      break;
+    }
+  }
 }
 
 // -------------------------------------------------------------------------------------------- EnvBatch
@@ -178,23 +204,30 @@ void EnvBatch::step_member(long i) {
     if (out.time) out.time[i] = m.sim->time();
     if (out.steps) out.steps[i] = m.sim->steps();
   };
-  try {
-    m.sim->hold(spec_.mode, u);
-    m.sim->step(spec_.substeps);
-  } catch (const NumericalInstability& e) {
-    m.error = e.what();
-    failed(-spec_.penalty);
-    return;
-  } catch (const std::exception& e) {
-    m.error = e.what();
-    m.raised = std::current_exception();
-    failed(std::numeric_limits<double>::quiet_NaN());
-    return;
-  } catch (...) {
-    m.error = "unknown exception";
-    m.raised = std::current_exception();
-    failed(std::numeric_limits<double>::quiet_NaN());
-    return;
+  {
+    struct Clock {  // the physics' time (hold and step), however the step ends
+      Member& m;
+      std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+      ~Clock() { m.physics += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+    } clock{m};
+    try {
+      m.sim->hold(spec_.mode, u);
+      m.sim->step(spec_.substeps);
+    } catch (const NumericalInstability& e) {
+      m.error = e.what();
+      failed(-spec_.penalty);
+      return;
+    } catch (const std::exception& e) {
+      m.error = e.what();
+      m.raised = std::current_exception();
+      failed(std::numeric_limits<double>::quiet_NaN());
+      return;
+    } catch (...) {
+      m.error = "unknown exception";
+      m.raised = std::current_exception();
+      failed(std::numeric_limits<double>::quiet_NaN());
+      return;
+    }
   }
   ++m.periods;
   m.error.clear();
@@ -203,6 +236,12 @@ void EnvBatch::step_member(long i) {
   const bool truncated = m.periods >= spec_.max_steps;
   if (out.truncated) out.truncated[i] = truncated ? 1 : 0;
   if (truncated) m.ended = true;
+}
+
+double EnvBatch::physics_seconds() const {
+  double s = 0.0;
+  for (const Member& m : members_) s += m.physics;
+  return s;
 }
 
 void EnvBatch::step_task(void* ctx, long i) {

@@ -220,8 +220,11 @@ class _Outputs:
 
     def info(self, i: int) -> Dict[str, Any]:
         """Member i's info dict (as :meth:`FlexArmEnv.step` returns it), from what its step computed."""
-        c = self.cost[i].tolist()
-        cost = {} if self.terminated[i] else {"tracking": c[0], "vibration": c[1], "effort": c[2]}
+        if self.terminated[i]:
+            cost = {}
+        else:
+            tracking, vibration, effort = self.cost[i].tolist()
+            cost = {"tracking": tracking, "vibration": vibration, "effort": effort}
         return {"time": self.time.item(i), "steps": self.steps.item(i), "inputs": self.inputs[i].copy(),
                 "action": self.action[i].copy(), "cost": cost}
 
@@ -385,6 +388,7 @@ class FlexArmEnv(gymnasium.Env):
         self._out = _Outputs(1, len(self.observation_names), len(self.input_names))
         self._out.bind(self._batch)
         self._act = np.zeros((1, len(self.input_names)))
+        self._action_shape = (len(self.input_names),)
         self._sim: Optional[Simulator] = self._new_simulator()  # builds once now, to validate early
         self._fresh = True
         self._steps = 0
@@ -481,11 +485,11 @@ class FlexArmEnv(gymnasium.Env):
         if self._done is not None:
             raise RuntimeError(f"the episode has ended ({self._done}); call reset() to start a new one")
         a = np.asarray(action)
-        n, names = len(self.input_names), ", ".join(self.input_names)
-        if a.dtype.kind not in "iuf":
-            raise ValueError(f"action = {action!r} is not valid: expected {n} real numbers "
-                             f"({names} in [-1, 1])")
-        if a.shape != (n,):
+        if a.dtype.kind not in "iuf" or a.shape != self._action_shape:
+            n, names = len(self.input_names), ", ".join(self.input_names)
+            if a.dtype.kind not in "iuf":
+                raise ValueError(f"action = {action!r} is not valid: expected {n} real numbers "
+                                 f"({names} in [-1, 1])")
             raise ValueError(f"expected an action of shape ({n},) ({names} in [-1, 1]), "
                              f"got shape {a.shape}")
         out = self._out
@@ -504,13 +508,13 @@ class FlexArmEnv(gymnasium.Env):
         if out.terminated[0]:
             self._done = "terminated: the simulation failed"
             info["error"] = self._batch.error(0)
-            return self._obs.copy(), float(out.reward[0]), True, False, info
+            return self._obs.copy(), out.reward.item(0), True, False, info
         self._steps += 1
         self._obs = out.obs[0].copy()
-        truncated = bool(out.truncated[0])
+        truncated = out.truncated.item(0)
         if truncated:
             self._done = "truncated at episode_length"
-        return self._obs.copy(), float(out.reward[0]), False, truncated, info
+        return self._obs.copy(), out.reward.item(0), False, truncated, info
 
     def render(self) -> Optional[np.ndarray]:
         """The arm at the current state as an RGB array (render_mode "rgb_array"), else None."""

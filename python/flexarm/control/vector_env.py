@@ -180,15 +180,15 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
     def _infos(self, rows: np.ndarray) -> Dict[str, Any]:
         """The batched info of the members in rows (a boolean mask), from the outputs' arrays."""
         out = self._out
-        ok = rows & ~out.terminated
         failed = rows & out.terminated
+        ok = rows & ~failed
+        cost = out.cost.T.copy()  # one mask per kind of entry, shared by its keys (a fresh one every call)
         info: Dict[str, Any] = {
-            "time": out.time.copy(), "_time": rows.copy(), "steps": out.steps.copy(), "_steps": rows.copy(),
-            "inputs": out.inputs.copy(), "_inputs": rows.copy(), "action": out.action.copy(), "_action": rows.copy(),
-            "cost": {"tracking": out.cost[:, 0].copy(), "_tracking": ok.copy(),
-                     "vibration": out.cost[:, 1].copy(), "_vibration": ok.copy(),
-                     "effort": out.cost[:, 2].copy(), "_effort": ok.copy()},
-            "_cost": ok.copy()}
+            "time": out.time.copy(), "_time": rows, "steps": out.steps.copy(), "_steps": rows,
+            "inputs": out.inputs.copy(), "_inputs": rows, "action": out.action.copy(), "_action": rows,
+            "cost": {"tracking": cost[0], "_tracking": ok, "vibration": cost[1], "_vibration": ok,
+                     "effort": cost[2], "_effort": ok},
+            "_cost": ok}
         if failed.any():
             errors = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(failed):
@@ -260,21 +260,19 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         elif self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
             raise RuntimeError(f"members {np.flatnonzero(self._ended).tolist()} have ended their episodes and "
                                "autoreset_mode is DISABLED: reset them with reset(options={'reset_mask': mask})")
+        out = self._out
         try:
             bad = self._batch.step(self._actions, skip)
-        finally:
-            stepped = self._all if skip is None else ~skip
-            out = self._out
-            self._ended |= stepped & (out.terminated | out.truncated)
-            for i in np.flatnonzero(stepped):  # members ended by an exception of their law
-                if not self._ended[i] and self._batch.ended(int(i)):
-                    self._ended[i] = True
-        if bad >= 0:
+        except BaseException:  # a law's exception ended its member's episode (the others have stepped)
+            self._ended = np.array([self._batch.ended(i) for i in range(n)])
+            raise
+        if bad >= 0:  # pragma: no cover - refused above
             raise ValueError(f"the action of member {bad} must be finite, got {self._actions[bad].tolist()}")
-        out = self._out
-        obs, rewards = out.obs.copy(), out.reward.copy()
+        # every member's flags are this call's (a member reset above has them down)
         terminated, truncated = out.terminated.copy(), out.truncated.copy()
-        info = self._infos(self._all)
+        self._ended = terminated | truncated
+        obs, rewards = out.obs.copy(), out.reward.copy()
+        info = self._infos(self._all.copy())
         if self.autoreset_mode == AutoresetMode.SAME_STEP and self._ended.any():
             ended = self._ended.copy()
             final_obs = np.full(n, None, dtype=object)
@@ -284,7 +282,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             for i in np.flatnonzero(ended):
                 self._reset_member(int(i), None)
             obs[ended] = out.obs[ended]
-            info = self._infos(self._all)
+            info = self._infos(self._all.copy())
             info["final_obs"], info["_final_obs"] = final_obs, ended
             info["final_info"], info["_final_info"] = final_info, ended.copy()
         return obs, rewards, terminated, truncated, info

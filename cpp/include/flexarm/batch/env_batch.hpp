@@ -70,9 +70,11 @@ class WorkerPool {
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable start_, done_;
-  long generation_ = 0;
-  int running_ = 0;  // workers inside the current generation
-  bool stop_ = false;
+  // a worker spins on generation_ a little while before it sleeps on start_, so that the next call
+  // of a stepping loop (its caller's work in between lasting less) starts without a wake-up
+  std::atomic<long> generation_{0};
+  std::atomic<int> running_{0};  // workers inside the current generation
+  std::atomic<bool> stop_{false};
   // the current job
   long n_ = 0;
   void (*fn_)(void*, long) = nullptr;
@@ -99,6 +101,9 @@ class EnvBatch {
   Simulator* member(int i) const { return members_.at(static_cast<size_t>(i)).sim; }
   bool ended(int i) const { return members_.at(static_cast<size_t>(i)).ended; }
   long episode_steps(int i) const { return members_.at(static_cast<size_t>(i)).periods; }
+  /// Seconds spent in the members' plant steps (holding the action and stepping), summed over members,
+  /// since construction: the physics of the batch, without the observation, reward and thread overhead.
+  double physics_seconds() const;
   /// The failure of member i's last step ("" if it did not fail).
   const std::string& error(int i) const { return members_.at(static_cast<size_t>(i)).error; }
 
@@ -118,6 +123,7 @@ class EnvBatch {
     std::vector<double> obs;  // the last observation: returned again by a failing step
     std::string error;
     std::exception_ptr raised;
+    double physics = 0.0;  // seconds in hold + step
   };
   void step_member(long i);
   void observe(Member& m, long i, const double* action, const EnvOutputs& out);

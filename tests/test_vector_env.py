@@ -261,3 +261,84 @@ def test_the_core_batch_refuses_what_would_corrupt_it():
         batch.reset_member(0, sim._core)
     with pytest.raises(IndexError, match="member 5 is out of range"):
         batch.reset_member(5, env.simulator._core)
+
+
+def _guide_snippets():
+    import os
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "envs.md")
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
+
+
+def test_the_guide_snippets_run(capsys):
+    snippets = _guide_snippets()
+    assert len(snippets) == 3
+    exec(compile(snippets[0], "envs.md[make_vec]", "exec"), {})
+    assert capsys.readouterr().out.strip() == "(64, 23) True (64,)"
+    scope = {}
+    exec(compile(snippets[1], "envs.md[variants]", "exec"), scope)
+    assert capsys.readouterr().out.strip() == "(8, 23) 1000"
+    tip = scope["final"][:, scope["envs"].observation_names.index("u2E")]
+    assert np.all(np.diff(np.abs(tip)) > 0)                 # the heavier the payload, the larger the deflection
+
+
+class _StandInVecEnv:
+    """What the adapter of docs/envs.md uses of Stable-Baselines3's VecEnv (2.x): the constructor's
+    attributes, seed(), _reset_seeds(), _get_indices() and step()."""
+
+    def __init__(self, num_envs, observation_space, action_space):
+        self.num_envs, self.observation_space, self.action_space = num_envs, observation_space, action_space
+        self.reset_infos = [{} for _ in range(num_envs)]
+        self._seeds = [None] * num_envs
+        self._options = [{} for _ in range(num_envs)]
+        self.render_mode = self.get_attr("render_mode")[0]
+
+    def _reset_seeds(self):
+        self._seeds = [None] * self.num_envs
+
+    def seed(self, seed=None):
+        self._seeds = [seed + i for i in range(self.num_envs)]
+        return self._seeds
+
+    def _get_indices(self, indices):
+        return range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices
+
+    def step(self, actions):
+        self.step_async(actions)
+        return self.step_wait()
+
+
+def test_the_stable_baselines3_adapter(monkeypatch):
+    import importlib.util
+    import sys
+    import types
+
+    if importlib.util.find_spec("stable_baselines3") is None:  # a stand-in of its VecEnv base class
+        vec_env = types.ModuleType("stable_baselines3.common.vec_env")
+        vec_env.VecEnv = _StandInVecEnv
+        for name, module in (("stable_baselines3", types.ModuleType("stable_baselines3")),
+                             ("stable_baselines3.common", types.ModuleType("stable_baselines3.common")),
+                             ("stable_baselines3.common.vec_env", vec_env)):
+            monkeypatch.setitem(sys.modules, name, module)
+    scope = {}
+    exec(compile(_guide_snippets()[2], "envs.md[sb3]", "exec"), scope)
+    kw = dict(residual=True, episode_length=0.01)
+    sb3 = scope["FlexArmSB3"](FlexArmVectorEnv(2, autoreset_mode="SameStep", **kw))
+    reference = FlexArmVectorEnv(2, **kw)                    # next-step autoreset: the final step, then the reset
+    sb3.seed(4)
+    obs = sb3.reset()
+    np.testing.assert_array_equal(obs, reference.reset(seed=4)[0])
+    actions = np.array([[0.1, 0.0, 0.0, 0.0], [0.0, -0.1, 0.0, 0.0]])
+    obs, rewards, dones, infos = sb3.step(actions)
+    ref_obs, ref_rewards, *_ = reference.step(actions)
+    assert not dones.any() and rewards.dtype == np.float32 and np.allclose(rewards, ref_rewards, rtol=1e-6)
+    obs, rewards, dones, infos = sb3.step(actions)           # 0.01 s: the episode's second and last period
+    ref_obs, *_ = reference.step(actions)
+    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    for i in range(2):
+        np.testing.assert_array_equal(infos[i]["terminal_observation"], ref_obs[i])
+    np.testing.assert_array_equal(obs, reference.step(actions)[0])   # the next episode's first observation
+    assert sb3.get_attr("max_steps") == [2, 2] and sb3.env_is_wrapped(object) == [False, False]
+    sb3.close()

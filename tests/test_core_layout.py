@@ -12,14 +12,14 @@ SOURCES = ROOT / "cpp" / "src"
 BINDINGS = ROOT / "cpp" / "bindings"
 
 #: lowest first: a file may include its own layer or lower ones
-LAYERS = ["core", "control", "plants", "system", "integrators", "simulator", "bindings"]
+LAYERS = ["core", "control", "plants", "system", "integrators", "simulator", "batch", "bindings"]
 INCLUDE_RE = re.compile(r'^\s*#\s*include\s+"flexarm/([^"]+)"', re.M)
 
 
 def layer_of(relative: str) -> str:
     """The layer of a path below cpp/include/flexarm or cpp/src ('plants/two_link/plant.hpp' -> 'plants')."""
     first = relative.split("/")[0]
-    if first in ("core", "control", "plants", "integrators"):
+    if first in ("core", "control", "plants", "integrators", "batch"):
         return first
     stem = Path(relative).stem
     if stem in ("system", "simulator"):

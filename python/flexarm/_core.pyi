@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'validate_config']
+__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'EnvBatch', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'validate_config']
 class Simulator:
     """
     C++ simulator of one configuration (see flexarm.Simulator).
@@ -119,6 +119,43 @@ class Simulator:
         ...
     @property
     def x2(self) -> list[float]:
+        ...
+class EnvBatch:
+    """
+    N closed loops stepped as environments by one call over a pool of threads (flexarm.envs).
+    """
+    def __init__(self, spec: dict[str, typing.Any], n: int, threads: int = 1) -> None:
+        ...
+    def set_outputs(self, obs: numpy.ndarray, reward: numpy.ndarray, terminated: numpy.ndarray, truncated: numpy.ndarray, inputs: numpy.ndarray, action: numpy.ndarray, cost: numpy.ndarray, time: numpy.ndarray, steps: numpy.ndarray) -> None:
+        """
+        Bind the arrays every call writes, one row per member.
+        """
+    def reset_member(self, i: int, simulator: Simulator, periods: int = 0) -> None:
+        """
+        Start member i's episode on a core Simulator at its current state; writes row i of the outputs.
+        """
+    def step(self, actions: numpy.ndarray, skip: numpy.ndarray | None = None) -> int:
+        """
+        One control period for every member not skipped (GIL released); writes the bound outputs.
+        Returns -1, or (having stepped none) the first member whose action is not finite.
+        """
+    def ended(self, i: int) -> bool:
+        ...
+    def episode_steps(self, i: int) -> int:
+        ...
+    def physics_seconds(self) -> float:
+        """
+        Seconds spent in the members' plant steps since construction, summed over members.
+        """
+    def error(self, i: int) -> str:
+        """
+        The failure of member i's last step ('' if none).
+        """
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def threads(self) -> int:
         ...
 def comparison_config() -> dict:
     ...

@@ -131,7 +131,6 @@ except ModuleNotFoundError as err:  # pragma: no cover - depends on the installa
 from .. import _core
 from ..config import Config, paper_config
 from .controllers import Controller
-from ..errors import NumericalInstabilityError
 from ..simulator import Simulator
 
 __all__ = ["ENV_ID", "SINGLE_LINK_ENV_ID", "FlexArmEnv", "SingleLinkEnv", "measurement_vector"]

@@ -118,14 +118,15 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
                  render_members: Sequence[int] = (0,), **kwargs: Any) -> None:
         self.num_envs = _count("num_envs", num_envs, 1, MAX_ENVS)
         n = self.num_envs
+        members: List[Optional[Config]]
         if configs is not None:
             if config is not None:
                 raise ValueError("give config (one for every member) or configs (one per member), not both")
-            configs = list(configs)
-            if len(configs) != n:
-                raise ValueError(f"configs has {len(configs)} entries: expected one per member, num_envs = {n}")
+            members = list(configs)
+            if len(members) != n:
+                raise ValueError(f"configs has {len(members)} entries: expected one per member, num_envs = {n}")
         else:
-            configs = [config] * n
+            members = [config] * n
         threads = default_threads() if num_threads is None else _count("num_threads", num_threads, 1, 1024)
         self.num_threads = min(threads, n)
         try:
@@ -136,7 +137,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
                              ) from None
         self.autoreset_mode = mode
         # the members are single environments: each checks its own arguments
-        self._members: List[FlexArmEnv] = [self.env_class(c, **kwargs) for c in configs]
+        self._members: List[FlexArmEnv] = [self.env_class(c, **kwargs) for c in members]
         first = self._members[0]
         spec = first._batch_spec()
         for i, env in enumerate(self._members[1:], 1):
@@ -158,7 +159,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         self.max_steps = first.max_steps
         self.control_period = first.control_period
 
-        self._batch = _core.EnvBatch(spec, n, self.num_threads)
+        self._batch: Any = _core.EnvBatch(spec, n, self.num_threads)  # None once closed
         self._out = _Outputs(n, len(self.observation_names), len(self.input_names))
         self._out.bind(self._batch)
         self._actions = np.zeros((n, len(self.input_names)))
@@ -292,7 +293,8 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         self._check_open("render()")
         if self.render_mode != "rgb_array":
             return None
-        return tuple(self._members[i].render() for i in self.render_members)
+        frames = [self._members[i].render() for i in self.render_members]
+        return tuple(f for f in frames if f is not None)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Release the members' simulators and the batch."""

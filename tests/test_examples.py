@@ -246,3 +246,16 @@ def test_linear_design_writes_its_figure_table_and_law(tmp_path):
     assert linear_law(str(out / "lqg_law.npz"))["linear.A"] == [list(r) for r in cfg.linear.A]
     res = flexarm.Results.load(str(out / "runs" / "lqg.npz"))
     assert res.W.shape[1] == 14 and res.t[-1] == pytest.approx(1.0)
+
+
+def test_train_vector_learns_on_the_vector_env(tmp_path):
+    pytest.importorskip("gymnasium")
+    proc = run("train_vector.py", "--iterations", "4", "--members", "16", "--threads", "2", "--out", "tv", cwd=tmp_path)
+    rows = {line.split("|")[1].strip(): [float(x) for x in line.split("|")[2:-1]]
+            for line in proc.stdout.splitlines()
+            if line.startswith(("| no input", "| classical law", "| learned linear law"))}
+    # the learned law beats no input by far on the environment's own return (4 iterations are enough)
+    assert rows["learned linear law"][0] > 0.1 * rows["no input"][0]
+    assert rows["no input"][2] == pytest.approx(0.5)            # no input leaves the whole move undone
+    assert (tmp_path / "tv" / "train_vector.png").stat().st_size > 30_000
+    assert "| classical law |" in (tmp_path / "tv" / "summary.md").read_text(encoding="utf-8")

@@ -136,11 +136,16 @@ def test_the_record_row_size_is_the_cores(changes, sizes):
 
 def test_submodules_are_attributes_and_load_lazily():
     """After `import flexarm`, every documented submodule is an attribute (loaded on first access):
-    `import flexarm` itself loads neither matplotlib nor gymnasium."""
+    `import flexarm` itself loads neither matplotlib nor gymnasium, nor the studies (batches, sweeps)
+    and their progress bars (tqdm), which a plain run does not need."""
     import subprocess
     import sys
     code = ("import sys, flexarm\n"
             "assert 'matplotlib' not in sys.modules and 'gymnasium' not in sys.modules\n"
+            "assert 'tqdm' not in sys.modules and 'flexarm.studies' not in sys.modules\n"
+            "from flexarm import run_batch, sweep, SweepTable\n"
+            "assert run_batch is flexarm.batch.run_batch and SweepTable is flexarm.sweeps.SweepTable\n"
+            "assert {'run_batch', 'sweep', 'SweepTable'} <= set(dir(flexarm))\n"
             "for name in ('reference', 'analysis', 'plot', 'summary', 'controllers', 'animate', 'envs', "
             "'reproduce'):\n"
             "    assert getattr(flexarm, name).__name__ == 'flexarm.' + name, name\n"

@@ -17,28 +17,36 @@ from typing import TYPE_CHECKING, Any
 
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
-from .batch import run_batch  # flexarm.studies.batch (flexarm.batch, flexarm.sweeps: attributes, as before the move)
 from ._version import __version__
 from .errors import NumericalInstabilityError
 from .results import Results
-from .sweeps import SweepTable, sweep  # flexarm.studies.sweeps
 
-if TYPE_CHECKING:  # what type checkers see; at run time the core loads on first use (__getattr__)
+if TYPE_CHECKING:  # what type checkers see; at run time these load on first use (__getattr__)
     from .simulator import Simulator
+    from .studies.batch import run_batch
+    from .studies.sweeps import SweepTable, sweep
 
 
 #: Submodules that load on first attribute access (``flexarm.analysis.modes`` after ``import flexarm``).
-_LAZY_SUBMODULES = ("analysis", "animate", "cli", "controllers", "envs", "plot", "reference", "reproduce",
-                    "summary", "simulator")
+_LAZY_SUBMODULES = ("analysis", "animate", "batch", "cli", "controllers", "envs", "plot", "reference", "reproduce",
+                    "summary", "simulator", "sweeps")
+
+#: Names that load with their module on first use: the studies (batches, sweeps) are not needed by a run.
+_LAZY_NAMES = {"run_batch": ".studies.batch", "sweep": ".studies.sweeps", "SweepTable": ".studies.sweeps"}
 
 
 def __getattr__(name: str) -> Any:
     # The compiled core loads on first use, so that `flexarm.reference` (the NumPy twin) and the
-    # configuration tools work without it; so do the submodules (matplotlib, gymnasium, the core).
+    # configuration tools work without it; so do the submodules (matplotlib, gymnasium, the core) and
+    # the studies (tqdm, the sweep store): `import flexarm` costs what a plain run needs.
     if name == "Simulator":
         from .simulator import Simulator
 
         return Simulator
+    if name in _LAZY_NAMES:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY_NAMES[name], __name__), name)
     if name in _LAZY_SUBMODULES:
         import importlib
 
@@ -61,7 +69,7 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__():
-    return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES})
+    return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES, *_LAZY_NAMES})
 
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",

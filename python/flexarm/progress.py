@@ -10,7 +10,6 @@ import sys
 import threading
 from typing import Any, Optional
 
-from tqdm.auto import tqdm
 
 #: The package's logger: library code reports through it (the command line prints on its own).
 logger = logging.getLogger("flexarm")
@@ -29,6 +28,8 @@ class Bar:
         self.total = float(total)
         self._lock = threading.Lock()
         counted = f" {{n:.0f}}/{{total:.0f}} {unit}" if unit else ""
+        from tqdm.auto import tqdm  # on first use: it costs 0.1 s of import (asyncio, importlib.metadata)
+
         self._bar = tqdm(total=self.total, desc=label, file=stream if stream is not None else sys.stderr,
                          disable=None if enabled is None else not enabled, leave=leave, mininterval=0.1,
                          bar_format="{desc} {percentage:3.0f}%|{bar:25}|" + counted + " {elapsed}<{remaining}",

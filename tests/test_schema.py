@@ -143,6 +143,7 @@ def test_submodules_are_attributes_and_load_lazily():
     code = ("import sys, flexarm\n"
             "assert 'matplotlib' not in sys.modules and 'gymnasium' not in sys.modules\n"
             "assert 'tqdm' not in sys.modules and 'flexarm.studies' not in sys.modules\n"
+            "assert 'importlib.metadata' not in sys.modules and flexarm.__version__\n"
             "from flexarm import run_batch, sweep, SweepTable\n"
             "assert run_batch is flexarm.batch.run_batch and SweepTable is flexarm.sweeps.SweepTable\n"
             "assert {'run_batch', 'sweep', 'SweepTable'} <= set(dir(flexarm))\n"

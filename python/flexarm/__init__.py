@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
-from ._version import __version__
 from .errors import NumericalInstabilityError
 from .results import Results
 
 if TYPE_CHECKING:  # what type checkers see; at run time these load on first use (__getattr__)
+    from ._version import __version__
     from .simulator import Simulator
     from .studies.batch import run_batch
     from .studies.sweeps import SweepTable, sweep
@@ -47,6 +47,10 @@ def __getattr__(name: str) -> Any:
         import importlib
 
         return getattr(importlib.import_module(_LAZY_NAMES[name], __name__), name)
+    if name == "__version__":  # importlib.metadata costs 0.05 s of import: read when asked for
+        from ._version import __version__
+
+        return __version__
     if name in _LAZY_SUBMODULES:
         import importlib
 
@@ -69,7 +73,7 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__():
-    return sorted(set(globals()) | {"Simulator", *_LAZY_SUBMODULES, *_LAZY_NAMES})
+    return sorted(set(globals()) | {"Simulator", "__version__", *_LAZY_SUBMODULES, *_LAZY_NAMES})
 
 
 __all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",

@@ -498,3 +498,13 @@ def test_a_compiled_base_law_pickles_and_a_base_law_that_cannot_is_refused_clear
     with pytest.raises(TypeError, match=r"cannot pickle FlexArmEnv\(residual, .*\): its base law .*Holder.* does not "
                                         r"pickle"):
         pickle.dumps(env)
+
+
+def test_the_action_scale_defaults_to_the_configurations_actuator_limits():
+    cfg = paper_config().replace(**{"control.tau_max": 30.0, "control.f_max": 8.0, "control.period": 0.001})
+    env = FlexArmEnv(cfg)
+    assert (env.tau_max, env.f_max) == (30.0, 8.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0, -1.0, 1.0, -1.0]))
+    np.testing.assert_array_equal(info["inputs"], [30.0, -30.0, 8.0, -8.0])   # full scale is the actuator's
+    assert (FlexArmEnv(cfg, tau_max=10.0).tau_max, FlexArmEnv().tau_max, FlexArmEnv().f_max) == (10.0, 50.0, 20.0)

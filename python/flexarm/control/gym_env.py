@@ -252,8 +252,9 @@ class FlexArmEnv(gymnasium.Env):
     episode_length : float
         Seconds per episode, at least one control period (default 5 s).
     tau_max, f_max : float, optional
-        Input scale: an action of ±1 is ±tau_max N m on a joint, ±f_max N on a tip (defaults 50, 20 on
-        the two-link arm, 20, 5 on the single link).
+        Input scale: an action of ±1 is ±tau_max N m on a joint, ±f_max N on a tip.  Defaults: the
+        configuration's actuator limits ``control.tau_max``, ``control.f_max`` where they are finite,
+        else 50, 20 on the two-link arm and 5, 2 on the single link.
     w_e, w_v, w_u : float
         Weights of the tracking, vibration and effort terms of the reward (defaults 1, 10, 0.01).
     observe_oracle : bool
@@ -325,7 +326,12 @@ class FlexArmEnv(gymnasium.Env):
                              f"episode_length >= control_period = {self.control_period:g} s")
         #: Control periods per episode (episode_length rounded up to whole periods).
         self.max_steps = int(math.ceil(self.episode_length / self.control_period - PERIOD_TOLERANCE))
-        defaults = self._plant.scales
+        # the default scale: the configuration's actuator limits where it sets them, else the plant's
+        defaults = dict(self._plant.scales)
+        for key in ("tau_max", "f_max"):
+            limit = float(getattr(self.config.control, key))
+            if math.isfinite(limit):
+                defaults[key] = limit
         self.tau_max = _positive("tau_max", defaults["tau_max"] if tau_max is None else tau_max, " (N m)")
         self.f_max = _positive("f_max", defaults["f_max"] if f_max is None else f_max, " (N)")
         #: The plant's inputs, in the order of the action.
@@ -652,7 +658,8 @@ class SingleLinkEnv(FlexArmEnv):
     environment, ``"flexarm/SingleLinkFlexible-v0"``: :class:`FlexArmEnv` on that plant (see the module
     docstring).  The same keywords; ``config`` defaults to ``flexarm.Config(plant={"kind":
     "single_link"})`` and must be a single-link configuration; the action is (τ, F) scaled by
-    (tau_max, f_max), defaults 20 N m and 5 N; ``residual=True`` adds it to the classical law."""
+    (tau_max, f_max), defaults 5 N m and 2 N (or the configuration's finite ``control.tau_max``,
+    ``control.f_max``); ``residual=True`` adds it to the classical law."""
 
     default_plant = "single_link"
     plants = ("single_link",)

@@ -1,6 +1,8 @@
 """The native vector environments (flexarm.envs.FlexArmVectorEnv, SingleLinkVectorEnv): every member's
 episode is the single environment's, bit for bit, whatever the batch size and the thread count; the
 autoreset modes, seeds, failures, wrappers and bad input."""
+import os
+
 import numpy as np
 import pytest
 
@@ -342,3 +344,172 @@ def test_the_stable_baselines3_adapter(monkeypatch):
     np.testing.assert_array_equal(obs, reference.step(actions)[0])   # the next episode's first observation
     assert sb3.get_attr("max_steps") == [2, 2] and sb3.env_is_wrapped(object) == [False, False]
     sb3.close()
+
+
+# ------------------------------------------------------------------ robustness (a hostile user's battery)
+def test_a_law_calling_back_into_its_environment_is_refused_not_a_crash():
+    holder = {}
+
+    class Reenters(Controller):
+        def compute(self, m, x):
+            env = holder.pop("env", None)                 # once, inside the next step
+            if env is not None:
+                try:
+                    env.reset()
+                except RuntimeError as err:
+                    holder["error"] = str(err)
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    law = Reenters()
+    envs = FlexArmVectorEnv(1, residual=law, episode_length=0.01)
+    envs.reset(seed=0)
+    holder["env"] = envs                                  # the members' copies see the same dict
+    envs.step(np.zeros((1, 4)))
+    assert "while this environment is busy" in holder.pop("error")
+    single = FlexArmEnv(residual=law, episode_length=0.01)
+    single.reset(seed=0)
+    holder["env"] = single
+    single.step(np.zeros(4))
+    assert "while this environment is busy" in holder.pop("error")
+    single.step(np.zeros(4))                              # the episode went on
+
+
+def test_an_environment_in_a_cycle_with_its_law_is_collected_with_its_threads():
+    import gc
+    import threading
+
+    class Holds(Controller):
+        def compute(self, m, x):
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    def threads():
+        return len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else threading.active_count()
+
+    gc.collect()
+    before = threads()
+    for _ in range(5):
+        law = Holds()
+        envs = FlexArmVectorEnv(3, num_threads=3, residual=law, episode_length=0.01)
+        for member in envs._members:
+            member.controller.env = envs                  # each member's law refers back to the environment
+        envs.reset(seed=0)
+        envs.step(np.zeros((3, 4)))
+        del envs, law, member
+    gc.collect()
+    assert threads() == before
+
+
+def test_seeds_are_checked_before_any_member_is_reset():
+    envs = FlexArmVectorEnv(3, num_threads=1, **SHORT)
+    envs.reset(seed=np.array([1, 2, 3]))                   # an array of seeds, numpy integers
+    envs.step(np.zeros((3, 4)))
+    for bad, error, match in (([10, -1, 12], ValueError, r"seed\[1\] = -1 is out of range: expected None or an integer >= 0"),
+                              ([1, True, 2], TypeError, r"seed\[1\] = True has the wrong type"),
+                              (-3, ValueError, "seed = -3 is out of range")):
+        with pytest.raises(error, match=match):
+            envs.reset(seed=bad)
+        assert envs.get_attr("simulator")[0].time == pytest.approx(0.005)   # nobody was reset
+
+
+def test_a_law_that_raised_ends_its_member_and_every_autoreset_mode_recovers():
+    class Flaky(Controller):
+        raise_now = False
+
+        def compute(self, m, x):
+            if Flaky.raise_now:
+                raise ValueError("transient")
+            return (0.0, 0.0, 0.0, 0.0), 0.0, None
+
+    for mode in ("NextStep", "SameStep"):
+        envs = FlexArmVectorEnv(2, residual=Flaky(), autoreset_mode=mode, num_threads=1, episode_length=1.0)
+        envs.reset(seed=0)
+        Flaky.raise_now = True
+        with pytest.raises(ValueError, match="transient"):
+            envs.step(np.zeros((2, 4)))
+        Flaky.raise_now = False
+        _, rewards, terminated, truncated, info = envs.step(np.zeros((2, 4)))
+        assert not terminated.any() and not truncated.any(), mode
+
+
+def test_same_step_final_info_is_masked_to_the_members_that_ended():
+    envs = FlexArmVectorEnv(3, tau_max=1e12, episode_length=1.0, autoreset_mode="SameStep", num_threads=1)
+    envs.reset(seed=0)
+    actions = np.zeros((3, 4))
+    actions[1] = 1.0                                      # member 1 blows up
+    _, _, terminated, _, info = envs.step(actions)
+    assert terminated.tolist() == [False, True, False]
+    final = info["final_info"]
+    assert info["_final_info"].tolist() == final["_time"].tolist() == [False, True, False]
+    assert final["_cost"].tolist() == [False, False, False]    # the failed member has no cost
+    assert final["_error"].tolist() == [False, True, False] and "did not converge" in final["error"][1]
+
+
+def test_the_action_of_a_member_being_reset_is_ignored_even_if_not_finite():
+    envs = FlexArmVectorEnv(2, num_threads=1, episode_length=0.005)
+    envs.reset(seed=0)
+    _, _, _, truncated, _ = envs.step(np.zeros((2, 4)))
+    assert truncated.all()
+    obs, rewards, *_ = envs.step(np.full((2, 4), np.nan))     # both are reset: their actions are ignored
+    assert np.all(rewards == 0.0) and np.all(np.isfinite(obs))
+    with pytest.raises(ValueError, match="the action of member 0 must be finite"):
+        envs.step(np.full((2, 4), np.nan))
+
+
+def test_members_get_their_own_copy_of_a_python_law_with_state():
+    class Counts(Controller):
+        def __init__(self):
+            self.calls = 0
+
+        def compute(self, m, x):
+            self.calls += 1                                # state outside the state vector
+            return (1e-6 * self.calls, 0.0, 0.0, 0.0), 0.0, None
+
+    actions = np.zeros((4, 3, 4))
+    course = vector_run(FlexArmVectorEnv(3, residual=Counts(), num_threads=1, episode_length=0.02), 0, actions)
+    run = single_runs(lambda: FlexArmEnv(residual=Counts(), episode_length=0.02), 1, 0, actions[:, :1])
+    assert_members_equal(run, [course[0][:1]] + [tuple(x[:1] for x in step) for step in course[1:]])
+
+
+def test_absurd_episode_and_period_lengths_are_refused_by_name():
+    with pytest.raises(ValueError, match="episode_length = 1e\\+17 s is out of range: expected at most 1e\\+12"):
+        FlexArmVectorEnv(2, episode_length=1e17)
+    with pytest.raises(ValueError, match="control_period = 1e\\+16 s is out of range: expected at most 1e\\+09"):
+        FlexArmEnv(control_period=1e16, episode_length=1e16)
+
+
+def test_ctrl_c_stops_a_long_step_and_ends_the_members_it_cut_short():
+    import signal
+    import threading
+
+    envs = FlexArmVectorEnv(64, num_threads=2, control_period=20.0, episode_length=40.0, residual=True)
+    envs.reset(seed=0)
+    timer = threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            envs.step(np.zeros((64, 4)))
+    finally:
+        timer.cancel()
+    errors = [envs._batch.error(i) for i in range(64)]
+    assert "interrupted" in errors                         # a batch of 64 x 20 s stopped early
+    ended = envs._ended.copy()
+    assert ended.any()
+    _, rewards, terminated, truncated, info = envs.step(np.zeros((64, 4)))  # next step: they start anew
+    assert np.all(info["steps"][ended] == 0) and np.all(rewards[ended] == 0.0)
+
+
+def test_close_while_another_thread_steps_is_refused():
+    import threading
+
+    envs = FlexArmVectorEnv(32, num_threads=1, control_period=0.5, episode_length=10.0, residual=True)
+    envs.reset(seed=0)
+    worker = threading.Thread(target=lambda: envs.step(np.zeros((32, 4))))
+    worker.start()
+    while not envs._batch.busy and worker.is_alive():
+        pass
+    if worker.is_alive():
+        with pytest.raises(RuntimeError, match="close\\(\\) while this environment is busy"):
+            envs.close()
+    worker.join()
+    envs.close()
+    assert envs.closed

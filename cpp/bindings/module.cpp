@@ -507,6 +507,30 @@ struct PyEnvBatch {
   PyEnvBatch(EnvSpec spec, int n, int threads) : batch(std::move(spec), n, threads), sims(static_cast<size_t>(n)) {}
 };
 
+/// The garbage collector sees the members' simulators and the bound arrays through the batch, so that
+/// a law that refers back to its environment is collected (and the batch's threads with it).
+int env_batch_traverse(PyObject* self, visitproc visit, void* arg) {
+#if PY_VERSION_HEX >= 0x03090000
+  Py_VISIT(Py_TYPE(self));
+#endif
+  if (!py::detail::is_holder_constructed(self)) return 0;
+  const auto& b = py::cast<const PyEnvBatch&>(py::handle(self));
+  for (const py::object& o : b.sims) Py_VISIT(o.ptr());
+  for (const py::array& a : b.arrays) Py_VISIT(a.ptr());
+  return 0;
+}
+
+int env_batch_clear(PyObject* self) {
+  if (!py::detail::is_holder_constructed(self)) return 0;
+  auto& b = py::cast<PyEnvBatch&>(py::handle(self));
+  if (b.batch.busy()) return 0;  // never under a running call
+  for (int i = 0; i < b.batch.size(); ++i) b.batch.forget_member(i);
+  for (py::object& o : b.sims) o = py::object();
+  b.arrays.clear();
+  b.out = EnvOutputs{};
+  return 0;
+}
+
 std::vector<int> indices(const py::dict& d, const char* key) {
   std::vector<int> v;
   for (const auto& e : d[key].cast<py::sequence>()) v.push_back(e.cast<int>());
@@ -796,7 +820,12 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("x1", [](const Simulator& s) { return grid_of(s, "x1"); })
       .def_property_readonly("x2", [](const Simulator& s) { return grid_of(s, "x2"); });
 
-  py::class_<PyEnvBatch>(m, "EnvBatch",
+  py::class_<PyEnvBatch>(m, "EnvBatch", py::custom_type_setup([](PyHeapTypeObject* heap_type) {
+                           auto* type = &heap_type->ht_type;
+                           type->tp_flags |= Py_TPFLAGS_HAVE_GC;
+                           type->tp_traverse = env_batch_traverse;
+                           type->tp_clear = env_batch_clear;
+                         }),
                          "N closed loops stepped as environments by one call over a pool of threads (flexarm.envs).")
       .def(py::init([](const py::dict& spec, int n, int threads) {
              return std::make_unique<PyEnvBatch>(env_spec_from(spec), n, threads);
@@ -804,8 +833,11 @@ PYBIND11_MODULE(_core, m) {
            py::arg("spec"), py::arg("n"), py::arg("threads") = 1)
       .def_property_readonly("size", [](const PyEnvBatch& b) { return b.batch.size(); })
       .def_property_readonly("threads", [](const PyEnvBatch& b) { return b.batch.threads(); })
+      .def_property_readonly("busy", [](const PyEnvBatch& b) { return b.batch.busy(); },
+                             "whether a call (step, reset_member) is under way")
       .def("set_outputs", [](PyEnvBatch& b, py::array obs, py::array reward, py::array terminated, py::array truncated,
                              py::array inputs, py::array action, py::array cost, py::array time, py::array steps) {
+             if (b.batch.busy()) throw EnvBatchBusy();
              const py::ssize_t n = b.batch.size(), no = b.batch.n_obs(), ni = b.batch.n_inputs();
              EnvOutputs o;
              o.obs = output<double>(obs, "obs", {n, no});
@@ -842,8 +874,16 @@ PYBIND11_MODULE(_core, m) {
                if (m.ndim() != 1 || m.shape(0) != n) throw py::value_error("skip must have shape (" + std::to_string(n) + ",)");
                mask = reinterpret_cast<const std::uint8_t*>(m.data());
              }
-             ReleaseGil nogil;
-             return b.batch.step(actions.data(), mask, b.out);
+             const std::function<bool()> poll = [] {  // Ctrl-C, on the calling thread
+               AcquireGil gil;
+               return PyErr_CheckSignals() != 0;  // KeyboardInterrupt is now pending
+             };
+             try {
+               ReleaseGil nogil;
+               return b.batch.step(actions.data(), mask, b.out, poll);
+             } catch (const Interrupted&) {
+               throw py::error_already_set();
+             }
            }, py::arg("actions"), py::arg("skip") = py::none(),
            "One control period for every member not skipped (GIL released); writes the bound outputs.\n"
            "Returns -1, or (having stepped none) the first member whose action is not finite.")

@@ -15,7 +15,20 @@ namespace flexarm {
 WorkerPool::WorkerPool(int threads) {
   if (threads < 1) throw std::invalid_argument("threads = " + std::to_string(threads) + " is out of range: expected >= 1");
   workers_.reserve(static_cast<size_t>(threads - 1));
-  for (int k = 1; k < threads; ++k) workers_.emplace_back([this] { work(); });
+  try {
+    for (int k = 1; k < threads; ++k) workers_.emplace_back([this] { work(); });
+  } catch (const std::exception& e) {  // the system refused a thread: stop and join those started
+    const size_t started = workers_.size();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_.store(true);
+    }
+    start_.notify_all();
+    for (std::thread& w : workers_) w.join();
+    workers_.clear();
+    throw std::runtime_error("could not start " + std::to_string(threads - 1) + " worker threads (" +
+                             std::to_string(started) + " started: " + e.what() + "): ask for fewer threads");
+  }
 }
 
 WorkerPool::~WorkerPool() {
@@ -65,7 +78,7 @@ void WorkerPool::work() {
   }
 }
 
-void WorkerPool::run(long n, void (*fn)(void*, long), void* ctx) {
+void WorkerPool::run(long n, void (*fn)(void*, long), void* ctx, void (*idle)(void*)) {
   if (workers_.empty() || n <= 1) {
     for (long i = 0; i < n; ++i) fn(ctx, i);
     return;
@@ -81,20 +94,37 @@ void WorkerPool::run(long n, void (*fn)(void*, long), void* ctx) {
   }
   start_.notify_all();
   drain();  // the calling thread works too
-  // the workers finish their last tasks: spin briefly, then sleep
+  // the workers finish their last tasks: spin briefly, then sleep (waking to call idle)
   const auto until = std::chrono::steady_clock::now() + kSpin;
   int k = 0;
   while (running_.load(std::memory_order_acquire) != 0) {
     cpu_relax();
     if (++k % 256 == 0 && std::chrono::steady_clock::now() > until) {
       std::unique_lock<std::mutex> lock(mutex_);
-      done_.wait(lock, [&] { return running_.load() == 0; });
+      while (!done_.wait_for(lock, std::chrono::milliseconds(50), [&] { return running_.load() == 0; })) {
+        if (idle) {
+          lock.unlock();
+          idle(ctx);
+          lock.lock();
+        }
+      }
       break;
     }
   }
 }
 
 // -------------------------------------------------------------------------------------------- EnvBatch
+namespace {
+/// Marks a batch busy for a scope (a second call throws EnvBatchBusy).
+struct BusyScope {
+  std::atomic<bool>& flag;
+  explicit BusyScope(std::atomic<bool>& f) : flag(f) {
+    if (flag.exchange(true)) throw EnvBatchBusy();
+  }
+  ~BusyScope() { flag.store(false); }
+};
+}  // namespace
+
 EnvBatch::EnvBatch(EnvSpec spec, int n, int threads) : spec_(std::move(spec)), pool_(threads) {
   if (n < 1) throw std::invalid_argument("n = " + std::to_string(n) + " is out of range: expected at least one member");
   if (spec_.substeps < 1) throw std::invalid_argument("substeps must be >= 1");
@@ -141,8 +171,10 @@ void EnvBatch::observe(Member& m, long i, const double* action, const EnvOutputs
 }
 
 void EnvBatch::reset_member(int i, Simulator* sim, const EnvOutputs& out, long periods) {
+  BusyScope busy(busy_);
   if (i < 0 || i >= size()) throw std::out_of_range("member " + std::to_string(i) + " is out of range: expected 0 <= i < " + std::to_string(size()));
   if (!sim) throw std::invalid_argument("no simulator");
+  if (sim->busy()) throw std::logic_error("member " + std::to_string(i) + "'s new simulator is busy (another call into it is under way)");
   const PlantSchema& s = sim->plant().schema();
   if (s.inputs.size() != spec_.scale.size())
     throw std::invalid_argument("member " + std::to_string(i) + ": its plant has " + std::to_string(s.inputs.size()) +
@@ -212,7 +244,11 @@ void EnvBatch::step_member(long i) {
     } clock{m};
     try {
       m.sim->hold(spec_.mode, u);
-      m.sim->step(spec_.substeps);
+      m.sim->step(spec_.substeps, hooks_);
+    } catch (const Interrupted&) {  // the call stops: this member's period is cut short, its episode ends
+      m.ended = true;
+      m.error = "interrupted";
+      return;
     } catch (const NumericalInstability& e) {
       m.error = e.what();
       failed(-spec_.penalty);
@@ -247,10 +283,28 @@ double EnvBatch::physics_seconds() const {
 void EnvBatch::step_task(void* ctx, long i) {
   EnvBatch& b = *static_cast<EnvBatch*>(ctx);
   if (b.skip_ && b.skip_[i]) return;
+  if (b.stop_.load(std::memory_order_relaxed)) {  // interrupted before this member started: it ends here
+    Member& m = b.members_[static_cast<size_t>(i)];
+    m.ended = true;
+    m.error = "interrupted";
+    return;
+  }
   b.step_member(i);
 }
 
-long EnvBatch::step(const double* actions, const std::uint8_t* skip, const EnvOutputs& out) {
+bool EnvBatch::poll_caller() {
+  if (stop_.load(std::memory_order_relaxed)) return true;
+  if (!poll_ || !*poll_ || std::this_thread::get_id() != caller_) return false;
+  const auto now = std::chrono::steady_clock::now();
+  if (now < next_poll_) return false;
+  next_poll_ = now + std::chrono::milliseconds(50);
+  if ((*poll_)()) stop_.store(true);
+  return stop_.load();
+}
+
+long EnvBatch::step(const double* actions, const std::uint8_t* skip, const EnvOutputs& out,
+                    const std::function<bool()>& poll) {
+  BusyScope busy(busy_);
   const int ni = n_inputs();
   bool parallel = true;
   for (long i = 0; i < size(); ++i) {
@@ -264,16 +318,27 @@ long EnvBatch::step(const double* actions, const std::uint8_t* skip, const EnvOu
     for (int k = 0; k < ni; ++k)
       if (!std::isfinite(actions[i * ni + k])) return i;
     if (m.sim->busy())
-      throw std::logic_error("member " + std::to_string(i) + "'s simulator is busy (a call from another thread)");
+      throw std::logic_error("member " + std::to_string(i) + "'s simulator is busy (another call into it is under way)");
     if (!m.sim->system().controller().thread_safe()) parallel = false;  // a Python law: one thread (its GIL)
   }
   actions_ = actions;
   skip_ = skip;
   out_ = out;
+  poll_ = &poll;
+  caller_ = std::this_thread::get_id();
+  next_poll_ = std::chrono::steady_clock::now() + std::chrono::milliseconds(50);
+  stop_.store(false);
+  hooks_.interrupted = [this] { return poll_caller(); };
+  hooks_.poll_seconds = 0.05;
   if (parallel) {
-    pool_.run(size(), &EnvBatch::step_task, this);
+    pool_.run(size(), &EnvBatch::step_task, this, [](void* ctx) { static_cast<EnvBatch*>(ctx)->poll_caller(); });
   } else {
     for (long i = 0; i < size(); ++i) step_task(this, i);
+  }
+  poll_ = nullptr;
+  if (stop_.load()) {
+    for (Member& k : members_) k.raised = nullptr;
+    throw Interrupted();
   }
   for (Member& m : members_)
     if (m.raised) {

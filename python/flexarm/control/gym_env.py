@@ -144,6 +144,13 @@ SINGLE_LINK_ENV_ID = "flexarm/SingleLinkFlexible-v0"
 #: Relative tolerance with which ``control_period`` must be a multiple of ``time.dt``.
 PERIOD_TOLERANCE = 1e-9
 
+#: How the core's refusal of a second call into a busy environment begins (flexarm._core.EnvBatch).
+BUSY = "this environment is busy"
+
+#: The most plant steps in one control period, and control periods in one episode.
+MAX_SUBSTEPS = 10**9
+MAX_PERIODS = 10**12
+
 
 def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.ndarray:
     """The measurement vector of :data:`~flexarm.controllers.MEASUREMENTS` at state y (default: the
@@ -318,14 +325,21 @@ class FlexArmEnv(gymnasium.Env):
             raise ValueError(f"control_period = {control_period!r} s is not a multiple of time.dt = {dt:g} s: "
                              f"expected control_period = n dt for an integer n >= 1, e.g. {max(n, 1) * dt:g} s "
                              "(or change time.dt in the configuration)")
+        if n > MAX_SUBSTEPS:
+            raise ValueError(f"control_period = {control_period!r} s is out of range: expected at most "
+                             f"{MAX_SUBSTEPS:.0e} steps of time.dt = {dt:g} s per control period")
         #: Plant steps per control period.
         self.substeps = int(n)
         self.episode_length = _positive("episode_length", episode_length)
         if self.episode_length < self.control_period * (1.0 - PERIOD_TOLERANCE):
             raise ValueError(f"episode_length = {episode_length!r} s is out of range: expected "
                              f"episode_length >= control_period = {self.control_period:g} s")
+        periods = self.episode_length / self.control_period
+        if periods > MAX_PERIODS:
+            raise ValueError(f"episode_length = {episode_length!r} s is out of range: expected at most "
+                             f"{MAX_PERIODS:.0e} control periods of {self.control_period:g} s")
         #: Control periods per episode (episode_length rounded up to whole periods).
-        self.max_steps = int(math.ceil(self.episode_length / self.control_period - PERIOD_TOLERANCE))
+        self.max_steps = int(math.ceil(periods - PERIOD_TOLERANCE))
         # the default scale: the configuration's actuator limits where it sets them, else the plant's
         defaults = dict(self._plant.scales)
         for key in ("tau_max", "f_max"):
@@ -435,6 +449,12 @@ class FlexArmEnv(gymnasium.Env):
             raise RuntimeError(f"{call} on a closed environment: {self!r}{made} was closed by close(); "
                                f"make a new one ({type(self).__name__}(...) or gymnasium.make(...))")
 
+    def _check_idle(self, call: str) -> None:
+        if self._batch.busy:
+            raise RuntimeError(f"{call} while this environment is busy: another call (step, reset) is under way, "
+                               "from another thread or from a law calling back into its own environment; use one "
+                               "environment per thread")
+
     def _new_simulator(self) -> Simulator:
         sim = Simulator(self.config, controller=self.controller)
         sim.hold(tuple(0.0 for _ in self.input_names), self._hold_mode)
@@ -452,6 +472,7 @@ class FlexArmEnv(gymnasium.Env):
         """Everything of :meth:`reset` but the observation: the seeded generator, a fresh simulator at
         the initial state (perturbed by ``init_angle_noise``) and the episode's bookkeeping."""
         self._check_open("reset()")
+        self._check_idle("reset()")
         super().reset(seed=seed)
         if options is not None and not isinstance(options, Mapping):
             raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
@@ -485,6 +506,7 @@ class FlexArmEnv(gymnasium.Env):
     def step(self, action):
         """Hold the action for one control period; return (obs, reward, terminated, truncated, info)."""
         self._check_open("step()")
+        self._check_idle("step()")
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         if self._done is not None:
@@ -502,6 +524,12 @@ class FlexArmEnv(gymnasium.Env):
         try:
             # clips, holds, steps, observes (flexarm._core.EnvBatch); a non-finite action steps nothing
             bad = self._batch.step(self._act)
+        except RuntimeError as err:
+            if str(err).startswith(BUSY):  # refused before anything stepped: the episode goes on
+                raise RuntimeError(f"step() while this environment is busy: {err}") from None
+            self._done = f"ended by {type(err).__name__}: {err}"
+            self._actions.append(out.action[0].copy())
+            raise
         except BaseException as err:  # e.g. a base law of your own that raised: the episode ends with it
             self._done = f"ended by {type(err).__name__}: {err}"
             self._actions.append(out.action[0].copy())

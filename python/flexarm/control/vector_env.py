@@ -50,8 +50,9 @@ Rendering
 """
 from __future__ import annotations
 
+import copy
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Type, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Type, Union
 
 import numpy as np
 
@@ -61,6 +62,7 @@ from gymnasium.vector.utils import batch_space
 
 from .. import _core
 from ..config import Config
+from .controllers import Controller
 from .gym_env import FlexArmEnv, SingleLinkEnv, _Outputs
 
 __all__ = ["FlexArmVectorEnv", "SingleLinkVectorEnv", "default_threads"]
@@ -75,6 +77,19 @@ def default_threads() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _seed(name: str, value: Any) -> int:
+    """A seed: an integer >= 0 (numpy integers too), else an error naming it."""
+    if not _is_int(value):
+        raise TypeError(f"{name} = {value!r} has the wrong type ({type(value).__name__}): expected None or an integer >= 0")
+    if int(value) < 0:
+        raise ValueError(f"{name} = {value!r} is out of range: expected None or an integer >= 0")
+    return int(value)
 
 
 def _count(name: str, value: Any, low: int, high: int) -> int:
@@ -136,8 +151,18 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
                              f"{', '.join(repr(m.value) for m in AutoresetMode)} (gymnasium.vector.AutoresetMode)"
                              ) from None
         self.autoreset_mode = mode
-        # the members are single environments: each checks its own arguments
-        self._members: List[FlexArmEnv] = [self.env_class(c, **kwargs) for c in members]
+        # the members are single environments: each checks its own arguments; a base law of your own is
+        # copied for each, so that the members share nothing (each as a single environment would run it)
+        law = kwargs.get("residual")
+        if isinstance(law, Controller) and n > 1:
+            try:
+                laws = [copy.deepcopy(law) for _ in range(n)]
+            except Exception as err:
+                raise TypeError(f"residual = {law!r}: the base law must copy (copy.deepcopy), one per member "
+                                f"({type(err).__name__}: {err})") from err
+            self._members = [self.env_class(c, **dict(kwargs, residual=laws[i])) for i, c in enumerate(members)]
+        else:
+            self._members = [self.env_class(c, **kwargs) for c in members]
         first = self._members[0]
         spec = first._batch_spec()
         for i, env in enumerate(self._members[1:], 1):
@@ -171,6 +196,10 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
     def _check_open(self, call: str) -> None:
         if self.closed:
             raise RuntimeError(f"{call} on a closed environment: {self!r} was closed by close(); make a new one")
+        if self._batch.busy:
+            raise RuntimeError(f"{call} while this environment is busy: another call (step, reset) is under way, "
+                               "from another thread or from a law calling back into its own environment; use one "
+                               "environment per thread")
 
     def _reset_member(self, i: int, seed: Optional[int]) -> None:
         env = self._members[i]
@@ -206,19 +235,19 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds: List[Optional[int]] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)):
+        elif _is_int(seed):
+            seeds = [_seed("seed", seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
             if len(seed) != n:
                 raise ValueError(f"seed is a list of {len(seed)} seeds: expected one per member, num_envs = {n}")
-            seeds = list(seed)
+            seeds = [None if s is None else _seed(f"seed[{i}]", s) for i, s in enumerate(list(seed))]
         else:
             raise TypeError(f"seed must be None, an int or a list of {n} seeds, got {type(seed).__name__}")
         mask = self._all
         if options is not None:
-            if not isinstance(options, dict):
+            if not isinstance(options, Mapping):
                 raise TypeError(f"options = {options!r} has the wrong type ({type(options).__name__}): "
-                                "expected None or a dict")
+                                "expected None or a mapping")
             options = dict(options)
             if "reset_mask" in options:
                 mask = options.pop("reset_mask")
@@ -242,6 +271,8 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         n, ni = self.num_envs, len(self.input_names)
+        if isinstance(actions, np.ma.MaskedArray) and np.ma.is_masked(actions):
+            raise ValueError("actions is a masked array with masked entries: expected every member's action")
         a = np.asarray(actions)
         if a.dtype.kind not in "iuf":
             raise ValueError(f"actions of dtype {a.dtype} are not valid: expected real numbers, shape ({n}, {ni}) "
@@ -250,17 +281,25 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"expected actions of shape ({n}, {ni}) ({', '.join(self.input_names)} of each member "
                              f"in [-1, 1]), got shape {a.shape}")
         self._actions[...] = a
-        if not np.isfinite(self._actions).all():
-            bad = int(np.flatnonzero(~np.isfinite(self._actions).all(axis=1))[0])
-            raise ValueError(f"the action of member {bad} must be finite, got {self._actions[bad].tolist()}")
+        resetting = self._ended.any() and self.autoreset_mode == AutoresetMode.NEXT_STEP
+        if not np.isfinite(self._actions).all():  # the action of a member being reset is ignored
+            bad_rows = ~np.isfinite(self._actions).all(axis=1) & ~(self._ended if resetting else False)
+            if bad_rows.any():
+                bad = int(np.flatnonzero(bad_rows)[0])
+                raise ValueError(f"the action of member {bad} must be finite, got {self._actions[bad].tolist()}")
+            self._actions[~np.isfinite(self._actions)] = 0.0
         skip = None
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._ended.any():
-            skip = self._ended.copy()
-            for i in np.flatnonzero(skip):
-                self._reset_member(int(i), None)
-        elif self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
-            raise RuntimeError(f"members {np.flatnonzero(self._ended).tolist()} have ended their episodes and "
-                               "autoreset_mode is DISABLED: reset them with reset(options={'reset_mask': mask})")
+        if self._ended.any():
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                skip = self._ended.copy()
+                for i in np.flatnonzero(skip):
+                    self._reset_member(int(i), None)
+            elif self.autoreset_mode == AutoresetMode.SAME_STEP:  # ended by a law that raised last time
+                for i in np.flatnonzero(self._ended):
+                    self._reset_member(int(i), None)
+            else:
+                raise RuntimeError(f"members {np.flatnonzero(self._ended).tolist()} have ended their episodes and "
+                                   "autoreset_mode is DISABLED: reset them with reset(options={'reset_mask': mask})")
         out = self._out
         try:
             bad = self._batch.step(self._actions, skip)
@@ -279,7 +318,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(ended):
                 final_obs[i] = obs[i].copy()
-            final_info = info
+            final_info = self._infos(ended.copy())  # the ended members' entries
             for i in np.flatnonzero(ended):
                 self._reset_member(int(i), None)
             obs[ended] = out.obs[ended]
@@ -297,7 +336,10 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         return tuple(f for f in frames if f is not None)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Release the members' simulators and the batch."""
+        """Release the members' simulators and the batch (its threads)."""
+        if self._batch is not None and self._batch.busy:
+            raise RuntimeError("close() while this environment is busy: another call (step, reset) is under way "
+                               "from another thread; close it when that call has returned")
         for env in self._members:
             env.close()
         self._members = []

@@ -13,6 +13,8 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <functional>
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
@@ -61,8 +63,9 @@ class WorkerPool {
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
   int threads() const { return static_cast<int>(workers_.size()) + 1; }
-  /// Runs fn(ctx, i) for every i in [0, n) over the pool, and returns when all are done. fn must not throw.
-  void run(long n, void (*fn)(void*, long), void* ctx);
+  /// Runs fn(ctx, i) for every i in [0, n) over the pool, and returns when all are done. fn must not
+  /// throw. While it waits for the workers, the calling thread calls idle(ctx) about every 50 ms.
+  void run(long n, void (*fn)(void*, long), void* ctx, void (*idle)(void*) = nullptr);
 
  private:
   void work();
@@ -82,6 +85,16 @@ class WorkerPool {
   std::atomic<long> next_{0};
 };
 
+/// Calls into an EnvBatch: a second call while one is under way (another thread, or a law calling
+/// back into its environment) throws this.
+class EnvBatchBusy : public std::logic_error {
+ public:
+  EnvBatchBusy()
+      : std::logic_error(
+            "this environment is busy: another call (step, reset) is under way, from another thread or from a "
+            "law calling back into its own environment; use one environment per thread") {}
+};
+
 class EnvBatch {
  public:
   /// A batch of n members (set each with reset_member before stepping) over `threads` threads
@@ -99,6 +112,8 @@ class EnvBatch {
   /// reward and flags. Throws if sim's plant does not match the spec.
   void reset_member(int i, Simulator* sim, const EnvOutputs& out, long periods = 0);
   Simulator* member(int i) const { return members_.at(static_cast<size_t>(i)).sim; }
+  /// Drops member i's simulator (it must be set again by reset_member before the member steps).
+  void forget_member(int i) { members_.at(static_cast<size_t>(i)).sim = nullptr; }
   bool ended(int i) const { return members_.at(static_cast<size_t>(i)).ended; }
   long episode_steps(int i) const { return members_.at(static_cast<size_t>(i)).periods; }
   /// Seconds spent in the members' plant steps (holding the action and stepping), summed over members,
@@ -113,7 +128,12 @@ class EnvBatch {
   /// stepped member has no simulator or its episode has ended; an exception that is not a numerical
   /// failure (a Python law that raised, a busy simulator) ends that member's episode and is rethrown
   /// once every member has stepped (the first by index).
-  long step(const double* actions, const std::uint8_t* skip, const EnvOutputs& out);
+  /// `poll`, if given, is called on the calling thread about every 50 ms of the call: when it returns
+  /// true the call stops, every member whose control period did not finish ends its episode
+  /// ("interrupted") and Interrupted is thrown once the workers are back.
+  long step(const double* actions, const std::uint8_t* skip, const EnvOutputs& out,
+            const std::function<bool()>& poll = {});
+  bool busy() const { return busy_.load(); }
 
  private:
   struct Member {
@@ -126,6 +146,7 @@ class EnvBatch {
     double physics = 0.0;  // seconds in hold + step
   };
   void step_member(long i);
+  bool poll_caller();  // on the calling thread: asks poll_ (at most every 50 ms); true once interrupted
   void observe(Member& m, long i, const double* action, const EnvOutputs& out);
   static void step_task(void* ctx, long i);
 
@@ -136,6 +157,12 @@ class EnvBatch {
   const double* actions_ = nullptr;
   const std::uint8_t* skip_ = nullptr;
   EnvOutputs out_;
+  const std::function<bool()>* poll_ = nullptr;
+  std::thread::id caller_;
+  std::chrono::steady_clock::time_point next_poll_;
+  std::atomic<bool> stop_{false};   // interrupted: the members stop at their next poll
+  std::atomic<bool> busy_{false};
+  RunHooks hooks_;                  // the members' steps poll stop_ (and the caller's poll)
 };
 
 }  // namespace flexarm

@@ -18,7 +18,11 @@ info entries into arrays allocated once::
 Bit for bit
     Member i's episode is the single environment's with the same seed and actions, whatever the batch
     size and the thread count: both run the same core step (a single environment is a batch of one),
-    and the members are independent (each its own simulator, law, state, held inputs and generator).
+    and the members are independent (each its own simulator, law, state, held inputs and generator; a
+    Python base law is copied for each member with ``copy.deepcopy``).
+One caller at a time
+    A second call while one is under way (another thread, a law calling back) is refused with a
+    RuntimeError; Ctrl-C stops a step, ending the members whose control period it cut short.
 Seeds
     ``reset(seed=s)`` seeds member i with s + i, as Gymnasium's own vector environments do; a list
     gives each member its seed; None leaves the generators as they are (fresh ones at the first reset).

@@ -49,3 +49,18 @@ def import_example():
             sys.dont_write_bytecode = dont_write
 
     return load
+
+
+@pytest.fixture
+def doc_snippets():
+    """The code blocks of a documentation page, in order: ``doc_snippets("envs.md")`` gives the Python
+    blocks of docs/envs.md (``kind="toml"``, ``"bash"``, ... other kinds; ``"README.md"`` the README's)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def snippets(name: str, kind: str = "python"):
+        path = os.path.join(root, name) if name == "README.md" else os.path.join(root, "docs", name)
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+        return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith(kind + "\n")]
+
+    return snippets

@@ -108,15 +108,8 @@ def test_compiled_rbf_example_runs(tmp_path):
     assert diff <= 1e-10
 
 
-def _guide_snippets():
-    path = os.path.join(os.path.dirname(EXAMPLES), "docs", "controllers.md")
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
-    return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
-
-
-def test_the_guide_snippets_run(capsys):
-    snippets = _guide_snippets()
+def test_the_guide_snippets_run(capsys, doc_snippets):
+    snippets = doc_snippets("controllers.md")
     assert len(snippets) == 6
     scope = {}
     exec(compile(snippets[0], "controllers.md[python law]", "exec"), scope)
@@ -162,11 +155,8 @@ def test_the_sweep_specifications_run_as_documented(tmp_path, spec, runs, kind):
         assert np.all(np.abs(table["final_a_hat"] / table["final_a"] - 1) < 0.01)
 
 
-def test_the_sweeps_guide_snippet_runs(tmp_path, monkeypatch, capsys):
-    path = os.path.join(os.path.dirname(EXAMPLES), "docs", "sweeps.md")
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
-    snippets = [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
+def test_the_sweeps_guide_snippet_runs(tmp_path, monkeypatch, capsys, doc_snippets):
+    snippets = doc_snippets("sweeps.md")
     assert len(snippets) == 1
     monkeypatch.chdir(tmp_path)
     exec(compile(snippets[0], "sweeps.md", "exec"), {})

@@ -265,17 +265,8 @@ def test_the_core_batch_refuses_what_would_corrupt_it():
         batch.reset_member(5, env.simulator._core)
 
 
-def _guide_snippets():
-    import os
-
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "envs.md")
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
-    return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith("python\n")]
-
-
-def test_the_guide_snippets_run(capsys):
-    snippets = _guide_snippets()
+def test_the_guide_snippets_run(capsys, doc_snippets):
+    snippets = doc_snippets("envs.md")
     assert len(snippets) == 3
     exec(compile(snippets[0], "envs.md[make_vec]", "exec"), {})
     assert capsys.readouterr().out.strip() == "(64, 23) True (64,)"
@@ -312,7 +303,7 @@ class _StandInVecEnv:
         return self.step_wait()
 
 
-def test_the_stable_baselines3_adapter(monkeypatch):
+def test_the_stable_baselines3_adapter(monkeypatch, doc_snippets):
     import importlib.util
     import sys
     import types
@@ -325,7 +316,7 @@ def test_the_stable_baselines3_adapter(monkeypatch):
                              ("stable_baselines3.common.vec_env", vec_env)):
             monkeypatch.setitem(sys.modules, name, module)
     scope = {}
-    exec(compile(_guide_snippets()[2], "envs.md[sb3]", "exec"), scope)
+    exec(compile(doc_snippets("envs.md")[2], "envs.md[sb3]", "exec"), scope)
     kw = dict(residual=True, episode_length=0.01)
     sb3 = scope["FlexArmSB3"](FlexArmVectorEnv(2, autoreset_mode="SameStep", **kw))
     reference = FlexArmVectorEnv(2, **kw)                    # next-step autoreset: the final step, then the reset
@@ -477,7 +468,7 @@ def test_absurd_episode_and_period_lengths_are_refused_by_name():
         FlexArmEnv(control_period=1e16, episode_length=1e16)
 
 
-def test_ctrl_c_stops_a_long_step_and_ends_the_members_it_cut_short():
+def test_ctrl_c_stops_a_long_step_and_ends_the_members_it_cut_short(sigint_handled):
     import signal
     import threading
 

@@ -507,6 +507,16 @@ struct PyEnvBatch {
   PyEnvBatch(EnvSpec spec, int n, int threads) : batch(std::move(spec), n, threads), sims(static_cast<size_t>(n)) {}
 };
 
+/// A class the garbage collector sees into: its objects' references (traverse) and how to drop them (clear).
+py::custom_type_setup collected(traverseproc traverse, inquiry clear) {
+  return py::custom_type_setup([traverse, clear](PyHeapTypeObject* heap_type) {
+    auto* type = &heap_type->ht_type;
+    type->tp_flags |= Py_TPFLAGS_HAVE_GC;
+    type->tp_traverse = traverse;
+    type->tp_clear = clear;
+  });
+}
+
 /// The garbage collector sees the members' simulators and the bound arrays through the batch, so that
 /// a law that refers back to its environment is collected (and the batch's threads with it).
 int env_batch_traverse(PyObject* self, visitproc visit, void* arg) {
@@ -627,12 +637,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("validate_config", [](const py::dict& d) { return config_to_dict(config_from_dict(d)); },
         "Validate a nested config dict in the core; returns the full dict (defaults filled in).");
 
-  py::class_<Simulator>(m, "Simulator", py::custom_type_setup([](PyHeapTypeObject* heap_type) {
-                          auto* type = &heap_type->ht_type;
-                          type->tp_flags |= Py_TPFLAGS_HAVE_GC;
-                          type->tp_traverse = simulator_traverse;
-                          type->tp_clear = simulator_clear;
-                        }),
+  py::class_<Simulator>(m, "Simulator", collected(simulator_traverse, simulator_clear),
                         "C++ simulator of one configuration (see flexarm.Simulator).")
       .def(py::init([](const py::dict& cfg, bool check_stability, const std::string& solver, py::object controller) {
              NewtonSolver ns = NewtonSolver::Bordered;
@@ -820,12 +825,7 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("x1", [](const Simulator& s) { return grid_of(s, "x1"); })
       .def_property_readonly("x2", [](const Simulator& s) { return grid_of(s, "x2"); });
 
-  py::class_<PyEnvBatch>(m, "EnvBatch", py::custom_type_setup([](PyHeapTypeObject* heap_type) {
-                           auto* type = &heap_type->ht_type;
-                           type->tp_flags |= Py_TPFLAGS_HAVE_GC;
-                           type->tp_traverse = env_batch_traverse;
-                           type->tp_clear = env_batch_clear;
-                         }),
+  py::class_<PyEnvBatch>(m, "EnvBatch", collected(env_batch_traverse, env_batch_clear),
                          "N closed loops stepped as environments by one call over a pool of threads (flexarm.envs).")
       .def(py::init([](const py::dict& spec, int n, int threads) {
              return std::make_unique<PyEnvBatch>(env_spec_from(spec), n, threads);

@@ -504,3 +504,17 @@ def test_close_while_another_thread_steps_is_refused():
     worker.join()
     envs.close()
     assert envs.closed
+
+
+def test_copy_false_returns_the_cores_own_arrays():
+    actions = np.random.default_rng(9).uniform(-1, 1, (6, 2, 4))
+    views = FlexArmVectorEnv(2, copy=False, num_threads=1, **SHORT)
+    first, _ = views.reset(seed=3)
+    course = [first.copy()]
+    for a in actions:
+        o, r, te, tr, _ = views.step(a)
+        assert o is views._out.obs and r is views._out.reward          # no copies
+        course.append((o.copy(), r.copy(), te.copy(), tr.copy()))
+    assert_members_equal(single_runs(lambda: FlexArmEnv(**SHORT), 2, 3, actions), course)
+    with pytest.raises(TypeError, match="copy must be a bool"):
+        FlexArmVectorEnv(1, copy="no")

@@ -54,7 +54,7 @@ Rendering
 """
 from __future__ import annotations
 
-import copy
+from copy import deepcopy
 import os
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Type, Union
 
@@ -122,6 +122,9 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         ``NEXT_STEP`` (default), ``SAME_STEP`` or ``DISABLED``.
     render_members : sequence of int
         The members whose frames :meth:`render` returns (default ``(0,)``).
+    copy : bool
+        Return copies of the observations, rewards and flags (default True); False returns the arrays
+        the core writes into, which the next ``step`` or ``reset`` overwrites.
     **kwargs
         The single environment's keywords (``residual``, ``control_period``, ``episode_length``,
         ``tau_max``, ``f_max``, ``w_e``, ``w_v``, ``w_u``, ``observe_oracle``, ``init_angle_noise``,
@@ -134,7 +137,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, config: Optional[Config] = None, *,
                  configs: Optional[Sequence[Config]] = None, num_threads: Optional[int] = None,
                  autoreset_mode: Union[AutoresetMode, str] = AutoresetMode.NEXT_STEP,
-                 render_members: Sequence[int] = (0,), **kwargs: Any) -> None:
+                 render_members: Sequence[int] = (0,), copy: bool = True, **kwargs: Any) -> None:
         self.num_envs = _count("num_envs", num_envs, 1, MAX_ENVS)
         n = self.num_envs
         members: List[Optional[Config]]
@@ -160,7 +163,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         law = kwargs.get("residual")
         if isinstance(law, Controller) and n > 1:
             try:
-                laws = [copy.deepcopy(law) for _ in range(n)]
+                laws = [deepcopy(law) for _ in range(n)]
             except Exception as err:
                 raise TypeError(f"residual = {law!r}: the base law must copy (copy.deepcopy), one per member "
                                 f"({type(err).__name__}: {err})") from err
@@ -175,6 +178,11 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
                                  f"({env!r} against {first!r}): every member needs the same spaces, control "
                                  "period and input scales")
         self.render_members = tuple(_count("render_members entry", i, 0, n - 1) for i in render_members)
+        if not isinstance(copy, (bool, np.bool_)):
+            raise TypeError(f"copy must be a bool, got {type(copy).__name__}")
+        #: Whether step() and reset() return copies of the observations, rewards and flags (True, as
+        #: Gymnasium's vector envs by default), or the arrays the core writes (overwritten by the next call).
+        self.copy = bool(copy)
 
         self.metadata = {**first.metadata, "autoreset_mode": mode}
         self.render_mode = first.render_mode
@@ -266,7 +274,7 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         for i in np.flatnonzero(mask):
             self._reset_member(int(i), seeds[i])
         self._started = True
-        return self._out.obs.copy(), self._infos(mask.copy())
+        return (self._out.obs.copy() if self.copy else self._out.obs), self._infos(mask.copy())
 
     def step(self, actions: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
         """Hold every member's action for one control period: (obs, rewards, terminated, truncated, info),
@@ -313,9 +321,11 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         if bad >= 0:  # pragma: no cover - refused above
             raise ValueError(f"the action of member {bad} must be finite, got {self._actions[bad].tolist()}")
         # every member's flags are this call's (a member reset above has them down)
-        terminated, truncated = out.terminated.copy(), out.truncated.copy()
-        self._ended = terminated | truncated
-        obs, rewards = out.obs.copy(), out.reward.copy()
+        self._ended = out.terminated | out.truncated
+        if self.copy:
+            obs, rewards, terminated, truncated = out.obs.copy(), out.reward.copy(), out.terminated.copy(), out.truncated.copy()
+        else:  # the core's own arrays: no allocation for them
+            obs, rewards, terminated, truncated = out.obs, out.reward, out.terminated, out.truncated
         info = self._infos(self._all.copy())
         if self.autoreset_mode == AutoresetMode.SAME_STEP and self._ended.any():
             ended = self._ended.copy()

@@ -152,6 +152,11 @@ class EnvBatch:
         The failure of member i's last step ('' if none).
         """
     @property
+    def busy(self) -> bool:
+        """
+        whether a call (step, reset_member) is under way
+        """
+    @property
     def size(self) -> int:
         ...
     @property

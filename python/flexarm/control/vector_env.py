@@ -167,7 +167,8 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             except Exception as err:
                 raise TypeError(f"residual = {law!r}: the base law must copy (copy.deepcopy), one per member "
                                 f"({type(err).__name__}: {err})") from err
-            self._members = [self.env_class(c, **dict(kwargs, residual=laws[i])) for i, c in enumerate(members)]
+            own: List[Dict[str, Any]] = [{**kwargs, "residual": laws[i]} for i in range(n)]
+            self._members = [self.env_class(c, **own[i]) for i, c in enumerate(members)]
         else:
             self._members = [self.env_class(c, **kwargs) for c in members]
         first = self._members[0]

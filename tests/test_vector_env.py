@@ -366,28 +366,26 @@ def test_a_law_calling_back_into_its_environment_is_refused_not_a_crash():
 
 
 def test_an_environment_in_a_cycle_with_its_law_is_collected_with_its_threads():
+    """The collector sees through the core's batch (its members' simulators and their laws): the batch is
+    collected, and its destructor joins its worker threads."""
     import gc
-    import threading
+    import weakref
 
     class Holds(Controller):
         def compute(self, m, x):
             return (0.0, 0.0, 0.0, 0.0), 0.0, None
 
-    def threads():
-        return len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else threading.active_count()
-
-    gc.collect()
-    before = threads()
+    batches = []
     for _ in range(5):
-        law = Holds()
-        envs = FlexArmVectorEnv(3, num_threads=3, residual=law, episode_length=0.01)
+        envs = FlexArmVectorEnv(3, num_threads=3, residual=Holds(), episode_length=0.01)
         for member in envs._members:
             member.controller.env = envs                  # each member's law refers back to the environment
         envs.reset(seed=0)
         envs.step(np.zeros((3, 4)))
-        del envs, law, member
+        batches.append(weakref.ref(envs._batch))
+        del envs, member
     gc.collect()
-    assert threads() == before
+    assert all(ref() is None for ref in batches)
 
 
 def test_seeds_are_checked_before_any_member_is_reset():

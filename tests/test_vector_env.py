@@ -516,3 +516,9 @@ def test_copy_false_returns_the_cores_own_arrays():
     assert_members_equal(single_runs(lambda: FlexArmEnv(**SHORT), 2, 3, actions), course)
     with pytest.raises(TypeError, match="copy must be a bool"):
         FlexArmVectorEnv(1, copy="no")
+    same = FlexArmVectorEnv(2, copy=False, autoreset_mode="SameStep", num_threads=1, **SHORT)
+    same.reset(seed=3)
+    for a in actions[:4]:
+        o, r, te, tr, info = same.step(a)
+    assert tr.all() and np.all(r < 0) and info["_final_obs"].all()   # the resets did not overwrite them
+    assert o is same._out.obs and np.array_equal(o, same._out.obs)

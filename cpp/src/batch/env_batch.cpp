@@ -133,6 +133,8 @@ EnvBatch::EnvBatch(EnvSpec spec, int n, int threads) : spec_(std::move(spec)), p
   if (spec_.max_steps < 1) throw std::invalid_argument("max_steps must be >= 1");
   members_.resize(static_cast<size_t>(n));
   for (Member& m : members_) m.obs.assign(spec_.observed.size(), 0.0);
+  hooks_.interrupted = [this] { return poll_caller(); };  // the members' steps poll for Ctrl-C
+  hooks_.poll_seconds = 0.05;
 }
 
 void EnvBatch::observe(Member& m, long i, const double* action, const EnvOutputs& out) {
@@ -174,6 +176,7 @@ void EnvBatch::reset_member(int i, Simulator* sim, const EnvOutputs& out, long p
   BusyScope busy(busy_);
   if (i < 0 || i >= size()) throw std::out_of_range("member " + std::to_string(i) + " is out of range: expected 0 <= i < " + std::to_string(size()));
   if (!sim) throw std::invalid_argument("no simulator");
+  if (periods < 0) throw std::invalid_argument("periods must be >= 0");
   if (sim->busy()) throw std::logic_error("member " + std::to_string(i) + "'s new simulator is busy (another call into it is under way)");
   const PlantSchema& s = sim->plant().schema();
   if (s.inputs.size() != spec_.scale.size())
@@ -189,7 +192,6 @@ void EnvBatch::reset_member(int i, Simulator* sim, const EnvOutputs& out, long p
   check(spec_.tips);
   Member& m = members_[static_cast<size_t>(i)];
   m.sim = sim;
-  if (periods < 0) throw std::invalid_argument("periods must be >= 0");
   m.periods = periods;
   m.ended = false;
   m.error.clear();
@@ -294,7 +296,7 @@ void EnvBatch::step_task(void* ctx, long i) {
 
 bool EnvBatch::poll_caller() {
   if (stop_.load(std::memory_order_relaxed)) return true;
-  if (!poll_ || !*poll_ || std::this_thread::get_id() != caller_) return false;
+  if (std::this_thread::get_id() != caller_ || !poll_ || !*poll_) return false;  // the caller alone asks
   const auto now = std::chrono::steady_clock::now();
   if (now < next_poll_) return false;
   next_poll_ = now + std::chrono::milliseconds(50);
@@ -328,8 +330,6 @@ long EnvBatch::step(const double* actions, const std::uint8_t* skip, const EnvOu
   caller_ = std::this_thread::get_id();
   next_poll_ = std::chrono::steady_clock::now() + std::chrono::milliseconds(50);
   stop_.store(false);
-  hooks_.interrupted = [this] { return poll_caller(); };
-  hooks_.poll_seconds = 0.05;
   if (parallel) {
     pool_.run(size(), &EnvBatch::step_task, this, [](void* ctx) { static_cast<EnvBatch*>(ctx)->poll_caller(); });
   } else {

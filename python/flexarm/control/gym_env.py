@@ -506,7 +506,6 @@ class FlexArmEnv(gymnasium.Env):
     def step(self, action):
         """Hold the action for one control period; return (obs, reward, terminated, truncated, info)."""
         self._check_open("step()")
-        self._check_idle("step()")
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         if self._done is not None:
@@ -524,13 +523,9 @@ class FlexArmEnv(gymnasium.Env):
         try:
             # clips, holds, steps, observes (flexarm._core.EnvBatch); a non-finite action steps nothing
             bad = self._batch.step(self._act)
-        except RuntimeError as err:
-            if str(err).startswith(BUSY):  # refused before anything stepped: the episode goes on
-                raise RuntimeError(f"step() while this environment is busy: {err}") from None
-            self._done = f"ended by {type(err).__name__}: {err}"
-            self._actions.append(out.action[0].copy())
-            raise
         except BaseException as err:  # e.g. a base law of your own that raised: the episode ends with it
+            if isinstance(err, RuntimeError) and str(err).startswith(BUSY):  # refused before anything stepped
+                raise RuntimeError(f"step() while {err}") from None
             self._done = f"ended by {type(err).__name__}: {err}"
             self._actions.append(out.action[0].copy())
             raise

@@ -124,7 +124,9 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
         The members whose frames :meth:`render` returns (default ``(0,)``).
     copy : bool
         Return copies of the observations, rewards and flags (default True); False returns the arrays
-        the core writes into, which the next ``step`` or ``reset`` overwrites.
+        the core writes into, which the next ``step`` or ``reset`` overwrites (with same-step
+        autoreset, a step in which members end returns its rewards and flags as copies: the resets
+        write those rows).
     **kwargs
         The single environment's keywords (``residual``, ``control_period``, ``episode_length``,
         ``tau_max``, ``f_max``, ``w_e``, ``w_v``, ``w_u``, ``observe_oracle``, ``init_angle_noise``,
@@ -294,13 +296,14 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"expected actions of shape ({n}, {ni}) ({', '.join(self.input_names)} of each member "
                              f"in [-1, 1]), got shape {a.shape}")
         self._actions[...] = a
-        resetting = self._ended.any() and self.autoreset_mode == AutoresetMode.NEXT_STEP
-        if not np.isfinite(self._actions).all():  # the action of a member being reset is ignored
-            bad_rows = ~np.isfinite(self._actions).all(axis=1) & ~(self._ended if resetting else False)
+        # checked before any member is reset (the core checks the members it steps, and ignores the rest)
+        if not np.isfinite(self._actions).all():
+            bad_rows = ~np.isfinite(self._actions).all(axis=1)
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                bad_rows &= ~self._ended              # the action of a member being reset is ignored
             if bad_rows.any():
                 bad = int(np.flatnonzero(bad_rows)[0])
                 raise ValueError(f"the action of member {bad} must be finite, got {self._actions[bad].tolist()}")
-            self._actions[~np.isfinite(self._actions)] = 0.0
         skip = None
         if self._ended.any():
             if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -327,19 +330,23 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
             obs, rewards, terminated, truncated = out.obs.copy(), out.reward.copy(), out.terminated.copy(), out.truncated.copy()
         else:  # the core's own arrays: no allocation for them
             obs, rewards, terminated, truncated = out.obs, out.reward, out.terminated, out.truncated
+        if not (self.autoreset_mode == AutoresetMode.SAME_STEP and self._ended.any()):
+            return obs, rewards, terminated, truncated, self._infos(self._all.copy())
+        # same-step autoreset: the ended members' last observation and info, then their reset (which
+        # writes their rows: the step's rewards and flags are kept apart first)
+        ended = self._ended.copy()
+        if not self.copy:
+            rewards, terminated, truncated = rewards.copy(), terminated.copy(), truncated.copy()
+        final_obs = np.full(n, None, dtype=object)
+        for i in np.flatnonzero(ended):
+            final_obs[i] = obs[i].copy()
+        final_info = self._infos(ended.copy())
+        for i in np.flatnonzero(ended):
+            self._reset_member(int(i), None)
+        obs[ended] = out.obs[ended]
         info = self._infos(self._all.copy())
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and self._ended.any():
-            ended = self._ended.copy()
-            final_obs = np.full(n, None, dtype=object)
-            for i in np.flatnonzero(ended):
-                final_obs[i] = obs[i].copy()
-            final_info = self._infos(ended.copy())  # the ended members' entries
-            for i in np.flatnonzero(ended):
-                self._reset_member(int(i), None)
-            obs[ended] = out.obs[ended]
-            info = self._infos(self._all.copy())
-            info["final_obs"], info["_final_obs"] = final_obs, ended
-            info["final_info"], info["_final_info"] = final_info, ended.copy()
+        info["final_obs"], info["_final_obs"] = final_obs, ended
+        info["final_info"], info["_final_info"] = final_info, ended.copy()
         return obs, rewards, terminated, truncated, info
 
     def render(self) -> Optional[Tuple[np.ndarray, ...]]:

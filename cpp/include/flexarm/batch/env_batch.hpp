@@ -162,7 +162,7 @@ class EnvBatch {
   std::chrono::steady_clock::time_point next_poll_;
   std::atomic<bool> stop_{false};   // interrupted: the members stop at their next poll
   std::atomic<bool> busy_{false};
-  RunHooks hooks_;                  // the members' steps poll stop_ (and the caller's poll)
+  RunHooks hooks_;                  // the members' steps poll stop_ (and the caller's poll); set once
 };
 
 }  // namespace flexarm

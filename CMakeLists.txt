@@ -54,7 +54,9 @@ add_library(flexarm_core STATIC
   cpp/src/integrators/iteration_matrix.cpp
   cpp/src/integrators/explicit.cpp
   cpp/src/integrators/trapezoidal.cpp
+  cpp/src/integrators/error_controlled.cpp
   cpp/src/integrators/adaptive.cpp
+  cpp/src/integrators/radau.cpp
   cpp/src/integrators/stability.cpp
   # the simulator: state, steps, runs, records
   cpp/src/simulator.cpp
@@ -70,6 +72,15 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   if(FLEXARM_NATIVE)
     target_compile_options(flexarm_core PUBLIC -march=native)
   endif()
+endif()
+# Complex arithmetic of Radau's complex iteration matrix without the C99 Annex G rescue of infinite and
+# NaN products (a library call per multiplication): a NaN still propagates, and the integrator rejects it.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-fcx-limited-range FLEXARM_HAS_CX_LIMITED_RANGE)
+if(FLEXARM_HAS_CX_LIMITED_RANGE)
+  set_source_files_properties(cpp/src/integrators/bordered.cpp cpp/src/integrators/linear_solver.cpp
+    cpp/src/integrators/iteration_matrix.cpp cpp/src/integrators/radau.cpp
+    PROPERTIES COMPILE_OPTIONS -fcx-limited-range)
 endif()
 
 if(FLEXARM_PYTHON)

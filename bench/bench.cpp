@@ -40,8 +40,8 @@ void usage() {
       "  option               default        meaning\n"
       "  --case NAME          nominal        nominal (eq. 80-85), comparison (Tables 1-2), or single_link\n"
       "                                      (the single flexible link's defaults, docs/plants.md)\n"
-      "  --integrator NAME    both           trapezoidal, explicit, adaptive, both (the two fixed-step\n"
-      "                                      schemes) or all\n"
+      "  --integrator NAME    both           trapezoidal, explicit, adaptive, radau, both (the two\n"
+      "                                      fixed-step schemes) or all\n"
       "  --solver NAME        all            trapezoidal's linear solver: bordered, sparselu, dense or all\n"
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
@@ -57,7 +57,8 @@ void usage() {
       "  --help                              this text\n"
       "\n"
       "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s; the\n"
-      "adaptive integrator at its default tolerances, a 'step' being one interval of dt = 5e-4 s.\n"
+      "adaptive and radau integrators at their default tolerances, a 'step' being one interval of\n"
+      "dt = 5e-4 s.\n"
       "Columns: ns per step (median over repeats), spread (max - min), ns per node-step, heap\n"
       "allocations per step during the timed steps, Newton iterations per step.");
 }
@@ -251,7 +252,7 @@ int main(int argc, char** argv) {
     return false;
   };
   if (!one_of("--case", which, {"nominal", "comparison", "single_link"}) ||
-      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "both", "all"}) ||
+      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "radau", "both", "all"}) ||
       !one_of("--solver", solvers, {"bordered", "sparselu", "dense", "all"}))
     return 2;
   for (double dx : dxs)
@@ -278,11 +279,12 @@ int main(int argc, char** argv) {
     }
   }
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
-  for (const std::string integ : {"trapezoidal", "explicit", "adaptive"}) {
-    const bool wanted = integrators == integ || integrators == "all" || (integrators == "both" && integ != "adaptive");
+  for (const std::string integ : {"trapezoidal", "explicit", "adaptive", "radau"}) {
+    const bool fixed = integ == "trapezoidal" || integ == "explicit";
+    const bool wanted = integrators == integ || integrators == "all" || (integrators == "both" && fixed);
     if (!wanted) continue;
     if (integ == "explicit") { runs.emplace_back(integ, "-"); continue; }
-    if (integ == "adaptive") { runs.emplace_back(integ, "bordered"); continue; }
+    if (!fixed) { runs.emplace_back(integ, "bordered"); continue; }
     for (const std::string sol : {"bordered", "sparselu", "dense"})
       if (solvers == "all" || solvers == sol) runs.emplace_back(integ, sol);
   }

@@ -1,9 +1,11 @@
 """The adaptive integrator (time.integrator = "adaptive", TR-BDF2 with error control; docs/model.md §6).
 
 What is checked: the tableau's order conditions; the order of the method and of its error estimate;
-the global error's proportionality to the tolerance; agreement with a converged fixed-step run; records
-exactly on the requested grid (dense output); steps that stop at control samples, payload changes and
-disturbance onsets; a failure that keeps what was recorded; the NumPy twin to round-off.
+the global error's proportionality to the tolerance; agreement with a converged fixed-step run; the
+NumPy twin to round-off. What every error-controlled scheme must do is checked for both "adaptive" and
+"radau" (the `scheme` parameter; Radau's own properties are in test_radau.py): records exactly on the
+requested grid (dense output); steps that stop at control samples, payload changes and disturbance
+onsets; a failure that keeps what was recorded; the step history; an interrupted run that resumes.
 """
 import math
 
@@ -21,6 +23,9 @@ SMOOTH = paper_config().replace(**{"target.profile": "quintic", "time.duration":
 
 def adaptive(cfg, **kw):
     return cfg.replace(**{"time.integrator": "adaptive", **kw})
+
+
+SCHEMES = pytest.mark.parametrize("scheme", ["adaptive", "radau"])
 
 
 @pytest.fixture(scope="module")
@@ -114,8 +119,9 @@ def test_a_tight_tolerance_agrees_with_a_converged_fixed_step_run(converged):
     assert np.abs(r.f - converged.f).max() < 1e-3 * np.abs(converged.f).max()
 
 
-def test_records_lie_exactly_on_the_grid_of_the_fixed_step_run():
-    cfg = SMOOTH.replace(**{"time.rtol": 1e-3, "time.atol": 1e-3})
+@SCHEMES
+def test_records_lie_exactly_on_the_grid_of_the_fixed_step_run(scheme):
+    cfg = SMOOTH.replace(**{"time.rtol": 1e-3, "time.atol": 1e-3, "time.integrator": scheme})
     a = flexarm.Simulator(cfg).run()
     b = flexarm.Simulator(cfg.replace(**{"time.integrator": "trapezoidal"})).run()
     assert a.t.shape == b.t.shape and np.array_equal(a.t, b.t)
@@ -126,9 +132,11 @@ def test_records_lie_exactly_on_the_grid_of_the_fixed_step_run():
     assert sim.time == pytest.approx(1.0, abs=1e-12) and sim.steps == 2000
 
 
-def test_dense_output_is_the_state_the_integration_passes_through():
-    """A record between step ends (Hermite) against the same run stopped exactly there."""
-    cfg = SMOOTH.replace(**{"time.rtol": 1e-6, "time.atol": 1e-8, "time.duration": 0.6})
+@SCHEMES
+def test_dense_output_is_the_state_the_integration_passes_through(scheme):
+    """A record between step ends (Hermite; Radau: the collocation polynomial) against the same run
+    stopped exactly there."""
+    cfg = SMOOTH.replace(**{"time.rtol": 1e-6, "time.atol": 1e-8, "time.duration": 0.6, "time.integrator": scheme})
     r = flexarm.Simulator(cfg).run()
     for k in (37, 81, 119):                              # records at t = 5 ms k
         sim = flexarm.Simulator(cfg)
@@ -139,9 +147,10 @@ def test_dense_output_is_the_state_the_integration_passes_through():
         assert np.abs(sim.state[2:2 + N1] - r.u1[k, 1:]).max() < 1e-7
 
 
+@SCHEMES
 @pytest.mark.parametrize("what", ["control", "payload", "disturbance"])
-def test_steps_stop_at_samples_payload_changes_and_disturbance_onsets(what):
-    kw = {"time.rtol": 1e-4, "time.atol": 1e-6}
+def test_steps_stop_at_samples_payload_changes_and_disturbance_onsets(what, scheme):
+    kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.integrator": scheme}
     if what == "control":
         kw.update({"control.period": 5e-4, "time.dt": 1e-4, "time.duration": 0.2})
         stops = np.arange(1, 400) * 5e-4
@@ -160,19 +169,21 @@ def test_steps_stop_at_samples_payload_changes_and_disturbance_onsets(what):
     assert nearest.max() < 1e-12, nearest
 
 
-def test_the_inputs_after_a_sample_are_those_of_the_fixed_step_run():
+@SCHEMES
+def test_the_inputs_after_a_sample_are_those_of_the_fixed_step_run(scheme):
     """Sampled-data control: held inputs change only at the samples, which both schemes hit."""
     cfg = SMOOTH.replace(**{"control.period": 5e-4, "time.dt": 1e-4, "time.duration": 0.3,
-                            "time.rtol": 1e-7, "time.atol": 1e-9})
+                            "time.rtol": 1e-7, "time.atol": 1e-9, "time.integrator": scheme})
     a = flexarm.Simulator(cfg).run()
     b = flexarm.Simulator(cfg.replace(**{"time.integrator": "trapezoidal", "time.dt": 1e-4 / 8,
                                          "time.record_every": 5e-3})).run()
     assert np.abs(a.tau - b.tau).max() < 1e-3 * np.abs(b.tau).max()
 
 
-def test_a_failure_keeps_what_was_recorded_and_the_time_of_the_last_accepted_step():
+@SCHEMES
+def test_a_failure_keeps_what_was_recorded_and_the_time_of_the_last_accepted_step(scheme):
     # a control period far too long for these gains: the sampled loop is unstable (as with any scheme)
-    cfg = SMOOTH.replace(**{"control.period": 0.01})
+    cfg = SMOOTH.replace(**{"control.period": 0.01, "time.integrator": scheme})
     sim = flexarm.Simulator(cfg)
     with pytest.raises(flexarm.NumericalInstabilityError) as info:
         sim.run()
@@ -218,8 +229,9 @@ def test_bad_tolerances_are_refused_naming_the_field(field, value):
     assert field in str(info.value)
 
 
-def test_the_diagnostics_hold_the_step_history():
-    sim = flexarm.Simulator(SMOOTH.replace(**{"time.duration": 0.2}))
+@SCHEMES
+def test_the_diagnostics_hold_the_step_history(scheme):
+    sim = flexarm.Simulator(SMOOTH.replace(**{"time.duration": 0.2, "time.integrator": scheme}))
     r = sim.run()
     d = r.diagnostics
     h = np.asarray(d["step_history"])
@@ -248,17 +260,20 @@ def test_a_long_history_is_thinned_to_bounded_memory_and_still_covers_the_run():
     assert np.array_equal(full[stride - 1::stride][:k], h[:k])
 
 
-def test_the_record_at_a_payload_change_shows_the_new_payload():
-    cfg = adaptive(paper_config(), **{"time.duration": 0.25, "plant.mt_schedule": [[0.2, 1.0]]})
+@SCHEMES
+def test_the_record_at_a_payload_change_shows_the_new_payload(scheme):
+    cfg = paper_config().replace(**{"time.duration": 0.25, "plant.mt_schedule": [[0.2, 1.0]], "time.integrator": scheme})
     a = flexarm.Simulator(cfg).run()
     b = flexarm.Simulator(cfg.replace(**{"time.integrator": "trapezoidal"})).run()
     k = int(np.flatnonzero(np.isclose(a.t, 0.2))[0])
     assert a.a[k] == pytest.approx(b.a[k], rel=1e-5) and a.a[k - 1] - a.a[k] > 0.03   # the 1 kg payload
 
 
-def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted():
+@SCHEMES
+def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted(scheme):
     # long enough that the first progress poll (after 0.05 s of wall time) comes well before the end
-    cfg = adaptive(paper_config(), **{"time.duration": 2.0, "time.rtol": 1e-7, "time.atol": 1e-8})
+    cfg = paper_config().replace(**{"time.duration": 2.0, "time.rtol": 1e-7, "time.atol": 1e-8,
+                                    "time.integrator": scheme})
     whole = flexarm.Simulator(cfg).run()
     sim = flexarm.Simulator(cfg)
 
@@ -277,11 +292,14 @@ def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted():
     assert np.abs(theta - whole.theta).max() < 1e-6          # the same trajectory, to the tolerance
 
 
-def test_a_max_step_too_small_for_the_run_is_refused_and_check_survives_an_unstable_pilot(tmp_path):
+@SCHEMES
+def test_a_max_step_too_small_for_the_run_is_refused_and_check_survives_an_unstable_pilot(tmp_path, scheme):
     with pytest.raises(ConfigError, match=r"time.max_step = 1e-09 is out of range: expected max_step >= duration"):
-        adaptive(paper_config(), **{"time.duration": 1e3, "time.max_step": 1e-9})
+        paper_config().replace(**{"time.duration": 1e3, "time.max_step": 1e-9, "time.integrator": scheme})
     with pytest.raises(ValueError, match="time.max_step"):
-        flexarm._core.validate_config({"time": {"integrator": "adaptive", "duration": 1e3, "max_step": 1e-9}})
+        flexarm._core.validate_config({"time": {"integrator": scheme, "duration": 1e3, "max_step": 1e-9}})
+    if scheme != "adaptive":
+        return
     import subprocess
     import sys
     path = tmp_path / "unstable.toml"

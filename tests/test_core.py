@@ -263,6 +263,7 @@ class _Held(Controller):
     ({"plant.tip_moment": "rotary", "controller.kind": "pd"}, None),
     ({"controller.kind": "none", "grid.dx": 0.03}, None),
     ({}, _Held()),
+    ({"time.integrator": "radau", "time.rtol": 1e-6, "time.atol": 1e-8}, None),  # the complex bordered LU too
 ])
 def test_structured_solver_matches_the_general_sparse_lu(overrides, controller):
     """The bordered banded LU (band, border, Schur complement, zero border columns skipped) solves the

@@ -792,7 +792,7 @@ PYBIND11_MODULE(_core, m) {
         d["max_newton_iterations"] = st.max_iterations; d["newton_retries"] = st.retries;
         d["factorizations"] = st.factorizations;
         d["accepted_steps"] = st.accepted; d["rejected_steps"] = st.rejected;
-        if (const AdaptiveIntegrator* a = s.adaptive()) {
+        if (const ErrorControlledIntegrator* a = s.adaptive()) {
           d["smallest_step"] = a->smallest_step();
           d["largest_step"] = a->largest_step();
         }
@@ -801,7 +801,7 @@ PYBIND11_MODULE(_core, m) {
          "iterations in one step (adaptive: one stage), restarts with a fresh Jacobian, accepted and\n"
          "rejected steps (fixed-step schemes: every step is accepted).")
       .def("step_history", [](const Simulator& s) {
-        const AdaptiveIntegrator* a = s.adaptive();
+        const ErrorControlledIntegrator* a = s.adaptive();
         const size_t m = a ? static_cast<size_t>(a->history_size()) : 0;
         py::array_t<double> out({static_cast<py::ssize_t>(m), static_cast<py::ssize_t>(2)});
         auto v = out.mutable_unchecked<2>();

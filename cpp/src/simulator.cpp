@@ -103,7 +103,7 @@ std::pair<long, long> step_test_cache_info() {
 
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
-  if (cfg.time.integrator != "adaptive") {  // where a fixed step splits (the adaptive steps stop there)
+  if (!cfg.time.error_controlled()) {  // where a fixed step splits (the adaptive steps stop there)
     breaks_ = sys_.disturbance_breaks();
     jumps_ = breaks_;
     const std::vector<double> changes = plant().change_times();
@@ -167,7 +167,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
       }
     }
     integ_ = std::make_unique<ExplicitIntegrator>(sys_);
-  } else if (cfg.time.integrator == "adaptive") {
+  } else if (cfg.time.error_controlled()) {
     AdaptiveSettings a;
     a.rtol = cfg.time.rtol;
     a.atol = cfg.time.atol;
@@ -175,7 +175,9 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     a.max_step = cfg.time.max_step;
     sys_.set_checks(false);  // the sparsity probe visits arbitrary states
     try {
-      auto integ = std::make_unique<AdaptiveIntegrator>(sys_, a, solver);
+      std::unique_ptr<ErrorControlledIntegrator> integ;
+      if (cfg.time.integrator == "radau") integ = std::make_unique<RadauIntegrator>(sys_, a, solver);
+      else integ = std::make_unique<AdaptiveIntegrator>(sys_, a, solver);
       adaptive_ = integ.get();
       integ_ = std::move(integ);
     } catch (...) {
@@ -467,7 +469,7 @@ struct AdaptiveObserver final : StepObserver {
   using clock = std::chrono::steady_clock;
   std::function<void(double, long)> check;               // blow-up test of the state at (t, step)
   std::function<void(double, const double*)> record;     // one record row at (t, y)
-  const AdaptiveIntegrator& integ;
+  const ErrorControlledIntegrator& integ;
   const RunHooks& hooks;
   double* ybuf;
   double t0, dt, t_begin, t_finish;
@@ -475,7 +477,7 @@ struct AdaptiveObserver final : StepObserver {
   bool want_records;
   bool poll;
   clock::time_point last_poll = clock::now();
-  AdaptiveObserver(const AdaptiveIntegrator& i, const RunHooks& h, double* buf)
+  AdaptiveObserver(const ErrorControlledIntegrator& i, const RunHooks& h, double* buf)
       : integ(i), hooks(h), ybuf(buf) {}
   bool accepted(double, double t1) override {
     // the grid times passed, short of the segment's end (recorded after its sample)
@@ -504,7 +506,7 @@ struct AdaptiveObserver final : StepObserver {
 }  // namespace
 
 void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) {
-  AdaptiveIntegrator& integ = *adaptive_;
+  ErrorControlledIntegrator& integ = *adaptive_;
   if (n > 0) check_state();
   const long end = steps_ + n;
   AdaptiveObserver obs(integ, hooks, ybuf_.data());

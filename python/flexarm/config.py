@@ -54,7 +54,7 @@ from .config_fields import (MAX_TOML_DEPTH, Choice, Constraint, ConfigError, Gai
                             Integer, Real, RealMatrix, RealVector, Schedule, _ALL_SECTIONS, _Section, _as_list, _fmt,
                             _toml_value, json_schema_of, _kind_of, _unknown_section, _blame, record_row_bytes, workspace_bytes,
                             _message, _param, _plain, _show, _suggest, parse_toml, _FINITE, _NONNEGATIVE, _POSITIVE)
-from .config_sections import (DISTURBANCE_CHANNELS, DISTURBANCE_KINDS, INTEGRATORS, MAX_CELLS,  # noqa: F401
+from .config_sections import (DISTURBANCE_CHANNELS, DISTURBANCE_KINDS, ERROR_CONTROLLED, INTEGRATORS, MAX_CELLS,  # noqa: F401
                               MAX_STEPS, MIN_CELLS, NOISE_COMPONENTS, PROFILES, RECORD_TOLERANCE, VELOCITIES,
                               ControlConfig, DisturbanceConfig, GridConfig, LinearConfig, TargetConfig, TimeConfig)
 from .config_fields import PLANT_KINDS  # noqa: F401
@@ -598,10 +598,11 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
             if part == "shape" and kind != "none" or part in _DISTURBANCE_FIELDS[kind]:
                 continue
             out[f"disturbance.{name}"] = f"disturbance.{ch}_kind = {kind!r} does not read it"
-    if cfg.time.integrator != "adaptive":
+    if cfg.time.integrator not in ERROR_CONTROLLED:
         for name in ("rtol", "atol", "max_step"):
             if off_default(cfg.time, name):
-                out[f"time.{name}"] = f"the adaptive integrator's; time.integrator = {cfg.time.integrator!r}"
+                out[f"time.{name}"] = (f"the error-controlled integrators' ({', '.join(ERROR_CONTROLLED)}); "
+                                       f"time.integrator = {cfg.time.integrator!r}")
     if cfg.target.profile == "step" and off_default(cfg.target, "ramp_time"):
         out["target.ramp_time"] = "the quintic reference's; target.profile = 'step'"
     if law != "linear":

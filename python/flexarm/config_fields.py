@@ -676,7 +676,7 @@ def workspace_bytes(n_state: int, integrator: str) -> float:
     Measured peak RSS above the interpreter: 27, 97 and 321 MB at 4 678, 9 346 and 17 512 states
     (trapezoidal), 4 MB at 17 512 (explicit)."""
     n = float(n_state)
-    return (n * n if integrator in ("trapezoidal", "adaptive") else 5e5) + 800.0 * n
+    return (n * n if integrator != "explicit" else 5e5) + 800.0 * n
 
 
 def _unknown_section(name: str, sections: Mapping[str, type]) -> ConfigError:

@@ -21,7 +21,9 @@ from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigErro
 
 
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
-INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive")
+INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive", "radau")
+#: The error-controlled schemes: steps of their own (time.rtol, atol, max_step), records by dense output.
+ERROR_CONTROLLED: Tuple[str, ...] = ("adaptive", "radau")
 #: Reference profiles and velocity estimates of sampled-data control.
 PROFILES: Tuple[str, ...] = ("step", "quintic")
 VELOCITIES: Tuple[str, ...] = ("exact", "backward")
@@ -118,9 +120,10 @@ class TimeConfig(_Section):
 
     integrator: str = _param("trapezoidal", "–", "–",
                              "time integrator: 'trapezoidal' (implicit, A-stable), 'explicit' "
-                             "(symplectic Euler, step limited by stability) or 'adaptive' (TR-BDF2, "
-                             "L-stable, error-controlled steps)", Choice(INTEGRATORS))
-    dt: float = _param(5e-4, "s", "Δt", "time step (adaptive: the first step, and the grid on which "
+                             "(symplectic Euler, step limited by stability), 'adaptive' (TR-BDF2, "
+                             "second order, L-stable, error-controlled steps) or 'radau' (Radau IIA, "
+                             "fifth order, L-stable, error-controlled steps)", Choice(INTEGRATORS))
+    dt: float = _param(5e-4, "s", "Δt", "time step (adaptive, radau: the first step, and the grid on which "
                        "records, control periods and payload changes lie)", Real(lo=0.0, hi=0.1))
     duration: float = _param(15.0, "s", "T", "simulated time, at least dt", _POSITIVE)
     record_every: float = _param(5e-3, "s", "Δtᵣ",
@@ -132,11 +135,11 @@ class TimeConfig(_Section):
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)
-    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive)", Real(lo=1e-12, hi=0.1,
+    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive, radau)", Real(lo=1e-12, hi=0.1,
                                                                                        lo_strict=False))
-    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive)",
+    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive, radau)",
                          Real(lo=0.0, hi=1.0))
-    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive; inf: none)",
+    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive, radau; inf: none)",
                              Real(lo=0.0, allow_inf=True))
 
     def _check(self) -> None:
@@ -152,7 +155,7 @@ class TimeConfig(_Section):
                                        f"at most {_fmt(MAX_STEPS)} steps of time.dt = {_fmt(self.dt)} s, i.e. "
                                        f"duration <= {_fmt(MAX_STEPS * self.dt)} s", "simulated time"),
                               "time.duration")
-        if self.integrator == "adaptive" and not self.duration / self.max_step <= MAX_STEPS:
+        if self.integrator in ("adaptive", "radau") and not self.duration / self.max_step <= MAX_STEPS:
             raise ConfigError(_message("time.max_step", self.max_step, "is out of range",
                                        f"max_step >= duration / {_fmt(MAX_STEPS)} = {_fmt(self.duration / MAX_STEPS)} s "
                                        f"(at most {_fmt(MAX_STEPS)} steps per run)", "largest step"), "time.max_step")

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import _core
 from .config import Config, check_gain_condition, paper_config
+from .config_sections import ERROR_CONTROLLED
 from .errors import NumericalInstabilityError
 from .results import RESULTS_CLASSES, AnyResults
 
@@ -326,7 +327,7 @@ class Simulator:
                 else getattr(self.controller, "name", None) or type(self.controller).__name__,
                 "controller_uses_oracle": self._uses_oracle()}
         diag.update(self.newton_stats())
-        if self.config.time.integrator == "adaptive":
+        if self.config.time.integrator in ERROR_CONTROLLED:
             history = self.step_history()
             diag.update(rtol=self.config.time.rtol, atol=self.config.time.atol,
                         step_history=history, step_history_stride=self.history_stride())

@@ -113,8 +113,8 @@ class Simulator {
   /// The limit, smallest over every payload of plant.mt_schedule.
   double limit_over_payloads(StabilityMethod method);
   const NewtonStats& newton_stats() const { return integ_->stats(); }
-  /// The adaptive integrator (time.integrator = "adaptive"), else nullptr: its step history.
-  const AdaptiveIntegrator* adaptive() const { return adaptive_; }
+  /// The error-controlled integrator (time.integrator = "adaptive" or "radau"), else nullptr: its step history.
+  const ErrorControlledIntegrator* adaptive() const { return adaptive_; }
 
   /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.
   class Guard {
@@ -149,7 +149,7 @@ class Simulator {
   long stride_;
   Eigen::VectorXd y_;
   std::unique_ptr<Integrator> integ_;
-  AdaptiveIntegrator* adaptive_ = nullptr;  // integ_, when it is the adaptive one
+  ErrorControlledIntegrator* adaptive_ = nullptr;  // integ_, when it is error-controlled (adaptive, radau)
   std::vector<double> onsets_;              // disturbance onsets: the adaptive steps stop there
   std::vector<double> breaks_;              // onsets and payload changes: a fixed step splits there
   Eigen::VectorXd split_start_;             // the state at a split step's start (restored if a part fails)

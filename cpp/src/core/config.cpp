@@ -130,7 +130,7 @@ long Config::control_stride() const { return std::lround(control.period / time.d
 void Config::validate() const {
   using namespace check;
   positive("grid.dx", grid.dx);
-  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive"});
+  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive", "radau"});
   if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
   for (const auto& [name, value] : controller.params) finite("controller.params." + name, value);
   check_plant_kind(*this);  // the registry owns the plants' list, and each plant checks its own sections
@@ -163,7 +163,7 @@ void Config::validate() const {
   if (!(time.rtol >= 1e-12 && time.rtol <= 0.1)) fail("time.rtol", "1e-12 <= rtol <= 0.1", fmt(time.rtol));
   if (!(time.atol > 0 && time.atol <= 1.0)) fail("time.atol", "0 < atol <= 1", fmt(time.atol));
   if (!(time.max_step > 0)) fail("time.max_step", "a positive step (s), or inf for none", fmt(time.max_step));
-  if (time.integrator == "adaptive" && !(time.duration / time.max_step <= kMaxSteps))
+  if (time.error_controlled() && !(time.duration / time.max_step <= kMaxSteps))
     fail("time.max_step", ">= duration / " + fmt(kMaxSteps) + " = " + fmt(time.duration / kMaxSteps) +
          " s (at most " + fmt(kMaxSteps) + " steps per run)", fmt(time.max_step));
 

@@ -30,13 +30,10 @@ constexpr double kEps = std::numeric_limits<double>::epsilon();
 }  // namespace
 
 AdaptiveIntegrator::AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver)
-    : set_(settings), matrix_(sys, solver) {
+    : ErrorControlledIntegrator(settings), matrix_(sys, solver) {
   kappa_ = std::max(10.0 * kEps / set_.rtol, std::min(0.03, std::sqrt(set_.rtol)));
-  h_ = set_.first_step;
   for (auto* v : {&k1_, &k2_, &k3_, &base_, &z_, &fz_, &g_, &delta_, &est_, &filt_, &w_, &ynew_, &y0_, &f0_, &y1_, &f1_})
     v->setZero(sys.size());
-  hist_t_.assign(kHistory, 0.0);
-  hist_h_.assign(kHistory, 0.0);
 }
 
 double AdaptiveIntegrator::wrms(const Eigen::VectorXd& v) const {
@@ -122,10 +119,6 @@ AdaptiveIntegrator::Attempt AdaptiveIntegrator::attempt(System& sys, const Eigen
   return err <= 1.0 ? Attempt::Accepted : Attempt::Rejected;
 }
 
-void AdaptiveIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) {
-  advance(sys, y, t, t + dt, step, nullptr);
-}
-
 bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step,
                                  StepObserver* obs) {
   t_ = t;
@@ -160,15 +153,7 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
                              : std::max(kMinFactor, kSafety * std::pow(err, -1.0 / kOrder));
       h_ = h * std::min(fac, 0.9);
       rejected_last_ = true;
-      const double hmin = std::max(1e-12, 64.0 * kEps * std::abs(t_));
-      if (h_ < hmin) {
-        std::ostringstream m;
-        m << "the adaptive step size fell to " << h_ << " s at t = " << t_ << " s (step " << step << "): "
-          << (a == Attempt::NewtonFailed ? "the Newton iteration does not converge"
-                                         : "the error test cannot be met (error norm " + std::to_string(err) + ")")
-          << "; check the gains, or loosen time.rtol / time.atol";
-        throw NumericalInstability(m.str(), t_, step, "step_size", h_);
-      }
+      check_step_size(err, a == Attempt::NewtonFailed, step);
       continue;
     }
     // accepted: the dense output's ends, then the next step size (PI control, Gustafsson)
@@ -195,27 +180,6 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
     if (obs && !obs->accepted(t_prev_, t_)) return false;
   }
   return true;
-}
-
-void AdaptiveIntegrator::remember(double t, double h) {
-  min_h_ = std::min(min_h_, h);
-  max_h_ = std::max(max_h_, h);
-  if (++hist_skipped_ < hist_stride_) return;
-  hist_skipped_ = 0;
-  if (hist_n_ == kHistory) {  // full: keep every other entry (those at multiples of twice the stride)
-    for (long i = 1, j = 0; i < kHistory; i += 2, ++j) {
-      hist_t_[j] = hist_t_[i];
-      hist_h_[j] = hist_h_[i];
-    }
-    hist_n_ = kHistory / 2;
-    hist_stride_ *= 2;
-    hist_skipped_ = hist_stride_ / 2;  // this step is the next multiple of the old stride
-    if (hist_skipped_ < hist_stride_) return;
-    hist_skipped_ = 0;
-  }
-  hist_t_[hist_n_] = t;
-  hist_h_[hist_n_] = h;
-  ++hist_n_;
 }
 
 void AdaptiveIntegrator::interpolate(double tq, double* out) const {

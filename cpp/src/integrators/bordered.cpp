@@ -5,7 +5,15 @@
 
 namespace flexarm {
 
-void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_of_col,
+namespace {
+// |v| for the scale and pivot tests: |re| + |im| for a complex v (within sqrt 2 of its modulus,
+// without hypot's cost)
+inline double magnitude(double v) { return std::abs(v); }
+inline double magnitude(const std::complex<double>& v) { return std::abs(v.real()) + std::abs(v.imag()); }
+}  // namespace
+
+template <typename Scalar>
+void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int>>& rows_of_col,
                                const std::vector<int>& band_order, int max_bw) {
   n_ = n;
   std::vector<int> pos(n, -1);
@@ -52,9 +60,9 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   for (int c = 0; c < n; ++c)
     for (int r : rows_of_col[c])
       if (pos_[r] >= 0 && pos_[c] >= 0) bw_ = std::max(bw_, std::abs(pos_[r] - pos_[c]));
-  band_.assign(static_cast<size_t>(m_) * (2 * bw_ + 1), 0.0);
-  lower_.assign(static_cast<size_t>(m_) * bw_, 0.0);
-  upper_.assign(static_cast<size_t>(m_) * (bw_ + 1), 0.0);
+  band_.assign(static_cast<size_t>(m_) * (2 * bw_ + 1), Scalar(0));
+  lower_.assign(static_cast<size_t>(m_) * bw_, Scalar(0));
+  upper_.assign(static_cast<size_t>(m_) * (bw_ + 1), Scalar(0));
   lower_empty_.assign(m_, 0);
   C_.setZero(m_, k_);
   R_.setZero(k_, m_);
@@ -62,7 +70,7 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   Z_.setZero(m_, k_);
   Sinv_.setZero(k_, k_);
   Smat_.setZero(k_, k_);
-  S_ = Eigen::PartialPivLU<Eigen::MatrixXd>(k_);
+  S_ = Eigen::PartialPivLU<Matrix>(k_);
   r_entries_.reserve(static_cast<size_t>(k_) * m_);
   work_.setZero(m_ + 2 * bw_);
   r2_.setZero(k_);
@@ -72,15 +80,16 @@ void BorderedBandedLU::analyze(int n, const std::vector<std::vector<int>>& rows_
   kz_ = 0;
 }
 
-bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
-  std::fill(band_.begin(), band_.end(), 0.0);
+template <typename Scalar>
+bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) {
+  std::fill(band_.begin(), band_.end(), Scalar(0));
   C_.setZero();
   R_.setZero();
   D_.setZero();
   for (int c = 0; c < A.outerSize(); ++c)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(A, c); it; ++it) {
+    for (typename Eigen::SparseMatrix<Scalar>::InnerIterator it(A, c); it; ++it) {
       const int r = static_cast<int>(it.row());
-      const double v = it.value();
+      const Scalar v = it.value();
       if (pos_[r] >= 0 && pos_[c] >= 0) band(pos_[r], pos_[c]) = v;
       else if (pos_[r] >= 0) C_(pos_[r], bpos_[c]) = v;
       else if (pos_[c] >= 0) R_(bpos_[r], pos_[c]) = v;
@@ -88,14 +97,14 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
     }
   // band LU without pivoting (the beam blocks are I - dt/2 [[0, I], [-K, 0]]: pivots 1 and 1 + dt^2/4 k)
   double scale = 0.0;
-  for (double v : band_) scale = std::max(scale, std::abs(v));
+  for (const Scalar& v : band_) scale = std::max(scale, magnitude(v));
   for (int k = 0; k < m_; ++k) {
-    const double piv = band(k, k);
-    if (!(std::abs(piv) > 1e-12 * scale)) return false;
+    const Scalar piv = band(k, k);
+    if (!(magnitude(piv) > 1e-12 * scale)) return false;
     const int last = std::min(m_ - 1, k + bw_);
     for (int i = k + 1; i <= last; ++i) {
-      double& lik = band(i, k);
-      if (lik == 0.0) continue;
+      Scalar& lik = band(i, k);
+      if (lik == Scalar(0)) continue;
       lik /= piv;
       for (int j = k + 1; j <= last; ++j) band(i, j) -= lik * band(k, j);
     }
@@ -105,16 +114,16 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
     bool empty = true;
     for (int t = 0; t < bw_; ++t) {
       const int j = i - bw_ + t;
-      const double v = j >= 0 ? band(i, j) : 0.0;
+      const Scalar v = j >= 0 ? band(i, j) : Scalar(0);
       lower_[static_cast<size_t>(i) * bw_ + t] = v;
-      empty = empty && v == 0.0;
+      empty = empty && v == Scalar(0);
     }
     lower_empty_[i] = empty;
-    const double inv = 1.0 / band(i, i);
+    const Scalar inv = Scalar(1) / band(i, i);
     upper_[static_cast<size_t>(i) * (bw_ + 1)] = inv;
     for (int t = 1; t <= bw_; ++t) {
       const int j = i + t;
-      upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? band(i, j) * inv : 0.0;
+      upper_[static_cast<size_t>(i) * (bw_ + 1) + t] = j < m_ ? Scalar(band(i, j) * inv) : Scalar(0);
     }
   }
   // Z = B^-1 C, kept for the border columns C reaches (the others, e.g. controller states that only
@@ -137,15 +146,15 @@ bool BorderedBandedLU::factorize(const Eigen::SparseMatrix<double>& A) {
     // S^-1 in place (P, then the two triangular factors): the border solve becomes a product
     Sinv_.setZero();
     const auto& perm = S_.permutationP().indices();
-    for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = 1.0;  // P (without Eigen's in-place permutation mask)
-    S_.matrixLU().triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
-    S_.matrixLU().triangularView<Eigen::Upper>().solveInPlace(Sinv_);
+    for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = Scalar(1);  // P (without Eigen's in-place permutation mask)
+    S_.matrixLU().template triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
+    S_.matrixLU().template triangularView<Eigen::Upper>().solveInPlace(Sinv_);
   }
   // R is sparse (the border rows read few band unknowns): keep its nonzeros only
   r_entries_.clear();
   for (int i = 0; i < k_; ++i)
     for (int j = 0; j < m_; ++j)
-      if (R_(i, j) != 0.0) r_entries_.push_back({i, j, R_(i, j)});
+      if (R_(i, j) != Scalar(0)) r_entries_.push_back({i, j, R_(i, j)});
   return true;
 }
 
@@ -159,26 +168,26 @@ namespace {
 // subtracts the two newest last: about one multiply and one subtraction of latency per row instead of
 // w. Rows whose L part is empty (the rows u_j' = v_j of the beam, whose pivot is 1) are skipped, which
 // cuts the forward chain in two. U is stored scaled by the inverse pivot, u[0] = 1 / U_ii.
-template <int W>
-void band_lu_solve(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int w_rt) {
+template <typename S, int W>
+void band_lu_solve(const S* lower, const char* lower_empty, const S* upper, S* x, int m, int w_rt) {
   const int w = W > 0 ? W : w_rt;
   for (int i = 0; i < m; ++i) {
     if (lower_empty[i]) continue;
-    const double* l = lower + static_cast<size_t>(i) * w;
-    const double* xp = x + i - w;
-    double far = 0.0;
+    const S* l = lower + static_cast<size_t>(i) * w;
+    const S* xp = x + i - w;
+    S far(0);
     for (int t = 0; t + 2 < w; ++t) far += l[t] * xp[t];
-    double s = x[i] - far;
+    S s = x[i] - far;
     if (w >= 2) s -= l[w - 2] * xp[w - 2];
     if (w >= 1) s -= l[w - 1] * xp[w - 1];
     x[i] = s;
   }
   for (int i = m - 1; i >= 0; --i) {
-    const double* u = upper + static_cast<size_t>(i) * (w + 1);
-    const double* xn = x + i;
-    double far = 0.0;
+    const S* u = upper + static_cast<size_t>(i) * (w + 1);
+    const S* xn = x + i;
+    S far(0);
     for (int t = w; t >= 3; --t) far += u[t] * xn[t];
-    double s = x[i] * u[0] - far;
+    S s = x[i] * u[0] - far;
     if (w >= 2) s -= u[2] * xn[2];
     if (w >= 1) s -= u[1] * xn[1];
     x[i] = s;
@@ -188,7 +197,7 @@ void band_lu_solve(const double* lower, const char* lower_empty, const double* u
 // The common width 5 (the interleaved beam stencil), with the five newest values kept in registers:
 // reading back a value just stored would add a store-to-load forwarding delay to every row's chain.
 template <>
-void band_lu_solve<5>(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int) {
+void band_lu_solve<double, 5>(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int) {
   double p1 = 0.0, p2 = 0.0, p3 = 0.0, p4 = 0.0, p5 = 0.0;  // x[i-1] ... x[i-5] (zeros before the start)
   for (int i = 0; i < m; ++i) {
     double s = x[i];
@@ -210,17 +219,19 @@ void band_lu_solve<5>(const double* lower, const char* lower_empty, const double
 
 }  // namespace
 
-void BorderedBandedLU::band_solve() const {
+template <typename Scalar>
+void BorderedBandedLUT<Scalar>::band_solve() const {
   // work_ holds the right-hand side at [bw, bw + m), zeros around it
-  double* x = work_.data() + bw_;
+  Scalar* x = work_.data() + bw_;
   switch (bw_) {
-    case 5: band_lu_solve<5>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
-    default: band_lu_solve<0>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
+    case 5: band_lu_solve<Scalar, 5>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
+    default: band_lu_solve<Scalar, 0>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
   }
 }
 
-void BorderedBandedLU::solve(const double* b, double* x) const {
-  double* y1 = work_.data() + bw_;
+template <typename Scalar>
+void BorderedBandedLUT<Scalar>::solve(const Scalar* b, Scalar* x) const {
+  Scalar* y1 = work_.data() + bw_;
   for (int p = 0; p < m_; ++p) y1[p] = b[band_idx_[p]];
   band_solve();
   if (k_ > 0) {
@@ -233,5 +244,8 @@ void BorderedBandedLU::solve(const double* b, double* x) const {
   }
   for (int p = 0; p < m_; ++p) x[band_idx_[p]] = y1[p];
 }
+
+template class BorderedBandedLUT<double>;
+template class BorderedBandedLUT<std::complex<double>>;
 
 }  // namespace flexarm

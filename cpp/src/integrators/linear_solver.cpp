@@ -9,9 +9,10 @@ namespace flexarm {
 
 namespace {
 
-class SparseLUSolver final : public LinearSolver {
+template <typename S>
+class SparseLUSolver final : public LinearSolverT<S> {
  public:
-  bool factorize(const Eigen::SparseMatrix<double>& A) override {
+  bool factorize(const Eigen::SparseMatrix<S>& A) override {
     if (!analyzed_) {
       lu_.analyzePattern(A);
       analyzed_ = true;
@@ -19,67 +20,78 @@ class SparseLUSolver final : public LinearSolver {
     lu_.factorize(A);
     return lu_.info() == Eigen::Success;
   }
-  void solve(const double* b, double* x) override {
+  void solve(const S* b, S* x) override {
+    using V = Eigen::Matrix<S, Eigen::Dynamic, 1>;
     const Eigen::Index n = lu_.rows();
-    Eigen::Map<Eigen::VectorXd>(x, n) = lu_.solve(Eigen::Map<const Eigen::VectorXd>(b, n));
+    Eigen::Map<V>(x, n) = lu_.solve(Eigen::Map<const V>(b, n));
   }
 
  private:
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu_;
+  Eigen::SparseLU<Eigen::SparseMatrix<S>> lu_;
   bool analyzed_ = false;
 };
 
-class BorderedSolver final : public LinearSolver {
+template <typename S>
+class BorderedSolver final : public LinearSolverT<S> {
  public:
   BorderedSolver(const Plant& plant, const std::vector<std::vector<int>>& rows_of_col) {
     // band candidates: the plant's (for beams, the nodes interleaved with their rates)
     blu_.analyze(plant.layout().n, rows_of_col, plant.band_order(), plant.band_width());
   }
-  bool factorize(const Eigen::SparseMatrix<double>& A) override {
+  bool factorize(const Eigen::SparseMatrix<S>& A) override {
     structured_ = blu_.factorize(A);
     return structured_ || fallback_.factorize(A);  // a numerically awkward matrix: general sparse LU
   }
-  void solve(const double* b, double* x) override {
+  void solve(const S* b, S* x) override {
     if (structured_) blu_.solve(b, x);
     else fallback_.solve(b, x);
   }
 
  private:
-  BorderedBandedLU blu_;
-  SparseLUSolver fallback_;
+  BorderedBandedLUT<S> blu_;
+  SparseLUSolver<S> fallback_;
   bool structured_ = false;
 };
 
-class DenseSolver final : public LinearSolver {
+template <typename S>
+class DenseSolver final : public LinearSolverT<S> {
  public:
-  explicit DenseSolver(int n) : dense_(Eigen::MatrixXd::Zero(n, n)), lu_(n) {}
-  bool factorize(const Eigen::SparseMatrix<double>& A) override {
+  using M = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+  using V = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+  explicit DenseSolver(int n) : dense_(M::Zero(n, n)), lu_(n) {}
+  bool factorize(const Eigen::SparseMatrix<S>& A) override {
     dense_.setZero();
     for (int c = 0; c < A.outerSize(); ++c)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(A, c); it; ++it) dense_(it.row(), c) = it.value();
+      for (typename Eigen::SparseMatrix<S>::InnerIterator it(A, c); it; ++it) dense_(it.row(), c) = it.value();
     lu_.compute(dense_);
     return true;
   }
-  void solve(const double* b, double* x) override {
+  void solve(const S* b, S* x) override {
     const Eigen::Index n = dense_.rows();
-    Eigen::Map<Eigen::VectorXd>(x, n).noalias() = lu_.solve(Eigen::Map<const Eigen::VectorXd>(b, n));
+    Eigen::Map<V>(x, n).noalias() = lu_.solve(Eigen::Map<const V>(b, n));
   }
 
  private:
-  Eigen::MatrixXd dense_;
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
+  M dense_;
+  Eigen::PartialPivLU<M> lu_;
 };
 
 }  // namespace
 
-std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Plant& plant,
-                                                 const std::vector<std::vector<int>>& rows_of_col) {
+template <typename Scalar>
+std::unique_ptr<LinearSolverT<Scalar>> make_solver(NewtonSolver kind, const Plant& plant,
+                                                   const std::vector<std::vector<int>>& rows_of_col) {
   switch (kind) {
-    case NewtonSolver::SparseLU: return std::make_unique<SparseLUSolver>();
-    case NewtonSolver::Dense: return std::make_unique<DenseSolver>(plant.layout().n);
+    case NewtonSolver::SparseLU: return std::make_unique<SparseLUSolver<Scalar>>();
+    case NewtonSolver::Dense: return std::make_unique<DenseSolver<Scalar>>(plant.layout().n);
     case NewtonSolver::Bordered: break;
   }
-  return std::make_unique<BorderedSolver>(plant, rows_of_col);
+  return std::make_unique<BorderedSolver<Scalar>>(plant, rows_of_col);
 }
+
+template std::unique_ptr<LinearSolverT<double>> make_solver<double>(NewtonSolver, const Plant&,
+                                                                    const std::vector<std::vector<int>>&);
+template std::unique_ptr<LinearSolverT<std::complex<double>>> make_solver<std::complex<double>>(
+    NewtonSolver, const Plant&, const std::vector<std::vector<int>>&);
 
 }  // namespace flexarm

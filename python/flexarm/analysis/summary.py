@@ -211,7 +211,7 @@ def format_summary(s: Dict[str, Any]) -> str:
         lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
     if "wall_time" in s:
         steps = (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
-                 f"{s.get('steps')} intervals of dt" if s.get("integrator") == "adaptive" and "accepted_steps" in s
+                 f"{s.get('steps')} intervals of dt" if s.get("integrator") in ("adaptive", "radau") and "accepted_steps" in s
                  else f"{s.get('steps')} steps")
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
                      f"{steps} in {_f(s['wall_time'], 's', 3)}")

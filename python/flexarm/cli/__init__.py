@@ -161,9 +161,9 @@ def _parser() -> argparse.ArgumentParser:
                        "and write nominal.npz, nominal.toml, nominal_summary.json and its figures.")
     n.add_argument("--out", default="flexarm-output", metavar="DIR",
                    help="output directory (default: %(default)s)")
-    n.add_argument("--integrator", choices=("trapezoidal", "explicit", "adaptive"), default="trapezoidal",
+    n.add_argument("--integrator", choices=("trapezoidal", "explicit", "adaptive", "radau"), default="trapezoidal",
                    help="time integrator (explicit uses dt = 4e-4 s, below its stability limit; adaptive "
-                        "the default time.rtol and time.atol)")
+                        "and radau the default time.rtol and time.atol)")
     n.add_argument("--no-plots", action="store_true", help="skip the figures")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
     n.add_argument("--force", action="store_true",

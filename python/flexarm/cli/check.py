@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import warnings
 
+from ..config_sections import ERROR_CONTROLLED
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 from .common import _load_config
 
@@ -26,7 +27,7 @@ def _expected_steps(cfg) -> dict:
     from ..simulator import Simulator
 
     grid = int(math.ceil(cfg.time.duration / cfg.time.dt - 1e-9))
-    if cfg.time.integrator != "adaptive":
+    if cfg.time.integrator not in ERROR_CONTROLLED:
         return {"kind": "fixed", "steps": grid}
     from ..errors import NumericalInstabilityError
 
@@ -66,7 +67,7 @@ def _accuracy(cfg, found) -> list:
     for the explicit (leapfrog) scheme; for the adaptive scheme the error is set by time.rtol, not dt."""
     import math
 
-    if found is None or cfg.time.integrator == "adaptive":
+    if found is None or cfg.time.integrator in ERROR_CONTROLLED:
         return []
     factor = 12.0 if cfg.time.integrator == "trapezoidal" else 24.0
     out = []
@@ -205,8 +206,9 @@ def _cmd_check(args) -> int:
         warning = accuracy_warning(cfg, found)
         if warning:
             print(f"warning: {warning}")
-    elif cfg.time.integrator == "adaptive":
-        print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g} (adaptive steps)")
+    elif cfg.time.integrator in ERROR_CONTROLLED:
+        print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g} "
+              f"({cfg.time.integrator}: error-controlled steps)")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1
         where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "

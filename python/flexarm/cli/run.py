@@ -37,8 +37,8 @@ def _cmd_nominal(args) -> int:
     cfg = paper_config()
     if args.integrator == "explicit":
         cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
-    elif args.integrator == "adaptive":
-        cfg = cfg.replace(**{"time.integrator": "adaptive"})
+    elif args.integrator in ("adaptive", "radau"):
+        cfg = cfg.replace(**{"time.integrator": args.integrator})
     _check_out(args.out)
     _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
     res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")

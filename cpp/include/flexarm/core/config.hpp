@@ -161,7 +161,7 @@ struct GridParams {
 
 /// Time integration and recording.
 struct TimeParams {
-  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit" or "adaptive"
+  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit", "adaptive" or "radau"
   double dt = 5e-4;            ///< time step (s); adaptive: the first step, and the grid of records and control
   double rtol = 1e-5;          ///< adaptive: relative error per step
   double atol = 1e-6;          ///< adaptive: absolute error per step (state units)
@@ -170,6 +170,8 @@ struct TimeParams {
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
   double memory_limit = 4e9;   ///< most bytes the records of one run may take
+  /// The error-controlled schemes ("adaptive", "radau"): steps of their own, records by dense output.
+  bool error_controlled() const { return integrator == "adaptive" || integrator == "radau"; }
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
     v("newton_tol", newton_tol); v("memory_limit", memory_limit);

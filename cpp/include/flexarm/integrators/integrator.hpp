@@ -6,6 +6,8 @@
 //                IterationMatrix I - dt/2 J (trapezoidal.cpp)
 //   Adaptive     TR-BDF2, an L-stable ESDIRK pair of orders 2(3) with an error estimate, PI step-size
 //                control, dense output and Jacobian reuse across steps (adaptive.cpp)
+//   Radau        Radau IIA of order 5 (RADAU5): three implicit stages solved on one real and one complex
+//                iteration matrix, error control, dense output (radau.cpp)
 #pragma once
 
 #include <limits>
@@ -110,26 +112,22 @@ class StepObserver {
   virtual bool accepted(double t0, double t1) = 0;
 };
 
-/// Settings of the adaptive integrator (the [time] section).
+/// Settings of the error-controlled integrators (the [time] section).
 struct AdaptiveSettings {
   double rtol = 1e-5, atol = 1e-6;  ///< error per step <= atol + rtol |y_i| (weighted RMS norm)
   double first_step = 5e-4;         ///< the first step tried (time.dt)
   double max_step = 0.0;            ///< largest step (time.max_step; 0: none)
 };
 
-/// TR-BDF2 (docs/model.md §6): a trapezoidal stage to t + (2 - sqrt 2) h, then a BDF2 stage to t + h,
-/// written as a stiffly accurate ESDIRK whose implicit stages both factor I - d h J, d = 1 - sqrt(2)/2.
-/// The embedded third-order solution gives the local error estimate, filtered through
-/// (I - d h J)^-1 (stiff components do not inflate it). Steps are controlled by a PI controller
-/// (a proposal within [0.8, 1.2] h keeps h, and with it the factorisation) and rejected when the
-/// weighted RMS error exceeds 1; J is kept across steps and refreshed when a
-/// Newton iteration converges slowly or fails. Dense output: the cubic Hermite interpolant of the
-/// step's end values and slopes. Allocation-free per step.
-class AdaptiveIntegrator final : public Integrator {
+/// A scheme with steps of its own under error control (TR-BDF2, Radau IIA): it advances to a given
+/// time by as many accepted steps as the control needs, reports each to an observer, and interpolates
+/// within the last one (dense output). It keeps a bounded history of its steps.
+class ErrorControlledIntegrator : public Integrator {
  public:
-  AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver = NewtonSolver::Bordered);
   /// One interval [t, t + dt] by as many accepted steps as the error control needs.
-  void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
+  void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override {
+    advance(sys, y, t, t + dt, step, nullptr);
+  }
   /// Nothing to forget: every advance() evaluates F at its start (inputs may change between calls);
   /// the step-size proposal and J are kept.
   void invalidate() override {}
@@ -137,9 +135,9 @@ class AdaptiveIntegrator final : public Integrator {
   /// obs). Returns false if the observer stopped it (then y and time() are at the last accepted step).
   /// Throws NumericalInstability when the step size falls below the smallest allowed (y and time()
   /// then hold the last accepted step); `step` is only used in messages.
-  bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs);
+  virtual bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs) = 0;
   /// The dense output at tq in the last accepted step [t0, t1] (n values into out).
-  void interpolate(double tq, double* out) const;
+  virtual void interpolate(double tq, double* out) const = 0;
   double time() const { return t_; }            ///< the time of the last accepted step's end
   double proposed_step() const { return h_; }   ///< the next step size the controller proposes
   /// Accepted steps since construction: the end times and sizes of every history_stride()-th one, in
@@ -155,6 +153,36 @@ class AdaptiveIntegrator final : public Integrator {
   long history_stride() const { return hist_stride_; }
   static constexpr long kHistory = 16384;
 
+ protected:
+  explicit ErrorControlledIntegrator(const AdaptiveSettings& settings);
+  void remember(double t, double h);
+  /// Throws NumericalInstability (component "step_size") if the proposed step h_ is below the smallest.
+  void check_step_size(double err, bool newton_failed, long step) const;
+
+  AdaptiveSettings set_;
+  double h_;                      // the proposed next step
+  double t_ = 0.0, t_prev_ = 0.0;  // the last accepted step's ends
+
+ private:
+  std::vector<double> hist_t_, hist_h_;  // kHistory entries each, hist_n_ of them used
+  long hist_n_ = 0, hist_stride_ = 1, hist_skipped_ = 0;
+  double min_h_ = std::numeric_limits<double>::infinity(), max_h_ = 0.0;
+};
+
+/// TR-BDF2 (docs/model.md §6): a trapezoidal stage to t + (2 - sqrt 2) h, then a BDF2 stage to t + h,
+/// written as a stiffly accurate ESDIRK whose implicit stages both factor I - d h J, d = 1 - sqrt(2)/2.
+/// The embedded third-order solution gives the local error estimate, filtered through
+/// (I - d h J)^-1 (stiff components do not inflate it). Steps are controlled by a PI controller
+/// (a proposal within [0.8, 1.2] h keeps h, and with it the factorisation) and rejected when the
+/// weighted RMS error exceeds 1; J is kept across steps and refreshed when a
+/// Newton iteration converges slowly or fails. Dense output: the cubic Hermite interpolant of the
+/// step's end values and slopes. Allocation-free per step.
+class AdaptiveIntegrator final : public ErrorControlledIntegrator {
+ public:
+  AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver = NewtonSolver::Bordered);
+  bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs) override;
+  void interpolate(double tq, double* out) const override;
+
   /// d = 1 - sqrt(2)/2: every implicit stage solves with I - d h J; the trapezoidal stage ends at 2 d h.
   static constexpr double kDiag = 0.29289321881345248;
 
@@ -166,23 +194,61 @@ class AdaptiveIntegrator final : public Integrator {
   void refresh_jacobian(System& sys, double t, const Eigen::VectorXd& y);
   double wrms(const Eigen::VectorXd& v) const;
 
-  AdaptiveSettings set_;
   IterationMatrix matrix_;
   double kappa_;      // Newton tolerance in the weighted norm
-  double h_;          // the proposed next step
   double err_prev_ = 1e-4;
   double eta_ = 1.0;      // Newton's contraction estimate theta/(1 - theta), carried across stages
   bool rejected_last_ = false;
   bool fresh_j_ = false;  // J was evaluated at the current step's start
   bool stale_j_ = true;   // refresh J at the next step
-  double t_ = 0.0, t_prev_ = 0.0;
   // k1_, k2_, k3_: F at the stages; y0_, f0_ and y1_, f1_: the last accepted step's ends (dense output)
   Eigen::VectorXd k1_, k2_, k3_, base_, z_, fz_, g_, delta_, est_, filt_, w_, ynew_;
   Eigen::VectorXd y0_, f0_, y1_, f1_;
-  std::vector<double> hist_t_, hist_h_;  // kHistory entries each, hist_n_ of them used
-  long hist_n_ = 0, hist_stride_ = 1, hist_skipped_ = 0;
-  double min_h_ = std::numeric_limits<double>::infinity(), max_h_ = 0.0;
-  void remember(double t, double h);
+};
+
+/// Radau IIA of order 5 (docs/model.md §6), after Hairer & Wanner's RADAU5: three collocation stages
+/// at c = ((4 - sqrt 6)/10, (4 + sqrt 6)/10, 1), L-stable and stiffly accurate. The stage increments Z
+/// solve Z = h (A x I) F(y + Z) by a simplified Newton iteration on W = (T^-1 x I) Z, in which
+/// T^-1 A^-1 T = [[gamma, 0, 0], [0, alpha, beta], [0, -beta, alpha]] splits the 3n x 3n system into
+/// one real system with I - (h/gamma) J and one complex one with I - (h/mu) J, mu = alpha - i beta,
+/// both on the bordered band (two factorisations per step size, one Jacobian for both). The iteration
+/// stops when its estimated remaining error is below kappa in the error norm, and a rate that cannot
+/// get there in the iterations left shrinks h at once. The local error is that of the embedded third-
+/// order formula filtered through (I - (h/gamma) J)^-1, refined after a rejected (or the first) step;
+/// h follows err^(-1/4) with Gustafsson's predictive controller, within [h/5, 8h]; J and the
+/// factorisations are kept while Newton contracts fast (rate <= kThetaReuse) and the proposal lies in
+/// [0.8, 2] h; a rejected step takes a fresh J unless its J is already of its start. Dense output: the step's collocation polynomial (order 3 between the nodes, 5 at the
+/// ends), which also predicts the next step's stages. Allocation-free per step.
+class RadauIntegrator final : public ErrorControlledIntegrator {
+ public:
+  RadauIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver = NewtonSolver::Bordered);
+  bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs) override;
+  void interpolate(double tq, double* out) const override;
+
+  static constexpr int kMaxNewton = 7;
+  static constexpr double kThetaReuse = 0.1;  ///< J is kept after a step whose Newton rate was at most this
+  static constexpr double kKeepLow = 0.8, kKeepHigh = 2.0;  ///< a proposal within [kKeepLow, kKeepHigh] h keeps h
+
+ private:
+  enum class Attempt { Accepted, Rejected, NewtonFailed };
+  Attempt attempt(System& sys, const Eigen::VectorXd& y, double t, double h, bool predict, double& err,
+                  double& hnew);
+  void refresh_jacobian(System& sys, double t, const Eigen::VectorXd& y);
+  bool ensure_factored(double h);
+  double wrms(const Eigen::VectorXd& v) const;
+
+  IterationMatrix matrix_;
+  double kappa_;
+  double faccon_ = 1.0;     // Newton's theta / (1 - theta), carried across steps
+  double theta_ = 1.0;      // the last step's contraction rate
+  double h_acc_ = 0.0, err_acc_ = 1e-2;  // the last accepted step (Gustafsson)
+  double h_old_ = 0.0;      // the step of the polynomial in cont_
+  double factored_h_ = -1.0;
+  bool first_ = true, reject_ = false;
+  bool need_j_ = true, fresh_j_ = false;
+  Eigen::VectorXd f0_, z1_, z2_, z3_, w1_, w2_, w3_, f1_, f2_, f3_, d1_, scal_, est_, tmp_, ytmp_;
+  Eigen::VectorXcd bc_, dc_;
+  Eigen::VectorXd cont0_, cont1_, cont2_, cont3_;  // the collocation polynomial of the last step
 };
 
 }  // namespace flexarm

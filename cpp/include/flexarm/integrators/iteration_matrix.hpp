@@ -4,6 +4,7 @@
 // again.
 #pragma once
 
+#include <complex>
 #include <memory>
 
 #include <Eigen/Core>
@@ -26,6 +27,11 @@ class IterationMatrix {
   bool factorize(double c);
   /// x = A^-1 b with the current factorisation (throws std::logic_error before one).
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);
+  /// The complex matrix A_c = I - c J (c complex; Radau's second system) on the same J and pattern:
+  /// factorised beside the real one, with a solver of its own (made at the first call).
+  bool factorize_complex(std::complex<double> c);
+  void solve_complex(const Eigen::VectorXcd& b, Eigen::VectorXcd& x);
+  bool complex_factored() const { return cfactored_; }
 
   bool has_jacobian() const { return has_j_; }
   bool factored() const { return factored_; }
@@ -37,6 +43,11 @@ class IterationMatrix {
   JacobianPattern pattern_;
   Eigen::SparseMatrix<double> J_, A_;
   std::unique_ptr<LinearSolver> solver_;
+  Eigen::SparseMatrix<std::complex<double>> Ac_;
+  std::unique_ptr<ComplexLinearSolver> csolver_;
+  NewtonSolver kind_;
+  const Plant* plant_ = nullptr;
+  bool cfactored_ = false;
   Eigen::VectorXd ypert_, fpert_;
   bool has_j_ = false, factored_ = false;
   double c_ = 0.0;

@@ -6,6 +6,7 @@
 //   Dense     dense partial-pivoting LU of the whole matrix (what the structure avoids; benchmark only)
 #pragma once
 
+#include <complex>
 #include <memory>
 #include <vector>
 
@@ -19,17 +20,26 @@ namespace flexarm {
 /// Which linear solver factorises the Newton matrix.
 enum class NewtonSolver { Bordered, SparseLU, Dense };
 
-class LinearSolver {
+/// A real (double) or complex (std::complex<double>: Radau's complex system) solver.
+template <typename Scalar>
+class LinearSolverT {
  public:
-  virtual ~LinearSolver() = default;
+  virtual ~LinearSolverT() = default;
   /// Factorises A (the structure given at construction); false if it is numerically singular.
-  virtual bool factorize(const Eigen::SparseMatrix<double>& A) = 0;
+  virtual bool factorize(const Eigen::SparseMatrix<Scalar>& A) = 0;
   /// x = A^-1 b with the last successful factorisation (b and x of size n, distinct).
-  virtual void solve(const double* b, double* x) = 0;
+  virtual void solve(const Scalar* b, Scalar* x) = 0;
 };
+using LinearSolver = LinearSolverT<double>;
+using ComplexLinearSolver = LinearSolverT<std::complex<double>>;
 
-/// The solver `kind` for matrices with the sparsity rows_of_col (rows of each column) on layout L.
-std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Plant& plant,
-                                                 const std::vector<std::vector<int>>& rows_of_col);
+/// The solver `kind` for matrices with the sparsity rows_of_col (rows of each column) on the plant's layout.
+template <typename Scalar>
+std::unique_ptr<LinearSolverT<Scalar>> make_solver(NewtonSolver kind, const Plant& plant,
+                                                   const std::vector<std::vector<int>>& rows_of_col);
+inline std::unique_ptr<LinearSolver> make_linear_solver(NewtonSolver kind, const Plant& plant,
+                                                        const std::vector<std::vector<int>>& rows_of_col) {
+  return make_solver<double>(kind, plant, rows_of_col);
+}
 
 }  // namespace flexarm

@@ -5,7 +5,7 @@
 * its NumPy twin, the oracle of the compiled core: ``model.py`` (the model, state layout and signals),
   ``laws.py`` (the built-in control laws), ``plant.py`` (the model of a configuration, the accelerations,
   the right-hand side and the energy balance), ``integrators.py`` (the time integrators and the explicit
-  stability limit) and ``simulator.py`` (recording and the twin's ``Simulator``); ``twin.py`` gathers
+  stability limit), ``radau.py`` (the Radau IIA integrator) and ``simulator.py`` (recording and the twin's ``Simulator``); ``twin.py`` gathers
   them as ``flexarm.reference``.
 
 :data:`PLANT` is the description :mod:`flexarm.plants` registers.

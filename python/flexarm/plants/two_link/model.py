@@ -32,7 +32,7 @@ NEWTON_MAX_ITERATIONS = 10
 NEWTON_CONTRACTION = 0.9
 NEWTON_STALE_AFTER = 2
 
-INTEGRATORS = ("trapezoidal", "explicit", "adaptive")
+INTEGRATORS = ("trapezoidal", "explicit", "adaptive", "radau")
 TIP_MOMENTS = ("free", "rotary")
 
 

@@ -16,6 +16,9 @@ from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalInt
 from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, jump_at, jump_sides, payload_at,
                     refuse_break_inside, state_layout, with_payload)
 from .plant import build_model, disturbance_power, dissipation, evaluate, inputs, lyapunov, measurements, rhs
+from .radau import RadauIntegrator
+
+ERROR_CONTROLLED = (AdaptiveIntegrator, RadauIntegrator)   # steps of their own, records by dense output
 
 
 # =====================================================================================================
@@ -138,8 +141,9 @@ class Simulator:
                     f"{radius:.6g} of its one-step amplification matrix) although dt = {limit:.6g} s "
                     f"is stable (linearisation at the initial state); hint: use another time.dt or "
                     f"time.integrator = 'trapezoidal'")
-        elif tcfg.integrator == "adaptive":
-            self._integrator = AdaptiveIntegrator(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
+        elif tcfg.integrator in ("adaptive", "radau"):
+            kind = AdaptiveIntegrator if tcfg.integrator == "adaptive" else RadauIntegrator
+            self._integrator = kind(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
                                                   float(tcfg.max_step))
             self._onsets = sorted(t for c in self._model.disturbance.values() for t in c.breaks())
         else:
@@ -318,7 +322,7 @@ class Simulator:
         """Advance n steps (no recording)."""
         if int(n) > 0:
             self._check_blowup()
-        if isinstance(self._integrator, AdaptiveIntegrator):
+        if isinstance(self._integrator, ERROR_CONTROLLED):
             self._adaptive_span(int(n), None)
             return
         for _ in range(int(n)):
@@ -405,9 +409,9 @@ class Simulator:
             rec.model = self._model_at(self._time)
             rec.record(self._y, self._time)
         try:
-            if isinstance(self._integrator, AdaptiveIntegrator):
+            if isinstance(self._integrator, ERROR_CONTROLLED):
                 self._adaptive_span(n_steps, rec)
-            for _ in range(0 if isinstance(self._integrator, AdaptiveIntegrator) else n_steps):
+            for _ in range(0 if isinstance(self._integrator, ERROR_CONTROLLED) else n_steps):
                 self._advance()
                 if self._steps % stride == 0:
                     rec.model = self._model_at(self._time)  # a record shows the payload from its time on

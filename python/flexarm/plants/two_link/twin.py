@@ -40,8 +40,9 @@ from .laws import (CONTROLLERS, CONTROLLER_KINDS, boundary_law, controller_adapt
                    rbf_input, rbf_phi, _NO_WEIGHTS, _smooth_clamp, _upper_projection)
 from .plant import (MEASUREMENTS, build_model, closed_loop_accelerations, dissipation, disturbance_power, evaluate,
                     inputs, lyapunov, measurements, plant_accelerations, rhs, root_half_cell)
-from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator, amplification_matrix,
-                          explicit_stability_limit, explicit_stable, finite_difference_jacobian, spectral_radius)
+from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator,
+                          amplification_matrix, explicit_stability_limit, explicit_stable, finite_difference_jacobian, spectral_radius)
+from .radau import RadauIntegrator
 from .simulator import (Simulator, _Recorder)
 
 __all__ = [

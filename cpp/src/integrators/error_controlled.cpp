@@ -1,0 +1,51 @@
+// What the error-controlled integrators share: the step history and the smallest-step test.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <string>
+
+#include "flexarm/core/errors.hpp"
+#include "flexarm/integrators/integrator.hpp"
+
+namespace flexarm {
+
+ErrorControlledIntegrator::ErrorControlledIntegrator(const AdaptiveSettings& settings)
+    : set_(settings), h_(settings.first_step) {
+  hist_t_.assign(kHistory, 0.0);
+  hist_h_.assign(kHistory, 0.0);
+}
+
+void ErrorControlledIntegrator::check_step_size(double err, bool newton_failed, long step) const {
+  const double hmin = std::max(1e-12, 64.0 * std::numeric_limits<double>::epsilon() * std::abs(t_));
+  if (h_ >= hmin) return;
+  std::ostringstream m;
+  m << "the adaptive step size fell to " << h_ << " s at t = " << t_ << " s (step " << step << "): "
+    << (newton_failed ? "the Newton iteration does not converge"
+                      : "the error test cannot be met (error norm " + std::to_string(err) + ")")
+    << "; check the gains, or loosen time.rtol / time.atol";
+  throw NumericalInstability(m.str(), t_, step, "step_size", h_);
+}
+
+void ErrorControlledIntegrator::remember(double t, double h) {
+  min_h_ = std::min(min_h_, h);
+  max_h_ = std::max(max_h_, h);
+  if (++hist_skipped_ < hist_stride_) return;
+  hist_skipped_ = 0;
+  if (hist_n_ == kHistory) {  // full: keep every other entry (those at multiples of twice the stride)
+    for (long i = 1, j = 0; i < kHistory; i += 2, ++j) {
+      hist_t_[j] = hist_t_[i];
+      hist_h_[j] = hist_h_[i];
+    }
+    hist_n_ = kHistory / 2;
+    hist_stride_ *= 2;
+    hist_skipped_ = hist_stride_ / 2;  // this step is the next multiple of the old stride
+    if (hist_skipped_ < hist_stride_) return;
+    hist_skipped_ = 0;
+  }
+  hist_t_[hist_n_] = t;
+  hist_h_[hist_n_] = h;
+  ++hist_n_;
+}
+
+}  // namespace flexarm

@@ -1,0 +1,169 @@
+"""Radau IIA of order 5 (time.integrator = "radau", error-controlled; docs/model.md §6).
+
+What is checked: the method's constants (the collocation tableau, its order conditions, the
+transformation T that splits the Newton system into one real and one complex system, the embedded
+estimate's order); the order of the global error with fixed steps (4 here, Radau's stiff order, not
+5); agreement with a converged run; a global error within 100 x the tolerance at every tolerance from
+1e-1 to 1e-10 (no "success" with a wrong answer); Jacobian and factorisation reuse; the NumPy twin
+step for step. What every error-controlled scheme does (records on the grid, dense output, steps
+stopping at samples, failures, interruption) is checked in test_adaptive.py for both schemes; the
+complex bordered LU against sparse and dense LUs in test_core.py.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import flexarm
+from flexarm import reference
+from flexarm.config import paper_config
+
+R = reference.RadauIntegrator
+SQ6 = math.sqrt(6.0)
+#: The Radau IIA tableau (Hairer & Wanner, Table IV.5.6), exact.
+A = np.array([[(88 - 7 * SQ6) / 360, (296 - 169 * SQ6) / 1800, (-2 + 3 * SQ6) / 225],
+              [(296 + 169 * SQ6) / 1800, (88 + 7 * SQ6) / 360, (-2 - 3 * SQ6) / 225],
+              [(16 - SQ6) / 36, (16 + SQ6) / 36, 1 / 9]])
+
+# a smooth case (no torque step at t = 0: the quintic reference), short
+SMOOTH = paper_config().replace(**{"target.profile": "quintic", "time.duration": 1.0, "time.integrator": "radau"})
+
+
+def error(r, ref):
+    return max(np.abs(r.theta - ref.theta).max(), np.abs(r.tip - ref.tip).max())
+
+
+@pytest.fixture(scope="module")
+def converged():
+    """The smooth case by Radau at rtol 1e-11; it agrees with the trapezoidal rule's Richardson
+    extrapolation from dt = 5e-4/32 and /64 (checked here) to 5e-10, that extrapolation's own error."""
+    r = flexarm.Simulator(SMOOTH.replace(**{"time.rtol": 1e-11, "time.atol": 1e-13})).run()
+    fine = [flexarm.Simulator(SMOOTH.replace(**{"time.integrator": "trapezoidal", "time.dt": 5e-4 / k,
+                                                "time.record_every": 5e-3})).run() for k in (32, 64)]
+    rich_theta = (4 * fine[1].theta - fine[0].theta) / 3
+    rich_tip = (4 * fine[1].tip - fine[0].tip) / 3
+    assert max(np.abs(r.theta - rich_theta).max(), np.abs(r.tip - rich_tip).max()) < 5e-10
+    return r
+
+
+def test_the_constants_are_the_radau_iia_tableau_and_its_transformation():
+    c = np.array(R.C)
+    assert np.allclose(A.sum(1), c, atol=1e-15)
+    b = A[2]                                               # stiffly accurate: y_n+1 is the last stage
+    for k in range(5):                                     # order 5 = 2s - 1
+        assert b @ c ** k == pytest.approx(1 / (k + 1), abs=1e-15)
+    assert b @ c ** 5 != pytest.approx(1 / 6, abs=1e-4)
+    for k in range(3):                                     # stage order 3: C(3)
+        assert np.allclose(A @ c ** k, c ** (k + 1) / (k + 1), atol=1e-15)
+    T, TI = np.array(R.T), np.array(R.TI)
+    assert np.allclose(T @ TI, np.eye(3), atol=1e-15)
+    lam = np.array([[R.GAMMA, 0, 0], [0, R.ALPHA, R.BETA], [0, -R.BETA, R.ALPHA]])
+    assert np.allclose(TI @ np.linalg.inv(A) @ T, lam, atol=2e-14)
+    # gamma, alpha +- i beta: the eigenvalues of A^-1, in closed form
+    g = (6 + 81 ** (1 / 3) - 9 ** (1 / 3)) / 30
+    a, bb = (12 - 81 ** (1 / 3) + 9 ** (1 / 3)) / 60, (81 ** (1 / 3) + 9 ** (1 / 3)) * math.sqrt(3) / 60
+    assert R.GAMMA == pytest.approx(1 / g, rel=1e-15)
+    assert complex(R.ALPHA, R.BETA) == pytest.approx(complex(a, bb) / (a * a + bb * bb), rel=1e-15)
+
+
+def test_the_embedded_estimate_is_third_order():
+    """On y' = z y / h: the estimate gamma0 z y0 + gamma0 (d . Z) is O(z^4) (16x per halving of z), and
+    it tends to -y0 for z -> -inf (an L-stable method damps a stiff component the estimate then sees)."""
+    g0, dd = 1 / R.GAMMA, np.array(R.DD)
+
+    def estimate(z):
+        Z = np.linalg.solve(np.eye(3) - z * A, z * A @ np.ones(3))
+        return g0 * z + g0 * dd @ Z
+
+    e = [abs(estimate(z)) for z in (0.1, 0.05, 0.025)]
+    orders = np.log2(np.array(e[:-1]) / np.array(e[1:]))
+    assert np.all(orders > 3.9) and np.all(orders < 4.2), orders
+    assert estimate(-1e8) / (1 - g0 * -1e8) == pytest.approx(-1.0, rel=1e-6)   # filtered: -> -y0
+
+
+def test_fixed_steps_converge_at_the_stiff_order_four(converged):
+    """Fixed steps (max_step = h, tolerances so loose that every step is accepted): the error falls about
+    16x per halving of h. Radau IIA is of order 5 on non-stiff problems; on this one (stiff beam modes
+    driven by the quintic reference) the global error goes as h^(stage order + 1) = h^4."""
+    errs = []
+    for h in (0.02, 0.01, 0.005):
+        sim = flexarm.Simulator(SMOOTH.replace(**{"time.max_step": h, "time.dt": 5e-4, "time.rtol": 0.1,
+                                                  "time.atol": 1.0}))
+        r = sim.run()
+        assert sim.newton_stats()["rejected_steps"] == 0
+        assert np.allclose(sim.step_history()[10:-5, 1], h)
+        errs.append(error(r, converged))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.4) and np.all(orders < 4.6), (errs, orders)
+
+
+@pytest.mark.parametrize("tol", [1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-10])
+def test_no_tolerance_returns_a_wrong_answer(converged, tol):
+    """rtol = atol = tol from 1e-1 to 1e-10: the global error of the joint angles and tips stays within
+    100 x tol (or the run fails clearly; it does not here)."""
+    cfg = SMOOTH.replace(**{"time.rtol": max(tol, 1e-12), "time.atol": tol})
+    r = flexarm.Simulator(cfg).run()
+    assert error(r, converged) <= 100 * tol + 5e-10, error(r, converged)
+
+
+def test_the_global_error_falls_with_the_tolerance():
+    """The error per step is controlled to tol: the global error falls faster than the tolerance
+    (measured: as tol^1.6), while the steps grow about as tol^(-0.4) (the estimate is O(h^4))."""
+    ref = flexarm.Simulator(SMOOTH.replace(**{"time.rtol": 1e-11, "time.atol": 1e-13})).run()
+    errs, steps = [], []
+    tols = (1e-3, 1e-6)
+    for tol in tols:
+        sim = flexarm.Simulator(SMOOTH.replace(**{"time.rtol": tol, "time.atol": tol * 1e-2}))
+        errs.append(error(sim.run(), ref))
+        steps.append(sim.newton_stats()["accepted_steps"])
+    slope = math.log(errs[0] / errs[1]) / math.log(tols[0] / tols[1])
+    assert slope > 1.0, (errs, slope)
+    step_slope = math.log(steps[1] / steps[0]) / math.log(tols[0] / tols[1])
+    assert 0.2 < step_slope < 0.5, steps
+
+
+def test_the_jacobian_and_factorisations_are_reused():
+    sim = flexarm.Simulator(paper_config().replace(**{"time.integrator": "radau", "time.duration": 1.0,
+                                                      "time.rtol": 1e-4, "time.atol": 1e-6}))
+    sim.run()
+    st = sim.newton_stats()
+    assert st["jacobian_updates"] < 0.05 * st["accepted_steps"]
+    assert st["factorizations"] < 0.2 * st["accepted_steps"]       # real and complex counted apart
+    assert st["factorizations"] % 2 == 0
+    assert st["newton_iterations"] < 2 * (st["accepted_steps"] + st["rejected_steps"])
+    assert st["max_newton_iterations"] <= R.MAX_NEWTON
+
+
+@pytest.mark.parametrize("case", ["plain", "payload", "disturbance"])
+def test_the_core_and_the_numpy_twin_take_the_same_radau_steps(case):
+    kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.duration": 0.25, "time.integrator": "radau"}
+    if case == "payload":
+        kw["plant.mt_schedule"] = [[0.1, 1.0]]
+    if case == "disturbance":
+        kw.update({"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5, "disturbance.f2_time": 0.1234})
+    cfg = paper_config().replace(**kw)
+    core = flexarm.Simulator(cfg)
+    a = core.run()
+    twin = reference.Simulator(cfg)
+    b = twin.run()
+    # round-off apart (and the Jacobian: coloured against column-by-column differences), the same
+    # iterates; where a decision sits at its threshold the two take different steps, each within the
+    # tolerance (as test_adaptive's twin test explains): a small fraction of atol
+    assert np.array_equal(a.t, b.t)
+    assert np.abs(a.theta - b.theta).max() < 1e-9
+    assert np.abs(a.tip - b.tip).max() < 1e-8
+    same = np.abs(a.tip - b.tip).max(axis=1) < 1e-13
+    assert same[:15].all()                    # round-off alone, until the first decision differs
+    na, nb = core.newton_stats()["accepted_steps"], b.diagnostics["accepted_steps"]
+    assert abs(na - nb) <= 0.05 * na
+
+
+def test_radau_runs_every_plant_and_law():
+    """The single flexible link with its adaptive law, and the paper's arm with its identifier."""
+    single = flexarm.Config().replace(**{"plant.kind": "single_link"})
+    for cfg in (single.replace(**{"controller.kind": "adaptive", "time.duration": 1.0}),
+                paper_config().replace(**{"controller.kind": "identifier", "time.duration": 0.5})):
+        a = flexarm.Simulator(cfg.replace(**{"time.integrator": "radau", "time.rtol": 1e-8, "time.atol": 1e-10})).run()
+        b = flexarm.Simulator(cfg.replace(**{"time.dt": cfg.time.dt / 16})).run()
+        assert a.t.shape == b.t.shape
+        assert np.abs(a.theta - b.theta).max() < 1e-6 and np.abs(a.tip - b.tip).max() < 1e-6

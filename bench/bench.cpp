@@ -46,6 +46,7 @@ void usage() {
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
       "  --repeats N          5              repeats (median and spread reported)\n"
+      "  --rtol X             (defaults)     adaptive and radau: time.rtol = X, time.atol = X / 100\n"
       "  --json               off            print JSON lines instead of a table\n"
       "  --kernels            off            time the kernels instead: one right-hand side, one Newton\n"
       "                                      solve with each solver (ns per call, median of repeats)\n"
@@ -223,6 +224,7 @@ int time_reference_kernel(const std::vector<double>& dxs, double duration, int r
 }  // namespace
 
 int main(int argc, char** argv) {
+  double rtol = 0.0;
   std::string which = "nominal", integrators = "both", solvers = "all";
   std::vector<double> dxs = {0.06, 0.03, 0.015, 0.006};
   double duration = 1.0;  // or 15 s with --reference-kernel
@@ -237,6 +239,7 @@ int main(int argc, char** argv) {
     else if (arg("--dx")) dxs = parse_list(argv[++i]), dx_given = true;
     else if (arg("--duration")) duration = std::atof(argv[++i]), duration_given = true;
     else if (arg("--repeats")) repeats = std::max(1, std::atoi(argv[++i]));
+    else if (arg("--rtol")) rtol = std::atof(argv[++i]);
     else if (std::strcmp(argv[i], "--json") == 0) json = true;
     else if (std::strcmp(argv[i], "--kernels") == 0) kernels = true;
     else if (std::strcmp(argv[i], "--reference-kernel") == 0) reference = true;
@@ -297,6 +300,10 @@ int main(int argc, char** argv) {
         flexarm::Config cfg = make_case(which);
         cfg.grid.dx = dx;
         cfg.time.integrator = integ;
+        if (rtol > 0) {
+          cfg.time.rtol = rtol;
+          cfg.time.atol = rtol / 100;
+        }
         if (integ == "explicit") {
           flexarm::Simulator probe(cfg, false);
           cfg.time.dt = 0.9 * probe.stability_limit();

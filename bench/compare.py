@@ -502,7 +502,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     p.add_argument("--only", nargs="+", choices=("solvers", "precision", "kernels", "batch", "memory"),
                    default=None)
-    p.add_argument("--plot", metavar="FILE.png", default="docs/work_precision.png",
+    p.add_argument("--plot", metavar="FILE.png", default="docs/work_precision_15s.png",
                    help="where the precision section draws its diagram (default %(default)s)")
     p.add_argument("--methods", default="Radau,BDF", help="solve_ivp methods (default %(default)s)")
     p.add_argument("--repeat", type=int, default=5, help="repeats of each C++ timing (best of)")

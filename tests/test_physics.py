@@ -262,6 +262,30 @@ def test_trajectory_orders_over_a_short_horizon():
     assert explicit.errors["theta2"][-1] > 100 * trap.errors["theta2"][-1]
 
 
+def test_the_explicit_scheme_integrates_the_law_state_at_its_own_order():
+    """The explicit scheme advances the law's own first-order states (the RBF weights W, the tracking
+    integrals, the adaptive estimate) by forward Euler beside the symplectic Euler step of the beam:
+    both are first order, so the scheme's order is the state's. Measured over the first 0.05 s
+    against the trapezoidal rule at dt = 1e-6 (max over the records every 1 ms) at dt = 2e-4, 1e-4,
+    5e-5: W 9.6e-5, 4.8e-5, 2.4e-5 and â 5.7e-4, 2.9e-4, 1.4e-4 (orders 1.00); the trapezoidal rule
+    integrates the same states at order 2 (W 1.7e-7, 4.5e-8, 1.2e-8)."""
+    cfg = paper_config().replace(**{"time.duration": 0.05, "time.record_every": 1e-3})
+    ref = flexarm.Simulator(cfg.replace(**{"time.dt": 1e-6})).run()
+    orders = {}
+    for scheme, dts in (("explicit", (2e-4, 1e-4, 5e-5)), ("trapezoidal", (2e-4, 1e-4, 5e-5))):
+        errs = {"W": [], "a_hat": []}
+        for dt in dts:
+            r = flexarm.Simulator(cfg.replace(**{"time.integrator": scheme, "time.dt": dt})).run()
+            for name in errs:
+                errs[name].append(float(np.abs(getattr(r, name) - getattr(ref, name)).max()))
+        orders[scheme] = {n: np.log2(np.array(e[:-1]) / np.array(e[1:])) for n, e in errs.items()}
+        assert all(e[-1] > 0 for e in errs.values()), errs
+    for name, p in orders["explicit"].items():
+        assert np.all(np.abs(p - 1.0) < 0.1), (name, p)
+    for name, p in orders["trapezoidal"].items():
+        assert np.all(np.abs(p - 2.0) < 0.2), (name, p)
+
+
 # =====================================================================================================
 # 3. The Lyapunov function (65)-(68) and its rate (70)
 # =====================================================================================================

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 namespace flexarm {
 
@@ -78,6 +79,13 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
   xz_.setZero(k_);
   zcols_.assign(k_, 0);
   kz_ = 0;
+  if constexpr (!std::is_same_v<Scalar, double>) {
+    sinv_re_.assign(static_cast<size_t>(k_) * k_, 0.0);
+    sinv_im_.assign(static_cast<size_t>(k_) * k_, 0.0);
+    z_re_.assign(static_cast<size_t>(m_) * k_, 0.0);
+    z_im_.assign(static_cast<size_t>(m_) * k_, 0.0);
+    split_.assign(2 * static_cast<size_t>(k_) + 2 * static_cast<size_t>(m_), 0.0);
+  }
 }
 
 template <typename Scalar>
@@ -131,15 +139,20 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
   int kz = 0;
   for (int j = 0; j < k_; ++j) {
     if (C_.col(j).isZero(0.0)) continue;
-    work_.segment(bw_, m_) = C_.col(j);
-    band_solve();
-    Z_.col(kz) = work_.segment(bw_, m_);
+    Z_.col(kz) = C_.col(j);
     zcols_[kz++] = j;
   }
   kz_ = kz;
+  band_solve_columns(Z_.data(), kz_);  // all columns in one sweep: their substitution chains interleave
+  // R is sparse (the border rows read few band unknowns): keep its nonzeros only
+  r_entries_.clear();
+  for (int i = 0; i < k_; ++i)
+    for (int j = 0; j < m_; ++j)
+      if (R_(i, j) != Scalar(0)) r_entries_.push_back({i, j, R_(i, j)});
   if (k_ > 0) {
     Smat_ = D_;
-    for (int q = 0; q < kz_; ++q) Smat_.col(zcols_[q]).noalias() -= R_ * Z_.col(q);
+    for (int q = 0; q < kz_; ++q)
+      for (const auto& e : r_entries_) Smat_(e.row, zcols_[q]) -= e.value * Z_(e.col, q);
     S_.compute(Smat_);
     const auto diag = S_.matrixLU().diagonal().cwiseAbs();
     if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
@@ -150,12 +163,55 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
     S_.matrixLU().template triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
     S_.matrixLU().template triangularView<Eigen::Upper>().solveInPlace(Sinv_);
   }
-  // R is sparse (the border rows read few band unknowns): keep its nonzeros only
-  r_entries_.clear();
-  for (int i = 0; i < k_; ++i)
-    for (int j = 0; j < m_; ++j)
-      if (R_(i, j) != Scalar(0)) r_entries_.push_back({i, j, R_(i, j)});
+  if constexpr (!std::is_same_v<Scalar, double>) {
+    // the complex border's products in split form (real and imaginary parts apart): plain real loops
+    // over contiguous columns, which vectorise; interleaved complex products do not
+    for (int j = 0; j < k_; ++j)
+      for (int i = 0; i < k_; ++i) {
+        sinv_re_[static_cast<size_t>(j) * k_ + i] = Sinv_(i, j).real();
+        sinv_im_[static_cast<size_t>(j) * k_ + i] = Sinv_(i, j).imag();
+      }
+    for (int q = 0; q < kz_; ++q)
+      for (int i = 0; i < m_; ++i) {
+        z_re_[static_cast<size_t>(q) * m_ + i] = Z_(i, q).real();
+        z_im_[static_cast<size_t>(q) * m_ + i] = Z_(i, q).imag();
+      }
+  }
   return true;
+}
+
+template <typename Scalar>
+void BorderedBandedLUT<Scalar>::band_solve_columns(Scalar* X, int ncols) const {
+  // X: m x ncols, column-major; B^-1 X in place, row by row across the columns (the same operations
+  // per column as band_solve, in the same order)
+  const int w = bw_;
+  for (int i = 0; i < m_; ++i) {
+    if (lower_empty_[i]) continue;
+    const Scalar* l = lower_.data() + static_cast<size_t>(i) * w;
+    const int t0 = std::max(0, w - i);  // entries before the start are zero
+    for (int c = 0; c < ncols; ++c) {
+      Scalar* x = X + static_cast<size_t>(c) * m_;
+      Scalar far(0);
+      for (int t = t0; t + 2 < w; ++t) far += l[t] * x[i - w + t];
+      Scalar v = x[i] - far;
+      if (w >= 2 && i - 2 >= 0) v -= l[w - 2] * x[i - 2];
+      if (w >= 1 && i - 1 >= 0) v -= l[w - 1] * x[i - 1];
+      x[i] = v;
+    }
+  }
+  for (int i = m_ - 1; i >= 0; --i) {
+    const Scalar* u = upper_.data() + static_cast<size_t>(i) * (w + 1);
+    const int tmax = std::min(w, m_ - 1 - i);  // entries past the end are zero
+    for (int c = 0; c < ncols; ++c) {
+      Scalar* x = X + static_cast<size_t>(c) * m_;
+      Scalar far(0);
+      for (int t = tmax; t >= 3; --t) far += u[t] * x[i + t];
+      Scalar v = x[i] * u[0] - far;
+      if (tmax >= 2) v -= u[2] * x[i + 2];
+      if (tmax >= 1) v -= u[1] * x[i + 1];
+      x[i] = v;
+    }
+  }
 }
 
 namespace {
@@ -237,9 +293,39 @@ void BorderedBandedLUT<Scalar>::solve(const Scalar* b, Scalar* x) const {
   if (k_ > 0) {
     for (int p = 0; p < k_; ++p) r2_[p] = b[border_idx_[p]];
     for (const auto& e : r_entries_) r2_[e.row] -= e.value * y1[e.col];
-    x2_.noalias() = Sinv_ * r2_;
-    for (int q = 0; q < kz_; ++q) xz_[q] = x2_[zcols_[q]];
-    work_.segment(bw_, m_).noalias() -= Z_.leftCols(kz_) * xz_.head(kz_);
+    if constexpr (std::is_same_v<Scalar, double>) {
+      x2_.noalias() = Sinv_ * r2_;
+      for (int q = 0; q < kz_; ++q) xz_[q] = x2_[zcols_[q]];
+      work_.segment(bw_, m_).noalias() -= Z_.leftCols(kz_) * xz_.head(kz_);
+    } else {
+      // complex: x2 = S^-1 r2 and y1 -= Z x2 in split form (see factorize)
+      double* xr = split_.data();
+      double* xi = xr + k_;
+      double* tr = xi + k_;
+      double* ti = tr + m_;
+      for (int i = 0; i < k_; ++i) xr[i] = xi[i] = 0.0;
+      for (int j = 0; j < k_; ++j) {
+        const double rr = r2_[j].real(), ri = r2_[j].imag();
+        const double* cr = sinv_re_.data() + static_cast<size_t>(j) * k_;
+        const double* ci = sinv_im_.data() + static_cast<size_t>(j) * k_;
+        for (int i = 0; i < k_; ++i) {
+          xr[i] += cr[i] * rr - ci[i] * ri;
+          xi[i] += cr[i] * ri + ci[i] * rr;
+        }
+      }
+      for (int i = 0; i < k_; ++i) x2_[i] = Scalar(xr[i], xi[i]);
+      for (int i = 0; i < m_; ++i) tr[i] = ti[i] = 0.0;
+      for (int q = 0; q < kz_; ++q) {
+        const double vr = xr[zcols_[q]], vi = xi[zcols_[q]];
+        const double* cr = z_re_.data() + static_cast<size_t>(q) * m_;
+        const double* ci = z_im_.data() + static_cast<size_t>(q) * m_;
+        for (int i = 0; i < m_; ++i) {
+          tr[i] += cr[i] * vr - ci[i] * vi;
+          ti[i] += cr[i] * vi + ci[i] * vr;
+        }
+      }
+      for (int i = 0; i < m_; ++i) y1[i] -= Scalar(tr[i], ti[i]);
+    }
     for (int p = 0; p < k_; ++p) x[border_idx_[p]] = x2_[p];
   }
   for (int p = 0; p < m_; ++p) x[band_idx_[p]] = y1[p];

@@ -36,7 +36,7 @@ constexpr int kNit = RadauIntegrator::kMaxNewton;
 RadauIntegrator::RadauIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver)
     : ErrorControlledIntegrator(settings), matrix_(sys, solver) {
   kappa_ = std::max(10.0 * kEps / set_.rtol, std::min(0.03, std::sqrt(set_.rtol)));
-  for (auto* v : {&f0_, &z1_, &z2_, &z3_, &w1_, &w2_, &w3_, &f1_, &f2_, &f3_, &d1_, &scal_, &est_, &tmp_, &ytmp_,
+  for (auto* v : {&f0_, &iscal_, &z1_, &z2_, &z3_, &w1_, &w2_, &w3_, &f1_, &f2_, &f3_, &d1_, &scal_, &est_, &tmp_, &ytmp_,
                   &cont0_, &cont1_, &cont2_, &cont3_})
     v->setZero(sys.size());
   bc_.setZero(sys.size());
@@ -47,7 +47,7 @@ double RadauIntegrator::wrms(const Eigen::VectorXd& v) const {
   double s = 0.0;
   const Eigen::Index n = v.size();
   for (Eigen::Index i = 0; i < n; ++i) {
-    const double x = v[i] / scal_[i];
+    const double x = v[i] * iscal_[i];
     s += x * x;
   }
   return std::sqrt(s / static_cast<double>(n));
@@ -96,6 +96,7 @@ RadauIntegrator::Attempt RadauIntegrator::attempt(System& sys, const Eigen::Vect
     w2_[i] = kTI21 * z1_[i] + kTI22 * z2_[i] + kTI23 * z3_[i];
     w3_[i] = kTI31 * z1_[i] + kTI32 * z2_[i] + kTI33 * z3_[i];
     scal_[i] = set_.atol + set_.rtol * std::abs(y[i]);
+    iscal_[i] = 1.0 / scal_[i];
   }
   const double cr = h / kGamma;
   const std::complex<double> cc = h / std::complex<double>(kAlpha, -kBeta);
@@ -128,7 +129,7 @@ RadauIntegrator::Attempt RadauIntegrator::attempt(System& sys, const Eigen::Vect
     ++stats_.iterations;
     double sum = 0.0;
     for (Eigen::Index i = 0; i < n; ++i) {
-      const double a = d1_[i] / scal_[i], b = dc_[i].real() / scal_[i], c = dc_[i].imag() / scal_[i];
+      const double a = d1_[i] * iscal_[i], b = dc_[i].real() * iscal_[i], c = dc_[i].imag() * iscal_[i];
       sum += a * a + b * b + c * c;
     }
     const double dyno = std::sqrt(sum / (3.0 * static_cast<double>(n)));

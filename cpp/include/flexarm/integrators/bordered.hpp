@@ -49,6 +49,7 @@ class BorderedBandedLUT {
   Scalar& band(int i, int j) { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
   Scalar band(int i, int j) const { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
   void band_solve() const;  // in place on work_, B = LU from factorize
+  void band_solve_columns(Scalar* X, int ncols) const;  // in place on m x ncols (column-major)
 
   int n_ = 0, m_ = 0, k_ = 0, bw_ = 0;
   std::vector<int> band_idx_, border_idx_;  // position -> state index
@@ -64,7 +65,10 @@ class BorderedBandedLUT {
   Matrix Smat_, Sinv_;                      // S and S^-1
   struct Entry { int row, col; Scalar value; };
   std::vector<Entry> r_entries_;            // nonzeros of R
-  mutable Vector work_, r2_, x2_, xz_;  // work_: band unknowns with bw zeros on each side
+  mutable Vector work_, r2_, x2_, xz_;
+  // complex only: S^-1 and Z with their real and imaginary parts apart, and scratch for the solve
+  std::vector<double> sinv_re_, sinv_im_, z_re_, z_im_;
+  mutable std::vector<double> split_;  // work_: band unknowns with bw zeros on each side
 };
 
 using BorderedBandedLU = BorderedBandedLUT<double>;

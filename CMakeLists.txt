@@ -9,6 +9,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(FLEXARM_PYTHON "Build the Python extension module" ON)
 option(FLEXARM_BENCH "Build the C++ benchmark executable" OFF)
 option(FLEXARM_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
+option(FLEXARM_SUNDIALS "With FLEXARM_BENCH: build flexarm_cvode (SUNDIALS CVODE + KLU on the core, bench only)" OFF)
 
 # Eigen 3.4: from the cmeel-eigen wheel (site-packages/cmeel.prefix) when present, else the system.
 find_package(Python COMPONENTS Interpreter Development.Module QUIET)
@@ -93,4 +94,25 @@ endif()
 if(FLEXARM_BENCH)
   add_executable(flexarm_bench bench/bench.cpp bench/kernel.cpp)
   target_link_libraries(flexarm_bench PRIVATE flexarm_core)
+endif()
+
+# Bench only: SUNDIALS CVODE with its sparse KLU solver on the core's right-hand side
+# (bench/cvode_native.cpp, the natively linked peer of bench/work_precision.py). Skipped, with a
+# message, where SUNDIALS is not installed.
+if(FLEXARM_BENCH AND FLEXARM_SUNDIALS)
+  find_path(SUNDIALS_INCLUDE cvode/cvode.h)
+  find_library(SUNDIALS_CVODE sundials_cvode)
+  find_library(SUNDIALS_NVEC sundials_nvecserial)
+  find_library(SUNDIALS_KLU sundials_sunlinsolklu)
+  find_library(SUNDIALS_SPARSE sundials_sunmatrixsparse)
+  find_library(KLU_LIBRARY klu)
+  if(SUNDIALS_INCLUDE AND SUNDIALS_CVODE AND SUNDIALS_NVEC AND SUNDIALS_KLU AND SUNDIALS_SPARSE AND KLU_LIBRARY)
+    find_path(SUITESPARSE_INCLUDE klu.h PATH_SUFFIXES suitesparse)
+    add_executable(flexarm_cvode bench/cvode_native.cpp)
+    target_include_directories(flexarm_cvode PRIVATE ${SUNDIALS_INCLUDE} ${SUITESPARSE_INCLUDE})
+    target_link_libraries(flexarm_cvode PRIVATE flexarm_core ${SUNDIALS_CVODE} ${SUNDIALS_KLU} ${SUNDIALS_SPARSE}
+                          ${SUNDIALS_NVEC} ${KLU_LIBRARY})
+  else()
+    message(STATUS "FLEXARM_SUNDIALS: SUNDIALS with KLU not found: flexarm_cvode is not built")
+  endif()
 endif()

@@ -21,8 +21,11 @@ difference-quotient Jacobian). Work counts are printed beside the times: right-h
 Jacobians (J), factorisations (LU), accepted and rejected steps. Wall times at the target errors
 1e-3, 1e-5, 1e-7, 1e-9 come from log-log interpolation along each curve.
 
-Not here: CVODE linked natively against the core's C++ right-hand side (no SUNDIALS development
-files on this machine's image; see RESULTS.md).
+And, where it is built, CVODE linked natively against the core's C++ right-hand side with its sparse
+KLU solver and the core's coloured Jacobian (bench/cvode_native.cpp: ``cmake -S . -B build-bench
+-DFLEXARM_BENCH=ON -DFLEXARM_SUNDIALS=ON`` with SUNDIALS installed, e.g. Debian's libsundials-dev;
+``--cvode-native PATH`` names another build): no Python in its loop, the same comparison the core's
+own integrators get.
 """
 from __future__ import annotations
 
@@ -48,6 +51,7 @@ ADAPTIVE = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 RADAU = (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 1e-7)
 SCIPY = {"Radau": (1e-2, 1e-3, 1e-4), "BDF": (1e-3, 1e-4), "LSODA": (1e-3, 1e-5), "DOP853": (1e-3, 1e-6)}
 CVODE_TOLS = (1e-3, 1e-4, 1e-5, 1e-6)
+NATIVE_CVODE = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 
 
 def base() -> flexarm.Config:
@@ -171,6 +175,35 @@ def peer_runs(ref: np.ndarray, quick: bool, log) -> Dict[str, List[Dict[str, Any
     return curves
 
 
+def native_cvode_runs(ref: np.ndarray, binary: str, repeat: int, quick: bool, log) -> List[Dict[str, Any]]:
+    """CVODE (BDF, sparse KLU) linked natively against the core's right-hand side: bench/cvode_native.cpp,
+    built with -DFLEXARM_BENCH=ON -DFLEXARM_SUNDIALS=ON where SUNDIALS is installed."""
+    import subprocess
+
+    sim = flexarm.Simulator(base())
+    idx = [0, 1, sim.layout["u1"].stop - 1, sim.layout["u2"].stop - 1]
+    tols = NATIVE_CVODE[::2] if quick else NATIVE_CVODE
+    proc = subprocess.run([binary, "--rtol", ",".join(f"{t:g}" for t in tols), "--atol-ratio", "0.01",
+                           "--duration", f"{DURATION:g}", "--dx", "0.06", "--every", f"{RECORD_EVERY:g}",
+                           "--outputs", ",".join(map(str, idx)), "--repeats", str(repeat)],
+                          capture_output=True, text=True, check=True)
+    rows = []
+    for line in proc.stdout.splitlines():
+        row = json.loads(line)
+        out = np.asarray(row.pop("outputs")).reshape(-1, 4)
+        if row["status"] >= 0 and out.shape == ref.shape:
+            row["error"] = float(np.abs(out - ref).max())
+        else:
+            row["failed"] = f"CVODE status {row['status']}"
+        row["accepted"] = row.pop("steps")
+        rows.append(row)
+        log(f"  CVODE/KLU native rtol {row['rtol']:<8g} {row['wall_time'] * 1e3:9.2f} ms  " +
+            (f"error {row['error']:.2e}" if "error" in row else row["failed"]) +
+            f"  steps {row['accepted']} (+{row['rejected']})  RHS {row['rhs']} + {row['jacobian_rhs']} in "
+            f"{row['jacobians']} J  LU {row['factorizations']}")
+    return rows
+
+
 def at_error(points: List[Dict[str, Any]], target: float) -> Optional[float]:
     """Wall time at error `target` along a curve (log-log interpolation between the two points that
     bracket it; the cheapest more accurate point if every one is below it; None if none reaches it)."""
@@ -198,6 +231,7 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
         "scipy_LSODA": ("C5", "<", "--", "scipy LSODA on Simulator.rhs"),
         "scipy_DOP853": ("C6", ">", "--", "scipy DOP853 on Simulator.rhs"),
         "cvode_BDF": ("C9", "P", "--", "SUNDIALS CVODE BDF on Simulator.rhs"),
+        "cvode_native_KLU": ("C8", "X", "-", "SUNDIALS CVODE BDF + KLU linked to the C++ right-hand side"),
     }
     fig, ax = plt.subplots(figsize=(8.2, 5.8))
     for name, pts in curves.items():
@@ -228,6 +262,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--quick", action="store_true", help="fewer points, no scipy BDF/LSODA")
     p.add_argument("--no-peers", action="store_true", help="flexarm's integrators only")
     p.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    p.add_argument("--cvode-native", metavar="PATH", help="the flexarm_cvode executable (default "
+                   "build-bench/flexarm_cvode, if built)")
     p.add_argument("--plot", metavar="FILE.png", default=os.path.join(os.path.dirname(__file__), "..", "docs",
                                                                       "work_precision.png"),
                    help="where the diagram goes (default docs/work_precision.png)")
@@ -246,6 +282,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     curves = flexarm_runs(ref, args.repeat, args.quick, log)
     if not args.no_peers:
         curves.update(peer_runs(ref, args.quick, log))
+    native = args.cvode_native or os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "build-bench",
+                                               "flexarm_cvode")
+    if os.path.exists(native):
+        curves["cvode_native_KLU"] = native_cvode_runs(ref, native, args.repeat, args.quick, log)
+    else:
+        log(f"  CVODE native: {native} not built (cmake -DFLEXARM_BENCH=ON -DFLEXARM_SUNDIALS=ON, with "
+            f"SUNDIALS installed): skipped")
     matched = {name: {f"{t:g}": at_error(pts, t) for t in TARGETS} for name, pts in curves.items()}
     print(f"\nWork-precision, nominal case {DURATION:g} s, dx 0.06 (load average before {load[0]:.2f}); "
           f"reference within {max(refd['vs_richardson'], refd['vs_radau_1e-9']):.1g}")
@@ -263,13 +306,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"{name:<14} " + " ".join(f"{'—':>10}" if row[f'{t:g}'] is None else f"{row[f'{t:g}'] * 1e3:10.2f}"
                                           for t in TARGETS))
     r, tr, ad = matched.get("radau", {}), matched.get("trapezoidal", {}), matched.get("adaptive", {})
+    cv = matched.get("cvode_native_KLU", {})
 
     def ratio(a: Optional[float], b: Optional[float]) -> str:
         return "—" if a is None or b is None else f"{a / b:.2f}x"
 
     print("\nradau against: trapezoidal at 1e-7 " + ratio(tr.get("1e-07"), r.get("1e-07")) +
           ", at 1e-5 " + ratio(tr.get("1e-05"), r.get("1e-05")) + "; adaptive at 1e-3 " +
-          ratio(ad.get("0.001"), r.get("0.001")) + " (speed-ups: the other's time / radau's)")
+          ratio(ad.get("0.001"), r.get("0.001")) + "; native CVODE at 1e-7 " +
+          ratio(cv.get("1e-07"), r.get("1e-07")) + " and at 1e-9 " + ratio(cv.get("1e-09"), r.get("1e-09")) +
+          " (speed-ups: the other's time / radau's)")
     plot(curves, args.plot, f"reference: Radau rtol 1e-10 (within {refd['vs_richardson']:.1g} of the trapezoidal "
                             f"Richardson extrapolation)")
     if args.json:

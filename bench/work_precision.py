@@ -233,7 +233,7 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
         "cvode_BDF": ("C9", "P", "--", "SUNDIALS CVODE BDF on Simulator.rhs"),
         "cvode_native_KLU": ("C8", "X", "-", "SUNDIALS CVODE BDF + KLU linked to the C++ right-hand side"),
     }
-    fig, ax = plt.subplots(figsize=(8.2, 5.8))
+    fig, ax = plt.subplots(figsize=(11.5, 5.8))
     for name, pts in curves.items():
         ok = sorted((q for q in pts if "error" in q), key=lambda q: q["error"])
         if not ok:
@@ -249,7 +249,7 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
                  "solid: flexarm's integrators in C++; dashed: peers calling the same right-hand side "
                  "from Python", fontsize=9)
     ax.grid(True, which="both", alpha=0.25)
-    ax.legend(fontsize=7.5, loc="upper right", frameon=False)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.text(0.01, 0.01, ref_note + "\n(bench/work_precision.py)", transform=ax.transAxes, fontsize=7, color="0.35")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -262,6 +262,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--quick", action="store_true", help="fewer points, no scipy BDF/LSODA")
     p.add_argument("--no-peers", action="store_true", help="flexarm's integrators only")
     p.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    p.add_argument("--replot", metavar="FILE.json", help="draw the diagram of an earlier --json output, run nothing")
     p.add_argument("--cvode-native", metavar="PATH", help="the flexarm_cvode executable (default "
                    "build-bench/flexarm_cvode, if built)")
     p.add_argument("--plot", metavar="FILE.png", default=os.path.join(os.path.dirname(__file__), "..", "docs",
@@ -273,6 +274,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
+
+    if args.replot:
+        with open(args.replot, encoding="utf-8") as fh:
+            earlier = json.load(fh)
+        note = (f"reference: Radau rtol 1e-10 (within {earlier['reference']['vs_richardson']:.1g} of the trapezoidal "
+                f"Richardson extrapolation)")
+        plot(earlier["curves"], args.plot, note)
+        return 0
 
     load = os.getloadavg()
     refd = reference(log)

@@ -167,3 +167,26 @@ def test_radau_runs_every_plant_and_law():
         b = flexarm.Simulator(cfg.replace(**{"time.dt": cfg.time.dt / 16})).run()
         assert a.t.shape == b.t.shape
         assert np.abs(a.theta - b.theta).max() < 1e-6 and np.abs(a.tip - b.tip).max() < 1e-6
+
+
+def test_the_work_precision_bench_runs_and_its_curves_hold(tmp_path):
+    """bench/work_precision.py as RESULTS.md runs it (quick, flexarm's integrators only): it writes its
+    JSON and diagram, and along Radau's curve the error falls with the tolerance and stays below it."""
+    import json
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out, png = tmp_path / "wp.json", tmp_path / "wp.png"
+    proc = subprocess.run([sys.executable, os.path.join(root, "bench", "work_precision.py"), "--quick", "--no-peers",
+                           "--repeat", "1", "--json", str(out), "--plot", str(png), "--cvode-native", "/nonexistent"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads(out.read_text())
+    assert png.stat().st_size > 10_000
+    assert data["reference"]["vs_richardson"] < 1e-9
+    radau = sorted(data["curves"]["radau"], key=lambda q: -q["rtol"])
+    errors = [q["error"] for q in radau]
+    assert all(a > b for a, b in zip(errors, errors[1:])), errors
+    assert all(q["error"] < q["rtol"] for q in radau), radau
+    assert set(data["curves"]) == {"trapezoidal", "explicit", "adaptive", "radau"}

@@ -81,7 +81,7 @@ def test_field_types_are_normalised():
                 assert all(isinstance(v, (float, tuple)) for v in value)
             elif f.name == "seed" or f.name.endswith("_seed"):
                 assert type(value) is int
-            elif f.name == "params":
+            elif f.name in ("params", "rtol_blocks", "atol_blocks"):
                 assert isinstance(value, Params) and all(type(v) is float for v in value.values())
             else:
                 assert type(value) in (float, str), (name, f.name)

@@ -190,3 +190,52 @@ def test_the_work_precision_bench_runs_and_its_curves_hold(tmp_path):
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert all(q["error"] < q["rtol"] for q in radau), radau
     assert set(data["curves"]) == {"trapezoidal", "explicit", "adaptive", "radau"}
+
+
+@pytest.mark.parametrize("scheme", ["adaptive", "radau"])
+def test_tolerances_by_state_block(scheme):
+    """time.rtol_blocks / time.atol_blocks: every block named with the scalar values is the scalar run
+    bit for bit; a looser atol on the beam rates (whose step-excited high modes set the steps) takes
+    fewer steps, with the error moving into the positions; a block inside a named one (dtheta inside
+    rates) keeps its own; the NumPy twin takes the same steps."""
+    base = paper_config().replace(**{"time.integrator": scheme, "time.duration": 0.3, "time.rtol": 1e-4,
+                                     "time.atol": 1e-6})
+    blocks = list(flexarm.Simulator(base).layout)
+    a = flexarm.Simulator(base)
+    ra = a.run()
+    same = flexarm.Simulator(base.replace(**{"time.atol_blocks": {b: 1e-6 for b in blocks},
+                                             "time.rtol_blocks": {b: 1e-4 for b in blocks}}))
+    rs = same.run()
+    assert np.array_equal(ra.theta, rs.theta) and np.array_equal(ra.tip, rs.tip)
+    loose = flexarm.Simulator(base.replace(**{"time.atol_blocks": {"v1": 1e-3, "v2": 1e-3}}))
+    loose.run()
+    assert loose.newton_stats()["accepted_steps"] < 0.7 * a.newton_stats()["accepted_steps"]
+    nested = flexarm.Simulator(base.replace(**{"time.atol_blocks": {"rates": 1e-3, "dtheta": 1e-6}}))
+    nested.run()
+    both = flexarm.Simulator(base.replace(**{"time.atol_blocks": {"v1": 1e-3, "v2": 1e-3, "dtheta": 1e-6}}))
+    both.run()
+    assert nested.newton_stats()["accepted_steps"] == both.newton_stats()["accepted_steps"]
+    cfg = base.replace(**{"time.atol_blocks": {"v1": 1e-3, "v2": 1e-3}, "time.rtol_blocks": {"theta": 1e-6}})
+    core, twin = flexarm.Simulator(cfg).run(), reference.Simulator(cfg).run()
+    assert np.array_equal(core.t, twin.t) and np.abs(core.theta - twin.theta).max() < 1e-9
+    assert abs(core.diagnostics["accepted_steps"] - twin.diagnostics["accepted_steps"]) <= 0.05 * core.diagnostics["accepted_steps"]
+
+
+@pytest.mark.parametrize("table, words", [
+    ({"time.atol_blocks": {"vv": 1e-3}}, "time.atol_blocks.vv is not a state block of this plant: expected one of "
+                                          "theta, u1, u2, q, rates, dtheta, v1, v2, I, W"),
+    ({"time.rtol_blocks": {"theta": 2.0}}, "time.rtol_blocks.theta = 2.0 is out of range: expected 1e-12 <= theta <= 1"),
+    ({"time.atol_blocks": {"v1": 0.0}}, "time.atol_blocks.v1 = 0.0 is out of range: expected 0 < v1 <= 1000"),
+    ({"time.atol_blocks": {"v1": "a"}}, "time.atol_blocks.v1"),
+])
+def test_bad_block_tolerances_are_refused_naming_the_field(table, words):
+    with pytest.raises(ValueError) as info:
+        flexarm.Simulator(paper_config().replace(**{"time.integrator": "radau", **table}))
+    assert words in str(info.value)
+
+
+def test_block_tolerances_under_a_fixed_step_are_reported_as_ignored():
+    from flexarm.config import ignored_fields
+    cfg = paper_config().replace(**{"time.atol_blocks": {"v1": 1e-3}})
+    assert "time.atol_blocks" in ignored_fields(cfg)
+    assert "time.atol_blocks" not in ignored_fields(cfg.replace(**{"time.integrator": "radau"}))

@@ -101,6 +101,29 @@ std::pair<long, long> step_test_cache_info() {
   return {c.hits, static_cast<long>(c.stable.size())};
 }
 
+std::vector<double> Simulator::block_tolerances(const std::string& field, const std::map<std::string, double>& table,
+                                                double rest) const {
+  if (table.empty()) return {};
+  const std::vector<StateBlock> blocks = plant().blocks();
+  std::vector<double> out(static_cast<size_t>(layout().n), rest);
+  std::vector<int> size_set(out.size(), std::numeric_limits<int>::max());  // the block that set each entry
+  for (const auto& [name, value] : table) {
+    auto b = std::find_if(blocks.begin(), blocks.end(), [&](const StateBlock& x) { return x.name == name; });
+    if (b == blocks.end()) {
+      std::string names;
+      for (const StateBlock& x : blocks) names += (names.empty() ? "" : ", ") + x.name;
+      throw ConfigError(field + "." + name + " is not a state block of this plant: expected one of " + names +
+                        " (Simulator.layout)");
+    }
+    for (int i = b->start; i < b->start + b->size; ++i)
+      if (b->size <= size_set[i]) {  // a block inside another named one (theta in q) takes its own
+        out[i] = value;
+        size_set[i] = b->size;
+      }
+  }
+  return out;
+}
+
 void Simulator::setup(bool check_stability, NewtonSolver solver) {
   const Config& cfg = config();
   if (!cfg.time.error_controlled()) {  // where a fixed step splits (the adaptive steps stop there)
@@ -173,6 +196,8 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     a.atol = cfg.time.atol;
     a.first_step = cfg.time.dt;
     a.max_step = cfg.time.max_step;
+    a.rtol_of = block_tolerances("time.rtol_blocks", cfg.time.rtol_blocks, cfg.time.rtol);
+    a.atol_of = block_tolerances("time.atol_blocks", cfg.time.atol_blocks, cfg.time.atol);
     sys_.set_checks(false);  // the sparsity probe visits arbitrary states
     try {
       std::unique_ptr<ErrorControlledIntegrator> integ;

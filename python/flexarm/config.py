@@ -599,7 +599,7 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
                 continue
             out[f"disturbance.{name}"] = f"disturbance.{ch}_kind = {kind!r} does not read it"
     if cfg.time.integrator not in ERROR_CONTROLLED:
-        for name in ("rtol", "atol", "max_step"):
+        for name in ("rtol", "atol", "max_step", "rtol_blocks", "atol_blocks"):
             if off_default(cfg.time, name):
                 out[f"time.{name}"] = (f"the error-controlled integrators' ({', '.join(ERROR_CONTROLLED)}); "
                                        f"time.integrator = {cfg.time.integrator!r}")

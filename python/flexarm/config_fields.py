@@ -504,6 +504,35 @@ class ParamTable(Constraint):
         return Params(out)
 
 
+@dataclass(frozen=True)
+class BlockTable(ParamTable):
+    """A table (possibly empty) of numbers in [lo, hi] by state-block name (``theta``, ``v1``, ``W``, ...:
+    the names of ``Simulator.layout``); the names are checked against the plant's layout when a
+    simulator is built."""
+
+    lo: float = 0.0
+    hi: float = 1.0
+    lo_strict: bool = True
+
+    def describe(self, name: str) -> str:
+        low = f"{_fmt(self.lo)} <{'' if self.lo_strict else '='} value <= {_fmt(self.hi)}"
+        return f"a table of numbers by state block ({{}}: none), each {low}"
+
+    def json_schema(self) -> Dict[str, Any]:
+        bound = {"exclusiveMinimum": self.lo} if self.lo_strict else {"minimum": self.lo}
+        return {"type": "object", "additionalProperties": {"type": "number", **bound, "maximum": self.hi},
+                "propertyNames": {"pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}}
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> Params:
+        table = super().validate(path, name, value, doc)
+        for key, v in table.items():
+            if not ((v > self.lo if self.lo_strict else v >= self.lo) and v <= self.hi):
+                raise ConfigError(_message(f"{path}.{key}", v, "is out of range",
+                                           f"{_fmt(self.lo)} <{'' if self.lo_strict else '='} {key} <= "
+                                           f"{_fmt(self.hi)}", doc), f"{path}.{key}")
+        return table
+
+
 def is_table_field(cls: type, name: str) -> bool:
     """Whether field ``name`` of section class ``cls`` is a :class:`ParamTable` (dotted sub-keys allowed)."""
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]

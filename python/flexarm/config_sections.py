@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass, make_dataclass
 from typing import Any, ClassVar, Dict, Mapping, Tuple
 
-from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, Integer, Matrix, NameList, Real,
-                            Schedule, Vector, _fmt, _message, _param, _Section, _suggest)
+from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, BlockTable, Choice, ConfigError, Integer, Matrix,
+                            NameList, Params, Real, Schedule, Vector, _fmt, _message, _param, _Section, _suggest)
 
 
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
@@ -141,6 +141,13 @@ class TimeConfig(_Section):
                          Real(lo=0.0, hi=1.0))
     max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive, radau; inf: none)",
                              Real(lo=0.0, allow_inf=True))
+    rtol_blocks: Params = _param(Params(), "–", "rtol_b",
+                                 "rtol of named state blocks (adaptive, radau), e.g. {v1 = 1e-3}: a block "
+                                 "named here uses its own, the rest time.rtol (a block inside another named "
+                                 "one, theta inside q, takes its own)", BlockTable(lo=1e-12, hi=1.0, lo_strict=False))
+    atol_blocks: Params = _param(Params(), "state units", "atol_b",
+                                 "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
+                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=0.0, hi=1e3))
 
     def _check(self) -> None:
         """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at

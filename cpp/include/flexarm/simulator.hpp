@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -133,6 +134,10 @@ class Simulator {
   void check_state() { check_state_at(time(), steps_); }
   void check_state_at(double t, long step);
   void setup(bool check_stability, NewtonSolver solver);
+  /// A per-component tolerance from a table of state blocks (empty if the table is); throws ConfigError
+  /// naming field and the plant's blocks for a name that is not one.
+  std::vector<double> block_tolerances(const std::string& field, const std::map<std::string, double>& table,
+                                       double rest) const;
   void record_row(Recording& out) { record_row(out, time(), y_.data()); }
   void record_row(Recording& out, double t, const double* y);
   void run_locked(long n, Recording& out, const RunHooks& hooks);

@@ -32,6 +32,7 @@ constexpr double kEps = std::numeric_limits<double>::epsilon();
 AdaptiveIntegrator::AdaptiveIntegrator(System& sys, const AdaptiveSettings& settings, NewtonSolver solver)
     : ErrorControlledIntegrator(settings), matrix_(sys, solver) {
   kappa_ = std::max(10.0 * kEps / set_.rtol, std::min(0.03, std::sqrt(set_.rtol)));
+  tolerances(sys.size());
   for (auto* v : {&k1_, &k2_, &k3_, &base_, &z_, &fz_, &g_, &delta_, &est_, &filt_, &w_, &ynew_, &y0_, &f0_, &y1_, &f1_})
     v->setZero(sys.size());
 }
@@ -98,7 +99,7 @@ AdaptiveIntegrator::Attempt AdaptiveIntegrator::attempt(System& sys, const Eigen
                                                         double& err) {
   if (!ensure_factored(h)) return Attempt::NewtonFailed;
   const Eigen::Index n = y.size();
-  for (Eigen::Index i = 0; i < n; ++i) w_[i] = 1.0 / (set_.atol + set_.rtol * std::abs(y[i]));
+  for (Eigen::Index i = 0; i < n; ++i) w_[i] = 1.0 / (atol_[i] + rtol_[i] * std::abs(y[i]));
   const double dh = kD * h;
   // the trapezoidal stage to t + 2dh; predictor: explicit Euler
   base_ = y + dh * k1_;
@@ -114,7 +115,7 @@ AdaptiveIntegrator::Attempt AdaptiveIntegrator::attempt(System& sys, const Eigen
   est_ = h * (kE1 * k1_ + kE2 * k2_ + kE3 * k3_);
   matrix_.solve(est_, filt_);  // filtered: (I - d h J)^-1 est
   for (Eigen::Index i = 0; i < n; ++i)
-    w_[i] = 1.0 / (set_.atol + set_.rtol * std::max(std::abs(y[i]), std::abs(ynew_[i])));
+    w_[i] = 1.0 / (atol_[i] + rtol_[i] * std::max(std::abs(y[i]), std::abs(ynew_[i])));
   err = wrms(filt_);
   return err <= 1.0 ? Attempt::Accepted : Attempt::Rejected;
 }

@@ -16,6 +16,13 @@ ErrorControlledIntegrator::ErrorControlledIntegrator(const AdaptiveSettings& set
   hist_h_.assign(kHistory, 0.0);
 }
 
+void ErrorControlledIntegrator::tolerances(int n) {
+  rtol_.setConstant(n, set_.rtol);
+  atol_.setConstant(n, set_.atol);
+  if (static_cast<int>(set_.rtol_of.size()) == n) rtol_ = Eigen::Map<const Eigen::VectorXd>(set_.rtol_of.data(), n);
+  if (static_cast<int>(set_.atol_of.size()) == n) atol_ = Eigen::Map<const Eigen::VectorXd>(set_.atol_of.data(), n);
+}
+
 void ErrorControlledIntegrator::check_step_size(double err, bool newton_failed, long step) const {
   const double hmin = std::max(1e-12, 64.0 * std::numeric_limits<double>::epsilon() * std::abs(t_));
   if (h_ >= hmin) return;

@@ -166,6 +166,8 @@ struct TimeParams {
   double rtol = 1e-5;          ///< adaptive: relative error per step
   double atol = 1e-6;          ///< adaptive: absolute error per step (state units)
   double max_step = std::numeric_limits<double>::infinity();  ///< adaptive: largest step (s)
+  /// adaptive, radau: rtol and atol of named state blocks (Plant::blocks()); the others take rtol, atol
+  std::map<std::string, double> rtol_blocks, atol_blocks;
   double duration = 15.0;      ///< simulated time of run() (s)
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
@@ -176,6 +178,7 @@ struct TimeParams {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
     v("newton_tol", newton_tol); v("memory_limit", memory_limit);
     v("rtol", rtol); v("atol", atol); v("max_step", max_step);
+    v("rtol_blocks", rtol_blocks); v("atol_blocks", atol_blocks);
   }
 };
 

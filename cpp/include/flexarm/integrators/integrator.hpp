@@ -115,6 +115,9 @@ class StepObserver {
 /// Settings of the error-controlled integrators (the [time] section).
 struct AdaptiveSettings {
   double rtol = 1e-5, atol = 1e-6;  ///< error per step <= atol + rtol |y_i| (weighted RMS norm)
+  /// Per component (n entries each, or empty: rtol and atol for every one): time.rtol_blocks and
+  /// time.atol_blocks spread over the state. Newton's tolerance follows the scalar rtol.
+  std::vector<double> rtol_of, atol_of;
   double first_step = 5e-4;         ///< the first step tried (time.dt)
   double max_step = 0.0;            ///< largest step (time.max_step; 0: none)
 };
@@ -159,7 +162,10 @@ class ErrorControlledIntegrator : public Integrator {
   /// Throws NumericalInstability (component "step_size") if the proposed step h_ is below the smallest.
   void check_step_size(double err, bool newton_failed, long step) const;
 
+  /// rtol and atol of component i (the settings' per-component values, or the scalars for all)
+  void tolerances(int n);
   AdaptiveSettings set_;
+  Eigen::VectorXd rtol_, atol_;   // per component (tolerances())
   double h_;                      // the proposed next step
   double t_ = 0.0, t_prev_ = 0.0;  // the last accepted step's ends
 

@@ -6,7 +6,7 @@ Newton) and adaptive integrators; the explicit scheme's stability limit.
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Tuple
+from typing import Any, Callable, List, Optional, Tuple
 
 import numpy as np
 
@@ -201,10 +201,14 @@ class AdaptiveIntegrator:
     B_HAT = ((1.0 - W) / 3.0, (3.0 * W + 1.0) / 3.0, D / 3.0)
     ORDER = 3.0
 
-    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float) -> None:
+    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float,
+                 rtol_of: Optional[np.ndarray] = None, atol_of: Optional[np.ndarray] = None) -> None:
         self.model = model
         self.dt = dt
         self.rtol, self.atol = float(rtol), float(atol)
+        # per component (time.rtol_blocks, time.atol_blocks), or the scalars; Newton's kappa: the scalar rtol
+        self.rtol_v: Any = self.rtol if rtol_of is None else np.asarray(rtol_of, dtype=float)
+        self.atol_v: Any = self.atol if atol_of is None else np.asarray(atol_of, dtype=float)
         self.max_step = float(max_step) if max_step > 0 else math.inf
         self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
         self.h = float(dt)                 # the proposed next step
@@ -288,7 +292,7 @@ class AdaptiveIntegrator:
     def _attempt(self, y: np.ndarray, t: float, h: float, k1: np.ndarray):
         """One step from (t, y): (status, err, y_new, k3) with status 'accepted', 'rejected' or 'newton'."""
         self._factor(h)
-        w = 1.0 / (self.atol + self.rtol * np.abs(y))
+        w = 1.0 / (self.atol_v + self.rtol_v * np.abs(y))
         dh = self.D * h
         base = y + dh * k1
         z = base + dh * k1
@@ -304,7 +308,7 @@ class AdaptiveIntegrator:
         est = h * (e[0] * k1 + e[1] * k2 + e[2] * k3)
         assert self._A_inv is not None
         filt = self._A_inv @ est
-        w = 1.0 / (self.atol + self.rtol * np.maximum(np.abs(y), np.abs(z)))
+        w = 1.0 / (self.atol_v + self.rtol_v * np.maximum(np.abs(y), np.abs(z)))
         err = self._wrms(filt, w)
         return ("accepted" if err <= 1.0 else "rejected"), err, z, k3
 

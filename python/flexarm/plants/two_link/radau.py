@@ -3,7 +3,7 @@ fixed-step and TR-BDF2 integrators of integrators.py; the core's is cpp/src/inte
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Tuple
+from typing import Any, Callable, List, Optional, Tuple
 
 import numpy as np
 
@@ -51,10 +51,14 @@ class RadauIntegrator:
     THETA_REUSE = 0.1            # J is kept after a step whose Newton rate was at most this
     KEEP_LOW, KEEP_HIGH = 0.8, 2.0     # a proposal within [0.8, 2] h keeps h and the factorisations
 
-    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float) -> None:
+    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float,
+                 rtol_of: Optional[np.ndarray] = None, atol_of: Optional[np.ndarray] = None) -> None:
         self.model = model
         self.dt = dt
         self.rtol, self.atol = float(rtol), float(atol)
+        # per component (time.rtol_blocks, time.atol_blocks), or the scalars; Newton's kappa: the scalar rtol
+        self.rtol_v: Any = self.rtol if rtol_of is None else np.asarray(rtol_of, dtype=float)
+        self.atol_v: Any = self.atol if atol_of is None else np.asarray(atol_of, dtype=float)
         self.max_step = float(max_step) if max_step > 0 else math.inf
         self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
         self.h = float(dt)
@@ -140,7 +144,7 @@ class RadauIntegrator:
             else:
                 Z = [np.zeros(n), np.zeros(n), np.zeros(n)]
             W = [TI[i][0] * Z[0] + TI[i][1] * Z[1] + TI[i][2] * Z[2] for i in range(3)]
-            scal = self.atol + self.rtol * np.abs(y)
+            scal = self.atol_v + self.rtol_v * np.abs(y)
             self.faccon = max(self.faccon, EPS) ** 0.8
             theta = self.THETA_REUSE      # (a first iteration that converges leaves J good enough)
             failure, slow_factor = "", 1.0

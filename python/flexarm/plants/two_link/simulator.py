@@ -144,10 +144,30 @@ class Simulator:
         elif tcfg.integrator in ("adaptive", "radau"):
             kind = AdaptiveIntegrator if tcfg.integrator == "adaptive" else RadauIntegrator
             self._integrator = kind(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
-                                                  float(tcfg.max_step))
+                                    float(tcfg.max_step), self._block_tolerances("time.rtol_blocks", tcfg.rtol_blocks,
+                                                                                 float(tcfg.rtol)),
+                                    self._block_tolerances("time.atol_blocks", tcfg.atol_blocks, float(tcfg.atol)))
             self._onsets = sorted(t for c in self._model.disturbance.values() for t in c.breaks())
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
+
+    def _block_tolerances(self, field: str, table: Any, rest: float) -> Optional[np.ndarray]:
+        """A per-component tolerance from a table of state blocks (None for an empty table), as the core's
+        Simulator::block_tolerances: a block inside another named one takes its own."""
+        if not table:
+            return None
+        out = np.full(self._model.n_state, rest)
+        size_set = np.full(self._model.n_state, np.iinfo(np.int64).max)
+        for name, value in sorted(table.items()):
+            if name not in self._layout:
+                raise ValueError(f"{field}.{name} is not a state block of this plant: expected one of "
+                                 f"{', '.join(self._layout)} (Simulator.layout)")
+            sl = self._layout[name]
+            idx = np.arange(sl.start, sl.stop)
+            take = idx[(sl.stop - sl.start) <= size_set[idx]]
+            out[take] = float(value)
+            size_set[take] = sl.stop - sl.start
+        return out
 
     # ------------------------------------------------------------------ properties
     @property

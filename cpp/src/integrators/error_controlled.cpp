@@ -16,6 +16,20 @@ ErrorControlledIntegrator::ErrorControlledIntegrator(const AdaptiveSettings& set
   hist_h_.assign(kHistory, 0.0);
 }
 
+double ErrorControlledIntegrator::next_step(double t_end, double hmax, bool& last, bool& shortened) const {
+  const double remaining = t_end - t_;
+  double h = std::min(h_, hmax);
+  last = false;
+  if (h >= remaining * (1.0 - 1e-12)) {
+    h = remaining;
+    last = true;
+  } else if (h > 0.5 * remaining) {
+    h = 0.5 * remaining;  // two equal steps rather than one and a sliver
+  }
+  shortened = h < std::min(h_, hmax);
+  return h;
+}
+
 void ErrorControlledIntegrator::tolerances(int n) {
   rtol_.setConstant(n, set_.rtol);
   atol_.setConstant(n, set_.atol);

@@ -205,16 +205,8 @@ bool RadauIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, double 
   bool predict = false;  // the last accepted step of this call predicts the stages
   while (t_ < t_end) {
     if (need_j_) refresh_jacobian(sys, t_, y);
-    const double remaining = t_end - t_;
-    double h = std::min(h_, hmax);
-    bool last = false;
-    if (h >= remaining * (1.0 - 1e-12)) {
-      h = remaining;
-      last = true;
-    } else if (h > 0.5 * remaining) {
-      h = 0.5 * remaining;  // two equal steps rather than one and a sliver
-    }
-    const bool shortened = h < std::min(h_, hmax);
+    bool last = false, shortened = false;
+    const double h = next_step(t_end, hmax, last, shortened);
     double err = 0.0, hnew = h;
     const Attempt a = attempt(sys, y, t_, h, predict, err, hnew);
     if (a != Attempt::Accepted) {

@@ -176,7 +176,71 @@ class TrapezoidalIntegrator:
         self._y_of_F_n = y.copy()
 
 
-class AdaptiveIntegrator:
+class ErrorControlled:
+    """What the error-controlled twins share (the core's ErrorControlledIntegrator): tolerances (scalar
+    and per component), the step proposal, the clock of the last accepted step, the step history,
+    the counters, the step toward an end time and the smallest-step test."""
+
+    name = ""
+
+    def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float,
+                 rtol_of: Optional[np.ndarray] = None, atol_of: Optional[np.ndarray] = None) -> None:
+        self.model = model
+        self.dt = dt
+        self.rtol, self.atol = float(rtol), float(atol)
+        # per component (time.rtol_blocks, time.atol_blocks), or the scalars; Newton's kappa: the scalar rtol
+        self.rtol_v: Any = self.rtol if rtol_of is None else np.asarray(rtol_of, dtype=float)
+        self.atol_v: Any = self.atol if atol_of is None else np.asarray(atol_of, dtype=float)
+        self.max_step = float(max_step) if max_step > 0 else math.inf
+        self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
+        self.h = float(dt)                 # the proposed next step
+        self.t = 0.0
+        self.t_prev = 0.0
+        self.step_ends: List[float] = []
+        self.step_sizes: List[float] = []
+        self.newton_iterations = 0
+        self.jacobian_updates = 0
+        self.factorizations = 0
+        self.max_newton_iterations = 0
+        self.retries = 0
+        self.accepted = 0
+        self.rejected = 0
+
+    def invalidate(self) -> None:
+        """Nothing cached: every advance evaluates F at its start."""
+
+    def _F(self, y: np.ndarray, t: float) -> np.ndarray:
+        return rhs(self.model, y, t)
+
+    def _next_step(self, t_end: float) -> Tuple[float, bool, bool]:
+        """(h, last, shortened): the proposal within max_step, the rest of the way if it reaches, half the
+        rest if it would leave a sliver."""
+        remaining = t_end - self.t
+        h = min(self.h, self.max_step)
+        last = False
+        if h >= remaining * (1.0 - 1e-12):
+            h, last = remaining, True
+        elif h > 0.5 * remaining:
+            h = 0.5 * remaining
+        return h, last, h < min(self.h, self.max_step)
+
+    def _check_step_size(self, why: str) -> None:
+        if self.h < max(1e-12, 64.0 * EPS * abs(self.t)):
+            raise NumericalInstabilityError(
+                f"the adaptive step size fell to {self.h:g} s at t = {self.t:.6g} s: {why}; "
+                f"check the gains, or loosen time.rtol / time.atol",
+                time=self.t, step=-1, component="step_size", value=self.h)
+
+    def advance(self, y: np.ndarray, t: float, t_end: float,
+                on_step: Optional[Callable[[float, float], bool]] = None) -> bool:
+        raise NotImplementedError
+
+    def step(self, y: np.ndarray, time: float, step: int) -> None:
+        """One grid interval [time, time + dt] by as many accepted steps as the error control needs."""
+        self.advance(y, time, time + self.dt)
+
+
+class AdaptiveIntegrator(ErrorControlled):
     """TR-BDF2 with error control, the twin of the core's AdaptiveIntegrator (docs/model.md §6).
 
     As a stiffly accurate ESDIRK with d = 1 - √2/2 and w = √2/4: c = (0, 2d, 1),
@@ -203,41 +267,16 @@ class AdaptiveIntegrator:
 
     def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float,
                  rtol_of: Optional[np.ndarray] = None, atol_of: Optional[np.ndarray] = None) -> None:
-        self.model = model
-        self.dt = dt
-        self.rtol, self.atol = float(rtol), float(atol)
-        # per component (time.rtol_blocks, time.atol_blocks), or the scalars; Newton's kappa: the scalar rtol
-        self.rtol_v: Any = self.rtol if rtol_of is None else np.asarray(rtol_of, dtype=float)
-        self.atol_v: Any = self.atol if atol_of is None else np.asarray(atol_of, dtype=float)
-        self.max_step = float(max_step) if max_step > 0 else math.inf
-        self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
-        self.h = float(dt)                 # the proposed next step
+        super().__init__(model, dt, rtol, atol, max_step, rtol_of, atol_of)
         self.err_prev = 1e-4
         self.eta = 1.0
         self.rejected_last = False
         self.fresh_j = False
         self.stale_j = True
-        self.t = 0.0
-        self.t_prev = 0.0
         self._J: Optional[np.ndarray] = None
         self._A_inv: Optional[np.ndarray] = None
         self._c: Optional[float] = None
         self._ends: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = None
-        self.step_ends: List[float] = []
-        self.step_sizes: List[float] = []
-        self.newton_iterations = 0
-        self.jacobian_updates = 0
-        self.factorizations = 0
-        self.max_newton_iterations = 0
-        self.retries = 0
-        self.accepted = 0
-        self.rejected = 0
-
-    def invalidate(self) -> None:
-        """Nothing cached: every advance evaluates F at its start."""
-
-    def _F(self, y: np.ndarray, t: float) -> np.ndarray:
-        return rhs(self.model, y, t)
 
     def _refresh_jacobian(self, y: np.ndarray, t: float) -> None:
         f = self._F(y, t)
@@ -327,14 +366,7 @@ class AdaptiveIntegrator:
         while self.t < t_end:
             if self.stale_j:
                 self._refresh_jacobian(y, self.t)
-            remaining = t_end - self.t
-            h = min(self.h, self.max_step)
-            last = False
-            if h >= remaining * (1.0 - 1e-12):
-                h, last = remaining, True
-            elif h > 0.5 * remaining:
-                h = 0.5 * remaining
-            shortened = h < min(self.h, self.max_step)
+            h, last, shortened = self._next_step(t_end)
             status, err, y_new, k3 = self._attempt(y, self.t, h, k1)
             if status != "accepted":
                 self.rejected += 1
@@ -346,13 +378,8 @@ class AdaptiveIntegrator:
                     max(0.2, 0.9 * err ** (-1.0 / self.ORDER))
                 self.h = h * min(fac, 0.9)
                 self.rejected_last = True
-                if self.h < max(1e-12, 64.0 * EPS * abs(self.t)):
-                    why = ("the Newton iteration does not converge" if status == "newton"
-                           else f"the error test cannot be met (error norm {err:g})")
-                    raise NumericalInstabilityError(
-                        f"the adaptive step size fell to {self.h:g} s at t = {self.t:.6g} s: {why}; "
-                        f"check the gains, or loosen time.rtol / time.atol",
-                        time=self.t, step=-1, component="step_size", value=self.h)
+                self._check_step_size("the Newton iteration does not converge" if status == "newton"
+                                      else f"the error test cannot be met (error norm {err:g})")
                 continue
             assert y_new is not None and k3 is not None
             self.accepted += 1
@@ -388,10 +415,6 @@ class AdaptiveIntegrator:
         h00, h10 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2
         h01, h11 = s * s * (3 - 2 * s), s * s * (s - 1)
         return h00 * y0 + h10 * h * f0 + h01 * y1 + h11 * h * f1
-
-    def step(self, y: np.ndarray, time: float, step: int) -> None:
-        """One grid interval [time, time + dt] by as many accepted steps as the error control needs."""
-        self.advance(y, time, time + self.dt)
 
 
 # =====================================================================================================

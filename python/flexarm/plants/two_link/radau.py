@@ -3,18 +3,15 @@ fixed-step and TR-BDF2 integrators of integrators.py; the core's is cpp/src/inte
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, List, Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
-from ...errors import NumericalInstabilityError
-
-from .integrators import finite_difference_jacobian
+from .integrators import ErrorControlled, finite_difference_jacobian
 from .model import EPS, Model
-from .plant import rhs
 
 
-class RadauIntegrator:
+class RadauIntegrator(ErrorControlled):
     """Radau IIA of order 5 with error control (docs/model.md §6), as the core's RadauIntegrator
     (cpp/src/integrators/radau.cpp), which follows Hairer & Wanner's RADAU5.
 
@@ -53,17 +50,7 @@ class RadauIntegrator:
 
     def __init__(self, model: Model, dt: float, rtol: float, atol: float, max_step: float,
                  rtol_of: Optional[np.ndarray] = None, atol_of: Optional[np.ndarray] = None) -> None:
-        self.model = model
-        self.dt = dt
-        self.rtol, self.atol = float(rtol), float(atol)
-        # per component (time.rtol_blocks, time.atol_blocks), or the scalars; Newton's kappa: the scalar rtol
-        self.rtol_v: Any = self.rtol if rtol_of is None else np.asarray(rtol_of, dtype=float)
-        self.atol_v: Any = self.atol if atol_of is None else np.asarray(atol_of, dtype=float)
-        self.max_step = float(max_step) if max_step > 0 else math.inf
-        self.kappa = max(10.0 * EPS / self.rtol, min(0.03, math.sqrt(self.rtol)))
-        self.h = float(dt)
-        self.t = 0.0
-        self.t_prev = 0.0
+        super().__init__(model, dt, rtol, atol, max_step, rtol_of, atol_of)
         self.first = True
         self.reject = False
         self.faccon = 1.0
@@ -76,21 +63,6 @@ class RadauIntegrator:
         self._M2: Optional[np.ndarray] = None     # (I - h/mu J)^-1
         self._h_factored: Optional[float] = None
         self._cont: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = None
-        self.step_ends: List[float] = []
-        self.step_sizes: List[float] = []
-        self.newton_iterations = 0
-        self.jacobian_updates = 0
-        self.factorizations = 0
-        self.max_newton_iterations = 0
-        self.retries = 0
-        self.accepted = 0
-        self.rejected = 0
-
-    def invalidate(self) -> None:
-        """Nothing cached: every advance evaluates F at its start."""
-
-    def _F(self, y: np.ndarray, t: float) -> np.ndarray:
-        return rhs(self.model, y, t)
 
     def _factor(self, h: float) -> None:
         assert self._J is not None
@@ -123,14 +95,7 @@ class RadauIntegrator:
                 self.jacobian_updates += 1
                 self.need_jac, self.fresh_j = False, True
                 self._h_factored = None
-            remaining = t_end - self.t
-            h = min(self.h, self.max_step)
-            last = False
-            if h >= remaining * (1.0 - 1e-12):
-                h, last = remaining, True
-            elif h > 0.5 * remaining:
-                h = 0.5 * remaining
-            shortened = h < min(self.h, self.max_step)
+            h, last, shortened = self._next_step(t_end)
             if self._h_factored != h:
                 self._factor(h)
             assert self._M1 is not None and self._M2 is not None
@@ -254,13 +219,6 @@ class RadauIntegrator:
                 return False
         return True
 
-    def _check_step_size(self, why: str) -> None:
-        if self.h < max(1e-12, 64.0 * EPS * abs(self.t)):
-            raise NumericalInstabilityError(
-                f"the adaptive step size fell to {self.h:g} s at t = {self.t:.6g} s: {why}; "
-                f"check the gains, or loosen time.rtol / time.atol",
-                time=self.t, step=-1, component="step_size", value=self.h)
-
     def interpolate(self, tq: float) -> np.ndarray:
         """The dense output at tq in the last accepted step (its collocation polynomial)."""
         assert self._cont is not None
@@ -269,7 +227,3 @@ class RadauIntegrator:
         s = (tq - self.t) / h if h > 0 else 0.0
         c1m1, c2m1 = self.C[0] - 1.0, self.C[1] - 1.0
         return y1 + s * (k1 + (s - c2m1) * (k2 + (s - c1m1) * k3))
-
-    def step(self, y: np.ndarray, time: float, step: int) -> None:
-        """One grid interval [time, time + dt] by as many accepted steps as the error control needs."""
-        self.advance(y, time, time + self.dt)

@@ -82,6 +82,9 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
   if constexpr (!std::is_same_v<Scalar, double>) {
     sinv_re_.assign(static_cast<size_t>(k_) * k_, 0.0);
     sinv_im_.assign(static_cast<size_t>(k_) * k_, 0.0);
+    dinv_re_.assign(k_, 0.0);
+    dinv_im_.assign(k_, 0.0);
+    perm_.assign(k_, 0);
     z_re_.assign(static_cast<size_t>(m_) * k_, 0.0);
     z_im_.assign(static_cast<size_t>(m_) * k_, 0.0);
     split_.assign(2 * static_cast<size_t>(k_) + 2 * static_cast<size_t>(m_), 0.0);
@@ -156,21 +159,33 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
     S_.compute(Smat_);
     const auto diag = S_.matrixLU().diagonal().cwiseAbs();
     if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
-    // S^-1 in place (P, then the two triangular factors): the border solve becomes a product
-    Sinv_.setZero();
     const auto& perm = S_.permutationP().indices();
-    for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = Scalar(1);  // P (without Eigen's in-place permutation mask)
-    S_.matrixLU().template triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
-    S_.matrixLU().template triangularView<Eigen::Upper>().solveInPlace(Sinv_);
+    if constexpr (std::is_same_v<Scalar, double>) {
+      // S^-1 in place (P, then the two triangular factors): the border solve becomes a product
+      Sinv_.setZero();
+      for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = Scalar(1);  // P (without Eigen's in-place permutation mask)
+      S_.matrixLU().template triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
+      S_.matrixLU().template triangularView<Eigen::Upper>().solveInPlace(Sinv_);
+    } else {
+      // complex: S's LU factors kept in split form (real and imaginary parts apart) for the two
+      // substitutions of each solve; forming S^-1 would cost k^3 per factorisation, as much as some
+      // twenty solves, and this scheme refactorises often
+      const auto& lu = S_.matrixLU();
+      for (int j = 0; j < k_; ++j) {
+        for (int i = 0; i < k_; ++i) {
+          sinv_re_[static_cast<size_t>(j) * k_ + i] = lu(i, j).real();
+          sinv_im_[static_cast<size_t>(j) * k_ + i] = lu(i, j).imag();
+        }
+        const Scalar inv = Scalar(1) / lu(j, j);
+        dinv_re_[j] = inv.real();
+        dinv_im_[j] = inv.imag();
+        perm_[j] = perm[j];
+      }
+    }
   }
   if constexpr (!std::is_same_v<Scalar, double>) {
-    // the complex border's products in split form (real and imaginary parts apart): plain real loops
-    // over contiguous columns, which vectorise; interleaved complex products do not
-    for (int j = 0; j < k_; ++j)
-      for (int i = 0; i < k_; ++i) {
-        sinv_re_[static_cast<size_t>(j) * k_ + i] = Sinv_(i, j).real();
-        sinv_im_[static_cast<size_t>(j) * k_ + i] = Sinv_(i, j).imag();
-      }
+    // the complex border's products in split form: plain real loops over contiguous columns, which
+    // vectorise; interleaved complex products do not
     for (int q = 0; q < kz_; ++q)
       for (int i = 0; i < m_; ++i) {
         z_re_[static_cast<size_t>(q) * m_ + i] = Z_(i, q).real();
@@ -303,14 +318,29 @@ void BorderedBandedLUT<Scalar>::solve(const Scalar* b, Scalar* x) const {
       double* xi = xr + k_;
       double* tr = xi + k_;
       double* ti = tr + m_;
-      for (int i = 0; i < k_; ++i) xr[i] = xi[i] = 0.0;
-      for (int j = 0; j < k_; ++j) {
-        const double rr = r2_[j].real(), ri = r2_[j].imag();
+      for (int i = 0; i < k_; ++i) {  // P r2
+        xr[perm_[i]] = r2_[i].real();
+        xi[perm_[i]] = r2_[i].imag();
+      }
+      for (int j = 0; j < k_; ++j) {  // L (unit lower), by columns
+        const double vr = xr[j], vi = xi[j];
         const double* cr = sinv_re_.data() + static_cast<size_t>(j) * k_;
         const double* ci = sinv_im_.data() + static_cast<size_t>(j) * k_;
-        for (int i = 0; i < k_; ++i) {
-          xr[i] += cr[i] * rr - ci[i] * ri;
-          xi[i] += cr[i] * ri + ci[i] * rr;
+        for (int i = j + 1; i < k_; ++i) {
+          xr[i] -= cr[i] * vr - ci[i] * vi;
+          xi[i] -= cr[i] * vi + ci[i] * vr;
+        }
+      }
+      for (int j = k_ - 1; j >= 0; --j) {  // U, by columns
+        const double ar = xr[j], ai = xi[j];
+        const double vr = ar * dinv_re_[j] - ai * dinv_im_[j], vi = ar * dinv_im_[j] + ai * dinv_re_[j];
+        xr[j] = vr;
+        xi[j] = vi;
+        const double* cr = sinv_re_.data() + static_cast<size_t>(j) * k_;
+        const double* ci = sinv_im_.data() + static_cast<size_t>(j) * k_;
+        for (int i = 0; i < j; ++i) {
+          xr[i] -= cr[i] * vr - ci[i] * vi;
+          xi[i] -= cr[i] * vi + ci[i] * vr;
         }
       }
       for (int i = 0; i < k_; ++i) x2_[i] = Scalar(xr[i], xi[i]);

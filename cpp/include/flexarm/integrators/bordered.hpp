@@ -62,12 +62,14 @@ class BorderedBandedLUT {
   std::vector<int> zcols_;
   int kz_ = 0;
   Eigen::PartialPivLU<Matrix> S_;           // Schur complement S = D - R Z
-  Matrix Smat_, Sinv_;                      // S and S^-1
+  Matrix Smat_, Sinv_;                      // S and S^-1 (real only)
   struct Entry { int row, col; Scalar value; };
   std::vector<Entry> r_entries_;            // nonzeros of R
   mutable Vector work_, r2_, x2_, xz_;
-  // complex only: S^-1 and Z with their real and imaginary parts apart, and scratch for the solve
-  std::vector<double> sinv_re_, sinv_im_, z_re_, z_im_;
+  // complex only: S's LU factors (L unit lower and U, in one k x k array), 1/diag(U), P, and Z, with
+  // their real and imaginary parts apart, and scratch for the solve
+  std::vector<double> sinv_re_, sinv_im_, dinv_re_, dinv_im_, z_re_, z_im_;
+  std::vector<int> perm_;
   mutable std::vector<double> split_;  // work_: band unknowns with bw zeros on each side
 };
 

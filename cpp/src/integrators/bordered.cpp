@@ -288,6 +288,30 @@ void band_lu_solve<double, 5>(const double* lower, const char* lower_empty, cons
   }
 }
 
+// The complex system's width 5 likewise: the five newest values in registers (Radau's complex solve).
+template <>
+void band_lu_solve<std::complex<double>, 5>(const std::complex<double>* lower, const char* lower_empty,
+                                            const std::complex<double>* upper, std::complex<double>* x, int m, int) {
+  using C = std::complex<double>;
+  C p1(0), p2(0), p3(0), p4(0), p5(0);
+  for (int i = 0; i < m; ++i) {
+    C s = x[i];
+    if (!lower_empty[i]) {
+      const C* l = lower + static_cast<size_t>(i) * 5;
+      s = ((s - ((l[0] * p5 + l[1] * p4) + l[2] * p3)) - l[3] * p2) - l[4] * p1;
+      x[i] = s;
+    }
+    p5 = p4; p4 = p3; p3 = p2; p2 = p1; p1 = s;
+  }
+  C n1(0), n2(0), n3(0), n4(0), n5(0);
+  for (int i = m - 1; i >= 0; --i) {
+    const C* u = upper + static_cast<size_t>(i) * 6;
+    const C s = ((x[i] * u[0] - ((u[5] * n5 + u[4] * n4) + u[3] * n3)) - u[2] * n2) - u[1] * n1;
+    x[i] = s;
+    n5 = n4; n4 = n3; n3 = n2; n2 = n1; n1 = s;
+  }
+}
+
 }  // namespace
 
 template <typename Scalar>

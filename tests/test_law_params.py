@@ -53,7 +53,7 @@ def test_the_table_in_python_toml_and_the_core():
 
 
 @pytest.mark.parametrize("changes,match", [
-    ({"controller.params.1x": 2.0}, "controller.params = '1x' is not a valid parameter name"),
+    ({"controller.params.1x": 2.0}, "controller.params = '1x' has a key that is not a valid name"),
     ({"controller.params.g": "a"}, "controller.params.g = 'a' has the wrong type"),
     ({"controller.params.g": float("nan")}, "controller.params.g"),
     ({"controller.params": [1.0]}, "controller.params = \\[1.0\\] has the wrong type"),

@@ -221,17 +221,36 @@ def test_tolerances_by_state_block(scheme):
     assert abs(core.diagnostics["accepted_steps"] - twin.diagnostics["accepted_steps"]) <= 0.05 * core.diagnostics["accepted_steps"]
 
 
-@pytest.mark.parametrize("table, words", [
-    ({"time.atol_blocks": {"vv": 1e-3}}, "time.atol_blocks.vv is not a state block of this plant: expected one of "
-                                          "theta, u1, u2, q, rates, dtheta, v1, v2, I, W"),
-    ({"time.rtol_blocks": {"theta": 2.0}}, "time.rtol_blocks.theta = 2.0 is out of range: expected 1e-12 <= theta <= 1"),
-    ({"time.atol_blocks": {"v1": 0.0}}, "time.atol_blocks.v1 = 0.0 is out of range: expected 0 < v1 <= 1000"),
-    ({"time.atol_blocks": {"v1": "a"}}, "time.atol_blocks.v1"),
+@pytest.mark.parametrize("base, table, words", [
+    ("two_link", {"time.atol_blocks": {"vv": 1e-3}},
+     "time.atol_blocks.vv = 0.001 names no state block of this two_link configuration: expected a block of "
+     "Simulator.layout: theta, u1, u2, q, rates, dtheta, v1, v2, I, W"),
+    ("two_link", {"time.atol_blocks": {"psi": 1e-3}}, "time.atol_blocks.psi = 0.001 names no state block"),  # free tips
+    ("single_link", {"time.atol_blocks": {"v1": 1e-3}},
+     "expected a block of Simulator.layout: theta, w, q, rates, dtheta, v, W"),
+    ("two_link", {"time.rtol_blocks": {"theta": 0.5}}, "time.rtol_blocks.theta = 0.5 is out of range: expected "
+                                                      "1e-12 <= theta <= 0.1"),
+    ("two_link", {"time.atol_blocks": {"v1": 0.0}}, "time.atol_blocks.v1 = 0.0 is out of range: expected "
+                                                   "1e-14 <= v1 <= 1"),
+    ("two_link", {"time.atol_blocks": {"v1": "a"}}, "time.atol_blocks.v1 = 'a' has the wrong type (str): expected a "
+                                                   "number, 1e-14 <= v1 <= 1"),
+    ("two_link", {"time.atol_blocks.v1.x": 1e-3}, "time.atol_blocks = 'v1.x' has a key that is not a valid name"),
+    ("two_link", {"time.atol": 1e-300}, "time.atol = 1e-300 is out of range: expected 1e-14 <= atol <= 1"),
 ])
-def test_bad_block_tolerances_are_refused_naming_the_field(table, words):
-    with pytest.raises(ValueError) as info:
-        flexarm.Simulator(paper_config().replace(**{"time.integrator": "radau", **table}))
+def test_bad_block_tolerances_are_refused_naming_the_field(base, table, words):
+    """At configuration time (Config.replace, load, sweeps), as every other field."""
+    from flexarm.config import ConfigError
+    cfg = paper_config() if base == "two_link" else flexarm.Config().replace(**{"plant.kind": "single_link"})
+    with pytest.raises(ConfigError) as info:
+        cfg.replace(**{"time.integrator": "radau", **table})
     assert words in str(info.value)
+
+
+def test_the_rotary_tips_blocks_may_be_named():
+    cfg = paper_config().replace(**{"plant.tip_moment": "rotary", "time.integrator": "radau", "time.duration": 0.05,
+                                    "time.atol_blocks": {"psi": 1e-5, "dpsi": 1e-4}})
+    core, twin = flexarm.Simulator(cfg).run(), reference.Simulator(cfg).run()
+    assert np.abs(core.theta - twin.theta).max() < 1e-9
 
 
 def test_block_tolerances_under_a_fixed_step_are_reported_as_ignored():

@@ -498,7 +498,7 @@ class ParamTable(Constraint):
         out: Dict[str, float] = {}
         for key, v in value.items():
             if not isinstance(key, str) or not _NAME.match(key):
-                raise ConfigError(_message(f"{path}", key, "is not a valid parameter name",
+                raise ConfigError(_message(f"{path}", key, "has a key that is not a valid name",
                                            "a name of letters, digits and _, not starting with a digit", doc), path)
             out[key] = _FINITE.validate(f"{path}.{key}", key, v, doc)
         return Params(out)
@@ -524,6 +524,12 @@ class BlockTable(ParamTable):
                 "propertyNames": {"pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}}
 
     def validate(self, path: str, name: str, value: Any, doc: str) -> Params:
+        if isinstance(value, Mapping):
+            for key, v in value.items():
+                if isinstance(key, str) and _NAME.match(key) and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                    raise ConfigError(_message(f"{path}.{key}", v, f"has the wrong type ({type(v).__name__})",
+                                               f"a number, {_fmt(self.lo)} <{'' if self.lo_strict else '='} {key} <= "
+                                               f"{_fmt(self.hi)}", doc), f"{path}.{key}")
         table = super().validate(path, name, value, doc)
         for key, v in table.items():
             if not ((v > self.lo if self.lo_strict else v >= self.lo) and v <= self.hi):

@@ -137,17 +137,18 @@ class TimeConfig(_Section):
                                  _POSITIVE)
     rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive, radau)", Real(lo=1e-12, hi=0.1,
                                                                                        lo_strict=False))
-    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive, radau)",
-                         Real(lo=0.0, hi=1.0))
+    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive, radau); at least "
+                         "1e-14: the components at rest (zero) are held to it, below it to less than round-off",
+                         Real(lo=1e-14, hi=1.0, lo_strict=False))
     max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive, radau; inf: none)",
                              Real(lo=0.0, allow_inf=True))
     rtol_blocks: Params = _param(Params(), "–", "rtol_b",
                                  "rtol of named state blocks (adaptive, radau), e.g. {v1 = 1e-3}: a block "
                                  "named here uses its own, the rest time.rtol (a block inside another named "
-                                 "one, theta inside q, takes its own)", BlockTable(lo=1e-12, hi=1.0, lo_strict=False))
+                                 "one, theta inside q, takes its own)", BlockTable(lo=1e-12, hi=0.1, lo_strict=False))
     atol_blocks: Params = _param(Params(), "state units", "atol_b",
                                  "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
-                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=0.0, hi=1e3))
+                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
 
     def _check(self) -> None:
         """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at

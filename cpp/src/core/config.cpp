@@ -161,12 +161,12 @@ void Config::validate() const {
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
   if (!(time.rtol >= 1e-12 && time.rtol <= 0.1)) fail("time.rtol", "1e-12 <= rtol <= 0.1", fmt(time.rtol));
-  if (!(time.atol > 0 && time.atol <= 1.0)) fail("time.atol", "0 < atol <= 1", fmt(time.atol));
+  if (!(time.atol >= 1e-14 && time.atol <= 1.0)) fail("time.atol", "1e-14 <= atol <= 1", fmt(time.atol));
   if (!(time.max_step > 0)) fail("time.max_step", "a positive step (s), or inf for none", fmt(time.max_step));
   for (const auto& [name, value] : time.rtol_blocks)
-    if (!(value >= 1e-12 && value <= 1.0)) fail("time.rtol_blocks." + name, "1e-12 <= " + name + " <= 1", fmt(value));
+    if (!(value >= 1e-12 && value <= 0.1)) fail("time.rtol_blocks." + name, "1e-12 <= " + name + " <= 0.1", fmt(value));
   for (const auto& [name, value] : time.atol_blocks)
-    if (!(value > 0 && value <= 1e3)) fail("time.atol_blocks." + name, "0 < " + name + " <= 1000", fmt(value));
+    if (!(value >= 1e-14 && value <= 1.0)) fail("time.atol_blocks." + name, "1e-14 <= " + name + " <= 1", fmt(value));
   if (time.error_controlled() && !(time.duration / time.max_step <= kMaxSteps))
     fail("time.max_step", ">= duration / " + fmt(kMaxSteps) + " = " + fmt(time.duration / kMaxSteps) +
          " s (at most " + fmt(kMaxSteps) + " steps per run)", fmt(time.max_step));

@@ -210,12 +210,19 @@ def format_summary(s: Dict[str, Any]) -> str:
     if s.get("stability_limit") is not None:
         lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
     if "wall_time" in s:
-        steps = (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
-                 f"{s.get('steps')} intervals of dt" if s.get("integrator") in ("adaptive", "radau") and "accepted_steps" in s
-                 else f"{s.get('steps')} steps")
+        steps = _steps(s)
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
                      f"{steps} in {_f(s['wall_time'], 's', 3)}")
     return "\n".join(lines)
+
+
+def _steps(s: Dict[str, Any]) -> str:
+    """The steps of a run: its own and rejected ones over the intervals of dt for an error-controlled
+    scheme, the intervals of dt for a fixed step."""
+    if s.get("integrator") in ("adaptive", "radau") and "accepted_steps" in s:
+        return (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
+                f"{s.get('steps')} intervals of dt")
+    return f"{s.get('steps', '?')} steps"
 
 
 def _format_single_link(s: Dict[str, Any]) -> str:
@@ -236,6 +243,5 @@ def _format_single_link(s: Dict[str, Any]) -> str:
     if s.get("stability_limit") is not None:
         lines.append(f"explicit step limit    {_f(s['stability_limit'], 's')}")
     if "wall_time" in s:
-        lines.append(f"wall time              {_f(s['wall_time'], 's')} ({s.get('integrator', '?')}, "
-                     f"{s.get('steps', '?')} steps)")
+        lines.append(f"wall time              {_f(s['wall_time'], 's')} ({s.get('integrator', '?')}, {_steps(s)})")
     return "\n".join(lines)

@@ -207,7 +207,9 @@ def _cmd_check(args) -> int:
         if warning:
             print(f"warning: {warning}")
     elif cfg.time.integrator in ERROR_CONTROLLED:
-        print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g} "
+        blocks = "".join(f", time.{f} = {{{', '.join(f'{k} = {v:g}' for k, v in getattr(cfg.time, f).items())}}}"
+                         for f in ("rtol_blocks", "atol_blocks") if getattr(cfg.time, f))
+        print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g}{blocks} "
               f"({cfg.time.integrator}: error-controlled steps)")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1

@@ -38,6 +38,9 @@ class Plant:
     fields: Tuple[Tuple[str, str], ...]
     #: the target angles of its joints (the state block "theta"), of a configuration
     targets: Callable[[Any], Tuple[float, ...]]
+    #: the names of the state's blocks a configuration has (``Simulator.layout``; the core's
+    #: Plant::blocks()), which time.rtol_blocks and time.atol_blocks may name
+    state_blocks: Callable[[Any], Tuple[str, ...]]
 
     @property
     def twin(self) -> ModuleType:

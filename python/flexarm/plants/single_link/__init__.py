@@ -43,6 +43,8 @@ PLANT = Plant(
     cell_names=("N",),
     fields=(("w", "x"),),
     targets=lambda cfg: (cfg.target.theta_d,),
+    state_blocks=lambda cfg: ("theta", "w") + (("psi", "dpsi") if cfg.plant.Jt > 0 else ())
+    + ("q", "rates", "dtheta", "v", "W"),
 )
 
 __all__ = ["PLANT", "SingleLinkPlantConfig", "SingleLinkTargetConfig", "SingleLinkControllerConfig",

@@ -47,6 +47,8 @@ PLANT = Plant(
     cell_names=("N1", "N2"),
     fields=(("u1", "x1"), ("u2", "x2")),
     targets=lambda cfg: (cfg.target.theta1d, cfg.target.theta2d),
+    state_blocks=lambda cfg: ("theta", "u1", "u2") + (("psi", "dpsi") if cfg.plant.tip_moment == "rotary" else ())
+    + ("q", "rates", "dtheta", "v1", "v2", "I", "W"),
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

@@ -158,10 +158,11 @@ class Simulator:
             return None
         out = np.full(self._model.n_state, rest)
         size_set = np.full(self._model.n_state, np.iinfo(np.int64).max)
+        known = [b for b in self._layout if self._layout[b].stop > self._layout[b].start or b == "W"]
         for name, value in sorted(table.items()):
-            if name not in self._layout:
+            if name not in known:
                 raise ValueError(f"{field}.{name} is not a state block of this plant: expected one of "
-                                 f"{', '.join(self._layout)} (Simulator.layout)")
+                                 f"{', '.join(known)} (Simulator.layout)")
             sl = self._layout[name]
             idx = np.arange(sl.start, sl.stop)
             take = idx[(sl.stop - sl.start) <= size_set[idx]]

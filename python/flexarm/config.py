@@ -201,13 +201,13 @@ class Config:
                     "payload change time"), "plant.mt_schedule")
         self.disturbance.check_time_step(self.time.dt)
         blocks = plant.state_blocks(self)
-        for field in ("rtol_blocks", "atol_blocks"):
-            for name, value in getattr(self.time, field).items():
+        for table in ("rtol_blocks", "atol_blocks"):
+            for name, value in getattr(self.time, table).items():
                 if name not in blocks:
                     raise ConfigError(_message(
-                        f"time.{field}.{name}", value, f"names no state block of this {self.kind} configuration",
+                        f"time.{table}.{name}", value, f"names no state block of this {self.kind} configuration",
                         "a block of Simulator.layout: " + ", ".join(blocks),
-                        "tolerance of a named state block"), f"time.{field}.{name}")
+                        "tolerance of a named state block"), f"time.{table}.{name}")
         if self.controller.kind == "linear":
             self._check_linear()
         dx = self.grid.dx

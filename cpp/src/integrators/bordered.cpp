@@ -232,7 +232,7 @@ void BorderedBandedLUT<Scalar>::band_solve_columns(Scalar* X, int ncols) const {
 namespace {
 
 // L y = b (unit lower), then U x = y, on x[0..m) with zeros at x[-w..0); W = 0 reads the width at run
-// time, W = 5 (the beam's interleaved stencil, the common case) is specialised below.
+// time; the width 5 (the beam's interleaved stencil, the common case) has its own version below.
 //
 // Substitution is a chain: row i needs x[i-1] (x[i+1] going back). The time per row is the latency of
 // that chain, not the count of multiply-adds, so each row sums its older terms first, as a tree, and
@@ -267,46 +267,23 @@ void band_lu_solve(const S* lower, const char* lower_empty, const S* upper, S* x
 
 // The common width 5 (the interleaved beam stencil), with the five newest values kept in registers:
 // reading back a value just stored would add a store-to-load forwarding delay to every row's chain.
-template <>
-void band_lu_solve<double, 5>(const double* lower, const char* lower_empty, const double* upper, double* x, int m, int) {
-  double p1 = 0.0, p2 = 0.0, p3 = 0.0, p4 = 0.0, p5 = 0.0;  // x[i-1] ... x[i-5] (zeros before the start)
+// (Real and complex alike: the trapezoidal rule's and Radau's systems.)
+template <typename S>
+void band_lu_solve_5(const S* lower, const char* lower_empty, const S* upper, S* x, int m) {
+  S p1(0), p2(0), p3(0), p4(0), p5(0);  // x[i-1] ... x[i-5] (zeros before the start)
   for (int i = 0; i < m; ++i) {
-    double s = x[i];
+    S s = x[i];
     if (!lower_empty[i]) {
-      const double* l = lower + static_cast<size_t>(i) * 5;
+      const S* l = lower + static_cast<size_t>(i) * 5;
       s = ((s - ((l[0] * p5 + l[1] * p4) + l[2] * p3)) - l[3] * p2) - l[4] * p1;
       x[i] = s;
     }
     p5 = p4; p4 = p3; p3 = p2; p2 = p1; p1 = s;
   }
-  double n1 = 0.0, n2 = 0.0, n3 = 0.0, n4 = 0.0, n5 = 0.0;  // x[i+1] ... x[i+5] (zeros past the end)
+  S n1(0), n2(0), n3(0), n4(0), n5(0);  // x[i+1] ... x[i+5] (zeros past the end)
   for (int i = m - 1; i >= 0; --i) {
-    const double* u = upper + static_cast<size_t>(i) * 6;
-    const double s = ((x[i] * u[0] - ((u[5] * n5 + u[4] * n4) + u[3] * n3)) - u[2] * n2) - u[1] * n1;
-    x[i] = s;
-    n5 = n4; n4 = n3; n3 = n2; n2 = n1; n1 = s;
-  }
-}
-
-// The complex system's width 5 likewise: the five newest values in registers (Radau's complex solve).
-template <>
-void band_lu_solve<std::complex<double>, 5>(const std::complex<double>* lower, const char* lower_empty,
-                                            const std::complex<double>* upper, std::complex<double>* x, int m, int) {
-  using C = std::complex<double>;
-  C p1(0), p2(0), p3(0), p4(0), p5(0);
-  for (int i = 0; i < m; ++i) {
-    C s = x[i];
-    if (!lower_empty[i]) {
-      const C* l = lower + static_cast<size_t>(i) * 5;
-      s = ((s - ((l[0] * p5 + l[1] * p4) + l[2] * p3)) - l[3] * p2) - l[4] * p1;
-      x[i] = s;
-    }
-    p5 = p4; p4 = p3; p3 = p2; p2 = p1; p1 = s;
-  }
-  C n1(0), n2(0), n3(0), n4(0), n5(0);
-  for (int i = m - 1; i >= 0; --i) {
-    const C* u = upper + static_cast<size_t>(i) * 6;
-    const C s = ((x[i] * u[0] - ((u[5] * n5 + u[4] * n4) + u[3] * n3)) - u[2] * n2) - u[1] * n1;
+    const S* u = upper + static_cast<size_t>(i) * 6;
+    const S s = ((x[i] * u[0] - ((u[5] * n5 + u[4] * n4) + u[3] * n3)) - u[2] * n2) - u[1] * n1;
     x[i] = s;
     n5 = n4; n4 = n3; n3 = n2; n2 = n1; n1 = s;
   }
@@ -319,7 +296,7 @@ void BorderedBandedLUT<Scalar>::band_solve() const {
   // work_ holds the right-hand side at [bw, bw + m), zeros around it
   Scalar* x = work_.data() + bw_;
   switch (bw_) {
-    case 5: band_lu_solve<Scalar, 5>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
+    case 5: band_lu_solve_5<Scalar>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_); break;
     default: band_lu_solve<Scalar, 0>(lower_.data(), lower_empty_.data(), upper_.data(), x, m_, bw_); break;
   }
 }

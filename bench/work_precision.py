@@ -122,13 +122,10 @@ def peer_runs(ref: np.ndarray, quick: bool, log) -> Dict[str, List[Dict[str, Any
     sim = flexarm.Simulator(base())
     y0 = np.array(sim.state, dtype=float)
     t_eval = np.arange(len(ref)) * RECORD_EVERY
-    n_theta = 2
-    N1 = sim.layout["u1"].stop - sim.layout["u1"].start
     tip_index = [sim.layout["u1"].stop - 1, sim.layout["u2"].stop - 1]
-    del N1
 
     def out_of(Y: np.ndarray) -> np.ndarray:        # Y: (n, records)
-        return np.concatenate([Y[:n_theta].T, Y[tip_index].T], 1)
+        return np.concatenate([Y[:2].T, Y[tip_index].T], 1)
 
     rhs = sim.rhs
     curves: Dict[str, List[Dict[str, Any]]] = {}

@@ -234,6 +234,8 @@ def test_tolerances_by_state_block(scheme):
                                                    "1e-14 <= v1 <= 1"),
     ("two_link", {"time.atol_blocks": {"v1": "a"}}, "time.atol_blocks.v1 = 'a' has the wrong type (str): expected a "
                                                    "number, 1e-14 <= v1 <= 1"),
+    ("two_link", {"time.atol_blocks": {"v1": float("nan")}}, "time.atol_blocks.v1 = nan is not finite: expected a "
+                                                            "number, 1e-14 <= v1 <= 1"),
     ("two_link", {"time.atol_blocks.v1.x": 1e-3}, "time.atol_blocks = 'v1.x' has a key that is not a valid name"),
     ("two_link", {"time.atol": 1e-300}, "time.atol = 1e-300 is out of range: expected 1e-14 <= atol <= 1"),
 ])

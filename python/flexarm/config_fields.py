@@ -526,8 +526,12 @@ class BlockTable(ParamTable):
     def validate(self, path: str, name: str, value: Any, doc: str) -> Params:
         if isinstance(value, Mapping):
             for key, v in value.items():
-                if isinstance(key, str) and _NAME.match(key) and (isinstance(v, bool) or not isinstance(v, (int, float))):
-                    raise ConfigError(_message(f"{path}.{key}", v, f"has the wrong type ({type(v).__name__})",
+                if not (isinstance(key, str) and _NAME.match(key)):
+                    continue  # (the name's own message, below)
+                wrong = isinstance(v, bool) or not isinstance(v, (int, float))
+                if wrong or not math.isfinite(v):
+                    raise ConfigError(_message(f"{path}.{key}", v, f"has the wrong type ({type(v).__name__})"
+                                               if wrong else "is not finite",
                                                f"a number, {_fmt(self.lo)} <{'' if self.lo_strict else '='} {key} <= "
                                                f"{_fmt(self.hi)}", doc), f"{path}.{key}")
         table = super().validate(path, name, value, doc)

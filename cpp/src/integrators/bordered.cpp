@@ -80,8 +80,8 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
   zcols_.assign(k_, 0);
   kz_ = 0;
   if constexpr (!std::is_same_v<Scalar, double>) {
-    sinv_re_.assign(static_cast<size_t>(k_) * k_, 0.0);
-    sinv_im_.assign(static_cast<size_t>(k_) * k_, 0.0);
+    lu_re_.assign(static_cast<size_t>(k_) * k_, 0.0);
+    lu_im_.assign(static_cast<size_t>(k_) * k_, 0.0);
     dinv_re_.assign(k_, 0.0);
     dinv_im_.assign(k_, 0.0);
     perm_.assign(k_, 0);
@@ -142,11 +142,12 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
   int kz = 0;
   for (int j = 0; j < k_; ++j) {
     if (C_.col(j).isZero(0.0)) continue;
-    Z_.col(kz) = C_.col(j);
+    work_.segment(bw_, m_) = C_.col(j);
+    band_solve();
+    Z_.col(kz) = work_.segment(bw_, m_);
     zcols_[kz++] = j;
   }
   kz_ = kz;
-  band_solve_columns(Z_.data(), kz_);  // all columns in one sweep: their substitution chains interleave
   // R is sparse (the border rows read few band unknowns): keep its nonzeros only
   r_entries_.clear();
   for (int i = 0; i < k_; ++i)
@@ -173,8 +174,8 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
       const auto& lu = S_.matrixLU();
       for (int j = 0; j < k_; ++j) {
         for (int i = 0; i < k_; ++i) {
-          sinv_re_[static_cast<size_t>(j) * k_ + i] = lu(i, j).real();
-          sinv_im_[static_cast<size_t>(j) * k_ + i] = lu(i, j).imag();
+          lu_re_[static_cast<size_t>(j) * k_ + i] = lu(i, j).real();
+          lu_im_[static_cast<size_t>(j) * k_ + i] = lu(i, j).imag();
         }
         const Scalar inv = Scalar(1) / lu(j, j);
         dinv_re_[j] = inv.real();
@@ -193,40 +194,6 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
       }
   }
   return true;
-}
-
-template <typename Scalar>
-void BorderedBandedLUT<Scalar>::band_solve_columns(Scalar* X, int ncols) const {
-  // X: m x ncols, column-major; B^-1 X in place, row by row across the columns (the same operations
-  // per column as band_solve, in the same order)
-  const int w = bw_;
-  for (int i = 0; i < m_; ++i) {
-    if (lower_empty_[i]) continue;
-    const Scalar* l = lower_.data() + static_cast<size_t>(i) * w;
-    const int t0 = std::max(0, w - i);  // entries before the start are zero
-    for (int c = 0; c < ncols; ++c) {
-      Scalar* x = X + static_cast<size_t>(c) * m_;
-      Scalar far(0);
-      for (int t = t0; t + 2 < w; ++t) far += l[t] * x[i - w + t];
-      Scalar v = x[i] - far;
-      if (w >= 2 && i - 2 >= 0) v -= l[w - 2] * x[i - 2];
-      if (w >= 1 && i - 1 >= 0) v -= l[w - 1] * x[i - 1];
-      x[i] = v;
-    }
-  }
-  for (int i = m_ - 1; i >= 0; --i) {
-    const Scalar* u = upper_.data() + static_cast<size_t>(i) * (w + 1);
-    const int tmax = std::min(w, m_ - 1 - i);  // entries past the end are zero
-    for (int c = 0; c < ncols; ++c) {
-      Scalar* x = X + static_cast<size_t>(c) * m_;
-      Scalar far(0);
-      for (int t = tmax; t >= 3; --t) far += u[t] * x[i + t];
-      Scalar v = x[i] * u[0] - far;
-      if (tmax >= 2) v -= u[2] * x[i + 2];
-      if (tmax >= 1) v -= u[1] * x[i + 1];
-      x[i] = v;
-    }
-  }
 }
 
 namespace {
@@ -325,8 +292,8 @@ void BorderedBandedLUT<Scalar>::solve(const Scalar* b, Scalar* x) const {
       }
       for (int j = 0; j < k_; ++j) {  // L (unit lower), by columns
         const double vr = xr[j], vi = xi[j];
-        const double* cr = sinv_re_.data() + static_cast<size_t>(j) * k_;
-        const double* ci = sinv_im_.data() + static_cast<size_t>(j) * k_;
+        const double* cr = lu_re_.data() + static_cast<size_t>(j) * k_;
+        const double* ci = lu_im_.data() + static_cast<size_t>(j) * k_;
         for (int i = j + 1; i < k_; ++i) {
           xr[i] -= cr[i] * vr - ci[i] * vi;
           xi[i] -= cr[i] * vi + ci[i] * vr;
@@ -337,8 +304,8 @@ void BorderedBandedLUT<Scalar>::solve(const Scalar* b, Scalar* x) const {
         const double vr = ar * dinv_re_[j] - ai * dinv_im_[j], vi = ar * dinv_im_[j] + ai * dinv_re_[j];
         xr[j] = vr;
         xi[j] = vi;
-        const double* cr = sinv_re_.data() + static_cast<size_t>(j) * k_;
-        const double* ci = sinv_im_.data() + static_cast<size_t>(j) * k_;
+        const double* cr = lu_re_.data() + static_cast<size_t>(j) * k_;
+        const double* ci = lu_im_.data() + static_cast<size_t>(j) * k_;
         for (int i = 0; i < j; ++i) {
           xr[i] -= cr[i] * vr - ci[i] * vi;
           xi[i] -= cr[i] * vi + ci[i] * vr;

@@ -37,7 +37,7 @@ RadauIntegrator::RadauIntegrator(System& sys, const AdaptiveSettings& settings, 
     : ErrorControlledIntegrator(settings), matrix_(sys, solver) {
   kappa_ = std::max(10.0 * kEps / set_.rtol, std::min(0.03, std::sqrt(set_.rtol)));
   tolerances(sys.size());
-  for (auto* v : {&f0_, &iscal_, &z1_, &z2_, &z3_, &w1_, &w2_, &w3_, &f1_, &f2_, &f3_, &d1_, &scal_, &est_, &tmp_, &ytmp_,
+  for (auto* v : {&f0_, &iscal_, &z1_, &z2_, &z3_, &w1_, &w2_, &w3_, &f1_, &f2_, &f3_, &d1_, &est_, &tmp_, &ytmp_,
                   &cont0_, &cont1_, &cont2_, &cont3_})
     v->setZero(sys.size());
   bc_.setZero(sys.size());
@@ -96,8 +96,7 @@ RadauIntegrator::Attempt RadauIntegrator::attempt(System& sys, const Eigen::Vect
     w1_[i] = kTI11 * z1_[i] + kTI12 * z2_[i] + kTI13 * z3_[i];
     w2_[i] = kTI21 * z1_[i] + kTI22 * z2_[i] + kTI23 * z3_[i];
     w3_[i] = kTI31 * z1_[i] + kTI32 * z2_[i] + kTI33 * z3_[i];
-    scal_[i] = atol_[i] + rtol_[i] * std::abs(y[i]);
-    iscal_[i] = 1.0 / scal_[i];
+    iscal_[i] = 1.0 / (atol_[i] + rtol_[i] * std::abs(y[i]));  // the error weights
   }
   const double cr = h / kGamma;
   const std::complex<double> cc = h / std::complex<double>(kAlpha, -kBeta);

@@ -49,7 +49,6 @@ class BorderedBandedLUT {
   Scalar& band(int i, int j) { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
   Scalar band(int i, int j) const { return band_[static_cast<size_t>(i) * (2 * bw_ + 1) + (j - i + bw_)]; }
   void band_solve() const;  // in place on work_, B = LU from factorize
-  void band_solve_columns(Scalar* X, int ncols) const;  // in place on m x ncols (column-major)
 
   int n_ = 0, m_ = 0, k_ = 0, bw_ = 0;
   std::vector<int> band_idx_, border_idx_;  // position -> state index
@@ -68,7 +67,7 @@ class BorderedBandedLUT {
   mutable Vector work_, r2_, x2_, xz_;
   // complex only: S's LU factors (L unit lower and U, in one k x k array), 1/diag(U), P, and Z, with
   // their real and imaginary parts apart, and scratch for the solve
-  std::vector<double> sinv_re_, sinv_im_, dinv_re_, dinv_im_, z_re_, z_im_;
+  std::vector<double> lu_re_, lu_im_, dinv_re_, dinv_im_, z_re_, z_im_;  // (Sinv_, xz_: real only)
   std::vector<int> perm_;
   mutable std::vector<double> split_;  // work_: band unknowns with bw zeros on each side
 };

@@ -255,7 +255,7 @@ class RadauIntegrator final : public ErrorControlledIntegrator {
   double factored_h_ = -1.0;
   bool first_ = true, reject_ = false;
   bool need_j_ = true, fresh_j_ = false;
-  Eigen::VectorXd f0_, z1_, z2_, z3_, w1_, w2_, w3_, f1_, f2_, f3_, d1_, scal_, iscal_, est_, tmp_, ytmp_;
+  Eigen::VectorXd f0_, z1_, z2_, z3_, w1_, w2_, w3_, f1_, f2_, f3_, d1_, iscal_, est_, tmp_, ytmp_;
   Eigen::VectorXcd bc_, dc_;
   Eigen::VectorXd cont0_, cont1_, cont2_, cont3_;  // the collocation polynomial of the last step
 };

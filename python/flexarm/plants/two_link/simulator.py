@@ -144,25 +144,21 @@ class Simulator:
         elif tcfg.integrator in ("adaptive", "radau"):
             kind = AdaptiveIntegrator if tcfg.integrator == "adaptive" else RadauIntegrator
             self._integrator = kind(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
-                                    float(tcfg.max_step), self._block_tolerances("time.rtol_blocks", tcfg.rtol_blocks,
-                                                                                 float(tcfg.rtol)),
-                                    self._block_tolerances("time.atol_blocks", tcfg.atol_blocks, float(tcfg.atol)))
+                                    float(tcfg.max_step), self._block_tolerances(tcfg.rtol_blocks, float(tcfg.rtol)),
+                                    self._block_tolerances(tcfg.atol_blocks, float(tcfg.atol)))
             self._onsets = sorted(t for c in self._model.disturbance.values() for t in c.breaks())
         else:
             self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
 
-    def _block_tolerances(self, field: str, table: Any, rest: float) -> Optional[np.ndarray]:
+    def _block_tolerances(self, table: Any, rest: float) -> Optional[np.ndarray]:
         """A per-component tolerance from a table of state blocks (None for an empty table), as the core's
-        Simulator::block_tolerances: a block inside another named one takes its own."""
+        Simulator::block_tolerances: a block inside another named one takes its own. (The configuration
+        has checked the names against the plant's blocks.)"""
         if not table:
             return None
         out = np.full(self._model.n_state, rest)
         size_set = np.full(self._model.n_state, np.iinfo(np.int64).max)
-        known = [b for b in self._layout if self._layout[b].stop > self._layout[b].start or b == "W"]
         for name, value in sorted(table.items()):
-            if name not in known:
-                raise ValueError(f"{field}.{name} is not a state block of this plant: expected one of "
-                                 f"{', '.join(known)} (Simulator.layout)")
             sl = self._layout[name]
             idx = np.arange(sl.start, sl.stop)
             take = idx[(sl.stop - sl.start) <= size_set[idx]]

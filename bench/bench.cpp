@@ -153,12 +153,14 @@ int time_kernels(const std::string& which, const std::vector<double>& dxs, int r
   return 0;
 }
 
-// The core's explicit run (Simulator::run_into, every record field every 10 steps; and without
-// records) against the reference kernel (t, theta, tips every 10 steps), on the nominal case.
+// The core's explicit run (Simulator::run_into, every record field every 10 steps; the kernel's own
+// records, time.record = theta, tip; and without records) against the reference kernel (t, theta, tips
+// every 10 steps), on the nominal case.
 int time_reference_kernel(const std::vector<double>& dxs, double duration, int repeats, bool json) {
   if (!json)
-    std::printf("%7s %6s %10s %8s %12s %12s %12s %10s %10s %12s %12s\n", "dx", "nodes", "dt", "steps", "core ms",
-                "core-norec ms", "kernel ms", "ratio", "ns/step", "kernel ns", "max diff");
+    std::printf("%7s %6s %10s %8s %12s %12s %12s %12s %10s %10s %10s %12s %12s\n", "dx", "nodes", "dt", "steps",
+                "core ms", "core-own ms", "core-norec ms", "kernel ms", "ratio", "ratio-own", "ns/step", "kernel ns",
+                "max diff");
   for (double dx : dxs) {
     flexarm::Config cfg = flexarm::Config::paper();
     cfg.grid.dx = dx;
@@ -174,8 +176,10 @@ int time_reference_kernel(const std::vector<double>& dxs, double duration, int r
     cfg.time.duration = duration;
     flexarm::Config bare = cfg;
     bare.time.record_every = bare.time.duration = cfg.time.dt * std::ceil(duration / cfg.time.dt - 1e-9);
+    flexarm::Config own = cfg;  // the kernel's records: t, theta and the tips
+    own.time.record = {"theta", "tip"};
     const long stride = 10;
-    std::vector<double> core_ms, bare_ms, kernel_ms;
+    std::vector<double> core_ms, own_ms, bare_ms, kernel_ms;
     double diff = 0.0;
     long steps = 0;
     for (int r = 0; r < repeats; ++r) {  // interleaved, so that a change of the machine's state hits all three
@@ -185,6 +189,11 @@ int time_reference_kernel(const std::vector<double>& dxs, double duration, int r
       sim.run_into(std::nullopt, rec);
       core_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       steps = sim.steps();
+      flexarm::Simulator kept(own, true);
+      flexarm::Recording own_rec;
+      t0 = std::chrono::steady_clock::now();
+      kept.run_into(std::nullopt, own_rec);
+      own_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       flexarm::Simulator plain(bare, true);
       t0 = std::chrono::steady_clock::now();
       plain.step(steps);
@@ -193,30 +202,39 @@ int time_reference_kernel(const std::vector<double>& dxs, double duration, int r
       const flexarm_bench::KernelRecords k = flexarm_bench::run_reference_kernel(cfg, steps, stride);
       kernel_ms.push_back(1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       // the records agree: theta (rad) and the tips (m), row by row
-      const auto& th = rec.fields[1].data;
-      const auto& tip = rec.fields[5].data;
+      const auto& th = rec.field("theta")->data;
+      const auto& tip = rec.field("tip")->data;
       if (static_cast<long>(k.t.size()) != rec.rows) {
         std::fprintf(stderr, "flexarm_bench: the kernel made %zu records, the core %ld\n", k.t.size(), rec.rows);
         return 1;
       }
+      const auto& th_own = own_rec.field("theta")->data;
+      const auto& tip_own = own_rec.field("tip")->data;
+      if (own_rec.rows != rec.rows || own_rec.fields.size() != 3) {
+        std::fprintf(stderr, "flexarm_bench: the run with the kernel's records made %ld records of %zu fields\n",
+                     own_rec.rows, own_rec.fields.size());
+        return 1;
+      }
       for (long i = 0; i < rec.rows; ++i)
         diff = std::max({diff, std::abs(th[2 * i] - k.theta1[i]), std::abs(th[2 * i + 1] - k.theta2[i]),
-                         std::abs(tip[2 * i] - k.u1E[i]), std::abs(tip[2 * i + 1] - k.u2E[i])});
+                         std::abs(tip[2 * i] - k.u1E[i]), std::abs(tip[2 * i + 1] - k.u2E[i]),
+                         std::abs(th_own[2 * i] - k.theta1[i]), std::abs(th_own[2 * i + 1] - k.theta2[i]),
+                         std::abs(tip_own[2 * i] - k.u1E[i]), std::abs(tip_own[2 * i + 1] - k.u2E[i])});
     }
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());
       return v[v.size() / 2];
     };
-    const double c = median(core_ms), b = median(bare_ms), kk = median(kernel_ms);
+    const double c = median(core_ms), o = median(own_ms), b = median(bare_ms), kk = median(kernel_ms);
     const int nodes = cfg.N1() + cfg.N2();
     if (json)
-      std::printf("{\"dx\": %g, \"nodes\": %d, \"dt\": %g, \"steps\": %ld, \"core_ms\": %.3f, \"core_norecord_ms\": %.3f, "
-                  "\"kernel_ms\": %.3f, \"ratio\": %.3f, \"ns_per_step\": %.1f, \"kernel_ns_per_step\": %.1f, "
-                  "\"max_diff\": %.3g}\n",
-                  dx, nodes, cfg.time.dt, steps, c, b, kk, c / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
+      std::printf("{\"dx\": %g, \"nodes\": %d, \"dt\": %g, \"steps\": %ld, \"core_ms\": %.3f, \"core_own_records_ms\": %.3f, "
+                  "\"core_norecord_ms\": %.3f, \"kernel_ms\": %.3f, \"ratio\": %.3f, \"ratio_own_records\": %.3f, "
+                  "\"ns_per_step\": %.1f, \"kernel_ns_per_step\": %.1f, \"max_diff\": %.3g}\n",
+                  dx, nodes, cfg.time.dt, steps, c, o, b, kk, c / kk, o / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
     else
-      std::printf("%7g %6d %10.3g %8ld %12.3f %12.3f %12.3f %10.2f %10.1f %12.1f %12.3g\n", dx, nodes, cfg.time.dt, steps, c, b, kk,
-                  c / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
+      std::printf("%7g %6d %10.3g %8ld %12.3f %12.3f %12.3f %12.3f %10.2f %10.2f %10.1f %12.1f %12.3g\n", dx, nodes, cfg.time.dt,
+                  steps, c, o, b, kk, c / kk, o / kk, 1e6 * c / steps, 1e6 * kk / steps, diff);
   }
   return 0;
 }

@@ -77,7 +77,9 @@ def test_field_types_are_normalised():
         section = getattr(cfg, name)
         for f in dataclasses.fields(section):
             value = getattr(section, f.name)
-            if isinstance(value, tuple):
+            if isinstance(value, tuple) and f.name == "record":  # names of record fields
+                assert all(type(v) is str for v in value)
+            elif isinstance(value, tuple):
                 assert all(isinstance(v, (float, tuple)) for v in value)
             elif f.name == "seed" or f.name.endswith("_seed"):
                 assert type(value) is int

@@ -361,10 +361,12 @@ def test_a_huge_disturbance_is_not_blamed_on_the_law():
     cfg = paper_config().replace(**{"time.duration": 0.05, "disturbance.f2_kind": "constant",
                                     "disturbance.f2_amplitude": 1e300})
     with pytest.raises(flexarm.NumericalInstabilityError,
-                       match=r"it read measurements that had already diverged \(\w+ = .*e\+\d+, beyond 1e\+06\): the "
-                             r"simulation diverged before the law did") as info:
+                       match=r"^the simulation diverged at t = 0 s \(step 0\), before the law: the measurements the "
+                             r"law read had already diverged \(\w+ = .*e\+\d+, beyond 1e\+06\), and the controller "
+                             r"'rbf' returned") as info:
         flexarm.Simulator(cfg).run()
     assert "the law's outputs must be finite" not in str(info.value)
+    assert str(info.value).endswith("(active disturbances: disturbance.f2 (constant, amplitude 1e+300))")
 
 
 @pytest.mark.parametrize("kind", ["two_link", "single_link"])

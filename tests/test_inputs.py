@@ -351,3 +351,38 @@ def test_a_time_the_clock_cannot_advance_from_is_refused(impl):
     sim.set_state(y, time=4.9e7)                                      # the longest run's clock is fine
     sim.step(2)
     assert sim.time == pytest.approx(4.9e7 + 2 * cfg.time.dt, rel=0, abs=1e-8)
+
+
+def test_set_state_is_a_new_start_for_a_sampled_law_and_for_the_records():
+    """A state written with set_state(y, time=0) runs as a new simulator from (y, 0) would: the sampled law
+    samples the new state at once (not the stale sample taken before it for one more period: about 200 N m
+    off in τ1 here), and the next run records the new start first."""
+    cfg = _sampled(**{"control.period": 1.5e-3, "control.tau_max": float("inf"), "control.f_max": float("inf"),
+                      "time.record_every": 5e-4, "time.newton_tol": 1e-13})
+    fresh = flexarm.Simulator(cfg)
+    y0 = fresh.state.copy()
+    sim = flexarm.Simulator(cfg)
+    sim.step(3)                                                # sampled at step 3, from the moved state
+    sim.set_state(y0, time=0.0)
+    a, b = sim.run(0.005), fresh.run(0.005)                   # (the paper's gains sampled this slowly diverge later)
+    assert len(a) == len(b) == 11
+    np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-15)
+    for name in ("theta", "tip", "tau", "f", "W"):  # (Newton's iterates differ: sim's Jacobian is older)
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12)
+    again = sim.run(0.001)                                     # a resumed run does not record its start again
+    assert len(again) == 2 and again.t[0] > a.t[-1]
+
+
+@pytest.mark.parametrize("impl", ["core", "twin"])
+def test_step_counts_are_whole_numbers(impl):
+    cfg = paper_config()
+    sim = flexarm.Simulator(cfg) if impl == "core" else flexarm.reference.Simulator(cfg)
+    for bad, error, words in ((1.5, TypeError, "n = 1.5 has the wrong type (float)"),
+                              ("3", TypeError, "n = '3' has the wrong type (str)"),
+                              (True, TypeError, "(bool)"), (-1, ValueError, "n = -1 is out of range"),
+                              (2 ** 70, ValueError, "expected 0 <= n <= 1e11")):
+        with pytest.raises(error, match=words.replace("(", r"\(").replace(")", r"\)")):
+            sim.step(bad)
+    assert sim.steps == 0
+    sim.step(np.int64(2))
+    assert sim.steps == 2

@@ -179,7 +179,8 @@ py::dict inputs_dict(const PlantSchema& sch, const Signals& s, const Inputs& in)
 }
 
 /// A plant's schema as Python data: measurements (name, unit, description, oracle), inputs (name,
-/// unit, description, limit), disturbance channels, record fields, the estimate's name and its laws.
+/// unit, description, limit), disturbance channels, record fields and their groups, the estimate's name
+/// and its laws.
 py::dict schema_dict(const PlantInfo& p) {
   const PlantSchema& sch = p.schema();
   py::list signals, inputs, channels, records, laws;
@@ -197,6 +198,9 @@ py::dict schema_dict(const PlantInfo& p) {
   d["inputs"] = py::tuple(inputs);
   d["channels"] = py::tuple(channels);
   d["records"] = py::tuple(records);
+  py::dict groups;
+  for (const auto& [name, members] : sch.record_groups) groups[py::str(name)] = py::tuple(py::cast(members));
+  d["record_groups"] = groups;
   d["estimate"] = sch.estimate;
   d["controllers"] = py::tuple(laws);
   d["default_law"] = p.default_law;
@@ -614,7 +618,17 @@ PYBIND11_MODULE(_core, m) {
         "configurations held (entries). The key is every field but the time section's other than dt and\n"
         "the integrator; simulators of a law given from outside always test.");
   m.def("record_row_bytes", [](const py::dict& d) { return record_row_bytes(config_from_dict(d)); },
-        py::arg("config"), "Bytes of one record row of a configuration's plant, grid and built-in law.");
+        py::arg("config"), "Bytes of one record row of a configuration's plant, grid, built-in law and time.record.");
+  m.def("recorded_fields", [](const py::dict& d) {
+          const Config c = config_from_dict(d);
+          const std::vector<bool> kept = recorded_fields(c);
+          const std::vector<RecordFieldInfo>& fields = plant_of(c).schema().records;
+          py::list names;
+          for (size_t k = 0; k < fields.size(); ++k)
+            if (kept[k]) names.append(fields[k].name);
+          return py::tuple(names);
+        }, py::arg("config"),
+        "The record fields a configuration's time.record keeps, in the plant's order (t always first).");
   m.def("controller_state_size", [](const py::dict& d) {
           const Config c = config_from_dict(d);
           return law_state_size(c);

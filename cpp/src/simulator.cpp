@@ -134,9 +134,13 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     std::sort(breaks_.begin(), breaks_.end());
   }
   const std::vector<RecordFieldInfo>& records = plant().schema().records;
+  const std::vector<bool> kept = recorded_fields(cfg);
   rows_.assign(records.size(), nullptr);
+  slot_.assign(records.size(), -1);
   change_times_ = plant().change_times();
-  for (int k = 0; k < static_cast<int>(records.size()); ++k) {
+  for (int k = 0, slot = 0; k < static_cast<int>(records.size()); ++k) {
+    if (!kept[k]) continue;
+    slot_[k] = slot++;
     if (records[k].source != RecordSource::Plant) shared_fields_.emplace_back(k, records[k].source);
     row_bytes_ += 8.0 * plant().record_width(k);
   }
@@ -301,8 +305,9 @@ void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
   if (t) clock_time(*t, dt_);  // refused before anything changes
   std::copy(y, y + y_.size(), y_.data());
-  sys_.restart_differences();  // a jump is not a velocity
+  sys_.restart_control();  // a jump is not a velocity; a sampled law samples the new state at the next step
   if (t) t0_ = *t - steps_ * dt_;
+  fresh_start_ = true;  // the next run records it
 }
 
 Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
@@ -324,7 +329,7 @@ long Simulator::steps_for(double duration) const {
 }
 
 long Simulator::records_for(long n) const {
-  return (steps_ + n) / stride_ - steps_ / stride_ + (steps_ == 0 ? 1 : 0);
+  return (steps_ + n) / stride_ - steps_ / stride_ + (fresh_start_ ? 1 : 0);
 }
 
 Recording Simulator::make_recording(long rows) const {
@@ -332,6 +337,7 @@ Recording Simulator::make_recording(long rows) const {
   Recording r;
   r.capacity = rows;
   for (int k = 0; k < static_cast<int>(schema.size()); ++k) {
+    if (slot_[k] < 0) continue;
     const RecordFieldInfo& f = schema[k];
     const int width = plant().record_width(k);
     r.fields.push_back({f.name, width, f.scalar, std::vector<double>(static_cast<size_t>(rows) * width, 0.0)});
@@ -364,7 +370,10 @@ void Simulator::record_row(Recording& out, double t, const double* y) {
   const Signals& s = *sp;
   const Inputs& in = *ip;
   const long r = out.rows;
-  for (size_t k = 0; k < rows_.size(); ++k) rows_[k] = out.fields[k].data.data() + r * out.fields[k].width;
+  for (size_t k = 0; k < rows_.size(); ++k) {
+    const int j = slot_[k];
+    rows_[k] = j < 0 ? nullptr : out.fields[j].data.data() + r * out.fields[j].width;
+  }
   plant().record(y, s, in, rows_.data());
   for (const auto& [k, source] : shared_fields_) {
     double* row = rows_[k];
@@ -400,11 +409,49 @@ void Simulator::check_state_at(double t, long step) {
   }
 }
 
+namespace {
+/// The active disturbances of cfg, as "disturbance.f2 (constant, amplitude 1e+300)", comma-separated.
+struct ActiveDisturbances {
+  std::string kind;
+  std::ostringstream out;
+  bool in = false;
+  template <class S> auto operator()(const char* name, S& s) -> decltype(s.visit(*this), void()) {
+    in = std::string(name) == "disturbance";
+    if (in) s.visit(*this);
+    in = false;
+  }
+  void operator()(const char* name, std::string& v) {
+    if (in && std::string(name).size() > 5 && std::string(name).substr(std::string(name).size() - 5) == "_kind") kind = v;
+  }
+  void operator()(const char* name, double& v) {
+    const std::string n = name;
+    const std::string suffix = "_amplitude";
+    if (!in || n.size() <= suffix.size() || n.substr(n.size() - suffix.size()) != suffix || kind == "none" || v == 0)
+      return;
+    out << (out.tellp() > 0 ? ", " : "") << "disturbance." << n.substr(0, n.size() - suffix.size()) << " (" << kind
+        << ", amplitude " << v << ")";
+  }
+  void operator()(const char*, long&) {}
+  void operator()(const char*, std::vector<double>&) {}
+  void operator()(const char*, std::vector<std::vector<double>>&) {}
+  void operator()(const char*, std::vector<std::string>&) {}
+  void operator()(const char*, std::map<std::string, double>&) {}
+};
+}  // namespace
+
 void Simulator::controller_failed(const ControllerOutputError& e) {
   std::ostringstream m;
-  m << e.what() << " at t = " << time() << " s (step " << steps_ << ")";
-  if (!e.note.empty()) m << ": " << e.note;  // the measurements had diverged: not the law's failure
-  else if (e.output != "return") m << ": the law's outputs must be finite";
+  if (!e.note.empty()) {  // the measurements had diverged: the simulation failed first, not the law
+    ActiveDisturbances d;
+    Config cfg = config();
+    cfg.visit(d);
+    m << "the simulation diverged at t = " << time() << " s (step " << steps_ << "), before the law: " << e.note
+      << ", and " << e.what() << "; the cause is an input or a disturbance too large, or time.dt too long";
+    if (d.out.tellp() > 0) m << " (active disturbances: " << d.out.str() << ")";
+  } else {
+    m << e.what() << " at t = " << time() << " s (step " << steps_ << ")";
+    if (e.output != "return") m << ": the law's outputs must be finite";
+  }
   throw NumericalInstability(m.str(), time(), steps_, "controller." + e.output, e.value);
 }
 
@@ -452,6 +499,7 @@ void Simulator::step_through_breaks() {
 }
 
 void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
+  if (n > 0) fresh_start_ = false;  // (a run records its start before it advances)
   if (adaptive_) {
     advance_adaptive(n, hooks, rec);
     return;
@@ -640,7 +688,8 @@ void Simulator::run_locked(long n, Recording& out, const RunHooks& hooks) {
   try {
     check_state();
     sys_.sample(time(), steps_, y_.data());  // the inputs recorded at the start are the held ones
-    if (steps_ == 0) record_row(out);
+    if (fresh_start_) record_row(out);  // a new start (construction, set_state): recorded once
+    fresh_start_ = false;
     advance(n, hooks, &out);
   } catch (const ControllerOutputError& e) {
     controller_failed(e);

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'EnvBatch', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'validate_config']
+__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'EnvBatch', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'recorded_fields', 'validate_config']
 class Simulator:
     """
     C++ simulator of one configuration (see flexarm.Simulator).
@@ -184,7 +184,11 @@ def step_test_cache() -> dict[str, int]:
     """
 def record_row_bytes(config: dict) -> float:
     """
-    Bytes of one record row of a configuration's plant, grid and built-in law.
+    Bytes of one record row of a configuration's plant, grid, built-in law and time.record.
+    """
+def recorded_fields(config: dict) -> tuple[str, ...]:
+    """
+    The record fields a configuration's time.record keeps, in the plant's order (t always first).
     """
 def plant_schema(kind: str) -> dict[str, typing.Any]:
     """

@@ -210,6 +210,8 @@ class Config:
                         "tolerance of a named state block"), f"time.{table}.{name}")
         if self.controller.kind == "linear":
             self._check_linear()
+        if self.time.record != ("all",):
+            self._check_record()
         dx = self.grid.dx
         lengths = plant.lengths(self)
         dx_max = min(lengths) / (MIN_CELLS - 0.5)
@@ -254,7 +256,29 @@ class Config:
         except ValueError as err:
             raise ConfigError(str(err), str(err).split(" ", 1)[0].split("[", 1)[0]) from None
 
+    def _check_record(self) -> None:
+        """time.record against the plant's record fields and groups, by the core, which owns them."""
+        from . import _core
+
+        try:
+            kept = _core.recorded_fields({"plant": {"kind": self.kind}, "time": {"record": list(self.time.record)}})
+        except ValueError as err:
+            raise ConfigError(str(err), "time.record") from None
+        object.__setattr__(self, "_recorded", tuple(kept))
+
     # ----------------------------------------------------------------- derived quantities
+    @property
+    def recorded(self) -> Tuple[str, ...]:
+        """The record fields a run keeps: ``time.record`` with ``'all'`` and the groups expanded, in the
+        plant's order (``t`` first, always)."""
+        kept = self.__dict__.get("_recorded")
+        if kept is None:
+            from . import _core
+
+            kept = tuple(name for name, *_ in _core.PLANTS[self.kind]["records"])
+            object.__setattr__(self, "_recorded", kept)
+        return tuple(kept)
+
     @property
     def kind(self) -> str:
         """The plant (``plant.kind``)."""
@@ -332,7 +356,22 @@ class Config:
         n = self.n_state
         rows = math.floor(self.time.duration / self.time.record_every + 1e-9) + 1
         law = get_plant(self.kind).state_sizes(self)[2]
-        return rows, get_plant(self.kind).row_bytes(self, law), workspace_bytes(n, self.time.integrator)
+        return rows, self._row_bytes(law), workspace_bytes(n, self.time.integrator)
+
+    def _row_bytes(self, nc: int) -> float:
+        """Bytes of one record row: the fields time.record keeps, with a law state of ``nc`` entries."""
+        plant = get_plant(self.kind)
+        if self.time.record == ("all",):
+            return plant.row_bytes(self, nc)
+        from . import _core
+
+        cells = {name: self.grid.cells(length) for name, length in zip(plant.cell_names, plant.lengths(self))}
+        kept = set(self.recorded)
+        width = 0
+        for name, w, *_ in _core.PLANTS[self.kind]["records"]:
+            if name in kept:
+                width += nc if w == "nc" else cells[w[:-2]] + 1 if w.endswith("+1") else int(w)
+        return 8.0 * width
 
     @property
     def n_positions(self) -> int:

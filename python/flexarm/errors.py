@@ -54,3 +54,16 @@ class GainConditionWarning(UserWarning):
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def check_step_count(n: Any) -> int:
+    """``n`` of ``Simulator.step(n)``: a whole number of steps, 0 <= n <= 1e11 (a TypeError for a float, a
+    string or a bool, which would otherwise be truncated or read; a ValueError out of range)."""
+    import numbers
+
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+        raise TypeError(f"n = {n!r} has the wrong type ({type(n).__name__}): expected a whole number of steps (int)")
+    count = int(n)
+    if not 0 <= count <= 10 ** 11:
+        raise ValueError(f"n = {n} is out of range: expected 0 <= n <= 1e11 steps")
+    return count

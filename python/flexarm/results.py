@@ -15,7 +15,7 @@ import os
 import zipfile
 import zlib
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Optional, Tuple, Union
+from typing import Any, ClassVar, Dict, Tuple, Union
 
 import numpy as np
 
@@ -98,8 +98,33 @@ class _Records:
         raise NotImplementedError
 
 
+def _not_recorded() -> Any:
+    """The default of a record field: None, a field time.record leaves out (removed by __post_init__)."""
+    return None
+
+
 class _Methods(_Records):
     """(The shared methods, defined once for every plant's results class.)"""
+
+    def __post_init__(self) -> None:
+        for name in self.SCHEMA:  # a field time.record leaves out is no attribute: __getattr__ says why
+            if self.__dict__.get(name, 0) is None:
+                del self.__dict__[name]
+
+    def __getattr__(self, name: str) -> Any:
+        # only for a missing attribute: a record field that time.record left out
+        if name in type(self).SCHEMA:
+            cfg = self.__dict__.get("config")
+            record = list(cfg.time.record) if cfg is not None else None
+            raise AttributeError(f"{type(self).__name__}.{name} was not recorded: time.record = {record!r} leaves it "
+                                 f"out (add {name!r}, or 'all', to time.record to keep it)")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def recorded(self) -> Tuple[str, ...]:
+        """The arrays this run holds, in :data:`SCHEMA`'s order (every field unless ``time.record`` chose
+        some; the grid coordinates always)."""
+        return tuple(name for name in self.SCHEMA if name in self.__dict__)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -111,8 +136,8 @@ class _Methods(_Records):
                 f"integrator={self.diagnostics.get('integrator')!r})")
 
     def arrays(self) -> Dict[str, np.ndarray]:
-        """The recorded arrays by name (no copies)."""
-        return {name: getattr(self, name) for name in self.SCHEMA}
+        """The recorded arrays by name (no copies): those of :attr:`recorded`."""
+        return {name: self.__dict__[name] for name in self.recorded}
 
     # ------------------------------------------------------------------ labelled data
     def to_xarray(self) -> Any:
@@ -144,7 +169,7 @@ class _Methods(_Records):
             coords[dim] = (dim, values, {"long_name": self.COMPONENT_NAMES[dim]})
         data = {}
         for name, (dims, unit, symbol, doc) in self.SCHEMA.items():
-            if name in coords:
+            if name in coords or name not in self.__dict__:
                 continue
             attrs = {"symbol": symbol, "long_name": doc}
             if unit != "-":
@@ -204,14 +229,16 @@ class _Methods(_Records):
             config = _config_of(name, toml_text)
             kind = _results_class(config)
             tname = "time" if "time" in ds.variables else "t"
-            stored = {k: (tname if k == "t" else k) for k in kind.SCHEMA}
-            missing = [stored[k] for k in kind.SCHEMA if stored[k] not in ds.variables and k not in ADDED_LATER]
+            expected = _expected(kind, config)
+            stored = {k: (tname if k == "t" else k) for k in expected}
+            missing = [stored[k] for k in expected if stored[k] not in ds.variables and k not in ADDED_LATER]
             if missing:
                 raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
             arrays = {k: _unpack(name, stored[k], ds[stored[k]].values, ds[stored[k]].attrs)
-                      for k in kind.SCHEMA if stored[k] in ds.variables}
+                      for k in expected if stored[k] in ds.variables}
         for k in ADDED_LATER:  # an older file: these were not recorded
-            arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
+            if k in expected:
+                arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
         diag = _diagnostics(name, diag_text)
         _check_arrays(name, arrays, config, t_name=tname, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
@@ -226,6 +253,8 @@ class _Methods(_Records):
         columns: Dict[str, np.ndarray] = {}
         units: Dict[str, str] = {}
         for name, (dims, unit, _, _) in self.SCHEMA.items():
+            if name not in self.__dict__:
+                continue
             if dims == ("t",) and name != "t":
                 columns[name], units[name] = getattr(self, name), unit
             elif len(dims) == 2 and dims[1] in self.COMPONENTS:
@@ -284,7 +313,7 @@ class _Methods(_Records):
         payload["config"] = self.config.to_dict() if self.config is not None else {}
         payload["config_toml"] = self.config.to_toml() if self.config is not None else ""
         payload["diagnostics_json"] = json.dumps(self.diagnostics, default=_jsonable)
-        payload["units"] = {k: unit for k, (_, unit, _, _) in self.SCHEMA.items()}
+        payload["units"] = {k: unit for k, (_, unit, _, _) in self.SCHEMA.items() if k in self.__dict__}
         payload["flexarm_version"] = __version__
         _write_atomically(path, ".mat", lambda handle: savemat(handle, payload, oned_as="column",
                                                                long_field_names=True))
@@ -319,10 +348,11 @@ class _Methods(_Records):
                 toml = arrays.get("config_toml", np.array(""))
                 config = _config_of(name, str(toml)) if toml.dtype.kind == "U" and toml.shape == () else None
                 kind = _results_class(config)
-                missing = [k for k in kind.SCHEMA if k not in data.files and k not in ADDED_LATER]
+                expected = _expected(kind, config)
+                missing = [k for k in expected if k not in data.files and k not in ADDED_LATER]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
-                for member in [k for k in kind.SCHEMA if k in data.files]:
+                for member in [k for k in expected if k in data.files]:
                     arrays[member] = np.array(data[member])
                 member = ""
         except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as err:
@@ -342,13 +372,14 @@ class _Methods(_Records):
                                  "text (a 0-d str array)")
             texts[key] = str(value)
         for k in ADDED_LATER:  # an older file: these were not recorded
-            arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
+            if k in expected:
+                arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
         diag = _diagnostics(name, texts["diagnostics_json"])
         _check_arrays(name, arrays, config, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class Results(_Methods):
     """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
 
@@ -372,31 +403,33 @@ class Results(_Methods):
     PLANT: ClassVar[str] = "two_link"
 
     t: np.ndarray
-    theta: np.ndarray
-    dtheta: np.ndarray
     x1: np.ndarray
     x2: np.ndarray
-    u1: np.ndarray
-    u2: np.ndarray
-    tip: np.ndarray
-    tip_velocity: np.ndarray
-    tau: np.ndarray
-    f: np.ndarray
-    a: np.ndarray
-    a_hat: np.ndarray
-    W: np.ndarray
-    b: np.ndarray
-    V: np.ndarray
+    theta: np.ndarray = field(default_factory=_not_recorded)
+    dtheta: np.ndarray = field(default_factory=_not_recorded)
+    u1: np.ndarray = field(default_factory=_not_recorded)
+    u2: np.ndarray = field(default_factory=_not_recorded)
+    tip: np.ndarray = field(default_factory=_not_recorded)
+    tip_velocity: np.ndarray = field(default_factory=_not_recorded)
+    tau: np.ndarray = field(default_factory=_not_recorded)
+    f: np.ndarray = field(default_factory=_not_recorded)
+    a: np.ndarray = field(default_factory=_not_recorded)
+    a_hat: np.ndarray = field(default_factory=_not_recorded)
+    W: np.ndarray = field(default_factory=_not_recorded)
+    b: np.ndarray = field(default_factory=_not_recorded)
+    V: np.ndarray = field(default_factory=_not_recorded)
     #: W; NaN where not known (files written before they were recorded)
-    dissipation: Optional[np.ndarray] = None
-    disturbance_power: Optional[np.ndarray] = None
+    dissipation: np.ndarray = field(default_factory=_not_recorded)
+    disturbance_power: np.ndarray = field(default_factory=_not_recorded)
     config: Any = None
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ADDED_LATER:
-            if getattr(self, name) is None:
+        kept = self.config.recorded if self.config is not None else self.SCHEMA
+        for name in ADDED_LATER:  # not given, yet kept: not known (a file written before they were recorded)
+            if self.__dict__.get(name) is None and name in kept:
                 setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))
+        super().__post_init__()
 
     @staticmethod
     def _sizes(config: Any) -> Dict[str, int]:
@@ -426,7 +459,7 @@ SINGLE_LINK_SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
 }
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class SingleLinkResults(_Methods):
     """Time series of one run of the single link (``plant.kind = "single_link"``; every array:
     :data:`SINGLE_LINK_SCHEMA`) plus ``config`` and ``diagnostics``, with the same methods as :class:`Results`
@@ -442,21 +475,21 @@ class SingleLinkResults(_Methods):
     PLANT: ClassVar[str] = "single_link"
 
     t: np.ndarray
-    theta: np.ndarray
-    dtheta: np.ndarray
     x: np.ndarray
-    w: np.ndarray
-    tip: np.ndarray
-    tip_velocity: np.ndarray
-    tau: np.ndarray
-    f: np.ndarray
-    payload: np.ndarray
-    E: np.ndarray
-    m_hat: np.ndarray
-    W: np.ndarray
-    V: np.ndarray
-    dissipation: np.ndarray
-    disturbance_power: np.ndarray
+    theta: np.ndarray = field(default_factory=_not_recorded)
+    dtheta: np.ndarray = field(default_factory=_not_recorded)
+    w: np.ndarray = field(default_factory=_not_recorded)
+    tip: np.ndarray = field(default_factory=_not_recorded)
+    tip_velocity: np.ndarray = field(default_factory=_not_recorded)
+    tau: np.ndarray = field(default_factory=_not_recorded)
+    f: np.ndarray = field(default_factory=_not_recorded)
+    payload: np.ndarray = field(default_factory=_not_recorded)
+    E: np.ndarray = field(default_factory=_not_recorded)
+    m_hat: np.ndarray = field(default_factory=_not_recorded)
+    W: np.ndarray = field(default_factory=_not_recorded)
+    V: np.ndarray = field(default_factory=_not_recorded)
+    dissipation: np.ndarray = field(default_factory=_not_recorded)
+    disturbance_power: np.ndarray = field(default_factory=_not_recorded)
     config: Any = None
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 
@@ -481,6 +514,13 @@ def _config_of(name: str, text: str) -> Any:
         raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
 
 
+def _expected(kind: Any, config: Any) -> Tuple[str, ...]:
+    """The arrays a file of results class ``kind`` holds: its grids and the record fields the configuration's
+    time.record keeps (every field for no configuration)."""
+    kept = config.recorded if config is not None else tuple(kind.SCHEMA)
+    return tuple(k for k in kind.SCHEMA if k in kind.GRIDS or k in kept)
+
+
 def _results_class(config: Any) -> Any:
     """The results class of a configuration's plant (the two-link arm's :class:`Results` for none)."""
     kind = getattr(config, "kind", "two_link") if config is not None else "two_link"
@@ -501,13 +541,16 @@ def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name:
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
     if n < 0:
         raise ValueError(f"{name}: {t_name} has shape {arrays['t'].shape}, expected (n,)")
-    size = {"t": n, "state": arrays["W"].shape[1] if arrays["W"].ndim == 2 else -1}  # the law's state (0: none)
+    W = arrays.get("W")
+    size = {"t": n, "state": W.shape[1] if W is not None and W.ndim == 2 else -1}  # the law's state (0: none)
     size.update({dim: len(labels) for dim, labels in kind.COMPONENTS.items()})
     size.update({g: arrays[g].shape[0] if arrays[g].ndim == 1 else -1 for g in kind.GRIDS})
     if config is not None:
         size.update(kind._sizes(config))
     fields_on_grid = [k for k, (dims, _, _, _) in kind.SCHEMA.items() if any(d in kind.GRIDS for d in dims)]
     for key, (dims, _, _, _) in kind.SCHEMA.items():
+        if key not in arrays:
+            continue
         shape = tuple(size[d] for d in dims)
         if arrays[key].shape != shape:
             where = " (the configuration's grid)" if config is not None and key in fields_on_grid else ""

@@ -17,7 +17,7 @@ import numpy as np
 from . import _core
 from .config import Config, check_gain_condition, paper_config
 from .config_sections import ERROR_CONTROLLED
-from .errors import NumericalInstabilityError
+from .errors import NumericalInstabilityError, check_step_count
 from .results import RESULTS_CLASSES, AnyResults
 
 __all__ = ["Simulator"]
@@ -158,7 +158,8 @@ class Simulator:
     v = property(lambda self: self._view("v"), doc="ẇ at nodes 1..N (m/s), view (single_link)")
 
     def set_state(self, y: np.ndarray, time: Optional[float] = None) -> None:
-        """Overwrite the state (and optionally the time)."""
+        """Overwrite the state (and optionally the time).  The state is a new start: a sampled law samples
+        it at the next step (then at the regular instants), and the next :meth:`run` records it first."""
         y = np.asarray(y, dtype=float)
         if y.shape != (self.n_state,):
             raise ValueError(f"expected a state vector of {self.n_state} entries, got shape {y.shape}")
@@ -285,8 +286,8 @@ class Simulator:
 
     # ------------------------------------------------------------------ time stepping
     def step(self, n: int = 1) -> None:
-        """Advance n steps (GIL released; Ctrl-C interrupts)."""
-        self._core.step(int(n))
+        """Advance n steps (GIL released; Ctrl-C interrupts); n a whole number, 0 <= n <= 1e11."""
+        self._core.step(check_step_count(n))
 
     def run(self, duration: Optional[float] = None,
             progress: Optional[Callable[[float], None]] = None) -> AnyResults:

@@ -21,8 +21,8 @@
 namespace flexarm {
 
 /// Recorded time series, one row per record, each field a preallocated row-major buffer
-/// (rows x width), in the order of the plant's record schema (PlantSchema::records, the one owner of
-/// it; Python reads it as RECORD_FIELDS).
+/// (rows x width): the fields time.record keeps, in the order of the plant's record schema
+/// (PlantSchema::records, the one owner of it; Python reads it as RECORD_FIELDS).
 struct Recording {
   struct Field {
     std::string name;
@@ -33,6 +33,12 @@ struct Recording {
   long rows = 0;      ///< rows written
   long capacity = 0;  ///< rows allocated
   std::vector<Field> fields;
+  /// The field called name, or nullptr (not a field, or not kept by time.record).
+  const Field* field(const std::string& name) const {
+    for (const Field& f : fields)
+      if (f.name == name) return &f;
+    return nullptr;
+  }
 };
 
 /// Hooks called from the run loop between steps, at most every poll_seconds of wall time.
@@ -162,10 +168,12 @@ class Simulator {
   Eigen::VectorXd ybuf_;                    // a dense-output state (adaptive records)
   double t0_ = 0.0;
   long steps_ = 0;
+  bool fresh_start_ = true;  // no step since construction or set_state: the next run records the state first
   double limit_ = -1.0;
   bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
-  std::vector<double*> rows_;  // record_row: each field's row
-  std::vector<std::pair<int, RecordSource>> shared_fields_;  // the record fields not of the plant
+  std::vector<double*> rows_;  // record_row: each field's row (null: not kept)
+  std::vector<int> slot_;      // each record field's place in a Recording's fields (-1: time.record leaves it out)
+  std::vector<std::pair<int, RecordSource>> shared_fields_;  // the kept record fields not of the plant
   double row_bytes_ = 0.0;                                   // bytes of one record row
   std::vector<double> change_times_;                         // the payload's changes (plant.change_times())
   mutable std::atomic<bool> busy_{false};

@@ -93,9 +93,8 @@ Inputs ControlStage::checked(const Inputs& in, const double* dxc, const Signals&
     if (std::find(oracle_.begin(), oracle_.end(), static_cast<int>(i)) == oracle_.end() &&
         !(std::abs(v) <= kBlowUpLimit)) {
       std::ostringstream m;
-      m << "it read measurements that had already diverged (" << signal_names_[i] << " = " << v << ", beyond "
-        << kBlowUpLimit << "): the simulation diverged before the law did (an input or disturbance too large, or "
-        << "time.dt too long)";
+      m << "the measurements the law read had already diverged (" << signal_names_[i] << " = " << v << ", beyond "
+        << kBlowUpLimit << ")";
       diverged = m.str();
     }
   }

@@ -2,6 +2,8 @@
 // validation that need it (core/config.hpp).
 #include "flexarm/plants/registry.hpp"
 
+#include <algorithm>
+
 #include "flexarm/control/linear_law.hpp"
 #include "flexarm/core/errors.hpp"
 #include "flexarm/plants/two_link/laws.hpp"
@@ -16,12 +18,12 @@ const std::vector<PlantInfo>& plant_registry() {
       {"two_link", "the paper's planar two-link arm: two Euler-Bernoulli links, joints, tips and payload",
        &two_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new two_link::Plant(c, nc)); }, &two_link::laws,
-       [](const Config& c, int nc) { return two_link::record_row_bytes(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf",
+       [](const Config& c, int nc) { return two_link::record_widths(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf",
        [](Config& c) { c.controller.kind = "rbf"; }},
       {"single_link", "a single flexible link on a hub, with a tip payload: one Euler-Bernoulli link, hub torque and tip force",
        &single_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new single_link::Plant(c, nc)); }, &single_link::laws,
-       [](const Config& c, int nc) { return single_link::record_row_bytes(c, nc); }, &single_link::validate, "classical",
+       [](const Config& c, int nc) { return single_link::record_widths(c, nc); }, &single_link::validate, "classical",
        [](Config& c) {  // a smooth move: a step of the hub's target bends this light link by a third of its length
          c.controller.kind = "classical";
          c.target.profile = "quintic";
@@ -206,6 +208,54 @@ void check_law(const Config& cfg) {
                     "signals " + signal_names(plant.schema()) + ")");
 }
 
-double record_row_bytes(const Config& cfg) { return plant_of(cfg).row_bytes(cfg, law_state_size(cfg)); }
+std::vector<bool> recorded_fields(const Config& cfg) {
+  const PlantSchema& s = plant_of(cfg).schema();
+  const std::vector<RecordFieldInfo>& fields = s.records;
+  const std::vector<std::string>& names = cfg.time.record;
+  std::vector<bool> out(fields.size(), false);
+  if (names.empty())
+    throw ConfigError("time.record = [] is not valid: expected 'all' or at least one record field (t is always kept)");
+  out[0] = true;  // t
+  auto index = [&](const std::string& name) {
+    for (size_t k = 0; k < fields.size(); ++k)
+      if (fields[k].name == name) return static_cast<int>(k);
+    return -1;
+  };
+  for (size_t j = 0; j < names.size(); ++j) {
+    const std::string& name = names[j];
+    if (std::find(names.begin(), names.begin() + j, name) != names.begin() + j)
+      throw ConfigError("time.record[" + std::to_string(j) + "] = '" + name + "' appears twice: expected each name once");
+    if (name == "all") {
+      std::fill(out.begin(), out.end(), true);
+      continue;
+    }
+    const int k = index(name);
+    if (k >= 0) {
+      out[k] = true;
+      continue;
+    }
+    bool group = false;
+    for (const auto& [g, members] : s.record_groups)
+      if (g == name) {
+        group = true;
+        for (const std::string& m : members) out[index(m)] = true;
+      }
+    if (group) continue;
+    std::string list = "'all'";
+    for (const auto& [g, members] : s.record_groups) list += ", '" + g + "'";
+    for (const RecordFieldInfo& f : fields) list += ", '" + std::string(f.name) + "'";
+    throw ConfigError("time.record[" + std::to_string(j) + "] = '" + name + "' is not valid for plant.kind = '" +
+                      cfg.plant.kind + "': expected one of " + list);
+  }
+  return out;
+}
+
+double record_row_bytes(const Config& cfg) {
+  const std::vector<int> widths = plant_of(cfg).record_widths(cfg, law_state_size(cfg));
+  const std::vector<bool> kept = recorded_fields(cfg);
+  double bytes = 0.0;
+  for (size_t k = 0; k < widths.size(); ++k) bytes += kept[k] ? 8.0 * widths[k] : 0.0;
+  return bytes;
+}
 
 }  // namespace flexarm

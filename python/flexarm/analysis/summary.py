@@ -7,7 +7,7 @@ into plain JSON (NaN, "never happened within the run", becomes ``null``).
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, Mapping
+from typing import Any, Callable, Dict, List, Mapping
 
 import numpy as np
 
@@ -87,6 +87,9 @@ def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: flo
     * ``V_initial``, ``V_final``, ``V_max_increase`` -- Lyapunov function (J);
     * the run diagnostics of :data:`DIAGNOSTIC_KEYS` present in ``res.diagnostics``
       (``stability_limit`` is the explicit scheme's limit, s).
+
+    A run whose ``time.record`` left fields out has the metrics of the fields it kept (``theta``: the
+    angles' metrics, ``tip``, ``tau``, ``f``, ``a`` and ``a_hat``, ``V``); the others are not in the dict.
     """
     cfg = res.config
     if cfg is None:
@@ -98,35 +101,50 @@ def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: flo
     if not isinstance(res, Results):  # the single link's
         return _summarize_single_link(res, band, skip, tail)
     out: Dict[str, Any] = {}
+    kept = set(res.recorded)
     targets = (cfg.target.theta1d, cfg.target.theta2d)
-    for i, name in enumerate(("theta1", "theta2")):
-        out[f"settling_time_{name}"] = settling_time(t, res.theta[:, i], targets[i], band)
-        out[f"final_error_{name}"] = float(res.theta[-1, i] - targets[i])
+    if "theta" in kept:
+        for i, name in enumerate(("theta1", "theta2")):
+            out[f"settling_time_{name}"] = settling_time(t, res.theta[:, i], targets[i], band)
+            out[f"final_error_{name}"] = float(res.theta[-1, i] - targets[i])
     late = t >= t[0] + skip
     last = t >= t[-1] - tail
-    for i, link in enumerate(("1", "2")):
-        k = int(np.argmax(np.abs(res.tip[:, i])))
-        out[f"peak_tip_deflection_{link}"] = float(abs(res.tip[k, i]))
-        out[f"peak_tip_deflection_time_{link}"] = float(t[k])
-        out[f"final_tip_deflection_{link}"] = float(res.tip[-1, i])
-        out[f"residual_tip_deflection_{link}"] = float(np.max(np.abs(res.tip[last, i])))
-    for name, arr in (("tau", res.tau), ("f", res.f)):
+    if "tip" in kept:
+        for i, link in enumerate(("1", "2")):
+            k = int(np.argmax(np.abs(res.tip[:, i])))
+            out[f"peak_tip_deflection_{link}"] = float(abs(res.tip[k, i]))
+            out[f"peak_tip_deflection_time_{link}"] = float(t[k])
+            out[f"final_tip_deflection_{link}"] = float(res.tip[-1, i])
+            out[f"residual_tip_deflection_{link}"] = float(np.max(np.abs(res.tip[last, i])))
+    for name in ("tau", "f"):
+        if name not in kept:
+            continue
+        arr = getattr(res, name)
         for i, lab in enumerate(("1", "2")):
             out[f"peak_{name}{lab}"] = float(np.max(np.abs(arr[:, i])))
             out[f"peak_{name}{lab}_after_{skip:g}s"] = (float(np.max(np.abs(arr[late, i])))
                                                         if late.any() else float("nan"))
-    ok = np.abs(res.a - res.a_hat) <= band * np.abs(res.a)
-    out["a_hat_tracking_time"] = stays_within_after(t, ok)
-    out["a_hat_first_within_time"] = first_within(t, ok)
-    out["final_a"] = float(res.a[-1])
-    out["final_a_hat"] = float(res.a_hat[-1])
-    out["V_initial"] = float(res.V[0])
-    out["V_final"] = float(res.V[-1])
-    out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
+    if {"a", "a_hat"} <= kept:
+        ok = np.abs(res.a - res.a_hat) <= band * np.abs(res.a)
+        out["a_hat_tracking_time"] = stays_within_after(t, ok)
+        out["a_hat_first_within_time"] = first_within(t, ok)
+    if "a" in kept:
+        out["final_a"] = float(res.a[-1])
+    if "a_hat" in kept:
+        out["final_a_hat"] = float(res.a_hat[-1])
+    _lyapunov(res, kept, out)
     for key in DIAGNOSTIC_KEYS:
         if key in res.diagnostics:
             out[key] = res.diagnostics[key]
     return out
+
+
+def _lyapunov(res: Any, kept: Any, out: Dict[str, Any]) -> None:
+    """The Lyapunov function's ``V_initial``, ``V_final`` and ``V_max_increase`` into out, when V was recorded."""
+    if "V" in kept:
+        out["V_initial"] = float(res.V[0])
+        out["V_final"] = float(res.V[-1])
+        out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
 
 
 def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> Dict[str, Any]:
@@ -136,26 +154,33 @@ def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> D
     the Lyapunov function ``V_*`` and the energy ``E_final``."""
     t, cfg = res.t, res.config
     out: Dict[str, Any] = {}
-    out["settling_time_theta"] = settling_time(t, res.theta, cfg.target.theta_d, band)
-    out["final_error_theta"] = float(res.theta[-1] - cfg.target.theta_d)
+    kept = set(res.recorded)
+    if "theta" in kept:
+        out["settling_time_theta"] = settling_time(t, res.theta, cfg.target.theta_d, band)
+        out["final_error_theta"] = float(res.theta[-1] - cfg.target.theta_d)
     late = t >= t[0] + skip
     last = t >= t[-1] - tail
-    k = int(np.argmax(np.abs(res.tip)))
-    out["peak_tip_deflection"] = float(abs(res.tip[k]))
-    out["peak_tip_deflection_time"] = float(t[k])
-    out["final_tip_deflection"] = float(res.tip[-1])
-    out["residual_tip_deflection"] = float(np.max(np.abs(res.tip[last])))
-    for name, arr in (("tau", res.tau), ("f", res.f)):
-        out[f"peak_{name}"] = float(np.max(np.abs(arr)))
-        out[f"peak_{name}_after_{skip:g}s"] = float(np.max(np.abs(arr[late]))) if late.any() else float("nan")
-    ok = np.abs(res.m_hat - res.payload) <= band * np.abs(res.payload)
-    out["m_hat_tracking_time"] = stays_within_after(t, ok) if cfg.controller.kind == "adaptive" else float("nan")
-    out["final_payload"] = float(res.payload[-1])
-    out["final_m_hat"] = float(res.m_hat[-1])
-    out["V_initial"] = float(res.V[0])
-    out["V_final"] = float(res.V[-1])
-    out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
-    out["E_final"] = float(res.E[-1])
+    if "tip" in kept:
+        k = int(np.argmax(np.abs(res.tip)))
+        out["peak_tip_deflection"] = float(abs(res.tip[k]))
+        out["peak_tip_deflection_time"] = float(t[k])
+        out["final_tip_deflection"] = float(res.tip[-1])
+        out["residual_tip_deflection"] = float(np.max(np.abs(res.tip[last])))
+    for name in ("tau", "f"):
+        if name in kept:
+            arr = getattr(res, name)
+            out[f"peak_{name}"] = float(np.max(np.abs(arr)))
+            out[f"peak_{name}_after_{skip:g}s"] = float(np.max(np.abs(arr[late]))) if late.any() else float("nan")
+    if {"m_hat", "payload"} <= kept:
+        ok = np.abs(res.m_hat - res.payload) <= band * np.abs(res.payload)
+        out["m_hat_tracking_time"] = stays_within_after(t, ok) if cfg.controller.kind == "adaptive" else float("nan")
+    if "payload" in kept:
+        out["final_payload"] = float(res.payload[-1])
+    if "m_hat" in kept:
+        out["final_m_hat"] = float(res.m_hat[-1])
+    _lyapunov(res, kept, out)
+    if "E" in kept:
+        out["E_final"] = float(res.E[-1])
     for key in DIAGNOSTIC_KEYS:
         if key in res.diagnostics:
             out[key] = res.diagnostics[key]
@@ -187,26 +212,24 @@ def _f(x: Any, unit: str = "", digits: int = 4) -> str:
 
 
 def format_summary(s: Dict[str, Any]) -> str:
-    """Human-readable multi-line text of :func:`summarize`'s dict."""
-    if "settling_time_theta" in s:
+    """Human-readable multi-line text of :func:`summarize`'s dict (the lines of the metrics it holds: a
+    run whose time.record left fields out has fewer)."""
+    if any(key in s for key in _SINGLE_LINK_KEYS):
         return _format_single_link(s)
-    lines = [
-        f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",
-        f"final joint error      e1: {_f(s['final_error_theta1'], 'rad', 3)}    e2: {_f(s['final_error_theta2'], 'rad', 3)}",
-        f"peak tip deflection    u1(L1): {_f(s['peak_tip_deflection_1'], 'm')} at {_f(s['peak_tip_deflection_time_1'], 's')}"
+    lines = _present(s, [
+        lambda: f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",
+        lambda: f"final joint error      e1: {_f(s['final_error_theta1'], 'rad', 3)}    e2: {_f(s['final_error_theta2'], 'rad', 3)}",
+        lambda: f"peak tip deflection    u1(L1): {_f(s['peak_tip_deflection_1'], 'm')} at {_f(s['peak_tip_deflection_time_1'], 's')}"
         f"    u2(L2): {_f(s['peak_tip_deflection_2'], 'm')} at {_f(s['peak_tip_deflection_time_2'], 's')}",
-        f"residual tip deflect.  u1(L1): {_f(s['final_tip_deflection_1'], 'm', 3)}    u2(L2): {_f(s['final_tip_deflection_2'], 'm', 3)}"
+        lambda: f"residual tip deflect.  u1(L1): {_f(s['final_tip_deflection_1'], 'm', 3)}    u2(L2): {_f(s['final_tip_deflection_2'], 'm', 3)}"
         f"    (max over the last 1 s: {_f(s['residual_tip_deflection_1'], 'm', 3)}, {_f(s['residual_tip_deflection_2'], 'm', 3)})",
-        f"peak torques           τ1: {_f(s['peak_tau1'], 'N m')}    τ2: {_f(s['peak_tau2'], 'N m')}"
+        lambda: f"peak torques           τ1: {_f(s['peak_tau1'], 'N m')}    τ2: {_f(s['peak_tau2'], 'N m')}"
         f"    (after 10 ms: {_f(s['peak_tau1_after_0.01s'], 'N m')}, {_f(s['peak_tau2_after_0.01s'], 'N m')})",
-        f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
+        lambda: f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_f1_after_0.01s'], 'N')}, {_f(s['peak_f2_after_0.01s'], 'N')})",
-        f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final a = {_f(s['final_a'], 'kg')}, â = {_f(s['final_a_hat'], 'kg')}",
-        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
-        + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
-           if s["V_max_increase"] < 0 else
-           f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"),
-    ]
+        lambda: f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final a = {_f(s['final_a'], 'kg')}, â = {_f(s['final_a_hat'], 'kg')}",
+        lambda: _lyapunov_line(s),
+    ])
     if s.get("stability_limit") is not None:
         lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
     if "wall_time" in s:
@@ -214,6 +237,30 @@ def format_summary(s: Dict[str, Any]) -> str:
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
                      f"{steps} in {_f(s['wall_time'], 's', 3)}")
     return "\n".join(lines)
+
+
+#: Keys only the single link's summary has (:func:`format_summary` tells the plants apart by them; a summary
+#: with none of them, of the two-link arm or of a run that kept only V, is written as the two-link arm's).
+_SINGLE_LINK_KEYS = ("settling_time_theta", "peak_tip_deflection", "peak_tau", "peak_f", "final_payload", "final_m_hat",
+                     "E_final")
+
+
+def _present(s: Dict[str, Any], makers: List[Callable[[], str]]) -> List[str]:
+    """The lines whose metrics ``s`` holds (a line that needs a missing one is left out)."""
+    lines = []
+    for make in makers:
+        try:
+            lines.append(make())
+        except KeyError:
+            continue
+    return lines
+
+
+def _lyapunov_line(s: Dict[str, Any]) -> str:
+    return (f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
+            + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
+               if s["V_max_increase"] < 0 else
+               f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"))
 
 
 def _steps(s: Dict[str, Any]) -> str:
@@ -226,20 +273,17 @@ def _steps(s: Dict[str, Any]) -> str:
 
 
 def _format_single_link(s: Dict[str, Any]) -> str:
-    lines = [
-        f"2 % settling time      θ: {_f(s['settling_time_theta'], 's')}    final error e: {_f(s['final_error_theta'], 'rad', 3)}",
-        f"peak tip deflection    w(L): {_f(s['peak_tip_deflection'], 'm')} at {_f(s['peak_tip_deflection_time'], 's')}",
-        f"residual tip deflect.  w(L): {_f(s['final_tip_deflection'], 'm', 3)}    (max over the last 1 s: "
+    lines = _present(s, [
+        lambda: f"2 % settling time      θ: {_f(s['settling_time_theta'], 's')}    final error e: {_f(s['final_error_theta'], 'rad', 3)}",
+        lambda: f"peak tip deflection    w(L): {_f(s['peak_tip_deflection'], 'm')} at {_f(s['peak_tip_deflection_time'], 's')}",
+        lambda: f"residual tip deflect.  w(L): {_f(s['final_tip_deflection'], 'm', 3)}    (max over the last 1 s: "
         f"{_f(s['residual_tip_deflection'], 'm', 3)})",
-        f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
+        lambda: f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_tau_after_0.01s'], 'N m')}, {_f(s['peak_f_after_0.01s'], 'N')})",
-        f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
+        lambda: f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
         f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})",
-        f"Lyapunov V             {_f(s['V_initial'], 'J')} → {_f(s['V_final'], 'J')} "
-        + (f"(falls between every two records; the smallest fall is {_f(-s['V_max_increase'], 'J', 2)})"
-           if s["V_max_increase"] < 0 else
-           f"(largest increase between records {_f(s['V_max_increase'], 'J', 2)})"),
-    ]
+        lambda: _lyapunov_line(s),
+    ])
     if s.get("stability_limit") is not None:
         lines.append(f"explicit step limit    {_f(s['stability_limit'], 's')}")
     if "wall_time" in s:

@@ -33,6 +33,10 @@ def _cmd_plot(args) -> int:
         except ValueError as err:  # runs of different cases or grids
             raise InputError(f"cannot compare these runs: {err}") from None
         prefix = ""
+    if not figures:
+        kept = sorted(set.intersection(*[set(r.recorded) for r in runs]))
+        raise InputError(f"flexarm plot {args.kind}: no figure can be drawn from these results, which hold only "
+                         f"{', '.join(kept)} (their runs' time.record left the rest out)")
     targets = [os.path.join(args.out, f"{prefix}{name}.png") for name in figures]
     try:
         _refuse_overwrite(targets, args.force)
@@ -57,8 +61,11 @@ def _cmd_animate(args) -> int:
     out = args.out or os.path.splitext(args.results)[0] + ".gif"
     bar = _Progress(f"animating {os.path.basename(out)}", args.quiet)
     t0 = time.perf_counter()
-    path = animate(res, out, exaggerate=args.exaggerate, fps=args.fps, duration=args.duration,
-                   progress=lambda i, n: bar(i / n))
+    try:
+        path = animate(res, out, exaggerate=args.exaggerate, fps=args.fps, duration=args.duration,
+                       progress=lambda i, n: bar(i / n))
+    except ValueError as err:  # a bad argument, or results without the fields an animation draws
+        raise InputError(f"{args.results}: {err}") from None
     if not args.quiet:
         print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s",
               file=sys.stderr)

@@ -280,9 +280,9 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
     return list(flat), rows, int(seed), invalid
 
 
-def known_metrics(kind: str = "two_link") -> List[str]:
+def known_metrics(kind: str = "two_link", recorded: Optional[Sequence[str]] = None) -> List[str]:
     """Every key :func:`flexarm.summary.summarize` can return for plant ``kind`` (metrics and run
-    diagnostics)."""
+    diagnostics), or for runs that record only the fields ``recorded`` (a configuration's ``recorded``)."""
     from ..results import Results, SingleLinkResults
     from ..analysis.summary import DIAGNOSTIC_KEYS, summarize
 
@@ -291,21 +291,38 @@ def known_metrics(kind: str = "two_link") -> List[str]:
         c = Config.from_dict({"plant": {"kind": kind}})
         one: Dict[str, Any] = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
                                  "dissipation", "disturbance_power")}
-        res: Any = SingleLinkResults(t=np.array([0.0, 1.0]), x=z(c.N + 1), w=z((2, c.N + 1)), W=z((2, 0)),
-                                     config=c, **one)
+        one.update(w=z((2, c.N + 1)), W=z((2, 0)))
+        cls: Any = SingleLinkResults
+        grids: Dict[str, Any] = {"x": z(c.N + 1)}
     else:
-        cfg = paper_config()
-        res = Results(t=np.array([0.0, 1.0]), theta=z((2, 2)), dtheta=z((2, 2)), x1=z(cfg.N1 + 1),
-                      x2=z(cfg.N2 + 1), u1=z((2, cfg.N1 + 1)), u2=z((2, cfg.N2 + 1)), tip=z((2, 2)),
-                      tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2),
-                      a_hat=np.ones(2), W=z((2, cfg.K)), b=z((2, 2)), V=z(2), config=cfg)
+        c = paper_config()
+        one = dict(theta=z((2, 2)), dtheta=z((2, 2)), u1=z((2, c.N1 + 1)), u2=z((2, c.N2 + 1)), tip=z((2, 2)),
+                   tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2), a_hat=np.ones(2),
+                   W=z((2, c.K)), b=z((2, 2)), V=z(2))
+        cls, grids = Results, {"x1": z(c.N1 + 1), "x2": z(c.N2 + 1)}
+    if recorded is not None:
+        c = c.replace(**{"time.record": [k for k in recorded if k != "t"] or ["t"]})
+        one = {k: v for k, v in one.items() if k in recorded}
+    res = cls(t=np.array([0.0, 1.0]), config=c, **grids, **one)
     names = list(summarize(res))
     return names + [k for k in DIAGNOSTIC_KEYS if k not in names]
 
 
-def _metrics(metrics: Optional[Sequence[str]], kind: str = "two_link") -> List[str]:
+def _metrics(metrics: Optional[Sequence[str]], kind: str = "two_link", base: Any = None) -> List[str]:
+    """The metric columns of a sweep: ``metrics`` checked (the defaults for none), each one that runs of the
+    base configuration ``base`` can give (its time.record may leave the fields of some out)."""
+    kept = base.recorded if base is not None and base.time.record != ("all",) else None
+    available = known_metrics(kind, kept) if kept is not None else None
     if metrics is None:
-        return list(DEFAULT_METRICS if kind == "two_link" else SINGLE_LINK_METRICS)
+        default = list(DEFAULT_METRICS if kind == "two_link" else SINGLE_LINK_METRICS)
+        if available is None:
+            return default
+        kept_default = [m for m in default if m in available]
+        if not kept_default:
+            raise SpecError(f"the base configuration's time.record = {list(base.time.record)!r} keeps none of the "
+                            f"fields of the default metrics ({', '.join(default)}): name metrics it can give "
+                            f"({', '.join(available)}), or record more")
+        return kept_default
     if isinstance(metrics, str) or not isinstance(metrics, Iterable):
         raise SpecError(f"metrics = {metrics!r} has the wrong type ({type(metrics).__name__}): "
                         "expected a list of metric names, e.g. ['settling_time_theta1']")
@@ -319,6 +336,10 @@ def _metrics(metrics: Optional[Sequence[str]], kind: str = "two_link") -> List[s
             hint = f"; did you mean {close[0]!r}?" if close else \
                 f"; known metrics are {', '.join(known)}"
             raise SpecError(f"metrics: unknown metric {m!r}{hint}")
+        if available is not None and m not in available:
+            raise SpecError(f"metrics: {m!r} needs a field that the base configuration's time.record = "
+                            f"{list(base.time.record)!r} leaves out: record it, or choose among "
+                            f"{', '.join(available)}")
         if m not in out:
             out.append(m)
     if not out:

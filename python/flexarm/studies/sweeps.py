@@ -274,7 +274,7 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
                 seed = old["seed"]
         names, rows, used_seed, invalid = _sample_rows(samples, n, seed, strict, base.kind)  # type: ignore[arg-type]
         kind = "samples"
-    metric_names = _metrics(metrics, base.kind)
+    metric_names = _metrics(metrics, base.kind, base)
     threads = check_workers(workers) if (workers is not None or client is None) else 1
     if chunk_size is not None:
         _check_count(chunk_size, "chunk_size", allow_none=False)

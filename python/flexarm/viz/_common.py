@@ -3,7 +3,7 @@ or axes a caller hands in, and the small numeric helpers of the axes (nice limit
 from __future__ import annotations
 
 import math
-from typing import Any, List
+from typing import Any, Callable, Dict, List, Tuple
 
 import numpy as np
 
@@ -74,3 +74,11 @@ def _running_max(y: np.ndarray, window: float, t: np.ndarray) -> np.ndarray:
         starts = starts[:-1]
     blocks = np.maximum.reduceat(np.asarray(y, dtype=float), starts)
     return np.repeat(blocks, np.diff(np.append(starts, len(y))))
+
+
+def _drawable(runs: Any, makers: Dict[str, Tuple[Tuple[str, ...], Callable[[], Any]]]) -> Dict[str, Any]:
+    """The figures of a set whose fields every run of ``runs`` (one results object, or several) recorded
+    (``time.record`` may leave some out), by stem: ``makers`` maps each stem to (the fields it draws, the
+    function that draws it)."""
+    kept = set.intersection(*[set(r.recorded) for r in (runs if isinstance(runs, (list, tuple)) else [runs])])
+    return {stem: make() for stem, (needs, make) in makers.items() if set(needs) <= kept}

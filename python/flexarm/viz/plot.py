@@ -37,7 +37,8 @@ import numpy as np
 
 from ..results import Results
 from . import single_link as _sl
-from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of  # noqa: F401
+from ._common import (_artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max,  # noqa: F401
+                      _t_max_of)
 from .linear import bode
 from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
@@ -95,8 +96,12 @@ def active_time(res: Results, fraction: float = 0.01) -> float:
     """A round time that covers the motion: past it, both links' deflections stay below ``fraction``
     of their peak.  Never beyond the end of the run."""
     t = res.t
-    amp = np.maximum(np.max(np.abs(res.u1), axis=1) / max(np.max(np.abs(res.u1)), 1e-300),
-                     np.max(np.abs(res.u2), axis=1) / max(np.max(np.abs(res.u2)), 1e-300))
+    kept = res.recorded
+    profiles = ([res.u1, res.u2] if {"u1", "u2"} <= set(kept) else
+                [res.tip[:, :1], res.tip[:, 1:]] if "tip" in kept else [])  # time.record may leave them out
+    if not profiles:
+        return float(t[-1])
+    amp = np.maximum(*[np.max(np.abs(u), axis=1) / max(np.max(np.abs(u)), 1e-300) for u in profiles])
     above = np.flatnonzero(amp > fraction)
     if above.size == 0 or above[-1] + 1 >= len(t):
         return float(t[-1])
@@ -464,25 +469,28 @@ def dashboard(res: Results, fig: Any = None):
 @_either_plant("figures")
 def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, object]:
     """The analogues of the paper's Figures 3-8 plus the dashboard, by file stem (of a single link: its
-    figures, :func:`flexarm.viz.single_link.figures`)."""
-    return {
-        "fig3_joint_angles": joint_angles(res),
-        "fig4_uncertain_function": uncertain_function(res),
-        "fig5_deflection_link1": deflection_surface(res, 1),
-        "fig6_deflection_link2": deflection_surface(res, 2),
-        "fig7_joint_torques": joint_torques(res, zoom),
-        "fig8_tip_forces": tip_forces(res, zoom),
-        "dashboard": dashboard(res),
-    }
+    figures, :func:`flexarm.viz.single_link.figures`): those whose fields the run recorded (all of them
+    unless ``time.record`` left some out)."""
+    return _drawable(res, {
+        "fig3_joint_angles": (("theta",), lambda: joint_angles(res)),
+        "fig4_uncertain_function": (("a", "a_hat"), lambda: uncertain_function(res)),
+        "fig5_deflection_link1": (("u1",), lambda: deflection_surface(res, 1)),
+        "fig6_deflection_link2": (("u2",), lambda: deflection_surface(res, 2)),
+        "fig7_joint_torques": (("tau",), lambda: joint_torques(res, zoom)),
+        "fig8_tip_forces": (("f",), lambda: tip_forces(res, zoom)),
+        "dashboard": (("theta", "a", "a_hat", "tip", "V"), lambda: dashboard(res)),
+    })
 
 
 @_either_plant()
 def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dict[str, object]:
-    """The paper's Fig. 9 and the tip-deflection comparison, by file stem."""
-    return {
-        "fig9_comparison": comparison(rbf, boundary, *others),
-        "fig9_tip_deflections": tip_deflection_comparison(rbf, boundary, *others),
-    }
+    """The paper's Fig. 9 and the tip-deflection comparison, by file stem (those whose fields every run
+    recorded)."""
+    runs = [rbf, boundary, *others]
+    return _drawable(runs, {
+        "fig9_comparison": (("theta", "u1", "u2", "a", "a_hat"), lambda: comparison(*runs)),
+        "fig9_tip_deflections": (("tip",), lambda: tip_deflection_comparison(*runs)),
+    })
 
 
 def save_figures(figures: Dict[str, Any], directory: str, prefix: str = "",

@@ -23,7 +23,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ._common import _artists, _check_ax, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of
+from ._common import _artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of
 
 __all__ = ["hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "deflection_surface",
            "dashboard", "comparison", "tip_deflection_comparison", "figures", "comparison_figures",
@@ -63,10 +63,12 @@ def active_time(res, fraction: float = 0.01) -> float:
     """A round time that covers the motion: past it, the deflection stays below ``fraction`` of its
     peak (and the hub within 2 % of its target).  Never beyond the end of the run."""
     t = res.t
-    amp = np.max(np.abs(res.w), axis=1) / max(float(np.max(np.abs(res.w))), 1e-300)
+    kept = res.recorded
+    w = res.w if "w" in kept else res.tip[:, None] if "tip" in kept else np.zeros((len(t), 1))  # (time.record)
+    amp = np.max(np.abs(w), axis=1) / max(float(np.max(np.abs(w))), 1e-300)
     above = np.flatnonzero(amp > fraction)
     last = above[-1] if above.size else 0
-    t_s = _settling(res)
+    t_s = _settling(res) if "theta" in kept else math.nan
     if math.isfinite(t_s):
         last = max(last, int(np.searchsorted(t, t_s)))
     if last + 1 >= len(t) or (above.size == 0 and not math.isfinite(t_s)):
@@ -506,18 +508,26 @@ def tip_deflection_comparison(first, second, *others, fig: Any = None):
 
 # ------------------------------------------------------------------------------------- sets
 
+#: The fields :func:`energy` and :func:`dashboard` draw (:func:`figures` leaves them out of a run without them).
+_ENERGY_FIELDS = ("V", "E", "tau", "dtheta", "f", "tip_velocity", "disturbance_power", "dissipation")
+
+
 def figures(res, zoom: Any = None) -> Dict[str, object]:
     """The figures of one run by file stem: hub angle, tip deflection, inputs, the payload estimate (the
     adaptive law only), energy, the deflection surface and the dashboard."""
     _require(res, "figures", "paper_figures")
-    out = {"hub_angle": hub_angle(res), "tip_deflection": tip_deflection(res), "inputs": hub_inputs(res, zoom)}
+    makers = {"hub_angle": (("theta",), lambda: hub_angle(res)), "tip_deflection": (("tip",), lambda: tip_deflection(res)),
+              "inputs": (("tau", "f"), lambda: hub_inputs(res, zoom))}
     if _kind(res) == "adaptive":
-        out["payload_estimate"] = payload_estimate(res)
-    out.update({"energy": energy(res), "deflection_surface": deflection_surface(res), "dashboard": dashboard(res)})
-    return out
+        makers["payload_estimate"] = (("payload", "m_hat"), lambda: payload_estimate(res))
+    makers.update({"energy": (_ENERGY_FIELDS, lambda: energy(res)), "deflection_surface": (("w",), lambda: deflection_surface(res)),
+                   "dashboard": (("theta", "tip", "V", "E") + (("payload", "m_hat") if _kind(res) == "adaptive" else
+                                                                ("tau", "f")), lambda: dashboard(res))})
+    return _drawable(res, makers)
 
 
 def comparison_figures(first, second, *others) -> Dict[str, object]:
     """The comparison of 2 to 4 runs and their tip deflections, by file stem."""
-    return {"comparison": comparison(first, second, *others),
-            "comparison_tip_deflections": tip_deflection_comparison(first, second, *others)}
+    runs = [first, second, *others]
+    return _drawable(runs, {"comparison": (("theta", "tip", "tau", "f", "V"), lambda: comparison(*runs)),
+                            "comparison_tip_deflections": (("tip",), lambda: tip_deflection_comparison(*runs))})

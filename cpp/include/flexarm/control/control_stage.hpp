@@ -106,8 +106,13 @@ class ControlStage {
   /// Inputs from outside (see External); bumps the generation.
   void set_external(ControlData& d, External mode, const Inputs& u) const;
 
-  /// Backward differences restart at the next sample (the state was written from outside).
-  static void restart_differences(ControlData& d) { d.history = SampleHistory{}; }
+  /// The state was written from outside: a sampled law samples it at the next step (then at the regular
+  /// instants), nothing measured before is reused, and backward differences restart.
+  static void restart(ControlData& d) {
+    d.history = SampleHistory{};
+    d.last_sample = d.last_measure = -1;
+    if (d.external != External::Replace) d.force = true;  // (a replaced law samples once it is released)
+  }
 
   bool sampled() const { return cstride_ > 0; }
   /// Is a sample due at step count `steps`? (At each control instant, once; or at once after a law

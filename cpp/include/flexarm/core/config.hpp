@@ -172,13 +172,16 @@ struct TimeParams {
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
   double memory_limit = 4e9;   ///< most bytes the records of one run may take
+  /// the record fields a run keeps: "all", names of the plant's record fields (PlantSchema::records) or of
+  /// its groups (PlantSchema::record_groups, "inputs"); t is always kept
+  std::vector<std::string> record = {"all"};
   /// The error-controlled schemes ("adaptive", "radau"): steps of their own, records by dense output.
   bool error_controlled() const { return integrator == "adaptive" || integrator == "radau"; }
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
     v("newton_tol", newton_tol); v("memory_limit", memory_limit);
     v("rtol", rtol); v("atol", atol); v("max_step", max_step);
-    v("rtol_blocks", rtol_blocks); v("atol_blocks", atol_blocks);
+    v("rtol_blocks", rtol_blocks); v("atol_blocks", atol_blocks); v("record", record);
   }
 };
 
@@ -340,7 +343,10 @@ std::string fmt(double x);
 /// Throws ConfigError unless controller.kind names a built-in law that supports the plant (and, for
 /// "linear", unless the [linear] section fits the plant's measurements and inputs).
 void check_law(const Config& cfg);
-/// Bytes of one record row (every field of the plant's record schema) for cfg's grid and built-in law.
+/// Which fields of the plant's record schema cfg's time.record keeps (one flag per field; t always); a
+/// ConfigError naming the entry of time.record that names no field or group of the plant.
+std::vector<bool> recorded_fields(const Config& cfg);
+/// Bytes of one record row (the fields time.record keeps) for cfg's grid and built-in law.
 double record_row_bytes(const Config& cfg);
 
 }  // namespace flexarm

@@ -116,6 +116,8 @@ struct PlantSchema {
   std::vector<InputInfo> inputs;          ///< in the order of Inputs
   std::vector<ChannelInfo> channels;      ///< in the order of Loads
   std::vector<RecordFieldInfo> records;   ///< in recording order
+  /// names time.record may use for several record fields at once ("inputs": the inputs applied)
+  std::vector<std::pair<std::string, std::vector<std::string>>> record_groups;
   int internal_signals = 0;               ///< Signals entries after the published ones
   const char* estimate = "estimate";      ///< the name of the law's estimate (Inputs::estimate)
 };
@@ -234,8 +236,8 @@ class Plant {
   // ------------------------------------------------------------------------------------ records
   /// The width of record field k (of schema().records) on this grid with a law state of nc entries.
   virtual int record_width(int k) const = 0;
-  /// Writes the plant's record fields (source Plant) of state y into rows[k] (one row each; the
-  /// entries of other fields are not touched).
+  /// Writes the plant's record fields (source Plant) of state y into rows[k] (one row each; none where
+  /// rows[k] is null, a field time.record leaves out; the entries of other fields are not touched).
   virtual void record(const double* y, const Signals& s, const Inputs& in, double* const* rows) const = 0;
 
  protected:

@@ -23,8 +23,8 @@ struct PlantInfo {
   std::function<std::unique_ptr<Plant>(const Config&, int nc)> make;
   /// The laws written for it.
   std::function<std::vector<LawInfo>()> laws;
-  /// Bytes of one record row on cfg's grid with a law state of nc entries (before any plant is built).
-  std::function<double(const Config&, int nc)> row_bytes;
+  /// The width of each record field on cfg's grid with a law state of nc entries (before any plant is built).
+  std::function<std::vector<int>(const Config&, int nc)> record_widths;
   /// Checks the plant's own sections of cfg (ConfigError naming the field, the range and the value).
   void (*validate)(const Config&);
   /// The law a configuration of this plant uses when it names none (controller.kind's default).

@@ -48,6 +48,7 @@ const PlantSchema& schema() {
         {"dissipation", "1", true, "W", "power the structural damping takes out of E", R::Dissipation},
         {"disturbance_power", "1", true, "W", "power the disturbances put into E", R::DisturbancePower},
     };
+    s.record_groups = {{"inputs", {"tau", "f"}}};
     return s;
   }();
   return sch;
@@ -64,10 +65,10 @@ int width_of(const RecordFieldInfo& f, int N, int nc) {
 inline double trapezoid_weight(int j, int N, double h) { return (j == 0 || j == N) ? 0.5 * h : h; }
 }  // namespace
 
-double record_row_bytes(const Config& cfg, int nc) {
-  double width = 0.0;
-  for (const RecordFieldInfo& f : schema().records) width += width_of(f, cells(cfg), nc);
-  return 8.0 * width;
+std::vector<int> record_widths(const Config& cfg, int nc) {
+  std::vector<int> widths;
+  for (const RecordFieldInfo& f : schema().records) widths.push_back(width_of(f, cells(cfg), nc));
+  return widths;
 }
 
 int Plant::record_width(int k) const { return width_of(schema().records[k], N_, lay_.nc); }
@@ -301,16 +302,21 @@ double Plant::probe_scale(int i) const {
 }
 
 void Plant::record(const double* y, const Signals& s, const Inputs& in, double* const* rows) const {
-  rows[1][0] = s[S::theta];
-  rows[2][0] = s[S::dtheta];
-  rows[3][0] = 0.0;  // the clamp
-  std::copy(y + 1, y + 1 + N_, rows[3] + 1);
-  rows[4][0] = s[S::wL];
-  rows[5][0] = s[S::yL_dot];
-  rows[6][0] = in[U::tau];
-  rows[7][0] = in[U::f];
-  rows[8][0] = s[S::mt];
-  rows[9][0] = energy(y, s);
+  auto put = [&](int k, double v) {
+    if (rows[k]) rows[k][0] = v;
+  };
+  put(1, s[S::theta]);
+  put(2, s[S::dtheta]);
+  if (rows[3]) {
+    rows[3][0] = 0.0;  // the clamp
+    std::copy(y + 1, y + 1 + N_, rows[3] + 1);
+  }
+  put(4, s[S::wL]);
+  put(5, s[S::yL_dot]);
+  put(6, in[U::tau]);
+  put(7, in[U::f]);
+  put(8, s[S::mt]);
+  if (rows[9]) rows[9][0] = energy(y, s);
 }
 
 }  // namespace single_link

@@ -71,6 +71,7 @@ const PlantSchema& schema() {
         {"disturbance_power", "1", true, "W", "power the disturbances put into V (docs/model.md §7)",
          R::DisturbancePower},
     };
+    s.record_groups = {{"inputs", {"tau", "f"}}};
     return s;
   }();
   return sch;
@@ -83,10 +84,10 @@ int width_of(const RecordFieldInfo& f, int N1, int N2, int nc) {
 }
 }  // namespace
 
-double record_row_bytes(int N1, int N2, int nc) {
-  double width = 0.0;
-  for (const RecordFieldInfo& f : schema().records) width += width_of(f, N1, N2, nc);
-  return 8.0 * width;
+std::vector<int> record_widths(int N1, int N2, int nc) {
+  std::vector<int> widths;
+  for (const RecordFieldInfo& f : schema().records) widths.push_back(width_of(f, N1, N2, nc));
+  return widths;
 }
 
 int Plant::record_width(int k) const { return width_of(schema().records[k], off_.N1, off_.N2, lay_.nc); }
@@ -512,18 +513,19 @@ double Plant::probe_scale(int i) const {
 // ------------------------------------------------------------------------------------------ records
 void Plant::record(const double* y, const Signals& s, const Inputs& in, double* const* rows) const {
   auto put2 = [&](int k, double a, double b) {
+    if (!rows[k]) return;
     rows[k][0] = a;
     rows[k][1] = b;
   };
   put2(1, s[S::theta1], s[S::theta2]);
   put2(2, s[S::dtheta1], s[S::dtheta2]);
-  deflection(y, 1, rows[3]);
-  deflection(y, 2, rows[4]);
+  if (rows[3]) deflection(y, 1, rows[3]);
+  if (rows[4]) deflection(y, 2, rows[4]);
   put2(5, s[S::u1E], s[S::u2E]);
   put2(6, s[S::z1E_dot], s[S::z2E_dot]);
   put2(7, in[U::tau1], in[U::tau2]);
   put2(8, in[U::f1], in[U::f2]);
-  rows[9][0] = s[S::a];
+  if (rows[9]) rows[9][0] = s[S::a];
   put2(12, s[S::b1], s[S::b2]);
 }
 

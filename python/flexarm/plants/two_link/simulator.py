@@ -9,7 +9,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from ...errors import NumericalInstabilityError
+from ...errors import NumericalInstabilityError, check_step_count
 
 from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator, explicit_stability_limit,
                           explicit_stable, finite_difference_jacobian, spectral_radius)
@@ -74,13 +74,14 @@ class _Recorder:
         from flexarm.results import Results
 
         n = self.n
-        return Results(
-            t=self.t[:n], theta=self.theta[:n], dtheta=self.dtheta[:n],
-            x1=self.model.x1.copy(), x2=self.model.x2.copy(), u1=self.u1[:n], u2=self.u2[:n],
+        arrays = dict(
+            t=self.t[:n], theta=self.theta[:n], dtheta=self.dtheta[:n], u1=self.u1[:n], u2=self.u2[:n],
             tip=self.tip[:n], tip_velocity=self.tip_velocity[:n], tau=self.tau[:n], f=self.f[:n],
             a=self.a[:n], a_hat=self.a_hat[:n], W=self.W[:n], b=self.b[:n], V=self.V[:n],
-            dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n],
-            config=config, diagnostics=diagnostics)
+            dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n])
+        kept = getattr(config, "recorded", tuple(arrays))  # time.record (the twin records every field)
+        return Results(x1=self.model.x1.copy(), x2=self.model.x2.copy(), config=config, diagnostics=diagnostics,
+                       **{k: v for k, v in arrays.items() if k in kept})
 
 
 # =====================================================================================================
@@ -121,6 +122,7 @@ class Simulator:
         self._time = 0.0
         self._steps = 0
         self._t_ref, self._steps_ref = 0.0, 0      # time = t_ref + (steps - steps_ref) dt
+        self._fresh = True                         # no step since construction or set_state: run records it
         self._limit: Optional[float] = None
         self._J0: Optional[np.ndarray] = None
         self._onsets: List[float] = []
@@ -251,6 +253,7 @@ class Simulator:
             self._time = float(time)
         self._t_ref, self._steps_ref = self._time, self._steps
         self._integrator.invalidate()
+        self._fresh = True
 
     def rhs(self, y: Any, t: Optional[float] = None) -> np.ndarray:
         """ẏ = F(t, y) (a new array; t, default the current time, matters for the disturbances)."""
@@ -336,8 +339,10 @@ class Simulator:
         self._check_blowup()
 
     def step(self, n: int = 1) -> None:
-        """Advance n steps (no recording)."""
-        if int(n) > 0:
+        """Advance n steps (no recording); n a whole number, 0 <= n <= 1e11."""
+        n = check_step_count(n)
+        if n > 0:
+            self._fresh = False
             self._check_blowup()
         if isinstance(self._integrator, ERROR_CONTROLLED):
             self._adaptive_span(int(n), None)
@@ -409,8 +414,9 @@ class Simulator:
     def run(self, duration: Optional[float] = None):
         """Run to ``config.time.duration`` (or ``duration`` more seconds) and return the Results.
 
-        A row is recorded at the start when steps == 0 and after each step that makes steps a multiple
-        of the record stride.  Newton statistics are totals since construction.
+        A row is recorded at the start of a run after construction or ``set_state`` (no step since), and
+        after each step that makes steps a multiple of the record stride.  Newton statistics are totals
+        since construction.
         """
         if duration is None:               # up to the configured duration
             duration = max(0.0, float(self._config.time.duration) - self._time)
@@ -418,13 +424,14 @@ class Simulator:
             raise ValueError(f"duration = {duration!r} is out of range: expected a finite number >= 0 s")
         n_steps = int(math.ceil(float(duration) / self._dt - 1e-9))   # as the core: ceil(d/dt - 1e-9)
         s0, stride = self._steps, self._stride
-        rows = (1 if s0 == 0 else 0) + (s0 + n_steps) // stride - s0 // stride
+        rows = (1 if self._fresh else 0) + (s0 + n_steps) // stride - s0 // stride
         rec = _Recorder(self._model, rows)
         start = _time.perf_counter()
         self._check_blowup()               # a state written from outside is reported as itself
-        if s0 == 0:
+        if self._fresh:
             rec.model = self._model_at(self._time)
             rec.record(self._y, self._time)
+            self._fresh = False
         try:
             if isinstance(self._integrator, ERROR_CONTROLLED):
                 self._adaptive_span(n_steps, rec)

@@ -48,8 +48,8 @@ const PlantSchema& schema();
 void validate(const Config& cfg);
 /// Cells of the link at grid.dx.
 int cells(const Config& cfg);
-/// Bytes of one record row for cfg's grid and a law state of nc entries.
-double record_row_bytes(const Config& cfg, int nc);
+/// The width of each record field (schema().records) on cfg's grid with a law state of nc entries.
+std::vector<int> record_widths(const Config& cfg, int nc);
 
 class Plant final : public flexarm::Plant {
  public:

@@ -169,8 +169,8 @@ class Plant final : public flexarm::Plant {
   } k_;
 };
 
-/// Bytes of one record row for grid cells N1, N2 and a law state of nc entries.
-double record_row_bytes(int N1, int N2, int nc);
+/// The width of each record field (schema().records) for grid cells N1, N2 and a law state of nc entries.
+std::vector<int> record_widths(int N1, int N2, int nc);
 
 }  // namespace two_link
 }  // namespace flexarm

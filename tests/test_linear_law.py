@@ -1,5 +1,5 @@
-"""The built-in linear law, controller.kind = "linear" (the [linear] section; docs/linear.md), and the way
-back from a design (flexarm.control.linear_law).
+"""The built-in linear law, controller.kind = "linear" (the [linear] section; docs/linear.md), continuous or
+discrete (linear.dt = control.period), and the way back from a design (flexarm.control.linear_law).
 
 The checks: the paper's joint PD and the single link's classical law written as linear laws reproduce the
 built-in runs bit for bit; a dynamic linear law agrees with the NumPy twin to round-off in its
@@ -173,7 +173,7 @@ def test_linear_law_from_python_control_names_and_npz(tmp_path):
                     outputs=["tau1", "tau2"])
     law = linear_law(pd)
     assert law == {**pd_as_linear(cfg), "linear.A": [], "linear.B": [], "linear.C": [], "linear.x0": [],
-                   "linear.m_op": [0.0] * 4, "linear.u_op": [0.0] * 4,
+                   "linear.m_op": [0.0] * 4, "linear.u_op": [0.0] * 4, "linear.dt": 0.0,
                    "linear.D": [[-k.k1, -k.k2, 0.0, 0.0], [0.0, 0.0, -k.k3, -k.k4], [0.0] * 4, [0.0] * 4]}
     # outputs in another order, and only some of the plant's inputs
     swapped = control.ss([[-1.0]], [[1.0, 0.0]], [[2.0], [3.0]], [[0.0, -5.0], [-7.0, 0.0]], inputs=["u2E", "e1"],
@@ -225,8 +225,10 @@ def test_linear_law_helper_errors():
     control = pytest.importorskip("control")
     with pytest.raises(ValueError, match="the system's inputs have no names"):
         linear_law(control.ss([], [], [], [[1.0]]))
-    with pytest.raises(ValueError, match="discrete-time controller"):
-        linear_law(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.01, inputs=["e1"], outputs=["tau1"]))
+    with pytest.raises(ValueError, match="system.dt = True: a discrete-time system of unspecified sample time"):
+        linear_law(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True, inputs=["e1"], outputs=["tau1"]))
+    with pytest.raises(ValueError, match=r"dt = -0.1 is out of range"):
+        linear_law({"A": [[0.5]], "B": [[1.0]], "C": [[1.0]], "dt": -0.1}, measurements=["e1"], inputs=["tau1"])
     with pytest.raises(ValueError, match="inputs 'tau3' are not inputs of plant.kind = 'two_link'"):
         linear_law(D=[[1.0]], measurements=["e1"], inputs=["tau3"])
     with pytest.raises(ValueError, match=r"D has shape \(2,\): expected 4 x 1"):
@@ -280,3 +282,66 @@ def test_a_linear_law_of_more_than_1000_states_is_refused():
     n = 1001
     with pytest.raises(ConfigError, match="linear.A has 1001 rows: expected at most 1000 states"):
         paper(**{"controller.kind": "linear", "linear.measurements": ["e1"], "linear.A": np.eye(n).tolist()})
+
+
+# ------------------------------------------------------------------------ discrete-time laws
+T_C = 5e-4  # the control period of the discrete laws below (one step of the default dt)
+
+
+def _discrete_pi(base, ki=50.0):
+    """A discrete PI on joint 1 beside the paper's joint PD: xc[k+1] = xc[k] + T e1[k], tau1 = -ki xc - k1 e1
+    - k2 de1 (joint 2: its PD)."""
+    c = base.controller
+    return {"controller.kind": "linear", "linear.measurements": ["e1", "e2", "de1", "de2"],
+            "linear.A": [[1.0]], "linear.B": [[T_C, 0.0, 0.0, 0.0]], "linear.C": [[-ki], [0.0], [0.0], [0.0]],
+            "linear.D": [[-c.k1, 0, -c.k2, 0], [0, -c.k3, 0, -c.k4], [0] * 4, [0] * 4], "linear.dt": T_C}
+
+
+def test_a_discrete_law_runs_its_difference_equation_at_the_samples():
+    """xc[k+1] = xc[k] + T e1[k] at every control instant, and tau1[k] = -ki xc[k] - k1 e1[k] - k2 de1[k]
+    from the state before the sample's update: the records (one per instant, taken after the sample) hold
+    u[k] and xc[k+1]."""
+    base = paper(**{"time.duration": 0.5, "control.period": T_C, "time.record_every": T_C})
+    res = flexarm.Simulator(base.replace(**_discrete_pi(base))).run()
+    e1 = res.theta[:, 0] - base.target.theta1d
+    x_next = np.cumsum(T_C * e1)                         # xc[k+1] = sum over j <= k of T e1[j], xc[0] = 0
+    np.testing.assert_allclose(res.W[:, 0], x_next, rtol=1e-12, atol=1e-16)
+    x_k = np.concatenate([[0.0], x_next[:-1]])
+    c = base.controller
+    np.testing.assert_allclose(res.tau[:, 0], -50.0 * x_k - c.k1 * e1 - c.k2 * res.dtheta[:, 0], rtol=1e-12, atol=1e-9)
+    assert abs(res.W[-1, 0]) > 0.1                       # the integral moved (a test that can fail)
+
+
+def test_a_discrete_law_moves_once_per_sample_even_off_the_instants():
+    """A sample forced between instants (a law released from held inputs) moves a discrete law's state by one
+    whole step of its difference equation (a continuous law's by the part of the period left)."""
+    base = paper(**{"time.duration": 0.1, "control.period": 2e-3, "control.tau_max": float("inf"),
+                    "control.f_max": float("inf")})
+    law = _discrete_pi(base)
+    law.update({"linear.B": [[2e-3, 0.0, 0.0, 0.0]], "linear.dt": 2e-3})
+    sim = flexarm.Simulator(base.replace(**law))
+    sim.hold((0.0, 0.0, 0.0, 0.0))
+    sim.step(5)                                          # 1.25 periods: between two instants
+    x, e1 = sim.W[0], sim.theta[0] - base.target.theta1d
+    sim.release()
+    sim.step(1)                                          # sampled at the step's start
+    assert sim.W[0] == pytest.approx(x + 2e-3 * e1, rel=1e-14, abs=1e-18)
+
+
+def test_discrete_laws_from_python_control_and_their_errors(tmp_path):
+    control = pytest.importorskip("control")
+    base = paper(**{"time.duration": 0.05, "control.period": T_C})
+    sysd = control.ss([[1.0]], [[T_C]], [[-50.0]], [[-600.0]], dt=T_C, inputs=["e1"], outputs=["tau1"])
+    law = linear_law(sysd)
+    assert law["linear.dt"] == T_C
+    cfg = base.replace(**law)
+    assert cfg.linear.dt == T_C and flexarm.Simulator(cfg).run().W.shape[1] == 1
+    save_linear_law(tmp_path / "d.npz", law)
+    assert linear_law(tmp_path / "d.npz")["linear.dt"] == T_C
+    assert linear_law(control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], inputs=["e1"], outputs=["tau1"]))["linear.dt"] == 0.0
+    with pytest.raises(ConfigError, match=r"linear.dt = 0.001 is out of range: expected control.period = 0.0005 s"):
+        base.replace(**{**law, "linear.dt": 1e-3})
+    with pytest.raises(ConfigError, match=r"linear.dt = 0.0005 is out of range: expected control.period = 0 s"):
+        paper(**law)
+    with pytest.raises(ConfigError, match=r"linear.dt = -1.0 is out of range"):
+        base.replace(**{**law, "linear.dt": -1.0})

@@ -252,7 +252,8 @@ class Config:
 
         try:
             _core.validate_config({"plant": {"kind": self.kind}, "controller": {"kind": "linear"},
-                                   "linear": self.linear.to_dict()})
+                                   "linear": self.linear.to_dict(), "time": {"dt": self.time.dt},
+                                   "control": {"period": self.control.period}})
         except ValueError as err:
             raise ConfigError(str(err), str(err).split(" ", 1)[0].split("[", 1)[0]) from None
 

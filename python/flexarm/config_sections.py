@@ -498,6 +498,8 @@ class LinearConfig(_Section):
 
         xc' = A xc + B (m - m_op),   u = u_op + C xc + D (m - m_op),   xc(0) = x0,
 
+    or, with ``dt`` = ``control.period`` > 0, a discrete one, xc[k+1] = A xc[k] + B (m[k] - m_op) at the
+    control instants (each sample moves the state by one step of the difference equation);
     A nx × nx, B nx × nm, C nu × nx, D nu × nm, with nm the names in ``measurements`` (the plant's
     published measurements, no oracle) and nu the plant's inputs in its order (τ1, τ2, f1, f2; τ, f).
     An empty A is a static law u = u_op + D (m - m_op); an empty D, x0, m_op or u_op is zero.  The
@@ -522,3 +524,5 @@ class LinearConfig(_Section):
                                      "(units of each measurement; []: zeros)", Vector())
     u_op: Tuple[float, ...] = _param((), "–", "u_op", "the inputs at the operating point, nu entries (N m, N; "
                                      "[]: zeros)", Vector())
+    dt: float = _param(0.0, "s", "T", "0: a continuous law; > 0: a discrete one of this sample time, "
+                       "xc[k+1] = A xc[k] + B (m[k] - m_op), which must equal control.period", _NONNEGATIVE)

@@ -236,7 +236,8 @@ void ControlStage::sample(ControlData& d, double t, long steps, const Signals& s
   d.force = false;
   d.held = in;
   // the controller state advances by forward Euler to the next instant
-  const double until = phase == 0 ? ctl_.period : ctl_.period * double(cstride_ - phase) / double(cstride_);
+  const double until = (phase == 0 || law_->discrete()) ? ctl_.period
+                                                        : ctl_.period * double(cstride_ - phase) / double(cstride_);
   for (int j = 0; j < nc_; ++j) xc[j] += until * d.dxc[j];
   d.holding = true;
   ++d.generation;

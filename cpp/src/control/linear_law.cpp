@@ -20,7 +20,8 @@ std::vector<double> padded(const std::vector<double>& v, int n) {
 }  // namespace
 
 LinearLaw::LinearLaw(const LinearParams& p, std::vector<int> signals, int inputs)
-    : nx_(static_cast<int>(p.A.size())),
+    : dt_(p.dt),
+      nx_(static_cast<int>(p.A.size())),
       nm_(static_cast<int>(signals.size())),
       nu_(inputs),
       idx_(std::move(signals)),
@@ -54,7 +55,7 @@ Inputs LinearLaw::compute(const Signals& m, const double* xc, double* dxc) const
     for (int k = 0; k < nx_; ++k) r += a[k] * xc[k];
     const double* b = B_.data() + static_cast<size_t>(i) * nm_;
     for (int j = 0; j < nm_; ++j) r += b[j] * dm[j];
-    dxc[i] = r;
+    dxc[i] = dt_ > 0 ? (r - xc[i]) / dt_ : r;  // discrete: the rate that carries xc to A xc + B dm in dt
   }
   in.estimate = 0.0;
   return in;

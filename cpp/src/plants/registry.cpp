@@ -3,6 +3,8 @@
 #include "flexarm/plants/registry.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <sstream>
 
 #include "flexarm/control/linear_law.hpp"
 #include "flexarm/core/errors.hpp"
@@ -137,6 +139,16 @@ void check_linear(const Config& cfg) {
   check_vector("linear.u_op", p.u_op, nu, "one per input: " + inputs);
   if (nx == 0 && p.D.empty())
     check::fail("linear.D", shape(nu, nm) + " (a static law needs D; a dynamic one A, B, C)", "[]");
+  auto num = [](double x) {
+    std::ostringstream o;
+    o << x;
+    return o.str();
+  };
+  if (!(p.dt >= 0) || !std::isfinite(p.dt))
+    check::fail("linear.dt", "0 (a continuous law) or the sample time of a discrete one, control.period (s)", num(p.dt));
+  if (p.dt > 0 && !(std::abs(p.dt - cfg.control.period) <= 1e-9 * p.dt))
+    check::fail("linear.dt", "control.period = " + num(cfg.control.period) +
+                " s (a discrete law runs at the control period; 0 for a continuous law)", num(p.dt));
 }
 }  // namespace
 

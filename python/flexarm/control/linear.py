@@ -10,8 +10,12 @@ the controller's inputs ``m`` the plant's measurements (by name), its outputs th
 name; those it does not name stay zero).  A python-control ``StateSpace`` brings its signal names along
 (``inputs=['theta1', 'e1', …]``, ``outputs=['tau1', …]``); otherwise name them with ``measurements=``
 and ``inputs=``.  ``at=`` a :class:`~flexarm.analysis.LinearModel` takes the operating point from it
-(``m_op``: its outputs at the point, ``u_op``: its inputs).  The law is continuous: a discrete-time
-system is refused (sampled control, ``control.period > 0``, samples the continuous law).
+(``m_op``: its outputs at the point, ``u_op``: its inputs).  A discrete-time system (python-control's
+``dt > 0``, or ``dt`` in a dict or file) becomes a discrete law, ``linear.dt = dt``,
+
+    xc[k+1] = A xc[k] + B (m[k] - m_op),   u[k] = u_op + C xc[k] + D (m[k] - m_op),
+
+which runs at the control period: ``control.period`` must equal ``dt``.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ import numpy as np
 __all__ = ["linear_law", "save_linear_law"]
 
 _KEYS = ("A", "B", "C", "D", "x0", "m_op", "u_op")
-_NAME_KEYS = ("measurements", "inputs", "plant")
+_NAME_KEYS = ("measurements", "inputs", "plant", "dt")
 #: The most states a linear law may have (as for a law of your own: flexarm.controllers.MAX_STATE).
 MAX_STATES = 1000
 
@@ -60,12 +64,14 @@ def _matrices(system: Any) -> Dict[str, Any]:
             if not hasattr(system, name):
                 raise TypeError(f"system has the wrong type ({type(system).__name__}): expected a python-control "
                                 "or scipy.signal StateSpace, a dict of matrices, or the path of an .npz file")
+        out = {k: getattr(system, k) for k in ("A", "B", "C", "D")}
         dt = getattr(system, "dt", None)
-        if dt not in (None, 0, False) and not (isinstance(dt, float) and dt == 0.0):
-            raise ValueError(f"system.dt = {dt!r}: a discrete-time controller cannot be the linear law, which is "
-                             "continuous; design it in continuous time (control.period > 0 samples the continuous "
-                             "law)")
-        return {k: getattr(system, k) for k in ("A", "B", "C", "D")}
+        if dt is True:
+            raise ValueError("system.dt = True: a discrete-time system of unspecified sample time; give it its "
+                             "sample time (dt = control.period, s)")
+        if dt not in (None, 0, False):
+            out["dt"] = dt
+        return out
     unknown = [k for k in mats if k not in _KEYS + _NAME_KEYS]
     if unknown:
         raise ValueError(f"unknown entries {', '.join(map(repr, sorted(unknown)))} in the system: expected "
@@ -148,6 +154,7 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
     drive = inputs if inputs is not None else mats.get("inputs", _labels(system, "output"))
     mats.pop("measurements", None)
     mats.pop("inputs", None)
+    dt = _sample_time(mats.pop("dt", 0.0))
     if read is None:
         raise ValueError("the system's inputs have no names: give measurements=[...] (the plant's measurement "
                          "names the law reads, in the order of the system's inputs)")
@@ -203,8 +210,20 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
     out: Dict[str, Any] = {"controller.kind": "linear", "linear.measurements": names,
                            "linear.A": A.tolist(), "linear.B": B.tolist() if nx else [],
                            "linear.C": C_full.tolist() if nx else [], "linear.D": D_full.tolist(),
-                           "linear.x0": x0.tolist(), "linear.m_op": m_op.tolist(), "linear.u_op": u_op.tolist()}
+                           "linear.x0": x0.tolist(), "linear.m_op": m_op.tolist(), "linear.u_op": u_op.tolist(),
+                           "linear.dt": dt}
     return out
+
+
+def _sample_time(value: Any) -> float:
+    """A discrete law's sample time (s) from a system's ``dt`` (0: continuous)."""
+    a = np.asarray(value)
+    if a.ndim != 0 or a.dtype.kind not in "iuf" or a.dtype.kind == "b":
+        raise ValueError(f"dt = {value!r} is not valid: expected the sample time of a discrete system (s), or 0")
+    dt = float(a)
+    if not (dt >= 0 and np.isfinite(dt)):
+        raise ValueError(f"dt = {dt!r} is out of range: expected 0 (continuous) or a sample time > 0 (s)")
+    return dt
 
 
 def save_linear_law(path: str, law: Dict[str, Any], plant: Optional[str] = None) -> None:
@@ -228,6 +247,7 @@ def save_linear_law(path: str, law: Dict[str, Any], plant: Optional[str] = None)
         raise ValueError(f"the law has {rows} input rows: plant.kind = {plant!r} has "
                          f"{len(_core.PLANTS[plant]['inputs'])} inputs")
     arrays: Dict[str, Any] = {k: np.asarray(law[f"linear.{k}"], dtype=float) for k in _KEYS}
-    arrays.update(measurements=np.array(law["linear.measurements"], dtype=str),
+    arrays.update(dt=np.asarray(float(law.get("linear.dt", 0.0))),
+                  measurements=np.array(law["linear.measurements"], dtype=str),
                   inputs=np.array([i[0] for i in _core.PLANTS[plant]["inputs"]], dtype=str), plant=np.array(plant))
     np.savez(path, **arrays)

@@ -39,6 +39,7 @@ class LinearLaw:
     x0: np.ndarray    # nx
     m_op: np.ndarray  # nm
     u_op: np.ndarray  # nu
+    dt: float = 0.0   # > 0: a discrete law of this sample time (its rate carries x to A x + B dm in dt)
 
     @classmethod
     def from_section(cls, section: Mapping[str, Any], names: Sequence[str], inputs: int) -> "LinearLaw":
@@ -53,7 +54,7 @@ class LinearLaw:
                    A=_matrix(section.get("A", ()), nx, nx), B=_matrix(section.get("B", ()), nx, nm),
                    C=_matrix(section.get("C", ()), inputs, nx), D=_matrix(section.get("D", ()), inputs, nm),
                    x0=_vector(section.get("x0", ()), nx), m_op=_vector(section.get("m_op", ()), nm),
-                   u_op=_vector(section.get("u_op", ()), inputs))
+                   u_op=_vector(section.get("u_op", ()), inputs), dt=float(section.get("dt", 0.0)))
 
     @property
     def state_size(self) -> int:
@@ -63,4 +64,5 @@ class LinearLaw:
         """(u, xc') at the plant's measurement vector ``m`` and the law's state ``x``."""
         dm = np.asarray(m, dtype=float)[self.idx] - self.m_op
         x = np.asarray(x, dtype=float)
-        return self.u_op + self.C @ x + self.D @ dm, self.A @ x + self.B @ dm
+        nxt = self.A @ x + self.B @ dm
+        return self.u_op + self.C @ x + self.D @ dm, (nxt - x) / self.dt if self.dt > 0 else nxt

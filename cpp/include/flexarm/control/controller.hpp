@@ -41,6 +41,10 @@ class Controller {
   /// Whether the law reads the oracle measurements a, a_dot (the true a(t)). A law that does not is
   /// handed NaN in both, so that a law which claims not to read them cannot (the control stage).
   virtual bool reads_oracle() const { return false; }
+  /// Whether the law's state is a discrete-time one: each sample (control.period > 0) moves it by one
+  /// whole period's dxc, xc <- xc + period dxc, wherever the sample falls (a continuous law's state is
+  /// integrated to the next control instant, part of a period after an off-instant sample).
+  virtual bool discrete() const { return false; }
 };
 
 // ------------------------------------------------------------------------------------------ registry

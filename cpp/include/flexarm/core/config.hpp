@@ -147,9 +147,12 @@ struct LinearParams {
   std::vector<std::string> measurements;  ///< the names the law reads, in the order of B's and D's columns
   std::vector<std::vector<double>> A, B, C, D;
   std::vector<double> x0, m_op, u_op;
+  /// 0: a continuous law, xc' = A xc + B dm; > 0: a discrete one of this sample time (control.period),
+  /// xc[k+1] = A xc[k] + B dm[k]
+  double dt = 0.0;
   template <class V> void visit(V&& v) {
     v("measurements", measurements); v("A", A); v("B", B); v("C", C); v("D", D); v("x0", x0); v("m_op", m_op);
-    v("u_op", u_op);
+    v("u_op", u_op); v("dt", dt);
   }
 };
 

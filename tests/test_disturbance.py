@@ -460,3 +460,37 @@ def test_a_failure_inside_a_split_step_leaves_the_state_at_its_start():
     with pytest.raises(RuntimeError, match="the law fails"):
         sim.step(1)
     assert sim.time == 0.0 and sim.steps == 0 and np.array_equal(sim.state, start)
+
+
+def test_a_clock_set_before_zero_steps_across_an_onset_at_zero():
+    """A torque step at t = 0 on a free arm whose clock starts a quarter step before it: the step across
+    t = 0 is split there, so the hub rate at 9.875 ms agrees with dt = 1e-6 s to 1e-5 (the onset at 0 left
+    out, the trapezoidal rule averaged it over the whole step: 1.3 % off). The twin, which steps on its
+    grid only, refuses the step."""
+    base = paper_config().replace(**{"controller.kind": "none", "disturbance.tau1_kind": "step",
+                                     "disturbance.tau1_amplitude": 10.0, "time.duration": 0.02})
+
+    def rate(dt):
+        sim = flexarm.Simulator(base.replace(**{"time.dt": dt, "time.record_every": dt}))
+        sim.set_state(sim.state, time=-1.25e-4)
+        sim.step(int(round(0.01 / dt)))
+        assert sim.time == pytest.approx(0.009875, abs=1e-12)
+        return sim.dtheta[0]
+
+    coarse, fine = rate(5e-4), rate(1e-6)
+    assert abs(coarse - fine) < 1e-5 * abs(fine)
+    twin = flexarm.reference.Simulator(base)
+    twin.set_state(twin.state, time=-1.25e-4)
+    with pytest.raises(ValueError, match=r"onset or payload change at t = 0 s falls inside the step"):
+        twin.step(1)
+
+
+def test_a_float_overflow_in_the_twin_is_the_runs_failure_with_what_it_recorded():
+    """A load of 1e300 N/m overflows the twin's floats (Python's OverflowError): a NumericalInstabilityError
+    with the partial results, as the core reports the same run."""
+    cfg = paper_config().replace(**{"time.duration": 0.1, "disturbance.q1_kind": "step",
+                                    "disturbance.q1_amplitude": 1e300, "disturbance.q1_time": 0.01})
+    for sim in (flexarm.reference.Simulator(cfg), flexarm.Simulator(cfg)):
+        with pytest.raises(flexarm.NumericalInstabilityError) as err:
+            sim.run()
+        assert len(err.value.partial_results) == 3 and err.value.time == pytest.approx(0.01, abs=6e-4)

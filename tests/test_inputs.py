@@ -386,3 +386,23 @@ def test_step_counts_are_whole_numbers(impl):
     assert sim.steps == 0
     sim.step(np.int64(2))
     assert sim.steps == 2
+
+
+def test_after_set_state_the_control_instants_count_from_the_new_start():
+    """A simulator continued after set_state(y) and a new one set to (y, t) sample at the same instants:
+    the period counts from the new start, not from the step count before it."""
+    cfg = paper_config().replace(**{"controller.kind": "pd", "controller.k1": 20.0, "controller.k2": 5.0,
+                                    "controller.k3": 20.0, "controller.k4": 5.0, "time.duration": 0.05,
+                                    "time.record": ["inputs", "theta"], "time.record_every": 1e-3,
+                                    "control.period": 4e-3})
+    sim = flexarm.Simulator(cfg)
+    sim.run(0.006)                                             # 12 steps: 1.5 periods
+    y = sim.state.copy()
+    y[0] += 0.05
+    sim.set_state(y)
+    fresh = flexarm.Simulator(cfg)
+    fresh.set_state(y, time=0.006)
+    a, b = sim.run(0.012), fresh.run(0.012)
+    np.testing.assert_allclose(a.tau, b.tau, rtol=1e-12, atol=1e-12)
+    changes = np.flatnonzero(np.diff(a.tau[:, 0]) != 0) + 1   # the samples after the first, every 4 records
+    assert list(a.t[changes]) == pytest.approx([0.010, 0.014, 0.018])

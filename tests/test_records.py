@@ -46,7 +46,6 @@ def test_kept_fields_equal_the_full_run_bit_for_bit(kind, integrator):
 def test_groups_all_and_order():
     cfg = _cfg(**{"time.record": ["inputs", "theta"]})
     assert cfg.recorded == ("t", "theta", "tau", "f")  # the plant's order, whatever the order given
-    assert _cfg(**{"time.record": ["V", "all"]}).recorded == tuple(r[0] for r in _core.RECORD_FIELDS)
     assert _cfg().recorded == tuple(r[0] for r in _core.RECORD_FIELDS)
     assert _cfg(**{"time.record": ["t"]}).recorded == ("t",)
     groups = _core.PLANTS["single_link"]["record_groups"]
@@ -58,6 +57,7 @@ def test_groups_all_and_order():
     (["thetaa"], ["time.record[0] = 'thetaa' is not valid", "'inputs'", "'tip'"]),
     (["theta", "theta"], ["time.record[1]", "appears twice"]),
     ([], ["time.record = [] is empty", "'all'"]),
+    (["V", "all"], ["time.record[1] = 'all' is not valid beside other names"]),
     ("theta", ["time.record = 'theta' has the wrong type (str)"]),
     ([3], ["time.record[0] = 3 has the wrong type (int)"]),
     (["w"], ["'w' is not valid for plant.kind = 'two_link'"]),
@@ -109,13 +109,15 @@ def test_left_out_fields_are_no_attributes_and_say_why(tmp_path):
     assert "theta" in mat and "u1" not in mat
 
 
-def test_a_file_that_lacks_a_kept_field_is_refused(tmp_path):
-    res = flexarm.Simulator(_cfg(**{"time.record": ["theta", "tip"]})).run()
+@pytest.mark.parametrize("field", ["tip", "dissipation"])
+def test_a_file_that_lacks_a_kept_field_is_refused(tmp_path, field):
+    """(dissipation too: only a file written before time.record existed may lack it, read as NaN.)"""
+    res = flexarm.Simulator(_cfg(**{"time.record": ["theta", "tip", "dissipation"]})).run()
     path = res.save(tmp_path / "sub.npz")
     with np.load(path) as data:
-        members = {k: data[k] for k in data.files if k != "tip"}
+        members = {k: data[k] for k in data.files if k != field}
     np.savez(tmp_path / "damaged.npz", **members)
-    with pytest.raises(ValueError, match=r"missing \['tip'\]"):
+    with pytest.raises(ValueError, match=rf"missing \['{field}'\]"):
         Results.load(tmp_path / "damaged.npz")
 
 
@@ -163,6 +165,9 @@ def test_figure_sets_draw_what_was_kept():
     assert list(paper_figures(res)) == ["fig3_joint_angles", "fig7_joint_torques", "fig8_tip_forces"]
     other = flexarm.Simulator(_cfg(**{"time.record": ["tip"], "controller.kind": "boundary"})).run()
     assert list(comparison_figures(res, other)) == []
+    heavier = flexarm.Simulator(_cfg(**{"time.record": ["tip"], "plant.mt": 2.5})).run()
+    with pytest.raises(ValueError, match="must share the plant and the target"):  # before what they recorded
+        comparison_figures(res, heavier)
     single = flexarm.Simulator(_cfg("single_link", **{"time.record": ["theta", "tip", "V", "E", "inputs"]})).run()
     assert list(paper_figures(single)) == ["hub_angle", "tip_deflection", "inputs", "dashboard"]
     plt.close("all")
@@ -183,6 +188,8 @@ def test_the_cli_refuses_figures_it_cannot_draw(tmp_path):
     assert _cli("run", "v.toml", "--out", "out", "--quiet", cwd=tmp_path).returncode == 0
     plot = _cli("plot", "paper", "out/v.npz", "--out", "figs", cwd=tmp_path)
     assert plot.returncode != 0 and "no figure can be drawn from these results, which hold only V, t" in plot.stderr
+    plots = _cli("run", "v.toml", "--out", "out2", "--plots", "--quiet", cwd=tmp_path)
+    assert plots.returncode == 0 and "note: --plots drew no figure" in plots.stderr
 
 
 def test_sweeps_ask_only_for_metrics_the_records_give():
@@ -208,3 +215,10 @@ def test_toml_round_trip_and_partial_results():
         sim.run()
     part = err.value.partial_results
     assert part.recorded == ("t", "x1", "x2", "tip", "tau", "f") and len(part) >= 1
+
+
+def test_the_schema_says_what_the_validator_says():
+    from flexarm.config import json_schema
+
+    schema = json_schema()["properties"]["time"]["properties"]["record"]
+    assert schema["minItems"] == 1 and schema["uniqueItems"] and schema["default"] == ["all"]

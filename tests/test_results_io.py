@@ -244,6 +244,9 @@ def test_a_packed_variable_with_a_bad_scale_or_offset_is_refused(nc, tmp_path, a
 def test_an_older_netcdf_file_with_a_t_dimension_and_no_energy_terms_loads(res, tmp_path):
     pytest.importorskip("netCDF4")
     old = res.to_xarray().drop_vars(list(ADDED_LATER))
+    # written before time.record existed: its configuration has no such field
+    old.attrs["config_toml"] = "\n".join(line for line in old.attrs["config_toml"].splitlines()
+                                          if not line.startswith("record ="))
     old.to_netcdf(tmp_path / "old.nc")
     loaded = flexarm.Results.load(tmp_path / "old.nc")
     np.testing.assert_array_equal(loaded.u2, res.u2)

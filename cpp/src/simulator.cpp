@@ -305,7 +305,7 @@ void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
   if (t) clock_time(*t, dt_);  // refused before anything changes
   std::copy(y, y + y_.size(), y_.data());
-  sys_.restart_control();  // a jump is not a velocity; a sampled law samples the new state at the next step
+  sys_.restart_control(steps_);  // a new start: the control instants count from here; a jump is not a velocity
   if (t) t0_ = *t - steps_ * dt_;
   fresh_start_ = true;  // the next run records it
 }
@@ -605,7 +605,7 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
       sys_.sample(time(), steps_, y_.data());
       // the segment: to the next sample instant, payload change or the end of the call
       long stop = end;
-      if (cstride > 0) stop = std::min(stop, (steps_ / cstride + 1) * cstride);
+      if (cstride > 0) stop = std::min(stop, sys_.stage().next_instant(sys_.data().control, steps_));
       for (const double change : change_times_) {
         const long k = static_cast<long>(std::ceil((change - t0_) / dt_ - 1e-9));
         if (k > steps_ && k < stop) stop = k;

@@ -99,11 +99,13 @@ Loads System::loads_at(double t) const {
   Loads loads;
   for (size_t k = 0; k < courses_.size(); ++k) {
     double at = t;
-    if (data_.jump_sides)  // at a jump at the step's end: its left limit; at its start: its right limit
+    // at a jump at the step's end: its left limit; at its start: its right limit, the value at the jump
+    // itself (every course is right-continuous; the next double above it would be a denormal at 0)
+    if (data_.jump_sides)
       for (double b : jumps_[k])
         if (std::abs(t - b) <= margin_) {
           if (std::abs(t - data_.step_end) <= margin_) at = std::nextafter(b, -std::numeric_limits<double>::infinity());
-          else if (std::abs(t - data_.step_start) <= margin_) at = std::nextafter(b, std::numeric_limits<double>::infinity());
+          else if (std::abs(t - data_.step_start) <= margin_) at = b;
         }
     loads.value[k] = courses_[k].value(at);
     if (integral_[k]) loads.integral[k] = courses_[k].integral(t);

@@ -370,14 +370,19 @@ class RealMatrix(Constraint):
 
 @dataclass(frozen=True)
 class NameList(Constraint):
-    """A list (possibly empty) of distinct names; stored as a tuple of strings.  Which names are valid
-    is the plant's to say (checked with the whole configuration)."""
+    """A list (possibly empty, unless ``min_items``) of distinct names; stored as a tuple of strings.  Which
+    names are valid is the plant's to say (checked with the whole configuration)."""
+
+    min_items: int = 0
 
     def describe(self, name: str) -> str:
-        return "a list of names (strings), each at most once"
+        return "a list of names (strings), each at most once" + (f", at least {self.min_items}" if self.min_items else "")
 
     def json_schema(self) -> Dict[str, Any]:
-        return {"type": "array", "items": {"type": "string"}, "uniqueItems": True}
+        out: Dict[str, Any] = {"type": "array", "items": {"type": "string"}, "uniqueItems": True}
+        if self.min_items:
+            out["minItems"] = self.min_items
+        return out
 
     def validate(self, path: str, name: str, value: Any, doc: str) -> Tuple[str, ...]:
         items = _as_list(value)
@@ -390,6 +395,9 @@ class NameList(Constraint):
                                            "a name (string)", doc), path)
             if v in items[:j]:
                 raise ConfigError(_message(f"{path}[{j}]", v, "appears twice", "each name at most once", doc), path)
+        if len(items) < self.min_items:
+            raise ConfigError(_message(path, items, "is empty" if not items else "is too short",
+                                       self.describe(name), doc), path)
         return tuple(items)
 
 

@@ -149,7 +149,7 @@ class TimeConfig(_Section):
     record: Tuple[str, ...] = _param(("all",), "–", "–",
                                      "the record fields a run keeps: 'all', or names of the plant's fields "
                                      "(Results.FIELDS: 'theta', 'tip', ...) and groups ('inputs': tau and f); "
-                                     "t is always kept", NameList())
+                                     "t is always kept", NameList(min_items=1))
     atol_blocks: Params = _param(Params(), "state units", "atol_b",
                                  "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
                                  "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
@@ -187,9 +187,6 @@ class TimeConfig(_Section):
             raise ConfigError(_message("time.record_every", self.record_every, "is out of range",
                                        f"record_every <= duration = {_fmt(self.duration)} s",
                                        "recording interval"), "time.record_every")
-        if not self.record:
-            raise ConfigError(_message("time.record", [], "is empty", "'all' or at least one record field "
-                                       "(t is always kept)", "the record fields a run keeps"), "time.record")
 
     @property
     def record_stride(self) -> int:

@@ -230,14 +230,15 @@ class _Methods(_Records):
             kind = _results_class(config)
             tname = "time" if "time" in ds.variables else "t"
             expected = _expected(kind, config)
+            older = _older(toml_text)
             stored = {k: (tname if k == "t" else k) for k in expected}
-            missing = [stored[k] for k in expected if stored[k] not in ds.variables and k not in ADDED_LATER]
+            missing = [stored[k] for k in expected if stored[k] not in ds.variables and not (older and k in ADDED_LATER)]
             if missing:
                 raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
             arrays = {k: _unpack(name, stored[k], ds[stored[k]].values, ds[stored[k]].attrs)
                       for k in expected if stored[k] in ds.variables}
         for k in ADDED_LATER:  # an older file: these were not recorded
-            if k in expected:
+            if k in expected and older:
                 arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
         diag = _diagnostics(name, diag_text)
         _check_arrays(name, arrays, config, t_name=tname, kind=kind)
@@ -349,7 +350,8 @@ class _Methods(_Records):
                 config = _config_of(name, str(toml)) if toml.dtype.kind == "U" and toml.shape == () else None
                 kind = _results_class(config)
                 expected = _expected(kind, config)
-                missing = [k for k in expected if k not in data.files and k not in ADDED_LATER]
+                older = _older(str(toml)) if toml.dtype.kind == "U" and toml.shape == () else True
+                missing = [k for k in expected if k not in data.files and not (older and k in ADDED_LATER)]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
                 for member in [k for k in expected if k in data.files]:
@@ -372,7 +374,7 @@ class _Methods(_Records):
                                  "text (a 0-d str array)")
             texts[key] = str(value)
         for k in ADDED_LATER:  # an older file: these were not recorded
-            if k in expected:
+            if k in expected and older:
                 arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
         diag = _diagnostics(name, texts["diagnostics_json"])
         _check_arrays(name, arrays, config, kind=kind)
@@ -384,7 +386,10 @@ class Results(_Methods):
     """Time series of one run (see :data:`FIELDS` for every array) plus ``config`` and ``diagnostics``.
 
     The recorded fields, their order and units are the core's (``flexarm._core.RECORD_FIELDS``;
-    :data:`FIELDS` is checked against it by the tests).
+    :data:`FIELDS` is checked against it by the tests).  A run whose ``time.record`` left fields out has
+    no attribute for them (an ``AttributeError`` naming ``time.record``); :attr:`recorded` lists what it
+    holds and :meth:`arrays` gives them by name (``dataclasses.replace`` and ``dataclasses.asdict``
+    need every field, so they refuse such a run).
 
     ``diagnostics`` holds: integrator, dt, steps, stability_limit (the explicit scheme's limit in s, when
     it was computed by ``Simulator.stability_limit()`` before the run ended; else None),
@@ -512,6 +517,20 @@ def _config_of(name: str, text: str) -> Any:
         return Config.from_toml(text) if text else None
     except ConfigError as err:
         raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
+
+
+def _older(toml_text: str) -> bool:
+    """Whether a file's configuration was written before time.record existed (its [time] section lacks it),
+    so that it may lack the fields of :data:`ADDED_LATER` (read as NaN, not known); a newer file lacking
+    one is damaged."""
+    from .config_fields import parse_toml
+    from .errors import ConfigError
+
+    try:
+        time = parse_toml(toml_text).get("time", {})
+    except ConfigError:
+        return True
+    return not (isinstance(time, dict) and "record" in time)
 
 
 def _expected(kind: Any, config: Any) -> Tuple[str, ...]:

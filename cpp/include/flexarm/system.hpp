@@ -100,7 +100,7 @@ class System {
   /// sparsity of F at arbitrary states).
   void set_checks(bool on) { data_.control.checks = on; }
   /// Backward differences restart at the next sample (the state was written from outside).
-  void restart_control() { ControlStage::restart(data_.control); }
+  void restart_control(long steps) { ControlStage::restart(data_.control, steps); }
 
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.
   long generation() const { return data_.control.generation + data_.payload_generation; }

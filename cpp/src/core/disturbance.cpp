@@ -96,8 +96,7 @@ std::vector<double> DisturbanceCourse::breaks() const {
   std::vector<double> out;
   if (kind_ == Kind::Step || kind_ == Kind::Sine || kind_ == Kind::Noise) out.push_back(start_);
   if (kind_ == Kind::Series) out = {st_.front(), st_.back()};
-  out.erase(std::remove_if(out.begin(), out.end(), [](double t) { return !(t > 0.0); }), out.end());
-  return out;
+  return out;  // t = 0 too: a clock set before it (set_state(time < 0)) steps across it
 }
 
 }  // namespace flexarm

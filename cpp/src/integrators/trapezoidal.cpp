@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <string>
 
 #include "flexarm/core/errors.hpp"
@@ -95,12 +96,12 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
   }
   stats_.iterations += iters;
   stats_.max_iterations = std::max(stats_.max_iterations, iters);
-  if (!ok)
-    throw NumericalInstability("Newton iteration of the trapezoidal rule did not converge in the step from t = " +
-                                   std::to_string(t) + " s (step " + std::to_string(step) +
-                                   ") even with a fresh Jacobian (last correction " + std::to_string(last_correction_) +
-                                   "); reduce time.dt or check the gains",
-                               t, step, "newton", last_correction_);
+  if (!ok) {
+    std::ostringstream m;
+    m << "Newton iteration of the trapezoidal rule did not converge in the step from t = " << t << " s (step " << step
+      << ") even with a fresh Jacobian (last correction " << last_correction_ << "); reduce time.dt or check the gains";
+    throw NumericalInstability(m.str(), t, step, "newton", last_correction_);
+  }
   if (last > 2) stale_ = true;  // slow contraction: refresh J at the next step
   y = ycur_;
   sys.rhs(t + dt, y.data(), fn_.data());  // F at the new state: the next step's F_n

@@ -238,6 +238,9 @@ std::vector<bool> recorded_fields(const Config& cfg) {
     if (std::find(names.begin(), names.begin() + j, name) != names.begin() + j)
       throw ConfigError("time.record[" + std::to_string(j) + "] = '" + name + "' appears twice: expected each name once");
     if (name == "all") {
+      if (names.size() > 1)
+        throw ConfigError("time.record[" + std::to_string(j) + "] = 'all' is not valid beside other names: 'all' "
+                          "keeps every field; give it alone, or name the fields");
       std::fill(out.begin(), out.end(), true);
       continue;
     }

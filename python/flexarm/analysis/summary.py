@@ -203,6 +203,11 @@ def jsonable(value: Any) -> Any:
     return value
 
 
+def _wall(x: Any) -> str:
+    """A wall time; a partial run's (a failure or an interruption) was not measured: NaN."""
+    return "an unmeasured time (the run stopped early)" if isinstance(x, float) and np.isnan(x) else _f(x, "s", 3)
+
+
 def _f(x: Any, unit: str = "", digits: int = 4) -> str:
     if x is None:
         return "n/a"
@@ -235,7 +240,7 @@ def format_summary(s: Dict[str, Any]) -> str:
     if "wall_time" in s:
         steps = _steps(s)
         lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
-                     f"{steps} in {_f(s['wall_time'], 's', 3)}")
+                     f"{steps} in {_wall(s['wall_time'])}")
     return "\n".join(lines)
 
 
@@ -287,5 +292,5 @@ def _format_single_link(s: Dict[str, Any]) -> str:
     if s.get("stability_limit") is not None:
         lines.append(f"explicit step limit    {_f(s['stability_limit'], 's')}")
     if "wall_time" in s:
-        lines.append(f"wall time              {_f(s['wall_time'], 's')} ({s.get('integrator', '?')}, {_steps(s)})")
+        lines.append(f"wall time              {_wall(s['wall_time'])} ({s.get('integrator', '?')}, {_steps(s)})")
     return "\n".join(lines)

@@ -230,7 +230,11 @@ def _write_outputs(res, out: str, stem: str, plots: bool, quiet: bool) -> List[s
         matplotlib.use("Agg")
         from ..viz.plot import paper_figures, save_figures
 
-        written += save_figures(paper_figures(res, _zoom_run(res)), out, prefix=f"{stem}_")
+        figures = paper_figures(res, _zoom_run(res))
+        if not figures:
+            print(f"note: --plots drew no figure: the run's time.record = {list(res.config.time.record)!r} keeps "
+                  f"none of the fields the figures draw", file=sys.stderr)
+        written += save_figures(figures, out, prefix=f"{stem}_")
     if not quiet:
         print(f"wrote {len(written)} files to {out}{os.sep}", file=sys.stderr)
     return written

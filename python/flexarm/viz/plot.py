@@ -487,6 +487,7 @@ def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dic
     """The paper's Fig. 9 and the tip-deflection comparison, by file stem (those whose fields every run
     recorded)."""
     runs = [rbf, boundary, *others]
+    _check_pair(*runs)  # runs that cannot be compared are refused whatever they recorded
     return _drawable(runs, {
         "fig9_comparison": (("theta", "u1", "u2", "a", "a_hat"), lambda: comparison(*runs)),
         "fig9_tip_deflections": (("tip",), lambda: tip_deflection_comparison(*runs)),

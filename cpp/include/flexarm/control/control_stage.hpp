@@ -70,6 +70,7 @@ struct ControlData {
   Signals measured;          ///< what the last measurement read
   SampleHistory history;     ///< for backward differences
   bool force = false;        ///< sample at the next step (a replaced law was released)
+  long origin = 0;           ///< the step count the control instants count from (the last new start)
   std::mt19937_64 rng;       ///< measurement noise, seeded by control.seed
   std::vector<double> dxc;   ///< the law's state rates at the last sample
   // inputs from outside
@@ -106,19 +107,24 @@ class ControlStage {
   /// Inputs from outside (see External); bumps the generation.
   void set_external(ControlData& d, External mode, const Inputs& u) const;
 
-  /// The state was written from outside: a sampled law samples it at the next step (then at the regular
-  /// instants), nothing measured before is reused, and backward differences restart.
-  static void restart(ControlData& d) {
+  /// The state was written from outside at step count `steps`: a new start. The control instants count
+  /// from it (a sampled law samples the new state at once, then every period, as a new simulator would),
+  /// nothing measured before is reused, and backward differences restart.
+  static void restart(ControlData& d, long steps) {
     d.history = SampleHistory{};
     d.last_sample = d.last_measure = -1;
-    if (d.external != External::Replace) d.force = true;  // (a replaced law samples once it is released)
+    d.origin = steps;
+  }
+  /// The step count of the first control instant after step count `steps`.
+  long next_instant(const ControlData& d, long steps) const {
+    return steps + cstride_ - ((steps - d.origin) % cstride_ + cstride_) % cstride_;
   }
 
   bool sampled() const { return cstride_ > 0; }
   /// Is a sample due at step count `steps`? (At each control instant, once; or at once after a law
   /// that was replaced by inputs from outside is released.)
   bool due(const ControlData& d, long steps) const {
-    return cstride_ > 0 && d.last_sample != steps && (d.force || steps % cstride_ == 0);
+    return cstride_ > 0 && d.last_sample != steps && (d.force || (steps - d.origin) % cstride_ == 0);
   }
 
  private:

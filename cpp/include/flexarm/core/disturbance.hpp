@@ -13,7 +13,7 @@ class DisturbanceCourse {
   explicit DisturbanceCourse(const DisturbanceChannel& c);
   double value(double t) const;     ///< the disturbance at t
   double integral(double t) const;  ///< its integral from 0 to t (closed form)
-  /// The times at which the course is not smooth (a start, a series' first and last point) after 0.
+  /// The times at which the course is not smooth (a start, a series' first and last point), t = 0 included.
   std::vector<double> breaks() const;
   bool active() const { return kind_ != Kind::None; }
 

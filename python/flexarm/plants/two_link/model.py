@@ -210,14 +210,15 @@ class Course:
         return self._w, self._phases  # type: ignore[attr-defined]
 
     def breaks(self) -> Tuple[float, ...]:
-        """The times after 0 at which the course is not smooth (as the core's)."""
+        """The times at which the course is not smooth (as the core's; t = 0 too: a clock set before it
+        steps across it)."""
         if self.kind == "series":
             times: Tuple[float, ...] = (self.series[0][0], self.series[-1][0])
         elif self.kind in ("step", "sine", "noise"):
             times = (self.start,)
         else:
             times = ()
-        return tuple(t for t in times if t > 0.0)
+        return times
 
     def value(self, t: float) -> float:
         step = getattr(_STEPS, "step", None)
@@ -228,7 +229,7 @@ class Course:
                     if abs(t - t1) <= margin:
                         t = math.nextafter(b, -math.inf)
                     elif abs(t - t0) <= margin:
-                        t = math.nextafter(b, math.inf)
+                        t = b  # the right limit: every course is right-continuous
         kind, amp = self.kind, self.amplitude
         if kind == "constant":
             return amp

@@ -3,9 +3,10 @@
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Iterator, List, Optional
 
 import numpy as np
 
@@ -19,6 +20,20 @@ from .plant import build_model, disturbance_power, dissipation, evaluate, inputs
 from .radau import RadauIntegrator
 
 ERROR_CONTROLLED = (AdaptiveIntegrator, RadauIntegrator)   # steps of their own, records by dense output
+
+
+@contextlib.contextmanager
+def _overflow_fails(time: float, step: int) -> Iterator[None]:
+    """A float overflow inside a step (Python's OverflowError, NumPy's under np.seterr(over="raise")) is the
+    run's failure, as the core reports a state beyond the blow-up limit: a NumericalInstabilityError."""
+    try:
+        yield
+    except (OverflowError, FloatingPointError) as err:
+        if isinstance(err, FloatingPointError) and "overflow" not in str(err) and "invalid" not in str(err):
+            raise  # (an underflow is no failure of the run)
+        raise NumericalInstabilityError(f"the state overflowed in the step from t = {time:.6g} s (step {step}): "
+                                        f"{err}", time=time, step=step, component="overflow",
+                                        value=float("inf")) from None
 
 
 # =====================================================================================================
@@ -330,7 +345,7 @@ class Simulator:
             if m is not self._integrator.model:
                 self._integrator.model = m
                 self._integrator.invalidate()
-        with jump_sides(self._time, self._time + self._dt, self._dt):
+        with jump_sides(self._time, self._time + self._dt, self._dt), _overflow_fails(self._time, self._steps):
             self._integrator.step(self._y, self._time, self._steps)
         if jump_at(self._model, self._time + self._dt, self._dt):
             self._integrator.invalidate_rhs()  # F at the end was a jump's left limit: the next start is its right
@@ -382,11 +397,12 @@ class Simulator:
                     passed = max(passed, k1)
                     return True
 
-                for to in self._onsets:
-                    if ta + 1e-12 < to < tb - 1e-12:
-                        integ.advance(self._y, ta, to, on_step)
-                        ta = to
-                integ.advance(self._y, ta, tb, on_step)
+                with _overflow_fails(ta, passed):
+                    for to in self._onsets:
+                        if ta + 1e-12 < to < tb - 1e-12:
+                            integ.advance(self._y, ta, to, on_step)
+                            ta = to
+                    integ.advance(self._y, ta, tb, on_step)
                 self._steps = stop
                 self._time = origin + stop * dt
                 self._check_blowup()

@@ -17,31 +17,36 @@ RbfNetwork::RbfNetwork(const std::vector<std::vector<double>>& centers, const st
   inv_two_sigma2_.resize(K);
   for (int j = 0; j < K; ++j) {
     if (static_cast<int>(centers[j].size()) != d) throw ConfigError("RbfNetwork: all centers need the same dimension");
-    for (int i = 0; i < d; ++i) centers_[static_cast<size_t>(j) * d + i] = centers[j][i];
+    for (int i = 0; i < d; ++i) centers_[static_cast<size_t>(i) * K + j] = centers[j][i];
     inv_two_sigma2_[j] = 1.0 / (2.0 * sigma[j] * sigma[j]);
   }
 }
 
 namespace {
-// |p - c|^2 over d inputs; D > 0 fixes d at compile time (the law's 6 inputs, (40))
-template <int D>
-inline double squared_distance(const double* __restrict p, const double* __restrict c, int d) {
-  double r2 = 0.0;
-  for (int i = 0; i < (D > 0 ? D : d); ++i) {
-    const double diff = p[i] - c[i];
-    r2 += diff * diff;
+// r2[j] = |p - c_j|^2, the sum over the inputs in their order for each neuron (as one neuron at a time
+// would add them), the neurons side by side; K_, D_ > 0 fix K and d at compile time (the paper's 6
+// neurons of 6 inputs)
+template <int K_, int D_>
+inline void squared_distances(const double* __restrict p, const double* __restrict ct, int K, int d,
+                              double* __restrict r2) {
+  const int n = K_ > 0 ? K_ : K, m = D_ > 0 ? D_ : d;
+  for (int j = 0; j < n; ++j) r2[j] = 0.0;
+  for (int i = 0; i < m; ++i) {
+    const double pi = p[i];
+    const double* __restrict c = ct + static_cast<size_t>(i) * n;
+    for (int j = 0; j < n; ++j) {
+      const double diff = pi - c[j];
+      r2[j] += diff * diff;
+    }
   }
-  return r2;
 }
 }  // namespace
 
-void RbfNetwork::basis(const double* p, double* phi) const {
+void RbfNetwork::basis(const double* __restrict p, double* __restrict phi) const {
   const int K = K_, d = d_;
-  const double* c = centers_.data();
-  for (int j = 0; j < K; ++j) {
-    const double r2 = d == 6 ? squared_distance<6>(p, c + j * 6, 6) : squared_distance<0>(p, c + j * d, d);
-    phi[j] = std::exp(-r2 * inv_two_sigma2_[j]);  // Gaussian of (35)-(36)
-  }
+  if (K == 6 && d == 6) squared_distances<6, 6>(p, centers_.data(), K, d, phi);
+  else squared_distances<0, 0>(p, centers_.data(), K, d, phi);
+  for (int j = 0; j < K; ++j) phi[j] = std::exp(-phi[j] * inv_two_sigma2_[j]);  // Gaussian of (35)-(36)
 }
 
 }  // namespace flexarm

@@ -13,12 +13,12 @@ class RbfNetwork {
   RbfNetwork(const std::vector<std::vector<double>>& centers, const std::vector<double>& sigma);
   int neurons() const { return K_; }
   int inputs() const { return d_; }
-  /// Phi(p) into phi (K entries); p has d entries.
-  void basis(const double* p, double* phi) const;
+  /// Phi(p) into phi (K entries, not overlapping p); p has d entries.
+  void basis(const double* __restrict p, double* __restrict phi) const;
 
  private:
   int K_ = 0, d_ = 0;
-  std::vector<double> centers_;         // K x d, row j = c_j
+  std::vector<double> centers_;         // d x K, column j = c_j (the neurons side by side)
   std::vector<double> inv_two_sigma2_;  // 1 / (2 sigma_j^2)
 };
 

@@ -317,3 +317,16 @@ def test_the_smallest_and_largest_steps_are_those_of_every_step():
     assert long["step_history_stride"] > 1 and short["step_history_stride"] == 1
     assert long["smallest_step"] <= short["smallest_step"] == pytest.approx(np.min(np.asarray(short["step_history"])[:, 1]))
     assert long["largest_step"] == pytest.approx(2e-5)
+
+
+@pytest.mark.parametrize("scheme", ["adaptive", "radau"])
+def test_a_failure_names_the_step_count_at_its_time(scheme):
+    """An error-controlled run that fails inside one long segment (no control period, no records on the
+    way) names the intervals of dt passed at the failure, not the count at the segment's start."""
+    cfg = paper_config().replace(**{"time.integrator": scheme, "time.duration": 0.2, "time.record_every": 0.2,
+                                    "disturbance.f2_kind": "step", "disturbance.f2_amplitude": 1e12,
+                                    "disturbance.f2_time": 0.05})
+    with pytest.raises(flexarm.NumericalInstabilityError) as err:
+        flexarm.Simulator(cfg).run()
+    e = err.value
+    assert e.step == int(e.time / cfg.time.dt + 1e-9) and e.step > 90 and f"(step {e.step})" in str(e)

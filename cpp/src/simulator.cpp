@@ -552,6 +552,9 @@ struct AdaptiveObserver final : StepObserver {
   clock::time_point last_poll = clock::now();
   AdaptiveObserver(const ErrorControlledIntegrator& i, const RunHooks& h, double* buf)
       : integ(i), hooks(h), ybuf(buf) {}
+  long step_at(double t) const override {
+    return std::max(passed, static_cast<long>(std::floor((t - t0) / dt + 1e-9)));
+  }
   bool accepted(double, double t1) override {
     // the grid times passed, short of the segment's end (recorded after its sample)
     const long k1 = std::min(seg_end - 1, static_cast<long>(std::floor((t1 - t0) / dt + 1e-9)));

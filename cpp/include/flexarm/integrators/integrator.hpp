@@ -110,6 +110,8 @@ class StepObserver {
   /// The step from t0 to t1 was accepted (AdaptiveIntegrator::interpolate serves [t0, t1] now);
   /// return false to stop the integration there.
   virtual bool accepted(double t0, double t1) = 0;
+  /// The step count (intervals of time.dt passed) at time t, for messages; default: none known (-1).
+  virtual long step_at(double /*t*/) const { return -1; }
 };
 
 /// Settings of the error-controlled integrators (the [time] section).

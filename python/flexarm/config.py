@@ -692,6 +692,8 @@ def describe(cfg: Config) -> str:
         f"{_fmt(work / 1e6)} MB (time.memory_limit = "
         f"{_fmt(t.memory_limit / 1e9)} GB)",
     ]
+    if t.record != ("all",):
+        lines.append(f"recorded fields (time.record): {', '.join(cfg.recorded)}")
     if cfg.kind == "two_link":
         k5, bound, ok = cfg.gain_condition()
         if c.kind in BOUNDARY_LAWS:

@@ -156,6 +156,9 @@ def test_the_balances_from_records_account_for_the_recorded_dissipation(tmp_path
     res.save(tmp_path / "r.npz")
     with np.load(tmp_path / "r.npz") as data:
         kept = {k: data[k] for k in data.files if k != "dissipation"}
+    # a file written before dissipation (and time.record) were recorded: its configuration lacks time.record
+    kept["config_toml"] = np.array("\n".join(line for line in str(kept["config_toml"]).splitlines()
+                                              if not line.startswith("record =")))
     np.savez(tmp_path / "old.npz", **kept)
     old = flexarm.Results.load(tmp_path / "old.npz")
     assert np.isnan(old.dissipation).all()

@@ -20,7 +20,7 @@ with the configuration (``ClassName(cfg)``) and must be a ``flexarm.controllers.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import copy
 import json
 import math
 import os
@@ -147,7 +147,8 @@ def main(argv=None) -> int:
 
     # The figures label a run by its controller.kind; give the user's run the placeholder kind
     # "boundary" for plotting only, then rename that label to the controller's name.
-    shown = dataclasses.replace(user, config=cfg.replace(**{"controller.kind": "boundary"}))
+    shown = copy.copy(user)  # (a shallow copy: a run whose time.record left fields out has no attribute for them)
+    shown.config = cfg.replace(**{"controller.kind": "boundary"})
     figures = {"comparison": plot.comparison(paper, shown),
                "tip_deflections": plot.tip_deflection_comparison(paper, shown)}
     for fig in figures.values():

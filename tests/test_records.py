@@ -182,7 +182,7 @@ def test_the_cli_refuses_figures_it_cannot_draw(tmp_path):
     run = _cli("run", "sub.toml", "--out", "out", "--quiet", cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     anim = _cli("animate", "out/sub.npz", "--out", "a.gif", "--quiet", cwd=tmp_path)
-    assert anim.returncode != 0 and "they lack u1, u2, which time.record left out" in anim.stderr
+    assert anim.returncode != 0 and "they lack u1, u2, tip, which time.record left out" in anim.stderr
     assert not (tmp_path / "a.gif").exists()
     (tmp_path / "v.toml").write_text('[time]\nduration = 0.2\nrecord = ["V"]\n')
     assert _cli("run", "v.toml", "--out", "out", "--quiet", cwd=tmp_path).returncode == 0
@@ -222,3 +222,46 @@ def test_the_schema_says_what_the_validator_says():
 
     schema = json_schema()["properties"]["time"]["properties"]["record"]
     assert schema["minItems"] == 1 and schema["uniqueItems"] and schema["default"] == ["all"]
+
+
+@pytest.mark.parametrize("integrator", ["trapezoidal", "adaptive", "radau"])
+@pytest.mark.parametrize("impl", ["core", "twin"])
+def test_records_count_from_a_new_start(integrator, impl):
+    """set_state(y0, time=0) three steps into a run (off the record grid of 10 steps): the records are
+    those of a new simulator, at 0, 5, 10, ... ms."""
+    cfg = flexarm.paper_config().replace(**{"time.integrator": integrator})
+    make = flexarm.Simulator if impl == "core" else flexarm.reference.Simulator
+    sim = make(cfg)
+    y0 = sim.state.copy()
+    sim.step(3)
+    sim.set_state(y0, time=0.0)
+    a, b = sim.run(0.02), make(cfg).run(0.02)
+    np.testing.assert_allclose(a.t, [0.0, 0.005, 0.01, 0.015, 0.02], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(a.theta, b.theta, rtol=1e-9, atol=1e-12)
+
+
+def test_results_made_by_hand_need_the_kept_fields():
+    cfg = _cfg(**{"time.record": ["theta", "tip"]})
+    z = np.zeros
+    ok = Results(t=z(2), x1=z(cfg.N1 + 1), x2=z(cfg.N2 + 1), theta=z((2, 2)), tip=z((2, 2)), config=cfg)
+    assert ok.recorded == ("t", "theta", "x1", "x2", "tip")
+    with pytest.raises(TypeError, match=r"Results: missing tip, which the configuration's time.record"):
+        Results(t=z(2), x1=z(cfg.N1 + 1), x2=z(cfg.N2 + 1), theta=z((2, 2)), config=cfg)
+
+
+def test_animations_and_single_link_comparisons_need_what_they_draw(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from flexarm.animate import animate
+    from flexarm.viz.single_link import comparison_figures
+
+    res = flexarm.Simulator(_cfg(**{"time.record": ["theta", "u1", "u2"]})).run()
+    with pytest.raises(ValueError, match="they lack tip, which time.record left out"):
+        animate(res, str(tmp_path / "a.gif"))
+    keep = {"time.record": ["theta", "tip", "inputs", "V"]}
+    classical = flexarm.Simulator(_cfg("single_link", **keep)).run()
+    adaptive = flexarm.Simulator(_cfg("single_link", **keep, **{"controller.kind": "adaptive"})).run()
+    assert list(comparison_figures(classical, adaptive)) == ["comparison_tip_deflections"]  # (its m̂ panel)
+    assert "comparison" in comparison_figures(classical, classical)
+    matplotlib.pyplot.close("all")

@@ -307,7 +307,8 @@ void Simulator::set_state(const double* y, std::optional<double> t) {
   std::copy(y, y + y_.size(), y_.data());
   sys_.restart_control(steps_);  // a new start: the control instants count from here; a jump is not a velocity
   if (t) t0_ = *t - steps_ * dt_;
-  fresh_start_ = true;  // the next run records it
+  fresh_start_ = true;   // the next run records it
+  rec_origin_ = steps_;  // and every record_every from it, as a new simulator would
 }
 
 Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
@@ -329,7 +330,8 @@ long Simulator::steps_for(double duration) const {
 }
 
 long Simulator::records_for(long n) const {
-  return (steps_ + n) / stride_ - steps_ / stride_ + (fresh_start_ ? 1 : 0);
+  // the record instants origin + k stride in (steps, steps + n] (steps >= origin), and the start if new
+  return (steps_ + n - rec_origin_) / stride_ - (steps_ - rec_origin_) / stride_ + (fresh_start_ ? 1 : 0);
 }
 
 Recording Simulator::make_recording(long rows) const {
@@ -473,7 +475,9 @@ void Simulator::step_through_breaks() {
     if (at_jump(b)) integ_->invalidate();
   };
   auto inside = std::upper_bound(breaks_.begin(), breaks_.end(), t + margin);
-  if (jumps_.empty() && (inside == breaks_.end() || *inside >= t + dt_ - margin)) {
+  const auto jump = std::lower_bound(jumps_.begin(), jumps_.end(), t - margin);  // (jumps_ is sorted)
+  const bool no_jump = jump == jumps_.end() || *jump > t + dt_ + margin;          // none at the step's ends or in it
+  if (no_jump && (inside == breaks_.end() || *inside >= t + dt_ - margin)) {
     System::PayloadScope step(sys_, t, dt_);  // this step's interval's payload (plant.mt_schedule)
     integ_->step(sys_, y_, dt_, t, steps_);
     return;
@@ -517,7 +521,7 @@ void Simulator::advance(long n, const RunHooks& hooks, Recording* rec) {
     ++steps_;
     if (!integ_->state_checked()) check_state();  // (the explicit step checks as it writes)
     sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held (and recorded) from now on
-    if (rec && steps_ % stride_ == 0) record_row(*rec);
+    if (rec && record_due(steps_)) record_row(*rec);
     // a record's F at a jump is not the next step's start (its right limit, under the step's JumpScope)
     if (!jumps_.empty() && at_jump(time())) integ_->invalidate();
     if (poll && (k & 63) == 63) {
@@ -546,7 +550,7 @@ struct AdaptiveObserver final : StepObserver {
   const RunHooks& hooks;
   double* ybuf;
   double t0, dt, t_begin, t_finish;
-  long stride, passed, seg_end = 0;
+  long stride, passed, seg_end = 0, origin = 0;  // records at the steps origin + k stride
   bool want_records;
   bool poll;
   clock::time_point last_poll = clock::now();
@@ -560,7 +564,7 @@ struct AdaptiveObserver final : StepObserver {
     const long k1 = std::min(seg_end - 1, static_cast<long>(std::floor((t1 - t0) / dt + 1e-9)));
     check(t1, std::max(passed, k1));
     if (want_records)
-      for (long k = (passed / stride + 1) * stride; k <= k1; k += stride) {
+      for (long k = origin + ((passed - origin) / stride + 1) * stride; k <= k1; k += stride) {
         integ.interpolate(t0 + k * dt, ybuf);
         record(t0 + k * dt, ybuf);
       }
@@ -593,6 +597,7 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
   obs.t_begin = time();
   obs.t_finish = t0_ + end * dt_;
   obs.stride = stride_;
+  obs.origin = rec_origin_;
   obs.want_records = rec != nullptr;
   obs.poll = hooks.interrupted || hooks.progress;
   const long cstride = sys_.stage().sampled() ? config().control_stride() : 0;
@@ -637,14 +642,14 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
       if (!done) {
         check_state();
         sys_.sample(time(), steps_, y_.data());
-        if (rec && steps_ % stride_ == 0 && rec->rows < rec->capacity) record_row(*rec);
+        if (rec && record_due(steps_) && rec->rows < rec->capacity) record_row(*rec);
         if (obs.pending) std::rethrow_exception(obs.pending);
         throw Interrupted();
       }
       steps_ = stop;
       check_state();
       sys_.sample(time(), steps_, y_.data());  // at a sample instant, the new inputs are held from now on
-      if (rec && steps_ % stride_ == 0) record_row(*rec);
+      if (rec && record_due(steps_)) record_row(*rec);
     }
   } catch (const Interrupted&) {
     throw;

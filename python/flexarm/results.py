@@ -107,6 +107,12 @@ class _Methods(_Records):
     """(The shared methods, defined once for every plant's results class.)"""
 
     def __post_init__(self) -> None:
+        kept = getattr(self.config, "recorded", None)
+        if kept is not None:  # what the configuration's time.record keeps must be given
+            missing = [k for k in kept if self.__dict__.get(k) is None]
+            if missing:
+                raise TypeError(f"{type(self).__name__}: missing {', '.join(missing)}, which the configuration's "
+                                f"time.record = {list(self.config.time.record)!r} keeps")
         for name in self.SCHEMA:  # a field time.record leaves out is no attribute: __getattr__ says why
             if self.__dict__.get(name, 0) is None:
                 del self.__dict__[name]
@@ -131,7 +137,7 @@ class _Methods(_Records):
 
     def __repr__(self) -> str:
         span = f"t = {self.t[0]:g} … {self.t[-1]:g} s" if len(self) else "empty"
-        return (f"Results({len(self)} records, {span}, "
+        return (f"{type(self).__name__}({len(self)} records, {span}, "
                 f"backend={self.diagnostics.get('backend')!r}, "
                 f"integrator={self.diagnostics.get('integrator')!r})")
 
@@ -430,7 +436,7 @@ class Results(_Methods):
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        kept = self.config.recorded if self.config is not None else self.SCHEMA
+        kept = getattr(self.config, "recorded", self.SCHEMA)
         for name in ADDED_LATER:  # not given, yet kept: not known (a file written before they were recorded)
             if self.__dict__.get(name) is None and name in kept:
                 setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))

@@ -149,6 +149,7 @@ void Config::validate() const {
     fail("time.duration", "at most " + fmt(kMaxSteps) + " steps of time.dt = " + fmt(time.dt) + " s, i.e. duration <= " +
          fmt(kMaxSteps * time.dt) + " s", fmt(time.duration) + " (" + fmt(steps) + " steps)");
   positive("time.memory_limit", time.memory_limit);
+  nonnegative("linear.dt", linear.dt);  // (its match with control.period: the linear law's own check)
   {
     const double rows = std::floor(time.duration / time.record_every + 1e-9) + 1.0;
     const double row = record_row_bytes(*this);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
 #include "flexarm/control/linear_law.hpp"
 #include "flexarm/core/errors.hpp"
@@ -144,8 +145,6 @@ void check_linear(const Config& cfg) {
     o << x;
     return o.str();
   };
-  if (!(p.dt >= 0) || !std::isfinite(p.dt))
-    check::fail("linear.dt", "0 (a continuous law) or the sample time of a discrete one, control.period (s)", num(p.dt));
   if (p.dt > 0 && !(std::abs(p.dt - cfg.control.period) <= 1e-9 * p.dt))
     check::fail("linear.dt", "control.period = " + num(cfg.control.period) +
                 " s (a discrete law runs at the control period; 0 for a continuous law)", num(p.dt));
@@ -253,7 +252,11 @@ std::vector<bool> recorded_fields(const Config& cfg) {
     for (const auto& [g, members] : s.record_groups)
       if (g == name) {
         group = true;
-        for (const std::string& m : members) out[index(m)] = true;
+        for (const std::string& m : members) {
+          const int k = index(m);
+          if (k < 0) throw std::logic_error("record group '" + g + "' names no record field '" + m + "'");
+          out[k] = true;
+        }
       }
     if (group) continue;
     std::string list = "'all'";

@@ -7,7 +7,7 @@ into plain JSON (NaN, "never happened within the run", becomes ``null``).
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, List, Mapping
+from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import numpy as np
 
@@ -216,10 +216,11 @@ def _f(x: Any, unit: str = "", digits: int = 4) -> str:
     return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
-def format_summary(s: Dict[str, Any]) -> str:
+def format_summary(s: Dict[str, Any], kind: Optional[str] = None) -> str:
     """Human-readable multi-line text of :func:`summarize`'s dict (the lines of the metrics it holds: a
-    run whose time.record left fields out has fewer)."""
-    if any(key in s for key in _SINGLE_LINK_KEYS):
+    run whose time.record left fields out has fewer).  ``kind``: the plant (``plant.kind``; without it,
+    told from the keys, which a run that kept only V does not tell)."""
+    if kind == "single_link" or (kind is None and any(key in s for key in _SINGLE_LINK_KEYS)):
         return _format_single_link(s)
     lines = _present(s, [
         lambda: f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",

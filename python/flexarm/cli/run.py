@@ -44,7 +44,7 @@ def _cmd_nominal(args) -> int:
     res = _simulate(cfg, "nominal case (eq. 80-85)", args.quiet, out=args.out, stem="nominal")
     print("Paper nominal case, eq. (80)-(85): rbf controller, "
           f"{cfg.time.integrator} integrator, dt = {cfg.time.dt:g} s, {_cells(cfg)}")
-    print(format_summary(summarize(res)))
+    print(format_summary(summarize(res), res.config.kind))
     _write_outputs(res, args.out, "nominal", not args.no_plots, args.quiet)
     return 0
 
@@ -91,7 +91,7 @@ def _cmd_run(args) -> int:
     law = res.diagnostics.get("controller") or cfg.controller.kind
     print(f"{args.config}: {law} controller, {cfg.time.integrator} integrator, "
           f"dt = {cfg.time.dt:g} s, {_cells(cfg)}")
-    print(format_summary(summarize(res)))
+    print(format_summary(summarize(res), res.config.kind))
     _write_outputs(res, args.out, stem, args.plots, args.quiet)
     return 0
 

@@ -106,7 +106,7 @@ def animate(res: Results, out: str = "arm.gif", exaggerate: float = 1.0, fps: fl
         duration = _check("duration", duration, 0.0, 1e9)
     if len(res) < 1:
         raise ValueError("these results hold no records")
-    needs = ("theta", "w") if "x" in type(res).GRIDS else ("theta", "u1", "u2")
+    needs = ("theta", "w", "tip") if "x" in type(res).GRIDS else ("theta", "u1", "u2", "tip")  # (tip: the stamp)
     missing = [name for name in needs if name not in res.recorded]
     if missing:
         raise ValueError(f"cannot animate these results: they lack {', '.join(missing)}, which time.record left out "

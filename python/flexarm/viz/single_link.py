@@ -530,5 +530,6 @@ def comparison_figures(first, second, *others) -> Dict[str, object]:
     """The comparison of 2 to 4 runs and their tip deflections, by file stem."""
     runs = [first, second, *others]
     _check_runs(runs, "comparison_figures")  # runs that cannot be compared are refused whatever they recorded
-    return _drawable(runs, {"comparison": (("theta", "tip", "tau", "f", "V"), lambda: comparison(*runs)),
+    estimate = ("payload", "m_hat") if any(_kind(r) == "adaptive" for r in runs) else ()  # its panel (f)
+    return _drawable(runs, {"comparison": (("theta", "tip", "tau", "f", "V") + estimate, lambda: comparison(*runs)),
                             "comparison_tip_deflections": (("tip",), lambda: tip_deflection_comparison(*runs))})

@@ -31,7 +31,8 @@ def _overflow_fails(time: float, step: int) -> Iterator[None]:
     except (OverflowError, FloatingPointError) as err:
         if isinstance(err, FloatingPointError) and "overflow" not in str(err) and "invalid" not in str(err):
             raise  # (an underflow is no failure of the run)
-        raise NumericalInstabilityError(f"the state overflowed in the step from t = {time:.6g} s (step {step}): "
+        what = "became non-finite" if "invalid" in str(err) else "overflowed"
+        raise NumericalInstabilityError(f"the state {what} in the step from t = {time:.6g} s (step {step}): "
                                         f"{err}", time=time, step=step, component="overflow",
                                         value=float("inf")) from None
 
@@ -138,6 +139,7 @@ class Simulator:
         self._steps = 0
         self._t_ref, self._steps_ref = 0.0, 0      # time = t_ref + (steps - steps_ref) dt
         self._fresh = True                         # no step since construction or set_state: run records it
+        self._rec_origin = 0                       # the step count of the last new start: records every stride from it
         self._limit: Optional[float] = None
         self._J0: Optional[np.ndarray] = None
         self._onsets: List[float] = []
@@ -269,6 +271,7 @@ class Simulator:
         self._t_ref, self._steps_ref = self._time, self._steps
         self._integrator.invalidate()
         self._fresh = True
+        self._rec_origin = self._steps
 
     def rhs(self, y: Any, t: Optional[float] = None) -> np.ndarray:
         """ẏ = F(t, y) (a new array; t, default the current time, matters for the disturbances)."""
@@ -391,7 +394,8 @@ class Simulator:
                     k1 = min(stop - 1, int(math.floor((t1 - origin) / dt + 1e-9)))
                     self._check_blowup_at(t1, max(passed, k1))
                     if rec is not None:
-                        for k in range((passed // stride + 1) * stride, k1 + 1, stride):
+                        o = self._rec_origin
+                        for k in range(o + ((passed - o) // stride + 1) * stride, k1 + 1, stride):
                             rec.model = model
                             rec.record(integ.interpolate(origin + k * dt), origin + k * dt)
                     passed = max(passed, k1)
@@ -406,7 +410,7 @@ class Simulator:
                 self._steps = stop
                 self._time = origin + stop * dt
                 self._check_blowup()
-                if rec is not None and self._steps % stride == 0:
+                if rec is not None and (self._steps - self._rec_origin) % stride == 0:
                     rec.model = self._model_at(self._time)
                     rec.record(self._y, self._time)
         except NumericalInstabilityError:
@@ -431,7 +435,7 @@ class Simulator:
         """Run to ``config.time.duration`` (or ``duration`` more seconds) and return the Results.
 
         A row is recorded at the start of a run after construction or ``set_state`` (no step since), and
-        after each step that makes steps a multiple of the record stride.  Newton statistics are totals
+        every record stride of steps from that start.  Newton statistics are totals
         since construction.
         """
         if duration is None:               # up to the configured duration
@@ -440,7 +444,8 @@ class Simulator:
             raise ValueError(f"duration = {duration!r} is out of range: expected a finite number >= 0 s")
         n_steps = int(math.ceil(float(duration) / self._dt - 1e-9))   # as the core: ceil(d/dt - 1e-9)
         s0, stride = self._steps, self._stride
-        rows = (1 if self._fresh else 0) + (s0 + n_steps) // stride - s0 // stride
+        o = self._rec_origin
+        rows = (1 if self._fresh else 0) + (s0 + n_steps - o) // stride - (s0 - o) // stride
         rec = _Recorder(self._model, rows)
         start = _time.perf_counter()
         self._check_blowup()               # a state written from outside is reported as itself
@@ -453,7 +458,7 @@ class Simulator:
                 self._adaptive_span(n_steps, rec)
             for _ in range(0 if isinstance(self._integrator, ERROR_CONTROLLED) else n_steps):
                 self._advance()
-                if self._steps % stride == 0:
+                if (self._steps - o) % stride == 0:
                     rec.model = self._model_at(self._time)  # a record shows the payload from its time on
                     rec.record(self._y, self._time)
         except NumericalInstabilityError as err:

@@ -219,8 +219,11 @@ class Convergence:
 
 
 def _run(config: Config, simulator: Optional[type]) -> Results:
-    """Run a configuration to its duration with the given simulator class (default: the compiled core)."""
+    """Run a configuration to its duration with the given simulator class (default: the compiled core),
+    recording every field whatever its time.record (the studies' outputs read several)."""
     cls = simulator or _default_simulator()
+    if config.time.record != ("all",):
+        config = config.replace(**{"time.record": ["all"]})
     return cls(config).run()
 
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <type_traits>
 
 namespace flexarm {
@@ -73,6 +74,10 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
   Smat_.setZero(k_, k_);
   S_ = Eigen::PartialPivLU<Matrix>(k_);
   r_entries_.reserve(static_cast<size_t>(k_) * m_);
+  size_t border_entries = 0;
+  for (int c = 0; c < n; ++c)
+    for (int r : rows_of_col[c]) border_entries += (pos_[r] < 0 || pos_[c] < 0) ? 1 : 0;
+  written_.reserve(border_entries);
   work_.setZero(m_ + 2 * bw_);
   r2_.setZero(k_);
   x2_.setZero(k_);
@@ -85,6 +90,7 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
     dinv_re_.assign(k_, 0.0);
     dinv_im_.assign(k_, 0.0);
     perm_.assign(k_, 0);
+    rows_.assign(k_, 0);
     z_re_.assign(static_cast<size_t>(m_) * k_, 0.0);
     z_im_.assign(static_cast<size_t>(m_) * k_, 0.0);
     split_.assign(2 * static_cast<size_t>(k_) + 2 * static_cast<size_t>(m_), 0.0);
@@ -94,17 +100,20 @@ void BorderedBandedLUT<Scalar>::analyze(int n, const std::vector<std::vector<int
 template <typename Scalar>
 bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) {
   std::fill(band_.begin(), band_.end(), Scalar(0));
-  C_.setZero();
-  R_.setZero();
-  D_.setZero();
+  for (const Cell& w : written_) block(w.block)(w.row, w.col) = Scalar(0);  // C, R, D back to zero
+  written_.clear();
+  auto put = [this](int b, int i, int j, Scalar v) {
+    block(b)(i, j) = v;
+    written_.push_back({b, i, j});
+  };
   for (int c = 0; c < A.outerSize(); ++c)
     for (typename Eigen::SparseMatrix<Scalar>::InnerIterator it(A, c); it; ++it) {
       const int r = static_cast<int>(it.row());
       const Scalar v = it.value();
       if (pos_[r] >= 0 && pos_[c] >= 0) band(pos_[r], pos_[c]) = v;
-      else if (pos_[r] >= 0) C_(pos_[r], bpos_[c]) = v;
-      else if (pos_[c] >= 0) R_(bpos_[r], pos_[c]) = v;
-      else D_(bpos_[r], bpos_[c]) = v;
+      else if (pos_[r] >= 0) put(0, pos_[r], bpos_[c], v);
+      else if (pos_[c] >= 0) put(1, bpos_[r], pos_[c], v);
+      else put(2, bpos_[r], bpos_[c], v);
     }
   // band LU without pivoting (the beam blocks are I - dt/2 [[0, I], [-K, 0]]: pivots 1 and 1 + dt^2/4 k)
   double scale = 0.0;
@@ -157,21 +166,49 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
     Smat_ = D_;
     for (int q = 0; q < kz_; ++q)
       for (const auto& e : r_entries_) Smat_(e.row, zcols_[q]) -= e.value * Z_(e.col, q);
-    S_.compute(Smat_);
-    const auto diag = S_.matrixLU().diagonal().cwiseAbs();
-    if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
-    const auto& perm = S_.permutationP().indices();
     if constexpr (std::is_same_v<Scalar, double>) {
+      S_.compute(Smat_);
+      const auto diag = S_.matrixLU().diagonal().cwiseAbs();
+      if (!(diag.minCoeff() > 1e-14 * diag.maxCoeff())) return false;
+      const auto& perm = S_.permutationP().indices();
       // S^-1 in place (P, then the two triangular factors): the border solve becomes a product
       Sinv_.setZero();
       for (int i = 0; i < k_; ++i) Sinv_(perm[i], i) = Scalar(1);  // P (without Eigen's in-place permutation mask)
       S_.matrixLU().template triangularView<Eigen::UnitLower>().solveInPlace(Sinv_);
       S_.matrixLU().template triangularView<Eigen::Upper>().solveInPlace(Sinv_);
     } else {
-      // complex: S's LU factors kept in split form (real and imaginary parts apart) for the two
-      // substitutions of each solve; forming S^-1 would cost k^3 per factorisation, as much as some
-      // twenty solves, and this scheme refactorises often
-      const auto& lu = S_.matrixLU();
+      // complex: S = P^T L U by an unblocked LU with partial pivoting, in place in Smat_ (Eigen's
+      // blocked one pays its block overhead at the border's size, about 20, on every refactorisation
+      // of this scheme); its factors kept in split form (real and imaginary parts apart) for the two
+      // substitutions of each solve (forming S^-1 would cost k^3 per factorisation, as much as some
+      // twenty solves)
+      Matrix& lu = Smat_;
+      for (int i = 0; i < k_; ++i) rows_[i] = i;
+      double dmax = 0.0, dmin = std::numeric_limits<double>::infinity();
+      for (int c = 0; c < k_; ++c) {
+        int p = c;
+        double best = std::norm(lu(c, c));
+        for (int r = c + 1; r < k_; ++r)
+          if (std::norm(lu(r, c)) > best) {
+            best = std::norm(lu(r, c));
+            p = r;
+          }
+        if (p != c) {
+          lu.row(p).swap(lu.row(c));
+          std::swap(rows_[p], rows_[c]);
+        }
+        const Scalar piv = lu(c, c);
+        dmax = std::max(dmax, std::abs(piv));
+        dmin = std::min(dmin, std::abs(piv));
+        if (!(std::abs(piv) > 0)) return false;
+        for (int r = c + 1; r < k_; ++r) lu(r, c) /= piv;
+        for (int j = c + 1; j < k_; ++j) {
+          const Scalar u = lu(c, j);
+          if (u == Scalar(0)) continue;
+          for (int r = c + 1; r < k_; ++r) lu(r, j) -= lu(r, c) * u;
+        }
+      }
+      if (!(dmin > 1e-14 * dmax)) return false;
       for (int j = 0; j < k_; ++j) {
         for (int i = 0; i < k_; ++i) {
           lu_re_[static_cast<size_t>(j) * k_ + i] = lu(i, j).real();
@@ -180,7 +217,7 @@ bool BorderedBandedLUT<Scalar>::factorize(const Eigen::SparseMatrix<Scalar>& A) 
         const Scalar inv = Scalar(1) / lu(j, j);
         dinv_re_[j] = inv.real();
         dinv_im_[j] = inv.imag();
-        perm_[j] = perm[j];
+        perm_[rows_[j]] = j;  // row j of L U is row rows_[j] of S: x[perm_[i]] = b[i] applies P
       }
     }
   }

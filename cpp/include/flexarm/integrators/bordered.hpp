@@ -64,11 +64,15 @@ class BorderedBandedLUT {
   Matrix Smat_, Sinv_;                      // S and S^-1 (real only)
   struct Entry { int row, col; Scalar value; };
   std::vector<Entry> r_entries_;            // nonzeros of R
+  // the entries of C, R and D the last factorize wrote (the next one zeroes these, not the whole blocks)
+  struct Cell { int block, row, col; };  // block 0: C, 1: R, 2: D (indices: the object may be copied)
+  Matrix& block(int b) { return b == 0 ? C_ : b == 1 ? R_ : D_; }
+  std::vector<Cell> written_;
   mutable Vector work_, r2_, x2_, xz_;
   // complex only: S's LU factors (L unit lower and U, in one k x k array), 1/diag(U), P, and Z, with
   // their real and imaginary parts apart, and scratch for the solve
   std::vector<double> lu_re_, lu_im_, dinv_re_, dinv_im_, z_re_, z_im_;  // (Sinv_, xz_: real only)
-  std::vector<int> perm_;
+  std::vector<int> perm_, rows_;  // P (as x[perm_[i]] = b[i]); rows_: the LU's row order (factorize's scratch)
   mutable std::vector<double> split_;  // work_: band unknowns with bw zeros on each side
 };
 

@@ -305,10 +305,9 @@ void Simulator::set_state(const double* y, std::optional<double> t) {
   Guard g(*this);
   if (t) clock_time(*t, dt_);  // refused before anything changes
   std::copy(y, y + y_.size(), y_.data());
-  sys_.restart_control(steps_);  // a new start: the control instants count from here; a jump is not a velocity
+  sys_.restart_control(steps_);  // a new start: the control instants and the records count from here
   if (t) t0_ = *t - steps_ * dt_;
-  fresh_start_ = true;   // the next run records it
-  rec_origin_ = steps_;  // and every record_every from it, as a new simulator would
+  fresh_start_ = true;  // the next run records it
 }
 
 Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
@@ -331,7 +330,7 @@ long Simulator::steps_for(double duration) const {
 
 long Simulator::records_for(long n) const {
   // the record instants origin + k stride in (steps, steps + n] (steps >= origin), and the start if new
-  return (steps_ + n - rec_origin_) / stride_ - (steps_ - rec_origin_) / stride_ + (fresh_start_ ? 1 : 0);
+  return (steps_ + n - origin()) / stride_ - (steps_ - origin()) / stride_ + (fresh_start_ ? 1 : 0);
 }
 
 Recording Simulator::make_recording(long rows) const {
@@ -597,7 +596,7 @@ void Simulator::advance_adaptive(long n, const RunHooks& hooks, Recording* rec) 
   obs.t_begin = time();
   obs.t_finish = t0_ + end * dt_;
   obs.stride = stride_;
-  obs.origin = rec_origin_;
+  obs.origin = origin();
   obs.want_records = rec != nullptr;
   obs.poll = hooks.interrupted || hooks.progress;
   const long cstride = sys_.stage().sampled() ? config().control_stride() : 0;

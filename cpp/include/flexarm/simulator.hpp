@@ -169,8 +169,10 @@ class Simulator {
   double t0_ = 0.0;
   long steps_ = 0;
   bool fresh_start_ = true;  // no step since construction or set_state: the next run records the state first
-  long rec_origin_ = 0;      // the step count of the last new start: records at rec_origin_ + k stride
-  bool record_due(long steps) const { return (steps - rec_origin_) % stride_ == 0; }
+  /// the step count of the last new start (construction, set_state): records at origin + k stride, as the
+  /// control instants (its one owner is the control stage's data)
+  long origin() const { return sys_.data().control.origin; }
+  bool record_due(long steps) const { return (steps - origin()) % stride_ == 0; }
   double limit_ = -1.0;
   bool builtin_law_ = false;  // the law is the configuration's (not given from outside)
   std::vector<double*> rows_;  // record_row: each field's row (null: not kept)

@@ -99,7 +99,8 @@ class System {
   /// Check the law's outputs for finiteness (on by default; off while an integrator probes the
   /// sparsity of F at arbitrary states).
   void set_checks(bool on) { data_.control.checks = on; }
-  /// Backward differences restart at the next sample (the state was written from outside).
+  /// The state was written from outside at step count `steps`: a new start for the control stage
+  /// (ControlStage::restart); the records count from it too (control().origin).
   void restart_control(long steps) { ControlStage::restart(data_.control, steps); }
 
   /// Changes whenever F changes other than through (t, y): invalidates cached F values.

@@ -217,7 +217,7 @@ double ControlStage::since_last_measure(const ControlData& d, long steps) const 
 
 void ControlStage::sample(ControlData& d, double t, long steps, const Signals& s, double* xc) const {
   if (!due(d, steps)) return;
-  const long phase = ((steps - d.origin) % cstride_ + cstride_) % cstride_;
+  const long phase = (steps - d.origin) % cstride_;  // (steps >= d.origin: a past count)
   if (d.external == External::Replace) {  // the law is bypassed; its measurements go on at the instants
     if (phase != 0 || d.last_measure == steps) return;
     SampleHistory next;

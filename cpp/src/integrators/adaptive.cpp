@@ -146,7 +146,7 @@ bool AdaptiveIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, doub
                              : std::max(kMinFactor, kSafety * std::pow(err, -1.0 / kOrder));
       h_ = h * std::min(fac, 0.9);
       rejected_last_ = true;
-      check_step_size(err, a == Attempt::NewtonFailed, obs && obs->step_at(t_) >= 0 ? obs->step_at(t_) : step);
+      check_step_size(err, a == Attempt::NewtonFailed, step, obs);
       continue;
     }
     // accepted: the dense output's ends, then the next step size (PI control, Gustafsson)

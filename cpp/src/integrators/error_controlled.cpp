@@ -37,9 +37,11 @@ void ErrorControlledIntegrator::tolerances(int n) {
   if (static_cast<int>(set_.atol_of.size()) == n) atol_ = Eigen::Map<const Eigen::VectorXd>(set_.atol_of.data(), n);
 }
 
-void ErrorControlledIntegrator::check_step_size(double err, bool newton_failed, long step) const {
+void ErrorControlledIntegrator::check_step_size(double err, bool newton_failed, long step,
+                                                const StepObserver* obs) const {
   const double hmin = std::max(1e-12, 64.0 * std::numeric_limits<double>::epsilon() * std::abs(t_));
   if (h_ >= hmin) return;
+  if (obs && obs->step_at(t_) >= 0) step = obs->step_at(t_);
   std::ostringstream m;
   m << "the adaptive step size fell to " << h_ << " s at t = " << t_ << " s (step " << step << "): "
     << (newton_failed ? "the Newton iteration does not converge"

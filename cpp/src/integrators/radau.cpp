@@ -217,7 +217,7 @@ bool RadauIntegrator::advance(System& sys, Eigen::VectorXd& y, double t, double 
         need_j_ = true;
       }
       predict = false;
-      check_step_size(err, a == Attempt::NewtonFailed, obs && obs->step_at(t_) >= 0 ? obs->step_at(t_) : step);
+      check_step_size(err, a == Attempt::NewtonFailed, step, obs);
       continue;
     }
     h_acc_ = h;

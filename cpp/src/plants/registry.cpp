@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 
 #include "flexarm/control/linear_law.hpp"
@@ -140,14 +139,9 @@ void check_linear(const Config& cfg) {
   check_vector("linear.u_op", p.u_op, nu, "one per input: " + inputs);
   if (nx == 0 && p.D.empty())
     check::fail("linear.D", shape(nu, nm) + " (a static law needs D; a dynamic one A, B, C)", "[]");
-  auto num = [](double x) {
-    std::ostringstream o;
-    o << x;
-    return o.str();
-  };
   if (p.dt > 0 && !(std::abs(p.dt - cfg.control.period) <= 1e-9 * p.dt))
-    check::fail("linear.dt", "control.period = " + num(cfg.control.period) +
-                " s (a discrete law runs at the control period; 0 for a continuous law)", num(p.dt));
+    check::fail("linear.dt", "control.period = " + check::fmt(cfg.control.period) +
+                " s (a discrete law runs at the control period; 0 for a continuous law)", check::fmt(p.dt));
 }
 }  // namespace
 

@@ -508,7 +508,7 @@ def tip_deflection_comparison(first, second, *others, fig: Any = None):
 
 # ------------------------------------------------------------------------------------- sets
 
-#: The fields :func:`energy` and :func:`dashboard` draw (:func:`figures` leaves them out of a run without them).
+#: The fields :func:`energy` draws (:func:`figures` leaves it out of a run without them).
 _ENERGY_FIELDS = ("V", "E", "tau", "dtheta", "f", "tip_velocity", "disturbance_power", "dissipation")
 
 

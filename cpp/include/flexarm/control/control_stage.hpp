@@ -115,10 +115,8 @@ class ControlStage {
     d.last_sample = d.last_measure = -1;
     d.origin = steps;
   }
-  /// The step count of the first control instant after step count `steps`.
-  long next_instant(const ControlData& d, long steps) const {
-    return steps + cstride_ - ((steps - d.origin) % cstride_ + cstride_) % cstride_;
-  }
+  /// The step count of the first control instant after step count `steps` (>= d.origin, a past count).
+  long next_instant(const ControlData& d, long steps) const { return steps + cstride_ - (steps - d.origin) % cstride_; }
 
   bool sampled() const { return cstride_ > 0; }
   /// Is a sample due at step count `steps`? (At each control instant, once; or at once after a law

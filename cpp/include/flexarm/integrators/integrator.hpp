@@ -164,8 +164,9 @@ class ErrorControlledIntegrator : public Integrator {
   /// The next step from t_ toward t_end: the proposal h_ within hmax, the rest of the way if it
   /// reaches (last), half the rest if it would leave a sliver; shortened if below the proposal.
   double next_step(double t_end, double hmax, bool& last, bool& shortened) const;
-  /// Throws NumericalInstability (component "step_size") if the proposed step h_ is below the smallest.
-  void check_step_size(double err, bool newton_failed, long step) const;
+  /// Throws NumericalInstability (component "step_size") if the proposed step h_ is below the smallest,
+  /// naming the step count at t_ (the observer's, else `step`).
+  void check_step_size(double err, bool newton_failed, long step, const StepObserver* obs) const;
 
   /// rtol and atol of component i (the settings' per-component values, or the scalars for all)
   void tolerances(int n);

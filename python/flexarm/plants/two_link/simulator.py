@@ -363,9 +363,9 @@ class Simulator:
             self._fresh = False
             self._check_blowup()
         if isinstance(self._integrator, ERROR_CONTROLLED):
-            self._adaptive_span(int(n), None)
+            self._adaptive_span(n, None)
             return
-        for _ in range(int(n)):
+        for _ in range(n):
             self._advance()
 
     def _adaptive_span(self, n_steps: int, rec: Optional["_Recorder"]) -> None:

@@ -474,9 +474,11 @@ void Simulator::step_through_breaks() {
     if (at_jump(b)) integ_->invalidate();
   };
   auto inside = std::upper_bound(breaks_.begin(), breaks_.end(), t + margin);
-  const auto jump = std::lower_bound(jumps_.begin(), jumps_.end(), t - margin);  // (jumps_ is sorted)
-  const bool no_jump = jump == jumps_.end() || *jump > t + dt_ + margin;          // none at the step's ends or in it
-  if (no_jump && (inside == breaks_.end() || *inside >= t + dt_ - margin)) {
+  auto no_jump = [&] {  // none at the step's ends or in it (jumps_ is sorted)
+    const auto jump = std::lower_bound(jumps_.begin(), jumps_.end(), t - margin);
+    return jump == jumps_.end() || *jump > t + dt_ + margin;
+  };
+  if ((jumps_.empty() || no_jump()) && (inside == breaks_.end() || *inside >= t + dt_ - margin)) {
     System::PayloadScope step(sys_, t, dt_);  // this step's interval's payload (plant.mt_schedule)
     integ_->step(sys_, y_, dt_, t, steps_);
     return;

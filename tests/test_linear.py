@@ -1,7 +1,7 @@
 """Linear models (flexarm.analysis.linearize, Simulator.linearize, LinearModel; docs/linear.md).
 
-The checks: the Jacobians against the core's own forward differences at a generic moving state and
-exact for the linear single link; the locked-joint frequencies and the static tip compliance of both
+The checks: the Jacobians (the core's analytic tangents) against central differences of the core's
+right-hand side at a generic moving state, and exact for the linear single link; the locked-joint frequencies and the static tip compliance of both
 plants against the clamped-free beam, converging at order 2 in dx; the closed loop's poles against
 analysis.modes; the linear prediction against the nonlinear run, its error shrinking quadratically with
 the perturbation; the frequency response against dense solves and python-control; names, units and
@@ -36,18 +36,35 @@ def orders(errors, dxs):
 
 
 # ------------------------------------------------------------------------------------------- Jacobians
+def central(f, x, h):
+    """Central differences of f at x, step h max(1, |x_i|) per column."""
+    cols = []
+    for i in range(x.size):
+        s = h * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += s
+        xm[i] -= s
+        cols.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
+    return np.array(cols).T
+
+
 def test_jacobian_matches_the_core_at_a_moving_state(rng):
-    """At a generic state (deflected, joints turning at 0.7 and -1.1 rad/s, t = 0.3 s) A matches the
-    core's forward differences (Simulator.jacobian, step sqrt(eps)) to 2e-10 relative: the centrifugal
-    and Coriolis terms are in it; the extrapolation's own error estimate is about 1e-11."""
+    """At a generic state (deflected, joints turning at 0.7 and -1.1 rad/s, t = 0.3 s) A and C match
+    central differences of the core's right-hand side and measurements: the difference is the
+    differences' own truncation error, O(h^2): 5.0e-10 relative at h = 2^-6, 3.2e-11 at 2^-8 (16 x
+    smaller); the centrifugal and Coriolis terms are in it."""
     cfg = paper()
     sim = flexarm.Simulator(cfg.replace(**{"controller.kind": "none"}))
     x = np.array(sim.state) + 1e-2 * rng.standard_normal(sim.n_state)
     x[sim.layout["dtheta"]] = [0.7, -1.1]
     m = linearize(cfg, at=x, t=0.3)
-    J = sim.jacobian(x, 0.3)
-    assert np.max(np.abs(J - m.A)) <= 1e-6 * np.max(np.abs(m.A))
-    assert m.info["jacobian_error"] < 1e-9
+    scale = np.max(np.abs(m.A))
+    err = [np.max(np.abs(central(lambda y: sim.rhs(y, 0.3), x, h) - m.A)) / scale for h in (2.0 ** -6, 2.0 ** -8)]
+    assert err[0] < 1e-8 and 12 < err[0] / err[1] < 20  # second order: the differences converge to A
+    names = [mi[0] for mi in flexarm._core.PLANTS["two_link"]["measurements"]]
+    meas = [names.index(o) for o in m.outputs]
+    Cd = central(lambda y: sim.measurements(y, 0.3)[meas], x, 2.0 ** -10)
+    assert np.max(np.abs(Cd - m.C)) <= 1e-7 * np.max(np.abs(m.C))
     # B: a held input moves the rates by exactly its column
     du = np.array([0.3, -0.2, 0.1, 0.05])
     sim.hold(du, "replace")
@@ -59,7 +76,7 @@ def test_jacobian_matches_the_core_at_a_moving_state(rng):
 
 def test_single_link_is_exactly_linear():
     """The single link's right-hand side is linear in the state and the inputs: the model predicts it
-    to rounding anywhere, with the extrapolation's change at rounding level."""
+    to rounding anywhere."""
     cfg = single()
     m = linearize(cfg)
     sim = flexarm.Simulator(cfg.replace(**{"controller.kind": "none"}))
@@ -70,7 +87,6 @@ def test_single_link_is_exactly_linear():
         sim.hold(m.u0[:2] + du, "replace")
         f = sim.rhs(m.x0 + dx, m.t0)
         assert np.allclose(f, m.A @ dx + m.B[:, :2] @ du, rtol=0, atol=1e-11 * np.max(np.abs(f)))
-    assert m.info["jacobian_error"] < 1e-14
 
 
 # ------------------------------------------------------------------------------------------- physics

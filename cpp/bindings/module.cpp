@@ -787,6 +787,23 @@ PYBIND11_MODULE(_core, m) {
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});
       }, py::arg("y"), py::arg("t") = py::none())
+      .def("linear_parts", [](Simulator& s, const Array& y, std::optional<double> t) {
+        const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
+        const Simulator::LinearParts m = s.linear_parts(checked_time(t), v);
+        auto array = [](const Eigen::MatrixXd& M) {
+          std::vector<double> out(M.size());
+          Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), M.rows(), M.cols()) = M;
+          return adopt(std::move(out), {M.rows(), M.cols()});
+        };
+        py::dict d;
+        d["A"] = array(m.A);
+        d["B"] = array(m.B);
+        d["Bd"] = array(m.Bd);
+        d["C"] = array(m.C);
+        return d;
+      }, py::arg("y"), py::arg("t") = py::none(),
+      "The exact linear model at (t, y) with the inputs as held now: A = dF/dy, B = dF/du, Bd = dF/dd\n"
+      "(unit constant loads since t = 0), C = d(measurements)/dy; from the core's analytic tangents.")
       .def("stability_limit", [](Simulator& s, const std::string& method) {
              StabilityMethod m = StabilityMethod::Auto;
              if (method == "dense") m = StabilityMethod::Dense;

@@ -312,7 +312,40 @@ void Simulator::set_state(const double* y, std::optional<double> t) {
 
 Eigen::MatrixXd Simulator::jacobian(std::optional<double> t, const Eigen::VectorXd& y) {
   Guard g(*this);
-  return fd_jacobian(sys_, t.value_or(time()), y);
+  return exact_jacobian(sys_, t.value_or(time()), y);
+}
+
+Simulator::LinearParts Simulator::linear_parts(std::optional<double> t, const Eigen::VectorXd& y) {
+  Guard g(*this);
+  const double at = t.value_or(time());
+  const PlantSchema& sch = sys_.plant().schema();
+  const int n = sys_.size(), ni = static_cast<int>(sch.inputs.size()), nd = static_cast<int>(sch.channels.size());
+  const int nm = static_cast<int>(sch.signals.size());
+  LinearParts m{Eigen::MatrixXd(n, n), Eigen::MatrixXd(n, ni), Eigen::MatrixXd(n, nd), Eigen::MatrixXd(nm, n)};
+  Eigen::VectorXd e = Eigen::VectorXd::Zero(n), col(n);
+  Signals ds;
+  sys_.tangent_at(at, y.data());
+  for (int i = 0; i < n; ++i) {
+    e[i] = 1.0;
+    sys_.tangent(e.data(), col.data(), nullptr, nullptr, &ds);
+    e[i] = 0.0;
+    m.A.col(i) = col;
+    for (int r = 0; r < nm; ++r) m.C(r, i) = ds[r];
+  }
+  for (int j = 0; j < ni; ++j) {
+    Inputs du;
+    du[j] = 1.0;
+    sys_.tangent(nullptr, col.data(), &du);
+    m.B.col(j) = col;
+  }
+  for (int k = 0; k < nd; ++k) {
+    Loads dd;
+    dd.value[k] = 1.0;
+    if (sch.channels[k].integral) dd.integral[k] = at;
+    sys_.tangent(nullptr, col.data(), nullptr, &dd);
+    m.Bd.col(k) = col;
+  }
+  return m;
 }
 
 long Simulator::steps_for(double duration) const {

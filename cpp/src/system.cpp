@@ -89,6 +89,40 @@ void System::rhs(double t, const double* y, double* ydot) {
   plant_->accelerations(y, s, in, &loads, ydot + L.rate, ydot + L.integ, scratch);
 }
 
+void System::tangent_at(double t, const double* y) {
+  payload_for(t);
+  const Layout& L = layout();
+  TangentPoint& p = data_.tangent;
+  p.t = t;
+  p.y.assign(y, y + L.n);
+  p.zero.assign(L.n, 0.0);
+  p.scratch.assign(plant_->scratch_size(), 0.0);
+  p.dscratch.assign(plant_->scratch_size(), 0.0);
+  p.rates.assign(L.nc, 0.0);
+  p.work.assign(5 * L.nc, 0.0);
+  plant_->signals(p.y.data(), data_.payload, p.s, p.scratch.data());
+  p.in = stage_.inputs(data_.control, t, p.s, p.y.data() + L.ctrl, p.rates.data());  // tracks p.s
+  p.loaded = disturbed_;
+  if (disturbed_) p.loads = loads_at(t);
+}
+
+void System::tangent(const double* dy, double* dydot, const Inputs* du, const Loads* dloads, Signals* ds_out) {
+  const Layout& L = layout();
+  TangentPoint& p = data_.tangent;
+  if (!dy) dy = p.zero.data();
+  Signals ds;
+  plant_->signals_tangent(p.y.data(), p.s, dy, ds, p.dscratch.data());
+  Inputs din;
+  stage_.tangent(data_.control, p.s, p.in, ds, p.y.data() + L.ctrl, dy + L.ctrl, din, dydot + L.ctrl, p.work.data());
+  if (du)
+    for (int i = 0; i < static_cast<int>(plant_->schema().inputs.size()); ++i)
+      if (!stage_.clipped(data_.control, p.in, i)) din[i] += (*du)[i];
+  std::copy(dy + L.rate, dy + L.rate + L.npos, dydot);  // q' = v
+  plant_->accelerations_tangent(p.y.data(), p.s, p.in, p.loaded ? &p.loads : nullptr, dy, ds, din, dloads,
+                                dydot + L.rate, dydot + L.integ, p.scratch.data(), p.dscratch.data());
+  if (ds_out) *ds_out = ds;
+}
+
 System::JumpScope::JumpScope(System& sys, double t0, double t1) : sys_(sys) {
   sys.data_.jump_sides = true;
   sys.data_.step_start = t0;

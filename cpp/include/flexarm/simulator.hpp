@@ -108,6 +108,13 @@ class Simulator {
   Inputs inputs(std::optional<double> t, const double* y, Signals& s);
   double lyapunov(std::optional<double> t, const double* y);
   Eigen::MatrixXd jacobian(std::optional<double> t, const Eigen::VectorXd& y);
+  /// The exact linear model of F at (t, y) with the inputs as they are now held (Simulator::hold):
+  /// A = dF/dy, B = dF/du (the plant's inputs), Bd = dF/dd (each disturbance channel's value, a unit
+  /// constant load since t = 0: its integral is t), C = d(measurements)/dy (the published ones).
+  struct LinearParts {
+    Eigen::MatrixXd A, B, Bd, C;
+  };
+  LinearParts linear_parts(std::optional<double> t, const Eigen::VectorXd& y);
   /// The plant's signals with the tracking errors at y (what a law reads), without calling the law.
   void measure(std::optional<double> t, const double* y, Signals& s);
   /// Overwrites the state (n entries) and, if given, the time, while marked busy.

@@ -30,6 +30,17 @@ inline uint64_t over_blow_up_limit(double x) {
 }
 inline bool blown_up(uint64_t ored) { return (ored >> 63) != 0; }
 
+/// The point at which System::tangent() differentiates F (System::tangent_at): the state, its signals
+/// (tracked), the inputs and loads there, and the scratch memory of the tangents.
+struct TangentPoint {
+  double t = 0.0;
+  std::vector<double> y, zero, scratch, dscratch, rates, work;
+  Signals s;
+  Inputs in;
+  Loads loads;
+  bool loaded = false;  ///< any disturbance configured (loads holds them)
+};
+
 /// What changes along a run besides the state, in the spirit of Pinocchio's Data: the payload in
 /// effect, whether a step holds it, its generation, the control stage's data (measurements, the held
 /// sample, inputs from outside) and all scratch memory of the right-hand side. The Plant and the
@@ -45,6 +56,7 @@ struct Data {
   ControlData control;          ///< the control stage's measurements, held sample and outside inputs
   Signals signals;              ///< what the last evaluation of F read (rhs(): its signals, with tracking errors)
   Inputs inputs;                ///< and the inputs it applied (the law's, held or from outside; no disturbance)
+  TangentPoint tangent;         ///< where tangent() differentiates F
 };
 
 /// Plant and control stage joined into the right-hand side F. Holds its Data (scratch memory), so one
@@ -69,6 +81,18 @@ class System {
   /// y' = F(t, y): rates, the plant's accelerations and first-order rates, the law's state rates. The
   /// signals and inputs it used stay in data().signals and data().inputs.
   void rhs(double t, const double* y, double* ydot);
+
+  /// The point at which tangent() differentiates F: (t, y), with the payload, the control stage's data
+  /// (held or outside inputs) and the disturbances as they are at t now.
+  void tangent_at(double t, const double* y);
+  /// The tangent of F at the point of tangent_at(), exactly (the plant's analytic tangents; the law's
+  /// own, or central differences of a law without one): dydot = (dF/dy) dy + (dF/du) du + (dF/dd) dd.
+  /// dy: a direction of the state (nullptr: 0); du: of the inputs, added to what the control stage
+  /// applies (nullptr: none; an input an actuator limit clips does not move); dloads: of the
+  /// disturbances (nullptr: none). ds (optional) receives the signals' tangent, tracking errors
+  /// included: the measurements' part of a linear model. Allocates nothing.
+  void tangent(const double* dy, double* dydot, const Inputs* du = nullptr, const Loads* dloads = nullptr,
+               Signals* ds = nullptr);
 
   /// The plant's signals at (t, y) (the payload in effect at t), without calling the law.
   void signals(double t, const double* y, Signals& s);

@@ -166,6 +166,68 @@ Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const do
   return (sampled() && (d.holding || d.external != External::None)) ? saturate(in) : in;
 }
 
+void ControlStage::tangent(const ControlData& d, const Signals& s, const Inputs& in, Signals& ds, const double* xc,
+                           const double* dxc, Inputs& din, double* d_rates, double* work) const {
+  for (int i = 0; i < nj_; ++i) {  // e = theta - theta_d(t), de = dtheta - dtheta_d(t)
+    const Joint& j = joints_[i];
+    ds[j.error] = ds[j.angle];
+    ds[j.rate_error] = ds[j.rate];
+  }
+  din = Inputs{};
+  for (int i = 0; i < nc_; ++i) d_rates[i] = 0.0;
+  if (d.external == External::Replace || d.holding) return;  // held inputs do not move with the state
+  const Signals m = withhold_ ? withheld(s) : s, dm = withhold_ ? withheld(ds) : ds;
+  if (!law_->tangent(m, xc, dm, dxc, din, d_rates)) numeric_tangent(m, xc, dm, dxc, din, d_rates, work);
+  // inputs from outside are constant; the actuator limits (where they act) stop the inputs they clip
+  for (int i = 0; i < ni_; ++i)
+    if (clipped(d, in, i)) din[i] = 0.0;
+}
+
+void ControlStage::numeric_tangent(const Signals& m, const double* xc, const Signals& dm, const double* dxc,
+                                   Inputs& du, double* d_rates, double* work) const {
+  // the step: 2^-10 of the size of what moves (at least 1), over the direction's largest entry
+  double size = 1.0, along = 0.0;
+  for (int i = 0; i < kMaxSignals; ++i)
+    if (std::isfinite(dm[i]) && dm[i] != 0.0) {
+      along = std::max(along, std::abs(dm[i]));
+      size = std::max(size, std::abs(m[i]));
+    }
+  for (int i = 0; i < nc_; ++i)
+    if (dxc[i] != 0.0) {
+      along = std::max(along, std::abs(dxc[i]));
+      size = std::max(size, std::abs(xc[i]));
+    }
+  du = Inputs{};
+  if (along == 0.0) return;
+  double* xp = work;
+  double* xm = work + nc_;
+  double* rp = work + 2 * nc_;
+  double* rm = work + 3 * nc_;
+  const double h = std::ldexp(size, -10) / along;
+  auto central = [&](double e, Inputs& out, double* rates) {
+    Signals mp = m, mm = m;
+    for (int i = 0; i < kMaxSignals; ++i) {
+      mp[i] += e * dm[i];
+      mm[i] -= e * dm[i];
+    }
+    for (int i = 0; i < nc_; ++i) {
+      xp[i] = xc[i] + e * dxc[i];
+      xm[i] = xc[i] - e * dxc[i];
+    }
+    const Inputs up = law_->compute(mp, xp, rp), um = law_->compute(mm, xm, rm);
+    for (int i = 0; i < ni_; ++i) out[i] = (up[i] - um[i]) / (2.0 * e);
+    out.estimate = (up.estimate - um.estimate) / (2.0 * e);
+    for (int i = 0; i < nc_; ++i) rates[i] = (rp[i] - rm[i]) / (2.0 * e);
+  };
+  Inputs coarse;
+  central(h, coarse, d_rates);
+  double* fine_rates = work + 4 * nc_;
+  central(0.5 * h, du, fine_rates);
+  for (int i = 0; i < ni_; ++i) du[i] = (4.0 * du[i] - coarse[i]) / 3.0;
+  du.estimate = (4.0 * du.estimate - coarse.estimate) / 3.0;
+  for (int i = 0; i < nc_; ++i) d_rates[i] = (4.0 * fine_rates[i] - d_rates[i]) / 3.0;
+}
+
 void ControlStage::set_external(ControlData& d, External mode, const Inputs& u) const {
   // under sampled control, a law that was replaced wakes up at once: it is sampled at the next step
   if (mode == External::Replace) d.force = false;

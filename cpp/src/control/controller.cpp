@@ -20,6 +20,10 @@ class NoController final : public Controller {
  public:
   std::string name() const override { return "none"; }
   Inputs compute(const Signals&, const double*, double*) const override { return Inputs{}; }
+  bool tangent(const Signals&, const double*, const Signals&, const double*, Inputs& du, double*) const override {
+    du = Inputs{};
+    return true;
+  }
 };
 
 }  // namespace

@@ -37,12 +37,20 @@ void LinearLaw::initial_state(double* xc) const {
   for (int i = 0; i < nx_; ++i) xc[i] = x0_[i];
 }
 
-Inputs LinearLaw::compute(const Signals& m, const double* xc, double* dxc) const {
+Inputs LinearLaw::compute(const Signals& m, const double* xc, double* dxc) const { return apply(m, xc, dxc, true); }
+
+bool LinearLaw::tangent(const Signals&, const double*, const Signals& dm, const double* dxc, Inputs& du,
+                        double* d_rates) const {
+  du = apply(dm, dxc, d_rates, false);
+  return true;
+}
+
+Inputs LinearLaw::apply(const Signals& m, const double* xc, double* dxc, bool operating_point) const {
   double dm[kMaxSignals];
-  for (int j = 0; j < nm_; ++j) dm[j] = m[idx_[j]] - m_op_[j];
+  for (int j = 0; j < nm_; ++j) dm[j] = m[idx_[j]] - (operating_point ? m_op_[j] : 0.0);
   Inputs in;
   for (int i = 0; i < nu_; ++i) {
-    double u = u_op_[i];
+    double u = operating_point ? u_op_[i] : 0.0;
     const double* c = C_.data() + static_cast<size_t>(i) * nx_;
     for (int k = 0; k < nx_; ++k) u += c[k] * xc[k];
     const double* d = D_.data() + static_cast<size_t>(i) * nm_;

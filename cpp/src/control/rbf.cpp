@@ -49,4 +49,12 @@ void RbfNetwork::basis(const double* __restrict p, double* __restrict phi) const
   for (int j = 0; j < K; ++j) phi[j] = std::exp(-phi[j] * inv_two_sigma2_[j]);  // Gaussian of (35)-(36)
 }
 
+void RbfNetwork::basis_tangent(const double* p, const double* phi, const double* dp, double* dphi) const {
+  for (int j = 0; j < K_; ++j) {
+    double r = 0.0;  // d|p - c_j|^2 / 2
+    for (int i = 0; i < d_; ++i) r += (p[i] - centers_[static_cast<size_t>(i) * K_ + j]) * dp[i];
+    dphi[j] = -2.0 * r * inv_two_sigma2_[j] * phi[j];
+  }
+}
+
 }  // namespace flexarm

@@ -11,13 +11,11 @@ the laws read) and any state components named in ``outputs``.  Closed (``law=`` 
 the law's states join the plant's and the inputs add to the law's, as the environment's residual mode
 adds them; the eigenvalues of that A are :func:`flexarm.analysis.modes`'.
 
-The Jacobians are Richardson-extrapolated central differences of the core's right-hand side and
-measurements (each column from four evaluations at ``x0 ± h e_i``, ``x0 ± h/2 e_i``, h = 2⁻¹⁰ max(1,
-|x0_i|): the truncation error is O(h⁴), about 1e-12 relative, and the model is exact to rounding in every
-direction in which the right-hand side is linear: the whole single link, the beams of the arm).  The
-columns of the disturbance channels are exact differences (the loads enter additively).
-``info["jacobian_error"]`` is the largest change of an entry between the extrapolated and the plain
-central difference, relative to the largest entry of A: an upper estimate of the error.
+A, B, C and the disturbance columns are the core's exact Jacobians (``Simulator.linear_parts``): each
+plant differentiates its right-hand side and its measurements analytically (its tangents), each built-in
+law its own outputs; a Python or compiled law, which has no tangent, is differentiated by Richardson-
+extrapolated central differences of that law alone (about 1e-12 relative).  The integrators use the same
+tangents for their Newton matrices.
 
 ``LinearModel.to_control()`` gives a ``control.StateSpace`` with the signal names (python-control, the
 optional ``control`` extra), ``.to_scipy()`` a ``scipy.signal.StateSpace``; ``.frequency_response(omega)``
@@ -38,9 +36,6 @@ import numpy as np
 from ..config import Config
 
 __all__ = ["LinearModel", "linearize"]
-
-#: The relative step of the central differences (Richardson-extrapolated from h and h/2).
-STEP = 2.0 ** -10
 
 Names = Union[str, Sequence[str], None]
 
@@ -229,55 +224,6 @@ class LinearModel:
 
 
 # ===================================================================================================
-def _central(f: Any, x0: np.ndarray, rows: int) -> Tuple[np.ndarray, float]:
-    """df/dx at x0 by Richardson-extrapolated central differences; (J, largest |J - J_central(h/2)|)."""
-    J = np.empty((rows, x0.size))
-    change = 0.0
-    for i in range(x0.size):
-        h = STEP * max(1.0, abs(float(x0[i])))
-        d = []
-        for s in (h, 0.5 * h):
-            xp, xm = x0.copy(), x0.copy()
-            xp[i] += s
-            xm[i] -= s
-            d.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
-        J[:, i] = (4.0 * d[1] - d[0]) / 3.0
-        if rows:
-            change = max(change, float(np.max(np.abs(J[:, i] - d[1]))))
-    return J, change
-
-
-def _disturbance_columns(config: Config, x0: np.ndarray, t: float, u0: np.ndarray) -> Tuple[list, list, list]:
-    """B columns of the disturbance channels: F with a unit constant load minus F without, open loop
-    with the inputs held at u0 (exact: the loads enter additively, and no law reads them, so the
-    columns are the same in a closed loop, with zeros in the law's rows)."""
-    from .. import _core
-    from ..simulator import Simulator
-
-    channels = _core.PLANTS[config.kind]["channels"]
-    off: Dict[str, Any] = {f"disturbance.{c[0]}_kind": "none" for c in channels}
-    off.update({"controller.kind": "none", "control.period": 0.0})
-    x = x0.copy()
-
-    def rhs(cfg: Config) -> np.ndarray:
-        s = Simulator(cfg, check_stability=False)
-        s.hold(list(u0), "replace")
-        y = np.zeros(s.n_state)
-        y[:s.n_state] = x[:s.n_state]
-        f = np.zeros(x.size)
-        f[:s.n_state] = np.asarray(s.rhs(y, t), dtype=float)  # the plant's rows; the law's stay 0
-        return f
-
-    f0 = rhs(config.replace(**off))
-    cols, names, units = [], [], []
-    for name, unit, _ in channels:
-        cols.append(rhs(config.replace(**{**off, f"disturbance.{name}_kind": "constant",
-                                          f"disturbance.{name}_amplitude": 1.0})) - f0)
-        names.append(f"d_{name}")
-        units.append(unit)
-    return cols, names, units
-
-
 def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Optional[Sequence[float]],
                closed: bool, outputs: Names, disturbances: bool, law_name: Optional[str]) -> LinearModel:
     from .. import _core
@@ -340,49 +286,29 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
                          f"{states[n - 1]}: Simulator.layout)")
 
     saved = sim.held
-    x_full = x0.copy()
-
-    def F(x: np.ndarray) -> np.ndarray:
-        x_full[:n] = x
-        return np.asarray(sim.rhs(x_full, t), dtype=float)[:n]
-
-    def G(uu: np.ndarray) -> np.ndarray:
-        sim.hold(uu, mode)
-        try:
-            return np.asarray(sim.rhs(x0, t), dtype=float)[:n]
-        finally:
-            sim.hold(u0, mode)
-
-    def Y(x: np.ndarray) -> np.ndarray:
-        x_full[:n] = x
-        return np.asarray(sim.measurements(x_full, t), dtype=float)[keep]
-
     try:
         sim.hold(u0, mode)
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, by name
-            A, errA = _central(F, x0[:n].copy(), n)
-            B, _ = _central(G, u0, n)
-            Cm, _ = _central(Y, x0[:n].copy(), keep.size)
-            y_meas = Y(x0[:n].copy())
+            parts = sim._core.linear_parts(x0, t)
+            y_meas = np.asarray(sim.measurements(x0, t), dtype=float)[keep]
+        A = parts["A"][:n, :n]
+        B = parts["B"][:n]
+        Cm = parts["C"][keep][:, :n]
         for name, M in (("A", A), ("B", B), ("C", Cm), ("y0", y_meas)):
             if not np.all(np.isfinite(M)):
                 raise ValueError(f"{name} has non-finite entries at this operating point (at, t, u): the "
                                  "right-hand side overflows there; expected an operating point of moderate size")
-        extra_cols: list = []
-        extra_names: list = []
-        extra_units: list = []
-        if disturbances:
-            extra_cols, extra_names, extra_units = _disturbance_columns(config, x0, t, u0)
     finally:
         if saved is None:
             sim.release()
         else:
             sim.hold(saved[0], saved[1])
-    if extra_cols:
-        B = np.hstack([B, np.array(extra_cols).T[:n]])
-    in_names = inputs + tuple(extra_names)
-    in_units = units + tuple(extra_units)
-    u0_all = np.concatenate([u0, np.zeros(len(extra_names))])
+    channels = schema["channels"] if disturbances else ()
+    if channels:
+        B = np.hstack([B, parts["Bd"][:n]])
+    in_names = inputs + tuple(f"d_{c[0]}" for c in channels)
+    in_units = units + tuple(c[1] for c in channels)
+    u0_all = np.concatenate([u0, np.zeros(len(channels))])
 
     out_units_of = {m[0]: m[1] for m in published}
     C = np.zeros((len(wanted), n))
@@ -399,13 +325,11 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
             C[r, k] = 1.0
             y0[r] = x0[k]
             out_units.append(_state_unit(sim, k))
-    scale = float(np.max(np.abs(A))) if A.size else 1.0
     return LinearModel(A=A, B=B, C=C, D=np.zeros((len(wanted), len(in_names))), x0=x0[:n].copy(), u0=u0_all,
                        y0=y0, t0=t, states=states[:n], inputs=in_names, outputs=tuple(wanted),
                        input_units=in_units, output_units=tuple(out_units), plant=kind,
                        law=law_name if closed else None,
-                       info={"method": "Richardson-extrapolated central differences of the core's right-hand side",
-                             "step": STEP, "jacobian_error": errA / scale if scale > 0 else 0.0})
+                       info={"method": "the core's analytic tangents (Simulator.linear_parts)"})
 
 
 def _real_array(name: str, value: Any) -> np.ndarray:

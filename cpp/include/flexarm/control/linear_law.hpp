@@ -23,6 +23,9 @@ class LinearLaw final : public Controller {
   int state_size() const override { return nx_; }
   void initial_state(double* xc) const override;
   Inputs compute(const Signals& m, const double* xc, double* dxc) const override;
+  /// compute() is affine in (m, xc): its tangent is the same map without the operating point.
+  bool tangent(const Signals& m, const double* xc, const Signals& dm, const double* dxc, Inputs& du,
+               double* d_rates) const override;
   bool discrete() const override { return dt_ > 0; }
 
  private:
@@ -30,6 +33,9 @@ class LinearLaw final : public Controller {
   int nx_, nm_, nu_;
   std::vector<int> idx_;
   std::vector<double> A_, B_, C_, D_, x0_, m_op_, u_op_;  // row-major, zeros where the section left it empty
+  /// u = u_op + C xc + D (m - m_op), rates A xc + B (m - m_op) (discrete: (that - xc) / dt); the tangent
+  /// with u_op = m_op = 0.
+  Inputs apply(const Signals& m, const double* xc, double* dxc, bool operating_point) const;
 };
 
 }  // namespace flexarm

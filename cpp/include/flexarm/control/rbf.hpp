@@ -15,6 +15,8 @@ class RbfNetwork {
   int inputs() const { return d_; }
   /// Phi(p) into phi (K entries, not overlapping p); p has d entries.
   void basis(const double* __restrict p, double* __restrict phi) const;
+  /// The tangent of basis() at p (phi = basis(p)) in the direction dp, into dphi (K entries).
+  void basis_tangent(const double* p, const double* phi, const double* dp, double* dphi) const;
 
  private:
   int K_ = 0, d_ = 0;

@@ -179,6 +179,19 @@ class Plant {
   /// scratch as signals() left them for the same y. O(N).
   virtual void accelerations(const double* y, const Signals& s, const Inputs& in, const Loads* loads, double* acc,
                              double* dfirst, const double* scratch) const = 0;
+  /// The tangent of signals(): ds = (d signals / dy) dy at y, exactly (analytic), in the direction dy
+  /// (the tracking errors are left to the control stage). s and scratch as signals() left them for y;
+  /// writes into dscratch (scratch_size() doubles) what accelerations_tangent() reads. O(N).
+  virtual void signals_tangent(const double* y, const Signals& s, const double* dy, Signals& ds,
+                               double* dscratch) const = 0;
+  /// The tangent of accelerations() at (y, in, loads) in the direction (dy, din, dloads), exactly: the
+  /// directional derivatives of the accelerations (npos into dacc) and of the first-order rates (nint
+  /// into ddfirst). s, scratch as signals() left them for y; ds, dscratch as signals_tangent() left
+  /// them for dy. loads, dloads: nullptr for none. O(N).
+  virtual void accelerations_tangent(const double* y, const Signals& s, const Inputs& in, const Loads* loads,
+                                     const double* dy, const Signals& ds, const Inputs& din, const Loads* dloads,
+                                     double* dacc, double* ddfirst, const double* scratch,
+                                     const double* dscratch) const = 0;
   /// The Lyapunov (energy) function of the plant under its law's gains at y, from the signals s of y
   /// with their tracking errors (scratch as signals() left it; it may be overwritten).
   virtual double lyapunov(const double* y, const Signals& s, double* scratch) const = 0;

@@ -1,6 +1,6 @@
-// The Jacobian dF/dy of the closed loop by finite differences (docs/model.md §6): dense (tests, the
-// stability analysis), or on the sparsity pattern of F, probed once, with structurally orthogonal
-// columns grouped by colour so that one right-hand side gives a whole group.
+// The Jacobian dF/dy of the closed loop (docs/model.md §6): exact, from the tangents of F, or by finite
+// differences; dense (tests, analyses), or on the sparsity pattern of F, probed once, with structurally
+// orthogonal columns grouped by colour so that one evaluation gives a whole group.
 #pragma once
 
 #include <vector>
@@ -17,6 +17,9 @@ double fd_step(double yi);
 
 /// Dense forward-difference Jacobian dF/dy at (t, y), step fd_step(y_i) (tests, stability limit).
 Eigen::MatrixXd fd_jacobian(System& sys, double t, const Eigen::VectorXd& y);
+
+/// Dense Jacobian dF/dy at (t, y), exact: one tangent of F (System::tangent) per column.
+Eigen::MatrixXd exact_jacobian(System& sys, double t, const Eigen::VectorXd& y);
 
 /// Sparsity of dF/dy (with the diagonal) and a column colouring of it.
 struct JacobianPattern {
@@ -36,5 +39,11 @@ struct JacobianPattern {
 void colored_jacobian(System& sys, const JacobianPattern& pattern, double t, const Eigen::VectorXd& y,
                       const Eigen::VectorXd& fy, Eigen::SparseMatrix<double>& J, Eigen::VectorXd& ypert,
                       Eigen::VectorXd& fpert);
+
+/// dF/dy at (t, y), exactly, into the values of J (the pattern's structure): one tangent of F per
+/// colour, along the sum of its columns. dir and out are scratch vectors of size n; allocates nothing
+/// once the System's tangent point has its size.
+void colored_exact_jacobian(System& sys, const JacobianPattern& pattern, double t, const Eigen::VectorXd& y,
+                            Eigen::SparseMatrix<double>& J, Eigen::VectorXd& dir, Eigen::VectorXd& out);
 
 }  // namespace flexarm

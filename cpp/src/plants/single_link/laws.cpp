@@ -2,6 +2,7 @@
 #include "flexarm/plants/single_link/laws.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
 
 #include "flexarm/plants/single_link/plant.hpp"
@@ -15,6 +16,8 @@ double fade(double s) {
   s = std::min(1.0, std::max(0.0, s));
   return s * s * (3.0 - 2.0 * s);
 }
+/// d fade / ds.
+double fade_slope(double s) { return (s <= 0.0 || s >= 1.0) ? 0.0 : 6.0 * s * (1.0 - s); }
 
 /// Hub PD with tip velocity feedback F = -ks y_t(L) (ks = 0: the hub PD alone).
 class ClassicalLaw final : public Controller {
@@ -26,6 +29,12 @@ class ClassicalLaw final : public Controller {
     in[U::tau] = -g_.kp * m[S::e] - g_.kd * m[S::de];
     in[U::f] = tip_ ? -g_.ks * m[S::yL_dot] : 0.0;
     return in;
+  }
+  bool tangent(const Signals&, const double*, const Signals& dm, const double*, Inputs& du, double*) const override {
+    du = Inputs{};
+    du[U::tau] = -g_.kp * dm[S::e] - g_.kd * dm[S::de];
+    du[U::f] = tip_ ? -g_.ks * dm[S::yL_dot] : 0.0;
+    return true;
   }
 
  private:
@@ -67,6 +76,32 @@ class AdaptiveLaw final : public Controller {
     const double width = 0.02 * (g_.m_max - g_.m_min);
     dx[2] = rate * (rate < 0.0 ? fade((m_hat - g_.m_min) / width) : fade((g_.m_max - m_hat) / width));
     return in;
+  }
+  bool tangent(const Signals& m, const double* x, const Signals& dm, const double* dx, Inputs& du,
+               double* r) const override {
+    const double m_hat = x[2], dm_hat = dx[2];
+    du = Inputs{};
+    du.estimate = dm_hat;
+    du[U::tau] = -g_.kp * dm[S::e] - g_.kd * dm[S::de];
+    const double f = -g_.ka * m_hat * m[S::yL_dot];
+    du[U::f] = -g_.ka * (dm_hat * m[S::yL_dot] + m_hat * dm[S::yL_dot]);
+    const double df_acting = std::abs(f) < f_max_ ? du[U::f] : 0.0;
+    const double phi = g_.lam * (m[S::yL_dot] - x[0]), dphi = g_.lam * (dm[S::yL_dot] - dx[0]);
+    r[0] = dphi;
+    r[1] = g_.lam * (EI_ * dm[S::wpppL] + df_acting - dx[1]);
+    const double num = (m_hat + half_cell_) * phi * phi - phi * x[1], den = g_.mu + phi * phi;
+    const double dnum = dm_hat * phi * phi + 2.0 * (m_hat + half_cell_) * phi * dphi - dphi * x[1] - phi * dx[1];
+    const double rate = -g_.gamma * num / den;
+    const double drate = -g_.gamma * (dnum * den - num * 2.0 * phi * dphi) / (den * den);
+    const double width = 0.02 * (g_.m_max - g_.m_min);
+    if (rate < 0.0) {
+      const double s = (m_hat - g_.m_min) / width;
+      r[2] = drate * fade(s) + rate * fade_slope(s) * dm_hat / width;
+    } else {
+      const double s = (g_.m_max - m_hat) / width;
+      r[2] = drate * fade(s) - rate * fade_slope(s) * dm_hat / width;
+    }
+    return true;
   }
 
  private:

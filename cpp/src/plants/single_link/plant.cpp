@@ -184,6 +184,19 @@ void Plant::accelerations(const double* y, const Signals& s, const Inputs& law, 
   if (rotary_) acc[psi_] = -EI * k[N_] / p_.Jt - ddth;
 }
 
+void Plant::signals_tangent(const double*, const Signals& s, const double* dy, Signals& ds, double* dkappa) const {
+  signals(dy, s[S::mt], ds, dkappa);  // linear in y
+  ds[S::mt] = 0.0;
+}
+
+void Plant::accelerations_tangent(const double*, const Signals& s, const Inputs&, const Loads*, const double* dy,
+                                  const Signals& ds, const Inputs& din, const Loads* dloads, double* dacc,
+                                  double* dfirst, const double*, const double* dkappa) const {
+  Signals at = ds;
+  at[S::mt] = s[S::mt];  // the tip's mass is the payload in effect, not a direction
+  accelerations(dy, at, din, dloads, dacc, dfirst, dkappa);  // linear in (y, inputs, loads)
+}
+
 double Plant::energy(const double* y, const Signals& s) const {
   const double* v = y + lay_.rate;
   double E = 0.0;

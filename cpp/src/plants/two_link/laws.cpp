@@ -42,6 +42,20 @@ Inputs BoundaryLaw::operator()(const Signals& m, double a_hat) const {
   return in;
 }
 
+Inputs BoundaryLaw::tangent(const Signals& m, double a_hat, const Signals& dm, double da_hat) const {
+  const double c2 = m[S::cos2], dc2 = dm[S::cos2];
+  const double f2 = neg_k6_ * m[S::z2E_dot] - EI2_L2_ * m[S::u2ppL];
+  Inputs d;
+  d.estimate = da_hat;
+  d[U::f2] = neg_k6_ * dm[S::z2E_dot] - EI2_L2_ * dm[S::u2ppL];
+  const double dC = coupling_force_tangent(EI2_, m, dm, f2, d[U::f2]);
+  d[U::f1] = neg_k5_ * (da_hat * m[S::z1E_dot] + a_hat * dm[S::z1E_dot]) + dC - EI1_L1_ * dm[S::u1ppL] +
+             EI2_L2_ * (dm[S::u2ppL] * c2 + m[S::u2ppL] * dc2) - EI2_ * (dm[S::u2ppp0] * c2 + m[S::u2ppp0] * dc2);
+  d[U::tau1] = neg_k1_ * dm[S::e1] - k2_ * dm[S::de1] + EI2_ * dm[S::u2pp0];
+  d[U::tau2] = neg_k3_ * dm[S::e2] - k4_ * dm[S::de2] - Jm2EI1_J_ * dm[S::u1ppL] - Jt1EI2_J_ * dm[S::u2ppL] +
+               Jt1L1_J_ * d[U::f1] + EI2_ * dm[S::u2pp0];
+  return d;
+}
 
 namespace {
 
@@ -69,12 +83,34 @@ class RbfController final : public Controller {
     for (int j = 0; j < K; ++j) dW[j] = rate * phi[j];
     return law_(m, a_hat);
   }
+  bool tangent(const Signals& m, const double* W, const Signals& dm, const double* dWdir, Inputs& du,
+               double* d_rates) const override {
+    const ControllerParams& g = cfg_.controller;
+    const double p[6] = {m[S::e1], m[S::e2], m[S::de1], m[S::de2], m[S::u1E], m[S::u2E]};
+    const double dp[6] = {dm[S::e1], dm[S::e2], dm[S::de1], dm[S::de2], dm[S::u1E], dm[S::u2E]};
+    const int K = net_.neurons();
+    double* phi = phi_.data();
+    double* dphi = dphi_.data();
+    net_.basis(p, phi);
+    net_.basis_tangent(p, phi, dp, dphi);
+    double a_hat = 0.0, da_hat = 0.0;
+    for (int j = 0; j < K; ++j) {
+      a_hat += W[j] * phi[j];
+      da_hat += dWdir[j] * phi[j] + W[j] * dphi[j];
+    }
+    const double rate = g.alpha * (m[S::a] - a_hat) + g.beta * g.k5 * m[S::z1E_dot] * m[S::z1E_dot];
+    const double drate = g.alpha * (dm[S::a] - da_hat) + g.beta * g.k5 * 2.0 * m[S::z1E_dot] * dm[S::z1E_dot];
+    for (int j = 0; j < K; ++j) d_rates[j] = drate * phi[j] + rate * dphi[j];
+    du = law_.tangent(m, a_hat, dm, da_hat);
+    return true;
+  }
 
  private:
   Config cfg_;
   BoundaryLaw law_;
   RbfNetwork net_;
   mutable std::vector<double> phi_;  // scratch: one controller per simulator
+  mutable std::vector<double> dphi_ = std::vector<double>(phi_.size());
 };
 
 class FixedEstimateController final : public Controller {
@@ -87,6 +123,14 @@ class FixedEstimateController final : public Controller {
     const double s2 = m[S::sin2];
     const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;  // (17) with estimates
     return law_(m, a_hat);
+  }
+  bool tangent(const Signals& m, const double*, const Signals& dm, const double*, Inputs& du, double*) const override {
+    const PlantParams& p = cfg_.plant;
+    const ControllerParams& g = cfg_.controller;
+    const double s2 = m[S::sin2];
+    const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;
+    du = law_.tangent(m, a_hat, dm, (p.rho2 * p.L2 + g.mt_hat) * 2.0 * s2 * dm[S::sin2]);
+    return true;
   }
 
  private:
@@ -104,6 +148,11 @@ double upper_projection(double m, double bound) {
   const double width = 0.02 * bound;
   const double s = std::min(1.0, std::max(0.0, (bound - m) / width));
   return s * s * (3.0 - 2.0 * s);
+}
+/// d upper_projection / dm.
+double upper_projection_slope(double m, double bound) {
+  const double width = 0.02 * bound, s = (bound - m) / width;
+  return (s <= 0.0 || s >= 1.0) ? 0.0 : -6.0 * s * (1.0 - s) / width;
 }
 
 class AdaptiveController final : public Controller {
@@ -135,6 +184,28 @@ class AdaptiveController final : public Controller {
     }
     return law_(m, a_hat);
   }
+  bool tangent(const Signals& m, const double* x, const Signals& dm, const double* dx, Inputs& du,
+               double* d_rates) const override {
+    const PlantParams& p = cfg_.plant;
+    const ControllerParams& g = cfg_.controller;
+    const double s2 = m[S::sin2] * m[S::sin2], ds2 = 2.0 * m[S::sin2] * dm[S::sin2];
+    const double m2_hat = both_ ? x[0] : g.m2_hat, mt_hat = both_ ? x[1] : x[0];
+    const double dm2 = both_ ? dx[0] : 0.0, dmt = both_ ? dx[1] : dx[0];
+    const double a_hat = p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2;
+    const double da_hat = p.rho2 * p.L2 * ds2 + dm2 + dmt * s2 + mt_hat * ds2;
+    const double drive = g.gamma * g.k5 * m[S::z1E_dot] * m[S::z1E_dot];
+    const double ddrive = g.gamma * g.k5 * 2.0 * m[S::z1E_dot] * dm[S::z1E_dot];
+    const double gt = upper_projection(mt_hat, g.mt_max), dgt = upper_projection_slope(mt_hat, g.mt_max) * dmt;
+    const double rt = (ddrive * s2 + drive * ds2) * gt + drive * s2 * dgt;
+    if (both_) {
+      d_rates[0] = ddrive * upper_projection(m2_hat, g.m2_max) + drive * upper_projection_slope(m2_hat, g.m2_max) * dm2;
+      d_rates[1] = rt;
+    } else {
+      d_rates[0] = rt;
+    }
+    du = law_.tangent(m, a_hat, dm, da_hat);
+    return true;
+  }
 
  private:
   Config cfg_;
@@ -164,6 +235,15 @@ double smooth_clamp(double x, double lo, double hi) {
   if (x <= hi - w) return x;
   if (x < hi + w) return hi - (hi + w - x) * (hi + w - x) / (4.0 * w);
   return hi;
+}
+/// d smooth_clamp / dx.
+double smooth_clamp_slope(double x, double lo, double hi) {
+  const double w = 0.02 * (hi - lo);
+  if (x <= lo - w) return 0.0;
+  if (x < lo + w) return (x - lo + w) / (2.0 * w);
+  if (x <= hi - w) return 1.0;
+  if (x < hi + w) return (hi + w - x) / (2.0 * w);
+  return 0.0;
 }
 
 class IdentifierController final : public Controller {
@@ -208,6 +288,46 @@ class IdentifierController final : public Controller {
     dx[8] = k * (1.0 - x[8]) - Pp1 * Pp1 * inv_n2 / p0;
     return in;
   }
+  bool tangent(const Signals& m, const double* x, const Signals& dm, const double* dx, Inputs& du,
+               double* r) const override {
+    // compute(), line by line, with d for the directional derivative
+    const PlantParams& p = cfg_.plant;
+    const ControllerParams& g = cfg_.controller;
+    const double s2 = m[S::sin2] * m[S::sin2], v = m[S::z1E_dot], lam = g.id_lambda;
+    const double ds2 = 2.0 * m[S::sin2] * dm[S::sin2], dv = dm[S::z1E_dot];
+    const double m2_hat = smooth_clamp(x[4], g.m2_min, g.m2_max), mt_hat = smooth_clamp(x[5], 0.0, g.mt_max);
+    const double dm2 = smooth_clamp_slope(x[4], g.m2_min, g.m2_max) * dx[4];
+    const double dmt = smooth_clamp_slope(x[5], 0.0, g.mt_max) * dx[5];
+    const double a_hat = p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2;
+    const Inputs in = law_(m, a_hat);
+    du = law_.tangent(m, a_hat, dm, p.rho2 * p.L2 * ds2 + dm2 + dmt * s2 + mt_hat * ds2);
+    const double dF = p.EI1 * dm[S::u1pppL] + du[U::f1] - coupling_force_tangent(p.EI2, m, dm, in[U::f2], du[U::f2]);
+    const double a0 = p.rho2 * p.L2 * s2 + M1_ + 0.5 * p.rho2 * h2_ * m[S::cos2] * m[S::cos2];
+    const double da0 = p.rho2 * p.L2 * ds2 + p.rho2 * h2_ * m[S::cos2] * dm[S::cos2];
+    const double psi0 = v - x[0], psi1 = s2 * v - x[1];
+    const double dpsi0 = dv - dx[0], dpsi1 = ds2 * v + s2 * dv - dx[1];
+    const double z = x[3] - (a0 * v - x[2]), dz = dx[3] - (da0 * v + a0 * dv - dx[2]);
+    const double p0 = g.id_p0, P00 = p0 * x[6], P01 = p0 * x[7], P11 = p0 * x[8];
+    const double dP00 = p0 * dx[6], dP01 = p0 * dx[7], dP11 = p0 * dx[8];
+    const double Pp0 = P00 * psi0 + P01 * psi1, Pp1 = P01 * psi0 + P11 * psi1;
+    const double dPp0 = dP00 * psi0 + P00 * dpsi0 + dP01 * psi1 + P01 * dpsi1;
+    const double dPp1 = dP01 * psi0 + P01 * dpsi0 + dP11 * psi1 + P11 * dpsi1;
+    const double inv_n2 = 1.0 / (1.0 + (psi0 * Pp0 + psi1 * Pp1) / g.id_rate);
+    const double dinv_n2 = -inv_n2 * inv_n2 * (dpsi0 * Pp0 + psi0 * dPp0 + dpsi1 * Pp1 + psi1 * dPp1) / g.id_rate;
+    const double eps = z - psi0 * x[4] - psi1 * x[5];
+    const double deps = dz - dpsi0 * x[4] - psi0 * dx[4] - dpsi1 * x[5] - psi1 * dx[5];
+    r[0] = lam * (dv - dx[0]);
+    r[1] = lam * (ds2 * v + s2 * dv - dx[1]);
+    r[2] = lam * (da0 * v + a0 * dv - dx[2]);
+    r[3] = dF - lam * dx[3];
+    r[4] = (dPp0 * eps + Pp0 * deps) * inv_n2 + Pp0 * eps * dinv_n2;
+    r[5] = (dPp1 * eps + Pp1 * deps) * inv_n2 + Pp1 * eps * dinv_n2;
+    const double k = g.id_forget;
+    r[6] = -k * dx[6] - (2.0 * Pp0 * dPp0 * inv_n2 + Pp0 * Pp0 * dinv_n2) / p0;
+    r[7] = -k * dx[7] - ((dPp0 * Pp1 + Pp0 * dPp1) * inv_n2 + Pp0 * Pp1 * dinv_n2) / p0;
+    r[8] = -k * dx[8] - (2.0 * Pp1 * dPp1 * inv_n2 + Pp1 * Pp1 * dinv_n2) / p0;
+    return true;
+  }
 
  private:
   Config cfg_;
@@ -225,6 +345,13 @@ class PdController final : public Controller {
     in[U::tau1] = -g.k1 * m[S::e1] - g.k2 * m[S::de1];
     in[U::tau2] = -g.k3 * m[S::e2] - g.k4 * m[S::de2];
     return in;
+  }
+  bool tangent(const Signals&, const double*, const Signals& dm, const double*, Inputs& du, double*) const override {
+    const ControllerParams& g = cfg_.controller;
+    du = Inputs{};
+    du[U::tau1] = -g.k1 * dm[S::e1] - g.k2 * dm[S::de1];
+    du[U::tau2] = -g.k3 * dm[S::e2] - g.k4 * dm[S::de2];
+    return true;
   }
 
  private:

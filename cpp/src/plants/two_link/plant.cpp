@@ -349,6 +349,120 @@ void Plant::accelerations(const double* y, const Signals& s, const Inputs& law, 
   dI[1] = law[U::f2];    // (19): the law's own force (a disturbance is in D2, which no law reads)
 }
 
+void Plant::signals_tangent(const double*, const Signals& s, const double* dy, Signals& ds, double* dkappa) const {
+  const PlantParams& p = p_;
+  const int N1 = off_.N1, N2 = off_.N2;
+  const double* dv = dy + lay_.rate;
+  ds[S::theta1] = dy[0];
+  ds[S::theta2] = dy[1];
+  ds[S::dtheta1] = dv[0];
+  ds[S::dtheta2] = dv[1];
+  ds[S::u1E] = dy[off_.u1 + N1 - 1];
+  ds[S::u2E] = dy[off_.u2 + N2 - 1];
+  const double c2 = s[S::cos2], s2 = s[S::sin2];
+  const double dc2 = -s2 * ds[S::theta2], ds2 = c2 * ds[S::theta2];
+  ds[S::cos2] = dc2;
+  ds[S::sin2] = ds2;
+  ds[S::z1E_dot] = p.L1 * ds[S::dtheta1] + dv[off_.u1 + N1 - 1];
+  ds[S::z2E_dot] = p.L2 * (ds[S::dtheta1] + ds[S::dtheta2]) + dv[off_.u2 + N2 - 1] + ds[S::z1E_dot] * c2 +
+                   s[S::z1E_dot] * dc2;
+  // the moments / EI are linear in y: the same stencils on the direction
+  double* k1 = dkappa;
+  double* k2 = dkappa + N1 + 1;
+  moment_curvature(dy, 1, k1);
+  moment_curvature(dy, 2, k2);
+  ds[S::u1pp0] = k1[0];
+  ds[S::u1ppL] = k1[N1];
+  ds[S::u1pppL] = (k1[N1] - k1[N1 - 1]) / h1_;
+  ds[S::u2pp0] = k2[0];
+  ds[S::u2ppL] = k2[N2];
+  ds[S::u2pppL] = (k2[N2] - k2[N2 - 1]) / h2_;
+  ds[S::u2ppp0] = (k2[1] - k2[0]) / h2_;
+  ds[S::I1] = dy[lay_.integ];
+  ds[S::I2] = dy[lay_.integ + 1];
+  ds[S::b1] = dc2 * s[S::I1] + c2 * ds[S::I1];
+  ds[S::b2] = dc2 * s[S::I2] + c2 * ds[S::I2];
+  ds[S::mt] = 0.0;
+  const double m = k_.rho2L2 + s[S::mt];
+  ds[S::a] = m * 2.0 * s2 * ds2;
+  ds[S::a_dot] = m * 2.0 * ((ds2 * c2 + s2 * dc2) * s[S::dtheta2] + s2 * c2 * ds[S::dtheta2]);
+}
+
+void Plant::accelerations_tangent(const double*, const Signals& s, const Inputs& law, const Loads* loads,
+                                  const double* dy, const Signals& ds, const Inputs& dlaw, const Loads* dloads,
+                                  double* dacc, double* ddI, const double*, const double* dkappa) const {
+  // the derivative of accelerations(), line by line (the same names, d for the directional derivative)
+  const PlantParams& p = p_;
+  const int N1 = off_.N1, N2 = off_.N2;
+  static const Loads none;
+  const Loads& d = loads ? *loads : none;
+  const Loads& dd = dloads ? *dloads : none;
+  Inputs in = law, din = dlaw;
+  const int acting[][2] = {{U::tau1, D::tau1}, {U::tau2, D::tau2}, {U::f1, D::f1}, {U::f2, D::f2}};
+  for (const auto& a : acting) {
+    in[a[0]] += d.value[a[1]];
+    din[a[0]] += dd.value[a[1]];
+  }
+  const Coefficients& k = k_;
+  const double c2 = s[S::cos2], s2 = s[S::sin2], dc2 = ds[S::cos2], ds2 = ds[S::sin2];
+  const double w2 = s[S::dtheta2], dw2 = ds[S::dtheta2], z1 = s[S::z1E_dot], dz1 = ds[S::z1E_dot];
+  const double Q2 = d.value[D::q2] * loaded2_, D2 = d.integral[D::f2] + d.integral[D::q2] * loaded2_;
+  const double dQ2 = dd.value[D::q2] * loaded2_, dD2 = dd.integral[D::f2] + dd.integral[D::q2] * loaded2_;
+  const double dC = coupling_force_tangent(p.EI2, s, ds, in[U::f2], din[U::f2]) + dc2 * Q2 + c2 * dQ2 -
+                    (ds2 * w2 + s2 * dw2) * D2 - s2 * w2 * dD2;
+  const double C = coupling_force(p.EI2, s, in[U::f2]) + c2 * Q2 - s2 * w2 * D2;
+  const double dddth1 = (p.EI1 * ds[S::u1pp0] + din[U::tau1]) / p.Jm1;
+  const double dddth2 =
+      (k.Jm2EI1 * ds[S::u1ppL] + k.Jt1EI2 * ds[S::u2ppL] - k.Jt1L1 * din[U::f1] + k.J * din[U::tau2]) / k.Jt1Jm2;
+  dacc[0] = dddth1;
+  dacc[1] = dddth2;
+  const double mu = k.half_rho2h2 * c2 * c2, dmu = k.half_rho2h2 * 2.0 * c2 * dc2;
+  const double mu_dot = k.neg_rho2h2 * c2 * s2 * w2;
+  const double dmu_dot = k.neg_rho2h2 * ((dc2 * s2 + c2 * ds2) * w2 + c2 * s2 * dw2);
+  const double cvw = k.half_cv1h1 + k.half_cv2h2 * c2 * c2;
+  const double drag1 = cvw * z1 - 0.5 * d.value[D::q1] * h1_ * shape1_[N1] - 0.5 * d.value[D::q2] * h2_ * shape2_[0] * c2;
+  const double ddrag1 = k.half_cv2h2 * 2.0 * c2 * dc2 * z1 + cvw * dz1 - 0.5 * dd.value[D::q1] * h1_ * shape1_[N1] -
+                        0.5 * h2_ * shape2_[0] * (dd.value[D::q2] * c2 + d.value[D::q2] * dc2);
+  const double num = p.EI1 * s[S::u1pppL] + in[U::f1] - C - (s[S::a_dot] + mu_dot) * z1 - drag1;
+  const double dnum = p.EI1 * ds[S::u1pppL] + din[U::f1] - dC - (ds[S::a_dot] + dmu_dot) * z1 -
+                      (s[S::a_dot] + mu_dot) * dz1 - ddrag1;
+  const double den = s[S::a] + k.half_rho1h1 + mu, dden = ds[S::a] + dmu;
+  const double z1E_ddot = num / den;
+  const double dz1E_ddot = (dnum - z1E_ddot * dden) / den;
+  const double* dv = dy + lay_.rate;
+  // link 1 interior
+  const double* __restrict k1 = dkappa;
+  double* __restrict a1 = dacc + off_.u1;
+  const double* __restrict x1 = x1_.data();
+  for (int j = 1; j < N1; ++j) a1[j - 1] = -k.c1 * (k1[j + 1] - 2.0 * k1[j] + k1[j - 1]) - x1[j] * dddth1;
+  if (k.g1 != 0.0)
+    for (int j = 1; j < N1; ++j) a1[j - 1] -= k.g1 * (x1[j] * ds[S::dtheta1] + dv[off_.u1 + j - 1]);
+  if (dd.value[D::q1] != 0.0)
+    for (int j = 1; j < N1; ++j) a1[j - 1] += dd.value[D::q1] * shape1_[j] / p.rho1;
+  a1[N1 - 1] = dz1E_ddot - p.L1 * dddth1;
+  // link 2 interior, with G3 = z1E_ddot c2 - z1E_dot w2 s2
+  const double dG3 = dz1E_ddot * c2 + z1E_ddot * dc2 - (dz1 * w2 * s2 + z1 * dw2 * s2 + z1 * w2 * ds2);
+  const double dddth12 = dddth1 + dddth2;
+  const double* __restrict k2 = dkappa + N1 + 1;
+  double* __restrict a2 = dacc + off_.u2;
+  const double* __restrict x2 = x2_.data();
+  for (int j = 1; j < N2; ++j) a2[j - 1] = -k.c2 * (k2[j + 1] - 2.0 * k2[j] + k2[j - 1]) - x2[j] * dddth12 - dG3;
+  if (k.g2 != 0.0)
+    for (int j = 1; j < N2; ++j)
+      a2[j - 1] -= k.g2 * (x2[j] * (ds[S::dtheta1] + ds[S::dtheta2]) + dv[off_.u2 + j - 1] + dz1 * c2 + z1 * dc2);
+  if (dd.value[D::q2] != 0.0)
+    for (int j = 1; j < N2; ++j) a2[j - 1] += dd.value[D::q2] * shape2_[j] / p.rho2;
+  const double dz2E_ddot = (p.EI2 * ds[S::u2pppL] + din[U::f2] - k.half_cv2h2 * ds[S::z2E_dot] +
+                            0.5 * dd.value[D::q2] * h2_ * shape2_[N2]) / (s[S::mt] + k.half_rho2h2);
+  a2[N2 - 1] = dz2E_ddot - p.L2 * dddth12 - dG3;
+  if (off_.rotary) {
+    dacc[off_.psi] = -p.EI1 * k1[N1] / p.Jt1 - dddth1;
+    dacc[off_.psi + 1] = -p.EI2 * k2[N2] / p.Jt2 - dddth12;
+  }
+  ddI[0] = ds[S::u2ppp0];
+  ddI[1] = dlaw[U::f2];
+}
+
 double Plant::lyapunov(const double* y, const Signals& s, double* kappa) const {
   const PlantParams& p = p_;
   const int N1 = off_.N1, N2 = off_.N2;

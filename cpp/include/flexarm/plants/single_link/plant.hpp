@@ -72,6 +72,13 @@ class Plant final : public flexarm::Plant {
   void accelerations(const double* y, const Signals& s, const Inputs& in, const Loads* loads, double* acc,
                      double* dfirst, const double* kappa) const override;
   /// V = E + kp e^2 / 2: the discrete energy (energy()) and the hub PD's spring on the tracking error.
+  /// The single link is linear in (y, inputs, loads) at a given payload: its tangents are signals()
+  /// and accelerations() themselves, applied to the direction.
+  void signals_tangent(const double* y, const Signals& s, const double* dy, Signals& ds,
+                       double* dkappa) const override;
+  void accelerations_tangent(const double* y, const Signals& s, const Inputs& in, const Loads* loads, const double* dy,
+                             const Signals& ds, const Inputs& din, const Loads* dloads, double* dacc, double* dfirst,
+                             const double* kappa, const double* dkappa) const override;
   double lyapunov(const double* y, const Signals& s, double* kappa) const override;
   bool damped() const override { return damped_; }
   double dissipation(const double* y, const Signals& s) const override;

@@ -21,6 +21,8 @@ class BoundaryLaw {
  public:
   explicit BoundaryLaw(const Config& cfg);
   Inputs operator()(const Signals& m, double a_hat) const;
+  /// Its tangent at (m, a_hat) in the direction (dm, da_hat).
+  Inputs tangent(const Signals& m, double a_hat, const Signals& dm, double da_hat) const;
 
  private:
   double EI1_, EI2_, neg_k1_, k2_, neg_k3_, k4_, neg_k5_, neg_k6_;

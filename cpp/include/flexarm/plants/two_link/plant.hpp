@@ -61,6 +61,13 @@ inline double coupling_force(double EI2, const Signals& s, double f2) {
   return s[S::cos2] * (EI2 * s[S::u2ppp0] + f2) - s[S::sin2] * s[S::dtheta2] * (EI2 * s[S::I1] + s[S::I2]);
 }
 
+/// The tangent of coupling_force() at (s, f2) in the direction (ds, df2).
+inline double coupling_force_tangent(double EI2, const Signals& s, const Signals& ds, double f2, double df2) {
+  return ds[S::cos2] * (EI2 * s[S::u2ppp0] + f2) + s[S::cos2] * (EI2 * ds[S::u2ppp0] + df2) -
+         (ds[S::sin2] * s[S::dtheta2] + s[S::sin2] * ds[S::dtheta2]) * (EI2 * s[S::I1] + s[S::I2]) -
+         s[S::sin2] * s[S::dtheta2] * (EI2 * ds[S::I1] + ds[S::I2]);
+}
+
 /// Offsets of the two-link arm's blocks in the state vector.
 struct Offsets {
   int N1 = 0, N2 = 0;    ///< cells per link
@@ -98,6 +105,13 @@ class Plant final : public flexarm::Plant {
   /// I1, I2 into dI. O(N).
   void accelerations(const double* y, const Signals& s, const Inputs& in, const Loads* loads, double* acc, double* dI,
                      const double* kappa) const override;
+  /// Their tangents (docs/model.md §5): the moments and boundary signals are linear in y; the joint
+  /// geometry (cos theta2, the tip-1 mass a + mu, the coupling force C, G3) is differentiated by hand.
+  void signals_tangent(const double* y, const Signals& s, const double* dy, Signals& ds,
+                       double* dkappa) const override;
+  void accelerations_tangent(const double* y, const Signals& s, const Inputs& in, const Loads* loads, const double* dy,
+                             const Signals& ds, const Inputs& din, const Loads* dloads, double* dacc, double* ddI,
+                             const double* kappa, const double* dkappa) const override;
   /// Lyapunov function (65)-(68) without the network terms, trapezoid rule on the nodes (docs/model.md
   /// §7), for the joint gains k1, k3 of the law (kappa is overwritten with the curvatures under
   /// Kelvin-Voigt damping).

@@ -26,6 +26,11 @@ class Simulator:
         ...
     def jacobian(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.float64]:
         ...
+    def linear_parts(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> dict:
+        """
+        The exact linear model at (t, y) with the inputs as held now: A = dF/dy, B = dF/du, Bd = dF/dd
+        (unit constant loads since t = 0), C = d(measurements)/dy; from the core's analytic tangents.
+        """
     def lyapunov(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> float:
         ...
     def measurements(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.float64]:

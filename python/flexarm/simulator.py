@@ -181,7 +181,8 @@ class Simulator:
         return self._core.lyapunov(_state_vector(y, self.n_state), _time(t))
 
     def jacobian(self, y: np.ndarray, t: Optional[float] = None) -> np.ndarray:
-        """Dense forward-difference Jacobian dF/dy at y."""
+        """The dense Jacobian dF/dy of the closed loop at y, exact: the plant's analytic tangents and the
+        law's (a Python or compiled law: central differences of the law alone; docs/model.md §6)."""
         return self._core.jacobian(_state_vector(y, self.n_state), _time(t))
 
     def linearize(self, at: Optional[np.ndarray] = None, t: Optional[float] = None,

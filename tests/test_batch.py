@@ -61,6 +61,7 @@ def test_summary_mode_keeps_only_the_summary(sequential):
         assert without_wall_time(row) == without_wall_time(summarize(seq))
 
 
+@pytest.mark.filterwarnings("ignore::flexarm.errors.AccuracyWarning")  # WILD steps at dt = 0.05 s on purpose
 def test_a_failed_run_is_flagged_not_raised(sequential):
     rows = run_batch([BASE, WILD, BASE], workers=2, record="summary")
     assert rows[0]["unstable"] is False and rows[2]["unstable"] is False

@@ -120,9 +120,10 @@ def test_check_reports_grid_limit_and_gain_condition(tmp_path):
     assert report["valid"] is False and "stability limit" in report["problems"][0]
     coarse = write(tmp_path / "coarse.toml", "[time]\ndt = 0.005\nrecord_every = 0.005\n")
     warned = flexarm("check", coarse)
-    assert warned.returncode == 0 and "warning: time.dt resolves mode" in warned.stdout, warned.stdout
+    assert warned.returncode == 0 and "warning: time.dt = 0.005 s resolves mode" in warned.stdout, warned.stdout
     ran = flexarm("run", coarse, "--out", str(tmp_path / "coarse-run"), "--quiet")
-    assert ran.returncode == 0 and "warning: time.dt resolves mode" in ran.stderr, ran.stderr
+    assert ran.returncode == 0 and "warning: time.dt = 0.005 s resolves mode" in ran.stderr, ran.stderr
+    assert ran.stderr.count("resolves mode") == 1 and "AccuracyWarning" not in ran.stderr  # said once
     acc = json.loads(flexarm("check", coarse, "--json").stdout)["accuracy"]
     w = acc[0]["omega"]
     assert acc[0]["frequency_error"] == pytest.approx((w * 0.005) ** 2 / 12)

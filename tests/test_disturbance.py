@@ -355,6 +355,7 @@ def test_the_sub_table_form_works_in_replace_and_unknown_channels_get_a_suggesti
         paper_config().replace(disturbance={"f3": {"kind": "sine"}})
 
 
+@pytest.mark.filterwarnings("ignore::flexarm.errors.AccuracyWarning")  # 1e300 N: the modes there are nonsense too
 def test_a_huge_disturbance_is_not_blamed_on_the_law():
     """A tip force of 1e300 N throws the state far out in the first Newton iterate: the law's NaN is
     reported with the diverged measurement it read, and the simulation, not the law, is named."""

@@ -34,7 +34,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("plants: their sections, models, laws and integrators", ("flexarm.plants", "flexarm.plants.*")),
     ("configuration", ("flexarm.config",)),
     ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.control.linear", "flexarm.controllers")),
-    ("simulators and results", ("flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
+    ("simulators and results", ("flexarm.accuracy", "flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.control.envs",
                       "flexarm.envs")),

@@ -561,6 +561,7 @@ def _joint_pole_errors(law, EI, dx):
 
 
 @pytest.mark.parametrize("law", ["pd", "boundary"])
+@pytest.mark.filterwarnings("ignore::flexarm.errors.AccuracyWarning")  # near-rigid links: stiff beam modes, on purpose
 def test_joint_poles_converge_to_the_rigid_closed_loop(law):
     """Stiff links (EI = 1e6 ... 1e8, nominal otherwise): the closed loop's four joint poles converge
     to those of the rigid arm derived by hand. Measured (relative errors, poles sorted by real part,

@@ -17,6 +17,9 @@ from flexarm.sweeps import DEFAULT_METRICS, SpecError, SweepError, SweepTable, k
 
 #: Short runs: 1 s of simulated time, a record every 50 ms.
 BASE = paper_config().replace(**{"time.duration": 1.0, "time.record_every": 0.05})
+# the grids step at dt = 0.05 s on purpose (unresolved and unstable runs are what the failure handling
+# is tested with): the accuracy guard's warning is expected there
+pytestmark = pytest.mark.filterwarnings("ignore::flexarm.errors.AccuracyWarning")
 GRID = {"plant.mt": [1.5, 2.5], "controller.kind": ["rbf", "boundary"], "controller.k5": [5, 10]}
 #: A grid with one run that fails while running (Newton of the trapezoidal rule at dt = 0.05 s).
 UNSTABLE_GRID = {"controller.k1": [600.0, 1e7], "time.dt": [0.05]}

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from .config import (Config, ConfigError, GainConditionWarning,
                      check_gain_condition, comparison_config, describe, paper_config)
-from .errors import NumericalInstabilityError
+from .errors import AccuracyWarning, NumericalInstabilityError
 from .results import Results
 
 if TYPE_CHECKING:  # what type checkers see; at run time these load on first use (__getattr__)
@@ -76,6 +76,6 @@ def __dir__():
     return sorted(set(globals()) | {"Simulator", "__version__", *_LAZY_SUBMODULES, *_LAZY_NAMES})
 
 
-__all__ = ["Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
+__all__ = ["AccuracyWarning", "Config", "ConfigError", "GainConditionWarning", "NumericalInstabilityError", "Results", "Simulator",
            "SweepTable", "check_gain_condition", "comparison_config", "describe", "paper_config", "run_batch",
            "sweep", "__version__"]

@@ -53,6 +53,11 @@ class GainConditionWarning(UserWarning):
     """
 
 
+class AccuracyWarning(UserWarning):
+    """A fixed time.dt resolves one of the closed loop's lowest modes with a frequency error above 1 %
+    (flexarm.accuracy): the run is stable but inaccurate; the message names the dt that would do."""
+
+
 # ---------------------------------------------------------------------------------------------
 
 

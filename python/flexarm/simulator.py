@@ -115,6 +115,10 @@ class Simulator:
             raise
         self.layout: Dict[str, slice] = dict(self._core.layout)
         self._stability_limit: Optional[float] = None  # computed on request (stability_limit())
+        if controller is None:  # the accuracy guard (flexarm.accuracy): once per configuration
+            from .accuracy import check_at_construction
+
+            check_at_construction(self, stacklevel=2)
 
     # ------------------------------------------------------------------ state
     @property

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import warnings
 
+from ..accuracy import frequency_errors, warning_text
 from ..config_sections import ERROR_CONTROLLED
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 from .common import _load_config
@@ -62,44 +63,24 @@ def _expected_steps(cfg) -> dict:
 
 
 def _accuracy(cfg, found) -> list:
-    """How time.dt resolves the lowest modes: steps per period 2π/(ω dt) and the relative frequency error
-    of the fixed-step scheme on an undamped mode, (ω dt)²/12 for the trapezoidal rule and (ω dt)²/24
-    for the explicit (leapfrog) scheme; for the adaptive scheme the error is set by time.rtol, not dt."""
-    import math
-
-    if found is None or cfg.time.integrator in ERROR_CONTROLLED:
-        return []
-    factor = 12.0 if cfg.time.integrator == "trapezoidal" else 24.0
-    out = []
-    for i in range(min(4, found.omega.size)):
-        wdt = float(found.omega[i]) * cfg.time.dt
-        out.append({"mode": i + 1, "omega": float(found.omega[i]), "steps_per_period": 2 * math.pi / wdt,
-                    "frequency_error": wdt * wdt / factor})
-    return out
-
-
-#: Frequency error of a resolved mode above which `flexarm check` and `flexarm run` warn (1 %).
-ACCURACY_WARNING = 0.01
-#: Largest state for which `flexarm run` looks at the modes before the run (about 25 ms at 58 states).
-RUN_MODES_MAX_STATE = 400
+    """How time.dt resolves the lowest modes found (flexarm.accuracy); [] without them."""
+    return [] if found is None else frequency_errors(cfg.time.integrator, cfg.time.dt, found.omega)
 
 
 def accuracy_warning(cfg, found) -> str:
-    """The warning when time.dt resolves one of the lowest modes with a frequency error above
-    ACCURACY_WARNING, or ''."""
-    accuracy = _accuracy(cfg, found)
-    if not accuracy:
-        return ""
-    worst = max(accuracy, key=lambda a: a["frequency_error"])
-    if worst["frequency_error"] <= ACCURACY_WARNING:
-        return ""
-    dt_ok = (ACCURACY_WARNING * (12.0 if cfg.time.integrator == "trapezoidal" else 24.0)) ** 0.5 / worst["omega"]
-    return (f"time.dt resolves mode {worst['mode']} ({worst['omega']:.4g} rad/s) poorly: its frequency error is "
-            f"about {100 * worst['frequency_error']:.2g} %; time.dt <= {dt_ok:.2g} s keeps it below "
-            f"{100 * ACCURACY_WARNING:g} %")
+    """The accuracy guard's warning for the modes found (flexarm.accuracy), or ''."""
+    return "" if found is None else warning_text(cfg.time.integrator, cfg.time.dt, found.omega)
 
 
 def _cmd_check(args) -> int:
+    from ..errors import AccuracyWarning
+
+    with warnings.catch_warnings():  # the command reports the accuracy in its own table
+        warnings.simplefilter("ignore", AccuracyWarning)
+        return _check(args)
+
+
+def _check(args) -> int:
     from ..config import BOUNDARY_LAWS, GainConditionWarning, describe, ignored_fields
     from ..simulator import Simulator
 

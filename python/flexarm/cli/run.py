@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import warnings
 
 from .common import (InputError, _check_out, _load_config, _log, _outputs, _Progress, _refuse_overwrite, _simulate,
                      _write_outputs)
@@ -50,19 +51,27 @@ def _cmd_nominal(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    from ..errors import AccuracyWarning
+
+    with warnings.catch_warnings():  # the command says it in its own words (below)
+        warnings.simplefilter("ignore", AccuracyWarning)
+        return _run(args)
+
+
+def _run(args) -> int:
     from ..analysis.summary import format_summary, summarize
 
     from ..config import ignored_fields
-    from .check import RUN_MODES_MAX_STATE, accuracy_warning
+    from ..accuracy import RUN_MAX_STATE
+    from ..config_sections import ERROR_CONTROLLED
+    from .check import accuracy_warning
 
     cfg = _load_config(args.config)
     own_law = args.controller is not None  # a law of your own: controller.kind's fields and modes do not apply
     for name, why in ignored_fields(cfg).items():  # on stderr: the summary on stdout stays as it was
         if not (own_law and name.startswith("controller.")):
             print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
-    if not own_law and cfg.n_state <= RUN_MODES_MAX_STATE and cfg.time.integrator != "adaptive":
-        import warnings
-
+    if not own_law and cfg.n_state <= RUN_MAX_STATE and cfg.time.integrator not in ERROR_CONTROLLED:
         from ..analysis import modes
         from ..config import GainConditionWarning
 

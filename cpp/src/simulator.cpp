@@ -219,7 +219,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
   } else {
     sys_.set_checks(false);  // the sparsity probe visits arbitrary states
     try {
-      integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver);
+      integ_ = std::make_unique<TrapezoidalIntegrator>(sys_, cfg.time.newton_tol, solver, cfg.time.newton == "scaled");
     } catch (...) {
       sys_.set_checks(true);
       throw;

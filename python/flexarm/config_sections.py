@@ -132,6 +132,10 @@ class TimeConfig(_Section):
     newton_tol: float = _param(1e-10, "–", "tol",
                                "Newton tolerance, max|Δy| <= tol (1 + max|y|) (trapezoidal)",
                                Real(lo=0.0, hi=1e-3))
+    newton: str = _param("fixed", "–", "–",
+                         "Newton's stopping test (trapezoidal): 'fixed' (newton_tol) or 'scaled' (each "
+                         "component's remaining error below 0.1 of its own local error estimate, "
+                         "dt/12 |F(n+1) - 2 F(n) + F(n-1)|; newton_tol the floor)", Choice(("fixed", "scaled")))
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)

@@ -161,6 +161,7 @@ void Config::validate() const {
   }
   finite("time.newton_tol", time.newton_tol);
   if (!(time.newton_tol > 0 && time.newton_tol <= 1e-3)) fail("time.newton_tol", "0 < newton_tol <= 1e-3", fmt(time.newton_tol));
+  if (time.newton != "fixed" && time.newton != "scaled") fail("time.newton", "'fixed' or 'scaled'", "'" + time.newton + "'");
   if (!(time.rtol >= 1e-12 && time.rtol <= 0.1)) fail("time.rtol", "1e-12 <= rtol <= 0.1", fmt(time.rtol));
   if (!(time.atol >= 1e-14 && time.atol <= 1.0)) fail("time.atol", "1e-14 <= atol <= 1", fmt(time.atol));
   if (!(time.max_step > 0)) fail("time.max_step", "a positive step (s), or inf for none", fmt(time.max_step));

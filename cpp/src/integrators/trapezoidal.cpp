@@ -9,9 +9,11 @@
 
 namespace flexarm {
 
-TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver)
-    : tol_(tol), matrix_(sys, solver) {
+TrapezoidalIntegrator::TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver, bool scaled)
+    : tol_(tol), matrix_(sys, solver), scaled_(scaled) {
   for (auto* v : {&fn_, &yn_cache_, &ycur_, &fcur_, &g_, &delta_}) v->setZero(sys.size());
+  if (scaled)
+    for (auto* v : {&fprev_, &fprev2_, &est_}) v->setZero(sys.size());
 }
 
 void TrapezoidalIntegrator::refresh(System& sys, double t, const Eigen::VectorXd& y, double dt) {
@@ -32,7 +34,9 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
   // Simplified Newton on G(y) = y - y0 - dt/2 (F(y0) + F(y)) = 0 with the frozen matrix A = I - dt/2 J.
   // Stopping test on the estimated remaining error eta |dy| (eta = theta / (1 - theta), theta the
   // observed contraction; the first iteration uses the previous step's eta, relaxed as eta^0.8):
-  // converged when eta max|dy| <= tol (1 + max|y|).
+  // converged when eta max|dy| <= tol (1 + max|y|); with time.newton = "scaled" and a local error
+  // estimate est of the step before, when eta |dy_i| <= max(tol (1 + max|y|), kScaledNewton est_i) for
+  // every i (the contraction theta is measured on max|dy| either way).
   // Predictor: one linearly implicit Euler step, y0 + dt A^-1 F(y0) = the first simplified-Newton
   // iterate from y0 (whose residual -dt F(y0) is known, so it costs a solve and no evaluation of F).
   g_ = dt * fn_;
@@ -59,14 +63,22 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
       ymax = std::max(ymax, std::abs(yc[i]));
     }
     last_correction_ = nonfinite ? std::numeric_limits<double>::quiet_NaN() : dmax;
-    const double dn = last_correction_ / (tol_ * (1.0 + ymax));
+    const double floor = tol_ * (1.0 + ymax);
+    const double dn = last_correction_ / floor;
     if (!std::isfinite(dn)) return false;
+    double test = dn;
+    if (history_ >= 2) {  // (scaled_ only)
+      test = 0.0;
+      const double* e = est_.data();
+      for (Eigen::Index i = 0; i < ycur_.size(); ++i)
+        test = std::max(test, std::abs(d[i]) / std::max(floor, kScaledNewton * e[i]));
+    }
     if (k >= 2) {
       const double theta = dn / prev;
       if (theta >= 0.9) return false;
       eta = theta / (1.0 - theta);
     }
-    if (eta * dn <= 1.0) {
+    if (eta * test <= 1.0) {
       eta_ = eta;
       return true;
     }
@@ -78,7 +90,17 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
 void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) {
   const bool same = fn_valid_ && gen_cache_ == sys.generation() && std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t)) &&
                     yn_cache_.size() == y.size() && yn_cache_ == y;
-  if (!same) sys.rhs(t, y.data(), fn_.data());
+  if (!same) {
+    // F afresh: its history continues only if F at this state is what the last step left (a cache
+    // dropped by a progress poll or a record changes nothing; a state written, a new held sample, a
+    // payload change or a jump's other side does)
+    const bool may_continue = history_ > 0 && yn_cache_.size() == y.size() && yn_cache_ == y &&
+                              std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t));
+    if (may_continue) fcur_ = fn_;
+    sys.rhs(t, y.data(), fn_.data());
+    if (!(may_continue && fcur_ == fn_)) history_ = 0;
+  }
+  if (dt != history_dt_) history_ = 0;
   bool fresh = false;
   if (!matrix_.factored() || stale_ || factored_dt_ != dt) {
     refresh(sys, t, y, dt);
@@ -104,7 +126,15 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
   }
   if (last > 2) stale_ = true;  // slow contraction: refresh J at the next step
   y = ycur_;
+  if (scaled_) {
+    fprev2_ = fprev_;
+    fprev_ = fn_;
+  }
   sys.rhs(t + dt, y.data(), fn_.data());  // F at the new state: the next step's F_n
+  if (scaled_) {  // the step's local error estimate dt/12 |F_{n+1} - 2 F_n + F_{n-1}| (= dt^3/12 |y'''|)
+    history_dt_ = dt;
+    if (++history_ >= 2) est_ = (dt / 12.0) * (fn_ - 2.0 * fprev_ + fprev2_).cwiseAbs();
+  }
   yn_cache_ = y;
   tn_cache_ = t + dt;
   gen_cache_ = sys.generation();

@@ -174,6 +174,9 @@ struct TimeParams {
   double duration = 15.0;      ///< simulated time of run() (s)
   double record_every = 5e-3;  ///< record interval (s), a positive integer multiple of dt
   double newton_tol = 1e-10;   ///< Newton tolerance: max|dy| <= tol (1 + max|y|)
+  /// trapezoidal: Newton's stopping test, "fixed" (newton_tol) or "scaled" (each component below 0.1 of
+  /// its local error estimate, newton_tol the floor)
+  std::string newton = "fixed";
   double memory_limit = 4e9;   ///< most bytes the records of one run may take
   /// the record fields a run keeps: "all", names of the plant's record fields (PlantSchema::records) or of
   /// its groups (PlantSchema::record_groups, "inputs"); t is always kept
@@ -182,7 +185,7 @@ struct TimeParams {
   bool error_controlled() const { return integrator == "adaptive" || integrator == "radau"; }
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
-    v("newton_tol", newton_tol); v("memory_limit", memory_limit);
+    v("newton_tol", newton_tol); v("newton", newton); v("memory_limit", memory_limit);
     v("rtol", rtol); v("atol", atol); v("max_step", max_step);
     v("rtol_blocks", rtol_blocks); v("atol_blocks", atol_blocks); v("record", record);
   }

@@ -79,7 +79,14 @@ class ExplicitIntegrator final : public Integrator {
 /// Implicit trapezoidal rule, y+ = y + dt/2 (F(y) + F(y+)), simplified Newton (docs/model.md §6).
 class TrapezoidalIntegrator final : public Integrator {
  public:
-  TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered);
+  /// scaled (time.newton = "scaled"): Newton stops when each component's estimated remaining error is
+  /// below kScaledNewton times its own local error estimate, dt/12 |F_{n+1} - 2 F_n + F_{n-1}| of the
+  /// step before (dt^3/12 |y'''|), or below the fixed test's tol (1 + max|y|), whichever is larger; the
+  /// fixed test alone while no such estimate exists (the first two steps after a change of F from
+  /// outside: a state written, held inputs, a payload change, a jump, another dt).
+  TrapezoidalIntegrator(System& sys, double tol, NewtonSolver solver = NewtonSolver::Bordered, bool scaled = false);
+  /// The share of a component's local error estimate that Newton may leave (time.newton = "scaled").
+  static constexpr double kScaledNewton = 0.1;
   void step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) override;
   void invalidate() override { fn_valid_ = false; }
   int colors() const { return matrix_.colors(); }  ///< RHS evaluations per Jacobian
@@ -101,6 +108,12 @@ class TrapezoidalIntegrator final : public Integrator {
   long gen_cache_ = -1;
   double last_correction_ = 0.0;  // max|dy| of the last Newton iteration
   double eta_ = 1.0;  // Newton's estimated contraction factor eta = theta/(1-theta), carried across steps
+  // time.newton = "scaled": F_{n-1}, F_n of the steps before, the local error estimate, and how many
+  // consecutive steps of one dt the history spans (the estimate needs 2)
+  bool scaled_ = false;
+  Eigen::VectorXd fprev_, fprev2_, est_;
+  int history_ = 0;
+  double history_dt_ = 0.0;
 };
 
 /// Called by AdaptiveIntegrator::advance after each accepted step.

@@ -12,8 +12,8 @@ import numpy as np
 
 from ...errors import NumericalInstabilityError
 
-from .model import (EPS, NEWTON_CONTRACTION, NEWTON_MAX_ITERATIONS, NEWTON_STALE_AFTER, SQRT_EPS, STABILITY_RTOL,
-                    STABILITY_TOL, Model)
+from .model import (EPS, NEWTON_CONTRACTION, NEWTON_MAX_ITERATIONS, NEWTON_STALE_AFTER, SCALED_NEWTON, SQRT_EPS,
+                    STABILITY_RTOL, STABILITY_TOL, Model)
 from .plant import rhs
 
 
@@ -74,15 +74,24 @@ class TrapezoidalIntegrator:
     y_n + A^-1 dt F_n.  The iteration stops when the estimated remaining error eta |delta|, with
     eta = theta/(1 - theta) from the observed contraction theta (the previous step's eta^0.8 on the
     first iteration), is below tol (1 + |y|); it fails when theta >= 0.9.  F(y_{n+1}) is cached as the
-    next step's F_n.
+    next step's F_n.  ``scaled`` (time.newton = "scaled", as the core): once two steps since the last
+    change of F from outside give the local error estimate est = dt/12 |F_{n+1} - 2 F_n + F_{n-1}|, the
+    test is eta |delta_i| <= max(tol (1 + |y|), SCALED_NEWTON est_i) for every component i.
     """
 
     name = "trapezoidal"
 
-    def __init__(self, model: Model, dt: float, tol: float) -> None:
+    def __init__(self, model: Model, dt: float, tol: float, scaled: bool = False) -> None:
         self.model = model
         self.dt = dt
         self.tol = tol
+        self.scaled = scaled
+        self._history = 0                  # steps of F history since F last changed from outside
+        self._F_prev: Optional[np.ndarray] = None
+        self._F_prev2: Optional[np.ndarray] = None
+        self._est: Optional[np.ndarray] = None
+        self._F_end: Optional[np.ndarray] = None   # F and y at the end of the last step
+        self._y_end: Optional[np.ndarray] = None
         self.newton_iterations = 0
         self.jacobian_updates = 0
         self.max_newton_iterations = 0
@@ -120,6 +129,11 @@ class TrapezoidalIntegrator:
         y_n = y.copy()
         if self._F_n is None or self._y_of_F_n is None or not np.array_equal(self._y_of_F_n, y_n):
             self._F_n = self._F(y_n, time)  # the state was written from outside since the last step
+            # the F history continues only if F here is what the last step left (as the core)
+            if not (self._history > 0 and self._F_end is not None and self._y_end is not None
+                    and np.array_equal(self._y_end, y_n)
+                    and np.array_equal(self._F_end, self._F_n)):
+                self._history = 0
         F_n = self._F_n
         fresh = False                      # J evaluated at y_n in this step?
         if self._stale or self._A_inv is None:
@@ -142,15 +156,20 @@ class TrapezoidalIntegrator:
                 yk += delta
                 iterations += 1
                 norm = float(np.abs(delta).max())
-                scaled = norm / (tol * (1.0 + float(np.abs(yk).max())))
+                floor = tol * (1.0 + float(np.abs(yk).max()))
+                scaled = norm / floor
                 if not math.isfinite(scaled):
                     break
+                test = scaled
+                if self._history >= 2:     # each component against its share of its local error
+                    assert self._est is not None
+                    test = float(np.max(np.abs(delta) / np.maximum(floor, SCALED_NEWTON * self._est)))
                 if k >= 2:
                     theta = scaled / previous
                     if theta >= NEWTON_CONTRACTION:
                         break
                     eta = theta / (1.0 - theta)
-                if eta * scaled <= 1.0:     # estimated remaining error eta |delta| <= tol (1 + |y|)
+                if eta * test <= 1.0:       # estimated remaining error eta |delta| <= tol (1 + |y|)
                     converged = True
                     self._eta = eta
                     break
@@ -172,7 +191,15 @@ class TrapezoidalIntegrator:
         if k > NEWTON_STALE_AFTER:
             self._stale = True
         y[:] = yk
+        if self.scaled:
+            self._F_prev2, self._F_prev = self._F_prev, F_n
         self._F_n = self._F(y, time + dt)  # F_{n+1}, the next step's F_n
+        if self.scaled:
+            self._F_end, self._y_end = self._F_n, y.copy()
+            self._history += 1
+            if self._history >= 2:
+                assert self._F_prev is not None and self._F_prev2 is not None
+                self._est = (dt / 12.0) * np.abs(self._F_n - 2.0 * self._F_prev + self._F_prev2)
         self._y_of_F_n = y.copy()
 
 

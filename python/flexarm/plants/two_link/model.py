@@ -31,6 +31,9 @@ STABILITY_RTOL = 1e-6
 NEWTON_MAX_ITERATIONS = 10
 NEWTON_CONTRACTION = 0.9
 NEWTON_STALE_AFTER = 2
+#: time.newton = "scaled": the share of each component's local error estimate Newton may leave (the
+#: core's TrapezoidalIntegrator::kScaledNewton).
+SCALED_NEWTON = 0.1
 
 INTEGRATORS = ("trapezoidal", "explicit", "adaptive", "radau")
 TIP_MOMENTS = ("free", "rotary")

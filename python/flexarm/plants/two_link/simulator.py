@@ -167,7 +167,8 @@ class Simulator:
                                     self._block_tolerances(tcfg.atol_blocks, float(tcfg.atol)))
             self._onsets = sorted(t for c in self._model.disturbance.values() for t in c.breaks())
         else:
-            self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol))
+            self._integrator = TrapezoidalIntegrator(self._model, self._dt, float(tcfg.newton_tol),
+                                                     scaled=tcfg.newton == "scaled")
 
     def _block_tolerances(self, table: Any, rest: float) -> Optional[np.ndarray]:
         """A per-component tolerance from a table of state blocks (None for an empty table), as the core's

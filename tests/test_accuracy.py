@@ -1,6 +1,7 @@
-"""The accuracy guard (flexarm.accuracy): a fixed time.dt that resolves the closed loop's lowest modes
-poorly gets an AccuracyWarning from Simulator(...), with the same numbers as `flexarm check`'s table
-(the modes of flexarm.analysis.modes and the schemes' frequency errors (ω dt)²/12 and (ω dt)²/24)."""
+"""The accuracy guard (flexarm.accuracy): a fixed time.dt that leaves one of the closed loop's lowest
+modes clearly unresolved gets an AccuracyWarning at the simulator's first run or step, with the same
+numbers as `flexarm check`'s table: the modes of flexarm.analysis.modes and the schemes' exact frequency
+errors, (2/dt) atan(ω dt/2) (trapezoidal, slower) and (2/dt) asin(ω dt/2) (explicit, faster) against ω."""
 from __future__ import annotations
 
 import re
@@ -15,41 +16,46 @@ from flexarm.analysis import modes
 
 
 def built(cfg, **kwargs):
-    """The AccuracyWarnings of building a Simulator of cfg (the once-per-configuration memory cleared)."""
+    """The AccuracyWarnings of building a Simulator of cfg and taking a step (the once-per-configuration
+    memory cleared)."""
     accuracy._checked.clear()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        flexarm.Simulator(cfg, **kwargs)
+        flexarm.Simulator(cfg, **kwargs).step(1)
     return [w for w in caught if issubclass(w.category, flexarm.AccuracyWarning)]
 
 
-@pytest.mark.parametrize("integrator, dt, factor", [("trapezoidal", 0.005, 12.0), ("trapezoidal", 0.02, 12.0),
-                                                    ("explicit", 4e-4, 24.0)])
-def test_a_coarse_fixed_step_warns_with_the_modes_numbers(integrator, dt, factor):
+def exact(integrator, wdt):
+    return (2 * np.arctan(wdt / 2) if integrator == "trapezoidal" else 2 * np.arcsin(wdt / 2)) / wdt - 1
+
+
+@pytest.mark.parametrize("integrator, dt", [("trapezoidal", 0.005), ("trapezoidal", 0.02), ("explicit", 4e-4)])
+def test_a_coarse_fixed_step_warns_with_the_modes_numbers(integrator, dt):
     cfg = flexarm.paper_config().replace(**{"time.integrator": integrator, "time.dt": dt, "time.record_every": 0.04})
     if integrator == "explicit":  # the explicit scheme is stable only on a coarse grid at this dt
         cfg = cfg.replace(**{"grid.dx": 0.12})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", flexarm.AccuracyWarning)  # modes() builds a simulator of cfg too
         omega = modes(cfg).omega[:accuracy.MODES]
-    errors = (omega * dt) ** 2 / factor
+    errors = exact(integrator, omega * dt)
     caught = built(cfg)
-    if errors.max() <= accuracy.CONSTRUCTION_WARNING:  # `flexarm run` warns from 1 %, Simulator from 10 %
+    if np.abs(errors).max() <= accuracy.RUN_WARNING:  # `flexarm run` warns from 1 %, a Simulator from 10 %
         assert not caught
         return
     assert len(caught) == 1
     text = str(caught[0].message)
-    worst = int(np.argmax(errors))
+    worst = int(np.argmax(np.abs(errors)))
     assert f"time.dt = {dt:g} s resolves mode {worst + 1} ({omega[worst]:.4g} rad/s)" in text
-    assert f"about {100 * errors[worst]:.3g} %" in text
+    assert f"is {100 * abs(errors[worst]):.3g} % {'low' if errors[worst] < 0 else 'high'}" in text
     dt_ok = float(re.search(r"time.dt <= ([0-9.e-]+) s", text).group(1))
-    assert (omega.max() * dt_ok) ** 2 / factor == pytest.approx(accuracy.ACCURACY_WARNING, rel=0.1)
-    assert caught[0].filename == __file__  # points at the line that built the simulator
+    assert abs(exact(integrator, omega[worst] * dt_ok)) <= accuracy.ACCURACY_WARNING  # the suggestion is a bound
+    assert abs(exact(integrator, omega[worst] * dt_ok)) > 0.8 * accuracy.ACCURACY_WARNING  # and not a loose one
+    assert caught[0].filename == __file__  # points at the line that ran the simulator
 
 
 def test_the_trapezoidal_coarse_step_does_warn():
-    """dt = 0.02 s: the fourth mode (176 rad/s) with a frequency error of about 100 %; dt = 0.005 s: 6.4 %,
-    which `flexarm run` reports (above 1 %) and Simulator does not (below 10 %)."""
+    """dt = 0.02 s: the fourth mode (176 rad/s) 40 % too slow; dt = 0.005 s: 5.8 %, which `flexarm run`
+    reports (above 1 %) and a Simulator does not (below 10 %)."""
     caught = built(flexarm.paper_config().replace(**{"time.dt": 0.02, "time.record_every": 0.02}))
     assert len(caught) == 1 and "resolves mode 4" in str(caught[0].message)
     assert not built(flexarm.paper_config().replace(**{"time.dt": 0.005, "time.record_every": 0.005}))
@@ -72,6 +78,35 @@ def test_a_law_of_ones_own_is_not_linearised_at_construction():
     assert not built(cfg, controller=PythonRBFController(cfg))
 
 
+def test_what_does_not_run_the_law_s_loop_does_not_warn():
+    """linearize and modes take no step; inputs held in "replace" mode are not the law's loop; a law
+    that fails at the target state leaves the report to the run."""
+    from flexarm.analysis import linearize
+
+    cfg = flexarm.paper_config().replace(**{"time.dt": 0.02, "time.record_every": 0.02, "grid.dx": 0.1})
+    accuracy._checked.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", flexarm.AccuracyWarning)
+        linearize(cfg)
+        modes(cfg)
+        sim = flexarm.Simulator(cfg)
+        sim.hold([0.0, 0.0, 0.0, 0.0], "replace")
+        sim.step(1)
+        bad = flexarm.paper_config().replace(**{"grid.dx": 0.1, "controller.kind": "linear", "linear.measurements": ["e1"],
+                                                "linear.D": [[1e300], [0.0], [0.0], [0.0]], "linear.m_op": [-1e10]})
+        with pytest.raises(flexarm.NumericalInstabilityError):
+            flexarm.Simulator(bad).run()
+
+
+def test_a_payload_schedule_is_judged_at_each_payload():
+    """A payload dropped to 0.1 kg at 0.6 s raises the fourth mode to 347 rad/s, which dt = 6 ms leaves
+    23 % slow for the rest of the run: the guard linearises at each payload of the schedule."""
+    cfg = flexarm.paper_config().replace(**{"time.dt": 0.006, "time.record_every": 0.006})
+    assert not built(cfg)
+    caught = built(cfg.replace(**{"plant.mt_schedule": [[0.6, 0.1]]}))
+    assert len(caught) == 1 and "resolves mode 4 (346.8 rad/s)" in str(caught[0].message)
+
+
 def test_once_per_configuration_and_escalatable():
     cfg = flexarm.paper_config().replace(**{"time.dt": 0.02, "time.record_every": 0.02})
     built(cfg)
@@ -79,4 +114,4 @@ def test_once_per_configuration_and_escalatable():
     with warnings.catch_warnings():
         warnings.simplefilter("error", flexarm.AccuracyWarning)
         with pytest.raises(flexarm.AccuracyWarning, match="time.dt = 0.02 s"):
-            flexarm.Simulator(cfg)
+            flexarm.Simulator(cfg).run()

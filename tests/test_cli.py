@@ -126,7 +126,7 @@ def test_check_reports_grid_limit_and_gain_condition(tmp_path):
     assert ran.stderr.count("resolves mode") == 1 and "AccuracyWarning" not in ran.stderr  # said once
     acc = json.loads(flexarm("check", coarse, "--json").stdout)["accuracy"]
     w = acc[0]["omega"]
-    assert acc[0]["frequency_error"] == pytest.approx((w * 0.005) ** 2 / 12)
+    assert acc[0]["frequency_error"] == pytest.approx(2 * np.arctan(w * 0.005 / 2) / (w * 0.005) - 1)  # slower
 
 
 BAD_FILES = {

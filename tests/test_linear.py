@@ -415,3 +415,15 @@ def test_simulator_linearize_leaves_a_sampled_simulator_alone():
     a.step(50)
     b.step(50)
     assert np.array_equal(a.state, b.state) and len(m.states) == a.layout["W"].start
+
+
+def test_a_sampled_configuration_is_linearised_as_its_continuous_loop():
+    """Sampled control with noise, actuator limits and backward differences: the model is the continuous
+    law's (what only sampling has goes with it), open loop and closed, from Simulator.linearize too."""
+    sampled = paper(**{"grid.dx": 0.1, "control.period": 1e-3, "control.tau_max": 50.0, "control.f_max": 20.0,
+                       "control.noise_angle": 1e-4, "control.velocity": "backward"})
+    continuous = paper(**{"grid.dx": 0.1})
+    for law in (None, "pd"):
+        a, b = linearize(sampled, law=law), linearize(continuous, law=law)
+        assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B) and np.array_equal(a.C, b.C)
+    assert np.array_equal(flexarm.Simulator(sampled).linearize().A, linearize(continuous).A)

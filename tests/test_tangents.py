@@ -65,6 +65,13 @@ TWO_LINK = [
     {"controller.kind": "identifier"},
     {"controller.kind": "none"},
     {"target.profile": "quintic", "target.ramp_time": 1.0},
+    {"plant.tip_moment": "rotary", "plant.kv1": 1e-3, "plant.kv2": 2e-3, "plant.cv1": 0.3, "plant.cv2": 0.5},
+    {"disturbance.tau1_kind": "sine", "disturbance.tau1_amplitude": 0.3, "disturbance.tau1_frequency": 1.0,
+     "disturbance.tau2_kind": "constant", "disturbance.tau2_amplitude": -0.2,
+     "disturbance.q1_kind": "constant", "disturbance.q1_amplitude": 0.4, "disturbance.q1_shape": [[0.0, 0.0], [1.0, 2.0]],
+     "disturbance.q2_kind": "constant", "disturbance.q2_amplitude": 0.3, "disturbance.q2_shape": [[0.5, 1.0], [1.0, 0.0]]},
+    {"plant.mt_schedule": [[0.1, 0.2], [0.25, 1.5]]},
+    {"control.period": 1e-3, "control.tau_max": 50.0, "control.f_max": 20.0},
 ]
 
 
@@ -92,6 +99,11 @@ SINGLE = [
      "disturbance.f_amplitude": 0.3},
     {"controller.kind": "pd"},
     {"controller.kind": "adaptive"},
+    {"controller.kind": "none"},
+    {"controller.kind": "linear", "linear.measurements": ["e", "yL_dot"], "linear.A": [[-2.0]],
+     "linear.B": [[1.0, 0.5]], "linear.C": [[1.0], [0.0]], "linear.D": [[-30.0, -1.0], [0.0, -2.0]]},
+    {"plant.Jt": 0.01, "plant.kv": 1e-3, "plant.cv": 0.4, "disturbance.q_kind": "sine", "disturbance.q_amplitude": 0.2,
+     "disturbance.q_frequency": 3.0, "disturbance.q_shape": [[0.0, 1.0], [1.0, 0.0]], "plant.mt_schedule": [[0.1, 0.9]]},
 ]
 
 

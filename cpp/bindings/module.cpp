@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <optional>
+#include <sstream>
 #include <thread>
 
 #include "flexarm/batch/env_batch.hpp"
@@ -163,6 +164,19 @@ const double* checked_state(const Simulator& sim, const py::array_t<double, py::
 }
 
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// checked_state, and every entry finite (where the analyses linearise: a Jacobian at NaN is no answer).
+const double* checked_finite_state(Simulator& sim, const Array& y) {
+  const double* p = checked_state(sim, y);
+  for (int i = 0; i < sim.layout().n; ++i)
+    if (!std::isfinite(p[i])) {
+      std::ostringstream m;
+      m << "y[" << i << "] (" << sim.plant().component_name(i) << ") = " << p[i]
+        << " is not finite: expected a finite state to linearise at";
+      throw py::value_error(m.str());
+    }
+  return p;
+}
 
 std::optional<double> checked_time(std::optional<double> t) {
   if (t && !std::isfinite(*t))
@@ -781,14 +795,14 @@ PYBIND11_MODULE(_core, m) {
         return s.lyapunov(checked_time(t), checked_state(s, y));
       }, py::arg("y"), py::arg("t") = py::none())
       .def("jacobian", [](Simulator& s, const Array& y, std::optional<double> t) {
-        const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
+        const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
         const Eigen::MatrixXd J = s.jacobian(checked_time(t), v);
         std::vector<double> out(J.size());
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});
       }, py::arg("y"), py::arg("t") = py::none())
       .def("linear_parts", [](Simulator& s, const Array& y, std::optional<double> t) {
-        const Eigen::Map<const Eigen::VectorXd> v(checked_state(s, y), s.layout().n);
+        const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
         const Simulator::LinearParts m = s.linear_parts(checked_time(t), v);
         auto array = [](const Eigen::MatrixXd& M) {
           std::vector<double> out(M.size());

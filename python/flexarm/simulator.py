@@ -115,10 +115,15 @@ class Simulator:
             raise
         self.layout: Dict[str, slice] = dict(self._core.layout)
         self._stability_limit: Optional[float] = None  # computed on request (stability_limit())
-        if controller is None:  # the accuracy guard (flexarm.accuracy): once per configuration
-            from .accuracy import check_at_construction
+        self._accuracy_checked = controller is not None  # the guard judges the built-in laws' loops
 
-            check_at_construction(self, stacklevel=2)
+    def _check_accuracy(self) -> None:
+        """The accuracy guard (flexarm.accuracy), at the first run or step."""
+        if not self._accuracy_checked:
+            self._accuracy_checked = True
+            from .accuracy import check_first_run
+
+            check_first_run(self)
 
     # ------------------------------------------------------------------ state
     @property
@@ -292,7 +297,9 @@ class Simulator:
     # ------------------------------------------------------------------ time stepping
     def step(self, n: int = 1) -> None:
         """Advance n steps (GIL released; Ctrl-C interrupts); n a whole number, 0 <= n <= 1e11."""
-        self._core.step(check_step_count(n))
+        n = check_step_count(n)
+        self._check_accuracy()
+        self._core.step(n)
 
     def run(self, duration: Optional[float] = None,
             progress: Optional[Callable[[float], None]] = None) -> AnyResults:
@@ -305,6 +312,7 @@ class Simulator:
         if progress is not None and not callable(progress):
             raise TypeError(f"progress = {progress!r} has the wrong type ({type(progress).__name__}): "
                             "expected None or a callable taking the fraction done")
+        self._check_accuracy()
         try:
             arrays = self._core.run(duration, progress)
         except NumericalInstabilityError as err:

@@ -14,8 +14,10 @@ adds them; the eigenvalues of that A are :func:`flexarm.analysis.modes`'.
 A, B, C and the disturbance columns are the core's exact Jacobians (``Simulator.linear_parts``): each
 plant differentiates its right-hand side and its measurements analytically (its tangents), each built-in
 law its own outputs; a Python or compiled law, which has no tangent, is differentiated by Richardson-
-extrapolated central differences of that law alone (about 1e-12 relative).  The integrators use the same
-tangents for their Newton matrices.
+extrapolated central differences of that law alone, with a step of 2⁻¹⁰ of the signals' size (an error
+of about 1e-12 relative for a law that varies on the scale of its signals, more for one that varies on a
+much finer scale).  The integrators' Newton matrices keep coloured forward differences (docs/model.md
+§6).
 
 ``LinearModel.to_control()`` gives a ``control.StateSpace`` with the signal names (python-control, the
 optional ``control`` extra), ``.to_scipy()`` a ``scipy.signal.StateSpace``; ``.frequency_response(omega)``
@@ -360,7 +362,8 @@ def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float
     with (default None: open loop, ``controller.kind`` ignored); ``outputs``: measurement names and
     state components (default: the measurements a real plant has, the arm's oracle ``a``, ``a_dot``
     left out); ``disturbances``: add the disturbance channels as inputs ``d_<channel>`` (open loop and
-    built-in laws).  Sampled control (``control.period > 0``) is linearised as the continuous law.
+    built-in laws).  Sampled control (``control.period > 0``) is linearised as the continuous law, without
+    its measurement noise and actuator limits.
     """
     from .. import _core
     from ..simulator import Simulator
@@ -372,8 +375,13 @@ def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float
     if law is not None and law not in laws:
         raise ValueError(f"law = {law!r} is not valid for plant.kind = {config.kind!r}: expected None (open loop) "
                          f"or one of {', '.join(map(repr, laws))}")
+    # the continuous loop: what only sampling has (noise, limits, backward differences) goes with it
+    continuous = {"control.period": 0.0, "control.tau_max": math.inf, "control.f_max": math.inf,
+                  "control.velocity": type(config.control)().velocity,
+                  **{f"control.{f}": 0.0 for f in ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity",
+                                                   "noise_curvature", "noise_shear")}}
     try:
-        cfg = config.replace(**{"controller.kind": law or "none", "control.period": 0.0})
+        cfg = config.replace(**{"controller.kind": law or "none", **continuous})
     except ValueError as err:
         raise type(err)(f"law = {law!r} cannot close this configuration's loop: {err}") from None
     sim = Simulator(cfg, check_stability=False)

@@ -179,7 +179,8 @@ def _check(args) -> int:
     print(found.table())
     accuracy = _accuracy(cfg, found)
     if accuracy:
-        scheme = "(ω dt)²/12, trapezoidal" if cfg.time.integrator == "trapezoidal" else "(ω dt)²/24, explicit"
+        scheme = ("(2/dt) atan(ω dt/2)/ω − 1, trapezoidal: negative, slower" if cfg.time.integrator == "trapezoidal"
+                  else "(2/dt) asin(ω dt/2)/ω − 1, explicit: positive, faster")
         print(f"accuracy of time.dt = {cfg.time.dt:g} s on these modes (relative frequency error {scheme}):")
         for a in accuracy:
             print(f"  mode {a['mode']}: {a['steps_per_period']:.4g} steps per period, frequency error "

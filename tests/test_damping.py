@@ -168,8 +168,35 @@ def test_the_balances_from_records_account_for_the_recorded_dissipation(tmp_path
             fn(old)
 
 
-def test_energy_refuses_kelvin_voigt_damping_on_link_2_and_lyapunov_rate_covers_it():
-    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 0.05, "plant.kv2": 1e-3})).run()
-    with pytest.raises(ValueError, match=r"plant.kv2 = 0.001 is not supported by energy\(\)"):
+def test_the_energy_balance_with_kelvin_voigt_damping_on_link_2_closes_with_the_recorded_root_moment():
+    """kv2 > 0: link 2's root moment EI2 (u2'' + kv2 u2_t'')(0) reads the node rates, which runs do not
+    record; the recorded root_moment holds it, and the balance closes at second order with it
+    (measured: 3.8e-4, 9.5e-5 J at dt = 1e-3, 5e-4 s), where leaving the Kelvin-Voigt part of the root
+    moment out misses by 1.3e-3 J at both steps; without root_moment in the records energy() refuses kv2
+    and names it."""
+    balances, misses = [], []
+    for dt in (1e-3, 5e-4):
+        cfg = paper_config().replace(**{"controller.kind": "none", "time.duration": 0.5, "time.dt": dt,
+                                        "time.record_every": dt, "plant.kv2": 2e-3, "plant.kv1": 1e-3})
+        sim = flexarm.Simulator(cfg, check_stability=False)
+        y, lay = sim.state.copy(), sim.layout
+        y[lay["u2"]] = -0.03 * np.linspace(0, 1, lay["u2"].stop - lay["u2"].start + 1)[1:] ** 2
+        y[lay["dtheta"]] = [0.5, -0.8]
+        sim.set_state(y)
+        res = sim.run()
+        eb = analysis.energy(res)
+        balances.append(np.max(np.abs(eb.balance)))
+        h2 = float(res.x2[1] - res.x2[0])
+        elastic = np.array([2 * u[1] / h2 ** 2 for u in res.u2])  # κ2_0 without the Kelvin-Voigt part
+        without = -(res.dtheta[:, 0] + res.dtheta[:, 1]) * cfg.plant.EI2 * elastic
+        gap = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(res.t) * ((without - eb.root_moment)[1:]
+                                                                       + (without - eb.root_moment)[:-1]))))
+        misses.append(np.max(np.abs(gap)))
+    assert 1.8 < np.log2(balances[0] / balances[1]) < 2.3, balances   # closes at second order ...
+    assert abs(np.log2(misses[0] / misses[1])) < 0.05 and balances[1] < 0.1 * misses[1]  # ... what it omits, not
+    kept = [f for f in res.recorded if f not in ("root_moment", "t", "x1", "x2")]
+    res = flexarm.Simulator(paper_config().replace(**{"time.duration": 0.05, "plant.kv2": 1e-3,
+                                                      "time.record": kept})).run()
+    with pytest.raises(ValueError, match=r"plant.kv2 = 0.001 needs the recorded root_moment in energy\(\)"):
         analysis.energy(res)
     assert np.isfinite(analysis.lyapunov_rate(res).mismatch).all()

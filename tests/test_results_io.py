@@ -244,13 +244,30 @@ def test_a_packed_variable_with_a_bad_scale_or_offset_is_refused(nc, tmp_path, a
 def test_an_older_netcdf_file_with_a_t_dimension_and_no_energy_terms_loads(res, tmp_path):
     pytest.importorskip("netCDF4")
     old = res.to_xarray().drop_vars(list(ADDED_LATER))
-    # written before time.record existed: its configuration has no such field
+    # written before time.record existed (and time.newton): its configuration has no such field
     old.attrs["config_toml"] = "\n".join(line for line in old.attrs["config_toml"].splitlines()
-                                          if not line.startswith("record ="))
+                                          if not line.startswith(("record =", "newton =")))
     old.to_netcdf(tmp_path / "old.nc")
     loaded = flexarm.Results.load(tmp_path / "old.nc")
     np.testing.assert_array_equal(loaded.u2, res.u2)
     assert np.isnan(loaded.dissipation).all() and loaded.dissipation.shape == res.t.shape
+    assert np.isnan(loaded.root_moment).all() and loaded.root_moment.shape == res.theta.shape
+
+
+def test_a_file_from_before_root_moment_loads_and_a_newer_one_without_it_is_refused(res, tmp_path):
+    """root_moment came with time.newton: a file whose configuration has time.record but not time.newton
+    predates it (root_moment read as NaN, the rest as stored); one that has time.newton must hold it."""
+    pytest.importorskip("netCDF4")
+    old = res.to_xarray().drop_vars(["root_moment"])
+    newer = old.copy()
+    old.attrs["config_toml"] = "\n".join(line for line in old.attrs["config_toml"].splitlines()
+                                          if not line.startswith("newton ="))
+    old.to_netcdf(tmp_path / "old.nc")
+    loaded = flexarm.Results.load(tmp_path / "old.nc")
+    assert np.isnan(loaded.root_moment).all() and np.array_equal(loaded.dissipation, res.dissipation)
+    newer.to_netcdf(tmp_path / "newer.nc")
+    with pytest.raises(ValueError, match=r"missing \['root_moment'\]"):
+        flexarm.Results.load(tmp_path / "newer.nc")
 
 
 def test_a_file_that_is_not_netcdf_is_named(tmp_path):

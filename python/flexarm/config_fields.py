@@ -713,7 +713,7 @@ def json_schema_of(sections_by_name: Mapping[str, type]) -> Dict[str, Any]:
 def record_row_bytes(N1: int, N2: int, nc: int) -> float:
     """Bytes of one record row (every field of flexarm._core.RECORD_FIELDS) for the grid and a law
     state of ``nc`` entries."""
-    return 8.0 * (22 + N1 + N2 + nc)
+    return 8.0 * (24 + N1 + N2 + nc)
 
 
 def workspace_bytes(n_state: int, integrator: str) -> float:

@@ -45,10 +45,19 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
     "V": (("t",), "J", "V", "Lyapunov function (65)-(68) without its network terms"),
     "dissipation": (("t",), "W", "D", "power the structural damping takes out of V (docs/model.md §7)"),
     "disturbance_power": (("t",), "W", "P_d", "power the disturbances put into V (docs/model.md §7)"),
+    "root_moment": (("t", "joint"), "N m", "M(0)", "bending moments at the link roots EI (u'' + kv u_t'')(0)"),
 }
 
-#: Fields that files written before they were recorded lack: loaded as NaN (not known), not refused.
-ADDED_LATER = ("dissipation", "disturbance_power")
+#: Fields that files written before they were recorded lack, each with the field of the [time] section
+#: that came with it (a file whose saved configuration lacks that key predates the record field): loaded
+#: as NaN (not known), not refused.
+ADDED_LATER: Dict[str, str] = {"dissipation": "record", "disturbance_power": "record", "root_moment": "newton"}
+
+
+def _unknown(name: str, rows: int) -> np.ndarray:
+    """NaN in the shape of field ``name`` of :data:`SCHEMA` over ``rows`` records (its other dimensions
+    have 2 entries)."""
+    return np.full((rows,) + (2,) * (len(SCHEMA[name][0]) - 1), np.nan)
 
 #: Shape of each dimension, in words, for :data:`FIELDS`.
 _DIM_WORDS = {"t": "n", "x1": "N1+1", "x2": "N2+1", "joint": "2", "link": "2", "b_entry": "2", "state": "K"}
@@ -238,14 +247,14 @@ class _Methods(_Records):
             expected = _expected(kind, config)
             older = _older(toml_text)
             stored = {k: (tname if k == "t" else k) for k in expected}
-            missing = [stored[k] for k in expected if stored[k] not in ds.variables and not (older and k in ADDED_LATER)]
+            missing = [stored[k] for k in expected if stored[k] not in ds.variables and k not in older]
             if missing:
                 raise ValueError(f"{name} is not a flexarm netCDF file: missing {missing}")
             arrays = {k: _unpack(name, stored[k], ds[stored[k]].values, ds[stored[k]].attrs)
                       for k in expected if stored[k] in ds.variables}
-        for k in ADDED_LATER:  # an older file: these were not recorded
-            if k in expected and older:
-                arrays.setdefault(k, np.full(np.shape(arrays["t"])[:1], np.nan))
+        for k in older:  # an older file: these were not recorded
+            if k in expected:
+                arrays.setdefault(k, _unknown(k, np.shape(arrays["t"])[0]))
         diag = _diagnostics(name, diag_text)
         _check_arrays(name, arrays, config, t_name=tname, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
@@ -356,8 +365,8 @@ class _Methods(_Records):
                 config = _config_of(name, str(toml)) if toml.dtype.kind == "U" and toml.shape == () else None
                 kind = _results_class(config)
                 expected = _expected(kind, config)
-                older = _older(str(toml)) if toml.dtype.kind == "U" and toml.shape == () else True
-                missing = [k for k in expected if k not in data.files and not (older and k in ADDED_LATER)]
+                older = _older(str(toml)) if toml.dtype.kind == "U" and toml.shape == () else tuple(ADDED_LATER)
+                missing = [k for k in expected if k not in data.files and k not in older]
                 if missing:
                     raise ValueError(f"{name} is not a flexarm results file: missing {missing}")
                 for member in [k for k in expected if k in data.files]:
@@ -379,9 +388,9 @@ class _Methods(_Records):
                 raise ValueError(f"{name}: {key} has dtype {value.dtype} and shape {value.shape}, expected "
                                  "text (a 0-d str array)")
             texts[key] = str(value)
-        for k in ADDED_LATER:  # an older file: these were not recorded
-            if k in expected and older:
-                arrays.setdefault(k, np.full(arrays["t"].shape[:1], np.nan))
+        for k in older:  # an older file: these were not recorded
+            if k in expected:
+                arrays.setdefault(k, _unknown(k, arrays["t"].shape[0]))
         diag = _diagnostics(name, texts["diagnostics_json"])
         _check_arrays(name, arrays, config, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
@@ -432,6 +441,7 @@ class Results(_Methods):
     #: W; NaN where not known (files written before they were recorded)
     dissipation: np.ndarray = field(default_factory=_not_recorded)
     disturbance_power: np.ndarray = field(default_factory=_not_recorded)
+    root_moment: np.ndarray = field(default_factory=_not_recorded)
     config: Any = None
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 
@@ -439,7 +449,7 @@ class Results(_Methods):
         kept = getattr(self.config, "recorded", self.SCHEMA)
         for name in ADDED_LATER:  # not given, yet kept: not known (a file written before they were recorded)
             if self.__dict__.get(name) is None and name in kept:
-                setattr(self, name, np.full(np.shape(self.t)[:1], np.nan))
+                setattr(self, name, _unknown(name, np.shape(self.t)[0]))
         super().__post_init__()
 
     @staticmethod
@@ -525,18 +535,20 @@ def _config_of(name: str, text: str) -> Any:
         raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
 
 
-def _older(toml_text: str) -> bool:
-    """Whether a file's configuration was written before time.record existed (its [time] section lacks it),
-    so that it may lack the fields of :data:`ADDED_LATER` (read as NaN, not known); a newer file lacking
-    one is damaged."""
+def _older(toml_text: str) -> Tuple[str, ...]:
+    """The fields of :data:`ADDED_LATER` a file predates: those whose companion [time] key its saved
+    configuration lacks (all of them for a configuration that cannot be read), so that it may lack them
+    (read as NaN, not known); a newer file lacking one is damaged."""
     from .config_fields import parse_toml
     from .errors import ConfigError
 
     try:
         time = parse_toml(toml_text).get("time", {})
     except ConfigError:
-        return True
-    return not (isinstance(time, dict) and "record" in time)
+        return tuple(ADDED_LATER)
+    if not isinstance(time, dict):
+        return tuple(ADDED_LATER)
+    return tuple(k for k, key in ADDED_LATER.items() if key not in time)
 
 
 def _expected(kind: Any, config: Any) -> Tuple[str, ...]:

@@ -199,10 +199,13 @@ def energy(res: Results) -> EnergyBalance:
         raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
                          "(the rotary tip inertias are not in V)")
     D, P = _recorded_powers(res, "energy()")
-    if p.kv2:
-        raise ValueError(f"plant.kv2 = {p.kv2:g} is not supported by energy(): the Kelvin-Voigt part of link 2's root "
-                         "moment, which the root_moment term needs, reads link 2's node velocities, which runs do not "
-                         "record (lyapunov_rate() covers kv2)")
+    M0 = getattr(res, "root_moment", None) if "root_moment" in res.recorded else None
+    if M0 is not None and not np.all(np.isfinite(M0)):
+        M0 = None  # a file written before root_moment was recorded
+    if p.kv2 and M0 is None:
+        raise ValueError(f"plant.kv2 = {p.kv2:g} needs the recorded root_moment in energy(): the Kelvin-Voigt part "
+                         "of link 2's root moment reads link 2's node velocities, which these records do not hold; "
+                         "record root_moment (time.record), or use lyapunov_rate(), which covers kv2")
     if cfg.target.profile != "step":
         raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
                          "'step' (V's rates are then the joint rates)")
@@ -220,9 +223,12 @@ def energy(res: Results) -> EnergyBalance:
              + res.f[:, 1] * (z2 - cos2 * z1))
     curvature = get_plant().twin.curvature  # the plant's NumPy twin (imported on first use)
 
-    u2pp0 = np.array([curvature(u[1:], h2)[0] for u in res.u2])   # κ2_0, the twin's stencil
+    if M0 is not None:
+        root = -(dth1 + dth2) * M0[:, 1]                      # link 2's root moment, Kelvin-Voigt part included
+    else:
+        u2pp0 = np.array([curvature(u[1:], h2)[0] for u in res.u2])   # κ2_0, the twin's stencil
+        root = -(dth1 + dth2) * p.EI2 * u2pp0
     I1, I2 = res.b[:, 0] / cos2, res.b[:, 1] / cos2       # (18)-(19)
-    root = -(dth1 + dth2) * p.EI2 * u2pp0
     projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
     a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2

@@ -70,6 +70,9 @@ const PlantSchema& schema() {
          R::Dissipation},
         {"disturbance_power", "1", true, "W", "power the disturbances put into V (docs/model.md §7)",
          R::DisturbancePower},
+        {"root_moment", "2", false, "N m",
+         "bending moments at the link roots EI (u'' + kv u_t'')(0): what the joints carry (a root strain gauge)",
+         R::Plant},
     };
     s.record_groups = {{"inputs", {"tau", "f"}}};
     return s;
@@ -641,6 +644,7 @@ void Plant::record(const double* y, const Signals& s, const Inputs& in, double* 
   put2(8, in[U::f1], in[U::f2]);
   if (rows[9]) rows[9][0] = s[S::a];
   put2(12, s[S::b1], s[S::b2]);
+  put2(16, p_.EI1 * s[S::u1pp0], p_.EI2 * s[S::u2pp0]);
 }
 
 }  // namespace two_link

@@ -30,7 +30,7 @@ def _state_sizes(cfg: Any) -> Tuple[int, int, int]:
 
 
 def _row_bytes(cfg: Any, nc: int) -> float:
-    return 8.0 * (22 + cfg.grid.cells(cfg.plant.L1) + cfg.grid.cells(cfg.plant.L2) + nc)
+    return 8.0 * (24 + cfg.grid.cells(cfg.plant.L1) + cfg.grid.cells(cfg.plant.L2) + nc)
 
 
 PLANT = Plant(

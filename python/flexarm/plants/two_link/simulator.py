@@ -63,10 +63,11 @@ class _Recorder:
         self.V = np.zeros(rows)
         self.dissipation = np.zeros(rows)
         self.disturbance_power = np.zeros(rows)
+        self.root_moment = np.zeros((rows, 2))
 
     def record(self, y: np.ndarray, time: float) -> None:
         m, i = self.model, self.n
-        st, _, kin, inp = evaluate(m, y)
+        st, sig, kin, inp = evaluate(m, y)
         self.t[i] = time
         self.theta[i] = (st.theta1, st.theta2)
         self.dtheta[i] = (st.dtheta1, st.dtheta2)
@@ -84,6 +85,7 @@ class _Recorder:
         self.V[i] = lyapunov(m, y)
         self.dissipation[i] = dissipation(m, y)
         self.disturbance_power[i] = disturbance_power(m, y, time)
+        self.root_moment[i] = (m.EI1 * sig.u1pp_0, m.EI2 * sig.u2pp_0)   # EI (u'' + kv u_t'')(0)
         self.n = i + 1
 
     def results(self, config: Any, diagnostics: Dict[str, Any]):
@@ -94,7 +96,8 @@ class _Recorder:
             t=self.t[:n], theta=self.theta[:n], dtheta=self.dtheta[:n], u1=self.u1[:n], u2=self.u2[:n],
             tip=self.tip[:n], tip_velocity=self.tip_velocity[:n], tau=self.tau[:n], f=self.f[:n],
             a=self.a[:n], a_hat=self.a_hat[:n], W=self.W[:n], b=self.b[:n], V=self.V[:n],
-            dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n])
+            dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n],
+            root_moment=self.root_moment[:n])
         kept = getattr(config, "recorded", tuple(arrays))  # time.record (the twin records every field)
         return Results(x1=self.model.x1.copy(), x2=self.model.x2.copy(), config=config, diagnostics=diagnostics,
                        **{k: v for k, v in arrays.items() if k in kept})

@@ -225,10 +225,12 @@ def test_choice_options_are_the_documented_ones():
     """The choice fields are exactly those of docs/model.md §3, §4 and §6, plus the plant, the reference
     profile, what the adaptive law adapts and the disturbances' time courses."""
     from flexarm.config import DISTURBANCE_KINDS
+    from flexarm.config_sections import NEWTON_STOPS
     from flexarm.plants.two_link.config import PLANT_KINDS
 
     assert {c.options for _, _, c in CHOICE_FIELDS} == {PLANT_KINDS, CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS,
-                                                         PROFILES, ("both", "payload"), DISTURBANCE_KINDS}
+                                                         PROFILES, ("both", "payload"), DISTURBANCE_KINDS,
+                                                         NEWTON_STOPS}
 
 
 @PROPERTY

@@ -4,10 +4,14 @@
 #include <pybind11/stl.h>
 
 #include <chrono>
+#include <complex>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <thread>
+
+#include <Eigen/Eigenvalues>
 
 #include "flexarm/batch/env_batch.hpp"
 #include "flexarm/control/control_stage.hpp"
@@ -801,6 +805,19 @@ PYBIND11_MODULE(_core, m) {
         Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(out.data(), J.rows(), J.cols()) = J;
         return adopt(std::move(out), {J.rows(), J.cols()});
       }, py::arg("y"), py::arg("t") = py::none())
+      .def("eigenvalues", [](Simulator& s, const Array& y, std::optional<double> t) {
+        const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
+        const Eigen::MatrixXd J = s.jacobian(checked_time(t), v);
+        py::array_t<std::complex<double>> out(J.rows());
+        if (!J.allFinite()) {
+          for (py::ssize_t i = 0; i < J.rows(); ++i) out.mutable_at(i) = std::numeric_limits<double>::quiet_NaN();
+          return out;
+        }
+        const Eigen::EigenSolver<Eigen::MatrixXd> es(J, false);
+        for (py::ssize_t i = 0; i < J.rows(); ++i) out.mutable_at(i) = es.eigenvalues()[i];
+        return out;
+      }, py::arg("y"), py::arg("t") = py::none(),
+      "The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not finite).")
       .def("linear_parts", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
         const Simulator::LinearParts m = s.linear_parts(checked_time(t), v);

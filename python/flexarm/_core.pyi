@@ -26,6 +26,10 @@ class Simulator:
         ...
     def jacobian(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.float64]:
         ...
+    def eigenvalues(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.complex128]:
+        """
+        The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not finite).
+        """
     def linear_parts(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> dict:
         """
         The exact linear model at (t, y) with the inputs as held now: A = dF/dy, B = dF/du, Bd = dF/dd

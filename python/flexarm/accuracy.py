@@ -35,7 +35,7 @@ RUN_WARNING = 0.1
 #: The modes the guard looks at: the lowest oscillatory ones.
 MODES = 4
 #: Largest state for which a Simulator looks at the modes at its first run (an eigenvalue problem of the
-#: closed loop's exact Jacobian per payload: about 1.6 ms at 58 states, 20 ms at 200).
+#: closed loop's exact Jacobian per payload, by the core: about 1.3 ms at 58 states, 20 ms at 152).
 SIMULATOR_MAX_STATE = 200
 #: The most payloads of a schedule the guard linearises at.
 MAX_PAYLOADS = 8
@@ -129,7 +129,8 @@ def _outside_flexarm() -> int:
     import sys
 
     package = os.path.dirname(os.path.abspath(__file__)) + os.sep
-    level, frame = 1, sys._getframe(1)
+    level = 1
+    frame: Optional[Any] = sys._getframe(1)
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         level += 1
         frame = frame.f_back
@@ -143,10 +144,10 @@ def _frequencies_per_payload(sim: Any, config: Config) -> List[np.ndarray]:
     times = [t] + sorted(float(c[0]) for c in getattr(config.plant, "mt_schedule", ()) or ())[:MAX_PAYLOADS - 1]
     out = []
     for tk in times:
-        with np.errstate(all="ignore"):
-            J = np.asarray(sim.jacobian(y, max(t, tk)))
-            if np.all(np.isfinite(J)):
-                out.append(oscillatory_frequencies(np.linalg.eigvals(J)))
+        # the core's eigen-solver: no LAPACK thread pool woken (and its buffers held) for a guard
+        lam = np.asarray(sim._core.eigenvalues(y, max(t, tk)))
+        if np.all(np.isfinite(lam)):
+            out.append(oscillatory_frequencies(lam))
     return out
 
 

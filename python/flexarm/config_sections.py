@@ -108,6 +108,10 @@ class GridConfig(_Section):
         return self.spacing(self._lengths()[1])
 
 
+#: time.newton: the trapezoidal rule's Newton stopping tests (docs/model.md §6).
+NEWTON_STOPS = ("fixed", "scaled")
+
+
 @dataclass(frozen=True)
 class TimeConfig(_Section):
     """Time integration: scheme, step, duration, recording interval, Newton tolerance (docs/model.md §6).
@@ -135,7 +139,7 @@ class TimeConfig(_Section):
     newton: str = _param("fixed", "–", "–",
                          "Newton's stopping test (trapezoidal): 'fixed' (newton_tol) or 'scaled' (each "
                          "component's remaining error below 0.1 of its own local error estimate, "
-                         "dt/12 |F(n+1) - 2 F(n) + F(n-1)|; newton_tol the floor)", Choice(("fixed", "scaled")))
+                         "dt/12 |F(n+1) - 2 F(n) + F(n-1)|; newton_tol the floor)", Choice(NEWTON_STOPS))
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)

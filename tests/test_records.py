@@ -265,3 +265,16 @@ def test_animations_and_single_link_comparisons_need_what_they_draw(tmp_path):
     assert list(comparison_figures(classical, adaptive)) == ["comparison_tip_deflections"]  # (its m̂ panel)
     assert "comparison" in comparison_figures(classical, classical)
     matplotlib.pyplot.close("all")
+
+
+def test_the_summary_text_keeps_what_a_partly_recorded_line_has():
+    """A run that keeps a but not â (or â but not a) still prints the final value it has."""
+    from flexarm.analysis.summary import format_summary, summarize
+
+    cfg = flexarm.paper_config().replace(**{"time.duration": 0.2})
+    full = format_summary(summarize(flexarm.Simulator(cfg).run()))
+    assert "â tracks a (2 %) from" in full and "final a = " in full
+    only_a = format_summary(summarize(flexarm.Simulator(cfg.replace(**{"time.record": ["theta", "a"]})).run()))
+    assert "final                  a = " in only_a and "â" not in only_a
+    only_hat = format_summary(summarize(flexarm.Simulator(cfg.replace(**{"time.record": ["theta", "a_hat"]})).run()))
+    assert "â = " in only_hat and "a = " not in only_hat.replace("â = ", "")

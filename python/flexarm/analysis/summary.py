@@ -233,7 +233,7 @@ def format_summary(s: Dict[str, Any], kind: Optional[str] = None) -> str:
         f"    (after 10 ms: {_f(s['peak_tau1_after_0.01s'], 'N m')}, {_f(s['peak_tau2_after_0.01s'], 'N m')})",
         lambda: f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_f1_after_0.01s'], 'N')}, {_f(s['peak_f2_after_0.01s'], 'N')})",
-        lambda: f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final a = {_f(s['final_a'], 'kg')}, â = {_f(s['final_a_hat'], 'kg')}",
+        lambda: _estimate_line(s),
         lambda: _lyapunov_line(s),
     ])
     if s.get("stability_limit") is not None:
@@ -260,6 +260,16 @@ def _present(s: Dict[str, Any], makers: List[Callable[[], str]]) -> List[str]:
         except KeyError:
             continue
     return lines
+
+
+def _estimate_line(s: Dict[str, Any]) -> str:
+    """â against a: what of it the records give (a run may keep a without â, or â without a)."""
+    final = [f"{name} = {_f(s[key], 'kg')}" for name, key in (("a", "final_a"), ("â", "final_a_hat")) if key in s]
+    if "a_hat_tracking_time" in s:
+        return f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final " + ", ".join(final)
+    if not final:
+        raise KeyError("final_a")
+    return "final                  " + ", ".join(final)
 
 
 def _lyapunov_line(s: Dict[str, Any]) -> str:

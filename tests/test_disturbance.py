@@ -495,3 +495,17 @@ def test_a_float_overflow_in_the_twin_is_the_runs_failure_with_what_it_recorded(
         with pytest.raises(flexarm.NumericalInstabilityError) as err:
             sim.run()
         assert len(err.value.partial_results) == 3 and err.value.time == pytest.approx(0.01, abs=6e-4)
+
+
+def test_a_solver_failure_under_a_disturbance_names_the_disturbance():
+    """A Newton iteration that cannot converge (or an adaptive step at its floor) under a huge load: the
+    message names the active disturbances, not only the gains and tolerances."""
+    cfg = paper_config().replace(**{"time.duration": 0.1, "disturbance.f2_kind": "constant",
+                                    "disturbance.f2_amplitude": 1e12})
+    with pytest.raises(flexarm.NumericalInstabilityError,
+                       match=r"did not converge.*active disturbances: disturbance.f2 \(constant, amplitude 1e\+12\)"):
+        flexarm.Simulator(cfg).run()
+    with pytest.raises(flexarm.NumericalInstabilityError) as err:  # no disturbance: nothing added
+        flexarm.Simulator(paper_config().replace(**{"time.duration": 0.1, "controller.k1": 1e12,
+                                                    "controller.k2": 1e12})).run()
+    assert "did not converge" in str(err.value) and "disturbance" not in str(err.value)

@@ -471,17 +471,30 @@ struct ActiveDisturbances {
   void operator()(const char*, std::vector<std::string>&) {}
   void operator()(const char*, std::map<std::string, double>&) {}
 };
+
+std::string active_disturbances(Config cfg) {
+  ActiveDisturbances d;
+  cfg.visit(d);
+  return d.out.str();
+}
 }  // namespace
+
+void Simulator::solver_failed(const NumericalInstability& e) const {
+  // a step that cannot be taken (the error test, Newton) under a disturbance: name the loads too, which a
+  // message about tolerances and gains would otherwise hide
+  const std::string loads = active_disturbances(config());
+  if (loads.empty() || (e.component != "step_size" && e.component != "newton")) throw e;
+  throw NumericalInstability(std::string(e.what()) + "; or a disturbance too large (active disturbances: " + loads + ")",
+                             e.time, e.step, e.component, e.value);
+}
 
 void Simulator::controller_failed(const ControllerOutputError& e) {
   std::ostringstream m;
   if (!e.note.empty()) {  // the measurements had diverged: the simulation failed first, not the law
-    ActiveDisturbances d;
-    Config cfg = config();
-    cfg.visit(d);
+    const std::string loads = active_disturbances(config());
     m << "the simulation diverged at t = " << time() << " s (step " << steps_ << "), before the law: " << e.note
       << ", and " << e.what() << "; the cause is an input or a disturbance too large, or time.dt too long";
-    if (d.out.tellp() > 0) m << " (active disturbances: " << d.out.str() << ")";
+    if (!loads.empty()) m << " (active disturbances: " << loads << ")";
   } else {
     m << e.what() << " at t = " << time() << " s (step " << steps_ << ")";
     if (e.output != "return") m << ": the law's outputs must be finite";
@@ -700,6 +713,8 @@ void Simulator::step(long n, const RunHooks& hooks) {
     advance(n, hooks, nullptr);
   } catch (const ControllerOutputError& e) {
     controller_failed(e);
+  } catch (const NumericalInstability& e) {
+    solver_failed(e);
   }
 }
 
@@ -735,6 +750,8 @@ void Simulator::run_locked(long n, Recording& out, const RunHooks& hooks) {
     advance(n, hooks, &out);
   } catch (const ControllerOutputError& e) {
     controller_failed(e);
+  } catch (const NumericalInstability& e) {
+    solver_failed(e);
   }
 }
 

@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "flexarm/core/config.hpp"
+#include "flexarm/core/errors.hpp"
 #include "flexarm/integrators/integrator.hpp"
 #include "flexarm/system.hpp"
 
@@ -161,6 +162,9 @@ class Simulator {
   /// Whether a disturbance jumps at t (within 1e-9 dt).
   bool at_jump(double t) const;
   [[noreturn]] void controller_failed(const ControllerOutputError& e);
+  /// Rethrows a solver's failure (a step size that fell to its floor, a Newton iteration that does not
+  /// converge), naming the active disturbances when there are any.
+  [[noreturn]] void solver_failed(const NumericalInstability& e) const;
 
   System sys_;
   double dt_;

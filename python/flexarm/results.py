@@ -19,7 +19,7 @@ from typing import Any, ClassVar, Dict, Tuple, Union
 
 import numpy as np
 
-from .results_io import _diagnostics, _jsonable, _unpack, _write_atomically  # noqa: F401
+from .results_io import ADDED_LATER, _diagnostics, _jsonable, _older, _unpack, _write_atomically  # noqa: F401
 
 #: The recorded arrays: dimensions (``t`` records, ``x1``/``x2`` nodes, ``joint``, ``link``,
 #: ``b_entry`` (b1, b2), ``state`` (the law's state: the RBF weights for ``rbf``)), unit, symbol and meaning.
@@ -48,16 +48,12 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
     "root_moment": (("t", "joint"), "N m", "M(0)", "bending moments at the link roots EI (u'' + kv u_t'')(0)"),
 }
 
-#: Fields that files written before they were recorded lack, each with the field of the [time] section
-#: that came with it (a file whose saved configuration lacks that key predates the record field): loaded
-#: as NaN (not known), not refused.
-ADDED_LATER: Dict[str, str] = {"dissipation": "record", "disturbance_power": "record", "root_moment": "newton"}
-
 
 def _unknown(name: str, rows: int) -> np.ndarray:
     """NaN in the shape of field ``name`` of :data:`SCHEMA` over ``rows`` records (its other dimensions
     have 2 entries)."""
     return np.full((rows,) + (2,) * (len(SCHEMA[name][0]) - 1), np.nan)
+
 
 #: Shape of each dimension, in words, for :data:`FIELDS`.
 _DIM_WORDS = {"t": "n", "x1": "N1+1", "x2": "N2+1", "joint": "2", "link": "2", "b_entry": "2", "state": "K"}
@@ -533,22 +529,6 @@ def _config_of(name: str, text: str) -> Any:
         return Config.from_toml(text) if text else None
     except ConfigError as err:
         raise ConfigError(f"{name}: config_toml: {err}", err.field) from None
-
-
-def _older(toml_text: str) -> Tuple[str, ...]:
-    """The fields of :data:`ADDED_LATER` a file predates: those whose companion [time] key its saved
-    configuration lacks (all of them for a configuration that cannot be read), so that it may lack them
-    (read as NaN, not known); a newer file lacking one is damaged."""
-    from .config_fields import parse_toml
-    from .errors import ConfigError
-
-    try:
-        time = parse_toml(toml_text).get("time", {})
-    except ConfigError:
-        return tuple(ADDED_LATER)
-    if not isinstance(time, dict):
-        return tuple(ADDED_LATER)
-    return tuple(k for k, key in ADDED_LATER.items() if key not in time)
 
 
 def _expected(kind: Any, config: Any) -> Tuple[str, ...]:

@@ -1,12 +1,13 @@
 """The file mechanics of :mod:`flexarm.results`: atomic writes (a killed write never leaves a half-written
-file, and the next write removes what a killed one left), netCDF unpacking, the diagnostics' JSON."""
+file, and the next write removes what a killed one left), netCDF unpacking, the diagnostics' JSON, and
+how old a file is (the record fields it predates)."""
 from __future__ import annotations
 
 import json
 import os
 import socket
 import tempfile
-from typing import Any, Callable, Dict
+from typing import Any, Callable, Dict, Tuple
 
 import numpy as np
 
@@ -123,3 +124,25 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+#: Fields that files written before they were recorded lack, each with the field of the [time] section
+#: that came with it (a file whose saved configuration lacks that key predates the record field): loaded
+#: as NaN (not known), not refused.
+ADDED_LATER: Dict[str, str] = {"dissipation": "record", "disturbance_power": "record", "root_moment": "newton"}
+
+
+def _older(toml_text: str) -> Tuple[str, ...]:
+    """The fields of :data:`ADDED_LATER` a file predates: those whose companion [time] key its saved
+    configuration lacks (all of them for a configuration that cannot be read), so that it may lack them
+    (read as NaN, not known); a newer file lacking one is damaged."""
+    from .config_fields import parse_toml
+    from .errors import ConfigError
+
+    try:
+        time = parse_toml(toml_text).get("time", {})
+    except ConfigError:
+        return tuple(ADDED_LATER)
+    if not isinstance(time, dict):
+        return tuple(ADDED_LATER)
+    return tuple(k for k, key in ADDED_LATER.items() if key not in time)

@@ -19,6 +19,7 @@ def built(cfg, **kwargs):
     """The AccuracyWarnings of building a Simulator of cfg and taking a step (the once-per-configuration
     memory cleared)."""
     accuracy._checked.clear()
+    accuracy._warned.clear()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         flexarm.Simulator(cfg, **kwargs).step(1)
@@ -85,6 +86,7 @@ def test_what_does_not_run_the_law_s_loop_does_not_warn():
 
     cfg = flexarm.paper_config().replace(**{"time.dt": 0.02, "time.record_every": 0.02, "grid.dx": 0.1})
     accuracy._checked.clear()
+    accuracy._warned.clear()
     with warnings.catch_warnings():
         warnings.simplefilter("error", flexarm.AccuracyWarning)
         linearize(cfg)
@@ -109,9 +111,77 @@ def test_a_payload_schedule_is_judged_at_each_payload():
 
 def test_once_per_configuration_and_escalatable():
     cfg = flexarm.paper_config().replace(**{"time.dt": 0.02, "time.record_every": 0.02})
-    built(cfg)
-    assert accuracy._checked[cfg]  # remembered: the next simulator of cfg does not linearise again
+    assert built(cfg)
+    assert accuracy._checked[(cfg, accuracy.RUN_WARNING)]  # remembered: no second linearisation
+    with warnings.catch_warnings(record=True) as again:   # warned once per configuration and process
+        warnings.simplefilter("always")
+        flexarm.Simulator(cfg).step(1)
+    assert not [w for w in again if issubclass(w.category, flexarm.AccuracyWarning)]
+    accuracy._warned.clear()
     with warnings.catch_warnings():
         warnings.simplefilter("error", flexarm.AccuracyWarning)
         with pytest.raises(flexarm.AccuracyWarning, match="time.dt = 0.02 s"):
             flexarm.Simulator(cfg).run()
+
+
+def test_the_verdict_is_the_configuration_s_not_a_simulator_s_state():
+    """The guard linearises a fresh simulator of the configuration: a run from a changed state (the
+    weights at 50) neither raises nor hides its verdict, whichever simulator runs first."""
+    cfg = flexarm.paper_config().replace(**{"grid.dx": 0.1, "time.dt": 0.004, "time.record_every": 0.004,
+                                            "time.duration": 0.02})
+    accuracy._checked.clear()
+    accuracy._warned.clear()
+    sim = flexarm.Simulator(cfg)
+    y = sim.state.copy()
+    y[sim.layout["W"]] = 50.0
+    sim.set_state(y)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sim.step(1)
+    assert not [w for w in caught if issubclass(w.category, flexarm.AccuracyWarning)]
+    assert accuracy.verdict(cfg, accuracy.RUN_WARNING) == ""
+
+
+def test_a_batch_warns_in_the_caller_s_thread_at_the_caller_s_line():
+    cfg = flexarm.paper_config().replace(**{"grid.dx": 0.1, "time.dt": 0.02, "time.record_every": 0.02,
+                                            "time.duration": 0.1})
+    accuracy._checked.clear()
+    accuracy._warned.clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        flexarm.run_batch([cfg, cfg], workers=2, record="summary")
+    mine = [w for w in caught if issubclass(w.category, flexarm.AccuracyWarning)]
+    assert len(mine) == 1 and mine[0].filename == __file__
+
+
+def test_every_payload_of_a_schedule_is_judged_with_the_quintic_too():
+    """A light payload (1 g) from 0.06 s raises mode 4 to 337 rad/s: `flexarm check`'s and `run`'s verdict
+    (1 %) and the Simulator's (10 %) judge it, also when the change comes before a quintic's ramp ends."""
+    base = flexarm.paper_config().replace(**{"grid.dx": 0.1, "time.dt": 0.004, "time.record_every": 0.004,
+                                             "time.duration": 0.08})
+    light = base.replace(**{"plant.mt_schedule": [[0.06, 0.001]]})
+    assert "mode 4 (169.1 rad/s)" in accuracy.verdict(base)
+    assert "mode 4 (337.2 rad/s)" in accuracy.verdict(light) and "mode 4 (337.2 rad/s)" in accuracy.verdict(
+        light, accuracy.RUN_WARNING)
+    quintic = base.replace(**{"target.profile": "quintic", "target.ramp_time": 1.0, "time.duration": 1.5,
+                              "plant.mt_schedule": [[0.2, 0.001], [0.4, 2.0]]})
+    assert "337.2 rad/s" in accuracy.verdict(quintic, accuracy.RUN_WARNING)
+
+
+def test_the_suggested_step_bounds_the_fastest_unresolved_mode():
+    """Modes 3 and 4 both beyond the explicit scheme's reach (no bounded error): the suggestion is for
+    the faster one, so that it resolves both."""
+    text = accuracy.warning_text("explicit", 0.02, [2.45, 5.07, 107.1, 175.8], accuracy.RUN_WARNING)
+    assert "mode 4 (175.8 rad/s)" in text and "unbounded" in text
+    dt_ok = float(re.search(r"time.dt <= ([0-9.e-]+) s", text).group(1))
+    assert abs(exact("explicit", 175.8 * dt_ok)) <= accuracy.ACCURACY_WARNING
+
+
+def test_a_loop_that_cannot_be_linearised_gives_no_eigenvalues():
+    """A law whose output overflows at the target: the core's eigenvalues are NaN (no exception), and the
+    guard says nothing; the run itself reports the law."""
+    bad = flexarm.paper_config().replace(**{"grid.dx": 0.1, "controller.kind": "linear", "linear.measurements": ["e1"],
+                                            "linear.D": [[1e300], [0.0], [0.0], [0.0]], "linear.m_op": [-1e10]})
+    sim = flexarm.Simulator(bad)
+    assert np.all(np.isnan(sim._core.eigenvalues(sim.state, 0.0)))
+    assert accuracy.verdict(bad) == ""

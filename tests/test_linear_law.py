@@ -345,3 +345,14 @@ def test_discrete_laws_from_python_control_and_their_errors(tmp_path):
         paper(**law)
     with pytest.raises(ConfigError, match=r"linear.dt = -1.0 is out of range"):
         base.replace(**{**law, "linear.dt": -1.0})
+
+
+def test_the_linear_law_is_checked_against_the_whole_time_section():
+    """A linear law with dt = 2 ms and records every 20 ms is valid: its check reads the configuration's
+    own record interval (it was checked against the default 5 ms, which 2 ms does not divide)."""
+    c = flexarm.paper_config().controller
+    cfg = flexarm.paper_config().replace(**{
+        "controller.kind": "linear", "linear.measurements": ["e1", "de1", "e2", "de2"],
+        "linear.D": [[-c.k1, -c.k2, 0, 0], [0, 0, -c.k3, -c.k4], [0] * 4, [0] * 4],
+        "time.dt": 0.002, "time.record_every": 0.02})
+    assert cfg.time.dt == 0.002 and cfg.controller.kind == "linear"

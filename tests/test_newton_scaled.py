@@ -102,3 +102,12 @@ def test_a_run_in_pieces_or_with_progress_is_the_same_run():
     polled = flexarm.Simulator(cfg).run(progress=lambda fraction: None)
     assert np.array_equal(polled.tip, whole.tip) and np.array_equal(polled.theta, whole.theta)
     assert np.array_equal(part.tip[-1], whole.tip[-1]) and np.array_equal(part.theta[-1], whole.theta[-1])
+
+
+def test_another_integrator_reports_the_field_as_ignored():
+    from flexarm.config import ignored_fields
+
+    for integrator in ("explicit", "adaptive", "radau"):
+        cfg = paper_config().replace(**{"time.integrator": integrator, "time.newton": "scaled"})
+        assert "trapezoidal rule's Newton stop" in ignored_fields(cfg)["time.newton"]
+    assert "time.newton" not in ignored_fields(paper_config().replace(**{"time.newton": "scaled"}))

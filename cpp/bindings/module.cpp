@@ -807,17 +807,24 @@ PYBIND11_MODULE(_core, m) {
       }, py::arg("y"), py::arg("t") = py::none())
       .def("eigenvalues", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
-        const Eigen::MatrixXd J = s.jacobian(checked_time(t), v);
-        py::array_t<std::complex<double>> out(J.rows());
-        if (!J.allFinite()) {
-          for (py::ssize_t i = 0; i < J.rows(); ++i) out.mutable_at(i) = std::numeric_limits<double>::quiet_NaN();
-          return out;
+        const std::optional<double> at = checked_time(t);
+        const int n = s.layout().n;
+        Eigen::VectorXcd lam = Eigen::VectorXcd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+        {
+          std::optional<ReleaseGil> nogil;  // a Python law takes the GIL for its own calls
+          if (s.system().controller().thread_safe()) nogil.emplace();
+          try {
+            const Eigen::MatrixXd J = s.jacobian(at, v);
+            if (J.allFinite()) lam = Eigen::EigenSolver<Eigen::MatrixXd>(J, false).eigenvalues();
+          } catch (const std::exception&) {  // a law that fails there: no eigenvalues (NaN)
+          }
         }
-        const Eigen::EigenSolver<Eigen::MatrixXd> es(J, false);
-        for (py::ssize_t i = 0; i < J.rows(); ++i) out.mutable_at(i) = es.eigenvalues()[i];
+        py::array_t<std::complex<double>> out(n);
+        for (int i = 0; i < n; ++i) out.mutable_at(i) = lam[i];
         return out;
       }, py::arg("y"), py::arg("t") = py::none(),
-      "The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not finite).")
+      "The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not\n"
+      "finite or the law fails there).")
       .def("linear_parts", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
         const Simulator::LinearParts m = s.linear_parts(checked_time(t), v);

@@ -3,16 +3,17 @@
 A fixed-step scheme turns an undamped mode of frequency ω into one of frequency ω_h: the trapezoidal
 rule into (2/dt) atan(ω dt/2), lower, the explicit (symplectic Euler) scheme into (2/dt) asin(ω dt/2),
 higher; the relative frequency error ε = ω_h/ω − 1 is about −(ω dt)²/12 and +(ω dt)²/24 for small
-steps.  The lowest four oscillatory modes of the closed loop, linearised where
-:func:`flexarm.analysis.modes` linearises it (at rest at the targets, the law's state at its initial
-value; with a payload schedule, also at each change, with the payload from there on), carry the motion
-a user looks at.  ``flexarm check`` tabulates ε; ``flexarm run`` warns where |ε| exceeds
-:data:`ACCURACY_WARNING` (1 %) on one of them; a :class:`flexarm.Simulator` with a built-in law warns
-with an :class:`~flexarm.errors.AccuracyWarning` at its first ``run`` or ``step`` where the step leaves
-one of them clearly unresolved, |ε| above :data:`RUN_WARNING` (10 %), attributed to the caller's line
-outside flexarm (the linearisation is done once per configuration and process; inputs held from
-outside in ``"replace"`` mode are not the law's loop and are not judged).  A study that steps over
-stiff modes on purpose (a near-rigid link, say) filters it with ``warnings.filterwarnings("ignore",
+steps.  The lowest four oscillatory modes of the closed loop carry the motion a user looks at:
+:func:`verdict` linearises a fresh simulator of the configuration where :func:`flexarm.analysis.modes`
+does (at rest at the targets, the law's state at its initial value), with each distinct payload of a
+schedule, and judges the payload whose modes the step resolves worst.  ``flexarm check`` tabulates ε;
+``flexarm check`` and ``flexarm run`` warn where |ε| exceeds :data:`ACCURACY_WARNING` (1 %); a
+:class:`flexarm.Simulator` with a built-in law warns with an :class:`~flexarm.errors.AccuracyWarning`
+at its first ``run`` or ``step`` where |ε| exceeds :data:`RUN_WARNING` (10 %: a mode clearly
+unresolved), once per configuration and process, attributed to the caller's line outside flexarm
+(``run_batch`` and ``sweep`` judge their runs in the caller's thread first).  Inputs held from outside
+in ``"replace"`` mode are not the law's loop and are not judged.  A study that steps over stiff modes on
+purpose (a near-rigid link, say) filters it with ``warnings.filterwarnings("ignore",
 category=flexarm.AccuracyWarning)``.  The error-controlled schemes (``adaptive``, ``radau``) set their
 error by ``time.rtol``, not by dt.
 """
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Set, Tuple, Union
 
 import numpy as np
 
@@ -35,15 +36,17 @@ RUN_WARNING = 0.1
 #: The modes the guard looks at: the lowest oscillatory ones.
 MODES = 4
 #: Largest state for which a Simulator looks at the modes at its first run (an eigenvalue problem of the
-#: closed loop's exact Jacobian per payload, by the core: about 1.3 ms at 58 states, 20 ms at 152).
-SIMULATOR_MAX_STATE = 200
-#: The most payloads of a schedule the guard linearises at.
-MAX_PAYLOADS = 8
+#: closed loop's exact Jacobian per payload, by the core, without the GIL: about 1.3 ms at 58 states,
+#: 20 ms at 152).
+SIMULATOR_MAX_STATE = 160
+#: The most distinct payloads of a schedule the guard linearises with.
+MAX_PAYLOADS = 4
 #: Largest state for which `flexarm run` looks at them before the run.
 RUN_MAX_STATE = 400
 
 _FACTOR = {"trapezoidal": 12.0, "explicit": 24.0}  # |ε| ≈ (ω dt)² / factor for small steps
-_checked: Dict[Config, str] = {}  # the warning of each configuration already looked at ('' for none)
+_checked: Dict[Tuple[Config, float], str] = {}  # the verdict of each (configuration, threshold) looked at
+_warned: Set[Config] = set()                     # the configurations a run has warned about
 _CACHE = 256
 
 
@@ -89,7 +92,7 @@ def warning_text(integrator: str, dt: float, omega: Frequencies, threshold: floa
     errors = frequency_errors(integrator, dt, omega)
     if not errors:
         return ""
-    worst = max(errors, key=lambda a: abs(a["frequency_error"]))
+    worst = max(errors, key=lambda a: (abs(a["frequency_error"]), a["omega"]))  # a tie: the faster mode
     eps = worst["frequency_error"]
     if abs(eps) <= threshold:
         return ""
@@ -109,20 +112,6 @@ def oscillatory_frequencies(eigenvalues: np.ndarray) -> np.ndarray:
     return np.sort(np.abs(lam[osc].imag))
 
 
-def linearisation_point(sim: Any, config: Config, state: Optional[np.ndarray] = None,
-                        t: Optional[float] = None) -> tuple:
-    """(y, t) where the modes are taken: ``state`` (default: at rest at the target angles, the law's
-    state at its initial value) and ``t`` (default: when the reference has arrived)."""
-    from .plants import get_plant
-
-    y = np.array(sim.state, dtype=float) if state is None else np.array(state, dtype=float)
-    if state is None:
-        y[sim.layout["theta"]] = get_plant(config.kind).targets(config)
-    if t is None:
-        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
-    return y, t
-
-
 def _outside_flexarm() -> int:
     """The stacklevel of warnings.warn, called from here, that names the first frame outside flexarm."""
     import os
@@ -137,40 +126,88 @@ def _outside_flexarm() -> int:
     return level
 
 
-def _frequencies_per_payload(sim: Any, config: Config) -> List[np.ndarray]:
-    """The oscillatory frequencies of sim's closed loop where modes() linearises it, and at each payload
-    change of a schedule (with the payload from there on)."""
-    y, t = linearisation_point(sim, config)
-    times = [t] + sorted(float(c[0]) for c in getattr(config.plant, "mt_schedule", ()) or ())[:MAX_PAYLOADS - 1]
-    out = []
-    for tk in times:
-        # the core's eigen-solver: no LAPACK thread pool woken (and its buffers held) for a guard
-        lam = np.asarray(sim._core.eigenvalues(y, max(t, tk)))
-        if np.all(np.isfinite(lam)):
-            out.append(oscillatory_frequencies(lam))
-    return out
+def _payloads(config: Config) -> List[float]:
+    """The distinct payloads a run of config carries (the initial one first), at most MAX_PAYLOADS."""
+    out = [float(config.plant.mt)]
+    for change in getattr(config.plant, "mt_schedule", ()) or ():
+        if float(change[1]) not in out:
+            out.append(float(change[1]))
+    return out[:MAX_PAYLOADS]
+
+
+def verdict(config: Config, threshold: float = ACCURACY_WARNING) -> str:
+    """The warning for a configuration with a built-in law (:func:`warning_text` at ``threshold``) over
+    every payload it carries, each linearised where :func:`flexarm.analysis.modes` linearises the loop
+    (a fresh simulator of the configuration with that payload held: at rest at the targets, the law's
+    state at its initial value); '' when the step resolves them, the scheme controls its own error, the
+    loop is too large (RUN_MAX_STATE) or cannot be linearised.  Remembered per configuration."""
+    from . import _core
+
+    key = (config, float(threshold))
+    if key in _checked:
+        return _checked[key]
+    text, worst = "", 0.0
+    if config.time.integrator not in ERROR_CONTROLLED:
+        try:
+            for mt in _payloads(config):  # the payload whose modes the step resolves worst
+                one = config.replace(**{"plant.mt": mt, "plant.mt_schedule": []}) if mt != config.plant.mt or \
+                    getattr(config.plant, "mt_schedule", ()) else config
+                core = _core.Simulator(one.to_dict(), False)
+                if core.n_state > RUN_MAX_STATE:
+                    break
+                y = np.array(core.state, dtype=float)
+                from .plants import get_plant
+
+                y[dict(core.layout)["theta"]] = get_plant(config.kind).targets(config)
+                t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+                lam = np.asarray(core.eigenvalues(y, t))
+                if not np.all(np.isfinite(lam)):
+                    continue
+                omega = oscillatory_frequencies(lam)
+                errors = [abs(e["frequency_error"]) for e in frequency_errors(config.time.integrator, config.time.dt, omega)]
+                if errors and max(errors) > worst:
+                    worst = max(errors)
+                    text = warning_text(config.time.integrator, config.time.dt, omega, threshold)
+        except Exception:  # a configuration the guard cannot linearise: the run itself reports what fails
+            text = ""
+    if len(_checked) >= _CACHE:
+        _checked.clear()
+    _checked[key] = text
+    return text
+
+
+def _warn_once(config: Config) -> None:
+    """The run-time warning (RUN_WARNING), once per configuration and process, at the caller's line."""
+    if config in _warned:
+        return
+    text = verdict(config, RUN_WARNING)
+    if text:
+        if len(_warned) >= _CACHE:
+            _warned.clear()
+        _warned.add(config)
+        warnings.warn(AccuracyWarning(text), stacklevel=_outside_flexarm())
 
 
 def check_first_run(sim: Any) -> None:
-    """Warn (AccuracyWarning) when sim's fixed step leaves one of its lowest modes clearly unresolved
-    (RUN_WARNING): at most SIMULATOR_MAX_STATE states, a built-in law not replaced by held inputs; the
-    linearisation once per configuration and process.  Never raises for a loop it cannot linearise."""
-    config = sim.config
-    if config.time.integrator in ERROR_CONTROLLED or sim.n_state > SIMULATOR_MAX_STATE:
+    """At a Simulator's first run or step: warn (AccuracyWarning) when its fixed step leaves one of its
+    loop's lowest modes clearly unresolved (RUN_WARNING), for a built-in law not replaced by held
+    inputs, on at most SIMULATOR_MAX_STATE states; once per configuration and process.  Never raises."""
+    if sim.config.time.integrator in ERROR_CONTROLLED or sim.n_state > SIMULATOR_MAX_STATE:
         return
     held = sim.held
     if held is not None and held[1] == "replace":  # the inputs are not the law's: its loop is not run
         return
-    text = _checked.get(config)
-    if text is None:
-        text = ""
-        try:
-            for omega in _frequencies_per_payload(sim, config):
-                text = text or warning_text(config.time.integrator, config.time.dt, omega, RUN_WARNING)
-        except Exception:  # a law that fails at the target state: the run itself reports that
-            text = ""
-        if len(_checked) >= _CACHE:
-            _checked.clear()
-        _checked[config] = text
-    if text:
-        warnings.warn(AccuracyWarning(text), stacklevel=_outside_flexarm())
+    _warn_once(sim.config)
+
+
+def check_configs(configs: Sequence[Optional[Config]]) -> None:
+    """The same for the runs of a batch or a sweep, in the calling thread before they start (their
+    workers then do not warn again): the warnings point at the caller's line."""
+    for config in configs:
+        if config is not None and config.time.integrator not in ERROR_CONTROLLED:
+            try:
+                if config.n_state > SIMULATOR_MAX_STATE:
+                    continue
+            except Exception:
+                continue
+            _warn_once(config)

@@ -252,7 +252,9 @@ class Config:
 
         try:
             _core.validate_config({"plant": {"kind": self.kind}, "controller": {"kind": "linear"},
-                                   "linear": self.linear.to_dict(), "time": {"dt": self.time.dt},
+                                   "linear": self.linear.to_dict(),
+                                   "time": {"dt": self.time.dt, "record_every": self.time.record_every,
+                                            "duration": self.time.duration},
                                    "control": {"period": self.control.period}})
         except ValueError as err:
             raise ConfigError(str(err), str(err).split(" ", 1)[0].split("[", 1)[0]) from None
@@ -651,6 +653,8 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
             if off_default(cfg.time, name):
                 out[f"time.{name}"] = (f"the error-controlled integrators' ({', '.join(ERROR_CONTROLLED)}); "
                                        f"time.integrator = {cfg.time.integrator!r}")
+    if cfg.time.integrator != "trapezoidal" and off_default(cfg.time, "newton"):
+        out["time.newton"] = f"the trapezoidal rule's Newton stop; time.integrator = {cfg.time.integrator!r}"
     if cfg.target.profile == "step" and off_default(cfg.target, "ramp_time"):
         out["target.ramp_time"] = "the quintic reference's; target.profile = 'step'"
     if law != "linear":

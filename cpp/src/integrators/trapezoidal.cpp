@@ -133,7 +133,8 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
   sys.rhs(t + dt, y.data(), fn_.data());  // F at the new state: the next step's F_n
   if (scaled_) {  // the step's local error estimate dt/12 |F_{n+1} - 2 F_n + F_{n-1}| (= dt^3/12 |y'''|)
     history_dt_ = dt;
-    if (++history_ >= 2) est_ = (dt / 12.0) * (fn_ - 2.0 * fprev_ + fprev2_).cwiseAbs();
+    history_ = std::min(history_ + 1, 2);  // (saturates: a run of 1e11 steps never overflows it)
+    if (history_ == 2) est_ = (dt / 12.0) * (fn_ - 2.0 * fprev_ + fprev2_).cwiseAbs();
   }
   yn_cache_ = y;
   tn_cache_ = t + dt;

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import warnings
 
-from ..accuracy import frequency_errors, warning_text
+from ..accuracy import frequency_errors, verdict
 from ..config_sections import ERROR_CONTROLLED
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 from .common import _load_config
@@ -68,8 +68,9 @@ def _accuracy(cfg, found) -> list:
 
 
 def accuracy_warning(cfg, found) -> str:
-    """The accuracy guard's warning for the modes found (flexarm.accuracy), or ''."""
-    return "" if found is None else warning_text(cfg.time.integrator, cfg.time.dt, found.omega)
+    """The accuracy guard's warning (flexarm.accuracy.verdict: every payload of a schedule), or '' (also
+    where no modes were found)."""
+    return "" if found is None else verdict(cfg)
 
 
 def _cmd_check(args) -> int:

@@ -62,9 +62,8 @@ def _run(args) -> int:
     from ..analysis.summary import format_summary, summarize
 
     from ..config import ignored_fields
-    from ..accuracy import RUN_MAX_STATE
+    from ..accuracy import RUN_MAX_STATE, verdict
     from ..config_sections import ERROR_CONTROLLED
-    from .check import accuracy_warning
 
     cfg = _load_config(args.config)
     own_law = args.controller is not None  # a law of your own: controller.kind's fields and modes do not apply
@@ -72,13 +71,7 @@ def _run(args) -> int:
         if not (own_law and name.startswith("controller.")):
             print(f"{args.config}: note: {name} is ignored ({why})", file=sys.stderr)
     if not own_law and cfg.n_state <= RUN_MAX_STATE and cfg.time.integrator not in ERROR_CONTROLLED:
-        from ..analysis import modes
-        from ..config import GainConditionWarning
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", GainConditionWarning)  # the summary reports (72)
-            found = modes(cfg.replace(**{"time.integrator": "trapezoidal"}))
-        warning = accuracy_warning(cfg, found)
+        warning = verdict(cfg)  # every payload of a schedule, as flexarm check
         if warning:
             print(f"{args.config}: warning: {warning}", file=sys.stderr)
     stem = os.path.splitext(os.path.basename(args.config))[0]

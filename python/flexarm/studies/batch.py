@@ -440,4 +440,8 @@ def run_batch(configs: Iterable[Config], workers: Optional[int] = None, record: 
     controllers = check_controllers(items, controller)
     hook = make_progress(progress, len(items))
     checked = check_steps(items) if controllers is None else check_steps_with(items, controllers)
+    if controllers is None:  # the accuracy guard here, in the caller's thread: its warnings name the caller
+        from ..accuracy import check_configs as check_accuracy
+
+        check_accuracy(items)
     return execute(items, checked, n_workers, mode, hook, controllers=controllers)

@@ -322,6 +322,9 @@ def sweep(base_config: Optional[Config] = None, grid: Optional[Mapping[str, Any]
     if controllers is None:
         checked = check_steps(configs, label=lambda i: f"run {i} ({_describe_row(names, rows[i])})",
                               on_refusal=on_refusal)
+        from ..accuracy import check_configs as check_accuracy  # in the caller's thread: its warnings name it
+
+        check_accuracy(configs)
     else:
         checked = check_steps_with(configs, controllers, on_refusal=on_refusal)
 

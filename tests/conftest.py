@@ -64,3 +64,21 @@ def doc_snippets():
         return [block.split("\n", 1)[1] for block in text.split("```")[1::2] if block.startswith(kind + "\n")]
 
     return snippets
+
+
+def _central(f, x, h):
+    """Central differences of f at x, step h max(1, |x_i|) per column."""
+    cols = []
+    for i in range(x.size):
+        s = h * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += s
+        xm[i] -= s
+        cols.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
+    return np.array(cols).T
+
+
+@pytest.fixture
+def central():
+    """central(f, x, h): the central differences of f at x that the Jacobian tests compare with."""
+    return _central

@@ -36,19 +36,7 @@ def orders(errors, dxs):
 
 
 # ------------------------------------------------------------------------------------------- Jacobians
-def central(f, x, h):
-    """Central differences of f at x, step h max(1, |x_i|) per column."""
-    cols = []
-    for i in range(x.size):
-        s = h * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += s
-        xm[i] -= s
-        cols.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
-    return np.array(cols).T
-
-
-def test_jacobian_matches_the_core_at_a_moving_state(rng):
+def test_jacobian_matches_the_core_at_a_moving_state(rng, central):
     """At a generic state (deflected, joints turning at 0.7 and -1.1 rad/s, t = 0.3 s) A and C match
     central differences of the core's right-hand side and measurements: the difference is the
     differences' own truncation error, O(h^2): 5.0e-10 relative at h = 2^-6, 3.2e-11 at 2^-8 (16 x

@@ -18,17 +18,6 @@ import flexarm
 from flexarm.config import paper_config
 
 
-def central(f, x, h):
-    cols = []
-    for i in range(x.size):
-        s = h * max(1.0, abs(x[i]))
-        xp, xm = x.copy(), x.copy()
-        xp[i] += s
-        xm[i] -= s
-        cols.append((f(xp) - f(xm)) / (xp[i] - xm[i]))
-    return np.array(cols).T
-
-
 def moving_state(sim, rng, scale=1.0):
     """A generic state: joints turned and turning, beams deflected and moving, law state perturbed."""
     y = np.array(sim.state, dtype=float)
@@ -41,7 +30,7 @@ def moving_state(sim, rng, scale=1.0):
     return y
 
 
-def converges(sim, y, t, tol=1e-6):
+def converges(central, sim, y, t, tol=1e-6):
     """Central differences of F converge to Simulator.jacobian at order 2, or agree to rounding."""
     J = sim.jacobian(y, t)
     scale = np.max(np.abs(J))
@@ -76,7 +65,7 @@ TWO_LINK = [
 
 
 @pytest.mark.parametrize("fields", TWO_LINK, ids=lambda f: ",".join(f) or "paper")
-def test_two_link_jacobian_is_exact(fields, rng):
+def test_two_link_jacobian_is_exact(fields, rng, central):
     sim = flexarm.Simulator(paper_config().replace(**{"grid.dx": 0.1, **fields}), check_stability=False)
     y = moving_state(sim, rng)
     w = sim.layout["W"]
@@ -88,7 +77,7 @@ def test_two_link_jacobian_is_exact(fields, rng):
     if kind == "identifier":
         y[w] += 0.05 * rng.uniform(-1, 1, w.stop - w.start)  # filters and covariance away from the start
         y[w.start + 4: w.start + 6] = [0.8, 1.5]
-    converges(sim, y, 0.3)
+    converges(central, sim, y, 0.3)
 
 
 SINGLE = [
@@ -108,14 +97,14 @@ SINGLE = [
 
 
 @pytest.mark.parametrize("fields", SINGLE, ids=lambda f: ",".join(f) or "classical")
-def test_single_link_jacobian_is_exact(fields, rng):
+def test_single_link_jacobian_is_exact(fields, rng, central):
     cfg = paper_config().replace(**{"plant.kind": "single_link", "grid.dx": 0.05, **fields})
     sim = flexarm.Simulator(cfg, check_stability=False)
     y = moving_state(sim, rng)
     if fields.get("controller.kind") == "adaptive":
         w = sim.layout["W"]
         y[w] = [0.02, -0.01, 0.4]  # filters running, the estimate inside its range
-    converges(sim, y, 0.2)
+    converges(central, sim, y, 0.2)
 
 
 def test_single_link_jacobian_is_linear_everywhere(rng):
@@ -127,7 +116,7 @@ def test_single_link_jacobian_is_linear_everywhere(rng):
     assert np.array_equal(J0, J1)
 
 
-def test_the_linear_law_is_differentiated_exactly(rng):
+def test_the_linear_law_is_differentiated_exactly(rng, central):
     """The built-in linear law's tangent is its own map: continuous and discrete."""
     for dt in (0.0, 1e-3):
         fields = {"controller.kind": "linear", "linear.measurements": ["e1", "u2E", "z2E_dot"],
@@ -136,10 +125,10 @@ def test_the_linear_law_is_differentiated_exactly(rng):
                   "linear.D": [[-10.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.5]],
                   "linear.dt": dt, "control.period": dt}
         sim = flexarm.Simulator(paper_config().replace(**{"grid.dx": 0.1, **fields}), check_stability=False)
-        converges(sim, moving_state(sim, rng), 0.0)
+        converges(central, sim, moving_state(sim, rng), 0.0)
 
 
-def test_input_and_load_columns_are_the_right_hand_sides_differences(rng):
+def test_input_and_load_columns_are_the_right_hand_sides_differences(rng, central):
     """F is affine in the inputs and in the loads: B's and Bd's columns are its exact differences."""
     cfg = paper_config().replace(**{"grid.dx": 0.1, "controller.kind": "none"})
     sim = flexarm.Simulator(cfg, check_stability=False)

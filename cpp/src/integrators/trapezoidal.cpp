@@ -94,13 +94,13 @@ void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, dou
     // F afresh: its history continues only if F at this state is what the last step left (a cache
     // dropped by a progress poll or a record changes nothing; a state written, a new held sample, a
     // payload change or a jump's other side does)
-    const bool may_continue = history_ > 0 && yn_cache_.size() == y.size() && yn_cache_ == y &&
+    const bool may_continue = scaled_ && history_ > 0 && yn_cache_.size() == y.size() && yn_cache_ == y &&
                               std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t));
     if (may_continue) fcur_ = fn_;
     sys.rhs(t, y.data(), fn_.data());
     if (!(may_continue && fcur_ == fn_)) history_ = 0;
   }
-  if (dt != history_dt_) history_ = 0;
+  if (scaled_ && dt != history_dt_) history_ = 0;
   bool fresh = false;
   if (!matrix_.factored() || stale_ || factored_dt_ != dt) {
     refresh(sys, t, y, dt);

@@ -241,6 +241,24 @@ void Plant::deflection(const double* y, int link, double* out) const {
   std::copy(u, u + N, out + 1);
 }
 
+// (inlined into signals(), the hot path; used in this file only)
+__attribute__((always_inline)) inline void Plant::boundary_signals(const double* y, Signals& s, double* kappa) const {
+  // moments / EI, i.e. kappa + kv kappa_t with Kelvin-Voigt damping, at the roots and tips, on the grid
+  // (docs/model.md §5)
+  const int N1 = off_.N1, N2 = off_.N2;
+  double* k1 = kappa;
+  double* k2 = kappa + N1 + 1;
+  moment_curvature(y, 1, k1);
+  moment_curvature(y, 2, k2);
+  s[S::u1pp0] = k1[0];
+  s[S::u1ppL] = k1[N1];
+  s[S::u1pppL] = (k1[N1] - k1[N1 - 1]) / h1_;
+  s[S::u2pp0] = k2[0];
+  s[S::u2ppL] = k2[N2];
+  s[S::u2pppL] = (k2[N2] - k2[N2 - 1]) / h2_;
+  s[S::u2ppp0] = (k2[1] - k2[0]) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
+}
+
 void Plant::signals(const double* y, double mt, Signals& s, double* kappa) const {
   const PlantParams& p = p_;
   const int N1 = off_.N1, N2 = off_.N2;
@@ -258,19 +276,7 @@ void Plant::signals(const double* y, double mt, Signals& s, double* kappa) const
   s[S::sin2] = s2;
   s[S::z1E_dot] = p.L1 * s[S::dtheta1] + v1E;                                     // (5)
   s[S::z2E_dot] = p.L2 * (s[S::dtheta1] + s[S::dtheta2]) + v2E + s[S::z1E_dot] * c2;     // (6), (26)
-  // boundary signals on the grid (docs/model.md §5): moments / EI, i.e. kappa + kv kappa_t with
-  // Kelvin-Voigt damping, at the roots and tips
-  double* k1 = kappa;
-  double* k2 = kappa + N1 + 1;
-  moment_curvature(y, 1, k1);
-  moment_curvature(y, 2, k2);
-  s[S::u1pp0] = k1[0];
-  s[S::u1ppL] = k1[N1];
-  s[S::u1pppL] = (k1[N1] - k1[N1 - 1]) / h1_;
-  s[S::u2pp0] = k2[0];
-  s[S::u2ppL] = k2[N2];
-  s[S::u2pppL] = (k2[N2] - k2[N2 - 1]) / h2_;
-  s[S::u2ppp0] = (k2[1] - k2[0]) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
+  boundary_signals(y, s, kappa);
   s[S::I1] = y[lay_.integ];
   s[S::I2] = y[lay_.integ + 1];
   s[S::b1] = c2 * s[S::I1];  // (18)
@@ -369,18 +375,7 @@ void Plant::signals_tangent(const double*, const Signals& s, const double* dy, S
   ds[S::z1E_dot] = p.L1 * ds[S::dtheta1] + dv[off_.u1 + N1 - 1];
   ds[S::z2E_dot] = p.L2 * (ds[S::dtheta1] + ds[S::dtheta2]) + dv[off_.u2 + N2 - 1] + ds[S::z1E_dot] * c2 +
                    s[S::z1E_dot] * dc2;
-  // the moments / EI are linear in y: the same stencils on the direction
-  double* k1 = dkappa;
-  double* k2 = dkappa + N1 + 1;
-  moment_curvature(dy, 1, k1);
-  moment_curvature(dy, 2, k2);
-  ds[S::u1pp0] = k1[0];
-  ds[S::u1ppL] = k1[N1];
-  ds[S::u1pppL] = (k1[N1] - k1[N1 - 1]) / h1_;
-  ds[S::u2pp0] = k2[0];
-  ds[S::u2ppL] = k2[N2];
-  ds[S::u2pppL] = (k2[N2] - k2[N2 - 1]) / h2_;
-  ds[S::u2ppp0] = (k2[1] - k2[0]) / h2_;
+  boundary_signals(dy, ds, dkappa);  // linear in y: the same stencils on the direction
   ds[S::I1] = dy[lay_.integ];
   ds[S::I2] = dy[lay_.integ + 1];
   ds[S::b1] = dc2 * s[S::I1] + c2 * ds[S::I1];

@@ -259,16 +259,22 @@ __attribute__((always_inline)) inline void Plant::boundary_signals(const double*
   s[S::u2ppp0] = (k2[1] - k2[0]) / h2_;  // half-cell form: EI2 I1 + I2 = discrete P2
 }
 
-void Plant::signals(const double* y, double mt, Signals& s, double* kappa) const {
-  const PlantParams& p = p_;
-  const int N1 = off_.N1, N2 = off_.N2;
+// (inlined, as boundary_signals)
+__attribute__((always_inline)) inline void Plant::state_signals(const double* y, Signals& s) const {
   const double* v = y + lay_.rate;
   s[S::theta1] = y[0];
   s[S::theta2] = y[1];
   s[S::dtheta1] = v[0];
   s[S::dtheta2] = v[1];
-  s[S::u1E] = y[off_.u1 + N1 - 1];
-  s[S::u2E] = y[off_.u2 + N2 - 1];
+  s[S::u1E] = y[off_.u1 + off_.N1 - 1];
+  s[S::u2E] = y[off_.u2 + off_.N2 - 1];
+}
+
+void Plant::signals(const double* y, double mt, Signals& s, double* kappa) const {
+  const PlantParams& p = p_;
+  const int N1 = off_.N1, N2 = off_.N2;
+  const double* v = y + lay_.rate;
+  state_signals(y, s);
   const double v1E = v[off_.u1 + N1 - 1];
   const double v2E = v[off_.u2 + N2 - 1];
   const double c2 = std::cos(s[S::theta2]), s2 = std::sin(s[S::theta2]);
@@ -362,12 +368,7 @@ void Plant::signals_tangent(const double*, const Signals& s, const double* dy, S
   const PlantParams& p = p_;
   const int N1 = off_.N1, N2 = off_.N2;
   const double* dv = dy + lay_.rate;
-  ds[S::theta1] = dy[0];
-  ds[S::theta2] = dy[1];
-  ds[S::dtheta1] = dv[0];
-  ds[S::dtheta2] = dv[1];
-  ds[S::u1E] = dy[off_.u1 + N1 - 1];
-  ds[S::u2E] = dy[off_.u2 + N2 - 1];
+  state_signals(dy, ds);  // copies of the state: their tangents are the direction's
   const double c2 = s[S::cos2], s2 = s[S::sin2];
   const double dc2 = -s2 * ds[S::theta2], ds2 = c2 * ds[S::theta2];
   ds[S::cos2] = dc2;

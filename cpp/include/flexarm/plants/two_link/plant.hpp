@@ -154,6 +154,8 @@ class Plant final : public flexarm::Plant {
   /// The moments / EI of both links into kappa (scratch_size() entries) and the boundary signals read
   /// from them (u1''(0) ... u2'''(0)) into s: linear in y, so signals_tangent() uses it on a direction.
   void boundary_signals(const double* y, Signals& s, double* kappa) const;
+  /// The signals that are entries of the state (angles, rates, tip deflections) into s.
+  void state_signals(const double* y, Signals& s) const;
   /// Deflections of link (1 or 2) at all nodes 0..N into out (node 0 is clamped: 0).
   void deflection(const double* y, int link, double* out) const;
 

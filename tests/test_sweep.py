@@ -236,7 +236,8 @@ def flexarm_cli(*args, cwd=None):
 def assert_one_line_error(proc, *needles, status=2):
     assert proc.returncode == status, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    # (warnings may come first: the accuracy guard's on a coarse dt, one line each)
+    lines = [line for line in proc.stderr.strip().splitlines() if not line.startswith("flexarm: warning:")]
     assert len(lines) == 1 and lines[0].startswith("flexarm") and "error:" in lines[0], proc.stderr
     for needle in needles:
         assert needle in lines[0], (needle, lines[0])

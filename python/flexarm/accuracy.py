@@ -149,9 +149,9 @@ def verdict(config: Config, threshold: float = ACCURACY_WARNING) -> str:
     text, worst = "", 0.0
     if config.time.integrator not in ERROR_CONTROLLED:
         try:
+            scheduled = bool(getattr(config.plant, "mt_schedule", None))
             for mt in _payloads(config):  # the payload whose modes the step resolves worst
-                one = config.replace(**{"plant.mt": mt, "plant.mt_schedule": []}) if mt != config.plant.mt or \
-                    getattr(config.plant, "mt_schedule", ()) else config
+                one = config.replace(**{"plant.mt": mt, "plant.mt_schedule": []}) if scheduled else config
                 core = _core.Simulator(one.to_dict(), False)
                 if core.n_state > RUN_MAX_STATE:
                     break

@@ -185,3 +185,15 @@ def test_a_loop_that_cannot_be_linearised_gives_no_eigenvalues():
     sim = flexarm.Simulator(bad)
     assert np.all(np.isnan(sim._core.eigenvalues(sim.state, 0.0)))
     assert accuracy.verdict(bad) == ""
+
+
+@pytest.mark.parametrize("integrator", ["trapezoidal", "explicit"])
+def test_the_suggested_step_is_a_bound_at_every_frequency(integrator):
+    """The suggestion solves |ε| = 1 % exactly and rounds down: at the suggested step the mode is within
+    1 % and not far within it (the small-step form alone would be 2.8 % past it for the explicit scheme)."""
+    for omega in np.geomspace(1.0, 1e5, 97):
+        dt_ok = accuracy._down(accuracy.resolving_step(integrator, omega))
+        err = abs(exact(integrator, omega * dt_ok))
+        assert err <= accuracy.ACCURACY_WARNING and err > 0.75 * accuracy.ACCURACY_WARNING, (omega, dt_ok, err)
+        text = accuracy.warning_text(integrator, 10 * dt_ok, [omega] * 4, 0.0)
+        assert f"time.dt <= {dt_ok:.2g} s" in text

@@ -57,15 +57,19 @@ def test_a_loose_constant_tolerance_is_what_the_scaled_stop_avoids():
                                     {"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5,
                                      "disturbance.f2_time": 0.2}], ids=["plain", "payload", "jump"])
 def test_the_twin_takes_the_same_decisions(fields):
-    cfg = base(**{"time.newton": "scaled", "time.duration": 0.5, **fields})
+    cfg = base(**{"time.newton": "scaled", "time.duration": 1.5, **fields})
     core = flexarm.Simulator(cfg)
     twin = TwinSimulator(cfg)
     a, b = core.run(), twin.run()
-    for name in ("theta", "tip", "tau", "f"):
+    for name, tol in (("theta", 1e-8), ("tip", 1e-8), ("tau", 1e-6), ("f", 1e-6)):  # (the inputs read 3rd derivatives)
         ref = np.asarray(getattr(b, name))
-        assert np.max(np.abs(np.asarray(getattr(a, name)) - ref)) <= 1e-8 * max(1.0, np.max(np.abs(ref))), name
+        assert np.max(np.abs(np.asarray(getattr(a, name)) - ref)) <= tol * max(1.0, np.max(np.abs(ref))), name
     # (the core factorises A, the twin inverts it: a stop decision at the margin may fall differently,
-    # which moves the result by a share of the local error, far below the whole runs' parity of 1e-7)
+    # which moves the result by a share of the local error, far below the whole runs' parity of 1e-7);
+    # the twin does stop early as the core does: its iterations fall with them, to within a few
+    fixed = TwinSimulator(cfg.replace(**{"time.newton": "fixed"})).run().diagnostics["newton_iterations"]
+    core_it, twin_it = a.diagnostics["newton_iterations"], b.diagnostics["newton_iterations"]
+    assert abs(core_it - twin_it) <= 0.01 * core_it + 5 and twin_it < fixed, (core_it, twin_it, fixed)
 
 
 def test_the_history_restarts_where_f_changes_from_outside():
@@ -81,6 +85,13 @@ def test_the_history_restarts_where_f_changes_from_outside():
     scaled, _ = run(cfg, 5e-4, "scaled")
     halved, _ = run(cfg, 2.5e-4, "fixed")
     assert np.abs(scaled - fixed).max() <= 0.05 * np.abs(halved - fixed).max()
+
+
+def test_the_twin_s_share_is_the_core_s():
+    from flexarm import _core
+    from flexarm.plants.two_link.model import SCALED_NEWTON
+
+    assert SCALED_NEWTON == _core.SCALED_NEWTON == 0.1
 
 
 def test_the_field_is_checked():

@@ -150,8 +150,7 @@ def test_input_and_load_columns_are_the_right_hand_sides_differences(rng, centra
         assert np.allclose(d, parts["Bd"][:, k], rtol=1e-11, atol=1e-11 * np.max(np.abs(base))), name
     # C: the measurements' tangent, against their central differences
     C = central(lambda x: sim.measurements(x, t), y, 2.0 ** -10)
-    keep = [i for i, m in enumerate(flexarm._core.PLANTS["two_link"]["measurements"])]
-    assert np.max(np.abs(C[keep] - parts["C"])) <= 1e-8 * np.max(np.abs(parts["C"]))
+    assert np.max(np.abs(C - parts["C"])) <= 1e-8 * np.max(np.abs(parts["C"]))
 
 
 def test_a_python_law_is_differentiated_numerically_like_the_builtin(rng):
@@ -194,3 +193,22 @@ def test_held_inputs_do_not_move_with_the_state(rng):
     sampled.hold([0.5, -0.2, 0.1, 0.0], "replace")  # tau1 beyond its limit: clipped to 0.3
     B = sampled._core.linear_parts(y, 0.3)["B"]
     assert not B[:, 0].any() and B[:, 1].any()
+
+
+def test_a_held_sample_and_a_clipped_residual_do_not_move_with_the_state(rng):
+    """Sampled control: once a sample is held, the law contributes nothing to dF/dy (its state neither
+    drives the plant nor moves between samples), where the continuous law's weights drive f1; a
+    residual added to the law's output ("add") that an actuator limit clips has no column in B."""
+    cfg = paper_config().replace(**{"grid.dx": 0.1})
+    w = flexarm.Simulator(cfg, check_stability=False).layout["W"]
+    y = moving_state(flexarm.Simulator(cfg, check_stability=False), rng)
+    continuous = flexarm.Simulator(cfg, check_stability=False).jacobian(y, 0.3)
+    assert np.any(continuous[:, w]) and np.any(continuous[w, :])
+    sampled = flexarm.Simulator(cfg.replace(**{"control.period": 1e-3}), check_stability=False)
+    sampled.step(1)  # the first sample is held from now on
+    J = sampled.jacobian(y, 0.3)
+    assert not np.any(J[:, w]) and not np.any(J[w, :])
+    limited = flexarm.Simulator(cfg.replace(**{"control.period": 1e-3, "control.tau_max": 1e4}), check_stability=False)
+    limited.hold([1e6, 0.0, 0.0, 0.0], "add")  # tau1 beyond its limit whatever the law says, tau2 within it
+    B = limited._core.linear_parts(y, 0.3)["B"]
+    assert not np.any(B[:, 0]) and np.any(B[:, 1])

@@ -608,6 +608,7 @@ T* output(const py::array& a, const char* name, std::vector<py::ssize_t> shape) 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "flexarm compiled core: finite-difference model, controllers and integrators (no Python inside)";
   m.attr("BLOWUP_LIMIT") = kBlowUpLimit;
+  m.attr("SCALED_NEWTON") = TrapezoidalIntegrator::kScaledNewton;
   main_thread_ident = py::module_::import("threading").attr("main_thread")().attr("ident").cast<unsigned long>();
   m.def("default_config", [] { return config_to_dict(Config::paper()); }, "The core's defaults (nominal case) as a dict.");
   // the schema, owned by the core's plants: measurements, inputs, record fields, laws (the module's
@@ -815,8 +816,12 @@ PYBIND11_MODULE(_core, m) {
           if (s.system().controller().thread_safe()) nogil.emplace();
           try {
             const Eigen::MatrixXd J = s.jacobian(at, v);
-            if (J.allFinite()) lam = Eigen::EigenSolver<Eigen::MatrixXd>(J, false).eigenvalues();
-          } catch (const std::exception&) {  // a law that fails there: no eigenvalues (NaN)
+            if (J.allFinite()) {
+              const Eigen::EigenSolver<Eigen::MatrixXd> es(J, false);
+              if (es.info() == Eigen::Success) lam = es.eigenvalues();
+            }
+          } catch (const ControllerOutputError&) {  // a law that fails there: no eigenvalues (NaN)
+          } catch (const NumericalInstability&) {
           }
         }
         py::array_t<std::complex<double>> out(n);
@@ -824,7 +829,7 @@ PYBIND11_MODULE(_core, m) {
         return out;
       }, py::arg("y"), py::arg("t") = py::none(),
       "The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not\n"
-      "finite or the law fails there).")
+      "finite, the law's outputs are not, or the eigen-solver does not converge).")
       .def("linear_parts", [](Simulator& s, const Array& y, std::optional<double> t) {
         const Eigen::Map<const Eigen::VectorXd> v(checked_finite_state(s, y), s.layout().n);
         const Simulator::LinearParts m = s.linear_parts(checked_time(t), v);

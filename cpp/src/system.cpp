@@ -93,7 +93,6 @@ void System::tangent_at(double t, const double* y) {
   payload_for(t);
   const Layout& L = layout();
   TangentPoint& p = data_.tangent;
-  p.t = t;
   p.y.assign(y, y + L.n);
   p.zero.assign(L.n, 0.0);
   p.scratch.assign(plant_->scratch_size(), 0.0);

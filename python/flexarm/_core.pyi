@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['BLOWUP_LIMIT', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'EnvBatch', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'recorded_fields', 'validate_config']
+__all__: list[str] = ['BLOWUP_LIMIT', 'SCALED_NEWTON', 'CONTROLLERS', 'MAX_LAW_STATE', 'MEASUREMENTS', 'MEASUREMENT_INFO', 'PLANTS', 'RECORD_FIELDS', 'EnvBatch', 'Simulator', 'comparison_config', 'controller_state_size', 'default_config', 'plant_schema', 'rbf_basis', 'record_row_bytes', 'recorded_fields', 'validate_config']
 class Simulator:
     """
     C++ simulator of one configuration (see flexarm.Simulator).
@@ -28,7 +28,8 @@ class Simulator:
         ...
     def eigenvalues(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.complex128]:
         """
-        The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not finite).
+        The eigenvalues of the exact Jacobian dF/dy at (t, y) (Eigen's real Schur form; NaN where F is not
+        finite, the law's outputs are not, or the eigen-solver does not converge).
         """
     def linear_parts(self, y: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], t: typing.SupportsFloat | typing.SupportsIndex | None = None) -> dict:
         """
@@ -214,3 +215,4 @@ MEASUREMENTS: tuple[str, ...]
 MEASUREMENT_INFO: tuple[tuple[str, str, str, bool], ...]
 PLANTS: dict[str, dict[str, typing.Any]]
 RECORD_FIELDS: tuple[tuple[str, str, bool, str, str], ...]
+SCALED_NEWTON: float

@@ -47,7 +47,7 @@ RUN_MAX_STATE = 400
 _FACTOR = {"trapezoidal": 12.0, "explicit": 24.0}  # |ε| ≈ (ω dt)² / factor for small steps
 _checked: Dict[Tuple[Config, float], str] = {}  # the verdict of each (configuration, threshold) looked at
 _warned: Set[Config] = set()                     # the configurations a run has warned about
-_CACHE = 256
+_CACHE = 65536  # (small entries; a sweep's configurations stay judged while it runs)
 
 
 Frequencies = Union[Sequence[float], np.ndarray]
@@ -78,6 +78,16 @@ def frequency_errors(integrator: str, dt: float, omega: Frequencies) -> List[Dic
     return out
 
 
+def resolving_step(integrator: str, omega: float, error: float = ACCURACY_WARNING) -> float:
+    """The largest dt at which the fixed-step ``integrator`` keeps a mode of frequency ``omega`` within
+    ``error`` of its frequency (|ε| grows with ω dt: bisection on ω dt from the small-step estimate)."""
+    lo, hi = 0.0, 2.0 * (error * _FACTOR[integrator]) ** 0.5  # |ε(hi)| > error for both schemes
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abs(frequency_error(integrator, mid)) <= error else (lo, mid)
+    return lo / float(omega)
+
+
 def _down(x: float) -> float:
     """x rounded down to two significant digits (a bound that stays a bound when printed)."""
     if not (x > 0 and math.isfinite(x)):
@@ -96,8 +106,7 @@ def warning_text(integrator: str, dt: float, omega: Frequencies, threshold: floa
     eps = worst["frequency_error"]
     if abs(eps) <= threshold:
         return ""
-    # the small-step form is within 0.1 % of the exact error at 1 %: rounded down, a safe bound
-    dt_ok = _down((ACCURACY_WARNING * _FACTOR[integrator]) ** 0.5 / worst["omega"])
+    dt_ok = _down(resolving_step(integrator, worst["omega"]))
     what = (f"{100 * abs(eps):.3g} % {'low' if eps < 0 else 'high'}" if math.isfinite(eps)
             else "unbounded (the explicit scheme is unstable on it)")
     return (f"time.dt = {dt:g} s resolves mode {worst['mode']} ({worst['omega']:.4g} rad/s) poorly: its frequency "
@@ -147,29 +156,27 @@ def verdict(config: Config, threshold: float = ACCURACY_WARNING) -> str:
     if key in _checked:
         return _checked[key]
     text, worst = "", 0.0
-    if config.time.integrator not in ERROR_CONTROLLED:
-        try:
-            scheduled = bool(getattr(config.plant, "mt_schedule", None))
-            for mt in _payloads(config):  # the payload whose modes the step resolves worst
+    if config.time.integrator not in ERROR_CONTROLLED and config.n_state <= RUN_MAX_STATE:
+        from .plants import get_plant
+
+        scheduled = bool(getattr(config.plant, "mt_schedule", None))
+        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+        for mt in _payloads(config):  # the payload whose modes the step resolves worst
+            try:
                 one = config.replace(**{"plant.mt": mt, "plant.mt_schedule": []}) if scheduled else config
                 core = _core.Simulator(one.to_dict(), False)
-                if core.n_state > RUN_MAX_STATE:
-                    break
                 y = np.array(core.state, dtype=float)
-                from .plants import get_plant
-
                 y[dict(core.layout)["theta"]] = get_plant(config.kind).targets(config)
-                t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
                 lam = np.asarray(core.eigenvalues(y, t))
-                if not np.all(np.isfinite(lam)):
-                    continue
-                omega = oscillatory_frequencies(lam)
-                errors = [abs(e["frequency_error"]) for e in frequency_errors(config.time.integrator, config.time.dt, omega)]
-                if errors and max(errors) > worst:
-                    worst = max(errors)
-                    text = warning_text(config.time.integrator, config.time.dt, omega, threshold)
-        except Exception:  # a configuration the guard cannot linearise: the run itself reports what fails
-            text = ""
+            except (ValueError, RuntimeError):  # a payload the guard cannot linearise: the run reports it
+                continue
+            if not np.all(np.isfinite(lam)):
+                continue
+            omega = oscillatory_frequencies(lam)
+            errors = [abs(e["frequency_error"]) for e in frequency_errors(config.time.integrator, config.time.dt, omega)]
+            if errors and max(errors) > worst:
+                worst = max(errors)
+                text = warning_text(config.time.integrator, config.time.dt, omega, threshold)
     if len(_checked) >= _CACHE:
         _checked.clear()
     _checked[key] = text
@@ -188,16 +195,18 @@ def _warn_once(config: Config) -> None:
         warnings.warn(AccuracyWarning(text), stacklevel=_outside_flexarm())
 
 
-def check_first_run(sim: Any) -> None:
-    """At a Simulator's first run or step: warn (AccuracyWarning) when its fixed step leaves one of its
-    loop's lowest modes clearly unresolved (RUN_WARNING), for a built-in law not replaced by held
-    inputs, on at most SIMULATOR_MAX_STATE states; once per configuration and process.  Never raises."""
+def check_first_run(sim: Any) -> bool:
+    """At a Simulator's run or step: warn (AccuracyWarning) when its fixed step leaves one of its loop's
+    lowest modes clearly unresolved (RUN_WARNING), for a built-in law on at most SIMULATOR_MAX_STATE
+    states; once per configuration and process.  Returns whether the simulator is judged for good
+    (False while its inputs are replaced from outside: its law's loop is not what runs).  Never raises."""
     if sim.config.time.integrator in ERROR_CONTROLLED or sim.n_state > SIMULATOR_MAX_STATE:
-        return
+        return True
     held = sim.held
-    if held is not None and held[1] == "replace":  # the inputs are not the law's: its loop is not run
-        return
+    if held is not None and held[1] == "replace":
+        return False
     _warn_once(sim.config)
+    return True
 
 
 def check_configs(configs: Sequence[Optional[Config]]) -> None:

@@ -202,6 +202,12 @@ class TimeConfig(_Section):
         return int(round(self.record_every / self.dt))
 
 
+#: The [control] fields only sampled control uses (noise, actuator limits, backward differences): a
+#: continuous loop (control.period = 0) keeps their defaults.
+NOISE_FIELDS = ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity", "noise_curvature", "noise_shear")
+SAMPLED_ONLY = NOISE_FIELDS + ("tau_max", "f_max", "velocity")
+
+
 @dataclass(frozen=True)
 class ControlConfig(_Section):
     """Sampled-data control: control period with a zero-order hold, measurement noise, velocity
@@ -234,8 +240,7 @@ class ControlConfig(_Section):
     def _check(self) -> None:
         """Noise and backward differences are sampled: they need period > 0."""
         if self.period == 0:
-            for name in ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity",
-                         "noise_curvature", "noise_shear"):
+            for name in NOISE_FIELDS:
                 if getattr(self, name) > 0:
                     raise ConfigError(_message(f"control.{name}", getattr(self, name), "is out of range",
                                                "0 unless control.period > 0 (noise is sampled)",

@@ -49,10 +49,10 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
 }
 
 
-def _unknown(name: str, rows: int) -> np.ndarray:
-    """NaN in the shape of field ``name`` of :data:`SCHEMA` over ``rows`` records (its other dimensions
-    have 2 entries)."""
-    return np.full((rows,) + (2,) * (len(SCHEMA[name][0]) - 1), np.nan)
+def _unknown(name: str, rows: int, schema: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = SCHEMA) -> np.ndarray:
+    """NaN in the shape of field ``name`` of ``schema`` (a Results class's) over ``rows`` records (its
+    other dimensions have 2 entries: the joints, links or b entries of the fields added later)."""
+    return np.full((rows,) + (2,) * (len(schema[name][0]) - 1), np.nan)
 
 
 #: Shape of each dimension, in words, for :data:`FIELDS`.
@@ -250,7 +250,7 @@ class _Methods(_Records):
                       for k in expected if stored[k] in ds.variables}
         for k in older:  # an older file: these were not recorded
             if k in expected:
-                arrays.setdefault(k, _unknown(k, np.shape(arrays["t"])[0]))
+                arrays.setdefault(k, _unknown(k, np.shape(arrays["t"])[0], kind.SCHEMA))
         diag = _diagnostics(name, diag_text)
         _check_arrays(name, arrays, config, t_name=tname, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
@@ -386,7 +386,7 @@ class _Methods(_Records):
             texts[key] = str(value)
         for k in older:  # an older file: these were not recorded
             if k in expected:
-                arrays.setdefault(k, _unknown(k, arrays["t"].shape[0]))
+                arrays.setdefault(k, _unknown(k, arrays["t"].shape[0], kind.SCHEMA))
         diag = _diagnostics(name, texts["diagnostics_json"])
         _check_arrays(name, arrays, config, kind=kind)
         return kind(**arrays, config=config, diagnostics=diag)
@@ -445,7 +445,7 @@ class Results(_Methods):
         kept = getattr(self.config, "recorded", self.SCHEMA)
         for name in ADDED_LATER:  # not given, yet kept: not known (a file written before they were recorded)
             if self.__dict__.get(name) is None and name in kept:
-                setattr(self, name, _unknown(name, np.shape(self.t)[0]))
+                setattr(self, name, _unknown(name, np.shape(self.t)[0], self.SCHEMA))
         super().__post_init__()
 
     @staticmethod

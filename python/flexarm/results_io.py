@@ -126,9 +126,9 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
-#: Fields that files written before they were recorded lack, each with the field of the [time] section
-#: that came with it (a file whose saved configuration lacks that key predates the record field): loaded
-#: as NaN (not known), not refused.
+#: Fields that files written before they were recorded lack, each with a key of the [time] section that
+#: is as old as the field or older (a file whose saved configuration lacks that key predates the record
+#: field): loaded as NaN (not known), not refused.
 ADDED_LATER: Dict[str, str] = {"dissipation": "record", "disturbance_power": "record", "root_moment": "newton"}
 
 

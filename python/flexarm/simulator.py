@@ -120,10 +120,9 @@ class Simulator:
     def _check_accuracy(self) -> None:
         """The accuracy guard (flexarm.accuracy), at the first run or step."""
         if not self._accuracy_checked:
-            self._accuracy_checked = True
             from .accuracy import check_first_run
 
-            check_first_run(self)
+            self._accuracy_checked = check_first_run(self)
 
     # ------------------------------------------------------------------ state
     @property

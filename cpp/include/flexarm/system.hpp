@@ -33,7 +33,6 @@ inline bool blown_up(uint64_t ored) { return (ored >> 63) != 0; }
 /// The point at which System::tangent() differentiates F (System::tangent_at): the state, its signals
 /// (tracked), the inputs and loads there, and the scratch memory of the tangents.
 struct TangentPoint {
-  double t = 0.0;
   std::vector<double> y, zero, scratch, dscratch, rates, work;
   Signals s;
   Inputs in;
@@ -90,7 +89,8 @@ class System {
   /// dy: a direction of the state (nullptr: 0); du: of the inputs, added to what the control stage
   /// applies (nullptr: none; an input an actuator limit clips does not move); dloads: of the
   /// disturbances (nullptr: none). ds (optional) receives the signals' tangent, tracking errors
-  /// included: the measurements' part of a linear model. Allocates nothing.
+  /// included: the measurements' part of a linear model. Allocates nothing (a Python law, which has no
+  /// tangent of its own, is called from here for its central differences).
   void tangent(const double* dy, double* dydot, const Inputs* du = nullptr, const Loads* dloads = nullptr,
                Signals* ds = nullptr);
 

@@ -167,7 +167,7 @@ Inputs ControlStage::inputs(const ControlData& d, double t, Signals& s, const do
 }
 
 void ControlStage::tangent(const ControlData& d, const Signals& s, const Inputs& in, Signals& ds, const double* xc,
-                           const double* dxc, Inputs& din, double* d_rates, double* work) const {
+                           const double* dx_dir, Inputs& din, double* d_rates, double* work) const {
   for (int i = 0; i < nj_; ++i) {  // e = theta - theta_d(t), de = dtheta - dtheta_d(t)
     const Joint& j = joints_[i];
     ds[j.error] = ds[j.angle];
@@ -177,13 +177,13 @@ void ControlStage::tangent(const ControlData& d, const Signals& s, const Inputs&
   for (int i = 0; i < nc_; ++i) d_rates[i] = 0.0;
   if (d.external == External::Replace || d.holding) return;  // held inputs do not move with the state
   const Signals m = withhold_ ? withheld(s) : s, dm = withhold_ ? withheld(ds) : ds;
-  if (!law_->tangent(m, xc, dm, dxc, din, d_rates)) numeric_tangent(m, xc, dm, dxc, din, d_rates, work);
+  if (!law_->tangent(m, xc, dm, dx_dir, din, d_rates)) numeric_tangent(m, xc, dm, dx_dir, din, d_rates, work);
   // inputs from outside are constant; the actuator limits (where they act) stop the inputs they clip
   for (int i = 0; i < ni_; ++i)
     if (clipped(d, in, i)) din[i] = 0.0;
 }
 
-void ControlStage::numeric_tangent(const Signals& m, const double* xc, const Signals& dm, const double* dxc,
+void ControlStage::numeric_tangent(const Signals& m, const double* xc, const Signals& dm, const double* dx_dir,
                                    Inputs& du, double* d_rates, double* work) const {
   // the step: 2^-10 of the size of what moves (at least 1), over the direction's largest entry
   double size = 1.0, along = 0.0;
@@ -193,8 +193,8 @@ void ControlStage::numeric_tangent(const Signals& m, const double* xc, const Sig
       size = std::max(size, std::abs(m[i]));
     }
   for (int i = 0; i < nc_; ++i)
-    if (dxc[i] != 0.0) {
-      along = std::max(along, std::abs(dxc[i]));
+    if (dx_dir[i] != 0.0) {
+      along = std::max(along, std::abs(dx_dir[i]));
       size = std::max(size, std::abs(xc[i]));
     }
   du = Inputs{};
@@ -211,8 +211,8 @@ void ControlStage::numeric_tangent(const Signals& m, const double* xc, const Sig
       mm[i] -= e * dm[i];
     }
     for (int i = 0; i < nc_; ++i) {
-      xp[i] = xc[i] + e * dxc[i];
-      xm[i] = xc[i] - e * dxc[i];
+      xp[i] = xc[i] + e * dx_dir[i];
+      xm[i] = xc[i] - e * dx_dir[i];
     }
     const Inputs up = law_->compute(mp, xp, rp), um = law_->compute(mm, xm, rm);
     for (int i = 0; i < ni_; ++i) out[i] = (up[i] - um[i]) / (2.0 * e);

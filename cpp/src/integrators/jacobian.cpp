@@ -123,21 +123,4 @@ Eigen::MatrixXd exact_jacobian(System& sys, double t, const Eigen::VectorXd& y) 
   return J;
 }
 
-void colored_exact_jacobian(System& sys, const JacobianPattern& pattern, double t, const Eigen::VectorXd& y,
-                            Eigen::SparseMatrix<double>& J, Eigen::VectorXd& dir, Eigen::VectorXd& out) {
-  double* val = J.valuePtr();
-  const int* outer = J.outerIndexPtr();
-  sys.tangent_at(t, y.data());
-  dir.setZero();
-  for (const auto& group : pattern.colors) {
-    for (int i : group) dir[i] = 1.0;
-    sys.tangent(dir.data(), out.data());
-    for (int i : group) {
-      dir[i] = 0.0;
-      const auto& rows = pattern.rows_of_col[i];
-      for (size_t k = 0; k < rows.size(); ++k) val[outer[i] + k] = out[rows[k]];
-    }
-  }
-}
-
 }  // namespace flexarm

@@ -186,6 +186,8 @@ def energy(res: Results) -> EnergyBalance:
     Valid for the paper's free tips (``plant.tip_moment = "free"``) and the step reference
     (``target.profile = "step"``, so that V's rates are the joint rates); refused otherwise, and
     where |cos θ2| < 1e-9 at a record (the integral states I = b / cos θ2 are not recoverable there).
+    Link 2's root moment is the recorded ``root_moment`` (Kelvin-Voigt part included); a run with
+    ``plant.kv2 > 0`` that did not record it is refused.
     """
     if isinstance(res, SingleLinkResults):
         return _single_link_energy(res)

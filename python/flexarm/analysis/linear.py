@@ -376,10 +376,10 @@ def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float
         raise ValueError(f"law = {law!r} is not valid for plant.kind = {config.kind!r}: expected None (open loop) "
                          f"or one of {', '.join(map(repr, laws))}")
     # the continuous loop: what only sampling has (noise, limits, backward differences) goes with it
-    continuous = {"control.period": 0.0, "control.tau_max": math.inf, "control.f_max": math.inf,
-                  "control.velocity": type(config.control)().velocity,
-                  **{f"control.{f}": 0.0 for f in ("noise_angle", "noise_rate", "noise_deflection", "noise_velocity",
-                                                   "noise_curvature", "noise_shear")}}
+    from ..config_sections import SAMPLED_ONLY
+
+    defaults = type(config.control)()
+    continuous = {"control.period": 0.0, **{f"control.{f}": getattr(defaults, f) for f in SAMPLED_ONLY}}
     try:
         cfg = config.replace(**{"controller.kind": law or "none", **continuous})
     except ValueError as err:

@@ -173,7 +173,8 @@ def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float]
     reference has arrived, 0 for the step, ``target.ramp_time`` for the quintic).
 
     The Jacobian is the core's exact dF/dy (the plant's and the law's analytic tangents; central
-    differences of a Python or compiled law alone), so the eigenvalues carry rounding errors only;
+    differences of a Python or compiled law alone), so the eigenvalues carry rounding errors only
+    (with ``simulator`` the NumPy twin: its forward differences, a relative error of about 1e-8);
     ``tolerance`` (1/s) is the growth rate above which a mode counts as unstable.  Under sampled-data control (control.period > 0)
     this is the continuous-time law's loop, not the sampled one's.
     """

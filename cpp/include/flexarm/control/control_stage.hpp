@@ -100,14 +100,14 @@ class ControlStage {
   /// held). Throws ControllerOutputError when the law returns a non-finite input, estimate or rate.
   Inputs inputs(const ControlData& d, double t, Signals& s, const double* xc, double* dxc) const;
 
-  /// The tangent of inputs() in the direction (ds, dxc) of the plant's signals and the law's state, at
+  /// The tangent of inputs() in the direction (ds, dx_dir) of the plant's signals and the law's state, at
   /// the signals s (tracked, as inputs() left them), the law's state xc and the inputs `in` that
   /// inputs() returned there: fills ds's tracking errors (the reference does not depend on the state),
   /// writes the inputs' derivatives into din and those of the law's state rates into d_rates. A held or
   /// replaced law contributes nothing; a law without a tangent() of its own is differentiated by
   /// Richardson-extrapolated central differences (work: 5 state_size() doubles).
   void tangent(const ControlData& d, const Signals& s, const Inputs& in, Signals& ds, const double* xc,
-               const double* dxc, Inputs& din, double* d_rates, double* work) const;
+               const double* dx_dir, Inputs& din, double* d_rates, double* work) const;
 
   /// Whether an actuator limit clips input i of the inputs `in` that inputs() applied (the limits act on
   /// what is held or given from outside under sampled control).
@@ -146,8 +146,8 @@ class ControlStage {
   /// the new history goes into next, committed by the caller once the law has answered.
   Signals measure(ControlData& d, double t, const Signals& s, double T, SampleHistory& next) const;
   Inputs saturate(Inputs in) const;
-  /// The law's tangent by Richardson-extrapolated central differences of compute() along (dm, dxc).
-  void numeric_tangent(const Signals& m, const double* xc, const Signals& dm, const double* dxc, Inputs& du,
+  /// The law's tangent by Richardson-extrapolated central differences of compute() along (dm, dx_dir).
+  void numeric_tangent(const Signals& m, const double* xc, const Signals& dm, const double* dx_dir, Inputs& du,
                        double* d_rates, double* work) const;
   /// s with the plant's oracle signals (the two-link arm's a, a_dot) set to NaN: what a law that does
   /// not read them gets.

@@ -36,11 +36,12 @@ class Controller {
   virtual void initial_state(double* /*xc*/) const {}
   /// Inputs from the measurements m and controller state xc; writes the rates of xc into dxc.
   virtual Inputs compute(const Signals& m, const double* xc, double* dxc) const = 0;
-  /// The tangent of compute() at (m, xc) in the direction (dm, dxc): the derivatives of the inputs and
-  /// of the estimate into du, of the state's rates into d_rates (state_size() entries). Returns false
-  /// when the law has none: the control stage then differentiates compute() numerically (Richardson-
-  /// extrapolated central differences along the direction).
-  virtual bool tangent(const Signals& /*m*/, const double* /*xc*/, const Signals& /*dm*/, const double* /*dxc*/,
+  /// The tangent of compute() at (m, xc) in the direction (dm, dx_dir) (dx_dir: a direction of the law's
+  /// state, not its rates): the derivatives of the inputs and of the estimate into du, of the state's
+  /// rates into d_rates (state_size() entries). Returns false when the law has none: the control stage
+  /// then differentiates compute() numerically (Richardson-extrapolated central differences along the
+  /// direction).
+  virtual bool tangent(const Signals& /*m*/, const double* /*xc*/, const Signals& /*dm*/, const double* /*dx_dir*/,
                        Inputs& /*du*/, double* /*d_rates*/) const {
     return false;
   }

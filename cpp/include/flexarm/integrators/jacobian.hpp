@@ -40,10 +40,4 @@ void colored_jacobian(System& sys, const JacobianPattern& pattern, double t, con
                       const Eigen::VectorXd& fy, Eigen::SparseMatrix<double>& J, Eigen::VectorXd& ypert,
                       Eigen::VectorXd& fpert);
 
-/// dF/dy at (t, y), exactly, into the values of J (the pattern's structure): one tangent of F per
-/// colour, along the sum of its columns. dir and out are scratch vectors of size n; allocates nothing
-/// once the System's tangent point has its size.
-void colored_exact_jacobian(System& sys, const JacobianPattern& pattern, double t, const Eigen::VectorXd& y,
-                            Eigen::SparseMatrix<double>& J, Eigen::VectorXd& dir, Eigen::VectorXd& out);
-
 }  // namespace flexarm

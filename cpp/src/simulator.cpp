@@ -444,45 +444,22 @@ void Simulator::check_state_at(double t, long step) {
 }
 
 namespace {
-/// The active disturbances of cfg, as "disturbance.f2 (constant, amplitude 1e+300)", comma-separated.
-struct ActiveDisturbances {
-  std::string kind;
+/// The plant's active disturbance channels, as "disturbance.f2 (constant, amplitude 1e+300)", comma-separated.
+std::string active_disturbances(const Plant& plant) {
   std::ostringstream out;
-  bool in = false;
-  template <class S> auto operator()(const char* name, S& s) -> decltype(s.visit(*this), void()) {
-    in = std::string(name) == "disturbance";
-    if (in) s.visit(*this);
-    in = false;
-  }
-  void operator()(const char* name, std::string& v) {
-    if (in && std::string(name).size() > 5 && std::string(name).substr(std::string(name).size() - 5) == "_kind") kind = v;
-  }
-  void operator()(const char* name, double& v) {
-    const std::string n = name;
-    const std::string suffix = "_amplitude";
-    if (!in || n.size() <= suffix.size() || n.substr(n.size() - suffix.size()) != suffix || kind == "none" || v == 0)
-      return;
-    out << (out.tellp() > 0 ? ", " : "") << "disturbance." << n.substr(0, n.size() - suffix.size()) << " (" << kind
-        << ", amplitude " << v << ")";
-  }
-  void operator()(const char*, long&) {}
-  void operator()(const char*, std::vector<double>&) {}
-  void operator()(const char*, std::vector<std::vector<double>>&) {}
-  void operator()(const char*, std::vector<std::string>&) {}
-  void operator()(const char*, std::map<std::string, double>&) {}
-};
-
-std::string active_disturbances(Config cfg) {
-  ActiveDisturbances d;
-  cfg.visit(d);
-  return d.out.str();
+  const std::vector<DisturbanceChannel> channels = plant.disturbance_channels();
+  for (size_t k = 0; k < channels.size(); ++k)
+    if (channels[k].active())
+      out << (out.tellp() > 0 ? ", " : "") << "disturbance." << plant.schema().channels[k].name << " ("
+          << channels[k].kind << ", amplitude " << channels[k].amplitude << ")";
+  return out.str();
 }
 }  // namespace
 
 void Simulator::solver_failed(const NumericalInstability& e) const {
   // a step that cannot be taken (the error test, Newton) under a disturbance: name the loads too, which a
   // message about tolerances and gains would otherwise hide
-  const std::string loads = active_disturbances(config());
+  const std::string loads = active_disturbances(plant());
   if (loads.empty() || (e.component != "step_size" && e.component != "newton")) throw e;
   throw NumericalInstability(std::string(e.what()) + "; or a disturbance too large (active disturbances: " + loads + ")",
                              e.time, e.step, e.component, e.value);
@@ -491,7 +468,7 @@ void Simulator::solver_failed(const NumericalInstability& e) const {
 void Simulator::controller_failed(const ControllerOutputError& e) {
   std::ostringstream m;
   if (!e.note.empty()) {  // the measurements had diverged: the simulation failed first, not the law
-    const std::string loads = active_disturbances(config());
+    const std::string loads = active_disturbances(plant());
     m << "the simulation diverged at t = " << time() << " s (step " << steps_ << "), before the law: " << e.note
       << ", and " << e.what() << "; the cause is an input or a disturbance too large, or time.dt too long";
     if (!loads.empty()) m << " (active disturbances: " << loads << ")";

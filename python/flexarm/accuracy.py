@@ -113,12 +113,23 @@ def warning_text(integrator: str, dt: float, omega: Frequencies, threshold: floa
             f"is {what}; time.dt <= {dt_ok:.2g} s keeps the error below {100 * ACCURACY_WARNING:g} %")
 
 
-def oscillatory_frequencies(eigenvalues: np.ndarray) -> np.ndarray:
-    """|Im λ| of the eigenvalues with Im λ > 0 (one per conjugate pair), lowest first: the modes'
-    frequencies as :func:`flexarm.analysis.modes` counts them."""
+def oscillatory(eigenvalues: np.ndarray) -> np.ndarray:
+    """Which eigenvalues are a mode's (Im λ > 0, beyond rounding: one per conjugate pair), as
+    :func:`flexarm.analysis.modes` and the guard count them."""
     lam = np.asarray(eigenvalues)
-    osc = lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam)))) if lam.size else np.zeros(0, bool)
-    return np.sort(np.abs(lam[osc].imag))
+    return lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam)))) if lam.size else np.zeros(0, bool)
+
+
+def oscillatory_frequencies(eigenvalues: np.ndarray) -> np.ndarray:
+    """|Im λ| of the modes' eigenvalues (:func:`oscillatory`), lowest first."""
+    lam = np.asarray(eigenvalues)
+    return np.sort(np.abs(lam[oscillatory(lam)].imag))
+
+
+def arrived(config: Config) -> float:
+    """The time at which the reference has arrived, where the loop is linearised by default: 0 for the
+    step, target.ramp_time for the quintic."""
+    return float(config.target.ramp_time) if config.target.profile == "quintic" else 0.0
 
 
 def _outside_flexarm() -> int:
@@ -160,7 +171,7 @@ def verdict(config: Config, threshold: float = ACCURACY_WARNING) -> str:
         from .plants import get_plant
 
         scheduled = bool(getattr(config.plant, "mt_schedule", None))
-        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+        t = arrived(config)
         for mt in _payloads(config):  # the payload whose modes the step resolves worst
             try:
                 one = config.replace(**{"plant.mt": mt, "plant.mt_schedule": []}) if scheduled else config

@@ -88,14 +88,15 @@ bool TrapezoidalIntegrator::newton(System& sys, double t1, const Eigen::VectorXd
 }
 
 void TrapezoidalIntegrator::step(System& sys, Eigen::VectorXd& y, double dt, double t, long step) {
-  const bool same = fn_valid_ && gen_cache_ == sys.generation() && std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t)) &&
-                    yn_cache_.size() == y.size() && yn_cache_ == y;
+  auto here = [&] {  // where the last step ended
+    return std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t)) && yn_cache_.size() == y.size() && yn_cache_ == y;
+  };
+  const bool same = fn_valid_ && gen_cache_ == sys.generation() && here();
   if (!same) {
     // F afresh: its history continues only if F at this state is what the last step left (a cache
     // dropped by a progress poll or a record changes nothing; a state written, a new held sample, a
     // payload change or a jump's other side does)
-    const bool may_continue = scaled_ && history_ > 0 && yn_cache_.size() == y.size() && yn_cache_ == y &&
-                              std::abs(tn_cache_ - t) <= 1e-12 * (1.0 + std::abs(t));
+    const bool may_continue = scaled_ && history_ > 0 && here();
     if (may_continue) fcur_ = fn_;
     sys.rhs(t, y.data(), fn_.data());
     if (!(may_continue && fcur_ == fn_)) history_ = 0;

@@ -35,6 +35,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ..accuracy import arrived
 from ..config import Config
 
 __all__ = ["LinearModel", "linearize"]
@@ -253,7 +254,7 @@ def _linearize(sim: Any, at: Optional[np.ndarray], t: Optional[float], u: Option
         if not np.all(np.isfinite(x0)):
             raise ValueError("at holds non-finite values: expected a finite state")
     if t is None:
-        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+        t = arrived(config)
     if isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(float(t)):
         raise ValueError(f"t = {t!r} is not valid: expected a finite time (s)")
     t = float(t)

@@ -17,6 +17,7 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
+from ..accuracy import arrived, oscillatory
 from ..config import Config
 from ..plants import get_plant
 from ..plants.beam import clamped_free_frequencies, frequency_determinant  # noqa: F401 (re-exported)
@@ -185,12 +186,12 @@ def modes(config: Config, state: Optional[np.ndarray] = None, t: Optional[float]
     if state is None:
         y[sim.layout["theta"]] = plant.targets(config)
     if t is None:
-        t = config.target.ramp_time if config.target.profile == "quintic" else 0.0
+        t = arrived(config)
     J = np.asarray(sim.jacobian(y, t))
     lam, vec = interruptible(np.linalg.eig, J)  # seconds on fine grids: Ctrl-C stays prompt
     order = np.lexsort((lam.real, np.abs(lam.imag)))
     lam, vec = lam[order], vec[:, order]
-    osc = lam.imag > 1e-9 * max(1.0, float(np.max(np.abs(lam))))
+    osc = oscillatory(lam)
     lo, vo = lam[osc], vec[:, osc]
     omega = np.abs(lo.imag)
     zeta = -lo.real / np.abs(lo)

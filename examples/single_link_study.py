@@ -104,8 +104,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     lines = ["| metric | " + " | ".join(LAWS[law] for law in runs) + " |",
              "|---|" + "---|" * len(runs)]
     for name in names:
-        lines.append(f"| {name} | " + " | ".join("–" if np.isnan(table[law][name]) else f"{table[law][name]:.4g}"
-                                                 for law in runs) + " |")
+        cells = ["–" if np.isnan(table[law][name]) else f"{table[law][name]:.4g}" for law in runs]
+        label = name.replace("|", r"\|")  # a bar inside a Markdown table cell is escaped
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     text = "\n".join(lines)
     with open(os.path.join(args.out, "summary.md"), "w", encoding="utf-8") as fh:
         fh.write(text + "\n")

@@ -279,6 +279,27 @@ def test_structured_solver_matches_the_general_sparse_lu(overrides, controller):
         assert a.diagnostics["newton_iterations"] == pytest.approx(b.diagnostics["newton_iterations"], rel=0.02)
 
 
+@pytest.mark.parametrize("overrides", [
+    {"controller.kind": "classical"},                                 # free tip
+    {"plant.Jt": 0.01, "plant.kv": 2e-3, "controller.kind": "adaptive"},  # rotary tip, damping, a law state
+    {"plant.Jt": 0.01, "controller.kind": "classical", "time.integrator": "radau", "time.rtol": 1e-6,
+     "time.atol": 1e-8},                                              # the complex bordered LU
+])
+def test_structured_solver_matches_the_general_sparse_lu_on_the_single_link(overrides):
+    """The single link's band order (hub, then the link's nodes, then its border) solves the same Newton
+    systems with the bordered banded LU as with SparseLU and a dense LU: whole runs agree to round-off."""
+    cfg = flexarm.Config.from_dict({"plant": {"kind": "single_link"}, "target": {"theta_d": 1.0}}).replace(
+        **{"time.duration": 0.3, "time.record_every": 0.01, **overrides})
+    a = flexarm.Simulator(cfg, solver="bordered").run()
+    for other in ("sparselu", "dense"):
+        b = flexarm.Simulator(cfg, solver=other).run()
+        for name in ("theta", "tip", "w", "tau", "f"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.all(np.isfinite(x)) and np.abs(y).max() > 0
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * (1 + np.abs(y).max()), err_msg=f"{other}: {name}")
+        assert a.diagnostics["newton_iterations"] == pytest.approx(b.diagnostics["newton_iterations"], rel=0.02)
+
+
 def test_unknown_solver_is_refused_with_the_choices():
     with pytest.raises(ValueError, match=r"solver = 'lapack' is not valid: expected 'bordered', 'sparselu' or 'dense'"):
         flexarm.Simulator(paper_config(), solver="lapack")

@@ -70,7 +70,7 @@ def test_kind_selects_the_sections_and_toml_round_trips(tmp_path):
     ({"plant.L1": 0.5}, "plant.L1", "did you mean 'plant.L'"),
     ({"plant.EI": -1.0}, "plant.EI", "EI > 0"),
     ({"plant.mt": math.nan}, "plant.mt", "mt"),
-    ({"controller.kind": "rbf"}, "controller.kind", "'classical', 'pd', 'adaptive', 'none' or 'linear'"),
+    ({"controller.kind": "rbf"}, "controller.kind", "expected one of 'classical', 'pd', 'adaptive', 'none', 'linear'"),
     ({"controller.m_hat": 9.0}, "controller.m_hat", "within [m_min, m_max]"),
     ({"controller.m_max": 0.01}, "controller.m_max", "greater than controller.m_min"),
     ({"grid.dx": 0.5}, "grid.dx", "N = 2 cells"),
@@ -175,6 +175,15 @@ def test_a_law_of_the_other_plant_is_refused_listing_this_plants_signals():
 
     with pytest.raises(ValueError, match="not 'single_link'.*theta, dtheta, e, de, wL, yL_dot"):
         flexarm.Simulator(single(), controller=TwoLinkLaw())
+    # a built-in law of the other plant, by name: through the configuration's every path
+    refused = r"controller.kind = 'rbf' is not valid for plant.kind = 'single_link': it is a law of plant.kind = " \
+              r"'two_link'; expected one of 'classical', .* signals theta, dtheta, e, de, wL, yL_dot"
+    with pytest.raises(flexarm.ConfigError, match=refused):
+        single(controller={"kind": "rbf"})
+    with pytest.raises(flexarm.ConfigError, match=refused):
+        single().replace(**{"controller.kind": "rbf"})
+    with pytest.raises(flexarm.ConfigError, match=r"'classical' is not valid for plant.kind = 'two_link'.*theta1, "):
+        flexarm.Config.from_dict({"controller": {"kind": "classical"}})
     sim = flexarm.Simulator(single(controller={"kind": "none"}))
     with pytest.raises(ValueError, match=r"expected 2 numbers \(tau in N m, f in N\)"):
         sim.hold((1.0, 2.0, 3.0, 4.0))

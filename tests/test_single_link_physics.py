@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import flexarm._core as core
+from flexarm import Config, analysis
 from flexarm.plants import beam
 from flexarm.plants.single_link import analytic
 
@@ -120,12 +121,17 @@ def test_locked_hub_frequencies_converge_at_order_two(Jt):
         # undamped: a purely imaginary spectrum (and the hub's rigid-body pair at zero)
         assert np.max(np.abs(eig.real)) < 1e-9 * np.max(np.abs(eig))
         omega = np.sort(eig.imag[eig.imag > 1e-3])[:4]
+        # analysis.natural_frequencies, the link's own K and M with the hub locked exactly, gives the same
+        # modes (the 1e9 kg m^2 hub moves them by about 1e-10 relative)
+        np.testing.assert_allclose(analysis.natural_frequencies(Config.from_dict(d), 1, 4), omega, rtol=1e-8)
         hs.append(grid(d)[1])
         errors.append(np.abs(omega / exact - 1.0))
     errors_ = np.array(errors)
     orders = [fitted_order(hs, errors_[:, k]) for k in range(4)]
     assert all(1.7 <= q <= 2.3 for q in orders), orders
     assert np.all(errors_[-1] < [2e-4, 2e-3, 5e-3, 1e-2]), errors_[-1]
+    with pytest.raises(ValueError, match=r"link = 2: expected 1 \(plant.kind = 'single_link' has 1 link\)"):
+        analysis.natural_frequencies(Config.from_dict(d), 2)
 
 
 # =====================================================================================================
@@ -274,6 +280,11 @@ def test_classical_lyapunov_and_closed_loop_eigenvalues(Jt):
     y[0] = 1.0  # the set-point
     eig = np.linalg.eigvals(sim.jacobian(y, 0.0))
     assert np.max(eig.real) < -1e-6, np.max(eig.real)
+    # analysis.modes, the user's path, linearises the same loop at the same point
+    modes = analysis.modes(Config.from_dict(d))
+    assert not modes.unstable and np.max(modes.eigenvalues.real) < -1e-6
+    np.testing.assert_allclose(np.sort_complex(modes.eigenvalues), np.sort_complex(eig),
+                               rtol=0, atol=1e-9 * np.abs(eig).max())
     # without the law the same link is undamped: the real parts are the eigen-solver's noise
     none = simulator(dict(d, controller=dict(d["controller"], kind="none")))
     assert np.max(np.abs(np.linalg.eigvals(none.jacobian(y, 0.0)).real)) < 1e-9
@@ -283,9 +294,11 @@ def test_classical_lyapunov_and_closed_loop_eigenvalues(Jt):
 # 5. The rigid limit
 # =====================================================================================================
 @pytest.mark.parametrize("Jt", JTS)
-def test_rigid_limit(Jt):
-    """A stiff link (EI = 1e3, 1e4, 1e5) under a held hub torque tau = 0.5 N m, at rest at t = 0, law
-    "none", dt = 1e-4, 0.5 s: theta(t) = tau t^2 / (2 I), I = Jh + rho L^3/3 + mt L^2 + Jt.
+@pytest.mark.parametrize("F", [0.0, 0.3])
+def test_rigid_limit(Jt, F):
+    """A stiff link (EI = 1e3, 1e4, 1e5) under a held hub torque tau = 0.5 N m and tip force F (0 or
+    0.3 N), at rest at t = 0, law "none", dt = 1e-4, 0.5 s: I theta'' = tau + F L, so theta(t) =
+    (tau + F L) t^2 / (2 I), I = Jh + rho L^3/3 + mt L^2 + Jt.
 
     Two errors, separated: the grid's, O(h^2), is the trapezoid rule's inertia of the link,
     I_h = I + rho L h^2/6 (relative 3.1e-4 at dx = 0.08, 7.7e-5 at 0.04); the flexibility's, O(1/EI),
@@ -293,7 +306,9 @@ def test_rigid_limit(Jt):
     dx = 0.08, 0.1050..0.1054 at dx = 0.04 (Jt = 0.01: 0.1111, 0.1107) N m^2 rad at each of EI = 1e3,
     1e4, 1e5, constant to 0.5 %. At EI = 1e5 the
     total error against the continuum's I is the grid's: 3.46e-5 rad, 8.56e-6 rad at dx = 0.08, 0.04
-    (predicted 3.47e-5, 8.68e-6).
+    (predicted 3.47e-5, 8.68e-6). With F = 0.3 N the torque about the hub is tau + F L = 0.74 N m and
+    the vibration's constant smaller, 0.0759 (Jt = 0.01: 0.0816) at dx = 0.08; the grid's part scales
+    with the torque (5.14e-5 rad at EI = 1e5, dx = 0.08, measured 5.13e-5).
     """
     tau, T = 0.5, 0.5
     for dx in (0.08, 0.04):
@@ -303,19 +318,20 @@ def test_rigid_limit(Jt):
                        time__record_every=1e-3)
             p = d["plant"]
             sim = simulator(d)
-            sim.hold(np.array([tau, 0.0]), "replace")
+            sim.hold(np.array([tau, F]), "replace")
             r = sim.run(None, None)
             N, h = grid(d)
             I = analytic.rigid_inertia(p["Jh"], p["rho"], p["L"], p["mt"], p["Jt"])
             I_h = I + p["rho"] * p["L"] * h ** 2 / 6.0
-            flex.append(EI * np.max(np.abs(r["theta"] - analytic.rigid_hub_angle(r["t"], tau, I_h))))
-            total = np.max(np.abs(r["theta"] - analytic.rigid_hub_angle(r["t"], tau, I)))
-            grid_part = tau * T ** 2 / 2 * (1.0 / I - 1.0 / I_h)
+            torque = tau + F * p["L"]
+            flex.append(EI * np.max(np.abs(r["theta"] - analytic.rigid_hub_angle(r["t"], torque, I_h))))
+            total = np.max(np.abs(r["theta"] - analytic.rigid_hub_angle(r["t"], torque, I)))
+            grid_part = torque * T ** 2 / 2 * (1.0 / I - 1.0 / I_h)
             assert total <= grid_part + 1.02 * flex[-1] / EI
             if EI == 1e5:
                 assert total == pytest.approx(grid_part, rel=0.05)
         np.testing.assert_allclose(flex, flex[0], rtol=0.01)
-        assert 0.09 < flex[0] < 0.12
+        assert (0.09 < flex[0] < 0.12) if F == 0.0 else (0.07 < flex[0] < 0.09)
 
 
 # =====================================================================================================

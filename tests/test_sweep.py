@@ -101,6 +101,17 @@ def test_dask_gives_the_same_table_as_the_local_run(dask_client):
     assert samples_local == samples_remote
 
 
+def test_dask_gives_the_same_table_as_the_local_run_on_the_single_link(dask_client):
+    """A sweep over a single-link base on Dask: the plant's own fields and default metrics, the same table."""
+    base = flexarm.Config.from_dict({"plant": {"kind": "single_link"}, "controller": {"kind": "adaptive"},
+                                     "time": {"duration": 0.3, "record_every": 0.01}})
+    grid = {"plant.mt": [0.3, 0.6], "controller.kind": ["classical", "adaptive"]}
+    local = flexarm.sweep(base, grid=grid)
+    remote = flexarm.sweep(base, grid=grid, client=dask_client, chunk_size=3)
+    assert remote == local and len(local) == 4 and "m_hat_tracking_time" in local.columns
+    assert np.all(np.isfinite(local["peak_tip_deflection"])) and len(set(local["peak_tip_deflection"])) == 4
+
+
 def test_dask_progress_and_errors(dask_client):
     seen = []
     flexarm.sweep(BASE, grid={"plant.mt": [1.5, 2.0, 2.5]}, client=dask_client, chunk_size=1,

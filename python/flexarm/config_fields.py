@@ -255,6 +255,27 @@ class Choice(Constraint):
 
 
 @dataclass(frozen=True)
+class LawChoice(Choice):
+    """``controller.kind``: one of a plant's built-in laws.  A law of another plant is refused as such, with
+    this plant's laws and the signals a law of one's own may read (the core's registry)."""
+
+    plant: str = ""
+
+    def validate(self, path: str, name: str, value: Any, doc: str) -> str:
+        if isinstance(value, str) and value not in self.options:
+            from . import _core  # the compiled registry, at the bottom of the layers
+
+            others = [k for k, entry in _core.PLANTS.items()
+                      if k != self.plant and value in (law[0] for law in entry["controllers"])]
+            if others:
+                signals = ", ".join(m[0] for m in _core.PLANTS[self.plant]["measurements"])
+                raise ConfigError(f"{path} = {value!r} is not valid for plant.kind = {self.plant!r}: it is a law of "
+                                  f"plant.kind = {others[0]!r}; expected {self.describe(name)} (a law of your own may "
+                                  f"read this plant's signals {signals})", path)
+        return super().validate(path, name, value, doc)
+
+
+@dataclass(frozen=True)
 class RealVector(Constraint):
     """A non-empty sequence of real numbers, each satisfying ``element``; stored as a tuple."""
 

@@ -223,16 +223,20 @@ class ControlConfig(_Section):
                            "control; otherwise a positive integer multiple of time.dt", _NONNEGATIVE)
     velocity: str = _param("exact", "–", "–", "rates the controller reads: 'exact', or 'backward' "
                            "differences of the sampled angles and tip deflections", Choice(VELOCITIES))
-    noise_angle: float = _param(0.0, "rad", "σ_θ", "std of the noise on θ1, θ2", _NONNEGATIVE)
-    noise_rate: float = _param(0.0, "rad/s", "σ_θ̇", "std of the noise on θ̇1, θ̇2", _NONNEGATIVE)
-    noise_deflection: float = _param(0.0, "m", "σ_u", "std of the noise on u1(L1), u2(L2)", _NONNEGATIVE)
-    noise_velocity: float = _param(0.0, "m/s", "σ_ż", "std of the noise on ż1E, ż2E", _NONNEGATIVE)
-    noise_curvature: float = _param(0.0, "1/m", "σ_u''", "std of the noise on u''(0), u''(L)",
-                                    _NONNEGATIVE)
-    noise_shear: float = _param(0.0, "1/m²", "σ_u'''", "std of the noise on u'''(L), u2'''(0)",
-                                _NONNEGATIVE)
+    noise_angle: float = _param(0.0, "rad", "σ_θ", "std of the noise on the joint angles θ1, θ2 (single "
+                                "link: θ)", _NONNEGATIVE)
+    noise_rate: float = _param(0.0, "rad/s", "σ_θ̇", "std of the noise on the joint rates θ̇1, θ̇2 (single "
+                               "link: θ̇)", _NONNEGATIVE)
+    noise_deflection: float = _param(0.0, "m", "σ_u", "std of the noise on the tip deflections u1(L1), "
+                                     "u2(L2) (single link: w(L))", _NONNEGATIVE)
+    noise_velocity: float = _param(0.0, "m/s", "σ_ż", "std of the noise on the tip velocities ż1E, ż2E "
+                                   "(single link: ẏ(L))", _NONNEGATIVE)
+    noise_curvature: float = _param(0.0, "1/m", "σ_u''", "std of the noise on the curvatures u''(0), "
+                                    "u''(L) (single link: w''(0), w''(L))", _NONNEGATIVE)
+    noise_shear: float = _param(0.0, "1/m²", "σ_u'''", "std of the noise on the shears u'''(L), u2'''(0) "
+                                "(single link: w'''(L))", _NONNEGATIVE)
     seed: int = _param(0, "–", "–", "seed of the measurement noise", Integer(lo=0, hi=2 ** 63 - 1))
-    tau_max: float = _param(math.inf, "N m", "τ_max", "joint torque limit |τ_i| <= tau_max (inf: none)",
+    tau_max: float = _param(math.inf, "N m", "τ_max", "joint (hub) torque limit |τ_i| <= tau_max (inf: none)",
                             Real(lo=0.0, allow_inf=True))
     f_max: float = _param(math.inf, "N", "f_max", "tip force limit |f_i| <= f_max (inf: none)",
                           Real(lo=0.0, allow_inf=True))

@@ -20,7 +20,7 @@ import numpy as np
 from ..accuracy import arrived, oscillatory
 from ..config import Config
 from ..plants import get_plant
-from ..plants.beam import clamped_free_frequencies, frequency_determinant  # noqa: F401 (re-exported)
+from ..plants.beam import LockedLink, clamped_free_frequencies, frequency_determinant  # noqa: F401 (re-exported)
 from ..progress import interruptible
 from .convergence import _default_simulator
 
@@ -28,21 +28,17 @@ from .convergence import _default_simulator
 # =====================================================================================================
 # 1. Natural frequencies of one link (docs/model.md §5)
 # =====================================================================================================
-def _link_parameters(config: Config, link: int) -> Tuple[int, float, float, float, float, float]:
-    """(N, h, EI, rho, tip mass, tip rotary inertia or 0) of link 1 or 2 of a configuration.
-
-    These are isolated links.  Link 1 carries m2: at θ2 = 0 the effective mass (17) at its tip is
-    a = m2 (in the whole arm its tip also carries link 2's root half cell, rho2 h2/2 at θ2 = 0, which
-    vanishes with h2: docs/model.md §5).  Link 2 carries mt.
-    The rotary inertia (Jt1 or Jt2) counts only with ``tip_moment = "rotary"`` (docs/model.md §3).
-    """
-    if link not in (1, 2):
-        raise ValueError(f"link = {link!r}: expected 1 or 2")
-    p = config.plant
-    rotary = p.tip_moment == "rotary"
-    if link == 1:
-        return config.N1, config.h1, p.EI1, p.rho1, p.m2, (p.Jt1 if rotary else 0.0)
-    return config.N2, config.h2, p.EI2, p.rho2, p.mt, (p.Jt2 if rotary else 0.0)
+def _locked_link(config: Config, link: int) -> LockedLink:
+    """Link ``link`` (1, 2, ... in the plant's order) of a configuration as an isolated beam with its joint
+    locked: the plant's own description (``Plant.locked_links``; the two-link arm: link 1 with tip mass m2,
+    link 2 with mt, the rotary inertias with ``tip_moment = "rotary"``; the single link: the payload mt and,
+    for Jt > 0, its rotary inertia)."""
+    links = get_plant(config.kind).locked_links(config)
+    if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 1 <= link <= len(links):
+        choices = " or ".join(str(k + 1) for k in range(len(links)))
+        raise ValueError(f"link = {link!r}: expected {choices} (plant.kind = {config.kind!r} has "
+                         f"{len(links)} link{'s' if len(links) > 1 else ''})")
+    return links[int(link) - 1]
 
 
 def _curvature_operator(N: int, h: float, rotary: bool) -> np.ndarray:
@@ -83,7 +79,8 @@ def _curvature_operator(N: int, h: float, rotary: bool) -> np.ndarray:
 def beam_matrices(config: Config, link: int) -> Tuple[np.ndarray, np.ndarray]:
     """Stiffness K (symmetric, n x n) and diagonal mass (n,) of one link with its joints locked.
 
-    Degrees of freedom q = [u_1 .. u_N] and, for ``tip_moment = "rotary"``, the tip slope ψ.
+    Degrees of freedom q = [u_1 .. u_N] and, for a rotary tip (the two-link arm's ``tip_moment = "rotary"``,
+    the single link's Jt > 0), the tip slope ψ.
 
     Assembled directly (not by finite differences of the simulator): K = EI Dᵀ diag(w) D, where D is
     the curvature operator of docs/model.md §5 (clamp and tip ghosts, :func:`_curvature_operator`) and w the
@@ -93,8 +90,7 @@ def beam_matrices(config: Config, link: int) -> Tuple[np.ndarray, np.ndarray]:
     ∂U/∂ψ = M_N for the rotary tip, Jt ψ̈ = -M_N.  The masses are the plant's: rho h inside,
     rho h/2 + tip mass at the tip (a = m2 at θ2 = 0 for link 1, mt for link 2), Jt for ψ.
     """
-    N, h, EI, rho, tip_mass, tip_inertia = _link_parameters(config, link)
-    rotary = config.plant.tip_moment == "rotary"
+    N, h, EI, rho, tip_mass, tip_inertia, rotary = _locked_link(config, link)
     D = _curvature_operator(N, h, rotary)
     w = np.full(N + 1, h)
     w[0] = w[N] = 0.5 * h
@@ -112,7 +108,7 @@ def natural_frequencies(config: Config, link: int, count: int = 3) -> np.ndarray
 
     Solves K φ = ω² M φ (generalised symmetric eigenproblem, ``scipy.linalg.eigh``) for the matrices of
     :func:`beam_matrices` on the configuration's grid: link 1 with tip mass m2 (a at θ2 = 0), link 2
-    with tip mass mt, plus Jt1 / Jt2 with ``tip_moment = "rotary"``.  Converges to
+    with tip mass mt, plus Jt1 / Jt2 with ``tip_moment = "rotary"`` (the single link: mt and Jt).  Converges to
     :func:`clamped_free_frequencies` at second order in h.
     """
     from scipy.linalg import eigh

@@ -83,7 +83,8 @@ def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: flo
     * ``peak_tau1/2``, ``peak_f1/2`` -- max |τ_i| (N m), |f_i| (N) over the run, and the same after the
       first ``skip`` seconds (keys ``peak_tau1_after_0.01s`` ...), past the t = 0 step;
     * ``a_hat_tracking_time`` -- time after which |a - â| stays below ``band`` * a (s, NaN if never),
-      ``a_hat_first_within_time`` -- first time it is below, ``final_a``, ``final_a_hat`` (kg);
+      ``a_hat_first_within_time`` -- first time it is below, ``final_a``, ``final_a_hat`` (kg; NaN, and
+      the tracking times too, for a law that estimates nothing: â zero throughout, as pd, none, linear);
     * ``V_initial``, ``V_final``, ``V_max_increase`` -- Lyapunov function (J);
     * the run diagnostics of :data:`DIAGNOSTIC_KEYS` present in ``res.diagnostics``
       (``stability_limit`` is the explicit scheme's limit, s).
@@ -124,14 +125,15 @@ def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: flo
             out[f"peak_{name}{lab}"] = float(np.max(np.abs(arr[:, i])))
             out[f"peak_{name}{lab}_after_{skip:g}s"] = (float(np.max(np.abs(arr[late, i])))
                                                         if late.any() else float("nan"))
+    estimates = "a_hat" in kept and bool(np.any(res.a_hat != 0.0))
     if {"a", "a_hat"} <= kept:
         ok = np.abs(res.a - res.a_hat) <= band * np.abs(res.a)
-        out["a_hat_tracking_time"] = stays_within_after(t, ok)
-        out["a_hat_first_within_time"] = first_within(t, ok)
+        out["a_hat_tracking_time"] = stays_within_after(t, ok) if estimates else float("nan")
+        out["a_hat_first_within_time"] = first_within(t, ok) if estimates else float("nan")
     if "a" in kept:
         out["final_a"] = float(res.a[-1])
     if "a_hat" in kept:
-        out["final_a_hat"] = float(res.a_hat[-1])
+        out["final_a_hat"] = float(res.a_hat[-1]) if estimates else float("nan")
     _lyapunov(res, kept, out)
     for key in DIAGNOSTIC_KEYS:
         if key in res.diagnostics:
@@ -150,7 +152,8 @@ def _lyapunov(res: Any, kept: Any, out: Dict[str, Any]) -> None:
 def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> Dict[str, Any]:
     """:func:`summarize` of the single link: the same metrics for its one hub angle, tip, torque and force
     (keys without the link's number: ``settling_time_theta``, ``peak_tip_deflection``, ``peak_tau``, ...),
-    ``m_hat_tracking_time`` (|m̂ - m| below ``band`` m from then on), ``final_payload``, ``final_m_hat``,
+    ``m_hat_tracking_time`` (|m̂ - m| below ``band`` m from then on), ``final_payload``, ``final_m_hat`` (NaN,
+    and the tracking time too, for a law that estimates nothing: m̂ zero throughout),
     the Lyapunov function ``V_*`` and the energy ``E_final``."""
     t, cfg = res.t, res.config
     out: Dict[str, Any] = {}
@@ -171,13 +174,14 @@ def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> D
             arr = getattr(res, name)
             out[f"peak_{name}"] = float(np.max(np.abs(arr)))
             out[f"peak_{name}_after_{skip:g}s"] = float(np.max(np.abs(arr[late]))) if late.any() else float("nan")
+    estimates = "m_hat" in kept and bool(np.any(res.m_hat != 0.0))
     if {"m_hat", "payload"} <= kept:
         ok = np.abs(res.m_hat - res.payload) <= band * np.abs(res.payload)
-        out["m_hat_tracking_time"] = stays_within_after(t, ok) if cfg.controller.kind == "adaptive" else float("nan")
+        out["m_hat_tracking_time"] = stays_within_after(t, ok) if estimates else float("nan")
     if "payload" in kept:
         out["final_payload"] = float(res.payload[-1])
     if "m_hat" in kept:
-        out["final_m_hat"] = float(res.m_hat[-1])
+        out["final_m_hat"] = float(res.m_hat[-1]) if estimates else float("nan")
     _lyapunov(res, kept, out)
     if "E" in kept:
         out["E_final"] = float(res.E[-1])
@@ -265,11 +269,20 @@ def _present(s: Dict[str, Any], makers: List[Callable[[], str]]) -> List[str]:
 def _estimate_line(s: Dict[str, Any]) -> str:
     """â against a: what of it the records give (a run may keep a without â, or â without a)."""
     final = [f"{name} = {_f(s[key], 'kg')}" for name, key in (("a", "final_a"), ("â", "final_a_hat")) if key in s]
+    if _no_estimate(s, "final_a_hat"):
+        return "â                      none: the law estimates nothing" + (
+            f"    final a = {_f(s['final_a'], 'kg')}" if "final_a" in s else "")
     if "a_hat_tracking_time" in s:
         return f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final " + ", ".join(final)
     if not final:
         raise KeyError("final_a")
     return "final                  " + ", ".join(final)
+
+
+def _no_estimate(s: Dict[str, Any], key: str) -> bool:
+    """Whether the summary's law estimates nothing (its final estimate NaN: zero throughout the run)."""
+    x = s.get(key)
+    return isinstance(x, float) and math.isnan(x)
 
 
 def _lyapunov_line(s: Dict[str, Any]) -> str:
@@ -296,8 +309,10 @@ def _format_single_link(s: Dict[str, Any]) -> str:
         f"{_f(s['residual_tip_deflection'], 'm', 3)})",
         lambda: f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_tau_after_0.01s'], 'N m')}, {_f(s['peak_f_after_0.01s'], 'N')})",
-        lambda: f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
-        f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})",
+        lambda: (f"payload                m = {_f(s['final_payload'], 'kg')}, no estimate (the law estimates nothing)"
+                 if _no_estimate(s, "final_m_hat") else
+                 f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
+                 f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})"),
         lambda: _lyapunov_line(s),
     ])
     if s.get("stability_limit") is not None:

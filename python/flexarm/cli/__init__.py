@@ -68,8 +68,9 @@ def _count(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="flexarm", description="Two-link flexible manipulator under adaptive boundary "
-                "control (He, Zhang & Jiang 2020), simulated by finite differences.",
+    p = _Parser(prog="flexarm", description="Flexible manipulators as PDEs under boundary control, simulated by finite "
+                "differences: the two-link arm of He, Zhang & Jiang (2020) under its adaptive boundary law "
+                "(plant.kind = two_link, the default) and the single flexible link (single_link).",
                 epilog="Run `flexarm COMMAND --help` for the options of a command.")
     from .._version import __version__
 
@@ -96,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("config", metavar="CONFIG.toml", help="configuration file (start from `flexarm config`)")
     r.add_argument("--out", default="flexarm-output", metavar="DIR",
                    help="output directory (default: %(default)s)")
-    r.add_argument("--plots", action="store_true", help="also write the figures (Figs. 3-8, dashboard)")
+    r.add_argument("--plots", action="store_true", help="also write the figures (the paper's Figs. 3-8 and the dashboard; the single link's own)")
     r.add_argument("--controller", default=None, metavar="FILE.py:Class",
                    help="a law of your own (a flexarm.controllers.Controller subclass, built as Class(cfg): it reads "
                    "its parameters from [controller.params]) instead of controller.kind")
@@ -141,8 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.set_defaults(func=_cmd_plot)
 
     a = sub.add_parser("animate", help="animate the deformed arm of a results file (GIF or MP4)",
-                       description="Draw the deformed arm in the plane (joint 1 at the origin, both "
-                       "links with their deflections, the payload) for every frame of a results "
+                       description="Draw the deformed arm in the plane (the first joint or the hub at the origin, "
+                       "every link with its deflection, the payload) for every frame of a results "
                        "file and write a GIF (always available) or an MP4 (needs ffmpeg).")
     a.add_argument("results", metavar="RESULTS.npz", help="results file written by `flexarm run` or "
                    "`flexarm reproduce` (runs/*.npz)")

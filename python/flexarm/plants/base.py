@@ -41,6 +41,9 @@ class Plant:
     #: the names of the state's blocks a configuration has (``Simulator.layout``; the core's
     #: Plant::blocks()), which time.rtol_blocks and time.atol_blocks may name
     state_blocks: Callable[[Any], Tuple[str, ...]]
+    #: its links as isolated beams with locked joints (:class:`flexarm.plants.beam.LockedLink`), of a
+    #: configuration: what :func:`flexarm.analysis.natural_frequencies` analyses
+    locked_links: Callable[[Any], Tuple[Any, ...]]
 
     @property
     def twin(self) -> ModuleType:

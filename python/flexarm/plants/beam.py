@@ -5,10 +5,24 @@ tip deflection.  NumPy/SciPy only; :mod:`flexarm.analysis` and the plants' analy
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["frequency_determinant", "clamped_free_frequencies", "static_tip_deflection"]
+__all__ = ["LockedLink", "frequency_determinant", "clamped_free_frequencies", "static_tip_deflection"]
+
+
+class LockedLink(NamedTuple):
+    """One link of a plant as an isolated beam, its joint locked: its grid (N cells of h), EI, rho, the mass
+    at its tip, and the rotary inertia there with whether the tip slope is a state (``rotary``)."""
+
+    N: int
+    h: float
+    EI: float
+    rho: float
+    tip_mass: float
+    tip_inertia: float
+    rotary: bool
 
 
 def frequency_determinant(lam: float, mu: float = 0.0, j: float = 0.0) -> float:

@@ -18,6 +18,7 @@ import types
 from typing import Any
 
 from ..base import Plant
+from ..beam import LockedLink
 from .config import (CONTROLLER_KINDS, DEFAULT_LAW, SingleLinkControllerConfig, SingleLinkDisturbanceConfig,
                      SingleLinkPlantConfig, SingleLinkTargetConfig, lengths, record_row_bytes, state_sizes)
 
@@ -45,6 +46,9 @@ PLANT = Plant(
     targets=lambda cfg: (cfg.target.theta_d,),
     state_blocks=lambda cfg: ("theta", "w") + (("psi", "dpsi") if cfg.plant.Jt > 0 else ())
     + ("q", "rates", "dtheta", "v", "W"),
+    # the link with the hub locked: the payload's mass at its tip, its rotary inertia with the slope psi
+    locked_links=lambda cfg: (LockedLink(cfg.N, cfg.h, cfg.plant.EI, cfg.plant.rho, cfg.plant.mt, cfg.plant.Jt,
+                                         cfg.plant.Jt > 0),),
 )
 
 __all__ = ["PLANT", "SingleLinkPlantConfig", "SingleLinkTargetConfig", "SingleLinkControllerConfig",

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Params, ParamTable,
+from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, LawChoice, Params, ParamTable,
                               Real, Schedule, _Section, _param)
 from ...config_sections import PROFILES, disturbance_section
 
@@ -83,7 +83,7 @@ class SingleLinkControllerConfig(_Section):
     _section = "controller"
 
     kind: str = _param(DEFAULT_LAW, "–", "–", "control law: 'classical', 'pd', 'adaptive', 'none' or "
-                       "'linear' (the [linear] section; docs/plants.md, docs/linear.md)", Choice(CONTROLLER_KINDS))
+                       "'linear' (the [linear] section; docs/plants.md, docs/linear.md)", LawChoice(CONTROLLER_KINDS, 'single_link'))
     kp: float = _param(20.0, "N m/rad", "k_p", "hub position gain", _POSITIVE)
     kd: float = _param(5.0, "N m s/rad", "k_d", "hub rate gain", _POSITIVE)
     ks: float = _param(2.0, "N s/m", "k_s", "tip velocity gain of 'classical': F = -ks ẏ(L)", _NONNEGATIVE)

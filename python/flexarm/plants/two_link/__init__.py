@@ -16,6 +16,7 @@ import types
 from typing import Any, Tuple
 
 from ..base import Plant
+from ..beam import LockedLink
 from .config import CONTROLLER_KINDS, ControllerConfig, PlantConfig
 from .plant import build_model
 
@@ -27,6 +28,16 @@ def _lengths(cfg: Any) -> Tuple[float, ...]:
 def _state_sizes(cfg: Any) -> Tuple[int, int, int]:
     n1, n2 = cfg.grid.cells(cfg.plant.L1), cfg.grid.cells(cfg.plant.L2)
     return 2 + n1 + n2 + (2 if cfg.plant.tip_moment == "rotary" else 0), 2, build_model(cfg).K
+
+
+def _locked_links(cfg: Any) -> Tuple[LockedLink, ...]:
+    """Link 1 carries m2 (the effective mass a of (17) at θ2 = 0; in the whole arm its tip also carries link
+    2's root half cell, rho2 h2/2 at θ2 = 0, which vanishes with h2: docs/model.md §5), link 2 carries mt;
+    the rotary inertias Jt1, Jt2 count with ``tip_moment = "rotary"`` (docs/model.md §3)."""
+    p = cfg.plant
+    rotary = p.tip_moment == "rotary"
+    return (LockedLink(cfg.N1, cfg.h1, p.EI1, p.rho1, p.m2, p.Jt1 if rotary else 0.0, rotary),
+            LockedLink(cfg.N2, cfg.h2, p.EI2, p.rho2, p.mt, p.Jt2 if rotary else 0.0, rotary))
 
 
 def _row_bytes(cfg: Any, nc: int) -> float:
@@ -49,6 +60,7 @@ PLANT = Plant(
     targets=lambda cfg: (cfg.target.theta1d, cfg.target.theta2d),
     state_blocks=lambda cfg: ("theta", "u1", "u2") + (("psi", "dpsi") if cfg.plant.tip_moment == "rotary" else ())
     + ("q", "rates", "dtheta", "v1", "v2", "I", "W"),
+    locked_links=_locked_links,
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

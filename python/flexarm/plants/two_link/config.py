@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, Params, ParamTable,
+from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, LawChoice, Params, ParamTable,
                               Real, RealMatrix, RealVector, Schedule, _Section, _param)
 from .laws import CONTROLLERS as _TWIN_LAWS
 
@@ -130,7 +130,7 @@ class ControllerConfig(_Section):
                        "control law: 'rbf' (31)-(34) with (37), (41); 'boundary' fixed estimate; "
                        "'adaptive' adapted masses, no oracle; 'identifier' least-squares "
                        "masses, no oracle; 'pd' joint PD; 'none'; 'linear' the [linear] "
-                       "section's matrices (docs/controllers.md, docs/linear.md)", Choice(CONTROLLER_KINDS))
+                       "section's matrices (docs/controllers.md, docs/linear.md)", LawChoice(CONTROLLER_KINDS, 'two_link'))
     k1: float = _param(600.0, "N m/rad", "k₁", "joint-1 position gain, (31)", _POSITIVE)
     k2: float = _param(350.0, "N m s/rad", "k₂", "joint-1 rate gain, (31)", _POSITIVE)
     k3: float = _param(600.0, "N m/rad", "k₃", "joint-2 position gain, (32)", _POSITIVE)

@@ -77,3 +77,83 @@ def test_the_benchmark_refuses_a_bad_duration(bench):
     proc = subprocess.run([bench, "--reference-kernel", "--duration", "-1"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2 and "--duration -1 is not valid" in proc.stderr
+
+
+# The vector environment's batch call, binding included: a malloc counter preloaded into a child Python.
+_COUNTER = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stddef.h>
+static void* (*real_malloc)(size_t);
+static void* (*real_calloc)(size_t, size_t);
+static void* (*real_realloc)(void*, size_t);
+static volatile long counting, count;
+static char early[65536];
+static size_t used;
+void counter_start(void) { count = 0; counting = 1; }
+long counter_stop(void) { counting = 0; return count; }
+void* malloc(size_t n) {
+  if (!real_malloc) real_malloc = (void* (*)(size_t))dlsym(RTLD_NEXT, "malloc");
+  if (counting) __atomic_add_fetch(&count, 1, __ATOMIC_RELAXED);
+  return real_malloc(n);
+}
+void* calloc(size_t a, size_t b) {
+  if (!real_calloc) {  /* dlsym itself may call calloc */
+    static int inside;
+    if (inside) { void* p = early + used; used += (a * b + 15) & ~(size_t)15; return p; }
+    inside = 1; real_calloc = (void* (*)(size_t, size_t))dlsym(RTLD_NEXT, "calloc"); inside = 0;
+  }
+  if (counting) __atomic_add_fetch(&count, 1, __ATOMIC_RELAXED);
+  return real_calloc(a, b);
+}
+void* realloc(void* p, size_t n) {
+  if (!real_realloc) real_realloc = (void* (*)(void*, size_t))dlsym(RTLD_NEXT, "realloc");
+  if (counting) __atomic_add_fetch(&count, 1, __ATOMIC_RELAXED);
+  return real_realloc(p, n);
+}
+"""
+
+_CHILD = r"""
+import ctypes, json, sys
+import numpy as np
+import flexarm.envs as fe
+lib = ctypes.CDLL(None)
+lib.counter_stop.restype = ctypes.c_long
+def per_call(fn, k=300):
+    fn()
+    lib.counter_start()
+    for _ in range(k):
+        fn()
+    return lib.counter_stop() / k
+out = {"empty": per_call(lambda: np.empty(4096))}
+for plant in ("two_link", "single_link"):
+    for n, threads in ((1, 1), (8, 2), (64, 2)):
+        cls = fe.FlexArmVectorEnv if plant == "two_link" else fe.SingleLinkVectorEnv
+        env = cls(n, num_threads=threads, copy=False, episode_length=1000.0)
+        env.reset(seed=0)
+        batch, actions, skip = env._batch, np.zeros(env.action_space.shape), np.zeros(n, bool)
+        out[f"{plant} {n} {threads}"] = [per_call(lambda: batch.step(actions, None)),
+                                         per_call(lambda: batch.step(actions, skip))]
+        env.close()
+print(json.dumps(out))
+"""
+
+
+def test_the_batch_step_allocates_nothing(tmp_path):
+    """EnvBatch.step, the vector environments' one call per control period, binding included: no heap
+    allocation per call for 1, 8 and 64 members on 1 and 2 threads, with and without a skip mask (the
+    members' steps, the pool's hand-out, the arrays borrowed from the caller)."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not sys.platform.startswith("linux"):
+        pytest.skip("needs a C compiler and LD_PRELOAD (Linux)")
+    src, lib = tmp_path / "counter.c", tmp_path / "counter.so"
+    src.write_text(_COUNTER)
+    subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(lib), "-ldl"], check=True,
+                   capture_output=True, text=True)
+    env = dict(os.environ, LD_PRELOAD=str(lib), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    counts = json.loads(proc.stdout.splitlines()[-1])
+    assert counts.pop("empty") >= 1.0  # the counter sees an allocation
+    for key, (bare, masked) in counts.items():
+        assert bare == 0.0 and masked == 0.0, (key, bare, masked)

@@ -290,7 +290,7 @@ def test_a_device_or_a_huge_file_is_not_read_as_a_configuration(tmp_path):
 def test_check_prints_the_record_memory(tmp_path):
     path = tmp_path / "paper.toml"
     path.write_text("")
-    assert ("records: 3001 rows of 424 bytes = 1.27242 MB; workspace about 0.049764 MB (time.memory_limit = 4 GB)"
+    assert ("records: 3001 rows of 456 bytes = 1.36846 MB; workspace about 0.049764 MB (time.memory_limit = 4 GB)"
             in flexarm("check", path).stdout)
 
 

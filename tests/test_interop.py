@@ -52,7 +52,8 @@ def test_the_dataframe_holds_the_scalar_and_per_joint_series(run):
     assert df.index.name == "t" and np.array_equal(df.index.values, run.t)
     assert list(df.columns) == ["theta1", "theta2", "dtheta1", "dtheta2", "tip1", "tip2", "tip_velocity1",
                                 "tip_velocity2", "tau1", "tau2", "f1", "f2", "a", "a_hat", "b1", "b2", "V",
-                                "dissipation", "disturbance_power", "root_moment1", "root_moment2"]
+                                "dissipation", "disturbance_power", "root_moment1", "root_moment2",
+                                "tip_moment1", "tip_moment2", "tip_rotation_rate1", "tip_rotation_rate2"]
     np.testing.assert_array_equal(df["tau2"].values, run.tau[:, 1])
     np.testing.assert_array_equal(df["V"].values, run.V)
     assert df.attrs["units"]["tau1"] == "N m" and df.attrs["units"]["b1"] == "s/m²" and df.attrs["units"]["V"] == "J"

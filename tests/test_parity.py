@@ -149,3 +149,20 @@ def test_whole_nominal_run_agrees(integrator, tip):
     np.testing.assert_allclose(cpp.a_hat, ref.a_hat, rtol=0, atol=1e-7)
     # and the physics both agree on: convergence to the targets
     np.testing.assert_allclose(cpp.theta[-1], [0.5, 1.0], atol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["rbf-free", "rbf-rotary", "damped-identifier-rotary"])
+def test_the_moment_and_rotation_records_agree(name):
+    """The records the energy balance reads beside the state (root and tip moments, Kelvin-Voigt parts
+    included; the tips' rotation rates, from dpsi or the free tip's ghost) are the twin's on a short run."""
+    cfg = CASES[name].replace(**{"time.duration": 0.05, "time.record_every": 5e-4})
+    cpp, ref = flexarm.Simulator(cfg).run(), reference.Simulator(cfg).run()
+    for field in ("root_moment", "tip_moment", "tip_rotation_rate"):
+        a, b = getattr(cpp, field), getattr(ref, field)
+        assert np.all(np.isfinite(a)), field
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * (1 + np.abs(b).max()), err_msg=field)
+    assert np.abs(cpp.tip_rotation_rate).max() > 0.01 and np.abs(cpp.root_moment).max() > 0.01
+    if "free" in name:   # κ_N = 0 at a free tip, to round-off
+        assert np.abs(cpp.tip_moment).max() < 1e-12 * np.abs(cpp.root_moment).max()
+    else:
+        assert np.abs(cpp.tip_moment).max() > 0.01 * np.abs(cpp.root_moment).max()

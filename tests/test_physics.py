@@ -585,10 +585,11 @@ def test_joint_poles_converge_to_the_rigid_closed_loop(law):
 
 
 # --------------------------------------------------------------------------------- energy balance
-def _energy_run(kind, dt, integrator="trapezoidal", duration=1.0):
+def _energy_run(kind, dt, integrator="trapezoidal", duration=1.0, tip_moment="free", results=False):
     """A run from a deflected, moving state (not an equilibrium), every step recorded."""
     cfg = paper_config().replace(**{"controller.kind": kind, "time.dt": dt, "time.record_every": dt,
-                                    "time.duration": duration, "time.integrator": integrator})
+                                    "time.duration": duration, "time.integrator": integrator,
+                                    "plant.tip_moment": tip_moment})
     sim = flexarm.Simulator(cfg, check_stability=False)
     y, lay = sim.state.copy(), sim.layout
     n1, n2 = lay["u1"].stop - lay["u1"].start, lay["u2"].stop - lay["u2"].start
@@ -596,24 +597,39 @@ def _energy_run(kind, dt, integrator="trapezoidal", duration=1.0):
     y[lay["u2"]] = -0.03 * np.linspace(0, 1, n2 + 1)[1:] ** 2
     y[lay["theta"]], y[lay["dtheta"]] = [0.2, 0.7], [0.5, -0.8]
     sim.set_state(y)
-    return analysis.energy(sim.run())
+    res = sim.run()
+    return (analysis.energy(res), res) if results else analysis.energy(res)
 
 
-@pytest.mark.parametrize("kind,integrator,dts,order", [
-    ("none", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2),
-    ("rbf", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2),
-    ("none", "explicit", (1e-4, 5e-5), 1),
+@pytest.mark.parametrize("kind,integrator,dts,order,tip_moment", [
+    ("none", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2, "free"),
+    ("rbf", "trapezoidal", (1e-3, 5e-4, 2.5e-4), 2, "free"),
+    ("none", "explicit", (1e-4, 5e-5), 1, "free"),
+    ("none", "trapezoidal", (2.5e-4, 1.25e-4, 6.25e-5), 2, "rotary"),
+    ("rbf", "trapezoidal", (2.5e-4, 1.25e-4, 6.25e-5), 2, "rotary"),
 ])
-def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, order):
+def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, order, tip_moment):
     """E - E0 - ∫ (power + leak) dt falls at the scheme's order: the closed forms of the input power
-    and of the model's three non-conservative terms (docs/model.md §7) are the whole of dE/dt. Without
-    inputs the energy is not conserved: it moves by a large fraction of E0, all of it the leak."""
-    balances = []
+    and of the model's non-conservative terms (docs/model.md §7) are the whole of dE/dt. Without
+    inputs the energy is not conserved: it moves by a large fraction of E0, all of it the leak.
+    With rotary tips E holds the tip bodies' rotation and the leak the work of (10)'s tip moments on
+    joint 2; without those two terms the balance misses by a fixed amount that no step removes (measured:
+    law none 0.90 J at every dt, against 8.1e-5, 2.1e-5, 5.3e-6 J with them at dt = 2.5e-4, 1.25e-4,
+    6.25e-5 s; rbf 0.78-0.79 J against 1.9e-2, 4.8e-3, 1.2e-3 J)."""
+    balances, missing = [], []
     for dt in dts:
-        eb = _energy_run(kind, dt, integrator)
+        eb, res = _energy_run(kind, dt, integrator, tip_moment=tip_moment, results=True)
         balances.append(float(np.max(np.abs(eb.balance))))
+        if tip_moment == "rotary":
+            p, w = res.config.plant, res.tip_rotation_rate
+            rotation = 0.5 * p.Jt1 * w[:, 0] ** 2 + 0.5 * p.Jt2 * w[:, 1] ** 2
+            work = np.concatenate(([0.0], np.cumsum(0.5 * (eb.tip_rotation[1:] + eb.tip_rotation[:-1])
+                                                    * np.diff(eb.t))))
+            missing.append(float(np.max(np.abs(eb.balance - (rotation - rotation[0]) + work))))
     orders = np.log2(np.array(balances[:-1]) / np.array(balances[1:]))
     assert np.all(orders > order - 0.15), (balances, orders)
+    if tip_moment == "rotary":                                    # the rotary terms are what closes it
+        assert min(missing) > 100 * balances[-1] and missing[-1] > 0.5 * missing[0], (balances, missing)
     if kind == "none":
         assert np.all(eb.power == 0.0)
         assert np.ptp(eb.E) > 0.3 * eb.E[0]                       # not conserved ...
@@ -625,8 +641,10 @@ def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, o
 def test_energy_refuses_what_it_does_not_cover():
     with pytest.raises(TypeError, match=r"energy\(\) takes a flexarm.Results, got str"):
         analysis.energy("results.npz")
-    res = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "time.duration": 0.01})).run()
-    with pytest.raises(ValueError, match=r"plant.tip_moment = 'rotary' is not supported by energy\(\)"):
+    kept = [f for f in flexarm._core.RECORD_FIELDS if f[0] not in ("t", "tip_moment")]
+    res = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "time.duration": 0.01,
+                                                      "time.record": [f[0] for f in kept]})).run()
+    with pytest.raises(ValueError, match=r"plant.tip_moment = 'rotary' needs the recorded tip_moment in energy\(\)"):
         analysis.energy(res)
     res = flexarm.Simulator(paper_config().replace(**{"target.profile": "quintic", "time.duration": 0.01})).run()
     with pytest.raises(ValueError, match=r"target.profile = 'quintic' is not supported"):

@@ -270,6 +270,26 @@ def test_a_file_from_before_root_moment_loads_and_a_newer_one_without_it_is_refu
         flexarm.Results.load(tmp_path / "newer.nc")
 
 
+def test_a_file_from_before_the_tip_records_loads_in_every_format(res, tmp_path):
+    """tip_moment and tip_rotation_rate came without a new configuration key: a file of any configuration
+    may lack them (read as NaN), in netCDF and in npz; energy() of a rotary run then asks for them."""
+    pytest.importorskip("netCDF4")
+    tips = ["tip_moment", "tip_rotation_rate"]
+    res.to_xarray().drop_vars(tips).to_netcdf(tmp_path / "old.nc")
+    loaded = flexarm.Results.load(tmp_path / "old.nc")
+    for name in tips:
+        assert np.isnan(getattr(loaded, name)).all() and getattr(loaded, name).shape == res.theta.shape
+    np.testing.assert_array_equal(loaded.root_moment, res.root_moment)
+    res.save(tmp_path / "new.npz")
+    with np.load(tmp_path / "new.npz") as z:
+        np.savez(tmp_path / "old.npz", **{k: z[k] for k in z.files if k not in tips})
+    assert np.isnan(flexarm.Results.load(tmp_path / "old.npz").tip_moment).all()
+    rotary = flexarm.Simulator(paper_config().replace(**{"plant.tip_moment": "rotary", "time.duration": 0.01})).run()
+    rotary.to_xarray().drop_vars(tips).to_netcdf(tmp_path / "rotary.nc")
+    with pytest.raises(ValueError, match=r"needs the recorded tip_moment and tip_rotation_rate in energy\(\)"):
+        flexarm.analysis.energy(flexarm.Results.load(tmp_path / "rotary.nc"))
+
+
 def test_a_file_that_is_not_netcdf_is_named(tmp_path):
     (tmp_path / "x.nc").write_bytes(b"not a netCDF file at all" * 10)
     with pytest.raises(ValueError, match=r"x.nc is not a readable netCDF file"):

@@ -668,7 +668,7 @@ def test_a_600_s_run_completes_with_bounded_memory():
     """600 s, trapezoidal, dt = 5e-4 (1.2 million steps), recorded every 1 s: 601 rows.
 
     Measured: 16-25 s wall (hence ``slow``), peak resident growth during the run 0.2-0.3 MB, of which
-    the records are 0.22 MB.  Recording every step would need 1.2e6 rows x 424 bytes = 509 MB, and
+    the records are 0.22 MB.  Recording every step would need 1.2e6 rows x 456 bytes = 547 MB, and
     any per-step growth (a history, a leak of a few bytes per step) would exceed the bound.
     """
     m = _measure({"time.duration": 600.0, "time.record_every": 1.0})
@@ -789,7 +789,7 @@ def test_a_rate_of_the_wrong_shape_is_refused():
                                            r"at most 1e\+11 steps of time.dt = 1e-300 s"),
     ({"time.duration": 1e20}, "time.duration", r"\(2e\+23 steps\): expected at most 1e\+11 steps"),
     ({"time.record_every": 5e-4, "time.duration": 1e5}, "time.memory_limit",
-     r"this run would take 84.8001 GB: records 84.8 GB \(2e\+08 records of 424 bytes\) and workspace "
+     r"this run would take 91.2001 GB: records 91.2 GB \(2e\+08 records of 456 bytes\) and workspace "
      r"4.9764e-05 GB \(58 states, trapezoidal\), above time.memory_limit = 4 GB"),
     ({"plant.L1": 1e308}, "grid.dx", r"grid.dx = 0.06 is too fine: link 1 \(L1 = 1e\+308 m\)"),
     ({"time.record_every": 1e308}, "time.record_every", r"time.record_every = 1e\+308 is out of range"),
@@ -824,7 +824,7 @@ def test_the_memory_limit_can_be_raised_and_run_checks_its_own_duration():
     sim = flexarm.Simulator(paper_config())
     with pytest.raises(ValueError, match=r"duration = 1e\+18 s is out of range: expected at most 1e\+11 steps"):
         sim.run(1e18)
-    with pytest.raises(ValueError, match=r"the records of this run would take 848 GB"):
+    with pytest.raises(ValueError, match=r"the records of this run would take 912 GB"):
         sim.run(1e7)
     assert sim.steps == 0                                      # nothing ran, nothing was allocated
 

@@ -936,17 +936,24 @@ PYBIND11_MODULE(_core, m) {
              b.sims[static_cast<size_t>(i)] = std::move(sim);
            }, py::arg("i"), py::arg("simulator"), py::arg("periods") = 0,
            "Start member i's episode on a core Simulator at its current state; writes row i of the outputs.")
-      .def("step", [](PyEnvBatch& b, const py::array_t<double, py::array::c_style>& actions, py::object skip) {
+      .def("step", [](PyEnvBatch& b, const py::object& action_arg, const py::object& skip) {
              if (b.arrays.empty()) throw py::value_error("set_outputs() first");
              const py::ssize_t n = b.batch.size(), ni = b.batch.n_inputs();
+             // Arrays already of the right dtype and layout are borrowed (no allocation per call); others are
+             // converted once here.
+             using Actions = py::array_t<double, py::array::c_style>;
+             using Mask = py::array_t<bool, py::array::c_style>;
+             const Actions actions = py::isinstance<Actions>(action_arg) ? py::reinterpret_borrow<Actions>(action_arg)
+                                                                         : action_arg.cast<Actions>();
              if (actions.ndim() != 2 || actions.shape(0) != n || actions.shape(1) != ni)
                throw py::value_error("actions must have shape (" + std::to_string(n) + ", " + std::to_string(ni) + ")");
              const std::uint8_t* mask = nullptr;
-             py::array_t<bool, py::array::c_style> m;
+             py::object m;  // holds the mask's array while the step reads it
              if (!skip.is_none()) {
-               m = skip.cast<py::array_t<bool, py::array::c_style>>();
-               if (m.ndim() != 1 || m.shape(0) != n) throw py::value_error("skip must have shape (" + std::to_string(n) + ",)");
-               mask = reinterpret_cast<const std::uint8_t*>(m.data());
+               const Mask mk = py::isinstance<Mask>(skip) ? py::reinterpret_borrow<Mask>(skip) : skip.cast<Mask>();
+               if (mk.ndim() != 1 || mk.shape(0) != n) throw py::value_error("skip must have shape (" + std::to_string(n) + ",)");
+               mask = reinterpret_cast<const std::uint8_t*>(mk.data());
+               m = mk;
              }
              const std::function<bool()> poll = [] {  // Ctrl-C, on the calling thread
                AcquireGil gil;

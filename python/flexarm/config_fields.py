@@ -732,9 +732,9 @@ def json_schema_of(sections_by_name: Mapping[str, type]) -> Dict[str, Any]:
 
 
 def record_row_bytes(N1: int, N2: int, nc: int) -> float:
-    """Bytes of one record row (every field of flexarm._core.RECORD_FIELDS) for the grid and a law
-    state of ``nc`` entries."""
-    return 8.0 * (24 + N1 + N2 + nc)
+    """Bytes of one record row of the two-link arm (every field of flexarm._core.RECORD_FIELDS) for the grid
+    and a law state of ``nc`` entries (``tests/test_schema.py`` checks it against the core's widths)."""
+    return 8.0 * (28 + N1 + N2 + nc)
 
 
 def workspace_bytes(n_state: int, integrator: str) -> float:

@@ -46,6 +46,9 @@ SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
     "dissipation": (("t",), "W", "D", "power the structural damping takes out of V (docs/model.md §7)"),
     "disturbance_power": (("t",), "W", "P_d", "power the disturbances put into V (docs/model.md §7)"),
     "root_moment": (("t", "joint"), "N m", "M(0)", "bending moments at the link roots EI (u'' + kv u_t'')(0)"),
+    "tip_moment": (("t", "link"), "N m", "M(L)", "bending moments at the tips EI (u'' + kv u_t'')(L), 0 at free tips"),
+    "tip_rotation_rate": (("t", "link"), "rad/s", "θ̇ + ψ̇", "absolute rotation rates of the tips θ̇1 + ψ̇1, "
+                          "θ̇1 + θ̇2 + ψ̇2 (ψ the discrete tip slope)"),
 }
 
 
@@ -438,6 +441,8 @@ class Results(_Methods):
     dissipation: np.ndarray = field(default_factory=_not_recorded)
     disturbance_power: np.ndarray = field(default_factory=_not_recorded)
     root_moment: np.ndarray = field(default_factory=_not_recorded)
+    tip_moment: np.ndarray = field(default_factory=_not_recorded)
+    tip_rotation_rate: np.ndarray = field(default_factory=_not_recorded)
     config: Any = None
     diagnostics: Dict[str, Any] = field(default_factory=dict)
 

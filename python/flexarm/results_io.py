@@ -7,7 +7,7 @@ import json
 import os
 import socket
 import tempfile
-from typing import Any, Callable, Dict, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -128,8 +128,10 @@ def _jsonable(value: Any) -> Any:
 
 #: Fields that files written before they were recorded lack, each with a key of the [time] section that
 #: is as old as the field or older (a file whose saved configuration lacks that key predates the record
-#: field): loaded as NaN (not known), not refused.
-ADDED_LATER: Dict[str, str] = {"dissipation": "record", "disturbance_power": "record", "root_moment": "newton"}
+#: field), or None for a field that came without a new key (a file of any configuration may lack it):
+#: loaded as NaN (not known), not refused.
+ADDED_LATER: Dict[str, Optional[str]] = {"dissipation": "record", "disturbance_power": "record",
+                                         "root_moment": "newton", "tip_moment": None, "tip_rotation_rate": None}
 
 
 def _older(toml_text: str) -> Tuple[str, ...]:
@@ -145,4 +147,4 @@ def _older(toml_text: str) -> Tuple[str, ...]:
         return tuple(ADDED_LATER)
     if not isinstance(time, dict):
         return tuple(ADDED_LATER)
-    return tuple(k for k, key in ADDED_LATER.items() if key not in time)
+    return tuple(k for k, key in ADDED_LATER.items() if key is None or key not in time)

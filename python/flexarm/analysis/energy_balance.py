@@ -106,12 +106,15 @@ class EnergyBalance:
 
     ``E`` is V with its tracking terms removed: the kinetic and strain energy of the discrete arm as
     the paper's Lyapunov analysis counts it (lumped masses, the tip masses a and mt, the joint
-    inertias Jm1 and Jm2 Jt1/(Jm2 + Jt1)).  Its rate is ``power + leak`` exactly along the exact flow:
+    inertias Jm1 and Jm2 Jt1/(Jm2 + Jt1)), plus, with ``plant.tip_moment = "rotary"``, the tip bodies'
+    own rotation ½ Jt1 (θ̇1 + ψ̇1)² + ½ Jt2 (θ̇1 + θ̇2 + ψ̇2)² (the recorded ``tip_rotation_rate``).  Its
+    rate is ``power + leak`` exactly along the exact flow:
 
     * ``power`` = τ1 θ̇1 + τ2 θ̇2 + f1 (ż1E - Jt1 L1/(Jt1 + Jm2) θ̇2) + f2 (ż2E - cos θ2 ż1E), the
       work rate of the applied inputs;
-    * ``leak`` = ``root_moment`` + ``projected_momentum`` + ``mass_rate``, the three terms by which
-      the model's equations are not conservative (each is what the boundary law (31)-(34) cancels):
+    * ``leak`` = ``root_moment`` + ``projected_momentum`` + ``mass_rate`` + ``tip_rotation``, the terms
+      by which the model's equations are not conservative (the first three are what the boundary law
+      (31)-(34) cancels):
 
       - ``root_moment`` = -(θ̇1 + θ̇2) EI2 u2''(0): the joint equations (9)-(10) leave out the moment
         link 2's root exerts on joint 2;
@@ -119,6 +122,10 @@ class EnergyBalance:
         projected on link 1's tip, with θ2 (the b1, b2 terms of (18)-(19));
       - ``mass_rate`` = -½ (ȧ + μ̇) ż1E²: a(t) changes with θ2 (∂a/∂θ2), and with it the kinetic
         energy of link 1's tip (μ̇ is the grid's root half cell of link 2, docs/model.md §5);
+      - ``tip_rotation`` = θ̇2 (Jm2 M1(L1) + Jt1 M2(L2))/(Jt1 + Jm2) with rotary tips, M the recorded
+        ``tip_moment`` (Kelvin-Voigt part included): θ̇2 times the tip-moment terms of the joint
+        equation (10), which vanish at free tips; the work rate they do on joint 2 is stored in no
+        energy of the model;
 
     * ``dissipation`` (recorded, W): what the structural damping takes out (0 without damping);
     * ``disturbance`` (recorded ``disturbance_power``, W): what the disturbances put in (0 without).
@@ -134,6 +141,7 @@ class EnergyBalance:
     root_moment: np.ndarray
     projected_momentum: np.ndarray
     mass_rate: np.ndarray
+    tip_rotation: np.ndarray
     leak: np.ndarray
     balance: np.ndarray
     dissipation: np.ndarray
@@ -183,11 +191,11 @@ def _cumulative_with_jumps(t: np.ndarray, f: np.ndarray, f_end: np.ndarray) -> n
 def energy(res: Results) -> EnergyBalance:
     """The energy balance of a run, from its recorded arrays (see :class:`EnergyBalance`).
 
-    Valid for the paper's free tips (``plant.tip_moment = "free"``) and the step reference
-    (``target.profile = "step"``, so that V's rates are the joint rates); refused otherwise, and
-    where |cos θ2| < 1e-9 at a record (the integral states I = b / cos θ2 are not recoverable there).
-    Link 2's root moment is the recorded ``root_moment`` (Kelvin-Voigt part included); a run with
-    ``plant.kv2 > 0`` that did not record it is refused.
+    Valid for free and rotary tips and the step reference (``target.profile = "step"``, so that V's
+    rates are the joint rates); refused otherwise, and where |cos θ2| < 1e-9 at a record (the integral
+    states I = b / cos θ2 are not recoverable there).  Link 2's root moment is the recorded
+    ``root_moment`` (Kelvin-Voigt part included); a run with ``plant.kv2 > 0`` that did not record it is
+    refused, and so is a run with rotary tips that did not record ``tip_moment`` and ``tip_rotation_rate``.
     """
     if isinstance(res, SingleLinkResults):
         return _single_link_energy(res)
@@ -197,9 +205,14 @@ def energy(res: Results) -> EnergyBalance:
     if cfg is None:
         raise ValueError("results.config is None: energy() needs the run's configuration")
     p, c = cfg.plant, cfg.controller
-    if p.tip_moment != "free":
-        raise ValueError(f"plant.tip_moment = {p.tip_moment!r} is not supported by energy(): expected 'free' "
-                         "(the rotary tip inertias are not in V)")
+    rotary = p.tip_moment == "rotary"
+    if rotary:
+        tips = [name for name in ("tip_moment", "tip_rotation_rate")
+                if name not in res.recorded or not np.all(np.isfinite(getattr(res, name)))]
+        if tips:
+            raise ValueError(f"plant.tip_moment = 'rotary' needs the recorded {' and '.join(tips)} in energy(): the "
+                             "rotary tips' kinetic energy and the moments that turn them are not in the other records; "
+                             "record them (time.record), or run again if the file predates them")
     D, P = _recorded_powers(res, "energy()")
     M0 = getattr(res, "root_moment", None) if "root_moment" in res.recorded else None
     if M0 is not None and not np.all(np.isfinite(M0)):
@@ -235,10 +248,19 @@ def energy(res: Results) -> EnergyBalance:
     a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
     leak = root + projected + mass
+    if rotary:
+        # the tip bodies' kinetic energy, and the work rate of (10)'s tip-moment terms on joint 2
+        w = res.tip_rotation_rate
+        E = E + 0.5 * p.Jt1 * w[:, 0] ** 2 + 0.5 * p.Jt2 * w[:, 1] ** 2
+        ML = res.tip_moment
+        tip = dth2 * (p.Jm2 * ML[:, 0] + p.Jt1 * ML[:, 1]) / J
+        leak = leak + tip
+    else:
+        tip = np.zeros_like(res.t)
     balance = (E - E[0] - _cumulative_trapezoid(res.t, power + leak - D)
                - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
-                         mass_rate=mass, leak=leak, balance=balance, dissipation=D, disturbance=P)
+                         mass_rate=mass, tip_rotation=tip, leak=leak, balance=balance, dissipation=D, disturbance=P)
 
 
 # =====================================================================================================
@@ -262,7 +284,7 @@ def _single_link_energy(res: SingleLinkResults) -> EnergyBalance:
     balance = (res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D)
                - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
     return EnergyBalance(t=res.t, E=res.E, power=power, root_moment=zero, projected_momentum=zero,
-                         mass_rate=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
+                         mass_rate=zero, tip_rotation=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
 
 
 def _single_link_lyapunov_rate(res: SingleLinkResults) -> LyapunovRate:

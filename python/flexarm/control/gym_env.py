@@ -207,7 +207,7 @@ class _Outputs:
     """The arrays an :class:`flexarm._core.EnvBatch` writes, one row per member (bound once; every reset
     and step writes the rows of the members it touches)."""
 
-    __slots__ = ("obs", "reward", "terminated", "truncated", "inputs", "action", "cost", "time", "steps")
+    __slots__ = ("obs", "reward", "terminated", "truncated", "inputs", "action", "cost", "time", "steps", "rows")
 
     def __init__(self, n: int, n_obs: int, n_inputs: int) -> None:
         self.obs = np.zeros((n, n_obs))
@@ -219,6 +219,9 @@ class _Outputs:
         self.cost = np.zeros((n, 3))  # tracking, vibration, effort
         self.time = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
+        #: each member's rows of obs, inputs, action and cost as views made once (a copy of a view made per
+        #: step costs twice the copy itself)
+        self.rows = [(self.obs[i], self.inputs[i], self.action[i], self.cost[i]) for i in range(n)]
 
     def bind(self, batch: Any) -> None:
         batch.set_outputs(self.obs, self.reward, self.terminated, self.truncated, self.inputs, self.action,
@@ -226,13 +229,14 @@ class _Outputs:
 
     def info(self, i: int) -> Dict[str, Any]:
         """Member i's info dict (as :meth:`FlexArmEnv.step` returns it), from what its step computed."""
+        _, inputs, action, costs = self.rows[i]
         if self.terminated[i]:
             cost = {}
         else:
-            tracking, vibration, effort = self.cost[i].tolist()
+            tracking, vibration, effort = costs.tolist()
             cost = {"tracking": tracking, "vibration": vibration, "effort": effort}
-        return {"time": self.time.item(i), "steps": self.steps.item(i), "inputs": self.inputs[i].copy(),
-                "action": self.action[i].copy(), "cost": cost}
+        return {"time": self.time.item(i), "steps": self.steps.item(i), "inputs": inputs.copy(),
+                "action": action.copy(), "cost": cost}
 
 
 class FlexArmEnv(gymnasium.Env):
@@ -407,6 +411,7 @@ class FlexArmEnv(gymnasium.Env):
         self._out = _Outputs(1, len(self.observation_names), len(self.input_names))
         self._out.bind(self._batch)
         self._act = np.zeros((1, len(self.input_names)))
+        self._act_row = self._act[0]  # a view made once
         self._action_shape = (len(self.input_names),)
         self._sim: Optional[Simulator] = self._new_simulator()  # builds once now, to validate early
         self._fresh = True
@@ -519,7 +524,7 @@ class FlexArmEnv(gymnasium.Env):
             raise ValueError(f"expected an action of shape ({n},) ({names} in [-1, 1]), "
                              f"got shape {a.shape}")
         out = self._out
-        self._act[0] = a  # as float64
+        self._act_row[...] = a  # as float64
         try:
             # clips, holds, steps, observes (flexarm._core.EnvBatch); a non-finite action steps nothing
             bad = self._batch.step(self._act)
@@ -527,18 +532,19 @@ class FlexArmEnv(gymnasium.Env):
             if isinstance(err, RuntimeError) and str(err).startswith(BUSY):  # refused before anything stepped
                 raise RuntimeError(f"step() while {err}") from None
             self._done = f"ended by {type(err).__name__}: {err}"
-            self._actions.append(out.action[0].copy())
+            self._actions.append(out.rows[0][2].copy())
             raise
         if bad >= 0:
             raise ValueError(f"the action must be finite, got {self._act[0].tolist()}")
-        self._actions.append(out.action[0].copy())
+        obs, _, action, _ = out.rows[0]
+        self._actions.append(action.copy())
         info = out.info(0)
         if out.terminated[0]:
             self._done = "terminated: the simulation failed"
             info["error"] = self._batch.error(0)
             return self._obs.copy(), out.reward.item(0), True, False, info
         self._steps += 1
-        self._obs = out.obs[0].copy()
+        self._obs = obs.copy()
         truncated = out.truncated.item(0)
         if truncated:
             self._done = "truncated at episode_length"

@@ -73,6 +73,13 @@ const PlantSchema& schema() {
         {"root_moment", "2", false, "N m",
          "bending moments at the link roots EI (u'' + kv u_t'')(0): what the joints carry (a root strain gauge)",
          R::Plant},
+        {"tip_moment", "2", false, "N m",
+         "bending moments at the tips EI (u'' + kv u_t'')(L): what turns the rotary tip inertias (0 at free tips)",
+         R::Plant},
+        {"tip_rotation_rate", "2", false, "rad/s",
+         "absolute rotation rates of the tips theta1_t + psi1_t, theta1_t + theta2_t + psi2_t (psi the discrete tip "
+         "slope (u_{N+1} - u_{N-1})/(2h) of the tip ghost node)",
+         R::Plant},
     };
     s.record_groups = {{"inputs", {"tau", "f"}}};
     return s;
@@ -641,6 +648,19 @@ void Plant::record(const double* y, const Signals& s, const Inputs& in, double* 
   if (rows[9]) rows[9][0] = s[S::a];
   put2(12, s[S::b1], s[S::b2]);
   put2(16, p_.EI1 * s[S::u1pp0], p_.EI2 * s[S::u2pp0]);
+  put2(17, p_.EI1 * s[S::u1ppL], p_.EI2 * s[S::u2ppL]);
+  if (rows[18]) {
+    // the tip slope's rate: the state dpsi of a rotary tip, else that of the free ghost, (v_N - v_{N-1})/h
+    const double* v = y + lay_.rate;
+    auto slope_rate = [&](int link) {
+      if (off_.rotary) return v[off_.psi + link - 1];
+      const int N = link == 1 ? off_.N1 : off_.N2;
+      const double* vu = v + (link == 1 ? off_.u1 : off_.u2);  // node j at vu[j - 1], node 0 clamped
+      return (vu[N - 1] - (N > 1 ? vu[N - 2] : 0.0)) / (link == 1 ? h1_ : h2_);
+    };
+    rows[18][0] = s[S::dtheta1] + slope_rate(1);
+    rows[18][1] = s[S::dtheta1] + s[S::dtheta2] + slope_rate(2);
+  }
 }
 
 }  // namespace two_link

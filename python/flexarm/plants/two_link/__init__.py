@@ -15,6 +15,7 @@ from __future__ import annotations
 import types
 from typing import Any, Tuple
 
+from ...config_fields import record_row_bytes
 from ..base import Plant
 from ..beam import LockedLink
 from .config import CONTROLLER_KINDS, ControllerConfig, PlantConfig
@@ -41,7 +42,7 @@ def _locked_links(cfg: Any) -> Tuple[LockedLink, ...]:
 
 
 def _row_bytes(cfg: Any, nc: int) -> float:
-    return 8.0 * (24 + cfg.grid.cells(cfg.plant.L1) + cfg.grid.cells(cfg.plant.L2) + nc)
+    return record_row_bytes(cfg.grid.cells(cfg.plant.L1), cfg.grid.cells(cfg.plant.L2), nc)
 
 
 PLANT = Plant(

@@ -40,6 +40,14 @@ def _overflow_fails(time: float, step: int) -> Iterator[None]:
 # =====================================================================================================
 # Recording (docs/model.md §7; flexarm.results)
 # =====================================================================================================
+def _slope_rate(rotary: bool, dpsi: float, v: np.ndarray, h: float) -> float:
+    """The rate of a link's discrete tip slope (u_{N+1} - u_{N-1})/(2h): the state dpsi of a rotary tip, that of
+    the free tip's ghost u_{N+1} = 2u_N - u_{N-1}, (v_N - v_{N-1})/h, otherwise (v: the node rates 1..N)."""
+    if rotary:
+        return dpsi
+    return (v[-1] - (v[-2] if v.size > 1 else 0.0)) / h
+
+
 class _Recorder:
     """Preallocated record rows of one run."""
 
@@ -64,6 +72,8 @@ class _Recorder:
         self.dissipation = np.zeros(rows)
         self.disturbance_power = np.zeros(rows)
         self.root_moment = np.zeros((rows, 2))
+        self.tip_moment = np.zeros((rows, 2))
+        self.tip_rotation_rate = np.zeros((rows, 2))
 
     def record(self, y: np.ndarray, time: float) -> None:
         m, i = self.model, self.n
@@ -86,6 +96,9 @@ class _Recorder:
         self.dissipation[i] = dissipation(m, y)
         self.disturbance_power[i] = disturbance_power(m, y, time)
         self.root_moment[i] = (m.EI1 * sig.u1pp_0, m.EI2 * sig.u2pp_0)   # EI (u'' + kv u_t'')(0)
+        self.tip_moment[i] = (m.EI1 * sig.u1pp_L, m.EI2 * sig.u2pp_L)     # EI (u'' + kv u_t'')(L)
+        self.tip_rotation_rate[i] = (st.dtheta1 + _slope_rate(m.rotary, st.dpsi1, st.v1, m.h1),
+                                     st.dtheta1 + st.dtheta2 + _slope_rate(m.rotary, st.dpsi2, st.v2, m.h2))
         self.n = i + 1
 
     def results(self, config: Any, diagnostics: Dict[str, Any]):
@@ -97,7 +110,8 @@ class _Recorder:
             tip=self.tip[:n], tip_velocity=self.tip_velocity[:n], tau=self.tau[:n], f=self.f[:n],
             a=self.a[:n], a_hat=self.a_hat[:n], W=self.W[:n], b=self.b[:n], V=self.V[:n],
             dissipation=self.dissipation[:n], disturbance_power=self.disturbance_power[:n],
-            root_moment=self.root_moment[:n])
+            root_moment=self.root_moment[:n], tip_moment=self.tip_moment[:n],
+            tip_rotation_rate=self.tip_rotation_rate[:n])
         kept = getattr(config, "recorded", tuple(arrays))  # time.record (the twin records every field)
         return Results(x1=self.model.x1.copy(), x2=self.model.x2.copy(), config=config, diagnostics=diagnostics,
                        **{k: v for k, v in arrays.items() if k in kept})

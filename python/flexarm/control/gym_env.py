@@ -227,10 +227,11 @@ class _Outputs:
         batch.set_outputs(self.obs, self.reward, self.terminated, self.truncated, self.inputs, self.action,
                           self.cost, self.time, self.steps)
 
-    def info(self, i: int) -> Dict[str, Any]:
-        """Member i's info dict (as :meth:`FlexArmEnv.step` returns it), from what its step computed."""
+    def info(self, i: int, terminated: Optional[bool] = None) -> Dict[str, Any]:
+        """Member i's info dict (as :meth:`FlexArmEnv.step` returns it), from what its step computed
+        (``terminated``: member i's flag, when the caller has read it already)."""
         _, inputs, action, costs = self.rows[i]
-        if self.terminated[i]:
+        if self.terminated.item(i) if terminated is None else terminated:
             cost = {}
         else:
             tracking, vibration, effort = costs.tolist()
@@ -510,10 +511,10 @@ class FlexArmEnv(gymnasium.Env):
 
     def step(self, action):
         """Hold the action for one control period; return (obs, reward, terminated, truncated, info)."""
-        self._check_open("step()")
-        if self._obs is None:
-            raise RuntimeError("call reset() before step()")
-        if self._done is not None:
+        if self._closed or self._obs is None or self._done is not None:  # one test on the common path
+            self._check_open("step()")
+            if self._obs is None:
+                raise RuntimeError("call reset() before step()")
             raise RuntimeError(f"the episode has ended ({self._done}); call reset() to start a new one")
         a = np.asarray(action)
         if a.dtype.kind not in "iuf" or a.shape != self._action_shape:
@@ -538,8 +539,9 @@ class FlexArmEnv(gymnasium.Env):
             raise ValueError(f"the action must be finite, got {self._act[0].tolist()}")
         obs, _, action, _ = out.rows[0]
         self._actions.append(action.copy())
-        info = out.info(0)
-        if out.terminated[0]:
+        terminated = out.terminated.item(0)
+        info = out.info(0, terminated)
+        if terminated:
             self._done = "terminated: the simulation failed"
             info["error"] = self._batch.error(0)
             return self._obs.copy(), out.reward.item(0), True, False, info

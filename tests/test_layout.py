@@ -38,7 +38,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.control.envs",
                       "flexarm.envs")),
-    ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary")),
+    ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary", "flexarm.plants.*.analysis")),
     ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate")),
     ("studies", ("flexarm.studies", "flexarm.studies.*", "flexarm.batch", "flexarm.sweeps", "flexarm.reproduce")),
     ("command line", ("flexarm.cli", "flexarm.cli.*", "flexarm.__main__")),
@@ -217,6 +217,47 @@ def test_long_modules_say_why():
                                          for line in _docstring(path).splitlines()):
             long.append(f"{name}: {lines} lines, and no line of its docstring starts with {REASON_MARKER!r}")
     assert not long, "\n".join(long)
+
+
+#: The generic modules that name no plant: what they do for a plant they ask of it (``flexarm.plants.Plant``
+#: and the plant's own files, such as ``flexarm.plants.<kind>.analysis``).  The layers' other modules still
+#: hold per-plant branches (the environments, figures, command line, configuration and results classes).
+PLANT_FREE = ("flexarm.analysis.energy_balance", "flexarm.analysis.convergence", "flexarm.analysis.summary")
+
+
+def _plant_words(path: str) -> List[str]:
+    """The string constants and names of a module's code (not its docstrings or comments) that name a plant
+    kind or a plant's own class."""
+    import flexarm.plants as plants
+
+    kinds = set(plants.PLANTS)
+    with open(path, encoding="utf-8") as fh:
+        tree = ast.parse(fh.read())
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                  and node.body and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings:
+            found += [f"line {node.lineno}: {node.value!r}" for k in kinds if k in node.value]
+        elif isinstance(node, (ast.Name, ast.Attribute, ast.alias)):
+            word = getattr(node, "id", None) or getattr(node, "attr", None) or getattr(node, "name", "")
+            if any(k.replace("_", "") in word.lower().replace("_", "") for k in kinds):
+                found.append(f"line {getattr(node, 'lineno', '?')}: {word}")
+    return found
+
+
+@pytest.mark.parametrize("name", PLANT_FREE)
+def test_the_generic_analyses_name_no_plant(name):
+    """A plant's analyses are its own files (one module per plant, found through the plant's registry entry);
+    the generic modules dispatch to them and name no plant kind and no plant's class."""
+    words = _plant_words(modules()[name])
+    assert not words, f"{name} names a plant: " + "; ".join(words)
+
+
+def test_the_plant_word_check_sees_a_plant():
+    """The check itself finds a plant where one is named (the environment module still names both)."""
+    assert _plant_words(modules()["flexarm.control.gym_env"])
 
 
 @pytest.mark.parametrize("old, new", [

@@ -90,94 +90,44 @@ def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float = 0.0
     return float(t[k] + frac * (t[k + 1] - t[k]))
 
 
+def _analysis_of(res: Any) -> Any:
+    """The analysis module of the plant of a run (``Plant.analysis``)."""
+    return get_plant(res.config.kind if res.config is not None else getattr(res, "PLANT")).analysis
+
+
 def _signal(res: Results, name: str) -> np.ndarray:
-    """A recorded scalar signal by name: theta1, theta2, tip1, tip2, f1, f2, a, a_hat, V (the two-link
-    arm); theta, dtheta, tip, tip_velocity, tau, f, m_hat, E, V (the single link)."""
-    if getattr(res, "PLANT", "two_link") == "single_link":
-        names = ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "m_hat", "E", "V")
-        if name not in names:
-            raise ValueError(f"unknown signal {name!r} of the single link: expected one of {', '.join(names)}")
-        return np.asarray(getattr(res, name))
-    table = {"theta1": lambda r: r.theta[:, 0], "theta2": lambda r: r.theta[:, 1],
-             "dtheta1": lambda r: r.dtheta[:, 0], "dtheta2": lambda r: r.dtheta[:, 1],
-             "tip1": lambda r: r.tip[:, 0], "tip2": lambda r: r.tip[:, 1],
-             "f1": lambda r: r.f[:, 0], "f2": lambda r: r.f[:, 1],
-             "a": lambda r: r.a, "a_hat": lambda r: r.a_hat, "V": lambda r: r.V}
-    if name not in table:
-        raise ValueError(f"unknown signal {name!r}: expected one of {', '.join(table)}")
-    return table[name](res)
-
-
-#: The key outputs of a run (docs/model.md §7 / the paper's Figures 3-8) used by the convergence studies.
-KEY_OUTPUTS: Tuple[str, ...] = (
-    "peak_tip_deflection_1", "peak_tip_deflection_2",
-    "settling_time_theta1", "settling_time_theta2",
-    "a_hat_final",
-)
-#: The single link's key outputs (docs/plants.md), its default in the convergence studies.
-SINGLE_LINK_KEY_OUTPUTS: Tuple[str, ...] = ("peak_tip_deflection", "settling_time_theta", "m_hat_final")
-#: The signals the trajectory studies compare by default, by plant.
-_TRAJECTORY_SIGNALS = {"two_link": ("theta1", "theta2", "tip1", "tip2"), "single_link": ("theta", "tip")}
+    """A recorded scalar signal by name, the plant's (``Plant.analysis.signal``): theta1, theta2, tip1,
+    tip2, f1, f2, a, a_hat, V of the two-link arm; theta, dtheta, tip, tip_velocity, tau, f, m_hat, E, V
+    of the single link."""
+    return _analysis_of(res).signal(res, name)
 
 
 def _outputs_of(config: Config, outputs: Optional[Iterable[str]]) -> Tuple[str, ...]:
-    if outputs is not None:
-        return tuple(outputs)
-    return SINGLE_LINK_KEY_OUTPUTS if config.kind == "single_link" else KEY_OUTPUTS
-
-
-def _single_link_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, float]:
-    out: Dict[str, float] = {}
-    for name in outputs:
-        if name in ("peak_tip_deflection", "peak_tip_time"):
-            value, when = peak(res.t, res.tip)
-            out[name] = value if "deflection" in name else when
-        elif name == "settling_time_theta":
-            out[name] = settling_time(res.t, res.theta, res.config.target.theta_d, band)
-        elif name == "m_hat_final":
-            out[name] = float(res.m_hat[-1])
-        elif "@" in name:
-            signal, _, at = name.partition("@")
-            out[name] = float(np.interp(float(at), res.t, _signal(res, signal)))
-        else:
-            raise ValueError(f"unknown output {name!r} of the single link: expected one of "
-                             f"{', '.join(SINGLE_LINK_KEY_OUTPUTS)}, peak_tip_time or '<signal>@<time>'")
-    return out
+    return tuple(outputs) if outputs is not None else tuple(get_plant(config.kind).analysis.KEY_OUTPUTS)
 
 
 def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: float = 0.02) -> Dict[str, float]:
-    """Scalar outputs of a run, by name.
+    """Scalar outputs of a run, by name: the plant's (``Plant.analysis.key_outputs``).
 
-    Names: ``peak_tip_deflection_1``/``_2`` (max |u_i(L_i)|, :func:`peak`), ``peak_tip_time_1``/``_2``,
-    ``settling_time_theta1``/``_theta2`` (2 % band by default, :func:`settling_time`), ``a_hat_final``
-    (â at the last record), and ``<signal>@<time>`` for any signal of :func:`_signal` linearly
-    interpolated at a time (e.g. ``"theta2@1.0"``); default :data:`KEY_OUTPUTS`.  The single link's:
-    ``peak_tip_deflection``, ``peak_tip_time``, ``settling_time_theta``, ``m_hat_final`` and
-    ``<signal>@<time>`` (default :data:`SINGLE_LINK_KEY_OUTPUTS`).
+    The two-link arm's: ``peak_tip_deflection_1``/``_2`` (max |u_i(L_i)|, :func:`peak`),
+    ``peak_tip_time_1``/``_2``, ``settling_time_theta1``/``_theta2`` (2 % band by default,
+    :func:`settling_time`), ``a_hat_final`` (â at the last record), and ``<signal>@<time>`` for any
+    signal of :func:`_signal` linearly interpolated at a time (e.g. ``"theta2@1.0"``); default
+    :data:`KEY_OUTPUTS`.  The single link's: ``peak_tip_deflection``, ``peak_tip_time``,
+    ``settling_time_theta``, ``m_hat_final`` and ``<signal>@<time>``.
     """
-    cfg = res.config
-    if getattr(res, "PLANT", "two_link") == "single_link":
-        return _single_link_outputs(res, SINGLE_LINK_KEY_OUTPUTS if outputs is None else outputs, band)
-    outputs = KEY_OUTPUTS if outputs is None else outputs
-    targets = (cfg.target.theta1d, cfg.target.theta2d)
-    out: Dict[str, float] = {}
-    for name in outputs:
-        if name.startswith("peak_tip_deflection_") or name.startswith("peak_tip_time_"):
-            i = int(name[-1]) - 1
-            value, when = peak(res.t, res.tip[:, i])
-            out[name] = value if "deflection" in name else when
-        elif name.startswith("settling_time_theta"):
-            i = int(name[-1]) - 1
-            out[name] = settling_time(res.t, res.theta[:, i], targets[i], band)
-        elif name == "a_hat_final":
-            out[name] = float(res.a_hat[-1])
-        elif "@" in name:
-            signal, _, at = name.partition("@")
-            out[name] = float(np.interp(float(at), res.t, _signal(res, signal)))
-        else:
-            raise ValueError(f"unknown output {name!r}: expected one of {', '.join(KEY_OUTPUTS)}, "
-                             f"peak_tip_time_1/2 or '<signal>@<time>'")
-    return out
+    analysis = _analysis_of(res)
+    return analysis.key_outputs(res, analysis.KEY_OUTPUTS if outputs is None else outputs, band)
+
+
+def __getattr__(name: str) -> Any:
+    """``KEY_OUTPUTS``: the default plant's key outputs (the two-link arm's, docs/model.md §7, the paper's
+    Figures 3-8), from the plant's own analyses (read on first use; every plant's: ``Plant.analysis``)."""
+    from ..plants import DEFAULT_PLANT
+
+    if name == "KEY_OUTPUTS":
+        return get_plant(DEFAULT_PLANT).analysis.KEY_OUTPUTS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -293,7 +243,7 @@ def trajectory_convergence(config: Config, dts: Sequence[float], integrator: Opt
     not yet accumulated the phase errors that blur whole-run outputs, so the integrators' own orders
     show: ``values`` hold the signals at the last record, ``errors`` the errors.
     """
-    signals = tuple(_TRAJECTORY_SIGNALS[config.kind] if signals is None else signals)
+    signals = tuple(get_plant(config.kind).analysis.TRAJECTORY_SIGNALS if signals is None else signals)
     ref_dt = float(reference_dt) if reference_dt is not None else min(dts) / 32.0
     base = config.replace(**{"time.duration": float(horizon), "time.record_every": float(record_every)})
 
@@ -343,17 +293,15 @@ def solve_ivp_reference(config: Config, horizon: float, times: Optional[np.ndarr
     y0 = reference.initial_state(model)
     if times is None:
         times = np.linspace(0.0, horizon, int(round(horizon / 1e-3)) + 1)
-    single = config.kind == "single_link"   # its twin's rhs and Jacobian take the time (its reference)
+    analysis = get_plant(config.kind).analysis
 
     def fun(t: float, y: np.ndarray) -> np.ndarray:
         """ẏ = F(t, y) of the NumPy twin."""
-        return reference.rhs(model, y, t) if single else reference.rhs(model, y)
+        return analysis.twin_rhs(reference, model, y, t)
 
     def jac(t: float, y: np.ndarray) -> np.ndarray:
-        """The twin's forward-difference Jacobian dF/dy (docs/model.md §6)."""
-        if single:
-            return reference.jacobian(model, y, t)
-        return reference.finite_difference_jacobian(lambda v: reference.rhs(model, v), y)
+        """The twin's Jacobian dF/dy (forward differences, docs/model.md §6)."""
+        return analysis.twin_jacobian(reference, model, y, t)
 
     with np.errstate(under="ignore"):   # Radau's minimum step, nextafter(0) - 0, underflows by design
         sol = solve_ivp(fun, (0.0, float(horizon)), y0, method=method,

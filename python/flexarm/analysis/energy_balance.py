@@ -1,23 +1,25 @@
-"""The Lyapunov function and the energy balance along a run (docs/model.md §7, (65)-(70)).
+"""The Lyapunov function and the energy balance along a run (docs/model.md §7, (65)-(70); docs/plants.md).
 
-* :func:`lyapunov_rate`, :class:`LyapunovRate` -- V along a run against the rate (70) without its
-  network terms;
-* :func:`energy`, :class:`EnergyBalance` -- the arm's energy, the input power and the model's three
+* :func:`lyapunov_rate`, :class:`LyapunovRate` -- V along a run against its rate without network terms;
+* :func:`energy`, :class:`EnergyBalance` -- the plant's energy, the input power and the model's
   non-conservative terms along a run.
+
+What is the same for every plant lives here: the two results' types and the quadrature of the powers
+(with the disturbances' jumps).  Each plant's own balance is its module ``Plant.analysis``
+(``flexarm.plants.<kind>.analysis``), which this one calls.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Tuple
+from typing import Any
 
 import numpy as np
 
 from ..plants import get_plant
-from ..results import Results, SingleLinkResults
 
 
 # =====================================================================================================
-# 3. Lyapunov function along a run (docs/model.md §7, (65)-(70))
+# The results: V against its rate, and the energy balance
 # =====================================================================================================
 @dataclass(frozen=True)
 class LyapunovRate:
@@ -37,67 +39,6 @@ class LyapunovRate:
     residual: np.ndarray
     mismatch: np.ndarray
     max_increase: float
-
-
-def _mass_rates(res: Results) -> Tuple[np.ndarray, np.ndarray]:
-    """ȧ of (17) with the TRUE masses, and μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2, the rate of the mass of link
-    2's root half cell that link 1's tip carries (docs/model.md §5), at the records."""
-    p = res.config.plant
-    th2, dth2 = res.theta[:, 1], res.dtheta[:, 1]
-    h2 = float(res.x2[1] - res.x2[0])
-    mt = np.full(res.t.shape, float(p.mt))      # the payload in effect at each record (plant.mt_schedule)
-    for t_change, m in p.mt_schedule:
-        mt[res.t >= t_change * (1.0 - 1e-12)] = m
-    a_dot = (p.rho2 * p.L2 + mt) * np.sin(2.0 * th2) * dth2
-    mu_dot = -p.rho2 * h2 * np.cos(th2) * np.sin(th2) * dth2
-    return a_dot, mu_dot
-
-
-def _recorded_powers(res: Results, what: str) -> Tuple[np.ndarray, np.ndarray]:
-    """The recorded dissipation D and disturbance power P_d (W), zeros where the run has neither.
-    Refused for a damped or disturbed run from a file written before they were recorded (NaN)."""
-    cfg = res.config
-    p = cfg.plant
-    damped = [f"plant.{k} = {getattr(p, k):g}" for k in ("kv1", "kv2", "cv1", "cv2") if getattr(p, k, 0.0)]
-    active = list(cfg.disturbance.active())
-    D = np.asarray(res.dissipation, dtype=float)
-    P = np.asarray(res.disturbance_power, dtype=float)
-    if damped and not np.all(np.isfinite(D)):
-        raise ValueError(f"{what}: this run has structural damping ({', '.join(damped)}) but its records hold "
-                         "no dissipation (a file written before it was recorded): run it again")
-    if active and not np.all(np.isfinite(P)):
-        raise ValueError(f"{what}: this run has disturbances (on {', '.join(active)}) but its records hold no "
-                         "disturbance power (a file written before it was recorded): run it again")
-    return (D if damped else np.zeros_like(res.t)), (P if active else np.zeros_like(res.t))
-
-
-def lyapunov_rate(res: Results) -> LyapunovRate:
-    """Compare the recorded V with (70) without network terms, from the recorded arrays alone.
-
-    dV/dt = -k2 ė1² - k4 ė2² - (k5 â + ½ (ȧ + μ̇)) ż1E² - k6 ż2E²,  ȧ = (rho2 L2 + mt) sin 2θ2 θ̇2  (70), (17)
-    with ė_i = θ̇_i, ż1E, ż2E the recorded tip velocities and â the recorded estimate; mt is the TRUE
-    payload mass (a is the true effective mass); μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2 is the rate of the
-    mass of link 2's root half cell that link 1's tip carries (docs/model.md §5; it vanishes with h2).
-    With structural damping and disturbances the rate also has - D + P_d, the recorded ``dissipation``
-    and ``disturbance_power``. For free tips the discrete V of docs/model.md §7 satisfies this identity
-    exactly along the exact discrete flow; what is left along a run is the integrator's error.
-    """
-    if isinstance(res, SingleLinkResults):
-        return _single_link_lyapunov_rate(res)
-    c = res.config.controller
-    D, P = _recorded_powers(res, "lyapunov_rate()")
-    de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
-    z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
-    a_dot, mu_dot = _mass_rates(res)
-    rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
-            - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2) - D + P
-    dt = np.diff(res.t)
-    dV = np.diff(res.V)
-    mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
-    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
-    return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
-                        dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
-                        max_increase=float(np.max(dV)) if dV.size else 0.0)
 
 
 @dataclass(frozen=True)
@@ -148,6 +89,10 @@ class EnergyBalance:
     disturbance: np.ndarray
 
 
+
+# =====================================================================================================
+# The quadrature every plant's balance shares
+# =====================================================================================================
 def _cumulative_trapezoid(t: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.concatenate(([0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))))
 
@@ -188,119 +133,26 @@ def _cumulative_with_jumps(t: np.ndarray, f: np.ndarray, f_end: np.ndarray) -> n
     return np.concatenate(([0.0], np.cumsum(0.5 * (f[:-1] + f_end[1:]) * np.diff(t))))
 
 
-def energy(res: Results) -> EnergyBalance:
-    """The energy balance of a run, from its recorded arrays (see :class:`EnergyBalance`).
-
-    Valid for free and rotary tips and the step reference (``target.profile = "step"``, so that V's
-    rates are the joint rates); refused otherwise, and where |cos θ2| < 1e-9 at a record (the integral
-    states I = b / cos θ2 are not recoverable there).  Link 2's root moment is the recorded
-    ``root_moment`` (Kelvin-Voigt part included); a run with ``plant.kv2 > 0`` that did not record it is
-    refused, and so is a run with rotary tips that did not record ``tip_moment`` and ``tip_rotation_rate``.
-    """
-    if isinstance(res, SingleLinkResults):
-        return _single_link_energy(res)
-    if not isinstance(res, Results):
-        raise TypeError(f"energy() takes a flexarm.Results, got {type(res).__name__}")
-    cfg = res.config
-    if cfg is None:
-        raise ValueError("results.config is None: energy() needs the run's configuration")
-    p, c = cfg.plant, cfg.controller
-    rotary = p.tip_moment == "rotary"
-    if rotary:
-        tips = [name for name in ("tip_moment", "tip_rotation_rate")
-                if name not in res.recorded or not np.all(np.isfinite(getattr(res, name)))]
-        if tips:
-            raise ValueError(f"plant.tip_moment = 'rotary' needs the recorded {' and '.join(tips)} in energy(): the "
-                             "rotary tips' kinetic energy and the moments that turn them are not in the other records; "
-                             "record them (time.record), or run again if the file predates them")
-    D, P = _recorded_powers(res, "energy()")
-    M0 = getattr(res, "root_moment", None) if "root_moment" in res.recorded else None
-    if M0 is not None and not np.all(np.isfinite(M0)):
-        M0 = None  # a file written before root_moment was recorded
-    if p.kv2 and M0 is None:
-        raise ValueError(f"plant.kv2 = {p.kv2:g} needs the recorded root_moment in energy(): the Kelvin-Voigt part "
-                         "of link 2's root moment reads link 2's node velocities, which these records do not hold; "
-                         "record root_moment (time.record), or use lyapunov_rate(), which covers kv2")
-    if cfg.target.profile != "step":
-        raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by energy(): expected "
-                         "'step' (V's rates are then the joint rates)")
-    th2 = res.theta[:, 1]
-    cos2, sin2 = np.cos(th2), np.sin(th2)
-    if np.any(np.abs(cos2) < 1e-9):
-        raise ValueError("energy(): |cos θ2| < 1e-9 at a record, where I1, I2 cannot be recovered from b")
-    dth1, dth2 = res.dtheta[:, 0], res.dtheta[:, 1]
-    z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
-    h2 = float(res.x2[1] - res.x2[0])
-    e1, e2 = res.theta[:, 0] - cfg.target.theta1d, th2 - cfg.target.theta2d
-    E = res.V - 0.5 * c.k1 * e1 ** 2 - 0.5 * c.k3 * e2 ** 2
-    J = p.Jt1 + p.Jm2
-    power = (res.tau[:, 0] * dth1 + res.tau[:, 1] * dth2 + res.f[:, 0] * (z1 - p.Jt1 * p.L1 / J * dth2)
-             + res.f[:, 1] * (z2 - cos2 * z1))
-    curvature = get_plant().twin.curvature  # the plant's NumPy twin (imported on first use)
-
-    if M0 is not None:
-        root = -(dth1 + dth2) * M0[:, 1]                      # link 2's root moment, Kelvin-Voigt part included
-    else:
-        u2pp0 = np.array([curvature(u[1:], h2)[0] for u in res.u2])   # κ2_0, the twin's stencil
-        root = -(dth1 + dth2) * p.EI2 * u2pp0
-    I1, I2 = res.b[:, 0] / cos2, res.b[:, 1] / cos2       # (18)-(19)
-    projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
-    a_dot, mu_dot = _mass_rates(res)
-    mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
-    leak = root + projected + mass
-    if rotary:
-        # the tip bodies' kinetic energy, and the work rate of (10)'s tip-moment terms on joint 2
-        w = res.tip_rotation_rate
-        E = E + 0.5 * p.Jt1 * w[:, 0] ** 2 + 0.5 * p.Jt2 * w[:, 1] ** 2
-        ML = res.tip_moment
-        tip = dth2 * (p.Jm2 * ML[:, 0] + p.Jt1 * ML[:, 1]) / J
-        leak = leak + tip
-    else:
-        tip = np.zeros_like(res.t)
-    balance = (E - E[0] - _cumulative_trapezoid(res.t, power + leak - D)
-               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
-    return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
-                         mass_rate=mass, tip_rotation=tip, leak=leak, balance=balance, dissipation=D, disturbance=P)
-
 
 # =====================================================================================================
-# The single link (docs/plants.md): its energy is recorded, its balance has no leak
+# Through the plant
 # =====================================================================================================
-def _single_link_powers(res: SingleLinkResults, what: str) -> Tuple[np.ndarray, np.ndarray]:
+def _plant_analysis(res: Any, what: str) -> Any:
+    """The analysis module of the plant of a run's results (refused for anything else)."""
+    if not hasattr(res, "recorded") or not hasattr(res, "PLANT"):
+        raise TypeError(f"{what} takes a flexarm.Results, got {type(res).__name__}")
     if res.config is None:
         raise ValueError(f"results.config is None: {what} needs the run's configuration")
-    D = np.asarray(res.dissipation, dtype=float)
-    P = np.asarray(res.disturbance_power, dtype=float)
-    return D, P
+    return get_plant(res.config.kind).analysis
 
 
-def _single_link_energy(res: SingleLinkResults) -> EnergyBalance:
-    """The single link's energy balance: E the recorded discrete energy, ``power`` = τ θ̇ + F ẏ(L) of the law's
-    inputs, no leak (the plant's equations conserve E: docs/plants.md), ``dissipation`` and ``disturbance``
-    recorded; ``balance`` = E - E(0) - ∫ (power - dissipation + disturbance) dt."""
-    D, P = _single_link_powers(res, "energy()")
-    power = res.tau * res.dtheta + res.f * res.tip_velocity
-    zero = np.zeros_like(res.t)
-    balance = (res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D)
-               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
-    return EnergyBalance(t=res.t, E=res.E, power=power, root_moment=zero, projected_momentum=zero,
-                         mass_rate=zero, tip_rotation=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
+def energy(res: Any) -> EnergyBalance:
+    """The energy balance of a run, from its recorded arrays (see :class:`EnergyBalance`): the plant's own
+    (the two-link arm: ``flexarm.plants.two_link.analysis.energy``; the single link's in its folder)."""
+    return _plant_analysis(res, "energy()").energy(res)
 
 
-def _single_link_lyapunov_rate(res: SingleLinkResults) -> LyapunovRate:
-    """V = E + kp e²/2 of the single link against its rate (τ + kp e) θ̇ + F ẏ(L) - D + P_d, exact along
-    the exact flow for a set-point (ė = θ̇); under the classical law (τ + kp e) θ̇ + F ẏ(L) = -kd θ̇² - ks ẏ(L)²."""
-    cfg = res.config
-    D, P = _single_link_powers(res, "lyapunov_rate()")
-    if cfg.target.profile != "step":
-        raise ValueError(f"target.profile = {cfg.target.profile!r} is not supported by lyapunov_rate(): expected "
-                         "'step' (the rate of e is then the hub's rate)")
-    e = res.theta - cfg.target.theta_d
-    rate = (res.tau + cfg.controller.kp * e) * res.dtheta + res.f * res.tip_velocity - D + P
-    dt = np.diff(res.t)
-    dV = np.diff(res.V)
-    mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
-    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
-    return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
-                        dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
-                        max_increase=float(np.max(dV)) if dV.size else 0.0)
+def lyapunov_rate(res: Any) -> LyapunovRate:
+    """The recorded V of a run against its rate without network terms (see :class:`LyapunovRate`): the
+    plant's own (``flexarm.plants.<kind>.analysis.lyapunov_rate``)."""
+    return _plant_analysis(res, "lyapunov_rate()").lyapunov_rate(res)

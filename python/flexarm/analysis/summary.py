@@ -11,7 +11,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import numpy as np
 
-from ..results import AnyResults, Results
+from ..plants import DEFAULT_PLANT, PLANTS, get_plant
+from ..results import AnyResults
 
 __all__ = ["settling_time", "stays_within_after", "first_within", "summarize", "format_summary",
            "jsonable", "DIAGNOSTIC_KEYS", "TEXT_KEYS", "unit"]
@@ -99,42 +100,7 @@ def summarize(res: AnyResults, band: float = 0.02, skip: float = 0.01, tail: flo
     if t.shape[0] == 0:
         raise ValueError("these results hold no records (a run of 0 steps after t = 0 records nothing): "
                          "nothing to summarize")
-    if not isinstance(res, Results):  # the single link's
-        return _summarize_single_link(res, band, skip, tail)
-    out: Dict[str, Any] = {}
-    kept = set(res.recorded)
-    targets = (cfg.target.theta1d, cfg.target.theta2d)
-    if "theta" in kept:
-        for i, name in enumerate(("theta1", "theta2")):
-            out[f"settling_time_{name}"] = settling_time(t, res.theta[:, i], targets[i], band)
-            out[f"final_error_{name}"] = float(res.theta[-1, i] - targets[i])
-    late = t >= t[0] + skip
-    last = t >= t[-1] - tail
-    if "tip" in kept:
-        for i, link in enumerate(("1", "2")):
-            k = int(np.argmax(np.abs(res.tip[:, i])))
-            out[f"peak_tip_deflection_{link}"] = float(abs(res.tip[k, i]))
-            out[f"peak_tip_deflection_time_{link}"] = float(t[k])
-            out[f"final_tip_deflection_{link}"] = float(res.tip[-1, i])
-            out[f"residual_tip_deflection_{link}"] = float(np.max(np.abs(res.tip[last, i])))
-    for name in ("tau", "f"):
-        if name not in kept:
-            continue
-        arr = getattr(res, name)
-        for i, lab in enumerate(("1", "2")):
-            out[f"peak_{name}{lab}"] = float(np.max(np.abs(arr[:, i])))
-            out[f"peak_{name}{lab}_after_{skip:g}s"] = (float(np.max(np.abs(arr[late, i])))
-                                                        if late.any() else float("nan"))
-    estimates = "a_hat" in kept and bool(np.any(res.a_hat != 0.0))
-    if {"a", "a_hat"} <= kept:
-        ok = np.abs(res.a - res.a_hat) <= band * np.abs(res.a)
-        out["a_hat_tracking_time"] = stays_within_after(t, ok) if estimates else float("nan")
-        out["a_hat_first_within_time"] = first_within(t, ok) if estimates else float("nan")
-    if "a" in kept:
-        out["final_a"] = float(res.a[-1])
-    if "a_hat" in kept:
-        out["final_a_hat"] = float(res.a_hat[-1]) if estimates else float("nan")
-    _lyapunov(res, kept, out)
+    out = get_plant(cfg.kind).analysis.summarize(res, band, skip, tail)
     for key in DIAGNOSTIC_KEYS:
         if key in res.diagnostics:
             out[key] = res.diagnostics[key]
@@ -147,48 +113,6 @@ def _lyapunov(res: Any, kept: Any, out: Dict[str, Any]) -> None:
         out["V_initial"] = float(res.V[0])
         out["V_final"] = float(res.V[-1])
         out["V_max_increase"] = float(np.max(np.diff(res.V))) if len(res) > 1 else 0.0
-
-
-def _summarize_single_link(res: Any, band: float, skip: float, tail: float) -> Dict[str, Any]:
-    """:func:`summarize` of the single link: the same metrics for its one hub angle, tip, torque and force
-    (keys without the link's number: ``settling_time_theta``, ``peak_tip_deflection``, ``peak_tau``, ...),
-    ``m_hat_tracking_time`` (|m̂ - m| below ``band`` m from then on), ``final_payload``, ``final_m_hat`` (NaN,
-    and the tracking time too, for a law that estimates nothing: m̂ zero throughout),
-    the Lyapunov function ``V_*`` and the energy ``E_final``."""
-    t, cfg = res.t, res.config
-    out: Dict[str, Any] = {}
-    kept = set(res.recorded)
-    if "theta" in kept:
-        out["settling_time_theta"] = settling_time(t, res.theta, cfg.target.theta_d, band)
-        out["final_error_theta"] = float(res.theta[-1] - cfg.target.theta_d)
-    late = t >= t[0] + skip
-    last = t >= t[-1] - tail
-    if "tip" in kept:
-        k = int(np.argmax(np.abs(res.tip)))
-        out["peak_tip_deflection"] = float(abs(res.tip[k]))
-        out["peak_tip_deflection_time"] = float(t[k])
-        out["final_tip_deflection"] = float(res.tip[-1])
-        out["residual_tip_deflection"] = float(np.max(np.abs(res.tip[last])))
-    for name in ("tau", "f"):
-        if name in kept:
-            arr = getattr(res, name)
-            out[f"peak_{name}"] = float(np.max(np.abs(arr)))
-            out[f"peak_{name}_after_{skip:g}s"] = float(np.max(np.abs(arr[late]))) if late.any() else float("nan")
-    estimates = "m_hat" in kept and bool(np.any(res.m_hat != 0.0))
-    if {"m_hat", "payload"} <= kept:
-        ok = np.abs(res.m_hat - res.payload) <= band * np.abs(res.payload)
-        out["m_hat_tracking_time"] = stays_within_after(t, ok) if estimates else float("nan")
-    if "payload" in kept:
-        out["final_payload"] = float(res.payload[-1])
-    if "m_hat" in kept:
-        out["final_m_hat"] = float(res.m_hat[-1]) if estimates else float("nan")
-    _lyapunov(res, kept, out)
-    if "E" in kept:
-        out["E_final"] = float(res.E[-1])
-    for key in DIAGNOSTIC_KEYS:
-        if key in res.diagnostics:
-            out[key] = res.diagnostics[key]
-    return out
 
 
 def jsonable(value: Any) -> Any:
@@ -224,35 +148,9 @@ def format_summary(s: Dict[str, Any], kind: Optional[str] = None) -> str:
     """Human-readable multi-line text of :func:`summarize`'s dict (the lines of the metrics it holds: a
     run whose time.record left fields out has fewer).  ``kind``: the plant (``plant.kind``; without it,
     told from the keys, which a run that kept only V does not tell)."""
-    if kind == "single_link" or (kind is None and any(key in s for key in _SINGLE_LINK_KEYS)):
-        return _format_single_link(s)
-    lines = _present(s, [
-        lambda: f"2 % settling time      θ1: {_f(s['settling_time_theta1'], 's')}    θ2: {_f(s['settling_time_theta2'], 's')}",
-        lambda: f"final joint error      e1: {_f(s['final_error_theta1'], 'rad', 3)}    e2: {_f(s['final_error_theta2'], 'rad', 3)}",
-        lambda: f"peak tip deflection    u1(L1): {_f(s['peak_tip_deflection_1'], 'm')} at {_f(s['peak_tip_deflection_time_1'], 's')}"
-        f"    u2(L2): {_f(s['peak_tip_deflection_2'], 'm')} at {_f(s['peak_tip_deflection_time_2'], 's')}",
-        lambda: f"residual tip deflect.  u1(L1): {_f(s['final_tip_deflection_1'], 'm', 3)}    u2(L2): {_f(s['final_tip_deflection_2'], 'm', 3)}"
-        f"    (max over the last 1 s: {_f(s['residual_tip_deflection_1'], 'm', 3)}, {_f(s['residual_tip_deflection_2'], 'm', 3)})",
-        lambda: f"peak torques           τ1: {_f(s['peak_tau1'], 'N m')}    τ2: {_f(s['peak_tau2'], 'N m')}"
-        f"    (after 10 ms: {_f(s['peak_tau1_after_0.01s'], 'N m')}, {_f(s['peak_tau2_after_0.01s'], 'N m')})",
-        lambda: f"peak tip forces        f1: {_f(s['peak_f1'], 'N')}    f2: {_f(s['peak_f2'], 'N')}"
-        f"    (after 10 ms: {_f(s['peak_f1_after_0.01s'], 'N')}, {_f(s['peak_f2_after_0.01s'], 'N')})",
-        lambda: _estimate_line(s),
-        lambda: _lyapunov_line(s),
-    ])
-    if s.get("stability_limit") is not None:
-        lines.append(f"explicit scheme        stable for dt ≤ {_f(s['stability_limit'], 's')} (this grid and these gains)")
-    if "wall_time" in s:
-        steps = _steps(s)
-        lines.append(f"run                    {s.get('backend')} / {s.get('integrator')}, dt = {s.get('dt')} s, "
-                     f"{steps} in {_wall(s['wall_time'])}")
-    return "\n".join(lines)
-
-
-#: Keys only the single link's summary has (:func:`format_summary` tells the plants apart by them; a summary
-#: with none of them, of the two-link arm or of a run that kept only V, is written as the two-link arm's).
-_SINGLE_LINK_KEYS = ("settling_time_theta", "peak_tip_deflection", "peak_tau", "peak_f", "final_payload", "final_m_hat",
-                     "E_final")
+    if kind is None:
+        kind = next((k for k in PLANTS if any(key in s for key in get_plant(k).analysis.SUMMARY_KEYS)), DEFAULT_PLANT)
+    return get_plant(kind).analysis.format_summary(s)
 
 
 def _present(s: Dict[str, Any], makers: List[Callable[[], str]]) -> List[str]:
@@ -264,19 +162,6 @@ def _present(s: Dict[str, Any], makers: List[Callable[[], str]]) -> List[str]:
         except KeyError:
             continue
     return lines
-
-
-def _estimate_line(s: Dict[str, Any]) -> str:
-    """â against a: what of it the records give (a run may keep a without â, or â without a)."""
-    final = [f"{name} = {_f(s[key], 'kg')}" for name, key in (("a", "final_a"), ("â", "final_a_hat")) if key in s]
-    if _no_estimate(s, "final_a_hat"):
-        return "â                      none: the law estimates nothing" + (
-            f"    final a = {_f(s['final_a'], 'kg')}" if "final_a" in s else "")
-    if "a_hat_tracking_time" in s:
-        return f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final " + ", ".join(final)
-    if not final:
-        raise KeyError("final_a")
-    return "final                  " + ", ".join(final)
 
 
 def _no_estimate(s: Dict[str, Any], key: str) -> bool:
@@ -299,24 +184,3 @@ def _steps(s: Dict[str, Any]) -> str:
         return (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
                 f"{s.get('steps')} intervals of dt")
     return f"{s.get('steps', '?')} steps"
-
-
-def _format_single_link(s: Dict[str, Any]) -> str:
-    lines = _present(s, [
-        lambda: f"2 % settling time      θ: {_f(s['settling_time_theta'], 's')}    final error e: {_f(s['final_error_theta'], 'rad', 3)}",
-        lambda: f"peak tip deflection    w(L): {_f(s['peak_tip_deflection'], 'm')} at {_f(s['peak_tip_deflection_time'], 's')}",
-        lambda: f"residual tip deflect.  w(L): {_f(s['final_tip_deflection'], 'm', 3)}    (max over the last 1 s: "
-        f"{_f(s['residual_tip_deflection'], 'm', 3)})",
-        lambda: f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
-        f"    (after 10 ms: {_f(s['peak_tau_after_0.01s'], 'N m')}, {_f(s['peak_f_after_0.01s'], 'N')})",
-        lambda: (f"payload                m = {_f(s['final_payload'], 'kg')}, no estimate (the law estimates nothing)"
-                 if _no_estimate(s, "final_m_hat") else
-                 f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
-                 f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})"),
-        lambda: _lyapunov_line(s),
-    ])
-    if s.get("stability_limit") is not None:
-        lines.append(f"explicit step limit    {_f(s['stability_limit'], 's')}")
-    if "wall_time" in s:
-        lines.append(f"wall time              {_wall(s['wall_time'])} ({s.get('integrator', '?')}, {_steps(s)})")
-    return "\n".join(lines)

@@ -41,9 +41,17 @@ class Plant:
     #: the names of the state's blocks a configuration has (``Simulator.layout``; the core's
     #: Plant::blocks()), which time.rtol_blocks and time.atol_blocks may name
     state_blocks: Callable[[Any], Tuple[str, ...]]
+    #: the module of its analyses from records (``flexarm.plants.<kind>.analysis``: energy, lyapunov_rate, its
+    #: signals and key outputs), a module of the analysis layer imported on first use of :attr:`analysis`
+    analysis_module: str
     #: its links as isolated beams with locked joints (:class:`flexarm.plants.beam.LockedLink`), of a
     #: configuration: what :func:`flexarm.analysis.natural_frequencies` analyses
     locked_links: Callable[[Any], Tuple[Any, ...]]
+
+    @property
+    def analysis(self) -> ModuleType:
+        """The plant's analyses from records (:mod:`flexarm.analysis` calls them)."""
+        return importlib.import_module(self.analysis_module)
 
     @property
     def twin(self) -> ModuleType:

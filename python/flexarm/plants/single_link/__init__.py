@@ -37,6 +37,7 @@ PLANT = Plant(
     laws=CONTROLLER_KINDS,
     build_model=_build_model,
     twin_module=f"{__name__}.twin",
+    analysis_module=f"{__name__}.analysis",
     lengths=lengths,
     state_sizes=state_sizes,
     row_bytes=record_row_bytes,

@@ -52,6 +52,7 @@ PLANT = Plant(
     laws=CONTROLLER_KINDS,
     build_model=build_model,
     twin_module=f"{__name__}.twin",
+    analysis_module=f"{__name__}.analysis",
     lengths=_lengths,
     state_sizes=_state_sizes,
     row_bytes=_row_bytes,

@@ -121,6 +121,41 @@ def test_the_balances_from_records_follow_the_payload_schedule():
     assert late[1] < 10 * late[0], late
 
 
+@pytest.mark.parametrize("plant", ["two_link", "single_link"])
+def test_the_energy_balance_counts_what_a_payload_change_brings(plant):
+    """A payload change is taken on at the tip's own velocity: the state does not jump, the kinetic energy
+    does, by ½ Δm v² of the payload (the two-link arm: v² = ż2E² + sin²θ2 ż1E², as mt enters the tip-2
+    mass and a). energy() and lyapunov_rate() count it (``payload_changes``), and their balances fall as
+    dt² through a change from 2 (0.5) kg to 1 kg at 0.2 s with the arm moving; without it they miss by
+    the jump at every dt (measured, from the change on, at dt = 2e-4, 1e-4, 5e-5 s: the arm under rbf
+    2.8e-7, 6.9e-8, 1.7e-8 J against a jump of -0.0282 J; the single link under the classical law 9.9e-8,
+    2.7e-8, 6.3e-9 J against +0.294 J)."""
+    from flexarm import analysis
+
+    balances, misses, mismatches = [], [], []
+    for dt in (2e-4, 1e-4, 5e-5):
+        if plant == "two_link":
+            cfg = paper_config()   # rbf: V's rate (70) is its closed loop's
+        else:
+            cfg = flexarm.Config.from_dict({"plant": {"kind": "single_link"}, "controller": {"kind": "classical"},
+                                            "target": {"profile": "step", "theta_d": 1.0}})
+        cfg = cfg.replace(**{"time.duration": 0.4, "time.dt": dt, "time.record_every": dt,
+                             "plant.mt_schedule": [[0.2, 1.0]]})
+        res = flexarm.Simulator(cfg).run()
+        eb, lr = analysis.energy(res), analysis.lyapunov_rate(res)
+        late = res.t >= 0.2
+        balances.append(float(np.max(np.abs(eb.balance - eb.balance[~late][-1])[late])))   # from the change on
+        mismatches.append(float(np.max(np.abs(lr.mismatch - lr.mismatch[~late][-1])[late])))
+        misses.append(float(np.max(np.abs(eb.balance + eb.payload_changes))))
+        jump = eb.payload_changes[late][0]
+        assert (jump < 0) == (plant == "two_link")   # 2 kg -> 1 kg on the arm, 0.5 kg -> 1 kg on the link
+        assert np.all(eb.payload_changes[~late] == 0.0) and np.all(eb.payload_changes[late] == jump)
+    for errors in (balances, mismatches):
+        orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+        assert np.all(orders > 1.8), (errors, orders)
+    assert min(misses) > 100 * balances[-1], (balances, misses)
+
+
 def test_a_clock_set_between_grid_times_splits_the_step_at_a_payload_change():
     """With the clock a quarter step off the grid the change at 0.01 s falls inside a step: the core splits
     the step there (the run at dt = 5e-4 s agrees with dt = 1e-5 s, both split, to 3e-5), the twin, which

@@ -638,6 +638,20 @@ def test_energy_balance_closes_at_the_integrators_order(kind, integrator, dts, o
             assert np.max(np.abs(term)) > 0                       # all three act
 
 
+def test_natural_frequencies_with_a_vanishing_rotary_inertia_are_the_free_tips():
+    """A rotary tip of inertia 1e-14 kg m^2 adds a degree of freedom of its own far above the beam's modes;
+    the link's lowest modes are then the free tip's (the eigenproblem is solved for 1/ω², where the tiny
+    inertia is harmless: as K φ = ω² M φ the lowest frequency lost its digits below about 1e-12)."""
+    free = analysis.natural_frequencies(paper_config(), 2, 4)
+    for Jt2 in (1e-14, 1e-12, 1e-10):
+        tiny = paper_config().replace(**{"plant.tip_moment": "rotary", "plant.Jt2": Jt2})
+        np.testing.assert_allclose(analysis.natural_frequencies(tiny, 2, 4), free, rtol=1e-6)
+    single = flexarm.Config.from_dict({"plant": {"kind": "single_link", "Jt": 1e-15}})
+    point = flexarm.Config.from_dict({"plant": {"kind": "single_link"}})
+    np.testing.assert_allclose(analysis.natural_frequencies(single, 1, 3), analysis.natural_frequencies(point, 1, 3),
+                               rtol=1e-9)
+
+
 def test_energy_refuses_what_it_does_not_cover():
     with pytest.raises(TypeError, match=r"energy\(\) takes a flexarm.Results, got str"):
         analysis.energy("results.npz")

@@ -239,3 +239,20 @@ def test_the_plants_page_snippets_run(capsys):
         exec(compile(code, f"plants.md[{k}]", "exec"), {})
     printed = capsys.readouterr().out.split()
     assert abs(float(printed[0]) - 0.5) < 1e-3 and float(printed[1]) < 0.08   # at the target, the tip small
+
+
+def test_a_law_without_an_estimate_has_none_in_the_summary():
+    """pd and classical estimate nothing: the summary's estimate is NaN (null in JSON), its tracking time too,
+    and the text says so, instead of an estimate of 0 kg that never tracks."""
+    from flexarm.analysis.summary import format_summary, jsonable, summarize
+
+    s = summarize(flexarm.Simulator(single(controller={"kind": "classical"})).run())
+    assert np.isnan(s["final_m_hat"]) and np.isnan(s["m_hat_tracking_time"]) and s["final_payload"] == 0.5
+    assert "no estimate (m̂ stayed 0 throughout)" in format_summary(s)
+    assert jsonable(s)["final_m_hat"] is None
+    arm = summarize(flexarm.Simulator(flexarm.paper_config().replace(
+        **{"controller.kind": "pd", "time.duration": 0.2})).run())
+    assert np.isnan(arm["final_a_hat"]) and np.isnan(arm["a_hat_tracking_time"]) and arm["final_a"] > 0.5
+    assert "â                      none (â stayed 0 throughout: no estimate)" in format_summary(arm)
+    estimated = summarize(flexarm.Simulator(single(controller={"kind": "adaptive"})).run())
+    assert 0.0 < estimated["final_m_hat"] and "m̂ = " in format_summary(estimated)

@@ -522,3 +522,21 @@ def test_copy_false_returns_the_cores_own_arrays():
         o, r, te, tr, info = same.step(a)
     assert tr.all() and np.all(r < 0) and info["_final_obs"].all()   # the resets did not overwrite them
     assert o is same._out.obs and np.array_equal(o, same._out.obs)
+
+
+def test_the_batch_call_names_a_bad_skip_mask():
+    """EnvBatch.step's skip mask: bools of one per member; another dtype or shape is refused naming it, and
+    a mask of bools in any layout (a list, strided) is read as given."""
+    env = FlexArmVectorEnv(4, num_threads=1)
+    env.reset(seed=0)
+    batch, actions = env._batch, np.zeros((4, 4))
+    for bad in (np.zeros(4, np.uint8), np.zeros(4), np.array(["a"] * 4), np.zeros(3, bool)):
+        with pytest.raises(ValueError, match=r"skip must be an array of bools of shape \(4,\)"):
+            batch.step(actions, bad)
+    steps = env._out.steps.copy()
+    assert batch.step(actions, [False, True, False, True]) == -1
+    assert batch.step(actions, np.array([True, True, False, False, True, True, False, False])[::2]) == -1
+    # the list skips members 1 and 3, the strided view [T, F, T, F] members 0 and 2: one period each
+    np.testing.assert_array_equal(env._out.steps - steps, [10, 10, 10, 10])
+    np.testing.assert_allclose(env._out.time, 0.005)
+    env.close()

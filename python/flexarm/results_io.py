@@ -135,9 +135,10 @@ ADDED_LATER: Dict[str, Optional[str]] = {"dissipation": "record", "disturbance_p
 
 
 def _older(toml_text: str) -> Tuple[str, ...]:
-    """The fields of :data:`ADDED_LATER` a file predates: those whose companion [time] key its saved
-    configuration lacks (all of them for a configuration that cannot be read), so that it may lack them
-    (read as NaN, not known); a newer file lacking one is damaged."""
+    """The fields of :data:`ADDED_LATER` a file may lack (read as NaN, not known): those whose companion
+    [time] key its saved configuration lacks (all of them for a configuration that cannot be read), and
+    those that came without a key (None), which any file may lack; a newer file lacking a field with a
+    key is damaged."""
     from .config_fields import parse_toml
     from .errors import ConfigError
 

@@ -69,11 +69,15 @@ class EnergyBalance:
         energy of the model;
 
     * ``dissipation`` (recorded, W): what the structural damping takes out (0 without damping);
-    * ``disturbance`` (recorded ``disturbance_power``, W): what the disturbances put in (0 without).
+    * ``disturbance`` (recorded ``disturbance_power``, W): what the disturbances put in (0 without);
+    * ``payload_changes`` (J, cumulative): the kinetic energy the payload's changes (``plant.mt_schedule``)
+      bring in or take out: a change of Δm at t adds ½ Δm v² of the payload's velocity v at the first
+      record at or after t (the state does not jump: the payload is taken on or let go at the tip's own
+      velocity, docs/model.md §3); 0 without a schedule.
 
-    ``balance`` = E - E(0) - ∫ (power + leak - dissipation + disturbance) dt (trapezoid rule over the
-    records): the integrator's error plus the quadrature's, O(Δt²) with the trapezoidal rule when
-    every step is recorded.
+    ``balance`` = E - E(0) - ∫ (power + leak - dissipation + disturbance) dt - payload_changes
+    (trapezoid rule over the records): the integrator's error plus the quadrature's, O(Δt²) with the
+    trapezoidal rule when every step is recorded (and a record falls at every payload change).
     """
 
     t: np.ndarray
@@ -87,6 +91,7 @@ class EnergyBalance:
     balance: np.ndarray
     dissipation: np.ndarray
     disturbance: np.ndarray
+    payload_changes: np.ndarray
 
 
 
@@ -125,6 +130,20 @@ def _left_limits(res: Any, P: np.ndarray) -> np.ndarray:
         j = int(np.searchsorted(t, tj - 1e-9 * res.config.time.dt))
         if 2 <= j < t.size and abs(t[j] - tj) <= 1e-9 * max(1.0, tj):
             out[j] = P[j - 1] + (P[j - 1] - P[j - 2]) * (t[j] - t[j - 1]) / (t[j - 1] - t[j - 2])
+    return out
+
+
+def _payload_changes(res: Any, half_v2: np.ndarray) -> np.ndarray:
+    """The energy the payload's changes bring, cumulated over the records: a change to m at t_c adds
+    (m - m_before) half_v2[k] at the first record k at or after t_c (``half_v2``: ½ v² of the payload at
+    each record, as the plant's kinetic energy counts it)."""
+    out = np.zeros_like(np.asarray(res.t, dtype=float))
+    before = float(res.config.plant.mt)
+    for t_change, m in res.config.plant.mt_schedule:
+        k = int(np.searchsorted(res.t, t_change * (1.0 - 1e-12)))
+        if k < out.size:
+            out[k:] += (m - before) * half_v2[k]
+        before = m
     return out
 
 

@@ -118,8 +118,12 @@ def natural_frequencies(config: Config, link: int, count: int = 3) -> np.ndarray
         raise ValueError(f"count = {count!r}: expected 1 <= count <= {mass.size} (degrees of freedom "
                          f"of link {link})")
     count = int(count)
-    omega2 = eigh(K, np.diag(mass), eigvals_only=True, subset_by_index=(0, count - 1))
-    return np.sqrt(np.clip(omega2, 0.0, None))
+    # K is positive definite (the clamp), M may hold a tiny rotary inertia: solve M φ = (1/ω²) K φ, whose
+    # largest eigenvalues are the lowest modes, so that a tip inertia near 0 (a huge ω² of its own) does not
+    # spoil them (eigh(K, M) loses the lowest frequency's digits below Jt ≈ 1e-12)
+    n = mass.size
+    inverse = eigh(np.diag(mass), K, eigvals_only=True, subset_by_index=(n - count, n - 1))
+    return np.sort(1.0 / np.sqrt(inverse))
 
 
 # =====================================================================================================

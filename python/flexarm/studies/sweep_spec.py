@@ -19,6 +19,7 @@ import numpy as np
 
 from .batch import one_line
 from ..config_fields import is_table_field
+from ..plants import DEFAULT_PLANT
 from ..config import (Choice, Config, ConfigError, Integer, Real, comparison_config, field_info, paper_config,
                      sections_of)
 
@@ -26,20 +27,6 @@ from ..config import (Choice, Config, ConfigError, Integer, Real, comparison_con
 _FINITE_REAL = Real()
 
 
-#: Metrics of a table when none are asked for: settling times, final errors, peak and residual tip
-#: deflections, the time after which â tracks a (see :func:`flexarm.summary.summarize`).
-DEFAULT_METRICS: Tuple[str, ...] = (
-    "settling_time_theta1", "settling_time_theta2",
-    "final_error_theta1", "final_error_theta2",
-    "peak_tip_deflection_1", "peak_tip_deflection_2",
-    "residual_tip_deflection_1", "residual_tip_deflection_2",
-    "a_hat_tracking_time",
-)
-#: The single link's metrics of a table when none are asked for.
-SINGLE_LINK_METRICS: Tuple[str, ...] = (
-    "settling_time_theta", "final_error_theta", "peak_tip_deflection", "residual_tip_deflection",
-    "m_hat_tracking_time",
-)
 #: Distributions of a Monte Carlo sample: ("uniform", lo, hi), ("normal", mu, sd).
 DISTRIBUTIONS: Tuple[str, ...] = ("uniform", "normal")
 #: Columns every table has besides the run index, the varied fields and the metrics.
@@ -81,7 +68,7 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
     return out
 
 
-def _field(name: str, where: str, kind: str = "two_link") -> Tuple[Any, Any, str]:
+def _field(name: str, where: str, kind: str = DEFAULT_PLANT) -> Tuple[Any, Any, str]:
     """(constraint, default, doc) of a scalar field of plant ``kind``'s configuration, or a
     :class:`SpecError` naming it.  An entry of a parameter table, ``controller.params.NAME``, is a real
     number (a law of your own's parameter)."""
@@ -105,7 +92,7 @@ def _field(name: str, where: str, kind: str = "two_link") -> Tuple[Any, Any, str
     return constraint, f.default, f.metadata["doc"]
 
 
-def _validate(name: str, value: Any, where: str, strict: bool = True, kind: str = "two_link"
+def _validate(name: str, value: Any, where: str, strict: bool = True, kind: str = DEFAULT_PLANT
               ) -> Tuple[Any, Optional[str]]:
     """(``value`` normalised by the field's own constraint, None), or with ``strict`` a
     :class:`SpecError`, else (``value`` as given, the reason it is not valid)."""
@@ -144,7 +131,7 @@ def _value_list(name: str, values: Any, where: str) -> List[Any]:
     return items
 
 
-def _parameters(spec: Any, what: str, kind: str = "two_link") -> Dict[str, Any]:
+def _parameters(spec: Any, what: str, kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
     if not isinstance(spec, Mapping):
         raise SpecError(f"{what} = {spec!r} has the wrong type ({type(spec).__name__}): expected a "
                         "mapping of dotted field names (e.g. 'plant.mt') to values")
@@ -157,7 +144,7 @@ def _parameters(spec: Any, what: str, kind: str = "two_link") -> Dict[str, Any]:
     return flat
 
 
-def _grid_rows(grid: Mapping[str, Any], strict: bool = True, kind: str = "two_link"
+def _grid_rows(grid: Mapping[str, Any], strict: bool = True, kind: str = DEFAULT_PLANT
                ) -> Tuple[List[str], List[Tuple[Any, ...]], Dict[int, str]]:
     flat = _parameters(grid, "grid", kind)
     names, axes = list(flat), []
@@ -173,7 +160,7 @@ def _grid_rows(grid: Mapping[str, Any], strict: bool = True, kind: str = "two_li
     return names, rows, invalid
 
 
-def _distribution(name: str, spec: Any, kind_of_plant: str = "two_link") -> Optional[Tuple[str, float, float]]:
+def _distribution(name: str, spec: Any, kind_of_plant: str = DEFAULT_PLANT) -> Optional[Tuple[str, float, float]]:
     """(kind, p1, p2) if ``spec`` names a distribution, None for an explicit list of values."""
     if not isinstance(spec, (list, tuple)) or not spec or not isinstance(spec[0], str):
         return None
@@ -230,7 +217,7 @@ def _check_count(value: Any, what: str, allow_none: bool = True) -> Optional[int
 
 
 def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[int], strict: bool = True,
-                 plant: str = "two_link") -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
+                 plant: str = DEFAULT_PLANT) -> Tuple[List[str], List[Tuple[Any, ...]], int, Dict[int, str]]:
     flat = _parameters(samples, "samples", plant)
     n = _check_count(n, "n")
     if n is not None and n > MAX_RUNS:
@@ -280,26 +267,28 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
     return list(flat), rows, int(seed), invalid
 
 
-def known_metrics(kind: str = "two_link", recorded: Optional[Sequence[str]] = None) -> List[str]:
+def __getattr__(name: str) -> Any:
+    """``DEFAULT_METRICS``: the default plant's metrics of a table when none are asked for (the two-link
+    arm's: settling times, final errors, peak and residual tip deflections, the time after which â
+    tracks a; see :func:`flexarm.summary.summarize`), from the plant's own analyses (every plant's:
+    ``Plant.analysis.SWEEP_METRICS``)."""
+    if name == "DEFAULT_METRICS":
+        from ..plants import DEFAULT_PLANT, get_plant
+
+        return get_plant(DEFAULT_PLANT).analysis.SWEEP_METRICS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def known_metrics(kind: str = DEFAULT_PLANT, recorded: Optional[Sequence[str]] = None) -> List[str]:
     """Every key :func:`flexarm.summary.summarize` can return for plant ``kind`` (metrics and run
     diagnostics), or for runs that record only the fields ``recorded`` (a configuration's ``recorded``)."""
-    from ..results import Results, SingleLinkResults
     from ..analysis.summary import DIAGNOSTIC_KEYS, summarize
+    from ..plants import get_plant
+    from ..results import RESULTS_CLASSES
 
-    z = np.zeros
-    if kind == "single_link":
-        c = Config.from_dict({"plant": {"kind": kind}})
-        one: Dict[str, Any] = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
-                                 "dissipation", "disturbance_power")}
-        one.update(w=z((2, c.N + 1)), W=z((2, 0)))
-        cls: Any = SingleLinkResults
-        grids: Dict[str, Any] = {"x": z(c.N + 1)}
-    else:
-        c = paper_config()
-        one = dict(theta=z((2, 2)), dtheta=z((2, 2)), u1=z((2, c.N1 + 1)), u2=z((2, c.N2 + 1)), tip=z((2, 2)),
-                   tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2), a_hat=np.ones(2),
-                   W=z((2, c.K)), b=z((2, 2)), V=z(2))
-        cls, grids = Results, {"x1": z(c.N1 + 1), "x2": z(c.N2 + 1)}
+    c = Config.from_dict({"plant": {"kind": kind}})
+    one, grids = get_plant(kind).analysis.specimen(c)
+    cls = RESULTS_CLASSES[kind]
     if recorded is not None:
         c = c.replace(**{"time.record": [k for k in recorded if k != "t"] or ["t"]})
         one = {k: v for k, v in one.items() if k in recorded}
@@ -308,13 +297,15 @@ def known_metrics(kind: str = "two_link", recorded: Optional[Sequence[str]] = No
     return names + [k for k in DIAGNOSTIC_KEYS if k not in names]
 
 
-def _metrics(metrics: Optional[Sequence[str]], kind: str = "two_link", base: Any = None) -> List[str]:
+def _metrics(metrics: Optional[Sequence[str]], kind: str = DEFAULT_PLANT, base: Any = None) -> List[str]:
     """The metric columns of a sweep: ``metrics`` checked (the defaults for none), each one that runs of the
     base configuration ``base`` can give (its time.record may leave the fields of some out)."""
     kept = base.recorded if base is not None and base.time.record != ("all",) else None
     available = known_metrics(kind, kept) if kept is not None else None
     if metrics is None:
-        default = list(DEFAULT_METRICS if kind == "two_link" else SINGLE_LINK_METRICS)
+        from ..plants import get_plant
+
+        default = list(get_plant(kind).analysis.SWEEP_METRICS)
         if available is None:
             return default
         kept_default = [m for m in default if m in available]

@@ -15,7 +15,7 @@ from ...analysis.convergence import peak, settling_time
 from ...analysis.summary import _f, _lyapunov, _lyapunov_line, _no_estimate, _present, _steps, _wall, stays_within_after
 from ...analysis.summary import settling_time as sampled_settling_time  # the summary's: at the records
 from ...analysis.energy_balance import (EnergyBalance, LyapunovRate, _cumulative_trapezoid, _cumulative_with_jumps,
-                                        _left_limits)
+                                        _left_limits, _payload_changes)
 
 
 def _powers(res: Any, what: str) -> Tuple[np.ndarray, np.ndarray]:
@@ -33,10 +33,12 @@ def energy(res: Any) -> EnergyBalance:
     D, P = _powers(res, "energy()")
     power = res.tau * res.dtheta + res.f * res.tip_velocity
     zero = np.zeros_like(res.t)
+    changes = _payload_changes(res, 0.5 * res.tip_velocity ** 2)
     balance = (res.E - res.E[0] - _cumulative_trapezoid(res.t, power - D)
-               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
+               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)) - changes)
     return EnergyBalance(t=res.t, E=res.E, power=power, root_moment=zero, projected_momentum=zero,
-                         mass_rate=zero, tip_rotation=zero, leak=zero, balance=balance, dissipation=D, disturbance=P)
+                         mass_rate=zero, tip_rotation=zero, leak=zero, balance=balance, dissipation=D, disturbance=P,
+                         payload_changes=changes)
 
 
 def lyapunov_rate(res: Any) -> LyapunovRate:
@@ -52,9 +54,10 @@ def lyapunov_rate(res: Any) -> LyapunovRate:
     dt = np.diff(res.t)
     dV = np.diff(res.V)
     mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
-    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
+    changes = _payload_changes(res, 0.5 * res.tip_velocity ** 2)   # E's kinetic energy moves with the payload
+    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt))) - changes
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
-                        dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
+                        dV_dt=dV / dt, residual=(dV - np.diff(changes)) / dt - mean_rate, mismatch=mismatch,
                         max_increase=float(np.max(dV)) if dV.size else 0.0)
 
 
@@ -162,7 +165,7 @@ def format_summary(s: Dict[str, Any]) -> str:
         f"{_f(s['residual_tip_deflection'], 'm', 3)})",
         lambda: f"peak inputs            τ: {_f(s['peak_tau'], 'N m')}    F: {_f(s['peak_f'], 'N')}"
         f"    (after 10 ms: {_f(s['peak_tau_after_0.01s'], 'N m')}, {_f(s['peak_f_after_0.01s'], 'N')})",
-        lambda: (f"payload                m = {_f(s['final_payload'], 'kg')}, no estimate (the law estimates nothing)"
+        lambda: (f"payload                m = {_f(s['final_payload'], 'kg')}, no estimate (m̂ stayed 0 throughout)"
                  if _no_estimate(s, "final_m_hat") else
                  f"payload                m = {_f(s['final_payload'], 'kg')}, m̂ = {_f(s['final_m_hat'], 'kg')}"
                  f"    (m̂ within 2 % from {_f(s['m_hat_tracking_time'], 's')})"),
@@ -173,3 +176,23 @@ def format_summary(s: Dict[str, Any]) -> str:
     if "wall_time" in s:
         lines.append(f"wall time              {_wall(s['wall_time'])} ({s.get('integrator', '?')}, {_steps(s)})")
     return "\n".join(lines)
+
+
+# =====================================================================================================
+# Sweeps (flexarm.studies.sweep)
+# =====================================================================================================
+#: Metrics of a sweep's table when none are asked for.
+SWEEP_METRICS: Tuple[str, ...] = (
+    "settling_time_theta", "final_error_theta", "peak_tip_deflection", "residual_tip_deflection",
+    "m_hat_tracking_time",
+)
+
+
+def specimen(config: Any) -> Tuple[Dict[str, np.ndarray], Dict[str, np.ndarray]]:
+    """The recorded arrays and grids of two records of a configuration's run, zeros: the summary of such
+    results lists every key it can give (flexarm.studies.known_metrics)."""
+    z = np.zeros
+    one = {k: z(2) for k in ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "payload", "E", "m_hat", "V",
+                             "dissipation", "disturbance_power")}
+    one.update(w=z((2, config.N + 1)), W=z((2, 0)))
+    return one, {"x": z(config.N + 1)}

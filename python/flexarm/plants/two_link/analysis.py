@@ -14,23 +14,35 @@ from ...analysis.convergence import peak, settling_time
 from ...analysis.summary import _f, _lyapunov, _lyapunov_line, _no_estimate, _present, _steps, _wall, first_within, \
     stays_within_after
 from ...analysis.summary import settling_time as sampled_settling_time  # the summary's: at the records
-from ...analysis.energy_balance import (EnergyBalance, LyapunovRate, _cumulative_trapezoid, _cumulative_with_jumps,
-                                        _left_limits)
+from ...analysis.energy_balance import (EnergyBalance, LyapunovRate, _cumulative_with_jumps,
+                                        _left_limits, _payload_changes)
 from .model import curvature
 
 
-def _mass_rates(res: Any) -> Tuple[np.ndarray, np.ndarray]:
+def _mass_rates(res: Any, left: bool = False) -> Tuple[np.ndarray, np.ndarray]:
     """ȧ of (17) with the TRUE masses, and μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2, the rate of the mass of link
-    2's root half cell that link 1's tip carries (docs/model.md §5), at the records."""
+    2's root half cell that link 1's tip carries (docs/model.md §5), at the records; ``left``: at a record
+    at a payload change, with the payload before it (the value the step that ends there integrates)."""
     p = res.config.plant
     th2, dth2 = res.theta[:, 1], res.dtheta[:, 1]
     h2 = float(res.x2[1] - res.x2[0])
     mt = np.full(res.t.shape, float(p.mt))      # the payload in effect at each record (plant.mt_schedule)
+    before = float(p.mt)
     for t_change, m in p.mt_schedule:
-        mt[res.t >= t_change * (1.0 - 1e-12)] = m
+        from_change = res.t >= t_change * (1.0 - 1e-12)
+        mt[from_change] = m
+        if left:
+            mt[from_change & (res.t <= t_change * (1.0 + 1e-12))] = before
+        before = m
     a_dot = (p.rho2 * p.L2 + mt) * np.sin(2.0 * th2) * dth2
     mu_dot = -p.rho2 * h2 * np.cos(th2) * np.sin(th2) * dth2
     return a_dot, mu_dot
+
+
+def _payload_half_v2(res: Any) -> np.ndarray:
+    """½ of the payload's squared velocity as V counts it: mt sits in the tip-2 mass (ż2E) and in a, the
+    tip-1 mass, as mt sin²θ2 (17) (ż1E)."""
+    return 0.5 * (res.tip_velocity[:, 1] ** 2 + np.sin(res.theta[:, 1]) ** 2 * res.tip_velocity[:, 0] ** 2)
 
 
 def _recorded_powers(res: Any, what: str) -> Tuple[np.ndarray, np.ndarray]:
@@ -67,14 +79,18 @@ def lyapunov_rate(res: Any) -> LyapunovRate:
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
     a_dot, mu_dot = _mass_rates(res)
+    a_left, mu_left = _mass_rates(res, left=True)
     rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
             - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2) - D + P
     dt = np.diff(res.t)
     dV = np.diff(res.V)
-    mean_rate = 0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]  # P's left limits at jumps
-    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt)))
+    # the left limits of P at the disturbances' jumps and of ȧ at the payload's changes
+    mean_rate = (0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]
+                 - 0.25 * ((a_left + mu_left - a_dot - mu_dot) * z1 ** 2)[1:])
+    changes = _payload_changes(res, _payload_half_v2(res))   # V's kinetic energy moves with the payload
+    mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt))) - changes
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
-                        dV_dt=dV / dt, residual=dV / dt - mean_rate, mismatch=mismatch,
+                        dV_dt=dV / dt, residual=(dV - np.diff(changes)) / dt - mean_rate, mismatch=mismatch,
                         max_increase=float(np.max(dV)) if dV.size else 0.0)
 
 
@@ -132,6 +148,8 @@ def energy(res: Any) -> EnergyBalance:
     projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
     a_dot, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
+    a_left, mu_left = _mass_rates(res, left=True)
+    mass_left = -0.5 * (a_left + mu_left) * z1 ** 2   # at a payload change: the value before it
     leak = root + projected + mass
     if rotary:
         # the tip bodies' kinetic energy, and the work rate of (10)'s tip-moment terms on joint 2
@@ -142,10 +160,13 @@ def energy(res: Any) -> EnergyBalance:
         leak = leak + tip
     else:
         tip = np.zeros_like(res.t)
-    balance = (E - E[0] - _cumulative_trapezoid(res.t, power + leak - D)
-               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)))
+    changes = _payload_changes(res, _payload_half_v2(res))
+    rest = power + leak - D
+    balance = (E - E[0] - _cumulative_with_jumps(res.t, rest, rest + mass_left - mass)
+               - _cumulative_with_jumps(res.t, P, _left_limits(res, P)) - changes)
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
-                         mass_rate=mass, tip_rotation=tip, leak=leak, balance=balance, dissipation=D, disturbance=P)
+                         mass_rate=mass, tip_rotation=tip, leak=leak, balance=balance, dissipation=D, disturbance=P,
+                         payload_changes=changes)
 
 
 # =====================================================================================================
@@ -287,10 +308,34 @@ def _estimate_line(s: Dict[str, Any]) -> str:
     """â against a: what of it the records give (a run may keep a without â, or â without a)."""
     final = [f"{name} = {_f(s[key], 'kg')}" for name, key in (("a", "final_a"), ("â", "final_a_hat")) if key in s]
     if _no_estimate(s, "final_a_hat"):
-        return "â                      none: the law estimates nothing" + (
+        return "â                      none (â stayed 0 throughout: no estimate)" + (
             f"    final a = {_f(s['final_a'], 'kg')}" if "final_a" in s else "")
     if "a_hat_tracking_time" in s:
         return f"â tracks a (2 %) from  {_f(s['a_hat_tracking_time'], 's')}    final " + ", ".join(final)
     if not final:
         raise KeyError("final_a")
     return "final                  " + ", ".join(final)
+
+
+# =====================================================================================================
+# Sweeps (flexarm.studies.sweep)
+# =====================================================================================================
+#: Metrics of a sweep's table when none are asked for: settling times, final errors, peak and residual tip
+#: deflections, the time after which â tracks a (see :func:`flexarm.analysis.summary.summarize`).
+SWEEP_METRICS: Tuple[str, ...] = (
+    "settling_time_theta1", "settling_time_theta2",
+    "final_error_theta1", "final_error_theta2",
+    "peak_tip_deflection_1", "peak_tip_deflection_2",
+    "residual_tip_deflection_1", "residual_tip_deflection_2",
+    "a_hat_tracking_time",
+)
+
+
+def specimen(config: Any) -> Tuple[Dict[str, np.ndarray], Dict[str, np.ndarray]]:
+    """The recorded arrays and grids of two records of a configuration's run, zeros (the estimate and a
+    ones): the summary of such results lists every key it can give (flexarm.studies.known_metrics)."""
+    z = np.zeros
+    one = dict(theta=z((2, 2)), dtheta=z((2, 2)), u1=z((2, config.N1 + 1)), u2=z((2, config.N2 + 1)), tip=z((2, 2)),
+               tip_velocity=z((2, 2)), tau=z((2, 2)), f=z((2, 2)), a=np.ones(2), a_hat=np.ones(2),
+               W=z((2, config.K)), b=z((2, 2)), V=z(2))
+    return one, {"x1": z(config.N1 + 1), "x2": z(config.N2 + 1)}

@@ -117,7 +117,16 @@ def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: flo
     ``settling_time_theta``, ``m_hat_final`` and ``<signal>@<time>``.
     """
     analysis = _analysis_of(res)
-    return analysis.key_outputs(res, analysis.KEY_OUTPUTS if outputs is None else outputs, band)
+    names = tuple(analysis.KEY_OUTPUTS if outputs is None else outputs)
+    own = analysis.key_outputs(res, [name for name in names if "@" not in name], band)
+    out: Dict[str, float] = {}
+    for name in names:
+        if "@" in name:   # any plant's signal at a time, interpolated
+            signal, _, at = name.partition("@")
+            out[name] = float(np.interp(float(at), res.t, _signal(res, signal)))
+        else:
+            out[name] = own[name]
+    return out
 
 
 def __getattr__(name: str) -> Any:

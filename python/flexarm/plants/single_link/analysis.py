@@ -79,7 +79,8 @@ def signal(res: Any, name: str) -> np.ndarray:
 
 
 def key_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, float]:
-    """The named scalar outputs of a run (see :func:`flexarm.analysis.key_outputs`)."""
+    """The named scalar outputs of a run (see :func:`flexarm.analysis.key_outputs`, which reads the names
+    ``<signal>@<time>`` itself)."""
     out: Dict[str, float] = {}
     for name in outputs:
         if name in ("peak_tip_deflection", "peak_tip_time"):
@@ -89,9 +90,6 @@ def key_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, floa
             out[name] = settling_time(res.t, res.theta, res.config.target.theta_d, band)
         elif name == "m_hat_final":
             out[name] = float(res.m_hat[-1])
-        elif "@" in name:
-            name_, _, at = name.partition("@")
-            out[name] = float(np.interp(float(at), res.t, signal(res, name_)))
         else:
             raise ValueError(f"unknown output {name!r} of the single link: expected one of "
                              f"{', '.join(KEY_OUTPUTS)}, peak_tip_time or '<signal>@<time>'")

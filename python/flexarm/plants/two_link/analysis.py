@@ -196,7 +196,8 @@ def signal(res: Any, name: str) -> np.ndarray:
 
 
 def key_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, float]:
-    """The named scalar outputs of a run (see :func:`flexarm.analysis.key_outputs`)."""
+    """The named scalar outputs of a run (see :func:`flexarm.analysis.key_outputs`, which reads the names
+    ``<signal>@<time>`` itself)."""
     cfg = res.config
     targets = (cfg.target.theta1d, cfg.target.theta2d)
     out: Dict[str, float] = {}
@@ -210,9 +211,6 @@ def key_outputs(res: Any, outputs: Iterable[str], band: float) -> Dict[str, floa
             out[name] = settling_time(res.t, res.theta[:, i], targets[i], band)
         elif name == "a_hat_final":
             out[name] = float(res.a_hat[-1])
-        elif "@" in name:
-            name_, _, at = name.partition("@")
-            out[name] = float(np.interp(float(at), res.t, signal(res, name_)))
         else:
             raise ValueError(f"unknown output {name!r}: expected one of {', '.join(KEY_OUTPUTS)}, "
                              f"peak_tip_time_1/2 or '<signal>@<time>'")

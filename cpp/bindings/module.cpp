@@ -950,20 +950,19 @@ PYBIND11_MODULE(_core, m) {
              const std::uint8_t* mask = nullptr;
              py::object m;  // holds the mask's array while the step reads it
              if (!skip.is_none()) {
-               const std::string expected = "skip must be an array of bools of shape (" + std::to_string(n) + ",)";
-               Mask mk;
-               if (py::isinstance<Mask>(skip)) {
-                 mk = py::reinterpret_borrow<Mask>(skip);
-               } else {
+               // (no default-constructed array_t: that allocates an empty array; the messages only on a refusal)
+               auto expected = [n] { return "skip must be an array of bools of shape (" + std::to_string(n) + ",)"; };
+               const Mask mk = [&]() -> Mask {
+                 if (py::isinstance<Mask>(skip)) return py::reinterpret_borrow<Mask>(skip);
                  try {
-                   mk = skip.cast<Mask>();
+                   return skip.cast<Mask>();
                  } catch (const py::error_already_set& err) {  // numpy refuses the cast (uint8, float, text, ...)
-                   throw py::value_error(expected + ", got " + std::string(py::str(py::type::of(skip))) + ": " + err.what());
+                   throw py::value_error(expected() + ", got " + std::string(py::str(py::type::of(skip))) + ": " + err.what());
                  } catch (const py::cast_error&) {
-                   throw py::value_error(expected + ", got " + std::string(py::str(py::type::of(skip))));
+                   throw py::value_error(expected() + ", got " + std::string(py::str(py::type::of(skip))));
                  }
-               }
-               if (mk.ndim() != 1 || mk.shape(0) != n) throw py::value_error(expected);
+               }();
+               if (mk.ndim() != 1 || mk.shape(0) != n) throw py::value_error(expected());
                mask = reinterpret_cast<const std::uint8_t*>(mk.data());
                m = mk;
              }

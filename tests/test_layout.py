@@ -37,7 +37,7 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("simulators and results", ("flexarm.accuracy", "flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.control.envs",
-                      "flexarm.envs")),
+                      "flexarm.envs", "flexarm.plants.*.env")),
     ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary", "flexarm.plants.*.analysis")),
     ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate")),
     ("studies", ("flexarm.studies", "flexarm.studies.*", "flexarm.batch", "flexarm.sweeps", "flexarm.reproduce")),
@@ -47,8 +47,8 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
 
 #: The imports of a higher layer allowed inside a function (never at module level), with the reason.
 UPWARD_HOOKS: Dict[Tuple[str, str], str] = {
-    ("flexarm.control.gym_env", "flexarm.viz.animation"):
-        "FlexArmEnv.render draws the arm with the figures' code (matplotlib), only when a frame is asked for",
+    ("flexarm.plants.two_link.env", "flexarm.viz.animation"):
+        "the arm's environment draws its frames with the figures' code (matplotlib), only when one is asked for",
     ("flexarm.simulator", "flexarm.analysis.linear"):
         "Simulator.linearize is flexarm.analysis.linearize on this simulator (its own law and state), when called",
 }
@@ -222,7 +222,8 @@ def test_long_modules_say_why():
 #: The generic modules that name no plant: what they do for a plant they ask of it (``flexarm.plants.Plant``
 #: and the plant's own files, such as ``flexarm.plants.<kind>.analysis``).  The layers' other modules still
 #: hold per-plant branches (the environments, figures, command line, configuration and results classes).
-PLANT_FREE = ("flexarm.analysis.energy_balance", "flexarm.analysis.convergence", "flexarm.analysis.summary")
+PLANT_FREE = ("flexarm.analysis.energy_balance", "flexarm.analysis.convergence", "flexarm.analysis.summary",
+              "flexarm.control.gym_env", "flexarm.control.vector_env")
 
 
 def _plant_words(path: str) -> List[str]:
@@ -256,8 +257,8 @@ def test_the_generic_analyses_name_no_plant(name):
 
 
 def test_the_plant_word_check_sees_a_plant():
-    """The check itself finds a plant where one is named (the environment module still names both)."""
-    assert _plant_words(modules()["flexarm.control.gym_env"])
+    """The check itself finds a plant where one is named (the environments' public face names both)."""
+    assert _plant_words(modules()["flexarm.control.envs"])
 
 
 @pytest.mark.parametrize("old, new", [

@@ -29,17 +29,22 @@ except ModuleNotFoundError as err:  # pragma: no cover - depends on the installa
                               "pip install \"gymnasium>=1.0\" (or the project's gym extra)",
                               name=err.name) from err
 
-from .gym_env import (ENV_ID, PERIOD_TOLERANCE, PLANT_ENVS, SINGLE_LINK_ENV_ID, FlexArmEnv, SingleLinkEnv,
-                      measurement_vector)
-from .vector_env import FlexArmVectorEnv, SingleLinkVectorEnv, default_threads
+from .gym_env import PERIOD_TOLERANCE, FlexArmEnv, PlantEnv, measurement_vector, plant_envs
+from .vector_env import FlexArmVectorEnv, default_threads
+# the plants' own names, here under the public ones (each plant's environment is its flexarm.plants.<kind>.env)
+from ..plants.single_link.env import ENV_ID as SINGLE_LINK_ENV_ID
+from ..plants.single_link.env import SingleLinkEnv, SingleLinkVectorEnv
+from ..plants.two_link.env import ENV_ID
+
+#: Every plant's environment description (flexarm.control.gym_env.PlantEnv), by ``plant.kind``.
+PLANT_ENVS = plant_envs()
 
 __all__ = ["ENV_ID", "SINGLE_LINK_ENV_ID", "FlexArmEnv", "SingleLinkEnv", "FlexArmVectorEnv",
-           "SingleLinkVectorEnv", "measurement_vector", "default_threads", "PLANT_ENVS", "PERIOD_TOLERANCE"]
+           "SingleLinkVectorEnv", "measurement_vector", "default_threads", "PLANT_ENVS", "PlantEnv", "PERIOD_TOLERANCE"]
 
 # no TimeLimit: the environment truncates by itself at episode_length, whatever make() is given
 # (the default episode is 5 s of 5 ms actions: 1000 steps, which env.spec.max_episode_steps reports)
-for _id, _entry, _vector in ((ENV_ID, "flexarm.envs:FlexArmEnv", "flexarm.envs:FlexArmVectorEnv"),
-                             (SINGLE_LINK_ENV_ID, "flexarm.envs:SingleLinkEnv", "flexarm.envs:SingleLinkVectorEnv")):
-    if _id not in gymnasium.registry:
-        gymnasium.register(id=_id, entry_point=_entry, vector_entry_point=_vector)
-del _id, _entry, _vector
+for _env in PLANT_ENVS.values():
+    if _env.env_id not in gymnasium.registry:
+        gymnasium.register(id=_env.env_id, entry_point=_env.entry_point, vector_entry_point=_env.vector_entry_point)
+del _env

@@ -1,5 +1,7 @@
-"""The single Gymnasium environments of the flexible manipulators: :class:`FlexArmEnv` (the two-link
-arm, and any plant given by its configuration) and :class:`SingleLinkEnv` (the single flexible link).
+"""The single Gymnasium environments of the flexible manipulators: :class:`FlexArmEnv`, the two-link arm
+and any plant given by its configuration.  What is a plant's own (its id, the measurements its reward
+reads, its input scales, its default configuration, its frames) is its module ``flexarm.plants.<kind>.env``
+(:class:`PlantEnv`); :class:`flexarm.envs.SingleLinkEnv`, the single flexible link, is defined there.
 
 They are used through :mod:`flexarm.envs`, which registers them (and the vector environments of
 :mod:`flexarm.control.vector_env`)::
@@ -82,7 +84,7 @@ Pickling
     not is refused with a TypeError) and keep its state in its state vector; if the replay does not reproduce the state (a law with a
     state outside it) the state itself is set, and the next steps agree to round-off only.
 
-The single flexible link, ``"flexarm/SingleLinkFlexible-v0"`` (:class:`SingleLinkEnv`, or
+The single flexible link, ``"flexarm/SingleLinkFlexible-v0"`` (:class:`flexarm.envs.SingleLinkEnv`, or
 :class:`FlexArmEnv` given a single-link configuration): the same keywords and the same conventions, with
 the plant's own measurements, inputs and law.
 
@@ -115,7 +117,7 @@ import copy
 import math
 import numbers
 import pickle
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
@@ -129,17 +131,12 @@ except ModuleNotFoundError as err:  # pragma: no cover - depends on the installa
                               name=err.name) from err
 
 from .. import _core
-from ..config import Config, paper_config
+from ..config import Config
+from ..plants import DEFAULT_PLANT, PLANTS, get_plant
 from .controllers import Controller
 from ..simulator import Simulator
 
-__all__ = ["ENV_ID", "SINGLE_LINK_ENV_ID", "FlexArmEnv", "SingleLinkEnv", "measurement_vector"]
-
-#: The id under which :class:`FlexArmEnv` is registered with Gymnasium.
-ENV_ID = "flexarm/TwoLinkFlexible-v0"
-
-#: The id under which :class:`SingleLinkEnv` is registered with Gymnasium.
-SINGLE_LINK_ENV_ID = "flexarm/SingleLinkFlexible-v0"
+__all__ = ["FlexArmEnv", "PlantEnv", "plant_env", "plant_envs", "measurement_vector"]
 
 #: Relative tolerance with which ``control_period`` must be a multiple of ``time.dt``.
 PERIOD_TOLERANCE = 1e-9
@@ -158,29 +155,31 @@ def measurement_vector(sim: Simulator, y: Optional[np.ndarray] = None) -> np.nda
     return np.asarray(sim.measurements(None if y is None else np.asarray(y, dtype=float)), dtype=np.float64)
 
 
-def _single_link_config() -> Config:
-    return Config.from_dict({"plant": {"kind": "single_link"}})
-
-
-class _PlantEnv:
-    """What an environment needs of a plant beyond its schema (``flexarm._core.PLANTS[kind]``): the
+class PlantEnv:
+    """What an environment needs of a plant beyond its schema (``flexarm._core.PLANTS[kind]``), which the
+    plant's own module ``flexarm.plants.<kind>.env`` gives as ``ENV``: its Gymnasium id and entry points, the
     measurements of the reward's tracking and vibration terms, the default input scales, the default
-    configuration and the Gymnasium id."""
+    configuration, and the drawing of a frame (``render(env)``, an RGB array)."""
 
-    __slots__ = ("env_id", "errors", "tips", "scales", "default_config")
+    __slots__ = ("env_id", "errors", "tips", "scales", "default_config", "render", "entry_point",
+                 "vector_entry_point")
 
-    def __init__(self, env_id: str, errors: Tuple[str, ...], tips: Tuple[str, ...],
-                 scales: Dict[str, float], default_config: Any) -> None:
+    def __init__(self, env_id: str, errors: Tuple[str, ...], tips: Tuple[str, ...], scales: Dict[str, float],
+                 default_config: Callable[[], Config], render: Callable[[Any], np.ndarray], entry_point: str,
+                 vector_entry_point: str) -> None:
         self.env_id, self.errors, self.tips = env_id, errors, tips
-        self.scales, self.default_config = scales, default_config
+        self.scales, self.default_config, self.render = scales, default_config, render
+        self.entry_point, self.vector_entry_point = entry_point, vector_entry_point
 
 
-#: The plants an environment serves, by ``plant.kind``.
-PLANT_ENVS: Dict[str, _PlantEnv] = {
-    "two_link": _PlantEnv(ENV_ID, ("e1", "e2"), ("u1E", "u2E"), {"tau_max": 50.0, "f_max": 20.0}, paper_config),
-    "single_link": _PlantEnv(SINGLE_LINK_ENV_ID, ("e",), ("wL",), {"tau_max": 5.0, "f_max": 2.0},
-                             _single_link_config),
-}
+def plant_env(kind: str) -> PlantEnv:
+    """The environment description of plant ``kind`` (its ``flexarm.plants.<kind>.env.ENV``)."""
+    return get_plant(kind).env.ENV
+
+
+def plant_envs() -> Dict[str, PlantEnv]:
+    """Every plant's environment description, by ``plant.kind``."""
+    return {kind: plant_env(kind) for kind in PLANTS}
 
 
 def _positive(name: str, value: Any, hint: str = "") -> float:
@@ -248,7 +247,7 @@ class FlexArmEnv(gymnasium.Env):
     ----------
     config : flexarm.Config, optional
         Plant, target, grid and integrator (default :func:`flexarm.paper_config`; that of
-        ``flexarm.Config(plant={"kind": "single_link"})`` for :class:`SingleLinkEnv`).  ``time.duration``
+        ``flexarm.Config(plant={"kind": "single_link"})`` for :class:`flexarm.envs.SingleLinkEnv`).  ``time.duration``
         and ``time.record_every`` are not used; the gains in ``config.controller`` are those of the
         base law in residual mode.
     residual : bool or flexarm.controllers.Controller
@@ -285,8 +284,8 @@ class FlexArmEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     #: The plant of the default configuration.
-    default_plant = "two_link"
-    #: The plants the class serves (None: every plant of :data:`PLANT_ENVS`).
+    default_plant = DEFAULT_PLANT
+    #: The plants the class serves (None: every plant of the registry, :data:`flexarm.plants.PLANTS`).
     plants: Optional[Tuple[str, ...]] = None
 
     def __init__(self, config: Optional[Config] = None, *, residual: Union[bool, Controller] = False,
@@ -304,18 +303,18 @@ class FlexArmEnv(gymnasium.Env):
             init_angle_noise=init_angle_noise, instability_penalty=instability_penalty, render_mode=render_mode,
             law=law)
         self._closed = False
-        self.config = PLANT_ENVS[self.default_plant].default_config() if config is None else config
+        self.config = plant_env(self.default_plant).default_config() if config is None else config
         if not isinstance(self.config, Config):
             raise TypeError(f"config must be a flexarm.Config, got {type(self.config).__name__}")
         #: The plant (``config.plant.kind``).
         self.plant_kind: str = str(self.config.plant.kind)
-        served = tuple(PLANT_ENVS) if self.plants is None else tuple(self.plants)
+        served = tuple(PLANTS) if self.plants is None else tuple(self.plants)
         if self.plant_kind not in served:
             raise ValueError(f"config.plant.kind = {self.plant_kind!r} is not a plant {type(self).__name__} "
                              f"serves: expected one of {', '.join(map(repr, served))}"
-                             + ("" if self.plant_kind not in PLANT_ENVS else
+                             + ("" if self.plant_kind not in PLANTS else
                                 f" (FlexArmEnv(config) serves {self.plant_kind!r})"))
-        self._plant = PLANT_ENVS[self.plant_kind]
+        self._plant = plant_env(self.plant_kind)
         schema = _core.PLANTS[self.plant_kind]
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is not supported: expected None or 'rgb_array' "
@@ -557,67 +556,7 @@ class FlexArmEnv(gymnasium.Env):
         self._check_open("render()")
         if self.render_mode != "rgb_array":
             return None
-        if self.plant_kind == "single_link":
-            return self._render_single_link()
-        from ..viz.animation import _frames
-        from ..results import Results
-
-        sim = self.simulator
-        lay, y = sim.layout, sim.state
-        u1 = np.concatenate([[0.0], y[lay["u1"]]])[None, :]
-        u2 = np.concatenate([[0.0], y[lay["u2"]]])[None, :]
-        z2 = np.zeros((1, 2))
-        snap = Results(t=np.array([sim.time]), theta=y[lay["theta"]][None, :].copy(),
-                       dtheta=y[lay["dtheta"]][None, :].copy(), x1=np.asarray(sim._core.x1, dtype=float),
-                       x2=np.asarray(sim._core.x2, dtype=float), u1=u1, u2=u2,
-                       tip=np.array([[u1[0, -1], u2[0, -1]]]), tip_velocity=z2, tau=z2, f=z2,
-                       a=np.zeros(1), a_hat=np.zeros(1), W=np.zeros((1, 0)), b=z2, V=np.zeros(1),
-                       config=self.config)
-        # the whole reach of the arm, whatever its pose: one view, and one frame size, for every frame
-        reach = float(snap.x1[-1] + snap.x2[-1])
-        return next(_frames(snap, np.array([0]), 1.0, 80, extent=((-reach, -reach), (reach, reach))))
-
-    def _render_single_link(self) -> np.ndarray:
-        """The single link in the plane at true scale: from the hub, turned by θ, deflected by w normal
-        to it; the view is the square of half-side L around the hub, whatever the pose."""
-        import matplotlib
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        sim = self.simulator
-        lay, y = sim.layout, sim.state
-        theta = float(y[lay["theta"]][0])
-        x = np.asarray(sim._core.grid("x"), dtype=float)
-        w = np.concatenate([[0.0], y[lay["w"]]])
-        c, s = math.cos(theta), math.sin(theta)
-        px, py = x * c - w * s, x * s + w * c        # x along the link, w normal to it
-        L = float(x[-1])
-        cfg = self.config
-        theta_d = float(getattr(cfg.target, "theta_d"))
-        half = L + 0.08 * 2.0 * L + 0.05             # the padding of the two-link frames
-        with matplotlib.rc_context({"font.size": 11}):
-            fig = Figure(figsize=(6.4, 6.9), dpi=80)
-            canvas = FigureCanvasAgg(fig)
-            ax = fig.add_subplot()
-            fig.subplots_adjust(left=0.13, right=0.97, bottom=0.2, top=0.93)
-            ax.set_aspect("equal")
-            ax.set_xlim(-half, half)
-            ax.set_ylim(-half, half)
-            ax.set_xlabel("X (m)")
-            ax.set_ylabel("Y (m)")
-            ax.grid(alpha=0.25)
-            ax.plot([0.0, L * math.cos(theta_d)], [0.0, L * math.sin(theta_d)], color="0.6", ls="--", lw=1.2,
-                    label=f"target θd = {theta_d:g} rad")
-            ax.plot(px, py, color="C0", lw=3.5, solid_capstyle="round", label="link")
-            ax.plot([0.0], [0.0], marker="o", ms=14, color="0.25", ls="", zorder=5, label="hub")
-            ax.plot([px[-1]], [py[-1]], marker="s", ms=13, color="C3", mec="k", ls="", zorder=6, label="payload")
-            ax.text(0.03, 0.97, f"t = {sim.time:6.2f} s\nθ = {theta:+7.3f} rad\nw(L) = {w[-1] * 100:+7.2f} cm",
-                    transform=ax.transAxes, va="top", ha="left", fontfamily="monospace", fontsize=11,
-                    bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9})
-            ax.set_title(f"flexarm single link: {cfg.controller.kind} controller, true scale")
-            fig.legend(loc="lower center", ncol=4, fontsize="small", frameon=False)
-            canvas.draw()
-            return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        return self._plant.render(self)
 
     def close(self) -> None:
         """Release the simulator.  The environment cannot be used after it: step(), reset() and
@@ -682,15 +621,3 @@ class FlexArmEnv(gymnasium.Env):
         return (f"{type(self).__name__}({plant}{mode}, control_period = {self.control_period:g} s "
                 f"({self.substeps} x dt), episode_length = {self.episode_length:g} s, "
                 f"tau_max = {self.tau_max:g} N m, f_max = {self.f_max:g} N)")
-
-
-class SingleLinkEnv(FlexArmEnv):
-    """The single flexible link (``plant.kind = "single_link"``, docs/plants.md) as a Gymnasium
-    environment, ``"flexarm/SingleLinkFlexible-v0"``: :class:`FlexArmEnv` on that plant (see the module
-    docstring).  The same keywords; ``config`` defaults to ``flexarm.Config(plant={"kind":
-    "single_link"})`` and must be a single-link configuration; the action is (τ, F) scaled by
-    (tau_max, f_max), defaults 5 N m and 2 N (or the configuration's finite ``control.tau_max``,
-    ``control.f_max``); ``residual=True`` adds it to the classical law."""
-
-    default_plant = "single_link"
-    plants = ("single_link",)

@@ -1,8 +1,8 @@
 """The native vector environments: N flexible manipulators stepped by one call into the core.
 
 :class:`FlexArmVectorEnv` is a ``gymnasium.vector.VectorEnv`` of N members, each the episode a
-:class:`flexarm.envs.FlexArmEnv` with the same keywords would run; :class:`SingleLinkVectorEnv` is the
-same on the single flexible link.  One :meth:`~FlexArmVectorEnv.step` holds every member's action for a
+:class:`flexarm.envs.FlexArmEnv` with the same keywords would run (any plant;
+:class:`flexarm.envs.SingleLinkVectorEnv`, in the plant's own module, is the single flexible link's).  One :meth:`~FlexArmVectorEnv.step` holds every member's action for a
 control period and advances all members in the compiled core (:class:`flexarm._core.EnvBatch`) with
 the GIL released, over a pool of ``num_threads`` threads, writing the observations, rewards, flags and
 info entries into arrays allocated once::
@@ -67,9 +67,9 @@ from gymnasium.vector.utils import batch_space
 from .. import _core
 from ..config import Config
 from .controllers import Controller
-from .gym_env import FlexArmEnv, SingleLinkEnv, _Outputs
+from .gym_env import FlexArmEnv, _Outputs
 
-__all__ = ["FlexArmVectorEnv", "SingleLinkVectorEnv", "default_threads"]
+__all__ = ["FlexArmVectorEnv", "default_threads"]
 
 #: The most members one vector environment holds.
 MAX_ENVS = 1 << 16
@@ -385,9 +385,3 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(num_envs = {self.num_envs}, num_threads = {self.num_threads}, "
                 f"{self.autoreset_mode.name})")
-
-
-class SingleLinkVectorEnv(FlexArmVectorEnv):
-    """:class:`FlexArmVectorEnv` of the single flexible link (members :class:`flexarm.envs.SingleLinkEnv`)."""
-
-    env_class = SingleLinkEnv

@@ -44,6 +44,9 @@ class Plant:
     #: the module of its analyses from records (``flexarm.plants.<kind>.analysis``: energy, lyapunov_rate, its
     #: signals and key outputs), a module of the analysis layer imported on first use of :attr:`analysis`
     analysis_module: str
+    #: the module of its Gymnasium environment (``flexarm.plants.<kind>.env``: ``ENV``, a
+    #: :class:`flexarm.control.gym_env.PlantEnv`), a module of the environments layer imported on first use
+    env_module: str
     #: its links as isolated beams with locked joints (:class:`flexarm.plants.beam.LockedLink`), of a
     #: configuration: what :func:`flexarm.analysis.natural_frequencies` analyses
     locked_links: Callable[[Any], Tuple[Any, ...]]
@@ -52,6 +55,11 @@ class Plant:
     def analysis(self) -> ModuleType:
         """The plant's analyses from records (:mod:`flexarm.analysis` calls them)."""
         return importlib.import_module(self.analysis_module)
+
+    @property
+    def env(self) -> ModuleType:
+        """The plant's environment module (:mod:`flexarm.envs` reads its ``ENV``)."""
+        return importlib.import_module(self.env_module)
 
     @property
     def twin(self) -> ModuleType:

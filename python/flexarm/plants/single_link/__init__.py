@@ -38,6 +38,7 @@ PLANT = Plant(
     build_model=_build_model,
     twin_module=f"{__name__}.twin",
     analysis_module=f"{__name__}.analysis",
+    env_module=f"{__name__}.env",
     lengths=lengths,
     state_sizes=state_sizes,
     row_bytes=record_row_bytes,

@@ -53,6 +53,7 @@ PLANT = Plant(
     build_model=build_model,
     twin_module=f"{__name__}.twin",
     analysis_module=f"{__name__}.analysis",
+    env_module=f"{__name__}.env",
     lengths=_lengths,
     state_sizes=_state_sizes,
     row_bytes=_row_bytes,

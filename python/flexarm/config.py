@@ -61,10 +61,8 @@ from .config_fields import PLANT_KINDS  # noqa: F401
 from .plants import DEFAULT_PLANT, get_plant
 # Config's field types are the default plant's own sections (the registry's "two_link"); the single link's
 # are re-exported too (plant.kind = "single_link" selects them)
-from .plants.single_link.config import LAW_FIELDS as _SINGLE_LINK_LAW_FIELDS
 from .plants.single_link.config import (SingleLinkControllerConfig, SingleLinkDisturbanceConfig,  # noqa: F401
                                         SingleLinkPlantConfig, SingleLinkTargetConfig)
-from .plants.two_link.config import LAW_FIELDS as _TWO_LINK_LAW_FIELDS
 from .plants.two_link.config import (BOUNDARY_LAWS, CONTROLLER_KINDS, RBF_INPUTS, TIP_MOMENTS,  # noqa: F401
                                      ControllerConfig, PlantConfig, _NOMINAL_CENTERS)
 
@@ -292,45 +290,47 @@ class Config:
         """This configuration's sections by name (its plant's: :func:`sections_of`)."""
         return sections_of(self.kind)
 
-    def _links(self, what: str, two: bool) -> None:
-        if (self.kind == "two_link") != two:
-            other = "cfg.N, cfg.h" if two else "cfg.N1, cfg.N2, cfg.h1, cfg.h2"
-            raise AttributeError(f"{what} is not defined for plant.kind = {self.kind!r}: its grid is {other}")
+    def _links(self, what: str) -> None:
+        """Refuse a grid attribute (N1, h1, N, h, ...) that this plant's links do not have."""
+        names = get_plant(self.kind).cell_names
+        if what not in names and what not in tuple("h" + n[1:] for n in names):
+            grid = ", ".join(f"cfg.{n}" for n in names) + ", " + ", ".join(f"cfg.h{n[1:]}" for n in names)
+            raise AttributeError(f"{what} is not defined for plant.kind = {self.kind!r}: its grid is {grid}")
 
     @property
     def N1(self) -> int:
         """Cells on link 1, floor(L1/dx + 0.5) (the two-link arm)."""
-        self._links("N1", True)
+        self._links("N1")
         return self.grid.cells(self.plant.L1)
 
     @property
     def N2(self) -> int:
         """Cells on link 2, floor(L2/dx + 0.5) (the two-link arm)."""
-        self._links("N2", True)
+        self._links("N2")
         return self.grid.cells(self.plant.L2)
 
     @property
     def h1(self) -> float:
         """Cell width on link 1, L1/N1 (m) (the two-link arm)."""
-        self._links("h1", True)
+        self._links("h1")
         return self.grid.spacing(self.plant.L1)
 
     @property
     def h2(self) -> float:
         """Cell width on link 2, L2/N2 (m) (the two-link arm)."""
-        self._links("h2", True)
+        self._links("h2")
         return self.grid.spacing(self.plant.L2)
 
     @property
     def N(self) -> int:
         """Cells on the link, floor(L/dx + 0.5) (the single link)."""
-        self._links("N", False)
+        self._links("N")
         return self.grid.cells(cast(Any, self.plant).L)
 
     @property
     def h(self) -> float:
         """Cell width on the link, L/N (m) (the single link)."""
-        self._links("h", False)
+        self._links("h")
         return self.grid.spacing(cast(Any, self.plant).L)
 
     @property
@@ -398,11 +398,10 @@ class Config:
         bounds m2_min, mt_max.
         For the nominal case, bound = (0.2 * 0.8 + 2.5) / (2 * 0.58) = 2.29 (82).
         """
-        if self.kind != "two_link":
+        condition = get_plant(self.kind).gain_condition
+        if condition is None:
             raise AttributeError(f"the gain condition (72) is the two-link arm's: plant.kind = {self.kind!r} has none")
-        c = self.controller
-        bound = (self.plant.rho2 * self.plant.L2 + c.mt_max) / (2.0 * c.m2_min)
-        return c.k5, bound, c.k5 > bound
+        return condition(self)
 
     def _grid_words(self) -> str:
         """The derived grid in words: ``N1 = 10, h1 = 0.06 m; N2 = 13, h2 = 0.0615385 m``."""
@@ -442,12 +441,7 @@ class Config:
 
     def to_toml(self) -> str:
         """TOML text with one comment line per field (symbol, unit, doc, allowed values)."""
-        if self.kind == "two_link":
-            lines = ["# flexarm configuration (SI units). Every field is optional: a missing field",
-                     "# takes the paper's nominal value, eq. (80)-(85).", ""]
-        else:
-            lines = [f"# flexarm configuration of the plant {self.kind!r} (SI units; docs/plants.md). Every field is",
-                     "# optional: a missing field takes its default.", ""]
+        lines = [f"# {line}" for line in get_plant(self.kind).toml_header] + [""]
         for name in self.sections:
             section = getattr(self, name)
             lines.append(f"[{name}]")
@@ -595,10 +589,11 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
     The condition (72) is only meaningful for the boundary laws (kinds ``"rbf"`` and
     ``"boundary"``); for ``"pd"`` and ``"none"`` nothing is ever issued.
     """
-    if cfg.kind != "two_link":  # the condition is the two-link arm's boundary laws'
+    plant = get_plant(cfg.kind)
+    if plant.gain_condition is None:  # the condition is a plant's boundary laws' (the two-link arm's (72))
         return math.nan, math.nan, True
     k5, bound, satisfied = cfg.gain_condition()
-    if not satisfied and cfg.controller.kind in BOUNDARY_LAWS:
+    if not satisfied and cfg.controller.kind in plant.condition_laws:
         warnings.warn(GainConditionWarning(
             f"controller.k5 = {_show(k5)} does not satisfy the gain condition (72): expected "
             f"k5 > (rho2 L2 + mt_max)/(2 m2_min) = {bound:.4g}; the stability proof does not "
@@ -620,7 +615,6 @@ def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
 _DISTURBANCE_FIELDS = {"none": (), "constant": ("amplitude",), "step": ("amplitude", "time"),
                        "sine": ("amplitude", "frequency", "phase", "time"),
                        "noise": ("amplitude", "frequency", "time", "seed"), "series": ("amplitude", "series")}
-_LAW_FIELDS = {"two_link": _TWO_LINK_LAW_FIELDS, "single_link": _SINGLE_LINK_LAW_FIELDS}
 
 
 def ignored_fields(cfg: Config) -> Dict[str, str]:
@@ -634,7 +628,7 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
         return getattr(section, name) != getattr(type(section)(), name)
 
     law = cfg.controller.kind
-    used = _LAW_FIELDS[cfg.kind].get(law, ())
+    used = get_plant(cfg.kind).law_fields.get(law, ())
     for name in cfg.controller.field_names():
         if name not in ("kind", "params") and name not in used and off_default(cfg.controller, name):
             out[f"controller.{name}"] = f"controller.kind = {law!r} does not read it"
@@ -670,18 +664,12 @@ def ignored_fields(cfg: Config) -> Dict[str, str]:
 def describe(cfg: Config) -> str:
     """A short multi-line summary: plant, law, derived grid, state size, time stepping (and the two-link
     arm's gain condition)."""
-    p: Any = cfg.plant
     c, t = cfg.controller, cfg.time
     rows, row, work = cfg.memory_estimate()
     n_law = get_plant(cfg.kind).state_sizes(cfg)[2]
-    if cfg.kind == "two_link":
-        parts = [f"2 + N1 + N2{' + 2' if p.tip_moment == 'rotary' else ''} = {cfg.n_positions} "
-                 f"positions", f"{cfg.n_positions} rates", "2 integrals"]
-        first = f"controller {c.kind!r}, tip moment {p.tip_moment!r}, integrator {t.integrator!r}"
-    else:
-        parts = [f"1 + N{' + 1 tip slope' if p.Jt > 0 else ''} = {cfg.n_positions} positions",
-                 f"{cfg.n_positions} rates"]
-        first = f"plant {cfg.kind!r}, controller {c.kind!r}, integrator {t.integrator!r}"
+    plant = get_plant(cfg.kind)
+    first, state = plant.describe_state(cfg)
+    parts = list(state)
     if c.kind == "rbf":
         parts.append(f"{cfg.K} RBF weights")
     elif n_law:
@@ -698,14 +686,15 @@ def describe(cfg: Config) -> str:
     ]
     if t.record != ("all",):
         lines.append(f"recorded fields (time.record): {', '.join(cfg.recorded)}")
-    if cfg.kind == "two_link":
+    if plant.gain_condition is not None:
         k5, bound, ok = cfg.gain_condition()
-        if c.kind in BOUNDARY_LAWS:
+        label, rule = plant.gain_condition_text.split(": ", 1)
+        if c.kind in plant.condition_laws:
             verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
-            lines.append(f"gain condition (72): k5 = {_fmt(k5)} > (rho2 L2 + mt_max)/(2 m2_min) = "
-                         f"{bound:.4g}: {verdict}")
+            gain, _, bound_text = rule.partition(" > ")
+            lines.append(f"gain condition {label}: {gain} = {_fmt(k5)} > {bound_text} = {bound:.4g}: {verdict}")
         else:
-            lines.append(f"gain condition (72): not used by controller {c.kind!r} (bound {bound:.4g})")
+            lines.append(f"gain condition {label}: not used by controller {c.kind!r} (bound {bound:.4g})")
     lines += [f"ignored: {name} ({why})" for name, why in ignored_fields(cfg).items()]
     return "\n".join(lines)
 

@@ -82,7 +82,8 @@ def _cmd_check(args) -> int:
 
 
 def _check(args) -> int:
-    from ..config import BOUNDARY_LAWS, GainConditionWarning, describe, ignored_fields
+    from ..config import GainConditionWarning, describe, ignored_fields
+    from ..plants import get_plant
     from ..simulator import Simulator
 
     cfg = _load_config(args.config)
@@ -109,11 +110,9 @@ def _check(args) -> int:
 
         rows, row_bytes, work = cfg.memory_estimate()
         gain = None
-        if cfg.kind == "two_link" and cfg.controller.kind in BOUNDARY_LAWS:
+        if cfg.controller.kind in get_plant(cfg.kind).condition_laws:
             k5, bound, satisfied = cfg.gain_condition()
             gain = {"k5": k5, "bound": bound, "satisfied": satisfied}
-        from ..plants import get_plant
-
         plant = get_plant(cfg.kind)
         grid = {name: n for name, n in cfg.cells.items()}
         grid.update({f"h{name[1:]}": cfg.grid.spacing(length) for name, length in zip(plant.cell_names,

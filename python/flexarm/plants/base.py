@@ -4,7 +4,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any, Callable, Mapping, Tuple
+from typing import Any, Callable, Mapping, Optional, Tuple
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,20 @@ class Plant:
     #: the module of its Gymnasium environment (``flexarm.plants.<kind>.env``: ``ENV``, a
     #: :class:`flexarm.control.gym_env.PlantEnv`), a module of the environments layer imported on first use
     env_module: str
+    #: the [controller] fields each built-in law reads (``flexarm.config.ignored_fields`` reports the others)
+    law_fields: Mapping[str, Tuple[str, ...]]
+    #: a configuration's state in words for ``flexarm.config.describe``: (its first line, the parts of the state)
+    describe_state: Callable[[Any], Tuple[str, Tuple[str, ...]]]
+    #: the first comment lines of its TOML files (``Config.to_toml``)
+    toml_header: Tuple[str, ...]
     #: its links as isolated beams with locked joints (:class:`flexarm.plants.beam.LockedLink`), of a
     #: configuration: what :func:`flexarm.analysis.natural_frequencies` analyses
     locked_links: Callable[[Any], Tuple[Any, ...]]
+    #: the stability condition of its boundary laws as ``(gain, bound, gain > bound)`` of a configuration, with
+    #: its text, and the laws it concerns; None: the plant has none
+    gain_condition: Optional[Callable[[Any], Tuple[float, float, bool]]] = None
+    gain_condition_text: str = ""
+    condition_laws: Tuple[str, ...] = ()
 
     @property
     def analysis(self) -> ModuleType:

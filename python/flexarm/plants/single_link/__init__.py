@@ -15,16 +15,23 @@ from __future__ import annotations
 
 import importlib
 import types
-from typing import Any
+from typing import Any, Tuple
 
 from ..base import Plant
 from ..beam import LockedLink
-from .config import (CONTROLLER_KINDS, DEFAULT_LAW, SingleLinkControllerConfig, SingleLinkDisturbanceConfig,
+from .config import (CONTROLLER_KINDS, DEFAULT_LAW, LAW_FIELDS, SingleLinkControllerConfig, SingleLinkDisturbanceConfig,
                      SingleLinkPlantConfig, SingleLinkTargetConfig, lengths, record_row_bytes, state_sizes)
 
 
 def _build_model(cfg: Any) -> Any:
     return importlib.import_module(f"{__name__}.model").build_model(cfg)
+
+
+def _describe_state(cfg: Any) -> Tuple[str, Tuple[str, ...]]:
+    """The first line and the state's parts of ``flexarm.config.describe``."""
+    return (f"plant {cfg.kind!r}, controller {cfg.controller.kind!r}, integrator {cfg.time.integrator!r}",
+            (f"1 + N{' + 1 tip slope' if cfg.plant.Jt > 0 else ''} = {cfg.n_positions} positions",
+             f"{cfg.n_positions} rates"))
 
 
 #: The registry's entry for this plant.
@@ -51,6 +58,10 @@ PLANT = Plant(
     # the link with the hub locked: the payload's mass at its tip, its rotary inertia with the slope psi
     locked_links=lambda cfg: (LockedLink(cfg.N, cfg.h, cfg.plant.EI, cfg.plant.rho, cfg.plant.mt, cfg.plant.Jt,
                                          cfg.plant.Jt > 0),),
+    law_fields=types.MappingProxyType(LAW_FIELDS),
+    describe_state=_describe_state,
+    toml_header=("flexarm configuration of the plant 'single_link' (SI units; docs/plants.md). Every field is",
+                 "optional: a missing field takes its default."),
 )
 
 __all__ = ["PLANT", "SingleLinkPlantConfig", "SingleLinkTargetConfig", "SingleLinkControllerConfig",

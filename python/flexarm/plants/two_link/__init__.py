@@ -18,7 +18,7 @@ from typing import Any, Tuple
 from ...config_fields import record_row_bytes
 from ..base import Plant
 from ..beam import LockedLink
-from .config import CONTROLLER_KINDS, ControllerConfig, PlantConfig
+from .config import BOUNDARY_LAWS, CONTROLLER_KINDS, LAW_FIELDS, ControllerConfig, PlantConfig
 from .plant import build_model
 
 #: The registry's entry for this plant.
@@ -39,6 +39,22 @@ def _locked_links(cfg: Any) -> Tuple[LockedLink, ...]:
     rotary = p.tip_moment == "rotary"
     return (LockedLink(cfg.N1, cfg.h1, p.EI1, p.rho1, p.m2, p.Jt1 if rotary else 0.0, rotary),
             LockedLink(cfg.N2, cfg.h2, p.EI2, p.rho2, p.mt, p.Jt2 if rotary else 0.0, rotary))
+
+
+def _describe_state(cfg: Any) -> Tuple[str, Tuple[str, ...]]:
+    """The first line and the state's parts of ``flexarm.config.describe``."""
+    p = cfg.plant
+    rotary = p.tip_moment == "rotary"
+    return (f"controller {cfg.controller.kind!r}, tip moment {p.tip_moment!r}, integrator {cfg.time.integrator!r}",
+            (f"2 + N1 + N2{' + 2' if rotary else ''} = {cfg.n_positions} positions", f"{cfg.n_positions} rates",
+             "2 integrals"))
+
+
+def _gain_condition(cfg: Any) -> Tuple[float, float, bool]:
+    """The gain condition (72): k5 > (rho2 L2 + mt_max)/(2 m2_min), as (k5, bound, satisfied)."""
+    c = cfg.controller
+    bound = (cfg.plant.rho2 * cfg.plant.L2 + c.mt_max) / (2.0 * c.m2_min)
+    return c.k5, bound, c.k5 > bound
 
 
 def _row_bytes(cfg: Any, nc: int) -> float:
@@ -64,6 +80,13 @@ PLANT = Plant(
     state_blocks=lambda cfg: ("theta", "u1", "u2") + (("psi", "dpsi") if cfg.plant.tip_moment == "rotary" else ())
     + ("q", "rates", "dtheta", "v1", "v2", "I", "W"),
     locked_links=_locked_links,
+    law_fields=types.MappingProxyType(LAW_FIELDS),
+    describe_state=_describe_state,
+    toml_header=("flexarm configuration (SI units). Every field is optional: a missing field",
+                 "takes the paper's nominal value, eq. (80)-(85)."),
+    gain_condition=_gain_condition,
+    gain_condition_text="(72): k5 > (rho2 L2 + mt_max)/(2 m2_min)",
+    condition_laws=BOUNDARY_LAWS,
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

@@ -135,6 +135,7 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
     ``plant``: the plant kind (default: ``at``'s, the file's, else ``"two_link"``).
     """
     from .. import _core
+    from ..plants import DEFAULT_PLANT
 
     mats: Dict[str, Any] = {} if system is None else _matrices(system)
     unknown = [k for k in matrices if k not in _KEYS]
@@ -146,7 +147,7 @@ def linear_law(system: Any = None, *, measurements: Optional[Sequence[str]] = No
         raise TypeError(f"at has the wrong type ({type(at).__name__}): expected a flexarm.analysis.LinearModel "
                         "(its operating point)")
     stored = mats.pop("plant", None)
-    kind = plant or (at.plant if at is not None else (str(np.asarray(stored)) if stored is not None else "two_link"))
+    kind = plant or (at.plant if at is not None else (str(np.asarray(stored)) if stored is not None else DEFAULT_PLANT))
     if kind not in _core.PLANTS:
         raise ValueError(f"plant = {kind!r} is not valid: expected one of {', '.join(map(repr, _core.PLANTS))}")
     plant_inputs = [i[0] for i in _core.PLANTS[kind]["inputs"]]

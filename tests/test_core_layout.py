@@ -83,3 +83,18 @@ def test_the_registry_has_one_entry_per_plant_folder():
         if folder.is_dir():
             assert f'{{"{folder.name}",' in text, f"plants/{folder.name} has no registry entry"
             assert (SOURCES / "plants" / folder.name).is_dir()
+
+
+MAX_LINES = 600
+REASON = "// Longer than 600 lines because"
+
+
+def test_long_core_files_say_why():
+    """As in the Python package (tests/test_layout.py): no core file past 600 lines without a comment near
+    its top that says why."""
+    long = []
+    for _, path in files():
+        text = path.read_text()
+        if text.count("\n") > MAX_LINES and not any(line.startswith(REASON) for line in text.splitlines()[:12]):
+            long.append(f"{path.relative_to(ROOT)}: {text.count(chr(10))} lines, and no line {REASON!r} at its top")
+    assert not long, "\n".join(long)

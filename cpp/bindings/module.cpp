@@ -1,4 +1,6 @@
 // Python bindings of the flexarm core: the only file that includes pybind11.
+// Longer than 600 lines because every class and function the Python layer reaches is bound here, a few
+// lines each, so that no other file of the core depends on Python.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>

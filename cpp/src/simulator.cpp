@@ -1,3 +1,6 @@
+// The simulator: the state, the steps and runs, the records, the hooks and the busy guard.
+// Longer than 600 lines because these share the simulator's private run data (the system's Data, the
+// breaks of the step grid, the record rows, the held inputs); apart, each part would reach into the others.
 #include "flexarm/simulator.hpp"
 
 #include <algorithm>

@@ -1,4 +1,7 @@
 // The two-link arm on the finite-difference grid: docs/model.md §2, §3, §5.
+// Longer than 600 lines because it is the arm's whole discrete model: its schema, signals, accelerations
+// and their exact tangents (which follow the right-hand side line by line, kept beside it), energies,
+// sampled measurements and records.
 #include "flexarm/plants/two_link/plant.hpp"
 
 #include <algorithm>

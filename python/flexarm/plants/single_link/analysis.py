@@ -150,8 +150,8 @@ def summarize(res: Any, band: float, skip: float, tail: float) -> Dict[str, Any]
 
 #: Keys only this plant's summary has (:func:`flexarm.analysis.summary.format_summary` tells the plants
 #: apart by them).
-SUMMARY_KEYS: Tuple[str, ...] = ("settling_time_theta", "peak_tip_deflection", "peak_tau", "peak_f", "final_payload", "final_m_hat",
-                     "E_final")
+SUMMARY_KEYS: Tuple[str, ...] = ("settling_time_theta", "peak_tip_deflection", "peak_tau", "peak_f", "final_payload",
+                                 "final_m_hat", "E_final")
 
 
 def format_summary(s: Dict[str, Any]) -> str:

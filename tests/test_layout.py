@@ -281,3 +281,30 @@ def test_an_old_path_is_the_moved_module_itself(old, new):
         obj = getattr(alias, name)
         if isinstance(obj, type) or callable(obj):
             assert pickle.loads(pickle.dumps(obj)) is obj
+
+
+def test_names_moved_into_a_plants_module_are_found_at_their_old_place():
+    """Each plant's part moved to its own module; the old module still gives the old names (old imports and
+    pickles of the environments, which name the class by its old module, keep working)."""
+    import importlib
+    import pickle
+
+    pytest.importorskip("gymnasium")
+    envs = importlib.import_module("flexarm.envs")
+    gym_env = importlib.import_module("flexarm.control.gym_env")
+    vector_env = importlib.import_module("flexarm.control.vector_env")
+    for name in ("ENV_ID", "SINGLE_LINK_ENV_ID", "SingleLinkEnv", "PLANT_ENVS"):
+        assert getattr(gym_env, name) is getattr(envs, name), name
+    assert vector_env.SingleLinkVectorEnv is envs.SingleLinkVectorEnv
+    with pytest.raises(AttributeError, match="has no attribute 'NoSuchEnv'"):
+        gym_env.NoSuchEnv
+    # a pickle written when the class lived in gym_env names it there
+    old = pickle.dumps(envs.SingleLinkEnv, protocol=0).replace(b"flexarm.plants.single_link.env", b"flexarm.control.gym_env")
+    assert b"flexarm.control.gym_env" in old and pickle.loads(old) is envs.SingleLinkEnv
+    convergence = importlib.import_module("flexarm.analysis.convergence")
+    spec = importlib.import_module("flexarm.studies.sweep_spec")
+    plants = importlib.import_module("flexarm.plants")
+    for kind in plants.PLANTS:
+        assert getattr(convergence, f"{kind.upper()}_KEY_OUTPUTS") == plants.get_plant(kind).analysis.KEY_OUTPUTS
+        assert getattr(spec, f"{kind.upper()}_METRICS") == plants.get_plant(kind).analysis.SWEEP_METRICS
+    assert convergence.KEY_OUTPUTS == convergence.TWO_LINK_KEY_OUTPUTS and spec.DEFAULT_METRICS == spec.TWO_LINK_METRICS

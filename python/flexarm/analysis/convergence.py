@@ -131,11 +131,15 @@ def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: flo
 
 def __getattr__(name: str) -> Any:
     """``KEY_OUTPUTS``: the default plant's key outputs (the two-link arm's, docs/model.md §7, the paper's
-    Figures 3-8), from the plant's own analyses (read on first use; every plant's: ``Plant.analysis``)."""
-    from ..plants import DEFAULT_PLANT
+    Figures 3-8), and ``<KIND>_KEY_OUTPUTS`` a plant's, from the plant's own analyses (read on first use;
+    every plant's: ``Plant.analysis``)."""
+    from ..plants import DEFAULT_PLANT, PLANTS
 
     if name == "KEY_OUTPUTS":
         return get_plant(DEFAULT_PLANT).analysis.KEY_OUTPUTS
+    for kind in PLANTS:   # <KIND>_KEY_OUTPUTS: a plant's by name (as earlier versions named the second plant's)
+        if name == f"{kind.upper()}_KEY_OUTPUTS":
+            return get_plant(kind).analysis.KEY_OUTPUTS
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

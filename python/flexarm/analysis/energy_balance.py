@@ -11,7 +11,7 @@ What is the same for every plant lives here: the two results' types and the quad
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -86,12 +86,18 @@ class EnergyBalance:
     root_moment: np.ndarray
     projected_momentum: np.ndarray
     mass_rate: np.ndarray
-    tip_rotation: np.ndarray
     leak: np.ndarray
     balance: np.ndarray
     dissipation: np.ndarray
     disturbance: np.ndarray
-    payload_changes: np.ndarray
+    #: (later additions, last and optional: zeros of t's shape when not given)
+    tip_rotation: Optional[np.ndarray] = None
+    payload_changes: Optional[np.ndarray] = None
+
+    def __post_init__(self) -> None:
+        for name in ("tip_rotation", "payload_changes"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros_like(np.asarray(self.t, dtype=float)))
 
 
 

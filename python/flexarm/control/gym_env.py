@@ -621,3 +621,16 @@ class FlexArmEnv(gymnasium.Env):
         return (f"{type(self).__name__}({plant}{mode}, control_period = {self.control_period:g} s "
                 f"({self.substeps} x dt), episode_length = {self.episode_length:g} s, "
                 f"tau_max = {self.tau_max:g} N m, f_max = {self.f_max:g} N)")
+
+
+#: Names this module held before each plant's part moved to its own module; :mod:`flexarm.envs` has them (old
+#: imports and pickles of the environments find them here too).
+_MOVED = ('ENV_ID', 'SINGLE_LINK_ENV_ID', 'SingleLinkEnv', 'PLANT_ENVS')
+
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:   # the old path's alias, by name (flexarm.envs imports this module)
+        import importlib
+
+        return getattr(importlib.import_module("flexarm.envs"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -385,3 +385,16 @@ class FlexArmVectorEnv(gymnasium.vector.VectorEnv):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(num_envs = {self.num_envs}, num_threads = {self.num_threads}, "
                 f"{self.autoreset_mode.name})")
+
+
+#: Names this module held before each plant's part moved to its own module; :mod:`flexarm.envs` has them (old
+#: imports and pickles of the environments find them here too).
+_MOVED = ('SingleLinkVectorEnv',)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:   # the old path's alias, by name (flexarm.envs imports this module)
+        import importlib
+
+        return getattr(importlib.import_module("flexarm.envs"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

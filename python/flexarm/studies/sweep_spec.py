@@ -271,11 +271,14 @@ def __getattr__(name: str) -> Any:
     """``DEFAULT_METRICS``: the default plant's metrics of a table when none are asked for (the two-link
     arm's: settling times, final errors, peak and residual tip deflections, the time after which â
     tracks a; see :func:`flexarm.summary.summarize`), from the plant's own analyses (every plant's:
-    ``Plant.analysis.SWEEP_METRICS``)."""
-    if name == "DEFAULT_METRICS":
-        from ..plants import DEFAULT_PLANT, get_plant
+    ``Plant.analysis.SWEEP_METRICS``, also as ``<KIND>_METRICS``)."""
+    from ..plants import PLANTS, get_plant
 
+    if name == "DEFAULT_METRICS":
         return get_plant(DEFAULT_PLANT).analysis.SWEEP_METRICS
+    for kind in PLANTS:   # <KIND>_METRICS: a plant's by name (as earlier versions named the second plant's)
+        if name == f"{kind.upper()}_METRICS":
+            return get_plant(kind).analysis.SWEEP_METRICS
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -308,3 +308,28 @@ def test_names_moved_into_a_plants_module_are_found_at_their_old_place():
         assert getattr(convergence, f"{kind.upper()}_KEY_OUTPUTS") == plants.get_plant(kind).analysis.KEY_OUTPUTS
         assert getattr(spec, f"{kind.upper()}_METRICS") == plants.get_plant(kind).analysis.SWEEP_METRICS
     assert convergence.KEY_OUTPUTS == convergence.TWO_LINK_KEY_OUTPUTS and spec.DEFAULT_METRICS == spec.TWO_LINK_METRICS
+
+
+
+def test_the_plants_modules_and_their_dispatchers_import_first_in_a_fresh_interpreter():
+    """A plant's own modules reach generic ones and those reach the plant's through its registry entry: each of
+    them imported first, in an interpreter of its own, loads (an import-order cycle fails here and nowhere
+    else: the static graph above does not see imports by name)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("gymnasium")
+    import flexarm.plants as plants
+
+    names = [f"flexarm.plants.{kind}.{part}" for kind in plants.PLANTS for part in ("analysis", "env", "twin")]
+    names += ["flexarm.analysis", "flexarm.analysis.convergence", "flexarm.analysis.summary", "flexarm.studies",
+              "flexarm.studies.sweep_spec", "flexarm.envs", "flexarm.control.gym_env", "flexarm.control.vector_env"]
+    code = "; ".join(["import importlib, sys", "importlib.import_module(sys.argv[1])",
+                      "from flexarm.plants import PLANTS, get_plant",
+                      "[(get_plant(k).analysis, get_plant(k).env) for k in PLANTS]"])
+    failed = []
+    for name in names:
+        proc = subprocess.run([sys.executable, "-c", code, name], capture_output=True, text=True, timeout=120)
+        if proc.returncode != 0:
+            failed.append(f"{name}: {proc.stderr.strip().splitlines()[-1]}")
+    assert not failed, "\n".join(failed)

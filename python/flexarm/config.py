@@ -400,7 +400,7 @@ class Config:
         """
         condition = get_plant(self.kind).gain_condition
         if condition is None:
-            raise AttributeError(f"the gain condition (72) is the two-link arm's: plant.kind = {self.kind!r} has none")
+            raise AttributeError(f"plant.kind = {self.kind!r} has no gain condition (the two-link arm's is (72))")
         return condition(self)
 
     def _grid_words(self) -> str:
@@ -594,12 +594,21 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
         return math.nan, math.nan, True
     k5, bound, satisfied = cfg.gain_condition()
     if not satisfied and cfg.controller.kind in plant.condition_laws:
+        label, gain, bound_text = _condition_parts(plant.gain_condition_text)
         warnings.warn(GainConditionWarning(
-            f"controller.k5 = {_show(k5)} does not satisfy the gain condition (72): expected "
-            f"k5 > (rho2 L2 + mt_max)/(2 m2_min) = {bound:.4g}; the stability proof does not "
+            f"controller.{gain} = {_show(k5)} does not satisfy the gain condition {label}: expected "
+            f"{gain} > {bound_text} = {bound:.4g}; the stability proof does not "
             f"cover this configuration (the condition is sufficient, not necessary)"),
             stacklevel=stacklevel)
     return k5, bound, satisfied
+
+
+def _condition_parts(text: str) -> Tuple[str, str, str]:
+    """(label, gain, bound) of a plant's ``gain_condition_text``, ``"(72): k5 > (rho2 L2 + mt_max)/(2 m2_min)"``
+    (a text of another form: itself as the label, "gain" and "bound")."""
+    label, _, rule = text.partition(": ")
+    gain, sep, bound = rule.partition(" > ")
+    return (label, gain, bound) if sep else (text or "of the plant", "gain", "bound")
 
 
 def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
@@ -688,10 +697,9 @@ def describe(cfg: Config) -> str:
         lines.append(f"recorded fields (time.record): {', '.join(cfg.recorded)}")
     if plant.gain_condition is not None:
         k5, bound, ok = cfg.gain_condition()
-        label, rule = plant.gain_condition_text.split(": ", 1)
+        label, gain, bound_text = _condition_parts(plant.gain_condition_text)
         if c.kind in plant.condition_laws:
             verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
-            gain, _, bound_text = rule.partition(" > ")
             lines.append(f"gain condition {label}: {gain} = {_fmt(k5)} > {bound_text} = {bound:.4g}: {verdict}")
         else:
             lines.append(f"gain condition {label}: not used by controller {c.kind!r} (bound {bound:.4g})")

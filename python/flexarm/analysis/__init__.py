@@ -12,9 +12,11 @@ paper's; "docs/model.md §n" refers to the model contract.
   clamped Euler-Bernoulli beam with a tip mass and a tip rotary inertia;
 * :func:`key_outputs`, :func:`grid_convergence`, :func:`time_convergence`,
   :func:`trajectory_convergence`, :class:`Convergence` -- refinement studies with measured orders;
-* :func:`lyapunov_rate` -- V along a run against the rate (70) without its network terms;
-* :func:`energy`, :class:`EnergyBalance` -- the arm's energy, the input power and the model's three
-  non-conservative terms along a run;
+* :func:`lyapunov_rate` -- V along a run against its rate ((70) without its network terms for the
+  two-link arm);
+* :func:`energy`, :class:`EnergyBalance` -- the plant's energy, the input power, the model's
+  non-conservative terms (three for the two-link arm's free tips, four with rotary tips, none for the
+  single link) and what payload changes bring, along a run;
 * :func:`blows_up`, :func:`stability_threshold` -- where explicit runs actually blow up;
 * :func:`solve_ivp_reference` -- the NumPy twin's right-hand side integrated by
   :func:`scipy.integrate.solve_ivp`, an oracle independent of both time integrators;

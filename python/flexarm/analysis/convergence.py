@@ -17,7 +17,7 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ..config import Config
-from ..plants import get_plant
+from ..plants import DEFAULT_PLANT, PLANTS, get_plant
 from ..results import Results
 
 
@@ -103,7 +103,7 @@ def _signal(res: Results, name: str) -> np.ndarray:
 
 
 def _outputs_of(config: Config, outputs: Optional[Iterable[str]]) -> Tuple[str, ...]:
-    return tuple(outputs) if outputs is not None else tuple(get_plant(config.kind).analysis.KEY_OUTPUTS)
+    return tuple(outputs) if outputs is not None else tuple(get_plant(config.kind).key_outputs)
 
 
 def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: float = 0.02) -> Dict[str, float]:
@@ -117,7 +117,8 @@ def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: flo
     ``settling_time_theta``, ``m_hat_final`` and ``<signal>@<time>``.
     """
     analysis = _analysis_of(res)
-    names = tuple(analysis.KEY_OUTPUTS if outputs is None else outputs)
+    names = tuple(get_plant(res.config.kind if res.config is not None else getattr(res, "PLANT")).key_outputs
+                  if outputs is None else outputs)
     own = analysis.key_outputs(res, [name for name in names if "@" not in name], band)
     out: Dict[str, float] = {}
     for name in names:
@@ -129,17 +130,16 @@ def key_outputs(res: Results, outputs: Optional[Iterable[str]] = None, band: flo
     return out
 
 
-def __getattr__(name: str) -> Any:
-    """``KEY_OUTPUTS``: the default plant's key outputs (the two-link arm's, docs/model.md §7, the paper's
-    Figures 3-8), and ``<KIND>_KEY_OUTPUTS`` a plant's, from the plant's own analyses (read on first use;
-    every plant's: ``Plant.analysis``)."""
-    from ..plants import DEFAULT_PLANT, PLANTS
+#: The default plant's key outputs (the two-link arm's, docs/model.md §7, the paper's Figures 3-8); every
+#: plant's are its registry entry's ``Plant.key_outputs`` (also here as ``<KIND>_KEY_OUTPUTS``).
+KEY_OUTPUTS: Tuple[str, ...] = get_plant(DEFAULT_PLANT).key_outputs
 
-    if name == "KEY_OUTPUTS":
-        return get_plant(DEFAULT_PLANT).analysis.KEY_OUTPUTS
-    for kind in PLANTS:   # <KIND>_KEY_OUTPUTS: a plant's by name (as earlier versions named the second plant's)
+
+def __getattr__(name: str) -> Any:
+    """``<KIND>_KEY_OUTPUTS``: a plant's key outputs by name (as earlier versions named the second plant's)."""
+    for kind in PLANTS:
         if name == f"{kind.upper()}_KEY_OUTPUTS":
-            return get_plant(kind).analysis.KEY_OUTPUTS
+            return get_plant(kind).key_outputs
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

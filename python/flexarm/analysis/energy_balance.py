@@ -11,7 +11,7 @@ What is the same for every plant lives here: the two results' types and the quad
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, cast
 
 import numpy as np
 
@@ -28,7 +28,9 @@ class LyapunovRate:
     ``t``, ``V``, ``rate`` (at the records); ``dV_dt`` = (V_{n+1} - V_n)/(t_{n+1} - t_n) and
     ``residual`` = dV_dt - ½ (rate_n + rate_{n+1}) at the interval midpoints ``t_mid``;
     ``mismatch`` = V(t) - V(0) - ∫ rate dt (trapezoid rule, cumulative); ``max_increase`` is the
-    largest V_{n+1} - V_n (negative when V decreases between every pair of records).
+    largest V_{n+1} - V_n (negative when V decreases between every pair of records).  Through a payload
+    change (``plant.mt_schedule``) V jumps by the kinetic energy the payload brings: ``residual`` and
+    ``mismatch`` count it (as :attr:`EnergyBalance.payload_changes`), ``max_increase`` does not.
     """
 
     t: np.ndarray
@@ -91,8 +93,8 @@ class EnergyBalance:
     dissipation: np.ndarray
     disturbance: np.ndarray
     #: (later additions, last and optional: zeros of t's shape when not given)
-    tip_rotation: Optional[np.ndarray] = None
-    payload_changes: Optional[np.ndarray] = None
+    tip_rotation: np.ndarray = cast(Any, None)
+    payload_changes: np.ndarray = cast(Any, None)
 
     def __post_init__(self) -> None:
         for name in ("tip_rotation", "payload_changes"):
@@ -141,14 +143,16 @@ def _left_limits(res: Any, P: np.ndarray) -> np.ndarray:
 
 def _payload_changes(res: Any, half_v2: np.ndarray) -> np.ndarray:
     """The energy the payload's changes bring, cumulated over the records: a change to m at t_c adds
-    (m - m_before) half_v2[k] at the first record k at or after t_c (``half_v2``: ½ v² of the payload at
-    each record, as the plant's kinetic energy counts it)."""
-    out = np.zeros_like(np.asarray(res.t, dtype=float))
+    (m - m_before) ½ v² at t_c from the first record k at or after t_c on (``half_v2``: ½ v² of the
+    payload at each record, as the plant's kinetic energy counts it; interpolated to t_c between two
+    records).  A change at or before the first record is already in its energy: it adds nothing."""
+    t = np.asarray(res.t, dtype=float)
+    out = np.zeros_like(t)
     before = float(res.config.plant.mt)
     for t_change, m in res.config.plant.mt_schedule:
-        k = int(np.searchsorted(res.t, t_change * (1.0 - 1e-12)))
-        if k < out.size:
-            out[k:] += (m - before) * half_v2[k]
+        k = int(np.searchsorted(t, t_change * (1.0 - 1e-12)))
+        if 0 < k < out.size:
+            out[k:] += (m - before) * float(np.interp(t_change, t[k - 1:k + 1], half_v2[k - 1:k + 1]))
         before = m
     return out
 

@@ -123,7 +123,7 @@ def natural_frequencies(config: Config, link: int, count: int = 3) -> np.ndarray
     # spoil them (eigh(K, M) loses the lowest frequency's digits below Jt ≈ 1e-12)
     n = mass.size
     inverse = eigh(np.diag(mass), K, eigvals_only=True, subset_by_index=(n - count, n - 1))
-    return np.sort(1.0 / np.sqrt(inverse))
+    return np.sort(1.0 / np.sqrt(np.maximum(inverse, np.finfo(float).tiny)))  # M > 0: a round-off 0 at worst
 
 
 # =====================================================================================================

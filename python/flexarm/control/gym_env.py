@@ -206,7 +206,7 @@ class _Outputs:
     """The arrays an :class:`flexarm._core.EnvBatch` writes, one row per member (bound once; every reset
     and step writes the rows of the members it touches)."""
 
-    __slots__ = ("obs", "reward", "terminated", "truncated", "inputs", "action", "cost", "time", "steps", "rows")
+    __slots__ = ("obs", "reward", "terminated", "truncated", "inputs", "action", "cost", "time", "steps", "row0")
 
     def __init__(self, n: int, n_obs: int, n_inputs: int) -> None:
         self.obs = np.zeros((n, n_obs))
@@ -218,9 +218,10 @@ class _Outputs:
         self.cost = np.zeros((n, 3))  # tracking, vibration, effort
         self.time = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
-        #: each member's rows of obs, inputs, action and cost as views made once (a copy of a view made per
-        #: step costs twice the copy itself)
-        self.rows = [(self.obs[i], self.inputs[i], self.action[i], self.cost[i]) for i in range(n)]
+        #: member 0's rows of obs, inputs, action and cost as views made once, for the single environment's
+        #: step (a copy of a view made per step costs twice the copy itself); the vector environment reads
+        #: whole arrays
+        self.row0 = (self.obs[0], self.inputs[0], self.action[0], self.cost[0])
 
     def bind(self, batch: Any) -> None:
         batch.set_outputs(self.obs, self.reward, self.terminated, self.truncated, self.inputs, self.action,
@@ -229,7 +230,7 @@ class _Outputs:
     def info(self, i: int, terminated: Optional[bool] = None) -> Dict[str, Any]:
         """Member i's info dict (as :meth:`FlexArmEnv.step` returns it), from what its step computed
         (``terminated``: member i's flag, when the caller has read it already)."""
-        _, inputs, action, costs = self.rows[i]
+        _, inputs, action, costs = self.row0 if i == 0 else (None, self.inputs[i], self.action[i], self.cost[i])
         if self.terminated.item(i) if terminated is None else terminated:
             cost = {}
         else:
@@ -532,11 +533,11 @@ class FlexArmEnv(gymnasium.Env):
             if isinstance(err, RuntimeError) and str(err).startswith(BUSY):  # refused before anything stepped
                 raise RuntimeError(f"step() while {err}") from None
             self._done = f"ended by {type(err).__name__}: {err}"
-            self._actions.append(out.rows[0][2].copy())
+            self._actions.append(out.row0[2].copy())
             raise
         if bad >= 0:
             raise ValueError(f"the action must be finite, got {self._act[0].tolist()}")
-        obs, _, action, _ = out.rows[0]
+        obs, _, action, _ = out.row0
         self._actions.append(action.copy())
         terminated = out.terminated.item(0)
         info = out.info(0, terminated)

@@ -41,12 +41,18 @@ class Plant:
     #: the names of the state's blocks a configuration has (``Simulator.layout``; the core's
     #: Plant::blocks()), which time.rtol_blocks and time.atol_blocks may name
     state_blocks: Callable[[Any], Tuple[str, ...]]
-    #: the module of its analyses from records (``flexarm.plants.<kind>.analysis``: energy, lyapunov_rate, its
-    #: signals and key outputs), a module of the analysis layer imported on first use of :attr:`analysis`
+    #: the module of its analyses from records (``flexarm.plants.<kind>.analysis``: ``energy``, ``lyapunov_rate``,
+    #: ``summarize``, ``format_summary`` with ``SUMMARY_KEYS``, ``signal``, ``key_outputs`` and
+    #: ``TRAJECTORY_SIGNALS``, ``specimen``, ``twin_rhs``, ``twin_jacobian``), a module of the analysis layer
+    #: imported on first use of :attr:`analysis`
     analysis_module: str
     #: the module of its Gymnasium environment (``flexarm.plants.<kind>.env``: ``ENV``, a
     #: :class:`flexarm.control.gym_env.PlantEnv`), a module of the environments layer imported on first use
     env_module: str
+    #: the key outputs of a run its convergence studies compare by default (``flexarm.analysis.key_outputs``)
+    key_outputs: Tuple[str, ...]
+    #: the metrics of a sweep's table when none are asked for (keys of its summary)
+    sweep_metrics: Tuple[str, ...]
     #: the [controller] fields each built-in law reads (``flexarm.config.ignored_fields`` reports the others)
     law_fields: Mapping[str, Tuple[str, ...]]
     #: a configuration's state in words for ``flexarm.config.describe``: (its first line, the parts of the state)

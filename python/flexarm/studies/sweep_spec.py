@@ -19,7 +19,7 @@ import numpy as np
 
 from .batch import one_line
 from ..config_fields import is_table_field
-from ..plants import DEFAULT_PLANT
+from ..plants import DEFAULT_PLANT, PLANTS, get_plant
 from ..config import (Choice, Config, ConfigError, Integer, Real, comparison_config, field_info, paper_config,
                      sections_of)
 
@@ -267,18 +267,18 @@ def _sample_rows(samples: Mapping[str, Any], n: Optional[int], seed: Optional[in
     return list(flat), rows, int(seed), invalid
 
 
-def __getattr__(name: str) -> Any:
-    """``DEFAULT_METRICS``: the default plant's metrics of a table when none are asked for (the two-link
-    arm's: settling times, final errors, peak and residual tip deflections, the time after which â
-    tracks a; see :func:`flexarm.summary.summarize`), from the plant's own analyses (every plant's:
-    ``Plant.analysis.SWEEP_METRICS``, also as ``<KIND>_METRICS``)."""
-    from ..plants import PLANTS, get_plant
+#: The default plant's metrics of a table when none are asked for (the two-link arm's: settling times, final
+#: errors, peak and residual tip deflections, the time after which â tracks a; see
+#: :func:`flexarm.summary.summarize`); every plant's are its registry entry's ``Plant.sweep_metrics`` (also here
+#: as ``<KIND>_METRICS``).
+DEFAULT_METRICS: Tuple[str, ...] = get_plant(DEFAULT_PLANT).sweep_metrics
 
-    if name == "DEFAULT_METRICS":
-        return get_plant(DEFAULT_PLANT).analysis.SWEEP_METRICS
-    for kind in PLANTS:   # <KIND>_METRICS: a plant's by name (as earlier versions named the second plant's)
+
+def __getattr__(name: str) -> Any:
+    """``<KIND>_METRICS``: a plant's default metrics by name (as earlier versions named the second plant's)."""
+    for kind in PLANTS:
         if name == f"{kind.upper()}_METRICS":
-            return get_plant(kind).analysis.SWEEP_METRICS
+            return get_plant(kind).sweep_metrics
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -286,7 +286,6 @@ def known_metrics(kind: str = DEFAULT_PLANT, recorded: Optional[Sequence[str]] =
     """Every key :func:`flexarm.summary.summarize` can return for plant ``kind`` (metrics and run
     diagnostics), or for runs that record only the fields ``recorded`` (a configuration's ``recorded``)."""
     from ..analysis.summary import DIAGNOSTIC_KEYS, summarize
-    from ..plants import get_plant
     from ..results import RESULTS_CLASSES
 
     c = Config.from_dict({"plant": {"kind": kind}})
@@ -306,9 +305,7 @@ def _metrics(metrics: Optional[Sequence[str]], kind: str = DEFAULT_PLANT, base: 
     kept = base.recorded if base is not None and base.time.record != ("all",) else None
     available = known_metrics(kind, kept) if kept is not None else None
     if metrics is None:
-        from ..plants import get_plant
-
-        default = list(get_plant(kind).analysis.SWEEP_METRICS)
+        default = list(get_plant(kind).sweep_metrics)
         if available is None:
             return default
         kept_default = [m for m in default if m in available]

@@ -27,6 +27,16 @@ def _build_model(cfg: Any) -> Any:
     return importlib.import_module(f"{__name__}.model").build_model(cfg)
 
 
+#: The single link's key outputs (docs/plants.md), its default in the convergence studies.
+KEY_OUTPUTS: Tuple[str, ...] = ("peak_tip_deflection", "settling_time_theta", "m_hat_final")
+
+#: Metrics of a sweep's table when none are asked for.
+SWEEP_METRICS: Tuple[str, ...] = (
+    "settling_time_theta", "final_error_theta", "peak_tip_deflection", "residual_tip_deflection",
+    "m_hat_tracking_time",
+)
+
+
 def _describe_state(cfg: Any) -> Tuple[str, Tuple[str, ...]]:
     """The first line and the state's parts of ``flexarm.config.describe``."""
     return (f"plant {cfg.kind!r}, controller {cfg.controller.kind!r}, integrator {cfg.time.integrator!r}",
@@ -58,6 +68,8 @@ PLANT = Plant(
     # the link with the hub locked: the payload's mass at its tip, its rotary inertia with the slope psi
     locked_links=lambda cfg: (LockedLink(cfg.N, cfg.h, cfg.plant.EI, cfg.plant.rho, cfg.plant.mt, cfg.plant.Jt,
                                          cfg.plant.Jt > 0),),
+    key_outputs=KEY_OUTPUTS,
+    sweep_metrics=SWEEP_METRICS,
     law_fields=types.MappingProxyType(LAW_FIELDS),
     describe_state=_describe_state,
     toml_header=("flexarm configuration of the plant 'single_link' (SI units; docs/plants.md). Every field is",

@@ -14,6 +14,7 @@ import numpy as np
 from ...analysis.convergence import peak, settling_time
 from ...analysis.summary import _f, _lyapunov, _lyapunov_line, _no_estimate, _present, _steps, _wall, stays_within_after
 from ...analysis.summary import settling_time as sampled_settling_time  # the summary's: at the records
+from . import KEY_OUTPUTS, SWEEP_METRICS  # noqa: F401 (the registry entry's, named here too)
 from ...analysis.energy_balance import (EnergyBalance, LyapunovRate, _cumulative_trapezoid, _cumulative_with_jumps,
                                         _left_limits, _payload_changes)
 
@@ -64,8 +65,6 @@ def lyapunov_rate(res: Any) -> LyapunovRate:
 # =====================================================================================================
 # Signals and key outputs for the convergence studies (flexarm.analysis.convergence)
 # =====================================================================================================
-#: The single link's key outputs (docs/plants.md), its default in the convergence studies.
-KEY_OUTPUTS: Tuple[str, ...] = ("peak_tip_deflection", "settling_time_theta", "m_hat_final")
 #: The signals the trajectory studies compare by default.
 TRAJECTORY_SIGNALS: Tuple[str, ...] = ("theta", "tip")
 _SIGNALS = ("theta", "dtheta", "tip", "tip_velocity", "tau", "f", "m_hat", "E", "V")
@@ -179,11 +178,6 @@ def format_summary(s: Dict[str, Any]) -> str:
 # =====================================================================================================
 # Sweeps (flexarm.studies.sweep)
 # =====================================================================================================
-#: Metrics of a sweep's table when none are asked for.
-SWEEP_METRICS: Tuple[str, ...] = (
-    "settling_time_theta", "final_error_theta", "peak_tip_deflection", "residual_tip_deflection",
-    "m_hat_tracking_time",
-)
 
 
 def specimen(config: Any) -> Tuple[Dict[str, np.ndarray], Dict[str, np.ndarray]]:

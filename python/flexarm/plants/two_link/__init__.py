@@ -21,7 +21,24 @@ from ..beam import LockedLink
 from .config import BOUNDARY_LAWS, CONTROLLER_KINDS, LAW_FIELDS, ControllerConfig, PlantConfig
 from .plant import build_model
 
-#: The registry's entry for this plant.
+#: The key outputs of a run (docs/model.md §7 / the paper's Figures 3-8) used by the convergence studies.
+KEY_OUTPUTS: Tuple[str, ...] = (
+    "peak_tip_deflection_1", "peak_tip_deflection_2",
+    "settling_time_theta1", "settling_time_theta2",
+    "a_hat_final",
+)
+
+#: Metrics of a sweep's table when none are asked for: settling times, final errors, peak and residual tip
+#: deflections, the time after which â tracks a (see :func:`flexarm.analysis.summary.summarize`).
+SWEEP_METRICS: Tuple[str, ...] = (
+    "settling_time_theta1", "settling_time_theta2",
+    "final_error_theta1", "final_error_theta2",
+    "peak_tip_deflection_1", "peak_tip_deflection_2",
+    "residual_tip_deflection_1", "residual_tip_deflection_2",
+    "a_hat_tracking_time",
+)
+
+
 def _lengths(cfg: Any) -> Tuple[float, ...]:
     return (cfg.plant.L1, cfg.plant.L2)
 
@@ -61,6 +78,7 @@ def _row_bytes(cfg: Any, nc: int) -> float:
     return record_row_bytes(cfg.grid.cells(cfg.plant.L1), cfg.grid.cells(cfg.plant.L2), nc)
 
 
+#: The registry's entry for this plant.
 PLANT = Plant(
     kind="two_link",
     summary="two-link flexible manipulator, eq. (7)-(17) of He, Zhang & Jiang (2020)",
@@ -80,6 +98,8 @@ PLANT = Plant(
     state_blocks=lambda cfg: ("theta", "u1", "u2") + (("psi", "dpsi") if cfg.plant.tip_moment == "rotary" else ())
     + ("q", "rates", "dtheta", "v1", "v2", "I", "W"),
     locked_links=_locked_links,
+    key_outputs=KEY_OUTPUTS,
+    sweep_metrics=SWEEP_METRICS,
     law_fields=types.MappingProxyType(LAW_FIELDS),
     describe_state=_describe_state,
     toml_header=("flexarm configuration (SI units). Every field is optional: a missing field",

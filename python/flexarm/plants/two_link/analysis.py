@@ -16,6 +16,7 @@ from ...analysis.summary import _f, _lyapunov, _lyapunov_line, _no_estimate, _pr
 from ...analysis.summary import settling_time as sampled_settling_time  # the summary's: at the records
 from ...analysis.energy_balance import (EnergyBalance, LyapunovRate, _cumulative_with_jumps,
                                         _left_limits, _payload_changes)
+from . import KEY_OUTPUTS, SWEEP_METRICS  # noqa: F401 (the registry entry's, named here too)
 from .model import curvature
 
 
@@ -71,8 +72,10 @@ def lyapunov_rate(res: Any) -> LyapunovRate:
     payload mass (a is the true effective mass); μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2 is the rate of the
     mass of link 2's root half cell that link 1's tip carries (docs/model.md §5; it vanishes with h2).
     With structural damping and disturbances the rate also has - D + P_d, the recorded ``dissipation``
-    and ``disturbance_power``. For free tips the discrete V of docs/model.md §7 satisfies this identity
-    exactly along the exact discrete flow; what is left along a run is the integrator's error.
+    and ``disturbance_power``; through a payload change V jumps by what the payload brings, ½ Δmt
+    (ż2E² + sin²θ2 ż1E²), which the mismatch and the residual count. For free tips the discrete V of
+    docs/model.md §7 satisfies this identity exactly along the exact discrete flow; what is left along a
+    run is the integrator's error.
     """
     c = res.config.controller
     D, P = _recorded_powers(res, "lyapunov_rate()")
@@ -172,12 +175,6 @@ def energy(res: Any) -> EnergyBalance:
 # =====================================================================================================
 # Signals and key outputs for the convergence studies (flexarm.analysis.convergence)
 # =====================================================================================================
-#: The key outputs of a run (docs/model.md §7 / the paper's Figures 3-8) used by the convergence studies.
-KEY_OUTPUTS: Tuple[str, ...] = (
-    "peak_tip_deflection_1", "peak_tip_deflection_2",
-    "settling_time_theta1", "settling_time_theta2",
-    "a_hat_final",
-)
 #: The signals the trajectory studies compare by default.
 TRAJECTORY_SIGNALS: Tuple[str, ...] = ("theta1", "theta2", "tip1", "tip2")
 
@@ -318,15 +315,6 @@ def _estimate_line(s: Dict[str, Any]) -> str:
 # =====================================================================================================
 # Sweeps (flexarm.studies.sweep)
 # =====================================================================================================
-#: Metrics of a sweep's table when none are asked for: settling times, final errors, peak and residual tip
-#: deflections, the time after which â tracks a (see :func:`flexarm.analysis.summary.summarize`).
-SWEEP_METRICS: Tuple[str, ...] = (
-    "settling_time_theta1", "settling_time_theta2",
-    "final_error_theta1", "final_error_theta2",
-    "peak_tip_deflection_1", "peak_tip_deflection_2",
-    "residual_tip_deflection_1", "residual_tip_deflection_2",
-    "a_hat_tracking_time",
-)
 
 
 def specimen(config: Any) -> Tuple[Dict[str, np.ndarray], Dict[str, np.ndarray]]:

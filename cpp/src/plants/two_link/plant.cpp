@@ -157,6 +157,8 @@ struct LinkView {
     return rotary ? um + 2.0 * h * psi : 2.0 * u[N - 1] - um;
   }
   double kappa(int j) const { return (node(j + 1) - 2.0 * node(j) + node(j - 1)) / (h * h); }
+  /// The discrete tip slope (u_{N+1} - u_{N-1})/(2h): psi at a rotary tip, (u_N - u_{N-1})/h at a free one.
+  double tip_slope() const { return rotary ? psi : (u[N - 1] - u[N - 2]) / h; }
 };
 
 // The trapezoid rule's weight of node j of 0..N: V's strain weights and the lumped masses over rho (rho h
@@ -652,17 +654,10 @@ void Plant::record(const double* y, const Signals& s, const Inputs& in, double* 
   put2(12, s[S::b1], s[S::b2]);
   put2(16, p_.EI1 * s[S::u1pp0], p_.EI2 * s[S::u2pp0]);
   put2(17, p_.EI1 * s[S::u1ppL], p_.EI2 * s[S::u2ppL]);
-  if (rows[18]) {
-    // the tip slope's rate: the state dpsi of a rotary tip, else that of the free ghost, (v_N - v_{N-1})/h
+  if (rows[18]) {  // the tips' rotation: the links' angles and the rate of the tip slope (the rates' view)
     const double* v = y + lay_.rate;
-    auto slope_rate = [&](int link) {
-      if (off_.rotary) return v[off_.psi + link - 1];
-      const int N = link == 1 ? off_.N1 : off_.N2;
-      const double* vu = v + (link == 1 ? off_.u1 : off_.u2);  // node j at vu[j - 1], node 0 clamped
-      return (vu[N - 1] - (N > 1 ? vu[N - 2] : 0.0)) / (link == 1 ? h1_ : h2_);
-    };
-    rows[18][0] = s[S::dtheta1] + slope_rate(1);
-    rows[18][1] = s[S::dtheta1] + s[S::dtheta2] + slope_rate(2);
+    rows[18][0] = s[S::dtheta1] + link_view(off_, v, 1, h1_).tip_slope();
+    rows[18][1] = s[S::dtheta1] + s[S::dtheta2] + link_view(off_, v, 2, h2_).tip_slope();
   }
 }
 

@@ -20,24 +20,24 @@ from . import KEY_OUTPUTS, SWEEP_METRICS  # noqa: F401 (the registry entry's, na
 from .model import curvature
 
 
-def _mass_rates(res: Any, left: bool = False) -> Tuple[np.ndarray, np.ndarray]:
-    """ȧ of (17) with the TRUE masses, and μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2, the rate of the mass of link
-    2's root half cell that link 1's tip carries (docs/model.md §5), at the records; ``left``: at a record
-    at a payload change, with the payload before it (the value the step that ends there integrates)."""
+def _mass_rates(res: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ȧ of (17) with the TRUE masses at the records, the same with, at a record at a payload change, the
+    payload before it (the value the step that ends there integrates), and μ̇ = -rho2 h2 cos θ2 sin θ2 θ̇2,
+    the rate of the mass of link 2's root half cell that link 1's tip carries (docs/model.md §5), which no
+    payload changes."""
     p = res.config.plant
     th2, dth2 = res.theta[:, 1], res.dtheta[:, 1]
     h2 = float(res.x2[1] - res.x2[0])
     mt = np.full(res.t.shape, float(p.mt))      # the payload in effect at each record (plant.mt_schedule)
-    before = float(p.mt)
+    mt_left = mt.copy()
     for t_change, m in p.mt_schedule:
         from_change = res.t >= t_change * (1.0 - 1e-12)
+        at_change = from_change & (res.t <= t_change * (1.0 + 1e-12))
+        mt_left[from_change & ~at_change] = m
         mt[from_change] = m
-        if left:
-            mt[from_change & (res.t <= t_change * (1.0 + 1e-12))] = before
-        before = m
-    a_dot = (p.rho2 * p.L2 + mt) * np.sin(2.0 * th2) * dth2
+    rate = np.sin(2.0 * th2) * dth2
     mu_dot = -p.rho2 * h2 * np.cos(th2) * np.sin(th2) * dth2
-    return a_dot, mu_dot
+    return (p.rho2 * p.L2 + mt) * rate, (p.rho2 * p.L2 + mt_left) * rate, mu_dot
 
 
 def _payload_half_v2(res: Any) -> np.ndarray:
@@ -81,15 +81,14 @@ def lyapunov_rate(res: Any) -> LyapunovRate:
     D, P = _recorded_powers(res, "lyapunov_rate()")
     de1, de2 = res.dtheta[:, 0], res.dtheta[:, 1]
     z1, z2 = res.tip_velocity[:, 0], res.tip_velocity[:, 1]
-    a_dot, mu_dot = _mass_rates(res)
-    a_left, mu_left = _mass_rates(res, left=True)
+    a_dot, a_left, mu_dot = _mass_rates(res)
     rate = (-c.k2 * de1 ** 2 - c.k4 * de2 ** 2                                            # (70)
             - (c.k5 * res.a_hat + 0.5 * (a_dot + mu_dot)) * z1 ** 2 - c.k6 * z2 ** 2) - D + P
     dt = np.diff(res.t)
     dV = np.diff(res.V)
     # the left limits of P at the disturbances' jumps and of ȧ at the payload's changes
     mean_rate = (0.5 * (rate[1:] + rate[:-1]) + 0.5 * (_left_limits(res, P) - P)[1:]
-                 - 0.25 * ((a_left + mu_left - a_dot - mu_dot) * z1 ** 2)[1:])
+                 - 0.25 * ((a_left - a_dot) * z1 ** 2)[1:])
     changes = _payload_changes(res, _payload_half_v2(res))   # V's kinetic energy moves with the payload
     mismatch = res.V - res.V[0] - np.concatenate(([0.0], np.cumsum(mean_rate * dt))) - changes
     return LyapunovRate(t=res.t, V=res.V, rate=rate, t_mid=0.5 * (res.t[1:] + res.t[:-1]),
@@ -149,10 +148,8 @@ def energy(res: Any) -> EnergyBalance:
         root = -(dth1 + dth2) * p.EI2 * u2pp0
     I1, I2 = res.b[:, 0] / cos2, res.b[:, 1] / cos2       # (18)-(19)
     projected = z1 * sin2 * dth2 * (p.EI2 * I1 + I2)
-    a_dot, mu_dot = _mass_rates(res)
+    a_dot, a_left, mu_dot = _mass_rates(res)
     mass = -0.5 * (a_dot + mu_dot) * z1 ** 2
-    a_left, mu_left = _mass_rates(res, left=True)
-    mass_left = -0.5 * (a_left + mu_left) * z1 ** 2   # at a payload change: the value before it
     leak = root + projected + mass
     if rotary:
         # the tip bodies' kinetic energy, and the work rate of (10)'s tip-moment terms on joint 2
@@ -165,7 +162,8 @@ def energy(res: Any) -> EnergyBalance:
         tip = np.zeros_like(res.t)
     changes = _payload_changes(res, _payload_half_v2(res))
     rest = power + leak - D
-    balance = (E - E[0] - _cumulative_with_jumps(res.t, rest, rest + mass_left - mass)
+    # the step that ends at a payload change integrates ȧ with the payload before it
+    balance = (E - E[0] - _cumulative_with_jumps(res.t, rest, rest - 0.5 * (a_left - a_dot) * z1 ** 2)
                - _cumulative_with_jumps(res.t, P, _left_limits(res, P)) - changes)
     return EnergyBalance(t=res.t, E=E, power=power, root_moment=root, projected_momentum=projected,
                          mass_rate=mass, tip_rotation=tip, leak=leak, balance=balance, dissipation=D, disturbance=P,

@@ -426,6 +426,14 @@ def curvature(u: np.ndarray, h: float, psi: Optional[float] = None) -> np.ndarra
     return kappa
 
 
+def tip_slope(u: np.ndarray, h: float, psi: Optional[float] = None) -> float:
+    """The discrete tip slope (u_{N+1} - u_{N-1})/(2h) of one link with the ghosts of :func:`curvature`: ψ
+    at a rotary tip, (u_N - u_{N-1})/h at a free one (``u``: u_1..u_N; of rates, the slope's rate)."""
+    if psi is not None:
+        return float(psi)
+    return float((u[-1] - (u[-2] if u.size > 1 else 0.0)) / h)
+
+
 def moments(kappa: np.ndarray, EI: float) -> np.ndarray:
     """Bending moments M_j = EI κ_j, j = 0..N."""
     return EI * kappa

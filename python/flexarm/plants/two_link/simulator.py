@@ -15,7 +15,7 @@ from ...errors import NumericalInstabilityError, check_step_count
 from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator, explicit_stability_limit,
                           explicit_stable, finite_difference_jacobian, spectral_radius)
 from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, jump_at, jump_sides, payload_at,
-                    refuse_break_inside, state_layout, with_payload)
+                    refuse_break_inside, state_layout, tip_slope, with_payload)
 from .plant import build_model, disturbance_power, dissipation, evaluate, inputs, lyapunov, measurements, rhs
 from .radau import RadauIntegrator
 
@@ -40,14 +40,6 @@ def _overflow_fails(time: float, step: int) -> Iterator[None]:
 # =====================================================================================================
 # Recording (docs/model.md §7; flexarm.results)
 # =====================================================================================================
-def _slope_rate(rotary: bool, dpsi: float, v: np.ndarray, h: float) -> float:
-    """The rate of a link's discrete tip slope (u_{N+1} - u_{N-1})/(2h): the state dpsi of a rotary tip, that of
-    the free tip's ghost u_{N+1} = 2u_N - u_{N-1}, (v_N - v_{N-1})/h, otherwise (v: the node rates 1..N)."""
-    if rotary:
-        return dpsi
-    return (v[-1] - (v[-2] if v.size > 1 else 0.0)) / h
-
-
 class _Recorder:
     """Preallocated record rows of one run."""
 
@@ -97,8 +89,9 @@ class _Recorder:
         self.disturbance_power[i] = disturbance_power(m, y, time)
         self.root_moment[i] = (m.EI1 * sig.u1pp_0, m.EI2 * sig.u2pp_0)   # EI (u'' + kv u_t'')(0)
         self.tip_moment[i] = (m.EI1 * sig.u1pp_L, m.EI2 * sig.u2pp_L)     # EI (u'' + kv u_t'')(L)
-        self.tip_rotation_rate[i] = (st.dtheta1 + _slope_rate(m.rotary, st.dpsi1, st.v1, m.h1),
-                                     st.dtheta1 + st.dtheta2 + _slope_rate(m.rotary, st.dpsi2, st.v2, m.h2))
+        rates = (st.dpsi1, st.dpsi2) if m.rotary else (None, None)    # the tip slopes' rates, from the rates' ghosts
+        self.tip_rotation_rate[i] = (st.dtheta1 + tip_slope(st.v1, m.h1, rates[0]),
+                                     st.dtheta1 + st.dtheta2 + tip_slope(st.v2, m.h2, rates[1]))
         self.n = i + 1
 
     def results(self, config: Any, diagnostics: Dict[str, Any]):

@@ -401,7 +401,7 @@ class Config:
         condition = get_plant(self.kind).gain_condition
         if condition is None:
             raise AttributeError(f"plant.kind = {self.kind!r} has no gain condition (the two-link arm's is (72))")
-        return condition(self)
+        return condition.value(self)
 
     def _grid_words(self) -> str:
         """The derived grid in words: ``N1 = 10, h1 = 0.06 m; N2 = 13, h2 = 0.0615385 m``."""
@@ -589,26 +589,17 @@ def check_gain_condition(cfg: Config, stacklevel: int = 2) -> Tuple[float, float
     The condition (72) is only meaningful for the boundary laws (kinds ``"rbf"`` and
     ``"boundary"``); for ``"pd"`` and ``"none"`` nothing is ever issued.
     """
-    plant = get_plant(cfg.kind)
-    if plant.gain_condition is None:  # the condition is a plant's boundary laws' (the two-link arm's (72))
+    condition = get_plant(cfg.kind).gain_condition
+    if condition is None:  # the condition is a plant's boundary laws' (the two-link arm's (72))
         return math.nan, math.nan, True
-    k5, bound, satisfied = cfg.gain_condition()
-    if not satisfied and cfg.controller.kind in plant.condition_laws:
-        label, gain, bound_text = _condition_parts(plant.gain_condition_text)
+    k5, bound, satisfied = condition.value(cfg)
+    if not satisfied and cfg.controller.kind in condition.laws:
         warnings.warn(GainConditionWarning(
-            f"controller.{gain} = {_show(k5)} does not satisfy the gain condition {label}: expected "
-            f"{gain} > {bound_text} = {bound:.4g}; the stability proof does not "
+            f"controller.{condition.gain} = {_show(k5)} does not satisfy the gain condition {condition.label}: "
+            f"expected {condition.gain} > {condition.bound} = {bound:.4g}; the stability proof does not "
             f"cover this configuration (the condition is sufficient, not necessary)"),
             stacklevel=stacklevel)
     return k5, bound, satisfied
-
-
-def _condition_parts(text: str) -> Tuple[str, str, str]:
-    """(label, gain, bound) of a plant's ``gain_condition_text``, ``"(72): k5 > (rho2 L2 + mt_max)/(2 m2_min)"``
-    (a text of another form: itself as the label, "gain" and "bound")."""
-    label, _, rule = text.partition(": ")
-    gain, sep, bound = rule.partition(" > ")
-    return (label, gain, bound) if sep else (text or "of the plant", "gain", "bound")
 
 
 def json_schema(kind: str = DEFAULT_PLANT) -> Dict[str, Any]:
@@ -695,14 +686,15 @@ def describe(cfg: Config) -> str:
     ]
     if t.record != ("all",):
         lines.append(f"recorded fields (time.record): {', '.join(cfg.recorded)}")
-    if plant.gain_condition is not None:
-        k5, bound, ok = cfg.gain_condition()
-        label, gain, bound_text = _condition_parts(plant.gain_condition_text)
-        if c.kind in plant.condition_laws:
+    condition = plant.gain_condition
+    if condition is not None:
+        k5, bound, ok = condition.value(cfg)
+        if c.kind in condition.laws:
             verdict = "satisfied" if ok else "NOT satisfied (warning: outside the stability proof)"
-            lines.append(f"gain condition {label}: {gain} = {_fmt(k5)} > {bound_text} = {bound:.4g}: {verdict}")
+            lines.append(f"gain condition {condition.label}: {condition.gain} = {_fmt(k5)} > {condition.bound} = "
+                         f"{bound:.4g}: {verdict}")
         else:
-            lines.append(f"gain condition {label}: not used by controller {c.kind!r} (bound {bound:.4g})")
+            lines.append(f"gain condition {condition.label}: not used by controller {c.kind!r} (bound {bound:.4g})")
     lines += [f"ignored: {name} ({why})" for name, why in ignored_fields(cfg).items()]
     return "\n".join(lines)
 

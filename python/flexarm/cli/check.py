@@ -110,10 +110,11 @@ def _check(args) -> int:
 
         rows, row_bytes, work = cfg.memory_estimate()
         gain = None
-        if cfg.controller.kind in get_plant(cfg.kind).condition_laws:
-            k5, bound, satisfied = cfg.gain_condition()
-            gain = {"k5": k5, "bound": bound, "satisfied": satisfied}
         plant = get_plant(cfg.kind)
+        condition = plant.gain_condition
+        if condition is not None and cfg.controller.kind in condition.laws:
+            k5, bound, satisfied = condition.value(cfg)
+            gain = {"k5": k5, "bound": bound, "satisfied": satisfied}
         grid = {name: n for name, n in cfg.cells.items()}
         grid.update({f"h{name[1:]}": cfg.grid.spacing(length) for name, length in zip(plant.cell_names,
                                                                                       plant.lengths(cfg))})

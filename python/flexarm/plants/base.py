@@ -4,7 +4,19 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any, Callable, Mapping, Optional, Tuple
+from typing import Any, Callable, Mapping, NamedTuple, Optional, Tuple
+
+
+class GainCondition(NamedTuple):
+    """A plant's stability condition of its boundary laws, gain > bound (the two-link arm's (72)): its label,
+    the [controller] field of the gain, the bound in words, the laws it concerns, and ``value(config)`` =
+    ``(gain, bound, gain > bound)``."""
+
+    label: str
+    gain: str
+    bound: str
+    laws: Tuple[str, ...]
+    value: Callable[[Any], Tuple[float, float, bool]]
 
 
 @dataclass(frozen=True)
@@ -62,11 +74,8 @@ class Plant:
     #: its links as isolated beams with locked joints (:class:`flexarm.plants.beam.LockedLink`), of a
     #: configuration: what :func:`flexarm.analysis.natural_frequencies` analyses
     locked_links: Callable[[Any], Tuple[Any, ...]]
-    #: the stability condition of its boundary laws as ``(gain, bound, gain > bound)`` of a configuration, with
-    #: its text, and the laws it concerns; None: the plant has none
-    gain_condition: Optional[Callable[[Any], Tuple[float, float, bool]]] = None
-    gain_condition_text: str = ""
-    condition_laws: Tuple[str, ...] = ()
+    #: the stability condition of its boundary laws (:class:`GainCondition`); None: the plant has none
+    gain_condition: Optional["GainCondition"] = None
 
     @property
     def analysis(self) -> ModuleType:

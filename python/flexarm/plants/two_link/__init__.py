@@ -16,7 +16,7 @@ import types
 from typing import Any, Tuple
 
 from ...config_fields import record_row_bytes
-from ..base import Plant
+from ..base import GainCondition, Plant
 from ..beam import LockedLink
 from .config import BOUNDARY_LAWS, CONTROLLER_KINDS, LAW_FIELDS, ControllerConfig, PlantConfig
 from .plant import build_model
@@ -104,9 +104,7 @@ PLANT = Plant(
     describe_state=_describe_state,
     toml_header=("flexarm configuration (SI units). Every field is optional: a missing field",
                  "takes the paper's nominal value, eq. (80)-(85)."),
-    gain_condition=_gain_condition,
-    gain_condition_text="(72): k5 > (rho2 L2 + mt_max)/(2 m2_min)",
-    condition_laws=BOUNDARY_LAWS,
+    gain_condition=GainCondition("(72)", "k5", "(rho2 L2 + mt_max)/(2 m2_min)", BOUNDARY_LAWS, _gain_condition),
 )
 
 __all__ = ["PLANT", "PlantConfig", "ControllerConfig"]

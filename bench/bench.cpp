@@ -14,6 +14,7 @@
 
 #include "flexarm/core/errors.hpp"
 #include "flexarm/plants/registry.hpp"
+#include "flexarm/plants/two_link/config.hpp"
 #include "flexarm/simulator.hpp"
 #include "kernel.hpp"
 
@@ -66,13 +67,9 @@ void usage() {
 
 // The configuration of a --case: the two-link arm's nominal or comparison case, or the single link's defaults.
 flexarm::Config make_case(const std::string& which) {
-  if (which == "comparison") return flexarm::Config::comparison();
-  flexarm::Config cfg = flexarm::Config::paper();
-  if (which == "single_link") {
-    cfg.plant.kind = "single_link";
-    flexarm::apply_plant_defaults(cfg);
-  }
-  return cfg;
+  if (which == "comparison") return flexarm::plant_case("two_link", "comparison");
+  if (which == "single_link") return flexarm::Config::of("single_link");
+  return flexarm::Config::paper();
 }
 
 // Beam nodes of a simulator's plant (its grids' cells).
@@ -226,7 +223,7 @@ int time_reference_kernel(const std::vector<double>& dxs, double duration, int r
       return v[v.size() / 2];
     };
     const double c = median(core_ms), o = median(own_ms), b = median(bare_ms), kk = median(kernel_ms);
-    const int nodes = cfg.N1() + cfg.N2();
+    const int nodes = flexarm::two_link::cells1(cfg) + flexarm::two_link::cells2(cfg);
     if (json)
       std::printf("{\"dx\": %g, \"nodes\": %d, \"dt\": %g, \"steps\": %ld, \"core_ms\": %.3f, \"core_own_records_ms\": %.3f, "
                   "\"core_norecord_ms\": %.3f, \"kernel_ms\": %.3f, \"ratio\": %.3f, \"ratio_own_records\": %.3f, "

@@ -8,18 +8,22 @@
 #include <stdexcept>
 #include <string>
 
+#include "flexarm/plants/two_link/config.hpp"
+
 namespace flexarm_bench {
 
 KernelRecords run_reference_kernel(const flexarm::Config& cfg, long steps, long stride) {
   cfg.validate();
-  const flexarm::PlantParams& p = cfg.plant;
-  const flexarm::ControllerParams& g = cfg.controller;
+  if (std::string(cfg.kind()) != "two_link") throw std::invalid_argument("the reference kernel runs the two-link arm only");
+  const flexarm::two_link::Sections& s = flexarm::two_link::sections(cfg);
+  const flexarm::two_link::PlantParams& p = s.plant;
+  const flexarm::two_link::ControllerParams& g = s.controller;
   if (p.tip_moment != "free" || p.kv1 != 0 || p.kv2 != 0 || p.cv1 != 0 || p.cv2 != 0 || !p.mt_schedule.empty() ||
-      cfg.disturbance.any() || cfg.control.sampled() || g.kind != "rbf" || cfg.target.profile != "step" ||
+      s.disturbance.any() || cfg.control.sampled() || cfg.law != "rbf" || cfg.target.profile != "step" ||
       cfg.time.integrator != "explicit")
     throw std::invalid_argument("the reference kernel runs the nominal explicit rbf case only");
   if (!(stride > 0)) throw std::invalid_argument("stride must be positive");
-  const int N1 = cfg.N1(), N2 = cfg.N2(), K = static_cast<int>(g.centers.size());
+  const int N1 = flexarm::two_link::cells1(cfg), N2 = flexarm::two_link::cells2(cfg), K = static_cast<int>(g.centers.size());
   const double h1 = p.L1 / N1, h2 = p.L2 / N2, dt = cfg.time.dt;
   // state: node j of link i at u_i[j] (u_i[0] = 0, the clamp); velocities v_i
   std::vector<double> u1(N1 + 2, 0.0), u2(N2 + 2, 0.0), v1(N1 + 1, 0.0), v2(N2 + 1, 0.0);
@@ -56,7 +60,7 @@ KernelRecords run_reference_kernel(const flexarm::Config& cfg, long steps, long 
     const double u2pp0 = k2[0], u2ppL = k2[N2], u2pppL = (k2[N2] - k2[N2 - 1]) / h2, u2ppp0 = (k2[1] - k2[0]) / h2;
     const double a = p.rho2 * p.L2 * sn * sn + p.m2 + p.mt * sn * sn;
     const double a_dot = (p.rho2 * p.L2 + p.mt) * 2.0 * sn * cs * w2;
-    const double e1 = th1 - cfg.target.theta1d, e2 = th2 - cfg.target.theta2d;
+    const double e1 = th1 - s.target.theta1d, e2 = th2 - s.target.theta2d;
     // the network (35)-(41)
     const double in6[6] = {e1, e2, w1, w2, u1[N1], u2[N2]};
     double a_hat = 0.0;

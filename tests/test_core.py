@@ -26,6 +26,8 @@ def test_core_field_list_matches_python_schema():
             else:
                 np.testing.assert_array_equal(np.asarray(core[section][key], float), np.asarray(value, float))
     assert _core.comparison_config() == _core.validate_config(comparison_config().to_dict())
+    assert _core.PLANTS["two_link"]["cases"] == {"comparison": _core.comparison_config()}
+    assert _core.PLANTS["single_link"]["cases"] == {}
 
 
 def test_core_validates_on_its_own():

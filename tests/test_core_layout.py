@@ -98,3 +98,44 @@ def test_long_core_files_say_why():
         if text.count("\n") > MAX_LINES and not any(line.startswith(REASON) for line in text.splitlines()[:12]):
             long.append(f"{path.relative_to(ROOT)}: {text.count(chr(10))} lines, and no line {REASON!r} at its top")
     assert not long, "\n".join(long)
+
+
+SHARED_FIELDS = {"plant": {"kind"}, "controller": {"kind", "params"}, "target": {"profile", "ramp_time"},
+                 "disturbance": set()}
+
+
+def plant_field_names():
+    """Every plant's own field names of the sections it owns (its registry entry's defaults), with the
+    disturbance channels' names (tau1 for tau1_kind, ...): {name: the plants that have it}."""
+    from flexarm import _core
+
+    names = {}
+    for kind, entry in _core.PLANTS.items():
+        for section, shared in SHARED_FIELDS.items():
+            for field in entry["defaults"][section]:
+                if field in shared:
+                    continue
+                name = field[: -len("_kind")] if field.endswith("_kind") else field
+                if section == "disturbance" and not field.endswith("_kind"):
+                    continue
+                names.setdefault(name, set()).add(kind)
+    return names
+
+
+def identifiers(path):
+    """The identifiers of a C++ file's code: comments and string literals left out."""
+    text = re.sub(r"//[^\n]*|/\*.*?\*/", "", path.read_text(), flags=re.S)
+    text = re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+    return set(re.findall(r"\b[A-Za-z_]\w*\b", text))
+
+
+def test_the_cores_configuration_names_no_plants_parameter():
+    """The sections a plant owns are its own files' (plants/<kind>/config.hpp): the core's configuration
+    holds the shared sections and a plant's sections behind PlantSections, and names none of their fields."""
+    names = {n: k for n, k in plant_field_names().items() if len(n) > 1}  # (one letter: a local's name too)
+    assert {"L1", "theta1d", "k1", "W0", "tau1", "q2", "EI", "theta_d", "kp", "m_hat", "tau"} <= set(names)
+    core = [INCLUDE / "core" / "config.hpp", SOURCES / "core" / "config.cpp"]
+    found = {f"{p.name}: {n} (of {sorted(names[n])})" for p in core for n in identifiers(p) & set(names)}
+    assert not found, sorted(found)
+    own = identifiers(INCLUDE / "plants" / "two_link" / "config.hpp")
+    assert {"L1", "theta1d", "k1", "tau1"} <= own  # the check reads the code it means

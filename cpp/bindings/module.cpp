@@ -92,13 +92,13 @@ struct FromDict {
 };
 
 Config config_from_dict(const py::dict& d) {
-  Config cfg;
   // the plant first: its kind decides which fields the plant's own sections have (Config::visit)
+  std::string kind = Config().kind();
   if (d.contains("plant") && py::isinstance<py::dict>(d["plant"])) {
     const py::dict plant = d["plant"].cast<py::dict>();
-    if (plant.contains("kind")) FromDict{plant, "plant", {}}("kind", cfg.plant.kind);
-    apply_plant_defaults(cfg);
+    if (plant.contains("kind")) FromDict{plant, "plant", {}}("kind", kind);
   }
+  Config cfg = Config::of(kind);
   std::vector<std::string> sections;
   cfg.visit([&](const char* name, auto& sec) {
     if (!d.contains(name)) return;
@@ -224,10 +224,10 @@ py::dict schema_dict(const PlantInfo& p) {
   d["estimate"] = sch.estimate;
   d["controllers"] = py::tuple(laws);
   d["default_law"] = p.default_law;
-  Config defaults;
-  defaults.plant.kind = p.name;
-  p.defaults(defaults);
-  d["defaults"] = config_to_dict(defaults);
+  d["defaults"] = config_to_dict(p.defaults());
+  py::dict cases;
+  for (const auto& [name, make] : p.cases) cases[py::str(name)] = config_to_dict(make());
+  d["cases"] = cases;
   return d;
 }
 
@@ -654,7 +654,7 @@ PYBIND11_MODULE(_core, m) {
           const Config c = config_from_dict(d);
           return law_state_size(c);
         }, "State size of the built-in law that a configuration names.");
-  m.def("comparison_config", [] { return config_to_dict(Config::comparison()); });
+  m.def("comparison_config", [] { return config_to_dict(plant_case("two_link", "comparison")); });
   m.def("plant_schema", [](const std::string& kind) {
           const PlantInfo* p = find_plant(kind);
           if (!p) throw py::value_error("plant.kind = '" + kind + "' is not valid: expected one of " + plant_names_quoted());

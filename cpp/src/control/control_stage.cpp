@@ -9,7 +9,7 @@
 
 namespace flexarm {
 
-Reference::Reference(const TargetParams& target, const std::vector<double>& targets)
+Reference::Reference(const TargetProfile& target, const std::vector<double>& targets)
     : n_(static_cast<int>(targets.size())), ramp_time_(target.ramp_time), quintic_(target.profile == "quintic") {
   if (n_ > kMaxJoints) throw std::invalid_argument("Reference: more joints than kMaxJoints");
   std::copy(targets.begin(), targets.end(), targets_);

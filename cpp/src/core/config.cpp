@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "flexarm/core/errors.hpp"
 
@@ -111,7 +112,7 @@ void schedule(const std::string& field, const std::vector<std::vector<double>>& 
   }
 }
 
-void target(const TargetParams& t) {
+void target(const TargetProfile& t) {
   one_of("target.profile", t.profile, {"step", "quintic"});
   positive("target.ramp_time", t.ramp_time);
 }
@@ -122,8 +123,6 @@ int cells_for(double L, double dx) {
   const double n = std::floor(L / dx + 0.5);
   return n < 1e9 ? static_cast<int>(n) : 1000000000;  // (validation refuses anything above 5000)
 }
-int Config::N1() const { return cells_for(plant.L1, grid.dx); }
-int Config::N2() const { return cells_for(plant.L2, grid.dx); }
 long Config::record_stride() const { return std::lround(time.record_every / time.dt); }
 long Config::control_stride() const { return std::lround(control.period / time.dt); }
 
@@ -132,7 +131,7 @@ void Config::validate() const {
   positive("grid.dx", grid.dx);
   one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive", "radau"});
   if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
-  for (const auto& [name, value] : controller.params) finite("controller.params." + name, value);
+  for (const auto& [name, value] : law_params) finite("controller.params." + name, value);
   check_plant_kind(*this);  // the registry owns the plants' list, and each plant checks its own sections
   check_law(*this);         // and the laws' (which plants each supports)
 
@@ -201,14 +200,49 @@ void Config::validate() const {
     fail("control.f_max", "inf unless control.period > 0 (saturation acts on the sampled inputs)", fmt(k.f_max));
 }
 
-Config Config::paper() { return Config{}; }
+Config Config::paper() { return Config(); }
 
-Config Config::comparison() {
-  Config c;
-  c.plant.L1 = 0.6; c.plant.L2 = 0.6; c.plant.EI1 = 2; c.plant.EI2 = 4; c.plant.rho1 = 0.2; c.plant.rho2 = 0.2;
-  c.plant.Jm1 = 0.05; c.plant.Jm2 = 0.06; c.plant.Jt1 = 0.1; c.plant.Jt2 = 2; c.plant.m1 = 0.6;
-  c.plant.m2 = 0.7; c.plant.mt = 2;
-  return c;
+Config::Config(std::unique_ptr<PlantSections> own) : own_(std::move(own)) {
+  if (!own_) throw std::invalid_argument("Config: a plant's sections, not none");
+}
+Config::Config(const Config& o)
+    : law(o.law), law_params(o.law_params), target(o.target), grid(o.grid), time(o.time), control(o.control),
+      linear(o.linear), own_(o.own_->clone()) {}
+Config& Config::operator=(const Config& o) {
+  if (this != &o) *this = Config(o);
+  return *this;
+}
+
+void Config::wrong_plant(const char* kind) {
+  throw std::logic_error(std::string("Config: these are the sections of plant.kind = '") + kind +
+                         "', not of the plant asked for");
+}
+
+void Config::visit_own(PlantSection section, FieldVisitor& v) {
+  switch (section) {
+    case PlantSection::plant: {  // kind first: it decides the rest (a Config keeps its plant)
+      std::string k = kind();
+      v("kind", k);
+      if (k != kind())
+        throw ConfigError("plant.kind = '" + k + "' cannot be set on a configuration of plant.kind = '" + kind() +
+                          "': make the configuration for that plant (Config::of)");
+      own_->visit(section, v);
+      return;
+    }
+    case PlantSection::target:
+      own_->visit(section, v);
+      v("profile", target.profile);
+      v("ramp_time", target.ramp_time);
+      return;
+    case PlantSection::controller:
+      v("kind", law);
+      own_->visit(section, v);
+      v("params", law_params);
+      return;
+    case PlantSection::disturbance:
+      own_->visit(section, v);
+      return;
+  }
 }
 
 }  // namespace flexarm

@@ -20,23 +20,48 @@ const std::vector<PlantInfo>& plant_registry() {
       {"two_link", "the paper's planar two-link arm: two Euler-Bernoulli links, joints, tips and payload",
        &two_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new two_link::Plant(c, nc)); }, &two_link::laws,
-       [](const Config& c, int nc) { return two_link::record_widths(c.N1(), c.N2(), nc); }, &two_link::validate, "rbf",
-       [](Config& c) { c.controller.kind = "rbf"; }},
+       [](const Config& c, int nc) { return two_link::record_widths(two_link::cells1(c), two_link::cells2(c), nc); },
+       &two_link::validate, "rbf",
+       [] {
+         Config c(std::make_unique<two_link::Sections>());
+         c.law = "rbf";
+         return c;
+       },
+       {{"comparison", &two_link::comparison}}},
       {"single_link", "a single flexible link on a hub, with a tip payload: one Euler-Bernoulli link, hub torque and tip force",
        &single_link::schema,
        [](const Config& c, int nc) { return std::unique_ptr<Plant>(new single_link::Plant(c, nc)); }, &single_link::laws,
        [](const Config& c, int nc) { return single_link::record_widths(c, nc); }, &single_link::validate, "classical",
-       [](Config& c) {  // a smooth move: a step of the hub's target bends this light link by a third of its length
-         c.controller.kind = "classical";
+       [] {  // a smooth move: a step of the hub's target bends this light link by a third of its length
+         Config c(std::make_unique<single_link::Sections>());
+         c.law = "classical";
          c.target.profile = "quintic";
          c.target.ramp_time = 1.5;
-       }},
+         return c;
+       },
+       {}},
   };
   return plants;
 }
 
-void apply_plant_defaults(Config& cfg) {
-  if (const PlantInfo* p = find_plant(cfg.plant.kind)) p->defaults(cfg);
+// The Config's constructors that name a plant: the registry's (core/config.hpp declares them).
+Config::Config() : Config(plant_registry().front().defaults()) {}
+
+Config Config::of(const std::string& kind) {
+  if (const PlantInfo* p = find_plant(kind)) return p->defaults();
+  throw ConfigError("plant.kind = '" + kind + "' is not valid: expected one of " + plant_names_quoted());
+}
+
+Config plant_case(const std::string& plant, const std::string& name) {
+  const PlantInfo* p = find_plant(plant);
+  if (!p) throw ConfigError("plant.kind = '" + plant + "' is not valid: expected one of " + plant_names_quoted());
+  if (name == "defaults") return p->defaults();
+  std::string names = "'defaults'";
+  for (const auto& [n, make] : p->cases) {
+    if (n == name) return make();
+    names += ", '" + n + "'";
+  }
+  throw ConfigError("case '" + name + "' is not a configuration of plant.kind = '" + plant + "': expected one of " + names);
 }
 
 const PlantInfo* find_plant(const std::string& name) {
@@ -52,8 +77,8 @@ std::string plant_names_quoted() {
 }
 
 const PlantInfo& plant_of(const Config& cfg) {
-  if (const PlantInfo* p = find_plant(cfg.plant.kind)) return *p;
-  throw ConfigError("plant.kind = '" + cfg.plant.kind + "' is not valid: expected one of " + plant_names_quoted());
+  if (const PlantInfo* p = find_plant(cfg.kind())) return *p;
+  throw ConfigError("plant.kind = '" + std::string(cfg.kind()) + "' is not valid: expected one of " + plant_names_quoted());
 }
 
 std::unique_ptr<Plant> make_plant(const Config& cfg, int nc) { return plant_of(cfg).make(cfg, nc); }
@@ -119,7 +144,7 @@ void check_linear(const Config& cfg) {
     for (const SignalInfo& i : s.signals) known = known || (m == i.name && !i.oracle);
     if (!known)
       check::fail("linear.measurements[" + std::to_string(j) + "]",
-                  "one of the measurements of plant.kind = '" + cfg.plant.kind + "' (" + names + ")", "'" + m + "'");
+                  "one of the measurements of plant.kind = '" + std::string(cfg.kind()) + "' (" + names + ")", "'" + m + "'");
     for (size_t k = 0; k < j; ++k)
       if (p.measurements[k] == m)
         check::fail("linear.measurements[" + std::to_string(j) + "]", "names that appear once", "'" + m + "' again");
@@ -180,17 +205,15 @@ std::string signal_names(const PlantSchema& s) {
 
 std::unique_ptr<Controller> make_controller(const Config& cfg) {
   check_law(cfg);
-  return find_law(cfg.controller.kind, cfg.plant.kind)->make(cfg);
+  return find_law(cfg.law, cfg.kind())->make(cfg);
 }
 
 int law_state_size(const Config& cfg) { return make_controller(cfg)->state_size(); }
 
 bool law_reads_oracle(const std::string& name, const std::string& plant) {
   if (const LawInfo* law = find_law(name, plant); law && law->oracle_free) return false;  // nothing to build
-  Config cfg = Config::paper();
-  cfg.plant.kind = plant;
-  apply_plant_defaults(cfg);
-  cfg.controller.kind = name;
+  Config cfg = Config::of(plant);
+  cfg.law = name;
   return make_controller(cfg)->reads_oracle();
 }
 
@@ -198,7 +221,7 @@ bool law_reads_oracle(const std::string& name, const std::string& plant) {
 void check_plant_kind(const Config& cfg) { plant_of(cfg).validate(cfg); }
 
 void check_law(const Config& cfg) {
-  const std::string& kind = cfg.controller.kind;
+  const std::string& kind = cfg.law;
   const PlantInfo& plant = plant_of(cfg);
   if (find_law(kind, plant.name)) {
     if (kind == "linear") check_linear(cfg);
@@ -257,7 +280,7 @@ std::vector<bool> recorded_fields(const Config& cfg) {
     for (const auto& [g, members] : s.record_groups) list += ", '" + g + "'";
     for (const RecordFieldInfo& f : fields) list += ", '" + std::string(f.name) + "'";
     throw ConfigError("time.record[" + std::to_string(j) + "] = '" + name + "' is not valid for plant.kind = '" +
-                      cfg.plant.kind + "': expected one of " + list);
+                      std::string(cfg.kind()) + "': expected one of " + list);
   }
   return out;
 }

@@ -40,7 +40,7 @@ constexpr int kMaxJoints = 4;  ///< room for the joints a plant's reference trac
 /// for each of the plant's joints (its targets()).
 class Reference {
  public:
-  Reference(const TargetParams& target, const std::vector<double>& targets);
+  Reference(const TargetProfile& target, const std::vector<double>& targets);
   void at(double t, double* th_d, double* dth_d) const;
   int joints() const { return n_; }
   /// The set-point (30): constant targets at zero rate, the same at every t.

@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "flexarm/control/controller.hpp"
@@ -29,12 +30,16 @@ struct PlantInfo {
   void (*validate)(const Config&);
   /// The law a configuration of this plant uses when it names none (controller.kind's default).
   const char* default_law;
-  /// The plant's defaults of the fields it shares with every plant (its law, its target's profile).
-  void (*defaults)(Config&);
+  /// The plant's default configuration: its own sections' defaults, and its defaults of the fields it
+  /// shares with every plant (its law, its target's profile). Config::of(name) returns it.
+  Config (*defaults)();
+  /// Named configurations of the plant beside its defaults (e.g. the paper's comparison case).
+  std::vector<std::pair<std::string, Config (*)()>> cases;
 };
 
-/// cfg with the defaults of the plant that cfg.plant.kind names (nothing for an unknown kind).
-void apply_plant_defaults(Config& cfg);
+/// The configuration `name` of the plant `plant` ("defaults" or one of its registry entry's cases; a
+/// ConfigError listing them if none).
+Config plant_case(const std::string& plant, const std::string& name);
 /// Every plant, the paper's two-link arm first.
 const std::vector<PlantInfo>& plant_registry();
 /// The registry entry of `name`, or nullptr.

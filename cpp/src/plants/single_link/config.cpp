@@ -10,14 +10,15 @@ namespace single_link {
 
 void validate(const Config& cfg) {
   using namespace check;
-  const SingleLinkParams& p = cfg.single_link;
+  const Sections& s = sections(cfg);
+  const PlantParams& p = s.plant;
   for (auto [name, value] : {std::pair{"plant.L", p.L}, {"plant.EI", p.EI}, {"plant.rho", p.rho}, {"plant.Jh", p.Jh}})
     positive(name, value);
   for (auto [name, value] : {std::pair{"plant.mt", p.mt}, {"plant.Jt", p.Jt}, {"plant.kv", p.kv}, {"plant.cv", p.cv}})
     nonnegative(name, value);
-  finite("target.theta_d", p.theta_d);
+  finite("target.theta_d", s.target.theta_d);
   target(cfg.target);
-  const SingleLinkControllerParams& c = cfg.single_link_controller;
+  const ControllerParams& c = s.controller;
   for (auto [name, value] : {std::pair{"controller.kp", c.kp}, {"controller.kd", c.kd}, {"controller.m_hat", c.m_hat},
                              {"controller.m_min", c.m_min}, {"controller.m_max", c.m_max}, {"controller.lam", c.lam},
                              {"controller.mu", c.mu}})
@@ -29,8 +30,8 @@ void validate(const Config& cfg) {
   if (c.m_hat < c.m_min || c.m_hat > c.m_max)
     fail("controller.m_hat", "within [m_min, m_max] = [" + fmt(c.m_min) + ", " + fmt(c.m_max) + "] kg", fmt(c.m_hat));
   check::cells("grid.dx", p.L, cfg.grid.dx);
-  const DisturbanceParams& d = cfg.disturbance;
-  for (const auto& [name, ch] : {std::pair{"tau", &d.tau1}, {"f", &d.f1}, {"q", &d.q1}}) channel(name, *ch, cfg.time.dt);
+  const DisturbanceParams& d = s.disturbance;
+  for (const auto& [name, ch] : {std::pair{"tau", &d.tau}, {"f", &d.f}, {"q", &d.q}}) channel(name, *ch, cfg.time.dt);
   schedule("plant.mt_schedule", p.mt_schedule, cfg.time.dt);
 }
 

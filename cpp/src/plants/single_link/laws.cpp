@@ -22,7 +22,7 @@ double fade_slope(double s) { return (s <= 0.0 || s >= 1.0) ? 0.0 : 6.0 * s * (1
 /// Hub PD with tip velocity feedback F = -ks y_t(L) (ks = 0: the hub PD alone).
 class ClassicalLaw final : public Controller {
  public:
-  ClassicalLaw(const Config& cfg, bool tip) : g_(cfg.single_link_controller), tip_(tip) {}
+  ClassicalLaw(const Config& cfg, bool tip) : g_(sections(cfg).controller), tip_(tip) {}
   std::string name() const override { return tip_ ? "classical" : "pd"; }
   Inputs compute(const Signals& m, const double*, double*) const override {
     Inputs in;
@@ -38,7 +38,7 @@ class ClassicalLaw final : public Controller {
   }
 
  private:
-  SingleLinkControllerParams g_;
+  ControllerParams g_;
   bool tip_;
 };
 
@@ -51,8 +51,8 @@ class ClassicalLaw final : public Controller {
 class AdaptiveLaw final : public Controller {
  public:
   explicit AdaptiveLaw(const Config& cfg)
-      : g_(cfg.single_link_controller), EI_(cfg.single_link.EI),
-        half_cell_(0.5 * cfg.single_link.rho * cfg.single_link.L / cells(cfg)), f_max_(cfg.control.f_max) {}
+      : g_(sections(cfg).controller), EI_(sections(cfg).plant.EI),
+        half_cell_(0.5 * sections(cfg).plant.rho * sections(cfg).plant.L / cells(cfg)), f_max_(cfg.control.f_max) {}
   std::string name() const override { return "adaptive"; }
   int state_size() const override { return 3; }
   void initial_state(double* x) const override {
@@ -105,7 +105,7 @@ class AdaptiveLaw final : public Controller {
   }
 
  private:
-  SingleLinkControllerParams g_;
+  ControllerParams g_;
   double EI_, half_cell_, f_max_;
 };
 

@@ -54,7 +54,7 @@ const PlantSchema& schema() {
   return sch;
 }
 
-int cells(const Config& cfg) { return cells_for(cfg.single_link.L, cfg.grid.dx); }
+int cells(const Config& cfg) { return cells_for(sections(cfg).plant.L, cfg.grid.dx); }
 
 namespace {
 int width_of(const RecordFieldInfo& f, int N, int nc) {
@@ -74,16 +74,18 @@ std::vector<int> record_widths(const Config& cfg, int nc) {
 int Plant::record_width(int k) const { return width_of(schema().records[k], N_, lay_.nc); }
 
 Plant::Plant(const Config& cfg, int nc)
-    : p_(cfg.single_link), N_(cells(cfg)), kp_(cfg.single_link_controller.kp) {
+    : p_(sections(cfg).plant), theta_d_(sections(cfg).target.theta_d), N_(cells(cfg)),
+      kp_(sections(cfg).controller.kp) {
   h_ = p_.L / N_;
   rotary_ = p_.Jt > 0.0;
   psi_ = rotary_ ? 1 + N_ : -1;
   lay_ = Layout(1 + N_ + (rotary_ ? 1 : 0), 0, nc);
   damped_ = p_.kv != 0.0 || p_.cv != 0.0;
-  channels_ = {cfg.disturbance.tau1, cfg.disturbance.f1, cfg.disturbance.q1};
+  const DisturbanceParams& d = sections(cfg).disturbance;
+  channels_ = {d.tau, d.f, d.q};
   x_.resize(N_ + 1);
   for (int j = 0; j <= N_; ++j) x_[j] = j * h_;
-  const std::vector<double> shape = load_shape(cfg.disturbance.q1.shape, N_);  // the load's shape
+  const std::vector<double> shape = load_shape(d.q.shape, N_);  // the load's shape
   shape_ = Eigen::Map<const Eigen::VectorXd>(shape.data(), N_ + 1);
   payload_ = {p_.mt, p_.mt_schedule};
   c_ = p_.EI / (p_.rho * h_ * h_);

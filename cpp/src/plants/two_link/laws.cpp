@@ -11,8 +11,8 @@ namespace flexarm {
 namespace two_link {
 
 BoundaryLaw::BoundaryLaw(const Config& cfg) {
-  const PlantParams& p = cfg.plant;
-  const ControllerParams& g = cfg.controller;
+  const PlantParams& p = sections(cfg).plant;
+  const ControllerParams& g = sections(cfg).controller;
   EI1_ = p.EI1;
   EI2_ = p.EI2;
   neg_k1_ = -g.k1;
@@ -63,16 +63,16 @@ namespace {
 class RbfController final : public Controller {
  public:
   explicit RbfController(const Config& cfg)
-      : cfg_(cfg), law_(cfg), net_(cfg.controller.centers, cfg.controller.sigma), phi_(net_.neurons()) {}
+      : s_(sections(cfg)), law_(cfg), net_(sections(cfg).controller.centers, sections(cfg).controller.sigma), phi_(net_.neurons()) {}
   std::string name() const override { return "rbf"; }
   bool reads_oracle() const override { return true; }  // (41) reads the true a(t)
   int state_size() const override { return net_.neurons(); }
   void initial_state(double* xc) const override {
-    const auto& W0 = cfg_.controller.W0;
+    const auto& W0 = s_.controller.W0;
     for (int j = 0; j < net_.neurons(); ++j) xc[j] = W0[j];  // (83)
   }
   Inputs compute(const Signals& m, const double* W, double* dW) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     const double p[6] = {m[S::e1], m[S::e2], m[S::de1], m[S::de2], m[S::u1E], m[S::u2E]};  // network input, (40)
     double* phi = phi_.data();
     const int K = net_.neurons();
@@ -85,7 +85,7 @@ class RbfController final : public Controller {
   }
   bool tangent(const Signals& m, const double* W, const Signals& dm, const double* dWdir, Inputs& du,
                double* d_rates) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     const double p[6] = {m[S::e1], m[S::e2], m[S::de1], m[S::de2], m[S::u1E], m[S::u2E]};
     const double dp[6] = {dm[S::e1], dm[S::e2], dm[S::de1], dm[S::de2], dm[S::u1E], dm[S::u2E]};
     const int K = net_.neurons();
@@ -106,7 +106,7 @@ class RbfController final : public Controller {
   }
 
  private:
-  Config cfg_;
+  Sections s_;
   BoundaryLaw law_;
   RbfNetwork net_;
   mutable std::vector<double> phi_;  // scratch: one controller per simulator
@@ -115,18 +115,18 @@ class RbfController final : public Controller {
 
 class FixedEstimateController final : public Controller {
  public:
-  explicit FixedEstimateController(const Config& cfg) : cfg_(cfg), law_(cfg) {}
+  explicit FixedEstimateController(const Config& cfg) : s_(sections(cfg)), law_(cfg) {}
   std::string name() const override { return "boundary"; }
   Inputs compute(const Signals& m, const double*, double*) const override {
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2];
     const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;  // (17) with estimates
     return law_(m, a_hat);
   }
   bool tangent(const Signals& m, const double*, const Signals& dm, const double*, Inputs& du, double*) const override {
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2];
     const double a_hat = p.rho2 * p.L2 * s2 * s2 + g.m2_hat + g.mt_hat * s2 * s2;
     du = law_.tangent(m, a_hat, dm, (p.rho2 * p.L2 + g.mt_hat) * 2.0 * s2 * dm[S::sin2]);
@@ -134,7 +134,7 @@ class FixedEstimateController final : public Controller {
   }
 
  private:
-  Config cfg_;
+  Sections s_;
   BoundaryLaw law_;
 };
 
@@ -157,11 +157,11 @@ double upper_projection_slope(double m, double bound) {
 
 class AdaptiveController final : public Controller {
  public:
-  explicit AdaptiveController(const Config& cfg) : cfg_(cfg), law_(cfg), both_(cfg.controller.adapt == "both") {}
+  explicit AdaptiveController(const Config& cfg) : s_(sections(cfg)), law_(cfg), both_(sections(cfg).controller.adapt == "both") {}
   std::string name() const override { return "adaptive"; }
   int state_size() const override { return both_ ? 2 : 1; }
   void initial_state(double* xc) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     if (both_) {
       xc[0] = g.m2_hat;
       xc[1] = g.mt_hat;
@@ -170,8 +170,8 @@ class AdaptiveController final : public Controller {
     }
   }
   Inputs compute(const Signals& m, const double* x, double* dx) const override {
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2] * m[S::sin2];
     const double m2_hat = both_ ? x[0] : g.m2_hat, mt_hat = both_ ? x[1] : x[0];
     const double a_hat = p.rho2 * p.L2 * s2 + m2_hat + mt_hat * s2;
@@ -186,8 +186,8 @@ class AdaptiveController final : public Controller {
   }
   bool tangent(const Signals& m, const double* x, const Signals& dm, const double* dx, Inputs& du,
                double* d_rates) const override {
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2] * m[S::sin2], ds2 = 2.0 * m[S::sin2] * dm[S::sin2];
     const double m2_hat = both_ ? x[0] : g.m2_hat, mt_hat = both_ ? x[1] : x[0];
     const double dm2 = both_ ? dx[0] : 0.0, dmt = both_ ? dx[1] : dx[0];
@@ -208,7 +208,7 @@ class AdaptiveController final : public Controller {
   }
 
  private:
-  Config cfg_;
+  Sections s_;
   BoundaryLaw law_;
   bool both_;
 };
@@ -249,11 +249,12 @@ double smooth_clamp_slope(double x, double lo, double hi) {
 class IdentifierController final : public Controller {
  public:
   explicit IdentifierController(const Config& cfg)
-      : cfg_(cfg), law_(cfg), M1_(0.5 * cfg.plant.rho1 * cfg.plant.L1 / cfg.N1()), h2_(cfg.plant.L2 / cfg.N2()) {}
+      : s_(sections(cfg)), law_(cfg), M1_(0.5 * sections(cfg).plant.rho1 * sections(cfg).plant.L1 / cells1(cfg)),
+        h2_(sections(cfg).plant.L2 / cells2(cfg)) {}
   std::string name() const override { return "identifier"; }
   int state_size() const override { return 9; }
   void initial_state(double* x) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     for (int i = 0; i < 4; ++i) x[i] = 0.0;  // filters: a start at rest
     x[4] = g.m2_hat;
     x[5] = g.mt_hat;
@@ -262,8 +263,8 @@ class IdentifierController final : public Controller {
     x[8] = 1.0;
   }
   Inputs compute(const Signals& m, const double* x, double* dx) const override {
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2] * m[S::sin2], v = m[S::z1E_dot], lam = g.id_lambda;
     const double m2_hat = smooth_clamp(x[4], g.m2_min, g.m2_max);
     const double mt_hat = smooth_clamp(x[5], 0.0, g.mt_max);
@@ -291,8 +292,8 @@ class IdentifierController final : public Controller {
   bool tangent(const Signals& m, const double* x, const Signals& dm, const double* dx, Inputs& du,
                double* r) const override {
     // compute(), line by line, with d for the directional derivative
-    const PlantParams& p = cfg_.plant;
-    const ControllerParams& g = cfg_.controller;
+    const PlantParams& p = s_.plant;
+    const ControllerParams& g = s_.controller;
     const double s2 = m[S::sin2] * m[S::sin2], v = m[S::z1E_dot], lam = g.id_lambda;
     const double ds2 = 2.0 * m[S::sin2] * dm[S::sin2], dv = dm[S::z1E_dot];
     const double m2_hat = smooth_clamp(x[4], g.m2_min, g.m2_max), mt_hat = smooth_clamp(x[5], 0.0, g.mt_max);
@@ -330,24 +331,24 @@ class IdentifierController final : public Controller {
   }
 
  private:
-  Config cfg_;
+  Sections s_;
   BoundaryLaw law_;
   double M1_, h2_;  // link 1's tip half cell, link 2's cell width
 };
 
 class PdController final : public Controller {
  public:
-  explicit PdController(const Config& cfg) : cfg_(cfg) {}
+  explicit PdController(const Config& cfg) : s_(sections(cfg)) {}
   std::string name() const override { return "pd"; }
   Inputs compute(const Signals& m, const double*, double*) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     Inputs in;
     in[U::tau1] = -g.k1 * m[S::e1] - g.k2 * m[S::de1];
     in[U::tau2] = -g.k3 * m[S::e2] - g.k4 * m[S::de2];
     return in;
   }
   bool tangent(const Signals&, const double*, const Signals& dm, const double*, Inputs& du, double*) const override {
-    const ControllerParams& g = cfg_.controller;
+    const ControllerParams& g = s_.controller;
     du = Inputs{};
     du[U::tau1] = -g.k1 * dm[S::e1] - g.k2 * dm[S::de1];
     du[U::tau2] = -g.k3 * dm[S::e2] - g.k4 * dm[S::de2];
@@ -355,7 +356,7 @@ class PdController final : public Controller {
   }
 
  private:
-  Config cfg_;
+  Sections s_;
 };
 
 

@@ -174,9 +174,9 @@ LinkView link_view(const Offsets& L, const double* y, int link, double h) {
 }  // namespace
 
 Plant::Plant(const Config& cfg, int nc)
-    : p_(cfg.plant), theta1d_(cfg.target.theta1d), theta2d_(cfg.target.theta2d), k1_(cfg.controller.k1),
-      k3_(cfg.controller.k3) {
-  const int N1 = cfg.N1(), N2 = cfg.N2();
+    : p_(sections(cfg).plant), theta1d_(sections(cfg).target.theta1d), theta2d_(sections(cfg).target.theta2d),
+      k1_(sections(cfg).controller.k1), k3_(sections(cfg).controller.k3) {
+  const int N1 = cells1(cfg), N2 = cells2(cfg);
   Offsets& o = off_;
   o.N1 = N1;
   o.N2 = N2;
@@ -187,7 +187,7 @@ Plant::Plant(const Config& cfg, int nc)
   o.psi = o.rotary ? 2 + N1 + N2 : -1;
   lay_ = Layout(2 + N1 + N2 + (o.rotary ? 2 : 0), 2, nc);
   damped_ = p_.kv1 != 0.0 || p_.kv2 != 0.0 || p_.cv1 != 0.0 || p_.cv2 != 0.0;
-  const DisturbanceParams& d = cfg.disturbance;
+  const DisturbanceParams& d = sections(cfg).disturbance;
   channels_ = {d.tau1, d.tau2, d.f1, d.f2, d.q1, d.q2};
   h1_ = p_.L1 / N1;
   h2_ = p_.L2 / N2;
@@ -196,7 +196,7 @@ Plant::Plant(const Config& cfg, int nc)
   for (int j = 0; j <= N1; ++j) x1_[j] = j * h1_;
   for (int j = 0; j <= N2; ++j) x2_[j] = j * h2_;
   // the loads' shapes at the nodes: linear between the [x/L, factor] pairs, the end factors beyond
-  const std::vector<double> sh1 = load_shape(cfg.disturbance.q1.shape, N1), sh2 = load_shape(cfg.disturbance.q2.shape, N2);
+  const std::vector<double> sh1 = load_shape(d.q1.shape, N1), sh2 = load_shape(d.q2.shape, N2);
   shape1_ = Eigen::Map<const Eigen::VectorXd>(sh1.data(), N1 + 1);
   shape2_ = Eigen::Map<const Eigen::VectorXd>(sh2.data(), N2 + 1);
   payload_ = {p_.mt, p_.mt_schedule};
@@ -217,7 +217,7 @@ Plant::Plant(const Config& cfg, int nc)
   k_.half_cv2h2 = 0.5 * p.cv2 * h2_;
   k_.rho2L2 = p.rho2 * p.L2;
   loaded2_ = p_.L2 - 0.5 * h2_;  // uniform: link 2's nodes 1..N carry L2 - h2/2
-  if (!cfg.disturbance.q2.shape.empty()) {
+  if (!d.q2.shape.empty()) {
     loaded2_ = 0.0;
     for (int j = 1; j <= N2; ++j) loaded2_ += trapezoid_weight(j, N2, h2_) * shape2_[j];
   }

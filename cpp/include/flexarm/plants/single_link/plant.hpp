@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "flexarm/core/config.hpp"
+#include "flexarm/plants/single_link/config.hpp"
 #include "flexarm/core/plant.hpp"
 
 namespace flexarm {
@@ -57,7 +58,7 @@ class Plant final : public flexarm::Plant {
 
   const char* kind() const override { return "single_link"; }
   const PlantSchema& schema() const override { return single_link::schema(); }
-  const SingleLinkParams& params() const { return p_; }
+  const PlantParams& params() const { return p_; }
   int N() const { return N_; }
   double h() const { return h_; }
   bool rotary() const { return rotary_; }
@@ -91,7 +92,7 @@ class Plant final : public flexarm::Plant {
   std::vector<DisturbanceChannel> disturbance_channels() const override { return channels_; }
 
   std::vector<Joint> joints() const override { return {{S::theta, S::dtheta, S::e, S::de}}; }
-  std::vector<double> targets() const override { return {p_.theta_d}; }
+  std::vector<double> targets() const override { return {theta_d_}; }
   std::vector<Measured> measured_positions() const override;
   std::vector<Measured> measured_rates() const override;
   void derive(Signals&) const override {}
@@ -115,7 +116,8 @@ class Plant final : public flexarm::Plant {
   void curvature(const double* y, double* out) const;
 
  private:
-  SingleLinkParams p_;
+  PlantParams p_;
+  double theta_d_;  ///< the target hub angle (target.theta_d)
   int N_;
   double h_;
   bool rotary_;

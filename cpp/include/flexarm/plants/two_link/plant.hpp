@@ -19,6 +19,7 @@
 
 #include "flexarm/core/config.hpp"
 #include "flexarm/core/plant.hpp"
+#include "flexarm/plants/two_link/config.hpp"
 
 namespace flexarm {
 namespace two_link {

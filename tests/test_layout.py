@@ -35,11 +35,13 @@ LAYERS: Sequence[Tuple[str, Sequence[str]]] = (
     ("configuration", ("flexarm.config",)),
     ("control laws", ("flexarm.control", "flexarm.control.controllers", "flexarm.control.linear", "flexarm.controllers")),
     ("simulators and results", ("flexarm.accuracy", "flexarm.simulator", "flexarm.results", "flexarm.results_io", "flexarm.plants.*.simulator",
+                                "flexarm.plants.*.results",
                                 "flexarm.plants.*.twin", "flexarm.reference")),
     ("environments", ("flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.control.envs",
                       "flexarm.envs", "flexarm.plants.*.env")),
     ("analysis", ("flexarm.analysis", "flexarm.analysis.*", "flexarm.summary", "flexarm.plants.*.analysis")),
-    ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate")),
+    ("figures", ("flexarm.viz", "flexarm.viz.*", "flexarm.plot", "flexarm.animate", "flexarm.plants.*.figures",
+                 "flexarm.plants.*.animation")),
     ("studies", ("flexarm.studies", "flexarm.studies.*", "flexarm.batch", "flexarm.sweeps", "flexarm.reproduce")),
     ("command line", ("flexarm.cli", "flexarm.cli.*", "flexarm.__main__")),
     ("the package's face", ("flexarm",)),
@@ -220,10 +222,14 @@ def test_long_modules_say_why():
 
 
 #: The generic modules that name no plant: what they do for a plant they ask of it (``flexarm.plants.Plant``
-#: and the plant's own files, such as ``flexarm.plants.<kind>.analysis``).  The layers' other modules still
-#: hold per-plant branches (the environments, figures, command line, configuration and results classes).
+#: and the plant's own files, such as ``flexarm.plants.<kind>.analysis``, ``.figures``, ``.results``).  The
+#: modules that still name a plant are the public faces that re-export a plant's names under their old paths
+#: (``flexarm.envs``, ``flexarm.config``, ``flexarm.results``, the aliases) and the default plant's own
+#: modules (``flexarm.results.Results``, the paper's studies).
 PLANT_FREE = ("flexarm.analysis.energy_balance", "flexarm.analysis.convergence", "flexarm.analysis.summary",
-              "flexarm.control.gym_env", "flexarm.control.vector_env")
+              "flexarm.control.gym_env", "flexarm.control.vector_env", "flexarm.simulator", "flexarm.viz.plot",
+              "flexarm.viz.animation", "flexarm.studies.sweep_spec", "flexarm.studies.sweeps", "flexarm.studies.batch",
+              "flexarm.cli", "flexarm.cli.run")
 
 
 def _plant_words(path: str) -> List[str]:
@@ -250,8 +256,8 @@ def _plant_words(path: str) -> List[str]:
 
 @pytest.mark.parametrize("name", PLANT_FREE)
 def test_the_generic_analyses_name_no_plant(name):
-    """A plant's analyses are its own files (one module per plant, found through the plant's registry entry);
-    the generic modules dispatch to them and name no plant kind and no plant's class."""
+    """A plant's analyses, figures and results class are its own files (found through the plant's registry
+    entry); the generic modules dispatch to them and name no plant kind and no plant's class."""
     words = _plant_words(modules()[name])
     assert not words, f"{name} names a plant: " + "; ".join(words)
 

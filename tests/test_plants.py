@@ -11,7 +11,7 @@ from flexarm.plants import PLANTS, get_plant
 
 
 def test_the_core_and_python_registries_name_the_same_plants_and_laws():
-    assert set(_core.PLANTS) == set(PLANTS) == set(PLANT_KINDS) == {"two_link", "single_link"}
+    assert list(_core.PLANTS) == list(PLANTS) == list(PLANT_KINDS) == ["two_link", "single_link"]  # one order
     for kind, plant in PLANTS.items():
         core = _core.plant_schema(kind)
         assert core == _core.PLANTS[kind] and core["name"] == kind == plant.kind

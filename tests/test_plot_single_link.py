@@ -14,7 +14,8 @@ matplotlib.use("Agg")
 
 import flexarm  # noqa: E402
 from flexarm import plot  # noqa: E402
-from flexarm.animate import _link_scene, animate, frame_indices, link_shape  # noqa: E402
+from flexarm.animate import animate, frame_indices, link_shape  # noqa: E402
+from flexarm.plants.single_link.animation import _link_scene  # noqa: E402
 from flexarm.viz import single_link  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"

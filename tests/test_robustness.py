@@ -226,9 +226,9 @@ def test_choice_options_are_the_documented_ones():
     profile, what the adaptive law adapts and the disturbances' time courses."""
     from flexarm.config import DISTURBANCE_KINDS
     from flexarm.config_sections import NEWTON_STOPS
-    from flexarm.plants.two_link.config import PLANT_KINDS
+    from flexarm.config import PLANT_KINDS
 
-    assert {c.options for _, _, c in CHOICE_FIELDS} == {PLANT_KINDS, CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS,
+    assert {c.options for _, _, c in CHOICE_FIELDS} == {tuple(PLANT_KINDS), CONTROLLER_KINDS, INTEGRATORS, TIP_MOMENTS,
                                                          PROFILES, ("both", "payload"), DISTURBANCE_KINDS,
                                                          NEWTON_STOPS}
 

@@ -254,6 +254,21 @@ class Choice(Constraint):
         return str(value)
 
 
+class PlantChoice(Choice):
+    """``plant.kind``: one of the registered plants (:data:`PLANT_KINDS`, read when it validates or describes:
+    adding a plant is its registry line, not an edit of every plant's section)."""
+
+    def __init__(self) -> None:  # (no fields of its own: its options are the registry's)
+        pass
+
+    @property  # type: ignore[override]
+    def options(self) -> Tuple[str, ...]:
+        return tuple(PLANT_KINDS)
+
+    def __repr__(self) -> str:
+        return "PlantChoice()"
+
+
 @dataclass(frozen=True)
 class LawChoice(Choice):
     """``controller.kind``: one of a plant's built-in laws.  A law of another plant is refused as such, with
@@ -604,9 +619,10 @@ def _suggest(wanted: str, candidates: Iterable[str]) -> Optional[str]:
 
 #: The sections of a :class:`flexarm.config.Config` by name, filled by :mod:`flexarm.config` once they are
 #: all defined: the suggestion for an unknown key looks in every section ("did you mean 'plant.mt'?").
-#: Allowed values of ``plant.kind``: the plants (the registry :data:`flexarm.plants.PLANTS` owns each plant's
-#: description; a test checks that this list, the registry and the core's ``flexarm._core.PLANTS`` agree).
-PLANT_KINDS: Tuple[str, ...] = ("two_link", "single_link")
+#: Allowed values of ``plant.kind``: the plants, in their registry's order.  The registry
+#: (:data:`flexarm.plants.PLANTS`) fills this list as it registers them, once their sections (which read it
+#: through :class:`PlantChoice`) are defined; a test checks it against the core's ``flexarm._core.PLANTS``.
+PLANT_KINDS: List[str] = []
 
 _ALL_SECTIONS: Dict[str, type] = {}
 

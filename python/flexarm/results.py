@@ -15,7 +15,7 @@ import os
 import zipfile
 import zlib
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Dict, Tuple, Union
+from typing import Any, ClassVar, Dict, Iterator, Mapping, Tuple
 
 import numpy as np
 
@@ -459,71 +459,43 @@ class Results(_Methods):
 
 
 
-#: The single link's recorded arrays (plant.kind = "single_link"), as :data:`SCHEMA` for the two-link arm:
-#: the core's record fields of the plant (``flexarm._core.PLANTS["single_link"]["records"]``) and the grid ``x``.
-SINGLE_LINK_SCHEMA: Dict[str, Tuple[Tuple[str, ...], str, str, str]] = {
-    "t": (("t",), "s", "t", "time"),
-    "theta": (("t",), "rad", "θ", "hub angle"),
-    "dtheta": (("t",), "rad/s", "θ̇", "hub rate"),
-    "x": (("x",), "m", "x", "node positions along the link"),
-    "w": (("t", "x"), "m", "w", "deflection w(x, t) on all nodes"),
-    "tip": (("t",), "m", "w(L)", "tip deflection w(L)"),
-    "tip_velocity": (("t",), "m/s", "ẏ(L)", "absolute tip velocity L θ̇ + ẇ(L)"),
-    "tau": (("t",), "N m", "τ", "hub torque applied"),
-    "f": (("t",), "N", "F", "tip force applied"),
-    "payload": (("t",), "kg", "m", "the payload mass in effect (plant.mt, or its schedule)"),
-    "E": (("t",), "J", "E", "energy of the hub, link and payload (docs/plants.md)"),
-    "m_hat": (("t",), "kg", "m̂", "the law's estimate of the payload (0 for laws without one)"),
-    "W": (("t", "state"), "-", "W", "the law's state"),
-    "V": (("t",), "J", "V", "Lyapunov function E + kp e²/2"),
-    "dissipation": (("t",), "W", "D", "power the structural damping takes out of E"),
-    "disturbance_power": (("t",), "W", "P_d", "power the disturbances put into E"),
-}
+class _ResultsClasses(Mapping):
+    """plant.kind -> the plant's results class (its registry entry's ``results_class``, imported on first use)."""
+
+    def __getitem__(self, kind: str) -> Any:
+        from .plants import PLANTS
+
+        return PLANTS[kind].results
+
+    def __iter__(self) -> Iterator[str]:
+        from .plants import PLANTS
+
+        return iter(PLANTS)
+
+    def __len__(self) -> int:
+        from .plants import PLANTS
+
+        return len(PLANTS)
 
 
-@dataclass(eq=False, repr=False)
-class SingleLinkResults(_Methods):
-    """Time series of one run of the single link (``plant.kind = "single_link"``; every array:
-    :data:`SINGLE_LINK_SCHEMA`) plus ``config`` and ``diagnostics``, with the same methods as :class:`Results`
-    (``save``, ``load``, ``to_xarray``, ``to_netcdf``, ``to_mat``, ``to_dataframe``)."""
+#: The results class of each plant, by plant.kind (the two-link arm's :class:`Results`, the single link's
+#: ``SingleLinkResults`` of ``flexarm.plants.single_link.results``, ...).
+RESULTS_CLASSES: Mapping[str, Any] = _ResultsClasses()
+#: What a run returns: the results class of its plant (``Simulator.run``, the twin's, ``run_batch``'s
+#: entries); every plant's derives from this one, with its own fields.
+AnyResults = _Methods
 
-    FIELDS: ClassVar[Dict[str, str]] = {name: (f"{doc} ({unit})" if unit != "-" else doc)
-                                        for name, (_, unit, _, doc) in SINGLE_LINK_SCHEMA.items()}
-    SCHEMA: ClassVar[Dict[str, Tuple[Tuple[str, ...], str, str, str]]] = SINGLE_LINK_SCHEMA
-    GRIDS: ClassVar[Dict[str, str]] = {"x": "node positions along the link"}
-    COMPONENTS: ClassVar[Dict[str, Tuple[str, ...]]] = {}
-    COMPONENT_NAMES: ClassVar[Dict[str, str]] = {}
-    MIXED_UNITS: ClassVar[Dict[str, str]] = {"W": "the law's state: for 'adaptive' [vf (m/s), zf (N), m_hat (kg)]"}
-    PLANT: ClassVar[str] = "single_link"
-
-    t: np.ndarray
-    x: np.ndarray
-    theta: np.ndarray = field(default_factory=_not_recorded)
-    dtheta: np.ndarray = field(default_factory=_not_recorded)
-    w: np.ndarray = field(default_factory=_not_recorded)
-    tip: np.ndarray = field(default_factory=_not_recorded)
-    tip_velocity: np.ndarray = field(default_factory=_not_recorded)
-    tau: np.ndarray = field(default_factory=_not_recorded)
-    f: np.ndarray = field(default_factory=_not_recorded)
-    payload: np.ndarray = field(default_factory=_not_recorded)
-    E: np.ndarray = field(default_factory=_not_recorded)
-    m_hat: np.ndarray = field(default_factory=_not_recorded)
-    W: np.ndarray = field(default_factory=_not_recorded)
-    V: np.ndarray = field(default_factory=_not_recorded)
-    dissipation: np.ndarray = field(default_factory=_not_recorded)
-    disturbance_power: np.ndarray = field(default_factory=_not_recorded)
-    config: Any = None
-    diagnostics: Dict[str, Any] = field(default_factory=dict)
-
-    @staticmethod
-    def _sizes(config: Any) -> Dict[str, int]:
-        return {"x": config.N + 1}
+#: Names that moved to the plant's own module, reached here as before.
+_MOVED = {"SingleLinkResults": "flexarm.plants.single_link.results",
+          "SINGLE_LINK_SCHEMA": "flexarm.plants.single_link.results"}
 
 
-#: The results class of each plant.
-RESULTS_CLASSES: Dict[str, Any] = {"two_link": Results, "single_link": SingleLinkResults}
-#: What a run returns: the results of its plant (``Simulator.run``, the twin's, ``run_batch``'s entries).
-AnyResults = Union[Results, SingleLinkResults]
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        import importlib
+
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _config_of(name: str, text: str) -> Any:
@@ -545,8 +517,8 @@ def _expected(kind: Any, config: Any) -> Tuple[str, ...]:
 
 def _results_class(config: Any) -> Any:
     """The results class of a configuration's plant (the two-link arm's :class:`Results` for none)."""
-    kind = getattr(config, "kind", "two_link") if config is not None else "two_link"
-    return RESULTS_CLASSES.get(kind, Results)
+    kind = getattr(config, "kind", None)
+    return RESULTS_CLASSES[kind] if kind in RESULTS_CLASSES else Results
 
 
 def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name: str = "t", kind: Any = None) -> None:

@@ -161,9 +161,9 @@ class Simulator:
     v1 = property(lambda self: self._view("v1"), doc="u̇1 at nodes 1..N1 (m/s), view")
     v2 = property(lambda self: self._view("v2"), doc="u̇2 at nodes 1..N2 (m/s), view")
     I = property(lambda self: self._view("I"), doc="integral states I1, I2 of (18)-(19), view")  # noqa: E741 (the paper's name)
-    W = property(lambda self: self._view("W"), doc="the law's state, view (two_link: the RBF weights (kg) for 'rbf')")
-    w = property(lambda self: self._view("w"), doc="w at nodes 1..N (m), view (single_link)")
-    v = property(lambda self: self._view("v"), doc="ẇ at nodes 1..N (m/s), view (single_link)")
+    W = property(lambda self: self._view("W"), doc="the law's state, view (the RBF weights (kg) of 'rbf')")
+    w = property(lambda self: self._view("w"), doc="w at nodes 1..N (m), view (a plant of one link)")
+    v = property(lambda self: self._view("v"), doc="ẇ at nodes 1..N (m/s), view (a plant of one link)")
 
     def set_state(self, y: np.ndarray, time: Optional[float] = None) -> None:
         """Overwrite the state (and optionally the time).  The state is a new start: a sampled law samples

@@ -68,9 +68,12 @@ def _count(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from ..plants import DEFAULT_PLANT, PLANTS
+
+    plants = "; ".join(f"{kind}: {entry.summary}" + (", the default" if kind == DEFAULT_PLANT else "")
+                       for kind, entry in PLANTS.items())
     p = _Parser(prog="flexarm", description="Flexible manipulators as PDEs under boundary control, simulated by finite "
-                "differences: the two-link arm of He, Zhang & Jiang (2020) under its adaptive boundary law "
-                "(plant.kind = two_link, the default) and the single flexible link (single_link).",
+                f"differences. The plants (plant.kind): {plants}.",
                 epilog="Run `flexarm COMMAND --help` for the options of a command.")
     from .._version import __version__
 
@@ -117,8 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--comparison", action="store_true", help="the comparison case, Tables 1-2")
     g.add_argument("--schema", action="store_true",
                    help="print a JSON Schema of the configuration instead (types, ranges, defaults, units)")
-    c.add_argument("--plant", default="two_link", metavar="KIND",
-                   help="the plant: two_link (the paper's arm, default) or single_link (docs/plants.md)")
+    c.add_argument("--plant", default=DEFAULT_PLANT, metavar="KIND",
+                   help=f"the plant: {', '.join(PLANTS)} (default: {DEFAULT_PLANT}; docs/plants.md)")
     c.set_defaults(func=_cmd_config)
 
     k = sub.add_parser("check", help="validate a config; print the grid, the explicit limit, the gain condition, the modes",

@@ -99,29 +99,36 @@ def _run(args) -> int:
 
 
 def _cells(cfg) -> str:
-    """The grid's cells in words: ``N1 = 10, N2 = 13`` (``plant 'single_link', N = 13``)."""
+    """The grid's cells in words: ``N1 = 10, N2 = 13`` for the default plant, ``plant 'single_link', N = 13``
+    for another."""
+    from ..plants import DEFAULT_PLANT
+
     cells = ", ".join(f"{name} = {n}" for name, n in cfg.cells.items())
-    return cells if cfg.kind == "two_link" else f"plant {cfg.kind!r}, {cells}"
+    return cells if cfg.kind == DEFAULT_PLANT else f"plant {cfg.kind!r}, {cells}"
 
 
 def _cmd_config(args) -> int:
-    from ..config import PLANT_KINDS, Config, comparison_config, paper_config
+    from .. import _core
+    from ..config import PLANT_KINDS, Config
+    from ..plants import DEFAULT_PLANT
 
-    plant = getattr(args, "plant", "two_link")
+    plant = getattr(args, "plant", DEFAULT_PLANT)
     if plant not in PLANT_KINDS:
         raise InputError(f"--plant {plant!r} is not valid: expected one of {', '.join(PLANT_KINDS)}")
-    if plant != "two_link" and (args.paper or args.comparison):
-        raise InputError(f"--{'paper' if args.paper else 'comparison'} is a case of the two-link arm: not with "
+    if args.paper and plant != DEFAULT_PLANT:
+        raise InputError(f"--paper is the nominal case of plant.kind = {DEFAULT_PLANT!r}: not with --plant {plant}")
+    cases = _core.PLANTS[plant]["cases"]
+    if args.comparison and "comparison" not in cases:
+        having = [kind for kind, entry in _core.PLANTS.items() if "comparison" in entry["cases"]]
+        raise InputError(f"--comparison is a case of plant.kind = {' or '.join(map(repr, having))}: not with "
                          f"--plant {plant}")
     if args.schema:
         from ..config import json_schema
 
         print(json.dumps(json_schema(plant), indent=2, ensure_ascii=False))
         return 0
-    if plant != "two_link":
-        sys.stdout.write(Config.from_dict({"plant": {"kind": plant}}).to_toml())
-        return 0
-    cfg = comparison_config() if args.comparison else paper_config()
+    # the plant's named case (its registry entry's, in the core), or its defaults
+    cfg = Config.from_dict(cases["comparison"] if args.comparison else {"plant": {"kind": plant}})
     sys.stdout.write(cfg.to_toml())
     return 0
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import types
 from typing import Mapping
 
+from .. import config_fields as _config_fields
 from .base import Plant
 from .single_link import PLANT as _SINGLE_LINK
 from .two_link import PLANT as _TWO_LINK
@@ -23,6 +24,8 @@ PLANTS: Mapping[str, Plant] = types.MappingProxyType({
     _TWO_LINK.kind: _TWO_LINK,
     _SINGLE_LINK.kind: _SINGLE_LINK,
 })
+
+_config_fields.PLANT_KINDS[:] = list(PLANTS)  # the choices of plant.kind (config_fields.PlantChoice)
 
 #: The plant of a configuration that names none (``plant.kind``'s default).
 DEFAULT_PLANT = "two_link"

@@ -61,6 +61,13 @@ class Plant:
     #: the module of its Gymnasium environment (``flexarm.plants.<kind>.env``: ``ENV``, a
     #: :class:`flexarm.control.gym_env.PlantEnv`), a module of the environments layer imported on first use
     env_module: str
+    #: its results class, ``"module:Class"`` (``"flexarm.results:Results"``; a plant's own in the results
+    #: layer, ``flexarm.plants.<kind>.results``), imported on first use of :attr:`results`
+    results_class: str
+    #: the module of its figures (``flexarm.viz.plot`` for the default plant; a plant's own,
+    #: ``flexarm.plants.<kind>.figures``, in the figures layer, with ``ANALOGUES``, ``INSTEAD`` and ``frames``),
+    #: to which the figures of :mod:`flexarm.viz.plot` and :mod:`flexarm.viz.animation` hand a run of the plant
+    figures_module: str
     #: the key outputs of a run its convergence studies compare by default (``flexarm.analysis.key_outputs``)
     key_outputs: Tuple[str, ...]
     #: the metrics of a sweep's table when none are asked for (keys of its summary)
@@ -86,6 +93,17 @@ class Plant:
     def env(self) -> ModuleType:
         """The plant's environment module (:mod:`flexarm.envs` reads its ``ENV``)."""
         return importlib.import_module(self.env_module)
+
+    @property
+    def results(self) -> type:
+        """The plant's results class (what its runs return)."""
+        module, _, name = self.results_class.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    @property
+    def figures(self) -> ModuleType:
+        """The plant's figures module."""
+        return importlib.import_module(self.figures_module)
 
     @property
     def twin(self) -> ModuleType:

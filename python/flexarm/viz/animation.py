@@ -163,14 +163,24 @@ def _frame_axes(pts: np.ndarray, extent: Any, dpi: int) -> Tuple[Any, Any, Any]:
     return fig, canvas, ax
 
 
+def _plant_frames(res: Any) -> Any:
+    """The ``frames`` of the figures module of the plant of ``res`` (its registry entry's), or None where the
+    plant's figures module has none (the two-link arm's, whose frames this module draws)."""
+    from ..plants import PLANTS
+
+    entry = PLANTS.get(getattr(res, "PLANT", ""))
+    return None if entry is None else vars(entry.figures).get("frames")
+
+
 def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
             extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None) -> Iterator[np.ndarray]:
     """RGB frames (h, w, 3) of the arm at records ``idx``: the static parts are drawn once and only
     the moving artists are redrawn on top of them (blitting).  ``extent`` ((x0, y0), (x1, y1)), in m,
     fixes the region shown (padded like the default), and with it the frame size; by default it is
     the box around the drawn poses, the origin and the target."""
-    if getattr(res, "PLANT", "two_link") == "single_link":
-        yield from _link_frames(res, idx, s, dpi, extent)
+    own = _plant_frames(res)
+    if own is not None:  # another plant's run: its figures module draws its frames
+        yield from own(res, idx, s, dpi, extent)
         return
     import matplotlib
 
@@ -225,73 +235,6 @@ def _frames(res: Results, idx: np.ndarray, s: float, dpi: int,
             for name in ("path", "link1", "link2", "joint2", "payload", "stamp"):
                 ax.draw_artist(moving[name])
             yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
-
-
-def _link_scene(res: Any, idx: np.ndarray, s: float, dpi: int,
-                extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None):
-    """The single link's figure: (canvas, moving artists by name, draw(k) that sets the moving artists
-    to frame k, i.e. record ``idx[k]``, and returns the RGB frame).  ``extent`` as in :func:`_frames`."""
-    import matplotlib
-
-    p = link_shape(res.theta[idx], res.x, res.w[idx], s)
-    L = float(res.x[-1])
-    chords = np.stack([np.zeros((len(idx), 2)), L * np.stack([np.cos(res.theta[idx]), np.sin(res.theta[idx])], -1)], 1)
-    cfg = res.config
-    target = None
-    if cfg is not None:
-        th_d = cfg.target.theta_d
-        target = np.array([[0.0, 0.0], [L * math.cos(th_d), L * math.sin(th_d)]])
-    pts = np.concatenate([p.reshape(-1, 2), chords.reshape(-1, 2), np.zeros((1, 2))]
-                         + ([target] if target is not None else []))
-    with matplotlib.rc_context({"font.size": 11}):
-        fig, canvas, ax = _frame_axes(pts, extent, dpi)
-        if target is not None:
-            ax.plot(target[:, 0], target[:, 1], color="0.6", ls="--", lw=1.2, label=f"target θd = {th_d:g} rad")
-        from matplotlib.patches import Circle
-
-        r_hub = 0.06 * L                                 # the hub, with a spoke that shows its rotation
-        ax.add_patch(Circle((0.0, 0.0), r_hub, color="0.25", zorder=5))
-        moving: Dict[str, Any] = dict(
-            path=ax.plot([], [], color="C3", lw=0.8, alpha=0.6, label="payload path" if s == 1.0 else f"payload path (deflections × {s:g})")[0],
-            chord=ax.plot([], [], color="0.35", ls=":", lw=1.2, label="undeformed link (θ)")[0],
-            link=ax.plot([], [], color="C0", lw=3.5, solid_capstyle="round", label="link")[0],
-            hub=ax.plot([], [], color="w", lw=2.0, solid_capstyle="round", zorder=6)[0],
-            payload=ax.plot([], [], marker="s", ms=13, color="C3", mec="k", ls="", zorder=6, label="payload")[0],
-            stamp=ax.text(0.03, 0.97, "", transform=ax.transAxes, va="top", ha="left", fontfamily="monospace",
-                          fontsize=11, bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9}),
-        )
-        kind = cfg.controller.kind if cfg is not None else "?"
-        scale = "true scale" if s == 1.0 else f"deflections × {s:g}"
-        ax.set_title(f"flexarm single link: {kind} law, {scale}")
-        fig.legend(loc="lower center", ncol=3, fontsize="small", frameon=False)
-        for artist in moving.values():
-            artist.set_animated(True)
-        canvas.draw()
-        background = canvas.copy_from_bbox(fig.bbox)
-
-    def draw(k: int) -> np.ndarray:
-        j = idx[k]
-        canvas.restore_region(background)
-        moving["link"].set_data(p[k, :, 0], p[k, :, 1])
-        moving["chord"].set_data(chords[k, :, 0], chords[k, :, 1])
-        moving["hub"].set_data([0.0, 0.8 * r_hub * math.cos(res.theta[j])], [0.0, 0.8 * r_hub * math.sin(res.theta[j])])
-        moving["payload"].set_data([p[k, -1, 0]], [p[k, -1, 1]])
-        moving["path"].set_data(p[: k + 1, -1, 0], p[: k + 1, -1, 1])
-        moving["stamp"].set_text(f"t = {res.t[j]:6.2f} s\nθ = {res.theta[j]:+7.3f} rad\n"
-                                 f"w(L) = {res.tip[j] * 100:+6.2f} cm")
-        for name in ("path", "chord", "link", "hub", "payload", "stamp"):
-            fig.axes[0].draw_artist(moving[name])
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
-
-    return canvas, moving, draw
-
-
-def _link_frames(res: Any, idx: np.ndarray, s: float, dpi: int,
-                 extent: Optional[Tuple[Tuple[float, float], Tuple[float, float]]] = None) -> Iterator[np.ndarray]:
-    """RGB frames (h, w, 3) of the single link at records ``idx`` (as :func:`_frames`)."""
-    _, _, draw = _link_scene(res, idx, s, dpi, extent)
-    for k in range(len(idx)):
-        yield draw(k)
 
 
 def _write_gif(out: str, frames: Iterator[np.ndarray], n: int, fps: float,

@@ -13,11 +13,13 @@ Figure or a SubFigure from ``Figure.subfigures``), draws there and returns the l
 * :func:`dashboard` -- angles, a/â, tip deflections and the Lyapunov function on one page;
 * :func:`paper_figures`, :func:`comparison_figures` -- the above by file stem.
 
-Every one of them draws the single link too (``plant.kind = "single_link"``): given a
-:class:`~flexarm.results.SingleLinkResults` it hands over to :mod:`flexarm.viz.single_link`, whose
-:func:`hub_angle`, :func:`tip_deflection`, :func:`hub_inputs`, :func:`payload_estimate` and :func:`energy`
-are here as well (``joint_torques`` and ``tip_forces``, of the two-link arm's τ1, τ2 and f1, f2, refuse it:
-:func:`hub_inputs` draws the single link's τ and F).
+Every one of them draws the other plants too: given the results of a plant whose registry entry names a
+figures module of its own (``Plant.figures_module``; the single link's is
+:mod:`flexarm.plants.single_link.figures`), it hands them over to that module's figure of the same name or
+of the name its ``ANALOGUES`` give, or refuses them with what its ``INSTEAD`` says (``joint_torques`` and
+``tip_forces`` draw the two-link arm's τ1, τ2 and f1, f2: the single link's τ and F are
+:func:`hub_inputs`').  Those modules' own figures are here as well, by name (``flexarm.plot.hub_angle``,
+:func:`tip_deflection`, :func:`hub_inputs`, :func:`payload_estimate`, :func:`energy` of the single link).
 :func:`bode` (:mod:`flexarm.viz.linear`) draws a linear model's frequency response (docs/linear.md).
 
 The set-point step at t = 0 gives τ1(0) = k1 θ1d and τ2(0) = k3 θ2d (hundreds of N m) for about a
@@ -36,35 +38,64 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..results import Results
-from . import single_link as _sl
 from ._common import (_artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max,  # noqa: F401
                       _t_max_of)
 from .linear import bode
-from .single_link import energy, hub_angle, hub_inputs, payload_estimate, tip_deflection
 
 __all__ = ["joint_angles", "uncertain_function", "deflection_surface", "joint_torques", "tip_forces",
            "comparison", "tip_deflection_comparison", "dashboard", "paper_figures",
-           "comparison_figures", "save_figures", "active_time",
-           "hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "bode"]
+           "comparison_figures", "save_figures", "active_time", "bode"]
 
 _BAND = 0.02  # the 2 % band of the settling and tracking times (as in flexarm.summary)
 _COLORS = ("C0", "C1")
 
 
-def _either_plant(single: Optional[str] = None, refuse: Optional[str] = None):
-    """Hand the results of a single link (the first argument) to ``flexarm.viz.single_link.<single>``
-    (default: the same name), or refuse them naming the figure to use (``refuse``)."""
-    def wrap(fn):
-        @functools.wraps(fn)
-        def dispatch(res, *args, **kwargs):
-            if _sl.is_single_link(res):
-                if refuse:
-                    raise TypeError(f"{fn.__name__} draws the two-link arm's {refuse}; these results are of the "
-                                    "single link: flexarm.plot.hub_inputs draws its hub torque τ and tip force F")
-                return getattr(_sl, single or fn.__name__)(res, *args, **kwargs)
+def _own_figures(res: Any) -> Any:
+    """The figures module of the plant of ``res`` when it has one of its own (one with ``ANALOGUES``), else None:
+    this module draws the default plant's."""
+    from ..plants import PLANTS
+
+    entry = PLANTS.get(getattr(res, "PLANT", ""))
+    module = entry.figures if entry is not None else None
+    return module if module is not None and "ANALOGUES" in vars(module) else None
+
+
+def _either_plant(fn):
+    """Hand the results of a plant with a figures module of its own (the first argument) to that module's
+    figure of the same name, or of the name its ``ANALOGUES`` give, or refuse them with its ``INSTEAD``."""
+    @functools.wraps(fn)
+    def dispatch(res, *args, **kwargs):
+        own = _own_figures(res)
+        if own is None:
             return fn(res, *args, **kwargs)
-        return dispatch
-    return wrap
+        name = own.ANALOGUES.get(fn.__name__, fn.__name__)
+        if name is None or not hasattr(own, name):
+            instead = getattr(own, "INSTEAD", {}).get(fn.__name__)
+            raise TypeError(f"{fn.__name__} {instead}" if instead else
+                            f"{fn.__name__} has no analogue for these results of plant.kind = {res.PLANT!r}: its "
+                            f"figures are {', '.join(own.__all__)}")
+        return getattr(own, name)(res, *args, **kwargs)
+    return dispatch
+
+
+def _plant_exports() -> Dict[str, Any]:
+    """The figures the plants' own figures modules export here (their ``EXPORTS``), by name."""
+    from ..plants import PLANTS
+
+    out: Dict[str, Any] = {}
+    for entry in PLANTS.values():
+        module = entry.figures
+        if "ANALOGUES" in vars(module):
+            out.update((name, getattr(module, name)) for name in vars(module).get("EXPORTS", ()))
+    return out
+
+
+def __getattr__(name: str) -> Any:
+    """The figures of the plants' own figures modules, by name (``flexarm.plot.hub_angle``: their ``EXPORTS``)."""
+    figures = _plant_exports()
+    if name in figures:
+        return figures[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _ids(ax) -> frozenset:
@@ -91,7 +122,7 @@ _RUN_STYLES = ("-", "--", "-.", (0, (1, 1.5)))
 _RUN_COLORS = ("C3", "C2", "C0", "C1")
 
 
-@_either_plant()
+@_either_plant
 def active_time(res: Results, fraction: float = 0.01) -> float:
     """A round time that covers the motion: past it, both links' deflections stay below ``fraction``
     of their peak.  Never beyond the end of the run."""
@@ -126,7 +157,7 @@ def _angles(ax, runs: Sequence[Results], styles=_RUN_STYLES) -> None:
     ax.grid(alpha=0.3)
 
 
-@_either_plant("hub_angle")
+@_either_plant
 def joint_angles(res: Results, ax: Any = None):
     """Joint angles θ1, θ2 with their targets θ1d, θ2d (the paper's Fig. 3).
 
@@ -190,7 +221,7 @@ def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:
     ax.grid(alpha=0.3, which="both")
 
 
-@_either_plant("payload_estimate")
+@_either_plant
 def uncertain_function(res: Results, fig: Any = None):
     """The uncertain function a(t) (17) and its estimate â(t) (the paper's Fig. 4), with the
     relative error on a log scale and the 2 % band below.
@@ -231,7 +262,7 @@ def _surface(ax, res: Results, link: int, t_max: float, max_rows: int = 200, zoo
     return surf
 
 
-@_either_plant()
+@_either_plant
 def deflection_surface(res: Results, link: int = 1, t_max: Optional[float] = None, ax: Any = None):
     """Deflection u_link(x, t) as a surface over (t, x) (the paper's Figs. 5 and 6).
 
@@ -311,7 +342,7 @@ def _inputs(res: Results, name: str, labels, quantity: str, unit: str, title: st
     return fig if own else _artists(ax0) + _artists(ax1)
 
 
-@_either_plant(refuse="joint torques τ1, τ2")
+@_either_plant
 def joint_torques(res: Results, zoom: Optional[Results] = None, fig: Any = None):
     """Joint torques τ1, τ2 (31)-(32) (the paper's Fig. 7), with a zoom on the t = 0 step.
 
@@ -320,7 +351,7 @@ def joint_torques(res: Results, zoom: Optional[Results] = None, fig: Any = None)
     return _inputs(res, "tau", ("τ1", "τ2"), "torque", "N m", "Joint torques (31)-(32)", zoom, fig=fig)
 
 
-@_either_plant(refuse="tip forces f1, f2")
+@_either_plant
 def tip_forces(res: Results, zoom: Optional[Results] = None, fig: Any = None):
     """Tip forces f1, f2 (33)-(34) (the paper's Fig. 8), with a zoom on the first milliseconds.
 
@@ -340,7 +371,7 @@ def _check_pair(rbf: Results, *others: Results) -> None:
             raise ValueError("the runs to compare must share the plant and the target")
 
 
-@_either_plant()
+@_either_plant
 def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optional[float] = None,
                fig: Any = None):
     """The paper's Fig. 9: (a) joint angles and (b) a(t) with every run's estimate, for the ``rbf``
@@ -392,7 +423,7 @@ def comparison(rbf: Results, boundary: Results, *others: Results, t_max: Optiona
     return fig if own else _artists(axa) + _artists(axd) + _artists(axb) + drawn
 
 
-@_either_plant()
+@_either_plant
 def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results, fig: Any = None):
     """Tip deflections u1(L1, t), u2(L2, t) of every run: linear (top) and |u| on a log scale
     (bottom), which shows the residual vibration that the linear scale hides.
@@ -431,7 +462,7 @@ def tip_deflection_comparison(rbf: Results, boundary: Results, *others: Results,
 
 # ------------------------------------------------------------------------------------- dashboard
 
-@_either_plant()
+@_either_plant
 def dashboard(res: Results, fig: Any = None):
     """One figure with angles, a/â, tip deflections and the Lyapunov function.
 
@@ -466,10 +497,10 @@ def dashboard(res: Results, fig: Any = None):
 
 # ------------------------------------------------------------------------------------- sets
 
-@_either_plant("figures")
+@_either_plant
 def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, object]:
     """The analogues of the paper's Figures 3-8 plus the dashboard, by file stem (of a single link: its
-    figures, :func:`flexarm.viz.single_link.figures`): those whose fields the run recorded (all of them
+    figures, :func:`flexarm.plants.single_link.figures.figures`): those whose fields the run recorded (all of them
     unless ``time.record`` left some out)."""
     return _drawable(res, {
         "fig3_joint_angles": (("theta",), lambda: joint_angles(res)),
@@ -482,7 +513,7 @@ def paper_figures(res: Results, zoom: Optional[Results] = None) -> Dict[str, obj
     })
 
 
-@_either_plant()
+@_either_plant
 def comparison_figures(rbf: Results, boundary: Results, *others: Results) -> Dict[str, object]:
     """The paper's Fig. 9 and the tip-deflection comparison, by file stem (those whose fields every run
     recorded)."""
@@ -506,3 +537,6 @@ def save_figures(figures: Dict[str, Any], directory: str, prefix: str = "",
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+__all__ += [name for name in _plant_exports() if name not in __all__]  # (the single link's hub_angle, ...)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, LawChoice, Params, ParamTable,
+from ...config_fields import (PlantChoice, _FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, LawChoice, Params, ParamTable,
                               Real, Schedule, _Section, _param)
 from ...config_sections import PROFILES, disturbance_section
 
@@ -35,7 +35,7 @@ class SingleLinkPlantConfig(_Section):
     _section = "plant"
 
     kind: str = _param("single_link", "–", "–", "the plant: 'single_link', one flexible link on a hub with a tip "
-                       "payload (docs/plants.md)", Choice(PLANT_KINDS))
+                       "payload (docs/plants.md)", PlantChoice())
     L: float = _param(0.8, "m", "L", "length of the link", _POSITIVE)
     EI: float = _param(4.0, "N m²", "EI", "flexural rigidity of the link", _POSITIVE)
     rho: float = _param(0.2, "kg/m", "ρ", "linear density of the link", _POSITIVE)

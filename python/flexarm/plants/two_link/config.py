@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
-from ...config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, PLANT_KINDS, Choice, ConfigError, LawChoice, Params, ParamTable,
+from ...config_fields import (PlantChoice, _FINITE, _NONNEGATIVE, _POSITIVE, Choice, ConfigError, LawChoice, Params, ParamTable,
                               Real, RealMatrix, RealVector, Schedule, _Section, _param)
 from .laws import CONTROLLERS as _TWIN_LAWS
 
@@ -52,8 +52,8 @@ class PlantConfig(_Section):
 
     _section = "plant"
 
-    kind: str = _param("two_link", "–", "–", "the plant: 'two_link', the paper's two-link arm, or "
-                       "'single_link' (docs/plants.md)", Choice(PLANT_KINDS))
+    kind: str = _param("two_link", "–", "–", "the plant: 'two_link', the paper's two-link arm (the "
+                       "default), or another of flexarm.plants.PLANTS (docs/plants.md)", PlantChoice())
     L1: float = _param(0.6, "m", "L₁", "length of link 1, (80)", _POSITIVE)
     L2: float = _param(0.8, "m", "L₂", "length of link 2, (80)", _POSITIVE)
     EI1: float = _param(3.5, "N m²", "EI₁", "flexural rigidity of link 1, (7), (80)", _POSITIVE)

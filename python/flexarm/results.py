@@ -518,7 +518,7 @@ def _expected(kind: Any, config: Any) -> Tuple[str, ...]:
 def _results_class(config: Any) -> Any:
     """The results class of a configuration's plant (the two-link arm's :class:`Results` for none)."""
     kind = getattr(config, "kind", None)
-    return RESULTS_CLASSES[kind] if kind in RESULTS_CLASSES else Results
+    return RESULTS_CLASSES[kind] if isinstance(kind, str) and kind in RESULTS_CLASSES else Results
 
 
 def _check_arrays(name: str, arrays: Dict[str, np.ndarray], config: Any, t_name: str = "t", kind: Any = None) -> None:

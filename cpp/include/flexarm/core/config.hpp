@@ -198,7 +198,7 @@ class Config {
   Config& operator=(Config&&) noexcept = default;
   ~Config() = default;
 
-  std::string law = "rbf";                 ///< controller.kind: a law of the registry the plant can use
+  std::string law;  ///< controller.kind: a law of the registry the plant can use (its entry sets its default law)
   /// controller.params: a law of your own's parameters by name (no built-in law reads them, every plant
   /// has them): what sweeps and the command line vary for a Python or compiled law
   std::map<std::string, double> law_params;

@@ -14,7 +14,12 @@ from flexarm.controllers import Controller
 
 
 def test_core_field_list_matches_python_schema():
-    """One field list: the C++ config and the Python schema name the same fields with the same defaults."""
+    """One field list: the C++ config and the Python schema name the same fields, in the same order (that of
+    every file either writes), with the same defaults; for every plant."""
+    for kind in _core.PLANTS:
+        ours = flexarm.Config.from_dict({"plant": {"kind": kind}}).to_dict()
+        theirs = _core.validate_config({"plant": {"kind": kind}})
+        assert [(s, list(f)) for s, f in theirs.items()] == [(s, list(f)) for s, f in ours.items()], kind
     core = _core.default_config()
     py = paper_config().to_dict()
     assert core.keys() == py.keys()

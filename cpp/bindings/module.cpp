@@ -93,7 +93,7 @@ struct FromDict {
 
 Config config_from_dict(const py::dict& d) {
   // the plant first: its kind decides which fields the plant's own sections have (Config::visit)
-  std::string kind = Config().kind();
+  std::string kind = plant_registry().front().name;  // the default plant
   if (d.contains("plant") && py::isinstance<py::dict>(d["plant"])) {
     const py::dict plant = d["plant"].cast<py::dict>();
     if (plant.contains("kind")) FromDict{plant, "plant", {}}("kind", kind);

@@ -154,13 +154,13 @@ class TimeConfig(_Section):
                                  "rtol of named state blocks (adaptive, radau), e.g. {v1 = 1e-3}: a block "
                                  "named here uses its own, the rest time.rtol (a block inside another named "
                                  "one, theta inside q, takes its own)", BlockTable(lo=1e-12, hi=0.1, lo_strict=False))
+    atol_blocks: Params = _param(Params(), "state units", "atol_b",
+                                 "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
+                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
     record: Tuple[str, ...] = _param(("all",), "–", "–",
                                      "the record fields a run keeps: 'all', or names of the plant's fields "
                                      "(Results.FIELDS: 'theta', 'tip', ...) and groups ('inputs': tau and f); "
                                      "t is always kept", NameList(min_items=1))
-    atol_blocks: Params = _param(Params(), "state units", "atol_b",
-                                 "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
-                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
 
     def _check(self) -> None:
         """``duration >= dt`` and at most MAX_STEPS steps; ``record_every`` a multiple of ``dt`` and at

@@ -209,7 +209,17 @@ Config::Config(const Config& o)
     : law(o.law), law_params(o.law_params), target(o.target), grid(o.grid), time(o.time), control(o.control),
       linear(o.linear), own_(o.own_->clone()) {}
 Config& Config::operator=(const Config& o) {
-  if (this != &o) *this = Config(o);
+  if (this == &o) return *this;
+  std::unique_ptr<PlantSections> replaced;
+  if (!own_->assign(*o.own_)) replaced = o.own_->clone();  // (before any field changes: clone may throw)
+  law = o.law;
+  law_params = o.law_params;
+  target = o.target;
+  grid = o.grid;
+  time = o.time;
+  control = o.control;
+  linear = o.linear;
+  if (replaced) own_ = std::move(replaced);
   return *this;
 }
 

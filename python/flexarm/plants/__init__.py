@@ -27,8 +27,8 @@ PLANTS: Mapping[str, Plant] = types.MappingProxyType({
 
 _config_fields.PLANT_KINDS[:] = list(PLANTS)  # the choices of plant.kind (config_fields.PlantChoice)
 
-#: The plant of a configuration that names none (``plant.kind``'s default).
-DEFAULT_PLANT = "two_link"
+#: The plant of a configuration that names none (``plant.kind``'s default): the registry's first, as in the core's.
+DEFAULT_PLANT = next(iter(PLANTS))
 
 __all__ = ["DEFAULT_PLANT", "PLANTS", "Plant", "get_plant"]
 

@@ -90,6 +90,10 @@ def _plant_exports() -> Dict[str, Any]:
     return out
 
 
+def __dir__() -> List[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
 def __getattr__(name: str) -> Any:
     """The figures of the plants' own figures modules, by name (``flexarm.plot.hub_angle``: their ``EXPORTS``)."""
     figures = _plant_exports()

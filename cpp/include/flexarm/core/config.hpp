@@ -52,13 +52,28 @@ template <class V> struct FieldVisitorOf final : FieldVisitor {
 enum class PlantSection { plant, target, controller, disturbance };
 
 /// A plant's own sections (its registry entry makes its defaults): copied with the Config that holds them.
+/// A plant derives its Sections from PlantSectionsOf<Sections>, which gives clone() and assign().
 struct PlantSections {
   virtual ~PlantSections() = default;
   /// plant.kind of the plant these sections are for
   virtual const char* kind() const = 0;
   virtual std::unique_ptr<PlantSections> clone() const = 0;
+  /// Copies `other`'s fields into these sections if they are the same plant's (and says whether).
+  virtual bool assign(const PlantSections& other) = 0;
   /// Visits the plant's own fields of `section` in their order.
   virtual void visit(PlantSection section, FieldVisitor& v) = 0;
+};
+
+/// clone() and assign() of a plant's Sections (CRTP).
+template <class Self> struct PlantSectionsOf : PlantSections {
+  std::unique_ptr<PlantSections> clone() const override {
+    return std::make_unique<Self>(static_cast<const Self&>(*this));
+  }
+  bool assign(const PlantSections& other) override {
+    const auto* o = dynamic_cast<const Self*>(&other);
+    if (o) static_cast<Self&>(*this) = *o;
+    return o != nullptr;
+  }
 };
 
 /// How the reference moves from the initial state to the plant's targets (every plant's [target] ends
@@ -192,10 +207,11 @@ class Config {
   /// A Config holding these sections of a plant, with the core's defaults of the shared fields (how a
   /// registry entry makes its plant's defaults; of() then applies the plant's own defaults of them).
   explicit Config(std::unique_ptr<PlantSections> own);
+  /// Copies hold their own sections. A move is a copy too: a Config is never left without its plant.
   Config(const Config& other);
+  /// Assigning a configuration of the same plant copies its fields into these sections, so references to
+  /// them (sections<S>()) stay valid; one of another plant replaces them (and such references end).
   Config& operator=(const Config& other);
-  Config(Config&&) noexcept = default;
-  Config& operator=(Config&&) noexcept = default;
   ~Config() = default;
 
   std::string law;  ///< controller.kind: a law of the registry the plant can use (its entry sets its default law)
@@ -212,8 +228,9 @@ class Config {
   const char* kind() const { return own_->kind(); }
   /// The plant's own sections, as its type S (plants/<kind>/config.hpp); a std::logic_error if they are
   /// another plant's.
-  template <class S> const S& sections() const { return checked<S>(own_.get()); }
-  template <class S> S& sections() { return checked<S>(own_.get()); }
+  template <class S> const S& sections() const& { return checked<S>(own_.get()); }
+  template <class S> S& sections() & { return checked<S>(own_.get()); }
+  template <class S> const S& sections() const&& = delete;  ///< (a temporary's sections would dangle)
 
   /// Visits the sections, v(name, section), each section with a visit(field visitor) member.
   template <class V> void visit(V&& v) {

@@ -62,14 +62,13 @@ struct DisturbanceParams {
 };
 
 /// The link's sections, as its registry entry makes them (Config::of("single_link")).
-struct Sections final : PlantSections {
+struct Sections final : PlantSectionsOf<Sections> {
   PlantParams plant;
   TargetAngle target;
   ControllerParams controller;
   DisturbanceParams disturbance;
 
   const char* kind() const override { return "single_link"; }
-  std::unique_ptr<PlantSections> clone() const override { return std::make_unique<Sections>(*this); }
   void visit(PlantSection section, FieldVisitor& v) override {
     switch (section) {
       case PlantSection::plant: plant.visit(v); return;
@@ -83,6 +82,7 @@ struct Sections final : PlantSections {
 /// The link's sections of cfg (a std::logic_error if cfg is another plant's).
 inline const Sections& sections(const Config& cfg) { return cfg.sections<Sections>(); }
 inline Sections& sections(Config& cfg) { return cfg.sections<Sections>(); }
+const Sections& sections(const Config&& cfg) = delete;  ///< (a temporary's sections would dangle)
 
 }  // namespace single_link
 }  // namespace flexarm

@@ -80,14 +80,13 @@ struct DisturbanceParams {
 };
 
 /// The arm's sections, as its registry entry makes them (Config::of("two_link")).
-struct Sections final : PlantSections {
+struct Sections final : PlantSectionsOf<Sections> {
   PlantParams plant;
   TargetAngles target;
   ControllerParams controller;
   DisturbanceParams disturbance;
 
   const char* kind() const override { return "two_link"; }
-  std::unique_ptr<PlantSections> clone() const override { return std::make_unique<Sections>(*this); }
   void visit(PlantSection section, FieldVisitor& v) override {
     switch (section) {
       case PlantSection::plant: plant.visit(v); return;
@@ -101,6 +100,7 @@ struct Sections final : PlantSections {
 /// The arm's sections of cfg (a std::logic_error if cfg is another plant's).
 inline const Sections& sections(const Config& cfg) { return cfg.sections<Sections>(); }
 inline Sections& sections(Config& cfg) { return cfg.sections<Sections>(); }
+const Sections& sections(const Config&& cfg) = delete;  ///< (a temporary's sections would dangle)
 /// Cells of link 1 and of link 2 on cfg's grid.
 int cells1(const Config& cfg);
 int cells2(const Config& cfg);

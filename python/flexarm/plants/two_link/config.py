@@ -95,8 +95,8 @@ class PlantConfig(_Section):
         """The section is the two-link arm's: another plant's kind belongs to that plant's section."""
         if self.kind != "two_link":
             raise ConfigError(f"plant.kind = {self.kind!r} is not this section's plant: PlantConfig is plant.kind = "
-                              "'two_link'; give the plant as a mapping (Config(plant={'kind': ...})) or use "
-                              "flexarm.config.SingleLinkPlantConfig", "plant.kind")
+                              "'two_link'; give the plant as a mapping (Config(plant={'kind': ...})) or use that "
+                              f"plant's own section, flexarm.plants.PLANTS[{self.kind!r}].sections['plant']", "plant.kind")
 
 
 _NOMINAL_CENTERS: Tuple[Tuple[float, ...], ...] = (

@@ -415,3 +415,19 @@ def test_a_sampled_configuration_is_linearised_as_its_continuous_loop():
         a, b = linearize(sampled, law=law), linearize(continuous, law=law)
         assert np.array_equal(a.A, b.A) and np.array_equal(a.B, b.B) and np.array_equal(a.C, b.C)
     assert np.array_equal(flexarm.Simulator(sampled).linearize().A, linearize(continuous).A)
+
+
+@pytest.mark.parametrize("kind, extra", [("two_link", {"tip_moment": "rotary"}), ("single_link", {"Jt": 0.01})])
+def test_state_outputs_carry_their_blocks_units(kind, extra):
+    """A state read as an output has its block's unit from the plant's registry entry (block_units): angles
+    and tip slopes in rad, deflections in m, and their rates."""
+    cfg = flexarm.Config.from_dict({"plant": {"kind": kind, **extra}, "grid": {"dx": 0.15}})
+    states = linearize(cfg).states
+    units = dict(zip(states, linearize(cfg, outputs=list(states)).output_units))
+    expected = {"theta": "rad", "dtheta": "rad/s", "psi": "rad", "dpsi": "rad/s", "u": "m", "du": "m/s", "w": "m",
+                "dw": "m/s"}
+    for name, unit in units.items():
+        stem = name.split("[")[0].rstrip("0123456789")
+        if stem in expected:
+            assert unit == expected[stem], (name, unit)
+    assert any(n.startswith("psi") for n in units) and all(u != "-" for u in units.values())

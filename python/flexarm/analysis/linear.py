@@ -343,12 +343,15 @@ def _real_array(name: str, value: Any) -> np.ndarray:
 
 
 def _state_unit(sim: Any, k: int) -> str:
-    for name, unit in (("theta", "rad"), ("dtheta", "rad/s"), ("u1", "m"), ("u2", "m"), ("w", "m"),
-                       ("v1", "m/s"), ("v2", "m/s"), ("v", "m/s")):
+    """The unit of state entry k: that of the smallest block of the plant's ``block_units`` holding it."""
+    from ..plants import get_plant
+
+    best, unit = None, "-"
+    for name, u in get_plant(sim.plant_kind).block_units.items():
         s = sim.layout.get(name)
-        if s is not None and s.start <= k < s.stop:
-            return unit
-    return "-"
+        if s is not None and s.start <= k < s.stop and (best is None or s.stop - s.start < best):
+            best, unit = s.stop - s.start, u
+    return unit
 
 
 def linearize(config: Config, at: Optional[np.ndarray] = None, t: Optional[float] = None,

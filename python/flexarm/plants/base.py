@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
-from types import ModuleType
+from dataclasses import dataclass, field
+from types import MappingProxyType, ModuleType
 from typing import Any, Callable, Mapping, NamedTuple, Optional, Tuple
 
 
@@ -83,6 +83,9 @@ class Plant:
     locked_links: Callable[[Any], Tuple[Any, ...]]
     #: the stability condition of its boundary laws (:class:`GainCondition`); None: the plant has none
     gain_condition: Optional["GainCondition"] = None
+    #: the units of its state blocks by name (``Simulator.layout``), for the outputs of a linear model that
+    #: reads states (:func:`flexarm.analysis.linearize`); a block not named here is "-"
+    block_units: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
 
     @property
     def analysis(self) -> ModuleType:

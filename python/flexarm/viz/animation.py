@@ -106,7 +106,10 @@ def animate(res: Results, out: str = "arm.gif", exaggerate: float = 1.0, fps: fl
         duration = _check("duration", duration, 0.0, 1e9)
     if len(res) < 1:
         raise ValueError("these results hold no records")
-    needs = ("theta", "w", "tip") if "x" in type(res).GRIDS else ("theta", "u1", "u2", "tip")  # (tip: the stamp)
+    from ..plants import PLANTS
+
+    entry = PLANTS.get(getattr(res, "PLANT", ""))  # its angles, its links' deflection fields and its tips (the stamp)
+    needs = ("theta",) + tuple(f for f, _ in entry.fields) + ("tip",) if entry else ("theta", "tip")
     missing = [name for name in needs if name not in res.recorded]
     if missing:
         raise ValueError(f"cannot animate these results: they lack {', '.join(missing)}, which time.record left out "

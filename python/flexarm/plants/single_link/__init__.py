@@ -70,6 +70,8 @@ PLANT = Plant(
     # the link with the hub locked: the payload's mass at its tip, its rotary inertia with the slope psi
     locked_links=lambda cfg: (LockedLink(cfg.N, cfg.h, cfg.plant.EI, cfg.plant.rho, cfg.plant.mt, cfg.plant.Jt,
                                          cfg.plant.Jt > 0),),
+    block_units=types.MappingProxyType({"theta": "rad", "dtheta": "rad/s", "w": "m", "v": "m/s", "psi": "rad",
+                                        "dpsi": "rad/s"}),
     key_outputs=KEY_OUTPUTS,
     sweep_metrics=SWEEP_METRICS,
     law_fields=types.MappingProxyType(LAW_FIELDS),

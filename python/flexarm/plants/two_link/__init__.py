@@ -100,6 +100,8 @@ PLANT = Plant(
     state_blocks=lambda cfg: ("theta", "u1", "u2") + (("psi", "dpsi") if cfg.plant.tip_moment == "rotary" else ())
     + ("q", "rates", "dtheta", "v1", "v2", "I", "W"),
     locked_links=_locked_links,
+    block_units=types.MappingProxyType({"theta": "rad", "dtheta": "rad/s", "u1": "m", "u2": "m", "v1": "m/s",
+                                        "v2": "m/s", "psi": "rad", "dpsi": "rad/s"}),
     key_outputs=KEY_OUTPUTS,
     sweep_metrics=SWEEP_METRICS,
     law_fields=types.MappingProxyType(LAW_FIELDS),

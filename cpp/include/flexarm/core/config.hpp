@@ -52,7 +52,7 @@ template <class V> struct FieldVisitorOf final : FieldVisitor {
 enum class PlantSection { plant, target, controller, disturbance };
 
 /// A plant's own sections (its registry entry makes its defaults): copied with the Config that holds them.
-/// A plant derives its Sections from PlantSectionsOf<Sections>, which gives clone() and assign().
+/// A plant derives its Sections from PlantSectionsOf<Sections>, which gives clone(), assign() and visit().
 struct PlantSections {
   virtual ~PlantSections() = default;
   /// plant.kind of the plant these sections are for
@@ -64,8 +64,18 @@ struct PlantSections {
   virtual void visit(PlantSection section, FieldVisitor& v) = 0;
 };
 
-/// clone() and assign() of a plant's Sections (CRTP).
+/// clone(), assign() and visit() of a plant's Sections (CRTP): Self holds its four sections as members
+/// plant, target, controller and disturbance, each with a visit(v) of its own fields.
 template <class Self> struct PlantSectionsOf : PlantSections {
+  void visit(PlantSection section, FieldVisitor& v) override {
+    Self& s = static_cast<Self&>(*this);
+    switch (section) {
+      case PlantSection::plant: s.plant.visit(v); return;
+      case PlantSection::target: s.target.visit(v); return;
+      case PlantSection::controller: s.controller.visit(v); return;
+      case PlantSection::disturbance: s.disturbance.visit(v); return;
+    }
+  }
   std::unique_ptr<PlantSections> clone() const override {
     return std::make_unique<Self>(static_cast<const Self&>(*this));
   }

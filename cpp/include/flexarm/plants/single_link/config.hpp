@@ -69,14 +69,6 @@ struct Sections final : PlantSectionsOf<Sections> {
   DisturbanceParams disturbance;
 
   const char* kind() const override { return "single_link"; }
-  void visit(PlantSection section, FieldVisitor& v) override {
-    switch (section) {
-      case PlantSection::plant: plant.visit(v); return;
-      case PlantSection::target: target.visit(v); return;
-      case PlantSection::controller: controller.visit(v); return;
-      case PlantSection::disturbance: disturbance.visit(v); return;
-    }
-  }
 };
 
 /// The link's sections of cfg (a std::logic_error if cfg is another plant's).

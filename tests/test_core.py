@@ -40,6 +40,13 @@ def test_core_validates_on_its_own():
         _core.Simulator({"plant": {"L1": -1.0}})
     with pytest.raises(ValueError, match=r"unknown configuration key 'plant\.EI3'"):
         _core.Simulator({"plant": {"EI3": 1.0}})
+    # an unknown key or section names the plant and lists what it has
+    with pytest.raises(ValueError, match=r"'plant\.L1' for plant\.kind = 'single_link': expected one of kind, L, EI"):
+        _core.validate_config({"plant": {"kind": "single_link", "L1": 1.0}})
+    with pytest.raises(ValueError, match=r"'controller\.kp' for plant\.kind = 'two_link': expected one of kind, k1"):
+        _core.validate_config({"controller": {"kp": 1.0}})
+    with pytest.raises(ValueError, match=r"section 'plnt': expected one of plant, target, controller, grid"):
+        _core.validate_config({"plnt": {}})
     with pytest.raises(ValueError, match=r"time\.record_every"):
         _core.Simulator({"time": {"record_every": 7.5e-4}})
     with pytest.raises(ValueError, match=r"controller\.centers"):

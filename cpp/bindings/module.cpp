@@ -110,14 +110,22 @@ Config config_from_dict(const py::dict& d) {
     sec.visit(v);
     for (auto item : v.d) {
       const auto key = item.first.cast<std::string>();
-      if (std::find(v.seen.begin(), v.seen.end(), key) == v.seen.end())
-        throw ConfigError("unknown configuration key '" + std::string(name) + "." + key + "'");
+      if (std::find(v.seen.begin(), v.seen.end(), key) == v.seen.end()) {
+        std::string keys;  // every field of the section, for this plant
+        sec.visit([&](const char* field, auto&) { keys += (keys.empty() ? "" : ", ") + std::string(field); });
+        throw ConfigError("unknown configuration key '" + std::string(name) + "." + key + "' for plant.kind = '" +
+                          cfg.kind() + "': expected one of " + keys);
+      }
     }
   });
   for (auto item : d) {
     const auto key = item.first.cast<std::string>();
     if (std::find(sections.begin(), sections.end(), key) == sections.end())
-      throw ConfigError("unknown configuration section '" + key + "'");
+      throw ConfigError("unknown configuration section '" + key + "': expected one of " + [&] {
+        std::string names;
+        cfg.visit([&](const char* s, auto&) { names += (names.empty() ? "" : ", ") + std::string(s); });
+        return names;
+      }());
   }
   cfg.validate();
   return cfg;

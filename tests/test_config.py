@@ -405,6 +405,9 @@ def test_unknown_keys_and_sections_suggest():
     with pytest.raises(ConfigError) as info:
         Config.from_dict({"plant": {"EI3": 1.0}})
     assert str(info.value) == "unknown key 'plant.EI3'; did you mean 'plant.EI2'?"
+    with pytest.raises(ConfigError, match=r"unknown key 'target\.theta_d': it is a field of plant\.kind = "
+                                          r"'single_link', not of this plant's \[target\]"):
+        Config.from_dict({"target": {"theta_d": 1.0}})
     err = raises_config_error("plnt", Config.from_dict, {"plnt": {}})
     assert "did you mean 'plant'?" in str(err)
     err = raises_config_error("plant.k5", Config.from_dict, {"plant": {"k5": 1.0}})

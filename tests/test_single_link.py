@@ -67,7 +67,10 @@ def test_kind_selects_the_sections_and_toml_round_trips(tmp_path):
 
 
 @pytest.mark.parametrize("changes, field, words", [
-    ({"plant.L1": 0.5}, "plant.L1", "did you mean 'plant.L'"),
+    ({"plant.L1": 0.5}, "plant.L1", "it is a field of plant.kind = 'two_link', not of this plant's [plant]; did you "
+                                    "mean 'plant.L'"),
+    ({"controller.k1": 5.0}, "controller.k1", "it is a field of plant.kind = 'two_link', not of this plant's "
+                                              "[controller]"),
     ({"plant.EI": -1.0}, "plant.EI", "EI > 0"),
     ({"plant.mt": math.nan}, "plant.mt", "mt"),
     ({"controller.kind": "rbf"}, "controller.kind", "expected one of 'classical', 'pd', 'adaptive', 'none', 'linear'"),

@@ -617,13 +617,16 @@ def _suggest(wanted: str, candidates: Iterable[str]) -> Optional[str]:
     return close[0] if close else None
 
 
-#: The sections of a :class:`flexarm.config.Config` by name, filled by :mod:`flexarm.config` once they are
-#: all defined: the suggestion for an unknown key looks in every section ("did you mean 'plant.mt'?").
 #: Allowed values of ``plant.kind``: the plants, in their registry's order.  The registry
 #: (:data:`flexarm.plants.PLANTS`) fills this list as it registers them, once their sections (which read it
 #: through :class:`PlantChoice`) are defined; a test checks it against the core's ``flexarm._core.PLANTS``.
 PLANT_KINDS: List[str] = []
+#: Each plant's own sections by name (``{kind: {"plant": ..., ...}}``), filled by the registry with
+#: :data:`PLANT_KINDS`: an unknown key that is another plant's field says so.
+PLANT_SECTIONS: Dict[str, Mapping[str, type]] = {}
 
+#: The sections of a :class:`flexarm.config.Config` by name, filled by :mod:`flexarm.config` once they are
+#: all defined: the suggestion for an unknown key looks in every section ("did you mean 'plant.mt'?").
 _ALL_SECTIONS: Dict[str, type] = {}
 
 
@@ -660,6 +663,12 @@ class _Section:
             if name != cls._section and key in section_cls.field_names():  # type: ignore[attr-defined]
                 return ConfigError(f"unknown key {path!r}; did you mean '{name}.{key}'?", path)
         close = _suggest(key, cls.field_names())
+        for kind, sections in PLANT_SECTIONS.items():  # another plant's field
+            other = sections.get(cls._section)
+            if other is not None and other is not cls and key in other.field_names():  # type: ignore[attr-defined]
+                hint = f"; did you mean '{cls._section}.{close}'?" if close is not None else ""
+                return ConfigError(f"unknown key {path!r}: it is a field of plant.kind = {kind!r}, not of this "
+                                   f"plant's [{cls._section}]{hint}", path)
         if close is not None:
             return ConfigError(f"unknown key {path!r}; did you mean '{cls._section}.{close}'?",
                                path)

@@ -26,6 +26,7 @@ PLANTS: Mapping[str, Plant] = types.MappingProxyType({
 })
 
 _config_fields.PLANT_KINDS[:] = list(PLANTS)  # the choices of plant.kind (config_fields.PlantChoice)
+_config_fields.PLANT_SECTIONS.update({kind: plant.sections for kind, plant in PLANTS.items()})
 
 #: The plant of a configuration that names none (``plant.kind``'s default): the registry's first, as in the core's.
 DEFAULT_PLANT = next(iter(PLANTS))

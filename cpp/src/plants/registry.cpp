@@ -44,17 +44,21 @@ const std::vector<PlantInfo>& plant_registry() {
   return plants;
 }
 
+namespace {
+/// The registry entry of plant.kind = `kind` (a ConfigError listing the registry's plants if none).
+const PlantInfo& plant_named(const std::string& kind) {
+  if (const PlantInfo* p = find_plant(kind)) return *p;
+  throw ConfigError("plant.kind = '" + kind + "' is not valid: expected one of " + plant_names_quoted());
+}
+}  // namespace
+
 // The Config's constructors that name a plant: the registry's (core/config.hpp declares them).
 Config::Config() : Config(plant_registry().front().defaults()) {}
 
-Config Config::of(const std::string& kind) {
-  if (const PlantInfo* p = find_plant(kind)) return p->defaults();
-  throw ConfigError("plant.kind = '" + kind + "' is not valid: expected one of " + plant_names_quoted());
-}
+Config Config::of(const std::string& kind) { return plant_named(kind).defaults(); }
 
 Config plant_case(const std::string& plant, const std::string& name) {
-  const PlantInfo* p = find_plant(plant);
-  if (!p) throw ConfigError("plant.kind = '" + plant + "' is not valid: expected one of " + plant_names_quoted());
+  const PlantInfo* p = &plant_named(plant);
   if (name == "defaults") return p->defaults();
   std::string names = "'defaults'";
   for (const auto& [n, make] : p->cases) {
@@ -76,10 +80,7 @@ std::string plant_names_quoted() {
   return list;
 }
 
-const PlantInfo& plant_of(const Config& cfg) {
-  if (const PlantInfo* p = find_plant(cfg.kind())) return *p;
-  throw ConfigError("plant.kind = '" + std::string(cfg.kind()) + "' is not valid: expected one of " + plant_names_quoted());
-}
+const PlantInfo& plant_of(const Config& cfg) { return plant_named(cfg.kind()); }
 
 std::unique_ptr<Plant> make_plant(const Config& cfg, int nc) { return plant_of(cfg).make(cfg, nc); }
 

@@ -58,6 +58,7 @@ add_library(flexarm_core STATIC
   cpp/src/integrators/error_controlled.cpp
   cpp/src/integrators/adaptive.cpp
   cpp/src/integrators/radau.cpp
+  cpp/src/integrators/dop853.cpp
   cpp/src/integrators/stability.cpp
   # the simulator: state, steps, runs, records
   cpp/src/simulator.cpp

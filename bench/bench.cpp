@@ -41,13 +41,13 @@ void usage() {
       "  option               default        meaning\n"
       "  --case NAME          nominal        nominal (eq. 80-85), comparison (Tables 1-2), or single_link\n"
       "                                      (the single flexible link's defaults, docs/plants.md)\n"
-      "  --integrator NAME    both           trapezoidal, explicit, adaptive, radau, both (the two\n"
+      "  --integrator NAME    both           trapezoidal, explicit, adaptive, radau, dop853, both (the two\n"
       "                                      fixed-step schemes) or all\n"
       "  --solver NAME        all            trapezoidal's linear solver: bordered, sparselu, dense or all\n"
       "  --dx LIST            0.06,0.03,0.015,0.006   grid spacings (m), comma separated\n"
       "  --duration S         1.0            simulated seconds per repeat\n"
       "  --repeats N          5              repeats (median and spread reported)\n"
-      "  --rtol X             (defaults)     adaptive and radau: time.rtol = X, time.atol = X / 100\n"
+      "  --rtol X             (defaults)     adaptive, radau, dop853: time.rtol = X, time.atol = X / 100\n"
       "  --json               off            print JSON lines instead of a table\n"
       "  --kernels            off            time the kernels instead: one right-hand side, one Newton\n"
       "                                      solve with each solver (ns per call, median of repeats)\n"
@@ -59,7 +59,7 @@ void usage() {
       "  --help                              this text\n"
       "\n"
       "The explicit scheme runs at 0.9 x its stability limit; the trapezoidal rule at dt = 5e-4 s; the\n"
-      "adaptive and radau integrators at their default tolerances, a 'step' being one interval of\n"
+      "error-controlled integrators at their default tolerances, a 'step' being one interval of\n"
       "dt = 5e-4 s.\n"
       "Columns: ns per step (median over repeats), spread (max - min), ns per node-step, heap\n"
       "allocations per step during the timed steps, Newton iterations per step.");
@@ -270,7 +270,7 @@ int main(int argc, char** argv) {
     return false;
   };
   if (!one_of("--case", which, {"nominal", "comparison", "single_link"}) ||
-      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "radau", "both", "all"}) ||
+      !one_of("--integrator", integrators, {"trapezoidal", "explicit", "adaptive", "radau", "dop853", "both", "all"}) ||
       !one_of("--solver", solvers, {"bordered", "sparselu", "dense", "all"}))
     return 2;
   for (double dx : dxs)
@@ -297,7 +297,7 @@ int main(int argc, char** argv) {
     }
   }
   std::vector<std::pair<std::string, std::string>> runs;  // (integrator, solver)
-  for (const std::string integ : {"trapezoidal", "explicit", "adaptive", "radau"}) {
+  for (const std::string integ : {"trapezoidal", "explicit", "adaptive", "radau", "dop853"}) {
     const bool fixed = integ == "trapezoidal" || integ == "explicit";
     const bool wanted = integrators == integ || integrators == "all" || (integrators == "both" && fixed);
     if (!wanted) continue;

@@ -13,6 +13,7 @@ import pytest
 import flexarm
 from flexarm import accuracy
 from flexarm.analysis import modes
+from flexarm.config_sections import ERROR_CONTROLLED
 
 
 def built(cfg, **kwargs):
@@ -65,7 +66,7 @@ def test_the_trapezoidal_coarse_step_does_warn():
 def test_no_warning_where_the_step_resolves_the_modes_or_the_error_is_controlled():
     assert not built(flexarm.paper_config())  # the paper's dt = 5e-4 s: 0.06 % on the fourth mode
     coarse = {"time.dt": 0.005, "time.record_every": 0.005}
-    for integrator in ("adaptive", "radau"):
+    for integrator in ERROR_CONTROLLED:
         assert not built(flexarm.paper_config().replace(**{**coarse, "time.integrator": integrator}))
     single = flexarm.paper_config().replace(**{"plant.kind": "single_link"})
     assert not built(single)

@@ -2,8 +2,8 @@
 
 What is checked: the tableau's order conditions; the order of the method and of its error estimate;
 the global error's proportionality to the tolerance; agreement with a converged fixed-step run; the
-NumPy twin to round-off. What every error-controlled scheme must do is checked for both "adaptive" and
-"radau" (the `scheme` parameter; Radau's own properties are in test_radau.py): records exactly on the
+NumPy twin to round-off. What every error-controlled scheme must do is checked for "adaptive", "radau"
+and "dop853" (the `scheme` parameter; their own properties are in test_radau.py and test_dop853.py): records exactly on the
 requested grid (dense output); steps that stop at control samples, payload changes and disturbance
 onsets; a failure that keeps what was recorded; the step history; an interrupted run that resumes.
 """
@@ -25,7 +25,7 @@ def adaptive(cfg, **kw):
     return cfg.replace(**{"time.integrator": "adaptive", **kw})
 
 
-SCHEMES = pytest.mark.parametrize("scheme", ["adaptive", "radau"])
+SCHEMES = pytest.mark.parametrize("scheme", ["adaptive", "radau", "dop853"])
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,10 @@ def test_a_tight_tolerance_agrees_with_a_converged_fixed_step_run(converged):
 
 @SCHEMES
 def test_records_lie_exactly_on_the_grid_of_the_fixed_step_run(scheme):
-    cfg = SMOOTH.replace(**{"time.rtol": 1e-3, "time.atol": 1e-3, "time.integrator": scheme})
+    # records every dt: several fall in one step of every scheme (dop853's are held below 1.3e-3 s by its
+    # stability on the beam modes)
+    cfg = SMOOTH.replace(**{"time.rtol": 1e-3, "time.atol": 1e-3, "time.integrator": scheme,
+                            "time.record_every": SMOOTH.time.dt})
     a = flexarm.Simulator(cfg).run()
     b = flexarm.Simulator(cfg.replace(**{"time.integrator": "trapezoidal"})).run()
     assert a.t.shape == b.t.shape and np.array_equal(a.t, b.t)
@@ -134,8 +137,8 @@ def test_records_lie_exactly_on_the_grid_of_the_fixed_step_run(scheme):
 
 @SCHEMES
 def test_dense_output_is_the_state_the_integration_passes_through(scheme):
-    """A record between step ends (Hermite; Radau: the collocation polynomial) against the same run
-    stopped exactly there."""
+    """A record between step ends (Hermite; Radau: the collocation polynomial; DOP853: its seventh-order
+    interpolant) against the same run stopped exactly there."""
     cfg = SMOOTH.replace(**{"time.rtol": 1e-6, "time.atol": 1e-8, "time.duration": 0.6, "time.integrator": scheme})
     r = flexarm.Simulator(cfg).run()
     for k in (37, 81, 119):                              # records at t = 5 ms k
@@ -274,6 +277,8 @@ def test_an_interrupted_run_stops_on_the_grid_and_resumes_as_if_uninterrupted(sc
     # long enough that the first progress poll (after 0.05 s of wall time) comes well before the end
     cfg = paper_config().replace(**{"time.duration": 2.0, "time.rtol": 1e-7, "time.atol": 1e-8,
                                     "time.integrator": scheme})
+    if scheme == "dop853":  # (its 2 s take 30 ms: short steps for a run that outlasts the first poll)
+        cfg = cfg.replace(**{"time.max_step": 5e-5})
     whole = flexarm.Simulator(cfg).run()
     sim = flexarm.Simulator(cfg)
 
@@ -319,7 +324,7 @@ def test_the_smallest_and_largest_steps_are_those_of_every_step():
     assert long["largest_step"] == pytest.approx(2e-5)
 
 
-@pytest.mark.parametrize("scheme", ["adaptive", "radau"])
+@SCHEMES
 def test_a_failure_names_the_step_count_at_its_time(scheme):
     """An error-controlled run that fails inside one long segment (no control period, no records on the
     way) names the intervals of dt passed at the failure, not the count at the segment's start."""

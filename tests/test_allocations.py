@@ -12,6 +12,8 @@ import sysconfig
 
 import pytest
 
+from flexarm.config_sections import INTEGRATORS
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -40,7 +42,7 @@ def test_no_integrator_allocates_per_step(bench):
                            "--duration", "0.5", "--repeats", "1"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert {(r["integrator"], r["dx"]) for r in rows} == {(i, dx) for i in ("trapezoidal", "explicit", "adaptive", "radau")
+    assert {(r["integrator"], r["dx"]) for r in rows} == {(i, dx) for i in INTEGRATORS
                                                          for dx in (0.06, 0.015)}
     for r in rows:
         assert r["allocations_per_step"] == 0.0, r

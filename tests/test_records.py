@@ -28,7 +28,7 @@ def _cfg(kind: str = "two_link", **extra):
 
 
 @pytest.mark.parametrize("kind", ["two_link", "single_link"])
-@pytest.mark.parametrize("integrator", ["trapezoidal", "explicit", "adaptive", "radau"])
+@pytest.mark.parametrize("integrator", ["trapezoidal", "explicit", "adaptive", "radau", "dop853"])
 def test_kept_fields_equal_the_full_run_bit_for_bit(kind, integrator):
     extra = {"time.integrator": integrator}
     if integrator == "explicit":
@@ -224,7 +224,7 @@ def test_the_schema_says_what_the_validator_says():
     assert schema["minItems"] == 1 and schema["uniqueItems"] and schema["default"] == ["all"]
 
 
-@pytest.mark.parametrize("integrator", ["trapezoidal", "adaptive", "radau"])
+@pytest.mark.parametrize("integrator", ["trapezoidal", "adaptive", "radau", "dop853"])
 @pytest.mark.parametrize("impl", ["core", "twin"])
 def test_records_count_from_a_new_start(integrator, impl):
     """set_state(y0, time=0) three steps into a run (off the record grid of 10 steps): the records are

@@ -876,6 +876,7 @@ PYBIND11_MODULE(_core, m) {
         d["max_newton_iterations"] = st.max_iterations; d["newton_retries"] = st.retries;
         d["factorizations"] = st.factorizations;
         d["accepted_steps"] = st.accepted; d["rejected_steps"] = st.rejected;
+        if (st.rhs >= 0) d["rhs_evaluations"] = st.rhs;
         if (const ErrorControlledIntegrator* a = s.adaptive()) {
           d["smallest_step"] = a->smallest_step();
           d["largest_step"] = a->largest_step();

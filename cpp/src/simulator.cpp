@@ -209,6 +209,7 @@ void Simulator::setup(bool check_stability, NewtonSolver solver) {
     try {
       std::unique_ptr<ErrorControlledIntegrator> integ;
       if (cfg.time.integrator == "radau") integ = std::make_unique<RadauIntegrator>(sys_, a, solver);
+      else if (cfg.time.integrator == "dop853") integ = std::make_unique<Dop853Integrator>(sys_, a);
       else integ = std::make_unique<AdaptiveIntegrator>(sys_, a, solver);
       adaptive_ = integ.get();
       integ_ = std::move(integ);

@@ -14,7 +14,7 @@ unresolved), once per configuration and process, attributed to the caller's line
 (``run_batch`` and ``sweep`` judge their runs in the caller's thread first).  Inputs held from outside
 in ``"replace"`` mode are not the law's loop and are not judged.  A study that steps over stiff modes on
 purpose (a near-rigid link, say) filters it with ``warnings.filterwarnings("ignore",
-category=flexarm.AccuracyWarning)``.  The error-controlled schemes (``adaptive``, ``radau``) set their
+category=flexarm.AccuracyWarning)``.  The error-controlled schemes (``adaptive``, ``radau``, ``dop853``) set their
 error by ``time.rtol``, not by dt.
 """
 from __future__ import annotations

@@ -21,9 +21,9 @@ from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, BlockTable, Choice
 
 
 #: Allowed values of ``time.integrator`` (docs/model.md §6).
-INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive", "radau")
+INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive", "radau", "dop853")
 #: The error-controlled schemes: steps of their own (time.rtol, atol, max_step), records by dense output.
-ERROR_CONTROLLED: Tuple[str, ...] = ("adaptive", "radau")
+ERROR_CONTROLLED: Tuple[str, ...] = ("adaptive", "radau", "dop853")
 #: Reference profiles and velocity estimates of sampled-data control.
 PROFILES: Tuple[str, ...] = ("step", "quintic")
 VELOCITIES: Tuple[str, ...] = ("exact", "backward")
@@ -125,10 +125,12 @@ class TimeConfig(_Section):
     integrator: str = _param("trapezoidal", "–", "–",
                              "time integrator: 'trapezoidal' (implicit, A-stable), 'explicit' "
                              "(symplectic Euler, step limited by stability), 'adaptive' (TR-BDF2, "
-                             "second order, L-stable, error-controlled steps) or 'radau' (Radau IIA, "
-                             "fifth order, L-stable, error-controlled steps)", Choice(INTEGRATORS))
-    dt: float = _param(5e-4, "s", "Δt", "time step (adaptive, radau: the first step, and the grid on which "
-                       "records, control periods and payload changes lie)", Real(lo=0.0, hi=0.1))
+                             "second order, L-stable, error-controlled steps), 'radau' (Radau IIA, "
+                             "fifth order, L-stable, error-controlled steps) or 'dop853' (Dormand-Prince, "
+                             "eighth order, explicit, error-controlled steps limited by stability)",
+                             Choice(INTEGRATORS))
+    dt: float = _param(5e-4, "s", "Δt", "time step (error-controlled schemes: the first step, and the grid on "
+                       "which records, control periods and payload changes lie)", Real(lo=0.0, hi=0.1))
     duration: float = _param(15.0, "s", "T", "simulated time, at least dt", _POSITIVE)
     record_every: float = _param(5e-3, "s", "Δtᵣ",
                                  "recording interval, a positive integer multiple of dt",
@@ -143,20 +145,22 @@ class TimeConfig(_Section):
     memory_limit: float = _param(4e9, "bytes", "–",
                                  "most memory the records of one run may take (checked before the run)",
                                  _POSITIVE)
-    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (adaptive, radau)", Real(lo=1e-12, hi=0.1,
-                                                                                       lo_strict=False))
-    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (adaptive, radau); at least "
-                         "1e-14: the components at rest (zero) are held to it, below it to less than round-off",
-                         Real(lo=1e-14, hi=1.0, lo_strict=False))
-    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (adaptive, radau; inf: none)",
+    rtol: float = _param(1e-5, "–", "rtol", "relative error per step (error-controlled schemes)",
+                         Real(lo=1e-12, hi=0.1, lo_strict=False))
+    atol: float = _param(1e-6, "state units", "atol", "absolute error per step (error-controlled schemes); at "
+                         "least 1e-14: the components at rest (zero) are held to it, below it to less than "
+                         "round-off", Real(lo=1e-14, hi=1.0, lo_strict=False))
+    max_step: float = _param(math.inf, "s", "Δt_max", "largest step (error-controlled schemes; inf: none)",
                              Real(lo=0.0, allow_inf=True))
     rtol_blocks: Params = _param(Params(), "–", "rtol_b",
-                                 "rtol of named state blocks (adaptive, radau), e.g. {v1 = 1e-3}: a block "
-                                 "named here uses its own, the rest time.rtol (a block inside another named "
-                                 "one, theta inside q, takes its own)", BlockTable(lo=1e-12, hi=0.1, lo_strict=False))
+                                 "rtol of named state blocks (error-controlled schemes), e.g. {v1 = 1e-3}: a "
+                                 "block named here uses its own, the rest time.rtol (a block inside another "
+                                 "named one, theta inside q, takes its own)",
+                                 BlockTable(lo=1e-12, hi=0.1, lo_strict=False))
     atol_blocks: Params = _param(Params(), "state units", "atol_b",
-                                 "atol of named state blocks (adaptive, radau), in the block's units, e.g. "
-                                 "{v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol", BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
+                                 "atol of named state blocks (error-controlled schemes), in the block's units, "
+                                 "e.g. {v1 = 1e-2, v2 = 1e-2}: the rest uses time.atol",
+                                 BlockTable(lo=1e-14, hi=1.0, lo_strict=False))
     record: Tuple[str, ...] = _param(("all",), "–", "–",
                                      "the record fields a run keeps: 'all', or names of the plant's fields "
                                      "(Results.FIELDS: 'theta', 'tip', ...) and groups ('inputs': tau and f); "
@@ -175,7 +179,7 @@ class TimeConfig(_Section):
                                        f"at most {_fmt(MAX_STEPS)} steps of time.dt = {_fmt(self.dt)} s, i.e. "
                                        f"duration <= {_fmt(MAX_STEPS * self.dt)} s", "simulated time"),
                               "time.duration")
-        if self.integrator in ("adaptive", "radau") and not self.duration / self.max_step <= MAX_STEPS:
+        if self.integrator in ERROR_CONTROLLED and not self.duration / self.max_step <= MAX_STEPS:
             raise ConfigError(_message("time.max_step", self.max_step, "is out of range",
                                        f"max_step >= duration / {_fmt(MAX_STEPS)} = {_fmt(self.duration / MAX_STEPS)} s "
                                        f"(at most {_fmt(MAX_STEPS)} steps per run)", "largest step"), "time.max_step")

@@ -129,7 +129,7 @@ long Config::control_stride() const { return std::lround(control.period / time.d
 void Config::validate() const {
   using namespace check;
   positive("grid.dx", grid.dx);
-  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive", "radau"});
+  one_of("time.integrator", time.integrator, {"trapezoidal", "explicit", "adaptive", "radau", "dop853"});
   if (!(time.dt > 0 && time.dt <= 0.1)) fail("time.dt", "0 < dt <= 0.1 s", fmt(time.dt));
   for (const auto& [name, value] : law_params) finite("controller.params." + name, value);
   check_plant_kind(*this);  // the registry owns the plants' list, and each plant checks its own sections

@@ -11,6 +11,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import numpy as np
 
+from ..config_sections import ERROR_CONTROLLED
 from ..plants import DEFAULT_PLANT, PLANTS, get_plant
 from ..results import AnyResults
 
@@ -180,7 +181,7 @@ def _lyapunov_line(s: Dict[str, Any]) -> str:
 def _steps(s: Dict[str, Any]) -> str:
     """The steps of a run: its own and rejected ones over the intervals of dt for an error-controlled
     scheme, the intervals of dt for a fixed step."""
-    if s.get("integrator") in ("adaptive", "radau") and "accepted_steps" in s:
+    if s.get("integrator") in ERROR_CONTROLLED and "accepted_steps" in s:
         return (f"{s.get('accepted_steps')} adaptive steps (+{s.get('rejected_steps')} rejected) over "
                 f"{s.get('steps')} intervals of dt")
     return f"{s.get('steps', '?')} steps"

@@ -24,6 +24,7 @@ import sys
 import warnings
 from typing import List, Optional
 
+from ..config_sections import INTEGRATORS
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 
 from .check import _cmd_check, _expected_steps  # noqa: F401  (the commands, by group)
@@ -165,9 +166,9 @@ def _parser() -> argparse.ArgumentParser:
                        "and write nominal.npz, nominal.toml, nominal_summary.json and its figures.")
     n.add_argument("--out", default="flexarm-output", metavar="DIR",
                    help="output directory (default: %(default)s)")
-    n.add_argument("--integrator", choices=("trapezoidal", "explicit", "adaptive", "radau"), default="trapezoidal",
-                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit; adaptive "
-                        "and radau the default time.rtol and time.atol)")
+    n.add_argument("--integrator", choices=INTEGRATORS, default="trapezoidal",
+                   help="time integrator (explicit uses dt = 4e-4 s, below its stability limit; the "
+                        "error-controlled ones the default time.rtol and time.atol)")
     n.add_argument("--no-plots", action="store_true", help="skip the figures")
     n.add_argument("--quiet", action="store_true", help="no progress on stderr")
     n.add_argument("--force", action="store_true",

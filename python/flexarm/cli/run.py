@@ -6,6 +6,7 @@ import os
 import sys
 import warnings
 
+from ..config_sections import ERROR_CONTROLLED
 from .common import (InputError, _check_out, _load_config, _log, _outputs, _Progress, _refuse_overwrite, _simulate,
                      _write_outputs)
 
@@ -38,7 +39,7 @@ def _cmd_nominal(args) -> int:
     cfg = paper_config()
     if args.integrator == "explicit":
         cfg = cfg.replace(**{"time.integrator": "explicit", "time.dt": 4e-4})
-    elif args.integrator in ("adaptive", "radau"):
+    elif args.integrator in ERROR_CONTROLLED:
         cfg = cfg.replace(**{"time.integrator": args.integrator})
     _check_out(args.out)
     _refuse_overwrite(_outputs(args.out, "nominal", not args.no_plots), args.force)
@@ -63,7 +64,6 @@ def _run(args) -> int:
 
     from ..config import ignored_fields
     from ..accuracy import RUN_MAX_STATE, verdict
-    from ..config_sections import ERROR_CONTROLLED
 
     cfg = _load_config(args.config)
     own_law = args.controller is not None  # a law of your own: controller.kind's fields and modes do not apply

@@ -144,7 +144,7 @@ struct GridParams {
 
 /// Time integration and recording.
 struct TimeParams {
-  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit", "adaptive" or "radau"
+  std::string integrator = "trapezoidal";  ///< "trapezoidal" (implicit, default), "explicit", "adaptive", "radau" or "dop853"
   double dt = 5e-4;            ///< time step (s); adaptive: the first step, and the grid of records and control
   double rtol = 1e-5;          ///< adaptive: relative error per step
   double atol = 1e-6;          ///< adaptive: absolute error per step (state units)
@@ -161,8 +161,8 @@ struct TimeParams {
   /// the record fields a run keeps: "all", names of the plant's record fields (PlantSchema::records) or of
   /// its groups (PlantSchema::record_groups, "inputs"); t is always kept
   std::vector<std::string> record = {"all"};
-  /// The error-controlled schemes ("adaptive", "radau"): steps of their own, records by dense output.
-  bool error_controlled() const { return integrator == "adaptive" || integrator == "radau"; }
+  /// The error-controlled schemes ("adaptive", "radau", "dop853"): steps of their own, records by dense output.
+  bool error_controlled() const { return integrator == "adaptive" || integrator == "radau" || integrator == "dop853"; }
   template <class V> void visit(V&& v) {
     v("integrator", integrator); v("dt", dt); v("duration", duration); v("record_every", record_every);
     v("newton_tol", newton_tol); v("newton", newton); v("memory_limit", memory_limit);

@@ -8,6 +8,8 @@
 //                control, dense output and Jacobian reuse across steps (adaptive.cpp)
 //   Radau        Radau IIA of order 5 (RADAU5): three implicit stages solved on one real and one complex
 //                iteration matrix, error control, dense output (radau.cpp)
+//   Dop853       Dormand & Prince's explicit Runge-Kutta pair of order 8(5,3), error control, dense
+//                output of order 7 (dop853.cpp); no Jacobian, no solve, a step limited by stability
 #pragma once
 
 #include <limits>
@@ -33,6 +35,7 @@ struct NewtonStats {
   long retries = 0;           ///< steps restarted with a fresh Jacobian
   long accepted = 0;          ///< steps taken (adaptive: accepted steps)
   long rejected = 0;          ///< adaptive: steps rejected by the error test or a failed Newton iteration
+  long rhs = -1;              ///< right-hand sides evaluated (dop853; -1: not counted)
 };
 
 /// One-step method on the state vector y (advanced in place).
@@ -154,7 +157,8 @@ class ErrorControlledIntegrator : public Integrator {
   /// Throws NumericalInstability when the step size falls below the smallest allowed (y and time()
   /// then hold the last accepted step); `step` is only used in messages.
   virtual bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs) = 0;
-  /// The dense output at tq in the last accepted step [t0, t1] (n values into out).
+  /// The dense output at tq in the last accepted step [t0, t1] (n values into out), while the observer's
+  /// accepted(t0, t1) runs (Dop853 evaluates its interpolant's extra stages then, on the first call).
   virtual void interpolate(double tq, double* out) const = 0;
   double time() const { return t_; }            ///< the time of the last accepted step's end
   double proposed_step() const { return h_; }   ///< the next step size the controller proposes
@@ -274,6 +278,52 @@ class RadauIntegrator final : public ErrorControlledIntegrator {
   Eigen::VectorXd f0_, z1_, z2_, z3_, w1_, w2_, w3_, f1_, f2_, f3_, d1_, iscal_, est_, tmp_, ytmp_;
   Eigen::VectorXcd bc_, dc_;
   Eigen::VectorXd cont0_, cont1_, cont2_, cont3_;  // the collocation polynomial of the last step
+};
+
+/// Dormand & Prince's explicit Runge-Kutta method of order 8 (docs/model.md §6), after Hairer, Norsett &
+/// Wanner's DOP853 (Solving ODEs I, §II.10): twelve stages, the last one at the step's end evaluated once
+/// more at the new state (first same as last: twelve right-hand sides an accepted step); the error
+/// estimate blends the embedded fifth- and third-order formulas, err = h e5^2 / sqrt(n (e5^2 + 0.01 e3^2))
+/// in the weighted RMS norm of atol + rtol max(|y|, |y+|); h follows 0.9 err^-(1/8 - beta/5) err_prev^beta
+/// (Lund's stabilised controller, beta = kBeta) within [h/3, 6h], and a rejected step does not grow the
+/// next. Dense output: the seventh-order interpolant, from three more stages evaluated only in a step that
+/// is interpolated. No Jacobian and no linear solve: its steps are limited by stability (the method's
+/// region reaches 5.96 on the imaginary axis: h <= 5.96 / omega for the fastest beam mode), which the error
+/// control finds by itself. Allocation-free per step.
+class Dop853Integrator final : public ErrorControlledIntegrator {
+ public:
+  Dop853Integrator(System& sys, const AdaptiveSettings& settings);
+  bool advance(System& sys, Eigen::VectorXd& y, double t, double t_end, long step, StepObserver* obs) override;
+  void interpolate(double tq, double* out) const override;
+
+  static constexpr int kStages = 16;  ///< 12 of the step, and the new state's F, and 3 of the interpolant
+  static constexpr int kMain = 12;
+  static constexpr double kBeta = 0.08;  ///< the step-size controller's stabilisation (Lund's beta)
+
+ private:
+  double attempt(System& sys, const Eigen::VectorXd& y, double t, double h);
+  void dense() const;  // the interpolant of the step in k_ (its three extra stages)
+  void combine(int row, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
+  struct Row;
+  template <int M>
+  void fused(const Row& r, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
+
+  struct Row {  // the nonzero coefficients a_ij of one stage
+    int m = 0;
+    int j[kStages] = {};
+    double a[kStages] = {};
+  };
+  Row rows_[kStages];
+  mutable Eigen::MatrixXd k_;  // the stages' F, one column each (the interpolant's three: dense())
+  Eigen::VectorXd ynew_, ytmp_, e5_, e3_;
+  bool reject_ = false;
+  double facold_ = 1e-4;  // the last accepted step's error (Lund's stabilisation)
+  // the interpolated step: its start, its System (during advance only), whether cont_ holds it
+  System* sys_ = nullptr;
+  mutable Eigen::VectorXd y0_;
+  mutable Eigen::MatrixXd cont_;  // n x 8: the interpolant's coefficients
+  mutable Eigen::VectorXd dtmp_;
+  mutable bool dense_ = false;
 };
 
 }  // namespace flexarm

@@ -5,8 +5,8 @@
 * its NumPy twin, the oracle of the compiled core: ``model.py`` (the model, state layout and signals),
   ``laws.py`` (the built-in control laws), ``plant.py`` (the model of a configuration, the accelerations,
   the right-hand side and the energy balance), ``integrators.py`` (the time integrators and the explicit
-  stability limit), ``radau.py`` (the Radau IIA integrator) and ``simulator.py`` (recording and the twin's ``Simulator``); ``twin.py`` gathers
-  them as ``flexarm.reference``.
+  stability limit), ``radau.py`` (the Radau IIA integrator), ``dop853.py`` (the DOP853 integrator) and
+  ``simulator.py`` (recording and the twin's ``Simulator``); ``twin.py`` gathers them as ``flexarm.reference``.
 
 :data:`PLANT` is the description :mod:`flexarm.plants` registers.
 """

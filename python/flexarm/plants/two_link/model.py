@@ -35,7 +35,7 @@ NEWTON_STALE_AFTER = 2
 #: core's TrapezoidalIntegrator::kScaledNewton).
 SCALED_NEWTON = 0.1
 
-INTEGRATORS = ("trapezoidal", "explicit", "adaptive", "radau")
+INTEGRATORS = ("trapezoidal", "explicit", "adaptive", "radau", "dop853")
 TIP_MOMENTS = ("free", "rotary")
 
 

@@ -17,9 +17,10 @@ from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalInt
 from .model import (BLOWUP_LIMIT, INTEGRATORS, Model, component_names, initial_state, jump_at, jump_sides, payload_at,
                     refuse_break_inside, state_layout, tip_slope, with_payload)
 from .plant import build_model, disturbance_power, dissipation, evaluate, inputs, lyapunov, measurements, rhs
+from .dop853 import Dop853Integrator
 from .radau import RadauIntegrator
 
-ERROR_CONTROLLED = (AdaptiveIntegrator, RadauIntegrator)   # steps of their own, records by dense output
+ERROR_CONTROLLED = (AdaptiveIntegrator, RadauIntegrator, Dop853Integrator)   # steps of their own, records by dense output
 
 
 @contextlib.contextmanager
@@ -170,8 +171,9 @@ class Simulator:
                     f"{radius:.6g} of its one-step amplification matrix) although dt = {limit:.6g} s "
                     f"is stable (linearisation at the initial state); hint: use another time.dt or "
                     f"time.integrator = 'trapezoidal'")
-        elif tcfg.integrator in ("adaptive", "radau"):
-            kind = AdaptiveIntegrator if tcfg.integrator == "adaptive" else RadauIntegrator
+        elif tcfg.integrator in ("adaptive", "radau", "dop853"):
+            kind = {"adaptive": AdaptiveIntegrator, "radau": RadauIntegrator,
+                    "dop853": Dop853Integrator}[tcfg.integrator]
             self._integrator = kind(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
                                     float(tcfg.max_step), self._block_tolerances(tcfg.rtol_blocks, float(tcfg.rtol)),
                                     self._block_tolerances(tcfg.atol_blocks, float(tcfg.atol)))

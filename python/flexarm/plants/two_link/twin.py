@@ -42,6 +42,7 @@ from .plant import (MEASUREMENTS, build_model, closed_loop_accelerations, dissip
                     inputs, lyapunov, measurements, plant_accelerations, rhs, root_half_cell)
 from .integrators import (AdaptiveIntegrator, ExplicitIntegrator, TrapezoidalIntegrator,
                           amplification_matrix, explicit_stability_limit, explicit_stable, finite_difference_jacobian, spectral_radius)
+from .dop853 import Dop853Integrator
 from .radau import RadauIntegrator
 from .simulator import (Simulator, _Recorder)
 

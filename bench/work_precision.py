@@ -12,8 +12,8 @@ against the trapezoidal rule's Richardson extrapolation from dt = 5e-4/64 and 5e
 difference is printed; it is the extrapolation's own error, about 3e-10).
 
 flexarm's integrators (the C++ core, `Simulator.run`, best of ``--repeat`` interleaved rounds):
-the trapezoidal rule and the explicit scheme over ladders of dt; TR-BDF2 ("adaptive") and Radau IIA
-("radau") over ladders of rtol with atol = rtol / 100. The peers integrate the same closed loop,
+the trapezoidal rule and the explicit scheme over ladders of dt; TR-BDF2 ("adaptive"), Radau IIA
+("radau") and DOP853 ("dop853") over ladders of rtol with atol = rtol / 100. The peers integrate the same closed loop,
 ``Simulator.rhs`` (the core's right-hand side, called from Python, the law inside it), timed once:
 scipy's ``solve_ivp`` (Radau, BDF, LSODA, DOP853) and, if scikit-sundae is installed (the ``bench``
 extra: ``pip install -e ".[bench]"``), SUNDIALS CVODE (BDF, dense direct solver, its own
@@ -49,6 +49,7 @@ TRAPEZOIDAL = (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5, 3.125e-5, 1.5625e-5, 7.8125
 EXPLICIT = (4e-4, 2e-4, 1e-4)
 ADAPTIVE = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 RADAU = (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 1e-5, 1e-6, 1e-7)
+DOP853 = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 SCIPY = {"Radau": (1e-2, 1e-3, 1e-4), "BDF": (1e-3, 1e-4), "LSODA": (1e-3, 1e-5), "DOP853": (1e-3, 1e-6)}
 CVODE_TOLS = (1e-3, 1e-4, 1e-5, 1e-6)
 NATIVE_CVODE = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
@@ -90,6 +91,9 @@ def flexarm_runs(ref: np.ndarray, repeat: int, quick: bool, log) -> Dict[str, Li
                      {"rtol": tol}))
     for tol in RADAU[::2] if quick else RADAU:
         plan.append(("radau", {"time.integrator": "radau", "time.rtol": tol, "time.atol": tol / 100}, {"rtol": tol}))
+    for tol in DOP853[::2] if quick else DOP853:
+        plan.append(("dop853", {"time.integrator": "dop853", "time.rtol": tol, "time.atol": tol / 100},
+                     {"rtol": tol}))
     best: List[float] = [math.inf] * len(plan)
     rows: List[Dict[str, Any]] = [{} for _ in plan]
     for round_ in range(repeat):               # interleaved: a slow spell of the machine hits every method
@@ -105,7 +109,7 @@ def flexarm_runs(ref: np.ndarray, repeat: int, quick: bool, log) -> Dict[str, Li
                 rows[i] = dict(setting, error=float(np.abs(outputs(res) - ref).max()),
                                accepted=st.get("accepted_steps"), rejected=st.get("rejected_steps"),
                                newton=st.get("newton_iterations"), jacobians=st.get("jacobian_updates"),
-                               factorizations=st.get("factorizations"))
+                               factorizations=st.get("factorizations"), rhs=st.get("rhs_evaluations"))
     curves: Dict[str, List[Dict[str, Any]]] = {}
     for (name, _, _), row, wall in zip(plan, rows, best):
         row["wall_time"] = wall
@@ -223,6 +227,7 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
         "explicit": ("C1", "s", "-", "flexarm explicit (dt ladder)"),
         "adaptive": ("C3", "D", "-", "flexarm adaptive TR-BDF2 (rtol ladder)"),
         "radau": ("k", "*", "-", "flexarm Radau IIA (rtol ladder)"),
+        "dop853": ("C7", "h", "-", "flexarm DOP853 (rtol ladder)"),
         "scipy_Radau": ("C2", "^", "--", "scipy Radau on Simulator.rhs"),
         "scipy_BDF": ("C4", "v", "--", "scipy BDF on Simulator.rhs"),
         "scipy_LSODA": ("C5", "<", "--", "scipy LSODA on Simulator.rhs"),
@@ -237,7 +242,8 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
             continue
         colour, marker, ls, label = styles.get(name, ("0.5", "x", ":", name))
         ax.loglog([q["error"] for q in ok], [q["wall_time"] for q in ok], marker=marker, color=colour, ls=ls,
-                  label=label, lw=1.5 if name == "radau" else 1.1, ms=8 if name == "radau" else 5)
+                  label=label, lw=1.5 if name in ("radau", "dop853") else 1.1,
+                  ms=8 if name in ("radau", "dop853") else 5)
     for t in TARGETS:
         ax.axvline(t, color="0.85", lw=0.8, zorder=0)
     ax.set_xlabel("max error over the run in θ (rad) and tip deflection (m)")
@@ -311,17 +317,19 @@ def main(argv: Optional[List[str]] = None) -> int:
     for name, row in matched.items():
         print(f"{name:<14} " + " ".join(f"{'—':>10}" if row[f'{t:g}'] is None else f"{row[f'{t:g}'] * 1e3:10.2f}"
                                           for t in TARGETS))
-    r, tr, ad = matched.get("radau", {}), matched.get("trapezoidal", {}), matched.get("adaptive", {})
+    tr, ad = matched.get("trapezoidal", {}), matched.get("adaptive", {})
     cv = matched.get("cvode_native_KLU", {})
 
     def ratio(a: Optional[float], b: Optional[float]) -> str:
         return "—" if a is None or b is None else f"{a / b:.2f}x"
 
-    print("\nradau against: trapezoidal at 1e-7 " + ratio(tr.get("1e-07"), r.get("1e-07")) +
-          ", at 1e-5 " + ratio(tr.get("1e-05"), r.get("1e-05")) + "; adaptive at 1e-3 " +
-          ratio(ad.get("0.001"), r.get("0.001")) + "; native CVODE at 1e-7 " +
-          ratio(cv.get("1e-07"), r.get("1e-07")) + " and at 1e-9 " + ratio(cv.get("1e-09"), r.get("1e-09")) +
-          " (speed-ups: the other's time / radau's)")
+    for name in ("radau", "dop853"):
+        r = matched.get(name, {})
+        print(f"\n{name} against: trapezoidal at 1e-7 " + ratio(tr.get("1e-07"), r.get("1e-07")) +
+              ", at 1e-5 " + ratio(tr.get("1e-05"), r.get("1e-05")) + "; adaptive at 1e-3 " +
+              ratio(ad.get("0.001"), r.get("0.001")) + "; native CVODE at 1e-7 " +
+              ratio(cv.get("1e-07"), r.get("1e-07")) + " and at 1e-9 " + ratio(cv.get("1e-09"), r.get("1e-09")) +
+              f" (speed-ups: the other's time / {name}'s)")
     plot(curves, args.plot, f"reference: Radau rtol 1e-10 (within {refd['vs_richardson']:.1g} of the trapezoidal "
                             f"Richardson extrapolation)")
     if args.json:

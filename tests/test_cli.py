@@ -303,6 +303,11 @@ def test_json_output_of_check_run_and_sweep(tmp_path):
     assert check["explicit_stability_limit"] == pytest.approx(4.293e-4, rel=1e-3) and not check["dt_stable_explicit"]
     assert check["gain_condition"]["satisfied"] and len(check["modes"]["lowest"]) == 4
     assert check["records"]["rows"] == 61 and check["workspace_bytes"] > 0
+    assert check["dop853_step_bound"] is None                      # (another integrator)
+    dop = write(tmp_path / "d.toml", '[time]\nduration = 0.3\nintegrator = "dop853"\n')
+    bound = json.loads(flexarm("check", dop, "--json").stdout)["dop853_step_bound"]
+    # 5.96 / |lambda|max of the closed loop at rest at the target: the fastest beam mode, about 4 660 rad/s
+    assert bound["lambda"] == pytest.approx(4658.6, rel=1e-3) and bound["step"] == pytest.approx(5.96 / bound["lambda"])
     proc = flexarm("run", path, "--json", "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
     run = json.loads(proc.stdout)

@@ -105,9 +105,12 @@ def stability(z):
 
 
 def test_the_stability_interval_on_the_imaginary_axis_is_5_96():
-    """The steps on the almost undamped beam modes are held to h omega <= 5.96 (docs/model.md §6)."""
-    assert all(abs(stability(1j * y)) <= 1 + 1e-12 for y in np.linspace(0.0, 5.96, 597))
-    assert abs(stability(5.97j)) > 1.0
+    """The steps on the almost undamped beam modes are held to h omega <= 5.96 (docs/model.md §6; the
+    value `flexarm check` uses, config_sections.DOP853_STABILITY)."""
+    from flexarm.config_sections import DOP853_STABILITY
+
+    assert all(abs(stability(1j * y)) <= 1 + 1e-12 for y in np.linspace(0.0, DOP853_STABILITY, 597))
+    assert abs(stability(1j * (DOP853_STABILITY + 0.01))) > 1.0
     assert abs(stability(5.0j)) == pytest.approx(0.833, abs=1e-3)   # it damps what it barely resolves
 
 

@@ -189,7 +189,8 @@ def test_the_work_precision_bench_runs_and_its_curves_hold(tmp_path):
     errors = [q["error"] for q in radau]
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert all(q["error"] < q["rtol"] for q in radau), radau
-    assert set(data["curves"]) == {"trapezoidal", "explicit", "adaptive", "radau"}
+    assert set(data["curves"]) == {"trapezoidal", "explicit", "adaptive", "radau", "dop853"}
+    assert all(q["error"] < q["rtol"] for q in data["curves"]["dop853"]), data["curves"]["dop853"]
 
 
 @pytest.mark.parametrize("scheme", ["adaptive", "radau"])

@@ -4,10 +4,12 @@ stability limit) is reported invalid, exit status 2, as the run's refusal is."""
 from __future__ import annotations
 
 import json
+import math
 import warnings
+from typing import Optional
 
 from ..accuracy import frequency_errors, verdict
-from ..config_sections import ERROR_CONTROLLED
+from ..config_sections import DOP853_STABILITY, ERROR_CONTROLLED
 from ..studies.batch import one_line as _one_line  # the one form of a message on one line
 from .common import _load_config
 
@@ -17,6 +19,15 @@ MODES_MAX_STATE = 2000
 #: the most wall time it spends on it (s).
 PILOT_SHARE = 0.1
 PILOT_SECONDS = 5.0
+
+
+def _dop853_bound(cfg, found) -> Optional[dict]:
+    """dop853's largest stable step on the closed loop at rest, DOP853_STABILITY / |lambda|max (None for
+    another integrator, or without the modes)."""
+    if cfg.time.integrator != "dop853" or found is None or not len(found.eigenvalues):
+        return None
+    lam = float(max(abs(complex(v)) for v in found.eigenvalues))
+    return {"lambda": lam, "step": DOP853_STABILITY / lam} if lam > 0 else None
 
 
 def _expected_steps(cfg) -> dict:
@@ -136,6 +147,7 @@ def _check(args) -> int:
             "modes": None,
             "accuracy": _accuracy(cfg, found),
             "ignored": ignored_fields(cfg),
+            "dop853_step_bound": _dop853_bound(cfg, found),
         }
         if found is not None:
             k = int(np.argmax(found.growth)) if found.growth.size else -1
@@ -194,6 +206,11 @@ def _check(args) -> int:
                          for f in ("rtol_blocks", "atol_blocks") if getattr(cfg.time, f))
         print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g}{blocks} "
               f"({cfg.time.integrator}: error-controlled steps)")
+        bound = _dop853_bound(cfg, found)
+        if bound is not None:
+            print(f"dop853: its steps stay below {DOP853_STABILITY:g} / |λ|max = {bound['step']:.4g} s (its "
+                  f"stability on the fastest mode, |λ| = {bound['lambda']:.5g} 1/s): about "
+                  f"{math.ceil(cfg.time.duration / bound['step'])} steps at least")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1
         where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "

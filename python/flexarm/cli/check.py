@@ -206,11 +206,11 @@ def _check(args) -> int:
                          for f in ("rtol_blocks", "atol_blocks") if getattr(cfg.time, f))
         print(f"accuracy: set by time.rtol = {cfg.time.rtol:g}, time.atol = {cfg.time.atol:g}{blocks} "
               f"({cfg.time.integrator}: error-controlled steps)")
-        bound = _dop853_bound(cfg, found)
-        if bound is not None:
-            print(f"dop853: its steps stay below {DOP853_STABILITY:g} / |λ|max = {bound['step']:.4g} s (its "
-                  f"stability on the fastest mode, |λ| = {bound['lambda']:.5g} 1/s): about "
-                  f"{math.ceil(cfg.time.duration / bound['step'])} steps at least")
+        stable_step = _dop853_bound(cfg, found)
+        if stable_step is not None:
+            print(f"dop853: its steps stay below {DOP853_STABILITY:g} / |λ|max = {stable_step['step']:.4g} s "
+                  f"(its stability on the fastest mode, |λ| = {stable_step['lambda']:.5g} 1/s): about "
+                  f"{math.ceil(cfg.time.duration / stable_step['step'])} steps at least")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1
         where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "

@@ -227,7 +227,7 @@ def plot(curves: Dict[str, List[Dict[str, Any]]], path: str, ref_note: str) -> N
         "explicit": ("C1", "s", "-", "flexarm explicit (dt ladder)"),
         "adaptive": ("C3", "D", "-", "flexarm adaptive TR-BDF2 (rtol ladder)"),
         "radau": ("k", "*", "-", "flexarm Radau IIA (rtol ladder)"),
-        "dop853": ("C7", "h", "-", "flexarm DOP853 (rtol ladder)"),
+        "dop853": ("darkcyan", "h", "-", "flexarm DOP853 (rtol ladder)"),
         "scipy_Radau": ("C2", "^", "--", "scipy Radau on Simulator.rhs"),
         "scipy_BDF": ("C4", "v", "--", "scipy BDF on Simulator.rhs"),
         "scipy_LSODA": ("C5", "<", "--", "scipy LSODA on Simulator.rhs"),

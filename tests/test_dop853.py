@@ -253,6 +253,7 @@ def test_the_core_and_the_numpy_twin_take_the_same_dop853_steps(case):
     assert np.abs(a.theta - b.theta).max() < 1e-13 and np.abs(a.tip - b.tip).max() < 1e-13
     assert core.newton_stats()["accepted_steps"] == b.diagnostics["accepted_steps"]
     assert core.newton_stats()["rejected_steps"] == b.diagnostics["rejected_steps"]
+    assert core.newton_stats()["rhs_evaluations"] == b.diagnostics["rhs_evaluations"]
 
 
 def test_dop853_runs_every_plant_and_law():

@@ -435,7 +435,8 @@ class Simulator:
 
     def _diagnostics(self, wall_time: float) -> Dict[str, Any]:
         integ = self._integrator
-        return dict(integrator=integ.name, dt=self._dt, steps=self._steps,
+        counted = {"rhs_evaluations": integ.rhs_evaluations} if hasattr(integ, "rhs_evaluations") else {}
+        return dict(**counted, integrator=integ.name, dt=self._dt, steps=self._steps,
                     stability_limit=self._limit,       # computed on request (or for a refusal)
                     newton_iterations=integ.newton_iterations,
                     jacobian_updates=integ.jacobian_updates,

@@ -270,3 +270,31 @@ def test_dop853_runs_every_plant_and_law():
             b = flexarm.Simulator(cfg.replace(**{"time.dt": cfg.time.dt / 16})).run()
             assert a.t.shape == b.t.shape
             assert np.abs(a.theta - b.theta).max() < 1e-6 and np.abs(a.tip - b.tip).max() < 1e-6, (kind, law)
+
+
+def test_a_first_step_far_beyond_the_stability_limit_is_rejected_not_fatal():
+    """Gains of 3e7 put the fastest mode near 6e7 1/s: the first trial step (time.dt = 5e-4 s) drives the
+    stage states to 1e44, where the law's outputs overflow. That is the trial step's failure, rejected
+    like any other (the steps fall to the limit), not the law's: the run agrees with Radau."""
+    cfg = STEPPED.replace(**{**{f"controller.k{i}": 3e7 for i in (2, 4, 5, 6)}, "time.duration": 1e-3,
+                             "time.record_every": 5e-4})
+    sim = flexarm.Simulator(cfg)
+    r = sim.run()
+    ref = flexarm.Simulator(cfg.replace(**{"time.integrator": "radau", "time.rtol": 1e-10, "time.atol": 1e-12})).run()
+    assert sim.newton_stats()["rejected_steps"] > 10 and error(r, ref) < 1e-10
+
+
+def test_a_law_that_fails_at_a_sound_state_is_still_named():
+    """A law that returns NaN where the state is fine is reported as the law's failure, as with every
+    integrator (test_core.py), not retried as a rejected step."""
+    from flexarm.controllers import Controller
+
+    class BadAfter(Controller):
+        def compute(self, m, x):                            # NaN once theta1 has moved (a law's bug)
+            return ((float("nan") if m.theta1 > 1e-5 else 5.0), -3.0, 1.0, -2.0), 0.0, None
+
+    sim = flexarm.Simulator(STEPPED, controller=BadAfter())
+    with pytest.raises(flexarm.NumericalInstabilityError, match=r"returned tau1 = nan") as info:
+        sim.run(0.05)
+    assert info.value.component == "controller.tau1"
+    assert sim.newton_stats()["rejected_steps"] == 0

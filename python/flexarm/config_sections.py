@@ -24,8 +24,9 @@ from .config_fields import (_FINITE, _NONNEGATIVE, _POSITIVE, BlockTable, Choice
 INTEGRATORS: Tuple[str, ...] = ("trapezoidal", "explicit", "adaptive", "radau", "dop853")
 #: The error-controlled schemes: steps of their own (time.rtol, atol, max_step), records by dense output.
 ERROR_CONTROLLED: Tuple[str, ...] = ("adaptive", "radau", "dop853")
-#: dop853's stability interval on the imaginary axis: its steps keep h |lambda| below this on the fastest
-#: (almost undamped) closed-loop mode (tests/test_dop853.py computes it from the tableau).
+#: dop853's stability interval on the imaginary axis: its steps average h |lambda| of about this on the
+#: fastest (almost undamped) closed-loop mode where stability holds them (tests/test_dop853.py computes it
+#: from the tableau; on the negative real axis the interval is 6.39).
 DOP853_STABILITY = 5.96
 #: Reference profiles and velocity estimates of sampled-data control.
 PROFILES: Tuple[str, ...] = ("step", "quintic")

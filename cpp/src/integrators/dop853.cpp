@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "flexarm/control/controller.hpp"
 #include "flexarm/integrators/integrator.hpp"
 
 namespace flexarm {
@@ -128,7 +129,18 @@ double Dop853Integrator::attempt(System& sys, const Eigen::VectorXd& y, double t
   // k_.col(0) = F(t, y)
   for (int s = 1; s < kMain; ++s) {
     combine(s, y, h, ytmp_);
-    sys.rhs(t + kC[s] * h, ytmp_.data(), k_.col(s).data());
+    try {
+      sys.rhs(t + kC[s] * h, ytmp_.data(), k_.col(s).data());
+    } catch (const ControllerOutputError&) {
+      // a trial step far beyond the stability limit (a first step too long for stiff gains) drives its
+      // stage states past the blow-up limit, where the law's outputs overflow: the step is rejected
+      // (a law failing at a reasonable stage state is its own failure, and reported as such)
+      uint64_t over = 0;
+      for (Eigen::Index i = 0; i < ytmp_.size(); ++i) over |= over_blow_up_limit(ytmp_[i]);
+      if (!blown_up(over)) throw;
+      stats_.rhs += s;
+      return std::numeric_limits<double>::infinity();
+    }
   }
   stats_.rhs += kMain - 1;
   combine(kMain, y, h, ynew_);

@@ -22,8 +22,8 @@ PILOT_SECONDS = 5.0
 
 
 def _dop853_bound(cfg, found) -> Optional[dict]:
-    """dop853's largest stable step on the closed loop at rest, DOP853_STABILITY / |lambda|max (None for
-    another integrator, or without the modes)."""
+    """dop853's stable step on the closed loop at rest, DOP853_STABILITY / |lambda|max, about its average
+    step where stability holds it (None for another integrator, or without the modes)."""
     if cfg.time.integrator != "dop853" or found is None or not len(found.eigenvalues):
         return None
     lam = float(max(abs(complex(v)) for v in found.eigenvalues))
@@ -208,9 +208,10 @@ def _check(args) -> int:
               f"({cfg.time.integrator}: error-controlled steps)")
         stable_step = _dop853_bound(cfg, found)
         if stable_step is not None:
-            print(f"dop853: its steps stay below {DOP853_STABILITY:g} / |λ|max = {stable_step['step']:.4g} s "
-                  f"(its stability on the fastest mode, |λ| = {stable_step['lambda']:.5g} 1/s): about "
-                  f"{math.ceil(cfg.time.duration / stable_step['step'])} steps at least")
+            print(f"dop853: its stability holds its steps near {DOP853_STABILITY:g} / |λ|max = "
+                  f"{stable_step['step']:.4g} s on average (the fastest mode, |λ| = {stable_step['lambda']:.5g} "
+                  f"1/s; single steps may exceed it, and the error control brings them back): about "
+                  f"{math.ceil(cfg.time.duration / stable_step['step'])} steps")
     if found.unstable:
         k = int(np.argmax(found.growth)) if found.growth.size else -1
         where = (f"the mode at {found.omega[k]:.6g} rad/s ({found.hz[k]:.5g} Hz) grows at "

@@ -288,8 +288,9 @@ class RadauIntegrator final : public ErrorControlledIntegrator {
 /// (Lund's stabilised controller, beta = kBeta) within [h/3, 6h], and a rejected step does not grow the
 /// next. Dense output: the seventh-order interpolant, from three more stages evaluated only in a step that
 /// is interpolated. No Jacobian and no linear solve: its steps are limited by stability (the method's
-/// region reaches 5.96 on the imaginary axis: h <= 5.96 / omega for the fastest beam mode), which the error
-/// control finds by itself. Allocation-free per step.
+/// region reaches 5.96 on the imaginary axis: h about 5.96 / omega on average for the fastest beam mode),
+/// which the error control finds by itself; a trial step whose stage states overflow (the law's outputs
+/// with them) is rejected. Allocation-free per step.
 class Dop853Integrator final : public ErrorControlledIntegrator {
  public:
   Dop853Integrator(System& sys, const AdaptiveSettings& settings);

@@ -249,3 +249,22 @@ def test_train_vector_learns_on_the_vector_env(tmp_path):
     assert rows["no input"][2] == pytest.approx(0.5)            # no input leaves the whole move undone
     assert (tmp_path / "tv" / "train_vector.png").stat().st_size > 30_000
     assert "| classical law |" in (tmp_path / "tv" / "summary.md").read_text(encoding="utf-8")
+
+
+def test_choose_integrator_measures_all_five_on_the_case(tmp_path):
+    """examples/choose_integrator.py: every integrator over its ladder against the Radau reference; the
+    error-controlled runs land within 100 x their tolerance, the fixed steps' errors fall with dt, and
+    the report names the cheapest run at each accuracy."""
+    import csv
+
+    proc = run("choose_integrator.py", "--duration", "0.2", "--repeat", "1", "--out", "ci", cwd=tmp_path)
+    with open(tmp_path / "ci" / "integrators.csv", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["integrator"] for r in rows} == set(flexarm.config.INTEGRATORS) and len(rows) == 15
+    for r in rows:
+        if r["setting"].startswith("rtol"):
+            assert float(r["error"]) <= 100 * float(r["setting"].split("=")[1]) + 1e-9, r
+    trap = [float(r["error"]) for r in rows if r["integrator"] == "trapezoidal"]
+    assert all(a > b for a, b in zip(trap, trap[1:])), trap           # dt halves down the ladder
+    assert all(r["rhs"] for r in rows if r["integrator"] == "dop853")
+    assert "error <= 1e-05:" in proc.stdout and (tmp_path / "ci" / "integrators.png").stat().st_size > 10_000

@@ -128,7 +128,7 @@ class Simulator {
   /// The limit, smallest over every payload of plant.mt_schedule.
   double limit_over_payloads(StabilityMethod method);
   const NewtonStats& newton_stats() const { return integ_->stats(); }
-  /// The error-controlled integrator (time.integrator = "adaptive" or "radau"), else nullptr: its step history.
+  /// The error-controlled integrator (time.integrator = "adaptive", "radau" or "dop853"), else nullptr: its step history.
   const ErrorControlledIntegrator* adaptive() const { return adaptive_; }
 
   /// Marks the simulator busy for the lifetime of the guard; throws SimulatorBusy if it already is.

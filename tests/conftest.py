@@ -51,6 +51,25 @@ def import_example():
     return load
 
 
+@pytest.fixture(scope="session")
+def twin_case():
+    """twin_case(case, integrator): the short nominal run the error-controlled schemes' core-against-twin
+    tests share (0.25 s, rtol 1e-4, atol 1e-6), "plain", with a payload change at 0.1 s ("payload") or with
+    a tip-force step off the grid ("disturbance")."""
+    from flexarm.config import paper_config
+
+    def make(case, integrator):
+        kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.duration": 0.25, "time.integrator": integrator}
+        if case == "payload":
+            kw["plant.mt_schedule"] = [[0.1, 1.0]]
+        if case == "disturbance":
+            kw.update({"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5,
+                       "disturbance.f2_time": 0.1234})
+        return paper_config().replace(**kw)
+
+    return make
+
+
 @pytest.fixture
 def doc_snippets():
     """The code blocks of a documentation page, in order: ``doc_snippets("envs.md")`` gives the Python

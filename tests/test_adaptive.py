@@ -198,13 +198,8 @@ def test_a_failure_keeps_what_was_recorded_and_the_time_of_the_last_accepted_ste
 
 
 @pytest.mark.parametrize("case", ["plain", "payload", "disturbance"])
-def test_the_core_and_the_numpy_twin_take_the_same_adaptive_steps(case):
-    kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.duration": 0.25}
-    if case == "payload":
-        kw["plant.mt_schedule"] = [[0.1, 1.0]]
-    if case == "disturbance":
-        kw.update({"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5, "disturbance.f2_time": 0.1234})
-    cfg = adaptive(paper_config(), **kw)
+def test_the_core_and_the_numpy_twin_take_the_same_adaptive_steps(case, twin_case):
+    cfg = twin_case(case, "adaptive")
     core = flexarm.Simulator(cfg)
     a = core.run()
     twin = reference.Simulator(cfg)

@@ -238,13 +238,8 @@ def test_stiff_gains_shorten_the_steps_and_keep_the_answer():
 
 
 @pytest.mark.parametrize("case", ["plain", "payload", "disturbance"])
-def test_the_core_and_the_numpy_twin_take_the_same_dop853_steps(case):
-    kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.duration": 0.25, "time.integrator": "dop853"}
-    if case == "payload":
-        kw["plant.mt_schedule"] = [[0.1, 1.0]]
-    if case == "disturbance":
-        kw.update({"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5, "disturbance.f2_time": 0.1234})
-    cfg = paper_config().replace(**kw)
+def test_the_core_and_the_numpy_twin_take_the_same_dop853_steps(case, twin_case):
+    cfg = twin_case(case, "dop853")
     core = flexarm.Simulator(cfg)
     a = core.run()
     b = reference.Simulator(cfg).run()

@@ -135,13 +135,8 @@ def test_the_jacobian_and_factorisations_are_reused():
 
 
 @pytest.mark.parametrize("case", ["plain", "payload", "disturbance"])
-def test_the_core_and_the_numpy_twin_take_the_same_radau_steps(case):
-    kw = {"time.rtol": 1e-4, "time.atol": 1e-6, "time.duration": 0.25, "time.integrator": "radau"}
-    if case == "payload":
-        kw["plant.mt_schedule"] = [[0.1, 1.0]]
-    if case == "disturbance":
-        kw.update({"disturbance.f2_kind": "step", "disturbance.f2_amplitude": 0.5, "disturbance.f2_time": 0.1234})
-    cfg = paper_config().replace(**kw)
+def test_the_core_and_the_numpy_twin_take_the_same_radau_steps(case, twin_case):
+    cfg = twin_case(case, "radau")
     core = flexarm.Simulator(cfg)
     a = core.run()
     twin = reference.Simulator(cfg)

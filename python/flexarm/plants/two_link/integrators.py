@@ -260,6 +260,9 @@ class ErrorControlled:
 
     def advance(self, y: np.ndarray, t: float, t_end: float,
                 on_step: Optional[Callable[[float, float], bool]] = None) -> bool:
+        """Advance y (in place) from t to exactly t_end; ``on_step(t0, t1)`` after each accepted step
+        (returning False stops).  Raises NumericalInstabilityError when the step size underflows.  (Each
+        scheme implements it; its docstring is this one.)"""
         raise NotImplementedError
 
     def step(self, y: np.ndarray, time: float, step: int) -> None:
@@ -380,8 +383,6 @@ class AdaptiveIntegrator(ErrorControlled):
 
     def advance(self, y: np.ndarray, t: float, t_end: float,
                 on_step: Optional[Callable[[float, float], bool]] = None) -> bool:
-        """Advance y (in place) from t to exactly t_end; ``on_step(t0, t1)`` after each accepted step
-        (returning False stops).  Raises NumericalInstabilityError when the step size underflows."""
         self.t = t
         if not t_end > t:
             return True

@@ -78,8 +78,6 @@ class RadauIntegrator(ErrorControlled):
 
     def advance(self, y: np.ndarray, t: float, t_end: float,
                 on_step: Optional[Callable[[float, float], bool]] = None) -> bool:
-        """Advance y (in place) from t to exactly t_end; ``on_step(t0, t1)`` after each accepted step
-        (returning False stops).  Raises NumericalInstabilityError when the step size underflows."""
         self.t = t
         if not t_end > t:
             return True

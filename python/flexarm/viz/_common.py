@@ -23,6 +23,16 @@ def _artists(ax, before=frozenset()) -> List[Any]:
 
     return [a for a in ax.get_children() if id(a) not in before and isinstance(a, (Line2D, Collection, Legend))]
 
+def _time_panel(ax, runs: Any, ylabel: str) -> None:
+    """The common finish of a panel over time: its labels, the first run's time span, the legend at the
+    lower right, the grid."""
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
+    ax.legend(loc="lower right", fontsize="small")
+    ax.grid(alpha=0.3)
+
+
 def _own_figure(fig, **kw):
     """(figure to draw on, whether it is ours): a new constrained-layout figure, or the caller's."""
     if fig is not None:

@@ -38,7 +38,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..results import Results
-from ._common import (_artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max,  # noqa: F401
+from ._common import (_artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _time_panel,  # noqa: F401
                       _t_max_of)
 from .linear import bode
 
@@ -154,11 +154,7 @@ def _angles(ax, runs: Sequence[Results], styles=_RUN_STYLES) -> None:
                 (_label(res) if i == 0 else None)
             ax.plot(res.t, res.theta[:, i], color=col, ls=ls, lw=1.6, label=name)
         ax.axhline(targets[i], color=col, ls=":", lw=1.0, label=f"{lab}d = {targets[i]:g} rad")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("joint angle (rad)")
-    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
-    ax.legend(loc="lower right", fontsize="small")
-    ax.grid(alpha=0.3)
+    _time_panel(ax, runs, "joint angle (rad)")
 
 
 @_either_plant
@@ -197,11 +193,7 @@ def _a(ax, runs: Sequence[Results], styles=("--", "-.", (0, (5, 1.5)), (0, (1, 1
     ax.plot(runs[0].t, runs[0].a, color="k", lw=2.0, label="a(t), true value (17)")
     for res, ls, col in zip(runs, styles, _RUN_COLORS):
         ax.plot(res.t, res.a_hat, color=col, ls=ls, lw=1.6, label=f"â(t), {_label(res)}")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("a (kg)")
-    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
-    ax.legend(loc="lower right", fontsize="small")
-    ax.grid(alpha=0.3)
+    _time_panel(ax, runs, "a (kg)")
 
 
 def _a_error(ax, runs: Sequence[Results], styles=("-",) * 4) -> None:

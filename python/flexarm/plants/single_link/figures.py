@@ -28,7 +28,8 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from .animation import frames  # noqa: F401  (the plant's frames, which flexarm.viz.animation draws)
-from ...viz._common import _artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max, _t_max_of
+from ...viz._common import (_artists, _check_ax, _drawable, _fmt_s, _nice_ceil, _own_figure, _plt, _running_max,
+                            _t_max_of, _time_panel)
 
 __all__ = ["hub_angle", "tip_deflection", "hub_inputs", "payload_estimate", "energy", "deflection_surface",
            "dashboard", "comparison", "tip_deflection_comparison", "figures", "comparison_figures",
@@ -127,11 +128,7 @@ def _angle(ax, runs: Sequence[Any], labels: Sequence[str]) -> None:
                 label=f"θd(t): quintic to {tg.theta_d:g} rad over {tg.ramp_time:g} s")
     else:
         ax.axhline(tg.theta_d, color="k", ls=":", lw=1.2, label=f"θd = {tg.theta_d:g} rad")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("hub angle θ (rad)")
-    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
-    ax.legend(loc="lower right", fontsize="small")
-    ax.grid(alpha=0.3)
+    _time_panel(ax, runs, "hub angle θ (rad)")
 
 
 def hub_angle(res, ax: Any = None):
@@ -245,11 +242,7 @@ def _estimate(ax, runs, labels) -> None:
     for res, lab, ls, col in zip(runs, labels, ("--",) if len(runs) == 1 else _RUN_STYLES, _RUN_COLORS):
         if _kind(res) == "adaptive":
             ax.plot(res.t, res.m_hat, color=col, ls=ls, lw=1.6, label=f"m̂(t), {lab}")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("payload (kg)")
-    ax.set_xlim(runs[0].t[0], runs[0].t[-1])
-    ax.legend(loc="lower right", fontsize="small")
-    ax.grid(alpha=0.3)
+    _time_panel(ax, runs, "payload (kg)")
 
 
 def payload_estimate(res, fig: Any = None):

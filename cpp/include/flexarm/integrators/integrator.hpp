@@ -302,18 +302,17 @@ class Dop853Integrator final : public ErrorControlledIntegrator {
   static constexpr double kBeta = 0.08;  ///< the step-size controller's stabilisation (Lund's beta)
 
  private:
-  double attempt(System& sys, const Eigen::VectorXd& y, double t, double h);
-  void dense() const;  // the interpolant of the step in k_ (its three extra stages)
-  void combine(int row, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
-  struct Row;
-  template <int M>
-  void fused(const Row& r, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
-
   struct Row {  // the nonzero coefficients a_ij of one stage
     int m = 0;
     int j[kStages] = {};
     double a[kStages] = {};
   };
+  double attempt(System& sys, const Eigen::VectorXd& y, double t, double h);
+  void dense() const;  // the interpolant of the step in k_ (its three extra stages)
+  void combine(int row, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
+  template <int M>
+  void fused(const Row& r, const Eigen::VectorXd& y, double h, Eigen::VectorXd& out) const;
+
   Row rows_[kStages];
   mutable Eigen::MatrixXd k_;  // the stages' F, one column each (the interpolant's three: dense())
   Eigen::VectorXd ynew_, ytmp_, e5_, e3_;

@@ -21,6 +21,7 @@ from .dop853 import Dop853Integrator
 from .radau import RadauIntegrator
 
 ERROR_CONTROLLED = (AdaptiveIntegrator, RadauIntegrator, Dop853Integrator)   # steps of their own, records by dense output
+_BY_NAME = {kind.name: kind for kind in ERROR_CONTROLLED}
 
 
 @contextlib.contextmanager
@@ -171,9 +172,8 @@ class Simulator:
                     f"{radius:.6g} of its one-step amplification matrix) although dt = {limit:.6g} s "
                     f"is stable (linearisation at the initial state); hint: use another time.dt or "
                     f"time.integrator = 'trapezoidal'")
-        elif tcfg.integrator in ("adaptive", "radau", "dop853"):
-            kind = {"adaptive": AdaptiveIntegrator, "radau": RadauIntegrator,
-                    "dop853": Dop853Integrator}[tcfg.integrator]
+        elif tcfg.integrator in _BY_NAME:
+            kind = _BY_NAME[tcfg.integrator]
             self._integrator = kind(self._model, self._dt, float(tcfg.rtol), float(tcfg.atol),
                                     float(tcfg.max_step), self._block_tolerances(tcfg.rtol_blocks, float(tcfg.rtol)),
                                     self._block_tolerances(tcfg.atol_blocks, float(tcfg.atol)))

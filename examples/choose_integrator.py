@@ -94,9 +94,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = p.parse_args(argv)
     if args.repeat < 1:
         p.error(f"--repeat = {args.repeat} is out of range: expected an integer >= 1")
-    base = flexarm.Config.load(args.config) if args.config else flexarm.paper_config()
-    cfg = base.replace(**{"time.duration": args.duration, "time.record_every": args.record_every,
-                          "time.dt": on_grid(base.time.dt, args.record_every)})
+    if not args.record_every > 0:
+        p.error(f"--record-every = {args.record_every:g} is out of range: expected a positive interval (s)")
+    try:
+        base = flexarm.Config.load(args.config) if args.config else flexarm.paper_config()
+        cfg = base.replace(**{"time.duration": args.duration, "time.record_every": args.record_every,
+                              "time.dt": on_grid(base.time.dt, args.record_every)})
+    except (OSError, flexarm.ConfigError) as err:
+        p.error(str(err))
     print(f"reference: radau, rtol 1e-10 ({cfg.kind}, {args.duration:g} s)", file=sys.stderr)
     ref = outputs(flexarm.Simulator(cfg.replace(**{"time.integrator": "radau", "time.rtol": 1e-10,
                                                    "time.atol": 1e-12})).run())
